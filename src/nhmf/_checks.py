@@ -1,0 +1,54 @@
+"""Validation helpers used at the API boundary (``raise``, never ``assert``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .errors import NonFiniteError, SettingError, ShapeError
+
+
+def vector(value: Any, size: int, name: str) -> np.ndarray:
+    """Return ``value`` as a finite float64 vector of length ``size``, or raise."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(name, (size,), np.shape(value) if _has_shape(value) else ()) from exc
+    if arr.shape != (size,):
+        raise ShapeError(name, (size,), arr.shape)
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(name, arr)
+    return arr
+
+
+def matrix(value: Any, shape: tuple[int, int], name: str) -> np.ndarray:
+    """Return ``value`` as a finite float64 matrix of the given shape, or raise."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise ShapeError(name, shape, arr.shape)
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(name, arr)
+    return arr
+
+
+def positive(value: Any, name: str, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a finite float that is > 0 (or >= 0), or raise."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise SettingError(f"{name} must be a number, got {value!r}") from exc
+    if not np.isfinite(x):
+        raise NonFiniteError(name, value)
+    if x < 0 or (x == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise SettingError(f"{name} must be {bound}, got {value!r}")
+    return x
+
+
+def _has_shape(value: Any) -> bool:
+    try:
+        np.shape(value)
+    except Exception:
+        return False
+    return True

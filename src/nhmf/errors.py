@@ -1,0 +1,136 @@
+"""One exception hierarchy for everything :mod:`nhmf` raises on bad input.
+
+Every error is an :class:`NhmfError`; most also derive from the built-in exception a
+caller would naturally catch (``ValueError``, ``TypeError``, ``FileNotFoundError``), so
+``except ValueError`` keeps working.  Errors carry the offending data as attributes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class NhmfError(Exception):
+    """Base class of every exception raised by nhmf."""
+
+
+class RobotFileNotFoundError(NhmfError, FileNotFoundError):
+    """A URDF path (or robot name) that does not exist."""
+
+    def __init__(self, path: str, hint: str = "") -> None:
+        self.path = path
+        msg = f"robot description not found: {path!r}"
+        super().__init__(msg + (f" ({hint})" if hint else ""))
+
+
+class UrdfError(NhmfError, ValueError):
+    """A URDF file that cannot be turned into a model."""
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"{path}: {problem}")
+
+
+class UrdfParseError(UrdfError):
+    """Malformed XML."""
+
+
+class UrdfStructureError(UrdfError):
+    """Well-formed XML that is not a valid kinematic tree (no links, several roots, ...)."""
+
+
+class NonPhysicalInertiaError(UrdfError):
+    """A link whose mass or rotational inertia is not physical."""
+
+    def __init__(self, path: str, link: str, problem: str) -> None:
+        self.link = link
+        super().__init__(path, f"link {link!r}: {problem}")
+
+
+class PackageUriError(UrdfError):
+    """A ``package://`` URI that cannot be resolved with the given package directories."""
+
+
+class JointError(NhmfError, ValueError):
+    """A joint name or joint type that cannot be used as asked."""
+
+
+class UnknownJointError(JointError):
+    """A joint name that the model does not have."""
+
+    def __init__(self, name: str, valid: list[str]) -> None:
+        self.name = name
+        self.valid = list(valid)
+        shown = ", ".join(valid[:12]) + (", ..." if len(valid) > 12 else "")
+        super().__init__(f"unknown joint {name!r}; valid joints: {shown}")
+
+
+class UnsupportedJointError(JointError):
+    """A joint type the planar-base model cannot expose as a world coordinate."""
+
+
+class ShapeError(NhmfError, ValueError):
+    """An array of the wrong shape."""
+
+    def __init__(self, name: str, expected: tuple[int, ...], got: tuple[int, ...]) -> None:
+        self.name = name
+        self.expected = expected
+        self.got = got
+        super().__init__(f"{name} must have shape {expected}, got {got}")
+
+
+class NonFiniteError(NhmfError, ValueError):
+    """An array containing NaN or infinity."""
+
+    def __init__(self, name: str, value: Any) -> None:
+        self.name = name
+        self.value = value
+        super().__init__(f"{name} must be finite, got {value!r}")
+
+
+class SettingError(NhmfError, ValueError):
+    """A gain, option or setting outside its valid range."""
+
+
+class TrajectoryError(NhmfError, ValueError):
+    """A desired trajectory that violates the constraints or lacks what the law needs."""
+
+
+class ChartError(NhmfError, ValueError):
+    """A state outside the chart on which the chained-form map is a diffeomorphism."""
+
+
+class SimulationDivergedError(NhmfError, ArithmeticError):
+    """The closed loop produced a non-finite state; carries the last finite one."""
+
+    def __init__(self, t: float, last_state: dict[str, Any], what: str) -> None:
+        self.t = t
+        self.last_state = last_state
+        shown = ", ".join(f"{k}={v}" for k, v in last_state.items())
+        super().__init__(
+            f"simulation diverged at t = {t:.6g} s ({what}); last finite state: {shown}"
+        )
+
+
+class MissingExtraError(NhmfError, ImportError):
+    """An optional dependency is not installed."""
+
+    def __init__(self, package: str, extra: str) -> None:
+        self.package = package
+        self.extra = extra
+        super().__init__(
+            f"{package} is not installed; install it with: pip install 'nhmf[{extra}]'"
+        )
+
+
+class NhmfWarning(UserWarning):
+    """Base class of warnings issued by nhmf."""
+
+
+class AssumptionWarning(NhmfWarning):
+    """A paper assumption (e.g. A1, lim inf |u_d1| > 0) fails on the horizon."""
+
+
+class ForceNotControllableWarning(NhmfWarning):
+    """The actuators cannot reach (some) constraint directions: λ cannot track λ_d."""

@@ -1,0 +1,415 @@
+r"""The dynamic model of a URDF robot on a planar base, in the paper's coordinates.
+
+A URDF is loaded into Pinocchio and mounted on an explicit chain of three massless joints
+PX → PY → RZ, so the generalized coordinates are the paper's world-frame
+
+.. math::
+
+    q = [x, y, \theta, q_4, \dots, q_n] \in \mathbb{R}^n, \qquad \dot q = \frac{dq}{dt},
+
+with (x, y) [m] the position of the URDF root frame in the world plane, θ [rad] its
+heading (unwrapped) and q_4… the angles [rad] or displacements [m] of the joints that are
+not locked.  (A ``JointModelComposite(PX, PY, RZ)`` root would give the same coordinates,
+but pin 4.1's ``computeCoriolisMatrix`` is wrong for it — upstream issue #2053; a
+``JointModelPlanar`` root stores cos θ, sin θ and a body-frame velocity.  The explicit
+chain gives a Christoffel C; :meth:`PlanarBaseModel.to_planar` converts.)
+
+The robot obeys eq. (1) of Oya, Su & Katoh (2003),
+
+.. math::
+
+    D(q)\ddot q + C(q, \dot q)\dot q + G(q) = J^T(q)\lambda + B(q)\tau ,
+
+where this module supplies
+
+- :math:`D(q)` — the n×n symmetric positive definite inertia matrix (CRBA);
+- :math:`C(q, \dot q)` — the n×n Christoffel Coriolis matrix, for which
+  :math:`\dot D - 2C` is skew (Property 2) and :math:`C\dot q` is the Coriolis/centripetal
+  torque rnea(q, q̇, 0) − G;
+- :math:`G(q)` — the gravity torque rnea(q, 0, 0) [N or N m];
+- :math:`\Phi(q, \dot q, v_r, a_r)` and :math:`\beta` — the Slotine–Li regressor of
+  Property 1, eq. (3): :math:`\Phi\beta = D a_r + C(q, \dot q) v_r + G` for any
+  :math:`v_r, a_r \in \mathbb{R}^n`, with the *same* C.
+
+β stacks, per moving body, Pinocchio's dynamic parameters
+``[m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]`` (mass [kg], first moment
+[kg m], inertia about the body's joint frame [kg m²]); the first body is the base (the URDF
+root and everything fixed or locked to it).  Φ is built from Pinocchio's joint-torque
+regressor Y(q, v, a) by polarization of the quadratic velocity term:
+
+.. math::
+
+    \Phi = Y(q, 0, a_r) + \tfrac12\,[Y(q, \dot q + v_r, 0) - Y(q, \dot q, 0)
+           - Y(q, v_r, 0) + Y(q, 0, 0)] .
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from . import _checks
+from .errors import (
+    JointError,
+    UnknownJointError,
+    UnsupportedJointError,
+    UrdfError,
+    UrdfStructureError,
+)
+from .robots import resolve
+from .urdf import UrdfDescription, read_urdf
+
+#: Names of the three base coordinates.
+BASE_COORDINATES = ("x", "y", "theta")
+#: Pinocchio's per-body dynamic-parameter names, in the order of ``toDynamicParameters``.
+PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+_FIRST_BODY_JOINT = 3  # pin joint index of RZ: the base body
+
+
+@dataclass(frozen=True)
+class Coordinate:
+    """One world coordinate and where it lives in Pinocchio's q and v."""
+
+    name: str
+    kind: str
+    """``"linear"`` (q stores the value) or ``"angle"`` (q stores cos, sin)."""
+    idx_q: int
+    idx_v: int
+
+
+class PlanarBaseModel:
+    """A URDF robot on a planar (x, y, θ) base, with the paper's D, C, G, Φ and β.
+
+    Build it with :func:`load`.  The instance owns its Pinocchio ``model`` and ``data``;
+    the methods are pure functions of their arguments (the ``data`` is scratch space).
+    World coordinates are documented in the module docstring; ``n`` is their number.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        name: str,
+        source: Path | None = None,
+        locked: Mapping[str, float] | None = None,
+        description: UrdfDescription | None = None,
+    ) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.name = name
+        self.source = source
+        self.locked: dict[str, float] = dict(locked or {})
+        self.description = description
+        coords = [Coordinate(nm, "linear", i, i) for i, nm in enumerate(BASE_COORDINATES)]
+        for j in range(_FIRST_BODY_JOINT + 1, model.njoints):
+            jm = model.joints[j]
+            if jm.nq == 1 and jm.nv == 1:
+                kind = "linear"
+            elif jm.nq == 2 and jm.nv == 1:
+                kind = "angle"
+            else:
+                raise UnsupportedJointError(
+                    f"joint {model.names[j]!r} ({jm.shortname()}, nq={jm.nq}, nv={jm.nv}) cannot "
+                    "be a world coordinate; lock it (lock=[...]) or remove it"
+                )
+            coords.append(Coordinate(model.names[j], kind, jm.idx_q, jm.idx_v))
+        self.coordinates: tuple[Coordinate, ...] = tuple(coords)
+        self.n = len(coords)
+        if model.nv != self.n:
+            raise UrdfStructureError(name, f"internal: nv={model.nv} but {self.n} coordinates")
+        self._lin_w = np.array([i for i, c in enumerate(coords) if c.kind == "linear"], dtype=int)
+        self._lin_q = np.array([c.idx_q for c in coords if c.kind == "linear"], dtype=int)
+        self._ang_w = np.array([i for i, c in enumerate(coords) if c.kind == "angle"], dtype=int)
+        self._ang_q = np.array([c.idx_q for c in coords if c.kind == "angle"], dtype=int)
+        self._zero = np.zeros(self.n)
+        self._nb = model.njoints - _FIRST_BODY_JOINT
+        self._cols = slice(10 * _FIRST_BODY_JOINT - 10, 10 * (model.njoints - 1))
+        self._check_inertia()
+
+    # ------------------------------------------------------------------ coordinates
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        """Names of the world coordinates q: ``x, y, theta`` then the free joints."""
+        return tuple(c.name for c in self.coordinates)
+
+    @property
+    def nq(self) -> int:
+        """Size of Pinocchio's configuration vector."""
+        return int(self.model.nq)
+
+    def to_pinocchio(self, q: Any, qdot: Any = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """World (q, q̇) → Pinocchio (q, v): angles of continuous joints become (cos, sin).
+
+        On the explicit PX→PY→RZ base Pinocchio's v equals q̇.
+        """
+        q = _checks.vector(q, self.n, "q")
+        q_pin = np.empty(self.model.nq)
+        q_pin[self._lin_q] = q[self._lin_w]
+        q_pin[self._ang_q] = np.cos(q[self._ang_w])
+        q_pin[self._ang_q + 1] = np.sin(q[self._ang_w])
+        v = None if qdot is None else _checks.vector(qdot, self.n, "qdot").copy()
+        return q_pin, v
+
+    def from_pinocchio(self, q_pin: Any, v: Any = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """Pinocchio (q, v) → world (q, q̇); continuous-joint angles come back in (−π, π]."""
+        q_pin = _checks.vector(q_pin, self.model.nq, "q (Pinocchio)")
+        q = np.empty(self.n)
+        q[self._lin_w] = q_pin[self._lin_q]
+        q[self._ang_w] = np.arctan2(q_pin[self._ang_q + 1], q_pin[self._ang_q])
+        qdot = None if v is None else _checks.vector(v, self.n, "v (Pinocchio)").copy()
+        return q, qdot
+
+    def to_planar(self, q: Any, qdot: Any = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """World (q, q̇) → the layout of a ``JointModelPlanar`` root (see :meth:`planar_model`).
+
+        q_planar = (x, y, cos θ, sin θ, rest of Pinocchio q); v_planar = (body-frame
+        linear velocity of the root frame, θ̇, joint rates).
+        """
+        q_pin, qd = self.to_pinocchio(q, qdot)
+        th = q_pin[2]
+        qp = np.concatenate([q_pin[:2], [np.cos(th), np.sin(th)], q_pin[3:]])
+        if qd is None:
+            return qp, None
+        c, s = np.cos(th), np.sin(th)
+        vp = qd.copy()
+        vp[0] = c * qd[0] + s * qd[1]
+        vp[1] = -s * qd[0] + c * qd[1]
+        return qp, vp
+
+    def from_planar(
+        self, q_planar: Any, v_planar: Any = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Inverse of :meth:`to_planar`; θ comes back in (−π, π]."""
+        qp = _checks.vector(q_planar, self.model.nq + 1, "q (planar root)")
+        th = float(np.arctan2(qp[3], qp[2]))
+        q_pin = np.concatenate([qp[:2], [th], qp[4:]])
+        q, _ = self.from_pinocchio(q_pin)
+        if v_planar is None:
+            return q, None
+        vp = _checks.vector(v_planar, self.n, "v (planar root)")
+        c, s = np.cos(th), np.sin(th)
+        qd = vp.copy()
+        qd[0] = c * vp[0] - s * vp[1]
+        qd[1] = s * vp[0] + c * vp[1]
+        return q, qd
+
+    def planar_model(self) -> pin.Model:
+        """The same robot as a Pinocchio model with a ``JointModelPlanar`` root."""
+        if self.source is None:
+            raise JointError("planar_model() needs a model loaded from a URDF file")
+        full = pin.buildModelFromUrdf(str(self.source), pin.JointModelPlanar())
+        return _reduce(full, self.locked, str(self.source))
+
+    # ------------------------------------------------------------------ dynamics
+    def D(self, q: Any) -> np.ndarray:
+        """Inertia matrix D(q) of eq. (1), n×n, symmetric positive definite."""
+        q_pin, _ = self.to_pinocchio(q)
+        M = pin.crba(self.model, self.data, q_pin)
+        return np.array(0.5 * (M + M.T))
+
+    def C(self, q: Any, qdot: Any) -> np.ndarray:
+        """Christoffel Coriolis matrix C(q, q̇) of eq. (1), n×n (Property 2)."""
+        q_pin, v = self.to_pinocchio(q, qdot)
+        return np.array(pin.computeCoriolisMatrix(self.model, self.data, q_pin, v))
+
+    def G(self, q: Any) -> np.ndarray:
+        """Gravity vector G(q) of eq. (1), n."""
+        q_pin, _ = self.to_pinocchio(q)
+        return np.array(pin.computeGeneralizedGravity(self.model, self.data, q_pin))
+
+    def nle(self, q: Any, qdot: Any) -> np.ndarray:
+        """C(q, q̇) q̇ + G(q) = rnea(q, q̇, 0)."""
+        q_pin, v = self.to_pinocchio(q, qdot)
+        return np.array(pin.nonLinearEffects(self.model, self.data, q_pin, v))
+
+    def rnea(self, q: Any, qdot: Any, qddot: Any) -> np.ndarray:
+        """Inverse dynamics D q̈ + C q̇ + G."""
+        q_pin, v = self.to_pinocchio(q, qdot)
+        a = _checks.vector(qddot, self.n, "qddot")
+        return np.array(pin.rnea(self.model, self.data, q_pin, v, a))
+
+    def Phi(self, q: Any, qdot: Any, v_r: Any, a_r: Any) -> np.ndarray:
+        """Slotine–Li regressor Φ(q, q̇, v_r, a_r) of eq. (3), n × (10·bodies).
+
+        Φ β = D(q) a_r + C(q, q̇) v_r + G(q) for any v_r, a_r (Property 1).
+        """
+        q_pin, v = self.to_pinocchio(q, qdot)
+        vr = _checks.vector(v_r, self.n, "v_r")
+        ar = _checks.vector(a_r, self.n, "a_r")
+        return self._phi(q_pin, v, vr, ar)  # type: ignore[arg-type]
+
+    def _phi(self, q_pin: np.ndarray, v: np.ndarray, vr: np.ndarray, ar: np.ndarray) -> np.ndarray:
+        m, d, z, cols = self.model, self.data, self._zero, self._cols
+        Y = pin.computeJointTorqueRegressor
+        out = np.array(Y(m, d, q_pin, z, ar)[:, cols])
+        quad = np.array(Y(m, d, q_pin, v + vr, z)[:, cols])
+        quad -= Y(m, d, q_pin, v, z)[:, cols]
+        quad -= Y(m, d, q_pin, vr, z)[:, cols]
+        quad += Y(m, d, q_pin, z, z)[:, cols]
+        out += 0.5 * quad
+        return out
+
+    # ------------------------------------------------------------------ parameters
+    @property
+    def beta(self) -> np.ndarray:
+        """Inertial parameter vector β of eq. (3) (see the module docstring for layout)."""
+        return np.concatenate(
+            [
+                np.asarray(self.model.inertias[j].toDynamicParameters()).ravel()
+                for j in range(_FIRST_BODY_JOINT, self.model.njoints)
+            ]
+        )
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """One name per moving body: the base (URDF root link), then the free joints."""
+        root = self.description.root if self.description else "base"
+        return (root, *self.coordinate_names[3:])
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """``"<body>.<parameter>"`` for each entry of β."""
+        return tuple(f"{b}.{p}" for b in self.body_names for p in PARAMETER_NAMES)
+
+    def with_parameters(self, beta: Any) -> PlanarBaseModel:
+        """A copy of this model whose bodies have the inertial parameters ``beta``.
+
+        This is how a plant that differs from the controller's model is made.
+        """
+        beta = _checks.vector(beta, 10 * self._nb, "beta")
+        model = self.model.copy()
+        for k, j in enumerate(range(_FIRST_BODY_JOINT, model.njoints)):
+            model.inertias[j] = pin.Inertia.FromDynamicParameters(beta[10 * k : 10 * k + 10])
+        return PlanarBaseModel(
+            model,
+            name=self.name,
+            source=self.source,
+            locked=self.locked,
+            description=self.description,
+        )
+
+    def _check_inertia(self) -> None:
+        D = self.D(np.zeros(self.n))
+        eig = np.linalg.eigvalsh(D)
+        if eig[0] <= 1e-12 * max(1.0, eig[-1]):
+            weak = self.coordinate_names[int(np.argmin(np.abs(np.diag(D))))]
+            raise UrdfStructureError(
+                self.name,
+                f"D(q) is singular (smallest eigenvalue {eig[0]:.3g}; weakest coordinate "
+                f"{weak!r}): every coordinate needs mass or inertia",
+            )
+
+
+def load(
+    robot: str | Path,
+    *,
+    lock: Mapping[str, float] | Sequence[str] | None = None,
+    keep: Sequence[str] | None = None,
+    base_only: bool = False,
+) -> PlanarBaseModel:
+    """Load a URDF onto a planar (x, y, θ) base.
+
+    Parameters
+    ----------
+    robot
+        A URDF path, a bundled robot name (``"trolley"``, ``"diffdrive"``) or an
+        example-robot-data name (``"tiago"``).
+    lock
+        Joints to lock, with their values (rad or m) as a mapping, or names (locked at
+        zero).  A locked joint's bodies become part of its parent body (mass folded in).
+    keep
+        If given, lock every moving joint *not* named here (values from ``lock`` if
+        given there, else zero).
+    base_only
+        Lock every moving joint that is not a detected driven wheel
+        (:meth:`nhmf.urdf.UrdfDescription.wheels`).
+
+    Raises
+    ------
+    RobotFileNotFoundError, UrdfError
+        Missing, malformed or non-physical URDF.
+    UnknownJointError
+        A name in ``lock`` or ``keep`` that the URDF does not have.
+    UnsupportedJointError
+        A free joint that is neither 1-DoF nor continuous (lock it).
+    """
+    path = resolve(robot)
+    desc = read_urdf(path)
+    moving = [j.name for j in desc.moving_joints()]
+    values = _lock_values(lock, moving)
+    if base_only:
+        if keep is not None:
+            raise JointError("give either keep=... or base_only=True, not both")
+        keep = [w.joint for w in desc.wheels()]
+    if keep is not None:
+        for nm in keep:
+            if nm not in moving:
+                raise UnknownJointError(nm, moving)
+            if nm in values:
+                raise JointError(f"joint {nm!r} is both kept and locked")
+        for nm in moving:
+            if nm not in keep:
+                values.setdefault(nm, 0.0)
+    try:
+        full = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:  # pragma: no cover - read_urdf catches most
+        raise UrdfError(str(path), f"Pinocchio could not parse it: {exc}") from exc
+    reduced = _reduce(full, values, str(path))
+    base = pin.Model()
+    parent = 0
+    for nm, jm in zip(
+        BASE_COORDINATES, (pin.JointModelPX(), pin.JointModelPY(), pin.JointModelRZ()), strict=True
+    ):
+        parent = base.addJoint(parent, jm, pin.SE3.Identity(), f"base_{nm}")
+        base.appendBodyToJoint(parent, pin.Inertia.Zero(), pin.SE3.Identity())
+    frame = base.addFrame(
+        pin.Frame("planar_base", parent, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME)
+    )
+    model = pin.appendModel(base, reduced, frame, pin.SE3.Identity())
+    model.name = desc.name
+    return PlanarBaseModel(model, name=desc.name, source=path, locked=values, description=desc)
+
+
+def _lock_values(
+    lock: Mapping[str, float] | Sequence[str] | None, moving: list[str]
+) -> dict[str, float]:
+    if lock is None:
+        return {}
+    if isinstance(lock, str):
+        raise JointError(
+            f"lock must be a list of joint names or a mapping, got the string {lock!r}"
+        )
+    items = lock.items() if isinstance(lock, Mapping) else ((nm, 0.0) for nm in lock)
+    out: dict[str, float] = {}
+    for nm, val in items:
+        if nm not in moving:
+            raise UnknownJointError(nm, moving)
+        out[nm] = float(_checks.vector([val], 1, f"lock value of {nm!r}")[0])
+    return out
+
+
+def _reduce(full: pin.Model, values: Mapping[str, float], src: str) -> pin.Model:
+    if not values:
+        return full
+    ref = pin.neutral(full)
+    ids = []
+    for nm, val in values.items():
+        jid = full.getJointId(nm)
+        if jid >= full.njoints:
+            raise UnknownJointError(nm, list(full.names)[1:])
+        jm = full.joints[jid]
+        if jm.nq == 1:
+            ref[jm.idx_q] = val
+        elif jm.nq == 2 and jm.nv == 1:
+            ref[jm.idx_q : jm.idx_q + 2] = (np.cos(val), np.sin(val))
+        elif val != 0.0:
+            raise JointError(
+                f"joint {nm!r} ({jm.shortname()}) can only be locked at its neutral value"
+            )
+        ids.append(jid)
+    return pin.buildReducedModel(full, sorted(ids), ref)

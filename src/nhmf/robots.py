@@ -1,0 +1,77 @@
+"""Finding robot descriptions: bundled URDFs, example-robot-data, or a path.
+
+``resolve("trolley")`` returns the bundled ``robots/trolley.urdf``; ``resolve("tiago")``
+finds the URDF installed by the ``example-robot-data`` package (it ships data only, under
+``<site-packages>/cmeel.prefix/share/example-robot-data/robots``); anything else is taken
+as a path.
+"""
+
+from __future__ import annotations
+
+import sys
+import sysconfig
+from pathlib import Path
+
+from .errors import RobotFileNotFoundError
+
+#: example-robot-data robots known by name: name -> path below its ``robots/`` folder.
+EXAMPLE_ROBOT_DATA = {
+    "tiago": "tiago_description/robots/tiago.urdf",
+    "tiago_no_hand": "tiago_description/robots/tiago_no_hand.urdf",
+}
+
+
+def bundled_dir() -> Path:
+    """The folder holding the URDFs shipped with nhmf (``robots/`` of the source tree)."""
+    here = Path(__file__).resolve().parent
+    for cand in (here / "_robots", here.parents[1] / "robots"):
+        if cand.is_dir():
+            return cand
+    raise RobotFileNotFoundError(str(here / "_robots"), "nhmf's bundled robots/ folder is missing")
+
+
+def bundled() -> dict[str, Path]:
+    """Bundled robots by name (file stem)."""
+    return {p.stem: p for p in sorted(bundled_dir().glob("*.urdf"))}
+
+
+def example_robot_data_share() -> Path:
+    """``.../cmeel.prefix/share``: the package directory for ``package://example-robot-data``."""
+    cands = []
+    for key in ("purelib", "platlib"):
+        cands.append(Path(sysconfig.get_paths()[key]) / "cmeel.prefix" / "share")
+    cands += [Path(p) / "cmeel.prefix" / "share" for p in sys.path if p]
+    for c in cands:
+        if (c / "example-robot-data" / "robots").is_dir():
+            return c
+    raise RobotFileNotFoundError(
+        "example-robot-data", "install it with: pip install example-robot-data"
+    )
+
+
+def resolve(robot: str | Path) -> Path:
+    """Turn a robot name or a URDF path into an existing URDF path."""
+    text = str(robot)
+    p = Path(text).expanduser()
+    if p.is_file():
+        return p
+    if text in bundled():
+        return bundled()[text]
+    if text in EXAMPLE_ROBOT_DATA:
+        path = (
+            example_robot_data_share() / "example-robot-data" / "robots" / EXAMPLE_ROBOT_DATA[text]
+        )
+        if path.is_file():
+            return path
+    names = sorted(set(bundled()) | set(EXAMPLE_ROBOT_DATA))
+    raise RobotFileNotFoundError(text, f"not a file; known robot names: {', '.join(names)}")
+
+
+def package_dirs(extra: list[str] | None = None) -> list[str]:
+    """Package directories for ``package://`` URIs: ``extra`` then example-robot-data's."""
+    dirs = list(extra or [])
+    try:
+        dirs.append(str(example_robot_data_share()))
+    except RobotFileNotFoundError:
+        pass
+    return dirs
