@@ -60,3 +60,43 @@ def test_help_is_fast_and_light():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout
     assert out.strip() == "[]"
+
+
+def test_paper_writes_figures_and_json(tmp_path, capsys):
+    import json
+
+    assert main(["paper", "--t-end", "1", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "max|q - q_d|" in out and "lambda ->" in out and "generalized" in out
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["fig3_errors.png", "fig4_force_error.png", "fig5_path.png", "paper.json"]
+    data = json.loads((tmp_path / "paper.json").read_text())
+    assert data["meta"]["integrator"] == "semi-implicit" and data["meta"]["dt"] == 1e-3
+    assert "summary" in data["meta"]
+
+
+def test_paper_wheels_says_lambda_cannot_track(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "paper",
+                "--actuation",
+                "wheels",
+                "--t-end",
+                "0.5",
+                "--no-figures",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    cap = capsys.readouterr()
+    assert "CANNOT track lambda_d" in cap.out
+    assert "warning:" in cap.err and "cannot track" in cap.err
+    assert [p.name for p in tmp_path.iterdir()] == ["paper.json"]
+
+
+def test_paper_bad_option_is_a_clean_error(tmp_path, capsys):
+    assert main(["paper", "--dt", "-1", "--out", str(tmp_path)]) == 2
+    assert "dt must be > 0" in capsys.readouterr().err

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 
 def _lock_arg(text: str) -> tuple[str, float]:
@@ -28,6 +28,51 @@ def _cmd_info(args: argparse.Namespace) -> int:
         base_only=args.base_only,
     )
     print(describe(model))
+    return 0
+
+
+def _progress_printer() -> Callable[[float], None] | None:
+    if not sys.stderr.isatty():
+        return None
+
+    def show(frac: float) -> None:
+        bar = "#" * int(30 * frac)
+        end = "\n" if frac >= 1.0 else ""
+        print(
+            f"\r  simulating [{bar:<30}] {100 * frac:5.1f}%", end=end, file=sys.stderr, flush=True
+        )
+
+    return show
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    import warnings
+    from pathlib import Path
+
+    from . import paper
+
+    out = Path(args.out)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = paper.simulate(
+            actuation=args.actuation,
+            integrator=args.integrator,
+            dt=args.dt,
+            t_end=args.t_end,
+            force_feedback=args.force_feedback,
+            sensor_bandwidth=args.sensor_bandwidth,
+            progress=_progress_printer(),
+        )
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    print(paper.format_summary(results))
+    results.meta["summary"] = paper.summary(results)
+    written = [results.write_json(out / "paper.json")]
+    if not args.no_figures:
+        from .plots import write_figures
+
+        written += write_figures(results, out)
+    print("wrote: " + ", ".join(str(p) for p in written))
     return 0
 
 
@@ -64,6 +109,39 @@ def build_parser() -> argparse.ArgumentParser:
         help="lock every moving joint that is not a detected wheel",
     )
     info.set_defaults(func=_cmd_info)
+
+    pap = sub.add_parser("paper", help="run the paper's Sec. IV experiment (Figs. 3-5)")
+    pap.add_argument(
+        "--actuation",
+        choices=["generalized", "wheels"],
+        default="generalized",
+        help="generalized: apply B2*tau of (15) as an n-vector (the proof's "
+        "assumption); wheels: wheel torques through B (default: %(default)s)",
+    )
+    pap.add_argument(
+        "--integrator",
+        choices=["semi-implicit", "rk4"],
+        default="semi-implicit",
+        help="time stepping (default: %(default)s)",
+    )
+    pap.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: %(default)s)")
+    pap.add_argument("--t-end", type=float, default=20.0, help="horizon [s] (default: %(default)s)")
+    pap.add_argument(
+        "--force-feedback",
+        choices=["exact", "sensor"],
+        default="exact",
+        help="exact: solve the lambda loop each step; sensor: first-order force "
+        "sensor (default: %(default)s)",
+    )
+    pap.add_argument(
+        "--sensor-bandwidth",
+        type=float,
+        default=100.0,
+        help="force-sensor bandwidth [rad/s] (default: %(default)s)",
+    )
+    pap.add_argument("--out", default="results", help="output folder (default: %(default)s)")
+    pap.add_argument("--no-figures", action="store_true", help="write paper.json only")
+    pap.set_defaults(func=_cmd_paper)
     return parser
 
 

@@ -1,0 +1,102 @@
+r"""The chained form (9) for p = 2: y = Ψ(q), v = Ω₁(q) u.
+
+.. math::
+
+    \dot y_1 = u_1, \qquad \dot y_j = u_1 y_{j+1}\ (2 \le j \le n-1), \qquad \dot y_n = u_2 ,
+
+and R₂ = R Ω₁ maps the chained inputs u to q̇ = R₂ u (eq. (10)).
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from .errors import TrajectoryError
+
+
+class ChainedForm(abc.ABC):
+    """Ψ, Ψ⁻¹, Ω₁ and Ω̇₁ of a robot whose kinematics (7) convert to eq. (9)."""
+
+    n: int
+    #: Human-readable description of the chart on which Ψ is a diffeomorphism.
+    chart: str = "all of q-space"
+
+    @abc.abstractmethod
+    def psi(self, q: np.ndarray) -> np.ndarray:
+        """y = Ψ(q)."""
+
+    @abc.abstractmethod
+    def psi_inv(self, y: np.ndarray) -> np.ndarray:
+        """q = Ψ⁻¹(y)."""
+
+    @abc.abstractmethod
+    def omega1(self, q: np.ndarray) -> np.ndarray:
+        """Ω₁(q), 2×2 invertible: v = Ω₁ u."""
+
+    @abc.abstractmethod
+    def omega1_dot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """dΩ₁/dt along q̇."""
+
+    def check_chart(self, q: np.ndarray, *, t: float | None = None) -> None:  # noqa: B027
+        """Raise :class:`ChartError` if q is outside the chart (default: always inside)."""
+
+    @abc.abstractmethod
+    def desired_from_jet(self, jet: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Chained desired values from a configuration jet.
+
+        ``jet[k]`` is the k-th time derivative of q_d (k = 0…3).  Returns
+        ``(y_d, ud1, ud2)`` with ``ud1[i]`` = i-th derivative of u_d1 (i = 0…n−1) and
+        ``ud2 = (u_d2, u̇_d2)``, as far as the jet allows.
+        """
+
+
+class TrolleyChainedForm(ChainedForm):
+    r"""Eq. (36) of the paper (n = 3):
+
+    .. math::
+
+        y_1 = \theta,\quad y_2 = x\cos\theta + y\sin\theta,\quad
+        y_3 = -x\sin\theta + y\cos\theta,\quad u_1 = v_2,\quad u_2 = v_1 - y_2 v_2 ,
+
+    so Ω₁ = [[y₂, 1], [1, 0]] (det = −1: a global diffeomorphism, θ unwrapped).
+    """
+
+    n = 3
+
+    def psi(self, q: np.ndarray) -> np.ndarray:
+        x, y, th = q
+        c, s = np.cos(th), np.sin(th)
+        return np.array([th, x * c + y * s, -x * s + y * c])
+
+    def psi_inv(self, y: np.ndarray) -> np.ndarray:
+        th, a, b = y
+        c, s = np.cos(th), np.sin(th)
+        return np.array([a * c - b * s, a * s + b * c, th])
+
+    def omega1(self, q: np.ndarray) -> np.ndarray:
+        y2 = q[0] * np.cos(q[2]) + q[1] * np.sin(q[2])
+        return np.array([[y2, 1.0], [1.0, 0.0]])
+
+    def omega1_dot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        x, y, th = q
+        c, s = np.cos(th), np.sin(th)
+        y2dot = qdot[0] * c + qdot[1] * s + (-x * s + y * c) * qdot[2]
+        return np.array([[y2dot, 0.0], [0.0, 0.0]])
+
+    def desired_from_jet(self, jet: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        jet = np.asarray(jet, dtype=float)
+        if jet.shape[0] < 4:
+            raise TrajectoryError(
+                f"the n = 3 law needs q_d and its first 3 derivatives, got {jet.shape[0] - 1}"
+            )
+        (x, y, th), (xd, yd, thd), (xdd, ydd, thdd), (_, _, thddd) = jet[:4]
+        c, s = np.cos(th), np.sin(th)
+        y2 = x * c + y * s
+        y3 = -x * s + y * c
+        # u_d2 = ẏ_3 and u̇_d2 = ÿ_3
+        y3d = -xd * s + yd * c - thd * y2
+        y2d = xd * c + yd * s + thd * y3
+        y3dd = -xdd * s + ydd * c - thd * (xd * c + yd * s) - thdd * y2 - thd * y2d
+        return np.array([th, y2, y3]), np.array([thd, thdd, thddd]), np.array([y3d, y3dd])

@@ -1,0 +1,283 @@
+r"""The robust motion/force tracking law of Oya, Su & Katoh (2003), eqs. (14)–(19), n = 3.
+
+With e = y − y_d, s = e − α (eq. (14)) and ũ = u − z, the law is
+
+.. math::
+
+    B_2\tau &= \Phi_1(y, \dot y, z, \dot z)\,\varphi - K_e R_2 \tilde u
+               - R_2 (R_2^T R_2)^{-1}\Lambda - J_2^T \lambda_c \qquad (15) \\
+    \varphi &= -\rho\, \frac{\Phi_1^T R_2 \tilde u}{\lVert \Phi_1^T R_2 \tilde u\rVert + \epsilon}
+               \qquad (16,\ \text{boundary layer of Remark 3}) \\
+    \lambda_c &= \lambda_d - K_\lambda (\lambda - \lambda_d),
+
+with the embedded control z (17), Λ (18) and η̇ (19).  For n = 3 (l = 1), after the
+errata of ``shared/notes/paper-notes.md`` (items 1–4: the inner sum of (20) runs to n − 1;
+the u_d1 factor on ∂α/∂e_i e_{i+1} in z; η̇ keeps −k₀η and the k₂ s₃ y₃ u_d1 term;
+z₂ has −k₂ e₂ u̇_d1):
+
+.. math::
+
+    s_1 = e_1,\quad s_2 = e_2,\quad s_3 = e_3 + k_2 e_2 u_{d1}, \\
+    z = \begin{bmatrix} u_{d1} + \eta \\
+        u_{d2} - s_2 u_{d1} - k_3 s_3 - k_2 u_{d1}^2 e_3 - k_2 e_2 \dot u_{d1} \end{bmatrix},\quad
+    \Lambda = \begin{bmatrix} k_1 s_1 + s_2 y_3 + k_2 s_3 y_3 u_{d1} \\ s_3 \end{bmatrix},\quad
+    \dot\eta = -k_0\eta - \Lambda_1 ,
+
+for which V₁ = ½(s₂² + s₃² + k₁s₁² + η²) obeys eq. (27) exactly:
+V̇₁ = −k₂u_d1²s₂² − k₃s₃² − k₀η² + ũᵀΛ.  K_e is n×n (erratum 5: a scalar means K_e I).
+
+Φ₁ is *not* hand-coded: Φ₁(y, ẏ, z, ż) = Φ(q, q̇, R₂z, R₂ż + Ṙ₂z) from the model layer
+(Property 5 follows from Property 1 because C₂ = D Ṙ₂ + C R₂), optionally restricted to a
+parameter basis P (β = P β_P, Φ₁ → Φ₁ P) so that ρ bounds the parameters that matter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _checks
+from .chained import ChainedForm
+from .constraints import NonholonomicConstraints
+from .errors import SettingError, ShapeError
+from .model import PlanarBaseModel
+from .trajectory import Desired
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains of eqs. (15)–(19) (n = 3) and the boundary layer of Remark 3.
+
+    ``K_e``: scalar (K_e I) or n×n positive definite matrix; ``k0…k3`` > 0; ``rho`` ≥ 0 the
+    bound ‖β‖ ≤ ρ (units of β); ``K_lambda``: scalar or m×m, ≥ 0 (force feedback);
+    ``eps`` ≥ 0 the boundary-layer thickness (0: the discontinuous law (16)).
+    The defaults are the paper's Sec. IV values.
+    """
+
+    K_e: Any = 5.0
+    k0: float = 5.0
+    k1: float = 5.0
+    k2: float = 5.0
+    k3: float = 5.0
+    rho: float = 1.0
+    K_lambda: Any = 10.0
+    eps: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("k0", "k1", "k2", "k3"):
+            object.__setattr__(self, name, _checks.positive(getattr(self, name), name))
+        object.__setattr__(self, "rho", _checks.positive(self.rho, "rho", allow_zero=True))
+        object.__setattr__(self, "eps", _checks.positive(self.eps, "eps", allow_zero=True))
+        object.__setattr__(self, "K_e", _gain_matrix(self.K_e, "K_e", definite=True))
+        object.__setattr__(
+            self, "K_lambda", _gain_matrix(self.K_lambda, "K_lambda", definite=False)
+        )
+
+    def K_e_matrix(self, n: int) -> np.ndarray:
+        """K_e as an n×n matrix."""
+        return _as_matrix(self.K_e, n, "K_e")
+
+    def K_lambda_matrix(self, m: int) -> np.ndarray:
+        """K_λ as an m×m matrix."""
+        return _as_matrix(self.K_lambda, m, "K_lambda")
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-friendly copy."""
+
+        def conv(x: Any) -> Any:
+            return x.tolist() if isinstance(x, np.ndarray) else x
+
+        return {
+            k: conv(getattr(self, k))
+            for k in ("K_e", "k0", "k1", "k2", "k3", "rho", "K_lambda", "eps")
+        }
+
+
+def _gain_matrix(value: Any, name: str, *, definite: bool) -> float | np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return _checks.positive(float(arr), name, allow_zero=not definite)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
+        raise ShapeError(name, (arr.shape[0], arr.shape[0]) if arr.ndim else (1, 1), arr.shape)
+    if not np.all(np.isfinite(arr)):
+        raise SettingError(f"{name} must be finite, got {arr.tolist()}")
+    if not np.allclose(arr, arr.T):
+        raise SettingError(f"{name} must be symmetric, got {arr.tolist()}")
+    eig = np.linalg.eigvalsh(arr)
+    if eig[0] < 0 or (definite and eig[0] <= 0):
+        kind = "positive definite" if definite else "positive semi-definite"
+        raise SettingError(f"{name} must be {kind}; eigenvalues {eig.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _as_matrix(value: float | np.ndarray, size: int, name: str) -> np.ndarray:
+    if np.ndim(value) == 0:
+        return float(value) * np.eye(size)
+    arr = np.asarray(value)
+    if arr.shape != (size, size):
+        raise ShapeError(name, (size, size), arr.shape)
+    return arr
+
+
+@dataclass
+class Command:
+    """One controller tick.
+
+    The applied generalized force is F = ``F_motion`` − Jᵀ λ_c with
+    λ_c = λ_d − K_λ(λ − λ_d); the simulator closes that loop (λ is measured in the same
+    instant).  ``eta_dot`` is eq. (19); the rest are diagnostics.
+    """
+
+    F_motion: np.ndarray
+    eta_dot: float
+    y: np.ndarray
+    e: np.ndarray
+    s: np.ndarray
+    u: np.ndarray
+    z: np.ndarray
+    z_dot: np.ndarray
+    Lambda: np.ndarray
+    V1: float
+    R2: np.ndarray
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class RobustMotionForceController:
+    """Eqs. (15)–(19) for n = 3, p = 2 (see the module docstring).
+
+    Parameters
+    ----------
+    model
+        The controller's model: only its regressor Φ is used (the inertial parameters are
+        unknown to the robust law).
+    constraints, chained
+        J, R, B and Ψ, Ω₁ of the robot.
+    gains
+        :class:`Gains`.
+    basis
+        Optional β-basis P (len(β) × l): Φ₁ is replaced by Φ₁ P and ρ bounds ‖β_P‖.
+    """
+
+    def __init__(
+        self,
+        model: PlanarBaseModel,
+        constraints: NonholonomicConstraints,
+        chained: ChainedForm,
+        gains: Gains,
+        *,
+        basis: np.ndarray | None = None,
+    ) -> None:
+        if not isinstance(gains, Gains):
+            raise TypeError(f"gains must be a nhmf.controller.Gains, got {type(gains).__name__}")
+        if chained.n != 3:
+            raise SettingError(
+                f"this controller implements n = 3; the chained form has n = {chained.n}"
+            )
+        if constraints.p != 2:
+            raise SettingError(
+                f"the law needs p = 2 independent velocities, got p = {constraints.p}"
+            )
+        if model.n != constraints.n or chained.n != constraints.n:
+            raise ShapeError("model/constraints/chained n", (constraints.n,), (model.n, chained.n))
+        self.model = model
+        self.constraints = constraints
+        self.chained = chained
+        self.gains = gains
+        nb = model.beta.size
+        if basis is not None:
+            cols = np.shape(basis)[1] if np.ndim(basis) == 2 else 1
+            basis = _checks.matrix(basis, (nb, cols), "basis")
+        self.basis = basis
+        self.K_e = gains.K_e_matrix(constraints.n)
+        self.K_lambda = gains.K_lambda_matrix(constraints.m)
+
+    # ------------------------------------------------------------------ the law
+    def backstepping(
+        self, y: np.ndarray, u: np.ndarray, eta: float, des: Desired
+    ) -> dict[str, Any]:
+        """e, s, z, ż, Λ, η̇ and V₁ of eqs. (14), (17)–(19) for n = 3."""
+        g = self.gains
+        k0, k1, k2, k3 = g.k0, g.k1, g.k2, g.k3
+        ud1, ud1d, ud1dd = des.ud1[0], des.ud1[1], des.ud1[2]
+        ud2, ud2d = des.ud2[0], des.ud2[1]
+        e = y - des.y
+        s = np.array([e[0], e[1], e[2] + k2 * e[1] * ud1])
+        Lam = np.array([k1 * s[0] + s[1] * y[2] + k2 * s[2] * y[2] * ud1, s[2]])
+        eta_dot = -k0 * eta - Lam[0]
+        z = np.array(
+            [ud1 + eta, ud2 - s[1] * ud1 - k3 * s[2] - k2 * ud1**2 * e[2] - k2 * e[1] * ud1d]
+        )
+        # time derivatives along the chained dynamics (9) driven by the measured u
+        e_dot = np.array([u[0] - ud1, u[0] * y[2] - ud1 * des.y[2], u[1] - ud2])
+        s3_dot = e_dot[2] + k2 * (e_dot[1] * ud1 + e[1] * ud1d)
+        z_dot = np.array(
+            [
+                ud1d + eta_dot,
+                ud2d
+                - e_dot[1] * ud1
+                - s[1] * ud1d
+                - k3 * s3_dot
+                - k2 * (2 * ud1 * ud1d * e[2] + ud1**2 * e_dot[2])
+                - k2 * (e_dot[1] * ud1d + e[1] * ud1dd),
+            ]
+        )
+        V1 = 0.5 * (s[1] ** 2 + s[2] ** 2 + k1 * s[0] ** 2 + eta**2)
+        return {"e": e, "s": s, "z": z, "z_dot": z_dot, "Lambda": Lam, "eta_dot": eta_dot, "V1": V1}
+
+    def chained_state(self, q: np.ndarray, qdot: np.ndarray) -> dict[str, np.ndarray]:
+        """y, u, R₂ and Ṙ₂ at (q, q̇)."""
+        cons, ch = self.constraints, self.chained
+        R = cons.R(q)
+        Om = ch.omega1(q)
+        v = cons.velocities(q, qdot)
+        return {
+            "y": ch.psi(q),
+            "u": np.linalg.solve(Om, v),
+            "R2": R @ Om,
+            "R2_dot": cons.Rdot(q, qdot) @ Om + R @ ch.omega1_dot(q, qdot),
+        }
+
+    def regressor(
+        self,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        z: np.ndarray,
+        z_dot: np.ndarray,
+        R2: np.ndarray,
+        R2_dot: np.ndarray,
+    ) -> np.ndarray:
+        """Φ₁(y, ẏ, z, ż) = Φ(q, q̇, R₂z, R₂ż + Ṙ₂z) (times the basis P, if any)."""
+        Phi = self.model.Phi(q, qdot, R2 @ z, R2 @ z_dot + R2_dot @ z)
+        return Phi if self.basis is None else Phi @ self.basis
+
+    def tick(self, t: float, q: np.ndarray, qdot: np.ndarray, eta: float, des: Desired) -> Command:
+        """Evaluate the law at time ``t`` [s] and state (q, q̇, η)."""
+        self.chained.check_chart(q, t=t)
+        cs = self.chained_state(q, qdot)
+        y, u, R2 = cs["y"], cs["u"], cs["R2"]
+        b = self.backstepping(y, u, eta, des)
+        z, Lam = b["z"], b["Lambda"]
+        ut = u - z
+        Phi1 = self.regressor(q, qdot, z, b["z_dot"], R2, cs["R2_dot"])
+        w = Phi1.T @ (R2 @ ut)
+        nw = float(np.linalg.norm(w))
+        g = self.gains
+        phi = -g.rho * w / (nw + g.eps) if nw + g.eps > 0 else np.zeros_like(w)
+        F = Phi1 @ phi - self.K_e @ (R2 @ ut) - R2 @ np.linalg.solve(R2.T @ R2, Lam)
+        return Command(
+            F_motion=F,
+            eta_dot=float(b["eta_dot"]),
+            y=y,
+            e=b["e"],
+            s=b["s"],
+            u=u,
+            z=z,
+            z_dot=b["z_dot"],
+            Lambda=Lam,
+            V1=float(b["V1"]),
+            R2=R2,
+            extra={"phi": phi},
+        )

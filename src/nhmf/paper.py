@@ -1,0 +1,197 @@
+"""The experiment of Sec. IV: the trolley on a circle, λ_d = 10 (Figs. 3–5).
+
+``simulate()`` runs it with the paper's values (Gains defaults, q(0) = [3, 0, 0.5],
+q̇(0) = 0, η(0) = 0, 20 s, 1 kHz) and returns :class:`nhmf.simulate.Results`; the CLI
+``nhmf paper``, the tests and the benchmarks all call it.
+
+The controller's regressor is the model layer's Φ restricted to the paper's parameters
+β = [m, I_o] (β_full = P β with P selecting the base mass and I_zz: a documented
+re-parameterisation, see ``tests/test_model.py``), so ρ = 1 bounds ‖[m, I_o]‖ as in the
+paper.  The plant may use other (m, I_o): the uncertainty the paper is about.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _checks
+from .chained import TrolleyChainedForm
+from .constraints import TrolleyConstraints
+from .controller import Gains, RobustMotionForceController
+from .errors import SettingError
+from .model import PlanarBaseModel, load
+from .simulate import Actuation, ForceFeedback, Integrator, Results, SimOptions
+from .simulate import simulate as run_loop
+from .trajectory import trolley_circle
+
+#: indices of m and I_zz of the base body in β
+PAPER_PARAMETERS = (0, 9)
+#: q(0), q̇(0) of Sec. IV
+Q0 = (3.0, 0.0, 0.5)
+QDOT0 = (0.0, 0.0, 0.0)
+LAMBDA_D = 10.0
+
+
+@dataclass(frozen=True)
+class PaperSetup:
+    """Physical values of Sec. IV; ``plant_m``/``plant_I_o`` override the true plant."""
+
+    L: float = 1.0
+    P: float = 1.0
+    plant_m: float | None = None
+    plant_I_o: float | None = None
+
+    def __post_init__(self) -> None:
+        _checks.positive(self.L, "L")
+        _checks.positive(self.P, "P")
+        for name in ("plant_m", "plant_I_o"):
+            if getattr(self, name) is not None:
+                _checks.positive(getattr(self, name), name)
+
+
+def paper_basis(model: PlanarBaseModel) -> np.ndarray:
+    """P with β_full = P [m, I_o]: the columns of the base mass and I_zz."""
+    P = np.zeros((model.beta.size, 2))
+    P[PAPER_PARAMETERS[0], 0] = 1.0
+    P[PAPER_PARAMETERS[1], 1] = 1.0
+    return P
+
+
+def plant_model(model: PlanarBaseModel, *, m: float | None, I_o: float | None) -> PlanarBaseModel:
+    """The trolley with mass ``m`` [kg] and inertia ``I_o`` [kg m²] about Q (None: keep)."""
+    beta = model.beta.copy()
+    if m is not None:
+        beta[PAPER_PARAMETERS[0]] = _checks.positive(m, "m")
+    if I_o is not None:
+        beta[PAPER_PARAMETERS[1]] = _checks.positive(I_o, "I_o")
+    return model.with_parameters(beta)
+
+
+def build(setup: PaperSetup | None = None, *, gains: Gains | None = None) -> dict[str, Any]:
+    """Model, plant, constraints, chained form, controller and trajectory of Sec. IV."""
+    setup = setup or PaperSetup()
+    model = load("trolley")
+    cons = TrolleyConstraints(L=setup.L, P=setup.P)
+    chained = TrolleyChainedForm()
+    ctrl = RobustMotionForceController(
+        model, cons, chained, gains or Gains(), basis=paper_basis(model)
+    )
+    plant = plant_model(model, m=setup.plant_m, I_o=setup.plant_I_o)
+    return {
+        "model": model,
+        "plant": plant,
+        "constraints": cons,
+        "chained": chained,
+        "controller": ctrl,
+        "trajectory": trolley_circle(chained),
+    }
+
+
+def simulate(
+    *,
+    actuation: str = "generalized",
+    integrator: str = "semi-implicit",
+    dt: float = 1e-3,
+    t_end: float = 20.0,
+    force_feedback: str = "exact",
+    sensor_bandwidth: float = 100.0,
+    setup: PaperSetup | None = None,
+    gains: Gains | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Results:
+    """Run Sec. IV and return the results (see the module docstring)."""
+    opts = SimOptions(
+        t_end=t_end,
+        dt=dt,
+        integrator=_choice(Integrator, integrator, "integrator"),
+        actuation=_choice(Actuation, actuation, "actuation"),
+        force_feedback=_choice(ForceFeedback, force_feedback, "force_feedback"),
+        sensor_bandwidth=sensor_bandwidth,
+    )
+    parts = build(setup, gains=gains)
+    plant = parts["plant"]
+    meta = {
+        "robot": "trolley",
+        "controller": "robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = 3)",
+        "trajectory": "circle q_d = [2 cos t, 2 sin t, t]",
+        "plant_parameters": {"m": float(plant.beta[0]), "I_o": float(plant.beta[9])},
+        "coordinates": list(plant.coordinate_names),
+    }
+    return run_loop(
+        plant,
+        parts["controller"],
+        parts["trajectory"],
+        q0=Q0,
+        qdot0=QDOT0,
+        lambda_d=LAMBDA_D,
+        options=opts,
+        progress=progress,
+        meta=meta,
+    )
+
+
+def _choice(enum_type: Any, value: Any, name: str) -> Any:
+    try:
+        return enum_type(value)
+    except ValueError:
+        valid = ", ".join(e.value for e in enum_type)
+        raise SettingError(f"{name} must be one of {valid}; got {value!r}") from None
+
+
+#: times of the summary table [s]
+REPORT_TIMES = (1.0, 2.0, 5.0, 10.0, 20.0)
+
+
+def summary(results: Results) -> dict[str, Any]:
+    """Errors at REPORT_TIMES, the λ settle value and what the actuation reaches."""
+    times = [t for t in REPORT_TIMES if t <= results.t[-1] + 1e-9]
+    tail = results.t >= results.t[-1] - min(1.0, 0.1 * results.t[-1])
+    force_err = results.lambda_d[:, 0] - results.lambda_[:, 0]
+    return {
+        "errors": {f"{t:g}": results.error_at(t) for t in times},
+        "lambda_final": float(np.mean(results.lambda_[tail, 0])),
+        "force_error_final": float(np.mean(force_err[tail])),
+        "reachability": results.meta.get("reachability"),
+        "lambda_controllable": results.meta.get("lambda_controllable"),
+    }
+
+
+def format_summary(results: Results) -> str:
+    """The short text table that ``nhmf paper`` prints."""
+    s = summary(results)
+    meta = results.meta
+    lines = [
+        f"Sec. IV: trolley on the circle, actuation={meta['actuation']}, "
+        f"integrator={meta['integrator']}, dt={meta['dt']:g} s, t_end={meta['t_end']:g} s",
+        f"  {'t [s]':>6}  {'max|q - q_d|':>13}",
+    ]
+    for t, err in s["errors"].items():
+        lines.append(f"  {t:>6}  {err:>13.3e}")
+    K = np.asarray(meta["gains"]["K_lambda"])
+    lines.append(
+        f"  lambda -> {s['lambda_final']:.6g} N (lambda_d = {results.lambda_d[0, 0]:g}); "
+        f"lambda_d - lambda -> {s['force_error_final']:.6g} N"
+    )
+    reach = s["reachability"] or {}
+    if meta["actuation"] == "generalized":
+        lines.append(
+            f"  actuation: generalized forces (the proof's assumption) reach all {reach.get('m')} "
+            f"constraint direction(s); expected lambda_d - lambda = -lambda_free/(1 + K_lambda), "
+            f"K_lambda = {K.tolist()}"
+        )
+    elif not s["lambda_controllable"]:
+        lines.append(
+            f"  actuation: wheel torques reach {reach.get('reachable')} of {reach.get('m')} constraint "
+            f"direction(s) (rank J B = {reach.get('rank_J_B')}): lambda is fixed by the motion and "
+            "CANNOT track lambda_d"
+        )
+    else:
+        lines.append(
+            f"  actuation: wheel torques reach {reach.get('reachable')} of {reach.get('m')} directions"
+        )
+    lines.append(f"  wall time {meta['wall_time_s']:.2f} s")
+    return "\n".join(lines)

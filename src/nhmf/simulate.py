@@ -1,0 +1,420 @@
+r"""The constrained closed loop: plant (1)–(2), a controller, and the constraint force λ.
+
+The plant is integrated in reduced coordinates (q, v), q̇ = R(q) v, so J q̇ = 0 holds to
+round-off by construction.  Each evaluation solves
+
+.. math::
+
+    R^T D R\,\dot v = R^T (F - C\dot q - G - D\dot R v), \qquad
+    J^T\lambda = D\ddot q + C\dot q + G - F ,
+
+with the plant's own D, C, G (which may differ from the controller's model).
+
+Force feedback: λ_c = λ_d − K_λ(λ − λ_d) uses the λ of the same instant, which depends on
+the applied force.  ``ForceFeedback.EXACT`` solves that affine loop exactly each
+evaluation, giving λ = λ_d + (I + K_λ)⁻¹ λ_free (λ_free: the force the motion part alone
+needs).  ``ForceFeedback.SENSOR`` feeds back a force sensor with first-order bandwidth ω
+[rad/s], λ̇_f = ω(λ − λ_f); with explicit steps of h it is stable only if
+h ω (1 + K_λ) < 2.  (Feeding back a one-step-old λ with K_λ = 10 diverges.)
+
+Actuation: ``GENERALIZED`` applies the n-vector F = B₂τ of (15) as is (what the paper's
+proof assumes); ``WHEELS`` applies F = B τ with Rᵀ B τ = Rᵀ F exactly (the motion rows)
+and the constraint part in least squares; the rank of J B on the remaining freedom says
+which constraint directions the actuators reach (for the trolley: none).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _checks
+from .constraints import force_reachability
+from .controller import RobustMotionForceController
+from .errors import (
+    AssumptionWarning,
+    ForceNotControllableWarning,
+    SettingError,
+    SimulationDivergedError,
+)
+from .model import PlanarBaseModel
+from .trajectory import Trajectory
+
+
+class Integrator(str, enum.Enum):
+    """Time stepping of the closed loop."""
+
+    SEMI_IMPLICIT = "semi-implicit"
+    """Symplectic Euler: v⁺ = v + h v̇, q⁺ = q + h R(q) v⁺ (first order in h)."""
+    RK4 = "rk4"
+    """Classical fourth-order Runge–Kutta on (q, v, η), for accuracy studies."""
+
+
+class Actuation(str, enum.Enum):
+    """How the controller's generalized force reaches the plant."""
+
+    GENERALIZED = "generalized"
+    WHEELS = "wheels"
+
+
+class ForceFeedback(str, enum.Enum):
+    """How the measured λ enters λ_c."""
+
+    EXACT = "exact"
+    SENSOR = "sensor"
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Options of :func:`simulate` (all keyword-only, validated)."""
+
+    t_end: float = 20.0
+    dt: float = 1e-3
+    integrator: Integrator = Integrator.SEMI_IMPLICIT
+    actuation: Actuation = Actuation.GENERALIZED
+    force_feedback: ForceFeedback = ForceFeedback.EXACT
+    sensor_bandwidth: float = 100.0
+    """ω [rad/s] of the force sensor (``ForceFeedback.SENSOR`` only)."""
+    a1_threshold: float = 1e-3
+    """Warn (Assumption A1) when |u_d1| falls below this."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t_end", _checks.positive(self.t_end, "t_end"))
+        object.__setattr__(self, "dt", _checks.positive(self.dt, "dt"))
+        if self.dt > self.t_end:
+            raise SettingError(f"dt = {self.dt} must not exceed t_end = {self.t_end}")
+        for name, enum_type in (
+            ("integrator", Integrator),
+            ("actuation", Actuation),
+            ("force_feedback", ForceFeedback),
+        ):
+            value = getattr(self, name)
+            try:
+                object.__setattr__(self, name, enum_type(value))
+            except ValueError:
+                valid = ", ".join(e.value for e in enum_type)
+                raise SettingError(f"{name} must be one of {valid}; got {value!r}") from None
+        object.__setattr__(
+            self, "sensor_bandwidth", _checks.positive(self.sensor_bandwidth, "sensor_bandwidth")
+        )
+        object.__setattr__(
+            self,
+            "a1_threshold",
+            _checks.positive(self.a1_threshold, "a1_threshold", allow_zero=True),
+        )
+
+
+@dataclass
+class Results:
+    """Arrays of a closed-loop run (rows: time samples), and ``meta`` describing it.
+
+    ``q``, ``q_d``, ``qdot`` (N×n, world frame), ``y``, ``y_d`` (N×n chained), ``u``,
+    ``u_d``, ``z`` (N×2), ``eta`` (N), ``tau`` (N×n generalized force, or N×r wheel
+    torques), ``lambda_``, ``lambda_d`` (N×m), ``V`` and ``V1`` (N, Lyapunov (24), (25)).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    q_d: np.ndarray
+    qdot: np.ndarray
+    y: np.ndarray
+    y_d: np.ndarray
+    u: np.ndarray
+    u_d: np.ndarray
+    z: np.ndarray
+    eta: np.ndarray
+    tau: np.ndarray
+    lambda_: np.ndarray
+    lambda_d: np.ndarray
+    V: np.ndarray
+    V1: np.ndarray
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def index_at(self, t: float) -> int:
+        """Index of the sample nearest to time ``t``."""
+        return int(np.argmin(np.abs(self.t - t)))
+
+    def error_at(self, t: float) -> float:
+        """‖q − q_d‖∞ at the sample nearest to ``t``."""
+        k = self.index_at(t)
+        return float(np.max(np.abs(self.q[k] - self.q_d[k])))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (the ``run.json`` / ``paper.json`` schema)."""
+        out: dict[str, Any] = {}
+        for name in ("t", "q", "q_d", "qdot", "y", "y_d", "u", "u_d", "z", "eta", "tau", "V", "V1"):
+            out[name] = getattr(self, name).tolist()
+        out["lambda"] = self.lambda_.tolist()
+        out["lambda_d"] = self.lambda_d.tolist()
+        out["meta"] = self.meta
+        return out
+
+    def write_json(self, path: str | Path) -> Path:
+        """Write :meth:`to_dict` as JSON to ``path``."""
+        import json
+
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        tmp = p.with_suffix(p.suffix + ".tmp")
+        tmp.write_text(json.dumps(self.to_dict()))
+        tmp.replace(p)
+        return p
+
+
+def simulate(
+    plant: PlanarBaseModel,
+    controller: RobustMotionForceController,
+    trajectory: Trajectory,
+    *,
+    q0: Any,
+    qdot0: Any = None,
+    eta0: float = 0.0,
+    lambda_d: Any = 0.0,
+    options: SimOptions | None = None,
+    progress: Callable[[float], None] | None = None,
+    meta: dict[str, Any] | None = None,
+) -> Results:
+    """Run the closed loop from (q0, q̇0, η0) and return :class:`Results`.
+
+    ``plant`` supplies the true D, C, G; ``controller`` its own model and constraints
+    (the constraints are the plant's too: the kinematics are known, Remark 2).
+    ``lambda_d`` is a constant desired constraint force (m-vector or scalar) [N].
+    ``progress``, if given, is called with the fraction done (0…1) now and then.
+
+    Raises :class:`SimulationDivergedError` (with the time and the last finite state) if
+    the state stops being finite; never returns NaNs.
+    """
+    opts = options or SimOptions()
+    cons = controller.constraints
+    n, m, p = cons.n, cons.m, cons.p
+    if plant.n != n:
+        raise SettingError(f"plant has n = {plant.n} coordinates, the controller n = {n}")
+    q = _checks.vector(q0, n, "q0")
+    qd0 = np.zeros(n) if qdot0 is None else _checks.vector(qdot0, n, "qdot0")
+    v = cons.check_feasible(q, qd0, t=0.0)
+    eta = float(_checks.vector([eta0], 1, "eta0")[0])
+    lam_d = _checks.vector(np.broadcast_to(np.asarray(lambda_d, float), (m,)), m, "lambda_d")
+    K = controller.K_lambda
+    IK = np.eye(m) + K
+    wheels = opts.actuation is Actuation.WHEELS
+    sensor = opts.force_feedback is ForceFeedback.SENSOR
+    omega = opts.sensor_bandwidth
+
+    reach = force_reachability(cons.J(q), cons.R(q), cons.B(q))
+    if wheels and reach["motion_rank"] < p:
+        raise SettingError(
+            f"the wheels cannot produce every feasible motion: rank(Rᵀ B) = {reach['motion_rank']} < p = {p}"
+        )
+    controllable = (not wheels) or reach["reachable"] == m
+    if not controllable:
+        warnings.warn(
+            f"with wheel actuation the torques reach {reach['reachable']} of the {m} constraint "
+            f"direction(s) (rank J B = {reach['rank_J_B']}): λ is fixed by the motion and "
+            "cannot track λ_d",
+            ForceNotControllableWarning,
+            stacklevel=2,
+        )
+    _check_trajectory(trajectory, cons, opts)
+
+    def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, lam_f: np.ndarray):
+        R = cons.R(q)
+        qdot = R @ v
+        des = trajectory.at(t)
+        cmd = controller.tick(t, q, qdot, eta, des)
+        D = plant.D(q)
+        h = plant.nle(q, qdot)
+        J = cons.J(q)
+        Rd = cons.Rdot(q, qdot)
+        Fm = cmd.F_motion
+        bias = h + D @ (Rd @ v)
+        vdot = np.linalg.solve(R.T @ D @ R, R.T @ (Fm - bias))
+        qddot = R @ vdot + Rd @ v
+        JJt = J @ J.T
+        lam_free = np.linalg.solve(JJt, J @ (D @ qddot + h - Fm))
+        if wheels:
+            B = cons.B(q)
+            S = np.linalg.solve(JJt, J)
+            if sensor:
+                target = S @ Fm - (IK @ lam_d - K @ lam_f)
+            else:
+                target = S @ Fm - lam_d + np.linalg.solve(IK, K @ lam_free)
+            tau = _wheel_torques(R.T @ B, R.T @ Fm, S @ B, target)
+            F = B @ tau
+            out_tau = tau
+        else:
+            if sensor:
+                lam_c = IK @ lam_d - K @ lam_f
+            else:
+                lam = lam_d + np.linalg.solve(IK, lam_free)
+                lam_c = IK @ lam_d - K @ lam
+            F = Fm - J.T @ lam_c
+            out_tau = F
+        lam = np.linalg.solve(JJt, J @ (D @ qddot + h - F))
+        lam_f_dot = omega * (lam - lam_f) if sensor else np.zeros(m)
+        ut = cmd.u - cmd.z
+        V = cmd.V1 + 0.5 * ut @ (cmd.R2.T @ D @ cmd.R2) @ ut
+        rec = (
+            q,
+            des.q if des.q is not None else np.full(n, np.nan),
+            qdot,
+            cmd.y,
+            des.y,
+            cmd.u,
+            np.array([des.ud1[0], des.ud2[0]]),
+            cmd.z,
+            eta,
+            out_tau,
+            lam,
+            V,
+            cmd.V1,
+        )
+        return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
+
+    dt = opts.dt
+    steps = math.ceil(opts.t_end / dt - 1e-9)
+    records: list[tuple] = []
+    lam_f = lam_d.copy()
+    t = 0.0
+    next_report = 0.0
+    wall = time.perf_counter()
+    for k in range(steps + 1):
+        t = k * dt
+        qdot, vdot, eta_dot, lam_f_dot, rec = evaluate(t, q, v, eta, lam_f)
+        records.append(rec)
+        if k == steps:
+            break
+        if opts.integrator is Integrator.SEMI_IMPLICIT:
+            v_new = v + dt * vdot
+            q_new = q + dt * (cons.R(q) @ v_new)
+            eta_new = eta + dt * eta_dot
+            lam_f_new = lam_f + dt * lam_f_dot
+        else:
+            k1 = (qdot, vdot, eta_dot, lam_f_dot)
+
+            k2 = _rk_stage(evaluate, 0.5, dt, t, q, v, eta, lam_f, k1)
+            k3 = _rk_stage(evaluate, 0.5, dt, t, q, v, eta, lam_f, k2)
+            k4 = _rk_stage(evaluate, 1.0, dt, t, q, v, eta, lam_f, k3)
+            inc = [(a + 2 * b + 2 * c + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4, strict=True)]
+            q_new = q + dt * inc[0]
+            v_new = v + dt * inc[1]
+            eta_new = eta + dt * float(inc[2])
+            lam_f_new = lam_f + dt * inc[3]
+        bad = [
+            name
+            for name, x in (
+                ("q", q_new),
+                ("v", v_new),
+                ("eta", eta_new),
+                ("force-sensor state", lam_f_new),
+                ("tau", rec[9]),
+                ("lambda", rec[10]),
+            )
+            if not np.all(np.isfinite(x))
+        ]
+        if bad:
+            raise SimulationDivergedError(
+                t + dt,
+                {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta, "lambda": rec[10].tolist()},
+                f"non-finite {', '.join(bad)}",
+            )
+        q, v, eta, lam_f = q_new, v_new, eta_new, lam_f_new
+        if progress is not None and t >= next_report:
+            progress(t / opts.t_end)
+            next_report += opts.t_end / 50
+    if progress is not None:
+        progress(1.0)
+    cols = list(zip(*records, strict=True))
+    arr = [np.array(c, dtype=float) for c in cols]
+    info = {
+        "actuation": opts.actuation.value,
+        "integrator": opts.integrator.value,
+        "force_feedback": opts.force_feedback.value,
+        "dt": dt,
+        "t_end": opts.t_end,
+        "gains": controller.gains.as_dict(),
+        "reachability": reach,
+        "lambda_controllable": controllable,
+        "wall_time_s": time.perf_counter() - wall,
+        **(meta or {}),
+    }
+    if sensor:
+        info["sensor_bandwidth"] = omega
+    return Results(
+        t=np.arange(len(records)) * dt,
+        q=arr[0],
+        q_d=arr[1],
+        qdot=arr[2],
+        y=arr[3],
+        y_d=arr[4],
+        u=arr[5],
+        u_d=arr[6],
+        z=arr[7],
+        eta=arr[8],
+        tau=arr[9],
+        lambda_=arr[10],
+        lambda_d=np.tile(lam_d, (len(records), 1)),
+        V=arr[11],
+        V1=arr[12],
+        meta=info,
+    )
+
+
+def _rk_stage(
+    evaluate: Callable[..., tuple],
+    c: float,
+    dt: float,
+    t: float,
+    q: np.ndarray,
+    v: np.ndarray,
+    eta: float,
+    lam_f: np.ndarray,
+    k: tuple,
+) -> tuple:
+    """One Runge–Kutta stage: the derivatives at the state advanced by c·dt·k."""
+    out = evaluate(
+        t + c * dt, q + c * dt * k[0], v + c * dt * k[1], eta + c * dt * k[2], lam_f + c * dt * k[3]
+    )
+    return out[:4]
+
+
+def _wheel_torques(A: np.ndarray, b: np.ndarray, SB: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """τ with A τ = b exactly and ‖SB τ − target‖ least, via A's null space."""
+    tau_p, *_ = np.linalg.lstsq(A, b, rcond=None)
+    _, sv, vt = np.linalg.svd(A)
+    rank = int(np.sum(sv > 1e-12 * max(1.0, sv.max(initial=0.0))))
+    N = vt[rank:].T
+    if N.size == 0:
+        return tau_p
+    w, *_ = np.linalg.lstsq(SB @ N, target - SB @ tau_p, rcond=None)
+    return tau_p + N @ w
+
+
+def _check_trajectory(trajectory: Trajectory, cons: Any, opts: SimOptions) -> None:
+    """Check eq. (11) on the horizon (when q_d is known) and warn if A1 fails.
+
+    Raises :class:`TrajectoryError` naming the first time where q̇_d ≠ R(q_d) v_d; warns
+    :class:`AssumptionWarning` with the first time where |u_d1| < ``opts.a1_threshold``.
+    """
+    grid = np.linspace(0.0, opts.t_end, min(2001, int(opts.t_end / opts.dt) + 1))
+    warned = opts.a1_threshold == 0
+    for t in grid:
+        des = trajectory.at(float(t))
+        if des.q is not None and des.qdot is not None:
+            cons.check_feasible(des.q, des.qdot, t=float(t))
+        ud1 = float(des.ud1[0])
+        if not warned and abs(ud1) < opts.a1_threshold:
+            warnings.warn(
+                f"Assumption A1 fails: |u_d1| = {abs(ud1):.3g} < {opts.a1_threshold:g} at t = {t:.4g} s; "
+                "the chained-form law needs lim inf |u_d1| > 0",
+                AssumptionWarning,
+                stacklevel=3,
+            )
+            warned = True

@@ -1,0 +1,205 @@
+"""The law (14)–(19), n = 3: eq. (27), eq. (20), ż, Property 4, Φ₁ of Sec. IV, gains."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nhmf import errors, paper
+from nhmf.chained import TrolleyChainedForm
+from nhmf.constraints import TrolleyConstraints
+from nhmf.controller import Gains, RobustMotionForceController
+from nhmf.trajectory import Desired
+
+GAINS = Gains(k0=1.3, k1=2.1, k2=0.7, k3=3.2)
+
+
+@pytest.fixture
+def ctrl(trolley):
+    return RobustMotionForceController(
+        trolley, TrolleyConstraints(), TrolleyChainedForm(), GAINS, basis=paper.paper_basis(trolley)
+    )
+
+
+def _random_case(rng):
+    y = rng.normal(size=3)
+    eta = float(rng.normal())
+    des = Desired(
+        y=rng.normal(size=3), ud1=rng.normal(size=3) + np.array([1.5, 0, 0]), ud2=rng.normal(size=2)
+    )
+    return y, eta, des
+
+
+def _advance(y, eta, des, u, eta_dot, dt):
+    """(y, η, desired) moved by dt along the chained dynamics (9), (12) and their derivatives."""
+    yd = des.y + dt * np.array([des.ud1[0], des.ud1[0] * des.y[2], des.ud2[0]])
+    ud1 = des.ud1 + dt * np.append(des.ud1[1:], 0.0)
+    ud2 = des.ud2 + dt * np.array([des.ud2[1], 0.0])
+    y2 = y + dt * np.array([u[0], u[0] * y[2], u[1]])
+    return y2, eta + dt * eta_dot, Desired(y=yd, ud1=ud1, ud2=ud2)
+
+
+def _moved(ctrl, y, eta, des, u, eta_dot, dt):
+    """The backstepping quantities after moving (y, η, desired) by dt with input u."""
+    y2, eta2, des2 = _advance(y, eta, des, u, eta_dot, dt)
+    return ctrl.backstepping(y2, u, eta2, des2)
+
+
+def test_V1_identity_eq_27(ctrl, rng):
+    """V̇₁ = −k₂u_d1²s₂² − k₃s₃² − k₀η² + ũᵀΛ at random states with random ũ."""
+    g, h = GAINS, 1e-6
+    for _ in range(20):
+        y, eta, des = _random_case(rng)
+        b = ctrl.backstepping(y, np.zeros(2), eta, des)
+        ut = rng.normal(size=2)
+        u = b["z"] + ut
+        b = ctrl.backstepping(y, u, eta, des)
+        Vp = _moved(ctrl, y, eta, des, u, b["eta_dot"], h)["V1"]
+        Vm = _moved(ctrl, y, eta, des, u, b["eta_dot"], -h)["V1"]
+        s = b["s"]
+        expected = (
+            -g.k2 * des.ud1[0] ** 2 * s[1] ** 2
+            - g.k3 * s[2] ** 2
+            - g.k0 * eta**2
+            + ut @ b["Lambda"]
+        )
+        assert abs((Vp - Vm) / (2 * h) - expected) < 1e-6 * max(1.0, abs(expected))
+
+
+def test_s_dynamics_eq_20_and_z_dot(ctrl, rng):
+    """ṡ of (20) (with erratum 1) and the ż the regressor uses equal finite differences."""
+    g, h = GAINS, 1e-6
+    for _ in range(20):
+        y, eta, des = _random_case(rng)
+        z = ctrl.backstepping(y, np.zeros(2), eta, des)["z"]
+        ut = rng.normal(size=2)
+        u = z + ut
+        b = ctrl.backstepping(y, u, eta, des)
+        plus = _moved(ctrl, y, eta, des, u, b["eta_dot"], h)
+        minus = _moved(ctrl, y, eta, des, u, b["eta_dot"], -h)
+        s_dot_fd = (plus["s"] - minus["s"]) / (2 * h)
+        s, ud1, w = b["s"], des.ud1[0], eta + ut[0]
+        s_dot_20 = np.array(
+            [
+                w,
+                s[2] * ud1 - g.k2 * s[1] * ud1**2 + w * y[2],
+                -g.k3 * s[2] - s[1] * ud1 + ut[1] + w * g.k2 * ud1 * y[2],
+            ]
+        )
+        np.testing.assert_allclose(s_dot_fd, s_dot_20, rtol=1e-6, atol=1e-6)
+        z_dot_fd = (plus["z"] - minus["z"]) / (2 * h)
+        np.testing.assert_allclose(b["z_dot"], z_dot_fd, rtol=1e-6, atol=1e-6)
+
+
+def test_property_4_skew(trolley, rng):
+    """Ḋ₃ − 2R₂ᵀC₂ is skew, D₃ = R₂ᵀDR₂, C₂ = DṘ₂ + CR₂ (also with an off-centre COM)."""
+    beta = trolley.beta.copy()
+    beta[1:3] = [0.2, -0.1]  # first moments: COM off Q, so C ≠ 0
+    beta[9] += 0.5 * (0.2**2 + 0.1**2) / 0.5
+    for model in (trolley, trolley.with_parameters(beta)):
+        ctrl = RobustMotionForceController(model, TrolleyConstraints(), TrolleyChainedForm(), GAINS)
+        h = 1e-6
+        for _ in range(10):
+            q, u = rng.normal(size=3) * 2, rng.normal(size=2)
+            cs = ctrl.chained_state(q, np.zeros(3))
+            qd = cs["R2"] @ u
+            cs = ctrl.chained_state(q, qd)
+
+            def D3(qq, ctrl=ctrl, model=model):
+                R2 = ctrl.chained_state(qq, np.zeros(3))["R2"]
+                return R2.T @ model.D(qq) @ R2
+
+            D3dot = (D3(q + h * qd) - D3(q - h * qd)) / (2 * h)
+            C2 = model.D(q) @ cs["R2_dot"] + model.C(q, qd) @ cs["R2"]
+            N = D3dot - 2 * cs["R2"].T @ C2
+            assert np.abs(N + N.T).max() < 1e-6 * max(1.0, np.abs(D3dot).max())
+
+
+def test_regressor_is_the_papers_phi1(ctrl, rng):
+    """Φ₁ through the model layer equals the matrix printed in Sec. IV (β = [m, I_o])."""
+    for _ in range(10):
+        q = rng.normal(size=3) * 2
+        u = rng.normal(size=2)
+        cs = ctrl.chained_state(q, np.zeros(3))
+        qd = cs["R2"] @ u
+        cs = ctrl.chained_state(q, qd)
+        z, zd = rng.normal(size=2), rng.normal(size=2)
+        Phi1 = ctrl.regressor(q, qd, z, zd, cs["R2"], cs["R2_dot"])
+        y = cs["y"]
+        y1d, y2d = u[0], u[0] * y[2]
+        s, c = np.sin(y[0]), np.cos(y[0])
+        paper_phi = np.array(
+            [
+                [
+                    -y[1] * zd[0] * s
+                    - zd[1] * s
+                    - y[1] * y1d * z[0] * c
+                    - y2d * z[0] * s
+                    - y1d * z[1] * c,
+                    0,
+                ],
+                [
+                    y[1] * zd[0] * c
+                    + zd[1] * c
+                    - y[1] * y1d * z[0] * s
+                    + y2d * z[0] * c
+                    - y1d * z[1] * s,
+                    0,
+                ],
+                [0, zd[0]],
+            ]
+        )
+        np.testing.assert_allclose(Phi1, paper_phi, atol=1e-12)
+
+
+def test_tick_is_eq_15(ctrl, trolley, rng):
+    """F = Φ₁φ − K_e R₂ũ − R₂(R₂ᵀR₂)⁻¹Λ with φ of (16) and the boundary layer."""
+    q = np.array([3.0, 0.2, 0.5])
+    qd = ctrl.chained_state(q, np.zeros(3))["R2"] @ np.array([0.3, -0.4])
+    des = Desired(y=np.array([0.1, 2.0, 0.0]), ud1=np.array([1.0, 0, 0]), ud2=np.zeros(2))
+    cmd = ctrl.tick(0.0, q, qd, 0.2, des)
+    R2, ut = cmd.R2, cmd.u - cmd.z
+    Phi1 = ctrl.regressor(q, qd, cmd.z, cmd.z_dot, R2, ctrl.chained_state(q, qd)["R2_dot"])
+    w = Phi1.T @ R2 @ ut
+    phi = -GAINS.rho * w / (np.linalg.norm(w) + GAINS.eps)
+    F = Phi1 @ phi - 5.0 * R2 @ ut - R2 @ np.linalg.solve(R2.T @ R2, cmd.Lambda)
+    np.testing.assert_allclose(cmd.F_motion, F, atol=1e-12)
+    assert np.linalg.norm(phi) < GAINS.rho
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"k0": 0.0}, "k0 must be > 0"),
+        ({"k2": -1.0}, "k2 must be > 0"),
+        ({"rho": -0.5}, "rho must be >= 0"),
+        ({"eps": -1.0}, "eps must be >= 0"),
+        ({"K_lambda": -1.0}, "K_lambda must be >= 0"),
+        ({"K_e": 0.0}, "K_e must be > 0"),
+        ({"K_e": [[1.0, 0], [0, -1.0]]}, "K_e must be positive definite"),
+        ({"K_e": [[1.0, 2.0], [0, 1.0]]}, "K_e must be symmetric"),
+        ({"k1": float("nan")}, "k1 must be finite"),
+        ({"k3": "fast"}, "k3 must be a number"),
+    ],
+)
+def test_bad_gains(kwargs, match):
+    with pytest.raises(errors.NhmfError, match=match):
+        Gains(**kwargs)
+
+
+def test_gains_are_frozen_and_sized():
+    g = Gains()
+    with pytest.raises(AttributeError):
+        g.k0 = 1.0  # type: ignore[misc]
+    np.testing.assert_array_equal(g.K_e_matrix(3), 5 * np.eye(3))
+    with pytest.raises(errors.ShapeError):
+        Gains(K_e=np.eye(2)).K_e_matrix(3)
+
+
+def test_controller_rejects_bad_wiring(trolley):
+    with pytest.raises(TypeError, match="Gains"):
+        RobustMotionForceController(trolley, TrolleyConstraints(), TrolleyChainedForm(), {"k0": 1})  # type: ignore[arg-type]
+    with pytest.raises(errors.ShapeError, match="basis"):
+        RobustMotionForceController(
+            trolley, TrolleyConstraints(), TrolleyChainedForm(), Gains(), basis=np.ones((3, 2))
+        )

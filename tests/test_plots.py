@@ -1,0 +1,45 @@
+"""Figures: written, non-empty, with the expected axes, labels and curves."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+
+from nhmf import paper, plots
+
+pytest.importorskip("matplotlib")
+
+
+@functools.cache
+def results():
+    return paper.simulate(t_end=1.0)
+
+
+def test_fig3_axes_and_curves():
+    fig = plots.fig3_errors(results())
+    (ax,) = fig.axes
+    assert ax.get_xlabel() == "time t [s]"
+    assert "q - q_d" in ax.get_ylabel()
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["$x - x_d$ [m]", "$y - y_d$ [m]", r"$\theta - \theta_d$ [rad]"]
+    assert len(ax.lines) == 3 and len(ax.lines[0].get_xdata()) == results().t.size
+
+
+def test_fig4_and_fig5_labels():
+    ax4 = plots.fig4_force_error(results()).axes[0]
+    assert "lambda_d - \\lambda" in ax4.get_ylabel() and ax4.get_xlabel() == "time t [s]"
+    ax5 = plots.fig5_path(results()).axes[0]
+    assert (ax5.get_xlabel(), ax5.get_ylabel()) == ("x [m]", "y [m]")
+    assert [t.get_text() for t in ax5.get_legend().get_texts()] == [
+        "desired $q_d$",
+        "actual $q$",
+        "start",
+    ]
+
+
+def test_write_figures(tmp_path):
+    paths = plots.write_figures(results(), tmp_path / "figs")
+    assert [p.name for p in paths] == ["fig3_errors.png", "fig4_force_error.png", "fig5_path.png"]
+    for p in paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000

@@ -1,0 +1,30 @@
+"""The README's two set-up commands, and CI running the test command verbatim."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _commands() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    quick = text.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    return [b.strip() for b in re.findall(r"```sh\n(.*?)```", quick, flags=re.S)]
+
+
+def test_readme_has_exactly_two_setup_commands():
+    main_job, tests = _commands()
+    assert "nhmf paper" in main_job and "pip install" in main_job
+    assert "pytest" in tests and "'.[test]'" in tests
+
+
+def test_ci_runs_the_readme_test_command_verbatim():
+    _, tests = _commands()
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert tests in ci
+
+
+def test_readme_figure_exists():
+    assert (ROOT / "docs" / "fig3_errors.png").is_file()

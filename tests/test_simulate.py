@@ -1,0 +1,115 @@
+"""Simulator bad input and warnings (the closed loop itself is exercised in test_paper.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nhmf import errors, paper
+from nhmf.simulate import SimOptions, simulate
+from nhmf.trajectory import ChainedTrajectory, ConfigurationTrajectory
+
+
+@pytest.fixture
+def parts():
+    return paper.build()
+
+
+def test_infeasible_desired_trajectory(parts):
+    def sideways(t):  # moves along body x: violates (34)
+        return np.array([[t, 0.0, 0.0], [1.0, 0, 0], [0, 0, 0], [0, 0, 0]])
+
+    traj = ConfigurationTrajectory(sideways, parts["chained"])
+    with pytest.raises(errors.TrajectoryError, match=r"violates .* at t = 0 s"):
+        simulate(
+            parts["plant"], parts["controller"], traj, q0=[0, 0, 0], options=SimOptions(t_end=0.1)
+        )
+
+
+def test_assumption_a1_warning_names_the_time(parts):
+    traj = ChainedTrajectory(
+        lambda t: np.array([np.sin(t), 2.0, 0.0]),
+        lambda t: np.array([np.cos(t), -np.sin(t), -np.cos(t)]),
+        lambda t: np.zeros(2),
+        n=3,
+        chained=parts["chained"],
+    )
+    with pytest.warns(errors.AssumptionWarning, match=r"\|u_d1\| .* at t = 1\.57"):
+        simulate(
+            parts["plant"],
+            parts["controller"],
+            traj,
+            q0=[2, 0, 0],
+            options=SimOptions(t_end=2.0, dt=1e-3),
+        )
+
+
+def test_infeasible_initial_velocity(parts):
+    with pytest.raises(errors.TrajectoryError):
+        simulate(
+            parts["plant"],
+            parts["controller"],
+            parts["trajectory"],
+            q0=[3, 0, 0.5],
+            qdot0=[1.0, 0.0, 0.0],
+            options=SimOptions(t_end=0.1),
+        )
+
+
+@pytest.mark.parametrize("q0", [[np.nan, 0, 0], [0, 0], [0, 0, 0, 0]])
+def test_bad_initial_state(parts, q0):
+    with pytest.raises(ValueError, match="q0"):
+        simulate(
+            parts["plant"],
+            parts["controller"],
+            parts["trajectory"],
+            q0=q0,
+            options=SimOptions(t_end=0.1),
+        )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"integrator": "euler"}, "integrator must be one of semi-implicit, rk4"),
+        ({"actuation": "jets"}, "actuation must be one of generalized, wheels"),
+        ({"dt": 0.0}, "dt must be > 0"),
+        ({"dt": 1.0, "t_end": 0.5}, "must not exceed"),
+        ({"sensor_bandwidth": -1.0}, "sensor_bandwidth"),
+    ],
+)
+def test_bad_options(kwargs, match):
+    with pytest.raises(errors.SettingError, match=match):
+        SimOptions(**kwargs)
+
+
+def test_paper_simulate_rejects_bad_choice():
+    with pytest.raises(errors.SettingError, match="integrator must be one of"):
+        paper.simulate(integrator="leapfrog", t_end=0.1)
+
+
+def test_plant_with_other_n_is_rejected(parts):
+    from nhmf.model import load
+
+    with pytest.raises(errors.SettingError, match="n = 5"):
+        simulate(
+            load("diffdrive"),
+            parts["controller"],
+            parts["trajectory"],
+            q0=[3, 0, 0.5],
+            options=SimOptions(t_end=0.1),
+        )
+
+
+def test_progress_is_reported(parts):
+    seen = []
+    simulate(
+        parts["plant"],
+        parts["controller"],
+        parts["trajectory"],
+        q0=[3, 0, 0.5],
+        lambda_d=10.0,
+        options=SimOptions(t_end=0.2),
+        progress=seen.append,
+    )
+    assert seen[0] == 0.0 and seen[-1] == 1.0 and len(seen) > 5
