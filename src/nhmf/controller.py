@@ -1,4 +1,7 @@
-r"""The robust motion/force tracking law of Oya, Su & Katoh (2003), eqs. (14)–(19), n = 3.
+r"""The robust motion/force tracking law of Oya, Su & Katoh (2003), eqs. (14)–(19).
+
+Any chain length n ≥ 3 with p = 2: the embedded control z, Λ and η̇ come from
+:mod:`nhmf.backstepping` (derived symbolically per n).  The n = 3 case reads:
 
 With e = y − y_d, s = e − α (eq. (14)) and ũ = u − z, the law is
 
@@ -39,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from . import _checks
+from .backstepping import law
 from .chained import ChainedForm
 from .constraints import NonholonomicConstraints
 from .errors import SettingError, ShapeError
@@ -48,9 +52,10 @@ from .trajectory import Desired
 
 @dataclass(frozen=True)
 class Gains:
-    """Gains of eqs. (15)–(19) (n = 3) and the boundary layer of Remark 3.
+    """Gains of eqs. (15)–(19) and the boundary layer of Remark 3.
 
-    ``K_e``: scalar (K_e I) or n×n positive definite matrix; ``k0…k3`` > 0; ``rho`` ≥ 0 the
+    ``K_e``: scalar (K_e I) or n×n positive definite matrix; ``k0…k3`` > 0 (and
+    ``k_tail`` = (k₄, …) for n > 3); ``rho`` ≥ 0 the
     bound ‖β‖ ≤ ρ (units of β); ``K_lambda``: scalar or m×m, ≥ 0 (force feedback);
     ``eps`` ≥ 0 the boundary-layer thickness (0: the discontinuous law (16)).
     The defaults are the paper's Sec. IV values.
@@ -64,16 +69,31 @@ class Gains:
     rho: float = 1.0
     K_lambda: Any = 10.0
     eps: float = 2.0
+    k_tail: tuple[float, ...] = ()
+    """k₄, k₅, … for chains n > 3; missing ones repeat the last given k."""
 
     def __post_init__(self) -> None:
         for name in ("k0", "k1", "k2", "k3"):
             object.__setattr__(self, name, _checks.positive(getattr(self, name), name))
+        if isinstance(self.k_tail, (str, bytes)) or not hasattr(self.k_tail, "__iter__"):
+            raise SettingError(f"k_tail must be a sequence of gains, got {self.k_tail!r}")
+        object.__setattr__(
+            self,
+            "k_tail",
+            tuple(_checks.positive(x, f"k{i + 4}") for i, x in enumerate(self.k_tail)),
+        )
         object.__setattr__(self, "rho", _checks.positive(self.rho, "rho", allow_zero=True))
         object.__setattr__(self, "eps", _checks.positive(self.eps, "eps", allow_zero=True))
         object.__setattr__(self, "K_e", _gain_matrix(self.K_e, "K_e", definite=True))
         object.__setattr__(
             self, "K_lambda", _gain_matrix(self.K_lambda, "K_lambda", definite=False)
         )
+
+    def k_vector(self, n: int) -> np.ndarray:
+        """(k₁, …, k_n) for chain length n (k_tail padded with its last value, or k₃)."""
+        ks = [self.k1, self.k2, self.k3, *self.k_tail]
+        ks += [ks[-1]] * max(0, n - len(ks))
+        return np.array(ks[:n])
 
     def K_e_matrix(self, n: int) -> np.ndarray:
         """K_e as an n×n matrix."""
@@ -146,7 +166,7 @@ class Command:
 
 
 class RobustMotionForceController:
-    """Eqs. (15)–(19) for n = 3, p = 2 (see the module docstring).
+    """Eqs. (15)–(19) for chain length n ≥ 3, p = 2 (see the module docstring).
 
     Parameters
     ----------
@@ -191,6 +211,8 @@ class RobustMotionForceController:
             cols = np.shape(basis)[1] if np.ndim(basis) == 2 else 1
             basis = _checks.matrix(basis, (nb, cols), "basis")
         self.basis = basis
+        self.law = law(chained.n)
+        self.k = gains.k_vector(chained.n)
         self.K_e = gains.K_e_matrix(constraints.n)
         self.K_lambda = gains.K_lambda_matrix(constraints.m)
 
@@ -198,34 +220,8 @@ class RobustMotionForceController:
     def backstepping(
         self, y: np.ndarray, u: np.ndarray, eta: float, des: Desired
     ) -> dict[str, Any]:
-        """e, s, z, ż, Λ, η̇ and V₁ of eqs. (14), (17)–(19) for n = 3."""
-        g = self.gains
-        k0, k1, k2, k3 = g.k0, g.k1, g.k2, g.k3
-        ud1, ud1d, ud1dd = des.ud1[0], des.ud1[1], des.ud1[2]
-        ud2, ud2d = des.ud2[0], des.ud2[1]
-        e = y - des.y
-        s = np.array([e[0], e[1], e[2] + k2 * e[1] * ud1])
-        Lam = np.array([k1 * s[0] + s[1] * y[2] + k2 * s[2] * y[2] * ud1, s[2]])
-        eta_dot = -k0 * eta - Lam[0]
-        z = np.array(
-            [ud1 + eta, ud2 - s[1] * ud1 - k3 * s[2] - k2 * ud1**2 * e[2] - k2 * e[1] * ud1d]
-        )
-        # time derivatives along the chained dynamics (9) driven by the measured u
-        e_dot = np.array([u[0] - ud1, u[0] * y[2] - ud1 * des.y[2], u[1] - ud2])
-        s3_dot = e_dot[2] + k2 * (e_dot[1] * ud1 + e[1] * ud1d)
-        z_dot = np.array(
-            [
-                ud1d + eta_dot,
-                ud2d
-                - e_dot[1] * ud1
-                - s[1] * ud1d
-                - k3 * s3_dot
-                - k2 * (2 * ud1 * ud1d * e[2] + ud1**2 * e_dot[2])
-                - k2 * (e_dot[1] * ud1d + e[1] * ud1dd),
-            ]
-        )
-        V1 = 0.5 * (s[1] ** 2 + s[2] ** 2 + k1 * s[0] ** 2 + eta**2)
-        return {"e": e, "s": s, "z": z, "z_dot": z_dot, "Lambda": Lam, "eta_dot": eta_dot, "V1": V1}
+        """e, s, z, ż, Λ, η̇ and V₁ of eqs. (14), (17)–(19) (see :mod:`nhmf.backstepping`)."""
+        return self.law.evaluate(y, des.y, des.ud1, des.ud2, eta, u, self.gains.k0, self.k)
 
     def chained_state(self, q: np.ndarray, qdot: np.ndarray) -> dict[str, np.ndarray]:
         """y, u, R₂ and Ṙ₂ at (q, q̇)."""
