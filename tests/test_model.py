@@ -134,10 +134,11 @@ def test_pinocchio_round_trip(robot, rng):
         q_pin, v = robot.to_pinocchio(q, qd)
         assert q_pin.shape == (robot.nq,)
         q2, qd2 = robot.from_pinocchio(q_pin, v)
-        # base coordinates (θ included) are unwrapped; continuous-joint angles wrap
-        np.testing.assert_allclose(q2[:3], q[:3], atol=1e-14)
-        np.testing.assert_allclose(np.angle(np.exp(1j * (q2[3:] - q[3:]))), 0.0, atol=1e-12)
-        assert np.all(np.abs(q2[3:]) <= np.pi)
+        # base θ, revolute and prismatic joints are exact; continuous-joint angles wrap
+        wrap = np.array([c.kind == "angle" for c in robot.coordinates])
+        np.testing.assert_allclose(q2[~wrap], q[~wrap], atol=1e-14)
+        np.testing.assert_allclose(np.angle(np.exp(1j * (q2[wrap] - q[wrap]))), 0.0, atol=1e-12)
+        assert np.all(np.abs(q2[wrap]) <= np.pi)
         np.testing.assert_array_equal(qd2, qd)
         q_pin2, _ = robot.to_pinocchio(q2)
         np.testing.assert_allclose(q_pin2, q_pin, atol=1e-14)

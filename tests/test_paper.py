@@ -102,7 +102,7 @@ def test_summary_and_table():
     s = paper.summary(r)
     assert set(s["errors"]) == {"1", "2", "5", "10"}
     text = paper.format_summary(r)
-    assert "generalized" in text and "lambda_d - lambda -> 0.0909" in text
+    assert "generalized" in text and "lambda_d - lambda -> [0.0909" in text
 
 
 def test_results_json_schema(tmp_path):

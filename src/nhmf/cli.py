@@ -5,6 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+#: built-in systems (``nhmf.systems.names()``; listed here so --help imports nothing heavy)
+SYSTEMS = ("trolley", "knife-edge", "car", "tractor-trailer")
+#: named trajectories (``nhmf.run.TRAJECTORIES``)
+TRAJECTORIES = ("circle", "lane-change")
 
 
 def _lock_arg(text: str) -> tuple[str, float]:
@@ -32,6 +39,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _progress_printer() -> Callable[[float], None] | None:
+    """A progress bar on stderr when it is a terminal (long runs), else nothing."""
     if not sys.stderr.isatty():
         return None
 
@@ -45,35 +53,98 @@ def _progress_printer() -> Callable[[float], None] | None:
     return show
 
 
-def _cmd_paper(args: argparse.Namespace) -> int:
+def _loop_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {
+        "actuation": args.actuation,
+        "integrator": args.integrator,
+        "dt": args.dt,
+        "t_end": args.t_end,
+        "force_feedback": args.force_feedback,
+        "sensor_bandwidth": args.sensor_bandwidth,
+        "progress": _progress_printer(),
+    }
+
+
+def _run_reporting_warnings(fn: Callable[..., Any], *a: Any, **kw: Any) -> Any:
     import warnings
-    from pathlib import Path
 
-    from . import paper
-
-    out = Path(args.out)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        results = paper.simulate(
-            actuation=args.actuation,
-            integrator=args.integrator,
-            dt=args.dt,
-            t_end=args.t_end,
-            force_feedback=args.force_feedback,
-            sensor_bandwidth=args.sensor_bandwidth,
-            progress=_progress_printer(),
-        )
+        results = fn(*a, **kw)
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
-    print(paper.format_summary(results))
-    results.meta["summary"] = paper.summary(results)
-    written = [results.write_json(out / "paper.json")]
-    if not args.no_figures:
+    return results
+
+
+def _write(results: Any, out: Path, name: str, *, figures: bool) -> None:
+    from . import report
+
+    results.meta["summary"] = report.summary(results)
+    written = [results.write_json(out / name)]
+    if figures:
         from .plots import write_figures
 
         written += write_figures(results, out)
     print("wrote: " + ", ".join(str(p) for p in written))
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from . import paper
+
+    results = _run_reporting_warnings(paper.simulate, **_loop_kwargs(args))
+    print(paper.format_summary(results))
+    _write(results, Path(args.out), "paper.json", figures=not args.no_figures)
     return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from . import run
+
+    results = _run_reporting_warnings(
+        run.simulate,
+        args.system,
+        args.trajectory,
+        radius=args.radius,
+        speed=args.speed,
+        lambda_d=args.lambda_d,
+        **_loop_kwargs(args),
+    )
+    print(run.format_summary(results))
+    _write(results, Path(args.out), "run.json", figures=not args.no_figures)
+    return 0
+
+
+def _loop_options(p: argparse.ArgumentParser, *, t_end: float) -> None:
+    p.add_argument(
+        "--actuation",
+        choices=["generalized", "wheels"],
+        default="generalized",
+        help="generalized: apply B2*tau of (15) as an n-vector (the proof's "
+        "assumption); wheels: the actuators through B (default: %(default)s)",
+    )
+    p.add_argument(
+        "--integrator",
+        choices=["semi-implicit", "rk4"],
+        default="semi-implicit",
+        help="time stepping (default: %(default)s)",
+    )
+    p.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: %(default)s)")
+    p.add_argument("--t-end", type=float, default=t_end, help="horizon [s] (default: %(default)s)")
+    p.add_argument(
+        "--force-feedback",
+        choices=["exact", "sensor"],
+        default="exact",
+        help="exact: solve the lambda loop each step; sensor: first-order force "
+        "sensor (default: %(default)s)",
+    )
+    p.add_argument(
+        "--sensor-bandwidth",
+        type=float,
+        default=100.0,
+        help="force-sensor bandwidth [rad/s] (default: %(default)s)",
+    )
+    p.add_argument("--out", default="results", help="output folder (default: %(default)s)")
+    p.add_argument("--no-figures", action="store_true", help="write the JSON only")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -111,37 +182,29 @@ def build_parser() -> argparse.ArgumentParser:
     info.set_defaults(func=_cmd_info)
 
     pap = sub.add_parser("paper", help="run the paper's Sec. IV experiment (Figs. 3-5)")
-    pap.add_argument(
-        "--actuation",
-        choices=["generalized", "wheels"],
-        default="generalized",
-        help="generalized: apply B2*tau of (15) as an n-vector (the proof's "
-        "assumption); wheels: wheel torques through B (default: %(default)s)",
-    )
-    pap.add_argument(
-        "--integrator",
-        choices=["semi-implicit", "rk4"],
-        default="semi-implicit",
-        help="time stepping (default: %(default)s)",
-    )
-    pap.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: %(default)s)")
-    pap.add_argument("--t-end", type=float, default=20.0, help="horizon [s] (default: %(default)s)")
-    pap.add_argument(
-        "--force-feedback",
-        choices=["exact", "sensor"],
-        default="exact",
-        help="exact: solve the lambda loop each step; sensor: first-order force "
-        "sensor (default: %(default)s)",
-    )
-    pap.add_argument(
-        "--sensor-bandwidth",
-        type=float,
-        default=100.0,
-        help="force-sensor bandwidth [rad/s] (default: %(default)s)",
-    )
-    pap.add_argument("--out", default="results", help="output folder (default: %(default)s)")
-    pap.add_argument("--no-figures", action="store_true", help="write paper.json only")
+    _loop_options(pap, t_end=20.0)
     pap.set_defaults(func=_cmd_paper)
+
+    run = sub.add_parser("run", help="run a built-in system on a named trajectory")
+    run.add_argument("system", choices=SYSTEMS, help="the system")
+    run.add_argument(
+        "--trajectory",
+        choices=TRAJECTORIES,
+        default="circle",
+        help="named trajectory (default: %(default)s)",
+    )
+    run.add_argument("--radius", type=float, default=None, help="circle radius [m]")
+    run.add_argument(
+        "--speed", type=float, default=None, help="speed of the first flat output [m/s]"
+    )
+    run.add_argument(
+        "--lambda-d",
+        type=float,
+        default=None,
+        help="desired constraint force [N] (default: 10 for the trolley, else 0)",
+    )
+    _loop_options(run, t_end=30.0)
+    run.set_defaults(func=_cmd_run)
     return parser
 
 

@@ -107,11 +107,13 @@ class Gains:
         """JSON-friendly copy."""
 
         def conv(x: Any) -> Any:
-            return x.tolist() if isinstance(x, np.ndarray) else x
+            if isinstance(x, np.ndarray):
+                return x.tolist()
+            return list(x) if isinstance(x, tuple) else x
 
         return {
             k: conv(getattr(self, k))
-            for k in ("K_e", "k0", "k1", "k2", "k3", "rho", "K_lambda", "eps")
+            for k in ("K_e", "k0", "k1", "k2", "k3", "k_tail", "rho", "K_lambda", "eps")
         }
 
 
@@ -179,6 +181,10 @@ class RobustMotionForceController:
         :class:`Gains`.
     basis
         Optional β-basis P (len(β) × l): Φ₁ is replaced by Φ₁ P and ρ bounds ‖β_P‖.
+    beta0
+        Optional nominal parameters β₀ (in the basis, if one is given): the law applies
+        Φ₁(β₀ + φ) and ρ must bound ‖β − β₀‖.  Without it (the paper's setting) ρ bounds
+        ‖β‖ and the robust term alone supplies the model compensation.
     """
 
     def __init__(
@@ -189,12 +195,13 @@ class RobustMotionForceController:
         gains: Gains,
         *,
         basis: np.ndarray | None = None,
+        beta0: Any = None,
     ) -> None:
         if not isinstance(gains, Gains):
             raise TypeError(f"gains must be a nhmf.controller.Gains, got {type(gains).__name__}")
-        if chained.n != 3:
+        if chained.n < 3:
             raise SettingError(
-                f"this controller implements n = 3; the chained form has n = {chained.n}"
+                f"the chained-form law needs n >= 3; the chained form has n = {chained.n}"
             )
         if constraints.p != 2:
             raise SettingError(
@@ -211,6 +218,8 @@ class RobustMotionForceController:
             cols = np.shape(basis)[1] if np.ndim(basis) == 2 else 1
             basis = _checks.matrix(basis, (nb, cols), "basis")
         self.basis = basis
+        width = nb if basis is None else basis.shape[1]
+        self.beta0 = None if beta0 is None else _checks.vector(beta0, width, "beta0")
         self.law = law(chained.n)
         self.k = gains.k_vector(chained.n)
         self.K_e = gains.K_e_matrix(constraints.n)
@@ -262,7 +271,8 @@ class RobustMotionForceController:
         nw = float(np.linalg.norm(w))
         g = self.gains
         phi = -g.rho * w / (nw + g.eps) if nw + g.eps > 0 else np.zeros_like(w)
-        F = Phi1 @ phi - self.K_e @ (R2 @ ut) - R2 @ np.linalg.solve(R2.T @ R2, Lam)
+        theta = phi if self.beta0 is None else self.beta0 + phi
+        F = Phi1 @ theta - self.K_e @ (R2 @ ut) - R2 @ np.linalg.solve(R2.T @ R2, Lam)
         return Command(
             F_motion=F,
             eta_dot=float(b["eta_dot"]),

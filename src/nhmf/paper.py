@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _checks
+from . import _checks, report
 from .chained import TrolleyChainedForm
 from .constraints import TrolleyConstraints
 from .controller import Gains, RobustMotionForceController
@@ -142,56 +142,14 @@ def _choice(enum_type: Any, value: Any, name: str) -> Any:
         raise SettingError(f"{name} must be one of {valid}; got {value!r}") from None
 
 
-#: times of the summary table [s]
 REPORT_TIMES = (1.0, 2.0, 5.0, 10.0, 20.0)
 
 
 def summary(results: Results) -> dict[str, Any]:
     """Errors at REPORT_TIMES, the λ settle value and what the actuation reaches."""
-    times = [t for t in REPORT_TIMES if t <= results.t[-1] + 1e-9]
-    tail = results.t >= results.t[-1] - min(1.0, 0.1 * results.t[-1])
-    force_err = results.lambda_d[:, 0] - results.lambda_[:, 0]
-    return {
-        "errors": {f"{t:g}": results.error_at(t) for t in times},
-        "lambda_final": float(np.mean(results.lambda_[tail, 0])),
-        "force_error_final": float(np.mean(force_err[tail])),
-        "reachability": results.meta.get("reachability"),
-        "lambda_controllable": results.meta.get("lambda_controllable"),
-    }
+    return report.summary(results, REPORT_TIMES)
 
 
 def format_summary(results: Results) -> str:
     """The short text table that ``nhmf paper`` prints."""
-    s = summary(results)
-    meta = results.meta
-    lines = [
-        f"Sec. IV: trolley on the circle, actuation={meta['actuation']}, "
-        f"integrator={meta['integrator']}, dt={meta['dt']:g} s, t_end={meta['t_end']:g} s",
-        f"  {'t [s]':>6}  {'max|q - q_d|':>13}",
-    ]
-    for t, err in s["errors"].items():
-        lines.append(f"  {t:>6}  {err:>13.3e}")
-    K = np.asarray(meta["gains"]["K_lambda"])
-    lines.append(
-        f"  lambda -> {s['lambda_final']:.6g} N (lambda_d = {results.lambda_d[0, 0]:g}); "
-        f"lambda_d - lambda -> {s['force_error_final']:.6g} N"
-    )
-    reach = s["reachability"] or {}
-    if meta["actuation"] == "generalized":
-        lines.append(
-            f"  actuation: generalized forces (the proof's assumption) reach all {reach.get('m')} "
-            f"constraint direction(s); expected lambda_d - lambda = -lambda_free/(1 + K_lambda), "
-            f"K_lambda = {K.tolist()}"
-        )
-    elif not s["lambda_controllable"]:
-        lines.append(
-            f"  actuation: wheel torques reach {reach.get('reachable')} of {reach.get('m')} constraint "
-            f"direction(s) (rank J B = {reach.get('rank_J_B')}): lambda is fixed by the motion and "
-            "CANNOT track lambda_d"
-        )
-    else:
-        lines.append(
-            f"  actuation: wheel torques reach {reach.get('reachable')} of {reach.get('m')} directions"
-        )
-    lines.append(f"  wall time {meta['wall_time_s']:.2f} s")
-    return "\n".join(lines)
+    return report.format_summary(results, "Sec. IV: trolley on the circle")

@@ -111,3 +111,47 @@ def trolley_circle(
         )
 
     return ConfigurationTrajectory(jet, chained)
+
+
+class FlatTrajectory(Trajectory):
+    """A trajectory given by its flat outputs y_d1(t), y_d2(t) (sympy expressions in ``t``).
+
+    The rest of the chain follows from eq. (12): y_{d,j+1} = ẏ_dj / ẏ_d1 (j = 2…n−1),
+    u_d1 = ẏ_d1, u_d2 = ẏ_dn; every derivative is exact (symbolic, compiled once).
+    With ``chained``, q_d = Ψ⁻¹(y_d) is reported as well.
+    """
+
+    def __init__(
+        self,
+        y1: object,
+        y2: object,
+        t: object,
+        *,
+        n: int,
+        chained: ChainedForm | None = None,
+        name: str = "flat",
+    ) -> None:
+        import sympy as sp
+
+        if n < 3:
+            from .errors import SettingError
+
+            raise SettingError(f"the chained form needs n >= 3, got n = {n}")
+        ys = [sp.sympify(y1), sp.sympify(y2)]
+        y1dot = sp.diff(ys[0], t)
+        for _ in range(n - 2):
+            ys.append(sp.simplify(sp.diff(ys[-1], t) / y1dot))
+        ud1 = [sp.diff(ys[0], t, i + 1) for i in range(n)]
+        ud2 = [sp.diff(ys[-1], t), sp.diff(ys[-1], t, 2)]
+        self._fn = sp.lambdify([t], [*ys, *ud1, *ud2], "math", cse=True)
+        self.n = n
+        self.chained = chained
+        self.name = name
+        self.expressions = {"y": ys, "ud1": ud1, "ud2": ud2}
+
+    def at(self, t: float) -> Desired:
+        vals = np.array(self._fn(float(t)), dtype=float)
+        n = self.n
+        y = vals[:n]
+        q = self.chained.psi_inv(y) if self.chained is not None else None
+        return Desired(y=y, ud1=vals[n : 2 * n], ud2=vals[2 * n : 2 * n + 2], q=q)

@@ -1,0 +1,66 @@
+"""Text summaries of closed-loop results (what ``nhmf paper`` and ``nhmf run`` print)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .simulate import Results
+
+#: times of the summary table [s]
+REPORT_TIMES = (1.0, 2.0, 5.0, 10.0, 20.0, 30.0)
+
+
+def summary(results: Results, times: tuple[float, ...] = REPORT_TIMES) -> dict[str, Any]:
+    """Errors ‖q − q_d‖∞ and ‖y − y_d‖∞ at ``times``, the λ settle value, reachability."""
+    ts = [t for t in times if t <= results.t[-1] + 1e-9]
+    if not ts or ts[-1] < results.t[-1] - 1e-9:
+        ts.append(float(results.t[-1]))
+    tail = results.t >= results.t[-1] - min(1.0, 0.1 * results.t[-1])
+    force_err = results.lambda_d - results.lambda_
+    chained_err = np.max(np.abs(results.y - results.y_d), axis=1)
+    return {
+        "errors": {f"{t:g}": results.error_at(t) for t in ts},
+        "chained_errors": {f"{t:g}": float(chained_err[results.index_at(t)]) for t in ts},
+        "lambda_final": np.mean(results.lambda_[tail], axis=0).tolist(),
+        "force_error_final": np.mean(force_err[tail], axis=0).tolist(),
+        "peak_tau": np.max(np.abs(results.tau), axis=0).tolist(),
+        "reachability": results.meta.get("reachability"),
+        "lambda_controllable": results.meta.get("lambda_controllable"),
+    }
+
+
+def format_summary(results: Results, title: str) -> str:
+    """A short table: errors over time, λ, what the actuation reaches, wall time."""
+    s = summary(results)
+    meta = results.meta
+    lines = [
+        f"{title}, actuation={meta['actuation']}, integrator={meta['integrator']}, "
+        f"dt={meta['dt']:g} s, t_end={meta['t_end']:g} s",
+        f"  {'t [s]':>6}  {'max|q - q_d|':>13}  {'max|y - y_d|':>13}",
+    ]
+    for t, err in s["errors"].items():
+        lines.append(f"  {t:>6}  {err:>13.3e}  {s['chained_errors'][t]:>13.3e}")
+    lam = ", ".join(f"{x:.6g}" for x in s["lambda_final"])
+    lam_d = ", ".join(f"{x:g}" for x in results.lambda_d[0])
+    ferr = ", ".join(f"{x:.6g}" for x in s["force_error_final"])
+    lines.append(f"  lambda -> [{lam}] N (lambda_d = [{lam_d}]); lambda_d - lambda -> [{ferr}] N")
+    reach = s["reachability"] or {}
+    m = reach.get("m")
+    if meta["actuation"] == "generalized":
+        K = np.asarray(meta["gains"]["K_lambda"]).tolist()
+        lines.append(
+            f"  actuation: generalized forces (the proof's assumption) reach all {m} constraint "
+            f"direction(s); expected lambda_d - lambda = -lambda_free/(1 + K_lambda), K_lambda = {K}"
+        )
+    elif not s["lambda_controllable"]:
+        lines.append(
+            f"  actuation: the actuators reach {reach.get('reachable')} of {m} constraint direction(s) "
+            f"(rank J B = {reach.get('rank_J_B')}): lambda is fixed by the motion and CANNOT track lambda_d"
+        )
+    else:
+        lines.append(f"  actuation: the actuators reach all {m} constraint direction(s)")
+    peak = ", ".join(f"{x:.3g}" for x in s["peak_tau"])
+    lines.append(f"  peak |tau| = [{peak}]; wall time {meta['wall_time_s']:.2f} s")
+    return "\n".join(lines)
