@@ -160,3 +160,19 @@ def test_models_have_the_systems_coordinates(system):
 def test_unknown_system():
     with pytest.raises(errors.SettingError, match="valid systems: trolley, knife-edge, car"):
         systems.get("boat")
+
+
+@pytest.mark.parametrize("k", systems.TRAILER_URDFS)
+def test_shipped_trailer_urdfs_are_the_generated_ones(k):
+    from nhmf.robots import bundled
+
+    assert bundled()[f"tractor_{k}_trailers"].read_text() == systems.trailer_urdf(k)
+
+
+def test_k_trailer_psi_inverse_stays_in_the_chart(rng):
+    ch = systems.get("tractor-3-trailers").chained
+    for _ in range(20):
+        q = random_chart_state(6, rng)
+        np.testing.assert_allclose(ch.psi_inv(ch.psi(q)), q, atol=1e-10)
+    with pytest.raises(errors.ChartError):
+        ch.check_chart(np.array([0, 0, 0.1, 0.2, 1.7, 0.0]))

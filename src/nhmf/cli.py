@@ -9,7 +9,15 @@ from pathlib import Path
 from typing import Any
 
 #: built-in systems (``nhmf.systems.names()``; listed here so --help imports nothing heavy)
-SYSTEMS = ("trolley", "knife-edge", "car", "tractor-trailer")
+SYSTEMS = (
+    "trolley",
+    "knife-edge",
+    "car",
+    "tractor-trailer",
+    "tractor-2-trailers",
+    "tractor-3-trailers",
+    *(f"chain-{n}" for n in range(3, 9)),
+)
 #: named trajectories (``nhmf.run.TRAJECTORIES``)
 TRAJECTORIES = ("circle", "lane-change")
 

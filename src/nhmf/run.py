@@ -75,6 +75,19 @@ SCENARIOS: dict[str, Scenario] = {
 }
 
 
+def scenario(name: str, n: int) -> Scenario:
+    """The defaults of system ``name``: :data:`SCENARIOS`, else the car's padded to n."""
+    if name in SCENARIOS:
+        return SCENARIOS[name]
+    return Scenario(
+        radius=25.0,
+        speed=1.0,
+        offset=(0.0, 0.3, 0.1) + (0.0,) * (n - 3),
+        lambda_d=0.0,
+        gains=SOFT_GAINS,
+    )
+
+
 def make_trajectory(
     system: systems.System, name: str, *, radius: float, speed: float, t_end: float
 ) -> Trajectory:
@@ -122,7 +135,7 @@ def build(
 ) -> dict[str, Any]:
     """System, model, controller and trajectory of one scenario."""
     sysm = systems.get(system)
-    sc = SCENARIOS[sysm.name]
+    sc = scenario(sysm.name, sysm.constraints.n)
     model = load(sysm.spec.robot)
     if model.n != sysm.constraints.n:
         raise SettingError(

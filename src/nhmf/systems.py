@@ -49,8 +49,8 @@ class SystemSpec:
     R: Any
     B: Any
     psi: tuple[Any, ...]
-    psi_inv: tuple[Any, ...]
-    """Ψ⁻¹ as expressions in the symbols ``y1 … yn``."""
+    psi_inv: tuple[Any, ...] | None
+    """Ψ⁻¹ as expressions in the symbols ``y1 … yn``; ``None``: Newton's method on Ψ."""
     chart: tuple[tuple[Any, str], ...] = ()
     """(expression that must be > 0, description) pairs."""
     chart_text: str = "all of q-space"
@@ -96,24 +96,41 @@ class SymbolicChainedForm(ChainedForm):
 
         n = len(spec.q)
         q = sp.Matrix(spec.q)
-        qd = sp.Matrix(sp.symbols(f"qd0:{n}"))
         ys = sp.Matrix(sp.symbols(f"y1:{n + 1}"))
         psi = sp.Matrix(spec.psi)
         M = sp.Matrix(
             [[*(psi[0:1, :].jacobian(q) * spec.R)], [*(psi[n - 1 : n, :].jacobian(q) * spec.R)]]
         )
-        Om = sp.simplify(M.inv())
-        Omdot = sum((Om.diff(q[i]) * qd[i] for i in range(n)), sp.zeros(2, 2))
+        (a, b), (c, dd) = M.tolist()
+        Om = sp.Matrix([[dd, -b], [-c, a]]) / (a * dd - b * c)  # explicit 2×2 inverse
+        if n <= 4:
+            Om = sp.simplify(Om)
         self.n = n
         self.chart = spec.chart_text
         self.spec = spec
         self._psi = sp.lambdify([q], list(psi), "numpy", cse=True)
-        self._psi_inv = sp.lambdify([ys], list(spec.psi_inv), "numpy", cse=True)
+        self._psi_inv = (
+            None
+            if spec.psi_inv is None
+            else sp.lambdify([ys], list(spec.psi_inv), "numpy", cse=True)
+        )
+        self._psi_jac = sp.lambdify([q], psi.jacobian(q), "numpy", cse=True)
         self._Om = sp.lambdify([q], Om, "numpy", cse=True)
-        self._Omdot = sp.lambdify([q, qd], Omdot, "numpy", cse=True)
         self._chart = [(sp.lambdify([q], expr, "numpy"), text) for expr, text in spec.chart]
-        # desired values from a jet of q_d: total time derivatives of Ψ₁ and Ψ_n
-        jet = [q] + [sp.Matrix(sp.symbols(f"q{k}_0:{n}")) for k in range(1, n + 1)]
+        self._psi_expr = psi
+        self._jet_fn: Callable[..., Any] | None = None
+
+    def _compile_jets(self) -> Callable[..., Any]:
+        """Desired values from a jet of q_d: total time derivatives of Ψ₁ (n) and Ψ_n (2).
+
+        Compiled on first use (it is the slow part for long chains).
+        """
+        import sympy as sp
+
+        n, psi = self.n, self._psi_expr
+        jet = [sp.Matrix(self.spec.q)] + [
+            sp.Matrix(sp.symbols(f"q{k}_0:{n}")) for k in range(1, n + 1)
+        ]
 
         def ddt(expr: Any) -> Any:
             return sum(
@@ -127,19 +144,66 @@ class SymbolicChainedForm(ChainedForm):
         dn = [psi[n - 1]]
         for _ in range(2):
             dn.append(ddt(dn[-1]))
-        self._jet_fn = sp.lambdify(jet, [*d1[1:], *dn[1:]], "numpy", cse=True)
+        return sp.lambdify(jet, [*d1[1:], *dn[1:]], "numpy", cse=True)
 
     def psi(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self._psi(q), dtype=float)
 
     def psi_inv(self, y: np.ndarray) -> np.ndarray:
-        return np.asarray(self._psi_inv(y), dtype=float)
+        if self._psi_inv is not None:
+            return np.asarray(self._psi_inv(y), dtype=float)
+        return self._newton_inverse(np.asarray(y, dtype=float))
+
+    def _newton_inverse(self, y: np.ndarray) -> np.ndarray:
+        """Ψ⁻¹ for Sørdalen's chain, whose y_j depends on the angles q₃…q_j only.
+
+        θ = atan(y₃); then each further angle by bisection on (−π/2, π/2) (y_j runs from
+        −∞ to +∞ there), then two Newton polishing steps on the whole map.
+        """
+        q = np.zeros(self.n)
+        q[0], q[1], q[2] = y[0], y[1], np.arctan(y[2])
+        lim = np.pi / 2 - 1e-9
+        for j in range(3, self.n):
+            lo, hi = -lim, lim
+
+            def f(a: float, j: int = j) -> float:
+                q[j] = a
+                return float(self.psi(q)[j] - y[j])
+
+            flo = f(lo)
+            if flo * f(hi) > 0:
+                raise ChartError(
+                    f"{self.spec.name}: no q with Ψ(q) = {np.round(y, 6).tolist()} inside the chart ({self.chart})"
+                )
+            for _ in range(200):
+                mid = 0.5 * (lo + hi)
+                fm = f(mid)
+                if (fm < 0) == (flo < 0):
+                    lo, flo = mid, fm
+                else:
+                    hi = mid
+                if hi - lo < 1e-15:
+                    break
+            q[j] = 0.5 * (lo + hi)
+        for _ in range(2):
+            q = q - np.linalg.solve(np.asarray(self._psi_jac(q), dtype=float), self.psi(q) - y)
+        return q
 
     def omega1(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self._Om(q), dtype=float)
 
     def omega1_dot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        return np.asarray(self._Omdot(q, qdot), dtype=float)
+        """dΩ₁/dt along q̇ by the complex step: Im Ω₁(q + i h q̇) / h, exact to round-off.
+
+        (Differentiating Ω₁ symbolically takes minutes for long trailer chains.)
+        """
+        h = 1e-30
+        return (
+            np.asarray(
+                self._Om(np.asarray(q, dtype=complex) + 1j * h * np.asarray(qdot)), dtype=complex
+            ).imag
+            / h
+        )
 
     def check_chart(self, q: np.ndarray, *, t: float | None = None) -> None:
         for fn, text in self._chart:
@@ -157,11 +221,15 @@ class SymbolicChainedForm(ChainedForm):
             raise TrajectoryError(
                 f"{self.spec.name} (n = {n}) needs q_d and its first {n} derivatives, got {jet.shape[0] - 1}"
             )
+        if self._jet_fn is None:
+            self._jet_fn = self._compile_jets()
         vals = np.asarray(self._jet_fn(*jet[: n + 1]), dtype=float)
         return self.psi(jet[0]), vals[:n], vals[n : n + 2]
 
 
-def _flat_chain(psi1: Any, psi2: Any, g1: Any, q: Any, n: int) -> list[Any]:
+def _flat_chain(
+    psi1: Any, psi2: Any, g1: Any, q: Any, n: int, *, simplify: bool = True
+) -> list[Any]:
     """Sørdalen: y₁ = ψ₁, y₂ = ψ₂, y_{j+1} = L_{g₁}y_j / L_{g₁}y₁ (j = 2…n−1)."""
     import sympy as sp
 
@@ -173,7 +241,8 @@ def _flat_chain(psi1: Any, psi2: Any, g1: Any, q: Any, n: int) -> list[Any]:
     ys = [psi1, psi2]
     l1 = lie(psi1)
     for _ in range(n - 2):
-        ys.append(sp.simplify(lie(ys[-1]) / l1))
+        nxt = lie(ys[-1]) / l1
+        ys.append(sp.simplify(nxt) if simplify else nxt)
     return ys
 
 
@@ -292,11 +361,163 @@ def _tractor_trailer() -> SystemSpec:
     )
 
 
+def _k_trailers(k: int) -> SystemSpec:
+    """A tractor towing k on-axle-hitched trailers: n = k + 3 (Sørdalen's chained form)."""
+    import sympy as sp
+
+    d = TRAILER_HITCH
+    x, y, thk = sp.symbols("x y theta_k", real=True)
+    betas = tuple(
+        sp.Symbol(f"beta{i}", real=True) for i in range(k, 0, -1)
+    )  # q order: beta_k … beta_1
+    q = (x, y, thk, *betas)
+    beta = {k - j: b for j, b in enumerate(betas)}  # beta[i] = theta_{i-1} - theta_i
+    theta = {k: thk}
+    for i in range(k, 0, -1):
+        theta[i - 1] = theta[i] + beta[i]
+    # drive field g1 (tractor speed v0 = 1, yaw rate 0) and steering field g2 (yaw rate 1)
+    v = {0: sp.S(1)}
+    thdot = {0: sp.S(0)}
+    for i in range(1, k + 1):
+        thdot[i] = v[i - 1] * sp.sin(beta[i]) / d
+        v[i] = v[i - 1] * sp.cos(beta[i])
+    g1 = [
+        v[k] * sp.cos(thk),
+        v[k] * sp.sin(thk),
+        thdot[k],
+        *[thdot[i - 1] - thdot[i] for i in range(k, 0, -1)],
+    ]
+    g2 = [0, 0, 0, *[sp.S(1) if i == 1 else sp.S(0) for i in range(k, 0, -1)]]
+    R = sp.Matrix([g1, g2]).T
+    # axle points p_k = (x, y), p_{i-1} = p_i + d (cos theta_i, sin theta_i); no lateral slip
+    p = {k: sp.Matrix([x, y])}
+    for i in range(k, 0, -1):
+        p[i - 1] = p[i] + d * sp.Matrix([sp.cos(theta[i]), sp.sin(theta[i])])
+    qv = sp.Matrix(q)
+    J = sp.Matrix(
+        [
+            (sp.Matrix([[-sp.sin(theta[i]), sp.cos(theta[i])]]) * p[i].jacobian(qv))
+            for i in range(k, -1, -1)
+        ]
+    )
+    head0 = sp.Matrix([[sp.cos(theta[0]), sp.sin(theta[0])]])
+    drive = (head0 * p[0].jacobian(qv)).T
+    yaw = sp.Matrix([sp.diff(theta[0], qi) for qi in q])
+    n = k + 3
+    chart = [(sp.cos(thk), "|theta_k| < pi/2")] + [(sp.cos(b), f"|{b}| < pi/2") for b in betas]
+    return SystemSpec(
+        name=f"tractor-{k}-trailers",
+        robot=f"tractor_{k}_trailers",
+        q=q,
+        J=J,
+        R=R,
+        B=sp.Matrix.hstack(drive, yaw),
+        psi=tuple(_flat_chain(x, y, R[:, 0], q, n, simplify=False)),
+        psi_inv=None,
+        chart=tuple(chart),
+        chart_text="|θ_k| < π/2, |β_i| < π/2",
+        params={"hitch": d, "trailers": k},
+        actuators=("tractor drive force [N]", "tractor yaw torque [N m]"),
+        description=f"differential-drive tractor towing {k} on-axle-hitched trailers",
+    )
+
+
+def trailer_urdf(k: int) -> str:
+    """The URDF of a tractor with k trailers (``robots/tractor_<k>_trailers.urdf``).
+
+    The root is the last trailer (its axle midpoint); hitch_i joins trailer i to body
+    i − 1 (tractor = body 0) at TRAILER_HITCH ahead of trailer i's axle, on body i − 1's axle.
+    """
+    d = TRAILER_HITCH
+    wheel = (
+        '  <link name="{n}"><visual><origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>'
+        '<geometry><cylinder radius="0.1" length="0.05"/></geometry>'
+        '<material name="tt_black"><color rgba="0.1 0.1 0.1 1"/></material></visual></link>\n'
+        '  <joint name="{n}_mount" type="fixed"><parent link="{p}"/><child link="{n}"/>'
+        '<origin xyz="0 {y} 0" rpy="0 0 0"/></joint>\n'
+    )
+    body = (
+        '  <link name="{n}"><inertial><origin xyz="{c} 0 0.15" rpy="0 0 0"/><mass value="{m}"/>'
+        '<inertia ixx="0.2" ixy="0" ixz="0" iyy="0.5" iyz="0" izz="{izz}"/></inertial>'
+        '<visual><origin xyz="{c} 0 0.2" rpy="0 0 0"/><geometry><box size="0.7 0.45 0.25"/></geometry>'
+        '<material name="{n}_color"><color rgba="{rgba}"/></material></visual></link>\n'
+    )
+    out = [
+        '<?xml version="1.0"?>\n',
+        f"<!-- generated by nhmf.systems.trailer_urdf({k}): a tractor towing {k} trailers, "
+        f"on-axle hitches {d} m ahead of each trailer axle; do not edit -->\n",
+        f'<robot name="tractor_{k}_trailers">\n',
+    ]
+    for i in range(k, -1, -1):
+        name = "tractor_link" if i == 0 else f"trailer_{i}_link"
+        if i == 0:
+            out.append(body.format(n=name, c=0.15, m=12.0, izz=0.4, rgba="0.95 0.8 0.1 1"))
+        else:
+            out.append(body.format(n=name, c=0.4, m=8.0, izz=0.6, rgba="0.2 0.35 0.8 1"))
+        for side, yy in (("left", 0.25), ("right", -0.25)):
+            out.append(wheel.format(n=f"{name}_{side}_wheel", p=name, y=yy))
+        if i < k:
+            parent = f"trailer_{i + 1}_link"
+            out.append(
+                f'  <joint name="hitch_{i + 1}_joint" type="revolute"><parent link="{parent}"/>'
+                f'<child link="{name}"/><origin xyz="{d} 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+                '<limit lower="-1.5" upper="1.5" effort="0" velocity="10"/></joint>\n'
+            )
+    out.append("</robot>\n")
+    return "".join(out)
+
+
+#: trailer counts with a built-in system ``tractor-<k>-trailers`` (k = 1 is ``tractor-trailer``).
+#: Sørdalen's Ψ grows quickly with k (compiling k = 4 takes ~20 s), so k ≤ 3 is built in.
+TRAILER_COUNTS = (2, 3)
+#: trailer URDFs shipped in robots/ (also the inertia of the ``chain-<n>`` systems)
+TRAILER_URDFS = (2, 3, 4, 5)
+#: chain lengths of the ``chain-<n>`` systems
+CHAIN_LENGTHS = (3, 4, 5, 6, 7, 8)
+
+
+def _chain(n: int) -> SystemSpec:
+    """The chained form (9) itself as kinematics: q = y, Ψ = identity.
+
+    R = [g₁ g₂] with g₁ = (1, y₃, …, y_n, 0), g₂ = e_n; J's rows e_j − y_{j+1} e₁
+    (j = 2…n−1) span its annihilator; B = R.  The inertia is a real robot's with n
+    coordinates (knife edge for n = 3, tractor with n − 3 trailers otherwise).  Used to
+    exercise and benchmark the law for n = 3…8.
+    """
+    import sympy as sp
+
+    q = sp.symbols(f"y1:{n + 1}", real=True)
+    g1 = [sp.S(1), *q[2:], sp.S(0)]
+    g2 = [sp.S(0)] * (n - 1) + [sp.S(1)]
+    R = sp.Matrix([g1, g2]).T
+    J = sp.zeros(n - 2, n)
+    for r, j in enumerate(range(1, n - 1)):  # 0-based column j is y_{j+1}
+        J[r, 0] = -q[j + 1]
+        J[r, j] = 1
+    robot = (
+        "knife_edge" if n == 3 else ("tractor_trailer" if n == 4 else f"tractor_{n - 3}_trailers")
+    )
+    return SystemSpec(
+        name=f"chain-{n}",
+        robot=robot,
+        q=q,
+        J=J,
+        R=R,
+        B=R,
+        psi=tuple(q),
+        psi_inv=tuple(sp.symbols(f"y1:{n + 1}")),
+        actuators=("u1 force", "u2 force"),
+        description=f"the chained form of length {n} as kinematics (q = y), {robot}'s inertia",
+    )
+
+
 _SPECS: dict[str, Callable[[], SystemSpec]] = {
     "trolley": _trolley,
     "knife-edge": _knife_edge,
     "car": _car,
     "tractor-trailer": _tractor_trailer,
+    **{f"tractor-{k}-trailers": functools.partial(_k_trailers, k) for k in TRAILER_COUNTS},
+    **{f"chain-{n}": functools.partial(_chain, n) for n in CHAIN_LENGTHS},
 }
 
 

@@ -1,0 +1,83 @@
+"""Controller tick time against the chain length n = 3…8 (the ``chain-<n>`` systems).
+
+    python benchmarks/bench_tick_vs_n.py [--quick] [--out benchmarks/tick_vs_n.json]
+
+For each n: one tick of the law (15)–(19) on ``chain-n`` (q = y, a real robot's
+inertia with n coordinates), and the embedded-control part alone (the compiled
+backstepping law of :mod:`nhmf.backstepping`).  Prints a table and the ratio
+tick(8)/tick(3); writes JSON.  Timings are never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from nhmf import run, systems
+from nhmf.backstepping import law
+from nhmf.controller import RobustMotionForceController
+from nhmf.model import load
+
+
+def _median_time(fn, number: int, repeat: int) -> float:
+    samples = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        samples.append((time.perf_counter() - t0) / number)
+    return statistics.median(samples)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out", default=str(Path(__file__).with_name("tick_vs_n.json")))
+    args = ap.parse_args()
+    number, repeat = (100, 3) if args.quick else (1000, 5)
+    rows = []
+    for n in systems.CHAIN_LENGTHS:
+        t0 = time.perf_counter()
+        sysm = systems.get(f"chain-{n}")
+        model = load(sysm.spec.robot)
+        ctrl = RobustMotionForceController(
+            model, sysm.constraints, sysm.chained, run.SOFT_GAINS, beta0=model.beta
+        )
+        setup_s = time.perf_counter() - t0
+        rng = np.random.default_rng(n)
+        q = rng.uniform(-0.3, 0.3, n)
+        qd = sysm.constraints.R(q) @ rng.normal(size=2)
+        sample = run.make_trajectory(sysm, "lane-change", radius=25.0, speed=1.0, t_end=30.0).at(
+            3.0
+        )
+        tick = _median_time(lambda: ctrl.tick(3.0, q, qd, 0.1, sample), number, repeat)  # noqa: B023
+        L = law(n)
+        u = rng.normal(size=2)
+        only = _median_time(
+            lambda: L.evaluate(q, sample.y, sample.ud1, sample.ud2, 0.1, u, 1.0, ctrl.k),  # noqa: B023
+            number,
+            repeat,
+        )
+        rows.append({"n": n, "tick_s": tick, "law_s": only, "setup_s": setup_s})
+        print(
+            f"n = {n}:  tick {1e6 * tick:8.1f} us   law alone {1e6 * only:8.1f} us   (setup {setup_s:.2f} s)"
+        )
+    ratio = rows[-1]["tick_s"] / rows[0]["tick_s"]
+    print(f"tick(8)/tick(3) = {ratio:.2f}")
+    out = Path(args.out)
+    out.write_text(
+        json.dumps(
+            {"mode": "quick" if args.quick else "full", "rows": rows, "tick8_over_tick3": ratio},
+            indent=2,
+        )
+    )
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
