@@ -108,27 +108,50 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from . import run
 
-    results = _run_reporting_warnings(
-        run.simulate,
-        args.system,
-        args.trajectory,
-        radius=args.radius,
-        speed=args.speed,
-        lambda_d=args.lambda_d,
-        **_loop_kwargs(args),
-    )
+    kwargs = _loop_kwargs(args)
+    if args.system in SYSTEMS:
+        kwargs["actuation"] = kwargs["actuation"] or "generalized"
+        kwargs["t_end"] = kwargs["t_end"] or 30.0
+        results = _run_reporting_warnings(
+            run.simulate,
+            args.system,
+            args.trajectory,
+            radius=args.radius,
+            speed=args.speed,
+            lambda_d=args.lambda_d,
+            **kwargs,
+        )
+    else:  # a URDF differential drive
+        kwargs["actuation"] = kwargs["actuation"] or "wheels"
+        kwargs["t_end"] = kwargs["t_end"] or 40.0
+        results = _run_reporting_warnings(
+            run.simulate_urdf_base,
+            args.system,
+            args.trajectory,
+            radius=args.radius,
+            speed=args.speed,
+            lambda_d=args.lambda_d,
+            wheel_model=args.wheel_model,
+            wheel_radius=args.wheel_radius,
+            saturate=not args.no_saturation,
+            lock=dict(args.lock) if args.lock else None,
+            **kwargs,
+        )
     print(run.format_summary(results))
     _write(results, Path(args.out), "run.json", figures=not args.no_figures)
     return 0
 
 
-def _loop_options(p: argparse.ArgumentParser, *, t_end: float) -> None:
+def _loop_options(
+    p: argparse.ArgumentParser, *, t_end: float | None, actuation: str | None = "generalized"
+) -> None:
     p.add_argument(
         "--actuation",
         choices=["generalized", "wheels"],
-        default="generalized",
-        help="generalized: apply B2*tau of (15) as an n-vector (the proof's "
-        "assumption); wheels: the actuators through B (default: %(default)s)",
+        default=actuation,
+        help="generalized: apply B2*tau of (15) as an n-vector (the proof's assumption); "
+        "wheels: the actuators through B (default: %(default)s; run: generalized for "
+        "built-ins, wheels for URDF bases)",
     )
     p.add_argument(
         "--integrator",
@@ -137,13 +160,18 @@ def _loop_options(p: argparse.ArgumentParser, *, t_end: float) -> None:
         help="time stepping (default: %(default)s)",
     )
     p.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: %(default)s)")
-    p.add_argument("--t-end", type=float, default=t_end, help="horizon [s] (default: %(default)s)")
+    p.add_argument(
+        "--t-end",
+        type=float,
+        default=t_end,
+        help="horizon [s] (default: %(default)s; run: 30 for built-ins, 40 for URDF bases)",
+    )
     p.add_argument(
         "--force-feedback",
         choices=["exact", "sensor"],
         default="exact",
-        help="exact: solve the lambda loop each step; sensor: first-order force "
-        "sensor (default: %(default)s)",
+        help="exact: solve the lambda loop each step; sensor: first-order force sensor "
+        "(default: %(default)s)",
     )
     p.add_argument(
         "--sensor-bandwidth",
@@ -177,15 +205,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="lock a joint (at VALUE rad or m; default 0); repeatable",
     )
     info.add_argument(
-        "--keep",
-        action="append",
-        metavar="JOINT",
-        help="lock every moving joint except these; repeatable",
+        "--keep", action="append", metavar="JOINT", help="lock every moving joint except these"
     )
     info.add_argument(
-        "--base-only",
-        action="store_true",
-        help="lock every moving joint that is not a detected wheel",
+        "--base-only", action="store_true", help="lock every moving joint that is not a wheel"
     )
     info.set_defaults(func=_cmd_info)
 
@@ -193,13 +216,20 @@ def build_parser() -> argparse.ArgumentParser:
     _loop_options(pap, t_end=20.0)
     pap.set_defaults(func=_cmd_paper)
 
-    run = sub.add_parser("run", help="run a built-in system on a named trajectory")
-    run.add_argument("system", choices=SYSTEMS, help="the system")
+    run = sub.add_parser(
+        "run", help="run a built-in system or a URDF differential drive on a named trajectory"
+    )
+    run.add_argument(
+        "system",
+        metavar="SYSTEM",
+        help=f"a built-in system ({', '.join(SYSTEMS)}) or a URDF differential drive "
+        "(a path, or a robot name: tiago, diffdrive, offset_drive)",
+    )
     run.add_argument(
         "--trajectory",
-        choices=TRAJECTORIES,
+        choices=[*TRAJECTORIES, "figure8"],
         default="circle",
-        help="named trajectory (default: %(default)s)",
+        help="named trajectory (default: %(default)s; figure8 is refused, with the reason)",
     )
     run.add_argument("--radius", type=float, default=None, help="circle radius [m]")
     run.add_argument(
@@ -211,7 +241,32 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="desired constraint force [N] (default: 10 for the trolley, else 0)",
     )
-    _loop_options(run, t_end=30.0)
+    run.add_argument(
+        "--wheel-model",
+        choices=["massless", "full"],
+        default="massless",
+        help="URDF bases: massless wheels (q = x, y, theta) or wheel angles as coordinates "
+        "(default: %(default)s)",
+    )
+    run.add_argument(
+        "--wheel-radius",
+        type=float,
+        default=None,
+        help="URDF bases: wheel radius [m], when the URDF has no round wheel shape",
+    )
+    run.add_argument(
+        "--no-saturation",
+        action="store_true",
+        help="URDF bases: do not clip the wheel torques at <limit effort>",
+    )
+    run.add_argument(
+        "--lock",
+        action="append",
+        type=_lock_arg,
+        metavar="JOINT[=VALUE]",
+        help="URDF bases: the value of a locked (non-wheel) joint; repeatable",
+    )
+    _loop_options(run, t_end=None, actuation=None)
     run.set_defaults(func=_cmd_run)
     return parser
 

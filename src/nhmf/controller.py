@@ -207,7 +207,7 @@ class RobustMotionForceController:
             raise SettingError(
                 f"the law needs p = 2 independent velocities, got p = {constraints.p}"
             )
-        if model.n != constraints.n or chained.n != constraints.n:
+        if model.n != constraints.n or chained.n > constraints.n:
             raise ShapeError("model/constraints/chained n", (constraints.n,), (model.n, chained.n))
         self.model = model
         self.constraints = constraints

@@ -53,7 +53,28 @@ def describe(model: PlanarBaseModel) -> str:
             lines.append(
                 "wheels detected: none (no moving joint with a horizontal axis and a round shape)"
             )
+        lines.extend(_differential_drive(desc))
     return "\n".join(lines)
+
+
+def _differential_drive(desc: object) -> list[str]:
+    from .diffdrive import detect
+    from .errors import NhmfError
+
+    try:
+        g = detect(desc)  # type: ignore[arg-type]
+    except NhmfError as exc:
+        return [f"differential drive: not detected ({exc})"]
+    return [
+        f"differential drive: left {g.left.joint!r} (r = {g.radius[0]:g} m), right {g.right.joint!r} "
+        f"(r = {g.radius[1]:g} m), track {g.track:.4g} m, forward {_vec(np.array(g.forward))}, "
+        f"reference point (axle middle) {_vec(np.array(g.reference))}",
+        f"  torque limits {list(g.effort)} N m; casters (ignored for the constraints): "
+        + (", ".join(g.casters) if g.casters else "none"),
+        "  constraints: massless-wheel model 1 (lateral no-slip; q = x, y, theta); full model 3 "
+        "(lateral + one rolling row per wheel; q = x, y, theta, phi_L, phi_R; one combination "
+        "holonomic)",
+    ]
 
 
 def _vec(v: np.ndarray) -> str:

@@ -98,6 +98,7 @@ class PlanarBaseModel:
         source: Path | None = None,
         locked: Mapping[str, float] | None = None,
         description: UrdfDescription | None = None,
+        require_pd: bool = True,
     ) -> None:
         self.model = model
         self.data = model.createData()
@@ -129,7 +130,8 @@ class PlanarBaseModel:
         self._zero = np.zeros(self.n)
         self._nb = model.njoints - _FIRST_BODY_JOINT
         self._cols = slice(10 * _FIRST_BODY_JOINT - 10, 10 * (model.njoints - 1))
-        self._check_inertia()
+        if require_pd:
+            self._check_inertia()
 
     # ------------------------------------------------------------------ coordinates
     @property
@@ -276,21 +278,30 @@ class PlanarBaseModel:
         """``"<body>.<parameter>"`` for each entry of β."""
         return tuple(f"{b}.{p}" for b in self.body_names for p in PARAMETER_NAMES)
 
-    def with_parameters(self, beta: Any) -> PlanarBaseModel:
+    def with_parameters(self, beta: Any, *, require_pd: bool = True) -> PlanarBaseModel:
         """A copy of this model whose bodies have the inertial parameters ``beta``.
 
         This is how a plant that differs from the controller's model is made.
+        ``require_pd=False`` accepts a singular D (e.g. massless wheels kept as
+        coordinates, whose reduced inertia RᵀDR is still definite).
         """
         beta = _checks.vector(beta, 10 * self._nb, "beta")
         model = self.model.copy()
         for k, j in enumerate(range(_FIRST_BODY_JOINT, model.njoints)):
-            model.inertias[j] = pin.Inertia.FromDynamicParameters(beta[10 * k : 10 * k + 10])
+            pi = beta[10 * k : 10 * k + 10]
+            if pi[0] == 0.0 and not np.any(
+                pi
+            ):  # massless body (FromDynamicParameters divides by m)
+                model.inertias[j] = pin.Inertia.Zero()
+            else:
+                model.inertias[j] = pin.Inertia.FromDynamicParameters(pi)
         return PlanarBaseModel(
             model,
             name=self.name,
             source=self.source,
             locked=self.locked,
             description=self.description,
+            require_pd=require_pd,
         )
 
     def _check_inertia(self) -> None:

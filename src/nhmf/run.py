@@ -124,6 +124,200 @@ def make_trajectory(
     return FlatTrajectory(x, y, t, n=n, chained=system.chained, name="lane-change")
 
 
+#: defaults for URDF differential-drive bases (tiago's: 1 m circle at 0.3 m/s, 0.2 m off)
+URDF_SCENARIO = Scenario(radius=1.0, speed=0.3, offset=(0.0, 0.2, 0.0), lambda_d=0.0, gains=Gains())
+URDF_TRAJECTORIES = {"circle": "heading", "lane-change": "forward"}
+#: boundary layer for URDF bases: the full wheel model's regressor is ~10× larger (the
+#: wheel rows of R₂ are 1/r), and the paper's ε = 2 makes its robust term chatter at 1 kHz
+URDF_EPS = 20.0
+
+
+def build_urdf_base(
+    robot: str,
+    trajectory: str = "circle",
+    *,
+    wheel_model: str = "massless",
+    radius: float | None = None,
+    speed: float | None = None,
+    t_end: float = 60.0,
+    wheel_radius: float | None = None,
+    lock: dict[str, float] | None = None,
+    gains: Gains | None = None,
+) -> dict[str, Any]:
+    """A URDF differential drive: geometry, model, constraints, chained form, controller.
+
+    Every moving joint that is not a driven wheel is locked (at ``lock``'s values, else 0);
+    with ``wheel_model="massless"`` the wheels are locked too.  The chart follows the
+    trajectory: ``heading`` for the circle, ``forward`` for the lane change.  Gains: the
+    paper's, with K_e = 5·D(0) (scaled to the robot's inertia), a nominal β₀ = the model's
+    β, ρ = 0.2‖β₀‖ and ε = :data:`URDF_EPS`.
+    """
+    from .diffdrive import DiffDriveConstraints, UnicycleChainedForm, detect
+    from .robots import resolve
+    from .urdf import read_urdf
+
+    if trajectory not in URDF_TRAJECTORIES:
+        if trajectory == "figure8":
+            raise SettingError(
+                "figure8 is not available yet: its curvature changes sign, so no single chained "
+                "chart of the unicycle covers it with |u_d1| > 0 (Assumption A1)"
+            )
+        raise SettingError(
+            f"unknown trajectory {trajectory!r}; valid: {', '.join(URDF_TRAJECTORIES)}"
+        )
+    desc = read_urdf(resolve(robot))
+    geom = detect(desc, radius=wheel_radius)
+    locks = dict(lock or {})
+    if wheel_model == "full":
+        model = load(robot, keep=list(geom.wheel_joints), lock=locks or None)
+        names = model.coordinate_names
+        idx = (names.index(geom.left.joint), names.index(geom.right.joint))
+    else:
+        model = load(robot, keep=[], lock=locks or None)
+        idx = (3, 4)
+    cons = DiffDriveConstraints(geom, wheel_model=wheel_model, wheel_index=idx)
+    chained = UnicycleChainedForm(geom, chart=URDF_TRAJECTORIES[trajectory])
+    sc = URDF_SCENARIO
+    g = gains or replace(
+        sc.gains,
+        K_e=5.0 * model.D(np.zeros(model.n)),
+        rho=sc.rho_fraction * float(np.linalg.norm(model.beta)),
+        eps=URDF_EPS,
+    )
+    ctrl = RobustMotionForceController(model, cons, chained, g, beta0=model.beta)
+    R = sc.radius if radius is None else _checks.positive(radius, "radius")
+    v = sc.speed if speed is None else _checks.positive(speed, "speed")
+    traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
+    return {
+        "geometry": geom,
+        "model": model,
+        "constraints": cons,
+        "chained": chained,
+        "controller": ctrl,
+        "trajectory": traj,
+        "scenario": sc,
+        "radius": R,
+        "speed": v,
+    }
+
+
+def _unicycle_trajectory(name: str, chained: Any, R: float, v: float, t_end: float) -> Trajectory:
+    import sympy as sp
+
+    t = sp.Symbol("t", real=True)
+    if name == "circle":  # heading chart: y_d = (ωt, R, 0), the paper's eq. (39) form
+        return FlatTrajectory(v / R * t, sp.Float(R), t, n=3, chained=chained, name="circle")
+    x = v * t
+    y = sp.Float(1.0) * (1 + sp.tanh((x - v * t_end / 3) / 2))
+    return FlatTrajectory(x, y, t, n=3, chained=chained, name="lane-change")
+
+
+def simulate_urdf_base(
+    robot: str,
+    trajectory: str = "circle",
+    *,
+    wheel_model: str = "massless",
+    radius: float | None = None,
+    speed: float | None = None,
+    t_end: float = 60.0,
+    dt: float = 1e-3,
+    integrator: str = "semi-implicit",
+    actuation: str = "wheels",
+    force_feedback: str = "exact",
+    sensor_bandwidth: float = 100.0,
+    lambda_d: float | None = None,
+    offset: Any = None,
+    saturate: bool = True,
+    wheel_radius: float | None = None,
+    lock: dict[str, float] | None = None,
+    gains: Gains | None = None,
+    plant_beta: Any = None,
+    progress: Callable[[float], None] | None = None,
+) -> Results:
+    """Close the loop on a URDF differential drive (wheel torques by default).
+
+    The robot starts at q_d(0) + ``offset`` (x, y, θ), moving with the desired chained
+    velocity.  ``saturate`` clips the wheel torques at the URDF's ``<limit effort>`` (when
+    given); the fraction of saturated samples is reported in ``meta["saturated_fraction"]``.
+    """
+    parts = build_urdf_base(
+        robot,
+        trajectory,
+        wheel_model=wheel_model,
+        radius=radius,
+        speed=speed,
+        t_end=t_end,
+        wheel_radius=wheel_radius,
+        lock=lock,
+        gains=gains,
+    )
+    geom, model, cons, chained, ctrl, traj, sc = (
+        parts[k]
+        for k in (
+            "geometry",
+            "model",
+            "constraints",
+            "chained",
+            "controller",
+            "trajectory",
+            "scenario",
+        )
+    )
+    n = model.n
+    off = _checks.vector(sc.offset if offset is None else offset, 3, "offset (x, y, theta)")
+    des0 = traj.at(0.0)
+    q0 = np.zeros(n)
+    q0[:3] = des0.q + off
+    chained.check_chart(q0, t=0.0)
+    R2 = cons.R(q0) @ chained.omega1(q0)
+    qdot0 = R2 @ np.array([des0.ud1[0], des0.ud2[0]])
+    act = _choice(Actuation, actuation, "actuation")
+    limits = None
+    if saturate and act is Actuation.WHEELS and all(e is not None for e in geom.effort):
+        limits = tuple(float(e) for e in geom.effort if e is not None)
+    opts = SimOptions(
+        t_end=t_end,
+        dt=dt,
+        integrator=_choice(Integrator, integrator, "integrator"),
+        actuation=act,
+        force_feedback=_choice(ForceFeedback, force_feedback, "force_feedback"),
+        sensor_bandwidth=sensor_bandwidth,
+        torque_limits=limits,
+    )
+    plant = model if plant_beta is None else model.with_parameters(plant_beta)
+    meta = {
+        "robot": str(model.source),
+        "system": model.name,
+        "n": n,
+        "controller": "robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = 3 chain)",
+        "trajectory": trajectory,
+        "trajectory_parameters": {"radius": parts["radius"], "speed": parts["speed"]},
+        "chart": chained.chart,
+        "wheel_model": wheel_model,
+        "wheels": {
+            "joints": list(geom.wheel_joints),
+            "radius": list(geom.radius),
+            "track": geom.track,
+            "forward": list(geom.forward),
+            "effort": list(geom.effort),
+            "casters": list(geom.casters),
+        },
+        "coordinates": list(model.coordinate_names),
+        "actuators": [f"{geom.left.joint} torque [N m]", f"{geom.right.joint} torque [N m]"],
+    }
+    return run_loop(
+        plant,
+        ctrl,
+        traj,
+        q0=q0,
+        qdot0=qdot0,
+        lambda_d=0.0 if lambda_d is None else lambda_d,
+        options=opts,
+        progress=progress,
+        meta=meta,
+    )
+
+
 def build(
     system: str,
     trajectory: str = "circle",
@@ -232,7 +426,21 @@ def simulate(
 def format_summary(results: Results) -> str:
     """The table ``nhmf run`` prints."""
     m = results.meta
-    return report.format_summary(results, f"{m['system']} on {m['trajectory']} (n = {m['n']})")
+    text = report.format_summary(results, f"{m['system']} on {m['trajectory']} (n = {m['n']})")
+    if "wheels" in m:
+        w = m["wheels"]
+        text += (
+            f"\n  wheels {w['joints']}: radius {w['radius']} m, track {w['track']:.4g} m; "
+            f"wheel model {m['wheel_model']}; casters ignored: {len(w['casters'])}"
+        )
+        final = float(np.linalg.norm(results.q[-1, :2] - results.q_d[-1, :2]))
+        text += f"\n  final position error |(x, y) - (x_d, y_d)| = {final:.3e} m"
+    if "torque_limits" in m:
+        text += (
+            f"\n  torque limits {m['torque_limits']} N m; saturated "
+            f"{[round(100 * f, 2) for f in m['saturated_fraction']]} % of the samples"
+        )
+    return text
 
 
 def _choice(enum_type: Any, value: Any, name: str) -> Any:

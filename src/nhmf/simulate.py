@@ -85,6 +85,8 @@ class SimOptions:
     """ω [rad/s] of the force sensor (``ForceFeedback.SENSOR`` only)."""
     a1_threshold: float = 1e-3
     """Warn (Assumption A1) when |u_d1| falls below this."""
+    torque_limits: tuple[float, ...] | None = None
+    """|τ_i| ≤ limit_i [N m] (``Actuation.WHEELS`` only): torques are saturated there."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_end", _checks.positive(self.t_end, "t_end"))
@@ -207,6 +209,11 @@ def simulate(
     wheels = opts.actuation is Actuation.WHEELS
     sensor = opts.force_feedback is ForceFeedback.SENSOR
     omega = opts.sensor_bandwidth
+    limits = None
+    if opts.torque_limits is not None:
+        if not wheels:
+            raise SettingError("torque_limits apply to actuation='wheels' only")
+        limits = _checks.vector(opts.torque_limits, cons.r, "torque_limits")
 
     reach = force_reachability(cons.J(q), cons.R(q), cons.B(q))
     if wheels and reach["motion_rank"] < p:
@@ -247,6 +254,8 @@ def simulate(
             else:
                 target = S @ Fm - lam_d + np.linalg.solve(IK, K @ lam_free)
             tau = _wheel_torques(R.T @ B, R.T @ Fm, S @ B, target)
+            if limits is not None:
+                tau = np.clip(tau, -limits, limits)
             F = B @ tau
             out_tau = tau
         else:
@@ -257,13 +266,16 @@ def simulate(
                 lam_c = IK @ lam_d - K @ lam
             F = Fm - J.T @ lam_c
             out_tau = F
+        if wheels and limits is not None:  # saturated torques change the motion too
+            vdot = np.linalg.solve(R.T @ D @ R, R.T @ (F - bias))
+            qddot = R @ vdot + Rd @ v
         lam = np.linalg.solve(JJt, J @ (D @ qddot + h - F))
         lam_f_dot = omega * (lam - lam_f) if sensor else np.zeros(m)
         ut = cmd.u - cmd.z
         V = cmd.V1 + 0.5 * ut @ (cmd.R2.T @ D @ cmd.R2) @ ut
         rec = (
             q,
-            des.q if des.q is not None else np.full(n, np.nan),
+            _desired_q(des.q, q),
             qdot,
             cmd.y,
             des.y,
@@ -347,6 +359,10 @@ def simulate(
     }
     if sensor:
         info["sensor_bandwidth"] = omega
+    if limits is not None:
+        at_limit = np.abs(arr[9]) >= limits * (1 - 1e-12)
+        info["torque_limits"] = limits.tolist()
+        info["saturated_fraction"] = at_limit.mean(axis=0).tolist()
     return Results(
         t=np.arange(len(records)) * dt,
         q=arr[0],
@@ -365,6 +381,28 @@ def simulate(
         V1=arr[12],
         meta=info,
     )
+
+
+def constrained_dynamics(
+    plant: PlanarBaseModel, cons: Any, q: np.ndarray, v: np.ndarray, F: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(v̇, λ) of the plant (1)–(2) under the generalized force F at (q, v), q̇ = R v."""
+    R, Rd = cons.R(q), cons.Rdot(q, cons.R(q) @ v)
+    qdot = R @ v
+    D, h = plant.D(q), plant.nle(q, qdot)
+    vdot = np.linalg.solve(R.T @ D @ R, R.T @ (F - h - D @ (Rd @ v)))
+    J = cons.J(q)
+    lam = np.linalg.solve(J @ J.T, J @ (D @ (R @ vdot + Rd @ v) + h - F))
+    return vdot, lam
+
+
+def _desired_q(q_d: np.ndarray | None, q: np.ndarray) -> np.ndarray:
+    """q_d padded with the actual values of coordinates outside the chained form (cyclic)."""
+    if q_d is None:
+        return np.full(q.size, np.nan)
+    if q_d.size < q.size:
+        return np.concatenate([q_d, q[q_d.size :]])
+    return q_d
 
 
 def _rk_stage(

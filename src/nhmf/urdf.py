@@ -18,6 +18,7 @@ import numpy as np
 
 from .errors import (
     NonPhysicalInertiaError,
+    PackageUriError,
     RobotFileNotFoundError,
     UrdfParseError,
     UrdfStructureError,
@@ -113,6 +114,26 @@ class UrdfDescription:
                 stack.append(j.child)
         return poses
 
+    def mesh_uris(self) -> list[str]:
+        """Every mesh ``filename`` of the file's visual and collision shapes."""
+        root = ET.parse(self.path).getroot()
+        return [m.get("filename", "") for m in root.iter("mesh") if m.get("filename")]
+
+    def resolve_meshes(self, package_dirs: list[str] | None = None) -> dict[str, Path]:
+        """Map every mesh URI to an existing file, or raise :class:`PackageUriError`.
+
+        ``package://NAME/rest`` is looked up as ``<dir>/NAME/rest`` in each of
+        ``package_dirs`` (default: :func:`nhmf.robots.package_dirs`, which includes
+        example-robot-data's share folder); relative paths are taken from the URDF's folder.
+        """
+        from .robots import package_dirs as default_dirs
+
+        dirs = [Path(d) for d in (package_dirs if package_dirs is not None else default_dirs())]
+        out: dict[str, Path] = {}
+        for uri in self.mesh_uris():
+            out[uri] = _resolve_uri(uri, dirs, self.path)
+        return out
+
     def wheels(self, *, tol: float = 1e-3) -> list[Wheel]:
         """Candidate driven wheels.
 
@@ -148,6 +169,25 @@ class UrdfDescription:
                 )
             )
         return found
+
+
+def _resolve_uri(uri: str, dirs: list[Path], urdf: Path) -> Path:
+    if uri.startswith("package://"):
+        rest = uri[len("package://") :]
+        for d in dirs:
+            if (d / rest).is_file():
+                return d / rest
+        shown = ", ".join(str(d) for d in dirs) or "none"
+        raise PackageUriError(
+            str(urdf),
+            f"cannot resolve {uri!r}: no {rest!r} under the package directories ({shown}); pass "
+            f"package_dirs=[...] (the folder that contains {rest.split('/')[0]!r})",
+        )
+    path = Path(uri[len("file://") :] if uri.startswith("file://") else uri)
+    path = path if path.is_absolute() else urdf.parent / path
+    if not path.is_file():
+        raise PackageUriError(str(urdf), f"mesh file {uri!r} not found (looked at {path})")
+    return path
 
 
 def read_urdf(path: str | Path) -> UrdfDescription:
