@@ -6,6 +6,9 @@ import subprocess
 import sys
 
 from nhmf.cli import main
+from nhmf.plots import FIGURES
+
+FIGURE_FILES = [f"{stem}.{fmt}" for stem in FIGURES for fmt in ("png", "svg")]
 
 
 def test_info_tiago_lists_wheels_masses_and_locked_joints(capsys):
@@ -69,7 +72,7 @@ def test_paper_writes_figures_and_json(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "max|q - q_d|" in out and "lambda ->" in out and "generalized" in out
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["fig3_errors.png", "fig4_force_error.png", "fig5_path.png", "paper.json"]
+    assert names == sorted([*FIGURE_FILES, "paper.json"])
     data = json.loads((tmp_path / "paper.json").read_text())
     assert data["meta"]["integrator"] == "semi-implicit" and data["meta"]["dt"] == 1e-3
     assert "summary" in data["meta"]

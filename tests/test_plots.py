@@ -38,8 +38,24 @@ def test_fig4_and_fig5_labels():
     ]
 
 
+def test_inputs_lyapunov_and_chained_figures():
+    ax = plots.fig_torques(results()).axes[0]
+    assert ax.get_xlabel() == "time t [s]" and "τ" in ax.get_ylabel()
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["F[x]", "F[y]", "F[theta]"]
+    ax = plots.fig_lyapunov(results()).axes[0]
+    assert ax.get_yscale() == "log" and len(ax.lines) == 2
+    ax = plots.fig_chained_errors(results()).axes[0]
+    assert ax.get_ylabel() == "chained-form error" and len(ax.lines) == 3
+
+
 def test_write_figures(tmp_path):
     paths = plots.write_figures(results(), tmp_path / "figs")
-    assert [p.name for p in paths] == ["fig3_errors.png", "fig4_force_error.png", "fig5_path.png"]
+    assert [p.name for p in paths] == [f"{s}.{f}" for s in plots.FIGURES for f in ("png", "svg")]
     for p in paths:
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+        head = p.read_bytes()[:200]
+        assert (
+            head[:8] == b"\x89PNG\r\n\x1a\n"
+            if p.suffix == ".png"
+            else b"<svg" in head or b"<?xml" in head
+        )
+        assert p.stat().st_size > 5_000

@@ -96,12 +96,32 @@ def _write(results: Any, out: Path, name: str, *, figures: bool) -> None:
     print("wrote: " + ", ".join(str(p) for p in written))
 
 
+def _playback(results: Any, args: argparse.Namespace) -> None:
+    """--html FILE and --view, for every command that produces results."""
+    if not (args.html or args.view):
+        return
+    from . import viz
+
+    robot = viz.robot_of(results)
+    with viz.Playback(robot, results) as pb:
+        if args.html:
+            path = pb.write_html(args.html, fps=args.fps)
+            print(
+                f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, {len(pb.frames(args.fps))} frames; "
+                "open it in a browser, no server needed)"
+            )
+        if args.view:
+            print(f"Meshcat viewer: {pb.url}  (Ctrl-C to stop)", flush=True)
+            pb.play(speed=args.speed_factor, fps=args.fps)
+
+
 def _cmd_paper(args: argparse.Namespace) -> int:
     from . import paper
 
     results = _run_reporting_warnings(paper.simulate, **_loop_kwargs(args))
     print(paper.format_summary(results))
     _write(results, Path(args.out), "paper.json", figures=not args.no_figures)
+    _playback(results, args)
     return 0
 
 
@@ -139,6 +159,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
     print(run.format_summary(results))
     _write(results, Path(args.out), "run.json", figures=not args.no_figures)
+    _playback(results, args)
     return 0
 
 
@@ -181,6 +202,26 @@ def _loop_options(
     )
     p.add_argument("--out", default="results", help="output folder (default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="write the JSON only")
+    p.add_argument(
+        "--html",
+        metavar="FILE",
+        default=None,
+        help="write a self-contained Meshcat animation (needs nhmf[viz])",
+    )
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="play the run live in a Meshcat viewer (prints the URL; Ctrl-C stops)",
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=30.0,
+        help="animation keyframes per second (default: %(default)s)",
+    )
+    p.add_argument(
+        "--speed-factor", type=float, default=1.0, help="live playback speed (default: %(default)s)"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,6 +1,7 @@
 """Figures of a closed-loop run with matplotlib (headless Agg backend).
 
-The paper's Fig. 3 (q − q_d), Fig. 4 (λ_d − λ) and Fig. 5 (the x–y path), as PNG.
+The paper's Fig. 3 (q − q_d), Fig. 4 (λ_d − λ) and Fig. 5 (the x–y path), plus the
+inputs τ(t), the Lyapunov functions V(t), V₁(t) and the chained-form errors, as PNG and SVG.
 Every function returns the matplotlib ``Figure`` so tests can inspect axes and labels.
 """
 
@@ -8,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from .errors import MissingExtraError
 from .simulate import Results
@@ -76,24 +79,82 @@ def fig5_path(results: Results) -> Any:
     return fig
 
 
-#: file name -> figure function, as written by :func:`write_figures`
+def fig_torques(results: Results) -> Any:
+    """τ(t): the applied generalized force (n-vector) or the actuator torques."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    names = results.meta.get("actuators") if results.meta.get("actuation") == "wheels" else None
+    coords = results.meta.get("coordinates", [])
+    for j in range(results.tau.shape[1]):
+        label = (
+            names[j]
+            if names and j < len(names)
+            else (f"F[{coords[j]}]" if j < len(coords) else f"tau[{j}]")
+        )
+        ax.plot(results.t, results.tau[:, j], label=label)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("input τ [N, N m]")
+    ax.set_title(f"inputs ({results.meta.get('actuation', '?')} actuation)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def fig_lyapunov(results: Results) -> Any:
+    """V(t) of eq. (24) and V₁(t) of eq. (25), log scale."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    ax.semilogy(results.t, np.maximum(results.V, 1e-300), label="$V = V_1 + V_2$ (24)")
+    ax.semilogy(results.t, np.maximum(results.V1, 1e-300), "--", label="$V_1$ (25)")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("Lyapunov function")
+    ax.set_title("Lyapunov functions")
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend()
+    return fig
+
+
+def fig_chained_errors(results: Results) -> Any:
+    """|y_i − y_di| of the chained form against t, log scale."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    err = np.abs(results.y - results.y_d)
+    for i in range(err.shape[1]):
+        ax.semilogy(
+            results.t, np.maximum(err[:, i], 1e-300), label=f"$|y_{i + 1} - y_{{d{i + 1}}}|$"
+        )
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("chained-form error")
+    ax.set_title("chained-form errors (eq. (9))")
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend()
+    return fig
+
+
+#: file stem -> figure function, as written by :func:`write_figures`
 FIGURES = {
-    "fig3_errors.png": fig3_errors,
-    "fig4_force_error.png": fig4_force_error,
-    "fig5_path.png": fig5_path,
+    "fig3_errors": fig3_errors,
+    "fig4_force_error": fig4_force_error,
+    "fig5_path": fig5_path,
+    "inputs": fig_torques,
+    "lyapunov": fig_lyapunov,
+    "chained_errors": fig_chained_errors,
 }
 
 
-def write_figures(results: Results, out: str | Path) -> list[Path]:
-    """Write every figure of :data:`FIGURES` into the folder ``out``; return the paths."""
+def write_figures(
+    results: Results, out: str | Path, *, formats: tuple[str, ...] = ("png", "svg")
+) -> list[Path]:
+    """Write every figure of :data:`FIGURES` into the folder ``out`` in each format."""
     plt = _pyplot()
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, make in FIGURES.items():
+    for stem, make in FIGURES.items():
         fig = make(results)
-        path = folder / name
-        fig.savefig(path, dpi=120)
+        for fmt in formats:
+            path = folder / f"{stem}.{fmt}"
+            fig.savefig(path, dpi=120)
+            paths.append(path)
         plt.close(fig)
-        paths.append(path)
     return paths

@@ -303,6 +303,7 @@ def simulate_urdf_base(
             "casters": list(geom.casters),
         },
         "coordinates": list(model.coordinate_names),
+        "locked": model.locked,
         "actuators": [f"{geom.left.joint} torque [N m]", f"{geom.right.joint} torque [N m]"],
     }
     return run_loop(
