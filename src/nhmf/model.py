@@ -205,7 +205,7 @@ class PlanarBaseModel:
         if self.source is None:
             raise JointError("planar_model() needs a model loaded from a URDF file")
         full = pin.buildModelFromUrdf(str(self.source), pin.JointModelPlanar())
-        return _reduce(full, self.locked, str(self.source))
+        return _reduce(full, self.locked)
 
     # ------------------------------------------------------------------ dynamics
     def D(self, q: Any) -> np.ndarray:
@@ -370,17 +370,8 @@ def load(
         full = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:  # pragma: no cover - read_urdf catches most
         raise UrdfError(str(path), f"Pinocchio could not parse it: {exc}") from exc
-    reduced = _reduce(full, values, str(path))
-    base = pin.Model()
-    parent = 0
-    for nm, jm in zip(
-        BASE_COORDINATES, (pin.JointModelPX(), pin.JointModelPY(), pin.JointModelRZ()), strict=True
-    ):
-        parent = base.addJoint(parent, jm, pin.SE3.Identity(), f"base_{nm}")
-        base.appendBodyToJoint(parent, pin.Inertia.Zero(), pin.SE3.Identity())
-    frame = base.addFrame(
-        pin.Frame("planar_base", parent, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME)
-    )
+    reduced = _reduce(full, values)
+    base, frame = planar_base()
     model = pin.appendModel(base, reduced, frame, pin.SE3.Identity())
     model.name = desc.name
     return PlanarBaseModel(model, name=desc.name, source=path, locked=values, description=desc)
@@ -404,9 +395,22 @@ def _lock_values(
     return out
 
 
-def _reduce(full: pin.Model, values: Mapping[str, float], src: str) -> pin.Model:
-    if not values:
-        return full
+def planar_base() -> tuple[pin.Model, int]:
+    """The explicit PX → PY → RZ chain of massless bodies, and the frame to append onto."""
+    base = pin.Model()
+    parent = 0
+    joints = (pin.JointModelPX(), pin.JointModelPY(), pin.JointModelRZ())
+    for nm, jm in zip(BASE_COORDINATES, joints, strict=True):
+        parent = base.addJoint(parent, jm, pin.SE3.Identity(), f"base_{nm}")
+        base.appendBodyToJoint(parent, pin.Inertia.Zero(), pin.SE3.Identity())
+    frame = base.addFrame(
+        pin.Frame("planar_base", parent, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME)
+    )
+    return base, frame
+
+
+def lock_reference(full: pin.Model, values: Mapping[str, float]) -> tuple[list[int], np.ndarray]:
+    """Joint ids to lock and the reference configuration holding them at ``values``."""
     ref = pin.neutral(full)
     ids = []
     for nm, val in values.items():
@@ -423,4 +427,11 @@ def _reduce(full: pin.Model, values: Mapping[str, float], src: str) -> pin.Model
                 f"joint {nm!r} ({jm.shortname()}) can only be locked at its neutral value"
             )
         ids.append(jid)
-    return pin.buildReducedModel(full, sorted(ids), ref)
+    return sorted(ids), ref
+
+
+def _reduce(full: pin.Model, values: Mapping[str, float]) -> pin.Model:
+    if not values:
+        return full
+    ids, ref = lock_reference(full, values)
+    return pin.buildReducedModel(full, ids, ref)

@@ -27,108 +27,88 @@ def _pyplot() -> Any:
     return plt
 
 
+def _axes(title: str, ylabel: str, *, size: tuple[float, float] = (6.4, 4.0)) -> tuple[Any, Any]:
+    """A new figure with one axes: time on x (unless relabelled), ``ylabel``, ``title``."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=size, constrained_layout=True)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    return fig, ax
+
+
+def _finish(fig: Any, ax: Any, *, log: bool = False) -> Any:
+    ax.grid(True, alpha=0.3, which="both" if log else "major")
+    ax.legend()
+    return fig
+
+
 def fig3_errors(results: Results) -> Any:
     """Fig. 3: x − x_d [m], y − y_d [m], θ − θ_d [rad] against t [s]."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    fig, ax = _axes("Fig. 3: configuration tracking errors", "tracking error $q - q_d$")
     err = results.q - results.q_d
     names = results.meta.get("coordinates", ["x", "y", "theta"])
     labels = {"x": "$x - x_d$ [m]", "y": "$y - y_d$ [m]", "theta": r"$\theta - \theta_d$ [rad]"}
     for i, name in enumerate(names[: err.shape[1]]):
         ax.plot(results.t, err[:, i], label=labels.get(name, f"{name} error"))
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("tracking error $q - q_d$")
-    ax.set_title("Fig. 3: configuration tracking errors")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    return fig
+    return _finish(fig, ax)
 
 
 def fig4_force_error(results: Results) -> Any:
     """Fig. 4: λ_d − λ [N] against t [s]."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    fig, ax = _axes(
+        "Fig. 4: constraint-force tracking error", r"force error $\lambda_d - \lambda$ [N]"
+    )
     err = results.lambda_d - results.lambda_
     for j in range(err.shape[1]):
-        ax.plot(
-            results.t,
-            err[:, j],
-            label=r"$\lambda_d - \lambda$" + (f" [{j}]" if err.shape[1] > 1 else ""),
-        )
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel(r"force error $\lambda_d - \lambda$ [N]")
-    ax.set_title("Fig. 4: constraint-force tracking error")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    return fig
+        suffix = f" [{j}]" if err.shape[1] > 1 else ""
+        ax.plot(results.t, err[:, j], label=r"$\lambda_d - \lambda$" + suffix)
+    return _finish(fig, ax)
 
 
 def fig5_path(results: Results) -> Any:
     """Fig. 5: the path y against x [m], actual and desired."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(5.0, 5.0), constrained_layout=True)
+    fig, ax = _axes("Fig. 5: path in the plane", "y [m]", size=(5.0, 5.0))
+    ax.set_xlabel("x [m]")
     ax.plot(results.q_d[:, 0], results.q_d[:, 1], "--", color="0.5", label="desired $q_d$")
     ax.plot(results.q[:, 0], results.q[:, 1], label="actual $q$")
     ax.plot(results.q[0, 0], results.q[0, 1], "o", label="start")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title("Fig. 5: path in the plane")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    return fig
+    return _finish(fig, ax)
 
 
 def fig_torques(results: Results) -> Any:
     """τ(t): the applied generalized force (n-vector) or the actuator torques."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
-    names = results.meta.get("actuators") if results.meta.get("actuation") == "wheels" else None
+    fig, ax = _axes(f"inputs ({results.meta.get('actuation', '?')} actuation)", "input τ [N, N m]")
+    wheels = results.meta.get("actuation") == "wheels"
+    names = results.meta.get("actuators") if wheels else None
     coords = results.meta.get("coordinates", [])
     for j in range(results.tau.shape[1]):
-        label = (
-            names[j]
-            if names and j < len(names)
-            else (f"F[{coords[j]}]" if j < len(coords) else f"tau[{j}]")
-        )
+        if names and j < len(names):
+            label = names[j]
+        else:
+            label = f"F[{coords[j]}]" if j < len(coords) else f"tau[{j}]"
         ax.plot(results.t, results.tau[:, j], label=label)
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("input τ [N, N m]")
-    ax.set_title(f"inputs ({results.meta.get('actuation', '?')} actuation)")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    return fig
+    return _finish(fig, ax)
 
 
 def fig_lyapunov(results: Results) -> Any:
     """V(t) of eq. (24) and V₁(t) of eq. (25), log scale."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    fig, ax = _axes("Lyapunov functions", "Lyapunov function")
     ax.semilogy(results.t, np.maximum(results.V, 1e-300), label="$V = V_1 + V_2$ (24)")
     ax.semilogy(results.t, np.maximum(results.V1, 1e-300), "--", label="$V_1$ (25)")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("Lyapunov function")
-    ax.set_title("Lyapunov functions")
-    ax.grid(True, alpha=0.3, which="both")
-    ax.legend()
-    return fig
+    return _finish(fig, ax, log=True)
 
 
 def fig_chained_errors(results: Results) -> Any:
     """|y_i − y_di| of the chained form against t, log scale."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    fig, ax = _axes("chained-form errors (eq. (9))", "chained-form error")
     err = np.abs(results.y - results.y_d)
     for i in range(err.shape[1]):
         ax.semilogy(
             results.t, np.maximum(err[:, i], 1e-300), label=f"$|y_{i + 1} - y_{{d{i + 1}}}|$"
         )
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("chained-form error")
-    ax.set_title("chained-form errors (eq. (9))")
-    ax.grid(True, alpha=0.3, which="both")
-    ax.legend()
-    return fig
+    return _finish(fig, ax, log=True)
 
 
 #: file stem -> figure function, as written by :func:`write_figures`

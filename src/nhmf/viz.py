@@ -40,7 +40,7 @@ def visual_model(robot: PlanarBaseModel, package_dirs: list[str] | None = None) 
     """(Pinocchio model, visual GeometryModel) of ``robot``, built as :func:`nhmf.model.load` does."""
     import pinocchio as pin
 
-    from .model import BASE_COORDINATES, _reduce
+    from .model import lock_reference, planar_base
     from .robots import package_dirs as default_dirs
 
     if robot.source is None:
@@ -53,27 +53,9 @@ def visual_model(robot: PlanarBaseModel, package_dirs: list[str] | None = None) 
         full, str(robot.source), pin.GeometryType.VISUAL, package_dirs=dirs
     )
     if robot.locked:
-        ids = sorted(full.getJointId(nm) for nm in robot.locked)
-        ref = pin.neutral(full)
-        for nm, val in robot.locked.items():
-            jm = full.joints[full.getJointId(nm)]
-            if jm.nq == 1:
-                ref[jm.idx_q] = val
-            elif jm.nq == 2:
-                ref[jm.idx_q : jm.idx_q + 2] = (np.cos(val), np.sin(val))
+        ids, ref = lock_reference(full, robot.locked)
         full, geom = pin.buildReducedModel(full, geom, ids, ref)
-    else:
-        _reduce(full, {}, str(robot.source))
-    base = pin.Model()
-    parent = 0
-    for nm, jm in zip(
-        BASE_COORDINATES, (pin.JointModelPX(), pin.JointModelPY(), pin.JointModelRZ()), strict=True
-    ):
-        parent = base.addJoint(parent, jm, pin.SE3.Identity(), f"base_{nm}")
-        base.appendBodyToJoint(parent, pin.Inertia.Zero(), pin.SE3.Identity())
-    frame = base.addFrame(
-        pin.Frame("planar_base", parent, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME)
-    )
+    base, frame = planar_base()
     model, gmodel = pin.appendModel(
         base, full, pin.GeometryModel(), geom, frame, pin.SE3.Identity()
     )
