@@ -15,29 +15,13 @@ import json
 import platform
 import statistics
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from _timing import time_call
 from nhmf import paper
-
-
-def _time(fn: Callable[[], object], *, number: int, repeat: int) -> dict[str, float]:
-    samples = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        samples.append((time.perf_counter() - t0) / number)
-    return {
-        "median_s": statistics.median(samples),
-        "min_s": min(samples),
-        "max_s": max(samples),
-        "repeat": repeat,
-        "number": number,
-    }
 
 
 def main() -> None:
@@ -52,7 +36,7 @@ def main() -> None:
     qd = ctrl.chained_state(q, np.zeros(3))["R2"] @ np.array([0.2, -0.3])
     des = traj.at(0.3)
     res: dict[str, object] = {}
-    res["controller_tick"] = _time(
+    res["controller_tick"] = time_call(
         lambda: ctrl.tick(0.3, q, qd, 0.1, des), number=number, repeat=repeat
     )
     model, data = plant.model, plant.data
@@ -65,7 +49,7 @@ def main() -> None:
         pin.crba(model, data, qp)
         pin.rnea(model, data, qp, v, z)
 
-    res["pinocchio_floor"] = _time(floor, number=number, repeat=repeat)
+    res["pinocchio_floor"] = time_call(floor, number=number, repeat=repeat)
     t_end = 2.0 if args.quick else 20.0
     runs = []
     for _ in range(1 if args.quick else 3):

@@ -12,26 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import time
 from pathlib import Path
 
 import numpy as np
 
+from _timing import time_call
 from nhmf import run, systems
 from nhmf.backstepping import law
 from nhmf.controller import RobustMotionForceController
 from nhmf.model import load
-
-
-def _median_time(fn, number: int, repeat: int) -> float:
-    samples = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        samples.append((time.perf_counter() - t0) / number)
-    return statistics.median(samples)
 
 
 def main() -> None:
@@ -55,14 +45,17 @@ def main() -> None:
         sample = run.make_trajectory(sysm, "lane-change", radius=25.0, speed=1.0, t_end=30.0).at(
             3.0
         )
-        tick = _median_time(lambda: ctrl.tick(3.0, q, qd, 0.1, sample), number, repeat)  # noqa: B023
-        L = law(n)
-        u = rng.normal(size=2)
-        only = _median_time(
-            lambda: L.evaluate(q, sample.y, sample.ud1, sample.ud2, 0.1, u, 1.0, ctrl.k),  # noqa: B023
-            number,
-            repeat,
-        )
+
+        def tick_once(ctrl=ctrl, q=q, qd=qd, sample=sample) -> object:
+            return ctrl.tick(3.0, q, qd, 0.1, sample)
+
+        L, u = law(n), rng.normal(size=2)
+
+        def law_once(L=L, q=q, sample=sample, u=u, k=ctrl.k) -> object:
+            return L.evaluate(q, sample.y, sample.ud1, sample.ud2, 0.1, u, 1.0, k)
+
+        tick = time_call(tick_once, number=number, repeat=repeat)["median_s"]
+        only = time_call(law_once, number=number, repeat=repeat)["median_s"]
         rows.append({"n": n, "tick_s": tick, "law_s": only, "setup_s": setup_s})
         print(
             f"n = {n}:  tick {1e6 * tick:8.1f} us   law alone {1e6 * only:8.1f} us   (setup {setup_s:.2f} s)"

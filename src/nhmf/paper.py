@@ -22,9 +22,8 @@ from . import _checks, report
 from .chained import TrolleyChainedForm
 from .constraints import TrolleyConstraints
 from .controller import Gains, RobustMotionForceController
-from .errors import SettingError
 from .model import PlanarBaseModel, load
-from .simulate import Actuation, ForceFeedback, Integrator, Results, SimOptions
+from .simulate import Actuation, ForceFeedback, Integrator, Results, SimOptions, choice
 from .simulate import simulate as run_loop
 from .trajectory import trolley_circle
 
@@ -107,9 +106,9 @@ def simulate(
     opts = SimOptions(
         t_end=t_end,
         dt=dt,
-        integrator=_choice(Integrator, integrator, "integrator"),
-        actuation=_choice(Actuation, actuation, "actuation"),
-        force_feedback=_choice(ForceFeedback, force_feedback, "force_feedback"),
+        integrator=choice(Integrator, integrator, "integrator"),
+        actuation=choice(Actuation, actuation, "actuation"),
+        force_feedback=choice(ForceFeedback, force_feedback, "force_feedback"),
         sensor_bandwidth=sensor_bandwidth,
     )
     parts = build(setup, gains=gains)
@@ -132,14 +131,6 @@ def simulate(
         progress=progress,
         meta=meta,
     )
-
-
-def _choice(enum_type: Any, value: Any, name: str) -> Any:
-    try:
-        return enum_type(value)
-    except ValueError:
-        valid = ", ".join(e.value for e in enum_type)
-        raise SettingError(f"{name} must be one of {valid}; got {value!r}") from None
 
 
 REPORT_TIMES = (1.0, 2.0, 5.0, 10.0, 20.0)

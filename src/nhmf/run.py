@@ -25,7 +25,7 @@ from . import _checks, report, systems
 from .controller import Gains, RobustMotionForceController
 from .errors import SettingError, TrajectoryError
 from .model import load
-from .simulate import Actuation, ForceFeedback, Integrator, Results, SimOptions
+from .simulate import Actuation, ForceFeedback, Integrator, Results, SimOptions, choice
 from .simulate import simulate as run_loop
 from .trajectory import FlatTrajectory, Trajectory
 
@@ -271,16 +271,16 @@ def simulate_urdf_base(
     chained.check_chart(q0, t=0.0)
     R2 = cons.R(q0) @ chained.omega1(q0)
     qdot0 = R2 @ np.array([des0.ud1[0], des0.ud2[0]])
-    act = _choice(Actuation, actuation, "actuation")
+    act = choice(Actuation, actuation, "actuation")
     limits = None
     if saturate and act is Actuation.WHEELS and all(e is not None for e in geom.effort):
         limits = tuple(float(e) for e in geom.effort if e is not None)
     opts = SimOptions(
         t_end=t_end,
         dt=dt,
-        integrator=_choice(Integrator, integrator, "integrator"),
+        integrator=choice(Integrator, integrator, "integrator"),
         actuation=act,
-        force_feedback=_choice(ForceFeedback, force_feedback, "force_feedback"),
+        force_feedback=choice(ForceFeedback, force_feedback, "force_feedback"),
         sensor_bandwidth=sensor_bandwidth,
         torque_limits=limits,
     )
@@ -395,9 +395,9 @@ def simulate(
     opts = SimOptions(
         t_end=t_end,
         dt=dt,
-        integrator=_choice(Integrator, integrator, "integrator"),
-        actuation=_choice(Actuation, actuation, "actuation"),
-        force_feedback=_choice(ForceFeedback, force_feedback, "force_feedback"),
+        integrator=choice(Integrator, integrator, "integrator"),
+        actuation=choice(Actuation, actuation, "actuation"),
+        force_feedback=choice(ForceFeedback, force_feedback, "force_feedback"),
         sensor_bandwidth=sensor_bandwidth,
     )
     meta = {
@@ -442,11 +442,3 @@ def format_summary(results: Results) -> str:
             f"{[round(100 * f, 2) for f in m['saturated_fraction']]} % of the samples"
         )
     return text
-
-
-def _choice(enum_type: Any, value: Any, name: str) -> Any:
-    try:
-        return enum_type(value)
-    except ValueError:
-        valid = ", ".join(e.value for e in enum_type)
-        raise SettingError(f"{name} must be one of {valid}; got {value!r}") from None

@@ -72,6 +72,15 @@ class ForceFeedback(str, enum.Enum):
     SENSOR = "sensor"
 
 
+def choice(enum_type: Any, value: Any, name: str) -> Any:
+    """``enum_type(value)``, or a :class:`SettingError` listing the valid choices."""
+    try:
+        return enum_type(value)
+    except ValueError:
+        valid = ", ".join(e.value for e in enum_type)
+        raise SettingError(f"{name} must be one of {valid}; got {value!r}") from None
+
+
 @dataclass(frozen=True)
 class SimOptions:
     """Options of :func:`simulate` (all keyword-only, validated)."""
@@ -98,12 +107,7 @@ class SimOptions:
             ("actuation", Actuation),
             ("force_feedback", ForceFeedback),
         ):
-            value = getattr(self, name)
-            try:
-                object.__setattr__(self, name, enum_type(value))
-            except ValueError:
-                valid = ", ".join(e.value for e in enum_type)
-                raise SettingError(f"{name} must be one of {valid}; got {value!r}") from None
+            object.__setattr__(self, name, choice(enum_type, getattr(self, name), name))
         object.__setattr__(
             self, "sensor_bandwidth", _checks.positive(self.sensor_bandwidth, "sensor_bandwidth")
         )
