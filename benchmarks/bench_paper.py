@@ -24,12 +24,9 @@ from _timing import time_call
 from nhmf import paper
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="few repeats and a 2 s run (for CI)")
-    ap.add_argument("--out", default=str(Path(__file__).with_name("paper.json")))
-    args = ap.parse_args()
-    number, repeat = (200, 3) if args.quick else (2000, 7)
+def run_bench(*, quick: bool) -> dict[str, object]:
+    """The measurements, as a JSON-ready dict (also printed)."""
+    number, repeat = (200, 3) if quick else (2000, 7)
     parts = paper.build()
     ctrl, plant, traj = parts["controller"], parts["plant"], parts["trajectory"]
     q = np.array([3.0, 0.1, 0.5])
@@ -50,9 +47,9 @@ def main() -> None:
         pin.rnea(model, data, qp, v, z)
 
     res["pinocchio_floor"] = time_call(floor, number=number, repeat=repeat)
-    t_end = 2.0 if args.quick else 20.0
+    t_end = 2.0 if quick else 20.0
     runs = []
-    for _ in range(1 if args.quick else 3):
+    for _ in range(1 if quick else 3):
         t0 = time.perf_counter()
         paper.simulate(t_end=t_end)
         runs.append(time.perf_counter() - t0)
@@ -70,15 +67,23 @@ def main() -> None:
         "pin": pin.__version__,
         "machine": platform.machine(),
     }
-    res["mode"] = "quick" if args.quick else "full"
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(res, indent=2))
+    res["mode"] = "quick" if quick else "full"
     print(
         f"controller tick   {1e6 * tick:9.1f} us   (pinocchio floor {1e6 * fl:.1f} us, ratio {tick / fl:.1f})"
     )
     print(f"simulator step    {1e6 * res['simulator_step']['median_s']:9.1f} us")  # type: ignore[index]
     print(f"paper run {t_end:g} s   {res['paper_run']['median_s']:9.2f} s")  # type: ignore[index]
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="few repeats and a 2 s run (for CI)")
+    ap.add_argument("--out", default=str(Path(__file__).with_name("paper.json")))
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(run_bench(quick=args.quick), indent=2))
     print(f"wrote {out}")
 
 

@@ -24,12 +24,9 @@ from nhmf.controller import RobustMotionForceController
 from nhmf.model import load
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default=str(Path(__file__).with_name("tick_vs_n.json")))
-    args = ap.parse_args()
-    number, repeat = (100, 3) if args.quick else (1000, 5)
+def run_bench(*, quick: bool) -> dict[str, object]:
+    """The measurements, as a JSON-ready dict (also printed)."""
+    number, repeat = (100, 3) if quick else (1000, 5)
     rows = []
     for n in systems.CHAIN_LENGTHS:
         t0 = time.perf_counter()
@@ -62,13 +59,16 @@ def main() -> None:
         )
     ratio = rows[-1]["tick_s"] / rows[0]["tick_s"]
     print(f"tick(8)/tick(3) = {ratio:.2f}")
+    return {"mode": "quick" if quick else "full", "rows": rows, "tick8_over_tick3": ratio}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out", default=str(Path(__file__).with_name("tick_vs_n.json")))
+    args = ap.parse_args()
     out = Path(args.out)
-    out.write_text(
-        json.dumps(
-            {"mode": "quick" if args.quick else "full", "rows": rows, "tick8_over_tick3": ratio},
-            indent=2,
-        )
-    )
+    out.write_text(json.dumps(run_bench(quick=args.quick), indent=2))
     print(f"wrote {out}")
 
 

@@ -103,7 +103,7 @@ def _playback(results: Any, args: argparse.Namespace) -> None:
     from . import viz
 
     robot = viz.robot_of(results)
-    with viz.Playback(robot, results) as pb:
+    with viz.Playback(robot, results, zmq_url=args.zmq_url) as pb:
         if args.html:
             path = pb.write_html(args.html, fps=args.fps)
             print(
@@ -221,6 +221,11 @@ def _loop_options(
     )
     p.add_argument(
         "--speed-factor", type=float, default=1.0, help="live playback speed (default: %(default)s)"
+    )
+    p.add_argument(
+        "--zmq-url",
+        default=None,
+        help="reuse a running Meshcat server (e.g. tcp://127.0.0.1:6000) instead of starting one",
     )
 
 
