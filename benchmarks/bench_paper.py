@@ -3,7 +3,7 @@
     python benchmarks/bench_paper.py [--quick] [--out benchmarks/paper.json]
 
 Prints a table and writes JSON (median and spread over repeats, seconds).  The
-"pinocchio floor" is the cost of the Pinocchio calls one tick needs (5 regressor passes
+"pinocchio floor" is the cost of the Pinocchio calls one tick needs (4 regressor passes
 for Φ by polarization, CRBA and RNEA for the plant), measured in the same run.
 Timings are never asserted by the tests.
 """
@@ -41,7 +41,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     z = np.zeros(3)
 
     def floor() -> None:
-        for _ in range(5):
+        for _ in range(4):
             pin.computeJointTorqueRegressor(model, data, qp, v, z)
         pin.crba(model, data, qp)
         pin.rnea(model, data, qp, v, z)

@@ -246,14 +246,16 @@ class PlanarBaseModel:
         return self._phi(q_pin, v, vr, ar)  # type: ignore[arg-type]
 
     def _phi(self, q_pin: np.ndarray, v: np.ndarray, vr: np.ndarray, ar: np.ndarray) -> np.ndarray:
+        # Y(q, v, a) = Y_a a + Y_v(v) + Y_g with Y_v quadratic, so four passes suffice:
+        # ½Y(q, q̇+v_r, 2a_r) − ½Y(q, q̇, 0) − ½Y(q, v_r, 0) + (3/2)Y(q, 0, 0)
+        #   = Y_a a_r + ½[Y_v(q̇+v_r) − Y_v(q̇) − Y_v(v_r)] + Y_g   (the polarization above).
         m, d, z, cols = self.model, self.data, self._zero, self._cols
         Y = pin.computeJointTorqueRegressor
-        out = np.array(Y(m, d, q_pin, z, ar)[:, cols])
-        quad = np.array(Y(m, d, q_pin, v + vr, z)[:, cols])
-        quad -= Y(m, d, q_pin, v, z)[:, cols]
-        quad -= Y(m, d, q_pin, vr, z)[:, cols]
-        quad += Y(m, d, q_pin, z, z)[:, cols]
-        out += 0.5 * quad
+        out = np.array(Y(m, d, q_pin, v + vr, 2.0 * ar)[:, cols])
+        out -= Y(m, d, q_pin, v, z)[:, cols]
+        out -= Y(m, d, q_pin, vr, z)[:, cols]
+        out += 3.0 * Y(m, d, q_pin, z, z)[:, cols]
+        out *= 0.5
         return out
 
     # ------------------------------------------------------------------ parameters
