@@ -52,3 +52,24 @@ def _has_shape(value: Any) -> bool:
     except Exception:
         return False
     return True
+
+
+def solve2(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve the 2×2 system A x = b (vector or matrix b) by Cramer's rule.
+
+    ``np.linalg.solve`` costs ~15 µs of Python overhead per call at this size, which is
+    most of a control tick; A is always well conditioned where this is used (RᵀR, Ω₁).
+    """
+    a, bb, c, d = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    det = a * d - bb * c
+    inv = np.array([[d, -bb], [-c, a]]) / det
+    return inv @ b
+
+
+def solve_small(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve`` without its per-call overhead for the 1×1 and 2×2 systems of a tick."""
+    if A.shape == (1, 1):
+        return b / A[0, 0]
+    if A.shape == (2, 2):
+        return solve2(A, b)
+    return np.linalg.solve(A, b)

@@ -52,7 +52,12 @@ class NonholonomicConstraints(abc.ABC):
     def velocities(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """v with q̇ = R(q) v (least squares; exact for feasible q̇)."""
         R = self.R(q)
-        return np.linalg.solve(R.T @ R, R.T @ qdot)
+        RtR = R.T @ R
+        return (
+            _checks.solve2(RtR, R.T @ qdot)
+            if RtR.shape == (2, 2)
+            else np.linalg.solve(RtR, R.T @ qdot)
+        )
 
     def check_feasible(
         self, q: np.ndarray, qdot: np.ndarray, *, t: float | None = None, tol: float = 1e-8

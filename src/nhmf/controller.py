@@ -240,7 +240,7 @@ class RobustMotionForceController:
         v = cons.velocities(q, qdot)
         return {
             "y": ch.psi(q),
-            "u": np.linalg.solve(Om, v),
+            "u": _checks.solve_small(Om, v),
             "R2": R @ Om,
             "R2_dot": cons.Rdot(q, qdot) @ Om + R @ ch.omega1_dot(q, qdot),
         }
@@ -272,7 +272,7 @@ class RobustMotionForceController:
         g = self.gains
         phi = -g.rho * w / (nw + g.eps) if nw + g.eps > 0 else np.zeros_like(w)
         theta = phi if self.beta0 is None else self.beta0 + phi
-        F = Phi1 @ theta - self.K_e @ (R2 @ ut) - R2 @ np.linalg.solve(R2.T @ R2, Lam)
+        F = Phi1 @ theta - self.K_e @ (R2 @ ut) - R2 @ _checks.solve_small(R2.T @ R2, Lam)
         return Command(
             F_motion=F,
             eta_dot=float(b["eta_dot"]),

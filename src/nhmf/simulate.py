@@ -246,17 +246,17 @@ def simulate(
         Rd = cons.Rdot(q, qdot)
         Fm = cmd.F_motion
         bias = h + D @ (Rd @ v)
-        vdot = np.linalg.solve(R.T @ D @ R, R.T @ (Fm - bias))
+        vdot = _checks.solve_small(R.T @ D @ R, R.T @ (Fm - bias))
         qddot = R @ vdot + Rd @ v
         JJt = J @ J.T
-        lam_free = np.linalg.solve(JJt, J @ (D @ qddot + h - Fm))
+        lam_free = _checks.solve_small(JJt, J @ (D @ qddot + h - Fm))
         if wheels:
             B = cons.B(q)
-            S = np.linalg.solve(JJt, J)
+            S = _checks.solve_small(JJt, J)
             if sensor:
                 target = S @ Fm - (IK @ lam_d - K @ lam_f)
             else:
-                target = S @ Fm - lam_d + np.linalg.solve(IK, K @ lam_free)
+                target = S @ Fm - lam_d + _checks.solve_small(IK, K @ lam_free)
             tau = _wheel_torques(R.T @ B, R.T @ Fm, S @ B, target)
             if limits is not None:
                 tau = np.clip(tau, -limits, limits)
@@ -266,14 +266,14 @@ def simulate(
             if sensor:
                 lam_c = IK @ lam_d - K @ lam_f
             else:
-                lam = lam_d + np.linalg.solve(IK, lam_free)
+                lam = lam_d + _checks.solve_small(IK, lam_free)
                 lam_c = IK @ lam_d - K @ lam
             F = Fm - J.T @ lam_c
             out_tau = F
         if wheels and limits is not None:  # saturated torques change the motion too
-            vdot = np.linalg.solve(R.T @ D @ R, R.T @ (F - bias))
+            vdot = _checks.solve_small(R.T @ D @ R, R.T @ (F - bias))
             qddot = R @ vdot + Rd @ v
-        lam = np.linalg.solve(JJt, J @ (D @ qddot + h - F))
+        lam = _checks.solve_small(JJt, J @ (D @ qddot + h - F))
         lam_f_dot = omega * (lam - lam_f) if sensor else np.zeros(m)
         ut = cmd.u - cmd.z
         V = cmd.V1 + 0.5 * ut @ (cmd.R2.T @ D @ cmd.R2) @ ut
