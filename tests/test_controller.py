@@ -203,3 +203,11 @@ def test_controller_rejects_bad_wiring(trolley):
         RobustMotionForceController(
             trolley, TrolleyConstraints(), TrolleyChainedForm(), Gains(), basis=np.ones((3, 2))
         )
+
+
+def test_gains_copy_the_callers_matrix():
+    K = 2.0 * np.eye(3)
+    g = Gains(K_e=K)
+    assert K.flags.writeable
+    K[0, 0] = 100.0
+    assert g.K_e_matrix(3)[0, 0] == 2.0

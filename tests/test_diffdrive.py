@@ -285,3 +285,22 @@ def test_info_lists_the_differential_drive(capsys):
     assert "constraints: massless-wheel model 1" in out and "caster_front_left_1_joint" in out
     assert main(["info", "trolley"]) == 0
     assert "differential drive: not detected (" in capsys.readouterr().out
+
+
+def test_naming_the_wheels_skips_a_steerable_one(tmp_path):
+    body = (
+        BASE
+        + "<link name='fork'><inertial><mass value='0.2'/><inertia ixx='0.01' iyy='0.01' izz='0.01'/>"
+        "</inertial></link><joint name='steer' type='revolute'><parent link='base'/><child link='fork'/>"
+        "<axis xyz='0 0 1'/><limit effort='1' lower='-1' upper='1' velocity='1'/></joint>"
+        + _wheel("front", "0 0 0", parent="fork")
+        + _wheel("wl", "-0.3 0.2 0")
+        + _wheel("wr", "-0.3 -0.2 0")
+    )
+    g = dd.detect(read_urdf(_urdf(tmp_path, body)), wheels=("wl", "wr"))
+    assert g.wheel_joints == ("wl", "wr")
+
+
+def test_wheel_index_is_checked():
+    with pytest.raises(errors.JointError, match="wheel_index"):
+        dd.DiffDriveConstraints(geometry("diffdrive"), wheel_model="full", wheel_index=(0, 1))

@@ -133,3 +133,66 @@ def test_unsupported_joint_must_be_locked(tmp_path):
     with pytest.raises(errors.UnsupportedJointError, match="'free'.*lock it"):
         nm.load(p)
     assert nm.load(p, lock=["free"]).n == 3
+
+
+def test_disconnected_loop_is_rejected(tmp_path):
+    body = (
+        "<robot name='r'>"
+        + GOOD_LINK.format(name="a")
+        + GOOD_LINK.format(name="b")
+        + GOOD_LINK.format(name="c")
+        + "<joint name='j1' type='fixed'><parent link='b'/><child link='c'/></joint>"
+        + "<joint name='j2' type='fixed'><parent link='c'/><child link='b'/></joint></robot>"
+    )
+    with pytest.raises(
+        errors.UrdfStructureError, match=r"not connected to the root 'a'.*\['b', 'c'\]"
+    ):
+        read_urdf(write(tmp_path, body))
+
+
+@pytest.mark.parametrize(
+    ("snippet", "match"),
+    [
+        (
+            "<link name='a'><inertial><mass value='1'/><inertia ixx='abc' iyy='1' izz='1'/></inertial></link>",
+            "link 'a' inertia ixx: expected a number, got 'abc'",
+        ),
+        (
+            "<link name='a'><collision><geometry><cylinder radius='r1' length='1'/></geometry></collision></link>",
+            "link 'a' cylinder radius: expected a number, got 'r1'",
+        ),
+    ],
+)
+def test_non_numeric_attributes_name_the_place(tmp_path, snippet, match):
+    with pytest.raises(errors.UrdfStructureError, match=match):
+        read_urdf(write(tmp_path, f"<robot name='r'>{snippet}</robot>"))
+
+
+def test_non_numeric_effort(tmp_path):
+    body = (
+        "<robot name='r'>"
+        + GOOD_LINK.format(name="a")
+        + GOOD_LINK.format(name="b")
+        + "<joint name='j' type='continuous'><parent link='a'/><child link='b'/><axis xyz='0 1 0'/>"
+        + "<limit effort='lots'/></joint></robot>"
+    )
+    with pytest.raises(
+        errors.UrdfStructureError, match="joint 'j' limit effort: expected a number"
+    ):
+        read_urdf(write(tmp_path, body))
+
+
+def test_with_parameters_rejects_non_physical_bodies(trolley):
+    beta = trolley.beta.copy()
+    bad_mass = beta.copy()
+    bad_mass[0] = -1.0
+    with pytest.raises(errors.SettingError, match="body 'base_link': mass -1"):
+        trolley.with_parameters(bad_mass)
+    massless_but_not = beta.copy()
+    massless_but_not[0] = 0.0
+    with pytest.raises(errors.SettingError, match="all ten parameters zero"):
+        trolley.with_parameters(massless_but_not, require_pd=False)
+    bad_inertia = beta.copy()
+    bad_inertia[9] = -5.0
+    with pytest.raises(errors.SettingError, match="not positive semi-definite"):
+        trolley.with_parameters(bad_inertia, require_pd=False)

@@ -94,3 +94,10 @@ def test_cli_run_writes_run_json_and_figures(tmp_path, capsys):
 def test_cli_run_bad_combination(capsys):
     assert main(["run", "trolley", "--trajectory", "lane-change", "--no-figures"]) == 2
     assert "only 'circle'" in capsys.readouterr().err
+
+
+def test_cli_rejects_zero_horizon_and_urdf_options_on_built_ins(capsys):
+    assert main(["run", "car", "--t-end", "0", "--no-figures"]) == 2
+    assert "t_end must be > 0" in capsys.readouterr().err
+    assert main(["run", "car", "--wheel-model", "full", "--no-figures"]) == 2
+    assert "--wheel-model apply to URDF bases only" in capsys.readouterr().err

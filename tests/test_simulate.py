@@ -113,3 +113,26 @@ def test_progress_is_reported(parts):
         progress=seen.append,
     )
     assert seen[0] == 0.0 and seen[-1] == 1.0 and len(seen) > 5
+
+
+def test_lambda_d_of_the_wrong_size(parts):
+    with pytest.raises(errors.ShapeError, match="lambda_d"):
+        simulate(
+            parts["plant"],
+            parts["controller"],
+            parts["trajectory"],
+            q0=[3, 0, 0.5],
+            lambda_d=[1.0, 2.0],
+            options=SimOptions(t_end=0.1),
+        )
+
+
+def test_torque_limits_must_be_positive(parts):
+    with pytest.raises(errors.SettingError, match="torque_limits"):
+        simulate(
+            parts["plant"],
+            parts["controller"],
+            parts["trajectory"],
+            q0=[3, 0, 0.5],
+            options=SimOptions(t_end=0.1, actuation="wheels", torque_limits=(-1.0, -1.0)),
+        )

@@ -174,3 +174,27 @@ def test_live_view_prints_the_url_and_stops_cleanly_on_ctrl_c(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_lambda_arrow_axis_is_the_constraint_direction():
+    axis = tiago_results().meta["lambda_axis_body"]  # tiago: the lateral (body y) direction
+    assert abs(axis[0]) < 1e-12 and abs(abs(axis[1]) - 1) < 1e-12
+
+
+def test_no_server_left_behind_when_the_scene_fails(monkeypatch):
+    started = []
+    real = viz._meshcat().Visualizer
+
+    def spy(*a, **k):
+        vis = real(*a, **k)
+        started.append(vis)
+        return vis
+
+    monkeypatch.setattr(viz._meshcat(), "Visualizer", spy)
+    monkeypatch.setattr(
+        viz.Playback, "_scene", lambda self: (_ for _ in ()).throw(RuntimeError("boom"))
+    )
+    r = tiago_results()
+    with pytest.raises(RuntimeError, match="boom"):
+        viz.Playback(viz.robot_of(r), r)
+    assert started and started[0].window.server_proc.poll() is not None

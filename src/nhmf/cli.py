@@ -127,11 +127,24 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from . import run
+    from .errors import SettingError
 
     kwargs = _loop_kwargs(args)
     if args.system in SYSTEMS:
         kwargs["actuation"] = kwargs["actuation"] or "generalized"
-        kwargs["t_end"] = kwargs["t_end"] or 30.0
+        urdf_only = {
+            "--wheel-model": args.wheel_model != "massless",
+            "--wheel-radius": args.wheel_radius is not None,
+            "--no-saturation": args.no_saturation,
+            "--lock": bool(args.lock),
+        }
+        given = [opt for opt, used in urdf_only.items() if used]
+        if given:
+            raise SettingError(
+                f"{', '.join(given)} apply to URDF bases only, not to the built-in {args.system!r}"
+            )
+        if kwargs["t_end"] is None:
+            kwargs["t_end"] = 30.0
         results = _run_reporting_warnings(
             run.simulate,
             args.system,
@@ -143,7 +156,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
     else:  # a URDF differential drive
         kwargs["actuation"] = kwargs["actuation"] or "wheels"
-        kwargs["t_end"] = kwargs["t_end"] or 40.0
+        if kwargs["t_end"] is None:
+            kwargs["t_end"] = 40.0
         results = _run_reporting_warnings(
             run.simulate_urdf_base,
             args.system,

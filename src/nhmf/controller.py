@@ -50,7 +50,7 @@ from .model import PlanarBaseModel
 from .trajectory import Desired
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Gains:
     """Gains of eqs. (15)–(19) and the boundary layer of Remark 3.
 
@@ -118,11 +118,11 @@ class Gains:
 
 
 def _gain_matrix(value: Any, name: str, *, definite: bool) -> float | np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = np.array(value, dtype=float)  # a copy: the caller's array stays writeable
     if arr.ndim == 0:
         return _checks.positive(float(arr), name, allow_zero=not definite)
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
-        raise ShapeError(name, (arr.shape[0], arr.shape[0]) if arr.ndim else (1, 1), arr.shape)
+        raise ShapeError(name, (arr.shape[0], arr.shape[0]), arr.shape)
     if not np.all(np.isfinite(arr)):
         raise SettingError(f"{name} must be finite, got {arr.tolist()}")
     if not np.allclose(arr, arr.T):

@@ -101,7 +101,7 @@ def detect(
     joints = {j.name: j for j in desc.joints}
     parent_joint = {j.child: j for j in desc.joints}
     poses = desc.link_poses()
-    candidates = _round_wheel_joints(desc, poses, tol)
+    candidates = _round_wheel_joints(desc, tol)
     casters = tuple(
         sorted(
             {j.name for j in desc.joints if "caster" in j.name.lower()}
@@ -110,7 +110,7 @@ def detect(
     )
     driven = []
     for name, wheel in candidates:
-        if "caster" in name.lower():
+        if "caster" in name.lower() or (wheels is not None and name not in wheels):
             continue
         swivel = _moving_vertical_ancestor(joints[name].parent, parent_joint, poses, tol)
         if swivel is not None:
@@ -192,9 +192,7 @@ def detect(
     )
 
 
-def _round_wheel_joints(
-    desc: UrdfDescription, poses: dict[str, np.ndarray], tol: float
-) -> list[tuple[str, Wheel]]:
+def _round_wheel_joints(desc: UrdfDescription, tol: float) -> list[tuple[str, Wheel]]:
     return [(w.joint, w) for w in desc.wheels(tol=tol)]
 
 
@@ -256,6 +254,12 @@ class DiffDriveConstraints(NonholonomicConstraints):
         self.n = 5 if self.full else 3
         self.m = 3 if self.full else 1
         self.r = 2
+        if self.full and (
+            len(set(wheel_index)) != 2 or min(wheel_index) < 3 or max(wheel_index) > 4
+        ):
+            raise JointError(
+                f"wheel_index must be two distinct coordinates among 3, 4; got {wheel_index!r}"
+            )
         self.wheel_index = wheel_index
         self._fb = np.array(geom.forward)
         self._lb = _zcross(self._fb)

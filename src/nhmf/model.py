@@ -56,6 +56,7 @@ import pinocchio as pin
 from . import _checks
 from .errors import (
     JointError,
+    SettingError,
     UnknownJointError,
     UnsupportedJointError,
     UrdfError,
@@ -291,12 +292,23 @@ class PlanarBaseModel:
         model = self.model.copy()
         for k, j in enumerate(range(_FIRST_BODY_JOINT, model.njoints)):
             pi = beta[10 * k : 10 * k + 10]
-            if pi[0] == 0.0 and not np.any(
-                pi
-            ):  # massless body (FromDynamicParameters divides by m)
+            body = self.body_names[k]
+            if pi[0] < 0 or (pi[0] == 0 and np.any(pi)):
+                raise SettingError(
+                    f"beta for body {body!r}: mass {pi[0]:g} with parameters {pi.tolist()}; a body "
+                    "needs a positive mass, or all ten parameters zero (massless)"
+                )
+            if not np.any(pi):  # massless (FromDynamicParameters divides by m)
                 model.inertias[j] = pin.Inertia.Zero()
-            else:
-                model.inertias[j] = pin.Inertia.FromDynamicParameters(pi)
+                continue
+            inertia = pin.Inertia.FromDynamicParameters(pi)
+            eig = np.linalg.eigvalsh(np.asarray(inertia.inertia))
+            if eig[0] < -1e-12 * max(1.0, float(eig[-1])):
+                raise SettingError(
+                    f"beta for body {body!r}: the inertia about the centre of mass is not "
+                    f"positive semi-definite (eigenvalues {eig.tolist()})"
+                )
+            model.inertias[j] = inertia
         return PlanarBaseModel(
             model,
             name=self.name,

@@ -150,7 +150,8 @@ def build_urdf_base(
     with ``wheel_model="massless"`` the wheels are locked too.  The chart follows the
     trajectory: ``heading`` for the circle, ``forward`` for the lane change.  Gains: the
     paper's, with K_e = 5·D(0) (scaled to the robot's inertia), a nominal β₀ = the model's
-    β, ρ = 0.2‖β₀‖ and ε = :data:`URDF_EPS`.
+    β, ρ = 0.2‖β₀‖ and ε = :data:`URDF_EPS`; ``gains``, when given, replace all of these
+    except β₀.
     """
     from .diffdrive import DiffDriveConstraints, UnicycleChainedForm, detect
     from .robots import resolve
@@ -273,7 +274,7 @@ def simulate_urdf_base(
     qdot0 = R2 @ np.array([des0.ud1[0], des0.ud2[0]])
     act = choice(Actuation, actuation, "actuation")
     limits = None
-    if saturate and act is Actuation.WHEELS and all(e is not None for e in geom.effort):
+    if saturate and act is Actuation.WHEELS and all(e is not None and e > 0 for e in geom.effort):
         limits = tuple(float(e) for e in geom.effort if e is not None)
     opts = SimOptions(
         t_end=t_end,

@@ -43,6 +43,7 @@ from .errors import (
     AssumptionWarning,
     ForceNotControllableWarning,
     SettingError,
+    ShapeError,
     SimulationDivergedError,
 )
 from .model import PlanarBaseModel
@@ -55,7 +56,7 @@ class Integrator(str, enum.Enum):
     SEMI_IMPLICIT = "semi-implicit"
     """Symplectic Euler: v⁺ = v + h v̇, q⁺ = q + h R(q) v⁺ (first order in h)."""
     RK4 = "rk4"
-    """Classical fourth-order Runge–Kutta on (q, v, η), for accuracy studies."""
+    """Classical fourth-order Runge–Kutta on (q, v, η, λ_f), for accuracy studies."""
 
 
 class Actuation(str, enum.Enum):
@@ -196,7 +197,8 @@ def simulate(
     ``progress``, if given, is called with the fraction done (0…1) now and then.
 
     Raises :class:`SimulationDivergedError` (with the time and the last finite state) if
-    the state stops being finite; never returns NaNs.
+    the state, τ or λ stops being finite: a returned state is always finite.  ``q_d`` is
+    NaN where the trajectory gives no configuration (``Desired.q is None``).
     """
     opts = options or SimOptions()
     cons = controller.constraints
@@ -206,8 +208,12 @@ def simulate(
     q = _checks.vector(q0, n, "q0")
     qd0 = np.zeros(n) if qdot0 is None else _checks.vector(qdot0, n, "qdot0")
     v = cons.check_feasible(q, qd0, t=0.0)
+    q0_checked = q.copy()
     eta = float(_checks.vector([eta0], 1, "eta0")[0])
-    lam_d = _checks.vector(np.broadcast_to(np.asarray(lambda_d, float), (m,)), m, "lambda_d")
+    lam_arr = np.asarray(lambda_d, dtype=float)
+    if lam_arr.size not in (1, m):
+        raise ShapeError("lambda_d", (m,), lam_arr.shape)
+    lam_d = _checks.vector(np.broadcast_to(lam_arr.ravel(), (m,)), m, "lambda_d")
     K = controller.K_lambda
     IK = np.eye(m) + K
     wheels = opts.actuation is Actuation.WHEELS
@@ -218,6 +224,8 @@ def simulate(
         if not wheels:
             raise SettingError("torque_limits apply to actuation='wheels' only")
         limits = _checks.vector(opts.torque_limits, cons.r, "torque_limits")
+        if np.any(limits <= 0):
+            raise SettingError(f"torque_limits must be > 0, got {limits.tolist()}")
 
     reach = force_reachability(cons.J(q), cons.R(q), cons.B(q))
     if wheels and reach["motion_rank"] < p:
@@ -357,6 +365,7 @@ def simulate(
         "t_end": opts.t_end,
         "gains": controller.gains.as_dict(),
         "reachability": reach,
+        "lambda_axis_body": _lambda_axis_body(cons, q0_checked),
         "lambda_controllable": controllable,
         "wall_time_s": time.perf_counter() - wall,
         **(meta or {}),
@@ -398,6 +407,15 @@ def constrained_dynamics(
     J = cons.J(q)
     lam = np.linalg.solve(J @ J.T, J @ (D @ (R @ vdot + Rd @ v) + h - F))
     return vdot, lam
+
+
+def _lambda_axis_body(cons: Any, q: np.ndarray) -> list[float]:
+    """The first constraint row's planar (x, y) direction in the base frame (for drawing λ)."""
+    row = cons.J(q)[0, :2]
+    c, s = np.cos(q[2]), np.sin(q[2])
+    body = np.array([c * row[0] + s * row[1], -s * row[0] + c * row[1]])
+    norm = float(np.linalg.norm(body))
+    return (body / norm).tolist() if norm > 0 else [1.0, 0.0]
 
 
 def _desired_q(q_d: np.ndarray | None, q: np.ndarray) -> np.ndarray:

@@ -242,9 +242,31 @@ def read_urdf(path: str | Path) -> UrdfDescription:
             f"a URDF must have exactly one root link, found {len(roots)}: {roots}"
             + (" (a kinematic loop)" if not roots else ""),
         )
+    children: dict[str, list[str]] = {}
+    for j in joints:
+        children.setdefault(j.parent, []).append(j.child)
+    reached, stack = {roots[0]}, [roots[0]]
+    while stack:
+        for c in children.get(stack.pop(), []):
+            if c not in reached:
+                reached.add(c)
+                stack.append(c)
+    stray = sorted(set(names) - reached)
+    if stray:
+        raise UrdfStructureError(
+            src, f"links not connected to the root {roots[0]!r} (a kinematic loop?): {stray}"
+        )
     return UrdfDescription(
         path=p.resolve(), name=root.get("name", p.stem), links=links, joints=joints, root=roots[0]
     )
+
+
+def _num(text: str | None, where: str, src: str) -> float:
+    """One number from an attribute, or a :class:`UrdfStructureError` naming it."""
+    try:
+        return float(text)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise UrdfStructureError(src, f"{where}: expected a number, got {text!r}") from exc
 
 
 def _floats(text: str | None, n: int, default: float, where: str, src: str) -> tuple[float, ...]:
@@ -284,7 +306,10 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
         com = xyz
         i_el = inertial.find("inertia")
         if i_el is not None:
-            g = {k: float(i_el.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+            g = {
+                k: _num(i_el.get(k, "0"), f"link {name!r} inertia {k}", src)
+                for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+            }
             local = np.array(
                 [
                     [g["ixx"], g["ixy"], g["ixz"]],
@@ -305,9 +330,17 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
             axis = tuple(_rotation(rpy)[:, 2])
             cyl, sph = geom.find("cylinder"), geom.find("sphere")
             if cyl is not None and cyl.get("radius") is not None:
-                shapes.append(("cylinder", float(cyl.get("radius", "0")), axis))
+                shapes.append(
+                    (
+                        "cylinder",
+                        _num(cyl.get("radius"), f"link {name!r} cylinder radius", src),
+                        axis,
+                    )
+                )
             elif sph is not None and sph.get("radius") is not None:
-                shapes.append(("sphere", float(sph.get("radius", "0")), axis))
+                shapes.append(
+                    ("sphere", _num(sph.get("radius"), f"link {name!r} sphere radius", src), axis)
+                )
     return UrdfLink(
         name=name,
         mass=mass,
@@ -363,7 +396,7 @@ def _read_joint(src: str, el: ET.Element) -> UrdfJoint:
         raise UrdfStructureError(src, f"joint {name!r} has a zero axis")
     limit = el.find("limit")
     effort_text = limit.get("effort") if limit is not None else None
-    effort = float(effort_text) if effort_text else None
+    effort = _num(effort_text, f"joint {name!r} limit effort", src) if effort_text else None
     return UrdfJoint(
         name=name,
         type=jtype,

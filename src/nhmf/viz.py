@@ -3,7 +3,7 @@
 The robot's own visual meshes (``package://`` URIs resolved, example-robot-data
 included) move along the run; the desired path is a grey line, the actual path a blue
 line, the desired reference point a small green ball, and the constraint force λ an
-orange arrow along the constraint normal (length ∝ λ).  Meshcat is an optional
+orange arrow along the first constraint row's direction (length ∝ λ).  Meshcat is an optional
 dependency (``pip install 'nhmf[viz]'``); it is imported here only.
 
 Offline export builds a ``meshcat.animation.Animation`` (keyframes at ``fps``) and writes
@@ -60,7 +60,10 @@ def visual_model(robot: PlanarBaseModel, package_dirs: list[str] | None = None) 
         base, full, pin.GeometryModel(), geom, frame, pin.SE3.Identity()
     )
     if model.nq != robot.model.nq or list(model.names) != list(robot.model.names):
-        raise ShapeError("visual model configuration", (robot.model.nq,), (model.nq,))
+        raise SettingError(
+            f"the visual model of {robot.name} does not match its dynamic model: joints "
+            f"{list(model.names)[1:]} (nq = {model.nq}) vs {list(robot.model.names)[1:]} (nq = {robot.model.nq})"
+        )
     return model, gmodel
 
 
@@ -100,10 +103,14 @@ class Playback:
         except Exception as exc:  # the server subprocess could not start
             raise SettingError(f"could not start or reach a Meshcat server ({exc})") from exc
         self._owns_server = zmq_url is None
-        self.viz = MeshcatVisualizer(self.model, self.gmodel, self.gmodel)
-        self.viz.initViewer(viewer=self.vis)
-        self.viz.loadViewerModel(rootNodeName="nhmf/robot")
-        self._scene()
+        try:
+            self.viz = MeshcatVisualizer(self.model, self.gmodel, self.gmodel)
+            self.viz.initViewer(viewer=self.vis)
+            self.viz.loadViewerModel(rootNodeName="nhmf/robot")
+            self._scene()
+        except BaseException:
+            self.close()  # do not leave a server process behind
+            raise
 
     @property
     def url(self) -> str:
@@ -153,8 +160,9 @@ class Playback:
         qd = r.q_d[i] if np.all(np.isfinite(r.q_d[i, :2])) else r.q[i]
         out["nhmf/desired_point"] = tf.translation_matrix([qd[0], qd[1], 0.05])
         lam = float(r.lambda_[i, 0]) if r.lambda_.size else 0.0
-        heading = r.q[i, 2]
-        normal = np.array([np.cos(heading), np.sin(heading), 0.0])  # body x in the world
+        axis = r.meta.get("lambda_axis_body", [1.0, 0.0])  # J's first row, base frame
+        c, s = np.cos(r.q[i, 2]), np.sin(r.q[i, 2])
+        normal = np.array([c * axis[0] - s * axis[1], s * axis[0] + c * axis[1], 0.0])
         length = max(abs(lam) * self.force_scale, 1e-6)
         direction = np.sign(lam) * normal if lam else normal
         # meshcat cylinders run along their local y axis
