@@ -165,6 +165,39 @@ class Command:
     V1: float
     R2: np.ndarray
     extra: dict[str, Any] = field(default_factory=dict)
+    beta_hat_dot: np.ndarray | None = None
+    """The adaptive law's β̂̇ (Remark 4), when the controller adapts."""
+
+
+@dataclass(frozen=True, eq=False)
+class Adaptation:
+    """The adaptive variant of Remark 4: φ → β̂ with β̂̇ = −Γ Φ₁ᵀ R₂ (u − z).
+
+    ``gamma``: Γ, a scalar (Γ I) or l×l positive definite matrix; ``beta_hat0``: β̂(0)
+    (default: the controller's β₀, else 0); ``lower``/``upper``: an optional box onto
+    which β̂ is projected after every step (keeps it bounded without persistent
+    excitation).  Lengths are l, the width of the controller's parameter basis.
+    """
+
+    gamma: Any = 1.0
+    beta_hat0: Any = None
+    lower: Any = None
+    upper: Any = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "gamma", _gain_matrix(self.gamma, "gamma", definite=True))
+        for name in ("beta_hat0", "lower", "upper"):
+            value = getattr(self, name)
+            if value is not None:
+                arr = np.array(value, dtype=float).ravel()
+                if not np.all(np.isfinite(arr)):
+                    raise SettingError(f"{name} must be finite, got {arr.tolist()}")
+                object.__setattr__(self, name, arr)
+        if self.lower is not None and self.upper is not None:
+            if self.lower.shape != self.upper.shape or np.any(self.lower > self.upper):
+                raise SettingError(
+                    f"lower must be <= upper elementwise: {self.lower.tolist()} vs {self.upper.tolist()}"
+                )
 
 
 class RobustMotionForceController:
@@ -196,6 +229,7 @@ class RobustMotionForceController:
         *,
         basis: np.ndarray | None = None,
         beta0: Any = None,
+        adaptation: Adaptation | None = None,
     ) -> None:
         if not isinstance(gains, Gains):
             raise TypeError(f"gains must be a nhmf.controller.Gains, got {type(gains).__name__}")
@@ -220,6 +254,14 @@ class RobustMotionForceController:
         self.basis = basis
         width = nb if basis is None else basis.shape[1]
         self.beta0 = None if beta0 is None else _checks.vector(beta0, width, "beta0")
+        self.n_params = width
+        self.adaptation = adaptation
+        if adaptation is not None:
+            self.Gamma = _as_matrix(adaptation.gamma, width, "gamma")
+            for name in ("beta_hat0", "lower", "upper"):
+                value = getattr(adaptation, name)
+                if value is not None and value.shape != (width,):
+                    raise ShapeError(f"adaptation.{name}", (width,), value.shape)
         self.law = law(chained.n)
         self.k = gains.k_vector(chained.n)
         self.K_e = gains.K_e_matrix(constraints.n)
@@ -258,8 +300,35 @@ class RobustMotionForceController:
         Phi = self.model.Phi(q, qdot, R2 @ z, R2 @ z_dot + R2_dot @ z)
         return Phi if self.basis is None else Phi @ self.basis
 
-    def tick(self, t: float, q: np.ndarray, qdot: np.ndarray, eta: float, des: Desired) -> Command:
-        """Evaluate the law at time ``t`` [s] and state (q, q̇, η)."""
+    def initial_beta_hat(self) -> np.ndarray:
+        """β̂(0) of the adaptive law (empty when the controller does not adapt)."""
+        if self.adaptation is None:
+            return np.zeros(0)
+        if self.adaptation.beta_hat0 is not None:
+            return self.adaptation.beta_hat0.copy()
+        return np.zeros(self.n_params) if self.beta0 is None else self.beta0.copy()
+
+    def project(self, beta_hat: np.ndarray) -> np.ndarray:
+        """β̂ projected onto the adaptation box (identity without one)."""
+        a = self.adaptation
+        if a is None or (a.lower is None and a.upper is None):
+            return beta_hat
+        return np.clip(
+            beta_hat,
+            a.lower if a.lower is not None else -np.inf,
+            a.upper if a.upper is not None else np.inf,
+        )
+
+    def tick(
+        self,
+        t: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        eta: float,
+        des: Desired,
+        beta_hat: np.ndarray | None = None,
+    ) -> Command:
+        """Evaluate the law at time ``t`` [s] and state (q, q̇, η[, β̂])."""
         self.chained.check_chart(q, t=t)
         cs = self.chained_state(q, qdot)
         y, u, R2 = cs["y"], cs["u"], cs["R2"]
@@ -271,7 +340,15 @@ class RobustMotionForceController:
         nw = float(np.linalg.norm(w))
         g = self.gains
         phi = -g.rho * w / (nw + g.eps) if nw + g.eps > 0 else np.zeros_like(w)
-        theta = phi if self.beta0 is None else self.beta0 + phi
+        beta_hat_dot = None
+        if self.adaptation is not None:
+            got = () if beta_hat is None else np.shape(beta_hat)
+            if beta_hat is None or got != (self.n_params,):
+                raise ShapeError("beta_hat", (self.n_params,), got)
+            theta = beta_hat
+            beta_hat_dot = -self.Gamma @ w
+        else:
+            theta = phi if self.beta0 is None else self.beta0 + phi
         F = Phi1 @ theta - self.K_e @ (R2 @ ut) - R2 @ _checks.solve_small(R2.T @ R2, Lam)
         return Command(
             F_motion=F,
@@ -286,4 +363,5 @@ class RobustMotionForceController:
             V1=float(b["V1"]),
             R2=R2,
             extra={"phi": phi},
+            beta_hat_dot=beta_hat_dot,
         )

@@ -143,6 +143,8 @@ class Results:
     lambda_d: np.ndarray
     V: np.ndarray
     V1: np.ndarray
+    beta_hat: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    """N×l estimates of the adaptive law (N×0 without adaptation)."""
     meta: dict[str, Any] = field(default_factory=dict)
 
     def index_at(self, t: float) -> int:
@@ -157,7 +159,22 @@ class Results:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (the ``run.json`` / ``paper.json`` schema)."""
         out: dict[str, Any] = {}
-        for name in ("t", "q", "q_d", "qdot", "y", "y_d", "u", "u_d", "z", "eta", "tau", "V", "V1"):
+        for name in (
+            "t",
+            "q",
+            "q_d",
+            "qdot",
+            "y",
+            "y_d",
+            "u",
+            "u_d",
+            "z",
+            "eta",
+            "tau",
+            "V",
+            "V1",
+            "beta_hat",
+        ):
             out[name] = getattr(self, name).tolist()
         out["lambda"] = self.lambda_.tolist()
         out["lambda_d"] = self.lambda_d.tolist()
@@ -243,11 +260,13 @@ def simulate(
         )
     _check_trajectory(trajectory, cons, opts)
 
-    def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, lam_f: np.ndarray):
+    def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
+        # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty))
+        lam_f, beta_hat = aux[:m], aux[m:]
         R = cons.R(q)
         qdot = R @ v
         des = trajectory.at(t)
-        cmd = controller.tick(t, q, qdot, eta, des)
+        cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
         D = plant.D(q)
         h = plant.nle(q, qdot)
         J = cons.J(q)
@@ -299,13 +318,16 @@ def simulate(
             lam,
             V,
             cmd.V1,
+            beta_hat,
         )
-        return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
+        b_dot = cmd.beta_hat_dot if adaptive else np.zeros(0)
+        return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, b_dot]), rec
 
     dt = opts.dt
     steps = math.ceil(opts.t_end / dt - 1e-9)
     records: list[tuple] = []
-    lam_f = lam_d.copy()
+    adaptive = getattr(controller, "adaptation", None) is not None
+    lam_f = np.concatenate([lam_d, controller.initial_beta_hat() if adaptive else np.zeros(0)])
     t = 0.0
     next_report = 0.0
     wall = time.perf_counter()
@@ -337,7 +359,7 @@ def simulate(
                 ("q", q_new),
                 ("v", v_new),
                 ("eta", eta_new),
-                ("force-sensor state", lam_f_new),
+                ("force-sensor state or beta_hat", lam_f_new),
                 ("tau", rec[9]),
                 ("lambda", rec[10]),
             )
@@ -349,6 +371,8 @@ def simulate(
                 {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta, "lambda": rec[10].tolist()},
                 f"non-finite {', '.join(bad)}",
             )
+        if adaptive:  # projection of β̂ onto the adaptation box
+            lam_f_new[m:] = controller.project(lam_f_new[m:])
         q, v, eta, lam_f = q_new, v_new, eta_new, lam_f_new
         if progress is not None and t >= next_report:
             progress(t / opts.t_end)
@@ -367,6 +391,7 @@ def simulate(
         "reachability": reach,
         "lambda_axis_body": _lambda_axis_body(cons, q0_checked),
         "lambda_controllable": controllable,
+        "adaptive": adaptive,
         "wall_time_s": time.perf_counter() - wall,
         **(meta or {}),
     }
@@ -392,6 +417,7 @@ def simulate(
         lambda_d=np.tile(lam_d, (len(records), 1)),
         V=arr[11],
         V1=arr[12],
+        beta_hat=arr[13].reshape(len(records), -1),
         meta=info,
     )
 
