@@ -7,6 +7,7 @@ import functools
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import warnings
@@ -36,27 +37,45 @@ def tiago_html(tmp: str) -> Path:
         return pb.write_html(Path(tmp) / "tiago.html", fps=10)
 
 
-def _screenshot(html: Path, png: Path) -> np.ndarray:
+def _screenshot(html: Path, png: Path, *, attempts: int = 3) -> np.ndarray:
+    """A headless-Chromium screenshot (the flags of shared/notes/meshcat-notes.md).
+
+    Chromium occasionally hangs at start-up on a loaded machine: each attempt gets a fresh
+    profile and 90 s, and its whole process group is killed on a time-out.
+    """
     import matplotlib.image
 
-    cmd = [
-        CHROMIUM,
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--use-gl=swiftshader",
-        "--enable-unsafe-swiftshader",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--no-first-run",
-        f"--user-data-dir={png.parent / ('profile_' + png.stem)}",
-        "--window-size=800,600",
-        "--virtual-time-budget=10000",
-        f"--screenshot={png}",
-        f"file://{html}",
-    ]
-    subprocess.run(cmd, check=True, capture_output=True, timeout=120)
-    return matplotlib.image.imread(str(png))[..., :3]
+    for attempt in range(attempts):
+        profile = png.parent / f"profile_{png.stem}_{attempt}"
+        cmd = [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--use-gl=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--no-first-run",
+            "--disable-dev-shm-usage",
+            f"--user-data-dir={profile}",
+            "--window-size=800,600",
+            "--virtual-time-budget=10000",
+            f"--screenshot={png}",
+            f"file://{html}",
+        ]
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+        )
+        try:
+            proc.wait(timeout=90)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            continue
+        if proc.returncode == 0 and png.is_file():
+            return matplotlib.image.imread(str(png))[..., :3]
+    raise AssertionError(f"chromium did not produce {png.name} in {attempts} attempts")
 
 
 def test_html_is_self_contained_with_the_expected_frames(tmp_path_factory):
