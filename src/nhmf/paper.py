@@ -23,7 +23,7 @@ from .chained import TrolleyChainedForm
 from .constraints import TrolleyConstraints
 from .controller import Gains, RobustMotionForceController
 from .model import PlanarBaseModel, load
-from .simulate import Actuation, ForceFeedback, Integrator, Results, SimOptions, choice
+from .simulate import Results, SimOptions
 from .simulate import simulate as run_loop
 from .trajectory import trolley_circle
 
@@ -106,9 +106,9 @@ def simulate(
     opts = SimOptions(
         t_end=t_end,
         dt=dt,
-        integrator=choice(Integrator, integrator, "integrator"),
-        actuation=choice(Actuation, actuation, "actuation"),
-        force_feedback=choice(ForceFeedback, force_feedback, "force_feedback"),
+        integrator=integrator,
+        actuation=actuation,
+        force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
     )
     parts = build(setup, gains=gains)

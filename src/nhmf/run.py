@@ -25,7 +25,7 @@ from . import _checks, report, systems
 from .controller import Gains, RobustMotionForceController
 from .errors import SettingError, TrajectoryError
 from .model import load
-from .simulate import Actuation, ForceFeedback, Integrator, Results, SimOptions, choice
+from .simulate import Actuation, Results, SimOptions, choice
 from .simulate import simulate as run_loop
 from .trajectory import FlatTrajectory, Trajectory
 
@@ -270,8 +270,7 @@ def simulate_urdf_base(
     q0 = np.zeros(n)
     q0[:3] = des0.q + off
     chained.check_chart(q0, t=0.0)
-    R2 = cons.R(q0) @ chained.omega1(q0)
-    qdot0 = R2 @ np.array([des0.ud1[0], des0.ud2[0]])
+    qdot0 = _moving_start(cons, chained, q0, des0)
     act = choice(Actuation, actuation, "actuation")
     limits = None
     if saturate and act is Actuation.WHEELS and all(e is not None and e > 0 for e in geom.effort):
@@ -279,9 +278,9 @@ def simulate_urdf_base(
     opts = SimOptions(
         t_end=t_end,
         dt=dt,
-        integrator=choice(Integrator, integrator, "integrator"),
+        integrator=integrator,
         actuation=act,
-        force_feedback=choice(ForceFeedback, force_feedback, "force_feedback"),
+        force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
         torque_limits=limits,
     )
@@ -387,18 +386,16 @@ def simulate(
     des0 = traj.at(0.0)
     q0 = des0.q + off
     sysm.chained.check_chart(q0, t=0.0)
-    if sc.start_moving:
-        R2 = sysm.constraints.R(q0) @ sysm.chained.omega1(q0)
-        qdot0 = R2 @ np.array([des0.ud1[0], des0.ud2[0]])
-    else:
-        qdot0 = np.zeros(n)
+    qdot0 = (
+        _moving_start(sysm.constraints, sysm.chained, q0, des0) if sc.start_moving else np.zeros(n)
+    )
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
     opts = SimOptions(
         t_end=t_end,
         dt=dt,
-        integrator=choice(Integrator, integrator, "integrator"),
-        actuation=choice(Actuation, actuation, "actuation"),
-        force_feedback=choice(ForceFeedback, force_feedback, "force_feedback"),
+        integrator=integrator,
+        actuation=actuation,
+        force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
     )
     meta = {
@@ -423,6 +420,12 @@ def simulate(
         progress=progress,
         meta=meta,
     )
+
+
+def _moving_start(cons: Any, chained: Any, q0: np.ndarray, des0: Any) -> np.ndarray:
+    """q̇₀ = R₂(q₀) u_d(0): start moving with the desired chained velocity."""
+    R2 = cons.R(q0) @ chained.omega1(q0)
+    return R2 @ np.array([des0.ud1[0], des0.ud2[0]])
 
 
 def format_summary(results: Results) -> str:

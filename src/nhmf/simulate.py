@@ -88,9 +88,12 @@ class SimOptions:
 
     t_end: float = 20.0
     dt: float = 1e-3
-    integrator: Integrator = Integrator.SEMI_IMPLICIT
-    actuation: Actuation = Actuation.GENERALIZED
-    force_feedback: ForceFeedback = ForceFeedback.EXACT
+    integrator: Integrator | str = Integrator.SEMI_IMPLICIT
+    """An :class:`Integrator` or its name; stored as the enum."""
+    actuation: Actuation | str = Actuation.GENERALIZED
+    """An :class:`Actuation` or its name; stored as the enum."""
+    force_feedback: ForceFeedback | str = ForceFeedback.EXACT
+    """A :class:`ForceFeedback` or its name; stored as the enum."""
     sensor_bandwidth: float = 100.0
     """ω [rad/s] of the force sensor (``ForceFeedback.SENSOR`` only)."""
     a1_threshold: float = 1e-3
@@ -382,9 +385,9 @@ def simulate(
     cols = list(zip(*records, strict=True))
     arr = [np.array(c, dtype=float) for c in cols]
     info = {
-        "actuation": opts.actuation.value,
-        "integrator": opts.integrator.value,
-        "force_feedback": opts.force_feedback.value,
+        "actuation": Actuation(opts.actuation).value,
+        "integrator": Integrator(opts.integrator).value,
+        "force_feedback": ForceFeedback(opts.force_feedback).value,
         "dt": dt,
         "t_end": opts.t_end,
         "gains": controller.gains.as_dict(),
