@@ -78,3 +78,118 @@ def test_bad_ranges():
         rho_bound([0, 1], [1, 1, 1])
     with pytest.raises(errors.SettingError, match="samples"):
         base_parameter_basis(load("trolley"), samples=0)
+
+
+# ---------------------------------------------------------------------- physical ranges
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from nhmf.uncertainty import BodyRange, ParameterRanges  # noqa: E402
+
+
+def _diffdrive_ranges(m_lo, m_hi, c_lo, c_hi, i_lo, i_hi):
+    model = load("diffdrive")
+    return ParameterRanges(
+        model,
+        (
+            BodyRange(
+                "base_link",
+                mass=(m_lo, m_hi),
+                com=((c_lo, -0.05, 0.0), (c_hi, 0.05, 0.1)),
+                inertia=((i_lo, i_lo, i_lo), (i_hi, i_hi, i_hi)),
+            ),
+            BodyRange("wheel_left_joint", scale=(0.5, 2.0)),
+        ),
+    )
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    m=st.tuples(st.floats(0.1, 20.0), st.floats(0.0, 20.0)),
+    c=st.tuples(st.floats(-0.5, 0.5), st.floats(0.0, 0.5)),
+    i=st.tuples(st.floats(0.05, 2.0), st.floats(0.0, 2.0)),
+    seed=st.integers(0, 2**31),
+)
+def test_the_beta_box_encloses_every_sample_and_rho_bounds_it(m, c, i, seed):
+    ranges = _diffdrive_ranges(m[0], m[0] + m[1], c[0], c[0] + c[1], i[0], i[0] + i[1])
+    lo, hi = ranges.box()
+    beta0 = ranges.model.beta
+    rho = ranges.rho(beta0=beta0)
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        beta, drawn = ranges.sample(rng)
+        tol = 1e-9 * max(1.0, float(np.abs(hi).max()))
+        assert np.all(beta >= lo - tol) and np.all(beta <= hi + tol)
+        assert np.linalg.norm(beta - beta0) <= rho + tol
+        ranges.model.with_parameters(beta)  # a physical plant
+        assert set(drawn) <= set(ranges.varied)
+
+
+def test_rho_over_physical_ranges_holds_at_their_vertices():
+    """Corners of (mass, com, inertia): where ‖β − β₀‖ is largest; each within ρ."""
+    import pinocchio as pin
+
+    ranges = _diffdrive_ranges(5.0, 15.0, -0.1, 0.2, 0.1, 0.6)
+    model = ranges.model
+    P = base_parameter_basis(model)
+    rho = ranges.rho(basis=P, beta0=model.beta)
+    assert rho <= ranges.rho(beta0=model.beta) + 1e-12  # the basis only tightens it
+    b = ranges.bodies[0]
+    for mass in b.mass:
+        for cx, cy, cz in itertools.product(*zip(*b.com, strict=True)):
+            for izz in b.inertia[0][2], b.inertia[1][2]:
+                for scale in (0.5, 2.0):
+                    beta = model.beta.copy()
+                    Ic = np.diag([b.inertia[0][0], b.inertia[1][1], izz])
+                    beta[:10] = pin.Inertia(mass, np.array([cx, cy, cz]), Ic).toDynamicParameters()
+                    beta[10:20] *= scale
+                    assert np.linalg.norm(P.T @ (beta - model.beta)) <= rho + 1e-9
+
+
+def test_paper_box_needs_rho_below_one():
+    model = load("trolley")
+    ranges = ParameterRanges(
+        model,
+        (
+            BodyRange(
+                "base_link", mass=(0.05, 0.7), inertia=((0.25, 0.25, 0.05), (0.25, 0.25, 0.7))
+            ),
+        ),
+    )
+    assert ranges.varied == ("base_link.mass", "base_link.inertia.Izz")
+    assert ranges.rho(basis=paper.paper_basis(model)) == pytest.approx(0.7 * np.sqrt(2))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"mass": (2.0, 1.0)}, r"base_link\.mass: lower > upper"),
+        ({"mass": (-1.0, 1.0)}, r"base_link\.mass must be >= 0"),
+        ({"com": ((0, 0, 0), (0.1, -0.1, 0))}, r"lower > upper .* at entries \[1\]"),
+        ({"com": ((0, 0), (0.1, 0.1))}, "com lower"),
+        ({"inertia": ((-0.1, 0, 0), (1, 1, 1))}, "must be >= 0"),
+        ({"scale": (0.5, 1.5), "mass": (1.0, 2.0)}, "either scale or"),
+        ({"mass": (1.0,)}, r"\(lower, upper\) pair"),
+        ({"mass": (float("nan"), 1.0)}, "non-finite|finite"),
+    ],
+)
+def test_bad_body_ranges(kwargs, match):
+    with pytest.raises(errors.NhmfError, match=match):
+        BodyRange("base_link", **kwargs)
+
+
+def test_bad_parameter_ranges():
+    model = load("diffdrive")
+    with pytest.raises(errors.SettingError, match="unknown body 'chassis'; bodies: base_link"):
+        ParameterRanges(model, (BodyRange("chassis", mass=(1.0, 2.0)),))
+    with pytest.raises(errors.SettingError, match="two ranges"):
+        ParameterRanges(
+            model, (BodyRange("base_link", mass=(1, 2)), BodyRange("base_link", scale=(1, 2)))
+        )
+    with pytest.raises(errors.SettingError, match="non-empty"):
+        ParameterRanges(model, ())
+
+
+def test_an_inertia_range_below_the_products_of_inertia_is_refused():
+    with pytest.raises(errors.SettingError, match="not positive semi-definite"):
+        _diffdrive_ranges(1.0, 2.0, 0.0, 0.1, 0.0, 0.5)

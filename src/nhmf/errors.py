@@ -134,3 +134,27 @@ class AssumptionWarning(NhmfWarning):
 
 class ForceNotControllableWarning(NhmfWarning):
     """The actuators cannot reach (some) constraint directions: λ cannot track λ_d."""
+
+
+class RhoBoundWarning(NhmfWarning):
+    """A given ρ does not bound ‖β − β₀‖ over the parameter ranges; carries both values."""
+
+    def __init__(self, rho: float, bound: float) -> None:
+        self.rho = rho
+        self.bound = bound
+        super().__init__(
+            f"rho = {rho:g} does not bound the parameter ranges: the guaranteed bound is "
+            f"{bound:g} (the robust law's proof needs rho >= {bound:g})"
+        )
+
+
+class SchedulerError(NhmfError, ConnectionError):
+    """A Dask scheduler could not be reached (nothing was run or written)."""
+
+    def __init__(self, address: str, reason: str) -> None:
+        self.address = address
+        super().__init__(
+            f"cannot reach the Dask scheduler at {address!r}: {reason}. Start one with "
+            "`dask scheduler` (and `dask worker ADDRESS`), or drop --scheduler to use local "
+            "processes"
+        )

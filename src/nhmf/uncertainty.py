@@ -15,18 +15,32 @@ the robust term.
 
 A box of parameters, lower ≤ β ≤ upper, gives the guaranteed bound
 ρ = max over the box of ‖Pᵀ(β − β₀)‖ ≤ ‖max(|lower − β₀|, |upper − β₀|)‖ (P has
-orthonormal columns, so ‖Pᵀx‖ ≤ ‖x‖); :func:`rho_bound` returns that value.
+orthonormal columns, so ‖Pᵀx‖ ≤ ‖x‖); :func:`rho_bound` returns that value, exactly
+(the maximum of a convex function over a box is at a vertex) when at most
+:data:`MAX_VERTEX_ENTRIES` entries vary, else the bound on the right.
+
+Physical ranges (:class:`BodyRange`, :class:`ParameterRanges`) — mass, centre of mass,
+inertia about the centre of mass, or one scale per body — map to such a box by interval
+arithmetic on β_body = [m, m c, I_C + m(‖c‖²𝟙 − c cᵀ)] (Pinocchio's order
+m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz about the body origin), and are
+sampled (seeded) to make plants.
 """
 
 from __future__ import annotations
 
+import itertools
+import warnings
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from . import _checks
-from .errors import SettingError
-from .model import PlanarBaseModel
+from .errors import RhoBoundWarning, SettingError
+from .model import PARAMETER_NAMES, PlanarBaseModel
+
+#: rho_bound enumerates the box's vertices when at most this many entries vary
+MAX_VERTEX_ENTRIES = 14
 
 
 def base_parameter_basis(
@@ -82,4 +96,274 @@ def rho_bound(
     b0 = np.zeros(lo.size) if beta0 is None else _checks.vector(beta0, lo.size, "beta0")
     if basis is not None and np.shape(basis)[0] != lo.size:
         raise SettingError(f"basis has {np.shape(basis)[0]} rows, the box {lo.size} entries")
-    return float(np.linalg.norm(np.maximum(np.abs(lo - b0), np.abs(hi - b0))))
+    free = np.flatnonzero(hi > lo)
+    if basis is None or free.size > MAX_VERTEX_ENTRIES:
+        return float(np.linalg.norm(np.maximum(np.abs(lo - b0), np.abs(hi - b0))))
+    P = np.asarray(basis, dtype=float)
+    best = 0.0
+    x = lo - b0
+    for corner in itertools.product((0, 1), repeat=free.size):
+        x[free] = np.where(np.array(corner, dtype=bool), hi[free], lo[free]) - b0[free]
+        best = max(best, float(np.linalg.norm(P.T @ x)))
+    return best
+
+
+def check_rho(rho: float, bound: float) -> None:
+    """Warn :class:`RhoBoundWarning` (with the actual bound) when ρ < ``bound``."""
+    if rho < bound * (1 - 1e-12):
+        warnings.warn(RhoBoundWarning(rho, bound), stacklevel=2)
+
+
+def _interval_mul(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    p = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
+    return min(p), max(p)
+
+
+def _interval_sq(a: tuple[float, float]) -> tuple[float, float]:
+    lo, hi = sorted((a[0] ** 2, a[1] ** 2))
+    return (0.0 if a[0] <= 0.0 <= a[1] else lo), hi
+
+
+def _pair(value: Any, size: int, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) of a range given as a pair, each a scalar (size 1) or a size-vector."""
+    if value is None or isinstance(value, (str, bytes)) or len(value) != 2:
+        raise SettingError(f"{name} must be a (lower, upper) pair, got {value!r}")
+    lo = _checks.vector(np.ravel(value[0]), size, f"{name} lower")
+    hi = _checks.vector(np.ravel(value[1]), size, f"{name} upper")
+    if np.any(lo > hi):
+        raise SettingError(
+            f"{name}: lower > upper ({lo.tolist()} > {hi.tolist()} at entries "
+            f"{np.flatnonzero(lo > hi).tolist()})"
+        )
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class BodyRange:
+    """Ranges of one body's inertial parameters (keyword-only; ``None``: keep nominal).
+
+    ``mass`` (lower, upper) [kg]; ``com`` (lower, upper) 3-vectors [m], the centre of mass
+    in the body frame; ``inertia`` (lower, upper) 3-vectors [kg m²], the diagonal
+    (I_xx, I_yy, I_zz) of the inertia about the centre of mass in body axes (products of
+    inertia stay nominal); or ``scale`` (lower, upper), one factor multiplying all ten of
+    the body's nominal parameters (exclusive with the others).
+    """
+
+    body: str
+    mass: Any = None
+    com: Any = None
+    inertia: Any = None
+    scale: Any = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.body, str):
+            raise SettingError(f"body must be a body name, got {self.body!r}")
+        if self.scale is not None and any(
+            x is not None for x in (self.mass, self.com, self.inertia)
+        ):
+            raise SettingError(
+                f"body {self.body!r}: give either scale or mass/com/inertia ranges, not both"
+            )
+        for name, size in (("mass", 1), ("com", 3), ("inertia", 3), ("scale", 1)):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            lo, hi = _pair(value, size, f"{self.body}.{name}")
+            if name in ("mass", "scale") and lo[0] < 0:
+                raise SettingError(f"{self.body}.{name} must be >= 0, got lower = {lo[0]:g}")
+            if name == "inertia" and np.any(lo < 0):
+                raise SettingError(
+                    f"{self.body}.inertia: moments about the centre of mass must be >= 0, "
+                    f"got lower = {lo.tolist()}"
+                )
+            object.__setattr__(self, name, (lo, hi) if size == 3 else (float(lo[0]), float(hi[0])))
+
+
+@dataclass(frozen=True)
+class ParameterRanges:
+    """Ranges on the physical parameters of some bodies of ``model`` (the nominal values).
+
+    The other bodies keep their nominal parameters.  :meth:`box` is the β box (a guaranteed
+    enclosure), :meth:`sample` draws plants, :meth:`rho` the bound for the robust law.
+    """
+
+    model: PlanarBaseModel
+    bodies: tuple[BodyRange, ...]
+
+    def __post_init__(self) -> None:
+        bodies = tuple(self.bodies)
+        if not bodies or not all(isinstance(b, BodyRange) for b in bodies):
+            raise SettingError("bodies must be a non-empty sequence of BodyRange")
+        names = self.model.body_names
+        seen = set()
+        for b in bodies:
+            if b.body not in names:
+                raise SettingError(f"unknown body {b.body!r}; bodies: {', '.join(names)}")
+            if b.body in seen:
+                raise SettingError(f"body {b.body!r} has two ranges")
+            seen.add(b.body)
+            k = names.index(b.body)
+            nominal = self.model.beta[10 * k : 10 * k + 10]
+            if b.scale is None and nominal[0] == 0 and (b.mass is None or b.mass[0] == 0):
+                if b.com is not None or b.inertia is not None:
+                    raise SettingError(
+                        f"body {b.body!r} is massless: give it a mass range > 0 before com/inertia"
+                    )
+            if b.inertia is not None:
+                Ic = self._nominal_com_inertia(k)
+                lo_I = Ic - np.diag(np.diag(Ic)) + np.diag(b.inertia[0])
+                eig = np.linalg.eigvalsh(lo_I)
+                if eig[0] < -1e-12:
+                    raise SettingError(
+                        f"body {b.body!r}: the inertia range's lower corner with the nominal "
+                        f"products of inertia is not positive semi-definite (eigenvalues {eig.tolist()})"
+                    )
+        object.__setattr__(self, "bodies", bodies)
+
+    @classmethod
+    def scaled(cls, model: PlanarBaseModel, lower: float, upper: float) -> ParameterRanges:
+        """Every body with mass scaled by one factor each in [lower, upper]."""
+        names = [n for k, n in enumerate(model.body_names) if model.beta[10 * k] > 0]
+        return cls(model, tuple(BodyRange(n, scale=(lower, upper)) for n in names))
+
+    def _nominal_com_inertia(self, k: int) -> np.ndarray:
+        import pinocchio as pin
+
+        pi = self.model.beta[10 * k : 10 * k + 10]
+        if pi[0] == 0:
+            return np.zeros((3, 3))
+        return np.array(pin.Inertia.FromDynamicParameters(pi).inertia)
+
+    def _nominal_com(self, k: int) -> np.ndarray:
+        pi = self.model.beta[10 * k : 10 * k + 10]
+        return pi[1:4] / pi[0] if pi[0] > 0 else np.zeros(3)
+
+    @property
+    def varied(self) -> tuple[str, ...]:
+        """Names of the physical quantities that vary (columns of :meth:`sample`'s table)."""
+        out: list[str] = []
+        for b in self.bodies:
+            if b.scale is not None:
+                out.append(f"{b.body}.scale")
+                continue
+            if b.mass is not None:
+                out.append(f"{b.body}.mass")
+            for name, axes in (("com", "xyz"), ("inertia", ("Ixx", "Iyy", "Izz"))):
+                rng = getattr(b, name)
+                if rng is not None:
+                    out += [
+                        f"{b.body}.{name}.{a}"
+                        for a, lo, hi in zip(axes, *rng, strict=True)
+                        if hi > lo
+                    ]
+        return tuple(out)
+
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) of β over the ranges (interval arithmetic: it encloses every sample)."""
+        lo, hi = self.model.beta.copy(), self.model.beta.copy()
+        names = self.model.body_names
+        for b in self.bodies:
+            k = names.index(b.body)
+            s = slice(10 * k, 10 * k + 10)
+            nominal = self.model.beta[s]
+            if b.scale is not None:
+                a, c = b.scale[0] * nominal, b.scale[1] * nominal
+                lo[s], hi[s] = np.minimum(a, c), np.maximum(a, c)
+                continue
+            m = b.mass if b.mass is not None else (float(nominal[0]),) * 2
+            c0 = self._nominal_com(k)
+            com = b.com if b.com is not None else (c0, c0)
+            Ic = self._nominal_com_inertia(k)
+            inert = b.inertia if b.inertia is not None else (np.diag(Ic), np.diag(Ic))
+            ci = [(float(com[0][i]), float(com[1][i])) for i in range(3)]
+            mc = [_interval_mul(m, ci[i]) for i in range(3)]
+            sq = [_interval_sq(ci[i]) for i in range(3)]
+            Id = [(float(inert[0][i]), float(inert[1][i])) for i in range(3)]
+
+            def add(*xs: tuple[float, float]) -> tuple[float, float]:
+                return sum(x[0] for x in xs), sum(x[1] for x in xs)
+
+            def neg(x: tuple[float, float]) -> tuple[float, float]:
+                return -x[1], -x[0]
+
+            def fixed(v: float) -> tuple[float, float]:
+                return v, v
+
+            ivals = [
+                m,
+                *mc,
+                add(Id[0], _interval_mul(m, add(sq[1], sq[2]))),  # Ixx
+                add(fixed(Ic[0, 1]), neg(_interval_mul(m, _interval_mul(ci[0], ci[1])))),
+                add(Id[1], _interval_mul(m, add(sq[0], sq[2]))),  # Iyy
+                add(fixed(Ic[0, 2]), neg(_interval_mul(m, _interval_mul(ci[0], ci[2])))),
+                add(fixed(Ic[1, 2]), neg(_interval_mul(m, _interval_mul(ci[1], ci[2])))),
+                add(Id[2], _interval_mul(m, add(sq[0], sq[1]))),  # Izz
+            ]
+            lo[s] = [x[0] for x in ivals]
+            hi[s] = [x[1] for x in ivals]
+        return lo, hi
+
+    def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, float]]:
+        """One β drawn uniformly in the physical ranges, and the drawn values by name."""
+        import pinocchio as pin
+
+        beta = self.model.beta.copy()
+        names = self.model.body_names
+        drawn: dict[str, float] = {}
+        for b in self.bodies:
+            k = names.index(b.body)
+            s = slice(10 * k, 10 * k + 10)
+            if b.scale is not None:
+                f = float(rng.uniform(*b.scale))
+                drawn[f"{b.body}.scale"] = f
+                beta[s] = f * beta[s]
+                continue
+            m = float(rng.uniform(*b.mass)) if b.mass is not None else float(beta[s][0])
+            c = rng.uniform(*b.com) if b.com is not None else self._nominal_com(k)
+            Ic = self._nominal_com_inertia(k)
+            if b.inertia is not None:
+                Ic[np.diag_indices(3)] = rng.uniform(*b.inertia)
+            if b.mass is not None:
+                drawn[f"{b.body}.mass"] = m
+            for name, axes, vals, rngs in (
+                ("com", "xyz", c, b.com),
+                ("inertia", ("Ixx", "Iyy", "Izz"), np.diag(Ic), b.inertia),
+            ):
+                if rngs is not None:
+                    for a, v, lo, hi in zip(axes, vals, *rngs, strict=True):
+                        if hi > lo:
+                            drawn[f"{b.body}.{name}.{a}"] = float(v)
+            if m == 0:
+                beta[s] = 0.0
+            else:
+                beta[s] = np.asarray(pin.Inertia(m, np.asarray(c, float), Ic).toDynamicParameters())
+        return beta, drawn
+
+    def rho(self, *, basis: np.ndarray | None = None, beta0: Any = None) -> float:
+        """The guaranteed ρ ≥ ‖Pᵀ(β − β₀)‖ over the ranges (β₀, P in full-β coordinates)."""
+        lo, hi = self.box()
+        return rho_bound(lo, hi, basis=basis, beta0=beta0)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-friendly description of the ranges."""
+
+        def conv(x: Any) -> Any:
+            if x is None:
+                return None
+            return [np.asarray(v).tolist() for v in x]
+
+        return {
+            b.body: {k: conv(getattr(b, k)) for k in ("mass", "com", "inertia", "scale")}
+            for b in self.bodies
+        }
+
+
+__all__ = [
+    "MAX_VERTEX_ENTRIES",
+    "PARAMETER_NAMES",
+    "BodyRange",
+    "ParameterRanges",
+    "base_parameter_basis",
+    "check_rho",
+    "rho_bound",
+]
