@@ -1,0 +1,84 @@
+"""Baseline controllers: same interface and kinematic loop as eqs. (15)–(19)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nhmf import errors, paper, sweep
+from nhmf.baselines import ComputedTorqueController, KinematicPDController
+from nhmf.controller import Gains, RobustMotionForceController
+from nhmf.simulate import SimOptions, simulate
+
+
+@pytest.fixture(scope="module")
+def parts():
+    return paper.build(paper.PaperSetup(plant_m=0.7, plant_I_o=0.3))
+
+
+def _random_tick_args(parts, rng):
+    ctrl = parts["controller"]
+    q = np.array([2.0, 0.5, 0.3]) + rng.normal(scale=0.3, size=3)
+    qd = ctrl.chained_state(q, np.zeros(3))["R2"] @ rng.normal(size=2)
+    t = float(rng.uniform(0, 5))
+    return t, q, qd, float(rng.normal()), parts["trajectory"].at(t)
+
+
+def test_computed_torque_is_eq15_with_the_nominal_parameters_and_no_robust_term(parts, rng):
+    model, P = parts["model"], paper.paper_basis(parts["model"])
+    args = (model, parts["constraints"], parts["chained"])
+    ct = ComputedTorqueController(*args, Gains(), basis=P)
+    ref = RobustMotionForceController(*args, Gains(rho=0.0), basis=P, beta0=P.T @ model.beta)
+    assert ct.gains.rho == 0.0
+    for _ in range(10):
+        a = _random_tick_args(parts, rng)
+        np.testing.assert_allclose(ct.tick(*a).F_motion, ref.tick(*a).F_motion, rtol=1e-12)
+
+
+def test_kinematic_pd_servoes_the_embedded_control(parts, rng):
+    args = (parts["model"], parts["constraints"], parts["chained"])
+    pd = KinematicPDController(*args, Gains(), K_p=7.0, K_d=0.3)
+    for _ in range(10):
+        a = _random_tick_args(parts, rng)
+        cmd = pd.tick(*a)
+        b = pd.backstepping(cmd.y, cmd.u, a[3], a[4])  # the kinematic loop of eq. (17)
+        np.testing.assert_allclose(cmd.z, b["z"])
+        np.testing.assert_allclose(
+            cmd.F_motion, cmd.R2 @ (7.0 * (b["z"] - cmd.u) + 0.3 * b["z_dot"]), atol=1e-12
+        )
+        assert cmd.eta_dot == pytest.approx(float(b["eta_dot"]))
+
+
+def test_computed_torque_with_the_true_model_tracks_an_exciting_trajectory():
+    prob = sweep.build_problem(sweep.SweepSpec(trajectory="exciting"))
+    ctrl = sweep.make_controller(prob, "computed-torque")  # nominal = the plant
+    r = simulate(
+        prob.model,
+        ctrl,
+        prob.trajectory,
+        q0=prob.q0,
+        lambda_d=prob.lambda_d,
+        options=SimOptions(t_end=10.0, dt=2e-3, integrator="rk4"),
+    )
+    assert r.error_at(10.0) <= 1e-6
+
+
+@pytest.mark.parametrize("kind", sweep.ALL_CONTROLLERS)
+def test_every_controller_converges_on_the_paper_circle(kind):
+    """One interface: the simulator runs each; the plant differs from the nominal model."""
+    spec = sweep.SweepSpec(samples=1, controllers=(kind,), t_end=8.0, dt=2e-3)
+    prob = sweep.build_problem(spec)
+    beta, _ = prob.ranges.sample(np.random.default_rng(3))
+    row = sweep.run_one(spec, 0, kind, beta)
+    assert row["converged"], row
+    assert row["final_error"] <= 1e-2
+
+
+def test_bad_baseline_gains(parts):
+    args = (parts["model"], parts["constraints"], parts["chained"])
+    with pytest.raises(errors.SettingError, match="K_p must be positive definite"):
+        KinematicPDController(*args, Gains(), K_p=np.diag([1.0, 0.0, 1.0]))
+    with pytest.raises(errors.SettingError, match="K_d"):
+        KinematicPDController(*args, Gains(), K_d=-1.0)
+    with pytest.raises(TypeError, match="Gains"):
+        ComputedTorqueController(*args, {"K_e": 5})
