@@ -20,6 +20,8 @@ SYSTEMS = (
 )
 #: named trajectories (``nhmf.run.TRAJECTORIES``)
 TRAJECTORIES = ("circle", "lane-change")
+#: controllers a sweep compares (``nhmf.sweep.ALL_CONTROLLERS``)
+CONTROLLERS = ("robust", "adaptive", "computed-torque", "kinematic-pd")
 
 
 def _lock_arg(text: str) -> tuple[str, float]:
@@ -177,6 +179,41 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from . import sweep
+
+    spec = sweep.SweepSpec(
+        system=args.system,
+        samples=args.samples,
+        seed=args.seed,
+        controllers=tuple(args.controllers.split(",")),
+        trajectory=args.trajectory,
+        t_end=args.t_end,
+        dt=args.dt,
+        integrator=args.integrator,
+        rho=args.rho,
+        gamma=args.gamma,
+        scale=tuple(args.scale),
+    )
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else "local processes"
+    print(
+        f"sweep {spec.system}: {spec.samples} parameter sets x {len(spec.controllers)} "
+        f"controllers on {where}",
+        file=sys.stderr,
+    )
+    rows = _run_reporting_warnings(
+        sweep.run_sweep,
+        spec,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=sweep.progress_bar(),
+    )
+    written = sweep.write_outputs(spec, rows, Path(args.out), figures=not args.no_figures)
+    print(sweep.format_table(sweep.summarize(rows)), end="")
+    print("wrote: " + ", ".join(str(p) for p in written))
+    return 0
+
+
 def _loop_options(
     p: argparse.ArgumentParser, *, t_end: float | None, actuation: str | None = "generalized"
 ) -> None:
@@ -328,6 +365,80 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _loop_options(run, t_end=None, actuation=None)
     run.set_defaults(func=_cmd_run)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="robustness sweep: N sampled plants x every controller, in parallel",
+        description="Sample N inertial parameter sets (seeded) in the system's ranges, run "
+        "every controller on each, write sweep.csv (a row per run), sweep.json, summary.md "
+        "(the comparison table) and sweep_error.png/svg.",
+    )
+    sw.add_argument(
+        "system",
+        metavar="SYSTEM",
+        help="paper (Sec. IV: trolley, m and I_o in [0.05, 0.7]) or a URDF differential "
+        "drive (tiago, diffdrive, a path; every body scaled within --scale)",
+    )
+    sw.add_argument("--samples", type=int, default=20, help="parameter sets (default: %(default)s)")
+    sw.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local worker processes (default: one per CPU; 1 runs in this process)",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="run on a Dask distributed scheduler (e.g. tcp://10.0.0.5:8786; needs nhmf[cluster])",
+    )
+    sw.add_argument(
+        "--controllers",
+        default=",".join(CONTROLLERS),
+        help="comma-separated subset of " + ", ".join(CONTROLLERS) + " (default: all)",
+    )
+    sw.add_argument(
+        "--trajectory",
+        default="circle",
+        help="paper: circle or exciting (varying speed and radius); URDF bases: circle or "
+        "lane-change (default: %(default)s)",
+    )
+    sw.add_argument(
+        "--t-end",
+        type=float,
+        default=None,
+        help="horizon [s] (default: 10 for paper, 30 for URDF bases)",
+    )
+    sw.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: %(default)s)")
+    sw.add_argument(
+        "--integrator",
+        choices=["semi-implicit", "rk4"],
+        default="semi-implicit",
+        help="time stepping (default: %(default)s)",
+    )
+    sw.add_argument(
+        "--rho",
+        type=float,
+        default=None,
+        help="the robust law's rho (default: 1 for paper, else the guaranteed bound over the "
+        "ranges; a smaller value warns with the bound)",
+    )
+    sw.add_argument(
+        "--gamma", type=float, default=1.0, help="adaptation gain Gamma (default: %(default)s)"
+    )
+    sw.add_argument(
+        "--scale",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=(0.7, 1.3),
+        help="URDF bases: per-body parameter scale range (default: 0.7 1.3)",
+    )
+    sw.add_argument("--out", default="sweep", help="output folder (default: %(default)s)")
+    sw.add_argument("--no-figures", action="store_true", help="write the tables only")
+    sw.set_defaults(func=_cmd_sweep)
     return parser
 
 

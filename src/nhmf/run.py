@@ -213,6 +213,29 @@ def _unicycle_trajectory(name: str, chained: Any, R: float, v: float, t_end: flo
     return FlatTrajectory(x, y, t, n=3, chained=chained, name="lane-change")
 
 
+def urdf_start(parts: dict[str, Any], offset: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """(q₀, q̇₀) of a URDF base built by :func:`build_urdf_base`: q_d(0) + ``offset``
+    (x, y, θ; default the scenario's), moving with the desired chained velocity."""
+    model, cons, chained, traj = (
+        parts[k] for k in ("model", "constraints", "chained", "trajectory")
+    )
+    off = _checks.vector(
+        parts["scenario"].offset if offset is None else offset, 3, "offset (x, y, theta)"
+    )
+    des0 = traj.at(0.0)
+    q0 = np.zeros(model.n)
+    q0[:3] = des0.q + off
+    chained.check_chart(q0, t=0.0)
+    return q0, _moving_start(cons, chained, q0, des0)
+
+
+def wheel_limits(geom: Any) -> tuple[float, ...] | None:
+    """The wheels' ``<limit effort>`` [N m] when every driven wheel has one > 0, else None."""
+    if all(e is not None and e > 0 for e in geom.effort):
+        return tuple(float(e) for e in geom.effort if e is not None)
+    return None
+
+
 def simulate_urdf_base(
     robot: str,
     trajectory: str = "circle",
@@ -252,29 +275,13 @@ def simulate_urdf_base(
         lock=lock,
         gains=gains,
     )
-    geom, model, cons, chained, ctrl, traj, sc = (
-        parts[k]
-        for k in (
-            "geometry",
-            "model",
-            "constraints",
-            "chained",
-            "controller",
-            "trajectory",
-            "scenario",
-        )
+    geom, model, chained, ctrl, traj = (
+        parts[k] for k in ("geometry", "model", "chained", "controller", "trajectory")
     )
     n = model.n
-    off = _checks.vector(sc.offset if offset is None else offset, 3, "offset (x, y, theta)")
-    des0 = traj.at(0.0)
-    q0 = np.zeros(n)
-    q0[:3] = des0.q + off
-    chained.check_chart(q0, t=0.0)
-    qdot0 = _moving_start(cons, chained, q0, des0)
+    q0, qdot0 = urdf_start(parts, offset)
     act = choice(Actuation, actuation, "actuation")
-    limits = None
-    if saturate and act is Actuation.WHEELS and all(e is not None and e > 0 for e in geom.effort):
-        limits = tuple(float(e) for e in geom.effort if e is not None)
+    limits = wheel_limits(geom) if saturate and act is Actuation.WHEELS else None
     opts = SimOptions(
         t_end=t_end,
         dt=dt,

@@ -1,0 +1,658 @@
+r"""Robustness sweeps: N sampled plants × every controller, on local processes or Dask.
+
+A sweep draws N inertial parameter sets (seeded) in :class:`nhmf.uncertainty.ParameterRanges`,
+and runs each with every controller of :class:`ControllerKind` on the same trajectory,
+initial state and force loop, recording :class:`nhmf.metrics.Metrics`.  Runs are
+independent: the same seed gives the same rows whether they run in this process, on a
+local process pool, or on a Dask cluster (only the wall time differs).
+
+Systems (:data:`SYSTEMS`):
+
+- ``paper`` — Sec. IV: the trolley on the circle, λ_d = 10, generalized forces; the
+  paper's ρ = 1 without a nominal model; ranges m ∈ [0.05, 0.7] kg and I_o ∈ [0.05, 0.7]
+  kg m², the box ρ = 1 covers (the bound is 0.7√2 ≈ 0.99).  ``trajectory="exciting"``
+  varies speed and radius (y_d1 = t − (0.5/0.7) cos 0.7t, y_d2 = 2 + 0.3 sin 1.3t) so
+  that the adaptive law can identify [m, I_o].
+- any URDF differential drive (``diffdrive``, ``tiago``, a path): the ``nhmf run`` set-up
+  (1 m circle, wheel torques saturated at the URDF's efforts), every body's parameters
+  scaled by a factor in [0.7, 1.3]; ρ is the guaranteed bound on ‖β − β₀‖ over that box.
+
+Controllers: ``robust`` (eqs. (15)–(19)), ``adaptive`` (Remark 4, β̂(0) = β₀, projected on
+the β box), ``computed-torque`` and ``kinematic-pd`` (:mod:`nhmf.baselines`).
+"""
+
+from __future__ import annotations
+
+import csv
+import enum
+import functools
+import io
+import json
+import math
+import sys
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _checks
+from .errors import MissingExtraError, SchedulerError, SettingError, SimulationDivergedError
+from .metrics import COLUMNS, CONVERGED_TOL, SETTLE_TOL, Metrics, compute
+from .simulate import Integrator, choice
+
+#: systems a sweep knows besides URDF differential drives
+SYSTEMS = ("paper",)
+PAPER_TRAJECTORIES = ("circle", "exciting")
+
+
+class ControllerKind(str, enum.Enum):
+    """The controllers a sweep compares (one interface: ``tick`` → ``Command``)."""
+
+    ROBUST = "robust"
+    ADAPTIVE = "adaptive"
+    COMPUTED_TORQUE = "computed-torque"
+    KINEMATIC_PD = "kinematic-pd"
+
+
+ALL_CONTROLLERS = tuple(k.value for k in ControllerKind)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What to sweep (hashable and picklable: workers rebuild the problem from it).
+
+    ``rho``: the robust law's ρ (None: the paper's 1 for ``paper``, the ranges' guaranteed
+    bound otherwise; a smaller value than the bound warns :class:`RhoBoundWarning`);
+    ``gamma``: Γ of the adaptive law (scalar, > 0); ``scale``: (lower, upper) per-body
+    scale range of URDF bases; tolerances as in :func:`nhmf.metrics.compute`.
+    """
+
+    system: str = "paper"
+    samples: int = 20
+    seed: int = 0
+    controllers: tuple[str, ...] = ALL_CONTROLLERS
+    trajectory: str = "circle"
+    t_end: float | None = None
+    """Horizon [s]; None: 10 for ``paper``, 30 for URDF bases (they settle more slowly)."""
+    dt: float = 1e-3
+    integrator: str = "semi-implicit"
+    rho: float | None = None
+    gamma: float = 1.0
+    scale: tuple[float, float] = (0.7, 1.3)
+    settle_tol: float = SETTLE_TOL
+    converged_tol: float = CONVERGED_TOL
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.system, str) or not self.system:
+            raise SettingError(f"system must be a name or a URDF path, got {self.system!r}")
+        if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
+            raise SettingError(f"samples must be an integer >= 1, got {self.samples!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise SettingError(f"seed must be an integer >= 0, got {self.seed!r}")
+        kinds = tuple(self.controllers)
+        if not kinds:
+            raise SettingError(
+                f"controllers must not be empty; valid: {', '.join(ALL_CONTROLLERS)}"
+            )
+        kinds = tuple(choice(ControllerKind, k, "controller").value for k in kinds)
+        if len(set(kinds)) != len(kinds):
+            raise SettingError(f"controllers repeat an entry: {list(kinds)}")
+        object.__setattr__(self, "controllers", kinds)
+        t_end = (10.0 if self.system == "paper" else 30.0) if self.t_end is None else self.t_end
+        object.__setattr__(self, "t_end", _checks.positive(t_end, "t_end"))
+        object.__setattr__(self, "dt", _checks.positive(self.dt, "dt"))
+        object.__setattr__(
+            self, "integrator", choice(Integrator, self.integrator, "integrator").value
+        )
+        if self.rho is not None:
+            object.__setattr__(self, "rho", _checks.positive(self.rho, "rho", allow_zero=True))
+        object.__setattr__(self, "gamma", _checks.positive(self.gamma, "gamma"))
+        lo, hi = (_checks.positive(x, "scale") for x in self.scale)
+        if lo > hi:
+            raise SettingError(f"scale: lower {lo:g} > upper {hi:g}")
+        object.__setattr__(self, "scale", (lo, hi))
+        object.__setattr__(self, "settle_tol", _checks.positive(self.settle_tol, "settle_tol"))
+        object.__setattr__(
+            self, "converged_tol", _checks.positive(self.converged_tol, "converged_tol")
+        )
+        if self.system == "paper" and self.trajectory not in PAPER_TRAJECTORIES:
+            raise SettingError(
+                f"trajectory for 'paper' must be one of {', '.join(PAPER_TRAJECTORIES)}; "
+                f"got {self.trajectory!r}"
+            )
+
+    @property
+    def horizon(self) -> float:
+        """The resolved horizon t_end [s]."""
+        return float(self.t_end)  # type: ignore[arg-type]  # set in __post_init__
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """The built pieces of a sweep: nominal model, kinematics, trajectory, ranges, gains."""
+
+    model: Any
+    constraints: Any
+    chained: Any
+    trajectory: Any
+    ranges: Any
+    gains: Any
+    q0: np.ndarray
+    qdot0: np.ndarray
+    lambda_d: float
+    basis: np.ndarray | None
+    beta0: np.ndarray | None
+    """Nominal β₀ of the robust law in the controller's coordinates (None: the paper's)."""
+    rho: float
+    rho_bound: float
+    actuation: str = "generalized"
+    torque_limits: tuple[float, ...] | None = None
+    pd_gains: tuple[Any, Any] = (20.0, 0.5)
+    gamma: float = 1.0
+    """Γ of the adaptive law (× I)."""
+    base_basis: np.ndarray | None = None
+    """Base-parameter basis of the plant (for the adaptive estimate's error)."""
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+def build_problem(spec: SweepSpec) -> Problem:
+    """Build the problem of ``spec`` (see the module docstring for the systems)."""
+    from .uncertainty import base_parameter_basis, check_rho
+
+    prob = _paper_problem(spec) if spec.system == "paper" else _urdf_problem(spec)
+    check_rho(prob.rho, prob.rho_bound)
+    base = base_parameter_basis(prob.model, constraints=prob.constraints)
+    return replace(prob, base_basis=base)
+
+
+def _paper_problem(spec: SweepSpec) -> Problem:
+    import sympy as sp
+
+    from . import paper
+    from .controller import Gains
+    from .trajectory import FlatTrajectory
+    from .uncertainty import BodyRange, ParameterRanges
+
+    parts = paper.build()
+    model = parts["model"]
+    P = paper.paper_basis(model)
+    ranges = ParameterRanges(
+        model,
+        (
+            BodyRange(
+                model.body_names[0],
+                mass=(0.05, 0.7),
+                inertia=((0.25, 0.25, 0.05), (0.25, 0.25, 0.7)),
+            ),
+        ),
+    )
+    traj = parts["trajectory"]
+    if spec.trajectory == "exciting":
+        t = sp.Symbol("t")
+        traj = FlatTrajectory(
+            t - 0.5 / 0.7 * sp.cos(0.7 * t),
+            2 + 0.3 * sp.sin(1.3 * t),
+            t,
+            n=3,
+            chained=parts["chained"],
+            name="exciting",
+        )
+    bound = ranges.rho(basis=P)
+    rho = 1.0 if spec.rho is None else spec.rho
+    return Problem(
+        model=model,
+        constraints=parts["constraints"],
+        chained=parts["chained"],
+        trajectory=traj,
+        ranges=ranges,
+        gains=Gains(rho=rho),
+        q0=np.array(paper.Q0),
+        qdot0=np.zeros(3),
+        lambda_d=paper.LAMBDA_D,
+        basis=P,
+        beta0=None,
+        rho=rho,
+        rho_bound=bound,
+        gamma=spec.gamma,
+        meta={"robot": "trolley", "setting": "Sec. IV (no nominal model, rho bounds |[m, I_o]|)"},
+    )
+
+
+def _urdf_problem(spec: SweepSpec) -> Problem:
+    from . import run
+    from .uncertainty import ParameterRanges
+
+    if spec.trajectory not in run.URDF_TRAJECTORIES:
+        raise SettingError(
+            f"trajectory must be one of {', '.join(run.URDF_TRAJECTORIES)}; got {spec.trajectory!r}"
+        )
+    try:
+        parts = run.build_urdf_base(spec.system, spec.trajectory, t_end=spec.horizon)
+    except SettingError:
+        raise
+    except Exception as exc:  # an unknown name: say what a sweep accepts
+        if isinstance(exc, (FileNotFoundError, ValueError)):
+            raise SettingError(
+                f"cannot sweep {spec.system!r}: {exc}. A sweep takes one of "
+                f"{', '.join(SYSTEMS)} or a URDF differential drive (e.g. diffdrive, tiago)"
+            ) from exc
+        raise
+    model = parts["model"]
+    ranges = ParameterRanges.scaled(model, *spec.scale)
+    bound = ranges.rho(beta0=model.beta)
+    rho = bound if spec.rho is None else spec.rho
+    q0, qdot0 = run.urdf_start(parts)
+    D0 = model.D(np.zeros(model.n))
+    return Problem(
+        model=model,
+        constraints=parts["constraints"],
+        chained=parts["chained"],
+        trajectory=parts["trajectory"],
+        ranges=ranges,
+        gains=replace(parts["controller"].gains, rho=rho),
+        q0=q0,
+        qdot0=qdot0,
+        lambda_d=0.0,
+        basis=None,
+        beta0=model.beta,
+        rho=rho,
+        rho_bound=bound,
+        actuation="wheels",
+        torque_limits=run.wheel_limits(parts["geometry"]),
+        pd_gains=(20.0 * D0, D0),
+        gamma=spec.gamma,
+        meta={
+            "robot": str(model.source),
+            "wheel_torque_limits": run.wheel_limits(parts["geometry"]),
+        },
+    )
+
+
+def make_controller(prob: Problem, kind: str | ControllerKind) -> Any:
+    """The controller ``kind`` for ``prob`` (all share the simulator's interface)."""
+    from .baselines import ComputedTorqueController, KinematicPDController
+    from .controller import Adaptation, RobustMotionForceController
+
+    kind = choice(ControllerKind, kind, "controller")
+    args = (prob.model, prob.constraints, prob.chained)
+    nominal = prob.model.beta if prob.basis is None else prob.basis.T @ prob.model.beta
+    if kind is ControllerKind.ROBUST:
+        return RobustMotionForceController(*args, prob.gains, basis=prob.basis, beta0=prob.beta0)
+    if kind is ControllerKind.ADAPTIVE:
+        lo, hi = prob.ranges.box()
+        if prob.basis is not None:
+            lo, hi = prob.basis.T @ lo, prob.basis.T @ hi
+        adapt = Adaptation(gamma=prob.gamma, beta_hat0=nominal, lower=lo, upper=hi)
+        return RobustMotionForceController(
+            *args, prob.gains, basis=prob.basis, beta0=nominal, adaptation=adapt
+        )
+    if kind is ControllerKind.COMPUTED_TORQUE:
+        return ComputedTorqueController(*args, prob.gains, basis=prob.basis, beta0=nominal)
+    K_p, K_d = prob.pd_gains
+    return KinematicPDController(*args, prob.gains, K_p=K_p, K_d=K_d)
+
+
+@functools.lru_cache(maxsize=4)
+def _cached_problem(spec: SweepSpec) -> Problem:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the driver already warned
+        return build_problem(spec)
+
+
+def samples(spec: SweepSpec) -> list[tuple[np.ndarray, dict[str, float]]]:
+    """The ``spec.samples`` parameter sets (β, drawn physical values), seeded by ``spec.seed``."""
+    prob = _cached_problem(spec)
+    rng = np.random.default_rng(spec.seed)
+    return [prob.ranges.sample(rng) for _ in range(spec.samples)]
+
+
+def run_one(spec: SweepSpec, index: int, kind: str, beta: Sequence[float]) -> dict[str, Any]:
+    """Run sample ``index`` (plant parameters ``beta``) with controller ``kind``; one row."""
+    from .simulate import SimOptions, simulate
+
+    prob = _cached_problem(spec)
+    plant = prob.model.with_parameters(np.asarray(beta, dtype=float))
+    ctrl = make_controller(prob, kind)
+    opts = SimOptions(
+        t_end=spec.horizon,
+        dt=spec.dt,
+        integrator=spec.integrator,
+        actuation=prob.actuation,
+        torque_limits=prob.torque_limits,
+        a1_threshold=0.0,
+    )
+    t0 = time.perf_counter()
+    error = ""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            res = simulate(
+                plant,
+                ctrl,
+                prob.trajectory,
+                q0=prob.q0,
+                qdot0=prob.qdot0,
+                lambda_d=prob.lambda_d,
+                options=opts,
+            )
+            met = compute(res, settle_tol=spec.settle_tol, converged_tol=spec.converged_tol)
+            est_error = _estimate_error(prob, res, plant.beta)
+        except SimulationDivergedError as exc:
+            met = Metrics.failed(time.perf_counter() - t0)
+            est_error = float("nan")
+            error = f"diverged at t = {exc.t:.4g} s"
+    return {
+        "sample": index,
+        "controller": kind,
+        **met.as_dict(),
+        "beta_hat_error": est_error,
+        "error": error,
+    }
+
+
+def _estimate_error(prob: Problem, res: Any, beta: np.ndarray) -> float:
+    """‖P_Bᵀ(β̂(T) − β)‖ / ‖P_Bᵀβ‖ in base parameters (NaN without adaptation)."""
+    if res.beta_hat.shape[1] == 0 or prob.base_basis is None:
+        return float("nan")
+    est = res.beta_hat[-1] if prob.basis is None else prob.basis @ res.beta_hat[-1]
+    PB = prob.base_basis
+    return float(np.linalg.norm(PB.T @ (est - beta)) / np.linalg.norm(PB.T @ beta))
+
+
+ProgressFn = Callable[[int, int], None]
+
+
+def run_sweep(
+    spec: SweepSpec,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: ProgressFn | None = None,
+    connect_timeout: float = 5.0,
+) -> list[dict[str, Any]]:
+    """Every (sample, controller) run of ``spec``; rows sorted by sample then controller.
+
+    ``workers``: local processes (1: in this process; None: the CPU count); ``scheduler``:
+    the address of a Dask distributed scheduler instead (``workers`` must then be None).
+    ``progress(done, total)`` is called after each finished run.  Raises
+    :class:`SchedulerError` before running anything if the scheduler cannot be reached
+    within ``connect_timeout`` [s].
+    """
+    if scheduler is not None and workers is not None:
+        raise SettingError("give either workers (local processes) or scheduler (Dask), not both")
+    if workers is not None and (
+        isinstance(workers, bool) or int(workers) != workers or workers < 1
+    ):
+        raise SettingError(f"workers must be an integer >= 1, got {workers!r}")
+    client = _connect(scheduler, connect_timeout) if scheduler is not None else None
+    build_problem(spec)  # validate and warn (ρ) in the caller's process
+    sets = samples(spec)
+    params = [
+        (i, kind, beta.tolist()) for i, (beta, _) in enumerate(sets) for kind in spec.controllers
+    ]
+    rows: list[dict[str, Any]] = []
+
+    def done(row: dict[str, Any]) -> None:
+        rows.append(row)
+        if progress is not None:
+            progress(len(rows), len(params))
+
+    try:
+        if client is not None:
+            _run_dask(client, spec, params, done)
+        elif (workers or _cpus()) == 1 or len(params) == 1:
+            for p in params:
+                done(run_one(spec, *p))
+        else:
+            _run_processes(spec, params, min(workers or _cpus(), len(params)), done)
+    finally:
+        if client is not None:
+            client.close()
+    order = {k: j for j, k in enumerate(spec.controllers)}
+    rows.sort(key=lambda r: (r["sample"], order[r["controller"]]))
+    for r in rows:
+        r.update({k: v for k, v in sets[r["sample"]][1].items()})
+    return rows
+
+
+def _cpus() -> int:
+    import os
+
+    return max(
+        1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    )
+
+
+def _run_processes(
+    spec: SweepSpec, params: list[tuple[Any, ...]], workers: int, done: Callable[[dict], None]
+) -> None:
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # fork where there is one: no re-import of the caller's __main__ (scripts without a
+    # main guard work) and no second start-up of Pinocchio and the compiled laws
+    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method)) as pool:
+        futures = [pool.submit(run_one, spec, *p) for p in params]
+        try:
+            for fut in as_completed(futures):
+                done(fut.result())
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+
+
+def _connect(address: str, timeout: float) -> Any:
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise MissingExtraError("distributed", "cluster") from exc
+    try:
+        return Client(address, timeout=f"{_checks.positive(timeout, 'connect_timeout')}s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SchedulerError(address, f"{type(exc).__name__}: {exc}") from None
+
+
+def _run_dask(
+    client: Any, spec: SweepSpec, params: list[tuple[Any, ...]], done: Callable[[dict], None]
+) -> None:
+    from distributed import as_completed
+
+    futures = [client.submit(run_one, spec, *p, pure=False) for p in params]
+    try:
+        for fut in as_completed(futures):
+            done(fut.result())
+    except BaseException:
+        client.cancel(futures)
+        raise
+
+
+# ---------------------------------------------------------------------- outputs
+def parameter_columns(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The drawn-parameter columns of ``rows`` (in first-seen order)."""
+    fixed = {"sample", "controller", "error", "beta_hat_error", *COLUMNS}
+    cols: list[str] = []
+    for r in rows:
+        cols += [k for k in r if k not in fixed and k not in cols]
+    return cols
+
+
+def to_csv(rows: Sequence[dict[str, Any]]) -> str:
+    """``sweep.csv``: sample, controller, parameters, metrics, converged, the adaptive
+    estimate's relative error in base parameters (NaN for the others), error message."""
+    header = [
+        "sample",
+        "controller",
+        *parameter_columns(rows),
+        *COLUMNS,
+        "beta_hat_error",
+        "error",
+    ]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=header, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _fmt(r.get(k, "")) for k in header})
+    return buf.getvalue()
+
+
+def _fmt(x: Any) -> Any:
+    if isinstance(x, float):
+        return "nan" if math.isnan(x) else repr(x)
+    return x
+
+
+def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One line per controller: runs, converged, and medians / worst cases of the metrics."""
+    out = []
+    for kind in dict.fromkeys(r["controller"] for r in rows):
+        rs = [r for r in rows if r["controller"] == kind]
+
+        def col(name: str, rs: list[dict[str, Any]] = rs) -> np.ndarray:
+            return np.array([r[name] for r in rs], dtype=float)
+
+        def med(name: str) -> float:
+            x = col(name)
+            x = x[np.isfinite(x)]
+            return float(np.median(x)) if x.size else float("nan")
+
+        def worst(name: str) -> float:
+            x = col(name)
+            return float(np.max(x)) if np.all(np.isfinite(x)) else float("inf")
+
+        out.append(
+            {
+                "controller": kind,
+                "runs": len(rs),
+                "converged": int(sum(bool(r["converged"]) for r in rs)),
+                "final_error_median": med("final_error"),
+                "final_error_max": worst("final_error"),
+                "settling_time_median": med("settling_time"),
+                "rms_error_median": med("rms_error"),
+                "rms_force_error_median": med("rms_force_error"),
+                "peak_tau_max": worst("peak_tau"),
+                "rms_tau_median": med("rms_tau"),
+                "chattering_median": med("chattering"),
+                "wall_time_median": med("wall_time"),
+                "beta_hat_error_median": med("beta_hat_error"),
+            }
+        )
+    return out
+
+
+def format_table(summary: Sequence[dict[str, Any]]) -> str:
+    """The comparison table (Markdown)."""
+    head = (
+        "| controller | converged | final error median / max | settling time [s] | RMS error | "
+        "RMS force error [N] | peak τ | RMS τ | chattering TV/s | wall [s] |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = [
+        f"| {s['controller']} | {s['converged']}/{s['runs']} | {s['final_error_median']:.2e} / "
+        f"{s['final_error_max']:.2e} | {s['settling_time_median']:.3g} | "
+        f"{s['rms_error_median']:.3g} | {s['rms_force_error_median']:.3g} | "
+        f"{s['peak_tau_max']:.3g} | {s['rms_tau_median']:.3g} | {s['chattering_median']:.3g} | "
+        f"{s['wall_time_median']:.2f} |"
+        for s in summary
+    ]
+    return head + "\n".join(lines) + "\n"
+
+
+def write_outputs(
+    spec: SweepSpec, rows: Sequence[dict[str, Any]], out: str | Path, *, figures: bool = True
+) -> list[Path]:
+    """Write ``sweep.csv``, ``sweep.json`` (spec, ranges, ρ, summary), ``summary.md`` and
+    the error-versus-parameter figure (PNG + SVG) into ``out``; each file atomically."""
+    prob = _cached_problem(spec)
+    summary = summarize(rows)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    info = {
+        "spec": {**spec.__dict__, "controllers": list(spec.controllers), "scale": list(spec.scale)},
+        "ranges": prob.ranges.describe(),
+        "rho": prob.rho,
+        "rho_bound": prob.rho_bound,
+        "summary": summary,
+        **prob.meta,
+    }
+    title = f"{spec.system} sweep: {spec.samples} parameter sets, seed {spec.seed}"
+    written = [
+        _atomic(out / "sweep.csv", to_csv(rows)),
+        _atomic(out / "sweep.json", json.dumps(info, indent=2, default=str)),
+        _atomic(
+            out / "summary.md",
+            f"# {title}\n\nρ = {prob.rho:.4g} (guaranteed bound over the ranges: "
+            f"{prob.rho_bound:.4g}); {spec.t_end:g} s at dt = {spec.dt:g} s ({spec.integrator}).\n\n"
+            + format_table(summary),
+        ),
+    ]
+    if figures:
+        written += _figure(rows, out, title)
+    return written
+
+
+def _atomic(path: Path, text: str) -> Path:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return path
+
+
+def _figure(rows: Sequence[dict[str, Any]], out: Path, title: str) -> list[Path]:
+    from .plots import _pyplot
+
+    plt = _pyplot()
+    params = parameter_columns(rows)[:4]
+    fig, axes = plt.subplots(1, max(1, len(params)), figsize=(4.2 * max(1, len(params)), 3.6))
+    axes = np.atleast_1d(axes)
+    for ax, name in zip(axes, params or ["sample"], strict=False):
+        for kind in dict.fromkeys(r["controller"] for r in rows):
+            rs = [r for r in rows if r["controller"] == kind]
+            x = [r[name] for r in rs]
+            y = [
+                max(r["final_error"], 1e-16) if np.isfinite(r["final_error"]) else np.nan
+                for r in rs
+            ]
+            ax.scatter(x, y, s=10, label=kind)
+        ax.set_yscale("log")
+        ax.set_xlabel(name)
+        ax.set_ylabel("final error ‖q − q_d‖∞")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    paths = []
+    for ext in ("png", "svg"):
+        p = out / f"sweep_error.{ext}"
+        tmp = p.with_name(f"tmp-{p.name}")
+        fig.savefig(tmp, dpi=120, format=ext)
+        tmp.replace(p)
+        paths.append(p)
+    plt.close(fig)
+    return paths
+
+
+def progress_bar(stream: Any = None) -> ProgressFn:
+    """A ``progress(done, total)`` printing a bar with the ETA (a line per 10 % off a tty)."""
+    stream = stream or sys.stderr
+    t0 = time.perf_counter()
+    tty = hasattr(stream, "isatty") and stream.isatty()
+    last = [-1]
+
+    def show(done: int, total: int) -> None:
+        frac = done / total
+        elapsed = time.perf_counter() - t0
+        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
+        text = f"sweep [{'#' * int(30 * frac):<30}] {done}/{total} runs, {elapsed:.0f} s, ETA {eta:.0f} s"
+        if tty:
+            print("\r" + text, end="\n" if done == total else "", file=stream, flush=True)
+        elif int(10 * frac) > last[0]:
+            last[0] = int(10 * frac)
+            print(text, file=stream, flush=True)
+
+    return show

@@ -1,0 +1,148 @@
+"""Robustness sweeps: the Sec. IV claim, local processes vs Dask, bad input."""
+
+from __future__ import annotations
+
+import csv
+import io
+import warnings
+
+import numpy as np
+import pytest
+
+from nhmf import cli, errors, paper, sweep
+
+
+def _comparable(rows):
+    """The CSV of ``rows`` without the wall time (the only field that may differ)."""
+    return sweep.to_csv([{**r, "wall_time": 0.0} for r in rows])
+
+
+def test_sec4_robustness_200_inertia_sets_all_converge(tmp_path):
+    """Sec. IV: one ρ = 1 for every (m, I_o) in the box it covers; all 200 runs converge."""
+    spec = sweep.SweepSpec(samples=200, seed=2003, controllers=("robust",), t_end=10.0, dt=2e-3)
+    prob = sweep.build_problem(spec)
+    assert prob.rho == 1.0 and prob.rho_bound <= 1.0
+    P = paper.paper_basis(prob.model)
+    for beta, drawn in sweep.samples(spec):
+        assert np.linalg.norm(P.T @ beta) <= 1.0  # inside the box rho = 1 covers
+        assert 0.05 <= drawn["base_link.mass"] <= 0.7
+    rows = sweep.run_sweep(spec, workers=2)
+    assert len(rows) == 200
+    bad = [r for r in rows if not r["converged"]]
+    assert not bad, bad[:3]
+    assert max(r["final_error"] for r in rows) <= 5e-3
+    written = sweep.write_outputs(spec, rows, tmp_path)
+    names = {p.name for p in written}
+    assert {"sweep.csv", "sweep.json", "summary.md", "sweep_error.png", "sweep_error.svg"} <= names
+    table = list(csv.DictReader(io.StringIO((tmp_path / "sweep.csv").read_text())))
+    assert len(table) == 200 and all(r["converged"] == "True" for r in table)
+    assert "| robust | 200/200 |" in (tmp_path / "summary.md").read_text()
+
+
+def test_local_processes_and_dask_give_identical_rows():
+    distributed = pytest.importorskip("distributed")
+    spec = sweep.SweepSpec(
+        samples=3, seed=7, controllers=("robust", "kinematic-pd"), t_end=1.0, dt=2e-3
+    )
+    local = sweep.run_sweep(spec, workers=2)
+    inproc = sweep.run_sweep(spec, workers=1)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        seen = []
+        dask_rows = sweep.run_sweep(
+            spec, scheduler=cluster.scheduler_address, progress=lambda d, n: seen.append((d, n))
+        )
+    assert seen[-1] == (6, 6)
+    assert _comparable(local) == _comparable(dask_rows) == _comparable(inproc)
+    assert [(r["sample"], r["controller"]) for r in local] == [
+        (i, k) for i in range(3) for k in ("robust", "kinematic-pd")
+    ]
+
+
+def test_same_seed_same_samples_other_seed_other_samples():
+    a = sweep.samples(sweep.SweepSpec(samples=5, seed=1))
+    b = sweep.samples(sweep.SweepSpec(samples=5, seed=1))
+    c = sweep.samples(sweep.SweepSpec(samples=5, seed=2))
+    np.testing.assert_array_equal(np.array([x[0] for x in a]), np.array([x[0] for x in b]))
+    assert not np.allclose(np.array([x[0] for x in a]), np.array([x[0] for x in c]))
+
+
+def test_unreachable_scheduler_is_a_clear_error_and_writes_nothing(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    spec = sweep.SweepSpec(samples=1, t_end=0.1)
+    with pytest.raises(errors.SchedulerError, match=r"tcp://127\.0\.0\.1:9.*dask scheduler"):
+        sweep.run_sweep(spec, scheduler="tcp://127.0.0.1:9", connect_timeout=1.0)
+    out = tmp_path / "never"
+    code = cli.main(["sweep", "paper", "--scheduler", "tcp://127.0.0.1:9", "--out", str(out)])
+    assert code == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_cli_sweep_writes_the_table_and_figures(tmp_path, capsys):
+    out = tmp_path / "sw"
+    code = cli.main(
+        ["sweep", "paper", "--samples", "2", "--workers", "1", "--t-end", "0.5", "--out", str(out)]
+    )
+    assert code == 0
+    text = capsys.readouterr().out
+    for kind in sweep.ALL_CONTROLLERS:
+        assert f"| {kind} |" in text
+    rows = list(csv.DictReader(io.StringIO((out / "sweep.csv").read_text())))
+    assert len(rows) == 2 * len(sweep.ALL_CONTROLLERS)
+    assert {"base_link.mass", "base_link.inertia.Izz", "chattering", "converged"} <= set(rows[0])
+    assert (out / "sweep_error.png").stat().st_size > 0
+
+
+def test_urdf_base_sweep_bounds_rho_from_the_ranges():
+    spec = sweep.SweepSpec(
+        system="diffdrive", samples=1, controllers=("robust", "adaptive"), t_end=1.0
+    )
+    prob = sweep.build_problem(spec)
+    assert prob.rho == pytest.approx(prob.rho_bound)
+    lo, hi = prob.ranges.box()
+    for beta, _ in sweep.samples(sweep.SweepSpec(system="diffdrive", samples=20)):
+        assert np.all(beta >= lo - 1e-12) and np.all(beta <= hi + 1e-12)
+        assert np.linalg.norm(beta - prob.model.beta) <= prob.rho + 1e-12
+    rows = sweep.run_sweep(spec, workers=1)
+    assert [r["controller"] for r in rows] == ["robust", "adaptive"]
+    assert np.isnan(rows[0]["beta_hat_error"]) and np.isfinite(rows[1]["beta_hat_error"])
+
+
+def test_a_rho_that_does_not_bound_the_ranges_warns_with_the_bound():
+    with pytest.warns(errors.RhoBoundWarning, match=r"guaranteed bound is 0\.98994") as rec:
+        sweep.build_problem(sweep.SweepSpec(rho=0.5))
+    assert rec[0].message.rho == 0.5
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sweep.build_problem(sweep.SweepSpec(rho=1.0))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"samples": 0}, "samples must be an integer >= 1"),
+        ({"seed": -1}, "seed"),
+        ({"controllers": ("robust", "pid")}, "controller must be one of robust, adaptive"),
+        ({"controllers": ()}, "must not be empty"),
+        ({"controllers": ("robust", "robust")}, "repeat"),
+        ({"gamma": -1.0}, "gamma must be > 0"),
+        ({"scale": (1.3, 0.7)}, "lower 1.3 > upper 0.7"),
+        ({"trajectory": "lane-change"}, "circle, exciting"),
+        ({"integrator": "euler"}, "integrator must be one of"),
+    ],
+)
+def test_bad_sweep_settings(kwargs, match):
+    with pytest.raises(errors.SettingError, match=match):
+        sweep.SweepSpec(**kwargs)
+
+
+def test_bad_run_options():
+    spec = sweep.SweepSpec(samples=1, t_end=0.1)
+    with pytest.raises(errors.SettingError, match="not both"):
+        sweep.run_sweep(spec, workers=2, scheduler="tcp://127.0.0.1:9")
+    with pytest.raises(errors.SettingError, match="workers must be an integer >= 1"):
+        sweep.run_sweep(spec, workers=0)
+    with pytest.raises(errors.SettingError, match="cannot sweep 'no-such-robot'"):
+        sweep.build_problem(sweep.SweepSpec(system="no-such-robot"))
