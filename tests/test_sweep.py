@@ -146,3 +146,33 @@ def test_bad_run_options():
         sweep.run_sweep(spec, workers=0)
     with pytest.raises(errors.SettingError, match="cannot sweep 'no-such-robot'"):
         sweep.build_problem(sweep.SweepSpec(system="no-such-robot"))
+
+
+def test_an_interrupted_sweep_keeps_the_finished_runs(tmp_path, monkeypatch, capsys):
+    spec = sweep.SweepSpec(samples=2, t_end=0.2, dt=2e-3)
+
+    def stop_after_three(done, total):
+        if done == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(errors.SweepInterrupted, match="after 3 of 8 runs") as info:
+        sweep.run_sweep(spec, workers=1, progress=stop_after_three)
+    assert len(info.value.rows) == 3 and "base_link.mass" in info.value.rows[0]
+    monkeypatch.setattr(sweep, "progress_bar", lambda: stop_after_three)
+    out = tmp_path / "sw"
+    argv = [
+        "sweep",
+        "paper",
+        "--samples",
+        "2",
+        "--workers",
+        "1",
+        "--t-end",
+        "0.2",
+        "--out",
+        str(out),
+    ]
+    assert cli.main(argv) == 130
+    assert "the finished runs are in" in capsys.readouterr().err
+    assert len((out / "sweep.partial.csv").read_text().splitlines()) == 1 + 3
+    assert not (out / "sweep.csv").exists()

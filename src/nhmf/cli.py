@@ -201,13 +201,22 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         f"controllers on {where}",
         file=sys.stderr,
     )
-    rows = _run_reporting_warnings(
-        sweep.run_sweep,
-        spec,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        progress=sweep.progress_bar(),
-    )
+    from .errors import SweepInterrupted
+
+    try:
+        rows = _run_reporting_warnings(
+            sweep.run_sweep,
+            spec,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=sweep.progress_bar(),
+        )
+    except SweepInterrupted as exc:  # keep what finished
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "sweep.partial.csv").write_text(sweep.to_csv(exc.rows))
+        print(f"nhmf: {exc}; the finished runs are in {out / 'sweep.partial.csv'}", file=sys.stderr)
+        return 130
     written = sweep.write_outputs(spec, rows, Path(args.out), figures=not args.no_figures)
     print(sweep.format_table(sweep.summarize(rows)), end="")
     print("wrote: " + ", ".join(str(p) for p in written))

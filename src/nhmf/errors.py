@@ -158,3 +158,12 @@ class SchedulerError(NhmfError, ConnectionError):
             "`dask scheduler` (and `dask worker ADDRESS`), or drop --scheduler to use local "
             "processes"
         )
+
+
+class SweepInterrupted(NhmfError):
+    """A sweep stopped early (Ctrl-C, a worker lost); ``rows`` holds the finished runs."""
+
+    def __init__(self, rows: list[dict[str, Any]], total: int, reason: str) -> None:
+        self.rows = rows
+        self.total = total
+        super().__init__(f"sweep stopped after {len(rows)} of {total} runs: {reason}")

@@ -40,7 +40,13 @@ from typing import Any
 import numpy as np
 
 from . import _checks
-from .errors import MissingExtraError, SchedulerError, SettingError, SimulationDivergedError
+from .errors import (
+    MissingExtraError,
+    SchedulerError,
+    SettingError,
+    SimulationDivergedError,
+    SweepInterrupted,
+)
 from .metrics import COLUMNS, CONVERGED_TOL, SETTLE_TOL, Metrics, compute
 from .simulate import Integrator, choice
 
@@ -380,7 +386,8 @@ def run_sweep(
     the address of a Dask distributed scheduler instead (``workers`` must then be None).
     ``progress(done, total)`` is called after each finished run.  Raises
     :class:`SchedulerError` before running anything if the scheduler cannot be reached
-    within ``connect_timeout`` [s].
+    within ``connect_timeout`` [s], and :class:`SweepInterrupted` (carrying the finished
+    rows) if the sweep stops early.
     """
     if scheduler is not None and workers is not None:
         raise SettingError("give either workers (local processes) or scheduler (Dask), not both")
@@ -388,12 +395,15 @@ def run_sweep(
         isinstance(workers, bool) or int(workers) != workers or workers < 1
     ):
         raise SettingError(f"workers must be an integer >= 1, got {workers!r}")
-    client = _connect(scheduler, connect_timeout) if scheduler is not None else None
-    build_problem(spec)  # validate and warn (ρ) in the caller's process
+    from .uncertainty import check_rho
+
+    prob = _cached_problem(spec)  # validate before anything starts
+    check_rho(prob.rho, prob.rho_bound)
     sets = samples(spec)
     params = [
         (i, kind, beta.tolist()) for i, (beta, _) in enumerate(sets) for kind in spec.controllers
     ]
+    client = _connect(scheduler, connect_timeout) if scheduler is not None else None
     rows: list[dict[str, Any]] = []
 
     def done(row: dict[str, Any]) -> None:
@@ -409,13 +419,23 @@ def run_sweep(
                 done(run_one(spec, *p))
         else:
             _run_processes(spec, params, min(workers or _cpus(), len(params)), done)
+    except (KeyboardInterrupt, Exception) as exc:  # Ctrl-C, a lost worker, a bug: keep the rows
+        _finish_rows(spec, rows, sets)
+        raise SweepInterrupted(rows, len(params), f"{type(exc).__name__}: {exc}") from exc
     finally:
         if client is not None:
             client.close()
+    return _finish_rows(spec, rows, sets)
+
+
+def _finish_rows(
+    spec: SweepSpec, rows: list[dict[str, Any]], sets: list[tuple[np.ndarray, dict[str, float]]]
+) -> list[dict[str, Any]]:
+    """Sort the rows (sample, then controller order) and add the drawn parameters."""
     order = {k: j for j, k in enumerate(spec.controllers)}
     rows.sort(key=lambda r: (r["sample"], order[r["controller"]]))
     for r in rows:
-        r.update({k: v for k, v in sets[r["sample"]][1].items()})
+        r.update(sets[r["sample"]][1])
     return rows
 
 
