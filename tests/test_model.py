@@ -190,3 +190,15 @@ def test_lock_at_values_changes_the_inertia():
 def test_explicit_lock_list():
     m = nm.load("diffdrive", lock=["wheel_left_joint"])
     assert m.coordinate_names == ("x", "y", "theta", "wheel_right_joint")
+
+
+def test_two_pass_phi_is_the_four_pass_polarization(robot, rng):
+    """The two-pass Φ of _phi equals the textbook four-pass polarization (round-off)."""
+    for _ in range(3):
+        q, qd = random_state(robot, rng)
+        vr, ar = rng.normal(size=robot.n), rng.normal(size=robot.n)
+        q_pin, v = robot.to_pinocchio(q, qd)
+        fast = robot._phi(q_pin, v, vr, ar)
+        ref = robot._phi_reference(q_pin, v, vr, ar)
+        np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-10 * (1 + np.abs(ref).max()))
+        np.testing.assert_array_equal(robot.q_pin_unchecked(q), q_pin)

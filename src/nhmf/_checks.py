@@ -60,8 +60,11 @@ def solve2(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     ``np.linalg.solve`` costs ~15 µs of Python overhead per call at this size, which is
     most of a control tick; A is always well conditioned where this is used (RᵀR, Ω₁).
     """
-    a, bb, c, d = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    (a, bb), (c, d) = A.tolist()
     det = a * d - bb * c
+    if b.ndim == 1:
+        x0, x1 = b.tolist()
+        return np.array([(d * x0 - bb * x1) / det, (a * x1 - c * x0) / det])
     inv = np.array([[d, -bb], [-c, a]]) / det
     return inv @ b
 

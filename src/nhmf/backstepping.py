@@ -192,6 +192,34 @@ def _cache_key(n: int) -> str:
     return f"backstepping_n{n}_{digest}.py"
 
 
+def cached_source(name: str, make: Callable[[], str]) -> str:
+    """Generated source ``name`` from :func:`cache_dir`, or ``make()`` written there first.
+
+    A read-only cache directory is not an error: the source is then kept in memory only.
+    """
+    path = cache_dir() / name
+    try:
+        return path.read_text()
+    except OSError:
+        src = make()
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(src)
+            tmp.replace(path)
+        except OSError:
+            pass
+        return src
+
+
+def law_source(n: int) -> str:
+    """The (disk-cached) :func:`generate_source` of chain length ``n``."""
+    if int(n) != n or n < 3:
+        raise SettingError(f"the chained-form law needs n >= 3, got n = {n}")
+    n = int(n)
+    return cached_source(_cache_key(n), functools.partial(generate_source, n))
+
+
 @functools.lru_cache(maxsize=16)
 def law(n: int) -> BacksteppingLaw:
     """The compiled law for chain length ``n``.
@@ -200,24 +228,10 @@ def law(n: int) -> BacksteppingLaw:
     (:func:`cache_dir`; the key hashes this module and the sympy version), since the
     derivation takes seconds for n ≥ 7.
     """
-    if int(n) != n or n < 3:
-        raise SettingError(f"the chained-form law needs n >= 3, got n = {n}")
-    n = int(n)
-    path = cache_dir() / _cache_key(n)
-    try:
-        src = path.read_text()
-    except OSError:
-        src = generate_source(n)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(src)
-            tmp.replace(path)
-        except OSError:  # a read-only home is not an error: keep it in memory only
-            pass
+    src = law_source(n)
     namespace: dict[str, Any] = {}
     exec(compile(src, f"<nhmf backstepping n={n}>", "exec"), vars(math) | namespace, namespace)
-    return BacksteppingLaw(n=n, _fn=namespace["law"])
+    return BacksteppingLaw(n=int(n), _fn=namespace["law"])
 
 
 def reference_n3(

@@ -10,6 +10,8 @@ and R₂ = R Ω₁ maps the chained inputs u to q̇ = R₂ u (eq. (10)).
 from __future__ import annotations
 
 import abc
+import math
+from typing import Any
 
 import numpy as np
 
@@ -41,6 +43,15 @@ class ChainedForm(abc.ABC):
 
     def check_chart(self, q: np.ndarray, *, t: float | None = None) -> None:  # noqa: B027
         """Raise :class:`ChartError` if q is outside the chart (default: always inside)."""
+
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any] | None:
+        """Ψ and Ω₁ in the sympy symbols ``q`` (for :mod:`nhmf.fused`), or None.
+
+        Returns ``{"psi": [n expressions], "Omega1": 2×2 Matrix}`` (or ``"M"``: Ω₁⁻¹
+        instead of Ω₁) and optionally ``"chart"``: expressions that are > 0 exactly on
+        the chart of :meth:`check_chart`.  The default (None) keeps the numeric path.
+        """
+        return None
 
     @abc.abstractmethod
     def desired_from_jet(self, jet: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -79,6 +90,16 @@ class TrolleyChainedForm(ChainedForm):
         y2 = q[0] * np.cos(q[2]) + q[1] * np.sin(q[2])
         return np.array([[y2, 1.0], [1.0, 0.0]])
 
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any]:
+        import sympy as sp
+
+        x, y, th = q[:3]
+        y2 = x * sp.cos(th) + y * sp.sin(th)
+        return {
+            "psi": [th, y2, -x * sp.sin(th) + y * sp.cos(th)],
+            "Omega1": sp.Matrix([[y2, 1], [1, 0]]),
+        }
+
     def omega1_dot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         x, y, th = q
         c, s = np.cos(th), np.sin(th)
@@ -91,8 +112,9 @@ class TrolleyChainedForm(ChainedForm):
             raise TrajectoryError(
                 f"the n = 3 law needs q_d and its first 3 derivatives, got {jet.shape[0] - 1}"
             )
-        (x, y, th), (xd, yd, thd), (xdd, ydd, thdd), (_, _, thddd) = jet[:4]
-        c, s = np.cos(th), np.sin(th)
+        # plain floats: this runs once per simulator step
+        (x, y, th), (xd, yd, thd), (xdd, ydd, thdd), (_, _, thddd) = jet[:4].tolist()
+        c, s = math.cos(th), math.sin(th)
         y2 = x * c + y * s
         y3 = -x * s + y * c
         # u_d2 = ẏ_3 and u̇_d2 = ÿ_3

@@ -11,6 +11,7 @@ B ∈ ℝ^{n×r} mapping the r actuator torques τ [N m] to generalized forces.
 from __future__ import annotations
 
 import abc
+from typing import Any
 
 import numpy as np
 
@@ -48,6 +49,13 @@ class NonholonomicConstraints(abc.ABC):
     @abc.abstractmethod
     def B(self, q: np.ndarray) -> np.ndarray:
         """Input matrix B(q), n×r, of eq. (1)."""
+
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any] | None:
+        """``{"R": n×2 sympy Matrix}`` in the symbols ``q`` (for :mod:`nhmf.fused`), or None.
+
+        The default (None) keeps the numeric path.
+        """
+        return None
 
     def velocities(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """v with q̇ = R(q) v (least squares; exact for feasible q̇)."""
@@ -105,6 +113,12 @@ class TrolleyConstraints(NonholonomicConstraints):
     def R(self, q: np.ndarray) -> np.ndarray:
         th = q[2]
         return np.array([[-np.sin(th), 0.0], [np.cos(th), 0.0], [0.0, 1.0]])
+
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any]:
+        import sympy as sp
+
+        th = q[2]
+        return {"R": sp.Matrix([[-sp.sin(th), 0], [sp.cos(th), 0], [0, 1]])}
 
     def Rdot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         th, w = q[2], qdot[2]

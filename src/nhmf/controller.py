@@ -36,16 +36,18 @@ parameter basis P (β = P β_P, Φ₁ → Φ₁ P) so that ρ bounds the paramet
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from . import _checks
 from .backstepping import law
 from .chained import ChainedForm
 from .constraints import NonholonomicConstraints
-from .errors import SettingError, ShapeError
+from .errors import SettingError, ShapeError, TrajectoryError
 from .model import PlanarBaseModel
 from .trajectory import Desired
 
@@ -266,6 +268,43 @@ class RobustMotionForceController:
         self.k = gains.k_vector(chained.n)
         self.K_e = gains.K_e_matrix(constraints.n)
         self.K_lambda = gains.K_lambda_matrix(constraints.m)
+        self._setup_fast_path()
+
+    def _setup_fast_path(self) -> None:
+        """The fused tick of :mod:`nhmf.fused` and its constant operands (None: no fast path)."""
+        from . import fused
+
+        self._fused = fused.build(self.constraints, self.chained)
+        if self._fused is None:
+            return
+        from .model import PHI_W1, PHI_W2
+
+        lay = self._fused.layout
+        self._sl = {
+            name: lay.slice(name)
+            for name in ("y", "e", "s", "u", "z", "z_dot", "Lambda", "R2", "r2ut", "frest")
+        }
+        self._sl_pin = (lay.slice("w1"), lay.slice("a1"), lay.slice("w2"))
+        self._i_eta_dot, self._i_V1 = lay.index("eta_dot"), lay.index("V1")
+        self._chart = lay.slice("chart") if lay.n_chart else None
+        ke_scalar = np.ndim(self.gains.K_e) == 0
+        self._ke_matrix = None if ke_scalar else self.K_e
+        self._gain_args = (
+            self.gains.k0,
+            *(float(x) for x in self.k),
+            float(self.gains.K_e) if ke_scalar else 0.0,
+        )
+        m = self.model
+        self._cols = m._cols
+        # Φ₁ = (W1 Y₁ − W2 Y₂)[:, cols] P: the weights folded into the (optional) basis
+        if self.basis is None:
+            self._P1 = self._P2 = None
+        else:  # on the full regressor width (no column slice per tick)
+            full = np.zeros((10 * (m.model.njoints - 1), self.basis.shape[1]))
+            full[m._cols] = self.basis
+            self._P1, self._P2 = PHI_W1 * full, PHI_W2 * full
+        self._W1, self._W2 = PHI_W1, PHI_W2
+        self._zero_n = np.zeros(self.constraints.n)
 
     # ------------------------------------------------------------------ the law
     def backstepping(
@@ -328,7 +367,98 @@ class RobustMotionForceController:
         des: Desired,
         beta_hat: np.ndarray | None = None,
     ) -> Command:
-        """Evaluate the law at time ``t`` [s] and state (q, q̇, η[, β̂])."""
+        """Evaluate the law at time ``t`` [s] and state (q, q̇, η[, β̂]).
+
+        Uses the fused generated function of :mod:`nhmf.fused` when the constraints and
+        the chained form describe themselves symbolically (else :meth:`_tick_reference`;
+        both give the same command to round-off).
+        """
+        fz = self._fused
+        if fz is None:
+            return self._tick_reference(t, q, qdot, eta, des, beta_hat)
+        if self.adaptation is not None:
+            got = () if beta_hat is None else np.shape(beta_hat)
+            if beta_hat is None or got != (self.n_params,):
+                raise ShapeError("beta_hat", (self.n_params,), got)
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        n = fz.layout.n
+        ud1 = des.ud1
+        if len(ud1) < n:
+            raise TrajectoryError(
+                f"the n = {n} law needs u_d1 and its first {n - 1} derivatives; "
+                f"the trajectory gives {len(ud1) - 1}"
+            )
+        ud2 = des.ud2
+        out = fz.fn(
+            *q.tolist(),
+            *qdot.tolist(),
+            *des.y.tolist(),
+            *ud1[:n].tolist(),
+            float(ud2[0]),
+            float(ud2[1]),
+            float(eta),
+            *self._gain_args,
+        )
+        o = np.array(out)
+        if self._chart is not None and not (o[self._chart] > 0).all():
+            self.chained.check_chart(q, t=t)  # raises ChartError with the reference message
+        sl = self._sl
+        model = self.model
+        q_pin = model.q_pin_unchecked(q)
+        s1, s2, s3 = self._sl_pin
+        Y = pin.computeJointTorqueRegressor
+        cols = self._cols
+        dot = np.dot
+        P1, P2 = self._P1, self._P2
+        if P1 is None or P2 is None:
+            Phi1 = Y(model.model, model.data, q_pin, o[s1], o[s2])[:, cols]
+            Phi1 *= self._W1
+            Phi1 -= self._W2 * Y(model.model, model.data, q_pin, o[s3], self._zero_n)[:, cols]
+        else:
+            Phi1 = dot(Y(model.model, model.data, q_pin, o[s1], o[s2]), P1)
+            Phi1 -= dot(Y(model.model, model.data, q_pin, o[s3], self._zero_n), P2)
+        r2ut = o[sl["r2ut"]]
+        w = dot(r2ut, Phi1)
+        nw = math.sqrt(dot(w, w))
+        g = self.gains
+        phi = w * (-g.rho / (nw + g.eps)) if nw + g.eps > 0 else np.zeros_like(w)
+        beta_hat_dot = None
+        if self.adaptation is not None:
+            theta = np.asarray(beta_hat, dtype=float)
+            beta_hat_dot = -self.Gamma @ w
+        else:
+            theta = phi if self.beta0 is None else self.beta0 + phi
+        F = dot(Phi1, theta)
+        F += o[sl["frest"]]
+        if self._ke_matrix is not None:
+            F -= self._ke_matrix @ r2ut
+        return Command(
+            F_motion=F,
+            eta_dot=out[self._i_eta_dot],
+            y=o[sl["y"]],
+            e=o[sl["e"]],
+            s=o[sl["s"]],
+            u=o[sl["u"]],
+            z=o[sl["z"]],
+            z_dot=o[sl["z_dot"]],
+            Lambda=o[sl["Lambda"]],
+            V1=out[self._i_V1],
+            R2=o[sl["R2"]].reshape(-1, 2),
+            extra={"phi": phi},
+            beta_hat_dot=beta_hat_dot,
+        )
+
+    def _tick_reference(
+        self,
+        t: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        eta: float,
+        des: Desired,
+        beta_hat: np.ndarray | None = None,
+    ) -> Command:
+        """:meth:`tick` through the objects' numeric methods (the reference path)."""
         self.chained.check_chart(q, t=t)
         cs = self.chained_state(q, qdot)
         y, u, R2 = cs["y"], cs["u"], cs["R2"]

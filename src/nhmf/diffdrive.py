@@ -304,6 +304,22 @@ class DiffDriveConstraints(NonholonomicConstraints):
                 R[idx] = self._wheel_rows[k]
         return R
 
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any]:
+        import sympy as sp
+
+        c, s = sp.cos(q[2]), sp.sin(q[2])
+        fb, rq = [float(x) for x in self._fb], [float(x) for x in self._rq]
+        f = (c * fb[0] - s * fb[1], s * fb[0] + c * fb[1])
+        v = (c * rq[0] - s * rq[1], s * rq[0] + c * rq[1])  # Rt @ r_Q; w = −ẑ × v
+        R = sp.zeros(self.n, 2)
+        R[0, 0], R[0, 1] = f[0], v[1]
+        R[1, 0], R[1, 1] = f[1], -v[0]
+        R[2, 1] = 1
+        if self.full:
+            for k, idx in enumerate(self.wheel_index):
+                R[idx, 0], R[idx, 1] = (float(x) for x in self._wheel_rows[k])
+        return {"R": R}
+
     def Rdot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         f, _, Rt = self._frames(q)
         om = qdot[2]
@@ -370,6 +386,25 @@ class UnicycleChainedForm(ChainedForm):
             return np.array([[self.psi(q)[1], 1.0], [1.0, 0.0]])
         c = np.cos(q[2] + self._psib)
         return np.array([[1.0 / c, 0.0], [0.0, c**2]])
+
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any]:
+        import sympy as sp
+
+        th = q[2]
+        rq = [float(x) for x in self._rq]
+        x = q[0] + sp.cos(th) * rq[0] - sp.sin(th) * rq[1]
+        y = q[1] + sp.sin(th) * rq[0] + sp.cos(th) * rq[1]
+        ps = th + float(self._psib)
+        if self.kind == "heading":
+            s, c = sp.sin(ps), sp.cos(ps)
+            y2 = x * s - y * c
+            return {"psi": [ps, y2, x * c + y * s], "Omega1": sp.Matrix([[y2, 1], [1, 0]])}
+        c = sp.cos(ps)
+        return {
+            "psi": [x, y, sp.tan(ps)],
+            "Omega1": sp.Matrix([[1 / c, 0], [0, c**2]]),
+            "chart": [c],
+        }
 
     def omega1_dot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         om = qdot[2]

@@ -35,12 +35,18 @@ where this module supplies
 ``[m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]`` (mass [kg], first moment
 [kg m], inertia about the body's joint frame [kg m²]); the first body is the base (the URDF
 root and everything fixed or locked to it).  Φ is built from Pinocchio's joint-torque
-regressor Y(q, v, a) by polarization of the quadratic velocity term:
+regressor Y(q, v, a) = Y_a a + Y_v(v) + Y_g, whose velocity term is the quadratic form
+of the symmetric bilinear Christoffel term (Y_v(v)β = C(q, v) v), by polarization in two
+passes:
 
 .. math::
 
-    \Phi = Y(q, 0, a_r) + \tfrac12\,[Y(q, \dot q + v_r, 0) - Y(q, \dot q, 0)
-           - Y(q, v_r, 0) + Y(q, 0, 0)] .
+    \Phi = \tfrac54\, Y\!\big(q, (\dot q + v_r)/\sqrt5, \tfrac45 a_r\big)
+           - \tfrac14\, Y(q, \dot q - v_r, 0) ,
+
+since ¼[Y_v(q̇ + v_r) − Y_v(q̇ − v_r)] is the bilinear term C(q, q̇) v_r, 5/4 − 1/4 = 1
+keeps Y_g once and (5/4)(4/5) a_r = a_r.  (The textbook four-pass form is kept as a
+private reference for the tests.)
 """
 
 from __future__ import annotations
@@ -70,6 +76,11 @@ BASE_COORDINATES = ("x", "y", "theta")
 #: Pinocchio's per-body dynamic-parameter names, in the order of ``toDynamicParameters``.
 PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 _FIRST_BODY_JOINT = 3  # pin joint index of RZ: the base body
+#: the two-pass polarization of Φ (module docstring): velocity scale, acceleration scale
+#: and the weights of the two regressor passes
+PHI_VSCALE = 5.0**-0.5
+PHI_ASCALE = 0.8
+PHI_W1, PHI_W2 = 1.25, 0.25
 
 
 @dataclass(frozen=True)
@@ -129,6 +140,8 @@ class PlanarBaseModel:
         self._ang_w = np.array([i for i, c in enumerate(coords) if c.kind == "angle"], dtype=int)
         self._ang_q = np.array([c.idx_q for c in coords if c.kind == "angle"], dtype=int)
         self._zero = np.zeros(self.n)
+        # Pinocchio q equals world q (no continuous joints): conversions can be skipped
+        self._q_is_pin = self._ang_w.size == 0 and np.array_equal(self._lin_q, np.arange(self.n))
         self._nb = model.njoints - _FIRST_BODY_JOINT
         self._cols = slice(10 * _FIRST_BODY_JOINT - 10, 10 * (model.njoints - 1))
         if require_pd:
@@ -247,9 +260,20 @@ class PlanarBaseModel:
         return self._phi(q_pin, v, vr, ar)  # type: ignore[arg-type]
 
     def _phi(self, q_pin: np.ndarray, v: np.ndarray, vr: np.ndarray, ar: np.ndarray) -> np.ndarray:
-        # Y(q, v, a) = Y_a a + Y_v(v) + Y_g with Y_v quadratic, so four passes suffice:
-        # ½Y(q, q̇+v_r, 2a_r) − ½Y(q, q̇, 0) − ½Y(q, v_r, 0) + (3/2)Y(q, 0, 0)
-        #   = Y_a a_r + ½[Y_v(q̇+v_r) − Y_v(q̇) − Y_v(v_r)] + Y_g   (the polarization above).
+        # two passes (module docstring); no validation: callers pass checked float arrays
+        m, d, cols = self.model, self.data, self._cols
+        Y = pin.computeJointTorqueRegressor
+        out = Y(m, d, q_pin, (v + vr) * PHI_VSCALE, PHI_ASCALE * ar)[:, cols] * PHI_W1
+        out -= Y(m, d, q_pin, v - vr, self._zero)[:, cols] * PHI_W2
+        return out
+
+    def _phi_reference(
+        self, q_pin: np.ndarray, v: np.ndarray, vr: np.ndarray, ar: np.ndarray
+    ) -> np.ndarray:
+        """Φ by the four-pass polarization Y(q, 0, a) + ½[Y(q̇+v) − Y(q̇) − Y(v) + Y(0)].
+
+        The slow reference for the tests of :meth:`_phi` (same result to round-off).
+        """
         m, d, z, cols = self.model, self.data, self._zero, self._cols
         Y = pin.computeJointTorqueRegressor
         out = np.array(Y(m, d, q_pin, v + vr, 2.0 * ar)[:, cols])
@@ -258,6 +282,20 @@ class PlanarBaseModel:
         out += 3.0 * Y(m, d, q_pin, z, z)[:, cols]
         out *= 0.5
         return out
+
+    def q_pin_unchecked(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio q of a world q that is already a checked float vector (fast path).
+
+        Returns ``q`` itself when the two coincide (no continuous joints).
+        """
+        if self._q_is_pin:
+            return q
+        q_pin = np.empty(self.model.nq)
+        q_pin[self._lin_q] = q[self._lin_w]
+        a = q[self._ang_w]
+        q_pin[self._ang_q] = np.cos(a)
+        q_pin[self._ang_q + 1] = np.sin(a)
+        return q_pin
 
     # ------------------------------------------------------------------ parameters
     @property

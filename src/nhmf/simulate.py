@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from . import _checks
 from .constraints import force_reachability
@@ -263,50 +264,66 @@ def simulate(
         )
     _check_trajectory(trajectory, cons, opts)
 
+    pm, pd = plant.model, plant.data
+    crba, nle = pin.crba, pin.nonLinearEffects
+    solve = _checks.solve_small
+    no_aux_dot = np.zeros(m)
+    K_IK = K @ np.linalg.inv(IK)
+    last_R: list[np.ndarray] = []  # R(q) of the last evaluation, reused by the step
+
     def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
         # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty))
         lam_f, beta_hat = aux[:m], aux[m:]
         R = cons.R(q)
+        last_R[:] = [R]
         qdot = R @ v
         des = trajectory.at(t)
         cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
-        D = plant.D(q)
-        h = plant.nle(q, qdot)
+        q_pin = plant.q_pin_unchecked(q)  # q is a checked float vector (the loop's own)
+        D = crba(pm, pd, q_pin)
+        D = D + D.T
+        D *= 0.5
+        h = nle(pm, pd, q_pin, qdot)
         J = cons.J(q)
         Rd = cons.Rdot(q, qdot)
         Fm = cmd.F_motion
-        bias = h + D @ (Rd @ v)
-        vdot = _checks.solve_small(R.T @ D @ R, R.T @ (Fm - bias))
-        qddot = R @ vdot + Rd @ v
+        Rdv = Rd @ v
+        bias = h + D @ Rdv
+        Rt = R.T
+        RtD = Rt @ D
+        vdot = solve(RtD @ R, Rt @ (Fm - bias))
+        qddot = R @ vdot + Rdv
         JJt = J @ J.T
-        lam_free = _checks.solve_small(JJt, J @ (D @ qddot + h - Fm))
+        lam_free = solve(JJt, J @ (D @ qddot + h - Fm))
         if wheels:
             B = cons.B(q)
-            S = _checks.solve_small(JJt, J)
+            S = solve(JJt, J)
             if sensor:
                 target = S @ Fm - (IK @ lam_d - K @ lam_f)
             else:
-                target = S @ Fm - lam_d + _checks.solve_small(IK, K @ lam_free)
+                target = S @ Fm - lam_d + solve(IK, K @ lam_free)
             tau = _wheel_torques(R.T @ B, R.T @ Fm, S @ B, target)
             if limits is not None:
                 tau = np.clip(tau, -limits, limits)
             F = B @ tau
             out_tau = tau
+            if limits is not None:  # saturated torques change the motion too
+                vdot = solve(RtD @ R, Rt @ (F - bias))
+                qddot = R @ vdot + Rdv
+            lam = solve(JJt, J @ (D @ qddot + h - F))
         else:
             if sensor:
                 lam_c = IK @ lam_d - K @ lam_f
-            else:
-                lam = lam_d + _checks.solve_small(IK, lam_free)
-                lam_c = IK @ lam_d - K @ lam
+            else:  # λ = λ_d + (I + K)⁻¹ λ_free, λ_c = (I + K) λ_d − K λ = λ_d − K (I + K)⁻¹ λ_free
+                lam_c = lam_d - K_IK @ lam_free
             F = Fm - J.T @ lam_c
             out_tau = F
-        if wheels and limits is not None:  # saturated torques change the motion too
-            vdot = _checks.solve_small(R.T @ D @ R, R.T @ (F - bias))
-            qddot = R @ vdot + Rd @ v
-        lam = _checks.solve_small(JJt, J @ (D @ qddot + h - F))
-        lam_f_dot = omega * (lam - lam_f) if sensor else np.zeros(m)
-        ut = cmd.u - cmd.z
-        V = cmd.V1 + 0.5 * ut @ (cmd.R2.T @ D @ cmd.R2) @ ut
+            # J F = J Fm − J Jᵀ λ_c and q̈ does not depend on λ_c (Rᵀ Jᵀ = 0), so the
+            # constraint force of the applied F is λ_free + λ_c
+            lam = lam_free + lam_c
+        lam_f_dot = omega * (lam - lam_f) if sensor else no_aux_dot
+        x = cmd.R2 @ (cmd.u - cmd.z)
+        V = cmd.V1 + 0.5 * float(x @ (D @ x))
         rec = (
             q,
             _desired_q(des.q, q),
@@ -314,7 +331,7 @@ def simulate(
             cmd.y,
             des.y,
             cmd.u,
-            np.array([des.ud1[0], des.ud2[0]]),
+            (des.ud1[0], des.ud2[0]),
             cmd.z,
             eta,
             out_tau,
@@ -323,13 +340,16 @@ def simulate(
             cmd.V1,
             beta_hat,
         )
-        b_dot = cmd.beta_hat_dot if adaptive else np.zeros(0)
-        return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, b_dot]), rec
+        if adaptive:
+            return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
+        return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
 
     dt = opts.dt
     steps = math.ceil(opts.t_end / dt - 1e-9)
     records: list[tuple] = []
     adaptive = getattr(controller, "adaptation", None) is not None
+    semi_implicit = opts.integrator is Integrator.SEMI_IMPLICIT
+    moving_aux = sensor or adaptive  # else the aux state (λ_f = λ_d) stays constant
     lam_f = np.concatenate([lam_d, controller.initial_beta_hat() if adaptive else np.zeros(0)])
     t = 0.0
     next_report = 0.0
@@ -340,11 +360,11 @@ def simulate(
         records.append(rec)
         if k == steps:
             break
-        if opts.integrator is Integrator.SEMI_IMPLICIT:
+        if semi_implicit:
             v_new = v + dt * vdot
-            q_new = q + dt * (cons.R(q) @ v_new)
+            q_new = q + dt * (last_R[0] @ v_new)
             eta_new = eta + dt * eta_dot
-            lam_f_new = lam_f + dt * lam_f_dot
+            lam_f_new = lam_f + dt * lam_f_dot if moving_aux else lam_f
         else:
             k1 = (qdot, vdot, eta_dot, lam_f_dot)
 
@@ -356,18 +376,32 @@ def simulate(
             v_new = v + dt * inc[1]
             eta_new = eta + dt * float(inc[2])
             lam_f_new = lam_f + dt * inc[3]
-        bad = [
-            name
-            for name, x in (
-                ("q", q_new),
-                ("v", v_new),
-                ("eta", eta_new),
-                ("force-sensor state or beta_hat", lam_f_new),
-                ("tau", rec[9]),
-                ("lambda", rec[10]),
-            )
-            if not np.all(np.isfinite(x))
-        ]
+        # one sum is non-finite iff some entry is (or on overflow: then the list below
+        # finds nothing and the step goes on)
+        total = (
+            sum(q_new.tolist())
+            + sum(v_new.tolist())
+            + eta_new
+            + sum(lam_f_new.tolist())
+            + sum(rec[9].tolist())
+            + sum(rec[10].tolist())
+        )
+        bad = (
+            []
+            if math.isfinite(total)
+            else [
+                name
+                for name, x in (
+                    ("q", q_new),
+                    ("v", v_new),
+                    ("eta", eta_new),
+                    ("force-sensor state or beta_hat", lam_f_new),
+                    ("tau", rec[9]),
+                    ("lambda", rec[10]),
+                )
+                if not np.all(np.isfinite(x))
+            ]
+        )
         if bad:
             raise SimulationDivergedError(
                 t + dt,

@@ -75,6 +75,10 @@ class SymbolicConstraints(NonholonomicConstraints):
         self._B = sp.lambdify([q], spec.B, "numpy", cse=True)
         self.spec = spec
 
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any]:
+        sub = dict(zip(self.spec.q, q, strict=False))
+        return {"R": self.spec.R.xreplace(sub)}
+
     def J(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self._J(q), dtype=float)
 
@@ -118,6 +122,7 @@ class SymbolicChainedForm(ChainedForm):
         self._Om = sp.lambdify([q], Om, "numpy", cse=True)
         self._chart = [(sp.lambdify([q], expr, "numpy"), text) for expr, text in spec.chart]
         self._psi_expr = psi
+        self._M_expr = M
         self._jet_fn: Callable[..., Any] | None = None
 
     def _compile_jets(self) -> Callable[..., Any]:
@@ -145,6 +150,14 @@ class SymbolicChainedForm(ChainedForm):
         for _ in range(2):
             dn.append(ddt(dn[-1]))
         return sp.lambdify(jet, [*d1[1:], *dn[1:]], "numpy", cse=True)
+
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any]:
+        sub = dict(zip(self.spec.q, q, strict=False))
+        return {
+            "psi": list(self._psi_expr.xreplace(sub)),
+            "M": self._M_expr.xreplace(sub),
+            "chart": [expr.xreplace(sub) for expr, _ in self.spec.chart],
+        }
 
     def psi(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self._psi(q), dtype=float)

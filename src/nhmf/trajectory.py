@@ -7,6 +7,7 @@ the law of eqs. (15)–(19) needs: y_d, the derivatives u_d1, u̇_d1, … and (u
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -100,7 +101,7 @@ def trolley_circle(
     w = float(omega)
 
     def jet(t: float) -> np.ndarray:
-        c, s = np.cos(w * t), np.sin(w * t)
+        c, s = math.cos(w * t), math.sin(w * t)
         return np.array(
             [
                 [r * c, r * s, w * t],

@@ -1,0 +1,282 @@
+r"""One generated scalar function for the chained-form part of a control tick.
+
+For constraints and a chained form that describe themselves symbolically (their
+``symbolic(q)`` hooks: R(q); Ψ(q) with Ω₁(q) or M(q) = Ω₁⁻¹, and the chart), this module
+writes Python source that evaluates, from the scalars of (q, q̇, y_d, u_d1^{[·]}, u_d2,
+u̇_d2, η) and the gains,
+
+- Ψ, R, Ṙ, Ω₁, Ω̇₁ (sympy, common-subexpression eliminated), v = (RᵀR)⁻¹Rᵀq̇,
+  u = Ω₁⁻¹ v, R₂ = RΩ₁ and Ṙ₂ = ṘΩ₁ + RΩ̇₁;
+- the embedded control law of :mod:`nhmf.backstepping` (its generated source, inlined):
+  e, s, z, ż, Λ, η̇, V₁;
+- what the tick needs next: R₂ũ (ũ = u − z), −k_e R₂ũ − R₂(R₂ᵀR₂)⁻¹Λ and the velocity
+  and acceleration arguments of the two regressor passes of
+  :meth:`nhmf.model.PlanarBaseModel._phi` for v_r = R₂z, a_r = R₂ż + Ṙ₂z,
+
+and returns them as one flat tuple (layout: :class:`Layout`).  The source is cached on
+disk next to the backstepping laws (key: this module, the law's source and the
+expressions).  The controller's reference path (``RobustMotionForceController.
+_tick_reference``) computes the same quantities with the objects' numeric methods.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .backstepping import cached_source, law_source
+from .model import PHI_ASCALE, PHI_VSCALE
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each output of the generated function sits in its flat tuple (slices)."""
+
+    N: int
+    """Number of world coordinates (rows of R)."""
+    n: int
+    """Chain length."""
+    n_chart: int
+
+    def _offsets(self) -> dict[str, tuple[int, int]]:
+        sizes = [
+            ("y", self.n),
+            ("e", self.n),
+            ("s", self.n),
+            ("u", 2),
+            ("z", 2),
+            ("z_dot", 2),
+            ("Lambda", 2),
+            ("eta_dot", 1),
+            ("V1", 1),
+            ("R2", 2 * self.N),
+            ("chart", self.n_chart),
+            ("r2ut", self.N),
+            ("frest", self.N),
+            ("w1", self.N),
+            ("a1", self.N),
+            ("w2", self.N),
+        ]
+        out, i = {}, 0
+        for name, size in sizes:
+            out[name] = (i, i + size)
+            i += size
+        return out
+
+    def slice(self, name: str) -> slice:
+        """The slice of output ``name``."""
+        a, b = self._offsets()[name]
+        return slice(a, b)
+
+    def index(self, name: str) -> int:
+        """The index of the scalar output ``name``."""
+        return self._offsets()[name][0]
+
+
+@dataclass(frozen=True)
+class FusedTick:
+    """The compiled function and its :class:`Layout`.
+
+    ``fn(q_1..q_N, qdot_1..qdot_N, yd_1..yd_n, ud1^{[0..n-1]}, ud2, ud2dot, eta, k0,
+    k_1..k_n, k_e)`` → tuple.
+    """
+
+    fn: Callable[..., tuple[float, ...]]
+    layout: Layout
+    source: str
+
+
+def expressions(constraints: Any, chained: Any) -> dict[str, Any] | None:
+    """The symbolic kinematics of (constraints, chained), or None if either has none."""
+    import sympy as sp
+
+    N, n = int(constraints.n), int(chained.n)
+    q = sp.symbols(f"Q_0:{N}", real=True)
+    cs = getattr(constraints, "symbolic", None)
+    ch = getattr(chained, "symbolic", None)
+    kc = cs(q) if cs is not None else None
+    kk = ch(q) if ch is not None else None
+    if kc is None or kk is None:
+        return None
+    R = sp.Matrix(kc["R"])
+    if R.shape != (N, 2) or len(kk["psi"]) != n:
+        return None
+    return {"q": q, "R": R, **kk}
+
+
+def _key(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
+    import sympy as sp
+
+    parts = [Path(__file__).read_bytes(), law_src.encode(), sp.__version__.encode()]
+    for name in ("R", "psi", "Omega1", "M", "chart"):
+        if name in ex:
+            parts.append(f"{name}:{sp.srepr(ex[name])}".encode())
+    digest = hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
+    return f"fused_N{N}_n{n}_{digest}.py"
+
+
+def _simplify_small(e: Any) -> Any:
+    """trigsimp for small expressions (RᵀR of a rotation is 1), else as is."""
+    import sympy as sp
+
+    return sp.trigsimp(e) if sp.count_ops(e) <= 40 else e
+
+
+def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
+    """Python source of ``tick(...)`` (see :class:`FusedTick`) from :func:`expressions`.
+
+    Three straight-line blocks, each common-subexpression eliminated by sympy, with
+    structural zeros and ones of R, Ω₁ folded away: (A) the kinematics Ψ, R, Ṙ, Ω₁, Ω̇₁
+    and the chart; (B) v, u; (C) the inlined embedded control law; (D) R₂, Ṙ₂ and the
+    regressor arguments.
+    """
+    import sympy as sp
+
+    q = ex["q"]
+    qd = sp.symbols(f"QD_0:{N}", real=True)
+    R = ex["R"]
+    Rd = sp.zeros(N, 2)
+    for j in range(N):
+        Rd += R.diff(q[j]) * qd[j]
+    kind = "Omega1" if "Omega1" in ex else "M"
+    Om = sp.Matrix(ex[kind])
+    Omd = sp.zeros(2, 2)
+    for j in range(N):
+        Omd += Om.diff(q[j]) * qd[j]
+    chart = list(ex.get("chart", []))
+
+    def code(e: Any) -> str:
+        return str(sp.pycode(e, fully_qualified_modules=False))
+
+    lines: list[str] = []
+
+    def block(named: list[tuple[str, Any]], prefix: str) -> dict[str, Any]:
+        """Emit CSE'd assignments; return name → symbol (or the constant it folds to)."""
+        exprs = [e for _, e in named]
+        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix))
+        lines.extend(f"    {sym} = {code(e)}" for sym, e in repl)
+        out: dict[str, Any] = {}
+        for (name, _), e in zip(named, reduced, strict=True):
+            if e.is_Number:
+                out[name] = e
+            else:
+                lines.append(f"    {name} = {code(e)}")
+                out[name] = sp.Symbol(name)
+        return out
+
+    # (A) kinematics
+    named: list[tuple[str, Any]] = [(f"y{i + 1}", ex["psi"][i]) for i in range(n)]
+    named += [(f"_R{i}_{c}", R[i, c]) for i in range(N) for c in range(2)]
+    named += [(f"_Rd{i}_{c}", Rd[i, c]) for i in range(N) for c in range(2)]
+    named += [(f"_O{a}{b}", Om[a, b]) for a in range(2) for b in range(2)]
+    named += [(f"_Od{a}{b}", Omd[a, b]) for a in range(2) for b in range(2)]
+    named += [(f"_chart{i}", c) for i, c in enumerate(chart)]
+    A = block(named, "_a")
+    Rs = sp.Matrix(N, 2, lambda i, c: A[f"_R{i}_{c}"])
+    Rds = sp.Matrix(N, 2, lambda i, c: A[f"_Rd{i}_{c}"])
+    Os = sp.Matrix(2, 2, lambda a, b: A[f"_O{a}{b}"])
+    Ods = sp.Matrix(2, 2, lambda a, b: A[f"_Od{a}{b}"])
+    for i in range(n):  # y_i may have folded to a constant
+        if not isinstance(A[f"y{i + 1}"], sp.Symbol):
+            lines.append(f"    y{i + 1} = {code(A[f'y{i + 1}'])}")
+    # (B) v = (RᵀR)⁻¹ Rᵀ q̇ (least squares, as NonholonomicConstraints.velocities), u
+    G = (R.T * R).applyfunc(_simplify_small)  # simplified in q, then in block-A symbols
+    Gs = Rs.T * Rs
+    for a in range(2):
+        for b in range(2):
+            if G[a, b].is_Number:  # e.g. sin²θ + cos²θ = 1 for the trolley
+                Gs[a, b] = G[a, b]
+    vv = Gs.inv() * (Rs.T * sp.Matrix(qd))
+    if kind == "M":
+        uu = Os * vv
+        Om_s = Os.inv()
+        Omd_s = -Om_s * Ods * Om_s
+    else:
+        uu = Os.inv() * vv
+        Om_s, Omd_s = Os, Ods
+    B = block([("u1", uu[0]), ("u2", uu[1])], "_b")
+    for nm in ("u1", "u2"):
+        if not isinstance(B[nm], sp.Symbol):
+            lines.append(f"    {nm} = {code(B[nm])}")
+    for i in range(n):
+        lines.append(f"    e{i + 1} = y{i + 1} - yd{i + 1}")
+    # (C) the embedded control law, inlined from nhmf.backstepping's generated source
+    body = [ln for ln in law_src.splitlines() if ln.startswith("    ")]
+    if not body or not body[-1].startswith("    return ("):
+        raise RuntimeError("unexpected backstepping source layout")  # pragma: no cover
+    lines.extend(body[:-1])
+    lines.append("    _law = " + body[-1][len("    return ") :])
+    outs = [f"_s{i}" for i in range(n)] + ["z1", "z2", "zd1", "zd2", "_L1", "_L2"]
+    outs += ["_etad", "_V1"]
+    lines.append(f"    {', '.join(outs)}, = _law")
+    # (D) R₂, Ṙ₂, R₂ũ, −k_e R₂ũ − R₂(R₂ᵀR₂)⁻¹Λ and the regressor arguments
+    z1, z2, zd1, zd2, L1, L2, u1, u2, ke = sp.symbols("z1 z2 zd1 zd2 _L1 _L2 u1 u2 ke")
+    R2 = Rs * Om_s
+    R2d = Rds * Om_s + Rs * Omd_s
+    zv, zdv = sp.Matrix([z1, z2]), sp.Matrix([zd1, zd2])
+    vr = R2 * zv
+    ar = R2 * zdv + R2d * zv
+    ru = R2 * sp.Matrix([u1 - z1, u2 - z2])
+    H = R2.T * R2
+    Hd = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
+    xs = sp.Matrix([H[1, 1] * L1 - H[0, 1] * L2, H[0, 0] * L2 - H[1, 0] * L1]) / Hd
+    lt = R2 * xs
+    vs, asc = sp.Float(PHI_VSCALE, 17), sp.Float(PHI_ASCALE, 17)
+    named = [(f"_S{i}_{c}", R2[i, c]) for i in range(N) for c in range(2)]
+    named += [(f"_ru{i}", ru[i]) for i in range(N)]
+    named += [(f"_fr{i}", -ke * ru[i] - lt[i]) for i in range(N)]
+    named += [(f"_w1_{i}", (qd[i] + vr[i]) * vs) for i in range(N)]
+    named += [(f"_a1_{i}", ar[i] * asc) for i in range(N)]
+    named += [(f"_w2_{i}", qd[i] - vr[i]) for i in range(N)]
+    D = block(named, "_d")
+
+    def ref(name: str, table: dict[str, Any]) -> str:
+        v = table[name]
+        return name if isinstance(v, sp.Symbol) else repr(float(v))
+
+    ret = [f"y{i + 1}" for i in range(n)] + [f"e{i + 1}" for i in range(n)] + outs[:n]
+    ret += ["u1", "u2", "z1", "z2", "zd1", "zd2", "_L1", "_L2", "_etad", "_V1"]
+    ret += [ref(f"_S{i}_{c}", D) for i in range(N) for c in range(2)]
+    ret += [ref(f"_chart{i}", A) for i in range(len(chart))]
+    for part in ("_ru", "_fr", "_w1_", "_a1_", "_w2_"):
+        ret += [ref(f"{part}{i}", D) for i in range(N)]
+    args = [
+        *(str(s) for s in q),
+        *(str(s) for s in qd),
+        *(f"yd{i + 1}" for i in range(n)),
+        *(f"U{i}" for i in range(n)),
+        "ud2",
+        "ud2dot",
+        "eta",
+        "k0",
+        *(f"k{i + 1}" for i in range(n)),
+        "ke",
+    ]
+    head = [f"# generated by nhmf.fused for N = {N}, n = {n}; do not edit"]
+    head.append(f"def tick({', '.join(args)}):")
+    return "\n".join([*head, *lines, "    return (" + ", ".join(ret) + ",)"]) + "\n"
+
+
+@functools.lru_cache(maxsize=64)
+def _compile(src: str, N: int, n: int, n_chart: int) -> FusedTick:
+    namespace: dict[str, Any] = {}
+    exec(compile(src, f"<nhmf fused N={N} n={n}>", "exec"), vars(math) | namespace, namespace)
+    return FusedTick(fn=namespace["tick"], layout=Layout(N=N, n=n, n_chart=n_chart), source=src)
+
+
+def build(constraints: Any, chained: Any) -> FusedTick | None:
+    """The fused tick function of (constraints, chained), or None without symbolic hooks."""
+    ex = expressions(constraints, chained)
+    if ex is None:
+        return None
+    N, n = int(constraints.n), int(chained.n)
+    law_src = law_source(n)
+    src = cached_source(
+        _key(N, n, ex, law_src), functools.partial(generate_source, N, n, ex, law_src)
+    )
+    return _compile(src, N, n, len(ex.get("chart", [])))

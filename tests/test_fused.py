@@ -1,0 +1,146 @@
+"""The fused tick (nhmf.fused) against the controller's reference path at random states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nhmf import errors, fused, paper, run, systems
+from nhmf.chained import ChainedForm
+from nhmf.controller import Adaptation, Gains, RobustMotionForceController
+from nhmf.model import load
+from nhmf.trajectory import Desired
+
+FIELDS = ("F_motion", "y", "e", "s", "u", "z", "z_dot", "Lambda", "R2")
+GAINS = Gains(k0=1.3, k1=2.1, k2=0.7, k3=3.2, k_tail=(1.7,), eps=0.5, rho=2.0)
+
+
+def _compare(ctrl, q, qd, eta, des, beta_hat=None):
+    fast = ctrl.tick(0.7, q, qd, eta, des, beta_hat)
+    ref = ctrl._tick_reference(0.7, q, qd, eta, des, beta_hat)
+    scale = 1.0 + float(np.abs(ref.F_motion).max())
+    for name in FIELDS:
+        np.testing.assert_allclose(
+            getattr(fast, name), getattr(ref, name), rtol=1e-9, atol=1e-9 * scale, err_msg=name
+        )
+    for name in ("eta_dot", "V1"):
+        assert getattr(fast, name) == pytest.approx(getattr(ref, name), rel=1e-9, abs=1e-9)
+    np.testing.assert_allclose(fast.extra["phi"], ref.extra["phi"], rtol=1e-9, atol=1e-9)
+    if ref.beta_hat_dot is not None:
+        np.testing.assert_allclose(fast.beta_hat_dot, ref.beta_hat_dot, rtol=1e-9, atol=1e-9)
+
+
+def _desired(rng, n):
+    ud1 = rng.normal(size=n)
+    ud1[0] += 1.5 * np.sign(ud1[0])
+    return Desired(y=rng.normal(size=n) * 0.3, ud1=ud1, ud2=rng.normal(size=2))
+
+
+@pytest.mark.parametrize(
+    "name", ["trolley", "knife-edge", "car", "tractor-trailer", "chain-3", "chain-4", "chain-5"]
+)
+def test_fused_tick_is_the_reference_tick_for_builtin_systems(name, rng):
+    sysm = systems.get(name)
+    model = load(sysm.spec.robot)
+    n = sysm.constraints.n
+    ctrl = RobustMotionForceController(
+        model, sysm.constraints, sysm.chained, GAINS, beta0=0.5 * model.beta
+    )
+    assert ctrl._fused is not None
+    for _ in range(5):
+        q = rng.uniform(-0.5, 0.5, n)
+        qd = rng.normal(size=n)  # also infeasible q̇: both paths use least squares
+        _compare(ctrl, q, qd, float(rng.normal()), _desired(rng, sysm.chained.n))
+
+
+def test_fused_tick_paper_basis_and_K_e_matrix(trolley, rng):
+    parts = paper.build()
+    ctrl = parts["controller"]
+    K = rng.normal(size=(3, 3))
+    ctrl_k = RobustMotionForceController(
+        trolley,
+        parts["constraints"],
+        parts["chained"],
+        Gains(K_e=K @ K.T + np.eye(3)),
+        basis=paper.paper_basis(trolley),
+    )
+    for c in (ctrl, ctrl_k):
+        for _ in range(5):
+            q = rng.normal(size=3)
+            qd = c.chained_state(q, np.zeros(3))["R2"] @ rng.normal(size=2)
+            _compare(c, q, qd, float(rng.normal()), _desired(rng, 3))
+
+
+def test_fused_tick_adaptive(trolley, rng):
+    parts = paper.build()
+    ctrl = RobustMotionForceController(
+        trolley,
+        parts["constraints"],
+        parts["chained"],
+        Gains(),
+        basis=paper.paper_basis(trolley),
+        adaptation=Adaptation(gamma=[[2.0, 0.1], [0.1, 1.0]]),
+    )
+    q, qd = rng.normal(size=3), rng.normal(size=3)
+    _compare(ctrl, q, qd, 0.2, _desired(rng, 3), np.array([1.0, 2.0]))
+    with pytest.raises(errors.ShapeError):
+        ctrl.tick(0.0, q, qd, 0.2, _desired(rng, 3), None)
+
+
+@pytest.mark.parametrize("trajectory", ["circle", "lane-change"])
+@pytest.mark.parametrize("wheel_model", ["massless", "full"])
+def test_fused_tick_urdf_diff_drive(trajectory, wheel_model, rng):
+    parts = run.build_urdf_base("offset_drive", trajectory, wheel_model=wheel_model)
+    ctrl = parts["controller"]
+    assert ctrl._fused is not None
+    n = ctrl.constraints.n
+    for _ in range(5):
+        q = rng.uniform(-0.6, 0.6, n)
+        q[2] -= ctrl.chained._psib  # inside the forward chart |ψ| < π/2
+        qd = ctrl.constraints.R(q) @ rng.normal(size=2)
+        _compare(ctrl, q, qd, float(rng.normal()), _desired(rng, 3))
+
+
+def test_fused_tick_raises_the_chart_error(rng):
+    parts = run.build_urdf_base("diffdrive", "lane-change")
+    ctrl = parts["controller"]
+    q = np.array([0.0, 0.0, np.pi - ctrl.chained._psib])  # |ψ| ≥ π/2: outside the chart
+    with pytest.raises(errors.ChartError):
+        ctrl.tick(0.0, q, np.zeros(3), 0.0, _desired(rng, 3))
+    with pytest.raises(errors.TrajectoryError):
+        ctrl.tick(0.0, np.zeros(3), np.zeros(3), 0.0, Desired(np.zeros(3), np.ones(2), np.ones(2)))
+
+
+class _NumericOnly(ChainedForm):
+    """A chained form without a symbolic description: the controller keeps the reference path."""
+
+    def __init__(self, inner):
+        self.inner, self.n = inner, inner.n
+
+    def psi(self, q):
+        return self.inner.psi(q)
+
+    def psi_inv(self, y):
+        return self.inner.psi_inv(y)
+
+    def omega1(self, q):
+        return self.inner.omega1(q)
+
+    def omega1_dot(self, q, qdot):
+        return self.inner.omega1_dot(q, qdot)
+
+    def desired_from_jet(self, jet):
+        return self.inner.desired_from_jet(jet)
+
+
+def test_no_symbolic_hook_means_the_reference_path(trolley, rng):
+    parts = paper.build()
+    ch = _NumericOnly(parts["chained"])
+    assert fused.build(parts["constraints"], ch) is None
+    ctrl = RobustMotionForceController(trolley, parts["constraints"], ch, Gains())
+    assert ctrl._fused is None
+    q, qd = rng.normal(size=3), rng.normal(size=3)
+    des = _desired(rng, 3)
+    a = ctrl.tick(0.1, q, qd, 0.3, des)
+    b = parts["controller"]._tick_reference(0.1, q, qd, 0.3, des)
+    assert a.V1 == pytest.approx(b.V1)
