@@ -136,3 +136,60 @@ def test_torque_limits_must_be_positive(parts):
             q0=[3, 0, 0.5],
             options=SimOptions(t_end=0.1, actuation="wheels", torque_limits=(-1.0, -1.0)),
         )
+
+
+def _run_both(monkeypatch, run):
+    import nhmf.simulate as sim
+
+    fast = run()
+    monkeypatch.setattr(sim, "_fused_plant", lambda cons: None)
+    ref = run()
+    for name in ("q", "qdot", "y", "u", "z", "eta", "tau", "lambda_", "V", "V1", "beta_hat"):
+        a, b = getattr(fast, name), getattr(ref, name)
+        scale = 1.0 + float(np.abs(b).max(initial=0.0))
+        np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-9 * scale, err_msg=name)
+
+
+@pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
+def test_fused_plant_step_is_the_numeric_step(monkeypatch, integrator):
+    """The generated plant code (nhmf.fused) reproduces the numeric evaluate()."""
+    setup = paper.PaperSetup(plant_m=12.0, plant_I_o=3.0)
+    _run_both(monkeypatch, lambda: paper.simulate(t_end=0.5, integrator=integrator, setup=setup))
+
+
+def test_fused_plant_step_full_wheel_model(monkeypatch):
+    """m = 3 constraints (wheel angles as coordinates), generalized forces."""
+    from nhmf import run
+
+    def go():
+        return run.simulate_urdf_base(
+            "offset_drive", "circle", wheel_model="full", actuation="generalized", t_end=0.3
+        )
+
+    _run_both(monkeypatch, go)
+
+
+def test_fused_plant_step_adaptive(monkeypatch):
+    from nhmf.controller import Adaptation, RobustMotionForceController
+
+    parts = paper.build(paper.PaperSetup(plant_m=12.0))
+    ctrl = RobustMotionForceController(
+        parts["model"],
+        parts["constraints"],
+        parts["chained"],
+        parts["controller"].gains,
+        basis=paper.paper_basis(parts["model"]),
+        adaptation=Adaptation(gamma=2.0),
+    )
+
+    def go():
+        return simulate(
+            parts["plant"],
+            ctrl,
+            parts["trajectory"],
+            q0=paper.Q0,
+            lambda_d=10.0,
+            options=SimOptions(t_end=0.3),
+        )
+
+    _run_both(monkeypatch, go)

@@ -51,9 +51,10 @@ class NonholonomicConstraints(abc.ABC):
         """Input matrix B(q), n×r, of eq. (1)."""
 
     def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any] | None:
-        """``{"R": n×2 sympy Matrix}`` in the symbols ``q`` (for :mod:`nhmf.fused`), or None.
+        """``{"R": n×2 sympy Matrix, "J": m×n Matrix}`` in the symbols ``q``, or None.
 
-        The default (None) keeps the numeric path.
+        For :mod:`nhmf.fused` ("J" is optional: without it the simulator keeps its
+        numeric path).  The default (None) keeps the numeric path everywhere.
         """
         return None
 
@@ -118,7 +119,10 @@ class TrolleyConstraints(NonholonomicConstraints):
         import sympy as sp
 
         th = q[2]
-        return {"R": sp.Matrix([[-sp.sin(th), 0], [sp.cos(th), 0], [0, 1]])}
+        return {
+            "R": sp.Matrix([[-sp.sin(th), 0], [sp.cos(th), 0], [0, 1]]),
+            "J": sp.Matrix([[sp.cos(th), sp.sin(th), 0]]),
+        }
 
     def Rdot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         th, w = q[2], qdot[2]

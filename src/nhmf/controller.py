@@ -280,10 +280,15 @@ class RobustMotionForceController:
         from .model import PHI_W1, PHI_W2
 
         lay = self._fused.layout
-        self._sl = {
-            name: lay.slice(name)
+        self._slices = tuple(
+            lay.slice(name)
             for name in ("y", "e", "s", "u", "z", "z_dot", "Lambda", "R2", "r2ut", "frest")
-        }
+        )
+        self._n_chain = lay.n
+        self._R2_shape = (lay.N, 2)
+        self._adaptive = self.adaptation is not None
+        self._rho, self._eps = self.gains.rho, self.gains.eps
+        self._pin = (self.model.model, self.model.data)
         self._sl_pin = (lay.slice("w1"), lay.slice("a1"), lay.slice("w2"))
         self._i_eta_dot, self._i_V1 = lay.index("eta_dot"), lay.index("V1")
         self._chart = lay.slice("chart") if lay.n_chart else None
@@ -376,75 +381,72 @@ class RobustMotionForceController:
         fz = self._fused
         if fz is None:
             return self._tick_reference(t, q, qdot, eta, des, beta_hat)
-        if self.adaptation is not None:
+        if self._adaptive:
             got = () if beta_hat is None else np.shape(beta_hat)
             if beta_hat is None or got != (self.n_params,):
                 raise ShapeError("beta_hat", (self.n_params,), got)
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
-        n = fz.layout.n
+        n = self._n_chain
         ud1 = des.ud1
         if len(ud1) < n:
             raise TrajectoryError(
                 f"the n = {n} law needs u_d1 and its first {n - 1} derivatives; "
                 f"the trajectory gives {len(ud1) - 1}"
             )
-        ud2 = des.ud2
         out = fz.fn(
             *q.tolist(),
             *qdot.tolist(),
             *des.y.tolist(),
             *ud1[:n].tolist(),
-            float(ud2[0]),
-            float(ud2[1]),
+            *des.ud2[:2].tolist(),
             float(eta),
             *self._gain_args,
         )
         o = np.array(out)
         if self._chart is not None and not (o[self._chart] > 0).all():
             self.chained.check_chart(q, t=t)  # raises ChartError with the reference message
-        sl = self._sl
-        model = self.model
-        q_pin = model.q_pin_unchecked(q)
+        sy, se, ss, su, sz, szd, sL, sR2, sru, sfr = self._slices
+        pm, pd = self._pin
+        q_pin = self.model.q_pin_unchecked(q)
         s1, s2, s3 = self._sl_pin
         Y = pin.computeJointTorqueRegressor
-        cols = self._cols
         dot = np.dot
         P1, P2 = self._P1, self._P2
         if P1 is None or P2 is None:
-            Phi1 = Y(model.model, model.data, q_pin, o[s1], o[s2])[:, cols]
+            cols = self._cols
+            Phi1 = Y(pm, pd, q_pin, o[s1], o[s2])[:, cols]
             Phi1 *= self._W1
-            Phi1 -= self._W2 * Y(model.model, model.data, q_pin, o[s3], self._zero_n)[:, cols]
+            Phi1 -= self._W2 * Y(pm, pd, q_pin, o[s3], self._zero_n)[:, cols]
         else:
-            Phi1 = dot(Y(model.model, model.data, q_pin, o[s1], o[s2]), P1)
-            Phi1 -= dot(Y(model.model, model.data, q_pin, o[s3], self._zero_n), P2)
-        r2ut = o[sl["r2ut"]]
+            Phi1 = dot(Y(pm, pd, q_pin, o[s1], o[s2]), P1)
+            Phi1 -= dot(Y(pm, pd, q_pin, o[s3], self._zero_n), P2)
+        r2ut = o[sru]
         w = dot(r2ut, Phi1)
-        nw = math.sqrt(dot(w, w))
-        g = self.gains
-        phi = w * (-g.rho / (nw + g.eps)) if nw + g.eps > 0 else np.zeros_like(w)
+        den = math.sqrt(dot(w, w)) + self._eps
+        phi = w * (-self._rho / den) if den > 0 else np.zeros_like(w)
         beta_hat_dot = None
-        if self.adaptation is not None:
+        if self._adaptive:
             theta = np.asarray(beta_hat, dtype=float)
             beta_hat_dot = -self.Gamma @ w
         else:
             theta = phi if self.beta0 is None else self.beta0 + phi
         F = dot(Phi1, theta)
-        F += o[sl["frest"]]
+        F += o[sfr]
         if self._ke_matrix is not None:
             F -= self._ke_matrix @ r2ut
         return Command(
             F_motion=F,
             eta_dot=out[self._i_eta_dot],
-            y=o[sl["y"]],
-            e=o[sl["e"]],
-            s=o[sl["s"]],
-            u=o[sl["u"]],
-            z=o[sl["z"]],
-            z_dot=o[sl["z_dot"]],
-            Lambda=o[sl["Lambda"]],
+            y=o[sy],
+            e=o[se],
+            s=o[ss],
+            u=o[su],
+            z=o[sz],
+            z_dot=o[szd],
+            Lambda=o[sL],
             V1=out[self._i_V1],
-            R2=o[sl["R2"]].reshape(-1, 2),
+            R2=o[sR2].reshape(self._R2_shape),
             extra={"phi": phi},
             beta_hat_dot=beta_hat_dot,
         )

@@ -318,7 +318,18 @@ class DiffDriveConstraints(NonholonomicConstraints):
         if self.full:
             for k, idx in enumerate(self.wheel_index):
                 R[idx, 0], R[idx, 1] = (float(x) for x in self._wheel_rows[k])
-        return {"R": R}
+        lb = [float(x) for x in self._lb]
+        lw = (c * lb[0] - s * lb[1], s * lb[0] + c * lb[1])
+        J = sp.zeros(self.m, self.n)
+        J[0, 0], J[0, 1], J[0, 2] = lw[0], lw[1], lw[0] * (-v[1]) + lw[1] * v[0]
+        if self.full:
+            for k, idx in enumerate(self.wheel_index):
+                cb = [float(x) for x in self._c[k]]
+                rc = (c * cb[0] - s * cb[1], s * cb[0] + c * cb[1])
+                J[1 + k, 0], J[1 + k, 1] = f[0], f[1]
+                J[1 + k, 2] = f[0] * (-rc[1]) + f[1] * rc[0]
+                J[1 + k, idx] = -float(self._s[k]) * float(self._r[k])
+        return {"R": R, "J": J}
 
     def Rdot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         f, _, Rt = self._frames(q)

@@ -344,6 +344,63 @@ def simulate(
             return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
         return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
 
+    fplant = None if (wheels or sensor) else _fused_plant(cons)
+    if fplant is not None:
+        kin, dyn, N = fplant.kin, fplant.dyn, fplant.N
+        n2 = 3 * N  # kin layout: q̇ (N) | R (2N) | Ṙv (N) | J (mN)
+        lam_d_args = (*lam_d.tolist(), *K_IK.ravel().tolist())
+        i_F, i_lam = 2 + N, 2 + N + m
+
+        def evaluate_fused(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
+            # evaluate() for GENERALIZED + EXACT through nhmf.fused's generated plant code
+            beta_hat = aux[m:]
+            k = kin(*q.tolist(), *v.tolist())
+            qdot = np.array(k[:N])
+            last_R[:] = [k]
+            des = trajectory.at(t)
+            cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
+            q_pin = plant.q_pin_unchecked(q)
+            out = dyn(
+                *k[N:],
+                *crba(pm, pd, q_pin).ravel().tolist(),
+                *nle(pm, pd, q_pin, qdot).tolist(),
+                *cmd.F_motion.tolist(),
+                *lam_d_args,
+                *cmd.R2.ravel().tolist(),
+                *(cmd.u - cmd.z).tolist(),
+            )
+            o = np.array(out)
+            vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
+            rec = (
+                q,
+                _desired_q(des.q, q),
+                qdot,
+                cmd.y,
+                des.y,
+                cmd.u,
+                (des.ud1[0], des.ud2[0]),
+                cmd.z,
+                eta,
+                F,
+                lam,
+                cmd.V1 + out[-1],
+                cmd.V1,
+                beta_hat,
+            )
+            if adaptive:
+                return qdot, vdot, cmd.eta_dot, np.concatenate([no_aux_dot, cmd.beta_hat_dot]), rec
+            return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
+
+        evaluate = evaluate_fused
+
+        def step_R() -> np.ndarray:
+            return np.array(last_R[0][N:n2]).reshape(N, 2)
+
+    else:
+
+        def step_R() -> np.ndarray:
+            return last_R[0]
+
     dt = opts.dt
     steps = math.ceil(opts.t_end / dt - 1e-9)
     records: list[tuple] = []
@@ -362,7 +419,7 @@ def simulate(
             break
         if semi_implicit:
             v_new = v + dt * vdot
-            q_new = q + dt * (last_R[0] @ v_new)
+            q_new = q + dt * (step_R() @ v_new)
             eta_new = eta + dt * eta_dot
             lam_f_new = lam_f + dt * lam_f_dot if moving_aux else lam_f
         else:
@@ -457,6 +514,13 @@ def simulate(
         beta_hat=arr[13].reshape(len(records), -1),
         meta=info,
     )
+
+
+def _fused_plant(cons: Any) -> Any:
+    """nhmf.fused's generated plant step for ``cons``, or None (numeric path)."""
+    from . import fused
+
+    return fused.build_plant(cons)
 
 
 def constrained_dynamics(
