@@ -1,14 +1,19 @@
-"""Timing helper shared by the benchmark scripts (not a test: nothing is asserted)."""
+"""Timing helpers shared by the benchmark scripts (not a test: nothing is asserted)."""
 
 from __future__ import annotations
 
 import statistics
 import time
 from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
 
 
 def time_call(fn: Callable[[], object], *, number: int, repeat: int) -> dict[str, float]:
     """Seconds per call of ``fn``: median, min and max over ``repeat`` runs of ``number`` calls."""
+    fn()  # warm-up
     samples = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -22,3 +27,55 @@ def time_call(fn: Callable[[], object], *, number: int, repeat: int) -> dict[str
         "repeat": repeat,
         "number": number,
     }
+
+
+def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, des: Any):
+    """The Pinocchio calls one fused tick makes, with the same arguments, as a closure.
+
+    Two ``computeJointTorqueRegressor`` passes (Φ by two-pass polarization, see
+    :mod:`nhmf.model`) on the controller's own model and data.
+    """
+    fz = ctrl._fused
+    if fz is None:
+        raise RuntimeError("the controller has no fused tick")
+    n = fz.layout.n
+    out = np.array(
+        fz.fn(
+            *q.tolist(),
+            *qd.tolist(),
+            *des.y.tolist(),
+            *des.ud1[:n].tolist(),
+            *des.ud2[:2].tolist(),
+            float(eta),
+            *ctrl._gain_args,
+        )
+    )
+    s1, s2, s3 = ctrl._sl_pin
+    w1, a1, w2 = out[s1].copy(), out[s2].copy(), out[s3].copy()
+    model, data = ctrl.model.model, ctrl.model.data
+    q_pin = ctrl.model.q_pin_unchecked(q).copy()
+    zero = np.zeros(model.nv)
+    Y = pin.computeJointTorqueRegressor
+
+    def floor() -> None:
+        Y(model, data, q_pin, w1, a1)
+        Y(model, data, q_pin, w2, zero)
+
+    return floor
+
+
+def tick_entry(
+    ctrl: Any,
+    t: float,
+    q: np.ndarray,
+    qd: np.ndarray,
+    eta: float,
+    des: Any,
+    *,
+    number: int,
+    repeat: int,
+) -> dict[str, Any]:
+    """Tick, its Pinocchio floor and their ratio (medians), measured back to back."""
+    tick = time_call(lambda: ctrl.tick(t, q, qd, eta, des), number=number, repeat=repeat)
+    floor = time_call(tick_floor(ctrl, t, q, qd, eta, des), number=number, repeat=repeat)
+    return {"tick": tick, "floor": floor, "tick_over_floor": tick["median_s"] / floor["median_s"]}

@@ -1,11 +1,16 @@
-"""Benchmark of the Sec. IV loop: one controller tick, one simulator step, the whole run.
+"""Benchmark of the Sec. IV loop: controller tick, simulator step, the whole run.
 
     python benchmarks/bench_paper.py [--quick] [--out benchmarks/paper.json]
 
-Prints a table and writes JSON (median and spread over repeats, seconds).  The
-"pinocchio floor" is the cost of the Pinocchio calls one tick needs (4 regressor passes
-for Φ by polarization, CRBA and RNEA for the plant), measured in the same run.
-Timings are never asserted by the tests.
+Prints a table and writes JSON (median and spread over repeats, seconds).  Floors, the
+Pinocchio-only cost of the evaluations actually made, are measured in the same run:
+
+- tick: the two ``computeJointTorqueRegressor`` passes of Φ₁ (two-pass polarization);
+- step: the tick's two passes plus the plant's ``crba`` and ``nonLinearEffects``.
+
+The reference tick (``_tick_reference``: the constraint and chained-form objects' numeric
+methods, the backstepping law and ``model.Phi``) is timed for comparison.  Timings are
+never asserted by the tests.
 """
 
 from __future__ import annotations
@@ -20,59 +25,80 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from _timing import time_call
+from _timing import tick_entry, tick_floor, time_call
 from nhmf import paper
 
 
 def run_bench(*, quick: bool) -> dict[str, object]:
     """The measurements, as a JSON-ready dict (also printed)."""
-    number, repeat = (200, 3) if quick else (2000, 7)
+    number, repeat = (300, 3) if quick else (3000, 9)
     parts = paper.build()
     ctrl, plant, traj = parts["controller"], parts["plant"], parts["trajectory"]
     q = np.array([3.0, 0.1, 0.5])
     qd = ctrl.chained_state(q, np.zeros(3))["R2"] @ np.array([0.2, -0.3])
     des = traj.at(0.3)
     res: dict[str, object] = {}
-    res["controller_tick"] = time_call(
-        lambda: ctrl.tick(0.3, q, qd, 0.1, des), number=number, repeat=repeat
+    entry = tick_entry(ctrl, 0.3, q, qd, 0.1, des, number=number, repeat=repeat)
+    res["controller_tick"] = entry["tick"]
+    res["pinocchio_floor"] = entry["floor"]
+    res["tick_over_floor"] = entry["tick_over_floor"]
+    res["floor_calls"] = "2 x computeJointTorqueRegressor"
+    res["reference_tick"] = time_call(
+        lambda: ctrl._tick_reference(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
     )
+    tick_pin = tick_floor(ctrl, 0.3, q, qd, 0.1, des)
     model, data = plant.model, plant.data
-    qp, v = plant.to_pinocchio(q, qd)
-    z = np.zeros(3)
+    qp = plant.q_pin_unchecked(q)
 
-    def floor() -> None:
-        for _ in range(4):
-            pin.computeJointTorqueRegressor(model, data, qp, v, z)
+    def step_floor() -> None:
+        tick_pin()
         pin.crba(model, data, qp)
-        pin.rnea(model, data, qp, v, z)
+        pin.nonLinearEffects(model, data, qp, qd)
 
-    res["pinocchio_floor"] = time_call(floor, number=number, repeat=repeat)
+    res["step_floor"] = time_call(step_floor, number=number, repeat=repeat)
+    res["step_floor_calls"] = "2 x computeJointTorqueRegressor + crba + nonLinearEffects"
     t_end = 2.0 if quick else 20.0
-    runs = []
-    for _ in range(1 if quick else 3):
+    paper.simulate(t_end=0.05)  # warm (imports, compiled code)
+    runs, loops = [], []
+    for _ in range(1 if quick else 5):
         t0 = time.perf_counter()
-        paper.simulate(t_end=t_end)
+        r = paper.simulate(t_end=t_end)
         runs.append(time.perf_counter() - t0)
+        loops.append(float(r.meta["wall_time_s"]))
+    steps = t_end / 1e-3
     res["paper_run"] = {
         "t_end_s": t_end,
         "dt_s": 1e-3,
         "median_s": statistics.median(runs),
+        "min_s": min(runs),
+        "max_s": max(runs),
         "runs": runs,
+        "note": "paper.simulate(t_end) end to end: build, trajectory check, loop, arrays",
     }
-    res["simulator_step"] = {"median_s": statistics.median(runs) / (t_end / 1e-3)}
-    tick, fl = res["controller_tick"]["median_s"], res["pinocchio_floor"]["median_s"]  # type: ignore[index]
-    res["tick_over_floor"] = tick / fl
+    res["simulator_step"] = {
+        "median_s": statistics.median(loops) / steps,
+        "min_s": min(loops) / steps,
+        "max_s": max(loops) / steps,
+        "note": "the loop's wall time (meta.wall_time_s) per step: tick + plant + integration",
+    }
+    res["step_over_floor"] = res["simulator_step"]["median_s"] / res["step_floor"]["median_s"]  # type: ignore[index]
     res["machine"] = {
         "python": platform.python_version(),
         "pin": pin.__version__,
+        "numpy": np.__version__,
         "machine": platform.machine(),
     }
     res["mode"] = "quick" if quick else "full"
+    tick, fl = entry["tick"]["median_s"], entry["floor"]["median_s"]
     print(
-        f"controller tick   {1e6 * tick:9.1f} us   (pinocchio floor {1e6 * fl:.1f} us, ratio {tick / fl:.1f})"
+        f"controller tick   {1e6 * tick:9.1f} us   (pinocchio floor {1e6 * fl:.1f} us, ratio {tick / fl:.1f}; "
+        f"reference path {1e6 * res['reference_tick']['median_s']:.1f} us)"  # type: ignore[index]
     )
-    print(f"simulator step    {1e6 * res['simulator_step']['median_s']:9.1f} us")  # type: ignore[index]
-    print(f"paper run {t_end:g} s   {res['paper_run']['median_s']:9.2f} s")  # type: ignore[index]
+    print(
+        f"simulator step    {1e6 * res['simulator_step']['median_s']:9.1f} us   "  # type: ignore[index]
+        f"(pinocchio floor {1e6 * res['step_floor']['median_s']:.1f} us)"  # type: ignore[index]
+    )
+    print(f"paper run {t_end:g} s   {res['paper_run']['median_s']:9.3f} s")  # type: ignore[index]
     return res
 
 

@@ -3,8 +3,9 @@
     python benchmarks/bench_tick_vs_n.py [--quick] [--out benchmarks/tick_vs_n.json]
 
 For each n: one tick of the law (15)–(19) on ``chain-n`` (q = y, a real robot's
-inertia with n coordinates), and the embedded-control part alone (the compiled
-backstepping law of :mod:`nhmf.backstepping`).  Prints a table and the ratio
+inertia with n coordinates), its Pinocchio floor (the two regressor passes, same
+arguments), the fused chained-form function alone (:mod:`nhmf.fused`) and the
+embedded-control law alone (:mod:`nhmf.backstepping`).  Prints a table and the ratio
 tick(8)/tick(3); writes JSON.  Timings are never asserted in tests.
 """
 
@@ -17,16 +18,17 @@ from pathlib import Path
 
 import numpy as np
 
-from _timing import time_call
+from _timing import tick_entry, time_call
 from nhmf import run, systems
 from nhmf.backstepping import law
 from nhmf.controller import RobustMotionForceController
 from nhmf.model import load
+from nhmf.trajectory import Desired
 
 
 def run_bench(*, quick: bool) -> dict[str, object]:
     """The measurements, as a JSON-ready dict (also printed)."""
-    number, repeat = (100, 3) if quick else (1000, 5)
+    number, repeat = (100, 3) if quick else (2000, 7)
     rows = []
     for n in systems.CHAIN_LENGTHS:
         t0 = time.perf_counter()
@@ -39,23 +41,52 @@ def run_bench(*, quick: bool) -> dict[str, object]:
         rng = np.random.default_rng(n)
         q = rng.uniform(-0.3, 0.3, n)
         qd = sysm.constraints.R(q) @ rng.normal(size=2)
-        sample = run.make_trajectory(sysm, "lane-change", radius=25.0, speed=1.0, t_end=30.0).at(
-            3.0
+        # a desired sample near the lane change's (u_d1 ≈ 1 m/s, small chained values);
+        # the straight-line code's cost does not depend on the values, and building the
+        # flat trajectory symbolically would take seconds per n
+        sample = Desired(
+            y=rng.uniform(-0.2, 0.2, n),
+            ud1=np.concatenate([[1.0], rng.uniform(-0.05, 0.05, n - 1)]),
+            ud2=rng.uniform(-0.05, 0.05, 2),
         )
-
-        def tick_once(ctrl=ctrl, q=q, qd=qd, sample=sample) -> object:
-            return ctrl.tick(3.0, q, qd, 0.1, sample)
 
         L, u = law(n), rng.normal(size=2)
 
         def law_once(L=L, q=q, sample=sample, u=u, k=ctrl.k) -> object:
             return L.evaluate(q, sample.y, sample.ud1, sample.ud2, 0.1, u, 1.0, k)
 
-        tick = time_call(tick_once, number=number, repeat=repeat)["median_s"]
+        entry = tick_entry(ctrl, 3.0, q, qd, 0.1, sample, number=number, repeat=repeat)
+        tick, floor = entry["tick"]["median_s"], entry["floor"]["median_s"]
+        fz, gains = ctrl._fused, ctrl._gain_args
+
+        def fused_once(fz=fz, q=q, qd=qd, sample=sample, gains=gains, n=n) -> object:
+            return fz.fn(
+                *q.tolist(),
+                *qd.tolist(),
+                *sample.y.tolist(),
+                *sample.ud1[:n].tolist(),
+                *sample.ud2[:2].tolist(),
+                0.1,
+                *gains,
+            )
+
+        fused_s = time_call(fused_once, number=number, repeat=repeat)["median_s"]
         only = time_call(law_once, number=number, repeat=repeat)["median_s"]
-        rows.append({"n": n, "tick_s": tick, "law_s": only, "setup_s": setup_s})
+        rows.append(
+            {
+                "n": n,
+                "tick_s": tick,
+                "tick": entry["tick"],
+                "floor_s": floor,
+                "tick_over_floor": tick / floor,
+                "fused_function_s": fused_s,
+                "law_s": only,
+                "setup_s": setup_s,
+            }
+        )
         print(
-            f"n = {n}:  tick {1e6 * tick:8.1f} us   law alone {1e6 * only:8.1f} us   (setup {setup_s:.2f} s)"
+            f"n = {n}:  tick {1e6 * tick:7.1f} us  floor {1e6 * floor:5.1f} us  fused fn "
+            f"{1e6 * fused_s:6.1f} us  law alone {1e6 * only:6.1f} us  (setup {setup_s:.2f} s)"
         )
     ratio = rows[-1]["tick_s"] / rows[0]["tick_s"]
     print(f"tick(8)/tick(3) = {ratio:.2f}")

@@ -2,8 +2,8 @@
 
     python benchmarks/run_all.py [--quick] --out FILE.json
 
-``--quick`` (a few seconds per benchmark, plus a one-off symbolic derivation for n = 7, 8
-when the cache is cold) is what CI runs so the suite cannot rot; the full mode is the
+``--quick`` (a few seconds in all, plus one-off symbolic derivations — the laws for
+n = 7, 8 and the fused code of :mod:`nhmf.fused` — when the cache is cold) is what CI runs so the suite cannot rot; the full mode is the
 documented measurement (see benchmarks/README.md).  Timings are printed and written,
 never asserted.
 """
@@ -16,7 +16,9 @@ import platform
 import time
 from pathlib import Path
 
+import bench_kernels
 import bench_paper
+import bench_robots
 import bench_tick_vs_n
 
 
@@ -26,11 +28,25 @@ def main() -> None:
     ap.add_argument("--out", required=True, help="the JSON file to write")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    results = {
-        "paper": bench_paper.run_bench(quick=args.quick),
-        "tick_vs_n": bench_tick_vs_n.run_bench(quick=args.quick),
-        "mode": "quick" if args.quick else "full",
-        "python": platform.python_version(),
+    results: dict[str, object] = {}
+    section_s: dict[str, float] = {}
+    for name, bench in (
+        ("paper", bench_paper),
+        ("kernels", bench_kernels),
+        ("robots", bench_robots),
+        ("tick_vs_n", bench_tick_vs_n),
+    ):
+        t1 = time.perf_counter()
+        results[name] = bench.run_bench(quick=args.quick)
+        section_s[name] = time.perf_counter() - t1
+    results["mode"] = "quick" if args.quick else "full"
+    results["python"] = platform.python_version()
+    results["section_wall_s"] = section_s
+    paper, n = results["paper"], results["tick_vs_n"]
+    results["targets"] = {  # the figures the performance issue asks for (never asserted)
+        "paper_tick_over_floor": paper["tick_over_floor"],  # type: ignore[index]
+        "paper_run_20s_s": paper["paper_run"]["median_s"] if not args.quick else None,  # type: ignore[index]
+        "tick8_over_tick3": n["tick8_over_tick3"],  # type: ignore[index]
     }
     results["wall_s"] = time.perf_counter() - t0
     out = Path(args.out)
