@@ -11,6 +11,7 @@ B ∈ ℝ^{n×r} mapping the r actuator torques τ [N m] to generalized forces.
 from __future__ import annotations
 
 import abc
+import math
 from typing import Any
 
 import numpy as np
@@ -75,8 +76,9 @@ class NonholonomicConstraints(abc.ABC):
         q = _checks.vector(q, self.n, "q_d")
         qdot = _checks.vector(qdot, self.n, "qdot_d")
         v = self.velocities(q, qdot)
-        residual = float(np.linalg.norm(self.R(q) @ v - qdot))
-        if residual > tol * (1.0 + float(np.linalg.norm(qdot))):
+        r = self.R(q) @ v - qdot
+        residual = math.sqrt(float(r @ r))
+        if residual > tol * (1.0 + math.sqrt(float(qdot @ qdot))):
             when = f" at t = {t:g} s" if t is not None else ""
             raise TrajectoryError(
                 f"the desired trajectory violates the constraint J(q_d) q̇_d = 0 (eq. (11)){when}: "

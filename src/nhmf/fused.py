@@ -297,6 +297,8 @@ class FusedPlant:
 
     kin: Callable[..., tuple[float, ...]]
     dyn: Callable[..., tuple[float, ...]]
+    advance: Callable[..., tuple[float, ...]]
+    """``advance(q (N), R (N×2), v (2), v̇ (2), h)`` → (q⁺ (N), v⁺ (2)), semi-implicit Euler."""
     N: int
     m: int
     source: str
@@ -417,6 +419,17 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any) ->
     L += dyn_lines
     L += [f"    {s} = {code(e)}" for s, e in repl]
     L.append("    return (" + ", ".join(code(e) for e in reduced) + ",)")
+    # the semi-implicit Euler step v⁺ = v + h v̇, q⁺ = q + h R(q) v⁺
+    qa = [f"q{i}" for i in range(N)]
+    ra = [f"r{i}_{c}" for i in range(N) for c in range(2)]
+    L += ["", "", f"def advance({', '.join([*qa, *ra, 'v0', 'v1', 'vd0', 'vd1', 'dt'])}):"]
+    L.append("    w0 = v0 + dt*vd0")
+    L.append("    w1 = v1 + dt*vd1")
+    L.append(
+        "    return ("
+        + ", ".join(f"q{i} + dt*(r{i}_0*w0 + r{i}_1*w1)" for i in range(N))
+        + ", w0, w1,)"
+    )
     return "\n".join(L) + "\n"
 
 
@@ -449,4 +462,11 @@ def build_plant(constraints: Any) -> FusedPlant | None:
 def _compile_plant(src: str, N: int, m: int) -> FusedPlant:
     namespace: dict[str, Any] = {}
     exec(compile(src, f"<nhmf fused plant N={N}>", "exec"), vars(math) | namespace, namespace)
-    return FusedPlant(kin=namespace["kin"], dyn=namespace["dyn"], N=N, m=m, source=src)
+    return FusedPlant(
+        kin=namespace["kin"],
+        dyn=namespace["dyn"],
+        advance=namespace["advance"],
+        N=N,
+        m=m,
+        source=src,
+    )

@@ -393,13 +393,17 @@ def simulate(
 
         evaluate = evaluate_fused
 
-        def step_R() -> np.ndarray:
-            return np.array(last_R[0][N:n2]).reshape(N, 2)
+        advance = fplant.advance
+
+        def semi_implicit_step(q: np.ndarray, v: np.ndarray, vdot: np.ndarray):
+            adv = advance(*q.tolist(), *last_R[0][N:n2], *v.tolist(), *vdot.tolist(), dt)
+            return np.array(adv[:N]), np.array(adv[N:])
 
     else:
 
-        def step_R() -> np.ndarray:
-            return last_R[0]
+        def semi_implicit_step(q: np.ndarray, v: np.ndarray, vdot: np.ndarray):
+            v_new = v + dt * vdot
+            return q + dt * (last_R[0] @ v_new), v_new
 
     dt = opts.dt
     steps = math.ceil(opts.t_end / dt - 1e-9)
@@ -418,8 +422,7 @@ def simulate(
         if k == steps:
             break
         if semi_implicit:
-            v_new = v + dt * vdot
-            q_new = q + dt * (step_R() @ v_new)
+            q_new, v_new = semi_implicit_step(q, v, vdot)
             eta_new = eta + dt * eta_dot
             lam_f_new = lam_f + dt * lam_f_dot if moving_aux else lam_f
         else:
