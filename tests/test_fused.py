@@ -144,3 +144,18 @@ def test_no_symbolic_hook_means_the_reference_path(trolley, rng):
     a = ctrl.tick(0.1, q, qd, 0.3, des)
     b = parts["controller"]._tick_reference(0.1, q, qd, 0.3, des)
     assert a.V1 == pytest.approx(b.V1)
+
+
+def test_fused_source_is_cached_on_disk(tmp_path, monkeypatch):
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
+    parts = paper.build()
+    cons, ch = parts["constraints"], parts["chained"]
+    first = fused.build(cons, ch)
+    plant = fused.build_plant(cons)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert any(nm.startswith("fused_N3_n3_") for nm in names)
+    assert any(nm.startswith("fused_plant_N3_m1_") for nm in names)
+    (path,) = [p for p in tmp_path.iterdir() if p.name.startswith("fused_N3_n3_")]
+    assert path.read_text() == first.source
+    assert fused.build(cons, ch).source == first.source
+    assert plant is not None and "def advance(" in plant.source

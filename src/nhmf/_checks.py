@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -17,7 +18,9 @@ def vector(value: Any, size: int, name: str) -> np.ndarray:
         raise ShapeError(name, (size,), np.shape(value) if _has_shape(value) else ()) from exc
     if arr.shape != (size,):
         raise ShapeError(name, (size,), arr.shape)
-    if not np.all(np.isfinite(arr)):
+    # for short vectors a finite sum (cheaper than isfinite) means finite entries; a
+    # non-finite sum may also be an overflow, so the exact test decides
+    if (size > 64 or not math.isfinite(sum(arr.tolist()))) and not np.all(np.isfinite(arr)):
         raise NonFiniteError(name, arr)
     return arr
 

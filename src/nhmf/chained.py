@@ -121,4 +121,5 @@ class TrolleyChainedForm(ChainedForm):
         y3d = -xd * s + yd * c - thd * y2
         y2d = xd * c + yd * s + thd * y3
         y3dd = -xdd * s + ydd * c - thd * (xd * c + yd * s) - thdd * y2 - thd * y2d
-        return np.array([th, y2, y3]), np.array([thd, thdd, thddd]), np.array([y3d, y3dd])
+        out = np.array([th, y2, y3, thd, thdd, thddd, y3d, y3dd])
+        return out[:3], out[3:6], out[6:]

@@ -291,7 +291,7 @@ class FusedPlant:
     """Generated scalar code of the simulator's constrained dynamics (force loop exact).
 
     ``kin(q_1..q_N, v_1, v_2)`` → (q̇ (N), R (N×2, row-major), Ṙv (N), J (m×N)) and
-    ``dyn(R, Ṙv, J, D (N×N), h (N), F_m (N), λ_d (m), K(I+K)⁻¹ (m×m), R₂ (N×2), ũ (2))``
+    ``dyn(R, Ṙv, J, D (N×N), h (N), F_m (N), λ_d (m), K(I+K)⁻¹ (m×m), R₂ (N×2), u, z)``
     → (v̇ (2), F (N), λ (m), ½ (R₂ũ)ᵀ D (R₂ũ)); see :func:`generate_plant_source`.
     """
 
@@ -350,7 +350,8 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any) ->
     lam_d = sp.Matrix(sp.symbols(f"ld0:{m}"))
     KI = sp.Matrix(m, m, lambda i, c: sp.Symbol(f"ki{i}_{c}"))
     R2 = sp.Matrix(N, 2, lambda i, c: sp.Symbol(f"s{i}_{c}"))
-    ut = sp.Matrix(sp.symbols("ut0:2"))
+    uu, zz = sp.Matrix(sp.symbols("u0:2")), sp.Matrix(sp.symbols("z0:2"))
+    ut = uu - zz
     dyn_lines: list[str] = []
     count = iter(range(10**6))
 
@@ -411,7 +412,7 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any) ->
     args += [f"d{i}_{c}" for i in range(N) for c in range(N)]
     args += [f"h{i}" for i in range(N)] + [f"fm{i}" for i in range(N)]
     args += [f"ld{i}" for i in range(m)] + [f"ki{i}_{c}" for i in range(m) for c in range(m)]
-    args += [f"s{i}_{c}" for i in range(N) for c in range(2)] + ["ut0", "ut1"]
+    args += [f"s{i}_{c}" for i in range(N) for c in range(2)] + ["u0", "u1", "z0", "z1"]
     repl, reduced = sp.cse(outs, symbols=sp.numbered_symbols("_z"))
     L.append("")
     L.append("")

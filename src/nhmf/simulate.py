@@ -367,7 +367,8 @@ def simulate(
                 *cmd.F_motion.tolist(),
                 *lam_d_args,
                 *cmd.R2.ravel().tolist(),
-                *(cmd.u - cmd.z).tolist(),
+                *cmd.u.tolist(),
+                *cmd.z.tolist(),
             )
             o = np.array(out)
             vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]

@@ -102,14 +102,10 @@ def trolley_circle(
 
     def jet(t: float) -> np.ndarray:
         c, s = math.cos(w * t), math.sin(w * t)
-        return np.array(
-            [
-                [r * c, r * s, w * t],
-                [-r * w * s, r * w * c, w],
-                [-r * w**2 * c, -r * w**2 * s, 0.0],
-                [r * w**3 * s, -r * w**3 * c, 0.0],
-            ]
-        )
+        rw, rw2, rw3 = r * w, r * w**2, r * w**3
+        flat = [r * c, r * s, w * t, -rw * s, rw * c, w, -rw2 * c, -rw2 * s, 0.0, rw3 * s]
+        flat += [-rw3 * c, 0.0]
+        return np.array(flat).reshape(4, 3)
 
     return ConfigurationTrajectory(jet, chained)
 
