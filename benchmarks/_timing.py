@@ -64,6 +64,37 @@ def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, d
     return floor
 
 
+def time_pair(
+    a: Callable[[], object], b: Callable[[], object], *, number: int, repeat: int
+) -> tuple[dict[str, float], dict[str, float]]:
+    """:func:`time_call` of ``a`` and ``b`` with their repeats interleaved (a, b, a, b, …).
+
+    Both see the same machine conditions (this machine is shared), so their ratio is
+    steadier than that of two separate measurements.
+    """
+    a()
+    b()
+    sa: list[float] = []
+    sb: list[float] = []
+    for _ in range(repeat):
+        for fn, samples in ((a, sa), (b, sb)):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            samples.append((time.perf_counter() - t0) / number)
+
+    def stats(samples: list[float]) -> dict[str, float]:
+        return {
+            "median_s": statistics.median(samples),
+            "min_s": min(samples),
+            "max_s": max(samples),
+            "repeat": repeat,
+            "number": number,
+        }
+
+    return stats(sa), stats(sb)
+
+
 def tick_entry(
     ctrl: Any,
     t: float,
@@ -75,7 +106,11 @@ def tick_entry(
     number: int,
     repeat: int,
 ) -> dict[str, Any]:
-    """Tick, its Pinocchio floor and their ratio (medians), measured back to back."""
-    tick = time_call(lambda: ctrl.tick(t, q, qd, eta, des), number=number, repeat=repeat)
-    floor = time_call(tick_floor(ctrl, t, q, qd, eta, des), number=number, repeat=repeat)
+    """Tick, its Pinocchio floor and their ratio (medians), repeats interleaved."""
+    tick, floor = time_pair(
+        lambda: ctrl.tick(t, q, qd, eta, des),
+        tick_floor(ctrl, t, q, qd, eta, des),
+        number=number,
+        repeat=repeat,
+    )
     return {"tick": tick, "floor": floor, "tick_over_floor": tick["median_s"] / floor["median_s"]}
