@@ -32,6 +32,11 @@ V̇₁ = −k₂u_d1²s₂² − k₃s₃² − k₀η² + ũᵀΛ.  K_e is n×n
 Φ₁ is *not* hand-coded: Φ₁(y, ẏ, z, ż) = Φ(q, q̇, R₂z, R₂ż + Ṙ₂z) from the model layer
 (Property 5 follows from Property 1 because C₂ = D Ṙ₂ + C R₂), optionally restricted to a
 parameter basis P (β = P β_P, Φ₁ → Φ₁ P) so that ρ bounds the parameters that matter.
+
+Speed: when the constraints and the chained form describe themselves symbolically, a
+tick is one generated scalar function (:mod:`nhmf.fused`: Ψ, Ω₁, Ω̇₁, R, Ṙ, the law and
+the regressor arguments), the two regressor passes of Φ and a few products; the numeric
+path (:meth:`RobustMotionForceController._tick_reference`) gives the same command.
 """
 
 from __future__ import annotations

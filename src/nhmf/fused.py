@@ -91,8 +91,17 @@ class FusedTick:
     source: str
 
 
+#: kinematics larger than this (sympy operation count of Ψ and Ω₁ or M) keep the numeric
+#: path: their generated code would take long to derive (tractor with 3 trailers: ~20 000)
+MAX_KINEMATICS_OPS = 5000
+
+
 def expressions(constraints: Any, chained: Any) -> dict[str, Any] | None:
-    """The symbolic kinematics of (constraints, chained), or None if either has none."""
+    """The symbolic kinematics of (constraints, chained), or None.
+
+    None when either has no ``symbolic()`` description, or when Ψ and Ω₁ (or M) exceed
+    :data:`MAX_KINEMATICS_OPS` operations.
+    """
     import sympy as sp
 
     N, n = int(constraints.n), int(chained.n)
@@ -105,6 +114,10 @@ def expressions(constraints: Any, chained: Any) -> dict[str, Any] | None:
         return None
     R = sp.Matrix(kc["R"])
     if R.shape != (N, 2) or len(kk["psi"]) != n:
+        return None
+    om = kk["Omega1"] if "Omega1" in kk else kk["M"]
+    size = sp.count_ops(sp.Matrix(om)) + sum(sp.count_ops(e) for e in kk["psi"])
+    if size > MAX_KINEMATICS_OPS:
         return None
     return {"q": q, "R": R, **kk}
 

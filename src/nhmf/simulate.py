@@ -21,6 +21,11 @@ Actuation: ``GENERALIZED`` applies the n-vector F = B₂τ of (15) as is (what t
 proof assumes); ``WHEELS`` applies F = B τ with Rᵀ B τ = Rᵀ F exactly (the motion rows)
 and the constraint part in least squares; the rank of J B on the remaining freedom says
 which constraint directions the actuators reach (for the trolley: none).
+
+Speed: with generalized forces and the exact force loop, constraints that describe
+themselves symbolically (``symbolic()`` with R and J) are stepped by code generated in
+:mod:`nhmf.fused` around the plant's CRBA and ``nonLinearEffects`` (same algebra; the
+numeric path is kept for everything else).
 """
 
 from __future__ import annotations
