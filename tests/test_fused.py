@@ -159,3 +159,19 @@ def test_fused_source_is_cached_on_disk(tmp_path, monkeypatch):
     assert path.read_text() == first.source
     assert fused.build(cons, ch).source == first.source
     assert plant is not None and "def advance(" in plant.source
+
+
+def test_fused_tick_falls_back_where_python_floats_raise(rng):
+    """An overflow (u_d1³ at u_d1 = 1e150) raises for Python floats: the reference decides.
+
+    NumPy makes it inf/nan, which the regressor's input check rejects, on both paths.
+    """
+    sysm = systems.get("chain-4")
+    model = load(sysm.spec.robot)
+    ctrl = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
+    des = Desired(y=np.zeros(4), ud1=np.array([1e150, 0.0, 0.0, 0.0]), ud2=np.zeros(2))
+    q, qd = rng.uniform(-0.3, 0.3, 4), rng.normal(size=4)
+    with np.errstate(all="ignore"):
+        for tick in (ctrl.tick, ctrl._tick_reference):
+            with pytest.raises(errors.NonFiniteError, match="v_r"):
+                tick(0.0, q, qd, 0.1, des)

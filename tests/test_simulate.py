@@ -193,3 +193,24 @@ def test_fused_plant_step_adaptive(monkeypatch):
         )
 
     _run_both(monkeypatch, go)
+
+
+def test_fused_plant_falls_back_when_its_floats_raise(monkeypatch):
+    """A ZeroDivisionError/OverflowError in the generated plant code means the numeric step."""
+    import dataclasses
+
+    import nhmf.simulate as sim
+
+    real = sim._fused_plant
+
+    def raising(cons):
+        fp = real(cons)
+
+        def dyn(*args):
+            raise ZeroDivisionError("float division by zero")
+
+        return dataclasses.replace(fp, dyn=dyn)
+
+    ref = paper.simulate(t_end=0.2)
+    monkeypatch.setattr(sim, "_fused_plant", raising)
+    np.testing.assert_allclose(paper.simulate(t_end=0.2).q, ref.q, rtol=1e-10, atol=1e-12)

@@ -393,21 +393,26 @@ class RobustMotionForceController:
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         n = self._n_chain
-        ud1 = des.ud1
+        ud1 = np.asarray(des.ud1, dtype=float)
         if len(ud1) < n:
             raise TrajectoryError(
                 f"the n = {n} law needs u_d1 and its first {n - 1} derivatives; "
                 f"the trajectory gives {len(ud1) - 1}"
             )
-        out = fz.fn(
-            *q.tolist(),
-            *qdot.tolist(),
-            *des.y.tolist(),
-            *ud1[:n].tolist(),
-            *des.ud2[:2].tolist(),
-            float(eta),
-            *self._gain_args,
-        )
+        try:
+            out = fz.fn(
+                *q.tolist(),
+                *qdot.tolist(),
+                *np.asarray(des.y, dtype=float).tolist(),
+                *ud1[:n].tolist(),
+                *np.asarray(des.ud2, dtype=float)[:2].tolist(),
+                float(eta),
+                *self._gain_args,
+            )
+        except (ArithmeticError, ValueError):
+            # Python floats raise where NumPy returns inf/nan (u_d1 = 0, a singular Ω₁,
+            # an overflow): the reference path gives NumPy's result (and its warnings)
+            return self._tick_reference(t, q, qdot, eta, des, beta_hat)
         o = np.array(out)
         if self._chart is not None and not (o[self._chart] > 0).all():
             self.chained.check_chart(q, t=t)  # raises ChartError with the reference message

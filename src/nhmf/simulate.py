@@ -365,16 +365,21 @@ def simulate(
             des = trajectory.at(t)
             cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
             q_pin = plant.q_pin_unchecked(q)
-            out = dyn(
-                *k[N:],
-                *crba(pm, pd, q_pin).ravel().tolist(),
-                *nle(pm, pd, q_pin, qdot).tolist(),
-                *cmd.F_motion.tolist(),
-                *lam_d_args,
-                *cmd.R2.ravel().tolist(),
-                *cmd.u.tolist(),
-                *cmd.z.tolist(),
-            )
+            try:
+                out = dyn(
+                    *k[N:],
+                    *crba(pm, pd, q_pin).ravel().tolist(),
+                    *nle(pm, pd, q_pin, qdot).tolist(),
+                    *cmd.F_motion.tolist(),
+                    *lam_d_args,
+                    *cmd.R2.ravel().tolist(),
+                    *cmd.u.tolist(),
+                    *cmd.z.tolist(),
+                )
+            except (ArithmeticError, ValueError):  # Python floats raise where NumPy gives inf/nan
+                result = evaluate_numeric(t, q, v, eta, aux)
+                last_R[:] = [k]  # the step below reads the kin tuple of this q
+                return result
             o = np.array(out)
             vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
             rec = (
@@ -397,6 +402,7 @@ def simulate(
                 return qdot, vdot, cmd.eta_dot, np.concatenate([no_aux_dot, cmd.beta_hat_dot]), rec
             return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
 
+        evaluate_numeric = evaluate
         evaluate = evaluate_fused
 
         advance = fplant.advance
