@@ -359,7 +359,10 @@ def simulate(
         def evaluate_fused(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
             # evaluate() for GENERALIZED + EXACT through nhmf.fused's generated plant code
             beta_hat = aux[m:]
-            k = kin(*q.tolist(), *v.tolist())
+            try:
+                k = kin(*q.tolist(), *v.tolist())
+            except (ArithmeticError, ValueError):  # e.g. sin(inf) inside an RK4 stage
+                return evaluate_numeric(t, q, v, eta, aux)
             qdot = np.array(k[:N])
             last_R[:] = [k]
             des = trajectory.at(t)
@@ -377,9 +380,7 @@ def simulate(
                     *cmd.z.tolist(),
                 )
             except (ArithmeticError, ValueError):  # Python floats raise where NumPy gives inf/nan
-                result = evaluate_numeric(t, q, v, eta, aux)
-                last_R[:] = [k]  # the step below reads the kin tuple of this q
-                return result
+                return evaluate_numeric(t, q, v, eta, aux)
             o = np.array(out)
             vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
             rec = (
@@ -408,7 +409,11 @@ def simulate(
         advance = fplant.advance
 
         def semi_implicit_step(q: np.ndarray, v: np.ndarray, vdot: np.ndarray):
-            adv = advance(*q.tolist(), *last_R[0][N:n2], *v.tolist(), *vdot.tolist(), dt)
+            R = last_R[0]
+            if isinstance(R, np.ndarray):  # the numeric evaluate() ran (fallback)
+                v_new = v + dt * vdot
+                return q + dt * (R @ v_new), v_new
+            adv = advance(*q.tolist(), *R[N:n2], *v.tolist(), *vdot.tolist(), dt)
             return np.array(adv[:N]), np.array(adv[N:])
 
     else:
