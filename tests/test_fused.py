@@ -175,3 +175,12 @@ def test_fused_tick_falls_back_where_python_floats_raise(rng):
         for tick in (ctrl.tick, ctrl._tick_reference):
             with pytest.raises(errors.NonFiniteError, match="v_r"):
                 tick(0.0, q, qd, 0.1, des)
+
+
+def test_fused_tick_non_finite_state_is_the_reference_error(rng):
+    ctrl = paper.build()["controller"]
+    des = _desired(rng, 3)
+    q = np.array([1.0, np.nan, 0.2])
+    for tick in (ctrl.tick, ctrl._tick_reference):
+        with pytest.raises(errors.NonFiniteError):
+            tick(0.0, q, np.zeros(3), 0.0, des)

@@ -413,6 +413,8 @@ class RobustMotionForceController:
             # Python floats raise where NumPy returns inf/nan (u_d1 = 0, a singular Ω₁,
             # an overflow): the reference path gives NumPy's result (and its warnings)
             return self._tick_reference(t, q, qdot, eta, des, beta_hat)
+        if not math.isfinite(sum(out)):  # non-finite input (or overflow): the reference
+            return self._tick_reference(t, q, qdot, eta, des, beta_hat)  # validates/raises
         o = np.array(out)
         if self._chart is not None and not (o[self._chart] > 0).all():
             self.chained.check_chart(q, t=t)  # raises ChartError with the reference message
