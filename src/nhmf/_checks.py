@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -17,7 +18,9 @@ def vector(value: Any, size: int, name: str) -> np.ndarray:
         raise ShapeError(name, (size,), np.shape(value) if _has_shape(value) else ()) from exc
     if arr.shape != (size,):
         raise ShapeError(name, (size,), arr.shape)
-    if not np.all(np.isfinite(arr)):
+    # for short vectors a finite sum (cheaper than isfinite) means finite entries; a
+    # non-finite sum may also be an overflow, so the exact test decides
+    if (size > 64 or not math.isfinite(sum(arr.tolist()))) and not np.all(np.isfinite(arr)):
         raise NonFiniteError(name, arr)
     return arr
 
@@ -60,8 +63,11 @@ def solve2(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     ``np.linalg.solve`` costs ~15 µs of Python overhead per call at this size, which is
     most of a control tick; A is always well conditioned where this is used (RᵀR, Ω₁).
     """
-    a, bb, c, d = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    (a, bb), (c, d) = A.tolist()
     det = a * d - bb * c
+    if b.ndim == 1:
+        x0, x1 = b.tolist()
+        return np.array([(d * x0 - bb * x1) / det, (a * x1 - c * x0) / det])
     inv = np.array([[d, -bb], [-c, a]]) / det
     return inv @ b
 

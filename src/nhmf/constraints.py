@@ -11,6 +11,8 @@ B ∈ ℝ^{n×r} mapping the r actuator torques τ [N m] to generalized forces.
 from __future__ import annotations
 
 import abc
+import math
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +51,14 @@ class NonholonomicConstraints(abc.ABC):
     def B(self, q: np.ndarray) -> np.ndarray:
         """Input matrix B(q), n×r, of eq. (1)."""
 
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any] | None:
+        """``{"R": n×2 sympy Matrix, "J": m×n Matrix}`` in the symbols ``q``, or None.
+
+        For :mod:`nhmf.fused` ("J" is optional: without it the simulator keeps its
+        numeric path).  The default (None) keeps the numeric path everywhere.
+        """
+        return None
+
     def velocities(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """v with q̇ = R(q) v (least squares; exact for feasible q̇)."""
         R = self.R(q)
@@ -66,8 +76,9 @@ class NonholonomicConstraints(abc.ABC):
         q = _checks.vector(q, self.n, "q_d")
         qdot = _checks.vector(qdot, self.n, "qdot_d")
         v = self.velocities(q, qdot)
-        residual = float(np.linalg.norm(self.R(q) @ v - qdot))
-        if residual > tol * (1.0 + float(np.linalg.norm(qdot))):
+        r = self.R(q) @ v - qdot
+        residual = math.sqrt(float(r @ r))
+        if residual > tol * (1.0 + math.sqrt(float(qdot @ qdot))):
             when = f" at t = {t:g} s" if t is not None else ""
             raise TrajectoryError(
                 f"the desired trajectory violates the constraint J(q_d) q̇_d = 0 (eq. (11)){when}: "
@@ -105,6 +116,15 @@ class TrolleyConstraints(NonholonomicConstraints):
     def R(self, q: np.ndarray) -> np.ndarray:
         th = q[2]
         return np.array([[-np.sin(th), 0.0], [np.cos(th), 0.0], [0.0, 1.0]])
+
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any]:
+        import sympy as sp
+
+        th = q[2]
+        return {
+            "R": sp.Matrix([[-sp.sin(th), 0], [sp.cos(th), 0], [0, 1]]),
+            "J": sp.Matrix([[sp.cos(th), sp.sin(th), 0]]),
+        }
 
     def Rdot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         th, w = q[2], qdot[2]

@@ -21,6 +21,11 @@ Actuation: ``GENERALIZED`` applies the n-vector F = B₂τ of (15) as is (what t
 proof assumes); ``WHEELS`` applies F = B τ with Rᵀ B τ = Rᵀ F exactly (the motion rows)
 and the constraint part in least squares; the rank of J B on the remaining freedom says
 which constraint directions the actuators reach (for the trolley: none).
+
+Speed: with generalized forces and the exact force loop, constraints that describe
+themselves symbolically (``symbolic()`` with R and J) are stepped by code generated in
+:mod:`nhmf.fused` around the plant's CRBA and ``nonLinearEffects`` (same algebra; the
+numeric path is kept for everything else).
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from . import _checks
 from .constraints import force_reachability
@@ -263,50 +269,66 @@ def simulate(
         )
     _check_trajectory(trajectory, cons, opts)
 
+    pm, pd = plant.model, plant.data
+    crba, nle = pin.crba, pin.nonLinearEffects
+    solve = _checks.solve_small
+    no_aux_dot = np.zeros(m)
+    K_IK = K @ np.linalg.inv(IK)
+    last_R: list[np.ndarray] = []  # R(q) of the last evaluation, reused by the step
+
     def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
         # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty))
         lam_f, beta_hat = aux[:m], aux[m:]
         R = cons.R(q)
+        last_R[:] = [R]
         qdot = R @ v
         des = trajectory.at(t)
         cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
-        D = plant.D(q)
-        h = plant.nle(q, qdot)
+        q_pin = plant.q_pin_unchecked(q)  # q is a checked float vector (the loop's own)
+        D = crba(pm, pd, q_pin)
+        D = D + D.T
+        D *= 0.5
+        h = nle(pm, pd, q_pin, qdot)
         J = cons.J(q)
         Rd = cons.Rdot(q, qdot)
         Fm = cmd.F_motion
-        bias = h + D @ (Rd @ v)
-        vdot = _checks.solve_small(R.T @ D @ R, R.T @ (Fm - bias))
-        qddot = R @ vdot + Rd @ v
+        Rdv = Rd @ v
+        bias = h + D @ Rdv
+        Rt = R.T
+        RtD = Rt @ D
+        vdot = solve(RtD @ R, Rt @ (Fm - bias))
+        qddot = R @ vdot + Rdv
         JJt = J @ J.T
-        lam_free = _checks.solve_small(JJt, J @ (D @ qddot + h - Fm))
+        lam_free = solve(JJt, J @ (D @ qddot + h - Fm))
         if wheels:
             B = cons.B(q)
-            S = _checks.solve_small(JJt, J)
+            S = solve(JJt, J)
             if sensor:
                 target = S @ Fm - (IK @ lam_d - K @ lam_f)
             else:
-                target = S @ Fm - lam_d + _checks.solve_small(IK, K @ lam_free)
+                target = S @ Fm - lam_d + solve(IK, K @ lam_free)
             tau = _wheel_torques(R.T @ B, R.T @ Fm, S @ B, target)
             if limits is not None:
                 tau = np.clip(tau, -limits, limits)
             F = B @ tau
             out_tau = tau
+            if limits is not None:  # saturated torques change the motion too
+                vdot = solve(RtD @ R, Rt @ (F - bias))
+                qddot = R @ vdot + Rdv
+            lam = solve(JJt, J @ (D @ qddot + h - F))
         else:
             if sensor:
                 lam_c = IK @ lam_d - K @ lam_f
-            else:
-                lam = lam_d + _checks.solve_small(IK, lam_free)
-                lam_c = IK @ lam_d - K @ lam
+            else:  # λ = λ_d + (I + K)⁻¹ λ_free, λ_c = (I + K) λ_d − K λ = λ_d − K (I + K)⁻¹ λ_free
+                lam_c = lam_d - K_IK @ lam_free
             F = Fm - J.T @ lam_c
             out_tau = F
-        if wheels and limits is not None:  # saturated torques change the motion too
-            vdot = _checks.solve_small(R.T @ D @ R, R.T @ (F - bias))
-            qddot = R @ vdot + Rd @ v
-        lam = _checks.solve_small(JJt, J @ (D @ qddot + h - F))
-        lam_f_dot = omega * (lam - lam_f) if sensor else np.zeros(m)
-        ut = cmd.u - cmd.z
-        V = cmd.V1 + 0.5 * ut @ (cmd.R2.T @ D @ cmd.R2) @ ut
+            # J F = J Fm − J Jᵀ λ_c and q̈ does not depend on λ_c (Rᵀ Jᵀ = 0), so the
+            # constraint force of the applied F is λ_free + λ_c
+            lam = lam_free + lam_c
+        lam_f_dot = omega * (lam - lam_f) if sensor else no_aux_dot
+        x = cmd.R2 @ (cmd.u - cmd.z)
+        V = cmd.V1 + 0.5 * float(x @ (D @ x))
         rec = (
             q,
             _desired_q(des.q, q),
@@ -314,7 +336,7 @@ def simulate(
             cmd.y,
             des.y,
             cmd.u,
-            np.array([des.ud1[0], des.ud2[0]]),
+            (des.ud1[0], des.ud2[0]),
             cmd.z,
             eta,
             out_tau,
@@ -323,13 +345,89 @@ def simulate(
             cmd.V1,
             beta_hat,
         )
-        b_dot = cmd.beta_hat_dot if adaptive else np.zeros(0)
-        return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, b_dot]), rec
+        if adaptive:
+            return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
+        return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
+
+    fplant = None if (wheels or sensor) else _fused_plant(cons)
+    if fplant is not None:
+        kin, dyn, N = fplant.kin, fplant.dyn, fplant.N
+        n2 = 3 * N  # kin layout: q̇ (N) | R (2N) | Ṙv (N) | J (mN)
+        lam_d_args = (*lam_d.tolist(), *K_IK.ravel().tolist())
+        i_F, i_lam = 2 + N, 2 + N + m
+
+        def evaluate_fused(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
+            # evaluate() for GENERALIZED + EXACT through nhmf.fused's generated plant code
+            beta_hat = aux[m:]
+            try:
+                k = kin(*q.tolist(), *v.tolist())
+            except (ArithmeticError, ValueError):  # e.g. sin(inf) inside an RK4 stage
+                return evaluate_numeric(t, q, v, eta, aux)
+            qdot = np.array(k[:N])
+            last_R[:] = [k]
+            des = trajectory.at(t)
+            cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
+            q_pin = plant.q_pin_unchecked(q)
+            try:
+                out = dyn(
+                    *k[N:],
+                    *crba(pm, pd, q_pin).ravel().tolist(),
+                    *nle(pm, pd, q_pin, qdot).tolist(),
+                    *cmd.F_motion.tolist(),
+                    *lam_d_args,
+                    *cmd.R2.ravel().tolist(),
+                    *cmd.u.tolist(),
+                    *cmd.z.tolist(),
+                )
+            except (ArithmeticError, ValueError):  # Python floats raise where NumPy gives inf/nan
+                return evaluate_numeric(t, q, v, eta, aux)
+            o = np.array(out)
+            vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
+            rec = (
+                q,
+                _desired_q(des.q, q),
+                qdot,
+                cmd.y,
+                des.y,
+                cmd.u,
+                (des.ud1[0], des.ud2[0]),
+                cmd.z,
+                eta,
+                F,
+                lam,
+                cmd.V1 + out[-1],
+                cmd.V1,
+                beta_hat,
+            )
+            if adaptive:
+                return qdot, vdot, cmd.eta_dot, np.concatenate([no_aux_dot, cmd.beta_hat_dot]), rec
+            return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
+
+        evaluate_numeric = evaluate
+        evaluate = evaluate_fused
+
+        advance = fplant.advance
+
+        def semi_implicit_step(q: np.ndarray, v: np.ndarray, vdot: np.ndarray):
+            R = last_R[0]
+            if isinstance(R, np.ndarray):  # the numeric evaluate() ran (fallback)
+                v_new = v + dt * vdot
+                return q + dt * (R @ v_new), v_new
+            adv = advance(*q.tolist(), *R[N:n2], *v.tolist(), *vdot.tolist(), dt)
+            return np.array(adv[:N]), np.array(adv[N:])
+
+    else:
+
+        def semi_implicit_step(q: np.ndarray, v: np.ndarray, vdot: np.ndarray):
+            v_new = v + dt * vdot
+            return q + dt * (last_R[0] @ v_new), v_new
 
     dt = opts.dt
     steps = math.ceil(opts.t_end / dt - 1e-9)
     records: list[tuple] = []
     adaptive = getattr(controller, "adaptation", None) is not None
+    semi_implicit = opts.integrator is Integrator.SEMI_IMPLICIT
+    moving_aux = sensor or adaptive  # else the aux state (λ_f = λ_d) stays constant
     lam_f = np.concatenate([lam_d, controller.initial_beta_hat() if adaptive else np.zeros(0)])
     t = 0.0
     next_report = 0.0
@@ -340,11 +438,10 @@ def simulate(
         records.append(rec)
         if k == steps:
             break
-        if opts.integrator is Integrator.SEMI_IMPLICIT:
-            v_new = v + dt * vdot
-            q_new = q + dt * (cons.R(q) @ v_new)
+        if semi_implicit:
+            q_new, v_new = semi_implicit_step(q, v, vdot)
             eta_new = eta + dt * eta_dot
-            lam_f_new = lam_f + dt * lam_f_dot
+            lam_f_new = lam_f + dt * lam_f_dot if moving_aux else lam_f
         else:
             k1 = (qdot, vdot, eta_dot, lam_f_dot)
 
@@ -356,18 +453,32 @@ def simulate(
             v_new = v + dt * inc[1]
             eta_new = eta + dt * float(inc[2])
             lam_f_new = lam_f + dt * inc[3]
-        bad = [
-            name
-            for name, x in (
-                ("q", q_new),
-                ("v", v_new),
-                ("eta", eta_new),
-                ("force-sensor state or beta_hat", lam_f_new),
-                ("tau", rec[9]),
-                ("lambda", rec[10]),
-            )
-            if not np.all(np.isfinite(x))
-        ]
+        # one sum is non-finite iff some entry is (or on overflow: then the list below
+        # finds nothing and the step goes on)
+        total = (
+            sum(q_new.tolist())
+            + sum(v_new.tolist())
+            + eta_new
+            + sum(lam_f_new.tolist())
+            + sum(rec[9].tolist())
+            + sum(rec[10].tolist())
+        )
+        bad = (
+            []
+            if math.isfinite(total)
+            else [
+                name
+                for name, x in (
+                    ("q", q_new),
+                    ("v", v_new),
+                    ("eta", eta_new),
+                    ("force-sensor state or beta_hat", lam_f_new),
+                    ("tau", rec[9]),
+                    ("lambda", rec[10]),
+                )
+                if not np.all(np.isfinite(x))
+            ]
+        )
         if bad:
             raise SimulationDivergedError(
                 t + dt,
@@ -423,6 +534,13 @@ def simulate(
         beta_hat=arr[13].reshape(len(records), -1),
         meta=info,
     )
+
+
+def _fused_plant(cons: Any) -> Any:
+    """nhmf.fused's generated plant step for ``cons``, or None (numeric path)."""
+    from . import fused
+
+    return fused.build_plant(cons)
 
 
 def constrained_dynamics(
