@@ -49,6 +49,20 @@ def test_kinematic_pd_servoes_the_embedded_control(parts, rng):
         assert cmd.eta_dot == pytest.approx(float(b["eta_dot"]))
 
 
+def test_kinematic_pd_fast_path_equals_its_numeric_path(parts, rng):
+    args = (parts["model"], parts["constraints"], parts["chained"])
+    fast = KinematicPDController(*args, Gains(), K_p=7.0, K_d=0.3)
+    slow = KinematicPDController(*args, Gains(), K_p=7.0, K_d=0.3)
+    assert fast._fused is not None
+    slow._fused = None  # the reference path
+    for _ in range(10):
+        a = _random_tick_args(parts, rng)
+        f, s = fast.tick(*a), slow.tick(*a)
+        for name in ("F_motion", "u", "z", "z_dot", "R2", "Lambda", "e", "s", "y"):
+            np.testing.assert_allclose(getattr(f, name), getattr(s, name), rtol=1e-10, atol=1e-12)
+        assert f.eta_dot == pytest.approx(s.eta_dot, rel=1e-10, abs=1e-12)
+
+
 def test_computed_torque_with_the_true_model_tracks_an_exciting_trajectory():
     prob = sweep.build_problem(sweep.SweepSpec(trajectory="exciting"))
     ctrl = sweep.make_controller(prob, "computed-torque")  # nominal = the plant

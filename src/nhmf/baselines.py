@@ -104,23 +104,20 @@ class KinematicPDController(RobustMotionForceController):
         des: Desired,
         beta_hat: np.ndarray | None = None,
     ) -> Command:
-        """F = R₂(K_p(z − u) + K_d ż) at time ``t`` [s] and state (q, q̇, η)."""
-        self.chained.check_chart(q, t=t)
-        cs = self.chained_state(q, qdot)
-        y, u, R2 = cs["y"], cs["u"], cs["R2"]
-        b = self.backstepping(y, u, eta, des)
-        z, z_dot = b["z"], b["z_dot"]
-        F = self.K_p @ (R2 @ (z - u)) + self.K_d @ (R2 @ z_dot)
-        return Command(
-            F_motion=F,
-            eta_dot=float(b["eta_dot"]),
-            y=y,
-            e=b["e"],
-            s=b["s"],
-            u=u,
-            z=z,
-            z_dot=z_dot,
-            Lambda=b["Lambda"],
-            V1=float(b["V1"]),
-            R2=R2,
-        )
+        """F = R₂(K_p(z − u) + K_d ż) at time ``t`` [s] and state (q, q̇, η).
+
+        The kinematic loop runs through the same generated function as the robust law's
+        tick when there is one (so wall times compare fairly), else the numeric path.
+        """
+        fused = self._fused_eval(t, q, qdot, eta, des)
+        if fused is not None:
+            o, out = fused
+            sl = self._slices
+            u, z, z_dot = o[sl[3]], o[sl[4]], o[sl[5]]
+            R2 = o[sl[7]].reshape(self._R2_shape)
+            return self._fused_command(o, out, self._force(R2, u, z, z_dot))
+        cs, b = self.kinematic_loop(t, q, qdot, eta, des)
+        return self._command(self._force(cs["R2"], cs["u"], b["z"], b["z_dot"]), cs, b)
+
+    def _force(self, R2: np.ndarray, u: np.ndarray, z: np.ndarray, z_dot: np.ndarray) -> np.ndarray:
+        return self.K_p @ (R2 @ (z - u)) + self.K_d @ (R2 @ z_dot)

@@ -383,42 +383,17 @@ class RobustMotionForceController:
         the chained form describe themselves symbolically (else :meth:`_tick_reference`;
         both give the same command to round-off).
         """
-        fz = self._fused
-        if fz is None:
+        if self._fused is None:
             return self._tick_reference(t, q, qdot, eta, des, beta_hat)
         if self._adaptive:
             got = () if beta_hat is None else np.shape(beta_hat)
             if beta_hat is None or got != (self.n_params,):
                 raise ShapeError("beta_hat", (self.n_params,), got)
-        q = np.asarray(q, dtype=float)
-        qdot = np.asarray(qdot, dtype=float)
-        n = self._n_chain
-        ud1 = np.asarray(des.ud1, dtype=float)
-        if len(ud1) < n:
-            raise TrajectoryError(
-                f"the n = {n} law needs u_d1 and its first {n - 1} derivatives; "
-                f"the trajectory gives {len(ud1) - 1}"
-            )
-        try:
-            out = fz.fn(
-                *q.tolist(),
-                *qdot.tolist(),
-                *np.asarray(des.y, dtype=float).tolist(),
-                *ud1[:n].tolist(),
-                *np.asarray(des.ud2, dtype=float)[:2].tolist(),
-                float(eta),
-                *self._gain_args,
-            )
-        except (ArithmeticError, ValueError):
-            # Python floats raise where NumPy returns inf/nan (u_d1 = 0, a singular Ω₁,
-            # an overflow): the reference path gives NumPy's result (and its warnings)
+        fused = self._fused_eval(t, q, qdot, eta, des)
+        if fused is None:
             return self._tick_reference(t, q, qdot, eta, des, beta_hat)
-        if not math.isfinite(sum(out)):  # non-finite input (or overflow): the reference
-            return self._tick_reference(t, q, qdot, eta, des, beta_hat)  # validates/raises
-        o = np.array(out)
-        if self._chart is not None and not (o[self._chart] > 0).all():
-            self.chained.check_chart(q, t=t)  # raises ChartError with the reference message
-        sy, se, ss, su, sz, szd, sL, sR2, sru, sfr = self._slices
+        o, out = fused
+        sru, sfr = self._slices[8:]
         pm, pd = self._pin
         q_pin = self.model.q_pin_unchecked(q)
         s1, s2, s3 = self._sl_pin
@@ -447,21 +422,45 @@ class RobustMotionForceController:
         F += o[sfr]
         if self._ke_matrix is not None:
             F -= self._ke_matrix @ r2ut
-        return Command(
-            F_motion=F,
-            eta_dot=out[self._i_eta_dot],
-            y=o[sy],
-            e=o[se],
-            s=o[ss],
-            u=o[su],
-            z=o[sz],
-            z_dot=o[szd],
-            Lambda=o[sL],
-            V1=out[self._i_V1],
-            R2=o[sR2].reshape(self._R2_shape),
-            extra={"phi": phi},
-            beta_hat_dot=beta_hat_dot,
-        )
+        return self._fused_command(o, out, F, extra={"phi": phi}, beta_hat_dot=beta_hat_dot)
+
+    def _fused_eval(
+        self, t: float, q: np.ndarray, qdot: np.ndarray, eta: float, des: Desired
+    ) -> tuple[np.ndarray, tuple[float, ...]] | None:
+        """The generated function's outputs (as an array and as the raw tuple; layout
+        :class:`nhmf.fused.Layout`), or None where the reference path must be used."""
+        fz = self._fused
+        if fz is None:
+            return None
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        n = self._n_chain
+        ud1 = np.asarray(des.ud1, dtype=float)
+        if len(ud1) < n:
+            raise TrajectoryError(
+                f"the n = {n} law needs u_d1 and its first {n - 1} derivatives; "
+                f"the trajectory gives {len(ud1) - 1}"
+            )
+        try:
+            out = fz.fn(
+                *q.tolist(),
+                *qdot.tolist(),
+                *np.asarray(des.y, dtype=float).tolist(),
+                *ud1[:n].tolist(),
+                *np.asarray(des.ud2, dtype=float)[:2].tolist(),
+                float(eta),
+                *self._gain_args,
+            )
+        except (ArithmeticError, ValueError):
+            # Python floats raise where NumPy returns inf/nan (u_d1 = 0, a singular Ω₁,
+            # an overflow): the reference path gives NumPy's result (and its warnings)
+            return None
+        if not math.isfinite(sum(out)):  # non-finite input (or overflow): the reference
+            return None  # path validates and raises
+        o = np.array(out)
+        if self._chart is not None and not (o[self._chart] > 0).all():
+            self.chained.check_chart(q, t=t)  # raises ChartError with the reference message
+        return o, out
 
     def _tick_reference(
         self,
@@ -473,10 +472,8 @@ class RobustMotionForceController:
         beta_hat: np.ndarray | None = None,
     ) -> Command:
         """:meth:`tick` through the objects' numeric methods (the reference path)."""
-        self.chained.check_chart(q, t=t)
-        cs = self.chained_state(q, qdot)
-        y, u, R2 = cs["y"], cs["u"], cs["R2"]
-        b = self.backstepping(y, u, eta, des)
+        cs, b = self.kinematic_loop(t, q, qdot, eta, des)
+        u, R2 = cs["u"], cs["R2"]
         z, Lam = b["z"], b["Lambda"]
         ut = u - z
         Phi1 = self.regressor(q, qdot, z, b["z_dot"], R2, cs["R2_dot"])
@@ -494,18 +491,50 @@ class RobustMotionForceController:
         else:
             theta = phi if self.beta0 is None else self.beta0 + phi
         F = Phi1 @ theta - self.K_e @ (R2 @ ut) - R2 @ _checks.solve_small(R2.T @ R2, Lam)
+        return self._command(F, cs, b, extra={"phi": phi}, beta_hat_dot=beta_hat_dot)
+
+    def kinematic_loop(
+        self, t: float, q: np.ndarray, qdot: np.ndarray, eta: float, des: Desired
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """The chart check, :meth:`chained_state` and :meth:`backstepping` at (t, q, q̇, η)."""
+        self.chained.check_chart(q, t=t)
+        cs = self.chained_state(q, qdot)
+        return cs, self.backstepping(cs["y"], cs["u"], eta, des)
+
+    @staticmethod
+    def _command(F: np.ndarray, cs: dict[str, np.ndarray], b: dict[str, Any], **kw: Any) -> Command:
+        """A :class:`Command` from the reference path's chained state and embedded control."""
         return Command(
             F_motion=F,
             eta_dot=float(b["eta_dot"]),
-            y=y,
+            y=cs["y"],
             e=b["e"],
             s=b["s"],
-            u=u,
-            z=z,
+            u=cs["u"],
+            z=b["z"],
             z_dot=b["z_dot"],
-            Lambda=Lam,
+            Lambda=b["Lambda"],
             V1=float(b["V1"]),
-            R2=R2,
-            extra={"phi": phi},
-            beta_hat_dot=beta_hat_dot,
+            R2=cs["R2"],
+            **kw,
+        )
+
+    def _fused_command(
+        self, o: np.ndarray, out: tuple[float, ...], F: np.ndarray, **kw: Any
+    ) -> Command:
+        """A :class:`Command` from the generated function's outputs (see :meth:`_fused_eval`)."""
+        sy, se, ss, su, sz, szd, sL, sR2, _, _ = self._slices
+        return Command(
+            F_motion=F,
+            eta_dot=out[self._i_eta_dot],
+            y=o[sy],
+            e=o[se],
+            s=o[ss],
+            u=o[su],
+            z=o[sz],
+            z_dot=o[szd],
+            Lambda=o[sL],
+            V1=out[self._i_V1],
+            R2=o[sR2].reshape(self._R2_shape),
+            **kw,
         )
