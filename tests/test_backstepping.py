@@ -121,9 +121,35 @@ def test_disk_cache_round_trip(tmp_path, monkeypatch):
     try:
         fresh = bs.law(4).evaluate(*args)
         (cached_file,) = tmp_path.iterdir()
-        assert cached_file.read_text() == src
+        assert cached_file.read_text().split("\n", 1)[1] == src  # after the checksum line
         bs.law.cache_clear()
         assert bs.law(4).evaluate(*args)["V1"] == fresh["V1"]
+    finally:
+        bs.law.cache_clear()
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda text: text[: len(text) // 2],  # torn write
+        lambda text: "garbage(\n",  # not Python
+        lambda text: "",
+        lambda text: text.replace("return", "retur", 1),  # edited, checksum now stale
+    ],
+)
+def test_a_damaged_cache_file_is_regenerated(tmp_path, monkeypatch, damage):
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
+    args = (np.ones(4), np.zeros(4), np.ones(4), np.zeros(2), 0.1, np.ones(2), 1.0, np.ones(4))
+    bs.law.cache_clear()
+    try:
+        want = bs.law(4).evaluate(*args)["V1"]
+        (cached_file,) = tmp_path.iterdir()
+        good = cached_file.read_text()
+        cached_file.write_text(damage(good))
+        bs.law.cache_clear()
+        assert bs.law(4).evaluate(*args)["V1"] == want
+        assert cached_file.read_text() == good  # rewritten
+        assert [p.name for p in tmp_path.iterdir()] == [cached_file.name]  # no temp left
     finally:
         bs.law.cache_clear()
 

@@ -96,8 +96,9 @@ def test_unicycle_charts(robot, chart, rng):
         y = ch.psi(q)
         ydot = (ch.psi(q + h * qd) - ch.psi(q - h * qd)) / (2 * h)
         np.testing.assert_allclose(ydot, [u[0], u[0] * y[2], u[1]], rtol=1e-6, atol=1e-7)
-        fd = (ch.omega1(q + h * qd) - ch.omega1(q - h * qd)) / (2 * h)
-        np.testing.assert_allclose(ch.omega1_dot(q, qd), fd, atol=1e-7)
+        for w in (qd, rng.normal(size=3)):  # Ω̇₁ is exact off the constraint too
+            fd = (ch.omega1(q + h * w) - ch.omega1(q - h * w)) / (2 * h)
+            np.testing.assert_allclose(ch.omega1_dot(q, w), fd, atol=1e-7)
 
 
 def test_forward_chart_error():

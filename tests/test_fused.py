@@ -97,8 +97,9 @@ def test_fused_tick_urdf_diff_drive(trajectory, wheel_model, rng):
     for _ in range(5):
         q = rng.uniform(-0.6, 0.6, n)
         q[2] -= ctrl.chained._psib  # inside the forward chart |ψ| < π/2
-        qd = ctrl.constraints.R(q) @ rng.normal(size=2)
-        _compare(ctrl, q, qd, float(rng.normal()), _desired(rng, 3))
+        feasible = ctrl.constraints.R(q) @ rng.normal(size=2)
+        for qd in (feasible, rng.normal(size=n)):  # infeasible q̇ too: Ω̇₁ exact off R v
+            _compare(ctrl, q, qd, float(rng.normal()), _desired(rng, 3))
 
 
 def test_fused_tick_raises_the_chart_error(rng):
@@ -156,7 +157,7 @@ def test_fused_source_is_cached_on_disk(tmp_path, monkeypatch):
     assert any(nm.startswith("fused_N3_n3_") for nm in names)
     assert any(nm.startswith("fused_plant_N3_m1_") for nm in names)
     (path,) = [p for p in tmp_path.iterdir() if p.name.startswith("fused_N3_n3_")]
-    assert path.read_text() == first.source
+    assert path.read_text().split("\n", 1)[1] == first.source  # after the checksum line
     assert fused.build(cons, ch).source == first.source
     assert plant is not None and "def advance(" in plant.source
 
@@ -184,3 +185,51 @@ def test_fused_tick_non_finite_state_is_the_reference_error(rng):
     for tick in (ctrl.tick, ctrl._tick_reference):
         with pytest.raises(errors.NonFiniteError):
             tick(0.0, q, np.zeros(3), 0.0, des)
+
+
+def test_a_subclass_with_an_inherited_symbolic_hook_keeps_the_numeric_path(rng):
+    """Overriding R (or the law's pieces) without a matching symbolic() disables the fast path."""
+    from nhmf.constraints import TrolleyConstraints
+    from nhmf.controller import RobustMotionForceController
+
+    class Rotated(TrolleyConstraints):
+        def R(self, q):  # not what the inherited symbolic() describes
+            return super().R(q) * 2.0
+
+    parts = paper.build()
+    args = (parts["model"], Rotated(), parts["chained"], Gains())
+    ctrl = RobustMotionForceController(*args, basis=paper.paper_basis(parts["model"]))
+    assert ctrl._fused is None and fused.build_plant(Rotated()) is None
+
+    class ZeroZ(RobustMotionForceController):
+        def backstepping(self, y, u, eta, des):
+            b = super().backstepping(y, u, eta, des)
+            return {**b, "z": 0.0 * b["z"]}
+
+    z = ZeroZ(parts["model"], parts["constraints"], parts["chained"], Gains())
+    assert z._fused is None
+    q = np.array([3.0, 0.1, 0.5])
+    cmd = z.tick(0.3, q, np.zeros(3), 0.1, parts["trajectory"].at(0.3))
+    np.testing.assert_array_equal(cmd.z, 0.0)
+
+
+def test_the_configuration_is_fixed_and_list_states_work(rng):
+    parts = paper.build()
+    ctrl, traj = parts["controller"], parts["trajectory"]
+    with pytest.raises(AttributeError, match="fixed at construction"):
+        ctrl.gains = Gains(rho=50.0)
+    with pytest.raises(ValueError, match="read-only"):
+        ctrl.K_e[0, 0] = 9.0
+    basis = paper.paper_basis(parts["model"])
+    RobustMotionForceController(
+        parts["model"], parts["constraints"], parts["chained"], Gains(), basis=basis
+    )
+    basis[0, 0] = 1.0  # the caller's array stays writeable
+    des = traj.at(0.3)
+    a = ctrl.tick(0.3, [3.0, 0.1, 0.5], (0.1, 0.2, 0.0), 0.1, des)
+    b = ctrl.tick(0.3, np.array([3.0, 0.1, 0.5]), np.array([0.1, 0.2, 0.0]), 0.1, des)
+    np.testing.assert_array_equal(a.F_motion, b.F_motion)
+    with pytest.raises(errors.ShapeError, match="q"):
+        ctrl.tick(0.3, [3.0, 0.1], np.zeros(3), 0.1, des)
+    with pytest.raises(errors.ShapeError, match="qdot"):
+        ctrl.tick(0.3, np.zeros(3), np.zeros(4), 0.1, des)

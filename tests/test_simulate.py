@@ -141,7 +141,11 @@ def test_torque_limits_must_be_positive(parts):
 def _run_both(monkeypatch, run):
     import nhmf.simulate as sim
 
+    built = []
+    real = sim._fused_plant
+    monkeypatch.setattr(sim, "_fused_plant", lambda cons: built.append(real(cons)) or built[-1])
     fast = run()
+    assert built and all(b is not None for b in built)  # the fast run used the generated step
     monkeypatch.setattr(sim, "_fused_plant", lambda cons: None)
     ref = run()
     for name in ("q", "qdot", "y", "u", "z", "eta", "tau", "lambda_", "V", "V1", "beta_hat"):

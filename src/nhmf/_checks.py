@@ -65,10 +65,10 @@ def solve2(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     (a, bb), (c, d) = A.tolist()
     det = a * d - bb * c
-    if b.ndim == 1:
+    if b.ndim == 1 and det != 0.0:
         x0, x1 = b.tolist()
         return np.array([(d * x0 - bb * x1) / det, (a * x1 - c * x0) / det])
-    inv = np.array([[d, -bb], [-c, a]]) / det
+    inv = np.array([[d, -bb], [-c, a]]) / np.float64(det)  # singular: inf/nan, as NumPy
     return inv @ b
 
 

@@ -192,24 +192,45 @@ def _cache_key(n: int) -> str:
     return f"backstepping_n{n}_{digest}.py"
 
 
+#: first line of every cached file: the SHA-256 of the rest (a torn or edited file is
+#: regenerated, never executed)
+_CHECK = "# nhmf-sha256 "
+
+
+def _checked(text: str) -> str | None:
+    """The source of a cached file whose checksum line matches, else None."""
+    first, _, body = text.partition("\n")
+    ok = first == _CHECK + hashlib.sha256(body.encode()).hexdigest()
+    return body if ok else None
+
+
 def cached_source(name: str, make: Callable[[], str]) -> str:
     """Generated source ``name`` from :func:`cache_dir`, or ``make()`` written there first.
 
-    A read-only cache directory is not an error: the source is then kept in memory only.
+    Each file carries a checksum: a partial, corrupt or hand-edited file is regenerated
+    and replaced.  Writes go to a unique temporary file that is then renamed (safe for
+    parallel processes and threads).  A read-only cache directory is not an error: the
+    source is then kept in memory only.
     """
+    import tempfile
+
     path = cache_dir() / name
     try:
-        return path.read_text()
-    except OSError:
-        src = make()
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(src)
-            tmp.replace(path)
-        except OSError:
-            pass
+        src = _checked(path.read_text())
+    except (OSError, UnicodeDecodeError):
+        src = None
+    if src is not None:
         return src
+    src = make()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{name}.", suffix=".tmp")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(_CHECK + hashlib.sha256(src.encode()).hexdigest() + "\n" + src)
+        os.replace(tmp, path)
+    except OSError:
+        pass
+    return src
 
 
 def law_source(n: int) -> str:

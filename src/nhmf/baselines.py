@@ -109,6 +109,7 @@ class KinematicPDController(RobustMotionForceController):
         The kinematic loop runs through the same generated function as the robust law's
         tick when there is one (so wall times compare fairly), else the numeric path.
         """
+        q, qdot = self._state(q, qdot, des)
         fused = self._fused_eval(t, q, qdot, eta, des)
         if fused is not None:
             o, out = fused

@@ -142,6 +142,13 @@ def _gain_matrix(value: Any, name: str, *, definite: bool) -> float | np.ndarray
     return arr
 
 
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    """A read-only copy of ``arr`` (the caller's array stays writeable)."""
+    out = np.array(arr, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
 def _as_matrix(value: float | np.ndarray, size: int, name: str) -> np.ndarray:
     if np.ndim(value) == 0:
         return float(value) * np.eye(size)
@@ -257,29 +264,64 @@ class RobustMotionForceController:
         nb = model.beta.size
         if basis is not None:
             cols = np.shape(basis)[1] if np.ndim(basis) == 2 else 1
-            basis = _checks.matrix(basis, (nb, cols), "basis")
+            basis = _frozen(_checks.matrix(basis, (nb, cols), "basis"))
         self.basis = basis
         width = nb if basis is None else basis.shape[1]
-        self.beta0 = None if beta0 is None else _checks.vector(beta0, width, "beta0")
+        self.beta0 = None if beta0 is None else _frozen(_checks.vector(beta0, width, "beta0"))
         self.n_params = width
         self.adaptation = adaptation
         if adaptation is not None:
-            self.Gamma = _as_matrix(adaptation.gamma, width, "gamma")
+            self.Gamma = _frozen(_as_matrix(adaptation.gamma, width, "gamma"))
             for name in ("beta_hat0", "lower", "upper"):
                 value = getattr(adaptation, name)
                 if value is not None and value.shape != (width,):
                     raise ShapeError(f"adaptation.{name}", (width,), value.shape)
         self.law = law(chained.n)
-        self.k = gains.k_vector(chained.n)
-        self.K_e = gains.K_e_matrix(constraints.n)
-        self.K_lambda = gains.K_lambda_matrix(constraints.m)
+        self.k = _frozen(gains.k_vector(chained.n))
+        self.K_e = _frozen(gains.K_e_matrix(constraints.n))
+        self.K_lambda = _frozen(gains.K_lambda_matrix(constraints.m))
         self._setup_fast_path()
+        self._configured = True
+
+    #: fixed at construction: the fast path precomputes its operands from them
+    _FIXED = frozenset(
+        (
+            "model",
+            "constraints",
+            "chained",
+            "gains",
+            "basis",
+            "beta0",
+            "adaptation",
+            "n_params",
+            "Gamma",
+            "law",
+            "k",
+            "K_e",
+            "K_lambda",
+        )
+    )
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in self._FIXED and getattr(self, "_configured", False):
+            raise AttributeError(
+                f"{type(self).__name__}.{name} is fixed at construction (the tick precomputes "
+                "from it); build a new controller with the new setting"
+            )
+        super().__setattr__(name, value)
 
     def _setup_fast_path(self) -> None:
         """The fused tick of :mod:`nhmf.fused` and its constant operands (None: no fast path)."""
         from . import fused
 
-        self._fused = fused.build(self.constraints, self.chained)
+        own = RobustMotionForceController
+        overridden = [
+            name
+            for name in ("chained_state", "backstepping", "regressor", "kinematic_loop")
+            if getattr(type(self), name) is not getattr(own, name)
+        ]
+        # a subclass that changes the law's pieces keeps the numeric path (which calls them)
+        self._fused = None if overridden else fused.build(self.constraints, self.chained)
         if self._fused is None:
             return
         from .model import PHI_W1, PHI_W2
@@ -383,6 +425,7 @@ class RobustMotionForceController:
         the chained form describe themselves symbolically (else :meth:`_tick_reference`;
         both give the same command to round-off).
         """
+        q, qdot = self._state(q, qdot, des)
         if self._fused is None:
             return self._tick_reference(t, q, qdot, eta, des, beta_hat)
         if self._adaptive:
@@ -424,6 +467,18 @@ class RobustMotionForceController:
             F -= self._ke_matrix @ r2ut
         return self._fused_command(o, out, F, extra={"phi": phi}, beta_hat_dot=beta_hat_dot)
 
+    def _state(self, q: Any, qdot: Any, des: Desired) -> tuple[np.ndarray, np.ndarray]:
+        """(q, q̇) as float arrays, or :class:`ShapeError` for q, q̇ or y_d of the wrong size."""
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        N = self.constraints.n
+        if q.shape != (N,) or qdot.shape != (N,):
+            bad, arr = ("q", q) if q.shape != (N,) else ("qdot", qdot)
+            raise ShapeError(bad, (N,), arr.shape)
+        if np.shape(des.y) != (self.chained.n,):
+            raise ShapeError("des.y", (self.chained.n,), np.shape(des.y))
+        return q, qdot
+
     def _fused_eval(
         self, t: float, q: np.ndarray, qdot: np.ndarray, eta: float, des: Desired
     ) -> tuple[np.ndarray, tuple[float, ...]] | None:
@@ -435,6 +490,8 @@ class RobustMotionForceController:
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         n = self._n_chain
+        if np.shape(des.y) != (n,) or np.size(des.ud2) < 2:
+            return None  # the reference path reports it
         ud1 = np.asarray(des.ud1, dtype=float)
         if len(ud1) < n:
             raise TrajectoryError(

@@ -419,8 +419,15 @@ class UnicycleChainedForm(ChainedForm):
 
     def omega1_dot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         om = qdot[2]
-        if self.kind == "heading":
-            return np.array([[om * self.psi(q)[2], 0.0], [0.0, 0.0]])
+        if self.kind == "heading":  # d/dt y₂ exactly (also off the constraint, q̇ ≠ R v)
+            th = q[2]
+            ps = th + self._psib
+            sth, cth = np.sin(th), np.cos(th)
+            rq0, rq1 = self._rq
+            xd = qdot[0] + (-sth * rq0 - cth * rq1) * om
+            yd = qdot[1] + (cth * rq0 - sth * rq1) * om
+            y2dot = xd * np.sin(ps) - yd * np.cos(ps) + self.psi(q)[2] * om
+            return np.array([[y2dot, 0.0], [0.0, 0.0]])
         ps = q[2] + self._psib
         c, s = np.cos(ps), np.sin(ps)
         return np.array([[s * om / c**2, 0.0], [0.0, -2 * c * s * om]])

@@ -96,6 +96,21 @@ class FusedTick:
 MAX_KINEMATICS_OPS = 5000
 
 
+def describes_itself(obj: Any, methods: tuple[str, ...]) -> bool:
+    """True when ``obj``'s ``symbolic()`` comes from a class at least as derived as every
+    class defining ``methods``: a subclass that overrides R, Ψ, … but inherits its
+    parent's ``symbolic()`` would otherwise get the parent's kinematics."""
+    mro = type(obj).__mro__
+
+    def owner(name: str) -> type | None:
+        return next((k for k in mro if name in vars(k)), None)
+
+    hook = owner("symbolic")
+    if hook is None:
+        return False
+    return all((k := owner(m)) is None or issubclass(hook, k) for m in methods)
+
+
 def expressions(constraints: Any, chained: Any) -> dict[str, Any] | None:
     """The symbolic kinematics of (constraints, chained), or None.
 
@@ -106,6 +121,11 @@ def expressions(constraints: Any, chained: Any) -> dict[str, Any] | None:
 
     N, n = int(constraints.n), int(chained.n)
     q = sp.symbols(f"Q_0:{N}", real=True)
+    if not (
+        describes_itself(constraints, ("R", "J", "Rdot", "velocities"))
+        and describes_itself(chained, ("psi", "omega1", "omega1_dot", "check_chart"))
+    ):
+        return None
     cs = getattr(constraints, "symbolic", None)
     ch = getattr(chained, "symbolic", None)
     kc = cs(q) if cs is not None else None
@@ -125,7 +145,10 @@ def expressions(constraints: Any, chained: Any) -> dict[str, Any] | None:
 def _key(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     import sympy as sp
 
-    parts = [Path(__file__).read_bytes(), law_src.encode(), sp.__version__.encode()]
+    from .model import PHI_W1, PHI_W2
+
+    consts = repr((PHI_VSCALE, PHI_ASCALE, PHI_W1, PHI_W2)).encode()  # baked into the code
+    parts = [Path(__file__).read_bytes(), law_src.encode(), sp.__version__.encode(), consts]
     for name in ("R", "psi", "Omega1", "M", "chart"):
         if name in ex:
             parts.append(f"{name}:{sp.srepr(ex[name])}".encode())
@@ -143,7 +166,7 @@ def _simplify_small(e: Any) -> Any:
 def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     """Python source of ``tick(...)`` (see :class:`FusedTick`) from :func:`expressions`.
 
-    Three straight-line blocks, each common-subexpression eliminated by sympy, with
+    Four straight-line blocks, each common-subexpression eliminated by sympy, with
     structural zeros and ones of R, Ω₁ folded away: (A) the kinematics Ψ, R, Ṙ, Ω₁, Ω̇₁
     and the chart; (B) v, u; (C) the inlined embedded control law; (D) R₂, Ṙ₂ and the
     regressor arguments.
@@ -318,7 +341,7 @@ class FusedPlant:
 
 
 def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any) -> str:
-    r"""Source of ``kin`` and ``dyn`` of :class:`FusedPlant` (straight-line, CSE'd).
+    r"""Source of ``kin``, ``dyn`` and ``advance`` of :class:`FusedPlant` (straight-line, CSE'd).
 
     ``dyn`` evaluates, with the constant zeros of R and J folded away,
 
@@ -454,6 +477,8 @@ def build_plant(constraints: Any) -> FusedPlant | None:
     N, m = int(constraints.n), int(constraints.m)
     hook = getattr(constraints, "symbolic", None)
     if N > PLANT_MAX_N or m > PLANT_MAX_M or constraints.p != 2 or hook is None:
+        return None
+    if not describes_itself(constraints, ("R", "J", "Rdot", "velocities")):
         return None
     q = sp.symbols(f"Q_0:{N}", real=True)
     ex = hook(q)
