@@ -280,6 +280,7 @@ class RobustMotionForceController:
         self.k = _frozen(gains.k_vector(chained.n))
         self.K_e = _frozen(gains.K_e_matrix(constraints.n))
         self.K_lambda = _frozen(gains.K_lambda_matrix(constraints.m))
+        self._shapes = ((constraints.n,), (chained.n,))
         self._setup_fast_path()
         self._configured = True
 
@@ -469,14 +470,16 @@ class RobustMotionForceController:
 
     def _state(self, q: Any, qdot: Any, des: Desired) -> tuple[np.ndarray, np.ndarray]:
         """(q, q̇) as float arrays, or :class:`ShapeError` for q, q̇ or y_d of the wrong size."""
-        q = np.asarray(q, dtype=float)
-        qdot = np.asarray(qdot, dtype=float)
-        N = self.constraints.n
-        if q.shape != (N,) or qdot.shape != (N,):
-            bad, arr = ("q", q) if q.shape != (N,) else ("qdot", qdot)
-            raise ShapeError(bad, (N,), arr.shape)
-        if np.shape(des.y) != (self.chained.n,):
-            raise ShapeError("des.y", (self.chained.n,), np.shape(des.y))
+        if type(q) is not np.ndarray or q.dtype != np.float64:
+            q = np.asarray(q, dtype=float)
+        if type(qdot) is not np.ndarray or qdot.dtype != np.float64:
+            qdot = np.asarray(qdot, dtype=float)
+        shape = self._shapes
+        if q.shape != shape[0] or qdot.shape != shape[0]:
+            bad, arr = ("q", q) if q.shape != shape[0] else ("qdot", qdot)
+            raise ShapeError(bad, shape[0], arr.shape)
+        if np.shape(des.y) != shape[1]:
+            raise ShapeError("des.y", shape[1], np.shape(des.y))
         return q, qdot
 
     def _fused_eval(
@@ -490,7 +493,7 @@ class RobustMotionForceController:
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         n = self._n_chain
-        if np.shape(des.y) != (n,) or np.size(des.ud2) < 2:
+        if len(des.ud2) < 2:
             return None  # the reference path reports it
         ud1 = np.asarray(des.ud1, dtype=float)
         if len(ud1) < n:
