@@ -7,7 +7,7 @@ import pytest
 
 from nhmf import errors, paper, sweep
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
-from nhmf.controller import Gains, RobustMotionForceController
+from nhmf.controller import Gains
 from nhmf.simulate import SimOptions, simulate
 
 
@@ -25,14 +25,18 @@ def _random_tick_args(parts, rng):
 
 
 def test_computed_torque_is_eq15_with_the_nominal_parameters_and_no_robust_term(parts, rng):
+    """F = Φ₁(y, ẏ, z, ż) β₀ − K_e R₂ũ − R₂(R₂ᵀR₂)⁻¹Λ, assembled from the pieces."""
     model, P = parts["model"], paper.paper_basis(parts["model"])
-    args = (model, parts["constraints"], parts["chained"])
-    ct = ComputedTorqueController(*args, Gains(), basis=P)
-    ref = RobustMotionForceController(*args, Gains(rho=0.0), basis=P, beta0=P.T @ model.beta)
+    ct = ComputedTorqueController(model, parts["constraints"], parts["chained"], Gains(), basis=P)
     assert ct.gains.rho == 0.0
+    beta0 = P.T @ model.beta  # the model's own (nominal) m and I_o
     for _ in range(10):
-        a = _random_tick_args(parts, rng)
-        np.testing.assert_allclose(ct.tick(*a).F_motion, ref.tick(*a).F_motion, rtol=1e-12)
+        t, q, qd, eta, des = _random_tick_args(parts, rng)
+        cs, b = ct.kinematic_loop(t, q, qd, eta, des)
+        R2, ut = cs["R2"], cs["u"] - b["z"]
+        Phi1 = ct.regressor(q, qd, b["z"], b["z_dot"], R2, cs["R2_dot"])
+        want = Phi1 @ beta0 - 5.0 * R2 @ ut - R2 @ np.linalg.solve(R2.T @ R2, b["Lambda"])
+        np.testing.assert_allclose(ct.tick(t, q, qd, eta, des).F_motion, want, rtol=1e-10)
 
 
 def test_kinematic_pd_servoes_the_embedded_control(parts, rng):

@@ -128,7 +128,9 @@ def test_a_rho_that_does_not_bound_the_ranges_warns_with_the_bound():
         ({"controllers": ()}, "must not be empty"),
         ({"controllers": ("robust", "robust")}, "repeat"),
         ({"gamma": -1.0}, "gamma must be > 0"),
-        ({"scale": (1.3, 0.7)}, "lower 1.3 > upper 0.7"),
+        ({"system": "diffdrive", "scale": (1.3, 0.7)}, "lower 1.3 > upper 0.7"),
+        ({"system": "diffdrive", "scale": (1.0,)}, "scale must be a"),
+        ({"scale": (0.5, 1.5)}, "scale applies to URDF bases"),
         ({"trajectory": "lane-change"}, "circle, exciting"),
         ({"integrator": "euler"}, "integrator must be one of"),
     ],
@@ -142,8 +144,9 @@ def test_bad_run_options():
     spec = sweep.SweepSpec(samples=1, t_end=0.1)
     with pytest.raises(errors.SettingError, match="not both"):
         sweep.run_sweep(spec, workers=2, scheduler="tcp://127.0.0.1:9")
-    with pytest.raises(errors.SettingError, match="workers must be an integer >= 1"):
-        sweep.run_sweep(spec, workers=0)
+    for bad in (0, 2.0, float("nan"), True):
+        with pytest.raises(errors.SettingError, match="workers must be an integer >= 1"):
+            sweep.run_sweep(spec, workers=bad)
     with pytest.raises(errors.SettingError, match="cannot sweep 'no-such-robot'"):
         sweep.build_problem(sweep.SweepSpec(system="no-such-robot"))
 
@@ -176,3 +179,43 @@ def test_an_interrupted_sweep_keeps_the_finished_runs(tmp_path, monkeypatch, cap
     assert "the finished runs are in" in capsys.readouterr().err
     assert len((out / "sweep.partial.csv").read_text().splitlines()) == 1 + 3
     assert not (out / "sweep.csv").exists()
+
+
+def test_a_run_that_fails_numerically_is_a_failed_row_not_an_aborted_sweep():
+    """dt = 50 ms makes the Sec. IV loop blow up (non-finite inputs, overflow)."""
+    spec = sweep.SweepSpec(samples=1, controllers=("robust", "kinematic-pd"), t_end=2.0, dt=0.05)
+    rows = sweep.run_sweep(spec, workers=1)
+    assert len(rows) == 2
+    failed = [r for r in rows if not r["converged"]]
+    assert failed and all(r["error"] for r in failed)
+    assert "error" in sweep.to_csv(rows).splitlines()[0]
+
+
+def test_controllers_as_one_string_and_the_cli_list_matches():
+    assert sweep.SweepSpec(controllers="robust,adaptive").controllers == ("robust", "adaptive")
+    assert cli.CONTROLLERS == sweep.ALL_CONTROLLERS
+
+
+def test_adaptive_start_and_box_respect_the_ranges():
+    """β̂(0) = β₀ is projected into the β box when the nominal lies outside the ranges."""
+    spec = sweep.SweepSpec(system="diffdrive", samples=1, scale=(1.1, 1.3), t_end=1.0)
+    prob = sweep.build_problem(spec)
+    ctrl = sweep.make_controller(prob, "adaptive")
+    lo, hi = prob.ranges.box()
+    start = ctrl.initial_beta_hat()
+    assert np.all(start >= lo - 1e-12) and np.all(start <= hi + 1e-12)
+    assert not np.allclose(start, prob.model.beta)  # the nominal (scale 1) is outside
+
+
+def test_the_estimate_error_is_relative_in_base_parameters():
+    from types import SimpleNamespace
+
+    prob = sweep.build_problem(sweep.SweepSpec())
+    beta = prob.model.beta.copy()
+    beta[[0, 9]] = [0.6, 0.2]
+    exact = SimpleNamespace(beta_hat=np.array([[0.6, 0.2]]))  # β̂ = the plant's [m, I_o]
+    assert sweep._estimate_error(prob, exact, beta) == pytest.approx(0.0, abs=1e-12)
+    off = SimpleNamespace(beta_hat=np.array([[0.6 * 1.1, 0.2]]))
+    assert sweep._estimate_error(prob, off, beta) == pytest.approx(
+        0.06 / np.hypot(0.6, 0.2), rel=1e-9
+    )

@@ -193,3 +193,36 @@ def test_bad_parameter_ranges():
 def test_an_inertia_range_below_the_products_of_inertia_is_refused():
     with pytest.raises(errors.SettingError, match="not positive semi-definite"):
         _diffdrive_ranges(1.0, 2.0, 0.0, 0.1, 0.0, 0.5)
+
+
+def test_box_in_basis_is_the_tight_interval_image(rng):
+    from nhmf.uncertainty import box_in_basis
+
+    P, _ = np.linalg.qr(rng.normal(size=(6, 3)))  # mixing, signed columns
+    lo = rng.uniform(-1, 0, 6)
+    hi = lo + rng.uniform(0, 2, 6)
+    lo_b, hi_b = box_in_basis(lo, hi, P)
+    corners = np.array(list(itertools.product(*zip(lo, hi, strict=True))))
+    images = corners @ P
+    np.testing.assert_allclose(images.min(axis=0), lo_b, atol=1e-12)  # attained: tight
+    np.testing.assert_allclose(images.max(axis=0), hi_b, atol=1e-12)
+    inner = rng.uniform(lo, hi, size=(500, 6)) @ P
+    assert np.all(inner >= lo_b - 1e-12) and np.all(inner <= hi_b + 1e-12)
+
+
+def test_rho_bound_checks_the_basis_and_bounds_many_entries(rng):
+    lo, hi = np.zeros(4), np.ones(4)
+    with pytest.raises(errors.SettingError, match="finite"):
+        rho_bound(lo, hi, basis=np.full((4, 2), np.nan))
+    with pytest.raises(errors.SettingError, match="orthonormal"):
+        rho_bound(lo, hi, basis=2.0 * np.eye(4)[:, :2])
+    with pytest.raises(errors.SettingError, match=r"4×l matrix"):
+        rho_bound(lo, hi, basis=np.ones(4))
+    n = 20  # more entries than the vertex enumeration takes
+    P, _ = np.linalg.qr(rng.normal(size=(n, 3)))
+    lo, hi = rng.uniform(-1, 0, n), rng.uniform(0, 1, n)
+    rho = rho_bound(lo, hi, basis=P)
+    assert rho <= np.linalg.norm(np.maximum(np.abs(lo), np.abs(hi))) + 1e-12
+    for _ in range(2000):
+        corner = np.where(rng.random(n) < 0.5, lo, hi)
+        assert np.linalg.norm(P.T @ corner) <= rho + 1e-12

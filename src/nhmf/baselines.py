@@ -19,9 +19,11 @@ kinematic loop of the paper: the embedded control z of eq. (17) with its η of e
 - :class:`KinematicPDController` — model-free, Fierro–Lewis style: the kinematic tracking
   law gives the velocity command z, an inner PD velocity loop servoes u to it,
 
-  .. math:: F = R_2\,\big(K_p (z - u) + K_d \dot z\big),
+  .. math:: F = K_p R_2 (z - u) + K_d R_2 \dot z,
 
-  K_p, K_d n×n (or scalars, ×I) acting on R₂(·), [N s/m]-like and [kg]-like.  The D term
+  K_p, K_d n×n (or scalars, ×I) acting on the world-frame vectors R₂(·), [N s/m]-like
+  and [kg]-like (a sweep scales them by the nominal D(0) for URDF bases: a gain choice,
+  not model compensation).  The D term
   acts on the command (derivative on the set-point: the plant's acceleration is not
   measured).  It has no Λ cross term and no model, so it tracks with a residual error
   that shrinks as K_p grows.
@@ -104,7 +106,7 @@ class KinematicPDController(RobustMotionForceController):
         des: Desired,
         beta_hat: np.ndarray | None = None,
     ) -> Command:
-        """F = R₂(K_p(z − u) + K_d ż) at time ``t`` [s] and state (q, q̇, η).
+        """F = K_p R₂(z − u) + K_d R₂ż at time ``t`` [s] and state (q, q̇, η).
 
         The kinematic loop runs through the same generated function as the robust law's
         tick when there is one (so wall times compare fairly), else the numeric path.

@@ -193,7 +193,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         integrator=args.integrator,
         rho=args.rho,
         gamma=args.gamma,
-        scale=tuple(args.scale),
+        scale=None if args.scale is None else tuple(args.scale),
     )
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else "local processes"
     print(
@@ -201,23 +201,32 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         f"controllers on {where}",
         file=sys.stderr,
     )
+    import warnings
+
     from .errors import SweepInterrupted
 
+    out = Path(args.out)
+    partial = out / "sweep.partial.csv"
+
+    def show(message: Any, *_: Any, **__: Any) -> None:  # at once, not after the runs
+        print(f"warning: {message}", file=sys.stderr, flush=True)
+
     try:
-        rows = _run_reporting_warnings(
-            sweep.run_sweep,
-            spec,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            progress=sweep.progress_bar(),
-        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            warnings.showwarning = show
+            rows = sweep.run_sweep(
+                spec,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                progress=sweep.progress_bar(),
+                partial=partial,
+            )
     except SweepInterrupted as exc:  # keep what finished
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "sweep.partial.csv").write_text(sweep.to_csv(exc.rows))
-        print(f"nhmf: {exc}; the finished runs are in {out / 'sweep.partial.csv'}", file=sys.stderr)
+        print(f"nhmf: {exc}; the finished runs are in {partial}", file=sys.stderr)
         return 130
-    written = sweep.write_outputs(spec, rows, Path(args.out), figures=not args.no_figures)
+    written = sweep.write_outputs(spec, rows, out, figures=not args.no_figures)
+    partial.unlink(missing_ok=True)
     print(sweep.format_table(sweep.summarize(rows)), end="")
     print("wrote: " + ", ".join(str(p) for p in written))
     return 0
@@ -442,7 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         nargs=2,
         metavar=("LO", "HI"),
-        default=(0.7, 1.3),
+        default=None,
         help="URDF bases: per-body parameter scale range (default: 0.7 1.3)",
     )
     sw.add_argument("--out", default="sweep", help="output folder (default: %(default)s)")

@@ -393,12 +393,15 @@ class RobustMotionForceController:
         return Phi if self.basis is None else Phi @ self.basis
 
     def initial_beta_hat(self) -> np.ndarray:
-        """β̂(0) of the adaptive law (empty when the controller does not adapt)."""
+        """β̂(0) of the adaptive law, projected onto the adaptation box (empty when the
+        controller does not adapt)."""
         if self.adaptation is None:
             return np.zeros(0)
         if self.adaptation.beta_hat0 is not None:
-            return self.adaptation.beta_hat0.copy()
-        return np.zeros(self.n_params) if self.beta0 is None else self.beta0.copy()
+            start = self.adaptation.beta_hat0.copy()
+        else:
+            start = np.zeros(self.n_params) if self.beta0 is None else self.beta0.copy()
+        return np.array(self.project(start))
 
     def project(self, beta_hat: np.ndarray) -> np.ndarray:
         """β̂ projected onto the adaptation box (identity without one)."""

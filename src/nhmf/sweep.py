@@ -27,12 +27,15 @@ import csv
 import enum
 import functools
 import io
+import itertools
 import json
 import math
+import operator
 import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
+from concurrent.futures import BrokenExecutor, CancelledError
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -53,6 +56,8 @@ from .simulate import Integrator, choice
 #: systems a sweep knows besides URDF differential drives
 SYSTEMS = ("paper",)
 PAPER_TRAJECTORIES = ("circle", "exciting")
+#: per-body scale range of URDF bases
+DEFAULT_SCALE = (0.7, 1.3)
 
 
 class ControllerKind(str, enum.Enum):
@@ -74,7 +79,9 @@ class SweepSpec:
     ``rho``: the robust law's ρ (None: the paper's 1 for ``paper``, the ranges' guaranteed
     bound otherwise; a smaller value than the bound warns :class:`RhoBoundWarning`);
     ``gamma``: Γ of the adaptive law (scalar, > 0); ``scale``: (lower, upper) per-body
-    scale range of URDF bases; tolerances as in :func:`nhmf.metrics.compute`.
+    scale range of URDF bases (None: 0.7, 1.3; not for ``paper``, whose ranges are the
+    paper's); ``controllers``: names or one comma-separated string; tolerances as in
+    :func:`nhmf.metrics.compute`.
     """
 
     system: str = "paper"
@@ -88,7 +95,7 @@ class SweepSpec:
     integrator: str = "semi-implicit"
     rho: float | None = None
     gamma: float = 1.0
-    scale: tuple[float, float] = (0.7, 1.3)
+    scale: tuple[float, float] | None = None
     settle_tol: float = SETTLE_TOL
     converged_tol: float = CONVERGED_TOL
 
@@ -99,7 +106,8 @@ class SweepSpec:
             raise SettingError(f"samples must be an integer >= 1, got {self.samples!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise SettingError(f"seed must be an integer >= 0, got {self.seed!r}")
-        kinds = tuple(self.controllers)
+        raw = self.controllers
+        kinds = tuple(raw.split(",")) if isinstance(raw, str) else tuple(raw)
         if not kinds:
             raise SettingError(
                 f"controllers must not be empty; valid: {', '.join(ALL_CONTROLLERS)}"
@@ -117,10 +125,17 @@ class SweepSpec:
         if self.rho is not None:
             object.__setattr__(self, "rho", _checks.positive(self.rho, "rho", allow_zero=True))
         object.__setattr__(self, "gamma", _checks.positive(self.gamma, "gamma"))
-        lo, hi = (_checks.positive(x, "scale") for x in self.scale)
-        if lo > hi:
-            raise SettingError(f"scale: lower {lo:g} > upper {hi:g}")
-        object.__setattr__(self, "scale", (lo, hi))
+        if self.scale is not None:
+            if self.system == "paper":
+                raise SettingError(
+                    "scale applies to URDF bases; the paper's sweep samples m and I_o in its ranges"
+                )
+            if isinstance(self.scale, (str, bytes)) or len(tuple(self.scale)) != 2:
+                raise SettingError(f"scale must be a (lower, upper) pair, got {self.scale!r}")
+            lo, hi = (_checks.positive(x, "scale") for x in self.scale)
+            if lo > hi:
+                raise SettingError(f"scale: lower {lo:g} > upper {hi:g}")
+            object.__setattr__(self, "scale", (lo, hi))
         object.__setattr__(self, "settle_tol", _checks.positive(self.settle_tol, "settle_tol"))
         object.__setattr__(
             self, "converged_tol", _checks.positive(self.converged_tol, "converged_tol")
@@ -192,7 +207,9 @@ def _paper_problem(spec: SweepSpec) -> Problem:
             BodyRange(
                 model.body_names[0],
                 mass=(0.05, 0.7),
-                inertia=((0.25, 0.25, 0.05), (0.25, 0.25, 0.7)),
+                # I_xx = I_yy = 0.35 (unseen in the plane) keeps every sample physical:
+                # I_xx + I_yy >= I_zz up to the box's I_zz = 0.7
+                inertia=((0.35, 0.35, 0.05), (0.35, 0.35, 0.7)),
             ),
         ),
     )
@@ -248,7 +265,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
             ) from exc
         raise
     model = parts["model"]
-    ranges = ParameterRanges.scaled(model, *spec.scale)
+    ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
     bound = ranges.rho(beta0=model.beta)
     rho = bound if spec.rho is None else spec.rho
     q0, qdot0 = run.urdf_start(parts)
@@ -282,6 +299,7 @@ def make_controller(prob: Problem, kind: str | ControllerKind) -> Any:
     """The controller ``kind`` for ``prob`` (all share the simulator's interface)."""
     from .baselines import ComputedTorqueController, KinematicPDController
     from .controller import Adaptation, RobustMotionForceController
+    from .uncertainty import box_in_basis
 
     kind = choice(ControllerKind, kind, "controller")
     args = (prob.model, prob.constraints, prob.chained)
@@ -290,8 +308,8 @@ def make_controller(prob: Problem, kind: str | ControllerKind) -> Any:
         return RobustMotionForceController(*args, prob.gains, basis=prob.basis, beta0=prob.beta0)
     if kind is ControllerKind.ADAPTIVE:
         lo, hi = prob.ranges.box()
-        if prob.basis is not None:
-            lo, hi = prob.basis.T @ lo, prob.basis.T @ hi
+        if prob.basis is not None:  # the smallest box holding Pᵀβ (P need not select)
+            lo, hi = box_in_basis(lo, hi, prob.basis)
         adapt = Adaptation(gamma=prob.gamma, beta_hat0=nominal, lower=lo, upper=hi)
         return RobustMotionForceController(
             *args, prob.gains, basis=prob.basis, beta0=nominal, adaptation=adapt
@@ -316,8 +334,19 @@ def samples(spec: SweepSpec) -> list[tuple[np.ndarray, dict[str, float]]]:
     return [prob.ranges.sample(rng) for _ in range(spec.samples)]
 
 
-def run_one(spec: SweepSpec, index: int, kind: str, beta: Sequence[float]) -> dict[str, Any]:
-    """Run sample ``index`` (plant parameters ``beta``) with controller ``kind``; one row."""
+def run_one(
+    spec: SweepSpec, index: int, kind: str, beta: Sequence[float], drawn: Any = None
+) -> dict[str, Any]:
+    """Run sample ``index`` (plant parameters ``beta``) with controller ``kind``; one row.
+
+    A run that fails numerically (diverges, overflows, leaves the chart, a singular
+    solve) is a row with ``converged`` False and the reason in ``error``, not an
+    exception; the warnings a run raised are listed by category in ``warnings``.
+    ``drawn`` (the sample's physical values) is copied into the row.
+    """
+    from numpy.linalg import LinAlgError
+
+    from .errors import ChartError, NonFiniteError
     from .simulate import SimOptions, simulate
 
     prob = _cached_problem(spec)
@@ -333,8 +362,8 @@ def run_one(spec: SweepSpec, index: int, kind: str, beta: Sequence[float]) -> di
     )
     t0 = time.perf_counter()
     error = ""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         try:
             res = simulate(
                 plant,
@@ -348,14 +377,18 @@ def run_one(spec: SweepSpec, index: int, kind: str, beta: Sequence[float]) -> di
             met = compute(res, settle_tol=spec.settle_tol, converged_tol=spec.converged_tol)
             est_error = _estimate_error(prob, res, plant.beta)
         except SimulationDivergedError as exc:
-            met = Metrics.failed(time.perf_counter() - t0)
-            est_error = float("nan")
-            error = f"diverged at t = {exc.t:.4g} s"
+            met, est_error = Metrics.failed(time.perf_counter() - t0), float("nan")
+            error = f"diverged at t = {exc.t:.4g} s: {exc}"
+        except (ArithmeticError, LinAlgError, NonFiniteError, ChartError) as exc:
+            met, est_error = Metrics.failed(time.perf_counter() - t0), float("nan")
+            error = f"{type(exc).__name__}: {exc}"
     return {
         "sample": index,
         "controller": kind,
+        **(drawn or {}),
         **met.as_dict(),
         "beta_hat_error": est_error,
+        "warnings": ";".join(sorted({type(w.message).__name__ for w in caught})),
         "error": error,
     }
 
@@ -379,64 +412,85 @@ def run_sweep(
     scheduler: str | None = None,
     progress: ProgressFn | None = None,
     connect_timeout: float = 5.0,
+    partial: str | Path | None = None,
 ) -> list[dict[str, Any]]:
     """Every (sample, controller) run of ``spec``; rows sorted by sample then controller.
 
     ``workers``: local processes (1: in this process; None: the CPU count); ``scheduler``:
     the address of a Dask distributed scheduler instead (``workers`` must then be None).
-    ``progress(done, total)`` is called after each finished run.  Raises
-    :class:`SchedulerError` before running anything if the scheduler cannot be reached
-    within ``connect_timeout`` [s], and :class:`SweepInterrupted` (carrying the finished
-    rows) if the sweep stops early.
+    At most a few runs per worker are queued at a time.  ``progress(done, total)`` is
+    called after each finished run; ``partial``, if given, is a CSV file each finished row
+    is appended to at once (so a killed sweep loses nothing; the caller removes it after
+    success).  Raises :class:`SchedulerError` before running or writing anything if the
+    scheduler cannot be reached within ``connect_timeout`` [s], and
+    :class:`SweepInterrupted` (carrying the finished rows) on Ctrl-C or a lost worker.
     """
     if scheduler is not None and workers is not None:
         raise SettingError("give either workers (local processes) or scheduler (Dask), not both")
-    if workers is not None and (
-        isinstance(workers, bool) or int(workers) != workers or workers < 1
-    ):
-        raise SettingError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers is not None:
+        try:
+            count = operator.index(workers)
+        except TypeError:
+            count = 0
+        if isinstance(workers, bool) or count < 1:
+            raise SettingError(f"workers must be an integer >= 1, got {workers!r}")
     from .uncertainty import check_rho
 
     prob = _cached_problem(spec)  # validate before anything starts
     check_rho(prob.rho, prob.rho_bound)
     sets = samples(spec)
-    params = [
-        (i, kind, beta.tolist()) for i, (beta, _) in enumerate(sets) for kind in spec.controllers
+    tasks = [
+        (i, kind, beta.tolist(), drawn)
+        for i, (beta, drawn) in enumerate(sets)
+        for kind in spec.controllers
     ]
     client = _connect(scheduler, connect_timeout) if scheduler is not None else None
     rows: list[dict[str, Any]] = []
+    log = None
+    fields = _header(parameter_columns([d for _, d in sets[:1]]))
+    if partial is not None:
+        path = Path(partial)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        log = path.open("w", newline="")
+        writer = csv.DictWriter(log, fieldnames=fields, lineterminator="\n")
+        writer.writeheader()
 
     def done(row: dict[str, Any]) -> None:
         rows.append(row)
+        if log is not None:
+            writer.writerow({k: _fmt(row.get(k, "")) for k in fields})
+            log.flush()
         if progress is not None:
-            progress(len(rows), len(params))
+            progress(len(rows), len(tasks))
 
+    stop: tuple[type[BaseException], ...] = (KeyboardInterrupt, BrokenExecutor)
     try:
         if client is not None:
-            _run_dask(client, spec, params, done)
-        elif (workers or _cpus()) == 1 or len(params) == 1:
-            for p in params:
-                done(run_one(spec, *p))
+            from distributed import KilledWorker
+
+            stop = (*stop, KilledWorker, CancelledError)
+            _run_dask(client, spec, tasks, done)
+        elif (workers or _cpus()) == 1 or len(tasks) == 1:
+            for task in tasks:
+                done(run_one(spec, *task))
         else:
-            _run_processes(spec, params, min(workers or _cpus(), len(params)), done)
-    except (KeyboardInterrupt, Exception) as exc:  # Ctrl-C, a lost worker, a bug: keep the rows
-        _finish_rows(spec, rows, sets)
-        raise SweepInterrupted(rows, len(params), f"{type(exc).__name__}: {exc}") from exc
+            _run_processes(spec, tasks, min(workers or _cpus(), len(tasks)), done)
+    except stop as exc:
+        raise SweepInterrupted(
+            _sorted(spec, rows), len(tasks), f"{type(exc).__name__}: {exc}"
+        ) from exc
     finally:
         if client is not None:
             client.close()
-    return _finish_rows(spec, rows, sets)
+        if log is not None:
+            log.close()
+    return _sorted(spec, rows)
 
 
-def _finish_rows(
-    spec: SweepSpec, rows: list[dict[str, Any]], sets: list[tuple[np.ndarray, dict[str, float]]]
-) -> list[dict[str, Any]]:
-    """Sort the rows (sample, then controller order) and add the drawn parameters."""
+def _sorted(spec: SweepSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows sorted by sample, then by the spec's controller order."""
     order = {k: j for j, k in enumerate(spec.controllers)}
-    rows.sort(key=lambda r: (r["sample"], order[r["controller"]]))
-    for r in rows:
-        r.update(sets[r["sample"]][1])
-    return rows
+    return sorted(rows, key=lambda r: (r["sample"], order[r["controller"]]))
 
 
 def _cpus() -> int:
@@ -447,24 +501,36 @@ def _cpus() -> int:
     )
 
 
+#: runs queued per worker at a time (bounded memory for huge sweeps)
+QUEUE_PER_WORKER = 4
+
+
 def _run_processes(
-    spec: SweepSpec, params: list[tuple[Any, ...]], workers: int, done: Callable[[dict], None]
+    spec: SweepSpec, tasks: list[tuple[Any, ...]], workers: int, done: Callable[[dict], None]
 ) -> None:
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     # fork where there is one: no re-import of the caller's __main__ (scripts without a
     # main guard work) and no second start-up of Pinocchio and the compiled laws
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method)) as pool:
-        futures = [pool.submit(run_one, spec, *p) for p in params]
-        try:
-            for fut in as_completed(futures):
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method))
+    todo = iter(tasks)
+    running: set[Any] = set()
+    finished = False
+    try:
+        for task in itertools.islice(todo, QUEUE_PER_WORKER * workers):
+            running.add(pool.submit(run_one, spec, *task))
+        while running:
+            ready, running = wait(running, return_when=FIRST_COMPLETED)
+            for fut in ready:
                 done(fut.result())
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+                nxt = next(todo, None)
+                if nxt is not None:
+                    running.add(pool.submit(run_one, spec, *nxt))
+        finished = True
+    finally:  # on Ctrl-C or an error: do not wait for the queued runs
+        pool.shutdown(wait=finished, cancel_futures=not finished)
 
 
 def _connect(address: str, timeout: float) -> Any:
@@ -479,40 +545,55 @@ def _connect(address: str, timeout: float) -> Any:
 
 
 def _run_dask(
-    client: Any, spec: SweepSpec, params: list[tuple[Any, ...]], done: Callable[[dict], None]
+    client: Any, spec: SweepSpec, tasks: list[tuple[Any, ...]], done: Callable[[dict], None]
 ) -> None:
     from distributed import as_completed
 
-    futures = [client.submit(run_one, spec, *p, pure=False) for p in params]
+    threads = max(1, sum(client.nthreads().values()))
+    todo = iter(tasks)
+    first = [
+        client.submit(run_one, spec, *t, pure=False)
+        for t in itertools.islice(todo, QUEUE_PER_WORKER * threads)
+    ]
+    queue = as_completed(first)
     try:
-        for fut in as_completed(futures):
+        for fut in queue:
             done(fut.result())
+            nxt = next(todo, None)
+            if nxt is not None:
+                queue.add(client.submit(run_one, spec, *nxt, pure=False))
     except BaseException:
-        client.cancel(futures)
+        client.cancel(list(queue.futures))
         raise
 
 
 # ---------------------------------------------------------------------- outputs
 def parameter_columns(rows: Sequence[dict[str, Any]]) -> list[str]:
     """The drawn-parameter columns of ``rows`` (in first-seen order)."""
-    fixed = {"sample", "controller", "error", "beta_hat_error", *COLUMNS}
+    fixed = {"sample", "controller", "error", "warnings", "beta_hat_error", *COLUMNS}
     cols: list[str] = []
     for r in rows:
         cols += [k for k in r if k not in fixed and k not in cols]
     return cols
 
 
-def to_csv(rows: Sequence[dict[str, Any]]) -> str:
-    """``sweep.csv``: sample, controller, parameters, metrics, converged, the adaptive
-    estimate's relative error in base parameters (NaN for the others), error message."""
-    header = [
+def _header(params: list[str]) -> list[str]:
+    return [
         "sample",
         "controller",
-        *parameter_columns(rows),
+        *params,
         *COLUMNS,
         "beta_hat_error",
+        "warnings",
         "error",
     ]
+
+
+def to_csv(rows: Sequence[dict[str, Any]]) -> str:
+    """``sweep.csv``: sample, controller, parameters, metrics, converged, the adaptive
+    estimate's relative error in base parameters (NaN for the others), the warnings'
+    categories, the error message of a failed run."""
+    header = _header(parameter_columns(rows))
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=header, lineterminator="\n")
     w.writeheader()
@@ -593,7 +674,7 @@ def write_outputs(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     info = {
-        "spec": {**spec.__dict__, "controllers": list(spec.controllers), "scale": list(spec.scale)},
+        "spec": {**spec.__dict__, "controllers": list(spec.controllers)},
         "ranges": prob.ranges.describe(),
         "rho": prob.rho,
         "rho_bound": prob.rho_bound,
@@ -617,9 +698,13 @@ def write_outputs(
 
 
 def _atomic(path: Path, text: str) -> Path:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
     return path
 
 

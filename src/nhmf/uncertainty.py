@@ -94,18 +94,49 @@ def rho_bound(
         bad = np.flatnonzero(lo > hi).tolist()
         raise SettingError(f"lower > upper at entries {bad}")
     b0 = np.zeros(lo.size) if beta0 is None else _checks.vector(beta0, lo.size, "beta0")
-    if basis is not None and np.shape(basis)[0] != lo.size:
-        raise SettingError(f"basis has {np.shape(basis)[0]} rows, the box {lo.size} entries")
     free = np.flatnonzero(hi > lo)
-    if basis is None or free.size > MAX_VERTEX_ENTRIES:
-        return float(np.linalg.norm(np.maximum(np.abs(lo - b0), np.abs(hi - b0))))
-    P = np.asarray(basis, dtype=float)
+    norm_bound = float(np.linalg.norm(np.maximum(np.abs(lo - b0), np.abs(hi - b0))))
+    if basis is None:
+        return norm_bound
+    P = _orthonormal_basis(basis, lo.size)
+    if free.size > MAX_VERTEX_ENTRIES:  # centre + half-widths: ‖Pᵀ(c − β₀)‖ + Σ rᵢ‖Pᵢ‖
+        c, r = (lo + hi) / 2, (hi - lo) / 2
+        cheap = float(np.linalg.norm(P.T @ (c - b0)) + r @ np.linalg.norm(P, axis=1))
+        return min(norm_bound, cheap)
     best = 0.0
     x = lo - b0
     for corner in itertools.product((0, 1), repeat=free.size):
         x[free] = np.where(np.array(corner, dtype=bool), hi[free], lo[free]) - b0[free]
         best = max(best, float(np.linalg.norm(P.T @ x)))
     return best
+
+
+def _orthonormal_basis(basis: Any, rows: int) -> np.ndarray:
+    """``basis`` as a finite rows×l matrix with orthonormal columns, or SettingError."""
+    P = np.asarray(basis, dtype=float)
+    if P.ndim != 2 or P.shape[0] != rows:
+        raise SettingError(f"basis must be a {rows}×l matrix, got shape {P.shape}")
+    if not np.all(np.isfinite(P)):
+        raise SettingError("basis must be finite")
+    if not np.allclose(P.T @ P, np.eye(P.shape[1]), atol=1e-8):
+        raise SettingError(
+            "basis must have orthonormal columns (PᵀP = I), e.g. base_parameter_basis"
+        )
+    return P
+
+
+def box_in_basis(lower: Any, upper: Any, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""The interval image of the box under Pᵀ: the smallest box holding Pᵀβ, β in the box.
+
+    .. math:: l_B = P_+^T l + P_-^T u,\qquad u_B = P_+^T u + P_-^T l
+
+    (P₊, P₋ the positive and negative parts of P).  For a selection matrix it is the
+    selected entries' box.
+    """
+    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    P = np.asarray(basis, dtype=float)
+    Pp, Pm = np.maximum(P, 0.0), np.minimum(P, 0.0)
+    return Pp.T @ lo + Pm.T @ hi, Pp.T @ hi + Pm.T @ lo
 
 
 def check_rho(rho: float, bound: float) -> None:
@@ -146,7 +177,10 @@ class BodyRange:
     in the body frame; ``inertia`` (lower, upper) 3-vectors [kg m²], the diagonal
     (I_xx, I_yy, I_zz) of the inertia about the centre of mass in body axes (products of
     inertia stay nominal); or ``scale`` (lower, upper), one factor multiplying all ten of
-    the body's nominal parameters (exclusive with the others).
+    the body's nominal parameters (exclusive with the others).  Only positive
+    semi-definiteness of the inertia is required (checked at the range's lower corner);
+    the triangle inequalities (I_xx + I_yy ≥ I_zz, …) are the caller's to respect — planar
+    motion does not see I_xx, I_yy.
     """
 
     body: str
@@ -364,6 +398,7 @@ __all__ = [
     "BodyRange",
     "ParameterRanges",
     "base_parameter_basis",
+    "box_in_basis",
     "check_rho",
     "rho_bound",
 ]
