@@ -593,7 +593,16 @@ def _rk_stage(
 
 
 def _wheel_torques(A: np.ndarray, b: np.ndarray, SB: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """τ with A τ = b exactly and ‖SB τ − target‖ least, via A's null space."""
+    """τ with A τ = b exactly and ‖SB τ − target‖ least, via A's null space.
+
+    A square A of full rank (two wheels, two motion rows) has no null space: τ = A⁻¹b,
+    solved directly when |det A| is clearly away from 0 (else the SVD decides the rank).
+    """
+    if A.shape == (2, 2):
+        (a, c), (d, e) = A.tolist()
+        fro = math.sqrt(a * a + c * c + d * d + e * e)
+        if abs(a * e - c * d) > 1e-12 * max(1.0, fro) * fro:  # ⇒ σ_min > 1e-12 max(1, σ_max)
+            return _checks.solve2(A, b)
     tau_p, *_ = np.linalg.lstsq(A, b, rcond=None)
     _, sv, vt = np.linalg.svd(A)
     rank = int(np.sum(sv > 1e-12 * max(1.0, sv.max(initial=0.0))))
