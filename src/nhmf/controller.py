@@ -433,9 +433,7 @@ class RobustMotionForceController:
         if self._fused is None:
             return self._tick_reference(t, q, qdot, eta, des, beta_hat)
         if self._adaptive:
-            got = () if beta_hat is None else np.shape(beta_hat)
-            if beta_hat is None or got != (self.n_params,):
-                raise ShapeError("beta_hat", (self.n_params,), got)
+            self._check_beta_hat(beta_hat)
         fused = self._fused_eval(t, q, qdot, eta, des)
         if fused is None:
             return self._tick_reference(t, q, qdot, eta, des, beta_hat)
@@ -470,6 +468,12 @@ class RobustMotionForceController:
         if self._ke_matrix is not None:
             F -= self._ke_matrix @ r2ut
         return self._fused_command(o, out, F, extra={"phi": phi}, beta_hat_dot=beta_hat_dot)
+
+    def _check_beta_hat(self, beta_hat: np.ndarray | None) -> None:
+        """:class:`ShapeError` unless the adaptive law's β̂ has length l."""
+        got = () if beta_hat is None else np.shape(beta_hat)
+        if beta_hat is None or got != (self.n_params,):
+            raise ShapeError("beta_hat", (self.n_params,), got)
 
     def _state(self, q: Any, qdot: Any, des: Desired) -> tuple[np.ndarray, np.ndarray]:
         """(q, q̇) as float arrays, or :class:`ShapeError` for q, q̇ or y_d of the wrong size."""
@@ -546,9 +550,7 @@ class RobustMotionForceController:
         phi = -g.rho * w / (nw + g.eps) if nw + g.eps > 0 else np.zeros_like(w)
         beta_hat_dot = None
         if self.adaptation is not None:
-            got = () if beta_hat is None else np.shape(beta_hat)
-            if beta_hat is None or got != (self.n_params,):
-                raise ShapeError("beta_hat", (self.n_params,), got)
+            self._check_beta_hat(beta_hat)
             theta = beta_hat
             beta_hat_dot = -self.Gamma @ w
         else:

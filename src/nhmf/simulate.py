@@ -329,22 +329,7 @@ def simulate(
         lam_f_dot = omega * (lam - lam_f) if sensor else no_aux_dot
         x = cmd.R2 @ (cmd.u - cmd.z)
         V = cmd.V1 + 0.5 * float(x @ (D @ x))
-        rec = (
-            q,
-            _desired_q(des.q, q),
-            qdot,
-            cmd.y,
-            des.y,
-            cmd.u,
-            (des.ud1[0], des.ud2[0]),
-            cmd.z,
-            eta,
-            out_tau,
-            lam,
-            V,
-            cmd.V1,
-            beta_hat,
-        )
+        rec = _record(q, qdot, eta, des, cmd, out_tau, lam, V, beta_hat)
         if adaptive:
             return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
         return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
@@ -383,22 +368,7 @@ def simulate(
                 return evaluate_numeric(t, q, v, eta, aux)
             o = np.array(out)
             vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
-            rec = (
-                q,
-                _desired_q(des.q, q),
-                qdot,
-                cmd.y,
-                des.y,
-                cmd.u,
-                (des.ud1[0], des.ud2[0]),
-                cmd.z,
-                eta,
-                F,
-                lam,
-                cmd.V1 + out[-1],
-                cmd.V1,
-                beta_hat,
-            )
+            rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + out[-1], beta_hat)
             if adaptive:
                 return qdot, vdot, cmd.eta_dot, np.concatenate([no_aux_dot, cmd.beta_hat_dot]), rec
             return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
@@ -563,6 +533,36 @@ def _lambda_axis_body(cons: Any, q: np.ndarray) -> list[float]:
     body = np.array([c * row[0] + s * row[1], -s * row[0] + c * row[1]])
     norm = float(np.linalg.norm(body))
     return (body / norm).tolist() if norm > 0 else [1.0, 0.0]
+
+
+def _record(
+    q: np.ndarray,
+    qdot: np.ndarray,
+    eta: float,
+    des: Any,
+    cmd: Any,
+    tau: np.ndarray,
+    lam: np.ndarray,
+    V: float,
+    beta_hat: np.ndarray,
+) -> tuple:
+    """One sample of :class:`Results`, in the order of its arrays (see the end of simulate)."""
+    return (
+        q,
+        _desired_q(des.q, q),
+        qdot,
+        cmd.y,
+        des.y,
+        cmd.u,
+        (des.ud1[0], des.ud2[0]),
+        cmd.z,
+        eta,
+        tau,
+        lam,
+        V,
+        cmd.V1,
+        beta_hat,
+    )
 
 
 def _desired_q(q_d: np.ndarray | None, q: np.ndarray) -> np.ndarray:

@@ -270,6 +270,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
     rho = bound if spec.rho is None else spec.rho
     q0, qdot0 = run.urdf_start(parts)
     D0 = model.D(np.zeros(model.n))
+    limits = run.wheel_limits(parts["geometry"])
     return Problem(
         model=model,
         constraints=parts["constraints"],
@@ -285,12 +286,12 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
         rho=rho,
         rho_bound=bound,
         actuation="wheels",
-        torque_limits=run.wheel_limits(parts["geometry"]),
+        torque_limits=limits,
         pd_gains=(20.0 * D0, D0),
         gamma=spec.gamma,
         meta={
             "robot": str(model.source),
-            "wheel_torque_limits": run.wheel_limits(parts["geometry"]),
+            "wheel_torque_limits": limits,
         },
     )
 

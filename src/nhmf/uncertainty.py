@@ -150,9 +150,35 @@ def _interval_mul(a: tuple[float, float], b: tuple[float, float]) -> tuple[float
     return min(p), max(p)
 
 
+def _interval_add(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    return a[0] + b[0], a[1] + b[1]
+
+
 def _interval_sq(a: tuple[float, float]) -> tuple[float, float]:
     lo, hi = sorted((a[0] ** 2, a[1] ** 2))
     return (0.0 if a[0] <= 0.0 <= a[1] else lo), hi
+
+
+def _body_intervals(
+    m: tuple[float, float], com: Any, inertia: Any, Ic: np.ndarray
+) -> list[tuple[float, float]]:
+    """Intervals of one body's ten parameters (Pinocchio's order m, mc, Ixx, Ixy, Iyy, Ixz,
+    Iyz, Izz about the body origin) from intervals of m, c (3) and diag I_C (3); the
+    products of inertia about the COM are Ic's."""
+    ci = [(float(com[0][i]), float(com[1][i])) for i in range(3)]
+    sq = [_interval_sq(x) for x in ci]
+    Id = [(float(inertia[0][i]), float(inertia[1][i])) for i in range(3)]
+
+    def moment(i: int) -> tuple[float, float]:  # I_ii + m (c_j² + c_k²), j, k ≠ i
+        j, k = (a for a in range(3) if a != i)
+        return _interval_add(Id[i], _interval_mul(m, _interval_add(sq[j], sq[k])))
+
+    def product(i: int, j: int) -> tuple[float, float]:  # I_ij − m c_i c_j
+        lo, hi = _interval_mul(m, _interval_mul(ci[i], ci[j]))
+        return Ic[i, j] - hi, Ic[i, j] - lo
+
+    mc = [_interval_mul(m, x) for x in ci]
+    return [m, *mc, moment(0), product(0, 1), moment(1), product(0, 2), product(1, 2), moment(2)]
 
 
 def _pair(value: Any, size: int, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -309,30 +335,7 @@ class ParameterRanges:
             com = b.com if b.com is not None else (c0, c0)
             Ic = self._nominal_com_inertia(k)
             inert = b.inertia if b.inertia is not None else (np.diag(Ic), np.diag(Ic))
-            ci = [(float(com[0][i]), float(com[1][i])) for i in range(3)]
-            mc = [_interval_mul(m, ci[i]) for i in range(3)]
-            sq = [_interval_sq(ci[i]) for i in range(3)]
-            Id = [(float(inert[0][i]), float(inert[1][i])) for i in range(3)]
-
-            def add(*xs: tuple[float, float]) -> tuple[float, float]:
-                return sum(x[0] for x in xs), sum(x[1] for x in xs)
-
-            def neg(x: tuple[float, float]) -> tuple[float, float]:
-                return -x[1], -x[0]
-
-            def fixed(v: float) -> tuple[float, float]:
-                return v, v
-
-            ivals = [
-                m,
-                *mc,
-                add(Id[0], _interval_mul(m, add(sq[1], sq[2]))),  # Ixx
-                add(fixed(Ic[0, 1]), neg(_interval_mul(m, _interval_mul(ci[0], ci[1])))),
-                add(Id[1], _interval_mul(m, add(sq[0], sq[2]))),  # Iyy
-                add(fixed(Ic[0, 2]), neg(_interval_mul(m, _interval_mul(ci[0], ci[2])))),
-                add(fixed(Ic[1, 2]), neg(_interval_mul(m, _interval_mul(ci[1], ci[2])))),
-                add(Id[2], _interval_mul(m, add(sq[0], sq[1]))),  # Izz
-            ]
+            ivals = _body_intervals(m, com, inert, Ic)
             lo[s] = [x[0] for x in ivals]
             hi[s] = [x[1] for x in ivals]
         return lo, hi
