@@ -228,7 +228,8 @@ def test_the_configuration_is_fixed_and_list_states_work(rng):
     des = traj.at(0.3)
     a = ctrl.tick(0.3, [3.0, 0.1, 0.5], (0.1, 0.2, 0.0), 0.1, des)
     b = ctrl.tick(0.3, np.array([3.0, 0.1, 0.5]), np.array([0.1, 0.2, 0.0]), 0.1, des)
-    np.testing.assert_array_equal(a.F_motion, b.F_motion)
+    # lists take the Python path, float arrays the compiled one: equal to round-off
+    np.testing.assert_allclose(a.F_motion, b.F_motion, rtol=1e-13, atol=1e-12)
     with pytest.raises(errors.ShapeError, match="q"):
         ctrl.tick(0.3, [3.0, 0.1], np.zeros(3), 0.1, des)
     with pytest.raises(errors.ShapeError, match="qdot"):

@@ -36,7 +36,10 @@ parameter basis P (β = P β_P, Φ₁ → Φ₁ P) so that ρ bounds the paramet
 Speed: when the constraints and the chained form describe themselves symbolically, a
 tick is one generated scalar function (:mod:`nhmf.fused`: Ψ, Ω₁, Ω̇₁, R, Ṙ, the law and
 the regressor arguments), the two regressor passes of Φ and a few products; the numeric
-path (:meth:`RobustMotionForceController._tick_reference`) gives the same command.
+path (:meth:`RobustMotionForceController._tick_reference`) gives the same command.  With
+a C compiler (:mod:`nhmf.native`) that function and the products are compiled: a tick
+is then three calls into C and the two Pinocchio passes, its output one vector of which
+the returned :class:`Command`'s arrays are views.
 """
 
 from __future__ import annotations
@@ -183,6 +186,52 @@ class Command:
     """The adaptive law's β̂̇ (Remark 4), when the controller adapts."""
 
 
+@dataclass(frozen=True)
+class _PackedLayout:
+    """Where a :class:`_PackedCommand`'s fields sit in its vector (see
+    :meth:`RobustMotionForceController._setup_native`)."""
+
+    F: slice
+    y: slice
+    e: slice
+    s: slice
+    u: slice
+    z: slice
+    z_dot: slice
+    Lambda: slice
+    R2: slice
+    R2_shape: tuple[int, int]
+    eta_dot: int
+    V1: int
+    phi: slice
+    beta_hat_dot: slice | None
+
+
+class _PackedCommand(Command):
+    """A :class:`Command` whose arrays are views of one float vector (the compiled tick's
+    output), made on access: same attributes, same values."""
+
+    def __init__(self, o: np.ndarray, lay: _PackedLayout) -> None:
+        self._o, self._lay = o, lay
+
+    F_motion = property(lambda self: self._o[self._lay.F])
+    y = property(lambda self: self._o[self._lay.y])
+    e = property(lambda self: self._o[self._lay.e])
+    s = property(lambda self: self._o[self._lay.s])
+    u = property(lambda self: self._o[self._lay.u])
+    z = property(lambda self: self._o[self._lay.z])
+    z_dot = property(lambda self: self._o[self._lay.z_dot])
+    Lambda = property(lambda self: self._o[self._lay.Lambda])
+    R2 = property(lambda self: self._o[self._lay.R2].reshape(self._lay.R2_shape))
+    eta_dot = property(lambda self: float(self._o[self._lay.eta_dot]))
+    V1 = property(lambda self: float(self._o[self._lay.V1]))
+    extra = property(lambda self: {"phi": self._o[self._lay.phi]})
+
+    beta_hat_dot = property(
+        lambda self: None if self._lay.beta_hat_dot is None else self._o[self._lay.beta_hat_dot]
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class Adaptation:
     """The adaptive variant of Remark 4: φ → β̂ with β̂̇ = −Γ Φ₁ᵀ R₂ (u − z).
@@ -315,6 +364,7 @@ class RobustMotionForceController:
         """The fused tick of :mod:`nhmf.fused` and its constant operands (None: no fast path)."""
         from . import fused
 
+        self._native: Any = None
         own = RobustMotionForceController
         overridden = [
             name
@@ -358,6 +408,64 @@ class RobustMotionForceController:
             self._P1, self._P2 = PHI_W1 * full, PHI_W2 * full
         self._W1, self._W2 = PHI_W1, PHI_W2
         self._zero_n = np.zeros(self.constraints.n)
+        self._setup_native()
+
+    def _setup_native(self) -> None:
+        """The compiled tick of :mod:`nhmf.native` and its constant operands (None: none).
+
+        Output vector: the generated function's outputs (:class:`nhmf.fused.Layout`),
+        then F (N), φ (l), β̂̇ (l).  ``_pp`` packs the products' constants (see
+        ``post`` in :mod:`nhmf.native`).
+        """
+        from . import native
+
+        self._native = None
+        if type(self).tick is not RobustMotionForceController.tick or self._fused is None:
+            return
+        nat = native.load_tick(self._fused)
+        if nat is None:
+            return
+        lay, N, l = self._fused.layout, self.constraints.n, self.n_params
+        m = self.model
+        ncy = 10 * (m.model.njoints - 1)
+        c0 = int(m._cols.start)
+        basis = self._P1 is not None
+        if not basis and m._cols.stop - c0 != l:
+            return
+        head = [ncy, c0, l, basis, self._adaptive, self.beta0 is not None]
+        head += [self._ke_matrix is not None, self._rho, self._eps, self._W1, self._W2]
+        parts = [np.array(head, dtype=float)]
+        if self._P1 is not None and self._P2 is not None:
+            parts += [self._P1.ravel(), self._P2.ravel()]
+        if self.beta0 is not None:
+            parts.append(self.beta0)
+        if self._adaptive:
+            parts.append(np.ascontiguousarray(self.Gamma).ravel())
+        if self._ke_matrix is not None:
+            parts.append(np.ascontiguousarray(self._ke_matrix).ravel())
+        self._pp = np.concatenate(parts)
+        self._gains_arr = np.array(self._gain_args, dtype=float)
+        self._scratch = np.zeros(3 * N)
+        self._w1, self._a1, self._w2 = (self._scratch[i * N : (i + 1) * N] for i in range(3))
+        no = nat.n_out
+        self._o_size = no + N + 2 * l
+        self._packed = _PackedLayout(
+            F=slice(no, no + N),
+            y=lay.slice("y"),
+            e=lay.slice("e"),
+            s=lay.slice("s"),
+            u=lay.slice("u"),
+            z=lay.slice("z"),
+            z_dot=lay.slice("z_dot"),
+            Lambda=lay.slice("Lambda"),
+            R2=lay.slice("R2"),
+            R2_shape=(N, 2),
+            eta_dot=lay.index("eta_dot"),
+            V1=lay.index("V1"),
+            phi=slice(no + N, no + N + l),
+            beta_hat_dot=slice(no + N + l, no + N + 2 * l) if self._adaptive else None,
+        )
+        self._native = nat
 
     # ------------------------------------------------------------------ the law
     def backstepping(
@@ -427,8 +535,22 @@ class RobustMotionForceController:
 
         Uses the fused generated function of :mod:`nhmf.fused` when the constraints and
         the chained form describe themselves symbolically (else :meth:`_tick_reference`;
-        both give the same command to round-off).
+        both give the same command to round-off), compiled when :mod:`nhmf.native` can
+        (any input it does not expect takes the Python path, which validates it).
         """
+        nat = self._native
+        if nat is not None:
+            o = np.empty(self._o_size)
+            if not nat.pre(
+                q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, self._scratch
+            ):
+                pm, pd = self._pin
+                q_pin = self.model.q_pin_unchecked(q)
+                Y = pin.computeJointTorqueRegressor
+                Y1 = Y(pm, pd, q_pin, self._w1, self._a1)
+                Y2 = Y(pm, pd, q_pin, self._w2, self._zero_n)
+                if not nat.post(Y1, Y2, o, self._pp, beta_hat):
+                    return _PackedCommand(o, self._packed)
         q, qdot = self._state(q, qdot, des)
         if self._fused is None:
             return self._tick_reference(t, q, qdot, eta, des, beta_hat)

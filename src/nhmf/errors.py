@@ -124,6 +124,10 @@ class MissingExtraError(NhmfError, ImportError):
         )
 
 
+class TranslationError(NhmfError, ValueError):
+    """Generated Python code uses a construct :func:`nhmf.native.to_c` does not translate."""
+
+
 class NhmfWarning(UserWarning):
     """Base class of warnings issued by nhmf."""
 
@@ -134,6 +138,11 @@ class AssumptionWarning(NhmfWarning):
 
 class ForceNotControllableWarning(NhmfWarning):
     """The actuators cannot reach (some) constraint directions: λ cannot track λ_d."""
+
+
+class PerformanceWarning(NhmfWarning):
+    """A fast path is unavailable (e.g. no C compiler for :mod:`nhmf.native`); results are
+    the same, only slower."""
 
 
 class RhoBoundWarning(NhmfWarning):

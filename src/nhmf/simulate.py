@@ -375,12 +375,57 @@ def simulate(
 
         evaluate_numeric = evaluate
         evaluate = evaluate_fused
+        cplant = _native_plant(fplant)
+        if cplant is not None:
+            ckin, cdyn = cplant.kin, cplant.dyn
+            n_k = N * (4 + m)  # q̇ (N) | R (2N) | Ṙv (N) | J (mN)
+            consts = np.concatenate([lam_d, K_IK.ravel()])
+            n_dyn = 2 + N + m + 1
+
+            def evaluate_native(
+                t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray
+            ):
+                # evaluate_fused() with nhmf.native's compiled kin and dyn
+                k = np.empty(n_k)
+                if ckin(q, v, k):  # a non-finite state: the numeric path reports it
+                    return evaluate_numeric(t, q, v, eta, aux)
+                qdot = k[:N]
+                last_R[:] = [k]
+                des = trajectory.at(t)
+                beta_hat = aux[m:]
+                cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
+                q_pin = plant.q_pin_unchecked(q)
+                D = crba(pm, pd, q_pin)
+                h = nle(pm, pd, q_pin, qdot)
+                out = np.empty(n_dyn)
+                if cdyn(k, D, h, cmd.F_motion, consts, cmd.R2, cmd.u, cmd.z, out):
+                    return evaluate_numeric(t, q, v, eta, aux)
+                vdot, F, lam = out[:2], out[2:i_F], out[i_F:i_lam]
+                rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + out[-1], beta_hat)
+                if adaptive:
+                    return (
+                        qdot,
+                        vdot,
+                        cmd.eta_dot,
+                        np.concatenate([no_aux_dot, cmd.beta_hat_dot]),
+                        rec,
+                    )
+                return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
+
+            evaluate = evaluate_native
 
         advance = fplant.advance
+        cadvance = None if cplant is None else cplant.advance
+        dt_arr = np.array([opts.dt])
 
         def semi_implicit_step(q: np.ndarray, v: np.ndarray, vdot: np.ndarray):
             R = last_R[0]
-            if isinstance(R, np.ndarray):  # the numeric evaluate() ran (fallback)
+            if isinstance(R, np.ndarray) and R.ndim == 1 and cadvance is not None:
+                out = np.empty(N + 2)  # R is the compiled kin's output
+                if not cadvance(q, R, v, vdot, dt_arr, out):
+                    return out[:N], out[N:]
+                R = cons.R(q)  # a non-finite step: NumPy's arithmetic
+            if isinstance(R, np.ndarray) and R.ndim == 2:  # the numeric evaluate() ran
                 v_new = v + dt * vdot
                 return q + dt * (R @ v_new), v_new
             adv = advance(*q.tolist(), *R[N:n2], *v.tolist(), *vdot.tolist(), dt)
@@ -511,6 +556,13 @@ def _fused_plant(cons: Any) -> Any:
     from . import fused
 
     return fused.build_plant(cons)
+
+
+def _native_plant(fplant: Any) -> Any:
+    """nhmf.native's compiled version of ``fplant``, or None (the generated Python runs)."""
+    from . import native
+
+    return native.load_plant(fplant)
 
 
 def constrained_dynamics(

@@ -1,0 +1,759 @@
+r"""Generated code compiled to C: the control tick without the interpreter in the loop.
+
+:mod:`nhmf.fused` writes straight-line Python (scalar assignments, ``+ - * / **``,
+``sin``/``cos``/``tan``/…) for the chained-form part of a tick and for the plant's step.
+This module translates that code to C (:func:`to_c`, one ``static void f(const double
+*in, double *out)`` per function), wraps it in a small CPython extension together with
+the rest of the tick's arithmetic (the regressor's column selection, the robust term
+:math:`\varphi = -\rho\, w/(\lVert w\rVert + \varepsilon)` of eq. (16), F of eq. (15),
+the adaptive :math:`\dot{\hat\beta}` of Remark 4), compiles it with the machine's C
+compiler and loads it.  What stays in Python per tick: the two Pinocchio regressor calls
+(the floor) and three calls into the extension.
+
+Everything here is an accelerator.  The compiled functions *return a status* instead of
+raising: anything unexpected (an input that is not a 1-D float64 array of the right
+length, a non-finite result, a point outside the chart) sends the caller to the Python
+path, which gives the documented errors.  Without a compiler, without the Python
+headers, or with ``NHMF_NATIVE=0``, :func:`load` returns ``None`` (one
+:class:`~nhmf.errors.PerformanceWarning` per process says why, except for
+``NHMF_NATIVE=0``) and the Python paths run unchanged.
+
+Compiled modules are cached next to the generated sources
+(:func:`nhmf.backstepping.cache_dir`), keyed by the SHA-256 of the C source, the
+compiler command and the interpreter's extension suffix; a sidecar checksum guards
+against a torn or foreign file.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import threading
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import Any, ClassVar
+
+from .errors import PerformanceWarning, TranslationError
+
+#: C spellings of the functions the generated code may call
+_FUNCS = {
+    name: name
+    for name in (
+        "sin",
+        "cos",
+        "tan",
+        "asin",
+        "acos",
+        "atan",
+        "atan2",
+        "sinh",
+        "cosh",
+        "tanh",
+        "exp",
+        "log",
+        "sqrt",
+        "hypot",
+        "copysign",
+    )
+} | {"abs": "fabs", "fabs": "fabs"}
+
+
+@dataclass(frozen=True)
+class CFunction:
+    """One translated function: ``static void <name>(const double *in, double *out)``."""
+
+    name: str
+    n_in: int
+    n_out: int
+    code: str
+
+
+class _Expr(ast.NodeVisitor):
+    """An expression of the generated code as a fully parenthesized C expression."""
+
+    _BIN: ClassVar[dict[type, str]] = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+    _CMP: ClassVar[dict[type, str]] = {
+        ast.Lt: "<",
+        ast.LtE: "<=",
+        ast.Gt: ">",
+        ast.GtE: ">=",
+        ast.Eq: "==",
+        ast.NotEq: "!=",
+    }
+
+    def __init__(self, names: dict[str, str]) -> None:
+        self.names = names
+
+    def generic_visit(self, node: ast.AST) -> str:
+        raise TranslationError(f"cannot translate {ast.unparse(node)!r} to C")
+
+    def visit_Constant(self, node: ast.Constant) -> str:
+        v = node.value
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise TranslationError(f"constant {v!r} is not a number")
+        return repr(float(v))  # 1/2 must stay 0.5 in C
+
+    def visit_Name(self, node: ast.Name) -> str:
+        if node.id not in self.names:
+            if node.id == "pi":
+                return "M_PI"
+            raise TranslationError(f"{node.id!r} is used before it is assigned")
+        return self.names[node.id]
+
+    def visit_UnaryOp(self, node: ast.UnaryOp) -> str:
+        if isinstance(node.op, ast.USub):
+            return f"(-{self.visit(node.operand)})"
+        if isinstance(node.op, ast.UAdd):
+            return self.visit(node.operand)
+        raise TranslationError(f"unary {type(node.op).__name__} in {ast.unparse(node)!r}")
+
+    def visit_BinOp(self, node: ast.BinOp) -> str:
+        a, b = self.visit(node.left), self.visit(node.right)
+        if isinstance(node.op, ast.Pow):
+            return f"pow({a}, {b})"  # Python's float ** calls the same C pow
+        op = self._BIN.get(type(node.op))
+        if op is None:
+            raise TranslationError(f"operator {type(node.op).__name__} in {ast.unparse(node)!r}")
+        return f"({a} {op} {b})"
+
+    def visit_Call(self, node: ast.Call) -> str:
+        fn = node.func
+        name = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", None)
+        if name not in _FUNCS or node.keywords:
+            raise TranslationError(f"call {ast.unparse(node)!r} has no C translation")
+        return f"{_FUNCS[name]}({', '.join(self.visit(a) for a in node.args)})"
+
+    def visit_IfExp(self, node: ast.IfExp) -> str:
+        return f"(({self.visit(node.test)}) ? {self.visit(node.body)} : {self.visit(node.orelse)})"
+
+    def visit_Compare(self, node: ast.Compare) -> str:
+        if len(node.ops) != 1 or type(node.ops[0]) not in self._CMP:
+            raise TranslationError(f"comparison {ast.unparse(node)!r}")
+        op = self._CMP[type(node.ops[0])]
+        return f"({self.visit(node.left)} {op} {self.visit(node.comparators[0])})"
+
+
+def _translate(fn: ast.FunctionDef, prefix: str) -> CFunction:
+    args = [a.arg for a in fn.args.args]
+    names = {a: f"in[{i}]" for i, a in enumerate(args)}
+    tuples: dict[str, list[str]] = {}
+    lines: list[str] = []
+    counter = 0
+
+    def fresh(py: str) -> str:
+        nonlocal counter
+        counter += 1
+        return f"v{counter}_{py.strip('_')}"[:48]
+
+    n_out = -1
+    for stmt in fn.body:
+        if isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant):
+            continue  # a docstring
+        if isinstance(stmt, ast.Return):
+            value = stmt.value
+            if not isinstance(value, ast.Tuple):
+                raise TranslationError(f"{fn.name} must return a tuple")
+            expr = _Expr(names)
+            outs = [expr.visit(e) for e in value.elts]
+            lines += [f"    out[{i}] = {e};" for i, e in enumerate(outs)]
+            n_out = len(outs)
+            break
+        if not isinstance(stmt, ast.Assign) or len(stmt.targets) != 1:
+            raise TranslationError(f"statement {ast.unparse(stmt)!r} in {fn.name}")
+        target, value = stmt.targets[0], stmt.value
+        if isinstance(target, ast.Name) and isinstance(value, ast.Tuple):
+            expr = _Expr(names)
+            tuples[target.id] = [expr.visit(e) for e in value.elts]
+            cvars = []
+            for e in tuples[target.id]:  # evaluate once, in order, like Python
+                c = fresh(target.id)
+                lines.append(f"    const double {c} = {e};")
+                cvars.append(c)
+            tuples[target.id] = cvars
+        elif isinstance(target, ast.Tuple) and isinstance(value, ast.Name):
+            elts = tuples.get(value.id)
+            if elts is None or len(elts) != len(target.elts):
+                raise TranslationError(f"unpacking {ast.unparse(stmt)!r} in {fn.name}")
+            for t, c in zip(target.elts, elts, strict=True):
+                if not isinstance(t, ast.Name):
+                    raise TranslationError(f"unpacking target {ast.unparse(t)!r}")
+                names[t.id] = c
+        elif isinstance(target, ast.Name):
+            c_expr = _Expr(names).visit(value)
+            c = fresh(target.id)
+            lines.append(f"    const double {c} = {c_expr};")
+            names[target.id] = c
+        else:
+            raise TranslationError(f"statement {ast.unparse(stmt)!r} in {fn.name}")
+    if n_out < 0:
+        raise TranslationError(f"{fn.name} has no return statement")
+    head = f"static void {prefix}{fn.name}(const double *in, double *out)\n{{"
+    body = "\n".join(lines)
+    return CFunction(
+        name=prefix + fn.name, n_in=len(args), n_out=n_out, code=f"{head}\n{body}\n}}\n"
+    )
+
+
+def to_c(src: str, *, prefix: str = "k_") -> dict[str, CFunction]:
+    """Every top-level ``def`` of the generated Python ``src`` as a C function.
+
+    The grammar is that of :mod:`nhmf.fused`'s output: positional float arguments,
+    assignments of arithmetic expressions (``+ - * / **``, unary minus, calls of
+    :data:`_FUNCS`, conditional expressions), a tuple assigned and unpacked, and one
+    ``return`` of a tuple.  Integer constants become doubles (``1/2`` stays 0.5).  Raises
+    :class:`TranslationError` for anything else.
+    """
+    tree = ast.parse(src)
+    out: dict[str, CFunction] = {}
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef):
+            out[node.name] = _translate(node, prefix)
+        else:
+            raise TranslationError(f"top-level statement {ast.unparse(node)!r}")
+    return out
+
+
+# ---------------------------------------------------------------------------- compiling
+_WARNED: set[str] = set()
+_LOCK = threading.Lock()
+
+
+def _warn_once(reason: str) -> None:
+    if reason not in _WARNED:
+        _WARNED.add(reason)
+        warnings.warn(
+            f"nhmf could not compile its generated C code ({reason}); the control tick runs "
+            "its pure-Python path (same results, several times slower). Set NHMF_NATIVE=0 "
+            "to choose that path without this warning.",
+            PerformanceWarning,
+            stacklevel=3,
+        )
+
+
+def enabled() -> bool:
+    """False when ``NHMF_NATIVE`` is set to 0/false/no/off (the Python paths run)."""
+    return os.environ.get("NHMF_NATIVE", "1").strip().lower() not in ("0", "false", "no", "off")
+
+
+def compiler() -> list[str] | None:
+    """The C compiler command: ``$CC``, else the interpreter's own, else cc/gcc/clang."""
+    import shlex
+
+    for cand in (os.environ.get("CC"), sysconfig.get_config_var("CC")):
+        if cand:
+            cmd = shlex.split(cand)
+            if cmd and shutil.which(cmd[0]):
+                return cmd
+    for name in ("cc", "gcc", "clang"):
+        path = shutil.which(name)
+        if path:
+            return [path]
+    return None
+
+
+def _flags() -> list[str]:
+    flags = ["-O2", "-fPIC", "-shared"]
+    if sys.platform == "darwin":
+        flags += ["-undefined", "dynamic_lookup"]
+    return flags
+
+
+def _load_file(modname: str, path: Path) -> ModuleType:
+    loader = importlib.machinery.ExtensionFileLoader(modname, str(path))
+    spec = importlib.util.spec_from_file_location(modname, str(path), loader=loader)
+    if spec is None:  # pragma: no cover - a file path always gives a spec
+        raise ImportError(f"no module spec for {path}")
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
+
+
+@functools.lru_cache(maxsize=128)
+def _build(c_source: str, tag: str) -> ModuleType | None:
+    """Compile (or take from the cache) and import one extension module; None on failure."""
+    from .backstepping import cache_dir
+
+    if sys.platform == "win32":
+        _warn_once("not supported on Windows yet")
+        return None
+    cc = compiler()
+    if cc is None:
+        _warn_once("no C compiler found: install gcc or clang, or set CC")
+        return None
+    include = sysconfig.get_paths().get("include", "")
+    if not (Path(include) / "Python.h").is_file():
+        _warn_once(f"Python.h not found in {include!r}: install the Python development headers")
+        return None
+    suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+    flags = _flags()
+    key = "\0".join([c_source, " ".join(cc + flags), suffix, sys.version])
+    digest = hashlib.sha256(key.encode()).hexdigest()[:20]
+    modname = f"_nhmf_{tag}_{digest}"
+    c_text = c_source.replace("@MODNAME@", modname)
+    root = cache_dir() / "native"
+    path = root / f"{modname}{suffix}"
+    check = root / f"{modname}.sha256"
+    with _LOCK:
+        try:
+            ok = check.read_text().strip() == hashlib.sha256(path.read_bytes()).hexdigest()
+        except OSError:
+            ok = False
+        if ok:
+            try:
+                return _load_file(modname, path)
+            except ImportError:
+                pass  # rebuilt below
+        try:
+            workdir = Path(tempfile.mkdtemp(prefix="nhmf-native-"))
+        except OSError as exc:
+            _warn_once(f"no temporary directory: {exc}")
+            return None
+        try:
+            src = workdir / f"{modname}.c"
+            src.write_text(c_text)
+            out = workdir / path.name
+            cmd = [*cc, *flags, "-I", include, str(src), "-o", str(out), "-lm"]
+            try:
+                proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+            except (OSError, subprocess.TimeoutExpired) as exc:
+                _warn_once(f"{cc[0]} failed to run: {exc}")
+                return None
+            if proc.returncode != 0:
+                _warn_once(f"{' '.join(cc)} exited with {proc.returncode}: {proc.stderr[-400:]}")
+                return None
+            try:  # into the cache: the module first, then its checksum (both renamed)
+                root.mkdir(parents=True, exist_ok=True)
+                fd, tmp = tempfile.mkstemp(dir=root, prefix=f".{path.name}.")
+                os.close(fd)
+                shutil.copyfile(out, tmp)
+                os.replace(tmp, path)
+                fd, tmp = tempfile.mkstemp(dir=root, prefix=f".{check.name}.")
+                with os.fdopen(fd, "w") as fh:
+                    fh.write(hashlib.sha256(out.read_bytes()).hexdigest() + "\n")
+                os.replace(tmp, check)
+                where = path
+            except OSError:  # a read-only cache: use the private copy
+                where = out
+            return _load_file(modname, where)
+        except (OSError, ImportError) as exc:
+            _warn_once(f"building {modname}: {exc}")
+            return None
+        finally:
+            shutil.rmtree(workdir, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------- the tick
+_PRELUDE = r"""
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+/* a 1-D float64 C-contiguous buffer with at least lo and at most hi entries:
+   1 on success; 0 (no exception) when o is anything else */
+static int take1(PyObject *o, Py_buffer *b, Py_ssize_t lo, Py_ssize_t hi, int writable)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(o, b, flags) < 0) { PyErr_Clear(); return 0; }
+    Py_ssize_t n = b->len / 8;
+    if (b->ndim != 1 || b->itemsize != 8 || b->format == NULL || strcmp(b->format, "d") != 0
+        || n < lo || n > hi) {
+        PyBuffer_Release(b);
+        return 0;
+    }
+    return 1;
+}
+
+/* any C-contiguous float64 buffer with at least lo entries (its length in *n) */
+static int takeN(PyObject *o, Py_buffer *b, Py_ssize_t lo, int writable)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(o, b, flags) < 0) { PyErr_Clear(); return 0; }
+    if (b->itemsize != 8 || b->format == NULL || strcmp(b->format, "d") != 0 || b->len / 8 < lo) {
+        PyBuffer_Release(b);
+        return 0;
+    }
+    return 1;
+}
+
+/* a 2-D float64 buffer of shape (rows, cols), any strides */
+static int take2(PyObject *o, Py_buffer *b, Py_ssize_t rows, Py_ssize_t cols)
+{
+    if (PyObject_GetBuffer(o, b, PyBUF_RECORDS_RO) < 0) { PyErr_Clear(); return 0; }
+    if (b->ndim != 2 || b->itemsize != 8 || b->format == NULL || strcmp(b->format, "d") != 0
+        || b->shape[0] != rows || b->shape[1] != cols) {
+        PyBuffer_Release(b);
+        return 0;
+    }
+    return 1;
+}
+
+#define AT2(b, i, j) (*(const double *)((const char *)(b).buf + (i) * (b).strides[0] + (j) * (b).strides[1]))
+"""
+
+_TICK = r"""
+/* pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o, scratch) -> 0 | 1 (inputs) | 2 (result) */
+static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 9) { PyErr_SetString(PyExc_TypeError, "pre() takes 9 arguments"); return NULL; }
+    Py_buffer b[8];
+    const Py_ssize_t lo[8] = {NQ, NQ, NCH, NCH, 2, NCH + 2, NOUT, 3 * NQ};
+    const Py_ssize_t hi[8] = {NQ, NQ, NCH, PY_SSIZE_T_MAX, PY_SSIZE_T_MAX, NCH + 2,
+                              PY_SSIZE_T_MAX, 3 * NQ};
+    PyObject *objs[8] = {a[0], a[1], a[2], a[3], a[4], a[6], a[7], a[8]};
+    int k;
+    for (k = 0; k < 8; k++) {
+        if (!take1(objs[k], &b[k], lo[k], hi[k], k >= 6)) {
+            while (k--) PyBuffer_Release(&b[k]);
+            return PyLong_FromLong(1);
+        }
+    }
+    double eta = PyFloat_AsDouble(a[5]);
+    if (eta == -1.0 && PyErr_Occurred()) {
+        PyErr_Clear();
+        for (k = 0; k < 8; k++) PyBuffer_Release(&b[k]);
+        return PyLong_FromLong(1);
+    }
+    double in[2 * NQ + 3 * NCH + 5];
+    double *o = (double *)b[6].buf, *w = (double *)b[7].buf;
+    memcpy(in, b[0].buf, NQ * sizeof(double));
+    memcpy(in + NQ, b[1].buf, NQ * sizeof(double));
+    memcpy(in + 2 * NQ, b[2].buf, NCH * sizeof(double));
+    memcpy(in + 2 * NQ + NCH, b[3].buf, NCH * sizeof(double));
+    memcpy(in + 2 * NQ + 2 * NCH, b[4].buf, 2 * sizeof(double));
+    in[2 * NQ + 2 * NCH + 2] = eta;
+    memcpy(in + 2 * NQ + 2 * NCH + 3, b[5].buf, (NCH + 2) * sizeof(double));
+    k_tick(in, o);
+    int status = 0;
+    for (k = 0; k < NOUT; k++) if (!isfinite(o[k])) status = 2;
+    for (k = 0; k < NCHART; k++) if (!(o[CHART0 + k] > 0.0)) status = 2;
+    memcpy(w, o + W1_0, NQ * sizeof(double));
+    memcpy(w + NQ, o + A1_0, NQ * sizeof(double));
+    memcpy(w + 2 * NQ, o + W2_0, NQ * sizeof(double));
+    for (k = 0; k < 8; k++) PyBuffer_Release(&b[k]);
+    return PyLong_FromLong(status);
+}
+
+/* post(Y1, Y2, o, pp, theta) -> 0 | 1; writes F, phi, beta_hat_dot after the kernel's outputs.
+   pp = [ncy, c0, l, basis, adaptive, has_beta0, ke_matrix, rho, eps, W1, W2,
+         P1 (ncy x l), P2 (ncy x l) | -, beta0 (l) | -, Gamma (l x l) | -, K_e (NQ x NQ) | -] */
+static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 5) { PyErr_SetString(PyExc_TypeError, "post() takes 5 arguments"); return NULL; }
+    Py_buffer pb, y1, y2, ob, tb;
+    if (!take1(a[3], &pb, 11, PY_SSIZE_T_MAX, 0)) return PyLong_FromLong(1);
+    const double *p = (const double *)pb.buf;
+    const Py_ssize_t ncy = (Py_ssize_t)p[0], c0 = (Py_ssize_t)p[1], l = (Py_ssize_t)p[2];
+    const int basis = p[3] != 0.0, adaptive = p[4] != 0.0, hasb0 = p[5] != 0.0, kem = p[6] != 0.0;
+    const double rho = p[7], eps = p[8], wa = p[9], wb = p[10];
+    const double *P1 = p + 11, *P2 = P1 + (basis ? ncy * l : 0);
+    const double *beta0 = P2 + (basis ? ncy * l : 0);
+    const double *Gam = beta0 + (hasb0 ? l : 0);
+    const double *Ke = Gam + (adaptive ? l * l : 0);
+    const Py_ssize_t need = (Ke - p) + (kem ? NQ * NQ : 0);
+    if (pb.len / 8 != need || l <= 0 || ncy <= 0 || c0 < 0 || (!basis && c0 + l > ncy)) {
+        PyBuffer_Release(&pb);
+        return PyLong_FromLong(1);
+    }
+    if (!take2(a[0], &y1, NQ, ncy)) { PyBuffer_Release(&pb); return PyLong_FromLong(1); }
+    if (!take2(a[1], &y2, NQ, ncy)) {
+        PyBuffer_Release(&y1); PyBuffer_Release(&pb); return PyLong_FromLong(1);
+    }
+    if (!take1(a[2], &ob, NOUT + NQ + 2 * l, NOUT + NQ + 2 * l, 1)) {
+        PyBuffer_Release(&y2); PyBuffer_Release(&y1); PyBuffer_Release(&pb);
+        return PyLong_FromLong(1);
+    }
+    const double *theta = NULL;
+    if (adaptive) {
+        if (!take1(a[4], &tb, l, l, 0)) {
+            PyBuffer_Release(&ob); PyBuffer_Release(&y2); PyBuffer_Release(&y1);
+            PyBuffer_Release(&pb);
+            return PyLong_FromLong(1);
+        }
+        theta = (const double *)tb.buf;
+    }
+    double *o = (double *)ob.buf;
+    const double *r = o + R2UT_0, *fr = o + FREST_0;
+    double *F = o + NOUT, *phi = F + NQ, *bhd = phi + l;
+    double *w = bhd;  /* w first, overwritten by -Gamma w below */
+    double wv[l], th[l];
+    Py_ssize_t i, j, k;
+    if (!basis) {
+        for (j = 0; j < l; j++) {
+            double s = 0.0;
+            for (i = 0; i < NQ; i++) s += r[i] * (wa * AT2(y1, i, c0 + j) - wb * AT2(y2, i, c0 + j));
+            wv[j] = s;
+        }
+    } else {
+        double ya[ncy], yb[ncy];
+        for (k = 0; k < ncy; k++) {
+            double sa = 0.0, sb = 0.0;
+            for (i = 0; i < NQ; i++) { sa += r[i] * AT2(y1, i, k); sb += r[i] * AT2(y2, i, k); }
+            ya[k] = sa; yb[k] = sb;
+        }
+        for (j = 0; j < l; j++) {
+            double s = 0.0;
+            for (k = 0; k < ncy; k++) s += P1[k * l + j] * ya[k] - P2[k * l + j] * yb[k];
+            wv[j] = s;
+        }
+    }
+    double nw = 0.0;
+    for (j = 0; j < l; j++) nw += wv[j] * wv[j];
+    const double den = sqrt(nw) + eps;
+    for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
+    for (j = 0; j < l; j++) th[j] = adaptive ? theta[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
+    if (!basis) {
+        for (i = 0; i < NQ; i++) {
+            double s = 0.0;
+            for (j = 0; j < l; j++) s += (wa * AT2(y1, i, c0 + j) - wb * AT2(y2, i, c0 + j)) * th[j];
+            F[i] = s + fr[i];
+        }
+    } else {
+        double ca[ncy], cb[ncy];
+        for (k = 0; k < ncy; k++) {
+            double sa = 0.0, sb = 0.0;
+            for (j = 0; j < l; j++) { sa += P1[k * l + j] * th[j]; sb += P2[k * l + j] * th[j]; }
+            ca[k] = sa; cb[k] = sb;
+        }
+        for (i = 0; i < NQ; i++) {
+            double s = 0.0;
+            for (k = 0; k < ncy; k++) s += AT2(y1, i, k) * ca[k] - AT2(y2, i, k) * cb[k];
+            F[i] = s + fr[i];
+        }
+    }
+    if (kem)
+        for (i = 0; i < NQ; i++) {
+            double s = 0.0;
+            for (k = 0; k < NQ; k++) s += Ke[i * NQ + k] * r[k];
+            F[i] -= s;
+        }
+    for (j = 0; j < l; j++) {
+        double s = 0.0;
+        if (adaptive) for (k = 0; k < l; k++) s += Gam[j * l + k] * wv[k];
+        w[j] = -s;
+    }
+    if (adaptive) PyBuffer_Release(&tb);
+    PyBuffer_Release(&ob); PyBuffer_Release(&y2); PyBuffer_Release(&y1); PyBuffer_Release(&pb);
+    return PyLong_FromLong(0);
+}
+
+"""
+
+
+def _gather(pyname: str, fn: CFunction, segments: tuple[tuple[int, int], ...]) -> str:
+    """C of ``pyname(buf_1, …, buf_k, out) -> status`` calling ``fn``.
+
+    ``fn``'s input is ``buf_i[off_i : off_i + count_i]`` (``segments``) concatenated;
+    each buffer is any C-contiguous float64 array, ``out`` a writable one of exactly
+    ``fn.n_out`` entries.  Status: 0 done; 1 an argument is not such an array (nothing
+    written); 2 a non-finite output.
+    """
+    k = len(segments)
+    lines = [
+        f"static PyObject *{pyname}(PyObject *self, PyObject *const *a, Py_ssize_t na)",
+        "{",
+        "    (void)self;",
+        f"    if (na != {k + 1}) {{",
+        f'        PyErr_SetString(PyExc_TypeError, "{pyname}() takes {k + 1} arguments");',
+        "        return NULL;",
+        "    }",
+        f"    Py_buffer b[{k + 1}];",
+        f"    double in[{max(fn.n_in, 1)}];",
+        "    int i, status = 0;",
+    ]
+    pos = 0
+    for i, (off, count) in enumerate(segments):
+        lines += [
+            f"    if (!takeN(a[{i}], &b[{i}], {off + count}, 0)) {{",
+            f"        for (i = 0; i < {i}; i++) PyBuffer_Release(&b[i]);",
+            "        return PyLong_FromLong(1);",
+            "    }",
+            f"    memcpy(in + {pos}, (const double *)b[{i}].buf + {off}, {count} * sizeof(double));",
+        ]
+        pos += count
+    lines += [
+        f"    if (!take1(a[{k}], &b[{k}], {fn.n_out}, {fn.n_out}, 1)) {{",
+        f"        for (i = 0; i < {k}; i++) PyBuffer_Release(&b[i]);",
+        "        return PyLong_FromLong(1);",
+        "    }",
+        f"    double *out = (double *)b[{k}].buf;",
+        f"    {fn.name}(in, out);",
+        f"    for (i = 0; i < {fn.n_out}; i++) if (!isfinite(out[i])) status = 2;",
+        f"    for (i = 0; i <= {k}; i++) PyBuffer_Release(&b[i]);",
+        "    return PyLong_FromLong(status);",
+        "}",
+    ]
+    if pos != fn.n_in:
+        raise TranslationError(f"{fn.name} takes {fn.n_in} inputs, the segments give {pos}")
+    return "\n".join(lines) + "\n"
+
+
+def _module_source(parts: list[str], methods: list[str]) -> str:
+    table = "".join(
+        f'    {{"{m}", (PyCFunction)(void (*)(void)){m}, METH_FASTCALL, NULL}},\n' for m in methods
+    )
+    tail = (
+        "static PyMethodDef methods[] = {\n" + table + "    {NULL, NULL, 0, NULL}};\n"
+        'static struct PyModuleDef moddef = {PyModuleDef_HEAD_INIT, "@MODNAME@", NULL, -1, methods};\n'
+        "PyMODINIT_FUNC PyInit_@MODNAME@(void) { return PyModule_Create(&moddef); }\n"
+    )
+    return "\n".join([_PRELUDE, *parts, tail])
+
+
+class Functions:
+    """Compiled functions of one generated source, as attributes (see :func:`load_functions`)."""
+
+    def __init__(self, module: ModuleType, functions: dict[str, CFunction]) -> None:
+        self.module = module
+        self.functions = functions
+        for name in functions:
+            setattr(self, name, getattr(module, name))
+
+
+def functions_source(
+    src: str, segments: dict[str, tuple[tuple[int, int], ...]] | None = None
+) -> tuple[str, dict[str, CFunction]]:
+    """The C extension source of every function of ``src`` (see :func:`load_functions`)."""
+    fns = to_c(src)
+    segments = segments or {}
+    parts = [fn.code for fn in fns.values()]
+    parts += [_gather(name, fn, segments.get(name, ((0, fn.n_in),))) for name, fn in fns.items()]
+    return _module_source(parts, list(fns)), fns
+
+
+def load_functions(
+    src: str, segments: dict[str, tuple[tuple[int, int], ...]] | None = None
+) -> Functions | None:
+    """Every function of the generated Python ``src``, compiled: ``f(buf_1, …, buf_k, out)
+    -> status`` (0 done, 1 an argument rejected, 2 a non-finite output).
+
+    ``segments[name]`` says which part of each buffer feeds the inputs (default: one
+    buffer holding all of them).  None when the code cannot be compiled here (see the
+    module docstring) or ``NHMF_NATIVE=0``.  Raises :class:`~nhmf.errors.
+    TranslationError` for code outside :func:`to_c`'s grammar.
+    """
+    if not enabled():
+        return None
+    c_src, fns = functions_source(src, segments)
+    module = _build(c_src, "fn")
+    return None if module is None else Functions(module, fns)
+
+
+@dataclass(frozen=True)
+class NativeTick:
+    """The compiled tick of one :class:`nhmf.fused.FusedTick`.
+
+    ``pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o, scratch)`` evaluates the generated
+    function into ``o[:n_out]`` and copies the regressor arguments (w₁, a₁, w₂) into
+    ``scratch``; ``post(Y1, Y2, o, pp, theta)`` writes F, φ and β̂̇ after them (layout:
+    :meth:`RobustMotionForceController._setup_native`).  Both return 0 when they
+    wrote a result, else nonzero (then the Python path runs).  ``kernel(in, out)`` is
+    the translated function alone (a status, as :func:`load_functions`).
+    """
+
+    module: ModuleType
+    n_in: int
+    n_out: int
+
+    @property
+    def pre(self) -> Any:
+        return self.module.pre
+
+    @property
+    def post(self) -> Any:
+        return self.module.post
+
+    @property
+    def kernel(self) -> Any:
+        return self.module.kernel
+
+
+def tick_source(fused_tick: Any) -> str | None:
+    """The C source of the extension for ``fused_tick`` (None: not translatable)."""
+    lay = fused_tick.layout
+    try:
+        fn = to_c(fused_tick.source)["tick"]
+    except (TranslationError, KeyError, SyntaxError):
+        return None
+    N, n = lay.N, lay.n
+    if fn.n_in != 2 * N + 3 * n + 5 or fn.n_out != lay.index("w2") + N:
+        return None
+    defs = {
+        "NQ": N,
+        "NCH": n,
+        "NIN": fn.n_in,
+        "NOUT": fn.n_out,
+        "NCHART": lay.n_chart,
+        "CHART0": lay.index("chart") if lay.n_chart else 0,
+        "W1_0": lay.index("w1"),
+        "A1_0": lay.index("a1"),
+        "W2_0": lay.index("w2"),
+        "R2UT_0": lay.index("r2ut"),
+        "FREST_0": lay.index("frest"),
+    }
+    head = "\n".join(f"#define {k} {v}" for k, v in defs.items())
+    kernel = _gather("kernel", fn, ((0, fn.n_in),))
+    return _module_source([head, fn.code, _TICK, kernel], ["pre", "post", "kernel"])
+
+
+def load_tick(fused_tick: Any) -> NativeTick | None:
+    """The compiled :class:`NativeTick` of ``fused_tick``, or None (see the module doc)."""
+    if fused_tick is None or not enabled():
+        return None
+    src = tick_source(fused_tick)
+    if src is None:
+        return None
+    module = _build(src, "tick")
+    if module is None:
+        return None
+    lay = fused_tick.layout
+    return NativeTick(module=module, n_in=2 * lay.N + 3 * lay.n + 5, n_out=lay.index("w2") + lay.N)
+
+
+def load_plant(fused_plant: Any) -> Functions | None:
+    """The compiled ``kin``, ``dyn`` and ``advance`` of a :class:`nhmf.fused.FusedPlant`.
+
+    Arguments (C-contiguous float64 arrays; the last one is written):
+
+    - ``kin(q (N), v (2), k)`` with k = (q̇ (N), R (2N), Ṙv (N), J (mN));
+    - ``dyn(k, D (N×N), h (N), F_m (N), c = (λ_d (m), K(I+K)⁻¹ (m×m)), R₂ (N×2), u (2),
+      z (2), out)`` with out = (v̇ (2), F (N), λ (m), ½(R₂ũ)ᵀD(R₂ũ));
+    - ``advance(q (N), k, v (2), v̇ (2), (h,), out)`` with out = (q⁺ (N), v⁺ (2)).
+    """
+    if fused_plant is None or not enabled():
+        return None
+    N, m = fused_plant.N, fused_plant.m
+    segments = {
+        "kin": ((0, N), (0, 2)),
+        "dyn": (
+            (N, 3 * N + m * N),
+            (0, N * N),
+            (0, N),
+            (0, N),
+            (0, m + m * m),
+            (0, 2 * N),
+            (0, 2),
+            (0, 2),
+        ),
+        "advance": ((0, N), (N, 2 * N), (0, 2), (0, 2), (0, 1)),
+    }
+    try:
+        return load_functions(fused_plant.source, segments)
+    except (TranslationError, SyntaxError):
+        return None
