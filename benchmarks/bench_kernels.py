@@ -9,8 +9,9 @@ For the paper's trolley (Sec. IV), at one state:
   (``model._phi_reference``), and the floor: two bare ``computeJointTorqueRegressor``
   calls with the same arguments;
 - chained form: the generated function of :mod:`nhmf.fused` (Ψ, Ω₁, Ω̇₁, R, Ṙ, the law
-  and the regressor arguments in one call), against the numeric route
-  (``chained_state`` + the compiled backstepping law).
+  and the regressor arguments in one call) as Python and compiled to C by
+  :mod:`nhmf.native` (``kernel``: one call with an input and an output vector), against
+  the numeric route (``chained_state`` + the backstepping law).
 
 Timings are printed and written, never asserted.
 """
@@ -76,8 +77,16 @@ def run_bench(*, quick: bool) -> dict[str, object]:
         cs = ctrl.chained_state(q, qd)
         return ctrl.backstepping(cs["y"], cs["u"], 0.1, des)
 
+    nat = ctrl._native
+    kin = np.array([*q, *qd, *des.y, *des.ud1[:3], *des.ud2[:2], 0.1, *gains], dtype=float)
+    kout = np.empty(nat.n_out) if nat is not None else None
     chained = {
         "fused_function": time_call(fused_once, number=number, repeat=repeat),
+        "compiled_kernel": (
+            time_call(lambda: nat.kernel(kin, kout), number=number, repeat=repeat)
+            if nat is not None
+            else None
+        ),
         "numeric_chained_state_and_law": time_call(numeric_once, number=number // 5, repeat=repeat),
         "law_alone": time_call(
             lambda: ctrl.law.evaluate(
@@ -95,12 +104,13 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             )  # type: ignore[index]
         )
     )
+    ck = chained["compiled_kernel"]
     print(
-        "chained form: fused {:.2f} us, numeric {:.2f} us, law alone {:.2f} us".format(
-            *(
-                1e6 * chained[k]["median_s"]
-                for k in ("fused_function", "numeric_chained_state_and_law", "law_alone")
-            )
+        "chained form: fused {:.2f} us, compiled {}, numeric {:.2f} us, law alone {:.2f} us".format(
+            1e6 * chained["fused_function"]["median_s"],  # type: ignore[index]
+            "n/a" if ck is None else f"{1e6 * ck['median_s']:.2f} us",
+            1e6 * chained["numeric_chained_state_and_law"]["median_s"],  # type: ignore[index]
+            1e6 * chained["law_alone"]["median_s"],  # type: ignore[index]
         )
     )
     return {"mode": "quick" if quick else "full", "regressor": reg, "chained": chained}

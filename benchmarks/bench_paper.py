@@ -8,8 +8,11 @@ Pinocchio-only cost of the evaluations actually made, are measured in the same r
 - tick: the two ``computeJointTorqueRegressor`` passes of Φ₁ (two-pass polarization);
 - step: the tick's two passes plus the plant's ``crba`` and ``nonLinearEffects``.
 
-The reference tick (``_tick_reference``: the constraint and chained-form objects' numeric
-methods, the backstepping law and ``model.Phi``) is timed for comparison.  Timings are
+The tick runs compiled (:mod:`nhmf.native`) when a C compiler is there (``"native"`` in
+the JSON says whether it did).  Timed for comparison: the Python tick (the same
+generated code run by the interpreter, ``NHMF_NATIVE=0``) and the reference tick
+(``_tick_reference``: the constraint and chained-form objects' numeric methods, the
+backstepping law and ``model.Phi``).  Timings are
 never asserted by the tests.
 """
 
@@ -43,6 +46,13 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     res["pinocchio_floor"] = entry["floor"]
     res["tick_over_floor"] = entry["tick_over_floor"]
     res["floor_calls"] = "2 x computeJointTorqueRegressor"
+    res["native"] = ctrl._native is not None
+    nat = ctrl._native
+    object.__setattr__(ctrl, "_native", None)  # the same controller on its Python path
+    res["python_tick"] = time_call(
+        lambda: ctrl.tick(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
+    )
+    object.__setattr__(ctrl, "_native", nat)
     res["reference_tick"] = time_call(
         lambda: ctrl._tick_reference(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
     )
@@ -91,7 +101,8 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     res["mode"] = "quick" if quick else "full"
     tick, fl = entry["tick"]["median_s"], entry["floor"]["median_s"]
     print(
-        f"controller tick   {1e6 * tick:9.1f} us   (pinocchio floor {1e6 * fl:.1f} us, ratio {tick / fl:.1f}; "
+        f"controller tick   {1e6 * tick:9.1f} us   (pinocchio floor {1e6 * fl:.2f} us, ratio {tick / fl:.2f}; "
+        f"compiled: {res['native']}; Python tick {1e6 * res['python_tick']['median_s']:.1f} us; "  # type: ignore[index]
         f"reference path {1e6 * res['reference_tick']['median_s']:.1f} us)"  # type: ignore[index]
     )
     print(

@@ -4,8 +4,9 @@
 
 For each n: one tick of the law (15)–(19) on ``chain-n`` (q = y, a real robot's
 inertia with n coordinates), its Pinocchio floor (the two regressor passes, same
-arguments), the fused chained-form function alone (:mod:`nhmf.fused`) and the
-embedded-control law alone (:mod:`nhmf.backstepping`).  Prints a table and the ratio
+arguments), the fused chained-form function alone (:mod:`nhmf.fused`) as Python and
+compiled (:mod:`nhmf.native`), and the embedded-control law alone
+(:mod:`nhmf.backstepping`).  Prints a table and the ratio
 tick(8)/tick(3); writes JSON.  Timings are never asserted in tests.
 """
 
@@ -71,6 +72,18 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             )
 
         fused_s = time_call(fused_once, number=number, repeat=repeat)["median_s"]
+        nat = ctrl._native
+        compiled_s = None
+        if nat is not None:
+            kin = np.array(
+                [*q, *qd, *sample.y, *sample.ud1[:n], *sample.ud2[:2], 0.1, *gains], dtype=float
+            )
+            kout = np.empty(nat.n_out)
+            compiled_s = time_call(
+                lambda nat=nat, kin=kin, kout=kout: nat.kernel(kin, kout),
+                number=number,
+                repeat=repeat,
+            )["median_s"]
         only = time_call(law_once, number=number, repeat=repeat)["median_s"]
         rows.append(
             {
@@ -79,14 +92,18 @@ def run_bench(*, quick: bool) -> dict[str, object]:
                 "tick": entry["tick"],
                 "floor_s": floor,
                 "tick_over_floor": tick / floor,
+                "native": nat is not None,
                 "fused_function_s": fused_s,
+                "compiled_kernel_s": compiled_s,
                 "law_s": only,
                 "setup_s": setup_s,
             }
         )
         print(
             f"n = {n}:  tick {1e6 * tick:7.1f} us  floor {1e6 * floor:5.1f} us  fused fn "
-            f"{1e6 * fused_s:6.1f} us  law alone {1e6 * only:6.1f} us  (setup {setup_s:.2f} s)"
+            f"{1e6 * fused_s:6.1f} us  compiled "
+            + ("n/a" if compiled_s is None else f"{1e6 * compiled_s:5.2f} us")
+            + f"  law alone {1e6 * only:6.1f} us  (setup {setup_s:.2f} s)"
         )
     ratio = rows[-1]["tick_s"] / rows[0]["tick_s"]
     print(f"tick(8)/tick(3) = {ratio:.2f}")

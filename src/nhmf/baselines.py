@@ -43,7 +43,9 @@ from .controller import (
     Gains,
     RobustMotionForceController,
     _as_matrix,
+    _frozen,
     _gain_matrix,
+    _PackedCommand,
 )
 from .model import PlanarBaseModel
 from .trajectory import Desired
@@ -94,8 +96,18 @@ class KinematicPDController(RobustMotionForceController):
     ) -> None:
         super().__init__(model, constraints, chained, gains)
         n = constraints.n
-        self.K_p = _as_matrix(_gain_matrix(K_p, "K_p", definite=True), n, "K_p")
-        self.K_d = _as_matrix(_gain_matrix(K_d, "K_d", definite=False), n, "K_d")
+        # fixed like the base class's settings (read-only; the compiled step copies them)
+        K_p = _frozen(_as_matrix(_gain_matrix(K_p, "K_p", definite=True), n, "K_p"))
+        K_d = _frozen(_as_matrix(_gain_matrix(K_d, "K_d", definite=False), n, "K_d"))
+        object.__setattr__(self, "K_p", K_p)
+        object.__setattr__(self, "K_d", K_d)
+        self._setup_native(KinematicPDController)
+        if self._native is not None:
+            self._pd_gains = np.concatenate([K_p.ravel(), K_d.ravel()])
+
+    _FIXED = RobustMotionForceController._FIXED | frozenset(("K_p", "K_d"))
+    K_p: np.ndarray
+    K_d: np.ndarray
 
     def tick(
         self,
@@ -111,6 +123,14 @@ class KinematicPDController(RobustMotionForceController):
         The kinematic loop runs through the same generated function as the robust law's
         tick when there is one (so wall times compare fairly), else the numeric path.
         """
+        nat = self._native
+        if nat is not None:  # compiled: the kinematic loop, then F in C
+            o = np.empty(self._o_size)
+            if not nat.pre(
+                q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, self._scratch
+            ):
+                if not nat.pd(o, self._pd_gains):
+                    return _PackedCommand(o, self._packed)
         q, qdot = self._state(q, qdot, des)
         fused = self._fused_eval(t, q, qdot, eta, des)
         if fused is not None:

@@ -203,7 +203,8 @@ class _PackedLayout:
     R2_shape: tuple[int, int]
     eta_dot: int
     V1: int
-    phi: slice
+    phi: slice | None
+    """None: no robust term (``extra`` is then empty)."""
     beta_hat_dot: slice | None
 
 
@@ -225,7 +226,7 @@ class _PackedCommand(Command):
     R2 = property(lambda self: self._o[self._lay.R2].reshape(self._lay.R2_shape))
     eta_dot = property(lambda self: float(self._o[self._lay.eta_dot]))
     V1 = property(lambda self: float(self._o[self._lay.V1]))
-    extra = property(lambda self: {"phi": self._o[self._lay.phi]})
+    extra = property(lambda self: {} if self._lay.phi is None else {"phi": self._o[self._lay.phi]})
 
     beta_hat_dot = property(
         lambda self: None if self._lay.beta_hat_dot is None else self._o[self._lay.beta_hat_dot]
@@ -408,19 +409,21 @@ class RobustMotionForceController:
             self._P1, self._P2 = PHI_W1 * full, PHI_W2 * full
         self._W1, self._W2 = PHI_W1, PHI_W2
         self._zero_n = np.zeros(self.constraints.n)
-        self._setup_native()
+        self._setup_native(RobustMotionForceController)
 
-    def _setup_native(self) -> None:
+    def _setup_native(self, owner: type[RobustMotionForceController]) -> None:
         """The compiled tick of :mod:`nhmf.native` and its constant operands (None: none).
 
         Output vector: the generated function's outputs (:class:`nhmf.fused.Layout`),
         then F (N), φ (l), β̂̇ (l).  ``_pp`` packs the products' constants (see
-        ``post`` in :mod:`nhmf.native`).
+        ``post`` in :mod:`nhmf.native`).  Only when ``owner.tick`` is this class's own
+        tick (a subclass that replaces ``tick`` keeps its Python code, unless it is
+        ``owner`` and sets up its own compiled step, like the PD baseline).
         """
         from . import native
 
         self._native = None
-        if type(self).tick is not RobustMotionForceController.tick or self._fused is None:
+        if type(self).tick is not owner.tick or self._fused is None:
             return
         nat = native.load_tick(self._fused)
         if nat is None:
@@ -462,7 +465,7 @@ class RobustMotionForceController:
             R2_shape=(N, 2),
             eta_dot=lay.index("eta_dot"),
             V1=lay.index("V1"),
-            phi=slice(no + N, no + N + l),
+            phi=slice(no + N, no + N + l) if owner is RobustMotionForceController else None,
             beta_hat_dot=slice(no + N + l, no + N + 2 * l) if self._adaptive else None,
         )
         self._native = nat

@@ -263,7 +263,9 @@ def compiler() -> list[str] | None:
 
 
 def _flags() -> list[str]:
-    flags = ["-O2", "-fPIC", "-shared"]
+    # -O3 vectorizes the products' loops; no fast-math and no FMA contraction, so the
+    # compiled code rounds like the generated Python it comes from
+    flags = ["-O3", "-ffp-contract=off", "-fPIC", "-shared"]
     if sys.platform == "darwin":
         flags += ["-undefined", "dynamic_lookup"]
     return flags
@@ -390,19 +392,19 @@ static int takeN(PyObject *o, Py_buffer *b, Py_ssize_t lo, int writable)
     return 1;
 }
 
-/* a 2-D float64 buffer of shape (rows, cols), any strides */
+/* a 2-D float64 buffer of shape (rows, cols) with contiguous rows (any row stride) */
 static int take2(PyObject *o, Py_buffer *b, Py_ssize_t rows, Py_ssize_t cols)
 {
     if (PyObject_GetBuffer(o, b, PyBUF_RECORDS_RO) < 0) { PyErr_Clear(); return 0; }
     if (b->ndim != 2 || b->itemsize != 8 || b->format == NULL || strcmp(b->format, "d") != 0
-        || b->shape[0] != rows || b->shape[1] != cols) {
+        || b->shape[0] != rows || b->shape[1] != cols || (cols > 1 && b->strides[1] != 8)) {
         PyBuffer_Release(b);
         return 0;
     }
     return 1;
 }
 
-#define AT2(b, i, j) (*(const double *)((const char *)(b).buf + (i) * (b).strides[0] + (j) * (b).strides[1]))
+#define ROW(b, i) ((const double *)((const char *)(b).buf + (i) * (b).strides[0]))
 """
 
 _TICK = r"""
@@ -467,7 +469,9 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
     const double *Gam = beta0 + (hasb0 ? l : 0);
     const double *Ke = Gam + (adaptive ? l * l : 0);
     const Py_ssize_t need = (Ke - p) + (kem ? NQ * NQ : 0);
-    if (pb.len / 8 != need || l <= 0 || ncy <= 0 || c0 < 0 || (!basis && c0 + l > ncy)) {
+    /* the stack arrays below stay small: at most 4 ncy + 2 l + NQ l doubles */
+    if (pb.len / 8 != need || l <= 0 || ncy <= 0 || c0 < 0 || (!basis && c0 + l > ncy)
+        || ncy > 20000 || l > 20000 || NQ * l > 200000) {
         PyBuffer_Release(&pb);
         return PyLong_FromLong(1);
     }
@@ -491,68 +495,106 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
     double *o = (double *)ob.buf;
     const double *r = o + R2UT_0, *fr = o + FREST_0;
     double *F = o + NOUT, *phi = F + NQ, *bhd = phi + l;
-    double *w = bhd;  /* w first, overwritten by -Gamma w below */
     double wv[l], th[l];
     Py_ssize_t i, j, k;
-    if (!basis) {
-        for (j = 0; j < l; j++) {
-            double s = 0.0;
-            for (i = 0; i < NQ; i++) s += r[i] * (wa * AT2(y1, i, c0 + j) - wb * AT2(y2, i, c0 + j));
-            wv[j] = s;
-        }
-    } else {
-        double ya[ncy], yb[ncy];
-        for (k = 0; k < ncy; k++) {
-            double sa = 0.0, sb = 0.0;
-            for (i = 0; i < NQ; i++) { sa += r[i] * AT2(y1, i, k); sb += r[i] * AT2(y2, i, k); }
-            ya[k] = sa; yb[k] = sb;
-        }
-        for (j = 0; j < l; j++) {
-            double s = 0.0;
-            for (k = 0; k < ncy; k++) s += P1[k * l + j] * ya[k] - P2[k * l + j] * yb[k];
-            wv[j] = s;
-        }
-    }
-    double nw = 0.0;
-    for (j = 0; j < l; j++) nw += wv[j] * wv[j];
-    const double den = sqrt(nw) + eps;
-    for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
-    for (j = 0; j < l; j++) th[j] = adaptive ? theta[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
-    if (!basis) {
+    if (!basis) {  /* Phi1 = wa Y1[:, c0:c0+l] - wb Y2[:, c0:c0+l], w = Phi1^T r */
+        double Ph[NQ * l];
+        for (j = 0; j < l; j++) wv[j] = 0.0;
         for (i = 0; i < NQ; i++) {
-            double s = 0.0;
-            for (j = 0; j < l; j++) s += (wa * AT2(y1, i, c0 + j) - wb * AT2(y2, i, c0 + j)) * th[j];
-            F[i] = s + fr[i];
+            const double *a1 = ROW(y1, i) + c0, *a2 = ROW(y2, i) + c0;
+            double *row = Ph + i * l;
+            for (j = 0; j < l; j++) {
+                row[j] = wa * a1[j] - wb * a2[j];
+                wv[j] += r[i] * row[j];
+            }
         }
-    } else {
-        double ca[ncy], cb[ncy];
+        double nw = 0.0;
+        for (j = 0; j < l; j++) nw += wv[j] * wv[j];
+        const double den = sqrt(nw) + eps;
+        for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
+        for (j = 0; j < l; j++) th[j] = adaptive ? theta[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
+        for (i = 0; i < NQ; i++) {
+            const double *row = Ph + i * l;
+            double acc = 0.0;
+            for (j = 0; j < l; j++) acc += row[j] * th[j];
+            F[i] = acc + fr[i];
+        }
+    } else {  /* Phi1 = Y1 P1 - Y2 P2 (weights folded into P), never formed */
+        double ya[ncy], yb[ncy], ca[ncy], cb[ncy];
+        for (k = 0; k < ncy; k++) ya[k] = yb[k] = 0.0;
+        for (i = 0; i < NQ; i++) {
+            const double *a1 = ROW(y1, i), *a2 = ROW(y2, i);
+            for (k = 0; k < ncy; k++) { ya[k] += r[i] * a1[k]; yb[k] += r[i] * a2[k]; }
+        }
+        for (j = 0; j < l; j++) wv[j] = 0.0;
         for (k = 0; k < ncy; k++) {
+            const double *p1 = P1 + k * l, *p2 = P2 + k * l;
+            for (j = 0; j < l; j++) wv[j] += p1[j] * ya[k] - p2[j] * yb[k];
+        }
+        double nw = 0.0;
+        for (j = 0; j < l; j++) nw += wv[j] * wv[j];
+        const double den = sqrt(nw) + eps;
+        for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
+        for (j = 0; j < l; j++) th[j] = adaptive ? theta[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
+        for (k = 0; k < ncy; k++) {
+            const double *p1 = P1 + k * l, *p2 = P2 + k * l;
             double sa = 0.0, sb = 0.0;
-            for (j = 0; j < l; j++) { sa += P1[k * l + j] * th[j]; sb += P2[k * l + j] * th[j]; }
+            for (j = 0; j < l; j++) { sa += p1[j] * th[j]; sb += p2[j] * th[j]; }
             ca[k] = sa; cb[k] = sb;
         }
         for (i = 0; i < NQ; i++) {
-            double s = 0.0;
-            for (k = 0; k < ncy; k++) s += AT2(y1, i, k) * ca[k] - AT2(y2, i, k) * cb[k];
-            F[i] = s + fr[i];
+            const double *a1 = ROW(y1, i), *a2 = ROW(y2, i);
+            double acc = 0.0;
+            for (k = 0; k < ncy; k++) acc += a1[k] * ca[k] - a2[k] * cb[k];
+            F[i] = acc + fr[i];
         }
     }
     if (kem)
         for (i = 0; i < NQ; i++) {
-            double s = 0.0;
-            for (k = 0; k < NQ; k++) s += Ke[i * NQ + k] * r[k];
-            F[i] -= s;
+            double acc = 0.0;
+            for (k = 0; k < NQ; k++) acc += Ke[i * NQ + k] * r[k];
+            F[i] -= acc;
         }
-    for (j = 0; j < l; j++) {
-        double s = 0.0;
-        if (adaptive) for (k = 0; k < l; k++) s += Gam[j * l + k] * wv[k];
-        w[j] = -s;
+    for (j = 0; j < l; j++) {  /* beta_hat_dot = -Gamma w (zeros for the robust law) */
+        double acc = 0.0;
+        if (adaptive) for (k = 0; k < l; k++) acc += Gam[j * l + k] * wv[k];
+        bhd[j] = -acc;
     }
     if (adaptive) PyBuffer_Release(&tb);
     PyBuffer_Release(&ob); PyBuffer_Release(&y2); PyBuffer_Release(&y1); PyBuffer_Release(&pb);
     return PyLong_FromLong(0);
 }
 
+
+/* pd(o, K) -> 0 | 1: F = K_p R2 (z - u) + K_d R2 zdot into o after the kernel's outputs
+   (the PD baseline); K = (K_p (NQ x NQ), K_d (NQ x NQ)), row-major */
+static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 2) { PyErr_SetString(PyExc_TypeError, "pd() takes 2 arguments"); return NULL; }
+    Py_buffer ob, kb;
+    if (!take1(a[0], &ob, NOUT + NQ, PY_SSIZE_T_MAX, 1)) return PyLong_FromLong(1);
+    if (!take1(a[1], &kb, 2 * NQ * NQ, 2 * NQ * NQ, 0)) {
+        PyBuffer_Release(&ob);
+        return PyLong_FromLong(1);
+    }
+    double *o = (double *)ob.buf;
+    const double *Kp = (const double *)kb.buf, *Kd = Kp + NQ * NQ, *R2 = o + R2_0;
+    double x[NQ], y[NQ];
+    Py_ssize_t i, k;
+    for (i = 0; i < NQ; i++) {
+        x[i] = R2[2 * i] * (o[Z_0] - o[U_0]) + R2[2 * i + 1] * (o[Z_0 + 1] - o[U_0 + 1]);
+        y[i] = R2[2 * i] * o[ZD_0] + R2[2 * i + 1] * o[ZD_0 + 1];
+    }
+    for (i = 0; i < NQ; i++) {
+        double acc = 0.0;
+        for (k = 0; k < NQ; k++) acc += Kp[i * NQ + k] * x[k] + Kd[i * NQ + k] * y[k];
+        o[NOUT + i] = acc;
+    }
+    PyBuffer_Release(&kb);
+    PyBuffer_Release(&ob);
+    return PyLong_FromLong(0);
+}
 """
 
 
@@ -680,6 +722,10 @@ class NativeTick:
         return self.module.post
 
     @property
+    def pd(self) -> Any:
+        return self.module.pd
+
+    @property
     def kernel(self) -> Any:
         return self.module.kernel
 
@@ -705,11 +751,15 @@ def tick_source(fused_tick: Any) -> str | None:
         "A1_0": lay.index("a1"),
         "W2_0": lay.index("w2"),
         "R2UT_0": lay.index("r2ut"),
+        "R2_0": lay.index("R2"),
+        "U_0": lay.index("u"),
+        "Z_0": lay.index("z"),
+        "ZD_0": lay.index("z_dot"),
         "FREST_0": lay.index("frest"),
     }
     head = "\n".join(f"#define {k} {v}" for k, v in defs.items())
     kernel = _gather("kernel", fn, ((0, fn.n_in),))
-    return _module_source([head, fn.code, _TICK, kernel], ["pre", "post", "kernel"])
+    return _module_source([head, fn.code, _TICK, kernel], ["pre", "post", "pd", "kernel"])
 
 
 def load_tick(fused_tick: Any) -> NativeTick | None:

@@ -1,0 +1,383 @@
+"""nhmf.native: the C translation of the generated code against the Python it comes from.
+
+Every compiled function is checked against the generated Python function (the reference
+is the same source executed by CPython), the compiled tick against the Python tick, the
+compiled plant step against the generated Python step, and every fallback against the
+error the Python path raises.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+from nhmf import errors, fused, native, paper, run, systems
+from nhmf.baselines import ComputedTorqueController, KinematicPDController
+from nhmf.controller import Adaptation, Gains, RobustMotionForceController
+from nhmf.trajectory import Desired
+
+pytestmark = pytest.mark.skipif(
+    native.compiler() is None or not native.enabled(), reason="no C compiler here"
+)
+
+FIELDS = ("F_motion", "y", "e", "s", "u", "z", "z_dot", "Lambda", "R2")
+GAINS = Gains(k0=1.3, k1=2.1, k2=0.7, k3=3.2, k_tail=(1.7,), eps=0.5, rho=2.0)
+
+SOURCE = """
+def f(a, b, c):
+    x0 = a**2 + 1/2*b - -c**3
+    x1 = sin(a)*cos(b) + tan(c/7) + sqrt(abs(a) + 1)
+    x2 = atan2(b, a) + exp(-a**2) + log(1 + b**2) + hypot(a, c)
+    x3 = (x0 if a > b else x1) + (1 if c <= 0 else 2)
+    x4 = x3
+    x4 = x4*3 - 2**-2 + pi
+    _t = (x0 - 1, x1 + x2, x4)
+    p, q, r, = _t
+    return (x0, x1, x2, x3, p, q, r, a/b, -a**-2, 2**a,)
+
+
+def g(u):
+    return (u, 2*u,)
+"""
+
+
+def _python(src: str) -> dict:
+    namespace: dict = {}
+    exec(compile(src, "<test>", "exec"), vars(math) | namespace, namespace)
+    return namespace
+
+
+def test_the_translation_computes_what_python_computes(rng):
+    fns = native.load_functions(SOURCE)
+    assert fns is not None
+    py = _python(SOURCE)
+    for _ in range(200):
+        x = rng.normal(size=3) * rng.choice([0.1, 1.0, 10.0])
+        out = np.empty(10)
+        assert fns.f(x, out) == 0
+        np.testing.assert_allclose(out, py["f"](*x), rtol=1e-14, atol=1e-300)
+    out = np.empty(2)
+    assert fns.g(np.array([3.0]), out) == 0
+    np.testing.assert_array_equal(out, [3.0, 6.0])
+
+
+def test_compiled_functions_report_what_they_cannot_do():
+    fns = native.load_functions(SOURCE)
+    assert fns is not None
+    out = np.empty(10)
+    # Python raises ZeroDivisionError where C gives inf/nan: status 2, the caller's cue
+    assert fns.f(np.array([1.0, 0.0, 1.0]), out) == 2
+    # not a float64 array of the right size: status 1, nothing raised, nothing written
+    for bad in ([1.0, 2.0, 3.0], np.arange(3), np.zeros(2), np.zeros((3, 1), order="F")[:, :0]):
+        assert fns.f(bad, out) == 1
+    assert fns.f(np.ones(3), np.empty(9)) == 1
+    assert fns.f(np.ones(3), np.empty(10)[::-1].copy()[::1]) == 0
+    ro = np.empty(10)
+    ro.flags.writeable = False
+    assert fns.f(np.ones(3), ro) == 1
+    with pytest.raises(TypeError, match="takes 2 arguments"):
+        fns.f(np.ones(3))
+
+
+@pytest.mark.parametrize(
+    "src, what",
+    [
+        ("def f(a):\n    for i in a:\n        pass\n    return (a,)\n", "for i in a"),
+        ("def f(a):\n    return (a + 'x',)\n", "'x'"),
+        ("def f(a):\n    return (gamma(a),)\n", r"gamma\(a\)"),
+        ("def f(a):\n    return (b,)\n", "'b' is used before"),
+        ("def f(a):\n    return (a % 2,)\n", "Mod"),
+        ("def f(a):\n    x = a\n", "no return"),
+        ("x = 1\n", "top-level"),
+        ("def f(a):\n    return (1 < a < 2,)\n", "comparison"),
+    ],
+)
+def test_untranslatable_code_is_named(src, what):
+    with pytest.raises(errors.TranslationError, match=what):
+        native.to_c(src)
+    assert issubclass(errors.TranslationError, ValueError)
+
+
+def _inputs(rng, N, n):
+    """Kernel inputs near real states: q, q̇, y_d, u_d1^{[·]}, u_d2, u̇_d2, η, gains."""
+    ud1 = rng.normal(size=n)
+    ud1[0] += 1.5 * np.sign(ud1[0])
+    gains = rng.uniform(0.5, 3.0, n + 2)
+    q = rng.uniform(-0.5, 0.5, N)
+    return np.concatenate(
+        [q, rng.normal(size=N), rng.normal(size=n), ud1, rng.normal(size=3), gains]
+    )
+
+
+@pytest.mark.parametrize(
+    "name", ["trolley", "knife-edge", "car", "tractor-trailer", "chain-3", "chain-5", "chain-6"]
+)
+def test_compiled_kernels_are_the_generated_python(name, rng):
+    sysm = systems.get(name)
+    fz = fused.build(sysm.constraints, sysm.chained)
+    nat = native.load_tick(fz)
+    assert nat is not None
+    N, n = fz.layout.N, fz.layout.n
+    for _ in range(20):
+        x = _inputs(rng, N, n)
+        out = np.empty(nat.n_out)
+        assert nat.kernel(x, out) == 0
+        ref = np.array(fz.fn(*x.tolist()))
+        np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12 * (1 + np.abs(ref).max()))
+
+
+def _tick_pair(make, monkeypatch):
+    """(compiled, Python) controllers from the same recipe."""
+    fast = make()
+    with monkeypatch.context() as m:
+        m.setenv("NHMF_NATIVE", "0")
+        slow = make()
+    assert fast._native is not None and slow._native is None
+    return fast, slow
+
+
+def _same(a, b, *, rtol=1e-12):
+    scale = 1.0 + float(np.abs(b.F_motion).max())
+    for name in FIELDS:
+        np.testing.assert_allclose(
+            getattr(a, name), getattr(b, name), rtol=rtol, atol=rtol * scale, err_msg=name
+        )
+    for name in ("eta_dot", "V1"):
+        assert type(getattr(a, name)) is float
+        assert getattr(a, name) == pytest.approx(getattr(b, name), rel=rtol, abs=rtol)
+    assert a.extra.keys() == b.extra.keys()
+    for key in b.extra:
+        np.testing.assert_allclose(a.extra[key], b.extra[key], rtol=rtol, atol=rtol)
+    assert (a.beta_hat_dot is None) == (b.beta_hat_dot is None)
+    if b.beta_hat_dot is not None:
+        np.testing.assert_allclose(a.beta_hat_dot, b.beta_hat_dot, rtol=rtol, atol=rtol * scale)
+
+
+def _recipes():
+    parts = paper.build()
+    model, cons, ch = parts["model"], parts["constraints"], parts["chained"]
+    basis = paper.paper_basis(model)
+    K = np.array([[3.0, 0.2, 0.1], [0.2, 2.0, 0.0], [0.1, 0.0, 1.0]])
+    return {
+        "paper": lambda: paper.build()["controller"],
+        "full beta, beta0": lambda: RobustMotionForceController(
+            model, cons, ch, GAINS, beta0=0.5 * model.beta
+        ),
+        "K_e matrix": lambda: RobustMotionForceController(
+            model, cons, ch, Gains(K_e=K), basis=basis
+        ),
+        "adaptive": lambda: RobustMotionForceController(
+            model,
+            cons,
+            ch,
+            Gains(),
+            basis=basis,
+            adaptation=Adaptation(gamma=[[2.0, 0.1], [0.1, 1.0]]),
+        ),
+        "computed torque": lambda: ComputedTorqueController(model, cons, ch, Gains()),
+        "kinematic PD": lambda: KinematicPDController(model, cons, ch, Gains(), K_p=K, K_d=0.5),
+        "offset drive": lambda: run.build_urdf_base("offset_drive", "circle")["controller"],
+    }
+
+
+@pytest.mark.parametrize("recipe", list(_recipes()))
+def test_compiled_tick_is_the_python_tick(recipe, monkeypatch, rng):
+    fast, slow = _tick_pair(_recipes()[recipe], monkeypatch)
+    N, n, l = fast.constraints.n, fast.chained.n, fast.n_params
+    for _ in range(10):
+        q = rng.uniform(-0.6, 0.6, N)
+        if hasattr(fast.chained, "_psib"):
+            q[2] -= fast.chained._psib  # inside the diff drive's chart
+        qd = rng.normal(size=N)
+        ud1 = rng.normal(size=n)
+        ud1[0] += 1.5 * np.sign(ud1[0])
+        des = Desired(y=rng.normal(size=n) * 0.3, ud1=ud1, ud2=rng.normal(size=2))
+        beta_hat = rng.normal(size=l) if fast.adaptation is not None else None
+        a = fast.tick(0.7, q, qd, 0.3, des, beta_hat)
+        b = slow.tick(0.7, q, qd, 0.3, des, beta_hat)
+        assert type(a).__name__ == "_PackedCommand"
+        _same(a, b)
+        if not isinstance(fast, KinematicPDController):
+            _same(a, fast._tick_reference(0.7, q, qd, 0.3, des, beta_hat), rtol=1e-9)
+
+
+def test_packed_commands_do_not_share_memory(rng):
+    ctrl = paper.build()["controller"]
+    des = paper.build()["trajectory"].at(0.3)
+    q = np.array([3.0, 0.1, 0.5])
+    a = ctrl.tick(0.3, q, np.zeros(3), 0.1, des)
+    kept = {name: np.array(getattr(a, name)) for name in FIELDS}
+    b = ctrl.tick(0.3, q + 0.1, rng.normal(size=3), 0.4, des)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(a, name), kept[name], err_msg=name)
+        assert not np.shares_memory(getattr(a, name), getattr(b, name))
+    assert a.R2.shape == (3, 2) and a.beta_hat_dot is None
+    assert "F_motion=" in repr(a)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_unexpected_inputs_take_the_python_path_and_its_errors(monkeypatch, rng):
+    fast, slow = _tick_pair(
+        lambda: run.build_urdf_base("diffdrive", "lane-change")["controller"], monkeypatch
+    )
+    des = Desired(y=np.zeros(3), ud1=np.array([1.0, 0.0, 0.0]), ud2=np.zeros(2))
+    q = np.array([0.0, 0.0, 0.1])
+    # lists and integer arrays: converted by the Python path, same command
+    _same(fast.tick(0.0, q.tolist(), [0, 0, 0], 0, des), slow.tick(0.0, q, np.zeros(3), 0.0, des))
+    _same(
+        fast.tick(0.0, np.zeros(3, int), np.zeros(3), 0.0, des),
+        slow.tick(0.0, np.zeros(3), np.zeros(3), 0.0, des),
+    )
+    cases = [
+        ((0.0, np.zeros(2), np.zeros(3), 0.0, des), errors.ShapeError),
+        ((0.0, np.zeros(3), np.zeros((3, 1)), 0.0, des), errors.ShapeError),
+        (
+            (0.0, np.zeros(3), np.zeros(3), 0.0, Desired(np.zeros(2), des.ud1, des.ud2)),
+            errors.ShapeError,
+        ),
+        (
+            (0.0, np.zeros(3), np.zeros(3), 0.0, Desired(np.zeros(3), np.ones(2), np.ones(2))),
+            errors.TrajectoryError,
+        ),
+        (
+            (0.0, np.array([0.0, 0.0, np.pi - fast.chained._psib]), np.zeros(3), 0.0, des),
+            errors.ChartError,
+        ),
+    ]
+    for args, exc in cases:
+        for ctrl in (fast, slow):
+            with pytest.raises(exc):
+                ctrl.tick(*args)
+    # non-finite input: whatever the Python path does, the compiled one does too
+    for bad in (np.array([np.nan, 0.0, 0.1]), np.array([np.inf, 0.0, 0.1])):
+        outcome = []
+        for ctrl in (fast, slow):
+            try:
+                outcome.append(ctrl.tick(0.0, bad, np.zeros(3), 0.0, des).F_motion)
+            except Exception as exc:
+                outcome.append(type(exc))
+        if isinstance(outcome[0], type):
+            assert outcome[0] is outcome[1]
+        else:
+            np.testing.assert_array_equal(outcome[0], outcome[1])
+
+
+def test_adaptive_beta_hat_of_the_wrong_shape_is_reported(rng):
+    ctrl = _recipes()["adaptive"]()
+    assert ctrl._native is not None
+    q, qd = rng.normal(size=3), rng.normal(size=3)
+    des = Desired(y=np.zeros(3), ud1=np.array([1.0, 0.0, 0.0]), ud2=np.zeros(2))
+    for bad in (None, np.zeros(3), np.zeros((2, 1))):
+        with pytest.raises(errors.ShapeError, match="beta_hat"):
+            ctrl.tick(0.0, q, qd, 0.0, des, bad)
+    a = ctrl.tick(0.0, q, qd, 0.0, des, [1.0, 2.0])  # a list: the Python path
+    b = ctrl.tick(0.0, q, qd, 0.0, des, np.array([1.0, 2.0]))
+    _same(a, b)
+
+
+@pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
+def test_compiled_simulation_is_the_python_simulation(integrator, monkeypatch):
+    fast = paper.simulate(t_end=1.0, integrator=integrator)
+    with monkeypatch.context() as m:
+        m.setenv("NHMF_NATIVE", "0")
+        slow = paper.simulate(t_end=1.0, integrator=integrator)
+    for name in ("q", "qdot", "y", "u", "z", "eta", "tau", "lambda_", "V", "V1"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * (1 + np.abs(b).max()), err_msg=name)
+
+
+def test_compiled_plant_is_the_generated_python(rng):
+    for name in ("trolley", "car", "chain-4"):
+        cons = systems.get(name).constraints
+        fp = fused.build_plant(cons)
+        cp = native.load_plant(fp)
+        assert cp is not None
+        N, m = fp.N, fp.m
+        for _ in range(10):
+            q, v = rng.normal(size=N), rng.normal(size=2)
+            k = np.empty(N * (4 + m))
+            assert cp.kin(q, v, k) == 0
+            np.testing.assert_allclose(k, fp.kin(*q, *v), rtol=1e-13, atol=1e-13)
+            A = rng.normal(size=(N, N))
+            D, h, Fm = A @ A.T + np.eye(N), rng.normal(size=N), rng.normal(size=N)
+            c = rng.normal(size=m + m * m)
+            R2, u, z = rng.normal(size=(N, 2)), rng.normal(size=2), rng.normal(size=2)
+            out = np.empty(2 + N + m + 1)
+            assert cp.dyn(k, D, h, Fm, c, R2, u, z, out) == 0
+            ref = fp.dyn(*k[N:], *D.ravel(), *h, *Fm, *c, *R2.ravel(), *u, *z)
+            np.testing.assert_allclose(out, ref, rtol=1e-10, atol=1e-10)
+            adv = np.empty(N + 2)
+            assert cp.advance(q, k, v, out[:2], np.array([1e-3]), adv) == 0
+            np.testing.assert_allclose(
+                adv, fp.advance(*q, *k[N : 3 * N], *v, *out[:2], 1e-3), rtol=1e-14
+            )
+
+
+def test_disabled_and_unavailable_compilers(monkeypatch):
+    monkeypatch.setenv("NHMF_NATIVE", "0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # disabled on purpose: no warning
+        assert paper.build()["controller"]._native is None
+    monkeypatch.setenv("NHMF_NATIVE", "1")
+    monkeypatch.setattr(native, "_WARNED", set())
+    native._build.cache_clear()
+    try:
+        for fake in (lambda: None, lambda: ["false"]):  # none found; one that fails
+            monkeypatch.setattr(native, "compiler", fake)
+            native._build.cache_clear()
+            with pytest.warns(errors.PerformanceWarning, match="pure-Python path"):
+                ctrl = RobustMotionForceController(
+                    *(paper.build()[k] for k in ("model", "constraints", "chained")),
+                    Gains(rho=1.5),
+                    basis=paper.paper_basis(paper.build()["model"]),
+                )
+            assert ctrl._native is None
+            parts = paper.build()
+            cmd = ctrl.tick(
+                0.3, np.array([3.0, 0.1, 0.5]), np.zeros(3), 0.1, parts["trajectory"].at(0.3)
+            )
+            assert np.isfinite(cmd.F_motion).all()
+    finally:
+        native._build.cache_clear()
+
+
+def test_the_cache_survives_damage_and_read_only_directories(tmp_path, monkeypatch, rng):
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path / "cache"))
+    src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"  # a fresh module
+    native._build.cache_clear()
+    assert native.load_functions(src) is not None
+    built = sorted((tmp_path / "cache" / "native").glob("*.so"))
+    assert len(built) == 1
+    sums = sorted((tmp_path / "cache" / "native").glob("*.sha256"))
+    sums[0].write_text("0" * 64 + "\n")  # a torn or foreign file: rebuilt, not loaded
+    native._build.cache_clear()
+    fns = native.load_functions(src)
+    assert fns is not None and sums[0].read_text().strip() != "0" * 64
+    out = np.empty(1)
+    assert fns.h(np.array([1.0]), out) == 0
+    # a cache directory that cannot be created: built privately, nothing left behind
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(blocker / "sub"))
+    native._build.cache_clear()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert native.load_functions(src + "\n") is not None
+    native._build.cache_clear()
+    assert not [p for p in os.listdir(tmp_path) if p.startswith("nhmf-native-")]
+
+
+def test_the_pd_baseline_gains_are_fixed():
+    parts = paper.build()
+    pd = KinematicPDController(
+        *(parts[k] for k in ("model", "constraints", "chained")), Gains(), K_p=3.0
+    )
+    assert pd._native is not None
+    with pytest.raises(AttributeError, match="fixed at construction"):
+        pd.K_p = np.eye(3)
+    with pytest.raises(ValueError, match="read-only"):
+        pd.K_d[0, 0] = 2.0
