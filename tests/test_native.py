@@ -323,38 +323,33 @@ def test_disabled_and_unavailable_compilers(monkeypatch):
         warnings.simplefilter("error")  # disabled on purpose: no warning
         assert paper.build()["controller"]._native is None
     monkeypatch.setenv("NHMF_NATIVE", "1")
-    monkeypatch.setattr(native, "_WARNED", set())
-    native._build.cache_clear()
+    native.reset()
     try:
         for fake in (lambda: None, lambda: ["false"]):  # none found; one that fails
             monkeypatch.setattr(native, "compiler", fake)
-            native._build.cache_clear()
+            native.reset()
             with pytest.warns(errors.PerformanceWarning, match="pure-Python path"):
-                ctrl = RobustMotionForceController(
-                    *(paper.build()[k] for k in ("model", "constraints", "chained")),
-                    Gains(rho=1.5),
-                    basis=paper.paper_basis(paper.build()["model"]),
-                )
+                parts = paper.build()
+            ctrl = parts["controller"]
             assert ctrl._native is None
-            parts = paper.build()
             cmd = ctrl.tick(
                 0.3, np.array([3.0, 0.1, 0.5]), np.zeros(3), 0.1, parts["trajectory"].at(0.3)
             )
             assert np.isfinite(cmd.F_motion).all()
     finally:
-        native._build.cache_clear()
+        native.reset()
 
 
 def test_the_cache_survives_damage_and_read_only_directories(tmp_path, monkeypatch, rng):
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path / "cache"))
     src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"  # a fresh module
-    native._build.cache_clear()
+    native.reset()
     assert native.load_functions(src) is not None
     built = sorted((tmp_path / "cache" / "native").glob("*.so"))
     assert len(built) == 1
     sums = sorted((tmp_path / "cache" / "native").glob("*.sha256"))
     sums[0].write_text("0" * 64 + "\n")  # a torn or foreign file: rebuilt, not loaded
-    native._build.cache_clear()
+    native.reset()
     fns = native.load_functions(src)
     assert fns is not None and sums[0].read_text().strip() != "0" * 64
     out = np.empty(1)
@@ -363,11 +358,11 @@ def test_the_cache_survives_damage_and_read_only_directories(tmp_path, monkeypat
     blocker = tmp_path / "file"
     blocker.write_text("")
     monkeypatch.setenv("NHMF_CACHE_DIR", str(blocker / "sub"))
-    native._build.cache_clear()
+    native.reset()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert native.load_functions(src + "\n") is not None
-    native._build.cache_clear()
+    native.reset()
     assert not [p for p in os.listdir(tmp_path) if p.startswith("nhmf-native-")]
 
 
@@ -381,3 +376,132 @@ def test_the_pd_baseline_gains_are_fixed():
         pd.K_p = np.eye(3)
     with pytest.raises(ValueError, match="read-only"):
         pd.K_d[0, 0] = 2.0
+
+
+def test_a_failed_build_is_retried_with_another_compiler(monkeypatch):
+    native.reset()
+    src = SOURCE + "\n\ndef k(x):\n    return (x - 7,)\n"
+    try:
+        monkeypatch.setattr(native, "compiler", lambda: ["false"])
+        with pytest.warns(errors.PerformanceWarning, match="exited with"):
+            assert native.load_functions(src) is None
+        with warnings.catch_warnings():  # not retried with the same compiler …
+            warnings.simplefilter("ignore")
+            assert native.load_functions(src) is None
+        with pytest.warns(errors.PerformanceWarning):  # … and said again, not swallowed
+            assert native.load_functions(src) is None
+        monkeypatch.undo()
+        assert native.load_functions(src) is not None  # another compiler: built
+    finally:
+        native.reset()
+
+
+def test_translation_rebinding_and_limits():
+    src = (
+        "def f(a):\n    t = (a + 1, a + 2)\n    b, c, = t\n    t = b * c\n"
+        "    b = b + t\n    return (t, b,)\n"
+    )
+    fns = native.load_functions(src)
+    assert fns is not None
+    out = np.empty(2)
+    assert fns.f(np.array([2.0]), out) == 0
+    np.testing.assert_array_equal(out, _python(src)["f"](2.0))  # (12, 15)
+    with pytest.raises(errors.TranslationError, match="does not fit"):
+        native.to_c("def f(a):\n    return (a * 10**400,)\n".replace("10**400", str(10**400)))
+    with pytest.raises(errors.TranslationError, match="log"):
+        native.to_c("def f(a):\n    return (log(a, 2),)\n")
+
+
+def test_commands_of_the_compiled_tick_behave_like_commands(rng):
+    import dataclasses
+
+    ctrl = paper.build()["controller"]
+    des = paper.build()["trajectory"].at(0.3)
+    cmd = ctrl.tick(0.3, np.array([3.0, 0.1, 0.5]), rng.normal(size=3), 0.1, des)
+    assert isinstance(cmd, type(ctrl._tick_reference(0.3, np.zeros(3), np.zeros(3), 0.0, des)))
+    assert cmd.F_motion is cmd.F_motion and cmd.extra is cmd.extra
+    cmd.extra["note"] = 1
+    assert cmd.extra["note"] == 1
+    F = cmd.F_motion.copy()
+    cmd.F_motion += 1.0
+    np.testing.assert_array_equal(cmd.F_motion, F + 1.0)
+    cmd.F_motion = np.zeros(3)
+    np.testing.assert_array_equal(cmd.F_motion, 0.0)
+    clipped = dataclasses.replace(cmd, F_motion=np.clip(F, -1.0, 1.0))
+    np.testing.assert_array_equal(clipped.F_motion, np.clip(F, -1.0, 1.0))
+    np.testing.assert_array_equal(clipped.z, cmd.z)
+    assert clipped.V1 == cmd.V1 and clipped.extra["note"] == 1
+
+
+def test_the_compiled_tick_is_thread_safe(rng):
+    import threading
+
+    ctrl = paper.build()["controller"]
+    des = paper.build()["trajectory"].at(0.3)
+    states = [(rng.normal(size=3), rng.normal(size=3)) for _ in range(50)]
+    expected = [ctrl.tick(0.3, q, qd, 0.1, des).F_motion for q, qd in states]
+    bad: list[int] = []
+
+    def work() -> None:
+        for _ in range(40):
+            for i, (q, qd) in enumerate(states):
+                if not np.array_equal(ctrl.tick(0.3, q, qd, 0.1, des).F_motion, expected[i]):
+                    bad.append(i)
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert not bad
+
+
+def test_a_rejected_command_does_not_tick_twice():
+    from nhmf.controller import Command
+
+    parts = paper.build()
+    inner = parts["controller"]
+
+    class FortranR2:
+        """A user's wrapper: the command's R₂ in Fortran order (the compiled plant step
+        wants C order and falls back to the generated Python)."""
+
+        def __init__(self) -> None:
+            self.calls = 0
+
+        def __getattr__(self, name):
+            return getattr(inner, name)
+
+        def tick(self, *args):
+            self.calls += 1
+            c = inner.tick(*args)
+            kw = {f: getattr(c, f) for f in ("F_motion", "eta_dot", "y", "e", "s", "u", "z")}
+            kw.update(z_dot=c.z_dot, Lambda=c.Lambda, V1=c.V1, extra=c.extra)
+            return Command(R2=np.asfortranarray(c.R2), beta_hat_dot=c.beta_hat_dot, **kw)
+
+    wrapped = FortranR2()
+    from nhmf.simulate import SimOptions, simulate
+
+    res = simulate(
+        parts["plant"],
+        wrapped,
+        parts["trajectory"],
+        q0=paper.Q0,
+        qdot0=paper.QDOT0,
+        lambda_d=paper.LAMBDA_D,
+        options=SimOptions(t_end=0.2, dt=1e-3),
+    )
+    assert wrapped.calls == len(res.t) == 201
+    ref = paper.simulate(t_end=0.2)
+    np.testing.assert_allclose(res.q, ref.q, rtol=1e-12, atol=1e-12)
+
+
+def test_cached_modules_are_readable_by_others(tmp_path, monkeypatch):
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
+    native.reset()
+    try:
+        assert native.load_functions(SOURCE + "\n\ndef m(x):\n    return (x * 3,)\n")
+    finally:
+        native.reset()
+    for f in (tmp_path / "native").iterdir():
+        assert f.stat().st_mode & 0o044 == 0o044 & ~native._UMASK, f.name

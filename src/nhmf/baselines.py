@@ -45,7 +45,7 @@ from .controller import (
     _as_matrix,
     _frozen,
     _gain_matrix,
-    _PackedCommand,
+    _packed,
 )
 from .model import PlanarBaseModel
 from .trajectory import Desired
@@ -126,11 +126,9 @@ class KinematicPDController(RobustMotionForceController):
         nat = self._native
         if nat is not None:  # compiled: the kinematic loop, then F in C
             o = np.empty(self._o_size)
-            if not nat.pre(
-                q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, self._scratch
-            ):
+            if not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o):
                 if not nat.pd(o, self._pd_gains):
-                    return _PackedCommand(o, self._packed)
+                    return _packed(o, self._packed)
         q, qdot = self._state(q, qdot, des)
         fused = self._fused_eval(t, q, qdot, eta, des)
         if fused is not None:

@@ -208,29 +208,55 @@ class _PackedLayout:
     beta_hat_dot: slice | None
 
 
+class _View:
+    """A field of a :class:`_PackedCommand` read from its vector on first access, then
+    kept in the instance (a non-data descriptor: assignment simply replaces it)."""
+
+    __slots__ = ("get", "name")
+
+    def __init__(self, get: Any) -> None:
+        self.get = get
+        self.name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: Any = None) -> Any:
+        if obj is None:
+            return self
+        value = self.get(obj._o, obj._lay)
+        obj.__dict__[self.name] = value
+        return value
+
+
 class _PackedCommand(Command):
     """A :class:`Command` whose arrays are views of one float vector (the compiled tick's
-    output), made on access: same attributes, same values."""
+    output, fresh per tick), each made on first access and then an ordinary attribute:
+    assignment, in-place changes, ``extra`` entries and :func:`dataclasses.replace`
+    behave as for a :class:`Command`."""
 
-    def __init__(self, o: np.ndarray, lay: _PackedLayout) -> None:
-        self._o, self._lay = o, lay
+    F_motion = _View(lambda o, lay: o[lay.F])
+    y = _View(lambda o, lay: o[lay.y])
+    e = _View(lambda o, lay: o[lay.e])
+    s = _View(lambda o, lay: o[lay.s])
+    u = _View(lambda o, lay: o[lay.u])
+    z = _View(lambda o, lay: o[lay.z])
+    z_dot = _View(lambda o, lay: o[lay.z_dot])
+    Lambda = _View(lambda o, lay: o[lay.Lambda])
+    R2 = _View(lambda o, lay: o[lay.R2].reshape(lay.R2_shape))
+    eta_dot = _View(lambda o, lay: float(o[lay.eta_dot]))
+    V1 = _View(lambda o, lay: float(o[lay.V1]))
+    extra = _View(lambda o, lay: {} if lay.phi is None else {"phi": o[lay.phi]})
+    beta_hat_dot = _View(lambda o, lay: None if lay.beta_hat_dot is None else o[lay.beta_hat_dot])
 
-    F_motion = property(lambda self: self._o[self._lay.F])
-    y = property(lambda self: self._o[self._lay.y])
-    e = property(lambda self: self._o[self._lay.e])
-    s = property(lambda self: self._o[self._lay.s])
-    u = property(lambda self: self._o[self._lay.u])
-    z = property(lambda self: self._o[self._lay.z])
-    z_dot = property(lambda self: self._o[self._lay.z_dot])
-    Lambda = property(lambda self: self._o[self._lay.Lambda])
-    R2 = property(lambda self: self._o[self._lay.R2].reshape(self._lay.R2_shape))
-    eta_dot = property(lambda self: float(self._o[self._lay.eta_dot]))
-    V1 = property(lambda self: float(self._o[self._lay.V1]))
-    extra = property(lambda self: {} if self._lay.phi is None else {"phi": self._o[self._lay.phi]})
 
-    beta_hat_dot = property(
-        lambda self: None if self._lay.beta_hat_dot is None else self._o[self._lay.beta_hat_dot]
-    )
+def _packed(o: np.ndarray, lay: _PackedLayout) -> Command:
+    """The :class:`_PackedCommand` of vector ``o`` (layout ``lay``)."""
+    cmd = object.__new__(_PackedCommand)
+    d = cmd.__dict__
+    d["_o"] = o
+    d["_lay"] = lay
+    return cmd
 
 
 @dataclass(frozen=True, eq=False)
@@ -448,8 +474,6 @@ class RobustMotionForceController:
             parts.append(np.ascontiguousarray(self._ke_matrix).ravel())
         self._pp = np.concatenate(parts)
         self._gains_arr = np.array(self._gain_args, dtype=float)
-        self._scratch = np.zeros(3 * N)
-        self._w1, self._a1, self._w2 = (self._scratch[i * N : (i + 1) * N] for i in range(3))
         no = nat.n_out
         self._o_size = no + N + 2 * l
         self._packed = _PackedLayout(
@@ -544,16 +568,15 @@ class RobustMotionForceController:
         nat = self._native
         if nat is not None:
             o = np.empty(self._o_size)
-            if not nat.pre(
-                q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, self._scratch
-            ):
+            if not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o):
                 pm, pd = self._pin
                 q_pin = self.model.q_pin_unchecked(q)
                 Y = pin.computeJointTorqueRegressor
-                Y1 = Y(pm, pd, q_pin, self._w1, self._a1)
-                Y2 = Y(pm, pd, q_pin, self._w2, self._zero_n)
+                s1, s2, s3 = self._sl_pin  # views of this tick's own vector
+                Y1 = Y(pm, pd, q_pin, o[s1], o[s2])
+                Y2 = Y(pm, pd, q_pin, o[s3], self._zero_n)
                 if not nat.post(Y1, Y2, o, self._pp, beta_hat):
-                    return _PackedCommand(o, self._packed)
+                    return _packed(o, self._packed)
         q, qdot = self._state(q, qdot, des)
         if self._fused is None:
             return self._tick_reference(t, q, qdot, eta, des, beta_hat)

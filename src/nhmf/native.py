@@ -27,7 +27,6 @@ against a torn or foreign file.
 from __future__ import annotations
 
 import ast
-import functools
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -67,6 +66,8 @@ _FUNCS = {
         "copysign",
     )
 } | {"abs": "fabs", "fabs": "fabs"}
+#: argument counts other than one
+_ARITY = {"atan2": 2, "hypot": 2, "copysign": 2}
 
 
 @dataclass(frozen=True)
@@ -102,7 +103,10 @@ class _Expr(ast.NodeVisitor):
         v = node.value
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise TranslationError(f"constant {v!r} is not a number")
-        return repr(float(v))  # 1/2 must stay 0.5 in C
+        try:
+            return repr(float(v))  # 1/2 must stay 0.5 in C
+        except OverflowError:
+            raise TranslationError(f"constant {v!r} does not fit a double") from None
 
     def visit_Name(self, node: ast.Name) -> str:
         if node.id not in self.names:
@@ -121,7 +125,10 @@ class _Expr(ast.NodeVisitor):
     def visit_BinOp(self, node: ast.BinOp) -> str:
         a, b = self.visit(node.left), self.visit(node.right)
         if isinstance(node.op, ast.Pow):
-            return f"pow({a}, {b})"  # Python's float ** calls the same C pow
+            # the same C pow as Python's float **, except that a negative base with a
+            # fractional exponent is NaN here (Python: a complex number, which the
+            # generated code never produces); NaN sends the caller to the Python path
+            return f"pow({a}, {b})"
         op = self._BIN.get(type(node.op))
         if op is None:
             raise TranslationError(f"operator {type(node.op).__name__} in {ast.unparse(node)!r}")
@@ -130,7 +137,7 @@ class _Expr(ast.NodeVisitor):
     def visit_Call(self, node: ast.Call) -> str:
         fn = node.func
         name = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", None)
-        if name not in _FUNCS or node.keywords:
+        if name not in _FUNCS or node.keywords or len(node.args) != _ARITY.get(name, 1):
             raise TranslationError(f"call {ast.unparse(node)!r} has no C translation")
         return f"{_FUNCS[name]}({', '.join(self.visit(a) for a in node.args)})"
 
@@ -172,14 +179,15 @@ def _translate(fn: ast.FunctionDef, prefix: str) -> CFunction:
         if not isinstance(stmt, ast.Assign) or len(stmt.targets) != 1:
             raise TranslationError(f"statement {ast.unparse(stmt)!r} in {fn.name}")
         target, value = stmt.targets[0], stmt.value
+        # each branch evaluates the right-hand side first, then (re)binds the name(s)
         if isinstance(target, ast.Name) and isinstance(value, ast.Tuple):
             expr = _Expr(names)
-            tuples[target.id] = [expr.visit(e) for e in value.elts]
             cvars = []
-            for e in tuples[target.id]:  # evaluate once, in order, like Python
+            for e in [expr.visit(e) for e in value.elts]:  # evaluated once, in order
                 c = fresh(target.id)
                 lines.append(f"    const double {c} = {e};")
                 cvars.append(c)
+            names.pop(target.id, None)
             tuples[target.id] = cvars
         elif isinstance(target, ast.Tuple) and isinstance(value, ast.Name):
             elts = tuples.get(value.id)
@@ -188,11 +196,13 @@ def _translate(fn: ast.FunctionDef, prefix: str) -> CFunction:
             for t, c in zip(target.elts, elts, strict=True):
                 if not isinstance(t, ast.Name):
                     raise TranslationError(f"unpacking target {ast.unparse(t)!r}")
+                tuples.pop(t.id, None)
                 names[t.id] = c
         elif isinstance(target, ast.Name):
             c_expr = _Expr(names).visit(value)
             c = fresh(target.id)
             lines.append(f"    const double {c} = {c_expr};")
+            tuples.pop(target.id, None)
             names[target.id] = c
         else:
             raise TranslationError(f"statement {ast.unparse(stmt)!r} in {fn.name}")
@@ -225,20 +235,34 @@ def to_c(src: str, *, prefix: str = "k_") -> dict[str, CFunction]:
 
 
 # ---------------------------------------------------------------------------- compiling
-_WARNED: set[str] = set()
-_LOCK = threading.Lock()
+_LOCK = threading.RLock()
+#: built modules, and the reasons builds failed, per (source, compiler command, flags)
+_BUILT: dict[str, ModuleType] = {}
+_FAILED: dict[str, str] = {}
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 
 
-def _warn_once(reason: str) -> None:
-    if reason not in _WARNED:
-        _WARNED.add(reason)
-        warnings.warn(
-            f"nhmf could not compile its generated C code ({reason}); the control tick runs "
-            "its pure-Python path (same results, several times slower). Set NHMF_NATIVE=0 "
-            "to choose that path without this warning.",
-            PerformanceWarning,
-            stacklevel=3,
-        )
+class _Unavailable(Exception):
+    """Why no module could be built (the message is shown in the PerformanceWarning)."""
+
+
+def _warn(reason: str) -> None:
+    # attributed to this line: the default filter shows each reason once per process
+    warnings.warn(
+        f"nhmf could not compile its generated C code ({reason}); the control tick runs "
+        "its pure-Python path (same results, several times slower). Set NHMF_NATIVE=0 "
+        "to choose that path without this warning.",
+        PerformanceWarning,
+        stacklevel=1,
+    )
+
+
+def reset() -> None:
+    """Forget this process's built modules and failed builds (the disk cache stays)."""
+    with _LOCK:
+        _BUILT.clear()
+        _FAILED.clear()
 
 
 def enabled() -> bool:
@@ -281,78 +305,115 @@ def _load_file(modname: str, path: Path) -> ModuleType:
     return module
 
 
-@functools.lru_cache(maxsize=128)
 def _build(c_source: str, tag: str) -> ModuleType | None:
-    """Compile (or take from the cache) and import one extension module; None on failure."""
+    """The extension module of ``c_source``: from this process, the disk cache, or
+    compiled now; None (after a :class:`~nhmf.errors.PerformanceWarning`) when it cannot
+    be built.  A failed compilation is not retried in this process for the same source
+    and compiler command (set ``CC`` to try another compiler)."""
+    try:
+        return _build_or_raise(c_source, tag)
+    except _Unavailable as exc:
+        _warn(str(exc))
+        return None
+
+
+def _build_or_raise(c_source: str, tag: str) -> ModuleType:
     from .backstepping import cache_dir
 
     if sys.platform == "win32":
-        _warn_once("not supported on Windows yet")
-        return None
+        raise _Unavailable("not supported on Windows yet")
     cc = compiler()
     if cc is None:
-        _warn_once("no C compiler found: install gcc or clang, or set CC")
-        return None
+        raise _Unavailable("no C compiler found: install gcc or clang, or set CC")
     include = sysconfig.get_paths().get("include", "")
     if not (Path(include) / "Python.h").is_file():
-        _warn_once(f"Python.h not found in {include!r}: install the Python development headers")
-        return None
+        raise _Unavailable(
+            f"Python.h not found in {include!r}: install the Python development headers"
+        )
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
     flags = _flags()
     key = "\0".join([c_source, " ".join(cc + flags), suffix, sys.version])
     digest = hashlib.sha256(key.encode()).hexdigest()[:20]
     modname = f"_nhmf_{tag}_{digest}"
-    c_text = c_source.replace("@MODNAME@", modname)
-    root = cache_dir() / "native"
+    with _LOCK:
+        if digest in _BUILT:
+            return _BUILT[digest]
+        if digest in _FAILED:
+            raise _Unavailable(_FAILED[digest])
+        try:
+            module = _compile_and_load(
+                c_source.replace("@MODNAME@", modname),
+                modname,
+                cc,
+                flags,
+                include,
+                cache_dir() / "native",
+                suffix,
+            )
+        except _Unavailable as exc:
+            _FAILED[digest] = str(exc)
+            raise
+        _BUILT[digest] = module
+        return module
+
+
+def _compile_and_load(
+    c_text: str,
+    modname: str,
+    cc: list[str],
+    flags: list[str],
+    include: str,
+    root: Path,
+    suffix: str,
+) -> ModuleType:
     path = root / f"{modname}{suffix}"
     check = root / f"{modname}.sha256"
-    with _LOCK:
+    try:
+        ok = check.read_text().strip() == hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        ok = False
+    if ok:
         try:
-            ok = check.read_text().strip() == hashlib.sha256(path.read_bytes()).hexdigest()
-        except OSError:
-            ok = False
-        if ok:
-            try:
-                return _load_file(modname, path)
-            except ImportError:
-                pass  # rebuilt below
+            return _load_file(modname, path)
+        except ImportError:
+            pass  # rebuilt below
+    try:
+        workdir = Path(tempfile.mkdtemp(prefix="nhmf-native-"))
+    except OSError as exc:
+        raise _Unavailable(f"no temporary directory: {exc}") from exc
+    try:
+        src = workdir / f"{modname}.c"
+        src.write_text(c_text)
+        out = workdir / path.name
+        cmd = [*cc, *flags, "-I", include, str(src), "-o", str(out), "-lm"]
         try:
-            workdir = Path(tempfile.mkdtemp(prefix="nhmf-native-"))
-        except OSError as exc:
-            _warn_once(f"no temporary directory: {exc}")
-            return None
-        try:
-            src = workdir / f"{modname}.c"
-            src.write_text(c_text)
-            out = workdir / path.name
-            cmd = [*cc, *flags, "-I", include, str(src), "-o", str(out), "-lm"]
-            try:
-                proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-            except (OSError, subprocess.TimeoutExpired) as exc:
-                _warn_once(f"{cc[0]} failed to run: {exc}")
-                return None
-            if proc.returncode != 0:
-                _warn_once(f"{' '.join(cc)} exited with {proc.returncode}: {proc.stderr[-400:]}")
-                return None
-            try:  # into the cache: the module first, then its checksum (both renamed)
-                root.mkdir(parents=True, exist_ok=True)
-                fd, tmp = tempfile.mkstemp(dir=root, prefix=f".{path.name}.")
-                os.close(fd)
-                shutil.copyfile(out, tmp)
-                os.replace(tmp, path)
-                fd, tmp = tempfile.mkstemp(dir=root, prefix=f".{check.name}.")
-                with os.fdopen(fd, "w") as fh:
-                    fh.write(hashlib.sha256(out.read_bytes()).hexdigest() + "\n")
-                os.replace(tmp, check)
-                where = path
-            except OSError:  # a read-only cache: use the private copy
-                where = out
-            return _load_file(modname, where)
-        except (OSError, ImportError) as exc:
-            _warn_once(f"building {modname}: {exc}")
-            return None
-        finally:
-            shutil.rmtree(workdir, ignore_errors=True)
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise _Unavailable(f"{cc[0]} failed to run: {exc}") from exc
+        if proc.returncode != 0:
+            raise _Unavailable(
+                f"{' '.join(cc)} exited with {proc.returncode}: {proc.stderr[-400:]}"
+            )
+        try:  # into the cache: the module first, then its checksum (both renamed)
+            root.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=root, prefix=f".{path.name}.")
+            os.close(fd)
+            shutil.copyfile(out, tmp)
+            os.chmod(tmp, 0o755 & ~_UMASK)  # mkstemp's 0600 would hide it from other users
+            os.replace(tmp, path)
+            fd, tmp = tempfile.mkstemp(dir=root, prefix=f".{check.name}.")
+            with os.fdopen(fd, "w") as fh:
+                fh.write(hashlib.sha256(out.read_bytes()).hexdigest() + "\n")
+            os.chmod(tmp, 0o644 & ~_UMASK)
+            os.replace(tmp, check)
+            where = path
+        except OSError:  # a read-only cache: use the private copy
+            where = out
+        return _load_file(modname, where)
+    except (OSError, ImportError) as exc:
+        raise _Unavailable(f"building {modname}: {exc}") from exc
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
 
 
 # ---------------------------------------------------------------------------- the tick
@@ -408,19 +469,19 @@ static int take2(PyObject *o, Py_buffer *b, Py_ssize_t rows, Py_ssize_t cols)
 """
 
 _TICK = r"""
-/* pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o, scratch) -> 0 | 1 (inputs) | 2 (result) */
+/* pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o) -> 0 | 1 (inputs) | 2 (result) */
 static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
 {
     (void)self;
-    if (na != 9) { PyErr_SetString(PyExc_TypeError, "pre() takes 9 arguments"); return NULL; }
-    Py_buffer b[8];
-    const Py_ssize_t lo[8] = {NQ, NQ, NCH, NCH, 2, NCH + 2, NOUT, 3 * NQ};
-    const Py_ssize_t hi[8] = {NQ, NQ, NCH, PY_SSIZE_T_MAX, PY_SSIZE_T_MAX, NCH + 2,
-                              PY_SSIZE_T_MAX, 3 * NQ};
-    PyObject *objs[8] = {a[0], a[1], a[2], a[3], a[4], a[6], a[7], a[8]};
+    if (na != 8) { PyErr_SetString(PyExc_TypeError, "pre() takes 8 arguments"); return NULL; }
+    Py_buffer b[7];
+    const Py_ssize_t lo[7] = {NQ, NQ, NCH, NCH, 2, NCH + 2, NOUT};
+    const Py_ssize_t hi[7] = {NQ, NQ, NCH, PY_SSIZE_T_MAX, PY_SSIZE_T_MAX, NCH + 2,
+                              PY_SSIZE_T_MAX};
+    PyObject *objs[7] = {a[0], a[1], a[2], a[3], a[4], a[6], a[7]};
     int k;
-    for (k = 0; k < 8; k++) {
-        if (!take1(objs[k], &b[k], lo[k], hi[k], k >= 6)) {
+    for (k = 0; k < 7; k++) {
+        if (!take1(objs[k], &b[k], lo[k], hi[k], k == 6)) {
             while (k--) PyBuffer_Release(&b[k]);
             return PyLong_FromLong(1);
         }
@@ -428,11 +489,11 @@ static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
     double eta = PyFloat_AsDouble(a[5]);
     if (eta == -1.0 && PyErr_Occurred()) {
         PyErr_Clear();
-        for (k = 0; k < 8; k++) PyBuffer_Release(&b[k]);
+        for (k = 0; k < 7; k++) PyBuffer_Release(&b[k]);
         return PyLong_FromLong(1);
     }
     double in[2 * NQ + 3 * NCH + 5];
-    double *o = (double *)b[6].buf, *w = (double *)b[7].buf;
+    double *o = (double *)b[6].buf;
     memcpy(in, b[0].buf, NQ * sizeof(double));
     memcpy(in + NQ, b[1].buf, NQ * sizeof(double));
     memcpy(in + 2 * NQ, b[2].buf, NCH * sizeof(double));
@@ -444,10 +505,7 @@ static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
     int status = 0;
     for (k = 0; k < NOUT; k++) if (!isfinite(o[k])) status = 2;
     for (k = 0; k < NCHART; k++) if (!(o[CHART0 + k] > 0.0)) status = 2;
-    memcpy(w, o + W1_0, NQ * sizeof(double));
-    memcpy(w + NQ, o + A1_0, NQ * sizeof(double));
-    memcpy(w + 2 * NQ, o + W2_0, NQ * sizeof(double));
-    for (k = 0; k < 8; k++) PyBuffer_Release(&b[k]);
+    for (k = 0; k < 7; k++) PyBuffer_Release(&b[k]);
     return PyLong_FromLong(status);
 }
 
@@ -701,9 +759,10 @@ def load_functions(
 class NativeTick:
     """The compiled tick of one :class:`nhmf.fused.FusedTick`.
 
-    ``pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o, scratch)`` evaluates the generated
-    function into ``o[:n_out]`` and copies the regressor arguments (w₁, a₁, w₂) into
-    ``scratch``; ``post(Y1, Y2, o, pp, theta)`` writes F, φ and β̂̇ after them (layout:
+    ``pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o)`` evaluates the generated function
+    into ``o[:n_out]`` (the regressor arguments w₁, a₁, w₂ among them: the caller passes
+    views of ``o`` to Pinocchio, so each tick owns its memory and threads do not
+    collide); ``post(Y1, Y2, o, pp, theta)`` writes F, φ and β̂̇ after them (layout:
     :meth:`RobustMotionForceController._setup_native`).  Both return 0 when they
     wrote a result, else nonzero (then the Python path runs).  ``kernel(in, out)`` is
     the translated function alone (a status, as :func:`load_functions`).

@@ -341,6 +341,24 @@ def simulate(
         lam_d_args = (*lam_d.tolist(), *K_IK.ravel().tolist())
         i_F, i_lam = 2 + N, 2 + N + m
 
+        def python_dyn(k: Any, D: np.ndarray, h: np.ndarray, cmd: Any) -> np.ndarray | None:
+            # the generated plant's dyn() for kin output k and command cmd (None: it raised)
+            try:
+                return np.array(
+                    dyn(
+                        *k[N:],
+                        *np.asarray(D, dtype=float).ravel().tolist(),
+                        *np.asarray(h, dtype=float).tolist(),
+                        *np.asarray(cmd.F_motion, dtype=float).tolist(),
+                        *lam_d_args,
+                        *np.asarray(cmd.R2, dtype=float).ravel().tolist(),
+                        *np.asarray(cmd.u, dtype=float).tolist(),
+                        *np.asarray(cmd.z, dtype=float).tolist(),
+                    )
+                )
+            except (ArithmeticError, ValueError):
+                return None
+
         def evaluate_fused(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
             # evaluate() for GENERALIZED + EXACT through nhmf.fused's generated plant code
             beta_hat = aux[m:]
@@ -353,22 +371,11 @@ def simulate(
             des = trajectory.at(t)
             cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
             q_pin = plant.q_pin_unchecked(q)
-            try:
-                out = dyn(
-                    *k[N:],
-                    *crba(pm, pd, q_pin).ravel().tolist(),
-                    *nle(pm, pd, q_pin, qdot).tolist(),
-                    *cmd.F_motion.tolist(),
-                    *lam_d_args,
-                    *cmd.R2.ravel().tolist(),
-                    *cmd.u.tolist(),
-                    *cmd.z.tolist(),
-                )
-            except (ArithmeticError, ValueError):  # Python floats raise where NumPy gives inf/nan
+            o = python_dyn(k, crba(pm, pd, q_pin), nle(pm, pd, q_pin, qdot), cmd)
+            if o is None:  # Python floats raise where NumPy gives inf/nan
                 return evaluate_numeric(t, q, v, eta, aux)
-            o = np.array(out)
             vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
-            rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + out[-1], beta_hat)
+            rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + float(o[-1]), beta_hat)
             if adaptive:
                 return qdot, vdot, cmd.eta_dot, np.concatenate([no_aux_dot, cmd.beta_hat_dot]), rec
             return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
@@ -385,10 +392,11 @@ def simulate(
             def evaluate_native(
                 t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray
             ):
-                # evaluate_fused() with nhmf.native's compiled kin and dyn
+                # evaluate_fused() with nhmf.native's compiled kin and dyn; whatever they
+                # reject runs the generated Python as before (the controller ticks once)
                 k = np.empty(n_k)
-                if ckin(q, v, k):  # a non-finite state: the numeric path reports it
-                    return evaluate_numeric(t, q, v, eta, aux)
+                if ckin(q, v, k):  # e.g. a non-finite state
+                    return evaluate_fused(t, q, v, eta, aux)
                 qdot = k[:N]
                 last_R[:] = [k]
                 des = trajectory.at(t)
@@ -399,9 +407,13 @@ def simulate(
                 h = nle(pm, pd, q_pin, qdot)
                 out = np.empty(n_dyn)
                 if cdyn(k, D, h, cmd.F_motion, consts, cmd.R2, cmd.u, cmd.z, out):
-                    return evaluate_numeric(t, q, v, eta, aux)
+                    # another dtype/layout of the command's arrays, or a non-finite result
+                    o = python_dyn(k.tolist(), D, h, cmd)
+                    if o is None:
+                        return evaluate_numeric(t, q, v, eta, aux)
+                    out = o
                 vdot, F, lam = out[:2], out[2:i_F], out[i_F:i_lam]
-                rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + out[-1], beta_hat)
+                rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + float(out[-1]), beta_hat)
                 if adaptive:
                     return (
                         qdot,
@@ -424,8 +436,8 @@ def simulate(
                 out = np.empty(N + 2)  # R is the compiled kin's output
                 if not cadvance(q, R, v, vdot, dt_arr, out):
                     return out[:N], out[N:]
-                R = cons.R(q)  # a non-finite step: NumPy's arithmetic
-            if isinstance(R, np.ndarray) and R.ndim == 2:  # the numeric evaluate() ran
+                R = R.tolist()  # e.g. a non-finite step: the generated Python's
+            if isinstance(R, np.ndarray):  # the numeric evaluate() ran
                 v_new = v + dt * vdot
                 return q + dt * (R @ v_new), v_new
             adv = advance(*q.tolist(), *R[N:n2], *v.tolist(), *vdot.tolist(), dt)
