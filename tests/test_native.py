@@ -18,6 +18,7 @@ import pytest
 from nhmf import errors, fused, native, paper, run, systems
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
 from nhmf.controller import Adaptation, Gains, RobustMotionForceController
+from nhmf.model import load
 from nhmf.trajectory import Desired
 
 pytestmark = pytest.mark.skipif(
@@ -181,12 +182,21 @@ def _recipes():
         "computed torque": lambda: ComputedTorqueController(model, cons, ch, Gains()),
         "kinematic PD": lambda: KinematicPDController(model, cons, ch, Gains(), K_p=K, K_d=0.5),
         "offset drive": lambda: run.build_urdf_base("offset_drive", "circle")["controller"],
+        # a continuous trailer joint: Pinocchio's q (cos/sin) is written by the compiled code
+        "tractor-trailer": lambda: RobustMotionForceController(
+            load("tractor_trailer"),
+            systems.get("tractor-trailer").constraints,
+            systems.get("tractor-trailer").chained,
+            GAINS,
+            beta0=0.5 * load("tractor_trailer").beta,
+        ),
     }
 
 
 @pytest.mark.parametrize("recipe", list(_recipes()))
 def test_compiled_tick_is_the_python_tick(recipe, monkeypatch, rng):
     fast, slow = _tick_pair(_recipes()[recipe], monkeypatch)
+    assert (fast._qmap is not None) == (not fast.model._q_is_pin)
     N, n, l = fast.constraints.n, fast.chained.n, fast.n_params
     for _ in range(10):
         q = rng.uniform(-0.6, 0.6, N)

@@ -126,7 +126,7 @@ class KinematicPDController(RobustMotionForceController):
         nat = self._native
         if nat is not None:  # compiled: the kinematic loop, then F in C
             o = np.empty(self._o_size)
-            if not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o):
+            if not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, None):
                 if not nat.pd(o, self._pd_gains):
                     return _packed(o, self._packed)
         q, qdot = self._state(q, qdot, des)

@@ -476,6 +476,17 @@ class RobustMotionForceController:
         self._gains_arr = np.array(self._gain_args, dtype=float)
         no = nat.n_out
         self._o_size = no + N + 2 * l
+        self._qmap = self._sl_qpin = None
+        if not m._q_is_pin:  # Pinocchio's q (cos/sin of continuous joints) written by pre
+            nq = m.model.nq
+            kind, index = np.zeros(nq), np.zeros(nq)
+            index[m._lin_q], index[m._ang_q], index[m._ang_q + 1] = m._lin_w, m._ang_w, m._ang_w
+            kind[m._ang_q], kind[m._ang_q + 1] = 1.0, 2.0
+            self._qmap = np.concatenate(
+                [[nq, self._o_size], np.column_stack([kind, index]).ravel()]
+            )
+            self._sl_qpin = slice(self._o_size, self._o_size + nq)
+            self._o_size += nq
         self._packed = _PackedLayout(
             F=slice(no, no + N),
             y=lay.slice("y"),
@@ -568,9 +579,9 @@ class RobustMotionForceController:
         nat = self._native
         if nat is not None:
             o = np.empty(self._o_size)
-            if not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o):
+            if not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, self._qmap):
                 pm, pd = self._pin
-                q_pin = self.model.q_pin_unchecked(q)
+                q_pin = q if self._sl_qpin is None else o[self._sl_qpin]
                 Y = pin.computeJointTorqueRegressor
                 s1, s2, s3 = self._sl_pin  # views of this tick's own vector
                 Y1 = Y(pm, pd, q_pin, o[s1], o[s2])

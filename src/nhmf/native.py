@@ -469,11 +469,13 @@ static int take2(PyObject *o, Py_buffer *b, Py_ssize_t rows, Py_ssize_t cols)
 """
 
 _TICK = r"""
-/* pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o) -> 0 | 1 (inputs) | 2 (result) */
+/* pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o, qmap) -> 0 | 1 (inputs) | 2 (result).
+   qmap: None, or (nq, offset, (kind, index) * nq): Pinocchio's q written into
+   o[offset:offset + nq], entry i = q[index] (kind 0), cos q[index] (1), sin q[index] (2) */
 static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
 {
     (void)self;
-    if (na != 8) { PyErr_SetString(PyExc_TypeError, "pre() takes 8 arguments"); return NULL; }
+    if (na != 9) { PyErr_SetString(PyExc_TypeError, "pre() takes 9 arguments"); return NULL; }
     Py_buffer b[7];
     const Py_ssize_t lo[7] = {NQ, NQ, NCH, NCH, 2, NCH + 2, NOUT};
     const Py_ssize_t hi[7] = {NQ, NQ, NCH, PY_SSIZE_T_MAX, PY_SSIZE_T_MAX, NCH + 2,
@@ -505,6 +507,28 @@ static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
     int status = 0;
     for (k = 0; k < NOUT; k++) if (!isfinite(o[k])) status = 2;
     for (k = 0; k < NCHART; k++) if (!(o[CHART0 + k] > 0.0)) status = 2;
+    if (a[8] != Py_None) {
+        Py_buffer mb;
+        const double *q = (const double *)b[0].buf;
+        const Py_ssize_t no = b[6].len / 8;
+        if (!take1(a[8], &mb, 2, PY_SSIZE_T_MAX, 0)) {
+            status = 1;
+        } else {
+            const double *m = (const double *)mb.buf;
+            const Py_ssize_t nq = (Py_ssize_t)m[0], off = (Py_ssize_t)m[1];
+            if (nq < 0 || off < NOUT || off + nq > no || mb.len / 8 != 2 + 2 * nq) {
+                status = 1;
+            } else {
+                for (k = 0; k < nq; k++) {
+                    const int kind = (int)m[2 + 2 * k];
+                    const Py_ssize_t w = (Py_ssize_t)m[3 + 2 * k];
+                    if (w < 0 || w >= NQ || kind < 0 || kind > 2) { status = 1; break; }
+                    o[off + k] = kind == 0 ? q[w] : (kind == 1 ? cos(q[w]) : sin(q[w]));
+                }
+            }
+            PyBuffer_Release(&mb);
+        }
+    }
     for (k = 0; k < 7; k++) PyBuffer_Release(&b[k]);
     return PyLong_FromLong(status);
 }
@@ -537,7 +561,7 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
     if (!take2(a[1], &y2, NQ, ncy)) {
         PyBuffer_Release(&y1); PyBuffer_Release(&pb); return PyLong_FromLong(1);
     }
-    if (!take1(a[2], &ob, NOUT + NQ + 2 * l, NOUT + NQ + 2 * l, 1)) {
+    if (!take1(a[2], &ob, NOUT + NQ + 2 * l, PY_SSIZE_T_MAX, 1)) {
         PyBuffer_Release(&y2); PyBuffer_Release(&y1); PyBuffer_Release(&pb);
         return PyLong_FromLong(1);
     }
@@ -759,10 +783,10 @@ def load_functions(
 class NativeTick:
     """The compiled tick of one :class:`nhmf.fused.FusedTick`.
 
-    ``pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o)`` evaluates the generated function
-    into ``o[:n_out]`` (the regressor arguments w₁, a₁, w₂ among them: the caller passes
-    views of ``o`` to Pinocchio, so each tick owns its memory and threads do not
-    collide); ``post(Y1, Y2, o, pp, theta)`` writes F, φ and β̂̇ after them (layout:
+    ``pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o, qmap)`` evaluates the generated
+    function into ``o[:n_out]`` (the regressor arguments w₁, a₁, w₂ among them: the
+    caller passes views of ``o`` to Pinocchio, so each tick owns its memory and threads
+    do not collide) and, with a ``qmap``, Pinocchio's q (cos/sin of continuous joints); ``post(Y1, Y2, o, pp, theta)`` writes F, φ and β̂̇ after them (layout:
     :meth:`RobustMotionForceController._setup_native`).  Both return 0 when they
     wrote a result, else nonzero (then the Python path runs).  ``kernel(in, out)`` is
     the translated function alone (a status, as :func:`load_functions`).
