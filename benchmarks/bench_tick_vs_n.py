@@ -105,9 +105,21 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             + ("n/a" if compiled_s is None else f"{1e6 * compiled_s:5.2f} us")
             + f"  law alone {1e6 * only:6.1f} us  (setup {setup_s:.2f} s)"
         )
-    ratio = rows[-1]["tick_s"] / rows[0]["tick_s"]
-    print(f"tick(8)/tick(3) = {ratio:.2f}")
-    return {"mode": "quick" if quick else "full", "rows": rows, "tick8_over_tick3": ratio}
+    first, last = rows[0], rows[-1]
+    ratio = last["tick_s"] / first["tick_s"]
+    floors = last["floor_s"] / first["floor_s"]
+    above = (last["tick_s"] - last["floor_s"]) / (first["tick_s"] - first["floor_s"])
+    print(
+        f"tick(8)/tick(3) = {ratio:.2f}   (floor(8)/floor(3) = {floors:.2f}; "
+        f"the part above the floor: {above:.2f})"
+    )
+    return {
+        "mode": "quick" if quick else "full",
+        "rows": rows,
+        "tick8_over_tick3": ratio,
+        "floor8_over_floor3": floors,
+        "above_floor8_over_above_floor3": above,
+    }
 
 
 def main() -> None:

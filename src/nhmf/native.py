@@ -579,15 +579,20 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
     double *F = o + NOUT, *phi = F + NQ, *bhd = phi + l;
     double wv[l], th[l];
     Py_ssize_t i, j, k;
+    /* loops are ordered so that no long chain of dependent additions appears (without
+       fast-math the compiler keeps every sum's order): sums over the NQ rows run in
+       NQ independent accumulators */
+    double Fa[NQ];
+    for (i = 0; i < NQ; i++) Fa[i] = 0.0;
     if (!basis) {  /* Phi1 = wa Y1[:, c0:c0+l] - wb Y2[:, c0:c0+l], w = Phi1^T r */
-        double Ph[NQ * l];
+        double PhT[NQ * l];  /* Phi1 transposed: column j at PhT + j NQ */
         for (j = 0; j < l; j++) wv[j] = 0.0;
         for (i = 0; i < NQ; i++) {
             const double *a1 = ROW(y1, i) + c0, *a2 = ROW(y2, i) + c0;
-            double *row = Ph + i * l;
             for (j = 0; j < l; j++) {
-                row[j] = wa * a1[j] - wb * a2[j];
-                wv[j] += r[i] * row[j];
+                const double v = wa * a1[j] - wb * a2[j];
+                PhT[j * NQ + i] = v;
+                wv[j] += r[i] * v;
             }
         }
         double nw = 0.0;
@@ -595,11 +600,9 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
         const double den = sqrt(nw) + eps;
         for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
         for (j = 0; j < l; j++) th[j] = adaptive ? theta[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
-        for (i = 0; i < NQ; i++) {
-            const double *row = Ph + i * l;
-            double acc = 0.0;
-            for (j = 0; j < l; j++) acc += row[j] * th[j];
-            F[i] = acc + fr[i];
+        for (j = 0; j < l; j++) {
+            const double *col = PhT + j * NQ, t = th[j];
+            for (i = 0; i < NQ; i++) Fa[i] += col[i] * t;
         }
     } else {  /* Phi1 = Y1 P1 - Y2 P2 (weights folded into P), never formed */
         double ya[ncy], yb[ncy], ca[ncy], cb[ncy];
@@ -626,11 +629,14 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
         }
         for (i = 0; i < NQ; i++) {
             const double *a1 = ROW(y1, i), *a2 = ROW(y2, i);
-            double acc = 0.0;
-            for (k = 0; k < ncy; k++) acc += a1[k] * ca[k] - a2[k] * cb[k];
-            F[i] = acc + fr[i];
+            double acc[4] = {0.0, 0.0, 0.0, 0.0};
+            for (k = 0; k + 4 <= ncy; k += 4)
+                for (j = 0; j < 4; j++) acc[j] += a1[k + j] * ca[k + j] - a2[k + j] * cb[k + j];
+            for (; k < ncy; k++) acc[0] += a1[k] * ca[k] - a2[k] * cb[k];
+            Fa[i] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
         }
     }
+    for (i = 0; i < NQ; i++) F[i] = Fa[i] + fr[i];
     if (kem)
         for (i = 0; i < NQ; i++) {
             double acc = 0.0;
