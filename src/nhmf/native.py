@@ -125,7 +125,10 @@ class _Expr(ast.NodeVisitor):
     def visit_BinOp(self, node: ast.BinOp) -> str:
         a, b = self.visit(node.left), self.visit(node.right)
         if isinstance(node.op, ast.Pow):
-            # the same C pow as Python's float **, except that a negative base with a
+            k = _int_exponent(node.right)
+            if k is not None:  # x**k by multiplications (pow() is a library call)
+                return f"nh_ipow({a}, {k})" if k >= 0 else f"(1.0 / nh_ipow({a}, {-k}))"
+            # C's pow, as Python's float ** uses, except that a negative base with a
             # fractional exponent is NaN here (Python: a complex number, which the
             # generated code never produces); NaN sends the caller to the Python path
             return f"pow({a}, {b})"
@@ -149,6 +152,16 @@ class _Expr(ast.NodeVisitor):
             raise TranslationError(f"comparison {ast.unparse(node)!r}")
         op = self._CMP[type(node.ops[0])]
         return f"({self.visit(node.left)} {op} {self.visit(node.comparators[0])})"
+
+
+def _int_exponent(node: ast.AST) -> int | None:
+    """The small integer exponent ``node`` stands for (``2``, ``-3``), else None."""
+    sign = 1
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        sign, node = -1, node.operand
+    if isinstance(node, ast.Constant) and type(node.value) is int and 0 <= node.value <= 64:
+        return sign * node.value
+    return None
 
 
 def _translate(fn: ast.FunctionDef, prefix: str) -> CFunction:
@@ -425,6 +438,19 @@ _PRELUDE = r"""
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
+
+/* x**k for a constant k >= 0 by squaring (unrolled when inlined); within a few ulps of
+   pow(), exactly x*x for k = 2 */
+static inline double nh_ipow(double x, int k)
+{
+    double r = 1.0;
+    while (k) {
+        if (k & 1) r *= x;
+        x *= x;
+        k >>= 1;
+    }
+    return r;
+}
 
 /* a 1-D float64 C-contiguous buffer with at least lo and at most hi entries:
    1 on success; 0 (no exception) when o is anything else */
