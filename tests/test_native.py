@@ -513,5 +513,98 @@ def test_cached_modules_are_readable_by_others(tmp_path, monkeypatch):
         assert native.load_functions(SOURCE + "\n\ndef m(x):\n    return (x * 3,)\n")
     finally:
         native.reset()
+    umask = os.umask(0o022)  # new files: group and others may read
+    os.umask(umask)
     for f in (tmp_path / "native").iterdir():
-        assert f.stat().st_mode & 0o044 == 0o044 & ~native._UMASK, f.name
+        assert f.stat().st_mode & 0o777 in (0o755 & ~umask, 0o644 & ~umask), f.name
+
+
+def test_packed_commands_copy_pickle_and_compare_as_commands(rng):
+    import copy
+    import pickle
+
+    from nhmf.controller import Command
+
+    ctrl = paper.build()["controller"]
+    des = paper.build()["trajectory"].at(0.3)
+    cmd = ctrl.tick(0.3, np.array([3.0, 0.1, 0.5]), rng.normal(size=3), 0.1, des)
+    assert type(cmd).__name__ == "_PackedCommand"
+    for other in (copy.copy(cmd), copy.deepcopy(cmd), pickle.loads(pickle.dumps(cmd))):
+        assert type(other) is Command
+        for name in FIELDS:
+            np.testing.assert_array_equal(getattr(other, name), getattr(cmd, name))
+        assert other.V1 == cmd.V1 and other.extra.keys() == cmd.extra.keys()
+    assert copy.copy(cmd) == cmd and cmd == copy.copy(cmd)
+    assert repr(cmd).startswith("Command(F_motion=")
+    shallow = copy.copy(cmd)
+    assert shallow.F_motion is cmd.F_motion and shallow.extra is cmd.extra
+
+
+def test_pre_rejects_bad_pinocchio_maps_without_writing_outside_o():
+    ctrl = RobustMotionForceController(
+        load("tractor_trailer"),
+        systems.get("tractor-trailer").constraints,
+        systems.get("tractor-trailer").chained,
+        GAINS,
+    )
+    nat, good = ctrl._native, ctrl._qmap
+    assert nat is not None and good is not None
+    n = ctrl.chained.n
+    des = Desired(y=np.zeros(n), ud1=np.r_[1.0, np.zeros(n - 1)], ud2=np.zeros(2))
+    args = (np.zeros(4), np.zeros(4), des.y, des.ud1, des.ud2, 0.0, ctrl._gains_arr)
+    big = np.full(3 * ctrl._o_size, 7.0)
+    o = big[ctrl._o_size : 2 * ctrl._o_size]
+    assert nat.pre(*args, o, good) == 0
+    bad_maps = []
+    for entry, value in ((0, -1.0), (0, 1e300), (0, np.nan), (1, 2.0**63 - 8), (1, -3.0), (1, 0.5)):
+        m = good.copy()
+        m[entry] = value
+        bad_maps.append(m)
+    for entry, value in ((2, 3.0), (2, np.nan), (3, 4.0), (3, -1.0), (3, 1.5)):
+        m = good.copy()
+        m[entry] = value
+        bad_maps.append(m)
+    bad_maps.append(good[:-1])
+    for m in bad_maps:
+        big[:] = 7.0
+        assert nat.pre(*args, o, m) == 1, m[:4]
+        assert (big[: ctrl._o_size] == 7.0).all() and (big[2 * ctrl._o_size :] == 7.0).all()
+
+
+def test_the_compiled_plant_step_rejects_what_the_python_one_rejects():
+    from nhmf.controller import Command
+    from nhmf.simulate import SimOptions, simulate
+
+    parts = paper.build()
+    inner = parts["controller"]
+
+    class Longer:
+        """A user's wrapper returning one F entry too many."""
+
+        def __getattr__(self, name):
+            return getattr(inner, name)
+
+        def tick(self, *args):
+            c = inner.tick(*args)
+            kw = {f: getattr(c, f) for f in FIELDS if f != "F_motion"}
+            return Command(F_motion=np.r_[c.F_motion, 0.0], eta_dot=c.eta_dot, V1=c.V1, **kw)
+
+    outcomes = []
+    for flag in ("1", "0"):
+        os.environ["NHMF_NATIVE"] = flag
+        try:
+            simulate(
+                parts["plant"],
+                Longer(),
+                parts["trajectory"],
+                q0=paper.Q0,
+                qdot0=paper.QDOT0,
+                lambda_d=paper.LAMBDA_D,
+                options=SimOptions(t_end=0.01, dt=1e-3),
+            )
+            outcomes.append(None)
+        except Exception as exc:
+            outcomes.append(type(exc))
+        finally:
+            os.environ.pop("NHMF_NATIVE")
+    assert outcomes[0] is outcomes[1] is not None

@@ -44,8 +44,9 @@ the returned :class:`Command`'s arrays are views.
 
 from __future__ import annotations
 
+import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -248,6 +249,35 @@ class _PackedCommand(Command):
     V1 = _View(lambda o, lay: float(o[lay.V1]))
     extra = _View(lambda o, lay: {} if lay.phi is None else {"phi": o[lay.phi]})
     beta_hat_dot = _View(lambda o, lay: None if lay.beta_hat_dot is None else o[lay.beta_hat_dot])
+
+    def _plain(self) -> Command:
+        """This command as a plain :class:`Command` (every field made, the same objects)."""
+        return Command(**{f.name: getattr(self, f.name) for f in fields(Command)})
+
+    # copies, pickles, reprs and comparisons are those of the plain Command
+    def __copy__(self) -> Command:
+        return self._plain()
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Command:
+        return copy.deepcopy(self._plain(), memo)
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        return (_command_from_fields, ({f.name: getattr(self, f.name) for f in fields(Command)},))
+
+    def __repr__(self) -> str:
+        return repr(self._plain())
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, _PackedCommand):
+            other = other._plain()
+        return self._plain() == other
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _command_from_fields(kw: dict[str, Any]) -> Command:
+    """A plain :class:`Command` (what a pickled :class:`_PackedCommand` loads as)."""
+    return Command(**kw)
 
 
 def _packed(o: np.ndarray, lay: _PackedLayout) -> Command:

@@ -159,7 +159,7 @@ def _int_exponent(node: ast.AST) -> int | None:
     sign = 1
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
         sign, node = -1, node.operand
-    if isinstance(node, ast.Constant) and type(node.value) is int and 0 <= node.value <= 64:
+    if isinstance(node, ast.Constant) and type(node.value) is int and 0 <= node.value <= 16:
         return sign * node.value
     return None
 
@@ -252,8 +252,6 @@ _LOCK = threading.RLock()
 #: built modules, and the reasons builds failed, per (source, compiler command, flags)
 _BUILT: dict[str, ModuleType] = {}
 _FAILED: dict[str, str] = {}
-_UMASK = os.umask(0)
-os.umask(_UMASK)
 
 
 class _Unavailable(Exception):
@@ -300,8 +298,9 @@ def compiler() -> list[str] | None:
 
 
 def _flags() -> list[str]:
-    # -O3 vectorizes the products' loops; no fast-math and no FMA contraction, so the
-    # compiled code rounds like the generated Python it comes from
+    # -O3 vectorizes the products' loops; no fast-math and no FMA contraction: the C
+    # evaluates each expression in the generated Python's order (integer powers by
+    # multiplication, within ~10 ulps of pow(); see nh_ipow)
     flags = ["-O3", "-ffp-contract=off", "-fPIC", "-shared"]
     if sys.platform == "darwin":
         flags += ["-undefined", "dynamic_lookup"]
@@ -370,6 +369,23 @@ def _build_or_raise(c_source: str, tag: str) -> ModuleType:
         return module
 
 
+def _write_new(path: Path, data: bytes, mode: int) -> None:
+    """Write ``path`` atomically through a unique temporary file created with ``mode``
+    (the process umask applies, as for any new file; mkstemp's 0600 would hide a shared
+    cache from its other users)."""
+    import uuid
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex}")
+    fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, mode)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def _compile_and_load(
     c_text: str,
     modname: str,
@@ -409,16 +425,9 @@ def _compile_and_load(
             )
         try:  # into the cache: the module first, then its checksum (both renamed)
             root.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=root, prefix=f".{path.name}.")
-            os.close(fd)
-            shutil.copyfile(out, tmp)
-            os.chmod(tmp, 0o755 & ~_UMASK)  # mkstemp's 0600 would hide it from other users
-            os.replace(tmp, path)
-            fd, tmp = tempfile.mkstemp(dir=root, prefix=f".{check.name}.")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(hashlib.sha256(out.read_bytes()).hexdigest() + "\n")
-            os.chmod(tmp, 0o644 & ~_UMASK)
-            os.replace(tmp, check)
+            data = out.read_bytes()
+            _write_new(path, data, 0o755)
+            _write_new(check, (hashlib.sha256(data).hexdigest() + "\n").encode(), 0o644)
             where = path
         except OSError:  # a read-only cache: use the private copy
             where = out
@@ -439,8 +448,8 @@ _PRELUDE = r"""
 #define M_PI 3.14159265358979323846
 #endif
 
-/* x**k for a constant k >= 0 by squaring (unrolled when inlined); within a few ulps of
-   pow(), exactly x*x for k = 2 */
+/* x**k for a constant 0 <= k <= 16 by squaring (unrolled when inlined): within about
+   10 ulps of pow() (x*x, correctly rounded, for k = 2) */
 static inline double nh_ipow(double x, int k)
 {
     double r = 1.0;
@@ -467,12 +476,12 @@ static int take1(PyObject *o, Py_buffer *b, Py_ssize_t lo, Py_ssize_t hi, int wr
     return 1;
 }
 
-/* any C-contiguous float64 buffer with at least lo entries (its length in *n) */
-static int takeN(PyObject *o, Py_buffer *b, Py_ssize_t lo, int writable)
+/* any C-contiguous float64 buffer (of any shape) with exactly n entries */
+static int takeN(PyObject *o, Py_buffer *b, Py_ssize_t n, int writable)
 {
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     if (PyObject_GetBuffer(o, b, flags) < 0) { PyErr_Clear(); return 0; }
-    if (b->itemsize != 8 || b->format == NULL || strcmp(b->format, "d") != 0 || b->len / 8 < lo) {
+    if (b->itemsize != 8 || b->format == NULL || strcmp(b->format, "d") != 0 || b->len / 8 != n) {
         PyBuffer_Release(b);
         return 0;
     }
@@ -541,15 +550,22 @@ static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
             status = 1;
         } else {
             const double *m = (const double *)mb.buf;
-            const Py_ssize_t nq = (Py_ssize_t)m[0], off = (Py_ssize_t)m[1];
-            if (nq < 0 || off < NOUT || off + nq > no || mb.len / 8 != 2 + 2 * nq) {
+            /* checked as doubles first (NaN fails every comparison), then cast */
+            if (!(m[0] >= 0.0 && m[0] <= (double)no && m[1] >= (double)NOUT
+                  && m[1] <= (double)no - m[0] && m[0] == floor(m[0]) && m[1] == floor(m[1]))) {
                 status = 1;
             } else {
-                for (k = 0; k < nq; k++) {
-                    const int kind = (int)m[2 + 2 * k];
-                    const Py_ssize_t w = (Py_ssize_t)m[3 + 2 * k];
-                    if (w < 0 || w >= NQ || kind < 0 || kind > 2) { status = 1; break; }
-                    o[off + k] = kind == 0 ? q[w] : (kind == 1 ? cos(q[w]) : sin(q[w]));
+                const Py_ssize_t nq = (Py_ssize_t)m[0], off = (Py_ssize_t)m[1];
+                if (mb.len / 8 != 2 + 2 * nq) status = 1;
+                for (k = 0; status != 1 && k < nq; k++) {
+                    const double kd = m[2 + 2 * k], wd = m[3 + 2 * k];
+                    if (!((kd == 0.0 || kd == 1.0 || kd == 2.0) && wd >= 0.0 && wd < NQ
+                          && wd == floor(wd))) {
+                        status = 1;
+                        break;
+                    }
+                    const Py_ssize_t w = (Py_ssize_t)wd;
+                    o[off + k] = kd == 0.0 ? q[w] : (kd == 1.0 ? cos(q[w]) : sin(q[w]));
                 }
             }
             PyBuffer_Release(&mb);
@@ -577,9 +593,10 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
     const double *Gam = beta0 + (hasb0 ? l : 0);
     const double *Ke = Gam + (adaptive ? l * l : 0);
     const Py_ssize_t need = (Ke - p) + (kem ? NQ * NQ : 0);
-    /* the stack arrays below stay small: at most 4 ncy + 2 l + NQ l doubles */
+    /* the stack arrays below stay small (≤ 4 ncy + 2 l + NQ l doubles, under 0.5 MB);
+       larger models take the Python path */
     if (pb.len / 8 != need || l <= 0 || ncy <= 0 || c0 < 0 || (!basis && c0 + l > ncy)
-        || ncy > 20000 || l > 20000 || NQ * l > 200000) {
+        || ncy > 4096 || l > 4096 || NQ * l > 32768) {
         PyBuffer_Release(&pb);
         return PyLong_FromLong(1);
     }
@@ -712,12 +729,13 @@ static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
 """
 
 
-def _gather(pyname: str, fn: CFunction, segments: tuple[tuple[int, int], ...]) -> str:
+def _gather(pyname: str, fn: CFunction, segments: tuple[tuple[int, ...], ...]) -> str:
     """C of ``pyname(buf_1, …, buf_k, out) -> status`` calling ``fn``.
 
-    ``fn``'s input is ``buf_i[off_i : off_i + count_i]`` (``segments``) concatenated;
-    each buffer is any C-contiguous float64 array, ``out`` a writable one of exactly
-    ``fn.n_out`` entries.  Status: 0 done; 1 an argument is not such an array (nothing
+    ``fn``'s input is ``buf_i[off_i : off_i + count_i]`` (``segments``: ``(off, count)``
+    or ``(off, count, size)``) concatenated; each buffer is any C-contiguous float64
+    array of exactly ``size`` (default ``off + count``) entries, ``out`` a writable one
+    of exactly ``fn.n_out`` entries.  Status: 0 done; 1 an argument is not such an array (nothing
     written); 2 a non-finite output.
     """
     k = len(segments)
@@ -734,9 +752,13 @@ def _gather(pyname: str, fn: CFunction, segments: tuple[tuple[int, int], ...]) -
         "    int i, status = 0;",
     ]
     pos = 0
-    for i, (off, count) in enumerate(segments):
+    for i, seg in enumerate(segments):
+        off, count = seg[0], seg[1]
+        size = seg[2] if len(seg) > 2 else off + count  # the buffer's exact length
+        if not 0 <= off <= off + count <= size:
+            raise TranslationError(f"segment {seg} of {pyname} is not inside its buffer")
         lines += [
-            f"    if (!takeN(a[{i}], &b[{i}], {off + count}, 0)) {{",
+            f"    if (!takeN(a[{i}], &b[{i}], {size}, 0)) {{",
             f"        for (i = 0; i < {i}; i++) PyBuffer_Release(&b[i]);",
             "        return PyLong_FromLong(1);",
             "    }",
@@ -783,7 +805,7 @@ class Functions:
 
 
 def functions_source(
-    src: str, segments: dict[str, tuple[tuple[int, int], ...]] | None = None
+    src: str, segments: dict[str, tuple[tuple[int, ...], ...]] | None = None
 ) -> tuple[str, dict[str, CFunction]]:
     """The C extension source of every function of ``src`` (see :func:`load_functions`)."""
     fns = to_c(src)
@@ -794,7 +816,7 @@ def functions_source(
 
 
 def load_functions(
-    src: str, segments: dict[str, tuple[tuple[int, int], ...]] | None = None
+    src: str, segments: dict[str, tuple[tuple[int, ...], ...]] | None = None
 ) -> Functions | None:
     """Every function of the generated Python ``src``, compiled: ``f(buf_1, …, buf_k, out)
     -> status`` (0 done, 1 an argument rejected, 2 a non-finite output).
@@ -904,7 +926,7 @@ def load_plant(fused_plant: Any) -> Functions | None:
     if fused_plant is None or not enabled():
         return None
     N, m = fused_plant.N, fused_plant.m
-    segments = {
+    segments: dict[str, tuple[tuple[int, ...], ...]] = {
         "kin": ((0, N), (0, 2)),
         "dyn": (
             (N, 3 * N + m * N),
@@ -916,7 +938,7 @@ def load_plant(fused_plant: Any) -> Functions | None:
             (0, 2),
             (0, 2),
         ),
-        "advance": ((0, N), (N, 2 * N), (0, 2), (0, 2), (0, 1)),
+        "advance": ((0, N), (N, 2 * N, N * (4 + m)), (0, 2), (0, 2), (0, 1)),
     }
     try:
         return load_functions(fused_plant.source, segments)
