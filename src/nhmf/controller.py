@@ -38,7 +38,7 @@ tick is one generated scalar function (:mod:`nhmf.fused`: Ψ, Ω₁, Ω̇₁, R,
 the regressor arguments), the two regressor passes of Φ and a few products; the numeric
 path (:meth:`RobustMotionForceController._tick_reference`) gives the same command.  With
 a C compiler (:mod:`nhmf.native`) that function and the products are compiled: a tick
-is then three calls into C and the two Pinocchio passes, its output one vector of which
+is then two calls into C around the two Pinocchio passes, its output one vector of which
 the returned :class:`Command`'s arrays are views.
 """
 

@@ -8,15 +8,16 @@ the rest of the tick's arithmetic (the regressor's column selection, the robust 
 :math:`\varphi = -\rho\, w/(\lVert w\rVert + \varepsilon)` of eq. (16), F of eq. (15),
 the adaptive :math:`\dot{\hat\beta}` of Remark 4), compiles it with the machine's C
 compiler and loads it.  What stays in Python per tick: the two Pinocchio regressor calls
-(the floor) and three calls into the extension.
+(the floor) and two calls into the extension (``pre`` before them, ``post`` after).
 
 Everything here is an accelerator.  The compiled functions *return a status* instead of
 raising: anything unexpected (an input that is not a 1-D float64 array of the right
 length, a non-finite result, a point outside the chart) sends the caller to the Python
 path, which gives the documented errors.  Without a compiler, without the Python
-headers, or with ``NHMF_NATIVE=0``, :func:`load` returns ``None`` (one
-:class:`~nhmf.errors.PerformanceWarning` per process says why, except for
-``NHMF_NATIVE=0``) and the Python paths run unchanged.
+headers, or with ``NHMF_NATIVE=0``, :func:`load_tick`, :func:`load_plant` and
+:func:`load_functions` return ``None`` and the Python paths run unchanged; a
+:class:`~nhmf.errors.PerformanceWarning` says why (except for ``NHMF_NATIVE=0``), shown
+once per process under the default warning filter.
 
 Compiled modules are cached next to the generated sources
 (:func:`nhmf.backstepping.cache_dir`), keyed by the SHA-256 of the C source, the
