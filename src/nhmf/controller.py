@@ -471,7 +471,8 @@ class RobustMotionForceController:
         """The compiled tick of :mod:`nhmf.native` and its constant operands (None: none).
 
         Output vector: the generated function's outputs (:class:`nhmf.fused.Layout`),
-        then F (N), φ (l), β̂̇ (l).  ``_pp`` packs the products' constants (see
+        then F (N), φ (l), β̂̇ (l), and Pinocchio's q (nq) when it differs from q
+        (continuous joints: ``_qmap``).  ``_pp`` packs the products' constants (see
         ``post`` in :mod:`nhmf.native`).  Only when ``owner.tick`` is this class's own
         tick (a subclass that replaces ``tick`` keeps its Python code, unless it is
         ``owner`` and sets up its own compiled step, like the PD baseline).
