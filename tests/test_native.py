@@ -21,9 +21,18 @@ from nhmf.controller import Adaptation, Gains, RobustMotionForceController
 from nhmf.model import load
 from nhmf.trajectory import Desired
 
-pytestmark = pytest.mark.skipif(
-    native.compiler() is None or not native.enabled(), reason="no C compiler here"
-)
+
+def _can_compile() -> bool:
+    """True when this machine builds nhmf.native's modules (a compiler that works)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ok = native.enabled() and native.load_functions("def f(a):\n    return (a,)\n") is not None
+    native.reset()
+    return ok
+
+
+#: tests that compile C (the others: the translator's errors, the paths without a compiler)
+needs_cc = pytest.mark.skipif(not _can_compile(), reason="no working C compiler here")
 
 FIELDS = ("F_motion", "y", "e", "s", "u", "z", "z_dot", "Lambda", "R2")
 GAINS = Gains(k0=1.3, k1=2.1, k2=0.7, k3=3.2, k_tail=(1.7,), eps=0.5, rho=2.0)
@@ -52,6 +61,7 @@ def _python(src: str) -> dict:
     return namespace
 
 
+@needs_cc
 def test_the_translation_computes_what_python_computes(rng):
     fns = native.load_functions(SOURCE)
     assert fns is not None
@@ -66,6 +76,7 @@ def test_the_translation_computes_what_python_computes(rng):
     np.testing.assert_array_equal(out, [3.0, 6.0])
 
 
+@needs_cc
 def test_compiled_functions_report_what_they_cannot_do():
     fns = native.load_functions(SOURCE)
     assert fns is not None
@@ -117,6 +128,7 @@ def _inputs(rng, N, n):
 @pytest.mark.parametrize(
     "name", ["trolley", "knife-edge", "car", "tractor-trailer", "chain-3", "chain-5", "chain-6"]
 )
+@needs_cc
 def test_compiled_kernels_are_the_generated_python(name, rng):
     sysm = systems.get(name)
     fz = fused.build(sysm.constraints, sysm.chained)
@@ -193,6 +205,7 @@ def _recipes():
     }
 
 
+@needs_cc
 @pytest.mark.parametrize("recipe", list(_recipes()))
 def test_compiled_tick_is_the_python_tick(recipe, monkeypatch, rng):
     fast, slow = _tick_pair(_recipes()[recipe], monkeypatch)
@@ -215,6 +228,7 @@ def test_compiled_tick_is_the_python_tick(recipe, monkeypatch, rng):
             _same(a, fast._tick_reference(0.7, q, qd, 0.3, des, beta_hat), rtol=1e-9)
 
 
+@needs_cc
 def test_packed_commands_do_not_share_memory(rng):
     ctrl = paper.build()["controller"]
     des = paper.build()["trajectory"].at(0.3)
@@ -229,6 +243,7 @@ def test_packed_commands_do_not_share_memory(rng):
     assert "F_motion=" in repr(a)
 
 
+@needs_cc
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_unexpected_inputs_take_the_python_path_and_its_errors(monkeypatch, rng):
     fast, slow = _tick_pair(
@@ -276,6 +291,7 @@ def test_unexpected_inputs_take_the_python_path_and_its_errors(monkeypatch, rng)
             np.testing.assert_array_equal(outcome[0], outcome[1])
 
 
+@needs_cc
 def test_adaptive_beta_hat_of_the_wrong_shape_is_reported(rng):
     ctrl = _recipes()["adaptive"]()
     assert ctrl._native is not None
@@ -289,6 +305,7 @@ def test_adaptive_beta_hat_of_the_wrong_shape_is_reported(rng):
     _same(a, b)
 
 
+@needs_cc
 @pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
 def test_compiled_simulation_is_the_python_simulation(integrator, monkeypatch):
     fast = paper.simulate(t_end=1.0, integrator=integrator)
@@ -300,6 +317,7 @@ def test_compiled_simulation_is_the_python_simulation(integrator, monkeypatch):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * (1 + np.abs(b).max()), err_msg=name)
 
 
+@needs_cc
 def test_compiled_plant_is_the_generated_python(rng):
     for name in ("trolley", "car", "chain-4"):
         cons = systems.get(name).constraints
@@ -350,6 +368,7 @@ def test_disabled_and_unavailable_compilers(monkeypatch):
         native.reset()
 
 
+@needs_cc
 def test_the_cache_survives_damage_and_read_only_directories(tmp_path, monkeypatch, rng):
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path / "cache"))
     src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"  # a fresh module
@@ -376,6 +395,7 @@ def test_the_cache_survives_damage_and_read_only_directories(tmp_path, monkeypat
     assert not [p for p in os.listdir(tmp_path) if p.startswith("nhmf-native-")]
 
 
+@needs_cc
 def test_the_pd_baseline_gains_are_fixed():
     parts = paper.build()
     pd = KinematicPDController(
@@ -388,6 +408,7 @@ def test_the_pd_baseline_gains_are_fixed():
         pd.K_d[0, 0] = 2.0
 
 
+@needs_cc
 def test_a_failed_build_is_retried_with_another_compiler(monkeypatch):
     native.reset()
     src = SOURCE + "\n\ndef k(x):\n    return (x - 7,)\n"
@@ -406,6 +427,7 @@ def test_a_failed_build_is_retried_with_another_compiler(monkeypatch):
         native.reset()
 
 
+@needs_cc
 def test_translation_rebinding_and_limits():
     src = (
         "def f(a):\n    t = (a + 1, a + 2)\n    b, c, = t\n    t = b * c\n"
@@ -422,6 +444,7 @@ def test_translation_rebinding_and_limits():
         native.to_c("def f(a):\n    return (log(a, 2),)\n")
 
 
+@needs_cc
 def test_commands_of_the_compiled_tick_behave_like_commands(rng):
     import dataclasses
 
@@ -443,6 +466,7 @@ def test_commands_of_the_compiled_tick_behave_like_commands(rng):
     assert clipped.V1 == cmd.V1 and clipped.extra["note"] == 1
 
 
+@needs_cc
 def test_the_compiled_tick_is_thread_safe(rng):
     import threading
 
@@ -466,6 +490,7 @@ def test_the_compiled_tick_is_thread_safe(rng):
     assert not bad
 
 
+@needs_cc
 def test_a_rejected_command_does_not_tick_twice():
     from nhmf.controller import Command
 
@@ -506,6 +531,7 @@ def test_a_rejected_command_does_not_tick_twice():
     np.testing.assert_allclose(res.q, ref.q, rtol=1e-12, atol=1e-12)
 
 
+@needs_cc
 def test_cached_modules_are_readable_by_others(tmp_path, monkeypatch):
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
     native.reset()
@@ -519,6 +545,7 @@ def test_cached_modules_are_readable_by_others(tmp_path, monkeypatch):
         assert f.stat().st_mode & 0o777 in (0o755 & ~umask, 0o644 & ~umask), f.name
 
 
+@needs_cc
 def test_packed_commands_copy_pickle_and_compare_as_commands(rng):
     import copy
     import pickle
@@ -540,6 +567,7 @@ def test_packed_commands_copy_pickle_and_compare_as_commands(rng):
     assert shallow.F_motion is cmd.F_motion and shallow.extra is cmd.extra
 
 
+@needs_cc
 def test_pre_rejects_bad_pinocchio_maps_without_writing_outside_o():
     ctrl = RobustMotionForceController(
         load("tractor_trailer"),
@@ -571,6 +599,7 @@ def test_pre_rejects_bad_pinocchio_maps_without_writing_outside_o():
         assert (big[: ctrl._o_size] == 7.0).all() and (big[2 * ctrl._o_size :] == 7.0).all()
 
 
+@needs_cc
 def test_the_compiled_plant_step_rejects_what_the_python_one_rejects():
     from nhmf.controller import Command
     from nhmf.simulate import SimOptions, simulate

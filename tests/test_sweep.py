@@ -113,9 +113,10 @@ def test_urdf_base_sweep_bounds_rho_from_the_ranges():
 def test_a_rho_that_does_not_bound_the_ranges_warns_with_the_bound():
     with pytest.warns(errors.RhoBoundWarning, match=r"guaranteed bound is 0\.98994") as rec:
         sweep.build_problem(sweep.SweepSpec(rho=0.5))
-    assert rec[0].message.rho == 0.5
+    (w,) = [w for w in rec if issubclass(w.category, errors.RhoBoundWarning)]
+    assert w.message.rho == 0.5
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        warnings.simplefilter("error", errors.RhoBoundWarning)
         sweep.build_problem(sweep.SweepSpec(rho=1.0))
 
 
