@@ -48,11 +48,11 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     res["floor_calls"] = "2 x computeJointTorqueRegressor"
     res["native"] = ctrl._native is not None
     nat = ctrl._native
-    object.__setattr__(ctrl, "_native", None)  # the same controller on its Python path
+    ctrl._native = None  # the same controller on its Python path
     res["python_tick"] = time_call(
         lambda: ctrl.tick(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
     )
-    object.__setattr__(ctrl, "_native", nat)
+    ctrl._native = nat
     res["reference_tick"] = time_call(
         lambda: ctrl._tick_reference(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
     )

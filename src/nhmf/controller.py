@@ -250,9 +250,13 @@ class _PackedCommand(Command):
     extra = _View(lambda o, lay: {} if lay.phi is None else {"phi": o[lay.phi]})
     beta_hat_dot = _View(lambda o, lay: None if lay.beta_hat_dot is None else o[lay.beta_hat_dot])
 
+    def _values(self) -> dict[str, Any]:
+        """Every field, made (the same objects the attributes hold)."""
+        return {f.name: getattr(self, f.name) for f in fields(Command)}
+
     def _plain(self) -> Command:
-        """This command as a plain :class:`Command` (every field made, the same objects)."""
-        return Command(**{f.name: getattr(self, f.name) for f in fields(Command)})
+        """This command as a plain :class:`Command`."""
+        return Command(**self._values())
 
     # copies, pickles, reprs and comparisons are those of the plain Command
     def __copy__(self) -> Command:
@@ -262,7 +266,7 @@ class _PackedCommand(Command):
         return copy.deepcopy(self._plain(), memo)
 
     def __reduce_ex__(self, protocol: Any) -> Any:
-        return (_command_from_fields, ({f.name: getattr(self, f.name) for f in fields(Command)},))
+        return (_command_from_fields, (self._values(),))
 
     def __repr__(self) -> str:
         return repr(self._plain())

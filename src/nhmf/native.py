@@ -850,22 +850,10 @@ class NativeTick:
     module: ModuleType
     n_in: int
     n_out: int
-
-    @property
-    def pre(self) -> Any:
-        return self.module.pre
-
-    @property
-    def post(self) -> Any:
-        return self.module.post
-
-    @property
-    def pd(self) -> Any:
-        return self.module.pd
-
-    @property
-    def kernel(self) -> Any:
-        return self.module.kernel
+    pre: Any
+    post: Any
+    pd: Any
+    kernel: Any
 
 
 def tick_source(fused_tick: Any) -> str | None:
@@ -911,7 +899,15 @@ def load_tick(fused_tick: Any) -> NativeTick | None:
     if module is None:
         return None
     lay = fused_tick.layout
-    return NativeTick(module=module, n_in=2 * lay.N + 3 * lay.n + 5, n_out=lay.index("w2") + lay.N)
+    return NativeTick(
+        module=module,
+        n_in=2 * lay.N + 3 * lay.n + 5,
+        n_out=lay.index("w2") + lay.N,
+        pre=module.pre,
+        post=module.post,
+        pd=module.pd,
+        kernel=module.kernel,
+    )
 
 
 def load_plant(fused_plant: Any) -> Functions | None:

@@ -359,6 +359,14 @@ def simulate(
             except (ArithmeticError, ValueError):
                 return None
 
+        def finish(q, qdot, eta, des, cmd, o, beta_hat):
+            # the evaluate() result from the plant step's output o = (v̇, F, λ, ½ xᵀDx)
+            vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
+            rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + float(o[-1]), beta_hat)
+            if adaptive:
+                return qdot, vdot, cmd.eta_dot, np.concatenate([no_aux_dot, cmd.beta_hat_dot]), rec
+            return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
+
         def evaluate_fused(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
             # evaluate() for GENERALIZED + EXACT through nhmf.fused's generated plant code
             beta_hat = aux[m:]
@@ -374,11 +382,7 @@ def simulate(
             o = python_dyn(k, crba(pm, pd, q_pin), nle(pm, pd, q_pin, qdot), cmd)
             if o is None:  # Python floats raise where NumPy gives inf/nan
                 return evaluate_numeric(t, q, v, eta, aux)
-            vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
-            rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + float(o[-1]), beta_hat)
-            if adaptive:
-                return qdot, vdot, cmd.eta_dot, np.concatenate([no_aux_dot, cmd.beta_hat_dot]), rec
-            return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
+            return finish(q, qdot, eta, des, cmd, o, beta_hat)
 
         evaluate_numeric = evaluate
         evaluate = evaluate_fused
@@ -412,17 +416,7 @@ def simulate(
                     if o is None:
                         return evaluate_numeric(t, q, v, eta, aux)
                     out = o
-                vdot, F, lam = out[:2], out[2:i_F], out[i_F:i_lam]
-                rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + float(out[-1]), beta_hat)
-                if adaptive:
-                    return (
-                        qdot,
-                        vdot,
-                        cmd.eta_dot,
-                        np.concatenate([no_aux_dot, cmd.beta_hat_dot]),
-                        rec,
-                    )
-                return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
+                return finish(q, qdot, eta, des, cmd, out, beta_hat)
 
             evaluate = evaluate_native
 
