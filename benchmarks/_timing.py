@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
+
+from nhmf import native
 
 
 def time_call(fn: Callable[[], object], *, number: int, repeat: int) -> dict[str, float]:
@@ -30,10 +33,12 @@ def time_call(fn: Callable[[], object], *, number: int, repeat: int) -> dict[str
 
 
 def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, des: Any):
-    """The Pinocchio calls one fused tick makes, with the same arguments, as a closure.
+    """The Pinocchio-only cost of the tick's regressor evaluation, as a closure.
 
     Two ``computeJointTorqueRegressor`` passes (Φ by two-pass polarization, see
-    :mod:`nhmf.model`) on the controller's own model and data.
+    :mod:`nhmf.model`) with the tick's arguments, on the controller's own model and data:
+    the calls the tick makes on its ``"pinocchio"`` path, and what Pinocchio needs for
+    the Φ products the ``"recursion"`` path computes without calling it.
     """
     fz = ctrl._fused
     if fz is None:
@@ -62,6 +67,26 @@ def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, d
         Y(model, data, q_pin, w2, zero)
 
     return floor
+
+
+def path(ctrl: Any) -> str:
+    """How ``ctrl.tick`` runs: ``"recursion"`` (one compiled call, no Pinocchio call),
+    ``"pinocchio"`` (compiled, around two Pinocchio regressor passes), ``"python"``."""
+    if getattr(ctrl, "_native", None) is None:
+        return "python"
+    return "recursion" if getattr(ctrl, "_tree", None) is not None else "pinocchio"
+
+
+@contextlib.contextmanager
+def pinocchio_regressor() -> Iterator[None]:
+    """Controllers built inside keep Pinocchio's regressor passes (no compiled recursion),
+    for comparison with the default path."""
+    real = native.model_tree
+    native.model_tree = lambda model, products: None  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        native.model_tree = real  # type: ignore[assignment]
 
 
 def time_pair(
@@ -106,11 +131,17 @@ def tick_entry(
     number: int,
     repeat: int,
 ) -> dict[str, Any]:
-    """Tick, its Pinocchio floor and their ratio (medians), repeats interleaved."""
+    """Tick, its Pinocchio floor and their ratio (medians), repeats interleaved, and the
+    tick's :func:`path`."""
     tick, floor = time_pair(
         lambda: ctrl.tick(t, q, qd, eta, des),
         tick_floor(ctrl, t, q, qd, eta, des),
         number=number,
         repeat=repeat,
     )
-    return {"tick": tick, "floor": floor, "tick_over_floor": tick["median_s"] / floor["median_s"]}
+    return {
+        "tick": tick,
+        "floor": floor,
+        "tick_over_floor": tick["median_s"] / floor["median_s"],
+        "path": path(ctrl),
+    }

@@ -7,7 +7,9 @@ For the paper's trolley (Sec. IV), at one state:
 - regressor: ``model.Phi`` (validated public call, two passes), ``model._phi`` (the
   unchecked two-pass kernel), the textbook four-pass polarization
   (``model._phi_reference``), and the floor: two bare ``computeJointTorqueRegressor``
-  calls with the same arguments;
+  calls with the same arguments; the compiled recursion of :func:`nhmf.native.tree`
+  (``recursion_products``: Φᵀr and Φθ in one call, what the tick needs;
+  ``recursion_regressor``: the whole Φ);
 - chained form: the generated function of :mod:`nhmf.fused` (Ψ, Ω₁, Ω̇₁, R, Ṙ, the law
   and the regressor arguments in one call) as Python and compiled to C by
   :mod:`nhmf.native` (``kernel``: one call with an input and an output vector), against
@@ -26,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from _timing import time_call
-from nhmf import paper
+from nhmf import native, paper
 
 
 def run_bench(*, quick: bool) -> dict[str, object]:
@@ -58,6 +60,18 @@ def run_bench(*, quick: bool) -> dict[str, object]:
         "floor_two_passes": time_call(floor, number=number, repeat=repeat),
     }
     reg["kernel_over_floor"] = reg["phi_kernel"]["median_s"] / reg["floor_two_passes"]["median_s"]
+    tree = native.load_tree()
+    mdl = None if tree is None else native.model_tree(model, tree.products)
+    reg["recursion_products"] = reg["recursion_regressor"] = None
+    if tree is not None and mdl is not None:
+        r, theta = rng.normal(size=3), rng.normal(size=model.beta.size)
+        prod, full = np.empty(model.beta.size + 3), np.empty((3, model.beta.size))
+        reg["recursion_products"] = time_call(
+            lambda: tree.products(q, qd, vr, ar, r, theta, mdl, prod), number=number, repeat=repeat
+        )
+        reg["recursion_regressor"] = time_call(
+            lambda: tree.regressor(q, qd, vr, ar, mdl, full), number=number, repeat=repeat
+        )
     des = traj.at(0.3)
     fz = ctrl._fused
     gains = ctrl._gain_args
@@ -102,6 +116,15 @@ def run_bench(*, quick: bool) -> dict[str, object]:
                 1e6 * reg[k]["median_s"]
                 for k in ("Phi_public", "phi_kernel", "phi_four_pass_reference", "floor_two_passes")
             )  # type: ignore[index]
+        )
+        + "; recursion: "
+        + (
+            "n/a"
+            if reg["recursion_products"] is None
+            else "products {:.2f} us, whole Phi {:.2f} us".format(
+                1e6 * reg["recursion_products"]["median_s"],  # type: ignore[index]
+                1e6 * reg["recursion_regressor"]["median_s"],  # type: ignore[index]
+            )
         )
     )
     ck = chained["compiled_kernel"]

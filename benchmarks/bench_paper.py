@@ -3,17 +3,20 @@
     python benchmarks/bench_paper.py [--quick] [--out benchmarks/paper.json]
 
 Prints a table and writes JSON (median and spread over repeats, seconds).  Floors, the
-Pinocchio-only cost of the evaluations actually made, are measured in the same run:
+Pinocchio-only cost of the same evaluations, are measured in the same run:
 
-- tick: the two ``computeJointTorqueRegressor`` passes of Φ₁ (two-pass polarization);
+- tick: the two ``computeJointTorqueRegressor`` passes that give Pinocchio's Φ at the
+  tick's arguments (two-pass polarization);
 - step: the tick's two passes plus the plant's ``crba`` and ``nonLinearEffects``.
 
-The tick runs compiled (:mod:`nhmf.native`) when a C compiler is there (``"native"`` in
-the JSON says whether it did).  Timed for comparison: the Python tick (the same
-generated code run by the interpreter, ``NHMF_NATIVE=0``) and the reference tick
+The tick runs compiled (:mod:`nhmf.native`) when a C compiler is there; ``"path"`` in the
+JSON says how: ``"recursion"`` (one compiled call that computes Φ₁ᵀR₂ũ and Φ₁θ by the
+recursion of :func:`nhmf.native.tree`, no Pinocchio call), ``"pinocchio"`` (compiled
+code around the two regressor passes) or ``"python"``.  Timed for comparison: the
+compiled tick through Pinocchio's passes (``pinocchio_path_tick``), the Python tick (the
+same generated code run by the interpreter, ``NHMF_NATIVE=0``) and the reference tick
 (``_tick_reference``: the constraint and chained-form objects' numeric methods, the
-backstepping law and ``model.Phi``).  Timings are
-never asserted by the tests.
+backstepping law and ``model.Phi``).  Timings are never asserted by the tests.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from _timing import tick_entry, tick_floor, time_call
+from _timing import pinocchio_regressor, tick_entry, tick_floor, time_call
 from nhmf import paper
 
 
@@ -47,6 +50,12 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     res["tick_over_floor"] = entry["tick_over_floor"]
     res["floor_calls"] = "2 x computeJointTorqueRegressor"
     res["native"] = ctrl._native is not None
+    res["path"] = entry["path"]
+    with pinocchio_regressor():
+        via_pin = paper.build()["controller"]
+    res["pinocchio_path_tick"] = time_call(
+        lambda: via_pin.tick(0.3, q, qd, 0.1, des), number=number, repeat=repeat
+    )
     nat = ctrl._native
     ctrl._native = None  # the same controller on its Python path
     res["python_tick"] = time_call(
@@ -102,7 +111,9 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     tick, fl = entry["tick"]["median_s"], entry["floor"]["median_s"]
     print(
         f"controller tick   {1e6 * tick:9.1f} us   (pinocchio floor {1e6 * fl:.2f} us, ratio {tick / fl:.2f}; "
-        f"compiled: {res['native']}; Python tick {1e6 * res['python_tick']['median_s']:.1f} us; "  # type: ignore[index]
+        f"path: {res['path']}; through Pinocchio's passes "
+        f"{1e6 * res['pinocchio_path_tick']['median_s']:.1f} us; "  # type: ignore[index]
+        f"Python tick {1e6 * res['python_tick']['median_s']:.1f} us; "  # type: ignore[index]
         f"reference path {1e6 * res['reference_tick']['median_s']:.1f} us)"  # type: ignore[index]
     )
     print(

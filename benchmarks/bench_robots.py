@@ -11,8 +11,9 @@
   evaluations run over the whole 14-joint tree.  This is a benchmark set-up (the
   wrapper below), not a physical claim about tiago's arm.
 
-For each: the tick (fused path), the Pinocchio-only floor of the same evaluations (the
-two regressor passes) and the ratio.  Timings are never asserted.
+For each: the tick (its ``path``, see ``bench_paper.py``), the Pinocchio-only floor of
+the same evaluations (the two regressor passes) and the ratio, and the same tick through
+those passes (``pinocchio_path_tick``).  Timings are never asserted.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from _timing import tick_entry
+from _timing import pinocchio_regressor, tick_entry, time_call
 from nhmf import run
 from nhmf.constraints import NonholonomicConstraints
 from nhmf.controller import Gains, RobustMotionForceController
@@ -99,15 +100,19 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     base_ctrl = parts["controller"]
     big = load("tiago", keep=list(HELD))
     cons = HeldJoints(parts["constraints"], big.n)
-    big_ctrl = RobustMotionForceController(
-        big,
-        cons,
-        parts["chained"],
-        Gains(
+
+    def big_controller() -> RobustMotionForceController:
+        gains = Gains(
             K_e=5.0 * big.D(np.zeros(big.n)), rho=0.2 * float(np.linalg.norm(big.beta)), eps=20.0
-        ),
-        beta0=big.beta,
-    )
+        )
+        return RobustMotionForceController(big, cons, parts["chained"], gains, beta0=big.beta)
+
+    big_ctrl = big_controller()
+    with pinocchio_regressor():  # the same ticks through Pinocchio's two regressor passes
+        via_pin = {
+            "tiago": run.build_urdf_base("tiago", "circle")["controller"],
+            "tiago_11_bodies": big_controller(),
+        }
     for name, ctrl in (("tiago", base_ctrl), ("tiago_11_bodies", big_ctrl)):
         c = _case(ctrl, rng)
         entry = tick_entry(
@@ -117,11 +122,18 @@ def run_bench(*, quick: bool) -> dict[str, object]:
         entry["moving_bodies"] = int(ctrl.model.beta.size // 10)
         entry["pinocchio_joints"] = int(ctrl.model.model.njoints - 1)
         entry["fused"] = ctrl._fused is not None
+        other = via_pin[name]
+        entry["pinocchio_path_tick"] = time_call(
+            lambda o=other, c=c: o.tick(c["t"], c["q"], c["qd"], c["eta"], c["des"]),
+            number=number,
+            repeat=repeat,
+        )
         out[name] = entry
         print(
             f"{name:16s} n = {entry['n']:2d}, {entry['moving_bodies']:2d} bodies: tick "
             f"{1e6 * entry['tick']['median_s']:7.1f} us, floor {1e6 * entry['floor']['median_s']:6.1f} us, "
-            f"ratio {entry['tick_over_floor']:.2f}"
+            f"ratio {entry['tick_over_floor']:.2f} ({entry['path']}; through Pinocchio's passes "
+            f"{1e6 * entry['pinocchio_path_tick']['median_s']:.1f} us)"
         )
     return out
 

@@ -3,10 +3,11 @@
     python benchmarks/bench_tick_vs_n.py [--quick] [--out benchmarks/tick_vs_n.json]
 
 For each n: one tick of the law (15)–(19) on ``chain-n`` (q = y, a real robot's
-inertia with n coordinates), its Pinocchio floor (the two regressor passes, same
-arguments), the fused chained-form function alone (:mod:`nhmf.fused`) as Python and
-compiled (:mod:`nhmf.native`), and the embedded-control law alone
-(:mod:`nhmf.backstepping`).  Prints a table and the ratio
+inertia with n coordinates) and its ``path`` (see ``bench_paper.py``), its Pinocchio
+floor (the two regressor passes, same arguments), the compiled tick through those
+passes instead of the recursion, the fused chained-form function alone
+(:mod:`nhmf.fused`) as Python and compiled (:mod:`nhmf.native`), and the
+embedded-control law alone (:mod:`nhmf.backstepping`).  Prints a table and the ratio
 tick(8)/tick(3); writes JSON.  Timings are never asserted in tests.
 """
 
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _timing import tick_entry, time_call
+from _timing import pinocchio_regressor, tick_entry, time_call
 from nhmf import run, systems
 from nhmf.backstepping import law
 from nhmf.controller import RobustMotionForceController
@@ -58,6 +59,15 @@ def run_bench(*, quick: bool) -> dict[str, object]:
 
         entry = tick_entry(ctrl, 3.0, q, qd, 0.1, sample, number=number, repeat=repeat)
         tick, floor = entry["tick"]["median_s"], entry["floor"]["median_s"]
+        with pinocchio_regressor():
+            via_pin = RobustMotionForceController(
+                model, sysm.constraints, sysm.chained, run.SOFT_GAINS, beta0=model.beta
+            )
+        via_pin_s = time_call(
+            lambda c=via_pin, q=q, qd=qd, s=sample: c.tick(3.0, q, qd, 0.1, s),
+            number=number,
+            repeat=repeat,
+        )["median_s"]
         fz, gains = ctrl._fused, ctrl._gain_args
 
         def fused_once(fz=fz, q=q, qd=qd, sample=sample, gains=gains, n=n) -> object:
@@ -92,6 +102,8 @@ def run_bench(*, quick: bool) -> dict[str, object]:
                 "tick": entry["tick"],
                 "floor_s": floor,
                 "tick_over_floor": tick / floor,
+                "path": entry["path"],
+                "pinocchio_path_tick_s": via_pin_s,
                 "native": nat is not None,
                 "fused_function_s": fused_s,
                 "compiled_kernel_s": compiled_s,
@@ -100,7 +112,8 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             }
         )
         print(
-            f"n = {n}:  tick {1e6 * tick:7.1f} us  floor {1e6 * floor:5.1f} us  fused fn "
+            f"n = {n}:  tick {1e6 * tick:7.1f} us ({entry['path']})  floor {1e6 * floor:5.1f} us  "
+            f"via Pinocchio {1e6 * via_pin_s:5.1f} us  fused fn "
             f"{1e6 * fused_s:6.1f} us  compiled "
             + ("n/a" if compiled_s is None else f"{1e6 * compiled_s:5.2f} us")
             + f"  law alone {1e6 * only:6.1f} us  (setup {setup_s:.2f} s)"
@@ -108,17 +121,17 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     first, last = rows[0], rows[-1]
     ratio = last["tick_s"] / first["tick_s"]
     floors = last["floor_s"] / first["floor_s"]
-    above = (last["tick_s"] - last["floor_s"]) / (first["tick_s"] - first["floor_s"])
+    via_pin = last["pinocchio_path_tick_s"] / first["pinocchio_path_tick_s"]
     print(
         f"tick(8)/tick(3) = {ratio:.2f}   (floor(8)/floor(3) = {floors:.2f}; "
-        f"the part above the floor: {above:.2f})"
+        f"through Pinocchio's passes: {via_pin:.2f})"
     )
     return {
         "mode": "quick" if quick else "full",
         "rows": rows,
         "tick8_over_tick3": ratio,
         "floor8_over_floor3": floors,
-        "above_floor8_over_above_floor3": above,
+        "pinocchio_path_tick8_over_tick3": via_pin,
     }
 
 

@@ -45,10 +45,13 @@ def main() -> None:
     paper, n = results["paper"], results["tick_vs_n"]
     results["targets"] = {  # the figures the performance issue asks for (never asserted)
         "paper_tick_over_floor": paper["tick_over_floor"],  # type: ignore[index]
+        "paper_tick_path": paper["path"],  # type: ignore[index]
         "paper_run_20s_s": paper["paper_run"]["median_s"] if not args.quick else None,  # type: ignore[index]
         "tick8_over_tick3": n["tick8_over_tick3"],  # type: ignore[index]
         # the two regressor passes themselves grow this much from chain-3 to chain-8
         "floor8_over_floor3": n["floor8_over_floor3"],  # type: ignore[index]
+        # the same ticks through Pinocchio's two regressor passes instead of the recursion
+        "pinocchio_path_tick8_over_tick3": n["pinocchio_path_tick8_over_tick3"],  # type: ignore[index]
     }
     results["wall_s"] = time.perf_counter() - t0
     out = Path(args.out)

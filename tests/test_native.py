@@ -13,6 +13,7 @@ import os
 import warnings
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from nhmf import errors, fused, native, paper, run, systems
@@ -143,9 +144,13 @@ def test_compiled_kernels_are_the_generated_python(name, rng):
         np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12 * (1 + np.abs(ref).max()))
 
 
-def _tick_pair(make, monkeypatch):
-    """(compiled, Python) controllers from the same recipe."""
-    fast = make()
+def _tick_pair(make, monkeypatch, *, tree=True):
+    """(compiled, Python) controllers from the same recipe; the compiled one through
+    Pinocchio's regressor passes instead of the recursion when not ``tree``."""
+    with monkeypatch.context() as m:
+        if not tree:
+            m.setattr(native, "model_tree", lambda model, products: None)
+        fast = make()
     with monkeypatch.context() as m:
         m.setenv("NHMF_NATIVE", "0")
         slow = make()
@@ -206,10 +211,13 @@ def _recipes():
 
 
 @needs_cc
+@pytest.mark.parametrize("path", ["recursion", "pinocchio"])
 @pytest.mark.parametrize("recipe", list(_recipes()))
-def test_compiled_tick_is_the_python_tick(recipe, monkeypatch, rng):
-    fast, slow = _tick_pair(_recipes()[recipe], monkeypatch)
-    assert (fast._qmap is not None) == (not fast.model._q_is_pin)
+def test_compiled_tick_is_the_python_tick(recipe, path, monkeypatch, rng):
+    fast, slow = _tick_pair(_recipes()[recipe], monkeypatch, tree=path == "recursion")
+    pd = isinstance(fast, KinematicPDController)
+    assert (fast._tree is not None) == (path == "recursion" and not pd)
+    assert (fast._qmap is not None) == (fast._tree is None and not fast.model._q_is_pin)
     N, n, l = fast.constraints.n, fast.chained.n, fast.n_params
     for _ in range(10):
         q = rng.uniform(-0.6, 0.6, N)
@@ -568,7 +576,8 @@ def test_packed_commands_copy_pickle_and_compare_as_commands(rng):
 
 
 @needs_cc
-def test_pre_rejects_bad_pinocchio_maps_without_writing_outside_o():
+def test_pre_rejects_bad_pinocchio_maps_without_writing_outside_o(monkeypatch):
+    monkeypatch.setattr(native, "model_tree", lambda model, products: None)
     ctrl = RobustMotionForceController(
         load("tractor_trailer"),
         systems.get("tractor-trailer").constraints,
@@ -637,3 +646,233 @@ def test_the_compiled_plant_step_rejects_what_the_python_one_rejects():
         finally:
             os.environ.pop("NHMF_NATIVE")
     assert outcomes[0] is outcomes[1] is not None
+
+
+# ------------------------------------------------------------- the recursive regressor
+def _world_to_pin(model, q):
+    """Pinocchio's q of world coordinates q (one per joint; cos/sin for nq = 2)."""
+    q_pin = np.empty(model.nq)
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        x = q[jm.idx_v]
+        if jm.nq == 1:
+            q_pin[jm.idx_q] = x
+        else:
+            q_pin[jm.idx_q : jm.idx_q + 2] = np.cos(x), np.sin(x)
+    return q_pin
+
+
+def _pinocchio_phi(model, q, qd, vr, ar, first_body):
+    """Φ by Pinocchio's regressor (the four-pass polarization, no nhmf code involved)."""
+    data, z = model.createData(), np.zeros(model.nv)
+    q_pin = _world_to_pin(model, q)
+
+    def Y(v, a):
+        return pin.computeJointTorqueRegressor(model, data, q_pin, v, a)[:, 10 * (first_body - 1) :]
+
+    return 0.5 * (Y(qd + vr, 2.0 * ar) - Y(qd, z) - Y(vr, z) + 3.0 * Y(z, z))
+
+
+_ALL_JOINTS = [
+    lambda ax: pin.JointModelRX(),
+    lambda ax: pin.JointModelRY(),
+    lambda ax: pin.JointModelRZ(),
+    lambda ax: pin.JointModelRUBX(),
+    lambda ax: pin.JointModelRUBY(),
+    lambda ax: pin.JointModelRUBZ(),
+    lambda ax: pin.JointModelRevoluteUnaligned(*ax),
+    lambda ax: pin.JointModelPX(),
+    lambda ax: pin.JointModelPY(),
+    lambda ax: pin.JointModelPZ(),
+    lambda ax: pin.JointModelPrismaticUnaligned(*ax),
+]
+
+
+def _random_tree(rng, n_joints):
+    """PX → PY → RZ, then a random tree of every one-axis joint kind with random
+    placements, inertias and gravity."""
+    pin.seed(int(rng.integers(2**31)))
+    model = pin.Model()
+    parent = 0
+    for jm, name in (
+        (pin.JointModelPX(), "x"),
+        (pin.JointModelPY(), "y"),
+        (pin.JointModelRZ(), "t"),
+    ):
+        parent = model.addJoint(parent, jm, pin.SE3.Identity(), name)
+        model.appendBodyToJoint(parent, pin.Inertia.Zero(), pin.SE3.Identity())
+    model.appendBodyToJoint(3, pin.Inertia.Random(), pin.SE3.Identity())
+    path = [3]  # joints added depth first, as Pinocchio's algorithms expect
+    for k in range(n_joints):
+        ax = rng.normal(size=3)
+        jm = _ALL_JOINTS[k % len(_ALL_JOINTS)](ax / np.linalg.norm(ax))
+        del path[len(path) - int(rng.integers(len(path))) :]
+        j = model.addJoint(path[-1], jm, pin.SE3.Random(), f"j{k}")
+        model.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+        path.append(j)
+    model.gravity.linear = rng.normal(size=3) * 5.0
+    return model
+
+
+@needs_cc
+@pytest.mark.parametrize("seed", range(4))
+def test_the_recursive_regressor_is_pinocchios_on_random_trees(seed):
+    rng = np.random.default_rng(seed)
+    model = _random_tree(rng, 12 + 3 * seed)  # every joint kind, branching
+    mdl = native.tree(model, 3)
+    tree = native.load_tree()
+    assert mdl is not None and tree is not None
+    data = model.createData()
+    n = model.nv
+    for _ in range(5):
+        q, qd, vr, ar, r = rng.normal(size=(5, n))
+        ref = _pinocchio_phi(model, q, qd, vr, ar, 3)
+        Phi = np.empty_like(ref)
+        assert tree.regressor(q, qd, vr, ar, mdl, Phi) == 0
+        scale = 1.0 + np.abs(ref).max()
+        np.testing.assert_allclose(Phi, ref, rtol=0, atol=1e-12 * scale)
+        # Φβ = D a_r + C(q, q̇) v_r + G with Pinocchio's CRBA, Christoffel C and gravity
+        beta = np.concatenate([model.inertias[j].toDynamicParameters() for j in range(3, n + 1)])
+        q_pin = _world_to_pin(model, q)
+        D = pin.crba(model, data, q_pin)
+        D = np.triu(D) + np.triu(D, 1).T
+        C = pin.computeCoriolisMatrix(model, data, q_pin, qd)
+        G = pin.computeGeneralizedGravity(model, data, q_pin)
+        np.testing.assert_allclose(Phi @ beta, D @ ar + C @ vr + G, rtol=0, atol=1e-11 * scale)
+        theta = rng.normal(size=ref.shape[1])
+        out = np.empty(ref.shape[1] + n)
+        assert tree.products(q, qd, vr, ar, r, theta, mdl, out) == 0
+        np.testing.assert_allclose(out[:-n], ref.T @ r, rtol=0, atol=1e-11 * scale)
+        np.testing.assert_allclose(out[-n:], ref @ theta, rtol=0, atol=1e-11 * scale)
+
+
+@needs_cc
+@pytest.mark.parametrize("name", [*systems.names(), "tiago", "diffdrive", "offset_drive"])
+def test_the_recursive_regressor_is_the_models_phi(name, rng):
+    model = load(systems.get(name).spec.robot if name in systems.names() else name)
+    mdl = native.model_tree(model, native.load_tree().products)
+    assert mdl is not None
+    tree = native.load_tree()
+    for _ in range(3):
+        q, qd, vr, ar = rng.normal(size=(4, model.n))
+        q_pin, _ = model.to_pinocchio(q)
+        ref = model._phi(q_pin, qd, vr, ar)
+        Phi = np.empty_like(ref)
+        assert tree.regressor(q, qd, vr, ar, mdl, Phi) == 0
+        np.testing.assert_allclose(Phi, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+
+
+def test_models_the_recursion_does_not_know_keep_pinocchio():
+    model = pin.Model()
+    j = model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "x")
+    assert native.tree(model, 1) is not None
+    assert native.tree(model, 0) is None and native.tree(model, 2) is None
+    for other in (pin.JointModelSpherical(), pin.JointModelPlanar(), pin.JointModelFreeFlyer()):
+        m2 = model.copy()
+        m2.addJoint(j, other, pin.SE3.Identity(), "other")
+        assert native.tree(m2, 1) is None
+    long = pin.Model()
+    for k in range(native.MAX_TREE_JOINTS + 1):
+        long.addJoint(k, pin.JointModelRZ(), pin.SE3.Identity(), f"j{k}")
+    assert native.tree(long, 1) is None
+
+
+@needs_cc
+def test_malformed_tree_descriptions_are_rejected_without_writing(rng):
+    tree = native.load_tree()
+    model = load("tractor_5_trailers")
+    good = native.tree(model.model, 3)
+    n, lf = model.n, 10 * (model.model.njoints - 3)
+    args = rng.normal(size=(5, n))
+    theta = rng.normal(size=lf)
+    out = np.empty(lf + n)
+    assert tree.products(*args, theta, good, out) == 0
+    bad = []
+    for entry, value in [(0, 0.0), (0, 65.0), (0, 2.5), (0, np.nan), (1, 0.0), (1, 9.0)]:
+        bad.append((entry, value))
+    for entry, value in [(2, 7.0), (2, 0.0), (2, 1e300), (3, np.inf)]:
+        bad.append((entry, value))
+    head, size = 9, 18
+    for j in (0, 4, 7):
+        base = head + j * size
+        bad += [(base, float(j + 1)), (base, -1.0), (base, 0.5), (base + 1, 2.0)]
+        bad += [(base + 2, float(n)), (base + 2, -1.0), (base + 8, np.nan)]
+    for entry, value in bad:
+        mdl = good.copy()
+        mdl[entry] = value
+        out[:] = 7.0
+        assert tree.products(*args, theta, mdl, out) == 1, (entry, value)
+        assert (out == 7.0).all()
+        assert tree.regressor(*args[:4], mdl, np.empty((n, lf))) == 1
+    for mdl in (good[:-1], np.append(good, 0.0), good[:5], good.astype(np.float32), list(good)):
+        assert tree.products(*args, theta, mdl, out) == 1
+    assert tree.products(*args, theta[:-1], good, out) == 1
+    assert tree.products(*args, theta, good, out[:-1]) == 1
+    assert tree.regressor(*args[:4], good, np.empty((n, lf + 1))) == 1
+
+
+@needs_cc
+def test_a_recursion_that_disagrees_with_pinocchio_is_not_used(monkeypatch, rng):
+    model = load("tractor_trailer")
+    real = native.tree
+
+    def wrong(pin_model, first):  # one hitch offset moved: plausible, and wrong
+        mdl = real(pin_model, first)
+        mdl[9 + 3 * 18 + 15] += 0.05
+        return mdl
+
+    monkeypatch.setattr(native, "tree", wrong)
+    sysm = systems.get("tractor-trailer")
+    with pytest.warns(errors.PerformanceWarning, match="disagrees with Pinocchio"):
+        ctrl = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
+    assert ctrl._native is not None and ctrl._tree is None and ctrl._qmap is not None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # decided once per model
+        again = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
+    assert again._tree is None
+    monkeypatch.setenv("NHMF_NATIVE", "0")
+    slow = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
+    q, qd = rng.uniform(-0.5, 0.5, 4), rng.normal(size=4)
+    des = Desired(y=rng.normal(size=4) * 0.3, ud1=np.r_[1.2, rng.normal(size=3)], ud2=np.zeros(2))
+    _same(ctrl.tick(0.1, q, qd, 0.2, des), slow.tick(0.1, q, qd, 0.2, des))
+
+
+_UNALIGNED_URDF = """<robot name="unaligned">
+  <link name="base"><inertial><origin xyz="0.1 -0.05 0.2"/><mass value="3"/>
+    <inertia ixx="0.3" iyy="0.4" izz="0.5" ixy="0.01" ixz="0.02" iyz="-0.03"/></inertial></link>
+  <link name="a"><inertial><origin xyz="0.05 0.1 0"/><mass value="1"/>
+    <inertia ixx="0.1" iyy="0.2" izz="0.15" ixy="0" ixz="0.01" iyz="0"/></inertial></link>
+  <link name="b"><inertial><origin xyz="0 0 0.1"/><mass value="0.5"/>
+    <inertia ixx="0.05" iyy="0.04" izz="0.03" ixy="0" ixz="0" iyz="0.005"/></inertial></link>
+  <link name="c"><inertial><mass value="0.7"/>
+    <inertia ixx="0.02" iyy="0.03" izz="0.04" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="spin" type="continuous"><parent link="base"/><child link="a"/>
+    <origin xyz="0.2 0 0.3" rpy="0.3 -0.2 0.5"/><axis xyz="0 0.6 0.8"/></joint>
+  <joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>
+    <origin xyz="0 0.1 0" rpy="0 0.4 0"/><axis xyz="0.6 0 0.8"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <joint name="tilt" type="revolute"><parent link="base"/><child link="c"/>
+    <origin xyz="-0.2 0 0.1"/><axis xyz="0.48 0.6 0.64"/>
+    <limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+</robot>
+"""
+
+
+@needs_cc
+def test_the_recursion_reads_unaligned_axes_from_a_urdf(tmp_path, rng):
+    path = tmp_path / "unaligned.urdf"
+    path.write_text(_UNALIGNED_URDF)
+    model = load(path)
+    kinds = {model.model.joints[j].shortname() for j in range(4, model.model.njoints)}
+    assert "JointModelRevoluteUnboundedUnaligned" in kinds
+    assert "JointModelPrismaticUnaligned" in kinds and "JointModelRevoluteUnaligned" in kinds
+    tree = native.load_tree()
+    mdl = native.model_tree(model, tree.products)
+    assert mdl is not None
+    for _ in range(5):
+        q, qd, vr, ar = rng.normal(size=(4, model.n))
+        q_pin, _ = model.to_pinocchio(q)
+        ref = model._phi_reference(q_pin, qd, vr, ar)
+        Phi = np.empty_like(ref)
+        assert tree.regressor(q, qd, vr, ar, mdl, Phi) == 0
+        np.testing.assert_allclose(Phi, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))

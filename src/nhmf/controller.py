@@ -475,15 +475,19 @@ class RobustMotionForceController:
         """The compiled tick of :mod:`nhmf.native` and its constant operands (None: none).
 
         Output vector: the generated function's outputs (:class:`nhmf.fused.Layout`),
-        then F (N), φ (l), β̂̇ (l), and Pinocchio's q (nq) when it differs from q
-        (continuous joints: ``_qmap``).  ``_pp`` packs the products' constants (see
-        ``post`` in :mod:`nhmf.native`).  Only when ``owner.tick`` is this class's own
-        tick (a subclass that replaces ``tick`` keeps its Python code, unless it is
-        ``owner`` and sets up its own compiled step, like the PD baseline).
+        then F (N), φ (l), β̂̇ (l), and, on the path through Pinocchio's regressor,
+        Pinocchio's q (nq) when it differs from q (continuous joints: ``_qmap``).  The
+        tick is one call (``tick`` in :mod:`nhmf.native`, constants ``_pp_tree``) when
+        the model's joints suit the compiled recursion (``_tree``, see
+        :func:`nhmf.native.model_tree`), else ``pre`` → two regressor passes → ``post``
+        (constants ``_pp``).  Only when ``owner.tick`` is this class's own tick (a
+        subclass that replaces ``tick`` keeps its Python code, unless it is ``owner``
+        and sets up its own compiled step, like the PD baseline).
         """
         from . import native
 
         self._native = None
+        self._tree = None
         if type(self).tick is not owner.tick or self._fused is None:
             return
         nat = native.load_tick(self._fused)
@@ -508,11 +512,18 @@ class RobustMotionForceController:
         if self._ke_matrix is not None:
             parts.append(np.ascontiguousarray(self._ke_matrix).ravel())
         self._pp = np.concatenate(parts)
+        if owner is RobustMotionForceController:
+            self._tree = native.model_tree(m, nat.products)
+        if self._tree is not None:  # the same constants, Φ₁ = Φ P on the moving bodies
+            parts[0] = np.array(head[2:9], dtype=float)
+            if self.basis is not None:
+                parts[1:3] = [np.ascontiguousarray(self.basis, dtype=float).ravel()]
+            self._pp_tree = np.concatenate(parts)
         self._gains_arr = np.array(self._gain_args, dtype=float)
         no = nat.n_out
         self._o_size = no + N + 2 * l
         self._qmap = self._sl_qpin = None
-        if not m._q_is_pin:  # Pinocchio's q (cos/sin of continuous joints) written by pre
+        if not m._q_is_pin and self._tree is None:  # Pinocchio's q (cos/sin), by pre
             nq = m.model.nq
             kind, index = np.zeros(nq), np.zeros(nq)
             index[m._lin_q], index[m._ang_q], index[m._ang_q + 1] = m._lin_w, m._ang_w, m._ang_w
@@ -614,7 +625,14 @@ class RobustMotionForceController:
         nat = self._native
         if nat is not None:
             o = np.empty(self._o_size)
-            if not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, self._qmap):
+            tree = self._tree
+            if tree is not None:
+                pp, gains = self._pp_tree, self._gains_arr
+                if not nat.tick(
+                    q, qdot, des.y, des.ud1, des.ud2, eta, gains, o, pp, beta_hat, tree
+                ):
+                    return _packed(o, self._packed)
+            elif not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, self._qmap):
                 pm, pd = self._pin
                 q_pin = q if self._sl_qpin is None else o[self._sl_qpin]
                 Y = pin.computeJointTorqueRegressor

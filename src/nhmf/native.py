@@ -39,10 +39,13 @@ import sysconfig
 import tempfile
 import threading
 import warnings
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Any, ClassVar
+
+import numpy as np
 
 from .errors import PerformanceWarning, TranslationError
 
@@ -439,6 +442,317 @@ def _compile_and_load(
         shutil.rmtree(workdir, ignore_errors=True)
 
 
+# ------------------------------------------------------------- the recursive regressor
+_TREE = r"""/* ------------------------------------------------------------------ the Slotine-Li regressor
+   by recursion (one pass over the joints, O(n)): for the q, qdot, v_r, a_r of eq. (3)
+     u_j = X_j u_p + S_j qdot_j,   w_j = X_j w_p + S_j v_r_j,
+     a_j = X_j a_p + S_j a_r_j + (u_j x S_j v_r_j + w_j x S_j qdot_j) / 2,   a_0 = -g,
+     Y_j beta_j = I_j a_j + (u_j x* I_j w_j + w_j x* I_j u_j) / 2          (6 x 10),
+   the symmetric bilinear form of the Newton-Euler velocity terms, i.e. the Christoffel
+   C(q, qdot) v_r (its diagonal is Pinocchio's rnea(q, v, 0) - g), so that
+     (Phi^T r)_j = Y_j^T z_j,  z_j = X_j z_p + S_j r_j,
+     Phi theta = the joint projections of the forces Y_j theta_j summed towards the root.
+   Motions and forces are (linear, angular) in each joint's frame, as Pinocchio's; beta_j
+   is Pinocchio's [m, m c, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz] (inertia at the origin).
+   mdl = [nj, j0, nv, gravity (linear 3, angular 3),
+          per joint j = 1..nj: parent, kind (0 revolute, 1 prismatic), coordinate index,
+                               axis (3), placement rotation (9, row-major), translation (3)]
+   Bodies j >= j0 carry parameters (columns 10 (j - j0) ...). */
+#define SL_HEAD 9
+#define SL_JOINT 18
+#define SL_MAXJ 64  /* nhmf.native.MAX_TREE_JOINTS */
+
+/* nj when mdl (len doubles) describes a tree with nv coordinates, else -1 */
+static Py_ssize_t sl_check(const double *m, Py_ssize_t len, Py_ssize_t nv)
+{
+    if (len < SL_HEAD) return -1;
+    Py_ssize_t k;
+    for (k = 0; k < len; k++) if (!isfinite(m[k])) return -1;
+    const double nj = m[0], j0 = m[1];
+    if (!(nj >= 1.0 && nj <= SL_MAXJ && nj == floor(nj) && j0 >= 1.0 && j0 <= nj
+          && j0 == floor(j0) && m[2] == (double)nv))
+        return -1;
+    const Py_ssize_t n = (Py_ssize_t)nj;
+    if (len != SL_HEAD + n * SL_JOINT) return -1;
+    for (k = 0; k < n; k++) {
+        const double *J = m + SL_HEAD + k * SL_JOINT;
+        if (!(J[0] >= 0.0 && J[0] <= (double)k && J[0] == floor(J[0])
+              && (J[1] == 0.0 || J[1] == 1.0)
+              && J[2] >= 0.0 && J[2] < (double)nv && J[2] == floor(J[2])))
+            return -1;
+    }
+    return n;
+}
+
+static inline void sl_cross(const double *a, const double *b, double *c)
+{
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* child motion of a parent motion x (6) through (R, t): (R^T (x_v - t x x_w), R^T x_w) */
+static inline void sl_inv(const double *R, const double *t, const double *x, double *y)
+{
+    double c[3], d[3];
+    sl_cross(t, x + 3, c);
+    d[0] = x[0] - c[0]; d[1] = x[1] - c[1]; d[2] = x[2] - c[2];
+    int i;
+    for (i = 0; i < 3; i++) {
+        y[i] = R[i] * d[0] + R[3 + i] * d[1] + R[6 + i] * d[2];
+        y[3 + i] = R[i] * x[3] + R[3 + i] * x[4] + R[6 + i] * x[5];
+    }
+}
+
+/* the 6 x 10 matrix (row-major) of beta -> I y, added times s into Y */
+static void sl_inertia(const double *y, double s, double *Y)
+{
+    const double *v = y, *w = y + 3;
+    /* m */
+    Y[0] += s * v[0]; Y[10] += s * v[1]; Y[20] += s * v[2];
+    /* h = m c: linear w x h, angular h x v */
+    Y[1] += 0.0;           Y[11] += s * w[2];  Y[21] -= s * w[1];   /* e_x */
+    Y[2] -= s * w[2];      Y[12] += 0.0;       Y[22] += s * w[0];   /* e_y */
+    Y[3] += s * w[1];      Y[13] -= s * w[0];  Y[23] += 0.0;        /* e_z */
+    Y[31] += 0.0;          Y[41] -= s * v[2];  Y[51] += s * v[1];
+    Y[32] += s * v[2];     Y[42] += 0.0;       Y[52] -= s * v[0];
+    Y[33] -= s * v[1];     Y[43] += s * v[0];  Y[53] += 0.0;
+    /* I = (xx, xy, yy, xz, yz, zz): angular I w */
+    Y[34] += s * w[0];
+    Y[35] += s * w[1]; Y[45] += s * w[0];
+    Y[46] += s * w[1];
+    Y[37] += s * w[2]; Y[57] += s * w[0];
+    Y[48] += s * w[2]; Y[58] += s * w[1];
+    Y[59] += s * w[2];
+}
+
+/* the 6 x 10 matrix of beta -> x x* (I y), added times s into Y */
+static void sl_bias(const double *x, const double *y, double s, double *Y)
+{
+    double F[60];
+    memset(F, 0, sizeof F);
+    sl_inertia(y, 1.0, F);
+    const double *xv = x, *xw = x + 3;
+    int k;
+    for (k = 0; k < 10; k++) {
+        const double fl[3] = {F[k], F[10 + k], F[20 + k]}, fa[3] = {F[30 + k], F[40 + k], F[50 + k]};
+        double a[3], b[3], c[3];
+        sl_cross(xw, fl, a);
+        sl_cross(xv, fl, b);
+        sl_cross(xw, fa, c);
+        Y[k] += s * a[0]; Y[10 + k] += s * a[1]; Y[20 + k] += s * a[2];
+        Y[30 + k] += s * (b[0] + c[0]); Y[40 + k] += s * (b[1] + c[1]); Y[50 + k] += s * (b[2] + c[2]);
+    }
+}
+
+/* forward pass: each joint's (R, t) in its parent and, for bodies j >= j0, Y_j (6 x 10) */
+static void sl_forward(const double *m, Py_ssize_t nj, const double *q, const double *qd,
+                       const double *vr, const double *ar, double *Rs, double *ts, double *Ys)
+{
+    double u[nj][6], w[nj][6], acc[nj][6];
+    const Py_ssize_t j0 = (Py_ssize_t)m[1];
+    Py_ssize_t j;
+    int i;
+    for (j = 0; j < nj; j++) {
+        const double *J = m + SL_HEAD + j * SL_JOINT, *ax = J + 3, *P = J + 6, *pt = J + 15;
+        const Py_ssize_t par = (Py_ssize_t)J[0], c = (Py_ssize_t)J[2];
+        double *R = Rs + 9 * j, *t = ts + 3 * j;
+        const double x = q[c];
+        if (J[1] == 0.0) {  /* revolute about ax: R = P exp([ax] x), t = pt */
+            const double cs = cos(x), sn = sin(x), v = 1.0 - cs;
+            const double E[9] = {
+                cs + v * ax[0] * ax[0], v * ax[0] * ax[1] - sn * ax[2], v * ax[0] * ax[2] + sn * ax[1],
+                v * ax[0] * ax[1] + sn * ax[2], cs + v * ax[1] * ax[1], v * ax[1] * ax[2] - sn * ax[0],
+                v * ax[0] * ax[2] - sn * ax[1], v * ax[1] * ax[2] + sn * ax[0], cs + v * ax[2] * ax[2]};
+            int r, k;
+            for (r = 0; r < 3; r++)
+                for (k = 0; k < 3; k++)
+                    R[3 * r + k] = P[3 * r] * E[k] + P[3 * r + 1] * E[3 + k] + P[3 * r + 2] * E[6 + k];
+            for (r = 0; r < 3; r++) t[r] = pt[r];
+        } else {  /* prismatic along ax: R = P, t = pt + P ax x */
+            int r;
+            for (r = 0; r < 9; r++) R[r] = P[r];
+            for (r = 0; r < 3; r++)
+                t[r] = pt[r] + (P[3 * r] * ax[0] + P[3 * r + 1] * ax[1] + P[3 * r + 2] * ax[2]) * x;
+        }
+        double S[6] = {0, 0, 0, 0, 0, 0};
+        for (i = 0; i < 3; i++) S[J[1] == 0.0 ? 3 + i : i] = ax[i];
+        if (par == 0) {
+            for (i = 0; i < 6; i++) u[j][i] = w[j][i] = 0.0;
+            const double g[6] = {-m[3], -m[4], -m[5], -m[6], -m[7], -m[8]};
+            sl_inv(R, t, g, acc[j]);
+        } else {
+            sl_inv(R, t, u[par - 1], u[j]);
+            sl_inv(R, t, w[par - 1], w[j]);
+            sl_inv(R, t, acc[par - 1], acc[j]);
+        }
+        for (i = 0; i < 6; i++) {
+            u[j][i] += S[i] * qd[c];
+            w[j][i] += S[i] * vr[c];
+            acc[j][i] += S[i] * ar[c];
+        }
+        /* (u x S vr + w x S qd) / 2: motion cross (a_w x b_v + a_v x b_w, a_w x b_w) */
+        double sv[6], sq[6], c1[3], c2[3];
+        for (i = 0; i < 6; i++) { sv[i] = S[i] * vr[c]; sq[i] = S[i] * qd[c]; }
+        sl_cross(u[j] + 3, sv, c1); sl_cross(u[j], sv + 3, c2);
+        for (i = 0; i < 3; i++) acc[j][i] += 0.5 * (c1[i] + c2[i]);
+        sl_cross(w[j] + 3, sq, c1); sl_cross(w[j], sq + 3, c2);
+        for (i = 0; i < 3; i++) acc[j][i] += 0.5 * (c1[i] + c2[i]);
+        sl_cross(u[j] + 3, sv + 3, c1); sl_cross(w[j] + 3, sq + 3, c2);
+        for (i = 0; i < 3; i++) acc[j][3 + i] += 0.5 * (c1[i] + c2[i]);
+        if (j + 1 >= j0) {
+            double *Y = Ys + 60 * (j + 1 - j0);
+            memset(Y, 0, 60 * sizeof(double));
+            sl_inertia(acc[j], 1.0, Y);
+            sl_bias(u[j], w[j], 0.5, Y);
+            sl_bias(w[j], u[j], 0.5, Y);
+        }
+    }
+}
+
+/* (Phi^T r) (10 (nj - j0 + 1)) */
+static void sl_transpose(const double *m, Py_ssize_t nj, const double *Rs, const double *ts,
+                         const double *Ys, const double *r, double *out)
+{
+    double z[nj][6];
+    const Py_ssize_t j0 = (Py_ssize_t)m[1];
+    Py_ssize_t j;
+    int i, k;
+    for (j = 0; j < nj; j++) {
+        const double *J = m + SL_HEAD + j * SL_JOINT;
+        const Py_ssize_t par = (Py_ssize_t)J[0];
+        const double rc = r[(Py_ssize_t)J[2]];
+        if (par == 0) for (i = 0; i < 6; i++) z[j][i] = 0.0;
+        else sl_inv(Rs + 9 * j, ts + 3 * j, z[par - 1], z[j]);
+        for (i = 0; i < 3; i++) z[j][J[1] == 0.0 ? 3 + i : i] += J[3 + i] * rc;
+        if (j + 1 >= j0) {
+            const double *Y = Ys + 60 * (j + 1 - j0);
+            double *o = out + 10 * (j + 1 - j0);
+            for (k = 0; k < 10; k++) {
+                double s = 0.0;
+                for (i = 0; i < 6; i++) s += Y[10 * i + k] * z[j][i];
+                o[k] = s;
+            }
+        }
+    }
+}
+
+/* Phi theta (nv): theta holds 10 (nj - j0 + 1) parameters */
+static void sl_apply(const double *m, Py_ssize_t nj, Py_ssize_t nv, const double *Rs,
+                     const double *ts, const double *Ys, const double *theta, double *tau)
+{
+    double f[nj][6];
+    const Py_ssize_t j0 = (Py_ssize_t)m[1];
+    Py_ssize_t j;
+    int i, k;
+    for (j = 0; j < nv; j++) tau[j] = 0.0;
+    for (j = 0; j < nj; j++) {
+        for (i = 0; i < 6; i++) f[j][i] = 0.0;
+        if (j + 1 >= j0) {
+            const double *Y = Ys + 60 * (j + 1 - j0), *th = theta + 10 * (j + 1 - j0);
+            for (i = 0; i < 6; i++) {
+                double s = 0.0;
+                for (k = 0; k < 10; k++) s += Y[10 * i + k] * th[k];
+                f[j][i] = s;
+            }
+        }
+    }
+    for (j = nj - 1; j >= 0; j--) {
+        const double *J = m + SL_HEAD + j * SL_JOINT, *ax = J + 3;
+        const double *fj = f[j] + (J[1] == 0.0 ? 3 : 0);
+        tau[(Py_ssize_t)J[2]] += ax[0] * fj[0] + ax[1] * fj[1] + ax[2] * fj[2];
+        const Py_ssize_t par = (Py_ssize_t)J[0];
+        if (par > 0) {  /* to the parent's frame: (R f_v, R f_w + t x R f_v) */
+            const double *R = Rs + 9 * j, *t = ts + 3 * j;
+            double fl[3], fa[3], c[3];
+            for (i = 0; i < 3; i++) {
+                fl[i] = R[3 * i] * f[j][0] + R[3 * i + 1] * f[j][1] + R[3 * i + 2] * f[j][2];
+                fa[i] = R[3 * i] * f[j][3] + R[3 * i + 1] * f[j][4] + R[3 * i + 2] * f[j][5];
+            }
+            sl_cross(t, fl, c);
+            for (i = 0; i < 3; i++) { f[par - 1][i] += fl[i]; f[par - 1][3 + i] += fa[i] + c[i]; }
+        }
+    }
+}
+
+/* nv of mdl (len doubles) when its header is sane, else -1 */
+static Py_ssize_t sl_nv(const double *m, Py_ssize_t len)
+{
+    if (len < SL_HEAD || !(m[2] >= 1.0 && m[2] <= 4096.0 && m[2] == floor(m[2]))) return -1;
+    return (Py_ssize_t)m[2];
+}
+
+/* products(q, qdot, v_r, a_r, r, theta, mdl, out) -> 0 | 1:
+   out = (Phi^T r (10 nb), Phi theta (nv)), q the world coordinates (angles, not cos/sin) */
+static PyObject *products(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 8) { PyErr_SetString(PyExc_TypeError, "products() takes 8 arguments"); return NULL; }
+    Py_buffer mb, b[7];
+    if (!take1(a[6], &mb, SL_HEAD, PY_SSIZE_T_MAX, 0)) return PyLong_FromLong(1);
+    const double *m = (const double *)mb.buf;
+    const Py_ssize_t nv = sl_nv(m, mb.len / 8);
+    const Py_ssize_t nj = nv < 0 ? -1 : sl_check(m, mb.len / 8, nv);
+    if (nj < 0) { PyBuffer_Release(&mb); return PyLong_FromLong(1); }
+    const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
+    const Py_ssize_t sizes[7] = {nv, nv, nv, nv, nv, lf, lf + nv};
+    PyObject *objs[7] = {a[0], a[1], a[2], a[3], a[4], a[5], a[7]};
+    int k;
+    for (k = 0; k < 7; k++) {
+        if (!take1(objs[k], &b[k], sizes[k], sizes[k], k == 6)) {
+            while (k--) PyBuffer_Release(&b[k]);
+            PyBuffer_Release(&mb);
+            return PyLong_FromLong(1);
+        }
+    }
+    double Rs[9 * nj], ts[3 * nj], Ys[6 * lf];
+    double *out = (double *)b[6].buf;
+    sl_forward(m, nj, b[0].buf, b[1].buf, b[2].buf, b[3].buf, Rs, ts, Ys);
+    sl_transpose(m, nj, Rs, ts, Ys, b[4].buf, out);
+    sl_apply(m, nj, nv, Rs, ts, Ys, b[5].buf, out + lf);
+    for (k = 0; k < 7; k++) PyBuffer_Release(&b[k]);
+    PyBuffer_Release(&mb);
+    return PyLong_FromLong(0);
+}
+
+/* regressor(q, qdot, v_r, a_r, mdl, out) -> 0 | 1: out = Phi (nv x 10 nb, row-major) */
+static PyObject *regressor(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 6) { PyErr_SetString(PyExc_TypeError, "regressor() takes 6 arguments"); return NULL; }
+    Py_buffer mb, b[5];
+    if (!take1(a[4], &mb, SL_HEAD, PY_SSIZE_T_MAX, 0)) return PyLong_FromLong(1);
+    const double *m = (const double *)mb.buf;
+    const Py_ssize_t nv = sl_nv(m, mb.len / 8);
+    const Py_ssize_t nj = nv < 0 ? -1 : sl_check(m, mb.len / 8, nv);
+    if (nj < 0) { PyBuffer_Release(&mb); return PyLong_FromLong(1); }
+    const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
+    int k;
+    for (k = 0; k < 5; k++) {
+        const int ok = k < 4 ? take1(a[k], &b[k], nv, nv, 0) : takeN(a[5], &b[k], nv * lf, 1);
+        if (!ok) {
+            while (k--) PyBuffer_Release(&b[k]);
+            PyBuffer_Release(&mb);
+            return PyLong_FromLong(1);
+        }
+    }
+    double Rs[9 * nj], ts[3 * nj], Ys[6 * lf], e[nv];
+    double *out = (double *)b[4].buf;
+    sl_forward(m, nj, b[0].buf, b[1].buf, b[2].buf, b[3].buf, Rs, ts, Ys);
+    Py_ssize_t i;
+    for (i = 0; i < nv; i++) e[i] = 0.0;
+    for (i = 0; i < nv; i++) {  /* row i = (Phi^T e_i)^T */
+        e[i] = 1.0;
+        sl_transpose(m, nj, Rs, ts, Ys, e, out + i * lf);
+        e[i] = 0.0;
+    }
+    for (k = 0; k < 5; k++) PyBuffer_Release(&b[k]);
+    PyBuffer_Release(&mb);
+    return PyLong_FromLong(0);
+}
+"""
+
+
 # ---------------------------------------------------------------------------- the tick
 _PRELUDE = r"""
 #define PY_SSIZE_T_CLEAN
@@ -505,13 +819,11 @@ static int take2(PyObject *o, Py_buffer *b, Py_ssize_t rows, Py_ssize_t cols)
 """
 
 _TICK = r"""
-/* pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o, qmap) -> 0 | 1 (inputs) | 2 (result).
-   qmap: None, or (nq, offset, (kind, index) * nq): Pinocchio's q written into
-   o[offset:offset + nq], entry i = q[index] (kind 0), cos q[index] (1), sin q[index] (2) */
-static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
+/* the generated function of a[0..7] = (q, qdot, y_d, u_d1, u_d2, eta, gains, o) into o,
+   Pinocchio's q by qmap (see pre), q and qdot copied to qc (2 NQ doubles) when not NULL;
+   the status of pre */
+static int run_pre(PyObject *const *a, PyObject *qmap, double *qc)
 {
-    (void)self;
-    if (na != 9) { PyErr_SetString(PyExc_TypeError, "pre() takes 9 arguments"); return NULL; }
     Py_buffer b[7];
     const Py_ssize_t lo[7] = {NQ, NQ, NCH, NCH, 2, NCH + 2, NOUT};
     const Py_ssize_t hi[7] = {NQ, NQ, NCH, PY_SSIZE_T_MAX, PY_SSIZE_T_MAX, NCH + 2,
@@ -521,14 +833,14 @@ static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
     for (k = 0; k < 7; k++) {
         if (!take1(objs[k], &b[k], lo[k], hi[k], k == 6)) {
             while (k--) PyBuffer_Release(&b[k]);
-            return PyLong_FromLong(1);
+            return 1;
         }
     }
     double eta = PyFloat_AsDouble(a[5]);
     if (eta == -1.0 && PyErr_Occurred()) {
         PyErr_Clear();
         for (k = 0; k < 7; k++) PyBuffer_Release(&b[k]);
-        return PyLong_FromLong(1);
+        return 1;
     }
     double in[2 * NQ + 3 * NCH + 5];
     double *o = (double *)b[6].buf;
@@ -540,14 +852,15 @@ static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
     in[2 * NQ + 2 * NCH + 2] = eta;
     memcpy(in + 2 * NQ + 2 * NCH + 3, b[5].buf, (NCH + 2) * sizeof(double));
     k_tick(in, o);
+    if (qc != NULL) memcpy(qc, in, 2 * NQ * sizeof(double));
     int status = 0;
     for (k = 0; k < NOUT; k++) if (!isfinite(o[k])) status = 2;
     for (k = 0; k < NCHART; k++) if (!(o[CHART0 + k] > 0.0)) status = 2;
-    if (a[8] != Py_None) {
+    if (qmap != Py_None) {
         Py_buffer mb;
         const double *q = (const double *)b[0].buf;
         const Py_ssize_t no = b[6].len / 8;
-        if (!take1(a[8], &mb, 2, PY_SSIZE_T_MAX, 0)) {
+        if (!take1(qmap, &mb, 2, PY_SSIZE_T_MAX, 0)) {
             status = 1;
         } else {
             const double *m = (const double *)mb.buf;
@@ -573,7 +886,17 @@ static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
         }
     }
     for (k = 0; k < 7; k++) PyBuffer_Release(&b[k]);
-    return PyLong_FromLong(status);
+    return status;
+}
+
+/* pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o, qmap) -> 0 | 1 (inputs) | 2 (result).
+   qmap: None, or (nq, offset, (kind, index) * nq): Pinocchio's q written into
+   o[offset:offset + nq], entry i = q[index] (kind 0), cos q[index] (1), sin q[index] (2) */
+static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 9) { PyErr_SetString(PyExc_TypeError, "pre() takes 9 arguments"); return NULL; }
+    return PyLong_FromLong(run_pre(a, a[8], NULL));
 }
 
 /* post(Y1, Y2, o, pp, theta) -> 0 | 1; writes F, phi, beta_hat_dot after the kernel's outputs.
@@ -727,6 +1050,106 @@ static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
     PyBuffer_Release(&ob);
     return PyLong_FromLong(0);
 }
+
+/* F, phi and beta_hat_dot (what post writes) from the regressor products by recursion
+   (tree.c), after run_pre filled o; q, qd: q and qdot.  pp = [l, basis, adaptive,
+   has_beta0, ke_matrix, rho, eps, P (lf x l) | -, beta0 (l) | -, Gamma (l x l) | -,
+   K_e (NQ x NQ) | -], lf = 10 (bodies) the width of the full regressor, Phi1 = Phi P */
+static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *pa, PyObject *ta,
+                     PyObject *ma)
+{
+    Py_buffer mb, pb, ob, tb;
+    if (!take1(ma, &mb, SL_HEAD, PY_SSIZE_T_MAX, 0)) return 1;
+    const double *m = (const double *)mb.buf;
+    const Py_ssize_t nj = sl_check(m, mb.len / 8, NQ);
+    if (nj < 0) { PyBuffer_Release(&mb); return 1; }
+    const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
+    if (!take1(pa, &pb, 7, PY_SSIZE_T_MAX, 0)) { PyBuffer_Release(&mb); return 1; }
+    const double *p = (const double *)pb.buf;
+    if (!(p[0] >= 1.0 && p[0] <= (double)lf && p[0] == floor(p[0]))) {
+        PyBuffer_Release(&pb); PyBuffer_Release(&mb); return 1;
+    }
+    const Py_ssize_t l = (Py_ssize_t)p[0];
+    const int basis = p[1] != 0.0, adaptive = p[2] != 0.0, hasb0 = p[3] != 0.0, kem = p[4] != 0.0;
+    const double rho = p[5], eps = p[6];
+    const Py_ssize_t oP = 7, ob0 = oP + (basis ? lf * l : 0), oG = ob0 + (hasb0 ? l : 0);
+    const Py_ssize_t oK = oG + (adaptive ? l * l : 0), need = oK + (kem ? NQ * NQ : 0);
+    if (pb.len / 8 != need || (!basis && l != lf)) {
+        PyBuffer_Release(&pb); PyBuffer_Release(&mb); return 1;
+    }
+    const double *P = p + oP, *beta0 = p + ob0, *Gam = p + oG, *Ke = p + oK;
+    if (!take1(oa, &ob, NOUT + NQ + 2 * l, PY_SSIZE_T_MAX, 1)) {
+        PyBuffer_Release(&pb); PyBuffer_Release(&mb); return 1;
+    }
+    const double *theta = NULL;
+    if (adaptive) {
+        if (!take1(ta, &tb, l, l, 0)) {
+            PyBuffer_Release(&ob); PyBuffer_Release(&pb); PyBuffer_Release(&mb); return 1;
+        }
+        theta = (const double *)tb.buf;
+    }
+    double *o = (double *)ob.buf;
+    const double *r = o + R2UT_0, *fr = o + FREST_0;
+    double *F = o + NOUT, *phi = F + NQ, *bhd = phi + l;
+    double vr[NQ], ar[NQ], Fa[NQ];
+    Py_ssize_t i, j, k;
+    for (i = 0; i < NQ; i++) {  /* v_r and a_r back from the two passes' arguments */
+        vr[i] = 0.5 * (o[W1_0 + i] / PHI_VSCALE - o[W2_0 + i]);
+        ar[i] = o[A1_0 + i] / PHI_ASCALE;
+    }
+    double Rs[9 * nj], ts[3 * nj], Ys[6 * lf], wf[lf], wv[l], th[l], thf[lf];
+    sl_forward(m, nj, q, qd, vr, ar, Rs, ts, Ys);
+    sl_transpose(m, nj, Rs, ts, Ys, r, wf);  /* w = Phi1^T r = P^T (Phi^T r) */
+    if (basis) {
+        for (j = 0; j < l; j++) wv[j] = 0.0;
+        for (k = 0; k < lf; k++)
+            for (j = 0; j < l; j++) wv[j] += P[k * l + j] * wf[k];
+    } else {
+        for (j = 0; j < l; j++) wv[j] = wf[j];
+    }
+    double nw = 0.0;
+    for (j = 0; j < l; j++) nw += wv[j] * wv[j];
+    const double den = sqrt(nw) + eps;
+    for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
+    for (j = 0; j < l; j++) th[j] = adaptive ? theta[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
+    if (basis) {
+        for (k = 0; k < lf; k++) {
+            double s = 0.0;
+            for (j = 0; j < l; j++) s += P[k * l + j] * th[j];
+            thf[k] = s;
+        }
+    } else {
+        for (j = 0; j < l; j++) thf[j] = th[j];
+    }
+    sl_apply(m, nj, NQ, Rs, ts, Ys, thf, Fa);  /* Phi1 theta = Phi (P theta) */
+    for (i = 0; i < NQ; i++) F[i] = Fa[i] + fr[i];
+    if (kem)
+        for (i = 0; i < NQ; i++) {
+            double acc = 0.0;
+            for (k = 0; k < NQ; k++) acc += Ke[i * NQ + k] * r[k];
+            F[i] -= acc;
+        }
+    for (j = 0; j < l; j++) {  /* beta_hat_dot = -Gamma w (zeros for the robust law) */
+        double acc = 0.0;
+        if (adaptive) for (k = 0; k < l; k++) acc += Gam[j * l + k] * wv[k];
+        bhd[j] = -acc;
+    }
+    if (adaptive) PyBuffer_Release(&tb);
+    PyBuffer_Release(&ob); PyBuffer_Release(&pb); PyBuffer_Release(&mb);
+    return 0;
+}
+
+/* tick(q, qdot, y_d, u_d1, u_d2, eta, gains, o, pp, theta, mdl) -> 0 | 1 | 2: pre, then
+   tree_post: the whole tick in one call, no Pinocchio call */
+static PyObject *tick(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 11) { PyErr_SetString(PyExc_TypeError, "tick() takes 11 arguments"); return NULL; }
+    double qq[2 * NQ];
+    int status = run_pre(a, Py_None, qq);
+    if (status == 0) status = tree_post(qq, qq + NQ, a[7], a[8], a[9], a[10]);
+    return PyLong_FromLong(status);
+}
 """
 
 
@@ -834,6 +1257,120 @@ def load_functions(
     return None if module is None else Functions(module, fns)
 
 
+#: Pinocchio joint models the recursive regressor knows: 0 revolute, 1 prismatic (the
+#: axis is read from the joint's motion subspace S)
+_TREE_JOINTS: dict[str, int] = {
+    **dict.fromkeys(
+        (
+            "RX",
+            "RY",
+            "RZ",
+            "RUBX",
+            "RUBY",
+            "RUBZ",
+            "RevoluteUnaligned",
+            "RevoluteUnboundedUnaligned",
+        ),
+        0,
+    ),
+    **dict.fromkeys(("PX", "PY", "PZ", "PrismaticUnaligned"), 1),
+}
+#: the most joints the compiled recursion takes (its arrays live on the C stack)
+MAX_TREE_JOINTS = 64
+
+
+def tree(model: Any, first_body: int) -> np.ndarray | None:
+    """The description of a Pinocchio ``model`` that the compiled recursive regressor reads.
+
+    ``[nj, first_body, nv, gravity (linear, angular)]`` then, per joint j = 1…nj, its
+    parent, kind (0 revolute, 1 prismatic), coordinate index (``idx_v``), axis (3, in the
+    joint's frame), placement in the parent (rotation, row-major, and translation).  Bodies
+    ``first_body``… carry the parameters (Pinocchio's ``toDynamicParameters`` order, ten
+    each).  None when a joint is not a one-axis revolute or prismatic joint (the tick
+    then uses Pinocchio's regressor), or the model has more than
+    :data:`MAX_TREE_JOINTS` joints or not one coordinate per joint.
+    """
+    import pinocchio as pin
+
+    nj = model.njoints - 1
+    if not 1 <= first_body <= nj <= MAX_TREE_JOINTS or model.nv != nj:
+        return None
+    names = [model.joints[j].shortname().removeprefix("JointModel") for j in range(1, nj + 1)]
+    kinds = [_TREE_JOINTS.get(name, -1) for name in names]
+    if min(kinds) < 0:
+        return None
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    g = model.gravity
+    rows: list[float] = [nj, first_body, model.nv, *g.linear, *g.angular]
+    for j, kind in enumerate(kinds, start=1):
+        S = np.asarray(data.joints[j].S, dtype=float).ravel()  # (linear, angular)
+        ax, off = (S[3:], S[:3]) if kind == 0 else (S[:3], S[3:])
+        if S.shape != (6,) or np.any(off != 0.0):
+            return None
+        M = model.jointPlacements[j]
+        rows += [model.parents[j], kind, model.joints[j].idx_v, *ax, *M.rotation.ravel()]
+        rows += [*M.translation]
+    arr = np.array(rows, dtype=float)
+    return arr if np.isfinite(arr).all() else None
+
+
+def load_tree() -> ModuleType | None:
+    """The compiled recursive regressor alone (what the compiled tick runs), or None.
+
+    - ``products(q, qdot, v_r, a_r, r, theta, mdl, out)``: out = (Φᵀr, Φθ);
+    - ``regressor(q, qdot, v_r, a_r, mdl, out)``: out = Φ (n × 10·bodies, row-major);
+
+    Φ = Φ(q, q̇, v_r, a_r) of eq. (3) for the model ``mdl`` (:func:`tree`), q in world
+    coordinates (angles, not Pinocchio's cos/sin); statuses as :func:`load_functions`.
+    """
+    if not enabled():
+        return None
+    return _build(_module_source([_TREE], ["products", "regressor"]), "tree")
+
+
+#: per model: its verified tree description, or None (see :func:`model_tree`)
+_TREES: weakref.WeakKeyDictionary[Any, np.ndarray | None] = weakref.WeakKeyDictionary()
+
+
+def model_tree(model: Any, products: Any) -> np.ndarray | None:
+    """:func:`tree` of a :class:`nhmf.model.PlanarBaseModel`, once it has been checked.
+
+    The check: on three seeded random states, the compiled ``products`` agree with
+    Pinocchio's Φ (``model._phi``) to 1e-9 relative; otherwise (a joint convention this
+    module gets wrong) a :class:`~nhmf.errors.PerformanceWarning` and None, so the tick
+    keeps Pinocchio's regressor.  Cached per model.
+    """
+    with _LOCK:
+        if model in _TREES:
+            return _TREES[model]
+    from .model import _FIRST_BODY_JOINT
+
+    mdl = tree(model.model, _FIRST_BODY_JOINT)
+    if mdl is not None:
+        rng = np.random.default_rng(20031)
+        n = model.n
+        for _ in range(3):
+            q, qd, vr, ar, r = rng.normal(size=(5, n))
+            q_pin, _ = model.to_pinocchio(q)
+            Phi = model._phi(q_pin, qd, vr, ar)
+            theta = rng.normal(size=Phi.shape[1])
+            out = np.empty(Phi.shape[1] + n)
+            ref = np.concatenate([Phi.T @ r, Phi @ theta])
+            scale = 1.0 + np.abs(Phi).max() * (1.0 + np.abs(r).sum() + np.abs(theta).sum())
+            status = products(q, qd, vr, ar, r, theta, mdl, out)
+            if status != 0 or not np.abs(out - ref).max() <= 1e-9 * scale:
+                _warn(
+                    f"the compiled recursive regressor disagrees with Pinocchio's on "
+                    f"{model.name!r} (status {status}); its ticks keep Pinocchio's regressor"
+                )
+                mdl = None
+                break
+    with _LOCK:
+        _TREES[model] = mdl
+    return mdl
+
+
 @dataclass(frozen=True)
 class NativeTick:
     """The compiled tick of one :class:`nhmf.fused.FusedTick`.
@@ -841,10 +1378,14 @@ class NativeTick:
     ``pre(q, qdot, y_d, u_d1, u_d2, eta, gains, o, qmap)`` evaluates the generated
     function into ``o[:n_out]`` (the regressor arguments w₁, a₁, w₂ among them: the
     caller passes views of ``o`` to Pinocchio, so each tick owns its memory and threads
-    do not collide) and, with a ``qmap``, Pinocchio's q (cos/sin of continuous joints); ``post(Y1, Y2, o, pp, theta)`` writes F, φ and β̂̇ after them (layout:
-    :meth:`RobustMotionForceController._setup_native`).  Both return 0 when they
-    wrote a result, else nonzero (then the Python path runs).  ``kernel(in, out)`` is
-    the translated function alone (a status, as :func:`load_functions`).
+    do not collide) and, with a ``qmap``, Pinocchio's q (cos/sin of continuous joints);
+    ``post(Y1, Y2, o, pp, theta)`` writes F, φ and β̂̇ after them from the two regressor
+    passes ``Y1``, ``Y2`` (layout: :meth:`RobustMotionForceController._setup_native`).
+    ``tick(q, qdot, y_d, u_d1, u_d2, eta, gains, o, pp_tree, theta, mdl)`` is the whole
+    tick in one call: ``pre``, then Φ₁ᵀR₂ũ and Φ₁θ by the recursion of :func:`tree`
+    instead of the regressor matrices.  All return 0 when they wrote a result, else
+    nonzero (then the Python path runs).  ``kernel(in, out)`` is the translated function
+    alone, ``products``/``regressor`` the recursion alone (see :func:`load_tree`).
     """
 
     module: ModuleType
@@ -854,6 +1395,9 @@ class NativeTick:
     post: Any
     pd: Any
     kernel: Any
+    tick: Any
+    products: Any
+    regressor: Any
 
 
 def tick_source(fused_tick: Any) -> str | None:
@@ -866,6 +1410,8 @@ def tick_source(fused_tick: Any) -> str | None:
     N, n = lay.N, lay.n
     if fn.n_in != 2 * N + 3 * n + 5 or fn.n_out != lay.index("w2") + N:
         return None
+    from .model import PHI_ASCALE, PHI_VSCALE
+
     defs = {
         "NQ": N,
         "NCH": n,
@@ -882,10 +1428,13 @@ def tick_source(fused_tick: Any) -> str | None:
         "Z_0": lay.index("z"),
         "ZD_0": lay.index("z_dot"),
         "FREST_0": lay.index("frest"),
+        "PHI_VSCALE": repr(PHI_VSCALE),
+        "PHI_ASCALE": repr(PHI_ASCALE),
     }
     head = "\n".join(f"#define {k} {v}" for k, v in defs.items())
     kernel = _gather("kernel", fn, ((0, fn.n_in),))
-    return _module_source([head, fn.code, _TICK, kernel], ["pre", "post", "pd", "kernel"])
+    methods = ["pre", "post", "pd", "kernel", "tick", "products", "regressor"]
+    return _module_source([head, fn.code, _TREE, _TICK, kernel], methods)
 
 
 def load_tick(fused_tick: Any) -> NativeTick | None:
@@ -907,6 +1456,9 @@ def load_tick(fused_tick: Any) -> NativeTick | None:
         post=module.post,
         pd=module.pd,
         kernel=module.kernel,
+        tick=module.tick,
+        products=module.products,
+        regressor=module.regressor,
     )
 
 
