@@ -876,3 +876,85 @@ def test_the_recursion_reads_unaligned_axes_from_a_urdf(tmp_path, rng):
         Phi = np.empty_like(ref)
         assert tree.regressor(q, qd, vr, ar, mdl, Phi) == 0
         np.testing.assert_allclose(Phi, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+
+
+@needs_cc
+def test_the_tree_is_checked_again_when_the_model_changes(rng):
+    model = load("tractor_trailer")
+    tree = native.load_tree()
+    first = native.model_tree(model, tree.products)
+    assert first is not None and not first.flags.writeable
+    assert native.model_tree(model, tree.products) is first  # checked once
+    model.model.gravity.linear = np.array([0.5, -1.0, -9.0])
+    second = native.model_tree(model, tree.products)
+    assert second is not None and second is not first
+    q, qd, vr, ar = rng.normal(size=(4, model.n))
+    ref = model._phi(model.to_pinocchio(q)[0], qd, vr, ar)
+    Phi = np.empty_like(ref)
+    assert tree.regressor(q, qd, vr, ar, second, Phi) == 0
+    np.testing.assert_allclose(Phi, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+
+
+@needs_cc
+def test_outputs_that_overlap_the_tree_description_are_safe(rng):
+    tree = native.load_tree()
+    model = load("tractor_5_trailers")
+    mdl = native.model_tree(model, tree.products)
+    n, lf, size = model.n, 10 * (model.model.njoints - 3), mdl.size
+    args, theta = rng.normal(size=(5, n)), rng.normal(size=lf)
+    ref = np.empty(lf + n)
+    assert tree.products(*args, theta, mdl, ref) == 0
+    full = np.empty((n, lf))
+    assert tree.regressor(*args[:4], mdl, full) == 0
+    for shift in (0, 9, 40, size - 10):
+        buf = np.zeros(size + lf * n + lf + n)
+        buf[:size] = mdl
+        out = buf[shift : shift + lf + n]  # written over the description it reads
+        assert tree.products(*args, theta, buf[:size], out) == 0
+        np.testing.assert_array_equal(out, ref)
+        buf[:size] = mdl
+        out = buf[shift : shift + n * lf]
+        assert tree.regressor(*args[:4], buf[:size], out) == 0
+        np.testing.assert_array_equal(out, full.ravel())
+    ctrl = systems_controller("chain-8")
+    des = Desired(y=np.zeros(8), ud1=np.r_[1.0, np.zeros(7)], ud2=np.zeros(2))
+    q, qd = rng.uniform(-0.3, 0.3, 8), rng.normal(size=8)
+    expect = ctrl.tick(0.0, q, qd, 0.1, des)
+    nat = ctrl._native
+    o = np.empty(ctrl._o_size + size)
+    start = nat.n_out + 3  # the description inside the part of o the tick writes
+    o[start : start + size] = ctrl._tree
+    gains, pp = ctrl._gains_arr, ctrl._pp_tree
+    view = o[start : start + size]
+    assert nat.tick(q, qd, des.y, des.ud1, des.ud2, 0.1, gains, o, pp, None, view) == 0
+    np.testing.assert_array_equal(o[nat.n_out : nat.n_out + 8], expect.F_motion)
+
+
+def systems_controller(name):
+    """The robust controller (GAINS, β₀ = β) of a built-in system."""
+    sysm = systems.get(name)
+    model = load(sysm.spec.robot)
+    return RobustMotionForceController(
+        model, sysm.constraints, sysm.chained, GAINS, beta0=model.beta
+    )
+
+
+@needs_cc
+def test_a_basis_wider_than_beta_keeps_pinocchios_passes(monkeypatch, rng):
+    parts = paper.build()
+    model, cons, ch = parts["model"], parts["constraints"], parts["chained"]
+    wide = np.hstack([np.eye(10), 0.5 * np.eye(10)])  # 20 columns for 10 parameters
+
+    def make():
+        return RobustMotionForceController(model, cons, ch, Gains(), basis=wide)
+
+    fast, slow = _tick_pair(make, monkeypatch)
+    assert fast._tree is None
+    for _ in range(5):
+        q, qd = rng.uniform(-0.6, 0.6, 3), rng.normal(size=3)
+        des = Desired(
+            y=rng.normal(size=3) * 0.3, ud1=np.r_[1.5, rng.normal(size=2)], ud2=np.zeros(2)
+        )
+        a = fast.tick(0.1, q, qd, 0.2, des)
+        assert type(a).__name__ == "_PackedCommand"
+        _same(a, slow.tick(0.1, q, qd, 0.2, des))

@@ -37,9 +37,11 @@ Speed: when the constraints and the chained form describe themselves symbolicall
 tick is one generated scalar function (:mod:`nhmf.fused`: Ψ, Ω₁, Ω̇₁, R, Ṙ, the law and
 the regressor arguments), the two regressor passes of Φ and a few products; the numeric
 path (:meth:`RobustMotionForceController._tick_reference`) gives the same command.  With
-a C compiler (:mod:`nhmf.native`) that function and the products are compiled: a tick
-is then two calls into C around the two Pinocchio passes, its output one vector of which
-the returned :class:`Command`'s arrays are views.
+a C compiler (:mod:`nhmf.native`) that function and the products are compiled, and for
+models of one-axis joints the products Φ₁ᵀR₂ũ and Φ₁θ come from an O(n) recursion
+instead of the two passes: a tick is then one call into C (else two, around the
+Pinocchio passes), its output one vector of which the returned :class:`Command`'s
+arrays are views.
 """
 
 from __future__ import annotations
@@ -512,8 +514,8 @@ class RobustMotionForceController:
         if self._ke_matrix is not None:
             parts.append(np.ascontiguousarray(self._ke_matrix).ravel())
         self._pp = np.concatenate(parts)
-        if owner is RobustMotionForceController:
-            self._tree = native.model_tree(m, nat.products)
+        if owner is RobustMotionForceController and (not basis or l <= m._cols.stop - c0):
+            self._tree = native.model_tree(m, nat.products)  # (a basis wider than β: not)
         if self._tree is not None:  # the same constants, Φ₁ = Φ P on the moving bodies
             parts[0] = np.array(head[2:9], dtype=float)
             if self.basis is not None:

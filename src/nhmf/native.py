@@ -4,18 +4,27 @@ r"""Generated code compiled to C: the control tick without the interpreter in th
 ``sin``/``cos``/``tan``/…) for the chained-form part of a tick and for the plant's step.
 This module translates that code to C (:func:`to_c`, one ``static void f(const double
 *in, double *out)`` per function), wraps it in a small CPython extension together with
-the rest of the tick's arithmetic (the regressor's column selection, the robust term
+the rest of the tick's arithmetic (the regressor products, the robust term
 :math:`\varphi = -\rho\, w/(\lVert w\rVert + \varepsilon)` of eq. (16), F of eq. (15),
 the adaptive :math:`\dot{\hat\beta}` of Remark 4), compiles it with the machine's C
-compiler and loads it.  What stays in Python per tick: the two Pinocchio regressor calls
-(the floor) and two calls into the extension (``pre`` before them, ``post`` after).
+compiler and loads it.
+
+The tick needs Φ₁ only through two products, :math:`w = \Phi_1^T R_2\tilde u` and
+:math:`\Phi_1\theta`.  For a model of one-axis revolute and prismatic joints
+(:func:`tree`) the extension computes both by one recursion over the joints, O(n),
+without forming Φ (the Slotine–Li form of the Newton–Euler equations, with the
+Christoffel C; see the comment of ``_TREE``): a tick is then a single call into the
+extension (``tick``).  The recursion is checked against Pinocchio's regressor on every
+model before it is used (:func:`model_tree`); Pinocchio stays the reference, used by
+the Python path and, for other joints, by the compiled path ``pre`` → two
+``computeJointTorqueRegressor`` passes → ``post``.
 
 Everything here is an accelerator.  The compiled functions *return a status* instead of
 raising: anything unexpected (an input that is not a 1-D float64 array of the right
 length, a non-finite result, a point outside the chart) sends the caller to the Python
 path, which gives the documented errors.  Without a compiler, without the Python
-headers, or with ``NHMF_NATIVE=0``, :func:`load_tick`, :func:`load_plant` and
-:func:`load_functions` return ``None`` and the Python paths run unchanged; a
+headers, or with ``NHMF_NATIVE=0``, :func:`load_tick`, :func:`load_plant`,
+:func:`load_tree` and :func:`load_functions` return ``None`` and the Python paths run unchanged; a
 :class:`~nhmf.errors.PerformanceWarning` says why (except for ``NHMF_NATIVE=0``), shown
 once per process under the default warning filter.
 
@@ -461,16 +470,20 @@ _TREE = r"""/* -----------------------------------------------------------------
 #define SL_HEAD 9
 #define SL_JOINT 18
 #define SL_MAXJ 64  /* nhmf.native.MAX_TREE_JOINTS */
+#define SL_MAXLEN (SL_HEAD + SL_MAXJ * SL_JOINT)
 
-/* nj when mdl (len doubles) describes a tree with nv coordinates, else -1 */
+/* nj when m (len doubles) describes a tree of nj joints with nv = nj coordinates (nv < 0:
+   whatever m says), else -1.  Callers check a private copy (sl_take), so that no output
+   buffer can alias the indices read after the check. */
 static Py_ssize_t sl_check(const double *m, Py_ssize_t len, Py_ssize_t nv)
 {
-    if (len < SL_HEAD) return -1;
+    if (len < SL_HEAD || len > SL_MAXLEN) return -1;
     Py_ssize_t k;
     for (k = 0; k < len; k++) if (!isfinite(m[k])) return -1;
     const double nj = m[0], j0 = m[1];
+    if (nv < 0) nv = (Py_ssize_t)nj;
     if (!(nj >= 1.0 && nj <= SL_MAXJ && nj == floor(nj) && j0 >= 1.0 && j0 <= nj
-          && j0 == floor(j0) && m[2] == (double)nv))
+          && j0 == floor(j0) && m[2] == nj && m[2] == (double)nv))
         return -1;
     const Py_ssize_t n = (Py_ssize_t)nj;
     if (len != SL_HEAD + n * SL_JOINT) return -1;
@@ -482,6 +495,18 @@ static Py_ssize_t sl_check(const double *m, Py_ssize_t len, Py_ssize_t nv)
             return -1;
     }
     return n;
+}
+
+/* the description in o (a 1-D float64 buffer) copied to mc (SL_MAXLEN doubles) and
+   checked there: nj, or -1 */
+static Py_ssize_t sl_take(PyObject *o, double *mc, Py_ssize_t nv)
+{
+    Py_buffer mb;
+    if (!take1(o, &mb, SL_HEAD, SL_MAXLEN, 0)) return -1;
+    const Py_ssize_t len = mb.len / 8;
+    memcpy(mc, mb.buf, len * sizeof(double));
+    PyBuffer_Release(&mb);
+    return sl_check(mc, len, nv);
 }
 
 static inline void sl_cross(const double *a, const double *b, double *c)
@@ -675,33 +700,23 @@ static void sl_apply(const double *m, Py_ssize_t nj, Py_ssize_t nv, const double
     }
 }
 
-/* nv of mdl (len doubles) when its header is sane, else -1 */
-static Py_ssize_t sl_nv(const double *m, Py_ssize_t len)
-{
-    if (len < SL_HEAD || !(m[2] >= 1.0 && m[2] <= 4096.0 && m[2] == floor(m[2]))) return -1;
-    return (Py_ssize_t)m[2];
-}
-
 /* products(q, qdot, v_r, a_r, r, theta, mdl, out) -> 0 | 1:
    out = (Phi^T r (10 nb), Phi theta (nv)), q the world coordinates (angles, not cos/sin) */
 static PyObject *products(PyObject *self, PyObject *const *a, Py_ssize_t na)
 {
     (void)self;
     if (na != 8) { PyErr_SetString(PyExc_TypeError, "products() takes 8 arguments"); return NULL; }
-    Py_buffer mb, b[7];
-    if (!take1(a[6], &mb, SL_HEAD, PY_SSIZE_T_MAX, 0)) return PyLong_FromLong(1);
-    const double *m = (const double *)mb.buf;
-    const Py_ssize_t nv = sl_nv(m, mb.len / 8);
-    const Py_ssize_t nj = nv < 0 ? -1 : sl_check(m, mb.len / 8, nv);
-    if (nj < 0) { PyBuffer_Release(&mb); return PyLong_FromLong(1); }
-    const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
+    Py_buffer b[7];
+    double m[SL_MAXLEN];
+    const Py_ssize_t nj = sl_take(a[6], m, -1);
+    if (nj < 0) return PyLong_FromLong(1);
+    const Py_ssize_t nv = nj, lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
     const Py_ssize_t sizes[7] = {nv, nv, nv, nv, nv, lf, lf + nv};
     PyObject *objs[7] = {a[0], a[1], a[2], a[3], a[4], a[5], a[7]};
     int k;
     for (k = 0; k < 7; k++) {
         if (!take1(objs[k], &b[k], sizes[k], sizes[k], k == 6)) {
             while (k--) PyBuffer_Release(&b[k]);
-            PyBuffer_Release(&mb);
             return PyLong_FromLong(1);
         }
     }
@@ -711,7 +726,6 @@ static PyObject *products(PyObject *self, PyObject *const *a, Py_ssize_t na)
     sl_transpose(m, nj, Rs, ts, Ys, b[4].buf, out);
     sl_apply(m, nj, nv, Rs, ts, Ys, b[5].buf, out + lf);
     for (k = 0; k < 7; k++) PyBuffer_Release(&b[k]);
-    PyBuffer_Release(&mb);
     return PyLong_FromLong(0);
 }
 
@@ -720,19 +734,16 @@ static PyObject *regressor(PyObject *self, PyObject *const *a, Py_ssize_t na)
 {
     (void)self;
     if (na != 6) { PyErr_SetString(PyExc_TypeError, "regressor() takes 6 arguments"); return NULL; }
-    Py_buffer mb, b[5];
-    if (!take1(a[4], &mb, SL_HEAD, PY_SSIZE_T_MAX, 0)) return PyLong_FromLong(1);
-    const double *m = (const double *)mb.buf;
-    const Py_ssize_t nv = sl_nv(m, mb.len / 8);
-    const Py_ssize_t nj = nv < 0 ? -1 : sl_check(m, mb.len / 8, nv);
-    if (nj < 0) { PyBuffer_Release(&mb); return PyLong_FromLong(1); }
-    const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
+    Py_buffer b[5];
+    double m[SL_MAXLEN];
+    const Py_ssize_t nj = sl_take(a[4], m, -1);
+    if (nj < 0) return PyLong_FromLong(1);
+    const Py_ssize_t nv = nj, lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
     int k;
     for (k = 0; k < 5; k++) {
         const int ok = k < 4 ? take1(a[k], &b[k], nv, nv, 0) : takeN(a[5], &b[k], nv * lf, 1);
         if (!ok) {
             while (k--) PyBuffer_Release(&b[k]);
-            PyBuffer_Release(&mb);
             return PyLong_FromLong(1);
         }
     }
@@ -747,7 +758,6 @@ static PyObject *regressor(PyObject *self, PyObject *const *a, Py_ssize_t na)
         e[i] = 0.0;
     }
     for (k = 0; k < 5; k++) PyBuffer_Release(&b[k]);
-    PyBuffer_Release(&mb);
     return PyLong_FromLong(0);
 }
 """
@@ -1058,16 +1068,15 @@ static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
 static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *pa, PyObject *ta,
                      PyObject *ma)
 {
-    Py_buffer mb, pb, ob, tb;
-    if (!take1(ma, &mb, SL_HEAD, PY_SSIZE_T_MAX, 0)) return 1;
-    const double *m = (const double *)mb.buf;
-    const Py_ssize_t nj = sl_check(m, mb.len / 8, NQ);
-    if (nj < 0) { PyBuffer_Release(&mb); return 1; }
+    Py_buffer pb, ob, tb;
+    double m[SL_MAXLEN];
+    const Py_ssize_t nj = sl_take(ma, m, NQ);
+    if (nj < 0) return 1;
     const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
-    if (!take1(pa, &pb, 7, PY_SSIZE_T_MAX, 0)) { PyBuffer_Release(&mb); return 1; }
+    if (!take1(pa, &pb, 7, PY_SSIZE_T_MAX, 0)) return 1;
     const double *p = (const double *)pb.buf;
     if (!(p[0] >= 1.0 && p[0] <= (double)lf && p[0] == floor(p[0]))) {
-        PyBuffer_Release(&pb); PyBuffer_Release(&mb); return 1;
+        PyBuffer_Release(&pb); return 1;
     }
     const Py_ssize_t l = (Py_ssize_t)p[0];
     const int basis = p[1] != 0.0, adaptive = p[2] != 0.0, hasb0 = p[3] != 0.0, kem = p[4] != 0.0;
@@ -1075,16 +1084,16 @@ static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *
     const Py_ssize_t oP = 7, ob0 = oP + (basis ? lf * l : 0), oG = ob0 + (hasb0 ? l : 0);
     const Py_ssize_t oK = oG + (adaptive ? l * l : 0), need = oK + (kem ? NQ * NQ : 0);
     if (pb.len / 8 != need || (!basis && l != lf)) {
-        PyBuffer_Release(&pb); PyBuffer_Release(&mb); return 1;
+        PyBuffer_Release(&pb); return 1;
     }
     const double *P = p + oP, *beta0 = p + ob0, *Gam = p + oG, *Ke = p + oK;
     if (!take1(oa, &ob, NOUT + NQ + 2 * l, PY_SSIZE_T_MAX, 1)) {
-        PyBuffer_Release(&pb); PyBuffer_Release(&mb); return 1;
+        PyBuffer_Release(&pb); return 1;
     }
     const double *theta = NULL;
     if (adaptive) {
         if (!take1(ta, &tb, l, l, 0)) {
-            PyBuffer_Release(&ob); PyBuffer_Release(&pb); PyBuffer_Release(&mb); return 1;
+            PyBuffer_Release(&ob); PyBuffer_Release(&pb); return 1;
         }
         theta = (const double *)tb.buf;
     }
@@ -1135,7 +1144,7 @@ static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *
         bhd[j] = -acc;
     }
     if (adaptive) PyBuffer_Release(&tb);
-    PyBuffer_Release(&ob); PyBuffer_Release(&pb); PyBuffer_Release(&mb);
+    PyBuffer_Release(&ob); PyBuffer_Release(&pb);
     return 0;
 }
 
@@ -1322,15 +1331,38 @@ def load_tree() -> ModuleType | None:
     - ``regressor(q, qdot, v_r, a_r, mdl, out)``: out = Φ (n × 10·bodies, row-major);
 
     Φ = Φ(q, q̇, v_r, a_r) of eq. (3) for the model ``mdl`` (:func:`tree`), q in world
-    coordinates (angles, not Pinocchio's cos/sin); statuses as :func:`load_functions`.
+    coordinates (angles, not Pinocchio's cos/sin).  Status: 0 done (non-finite inputs give
+    non-finite outputs); 1 an argument is not a 1-D float64 array of the right size (Φ:
+    any C-contiguous shape with n · 10 · bodies entries) or ``mdl`` is not a valid
+    description — nothing written.
     """
     if not enabled():
         return None
     return _build(_module_source([_TREE], ["products", "regressor"]), "tree")
 
 
-#: per model: its verified tree description, or None (see :func:`model_tree`)
-_TREES: weakref.WeakKeyDictionary[Any, np.ndarray | None] = weakref.WeakKeyDictionary()
+#: per model: its last tree description and whether it passed the check (:func:`model_tree`)
+_TREES: weakref.WeakKeyDictionary[Any, tuple[np.ndarray, bool]] = weakref.WeakKeyDictionary()
+
+
+def _agrees(model: Any, products: Any, mdl: np.ndarray) -> bool:
+    """Whether ``products`` with ``mdl`` give Pinocchio's Φᵀr and Φθ (``model._phi``) on
+    three seeded random states, to 1e-9 relative."""
+    rng = np.random.default_rng(20031)
+    n = model.n
+    for _ in range(3):
+        q, qd, vr, ar, r = rng.normal(size=(5, n))
+        q_pin, _ = model.to_pinocchio(q)
+        Phi = model._phi(q_pin, qd, vr, ar)
+        theta = rng.normal(size=Phi.shape[1])
+        out = np.empty(Phi.shape[1] + n)
+        ref = np.concatenate([Phi.T @ r, Phi @ theta])
+        scale = 1.0 + np.abs(Phi).max() * (1.0 + np.abs(r).sum() + np.abs(theta).sum())
+        if products(q, qd, vr, ar, r, theta, mdl, out) != 0:
+            return False
+        if not np.abs(out - ref).max() <= 1e-9 * scale:
+            return False
+    return True
 
 
 def model_tree(model: Any, products: Any) -> np.ndarray | None:
@@ -1339,35 +1371,33 @@ def model_tree(model: Any, products: Any) -> np.ndarray | None:
     The check: on three seeded random states, the compiled ``products`` agree with
     Pinocchio's Φ (``model._phi``) to 1e-9 relative; otherwise (a joint convention this
     module gets wrong) a :class:`~nhmf.errors.PerformanceWarning` and None, so the tick
-    keeps Pinocchio's regressor.  Cached per model.
+    keeps Pinocchio's regressor.  The description is read from the Pinocchio model at
+    every call (a controller's construction) and checked again when it changed (joint
+    placements, axes, gravity); a controller keeps the one it was built with.
     """
-    with _LOCK:
-        if model in _TREES:
-            return _TREES[model]
     from .model import _FIRST_BODY_JOINT
 
     mdl = tree(model.model, _FIRST_BODY_JOINT)
-    if mdl is not None:
-        rng = np.random.default_rng(20031)
-        n = model.n
-        for _ in range(3):
-            q, qd, vr, ar, r = rng.normal(size=(5, n))
-            q_pin, _ = model.to_pinocchio(q)
-            Phi = model._phi(q_pin, qd, vr, ar)
-            theta = rng.normal(size=Phi.shape[1])
-            out = np.empty(Phi.shape[1] + n)
-            ref = np.concatenate([Phi.T @ r, Phi @ theta])
-            scale = 1.0 + np.abs(Phi).max() * (1.0 + np.abs(r).sum() + np.abs(theta).sum())
-            status = products(q, qd, vr, ar, r, theta, mdl, out)
-            if status != 0 or not np.abs(out - ref).max() <= 1e-9 * scale:
-                _warn(
-                    f"the compiled recursive regressor disagrees with Pinocchio's on "
-                    f"{model.name!r} (status {status}); its ticks keep Pinocchio's regressor"
-                )
-                mdl = None
-                break
+    if mdl is None:
+        return None
     with _LOCK:
-        _TREES[model] = mdl
+        known = _TREES.get(model)
+    if known is not None and np.array_equal(known[0], mdl):
+        return known[0] if known[1] else None
+    ok = _agrees(model, products, mdl)
+    mdl.flags.writeable = False  # shared by the model's controllers
+    with _LOCK:
+        _TREES[model] = (mdl, ok)
+    if not ok:  # attributed to this line: shown once per model name and process
+        warnings.warn(
+            f"nhmf's compiled recursive regressor disagrees with Pinocchio's regressor on "
+            f"{model.name!r} (a defect in nhmf.native; please report it): its controllers "
+            "run the compiled tick around Pinocchio's two regressor passes instead (same "
+            "results, slower)",
+            PerformanceWarning,
+            stacklevel=1,
+        )
+        return None
     return mdl
 
 
