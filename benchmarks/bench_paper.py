@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from _timing import pinocchio_regressor, tick_entry, tick_floor, time_call
+from _timing import path, pinocchio_regressor, tick_entry, tick_floor, time_call
 from nhmf import paper
 
 
@@ -56,6 +56,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     res["pinocchio_path_tick"] = time_call(
         lambda: via_pin.tick(0.3, q, qd, 0.1, des), number=number, repeat=repeat
     )
+    res["pinocchio_path_tick"]["path"] = path(via_pin)  # type: ignore[index]
     nat = ctrl._native
     ctrl._native = None  # the same controller on its Python path
     res["python_tick"] = time_call(

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from _timing import pinocchio_regressor, tick_entry, time_call
+from _timing import path, pinocchio_regressor, tick_entry, time_call
 from nhmf import run
 from nhmf.constraints import NonholonomicConstraints
 from nhmf.controller import Gains, RobustMotionForceController
@@ -128,6 +128,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             number=number,
             repeat=repeat,
         )
+        entry["pinocchio_path_tick"]["path"] = path(other)
         out[name] = entry
         print(
             f"{name:16s} n = {entry['n']:2d}, {entry['moving_bodies']:2d} bodies: tick "

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _timing import pinocchio_regressor, tick_entry, time_call
+from _timing import path, pinocchio_regressor, tick_entry, time_call
 from nhmf import run, systems
 from nhmf.backstepping import law
 from nhmf.controller import RobustMotionForceController
@@ -104,6 +104,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
                 "tick_over_floor": tick / floor,
                 "path": entry["path"],
                 "pinocchio_path_tick_s": via_pin_s,
+                "pinocchio_path": path(via_pin),
                 "native": nat is not None,
                 "fused_function_s": fused_s,
                 "compiled_kernel_s": compiled_s,

@@ -771,6 +771,13 @@ def test_models_the_recursion_does_not_know_keep_pinocchio():
         m2 = model.copy()
         m2.addJoint(j, other, pin.SE3.Identity(), "other")
         assert native.tree(m2, 1) is None
+    for one_dof in (
+        pin.JointModelHX(),
+        pin.JointModelHelicalUnaligned(np.array([0.0, 0.6, 0.8]), 0.1),
+    ):
+        m2 = model.copy()
+        m2.addJoint(j, one_dof, pin.SE3.Identity(), "screw")  # nv = 1, but not revolute
+        assert m2.nv == 2 and native.tree(m2, 1) is None
     long = pin.Model()
     for k in range(native.MAX_TREE_JOINTS + 1):
         long.addJoint(k, pin.JointModelRZ(), pin.SE3.Identity(), f"j{k}")
@@ -958,3 +965,66 @@ def test_a_basis_wider_than_beta_keeps_pinocchios_passes(monkeypatch, rng):
         a = fast.tick(0.1, q, qd, 0.2, des)
         assert type(a).__name__ == "_PackedCommand"
         _same(a, slow.tick(0.1, q, qd, 0.2, des))
+
+
+@needs_cc
+def test_the_compiled_tick_rejects_what_does_not_fit_without_writing_outside_o(rng):
+    ctrl = systems_controller("chain-5")
+    nat, good, pp = ctrl._native, ctrl._tree, ctrl._pp_tree
+    # valid descriptions of other models: 4 joints; 6 joints with parameters from the
+    # fourth joint on, which gives chain-5's 30 parameters
+    four = systems_controller("chain-4")._tree
+    six = systems_controller("chain-6")._tree.copy()
+    six[1] = 4.0
+    assert pp[0] == 30
+    des = Desired(y=np.zeros(5), ud1=np.r_[1.0, np.zeros(4)], ud2=np.zeros(2))
+    q, qd = rng.uniform(-0.3, 0.3, 5), rng.normal(size=5)
+    size = ctrl._o_size
+    big = np.full(3 * size, 7.0)
+    o = big[size : 2 * size]
+    args = (q, qd, des.y, des.ud1, des.ud2, 0.1, ctrl._gains_arr, o)
+    assert nat.tick(*args, pp, None, good) == 0
+    bad_pp = []
+    for entry, value in ((0, 0.0), (0, 51.0), (0, 2.5), (0, np.nan), (1, 1.0), (2, 1.0)):
+        p2 = pp.copy()
+        p2[entry] = value
+        bad_pp.append(p2)
+    bad_pp += [pp[:-1], np.append(pp, 0.0)]
+    cases = [(p2, good) for p2 in bad_pp] + [
+        (pp, four),
+        (pp, six),
+        (pp, good[:-1]),
+        (pp, list(good)),
+    ]
+    for p2, mdl in cases:
+        big[:] = 7.0
+        assert nat.tick(*args, p2, None, mdl) == 1
+        assert (big[:size] == 7.0).all() and (big[2 * size :] == 7.0).all()
+        assert (o[nat.n_out :] == 7.0).all()  # F, φ and β̂̇ not written
+
+
+@needs_cc
+def test_a_non_finite_beta_hat_gives_the_python_result(monkeypatch, rng):
+    sysm = systems.get("tractor-trailer")
+    model = load("tractor_trailer")
+
+    def make():
+        adaptation = Adaptation(gamma=np.eye(model.beta.size))
+        return RobustMotionForceController(
+            model, sysm.constraints, sysm.chained, GAINS, adaptation=adaptation
+        )
+
+    fast, slow = _tick_pair(make, monkeypatch)
+    assert fast._tree is not None
+    q, qd = rng.uniform(-0.5, 0.5, 4), rng.normal(size=4)
+    des = Desired(y=rng.normal(size=4) * 0.3, ud1=np.r_[1.2, rng.normal(size=3)], ud2=np.zeros(2))
+    for bad in (np.nan, np.inf):
+        beta_hat = rng.normal(size=model.beta.size)
+        beta_hat[0] = bad
+        with np.errstate(invalid="ignore"):  # NumPy's own warning on the Python path
+            a = fast.tick(0.1, q, qd, 0.2, des, beta_hat)
+            b = slow.tick(0.1, q, qd, 0.2, des, beta_hat)
+        assert not np.isfinite(b.F_motion).any()
+        for name in ("F_motion", "beta_hat_dot"):  # the same code ran: the same values
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        np.testing.assert_array_equal(a.extra["phi"], b.extra["phi"])

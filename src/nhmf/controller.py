@@ -428,6 +428,7 @@ class RobustMotionForceController:
         from . import fused
 
         self._native: Any = None
+        self._tree: np.ndarray | None = None
         own = RobustMotionForceController
         overridden = [
             name
@@ -481,8 +482,9 @@ class RobustMotionForceController:
         Pinocchio's q (nq) when it differs from q (continuous joints: ``_qmap``).  The
         tick is one call (``tick`` in :mod:`nhmf.native`, constants ``_pp_tree``) when
         the model's joints suit the compiled recursion (``_tree``, see
-        :func:`nhmf.native.model_tree`), else ``pre`` → two regressor passes → ``post``
-        (constants ``_pp``).  Only when ``owner.tick`` is this class's own tick (a
+        :func:`nhmf.native.model_tree`) and a basis, if any, is no wider than β; else
+        ``pre`` → two regressor passes → ``post`` (constants ``_pp``).  The recursion's
+        description of the model (joint placements, axes, gravity) is read here, once.  Only when ``owner.tick`` is this class's own tick (a
         subclass that replaces ``tick`` keeps its Python code, unless it is ``owner``
         and sets up its own compiled step, like the PD baseline).
         """
@@ -504,23 +506,19 @@ class RobustMotionForceController:
             return
         head = [ncy, c0, l, basis, self._adaptive, self.beta0 is not None]
         head += [self._ke_matrix is not None, self._rho, self._eps, self._W1, self._W2]
-        parts = [np.array(head, dtype=float)]
-        if self._P1 is not None and self._P2 is not None:
-            parts += [self._P1.ravel(), self._P2.ravel()]
-        if self.beta0 is not None:
-            parts.append(self.beta0)
+        tail = [] if self.beta0 is None else [self.beta0]
         if self._adaptive:
-            parts.append(np.ascontiguousarray(self.Gamma).ravel())
+            tail.append(np.ascontiguousarray(self.Gamma).ravel())
         if self._ke_matrix is not None:
-            parts.append(np.ascontiguousarray(self._ke_matrix).ravel())
-        self._pp = np.concatenate(parts)
+            tail.append(np.ascontiguousarray(self._ke_matrix).ravel())
         if owner is RobustMotionForceController and (not basis or l <= m._cols.stop - c0):
             self._tree = native.model_tree(m, nat.products)  # (a basis wider than β: not)
-        if self._tree is not None:  # the same constants, Φ₁ = Φ P on the moving bodies
-            parts[0] = np.array(head[2:9], dtype=float)
-            if self.basis is not None:
-                parts[1:3] = [np.ascontiguousarray(self.basis, dtype=float).ravel()]
-            self._pp_tree = np.concatenate(parts)
+        if self._tree is not None:  # Φ₁ = Φ P on the moving bodies
+            P = [] if self.basis is None else [np.ascontiguousarray(self.basis).ravel()]
+            self._pp_tree = np.concatenate([np.array(head[2:9], dtype=float), *P, *tail])
+        else:
+            P = [] if self._P1 is None or self._P2 is None else [self._P1.ravel(), self._P2.ravel()]
+            self._pp = np.concatenate([np.array(head, dtype=float), *P, *tail])
         self._gains_arr = np.array(self._gain_args, dtype=float)
         no = nat.n_out
         self._o_size = no + N + 2 * l
@@ -622,7 +620,9 @@ class RobustMotionForceController:
         Uses the fused generated function of :mod:`nhmf.fused` when the constraints and
         the chained form describe themselves symbolically (else :meth:`_tick_reference`;
         both give the same command to round-off), compiled when :mod:`nhmf.native` can
-        (any input it does not expect takes the Python path, which validates it).
+        (any input it does not expect takes the Python path, which validates it).  The
+        compiled path reads the model's geometry and gravity when the controller is
+        built: after changing the Pinocchio model in place, build a new controller.
         """
         nat = self._native
         if nat is not None:

@@ -259,9 +259,17 @@ class PlanarBaseModel:
         ar = _checks.vector(a_r, self.n, "a_r")
         return self._phi(q_pin, v, vr, ar)  # type: ignore[arg-type]
 
-    def _phi(self, q_pin: np.ndarray, v: np.ndarray, vr: np.ndarray, ar: np.ndarray) -> np.ndarray:
-        # two passes (module docstring); no validation: callers pass checked float arrays
-        m, d, cols = self.model, self.data, self._cols
+    def _phi(
+        self,
+        q_pin: np.ndarray,
+        v: np.ndarray,
+        vr: np.ndarray,
+        ar: np.ndarray,
+        data: pin.Data | None = None,
+    ) -> np.ndarray:
+        # two passes (module docstring) on ``data`` (default: the model's own); no
+        # validation: callers pass checked float arrays
+        m, d, cols = self.model, self.data if data is None else data, self._cols
         Y = pin.computeJointTorqueRegressor
         out = Y(m, d, q_pin, (v + vr) * PHI_VSCALE, PHI_ASCALE * ar)[:, cols] * PHI_W1
         out -= Y(m, d, q_pin, v - vr, self._zero)[:, cols] * PHI_W2

@@ -909,6 +909,40 @@ static PyObject *pre(PyObject *self, PyObject *const *a, Py_ssize_t na)
     return PyLong_FromLong(run_pre(a, a[8], NULL));
 }
 
+/* phi of (16) from w (l) and the parameters theta the force uses: beta_hat (adaptive),
+   beta0 + phi, or phi */
+static void law_theta(const double *wv, Py_ssize_t l, double rho, double eps, int adaptive,
+                      int hasb0, const double *beta_hat, const double *beta0, double *phi,
+                      double *th)
+{
+    Py_ssize_t j;
+    double nw = 0.0;
+    for (j = 0; j < l; j++) nw += wv[j] * wv[j];
+    const double den = sqrt(nw) + eps;
+    for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
+    for (j = 0; j < l; j++) th[j] = adaptive ? beta_hat[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
+}
+
+/* F = Phi1 theta (Fa) + frest - K_e r (K_e: NULL for a scalar gain, already in frest) and
+   beta_hat_dot = -Gamma w (Gamma NULL: zeros, the robust law) */
+static void law_finish(const double *Fa, const double *fr, const double *Ke, const double *r,
+                       const double *Gam, const double *wv, Py_ssize_t l, double *F, double *bhd)
+{
+    Py_ssize_t i, j, k;
+    for (i = 0; i < NQ; i++) F[i] = Fa[i] + fr[i];
+    if (Ke != NULL)
+        for (i = 0; i < NQ; i++) {
+            double acc = 0.0;
+            for (k = 0; k < NQ; k++) acc += Ke[i * NQ + k] * r[k];
+            F[i] -= acc;
+        }
+    for (j = 0; j < l; j++) {
+        double acc = 0.0;
+        if (Gam != NULL) for (k = 0; k < l; k++) acc += Gam[j * l + k] * wv[k];
+        bhd[j] = -acc;
+    }
+}
+
 /* post(Y1, Y2, o, pp, theta) -> 0 | 1; writes F, phi, beta_hat_dot after the kernel's outputs.
    pp = [ncy, c0, l, basis, adaptive, has_beta0, ke_matrix, rho, eps, W1, W2,
          P1 (ncy x l), P2 (ncy x l) | -, beta0 (l) | -, Gamma (l x l) | -, K_e (NQ x NQ) | -] */
@@ -972,11 +1006,7 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
                 wv[j] += r[i] * v;
             }
         }
-        double nw = 0.0;
-        for (j = 0; j < l; j++) nw += wv[j] * wv[j];
-        const double den = sqrt(nw) + eps;
-        for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
-        for (j = 0; j < l; j++) th[j] = adaptive ? theta[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
+        law_theta(wv, l, rho, eps, adaptive, hasb0, theta, beta0, phi, th);
         for (j = 0; j < l; j++) {
             const double *col = PhT + j * NQ, t = th[j];
             for (i = 0; i < NQ; i++) Fa[i] += col[i] * t;
@@ -993,11 +1023,7 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
             const double *p1 = P1 + k * l, *p2 = P2 + k * l;
             for (j = 0; j < l; j++) wv[j] += p1[j] * ya[k] - p2[j] * yb[k];
         }
-        double nw = 0.0;
-        for (j = 0; j < l; j++) nw += wv[j] * wv[j];
-        const double den = sqrt(nw) + eps;
-        for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
-        for (j = 0; j < l; j++) th[j] = adaptive ? theta[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
+        law_theta(wv, l, rho, eps, adaptive, hasb0, theta, beta0, phi, th);
         for (k = 0; k < ncy; k++) {
             const double *p1 = P1 + k * l, *p2 = P2 + k * l;
             double sa = 0.0, sb = 0.0;
@@ -1013,18 +1039,7 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
             Fa[i] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
         }
     }
-    for (i = 0; i < NQ; i++) F[i] = Fa[i] + fr[i];
-    if (kem)
-        for (i = 0; i < NQ; i++) {
-            double acc = 0.0;
-            for (k = 0; k < NQ; k++) acc += Ke[i * NQ + k] * r[k];
-            F[i] -= acc;
-        }
-    for (j = 0; j < l; j++) {  /* beta_hat_dot = -Gamma w (zeros for the robust law) */
-        double acc = 0.0;
-        if (adaptive) for (k = 0; k < l; k++) acc += Gam[j * l + k] * wv[k];
-        bhd[j] = -acc;
-    }
+    law_finish(Fa, fr, kem ? Ke : NULL, r, adaptive ? Gam : NULL, wv, l, F, bhd);
     if (adaptive) PyBuffer_Release(&tb);
     PyBuffer_Release(&ob); PyBuffer_Release(&y2); PyBuffer_Release(&y1); PyBuffer_Release(&pb);
     return PyLong_FromLong(0);
@@ -1061,8 +1076,8 @@ static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
     return PyLong_FromLong(0);
 }
 
-/* F, phi and beta_hat_dot (what post writes) from the regressor products by recursion
-   (tree.c), after run_pre filled o; q, qd: q and qdot.  pp = [l, basis, adaptive,
+/* F, phi and beta_hat_dot (what post writes) from the regressor products by the recursion
+   of _TREE, after run_pre filled o; q, qd: q and qdot.  pp = [l, basis, adaptive,
    has_beta0, ke_matrix, rho, eps, P (lf x l) | -, beta0 (l) | -, Gamma (l x l) | -,
    K_e (NQ x NQ) | -], lf = 10 (bodies) the width of the full regressor, Phi1 = Phi P */
 static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *pa, PyObject *ta,
@@ -1116,11 +1131,7 @@ static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *
     } else {
         for (j = 0; j < l; j++) wv[j] = wf[j];
     }
-    double nw = 0.0;
-    for (j = 0; j < l; j++) nw += wv[j] * wv[j];
-    const double den = sqrt(nw) + eps;
-    for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
-    for (j = 0; j < l; j++) th[j] = adaptive ? theta[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
+    law_theta(wv, l, rho, eps, adaptive, hasb0, theta, beta0, phi, th);
     if (basis) {
         for (k = 0; k < lf; k++) {
             double s = 0.0;
@@ -1131,21 +1142,14 @@ static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *
         for (j = 0; j < l; j++) thf[j] = th[j];
     }
     sl_apply(m, nj, NQ, Rs, ts, Ys, thf, Fa);  /* Phi1 theta = Phi (P theta) */
-    for (i = 0; i < NQ; i++) F[i] = Fa[i] + fr[i];
-    if (kem)
-        for (i = 0; i < NQ; i++) {
-            double acc = 0.0;
-            for (k = 0; k < NQ; k++) acc += Ke[i * NQ + k] * r[k];
-            F[i] -= acc;
-        }
-    for (j = 0; j < l; j++) {  /* beta_hat_dot = -Gamma w (zeros for the robust law) */
-        double acc = 0.0;
-        if (adaptive) for (k = 0; k < l; k++) acc += Gam[j * l + k] * wv[k];
-        bhd[j] = -acc;
-    }
+    law_finish(Fa, fr, kem ? Ke : NULL, r, adaptive ? Gam : NULL, wv, l, F, bhd);
+    /* a non-finite result (e.g. a NaN in beta_hat) goes to the Python path: there, as a
+       matrix product, it reaches every entry of F */
+    int status = 0;
+    for (i = 0; i < NQ + 2 * l; i++) if (!isfinite(F[i])) status = 2;
     if (adaptive) PyBuffer_Release(&tb);
     PyBuffer_Release(&ob); PyBuffer_Release(&pb);
-    return 0;
+    return status;
 }
 
 /* tick(q, qdot, y_d, u_d1, u_d2, eta, gains, o, pp, theta, mdl) -> 0 | 1 | 2: pre, then
@@ -1331,8 +1335,9 @@ def load_tree() -> ModuleType | None:
     - ``regressor(q, qdot, v_r, a_r, mdl, out)``: out = Φ (n × 10·bodies, row-major);
 
     Φ = Φ(q, q̇, v_r, a_r) of eq. (3) for the model ``mdl`` (:func:`tree`), q in world
-    coordinates (angles, not Pinocchio's cos/sin).  Status: 0 done (non-finite inputs give
-    non-finite outputs); 1 an argument is not a 1-D float64 array of the right size (Φ:
+    coordinates (angles, not Pinocchio's cos/sin).  Status: 0 done (values are not
+    checked: a NaN reaches the outputs that depend on it, not the structural zeros of Φ);
+    1 an argument is not a 1-D float64 array of the right size (Φ:
     any C-contiguous shape with n · 10 · bodies entries) or ``mdl`` is not a valid
     description — nothing written.
     """
@@ -1349,11 +1354,11 @@ def _agrees(model: Any, products: Any, mdl: np.ndarray) -> bool:
     """Whether ``products`` with ``mdl`` give Pinocchio's Φᵀr and Φθ (``model._phi``) on
     three seeded random states, to 1e-9 relative."""
     rng = np.random.default_rng(20031)
-    n = model.n
+    n, data = model.n, model.model.createData()  # not the model's: another thread may tick
     for _ in range(3):
         q, qd, vr, ar, r = rng.normal(size=(5, n))
         q_pin, _ = model.to_pinocchio(q)
-        Phi = model._phi(q_pin, qd, vr, ar)
+        Phi = model._phi(q_pin, qd, vr, ar, data)
         theta = rng.normal(size=Phi.shape[1])
         out = np.empty(Phi.shape[1] + n)
         ref = np.concatenate([Phi.T @ r, Phi @ theta])
@@ -1415,7 +1420,7 @@ class NativeTick:
     tick in one call: ``pre``, then Φ₁ᵀR₂ũ and Φ₁θ by the recursion of :func:`tree`
     instead of the regressor matrices.  All return 0 when they wrote a result, else
     nonzero (then the Python path runs).  ``kernel(in, out)`` is the translated function
-    alone, ``products``/``regressor`` the recursion alone (see :func:`load_tree`).
+    alone, ``products`` the recursion alone (see :func:`load_tree`).
     """
 
     module: ModuleType
@@ -1427,7 +1432,6 @@ class NativeTick:
     kernel: Any
     tick: Any
     products: Any
-    regressor: Any
 
 
 def tick_source(fused_tick: Any) -> str | None:
@@ -1463,7 +1467,7 @@ def tick_source(fused_tick: Any) -> str | None:
     }
     head = "\n".join(f"#define {k} {v}" for k, v in defs.items())
     kernel = _gather("kernel", fn, ((0, fn.n_in),))
-    methods = ["pre", "post", "pd", "kernel", "tick", "products", "regressor"]
+    methods = ["pre", "post", "pd", "kernel", "tick", "products"]
     return _module_source([head, fn.code, _TREE, _TICK, kernel], methods)
 
 
@@ -1488,7 +1492,6 @@ def load_tick(fused_tick: Any) -> NativeTick | None:
         kernel=module.kernel,
         tick=module.tick,
         products=module.products,
-        regressor=module.regressor,
     )
 
 
