@@ -752,11 +752,17 @@ def test_the_recursive_regressor_is_the_models_phi(name, rng):
     model = load(systems.get(name).spec.robot if name in systems.names() else name)
     mdl = native.model_tree(model, native.load_tree().products)
     assert mdl is not None
+    _assert_recursion_is(model._phi, model, mdl, rng, states=3)
+
+
+def _assert_recursion_is(reference, model, mdl, rng, *, states):
+    """The compiled Φ of ``mdl`` equals ``reference(q_pin, q̇, v_r, a_r)`` (to 1e-12) on
+    ``states`` random states of ``model``."""
     tree = native.load_tree()
-    for _ in range(3):
+    for _ in range(states):
         q, qd, vr, ar = rng.normal(size=(4, model.n))
         q_pin, _ = model.to_pinocchio(q)
-        ref = model._phi(q_pin, qd, vr, ar)
+        ref = reference(q_pin, qd, vr, ar)
         Phi = np.empty_like(ref)
         assert tree.regressor(q, qd, vr, ar, mdl, Phi) == 0
         np.testing.assert_allclose(Phi, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
@@ -873,16 +879,9 @@ def test_the_recursion_reads_unaligned_axes_from_a_urdf(tmp_path, rng):
     kinds = {model.model.joints[j].shortname() for j in range(4, model.model.njoints)}
     assert "JointModelRevoluteUnboundedUnaligned" in kinds
     assert "JointModelPrismaticUnaligned" in kinds and "JointModelRevoluteUnaligned" in kinds
-    tree = native.load_tree()
-    mdl = native.model_tree(model, tree.products)
+    mdl = native.model_tree(model, native.load_tree().products)
     assert mdl is not None
-    for _ in range(5):
-        q, qd, vr, ar = rng.normal(size=(4, model.n))
-        q_pin, _ = model.to_pinocchio(q)
-        ref = model._phi_reference(q_pin, qd, vr, ar)
-        Phi = np.empty_like(ref)
-        assert tree.regressor(q, qd, vr, ar, mdl, Phi) == 0
-        np.testing.assert_allclose(Phi, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+    _assert_recursion_is(model._phi_reference, model, mdl, rng, states=5)
 
 
 @needs_cc
@@ -895,11 +894,7 @@ def test_the_tree_is_checked_again_when_the_model_changes(rng):
     model.model.gravity.linear = np.array([0.5, -1.0, -9.0])
     second = native.model_tree(model, tree.products)
     assert second is not None and second is not first
-    q, qd, vr, ar = rng.normal(size=(4, model.n))
-    ref = model._phi(model.to_pinocchio(q)[0], qd, vr, ar)
-    Phi = np.empty_like(ref)
-    assert tree.regressor(q, qd, vr, ar, second, Phi) == 0
-    np.testing.assert_allclose(Phi, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+    _assert_recursion_is(model._phi, model, second, rng, states=1)
 
 
 @needs_cc

@@ -484,9 +484,10 @@ class RobustMotionForceController:
         the model's joints suit the compiled recursion (``_tree``, see
         :func:`nhmf.native.model_tree`) and a basis, if any, is no wider than β; else
         ``pre`` → two regressor passes → ``post`` (constants ``_pp``).  The recursion's
-        description of the model (joint placements, axes, gravity) is read here, once.  Only when ``owner.tick`` is this class's own tick (a
-        subclass that replaces ``tick`` keeps its Python code, unless it is ``owner``
-        and sets up its own compiled step, like the PD baseline).
+        description of the model (joint placements, axes, gravity) is read here, once.
+        Only when ``owner.tick`` is this class's own tick (a subclass that replaces
+        ``tick`` keeps its Python code, unless it is ``owner`` and sets up its own
+        compiled step, like the PD baseline).
         """
         from . import native
 
@@ -501,8 +502,9 @@ class RobustMotionForceController:
         m = self.model
         ncy = 10 * (m.model.njoints - 1)
         c0 = int(m._cols.start)
+        lf = m._cols.stop - c0  # the parameters of the moving bodies
         basis = self._P1 is not None
-        if not basis and m._cols.stop - c0 != l:
+        if not basis and lf != l:
             return
         head = [ncy, c0, l, basis, self._adaptive, self.beta0 is not None]
         head += [self._ke_matrix is not None, self._rho, self._eps, self._W1, self._W2]
@@ -511,7 +513,7 @@ class RobustMotionForceController:
             tail.append(np.ascontiguousarray(self.Gamma).ravel())
         if self._ke_matrix is not None:
             tail.append(np.ascontiguousarray(self._ke_matrix).ravel())
-        if owner is RobustMotionForceController and (not basis or l <= m._cols.stop - c0):
+        if owner is RobustMotionForceController and l <= lf:
             self._tree = native.model_tree(m, nat.products)  # (a basis wider than β: not)
         if self._tree is not None:  # Φ₁ = Φ P on the moving bodies
             P = [] if self.basis is None else [np.ascontiguousarray(self.basis).ravel()]

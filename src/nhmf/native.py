@@ -1322,8 +1322,8 @@ def tree(model: Any, first_body: int) -> np.ndarray | None:
         if S.shape != (6,) or np.any(off != 0.0):
             return None
         M = model.jointPlacements[j]
-        rows += [model.parents[j], kind, model.joints[j].idx_v, *ax, *M.rotation.ravel()]
-        rows += [*M.translation]
+        rows += [model.parents[j], kind, model.joints[j].idx_v, *ax]
+        rows += [*M.rotation.ravel(), *M.translation]
     arr = np.array(rows, dtype=float)
     return arr if np.isfinite(arr).all() else None
 
