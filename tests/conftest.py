@@ -42,3 +42,30 @@ def random_state(
     q = rng.uniform(-3.0, 3.0, model.n)
     q[2:] = rng.uniform(-7.0, 7.0, model.n - 2)
     return q, rng.normal(size=model.n)
+
+
+@pytest.fixture
+def full_disk(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every file opened with ``os.fdopen`` (how nhmf writes) fails to write: ENOSPC."""
+    import errno
+    import os
+
+    real = os.fdopen
+
+    class Full:
+        def __init__(self, fh: object) -> None:
+            self._fh = fh
+
+        def write(self, data: object) -> int:
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(self._fh, name)
+
+        def __enter__(self) -> Full:
+            return self
+
+        def __exit__(self, *exc: object) -> None:
+            self._fh.close()  # type: ignore[attr-defined]
+
+    monkeypatch.setattr(os, "fdopen", lambda *a, **kw: Full(real(*a, **kw)))

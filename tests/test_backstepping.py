@@ -154,6 +154,12 @@ def test_a_damaged_cache_file_is_regenerated(tmp_path, monkeypatch, damage):
         bs.law.cache_clear()
 
 
+def test_a_full_disk_leaves_no_temporary_file_in_the_cache(tmp_path, monkeypatch, full_disk):
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
+    assert bs.cached_source("x.py", lambda: "x = 1\n") == "x = 1\n"  # kept in memory
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("n", [2, 1, 3.5])
 def test_bad_n(n):
     with pytest.raises(errors.SettingError, match="n >= 3"):

@@ -117,3 +117,14 @@ def test_results_json_schema(tmp_path):
     for key in ("robot", "controller", "actuation", "integrator", "dt", "gains"):
         assert key in data["meta"]
     assert data["meta"]["gains"]["K_lambda"] == 10.0
+
+
+def test_results_json_is_strict_nan_is_null(tmp_path):
+    import json
+
+    r = run(t_end=0.1)
+    r.q_d[0, 0] = np.nan
+    text = r.write_json(tmp_path / "paper.json").read_text()
+    data = json.loads(text, parse_constant=lambda name: pytest.fail(f"bare {name}"))
+    assert data["q_d"][0][0] is None
+    assert [p.name for p in tmp_path.iterdir()] == ["paper.json"]  # no temporary file left

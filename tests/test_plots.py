@@ -59,3 +59,13 @@ def test_write_figures(tmp_path):
             else b"<svg" in head or b"<?xml" in head
         )
         assert p.stat().st_size > 5_000
+
+
+def test_figures_are_replaced_atomically_a_failed_write_keeps_the_old_file(tmp_path, request):
+    plots.write_figures(results(), tmp_path, formats=("svg",))
+    good = (tmp_path / "fig3_errors.svg").read_bytes()
+    request.getfixturevalue("full_disk")
+    with pytest.raises(OSError, match="No space"):
+        plots.write_figures(results(), tmp_path, formats=("svg",))
+    assert (tmp_path / "fig3_errors.svg").read_bytes() == good
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{s}.svg" for s in plots.FIGURES)

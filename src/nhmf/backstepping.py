@@ -212,7 +212,7 @@ def cached_source(name: str, make: Callable[[], str]) -> str:
     parallel processes and threads).  A read-only cache directory is not an error: the
     source is then kept in memory only.
     """
-    import tempfile
+    from ._files import atomic_write
 
     path = cache_dir() / name
     try:
@@ -224,11 +224,8 @@ def cached_source(name: str, make: Callable[[], str]) -> str:
     src = make()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{name}.", suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(_CHECK + hashlib.sha256(src.encode()).hexdigest() + "\n" + src)
-        os.replace(tmp, path)
-    except OSError:
+        atomic_write(path, _CHECK + hashlib.sha256(src.encode()).hexdigest() + "\n" + src)
+    except OSError:  # the temporary file is already removed
         pass
     return src
 

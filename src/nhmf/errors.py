@@ -113,6 +113,38 @@ class SimulationDivergedError(NhmfError, ArithmeticError):
         )
 
 
+class MemoryBudgetError(SettingError):
+    """A run whose recorded samples would exceed the memory budget (estimated up front)."""
+
+    def __init__(self, steps: int, estimate: float, budget: float) -> None:
+        self.steps = steps
+        self.estimate = estimate
+        self.budget = budget
+        super().__init__(
+            f"{steps} steps would record about {estimate / 1e9:.3g} GB of samples, more than "
+            f"the memory budget of {budget / 1e9:.3g} GB (shorten t_end, lengthen dt, or raise "
+            "max_memory)"
+        )
+
+
+class OutputError(NhmfError, OSError):
+    """An output path that cannot be created or written (checked before simulating)."""
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"cannot write {path!r}: {problem}")
+
+
+class ExistingResultsError(OutputError):
+    """An output folder that already holds results (nothing is overwritten silently)."""
+
+    def __init__(self, path: str, found: list[str], hint: str) -> None:
+        self.found = list(found)
+        shown = ", ".join(found[:4]) + (", ..." if len(found) > 4 else "")
+        super().__init__(path, f"it already holds results ({shown}); {hint}")
+
+
 class MissingExtraError(NhmfError, ImportError):
     """An optional dependency is not installed."""
 
@@ -143,6 +175,10 @@ class ForceNotControllableWarning(NhmfWarning):
 class PerformanceWarning(NhmfWarning):
     """A fast path is unavailable (e.g. no C compiler for :mod:`nhmf.native`); results are
     the same, only slower."""
+
+
+class CacheWarning(NhmfWarning):
+    """The compiled-code cache is bypassed (a folder or file another user could write)."""
 
 
 class RhoBoundWarning(NhmfWarning):

@@ -386,17 +386,9 @@ def _write_new(path: Path, data: bytes, mode: int) -> None:
     """Write ``path`` atomically through a unique temporary file created with ``mode``
     (the process umask applies, as for any new file; mkstemp's 0600 would hide a shared
     cache from its other users)."""
-    import uuid
+    from ._files import atomic_write
 
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex}")
-    fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, mode)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    atomic_write(path, data, mode=mode)
 
 
 def _compile_and_load(

@@ -125,7 +125,10 @@ FIGURES = {
 def write_figures(
     results: Results, out: str | Path, *, formats: tuple[str, ...] = ("png", "svg")
 ) -> list[Path]:
-    """Write every figure of :data:`FIGURES` into the folder ``out`` in each format."""
+    """Write every figure of :data:`FIGURES` into the folder ``out`` in each format, each
+    file atomically (a killed run leaves the previous file, never a torn one)."""
+    from ._files import atomic_file
+
     plt = _pyplot()
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -134,7 +137,8 @@ def write_figures(
         fig = make(results)
         for fmt in formats:
             path = folder / f"{stem}.{fmt}"
-            fig.savefig(path, dpi=120)
+            with atomic_file(path) as fh:
+                fig.savefig(fh, dpi=120, format=fmt)
             paths.append(path)
         plt.close(fig)
     return paths

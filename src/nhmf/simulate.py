@@ -191,15 +191,13 @@ class Results:
         return out
 
     def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` as JSON to ``path``."""
-        import json
+        """Write :meth:`to_dict` as strict JSON (NaN as null) to ``path``, atomically
+        through a temporary file of a unique name."""
+        from . import _files
 
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = p.with_suffix(p.suffix + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict()))
-        tmp.replace(p)
-        return p
+        return _files.atomic_write(p, _files.dumps(self.to_dict()))
 
 
 def simulate(

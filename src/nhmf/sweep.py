@@ -28,7 +28,6 @@ import enum
 import functools
 import io
 import itertools
-import json
 import math
 import operator
 import sys
@@ -42,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _checks
+from . import _checks, _files
 from .errors import (
     MissingExtraError,
     SchedulerError,
@@ -685,7 +684,7 @@ def write_outputs(
     title = f"{spec.system} sweep: {spec.samples} parameter sets, seed {spec.seed}"
     written = [
         _atomic(out / "sweep.csv", to_csv(rows)),
-        _atomic(out / "sweep.json", json.dumps(info, indent=2, default=str)),
+        _atomic(out / "sweep.json", _files.dumps(info, indent=2, default=str)),
         _atomic(
             out / "summary.md",
             f"# {title}\n\nρ = {prob.rho:.4g} (guaranteed bound over the ranges: "
@@ -699,14 +698,7 @@ def write_outputs(
 
 
 def _atomic(path: Path, text: str) -> Path:
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-    return path
+    return _files.atomic_write(path, text)
 
 
 def _figure(rows: Sequence[dict[str, Any]], out: Path, title: str) -> list[Path]:
@@ -735,9 +727,8 @@ def _figure(rows: Sequence[dict[str, Any]], out: Path, title: str) -> list[Path]
     paths = []
     for ext in ("png", "svg"):
         p = out / f"sweep_error.{ext}"
-        tmp = p.with_name(f"tmp-{p.name}")
-        fig.savefig(tmp, dpi=120, format=ext)
-        tmp.replace(p)
+        with _files.atomic_file(p) as fh:
+            fig.savefig(fh, dpi=120, format=ext)
         paths.append(p)
     plt.close(fig)
     return paths

@@ -1,0 +1,111 @@
+"""Output files: atomic writes through unique temporary names, strict JSON, and output
+paths checked before anything is simulated.
+
+Every file nhmf writes goes through :func:`atomic_write` or :func:`atomic_file`: the
+data go to a temporary file of a unique name in the target's folder, which is then
+renamed over the target, so a killed process leaves either the old file or the new one
+(never a torn one), two writers of one folder never share a temporary file, and the
+temporary file is removed on every failure (a full disk, an exception, Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from .errors import OutputError
+
+#: folders of the kernel's pseudo file systems: never an output
+_PSEUDO = ("/proc", "/sys", "/dev")
+
+
+def _temp_name(path: Path) -> Path:
+    return path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp")
+
+
+@contextlib.contextmanager
+def atomic_file(path: str | Path, *, mode: int = 0o644) -> Iterator[IO[bytes]]:
+    """A binary file object whose contents replace ``path`` when the block ends normally.
+
+    The temporary file is created exclusively with ``mode`` (the umask applies) and
+    removed if the block or the write fails.
+    """
+    target = Path(path)
+    tmp = _temp_name(target)
+    fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, mode)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def atomic_write(path: str | Path, data: str | bytes, *, mode: int = 0o644) -> Path:
+    """Write ``data`` (text is UTF-8) to ``path`` atomically; see :func:`atomic_file`."""
+    raw = data.encode() if isinstance(data, str) else data
+    with atomic_file(path, mode=mode) as fh:
+        fh.write(raw)
+    return Path(path)
+
+
+def strict(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None and NumPy values made plain
+    (what :func:`dumps` writes)."""
+    if isinstance(obj, dict):
+        return {k: strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return strict(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def dumps(obj: Any, **kwargs: Any) -> str:
+    """Strict JSON (RFC 8259): NaN and ±inf are written as null, never as bare ``NaN``."""
+    return json.dumps(strict(obj), allow_nan=False, **kwargs)
+
+
+def prepare_dir(path: str | Path, what: str) -> Path:
+    """Create the folder ``path`` (and its parents) and check that files can be created in
+    it, or raise :class:`~nhmf.errors.OutputError` naming ``what`` (e.g. ``--out``)."""
+    p = Path(path)
+    resolved = p.resolve()
+    for pseudo in _PSEUDO:
+        if resolved == Path(pseudo) or Path(pseudo) in resolved.parents:
+            raise OutputError(str(p), f"{what} is under {pseudo}, a kernel file system")
+    if p.exists() and not p.is_dir():
+        raise OutputError(str(p), f"{what} must be a folder, and this is a file")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = _temp_name(p / "probe")
+        os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(str(p), f"{what}: {exc.strerror or exc}") from None
+    return p
+
+
+def prepare_file(path: str | Path, what: str) -> Path:
+    """Check that the file ``path`` can be written (its folder is created), or raise
+    :class:`~nhmf.errors.OutputError` naming ``what`` (e.g. ``--html``)."""
+    p = Path(path)
+    if p.is_dir() or not p.name:
+        raise OutputError(str(p), f"{what} must be a file name, and this is a folder")
+    prepare_dir(p.parent, f"the folder of {what}")
+    return p
