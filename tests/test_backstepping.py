@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
+import os
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -160,6 +163,56 @@ def test_a_full_disk_leaves_no_temporary_file_in_the_cache(tmp_path, monkeypatch
     assert list(tmp_path.iterdir()) == []
 
 
+def _plant(path, marker):
+    """A cache file whose checksum matches and whose code leaves ``marker`` when run."""
+    body = f"open({str(marker)!r}, 'w').write('ran')\n" + bs.generate_source(4)
+    path.write_text(bs._CHECK + hashlib.sha256(body.encode()).hexdigest() + "\n" + body)
+
+
+LAW_ARGS = (np.ones(4), np.zeros(4), np.ones(4), np.zeros(2), 0.1, np.ones(2), 1.0, np.ones(4))
+
+
+@pytest.mark.parametrize(
+    "who", ["folder-group-writable", "file-others-writable", "file-of-another-user"]
+)
+def test_planted_cache_code_with_a_matching_checksum_never_runs(tmp_path, monkeypatch, who):
+    cache, marker = tmp_path / "cache", tmp_path / "ran"
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path / "clean"))
+    want = bs.law.__wrapped__(4).evaluate(*LAW_ARGS)["V1"]
+    cache.mkdir()
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(cache))
+    planted = cache / bs._cache_key(4)
+    _plant(planted, marker)
+    if who == "folder-group-writable":
+        cache.chmod(0o775)
+    elif who == "file-others-writable":
+        planted.chmod(0o646)
+    else:
+        if os.getuid() != 0:
+            pytest.skip("changing a file's owner needs root")
+        os.chown(planted, 65534, 65534)
+    bs.law.cache_clear()
+    try:
+        with pytest.warns(errors.CacheWarning, match="not used"):
+            got = bs.law(4).evaluate(*LAW_ARGS)["V1"]
+    finally:
+        bs.law.cache_clear()
+    assert not marker.exists()
+    assert got == want
+    if who != "folder-group-writable":  # replaced by the user's own, good file
+        st = planted.stat()
+        assert st.st_uid == os.getuid() and not st.st_mode & 0o022
+        assert bs._checked(planted.read_text()) == bs.generate_source(4)
+
+
+def test_an_undecodable_cache_file_is_rebuilt(tmp_path, monkeypatch):
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
+    assert bs.cached_source("x.py", lambda: "x = 1\n") == "x = 1\n"
+    (tmp_path / "x.py").write_bytes(b"# nhmf-sha256 \xff\xfe\n\x80")
+    assert bs.cached_source("x.py", lambda: "x = 2\n") == "x = 2\n"
+    assert bs.cached_source("x.py", lambda: "never") == "x = 2\n"
+
+
 @pytest.mark.parametrize("n", [2, 1, 3.5])
 def test_bad_n(n):
     with pytest.raises(errors.SettingError, match="n >= 3"):
@@ -171,3 +224,15 @@ def test_too_few_derivatives():
         bs.law(4).evaluate(
             np.zeros(4), np.zeros(4), np.ones(3), np.zeros(2), 0.0, np.ones(2), 1.0, np.ones(4)
         )
+
+
+def test_a_new_cache_folder_is_not_group_writable_whatever_the_umask(tmp_path, monkeypatch):
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path / "a" / "cache"))
+    umask = os.umask(0o002)
+    try:
+        folder = bs.cache_root("native")
+    finally:
+        os.umask(umask)
+    assert folder == tmp_path / "a" / "cache" / "native"
+    for p in (folder, folder.parent):
+        assert p.stat().st_mode & 0o777 == 0o755

@@ -540,6 +540,57 @@ def test_a_rejected_command_does_not_tick_twice():
 
 
 @needs_cc
+def test_a_checksum_file_that_is_not_text_is_rebuilt(tmp_path, monkeypatch, rng):
+    """One non-UTF-8 byte in native/*.sha256 made every later command fail."""
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
+    src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"
+    native.reset()
+    assert native.load_functions(src) is not None
+    (check,) = (tmp_path / "native").glob("*.sha256")
+    check.write_bytes(b"\xff" + check.read_bytes()[1:])
+    native.reset()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fns = native.load_functions(src)
+    native.reset()
+    assert fns is not None and check.read_bytes().isascii()
+    out = np.empty(1)
+    assert fns.h(np.array([1.0]), out) == 0
+
+
+@needs_cc
+@pytest.mark.parametrize("who", ["folder-others-writable", "module-group-writable"])
+def test_a_planted_module_with_a_matching_checksum_is_not_loaded(tmp_path, monkeypatch, rng, who):
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
+    src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"
+    native.reset()
+    assert native.load_functions(src) is not None  # a good module and its checksum
+    folder = tmp_path / "native"
+    (module,) = (p for p in folder.iterdir() if not p.name.endswith(".sha256"))
+    if who == "folder-others-writable":
+        folder.chmod(0o757)
+    else:
+        module.chmod(0o775)
+    loaded, compiled = [], []
+    real_load, real_run = native._load_file, native.subprocess.run
+    monkeypatch.setattr(
+        native, "_load_file", lambda name, path: loaded.append(path) or real_load(name, path)
+    )
+    monkeypatch.setattr(
+        native.subprocess, "run", lambda *a, **kw: compiled.append(a) or real_run(*a, **kw)
+    )
+    native.reset()
+    with pytest.warns(errors.CacheWarning, match="not used"):
+        assert native.load_functions(src) is not None
+    native.reset()
+    assert len(compiled) == 1  # rebuilt, not loaded from the cache
+    if who == "folder-others-writable":
+        assert [p.parent for p in loaded] != [folder]  # loaded from a private build
+    else:
+        assert loaded == [module] and not module.stat().st_mode & 0o022  # replaced
+
+
+@needs_cc
 def test_cached_modules_are_readable_by_others(tmp_path, monkeypatch):
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
     native.reset()

@@ -15,13 +15,14 @@ import json
 import math
 import os
 import uuid
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
-from .errors import OutputError
+from .errors import CacheWarning, OutputError
 
 #: folders of the kernel's pseudo file systems: never an output
 _PSEUDO = ("/proc", "/sys", "/dev")
@@ -109,3 +110,36 @@ def prepare_file(path: str | Path, what: str) -> Path:
         raise OutputError(str(p), f"{what} must be a file name, and this is a folder")
     prepare_dir(p.parent, f"the folder of {what}")
     return p
+
+
+def untrusted(st: os.stat_result) -> str:
+    """Why a cache folder or file of this ``os.stat`` result must not be used ("" if it
+    may): owned by another user, or writable by its group or by others."""
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    if uid is not None and st.st_uid != uid:
+        return f"owned by user id {st.st_uid}, not by you ({uid})"
+    if st.st_mode & 0o022:
+        return f"writable by {'group and others' if st.st_mode & 0o022 == 0o022 else 'group' if st.st_mode & 0o020 else 'others'} (mode {st.st_mode & 0o777:o})"
+    return ""
+
+
+def read_trusted(path: Path) -> tuple[bytes | None, str]:
+    """(the bytes of the cache file ``path``, "") if it can be read and is trusted (see
+    :func:`untrusted`, checked on the open file), else (None, why not; "" if missing or
+    unreadable)."""
+    try:
+        with open(path, "rb") as fh:
+            why = untrusted(os.fstat(fh.fileno()))
+            return (None, why) if why else (fh.read(), "")
+    except OSError:
+        return None, ""
+
+
+def warn_untrusted(path: Path, why: str) -> None:
+    """A :class:`~nhmf.errors.CacheWarning` that the cache file ``path`` is ``why`` (it is
+    rebuilt and replaced, never executed or loaded)."""
+    warnings.warn(
+        f"the nhmf cache file {path} is {why}: it is not used, and is replaced",
+        CacheWarning,
+        stacklevel=3,
+    )

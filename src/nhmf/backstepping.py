@@ -29,6 +29,7 @@ import functools
 import hashlib
 import math
 import os
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SettingError, TrajectoryError
+from .errors import CacheWarning, SettingError, TrajectoryError
 
 
 @dataclass(frozen=True)
@@ -204,26 +205,68 @@ def _checked(text: str) -> str | None:
     return body if ok else None
 
 
+def cache_root(sub: str = "") -> Path | None:
+    """The cache folder ``cache_dir() / sub`` (created if missing), or None when it must
+    not be used: it, or :func:`cache_dir`, is owned by another user or writable by its
+    group or by others (another user could plant code there).  None comes with a
+    :class:`~nhmf.errors.CacheWarning`; the caller then builds in memory or privately.
+    A folder that cannot be created is returned as is (its writes fail, and are skipped).
+    """
+    from ._files import untrusted
+
+    root = cache_dir()
+    path = root / sub if sub else root
+    try:  # 0o755 whatever the umask (a umask of 002 must not make it group-writable)
+        root.parent.mkdir(parents=True, exist_ok=True)
+        for folder in dict.fromkeys((root, path)):
+            folder.mkdir(mode=0o755, exist_ok=True)
+    except OSError:
+        return path
+    for folder in dict.fromkeys((root, path)):
+        try:
+            why = untrusted(folder.stat())
+        except OSError:
+            return path
+        if why:
+            warnings.warn(
+                f"the nhmf cache folder {folder} is {why}: it is not used (generated code is "
+                f"rebuilt in memory). Run `chmod go-w {folder}` if it is yours, or set "
+                "NHMF_CACHE_DIR to a folder of your own",
+                CacheWarning,
+                stacklevel=3,
+            )
+            return None
+    return path
+
+
 def cached_source(name: str, make: Callable[[], str]) -> str:
     """Generated source ``name`` from :func:`cache_dir`, or ``make()`` written there first.
 
-    Each file carries a checksum: a partial, corrupt or hand-edited file is regenerated
-    and replaced.  Writes go to a unique temporary file that is then renamed (safe for
-    parallel processes and threads).  A read-only cache directory is not an error: the
-    source is then kept in memory only.
+    Each file carries a checksum: a partial, corrupt, undecodable or hand-edited file is
+    regenerated and replaced.  The folder and the file must be the user's own and not
+    writable by group or others (else a :class:`~nhmf.errors.CacheWarning`: the folder is
+    bypassed, the file replaced), since the source is executed.  Writes go to a unique
+    temporary file that is then renamed (safe for parallel processes and threads) and
+    removed if the write fails.  A read-only cache directory is not an error: the source
+    is then kept in memory only.
     """
-    from ._files import atomic_write
+    from ._files import atomic_write, read_trusted, warn_untrusted
 
-    path = cache_dir() / name
+    folder = cache_root()
+    if folder is None:
+        return make()
+    path = folder / name
+    data, why = read_trusted(path)
+    if why:
+        warn_untrusted(path, why)
     try:
-        src = _checked(path.read_text())
-    except (OSError, UnicodeDecodeError):
+        src = None if data is None else _checked(data.decode())
+    except UnicodeDecodeError:
         src = None
     if src is not None:
         return src
     src = make()
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(path, _CHECK + hashlib.sha256(src.encode()).hexdigest() + "\n" + src)
     except OSError:  # the temporary file is already removed
         pass

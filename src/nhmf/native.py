@@ -343,7 +343,7 @@ def _build(c_source: str, tag: str) -> ModuleType | None:
 
 
 def _build_or_raise(c_source: str, tag: str) -> ModuleType:
-    from .backstepping import cache_dir
+    from .backstepping import cache_root
 
     if sys.platform == "win32":
         raise _Unavailable("not supported on Windows yet")
@@ -372,7 +372,7 @@ def _build_or_raise(c_source: str, tag: str) -> ModuleType:
                 cc,
                 flags,
                 include,
-                cache_dir() / "native",
+                cache_root("native"),
                 suffix,
             )
         except _Unavailable as exc:
@@ -397,20 +397,24 @@ def _compile_and_load(
     cc: list[str],
     flags: list[str],
     include: str,
-    root: Path,
+    root: Path | None,
     suffix: str,
 ) -> ModuleType:
-    path = root / f"{modname}{suffix}"
-    check = root / f"{modname}.sha256"
-    try:
-        ok = check.read_text().strip() == hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
-        ok = False
-    if ok:
-        try:
-            return _load_file(modname, path)
-        except ImportError:
-            pass  # rebuilt below
+    # root None: the cache is bypassed (not the user's own); build and load privately
+    from ._files import read_trusted, warn_untrusted
+
+    path = None if root is None else root / f"{modname}{suffix}"
+    if root is not None and path is not None:
+        check = root / f"{modname}.sha256"
+        (data, why), (digest, why_check) = read_trusted(path), read_trusted(check)
+        if why or why_check:
+            warn_untrusted(path if why else check, why or why_check)
+        elif data is not None and digest is not None:
+            if digest.strip() == hashlib.sha256(data).hexdigest().encode():
+                try:
+                    return _load_file(modname, path)
+                except ImportError:
+                    pass  # rebuilt below
     try:
         workdir = Path(tempfile.mkdtemp(prefix="nhmf-native-"))
     except OSError as exc:
@@ -418,7 +422,7 @@ def _compile_and_load(
     try:
         src = workdir / f"{modname}.c"
         src.write_text(c_text)
-        out = workdir / path.name
+        out = workdir / f"{modname}{suffix}"
         cmd = [*cc, *flags, "-I", include, str(src), "-o", str(out), "-lm"]
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
@@ -428,14 +432,16 @@ def _compile_and_load(
             raise _Unavailable(
                 f"{' '.join(cc)} exited with {proc.returncode}: {proc.stderr[-400:]}"
             )
-        try:  # into the cache: the module first, then its checksum (both renamed)
-            root.mkdir(parents=True, exist_ok=True)
-            data = out.read_bytes()
-            _write_new(path, data, 0o755)
-            _write_new(check, (hashlib.sha256(data).hexdigest() + "\n").encode(), 0o644)
-            where = path
-        except OSError:  # a read-only cache: use the private copy
-            where = out
+        where = out  # the private copy (a bypassed or read-only cache)
+        if root is not None and path is not None:
+            try:  # into the cache: the module first, then its checksum (both renamed)
+                root.mkdir(parents=True, exist_ok=True)
+                built = out.read_bytes()
+                _write_new(path, built, 0o755)
+                _write_new(check, (hashlib.sha256(built).hexdigest() + "\n").encode(), 0o644)
+                where = path
+            except OSError:
+                pass
         return _load_file(modname, where)
     except (OSError, ImportError) as exc:
         raise _Unavailable(f"building {modname}: {exc}") from exc
