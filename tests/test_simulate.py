@@ -234,3 +234,124 @@ def test_wheel_torques_square_shortcut_equals_the_least_squares_route(rng):
     tau = sim._wheel_torques(singular, np.array([1.0, 2.0]), np.array([[1.0, -1.0]]), np.zeros(1))
     np.testing.assert_allclose(singular @ tau, [1.0, 2.0], atol=1e-12)
     assert abs(tau[0] - tau[1]) < 1e-12  # ‖SB τ − 0‖ least along the null space
+
+
+# -------------------------------------------------- every failure is a documented NhmfError
+#: (integrator, options): the compiled/generated path and the numeric one (force sensor)
+PATHS = [
+    ("semi-implicit", {}),
+    ("rk4", {}),
+    ("semi-implicit", {"force_feedback": "sensor"}),
+    ("rk4", {"force_feedback": "sensor"}),
+]
+
+
+class _Spoiled:
+    """The paper's circle with one field of the sample replaced at times t in ``when``."""
+
+    def __init__(self, base, field, value, when):
+        self.base, self.field, self.value, self.when = base, field, value, when
+        self.n = base.n
+
+    def at(self, t):
+        import dataclasses
+
+        des = self.base.at(t)
+        return dataclasses.replace(des, **{self.field: self.value}) if self.when(t) else des
+
+
+def _run(parts, traj=None, ctrl=None, **opts):
+    return simulate(
+        parts["plant"],
+        ctrl or parts["controller"],
+        traj or parts["trajectory"],
+        q0=paper.Q0,
+        lambda_d=10.0,
+        options=SimOptions(**{"t_end": 0.2, **opts}),
+    )
+
+
+@pytest.mark.parametrize(("integrator", "extra"), PATHS)
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("ud1", np.zeros(0)),
+        ("ud1", None),
+        ("ud2", np.ones(1)),
+        ("ud2", "x"),
+        ("ud1", [np.nan, 1.0]),
+    ],
+)
+@pytest.mark.parametrize("when", ["always", "between-steps"])
+def test_a_malformed_trajectory_sample_is_a_trajectory_error(
+    parts, integrator, extra, field, value, when
+):
+    """Raw IndexError/TypeError before; a sample off the check grid (an RK4 half step, or
+    a time between the grid's points) too."""
+    at = {"always": lambda t: True, "between-steps": lambda t: 0.1 < t < 0.1015 and t != 0.101}[
+        when
+    ]
+    traj = _Spoiled(parts["trajectory"], field, value, at)
+    if when == "between-steps" and integrator == "semi-implicit":
+        return  # no evaluation between steps
+    with pytest.raises(errors.TrajectoryError, match=rf"des\.{field} at t = |needs u_d1"):
+        _run(parts, traj, integrator=integrator, **extra)
+
+
+@pytest.mark.parametrize(("integrator", "extra"), PATHS)
+@pytest.mark.parametrize("gains", [{"k0": 1e300}, {"rho": 1e300}, {"k1": 1e200, "k2": 1e200}])
+def test_huge_gains_diverge_as_simulation_diverged_error(parts, integrator, extra, gains):
+    """A raw OverflowError or NonFiniteError before."""
+    from nhmf.controller import Gains, RobustMotionForceController
+
+    ctrl = RobustMotionForceController(
+        parts["model"],
+        parts["constraints"],
+        parts["chained"],
+        Gains(**gains),
+        basis=paper.paper_basis(parts["model"]),
+    )
+    with pytest.raises(errors.SimulationDivergedError, match="diverged at t = ") as info:
+        _run(parts, ctrl=ctrl, integrator=integrator, **extra)
+    assert np.all(np.isfinite(info.value.last_state["q"]))
+
+
+@pytest.mark.parametrize(("integrator", "extra"), PATHS)
+def test_a_diverging_step_is_simulation_diverged_error(parts, integrator, extra):
+    """RK4 raised NonFiniteError (a stage state) where the documented error is this one."""
+    with pytest.raises(errors.SimulationDivergedError, match="diverged at t = "):
+        _run(parts, integrator=integrator, t_end=5.0, dt=0.2, **extra)
+
+
+def test_the_memory_budget_is_checked_before_the_run(parts, monkeypatch):
+    import nhmf.simulate as sim
+
+    monkeypatch.setattr(sim, "_check_trajectory", lambda *a: pytest.fail("ran before the check"))
+    with pytest.raises(errors.MemoryBudgetError, match=r"1000000000000 steps .* 4 GB") as info:
+        _run(parts, t_end=1e9)
+    assert (
+        isinstance(info.value, errors.SettingError) and info.value.budget == sim.DEFAULT_MAX_MEMORY
+    )
+    with pytest.raises(errors.MemoryBudgetError, match="budget of 0.001 GB"):
+        _run(parts, t_end=1.0, max_memory=1e6)
+    with sim.memory_budget(1e6), pytest.raises(errors.MemoryBudgetError):
+        _run(parts, t_end=1.0)
+    with pytest.raises(errors.SettingError, match="max_memory must be > 0"):
+        SimOptions(max_memory=0)
+
+
+def test_the_memory_estimate_bounds_what_a_run_records(parts):
+    """The estimate is above the measured peak (3.9 kB per sample for the paper)."""
+    import tracemalloc
+
+    import nhmf.simulate as sim
+
+    _run(parts, t_end=0.05)  # warm caches
+    tracemalloc.start()
+    try:
+        res = _run(parts, t_end=0.5)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    estimate = sim.check_memory(SimOptions(t_end=0.5), n=3, m=1)
+    assert res.t.size == 501 and peak < estimate < 3 * peak

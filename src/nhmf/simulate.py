@@ -30,11 +30,13 @@ numeric path is kept for everything else).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import enum
 import math
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,9 +50,13 @@ from .controller import RobustMotionForceController
 from .errors import (
     AssumptionWarning,
     ForceNotControllableWarning,
+    MemoryBudgetError,
+    NhmfError,
+    NonFiniteError,
     SettingError,
     ShapeError,
     SimulationDivergedError,
+    TrajectoryError,
 )
 from .model import PlanarBaseModel
 from .trajectory import Trajectory
@@ -88,6 +94,52 @@ def choice(enum_type: Any, value: Any, name: str) -> Any:
         raise SettingError(f"{name} must be one of {valid}; got {value!r}") from None
 
 
+#: default memory budget of one run's recorded samples [bytes] (see :func:`memory_estimate`)
+DEFAULT_MAX_MEMORY = 4e9
+_BUDGET: contextvars.ContextVar[float] = contextvars.ContextVar(
+    "nhmf_memory_budget", default=DEFAULT_MAX_MEMORY
+)
+
+
+@contextlib.contextmanager
+def memory_budget(max_bytes: float) -> Iterator[float]:
+    """Within the block, runs whose ``SimOptions.max_memory`` is None use ``max_bytes``
+    (> 0) as their memory budget (how ``nhmf --max-memory`` reaches every command)."""
+    token = _BUDGET.set(_checks.positive(max_bytes, "max_memory"))
+    try:
+        yield _BUDGET.get()
+    finally:
+        _BUDGET.reset(token)
+
+
+def memory_estimate(steps: int, floats_per_sample: int) -> float:
+    """Bytes a run of ``steps`` steps records with ``floats_per_sample`` numbers per
+    sample: 2.5 kB of Python objects per sample plus 60 B per number (measured peaks are
+    3.9 kB for the paper's n = 3 and 6.0 kB for n = 8; the estimate is a little above)."""
+    return (steps + 1) * (2500.0 + 60.0 * floats_per_sample)
+
+
+def _floats_per_sample(n: int, m: int, inputs: int, params: int) -> int:
+    # t, q, q_d, qdot, y, y_d (n each), u, u_d, z (2 each), eta, tau, lambda, lambda_d,
+    # V, V1, beta_hat
+    return 1 + 5 * n + 6 + 1 + inputs + 2 * m + 2 + params
+
+
+def check_memory(
+    options: SimOptions, *, n: int = 3, m: int = 1, inputs: int | None = None, params: int = 0
+) -> float:
+    """The :func:`memory_estimate` of a run with ``options`` (n coordinates, m constraints,
+    ``inputs`` actuators (default n), ``params`` estimated parameters), or
+    :class:`~nhmf.errors.MemoryBudgetError` above its budget (``options.max_memory``,
+    else the current :func:`memory_budget`, by default :data:`DEFAULT_MAX_MEMORY`)."""
+    steps = math.ceil(options.t_end / options.dt - 1e-9)
+    need = memory_estimate(steps, _floats_per_sample(n, m, n if inputs is None else inputs, params))
+    budget = _BUDGET.get() if options.max_memory is None else options.max_memory
+    if need > budget:
+        raise MemoryBudgetError(steps, need, budget)
+    return need
+
+
 @dataclass(frozen=True)
 class SimOptions:
     """Options of :func:`simulate` (all keyword-only, validated)."""
@@ -106,6 +158,10 @@ class SimOptions:
     """Warn (Assumption A1) when |u_d1| falls below this."""
     torque_limits: tuple[float, ...] | None = None
     """|τ_i| ≤ limit_i [N m] (``Actuation.WHEELS`` only): torques are saturated there."""
+    max_memory: float | None = None
+    """Memory budget of the recorded samples [bytes] (None: the current
+    :func:`memory_budget`, by default :data:`DEFAULT_MAX_MEMORY` = 4 GB); a run whose
+    :func:`memory_estimate` exceeds it is refused before it starts."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_end", _checks.positive(self.t_end, "t_end"))
@@ -126,6 +182,8 @@ class SimOptions:
             "a1_threshold",
             _checks.positive(self.a1_threshold, "a1_threshold", allow_zero=True),
         )
+        if self.max_memory is not None:
+            object.__setattr__(self, "max_memory", _checks.positive(self.max_memory, "max_memory"))
 
 
 @dataclass
@@ -220,9 +278,22 @@ def simulate(
     ``lambda_d`` is a constant desired constraint force (m-vector or scalar) [N].
     ``progress``, if given, is called with the fraction done (0…1) now and then.
 
-    Raises :class:`SimulationDivergedError` (with the time and the last finite state) if
-    the state, τ or λ stops being finite: a returned state is always finite.  ``q_d`` is
-    NaN where the trajectory gives no configuration (``Desired.q is None``).
+    Every failure is one of these :class:`~nhmf.errors.NhmfError` subclasses, whatever the
+    integrator and the path (compiled, generated or numeric):
+
+    - before the run: :class:`SettingError`, :class:`ShapeError`, :class:`NonFiniteError`
+      for bad arguments; :class:`MemoryBudgetError` if the recorded samples would exceed
+      the memory budget (``options.max_memory``, :func:`memory_budget`);
+      :class:`TrajectoryError` for a trajectory that violates eq. (11) or whose samples
+      lack what the law needs (``Desired.ud1``/``ud2`` too short, not numbers, not
+      finite); :class:`ChartError` for a start outside the chart;
+    - during the run: :class:`SimulationDivergedError` (with the time and the last finite
+      state) if the state, τ or λ stops being finite or the arithmetic overflows (huge
+      gains, a too long step); :class:`ChartError` if the state leaves the chart;
+      :class:`TrajectoryError` for a malformed sample of the trajectory.
+
+    A returned state is always finite.  ``q_d`` is NaN where the trajectory gives no
+    configuration (``Desired.q is None``).
     """
     opts = options or SimOptions()
     cons = controller.constraints
@@ -251,6 +322,14 @@ def simulate(
         if np.any(limits <= 0):
             raise SettingError(f"torque_limits must be > 0, got {limits.tolist()}")
 
+    adaptive = getattr(controller, "adaptation", None) is not None
+    check_memory(
+        opts,
+        n=n,
+        m=m,
+        inputs=cons.r if wheels else n,
+        params=controller.n_params if adaptive else 0,
+    )
     reach = force_reachability(cons.J(q), cons.R(q), cons.B(q))
     if wheels and reach["motion_rank"] < p:
         raise SettingError(
@@ -444,72 +523,97 @@ def simulate(
     dt = opts.dt
     steps = math.ceil(opts.t_end / dt - 1e-9)
     records: list[tuple] = []
-    adaptive = getattr(controller, "adaptation", None) is not None
     semi_implicit = opts.integrator is Integrator.SEMI_IMPLICIT
     moving_aux = sensor or adaptive  # else the aux state (λ_f = λ_d) stays constant
     lam_f = np.concatenate([lam_d, controller.initial_beta_hat() if adaptive else np.zeros(0)])
     t = 0.0
     next_report = 0.0
     wall = time.perf_counter()
-    for k in range(steps + 1):
-        t = k * dt
-        qdot, vdot, eta_dot, lam_f_dot, rec = evaluate(t, q, v, eta, lam_f)
-        records.append(rec)
-        if k == steps:
-            break
-        if semi_implicit:
-            q_new, v_new = semi_implicit_step(q, v, vdot)
-            eta_new = eta + dt * eta_dot
-            lam_f_new = lam_f + dt * lam_f_dot if moving_aux else lam_f
-        else:
-            k1 = (qdot, vdot, eta_dot, lam_f_dot)
+    try:
+        for k in range(steps + 1):
+            t = k * dt
+            qdot, vdot, eta_dot, lam_f_dot, rec = evaluate(t, q, v, eta, lam_f)
+            records.append(rec)
+            if k == steps:
+                break
+            if semi_implicit:
+                q_new, v_new = semi_implicit_step(q, v, vdot)
+                eta_new = eta + dt * eta_dot
+                lam_f_new = lam_f + dt * lam_f_dot if moving_aux else lam_f
+            else:
+                k1 = (qdot, vdot, eta_dot, lam_f_dot)
 
-            k2 = _rk_stage(evaluate, 0.5, dt, t, q, v, eta, lam_f, k1)
-            k3 = _rk_stage(evaluate, 0.5, dt, t, q, v, eta, lam_f, k2)
-            k4 = _rk_stage(evaluate, 1.0, dt, t, q, v, eta, lam_f, k3)
-            inc = [(a + 2 * b + 2 * c + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4, strict=True)]
-            q_new = q + dt * inc[0]
-            v_new = v + dt * inc[1]
-            eta_new = eta + dt * float(inc[2])
-            lam_f_new = lam_f + dt * inc[3]
-        # one sum is non-finite iff some entry is (or on overflow: then the list below
-        # finds nothing and the step goes on)
-        total = (
-            sum(q_new.tolist())
-            + sum(v_new.tolist())
-            + eta_new
-            + sum(lam_f_new.tolist())
-            + sum(rec[9].tolist())
-            + sum(rec[10].tolist())
-        )
-        bad = (
-            []
-            if math.isfinite(total)
-            else [
-                name
-                for name, x in (
-                    ("q", q_new),
-                    ("v", v_new),
-                    ("eta", eta_new),
-                    ("force-sensor state or beta_hat", lam_f_new),
-                    ("tau", rec[9]),
-                    ("lambda", rec[10]),
-                )
-                if not np.all(np.isfinite(x))
-            ]
-        )
-        if bad:
-            raise SimulationDivergedError(
-                t + dt,
-                {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta, "lambda": rec[10].tolist()},
-                f"non-finite {', '.join(bad)}",
+                k2 = _rk_stage(evaluate, 0.5, dt, t, q, v, eta, lam_f, k1)
+                k3 = _rk_stage(evaluate, 0.5, dt, t, q, v, eta, lam_f, k2)
+                k4 = _rk_stage(evaluate, 1.0, dt, t, q, v, eta, lam_f, k3)
+                inc = [
+                    (a + 2 * b + 2 * c + d) / 6 for a, b, c, d in zip(k1, k2, k3, k4, strict=True)
+                ]
+                q_new = q + dt * inc[0]
+                v_new = v + dt * inc[1]
+                eta_new = eta + dt * float(inc[2])
+                lam_f_new = lam_f + dt * inc[3]
+            # one sum is non-finite iff some entry is (or on overflow: then the list below
+            # finds nothing and the step goes on)
+            total = (
+                sum(q_new.tolist())
+                + sum(v_new.tolist())
+                + eta_new
+                + sum(lam_f_new.tolist())
+                + sum(rec[9].tolist())
+                + sum(rec[10].tolist())
             )
-        if adaptive:  # projection of β̂ onto the adaptation box
-            lam_f_new[m:] = controller.project(lam_f_new[m:])
-        q, v, eta, lam_f = q_new, v_new, eta_new, lam_f_new
-        if progress is not None and t >= next_report:
-            progress(t / opts.t_end)
-            next_report += opts.t_end / 50
+            bad = (
+                []
+                if math.isfinite(total)
+                else [
+                    name
+                    for name, x in (
+                        ("q", q_new),
+                        ("v", v_new),
+                        ("eta", eta_new),
+                        ("force-sensor state or beta_hat", lam_f_new),
+                        ("tau", rec[9]),
+                        ("lambda", rec[10]),
+                    )
+                    if not np.all(np.isfinite(x))
+                ]
+            )
+            if bad:
+                raise SimulationDivergedError(
+                    t + dt,
+                    {
+                        "t": t,
+                        "q": q.tolist(),
+                        "v": v.tolist(),
+                        "eta": eta,
+                        "lambda": rec[10].tolist(),
+                    },
+                    f"non-finite {', '.join(bad)}",
+                )
+            if adaptive:  # projection of β̂ onto the adaptation box
+                lam_f_new[m:] = controller.project(lam_f_new[m:])
+            q, v, eta, lam_f = q_new, v_new, eta_new, lam_f_new
+            if progress is not None and t >= next_report:
+                progress(t / opts.t_end)
+                next_report += opts.t_end / 50
+    except NonFiniteError as exc:  # e.g. an RK4 stage state that is no longer finite
+        raise SimulationDivergedError(
+            t, {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta}, str(exc)
+        ) from exc
+    except (NhmfError, KeyboardInterrupt):
+        raise  # documented errors (a ChartError, a TrajectoryError, ...) as they are
+    except (ArithmeticError, np.linalg.LinAlgError) as exc:  # overflow, a singular solve
+        raise SimulationDivergedError(
+            t,
+            {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta},
+            f"{type(exc).__name__}: {exc}",
+        ) from exc
+    except (IndexError, TypeError, ValueError, KeyError, AttributeError):
+        # a sample of the trajectory the law cannot use (the grid check missed it), or a bug
+        for tt in (t, t + 0.5 * dt, t + dt):
+            _check_desired(trajectory.at(tt), tt)
+        raise
     if progress is not None:
         progress(1.0)
     cols = list(zip(*records, strict=True))
@@ -679,6 +783,7 @@ def _check_trajectory(trajectory: Trajectory, cons: Any, opts: SimOptions) -> No
     warned = opts.a1_threshold == 0
     for t in grid:
         des = trajectory.at(float(t))
+        _check_desired(des, float(t))
         if des.q is not None and des.qdot is not None:
             cons.check_feasible(des.q, des.qdot, t=float(t))
         ud1 = float(des.ud1[0])
@@ -690,3 +795,25 @@ def _check_trajectory(trajectory: Trajectory, cons: Any, opts: SimOptions) -> No
                 stacklevel=3,
             )
             warned = True
+
+
+def _check_desired(des: Any, t: float) -> None:
+    """:class:`TrajectoryError` unless the sample ``des`` at ``t`` has 1-D finite ``y``
+    and ``ud1`` (≥ 1 entry) and ``ud2`` (≥ 2 entries); their lengths against the law are
+    the controller's to check."""
+    for name, least in (("y", 1), ("ud1", 1), ("ud2", 2)):
+        value = getattr(des, name, None)
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.ndim != 1 or arr.size < least:
+            got = type(value).__name__ if arr is None else f"shape {arr.shape}"
+            raise TrajectoryError(
+                f"the trajectory's des.{name} at t = {t:.6g} s must be at least {least} "
+                f"number{'s' if least > 1 else ''}, got {got}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise TrajectoryError(
+                f"the trajectory's des.{name} at t = {t:.6g} s must be finite, got {arr.tolist()}"
+            )
