@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
+
+import pytest
 
 from nhmf.cli import main
 from nhmf.plots import FIGURES
@@ -103,3 +106,73 @@ def test_paper_wheels_says_lambda_cannot_track(tmp_path, capsys):
 def test_paper_bad_option_is_a_clean_error(tmp_path, capsys):
     assert main(["paper", "--dt", "-1", "--out", str(tmp_path)]) == 2
     assert "dt must be > 0" in capsys.readouterr().err
+
+
+# ------------------------------------------- outputs checked before anything is simulated
+def _never_simulate(monkeypatch):
+    from nhmf import paper, run
+
+    def fail(*_a, **_kw):
+        raise AssertionError("simulated before the outputs were checked")
+
+    for mod, name in ((paper, "simulate"), (run, "simulate"), (run, "simulate_urdf_base")):
+        monkeypatch.setattr(mod, name, fail)
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["--out", "{file}"], "--out must be a folder, and this is a file"),
+        (["--out", "{file}/sub"], "--out cannot be created or written"),
+        (["--out", "/proc/nhmf-test"], "--out is under /proc"),
+        (["--html", "{tmp}"], "--html must be a file name"),
+        (["--html", "{file}/a.html"], "the folder of --html must be a folder"),
+        (["--fps", "0"], "--fps must be > 0"),
+        (["--speed-factor", "nan"], "--speed-factor must be finite"),
+        (["--t-end", "1e9"], r"1000000000000 steps, about .* GB .* raise --max-memory"),
+        (["--max-memory", "0.001"], "more than --max-memory 0.001 GB"),
+    ],
+)
+@pytest.mark.parametrize("command", [["paper"], ["run", "car"], ["run", "diffdrive"]])
+def test_bad_outputs_and_options_fail_at_once_with_a_message(
+    tmp_path, monkeypatch, capsys, command, argv, match
+):
+    _never_simulate(monkeypatch)
+    afile = tmp_path / "f"
+    afile.write_text("")
+    argv = [a.format(file=afile, tmp=tmp_path) for a in argv]
+    out = [] if "--out" in argv else ["--out", str(tmp_path / "out")]
+    assert main([*command, *out, *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("nhmf: error:") and "Traceback" not in err
+    assert re.search(match, err), err
+
+
+@pytest.mark.parametrize(
+    ("command", "match"),
+    [
+        (["run", "car", "--radius", "1"], "need radius > speed"),
+        (["run", "car", "--radius", "-1"], "--radius must be > 0"),
+        (["run", "diffdrive", "--speed", "0"], "--speed must be > 0"),
+        (["run", "diffdrive", "--wheel-radius", "-1"], "--wheel-radius must be > 0"),
+    ],
+)
+def test_trajectory_numbers_fail_before_the_run(tmp_path, monkeypatch, capsys, command, match):
+    _never_simulate(monkeypatch)
+    assert main([*command, "--out", str(tmp_path)]) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_existing_results_need_force(tmp_path, monkeypatch, capsys):
+    argv = ["paper", "--t-end", "0.2", "--no-figures", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    first = (tmp_path / "paper.json").read_bytes()
+    capsys.readouterr()
+    with monkeypatch.context() as m:
+        _never_simulate(m)
+        assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "already holds results (paper.json)" in err and "--force" in err
+    assert (tmp_path / "paper.json").read_bytes() == first
+    assert main([*argv, "--force"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.json"]

@@ -98,7 +98,9 @@ def prepare_dir(path: str | Path, what: str) -> Path:
         os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
         probe.unlink()
     except OSError as exc:
-        raise OutputError(str(p), f"{what}: {exc.strerror or exc}") from None
+        raise OutputError(
+            str(p), f"{what} cannot be created or written ({exc.strerror or exc})"
+        ) from None
     return p
 
 

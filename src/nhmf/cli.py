@@ -86,6 +86,44 @@ def _run_reporting_warnings(fn: Callable[..., Any], *a: Any, **kw: Any) -> Any:
     return results
 
 
+def _preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
+    """Check every output and the numbers that are cheap to check before anything is
+    simulated: --out (a folder that can hold files), --html (a file that can be written),
+    files there that would be overwritten (refused without --force), --fps,
+    --speed-factor, --radius, --speed, and the recorded samples against --max-memory."""
+    from . import _checks
+    from ._files import prepare_dir, prepare_file
+    from .errors import ExistingResultsError
+    from .simulate import SimOptions, check_memory
+
+    for opt in ("fps", "speed_factor", "max_memory", "radius", "speed"):
+        value = getattr(args, opt, None)
+        if value is not None:
+            _checks.positive(value, "--" + opt.replace("_", "-"))
+    # the smallest system (n = 3): a lower bound, the run checks its own estimate again
+    check_memory(SimOptions(t_end=t_end, dt=args.dt, max_memory=args.max_memory * 1e9))
+    out = prepare_dir(args.out, "--out")
+    targets = [out / name]
+    if not args.no_figures:
+        from .plots import FIGURES
+
+        targets += [out / f"{stem}.{fmt}" for stem in FIGURES for fmt in ("png", "svg")]
+    if args.html:
+        targets.append(prepare_file(args.html, "--html"))
+    found = [p for p in targets if p.exists()]
+    if found and not args.force:
+        raise ExistingResultsError(
+            str(out), [p.name for p in found], "pass --force to overwrite them"
+        )
+    return out
+
+
+def _memory_budget(args: argparse.Namespace) -> Any:
+    from .simulate import memory_budget
+
+    return memory_budget(args.max_memory * 1e9)
+
+
 def _write(results: Any, out: Path, name: str, *, figures: bool) -> None:
     from . import report
 
@@ -120,9 +158,11 @@ def _playback(results: Any, args: argparse.Namespace) -> None:
 def _cmd_paper(args: argparse.Namespace) -> int:
     from . import paper
 
-    results = _run_reporting_warnings(paper.simulate, **_loop_kwargs(args))
+    out = _preflight(args, "paper.json", args.t_end)
+    with _memory_budget(args):
+        results = _run_reporting_warnings(paper.simulate, **_loop_kwargs(args))
     print(paper.format_summary(results))
-    _write(results, Path(args.out), "paper.json", figures=not args.no_figures)
+    _write(results, out, "paper.json", figures=not args.no_figures)
     _playback(results, args)
     return 0
 
@@ -147,36 +187,61 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         if kwargs["t_end"] is None:
             kwargs["t_end"] = 30.0
-        results = _run_reporting_warnings(
-            run.simulate,
-            args.system,
-            args.trajectory,
-            radius=args.radius,
-            speed=args.speed,
-            lambda_d=args.lambda_d,
-            **kwargs,
-        )
+        out = _preflight(args, "run.json", kwargs["t_end"])
+        _check_trajectory(args, kwargs["t_end"])
+        with _memory_budget(args):
+            results = _run_reporting_warnings(
+                run.simulate,
+                args.system,
+                args.trajectory,
+                radius=args.radius,
+                speed=args.speed,
+                lambda_d=args.lambda_d,
+                **kwargs,
+            )
     else:  # a URDF differential drive
         kwargs["actuation"] = kwargs["actuation"] or "wheels"
         if kwargs["t_end"] is None:
             kwargs["t_end"] = 40.0
-        results = _run_reporting_warnings(
-            run.simulate_urdf_base,
-            args.system,
-            args.trajectory,
-            radius=args.radius,
-            speed=args.speed,
-            lambda_d=args.lambda_d,
-            wheel_model=args.wheel_model,
-            wheel_radius=args.wheel_radius,
-            saturate=not args.no_saturation,
-            lock=dict(args.lock) if args.lock else None,
-            **kwargs,
-        )
+        out = _preflight(args, "run.json", kwargs["t_end"])
+        if args.wheel_radius is not None:
+            from . import _checks
+
+            _checks.positive(args.wheel_radius, "--wheel-radius")
+        with _memory_budget(args):
+            results = _run_reporting_warnings(
+                run.simulate_urdf_base,
+                args.system,
+                args.trajectory,
+                radius=args.radius,
+                speed=args.speed,
+                lambda_d=args.lambda_d,
+                wheel_model=args.wheel_model,
+                wheel_radius=args.wheel_radius,
+                saturate=not args.no_saturation,
+                lock=dict(args.lock) if args.lock else None,
+                **kwargs,
+            )
     print(run.format_summary(results))
-    _write(results, Path(args.out), "run.json", figures=not args.no_figures)
+    _write(results, out, "run.json", figures=not args.no_figures)
     _playback(results, args)
     return 0
+
+
+def _check_trajectory(args: argparse.Namespace, t_end: float) -> None:
+    """The built-in system's named trajectory (its chart, radius and speed), built at once
+    (a fraction of a second) rather than after the model and the law."""
+    from . import run, systems
+
+    sysm = systems.get(args.system)
+    sc = run.scenario(sysm.name, sysm.constraints.n)
+    run.make_trajectory(
+        sysm,
+        args.trajectory,
+        radius=sc.radius if args.radius is None else args.radius,
+        speed=sc.speed if args.speed is None else args.speed,
+        t_end=t_end,
+    )
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -270,6 +335,12 @@ def _loop_options(
         help="force-sensor bandwidth [rad/s] (default: %(default)s)",
     )
     p.add_argument("--out", default="results", help="output folder (default: %(default)s)")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="overwrite results already in --out (and --html); without it they are refused",
+    )
+    _max_memory_option(p)
     p.add_argument("--no-figures", action="store_true", help="write the JSON only")
     p.add_argument(
         "--html",
@@ -295,6 +366,17 @@ def _loop_options(
         "--zmq-url",
         default=None,
         help="reuse a running Meshcat server (e.g. tcp://127.0.0.1:6000) instead of starting one",
+    )
+
+
+def _max_memory_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--max-memory",
+        type=float,
+        default=4.0,
+        metavar="GB",
+        help="refuse a run whose recorded samples are estimated above this, before it starts "
+        "(default: %(default)s GB)",
     )
 
 
@@ -462,7 +544,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``nhmf`` command."""
-    from .errors import NhmfError
+    from .errors import MemoryBudgetError, NhmfError
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -471,6 +553,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args))
+    except MemoryBudgetError as exc:
+        print(
+            f"nhmf: error: --t-end and --dt give {exc.steps} steps, about "
+            f"{exc.estimate / 1e9:.3g} GB of recorded samples, more than --max-memory "
+            f"{exc.budget / 1e9:g} GB: shorten --t-end, lengthen --dt, or raise --max-memory",
+            file=sys.stderr,
+        )
+        return 2
     except NhmfError as exc:
         print(f"nhmf: error: {exc}", file=sys.stderr)
         return 2
