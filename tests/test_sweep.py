@@ -177,7 +177,8 @@ def test_an_interrupted_sweep_keeps_the_finished_runs(tmp_path, monkeypatch, cap
         str(out),
     ]
     assert cli.main(argv) == 130
-    assert "the finished runs are in" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "the 3 finished runs are in" in err and f"--resume {out}" in err
     assert len((out / "sweep.partial.csv").read_text().splitlines()) == 1 + 3
     assert not (out / "sweep.csv").exists()
 

@@ -260,18 +260,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         gamma=args.gamma,
         scale=None if args.scale is None else tuple(args.scale),
     )
+    fresh = not Path(args.resume or args.out or "sweep").exists()
+    out, finished = _sweep_folder(args, spec)
+    partial = out / "sweep.partial.csv"
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else "local processes"
+    again = f", {len(finished)} finished runs kept" if finished else ""
     print(
         f"sweep {spec.system}: {spec.samples} parameter sets x {len(spec.controllers)} "
-        f"controllers on {where}",
+        f"controllers on {where}{again}",
         file=sys.stderr,
     )
     import warnings
 
-    from .errors import SweepInterrupted
-
-    out = Path(args.out)
-    partial = out / "sweep.partial.csv"
+    from .errors import SchedulerError, SweepInterrupted
 
     def show(message: Any, *_: Any, **__: Any) -> None:  # at once, not after the runs
         print(f"warning: {message}", file=sys.stderr, flush=True)
@@ -286,15 +287,80 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 scheduler=args.scheduler,
                 progress=sweep.progress_bar(),
                 partial=partial,
+                finished=finished,
             )
+    except SchedulerError:
+        if fresh:  # nothing ran: leave no empty folder behind
+            out.rmdir()
+        raise
     except SweepInterrupted as exc:  # keep what finished
-        print(f"nhmf: {exc}; the finished runs are in {partial}", file=sys.stderr)
-        return 130
+        print(
+            f"\nnhmf: {exc}; the {len(exc.rows)} finished runs are in {partial}; continue "
+            f"with --resume {out} (and the same settings)",
+            file=sys.stderr,
+        )
+        return 143 if exc.reason == "SIGTERM" else 130
     written = sweep.write_outputs(spec, rows, out, figures=not args.no_figures)
     partial.unlink(missing_ok=True)
+    partial.with_suffix(sweep.SETTINGS_SUFFIX).unlink(missing_ok=True)
     print(sweep.format_table(sweep.summarize(rows)), end="")
     print("wrote: " + ", ".join(str(p) for p in written))
     return 0
+
+
+#: what a sweep folder holds (any of them: the folder holds a sweep)
+SWEEP_FILES = (
+    "sweep.partial.csv",
+    "sweep.partial.json",
+    "sweep.csv",
+    "sweep.json",
+    "summary.md",
+    "sweep_error.png",
+    "sweep_error.svg",
+)
+
+
+def _sweep_folder(args: argparse.Namespace, spec: Any) -> tuple[Path, list[dict[str, Any]]]:
+    """The output folder (created and checked) and the finished rows to keep (--resume);
+    a folder that already holds a sweep is refused without --resume or --force."""
+    from . import sweep
+    from ._files import prepare_dir
+    from .errors import ExistingResultsError, ResumeMismatchError, SettingError
+
+    if args.resume is not None and args.force:
+        raise SettingError("--resume continues a sweep and --force starts it again: give one")
+    if args.resume is not None and args.out is not None and Path(args.out) != Path(args.resume):
+        raise SettingError("--resume DIR writes into DIR: drop --out, or give the same folder")
+    if args.resume is not None:
+        out = prepare_dir(args.resume, "--resume")
+        try:
+            return out, sweep.finished_rows(spec, out)
+        except ResumeMismatchError as exc:
+            names = {"system": "SYSTEM", "t_end": "--t-end", "controllers": "--controllers"}
+            shown = "; ".join(
+                f"{names.get(k, '--' + k.replace('_', '-'))} {_cli_value(a)} there, "
+                f"{_cli_value(b)} here"
+                for k, (a, b) in exc.differences.items()
+            )
+            raise SettingError(
+                f"--resume {out}: that sweep has other settings ({shown}); give the same "
+                "settings to resume it, or use another --out"
+            ) from None
+    out = prepare_dir(args.out or "sweep", "--out")
+    found = [name for name in SWEEP_FILES if (out / name).exists()]
+    if found and not args.force:
+        raise ExistingResultsError(
+            str(out), found, f"continue it with --resume {out}, or start it again with --force"
+        )
+    return out, []
+
+
+def _cli_value(value: Any) -> str:
+    if isinstance(value, list):
+        return ",".join(str(v) for v in value) if value else "(none)"
+    if isinstance(value, float) and value.is_integer():
+        return f"{value:g}"
+    return "(default)" if value is None else str(value)
 
 
 def _loop_options(
@@ -536,7 +602,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="URDF bases: per-body parameter scale range (default: 0.7 1.3)",
     )
-    sw.add_argument("--out", default="sweep", help="output folder (default: %(default)s)")
+    sw.add_argument("--out", default=None, help="output folder (default: sweep)")
+    again = sw.add_mutually_exclusive_group()
+    again.add_argument(
+        "--resume",
+        metavar="DIR",
+        default=None,
+        help="continue the interrupted sweep in DIR (same settings): only the missing runs "
+        "run, and the outputs are an uninterrupted sweep's",
+    )
+    again.add_argument(
+        "--force",
+        action="store_true",
+        help="start again in a folder that already holds a sweep (its results are replaced)",
+    )
     sw.add_argument("--no-figures", action="store_true", help="write the tables only")
     sw.set_defaults(func=_cmd_sweep)
     return parser
@@ -564,6 +643,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except NhmfError as exc:
         print(f"nhmf: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C outside a sweep (which keeps its rows itself)
+        print("\nnhmf: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

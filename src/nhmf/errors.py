@@ -205,10 +205,22 @@ class SchedulerError(NhmfError, ConnectionError):
         )
 
 
+class ResumeMismatchError(SettingError):
+    """A sweep resumed with other settings than the folder's; ``differences`` maps each
+    setting to (the folder's value, the given one)."""
+
+    def __init__(self, folder: str, differences: dict[str, tuple[Any, Any]]) -> None:
+        self.folder = folder
+        self.differences = dict(differences)
+        shown = ", ".join(f"{k} = {a!r} there, {b!r} here" for k, (a, b) in differences.items())
+        super().__init__(f"the sweep in {folder} has other settings: {shown}")
+
+
 class SweepInterrupted(NhmfError):
     """A sweep stopped early (Ctrl-C, a worker lost); ``rows`` holds the finished runs."""
 
     def __init__(self, rows: list[dict[str, Any]], total: int, reason: str) -> None:
         self.rows = rows
         self.total = total
+        self.reason = reason
         super().__init__(f"sweep stopped after {len(rows)} of {total} runs: {reason}")

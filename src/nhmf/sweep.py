@@ -28,12 +28,14 @@ import enum
 import functools
 import io
 import itertools
+import json
 import math
 import operator
+import os
 import sys
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import BrokenExecutor, CancelledError
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -44,6 +46,7 @@ import numpy as np
 from . import _checks, _files
 from .errors import (
     MissingExtraError,
+    ResumeMismatchError,
     SchedulerError,
     SettingError,
     SimulationDivergedError,
@@ -327,11 +330,18 @@ def _cached_problem(spec: SweepSpec) -> Problem:
         return build_problem(spec)
 
 
-def samples(spec: SweepSpec) -> list[tuple[np.ndarray, dict[str, float]]]:
-    """The ``spec.samples`` parameter sets (β, drawn physical values), seeded by ``spec.seed``."""
+def iter_samples(spec: SweepSpec) -> Iterator[tuple[np.ndarray, dict[str, float]]]:
+    """The ``spec.samples`` parameter sets (β, drawn physical values), seeded by
+    ``spec.seed``, drawn one at a time (a huge sweep never holds them all)."""
     prob = _cached_problem(spec)
     rng = np.random.default_rng(spec.seed)
-    return [prob.ranges.sample(rng) for _ in range(spec.samples)]
+    for _ in range(spec.samples):
+        yield prob.ranges.sample(rng)
+
+
+def samples(spec: SweepSpec) -> list[tuple[np.ndarray, dict[str, float]]]:
+    """:func:`iter_samples` as a list."""
+    return list(iter_samples(spec))
 
 
 def run_one(
@@ -404,6 +414,76 @@ def _estimate_error(prob: Problem, res: Any, beta: np.ndarray) -> float:
 
 ProgressFn = Callable[[int, int], None]
 
+#: the settings file next to a partial CSV (``sweep.partial.csv`` → ``sweep.partial.json``)
+SETTINGS_SUFFIX = ".json"
+
+
+def spec_dict(spec: SweepSpec) -> dict[str, Any]:
+    """The settings of ``spec`` as plain JSON values (what ``sweep.json`` and the partial
+    settings file record, and what a resumed sweep must match)."""
+    return json.loads(_files.dumps({**spec.__dict__, "controllers": list(spec.controllers)}))
+
+
+def finished_rows(spec: SweepSpec, folder: str | Path) -> list[dict[str, Any]]:
+    """The finished runs of an earlier sweep of ``spec`` in ``folder``: the rows of
+    ``sweep.partial.csv`` (an interrupted sweep; settings in ``sweep.partial.json``) or
+    of ``sweep.csv`` (a finished one; settings in ``sweep.json``).  A torn last line (a
+    killed sweep) is dropped.  Raises :class:`ResumeMismatchError` if the folder's
+    sweep had other settings, :class:`SettingError` if it holds no sweep."""
+    folder = Path(folder)
+    for table, settings in (
+        ("sweep.partial.csv", "sweep.partial.json"),
+        ("sweep.csv", "sweep.json"),
+    ):
+        if (folder / table).is_file() and (folder / settings).is_file():
+            break
+    else:
+        raise SettingError(f"{folder} holds no sweep to resume (no sweep.partial.csv)")
+    try:
+        stored = json.loads((folder / settings).read_bytes())["spec"]
+        text = (folder / table).read_bytes().decode()
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise SettingError(f"cannot read the sweep in {folder}: {exc}") from None
+    given = spec_dict(spec)
+    differ = {k: (stored.get(k), v) for k, v in given.items() if stored.get(k) != v}
+    if differ:
+        raise ResumeMismatchError(str(folder), differ)
+    if not text.endswith("\n"):  # killed while writing a row
+        text = text[: text.rfind("\n") + 1]
+    order = {k: j for j, k in enumerate(spec.controllers)}
+    rows: dict[tuple[int, str], dict[str, Any]] = {}
+    for raw in csv.DictReader(io.StringIO(text)):
+        row = _parse_row(raw)
+        if row is not None and row["controller"] in order and 0 <= row["sample"] < spec.samples:
+            rows.setdefault((row["sample"], row["controller"]), row)
+    return _sorted(spec, list(rows.values()))
+
+
+def _parse_row(raw: dict[str | Any, Any]) -> dict[str, Any] | None:
+    """A row of ``sweep.csv`` back as :func:`run_one` made it (None if it is not one)."""
+    if None in raw or None in raw.values():  # too many or too few fields
+        return None
+    try:
+        row: dict[str, Any] = {}
+        for k, v in raw.items():
+            if k == "sample":
+                row[k] = int(v)
+            elif k in ("controller", "warnings", "error"):
+                row[k] = v
+            elif k == "converged":
+                if v not in ("True", "False"):
+                    return None
+                row[k] = v == "True"
+            else:
+                row[k] = float(v)
+    except ValueError:
+        return None
+    return row
+
+
+class _Stopped(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like a Ctrl-C."""
+
 
 def run_sweep(
     spec: SweepSpec,
@@ -413,17 +493,29 @@ def run_sweep(
     progress: ProgressFn | None = None,
     connect_timeout: float = 5.0,
     partial: str | Path | None = None,
+    finished: Sequence[dict[str, Any]] = (),
 ) -> list[dict[str, Any]]:
     """Every (sample, controller) run of ``spec``; rows sorted by sample then controller.
 
     ``workers``: local processes (1: in this process; None: the CPU count); ``scheduler``:
     the address of a Dask distributed scheduler instead (``workers`` must then be None).
-    At most a few runs per worker are queued at a time.  ``progress(done, total)`` is
-    called after each finished run; ``partial``, if given, is a CSV file each finished row
-    is appended to at once (so a killed sweep loses nothing; the caller removes it after
-    success).  Raises :class:`SchedulerError` before running or writing anything if the
-    scheduler cannot be reached within ``connect_timeout`` [s], and
-    :class:`SweepInterrupted` (carrying the finished rows) on Ctrl-C or a lost worker.
+    Samples are drawn as they are needed and at most a few runs per worker are queued at
+    a time.  ``progress(done, total)`` is called after each finished run.
+
+    ``finished``: rows of an earlier, interrupted sweep of the same spec
+    (:func:`finished_rows`): only the missing cells run, and the result is what an
+    uninterrupted sweep gives (except the wall times).  ``partial``, if given, is a CSV
+    file rewritten at once with the ``finished`` rows, to which each finished row is
+    appended (so a killed sweep loses nothing), with the settings next to it
+    (``.json``); the caller removes both after success.
+
+    Ctrl-C (KeyboardInterrupt) and, in the main thread, SIGTERM stop the sweep promptly:
+    queued runs are cancelled, worker processes terminated (they also exit when this
+    process dies), and :class:`SweepInterrupted` carries every finished row; a second
+    Ctrl-C or SIGTERM while stopping exits the process at once (status 130).  Raises
+    :class:`SchedulerError` before running or writing anything if the scheduler does not
+    answer as a Dask scheduler within ``connect_timeout`` [s], and
+    :class:`MemoryBudgetError` if one run's samples would exceed the memory budget.
     """
     if scheduler is not None and workers is not None:
         raise SettingError("give either workers (local processes) or scheduler (Dask), not both")
@@ -434,26 +526,37 @@ def run_sweep(
             count = 0
         if isinstance(workers, bool) or count < 1:
             raise SettingError(f"workers must be an integer >= 1, got {workers!r}")
+    from .simulate import SimOptions, check_memory
     from .uncertainty import check_rho
 
+    check_memory(SimOptions(t_end=spec.horizon, dt=spec.dt))
     prob = _cached_problem(spec)  # validate before anything starts
     check_rho(prob.rho, prob.rho_bound)
-    sets = samples(spec)
-    tasks = [
-        (i, kind, beta.tolist(), drawn)
-        for i, (beta, drawn) in enumerate(sets)
-        for kind in spec.controllers
-    ]
+    total = spec.samples * len(spec.controllers)
+    rows: list[dict[str, Any]] = list(finished)
+    skip = {(r["sample"], r["controller"]) for r in rows}
+    first = next(iter_samples(spec))
+    fields = _header(parameter_columns([first[1], *rows[:1]]))
+
+    def tasks() -> Any:  # drawn lazily, in the seeded order (skipped cells still draw)
+        for i, (beta, drawn) in enumerate(iter_samples(spec)):
+            for kind in spec.controllers:
+                if (i, kind) not in skip:
+                    yield (i, kind, beta.tolist(), drawn)
+
+    todo = total - len(skip)
     client = _connect(scheduler, connect_timeout) if scheduler is not None else None
-    rows: list[dict[str, Any]] = []
     log = None
-    fields = _header(parameter_columns([d for _, d in sets[:1]]))
     if partial is not None:
         path = Path(partial)
         path.parent.mkdir(parents=True, exist_ok=True)
-        log = path.open("w", newline="")
+        _files.atomic_write(
+            path.with_suffix(SETTINGS_SUFFIX),
+            _files.dumps({"spec": spec_dict(spec), "columns": fields}, indent=2),
+        )
+        _files.atomic_write(path, _csv_text(fields, _sorted(spec, rows)))
+        log = path.open("a", newline="")
         writer = csv.DictWriter(log, fieldnames=fields, lineterminator="\n")
-        writer.writeheader()
 
     def done(row: dict[str, Any]) -> None:
         rows.append(row)
@@ -461,30 +564,80 @@ def run_sweep(
             writer.writerow({k: _fmt(row.get(k, "")) for k in fields})
             log.flush()
         if progress is not None:
-            progress(len(rows), len(tasks))
+            progress(len(rows), total)
 
     stop: tuple[type[BaseException], ...] = (KeyboardInterrupt, BrokenExecutor)
+    pool: list[Any] = []  # the local process pool, once started
+    restore = _on_sigterm()
     try:
         if client is not None:
             from distributed import KilledWorker
 
             stop = (*stop, KilledWorker, CancelledError)
-            _run_dask(client, spec, tasks, done)
-        elif (workers or _cpus()) == 1 or len(tasks) == 1:
-            for task in tasks:
+            _run_dask(client, spec, tasks(), done)
+        elif (workers or _cpus()) == 1 or todo <= 1:
+            for task in tasks():
                 done(run_one(spec, *task))
-        else:
-            _run_processes(spec, tasks, min(workers or _cpus(), len(tasks)), done)
+        elif todo:
+            _run_processes(spec, tasks(), min(workers or _cpus(), todo), done, pool)
     except stop as exc:
-        raise SweepInterrupted(
-            _sorted(spec, rows), len(tasks), f"{type(exc).__name__}: {exc}"
-        ) from exc
+        _exit_on_second_signal()
+        if pool:
+            _terminate(pool[0])
+        reason = (
+            "SIGTERM"
+            if isinstance(exc, _Stopped)
+            else "Ctrl-C"
+            if isinstance(exc, KeyboardInterrupt)
+            else f"{type(exc).__name__}: {exc}"
+        )
+        raise SweepInterrupted(_sorted(spec, rows), total, reason) from exc
     finally:
+        restore()
         if client is not None:
-            client.close()
+            client.close(timeout=2)
         if log is not None:
             log.close()
     return _sorted(spec, rows)
+
+
+def _on_sigterm() -> Callable[[], None]:
+    """In the main thread: SIGTERM raises :class:`_Stopped` (a KeyboardInterrupt) until
+    the returned function restores the previous SIGINT/SIGTERM handlers."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def stopped(signum: int, frame: Any) -> None:
+        raise _Stopped("SIGTERM")
+
+    signal.signal(signal.SIGTERM, stopped)
+
+    def restore() -> None:
+        for s, handler in old.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+
+    return restore
+
+
+def _exit_on_second_signal() -> None:
+    """While a stopped sweep cleans up: another Ctrl-C or SIGTERM ends the process at
+    once (its workers die with it; the partial CSV is already flushed)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def now(signum: int, frame: Any) -> None:
+        os.write(2, b"\nnhmf: stopped at once; the finished runs are kept\n")
+        os._exit(130)
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, now)
 
 
 def _sorted(spec: SweepSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -494,8 +647,6 @@ def _sorted(spec: SweepSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]
 
 
 def _cpus() -> int:
-    import os
-
     return max(
         1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     )
@@ -505,8 +656,56 @@ def _cpus() -> int:
 QUEUE_PER_WORKER = 4
 
 
+def _worker_init(parent: int) -> None:
+    """Each worker process: Ctrl-C is the parent's to handle (the terminal sends it to the
+    whole group), SIGTERM ends it, and it exits when the parent is gone (PR_SET_PDEATHSIG
+    on Linux, and a watchdog thread everywhere)."""
+    import signal
+    import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="nhmf-parent-watch").start()
+
+
+def _terminate(pool: Any) -> None:
+    """Cancel the pool's queued runs and end its worker processes now (SIGTERM, then
+    SIGKILL after 2 s), without waiting for the running ones."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + 2.0
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+
+
 def _run_processes(
-    spec: SweepSpec, tasks: list[tuple[Any, ...]], workers: int, done: Callable[[dict], None]
+    spec: SweepSpec,
+    tasks: Any,
+    workers: int,
+    done: Callable[[dict], None],
+    started: list[Any],
 ) -> None:
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -514,39 +713,68 @@ def _run_processes(
     # fork where there is one: no re-import of the caller's __main__ (scripts without a
     # main guard work) and no second start-up of Pinocchio and the compiled laws
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method))
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=mp.get_context(method),
+        initializer=_worker_init,
+        initargs=(os.getpid(),),
+    )
+    started.append(pool)  # the caller terminates it on Ctrl-C or an error
     todo = iter(tasks)
     running: set[Any] = set()
-    finished = False
-    try:
-        for task in itertools.islice(todo, QUEUE_PER_WORKER * workers):
-            running.add(pool.submit(run_one, spec, *task))
-        while running:
-            ready, running = wait(running, return_when=FIRST_COMPLETED)
-            for fut in ready:
-                done(fut.result())
-                nxt = next(todo, None)
-                if nxt is not None:
-                    running.add(pool.submit(run_one, spec, *nxt))
-        finished = True
-    finally:  # on Ctrl-C or an error: do not wait for the queued runs
-        pool.shutdown(wait=finished, cancel_futures=not finished)
+    for task in itertools.islice(todo, QUEUE_PER_WORKER * workers):
+        running.add(pool.submit(run_one, spec, *task))
+    while running:
+        ready, running = wait(running, return_when=FIRST_COMPLETED)
+        for fut in ready:
+            done(fut.result())
+            nxt = next(todo, None)
+            if nxt is not None:
+                running.add(pool.submit(run_one, spec, *nxt))
+    pool.shutdown(wait=True)
 
 
 def _connect(address: str, timeout: float) -> Any:
+    """A Dask client of the scheduler at ``address``, after a handshake bounded by
+    ``timeout`` that checks it is one: anything else (refused, silent, not Dask, garbage
+    that would ask for exabytes) is a :class:`SchedulerError`."""
     try:
         from distributed import Client
     except ImportError as exc:
         raise MissingExtraError("distributed", "cluster") from exc
+    timeout = _checks.positive(timeout, "connect_timeout")
     try:
-        return Client(address, timeout=f"{_checks.positive(timeout, 'connect_timeout')}s")
-    except (OSError, TimeoutError, ValueError) as exc:
+        kind = _identity(address, timeout)
+    except Exception as exc:  # every failure of a foreign service
+        raise SchedulerError(address, f"{type(exc).__name__}: {exc}") from None
+    if kind != "Scheduler":
+        raise SchedulerError(address, f"it answers as {kind!r}, not as a Dask scheduler")
+    try:
+        return Client(address, timeout=f"{timeout}s")
+    except Exception as exc:
         raise SchedulerError(address, f"{type(exc).__name__}: {exc}") from None
 
 
-def _run_dask(
-    client: Any, spec: SweepSpec, tasks: list[tuple[Any, ...]], done: Callable[[dict], None]
-) -> None:
+def _identity(address: str, timeout: float) -> str:
+    """The ``type`` of what answers Dask's ``identity`` at ``address`` (every step bounded
+    by ``timeout``)."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def ask() -> Any:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), timeout)
+            return await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+
+    reply = asyncio.run(ask())
+    return str(reply.get("type")) if isinstance(reply, dict) else type(reply).__name__
+
+
+def _run_dask(client: Any, spec: SweepSpec, tasks: Any, done: Callable[[dict], None]) -> None:
     from distributed import as_completed
 
     threads = max(1, sum(client.nthreads().values()))
@@ -563,7 +791,7 @@ def _run_dask(
             if nxt is not None:
                 queue.add(client.submit(run_one, spec, *nxt, pure=False))
     except BaseException:
-        client.cancel(list(queue.futures))
+        client.cancel([*queue.futures, *first], force=True)
         raise
 
 
@@ -593,7 +821,10 @@ def to_csv(rows: Sequence[dict[str, Any]]) -> str:
     """``sweep.csv``: sample, controller, parameters, metrics, converged, the adaptive
     estimate's relative error in base parameters (NaN for the others), the warnings'
     categories, the error message of a failed run."""
-    header = _header(parameter_columns(rows))
+    return _csv_text(_header(parameter_columns(rows)), rows)
+
+
+def _csv_text(header: list[str], rows: Sequence[dict[str, Any]]) -> str:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=header, lineterminator="\n")
     w.writeheader()
@@ -674,7 +905,7 @@ def write_outputs(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     info = {
-        "spec": {**spec.__dict__, "controllers": list(spec.controllers)},
+        "spec": spec_dict(spec),
         "ranges": prob.ranges.describe(),
         "rho": prob.rho,
         "rho_bound": prob.rho_bound,
