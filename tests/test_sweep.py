@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -221,3 +222,272 @@ def test_the_estimate_error_is_relative_in_base_parameters():
     assert sweep._estimate_error(prob, off, beta) == pytest.approx(
         0.06 / np.hypot(0.6, 0.2), rel=1e-9
     )
+
+
+# ------------------------------------------------------------ nothing lost, nothing leaked
+#: a sweep of 24 runs of ~0.2 s each: long enough to be stopped half way
+SLOW = ["paper", "--samples", "6", "--t-end", "5", "--no-figures"]
+
+
+def _start(out, *extra):
+    """``nhmf sweep`` in its own process group (as a terminal runs it)."""
+    import subprocess
+    import sys
+
+    argv = [sys.executable, "-m", "nhmf.cli", "sweep", *SLOW, "--out", str(out), *extra]
+    return subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+
+
+def _rows(out):
+    path = out / "sweep.partial.csv"
+    return len(path.read_text().splitlines()) - 1 if path.exists() else -1
+
+
+def _wait_for_rows(proc, out, n=2, timeout=120.0):
+    import time
+
+    deadline = time.monotonic() + timeout
+    while _rows(out) < n:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "no rows"
+        time.sleep(0.02)
+
+
+def _workers(proc):
+    psutil = pytest.importorskip("psutil")
+    return psutil.Process(proc.pid).children(recursive=True)
+
+
+def _all_gone(procs):
+    psutil = pytest.importorskip("psutil")
+    _, alive = psutil.wait_procs(procs, timeout=30)
+    return not alive
+
+
+@pytest.mark.parametrize(
+    ("how", "code", "reason"),
+    [("ctrl-c", 130, "Ctrl-C"), ("sigterm", 143, "SIGTERM"), ("ctrl-c-twice", 130, "")],
+)
+def test_signals_stop_the_sweep_keep_its_rows_and_end_its_workers(tmp_path, how, code, reason):
+    """Ctrl-C (to the terminal's process group), SIGTERM (to the parent only), a second
+    Ctrl-C while stopping: the process exits (the timeout only detects a hang), queued runs
+    are cancelled, no worker outlives it, and every finished row is in the partial CSV."""
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "sw"
+    proc = _start(out, "--workers", "2")
+    _wait_for_rows(proc, out)
+    workers = _workers(proc)
+    assert len(workers) >= 2
+    if how == "sigterm":
+        os.kill(proc.pid, signal.SIGTERM)
+    else:
+        os.killpg(proc.pid, signal.SIGINT)
+        if how == "ctrl-c-twice":
+            time.sleep(0.02)
+            os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    # a second Ctrl-C during the interpreter's own shutdown ends it by SIGINT (the shell
+    # shows 130 too); any earlier one by os._exit(130)
+    assert proc.returncode in ((code, -signal.SIGINT) if how == "ctrl-c-twice" else (code,)), err
+    assert "Traceback" not in err
+    assert _all_gone(workers)
+    kept = _rows(out)
+    assert 2 <= kept < 24  # the queued runs did not run
+    if reason:
+        assert f"stopped after {kept} of 24 runs: {reason}" in err
+        assert f"the {kept} finished runs are in" in err and "--resume" in err
+
+
+def test_workers_die_with_their_parent(tmp_path):
+    """SIGKILL cannot be handled: the workers notice their parent is gone and exit."""
+    import os
+    import signal
+
+    out = tmp_path / "sw"
+    proc = _start(out, "--workers", "2")
+    _wait_for_rows(proc, out)
+    workers = _workers(proc)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert _all_gone(workers)
+
+
+def test_a_resumed_sweep_runs_the_missing_cells_and_equals_an_uninterrupted_one(tmp_path, capsys):
+    import os
+    import signal
+
+    out = tmp_path / "sw"
+    proc = _start(out, "--workers", "2")
+    _wait_for_rows(proc, out)
+    os.killpg(proc.pid, signal.SIGINT)
+    proc.communicate(timeout=60)
+    kept = _rows(out)
+    before = (out / "sweep.partial.csv").read_text()
+    # rerun without --resume: refused, nothing truncated
+    assert cli.main(["sweep", *SLOW, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "already holds results (sweep.partial.csv" in err
+    assert f"--resume {out}" in err and "--force" in err
+    assert (out / "sweep.partial.csv").read_text() == before
+    # other settings: refused in command-line words
+    assert cli.main(["sweep", *SLOW, "--seed", "1", "--resume", str(out)]) == 2
+    assert "--seed 0 there, 1 here" in capsys.readouterr().err
+    # resume: only the missing cells run
+    ran = []
+    real = sweep.run_one
+    sweep.run_one = lambda *a, **kw: ran.append(a[1:3]) or real(*a, **kw)
+    try:
+        assert cli.main(["sweep", *SLOW, "--workers", "1", "--resume", str(out)]) == 0
+    finally:
+        sweep.run_one = real
+    assert len(ran) == 24 - kept
+    assert not (out / "sweep.partial.csv").exists() and not (out / "sweep.partial.json").exists()
+    ref = tmp_path / "ref"
+    assert cli.main(["sweep", *SLOW, "--workers", "2", "--out", str(ref)]) == 0
+
+    def table(folder):
+        rows = list(csv.DictReader(io.StringIO((folder / "sweep.csv").read_text())))
+        return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+
+    assert table(out) == table(ref) and len(table(ref)) == 24
+    # --force starts again
+    again = ["sweep", "paper", "--samples", "1", "--t-end", "0.2", "--no-figures"]
+    assert cli.main([*again, "--workers", "1", "--out", str(out), "--force"]) == 0
+    assert len(table(out)) == 4
+
+
+def test_a_torn_last_row_is_dropped_on_resume(tmp_path):
+    spec = sweep.SweepSpec(samples=2, t_end=0.2, controllers=("robust", "kinematic-pd"))
+    partial = tmp_path / "sweep.partial.csv"
+
+    def stop_after_three(done, total):
+        if done == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(errors.SweepInterrupted):
+        sweep.run_sweep(spec, workers=1, progress=stop_after_three, partial=partial)
+    text = partial.read_text()
+    partial.write_text(text[: len(text) - 20])  # killed while writing the third row
+    rows = sweep.finished_rows(spec, tmp_path)
+    assert [(r["sample"], r["controller"]) for r in rows] == [(0, "robust"), (0, "kinematic-pd")]
+    assert isinstance(rows[0]["converged"], bool) and isinstance(rows[0]["sample"], int)
+    with pytest.raises(errors.ResumeMismatchError, match="samples = 2 there, 3 here"):
+        sweep.finished_rows(replace(spec, samples=3), tmp_path)
+    with pytest.raises(errors.SettingError, match="holds no sweep"):
+        sweep.finished_rows(spec, tmp_path / "empty")
+
+
+def test_samples_are_drawn_lazily(monkeypatch):
+    from nhmf.uncertainty import ParameterRanges
+
+    draws = []
+    real = ParameterRanges.sample
+    monkeypatch.setattr(
+        ParameterRanges, "sample", lambda self, rng: draws.append(1) or real(self, rng)
+    )
+    spec = sweep.SweepSpec(samples=100_000, t_end=0.1, controllers=("robust",))
+
+    def stop(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(errors.SweepInterrupted, match="after 1 of 100000 runs"):
+        sweep.run_sweep(spec, workers=1, progress=stop)
+    assert len(draws) <= 3
+
+
+def test_a_run_beyond_the_memory_budget_is_refused_before_the_sweep():
+    with pytest.raises(errors.MemoryBudgetError):
+        sweep.run_sweep(sweep.SweepSpec(samples=1, t_end=1e9), workers=1)
+
+
+def _serve(kind):
+    """A service on 127.0.0.1 that is not Dask: a web server, a silent one, or garbage
+    (eight 0xff bytes: a frame length of exabytes)."""
+    import http.server
+    import socket
+    import threading
+
+    if kind == "http":
+        srv = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+        threading.Thread(target=srv.serve_forever, daemon=True).start()
+        return srv.server_address[1], srv.shutdown
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    sock.listen()
+    held = []
+
+    def loop():
+        while True:
+            try:
+                conn, _ = sock.accept()
+            except OSError:
+                return
+            held.append(conn)
+            if kind == "garbage":
+                conn.sendall(b"\xff" * 64)
+
+    threading.Thread(target=loop, daemon=True).start()
+    return sock.getsockname()[1], sock.close
+
+
+@pytest.mark.parametrize("kind", ["http", "silent", "garbage"])
+def test_a_service_that_is_not_dask_is_a_scheduler_error(kind):
+    """A 3 EiB allocation traceback, or a hang of minutes, before."""
+    import threading
+
+    pytest.importorskip("distributed")
+    port, stop = _serve(kind)
+    got = []
+    spec = sweep.SweepSpec(samples=1, t_end=0.1)
+
+    def go():
+        try:
+            sweep.run_sweep(spec, scheduler=f"tcp://127.0.0.1:{port}", connect_timeout=1.0)
+        except BaseException as exc:
+            got.append(exc)
+
+    worker = threading.Thread(target=go, daemon=True)
+    worker.start()
+    worker.join(60)  # only detects a hang
+    stop()
+    assert not worker.is_alive(), "the handshake hangs"
+    assert len(got) == 1 and isinstance(got[0], errors.SchedulerError), got
+    assert f"127.0.0.1:{port}" in str(got[0])
+
+
+@pytest.mark.parametrize(("how", "code"), [("ctrl-c", 130), ("sigterm", 143)])
+def test_stopping_a_sweep_on_a_dask_cluster_cancels_the_queued_runs(tmp_path, how, code):
+    import os
+    import signal
+    import time
+
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        out = tmp_path / "sw"
+        proc = _start(out, "--scheduler", cluster.scheduler_address)
+        _wait_for_rows(proc, out, n=1)
+        if how == "sigterm":
+            os.kill(proc.pid, signal.SIGTERM)
+        else:
+            os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == code, err
+        assert "stopped after" in err and ("Ctrl-C" if code == 130 else "SIGTERM") in err
+        kept = _rows(out)
+        assert 1 <= kept < 24
+        deadline = time.monotonic() + 30
+        while cluster.scheduler.tasks and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not cluster.scheduler.tasks  # cancelled and released, none left queued
