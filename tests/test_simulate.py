@@ -271,6 +271,7 @@ def _run(parts, traj=None, ctrl=None, **opts):
     )
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # NumPy on the way to NaN
 @pytest.mark.parametrize(("integrator", "extra"), PATHS)
 @pytest.mark.parametrize(
     ("field", "value"),
@@ -298,6 +299,7 @@ def test_a_malformed_trajectory_sample_is_a_trajectory_error(
         _run(parts, traj, integrator=integrator, **extra)
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # NumPy on the way to NaN
 @pytest.mark.parametrize(("integrator", "extra"), PATHS)
 @pytest.mark.parametrize("gains", [{"k0": 1e300}, {"rho": 1e300}, {"k1": 1e200, "k2": 1e200}])
 def test_huge_gains_diverge_as_simulation_diverged_error(parts, integrator, extra, gains):
@@ -316,6 +318,7 @@ def test_huge_gains_diverge_as_simulation_diverged_error(parts, integrator, extr
     assert np.all(np.isfinite(info.value.last_state["q"]))
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # NumPy on the way to NaN
 @pytest.mark.parametrize(("integrator", "extra"), PATHS)
 def test_a_diverging_step_is_simulation_diverged_error(parts, integrator, extra):
     """RK4 raised NonFiniteError (a stage state) where the documented error is this one."""

@@ -94,6 +94,16 @@ def test_cli_sweep_writes_the_table_and_figures(tmp_path, capsys):
     assert len(rows) == 2 * len(sweep.ALL_CONTROLLERS)
     assert {"base_link.mass", "base_link.inertia.Izz", "chattering", "converged"} <= set(rows[0])
     assert (out / "sweep_error.png").stat().st_size > 0
+    import json
+
+    info = json.loads(
+        (out / "sweep.json").read_text(), parse_constant=lambda c: pytest.fail(f"bare {c}")
+    )
+    robust = next(r for r in info["summary"] if r["controller"] == "robust")
+    assert robust["beta_hat_error_median"] is None  # NaN (no estimate) as null
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["sweep.csv", "sweep.json", "summary.md", "sweep_error.png", "sweep_error.svg"]
+    )  # no temporary or partial file left
 
 
 def test_urdf_base_sweep_bounds_rho_from_the_ranges():
