@@ -501,3 +501,18 @@ def test_stopping_a_sweep_on_a_dask_cluster_cancels_the_queued_runs(tmp_path, ho
         while cluster.scheduler.tasks and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not cluster.scheduler.tasks  # cancelled and released, none left queued
+
+
+def _boom(*_a, **_kw):
+    raise RuntimeError("a bug in a run")
+
+
+def test_a_failing_run_leaves_no_worker_running(monkeypatch):
+    psutil = pytest.importorskip("psutil")
+    before = {p.pid for p in psutil.Process().children(recursive=True)}
+    monkeypatch.setattr(sweep, "run_one", _boom)
+    with pytest.raises(RuntimeError, match="a bug in a run"):
+        sweep.run_sweep(sweep.SweepSpec(samples=3, t_end=0.1), workers=2)
+    new = [p for p in psutil.Process().children(recursive=True) if p.pid not in before]
+    _, alive = psutil.wait_procs(new, timeout=30)
+    assert not alive

@@ -117,12 +117,14 @@ def prepare_file(path: str | Path, what: str) -> Path:
 def untrusted(st: os.stat_result) -> str:
     """Why a cache folder or file of this ``os.stat`` result must not be used ("" if it
     may): owned by another user, or writable by its group or by others."""
-    uid = os.getuid() if hasattr(os, "getuid") else None
-    if uid is not None and st.st_uid != uid:
+    if not hasattr(os, "getuid"):  # Windows: no owners and modes of this kind
+        return ""
+    uid = os.getuid()
+    if st.st_uid != uid:
         return f"owned by user id {st.st_uid}, not by you ({uid})"
-    if st.st_mode & 0o022:
-        return f"writable by {'group and others' if st.st_mode & 0o022 == 0o022 else 'group' if st.st_mode & 0o020 else 'others'} (mode {st.st_mode & 0o777:o})"
-    return ""
+    who = {0o022: "its group and others", 0o020: "its group", 0o002: "others"}
+    bits = st.st_mode & 0o022
+    return f"writable by {who[bits]} (mode {st.st_mode & 0o777:o})" if bits else ""
 
 
 def read_trusted(path: Path) -> tuple[bytes | None, str]:

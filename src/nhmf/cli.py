@@ -270,6 +270,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         f"controllers on {where}{again}",
         file=sys.stderr,
     )
+    import contextlib
     import warnings
 
     from .errors import SchedulerError, SweepInterrupted
@@ -291,7 +292,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             )
     except SchedulerError:
         if fresh:  # nothing ran: leave no empty folder behind
-            out.rmdir()
+            with contextlib.suppress(OSError):
+                out.rmdir()
         raise
     except SweepInterrupted as exc:  # keep what finished
         sweep._exit_on_second_signal()  # another Ctrl-C from here on: exit at once
@@ -333,6 +335,8 @@ def _sweep_folder(args: argparse.Namespace, spec: Any) -> tuple[Path, list[dict[
     if args.resume is not None and args.out is not None and Path(args.out) != Path(args.resume):
         raise SettingError("--resume DIR writes into DIR: drop --out, or give the same folder")
     if args.resume is not None:
+        if not Path(args.resume).is_dir():
+            raise SettingError(f"--resume {args.resume}: no such folder")
         out = prepare_dir(args.resume, "--resume")
         try:
             return out, sweep.finished_rows(spec, out)

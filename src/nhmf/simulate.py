@@ -598,6 +598,8 @@ def simulate(
                 progress(t / opts.t_end)
                 next_report += opts.t_end / 50
     except NonFiniteError as exc:  # e.g. an RK4 stage state that is no longer finite
+        for tt in (t, t + 0.5 * dt, t + dt):  # unless the trajectory gave a non-finite sample
+            _check_desired(trajectory.at(tt), tt)
         raise SimulationDivergedError(
             t, {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta}, str(exc)
         ) from exc

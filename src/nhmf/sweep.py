@@ -592,6 +592,10 @@ def run_sweep(
             else f"{type(exc).__name__}: {exc}"
         )
         raise SweepInterrupted(_sorted(spec, rows), total, reason) from exc
+    except BaseException:  # any other failure: no worker is left running either
+        if pool:
+            _terminate(pool[0])
+        raise
     finally:
         restore()
         if client is not None:
