@@ -516,3 +516,14 @@ def test_a_failing_run_leaves_no_worker_running(monkeypatch):
     new = [p for p in psutil.Process().children(recursive=True) if p.pid not in before]
     _, alive = psutil.wait_procs(new, timeout=30)
     assert not alive
+
+
+def test_cli_sweep_checks_memory_and_settings_before_anything(tmp_path, capsys):
+    out = tmp_path / "sw"
+    assert cli.main(["sweep", "paper", "--t-end", "1e9", "--out", str(out)]) == 2
+    assert "raise --max-memory" in capsys.readouterr().err
+    assert cli.main(["sweep", "paper", "--resume", str(out)]) == 2
+    assert f"--resume {out}: no such folder" in capsys.readouterr().err
+    assert not out.exists()
+    assert cli.main(["sweep", "paper", "--max-memory", "1e-4", "--out", str(out)]) == 2
+    assert "more than --max-memory 0.0001 GB" in capsys.readouterr().err

@@ -245,7 +245,7 @@ def _check_trajectory(args: argparse.Namespace, t_end: float) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from . import sweep
+    from . import _checks, sweep
 
     spec = sweep.SweepSpec(
         system=args.system,
@@ -261,6 +261,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         scale=None if args.scale is None else tuple(args.scale),
     )
     fresh = not Path(args.resume or args.out or "sweep").exists()
+    from .simulate import SimOptions, check_memory
+
+    _checks.positive(args.max_memory, "--max-memory")
+    check_memory(SimOptions(t_end=spec.horizon, dt=spec.dt, max_memory=args.max_memory * 1e9))
     out, finished = _sweep_folder(args, spec)
     partial = out / "sweep.partial.csv"
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else "local processes"
@@ -289,6 +293,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 progress=sweep.progress_bar(),
                 partial=partial,
                 finished=finished,
+                max_memory=args.max_memory * 1e9,
             )
     except SchedulerError:
         if fresh:  # nothing ran: leave no empty folder behind
@@ -621,6 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="start again in a folder that already holds a sweep (its results are replaced)",
     )
+    _max_memory_option(sw)
     sw.add_argument("--no-figures", action="store_true", help="write the tables only")
     sw.set_defaults(func=_cmd_sweep)
     return parser

@@ -345,14 +345,21 @@ def samples(spec: SweepSpec) -> list[tuple[np.ndarray, dict[str, float]]]:
 
 
 def run_one(
-    spec: SweepSpec, index: int, kind: str, beta: Sequence[float], drawn: Any = None
+    spec: SweepSpec,
+    index: int,
+    kind: str,
+    beta: Sequence[float],
+    drawn: Any = None,
+    *,
+    max_memory: float | None = None,
 ) -> dict[str, Any]:
     """Run sample ``index`` (plant parameters ``beta``) with controller ``kind``; one row.
 
     A run that fails numerically (diverges, overflows, leaves the chart, a singular
     solve) is a row with ``converged`` False and the reason in ``error``, not an
     exception; the warnings a run raised are listed by category in ``warnings``.
-    ``drawn`` (the sample's physical values) is copied into the row.
+    ``drawn`` (the sample's physical values) is copied into the row; ``max_memory``:
+    the run's memory budget [bytes] (None: the default, see :class:`SimOptions`).
     """
     from numpy.linalg import LinAlgError
 
@@ -369,6 +376,7 @@ def run_one(
         actuation=prob.actuation,
         torque_limits=prob.torque_limits,
         a1_threshold=0.0,
+        max_memory=max_memory,
     )
     t0 = time.perf_counter()
     error = ""
@@ -494,6 +502,7 @@ def run_sweep(
     connect_timeout: float = 5.0,
     partial: str | Path | None = None,
     finished: Sequence[dict[str, Any]] = (),
+    max_memory: float | None = None,
 ) -> list[dict[str, Any]]:
     """Every (sample, controller) run of ``spec``; rows sorted by sample then controller.
 
@@ -515,7 +524,8 @@ def run_sweep(
     Ctrl-C or SIGTERM while stopping exits the process at once (status 130).  Raises
     :class:`SchedulerError` before running or writing anything if the scheduler does not
     answer as a Dask scheduler within ``connect_timeout`` [s], and
-    :class:`MemoryBudgetError` if one run's samples would exceed the memory budget.
+    :class:`MemoryBudgetError` if one run's samples would exceed ``max_memory`` [bytes]
+    (None: the default budget of :class:`~nhmf.simulate.SimOptions`).
     """
     if scheduler is not None and workers is not None:
         raise SettingError("give either workers (local processes) or scheduler (Dask), not both")
@@ -529,7 +539,8 @@ def run_sweep(
     from .simulate import SimOptions, check_memory
     from .uncertainty import check_rho
 
-    check_memory(SimOptions(t_end=spec.horizon, dt=spec.dt))
+    check_memory(SimOptions(t_end=spec.horizon, dt=spec.dt, max_memory=max_memory))
+    one = functools.partial(run_one, max_memory=max_memory) if max_memory else run_one
     prob = _cached_problem(spec)  # validate before anything starts
     check_rho(prob.rho, prob.rho_bound)
     total = spec.samples * len(spec.controllers)
@@ -574,12 +585,12 @@ def run_sweep(
             from distributed import KilledWorker
 
             stop = (*stop, KilledWorker, CancelledError)
-            _run_dask(client, spec, tasks(), done)
+            _run_dask(client, spec, tasks(), done, one)
         elif (workers or _cpus()) == 1 or todo <= 1:
             for task in tasks():
-                done(run_one(spec, *task))
+                done(one(spec, *task))
         elif todo:
-            _run_processes(spec, tasks(), min(workers or _cpus(), todo), done, pool)
+            _run_processes(spec, tasks(), min(workers or _cpus(), todo), done, pool, one)
     except stop as exc:
         _exit_on_second_signal()
         if pool:
@@ -710,6 +721,7 @@ def _run_processes(
     workers: int,
     done: Callable[[dict], None],
     started: list[Any],
+    one: Callable[..., dict[str, Any]] = run_one,
 ) -> None:
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -727,14 +739,14 @@ def _run_processes(
     todo = iter(tasks)
     running: set[Any] = set()
     for task in itertools.islice(todo, QUEUE_PER_WORKER * workers):
-        running.add(pool.submit(run_one, spec, *task))
+        running.add(pool.submit(one, spec, *task))
     while running:
         ready, running = wait(running, return_when=FIRST_COMPLETED)
         for fut in ready:
             done(fut.result())
             nxt = next(todo, None)
             if nxt is not None:
-                running.add(pool.submit(run_one, spec, *nxt))
+                running.add(pool.submit(one, spec, *nxt))
     pool.shutdown(wait=True)
 
 
@@ -778,13 +790,19 @@ def _identity(address: str, timeout: float) -> str:
     return str(reply.get("type")) if isinstance(reply, dict) else type(reply).__name__
 
 
-def _run_dask(client: Any, spec: SweepSpec, tasks: Any, done: Callable[[dict], None]) -> None:
+def _run_dask(
+    client: Any,
+    spec: SweepSpec,
+    tasks: Any,
+    done: Callable[[dict], None],
+    one: Callable[..., dict[str, Any]] = run_one,
+) -> None:
     from distributed import as_completed
 
     threads = max(1, sum(client.nthreads().values()))
     todo = iter(tasks)
     first = [
-        client.submit(run_one, spec, *t, pure=False)
+        client.submit(one, spec, *t, pure=False)
         for t in itertools.islice(todo, QUEUE_PER_WORKER * threads)
     ]
     queue = as_completed(first)
@@ -793,7 +811,7 @@ def _run_dask(client: Any, spec: SweepSpec, tasks: Any, done: Callable[[dict], N
             done(fut.result())
             nxt = next(todo, None)
             if nxt is not None:
-                queue.add(client.submit(run_one, spec, *nxt, pure=False))
+                queue.add(client.submit(one, spec, *nxt, pure=False))
     except BaseException:
         client.cancel([*queue.futures, *first], force=True)
         raise
