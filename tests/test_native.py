@@ -591,6 +591,20 @@ def test_a_planted_module_with_a_matching_checksum_is_not_loaded(tmp_path, monke
 
 
 @needs_cc
+def test_a_full_disk_leaves_no_temporary_file_in_the_cache(tmp_path, monkeypatch, rng, request):
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
+    src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"
+    native.reset()
+    request.getfixturevalue("full_disk")
+    try:
+        fns = native.load_functions(src)  # loaded from the private build
+    finally:
+        native.reset()
+    assert fns is not None and fns.h(np.array([1.0]), np.empty(1)) == 0
+    assert list((tmp_path / "native").iterdir()) == []
+
+
+@needs_cc
 def test_cached_modules_are_readable_by_others(tmp_path, monkeypatch):
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
     native.reset()
