@@ -213,8 +213,8 @@ def _wheel(
             "<limit effort='1' lower='-1' upper='1' velocity='1'/></joint>"
             + _wheel("w1", "0 0 0", parent="fork")
             + _wheel("w2", "0 0.2 0"),
-            errors.UnsupportedJointError,
-            "'w1' is steerable .*'steer'",
+            dd.NotDifferentialDriveError,
+            "a car-like base \\(steered wheels w1\\)",
         ),
     ],
 )
@@ -229,8 +229,8 @@ def test_radius_given_by_the_user(tmp_path):
     assert g.radius == (0.1, 0.1)
 
 
-def test_figure8_is_refused_with_a_reason():
-    with pytest.raises(errors.SettingError, match="figure8 is not available yet"):
+def test_unknown_trajectory_is_refused_with_the_choices():
+    with pytest.raises(errors.SettingError, match="unknown trajectory 'figure8'; valid: circle"):
         run.build_urdf_base("tiago", "figure8")
 
 
@@ -244,7 +244,7 @@ def test_package_uris_resolve_for_tiago_and_fail_clearly(tmp_path):
     with pytest.raises(
         errors.PackageUriError,
         match=r"cannot resolve 'package://my_robot/meshes/base.stl'.*"
-        r"package_dirs=\[\.\.\.\].*'my_robot'",
+        r"'my_robot' with package_dirs=\[DIR, \.\.\.\]",
     ):
         read_urdf(_urdf(tmp_path, body)).resolve_meshes(package_dirs=[str(tmp_path)])
     (tmp_path / "my_robot" / "meshes").mkdir(parents=True)
@@ -282,10 +282,11 @@ def test_info_lists_the_differential_drive(capsys):
 
     assert main(["info", "tiago", "--base-only"]) == 0
     out = capsys.readouterr().out
-    assert "differential drive: left 'wheel_left_joint'" in out and "track 0.4044 m" in out
+    assert "base: differential; left wheel_left_joint" in out and "track 0.4044 m" in out
     assert "constraints: massless-wheel model 1" in out and "caster_front_left_1_joint" in out
     assert main(["info", "trolley"]) == 0
-    assert "differential drive: not detected (" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "base: not usable (" in out and "--wheels LEFT,RIGHT" in out
 
 
 def test_naming_the_wheels_skips_a_steerable_one(tmp_path):

@@ -36,22 +36,22 @@ axis in the base frame), in two charts:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
+from .bases import PASSIVE_NAMES, Classification, NotDifferentialDriveError, _name_hint, classify
 from .chained import ChainedForm
 from .constraints import NonholonomicConstraints
-from .errors import ChartError, JointError, TrajectoryError, UnsupportedJointError, UrdfError
-from .urdf import UrdfDescription, Wheel
+from .errors import ChartError, JointError, TrajectoryError, option
+from .urdf import _SIN_TOL, UrdfDescription, Wheel
+
+__all__ = ["NotDifferentialDriveError"]
 
 WHEEL_MODELS = ("massless", "full")
 CHARTS = ("heading", "forward")
-
-
-class NotDifferentialDriveError(UrdfError):
-    """The URDF's wheels do not form a differential drive."""
 
 
 @dataclass(frozen=True)
@@ -69,8 +69,22 @@ class DiffDriveGeometry:
     reference: tuple[float, float]
     """Q, the axle middle, in the base plane."""
     track: float
+    """The track the constraints use [m]: the geometric one × ``track_scale``."""
     effort: tuple[float | None, float | None]
+    """Torque limit [N m] of each side: the wheel's ``<limit effort>`` (skid-steer: the sum
+    over the side's wheels), None if not every wheel of the side has one."""
     casters: tuple[str, ...]
+    """Wheel joints that are not driven (casters, passive wheels; ignored by the
+    constraints, their inertia kept)."""
+    kind: str = "differential"
+    """``differential`` or ``skid-steer`` (:mod:`nhmf.bases`)."""
+    sides: tuple[tuple[str, ...], tuple[str, ...]] = ((), ())
+    """Wheel joints of the left and right side (differential: one each)."""
+    track_scale: float = 1.0
+    """Effective track / geometric track (ROS's ``wheel_separation_multiplier``)."""
+    side_signs: tuple[tuple[float, ...], tuple[float, ...]] = ((), ())
+    """+1 where a side's wheel spins with the side's (virtual) wheel, −1 where its axis is
+    flipped."""
 
     @property
     def heading_offset(self) -> float:
@@ -79,7 +93,24 @@ class DiffDriveGeometry:
 
     @property
     def wheel_joints(self) -> tuple[str, str]:
+        """The two driven wheel joints of a differential drive (skid-steer: the first wheel
+        of each side; all of them in ``sides``)."""
         return (self.left.joint, self.right.joint)
+
+    @property
+    def driven_joints(self) -> tuple[str, ...]:
+        """Every driven wheel joint, left side first."""
+        return self.sides[0] + self.sides[1] if self.sides[0] else self.wheel_joints
+
+    def joint_torques(self, tau: np.ndarray) -> dict[str, float]:
+        """Torque [N m] on each driven joint for side torques ``tau`` = (τ_L, τ_R)."""
+        if not self.sides[0]:
+            return {self.left.joint: float(tau[0]), self.right.joint: float(tau[1])}
+        out = {}
+        for side, signs, t in zip(self.sides, self.side_signs, tau, strict=True):
+            for j, sgn in zip(side, signs, strict=True):
+                out[j] = sgn * float(t) / len(side)
+        return out
 
 
 def detect(
@@ -87,138 +118,181 @@ def detect(
     *,
     wheels: tuple[str, str] | None = None,
     radius: float | dict[str, float] | None = None,
-    tol: float = 1e-3,
+    track_scale: float = 1.0,
+    package_dirs: Any = None,
 ) -> DiffDriveGeometry:
-    """Find the differential drive in ``desc`` (see the module docstring).
+    """Find the differential drive or skid-steer base in ``desc`` (see :mod:`nhmf.bases`).
+
+    Forward is perpendicular to the common wheel axis, REP-103's +x where only the sign is
+    open, unless the joint names say the other way (the wheels named "left" would be on
+    the right).
 
     ``wheels`` names the two driven wheel joints explicitly; ``radius`` overrides the
     radius from the geometry (one value, or per joint).  Raises
-    :class:`NotDifferentialDriveError` (no driven wheel, one wheel, more than two,
-    wheels not coaxial), :class:`UnsupportedJointError` (a steerable wheel) or
-    :class:`JointError` (zero or missing radius).
+    :class:`NotDifferentialDriveError` (no driven wheel, one wheel, wheels not coaxial, a
+    car-like base), :class:`~nhmf.errors.UnsupportedBaseError` (a kind the method does not
+    apply to) or :class:`JointError` (zero or missing radius).
     """
+    cls, _ = classify(desc, wheels=wheels, radius=radius, package_dirs=package_dirs)
+    if cls.kind == "car-like":
+        raise NotDifferentialDriveError(
+            str(desc.path),
+            f"a car-like base (steered wheels {', '.join(cls.joints('steered'))}): build it "
+            "with nhmf.carlike.detect (nhmf run does)",
+        )
+    return geometry(desc, cls, radius=radius, track_scale=track_scale)
+
+
+def geometry(
+    desc: UrdfDescription,
+    cls: Classification,
+    *,
+    radius: float | dict[str, float] | None = None,
+    track_scale: float = 1.0,
+) -> DiffDriveGeometry:
+    """The :class:`DiffDriveGeometry` of a ``differential`` or ``skid-steer`` base."""
     src = str(desc.path)
-    joints = {j.name: j for j in desc.joints}
-    parent_joint = {j.child: j for j in desc.joints}
-    poses = desc.link_poses()
-    candidates = _round_wheel_joints(desc, tol)
-    casters = tuple(
-        sorted(
-            {j.name for j in desc.joints if "caster" in j.name.lower()}
-            | {name for name, _ in candidates if "caster" in name.lower()}
-        )
-    )
-    driven = []
-    for name, wheel in candidates:
-        if "caster" in name.lower() or (wheels is not None and name not in wheels):
-            continue
-        swivel = _moving_vertical_ancestor(joints[name].parent, parent_joint, poses, tol)
-        if swivel is not None:
-            raise UnsupportedJointError(
-                f"{src}: wheel {name!r} is steerable (below the vertical-axis joint {swivel!r}); "
-                "steerable wheels are not supported yet"
-            )
-        driven.append((name, wheel))
-    if wheels is not None:
-        found = {n for n, _ in candidates}
-        for w in wheels:
-            if w not in joints:
-                raise JointError(f"{src}: no joint {w!r}")
-        driven = [(n, w) for n, w in driven if n in wheels] + [
-            (w, _bare_wheel(desc, joints[w], poses)) for w in wheels if w not in found
-        ]
-    if not driven:
-        raise NotDifferentialDriveError(
-            src,
-            "no driven wheels: no continuous/revolute joint with a horizontal axis and a round "
-            "(cylinder or sphere) shape; name them with wheels=(left, right)",
-        )
-    if len(driven) == 1:
-        raise NotDifferentialDriveError(
-            src, f"only one driven wheel ({driven[0][0]!r}); a differential drive needs two"
-        )
-    if len(driven) > 2:
-        raise NotDifferentialDriveError(
-            src,
-            f"{len(driven)} driven wheels ({', '.join(n for n, _ in driven)}): a differential drive "
-            "has two; name them with wheels=(left, right)",
-        )
-    (na, wa), (nb, wb) = driven
-    a1, a2 = np.array(wa.axis), np.array(wb.axis)
-    c1, c2 = np.array(wa.position), np.array(wb.position)
-    d = (c1 - c2)[:2]
-    axis = a1[:2] / np.linalg.norm(a1[:2])
-    offset_across = float(np.linalg.norm(d - (d @ axis) * axis))
-    if abs(abs(float(a1 @ a2)) - 1) > tol or offset_across > tol * max(
-        1.0, float(np.linalg.norm(d))
-    ):
-        raise NotDifferentialDriveError(
-            src,
-            f"wheels {na!r} and {nb!r} are not coaxial (axes {a1.round(4).tolist()}, "
-            f"{a2.round(4).tolist()}; centres {c1.round(4).tolist()}, {c2.round(4).tolist()}): "
-            "not a differential drive",
-        )
+    scale = float(track_scale)
+    if not (math.isfinite(scale) and scale > 0):
+        raise JointError(f"track scale must be a positive number, got {track_scale!r}")
+    driven = [r.wheel for r in cls.of("driven")]
+    driven = [_with_radius(src, w, radius) for w in driven]
+    axis = _common_axis(src, driven)
     fwd = np.array([axis[1], -axis[0]])  # axis × z in the plane
-    if fwd[0] < -tol or (abs(fwd[0]) <= tol and fwd[1] < 0):
+    if fwd[0] < -_SIN_TOL or (abs(fwd[0]) <= _SIN_TOL and fwd[1] < 0):
         fwd = -fwd
     left_dir = np.array([-fwd[1], fwd[0]])
-    (nl, wl), (nr, wr) = (
-        ((na, wa), (nb, wb)) if (c1 - c2)[:2] @ left_dir > 0 else ((nb, wb), (na, wa))
-    )
-    radii = []
-    for name, wheel in ((nl, wl), (nr, wr)):
-        r = radius.get(name) if isinstance(radius, dict) else radius
-        r = wheel.radius if r is None else float(r)
-        if not (r > 0 and np.isfinite(r)):
-            raise JointError(
-                f"{src}: wheel {name!r} has radius {r!r}; give a positive radius (radius=...)"
-            )
-        radii.append(r)
+    lateral = np.array([np.asarray(w.position[:2]) @ left_dir for w in driven])
+    mid = 0.5 * (lateral.max() + lateral.min())
+    left = [w for w, y in zip(driven, lateral, strict=True) if y > mid]
+    right = [w for w, y in zip(driven, lateral, strict=True) if y <= mid]
+    if _named_other_way(left, right):  # the file's own words settle the sign of forward
+        fwd, left_dir, lateral, mid = -fwd, -left_dir, -lateral, -mid
+        left, right = right, left
+    if cls.kind == "skid-steer" or len(driven) > 2:
+        for side, name in ((left, "left"), (right, "right")):
+            ys = [np.asarray(w.position[:2]) @ left_dir for w in side]
+            if not 2 <= len(side) <= 3 or max(ys) - min(ys) > 1e-3 * max(1.0, abs(mid)) + 1e-3:
+                raise NotDifferentialDriveError(
+                    src,
+                    f"the {name} side's wheels ({', '.join(w.joint for w in side)}) are not "
+                    "2-3 wheels on one line: not a skid-steer base; name two wheels with "
+                    f"{option('wheels')}",
+                )
+    elif len(left) != 1 or len(right) != 1:
+        raise NotDifferentialDriveError(src, "the two driven wheels are not side by side")
+    else:
+        _check_coaxial(src, left[0], right[0], axis)
+    cl = np.mean([w.position[:2] for w in left], axis=0)
+    cr = np.mean([w.position[:2] for w in right], axis=0)
+    centre = 0.5 * (cl + cr)
+    half = 0.5 * scale * float((cl - cr) @ left_dir)
+    wl = _side_wheel(left, centre + half * left_dir, fwd)
+    wr = _side_wheel(right, centre - half * left_dir, fwd)
     senses = []
     for wheel in (wl, wr):
         drive = np.cross(np.array(wheel.axis), [0.0, 0.0, 1.0])[:2]
         senses.append(1.0 if drive @ fwd > 0 else -1.0)
-    cl, cr = np.array(wl.position)[:2], np.array(wr.position)[:2]
+    effort = tuple(
+        float(sum(w.effort for w in side))  # type: ignore[misc]
+        if all(w.effort is not None for w in side)
+        else None
+        for side in (left, right)
+    )
     return DiffDriveGeometry(
         left=wl,
         right=wr,
-        radius=(radii[0], radii[1]),
+        radius=(wl.radius, wr.radius),
         sense=(senses[0], senses[1]),
         forward=(float(fwd[0]), float(fwd[1])),
-        reference=tuple(float(x) for x in 0.5 * (cl + cr)),  # type: ignore[arg-type]
-        track=float(np.linalg.norm(cl - cr)),
-        effort=(wl.effort, wr.effort),
-        casters=casters,
+        reference=(float(centre[0]), float(centre[1])),
+        track=2 * half,
+        effort=(effort[0], effort[1]),
+        casters=tuple(
+            sorted(
+                set(cls.joints("caster", "passive"))
+                | {j.name for j in desc.joints if _name_hint(j.name, PASSIVE_NAMES)}
+            )
+        ),
+        kind="skid-steer" if len(driven) > 2 else "differential",
+        sides=(tuple(w.joint for w in left), tuple(w.joint for w in right)),
+        track_scale=scale,
+        side_signs=(
+            tuple(_sign(w, left[0]) for w in left),
+            tuple(_sign(w, right[0]) for w in right),
+        ),
     )
 
 
-def _round_wheel_joints(desc: UrdfDescription, tol: float) -> list[tuple[str, Wheel]]:
-    return [(w.joint, w) for w in desc.wheels(tol=tol)]
+def _named_other_way(left: list[Wheel], right: list[Wheel]) -> bool:
+    """True when every left wheel is named "right" and every right one "left"."""
+
+    def says(ws: list[Wheel], word: str) -> bool:
+        return bool(ws) and all(word in w.joint.lower() for w in ws)
+
+    return says(left, "right") and says(right, "left")
 
 
-def _bare_wheel(desc: UrdfDescription, joint: Any, poses: dict[str, np.ndarray]) -> Wheel:
-    pose = poses[joint.child]
-    return Wheel(
-        joint=joint.name,
-        link=joint.child,
-        radius=0.0,
-        position=tuple(float(x) for x in pose[:3, 3]),
-        axis=tuple(float(x) for x in pose[:3, :3] @ np.asarray(joint.axis)),
-        effort=joint.effort,
+def _sign(w: Wheel, ref: Wheel) -> float:
+    return 1.0 if float(np.dot(w.axis, ref.axis)) > 0 else -1.0
+
+
+def _with_radius(src: str, w: Wheel, radius: float | dict[str, float] | None) -> Wheel:
+    r = radius.get(w.joint) if isinstance(radius, dict) else radius
+    r = w.radius if r is None else float(r)
+    if not (r > 0 and math.isfinite(r)):
+        raise JointError(
+            f"{src}: wheel {w.joint!r} has radius {r!r}; give a positive radius with "
+            f"{option('wheel_radius')}"
+        )
+    return replace(w, radius=r)
+
+
+def _common_axis(src: str, driven: list[Wheel]) -> np.ndarray:
+    a0 = np.asarray(driven[0].axis)[:2]
+    a0 = a0 / np.linalg.norm(a0)
+    for w in driven[1:]:
+        a = np.asarray(w.axis)[:2] / np.linalg.norm(np.asarray(w.axis)[:2])
+        if abs(float(a0[0] * a[1] - a0[1] * a[0])) >= _SIN_TOL:
+            raise NotDifferentialDriveError(
+                src,
+                f"wheels {driven[0].joint!r} and {w.joint!r} are not coaxial (axes "
+                f"{np.round(driven[0].axis, 4).tolist()}, {np.round(w.axis, 4).tolist()}): "
+                "not a differential drive",
+            )
+    return a0
+
+
+def _check_coaxial(src: str, wa: Wheel, wb: Wheel, axis: np.ndarray) -> None:
+    c1, c2 = np.array(wa.position), np.array(wb.position)
+    d = (c1 - c2)[:2]
+    offset_across = float(np.linalg.norm(d - (d @ axis) * axis))
+    if offset_across > 1e-3 * max(1.0, float(np.linalg.norm(d))):
+        raise NotDifferentialDriveError(
+            src,
+            f"wheels {wa.joint!r} and {wb.joint!r} are not coaxial (axes "
+            f"{np.round(wa.axis, 4).tolist()}, {np.round(wb.axis, 4).tolist()}; centres "
+            f"{c1.round(4).tolist()}, {c2.round(4).tolist()}): not a differential drive",
+        )
+
+
+def _side_wheel(side: list[Wheel], centre: np.ndarray, fwd: np.ndarray) -> Wheel:
+    """One wheel standing for a side: the wheel itself, or (skid-steer) a virtual wheel at
+    the side's effective position with the side's mean radius."""
+    w = side[0]
+    if len(side) == 1 and np.allclose(w.position[:2], centre):
+        return w
+    axis = np.mean([np.asarray(s.axis) * _sign(s, w) for s in side], axis=0)
+    return replace(
+        w,
+        radius=float(np.mean([s.radius for s in side])),
+        position=(
+            float(centre[0]),
+            float(centre[1]),
+            float(np.mean([s.position[2] for s in side])),
+        ),
+        axis=tuple(float(x) for x in axis / np.linalg.norm(axis)),
     )
-
-
-def _moving_vertical_ancestor(
-    link: str, parent_joint: dict[str, Any], poses: dict[str, np.ndarray], tol: float
-) -> str | None:
-    while link in parent_joint:
-        j = parent_joint[link]
-        if j.type in ("continuous", "revolute"):
-            axis = poses[j.child][:3, :3] @ np.asarray(j.axis)
-            if abs(axis[2]) > 1 - tol:
-                return str(j.name)
-        link = j.parent
-    return None
 
 
 def _rot(th: float) -> np.ndarray:

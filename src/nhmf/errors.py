@@ -7,7 +7,29 @@ caller would naturally catch (``ValueError``, ``TypeError``, ``FileNotFoundError
 
 from __future__ import annotations
 
+import contextvars
 from typing import Any
+
+#: Where messages are read: ``"python"`` (keyword arguments) or ``"cli"`` (options);
+#: :func:`nhmf.cli.main` sets ``"cli"`` so that every hint uses command-line words.
+SURFACE: contextvars.ContextVar[str] = contextvars.ContextVar("nhmf_surface", default="python")
+
+#: The same setting in both vocabularies: option name -> (command line, Python).
+_OPTIONS = {
+    "wheels": ("--wheels LEFT,RIGHT", "wheels=(left, right)"),
+    "wheel_radius": ("--wheel-radius R", "wheel_radius=R"),
+    "lock": ("--lock NAME=VALUE", "lock={name: value}"),
+    "package_dirs": ("--package-dir DIR", "package_dirs=[DIR, ...]"),
+    "track_scale": ("--track-scale S", "track_scale=S"),
+    "wheel_model": ("--wheel-model", "wheel_model="),
+    "trajectory": ("--trajectory", "trajectory="),
+}
+
+
+def option(name: str) -> str:
+    """How a message names setting ``name`` where it will be read (see :data:`SURFACE`)."""
+    cli, python = _OPTIONS[name]
+    return cli if SURFACE.get() == "cli" else python
 
 
 class NhmfError(Exception):
@@ -50,6 +72,22 @@ class NonPhysicalInertiaError(UrdfError):
 
 class PackageUriError(UrdfError):
     """A ``package://`` URI that cannot be resolved with the given package directories."""
+
+
+class ResourceOutsideError(PackageUriError):
+    """A mesh or texture path that leaves the robot's folders (refused, never read)."""
+
+
+class XacroError(UrdfError):
+    """A xacro file, or leftover ``$(...)``/``${...}`` substitutions, in a URDF."""
+
+
+class UnsupportedBaseError(UrdfError):
+    """A mobile base of a kind the method does not apply to (omnidirectional, legged, ...)."""
+
+    def __init__(self, path: str, kind: str, problem: str) -> None:
+        self.kind = kind
+        super().__init__(path, f"{kind} base: {problem}")
 
 
 class JointError(NhmfError, ValueError):
@@ -134,6 +172,10 @@ class NhmfWarning(UserWarning):
 
 class AssumptionWarning(NhmfWarning):
     """A paper assumption (e.g. A1, lim inf |u_d1| > 0) fails on the horizon."""
+
+
+class UrdfWarning(NhmfWarning):
+    """Something in a URDF that nhmf reads differently from its text (e.g. wheel limits)."""
 
 
 class ForceNotControllableWarning(NhmfWarning):

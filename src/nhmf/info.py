@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .model import PlanarBaseModel
 
 
-def describe(model: PlanarBaseModel) -> str:
-    """Bodies, joints, masses, locked joints and detected wheels of ``model``, as text."""
+def describe(model: PlanarBaseModel, **base: Any) -> str:
+    """Bodies, joints, masses, locked joints, the wheels' roles and the base's kind.
+
+    ``base``: the URDF-base options of :func:`nhmf.run.build_urdf_base` (``wheels``,
+    ``wheel_radius``, ``track_scale``, ``package_dirs``)."""
     desc = model.description
     lines = [f"robot: {model.name}" + (f"  ({model.source})" if model.source else "")]
     if desc is not None:
@@ -40,41 +45,84 @@ def describe(model: PlanarBaseModel) -> str:
     else:
         lines.append("locked joints: none")
     if desc is not None:
-        wheels = desc.wheels()
-        if wheels:
-            lines.append(f"wheels detected ({len(wheels)}):")
-            for w in wheels:
-                effort = f"{w.effort:g} N m" if w.effort is not None else "none"
-                lines.append(
-                    f"  {w.joint:<22} link {w.link}, radius {w.radius:g} m, centre {_vec(np.array(w.position))},"
-                    f" axis {_vec(np.array(w.axis))}, effort limit {effort}"
-                )
-        else:
-            lines.append(
-                "wheels detected: none (no moving joint with a horizontal axis and a round shape)"
-            )
-        lines.extend(_differential_drive(desc))
+        lines.extend(_base(desc, **base))
     return "\n".join(lines)
 
 
-def _differential_drive(desc: object) -> list[str]:
-    from .diffdrive import detect
+def _base(desc: Any, **base: Any) -> list[str]:
+    """The base's kind, every wheel's role and the geometry the constraints use."""
+    from .bases import classify
     from .errors import NhmfError
 
     try:
-        g = detect(desc)  # type: ignore[arg-type]
+        cls, _ = classify(
+            desc,
+            wheels=base.get("wheels"),
+            radius=base.get("wheel_radius"),
+            package_dirs=base.get("package_dirs"),
+        )
     except NhmfError as exc:
-        return [f"differential drive: not detected ({exc})"]
-    return [
-        f"differential drive: left {g.left.joint!r} (r = {g.radius[0]:g} m), right {g.right.joint!r} "
-        f"(r = {g.radius[1]:g} m), track {g.track:.4g} m, forward {_vec(np.array(g.forward))}, "
-        f"reference point (axle middle) {_vec(np.array(g.reference))}",
-        f"  torque limits {list(g.effort)} N m; casters (ignored for the constraints): "
-        + (", ".join(g.casters) if g.casters else "none"),
-        "  constraints: massless-wheel model 1 (lateral no-slip; q = x, y, theta); full model 3 "
-        "(lateral + one rolling row per wheel; q = x, y, theta, phi_L, phi_R; one combination "
-        "holonomic)",
-    ]
+        return [f"base: not usable ({exc})"]
+    lines = [f"wheels ({len(cls.roles)}):" if cls.roles else "wheels: none"]
+    for r in cls.roles:
+        w = r.wheel
+        effort = f"{w.effort:g} N m" if w.effort is not None else "none"
+        lines.append(
+            f"  {w.joint:<24} {r.role:<8} r = {w.radius:.4g} m ({w.shape}), centre "
+            f"{_vec(np.array(w.position))}, effort limit {effort}: {r.reason}"
+        )
+    try:
+        if cls.kind == "car-like":
+            from .carlike import detect as car
+
+            g: Any = car(desc, radius=base.get("wheel_radius"), classification=cls)
+            lim = g.steer_limits
+            lines += [
+                f"base: car-like; rear axle middle {_vec(np.array(g.reference))}, forward "
+                f"{_vec(np.array(g.forward))}, wheelbase {g.wheelbase:.4g} m, rear track "
+                f"{g.track:.4g} m",
+                f"  steering joint {g.steering[0]!r} (coordinate s, phi = {g.steer_sign:+g} s"
+                + (f", limits [{lim[0]:.4g}, {lim[1]:.4g}] rad" if lim else "")
+                + ")"
+                + (f"; {g.steering[1]!r} held at 0 (bicycle model)" if len(g.steering) > 1 else ""),
+                f"  drive wheels {', '.join(w.joint for w in g.drive)} "
+                f"({'front' if g.front_drive else 'rear'} drive, torque split equally); torque "
+                f"limits (drive, steering) {list(g.effort)} N m",
+                "  constraints: 2 (no lateral slip at the rear and front axle middles); "
+                "q = x, y, theta, s; chained form n = 4 (|psi| < pi/2, |phi| < pi/2)",
+            ]
+            return lines
+        from .diffdrive import geometry
+
+        d = geometry(
+            desc, cls, radius=base.get("wheel_radius"), track_scale=base.get("track_scale", 1.0)
+        )
+    except NhmfError as exc:
+        return [*lines, f"base: not usable ({exc})"]
+    lines.append(
+        f"base: {d.kind}; left {', '.join(d.sides[0])} (r = {d.radius[0]:g} m), right "
+        f"{', '.join(d.sides[1])} (r = {d.radius[1]:g} m), track {d.track:.4g} m"
+        + (f" (geometric x {d.track_scale:g})" if d.track_scale != 1.0 else "")
+        + f", forward {_vec(np.array(d.forward))}, reference point {_vec(np.array(d.reference))}"
+    )
+    lines.append(
+        f"  torque limits {list(d.effort)} N m; passive wheels (ignored for the constraints): "
+        + (", ".join(d.casters) if d.casters else "none")
+    )
+    if d.kind == "skid-steer":
+        lines.append(
+            "  skid-steer approximation: the unicycle at the wheel group's centre with the "
+            "effective track; each side's torque split equally over its wheels; the lateral "
+            "skid forces that let the base turn are neglected (one lateral no-slip row)"
+        )
+        lines.append("  constraints: 1 (lateral no-slip at the centre); q = x, y, theta")
+    else:
+        lines.append(
+            "  constraints: massless-wheel model 1 (lateral no-slip; q = x, y, theta); full "
+            "model 3 (lateral + one rolling row per wheel; q = x, y, theta, phi_L, phi_R; one "
+            "combination holonomic)"
+        )
+    return lines
 
 
 def _vec(v: np.ndarray) -> str:

@@ -218,7 +218,8 @@ class PlanarBaseModel:
         """The same robot as a Pinocchio model with a ``JointModelPlanar`` root."""
         if self.source is None:
             raise JointError("planar_model() needs a model loaded from a URDF file")
-        full = pin.buildModelFromUrdf(str(self.source), pin.JointModelPlanar())
+        urdf = self.description.path if self.description is not None else self.source
+        full = pin.buildModelFromUrdf(str(urdf), pin.JointModelPlanar())
         return _reduce(full, self.locked)
 
     # ------------------------------------------------------------------ dynamics
@@ -397,8 +398,8 @@ def load(
         If given, lock every moving joint *not* named here (values from ``lock`` if
         given there, else zero).
     base_only
-        Lock every moving joint that is not a detected driven wheel
-        (:meth:`nhmf.urdf.UrdfDescription.wheels`).
+        Lock every moving joint that is not a wheel touching the ground
+        (:func:`nhmf.bases.candidates`).
 
     Raises
     ------
@@ -416,18 +417,22 @@ def load(
     if base_only:
         if keep is not None:
             raise JointError("give either keep=... or base_only=True, not both")
-        keep = [w.joint for w in desc.wheels()]
+        from .bases import candidates
+
+        keep = [w.joint for w in candidates(desc)]
     if keep is not None:
         for nm in keep:
             if nm not in moving:
                 raise UnknownJointError(nm, moving)
             if nm in values:
                 raise JointError(f"joint {nm!r} is both kept and locked")
+    _mimic_locks(desc, values, keep)
+    if keep is not None:
         for nm in moving:
             if nm not in keep:
                 values.setdefault(nm, 0.0)
     try:
-        full = pin.buildModelFromUrdf(str(path))
+        full = pin.buildModelFromUrdf(str(desc.path))  # the expanded file of a xacro
     except (RuntimeError, ValueError) as exc:  # pragma: no cover - read_urdf catches most
         raise UrdfError(str(path), f"Pinocchio could not parse it: {exc}") from exc
     reduced = _reduce(full, values)
@@ -435,6 +440,47 @@ def load(
     model = pin.appendModel(base, reduced, frame, pin.SE3.Identity())
     model.name = desc.name
     return PlanarBaseModel(model, name=desc.name, source=path, locked=values, description=desc)
+
+
+def _mimic_locks(
+    desc: UrdfDescription, values: dict[str, float], keep: Sequence[str] | None
+) -> None:
+    """Honour ``<mimic>``: a follower of a locked leader is locked at multiplier·value +
+    offset; a follower of a free leader cannot be a coordinate of its own and is held at
+    its value for the leader at 0, with a warning."""
+    import warnings
+
+    from .errors import UrdfWarning
+
+    moving = {j.name for j in desc.moving_joints()}
+    for leader, followers in desc.followers().items():
+        free = leader not in values and (keep is None or leader in keep) and leader in moving
+        lead = values.get(leader, 0.0)
+        for f in followers:
+            if f.mimic is None or f.name not in moving:
+                continue
+            _, mult, off = f.mimic
+            want = mult * lead + off
+            if keep is not None and f.name in keep:
+                raise JointError(
+                    f"joint {f.name!r} mimics {leader!r}: it moves with its leader and cannot be "
+                    "kept as a coordinate of its own"
+                )
+            if f.name in values and abs(values[f.name] - want) > 1e-12:
+                raise JointError(
+                    f"joint {f.name!r} mimics {leader!r} (= {mult:g}·{leader} + {off:g}): it "
+                    f"cannot be locked at {values[f.name]:g} while {leader!r} is at {lead:g} "
+                    f"(it must be {want:g})"
+                )
+            if free:
+                warnings.warn(
+                    f"joint {f.name!r} mimics the free joint {leader!r}; nhmf's model has no "
+                    f"mimic coordinates, so {f.name!r} is held at {want:g} (its value for "
+                    f"{leader!r} = 0)",
+                    UrdfWarning,
+                    stacklevel=3,
+                )
+            values[f.name] = want
 
 
 def _lock_values(

@@ -15,7 +15,7 @@ loop.  Trajectories (speed v [m/s] of the first flat output, radius R [m]):
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -23,7 +23,7 @@ import numpy as np
 
 from . import _checks, report, systems
 from .controller import Gains, RobustMotionForceController
-from .errors import SettingError, TrajectoryError
+from .errors import SettingError, TrajectoryError, option
 from .model import load
 from .simulate import Actuation, Results, SimOptions, choice
 from .simulate import simulate as run_loop
@@ -124,11 +124,17 @@ def make_trajectory(
     return FlatTrajectory(x, y, t, n=n, chained=system.chained, name="lane-change")
 
 
-#: defaults for URDF differential-drive bases (tiago's: 1 m circle at 0.3 m/s, 0.2 m off)
+#: defaults for URDF differential-drive and skid-steer bases (tiago's: 1 m circle at
+#: 0.3 m/s, 0.2 m off)
 URDF_SCENARIO = Scenario(radius=1.0, speed=0.3, offset=(0.0, 0.2, 0.0), lambda_d=0.0, gains=Gains())
+#: defaults for URDF car-like bases: the built-in car's (25 m arc, 1 m/s, soft gains)
+URDF_CAR_SCENARIO = Scenario(
+    radius=25.0, speed=1.0, offset=(0.0, 0.2, 0.0, 0.0), lambda_d=0.0, gains=SOFT_GAINS
+)
 URDF_TRAJECTORIES = {"circle": "heading", "lane-change": "forward"}
-#: boundary layer for URDF bases: the full wheel model's regressor is ~10× larger (the
-#: wheel rows of R₂ are 1/r), and the paper's ε = 2 makes its robust term chatter at 1 kHz
+#: boundary layer for URDF bases (at least; :func:`urdf_gains`): the full wheel model's
+#: regressor is ~10× larger (the wheel rows of R₂ are 1/r), and the paper's ε = 2 makes
+#: its robust term chatter at 1 kHz
 URDF_EPS = 20.0
 
 
@@ -140,34 +146,60 @@ def build_urdf_base(
     radius: float | None = None,
     speed: float | None = None,
     t_end: float = 60.0,
-    wheel_radius: float | None = None,
+    wheel_radius: float | dict[str, float] | None = None,
     lock: dict[str, float] | None = None,
     gains: Gains | None = None,
+    wheels: tuple[str, str] | None = None,
+    track_scale: float = 1.0,
+    package_dirs: Sequence[str] | None = None,
 ) -> dict[str, Any]:
-    """A URDF differential drive: geometry, model, constraints, chained form, controller.
+    """A URDF mobile base: geometry, model, constraints, chained form, controller.
 
-    Every moving joint that is not a driven wheel is locked (at ``lock``'s values, else 0);
-    with ``wheel_model="massless"`` the wheels are locked too.  The chart follows the
-    trajectory: ``heading`` for the circle, ``forward`` for the lane change.  Gains: the
-    paper's, with K_e = 5·D(0) (scaled to the robot's inertia), a nominal β₀ = the model's
-    β, ρ = 0.2‖β₀‖ and ε = :data:`URDF_EPS`; ``gains``, when given, replace all of these
-    except β₀.
+    The base's kind is detected (:mod:`nhmf.bases`): a differential drive or skid-steer
+    base (the unicycle at the wheel group's centre, :mod:`nhmf.diffdrive`), or a car-like
+    base (:mod:`nhmf.carlike`, n = 4).  ``wheels`` names the two driven wheels of a
+    differential drive; ``track_scale`` scales a skid-steer base's effective track;
+    ``package_dirs`` are searched for ``package://`` meshes (mesh-only wheels).
+
+    Every moving joint that is not a driven wheel (or, car-like, the steering joint) is
+    locked (at ``lock``'s values, else 0); with ``wheel_model="massless"`` the wheels are
+    locked too.  The chart follows the trajectory: ``heading`` for the circle, ``forward``
+    for the lane change (car-like: |ψ| < π/2, an arc for the circle).  Gains: the paper's
+    (car-like: :data:`SOFT_GAINS`), with K_e = 5·D(0) (scaled to the robot's inertia), a
+    nominal β₀ = the model's β, ρ = 0.2‖β₀‖ and ε = :data:`URDF_EPS`; ``gains``, when
+    given, replace all of these except β₀.
     """
-    from .diffdrive import DiffDriveConstraints, UnicycleChainedForm, detect
+    from .bases import classify
     from .robots import resolve
     from .urdf import read_urdf
 
     if trajectory not in URDF_TRAJECTORIES:
-        if trajectory == "figure8":
-            raise SettingError(
-                "figure8 is not available yet: its curvature changes sign, so no single chained "
-                "chart of the unicycle covers it with |u_d1| > 0 (Assumption A1)"
-            )
         raise SettingError(
             f"unknown trajectory {trajectory!r}; valid: {', '.join(URDF_TRAJECTORIES)}"
         )
+    if wheel_model not in ("massless", "full"):
+        raise SettingError(f"wheel model must be massless or full; got {wheel_model!r}")
     desc = read_urdf(resolve(robot))
-    geom = detect(desc, radius=wheel_radius)
+    cls, _ = classify(desc, wheels=wheels, radius=wheel_radius, package_dirs=package_dirs)
+    if cls.kind == "car-like":
+        if wheel_model != "massless":
+            raise SettingError(
+                f"{desc.name} is a car-like base: only the massless wheel model applies "
+                f"(drop {option('wheel_model')} full)"
+            )
+        return _build_car(
+            robot, desc, cls, trajectory, radius=radius, speed=speed, t_end=t_end,
+            wheel_radius=wheel_radius, lock=lock, gains=gains,
+        )  # fmt: skip
+    from .diffdrive import DiffDriveConstraints, UnicycleChainedForm, geometry
+
+    geom = geometry(desc, cls, radius=wheel_radius, track_scale=track_scale)
+    if geom.kind == "skid-steer" and wheel_model == "full":
+        raise SettingError(
+            f"{desc.name} is a skid-steer base: only the massless wheel model applies (its "
+            f"wheels skid when it turns); drop {option('wheel_model')} full"
+        )
+    _warn_limited_wheels(desc, geom.driven_joints)
     locks = dict(lock or {})
     if wheel_model == "full":
         model = load(robot, keep=list(geom.wheel_joints), lock=locks or None)
@@ -179,12 +211,7 @@ def build_urdf_base(
     cons = DiffDriveConstraints(geom, wheel_model=wheel_model, wheel_index=idx)
     chained = UnicycleChainedForm(geom, chart=URDF_TRAJECTORIES[trajectory])
     sc = URDF_SCENARIO
-    g = gains or replace(
-        sc.gains,
-        K_e=5.0 * model.D(np.zeros(model.n)),
-        rho=sc.rho_fraction * float(np.linalg.norm(model.beta)),
-        eps=URDF_EPS,
-    )
+    g = gains or urdf_gains(sc, model)
     ctrl = RobustMotionForceController(model, cons, chained, g, beta0=model.beta)
     R = sc.radius if radius is None else _checks.positive(radius, "radius")
     v = sc.speed if speed is None else _checks.positive(speed, "speed")
@@ -199,6 +226,84 @@ def build_urdf_base(
         "scenario": sc,
         "radius": R,
         "speed": v,
+        "description": desc,
+    }
+
+
+def urdf_gains(sc: Scenario, model: Any) -> Gains:
+    """The gains of a URDF base: ``sc.gains`` with K_e = 5·D(0), ρ = ``sc.rho_fraction``·‖β‖
+    and the boundary layer ε = max(:data:`URDF_EPS`, ρ), so that the robust term's slope
+    ρ/ε stays ≤ 1 however heavy the robot (a 40 t car's ρ is 3·10⁴)."""
+    rho = sc.rho_fraction * float(np.linalg.norm(model.beta))
+    return replace(sc.gains, K_e=5.0 * model.D(np.zeros(model.n)), rho=rho, eps=max(URDF_EPS, rho))
+
+
+def _warn_limited_wheels(desc: Any, joints: Sequence[str]) -> None:
+    """A driven wheel modelled as ``revolute`` with finite limits turns past them: say so."""
+    import warnings
+
+    from .errors import UrdfWarning
+
+    for name in joints:
+        j = desc.joint(name)
+        if j.type == "revolute" and j.lower is not None and j.upper is not None:
+            warnings.warn(
+                f"wheel joint {name!r} is revolute with limits [{j.lower:g}, {j.upper:g}] rad; a "
+                "rolling wheel turns without bound, so nhmf treats it as continuous (its limits "
+                "are ignored)",
+                UrdfWarning,
+                stacklevel=3,
+            )
+
+
+def _build_car(
+    robot: str,
+    desc: Any,
+    cls: Any,
+    trajectory: str,
+    *,
+    radius: float | None,
+    speed: float | None,
+    t_end: float,
+    wheel_radius: Any,
+    lock: dict[str, float] | None,
+    gains: Gains | None,
+) -> dict[str, Any]:
+    from . import carlike
+
+    geom = carlike.detect(desc, radius=wheel_radius, classification=cls)
+    _warn_limited_wheels(desc, [w.joint for w in geom.drive])
+    model = load(robot, keep=[geom.steering[0]], lock=dict(lock or {}) or None)
+    spec = carlike.spec(geom, desc.name)
+    system = systems.System(
+        spec=spec,
+        constraints=systems.SymbolicConstraints(spec),
+        chained=systems.SymbolicChainedForm(spec),
+    )
+    sc = URDF_CAR_SCENARIO
+    g = gains or urdf_gains(sc, model)
+    ctrl = RobustMotionForceController(
+        model, system.constraints, system.chained, g, beta0=model.beta
+    )
+    R = sc.radius if radius is None else _checks.positive(radius, "radius")
+    v = sc.speed if speed is None else _checks.positive(speed, "speed")
+    traj = make_trajectory(system, trajectory, radius=R, speed=v, t_end=t_end)
+    phi_max = max(
+        abs(float(np.asarray(traj.at(t).q)[3]) * geom.steer_sign)
+        for t in np.linspace(0.0, t_end, 201)
+    )
+    carlike.steering_check(geom, phi_max, where=f"the {trajectory} of {t_end:g} s")
+    return {
+        "geometry": geom,
+        "model": model,
+        "constraints": system.constraints,
+        "chained": system.chained,
+        "controller": ctrl,
+        "trajectory": traj,
+        "scenario": sc,
+        "radius": R,
+        "speed": v,
+        "description": desc,
     }
 
 
@@ -215,25 +320,71 @@ def _unicycle_trajectory(name: str, chained: Any, R: float, v: float, t_end: flo
 
 def urdf_start(parts: dict[str, Any], offset: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """(q₀, q̇₀) of a URDF base built by :func:`build_urdf_base`: q_d(0) + ``offset``
-    (x, y, θ; default the scenario's), moving with the desired chained velocity."""
+    (x, y, θ, and the steering angle of a car-like base; default the scenario's), moving
+    with the desired chained velocity."""
     model, cons, chained, traj = (
         parts[k] for k in ("model", "constraints", "chained", "trajectory")
     )
-    off = _checks.vector(
-        parts["scenario"].offset if offset is None else offset, 3, "offset (x, y, theta)"
-    )
     des0 = traj.at(0.0)
+    k = len(des0.q)
+    names = "(x, y, theta)" if k == 3 else "(x, y, theta, steering)"
+    off = _checks.vector(
+        parts["scenario"].offset if offset is None else offset, k, f"offset {names}"
+    )
     q0 = np.zeros(model.n)
-    q0[:3] = des0.q + off
+    q0[:k] = des0.q + off
     chained.check_chart(q0, t=0.0)
     return q0, _moving_start(cons, chained, q0, des0)
 
 
 def wheel_limits(geom: Any) -> tuple[float, ...] | None:
-    """The wheels' ``<limit effort>`` [N m] when every driven wheel has one > 0, else None."""
+    """The actuators' ``<limit effort>`` [N m] when every one has a limit > 0, else None
+    (differential: per wheel; skid-steer: per side, the sum; car-like: drive, steering)."""
     if all(e is not None and e > 0 for e in geom.effort):
         return tuple(float(e) for e in geom.effort if e is not None)
     return None
+
+
+def base_meta(geom: Any) -> dict[str, Any]:
+    """What a run records of its base's geometry (``meta["wheels"]``)."""
+    if geom.kind == "car-like":
+        return {
+            "kind": geom.kind,
+            "joints": list(geom.driven_joints),
+            "drive": [w.joint for w in geom.drive],
+            "steering": list(geom.steering),
+            "radius": [w.radius for w in geom.drive],
+            "wheelbase": geom.wheelbase,
+            "track": geom.track,
+            "steer_limits": list(geom.steer_limits) if geom.steer_limits else None,
+            "forward": list(geom.forward),
+            "effort": list(geom.effort),
+            "casters": list(geom.casters),
+        }
+    return {
+        "kind": geom.kind,
+        "joints": list(geom.driven_joints),
+        "sides": [list(s) for s in geom.sides],
+        "radius": list(geom.radius),
+        "track": geom.track,
+        "track_scale": geom.track_scale,
+        "forward": list(geom.forward),
+        "effort": list(geom.effort),
+        "casters": list(geom.casters),
+    }
+
+
+def actuator_names(geom: Any) -> list[str]:
+    """The names of τ's entries for a URDF base."""
+    if geom.kind == "car-like":
+        drive = ", ".join(w.joint for w in geom.drive)
+        return [f"drive torque over {drive} [N m]", f"{geom.steering[0]} torque [N m]"]
+    if geom.kind == "skid-steer":
+        return [
+            f"{side} side torque, split over {', '.join(joints)} [N m]"
+            for side, joints in zip(("left", "right"), geom.sides, strict=True)
+        ]
+    return [f"{geom.left.joint} torque [N m]", f"{geom.right.joint} torque [N m]"]
 
 
 def simulate_urdf_base(
@@ -252,17 +403,22 @@ def simulate_urdf_base(
     lambda_d: float | None = None,
     offset: Any = None,
     saturate: bool = True,
-    wheel_radius: float | None = None,
+    wheel_radius: float | dict[str, float] | None = None,
     lock: dict[str, float] | None = None,
     gains: Gains | None = None,
     plant_beta: Any = None,
     progress: Callable[[float], None] | None = None,
+    wheels: tuple[str, str] | None = None,
+    track_scale: float = 1.0,
+    package_dirs: Sequence[str] | None = None,
 ) -> Results:
-    """Close the loop on a URDF differential drive (wheel torques by default).
+    """Close the loop on a URDF mobile base (wheel torques by default).
 
-    The robot starts at q_d(0) + ``offset`` (x, y, θ), moving with the desired chained
-    velocity.  ``saturate`` clips the wheel torques at the URDF's ``<limit effort>`` (when
-    given); the fraction of saturated samples is reported in ``meta["saturated_fraction"]``.
+    See :func:`build_urdf_base` for the base's kind and the options it takes.  The robot
+    starts at q_d(0) + ``offset`` (x, y, θ; car-like: and the steering angle), moving with
+    the desired chained velocity.  ``saturate`` clips the actuator torques at the URDF's
+    ``<limit effort>`` (when every actuator has one); the fraction of saturated samples
+    is reported in ``meta["saturated_fraction"]``.
     """
     parts = build_urdf_base(
         robot,
@@ -274,6 +430,9 @@ def simulate_urdf_base(
         wheel_radius=wheel_radius,
         lock=lock,
         gains=gains,
+        wheels=wheels,
+        track_scale=track_scale,
+        package_dirs=package_dirs,
     )
     geom, model, chained, ctrl, traj = (
         parts[k] for k in ("geometry", "model", "chained", "controller", "trajectory")
@@ -292,26 +451,20 @@ def simulate_urdf_base(
         torque_limits=limits,
     )
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
+    nc = chained.n
     meta = {
         "robot": str(model.source),
         "system": model.name,
         "n": n,
-        "controller": "robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = 3 chain)",
+        "controller": f"robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = {nc} chain)",
         "trajectory": trajectory,
         "trajectory_parameters": {"radius": parts["radius"], "speed": parts["speed"]},
         "chart": chained.chart,
         "wheel_model": wheel_model,
-        "wheels": {
-            "joints": list(geom.wheel_joints),
-            "radius": list(geom.radius),
-            "track": geom.track,
-            "forward": list(geom.forward),
-            "effort": list(geom.effort),
-            "casters": list(geom.casters),
-        },
+        "wheels": base_meta(geom),
         "coordinates": list(model.coordinate_names),
         "locked": model.locked,
-        "actuators": [f"{geom.left.joint} torque [N m]", f"{geom.right.joint} torque [N m]"],
+        "actuators": actuator_names(geom),
     }
     return run_loop(
         plant,
@@ -441,9 +594,16 @@ def format_summary(results: Results) -> str:
     text = report.format_summary(results, f"{m['system']} on {m['trajectory']} (n = {m['n']})")
     if "wheels" in m:
         w = m["wheels"]
+        kind = w.get("kind", "differential")
+        size = (
+            f"wheelbase {w['wheelbase']:.4g} m, rear track {w['track']:.4g} m"
+            if kind == "car-like"
+            else f"track {w['track']:.4g} m"
+            + (f" (x {w['track_scale']:g})" if w.get("track_scale", 1.0) != 1.0 else "")
+        )
         text += (
-            f"\n  wheels {w['joints']}: radius {w['radius']} m, track {w['track']:.4g} m; "
-            f"wheel model {m['wheel_model']}; casters ignored: {len(w['casters'])}"
+            f"\n  {kind} base, driven joints {w['joints']}: radius {w['radius']} m, {size}; "
+            f"wheel model {m['wheel_model']}; passive wheels ignored: {len(w['casters'])}"
         )
         final = float(np.linalg.norm(results.q[-1, :2] - results.q_d[-1, :2]))
         text += f"\n  final position error |(x, y) - (x_d, y_d)| = {final:.3e} m"

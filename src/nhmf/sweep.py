@@ -96,6 +96,11 @@ class SweepSpec:
     rho: float | None = None
     gamma: float = 1.0
     scale: tuple[float, float] | None = None
+    wheels: tuple[str, str] | None = None
+    """URDF bases: the two driven wheels (:func:`nhmf.run.build_urdf_base`)."""
+    wheel_radius: float | None = None
+    track_scale: float = 1.0
+    package_dirs: tuple[str, ...] = ()
     settle_tol: float = SETTLE_TOL
     converged_tol: float = CONVERGED_TOL
 
@@ -136,6 +141,20 @@ class SweepSpec:
             if lo > hi:
                 raise SettingError(f"scale: lower {lo:g} > upper {hi:g}")
             object.__setattr__(self, "scale", (lo, hi))
+        if self.wheels is not None:
+            if isinstance(self.wheels, str) or len(tuple(self.wheels)) != 2:
+                raise SettingError(f"wheels must be two joint names, got {self.wheels!r}")
+            object.__setattr__(self, "wheels", tuple(str(w) for w in self.wheels))
+        if self.wheel_radius is not None:
+            object.__setattr__(
+                self, "wheel_radius", _checks.positive(self.wheel_radius, "wheel_radius")
+            )
+        object.__setattr__(self, "track_scale", _checks.positive(self.track_scale, "track_scale"))
+        if isinstance(self.package_dirs, str):
+            raise SettingError(
+                f"package_dirs must be a sequence of folders, got {self.package_dirs!r}"
+            )
+        object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
         object.__setattr__(self, "settle_tol", _checks.positive(self.settle_tol, "settle_tol"))
         object.__setattr__(
             self, "converged_tol", _checks.positive(self.converged_tol, "converged_tol")
@@ -254,7 +273,15 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
             f"trajectory must be one of {', '.join(run.URDF_TRAJECTORIES)}; got {spec.trajectory!r}"
         )
     try:
-        parts = run.build_urdf_base(spec.system, spec.trajectory, t_end=spec.horizon)
+        parts = run.build_urdf_base(
+            spec.system,
+            spec.trajectory,
+            t_end=spec.horizon,
+            wheels=spec.wheels,
+            wheel_radius=spec.wheel_radius,
+            track_scale=spec.track_scale,
+            package_dirs=list(spec.package_dirs) or None,
+        )
     except SettingError:
         raise
     except Exception as exc:  # an unknown name: say what a sweep accepts

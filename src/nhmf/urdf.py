@@ -3,25 +3,52 @@
 Pinocchio's URDF parser accepts files that make no physical sense (negative masses,
 indefinite inertias) and reports structural problems with terse C++ messages.  This
 module parses the XML with the standard library (fast; no heavy imports), checks it and
-returns a small description of the kinematic tree: links, joints, masses, the root and
-candidate driven wheels.
+returns a small description of the kinematic tree: links, joints, masses, the root,
+actuation evidence and candidate wheels.
+
+One robot, one reading: nhmf and Pinocchio must see the same file, so
+
+- a DOCTYPE or entity declaration is refused (Pinocchio's parser does not expand
+  entities; refusing them also closes XXE and entity bombs);
+- ``.xacro`` files are expanded with the ``xacro`` package (``pip install 'nhmf[xacro]'``)
+  into a URDF beside nothing of the user's (a temporary file), and leftover ``$(...)`` or
+  ``${...}`` substitutions in a URDF are named with their element;
+- non-finite numbers in origins, axes, limits, shapes and inertias are refused with
+  their joint or link before Pinocchio sees them.
+
+Reading is linear in the number of links and joints.
+
+Mesh and texture files are resolved (:meth:`UrdfDescription.resolve_meshes`) only inside
+the robot's folders: the URDF's folder (and its parent when the URDF sits in a ``urdf/``,
+``robots/``, ``xacro/`` or ``description/`` folder, the ROS layout ``pkg/urdf/robot.urdf``
+with ``pkg/meshes/``), the nearest ancestor holding a ``package.xml``, the package
+directories given, ``ROS_PACKAGE_PATH`` and example-robot-data's share folder.  Anything
+else (``file:///etc/...``, absolute paths, ``..`` that leave those folders, Collada
+textures pointing outside) is refused with its path, before it is read.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import re
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .errors import (
     NonPhysicalInertiaError,
     PackageUriError,
+    ResourceOutsideError,
     RobotFileNotFoundError,
     UrdfParseError,
     UrdfStructureError,
+    XacroError,
+    option,
 )
 
 #: Negative inertia eigenvalues down to this [kg m²] are read as round-off and accepted
@@ -30,6 +57,16 @@ INERTIA_TOLERANCE = 1e-6
 
 #: Joint types that move (URDF names).
 MOVING_TYPES = ("revolute", "continuous", "prismatic", "floating", "planar")
+
+#: A wheel axis counts as horizontal, a swivel axis as vertical, and two axes as
+#: parallel within this angle [deg].  3° admits the camber of published bases (1–2°);
+#: the constraints then use the axes' horizontal projections (the camber's effect on
+#: the rolling radius, 1 − cos 3° < 0.14 %, is neglected).
+AXIS_TOLERANCE_DEG = 3.0
+_SIN_TOL = math.sin(math.radians(AXIS_TOLERANCE_DEG))
+
+#: Folder names that mark the ROS layout ``pkg/urdf/robot.urdf`` (meshes in ``pkg/``).
+_DESCRIPTION_FOLDERS = ("urdf", "robots", "xacro", "description", "model", "models")
 
 
 @dataclass(frozen=True)
@@ -42,6 +79,18 @@ class UrdfLink:
     inertia: tuple[tuple[float, ...], ...]
     round_shapes: tuple[tuple[str, float, tuple[float, ...]], ...]
     """(kind, radius [m], axis in link frame) of every cylinder/sphere collision or visual."""
+    meshes: tuple[UrdfMesh, ...] = ()
+    """Every mesh of the link's visual and collision shapes."""
+
+
+@dataclass(frozen=True)
+class UrdfMesh:
+    """A ``<mesh>`` shape: its URI, scale and placement in its link's frame."""
+
+    filename: str
+    scale: tuple[float, ...]
+    xyz: tuple[float, ...]
+    rpy: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -56,22 +105,33 @@ class UrdfJoint:
     rpy: tuple[float, ...]
     axis: tuple[float, ...]
     effort: float | None
+    lower: float | None = None
+    upper: float | None = None
+    """``<limit lower/upper>`` [rad or m] of a revolute or prismatic joint."""
+    mimic: tuple[str, float, float] | None = None
+    """(leader joint, multiplier, offset) of a ``<mimic>``: q = multiplier·q_leader + offset."""
 
 
 @dataclass(frozen=True)
 class Wheel:
-    """A candidate driven wheel: a moving joint with a horizontal axis and a round shape."""
+    """A candidate wheel: a moving joint with a horizontal axis and a round shape."""
 
     joint: str
     link: str
     radius: float
-    """Radius [m] of the round collision (preferred) or visual shape."""
+    """Radius [m] of the round collision (preferred) or visual shape; 0 for a wheel whose
+    only shape is a mesh (see ``shape``)."""
     position: tuple[float, ...]
     """Wheel centre in the root-link frame at the zero configuration [m]."""
     axis: tuple[float, ...]
     """Unit spin axis in the root-link frame."""
     effort: float | None
     """``<limit effort>`` [N m], if given."""
+    shape: str = "cylinder"
+    """Where the radius comes from: ``cylinder``, ``sphere`` or ``mesh`` (radius to be read
+    from the mesh file, :func:`mesh_radius`, or given by the user)."""
+    actuated: bool | None = None
+    """Actuation evidence (:meth:`UrdfDescription.actuated`): True, False or None (none)."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +143,19 @@ class UrdfDescription:
     links: tuple[UrdfLink, ...]
     joints: tuple[UrdfJoint, ...]
     root: str
+    transmissions: frozenset[str] = frozenset()
+    """Joints named by ``<transmission>`` or ``<ros2_control>`` elements."""
+    source: Path | None = None
+    """The file the user gave when it was expanded (a ``.xacro``); ``path`` is the URDF."""
+    _by_name: dict[str, UrdfLink] = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self._by_name.update((link.name, link) for link in self.links)
+
+    @property
+    def origin(self) -> Path:
+        """The file the user gave: relative mesh paths and the robot's folders start here."""
+        return self.source or self.path
 
     @property
     def total_mass(self) -> float:
@@ -91,10 +164,37 @@ class UrdfDescription:
 
     def link(self, name: str) -> UrdfLink:
         """The link called ``name``."""
-        for link in self.links:
-            if link.name == name:
-                return link
+        return self._by_name[name]
+
+    def joint(self, name: str) -> UrdfJoint:
+        """The joint called ``name`` (KeyError if there is none)."""
+        for j in self.joints:
+            if j.name == name:
+                return j
         raise KeyError(name)
+
+    def actuated(self, joint: str) -> bool | None:
+        """Actuation evidence for ``joint``, as the ROS tools read it.
+
+        Where the file has ``<transmission>`` or ``<ros2_control>`` elements, a joint is
+        actuated exactly when they name it; otherwise when its ``<limit effort>`` is > 0,
+        provided some joint of the file has an effort limit.  ``None``: the file gives no
+        evidence at all.
+        """
+        if self.transmissions:
+            return joint in self.transmissions
+        if not any(j.effort is not None for j in self.joints):
+            return None
+        effort = self.joint(joint).effort
+        return effort is not None and effort > 0
+
+    def followers(self) -> dict[str, list[UrdfJoint]]:
+        """Mimic joints by leader: leader name -> joints that mimic it."""
+        out: dict[str, list[UrdfJoint]] = {}
+        for j in self.joints:
+            if j.mimic is not None:
+                out.setdefault(j.mimic[0], []).append(j)
+        return out
 
     def moving_joints(self) -> list[UrdfJoint]:
         """Joints that are not ``fixed`` (in file order)."""
@@ -116,89 +216,331 @@ class UrdfDescription:
 
     def mesh_uris(self) -> list[str]:
         """Every mesh ``filename`` of the file's visual and collision shapes."""
-        root = ET.parse(self.path).getroot()
-        return [m.get("filename", "") for m in root.iter("mesh") if m.get("filename")]
+        return [m.filename for link in self.links for m in link.meshes]
 
-    def resolve_meshes(self, package_dirs: list[str] | None = None) -> dict[str, Path]:
-        """Map every mesh URI to an existing file, or raise :class:`PackageUriError`.
-
-        ``package://NAME/rest`` is looked up as ``<dir>/NAME/rest`` in each of
-        ``package_dirs`` (default: :func:`nhmf.robots.package_dirs`, which includes
-        example-robot-data's share folder); relative paths are taken from the URDF's folder.
-        """
-        from .robots import package_dirs as default_dirs
-
-        dirs = [Path(d) for d in (package_dirs if package_dirs is not None else default_dirs())]
-        out: dict[str, Path] = {}
-        for uri in self.mesh_uris():
-            out[uri] = _resolve_uri(uri, dirs, self.path)
+    def allowed_roots(self, package_dirs: Sequence[str | Path] | None = None) -> list[Path]:
+        """The folders resources may come from (module docstring), resolved."""
+        home = self.origin
+        roots = [home.parent]
+        if home.parent.name.lower() in _DESCRIPTION_FOLDERS:
+            roots.append(home.parent.parent)
+        for anc in home.parents:
+            if (anc / "package.xml").is_file():
+                roots.append(anc)
+                break
+        roots += [Path(d) for d in search_dirs(package_dirs)]
+        out: list[Path] = []
+        for r in roots:
+            rr = r.resolve()
+            if rr not in out and rr != Path(rr.anchor):
+                out.append(rr)
         return out
 
-    def wheels(self, *, tol: float = 1e-3) -> list[Wheel]:
-        """Candidate driven wheels.
+    def resolve_meshes(self, package_dirs: Sequence[str | Path] | None = None) -> dict[str, Path]:
+        """Map every mesh URI to an existing file inside the robot's folders, or raise.
+
+        ``package://NAME/rest`` is looked up as ``<dir>/NAME/rest`` in each of the
+        package directories (``package_dirs``, then ``ROS_PACKAGE_PATH``, then
+        example-robot-data's share folder, :func:`search_dirs`); relative paths are taken
+        from the URDF's folder.  Collada (``.dae``) files are read for their texture
+        images, which must resolve inside the same folders.
+
+        Raises
+        ------
+        PackageUriError
+            A URI that does not resolve to a file.
+        ResourceOutsideError
+            A mesh or texture outside the robot's folders (:meth:`allowed_roots`).
+        """
+        dirs = search_dirs(package_dirs)
+        roots = self.allowed_roots(package_dirs)
+        out: dict[str, Path] = {}
+        for uri in self.mesh_uris():
+            if uri in out:
+                continue
+            path = _resolve_uri(uri, [Path(d) for d in dirs], self.origin)
+            _confine(path, uri, roots, self.path)
+            if path.suffix.lower() == ".dae":
+                for tex in _collada_textures(path, self.path):
+                    tpath = tex if tex.is_absolute() else path.parent / tex
+                    _confine(tpath.resolve(), f"texture {str(tex)!r} of {uri}", roots, self.path)
+                    if not tpath.is_file():
+                        raise PackageUriError(
+                            str(self.path), f"texture {str(tex)!r} of mesh {uri!r} not found"
+                        )
+            out[uri] = path
+        return out
+
+    def with_resolved_meshes(self, package_dirs: Sequence[str | Path] | None = None) -> Path:
+        """A copy of the URDF whose mesh filenames are the absolute files of
+        :meth:`resolve_meshes` (checked and confined): what playback hands to Pinocchio,
+        whatever the original's ``package://``, relative or xacro paths."""
+        import hashlib
+        import tempfile
+
+        files = self.resolve_meshes(package_dirs)
+        root = ET.fromstring(self.path.read_bytes())
+        for m in root.iter("mesh"):
+            if m.get("filename") in files:
+                m.set("filename", str(files[m.get("filename", "")]))
+        text = ET.tostring(root, encoding="unicode")
+        digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+        out = Path(tempfile.gettempdir()) / "nhmf-resolved" / digest / self.path.name
+        if not out.is_file():
+            out.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+            os.replace(tmp, out)
+        return out
+
+    def wheels(self, *, tol: float | None = None, meshes: bool = False) -> list[Wheel]:
+        """Candidate wheels.
 
         A wheel is a ``continuous`` or ``revolute`` joint whose axis is horizontal in the
-        root frame (|z| < ``tol``) and whose child link carries a cylinder coaxial with the
-        joint axis, or a sphere.  Collision shapes are preferred over visual ones.
+        root frame (within :data:`AXIS_TOLERANCE_DEG`, or ``|z| < tol``) and whose child
+        link — or a link fixed to it, such as a tyre on a hub — carries a cylinder coaxial
+        with the joint axis or a sphere (collision shapes first, then visual ones); with
+        ``meshes`` a joint whose child carries only meshes is a candidate too, with
+        ``shape="mesh"`` and radius 0 (:func:`mesh_radius` reads it).
         """
+        tol = _SIN_TOL if tol is None else tol
         poses = self.link_poses()
+        fixed_children: dict[str, list[UrdfJoint]] = {}
+        for j in self.joints:
+            if j.type == "fixed":
+                fixed_children.setdefault(j.parent, []).append(j)
         found = []
         for j in self.joints:
-            if j.type not in ("continuous", "revolute"):
+            if j.type not in ("continuous", "revolute") or j.mimic is not None:
                 continue
             pose = poses[j.child]
             axis_root = pose[:3, :3] @ np.asarray(j.axis)
             if abs(axis_root[2]) >= tol:
                 continue
-            link = self.link(j.child)
-            radius = None
-            for kind, r, shape_axis in link.round_shapes:
-                if kind == "sphere" or abs(abs(float(np.dot(shape_axis, j.axis))) - 1.0) < tol:
-                    radius = r
+            radius, shape, has_mesh = None, "mesh", False
+            for link, rot in _rigid_links(j.child, fixed_children, self):
+                for kind, r, shape_axis in link.round_shapes:
+                    a = rot @ np.asarray(shape_axis)
+                    if kind == "sphere" or abs(abs(float(a @ np.asarray(j.axis))) - 1.0) < tol:
+                        radius, shape = r, kind
+                        break
+                has_mesh = has_mesh or bool(link.meshes)
+                if radius is not None:
                     break
-            if radius is None:
+            if radius is None and not (meshes and has_mesh):
                 continue
             found.append(
                 Wheel(
                     joint=j.name,
                     link=j.child,
-                    radius=float(radius),
+                    radius=float(radius or 0.0),
                     position=tuple(float(x) for x in pose[:3, 3]),
                     axis=tuple(float(x) for x in axis_root),
                     effort=j.effort,
+                    shape=shape,
+                    actuated=self.actuated(j.name),
                 )
             )
         return found
 
 
+def search_dirs(package_dirs: Sequence[str | Path] | None = None) -> list[str]:
+    """Package directories in search order: ``package_dirs``, ``ROS_PACKAGE_PATH``, then
+    example-robot-data's share folder (:func:`nhmf.robots.package_dirs`)."""
+    from .robots import package_dirs as default_dirs
+
+    given = [str(d) for d in (package_dirs or [])]
+    for d in given:
+        if not Path(d).is_dir():
+            raise PackageUriError(d, f"package directory {d!r} is not a folder")
+    ros = [d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    return default_dirs(given + [d for d in ros if Path(d).is_dir()])
+
+
+def _rigid_links(
+    link: str, fixed_children: dict[str, list[UrdfJoint]], desc: UrdfDescription
+) -> list[tuple[UrdfLink, np.ndarray]]:
+    """``link`` and the links fixed to it, with their rotations into ``link``'s frame."""
+    out, stack = [], [(link, np.eye(3))]
+    while stack:
+        name, rot = stack.pop()
+        out.append((desc.link(name), rot))
+        for j in fixed_children.get(name, []):
+            stack.append((j.child, rot @ _rotation(j.rpy)))
+    return out
+
+
+def mesh_radius(
+    desc: UrdfDescription, wheel: Wheel, package_dirs: Sequence[str | Path] | None = None
+) -> float:
+    """The radius [m] of a mesh-only wheel: the largest distance of its mesh vertices
+    (scaled, placed) from the joint axis through the wheel centre.
+
+    Reads the meshes of the wheel link and the links fixed to it with trimesh (a
+    dependency of yourdfpy).  Raises :class:`PackageUriError` when a mesh cannot be found
+    or read.
+    """
+    import trimesh
+
+    joint = desc.joint(wheel.joint)
+    axis = np.asarray(joint.axis)
+    fixed_children: dict[str, list[UrdfJoint]] = {}
+    for j in desc.joints:
+        if j.type == "fixed":
+            fixed_children.setdefault(j.parent, []).append(j)
+    files = desc.resolve_meshes(package_dirs)
+    best = 0.0
+    stack = [(wheel.link, np.eye(4))]
+    while stack:
+        name, pose = stack.pop()
+        for m in desc.link(name).meshes:
+            try:
+                loaded: Any = trimesh.load(str(files[m.filename]), force="mesh")
+                verts = np.asarray(loaded.vertices, dtype=np.float64)
+            except Exception as exc:  # trimesh raises many kinds on bad files
+                raise PackageUriError(
+                    str(desc.path), f"cannot read mesh {m.filename!r} for wheel radius: {exc}"
+                ) from exc
+            if verts.size == 0:
+                continue
+            pts = (pose @ _transform(m.xyz, m.rpy))[:3] @ np.vstack(
+                [(verts * np.asarray(m.scale)).T, np.ones(len(verts))]
+            )
+            radial = pts.T - np.outer(pts.T @ axis, axis)
+            best = max(best, float(np.max(np.linalg.norm(radial, axis=1))))
+        for j in fixed_children.get(name, []):
+            stack.append((j.child, pose @ _transform(j.xyz, j.rpy)))
+    return best
+
+
+def _confine(path: Path, what: str, roots: list[Path], urdf: Path) -> None:
+    real = Path(os.path.realpath(path))
+    if not any(real == r or r in real.parents for r in roots):
+        shown = ", ".join(str(r) for r in roots)
+        raise ResourceOutsideError(
+            str(urdf),
+            f"{what} resolves to {real}, outside the robot's folders ({shown}): refused; "
+            f"give the folder that holds it with {option('package_dirs')}",
+        )
+
+
+def _collada_textures(dae: Path, urdf: Path) -> list[Path]:
+    """The texture images a Collada file names (``library_images``/``init_from``)."""
+    try:
+        data = dae.read_bytes()
+        _refuse_doctype(data, str(dae))
+        root = ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise PackageUriError(str(urdf), f"mesh {dae} is not valid Collada XML: {exc}") from exc
+    out = []
+    for lib in root.iter():
+        if not lib.tag.endswith("library_images"):
+            continue
+        for e in lib.iter():
+            if e.tag.endswith("init_from") and e.text and e.text.strip():
+                text = e.text.strip()
+                if "://" in text:
+                    text = text.split("://", 1)[1] if text.startswith("file://") else text
+                out.append(Path(text))
+    return out
+
+
 def _resolve_uri(uri: str, dirs: list[Path], urdf: Path) -> Path:
     if uri.startswith("package://"):
         rest = uri[len("package://") :]
-        for d in dirs:
-            if (d / rest).is_file():
-                return d / rest
+        pkg, _, tail = rest.partition("/")
+        if not pkg:
+            raise ResourceOutsideError(
+                str(urdf), f"mesh {uri!r} names no package (package:///...): refused"
+            )
+        cands = [d / rest for d in dirs] + [d / tail for d in dirs if d.name == pkg]
+        cands += [a / tail for a in urdf.parents if a.name == pkg]
+        for c in cands:
+            if c.is_file():
+                return c.resolve()
         shown = ", ".join(str(d) for d in dirs) or "none"
         raise PackageUriError(
             str(urdf),
-            f"cannot resolve {uri!r}: no {rest!r} under the package directories ({shown}); pass "
-            f"package_dirs=[...] (the folder that contains {rest.split('/')[0]!r})",
+            f"cannot resolve {uri!r}: no {rest!r} under the package directories ({shown}); "
+            f"give the folder that contains {pkg!r} with {option('package_dirs')} "
+            "(or set ROS_PACKAGE_PATH)",
         )
+    if "://" in uri and not uri.startswith("file://"):
+        raise PackageUriError(str(urdf), f"mesh URI {uri!r}: only package:// and files are read")
     path = Path(uri[len("file://") :] if uri.startswith("file://") else uri)
     path = path if path.is_absolute() else urdf.parent / path
     if not path.is_file():
         raise PackageUriError(str(urdf), f"mesh file {uri!r} not found (looked at {path})")
-    return path
+    return path.resolve()
+
+
+_DOCTYPE = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
+_SUBST = re.compile(r"\$[({]")
+
+
+def _refuse_doctype(data: bytes, src: str) -> None:
+    m = _DOCTYPE.search(data)
+    if m:
+        line = data.count(b"\n", 0, m.start()) + 1
+        raise UrdfParseError(
+            src,
+            f"line {line}: a {m.group(1).decode().upper()} declaration; nhmf refuses DTDs and "
+            "entities (Pinocchio's parser does not expand them, so the two would read different "
+            "robots): expand them first, e.g. `xmllint --noent FILE`",
+        )
+
+
+def _has_xacro() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("xacro") is not None
+
+
+def _expand_xacro(p: Path) -> Path:
+    """Expand a ``.xacro`` file with the ``xacro`` package into a temporary URDF."""
+    import tempfile
+
+    try:
+        import xacro
+    except ImportError as exc:
+        raise XacroError(
+            str(p),
+            "a xacro file: install the xacro package (pip install 'nhmf[xacro]') or expand it "
+            "first (`xacro FILE > robot.urdf`)",
+        ) from exc
+    try:
+        doc = xacro.process_file(str(p))
+        text = doc.toprettyxml(indent="  ")
+    except Exception as exc:  # xacro raises its own and any substitution's errors
+        raise XacroError(str(p), f"xacro could not expand it: {exc}") from exc
+    # beside the original, so that relative mesh paths keep their meaning; the file is
+    # named after the original's content, so repeated reads reuse it
+    import hashlib
+
+    digest = hashlib.sha256(p.read_bytes()).hexdigest()[:16]
+    out = Path(tempfile.gettempdir()) / "nhmf-xacro" / digest / p.parent.name / (p.stem + ".urdf")
+    if not out.is_file():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, out)
+    return out
 
 
 def read_urdf(path: str | Path) -> UrdfDescription:
-    """Parse and check a URDF file.
+    """Parse and check a URDF file (a ``.xacro`` is expanded first; module docstring).
 
     Raises
     ------
     RobotFileNotFoundError
         The file does not exist.
     UrdfParseError
-        The XML is malformed (the message gives line and column).
+        The XML is malformed (the message gives line and column), or declares a DOCTYPE
+        or entities.
+    XacroError
+        A ``.xacro`` without the xacro package, or unexpanded ``$(...)``/``${...}``.
     UrdfStructureError
         No ``<robot>`` root, no links, joints naming missing links, a link with two
         parents, or more than one root link.
@@ -210,25 +552,40 @@ def read_urdf(path: str | Path) -> UrdfDescription:
     p = Path(path)
     if not p.is_file():
         raise RobotFileNotFoundError(str(path))
-    src = str(p)
+    given = p
+    if p.suffix.lower() == ".xacro":
+        p = _expand_xacro(p)
+    src = str(given)
+    data = p.read_bytes()
+    _refuse_doctype(data, src)
+    if p == given and _SUBST.search(data.decode("utf-8", "replace")) and _has_xacro():
+        p = _expand_xacro(p)  # a URDF with leftover substitutions: xacro resolves them
+        data = p.read_bytes()
     try:
-        root = ET.parse(p).getroot()
+        root = ET.fromstring(data)
     except ET.ParseError as exc:
         raise UrdfParseError(src, f"malformed XML: {exc}") from exc
     if root.tag != "robot":
         raise UrdfStructureError(src, f"root element is <{root.tag}>, expected <robot>")
+    _refuse_substitutions(root, src)
     links = tuple(_read_link(src, el) for el in root.findall("link"))
     if not links:
         raise UrdfStructureError(src, "the robot has no <link>")
     names = [link.name for link in links]
-    dup = {n for n in names if names.count(n) > 1}
-    if dup:
+    name_set = set(names)
+    if len(name_set) != len(names):
+        seen: set[str] = set()
+        dup = {n for n in names if n in seen or seen.add(n)}  # type: ignore[func-returns-value]
         raise UrdfStructureError(src, f"duplicate link names: {sorted(dup)}")
     joints = tuple(_read_joint(src, el) for el in root.findall("joint"))
+    joint_names = {j.name for j in joints}
+    for j in joints:
+        if j.mimic is not None and j.mimic[0] not in joint_names:
+            raise UrdfStructureError(src, f"joint {j.name!r} mimics unknown joint {j.mimic[0]!r}")
     parents: dict[str, str] = {}
     for j in joints:
         for end in (j.parent, j.child):
-            if end not in names:
+            if end not in name_set:
                 raise UrdfStructureError(src, f"joint {j.name!r} names unknown link {end!r}")
         if j.child in parents:
             raise UrdfStructureError(
@@ -251,22 +608,51 @@ def read_urdf(path: str | Path) -> UrdfDescription:
             if c not in reached:
                 reached.add(c)
                 stack.append(c)
-    stray = sorted(set(names) - reached)
+    stray = sorted(name_set - reached)
     if stray:
         raise UrdfStructureError(
             src, f"links not connected to the root {roots[0]!r} (a kinematic loop?): {stray}"
         )
+    actuated = {
+        j.get("name", "")
+        for tag in ("transmission", "ros2_control")
+        for el in root.iter(tag)
+        for j in el.iter("joint")
+    } - {""}
     return UrdfDescription(
-        path=p.resolve(), name=root.get("name", p.stem), links=links, joints=joints, root=roots[0]
+        path=p.resolve(),
+        name=root.get("name", given.stem),
+        links=links,
+        joints=joints,
+        root=roots[0],
+        transmissions=frozenset(actuated & joint_names),
+        source=given.resolve() if given != p else None,
     )
 
 
-def _num(text: str | None, where: str, src: str) -> float:
+def _refuse_substitutions(root: ET.Element, src: str) -> None:
+    """Name the first leftover xacro substitution (``$(...)``, ``${...}``)."""
+    for el in root.iter():
+        for key, value in el.attrib.items():
+            if _SUBST.search(value):
+                owner = el.get("name") or el.tag
+                raise XacroError(
+                    src,
+                    f"unexpanded xacro substitution {value!r} in <{el.tag} {key}=...> "
+                    f"({owner!r}): expand the file with xacro first (`xacro FILE > robot.urdf`, "
+                    "or pip install 'nhmf[xacro]' and give the .xacro file)",
+                )
+
+
+def _num(text: str | None, where: str, src: str, *, finite: bool = True) -> float:
     """One number from an attribute, or a :class:`UrdfStructureError` naming it."""
     try:
-        return float(text)  # type: ignore[arg-type]
+        value = float(text)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
         raise UrdfStructureError(src, f"{where}: expected a number, got {text!r}") from exc
+    if finite and not math.isfinite(value):
+        raise UrdfStructureError(src, f"{where}: expected a finite number, got {text!r}")
+    return value
 
 
 def _floats(text: str | None, n: int, default: float, where: str, src: str) -> tuple[float, ...]:
@@ -278,6 +664,8 @@ def _floats(text: str | None, n: int, default: float, where: str, src: str) -> t
         raise UrdfStructureError(src, f"{where}: expected {n} numbers, got {text!r}") from exc
     if len(vals) != n:
         raise UrdfStructureError(src, f"{where}: expected {n} numbers, got {text!r}")
+    if not all(math.isfinite(v) for v in vals):
+        raise UrdfStructureError(src, f"{where}: expected {n} finite numbers, got {text!r}")
     return vals
 
 
@@ -299,15 +687,18 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
     inertial = el.find("inertial")
     if inertial is not None:
         mass_el = inertial.find("mass")
-        mass = float(
-            _floats(mass_el.get("value") if mass_el is not None else "0", 1, 0, name, src)[0]
+        mass = _num(
+            mass_el.get("value", "0") if mass_el is not None else "0",
+            f"link {name!r} mass",
+            src,
+            finite=False,  # non-finite masses and inertias: NonPhysicalInertiaError below
         )
         xyz, rpy = _origin(inertial.find("origin"), f"link {name!r} inertial", src)
         com = xyz
         i_el = inertial.find("inertia")
         if i_el is not None:
             g = {
-                k: _num(i_el.get(k, "0"), f"link {name!r} inertia {k}", src)
+                k: _num(i_el.get(k, "0"), f"link {name!r} inertia {k}", src, finite=False)
                 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
             }
             local = np.array(
@@ -321,14 +712,24 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
             inertia = rot @ local @ rot.T
         _check_inertia(src, name, mass, inertia)
     shapes = []
+    meshes: list[UrdfMesh] = []
     for tag in ("collision", "visual"):
         for part in el.findall(tag):
             geom = part.find("geometry")
             if geom is None:
                 continue
-            _, rpy = _origin(part.find("origin"), f"link {name!r} {tag}", src)
+            xyz, rpy = _origin(part.find("origin"), f"link {name!r} {tag}", src)
             axis = tuple(_rotation(rpy)[:, 2])
-            cyl, sph = geom.find("cylinder"), geom.find("sphere")
+            cyl, sph, mesh = geom.find("cylinder"), geom.find("sphere"), geom.find("mesh")
+            if mesh is not None and mesh.get("filename"):
+                meshes.append(
+                    UrdfMesh(
+                        filename=mesh.get("filename", ""),
+                        scale=_floats(mesh.get("scale"), 3, 1.0, f"link {name!r} mesh scale", src),
+                        xyz=xyz,
+                        rpy=rpy,
+                    )
+                )
             if cyl is not None and cyl.get("radius") is not None:
                 shapes.append(
                     (
@@ -347,6 +748,7 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
         com=com,
         inertia=tuple(tuple(float(x) for x in row) for row in inertia),
         round_shapes=tuple(shapes),
+        meshes=tuple(meshes),
     )
 
 
@@ -395,8 +797,21 @@ def _read_joint(src: str, el: ET.Element) -> UrdfJoint:
     if jtype in ("revolute", "continuous", "prismatic") and norm == 0:
         raise UrdfStructureError(src, f"joint {name!r} has a zero axis")
     limit = el.find("limit")
-    effort_text = limit.get("effort") if limit is not None else None
-    effort = _num(effort_text, f"joint {name!r} limit effort", src) if effort_text else None
+    bounds = {}
+    for key in ("effort", "lower", "upper", "velocity"):
+        text = limit.get(key) if limit is not None else None
+        bounds[key] = _num(text, f"joint {name!r} limit {key}", src) if text else None
+    mimic_el = el.find("mimic")
+    mimic = None
+    if mimic_el is not None:
+        leader = mimic_el.get("joint")
+        if not leader:
+            raise UrdfStructureError(src, f"joint {name!r}: <mimic> needs joint=...")
+        mimic = (
+            leader,
+            _num(mimic_el.get("multiplier", "1"), f"joint {name!r} mimic multiplier", src),
+            _num(mimic_el.get("offset", "0"), f"joint {name!r} mimic offset", src),
+        )
     return UrdfJoint(
         name=name,
         type=jtype,
@@ -405,7 +820,10 @@ def _read_joint(src: str, el: ET.Element) -> UrdfJoint:
         xyz=xyz,
         rpy=rpy,
         axis=tuple(float(x) for x in (axis / norm if norm else axis)),
-        effort=effort,
+        effort=bounds["effort"],
+        lower=bounds["lower"] if jtype in ("revolute", "prismatic") else None,
+        upper=bounds["upper"] if jtype in ("revolute", "prismatic") else None,
+        mimic=mimic,
     )
 
 

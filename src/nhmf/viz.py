@@ -45,13 +45,12 @@ def visual_model(robot: PlanarBaseModel, package_dirs: list[str] | None = None) 
 
     if robot.source is None:
         raise SettingError("playback needs a model loaded from a URDF file")
-    if robot.description is not None:
-        robot.description.resolve_meshes(package_dirs)  # clear error for unresolvable URIs
-    dirs = package_dirs if package_dirs is not None else default_dirs()
-    full = pin.buildModelFromUrdf(str(robot.source))
-    geom = pin.buildGeomFromUrdf(
-        full, str(robot.source), pin.GeometryType.VISUAL, package_dirs=dirs
-    )
+    urdf = str(robot.source)
+    if robot.description is not None:  # meshes resolved, confined, checked: absolute paths
+        urdf = str(robot.description.with_resolved_meshes(package_dirs))
+    dirs = default_dirs([str(d) for d in package_dirs or []])
+    full = pin.buildModelFromUrdf(urdf)
+    geom = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.VISUAL, package_dirs=dirs)
     if robot.locked:
         ids, ref = lock_reference(full, robot.locked)
         full, geom = pin.buildReducedModel(full, geom, ids, ref)
