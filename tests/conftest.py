@@ -42,3 +42,65 @@ def random_state(
     q = rng.uniform(-3.0, 3.0, model.n)
     q[2:] = rng.uniform(-7.0, 7.0, model.n - 2)
     return q, rng.normal(size=model.n)
+
+
+# ------------------------------------------------------------------ URDF variants
+def link_xml(name: str, mass: float = 1.0, shape: str = "") -> str:
+    """A ``<link>`` with a diagonal inertia and an optional collision shape (XML text)."""
+    body = (
+        f"<inertial><mass value='{mass}'/><inertia ixx='0.01' iyy='0.01' izz='0.01' "
+        "ixy='0' ixz='0' iyz='0'/></inertial>"
+    )
+    return f"<link name='{name}'>{body}{shape}</link>"
+
+
+def tyre(radius: float = 0.1, rpy: str = "1.5707963267948966 0 0") -> str:
+    """A collision cylinder whose axis is the link's y axis (rotated from z)."""
+    return (
+        f"<collision><origin rpy='{rpy}'/><geometry><cylinder radius='{radius}' "
+        "length='0.04'/></geometry></collision>"
+    )
+
+
+def joint_xml(
+    name: str,
+    parent: str,
+    child: str,
+    *,
+    kind: str = "continuous",
+    xyz: str = "0 0 0",
+    rpy: str = "0 0 0",
+    axis: str = "0 1 0",
+    extra: str = "",
+) -> str:
+    return (
+        f"<joint name='{name}' type='{kind}'><parent link='{parent}'/><child link='{child}'/>"
+        f"<origin xyz='{xyz}' rpy='{rpy}'/><axis xyz='{axis}'/>{extra}</joint>"
+    )
+
+
+def write_urdf(tmp_path, body: str, name: str = "r.urdf"):
+    """Write ``<robot name='r'>body</robot>`` and return its path."""
+    p = tmp_path / name
+    p.write_text(f"<robot name='r'>{body}</robot>")
+    return p
+
+
+def drive_xml(
+    track: float = 0.4,
+    radius: float = 0.1,
+    *,
+    effort: str = "<limit effort='5' velocity='10'/>",
+    caster: str = "caster_joint",
+) -> str:
+    """A two-wheel differential drive (x forward) with a passive rear caster wheel."""
+    h = track / 2
+    return (
+        link_xml("base", 5.0)
+        + link_xml("wl", 0.5, tyre(radius))
+        + link_xml("wr", 0.5, tyre(radius))
+        + link_xml("cw", 0.1, tyre(radius / 2))
+        + joint_xml("left_wheel", "base", "wl", xyz=f"0 {h} 0", extra=effort)
+        + joint_xml("right_wheel", "base", "wr", xyz=f"0 {-h} 0", extra=effort)
+        + joint_xml(caster, "base", "cw", xyz=f"-0.3 0 {-radius / 2}")
+    )

@@ -62,6 +62,8 @@ def _base(desc: Any, **base: Any) -> list[str]:
             package_dirs=base.get("package_dirs"),
         )
     except NhmfError as exc:
+        if base.get("wheels"):  # the user's own choice of wheels: an error, not a remark
+            raise
         return [f"base: not usable ({exc})"]
     lines = [f"wheels ({len(cls.roles)}):" if cls.roles else "wheels: none"]
     for r in cls.roles:

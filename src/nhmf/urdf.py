@@ -29,6 +29,7 @@ textures pointing outside) is refused with its path, before it is read.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -64,6 +65,10 @@ MOVING_TYPES = ("revolute", "continuous", "prismatic", "floating", "planar")
 #: the rolling radius, 1 − cos 3° < 0.14 %, is neglected).
 AXIS_TOLERANCE_DEG = 3.0
 _SIN_TOL = math.sin(math.radians(AXIS_TOLERANCE_DEG))
+
+#: Deepest kinematic chain accepted (links from the root): Pinocchio 4.1's URDF parser
+#: recurses once per link and crashed here (segmentation fault) on a 5,000-link chain.
+MAX_DEPTH = 1000
 
 #: Folder names that mark the ROS layout ``pkg/urdf/robot.urdf`` (meshes in ``pkg/``).
 _DESCRIPTION_FOLDERS = ("urdf", "robots", "xacro", "description", "model", "models")
@@ -148,9 +153,11 @@ class UrdfDescription:
     source: Path | None = None
     """The file the user gave when it was expanded (a ``.xacro``); ``path`` is the URDF."""
     _by_name: dict[str, UrdfLink] = field(default_factory=dict, repr=False, compare=False)
+    _joints: dict[str, UrdfJoint] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self._by_name.update((link.name, link) for link in self.links)
+        self._joints.update((j.name, j) for j in self.joints)
 
     @property
     def origin(self) -> Path:
@@ -168,10 +175,7 @@ class UrdfDescription:
 
     def joint(self, name: str) -> UrdfJoint:
         """The joint called ``name`` (KeyError if there is none)."""
-        for j in self.joints:
-            if j.name == name:
-                return j
-        raise KeyError(name)
+        return self._joints[name]
 
     def actuated(self, joint: str) -> bool | None:
         """Actuation evidence for ``joint``, as the ROS tools read it.
@@ -183,10 +187,14 @@ class UrdfDescription:
         """
         if self.transmissions:
             return joint in self.transmissions
-        if not any(j.effort is not None for j in self.joints):
+        if not self._any_effort:
             return None
         effort = self.joint(joint).effort
         return effort is not None and effort > 0
+
+    @functools.cached_property
+    def _any_effort(self) -> bool:
+        return any(j.effort is not None for j in self.joints)
 
     def followers(self) -> dict[str, list[UrdfJoint]]:
         """Mimic joints by leader: leader name -> joints that mimic it."""
@@ -201,7 +209,12 @@ class UrdfDescription:
         return [j for j in self.joints if j.type in MOVING_TYPES]
 
     def link_poses(self) -> dict[str, np.ndarray]:
-        """4×4 pose of every link in the root frame at the zero configuration."""
+        """4×4 pose of every link in the root frame at the zero configuration (computed
+        once; do not modify the arrays)."""
+        return self._poses
+
+    @functools.cached_property
+    def _poses(self) -> dict[str, np.ndarray]:
         children: dict[str, list[UrdfJoint]] = {}
         for j in self.joints:
             children.setdefault(j.parent, []).append(j)
@@ -602,12 +615,23 @@ def read_urdf(path: str | Path) -> UrdfDescription:
     children: dict[str, list[str]] = {}
     for j in joints:
         children.setdefault(j.parent, []).append(j.child)
-    reached, stack = {roots[0]}, [roots[0]]
+    depth = {roots[0]: 0}
+    stack = [roots[0]]
     while stack:
-        for c in children.get(stack.pop(), []):
-            if c not in reached:
-                reached.add(c)
+        parent = stack.pop()
+        for c in children.get(parent, []):
+            if c not in depth:
+                depth[c] = depth[parent] + 1
                 stack.append(c)
+    reached = set(depth)
+    deepest = max(depth.values())
+    if deepest > MAX_DEPTH:
+        raise UrdfStructureError(
+            src,
+            f"a kinematic chain {deepest} links deep (more than {MAX_DEPTH}): Pinocchio's URDF "
+            "parser recurses once per link and crashes on chains of a few thousand; merge the "
+            "fixed links",
+        )
     stray = sorted(name_set - reached)
     if stray:
         raise UrdfStructureError(
@@ -828,6 +852,8 @@ def _read_joint(src: str, el: ET.Element) -> UrdfJoint:
 
 
 def _rotation(rpy: tuple[float, ...]) -> np.ndarray:
+    if not any(rpy):
+        return np.eye(3)
     r, p, y = rpy
     cr, sr, cp, sp, cy, sy = (
         math.cos(r),

@@ -1,0 +1,295 @@
+"""Base kinds and wheel roles (nhmf.bases): evidence, casters, skid-steer, refusals,
+variants a published URDF has (mesh-only wheels, tyres on child links, camber, yaw)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from conftest import drive_xml, joint_xml, link_xml, tyre, write_urdf
+from nhmf import bases, errors, run
+from nhmf import diffdrive as dd
+from nhmf.cli import main
+from nhmf.urdf import read_urdf
+
+
+def _classify(path, **kw):
+    return bases.classify(read_urdf(path), **kw)[0]
+
+
+def _skid(tmp_path, per_side: int = 2, effort: str = "<limit effort='5' velocity='9'/>"):
+    body = link_xml("base", 20.0)
+    xs = [0.25, -0.25, 0.0][:per_side]
+    for side, y in (("left", 0.3), ("right", -0.3)):
+        for k, x in enumerate(xs):
+            body += link_xml(f"{side}{k}", 1.0, tyre(0.12))
+            body += joint_xml(
+                f"{side}_{k}_wheel", "base", f"{side}{k}", xyz=f"{x} {y} 0", extra=effort
+            )
+    return write_urdf(tmp_path, body)
+
+
+# --------------------------------------------------------------------------- roles
+def test_effort_limits_make_the_driven_wheels_and_the_rest_passive(tmp_path):
+    cls = _classify(write_urdf(tmp_path, drive_xml(caster="rear_wheel_joint")))
+    assert cls.kind == "differential"
+    assert cls.joints("driven") == ["left_wheel", "right_wheel"]
+    assert cls.joints("passive") == ["rear_wheel_joint"]  # no effort: passive, whatever its name
+
+
+def test_transmissions_decide_over_effort_limits(tmp_path):
+    trans = (
+        "<transmission name='t'><type>SimpleTransmission</type>"
+        "<joint name='left_wheel'/><joint name='right_wheel'/></transmission>"
+    )
+    body = drive_xml(caster="rear").replace("</robot>", "")
+    body = body.replace(
+        "<axis xyz='0 1 0'/></joint>", "<axis xyz='0 1 0'/><limit effort='3' velocity='1'/></joint>"
+    )  # every wheel, the rear one included, now has an effort limit
+    cls = _classify(write_urdf(tmp_path, body + trans))
+    assert cls.joints("driven") == ["left_wheel", "right_wheel"]
+    assert "transmissions" in cls.of("passive")[0].reason
+
+
+def test_ros2_control_is_evidence_too(tmp_path):
+    rc = (
+        "<ros2_control name='base' type='system'><joint name='left_wheel'>"
+        "<command_interface name='velocity'/></joint><joint name='right_wheel'>"
+        "<command_interface name='velocity'/></joint></ros2_control>"
+    )
+    cls = _classify(write_urdf(tmp_path, drive_xml(effort="") + rc))
+    assert cls.joints("driven") == ["left_wheel", "right_wheel"] and cls.kind == "differential"
+
+
+@pytest.mark.parametrize("name", ["castor_joint", "swivel_wheel", "idler"])
+def test_names_are_the_last_hint(tmp_path, name):
+    cls = _classify(write_urdf(tmp_path, drive_xml(effort="", caster=name)))
+    assert cls.joints("passive") == [name] and cls.kind == "differential"
+    assert "named like a caster" in cls.of("passive")[0].reason
+
+
+def test_a_wheel_under_a_passive_swivel_is_a_caster(tmp_path):
+    body = drive_xml(caster="c0") + link_xml("fork", 0.1) + link_xml("cw2", 0.1, tyre(0.05))
+    body += joint_xml("swivel", "base", "fork", xyz="0.3 0 0", axis="0 0 1")
+    body += joint_xml("front_wheel", "fork", "cw2", xyz="-0.02 0 -0.05")
+    cls = _classify(write_urdf(tmp_path, body))
+    role = {r.wheel.joint: r for r in cls.roles}["front_wheel"]
+    assert role.role == "caster" and role.swivel == "swivel" and cls.kind == "differential"
+
+
+def test_cli_hints_use_option_words_and_python_hints_keywords(tmp_path, capsys):
+    p = _skid(tmp_path, per_side=2)
+    body = p.read_text().replace("<joint name='left_1_wheel'", "<joint name='spare'")
+    body = body.replace("xyz='-0.25 0.3 0'", "xyz='0.6 0.0 0'")  # not on the left side's line
+    q = tmp_path / "odd.urdf"
+    q.write_text(body)
+    with pytest.raises(bases.NotDifferentialDriveError, match=r"wheels=\(left, right\)"):
+        dd.detect(read_urdf(q))
+    assert main(["info", str(q)]) == 0
+    out = capsys.readouterr().out
+    assert "--wheels LEFT,RIGHT" in out and "wheels=(" not in out
+
+
+# --------------------------------------------------------------------------- skid-steer
+@pytest.mark.parametrize("per_side", [2, 3])
+def test_skid_steer_is_a_unicycle_at_the_group_centre(tmp_path, per_side):
+    g = dd.detect(read_urdf(_skid(tmp_path, per_side)), track_scale=1.5)
+    assert g.kind == "skid-steer" and len(g.sides[0]) == per_side
+    assert g.track == pytest.approx(1.5 * 0.6) and g.track_scale == 1.5
+    assert g.reference == pytest.approx((0.0, 0.0), abs=1e-12)
+    assert g.effort == (5.0 * per_side, 5.0 * per_side)
+    torques = g.joint_torques(np.array([3.0, -6.0]))
+    assert sum(v for k, v in torques.items() if k.startswith("left")) == pytest.approx(3.0)
+    assert all(
+        v == pytest.approx(-6.0 / per_side) for k, v in torques.items() if k.startswith("right")
+    )
+    cons = dd.DiffDriveConstraints(g)
+    q = np.array([0.3, -0.2, 0.7])
+    np.testing.assert_allclose(cons.J(q) @ cons.R(q), 0.0, atol=1e-14)
+    # the effective track sets the yaw moment of opposite side torques: τ (track/2)/r each
+    B = cons.B(q)
+    assert (B[2, 0] - B[2, 1]) == pytest.approx(-(2 * 0.45) / 0.12)
+
+
+def test_skid_steer_has_no_full_wheel_model(tmp_path):
+    with pytest.raises(errors.SettingError, match="skid-steer base: only the massless"):
+        run.build_urdf_base(str(_skid(tmp_path)), wheel_model="full")
+
+
+def test_skid_steer_closes_the_loop(tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", errors.ForceNotControllableWarning)
+        r = run.simulate_urdf_base(str(_skid(tmp_path)), "circle", t_end=30.0)
+    assert r.meta["wheels"]["kind"] == "skid-steer"
+    assert np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2]) <= 1e-3
+
+
+# --------------------------------------------------------------------------- variants
+def test_mesh_only_wheels_get_their_radius_from_the_mesh(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    trimesh.creation.cylinder(radius=0.11, height=0.05, sections=64).export(tmp_path / "w.stl")
+    mesh = (
+        "<visual><origin rpy='1.5707963267948966 0 0'/><geometry><mesh filename='w.stl'/>"
+        "</geometry></visual>"
+    )
+    body = drive_xml().replace(tyre(0.1), mesh)
+    p = write_urdf(tmp_path, body)
+    g = dd.detect(read_urdf(p))
+    assert g.wheel_joints == ("left_wheel", "right_wheel")
+    assert g.radius == pytest.approx((0.11, 0.11), rel=1e-6)
+    assert dd.detect(read_urdf(p), radius=0.2).radius == (0.2, 0.2)
+
+
+def test_wheel_radius_makes_an_unreadable_mesh_wheel_a_candidate(tmp_path):
+    mesh = "<visual><geometry><mesh filename='missing.stl'/></geometry></visual>"
+    p = write_urdf(tmp_path, drive_xml().replace(tyre(0.1), mesh))
+    with pytest.raises(errors.PackageUriError, match="missing.stl"):
+        dd.detect(read_urdf(p))
+    assert dd.detect(read_urdf(p), radius=0.09).radius == (0.09, 0.09)
+
+
+def test_tyre_on_a_child_link_of_a_fixed_hub(tmp_path):
+    body = drive_xml()
+    for side in ("wl", "wr"):
+        body = body.replace(link_xml(side, 0.5, tyre(0.1)), link_xml(side, 0.3))
+        body += link_xml(side + "_tyre", 0.2, tyre(0.1, rpy="0 0 0"))
+        body += joint_xml(
+            side + "_hub", side, side + "_tyre", kind="fixed", rpy="1.5707963267948966 0 0"
+        )
+    g = dd.detect(read_urdf(write_urdf(tmp_path, body)))
+    assert g.wheel_joints == ("left_wheel", "right_wheel") and g.radius == (0.1, 0.1)
+
+
+def test_wheel_group_yawed_90_degrees(tmp_path):
+    """Wheels on the x axis spinning about x: forward is ±y, left/right as named."""
+    body = drive_xml()
+    body = body.replace("xyz='0 0.2 0'", "xyz='-0.2 0 0'").replace(
+        "xyz='0 -0.2 0'", "xyz='0.2 0 0'"
+    )
+    body = body.replace("xyz='-0.3 0 -0.05'", "xyz='0 -0.3 -0.05'").replace("'0 1 0'", "'1 0 0'")
+    body = body.replace("rpy='1.5707963267948966 0 0'", "rpy='0 1.5707963267948966 0'")
+    g = dd.detect(read_urdf(write_urdf(tmp_path, body)))
+    assert g.left.joint == "left_wheel" and g.forward == pytest.approx((0.0, 1.0), abs=1e-12)
+    assert g.track == pytest.approx(0.4)
+
+
+@pytest.mark.parametrize("deg", [1.0, 2.5])
+def test_camber_within_the_axis_tolerance(tmp_path, deg):
+    a = math.radians(deg)
+    body = drive_xml()
+    body = body.replace(
+        "<origin xyz='0 0.2 0' rpy='0 0 0'/>", f"<origin xyz='0 0.2 0' rpy='{a} 0 0'/>"
+    ).replace("<origin xyz='0 -0.2 0' rpy='0 0 0'/>", f"<origin xyz='0 -0.2 0' rpy='{-a} 0 0'/>")
+    g = dd.detect(read_urdf(write_urdf(tmp_path, body)))
+    assert g.forward == pytest.approx((1.0, 0.0), abs=1e-12) and g.track == pytest.approx(0.4)
+
+
+def test_camber_beyond_the_tolerance_is_not_a_wheel(tmp_path):
+    a = math.radians(10)
+    body = drive_xml().replace(
+        "<origin xyz='0 0.2 0' rpy='0 0 0'/>", f"<origin xyz='0 0.2 0' rpy='{a} 0 0'/>"
+    )
+    with pytest.raises(bases.NotDifferentialDriveError, match="only one driven wheel"):
+        dd.detect(read_urdf(write_urdf(tmp_path, body)))
+
+
+def test_revolute_wheels_with_limits_warn_with_the_numbers(tmp_path):
+    body = drive_xml().replace("type='continuous'", "type='revolute'", 1)
+    body = body.replace(
+        "<limit effort='5' velocity='10'/>",
+        "<limit effort='5' velocity='10' lower='-3.14' upper='3.14'/>",
+        1,
+    )
+    with pytest.warns(
+        errors.UrdfWarning, match=r"'left_wheel' is revolute with limits \[-3.14, 3.14\]"
+    ):
+        run.build_urdf_base(str(write_urdf(tmp_path, body)))
+
+
+# --------------------------------------------------------------------------- refusals
+def test_virtual_joint_base_is_refused_with_its_kind(tmp_path):
+    body = link_xml("world", 0.0).replace(
+        "<inertial><mass value='0.0'/><inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial>",
+        "",
+    )
+    body += link_xml("bx", 0.0).replace(
+        "<inertial><mass value='0.0'/><inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial>",
+        "",
+    )
+    body += link_xml("base", 10.0)
+    body += joint_xml(
+        "jx",
+        "world",
+        "bx",
+        kind="prismatic",
+        axis="1 0 0",
+        extra="<limit effort='1' lower='-1' upper='1' velocity='1'/>",
+    )
+    body += joint_xml(
+        "jt",
+        "bx",
+        "base",
+        kind="revolute",
+        axis="0 0 1",
+        extra="<limit effort='1' lower='-1' upper='1' velocity='1'/>",
+    )
+    with pytest.raises(errors.UnsupportedBaseError, match="virtual-joint base: the joints jx, jt"):
+        bases.classify(read_urdf(write_urdf(tmp_path, body)))
+
+
+def test_mecanum_wheels_with_rollers_are_omnidirectional(tmp_path):
+    body = drive_xml()
+    for k in range(4):
+        body += link_xml(f"roller{k}", 0.01, tyre(0.01))
+        body += joint_xml(f"roller_{k}", "wl", f"roller{k}", axis="1 0 1")
+    with pytest.raises(errors.UnsupportedBaseError, match="omnidirectional base: .*rollers"):
+        bases.classify(read_urdf(write_urdf(tmp_path, body)))
+
+
+def test_three_wheels_at_120_degrees_are_omnidirectional(tmp_path):
+    body = link_xml("base", 5.0)
+    for k in range(3):
+        a = 2 * math.pi * k / 3
+        body += link_xml(f"w{k}", 0.5, tyre(0.05))
+        body += joint_xml(
+            f"wheel_{k}", "base", f"w{k}", xyz=f"{0.2 * math.cos(a)} {0.2 * math.sin(a)} 0",
+            rpy=f"0 0 {a + math.pi / 2}", extra="<limit effort='2' velocity='1'/>",
+        )  # fmt: skip
+    with pytest.raises(errors.UnsupportedBaseError, match="omnidirectional base: 3 driven wheels"):
+        bases.classify(read_urdf(write_urdf(tmp_path, body)))
+
+
+def test_wheels_on_legs_are_legged_wheeled(tmp_path):
+    body = link_xml("base", 5.0) + link_xml("thigh_l", 0.5) + link_xml("thigh_r", 0.5)
+    body += link_xml("wl", 0.5, tyre(0.1)) + link_xml("wr", 0.5, tyre(0.1))
+    lim = "<limit effort='9' lower='-1' upper='1' velocity='1'/>"
+    body += joint_xml("hip_l", "base", "thigh_l", kind="revolute", xyz="0 0.2 0", extra=lim)
+    body += joint_xml("hip_r", "base", "thigh_r", kind="revolute", xyz="0 -0.2 0", extra=lim)
+    body += joint_xml("knee_wheel_l", "thigh_l", "wl", xyz="0 0 -0.3", extra=lim)
+    body += joint_xml("knee_wheel_r", "thigh_r", "wr", xyz="0 0 -0.3", extra=lim)
+    with pytest.raises(errors.UnsupportedBaseError, match="legged-wheeled base: .*'hip_l'"):
+        bases.classify(read_urdf(write_urdf(tmp_path, body)))
+
+
+def test_refusals_print_one_line_on_the_command_line(tmp_path, capsys):
+    body = drive_xml()
+    for k in range(4):
+        body += link_xml(f"roller{k}", 0.01, tyre(0.01))
+        body += joint_xml(f"roller_{k}", "wl", f"roller{k}", axis="1 0 1")
+    p = write_urdf(tmp_path, body)
+    assert main(["run", str(p), "--t-end", "1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "omnidirectional base" in err and "Traceback" not in err
+
+
+def test_wheels_option_names_the_driven_pair(tmp_path, capsys):
+    p = _skid(tmp_path, per_side=2)
+    cls = _classify(p, wheels=("left_0_wheel", "right_0_wheel"))
+    assert cls.kind == "differential" and cls.joints("driven") == ["left_0_wheel", "right_0_wheel"]
+    assert main(["info", str(p), "--wheels", "left_0_wheel,right_0_wheel"]) == 0
+    assert "base: differential; left left_0_wheel" in capsys.readouterr().out
+    assert main(["info", str(p), "--wheels", "nope,right_0_wheel"]) == 2
+    assert "no joint 'nope' (given with --wheels LEFT,RIGHT)" in capsys.readouterr().err
