@@ -214,7 +214,8 @@ def _wheel(
             + _wheel("w1", "0 0 0", parent="fork")
             + _wheel("w2", "0 0.2 0"),
             dd.NotDifferentialDriveError,
-            "a car-like base \\(steered wheels w1\\)",
+            "a car-like base needs two unsteered wheels on one axle; found 'w2' beside the "
+            "steered w1",
         ),
     ],
 )

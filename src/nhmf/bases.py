@@ -8,9 +8,10 @@ the way the ROS tools do and sorts every candidate into a role:
   (:meth:`~nhmf.urdf.UrdfDescription.actuated`).  When no wheel has evidence either way
   (e.g. only the steering joints carry effort limits), every wheel counts as possibly
   driven;
-- a wheel below a vertical-axis **swivel** is *steered* when the swivel is actuated (or,
-  without evidence, is a ``revolute`` joint with limits inside ±π), else a passive
-  *caster*; a wheel without actuation evidence while others have it is *passive*;
+- a wheel below a vertical-axis **swivel** is *steered* when the swivel is actuated or
+  is a ``revolute`` joint with limits inside ±π (a linkage), else (a freely spinning
+  swivel) a passive *caster*; a wheel without actuation evidence while others have it is
+  *passive*;
 - **names** are a last hint, used only where the file gives no evidence: ``caster``,
   ``castor``, ``swivel``, ``idler``, ``omni``, ``roller``, ``mecanum`` mark passive or
   omnidirectional wheels.
@@ -298,7 +299,7 @@ def _role(
             and swivel.upper is not None
             and max(abs(swivel.lower), abs(swivel.upper)) < math.pi
         )
-        if s_act or (s_act is None and limited):
+        if s_act or limited:
             why = "actuated" if s_act else f"limited to [{swivel.lower:g}, {swivel.upper:g}] rad"
             return WheelRole(
                 w, "steered", f"below the steering joint {swivel.name!r} ({why})", swivel.name
@@ -347,7 +348,16 @@ def _kind(src: str, roles: list[WheelRole], named: list[str]) -> str:
             f"({legged[0].reason}): the base is not a rigid wheeled platform",
         )
     if steered:
-        if not driven:
+        unsteered = driven + [r for r in roles if r.role == "passive" and r.swivel is None]
+        if len(unsteered) == 1:
+            raise NotDifferentialDriveError(
+                src,
+                "a car-like base needs two unsteered wheels on one axle; found "
+                f"{unsteered[0].wheel.joint!r} beside the steered "
+                f"{', '.join(r.wheel.joint for r in steered)}; {hint} to drive it as a "
+                "differential drive",
+            )
+        if not unsteered:
             raise UnsupportedBaseError(
                 src,
                 "omnidirectional",

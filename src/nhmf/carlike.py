@@ -110,7 +110,10 @@ def detect(
     if cls.kind != "car-like":
         raise NotDifferentialDriveError(src, f"not a car-like base (a {cls.kind} base)")
     steered = [_with_radius(src, r.wheel, radius) for r in cls.of("steered")]
-    rear = [_with_radius(src, r.wheel, radius) for r in cls.of("driven")]
+    unsteered = cls.of("driven")
+    if len(unsteered) < 2:  # front-wheel drive: the rear wheels roll along, unactuated
+        unsteered += [r for r in cls.of("passive") if r.swivel is None]
+    rear = [_with_radius(src, r.wheel, radius) for r in unsteered]
     if len(rear) != 2 or len(steered) not in (1, 2):
         raise NotDifferentialDriveError(
             src,

@@ -255,7 +255,7 @@ class UrdfDescription:
         ``package://NAME/rest`` is looked up as ``<dir>/NAME/rest`` in each of the
         package directories (``package_dirs``, then ``ROS_PACKAGE_PATH``, then
         example-robot-data's share folder, :func:`search_dirs`); relative paths are taken
-        from the URDF's folder.  Collada (``.dae``) files are read for their texture
+        from the URDF's folder, then (ROS layout) from the package folder above it.  Collada (``.dae``) files are read for their texture
         images, which must resolve inside the same folders.
 
         Raises
@@ -482,10 +482,17 @@ def _resolve_uri(uri: str, dirs: list[Path], urdf: Path) -> Path:
     if "://" in uri and not uri.startswith("file://"):
         raise PackageUriError(str(urdf), f"mesh URI {uri!r}: only package:// and files are read")
     path = Path(uri[len("file://") :] if uri.startswith("file://") else uri)
-    path = path if path.is_absolute() else urdf.parent / path
-    if not path.is_file():
-        raise PackageUriError(str(urdf), f"mesh file {uri!r} not found (looked at {path})")
-    return path.resolve()
+    if path.is_absolute():
+        tried = [path]
+    else:  # the URDF's folder, then the package root of the ROS layout (pkg/urdf/x.urdf)
+        tried = [urdf.parent / path]
+        if urdf.parent.name.lower() in _DESCRIPTION_FOLDERS:
+            tried.append(urdf.parent.parent / path)
+    for cand in tried:
+        if cand.is_file():
+            return cand.resolve()
+    shown = ", ".join(str(c) for c in tried)
+    raise PackageUriError(str(urdf), f"mesh file {uri!r} not found (looked at {shown})")
 
 
 _DOCTYPE = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
