@@ -28,3 +28,10 @@ def test_ci_runs_the_readme_test_command_verbatim():
 
 def test_readme_figure_exists():
     assert (ROOT / "docs" / "fig3_errors.png").is_file()
+
+
+def test_readme_links_stay_in_the_repository():
+    text = (ROOT / "README.md").read_text()
+    assert "../shared" not in text
+    for target in re.findall(r"\]\(([^)#:]+)\)", text):  # relative links
+        assert (ROOT / target).exists(), target

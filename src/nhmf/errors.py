@@ -19,6 +19,8 @@ _OPTIONS = {
     "wheels": ("--wheels LEFT,RIGHT", "wheels=(left, right)"),
     "wheel_radius": ("--wheel-radius R", "wheel_radius=R"),
     "lock": ("--lock NAME=VALUE", "lock={name: value}"),
+    "keep": ("--keep NAME", "keep=[name, ...]"),
+    "base_only": ("--base-only", "base_only=True"),
     "package_dirs": ("--package-dir DIR", "package_dirs=[DIR, ...]"),
     "track_scale": ("--track-scale S", "track_scale=S"),
     "wheel_model": ("--wheel-model", "wheel_model="),

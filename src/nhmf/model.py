@@ -67,6 +67,7 @@ from .errors import (
     UnsupportedJointError,
     UrdfError,
     UrdfStructureError,
+    option,
 )
 from .robots import resolve
 from .urdf import UrdfDescription, read_urdf
@@ -128,7 +129,7 @@ class PlanarBaseModel:
             else:
                 raise UnsupportedJointError(
                     f"joint {model.names[j]!r} ({jm.shortname()}, nq={jm.nq}, nv={jm.nv}) cannot "
-                    "be a world coordinate; lock it (lock=[...]) or remove it"
+                    f"be a world coordinate; lock it ({option('lock')}) or remove it"
                 )
             coords.append(Coordinate(model.names[j], kind, jm.idx_q, jm.idx_v))
         self.coordinates: tuple[Coordinate, ...] = tuple(coords)
@@ -416,7 +417,7 @@ def load(
     values = _lock_values(lock, moving)
     if base_only:
         if keep is not None:
-            raise JointError("give either keep=... or base_only=True, not both")
+            raise JointError(f"give either {option('keep')} or {option('base_only')}, not both")
         from .bases import candidates
 
         keep = [w.joint for w in candidates(desc)]
