@@ -122,6 +122,16 @@ def table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def run_bench(*, quick: bool) -> dict:
+    """For run_all.py: the 20,000-link read, and (full mode) every robot's command."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out: dict = {"urdf": _read_20000(Path(tmp))}
+        if not quick:
+            out["rows"] = [_run(r, 40.0, Path(tmp) / f"run{k}") for k, r in enumerate(ROBOTS)]
+    print(f"20,000-link URDF read and detected: {out['urdf']}")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 s of motion per robot")

@@ -20,6 +20,7 @@ import bench_kernels
 import bench_paper
 import bench_robots
 import bench_tick_vs_n
+import published_robots
 
 
 def main() -> None:
@@ -35,6 +36,7 @@ def main() -> None:
         ("kernels", bench_kernels),
         ("robots", bench_robots),
         ("tick_vs_n", bench_tick_vs_n),
+        ("published_robots", published_robots),
     ):
         t1 = time.perf_counter()
         results[name] = bench.run_bench(quick=args.quick)
@@ -52,6 +54,10 @@ def main() -> None:
         "floor8_over_floor3": n["floor8_over_floor3"],  # type: ignore[index]
         # the same ticks through Pinocchio's two regressor passes instead of the recursion
         "pinocchio_path_tick8_over_tick3": n["pinocchio_path_tick8_over_tick3"],  # type: ignore[index]
+        # reading and detecting a URDF of 20,000 fixed links (issue: < 2 s)
+        "read_20000_links_s": results["published_robots"]["urdf"][  # type: ignore[index]
+            "read_and_detect_20000_links_wall_s"
+        ],
     }
     results["wall_s"] = time.perf_counter() - t0
     out = Path(args.out)

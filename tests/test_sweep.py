@@ -220,3 +220,16 @@ def test_the_estimate_error_is_relative_in_base_parameters():
     assert sweep._estimate_error(prob, off, beta) == pytest.approx(
         0.06 / np.hypot(0.6, 0.2), rel=1e-9
     )
+
+
+def test_spec_takes_the_urdf_base_options():
+    from nhmf.sweep import SweepSpec
+
+    s = SweepSpec(
+        system="diffdrive", wheels=["wheel_left_joint", "wheel_right_joint"], track_scale=1.2
+    )
+    assert s.wheels == ("wheel_left_joint", "wheel_right_joint") and s.track_scale == 1.2
+    with pytest.raises(errors.SettingError, match="wheels must be two joint names"):
+        SweepSpec(system="diffdrive", wheels="left,right")
+    with pytest.raises(errors.SettingError, match="track_scale"):
+        SweepSpec(system="diffdrive", track_scale=0.0)
