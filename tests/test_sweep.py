@@ -234,6 +234,19 @@ def test_the_estimate_error_is_relative_in_base_parameters():
     )
 
 
+def test_spec_takes_the_urdf_base_options():
+    from nhmf.sweep import SweepSpec
+
+    s = SweepSpec(
+        system="diffdrive", wheels=["wheel_left_joint", "wheel_right_joint"], track_scale=1.2
+    )
+    assert s.wheels == ("wheel_left_joint", "wheel_right_joint") and s.track_scale == 1.2
+    with pytest.raises(errors.SettingError, match="wheels must be two joint names"):
+        SweepSpec(system="diffdrive", wheels="left,right")
+    with pytest.raises(errors.SettingError, match="track_scale"):
+        SweepSpec(system="diffdrive", track_scale=0.0)
+
+
 # ------------------------------------------------------------ nothing lost, nothing leaked
 #: a sweep of 24 runs of ~0.2 s each: long enough to be stopped half way
 SLOW = ["paper", "--samples", "6", "--t-end", "5", "--no-figures"]
