@@ -540,3 +540,16 @@ def test_cli_sweep_checks_memory_and_settings_before_anything(tmp_path, capsys):
     assert not out.exists()
     assert cli.main(["sweep", "paper", "--max-memory", "1e-4", "--out", str(out)]) == 2
     assert "more than --max-memory 0.0001 GB" in capsys.readouterr().err
+
+
+def test_an_interrupted_sweep_restores_the_callers_signal_handlers():
+    import signal
+
+    before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+
+    def stop(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(errors.SweepInterrupted, match="Ctrl-C"):
+        sweep.run_sweep(sweep.SweepSpec(samples=1, t_end=0.1), workers=1, progress=stop)
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before

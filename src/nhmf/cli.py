@@ -368,7 +368,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 out.rmdir()
         raise
     except SweepInterrupted as exc:  # keep what finished
-        sweep._exit_on_second_signal()  # another Ctrl-C from here on: exit at once
         print(
             f"\nnhmf: {exc}; the {len(exc.rows)} finished runs are in {partial}; continue "
             f"with --resume {out} (and the same settings)",
