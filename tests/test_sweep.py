@@ -291,7 +291,13 @@ def _all_gone(procs):
 
 @pytest.mark.parametrize(
     ("how", "code", "reason"),
-    [("ctrl-c", 130, "Ctrl-C"), ("sigterm", 143, "SIGTERM"), ("ctrl-c-twice", 130, "")],
+    [
+        ("ctrl-c", 130, "Ctrl-C"),
+        ("sigterm", 143, "SIGTERM"),
+        ("ctrl-c-twice-0.001", 130, ""),
+        ("ctrl-c-twice-0.02", 130, ""),
+        ("ctrl-c-twice-0.3", 130, ""),
+    ],
 )
 def test_signals_stop_the_sweep_keep_its_rows_and_end_its_workers(tmp_path, how, code, reason):
     """Ctrl-C (to the terminal's process group), SIGTERM (to the parent only), a second
@@ -310,13 +316,14 @@ def test_signals_stop_the_sweep_keep_its_rows_and_end_its_workers(tmp_path, how,
         os.kill(proc.pid, signal.SIGTERM)
     else:
         os.killpg(proc.pid, signal.SIGINT)
-        if how == "ctrl-c-twice":
-            time.sleep(0.02)
+        if how.startswith("ctrl-c-twice"):
+            time.sleep(float(how.rsplit("-", 1)[1]))
             os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     # a second Ctrl-C during the interpreter's own shutdown ends it by SIGINT (the shell
     # shows 130 too); any earlier one by os._exit(130)
-    assert proc.returncode in ((code, -signal.SIGINT) if how == "ctrl-c-twice" else (code,)), err
+    twice = how.startswith("ctrl-c-twice")
+    assert proc.returncode in ((code, -signal.SIGINT) if twice else (code,)), err
     assert "Traceback" not in err
     assert _all_gone(workers)
     kept = _rows(out)

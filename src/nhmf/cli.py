@@ -368,18 +368,32 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 out.rmdir()
         raise
     except SweepInterrupted as exc:  # keep what finished
+        code = 143 if exc.reason == "SIGTERM" else 130
+        if getattr(args, "as_program", False):  # until the process ends (its own shutdown
+            _exit_on_next_signal(code)  # too), a second Ctrl-C exits at once
         print(
             f"\nnhmf: {exc}; the {len(exc.rows)} finished runs are in {partial}; continue "
             f"with --resume {out} (and the same settings)",
             file=sys.stderr,
         )
-        return 143 if exc.reason == "SIGTERM" else 130
+        return code
     written = sweep.write_outputs(spec, rows, out, figures=not args.no_figures)
     partial.unlink(missing_ok=True)
     partial.with_suffix(sweep.SETTINGS_SUFFIX).unlink(missing_ok=True)
     print(sweep.format_table(sweep.summarize(rows)), end="")
     print("wrote: " + ", ".join(str(p) for p in written))
     return 0
+
+
+def _exit_on_next_signal(code: int) -> None:
+    import os
+    import signal
+
+    def now(signum: int, frame: Any) -> None:
+        os._exit(code)
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, now)
 
 
 #: what a sweep folder holds (any of them: the folder holds a sweep)
@@ -698,11 +712,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``nhmf`` command."""
+    """Entry point of the ``nhmf`` command (``argv`` None: ``sys.argv``, and this is the
+    program: after an interrupted sweep a second Ctrl-C ends the process at once)."""
     from .errors import SURFACE, MemoryBudgetError, NhmfError
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.as_program = argv is None  # the nhmf command itself (not a call from Python)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

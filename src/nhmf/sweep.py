@@ -606,7 +606,7 @@ def run_sweep(
 
     stop: tuple[type[BaseException], ...] = (KeyboardInterrupt, BrokenExecutor)
     pool: list[Any] = []  # the local process pool, once started
-    restore = _on_sigterm()
+    signals = _Signals()
     try:
         if client is not None:
             from distributed import KilledWorker
@@ -619,7 +619,7 @@ def run_sweep(
         elif todo:
             _run_processes(spec, tasks(), min(workers or _cpus(), todo), done, pool, one)
     except stop as exc:
-        _exit_on_second_signal()
+        signals.stopping()
         if pool:
             _terminate(pool[0])
         reason = (
@@ -631,11 +631,12 @@ def run_sweep(
         )
         raise SweepInterrupted(_sorted(spec, rows), total, reason) from exc
     except BaseException:  # any other failure: no worker is left running either
+        signals.stopping()
         if pool:
             _terminate(pool[0])
         raise
     finally:
-        restore()
+        signals.restore()
         if client is not None:
             client.close(timeout=2)
         if log is not None:
@@ -643,43 +644,42 @@ def run_sweep(
     return _sorted(spec, rows)
 
 
-def _on_sigterm() -> Callable[[], None]:
-    """In the main thread: SIGTERM raises :class:`_Stopped` (a KeyboardInterrupt) until
-    the returned function restores the previous SIGINT/SIGTERM handlers."""
-    import signal
-    import threading
+class _Signals:
+    """In the main thread, while a sweep runs: the first Ctrl-C raises KeyboardInterrupt
+    and SIGTERM :class:`_Stopped`; once stopping (:meth:`stopping`, or after that first
+    signal), another one ends the process at once (exit status 130 / 143; its workers die
+    with it and the partial CSV is already flushed).  :meth:`restore` puts the caller's
+    handlers back.  The switch happens inside the handler: no second signal can slip
+    between the first one and the clean-up."""
 
-    if threading.current_thread() is not threading.main_thread():
-        return lambda: None
-    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    def __init__(self) -> None:
+        import signal
+        import threading
 
-    def stopped(signum: int, frame: Any) -> None:
-        raise _Stopped("SIGTERM")
+        self._stop = False
+        self._old: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():
+            self._old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+            for s in self._old:
+                signal.signal(s, self._handle)
 
-    signal.signal(signal.SIGTERM, stopped)
+    def _handle(self, signum: int, frame: Any) -> None:
+        import signal
 
-    def restore() -> None:
-        for s, handler in old.items():
+        if self._stop:
+            os.write(2, b"\nnhmf: stopped at once; the finished runs are kept\n")
+            os._exit(130 if signum == signal.SIGINT else 143)
+        self._stop = True
+        raise _Stopped("SIGTERM") if signum == signal.SIGTERM else KeyboardInterrupt
+
+    def stopping(self) -> None:
+        self._stop = True
+
+    def restore(self) -> None:
+        import signal
+
+        for s, handler in self._old.items():
             signal.signal(s, handler if handler is not None else signal.SIG_DFL)
-
-    return restore
-
-
-def _exit_on_second_signal() -> None:
-    """While a stopped sweep cleans up: another Ctrl-C or SIGTERM ends the process at
-    once (its workers die with it; the partial CSV is already flushed)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return
-
-    def now(signum: int, frame: Any) -> None:
-        os.write(2, b"\nnhmf: stopped at once; the finished runs are kept\n")
-        os._exit(130)
-
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, now)
 
 
 def _sorted(spec: SweepSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
