@@ -293,3 +293,17 @@ def test_wheels_option_names_the_driven_pair(tmp_path, capsys):
     assert "base: differential; left left_0_wheel" in capsys.readouterr().out
     assert main(["info", str(p), "--wheels", "nope,right_0_wheel"]) == 2
     assert "no joint 'nope' (given with --wheels LEFT,RIGHT)" in capsys.readouterr().err
+
+
+def test_actuated_mesh_wheels_beside_round_casters(tmp_path):
+    """Drive wheels with only a mesh (not named "wheel"), casters with cylinders."""
+    trimesh = pytest.importorskip("trimesh")
+    trimesh.creation.cylinder(radius=0.1, height=0.05, sections=64).export(tmp_path / "w.stl")
+    mesh = (
+        "<visual><origin rpy='1.5707963267948966 0 0'/><geometry><mesh filename='w.stl'/>"
+        "</geometry></visual>"
+    )
+    body = drive_xml().replace(tyre(0.1), mesh)
+    body = body.replace("'left_wheel'", "'left_drive'").replace("'right_wheel'", "'right_drive'")
+    g = dd.detect(read_urdf(write_urdf(tmp_path, body)))
+    assert g.wheel_joints == ("left_drive", "right_drive") and g.radius == pytest.approx((0.1, 0.1))

@@ -49,6 +49,9 @@ from .errors import JointError, UnsupportedBaseError, UrdfError, option
 from .urdf import _SIN_TOL, UrdfDescription, UrdfJoint, Wheel, mesh_radius
 
 KINDS = ("differential", "skid-steer", "car-like")
+#: a mesh-only joint whose centre is higher than this above the lowest round wheel's
+#: bottom is not read as a wheel (its meshes are not loaded) [m]
+MAX_MESH_WHEEL_RADIUS = 0.5
 #: names that mark passive or omnidirectional wheels, where the file gives no evidence
 PASSIVE_NAMES = ("caster", "castor", "swivel", "idler")
 OMNI_NAMES = ("omni", "roller", "mecanum")
@@ -134,19 +137,29 @@ def candidates(
     package_dirs: Sequence[str | Path] | None = None,
 ) -> list[Wheel]:
     """The wheel candidates of ``desc``: round shapes, and mesh-only wheels (their radius
-    read from the mesh, or given) that touch the same ground as the others."""
+    read from the mesh, or given) that touch the same ground as the others.
+
+    A mesh-only joint's meshes are read when it is named (``named``), when its name says
+    ``wheel``, when there is no round wheel at all, or when it is actuated and its centre
+    is within :data:`MAX_MESH_WHEEL_RADIUS` of the round wheels' ground."""
     prim = desc.wheels()
     have = {w.joint for w in prim}
     meshy = [w for w in desc.wheels(meshes=True) if w.joint not in have]
     out = list(prim)
     given = (lambda n: radius.get(n)) if isinstance(radius, dict) else (lambda n: radius)
     extra = []
+    floor = min((w.position[2] - w.radius for w in prim), default=None)
     for w in meshy:
         if desc.actuated(w.joint) is False and w.joint not in named:
             continue
         r = given(w.joint)
         if r is None:
-            if not (prim == [] or w.joint in named or _name_hint(w.joint, ("wheel",))):
+            plausible = (
+                floor is None
+                or _name_hint(w.joint, ("wheel",))
+                or (desc.actuated(w.joint) and w.position[2] < floor + MAX_MESH_WHEEL_RADIUS)
+            )
+            if not (plausible or w.joint in named):
                 continue
             r = mesh_radius(desc, w, package_dirs)
         extra.append(Wheel(**{**w.__dict__, "radius": float(r)}))

@@ -216,6 +216,14 @@ def build_urdf_base(
     R = sc.radius if radius is None else _checks.positive(radius, "radius")
     v = sc.speed if speed is None else _checks.positive(speed, "speed")
     traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
+    return _parts(geom, model, cons, chained, ctrl, traj, sc, R, v, desc)
+
+
+def _parts(
+    geom: Any, model: Any, cons: Any, chained: Any, ctrl: Any, traj: Any, sc: Any,
+    R: float, v: float, desc: Any,
+) -> dict[str, Any]:  # fmt: skip
+    """What :func:`build_urdf_base` returns, by name."""
     return {
         "geometry": geom,
         "model": model,
@@ -293,18 +301,7 @@ def _build_car(
         for t in np.linspace(0.0, t_end, 201)
     )
     carlike.steering_check(geom, phi_max, where=f"the {trajectory} of {t_end:g} s")
-    return {
-        "geometry": geom,
-        "model": model,
-        "constraints": system.constraints,
-        "chained": system.chained,
-        "controller": ctrl,
-        "trajectory": traj,
-        "scenario": sc,
-        "radius": R,
-        "speed": v,
-        "description": desc,
-    }
+    return _parts(geom, model, system.constraints, system.chained, ctrl, traj, sc, R, v, desc)
 
 
 def _unicycle_trajectory(name: str, chained: Any, R: float, v: float, t_end: float) -> Trajectory:

@@ -288,24 +288,12 @@ class UrdfDescription:
         """A copy of the URDF whose mesh filenames are the absolute files of
         :meth:`resolve_meshes` (checked and confined): what playback hands to Pinocchio,
         whatever the original's ``package://``, relative or xacro paths."""
-        import hashlib
-        import tempfile
-
         files = self.resolve_meshes(package_dirs)
         root = ET.fromstring(self.path.read_bytes())
         for m in root.iter("mesh"):
             if m.get("filename") in files:
                 m.set("filename", str(files[m.get("filename", "")]))
-        text = ET.tostring(root, encoding="unicode")
-        digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-        out = Path(tempfile.gettempdir()) / "nhmf-resolved" / digest / self.path.name
-        if not out.is_file():
-            out.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-            os.replace(tmp, out)
-        return out
+        return _private_file(ET.tostring(root, encoding="unicode"), self.path.name)
 
     def wheels(self, *, tol: float | None = None, meshes: bool = False) -> list[Wheel]:
         """Candidate wheels.
@@ -518,9 +506,8 @@ def _has_xacro() -> bool:
 
 
 def _expand_xacro(p: Path) -> Path:
-    """Expand a ``.xacro`` file with the ``xacro`` package into a temporary URDF."""
-    import tempfile
-
+    """Expand a ``.xacro`` file with the ``xacro`` package into a private temporary URDF
+    (relative mesh paths stay relative to the original: :attr:`UrdfDescription.origin`)."""
     try:
         import xacro
     except ImportError as exc:
@@ -534,17 +521,30 @@ def _expand_xacro(p: Path) -> Path:
         text = doc.toprettyxml(indent="  ")
     except Exception as exc:  # xacro raises its own and any substitution's errors
         raise XacroError(str(p), f"xacro could not expand it: {exc}") from exc
-    # beside the original, so that relative mesh paths keep their meaning; the file is
-    # named after the original's content, so repeated reads reuse it
-    import hashlib
+    return _private_file(text, p.stem + ".urdf")
 
-    digest = hashlib.sha256(p.read_bytes()).hexdigest()[:16]
-    out = Path(tempfile.gettempdir()) / "nhmf-xacro" / digest / p.parent.name / (p.stem + ".urdf")
+
+_PRIVATE: list[Path] = []
+
+
+def _private_file(text: str, name: str) -> Path:
+    """``text`` in a file of this process's own temporary folder (mode 0700, removed at
+    exit; one file per content): what Pinocchio reads for an expanded or rewritten URDF.
+    A private folder, so that no other user can plant the file it reads."""
+    import atexit
+    import hashlib
+    import shutil
+    import tempfile
+
+    if not _PRIVATE:
+        _PRIVATE.append(Path(tempfile.mkdtemp(prefix="nhmf-urdf-")))
+        atexit.register(shutil.rmtree, _PRIVATE[0], ignore_errors=True)
+    folder = _PRIVATE[0] / hashlib.sha256(text.encode()).hexdigest()[:16]
+    out = folder / name
     if not out.is_file():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        folder.mkdir(exist_ok=True)
+        tmp = folder / (name + ".tmp")
+        tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, out)
     return out
 
