@@ -270,7 +270,10 @@ def test_wheels_on_legs_are_legged_wheeled(tmp_path):
     body += joint_xml("hip_r", "base", "thigh_r", kind="revolute", xyz="0 -0.2 0", extra=lim)
     body += joint_xml("knee_wheel_l", "thigh_l", "wl", xyz="0 0 -0.3", extra=lim)
     body += joint_xml("knee_wheel_r", "thigh_r", "wr", xyz="0 0 -0.3", extra=lim)
-    with pytest.raises(errors.UnsupportedBaseError, match="legged-wheeled base: .*'hip_l'"):
+    with pytest.raises(
+        errors.UnsupportedBaseError,
+        match="legged-wheeled base: the round joints .*end legs .*'hip_l'",
+    ):
         bases.classify(read_urdf(write_urdf(tmp_path, body)))
 
 

@@ -172,14 +172,14 @@ def _urdf(tmp_path: Path, body: str) -> Path:
     return p
 
 
-BASE = "<link name='base'><inertial><mass value='5'/><inertia ixx='1' iyy='1' izz='1'/></inertial></link>"
+BASE = "<link name='base'><inertial><mass value='5'/><inertia ixx='1' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>"
 
 
 def _wheel(
     name: str, xyz: str, axis: str = "0 1 0", radius: str = "0.1", parent: str = "base"
 ) -> str:
     return (
-        f"<link name='{name}_link'><inertial><mass value='0.5'/><inertia ixx='0.01' iyy='0.01' izz='0.01'/>"
+        f"<link name='{name}_link'><inertial><mass value='0.5'/><inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/>"
         f"</inertial><collision><origin rpy='1.5707963 0 0'/><geometry><cylinder radius='{radius}' length='0.02'/>"
         f"</geometry></collision></link><joint name='{name}' type='continuous'><parent link='{parent}'/>"
         f"<child link='{name}_link'/><origin xyz='{xyz}'/><axis xyz='{axis}'/></joint>"
@@ -208,7 +208,7 @@ def _wheel(
         ),
         (
             BASE
-            + "<link name='fork'><inertial><mass value='0.2'/><inertia ixx='0.01' iyy='0.01' izz='0.01'/></inertial>"
+            + "<link name='fork'><inertial><mass value='0.2'/><inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/></inertial>"
             "</link><joint name='steer' type='revolute'><parent link='base'/><child link='fork'/><axis xyz='0 0 1'/>"
             "<limit effort='1' lower='-1' upper='1' velocity='1'/></joint>"
             + _wheel("w1", "0 0 0", parent="fork")
@@ -293,7 +293,7 @@ def test_info_lists_the_differential_drive(capsys):
 def test_naming_the_wheels_skips_a_steerable_one(tmp_path):
     body = (
         BASE
-        + "<link name='fork'><inertial><mass value='0.2'/><inertia ixx='0.01' iyy='0.01' izz='0.01'/>"
+        + "<link name='fork'><inertial><mass value='0.2'/><inertia ixx='0.01' iyy='0.01' izz='0.01' ixy='0' ixz='0' iyz='0'/>"
         "</inertial></link><joint name='steer' type='revolute'><parent link='base'/><child link='fork'/>"
         "<axis xyz='0 0 1'/><limit effort='1' lower='-1' upper='1' velocity='1'/></joint>"
         + _wheel("front", "0 0 0", parent="fork")

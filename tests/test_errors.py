@@ -66,17 +66,53 @@ def test_joint_to_unknown_link(tmp_path):
 @pytest.mark.parametrize(
     ("inertial", "match"),
     [
-        ('<mass value="-1"/><inertia ixx="1" iyy="1" izz="1"/>', "mass must be positive"),
-        ('<mass value="0"/><inertia ixx="1" iyy="1" izz="1"/>', "mass is 0 but the inertia is not"),
-        ('<mass value="1"/><inertia ixx="1" iyy="-1" izz="1"/>', "positive semi-definite"),
-        ('<mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="5"/>', "positive semi-definite"),
-        ('<mass value="nan"/><inertia ixx="1" iyy="1" izz="1"/>', "finite"),
+        (
+            '<mass value="-1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/>',
+            "mass must be positive",
+        ),
+        (
+            '<mass value="0"/><inertia ixx="1" iyy="-1" izz="1" ixy="0" ixz="0" iyz="0"/>',
+            "mass 0 and an indefinite inertia",
+        ),
+        (
+            '<mass value="1"/><inertia ixx="1" iyy="-1" izz="1" ixy="0" ixz="0" iyz="0"/>',
+            "positive semi-definite",
+        ),
+        (
+            '<mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="5" ixz="0" iyz="0"/>',
+            "positive semi-definite",
+        ),
+        ('<mass value="nan"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/>', "finite"),
     ],
 )
 def test_non_physical_inertia(tmp_path, inertial, match):
     body = f"<robot name='r'><link name='base'><inertial>{inertial}</inertial></link></robot>"
     with pytest.raises(errors.NonPhysicalInertiaError, match=f"link 'base': .*{match}"):
         nm.load(write(tmp_path, body))
+
+
+def test_mass_zero_with_inertia_is_read_as_pinocchio_reads_it(tmp_path):
+    body = (
+        "<robot name='r'><link name='base'><inertial><mass value='2'/><inertia ixx='1' iyy='1' "
+        "izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link><link name='b'><inertial><mass "
+        "value='0'/><inertia ixx='0.3' iyy='0.3' izz='0.3' ixy='0' ixz='0' iyz='0'/></inertial></link><joint name='j' type='fixed'><parent link='base'/>"
+        "<child link='b'/></joint></robot>"
+    )
+    with pytest.warns(errors.UrdfWarning, match="link 'b' has mass 0 but a rotational inertia"):
+        m = nm.load(write(tmp_path, body))
+    assert m.D([0.0, 0.0, 0.0])[2, 2] == pytest.approx(1.0 + 0.3)
+
+
+def test_inertia_needs_all_six_attributes(tmp_path):
+    """urdfdom drops an <inertial> with a missing attribute: nhmf refuses it instead."""
+    body = (
+        "<robot name='r'><link name='base'><inertial><mass value='2'/><inertia ixx='1' iyy='1' "
+        "izz='1'/></inertial></link></robot>"
+    )
+    with pytest.raises(
+        errors.UrdfStructureError, match="link 'base' inertia: missing ixy, ixz, iyz"
+    ):
+        read_urdf(write(tmp_path, body))
 
 
 def test_massless_robot_is_rejected(tmp_path):
@@ -154,7 +190,7 @@ def test_disconnected_loop_is_rejected(tmp_path):
     ("snippet", "match"),
     [
         (
-            "<link name='a'><inertial><mass value='1'/><inertia ixx='abc' iyy='1' izz='1'/></inertial></link>",
+            "<link name='a'><inertial><mass value='1'/><inertia ixx='abc' iyy='1' izz='1' ixy='0' ixz='0' iyz='0'/></inertial></link>",
             "link 'a' inertia ixx: expected a number, got 'abc'",
         ),
         (

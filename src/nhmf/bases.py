@@ -13,8 +13,9 @@ the way the ROS tools do and sorts every candidate into a role:
   swivel) a passive *caster*; a wheel without actuation evidence while others have it is
   *passive*;
 - **names** are a last hint, used only where the file gives no evidence: ``caster``,
-  ``castor``, ``swivel``, ``idler``, ``omni``, ``roller``, ``mecanum`` mark passive or
-  omnidirectional wheels.
+  ``castor``, ``swivel``, ``idler`` mark passive wheels; ``omni``, ``roller``, ``mecanum``
+  in a wheel's joint, link or mesh file name mark an omnidirectional wheel (actuation
+  cannot tell a mecanum wheel whose rollers are not modelled from a plain one).
 
 The kinds (:data:`KINDS`):
 
@@ -52,6 +53,8 @@ KINDS = ("differential", "skid-steer", "car-like")
 #: a mesh-only joint whose centre is higher than this above the lowest round wheel's
 #: bottom is not read as a wheel (its meshes are not loaded) [m]
 MAX_MESH_WHEEL_RADIUS = 0.5
+#: a link frame this far below the wheels' contact plane means they are not wheels [m]
+BELOW_GROUND = 0.1
 #: names that mark passive or omnidirectional wheels, where the file gives no evidence
 PASSIVE_NAMES = ("caster", "castor", "swivel", "idler")
 OMNI_NAMES = ("omni", "roller", "mecanum")
@@ -175,6 +178,11 @@ def candidates(
             for w in out
             if w.joint in named or w.radius <= 0 or w.position[2] - w.radius - ground < tol
         ]
+        # wheels are the bottom of a base: round joints with links hanging far below them
+        # (an arm, a humanoid) are not wheels
+        lowest = min(pose[2, 3] for pose in desc.link_poses().values())
+        if lowest < ground - BELOW_GROUND:
+            out = [w for w in out if w.joint in named]
     return out
 
 
@@ -304,6 +312,11 @@ def _role(
     if leg is not None and w.joint not in named:
         return WheelRole(w, "legged", f"below the {leg.type} joint {leg.name!r} (a leg)")
     act = w.actuated if evidence else None
+    meshes = " ".join(m.filename for m in desc.link(w.link).meshes)
+    if _name_hint(w.joint + " " + w.link + " " + meshes, OMNI_NAMES):
+        # actuation cannot tell a mecanum wheel without modelled rollers from a plain one;
+        # the file's own words (names, mesh files) are all there is
+        return WheelRole(w, "omni", "named like an omni/mecanum wheel (its joint, link or mesh)")
     if swivel is not None:
         s_act = desc.actuated(swivel.name)
         limited = (
@@ -322,8 +335,6 @@ def _role(
         return WheelRole(w, "driven", "actuated (" + _evidence_word(desc) + ")")
     if act is False:
         return WheelRole(w, "passive", "no actuation (" + _evidence_word(desc) + ")")
-    if _name_hint(w.joint, OMNI_NAMES) or _name_hint(w.link, OMNI_NAMES):
-        return WheelRole(w, "omni", "named like an omni/mecanum wheel (no actuation evidence)")
     if _name_hint(w.joint, PASSIVE_NAMES) or _name_hint(w.link, PASSIVE_NAMES):
         return WheelRole(w, "passive", "named like a caster (no actuation evidence)")
     return WheelRole(w, "driven", "no actuation evidence in the file")
@@ -354,11 +365,13 @@ def _kind(src: str, roles: list[WheelRole], named: list[str]) -> str:
             f"({omni[0].reason}): no nonholonomic constraint to control",
         )
     if legged and not driven:
+        wheely = any(_name_hint(r.wheel.joint, ("wheel",)) for r in legged)
         raise UnsupportedBaseError(
             src,
-            "legged-wheeled",
-            f"wheels {', '.join(r.wheel.joint for r in legged)} sit on legs "
-            f"({legged[0].reason}): the base is not a rigid wheeled platform",
+            "legged-wheeled" if wheely else "legged",
+            f"the round joints {', '.join(r.wheel.joint for r in legged)} end legs "
+            f"({legged[0].reason}): the method controls rigid wheeled bases with rolling "
+            "constraints",
         )
     if steered:
         unsteered = driven + [r for r in roles if r.role == "passive" and r.swivel is None]

@@ -82,8 +82,9 @@ class UrdfLink:
     mass: float
     com: tuple[float, ...]
     inertia: tuple[tuple[float, ...], ...]
-    round_shapes: tuple[tuple[str, float, tuple[float, ...]], ...]
-    """(kind, radius [m], axis in link frame) of every cylinder/sphere collision or visual."""
+    round_shapes: tuple[tuple[str, float, tuple[float, ...], tuple[float, ...]], ...]
+    """(kind, radius [m], axis, centre [m]; in link frame) of every cylinder/sphere
+    collision or visual."""
     meshes: tuple[UrdfMesh, ...] = ()
     """Every mesh of the link's visual and collision shapes."""
 
@@ -308,9 +309,11 @@ class UrdfDescription:
         tol = _SIN_TOL if tol is None else tol
         poses = self.link_poses()
         fixed_children: dict[str, list[UrdfJoint]] = {}
+        moving_children: dict[str, list[UrdfJoint]] = {}
         for j in self.joints:
-            if j.type == "fixed":
-                fixed_children.setdefault(j.parent, []).append(j)
+            (fixed_children if j.type == "fixed" else moving_children).setdefault(
+                j.parent, []
+            ).append(j)
         found = []
         for j in self.joints:
             if j.type not in ("continuous", "revolute") or j.mimic is not None:
@@ -319,11 +322,17 @@ class UrdfDescription:
             axis_root = pose[:3, :3] @ np.asarray(j.axis)
             if abs(axis_root[2]) >= tol:
                 continue
+            if not _wheel_or_rollers(j.child, moving_children):
+                continue  # a limb: a joint with one or two moving joints below it
             radius, shape, has_mesh = None, "mesh", False
-            for link, rot in _rigid_links(j.child, fixed_children, self):
-                for kind, r, shape_axis in link.round_shapes:
-                    a = rot @ np.asarray(shape_axis)
-                    if kind == "sphere" or abs(abs(float(a @ np.asarray(j.axis))) - 1.0) < tol:
+            ax = np.asarray(j.axis)
+            for link, rel in _rigid_links(j.child, fixed_children, self):
+                for kind, r, shape_axis, centre in link.round_shapes:
+                    c = rel[:3, :3] @ np.asarray(centre) + rel[:3, 3]
+                    off_axis = float(np.linalg.norm(c - (c @ ax) * ax))
+                    a = rel[:3, :3] @ np.asarray(shape_axis)
+                    coaxial = kind == "sphere" or abs(abs(float(a @ ax)) - 1.0) < tol
+                    if coaxial and off_axis <= 0.25 * r:
                         radius, shape = r, kind
                         break
                 has_mesh = has_mesh or bool(link.meshes)
@@ -359,16 +368,31 @@ def search_dirs(package_dirs: Sequence[str | Path] | None = None) -> list[str]:
     return default_dirs(given + [d for d in ros if Path(d).is_dir()])
 
 
+def _wheel_or_rollers(link: str, moving_children: dict[str, list[UrdfJoint]]) -> bool:
+    """A wheel has no moving joint below it, or (omni/mecanum) three or more rollers that
+    have none below them; one or two moving joints below it make it a limb."""
+    below = []
+    stack = [link]
+    while stack:
+        for j in moving_children.get(stack.pop(), []):
+            below.append(j)
+            stack.append(j.child)
+    if not below:
+        return True
+    direct = moving_children.get(link, [])
+    return len(below) >= 3 and len(direct) == len(below)
+
+
 def _rigid_links(
     link: str, fixed_children: dict[str, list[UrdfJoint]], desc: UrdfDescription
 ) -> list[tuple[UrdfLink, np.ndarray]]:
-    """``link`` and the links fixed to it, with their rotations into ``link``'s frame."""
-    out, stack = [], [(link, np.eye(3))]
+    """``link`` and the links fixed to it, with their 4×4 poses in ``link``'s frame."""
+    out, stack = [], [(link, np.eye(4))]
     while stack:
-        name, rot = stack.pop()
-        out.append((desc.link(name), rot))
+        name, pose = stack.pop()
+        out.append((desc.link(name), pose))
         for j in fixed_children.get(name, []):
-            stack.append((j.child, rot @ _rotation(j.rpy)))
+            stack.append((j.child, pose @ _transform(j.xyz, j.rpy)))
     return out
 
 
@@ -566,8 +590,9 @@ def read_urdf(path: str | Path) -> UrdfDescription:
         parents, or more than one root link.
     NonPhysicalInertiaError
         Negative or non-finite mass; a rotational inertia that is not symmetric positive
-        semi-definite, up to :data:`INERTIA_TOLERANCE` (a link with mass 0 and a zero inertia is a
-        massless frame and is allowed).
+        semi-definite, up to :data:`INERTIA_TOLERANCE` (a link with mass 0 and a zero
+        inertia is a massless frame; mass 0 with a positive inertia, common in published
+        files, is read as Pinocchio reads it, with a :class:`~nhmf.errors.UrdfWarning`).
     """
     p = Path(path)
     if not p.is_file():
@@ -728,9 +753,17 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
         com = xyz
         i_el = inertial.find("inertia")
         if i_el is not None:
+            keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+            missing = [k for k in keys if i_el.get(k) is None]
+            if missing:  # urdfdom (Pinocchio's parser) then drops the whole <inertial>
+                raise UrdfStructureError(
+                    src,
+                    f"link {name!r} inertia: missing {', '.join(missing)} (the URDF format needs "
+                    "all six of ixx, ixy, ixz, iyy, iyz, izz; Pinocchio's parser would drop "
+                    "this link's mass)",
+                )
             g = {
-                k: _num(i_el.get(k, "0"), f"link {name!r} inertia {k}", src, finite=False)
-                for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+                k: _num(i_el.get(k), f"link {name!r} inertia {k}", src, finite=False) for k in keys
             }
             local = np.array(
                 [
@@ -767,11 +800,17 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
                         "cylinder",
                         _num(cyl.get("radius"), f"link {name!r} cylinder radius", src),
                         axis,
+                        xyz,
                     )
                 )
             elif sph is not None and sph.get("radius") is not None:
                 shapes.append(
-                    ("sphere", _num(sph.get("radius"), f"link {name!r} sphere radius", src), axis)
+                    (
+                        "sphere",
+                        _num(sph.get("radius"), f"link {name!r} sphere radius", src),
+                        axis,
+                        xyz,
+                    )
                 )
     return UrdfLink(
         name=name,
@@ -790,8 +829,21 @@ def _check_inertia(src: str, link: str, mass: float, inertia: np.ndarray) -> Non
         raise NonPhysicalInertiaError(src, link, f"mass must be positive, got {mass}")
     if mass == 0:
         if np.any(inertia != 0):
-            raise NonPhysicalInertiaError(
-                src, link, "mass is 0 but the inertia is not (a massless link needs zero inertia)"
+            import warnings
+
+            from .errors import UrdfWarning
+
+            eig = np.linalg.eigvalsh(inertia)
+            if eig[0] < -INERTIA_TOLERANCE:
+                raise NonPhysicalInertiaError(
+                    src, link, f"mass 0 and an indefinite inertia (eigenvalues {eig.tolist()})"
+                )
+            warnings.warn(
+                f"{src}: link {link!r} has mass 0 but a rotational inertia (eigenvalues "
+                f"{np.round(eig, 6).tolist()} kg m²); read as Pinocchio reads it (a massless "
+                "body that resists rotation)",
+                UrdfWarning,
+                stacklevel=4,
             )
         return
     eig = np.linalg.eigvalsh(inertia)
