@@ -310,3 +310,44 @@ def test_actuated_mesh_wheels_beside_round_casters(tmp_path):
     body = body.replace("'left_wheel'", "'left_drive'").replace("'right_wheel'", "'right_drive'")
     g = dd.detect(read_urdf(write_urdf(tmp_path, body)))
     assert g.wheel_joints == ("left_drive", "right_drive") and g.radius == pytest.approx((0.1, 0.1))
+
+
+def test_ros2_control_state_only_joints_are_not_actuated(tmp_path):
+    rc = (
+        "<ros2_control name='base' type='system'>"
+        "<joint name='left_wheel'><command_interface name='velocity'/></joint>"
+        "<joint name='right_wheel'><command_interface name='velocity'/></joint>"
+        "<joint name='caster_joint'><state_interface name='position'/></joint></ros2_control>"
+    )
+    cls = _classify(write_urdf(tmp_path, drive_xml(effort="") + rc))
+    assert cls.joints("passive") == ["caster_joint"] and cls.kind == "differential"
+
+
+def test_gazebo_drive_plugin_names_the_wheels(tmp_path):
+    plugin = (
+        "<gazebo><plugin name='diff_drive' filename='libgazebo_ros_diff_drive.so'>"
+        "<left_joint>left_wheel</left_joint><right_joint>right_wheel</right_joint>"
+        "</plugin></gazebo>"
+    )
+    body = drive_xml(effort="", caster="rear_joint") + plugin  # no names, no effort limits
+    cls = _classify(write_urdf(tmp_path, body))
+    assert cls.joints("driven") == ["left_wheel", "right_wheel"]
+    assert cls.joints("passive") == ["rear_joint"]
+
+
+def test_mimic_wheels_drive_with_their_leaders(tmp_path):
+    """A skid-steer base whose rear wheels mimic the front ones (effort on the front only)."""
+    p = _skid(tmp_path, per_side=2)
+    body = p.read_text()
+    for side in ("left", "right"):
+        body = body.replace(
+            f"<child link='{side}1'/><origin xyz='-0.25 {0.3 if side == 'left' else -0.3} 0' "
+            "rpy='0 0 0'/><axis xyz='0 1 0'/><limit effort='5' velocity='9'/>",
+            f"<child link='{side}1'/><origin xyz='-0.25 {0.3 if side == 'left' else -0.3} 0' "
+            f"rpy='0 0 0'/><axis xyz='0 1 0'/><mimic joint='{side}_0_wheel'/>",
+        )
+    assert body.count("<mimic") == 2
+    q = tmp_path / "mimic.urdf"
+    q.write_text(body)
+    g = dd.detect(read_urdf(q))
+    assert g.kind == "skid-steer" and len(g.sides[0]) == 2

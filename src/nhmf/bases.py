@@ -3,8 +3,10 @@
 :func:`classify` reads the wheels of a URDF (:meth:`nhmf.urdf.UrdfDescription.wheels`)
 the way the ROS tools do and sorts every candidate into a role:
 
-- **actuation evidence** first: joints named by ``<transmission>`` or ``<ros2_control>``
-  elements where the file has any, else joints with ``<limit effort>`` > 0
+- **actuation evidence** first: joints named by ``<transmission>`` elements,
+  ``<ros2_control>`` joints with a command interface or Gazebo drive plugins
+  (``<left_joint>``, ``<leftFrontJoint>``, …; mimic followers with their leaders) where
+  the file has any, else joints with ``<limit effort>`` > 0
   (:meth:`~nhmf.urdf.UrdfDescription.actuated`).  When no wheel has evidence either way
   (e.g. only the steering joints carry effort limits), every wheel counts as possibly
   driven;

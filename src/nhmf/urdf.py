@@ -150,7 +150,9 @@ class UrdfDescription:
     joints: tuple[UrdfJoint, ...]
     root: str
     transmissions: frozenset[str] = frozenset()
-    """Joints named by ``<transmission>`` or ``<ros2_control>`` elements."""
+    """Joints the file says are driven (:func:`_actuated_joints`): ``<transmission>``,
+    ``<ros2_control>`` with a command interface, Gazebo drive plugins; with the mimic
+    followers of those."""
     source: Path | None = None
     """The file the user gave when it was expanded (a ``.xacro``); ``path`` is the URDF."""
     _by_name: dict[str, UrdfLink] = field(default_factory=dict, repr=False, compare=False)
@@ -181,11 +183,14 @@ class UrdfDescription:
     def actuated(self, joint: str) -> bool | None:
         """Actuation evidence for ``joint``, as the ROS tools read it.
 
-        Where the file has ``<transmission>`` or ``<ros2_control>`` elements, a joint is
-        actuated exactly when they name it; otherwise when its ``<limit effort>`` is > 0,
+        A mimic follower has its leader's evidence.  Where the file names driven joints
+        (:attr:`transmissions`), a joint is actuated exactly when it is named; otherwise when its ``<limit effort>`` is > 0,
         provided some joint of the file has an effort limit.  ``None``: the file gives no
         evidence at all.
         """
+        leader = self.joint(joint).mimic
+        if leader is not None and leader[0] in self._joints:
+            return self.actuated(leader[0])  # a follower is driven with its leader
         if self.transmissions:
             return joint in self.transmissions
         if not self._any_effort:
@@ -316,7 +321,7 @@ class UrdfDescription:
             ).append(j)
         found = []
         for j in self.joints:
-            if j.type not in ("continuous", "revolute") or j.mimic is not None:
+            if j.type not in ("continuous", "revolute"):
                 continue
             pose = poses[j.child]
             axis_root = pose[:3, :3] @ np.asarray(j.axis)
@@ -669,21 +674,44 @@ def read_urdf(path: str | Path) -> UrdfDescription:
         raise UrdfStructureError(
             src, f"links not connected to the root {roots[0]!r} (a kinematic loop?): {stray}"
         )
-    actuated = {
-        j.get("name", "")
-        for tag in ("transmission", "ros2_control")
-        for el in root.iter(tag)
-        for j in el.iter("joint")
-    } - {""}
+    actuated = _actuated_joints(root) & joint_names
+    for j in joints:  # a mimic follower is driven with its leader
+        if j.mimic is not None and j.mimic[0] in actuated:
+            actuated.add(j.name)
     return UrdfDescription(
         path=p.resolve(),
         name=root.get("name", given.stem),
         links=links,
         joints=joints,
         root=roots[0],
-        transmissions=frozenset(actuated & joint_names),
+        transmissions=frozenset(actuated),
         source=given.resolve() if given != p else None,
     )
+
+
+#: Gazebo drive plugins' elements that name driven joints (ROS 1 and ROS 2 spellings)
+_PLUGIN_JOINTS = (
+    "left_joint", "right_joint", "leftJoint", "rightJoint", "leftFrontJoint",
+    "rightFrontJoint", "leftRearJoint", "rightRearJoint", "left_front_joint",
+    "right_front_joint", "left_rear_joint", "right_rear_joint",
+)  # fmt: skip
+
+
+def _actuated_joints(root: ET.Element) -> set[str]:
+    """Joints the file says are driven: named by a ``<transmission>``, by a
+    ``<ros2_control>`` joint with a ``<command_interface>``, or by a Gazebo drive plugin
+    (``<left_joint>``, ``<leftFrontJoint>``, …)."""
+    out = {j.get("name", "") for el in root.iter("transmission") for j in el.iter("joint")}
+    for el in root.iter("ros2_control"):
+        for j in el.iter("joint"):
+            if j.find("command_interface") is not None:
+                out.add(j.get("name", ""))
+    for plugin in root.iter("plugin"):
+        for tag in _PLUGIN_JOINTS:
+            for e in plugin.iter(tag):
+                if e.text and e.text.strip():
+                    out.add(e.text.strip())
+    return out - {""}
 
 
 def _refuse_substitutions(root: ET.Element, src: str) -> None:
