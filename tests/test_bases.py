@@ -351,3 +351,8 @@ def test_mimic_wheels_drive_with_their_leaders(tmp_path):
     q.write_text(body)
     g = dd.detect(read_urdf(q))
     assert g.kind == "skid-steer" and len(g.sides[0]) == 2
+
+
+def test_track_scale_is_for_skid_steer_bases_only(tmp_path):
+    with pytest.raises(errors.SettingError, match="track_scale=S applies to skid-steer bases"):
+        dd.detect(read_urdf(write_urdf(tmp_path, drive_xml())), track_scale=1.2)

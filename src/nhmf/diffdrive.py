@@ -45,7 +45,7 @@ import numpy as np
 from .bases import PASSIVE_NAMES, Classification, NotDifferentialDriveError, _name_hint, classify
 from .chained import ChainedForm
 from .constraints import NonholonomicConstraints
-from .errors import ChartError, JointError, TrajectoryError, option
+from .errors import ChartError, JointError, SettingError, TrajectoryError, option
 from .urdf import _SIN_TOL, UrdfDescription, Wheel
 
 __all__ = ["NotDifferentialDriveError"]
@@ -199,6 +199,12 @@ def geometry(
         else None
         for side in (left, right)
     )
+    kind = "skid-steer" if len(driven) > 2 else "differential"
+    if kind == "differential" and scale != 1.0:
+        raise SettingError(
+            f"{src}: {option('track_scale')} applies to skid-steer bases; this is a "
+            "differential drive (its track is the wheels' distance)"
+        )
     return DiffDriveGeometry(
         left=wl,
         right=wr,
@@ -214,7 +220,7 @@ def geometry(
                 | {j.name for j in desc.joints if _name_hint(j.name, PASSIVE_NAMES)}
             )
         ),
-        kind="skid-steer" if len(driven) > 2 else "differential",
+        kind=kind,
         sides=(tuple(w.joint for w in left), tuple(w.joint for w in right)),
         track_scale=scale,
         side_signs=(
