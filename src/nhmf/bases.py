@@ -253,15 +253,9 @@ def classify(
         )
     if named:
         roles = [
-            r
-            if r.wheel.joint in named
-            else WheelRole(r.wheel, "passive", f"not named by {option('wheels')}", r.swivel)
-            for r in roles
-        ]
-        roles = [
             WheelRole(r.wheel, "driven", f"named by {option('wheels')}")
             if r.wheel.joint in named
-            else r
+            else WheelRole(r.wheel, "passive", f"not named by {option('wheels')}", r.swivel)
             for r in roles
         ]
     return Classification(kind=_kind(src, roles, named), roles=tuple(roles)), cands
