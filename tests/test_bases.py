@@ -270,7 +270,10 @@ def test_wheels_on_legs_are_legged_wheeled(tmp_path):
     body += joint_xml("hip_r", "base", "thigh_r", kind="revolute", xyz="0 -0.2 0", extra=lim)
     body += joint_xml("knee_wheel_l", "thigh_l", "wl", xyz="0 0 -0.3", extra=lim)
     body += joint_xml("knee_wheel_r", "thigh_r", "wr", xyz="0 0 -0.3", extra=lim)
-    with pytest.raises(errors.UnsupportedBaseError, match="legged-wheeled base: .*'hip_l'"):
+    with pytest.raises(
+        errors.UnsupportedBaseError,
+        match="legged-wheeled base: the round joints .*end legs .*'hip_l'",
+    ):
         bases.classify(read_urdf(write_urdf(tmp_path, body)))
 
 
@@ -293,3 +296,63 @@ def test_wheels_option_names_the_driven_pair(tmp_path, capsys):
     assert "base: differential; left left_0_wheel" in capsys.readouterr().out
     assert main(["info", str(p), "--wheels", "nope,right_0_wheel"]) == 2
     assert "no joint 'nope' (given with --wheels LEFT,RIGHT)" in capsys.readouterr().err
+
+
+def test_actuated_mesh_wheels_beside_round_casters(tmp_path):
+    """Drive wheels with only a mesh (not named "wheel"), casters with cylinders."""
+    trimesh = pytest.importorskip("trimesh")
+    trimesh.creation.cylinder(radius=0.1, height=0.05, sections=64).export(tmp_path / "w.stl")
+    mesh = (
+        "<visual><origin rpy='1.5707963267948966 0 0'/><geometry><mesh filename='w.stl'/>"
+        "</geometry></visual>"
+    )
+    body = drive_xml().replace(tyre(0.1), mesh)
+    body = body.replace("'left_wheel'", "'left_drive'").replace("'right_wheel'", "'right_drive'")
+    g = dd.detect(read_urdf(write_urdf(tmp_path, body)))
+    assert g.wheel_joints == ("left_drive", "right_drive") and g.radius == pytest.approx((0.1, 0.1))
+
+
+def test_ros2_control_state_only_joints_are_not_actuated(tmp_path):
+    rc = (
+        "<ros2_control name='base' type='system'>"
+        "<joint name='left_wheel'><command_interface name='velocity'/></joint>"
+        "<joint name='right_wheel'><command_interface name='velocity'/></joint>"
+        "<joint name='caster_joint'><state_interface name='position'/></joint></ros2_control>"
+    )
+    cls = _classify(write_urdf(tmp_path, drive_xml(effort="") + rc))
+    assert cls.joints("passive") == ["caster_joint"] and cls.kind == "differential"
+
+
+def test_gazebo_drive_plugin_names_the_wheels(tmp_path):
+    plugin = (
+        "<gazebo><plugin name='diff_drive' filename='libgazebo_ros_diff_drive.so'>"
+        "<left_joint>left_wheel</left_joint><right_joint>right_wheel</right_joint>"
+        "</plugin></gazebo>"
+    )
+    body = drive_xml(effort="", caster="rear_joint") + plugin  # no names, no effort limits
+    cls = _classify(write_urdf(tmp_path, body))
+    assert cls.joints("driven") == ["left_wheel", "right_wheel"]
+    assert cls.joints("passive") == ["rear_joint"]
+
+
+def test_mimic_wheels_drive_with_their_leaders(tmp_path):
+    """A skid-steer base whose rear wheels mimic the front ones (effort on the front only)."""
+    p = _skid(tmp_path, per_side=2)
+    body = p.read_text()
+    for side in ("left", "right"):
+        body = body.replace(
+            f"<child link='{side}1'/><origin xyz='-0.25 {0.3 if side == 'left' else -0.3} 0' "
+            "rpy='0 0 0'/><axis xyz='0 1 0'/><limit effort='5' velocity='9'/>",
+            f"<child link='{side}1'/><origin xyz='-0.25 {0.3 if side == 'left' else -0.3} 0' "
+            f"rpy='0 0 0'/><axis xyz='0 1 0'/><mimic joint='{side}_0_wheel'/>",
+        )
+    assert body.count("<mimic") == 2
+    q = tmp_path / "mimic.urdf"
+    q.write_text(body)
+    g = dd.detect(read_urdf(q))
+    assert g.kind == "skid-steer" and len(g.sides[0]) == 2
+
+
+def test_track_scale_is_for_skid_steer_bases_only(tmp_path):
+    with pytest.raises(errors.SettingError, match="track_scale=S applies to skid-steer bases"):
+        dd.detect(read_urdf(write_urdf(tmp_path, drive_xml())), track_scale=1.2)

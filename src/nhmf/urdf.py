@@ -82,8 +82,9 @@ class UrdfLink:
     mass: float
     com: tuple[float, ...]
     inertia: tuple[tuple[float, ...], ...]
-    round_shapes: tuple[tuple[str, float, tuple[float, ...]], ...]
-    """(kind, radius [m], axis in link frame) of every cylinder/sphere collision or visual."""
+    round_shapes: tuple[tuple[str, float, tuple[float, ...], tuple[float, ...]], ...]
+    """(kind, radius [m], axis, centre [m]; in link frame) of every cylinder/sphere
+    collision or visual."""
     meshes: tuple[UrdfMesh, ...] = ()
     """Every mesh of the link's visual and collision shapes."""
 
@@ -149,7 +150,9 @@ class UrdfDescription:
     joints: tuple[UrdfJoint, ...]
     root: str
     transmissions: frozenset[str] = frozenset()
-    """Joints named by ``<transmission>`` or ``<ros2_control>`` elements."""
+    """Joints the file says are driven (:func:`_actuated_joints`): ``<transmission>``,
+    ``<ros2_control>`` with a command interface, Gazebo drive plugins; with the mimic
+    followers of those."""
     source: Path | None = None
     """The file the user gave when it was expanded (a ``.xacro``); ``path`` is the URDF."""
     _by_name: dict[str, UrdfLink] = field(default_factory=dict, repr=False, compare=False)
@@ -180,11 +183,14 @@ class UrdfDescription:
     def actuated(self, joint: str) -> bool | None:
         """Actuation evidence for ``joint``, as the ROS tools read it.
 
-        Where the file has ``<transmission>`` or ``<ros2_control>`` elements, a joint is
-        actuated exactly when they name it; otherwise when its ``<limit effort>`` is > 0,
+        A mimic follower has its leader's evidence.  Where the file names driven joints
+        (:attr:`transmissions`), a joint is actuated exactly when it is named; otherwise when its ``<limit effort>`` is > 0,
         provided some joint of the file has an effort limit.  ``None``: the file gives no
         evidence at all.
         """
+        leader = self.joint(joint).mimic
+        if leader is not None and leader[0] in self._joints:
+            return self.actuated(leader[0])  # a follower is driven with its leader
         if self.transmissions:
             return joint in self.transmissions
         if not self._any_effort:
@@ -288,24 +294,12 @@ class UrdfDescription:
         """A copy of the URDF whose mesh filenames are the absolute files of
         :meth:`resolve_meshes` (checked and confined): what playback hands to Pinocchio,
         whatever the original's ``package://``, relative or xacro paths."""
-        import hashlib
-        import tempfile
-
         files = self.resolve_meshes(package_dirs)
         root = ET.fromstring(self.path.read_bytes())
         for m in root.iter("mesh"):
             if m.get("filename") in files:
                 m.set("filename", str(files[m.get("filename", "")]))
-        text = ET.tostring(root, encoding="unicode")
-        digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-        out = Path(tempfile.gettempdir()) / "nhmf-resolved" / digest / self.path.name
-        if not out.is_file():
-            out.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-            os.replace(tmp, out)
-        return out
+        return _private_file(ET.tostring(root, encoding="unicode"), self.path.name)
 
     def wheels(self, *, tol: float | None = None, meshes: bool = False) -> list[Wheel]:
         """Candidate wheels.
@@ -320,22 +314,30 @@ class UrdfDescription:
         tol = _SIN_TOL if tol is None else tol
         poses = self.link_poses()
         fixed_children: dict[str, list[UrdfJoint]] = {}
+        moving_children: dict[str, list[UrdfJoint]] = {}
         for j in self.joints:
-            if j.type == "fixed":
-                fixed_children.setdefault(j.parent, []).append(j)
+            (fixed_children if j.type == "fixed" else moving_children).setdefault(
+                j.parent, []
+            ).append(j)
         found = []
         for j in self.joints:
-            if j.type not in ("continuous", "revolute") or j.mimic is not None:
+            if j.type not in ("continuous", "revolute"):
                 continue
             pose = poses[j.child]
             axis_root = pose[:3, :3] @ np.asarray(j.axis)
             if abs(axis_root[2]) >= tol:
                 continue
+            if not _wheel_or_rollers(j.child, moving_children):
+                continue  # a limb: a joint with one or two moving joints below it
             radius, shape, has_mesh = None, "mesh", False
-            for link, rot in _rigid_links(j.child, fixed_children, self):
-                for kind, r, shape_axis in link.round_shapes:
-                    a = rot @ np.asarray(shape_axis)
-                    if kind == "sphere" or abs(abs(float(a @ np.asarray(j.axis))) - 1.0) < tol:
+            ax = np.asarray(j.axis)
+            for link, rel in _rigid_links(j.child, fixed_children, self):
+                for kind, r, shape_axis, centre in link.round_shapes:
+                    c = rel[:3, :3] @ np.asarray(centre) + rel[:3, 3]
+                    off_axis = float(np.linalg.norm(c - (c @ ax) * ax))
+                    a = rel[:3, :3] @ np.asarray(shape_axis)
+                    coaxial = kind == "sphere" or abs(abs(float(a @ ax)) - 1.0) < tol
+                    if coaxial and off_axis <= 0.25 * r:
                         radius, shape = r, kind
                         break
                 has_mesh = has_mesh or bool(link.meshes)
@@ -371,16 +373,31 @@ def search_dirs(package_dirs: Sequence[str | Path] | None = None) -> list[str]:
     return default_dirs(given + [d for d in ros if Path(d).is_dir()])
 
 
+def _wheel_or_rollers(link: str, moving_children: dict[str, list[UrdfJoint]]) -> bool:
+    """A wheel has no moving joint below it, or (omni/mecanum) three or more rollers that
+    have none below them; one or two moving joints below it make it a limb."""
+    below = []
+    stack = [link]
+    while stack:
+        for j in moving_children.get(stack.pop(), []):
+            below.append(j)
+            stack.append(j.child)
+    if not below:
+        return True
+    direct = moving_children.get(link, [])
+    return len(below) >= 3 and len(direct) == len(below)
+
+
 def _rigid_links(
     link: str, fixed_children: dict[str, list[UrdfJoint]], desc: UrdfDescription
 ) -> list[tuple[UrdfLink, np.ndarray]]:
-    """``link`` and the links fixed to it, with their rotations into ``link``'s frame."""
-    out, stack = [], [(link, np.eye(3))]
+    """``link`` and the links fixed to it, with their 4×4 poses in ``link``'s frame."""
+    out, stack = [], [(link, np.eye(4))]
     while stack:
-        name, rot = stack.pop()
-        out.append((desc.link(name), rot))
+        name, pose = stack.pop()
+        out.append((desc.link(name), pose))
         for j in fixed_children.get(name, []):
-            stack.append((j.child, rot @ _rotation(j.rpy)))
+            stack.append((j.child, pose @ _transform(j.xyz, j.rpy)))
     return out
 
 
@@ -518,9 +535,8 @@ def _has_xacro() -> bool:
 
 
 def _expand_xacro(p: Path) -> Path:
-    """Expand a ``.xacro`` file with the ``xacro`` package into a temporary URDF."""
-    import tempfile
-
+    """Expand a ``.xacro`` file with the ``xacro`` package into a private temporary URDF
+    (relative mesh paths stay relative to the original: :attr:`UrdfDescription.origin`)."""
     try:
         import xacro
     except ImportError as exc:
@@ -534,17 +550,30 @@ def _expand_xacro(p: Path) -> Path:
         text = doc.toprettyxml(indent="  ")
     except Exception as exc:  # xacro raises its own and any substitution's errors
         raise XacroError(str(p), f"xacro could not expand it: {exc}") from exc
-    # beside the original, so that relative mesh paths keep their meaning; the file is
-    # named after the original's content, so repeated reads reuse it
-    import hashlib
+    return _private_file(text, p.stem + ".urdf")
 
-    digest = hashlib.sha256(p.read_bytes()).hexdigest()[:16]
-    out = Path(tempfile.gettempdir()) / "nhmf-xacro" / digest / p.parent.name / (p.stem + ".urdf")
+
+_PRIVATE: list[Path] = []
+
+
+def _private_file(text: str, name: str) -> Path:
+    """``text`` in a file of this process's own temporary folder (mode 0700, removed at
+    exit; one file per content): what Pinocchio reads for an expanded or rewritten URDF.
+    A private folder, so that no other user can plant the file it reads."""
+    import atexit
+    import hashlib
+    import shutil
+    import tempfile
+
+    if not _PRIVATE:
+        _PRIVATE.append(Path(tempfile.mkdtemp(prefix="nhmf-urdf-")))
+        atexit.register(shutil.rmtree, _PRIVATE[0], ignore_errors=True)
+    folder = _PRIVATE[0] / hashlib.sha256(text.encode()).hexdigest()[:16]
+    out = folder / name
     if not out.is_file():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        folder.mkdir(exist_ok=True)
+        tmp = folder / (name + ".tmp")
+        tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, out)
     return out
 
@@ -566,8 +595,9 @@ def read_urdf(path: str | Path) -> UrdfDescription:
         parents, or more than one root link.
     NonPhysicalInertiaError
         Negative or non-finite mass; a rotational inertia that is not symmetric positive
-        semi-definite, up to :data:`INERTIA_TOLERANCE` (a link with mass 0 and a zero inertia is a
-        massless frame and is allowed).
+        semi-definite, up to :data:`INERTIA_TOLERANCE` (a link with mass 0 and a zero
+        inertia is a massless frame; mass 0 with a positive inertia, common in published
+        files, is read as Pinocchio reads it, with a :class:`~nhmf.errors.UrdfWarning`).
     """
     p = Path(path)
     if not p.is_file():
@@ -644,21 +674,44 @@ def read_urdf(path: str | Path) -> UrdfDescription:
         raise UrdfStructureError(
             src, f"links not connected to the root {roots[0]!r} (a kinematic loop?): {stray}"
         )
-    actuated = {
-        j.get("name", "")
-        for tag in ("transmission", "ros2_control")
-        for el in root.iter(tag)
-        for j in el.iter("joint")
-    } - {""}
+    actuated = _actuated_joints(root) & joint_names
+    for j in joints:  # a mimic follower is driven with its leader
+        if j.mimic is not None and j.mimic[0] in actuated:
+            actuated.add(j.name)
     return UrdfDescription(
         path=p.resolve(),
         name=root.get("name", given.stem),
         links=links,
         joints=joints,
         root=roots[0],
-        transmissions=frozenset(actuated & joint_names),
+        transmissions=frozenset(actuated),
         source=given.resolve() if given != p else None,
     )
+
+
+#: Gazebo drive plugins' elements that name driven joints (ROS 1 and ROS 2 spellings)
+_PLUGIN_JOINTS = (
+    "left_joint", "right_joint", "leftJoint", "rightJoint", "leftFrontJoint",
+    "rightFrontJoint", "leftRearJoint", "rightRearJoint", "left_front_joint",
+    "right_front_joint", "left_rear_joint", "right_rear_joint",
+)  # fmt: skip
+
+
+def _actuated_joints(root: ET.Element) -> set[str]:
+    """Joints the file says are driven: named by a ``<transmission>``, by a
+    ``<ros2_control>`` joint with a ``<command_interface>``, or by a Gazebo drive plugin
+    (``<left_joint>``, ``<leftFrontJoint>``, …)."""
+    out = {j.get("name", "") for el in root.iter("transmission") for j in el.iter("joint")}
+    for el in root.iter("ros2_control"):
+        for j in el.iter("joint"):
+            if j.find("command_interface") is not None:
+                out.add(j.get("name", ""))
+    for plugin in root.iter("plugin"):
+        for tag in _PLUGIN_JOINTS:
+            for e in plugin.iter(tag):
+                if e.text and e.text.strip():
+                    out.add(e.text.strip())
+    return out - {""}
 
 
 def _refuse_substitutions(root: ET.Element, src: str) -> None:
@@ -728,9 +781,17 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
         com = xyz
         i_el = inertial.find("inertia")
         if i_el is not None:
+            keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+            missing = [k for k in keys if i_el.get(k) is None]
+            if missing:  # urdfdom (Pinocchio's parser) then drops the whole <inertial>
+                raise UrdfStructureError(
+                    src,
+                    f"link {name!r} inertia: missing {', '.join(missing)} (the URDF format needs "
+                    "all six of ixx, ixy, ixz, iyy, iyz, izz; Pinocchio's parser would drop "
+                    "this link's mass)",
+                )
             g = {
-                k: _num(i_el.get(k, "0"), f"link {name!r} inertia {k}", src, finite=False)
-                for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+                k: _num(i_el.get(k), f"link {name!r} inertia {k}", src, finite=False) for k in keys
             }
             local = np.array(
                 [
@@ -767,11 +828,17 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
                         "cylinder",
                         _num(cyl.get("radius"), f"link {name!r} cylinder radius", src),
                         axis,
+                        xyz,
                     )
                 )
             elif sph is not None and sph.get("radius") is not None:
                 shapes.append(
-                    ("sphere", _num(sph.get("radius"), f"link {name!r} sphere radius", src), axis)
+                    (
+                        "sphere",
+                        _num(sph.get("radius"), f"link {name!r} sphere radius", src),
+                        axis,
+                        xyz,
+                    )
                 )
     return UrdfLink(
         name=name,
@@ -790,8 +857,21 @@ def _check_inertia(src: str, link: str, mass: float, inertia: np.ndarray) -> Non
         raise NonPhysicalInertiaError(src, link, f"mass must be positive, got {mass}")
     if mass == 0:
         if np.any(inertia != 0):
-            raise NonPhysicalInertiaError(
-                src, link, "mass is 0 but the inertia is not (a massless link needs zero inertia)"
+            import warnings
+
+            from .errors import UrdfWarning
+
+            eig = np.linalg.eigvalsh(inertia)
+            if eig[0] < -INERTIA_TOLERANCE:
+                raise NonPhysicalInertiaError(
+                    src, link, f"mass 0 and an indefinite inertia (eigenvalues {eig.tolist()})"
+                )
+            warnings.warn(
+                f"{src}: link {link!r} has mass 0 but a rotational inertia (eigenvalues "
+                f"{np.round(eig, 6).tolist()} kg m²); read as Pinocchio reads it (a massless "
+                "body that resists rotation)",
+                UrdfWarning,
+                stacklevel=4,
             )
         return
     eig = np.linalg.eigvalsh(inertia)
