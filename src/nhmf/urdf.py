@@ -571,10 +571,10 @@ def _private_file(text: str, name: str) -> Path:
     folder = _PRIVATE[0] / hashlib.sha256(text.encode()).hexdigest()[:16]
     out = folder / name
     if not out.is_file():
+        from ._files import atomic_write
+
         folder.mkdir(exist_ok=True)
-        tmp = folder / (name + ".tmp")
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, out)
+        atomic_write(out, text)
     return out
 
 

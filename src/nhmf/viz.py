@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ._files import atomic_write
 from .errors import MissingExtraError, SettingError, ShapeError
 from .model import PlanarBaseModel
 from .simulate import Results
@@ -195,10 +196,7 @@ class Playback:
         html = html.replace("<head>", "<head>" + tag, 1) if "<head>" in html else tag + html
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = p.with_suffix(p.suffix + ".tmp")
-        tmp.write_text(html)
-        tmp.replace(p)
-        return p
+        return atomic_write(p, html)  # a unique temporary name, removed on any failure
 
     def play(self, *, speed: float = 1.0, fps: float = 30.0) -> None:
         """Play in real time (× ``speed``) in the open viewer; Ctrl-C stops cleanly."""
