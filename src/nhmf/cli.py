@@ -139,6 +139,18 @@ def _run_reporting_warnings(fn: Callable[..., Any], *a: Any, **kw: Any) -> Any:
     return results
 
 
+def default_out(command: str, system: str | None = None) -> Path:
+    """The output folder of a command when --out is not given: ``results/paper``,
+    ``results/run-<system>``, ``results/sweep-<system>`` (a URDF path: its file's stem; a
+    ``PACKAGE:NAME``: NAME), so that no two commands overwrite each other's files."""
+    if system is None:
+        return Path("results") / command
+    stem = Path(system.rpartition(":")[2]).name
+    stem = stem[: -len(".urdf")] if stem.lower().endswith(".urdf") else stem
+    stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem) or "robot"
+    return Path("results") / f"{command}-{stem}"
+
+
 def _preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
     """Check every output and the numbers that are cheap to check before anything is
     simulated: --out (a folder that can hold files), --html (a file that can be written),
@@ -187,6 +199,7 @@ def _write(results: Any, out: Path, name: str, *, figures: bool) -> None:
 
         written += write_figures(results, out)
     print("wrote: " + ", ".join(str(p) for p in written))
+    print(f"results in {out}/")
 
 
 def _playback(results: Any, args: argparse.Namespace) -> None:
@@ -212,6 +225,7 @@ def _playback(results: Any, args: argparse.Namespace) -> None:
 def _cmd_paper(args: argparse.Namespace) -> int:
     from . import paper
 
+    args.out = args.out or str(default_out("paper"))
     out = _preflight(args, "paper.json", args.t_end)
     with _memory_budget(args):
         results = _run_reporting_warnings(paper.simulate, **_loop_kwargs(args))
@@ -226,6 +240,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .errors import SettingError
 
     kwargs = _loop_kwargs(args)
+    args.out = args.out or str(default_out("run", args.system))
+    if args.radius is not None and args.trajectory != "circle":
+        raise SettingError(
+            f"--radius applies to --trajectory circle only, not to {args.trajectory} "
+            "(its lane width is fixed at 2 m): drop --radius"
+        )
     if args.system in SYSTEMS:
         kwargs["actuation"] = kwargs["actuation"] or "generalized"
         urdf_only = {
@@ -327,7 +347,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         track_scale=args.track_scale,
         package_dirs=tuple(args.package_dir or ()),
     )
-    fresh = not Path(args.resume or args.out or "sweep").exists()
+    if args.resume is None:
+        args.out = args.out or str(default_out("sweep", args.system))
+    fresh = not Path(args.resume or args.out).exists()
     from .simulate import SimOptions, check_memory
 
     _checks.positive(args.max_memory, "--max-memory")
@@ -382,6 +404,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     partial.with_suffix(sweep.SETTINGS_SUFFIX).unlink(missing_ok=True)
     print(sweep.format_table(sweep.summarize(rows)), end="")
     print("wrote: " + ", ".join(str(p) for p in written))
+    print(f"results in {out}/")
     return 0
 
 
@@ -436,7 +459,7 @@ def _sweep_folder(args: argparse.Namespace, spec: Any) -> tuple[Path, list[dict[
                 f"--resume {out}: that sweep has other settings ({shown}); give the same "
                 "settings to resume it, or use another --out"
             ) from None
-    out = prepare_dir(args.out or "sweep", "--out")
+    out = prepare_dir(args.out, "--out")
     found = [name for name in SWEEP_FILES if (out / name).exists()]
     if found and not args.force:
         raise ExistingResultsError(
@@ -461,8 +484,9 @@ def _loop_options(
         choices=["generalized", "wheels"],
         default=actuation,
         help="generalized: apply B2*tau of (15) as an n-vector (the proof's assumption); "
-        "wheels: the actuators through B (default: %(default)s; run: generalized for "
-        "built-ins, wheels for URDF bases)",
+        "wheels: the actuators through B (default: "
+        + (actuation or "generalized for built-in systems, wheels for URDF bases")
+        + ")",
     )
     p.add_argument(
         "--integrator",
@@ -475,7 +499,9 @@ def _loop_options(
         "--t-end",
         type=float,
         default=t_end,
-        help="horizon [s] (default: %(default)s; run: 30 for built-ins, 40 for URDF bases)",
+        help="horizon [s] (default: "
+        + (f"{t_end:g}" if t_end is not None else "30 for built-in systems, 40 for URDF bases")
+        + ")",
     )
     p.add_argument(
         "--force-feedback",
@@ -490,7 +516,14 @@ def _loop_options(
         default=100.0,
         help="force-sensor bandwidth [rad/s] (default: %(default)s)",
     )
-    p.add_argument("--out", default="results", help="output folder (default: %(default)s)")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output folder (default: "
+        + ("results/paper" if actuation else "results/run-SYSTEM, e.g. results/run-tiago")
+        + "; printed at the end)",
+    )
     p.add_argument(
         "--force",
         action="store_true",
@@ -536,6 +569,13 @@ def _max_memory_option(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _wrap(text: str) -> str:
+    """A description wrapped as argparse would (its epilog-preserving formatter does not)."""
+    import textwrap
+
+    return textwrap.fill(text, width=78)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``nhmf`` command."""
     from . import __version__
@@ -548,7 +588,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"nhmf {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    info = sub.add_parser("info", help="summarise a URDF robot on a planar base")
+    fmt = argparse.RawDescriptionHelpFormatter
+    info = sub.add_parser(
+        "info",
+        help="summarise a URDF robot on a planar base",
+        formatter_class=fmt,
+        description=_wrap(
+            "Summarise a robot as `nhmf run` would use it: the coordinates q and n, "
+            "the bodies and their masses, the locked joints, every wheel's role, the base's "
+            "kind and its constraints."
+        ),
+        epilog="example:\n  nhmf info tiago --base-only",
+    )
     info.add_argument("robot", help="URDF path, or a robot name (trolley, diffdrive, tiago)")
     info.add_argument(
         "--lock",
@@ -566,12 +617,31 @@ def build_parser() -> argparse.ArgumentParser:
     _base_options(info)
     info.set_defaults(func=_cmd_info)
 
-    pap = sub.add_parser("paper", help="run the paper's Sec. IV experiment (Figs. 3-5)")
+    pap = sub.add_parser(
+        "paper",
+        help="run the paper's Sec. IV experiment (Figs. 3-5)",
+        formatter_class=fmt,
+        description=_wrap(
+            "Run the paper's Sec. IV experiment (the trolley on a circle, lambda_d = "
+            "10 N), print the error table and write paper.json and Figs. 3-5 (PNG and SVG) into "
+            "--out (default: results/paper)."
+        ),
+        epilog="example:\n  nhmf paper --t-end 20 --html results/paper/paper.html",
+    )
     _loop_options(pap, t_end=20.0)
     pap.set_defaults(func=_cmd_paper)
 
     run = sub.add_parser(
-        "run", help="run a built-in system or a URDF mobile base on a named trajectory"
+        "run",
+        help="run a built-in system or a URDF mobile base on a named trajectory",
+        formatter_class=fmt,
+        description=_wrap(
+            "Run the robust motion/force controller on a built-in system or a URDF "
+            "mobile base along a named trajectory; print the error table and write run.json and "
+            "the figures into --out (default: results/run-SYSTEM)."
+        ),
+        epilog="examples:\n  nhmf run tiago --trajectory circle --t-end 20\n"
+        "  nhmf run car --trajectory lane-change --integrator rk4",
     )
     run.add_argument(
         "system",
@@ -583,9 +653,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--trajectory",
-        choices=[*TRAJECTORIES, "figure8"],
+        choices=TRAJECTORIES,
         default="circle",
-        help="named trajectory (default: %(default)s; figure8 is refused, with the reason)",
+        help="named trajectory (default: %(default)s)",
     )
     run.add_argument("--radius", type=float, default=None, help="circle radius [m]")
     run.add_argument(
@@ -691,7 +761,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="URDF bases: per-body parameter scale range (default: 0.7 1.3)",
     )
     _base_options(sw)
-    sw.add_argument("--out", default=None, help="output folder (default: sweep)")
+    sw.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output folder (default: results/sweep-SYSTEM, e.g. results/sweep-paper)",
+    )
     again = sw.add_mutually_exclusive_group()
     again.add_argument(
         "--resume",
