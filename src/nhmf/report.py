@@ -55,9 +55,12 @@ def format_summary(results: Results, title: str) -> str:
             f"direction(s); expected lambda_d - lambda = -lambda_free/(1 + K_lambda), K_lambda = {K}"
         )
     elif not s["lambda_controllable"]:
+        asked = bool(np.any(results.lambda_d != 0))
         lines.append(
-            f"  actuation: the actuators reach {reach.get('reachable')} of {m} constraint direction(s) "
-            f"(rank J B = {reach.get('rank_J_B')}): lambda is fixed by the motion and CANNOT track lambda_d"
+            f"  actuation: once the actuators produce the motion they reach "
+            f"{reach.get('reachable')} of {m} constraint-force direction(s): lambda is fixed by "
+            "the motion"
+            + (" and CANNOT track lambda_d" if asked else " (no lambda_d was asked for)")
         )
     else:
         lines.append(f"  actuation: the actuators reach all {m} constraint direction(s)")

@@ -336,11 +336,12 @@ def simulate(
             f"the wheels cannot produce every feasible motion: rank(Rᵀ B) = {reach['motion_rank']} < p = {p}"
         )
     controllable = (not wheels) or reach["reachable"] == m
-    if not controllable:
+    if not controllable and np.any(lam_d != 0):  # only about a force that was asked for
+        asked = ", ".join(f"{x:g}" for x in lam_d)
         warnings.warn(
-            f"with wheel actuation the torques reach {reach['reachable']} of the {m} constraint "
-            f"direction(s) (rank J B = {reach['rank_J_B']}): λ is fixed by the motion and "
-            "cannot track λ_d",
+            f"with wheel actuation, once the torques produce the motion they reach "
+            f"{reach['reachable']} of the {m} constraint-force direction(s): λ is fixed by "
+            f"the motion and cannot track λ_d = [{asked}] N",
             ForceNotControllableWarning,
             stacklevel=2,
         )
