@@ -240,6 +240,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .errors import SettingError
 
     kwargs = _loop_kwargs(args)
+    _check_system(args.system)
     args.out = args.out or str(default_out("run", args.system))
     if args.radius is not None and args.trajectory != "circle":
         raise SettingError(
@@ -309,6 +310,64 @@ def _cmd_run(args: argparse.Namespace) -> int:
     _write(results, out, "run.json", figures=not args.no_figures)
     _playback(results, args)
     return 0
+
+
+def runnable_names() -> list[str]:
+    """Every name ``nhmf run`` accepts besides paths and PACKAGE:NAME: the built-in systems,
+    the bundled URDFs that are usable mobile bases (not a built-in's own model) and the
+    example-robot-data robots."""
+    from .bases import classify
+    from .errors import NhmfError
+    from .robots import EXAMPLE_ROBOT_DATA, bundled
+    from .urdf import read_urdf
+
+    names = list(SYSTEMS)
+    for name, path in bundled().items():
+        if name.replace("_", "-") in SYSTEMS:
+            continue
+        try:
+            classify(read_urdf(path))
+        except NhmfError:
+            continue
+        names.append(name)
+    return [*names, *EXAMPLE_ROBOT_DATA]
+
+
+def _check_system(system: str) -> None:
+    """An unknown SYSTEM: an error with "did you mean" over everything ``run`` accepts."""
+    import difflib
+
+    from .errors import RobotFileNotFoundError, SettingError
+    from .robots import URDF_PACKAGES, resolve
+
+    if system in SYSTEMS:
+        return
+    if system.replace("_", "-") in SYSTEMS and not Path(system).exists():
+        raise SettingError(
+            f"{system!r} is the model of the built-in system "
+            f"{system.replace('_', '-')!r}, not a mobile base: run "
+            f"{system.replace('_', '-')}"
+        )
+    try:
+        resolve(system)
+        return
+    except RobotFileNotFoundError as exc:
+        if ":" in system and system.partition(":")[0] in URDF_PACKAGES:
+            raise  # the package's own list of what it has
+        pkg, colon, rest = system.partition(":")
+        names = runnable_names()
+        if colon:
+            close = [f"{c}:{rest}" for c in difflib.get_close_matches(pkg, URDF_PACKAGES, n=3)]
+        else:
+            close = difflib.get_close_matches(system, names, n=3, cutoff=0.6)
+        shown = ", ".join(close[:-1]) + " or " + close[-1] if len(close) > 1 else "".join(close)
+        hint = f"did you mean {shown}? " if close else ""
+        raise SettingError(
+            f"unknown SYSTEM {system!r}: not a built-in system, robot name or file. {hint}"
+            f"Built-in systems: {', '.join(SYSTEMS)}; robot names: "
+            f"{', '.join(n for n in names if n not in SYSTEMS)}; or a URDF path, or "
+            f"PACKAGE:NAME with PACKAGE one of {', '.join(URDF_PACKAGES)}"
+        ) from exc
 
 
 def _check_trajectory(args: argparse.Namespace, t_end: float) -> None:
