@@ -97,7 +97,19 @@ def _cmd_info(args: argparse.Namespace) -> int:
         keep=args.keep or None,
         base_only=args.base_only,
     )
-    print(describe(model, **_base_kwargs(args)))
+    text = describe(model, **_base_kwargs(args))
+    builtin = str(args.robot).replace("_", "-")
+    if builtin in SYSTEMS and not Path(args.robot).exists():  # `run` takes the built-in
+        from . import systems
+
+        sysm = systems.get(builtin)
+        c = sysm.constraints
+        text = "\n".join(ln for ln in text.splitlines() if not ln.startswith("base: not usable"))
+        text += (
+            f"\nnhmf run {builtin} uses the built-in system {builtin!r}: n = {c.n}, "
+            f"{c.m} constraint(s)"
+        )
+    print(text)
     return 0
 
 
@@ -870,6 +882,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except NhmfError as exc:
         print(f"nhmf: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `nhmf info tiago | head`: the reader left, not an error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except KeyboardInterrupt:  # Ctrl-C outside a sweep (which keeps its rows itself)
         print("\nnhmf: interrupted", file=sys.stderr)
         return 130

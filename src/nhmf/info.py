@@ -18,13 +18,15 @@ def describe(model: PlanarBaseModel, **base: Any) -> str:
     lines = [f"robot: {model.name}" + (f"  ({model.source})" if model.source else "")]
     if desc is not None:
         moving = desc.moving_joints()
+        free = len(moving) - len(model.locked)
         lines.append(
-            f"URDF: {len(desc.links)} links, {len(desc.joints)} joints "
-            f"({len(moving)} moving, {len(model.locked)} locked), root link {desc.root!r}, "
-            f"total mass {desc.total_mass:.4g} kg"
+            f"URDF: {len(desc.links)} links, {len(desc.joints)} joints ({len(moving)} moving: "
+            f"{free} kept as coordinates, {len(model.locked)} locked), root link "
+            f"{desc.root!r}, total mass {desc.total_mass:.4g} kg"
         )
     lines.append(
-        f"coordinates q (n = {model.n}): "
+        f"coordinates q (n = {model.n} as loaded here; the n `nhmf run` uses is on the "
+        "last line): "
         + ", ".join(model.coordinate_names)
         + "   [planar base x, y (m), theta (rad), then free joints]"
     )
@@ -32,12 +34,16 @@ def describe(model: PlanarBaseModel, **base: Any) -> str:
         f"Pinocchio: nq = {model.nq}, nv = {model.model.nv}, {len(model.beta)} inertial parameters (beta)"
     )
     lines.append("bodies (after locking; locked links folded into their parent):")
-    lines.append(f"  {'body':<28} {'mass [kg]':>10}  {'COM in joint frame [m]':>28}")
+    lines.append(
+        f"  {'body (link, its joint)':<44} {'mass [kg]':>10}  {'COM in joint frame [m]':>28}"
+    )
+    child = {j.name: j.child for j in desc.joints} if desc is not None else {}
     for k, name in enumerate(model.body_names):
         inertia = model.model.inertias[3 + k]
         com = np.asarray(inertia.lever).ravel()
-        lines.append(f"  {name:<28} {inertia.mass:>10.4f}  {_vec(com):>28}")
-    lines.append(f"  {'total':<28} {float(model.beta[0::10].sum()):>10.4f}")
+        shown = f"{child[name]} ({name})" if name in child else name
+        lines.append(f"  {shown:<44} {inertia.mass:>10.4f}  {_vec(com):>28}")
+    lines.append(f"  {'total':<44} {float(model.beta[0::10].sum()):>10.4f}")
     if model.locked:
         lines.append(f"locked joints ({len(model.locked)}):")
         for name, value in model.locked.items():
@@ -92,6 +98,8 @@ def _base(desc: Any, **base: Any) -> list[str]:
                 f"limits (drive, steering) {list(g.effort)} N m",
                 "  constraints: 2 (no lateral slip at the rear and front axle middles); "
                 "q = x, y, theta, s; chained form n = 4 (|psi| < pi/2, |phi| < pi/2)",
+                f"nhmf run uses n = 4: q = x, y, theta, s ({g.steering[0]}); every other "
+                f"moving joint locked (at 0, or --lock)",
             ]
             return lines
         from .diffdrive import geometry
@@ -118,11 +126,20 @@ def _base(desc: Any, **base: Any) -> list[str]:
             "skid forces that let the base turn are neglected (one lateral no-slip row)"
         )
         lines.append("  constraints: 1 (lateral no-slip at the centre); q = x, y, theta")
+        lines.append(
+            "nhmf run uses n = 3: q = x, y, theta (massless wheels); every other moving joint "
+            "locked (at 0, or --lock)"
+        )
     else:
         lines.append(
             "  constraints: massless-wheel model 1 (lateral no-slip; q = x, y, theta); full "
             "model 3 (lateral + one rolling row per wheel; q = x, y, theta, phi_L, phi_R; one "
             "combination holonomic)"
+        )
+        lines.append(
+            "nhmf run uses n = 3: q = x, y, theta (massless wheels; with --wheel-model full "
+            f"n = 5: x, y, theta, {', '.join(d.wheel_joints)}); every other moving joint "
+            "locked (at 0, or --lock)"
         )
     return lines
 
