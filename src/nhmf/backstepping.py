@@ -251,9 +251,11 @@ def cached_source(name: str, make: Callable[[], str]) -> str:
     is then kept in memory only.
     """
     from ._files import atomic_write, read_trusted, warn_untrusted
+    from .errors import progress
 
     folder = cache_root()
     if folder is None:
+        progress(f"deriving {name.rsplit('_', 1)[0]} (the cache is not used: every time)")
         return make()
     path = folder / name
     data, why = read_trusted(path)
@@ -265,6 +267,7 @@ def cached_source(name: str, make: Callable[[], str]) -> str:
         src = None
     if src is not None:
         return src
+    progress(f"deriving {name.rsplit('_', 1)[0]} (first use, cached afterwards)")
     src = make()
     try:
         atomic_write(path, _CHECK + hashlib.sha256(src.encode()).hexdigest() + "\n" + src)

@@ -860,7 +860,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``nhmf`` command (``argv`` None: ``sys.argv``, and this is the
     program: after an interrupted sweep a second Ctrl-C ends the process at once)."""
-    from .errors import SURFACE, MemoryBudgetError, NhmfError
+    from .errors import PROGRESS, SURFACE, MemoryBudgetError, NhmfError
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -869,6 +869,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     token = SURFACE.set("cli")  # hints name command-line options, not Python keywords
+    shown = PROGRESS.set(lambda m: print(f"nhmf: {m}", file=sys.stderr, flush=True))
     try:
         return int(args.func(args))
     except MemoryBudgetError as exc:
@@ -891,6 +892,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("\nnhmf: interrupted", file=sys.stderr)
         return 130
     finally:
+        PROGRESS.reset(shown)
         SURFACE.reset(token)
 
 

@@ -8,11 +8,24 @@ caller would naturally catch (``ValueError``, ``TypeError``, ``FileNotFoundError
 from __future__ import annotations
 
 import contextvars
+from collections.abc import Callable
 from typing import Any
 
 #: Where messages are read: ``"python"`` (keyword arguments) or ``"cli"`` (options);
 #: :func:`nhmf.cli.main` sets ``"cli"`` so that every hint uses command-line words.
 SURFACE: contextvars.ContextVar[str] = contextvars.ContextVar("nhmf_surface", default="python")
+#: where one-line notices of slow first-use work go (deriving, compiling): the command line
+#: sets a printer to stderr; from Python (None) they are silent
+PROGRESS: contextvars.ContextVar[Callable[[str], None] | None] = contextvars.ContextVar(
+    "nhmf_progress", default=None
+)
+
+
+def progress(message: str) -> None:
+    """Tell the user about slow first-use work (see :data:`PROGRESS`)."""
+    show = PROGRESS.get()
+    if show is not None:
+        show(message)
 
 #: The same setting in both vocabularies: option name -> (command line, Python).
 _OPTIONS = {

@@ -424,6 +424,12 @@ def _compile_and_load(
         src.write_text(c_text)
         out = workdir / f"{modname}{suffix}"
         cmd = [*cc, *flags, "-I", include, str(src), "-o", str(out), "-lm"]
+        from .errors import progress
+
+        progress(
+            f"compiling {modname.rsplit('_', 1)[0]} with {cc[0]} "
+            + ("(first use, cached afterwards)" if root is not None else "(not cached)")
+        )
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
         except (OSError, subprocess.TimeoutExpired) as exc:
