@@ -27,6 +27,7 @@ def progress(message: str) -> None:
     if show is not None:
         show(message)
 
+
 #: The same setting in both vocabularies: option name -> (command line, Python).
 _OPTIONS = {
     "wheels": ("--wheels LEFT,RIGHT", "wheels=(left, right)"),
