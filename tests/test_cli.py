@@ -26,7 +26,9 @@ def test_info_tiago_lists_wheels_masses_and_locked_joints(capsys):
 def test_info_trolley(capsys):
     assert main(["info", "trolley"]) == 0
     out = capsys.readouterr().out
-    assert "coordinates q (n = 3): x, y, theta" in out
+    assert "coordinates q (n = 3 as loaded here" in out and ": x, y, theta " in out
+    assert "nhmf run trolley uses the built-in system 'trolley': n = 3, 1 constraint(s)" in out
+    assert "base: not usable" not in out  # `run trolley` is the built-in, not a URDF base
     assert "locked joints: none" in out
 
 

@@ -871,7 +871,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     token = SURFACE.set("cli")  # hints name command-line options, not Python keywords
     shown = PROGRESS.set(lambda m: print(f"nhmf: {m}", file=sys.stderr, flush=True))
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, where it is handled
+        return code
     except MemoryBudgetError as exc:
         print(
             f"nhmf: error: --t-end and --dt give {exc.steps} steps, about "
