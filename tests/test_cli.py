@@ -28,7 +28,7 @@ def test_info_trolley(capsys):
     out = capsys.readouterr().out
     assert "coordinates q (n = 3 as loaded here" in out and ": x, y, theta " in out
     assert "nhmf run trolley uses the built-in system 'trolley': n = 3, 1 constraint(s)" in out
-    assert "base: not usable" not in out  # `run trolley` is the built-in, not a URDF base
+    assert out.rstrip().endswith("n = 3, 1 constraint(s)")  # the last line: what run uses
     assert "locked joints: none" in out
 
 

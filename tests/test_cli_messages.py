@@ -135,7 +135,7 @@ def test_unknown_system_did_you_mean(tmp_path, monkeypatch, capsys, name, sugges
     err = capsys.readouterr().err
     assert err.startswith("nhmf: error: unknown SYSTEM") and "Traceback" not in err
     assert suggestion in err
-    listed = err.split("robot names:", 1)[1]
+    listed = err.split("known robot names:", 1)[1]
     assert "tractor_trailer" not in listed and "knife_edge" not in listed  # cannot run
     assert "chain-8" in err and "PACKAGE:NAME" in err
 

@@ -104,7 +104,6 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
         sysm = systems.get(builtin)
         c = sysm.constraints
-        text = "\n".join(ln for ln in text.splitlines() if not ln.startswith("base: not usable"))
         text += (
             f"\nnhmf run {builtin} uses the built-in system {builtin!r}: n = {c.n}, "
             f"{c.m} constraint(s)"
@@ -376,7 +375,7 @@ def _check_system(system: str) -> None:
         hint = f"did you mean {shown}? " if close else ""
         raise SettingError(
             f"unknown SYSTEM {system!r}: not a built-in system, robot name or file. {hint}"
-            f"Built-in systems: {', '.join(SYSTEMS)}; robot names: "
+            f"Built-in systems: {', '.join(SYSTEMS)}; known robot names: "
             f"{', '.join(n for n in names if n not in SYSTEMS)}; or a URDF path, or "
             f"PACKAGE:NAME with PACKAGE one of {', '.join(URDF_PACKAGES)}"
         ) from exc
