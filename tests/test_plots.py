@@ -1,14 +1,21 @@
-"""Figures: written, non-empty, with the expected axes, labels and curves."""
+"""Figures: written, non-empty, with the expected axes, labels (units in brackets, the
+paper's symbols), curves, limits fitted to the data and the Fig. 4 note on λ."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import re
 
+import numpy as np
 import pytest
 
 from nhmf import paper, plots
+from nhmf.simulate import Results
 
 pytest.importorskip("matplotlib")
+
+UNIT = re.compile(r"\[[^\]]+\]")
 
 
 @functools.cache
@@ -16,36 +23,218 @@ def results():
     return paper.simulate(t_end=1.0)
 
 
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def synthetic(*, controllable: bool | None = True, n_lambda: int = 1) -> Results:
+    """A URDF-like run: a fourth coordinate (a steering joint), errors exactly 0 at t = 0
+    and one chained error identically 0, a lane-change-shaped path 10 m long, 1.9 m wide."""
+    t = np.linspace(0.0, 5.0, 501)
+    x_d = 2.0 * t
+    y_d = 1.9 / (1.0 + np.exp(-(x_d - 5.0)))
+    q_d = np.column_stack([x_d, y_d, np.zeros_like(t), np.zeros_like(t)])
+    bump = np.sin(np.pi * t / 10.0) * np.exp(-t)  # 0 at t = 0 exactly
+    q = q_d + np.column_stack([0.1 * bump, 0.2 * bump, 0.05 * bump, 0.3 * bump])
+    y = q[:, :3].copy()
+    y_d = q_d[:, :3].copy()
+    y[:, 2] = y_d[:, 2]  # e_3 identically 0
+    meta: dict = {
+        "coordinates": ["x", "y", "theta", "steering_joint"],
+        "actuation": "generalized",
+        "reachability": {"reachable": 0, "rank_J_B": 0},
+    }
+    if controllable is not None:
+        meta["lambda_controllable"] = controllable
+    lam = np.column_stack([np.cos(t + j) for j in range(n_lambda)])
+    V = 0.5 * np.sum((q - q_d) ** 2, axis=1)  # V(0) = 0 exactly
+    return Results(
+        t=t,
+        q=q,
+        q_d=q_d,
+        qdot=np.gradient(q, t, axis=0),
+        y=y,
+        y_d=y_d,
+        u=np.zeros((t.size, 2)),
+        u_d=np.zeros((t.size, 2)),
+        z=np.zeros((t.size, 3)),
+        eta=np.zeros((t.size, 2)),
+        tau=np.column_stack([np.sin(t + j) for j in range(4)]),
+        lambda_=lam,
+        lambda_d=np.zeros_like(lam),
+        V=V,
+        V1=0.5 * V,
+        meta=meta,
+    )
+
+
+def legend_texts(ax):
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
 def test_fig3_axes_and_curves():
     fig = plots.fig3_errors(results())
     (ax,) = fig.axes
-    assert ax.get_xlabel() == "time t [s]"
-    assert "q - q_d" in ax.get_ylabel()
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert labels == ["$x - x_d$ [m]", "$y - y_d$ [m]", r"$\theta - \theta_d$ [rad]"]
+    assert ax.get_xlabel() == "time $t$ [s]"
+    assert ax.get_ylabel() == "tracking error $q - q_d$ [m, rad]"
+    assert legend_texts(ax) == ["$x - x_d$ [m]", "$y - y_d$ [m]", r"$\theta - \theta_d$ [rad]"]
     assert len(ax.lines) == 3 and len(ax.lines[0].get_xdata()) == results().t.size
+
+
+def test_fig3_names_a_urdf_joint_by_symbol_and_unit():
+    ax = plots.fig3_errors(synthetic()).axes[0]
+    assert legend_texts(ax)[3] == r"$q_{4} - q_{d,4}$ ($\mathrm{steering\_joint}$) [rad]"
 
 
 def test_fig4_and_fig5_labels():
     ax4 = plots.fig4_force_error(results()).axes[0]
-    assert "lambda_d - \\lambda" in ax4.get_ylabel() and ax4.get_xlabel() == "time t [s]"
+    assert ax4.get_ylabel() == r"force error $\lambda_d - \lambda$ [N]"
+    assert ax4.get_xlabel() == "time $t$ [s]"
+    assert legend_texts(ax4) == [r"$\lambda_d - \lambda$ [N]"]
     ax5 = plots.fig5_path(results()).axes[0]
-    assert (ax5.get_xlabel(), ax5.get_ylabel()) == ("x [m]", "y [m]")
-    assert [t.get_text() for t in ax5.get_legend().get_texts()] == [
-        "desired $q_d$",
-        "actual $q$",
-        "start",
+    assert (ax5.get_xlabel(), ax5.get_ylabel()) == ("$x$ [m]", "$y$ [m]")
+    assert legend_texts(ax5) == [
+        "actual $q$: $(x, y)$ [m]",
+        "desired $q_d$: $(x_d, y_d)$ [m]",
+        "start $q(0)$",
     ]
+
+
+def test_fig4_multi_lambda_legend_uses_subscripts_not_indices():
+    ax = plots.fig4_force_error(synthetic(n_lambda=2)).axes[0]
+    assert legend_texts(ax) == [
+        r"$\lambda_{d,1} - \lambda_{1}$ [N]",
+        r"$\lambda_{d,2} - \lambda_{2}$ [N]",
+    ]
+
+
+def _note(fig):
+    legend = fig.axes[0].get_legend()
+    title = legend.get_title().get_text() if legend.get_title().get_visible() else ""
+    return title if "not controllable" in title else None
+
+
+def test_fig4_notes_an_uncontrollable_lambda_and_only_then():
+    fig = plots.fig4_force_error(synthetic(controllable=False))
+    note = _note(fig)
+    assert note is not None and "wheel" not in note and "0 of the 1" in note
+    assert "not controllable" in fig.axes[0].get_title()
+    for ok in (synthetic(controllable=True), synthetic(controllable=None), results()):
+        fig = plots.fig4_force_error(ok)
+        assert _note(fig) is None and "not controllable" not in fig.axes[0].get_title()
+    # the paper's run (generalized actuation) is controllable
+    assert results().meta.get("lambda_controllable", True) is True
+
+
+def test_fig4_note_on_tiago_like_wheel_actuation():
+    r = synthetic(controllable=False)
+    r.meta["actuation"] = "wheels"
+    r.meta["actuators"] = ["wheel_left_joint torque [N m]", "wheel_right_joint torque [N m]"]
+    r = dataclasses.replace(r, tau=r.tau[:, :2])
+    assert "with wheel actuation" in _note(plots.fig4_force_error(r))
+    ax = plots.fig_torques(r).axes[0]
+    assert legend_texts(ax) == r.meta["actuators"]
+
+
+@pytest.mark.parametrize("make", [plots.fig_lyapunov, plots.fig_chained_errors])
+def test_log_axes_ignore_exact_zeros(make):
+    r = synthetic()
+    ax = make(r).axes[0]
+    assert ax.get_yscale() == "log"
+    lo, hi = ax.get_ylim()
+    if make is plots.fig_lyapunov:
+        data = np.concatenate([r.V, r.V1])
+    else:
+        data = np.abs(r.y - r.y_d).ravel()
+    positive = data[data > 0]
+    assert np.isfinite([lo, hi]).all() and 0 < lo < hi
+    # fitted to the positive data (a factor 2 of margin), not to the 1e-300 of a clamp
+    assert positive.min() / 2.01 <= lo <= positive.min()
+    assert positive.max() <= hi <= 2.01 * positive.max()
+    # the zeros are gaps (NaN), not clamped values
+    for line in ax.lines:
+        y = np.asarray(line.get_ydata(), float)
+        assert not np.any(y[np.isfinite(y)] <= 0)
+
+
+def test_log_axis_spans_at_most_16_decades():
+    r = synthetic()
+    y = r.y.copy()
+    y[10, 0] += 1e-200  # a near-cancellation must not squash the curves
+    ax = plots.fig_chained_errors(dataclasses.replace(r, y=y)).axes[0]
+    lo, hi = ax.get_ylim()
+    assert np.log10(hi / lo) <= plots._LOG_DECADES + 1
+
+
+def test_fig5_desired_path_drawn_over_the_actual_one_and_axes_fitted():
+    r = synthetic()
+    fig = plots.fig5_path(r)
+    ax = fig.axes[0]
+    actual, desired = ax.lines[0], ax.lines[1]
+    assert desired.get_linestyle() == "--" and desired.get_zorder() > actual.get_zorder()
+    fig.canvas.draw()
+    xs = np.concatenate([r.q[:, 0], r.q_d[:, 0]])
+    ys = np.concatenate([r.q[:, 1], r.q_d[:, 1]])
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    # within 10 % of the data's extent on either side, on both axes (no empty half)
+    for (a, b), v in (((x0, x1), xs), ((y0, y1), ys)):
+        span = v.max() - v.min()
+        assert a <= v.min() and b >= v.max()
+        assert v.min() - a <= 0.1 * span and b - v.max() <= 0.1 * span
+    # an elongated path (10 m × 1.9 m) gets a wide figure and says it is not to scale
+    w, h = fig.get_size_inches()
+    assert w > 1.5 * h and "not to scale" in ax.get_title()
+    assert ax.get_aspect() != 1.0
+    # the paper's circle is drawn to scale
+    ax = plots.fig5_path(results()).axes[0]
+    assert ax.get_aspect() == 1.0 and "not to scale" not in ax.get_title()
 
 
 def test_inputs_lyapunov_and_chained_figures():
     ax = plots.fig_torques(results()).axes[0]
-    assert ax.get_xlabel() == "time t [s]" and "τ" in ax.get_ylabel()
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["F[x]", "F[y]", "F[theta]"]
+    assert ax.get_xlabel() == "time $t$ [s]" and r"$\tau$" in ax.get_ylabel()
+    assert legend_texts(ax) == ["$F_{x}$ [N]", "$F_{y}$ [N]", r"$F_{\theta}$ [N m]"]
+    ax = plots.fig_torques(synthetic()).axes[0]
+    assert legend_texts(ax)[3] == r"$F_{4}$ ($\mathrm{steering\_joint}$) [N m]"
     ax = plots.fig_lyapunov(results()).axes[0]
     assert ax.get_yscale() == "log" and len(ax.lines) == 2
     ax = plots.fig_chained_errors(results()).axes[0]
-    assert ax.get_ylabel() == "chained-form error" and len(ax.lines) == 3
+    assert ax.get_ylabel() == "chained-form error $|e_i|$ [units of $y_i$]"
+    assert len(ax.lines) == 3
+    assert legend_texts(ax)[0] == "$|e_{1}| = |y_{1} - y_{d,1}|$ [units of $y_{1}$]"
+
+
+@pytest.mark.parametrize("which", ["paper", "synthetic", "uncontrollable"])
+def test_every_axis_and_legend_entry_has_a_unit_and_renders(which):
+    r = {
+        "paper": results,
+        "synthetic": synthetic,
+        "uncontrollable": lambda: synthetic(controllable=False, n_lambda=2),
+    }[which]()
+    for stem, make in plots.FIGURES.items():
+        fig = make(r)
+        fig.canvas.draw()  # a mathtext error in any label raises here
+        for ax in fig.axes:
+            for label in (ax.get_xlabel(), ax.get_ylabel()):
+                assert label.strip() and UNIT.search(label), (stem, label)
+            for text in legend_texts(ax):
+                if not text.startswith("start"):
+                    assert UNIT.search(text), (stem, text)
+                # no plain-text subscripts (q_d outside $…$) and no index suffixes like [0]
+                outside = re.sub(r"\$[^$]*\$", "", text)
+                assert "_d" not in outside and not re.search(r"\[\d+\]", text), (stem, text)
+
+
+def test_parameter_label():
+    assert plots.parameter_label("base_link.mass") == "base_link mass $m$ [kg]"
+    assert plots.parameter_label("body.inertia.Izz") == "body $I_{zz}$ [kg m²]"
+    assert plots.parameter_label("body.com.x") == "body CoM $c_x$ [m]"
+    assert plots.parameter_label("body.scale") == "body inertial scale [1]"
+    assert plots.parameter_label("sample") == "sample"
 
 
 def test_write_figures(tmp_path):

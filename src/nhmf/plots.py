@@ -1,12 +1,16 @@
 """Figures of a closed-loop run with matplotlib (headless Agg backend).
 
 The paper's Fig. 3 (q − q_d), Fig. 4 (λ_d − λ) and Fig. 5 (the x–y path), plus the
-inputs τ(t), the Lyapunov functions V(t), V₁(t) and the chained-form errors, as PNG and SVG.
+inputs τ(t), the Lyapunov functions V(t), V₁(t) and the chained-form errors e_i(t), as PNG
+and SVG. Every axis label and legend entry carries its unit in brackets and the paper's
+symbols in mathtext; log axes ignore exact zeros (e.g. the errors at t = 0); Fig. 4 says so
+when λ cannot be controlled (``results.meta["lambda_controllable"]`` is False).
 Every function returns the matplotlib ``Figure`` so tests can inspect axes and labels.
 """
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +18,12 @@ import numpy as np
 
 from .errors import MissingExtraError
 from .simulate import Results
+
+#: paper symbol (mathtext, without $) and unit of the planar base coordinates
+_BASE = {"x": ("x", "m"), "y": ("y", "m"), "theta": (r"\theta", "rad")}
+#: log axes span at most this many decades below the largest value (so that a cancellation
+#: to 1e-300 does not squash the curves)
+_LOG_DECADES = 16.0
 
 
 def _pyplot() -> Any:
@@ -31,7 +41,7 @@ def _axes(title: str, ylabel: str, *, size: tuple[float, float] = (6.4, 4.0)) ->
     """A new figure with one axes: time on x (unless relabelled), ``ylabel``, ``title``."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=size, constrained_layout=True)
-    ax.set_xlabel("time t [s]")
+    ax.set_xlabel("time $t$ [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     return fig, ax
@@ -43,72 +53,222 @@ def _finish(fig: Any, ax: Any, *, log: bool = False) -> Any:
     return fig
 
 
+def _tex(name: str) -> str:
+    """``name`` as plain text inside mathtext (underscores and spaces escaped)."""
+    return r"\mathrm{" + re.sub(r"([_#$%&{}])", r"\\\1", name).replace(" ", r"\ ") + "}"
+
+
+def coordinate_symbol(name: str, index: int) -> tuple[str, str]:
+    """The mathtext symbol (without ``$``) and unit of coordinate ``name`` (q index ``index``).
+
+    x, y [m] and θ [rad] as in the paper; any other coordinate (a URDF joint: steering, wheel
+    or hitch angle, all revolute in the supported bases) is q_{index+1} [rad].
+    """
+    if name in _BASE:
+        return _BASE[name]
+    return f"q_{{{index + 1}}}", "rad"
+
+
+def desired_symbol(sym: str) -> str:
+    """The desired counterpart of a :func:`coordinate_symbol`: x → x_d, q_{4} → q_{d,4}."""
+    if sym.startswith("q_{"):
+        return "q_{d," + sym[3:]
+    return sym + "_d"
+
+
+def _positive(values: np.ndarray) -> np.ndarray:
+    """``values`` with the non-positive and non-finite entries as NaN (skipped on log axes)."""
+    v = np.asarray(values, dtype=float)
+    return np.where(np.isfinite(v) & (v > 0.0), v, np.nan)
+
+
+def _log_limits(ax: Any, curves: list[np.ndarray]) -> None:
+    """Fit a log y-axis to the positive finite values of ``curves`` (at most
+    :data:`_LOG_DECADES` decades below their maximum); leave it alone if there are none."""
+    finite = [c[np.isfinite(c)] for c in curves]
+    values = np.concatenate(finite) if finite else np.zeros(0)
+    if values.size == 0:
+        return
+    top = float(values.max())
+    bottom = max(float(values.min()), top * 10.0**-_LOG_DECADES)
+    if bottom >= top:
+        bottom, top = top / 10.0, top * 10.0
+    ax.set_ylim(bottom / 2.0, top * 2.0)
+
+
 def fig3_errors(results: Results) -> Any:
-    """Fig. 3: x − x_d [m], y − y_d [m], θ − θ_d [rad] against t [s]."""
-    fig, ax = _axes("Fig. 3: configuration tracking errors", "tracking error $q - q_d$")
+    """Fig. 3: x − x_d [m], y − y_d [m], θ − θ_d [rad] (and further joints [rad]) against t [s]."""
+    fig, ax = _axes("Fig. 3: configuration tracking errors", "tracking error $q - q_d$ [m, rad]")
     err = results.q - results.q_d
-    names = results.meta.get("coordinates", ["x", "y", "theta"])
-    labels = {"x": "$x - x_d$ [m]", "y": "$y - y_d$ [m]", "theta": r"$\theta - \theta_d$ [rad]"}
-    for i, name in enumerate(names[: err.shape[1]]):
-        ax.plot(results.t, err[:, i], label=labels.get(name, f"{name} error"))
+    names = list(results.meta.get("coordinates", ["x", "y", "theta"]))
+    for i in range(err.shape[1]):
+        name = names[i] if i < len(names) else f"q{i + 1}"
+        sym, unit = coordinate_symbol(name, i)
+        label = f"${sym} - {desired_symbol(sym)}$"
+        if name not in _BASE:
+            label += f" (${_tex(name)}$)"
+        ax.plot(results.t, err[:, i], label=f"{label} [{unit}]")
     return _finish(fig, ax)
 
 
+def _lambda_note(results: Results) -> str | None:
+    """The Fig. 4 annotation when λ cannot be controlled, else None."""
+    if results.meta.get("lambda_controllable", True) is not False:
+        return None
+    reach = results.meta.get("reachability") or {}
+    m = results.lambda_.shape[1]
+    how = ""
+    if "reachable" in reach:
+        how = f"the inputs reach {reach['reachable']} of the {m} constraint direction(s), so\n"
+    actuation = str(results.meta.get("actuation", "this"))
+    actuation = "wheel" if actuation == "wheels" else actuation
+    return (
+        r"$\lambda$ is not controllable with "
+        f"{actuation} actuation:\n{how}"
+        r"$\lambda$ is fixed by the motion and $\lambda_d - \lambda$ is not driven to 0"
+    )
+
+
 def fig4_force_error(results: Results) -> Any:
-    """Fig. 4: λ_d − λ [N] against t [s]."""
+    """Fig. 4: λ_d − λ [N] against t [s]; annotated when λ is not controllable."""
     fig, ax = _axes(
         "Fig. 4: constraint-force tracking error", r"force error $\lambda_d - \lambda$ [N]"
     )
     err = results.lambda_d - results.lambda_
     for j in range(err.shape[1]):
-        suffix = f" [{j}]" if err.shape[1] > 1 else ""
-        ax.plot(results.t, err[:, j], label=r"$\lambda_d - \lambda$" + suffix)
-    return _finish(fig, ax)
+        sub = f"_{{{j + 1}}}" if err.shape[1] > 1 else ""
+        sub_d = f"_{{d,{j + 1}}}" if err.shape[1] > 1 else "_d"
+        ax.plot(results.t, err[:, j], label=rf"$\lambda{sub_d} - \lambda{sub}$ [N]")
+    note = _lambda_note(results)
+    ax.grid(True, alpha=0.3)
+    if note is None:
+        ax.legend()
+        return fig
+    # the note is the legend's title, so that loc="best" keeps it off the curves
+    legend = ax.legend(title=note, title_fontsize=8, loc="best")
+    legend.get_frame().set_facecolor("lightyellow")
+    legend.set_gid("lambda-not-controllable")
+    ax.set_title(r"Fig. 4: constraint-force error ($\lambda$ not controllable)")
+    return fig
+
+
+#: Fig. 5 keeps equal x and y scales while the path's aspect ratio is within these bounds
+_ASPECT_RANGE = (0.25, 4.0)
 
 
 def fig5_path(results: Results) -> Any:
-    """Fig. 5: the path y against x [m], actual and desired."""
-    fig, ax = _axes("Fig. 5: path in the plane", "y [m]", size=(5.0, 5.0))
-    ax.set_xlabel("x [m]")
-    ax.plot(results.q_d[:, 0], results.q_d[:, 1], "--", color="0.5", label="desired $q_d$")
-    ax.plot(results.q[:, 0], results.q[:, 1], label="actual $q$")
-    ax.plot(results.q[0, 0], results.q[0, 1], "o", label="start")
-    ax.set_aspect("equal", adjustable="datalim")
+    """Fig. 5: the path y against x [m]; the desired path dashed on top of the actual one.
+
+    The figure's shape follows the path's extent, to scale unless the path is very elongated
+    (aspect ratio outside :data:`_ASPECT_RANGE`; then the title says "not to scale").
+    """
+    xy = np.vstack([results.q[:, :2], results.q_d[:, :2]])
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    lo, hi = (xy.min(axis=0), xy.max(axis=0)) if xy.size else (np.zeros(2), np.ones(2))
+    span = np.maximum(hi - lo, 1e-9)
+    span = np.maximum(span, 0.02 * span.max())
+    ratio = float(span[1] / span[0])
+    to_scale = _ASPECT_RANGE[0] <= ratio <= _ASPECT_RANGE[1]
+    shape = min(max(ratio, 0.45), 1.6)
+    size = (7.0, 1.4 + 5.6 * shape) if shape <= 1.0 else (1.4 + 7.0 / shape, 7.0 + 1.4)
+    title = "Fig. 5: path in the plane" + ("" if to_scale else " (not to scale)")
+    fig, ax = _axes(title, "$y$ [m]", size=size)
+    ax.set_xlabel("$x$ [m]")
+    ax.plot(results.q[:, 0], results.q[:, 1], lw=2.5, color="C0", label="actual $q$: $(x, y)$ [m]")
+    ax.plot(
+        results.q_d[:, 0],
+        results.q_d[:, 1],
+        "--",
+        lw=1.3,
+        color="k",
+        zorder=3,
+        label="desired $q_d$: $(x_d, y_d)$ [m]",
+    )
+    ax.plot(results.q[0, 0], results.q[0, 1], "o", color="C1", zorder=4, label="start $q(0)$")
+    pad = 0.05 * span
+    ax.set_xlim(lo[0] - pad[0], hi[0] + pad[0])
+    ax.set_ylim(lo[1] - pad[1], hi[1] + pad[1])
+    if to_scale:
+        ax.set_aspect("equal", adjustable="box")
     return _finish(fig, ax)
 
 
+def _force_unit(name: str) -> str:
+    """Unit of the generalized force along coordinate ``name``: N on x, y, else N m."""
+    return "N" if name in ("x", "y") else "N m"
+
+
 def fig_torques(results: Results) -> Any:
-    """τ(t): the applied generalized force (n-vector) or the actuator torques."""
-    fig, ax = _axes(f"inputs ({results.meta.get('actuation', '?')} actuation)", "input τ [N, N m]")
+    """τ(t): the applied generalized force F_i (n-vector) or the actuator torques τ_j."""
+    fig, ax = _axes(
+        f"inputs ({results.meta.get('actuation', '?')} actuation)", r"input $\tau$ [N, N m]"
+    )
     wheels = results.meta.get("actuation") == "wheels"
     names = results.meta.get("actuators") if wheels else None
     coords = results.meta.get("coordinates", [])
     for j in range(results.tau.shape[1]):
         if names and j < len(names):
-            label = names[j]
+            label = str(names[j])
+            if "[" not in label:
+                label += " [N m]"
+        elif j < len(coords):
+            name = coords[j]
+            sub = _BASE[name][0] if name in _BASE else f"{j + 1}"
+            extra = "" if name in _BASE else f" (${_tex(name)}$)"
+            label = f"$F_{{{sub}}}${extra} [{_force_unit(name)}]"
         else:
-            label = f"F[{coords[j]}]" if j < len(coords) else f"tau[{j}]"
+            label = rf"$\tau_{{{j + 1}}}$ [N, N m]"
         ax.plot(results.t, results.tau[:, j], label=label)
     return _finish(fig, ax)
 
 
 def fig_lyapunov(results: Results) -> Any:
-    """V(t) of eq. (24) and V₁(t) of eq. (25), log scale."""
-    fig, ax = _axes("Lyapunov functions", "Lyapunov function")
-    ax.semilogy(results.t, np.maximum(results.V, 1e-300), label="$V = V_1 + V_2$ (24)")
-    ax.semilogy(results.t, np.maximum(results.V1, 1e-300), "--", label="$V_1$ (25)")
+    """V(t) of eq. (24) and V₁(t) of eq. (25), log scale (zeros left out)."""
+    fig, ax = _axes("Lyapunov functions", "Lyapunov function [mixed units]")
+    curves = [_positive(results.V), _positive(results.V1)]
+    ax.semilogy(results.t, curves[0], label="$V = V_1 + V_2$ (24) [mixed units]")
+    ax.semilogy(results.t, curves[1], "--", label="$V_1$ (25) [mixed units]")
+    _log_limits(ax, curves)
     return _finish(fig, ax, log=True)
 
 
 def fig_chained_errors(results: Results) -> Any:
-    """|y_i − y_di| of the chained form against t, log scale."""
-    fig, ax = _axes("chained-form errors (eq. (9))", "chained-form error")
+    """|e_i| = |y_i − y_{d,i}| of the chained form (eq. (9)) against t, log scale (zeros,
+    e.g. at t = 0, left out)."""
+    fig, ax = _axes("chained-form errors (eq. (9))", "chained-form error $|e_i|$ [units of $y_i$]")
     err = np.abs(results.y - results.y_d)
-    for i in range(err.shape[1]):
+    curves = [_positive(err[:, i]) for i in range(err.shape[1])]
+    for i, curve in enumerate(curves):
+        k = i + 1
         ax.semilogy(
-            results.t, np.maximum(err[:, i], 1e-300), label=f"$|y_{i + 1} - y_{{d{i + 1}}}|$"
+            results.t,
+            curve,
+            label=f"$|e_{{{k}}}| = |y_{{{k}}} - y_{{d,{k}}}|$ [units of $y_{{{k}}}$]",
         )
+    _log_limits(ax, curves)
     return _finish(fig, ax, log=True)
+
+
+_PARAMETER_UNITS = {
+    "mass": ("mass $m$", "kg"),
+    "scale": ("inertial scale", "1"),
+    "com.x": ("CoM $c_x$", "m"),
+    "com.y": ("CoM $c_y$", "m"),
+    "com.z": ("CoM $c_z$", "m"),
+    "inertia.Ixx": ("$I_{xx}$", "kg m²"),
+    "inertia.Iyy": ("$I_{yy}$", "kg m²"),
+    "inertia.Izz": ("$I_{zz}$", "kg m²"),
+}
+
+
+def parameter_label(name: str) -> str:
+    """An axis label with its unit for a drawn physical parameter ``BODY.QUANTITY`` (as
+    named by :attr:`nhmf.uncertainty.ParameterRanges.varied`), e.g. ``base_link.mass`` →
+    ``base_link mass $m$ [kg]``; other names are returned unchanged."""
+    for suffix, (what, unit) in _PARAMETER_UNITS.items():
+        if name.endswith("." + suffix):
+            return f"{name[: -len(suffix) - 1]} {what} [{unit}]"
+    return name
 
 
 #: file stem -> figure function, as written by :func:`write_figures`

@@ -982,7 +982,7 @@ def _atomic(path: Path, text: str) -> Path:
 
 
 def _figure(rows: Sequence[dict[str, Any]], out: Path, title: str) -> list[Path]:
-    from .plots import _pyplot
+    from .plots import _pyplot, parameter_label
 
     plt = _pyplot()
     params = parameter_columns(rows)[:4]
@@ -998,8 +998,8 @@ def _figure(rows: Sequence[dict[str, Any]], out: Path, title: str) -> list[Path]
             ]
             ax.scatter(x, y, s=10, label=kind)
         ax.set_yscale("log")
-        ax.set_xlabel(name)
-        ax.set_ylabel("final error ‖q − q_d‖∞")
+        ax.set_xlabel(parameter_label(name))
+        ax.set_ylabel(r"final error $\|q - q_d\|_\infty$ [m, rad]")
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
