@@ -206,7 +206,7 @@ def _playback(results: Any, args: argparse.Namespace) -> None:
             )
         if args.view:
             print(f"Meshcat viewer: {pb.url}  (Ctrl-C to stop)", flush=True)
-            pb.play(speed=args.speed_factor, fps=args.fps)
+            pb.play(speed=args.speed_factor, fps=args.fps, hold=True)
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:

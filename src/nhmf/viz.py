@@ -6,14 +6,25 @@ line, the desired reference point a small green ball, and the constraint force �
 orange arrow along the first constraint row's direction (length ∝ λ).  Meshcat is an optional
 dependency (``pip install 'nhmf[viz]'``); it is imported here only.
 
-Offline export builds a ``meshcat.animation.Animation`` (keyframes at ``fps``) and writes
+Offline export builds a ``meshcat.animation.Animation`` (frames at ``fps``) and writes
 ``static_html()``: the viewer script is inlined, the meshes are embedded, and the file
 opens without any server or network.  The number of frames is recorded in the page as
-``<meta name="nhmf-frames" content="N">``.
+``<meta name="nhmf-frames" content="N">``.  To keep the page small, the base carries the
+robot (one node): a geometry gets keyframes only if it moves relative to the base, and a
+track keeps only the keyframes that linear interpolation between its neighbours does not
+reproduce within :data:`KEYFRAME_TOLERANCE` (so slow or straight motion needs few).
+
+The Meshcat server is an implementation detail of the export: its "open the visualizer
+at ..." message is not printed (a live viewer's URL is :attr:`Playback.url`).  The camera
+looks at the middle of the path from outside its bounding box (:attr:`Playback.camera`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -24,6 +35,10 @@ from ._files import atomic_write
 from .errors import MissingExtraError, SettingError, ShapeError
 from .model import PlanarBaseModel
 from .simulate import Results
+
+#: Largest error of a dropped keyframe against the interpolation of the kept ones:
+#: position [m], rotation [rad] (≈ 0.3°), scale (the λ arrow's length, [m]).
+KEYFRAME_TOLERANCE = {"position": 1e-3, "rotation": 5e-3, "scale": 1e-3}
 
 
 def _meshcat() -> Any:
@@ -99,14 +114,18 @@ class Playback:
         self.model, self.gmodel = visual_model(robot, package_dirs)
         self.data, self.gdata = self.model.createData(), self.gmodel.createData()
         try:
-            self.vis = mc.Visualizer(zmq_url=zmq_url)
+            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL
+                self.vis = mc.Visualizer(zmq_url=zmq_url)
         except Exception as exc:  # the server subprocess could not start
             raise SettingError(f"could not start or reach a Meshcat server ({exc})") from exc
         self._owns_server = zmq_url is None
         try:
-            self.viz = MeshcatVisualizer(self.model, self.gmodel, self.gmodel)
-            self.viz.initViewer(viewer=self.vis)
-            self.viz.loadViewerModel(rootNodeName="nhmf/robot")
+            # no collision model: its (hidden) copy of every mesh doubled the page
+            self.viz = MeshcatVisualizer(self.model, None, self.gmodel)
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.viz.initViewer(viewer=self.vis)
+                self.viz.loadViewerModel(rootNodeName="nhmf/robot")
+            self._base_joint = self.model.frames[self.model.getFrameId("planar_base")].parentJoint
             self._scene()
         except BaseException:
             self.close()  # do not leave a server process behind
@@ -121,14 +140,17 @@ class Playback:
         mc = _meshcat()
         g = mc.geometry
         r = self.results
-        centre = 0.5 * (np.nanmin(r.q[:, :2], axis=0) + np.nanmax(r.q[:, :2], axis=0))
+        finite = [p[np.all(np.isfinite(p[:, :2]), axis=1), :2] for p in (r.q, r.q_d)]
+        xy = np.vstack([f for f in finite if f.size] or [np.zeros((1, 2))])
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        centre = 0.5 * (lo + hi)
         self.vis["nhmf"].set_transform(
             mc.transformations.translation_matrix([-centre[0], -centre[1], 0.0])
         )
         for name, pts, color in (("desired", r.q_d, 0x888888), ("actual", r.q, 0x1F77B4)):
-            finite = pts[np.all(np.isfinite(pts[:, :2]), axis=1), :2]
-            if finite.size:
-                xyz = np.vstack([finite.T, np.full(len(finite), 0.01)])
+            finite_pts = pts[np.all(np.isfinite(pts[:, :2]), axis=1), :2]
+            if finite_pts.size:
+                xyz = np.vstack([finite_pts.T, np.full(len(finite_pts), 0.01)])
                 self.vis[f"nhmf/path/{name}"].set_object(
                     g.Line(
                         g.PointsGeometry(xyz.astype(np.float32)),
@@ -141,22 +163,63 @@ class Playback:
         self.vis["nhmf/lambda"].set_object(
             g.Cylinder(1.0, 0.015), g.MeshLambertMaterial(color=0xFF7F0E)
         )
+        self._static: dict[str, np.ndarray] = {}  # the robot's nodes that never move
+        self._camera(0.5 * float(np.linalg.norm(hi - lo)))
 
-    def _pose(self, i: int) -> dict[str, np.ndarray]:
-        """Transforms of every node at sample i."""
+    def _camera(self, half_diagonal: float) -> None:
+        """Look at the path's middle (the scene's origin) from outside its bounding box.
+
+        The robot's reach (its geometries' distance from the base, at the first sample)
+        is added to the path's half-diagonal; the distance fits that sphere into Meshcat's
+        75° field of view with a margin.
+        """
+        rel = self._relative(0)
+        reach = max((float(np.linalg.norm(T[:2, 3])) for T in rel.values()), default=0.0)
+        height = max((float(T[2, 3]) for T in rel.values()), default=0.0)
+        radius = max(half_diagonal + reach + 0.3, 1.0)
+        distance = 1.2 * radius / np.sin(np.radians(37.5))
+        azimuth, elevation = np.radians(-60.0), np.radians(35.0)
+        target = np.array([0.0, 0.0, 0.4 * max(height, 0.0)])
+        eye = target + distance * np.array(
+            [
+                np.cos(elevation) * np.cos(azimuth),
+                np.cos(elevation) * np.sin(azimuth),
+                np.sin(elevation),
+            ]
+        )
+        #: (eye, target) in the scene's frame, whose origin is the path's middle
+        self.camera = (eye, target)
+        tf = _meshcat().transformations
+        self.vis["/Cameras/default"].set_transform(tf.translation_matrix(target))
+        # the camera hangs under .../rotated (x by +90°: y up); its orbit target is the
+        # origin of /Cameras/default
+        offset = eye - target
+        cam = self.vis["/Cameras/default/rotated/<object>"]
+        cam.set_property("position", [float(offset[0]), float(offset[2]), float(-offset[1])])
+        cam.set_property("far", float(max(100.0, 4.0 * distance)))
+
+    def _relative(self, i: int) -> dict[str, np.ndarray]:
+        """Transforms of the robot's geometries relative to its base at sample i (with
+        ``meshScale``), and the base's own transform under ``"nhmf/robot"``."""
         import pinocchio as pin
 
-        mc = _meshcat()
-        tf = mc.transformations
-        r = self.results
-        q_pin, _ = self.robot.to_pinocchio(r.q[i])
+        q_pin, _ = self.robot.to_pinocchio(self.results.q[i])
         pin.forwardKinematics(self.model, self.data, q_pin)
         pin.updateGeometryPlacements(self.model, self.data, self.gmodel, self.gdata)
-        out = {}
+        base = self.data.oMi[self._base_joint]
+        inv = base.inverse()
+        out = {"nhmf/robot": base.homogeneous.copy()}
         for obj in self.gmodel.geometryObjects:
-            T = self.gdata.oMg[self.gmodel.getGeometryId(obj.name)].homogeneous.copy()
+            T = (inv * self.gdata.oMg[self.gmodel.getGeometryId(obj.name)]).homogeneous.copy()
             T[:3, :3] = T[:3, :3] @ np.diag(obj.meshScale)
             out[self.viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)] = T
+        return out
+
+    def _pose(self, i: int) -> dict[str, np.ndarray]:
+        """Transforms of every node at sample i (robot geometries relative to the base)."""
+        tf = _meshcat().transformations
+        r = self.results
+        out = self._relative(i)
         qd = r.q_d[i] if np.all(np.isfinite(r.q_d[i, :2])) else r.q[i]
         out["nhmf/desired_point"] = tf.translation_matrix([qd[0], qd[1], 0.05])
         lam = float(r.lambda_[i, 0]) if r.lambda_.size else 0.0
@@ -175,42 +238,102 @@ class Playback:
         return out
 
     def frames(self, fps: float) -> np.ndarray:
-        """Sample indices of the keyframes at ``fps`` over the run."""
+        """Sample indices of the frames at ``fps`` over the run."""
         if not fps > 0:
             raise SettingError(f"fps must be > 0, got {fps!r}")
         times = np.arange(0.0, self.results.t[-1] + 1e-9, 1.0 / fps)
         return np.array([self.results.index_at(float(t)) for t in times], dtype=int)
 
+    def _tracks(self, fps: float) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """(static transforms, animated tracks) over the frames at ``fps``.
+
+        A node is static if its transform never changes (to 1e-9); an animated node's
+        tracks are ``position`` (k × 3), ``quaternion`` (k × 4, x y z w, sign-continuous),
+        ``scale`` (k × 3) and ``keys`` (the frame numbers kept, see :func:`_keep`).
+        """
+        poses = [self._pose(int(i)) for i in self.frames(fps)]
+        static: dict[str, np.ndarray] = {}
+        tracks: dict[str, dict[str, Any]] = {}
+        for node in poses[0]:
+            Ts = np.array([p[node] for p in poses])
+            if np.max(np.abs(Ts - Ts[0])) < 1e-9:
+                static[node] = Ts[0]
+                continue
+            pos = Ts[:, :3, 3]
+            scale = np.linalg.norm(Ts[:, :3, :3], axis=1)  # column norms
+            quat = np.array([_quaternion(T[:3, :3] / s) for T, s in zip(Ts, scale, strict=True)])
+            for k in range(1, len(quat)):  # the same hemisphere as the previous one
+                if quat[k] @ quat[k - 1] < 0:
+                    quat[k] = -quat[k]
+            keys = _keep(pos, quat, scale)
+            tracks[node] = {"position": pos, "quaternion": quat, "scale": scale, "keys": keys}
+        return static, tracks
+
     def write_html(self, path: str | Path, *, fps: float = 30.0) -> Path:
-        """Write one self-contained HTML file with the animation (keyframes at ``fps``)."""
+        """Write one self-contained HTML file with the animation (frames at ``fps``)."""
         mc = _meshcat()
-        idx = self.frames(fps)
+        n = len(self.frames(fps))
+        static, tracks = self._tracks(fps)
+        for node, T in static.items():
+            self.vis[node].set_transform(T)
         anim = mc.animation.Animation(default_framerate=fps)
-        for k, i in enumerate(idx):
-            with anim.at_frame(self.vis, k) as frame:
-                for node, T in self._pose(int(i)).items():
-                    frame[node].set_transform(T)
+        for node, tr in tracks.items():
+            self.vis[node].set_transform(np.diag([*tr["scale"][0], 1.0]))
+            clip = anim.at_frame(self.vis, 0)[node].get_clip()
+            keys = [int(k) for k in tr["keys"]]
+            for name, jstype, values in (
+                ("position", "vector3", tr["position"]),
+                ("quaternion", "quaternion", tr["quaternion"]),
+                ("scale", "vector3", tr["scale"]),
+            ):
+                vals = values[keys]
+                if name == "scale" and np.max(np.abs(vals - 1.0)) < 1e-9:
+                    continue  # the static transform holds it
+                track = mc.animation.AnimationTrack(name, jstype)
+                track.frames = keys
+                track.values = [[round(float(v), 6) for v in row] for row in vals]
+                clip.tracks[name] = track
         self.vis.set_animation(anim, play=True, repetitions=1)
         html = self.vis.static_html()
-        tag = f'<meta name="nhmf-frames" content="{len(idx)}">'
+        tag = f'<meta name="nhmf-frames" content="{n}">'
         html = html.replace("<head>", "<head>" + tag, 1) if "<head>" in html else tag + html
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         return atomic_write(p, html)  # a unique temporary name, removed on any failure
 
-    def play(self, *, speed: float = 1.0, fps: float = 30.0) -> None:
-        """Play in real time (× ``speed``) in the open viewer; Ctrl-C stops cleanly."""
+    def play(self, *, speed: float = 1.0, fps: float = 30.0, hold: bool = False) -> None:
+        """Play in real time (× ``speed``) in the open viewer; Ctrl-C stops cleanly.
+
+        With ``hold``, the viewer keeps serving after the last frame until Ctrl-C (or
+        SIGTERM), and says so on the terminal.
+        """
         if not speed > 0:
             raise SettingError(f"speed must be > 0, got {speed!r}")
         period = 1.0 / (fps * speed)
+        previous = None
+        if hold and threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _interrupt)  # ends as Ctrl-C does
         try:
+            sent: dict[str, np.ndarray] = {}
             for i in self.frames(fps):
                 start = time.perf_counter()
                 for node, T in self._pose(int(i)).items():
-                    self.vis[node].set_transform(T)
+                    if node not in sent or not np.array_equal(sent[node], T):
+                        self.vis[node].set_transform(T)  # only what moved
+                        sent[node] = T
                 time.sleep(max(0.0, period - (time.perf_counter() - start)))
+            if hold:
+                print(
+                    f"playback finished; the viewer stays at {self.url} (Ctrl-C to stop)",
+                    flush=True,
+                )
+                while True:
+                    time.sleep(3600)
         except KeyboardInterrupt:
             pass
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     def close(self) -> None:
         """End the Meshcat server this playback started."""
@@ -224,6 +347,45 @@ class Playback:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _quaternion(R: np.ndarray) -> np.ndarray:
+    """The unit quaternion (x, y, z, w) of a rotation matrix (three.js order)."""
+    import pinocchio as pin
+
+    return np.asarray(pin.Quaternion(np.ascontiguousarray(R)).normalized().coeffs(), dtype=float)
+
+
+def _keep(pos: np.ndarray, quat: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Frame numbers whose keyframes are needed: a frame is dropped while linear
+    interpolation between the kept frames around it (normalised for the quaternion, as
+    three.js's slerp within :data:`KEYFRAME_TOLERANCE`) reproduces every frame between."""
+    n = len(pos)
+    tol = KEYFRAME_TOLERANCE
+    keep = [0]
+    a = 0
+    while a < n - 1:
+        b = a + 1
+        while b + 1 < n:  # try to reach b + 1 from a
+            c = b + 1
+            w = (np.arange(a + 1, c) - a)[:, None] / (c - a)
+            p = (1 - w) * pos[a] + w * pos[c]
+            s = (1 - w) * scale[a] + w * scale[c]
+            q = (1 - w) * quat[a] + w * quat[c]
+            q /= np.linalg.norm(q, axis=1, keepdims=True)
+            dp = np.max(np.linalg.norm(p - pos[a + 1 : c], axis=1))
+            ds = np.max(np.abs(s - scale[a + 1 : c]))
+            dq = np.max(2 * np.linalg.norm(q - quat[a + 1 : c], axis=1))
+            if dp > tol["position"] or ds > tol["scale"] or dq > tol["rotation"]:
+                break
+            b = c
+        keep.append(b)
+        a = b
+    return np.array(keep, dtype=int)
 
 
 def robot_of(results: Results) -> PlanarBaseModel:
