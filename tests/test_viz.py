@@ -153,7 +153,94 @@ def test_cli_paper_html(tmp_path, capsys):
         )
         == 0
     )
-    assert "3 frames" in capsys.readouterr().out and html.stat().st_size > 10_000
+    out = capsys.readouterr().out
+    assert "3 frames" in out and html.stat().st_size > 10_000
+    # the export's server is an implementation detail: no URL that is dead a moment later
+    assert "http" not in out and "127.0.0.1" not in out and "visualizer" not in out
+
+
+def _commands(html: Path) -> list[dict]:
+    """The Meshcat commands a static page replays (base64 msgpack blobs)."""
+    import base64
+
+    import umsgpack
+
+    blobs = re.findall(r'"data:application/octet-binary;base64,([^"]+)"', html.read_text())
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def _camera(html: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(eye, target) of the page's camera in the scene's world frame; Meshcat's default
+    (eye (3, 0, 1), target the origin) when the page does not set them."""
+    target, local = np.zeros(3), np.array([3.0, 1.0, 0.0])  # meshcat's create_camera
+    for c in _commands(html):
+        if c["type"] == "set_transform" and c["path"] == "/Cameras/default":
+            target = np.array(c["matrix"], dtype=float).reshape(4, 4, order="F")[:3, 3]
+        if c["type"] == "set_property" and c["path"] == "/Cameras/default/rotated/<object>":
+            if c["property"] == "position":
+                local = np.array(c["value"], dtype=float)
+    # .../rotated turns x by +90°: its (a, b, c) is the world's (a, -c, b)
+    return target + np.array([local[0], -local[2], local[1]]), target
+
+
+def test_the_trolley_camera_frames_its_whole_circle(tmp_path):
+    """The camera stands outside the circle that bounds the path and sees all of it (the
+    old default sat 3 m from the middle of a ≈ 5 m wide circle and cut it off)."""
+    r = run.simulate("trolley", "circle", t_end=6.5, dt=2e-3)
+    with viz.Playback(viz.robot_of(r), r) as pb:
+        html = pb.write_html(tmp_path / "trolley.html", fps=5)
+    eye, target = _camera(html)
+    xy = np.vstack([r.q[:, :2], r.q_d[:, :2]])
+    centre = 0.5 * (xy.min(axis=0) + xy.max(axis=0))
+    pts = np.column_stack([xy - centre, np.zeros(len(xy))])  # the scene's frame
+    bounding = np.max(np.linalg.norm(pts[:, :2], axis=1))
+    assert bounding > 2.0  # a full circle of radius 2 m
+    assert np.linalg.norm(eye[:2]) > bounding
+    # every path point in front of the camera and inside its 75° (vertical) view
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    rays = pts - eye
+    along = rays @ forward
+    assert np.all(along > 0)
+    off = np.linalg.norm(rays - np.outer(along, forward), axis=1) / along
+    assert np.max(off) < np.tan(np.radians(37.5))
+
+
+def test_page_size_is_the_meshes_not_the_frames(tmp_path):
+    """A tiago page holds each visual mesh once (no hidden collision copies) and keyframes
+    only what moves, thinned where interpolation suffices: 1 s at 10 fps stays under 10 MB
+    (it was ≈ 16 MB), and 3 × the frames add less than 1 kB a frame (they added ≈ 17 kB)."""
+    r = tiago_results()
+    with viz.Playback(viz.robot_of(r), r) as pb:
+        a = pb.write_html(tmp_path / "a.html", fps=10)
+        b = pb.write_html(tmp_path / "b.html", fps=30)
+        nodes = {g.name for g in pb.gmodel.geometryObjects}
+    assert a.stat().st_size < 10_000_000
+    assert (b.stat().st_size - a.stat().st_size) / (31 - 11) < 1_000
+    cmds = _commands(b)
+    assert not any("/collisions/" in c["path"] for c in cmds)
+    objects = [c["path"] for c in cmds if c["type"] == "set_object" and "/robot/" in c["path"]]
+    assert len(objects) == len(nodes)
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    animated = [a["path"] for a in anim["animations"]]
+    assert "/meshcat/nhmf/robot" in animated and len(animated) <= 3  # tiago's arm is locked
+
+
+def test_keyframes_are_kept_only_where_interpolation_misses():
+    n = 601  # 20 s at 30 fps
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    still_q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    ones = np.ones((n, 3))
+    line = viz._keep(t * [2.0, 1.0, 0.0], still_q, ones)
+    assert list(line) == [0, n - 1]  # a straight line at constant speed: both ends
+    circle = np.column_stack([np.cos(2 * np.pi * t), np.sin(2 * np.pi * t), 0 * t])
+    keys = viz._keep(circle, still_q, ones)  # a 1 m circle
+    assert 2 < len(keys) < n / 4 and keys[0] == 0 and keys[-1] == n - 1
+    # between kept keys, linear interpolation stays within the tolerance
+    fine = np.linspace(0, n - 1, 10 * n)
+    interp = np.column_stack([np.interp(fine, keys, circle[keys, k]) for k in range(2)])
+    angle = 2 * np.pi * fine / (n - 1)
+    exact = np.column_stack([np.cos(angle), np.sin(angle)])
+    assert np.max(np.linalg.norm(interp - exact, axis=1)) < 2 * viz.KEYFRAME_TOLERANCE["position"]
 
 
 def test_live_view_prints_the_url_and_stops_cleanly_on_ctrl_c(tmp_path):
@@ -193,6 +280,48 @@ def test_live_view_prints_the_url_and_stops_cleanly_on_ctrl_c(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_live_view_keeps_serving_after_playing_until_ctrl_c(tmp_path):
+    """The URL still answers after the last frame; Ctrl-C then ends the program with
+    status 0, no traceback, and the server gone (its port refuses)."""
+    import socket
+    import time
+    import urllib.request
+
+    proc = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "nhmf.cli", "paper", "--t-end", "0.3", "--no-figures"),
+            *("--out", str(tmp_path), "--view", "--fps", "10"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.time() + 90
+        lines = []
+        while time.time() < deadline and proc.poll() is None:
+            lines.append(proc.stdout.readline())
+            if "playback finished" in lines[-1]:
+                break
+        held = lines[-1] if lines else ""
+        assert "playback finished" in held and "Ctrl-C" in held, "".join(lines)
+        url = re.search(r"http://127\.0\.0\.1:\d+/static/", held).group(0)
+        time.sleep(1.0)
+        with urllib.request.urlopen(url, timeout=10) as resp:  # still served
+            assert resp.status == 200
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+        assert "Traceback" not in proc.stderr.read()
+        port = int(url.split(":")[2].split("/")[0])
+        with socket.socket() as s, pytest.raises(OSError):
+            s.settimeout(5)
+            s.connect(("127.0.0.1", port))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def test_lambda_arrow_axis_is_the_constraint_direction():
