@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -199,25 +201,67 @@ def test_fused_plant_step_adaptive(monkeypatch):
     _run_both(monkeypatch, go)
 
 
-def test_fused_plant_falls_back_when_its_floats_raise(monkeypatch):
-    """A ZeroDivisionError/OverflowError in the generated plant code means the numeric step."""
+def _counting(fn, calls):
+    def wrapped(*args, **kw):
+        calls.append(1)
+        return fn(*args, **kw)
+
+    return wrapped
+
+
+@pytest.mark.parametrize("compiled_plant", [False, True], ids=["generated", "compiled"])
+def test_fused_plant_falls_back_when_its_floats_raise(monkeypatch, compiled_plant):
+    """A ZeroDivisionError/OverflowError in the generated plant code means the numeric step.
+
+    ``generated``: the compiled plant is off, so every step runs the generated ``dyn``
+    (replaced by one that raises) and then the numeric step.  ``compiled`` (with a C
+    compiler): the compiled ``dyn`` rejects every step, the generated one raises, the
+    numeric step runs.  The counts show that each replaced function was called.
+    """
     import dataclasses
 
     import nhmf.simulate as sim
-
-    real = sim._fused_plant
-
-    def raising(cons):
-        fp = real(cons)
-
-        def dyn(*args):
-            raise ZeroDivisionError("float division by zero")
-
-        return dataclasses.replace(fp, dyn=dyn)
+    from nhmf.constraints import TrolleyConstraints
 
     ref = paper.simulate(t_end=0.2)
+    real_fused, real_native = sim._fused_plant, sim._native_plant
+    dyn_calls, cdyn_calls, Rdot_calls = [], [], []
+
+    def raising(cons):
+        def dyn(*args):
+            dyn_calls.append(1)
+            raise ZeroDivisionError("float division by zero")
+
+        return dataclasses.replace(real_fused(cons), dyn=dyn)
+
+    def rejecting(fplant):
+        cp = real_native(fplant)
+        if cp is None:
+            return None
+
+        def cdyn(*args):
+            cdyn_calls.append(1)
+            return 1  # "an argument rejected": the generated Python's turn
+
+        cp = copy.copy(cp)
+        cp.dyn = cdyn
+        return cp
+
+    if compiled_plant and real_native(real_fused(TrolleyConstraints())) is None:
+        pytest.skip("no compiled plant here (no C compiler, or NHMF_NATIVE=0)")
     monkeypatch.setattr(sim, "_fused_plant", raising)
-    np.testing.assert_allclose(paper.simulate(t_end=0.2).q, ref.q, rtol=1e-10, atol=1e-12)
+    monkeypatch.setattr(sim, "_native_plant", rejecting if compiled_plant else lambda fp: None)
+    # the numeric evaluate() asks the constraints for Ṙ at every step; the fused ones do not
+    rdot = _counting(TrolleyConstraints.Rdot, Rdot_calls)
+    monkeypatch.setattr(TrolleyConstraints, "Rdot", rdot)
+    got = paper.simulate(t_end=0.2)
+    steps = len(ref.t)
+    assert len(dyn_calls) == steps
+    assert len(cdyn_calls) == (steps if compiled_plant else 0)
+    assert len(Rdot_calls) == steps
+    np.testing.assert_allclose(got.q, ref.q, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(got.lambda_, ref.lambda_, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(got.tau, ref.tau, rtol=1e-10, atol=1e-10)
 
 
 def test_wheel_torques_square_shortcut_equals_the_least_squares_route(rng):
