@@ -39,9 +39,55 @@ def test_computed_torque_is_eq15_with_the_nominal_parameters_and_no_robust_term(
         np.testing.assert_allclose(ct.tick(t, q, qd, eta, des).F_motion, want, rtol=1e-10)
 
 
-def test_kinematic_pd_servoes_the_embedded_control(parts, rng):
+#: the tick's paths: one compiled call (nhmf.native; skipped without a compiler or with
+#: NHMF_NATIVE=0), the generated Python of nhmf.fused, the objects' numeric methods
+PD_PATHS = ["compiled", "generated", "numeric"]
+
+
+def _pd_on_path(parts, path, calls, **kw):
+    """A KinematicPDController that takes ``path`` (``calls`` counts its entries)."""
+    import dataclasses
+
     args = (parts["model"], parts["constraints"], parts["chained"])
-    pd = KinematicPDController(*args, Gains(), K_p=7.0, K_d=0.3)
+    pd = KinematicPDController(*args, Gains(), **kw)
+    if path == "compiled":
+        if pd._native is None:
+            pytest.skip("no compiled tick here (no C compiler, or NHMF_NATIVE=0)")
+        real = pd._native.pd
+
+        def pd_counted(*a):
+            calls.append(1)
+            return real(*a)
+
+        pd._native = dataclasses.replace(pd._native, pd=pd_counted)
+        return pd
+    pd._native = None
+    assert pd._fused is not None
+    if path == "generated":
+        fn = pd._fused.fn
+
+        def fn_counted(*a):
+            calls.append(1)
+            return fn(*a)
+
+        pd._fused = dataclasses.replace(pd._fused, fn=fn_counted)
+        return pd
+    pd._fused = None
+    loop = pd.kinematic_loop
+
+    def loop_counted(*a):
+        calls.append(1)
+        return loop(*a)
+
+    pd.kinematic_loop = loop_counted
+    return pd
+
+
+@pytest.mark.parametrize("path", PD_PATHS)
+def test_kinematic_pd_servoes_the_embedded_control(parts, rng, path):
+    """F = R₂(K_p(z − u) + K_d ż) with z, ż of eq. (17), on each path of the tick."""
+    calls = []
+    pd = _pd_on_path(parts, path, calls, K_p=7.0, K_d=0.3)
     for _ in range(10):
         a = _random_tick_args(parts, rng)
         cmd = pd.tick(*a)
@@ -51,20 +97,22 @@ def test_kinematic_pd_servoes_the_embedded_control(parts, rng):
             cmd.F_motion, cmd.R2 @ (7.0 * (b["z"] - cmd.u) + 0.3 * b["z_dot"]), atol=1e-12
         )
         assert cmd.eta_dot == pytest.approx(float(b["eta_dot"]))
+    assert len(calls) == 10
 
 
-def test_kinematic_pd_fast_path_equals_its_numeric_path(parts, rng):
-    args = (parts["model"], parts["constraints"], parts["chained"])
-    fast = KinematicPDController(*args, Gains(), K_p=7.0, K_d=0.3)
-    slow = KinematicPDController(*args, Gains(), K_p=7.0, K_d=0.3)
-    assert fast._fused is not None
-    slow._fused = None  # the reference path
+@pytest.mark.parametrize("path", ["compiled", "generated"])
+def test_kinematic_pd_fast_path_equals_its_numeric_path(parts, rng, path):
+    """The compiled and the generated tick against the numeric one (each path counted)."""
+    fast_calls, slow_calls = [], []
+    fast = _pd_on_path(parts, path, fast_calls, K_p=np.diag([7.0, 5.0, 2.0]), K_d=0.3)
+    slow = _pd_on_path(parts, "numeric", slow_calls, K_p=np.diag([7.0, 5.0, 2.0]), K_d=0.3)
     for _ in range(10):
         a = _random_tick_args(parts, rng)
         f, s = fast.tick(*a), slow.tick(*a)
         for name in ("F_motion", "u", "z", "z_dot", "R2", "Lambda", "e", "s", "y"):
             np.testing.assert_allclose(getattr(f, name), getattr(s, name), rtol=1e-10, atol=1e-12)
         assert f.eta_dot == pytest.approx(s.eta_dot, rel=1e-10, abs=1e-12)
+    assert len(fast_calls) == len(slow_calls) == 10
 
 
 def test_computed_torque_with_the_true_model_tracks_an_exciting_trajectory():
