@@ -126,7 +126,17 @@ def test_computed_torque_with_the_true_model_tracks_an_exciting_trajectory():
         lambda_d=prob.lambda_d,
         options=SimOptions(t_end=10.0, dt=2e-3, integrator="rk4"),
     )
-    assert r.error_at(10.0) <= 1e-6
+    assert r.error_at(10.0) <= 1e-9  # 3.2e-10 reached
+
+
+#: (final error at 8 s, RMS error) bounds: ~1.25x and ~1.1x what each reaches (final
+#: 1.0e-3 ... 1.8e-3, the semi-implicit floor at h = 2 ms; RMS 0.21 ... 0.28)
+CONVERGENCE = {
+    "robust": (1.5e-3, 0.24),
+    "adaptive": (1.5e-3, 0.235),
+    "computed-torque": (1.3e-3, 0.24),
+    "kinematic-pd": (2.3e-3, 0.31),
+}
 
 
 @pytest.mark.parametrize("kind", sweep.ALL_CONTROLLERS)
@@ -136,8 +146,10 @@ def test_every_controller_converges_on_the_paper_circle(kind):
     prob = sweep.build_problem(spec)
     beta, _ = prob.ranges.sample(np.random.default_rng(3))
     row = sweep.run_one(spec, 0, kind, beta)
+    final, rms = CONVERGENCE[kind]
     assert row["converged"], row
-    assert row["final_error"] <= 1e-2
+    assert row["final_error"] <= final, row
+    assert row["rms_error"] <= rms, row
 
 
 def test_bad_baseline_gains(parts):
