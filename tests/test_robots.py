@@ -91,6 +91,7 @@ def test_published_bases_track_the_readme_trajectory(name):
         pytest.skip(f"{name.split(':')[0]} not installed")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", errors.ForceNotControllableWarning)
+        warnings.simplefilter("ignore", errors.UrdfWarning)  # albert's mass-0 link, said in info
         r = run.simulate_urdf_base(name, RUNNABLE[name][2], t_end=30.0)
     assert np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2]) <= 1e-3
 

@@ -93,9 +93,15 @@ def _in_package(pkg: str, name: str) -> Path:
         folder = Path(next(iter(spec.submodule_search_locations)))
     found = sorted(folder.rglob(f"{name}.urdf")) + sorted(folder.rglob(f"{name}.urdf.xacro"))
     if not found:
+        import difflib
+
         names = sorted({f.name.split(".")[0] for f in folder.rglob("*.urdf")})
-        shown = ", ".join(names[:40]) + (", ..." if len(names) > 40 else "")
-        raise RobotFileNotFoundError(f"{pkg}:{name}", f"no {name}.urdf in {pkg}; it has: {shown}")
+        close = difflib.get_close_matches(name, names, n=3)
+        if close:
+            hint = "did you mean " + " or ".join(f"{pkg}:{c}" for c in close) + "?"
+        else:
+            hint = "it has: " + ", ".join(names[:40]) + (", ..." if len(names) > 40 else "")
+        raise RobotFileNotFoundError(f"{pkg}:{name}", f"no {name}.urdf in {pkg}; {hint}")
     return found[0]
 
 
