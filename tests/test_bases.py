@@ -128,15 +128,19 @@ def test_skid_steer_closes_the_loop(tmp_path):
 
 
 # --------------------------------------------------------------------------- variants
-def test_mesh_only_wheels_get_their_radius_from_the_mesh(tmp_path):
+def _mesh_wheels(tmp_path, radius: float) -> str:
+    """drive_xml() with each wheel's cylinder replaced by a cylinder mesh of ``radius``."""
     trimesh = pytest.importorskip("trimesh")
-    trimesh.creation.cylinder(radius=0.11, height=0.05, sections=64).export(tmp_path / "w.stl")
+    trimesh.creation.cylinder(radius=radius, height=0.05, sections=64).export(tmp_path / "w.stl")
     mesh = (
         "<visual><origin rpy='1.5707963267948966 0 0'/><geometry><mesh filename='w.stl'/>"
         "</geometry></visual>"
     )
-    body = drive_xml().replace(tyre(0.1), mesh)
-    p = write_urdf(tmp_path, body)
+    return drive_xml().replace(tyre(0.1), mesh)
+
+
+def test_mesh_only_wheels_get_their_radius_from_the_mesh(tmp_path):
+    p = write_urdf(tmp_path, _mesh_wheels(tmp_path, 0.11))
     g = dd.detect(read_urdf(p))
     assert g.wheel_joints == ("left_wheel", "right_wheel")
     assert g.radius == pytest.approx((0.11, 0.11), rel=1e-6)
@@ -300,13 +304,7 @@ def test_wheels_option_names_the_driven_pair(tmp_path, capsys):
 
 def test_actuated_mesh_wheels_beside_round_casters(tmp_path):
     """Drive wheels with only a mesh (not named "wheel"), casters with cylinders."""
-    trimesh = pytest.importorskip("trimesh")
-    trimesh.creation.cylinder(radius=0.1, height=0.05, sections=64).export(tmp_path / "w.stl")
-    mesh = (
-        "<visual><origin rpy='1.5707963267948966 0 0'/><geometry><mesh filename='w.stl'/>"
-        "</geometry></visual>"
-    )
-    body = drive_xml().replace(tyre(0.1), mesh)
+    body = _mesh_wheels(tmp_path, 0.1)
     body = body.replace("'left_wheel'", "'left_drive'").replace("'right_wheel'", "'right_drive'")
     g = dd.detect(read_urdf(write_urdf(tmp_path, body)))
     assert g.wheel_joints == ("left_drive", "right_drive") and g.radius == pytest.approx((0.1, 0.1))

@@ -101,7 +101,7 @@ def _name_hint(name: str, words: Sequence[str]) -> bool:
 
 def _ancestors(desc: UrdfDescription, link: str) -> list[UrdfJoint]:
     """Joints from ``link`` up to the root (nearest first)."""
-    parent = {j.child: j for j in desc.joints}
+    parent = desc.parent_joint
     out = []
     while link in parent:
         j = parent[link]

@@ -199,6 +199,20 @@ class UrdfDescription:
         return effort is not None and effort > 0
 
     @functools.cached_property
+    def _children(self) -> tuple[dict[str, list[UrdfJoint]], dict[str, list[UrdfJoint]]]:
+        """(fixed, moving) child joints of every link, by parent link name."""
+        fixed: dict[str, list[UrdfJoint]] = {}
+        moving: dict[str, list[UrdfJoint]] = {}
+        for j in self.joints:
+            (fixed if j.type == "fixed" else moving).setdefault(j.parent, []).append(j)
+        return fixed, moving
+
+    @functools.cached_property
+    def parent_joint(self) -> dict[str, UrdfJoint]:
+        """The joint above each link, by child link name (the root has none)."""
+        return {j.child: j for j in self.joints}
+
+    @functools.cached_property
     def _any_effort(self) -> bool:
         return any(j.effort is not None for j in self.joints)
 
@@ -313,12 +327,7 @@ class UrdfDescription:
         """
         tol = _SIN_TOL if tol is None else tol
         poses = self.link_poses()
-        fixed_children: dict[str, list[UrdfJoint]] = {}
-        moving_children: dict[str, list[UrdfJoint]] = {}
-        for j in self.joints:
-            (fixed_children if j.type == "fixed" else moving_children).setdefault(
-                j.parent, []
-            ).append(j)
+        fixed_children, moving_children = self._children
         found = []
         for j in self.joints:
             if j.type not in ("continuous", "revolute"):
@@ -413,18 +422,11 @@ def mesh_radius(
     """
     import trimesh
 
-    joint = desc.joint(wheel.joint)
-    axis = np.asarray(joint.axis)
-    fixed_children: dict[str, list[UrdfJoint]] = {}
-    for j in desc.joints:
-        if j.type == "fixed":
-            fixed_children.setdefault(j.parent, []).append(j)
+    axis = np.asarray(desc.joint(wheel.joint).axis)
     files = desc.resolve_meshes(package_dirs)
     best = 0.0
-    stack = [(wheel.link, np.eye(4))]
-    while stack:
-        name, pose = stack.pop()
-        for m in desc.link(name).meshes:
+    for link, pose in _rigid_links(wheel.link, desc._children[0], desc):
+        for m in link.meshes:
             try:
                 loaded: Any = trimesh.load(str(files[m.filename]), force="mesh")
                 verts = np.asarray(loaded.vertices, dtype=np.float64)
@@ -439,8 +441,6 @@ def mesh_radius(
             )
             radial = pts.T - np.outer(pts.T @ axis, axis)
             best = max(best, float(np.max(np.linalg.norm(radial, axis=1))))
-        for j in fixed_children.get(name, []):
-            stack.append((j.child, pose @ _transform(j.xyz, j.rpy)))
     return best
 
 
