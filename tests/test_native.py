@@ -326,31 +326,39 @@ def test_compiled_simulation_is_the_python_simulation(integrator, monkeypatch):
 
 
 @needs_cc
-def test_compiled_plant_is_the_generated_python(rng):
-    for name in ("trolley", "car", "chain-4"):
-        cons = systems.get(name).constraints
-        fp = fused.build_plant(cons)
-        cp = native.load_plant(fp)
-        assert cp is not None
-        N, m = fp.N, fp.m
-        for _ in range(10):
-            q, v = rng.normal(size=N), rng.normal(size=2)
-            k = np.empty(N * (4 + m))
-            assert cp.kin(q, v, k) == 0
-            np.testing.assert_allclose(k, fp.kin(*q, *v), rtol=1e-13, atol=1e-13)
-            A = rng.normal(size=(N, N))
-            D, h, Fm = A @ A.T + np.eye(N), rng.normal(size=N), rng.normal(size=N)
-            c = rng.normal(size=m + m * m)
-            R2, u, z = rng.normal(size=(N, 2)), rng.normal(size=2), rng.normal(size=2)
-            out = np.empty(2 + N + m + 1)
-            assert cp.dyn(k, D, h, Fm, c, R2, u, z, out) == 0
-            ref = fp.dyn(*k[N:], *D.ravel(), *h, *Fm, *c, *R2.ravel(), *u, *z)
-            np.testing.assert_allclose(out, ref, rtol=1e-10, atol=1e-10)
-            adv = np.empty(N + 2)
-            assert cp.advance(q, k, v, out[:2], np.array([1e-3]), adv) == 0
-            np.testing.assert_allclose(
-                adv, fp.advance(*q, *k[N : 3 * N], *v, *out[:2], 1e-3), rtol=1e-14
-            )
+@pytest.mark.parametrize("name", ["trolley", "car", "chain-4", "chain-6"])
+def test_compiled_plant_is_the_generated_python(name, rng):
+    cons = systems.get(name).constraints
+    fp = fused.build_plant(cons)
+    cp = native.load_plant(fp)
+    assert cp is not None
+    N, m, r = fp.N, fp.m, fp.r
+    n_rj = 3 * N + m * N
+    for _ in range(10):
+        q, v = rng.normal(size=N), rng.normal(size=2)
+        k = np.empty(N + n_rj + N * r)
+        assert cp.kin(q, v, k) == 0
+        np.testing.assert_allclose(k, fp.kin(*q, *v), rtol=1e-13, atol=1e-13)
+        A = rng.normal(size=(N, N))
+        D, h, Fm = A @ A.T + np.eye(N), rng.normal(size=N), rng.normal(size=N)
+        c = rng.normal(size=m + m * m)
+        R2, u, z = rng.normal(size=(N, 2)), rng.normal(size=2), rng.normal(size=2)
+        out = np.empty(2 + N + m + 1)
+        assert cp.dyn(k, D, h, Fm, c, R2, u, z, out) == 0
+        ref = fp.dyn(*k[N : N + n_rj], *D.ravel(), *h, *Fm, *c, *R2.ravel(), *u, *z)
+        np.testing.assert_allclose(out, ref, rtol=1e-10, atol=1e-10)
+        if r:
+            tmax = np.abs(rng.normal(size=r)) + 0.1
+            wout = np.empty(2 + r + m + 1)
+            assert cp.wdyn(k, D, h, Fm, k, tmax, R2, u, z, wout) == 0
+            B = k[N + n_rj :]
+            wref = fp.wdyn(*k[N : N + n_rj], *D.ravel(), *h, *Fm, *B, *tmax, *R2.ravel(), *u, *z)
+            np.testing.assert_allclose(wout, wref, rtol=1e-10, atol=1e-10)
+        adv = np.empty(N + 2)
+        assert cp.advance(q, k, v, out[:2], np.array([1e-3]), adv) == 0
+        np.testing.assert_allclose(
+            adv, fp.advance(*q, *k[N : 3 * N], *v, *out[:2], 1e-3), rtol=1e-14
+        )
 
 
 def test_disabled_and_unavailable_compilers(monkeypatch):

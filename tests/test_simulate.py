@@ -175,6 +175,59 @@ def test_fused_plant_step_full_wheel_model(monkeypatch):
     _run_both(monkeypatch, go)
 
 
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"actuation": "wheels"},
+        {"actuation": "wheels", "torque_limits": (4.0, 4.0)},
+        {"actuation": "wheels", "force_feedback": "sensor"},
+        {"actuation": "generalized", "force_feedback": "sensor"},
+        {"actuation": "wheels", "integrator": "rk4", "torque_limits": (4.0, 4.0)},
+    ],
+    ids=["wheels", "saturated", "wheels-sensor", "sensor", "saturated-rk4"],
+)
+def test_fused_plant_step_wheels_saturation_sensor(monkeypatch, options):
+    """Wheel torques (clipped or not) and the sensor loop on the generated step are the
+    numeric step's; the saturated case does saturate."""
+    parts = paper.build(paper.PaperSetup(plant_m=12.0, plant_I_o=3.0))
+
+    def go():
+        return simulate(
+            parts["plant"],
+            parts["controller"],
+            parts["trajectory"],
+            q0=paper.Q0,
+            lambda_d=5.0 if options["actuation"] == "generalized" else 0.0,
+            options=SimOptions(t_end=0.4, **options),
+        )
+
+    _run_both(monkeypatch, go)
+    if "torque_limits" in options:
+        assert max(go().meta["saturated_fraction"]) > 0.05  # the clip is exercised
+
+
+@pytest.mark.parametrize(("wheel_model", "saturate"), [("massless", True), ("full", False)])
+def test_fused_plant_step_urdf_wheels(monkeypatch, wheel_model, saturate):
+    """A URDF base (offset axle; its torque limits saturate) with wheel actuation.  (The
+    full model saturates 85 % of the time at this start: its round-off grows through the
+    clip to 1e-3 by 0.3 s, so that case runs unclipped.)"""
+    from nhmf import run
+
+    def go():
+        return run.simulate_urdf_base(
+            "offset_drive", "circle", wheel_model=wheel_model, t_end=0.3, saturate=saturate
+        )
+
+    _run_both(monkeypatch, go)
+
+
+def test_fused_plant_step_long_chain(monkeypatch):
+    """m = 4 constraints (the unrolled Cholesky solve of J Jᵀ) with generalized forces."""
+    from nhmf import run
+
+    _run_both(monkeypatch, lambda: run.simulate("chain-6", "circle", t_end=0.2))
+
+
 def test_fused_plant_step_adaptive(monkeypatch):
     from nhmf.controller import Adaptation, RobustMotionForceController
 

@@ -52,10 +52,11 @@ class NonholonomicConstraints(abc.ABC):
         """Input matrix B(q), n×r, of eq. (1)."""
 
     def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any] | None:
-        """``{"R": n×2 sympy Matrix, "J": m×n Matrix}`` in the symbols ``q``, or None.
+        """``{"R": n×2 sympy Matrix, "J": m×n Matrix, "B": n×r Matrix}`` in the symbols
+        ``q``, or None.
 
-        For :mod:`nhmf.fused` ("J" is optional: without it the simulator keeps its
-        numeric path).  The default (None) keeps the numeric path everywhere.
+        For :mod:`nhmf.fused` ("J" and "B" are optional: without J the simulator keeps its
+        numeric path, without B its numeric path for wheel actuation).  The default (None) keeps the numeric path everywhere.
         """
         return None
 
@@ -121,9 +122,12 @@ class TrolleyConstraints(NonholonomicConstraints):
         import sympy as sp
 
         th = q[2]
+        s, c = sp.sin(th), sp.cos(th)
+        L, P = sp.Float(self.L), sp.Float(self.P)
         return {
-            "R": sp.Matrix([[-sp.sin(th), 0], [sp.cos(th), 0], [0, 1]]),
-            "J": sp.Matrix([[sp.cos(th), sp.sin(th), 0]]),
+            "R": sp.Matrix([[-s, 0], [c, 0], [0, 1]]),
+            "J": sp.Matrix([[c, s, 0]]),
+            "B": sp.Matrix([[-s, -s], [c, c], [L, -L]]) / P,
         }
 
     def Rdot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:

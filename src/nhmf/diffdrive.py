@@ -409,7 +409,16 @@ class DiffDriveConstraints(NonholonomicConstraints):
                 J[1 + k, 0], J[1 + k, 1] = f[0], f[1]
                 J[1 + k, 2] = f[0] * (-rc[1]) + f[1] * rc[0]
                 J[1 + k, idx] = -float(self._s[k]) * float(self._r[k])
-        return {"R": R, "J": J}
+        B = sp.zeros(self.n, 2)
+        for k in range(2):
+            if self.full:
+                B[self.wheel_index[k], k] = 1
+            else:
+                cb = [float(x) for x in self._c[k]]
+                rc = (c * cb[0] - s * cb[1], s * cb[0] + c * cb[1])
+                g = float(self._s[k]) / float(self._r[k])
+                B[0, k], B[1, k], B[2, k] = g * f[0], g * f[1], g * (rc[0] * f[1] - rc[1] * f[0])
+        return {"R": R, "J": J, "B": B}
 
     def Rdot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         f, _, Rt = self._frames(q)

@@ -1500,22 +1500,26 @@ def load_tick(fused_tick: Any) -> NativeTick | None:
 
 
 def load_plant(fused_plant: Any) -> Functions | None:
-    """The compiled ``kin``, ``dyn`` and ``advance`` of a :class:`nhmf.fused.FusedPlant`.
+    """The compiled ``kin``, ``dyn``, ``advance`` (and ``wdyn``) of a :class:`nhmf.fused.FusedPlant`.
 
-    Arguments (C-contiguous float64 arrays; the last one is written):
+    Arguments (C-contiguous float64 arrays; the last one is written), with
+    n_k = N (4 + m) + N r:
 
-    - ``kin(q (N), v (2), k)`` with k = (q̇ (N), R (2N), Ṙv (N), J (mN));
+    - ``kin(q (N), v (2), k)`` with k = (q̇ (N), R (2N), Ṙv (N), J (mN), B (Nr));
     - ``dyn(k, D (N×N), h (N), F_m (N), c = (λ_d (m), K(I+K)⁻¹ (m×m)), R₂ (N×2), u (2),
       z (2), out)`` with out = (v̇ (2), F (N), λ (m), ½(R₂ũ)ᵀD(R₂ũ));
+    - ``wdyn(k, D, h, F_m, k, τ_max (r), R₂, u, z, out)`` with out = (v̇ (2), τ (r), λ (m),
+      ½(R₂ũ)ᵀD(R₂ũ)), when the plant has a wheel-actuated step;
     - ``advance(q (N), k, v (2), v̇ (2), (h,), out)`` with out = (q⁺ (N), v⁺ (2)).
     """
     if fused_plant is None or not enabled():
         return None
-    N, m = fused_plant.N, fused_plant.m
+    N, m, r = fused_plant.N, fused_plant.m, fused_plant.r
+    n_k = N * (4 + m) + N * r
     segments: dict[str, tuple[tuple[int, ...], ...]] = {
         "kin": ((0, N), (0, 2)),
         "dyn": (
-            (N, 3 * N + m * N),
+            (N, 3 * N + m * N, n_k),
             (0, N * N),
             (0, N),
             (0, N),
@@ -1524,8 +1528,20 @@ def load_plant(fused_plant: Any) -> Functions | None:
             (0, 2),
             (0, 2),
         ),
-        "advance": ((0, N), (N, 2 * N, N * (4 + m)), (0, 2), (0, 2), (0, 1)),
+        "advance": ((0, N), (N, 2 * N, n_k), (0, 2), (0, 2), (0, 1)),
     }
+    if r:
+        segments["wdyn"] = (
+            (N, 3 * N + m * N, n_k),
+            (0, N * N),
+            (0, N),
+            (0, N),
+            (N * (4 + m), N * r, n_k),
+            (0, r),
+            (0, 2 * N),
+            (0, 2),
+            (0, 2),
+        )
     try:
         return load_functions(fused_plant.source, segments)
     except (TranslationError, SyntaxError):

@@ -349,6 +349,7 @@ def simulate(
 
     pm, pd = plant.model, plant.data
     crba, nle = pin.crba, pin.nonLinearEffects
+    desired = trajectory.at
     solve = _checks.solve_small
     no_aux_dot = np.zeros(m)
     K_IK = K @ np.linalg.inv(IK)
@@ -360,7 +361,7 @@ def simulate(
         R = cons.R(q)
         last_R[:] = [R]
         qdot = R @ v
-        des = trajectory.at(t)
+        des = desired(t)
         cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
         q_pin = plant.q_pin_unchecked(q)  # q is a checked float vector (the loop's own)
         D = crba(pm, pd, q_pin)
@@ -412,41 +413,66 @@ def simulate(
             return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
         return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
 
-    fplant = None if (wheels or sensor) else _fused_plant(cons)
+    fplant = _fused_plant(cons)
+    if fplant is not None and wheels and fplant.wdyn is None:
+        fplant = None  # no generated wheel-actuated step (not two actuators)
     if fplant is not None:
-        kin, dyn, N = fplant.kin, fplant.dyn, fplant.N
-        n2 = 3 * N  # kin layout: q̇ (N) | R (2N) | Ṙv (N) | J (mN)
-        lam_d_args = (*lam_d.tolist(), *K_IK.ravel().tolist())
-        i_F, i_lam = 2 + N, 2 + N + m
+        kin, N = fplant.kin, fplant.N
+        n_rj = 3 * N + m * N  # kin layout: q̇ (N) | R (2N) | Ṙv (N) | J (mN) | B (N r)
+        n_k = N + n_rj + N * fplant.r
+        n2 = 3 * N
+        # what follows v̇ in the generated step's output: τ (r, wheels) or F (N), then λ (m)
+        i_F = 2 + (fplant.r if wheels else N)
+        i_lam = i_F + m
+        tmax = limits if limits is not None else np.full(fplant.r, np.inf)
+        exact_consts = np.concatenate([lam_d, K_IK.ravel()])
+        zeros_mm = np.zeros(m * m)
 
-        def python_dyn(k: Any, D: np.ndarray, h: np.ndarray, cmd: Any) -> np.ndarray | None:
-            # the generated plant's dyn() for kin output k and command cmd (None: it raised)
+        def consts_of(lam_f: np.ndarray) -> np.ndarray:
+            # wheels: τ_max; generalized: (λ_d, K(I+K)⁻¹), or with the sensor loop
+            # λ_c = (I+K)λ_d − K λ_f itself (then the step's λ_c = λ_d − 0·λ_free)
+            if wheels:
+                return tmax
+            if sensor:
+                return np.concatenate([IK @ lam_d - K @ lam_f, zeros_mm])
+            return exact_consts
+
+        def python_dyn(
+            k: Any, D: np.ndarray, h: np.ndarray, cmd: Any, consts: np.ndarray
+        ) -> np.ndarray | None:
+            # the generated plant's dyn()/wdyn() for kin output k (None: it raised)
+            head = (
+                *k[N : N + n_rj],
+                *np.asarray(D, dtype=float).ravel().tolist(),
+                *np.asarray(h, dtype=float).tolist(),
+                *np.asarray(cmd.F_motion, dtype=float).tolist(),
+            )
+            tail = (
+                *np.asarray(cmd.R2, dtype=float).ravel().tolist(),
+                *np.asarray(cmd.u, dtype=float).tolist(),
+                *np.asarray(cmd.z, dtype=float).tolist(),
+            )
             try:
-                return np.array(
-                    dyn(
-                        *k[N:],
-                        *np.asarray(D, dtype=float).ravel().tolist(),
-                        *np.asarray(h, dtype=float).tolist(),
-                        *np.asarray(cmd.F_motion, dtype=float).tolist(),
-                        *lam_d_args,
-                        *np.asarray(cmd.R2, dtype=float).ravel().tolist(),
-                        *np.asarray(cmd.u, dtype=float).tolist(),
-                        *np.asarray(cmd.z, dtype=float).tolist(),
-                    )
-                )
+                if wheels and fplant.wdyn is not None:
+                    o = fplant.wdyn(*head, *k[N + n_rj : n_k], *consts.tolist(), *tail)
+                else:
+                    o = fplant.dyn(*head, *consts.tolist(), *tail)
+                return np.array(o)
             except (ArithmeticError, ValueError):
                 return None
 
-        def finish(q, qdot, eta, des, cmd, o, beta_hat):
-            # the evaluate() result from the plant step's output o = (v̇, F, λ, ½ xᵀDx)
+        def finish(q, qdot, eta, des, cmd, o, aux):
+            # the evaluate() result from the plant step's output o = (v̇, τ or F, λ, ½ xᵀDx)
+            lam_f, beta_hat = aux[:m], aux[m:]
             vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
             rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + float(o[-1]), beta_hat)
+            lam_f_dot = omega * (lam - lam_f) if sensor else no_aux_dot
             if adaptive:
-                return qdot, vdot, cmd.eta_dot, np.concatenate([no_aux_dot, cmd.beta_hat_dot]), rec
-            return qdot, vdot, cmd.eta_dot, no_aux_dot, rec
+                return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
+            return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
 
         def evaluate_fused(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
-            # evaluate() for GENERALIZED + EXACT through nhmf.fused's generated plant code
+            # evaluate() through nhmf.fused's generated plant code
             beta_hat = aux[m:]
             try:
                 k = kin(*q.tolist(), *v.tolist())
@@ -454,22 +480,23 @@ def simulate(
                 return evaluate_numeric(t, q, v, eta, aux)
             qdot = np.array(k[:N])
             last_R[:] = [k]
-            des = trajectory.at(t)
+            des = desired(t)
             cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
             q_pin = plant.q_pin_unchecked(q)
-            o = python_dyn(k, crba(pm, pd, q_pin), nle(pm, pd, q_pin, qdot), cmd)
-            if o is None:  # Python floats raise where NumPy gives inf/nan
+            D, h = crba(pm, pd, q_pin), nle(pm, pd, q_pin, qdot)
+            o = python_dyn(k, D, h, cmd, consts_of(aux[:m]))
+            if o is None or not np.all(np.isfinite(o)):
+                # Python floats raise where NumPy gives inf/nan; a singular Rᵀ B
                 return evaluate_numeric(t, q, v, eta, aux)
-            return finish(q, qdot, eta, des, cmd, o, beta_hat)
+            return finish(q, qdot, eta, des, cmd, o, aux)
 
         evaluate_numeric = evaluate
         evaluate = evaluate_fused
         cplant = _native_plant(fplant)
         if cplant is not None:
-            ckin, cdyn = cplant.kin, cplant.dyn
-            n_k = N * (4 + m)  # q̇ (N) | R (2N) | Ṙv (N) | J (mN)
-            consts = np.concatenate([lam_d, K_IK.ravel()])
-            n_dyn = 2 + N + m + 1
+            ckin = cplant.kin
+            cdyn = cplant.wdyn if wheels else cplant.dyn
+            n_dyn = i_lam + 1
 
             def evaluate_native(
                 t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray
@@ -481,20 +508,26 @@ def simulate(
                     return evaluate_fused(t, q, v, eta, aux)
                 qdot = k[:N]
                 last_R[:] = [k]
-                des = trajectory.at(t)
+                des = desired(t)
                 beta_hat = aux[m:]
                 cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
                 q_pin = plant.q_pin_unchecked(q)
                 D = crba(pm, pd, q_pin)
                 h = nle(pm, pd, q_pin, qdot)
                 out = np.empty(n_dyn)
-                if cdyn(k, D, h, cmd.F_motion, consts, cmd.R2, cmd.u, cmd.z, out):
+                consts = consts_of(aux[:m])
+                status = (
+                    cdyn(k, D, h, cmd.F_motion, k, consts, cmd.R2, cmd.u, cmd.z, out)
+                    if wheels
+                    else cdyn(k, D, h, cmd.F_motion, consts, cmd.R2, cmd.u, cmd.z, out)
+                )
+                if status:
                     # another dtype/layout of the command's arrays, or a non-finite result
-                    o = python_dyn(k.tolist(), D, h, cmd)
-                    if o is None:
+                    o = python_dyn(k.tolist(), D, h, cmd, consts)
+                    if o is None or not np.all(np.isfinite(o)):
                         return evaluate_numeric(t, q, v, eta, aux)
                     out = o
-                return finish(q, qdot, eta, des, cmd, out, beta_hat)
+                return finish(q, qdot, eta, des, cmd, out, aux)
 
             evaluate = evaluate_native
 

@@ -77,7 +77,11 @@ class SymbolicConstraints(NonholonomicConstraints):
 
     def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any]:
         sub = dict(zip(self.spec.q, q, strict=False))
-        return {"R": self.spec.R.xreplace(sub), "J": self.spec.J.xreplace(sub)}
+        return {
+            "R": self.spec.R.xreplace(sub),
+            "J": self.spec.J.xreplace(sub),
+            "B": self.spec.B.xreplace(sub),
+        }
 
     def J(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self._J(q), dtype=float)
