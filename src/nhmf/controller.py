@@ -670,19 +670,8 @@ class RobustMotionForceController:
             Phi1 = dot(Y(pm, pd, q_pin, o[s1], o[s2]), P1)
             Phi1 -= dot(Y(pm, pd, q_pin, o[s3], self._zero_n), P2)
         r2ut = o[sru]
-        w = dot(r2ut, Phi1)
-        den = math.sqrt(dot(w, w)) + self._eps
-        phi = w * (-self._rho / den) if den > 0 else np.zeros_like(w)
-        beta_hat_dot = None
-        if self._adaptive:
-            theta = np.asarray(beta_hat, dtype=float)
-            beta_hat_dot = -self.Gamma @ w
-        else:
-            theta = phi if self.beta0 is None else self.beta0 + phi
-        F = dot(Phi1, theta)
-        F += o[sfr]
-        if self._ke_matrix is not None:
-            F -= self._ke_matrix @ r2ut
+        rest = o[sfr] if self._ke_matrix is None else o[sfr] - self._ke_matrix @ r2ut
+        F, phi, beta_hat_dot = self._assemble(Phi1, r2ut, rest, beta_hat)
         return self._fused_command(o, out, F, extra={"phi": phi}, beta_hat_dot=beta_hat_dot)
 
     def _check_beta_hat(self, beta_hat: np.ndarray | None) -> None:
@@ -760,19 +749,40 @@ class RobustMotionForceController:
         z, Lam = b["z"], b["Lambda"]
         ut = u - z
         Phi1 = self.regressor(q, qdot, z, b["z_dot"], R2, cs["R2_dot"])
-        w = Phi1.T @ (R2 @ ut)
-        nw = float(np.linalg.norm(w))
-        g = self.gains
-        phi = -g.rho * w / (nw + g.eps) if nw + g.eps > 0 else np.zeros_like(w)
-        beta_hat_dot = None
         if self.adaptation is not None:
             self._check_beta_hat(beta_hat)
-            theta = beta_hat
+        r2ut = R2 @ ut
+        rest = -self.K_e @ r2ut - R2 @ _checks.solve_small(R2.T @ R2, Lam)
+        F, phi, beta_hat_dot = self._assemble(Phi1, r2ut, rest, beta_hat)
+        return self._command(F, cs, b, extra={"phi": phi}, beta_hat_dot=beta_hat_dot)
+
+    def _assemble(
+        self, Phi1: np.ndarray, r2ut: np.ndarray, rest: np.ndarray, beta_hat: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        r"""The law's last step, from Φ₁ (N×l), R₂ũ (N) and the rest of eq. (15),
+        ``rest`` = −K_e R₂ũ − R₂(R₂ᵀR₂)⁻¹Λ:
+
+        .. math::
+
+            w = \Phi_1^T R_2\tilde u,\quad
+            \varphi = -\rho\,\frac{w}{\lVert w\rVert + \epsilon}\ (16),\quad
+            F = \Phi_1\theta + \text{rest}\ (15),
+
+        with θ = φ (the paper), β₀ + φ (a nominal β₀) or β̂ (Remark 4, then also
+        β̂̇ = −Γ w).  Returns (F, φ, β̂̇ or None).  Both Python paths of :meth:`tick` end
+        here; the compiled tick (:mod:`nhmf.native`) does the same arithmetic in C and is
+        tested against this method.
+        """
+        w = Phi1.T @ r2ut
+        den = math.sqrt(float(w @ w)) + self.gains.eps
+        phi = w * (-self.gains.rho / den) if den > 0 else np.zeros_like(w)
+        beta_hat_dot = None
+        if self.adaptation is not None:
+            theta = np.asarray(beta_hat, dtype=float)
             beta_hat_dot = -self.Gamma @ w
         else:
             theta = phi if self.beta0 is None else self.beta0 + phi
-        F = Phi1 @ theta - self.K_e @ (R2 @ ut) - R2 @ _checks.solve_small(R2.T @ R2, Lam)
-        return self._command(F, cs, b, extra={"phi": phi}, beta_hat_dot=beta_hat_dot)
+        return Phi1 @ theta + rest, phi, beta_hat_dot
 
     def kinematic_loop(
         self, t: float, q: np.ndarray, qdot: np.ndarray, eta: float, des: Desired
