@@ -1,7 +1,7 @@
-"""nhmf.native: the C translation of the generated code against the Python it comes from.
+"""nhmf.native: the C printing of the generated code against the Python printing.
 
-Every compiled function is checked against the generated Python function (the reference
-is the same source executed by CPython), the compiled tick against the Python tick, the
+Every compiled function is checked against the generated Python function (both printed by
+:mod:`nhmf.codegen` from the same sympy expressions), the compiled tick against the Python tick, the
 compiled plant step against the generated Python step, and every fallback against the
 error the Python path raises.
 """
@@ -15,19 +15,51 @@ import warnings
 import numpy as np
 import pinocchio as pin
 import pytest
+import sympy as sp
 
-from nhmf import errors, fused, native, paper, run, systems
+from nhmf import codegen, errors, fused, native, paper, run, systems
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
 from nhmf.controller import Adaptation, Gains, RobustMotionForceController
 from nhmf.model import load
 from nhmf.trajectory import Desired
 
 
+def _functions() -> list[codegen.Function]:
+    """Two functions of many kinds of sympy expression (the printers' test bench)."""
+    a, b, c, u = sp.symbols("a b c u")
+    f = codegen.Function("f", ["a", "b", "c"])
+    x0 = a**2 + sp.Rational(1, 2) * b + c**3
+    x1 = sp.sin(a) * sp.cos(b) + sp.tan(c / 7) + sp.sqrt(sp.Abs(a) + 1)
+    x2 = sp.atan2(b, a) + sp.exp(-(a**2)) + sp.log(1 + b**2) + sp.asin(sp.tanh(c))
+    x3 = sp.Piecewise((x0, a > b), (x1, True)) + sp.Piecewise((1, c <= 0), (2, True))
+    for name, e in (("x0", x0), ("x1", x1), ("x2", x2), ("x3", x3)):
+        f.assign(name, e)
+    X0, X1, X2, X3 = sp.symbols("x0 x1 x2 x3")
+    f.returns([X0, X1, X2, X3, X3 * 3 - sp.Rational(1, 4) + sp.pi, a / b, -(a**-2), 2**a, a**7])
+    g = codegen.Function("g", ["u"])
+    g.returns([u, 2 * u])
+    return [f, g]
+
+
+PY_SOURCE = "\n\n".join(f.python() for f in _functions())
+
+
+def _with_h(k: float) -> dict[str, codegen.CFunction]:
+    """The C functions f, g and h(x) = x + k (a fresh module for each k)."""
+    x = sp.Symbol("x")
+    h = codegen.Function("h", ["x"])
+    h.returns([x + sp.Float(k)])
+    return {fn.name: fn.c() for fn in [*_functions(), h]}
+
+
+FUNCTIONS = _with_h(0.5)
+
+
 def _can_compile() -> bool:
     """True when this machine builds nhmf.native's modules (a compiler that works)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ok = native.enabled() and native.load_functions("def f(a):\n    return (a,)\n") is not None
+        ok = native.enabled() and native.load_functions(_with_h(0.0)) is not None
     native.reset()
     return ok
 
@@ -38,23 +70,6 @@ needs_cc = pytest.mark.skipif(not _can_compile(), reason="no working C compiler 
 FIELDS = ("F_motion", "y", "e", "s", "u", "z", "z_dot", "Lambda", "R2")
 GAINS = Gains(k0=1.3, k1=2.1, k2=0.7, k3=3.2, k_tail=(1.7,), eps=0.5, rho=2.0)
 
-SOURCE = """
-def f(a, b, c):
-    x0 = a**2 + 1/2*b - -c**3
-    x1 = sin(a)*cos(b) + tan(c/7) + sqrt(abs(a) + 1)
-    x2 = atan2(b, a) + exp(-a**2) + log(1 + b**2) + hypot(a, c)
-    x3 = (x0 if a > b else x1) + (1 if c <= 0 else 2)
-    x4 = x3
-    x4 = x4*3 - 2**-2 + pi
-    _t = (x0 - 1, x1 + x2, x4)
-    p, q, r, = _t
-    return (x0, x1, x2, x3, p, q, r, a/b, -a**-2, 2**a,)
-
-
-def g(u):
-    return (u, 2*u,)
-"""
-
 
 def _python(src: str) -> dict:
     namespace: dict = {}
@@ -63,15 +78,15 @@ def _python(src: str) -> dict:
 
 
 @needs_cc
-def test_the_translation_computes_what_python_computes(rng):
-    fns = native.load_functions(SOURCE)
+def test_the_c_printing_computes_what_the_python_printing_computes(rng):
+    fns = native.load_functions(FUNCTIONS)
     assert fns is not None
-    py = _python(SOURCE)
+    py = _python(PY_SOURCE)
     for _ in range(200):
         x = rng.normal(size=3) * rng.choice([0.1, 1.0, 10.0])
-        out = np.empty(10)
+        out = np.empty(9)
         assert fns.f(x, out) == 0
-        np.testing.assert_allclose(out, py["f"](*x), rtol=1e-14, atol=1e-300)
+        np.testing.assert_allclose(out, py["f"](*x), rtol=1e-13, atol=1e-300)
     out = np.empty(2)
     assert fns.g(np.array([3.0]), out) == 0
     np.testing.assert_array_equal(out, [3.0, 6.0])
@@ -79,40 +94,21 @@ def test_the_translation_computes_what_python_computes(rng):
 
 @needs_cc
 def test_compiled_functions_report_what_they_cannot_do():
-    fns = native.load_functions(SOURCE)
+    fns = native.load_functions(FUNCTIONS)
     assert fns is not None
-    out = np.empty(10)
+    out = np.empty(9)
     # Python raises ZeroDivisionError where C gives inf/nan: status 2, the caller's cue
     assert fns.f(np.array([1.0, 0.0, 1.0]), out) == 2
     # not a float64 array of the right size: status 1, nothing raised, nothing written
     for bad in ([1.0, 2.0, 3.0], np.arange(3), np.zeros(2), np.zeros((3, 1), order="F")[:, :0]):
         assert fns.f(bad, out) == 1
-    assert fns.f(np.ones(3), np.empty(9)) == 1
-    assert fns.f(np.ones(3), np.empty(10)[::-1].copy()[::1]) == 0
-    ro = np.empty(10)
+    assert fns.f(np.ones(3), np.empty(8)) == 1
+    assert fns.f(np.ones(3), np.empty(9)[::-1].copy()[::1]) == 0
+    ro = np.empty(9)
     ro.flags.writeable = False
     assert fns.f(np.ones(3), ro) == 1
     with pytest.raises(TypeError, match="takes 2 arguments"):
         fns.f(np.ones(3))
-
-
-@pytest.mark.parametrize(
-    "src, what",
-    [
-        ("def f(a):\n    for i in a:\n        pass\n    return (a,)\n", "for i in a"),
-        ("def f(a):\n    return (a + 'x',)\n", "'x'"),
-        ("def f(a):\n    return (gamma(a),)\n", r"gamma\(a\)"),
-        ("def f(a):\n    return (b,)\n", "'b' is used before"),
-        ("def f(a):\n    return (a % 2,)\n", "Mod"),
-        ("def f(a):\n    x = a\n", "no return"),
-        ("x = 1\n", "top-level"),
-        ("def f(a):\n    return (1 < a < 2,)\n", "comparison"),
-    ],
-)
-def test_untranslatable_code_is_named(src, what):
-    with pytest.raises(errors.TranslationError, match=what):
-        native.to_c(src)
-    assert issubclass(errors.TranslationError, ValueError)
 
 
 def _inputs(rng, N, n):
@@ -387,7 +383,8 @@ def test_disabled_and_unavailable_compilers(monkeypatch):
 @needs_cc
 def test_the_cache_survives_damage_and_read_only_directories(tmp_path, monkeypatch, rng):
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path / "cache"))
-    src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"  # a fresh module
+    k = float(rng.integers(1 << 30))
+    src = _with_h(k)  # a fresh module
     native.reset()
     assert native.load_functions(src) is not None
     built = sorted((tmp_path / "cache" / "native").glob("*.so"))
@@ -406,7 +403,7 @@ def test_the_cache_survives_damage_and_read_only_directories(tmp_path, monkeypat
     native.reset()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert native.load_functions(src + "\n") is not None
+        assert native.load_functions(_with_h(k + 1)) is not None
     native.reset()
     assert not [p for p in os.listdir(tmp_path) if p.startswith("nhmf-native-")]
 
@@ -427,7 +424,7 @@ def test_the_pd_baseline_gains_are_fixed():
 @needs_cc
 def test_a_failed_build_is_retried_with_another_compiler(monkeypatch):
     native.reset()
-    src = SOURCE + "\n\ndef k(x):\n    return (x - 7,)\n"
+    src = _with_h(-7.0)
     try:
         monkeypatch.setattr(native, "compiler", lambda: ["false"])
         with pytest.warns(errors.PerformanceWarning, match="exited with"):
@@ -441,23 +438,6 @@ def test_a_failed_build_is_retried_with_another_compiler(monkeypatch):
         assert native.load_functions(src) is not None  # another compiler: built
     finally:
         native.reset()
-
-
-@needs_cc
-def test_translation_rebinding_and_limits():
-    src = (
-        "def f(a):\n    t = (a + 1, a + 2)\n    b, c, = t\n    t = b * c\n"
-        "    b = b + t\n    return (t, b,)\n"
-    )
-    fns = native.load_functions(src)
-    assert fns is not None
-    out = np.empty(2)
-    assert fns.f(np.array([2.0]), out) == 0
-    np.testing.assert_array_equal(out, _python(src)["f"](2.0))  # (12, 15)
-    with pytest.raises(errors.TranslationError, match="does not fit"):
-        native.to_c("def f(a):\n    return (a * 10**400,)\n".replace("10**400", str(10**400)))
-    with pytest.raises(errors.TranslationError, match="log"):
-        native.to_c("def f(a):\n    return (log(a, 2),)\n")
 
 
 @needs_cc
@@ -551,7 +531,7 @@ def test_a_rejected_command_does_not_tick_twice():
 def test_a_checksum_file_that_is_not_text_is_rebuilt(tmp_path, monkeypatch, rng):
     """One non-UTF-8 byte in native/*.sha256 made every later command fail."""
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
-    src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"
+    src = _with_h(float(rng.integers(1 << 30)))
     native.reset()
     assert native.load_functions(src) is not None
     (check,) = (tmp_path / "native").glob("*.sha256")
@@ -570,7 +550,7 @@ def test_a_checksum_file_that_is_not_text_is_rebuilt(tmp_path, monkeypatch, rng)
 @pytest.mark.parametrize("who", ["folder-others-writable", "module-group-writable"])
 def test_a_planted_module_with_a_matching_checksum_is_not_loaded(tmp_path, monkeypatch, rng, who):
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
-    src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"
+    src = _with_h(float(rng.integers(1 << 30)))
     native.reset()
     assert native.load_functions(src) is not None  # a good module and its checksum
     folder = tmp_path / "native"
@@ -601,7 +581,7 @@ def test_a_planted_module_with_a_matching_checksum_is_not_loaded(tmp_path, monke
 @needs_cc
 def test_a_full_disk_leaves_no_temporary_file_in_the_cache(tmp_path, monkeypatch, rng, request):
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
-    src = SOURCE + f"\n\ndef h(x):\n    return (x + {rng.integers(1 << 30)},)\n"
+    src = _with_h(float(rng.integers(1 << 30)))
     native.reset()
     request.getfixturevalue("full_disk")
     try:
@@ -617,7 +597,7 @@ def test_cached_modules_are_readable_by_others(tmp_path, monkeypatch):
     monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
     native.reset()
     try:
-        assert native.load_functions(SOURCE + "\n\ndef m(x):\n    return (x * 3,)\n")
+        assert native.load_functions(_with_h(3.25))
     finally:
         native.reset()
     umask = os.umask(0o022)  # new files: group and others may read

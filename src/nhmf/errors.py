@@ -211,7 +211,7 @@ class MissingExtraError(NhmfError, ImportError):
 
 
 class TranslationError(NhmfError, ValueError):
-    """Generated Python code uses a construct :func:`nhmf.native.to_c` does not translate."""
+    """Generated functions that do not fit the buffers :mod:`nhmf.native` wraps them in."""
 
 
 class NhmfWarning(UserWarning):

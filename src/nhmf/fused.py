@@ -25,11 +25,12 @@ import functools
 import hashlib
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .backstepping import cached_source, law_source
+from .backstepping import cached_source, law_c, law_source
+from .codegen import CFunction, Function, c_functions, module_tail
 from .model import PHI_ASCALE, PHI_VSCALE
 
 
@@ -89,6 +90,8 @@ class FusedTick:
     fn: Callable[..., tuple[float, ...]]
     layout: Layout
     source: str
+    c_functions: dict[str, CFunction] = field(default_factory=dict)
+    """The C99 printing of ``fn`` (``"tick"``) and of the law it calls (``"law"``)."""
 
 
 #: kinematics larger than this (sympy operation count of Ψ and Ω₁ or M) keep the numeric
@@ -148,7 +151,9 @@ def _key(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     from .model import PHI_W1, PHI_W2
 
     consts = repr((PHI_VSCALE, PHI_ASCALE, PHI_W1, PHI_W2)).encode()  # baked into the code
-    parts = [Path(__file__).read_bytes(), law_src.encode(), sp.__version__.encode(), consts]
+    here = Path(__file__)
+    parts = [here.read_bytes(), here.with_name("codegen.py").read_bytes(), law_src.encode()]
+    parts += [sp.__version__.encode(), consts]
     for name in ("R", "psi", "Omega1", "M", "chart"):
         if name in ex:
             parts.append(f"{name}:{sp.srepr(ex[name])}".encode())
@@ -164,7 +169,9 @@ def _simplify_small(e: Any) -> Any:
 
 
 def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
-    """Python source of ``tick(...)`` (see :class:`FusedTick`) from :func:`expressions`.
+    """Python source of ``tick(...)`` (see :class:`FusedTick`) from :func:`expressions`,
+    with its C99 printing and the law's (:func:`nhmf.backstepping.law_c`) as
+    ``C_FUNCTIONS``.
 
     Four straight-line blocks, each common-subexpression eliminated by sympy, with
     structural zeros and ones of R, Ω₁ folded away: (A) the kinematics Ψ, R, Ṙ, Ω₁, Ω̇₁
@@ -186,22 +193,32 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
         Omd += Om.diff(q[j]) * qd[j]
     chart = list(ex.get("chart", []))
 
-    def code(e: Any) -> str:
-        return str(sp.pycode(e, fully_qualified_modules=False))
-
-    lines: list[str] = []
+    args = [
+        *(str(s) for s in q),
+        *(str(s) for s in qd),
+        *(f"yd{i + 1}" for i in range(n)),
+        *(f"U{i}" for i in range(n)),
+        "ud2",
+        "ud2dot",
+        "eta",
+        "k0",
+        *(f"k{i + 1}" for i in range(n)),
+        "ke",
+    ]
+    fn = Function("tick", args)
 
     def block(named: list[tuple[str, Any]], prefix: str) -> dict[str, Any]:
         """Emit CSE'd assignments; return name → symbol (or the constant it folds to)."""
         exprs = [e for _, e in named]
         repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix))
-        lines.extend(f"    {sym} = {code(e)}" for sym, e in repl)
+        for sym, e in repl:
+            fn.assign(str(sym), e)
         out: dict[str, Any] = {}
         for (name, _), e in zip(named, reduced, strict=True):
             if e.is_Number:
                 out[name] = e
             else:
-                lines.append(f"    {name} = {code(e)}")
+                fn.assign(name, e)
                 out[name] = sp.Symbol(name)
         return out
 
@@ -219,7 +236,7 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     Ods = sp.Matrix(2, 2, lambda a, b: A[f"_Od{a}{b}"])
     for i in range(n):  # y_i may have folded to a constant
         if not isinstance(A[f"y{i + 1}"], sp.Symbol):
-            lines.append(f"    y{i + 1} = {code(A[f'y{i + 1}'])}")
+            fn.assign(f"y{i + 1}", A[f"y{i + 1}"])
     # (B) v = (RᵀR)⁻¹ Rᵀ q̇ (least squares, as NonholonomicConstraints.velocities), u
     G = (R.T * R).applyfunc(_simplify_small)  # simplified in q, then in block-A symbols
     Gs = Rs.T * Rs
@@ -238,18 +255,34 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     B = block([("u1", uu[0]), ("u2", uu[1])], "_b")
     for nm in ("u1", "u2"):
         if not isinstance(B[nm], sp.Symbol):
-            lines.append(f"    {nm} = {code(B[nm])}")
+            fn.assign(nm, B[nm])
     for i in range(n):
-        lines.append(f"    e{i + 1} = y{i + 1} - yd{i + 1}")
-    # (C) the embedded control law, inlined from nhmf.backstepping's generated source
-    body = [ln for ln in law_src.splitlines() if ln.startswith("    ")]
-    if not body or not body[-1].startswith("    return ("):
+        fn.assign(f"e{i + 1}", sp.Symbol(f"y{i + 1}") - sp.Symbol(f"yd{i + 1}"))
+    # (C) the embedded control law of nhmf.backstepping: its Python body inlined, its C
+    # function called (the same derivation, printed twice)
+    law_lines = law_src.splitlines()
+    body = [ln for ln in law_lines if ln.startswith("    ")]
+    head = next((ln for ln in law_lines if ln.startswith("def law(")), "")
+    if not body or not body[-1].startswith("    return (") or not head:
         raise RuntimeError("unexpected backstepping source layout")  # pragma: no cover
-    lines.extend(body[:-1])
-    lines.append("    _law = " + body[-1][len("    return ") :])
+    law_args = [a.strip() for a in head[len("def law(") : head.rindex(")")].split(",")]
     outs = [f"_s{i}" for i in range(n)] + ["z1", "z2", "zd1", "zd2", "_L1", "_L2"]
     outs += ["_etad", "_V1"]
-    lines.append(f"    {', '.join(outs)}, = _law")
+    fn.python_only(
+        [
+            *body[:-1],
+            "    _law = " + body[-1][len("    return ") :],
+            f"    {', '.join(outs)}, = _law",
+        ]
+    )
+    fn.c_only(
+        [
+            f"    const double _law_in[{len(law_args)}] = {{{', '.join(law_args)}}};",
+            f"    double _law_out[{len(outs)}];",
+            "    k_law(_law_in, _law_out);",
+            *(f"    const double {o} = _law_out[{j}];" for j, o in enumerate(outs)),
+        ]
+    )
     # (D) R₂, Ṙ₂, R₂ũ, −k_e R₂ũ − R₂(R₂ᵀR₂)⁻¹Λ and the regressor arguments
     z1, z2, zd1, zd2, L1, L2, u1, u2, ke = sp.symbols("z1 z2 zd1 zd2 _L1 _L2 u1 u2 ke")
     R2 = Rs * Om_s
@@ -271,38 +304,28 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     named += [(f"_w2_{i}", qd[i] - vr[i]) for i in range(N)]
     D = block(named, "_d")
 
-    def ref(name: str, table: dict[str, Any]) -> str:
-        v = table[name]
-        return name if isinstance(v, sp.Symbol) else repr(float(v))
-
-    ret = [f"y{i + 1}" for i in range(n)] + [f"e{i + 1}" for i in range(n)] + outs[:n]
-    ret += ["u1", "u2", "z1", "z2", "zd1", "zd2", "_L1", "_L2", "_etad", "_V1"]
-    ret += [ref(f"_S{i}_{c}", D) for i in range(N) for c in range(2)]
-    ret += [ref(f"_chart{i}", A) for i in range(len(chart))]
+    names = [f"y{i + 1}" for i in range(n)] + [f"e{i + 1}" for i in range(n)] + outs[:n]
+    names += ["u1", "u2", "z1", "z2", "zd1", "zd2", "_L1", "_L2", "_etad", "_V1"]
+    ret: list[Any] = [sp.Symbol(x) for x in names]
+    ret += [D[f"_S{i}_{c}"] for i in range(N) for c in range(2)]
+    ret += [A[f"_chart{i}"] for i in range(len(chart))]
     for part in ("_ru", "_fr", "_w1_", "_a1_", "_w2_"):
-        ret += [ref(f"{part}{i}", D) for i in range(N)]
-    args = [
-        *(str(s) for s in q),
-        *(str(s) for s in qd),
-        *(f"yd{i + 1}" for i in range(n)),
-        *(f"U{i}" for i in range(n)),
-        "ud2",
-        "ud2dot",
-        "eta",
-        "k0",
-        *(f"k{i + 1}" for i in range(n)),
-        "ke",
-    ]
-    head = [f"# generated by nhmf.fused for N = {N}, n = {n}; do not edit"]
-    head.append(f"def tick({', '.join(args)}):")
-    return "\n".join([*head, *lines, "    return (" + ", ".join(ret) + ",)"]) + "\n"
+        ret += [D[f"{part}{i}"] for i in range(N)]
+    fn.returns(ret)
+    top = f"# generated by nhmf.fused for N = {N}, n = {n}; do not edit\n"
+    return top + fn.python() + module_tail([law_c(n), fn.c()])
 
 
 @functools.lru_cache(maxsize=64)
 def _compile(src: str, N: int, n: int, n_chart: int) -> FusedTick:
     namespace: dict[str, Any] = {}
     exec(compile(src, f"<nhmf fused N={N} n={n}>", "exec"), vars(math) | namespace, namespace)
-    return FusedTick(fn=namespace["tick"], layout=Layout(N=N, n=n, n_chart=n_chart), source=src)
+    return FusedTick(
+        fn=namespace["tick"],
+        layout=Layout(N=N, n=n, n_chart=n_chart),
+        source=src,
+        c_functions=c_functions(namespace),
+    )
 
 
 def build(constraints: Any, chained: Any) -> FusedTick | None:
@@ -313,7 +336,8 @@ def build(constraints: Any, chained: Any) -> FusedTick | None:
     N, n = int(constraints.n), int(chained.n)
     law_src = law_source(n)
     src = cached_source(
-        _key(N, n, ex, law_src), functools.partial(generate_source, N, n, ex, law_src)
+        _key(N, n, ex, law_src),
+        functools.partial(generate_source, N, n, ex, law_src),
     )
     return _compile(src, N, n, len(ex.get("chart", [])))
 
@@ -340,6 +364,8 @@ class FusedPlant:
     source: str
     r: int = 0
     """Actuators of ``wdyn`` (0: no wheel-actuated step)."""
+    c_functions: dict[str, CFunction] = field(default_factory=dict)
+    """The C99 printing of kin, dyn, wdyn and advance (:mod:`nhmf.codegen`)."""
     wdyn: Callable[..., tuple[float, ...]] | None = None
     """``wdyn(R, Ṙv, J, D, h, F_m, B (N×r), τ_max (r), R₂, u, z)`` → (v̇ (2), τ (r), λ (m),
     ½ (R₂ũ)ᵀ D (R₂ũ)): the wheel-actuated step (see :func:`generate_plant_source`)."""
@@ -367,9 +393,6 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
     """
     import sympy as sp
 
-    def code(e: Any) -> str:
-        return str(sp.pycode(e, fully_qualified_modules=False))
-
     v = sp.symbols("V_0:2", real=True)
     qdot = R * sp.Matrix(v)
     Rd = sp.zeros(N, 2)
@@ -379,10 +402,10 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
     r = 0 if B is None else B.shape[1]
     kin_out = [*qdot, *R, *Rdv, *J, *([] if B is None else B)]
     repl, reduced = sp.cse(kin_out, symbols=sp.numbered_symbols("_k"))
-    L = [f"# generated by nhmf.fused (plant) for N = {N}, m = {m}, r = {r}; do not edit"]
-    L.append(f"def kin({', '.join(str(s) for s in (*q, *v))}):")
-    L += [f"    {s} = {code(e)}" for s, e in repl]
-    L.append("    return (" + ", ".join(code(e) for e in reduced) + ",)")
+    kin = Function("kin", [str(s) for s in (*q, *v)])
+    for sym, e in repl:
+        kin.assign(str(sym), e)
+    kin.returns(list(reduced))
 
     def sym_or_const(name: str, e: Any) -> Any:
         return e if e.is_Number else sp.Symbol(name)
@@ -412,21 +435,21 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
     tail = [f"s{i}_{c}" for i in range(N) for c in range(2)] + ["u0", "u1", "z0", "z1"]
     count = iter(range(10**6))
 
-    def body(wheels: bool) -> list[str]:
-        lines: list[str] = []
+    def body(fn: Function, wheels: bool) -> Function:
 
         def stage(named: list[tuple[str, Any]]) -> dict[str, Any]:
             """Emit one CSE'd block (fresh temporaries); return name → symbol or constant."""
             repl, reduced = sp.cse(
                 [e for _, e in named], symbols=sp.numbered_symbols(f"_y{next(count)}_")
             )
-            lines.extend(f"    {sym} = {code(e)}" for sym, e in repl)
+            for sym, e in repl:
+                fn.assign(str(sym), e)
             out: dict[str, Any] = {}
             for (name, _), e in zip(named, reduced, strict=True):
                 if e.is_Number:
                     out[name] = e
                 else:
-                    lines.append(f"    {name} = {code(e)}")
+                    fn.assign(name, e)
                     out[name] = sp.Symbol(name)
             return out
 
@@ -520,29 +543,31 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
             lam_c = lam_d - KI * lfs
             outs = [*vds, *(Fm - Js.T * lam_c), *(lfs + lam_c), V]
         repl, reduced = sp.cse(outs, symbols=sp.numbered_symbols("_z"))
-        lines += [f"    {s} = {code(e)}" for s, e in repl]
-        lines.append("    return (" + ", ".join(code(e) for e in reduced) + ",)")
-        return lines
+        for sym, e in repl:
+            fn.assign(str(sym), e)
+        fn.returns(list(reduced))
+        return fn
 
     dyn_args = [*args, *(f"ld{i}" for i in range(m))]
     dyn_args += [f"ki{i}_{c}" for i in range(m) for c in range(m)]
-    L += ["", "", f"def dyn({', '.join([*dyn_args, *tail])}):", *body(False)]
+    fns = [kin, body(Function("dyn", [*dyn_args, *tail]), False)]
     if B is not None:
         w_args = [*args, *(f"b{i}_{c}" for i in range(N) for c in range(r))]
         w_args += [f"tm{i}" for i in range(r)]
-        L += ["", "", f"def wdyn({', '.join([*w_args, *tail])}):", *body(True)]
+        fns.append(body(Function("wdyn", [*w_args, *tail]), True))
     # the semi-implicit Euler step v⁺ = v + h v̇, q⁺ = q + h R(q) v⁺
-    qa = [f"q{i}" for i in range(N)]
-    ra = [f"r{i}_{c}" for i in range(N) for c in range(2)]
-    L += ["", "", f"def advance({', '.join([*qa, *ra, 'v0', 'v1', 'vd0', 'vd1', 'dt'])}):"]
-    L.append("    w0 = v0 + dt*vd0")
-    L.append("    w1 = v1 + dt*vd1")
-    L.append(
-        "    return ("
-        + ", ".join(f"q{i} + dt*(r{i}_0*w0 + r{i}_1*w1)" for i in range(N))
-        + ", w0, w1,)"
+    qa = sp.symbols(f"q0:{N}")
+    ra = sp.Matrix(N, 2, lambda i, c: sp.Symbol(f"r{i}_{c}"))
+    v0, v1, vd0, vd1, dt, w0, w1 = sp.symbols("v0 v1 vd0 vd1 dt w0 w1")
+    adv = Function(
+        "advance", [*(str(x) for x in qa), *(str(x) for x in ra), "v0", "v1", "vd0", "vd1", "dt"]
     )
-    return "\n".join(L) + "\n"
+    adv.assign("w0", v0 + dt * vd0)
+    adv.assign("w1", v1 + dt * vd1)
+    adv.returns([qa[i] + dt * (ra[i, 0] * w0 + ra[i, 1] * w1) for i in range(N)] + [w0, w1])
+    fns.append(adv)
+    top = f"# generated by nhmf.fused (plant) for N = {N}, m = {m}, r = {r}; do not edit\n"
+    return top + "\n\n".join(f.python() for f in fns) + module_tail([f.c() for f in fns])
 
 
 def build_plant(constraints: Any) -> FusedPlant | None:
@@ -566,7 +591,9 @@ def build_plant(constraints: Any) -> FusedPlant | None:
     B = sp.Matrix(ex["B"]) if "B" in ex else None
     if B is not None and B.shape != (N, 2):
         B = None
-    parts = [Path(__file__).read_bytes(), sp.__version__.encode(), sp.srepr(R).encode()]
+    here = Path(__file__)
+    parts = [here.read_bytes(), here.with_name("codegen.py").read_bytes(), sp.__version__.encode()]
+    parts.append(sp.srepr(R).encode())
     parts += [sp.srepr(J).encode(), sp.srepr(B).encode()]
     digest = hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
     r = 0 if B is None else 2
@@ -582,6 +609,7 @@ def _compile_plant(src: str, N: int, m: int, r: int = 0) -> FusedPlant:
     namespace: dict[str, Any] = {}
     exec(compile(src, f"<nhmf fused plant N={N}>", "exec"), vars(math) | namespace, namespace)
     return FusedPlant(
+        c_functions=c_functions(namespace),
         kin=namespace["kin"],
         dyn=namespace["dyn"],
         advance=namespace["advance"],

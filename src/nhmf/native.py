@@ -1,9 +1,10 @@
 r"""Generated code compiled to C: the control tick without the interpreter in the loop.
 
-:mod:`nhmf.fused` writes straight-line Python (scalar assignments, ``+ - * / **``,
-``sin``/``cos``/``tan``/…) for the chained-form part of a tick and for the plant's step.
-This module translates that code to C (:func:`to_c`, one ``static void f(const double
-*in, double *out)`` per function), wraps it in a small CPython extension together with
+:mod:`nhmf.backstepping` and :mod:`nhmf.fused` derive straight-line functions (the
+embedded control law, the chained-form part of a tick, the plant's step) once, as sympy
+expressions, and print them both as Python and, with sympy's C99 printer, as C
+(:mod:`nhmf.codegen`: one ``static void k_f(const double *in, double *out)`` per
+function).  This module wraps the C in a small CPython extension together with
 the rest of the tick's arithmetic (the regressor products, the robust term
 :math:`\varphi = -\rho\, w/(\lVert w\rVert + \varepsilon)` of eq. (16), F of eq. (15),
 the adaptive :math:`\dot{\hat\beta}` of Remark 4), compiles it with the machine's C
@@ -36,7 +37,6 @@ against a torn or foreign file.
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -52,10 +52,11 @@ import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
+from .codegen import CFunction
 from .errors import PerformanceWarning, TranslationError
 
 
@@ -64,209 +65,6 @@ def _csource(name: str) -> str:
     return (Path(__file__).with_name("csrc") / name).read_text(encoding="utf-8")
 
 
-#: C spellings of the functions the generated code may call
-_FUNCS = {
-    name: name
-    for name in (
-        "sin",
-        "cos",
-        "tan",
-        "asin",
-        "acos",
-        "atan",
-        "atan2",
-        "sinh",
-        "cosh",
-        "tanh",
-        "exp",
-        "log",
-        "sqrt",
-        "hypot",
-        "copysign",
-    )
-} | {"abs": "fabs", "fabs": "fabs"}
-#: argument counts other than one
-_ARITY = {"atan2": 2, "hypot": 2, "copysign": 2}
-
-
-@dataclass(frozen=True)
-class CFunction:
-    """One translated function: ``static void <name>(const double *in, double *out)``."""
-
-    name: str
-    n_in: int
-    n_out: int
-    code: str
-
-
-class _Expr(ast.NodeVisitor):
-    """An expression of the generated code as a fully parenthesized C expression."""
-
-    _BIN: ClassVar[dict[type, str]] = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
-    _CMP: ClassVar[dict[type, str]] = {
-        ast.Lt: "<",
-        ast.LtE: "<=",
-        ast.Gt: ">",
-        ast.GtE: ">=",
-        ast.Eq: "==",
-        ast.NotEq: "!=",
-    }
-
-    def __init__(self, names: dict[str, str]) -> None:
-        self.names = names
-
-    def generic_visit(self, node: ast.AST) -> str:
-        raise TranslationError(f"cannot translate {ast.unparse(node)!r} to C")
-
-    def visit_Constant(self, node: ast.Constant) -> str:
-        v = node.value
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise TranslationError(f"constant {v!r} is not a number")
-        try:
-            return repr(float(v))  # 1/2 must stay 0.5 in C
-        except OverflowError:
-            raise TranslationError(f"constant {v!r} does not fit a double") from None
-
-    def visit_Name(self, node: ast.Name) -> str:
-        if node.id not in self.names:
-            if node.id == "pi":
-                return "M_PI"
-            raise TranslationError(f"{node.id!r} is used before it is assigned")
-        return self.names[node.id]
-
-    def visit_UnaryOp(self, node: ast.UnaryOp) -> str:
-        if isinstance(node.op, ast.USub):
-            return f"(-{self.visit(node.operand)})"
-        if isinstance(node.op, ast.UAdd):
-            return self.visit(node.operand)
-        raise TranslationError(f"unary {type(node.op).__name__} in {ast.unparse(node)!r}")
-
-    def visit_BinOp(self, node: ast.BinOp) -> str:
-        a, b = self.visit(node.left), self.visit(node.right)
-        if isinstance(node.op, ast.Pow):
-            k = _int_exponent(node.right)
-            if k is not None:  # x**k by multiplications (pow() is a library call)
-                return f"nh_ipow({a}, {k})" if k >= 0 else f"(1.0 / nh_ipow({a}, {-k}))"
-            # C's pow, as Python's float ** uses, except that a negative base with a
-            # fractional exponent is NaN here (Python: a complex number, which the
-            # generated code never produces); NaN sends the caller to the Python path
-            return f"pow({a}, {b})"
-        op = self._BIN.get(type(node.op))
-        if op is None:
-            raise TranslationError(f"operator {type(node.op).__name__} in {ast.unparse(node)!r}")
-        return f"({a} {op} {b})"
-
-    def visit_Call(self, node: ast.Call) -> str:
-        fn = node.func
-        name = fn.attr if isinstance(fn, ast.Attribute) else getattr(fn, "id", None)
-        if name not in _FUNCS or node.keywords or len(node.args) != _ARITY.get(name, 1):
-            raise TranslationError(f"call {ast.unparse(node)!r} has no C translation")
-        return f"{_FUNCS[name]}({', '.join(self.visit(a) for a in node.args)})"
-
-    def visit_IfExp(self, node: ast.IfExp) -> str:
-        return f"(({self.visit(node.test)}) ? {self.visit(node.body)} : {self.visit(node.orelse)})"
-
-    def visit_Compare(self, node: ast.Compare) -> str:
-        if len(node.ops) != 1 or type(node.ops[0]) not in self._CMP:
-            raise TranslationError(f"comparison {ast.unparse(node)!r}")
-        op = self._CMP[type(node.ops[0])]
-        return f"({self.visit(node.left)} {op} {self.visit(node.comparators[0])})"
-
-
-def _int_exponent(node: ast.AST) -> int | None:
-    """The small integer exponent ``node`` stands for (``2``, ``-3``), else None."""
-    sign = 1
-    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
-        sign, node = -1, node.operand
-    if isinstance(node, ast.Constant) and type(node.value) is int and 0 <= node.value <= 16:
-        return sign * node.value
-    return None
-
-
-def _translate(fn: ast.FunctionDef, prefix: str) -> CFunction:
-    args = [a.arg for a in fn.args.args]
-    names = {a: f"in[{i}]" for i, a in enumerate(args)}
-    tuples: dict[str, list[str]] = {}
-    lines: list[str] = []
-    counter = 0
-
-    def fresh(py: str) -> str:
-        nonlocal counter
-        counter += 1
-        return f"v{counter}_{py.strip('_')}"[:48]
-
-    n_out = -1
-    for stmt in fn.body:
-        if isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant):
-            continue  # a docstring
-        if isinstance(stmt, ast.Return):
-            value = stmt.value
-            if not isinstance(value, ast.Tuple):
-                raise TranslationError(f"{fn.name} must return a tuple")
-            expr = _Expr(names)
-            outs = [expr.visit(e) for e in value.elts]
-            lines += [f"    out[{i}] = {e};" for i, e in enumerate(outs)]
-            n_out = len(outs)
-            break
-        if not isinstance(stmt, ast.Assign) or len(stmt.targets) != 1:
-            raise TranslationError(f"statement {ast.unparse(stmt)!r} in {fn.name}")
-        target, value = stmt.targets[0], stmt.value
-        # each branch evaluates the right-hand side first, then (re)binds the name(s)
-        if isinstance(target, ast.Name) and isinstance(value, ast.Tuple):
-            expr = _Expr(names)
-            cvars = []
-            for e in [expr.visit(e) for e in value.elts]:  # evaluated once, in order
-                c = fresh(target.id)
-                lines.append(f"    const double {c} = {e};")
-                cvars.append(c)
-            names.pop(target.id, None)
-            tuples[target.id] = cvars
-        elif isinstance(target, ast.Tuple) and isinstance(value, ast.Name):
-            elts = tuples.get(value.id)
-            if elts is None or len(elts) != len(target.elts):
-                raise TranslationError(f"unpacking {ast.unparse(stmt)!r} in {fn.name}")
-            for t, c in zip(target.elts, elts, strict=True):
-                if not isinstance(t, ast.Name):
-                    raise TranslationError(f"unpacking target {ast.unparse(t)!r}")
-                tuples.pop(t.id, None)
-                names[t.id] = c
-        elif isinstance(target, ast.Name):
-            c_expr = _Expr(names).visit(value)
-            c = fresh(target.id)
-            lines.append(f"    const double {c} = {c_expr};")
-            tuples.pop(target.id, None)
-            names[target.id] = c
-        else:
-            raise TranslationError(f"statement {ast.unparse(stmt)!r} in {fn.name}")
-    if n_out < 0:
-        raise TranslationError(f"{fn.name} has no return statement")
-    head = f"static void {prefix}{fn.name}(const double *in, double *out)\n{{"
-    body = "\n".join(lines)
-    return CFunction(
-        name=prefix + fn.name, n_in=len(args), n_out=n_out, code=f"{head}\n{body}\n}}\n"
-    )
-
-
-def to_c(src: str, *, prefix: str = "k_") -> dict[str, CFunction]:
-    """Every top-level ``def`` of the generated Python ``src`` as a C function.
-
-    The grammar is that of :mod:`nhmf.fused`'s output: positional float arguments,
-    assignments of arithmetic expressions (``+ - * / **``, unary minus, calls of
-    :data:`_FUNCS`, conditional expressions), a tuple assigned and unpacked, and one
-    ``return`` of a tuple.  Integer constants become doubles (``1/2`` stays 0.5).  Raises
-    :class:`TranslationError` for anything else.
-    """
-    tree = ast.parse(src)
-    out: dict[str, CFunction] = {}
-    for node in tree.body:
-        if isinstance(node, ast.FunctionDef):
-            out[node.name] = _translate(node, prefix)
-        else:
-            raise TranslationError(f"top-level statement {ast.unparse(node)!r}")
-    return out
-
-
-# ---------------------------------------------------------------------------- compiling
 _LOCK = threading.RLock()
 #: built modules, and the reasons builds failed, per (source, compiler command, flags)
 _BUILT: dict[str, ModuleType] = {}
@@ -318,8 +116,8 @@ def compiler() -> list[str] | None:
 
 def _flags() -> list[str]:
     # -O3 vectorizes the products' loops; no fast-math and no FMA contraction: the C
-    # evaluates each expression in the generated Python's order (integer powers by
-    # multiplication, within ~10 ulps of pow(); see nh_ipow)
+    # evaluates each expression as sympy printed it (small integer powers expanded into
+    # products by nhmf.codegen, within a few ulps of the Python path's pow())
     flags = ["-O3", "-ffp-contract=off", "-fPIC", "-shared"]
     if sys.platform == "darwin":
         flags += ["-undefined", "dynamic_lookup"]
@@ -547,32 +345,31 @@ class Functions:
 
 
 def functions_source(
-    src: str, segments: dict[str, tuple[tuple[int, ...], ...]] | None = None
-) -> tuple[str, dict[str, CFunction]]:
-    """The C extension source of every function of ``src`` (see :func:`load_functions`)."""
-    fns = to_c(src)
+    functions: dict[str, CFunction], segments: dict[str, tuple[tuple[int, ...], ...]] | None = None
+) -> str:
+    """The C extension source of ``functions`` (see :func:`load_functions`)."""
     segments = segments or {}
-    parts = [fn.code for fn in fns.values()]
-    parts += [_gather(name, fn, segments.get(name, ((0, fn.n_in),))) for name, fn in fns.items()]
-    return _module_source(parts, list(fns)), fns
+    parts = [fn.code for fn in functions.values()]
+    parts += [
+        _gather(name, fn, segments.get(name, ((0, fn.n_in),))) for name, fn in functions.items()
+    ]
+    return _module_source(parts, list(functions))
 
 
 def load_functions(
-    src: str, segments: dict[str, tuple[tuple[int, ...], ...]] | None = None
+    functions: dict[str, CFunction], segments: dict[str, tuple[tuple[int, ...], ...]] | None = None
 ) -> Functions | None:
-    """Every function of the generated Python ``src``, compiled: ``f(buf_1, …, buf_k, out)
-    -> status`` (0 done, 1 an argument rejected, 2 a non-finite output).
+    """``functions`` (printed by :mod:`nhmf.codegen`), compiled: ``f(buf_1, …, buf_k, out)
+    -> status`` (0 done, 1 an argument rejected, 2 a non-finite output) for each name.
 
     ``segments[name]`` says which part of each buffer feeds the inputs (default: one
     buffer holding all of them).  None when the code cannot be compiled here (see the
-    module docstring) or ``NHMF_NATIVE=0``.  Raises :class:`~nhmf.errors.
-    TranslationError` for code outside :func:`to_c`'s grammar.
+    module docstring) or ``NHMF_NATIVE=0``.
     """
-    if not enabled():
+    if not enabled() or not functions:
         return None
-    c_src, fns = functions_source(src, segments)
-    module = _build(c_src, "fn")
-    return None if module is None else Functions(module, fns)
+    module = _build(functions_source(functions, segments), "fn")
+    return None if module is None else Functions(module, functions)
 
 
 #: Pinocchio joint models the recursive regressor knows: 0 revolute, 1 prismatic (the
@@ -742,9 +539,9 @@ class NativeTick:
 def tick_source(fused_tick: Any) -> str | None:
     """The C source of the extension for ``fused_tick`` (None: not translatable)."""
     lay = fused_tick.layout
-    try:
-        fn = to_c(fused_tick.source)["tick"]
-    except (TranslationError, KeyError, SyntaxError):
+    fns = getattr(fused_tick, "c_functions", {})
+    fn, law_fn = fns.get("tick"), fns.get("law")
+    if fn is None or law_fn is None:
         return None
     N, n = lay.N, lay.n
     if fn.n_in != 2 * N + 3 * n + 5 or fn.n_out != lay.index("w2") + N:
@@ -773,7 +570,7 @@ def tick_source(fused_tick: Any) -> str | None:
     head = "\n".join(f"#define {k} {v}" for k, v in defs.items())
     kernel = _gather("kernel", fn, ((0, fn.n_in),))
     methods = ["pre", "post", "pd", "kernel", "tick", "products"]
-    return _module_source([head, fn.code, _TREE, _TICK, kernel], methods)
+    return _module_source([head, law_fn.code, fn.code, _TREE, _TICK, kernel], methods)
 
 
 def load_tick(fused_tick: Any) -> NativeTick | None:
@@ -843,7 +640,10 @@ def load_plant(fused_plant: Any) -> Functions | None:
             (0, 2),
             (0, 2),
         )
+    functions = getattr(fused_plant, "c_functions", {})
+    if set(functions) != set(segments):
+        return None
     try:
-        return load_functions(fused_plant.source, segments)
-    except (TranslationError, SyntaxError):
+        return load_functions(functions, segments)
+    except TranslationError:  # the segments do not fit the functions
         return None

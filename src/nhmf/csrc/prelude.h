@@ -9,19 +9,6 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-/* x**k for a constant 0 <= k <= 16 by squaring (unrolled when inlined): within about
-   10 ulps of pow() (x*x, correctly rounded, for k = 2) */
-static inline double nh_ipow(double x, int k)
-{
-    double r = 1.0;
-    while (k) {
-        if (k & 1) r *= x;
-        x *= x;
-        k >>= 1;
-    }
-    return r;
-}
-
 /* a 1-D float64 C-contiguous buffer with at least lo and at most hi entries:
    1 on success; 0 (no exception) when o is anything else */
 static int take1(PyObject *o, Py_buffer *b, Py_ssize_t lo, Py_ssize_t hi, int writable)
