@@ -234,3 +234,35 @@ def test_the_configuration_is_fixed_and_list_states_work(rng):
         ctrl.tick(0.3, [3.0, 0.1], np.zeros(3), 0.1, des)
     with pytest.raises(errors.ShapeError, match="qdot"):
         ctrl.tick(0.3, np.zeros(3), np.zeros(4), 0.1, des)
+
+
+def test_fingerprints_tell_kinematics_apart():
+    from nhmf.constraints import TrolleyConstraints
+
+    a, b = TrolleyConstraints(L=1.0, P=0.2), TrolleyConstraints(L=1.5, P=0.2)
+    assert fused._fingerprint(a) == fused._fingerprint(TrolleyConstraints(L=1.0, P=0.2))
+    assert fused._fingerprint(a) != fused._fingerprint(b)
+    a.extra = lambda q: q  # a value that has no stable text: keyed by its expressions
+    assert fused._fingerprint(a) is None
+    fa, fb = fused.build_plant(TrolleyConstraints(L=1.0, P=0.2)), fused.build_plant(b)
+    assert fa is not None and fb is not None and fa.source != fb.source
+
+
+def test_a_warm_cache_needs_no_sympy(tmp_path):
+    """The paper's run reads its generated code from the cache without importing sympy."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NHMF_CACHE_DIR": str(tmp_path)}
+    code = (
+        "import sys; from nhmf import paper; paper.simulate(t_end=0.05); "
+        "print('sympy' in sys.modules)"
+    )
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        ).stdout.split()[-1]
+        for _ in range(2)
+    ]
+    assert runs == ["True", "False"]  # derived once, then read
