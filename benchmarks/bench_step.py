@@ -33,8 +33,8 @@ from nhmf import paper, run
 from nhmf.simulate import SimOptions, simulate
 
 
-def _urdf_case(wheel_model: str) -> dict[str, Any]:
-    parts = run.build_urdf_base("tiago", "circle", wheel_model=wheel_model, t_end=60.0)
+def _urdf_case(wheel_model: str, t_end: float) -> dict[str, Any]:
+    parts = run.build_urdf_base("tiago", "circle", wheel_model=wheel_model, t_end=t_end)
     q0, qdot0 = run.urdf_start(parts)
     limits = run.wheel_limits(parts["geometry"])
     return {
@@ -47,8 +47,8 @@ def _urdf_case(wheel_model: str) -> dict[str, Any]:
     }
 
 
-def _system_case(name: str) -> dict[str, Any]:
-    parts = run.build(name, "circle", t_end=60.0)
+def _system_case(name: str, t_end: float) -> dict[str, Any]:
+    parts = run.build(name, "circle", t_end=t_end)
     sysm, traj = parts["system"], parts["trajectory"]
     des0 = traj.at(0.0)
     q0 = des0.q + np.asarray(parts["scenario"].offset)
@@ -63,7 +63,7 @@ def _system_case(name: str) -> dict[str, Any]:
     }
 
 
-def _paper_case(wheels: bool) -> dict[str, Any]:
+def _paper_case(wheels: bool, t_end: float) -> dict[str, Any]:
     parts = paper.build()
     opts: dict[str, Any] = {}
     if wheels:
@@ -79,12 +79,12 @@ def _paper_case(wheels: bool) -> dict[str, Any]:
 
 
 CASES = {
-    "trolley": lambda: _paper_case(False),
-    "trolley-wheels-saturated": lambda: _paper_case(True),
-    "tiago-massless-wheels": lambda: _urdf_case("massless"),
-    "tiago-full-wheels": lambda: _urdf_case("full"),
-    "chain-8": lambda: _system_case("chain-8"),
-    "tractor-2-trailers": lambda: _system_case("tractor-2-trailers"),
+    "trolley": lambda t: _paper_case(False, t),
+    "trolley-wheels-saturated": lambda t: _paper_case(True, t),
+    "tiago-massless-wheels": lambda t: _urdf_case("massless", t),
+    "tiago-full-wheels": lambda t: _urdf_case("full", t),
+    "chain-8": lambda t: _system_case("chain-8", t),
+    "tractor-2-trailers": lambda t: _system_case("tractor-2-trailers", t),
 }
 
 
@@ -128,7 +128,7 @@ def run_bench(*, quick: bool = False) -> dict[str, Any]:
     t_end = 1.0 if quick else 10.0
     out: dict[str, Any] = {"t_end_s": t_end, "cases": {}}
     for name, make in CASES.items():
-        case = make()
+        case = make(t_end)
         cpu, wall, steps = step_s(case, t_end)
         fl = floor_s(case, 500 if quick else 5000)
         row = {

@@ -455,3 +455,25 @@ def test_the_memory_estimate_bounds_what_a_run_records(parts):
         tracemalloc.stop()
     estimate = sim.check_memory(SimOptions(t_end=0.5), n=3, m=1)
     assert res.t.size == 501 and peak < estimate < 3 * peak
+
+
+@pytest.mark.parametrize(
+    "go",
+    [
+        lambda run: run.simulate_urdf_base("tiago", "lane-change", t_end=0.3),
+        lambda run: run.simulate("tractor-2-trailers", "circle", t_end=0.2),
+    ],
+    ids=["tiago-lane-change", "tractor-2-trailers"],
+)
+def test_trajectory_sampled_ahead_is_the_trajectory(monkeypatch, go):
+    """The vectorised samples (and the warm-started Ψ⁻¹ of q_d) give the run of at(t)."""
+    import nhmf.simulate as sim
+    from nhmf import run
+
+    fast = go(run)
+    monkeypatch.setattr(sim, "_sampler", lambda traj, opts: traj.at)
+    ref = go(run)
+    for name in ("q", "q_d", "y_d", "u_d", "tau", "lambda_", "V"):
+        a, b = getattr(fast, name), getattr(ref, name)
+        scale = 1.0 + float(np.abs(b).max(initial=0.0))
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-10 * scale, err_msg=name)

@@ -176,3 +176,18 @@ def test_k_trailer_psi_inverse_stays_in_the_chart(rng):
         np.testing.assert_allclose(ch.psi_inv(ch.psi(q)), q, atol=1e-10)
     with pytest.raises(errors.ChartError):
         ch.check_chart(np.array([0, 0, 0.1, 0.2, 1.7, 0.0]))
+
+
+@pytest.mark.parametrize("name", ["tractor-trailer", "tractor-2-trailers", "chain-6"])
+def test_psi_inv_near_is_psi_inv(name, rng):
+    """Ψ⁻¹ started from a nearby q (Newton) agrees with the global inverse; a far start
+    falls back to it."""
+    ch = systems.get(name).chained
+    for _ in range(5):
+        q = rng.uniform(-0.4, 0.4, size=ch.n)
+        y = ch.psi(q)
+        ref = ch.psi_inv(y)
+        np.testing.assert_allclose(
+            ch.psi_inv_near(y, q + 1e-3 * rng.normal(size=ch.n)), ref, atol=1e-11
+        )
+        np.testing.assert_allclose(ch.psi_inv_near(y, q + 50.0), ref, atol=1e-11)

@@ -33,6 +33,13 @@ class ChainedForm(abc.ABC):
     def psi_inv(self, y: np.ndarray) -> np.ndarray:
         """q = Ψ⁻¹(y)."""
 
+    def psi_inv_near(self, y: np.ndarray, q_near: np.ndarray) -> np.ndarray:
+        """Ψ⁻¹(y), knowing a q near the answer (the previous sample of a trajectory).
+
+        The default ignores ``q_near``; forms whose inverse is iterative start there.
+        """
+        return self.psi_inv(y)
+
     @abc.abstractmethod
     def omega1(self, q: np.ndarray) -> np.ndarray:
         """Ω₁(q), 2×2 invertible: v = Ω₁ u."""

@@ -458,6 +458,7 @@ class UnicycleChainedForm(ChainedForm):
         self.chart = "all headings (needs psi_dot_d != 0)" if chart == "heading" else "|psi| < pi/2"
         self._psib = geom.heading_offset
         self._rq = np.array(geom.reference)
+        self._rq_xy = (float(self._rq[0]), float(self._rq[1]))
 
     def _q_point(self, q: np.ndarray) -> tuple[float, float, float]:
         p = np.asarray(q[:2]) + _rot(q[2]) @ self._rq
@@ -471,15 +472,17 @@ class UnicycleChainedForm(ChainedForm):
         return np.array([x, y, np.tan(ps)])
 
     def psi_inv(self, y: np.ndarray) -> np.ndarray:
+        y0, y1, y2 = np.asarray(y, dtype=float)[:3].tolist()  # scalars: once per step
         if self.kind == "heading":
-            ps = y[0]
-            s, c = np.sin(ps), np.cos(ps)
-            x, yy = y[1] * s + y[2] * c, -y[1] * c + y[2] * s
+            ps = y0
+            s, c = math.sin(ps), math.cos(ps)
+            x, yy = y1 * s + y2 * c, -y1 * c + y2 * s
         else:
-            x, yy, ps = y[0], y[1], np.arctan(y[2])
+            x, yy, ps = y0, y1, math.atan(y2)
         th = ps - self._psib
-        p = np.array([x, yy]) - _rot(th) @ self._rq
-        return np.array([p[0], p[1], th])
+        ct, st = math.cos(th), math.sin(th)
+        r0, r1 = self._rq_xy
+        return np.array([x - (ct * r0 - st * r1), yy - (st * r0 + ct * r1), th])
 
     def omega1(self, q: np.ndarray) -> np.ndarray:
         if self.kind == "heading":

@@ -345,11 +345,11 @@ def simulate(
             ForceNotControllableWarning,
             stacklevel=2,
         )
-    _check_trajectory(trajectory, cons, opts)
+    desired = _sampler(trajectory, opts)
+    _check_trajectory(desired, cons, opts)
 
     pm, pd = plant.model, plant.data
     crba, nle = pin.crba, pin.nonLinearEffects
-    desired = trajectory.at
     solve = _checks.solve_small
     no_aux_dot = np.zeros(m)
     K_IK = K @ np.linalg.inv(IK)
@@ -695,6 +695,71 @@ def simulate(
     )
 
 
+#: steps of a trajectory sampled ahead in one vectorised evaluation (bounded memory)
+_SAMPLE_BLOCK = 4096
+
+
+def _sampler(trajectory: Trajectory, opts: SimOptions) -> Callable[[float], Any]:
+    """t ↦ the trajectory's sample: on the step grid t = k·dt from values computed ahead
+    in one vectorised evaluation when the trajectory is a :class:`~nhmf.trajectory.
+    FlatTrajectory` of sympy expressions (its own ``at`` evaluates them one t at a
+    time), else — and off the grid (Runge–Kutta's half steps) — ``trajectory.at``."""
+    from .trajectory import Desired, FlatTrajectory
+
+    at = trajectory.at
+    if type(trajectory).at is not FlatTrajectory.at or not hasattr(trajectory, "expressions"):
+        return at
+    import sympy as sp
+
+    ex = trajectory.expressions
+    exprs = [sp.sympify(e) for e in (*ex["y"], *ex["ud1"], *ex["ud2"])]
+    free = set().union(*(e.free_symbols for e in exprs))
+    if len(free) > 1:
+        return at
+    dt = opts.dt
+    steps = math.ceil(opts.t_end / dt - 1e-9)
+    fn = sp.lambdify([free.pop() if free else sp.Symbol("t")], exprs, "numpy", cse=True)
+    chunk: dict[int, np.ndarray] = {}  # one block of _SAMPLE_BLOCK steps at a time
+
+    def rows(b: int) -> np.ndarray | None:
+        if b not in chunk:
+            ts = np.arange(b * _SAMPLE_BLOCK, min((b + 1) * _SAMPLE_BLOCK, steps + 1)) * dt
+            try:
+                with np.errstate(all="ignore"):  # at() reports what is not finite
+                    vals = [np.broadcast_to(np.asarray(v, dtype=float), ts.shape) for v in fn(ts)]
+            except (TypeError, ValueError, ArithmeticError):
+                return None
+            chunk.clear()
+            chunk[b] = np.stack(vals, 1)
+        return chunk[b]
+
+    if rows(0) is None:
+        return at
+    n = trajectory.n
+    chained = trajectory.chained
+    tol = 1e-9 * dt
+    last: list[np.ndarray] = []  # the previous q_d: where an iterative Ψ⁻¹ starts
+
+    def desired(t: float) -> Any:
+        k = round(t / dt)
+        if not (0 <= k <= steps and abs(k * dt - t) <= tol):
+            return at(t)
+        block = rows(k // _SAMPLE_BLOCK)
+        if block is None:
+            return at(t)
+        row = block[k % _SAMPLE_BLOCK]
+        if not np.isfinite(row).all():
+            return at(t)  # the trajectory's own values (and errors) there
+        y = row[:n]
+        q = None
+        if chained is not None:
+            q = chained.psi_inv_near(y, last[0]) if last else chained.psi_inv(y)
+            last[:] = [q]
+        return Desired(y=y, ud1=row[n : 2 * n], ud2=row[2 * n : 2 * n + 2], q=q)
+
+    return desired
+
+
 def _fused_plant(cons: Any) -> Any:
     """nhmf.fused's generated plant step for ``cons``, or None (numeric path)."""
     from . import fused
@@ -809,16 +874,19 @@ def _wheel_torques(A: np.ndarray, b: np.ndarray, SB: np.ndarray, target: np.ndar
     return tau_p + N @ w
 
 
-def _check_trajectory(trajectory: Trajectory, cons: Any, opts: SimOptions) -> None:
+def _check_trajectory(desired: Callable[[float], Any], cons: Any, opts: SimOptions) -> None:
     """Check eq. (11) on the horizon (when q_d is known) and warn if A1 fails.
 
-    Raises :class:`TrajectoryError` naming the first time where q̇_d ≠ R(q_d) v_d; warns
-    :class:`AssumptionWarning` with the first time where |u_d1| < ``opts.a1_threshold``.
+    ``desired`` is the trajectory's sampler (:func:`_sampler`), asked at up to 2001 step
+    times.  Raises :class:`TrajectoryError` naming the first time where
+    q̇_d ≠ R(q_d) v_d; warns :class:`AssumptionWarning` with the first time where
+    |u_d1| < ``opts.a1_threshold``.
     """
-    grid = np.linspace(0.0, opts.t_end, min(2001, int(opts.t_end / opts.dt) + 1))
+    steps = math.ceil(opts.t_end / opts.dt - 1e-9)
+    grid = np.unique(np.linspace(0, steps, min(2001, steps + 1)).round()) * opts.dt
     warned = opts.a1_threshold == 0
     for t in grid:
-        des = trajectory.at(float(t))
+        des = desired(float(t))
         _check_desired(des, float(t))
         if des.q is not None and des.qdot is not None:
             cons.check_feasible(des.q, des.qdot, t=float(t))

@@ -206,6 +206,29 @@ class SymbolicChainedForm(ChainedForm):
             q = q - np.linalg.solve(np.asarray(self._psi_jac(q), dtype=float), self.psi(q) - y)
         return q
 
+    def psi_inv_near(self, y: np.ndarray, q_near: np.ndarray) -> np.ndarray:
+        """Newton on Ψ(q) = y from ``q_near`` (a few steps when it is the previous sample),
+        kept when it converges to round-off inside the angles' chart (−π/2, π/2); else
+        :meth:`psi_inv`."""
+        if self._psi_inv is not None:
+            return self.psi_inv(y)
+        y = np.asarray(y, dtype=float)
+        q = np.array(q_near, dtype=float)
+        tol = 1e-13 * (1.0 + float(np.abs(y).max()))
+        for _ in range(4):
+            r = np.asarray(self.psi(q), dtype=float) - y
+            if float(np.abs(r).max()) <= tol:
+                if np.all(np.abs(q[3:]) < np.pi / 2):
+                    return q
+                break
+            try:
+                q = q - np.linalg.solve(np.asarray(self._psi_jac(q), dtype=float), r)
+            except np.linalg.LinAlgError:
+                break
+            if not np.all(np.isfinite(q)):
+                break
+        return self.psi_inv(y)
+
     def omega1(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self._Om(q), dtype=float)
 
