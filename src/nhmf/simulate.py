@@ -736,7 +736,7 @@ def _sampler(trajectory: Trajectory, opts: SimOptions) -> Callable[[float], Any]
     if rows(0) is None:
         return at
     n = trajectory.n
-    chained = trajectory.chained
+    chained = getattr(trajectory, "chained", None)
     tol = 1e-9 * dt
     last: list[np.ndarray] = []  # the previous q_d: where an iterative Ψ⁻¹ starts
 
