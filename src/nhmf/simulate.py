@@ -738,7 +738,7 @@ def _sampler(trajectory: Trajectory, opts: SimOptions) -> Callable[[float], Any]
     n = trajectory.n
     chained = getattr(trajectory, "chained", None)
     tol = 1e-9 * dt
-    last: list[np.ndarray] = []  # the previous q_d: where an iterative Ψ⁻¹ starts
+    last: list[np.ndarray] = []  # the last two q_d: where an iterative Ψ⁻¹ starts
 
     def desired(t: float) -> Any:
         k = round(t / dt)
@@ -753,8 +753,11 @@ def _sampler(trajectory: Trajectory, opts: SimOptions) -> Callable[[float], Any]
         y = row[:n]
         q = None
         if chained is not None:
-            q = chained.psi_inv_near(y, last[0]) if last else chained.psi_inv(y)
-            last[:] = [q]
+            if not last:
+                q = chained.psi_inv(y)
+            else:  # from the last two samples' line (one Newton step, mostly)
+                q = chained.psi_inv_near(y, 2 * last[-1] - last[0] if len(last) > 1 else last[-1])
+            last[:] = [*last[-1:], q]
         return Desired(y=y, ud1=row[n : 2 * n], ud2=row[2 * n : 2 * n + 2], q=q)
 
     return desired
