@@ -19,6 +19,7 @@ from pathlib import Path
 import bench_kernels
 import bench_paper
 import bench_robots
+import bench_step
 import bench_tick_vs_n
 import published_robots
 
@@ -36,6 +37,7 @@ def main() -> None:
         ("kernels", bench_kernels),
         ("robots", bench_robots),
         ("tick_vs_n", bench_tick_vs_n),
+        ("step", bench_step),
         ("published_robots", published_robots),
     ):
         t1 = time.perf_counter()
@@ -54,6 +56,11 @@ def main() -> None:
         "floor8_over_floor3": n["floor8_over_floor3"],  # type: ignore[index]
         # the same ticks through Pinocchio's two regressor passes instead of the recursion
         "pinocchio_path_tick8_over_tick3": n["pinocchio_path_tick8_over_tick3"],  # type: ignore[index]
+        # one simulator step against its Pinocchio floor, per case (issue: <= 3)
+        "step_over_floor": {
+            name: row["ratio"]
+            for name, row in results["step"]["cases"].items()  # type: ignore[index]
+        },
         # reading and detecting a URDF of 20,000 fixed links (issue: < 2 s)
         "read_20000_links_s": results["published_robots"]["urdf"][  # type: ignore[index]
             "read_and_detect_20000_links_wall_s"
