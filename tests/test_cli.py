@@ -11,7 +11,7 @@ import pytest
 from nhmf.cli import main
 from nhmf.plots import FIGURES
 
-FIGURE_FILES = [f"{stem}.{fmt}" for stem in FIGURES for fmt in ("png", "svg")]
+FIGURE_FILES = [f"{stem}.png" for stem in FIGURES]
 
 
 def test_info_tiago_lists_wheels_masses_and_locked_joints(capsys):
@@ -77,10 +77,11 @@ def test_paper_writes_figures_and_json(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "max|q - q_d|" in out and "lambda ->" in out and "generalized" in out
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == sorted([*FIGURE_FILES, "paper.json"])
+    assert names == sorted([*FIGURE_FILES, "paper.npz", "paper.json"])
     data = json.loads((tmp_path / "paper.json").read_text())
     assert data["meta"]["integrator"] == "semi-implicit" and data["meta"]["dt"] == 1e-3
-    assert "summary" in data["meta"]
+    assert "summary" in data["meta"] and "q" not in data  # the arrays are in the .npz
+    assert data["arrays"] == "paper.npz" and data["shapes"]["q"] == [1001, 3]
 
 
 def test_paper_wheels_says_lambda_cannot_track(tmp_path, capsys):
@@ -102,7 +103,7 @@ def test_paper_wheels_says_lambda_cannot_track(tmp_path, capsys):
     cap = capsys.readouterr()
     assert "CANNOT track lambda_d" in cap.out
     assert "warning:" in cap.err and "cannot track" in cap.err
-    assert [p.name for p in tmp_path.iterdir()] == ["paper.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.json", "paper.npz"]
 
 
 def test_paper_bad_option_is_a_clean_error(tmp_path, capsys):
@@ -174,7 +175,7 @@ def test_existing_results_need_force(tmp_path, monkeypatch, capsys):
         _never_simulate(m)
         assert main(argv) == 2
     err = capsys.readouterr().err
-    assert "already holds results (paper.json)" in err and "--force" in err
+    assert "already holds results (paper.npz, paper.json)" in err and "--force" in err
     assert (tmp_path / "paper.json").read_bytes() == first
     assert main([*argv, "--force"]) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.json", "paper.npz"]

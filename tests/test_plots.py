@@ -237,8 +237,11 @@ def test_parameter_label():
     assert plots.parameter_label("sample") == "sample"
 
 
-def test_write_figures(tmp_path):
-    paths = plots.write_figures(results(), tmp_path / "figs")
+def test_write_figures_png_by_default_svg_on_request(tmp_path):
+    assert [p.name for p in plots.write_figures(results(), tmp_path / "png")] == [
+        f"{s}.png" for s in plots.FIGURES
+    ]
+    paths = plots.write_figures(results(), tmp_path / "figs", formats=("png", "svg"))
     assert [p.name for p in paths] == [f"{s}.{f}" for s in plots.FIGURES for f in ("png", "svg")]
     for p in paths:
         head = p.read_bytes()[:200]

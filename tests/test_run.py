@@ -14,6 +14,7 @@ from nhmf.constraints import TrolleyConstraints
 from nhmf.controller import Gains, RobustMotionForceController
 from nhmf.model import load
 from nhmf.plots import FIGURES
+from nhmf.results import Results
 from nhmf.systems import names
 
 
@@ -85,10 +86,12 @@ def test_cli_run_writes_run_json_and_figures(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "car on lane-change (n = 4)" in out and "max|y - y_d|" in out
     names_ = sorted(p.name for p in tmp_path.iterdir())
-    assert names_ == sorted([*(f"{s}.{f}" for s in FIGURES for f in ("png", "svg")), "run.json"])
+    assert names_ == sorted([*(f"{s}.png" for s in FIGURES), "run.npz", "run.json"])
     data = json.loads((tmp_path / "run.json").read_text())
-    assert np.shape(data["q"]) == (1001, 4) and np.shape(data["lambda"]) == (1001, 2)
     assert data["meta"]["system"] == "car" and data["meta"]["gains"]["k_tail"] == [1.0]
+    stored = Results.read(tmp_path / "run.npz")
+    assert stored.q.shape == (1001, 4) and stored.lambda_.shape == (1001, 2)
+    assert stored.meta == data["meta"]
 
 
 def test_cli_run_bad_combination(capsys):

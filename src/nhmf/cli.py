@@ -162,11 +162,70 @@ def default_out(command: str, system: str | None = None) -> Path:
     return Path("results") / f"{command}-{stem}"
 
 
+class _Given(argparse.Action):
+    """Store the value and remember that the option was given on the command line (in
+    ``args.given``), so that an option that does not apply can be refused even when its
+    value equals the default."""
+
+    def __call__(self, parser: Any, namespace: Any, values: Any, option_string: Any = None) -> None:
+        setattr(namespace, self.dest, values)
+        given = set(getattr(namespace, "given", None) or ())
+        namespace.given = given | {self.dest}
+
+
+#: options that apply only together with others: option -> (its destination, needs one
+#: of these (destination, flag) pairs)
+_NEEDS = {
+    "--svg": ("svg", (("figures", "figures (drop --no-figures)"),)),
+    "--fps": ("fps", (("html", "--html"), ("view", "--view"))),
+    "--speed-factor": ("speed_factor", (("view", "--view"),)),
+    "--zmq-url": ("zmq_url", (("html", "--html"), ("view", "--view"))),
+    "--sensor-bandwidth": ("sensor_bandwidth", (("sensor", "--force-feedback sensor"),)),
+}
+
+
+#: options whose use is told by :class:`_Given` (their defaults are numbers)
+_TRACKED = frozenset({"fps", "speed_factor", "sensor_bandwidth"})
+
+
+def _check_combinations(args: argparse.Namespace) -> None:
+    """Refuse, with one line, an option that does not apply to the others given (e.g.
+    ``--svg`` with ``--no-figures``, ``--fps`` without ``--html`` or ``--view``)."""
+    from .errors import SettingError
+
+    given = getattr(args, "given", None) or set()
+    present = {
+        "figures": not args.no_figures,
+        "html": bool(args.html),
+        "view": bool(args.view),
+        "sensor": getattr(args, "force_feedback", None) == "sensor",
+    }
+    for flag, (dest, needs) in _NEEDS.items():
+        if dest in _TRACKED:
+            used = dest in given
+        else:
+            used = getattr(args, dest, None) not in (None, False)
+        if not used:
+            continue
+        if not any(present[what] for what, _ in needs):
+            wanted = " or ".join(name for _, name in needs)
+            raise SettingError(f"{flag} applies only with {wanted}: drop {flag}")
+
+
+def _result_files(out: Path, name: str) -> list[Path]:
+    """The files of results ``name`` (``paper.json`` -> ``paper.npz``, ``paper.json``)."""
+    from .results import files
+
+    return list(files(out / name))
+
+
 def _preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
     """Check every output and the numbers that are cheap to check before anything is
-    simulated: --out (a folder that can hold files), --html (a file that can be written),
-    files there that would be overwritten (refused without --force), --fps,
-    --speed-factor, --radius, --speed, and the recorded samples against --max-memory."""
+    simulated: options that do not apply together (:func:`_check_combinations`), --out (a
+    folder that can hold files), --html (a file that can be written), files there that
+    would be overwritten (``NAME.npz``, ``NAME.json``, the figures; refused without
+    --force), --fps, --speed-factor, --radius, --speed, and the recorded samples against
+    --max-memory."""
     from . import _checks
     from ._files import prepare_dir, prepare_file
     from .errors import ExistingResultsError
@@ -176,13 +235,15 @@ def _preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
         value = getattr(args, opt, None)
         if value is not None:
             _checks.positive(value, "--" + opt.replace("_", "-"))
+    _check_combinations(args)
     # the smallest system (n = 3): a lower bound, the run checks its own estimate again
     check_memory(SimOptions(t_end=t_end, dt=args.dt, max_memory=args.max_memory * 1e9))
     out = prepare_dir(args.out, "--out")
-    targets = [out / name]
+    targets = _result_files(out, name)
     if not args.no_figures:
         from .plots import FIGURES
 
+        # every format a figure may have: an SVG of an earlier --svg run is results too
         targets += [out / f"{stem}.{fmt}" for stem in FIGURES for fmt in ("png", "svg")]
     if args.html:
         targets.append(prepare_file(args.html, "--html"))
@@ -200,15 +261,26 @@ def _memory_budget(args: argparse.Namespace) -> Any:
     return memory_budget(args.max_memory * 1e9)
 
 
-def _write(results: Any, out: Path, name: str, *, figures: bool) -> None:
+def _write(
+    results: Any,
+    out: Path,
+    name: str,
+    *,
+    figures: bool,
+    json_arrays: bool = False,
+    svg: bool = False,
+) -> None:
+    """Write the results ``name`` (``paper.json`` -> ``paper.npz`` with the arrays and
+    ``paper.json`` with meta and summary; the arrays in the JSON too with --json) and,
+    unless --no-figures, the figures (PNG; SVG too with --svg)."""
     from . import report
 
     results.meta["summary"] = report.summary(results)
-    written = [results.write_json(out / name)]
+    written = results.write(out / name, json_arrays=json_arrays)
     if figures:
         from .plots import write_figures
 
-        written += write_figures(results, out)
+        written += write_figures(results, out, formats=("png", "svg") if svg else ("png",))
     print("wrote: " + ", ".join(str(p) for p in written))
     print(f"results in {out}/")
 
@@ -241,7 +313,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     with _memory_budget(args):
         results = _run_reporting_warnings(paper.simulate, **_loop_kwargs(args))
     print(paper.format_summary(results))
-    _write(results, out, "paper.json", figures=not args.no_figures)
+    _write(
+        results, out, "paper.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
+    )
     _playback(results, args)
     return 0
 
@@ -318,7 +392,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         results.meta["package_dirs"] = args.package_dir or None
     print(run.format_summary(results))
-    _write(results, out, "run.json", figures=not args.no_figures)
+    _write(
+        results, out, "run.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
+    )
     _playback(results, args)
     return 0
 
@@ -584,7 +660,8 @@ def _loop_options(
         "--sensor-bandwidth",
         type=float,
         default=100.0,
-        help="force-sensor bandwidth [rad/s] (default: %(default)s)",
+        action=_Given,
+        help="with --force-feedback sensor: force-sensor bandwidth [rad/s] (default: %(default)s)",
     )
     p.add_argument(
         "--out",
@@ -600,7 +677,20 @@ def _loop_options(
         help="overwrite results already in --out (and --html); without it they are refused",
     )
     _max_memory_option(p)
-    p.add_argument("--no-figures", action="store_true", help="write the JSON only")
+    p.add_argument(
+        "--no-figures", action="store_true", help="write the results (.npz and .json) only"
+    )
+    p.add_argument(
+        "--svg",
+        action="store_true",
+        help="write each figure as SVG too (default: PNG only)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="put every array into the .json too, as lists (default: the arrays are in the "
+        ".npz only, the .json holds meta and summary)",
+    )
     p.add_argument(
         "--html",
         metavar="FILE",
@@ -616,15 +706,20 @@ def _loop_options(
         "--fps",
         type=float,
         default=30.0,
-        help="animation keyframes per second (default: %(default)s)",
+        action=_Given,
+        help="with --html or --view: animation keyframes per second (default: %(default)s)",
     )
     p.add_argument(
-        "--speed-factor", type=float, default=1.0, help="live playback speed (default: %(default)s)"
+        "--speed-factor",
+        type=float,
+        default=1.0,
+        action=_Given,
+        help="with --view: live playback speed (default: %(default)s)",
     )
     p.add_argument(
         "--zmq-url",
         default=None,
-        help="reuse a running Meshcat server (e.g. tcp://127.0.0.1:6000) instead of starting one",
+        help="with --html or --view: reuse a running Meshcat server (e.g. tcp://127.0.0.1:6000) instead of starting one",
     )
 
 
@@ -693,7 +788,8 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=fmt,
         description=_wrap(
             "Run the paper's Sec. IV experiment (the trolley on a circle, lambda_d = "
-            "10 N), print the error table and write paper.json and Figs. 3-5 (PNG and SVG) into "
+            "10 N), print the error table and write paper.npz (the arrays), paper.json (meta "
+            "and summary) and Figs. 3-5 with three more figures as PNG (--svg: SVG too) into "
             "--out (default: results/paper)."
         ),
         epilog="example:\n  nhmf paper --t-end 20 --html results/paper/paper.html",
@@ -707,8 +803,8 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=fmt,
         description=_wrap(
             "Run the robust motion/force controller on a built-in system or a URDF "
-            "mobile base along a named trajectory; print the error table and write run.json and "
-            "the figures into --out (default: results/run-SYSTEM)."
+            "mobile base along a named trajectory; print the error table and write run.npz, run.json "
+            "and the figures into --out (default: results/run-SYSTEM)."
         ),
         epilog="examples:\n  nhmf run tiago --trajectory circle --t-end 20\n"
         "  nhmf run car --trajectory lane-change --integrator rk4",

@@ -199,6 +199,16 @@ class ExistingResultsError(OutputError):
         super().__init__(path, f"it already holds results ({shown}); {hint}")
 
 
+class ResultsFileError(NhmfError, ValueError):
+    """A results file (``.npz``/``.json`` of :meth:`nhmf.results.Results.write`) that is
+    missing or is not what nhmf writes."""
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"cannot read results {path!r}: {problem}")
+
+
 class MissingExtraError(NhmfError, ImportError):
     """An optional dependency is not installed."""
 

@@ -23,7 +23,8 @@ from .chained import TrolleyChainedForm
 from .constraints import TrolleyConstraints
 from .controller import Gains, RobustMotionForceController
 from .model import PlanarBaseModel, load
-from .simulate import Results, SimOptions
+from .results import Results, coordinate_units
+from .simulate import SimOptions
 from .simulate import simulate as run_loop
 from .trajectory import trolley_circle
 
@@ -119,6 +120,7 @@ def simulate(
         "trajectory": "circle q_d = [2 cos t, 2 sin t, t]",
         "plant_parameters": {"m": float(plant.beta[0]), "I_o": float(plant.beta[9])},
         "coordinates": list(plant.coordinate_names),
+        "coordinate_units": coordinate_units(plant),
     }
     return run_loop(
         plant,

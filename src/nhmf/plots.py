@@ -2,9 +2,17 @@
 
 The paper's Fig. 3 (q − q_d), Fig. 4 (λ_d − λ) and Fig. 5 (the x–y path), plus the
 inputs τ(t), the Lyapunov functions V(t), V₁(t) and the chained-form errors e_i(t), as PNG
-and SVG. Every axis label and legend entry carries its unit in brackets and the paper's
-symbols in mathtext; log axes ignore exact zeros (e.g. the errors at t = 0); Fig. 4 says so
-when λ cannot be controlled (``results.meta["lambda_controllable"]`` is False).
+(and SVG on request). Every axis label and legend entry carries its unit in brackets and
+the paper's symbols in mathtext; the unit of a joint coordinate follows its joint (m for
+prismatic, rad for revolute: ``results.meta["coordinate_units"]``, see
+:func:`nhmf.results.coordinate_units`); log axes ignore exact zeros (e.g. the errors at
+t = 0); Fig. 4 says so when λ cannot be controlled (``results.meta["lambda_controllable"]``
+is False).
+
+Lines are drawn from a decimated copy of the data (:func:`decimate`): per bin of samples,
+finer than the figure's pixel columns, the first, last, smallest and largest value of each
+curve, so the drawn line has the same extremes and the same pixels as the full one at a
+fraction of the points (a 20,000-sample run draws ≤ 4 points per bin).
 Every function returns the matplotlib ``Figure`` so tests can inspect axes and labels.
 """
 
@@ -17,13 +25,15 @@ from typing import Any
 import numpy as np
 
 from .errors import MissingExtraError
-from .simulate import Results
+from .results import Results
 
 #: paper symbol (mathtext, without $) and unit of the planar base coordinates
 _BASE = {"x": ("x", "m"), "y": ("y", "m"), "theta": (r"\theta", "rad")}
 #: log axes span at most this many decades below the largest value (so that a cancellation
 #: to 1e-300 does not squash the curves)
 _LOG_DECADES = 16.0
+#: log axes spanning more decades than this get no minor ticks
+_MINOR_DECADES = 6.0
 
 
 def _pyplot() -> Any:
@@ -35,6 +45,58 @@ def _pyplot() -> Any:
     import matplotlib.pyplot as plt
 
     return plt
+
+
+#: figures are saved at this resolution [dots per inch]
+DPI = 120
+
+
+def decimate(values: Any, *, bins: int) -> np.ndarray:
+    """Indices of the samples that draw ``values`` (N, or N×k: k curves sharing the
+    indices) as the full data would at ``bins`` columns or fewer: in each of ``bins``
+    equal runs of consecutive samples the first, the last and, for every curve, the
+    smallest and the largest finite value; where a curve turns finite or non-finite both
+    samples are kept (so gaps stay gaps).  Extremes are exact: the kept values' minimum
+    and maximum equal the data's.  All indices if N ≤ 4·bins.
+    """
+    v = np.asarray(values, dtype=float)
+    v = v.reshape(len(v), -1)
+    n = len(v)
+    if bins < 1:
+        raise ValueError(f"bins must be >= 1, got {bins!r}")
+    if n <= 4 * bins:
+        return np.arange(n)
+    size = -(-n // bins)  # samples per run
+    rows = -(-n // size)
+    pad = rows * size - n
+    starts = np.arange(rows) * size
+    keep = [starts, np.minimum(starts + size - 1, n - 1)]
+    for col in v.T:
+        finite = np.isfinite(col)
+        for fill, pick in ((np.inf, np.argmin), (-np.inf, np.argmax)):
+            grid = np.concatenate([np.where(finite, col, fill), np.full(pad, fill)])
+            grid = grid.reshape(rows, size)
+            idx = starts + pick(grid, axis=1)
+            keep.append(idx[np.isfinite(grid[np.arange(rows), idx - starts])])
+        edges = np.flatnonzero(finite[1:] != finite[:-1])
+        keep += [edges, edges + 1]
+    return np.unique(np.concatenate(keep))
+
+
+def _bins(fig: Any) -> int:
+    """Sample bins of the lines of ``fig``: its width in pixels (every axes is narrower,
+    so a pixel column holds at least one bin)."""
+    return max(int(fig.get_figwidth() * DPI), 1)
+
+
+def _plot(ax: Any, x: Any, y: Any, *args: Any, log: bool = False, **kw: Any) -> Any:
+    """``ax.plot`` (``ax.semilogy`` with ``log``) of the curve (x, y) decimated by sample
+    index, keeping the extremes of both x and y (see :func:`decimate`; for x = t those
+    are each bin's first and last sample)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    keep = decimate(np.column_stack([x, y]), bins=_bins(ax.figure))
+    draw = ax.semilogy if log else ax.plot
+    return draw(x[keep], y[keep], *args, **kw)
 
 
 def _axes(title: str, ylabel: str, *, size: tuple[float, float] = (6.4, 4.0)) -> tuple[Any, Any]:
@@ -58,15 +120,26 @@ def _tex(name: str) -> str:
     return r"\mathrm{" + re.sub(r"([_#$%&{}])", r"\\\1", name).replace(" ", r"\ ") + "}"
 
 
-def coordinate_symbol(name: str, index: int) -> tuple[str, str]:
+def coordinate_symbol(name: str, index: int, unit: str | None = None) -> tuple[str, str]:
     """The mathtext symbol (without ``$``) and unit of coordinate ``name`` (q index ``index``).
 
-    x, y [m] and θ [rad] as in the paper; any other coordinate (a URDF joint: steering, wheel
-    or hitch angle, all revolute in the supported bases) is q_{index+1} [rad].
+    x, y [m] and θ [rad] as in the paper; any other coordinate (a URDF joint) is
+    q_{index+1} in ``unit`` (from :func:`~nhmf.results.coordinate_units`: m for a prismatic
+    joint, rad for a revolute one; rad when not known).
     """
     if name in _BASE:
         return _BASE[name]
-    return f"q_{{{index + 1}}}", "rad"
+    return f"q_{{{index + 1}}}", unit or "rad"
+
+
+def _units(results: Results, names: list[str]) -> list[str]:
+    """The unit of each coordinate of ``results`` (``meta["coordinate_units"]``, else by
+    :func:`coordinate_symbol`'s default)."""
+    known = list(results.meta.get("coordinate_units") or [])
+    return [
+        known[i] if i < len(known) else coordinate_symbol(name, i)[1]
+        for i, name in enumerate(names)
+    ]
 
 
 def desired_symbol(sym: str) -> str:
@@ -94,20 +167,31 @@ def _log_limits(ax: Any, curves: list[np.ndarray]) -> None:
     if bottom >= top:
         bottom, top = top / 10.0, top * 10.0
     ax.set_ylim(bottom / 2.0, top * 2.0)
+    if np.log10(top / bottom) > _MINOR_DECADES:  # unreadable, and costly to draw
+        from matplotlib.ticker import NullLocator
+
+        ax.yaxis.set_minor_locator(NullLocator())
+
+
+def _names(results: Results, n: int) -> list[str]:
+    names = list(results.meta.get("coordinates", ["x", "y", "theta"]))
+    return [names[i] if i < len(names) else f"q{i + 1}" for i in range(n)]
 
 
 def fig3_errors(results: Results) -> Any:
-    """Fig. 3: x − x_d [m], y − y_d [m], θ − θ_d [rad] (and further joints [rad]) against t [s]."""
-    fig, ax = _axes("Fig. 3: configuration tracking errors", "tracking error $q - q_d$ [m, rad]")
+    """Fig. 3: x − x_d [m], y − y_d [m], θ − θ_d [rad] (and further joints: [rad] if
+    revolute, [m] if prismatic) against t [s]."""
     err = results.q - results.q_d
-    names = list(results.meta.get("coordinates", ["x", "y", "theta"]))
-    for i in range(err.shape[1]):
-        name = names[i] if i < len(names) else f"q{i + 1}"
-        sym, unit = coordinate_symbol(name, i)
+    names = _names(results, err.shape[1])
+    units = _units(results, names)
+    shown = ", ".join(dict.fromkeys(units))
+    fig, ax = _axes("Fig. 3: configuration tracking errors", f"tracking error $q - q_d$ [{shown}]")
+    for i, name in enumerate(names):
+        sym, unit = coordinate_symbol(name, i, units[i])
         label = f"${sym} - {desired_symbol(sym)}$"
         if name not in _BASE:
             label += f" (${_tex(name)}$)"
-        ax.plot(results.t, err[:, i], label=f"{label} [{unit}]")
+        _plot(ax, results.t, err[:, i], label=f"{label} [{unit}]")
     return _finish(fig, ax)
 
 
@@ -138,7 +222,7 @@ def fig4_force_error(results: Results) -> Any:
     for j in range(err.shape[1]):
         sub = f"_{{{j + 1}}}" if err.shape[1] > 1 else ""
         sub_d = f"_{{d,{j + 1}}}" if err.shape[1] > 1 else "_d"
-        ax.plot(results.t, err[:, j], label=rf"$\lambda{sub_d} - \lambda{sub}$ [N]")
+        _plot(ax, results.t, err[:, j], label=rf"$\lambda{sub_d} - \lambda{sub}$ [N]")
     note = _lambda_note(results)
     ax.grid(True, alpha=0.3)
     if note is None:
@@ -174,8 +258,11 @@ def fig5_path(results: Results) -> Any:
     title = "Fig. 5: path in the plane" + ("" if to_scale else " (not to scale)")
     fig, ax = _axes(title, "$y$ [m]", size=size)
     ax.set_xlabel("$x$ [m]")
-    ax.plot(results.q[:, 0], results.q[:, 1], lw=2.5, color="C0", label="actual $q$: $(x, y)$ [m]")
-    ax.plot(
+    _plot(
+        ax, results.q[:, 0], results.q[:, 1], lw=2.5, color="C0", label="actual $q$: $(x, y)$ [m]"
+    )
+    _plot(
+        ax,
         results.q_d[:, 0],
         results.q_d[:, 1],
         "--",
@@ -193,9 +280,10 @@ def fig5_path(results: Results) -> Any:
     return _finish(fig, ax)
 
 
-def _force_unit(name: str) -> str:
-    """Unit of the generalized force along coordinate ``name``: N on x, y, else N m."""
-    return "N" if name in ("x", "y") else "N m"
+def _force_unit(unit: str) -> str:
+    """Unit of the generalized force along a coordinate in ``unit``: N along a length [m],
+    N m about an angle [rad]."""
+    return "N" if unit == "m" else "N m"
 
 
 def fig_torques(results: Results) -> Any:
@@ -205,7 +293,8 @@ def fig_torques(results: Results) -> Any:
     )
     wheels = results.meta.get("actuation") == "wheels"
     names = results.meta.get("actuators") if wheels else None
-    coords = results.meta.get("coordinates", [])
+    coords = list(results.meta.get("coordinates", []))
+    units = _units(results, coords)
     for j in range(results.tau.shape[1]):
         if names and j < len(names):
             label = str(names[j])
@@ -215,10 +304,10 @@ def fig_torques(results: Results) -> Any:
             name = coords[j]
             sub = _BASE[name][0] if name in _BASE else f"{j + 1}"
             extra = "" if name in _BASE else f" (${_tex(name)}$)"
-            label = f"$F_{{{sub}}}${extra} [{_force_unit(name)}]"
+            label = f"$F_{{{sub}}}${extra} [{_force_unit(units[j])}]"
         else:
             label = rf"$\tau_{{{j + 1}}}$ [N, N m]"
-        ax.plot(results.t, results.tau[:, j], label=label)
+        _plot(ax, results.t, results.tau[:, j], label=label)
     return _finish(fig, ax)
 
 
@@ -226,8 +315,8 @@ def fig_lyapunov(results: Results) -> Any:
     """V(t) of eq. (24) and V₁(t) of eq. (25), log scale (zeros left out)."""
     fig, ax = _axes("Lyapunov functions", "Lyapunov function [mixed units]")
     curves = [_positive(results.V), _positive(results.V1)]
-    ax.semilogy(results.t, curves[0], label="$V = V_1 + V_2$ (24) [mixed units]")
-    ax.semilogy(results.t, curves[1], "--", label="$V_1$ (25) [mixed units]")
+    _plot(ax, results.t, curves[0], log=True, label="$V = V_1 + V_2$ (24) [mixed units]")
+    _plot(ax, results.t, curves[1], "--", log=True, label="$V_1$ (25) [mixed units]")
     _log_limits(ax, curves)
     return _finish(fig, ax, log=True)
 
@@ -240,9 +329,11 @@ def fig_chained_errors(results: Results) -> Any:
     curves = [_positive(err[:, i]) for i in range(err.shape[1])]
     for i, curve in enumerate(curves):
         k = i + 1
-        ax.semilogy(
+        _plot(
+            ax,
             results.t,
             curve,
+            log=True,
             label=f"$|e_{{{k}}}| = |y_{{{k}}} - y_{{d,{k}}}|$ [units of $y_{{{k}}}$]",
         )
     _log_limits(ax, curves)
@@ -282,11 +373,23 @@ FIGURES = {
 }
 
 
+#: formats :func:`write_figures` can write
+FORMATS = ("png", "svg")
+
+
 def write_figures(
-    results: Results, out: str | Path, *, formats: tuple[str, ...] = ("png", "svg")
+    results: Results, out: str | Path, *, formats: tuple[str, ...] = ("png",)
 ) -> list[Path]:
-    """Write every figure of :data:`FIGURES` into the folder ``out`` in each format, each
-    file atomically (a killed run leaves the previous file, never a torn one)."""
+    """Write every figure of :data:`FIGURES` into the folder ``out`` in each of ``formats``
+    (of :data:`FORMATS`; default PNG only), each file atomically (a killed run leaves the
+    previous file, never a torn one)."""
+    from .errors import SettingError
+
+    bad = [f for f in formats if f not in FORMATS]
+    if bad or not formats:
+        raise SettingError(
+            f"formats must be a non-empty tuple of {', '.join(FORMATS)}, got {formats!r}"
+        )
     from ._files import atomic_file
 
     plt = _pyplot()
@@ -298,7 +401,7 @@ def write_figures(
         for fmt in formats:
             path = folder / f"{stem}.{fmt}"
             with atomic_file(path) as fh:
-                fig.savefig(fh, dpi=120, format=fmt)
+                fig.savefig(fh, dpi=DPI, format=fmt)
             paths.append(path)
         plt.close(fig)
     return paths

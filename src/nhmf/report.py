@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .simulate import Results
+from .results import Results
 
 #: times of the summary table [s]
 REPORT_TIMES = (1.0, 2.0, 5.0, 10.0, 20.0, 30.0)

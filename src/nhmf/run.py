@@ -25,6 +25,7 @@ from . import _checks, report, systems
 from .controller import Gains, RobustMotionForceController
 from .errors import SettingError, TrajectoryError, option
 from .model import load
+from .results import coordinate_units
 from .simulate import Actuation, Results, SimOptions, choice
 from .simulate import simulate as run_loop
 from .trajectory import FlatTrajectory, Trajectory
@@ -460,6 +461,7 @@ def simulate_urdf_base(
         "wheel_model": wheel_model,
         "wheels": base_meta(geom),
         "coordinates": list(model.coordinate_names),
+        "coordinate_units": coordinate_units(model),
         "locked": model.locked,
         "actuators": actuator_names(geom),
     }
@@ -564,6 +566,7 @@ def simulate(
         "trajectory_parameters": {"radius": radius or sc.radius, "speed": speed or sc.speed},
         "chart": sysm.chained.chart,
         "coordinates": list(model.coordinate_names),
+        "coordinate_units": coordinate_units(model),
         "actuators": list(sysm.spec.actuators),
     }
     return run_loop(

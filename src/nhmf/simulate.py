@@ -37,8 +37,7 @@ import math
 import time
 import warnings
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -59,6 +58,7 @@ from .errors import (
     TrajectoryError,
 )
 from .model import PlanarBaseModel
+from .results import Results
 from .trajectory import Trajectory
 
 
@@ -184,78 +184,6 @@ class SimOptions:
         )
         if self.max_memory is not None:
             object.__setattr__(self, "max_memory", _checks.positive(self.max_memory, "max_memory"))
-
-
-@dataclass
-class Results:
-    """Arrays of a closed-loop run (rows: time samples), and ``meta`` describing it.
-
-    ``q``, ``q_d``, ``qdot`` (N×n, world frame), ``y``, ``y_d`` (N×n chained), ``u``,
-    ``u_d``, ``z`` (N×2), ``eta`` (N), ``tau`` (N×n generalized force, or N×r wheel
-    torques), ``lambda_``, ``lambda_d`` (N×m), ``V`` and ``V1`` (N, Lyapunov (24), (25)).
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    q_d: np.ndarray
-    qdot: np.ndarray
-    y: np.ndarray
-    y_d: np.ndarray
-    u: np.ndarray
-    u_d: np.ndarray
-    z: np.ndarray
-    eta: np.ndarray
-    tau: np.ndarray
-    lambda_: np.ndarray
-    lambda_d: np.ndarray
-    V: np.ndarray
-    V1: np.ndarray
-    beta_hat: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    """N×l estimates of the adaptive law (N×0 without adaptation)."""
-    meta: dict[str, Any] = field(default_factory=dict)
-
-    def index_at(self, t: float) -> int:
-        """Index of the sample nearest to time ``t``."""
-        return int(np.argmin(np.abs(self.t - t)))
-
-    def error_at(self, t: float) -> float:
-        """‖q − q_d‖∞ at the sample nearest to ``t``."""
-        k = self.index_at(t)
-        return float(np.max(np.abs(self.q[k] - self.q_d[k])))
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (the ``run.json`` / ``paper.json`` schema)."""
-        out: dict[str, Any] = {}
-        for name in (
-            "t",
-            "q",
-            "q_d",
-            "qdot",
-            "y",
-            "y_d",
-            "u",
-            "u_d",
-            "z",
-            "eta",
-            "tau",
-            "V",
-            "V1",
-            "beta_hat",
-        ):
-            out[name] = getattr(self, name).tolist()
-        out["lambda"] = self.lambda_.tolist()
-        out["lambda_d"] = self.lambda_d.tolist()
-        out["meta"] = self.meta
-        return out
-
-    def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` as strict JSON (NaN as null) to ``path``, atomically
-        through a temporary file of a unique name."""
-        from . import _files
-
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        return _files.atomic_write(p, _files.dumps(self.to_dict()))
 
 
 def simulate(

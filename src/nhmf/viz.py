@@ -34,7 +34,7 @@ import numpy as np
 from ._files import atomic_write
 from .errors import MissingExtraError, SettingError, ShapeError
 from .model import PlanarBaseModel
-from .simulate import Results
+from .results import Results
 
 #: Largest error of a dropped keyframe against the interpolation of the kept ones:
 #: position [m], rotation [rad] (≈ 0.3°), scale (the λ arrow's length, [m]).
