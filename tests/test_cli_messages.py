@@ -232,3 +232,57 @@ def test_systems_list_is_the_runs():
     from nhmf import systems
 
     assert set(SYSTEMS) == set(systems.names())
+
+
+# ------------------------------------------------------------------ options that do not apply
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["--svg", "--no-figures"],
+            "--svg applies only with figures (drop --no-figures): drop --svg",
+        ),
+        (["--fps", "30"], "--fps applies only with --html or --view: drop --fps"),
+        (["--speed-factor", "2"], "--speed-factor applies only with --view: drop --speed-factor"),
+        (
+            ["--speed-factor", "1", "--html", "{tmp}/a.html"],
+            "--speed-factor applies only with --view: drop --speed-factor",
+        ),
+        (
+            ["--zmq-url", "tcp://127.0.0.1:6000"],
+            "--zmq-url applies only with --html or --view: drop --zmq-url",
+        ),
+        (
+            ["--sensor-bandwidth", "100"],
+            "--sensor-bandwidth applies only with --force-feedback sensor: drop --sensor-bandwidth",
+        ),
+    ],
+)
+@pytest.mark.parametrize("command", [["paper"], ["run", "car"], ["run", "diffdrive"]])
+def test_options_that_do_not_apply_are_errors(
+    tmp_path, monkeypatch, capsys, command, argv, message
+):
+    _never_simulate(monkeypatch)
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    assert main([*command, "--out", str(tmp_path / "o"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert err == f"nhmf: error: {message}\n"  # one line
+    assert not (tmp_path / "o" / "paper.npz").exists() and not (tmp_path / "o" / "run.npz").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--svg"],
+        ["--json"],
+        ["--force-feedback", "sensor", "--sensor-bandwidth", "50"],
+    ],
+)
+def test_options_that_apply_are_accepted(tmp_path, capsys, argv):
+    out = tmp_path / "o"
+    assert main(["paper", "--t-end", "0.05", "--out", str(out), *argv]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"paper.npz", "paper.json", "fig3_errors.png"} <= names
+    assert ("fig3_errors.svg" in names) == ("--svg" in argv)
+    text = (out / "paper.json").read_text()
+    assert ('"q": [[' in text) == ("--json" in argv)

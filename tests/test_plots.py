@@ -9,6 +9,8 @@ import re
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from nhmf import paper, plots
 from nhmf.simulate import Results
@@ -31,10 +33,13 @@ def _close_figures():
     plt.close("all")
 
 
-def synthetic(*, controllable: bool | None = True, n_lambda: int = 1) -> Results:
+def synthetic(
+    *, controllable: bool | None = True, n_lambda: int = 1, samples: int = 501
+) -> Results:
     """A URDF-like run: a fourth coordinate (a steering joint), errors exactly 0 at t = 0
-    and one chained error identically 0, a lane-change-shaped path 10 m long, 1.9 m wide."""
-    t = np.linspace(0.0, 5.0, 501)
+    and one chained error identically 0, a lane-change-shaped path 10 m long, 1.9 m wide
+    (5 s in ``samples`` samples)."""
+    t = np.linspace(0.0, 5.0, samples)
     x_d = 2.0 * t
     y_d = 1.9 / (1.0 + np.exp(-(x_d - 5.0)))
     q_d = np.column_stack([x_d, y_d, np.zeros_like(t), np.zeros_like(t)])
@@ -261,3 +266,92 @@ def test_figures_are_replaced_atomically_a_failed_write_keeps_the_old_file(tmp_p
         plots.write_figures(results(), tmp_path, formats=("svg",))
     assert (tmp_path / "fig3_errors.svg").read_bytes() == good
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{s}.svg" for s in plots.FIGURES)
+
+
+# ------------------------------------------------------------------ decimation
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(1, 3000),
+    bins=st.integers(1, 200),
+    curves=st.integers(1, 3),
+    seed=st.integers(0, 2**32 - 1),
+    holes=st.booleans(),
+)
+def test_decimate_keeps_ends_extremes_and_gaps(n, bins, curves, seed, holes):
+    rng = np.random.default_rng(seed)
+    v = np.cumsum(rng.normal(size=(n, curves)), axis=0)
+    if holes:
+        v[rng.random((n, curves)) < 0.05] = np.nan
+    keep = plots.decimate(v, bins=bins)
+    assert np.all(np.diff(keep) > 0) and keep[0] == 0 and keep[-1] == n - 1
+    if n <= 4 * bins:
+        assert np.array_equal(keep, np.arange(n))
+        return
+    size = -(-n // bins)
+    for c in range(curves):
+        col = v[:, c]
+        finite = np.isfinite(col)
+        for start in range(0, n, size):  # every bin: its extremes are drawn
+            run_ = col[start : start + size]
+            if np.isfinite(run_).any():
+                kept = col[keep[(keep >= start) & (keep < start + size)]]
+                assert np.nanmax(kept) == np.nanmax(run_) and np.nanmin(kept) == np.nanmin(run_)
+        flips = np.flatnonzero(finite[1:] != finite[:-1])
+        assert set(flips) <= set(keep) and set(flips + 1) <= set(keep)  # gaps stay gaps
+    # at most the ends, two extremes per curve and the gap edges per bin
+    assert len(keep) <= bins * (2 + 2 * curves) + 2 * int((~np.isfinite(v)).sum()) * 2
+
+
+def test_decimate_rejects_no_bins():
+    with pytest.raises(ValueError, match="bins must be >= 1"):
+        plots.decimate(np.zeros(10), bins=0)
+
+
+@functools.cache
+def chattering() -> Results:
+    """:func:`synthetic` with 20,001 samples and a fast, decaying chatter on every signal
+    (a robust term's), plus one spike: what min/max decimation must keep."""
+    r = synthetic(samples=20_001)
+    t = r.t[:, None]
+    buzz = 0.02 * np.sin(2 * np.pi * 83.0 * t) * np.exp(-t)
+    r.q[:] = r.q + buzz
+    r.y[:] = r.y + buzz[:, :1]
+    r.q[7_777, 1] += 0.05  # one sample: a spike the eye must see
+    return r
+
+
+def _pixels(fig):
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(float) / 255.0
+
+
+@pytest.mark.parametrize("make", [plots.fig3_errors, plots.fig5_path, plots.fig_chained_errors])
+def test_decimated_figures_draw_what_the_full_data_draws(make, monkeypatch):
+    """20,001 samples with chattering: drawn from a third of the points or fewer, and the
+    picture equals the one of every sample except for antialiasing."""
+    r = chattering()
+    decimated = make(r)
+    lines = [ln for ln in decimated.axes[0].lines if len(ln.get_xdata()) > 1]
+    assert all(len(ln.get_xdata()) < r.t.size / 3 for ln in lines)
+    monkeypatch.setattr(plots, "decimate", lambda v, *, bins: np.arange(len(v)))
+    full = make(r)
+    assert all(len(ln.get_xdata()) == r.t.size for ln in full.axes[0].lines[: len(lines)])
+    a, b = _pixels(decimated), _pixels(full)
+    assert a.shape == b.shape
+    diff = np.abs(a - b).max(axis=-1)
+    # a stride-7 subsample fails this (fig3: 0.44 % of the pixels off by > 50 %, chained
+    # errors: 5 %); min/max decimation differs only in antialiasing of the log-axis dips
+    assert np.mean(diff > 0.5) < 1e-3 and np.mean(diff > 0.1) < 5e-3
+
+
+def test_prismatic_coordinates_are_in_metres():
+    r = synthetic()
+    r.meta["coordinates"] = ["x", "y", "theta", "lift_joint"]
+    r.meta["coordinate_units"] = ["m", "m", "rad", "m"]
+    ax = plots.fig3_errors(r).axes[0]
+    assert legend_texts(ax)[3] == r"$q_{4} - q_{d,4}$ ($\mathrm{lift\_joint}$) [m]"
+    assert ax.get_ylabel() == "tracking error $q - q_d$ [m, rad]"
+    ax = plots.fig_torques(r).axes[0]
+    assert legend_texts(ax)[3] == r"$F_{4}$ ($\mathrm{lift\_joint}$) [N]"
+    r.meta["coordinate_units"] = ["m", "m", "rad", "rad"]
+    assert legend_texts(plots.fig_torques(r).axes[0])[3].endswith("[N m]")
