@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import os
 import re
 import shutil
@@ -214,15 +215,92 @@ def test_page_size_is_the_meshes_not_the_frames(tmp_path):
         a = pb.write_html(tmp_path / "a.html", fps=10)
         b = pb.write_html(tmp_path / "b.html", fps=30)
         nodes = {g.name for g in pb.gmodel.geometryObjects}
+        copies = [c for cs in pb.shared_meshes().values() for c in cs]
     assert a.stat().st_size < 10_000_000
     assert (b.stat().st_size - a.stat().st_size) / (31 - 11) < 1_000
     cmds = _commands(b)
     assert not any("/collisions/" in c["path"] for c in cmds)
     objects = [c["path"] for c in cmds if c["type"] == "set_object" and "/robot/" in c["path"]]
-    assert len(objects) == len(nodes)
+    assert len(objects) == len(nodes) - len(copies) and len(set(objects)) == len(objects)
     (anim,) = [c for c in cmds if c["type"] == "set_animation"]
     animated = [a["path"] for a in anim["animations"]]
     assert "/meshcat/nhmf/robot" in animated and len(animated) <= 3  # tiago's arm is locked
+
+
+def _mesh_payloads(html: Path) -> list[bytes]:
+    """The mesh file contents embedded in a page's commands (each set_object's geometries)."""
+    out = []
+    for c in _commands(html):
+        if c["type"] != "set_object":
+            continue
+        for g in [*c["object"].get("geometries", []), c["object"]]:  # Collada: the object
+            data = getattr(g.get("data"), "data", g.get("data"))  # msgpack Ext -> bytes
+            if isinstance(data, (bytes, bytearray, str)):
+                out.append(data.encode() if isinstance(data, str) else bytes(data))
+    return out
+
+
+def test_a_mesh_shared_by_several_links_is_embedded_once(tmp_path):
+    """tiago's wheels share wheel.stl, its casters caster_1/2.stl: each file's bytes are in
+    the page once, and the page's script gives the other nodes a clone of the first."""
+    import pinocchio as pin
+
+    r = tiago_results()
+    with viz.Playback(viz.robot_of(r), r) as pb:
+        page = pb.write_html(tmp_path / "a.html", fps=10)
+        shared = pb.shared_meshes()
+        by_node = {
+            pb.viz.getViewerNodeName(g, pin.GeometryType.VISUAL): g.meshPath
+            for g in pb.gmodel.geometryObjects
+        }
+        # the live scene still has every node's object (for --view after --html)
+        live = pb.vis.static_html()
+    names = {Path(by_node[a]).name for a in shared}
+    assert {"wheel.stl", "caster_1.stl", "caster_2.stl"} <= names
+    for source, copies in shared.items():
+        assert all(by_node[c] == by_node[source] for c in copies)
+    payloads = _mesh_payloads(page)
+    wheel = Path(next(p for p in by_node.values() if Path(p).name == "wheel.stl")).read_bytes()
+    assert sum(wheel in p for p in payloads) == 1
+    assert len(payloads) == len(set(payloads))  # no file twice
+    text = page.read_text()
+    script = re.search(r'<script id="nhmf-shared-meshes">(.*?)</script>', text, re.S).group(1)
+    pairs = json.loads(re.search(r"var shared = (\[.*?\]);\n", script).group(1))
+    assert {a for a, _ in pairs} == {pb.vis[a].path.lower() for a in shared}
+    assert sum(len(b) for _, b in pairs) == sum(len(c) for c in shared.values())
+    full = Path(tmp_path / "live.html")
+    full.write_text(live)
+    assert sum(wheel in p for p in _mesh_payloads(full)) == 2  # both wheels, live
+
+
+@pytest.mark.skipif(
+    CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here (CI installs it)"
+)
+def test_the_browser_draws_shared_meshes_as_if_each_were_embedded(tmp_path, monkeypatch):
+    """One pose (no animation), close up: the page that embeds each mesh once and clones
+    it draws what the page with every node's own copy draws."""
+    assert CHROMIUM, "chromium is missing: .ci/run installs Debian's chromium"
+    r = tiago_results()
+    one = dataclasses.replace(r, **{k: getattr(r, k)[:1] for k in ("t", "q", "q_d", "lambda_")})
+    import meshcat.transformations as tf
+
+    base = one.q[0, :2] - 0.5 * (one.q[0, :2] + one.q_d[0, :2])  # the scene's origin: mid-path
+    with viz.Playback(viz.robot_of(one), one) as pb:
+        # from below and close: the wheels and casters under the base are in view
+        pb.vis["/Cameras/default"].set_transform(tf.translation_matrix([*base, 0.08]))
+        pb.vis["/Cameras/default/rotated/<object>"].set_property("position", [0.45, -0.4, 0.25])
+        shared = pb.write_html(tmp_path / "shared.html")
+        with monkeypatch.context() as m:
+            m.setattr(viz.Playback, "shared_meshes", lambda self: {})
+            full = pb.write_html(tmp_path / "full.html")
+        with monkeypatch.context() as m:  # the copies left out and never cloned: wrong
+            m.setattr(viz, "_share_script", lambda shared: "")
+            broken = pb.write_html(tmp_path / "broken.html")
+    assert shared.stat().st_size < full.stat().st_size - 500_000
+    a, b, c = (_screenshot(p, p.with_suffix(".png")) for p in (shared, full, broken))
+    differ = lambda x, y: np.mean(np.any(np.abs(x - y) > 0.05, axis=-1))  # noqa: E731
+    assert differ(c, b) > 0.01  # the view shows what the clones draw
+    assert differ(a, b) < 0.002
 
 
 def test_keyframes_are_kept_only_where_interpolation_misses():

@@ -269,10 +269,67 @@ class Playback:
             tracks[node] = {"position": pos, "quaternion": quat, "scale": scale, "keys": keys}
         return static, tracks
 
+    def shared_meshes(self) -> dict[str, list[str]]:
+        """Viewer nodes whose geometry is another node's: the first node of each mesh file
+        (same file, colour and material) -> the other nodes that show it (e.g. tiago's two
+        wheels, its four caster wheels).  :meth:`write_html` embeds each file once."""
+        import os
+
+        import pinocchio as pin
+
+        groups: dict[tuple[Any, ...], list[str]] = {}
+        for obj in self.gmodel.geometryObjects:
+            mesh = str(obj.meshPath)
+            if not os.path.isfile(mesh):  # a primitive (BOX, CYLINDER, ...): small
+                continue
+            key = (
+                os.path.realpath(mesh),
+                tuple(np.round(np.asarray(obj.meshColor, dtype=float), 6)),
+                bool(obj.overrideMaterial),
+                str(getattr(obj, "meshTexturePath", "")),
+            )
+            node = self.viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)
+            groups.setdefault(key, []).append(node)
+        return {nodes[0]: nodes[1:] for nodes in groups.values() if len(nodes) > 1}
+
     def write_html(self, path: str | Path, *, fps: float = 30.0) -> Path:
-        """Write one self-contained HTML file with the animation (frames at ``fps``)."""
-        mc = _meshcat()
+        """Write one self-contained HTML file with the animation (frames at ``fps``).
+
+        A mesh file shown by several nodes is embedded once (:meth:`shared_meshes`): the
+        page's script gives the other nodes a copy that shares the first one's geometry.
+        """
+        import pinocchio as pin
+
         n = len(self.frames(fps))
+        shared = self.shared_meshes()
+        copies = {node for nodes in shared.values() for node in nodes}
+        for node in copies:  # their geometry comes from the first node, in the page
+            self.vis[node].delete()
+        try:
+            html = self._static_html(fps)
+        finally:  # a live viewer (--view after --html) shows every node again
+            for obj in self.gmodel.geometryObjects:
+                if self.viz.getViewerNodeName(obj, pin.GeometryType.VISUAL) in copies:
+                    with contextlib.redirect_stdout(io.StringIO()):
+                        self.viz.loadViewerGeometryObject(obj, pin.GeometryType.VISUAL)
+        tag = f'<meta name="nhmf-frames" content="{n}">'
+        html = html.replace("<head>", "<head>" + tag, 1) if "<head>" in html else tag + html
+        script = _share_script(
+            {
+                self.vis[a].path.lower(): [self.vis[b].path.lower() for b in bs]
+                for a, bs in shared.items()
+            }
+        )
+        html = (
+            html.replace("</body>", script + "</body>", 1) if "</body>" in html else html + script
+        )
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        return atomic_write(p, html)  # a unique temporary name, removed on any failure
+
+    def _static_html(self, fps: float) -> str:
+        """The Meshcat page of the scene with the animation at ``fps``."""
+        mc = _meshcat()
         static, tracks = self._tracks(fps)
         for node, T in static.items():
             self.vis[node].set_transform(T)
@@ -294,12 +351,7 @@ class Playback:
                 track.values = [[round(float(v), 6) for v in row] for row in vals]
                 clip.tracks[name] = track
         self.vis.set_animation(anim, play=True, repetitions=1)
-        html = self.vis.static_html()
-        tag = f'<meta name="nhmf-frames" content="{n}">'
-        html = html.replace("<head>", "<head>" + tag, 1) if "<head>" in html else tag + html
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        return atomic_write(p, html)  # a unique temporary name, removed on any failure
+        return str(self.vis.static_html())
 
     def play(self, *, speed: float = 1.0, fps: float = 30.0, hold: bool = False) -> None:
         """Play in real time (× ``speed``) in the open viewer; Ctrl-C stops cleanly.
@@ -347,6 +399,41 @@ class Playback:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _share_script(shared: dict[str, list[str]]) -> str:
+    """A page script that, once the viewer has built the node ``source`` of each entry of
+    ``shared`` (Meshcat paths), gives each of its ``copies`` a three.js clone of it (a clone
+    shares the geometry and the material)."""
+    import json
+
+    if not shared:
+        return ""
+    pairs = json.dumps([[a, b] for a, b in shared.items()])
+    return (
+        '<script id="nhmf-shared-meshes">(function () {\n'
+        f"  var shared = {pairs};\n"
+        "  function split(path) {\n"
+        '    return path.split("/").filter(function (x) { return x.length > 0; });\n'
+        "  }\n"
+        "  function object(path) {\n"
+        '    return viewer.scene_tree.find(split(path).concat(["<object>"])).object;\n'
+        "  }\n"
+        "  function built(path) {\n"
+        "    var o = object(path);\n"
+        '    return !(o.type === "Group" && o.children.length === 0);\n'
+        "  }\n"
+        "  var timer = setInterval(function () {\n"
+        "    if (!shared.every(function (s) { return built(s[0]); })) return;\n"
+        "    clearInterval(timer);\n"
+        "    shared.forEach(function (s) {\n"
+        "      var source = object(s[0]);\n"
+        "      s[1].forEach(function (p) { viewer.set_object(split(p), source.clone()); });\n"
+        "    });\n"
+        "    viewer.set_dirty();\n"
+        "  }, 20);\n"
+        "})();</script>"
+    )
 
 
 def _interrupt(signum: int, frame: object) -> None:
