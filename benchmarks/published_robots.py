@@ -67,9 +67,11 @@ def _run(robot: str, t_end: float, out: Path) -> dict:
     if proc.returncode != 0:
         row["refused"] = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else ""
         return row
-    data = json.loads((out / "run.json").read_text())
-    m = data["meta"]
-    q, qd = np.asarray(data["q"]), np.asarray(data["q_d"])
+    from nhmf.results import Results
+
+    stored = Results.read(out / "run")  # run.npz (arrays) and run.json (meta)
+    m = stored.meta
+    q, qd = stored.q, stored.q_d
     w = m["wheels"]
     row.update(
         kind=w["kind"],

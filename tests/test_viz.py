@@ -303,6 +303,21 @@ def test_the_browser_draws_shared_meshes_as_if_each_were_embedded(tmp_path, monk
     assert differ(a, b) < 0.002
 
 
+def test_playback_of_results_read_from_their_files(tmp_path):
+    """What `nhmf run --html` plays can be played again later from run.npz + run.json."""
+    from nhmf.results import Results
+
+    r = tiago_results()
+    r.write(tmp_path / "run")
+    stored = Results.read(tmp_path / "run.npz")
+    pages = []
+    for res in (r, stored):
+        with viz.Playback(viz.robot_of(res), res) as pb:
+            pages.append(pb.write_html(tmp_path / f"{len(pages)}.html", fps=5))
+    anims = [[c for c in _commands(p) if c["type"] == "set_animation"] for p in pages]
+    assert anims[0] == anims[1] and anims[0]
+
+
 def test_keyframes_are_kept_only_where_interpolation_misses():
     n = 601  # 20 s at 30 fps
     t = np.linspace(0.0, 1.0, n)[:, None]

@@ -1,0 +1,105 @@
+"""The whole command as a user runs it: `nhmf paper` and `nhmf run tiago --trajectory circle`,
+each with its figures and with `--no-figures`, in alternating pairs (so that load on a
+shared machine hits both alike); wall and CPU time of the child process, and the ratio.
+
+    python benchmarks/bench_command.py [--pairs 3] [--tiago] [--out FILE.json]
+
+Each run writes into a fresh temporary folder (`--out DIR --force`), with a warm cache
+(one untimed run first).  Prints a table and, with --out, writes the numbers as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+COMMANDS = {
+    "paper": ["paper"],
+    "tiago": ["run", "tiago", "--trajectory", "circle"],
+}
+
+
+def timed(argv: list[str]) -> tuple[float, float]:
+    """(wall, CPU) seconds of ``python -m nhmf.cli ARGV`` in a child process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-m", "nhmf.cli", *argv],
+        check=True,
+        stdout=subprocess.DEVNULL,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def measure(name: str, pairs: int) -> dict[str, object]:
+    base = COMMANDS[name]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        timed([*base, "--t-end", "1", "--no-figures", "--out", str(out / "warm")])
+        rows: dict[str, list[tuple[float, float]]] = {"figures": [], "no-figures": []}
+        for _ in range(pairs):
+            rows["figures"].append(timed([*base, "--out", str(out / "f"), "--force"]))
+            rows["no-figures"].append(
+                timed([*base, "--no-figures", "--out", str(out / "n"), "--force"])
+            )
+    med = {
+        k: {
+            "wall_s": statistics.median(w for w, _ in v),
+            "cpu_s": statistics.median(c for _, c in v),
+        }
+        for k, v in rows.items()
+    }
+    return {
+        "command": "nhmf " + " ".join(base),
+        "pairs": rows,
+        "median": med,
+        "ratio_wall": med["figures"]["wall_s"] / med["no-figures"]["wall_s"],
+        "ratio_cpu": med["figures"]["cpu_s"] / med["no-figures"]["cpu_s"],
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pairs", type=int, default=3)
+    ap.add_argument("--tiago", action="store_true", help="also nhmf run tiago (40 s of motion)")
+    ap.add_argument("--out", default=None, help="write the numbers as JSON here")
+    args = ap.parse_args()
+    results = {
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "load_average": os.getloadavg(),
+        },
+        "runs": [measure("paper", args.pairs)],
+    }
+    if args.tiago:
+        results["runs"].append(measure("tiago", max(1, args.pairs // 3)))
+    print(
+        f"{'command':<40} {'figures wall/CPU [s]':>22} {'--no-figures wall/CPU [s]':>27} ratio wall/CPU"
+    )
+    for r in results["runs"]:
+        f, n = r["median"]["figures"], r["median"]["no-figures"]
+        print(
+            f"{r['command']:<40} {f['wall_s']:>10.2f} / {f['cpu_s']:<9.2f} "
+            f"{n['wall_s']:>13.2f} / {n['cpu_s']:<11.2f} {r['ratio_wall']:.2f} / {r['ratio_cpu']:.2f}"
+        )
+    if args.out:
+        Path(args.out).write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
