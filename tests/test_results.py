@@ -127,6 +127,15 @@ def test_read_names_what_is_wrong(tmp_path):
     assert issubclass(errors.ResultsFileError, (errors.NhmfError, ValueError))
 
 
+def test_only_numbers_are_written(tmp_path):
+    r = run()
+    bad = Results(**{a: getattr(r, a) for a in ARRAYS}, meta={})
+    bad.eta = bad.eta.astype(object)
+    with pytest.raises(errors.SettingError, match="results arrays eta must hold numbers"):
+        bad.write(tmp_path / "x")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_pickled_object_array_is_refused(tmp_path):
     arrays = {k: v for k, v in run().arrays().items()}
     arrays["meta"] = np.array([{"evil": 1}], dtype=object)

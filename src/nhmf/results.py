@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ResultsFileError
+from .errors import ResultsFileError, SettingError
 
 #: ``"format"`` of the JSON description
 FORMAT = "nhmf-results"
@@ -110,8 +110,11 @@ class Results:
         npz, js = files(path)
         npz.parent.mkdir(parents=True, exist_ok=True)
         arrays = self.arrays()
+        bad = [k for k, v in arrays.items() if v.dtype.kind not in "fiu"]
+        if bad:  # never pickled objects in the archive
+            raise SettingError(f"results arrays {', '.join(bad)} must hold numbers to be written")
         with _files.atomic_file(npz) as fh:
-            np.savez(fh, allow_pickle=False, **arrays)
+            np.savez(fh, **arrays)
         doc: dict[str, Any] = {
             "format": FORMAT,
             "version": VERSION,
