@@ -113,8 +113,9 @@ class Results:
         bad = [k for k, v in arrays.items() if v.dtype.kind not in "fiu"]
         if bad:  # never pickled objects in the archive
             raise SettingError(f"results arrays {', '.join(bad)} must hold numbers to be written")
+        savez: Any = np.savez  # its stubs type **arrays as the allow_pickle flag
         with _files.atomic_file(npz) as fh:
-            np.savez(fh, **arrays)
+            savez(fh, **arrays)
         doc: dict[str, Any] = {
             "format": FORMAT,
             "version": VERSION,
