@@ -43,6 +43,31 @@ def _wheels_arg(text: str) -> tuple[str, str]:
     return names[0], names[1]
 
 
+def _trajectory_arg(text: str) -> str:
+    """--trajectory: a named trajectory, or a CSV file (a path ending in .csv, or a file)."""
+    if text in TRAJECTORIES or text.lower().endswith(".csv") or Path(text).is_file():
+        return text
+    raise argparse.ArgumentTypeError(
+        f"invalid choice: {text!r} (choose from {', '.join(TRAJECTORIES)}, or a CSV file "
+        "with columns t,x,y[,theta] or x,y)"
+    )
+
+
+def _samples(args: argparse.Namespace) -> Any:
+    """The sampled path of ``--trajectory FILE`` (``--speed`` for x,y waypoints), read and
+    checked before anything runs; None for a named trajectory."""
+    if args.trajectory in TRAJECTORIES:
+        return None
+    from .errors import SettingError
+    from .trajectory import PathSamples
+
+    if args.radius is not None:
+        raise SettingError(
+            "--radius applies to --trajectory circle only, not to a file: drop --radius"
+        )
+    return PathSamples.read_csv(args.trajectory, speed=args.speed)
+
+
 def _base_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """The URDF-base options (--wheels, --wheel-radius, --track-scale, --package-dir)."""
     return {
@@ -253,6 +278,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     kwargs = _loop_kwargs(args)
     _check_system(args.system)
     args.out = args.out or str(default_out("run", args.system))
+    path = _samples(args)
+    trajectory = args.trajectory if path is None else path
+    speed = args.speed if path is None else None
+    if path is not None and kwargs["t_end"] is None:
+        kwargs["t_end"] = path.duration
     if args.radius is not None and args.trajectory != "circle":
         raise SettingError(
             f"--radius applies to --trajectory circle only, not to {args.trajectory} "
@@ -277,14 +307,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if kwargs["t_end"] is None:
             kwargs["t_end"] = 30.0
         out = _preflight(args, "run.json", kwargs["t_end"])
-        _check_trajectory(args, kwargs["t_end"])
+        _check_trajectory(args, kwargs["t_end"], trajectory)
         with _memory_budget(args):
             results = _run_reporting_warnings(
                 run.simulate,
                 args.system,
-                args.trajectory,
+                trajectory,
                 radius=args.radius,
-                speed=args.speed,
+                speed=speed,
                 lambda_d=args.lambda_d,
                 **kwargs,
             )
@@ -306,9 +336,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             results = _run_reporting_warnings(
                 run.simulate_urdf_base,
                 args.system,
-                args.trajectory,
+                trajectory,
                 radius=args.radius,
-                speed=args.speed,
+                speed=speed,
                 lambda_d=args.lambda_d,
                 wheel_model=args.wheel_model,
                 saturate=not args.no_saturation,
@@ -381,16 +411,16 @@ def _check_system(system: str) -> None:
         ) from exc
 
 
-def _check_trajectory(args: argparse.Namespace, t_end: float) -> None:
-    """The built-in system's named trajectory (its chart, radius and speed), built at once
-    (a fraction of a second) rather than after the model and the law."""
+def _check_trajectory(args: argparse.Namespace, t_end: float, trajectory: Any = None) -> None:
+    """The built-in system's named trajectory (its chart, radius and speed) or sampled
+    path (its spline and checks), built at once rather than after the model and the law."""
     from . import run, systems
 
     sysm = systems.get(args.system)
     sc = run.scenario(sysm.name, sysm.constraints.n)
     run.make_trajectory(
         sysm,
-        args.trajectory,
+        args.trajectory if trajectory is None else trajectory,
         radius=sc.radius if args.radius is None else args.radius,
         speed=sc.speed if args.speed is None else args.speed,
         t_end=t_end,
@@ -723,13 +753,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--trajectory",
-        choices=TRAJECTORIES,
+        type=_trajectory_arg,
+        metavar="{" + ",".join(TRAJECTORIES) + "} or FILE",
         default="circle",
-        help="named trajectory (default: %(default)s)",
+        help="named trajectory, or a CSV file with a header: t,x,y[,theta] (s, m, rad) or "
+        "x,y waypoints passed at --speed (default: %(default)s)",
     )
     run.add_argument("--radius", type=float, default=None, help="circle radius [m]")
     run.add_argument(
-        "--speed", type=float, default=None, help="speed of the first flat output [m/s]"
+        "--speed",
+        type=float,
+        default=None,
+        help="speed of the first flat output [m/s]; with x,y waypoints, the path speed",
     )
     run.add_argument(
         "--lambda-d",

@@ -27,7 +27,7 @@ from .errors import SettingError, TrajectoryError, option
 from .model import load
 from .simulate import Actuation, Results, SimOptions, choice
 from .simulate import simulate as run_loop
-from .trajectory import FlatTrajectory, Trajectory
+from .trajectory import FlatTrajectory, PathSamples, Trajectory
 
 TRAJECTORIES = ("circle", "lane-change")
 
@@ -89,11 +89,20 @@ def scenario(name: str, n: int) -> Scenario:
 
 
 def make_trajectory(
-    system: systems.System, name: str, *, radius: float, speed: float, t_end: float
+    system: systems.System,
+    name: str | PathSamples,
+    *,
+    radius: float,
+    speed: float,
+    t_end: float,
 ) -> Trajectory:
-    """The named trajectory for ``system`` (see the module docstring)."""
+    """The named trajectory for ``system`` (see the module docstring), or a sampled path
+    (:class:`~nhmf.trajectory.PathSamples`: flat outputs from its spline,
+    :meth:`FlatTrajectory.from_samples`; ``radius`` and ``speed`` do not apply)."""
     import sympy as sp
 
+    if isinstance(name, PathSamples):
+        return FlatTrajectory.from_samples(name, chained=system.chained, t_end=t_end)
     if name not in TRAJECTORIES:
         raise SettingError(
             f"unknown trajectory {name!r}; valid trajectories: {', '.join(TRAJECTORIES)}"
@@ -140,7 +149,7 @@ URDF_EPS = 20.0
 
 def build_urdf_base(
     robot: str,
-    trajectory: str = "circle",
+    trajectory: str | PathSamples = "circle",
     *,
     wheel_model: str = "massless",
     radius: float | None = None,
@@ -173,7 +182,7 @@ def build_urdf_base(
     from .robots import resolve
     from .urdf import read_urdf
 
-    if trajectory not in URDF_TRAJECTORIES:
+    if not isinstance(trajectory, PathSamples) and trajectory not in URDF_TRAJECTORIES:
         raise SettingError(
             f"unknown trajectory {trajectory!r}; valid: {', '.join(URDF_TRAJECTORIES)}"
         )
@@ -209,13 +218,16 @@ def build_urdf_base(
         model = load(robot, keep=[], lock=locks or None)
         idx = (3, 4)
     cons = DiffDriveConstraints(geom, wheel_model=wheel_model, wheel_index=idx)
-    chained = UnicycleChainedForm(geom, chart=URDF_TRAJECTORIES[trajectory])
     sc = URDF_SCENARIO
-    g = gains or urdf_gains(sc, model)
-    ctrl = RobustMotionForceController(model, cons, chained, g, beta0=model.beta)
     R = sc.radius if radius is None else _checks.positive(radius, "radius")
     v = sc.speed if speed is None else _checks.positive(speed, "speed")
-    traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
+    if isinstance(trajectory, PathSamples):
+        chained, traj = _sampled_unicycle(geom, trajectory, t_end)
+    else:
+        chained = UnicycleChainedForm(geom, chart=URDF_TRAJECTORIES[trajectory])
+        traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
+    g = gains or urdf_gains(sc, model)
+    ctrl = RobustMotionForceController(model, cons, chained, g, beta0=model.beta)
     return _parts(geom, model, cons, chained, ctrl, traj, sc, R, v, desc)
 
 
@@ -268,7 +280,7 @@ def _build_car(
     robot: str,
     desc: Any,
     cls: Any,
-    trajectory: str,
+    trajectory: str | PathSamples,
     *,
     radius: float | None,
     speed: float | None,
@@ -300,8 +312,31 @@ def _build_car(
         abs(float(np.asarray(traj.at(t).q)[3]) * geom.steer_sign)
         for t in np.linspace(0.0, t_end, 201)
     )
-    carlike.steering_check(geom, phi_max, where=f"the {trajectory} of {t_end:g} s")
+    carlike.steering_check(
+        geom, phi_max, where=f"the {trajectory_label(trajectory)} of {t_end:g} s"
+    )
     return _parts(geom, model, system.constraints, system.chained, ctrl, traj, sc, R, v, desc)
+
+
+def _sampled_unicycle(geom: Any, path: PathSamples, t_end: float) -> tuple[Any, Trajectory]:
+    """A sampled path on a differential drive: the ``forward`` chart (y₁ = x) when the path
+    keeps moving along ±x, else the ``heading`` chart (y₁ = ψ) when it keeps turning one
+    way; neither: the :class:`TrajectoryError` of both."""
+    from .diffdrive import UnicycleChainedForm
+
+    failed = []
+    for chart in ("forward", "heading"):
+        chained = UnicycleChainedForm(geom, chart=chart)
+        try:
+            return chained, FlatTrajectory.from_samples(path, chained=chained, t_end=t_end)
+        except TrajectoryError as exc:
+            failed.append(f"{chart} chart: {exc}")
+    raise TrajectoryError("; ".join(failed))
+
+
+def trajectory_label(trajectory: str | PathSamples) -> str:
+    """A trajectory's name as results record it (a sampled path: its source)."""
+    return trajectory.source if isinstance(trajectory, PathSamples) else trajectory
 
 
 def _unicycle_trajectory(name: str, chained: Any, R: float, v: float, t_end: float) -> Trajectory:
@@ -386,7 +421,7 @@ def actuator_names(geom: Any) -> list[str]:
 
 def simulate_urdf_base(
     robot: str,
-    trajectory: str = "circle",
+    trajectory: str | PathSamples = "circle",
     *,
     wheel_model: str = "massless",
     radius: float | None = None,
@@ -454,7 +489,7 @@ def simulate_urdf_base(
         "system": model.name,
         "n": n,
         "controller": f"robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = {nc} chain)",
-        "trajectory": trajectory,
+        "trajectory": trajectory_label(trajectory),
         "trajectory_parameters": {"radius": parts["radius"], "speed": parts["speed"]},
         "chart": chained.chart,
         "wheel_model": wheel_model,
@@ -478,7 +513,7 @@ def simulate_urdf_base(
 
 def build(
     system: str,
-    trajectory: str = "circle",
+    trajectory: str | PathSamples = "circle",
     *,
     radius: float | None = None,
     speed: float | None = None,
@@ -510,7 +545,7 @@ def build(
 
 def simulate(
     system: str,
-    trajectory: str = "circle",
+    trajectory: str | PathSamples = "circle",
     *,
     radius: float | None = None,
     speed: float | None = None,
@@ -525,12 +560,15 @@ def simulate(
     gains: Gains | None = None,
     plant_beta: Any = None,
     progress: Callable[[float], None] | None = None,
+    start_moving: bool | None = None,
 ) -> Results:
     """Run ``system`` on ``trajectory`` from q_d(0) + ``offset``; see the module docstring.
 
     Except for the trolley (the paper starts at rest), the robot starts moving with the
-    desired chained velocity, q̇₀ = R₂(q₀) u_d(0); the controller uses the model's β as
-    the nominal β₀ with ρ = 0.2‖β₀‖ (see :class:`Scenario`).
+    desired chained velocity, q̇₀ = R₂(q₀) u_d(0) (``start_moving``: None the scenario's
+    choice, True/False to override it); the controller uses the model's β as the nominal
+    β₀ with ρ = 0.2‖β₀‖ (see :class:`Scenario`).  ``trajectory``: a name or a sampled path
+    (:class:`~nhmf.trajectory.PathSamples`).
 
     ``plant_beta`` gives the plant other inertial parameters than the controller's model.
     """
@@ -543,9 +581,8 @@ def simulate(
     des0 = traj.at(0.0)
     q0 = des0.q + off
     sysm.chained.check_chart(q0, t=0.0)
-    qdot0 = (
-        _moving_start(sysm.constraints, sysm.chained, q0, des0) if sc.start_moving else np.zeros(n)
-    )
+    moving = sc.start_moving if start_moving is None else bool(start_moving)
+    qdot0 = _moving_start(sysm.constraints, sysm.chained, q0, des0) if moving else np.zeros(n)
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
     opts = SimOptions(
         t_end=t_end,
@@ -560,7 +597,7 @@ def simulate(
         "system": sysm.name,
         "n": n,
         "controller": f"robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = {n})",
-        "trajectory": trajectory,
+        "trajectory": trajectory_label(trajectory),
         "trajectory_parameters": {"radius": radius or sc.radius, "speed": speed or sc.speed},
         "chart": sysm.chained.chart,
         "coordinates": list(model.coordinate_names),
