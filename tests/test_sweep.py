@@ -560,3 +560,45 @@ def test_an_interrupted_sweep_restores_the_callers_signal_handlers():
     with pytest.raises(errors.SweepInterrupted, match="Ctrl-C"):
         sweep.run_sweep(sweep.SweepSpec(samples=1, t_end=0.1), workers=1, progress=stop)
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+# ------------------------------------------------------------------ every built-in system
+def test_trolley_and_paper_are_one_sweep():
+    """``sweep trolley`` is the paper's sweep (the trolley's run set-up is Sec. IV's)."""
+    kw = {"samples": 2, "seed": 3, "controllers": ("robust", "kinematic-pd"), "t_end": 0.5}
+    a, b = sweep.SweepSpec(system="paper", **kw), sweep.SweepSpec(system="trolley", **kw)
+    pa, pb = sweep.build_problem(a), sweep.build_problem(b)
+    np.testing.assert_array_equal(pa.q0, pb.q0)
+    assert pa.rho == pb.rho == 1.0 and pa.ranges.describe() == pb.ranges.describe()
+    assert _comparable(sweep.run_sweep(a, workers=1)) == _comparable(sweep.run_sweep(b, workers=1))
+    with pytest.raises(errors.SettingError, match="scale applies to URDF bases"):
+        sweep.SweepSpec(system="trolley", scale=(0.9, 1.1))
+
+
+@pytest.mark.parametrize("system", [s for s in sweep.BUILTIN_SYSTEMS if s != "trolley"])
+def test_every_builtin_system_is_sweepable(system):
+    """Every built-in system: its bodies scaled, rho the guaranteed bound, the start of
+    ``nhmf run``; a row of the sweep is ``run.simulate`` of that plant with the same gains
+    (same controller, same metrics)."""
+    from nhmf import metrics, run
+
+    spec = sweep.SweepSpec(system=system, samples=1, seed=5, controllers=("robust",), t_end=0.2)
+    prob = sweep.build_problem(spec)
+    assert prob.rho == pytest.approx(prob.rho_bound) and prob.rho > 0
+    lo, hi = prob.ranges.box()
+    ((beta, drawn),) = sweep.samples(spec)
+    assert np.all(beta >= lo - 1e-12) and np.all(beta <= hi + 1e-12)
+    assert all(0.7 <= v <= 1.3 for k, v in drawn.items() if k.endswith(".scale"))
+    (row,) = sweep.run_sweep(spec, workers=1)
+    res = run.simulate(system, t_end=0.2, plant_beta=beta, gains=prob.gains)
+    np.testing.assert_array_equal(res.q[0], prob.q0)
+    assert row["final_error"] == metrics.compute(res).final_error
+    assert row["error"] == ""
+
+
+def test_builtin_sweep_checks_its_trajectory_and_scale():
+    with pytest.raises(errors.SettingError, match="circle, lane-change"):
+        sweep.build_problem(sweep.SweepSpec(system="car", trajectory="exciting"))
+    spec = sweep.SweepSpec(system="car", samples=3, scale=(0.9, 1.1))
+    for _, drawn in sweep.samples(spec):
+        assert all(0.9 <= v <= 1.1 for v in drawn.values())

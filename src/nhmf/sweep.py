@@ -13,6 +13,12 @@ Systems (:data:`SYSTEMS`):
   kg m², the box ρ = 1 covers (the bound is 0.7√2 ≈ 0.99).  ``trajectory="exciting"``
   varies speed and radius (y_d1 = t − (0.5/0.7) cos 0.7t, y_d2 = 2 + 0.3 sin 1.3t) so
   that the adaptive law can identify [m, I_o].
+  ``trolley`` is the same sweep (the trolley's ``nhmf run`` set-up is the paper's).
+- the other built-in systems of :mod:`nhmf.systems` (``knife-edge``, ``car``,
+  ``tractor-trailer``, ``tractor-2-trailers``, ``tractor-3-trailers``, ``chain-3`` …
+  ``chain-8``): the ``nhmf run`` set-up (its trajectory, offset, gains, λ_d and
+  generalized forces), every body of its URDF scaled by a factor in ``scale`` (default
+  [0.7, 1.3]); ρ is the guaranteed bound on ‖β − β₀‖ over that box, β₀ the URDF's β.
 - any URDF differential drive (``diffdrive``, ``tiago``, a path): the ``nhmf run`` set-up
   (1 m circle, wheel torques saturated at the URDF's efforts), every body's parameters
   scaled by a factor in [0.7, 1.3]; ρ is the guaranteed bound on ‖β − β₀‖ over that box.
@@ -55,8 +61,20 @@ from .errors import (
 from .metrics import COLUMNS, CONVERGED_TOL, SETTLE_TOL, Metrics, compute
 from .simulate import Integrator, choice
 
-#: systems a sweep knows besides URDF differential drives
-SYSTEMS = ("paper",)
+#: systems a sweep knows besides URDF bases: the paper's, and every built-in system
+#: (``nhmf.systems.names()``, listed here so that the module imports nothing heavy)
+BUILTIN_SYSTEMS = (
+    "trolley",
+    "knife-edge",
+    "car",
+    "tractor-trailer",
+    "tractor-2-trailers",
+    "tractor-3-trailers",
+    *(f"chain-{n}" for n in range(3, 9)),
+)
+SYSTEMS = ("paper", *BUILTIN_SYSTEMS)
+#: systems whose sweep is the paper's (Sec. IV ranges, no nominal model)
+PAPER_SYSTEMS = ("paper", "trolley")
 PAPER_TRAJECTORIES = ("circle", "exciting")
 #: per-body scale range of URDF bases
 DEFAULT_SCALE = (0.7, 1.3)
@@ -123,7 +141,8 @@ class SweepSpec:
         if len(set(kinds)) != len(kinds):
             raise SettingError(f"controllers repeat an entry: {list(kinds)}")
         object.__setattr__(self, "controllers", kinds)
-        t_end = (10.0 if self.system == "paper" else 30.0) if self.t_end is None else self.t_end
+        paper = self.system in PAPER_SYSTEMS
+        t_end = (10.0 if paper else 30.0) if self.t_end is None else self.t_end
         object.__setattr__(self, "t_end", _checks.positive(t_end, "t_end"))
         object.__setattr__(self, "dt", _checks.positive(self.dt, "dt"))
         object.__setattr__(
@@ -133,9 +152,10 @@ class SweepSpec:
             object.__setattr__(self, "rho", _checks.positive(self.rho, "rho", allow_zero=True))
         object.__setattr__(self, "gamma", _checks.positive(self.gamma, "gamma"))
         if self.scale is not None:
-            if self.system == "paper":
+            if paper:
                 raise SettingError(
-                    "scale applies to URDF bases; the paper's sweep samples m and I_o in its ranges"
+                    f"scale applies to URDF bases and the other built-in systems, not to "
+                    f"{self.system!r}: the paper's sweep samples m and I_o in its ranges"
                 )
             if isinstance(self.scale, (str, bytes)) or len(tuple(self.scale)) != 2:
                 raise SettingError(f"scale must be a (lower, upper) pair, got {self.scale!r}")
@@ -161,9 +181,9 @@ class SweepSpec:
         object.__setattr__(
             self, "converged_tol", _checks.positive(self.converged_tol, "converged_tol")
         )
-        if self.system == "paper" and self.trajectory not in PAPER_TRAJECTORIES:
+        if paper and self.trajectory not in PAPER_TRAJECTORIES:
             raise SettingError(
-                f"trajectory for 'paper' must be one of {', '.join(PAPER_TRAJECTORIES)}; "
+                f"trajectory for {self.system!r} must be one of {', '.join(PAPER_TRAJECTORIES)}; "
                 f"got {self.trajectory!r}"
             )
 
@@ -205,7 +225,12 @@ def build_problem(spec: SweepSpec) -> Problem:
     """Build the problem of ``spec`` (see the module docstring for the systems)."""
     from .uncertainty import base_parameter_basis, check_rho
 
-    prob = _paper_problem(spec) if spec.system == "paper" else _urdf_problem(spec)
+    if spec.system in PAPER_SYSTEMS:
+        prob = _paper_problem(spec)
+    elif spec.system in BUILTIN_SYSTEMS:
+        prob = _builtin_problem(spec)
+    else:
+        prob = _urdf_problem(spec)
     check_rho(prob.rho, prob.rho_bound)
     base = base_parameter_basis(prob.model, constraints=prob.constraints)
     return replace(prob, base_basis=base)
@@ -266,6 +291,53 @@ def _paper_problem(spec: SweepSpec) -> Problem:
     )
 
 
+def _builtin_problem(spec: SweepSpec) -> Problem:
+    """A built-in system (not the trolley) as ``nhmf run`` sets it up, its URDF's bodies
+    scaled within ``spec.scale``."""
+    from . import run
+    from .uncertainty import ParameterRanges
+
+    if spec.trajectory not in run.TRAJECTORIES:
+        raise SettingError(
+            f"trajectory for {spec.system!r} must be one of {', '.join(run.TRAJECTORIES)}; "
+            f"got {spec.trajectory!r}"
+        )
+    parts = run.build(spec.system, spec.trajectory, t_end=spec.horizon)
+    sysm, sc, model, traj = (parts[k] for k in ("system", "scenario", "model", "trajectory"))
+    ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
+    bound = ranges.rho(beta0=model.beta)
+    rho = bound if spec.rho is None else spec.rho
+    n = sysm.constraints.n
+    des0 = traj.at(0.0)
+    q0 = des0.q + np.asarray(sc.offset, dtype=float)
+    sysm.chained.check_chart(q0, t=0.0)
+    qdot0 = (
+        run._moving_start(sysm.constraints, sysm.chained, q0, des0)
+        if sc.start_moving
+        else np.zeros(n)
+    )
+    D0 = model.D(np.zeros(n))
+    return Problem(
+        model=model,
+        constraints=sysm.constraints,
+        chained=sysm.chained,
+        trajectory=traj,
+        ranges=ranges,
+        gains=replace(parts["controller"].gains, rho=rho),
+        q0=q0,
+        qdot0=qdot0,
+        lambda_d=sc.lambda_d,
+        basis=None,
+        beta0=model.beta,
+        rho=rho,
+        rho_bound=bound,
+        actuation="generalized",
+        pd_gains=(20.0 * D0, D0),
+        gamma=spec.gamma,
+        meta={"robot": sysm.spec.robot, "setting": f"nhmf run {spec.system}, bodies scaled"},
+    )
+
+
 def _urdf_problem(spec: SweepSpec) -> Problem:
     from . import run
     from .uncertainty import ParameterRanges
@@ -290,7 +362,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
         if isinstance(exc, (FileNotFoundError, ValueError)):
             raise SettingError(
                 f"cannot sweep {spec.system!r}: {exc}. A sweep takes one of "
-                f"{', '.join(SYSTEMS)} or a URDF differential drive (e.g. diffdrive, tiago)"
+                f"{', '.join(SYSTEMS)} or a URDF mobile base (e.g. diffdrive, tiago)"
             ) from exc
         raise
     model = parts["model"]
