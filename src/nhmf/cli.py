@@ -205,6 +205,8 @@ def _preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
     check_memory(SimOptions(t_end=t_end, dt=args.dt, max_memory=args.max_memory * 1e9))
     out = prepare_dir(args.out, "--out")
     targets = [out / name]
+    if name == "run.json":
+        targets.append(out / "config.toml")
     if not args.no_figures:
         from .plots import FIGURES
 
@@ -271,10 +273,128 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+#: ``[run]`` keys of config.toml -> the ``nhmf run`` options' dests
+RUN_CONFIG_DESTS = {
+    "system": "system",
+    "trajectory": "trajectory",
+    "radius": "radius",
+    "speed": "speed",
+    "lambda_d": "lambda_d",
+    "t_end": "t_end",
+    "dt": "dt",
+    "integrator": "integrator",
+    "actuation": "actuation",
+    "force_feedback": "force_feedback",
+    "sensor_bandwidth": "sensor_bandwidth",
+    "wheel_model": "wheel_model",
+    "saturate": "no_saturation",
+    "lock": "lock",
+    "wheels": "wheels",
+    "wheel_radius": "wheel_radius",
+    "track_scale": "track_scale",
+    "package_dirs": "package_dir",
+}
+#: the SweepSpec fields -> the ``nhmf sweep`` options' dests
+SWEEP_CONFIG_DESTS = {
+    "system": "system",
+    "samples": "samples",
+    "seed": "seed",
+    "controllers": "controllers",
+    "trajectory": "trajectory",
+    "t_end": "t_end",
+    "dt": "dt",
+    "integrator": "integrator",
+    "rho": "rho",
+    "gamma": "gamma",
+    "scale": "scale",
+    "wheels": "wheels",
+    "wheel_radius": "wheel_radius",
+    "track_scale": "track_scale",
+    "package_dirs": "package_dir",
+}
+
+
+def _refuse_settings_with_config(args: argparse.Namespace, command: str, dests: Any) -> None:
+    """--config repeats a run: no setting may be given beside it (one line names them)."""
+    from .errors import SettingError
+
+    sub = build_parser()._subparsers._group_actions[0].choices[command]  # type: ignore[union-attr,index]
+    flags = {a.dest: (a.option_strings or [a.metavar or a.dest])[0] for a in sub._actions}
+    given = [flags[d] for d in dests.values() if getattr(args, d) != sub.get_default(d)]
+    if given:
+        raise SettingError(
+            f"--config {args.config} repeats its {command} as written: drop "
+            f"{', '.join(given)} (or edit the file)"
+        )
+
+
+def _apply_run_config(args: argparse.Namespace) -> Any:
+    """``nhmf run --config FILE``: the file's settings into ``args``; its gains returned."""
+    from . import config
+    from .errors import SettingError
+
+    _refuse_settings_with_config(args, "run", RUN_CONFIG_DESTS)
+    doc = config.read(args.config, "run")
+    settings = config.run_settings(doc)
+    for key, dest in RUN_CONFIG_DESTS.items():
+        value = settings[key]
+        if key == "saturate":
+            value = not value
+        elif key == "lock":
+            value = [(str(k), float(v)) for k, v in value.items()] or None
+        elif key == "wheels" and value is not None:
+            value = tuple(value)
+        elif key == "package_dirs":
+            value = list(value) or None
+        setattr(args, dest, value)
+    sha = doc["run"].get("trajectory_sha256")
+    if sha is not None and _sha256(args.trajectory) != sha:
+        raise SettingError(
+            f"--config {args.config}: the trajectory file {args.trajectory} changed since the run "
+            "(its SHA-256 differs)"
+        )
+    return config.gains_of(doc)
+
+
+def _sha256(path: str) -> str | None:
+    import hashlib
+
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _run_settings(args: argparse.Namespace, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The ``[run]`` table of config.toml: every setting as resolved for this run."""
+    out = {
+        key: getattr(args, dest)
+        for key, dest in RUN_CONFIG_DESTS.items()
+        if key not in ("saturate", "lock", "wheels", "package_dirs")
+    }
+    out.update(
+        t_end=kwargs["t_end"],
+        actuation=kwargs["actuation"],
+        saturate=not args.no_saturation,
+        lock=dict(args.lock or ()),
+        wheels=list(args.wheels) if args.wheels else None,
+        package_dirs=list(args.package_dir or ()),
+    )
+    if args.trajectory not in TRAJECTORIES:
+        out["trajectory"] = str(Path(args.trajectory).resolve())
+        out["trajectory_sha256"] = _sha256(args.trajectory)
+    return out
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from . import run
     from .errors import SettingError
 
+    gains = None
+    if args.config is not None:
+        gains = _apply_run_config(args)
+    elif args.system is None:
+        raise SettingError("give a SYSTEM, or --config FILE to repeat a run")
     kwargs = _loop_kwargs(args)
     _check_system(args.system)
     args.out = args.out or str(default_out("run", args.system))
@@ -316,6 +436,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 radius=args.radius,
                 speed=speed,
                 lambda_d=args.lambda_d,
+                gains=gains,
                 **kwargs,
             )
     else:  # a URDF mobile base
@@ -343,11 +464,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 wheel_model=args.wheel_model,
                 saturate=not args.no_saturation,
                 lock=dict(args.lock) if args.lock else None,
+                gains=gains,
                 **_base_kwargs(args),
                 **kwargs,
             )
         results.meta["package_dirs"] = args.package_dir or None
     print(run.format_summary(results))
+    from . import config
+
+    written = config.write(out, "run", _run_settings(args, kwargs), results.meta.get("gains"))
+    print(f"wrote: {written} (repeat the run with: nhmf run --config {written})")
     _write(results, out, "run.json", figures=not args.no_figures)
     _playback(results, args)
     return 0
@@ -428,9 +554,24 @@ def _check_trajectory(args: argparse.Namespace, t_end: float, trajectory: Any = 
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from . import _checks, sweep
+    from . import config
+    from .errors import SettingError
 
-    spec = sweep.SweepSpec(
+    if args.config is not None:
+        _refuse_settings_with_config(args, "sweep", SWEEP_CONFIG_DESTS)
+        spec = config.sweep_spec(config.read(args.config, "sweep"))
+        args.system = spec.system
+    elif args.system is None:
+        raise SettingError("give a SYSTEM, or --config FILE to repeat a sweep")
+    else:
+        spec = _sweep_spec(args)
+    return _run_sweep_command(args, spec)
+
+
+def _sweep_spec(args: argparse.Namespace) -> Any:
+    from . import sweep
+
+    return sweep.SweepSpec(
         system=args.system,
         samples=args.samples,
         seed=args.seed,
@@ -447,6 +588,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         track_scale=args.track_scale,
         package_dirs=tuple(args.package_dir or ()),
     )
+
+
+def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
+    from . import _checks, config, sweep
+
     if args.resume is None:
         args.out = args.out or str(default_out("sweep", args.system))
     fresh = not Path(args.resume or args.out).exists()
@@ -500,6 +646,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         )
         return code
     written = sweep.write_outputs(spec, rows, out, figures=not args.no_figures)
+    written.append(config.write(out, "sweep", sweep.spec_dict(spec)))
     partial.unlink(missing_ok=True)
     partial.with_suffix(sweep.SETTINGS_SUFFIX).unlink(missing_ok=True)
     print(sweep.format_table(sweep.summarize(rows)), end="")
@@ -528,6 +675,7 @@ SWEEP_FILES = (
     "summary.md",
     "sweep_error.png",
     "sweep_error.svg",
+    "config.toml",
 )
 
 
@@ -744,8 +892,17 @@ def build_parser() -> argparse.ArgumentParser:
         "  nhmf run car --trajectory lane-change --integrator rk4",
     )
     run.add_argument(
+        "--config",
+        metavar="FILE",
+        default=None,
+        help="repeat the run a config.toml describes (every run writes one into --out); "
+        "no other setting may be given with it",
+    )
+    run.add_argument(
         "system",
         metavar="SYSTEM",
+        nargs="?",
+        default=None,
         help=f"a built-in system ({', '.join(SYSTEMS)}) or a URDF mobile base: "
         "differential, skid-steer or car-like (a path; a robot name: tiago, tiago_dual, "
         "diffdrive, offset_drive; or PACKAGE:NAME from an installed package, e.g. "
@@ -803,10 +960,21 @@ def build_parser() -> argparse.ArgumentParser:
         "(the comparison table) and sweep_error.png/svg.",
     )
     sw.add_argument(
+        "--config",
+        metavar="FILE",
+        default=None,
+        help="repeat the sweep a config.toml describes (every sweep writes one into --out; "
+        "experiments/*.toml are the README's); no other setting may be given with it",
+    )
+    sw.add_argument(
         "system",
         metavar="SYSTEM",
-        help="paper (Sec. IV: trolley, m and I_o in [0.05, 0.7]) or a URDF differential "
-        "drive (tiago, diffdrive, a path; every body scaled within --scale)",
+        nargs="?",
+        default=None,
+        help="paper or trolley (Sec. IV: m and I_o in [0.05, 0.7]), another built-in system "
+        f"({', '.join(s for s in SYSTEMS if s != 'trolley')}: the nhmf run set-up, every "
+        "body scaled within --scale) or a URDF mobile base (tiago, diffdrive, a path; every "
+        "body scaled within --scale)",
     )
     sw.add_argument("--samples", type=int, default=20, help="parameter sets (default: %(default)s)")
     sw.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
@@ -831,14 +999,14 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument(
         "--trajectory",
         default="circle",
-        help="paper: circle or exciting (varying speed and radius); URDF bases: circle or "
-        "lane-change (default: %(default)s)",
+        help="paper, trolley: circle or exciting (varying speed and radius); other built-in "
+        "systems and URDF bases: circle or lane-change (default: %(default)s)",
     )
     sw.add_argument(
         "--t-end",
         type=float,
         default=None,
-        help="horizon [s] (default: 10 for paper, 30 for URDF bases)",
+        help="horizon [s] (default: 10 for paper and trolley, 30 for the others)",
     )
     sw.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: %(default)s)")
     sw.add_argument(
@@ -863,7 +1031,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs=2,
         metavar=("LO", "HI"),
         default=None,
-        help="URDF bases: per-body parameter scale range (default: 0.7 1.3)",
+        help="built-in systems (not paper, trolley) and URDF bases: per-body parameter scale "
+        "range (default: 0.7 1.3)",
     )
     _base_options(sw)
     sw.add_argument(

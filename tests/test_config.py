@@ -1,0 +1,175 @@
+"""config.toml: every run and sweep writes one, --config repeats it bit for bit, and a
+file that cannot be repeated (unknown key, other version) is refused with one line."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nhmf import __version__, cli, config, errors, run, sweep
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+ARRAYS = ("t", "q", "q_d", "qdot", "y", "y_d", "u", "u_d", "tau", "lam")
+
+
+def _capture(monkeypatch, name):
+    """Wrap run.<name> so that every Results it returns is kept (compared in memory)."""
+    kept = []
+    real = getattr(run, name)
+
+    def wrapped(*a, **kw):
+        kept.append(real(*a, **kw))
+        return kept[-1]
+
+    monkeypatch.setattr(run, name, wrapped)
+    return kept
+
+
+@pytest.mark.parametrize(
+    ("argv", "fn"),
+    [
+        (["run", "car", "--trajectory", "lane-change", "--t-end", "0.3"], "simulate"),
+        (
+            ["run", "diffdrive", "--t-end", "0.3", "--speed", "0.4", "--integrator", "rk4"],
+            "simulate_urdf_base",
+        ),
+    ],
+)
+def test_a_written_config_repeats_the_run_bit_for_bit(tmp_path, monkeypatch, capsys, argv, fn):
+    kept = _capture(monkeypatch, fn)
+    first, again = tmp_path / "a", tmp_path / "b"
+    assert cli.main([*argv, "--out", str(first), "--no-figures"]) == 0
+    cfg = first / "config.toml"
+    doc = tomllib.loads(cfg.read_text())
+    assert doc["nhmf"]["version"] == __version__ and doc["nhmf"]["command"] == "run"
+    assert doc["run"]["system"] == argv[1] and doc["run"]["t_end"] == 0.3
+    assert {"K_e", "rho", "eps", "K_lambda"} <= set(doc["gains"])
+    assert {"python", "numpy", "pin", "scipy", "sympy"} <= set(doc["versions"])
+    assert f"repeat the run with: nhmf run --config {cfg}" in capsys.readouterr().out
+    assert cli.main(["run", "--config", str(cfg), "--out", str(again), "--no-figures"]) == 0
+    a, b = kept
+    assert a is not b
+    for name in ARRAYS:
+        x, y = getattr(a, name, None), getattr(b, name, None)
+        if x is not None:
+            np.testing.assert_array_equal(x, y, err_msg=name)
+    assert (again / "config.toml").read_text() == cfg.read_text()
+
+
+def test_a_sampled_trajectory_is_repeated_and_its_file_checked(tmp_path, monkeypatch):
+    kept = _capture(monkeypatch, "simulate")
+    t = np.linspace(0.0, 6.0, 61)
+    csv = tmp_path / "s.csv"
+    np.savetxt(
+        csv, np.c_[t, 0.3 * t, 0.2 * np.sin(0.5 * t)], delimiter=",", header="t,x,y", comments=""
+    )
+    argv = ["run", "car", "--trajectory", str(csv), "--t-end", "0.2", "--no-figures"]
+    assert cli.main([*argv, "--out", str(tmp_path / "a")]) == 0
+    cfg = tmp_path / "a" / "config.toml"
+    assert (
+        cli.main(["run", "--config", str(cfg), "--out", str(tmp_path / "b"), "--no-figures"]) == 0
+    )
+    np.testing.assert_array_equal(kept[0].q, kept[1].q)
+    csv.write_text(csv.read_text().replace("0.000000", "0.000001", 1))
+    with pytest.raises(errors.SettingError, match="changed since the run"):
+        cli._apply_run_config(cli.build_parser().parse_args(["run", "--config", str(cfg)]))
+
+
+def test_sweep_config_repeats_the_sweep(tmp_path, capsys):
+    argv = ["sweep", "paper", "--samples", "2", "--seed", "9", "--t-end", "0.2", "--no-figures"]
+    assert (
+        cli.main([*argv, "--controllers", "robust", "--workers", "1", "--out", str(tmp_path / "a")])
+        == 0
+    )
+    cfg = tmp_path / "a" / "config.toml"
+    doc = config.read(cfg, "sweep")
+    assert doc["sweep"]["seed"] == 9 and doc["sweep"]["samples"] == 2
+    assert (
+        cli.main(["sweep", "--config", str(cfg), "--workers", "1", "--out", str(tmp_path / "b")])
+        == 0
+    )
+
+    def rows(folder):  # the CSV without the wall times (NaN compares unequal in a dict)
+        found = sweep.finished_rows(config.sweep_spec(doc), folder)
+        return sweep.to_csv([{**r, "wall_time": 0.0} for r in found])
+
+    assert rows(tmp_path / "a") == rows(tmp_path / "b")
+
+
+def _edit(tmp_path, text, old, new):
+    p = tmp_path / "edited.toml"
+    assert old in text
+    p.write_text(text.replace(old, new, 1))
+    return p
+
+
+@pytest.fixture(scope="module")
+def run_config():
+    """A run's config.toml, as written."""
+    return config.dumps("run", {"system": "car", "t_end": 1.0, "dt": 1e-3}, {"rho": 1.0})
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "match"),
+    [
+        (
+            "t_end = 1.0",
+            "t_ned = 1.0",
+            r"unknown key run\.t_ned \(did you mean run\.t_end\?\); valid keys: run\.system",
+        ),
+        ("rho = 1.0", "rhoo = 1.0", r"unknown key gains\.rhoo"),
+        ("[versions]", "[extras]\nx = 1\n[versions]", r"unknown key extras"),
+        (
+            f'version = "{__version__}"',
+            'version = "0.0.1"',
+            r"written by nhmf 0\.0\.1, this is nhmf " + __version__.replace(".", r"\."),
+        ),
+        ('command = "run"', 'command = "sweep"', r"is of an nhmf sweep, not of nhmf run"),
+        ('system = "car"', 'system = "car', r"not valid TOML"),
+    ],
+)
+def test_a_config_that_cannot_be_repeated_is_one_line(
+    tmp_path, capsys, run_config, old, new, match
+):
+    bad = _edit(tmp_path, run_config, old, new)
+    with pytest.raises(errors.SettingError, match=match):
+        config.read(bad, "run")
+    assert cli.main(["run", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("nhmf: error: config ") and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_settings_beside_config_and_missing_system_are_refused(tmp_path, capsys, run_config):
+    p = tmp_path / "c.toml"
+    p.write_text(run_config)
+    assert cli.main(["run", "--config", str(p), "--dt", "0.01", "car"]) == 2
+    assert "drop SYSTEM, --dt (or edit the file)" in capsys.readouterr().err
+    assert cli.main(["run"]) == 2
+    assert "give a SYSTEM, or --config FILE" in capsys.readouterr().err
+    assert cli.main(["sweep", "--config", str(p)]) == 2
+    assert "not of nhmf sweep" in capsys.readouterr().err
+
+
+def test_experiment_configs_are_the_readme_commands():
+    """experiments/*.toml are what the README's commands write (the same SweepSpec), and
+    each command is in the README with the config that regenerates its table."""
+    readme = (EXPERIMENTS.parent / "README.md").read_text()
+    paths = sorted(EXPERIMENTS.glob("*.toml"))
+    assert {p.stem for p in paths} >= {"sweep-paper", "sweep-car", "sweep-tractor-trailer"}
+    for path in paths:
+        spec = config.sweep_spec(config.read(path, "sweep"))
+        command = path.read_text().split("`", 2)[1]
+        argv = command.split()
+        assert argv[:2] == ["nhmf", "sweep"], path.name
+        assert cli._sweep_spec(cli.build_parser().parse_args(argv[1:])) == spec, path.name
+        assert command.replace("nhmf", ".venv/bin/nhmf", 1) in readme or command in readme
+        assert f"nhmf sweep --config experiments/{path.name}" in readme, path.name
