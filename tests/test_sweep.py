@@ -102,7 +102,7 @@ def test_cli_sweep_writes_the_table_and_figures(tmp_path, capsys):
     robust = next(r for r in info["summary"] if r["controller"] == "robust")
     assert robust["beta_hat_error_median"] is None  # NaN (no estimate) as null
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["sweep.csv", "sweep.json", "summary.md", "sweep_error.png", "sweep_error.svg"]
+        ["sweep.csv", "sweep.json", "summary.md", "sweep_error.png", "sweep_error.svg", "config.toml"]
     )  # no temporary or partial file left
 
 
