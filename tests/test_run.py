@@ -85,7 +85,9 @@ def test_cli_run_writes_run_json_and_figures(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "car on lane-change (n = 4)" in out and "max|y - y_d|" in out
     names_ = sorted(p.name for p in tmp_path.iterdir())
-    assert names_ == sorted([*(f"{s}.{f}" for s in FIGURES for f in ("png", "svg")), "run.json"])
+    assert names_ == sorted(
+        [*(f"{s}.{f}" for s in FIGURES for f in ("png", "svg")), "run.json", "config.toml"]
+    )
     data = json.loads((tmp_path / "run.json").read_text())
     assert np.shape(data["q"]) == (1001, 4) and np.shape(data["lambda"]) == (1001, 2)
     assert data["meta"]["system"] == "car" and data["meta"]["gains"]["k_tail"] == [1.0]

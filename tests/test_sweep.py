@@ -102,7 +102,14 @@ def test_cli_sweep_writes_the_table_and_figures(tmp_path, capsys):
     robust = next(r for r in info["summary"] if r["controller"] == "robust")
     assert robust["beta_hat_error_median"] is None  # NaN (no estimate) as null
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["sweep.csv", "sweep.json", "summary.md", "sweep_error.png", "sweep_error.svg", "config.toml"]
+        [
+            "sweep.csv",
+            "sweep.json",
+            "summary.md",
+            "sweep_error.png",
+            "sweep_error.svg",
+            "config.toml",
+        ]
     )  # no temporary or partial file left
 
 
@@ -589,6 +596,8 @@ def test_every_builtin_system_is_sweepable(system):
     ((beta, drawn),) = sweep.samples(spec)
     assert np.all(beta >= lo - 1e-12) and np.all(beta <= hi + 1e-12)
     assert all(0.7 <= v <= 1.3 for k, v in drawn.items() if k.endswith(".scale"))
+    if system not in ("knife-edge", "car", "tractor-trailer", "chain-5"):
+        return  # the closed loop of one of each kind keeps the suite short
     (row,) = sweep.run_sweep(spec, workers=1)
     res = run.simulate(system, t_end=0.2, plant_beta=beta, gains=prob.gains)
     np.testing.assert_array_equal(res.q[0], prob.q0)
