@@ -157,6 +157,11 @@ def test_settings_beside_config_and_missing_system_are_refused(tmp_path, capsys,
     assert "give a SYSTEM, or --config FILE" in capsys.readouterr().err
     assert cli.main(["sweep", "--config", str(p)]) == 2
     assert "not of nhmf sweep" in capsys.readouterr().err
+    car = EXPERIMENTS / "sweep-car.toml"
+    assert cli.main(["sweep", "--config", str(car), "--samples", "3", "--seed", "1"]) == 2
+    assert "drop --samples, --seed (or edit the file)" in capsys.readouterr().err
+    assert cli.main(["sweep"]) == 2
+    assert "give a SYSTEM, or --config FILE to repeat a sweep" in capsys.readouterr().err
 
 
 def test_experiment_configs_are_the_readme_commands():
