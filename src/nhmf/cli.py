@@ -43,6 +43,31 @@ def _wheels_arg(text: str) -> tuple[str, str]:
     return names[0], names[1]
 
 
+def _trajectory_arg(text: str) -> str:
+    """--trajectory: a named trajectory, or a CSV file (a path ending in .csv, or a file)."""
+    if text in TRAJECTORIES or text.lower().endswith(".csv") or Path(text).is_file():
+        return text
+    raise argparse.ArgumentTypeError(
+        f"invalid choice: {text!r} (choose from {', '.join(TRAJECTORIES)}, or a CSV file "
+        "with columns t,x,y[,theta] or x,y)"
+    )
+
+
+def _samples(args: argparse.Namespace) -> Any:
+    """The sampled path of ``--trajectory FILE`` (``--speed`` for x,y waypoints), read and
+    checked before anything runs; None for a named trajectory."""
+    if args.trajectory in TRAJECTORIES:
+        return None
+    from .errors import SettingError
+    from .trajectory import PathSamples
+
+    if args.radius is not None:
+        raise SettingError(
+            "--radius applies to --trajectory circle only, not to a file: drop --radius"
+        )
+    return PathSamples.read_csv(args.trajectory, speed=args.speed)
+
+
 def _base_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """The URDF-base options (--wheels, --wheel-radius, --track-scale, --package-dir)."""
     return {
@@ -240,6 +265,8 @@ def _preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
     check_memory(SimOptions(t_end=t_end, dt=args.dt, max_memory=args.max_memory * 1e9))
     out = prepare_dir(args.out, "--out")
     targets = _result_files(out, name)
+    if name == "run.json":
+        targets.append(out / "config.toml")
     if not args.no_figures:
         from .plots import FIGURES
 
@@ -320,13 +347,136 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+#: ``[run]`` keys of config.toml -> the ``nhmf run`` options' dests
+RUN_CONFIG_DESTS = {
+    "system": "system",
+    "trajectory": "trajectory",
+    "radius": "radius",
+    "speed": "speed",
+    "lambda_d": "lambda_d",
+    "t_end": "t_end",
+    "dt": "dt",
+    "integrator": "integrator",
+    "actuation": "actuation",
+    "force_feedback": "force_feedback",
+    "sensor_bandwidth": "sensor_bandwidth",
+    "wheel_model": "wheel_model",
+    "saturate": "no_saturation",
+    "lock": "lock",
+    "wheels": "wheels",
+    "wheel_radius": "wheel_radius",
+    "track_scale": "track_scale",
+    "package_dirs": "package_dir",
+}
+#: the SweepSpec fields -> the ``nhmf sweep`` options' dests
+SWEEP_CONFIG_DESTS = {
+    "system": "system",
+    "samples": "samples",
+    "seed": "seed",
+    "controllers": "controllers",
+    "trajectory": "trajectory",
+    "t_end": "t_end",
+    "dt": "dt",
+    "integrator": "integrator",
+    "rho": "rho",
+    "gamma": "gamma",
+    "scale": "scale",
+    "wheels": "wheels",
+    "wheel_radius": "wheel_radius",
+    "track_scale": "track_scale",
+    "package_dirs": "package_dir",
+}
+
+
+def _refuse_settings_with_config(args: argparse.Namespace, command: str, dests: Any) -> None:
+    """--config repeats a run: no setting may be given beside it (one line names them)."""
+    from .errors import SettingError
+
+    sub = build_parser()._subparsers._group_actions[0].choices[command]  # type: ignore[union-attr,index]
+    flags = {a.dest: (a.option_strings or [a.metavar or a.dest])[0] for a in sub._actions}
+    given = [flags[d] for d in dests.values() if getattr(args, d) != sub.get_default(d)]
+    if given:
+        raise SettingError(
+            f"--config {args.config} repeats its {command} as written: drop "
+            f"{', '.join(given)} (or edit the file)"
+        )
+
+
+def _apply_run_config(args: argparse.Namespace) -> Any:
+    """``nhmf run --config FILE``: the file's settings into ``args``; its gains returned."""
+    from . import config
+    from .errors import SettingError
+
+    _refuse_settings_with_config(args, "run", RUN_CONFIG_DESTS)
+    doc = config.read(args.config, "run")
+    settings = config.run_settings(doc)
+    for key, dest in RUN_CONFIG_DESTS.items():
+        value = settings[key]
+        if key == "saturate":
+            value = not value
+        elif key == "lock":
+            value = [(str(k), float(v)) for k, v in value.items()] or None
+        elif key == "wheels" and value is not None:
+            value = tuple(value)
+        elif key == "package_dirs":
+            value = list(value) or None
+        setattr(args, dest, value)
+    sha = doc["run"].get("trajectory_sha256")
+    if sha is not None and _sha256(args.trajectory) != sha:
+        raise SettingError(
+            f"--config {args.config}: the trajectory file {args.trajectory} changed since the run "
+            "(its SHA-256 differs)"
+        )
+    return config.gains_of(doc)
+
+
+def _sha256(path: str) -> str | None:
+    import hashlib
+
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _run_settings(args: argparse.Namespace, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The ``[run]`` table of config.toml: every setting as resolved for this run."""
+    out = {
+        key: getattr(args, dest)
+        for key, dest in RUN_CONFIG_DESTS.items()
+        if key not in ("saturate", "lock", "wheels", "package_dirs")
+    }
+    out.update(
+        t_end=kwargs["t_end"],
+        actuation=kwargs["actuation"],
+        saturate=not args.no_saturation,
+        lock=dict(args.lock or ()),
+        wheels=list(args.wheels) if args.wheels else None,
+        package_dirs=list(args.package_dir or ()),
+    )
+    if args.trajectory not in TRAJECTORIES:
+        out["trajectory"] = str(Path(args.trajectory).resolve())
+        out["trajectory_sha256"] = _sha256(args.trajectory)
+    return out
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from . import run
     from .errors import SettingError
 
+    gains = None
+    if args.config is not None:
+        gains = _apply_run_config(args)
+    elif args.system is None:
+        raise SettingError("give a SYSTEM, or --config FILE to repeat a run")
     kwargs = _loop_kwargs(args)
     _check_system(args.system)
     args.out = args.out or str(default_out("run", args.system))
+    path = _samples(args)
+    trajectory = args.trajectory if path is None else path
+    speed = args.speed if path is None else None
+    if path is not None and kwargs["t_end"] is None:
+        kwargs["t_end"] = path.duration
     if args.radius is not None and args.trajectory != "circle":
         raise SettingError(
             f"--radius applies to --trajectory circle only, not to {args.trajectory} "
@@ -351,15 +501,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if kwargs["t_end"] is None:
             kwargs["t_end"] = 30.0
         out = _preflight(args, "run.json", kwargs["t_end"])
-        _check_trajectory(args, kwargs["t_end"])
+        _check_trajectory(args, kwargs["t_end"], trajectory)
         with _memory_budget(args):
             results = _run_reporting_warnings(
                 run.simulate,
                 args.system,
-                args.trajectory,
+                trajectory,
                 radius=args.radius,
-                speed=args.speed,
+                speed=speed,
                 lambda_d=args.lambda_d,
+                gains=gains,
                 **kwargs,
             )
     else:  # a URDF mobile base
@@ -380,18 +531,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
             results = _run_reporting_warnings(
                 run.simulate_urdf_base,
                 args.system,
-                args.trajectory,
+                trajectory,
                 radius=args.radius,
-                speed=args.speed,
+                speed=speed,
                 lambda_d=args.lambda_d,
                 wheel_model=args.wheel_model,
                 saturate=not args.no_saturation,
                 lock=dict(args.lock) if args.lock else None,
+                gains=gains,
                 **_base_kwargs(args),
                 **kwargs,
             )
         results.meta["package_dirs"] = args.package_dir or None
     print(run.format_summary(results))
+    from . import config
+
+    written = config.write(out, "run", _run_settings(args, kwargs), results.meta.get("gains"))
+    print(f"wrote: {written} (repeat the run with: nhmf run --config {written})")
     _write(
         results, out, "run.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
     )
@@ -457,16 +613,16 @@ def _check_system(system: str) -> None:
         ) from exc
 
 
-def _check_trajectory(args: argparse.Namespace, t_end: float) -> None:
-    """The built-in system's named trajectory (its chart, radius and speed), built at once
-    (a fraction of a second) rather than after the model and the law."""
+def _check_trajectory(args: argparse.Namespace, t_end: float, trajectory: Any = None) -> None:
+    """The built-in system's named trajectory (its chart, radius and speed) or sampled
+    path (its spline and checks), built at once rather than after the model and the law."""
     from . import run, systems
 
     sysm = systems.get(args.system)
     sc = run.scenario(sysm.name, sysm.constraints.n)
     run.make_trajectory(
         sysm,
-        args.trajectory,
+        args.trajectory if trajectory is None else trajectory,
         radius=sc.radius if args.radius is None else args.radius,
         speed=sc.speed if args.speed is None else args.speed,
         t_end=t_end,
@@ -474,9 +630,24 @@ def _check_trajectory(args: argparse.Namespace, t_end: float) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from . import _checks, sweep
+    from . import config
+    from .errors import SettingError
 
-    spec = sweep.SweepSpec(
+    if args.config is not None:
+        _refuse_settings_with_config(args, "sweep", SWEEP_CONFIG_DESTS)
+        spec = config.sweep_spec(config.read(args.config, "sweep"))
+        args.system = spec.system
+    elif args.system is None:
+        raise SettingError("give a SYSTEM, or --config FILE to repeat a sweep")
+    else:
+        spec = _sweep_spec(args)
+    return _run_sweep_command(args, spec)
+
+
+def _sweep_spec(args: argparse.Namespace) -> Any:
+    from . import sweep
+
+    return sweep.SweepSpec(
         system=args.system,
         samples=args.samples,
         seed=args.seed,
@@ -493,6 +664,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         track_scale=args.track_scale,
         package_dirs=tuple(args.package_dir or ()),
     )
+
+
+def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
+    from . import _checks, config, sweep
+
     if args.resume is None:
         args.out = args.out or str(default_out("sweep", args.system))
     fresh = not Path(args.resume or args.out).exists()
@@ -546,6 +722,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         )
         return code
     written = sweep.write_outputs(spec, rows, out, figures=not args.no_figures)
+    written.append(config.write(out, "sweep", sweep.spec_dict(spec)))
     partial.unlink(missing_ok=True)
     partial.with_suffix(sweep.SETTINGS_SUFFIX).unlink(missing_ok=True)
     print(sweep.format_table(sweep.summarize(rows)), end="")
@@ -574,6 +751,7 @@ SWEEP_FILES = (
     "summary.md",
     "sweep_error.png",
     "sweep_error.svg",
+    "config.toml",
 )
 
 
@@ -810,8 +988,17 @@ def build_parser() -> argparse.ArgumentParser:
         "  nhmf run car --trajectory lane-change --integrator rk4",
     )
     run.add_argument(
+        "--config",
+        metavar="FILE",
+        default=None,
+        help="repeat the run a config.toml describes (every run writes one into --out); "
+        "no other setting may be given with it",
+    )
+    run.add_argument(
         "system",
         metavar="SYSTEM",
+        nargs="?",
+        default=None,
         help=f"a built-in system ({', '.join(SYSTEMS)}) or a URDF mobile base: "
         "differential, skid-steer or car-like (a path; a robot name: tiago, tiago_dual, "
         "diffdrive, offset_drive; or PACKAGE:NAME from an installed package, e.g. "
@@ -819,13 +1006,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--trajectory",
-        choices=TRAJECTORIES,
+        type=_trajectory_arg,
+        metavar="{" + ",".join(TRAJECTORIES) + "} or FILE",
         default="circle",
-        help="named trajectory (default: %(default)s)",
+        help="named trajectory, or a CSV file with a header: t,x,y[,theta] (s, m, rad) or "
+        "x,y waypoints passed at --speed (default: %(default)s)",
     )
     run.add_argument("--radius", type=float, default=None, help="circle radius [m]")
     run.add_argument(
-        "--speed", type=float, default=None, help="speed of the first flat output [m/s]"
+        "--speed",
+        type=float,
+        default=None,
+        help="speed of the first flat output [m/s]; with x,y waypoints, the path speed",
     )
     run.add_argument(
         "--lambda-d",
@@ -864,10 +1056,21 @@ def build_parser() -> argparse.ArgumentParser:
         "(the comparison table) and sweep_error.png/svg.",
     )
     sw.add_argument(
+        "--config",
+        metavar="FILE",
+        default=None,
+        help="repeat the sweep a config.toml describes (every sweep writes one into --out; "
+        "experiments/*.toml are the README's); no other setting may be given with it",
+    )
+    sw.add_argument(
         "system",
         metavar="SYSTEM",
-        help="paper (Sec. IV: trolley, m and I_o in [0.05, 0.7]) or a URDF differential "
-        "drive (tiago, diffdrive, a path; every body scaled within --scale)",
+        nargs="?",
+        default=None,
+        help="paper or trolley (Sec. IV: m and I_o in [0.05, 0.7]), another built-in system "
+        f"({', '.join(s for s in SYSTEMS if s != 'trolley')}: the nhmf run set-up, every "
+        "body scaled within --scale) or a URDF mobile base (tiago, diffdrive, a path; every "
+        "body scaled within --scale)",
     )
     sw.add_argument("--samples", type=int, default=20, help="parameter sets (default: %(default)s)")
     sw.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
@@ -892,14 +1095,14 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument(
         "--trajectory",
         default="circle",
-        help="paper: circle or exciting (varying speed and radius); URDF bases: circle or "
-        "lane-change (default: %(default)s)",
+        help="paper, trolley: circle or exciting (varying speed and radius); other built-in "
+        "systems and URDF bases: circle or lane-change (default: %(default)s)",
     )
     sw.add_argument(
         "--t-end",
         type=float,
         default=None,
-        help="horizon [s] (default: 10 for paper, 30 for URDF bases)",
+        help="horizon [s] (default: 10 for paper and trolley, 30 for the others)",
     )
     sw.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: %(default)s)")
     sw.add_argument(
@@ -924,7 +1127,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs=2,
         metavar=("LO", "HI"),
         default=None,
-        help="URDF bases: per-body parameter scale range (default: 0.7 1.3)",
+        help="built-in systems (not paper, trolley) and URDF bases: per-body parameter scale "
+        "range (default: 0.7 1.3)",
     )
     _base_options(sw)
     sw.add_argument(
