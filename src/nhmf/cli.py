@@ -184,6 +184,8 @@ def _preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
         from .plots import FIGURES
 
         targets += [out / f"{stem}.{fmt}" for stem in FIGURES for fmt in ("png", "svg")]
+        if getattr(args, "plant", "nhmf") == "mujoco":
+            targets += [out / f"plants_overlay.{fmt}" for fmt in ("png", "svg")]
     if args.html:
         targets.append(prepare_file(args.html, "--html"))
     found = [p for p in targets if p.exists()]
@@ -252,6 +254,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     kwargs = _loop_kwargs(args)
     _check_system(args.system)
+    settings = _mujoco_settings(args)
     args.out = args.out or str(default_out("run", args.system))
     if args.radius is not None and args.trajectory != "circle":
         raise SettingError(
@@ -278,6 +281,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             kwargs["t_end"] = 30.0
         out = _preflight(args, "run.json", kwargs["t_end"])
         _check_trajectory(args, kwargs["t_end"])
+        if settings is not None:
+            return _run_mujoco(args, kwargs, settings, out)
         with _memory_budget(args):
             results = _run_reporting_warnings(
                 run.simulate,
@@ -302,6 +307,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             from .urdf import read_urdf
 
             read_urdf(resolve(args.system)).resolve_meshes(args.package_dir or None)
+        if settings is not None:
+            return _run_mujoco(args, kwargs, settings, out)
         with _memory_budget(args):
             results = _run_reporting_warnings(
                 run.simulate_urdf_base,
@@ -319,6 +326,56 @@ def _cmd_run(args: argparse.Namespace) -> int:
         results.meta["package_dirs"] = args.package_dir or None
     print(run.format_summary(results))
     _write(results, out, "run.json", figures=not args.no_figures)
+    _playback(results, args)
+    return 0
+
+
+def _run_mujoco(args: argparse.Namespace, kwargs: dict[str, Any], settings: Any, out: Path) -> int:
+    """``nhmf run --plant mujoco``: the same scenario on MuJoCo; with figures, also on
+    nhmf's plant, for the overlay (``plants_overlay``)."""
+    from . import run
+    from .plants import mujoco as pmj
+
+    common = {
+        "radius": args.radius,
+        "speed": args.speed,
+        "lambda_d": args.lambda_d,
+        "t_end": kwargs["t_end"],
+        "dt": kwargs["dt"],
+        "progress": kwargs["progress"],
+    }
+    urdf = args.system not in SYSTEMS
+    base = (
+        {
+            "wheel_model": args.wheel_model,
+            "saturate": not args.no_saturation,
+            "lock": dict(args.lock) if args.lock else None,
+            **_base_kwargs(args),
+        }
+        if urdf
+        else {}
+    )
+    base.pop("track_scale", None)
+    with _memory_budget(args):
+        results = _run_reporting_warnings(
+            pmj.simulate_mujoco, args.system, args.trajectory, settings=settings, **common, **base
+        )
+        if not args.no_figures:
+            if urdf:
+                native = _run_reporting_warnings(
+                    run.simulate_urdf_base, args.system, args.trajectory, **common, **base
+                )
+            else:
+                native = _run_reporting_warnings(
+                    run.simulate, args.system, args.trajectory, actuation="wheels", **common
+                )
+    results.meta["package_dirs"] = args.package_dir or None if urdf else None
+    print(run.format_summary(results))
+    print(pmj.format_comparison(results, None if args.no_figures else native))
+    _write(results, out, "run.json", figures=not args.no_figures)
+    if not args.no_figures:
+        written = pmj.overlay_figure(native, results, out / "plants_overlay")
+        print("wrote: " + ", ".join(str(p) for p in written))
     _playback(results, args)
     return 0
 
@@ -546,6 +603,109 @@ def _cli_value(value: Any) -> str:
     return "(default)" if value is None else str(value)
 
 
+def _plant_options(p: argparse.ArgumentParser) -> None:
+    """--plant and the MuJoCo plant's settings (``nhmf.plants.mujoco.MujocoSettings``)."""
+    p.add_argument(
+        "--plant",
+        choices=["nhmf", "mujoco"],
+        default="nhmf",
+        help="nhmf: nhmf's constrained simulator (ideal rolling); mujoco: MuJoCo's contact "
+        "physics, wheels that can slip (needs nhmf[mujoco]; default: %(default)s)",
+    )
+    p.add_argument(
+        "--friction",
+        type=float,
+        default=None,
+        metavar="MU",
+        help="--plant mujoco: wheel-ground friction coefficient (default: 1)",
+    )
+    p.add_argument(
+        "--mj-timestep",
+        type=float,
+        default=None,
+        metavar="S",
+        help="--plant mujoco: MuJoCo's step [s]; --dt must be a multiple (default: 0.001)",
+    )
+    p.add_argument(
+        "--mj-solver",
+        choices=["Newton", "CG", "PGS"],
+        default=None,
+        help="--plant mujoco: MuJoCo's constraint solver (default: Newton)",
+    )
+    p.add_argument(
+        "--mj-integrator",
+        choices=["Euler", "implicitfast", "implicit", "RK4"],
+        default=None,
+        help="--plant mujoco: MuJoCo's integrator (default: implicitfast)",
+    )
+    p.add_argument(
+        "--mj-cone",
+        choices=["elliptic", "pyramidal"],
+        default=None,
+        help="--plant mujoco: friction cone (default: elliptic)",
+    )
+    p.add_argument(
+        "--mj-solref",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("TIMECONST", "DAMPRATIO"),
+        help="--plant mujoco: contact softness (default: 0.02 1)",
+    )
+    p.add_argument(
+        "--wheel-contact",
+        choices=["point", "urdf"],
+        default=None,
+        help="--plant mujoco: point: a sphere of the wheel's radius (one contact, the thin "
+        "disc nhmf models); urdf: the wheel's own collision shape (default: point)",
+    )
+
+
+def _mujoco_settings(args: argparse.Namespace) -> Any:
+    """The MujocoSettings of --plant mujoco (validated before any work), or None for
+    --plant nhmf (then no MuJoCo option may be given)."""
+    from .errors import SettingError
+
+    given = {
+        "friction": args.friction,
+        "timestep": args.mj_timestep,
+        "solver": args.mj_solver,
+        "integrator": args.mj_integrator,
+        "cone": args.mj_cone,
+        "solref": tuple(args.mj_solref) if args.mj_solref else None,
+        "wheel_contact": args.wheel_contact,
+    }
+    given = {k: v for k, v in given.items() if v is not None}
+    if args.plant != "mujoco":
+        if given:
+            from .plants.mujoco import word
+
+            flags = ", ".join(word(k) for k in given)
+            raise SettingError(f"{flags} apply to --plant mujoco only")
+        return None
+    from .plants.mujoco import MujocoSettings, _import_mujoco
+
+    _import_mujoco()
+    settings = MujocoSettings(**given)
+    wrong = {
+        "--integrator rk4": args.integrator != "semi-implicit",
+        "--actuation generalized": args.actuation == "generalized",
+        "--force-feedback sensor": args.force_feedback != "exact",
+    }
+    bad = [k for k, v in wrong.items() if v]
+    if bad:
+        raise SettingError(
+            f"{', '.join(bad)} do not apply to --plant mujoco (MuJoCo integrates, the wheels "
+            "are driven by torques): drop them"
+        )
+    steps = args.dt / settings.timestep
+    if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:
+        raise SettingError(
+            f"--dt {args.dt:g} must be a whole number of --mj-timestep {settings.timestep:g}"
+        )
+    return settings
+
+
 def _loop_options(
     p: argparse.ArgumentParser, *, t_end: float | None, actuation: str | None = "generalized"
 ) -> None:
@@ -757,6 +917,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="JOINT[=VALUE]",
         help="URDF bases: the value of a locked (non-wheel) joint; repeatable",
     )
+    _plant_options(run)
     _loop_options(run, t_end=None, actuation=None)
     run.set_defaults(func=_cmd_run)
 

@@ -64,6 +64,30 @@ MESH_FORMATS = (".stl", ".obj", ".msh")
 WHEEL_MASS = 1e-3
 
 
+#: the settings' names where they are read: (command line, Python)
+_WORDS = {
+    "friction": ("--friction", "friction"),
+    "timestep": ("--mj-timestep", "timestep"),
+    "solver": ("--mj-solver", "solver"),
+    "integrator": ("--mj-integrator", "integrator"),
+    "cone": ("--mj-cone", "cone"),
+    "solref": ("--mj-solref", "solref"),
+    "solimp": ("--mj-solimp", "solimp"),
+    "base": ("--mj-base", "base"),
+    "settle": ("--mj-settle", "settle"),
+    "wheel_contact": ("--wheel-contact", "wheel_contact"),
+}
+
+
+def word(name: str) -> str:
+    """Setting ``name`` as the reader knows it: its option on the command line, its
+    keyword in Python (see :data:`nhmf.errors.SURFACE`)."""
+    from ..errors import SURFACE
+
+    cli, python = _WORDS[name]
+    return cli if SURFACE.get() == "cli" else python
+
+
 def _import_mujoco() -> Any:
     try:
         import mujoco
@@ -103,16 +127,19 @@ class MujocoSettings:
     wheel_contact: str = "point"
 
     def __post_init__(self) -> None:
-        mu = _checks.positive(self.friction, "friction")
+        mu = _checks.positive(self.friction, word("friction"))
         lo, hi = FRICTION_RANGE
         if not lo <= mu <= hi:
-            raise SettingError(f"friction must be in [{lo:g}, {hi:g}], got {self.friction!r}")
+            raise SettingError(
+                f"{word('friction')} must be in [{lo:g}, {hi:g}], got {self.friction!r}"
+            )
         object.__setattr__(self, "friction", mu)
-        h = _checks.positive(self.timestep, "timestep")
+        h = _checks.positive(self.timestep, word("timestep"))
         lo, hi = TIMESTEP_RANGE
         if not lo <= h <= hi:
             raise SettingError(
-                f"MuJoCo timestep must be in [{lo:g}, {hi:g}] s, got {self.timestep!r}"
+                f"{word('timestep')} (MuJoCo's step) must be in [{lo:g}, {hi:g}] s, "
+                f"got {self.timestep!r}"
             )
         object.__setattr__(self, "timestep", h)
         for name, valid in (
@@ -124,27 +151,30 @@ class MujocoSettings:
         ):
             value = getattr(self, name)
             if value not in valid:
-                raise SettingError(f"{name} must be one of {', '.join(valid)}; got {value!r}")
-        ref = _checks.vector(self.solref, 2, "solref")
+                raise SettingError(f"{word(name)} must be one of {', '.join(valid)}; got {value!r}")
+        ref = _checks.vector(self.solref, 2, word("solref"))
         if ref[0] <= 0 or ref[1] <= 0:
             raise SettingError(
-                f"solref = (time constant, damping ratio) must both be > 0, got {ref.tolist()}"
+                f"{word('solref')} = (time constant, damping ratio) must both be > 0, "
+                f"got {ref.tolist()}"
             )
         if ref[0] < 2 * h:
             raise SettingError(
-                f"solref time constant {ref[0]:g} s must be at least 2 x timestep = {2 * h:g} s "
-                "(MuJoCo's contacts are unstable below)"
+                f"{word('solref')} time constant {ref[0]:g} s must be at least 2 x "
+                f"{word('timestep')} = {2 * h:g} s (MuJoCo's contacts are unstable below)"
             )
         object.__setattr__(self, "solref", (float(ref[0]), float(ref[1])))
-        imp = _checks.vector(self.solimp, 5, "solimp")
+        imp = _checks.vector(self.solimp, 5, word("solimp"))
         d0, dw, width, mid, power = imp.tolist()
         if not (0 < d0 < 1 and 0 < dw < 1 and width > 0 and 0 < mid < 1 and power >= 1):
             raise SettingError(
-                "solimp = (d0, d_width, width, midpoint, power) needs 0 < d0, d_width < 1, "
-                f"width > 0, 0 < midpoint < 1, power >= 1; got {imp.tolist()}"
+                f"{word('solimp')} = (d0, d_width, width, midpoint, power) needs 0 < d0, "
+                f"d_width < 1, width > 0, 0 < midpoint < 1, power >= 1; got {imp.tolist()}"
             )
         object.__setattr__(self, "solimp", tuple(imp.tolist()))
-        object.__setattr__(self, "settle", _checks.positive(self.settle, "settle", allow_zero=True))
+        object.__setattr__(
+            self, "settle", _checks.positive(self.settle, word("settle"), allow_zero=True)
+        )
 
     def as_dict(self) -> dict[str, Any]:
         """The settings as JSON-ready values (written into a run's ``meta``)."""
@@ -901,7 +931,14 @@ def close_loop(
     ``model`` is nhmf's model of the plant (for V and nhmf's λ), ``joint_torques`` maps
     the loop's τ to the MuJoCo motors (default: in order), ``torque_limits`` clips τ.
     """
-    from ..simulate import Results, _desired_q, _wheel_torques, constrained_dynamics
+    from ..constraints import force_reachability
+    from ..simulate import (
+        Results,
+        _desired_q,
+        _lambda_axis_body,
+        _wheel_torques,
+        constrained_dynamics,
+    )
 
     t_end = _checks.positive(t_end, "t_end")
     dt = _checks.positive(dt, "dt")
@@ -1007,6 +1044,8 @@ def close_loop(
         "t_end": t_end,
         "gains": controller.gains.as_dict(),
         "adaptive": adaptive,
+        "reachability": force_reachability(cons.J(q0), cons.R(q0), cons.B(q0)),
+        "lambda_axis_body": _lambda_axis_body(cons, q0),
         "lambda_controllable": False,
         "wall_time_s": time.perf_counter() - wall,
         **(meta or {}),
@@ -1172,3 +1211,111 @@ def _simulate_trolley(
         progress=progress,
         meta=meta,
     )
+
+
+# -- the two plants side by side ----------------------------------------------------------
+
+
+def comparison(native: Any, results: Any, *, after: float = 5.0) -> dict[str, float]:
+    """Numbers of a MuJoCo run against nhmf's plant on the same scenario (``native``,
+    or None): final position error |(x, y) − (x_d, y_d)| [m] on each, the lateral slip
+    speed (peak and RMS after ``after`` s) [m/s], λ at the end and the RMS of the λ
+    difference after ``after`` s [N]."""
+    s = series(results)
+    after = min(after, 0.5 * float(results.t[-1]))
+    tail = results.t >= after
+    lat = np.abs(s["slip"][tail, 0])
+    out = {
+        "after": after,
+        "final_error_mujoco": float(np.linalg.norm(results.q[-1, :2] - results.q_d[-1, :2])),
+        "slip_lateral_peak": float(lat.max()),
+        "slip_lateral_rms": float(np.sqrt(np.mean(lat**2))),
+        "lambda_final_mujoco": float(np.mean(results.lambda_[tail][-1000:, 0])),
+    }
+    if native is not None:
+        n = min(len(native.t), len(results.t))
+        out["final_error_nhmf"] = float(np.linalg.norm(native.q[-1, :2] - native.q_d[-1, :2]))
+        out["lambda_final_nhmf"] = float(np.mean(native.lambda_[tail[:n]][-1000:, 0]))
+        diff = results.lambda_[:n, 0] - native.lambda_[:n, 0]
+        out["lambda_rms_difference"] = float(np.sqrt(np.mean(diff[tail[:n]] ** 2)))
+    return out
+
+
+def format_comparison(results: Any, native: Any = None) -> str:
+    """The lines ``nhmf run --plant mujoco`` prints about the MuJoCo plant."""
+    c = comparison(native, results)
+    mjm = results.meta["mujoco"]
+    st = mjm["settings"]
+    text = (
+        f"  MuJoCo {mjm['version']} plant: mu = {st['friction']:g}, timestep {st['timestep']:g} s, "
+        f"{st['solver']}/{st['integrator']}/{st['cone']}, base joint {mjm['base_joint']}, "
+        f"wheel contact {st['wheel_contact']}\n"
+        f"  lateral slip |J_lat qdot| after {c['after']:g} s: peak {c['slip_lateral_peak']:.3e} m/s, "
+        f"RMS {c['slip_lateral_rms']:.3e} m/s; lambda (contact forces) -> "
+        f"{c['lambda_final_mujoco']:.4g} N"
+    )
+    if native is not None:
+        text += (
+            f"\n  nhmf's plant: final position error {c['final_error_nhmf']:.3e} m, lambda -> "
+            f"{c['lambda_final_nhmf']:.4g} N; RMS lambda difference {c['lambda_rms_difference']:.3e} N"
+        )
+    return text
+
+
+def overlay_figure(native: Any, results: Any, stem: str | Path) -> list[Path]:
+    """The two plants overlaid — path (x, y) with the desired one, λ(t), and the MuJoCo
+    plant's slip velocities (nhmf's plant has none) — as ``stem``.png and .svg, written
+    atomically; returns the paths."""
+    from .._files import atomic_file
+
+    try:
+        import matplotlib
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise MissingExtraError("matplotlib", "viz") from exc
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = series(results)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
+    ax = axes[0]
+    ax.plot(results.q_d[:, 0], results.q_d[:, 1], color="0.6", lw=2.5, label="desired")
+    ax.plot(native.q[:, 0], native.q[:, 1], color="C0", label="nhmf plant")
+    ax.plot(results.q[:, 0], results.q[:, 1], "--", color="C3", label="MuJoCo plant")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("$x$ [m]")
+    ax.set_ylabel("$y$ [m]")
+    ax.set_title("path")
+    ax = axes[1]
+    ax.plot(native.t, native.lambda_[:, 0], color="C0", label=r"$\lambda$ nhmf (constraint)")
+    ax.plot(
+        results.t, results.lambda_[:, 0], "--", color="C3", label=r"$\lambda$ MuJoCo (contacts)"
+    )
+    ax.set_xlabel("time $t$ [s]")
+    ax.set_ylabel(r"lateral force $\lambda$ [N]")
+    ax.set_title(r"$\lambda(t)$")
+    ax = axes[2]
+    rows = results.meta["mujoco"]["slip_rows"]
+    for i, name in enumerate(rows):
+        ax.plot(results.t, s["slip"][:, i], lw=1.0 if i else 1.6, label=name)
+    ax.set_xlabel("time $t$ [s]")
+    ax.set_ylabel("slip velocity [m/s]")
+    ax.set_title("MuJoCo: slip (nhmf's plant: 0)")
+    ax.set_yscale("symlog", linthresh=1e-4)
+    for a in axes:
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8)
+    meta = results.meta
+    fig.suptitle(
+        f"{meta.get('system')} on {meta.get('trajectory')}: nhmf's plant vs MuJoCo "
+        f"(mu = {meta['mujoco']['settings']['friction']:g})"
+    )
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    written = []
+    for fmt in ("png", "svg"):
+        path = stem.with_suffix(f".{fmt}")
+        with atomic_file(path) as fh:
+            fig.savefig(fh, dpi=120, format=fmt)
+        written.append(path)
+    plt.close(fig)
+    return written
