@@ -271,7 +271,7 @@ class MujocoPlant:
     def _build(self, spec: Any) -> None:
         mj, s = self._mj, self.settings
         names = {b.name for b in spec.bodies}
-        if self.root not in names:
+        if self.root == "world" or self.root not in names:
             raise UnsupportedBaseError(
                 str(self.urdf),
                 "this",
@@ -428,6 +428,7 @@ class MujocoPlant:
         self._ground_id = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, "nhmf_ground")
         self._theta = 0.0
         self._f6 = np.zeros(6)
+        self._R9 = np.zeros(9)
         self._elliptic = self.settings.cone == "elliptic"
         self._J0 = np.array(self.constraints.J(np.zeros(5)), dtype=float)
 
@@ -487,8 +488,11 @@ class MujocoPlant:
             mj.mj_step(m, d)
         th = float(q[2])
         if self.base == "free":
-            tilt = np.array(d.qpos[3:7])
-            yaw = np.array([math.cos(th / 2), 0.0, 0.0, math.sin(th / 2)])
+            tilt = np.array(d.qpos[3:7])  # the settled roll and pitch, and a little yaw
+            Rt = np.zeros(9)
+            mj.mju_quat2Mat(Rt, tilt)
+            turn = th - math.atan2(Rt[3], Rt[0])
+            yaw = np.array([math.cos(turn / 2), 0.0, 0.0, math.sin(turn / 2)])
             quat = np.zeros(4)
             mj.mju_mulQuat(quat, yaw, tilt)
             d.qpos[0:2] = q[:2]
@@ -505,9 +509,9 @@ class MujocoPlant:
         d.qvel[:] = 0.0
         if self.base == "free":
             d.qvel[0:2] = qdot[:2]
-            R = np.zeros(9)
-            mj.mju_quat2Mat(R, d.qpos[3:7])
-            d.qvel[3:6] = R.reshape(3, 3).T @ np.array([0.0, 0.0, qdot[2]])
+            R9 = np.zeros(9)
+            mj.mju_quat2Mat(R9, d.qpos[3:7])
+            d.qvel[3:6] = R9.reshape(3, 3).T @ np.array([0.0, 0.0, qdot[2]])
         else:
             d.qvel[0:2] = qdot[:2]
             d.qvel[3] = qdot[2]
@@ -534,7 +538,9 @@ class MujocoPlant:
         (x, y, θ, φ_L, φ_R)."""
         d = self.data
         if self.base == "free":
-            R = d.xmat[self._root_id].reshape(3, 3)
+            R9 = self._R9
+            self._mj.mju_quat2Mat(R9, d.qpos[3:7])  # xmat is the last step's start
+            R = R9.reshape(3, 3)
             yaw = math.atan2(R[1, 0], R[0, 0])
             dth = (yaw - self._theta + math.pi) % (2 * math.pi) - math.pi
             th = self._theta + dth
@@ -908,6 +914,20 @@ class _Series:
     contacts: list[int] = field(default_factory=list)
 
 
+def substeps(dt: float, settings: MujocoSettings) -> int:
+    """MuJoCo steps per control period ``dt``, or a :class:`SettingError` unless dt is a
+    whole number (≥ 1) of ``settings.timestep``."""
+    dt = _checks.positive(dt, "dt")
+    h = settings.timestep
+    sub = round(dt / h)
+    if sub < 1 or abs(sub * h - dt) > 1e-9 * dt:
+        raise SettingError(
+            f"the control period dt = {dt:g} s must be a whole number of MuJoCo timesteps "
+            f"({word('timestep')} = {h:g} s)"
+        )
+    return sub
+
+
 def close_loop(
     plant: MujocoPlant,
     controller: Any,
@@ -942,12 +962,7 @@ def close_loop(
 
     t_end = _checks.positive(t_end, "t_end")
     dt = _checks.positive(dt, "dt")
-    h = plant.settings.timestep
-    sub = round(dt / h)
-    if sub < 1 or abs(sub * h - dt) > 1e-9 * dt:
-        raise SettingError(
-            f"the control period dt = {dt:g} s must be a whole number of MuJoCo timesteps ({h:g} s)"
-        )
+    sub = substeps(dt, plant.settings)
     cons = controller.constraints
     n, m = cons.n, cons.m
     q0 = _checks.vector(q0, n, "q0")
@@ -1108,6 +1123,7 @@ def simulate_mujoco(
     if not isinstance(settings, MujocoSettings):
         raise TypeError(f"settings must be a MujocoSettings, got {type(settings).__name__}")
     _import_mujoco()  # before any work
+    substeps(dt, settings)
     if str(robot) == "trolley":
         return _simulate_trolley(
             trajectory, settings=settings, radius=radius, speed=speed, t_end=t_end, dt=dt,

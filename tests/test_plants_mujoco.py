@@ -1,0 +1,328 @@
+"""nhmf.plants.mujoco: the robot in MuJoCo, read in nhmf's coordinates, the loop closed on it.
+
+Checks are identities and cross-checks against nhmf's own plant: the contact forces of a
+robot at rest carry its weight, the measured λ follows nhmf's constraint force on the same
+scenario, J(q) of the MuJoCo side equals the constraints' own, settings and inputs are
+refused before any work.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nhmf.errors import (
+    MissingExtraError,
+    NhmfError,
+    SettingError,
+    UnsupportedBaseError,
+    UrdfError,
+)
+from nhmf.plants.mujoco import MujocoSettings, _import_mujoco, _repair_inertia
+
+ROOT = Path(__file__).resolve().parents[1]
+G = 9.81
+
+
+# ------------------------------------------------------------------ settings (no MuJoCo)
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [
+        ({"friction": 0.0}, "friction"),
+        ({"friction": 50.0}, "friction must be in"),
+        ({"friction": float("nan")}, "friction"),
+        ({"timestep": 0.1}, "timestep"),
+        ({"timestep": -1e-3}, "timestep"),
+        ({"solver": "newton"}, "Newton, CG, PGS"),
+        ({"integrator": "rk45"}, "implicitfast"),
+        ({"cone": "round"}, "elliptic, pyramidal"),
+        ({"base": "fixed"}, "auto, free, upright"),
+        ({"wheel_contact": "mesh"}, "point, urdf"),
+        ({"solref": (0.001, 1.0)}, "at least 2 x timestep"),
+        ({"solref": (0.02,)}, "solref"),
+        ({"solimp": (0.9, 1.2, 0.001, 0.5, 2.0)}, "solimp"),
+        ({"settle": -1.0}, "settle"),
+    ],
+)
+def test_settings_refuse_bad_values_naming_them(kwargs, words):
+    with pytest.raises(NhmfError, match=words) as exc:
+        MujocoSettings(**kwargs)
+    assert isinstance(exc.value, ValueError)
+
+
+def test_settings_are_frozen_keyword_only_and_json_ready():
+    s = MujocoSettings(friction=0.5, solref=[0.04, 1])
+    assert s.solref == (0.04, 1.0) and s.friction == 0.5
+    with pytest.raises(AttributeError):
+        s.friction = 2.0  # type: ignore[misc]
+    assert MujocoSettings(**s.as_dict()) == s
+    json.dumps(s.as_dict())
+
+
+def test_settings_speak_the_command_line_there():
+    from nhmf import errors
+
+    token = errors.SURFACE.set("cli")
+    try:
+        with pytest.raises(SettingError, match="--friction must be in"):
+            MujocoSettings(friction=20.0)
+    finally:
+        errors.SURFACE.reset(token)
+
+
+def test_missing_mujoco_is_one_clear_error(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(MissingExtraError, match=r"pip install 'nhmf\[mujoco\]'"):
+        _import_mujoco()
+
+
+def test_cli_refuses_mujoco_options_without_the_plant_and_bad_ones_before_running(
+    monkeypatch, capsys, tmp_path
+):
+    from nhmf import run
+    from nhmf.cli import main
+
+    def fail(*_a, **_kw):
+        raise AssertionError("simulated although the command line was wrong")
+
+    monkeypatch.setattr(run, "simulate_urdf_base", fail)
+    out = ["--out", str(tmp_path / "o")]
+    assert main(["run", "diffdrive", "--friction", "0.5", *out]) == 2
+    assert "--friction apply to --plant mujoco only" in capsys.readouterr().err
+    pytest.importorskip("mujoco")
+    import nhmf.plants.mujoco as pmj
+
+    monkeypatch.setattr(pmj, "simulate_mujoco", fail)
+    for extra, words in (
+        (["--friction", "20"], "--friction must be in"),
+        (["--mj-timestep", "0.5"], "--mj-timestep (MuJoCo's step) must be in"),
+        (["--integrator", "rk4"], "--integrator rk4 do not apply to --plant mujoco"),
+        (["--mj-timestep", "0.0003"], "whole number of --mj-timestep"),
+    ):
+        assert main(["run", "diffdrive", "--plant", "mujoco", *extra, *out]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+
+
+def test_inertia_repair_only_touches_what_mujoco_refuses():
+    import xml.etree.ElementTree as ET
+
+    ok = ET.fromstring('<inertia ixx="1" iyy="2" izz="2.5" ixy="0" ixz="0" iyz="0"/>')
+    assert not _repair_inertia(ok)
+    # tiago's antenna: indefinite
+    bad = ET.fromstring(
+        '<inertia ixx="2.371e-8" ixy="6.119e-8" ixz="1.179e-8" iyy="2.833e-8" '
+        'iyz="7.74e-9" izz="3.849e-8"/>'
+    )
+    assert _repair_inertia(bad)
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    xx, xy, xz, yy, yz, zz = (float(bad.get(k)) for k in keys)
+    w = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
+    assert w.min() > 0 and w[0] + w[1] >= w[2]
+
+
+# ------------------------------------------------------------------ plants (MuJoCo)
+@pytest.fixture(scope="module")
+def mj():
+    return pytest.importorskip("mujoco")
+
+
+@pytest.fixture(scope="module")
+def diffdrive_parts(mj):
+    from nhmf import run
+
+    return run.build_urdf_base("diffdrive", "circle", t_end=2.0)
+
+
+@pytest.fixture(scope="module")
+def diffdrive_plant(diffdrive_parts):
+    from nhmf.plants.mujoco import plant_for_base
+
+    return plant_for_base(diffdrive_parts)
+
+
+def test_diffdrive_in_mujoco_has_a_free_base_and_two_wheel_joints(diffdrive_plant, mj):
+    p = diffdrive_plant
+    m = p.model
+    assert p.base == "free"  # the caster ball touches the ground
+    assert m.njnt == 3 and m.nv == 8 and m.nu == 2
+    assert m.jnt_type[0] == mj.mjtJoint.mjJNT_FREE
+    names = [mj.mj_id2name(m, mj.mjtObj.mjOBJ_JOINT, i) for i in range(m.njnt)]
+    assert names[1:] == ["wheel_left_joint", "wheel_right_joint"]
+    # the bodies of nhmf's model, with its masses: 6 + 2 x 0.4 + 0.1 kg
+    assert m.body_subtreemass[1] == pytest.approx(6.9)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_mujoco_side_constraint_rows_are_the_constraints_own(diffdrive_plant, seed):
+    q = np.random.default_rng(seed).uniform(-3, 3, 5)
+    J = diffdrive_plant.constraints.J(q)
+    np.testing.assert_allclose(diffdrive_plant.J(q), J, atol=1e-14)
+
+
+def test_state_reads_back_the_state_it_was_reset_to(diffdrive_plant):
+    p = diffdrive_plant
+    q = np.array([0.3, -0.2, 2.9])
+    qdot = np.array([-0.1, 0.05, 0.4])
+    p.reset(q, qdot)
+    q2, qd2, qf, qdf = p.state()
+    np.testing.assert_allclose(q2, q, atol=1e-12)
+    np.testing.assert_allclose(qd2[:3], qdot, atol=1e-9)
+    # the wheels spin as rolling needs: both rolling rows vanish, the lateral one is J q̇
+    slip = p.slip(qf, qdf)
+    np.testing.assert_allclose(slip[1:], 0.0, atol=1e-9)
+    np.testing.assert_allclose(slip[0], p.J(qf)[0, :3] @ qdot, atol=1e-12)
+
+
+def test_at_rest_the_contacts_carry_the_weight_and_push_no_sideways(diffdrive_plant):
+    p = diffdrive_plant
+    p.reset(np.array([1.0, 2.0, 0.7]), np.zeros(3))
+    _, _, qf, _ = p.state()
+    J = p.J(qf)
+    meas = p.step([0.0, 0.0], 200, J)
+    weight = p.model.body_subtreemass[1] * -p.model.opt.gravity[2]
+    assert weight == pytest.approx(6.9 * G)
+    assert meas.normal == pytest.approx(weight, rel=1e-4)
+    assert abs(meas.lam[0]) < 1e-6 * weight
+    assert meas.contacts >= 2  # each wheel touches the ground
+    _, qd, qf, qdf = p.state()
+    assert np.max(np.abs(qd)) < 1e-4 and np.max(np.abs(p.slip(qf, qdf))) < 1e-4
+
+
+def test_a_wheel_torque_shows_up_as_a_forward_contact_force(diffdrive_plant):
+    """With both wheels pushing forward the rolling rows' λ (the ground's forward force on
+    each wheel) is positive and about τ/r while the base accelerates slowly."""
+    p = diffdrive_plant
+    p.reset(np.zeros(3), np.zeros(3))
+    p.constraints_m_used = 3
+    try:
+        _, _, qf, _ = p.state()
+        meas = p.step([0.5, 0.5], 20, p.J(qf))
+    finally:
+        p.constraints_m_used = 1
+    forward = meas.lam[1:]
+    assert np.all(forward > 0)
+    np.testing.assert_allclose(forward, 0.5 / 0.08, rtol=0.1)
+
+
+@pytest.fixture(scope="module")
+def circle_runs(mj):
+    from nhmf import run
+    from nhmf.plants.mujoco import simulate_mujoco
+
+    kw = {"t_end": 2.0}
+    return simulate_mujoco("diffdrive", "circle", **kw), run.simulate_urdf_base(
+        "diffdrive", "circle", **kw
+    )
+
+
+def test_lambda_measured_on_mujoco_follows_nhmfs_constraint_force(circle_runs):
+    mjr, native = circle_runs
+    assert mjr.meta["plant"] == "mujoco" and mjr.lambda_.shape == native.lambda_.shape
+    tail = mjr.t >= 0.5
+    diff = mjr.lambda_[tail, 0] - native.lambda_[tail, 0]
+    scale = np.sqrt(np.mean(native.lambda_[tail, 0] ** 2))
+    assert scale > 0.3  # the circle needs a lateral force
+    assert np.sqrt(np.mean(diff**2)) < 0.05 * scale
+
+
+def test_the_mujoco_loop_tracks_like_nhmfs_with_small_slip(circle_runs):
+    from nhmf.plants.mujoco import comparison, series
+
+    mjr, native = circle_runs
+    e = np.linalg.norm(mjr.q[:, :2] - mjr.q_d[:, :2], axis=1)
+    assert e[-1] < 0.8 * e.max()  # past its transient peak, converging
+    en = np.linalg.norm(native.q[:, :2] - native.q_d[:, :2], axis=1)
+    assert abs(e[-1] - en[-1]) < 0.1 * en[-1]
+    slip = series(mjr)["slip"]
+    assert slip.shape == (len(mjr.t), 3)
+    assert 0 < np.max(np.abs(slip[mjr.t > 0.5, 0])) < 1e-2  # it slips, a little
+    c = comparison(native, mjr)
+    assert c["lambda_rms_difference"] < 0.05 and c["final_error_mujoco"] == pytest.approx(e[-1])
+
+
+def test_mujoco_results_have_the_native_format(circle_runs, tmp_path):
+    mjr, native = circle_runs
+    a, b = mjr.to_dict(), native.to_dict()
+    assert set(a) == set(b)
+    for k in b:
+        if k != "meta":
+            assert np.shape(a[k]) == np.shape(b[k]), k
+    path = mjr.write_json(tmp_path / "run.json")
+    back = json.loads(path.read_text())
+    assert back["meta"]["mujoco"]["settings"]["friction"] == 1.0
+    assert len(back["meta"]["mujoco"]["slip"]) == len(mjr.t)
+
+
+def test_overlay_figure_is_written(circle_runs, tmp_path):
+    pytest.importorskip("matplotlib")
+    from nhmf.plants.mujoco import overlay_figure
+
+    mjr, native = circle_runs
+    written = overlay_figure(native, mjr, tmp_path / "plants_overlay")
+    assert [p.suffix for p in written] == [".png", ".svg"]
+    assert all(p.stat().st_size > 1000 for p in written)
+
+
+def test_less_friction_more_slip(mj):
+    from nhmf.plants.mujoco import series, simulate_mujoco
+
+    peaks = []
+    for mu in (1.0, 0.05):
+        r = simulate_mujoco(
+            "diffdrive", "circle", t_end=0.5, settings=MujocoSettings(friction=mu, settle=0.1)
+        )
+        peaks.append(np.max(np.abs(series(r)["slip"][:, 0])))
+    assert peaks[1] > 3 * peaks[0]
+
+
+def test_the_trolley_is_built_from_its_urdf_upright(mj):
+    from nhmf.plants.mujoco import plant_for_trolley
+
+    p = plant_for_trolley()
+    assert p.base == "upright"  # nothing but its two wheels touches the ground
+    assert p.model.nu == 2 and p.model.nv == 6
+    p.reset(np.array([3.0, 0.0, 0.5]), np.zeros(3))
+    q, *_ = p.state()
+    np.testing.assert_allclose(q, [3.0, 0.0, 0.5], atol=1e-9)
+    _, _, qf, _ = p.state()
+    meas = p.step([0.0, 0.0], 50, p.J(qf))
+    assert meas.normal == pytest.approx(p.model.body_subtreemass[1] * G, rel=1e-3)
+
+
+# ------------------------------------------------------------------ bad URDFs
+def _diffdrive_text() -> str:
+    return (ROOT / "robots" / "diffdrive.urdf").read_text()
+
+
+def _plant_of(path):
+    from nhmf import run
+    from nhmf.plants.mujoco import plant_for_base
+
+    return plant_for_base(run.build_urdf_base(str(path), "circle", t_end=2.0))
+
+
+def test_a_mesh_mujoco_cannot_read_is_one_line(mj, tmp_path):
+    (tmp_path / "broken.3ds").write_text("not a mesh")
+    text = _diffdrive_text().replace(
+        '<collision>\n      <geometry><sphere radius="0.03"/></geometry>',
+        '<collision>\n      <geometry><mesh filename="broken.3ds"/></geometry>',
+    )
+    assert "broken.3ds" in text
+    path = tmp_path / "dd.urdf"
+    path.write_text(text)
+    with pytest.raises(UrdfError, match="MuJoCo reads STL, OBJ and MSH meshes only") as exc:
+        _plant_of(path)
+    assert "\n" not in str(exc.value)
+
+
+def test_a_root_mujoco_takes_for_its_world_is_refused(mj, tmp_path):
+    text = _diffdrive_text().replace('"base_link"', '"world"')
+    path = tmp_path / "world_root.urdf"
+    path.write_text(text)
+    with pytest.raises(UnsupportedBaseError, match="give the base its own root link"):
+        _plant_of(path)
