@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import bench_kernels
+import bench_mujoco
 import bench_paper
 import bench_robots
 import bench_tick_vs_n
@@ -37,6 +38,7 @@ def main() -> None:
         ("robots", bench_robots),
         ("tick_vs_n", bench_tick_vs_n),
         ("published_robots", published_robots),
+        ("mujoco", bench_mujoco),
     ):
         t1 = time.perf_counter()
         results[name] = bench.run_bench(quick=args.quick)

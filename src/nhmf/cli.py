@@ -456,6 +456,7 @@ def _check_trajectory(args: argparse.Namespace, t_end: float) -> None:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from . import _checks, sweep
+    from .errors import SettingError
 
     spec = sweep.SweepSpec(
         system=args.system,
@@ -473,7 +474,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         wheel_radius=args.wheel_radius,
         track_scale=args.track_scale,
         package_dirs=tuple(args.package_dir or ()),
+        plant=args.plant,
+        friction=tuple(args.friction) if args.friction else (0.05, 1.5),
     )
+    if args.plant == "mujoco":
+        from .plants.mujoco import _import_mujoco
+
+        _import_mujoco()
+    elif args.friction:
+        raise SettingError("--friction applies to --plant mujoco only")
     if args.resume is None:
         args.out = args.out or str(default_out("sweep", args.system))
     fresh = not Path(args.resume or args.out).exists()
@@ -982,6 +991,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sw.add_argument(
         "--gamma", type=float, default=1.0, help="adaptation gain Gamma (default: %(default)s)"
+    )
+    sw.add_argument(
+        "--plant",
+        choices=["nhmf", "mujoco"],
+        default="nhmf",
+        help="nhmf: sampled inertial parameters on nhmf's plant; mujoco: the URDF's on "
+        "MuJoCo's contact physics, --samples friction coefficients over --friction "
+        "(needs nhmf[mujoco]; default: %(default)s)",
+    )
+    sw.add_argument(
+        "--friction",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="--plant mujoco: the friction range, spaced geometrically (default: 0.05 1.5)",
     )
     sw.add_argument(
         "--scale",

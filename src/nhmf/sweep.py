@@ -105,6 +105,12 @@ class SweepSpec:
     package_dirs: tuple[str, ...] = ()
     settle_tol: float = SETTLE_TOL
     converged_tol: float = CONVERGED_TOL
+    plant: str = "nhmf"
+    """``nhmf`` (nhmf's plant, sampled inertial parameters) or ``mujoco`` (MuJoCo's contact
+    physics with the URDF's parameters: the samples are ``samples`` friction coefficients
+    spaced geometrically over ``friction``, :mod:`nhmf.plants.mujoco`)."""
+    friction: tuple[float, float] = (0.05, 1.5)
+    """``plant="mujoco"``: the (lowest, highest) wheel–ground friction coefficient."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, str) or not self.system:
@@ -161,6 +167,31 @@ class SweepSpec:
         object.__setattr__(
             self, "converged_tol", _checks.positive(self.converged_tol, "converged_tol")
         )
+        from .plants import PLANTS
+
+        if self.plant not in PLANTS:
+            raise SettingError(f"plant must be one of {', '.join(PLANTS)}; got {self.plant!r}")
+        if isinstance(self.friction, (str, bytes)) or len(tuple(self.friction)) != 2:
+            raise SettingError(f"friction must be a (lowest, highest) pair, got {self.friction!r}")
+        lo_mu, hi_mu = (_checks.positive(x, "friction") for x in self.friction)
+        if lo_mu > hi_mu:
+            raise SettingError(f"friction: lowest {lo_mu:g} > highest {hi_mu:g}")
+        object.__setattr__(self, "friction", (lo_mu, hi_mu))
+        if self.plant == "mujoco":
+            from .plants.mujoco import MujocoSettings, substeps
+
+            if self.system == "paper":
+                raise SettingError(
+                    "plant='mujoco' sweeps URDF differential drives (e.g. tiago, diffdrive); "
+                    "the paper's sweep samples m and I_o on nhmf's plant"
+                )
+            if self.scale is not None:
+                raise SettingError(
+                    "scale applies to plant='nhmf'; on MuJoCo the URDF's parameters are the "
+                    "plant's and the friction coefficient is swept"
+                )
+            for mu in (lo_mu, hi_mu):
+                substeps(self.dt, MujocoSettings(friction=mu))
         if self.system == "paper" and self.trajectory not in PAPER_TRAJECTORIES:
             raise SettingError(
                 f"trajectory for 'paper' must be one of {', '.join(PAPER_TRAJECTORIES)}; "
@@ -361,6 +392,10 @@ def iter_samples(spec: SweepSpec) -> Iterator[tuple[np.ndarray, dict[str, float]
     """The ``spec.samples`` parameter sets (β, drawn physical values), seeded by
     ``spec.seed``, drawn one at a time (a huge sweep never holds them all)."""
     prob = _cached_problem(spec)
+    if spec.plant == "mujoco":  # the URDF's parameters, the friction swept
+        for mu in np.geomspace(*spec.friction, spec.samples):
+            yield prob.model.beta.copy(), {"friction": float(mu)}
+        return
     rng = np.random.default_rng(spec.seed)
     for _ in range(spec.samples):
         yield prob.ranges.sample(rng)
@@ -410,15 +445,20 @@ def run_one(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            res = simulate(
-                plant,
-                ctrl,
-                prob.trajectory,
-                q0=prob.q0,
-                qdot0=prob.qdot0,
-                lambda_d=prob.lambda_d,
-                options=opts,
-            )
+            if spec.plant == "mujoco":
+                from .plants.mujoco import sweep_run
+
+                res = sweep_run(spec, prob, ctrl, float((drawn or {})["friction"]))
+            else:
+                res = simulate(
+                    plant,
+                    ctrl,
+                    prob.trajectory,
+                    q0=prob.q0,
+                    qdot0=prob.qdot0,
+                    lambda_d=prob.lambda_d,
+                    options=opts,
+                )
             met = compute(res, settle_tol=spec.settle_tol, converged_tol=spec.converged_tol)
             est_error = _estimate_error(prob, res, plant.beta)
         except SimulationDivergedError as exc:

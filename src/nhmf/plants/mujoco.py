@@ -574,8 +574,17 @@ class MujocoPlant:
         lam = np.zeros(len(dirs))
         normal = 0.0
         ncon = 0
+        bad = d.warning[mj.mjtWarning.mjWARN_BADQACC]
         for _ in range(steps):
             mj.mj_step(m, d)
+            if bad.number:  # MuJoCo reset the state: the run is over
+                from ..errors import SimulationDivergedError
+
+                raise SimulationDivergedError(
+                    float(d.time),
+                    {"t": float(d.time)},
+                    "MuJoCo's accelerations became non-finite or huge (its BADQACC warning)",
+                )
             l_k, n_k, ncon = self.contact_forces(dirs)
             lam += l_k
             normal += n_k
@@ -1335,3 +1344,44 @@ def overlay_figure(native: Any, results: Any, stem: str | Path) -> list[Path]:
         written.append(path)
     plt.close(fig)
     return written
+
+
+# -- sweeps -----------------------------------------------------------------------------
+
+_SWEEP_PARTS: dict[Any, dict[str, Any]] = {}
+
+
+def sweep_run(spec: Any, prob: Any, controller: Any, friction: float) -> Any:
+    """One run of a ``plant="mujoco"`` sweep (:func:`nhmf.sweep.run_one`): ``controller``
+    on the MuJoCo plant of ``spec``'s base with wheel–ground friction ``friction``, from
+    the sweep's start, with its torque limits."""
+    from .. import run
+
+    parts = _SWEEP_PARTS.get(spec)
+    if parts is None:
+        parts = run.build_urdf_base(
+            spec.system,
+            spec.trajectory,
+            t_end=spec.horizon,
+            wheels=spec.wheels,
+            wheel_radius=spec.wheel_radius,
+            track_scale=spec.track_scale,
+            package_dirs=list(spec.package_dirs) or None,
+        )
+        parts["package_dirs"] = list(spec.package_dirs) or None
+        _SWEEP_PARTS.clear()
+        _SWEEP_PARTS[spec] = parts
+    plant = plant_for_base(parts, MujocoSettings(friction=friction))
+    return close_loop(
+        plant,
+        controller,
+        prob.trajectory,
+        model=prob.model,
+        q0=prob.q0,
+        qdot0=prob.qdot0,
+        t_end=spec.horizon,
+        dt=spec.dt,
+        lambda_d=prob.lambda_d,
+        torque_limits=prob.torque_limits,
+        meta={"friction": friction},
+    )
