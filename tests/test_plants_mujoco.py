@@ -283,8 +283,15 @@ def test_less_friction_more_slip(mj):
 def test_the_trolley_is_built_from_its_urdf_upright(mj):
     from nhmf.plants.mujoco import plant_for_trolley
 
+    from nhmf import systems
+
     p = plant_for_trolley()
     assert p.base == "upright"  # nothing but its two wheels touches the ground
+    # its lateral row is the paper's J = [cos θ, sin θ, 0] up to the sense (left of
+    # forward = body −x), which the loop takes from the paper's J
+    q = np.array([0.1, 0.2, 0.7])
+    J = systems.get("trolley").constraints.J(q)
+    np.testing.assert_allclose(p.J(np.r_[q, 0.0, 0.0])[0, :3], -J[0], atol=1e-12)
     assert p.model.nu == 2 and p.model.nv == 6
     p.reset(np.array([3.0, 0.0, 0.5]), np.zeros(3))
     q, *_ = p.state()

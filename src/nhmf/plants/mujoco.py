@@ -649,6 +649,9 @@ class MujocoPlant:
 
     constraints_m_used = 1
     """Rows of λ the loop's model has: 1 (lateral), or 3 (and each wheel's rolling)."""
+    lateral_sign = 1.0
+    """±1: the lateral row's sense, that of the loop's own J (the trolley's points along
+    body +x, a differential drive's to the left of forward: :func:`close_loop` sets it)."""
 
     def J(self, qf: np.ndarray) -> np.ndarray:
         """The MuJoCo side's constraint rows at q = (x, y, θ, φ_L, φ_R): ``constraints.J``
@@ -657,6 +660,7 @@ class MujocoPlant:
         J = self._J0.copy()
         J[:, 0] = self._J0[:, 0] * c - self._J0[:, 1] * s
         J[:, 1] = self._J0[:, 0] * s + self._J0[:, 1] * c
+        J[0] *= self.lateral_sign
         return J
 
     def slip(self, qf: np.ndarray, qdf: np.ndarray) -> np.ndarray:
@@ -982,6 +986,9 @@ def close_loop(
     lam_d = np.full(m, float(lambda_d))
     adaptive = getattr(controller, "adaptation", None) is not None
     beta_hat = controller.initial_beta_hat() if adaptive else None
+    plant.lateral_sign = 1.0
+    qf0 = np.concatenate([q0[:3], np.zeros(2)])
+    plant.lateral_sign = 1.0 if cons.J(q0)[0, :2] @ plant.J(qf0)[0, :2] >= 0 else -1.0
     plant.reset(q0, qdot0)
     eta = 0.0
     steps = math.ceil(t_end / dt - 1e-9)
