@@ -281,9 +281,8 @@ def test_less_friction_more_slip(mj):
 
 
 def test_the_trolley_is_built_from_its_urdf_upright(mj):
-    from nhmf.plants.mujoco import plant_for_trolley
-
     from nhmf import systems
+    from nhmf.plants.mujoco import plant_for_trolley
 
     p = plant_for_trolley()
     assert p.base == "upright"  # nothing but its two wheels touches the ground
