@@ -254,6 +254,9 @@ def test_mujoco_results_have_the_native_format(circle_runs, tmp_path):
             assert np.shape(a[k]) == np.shape(b[k]), k
     path = mjr.write_json(tmp_path / "run.json")
     back = json.loads(path.read_text())
+    from nhmf.viz import robot_of  # Meshcat playback finds the model as for a native run
+
+    assert robot_of(mjr).n == mjr.q.shape[1]
     assert back["meta"]["mujoco"]["settings"]["friction"] == 1.0
     assert len(back["meta"]["mujoco"]["slip"]) == len(mjr.t)
 
