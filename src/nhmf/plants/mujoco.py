@@ -576,13 +576,14 @@ class MujocoPlant:
         ncon = 0
         bad = d.warning[mj.mjtWarning.mjWARN_BADQACC]
         for _ in range(steps):
+            t = float(d.time)
             mj.mj_step(m, d)
-            if bad.number:  # MuJoCo reset the state: the run is over
+            if bad.number:  # MuJoCo reset the state (and its clock): the run is over
                 from ..errors import SimulationDivergedError
 
                 raise SimulationDivergedError(
-                    float(d.time),
-                    {"t": float(d.time)},
+                    t,
+                    {"t": t},
                     "MuJoCo's accelerations became non-finite or huge (its BADQACC warning)",
                 )
             l_k, n_k, ncon = self.contact_forces(dirs)
