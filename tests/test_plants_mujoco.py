@@ -335,3 +335,36 @@ def test_a_root_mujoco_takes_for_its_world_is_refused(mj, tmp_path):
     path.write_text(text)
     with pytest.raises(UnsupportedBaseError, match="give the base its own root link"):
         _plant_of(path)
+
+
+# ------------------------------------------------------------------ sweeps
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [
+        ({"system": "paper", "plant": "mujoco"}, "sweeps URDF differential drives"),
+        ({"plant": "bullet"}, "nhmf, mujoco"),
+        ({"plant": "mujoco", "friction": (1.0, 0.1)}, "lowest 1 > highest 0.1"),
+        ({"plant": "mujoco", "friction": (0.0, 1.0)}, "friction"),
+        ({"plant": "mujoco", "friction": (0.1, 20.0)}, "friction must be in"),
+        ({"plant": "mujoco", "scale": (0.8, 1.2)}, "scale applies to plant='nhmf'"),
+        ({"plant": "mujoco", "dt": 1.5e-3}, "whole number of MuJoCo timesteps"),
+    ],
+)
+def test_sweep_spec_refuses_bad_mujoco_settings(kwargs, words):
+    from nhmf.sweep import SweepSpec
+
+    kw = {"system": "diffdrive", **kwargs}
+    with pytest.raises(NhmfError, match=words):
+        SweepSpec(**kw)
+
+
+def test_a_mujoco_sweep_samples_frictions_geometrically_with_the_urdfs_parameters(mj):
+    from nhmf.sweep import SweepSpec, _cached_problem, iter_samples
+
+    spec = SweepSpec(system="diffdrive", plant="mujoco", samples=3, friction=(0.1, 1.6))
+    got = list(iter_samples(spec))
+    mus = [d["friction"] for _, d in got]
+    np.testing.assert_allclose(mus, [0.1, 0.4, 1.6])
+    beta = _cached_problem(spec).model.beta
+    for b, _ in got:
+        np.testing.assert_array_equal(b, beta)
