@@ -368,3 +368,18 @@ def test_a_mujoco_sweep_samples_frictions_geometrically_with_the_urdfs_parameter
     beta = _cached_problem(spec).model.beta
     for b, _ in got:
         np.testing.assert_array_equal(b, beta)
+
+
+def test_cli_sweep_on_mujoco_writes_a_row_per_friction(mj, tmp_path, capsys):
+    import csv
+
+    from nhmf.cli import main
+
+    out = tmp_path / "sw"
+    argv = ["sweep", "diffdrive", "--plant", "mujoco", "--samples", "2", "--t-end", "0.3"]
+    argv += ["--friction", "0.5", "2", "--workers", "1", "--controllers", "robust"]
+    assert main([*argv, "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [float(r["friction"]) for r in rows] == [0.5, 2.0]
+    assert all(r["error"] == "" for r in rows)
+    assert "on MuJoCo: 2 friction coefficients 0.5-2" in (out / "summary.md").read_text()

@@ -1002,13 +1002,18 @@ def write_outputs(
         **prob.meta,
     }
     title = f"{spec.system} sweep: {spec.samples} parameter sets, seed {spec.seed}"
+    stepping = spec.integrator
+    if spec.plant == "mujoco":  # the samples are friction coefficients on MuJoCo's plant
+        lo, hi = spec.friction
+        title = f"{spec.system} on MuJoCo: {spec.samples} friction coefficients {lo:g}-{hi:g}"
+        stepping = "MuJoCo's plant, the URDF's parameters"
     written = [
         _atomic(out / "sweep.csv", to_csv(rows)),
         _atomic(out / "sweep.json", _files.dumps(info, indent=2, default=str)),
         _atomic(
             out / "summary.md",
             f"# {title}\n\nρ = {prob.rho:.4g} (guaranteed bound over the ranges: "
-            f"{prob.rho_bound:.4g}); {spec.t_end:g} s at dt = {spec.dt:g} s ({spec.integrator}).\n\n"
+            f"{prob.rho_bound:.4g}); {spec.t_end:g} s at dt = {spec.dt:g} s ({stepping}).\n\n"
             + format_table(summary),
         ),
     ]
