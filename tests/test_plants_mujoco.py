@@ -383,3 +383,18 @@ def test_cli_sweep_on_mujoco_writes_a_row_per_friction(mj, tmp_path, capsys):
     assert [float(r["friction"]) for r in rows] == [0.5, 2.0]
     assert all(r["error"] == "" for r in rows)
     assert "on MuJoCo: 2 friction coefficients 0.5-2" in (out / "summary.md").read_text()
+
+
+def test_mujoco_giving_up_is_a_divergence_and_a_warning_not_a_log_file(mj, tmp_path, monkeypatch):
+    """The paper's trolley at μ = 1: 34 N·m on 1 m wheels against μ m g = 4.9 N of grip
+    spins the wheels free until MuJoCo's solver gives up (BADQACC, t ≈ 2.7 s)."""
+    from nhmf.errors import SimulationDivergedError
+    from nhmf.plants.mujoco import simulate_mujoco
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.warns(RuntimeWarning, match="MuJoCo: .*QACC"):
+        with pytest.raises(SimulationDivergedError, match="BADQACC") as exc:
+            simulate_mujoco("trolley", "circle", t_end=4.0)
+    assert 0.5 < exc.value.t < 4.0
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert mj.get_mju_user_warning() is None  # the caller's handler is back

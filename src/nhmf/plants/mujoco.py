@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -928,6 +929,12 @@ class _Series:
     contacts: list[int] = field(default_factory=list)
 
 
+def _reach(cons: Any, q0: np.ndarray) -> dict[str, Any]:
+    from ..constraints import force_reachability
+
+    return force_reachability(cons.J(q0), cons.R(q0), cons.B(q0))
+
+
 def substeps(dt: float, settings: MujocoSettings) -> int:
     """MuJoCo steps per control period ``dt``, or a :class:`SettingError` unless dt is a
     whole number (≥ 1) of ``settings.timestep``."""
@@ -965,7 +972,51 @@ def close_loop(
     ``model`` is nhmf's model of the plant (for V and nhmf's λ), ``joint_torques`` maps
     the loop's τ to the MuJoCo motors (default: in order), ``torque_limits`` clips τ.
     """
-    from ..constraints import force_reachability
+    t_end = _checks.positive(t_end, "t_end")
+    dt = _checks.positive(dt, "dt")
+    sub = substeps(dt, plant.settings)
+    cons = controller.constraints
+    n = cons.n
+    q0 = _checks.vector(q0, n, "q0")
+    qdot0 = _checks.vector(qdot0, n, "qdot0")
+    limits = None if torque_limits is None else _checks.vector(torque_limits, cons.r, "limits")
+    plant.lateral_sign = 1.0
+    qf0 = np.concatenate([q0[:3], np.zeros(2)])
+    plant.lateral_sign = 1.0 if cons.J(q0)[0, :2] @ plant.J(qf0)[0, :2] >= 0 else -1.0
+    mj = plant._mj
+    previous = mj.get_mju_user_warning()
+    said: list[str] = []
+    mj.set_mju_user_warning(said.append)  # not MUJOCO_LOG.TXT in the user's folder
+    try:
+        return _close_loop(
+            plant, controller, trajectory, model=model, q0=q0, qdot0=qdot0, t_end=t_end,
+            dt=dt, sub=sub, lambda_d=lambda_d, limits=limits, joint_torques=joint_torques,
+            progress=progress, meta=meta, said=said,
+        )  # fmt: skip
+    finally:
+        mj.set_mju_user_warning(previous)
+        for message in said:
+            warnings.warn(f"MuJoCo: {message.strip()}", RuntimeWarning, stacklevel=2)
+
+
+def _close_loop(
+    plant: MujocoPlant,
+    controller: Any,
+    trajectory: Any,
+    *,
+    model: Any,
+    q0: np.ndarray,
+    qdot0: np.ndarray,
+    t_end: float,
+    dt: float,
+    sub: int,
+    lambda_d: float,
+    limits: np.ndarray | None,
+    joint_torques: Callable[[np.ndarray], Sequence[float]] | None,
+    progress: Callable[[float], None] | None,
+    meta: dict[str, Any] | None,
+    said: list[str],
+) -> Any:
     from ..simulate import (
         Results,
         _desired_q,
@@ -974,22 +1025,13 @@ def close_loop(
         constrained_dynamics,
     )
 
-    t_end = _checks.positive(t_end, "t_end")
-    dt = _checks.positive(dt, "dt")
-    sub = substeps(dt, plant.settings)
     cons = controller.constraints
-    n, m = cons.n, cons.m
-    q0 = _checks.vector(q0, n, "q0")
-    qdot0 = _checks.vector(qdot0, n, "qdot0")
-    limits = None if torque_limits is None else _checks.vector(torque_limits, cons.r, "limits")
+    m = cons.m
     K = controller.K_lambda
     IK = np.eye(m) + K
     lam_d = np.full(m, float(lambda_d))
     adaptive = getattr(controller, "adaptation", None) is not None
     beta_hat = controller.initial_beta_hat() if adaptive else None
-    plant.lateral_sign = 1.0
-    qf0 = np.concatenate([q0[:3], np.zeros(2)])
-    plant.lateral_sign = 1.0 if cons.J(q0)[0, :2] @ plant.J(qf0)[0, :2] >= 0 else -1.0
     plant.reset(q0, qdot0)
     eta = 0.0
     steps = math.ceil(t_end / dt - 1e-9)
@@ -1076,7 +1118,7 @@ def close_loop(
         "t_end": t_end,
         "gains": controller.gains.as_dict(),
         "adaptive": adaptive,
-        "reachability": force_reachability(cons.J(q0), cons.R(q0), cons.B(q0)),
+        "reachability": _reach(cons, q0),
         "lambda_axis_body": _lambda_axis_body(cons, q0),
         "lambda_controllable": False,
         "wall_time_s": time.perf_counter() - wall,
@@ -1098,6 +1140,7 @@ def close_loop(
         "slip_rows": ["lateral at Q", *(f"longitudinal {w.joint}" for w in plant.wheels)],
         "normal_force": series.normal,
         "wheel_contacts": series.contacts,
+        "warnings": said,
     }
     return Results(**arr, meta=info)
 
