@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import bench_kernels
+import bench_mujoco
 import bench_paper
 import bench_robots
 import bench_step
@@ -39,6 +40,7 @@ def main() -> None:
         ("tick_vs_n", bench_tick_vs_n),
         ("step", bench_step),
         ("published_robots", published_robots),
+        ("mujoco", bench_mujoco),
     ):
         t1 = time.perf_counter()
         results[name] = bench.run_bench(quick=args.quick)
