@@ -398,3 +398,22 @@ def test_mujoco_giving_up_is_a_divergence_and_a_warning_not_a_log_file(mj, tmp_p
     assert 0.5 < exc.value.t < 4.0
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
     assert mj.get_mju_user_warning() is None  # the caller's handler is back
+
+
+def test_cli_run_on_mujoco_writes_results_and_the_overlay(tmp_path, capsys):
+    """`nhmf run --plant mujoco` writes the results files of every run (arrays in run.npz)
+    and the overlay figure, its SVG only with --svg like the other figures."""
+    from nhmf.cli import main
+    from nhmf.results import Results
+
+    argv = ["run", "diffdrive", "--plant", "mujoco", "--t-end", "0.3", "--out"]
+    assert main([*argv, str(tmp_path / "png")]) == 0
+    names = {p.name for p in (tmp_path / "png").iterdir()}
+    assert {"run.npz", "run.json", "plants_overlay.png", "fig3_errors.png"} <= names
+    assert not [n for n in names if n.endswith(".svg")]
+    out = tmp_path / "svg"
+    assert main([*argv, str(out), "--svg"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"plants_overlay.svg", "fig3_errors.svg"} <= names
+    res = Results.read(out / "run.npz")
+    assert res.meta["mujoco"]["settings"]["friction"] > 0 and np.isfinite(res.q).all()

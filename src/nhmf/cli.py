@@ -604,9 +604,12 @@ def _run_mujoco(args: argparse.Namespace, kwargs: dict[str, Any], settings: Any,
     results.meta["package_dirs"] = args.package_dir or None if urdf else None
     print(run.format_summary(results))
     print(pmj.format_comparison(results, None if args.no_figures else native))
-    _write(results, out, "run.json", figures=not args.no_figures)
+    _write(
+        results, out, "run.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
+    )
     if not args.no_figures:
-        written = pmj.overlay_figure(native, results, out / "plants_overlay")
+        formats = ("png", "svg") if args.svg else ("png",)
+        written = pmj.overlay_figure(native, results, out / "plants_overlay", formats=formats)
         print("wrote: " + ", ".join(str(p) for p in written))
     _playback(results, args)
     return 0

@@ -1338,10 +1338,12 @@ def format_comparison(results: Any, native: Any = None) -> str:
     return text
 
 
-def overlay_figure(native: Any, results: Any, stem: str | Path) -> list[Path]:
+def overlay_figure(
+    native: Any, results: Any, stem: str | Path, *, formats: tuple[str, ...] = ("png", "svg")
+) -> list[Path]:
     """The two plants overlaid — path (x, y) with the desired one, λ(t), and the MuJoCo
-    plant's slip velocities (nhmf's plant has none) — as ``stem``.png and .svg, written
-    atomically; returns the paths."""
+    plant's slip velocities (nhmf's plant has none) — as ``stem``.png (and .svg, as
+    ``formats`` say), written atomically; returns the paths."""
     from .._files import atomic_file
 
     try:
@@ -1388,7 +1390,7 @@ def overlay_figure(native: Any, results: Any, stem: str | Path) -> list[Path]:
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     written = []
-    for fmt in ("png", "svg"):
+    for fmt in formats:
         path = stem.with_suffix(f".{fmt}")
         with atomic_file(path) as fh:
             fig.savefig(fh, dpi=120, format=fmt)
