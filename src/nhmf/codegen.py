@@ -75,6 +75,23 @@ class Function:
         self._py.append(f"    {name} = {py(expr)}")
         self._c.append(f"    const double {name} = {c(expr)};")
 
+    def assign_cse(self, named: list[tuple[str, Any]], prefix: str) -> dict[str, Any]:
+        """Assign each (name, expr) of ``named`` after one common-subexpression
+        elimination (temporaries ``prefix0``, ``prefix1``, …); returns name → its symbol,
+        or the constant it folds to (then not assigned)."""
+        _, _, sp = _printers()
+        repl, reduced = sp.cse([e for _, e in named], symbols=sp.numbered_symbols(prefix))
+        for sym, e in repl:
+            self.assign(str(sym), e)
+        out: dict[str, Any] = {}
+        for (name, _), e in zip(named, reduced, strict=True):
+            if e.is_Number:
+                out[name] = e
+            else:
+                self.assign(name, e)
+                out[name] = sp.Symbol(name)
+        return out
+
     def python_only(self, lines: list[str]) -> None:
         self._py.extend(lines)
 

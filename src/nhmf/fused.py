@@ -258,21 +258,6 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     ]
     fn = Function("tick", args)
 
-    def block(named: list[tuple[str, Any]], prefix: str) -> dict[str, Any]:
-        """Emit CSE'd assignments; return name → symbol (or the constant it folds to)."""
-        exprs = [e for _, e in named]
-        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix))
-        for sym, e in repl:
-            fn.assign(str(sym), e)
-        out: dict[str, Any] = {}
-        for (name, _), e in zip(named, reduced, strict=True):
-            if e.is_Number:
-                out[name] = e
-            else:
-                fn.assign(name, e)
-                out[name] = sp.Symbol(name)
-        return out
-
     # (A) kinematics
     named: list[tuple[str, Any]] = [(f"y{i + 1}", ex["psi"][i]) for i in range(n)]
     named += [(f"_R{i}_{c}", R[i, c]) for i in range(N) for c in range(2)]
@@ -280,7 +265,7 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     named += [(f"_O{a}{b}", Om[a, b]) for a in range(2) for b in range(2)]
     named += [(f"_Od{a}{b}", Omd[a, b]) for a in range(2) for b in range(2)]
     named += [(f"_chart{i}", c) for i, c in enumerate(chart)]
-    A = block(named, "_a")
+    A = fn.assign_cse(named, "_a")
     Rs = sp.Matrix(N, 2, lambda i, c: A[f"_R{i}_{c}"])
     Rds = sp.Matrix(N, 2, lambda i, c: A[f"_Rd{i}_{c}"])
     Os = sp.Matrix(2, 2, lambda a, b: A[f"_O{a}{b}"])
@@ -303,7 +288,7 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     else:
         uu = Os.inv() * vv
         Om_s, Omd_s = Os, Ods
-    B = block([("u1", uu[0]), ("u2", uu[1])], "_b")
+    B = fn.assign_cse([("u1", uu[0]), ("u2", uu[1])], "_b")
     for nm in ("u1", "u2"):
         if not isinstance(B[nm], sp.Symbol):
             fn.assign(nm, B[nm])
@@ -353,7 +338,7 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     named += [(f"_w1_{i}", (qd[i] + vr[i]) * vs) for i in range(N)]
     named += [(f"_a1_{i}", ar[i] * asc) for i in range(N)]
     named += [(f"_w2_{i}", qd[i] - vr[i]) for i in range(N)]
-    D = block(named, "_d")
+    D = fn.assign_cse(named, "_d")
 
     names = [f"y{i + 1}" for i in range(n)] + [f"e{i + 1}" for i in range(n)] + outs[:n]
     names += ["u1", "u2", "z1", "z2", "zd1", "zd2", "_L1", "_L2", "_etad", "_V1"]
@@ -505,20 +490,8 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
     def body(fn: Function, wheels: bool) -> Function:
 
         def stage(named: list[tuple[str, Any]]) -> dict[str, Any]:
-            """Emit one CSE'd block (fresh temporaries); return name → symbol or constant."""
-            repl, reduced = sp.cse(
-                [e for _, e in named], symbols=sp.numbered_symbols(f"_y{next(count)}_")
-            )
-            for sym, e in repl:
-                fn.assign(str(sym), e)
-            out: dict[str, Any] = {}
-            for (name, _), e in zip(named, reduced, strict=True):
-                if e.is_Number:
-                    out[name] = e
-                else:
-                    fn.assign(name, e)
-                    out[name] = sp.Symbol(name)
-            return out
+            """One CSE'd block with fresh temporaries (see Function.assign_cse)."""
+            return fn.assign_cse(named, f"_y{next(count)}_")
 
         def mat(table: dict[str, Any], prefix: str, rows: int, cols: int) -> Any:
             return sp.Matrix(rows, cols, lambda i, c: table[f"{prefix}{i}_{c}"])
