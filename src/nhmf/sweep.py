@@ -369,6 +369,22 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
     )
 
 
+def urdf_base_parts(spec: SweepSpec) -> dict[str, Any]:
+    """The URDF base of ``spec`` as :func:`nhmf.run.build_urdf_base` builds it (the same
+    base, trajectory and horizon for every plant a sweep runs on)."""
+    from . import run
+
+    return run.build_urdf_base(
+        spec.system,
+        spec.trajectory,
+        t_end=spec.horizon,
+        wheels=spec.wheels,
+        wheel_radius=spec.wheel_radius,
+        track_scale=spec.track_scale,
+        package_dirs=list(spec.package_dirs) or None,
+    )
+
+
 def _urdf_problem(spec: SweepSpec) -> Problem:
     from . import run
     from .uncertainty import ParameterRanges
@@ -378,15 +394,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
             f"trajectory must be one of {', '.join(run.URDF_TRAJECTORIES)}; got {spec.trajectory!r}"
         )
     try:
-        parts = run.build_urdf_base(
-            spec.system,
-            spec.trajectory,
-            t_end=spec.horizon,
-            wheels=spec.wheels,
-            wheel_radius=spec.wheel_radius,
-            track_scale=spec.track_scale,
-            package_dirs=list(spec.package_dirs) or None,
-        )
+        parts = urdf_base_parts(spec)
     except SettingError:
         raise
     except Exception as exc:  # an unknown name: say what a sweep accepts

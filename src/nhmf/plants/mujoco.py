@@ -1408,19 +1408,11 @@ def sweep_run(spec: Any, prob: Any, controller: Any, friction: float) -> Any:
     """One run of a ``plant="mujoco"`` sweep (:func:`nhmf.sweep.run_one`): ``controller``
     on the MuJoCo plant of ``spec``'s base with wheel–ground friction ``friction``, from
     the sweep's start, with its torque limits."""
-    from .. import run
+    from ..sweep import urdf_base_parts
 
     parts = _SWEEP_PARTS.get(spec)
     if parts is None:
-        parts = run.build_urdf_base(
-            spec.system,
-            spec.trajectory,
-            t_end=spec.horizon,
-            wheels=spec.wheels,
-            wheel_radius=spec.wheel_radius,
-            track_scale=spec.track_scale,
-            package_dirs=list(spec.package_dirs) or None,
-        )
+        parts = urdf_base_parts(spec)
         parts["package_dirs"] = list(spec.package_dirs) or None
         _SWEEP_PARTS.clear()
         _SWEEP_PARTS[spec] = parts
