@@ -40,7 +40,7 @@ def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, d
     the calls the tick makes on its ``"pinocchio"`` path, and what Pinocchio needs for
     the Φ products the ``"recursion"`` path computes without calling it.
     """
-    fz = ctrl._fused
+    fz = ctrl._fast.fused
     if fz is None:
         raise RuntimeError("the controller has no fused tick")
     n = fz.layout.n
@@ -52,10 +52,10 @@ def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, d
             *des.ud1[:n].tolist(),
             *des.ud2[:2].tolist(),
             float(eta),
-            *ctrl._gain_args,
+            *ctrl._fast.gain_args,
         )
     )
-    s1, s2, s3 = ctrl._sl_pin
+    s1, s2, s3 = ctrl._fast.sl_pin
     w1, a1, w2 = out[s1].copy(), out[s2].copy(), out[s3].copy()
     model, data = ctrl.model.model, ctrl.model.data
     q_pin = ctrl.model.q_pin_unchecked(q).copy()
@@ -72,9 +72,10 @@ def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, d
 def path(ctrl: Any) -> str:
     """How ``ctrl.tick`` runs: ``"recursion"`` (one compiled call, no Pinocchio call),
     ``"pinocchio"`` (compiled, around two Pinocchio regressor passes), ``"python"``."""
-    if getattr(ctrl, "_native", None) is None:
+    fast = getattr(ctrl, "_fast", None)
+    if fast is None or fast.native is None:
         return "python"
-    return "recursion" if getattr(ctrl, "_tree", None) is not None else "pinocchio"
+    return "recursion" if fast.tree is not None else "pinocchio"
 
 
 @contextlib.contextmanager

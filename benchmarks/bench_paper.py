@@ -49,7 +49,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     res["pinocchio_floor"] = entry["floor"]
     res["tick_over_floor"] = entry["tick_over_floor"]
     res["floor_calls"] = "2 x computeJointTorqueRegressor"
-    res["native"] = ctrl._native is not None
+    res["native"] = ctrl._fast.native is not None
     res["path"] = entry["path"]
     with pinocchio_regressor():
         via_pin = paper.build()["controller"]
@@ -57,12 +57,12 @@ def run_bench(*, quick: bool) -> dict[str, object]:
         lambda: via_pin.tick(0.3, q, qd, 0.1, des), number=number, repeat=repeat
     )
     res["pinocchio_path_tick"]["path"] = path(via_pin)  # type: ignore[index]
-    nat = ctrl._native
-    ctrl._native = None  # the same controller on its Python path
+    nat = ctrl._fast.native
+    ctrl._fast.native = None  # the same controller on its Python path
     res["python_tick"] = time_call(
         lambda: ctrl.tick(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
     )
-    ctrl._native = nat
+    ctrl._fast.native = nat
     res["reference_tick"] = time_call(
         lambda: ctrl._tick_reference(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
     )

@@ -121,7 +121,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
         entry["n"] = ctrl.model.n
         entry["moving_bodies"] = int(ctrl.model.beta.size // 10)
         entry["pinocchio_joints"] = int(ctrl.model.model.njoints - 1)
-        entry["fused"] = ctrl._fused is not None
+        entry["fused"] = ctrl._fast is not None
         other = via_pin[name]
         entry["pinocchio_path_tick"] = time_call(
             lambda o=other, c=c: o.tick(c["t"], c["q"], c["qd"], c["eta"], c["des"]),

@@ -68,7 +68,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             number=number,
             repeat=repeat,
         )["median_s"]
-        fz, gains = ctrl._fused, ctrl._gain_args
+        fz, gains = ctrl._fast.fused, ctrl._fast.gain_args
 
         def fused_once(fz=fz, q=q, qd=qd, sample=sample, gains=gains, n=n) -> object:
             return fz.fn(
@@ -82,7 +82,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             )
 
         fused_s = time_call(fused_once, number=number, repeat=repeat)["median_s"]
-        nat = ctrl._native
+        nat = ctrl._fast.native
         compiled_s = None
         if nat is not None:
             kin = np.array(

@@ -51,28 +51,28 @@ def _pd_on_path(parts, path, calls, **kw):
     args = (parts["model"], parts["constraints"], parts["chained"])
     pd = KinematicPDController(*args, Gains(), **kw)
     if path == "compiled":
-        if pd._native is None:
+        if pd._fast.native is None:
             pytest.skip("no compiled tick here (no C compiler, or NHMF_NATIVE=0)")
-        real = pd._native.pd
+        real = pd._fast.native.pd
 
         def pd_counted(*a):
             calls.append(1)
             return real(*a)
 
-        pd._native = dataclasses.replace(pd._native, pd=pd_counted)
+        pd._fast.native = dataclasses.replace(pd._fast.native, pd=pd_counted)
         return pd
-    pd._native = None
-    assert pd._fused is not None
+    pd._fast.native = None
+    assert pd._fast is not None
     if path == "generated":
-        fn = pd._fused.fn
+        fn = pd._fast.fused.fn
 
         def fn_counted(*a):
             calls.append(1)
             return fn(*a)
 
-        pd._fused = dataclasses.replace(pd._fused, fn=fn_counted)
+        pd._fast.fused = dataclasses.replace(pd._fast.fused, fn=fn_counted)
         return pd
-    pd._fused = None
+    pd._fast = None
     loop = pd.kinematic_loop
 
     def loop_counted(*a):

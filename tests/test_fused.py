@@ -46,7 +46,7 @@ def test_fused_tick_is_the_reference_tick_for_builtin_systems(name, rng):
     ctrl = RobustMotionForceController(
         model, sysm.constraints, sysm.chained, GAINS, beta0=0.5 * model.beta
     )
-    assert ctrl._fused is not None
+    assert ctrl._fast is not None
     for _ in range(5):
         q = rng.uniform(-0.5, 0.5, n)
         qd = rng.normal(size=n)  # also infeasible q̇: both paths use least squares
@@ -92,7 +92,7 @@ def test_fused_tick_adaptive(trolley, rng):
 def test_fused_tick_urdf_diff_drive(trajectory, wheel_model, rng):
     parts = run.build_urdf_base("offset_drive", trajectory, wheel_model=wheel_model)
     ctrl = parts["controller"]
-    assert ctrl._fused is not None
+    assert ctrl._fast is not None
     n = ctrl.constraints.n
     for _ in range(5):
         q = rng.uniform(-0.6, 0.6, n)
@@ -139,7 +139,7 @@ def test_no_symbolic_hook_means_the_reference_path(trolley, rng):
     ch = _NumericOnly(parts["chained"])
     assert fused.build(parts["constraints"], ch) is None
     ctrl = RobustMotionForceController(trolley, parts["constraints"], ch, Gains())
-    assert ctrl._fused is None
+    assert ctrl._fast is None
     q, qd = rng.normal(size=3), rng.normal(size=3)
     des = _desired(rng, 3)
     a = ctrl.tick(0.1, q, qd, 0.3, des)
@@ -199,7 +199,7 @@ def test_a_subclass_with_an_inherited_symbolic_hook_keeps_the_numeric_path(rng):
     parts = paper.build()
     args = (parts["model"], Rotated(), parts["chained"], Gains())
     ctrl = RobustMotionForceController(*args, basis=paper.paper_basis(parts["model"]))
-    assert ctrl._fused is None and fused.build_plant(Rotated()) is None
+    assert ctrl._fast is None and fused.build_plant(Rotated()) is None
 
     class ZeroZ(RobustMotionForceController):
         def backstepping(self, y, u, eta, des):
@@ -207,7 +207,7 @@ def test_a_subclass_with_an_inherited_symbolic_hook_keeps_the_numeric_path(rng):
             return {**b, "z": 0.0 * b["z"]}
 
     z = ZeroZ(parts["model"], parts["constraints"], parts["chained"], Gains())
-    assert z._fused is None
+    assert z._fast is None
     q = np.array([3.0, 0.1, 0.5])
     cmd = z.tick(0.3, q, np.zeros(3), 0.1, parts["trajectory"].at(0.3))
     np.testing.assert_array_equal(cmd.z, 0.0)

@@ -150,7 +150,7 @@ def _tick_pair(make, monkeypatch, *, tree=True):
     with monkeypatch.context() as m:
         m.setenv("NHMF_NATIVE", "0")
         slow = make()
-    assert fast._native is not None and slow._native is None
+    assert fast._fast.native is not None and slow._fast.native is None
     return fast, slow
 
 
@@ -212,8 +212,8 @@ def _recipes():
 def test_compiled_tick_is_the_python_tick(recipe, path, monkeypatch, rng):
     fast, slow = _tick_pair(_recipes()[recipe], monkeypatch, tree=path == "recursion")
     pd = isinstance(fast, KinematicPDController)
-    assert (fast._tree is not None) == (path == "recursion" and not pd)
-    assert (fast._qmap is not None) == (fast._tree is None and not fast.model._q_is_pin)
+    assert (fast._fast.tree is not None) == (path == "recursion" and not pd)
+    assert (fast._fast.qmap is not None) == (fast._fast.tree is None and not fast.model._q_is_pin)
     N, n, l = fast.constraints.n, fast.chained.n, fast.n_params
     for _ in range(10):
         q = rng.uniform(-0.6, 0.6, N)
@@ -226,7 +226,7 @@ def test_compiled_tick_is_the_python_tick(recipe, path, monkeypatch, rng):
         beta_hat = rng.normal(size=l) if fast.adaptation is not None else None
         a = fast.tick(0.7, q, qd, 0.3, des, beta_hat)
         b = slow.tick(0.7, q, qd, 0.3, des, beta_hat)
-        assert type(a).__name__ == "_PackedCommand"
+        assert type(a).__name__ == "PackedCommand"
         _same(a, b)
         if not isinstance(fast, KinematicPDController):
             _same(a, fast._tick_reference(0.7, q, qd, 0.3, des, beta_hat), rtol=1e-9)
@@ -298,7 +298,7 @@ def test_unexpected_inputs_take_the_python_path_and_its_errors(monkeypatch, rng)
 @needs_cc
 def test_adaptive_beta_hat_of_the_wrong_shape_is_reported(rng):
     ctrl = _recipes()["adaptive"]()
-    assert ctrl._native is not None
+    assert ctrl._fast.native is not None
     q, qd = rng.normal(size=3), rng.normal(size=3)
     des = Desired(y=np.zeros(3), ud1=np.array([1.0, 0.0, 0.0]), ud2=np.zeros(2))
     for bad in (None, np.zeros(3), np.zeros((2, 1))):
@@ -361,7 +361,7 @@ def test_disabled_and_unavailable_compilers(monkeypatch):
     monkeypatch.setenv("NHMF_NATIVE", "0")
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # disabled on purpose: no warning
-        assert paper.build()["controller"]._native is None
+        assert paper.build()["controller"]._fast.native is None
     monkeypatch.setenv("NHMF_NATIVE", "1")
     native.reset()
     try:
@@ -371,7 +371,7 @@ def test_disabled_and_unavailable_compilers(monkeypatch):
             with pytest.warns(errors.PerformanceWarning, match="pure-Python path"):
                 parts = paper.build()
             ctrl = parts["controller"]
-            assert ctrl._native is None
+            assert ctrl._fast.native is None
             cmd = ctrl.tick(
                 0.3, np.array([3.0, 0.1, 0.5]), np.zeros(3), 0.1, parts["trajectory"].at(0.3)
             )
@@ -414,7 +414,7 @@ def test_the_pd_baseline_gains_are_fixed():
     pd = KinematicPDController(
         *(parts[k] for k in ("model", "constraints", "chained")), Gains(), K_p=3.0
     )
-    assert pd._native is not None
+    assert pd._fast.native is not None
     with pytest.raises(AttributeError, match="fixed at construction"):
         pd.K_p = np.eye(3)
     with pytest.raises(ValueError, match="read-only"):
@@ -616,7 +616,7 @@ def test_packed_commands_copy_pickle_and_compare_as_commands(rng):
     ctrl = paper.build()["controller"]
     des = paper.build()["trajectory"].at(0.3)
     cmd = ctrl.tick(0.3, np.array([3.0, 0.1, 0.5]), rng.normal(size=3), 0.1, des)
-    assert type(cmd).__name__ == "_PackedCommand"
+    assert type(cmd).__name__ == "PackedCommand"
     for other in (copy.copy(cmd), copy.deepcopy(cmd), pickle.loads(pickle.dumps(cmd))):
         assert type(other) is Command
         for name in FIELDS:
@@ -637,13 +637,13 @@ def test_pre_rejects_bad_pinocchio_maps_without_writing_outside_o(monkeypatch):
         systems.get("tractor-trailer").chained,
         GAINS,
     )
-    nat, good = ctrl._native, ctrl._qmap
+    nat, good = ctrl._fast.native, ctrl._fast.qmap
     assert nat is not None and good is not None
     n = ctrl.chained.n
     des = Desired(y=np.zeros(n), ud1=np.r_[1.0, np.zeros(n - 1)], ud2=np.zeros(2))
-    args = (np.zeros(4), np.zeros(4), des.y, des.ud1, des.ud2, 0.0, ctrl._gains_arr)
-    big = np.full(3 * ctrl._o_size, 7.0)
-    o = big[ctrl._o_size : 2 * ctrl._o_size]
+    args = (np.zeros(4), np.zeros(4), des.y, des.ud1, des.ud2, 0.0, ctrl._fast.gains_arr)
+    big = np.full(3 * ctrl._fast.o_size, 7.0)
+    o = big[ctrl._fast.o_size : 2 * ctrl._fast.o_size]
     assert nat.pre(*args, o, good) == 0
     bad_maps = []
     for entry, value in ((0, -1.0), (0, 1e300), (0, np.nan), (1, 2.0**63 - 8), (1, -3.0), (1, 0.5)):
@@ -658,7 +658,9 @@ def test_pre_rejects_bad_pinocchio_maps_without_writing_outside_o(monkeypatch):
     for m in bad_maps:
         big[:] = 7.0
         assert nat.pre(*args, o, m) == 1, m[:4]
-        assert (big[: ctrl._o_size] == 7.0).all() and (big[2 * ctrl._o_size :] == 7.0).all()
+        assert (big[: ctrl._fast.o_size] == 7.0).all() and (
+            big[2 * ctrl._fast.o_size :] == 7.0
+        ).all()
 
 
 @needs_cc
@@ -891,11 +893,11 @@ def test_a_recursion_that_disagrees_with_pinocchio_is_not_used(monkeypatch, rng)
     sysm = systems.get("tractor-trailer")
     with pytest.warns(errors.PerformanceWarning, match="disagrees with Pinocchio"):
         ctrl = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
-    assert ctrl._native is not None and ctrl._tree is None and ctrl._qmap is not None
+    assert ctrl._fast.native is not None and ctrl._fast.tree is None and ctrl._fast.qmap is not None
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # decided once per model
         again = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
-    assert again._tree is None
+    assert again._fast.tree is None
     monkeypatch.setenv("NHMF_NATIVE", "0")
     slow = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
     q, qd = rng.uniform(-0.5, 0.5, 4), rng.normal(size=4)
@@ -975,11 +977,11 @@ def test_outputs_that_overlap_the_tree_description_are_safe(rng):
     des = Desired(y=np.zeros(8), ud1=np.r_[1.0, np.zeros(7)], ud2=np.zeros(2))
     q, qd = rng.uniform(-0.3, 0.3, 8), rng.normal(size=8)
     expect = ctrl.tick(0.0, q, qd, 0.1, des)
-    nat = ctrl._native
-    o = np.empty(ctrl._o_size + size)
+    nat = ctrl._fast.native
+    o = np.empty(ctrl._fast.o_size + size)
     start = nat.n_out + 3  # the description inside the part of o the tick writes
-    o[start : start + size] = ctrl._tree
-    gains, pp = ctrl._gains_arr, ctrl._pp_tree
+    o[start : start + size] = ctrl._fast.tree
+    gains, pp = ctrl._fast.gains_arr, ctrl._fast.pp_tree
     view = o[start : start + size]
     assert nat.tick(q, qd, des.y, des.ud1, des.ud2, 0.1, gains, o, pp, None, view) == 0
     np.testing.assert_array_equal(o[nat.n_out : nat.n_out + 8], expect.F_motion)
@@ -1004,33 +1006,33 @@ def test_a_basis_wider_than_beta_keeps_pinocchios_passes(monkeypatch, rng):
         return RobustMotionForceController(model, cons, ch, Gains(), basis=wide)
 
     fast, slow = _tick_pair(make, monkeypatch)
-    assert fast._tree is None
+    assert fast._fast.tree is None
     for _ in range(5):
         q, qd = rng.uniform(-0.6, 0.6, 3), rng.normal(size=3)
         des = Desired(
             y=rng.normal(size=3) * 0.3, ud1=np.r_[1.5, rng.normal(size=2)], ud2=np.zeros(2)
         )
         a = fast.tick(0.1, q, qd, 0.2, des)
-        assert type(a).__name__ == "_PackedCommand"
+        assert type(a).__name__ == "PackedCommand"
         _same(a, slow.tick(0.1, q, qd, 0.2, des))
 
 
 @needs_cc
 def test_the_compiled_tick_rejects_what_does_not_fit_without_writing_outside_o(rng):
     ctrl = systems_controller("chain-5")
-    nat, good, pp = ctrl._native, ctrl._tree, ctrl._pp_tree
+    nat, good, pp = ctrl._fast.native, ctrl._fast.tree, ctrl._fast.pp_tree
     # valid descriptions of other models: 4 joints; 6 joints with parameters from the
     # fourth joint on, which gives chain-5's 30 parameters
-    four = systems_controller("chain-4")._tree
-    six = systems_controller("chain-6")._tree.copy()
+    four = systems_controller("chain-4")._fast.tree
+    six = systems_controller("chain-6")._fast.tree.copy()
     six[1] = 4.0
     assert pp[0] == 30
     des = Desired(y=np.zeros(5), ud1=np.r_[1.0, np.zeros(4)], ud2=np.zeros(2))
     q, qd = rng.uniform(-0.3, 0.3, 5), rng.normal(size=5)
-    size = ctrl._o_size
+    size = ctrl._fast.o_size
     big = np.full(3 * size, 7.0)
     o = big[size : 2 * size]
-    args = (q, qd, des.y, des.ud1, des.ud2, 0.1, ctrl._gains_arr, o)
+    args = (q, qd, des.y, des.ud1, des.ud2, 0.1, ctrl._fast.gains_arr, o)
     assert nat.tick(*args, pp, None, good) == 0
     bad_pp = []
     for entry, value in ((0, 0.0), (0, 51.0), (0, 2.5), (0, np.nan), (1, 1.0), (2, 1.0)):
@@ -1063,7 +1065,7 @@ def test_a_non_finite_beta_hat_gives_the_python_result(monkeypatch, rng):
         )
 
     fast, slow = _tick_pair(make, monkeypatch)
-    assert fast._tree is not None
+    assert fast._fast.tree is not None
     q, qd = rng.uniform(-0.5, 0.5, 4), rng.normal(size=4)
     des = Desired(y=rng.normal(size=4) * 0.3, ud1=np.r_[1.2, rng.normal(size=3)], ud2=np.zeros(2))
     for bad in (np.nan, np.inf):

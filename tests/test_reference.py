@@ -71,13 +71,12 @@ def _run(path: str, monkeypatch: pytest.MonkeyPatch):
     monkeypatch.setenv("NHMF_NATIVE", "0")
     if path == "generated":
         parts = paper.build()
-        assert parts["controller"]._native is None and parts["controller"]._fused is not None
+        assert parts["controller"]._fast.native is None and parts["controller"]._fast is not None
         return paper.simulate(t_end=T_END)
     # "numeric": the controller's and the simulator's numeric methods (no generated code)
     parts = paper.build()
     ctrl = parts["controller"]
-    ctrl._fused = None
-    ctrl._native = None
+    ctrl._fast = None
     monkeypatch.setattr(sim, "_fused_plant", lambda cons: None)
     return sim.simulate(
         parts["plant"],

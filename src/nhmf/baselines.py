@@ -45,7 +45,6 @@ from .controller import (
     _as_matrix,
     _frozen,
     _gain_matrix,
-    _packed,
 )
 from .model import PlanarBaseModel
 from .trajectory import Desired
@@ -101,9 +100,9 @@ class KinematicPDController(RobustMotionForceController):
         K_d = _frozen(_as_matrix(_gain_matrix(K_d, "K_d", definite=False), n, "K_d"))
         object.__setattr__(self, "K_p", K_p)
         object.__setattr__(self, "K_d", K_d)
-        self._setup_native(KinematicPDController)
-        if self._native is not None:
-            self._pd_gains = np.concatenate([K_p.ravel(), K_d.ravel()])
+        from . import accel
+
+        self._fast = accel.fast_tick(self, owner=KinematicPDController, force=accel.PD)
 
     _FIXED = RobustMotionForceController._FIXED | frozenset(("K_p", "K_d"))
     K_p: np.ndarray
@@ -123,20 +122,12 @@ class KinematicPDController(RobustMotionForceController):
         The kinematic loop runs through the same generated function as the robust law's
         tick when there is one (so wall times compare fairly), else the numeric path.
         """
-        nat = self._native
-        if nat is not None:  # compiled: the kinematic loop, then F in C
-            o = np.empty(self._o_size)
-            if not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, None):
-                if not nat.pd(o, self._pd_gains):
-                    return _packed(o, self._packed)
+        fast = self._fast
+        if fast is not None:
+            cmd = fast.tick(t, q, qdot, eta, des, beta_hat)
+            if cmd is not None:
+                return cmd
         q, qdot = self._state(q, qdot, des)
-        fused = self._fused_eval(t, q, qdot, eta, des)
-        if fused is not None:
-            o, out = fused
-            sl = self._slices
-            u, z, z_dot = o[sl[3]], o[sl[4]], o[sl[5]]
-            R2 = o[sl[7]].reshape(self._R2_shape)
-            return self._fused_command(o, out, self._force(R2, u, z, z_dot))
         cs, b = self.kinematic_loop(t, q, qdot, eta, des)
         return self._command(self._force(cs["R2"], cs["u"], b["z"], b["z_dot"]), cs, b)
 

@@ -33,32 +33,25 @@ V̇₁ = −k₂u_d1²s₂² − k₃s₃² − k₀η² + ũᵀΛ.  K_e is n×n
 (Property 5 follows from Property 1 because C₂ = D Ṙ₂ + C R₂), optionally restricted to a
 parameter basis P (β = P β_P, Φ₁ → Φ₁ P) so that ρ bounds the parameters that matter.
 
-Speed: when the constraints and the chained form describe themselves symbolically, a
-tick is one generated scalar function (:mod:`nhmf.fused`: Ψ, Ω₁, Ω̇₁, R, Ṙ, the law and
-the regressor arguments), the two regressor passes of Φ and a few products; the numeric
-path (:meth:`RobustMotionForceController._tick_reference`) gives the same command.  With
-a C compiler (:mod:`nhmf.native`) that function and the products are compiled, and for
-models of one-axis joints the products Φ₁ᵀR₂ũ and Φ₁θ come from an O(n) recursion
-instead of the two passes: a tick is then one call into C (else two, around the
-Pinocchio passes), its output one vector of which the returned :class:`Command`'s
-arrays are views.
+Speed: :meth:`RobustMotionForceController.tick` evaluates this law through the
+accelerator of :mod:`nhmf.accel` when it can (the same law, generated from these methods'
+symbolic forms and compiled), else by :meth:`RobustMotionForceController._tick_reference`;
+both give the same command to round-off.
 """
 
 from __future__ import annotations
 
-import copy
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from . import _checks
 from .backstepping import law
 from .chained import ChainedForm
 from .constraints import NonholonomicConstraints
-from .errors import SettingError, ShapeError, TrajectoryError
+from .errors import SettingError, ShapeError
 from .model import PlanarBaseModel
 from .trajectory import Desired
 
@@ -187,112 +180,6 @@ class Command:
     extra: dict[str, Any] = field(default_factory=dict)
     beta_hat_dot: np.ndarray | None = None
     """The adaptive law's β̂̇ (Remark 4), when the controller adapts."""
-
-
-@dataclass(frozen=True)
-class _PackedLayout:
-    """Where a :class:`_PackedCommand`'s fields sit in its vector (see
-    :meth:`RobustMotionForceController._setup_native`)."""
-
-    F: slice
-    y: slice
-    e: slice
-    s: slice
-    u: slice
-    z: slice
-    z_dot: slice
-    Lambda: slice
-    R2: slice
-    R2_shape: tuple[int, int]
-    eta_dot: int
-    V1: int
-    phi: slice | None
-    """None: no robust term (``extra`` is then empty)."""
-    beta_hat_dot: slice | None
-
-
-class _View:
-    """A field of a :class:`_PackedCommand` read from its vector on first access, then
-    kept in the instance (a non-data descriptor: assignment simply replaces it)."""
-
-    __slots__ = ("get", "name")
-
-    def __init__(self, get: Any) -> None:
-        self.get = get
-        self.name = ""
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, obj: Any, objtype: Any = None) -> Any:
-        if obj is None:
-            return self
-        value = self.get(obj._o, obj._lay)
-        obj.__dict__[self.name] = value
-        return value
-
-
-class _PackedCommand(Command):
-    """A :class:`Command` whose arrays are views of one float vector (the compiled tick's
-    output, fresh per tick), each made on first access and then an ordinary attribute:
-    assignment, in-place changes, ``extra`` entries and :func:`dataclasses.replace`
-    behave as for a :class:`Command`."""
-
-    F_motion = _View(lambda o, lay: o[lay.F])
-    y = _View(lambda o, lay: o[lay.y])
-    e = _View(lambda o, lay: o[lay.e])
-    s = _View(lambda o, lay: o[lay.s])
-    u = _View(lambda o, lay: o[lay.u])
-    z = _View(lambda o, lay: o[lay.z])
-    z_dot = _View(lambda o, lay: o[lay.z_dot])
-    Lambda = _View(lambda o, lay: o[lay.Lambda])
-    R2 = _View(lambda o, lay: o[lay.R2].reshape(lay.R2_shape))
-    eta_dot = _View(lambda o, lay: float(o[lay.eta_dot]))
-    V1 = _View(lambda o, lay: float(o[lay.V1]))
-    extra = _View(lambda o, lay: {} if lay.phi is None else {"phi": o[lay.phi]})
-    beta_hat_dot = _View(lambda o, lay: None if lay.beta_hat_dot is None else o[lay.beta_hat_dot])
-
-    def _values(self) -> dict[str, Any]:
-        """Every field, made (the same objects the attributes hold)."""
-        return {f.name: getattr(self, f.name) for f in fields(Command)}
-
-    def _plain(self) -> Command:
-        """This command as a plain :class:`Command`."""
-        return Command(**self._values())
-
-    # copies, pickles, reprs and comparisons are those of the plain Command
-    def __copy__(self) -> Command:
-        return self._plain()
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> Command:
-        return copy.deepcopy(self._plain(), memo)
-
-    def __reduce_ex__(self, protocol: Any) -> Any:
-        return (_command_from_fields, (self._values(),))
-
-    def __repr__(self) -> str:
-        return repr(self._plain())
-
-    def __eq__(self, other: object) -> bool:
-        if isinstance(other, _PackedCommand):
-            other = other._plain()
-        return self._plain() == other
-
-    __hash__ = None  # type: ignore[assignment]
-
-
-def _command_from_fields(kw: dict[str, Any]) -> Command:
-    """A plain :class:`Command` (what a pickled :class:`_PackedCommand` loads as)."""
-    return Command(**kw)
-
-
-def _packed(o: np.ndarray, lay: _PackedLayout) -> Command:
-    """The :class:`_PackedCommand` of vector ``o`` (layout ``lay``)."""
-    cmd = object.__new__(_PackedCommand)
-    d = cmd.__dict__
-    d["_o"] = o
-    d["_lay"] = lay
-    return cmd
 
 
 @dataclass(frozen=True, eq=False)
@@ -424,134 +311,10 @@ class RobustMotionForceController:
         super().__setattr__(name, value)
 
     def _setup_fast_path(self) -> None:
-        """The fused tick of :mod:`nhmf.fused` and its constant operands (None: no fast path)."""
-        from . import fused
+        """The accelerator of :mod:`nhmf.accel` (``_fast``; None: the reference path only)."""
+        from . import accel
 
-        self._native: Any = None
-        self._tree: np.ndarray | None = None
-        own = RobustMotionForceController
-        overridden = [
-            name
-            for name in ("chained_state", "backstepping", "regressor", "kinematic_loop")
-            if getattr(type(self), name) is not getattr(own, name)
-        ]
-        # a subclass that changes the law's pieces keeps the numeric path (which calls them)
-        self._fused = None if overridden else fused.build(self.constraints, self.chained)
-        if self._fused is None:
-            return
-        from .model import PHI_W1, PHI_W2
-
-        lay = self._fused.layout
-        self._slices = tuple(
-            lay.slice(name)
-            for name in ("y", "e", "s", "u", "z", "z_dot", "Lambda", "R2", "r2ut", "frest")
-        )
-        self._n_chain = lay.n
-        self._R2_shape = (lay.N, 2)
-        self._adaptive = self.adaptation is not None
-        self._rho, self._eps = self.gains.rho, self.gains.eps
-        self._pin = (self.model.model, self.model.data)
-        self._sl_pin = (lay.slice("w1"), lay.slice("a1"), lay.slice("w2"))
-        self._i_eta_dot, self._i_V1 = lay.index("eta_dot"), lay.index("V1")
-        self._chart = lay.slice("chart") if lay.n_chart else None
-        ke_scalar = np.ndim(self.gains.K_e) == 0
-        self._ke_matrix = None if ke_scalar else self.K_e
-        self._gain_args = (
-            self.gains.k0,
-            *(float(x) for x in self.k),
-            float(self.gains.K_e) if ke_scalar else 0.0,
-        )
-        m = self.model
-        self._cols = m._cols
-        # Φ₁ = (W1 Y₁ − W2 Y₂)[:, cols] P: the weights folded into the (optional) basis
-        if self.basis is None:
-            self._P1 = self._P2 = None
-        else:  # on the full regressor width (no column slice per tick)
-            full = np.zeros((10 * (m.model.njoints - 1), self.basis.shape[1]))
-            full[m._cols] = self.basis
-            self._P1, self._P2 = PHI_W1 * full, PHI_W2 * full
-        self._W1, self._W2 = PHI_W1, PHI_W2
-        self._zero_n = np.zeros(self.constraints.n)
-        self._setup_native(RobustMotionForceController)
-
-    def _setup_native(self, owner: type[RobustMotionForceController]) -> None:
-        """The compiled tick of :mod:`nhmf.native` and its constant operands (None: none).
-
-        Output vector: the generated function's outputs (:class:`nhmf.fused.Layout`),
-        then F (N), φ (l), β̂̇ (l), and, on the path through Pinocchio's regressor,
-        Pinocchio's q (nq) when it differs from q (continuous joints: ``_qmap``).  The
-        tick is one call (``tick`` in :mod:`nhmf.native`, constants ``_pp_tree``) when
-        the model's joints suit the compiled recursion (``_tree``, see
-        :func:`nhmf.native.model_tree`) and a basis, if any, is no wider than β; else
-        ``pre`` → two regressor passes → ``post`` (constants ``_pp``).  The recursion's
-        description of the model (joint placements, axes, gravity) is read here, once.
-        Only when ``owner.tick`` is this class's own tick (a subclass that replaces
-        ``tick`` keeps its Python code, unless it is ``owner`` and sets up its own
-        compiled step, like the PD baseline).
-        """
-        from . import native
-
-        self._native = None
-        self._tree = None
-        if type(self).tick is not owner.tick or self._fused is None:
-            return
-        nat = native.load_tick(self._fused)
-        if nat is None:
-            return
-        lay, N, l = self._fused.layout, self.constraints.n, self.n_params
-        m = self.model
-        ncy = 10 * (m.model.njoints - 1)
-        c0 = int(m._cols.start)
-        lf = m._cols.stop - c0  # the parameters of the moving bodies
-        basis = self._P1 is not None
-        if not basis and lf != l:
-            return
-        head = [ncy, c0, l, basis, self._adaptive, self.beta0 is not None]
-        head += [self._ke_matrix is not None, self._rho, self._eps, self._W1, self._W2]
-        tail = [] if self.beta0 is None else [self.beta0]
-        if self._adaptive:
-            tail.append(np.ascontiguousarray(self.Gamma).ravel())
-        if self._ke_matrix is not None:
-            tail.append(np.ascontiguousarray(self._ke_matrix).ravel())
-        if owner is RobustMotionForceController and l <= lf:
-            self._tree = native.model_tree(m, nat.products)  # (a basis wider than β: not)
-        if self._tree is not None:  # Φ₁ = Φ P on the moving bodies
-            P = [] if self.basis is None else [np.ascontiguousarray(self.basis).ravel()]
-            self._pp_tree = np.concatenate([np.array(head[2:9], dtype=float), *P, *tail])
-        else:
-            P = [] if self._P1 is None or self._P2 is None else [self._P1.ravel(), self._P2.ravel()]
-            self._pp = np.concatenate([np.array(head, dtype=float), *P, *tail])
-        self._gains_arr = np.array(self._gain_args, dtype=float)
-        no = nat.n_out
-        self._o_size = no + N + 2 * l
-        self._qmap = self._sl_qpin = None
-        if not m._q_is_pin and self._tree is None:  # Pinocchio's q (cos/sin), by pre
-            nq = m.model.nq
-            kind, index = np.zeros(nq), np.zeros(nq)
-            index[m._lin_q], index[m._ang_q], index[m._ang_q + 1] = m._lin_w, m._ang_w, m._ang_w
-            kind[m._ang_q], kind[m._ang_q + 1] = 1.0, 2.0
-            self._qmap = np.concatenate(
-                [[nq, self._o_size], np.column_stack([kind, index]).ravel()]
-            )
-            self._sl_qpin = slice(self._o_size, self._o_size + nq)
-            self._o_size += nq
-        self._packed = _PackedLayout(
-            F=slice(no, no + N),
-            y=lay.slice("y"),
-            e=lay.slice("e"),
-            s=lay.slice("s"),
-            u=lay.slice("u"),
-            z=lay.slice("z"),
-            z_dot=lay.slice("z_dot"),
-            Lambda=lay.slice("Lambda"),
-            R2=lay.slice("R2"),
-            R2_shape=(N, 2),
-            eta_dot=lay.index("eta_dot"),
-            V1=lay.index("V1"),
-            phi=slice(no + N, no + N + l) if owner is RobustMotionForceController else None,
-            beta_hat_dot=slice(no + N + l, no + N + 2 * l) if self._adaptive else None,
-        )
-        self._native = nat
+        self._fast: accel.FastTick | None = accel.fast_tick(self, owner=RobustMotionForceController)
 
     # ------------------------------------------------------------------ the law
     def backstepping(
@@ -626,53 +389,13 @@ class RobustMotionForceController:
         compiled path reads the model's geometry and gravity when the controller is
         built: after changing the Pinocchio model in place, build a new controller.
         """
-        nat = self._native
-        if nat is not None:
-            o = np.empty(self._o_size)
-            tree = self._tree
-            if tree is not None:
-                pp, gains = self._pp_tree, self._gains_arr
-                if not nat.tick(
-                    q, qdot, des.y, des.ud1, des.ud2, eta, gains, o, pp, beta_hat, tree
-                ):
-                    return _packed(o, self._packed)
-            elif not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self._gains_arr, o, self._qmap):
-                pm, pd = self._pin
-                q_pin = q if self._sl_qpin is None else o[self._sl_qpin]
-                Y = pin.computeJointTorqueRegressor
-                s1, s2, s3 = self._sl_pin  # views of this tick's own vector
-                Y1 = Y(pm, pd, q_pin, o[s1], o[s2])
-                Y2 = Y(pm, pd, q_pin, o[s3], self._zero_n)
-                if not nat.post(Y1, Y2, o, self._pp, beta_hat):
-                    return _packed(o, self._packed)
+        fast = self._fast
+        if fast is not None:
+            cmd = fast.tick(t, q, qdot, eta, des, beta_hat)
+            if cmd is not None:
+                return cmd
         q, qdot = self._state(q, qdot, des)
-        if self._fused is None:
-            return self._tick_reference(t, q, qdot, eta, des, beta_hat)
-        if self._adaptive:
-            self._check_beta_hat(beta_hat)
-        fused = self._fused_eval(t, q, qdot, eta, des)
-        if fused is None:
-            return self._tick_reference(t, q, qdot, eta, des, beta_hat)
-        o, out = fused
-        sru, sfr = self._slices[8:]
-        pm, pd = self._pin
-        q_pin = self.model.q_pin_unchecked(q)
-        s1, s2, s3 = self._sl_pin
-        Y = pin.computeJointTorqueRegressor
-        dot = np.dot
-        P1, P2 = self._P1, self._P2
-        if P1 is None or P2 is None:
-            cols = self._cols
-            Phi1 = Y(pm, pd, q_pin, o[s1], o[s2])[:, cols]
-            Phi1 *= self._W1
-            Phi1 -= self._W2 * Y(pm, pd, q_pin, o[s3], self._zero_n)[:, cols]
-        else:
-            Phi1 = dot(Y(pm, pd, q_pin, o[s1], o[s2]), P1)
-            Phi1 -= dot(Y(pm, pd, q_pin, o[s3], self._zero_n), P2)
-        r2ut = o[sru]
-        rest = o[sfr] if self._ke_matrix is None else o[sfr] - self._ke_matrix @ r2ut
-        F, phi, beta_hat_dot = self._assemble(Phi1, r2ut, rest, beta_hat)
-        return self._fused_command(o, out, F, extra={"phi": phi}, beta_hat_dot=beta_hat_dot)
+        return self._tick_reference(t, q, qdot, eta, des, beta_hat)
 
     def _check_beta_hat(self, beta_hat: np.ndarray | None) -> None:
         """:class:`ShapeError` unless the adaptive law's β̂ has length l."""
@@ -693,46 +416,6 @@ class RobustMotionForceController:
         if np.shape(des.y) != shape[1]:
             raise ShapeError("des.y", shape[1], np.shape(des.y))
         return q, qdot
-
-    def _fused_eval(
-        self, t: float, q: np.ndarray, qdot: np.ndarray, eta: float, des: Desired
-    ) -> tuple[np.ndarray, tuple[float, ...]] | None:
-        """The generated function's outputs (as an array and as the raw tuple; layout
-        :class:`nhmf.fused.Layout`), or None where the reference path must be used."""
-        fz = self._fused
-        if fz is None:
-            return None
-        q = np.asarray(q, dtype=float)
-        qdot = np.asarray(qdot, dtype=float)
-        n = self._n_chain
-        if len(des.ud2) < 2:
-            return None  # the reference path reports it
-        ud1 = np.asarray(des.ud1, dtype=float)
-        if len(ud1) < n:
-            raise TrajectoryError(
-                f"the n = {n} law needs u_d1 and its first {n - 1} derivatives; "
-                f"the trajectory gives {len(ud1) - 1}"
-            )
-        try:
-            out = fz.fn(
-                *q.tolist(),
-                *qdot.tolist(),
-                *np.asarray(des.y, dtype=float).tolist(),
-                *ud1[:n].tolist(),
-                *np.asarray(des.ud2, dtype=float)[:2].tolist(),
-                float(eta),
-                *self._gain_args,
-            )
-        except (ArithmeticError, ValueError):
-            # Python floats raise where NumPy returns inf/nan (u_d1 = 0, a singular Ω₁,
-            # an overflow): the reference path gives NumPy's result (and its warnings)
-            return None
-        if not math.isfinite(sum(out)):  # non-finite input (or overflow): the reference
-            return None  # path validates and raises
-        o = np.array(out)
-        if self._chart is not None and not (o[self._chart] > 0).all():
-            self.chained.check_chart(q, t=t)  # raises ChartError with the reference message
-        return o, out
 
     def _tick_reference(
         self,
@@ -807,25 +490,5 @@ class RobustMotionForceController:
             Lambda=b["Lambda"],
             V1=float(b["V1"]),
             R2=cs["R2"],
-            **kw,
-        )
-
-    def _fused_command(
-        self, o: np.ndarray, out: tuple[float, ...], F: np.ndarray, **kw: Any
-    ) -> Command:
-        """A :class:`Command` from the generated function's outputs (see :meth:`_fused_eval`)."""
-        sy, se, ss, su, sz, szd, sL, sR2, _, _ = self._slices
-        return Command(
-            F_motion=F,
-            eta_dot=out[self._i_eta_dot],
-            y=o[sy],
-            e=o[se],
-            s=o[ss],
-            u=o[su],
-            z=o[sz],
-            z_dot=o[szd],
-            Lambda=o[sL],
-            V1=out[self._i_V1],
-            R2=o[sR2].reshape(self._R2_shape),
             **kw,
         )

@@ -517,7 +517,7 @@ class NativeTick:
     caller passes views of ``o`` to Pinocchio, so each tick owns its memory and threads
     do not collide) and, with a ``qmap``, Pinocchio's q (cos/sin of continuous joints);
     ``post(Y1, Y2, o, pp, theta)`` writes F, φ and β̂̇ after them from the two regressor
-    passes ``Y1``, ``Y2`` (layout: :meth:`RobustMotionForceController._setup_native`).
+    passes ``Y1``, ``Y2`` (layout: :class:`nhmf.accel.FastTick`).
     ``tick(q, qdot, y_d, u_d1, u_d2, eta, gains, o, pp_tree, theta, mdl)`` is the whole
     tick in one call: ``pre``, then Φ₁ᵀR₂ũ and Φ₁θ by the recursion of :func:`tree`
     instead of the regressor matrices.  All return 0 when they wrote a result, else

@@ -1,0 +1,419 @@
+r"""The accelerator behind :meth:`RobustMotionForceController.tick`: one small interface.
+
+:mod:`nhmf.controller` states the law (eqs. (14)–(19)) and evaluates it by its numeric
+reference path.  This module holds everything that makes the same law fast, derived from
+that one source, never a hand copy of it:
+
+- :class:`FastTick` — the tick through the generated function of :mod:`nhmf.fused` (Ψ,
+  Ω₁, Ω̇₁, R, Ṙ, the embedded law and the regressor arguments, one scalar function),
+  Pinocchio's two regressor passes and the controller's own last step
+  (:meth:`RobustMotionForceController._assemble`); compiled by :mod:`nhmf.native` when a
+  C compiler is there (the generated function printed as C by sympy, the regressor
+  products by the O(n) recursion of ``csrc/tree.c`` for models of one-axis joints).
+  ``tick`` returns ``None`` whenever the reference path must decide (an input it does not
+  expect, a non-finite value, a point outside the chart): that path gives the documented
+  errors.
+- :class:`PackedCommand` — the :class:`~nhmf.controller.Command` of a compiled tick: its
+  arrays are views of the one output vector.
+
+:func:`fast_tick` builds the accelerator of a controller, or ``None`` (a subclass that
+overrides the law's pieces, kinematics that do not describe themselves symbolically).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .controller import Command
+from .errors import TrajectoryError
+from .trajectory import Desired
+
+
+@dataclass(frozen=True)
+class PackedLayout:
+    """Where a :class:`PackedCommand`'s fields sit in its vector (see :class:`FastTick`)."""
+
+    F: slice
+    y: slice
+    e: slice
+    s: slice
+    u: slice
+    z: slice
+    z_dot: slice
+    Lambda: slice
+    R2: slice
+    R2_shape: tuple[int, int]
+    eta_dot: int
+    V1: int
+    phi: slice | None
+    """None: no robust term (``extra`` is then empty)."""
+    beta_hat_dot: slice | None
+
+
+class _View:
+    """A field of a :class:`PackedCommand` read from its vector on first access, then
+    kept in the instance (a non-data descriptor: assignment simply replaces it)."""
+
+    __slots__ = ("get", "name")
+
+    def __init__(self, get: Any) -> None:
+        self.get = get
+        self.name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: Any = None) -> Any:
+        if obj is None:
+            return self
+        value = self.get(obj._o, obj._lay)
+        obj.__dict__[self.name] = value
+        return value
+
+
+class PackedCommand(Command):
+    """A :class:`~nhmf.controller.Command` whose arrays are views of one float vector
+    (the compiled tick's output, fresh per tick), each made on first access and then an
+    ordinary attribute: assignment, in-place changes, ``extra`` entries and
+    :func:`dataclasses.replace` behave as for a :class:`Command`."""
+
+    F_motion = _View(lambda o, lay: o[lay.F])
+    y = _View(lambda o, lay: o[lay.y])
+    e = _View(lambda o, lay: o[lay.e])
+    s = _View(lambda o, lay: o[lay.s])
+    u = _View(lambda o, lay: o[lay.u])
+    z = _View(lambda o, lay: o[lay.z])
+    z_dot = _View(lambda o, lay: o[lay.z_dot])
+    Lambda = _View(lambda o, lay: o[lay.Lambda])
+    R2 = _View(lambda o, lay: o[lay.R2].reshape(lay.R2_shape))
+    eta_dot = _View(lambda o, lay: float(o[lay.eta_dot]))
+    V1 = _View(lambda o, lay: float(o[lay.V1]))
+    extra = _View(lambda o, lay: {} if lay.phi is None else {"phi": o[lay.phi]})
+    beta_hat_dot = _View(lambda o, lay: None if lay.beta_hat_dot is None else o[lay.beta_hat_dot])
+
+    def _values(self) -> dict[str, Any]:
+        """Every field, made (the same objects the attributes hold)."""
+        return {f.name: getattr(self, f.name) for f in fields(Command)}
+
+    def _plain(self) -> Command:
+        """This command as a plain :class:`Command`."""
+        return Command(**self._values())
+
+    # copies, pickles, reprs and comparisons are those of the plain Command
+    def __copy__(self) -> Command:
+        return self._plain()
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Command:
+        return copy.deepcopy(self._plain(), memo)
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        return (_command_from_fields, (self._values(),))
+
+    def __repr__(self) -> str:
+        return repr(self._plain())
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, PackedCommand):
+            other = other._plain()
+        return self._plain() == other
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _command_from_fields(kw: dict[str, Any]) -> Command:
+    """A plain :class:`Command` (what a pickled :class:`PackedCommand` loads as)."""
+    return Command(**kw)
+
+
+def packed(o: np.ndarray, lay: PackedLayout) -> Command:
+    """The :class:`PackedCommand` of vector ``o`` (layout ``lay``)."""
+    cmd = object.__new__(PackedCommand)
+    d = cmd.__dict__
+    d["_o"] = o
+    d["_lay"] = lay
+    return cmd
+
+
+#: the force a :class:`FastTick` computes after the kinematic loop
+ROBUST, PD = "robust", "pd"
+
+
+class FastTick:
+    """A controller's tick through :mod:`nhmf.fused`'s generated function (module docstring).
+
+    ``force``: :data:`ROBUST` — F of eq. (15) with the robust term φ of eq. (16) (or β₀ + φ,
+    or the adaptive β̂), by the controller's :meth:`_assemble` in Python and its compiled
+    counterpart in C; :data:`PD` — the kinematic PD baseline's F = K_p R₂(z − u) + K_d R₂ż
+    (the controller's ``_force``).
+
+    Compiled output vector (``native``): the generated function's outputs
+    (:class:`nhmf.fused.Layout`), then F (N), φ (l), β̂̇ (l), and, on the path through
+    Pinocchio's regressor, Pinocchio's q (nq) when it differs from q (continuous joints:
+    ``qmap``).  The tick is one call (``tick`` of :mod:`nhmf.native`, constants
+    ``pp_tree``) when the model's joints suit the compiled recursion (``tree``, see
+    :func:`nhmf.native.model_tree`) and a basis, if any, is no wider than β; else ``pre`` →
+    two regressor passes → ``post`` (constants ``pp``).  The recursion's description of the
+    model (joint placements, axes, gravity) is read once, here.
+    """
+
+    def __init__(self, ctrl: Any, fused_tick: Any, *, force: str, compiled: bool) -> None:
+        from .model import PHI_W1, PHI_W2
+
+        self.fused = fused_tick
+        self.force = force
+        self._state: Callable[..., Any] = ctrl._state
+        self._check_beta_hat: Callable[..., Any] = ctrl._check_beta_hat
+        self._assemble: Callable[..., Any] = ctrl._assemble
+        self._pd_force: Callable[..., Any] | None = getattr(ctrl, "_force", None)
+        self._check_chart: Callable[..., Any] = ctrl.chained.check_chart
+        lay = fused_tick.layout
+        self.slices = tuple(
+            lay.slice(name)
+            for name in ("y", "e", "s", "u", "z", "z_dot", "Lambda", "R2", "r2ut", "frest")
+        )
+        self.n_chain = lay.n
+        self.R2_shape = (lay.N, 2)
+        self.adaptive = ctrl.adaptation is not None
+        self.pin = (ctrl.model.model, ctrl.model.data)
+        self.sl_pin = (lay.slice("w1"), lay.slice("a1"), lay.slice("w2"))
+        self.i_eta_dot, self.i_V1 = lay.index("eta_dot"), lay.index("V1")
+        self.chart = lay.slice("chart") if lay.n_chart else None
+        ke_scalar = np.ndim(ctrl.gains.K_e) == 0
+        self.ke_matrix = None if ke_scalar else ctrl.K_e
+        self.gain_args = (
+            ctrl.gains.k0,
+            *(float(x) for x in ctrl.k),
+            float(ctrl.gains.K_e) if ke_scalar else 0.0,
+        )
+        m = ctrl.model
+        self.cols = m._cols
+        self.q_pin_unchecked = m.q_pin_unchecked
+        # Φ₁ = (W1 Y₁ − W2 Y₂)[:, cols] P: the weights folded into the (optional) basis
+        if ctrl.basis is None:
+            self.P1 = self.P2 = None
+        else:  # on the full regressor width (no column slice per tick)
+            full = np.zeros((10 * (m.model.njoints - 1), ctrl.basis.shape[1]))
+            full[m._cols] = ctrl.basis
+            self.P1, self.P2 = PHI_W1 * full, PHI_W2 * full
+        self.W1, self.W2 = PHI_W1, PHI_W2
+        self.zero_n = np.zeros(ctrl.constraints.n)
+        self.native: Any = None
+        self.tree: np.ndarray | None = None
+        self.qmap: np.ndarray | None = None
+        if compiled:
+            self._setup_native(ctrl)
+
+    def _setup_native(self, ctrl: Any) -> None:
+        """The compiled tick of :mod:`nhmf.native` and its constant operands (class doc)."""
+        from . import native
+
+        nat = native.load_tick(self.fused)
+        if nat is None:
+            return
+        lay, N, l = self.fused.layout, ctrl.constraints.n, ctrl.n_params
+        m = ctrl.model
+        ncy = 10 * (m.model.njoints - 1)
+        c0 = int(m._cols.start)
+        lf = m._cols.stop - c0  # the parameters of the moving bodies
+        basis = self.P1 is not None
+        if not basis and lf != l:
+            return
+        robust = self.force == ROBUST
+        if not robust:
+            K_p, K_d = ctrl.K_p, ctrl.K_d
+            self.pd_gains = np.concatenate([K_p.ravel(), K_d.ravel()])
+        rho, eps = ctrl.gains.rho, ctrl.gains.eps
+        head = [ncy, c0, l, basis, self.adaptive, ctrl.beta0 is not None]
+        head += [self.ke_matrix is not None, rho, eps, self.W1, self.W2]
+        tail = [] if ctrl.beta0 is None else [ctrl.beta0]
+        if self.adaptive:
+            tail.append(np.ascontiguousarray(ctrl.Gamma).ravel())
+        if self.ke_matrix is not None:
+            tail.append(np.ascontiguousarray(self.ke_matrix).ravel())
+        if robust and l <= lf:
+            self.tree = native.model_tree(m, nat.products)  # (a basis wider than β: not)
+        if self.tree is not None:  # Φ₁ = Φ P on the moving bodies
+            P = [] if ctrl.basis is None else [np.ascontiguousarray(ctrl.basis).ravel()]
+            self.pp_tree = np.concatenate([np.array(head[2:9], dtype=float), *P, *tail])
+        else:
+            P = [] if self.P1 is None or self.P2 is None else [self.P1.ravel(), self.P2.ravel()]
+            self.pp = np.concatenate([np.array(head, dtype=float), *P, *tail])
+        self.gains_arr = np.array(self.gain_args, dtype=float)
+        no = nat.n_out
+        self.o_size = no + N + 2 * l
+        self.sl_qpin: slice | None = None
+        if not m._q_is_pin and self.tree is None:  # Pinocchio's q (cos/sin), by pre
+            nq = m.model.nq
+            kind, index = np.zeros(nq), np.zeros(nq)
+            index[m._lin_q], index[m._ang_q], index[m._ang_q + 1] = m._lin_w, m._ang_w, m._ang_w
+            kind[m._ang_q], kind[m._ang_q + 1] = 1.0, 2.0
+            self.qmap = np.concatenate([[nq, self.o_size], np.column_stack([kind, index]).ravel()])
+            self.sl_qpin = slice(self.o_size, self.o_size + nq)
+            self.o_size += nq
+        self.packed = PackedLayout(
+            F=slice(no, no + N),
+            y=lay.slice("y"),
+            e=lay.slice("e"),
+            s=lay.slice("s"),
+            u=lay.slice("u"),
+            z=lay.slice("z"),
+            z_dot=lay.slice("z_dot"),
+            Lambda=lay.slice("Lambda"),
+            R2=lay.slice("R2"),
+            R2_shape=(N, 2),
+            eta_dot=lay.index("eta_dot"),
+            V1=lay.index("V1"),
+            phi=slice(no + N, no + N + l) if robust else None,
+            beta_hat_dot=slice(no + N + l, no + N + 2 * l) if robust and self.adaptive else None,
+        )
+        self.native = nat
+
+    def tick(
+        self,
+        t: float,
+        q: Any,
+        qdot: Any,
+        eta: float,
+        des: Desired,
+        beta_hat: np.ndarray | None,
+    ) -> Command | None:
+        """The controller's command at (t, q, q̇, η[, β̂]), or None: the reference path
+        decides (and raises what it must)."""
+        nat = self.native
+        if nat is not None:
+            o = np.empty(self.o_size)
+            tree = self.tree
+            if tree is not None:
+                pp, gains = self.pp_tree, self.gains_arr
+                if not nat.tick(
+                    q, qdot, des.y, des.ud1, des.ud2, eta, gains, o, pp, beta_hat, tree
+                ):
+                    return packed(o, self.packed)
+            elif self.force == PD:
+                if not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self.gains_arr, o, None):
+                    if not nat.pd(o, self.pd_gains):
+                        return packed(o, self.packed)
+            elif not nat.pre(q, qdot, des.y, des.ud1, des.ud2, eta, self.gains_arr, o, self.qmap):
+                pm, pd = self.pin
+                q_pin = q if self.sl_qpin is None else o[self.sl_qpin]
+                Y = pin.computeJointTorqueRegressor
+                s1, s2, s3 = self.sl_pin  # views of this tick's own vector
+                Y1 = Y(pm, pd, q_pin, o[s1], o[s2])
+                Y2 = Y(pm, pd, q_pin, o[s3], self.zero_n)
+                if not nat.post(Y1, Y2, o, self.pp, beta_hat):
+                    return packed(o, self.packed)
+        q, qdot = self._state(q, qdot, des)
+        if self.adaptive and self.force == ROBUST:
+            self._check_beta_hat(beta_hat)
+        fused = self.evaluate(t, q, qdot, eta, des)
+        if fused is None:
+            return None
+        o, out = fused
+        sl = self.slices
+        if self.force == PD and self._pd_force is not None:
+            u, z, z_dot = o[sl[3]], o[sl[4]], o[sl[5]]
+            R2 = o[sl[7]].reshape(self.R2_shape)
+            return self.command(o, out, self._pd_force(R2, u, z, z_dot))
+        pm, pd = self.pin
+        q_pin = self.q_pin_unchecked(q)
+        s1, s2, s3 = self.sl_pin
+        Y = pin.computeJointTorqueRegressor
+        P1, P2 = self.P1, self.P2
+        if P1 is None or P2 is None:
+            cols = self.cols
+            Phi1 = Y(pm, pd, q_pin, o[s1], o[s2])[:, cols]
+            Phi1 *= self.W1
+            Phi1 -= self.W2 * Y(pm, pd, q_pin, o[s3], self.zero_n)[:, cols]
+        else:
+            Phi1 = np.dot(Y(pm, pd, q_pin, o[s1], o[s2]), P1)
+            Phi1 -= np.dot(Y(pm, pd, q_pin, o[s3], self.zero_n), P2)
+        r2ut = o[sl[8]]
+        rest = o[sl[9]] if self.ke_matrix is None else o[sl[9]] - self.ke_matrix @ r2ut
+        F, phi, beta_hat_dot = self._assemble(Phi1, r2ut, rest, beta_hat)
+        return self.command(o, out, F, extra={"phi": phi}, beta_hat_dot=beta_hat_dot)
+
+    def evaluate(
+        self, t: float, q: np.ndarray, qdot: np.ndarray, eta: float, des: Desired
+    ) -> tuple[np.ndarray, tuple[float, ...]] | None:
+        """The generated function's outputs (as an array and as the raw tuple; layout
+        :class:`nhmf.fused.Layout`), or None where the reference path must be used."""
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        n = self.n_chain
+        if len(des.ud2) < 2:
+            return None  # the reference path reports it
+        ud1 = np.asarray(des.ud1, dtype=float)
+        if len(ud1) < n:
+            raise TrajectoryError(
+                f"the n = {n} law needs u_d1 and its first {n - 1} derivatives; "
+                f"the trajectory gives {len(ud1) - 1}"
+            )
+        try:
+            out = self.fused.fn(
+                *q.tolist(),
+                *qdot.tolist(),
+                *np.asarray(des.y, dtype=float).tolist(),
+                *ud1[:n].tolist(),
+                *np.asarray(des.ud2, dtype=float)[:2].tolist(),
+                float(eta),
+                *self.gain_args,
+            )
+        except (ArithmeticError, ValueError):
+            # Python floats raise where NumPy returns inf/nan (u_d1 = 0, a singular Ω₁,
+            # an overflow): the reference path gives NumPy's result (and its warnings)
+            return None
+        if not math.isfinite(sum(out)):  # non-finite input (or overflow): the reference
+            return None  # path validates and raises
+        o = np.array(out)
+        if self.chart is not None and not (o[self.chart] > 0).all():
+            self._check_chart(q, t=t)  # raises ChartError with the reference message
+        return o, out
+
+    def command(self, o: np.ndarray, out: tuple[float, ...], F: np.ndarray, **kw: Any) -> Command:
+        """A :class:`Command` from the generated function's outputs (see :meth:`evaluate`)."""
+        sy, se, ss, su, sz, szd, sL, sR2, _, _ = self.slices
+        return Command(
+            F_motion=F,
+            eta_dot=out[self.i_eta_dot],
+            y=o[sy],
+            e=o[se],
+            s=o[ss],
+            u=o[su],
+            z=o[sz],
+            z_dot=o[szd],
+            Lambda=o[sL],
+            V1=out[self.i_V1],
+            R2=o[sR2].reshape(self.R2_shape),
+            **kw,
+        )
+
+
+#: the controller methods whose overrides keep a subclass on the reference path
+_LAW_PIECES = ("chained_state", "backstepping", "regressor", "kinematic_loop")
+
+
+def fast_tick(ctrl: Any, *, owner: type, force: str = ROBUST) -> FastTick | None:
+    """The accelerator of controller ``ctrl`` (see :class:`FastTick`), or None.
+
+    None when a subclass overrides one of the law's pieces (the reference path calls
+    them) or the kinematics do not describe themselves symbolically.  Compiled only when
+    ``type(ctrl).tick`` is ``owner``'s own tick (a subclass that replaces ``tick`` keeps
+    the generated Python under it).
+    """
+    from . import fused
+    from .controller import RobustMotionForceController as law
+
+    if any(getattr(type(ctrl), name) is not getattr(law, name) for name in _LAW_PIECES):
+        return None
+    fz = fused.build(ctrl.constraints, ctrl.chained)
+    if fz is None:
+        return None
+    compiled = getattr(type(ctrl), "tick", None) is getattr(owner, "tick", None)
+    return FastTick(ctrl, fz, force=force, compiled=compiled)
