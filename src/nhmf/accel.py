@@ -417,3 +417,190 @@ def fast_tick(ctrl: Any, *, owner: type, force: str = ROBUST) -> FastTick | None
         return None
     compiled = getattr(type(ctrl), "tick", None) is getattr(owner, "tick", None)
     return FastTick(ctrl, fz, force=force, compiled=compiled)
+
+
+# ------------------------------------------------------------------ the closed loop
+class ClosedLoop:
+    """Steps of :func:`nhmf.simulate.simulate` (semi-implicit Euler) in compiled code.
+
+    One call of :meth:`run` advances up to a block of steps without returning to Python:
+    the controller's compiled tick, the plant's D and h (the recursion of ``csrc/tree.c``
+    with the plant's parameters, checked against Pinocchio's ``crba`` and
+    ``nonLinearEffects`` when the loop is built), the generated constrained dynamics and
+    update of :func:`nhmf.fused.build_plant`, and the record row of each step (layout:
+    ``csrc/loop.c``; :meth:`columns` splits it into :class:`~nhmf.simulate.Results`'
+    arrays).  Whatever a step cannot do there (a non-finite value, the chart's edge) it
+    leaves to the simulator's per-step path, from that step on.
+    """
+
+    def __init__(
+        self,
+        module: Any,
+        *,
+        N: int,
+        n: int,
+        m: int,
+        n_tau: int,
+        n_beta: int,
+        gains: np.ndarray,
+        pp: np.ndarray,
+        mdl: np.ndarray,
+        pmdl: np.ndarray,
+        plan: np.ndarray,
+    ) -> None:
+        self._run = module.run
+        self.N, self.n, self.m, self.n_tau, self.n_beta = N, n, m, n_tau, n_beta
+        self._args = (gains, pp, mdl, pmdl, plan)
+        self.widths = (N, N, N, n, n, 2, 2, 2, 1, n_tau, m, 1, 1, n_beta)
+        self.width = sum(self.widths)
+
+    def state(self, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray) -> np.ndarray:
+        """The state vector ``run`` advances in place: (q, v, η, λ_f, β̂)."""
+        return np.concatenate([q, v, [eta], aux])
+
+    def split(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+        """(q, v, η, aux) of a state vector (copies)."""
+        N = self.N
+        return state[:N].copy(), state[N : N + 2].copy(), float(state[N + 2]), state[N + 3 :].copy()
+
+    def run(self, state: np.ndarray, rows: np.ndarray, rec: np.ndarray, k0: int, last: int) -> int:
+        """Steps k0 … k0 + len(rows) − 1 (``rows``: the desired samples, see
+        :class:`nhmf.sampling.StepSamples`) into ``rec[k]``; the number done."""
+        done = int(self._run(state, rows, rec, k0, len(rows), last, *self._args))
+        if done < 0:  # pragma: no cover - the arguments are built here
+            raise RuntimeError("nhmf.native's loop rejected its arguments")
+        return done
+
+    def columns(self, rec: np.ndarray) -> list[np.ndarray]:
+        """The record's arrays, in :func:`nhmf.simulate._record`'s order."""
+        out, i = [], 0
+        for j, w in enumerate(self.widths):
+            out.append(rec[:, i] if j in (8, 11, 12) else rec[:, i : i + w])  # η, V, V₁
+            i += w
+        return out
+
+
+def _plant_tree(plant: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """(tree description, parameters) of ``plant`` for the compiled D and h, when they
+    agree with Pinocchio's ``crba`` and ``nonLinearEffects`` on three seeded random states
+    to 1e-9 relative; else None."""
+    from . import native
+    from .model import _FIRST_BODY_JOINT
+
+    mdl = native.tree(plant.model, _FIRST_BODY_JOINT)
+    if mdl is None:
+        return None
+    theta = np.ascontiguousarray(plant.beta, dtype=float)
+    rng = np.random.default_rng(20032)
+    n = plant.n
+    data = plant.model.createData()
+    out = np.empty(n * n + n)
+    for _ in range(3):
+        q, qd = rng.normal(size=(2, n))
+        q_pin, _ = plant.to_pinocchio(q)
+        D = pin.crba(plant.model, data, q_pin)
+        D = np.triu(D) + np.triu(D, 1).T
+        h = pin.nonLinearEffects(plant.model, data, q_pin, qd)
+        if dh(q, qd, mdl, theta, out) != 0:
+            return None
+        ref = np.concatenate([D.ravel(), h])
+        if not np.abs(out - ref).max() <= 1e-9 * (1.0 + np.abs(ref).max()):
+            return None
+    mdl.flags.writeable = False
+    theta.flags.writeable = False
+    return mdl, theta
+
+
+def closed_loop(
+    plant: Any,
+    controller: Any,
+    fused_plant: Any,
+    *,
+    dt: float,
+    wheels: bool,
+    sensor: bool,
+    omega: float,
+    tau_max: np.ndarray | None,
+    lambda_d: np.ndarray,
+    K: np.ndarray,
+) -> ClosedLoop | None:
+    """The compiled loop of ``plant`` under ``controller`` (see :class:`ClosedLoop`), or
+    None: then :func:`nhmf.simulate.simulate` steps in Python.
+
+    Needs the controller's compiled tick on the recursion path (the robust law, its
+    adaptive and computed-torque variants) or the PD baseline's, the plant's generated
+    step (``fused_plant``; with ``wheels``, its wheel-actuated step), and a plant model
+    the recursion describes.
+    """
+    from . import native
+
+    fast = getattr(controller, "_fast", None)
+    if fast is None or fast.native is None or fused_plant is None:
+        return None
+    from .controller import RobustMotionForceController as law
+
+    if getattr(type(controller), "tick", None) is not _owner_tick(fast) or any(
+        getattr(type(controller), name) is not getattr(law, name)
+        for name in ("project", "initial_beta_hat")
+    ):
+        return None  # a subclass that replaces tick or the projection: its own Python runs
+    pdmode = fast.force == PD
+    if not pdmode and fast.tree is None:
+        return None
+    if wheels and (fused_plant.wdyn is None or not fused_plant.r):
+        return None
+    if plant.n != fused_plant.N:
+        return None
+    module = native.load_loop(fast.fused, fused_plant)
+    if module is None:
+        return None
+    checked = _plant_tree(plant, module.dh)
+    if checked is None:
+        return None
+    pmdl, theta = checked
+    N, m, r = fused_plant.N, fused_plant.m, fused_plant.r
+    adaptive = fast.adaptive and not pdmode
+    l = controller.n_params if adaptive else 0
+    n_tau = r if wheels else N
+    IK = np.eye(m) + K
+    if wheels:
+        consts = np.full(r, np.inf) if tau_max is None else np.asarray(tau_max, dtype=float)
+    else:
+        consts = np.concatenate([lambda_d, (K @ np.linalg.inv(IK)).ravel()])
+    lower = np.full(l, -np.inf)
+    upper = np.full(l, np.inf)
+    a = controller.adaptation
+    if adaptive and a is not None:
+        if a.lower is not None:
+            lower = np.asarray(a.lower, dtype=float)
+        if a.upper is not None:
+            upper = np.asarray(a.upper, dtype=float)
+    n = fast.n_chain
+    width = 3 * N + 2 * n + 7 + n_tau + m + 2 + l
+    head = [dt, omega, wheels, sensor, adaptive, l, width, pdmode]
+    plan = np.concatenate(
+        [np.array(head, dtype=float), consts, IK @ lambda_d, K.ravel(), lower, upper, theta]
+    )
+    loop = ClosedLoop(
+        module,
+        N=N,
+        n=n,
+        m=m,
+        n_tau=n_tau,
+        n_beta=l,
+        gains=fast.gains_arr,
+        pp=fast.pd_gains if pdmode else fast.pp_tree,
+        mdl=pmdl if pdmode else fast.tree,
+        pmdl=pmdl,
+        plan=plan,
+    )
+    if loop.width != width:  # pragma: no cover - one layout, two places
+        return None
+    return loop
+
+
+def _owner_tick(fast: FastTick) -> Any:
+    from .baselines import KinematicPDController
+    from .controller import RobustMotionForceController
+
+    return (KinematicPDController if fast.force == PD else RobustMotionForceController).tick

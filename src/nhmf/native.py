@@ -268,6 +268,8 @@ _PRELUDE = _csource("prelude.h")
 
 _TICK = _csource("tick.c")
 
+_LOOP = _csource("loop.c")
+
 
 def _gather(pyname: str, fn: CFunction, segments: tuple[tuple[int, ...], ...]) -> str:
     """C of ``pyname(buf_1, …, buf_k, out) -> status`` calling ``fn``.
@@ -536,8 +538,9 @@ class NativeTick:
     products: Any
 
 
-def tick_source(fused_tick: Any) -> str | None:
-    """The C source of the extension for ``fused_tick`` (None: not translatable)."""
+def _tick_parts(fused_tick: Any) -> list[str] | None:
+    """The C of the tick of ``fused_tick`` (its #defines, the generated functions, the
+    recursion and the drivers of ``csrc/tick.c``), or None (not translatable)."""
     lay = fused_tick.layout
     fns = getattr(fused_tick, "c_functions", {})
     fn, law_fn = fns.get("tick"), fns.get("law")
@@ -560,17 +563,28 @@ def tick_source(fused_tick: Any) -> str | None:
         "W2_0": lay.index("w2"),
         "R2UT_0": lay.index("r2ut"),
         "R2_0": lay.index("R2"),
+        "Y_0": lay.index("y"),
         "U_0": lay.index("u"),
         "Z_0": lay.index("z"),
         "ZD_0": lay.index("z_dot"),
         "FREST_0": lay.index("frest"),
+        "ETAD_0": lay.index("eta_dot"),
+        "V1_0": lay.index("V1"),
         "PHI_VSCALE": repr(PHI_VSCALE),
         "PHI_ASCALE": repr(PHI_ASCALE),
     }
     head = "\n".join(f"#define {k} {v}" for k, v in defs.items())
     kernel = _gather("kernel", fn, ((0, fn.n_in),))
-    methods = ["pre", "post", "pd", "kernel", "tick", "products"]
-    return _module_source([head, law_fn.code, fn.code, _TREE, _TICK, kernel], methods)
+    return [head, law_fn.code, fn.code, _TREE, _TICK, kernel]
+
+
+_TICK_METHODS = ["pre", "post", "pd", "kernel", "tick", "products"]
+
+
+def tick_source(fused_tick: Any) -> str | None:
+    """The C source of the extension for ``fused_tick`` (None: not translatable)."""
+    parts = _tick_parts(fused_tick)
+    return None if parts is None else _module_source(parts, _TICK_METHODS)
 
 
 def load_tick(fused_tick: Any) -> NativeTick | None:
@@ -647,3 +661,32 @@ def load_plant(fused_plant: Any) -> Functions | None:
         return load_functions(functions, segments)
     except TranslationError:  # the segments do not fit the functions
         return None
+
+
+def loop_source(fused_tick: Any, fused_plant: Any) -> str | None:
+    """The C source of the closed loop of ``fused_tick`` on ``fused_plant`` (see
+    :func:`load_loop`), or None (not translatable, or sizes that do not match)."""
+    parts = _tick_parts(fused_tick)
+    functions = getattr(fused_plant, "c_functions", {})
+    need = {"kin", "dyn", "advance"} | ({"wdyn"} if fused_plant.r else set())
+    if parts is None or not need <= set(functions) or fused_plant.N != fused_tick.layout.N:
+        return None
+    N, m, r = fused_plant.N, fused_plant.m, fused_plant.r
+    defs = f"#define PM {m}\n#define PR {r}\n#define NK {N * (4 + m) + N * r}\n"
+    plant = [functions[name].code for name in ("kin", "dyn", "wdyn", "advance") if name in need]
+    return _module_source([*parts, defs, *plant, _LOOP], ["run", "dh", *_TICK_METHODS])
+
+
+def load_loop(fused_tick: Any, fused_plant: Any) -> ModuleType | None:
+    """The compiled closed loop of a tick and a plant step, or None.
+
+    ``run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan) -> steps done``
+    runs semi-implicit Euler steps of :func:`nhmf.simulate.simulate` without returning to
+    Python (layouts: the comments of ``csrc/loop.c``); ``dh(q, qdot, pmdl, theta, out)``
+    is the plant's D and h alone, by the recursion (for checking it against Pinocchio).
+    The module holds the tick's functions too (``tick``, ``pre``, ...).
+    """
+    if fused_tick is None or fused_plant is None or not enabled():
+        return None
+    src = loop_source(fused_tick, fused_plant)
+    return None if src is None else _build(src, "loop")

@@ -491,8 +491,45 @@ def simulate(
     t = 0.0
     next_report = 0.0
     wall = time.perf_counter()
+    # the compiled loop runs the steps it can (all of them, normally); the per-step
+    # path below takes over from the first step it leaves (and reports what it must)
+    loop = None
+    if semi_implicit and fplant is not None and getattr(desired, "rows", None) is not None:
+        from . import accel
+
+        loop = accel.closed_loop(
+            plant,
+            controller,
+            fplant,
+            dt=dt,
+            wheels=wheels,
+            sensor=sensor,
+            omega=omega,
+            tau_max=limits,
+            lambda_d=lam_d,
+            K=K,
+        )
+    k_start, rec = 0, None
+    if loop is not None:
+        rec = np.empty((steps + 1, loop.width))
+        state = loop.state(q, v, eta, lam_f)
+        size = desired.block_size
+        while k_start <= steps:
+            b = k_start // size
+            rows = desired.rows(b)
+            if rows is None:
+                break
+            chunk = rows[k_start - b * size :]
+            done = loop.run(state, chunk, rec, k_start, steps)
+            k_start += done
+            if progress is not None:
+                progress(min(k_start, steps) / max(steps, 1))
+            if done < len(chunk):
+                break
+        q, v, eta, lam_f = loop.split(state)
+        t = min(k_start, steps) * dt
     try:
-        for k in range(steps + 1):
+        for k in range(k_start, steps + 1):
             t = k * dt
             qdot, vdot, eta_dot, lam_f_dot, rec = evaluate(t, q, v, eta, lam_f)
             records.append(rec)
@@ -580,8 +617,8 @@ def simulate(
         raise
     if progress is not None:
         progress(1.0)
-    cols = list(zip(*records, strict=True))
-    arr = [np.array(c, dtype=float) for c in cols]
+    arr = _columns(records, loop, rec, k_start, desired, dt)
+    total = len(arr[0])
     info = {
         "actuation": Actuation(opts.actuation).value,
         "integrator": Integrator(opts.integrator).value,
@@ -603,7 +640,7 @@ def simulate(
         info["torque_limits"] = limits.tolist()
         info["saturated_fraction"] = at_limit.mean(axis=0).tolist()
     return Results(
-        t=np.arange(len(records)) * dt,
+        t=np.arange(total) * dt,
         q=arr[0],
         q_d=arr[1],
         qdot=arr[2],
@@ -615,12 +652,32 @@ def simulate(
         eta=arr[8],
         tau=arr[9],
         lambda_=arr[10],
-        lambda_d=np.tile(lam_d, (len(records), 1)),
+        lambda_d=np.tile(lam_d, (total, 1)),
         V=arr[11],
         V1=arr[12],
-        beta_hat=arr[13].reshape(len(records), -1),
+        beta_hat=arr[13].reshape(total, -1),
         meta=info,
     )
+
+
+def _columns(
+    records: list[tuple], loop: Any, rec: np.ndarray | None, k_loop: int, desired: Any, dt: float
+) -> list[np.ndarray]:
+    """The arrays of :class:`Results` (in :func:`_record`'s order): the compiled loop's
+    first ``k_loop`` rows of ``rec`` (their q_d from the sampler), then the per-step
+    ``records``."""
+    py = [np.array(c, dtype=float) for c in zip(*records, strict=True)] if records else []
+    if loop is None or rec is None or k_loop == 0:
+        return py
+    cols = [np.ascontiguousarray(c[:k_loop]) for c in loop.columns(rec)]
+    q, q_d = cols[0], cols[1]
+    for k in range(k_loop):  # q_d is recorded, not used by the law
+        q_d[k] = _desired_q(desired(k * dt).q, q[k])
+    if not py:
+        return cols
+    return [
+        np.concatenate([a, b.reshape(len(b), *a.shape[1:])]) for a, b in zip(cols, py, strict=True)
+    ]
 
 
 #: steps of a trajectory sampled ahead in one vectorised evaluation (bounded memory)
@@ -636,7 +693,7 @@ def _sampler(trajectory: Trajectory, opts: SimOptions) -> Callable[[float], Any]
 
     at = trajectory.at
     if type(trajectory).at is not FlatTrajectory.at or not hasattr(trajectory, "expressions"):
-        return at
+        return _PerStep(trajectory, opts)
     import sympy as sp
 
     ex = trajectory.expressions
@@ -688,7 +745,38 @@ def _sampler(trajectory: Trajectory, opts: SimOptions) -> Callable[[float], Any]
             last[:] = [*last[-1:], q]
         return Desired(y=y, ud1=row[n : 2 * n], ud2=row[2 * n : 2 * n + 2], q=q)
 
+    desired.rows = lambda b: None if (r := rows(b)) is None else np.ascontiguousarray(r)  # type: ignore[attr-defined]
+    desired.block_size = _SAMPLE_BLOCK  # type: ignore[attr-defined]
     return desired
+
+
+class _PerStep:
+    """(interim) the rows of a trajectory without a vectorised form, one at() per step."""
+
+    block_size = 1024
+
+    def __init__(self, trajectory: Trajectory, opts: SimOptions) -> None:
+        self.at = trajectory.at
+        self.n = trajectory.n
+        self.dt = opts.dt
+        self.steps = math.ceil(opts.t_end / opts.dt - 1e-9)
+
+    def __call__(self, t: float) -> Any:
+        return self.at(t)
+
+    def rows(self, b: int) -> np.ndarray | None:
+        n = self.n
+        ks = range(b * self.block_size, min((b + 1) * self.block_size, self.steps + 1))
+        out = np.empty((len(ks), 2 * n + 2))
+        for i, k in enumerate(ks):
+            d = self.at(k * self.dt)
+            try:
+                out[i, :n] = d.y
+                out[i, n : 2 * n] = np.asarray(d.ud1, dtype=float)[:n]
+                out[i, 2 * n :] = np.asarray(d.ud2, dtype=float)[:2]
+            except (ValueError, TypeError, IndexError):
+                out[i] = np.nan  # the per-step path reports it
+        return out
 
 
 def _fused_plant(cons: Any) -> Any:

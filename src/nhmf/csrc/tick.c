@@ -1,6 +1,17 @@
 /* nhmf.native: the tick's drivers around the generated kernel k_tick.
    Concatenated by nhmf.native._module_source after the #defines of the module being built
    (NQ, NCH, NOUT, ... for the tick); not compiled on its own. */
+/* the generated function on in = (q, qdot, y_d, u_d1 (NCH), u_d2 (2), eta, gains) into
+   o[0..NOUT): 0, or 2 when an output is not finite or the point is outside the chart */
+static int pre_core(const double *in, double *o)
+{
+    int k, status = 0;
+    k_tick(in, o);
+    for (k = 0; k < NOUT; k++) if (!isfinite(o[k])) status = 2;
+    for (k = 0; k < NCHART; k++) if (!(o[CHART0 + k] > 0.0)) status = 2;
+    return status;
+}
+
 /* the generated function of a[0..7] = (q, qdot, y_d, u_d1, u_d2, eta, gains, o) into o,
    Pinocchio's q by qmap (see pre), q and qdot copied to qc (2 NQ doubles) when not NULL;
    the status of pre */
@@ -33,11 +44,8 @@ static int run_pre(PyObject *const *a, PyObject *qmap, double *qc)
     memcpy(in + 2 * NQ + 2 * NCH, b[4].buf, 2 * sizeof(double));
     in[2 * NQ + 2 * NCH + 2] = eta;
     memcpy(in + 2 * NQ + 2 * NCH + 3, b[5].buf, (NCH + 2) * sizeof(double));
-    k_tick(in, o);
+    int status = pre_core(in, o);
     if (qc != NULL) memcpy(qc, in, 2 * NQ * sizeof(double));
-    int status = 0;
-    for (k = 0; k < NOUT; k++) if (!isfinite(o[k])) status = 2;
-    for (k = 0; k < NCHART; k++) if (!(o[CHART0 + k] > 0.0)) status = 2;
     if (qmap != Py_None) {
         Py_buffer mb;
         const double *q = (const double *)b[0].buf;
@@ -218,20 +226,11 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
 }
 
 
-/* pd(o, K) -> 0 | 1: F = K_p R2 (z - u) + K_d R2 zdot into o after the kernel's outputs
-   (the PD baseline); K = (K_p (NQ x NQ), K_d (NQ x NQ)), row-major */
-static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
+/* F = K_p R2 (z - u) + K_d R2 zdot into o[NOUT..NOUT+NQ) after the kernel's outputs (the
+   PD baseline); K = (K_p (NQ x NQ), K_d (NQ x NQ)), row-major */
+static void pd_core(double *o, const double *K)
 {
-    (void)self;
-    if (na != 2) { PyErr_SetString(PyExc_TypeError, "pd() takes 2 arguments"); return NULL; }
-    Py_buffer ob, kb;
-    if (!take1(a[0], &ob, NOUT + NQ, PY_SSIZE_T_MAX, 1)) return PyLong_FromLong(1);
-    if (!take1(a[1], &kb, 2 * NQ * NQ, 2 * NQ * NQ, 0)) {
-        PyBuffer_Release(&ob);
-        return PyLong_FromLong(1);
-    }
-    double *o = (double *)ob.buf;
-    const double *Kp = (const double *)kb.buf, *Kd = Kp + NQ * NQ, *R2 = o + R2_0;
+    const double *Kp = K, *Kd = K + NQ * NQ, *R2 = o + R2_0;
     double x[NQ], y[NQ];
     Py_ssize_t i, k;
     for (i = 0; i < NQ; i++) {
@@ -243,48 +242,44 @@ static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
         for (k = 0; k < NQ; k++) acc += Kp[i * NQ + k] * x[k] + Kd[i * NQ + k] * y[k];
         o[NOUT + i] = acc;
     }
+}
+
+/* pd(o, K) -> 0 | 1: pd_core on Python buffers */
+static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 2) { PyErr_SetString(PyExc_TypeError, "pd() takes 2 arguments"); return NULL; }
+    Py_buffer ob, kb;
+    if (!take1(a[0], &ob, NOUT + NQ, PY_SSIZE_T_MAX, 1)) return PyLong_FromLong(1);
+    if (!take1(a[1], &kb, 2 * NQ * NQ, 2 * NQ * NQ, 0)) {
+        PyBuffer_Release(&ob);
+        return PyLong_FromLong(1);
+    }
+    pd_core((double *)ob.buf, (const double *)kb.buf);
     PyBuffer_Release(&kb);
     PyBuffer_Release(&ob);
     return PyLong_FromLong(0);
 }
 
 /* F, phi and beta_hat_dot (what post writes) from the regressor products by the recursion
-   of _TREE, after run_pre filled o; q, qd: q and qdot.  pp = [l, basis, adaptive,
-   has_beta0, ke_matrix, rho, eps, P (lf x l) | -, beta0 (l) | -, Gamma (l x l) | -,
-   K_e (NQ x NQ) | -], lf = 10 (bodies) the width of the full regressor, Phi1 = Phi P */
-static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *pa, PyObject *ta,
-                     PyObject *ma)
+   of _TREE, after pre_core filled o (o_len doubles); q, qd: q and qdot; m: a checked tree
+   description of nj joints (sl_take); p (np doubles) = [l, basis, adaptive, has_beta0,
+   ke_matrix, rho, eps, P (lf x l) | -, beta0 (l) | -, Gamma (l x l) | -, K_e (NQ x NQ) | -],
+   lf = 10 (bodies) the width of the full regressor, Phi1 = Phi P; theta: beta_hat (l) of
+   the adaptive law (else unused).  0, 1 (p or o unusable) or 2 (a non-finite result) */
+static int tree_core(const double *q, const double *qd, double *o, Py_ssize_t o_len,
+                     const double *p, Py_ssize_t np, const double *theta, const double *m,
+                     Py_ssize_t nj)
 {
-    Py_buffer pb, ob, tb;
-    double m[SL_MAXLEN];
-    const Py_ssize_t nj = sl_take(ma, m, NQ);
-    if (nj < 0) return 1;
     const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
-    if (!take1(pa, &pb, 7, PY_SSIZE_T_MAX, 0)) return 1;
-    const double *p = (const double *)pb.buf;
-    if (!(p[0] >= 1.0 && p[0] <= (double)lf && p[0] == floor(p[0]))) {
-        PyBuffer_Release(&pb); return 1;
-    }
+    if (np < 7 || !(p[0] >= 1.0 && p[0] <= (double)lf && p[0] == floor(p[0]))) return 1;
     const Py_ssize_t l = (Py_ssize_t)p[0];
     const int basis = p[1] != 0.0, adaptive = p[2] != 0.0, hasb0 = p[3] != 0.0, kem = p[4] != 0.0;
     const double rho = p[5], eps = p[6];
     const Py_ssize_t oP = 7, ob0 = oP + (basis ? lf * l : 0), oG = ob0 + (hasb0 ? l : 0);
     const Py_ssize_t oK = oG + (adaptive ? l * l : 0), need = oK + (kem ? NQ * NQ : 0);
-    if (pb.len / 8 != need || (!basis && l != lf)) {
-        PyBuffer_Release(&pb); return 1;
-    }
+    if (np != need || (!basis && l != lf) || o_len < NOUT + NQ + 2 * l) return 1;
     const double *P = p + oP, *beta0 = p + ob0, *Gam = p + oG, *Ke = p + oK;
-    if (!take1(oa, &ob, NOUT + NQ + 2 * l, PY_SSIZE_T_MAX, 1)) {
-        PyBuffer_Release(&pb); return 1;
-    }
-    const double *theta = NULL;
-    if (adaptive) {
-        if (!take1(ta, &tb, l, l, 0)) {
-            PyBuffer_Release(&ob); PyBuffer_Release(&pb); return 1;
-        }
-        theta = (const double *)tb.buf;
-    }
-    double *o = (double *)ob.buf;
     const double *r = o + R2UT_0, *fr = o + FREST_0;
     double *F = o + NOUT, *phi = F + NQ, *bhd = phi + l;
     double vr[NQ], ar[NQ], Fa[NQ];
@@ -317,8 +312,34 @@ static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *
     law_finish(Fa, fr, kem ? Ke : NULL, r, adaptive ? Gam : NULL, wv, l, F, bhd);
     /* a non-finite result (e.g. a NaN in beta_hat) goes to the Python path: there, as a
        matrix product, it reaches every entry of F */
-    int status = 0;
-    for (i = 0; i < NQ + 2 * l; i++) if (!isfinite(F[i])) status = 2;
+    for (i = 0; i < NQ + 2 * l; i++) if (!isfinite(F[i])) return 2;
+    return 0;
+}
+
+/* tree_core on Python buffers: oa (o), pa (p), ta (theta, read when adaptive), ma (m) */
+static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *pa, PyObject *ta,
+                     PyObject *ma)
+{
+    Py_buffer pb, ob, tb;
+    double m[SL_MAXLEN];
+    const Py_ssize_t nj = sl_take(ma, m, NQ);
+    if (nj < 0) return 1;
+    if (!take1(pa, &pb, 7, PY_SSIZE_T_MAX, 0)) return 1;
+    const double *p = (const double *)pb.buf;
+    const Py_ssize_t np = pb.len / 8;
+    const Py_ssize_t l = (p[0] >= 1.0 && p[0] <= 4096.0) ? (Py_ssize_t)p[0] : 1;
+    if (!take1(oa, &ob, NOUT + NQ + 2, PY_SSIZE_T_MAX, 1)) {
+        PyBuffer_Release(&pb); return 1;
+    }
+    const double *theta = NULL;
+    const int adaptive = p[2] != 0.0;
+    if (adaptive) {
+        if (!take1(ta, &tb, l, l, 0)) {
+            PyBuffer_Release(&ob); PyBuffer_Release(&pb); return 1;
+        }
+        theta = (const double *)tb.buf;
+    }
+    const int status = tree_core(q, qd, (double *)ob.buf, ob.len / 8, p, np, theta, m, nj);
     if (adaptive) PyBuffer_Release(&tb);
     PyBuffer_Release(&ob); PyBuffer_Release(&pb);
     return status;

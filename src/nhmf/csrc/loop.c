@@ -1,0 +1,263 @@
+/* nhmf.native: the closed loop of nhmf.simulate, many steps per call.
+   Concatenated by nhmf.native.loop_source after the tick's sources (prelude.h, the
+   #defines of the tick, k_law, k_tick, tree.c, tick.c), the plant's generated functions
+   (k_kin, k_dyn, k_wdyn when PR > 0, k_advance) and the plant's #defines:
+     PM   m, the constraint rows            PR   r, the wheel actuators (0: generalized)
+     NK   the length of k_kin's output: N (4 + m) + N r
+   Nothing here is a law: every equation is one of the generated functions (the tick's
+   k_tick and the recursion's products, the plant's k_kin / k_dyn / k_wdyn / k_advance)
+   or Pinocchio's rigid-body dynamics (D, h by the recursion of tree.c, checked against
+   Pinocchio's crba and nonLinearEffects before the loop is used); this file only calls
+   them in the order of one semi-implicit Euler step of nhmf.simulate.simulate. */
+
+/* D (N x N, row-major) and h = C(q, qdot) qdot + G of the plant: the recursion's
+   Phi(q, qd, v_r, a_r) theta = D a_r + C(q, qd) v_r + G, for (v_r, a_r) = (qd, 0), (0, 0)
+   and (0, e_i) */
+static void plant_dh(const double *m, Py_ssize_t nj, const double *q, const double *qd,
+                     const double *theta, double *D, double *h)
+{
+    const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
+    double Rs[9 * nj], ts[3 * nj], Ys[6 * lf], zero[NQ], e[NQ], G[NQ], col[NQ];
+    Py_ssize_t i, j;
+    for (i = 0; i < NQ; i++) zero[i] = e[i] = 0.0;
+    sl_forward(m, nj, q, qd, qd, zero, Rs, ts, Ys);
+    sl_apply(m, nj, NQ, Rs, ts, Ys, theta, h);
+    sl_forward(m, nj, q, zero, zero, zero, Rs, ts, Ys);
+    sl_apply(m, nj, NQ, Rs, ts, Ys, theta, G);
+    for (i = 0; i < NQ; i++) {
+        e[i] = 1.0;
+        sl_forward(m, nj, q, zero, zero, e, Rs, ts, Ys);
+        sl_apply(m, nj, NQ, Rs, ts, Ys, theta, col);
+        e[i] = 0.0;
+        for (j = 0; j < NQ; j++) D[j * NQ + i] = col[j] - G[j];
+    }
+    for (i = 0; i < NQ; i++)  /* symmetric to round-off; made exactly so, as Pinocchio's */
+        for (j = 0; j < i; j++) D[i * NQ + j] = D[j * NQ + i] = 0.5 * (D[i * NQ + j] + D[j * NQ + i]);
+}
+
+/* dh(q, qdot, mdl, theta, out) -> 0 | 1: out = (D (N x N), h (N)) of the plant described
+   by mdl (tree.c) with parameters theta (what the loop uses; tested against Pinocchio) */
+static PyObject *dh(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 5) { PyErr_SetString(PyExc_TypeError, "dh() takes 5 arguments"); return NULL; }
+    double m[SL_MAXLEN];
+    const Py_ssize_t nj = sl_take(a[2], m, NQ);
+    if (nj < 0) return PyLong_FromLong(1);
+    const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
+    Py_buffer b[4];
+    PyObject *objs[4] = {a[0], a[1], a[3], a[4]};
+    const Py_ssize_t sizes[4] = {NQ, NQ, lf, NQ * NQ + NQ};
+    int k;
+    for (k = 0; k < 4; k++) {
+        if (!take1(objs[k], &b[k], sizes[k], sizes[k], k == 3)) {
+            while (k--) PyBuffer_Release(&b[k]);
+            return PyLong_FromLong(1);
+        }
+    }
+    double *out = (double *)b[3].buf;
+    plant_dh(m, nj, b[0].buf, b[1].buf, b[2].buf, out, out + NQ * NQ);
+    for (k = 0; k < 4; k++) PyBuffer_Release(&b[k]);
+    return PyLong_FromLong(0);
+}
+
+/* The plan: run()'s constants, one float vector,
+     [dt, omega, wheels, sensor, adaptive, l, W, pdmode,
+      consts (wheels: tau_max (PR); else lambda_d (PM), K (I + K)^-1 (PM x PM)),
+      (I + K) lambda_d (PM), K (PM x PM), lower (l), upper (l), theta_plant (lfp)]
+   and the record row (W doubles) of step k:
+     q (N) | q_d (N, left to the caller) | qdot (N) | y (NCH) | y_d (NCH) | u (2) |
+     u_d (2) | z (2) | eta | tau (PR, or F: N) | lambda (PM) | V | V1 | beta_hat (l)
+   The state (N + 3 + PM + l doubles): q (N) | v (2) | eta | lambda_f (PM) | beta_hat (l). */
+#define PLAN_HEAD 8
+
+/* run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan) -> steps done.
+   pp: the robust law's constants (tree_core), or the PD baseline's (K_p, K_d) in pdmode.
+   Steps k = k0 … k0 + count − 1 of the loop: rows[i] = (y_d (NCH), u_d1 … (NCH),
+   u_d2, its derivative) of step k0 + i; rec a (rows, W) array whose row k receives step
+   k's record; at k = last the step is recorded and not advanced.  Returns the number of
+   steps done: fewer than count when step k0 + done needs the Python path (a non-finite
+   value, a point outside the chart, an argument this function does not take: then
+   nothing is returned for it and the state is that of its start); -1: the arguments are
+   not usable at all. */
+static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 11) { PyErr_SetString(PyExc_TypeError, "run() takes 11 arguments"); return NULL; }
+    const long k0 = PyLong_AsLong(a[3]), count = PyLong_AsLong(a[4]), last = PyLong_AsLong(a[5]);
+    if ((k0 == -1 || count == -1 || last == -1) && PyErr_Occurred()) {
+        PyErr_Clear();
+        return PyLong_FromLong(-1);
+    }
+    double m[SL_MAXLEN], mp[SL_MAXLEN];
+    const Py_ssize_t nj = sl_take(a[8], m, NQ), njp = sl_take(a[9], mp, NQ);
+    if (nj < 0 || njp < 0 || k0 < 0 || count < 0) return PyLong_FromLong(-1);
+    const Py_ssize_t lfp = 10 * (njp + 1 - (Py_ssize_t)mp[1]);
+    Py_buffer bs, br, bc, bg, bp, bl;
+    if (!take1(a[10], &bl, PLAN_HEAD, PY_SSIZE_T_MAX, 0)) return PyLong_FromLong(-1);
+    const double *plan = (const double *)bl.buf;
+    const double dt = plan[0], omega = plan[1];  /* [s], [rad/s] */
+    const int wheels = plan[2] != 0.0, sensor = plan[3] != 0.0, adaptive = plan[4] != 0.0;
+    const int pdmode = plan[7] != 0.0;
+    const Py_ssize_t l = (Py_ssize_t)plan[5], W = (Py_ssize_t)plan[6];
+    const Py_ssize_t ntau = wheels ? PR : NQ, nconst = wheels ? PR : PM + PM * PM;
+    const Py_ssize_t wrec = 3 * NQ + 2 * NCH + 7 + ntau + PM + 2 + l;
+    if (!(plan[5] >= 0.0 && plan[5] <= 4096.0 && (adaptive ? l > 0 : l == 0) && W == wrec
+          && bl.len / 8 == PLAN_HEAD + nconst + PM + PM * PM + 2 * l + lfp && (!wheels || PR > 0))) {
+        PyBuffer_Release(&bl);
+        return PyLong_FromLong(-1);
+    }
+    const double *consts0 = plan + PLAN_HEAD, *IKl = consts0 + nconst, *Kl = IKl + PM;
+    const double *lo = Kl + PM * PM, *hi = lo + l, *thp = hi + l;
+    const Py_ssize_t nst = NQ + 3 + PM + l;
+    if (!take1(a[0], &bs, nst, nst, 1)) { PyBuffer_Release(&bl); return PyLong_FromLong(-1); }
+    if (!take2(a[1], &br, count, 2 * NCH + 2)) {
+        PyBuffer_Release(&bs); PyBuffer_Release(&bl); return PyLong_FromLong(-1);
+    }
+    if (PyObject_GetBuffer(a[2], &bc, PyBUF_RECORDS) < 0) {
+        PyErr_Clear();
+        PyBuffer_Release(&br); PyBuffer_Release(&bs); PyBuffer_Release(&bl);
+        return PyLong_FromLong(-1);
+    }
+    if (bc.ndim != 2 || bc.itemsize != 8 || strcmp(bc.format, "d") != 0 || bc.shape[1] != W
+        || bc.strides[1] != 8 || bc.shape[0] < k0 + count || bc.readonly) {
+        PyBuffer_Release(&bc); PyBuffer_Release(&br); PyBuffer_Release(&bs);
+        PyBuffer_Release(&bl);
+        return PyLong_FromLong(-1);
+    }
+    if (!take1(a[6], &bg, NCH + 2, NCH + 2, 0)) {
+        PyBuffer_Release(&bc); PyBuffer_Release(&br); PyBuffer_Release(&bs);
+        PyBuffer_Release(&bl);
+        return PyLong_FromLong(-1);
+    }
+    if (!take1(a[7], &bp, 7, PY_SSIZE_T_MAX, 0)) {
+        PyBuffer_Release(&bg); PyBuffer_Release(&bc); PyBuffer_Release(&br);
+        PyBuffer_Release(&bs); PyBuffer_Release(&bl);
+        return PyLong_FromLong(-1);
+    }
+    double *st = (double *)bs.buf;
+    const double *gains = (const double *)bg.buf, *pp = (const double *)bp.buf;
+    const Py_ssize_t npp = bp.len / 8;
+    /* the force: pdmode, the PD baseline (pp = its gains K_p, K_d); else the robust law
+       (pp: tree_core's constants, which it checks itself: phi and beta_hat_dot have lp
+       entries each, and the adaptive law's beta_hat is the state's, l = lp) */
+    const Py_ssize_t lp = pdmode ? 0 : ((pp[0] >= 1.0 && pp[0] <= 4096.0) ? (Py_ssize_t)pp[0] : 0);
+    if (pdmode ? (npp != 2 * NQ * NQ || adaptive) : (lp == 0 || (adaptive && l != lp))) {
+        PyBuffer_Release(&bp); PyBuffer_Release(&bg); PyBuffer_Release(&bc);
+        PyBuffer_Release(&br); PyBuffer_Release(&bs); PyBuffer_Release(&bl);
+        return PyLong_FromLong(-1);
+    }
+    const Py_ssize_t o_len = NOUT + NQ + 2 * lp;
+    long i, done = 0;
+    Py_ssize_t j;
+    double in[2 * NQ + 3 * NCH + 5], o[o_len > 0 ? o_len : 1], kb[NK], D[NQ * NQ], h[NQ], consts[PM + PM * PM];
+    double din[4 * NQ + PM * NQ + NQ * NQ + 2 * NQ + (PR > 0 ? NQ * PR : 0) + PM + PM * PM + 2 * NQ + 4];
+    double dout[2 + NQ + PM + 1], ain[2 * NQ + 2 * NQ + 5], aout[NQ + 2];
+    for (j = 0; j < nconst; j++) consts[j] = consts0[j];
+    for (i = 0; i < count; i++) {
+        const long k = k0 + i;
+        double *q = st, *v = st + NQ, *eta = st + NQ + 2, *lamf = eta + 1, *bh = lamf + PM;
+        const double *row = (const double *)((const char *)br.buf + i * br.strides[0]);
+        double *rec = (double *)((char *)bc.buf + k * bc.strides[0]);
+        int bad = 0;
+        {
+            double kin_in[NQ + 2];
+            memcpy(kin_in, q, NQ * sizeof(double));
+            kin_in[NQ] = v[0]; kin_in[NQ + 1] = v[1];
+            k_kin(kin_in, kb);
+        }
+        for (j = 0; j < NK; j++) if (!isfinite(kb[j])) bad = 1;
+        if (bad) break;
+        const double *qdot = kb;
+        /* the tick: the generated function, then F, phi, beta_hat_dot by the recursion */
+        memcpy(in, q, NQ * sizeof(double));
+        memcpy(in + NQ, qdot, NQ * sizeof(double));
+        memcpy(in + 2 * NQ, row, (2 * NCH + 2) * sizeof(double));
+        in[2 * NQ + 2 * NCH + 2] = *eta;
+        memcpy(in + 2 * NQ + 2 * NCH + 3, gains, (NCH + 2) * sizeof(double));
+        if (pre_core(in, o) != 0) break;
+        if (pdmode) pd_core(o, pp);
+        else if (tree_core(q, qdot, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj) != 0) break;
+        for (j = NOUT; j < NOUT + NQ; j++) if (!isfinite(o[j])) bad = 1;
+        if (bad) break;
+        /* the plant: D, h, then the generated constrained dynamics */
+        plant_dh(mp, njp, q, qdot, thp, D, h);
+        if (sensor && !wheels) {  /* lambda_c = (I + K) lambda_d - K lambda_f, exactly */
+            for (j = 0; j < PM; j++) {
+                double acc = IKl[j];
+                Py_ssize_t c;
+                for (c = 0; c < PM; c++) acc -= Kl[j * PM + c] * lamf[c];
+                consts[j] = acc;
+            }
+            for (j = PM; j < PM + PM * PM; j++) consts[j] = 0.0;
+        }
+        {
+            double *p = din;
+            memcpy(p, kb + NQ, (3 * NQ + PM * NQ) * sizeof(double)); p += 3 * NQ + PM * NQ;
+            memcpy(p, D, NQ * NQ * sizeof(double)); p += NQ * NQ;
+            memcpy(p, h, NQ * sizeof(double)); p += NQ;
+            memcpy(p, o + NOUT, NQ * sizeof(double)); p += NQ;
+            if (wheels) {
+                memcpy(p, kb + NQ * (4 + PM), NQ * PR * sizeof(double)); p += NQ * PR;
+            }
+            memcpy(p, consts, nconst * sizeof(double)); p += nconst;
+            memcpy(p, o + R2_0, 2 * NQ * sizeof(double)); p += 2 * NQ;
+            p[0] = o[U_0]; p[1] = o[U_0 + 1]; p[2] = o[Z_0]; p[3] = o[Z_0 + 1];
+        }
+#if PR > 0
+        if (wheels) k_wdyn(din, dout); else
+#endif
+        k_dyn(din, dout);
+        const double *vdot = dout, *tau = dout + 2, *lam = dout + 2 + ntau;
+        for (j = 0; j < 2 + ntau + PM + 1; j++) if (!isfinite(dout[j])) bad = 1;
+        if (bad) break;
+        /* the record of step k (q_d is the caller's) */
+        {
+            double *p = rec;
+            memcpy(p, q, NQ * sizeof(double)); p += 2 * NQ;
+            memcpy(p, qdot, NQ * sizeof(double)); p += NQ;
+            memcpy(p, o + Y_0, NCH * sizeof(double)); p += NCH;
+            memcpy(p, row, NCH * sizeof(double)); p += NCH;
+            p[0] = o[U_0]; p[1] = o[U_0 + 1]; p += 2;
+            p[0] = row[NCH]; p[1] = row[2 * NCH]; p += 2;
+            p[0] = o[Z_0]; p[1] = o[Z_0 + 1]; p += 2;
+            *p++ = *eta;
+            memcpy(p, tau, ntau * sizeof(double)); p += ntau;
+            memcpy(p, lam, PM * sizeof(double)); p += PM;
+            *p++ = o[V1_0] + dout[2 + ntau + PM];
+            *p++ = o[V1_0];
+            if (l > 0) memcpy(p, bh, l * sizeof(double));
+        }
+        if (k == last) { done = i + 1; break; }
+        /* the semi-implicit step: the generated advance, then eta, lambda_f, beta_hat */
+        memcpy(ain, q, NQ * sizeof(double));
+        memcpy(ain + NQ, kb + NQ, 2 * NQ * sizeof(double));
+        ain[3 * NQ] = v[0]; ain[3 * NQ + 1] = v[1];
+        ain[3 * NQ + 2] = vdot[0]; ain[3 * NQ + 3] = vdot[1];
+        ain[3 * NQ + 4] = dt;
+        k_advance(ain, aout);
+        double eta_new = *eta + dt * o[ETAD_0];
+        double aux_new[PM + (l > 0 ? l : 1)];
+        double total = eta_new;
+        for (j = 0; j < PM; j++) {
+            aux_new[j] = sensor ? lamf[j] + dt * (omega * (lam[j] - lamf[j])) : lamf[j];
+            total += aux_new[j];
+        }
+        for (j = 0; j < l; j++) {  /* then projected onto the adaptation box */
+            const double b = bh[j] + dt * o[NOUT + NQ + lp + j];
+            total += b;
+            aux_new[PM + j] = b < lo[j] ? lo[j] : (b > hi[j] ? hi[j] : b);
+        }
+        for (j = 0; j < NQ + 2; j++) total += aout[j];
+        for (j = 0; j < ntau + PM; j++) total += tau[j];
+        if (!isfinite(total)) break;
+        memcpy(q, aout, NQ * sizeof(double));
+        v[0] = aout[NQ]; v[1] = aout[NQ + 1];
+        *eta = eta_new;
+        memcpy(lamf, aux_new, (PM + l) * sizeof(double));
+        done = i + 1;
+    }
+    PyBuffer_Release(&bp); PyBuffer_Release(&bg); PyBuffer_Release(&bc); PyBuffer_Release(&br);
+    PyBuffer_Release(&bs); PyBuffer_Release(&bl);
+    return PyLong_FromLong(done);
+}
