@@ -302,6 +302,8 @@ def test_fused_plant_falls_back_when_its_floats_raise(monkeypatch, compiled_plan
 
     if compiled_plant and real_native(real_fused(TrolleyConstraints())) is None:
         pytest.skip("no compiled plant here (no C compiler, or NHMF_NATIVE=0)")
+    # the per-step path's fallbacks: the compiled loop (which calls none of these) is off
+    monkeypatch.setattr("nhmf.accel.closed_loop", lambda *a, **k: None)
     monkeypatch.setattr(sim, "_fused_plant", raising)
     monkeypatch.setattr(sim, "_native_plant", rejecting if compiled_plant else lambda fp: None)
     # the numeric evaluate() asks the constraints for Ṙ at every step; the fused ones do not
@@ -446,14 +448,21 @@ def test_the_memory_estimate_bounds_what_a_run_records(parts):
 
     import nhmf.simulate as sim
 
-    _run(parts, t_end=0.05)  # warm caches
-    tracemalloc.start()
-    try:
-        res = _run(parts, t_end=0.5)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    def peak_of_a_run():
+        _run(parts, t_end=0.05)  # warm caches
+        tracemalloc.start()
+        try:
+            res = _run(parts, t_end=0.5)
+            return res, tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
     estimate = sim.check_memory(SimOptions(t_end=0.5), n=3, m=1)
+    res, peak_loop = peak_of_a_run()  # the compiled loop, when there is one: less
+    assert res.t.size == 501 and peak_loop < estimate
+    with pytest.MonkeyPatch.context() as mp:  # the per-step path: the estimate's basis
+        mp.setattr("nhmf.accel.closed_loop", lambda *a, **k: None)
+        res, peak = peak_of_a_run()
     assert res.t.size == 501 and peak < estimate < 3 * peak
 
 

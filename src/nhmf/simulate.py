@@ -514,12 +514,15 @@ def simulate(
         rec = np.empty((steps + 1, loop.width))
         state = loop.state(q, v, eta, lam_f)
         size = desired.block_size
+        every = max(1, math.ceil((steps + 1) / 50))  # progress reports, as below
+        if progress is not None:
+            progress(0.0)
         while k_start <= steps:
             b = k_start // size
             rows = desired.rows(b)
             if rows is None:
                 break
-            chunk = rows[k_start - b * size :]
+            chunk = rows[k_start - b * size :][:every]
             done = loop.run(state, chunk, rec, k_start, steps)
             k_start += done
             if progress is not None:

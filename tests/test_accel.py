@@ -1,0 +1,243 @@
+"""The accelerator (nhmf.accel): the compiled closed loop against the per-step path.
+
+The per-step path of :func:`nhmf.simulate.simulate` (itself tested against the numeric
+reference in test_simulate.py and test_reference.py) is the reference here: every variant
+the compiled loop takes must give the same results to round-off, and every step it
+cannot take (divergence, a bad sample) must end as the per-step path ends.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from nhmf import accel, errors, native, paper
+from nhmf.baselines import ComputedTorqueController, KinematicPDController
+from nhmf.controller import Adaptation, Gains, RobustMotionForceController
+from nhmf.simulate import SimOptions, simulate
+from nhmf.trajectory import Desired, Trajectory
+
+FIELDS = ("q", "q_d", "qdot", "y", "y_d", "u", "u_d", "z", "eta", "tau", "lambda_", "V", "V1")
+
+needs_compiler = pytest.mark.skipif(
+    not native.enabled() or native.compiler() is None, reason="no compiled loop here"
+)
+
+
+def _paper_controller(parts, kind):
+    model, cons, ch = parts["model"], parts["constraints"], parts["chained"]
+    basis = paper.paper_basis(model)
+    if kind == "adaptive":
+        box = Adaptation(gamma=5.0, lower=[0.5, 0.1], upper=[0.9, 0.35])
+        return RobustMotionForceController(model, cons, ch, Gains(), basis=basis, adaptation=box)
+    if kind == "computed-torque":
+        return ComputedTorqueController(model, cons, ch, Gains(), basis=basis)
+    if kind == "pd":
+        return KinematicPDController(model, cons, ch, Gains(), K_p=30.0, K_d=2.0)
+    return parts["controller"]
+
+
+VARIANTS = {
+    "robust": ("robust", {}),
+    "wheels-saturated": ("robust", {"actuation": "wheels", "torque_limits": (20.0, 20.0)}),
+    "sensor": ("robust", {"force_feedback": "sensor", "sensor_bandwidth": 50.0}),
+    "adaptive-box": ("adaptive", {}),
+    "computed-torque": ("computed-torque", {}),
+    "pd": ("pd", {}),
+    "pd-wheels": ("pd", {"actuation": "wheels"}),
+}
+
+
+def _both(monkeypatch, plant, ctrl, traj, **kw):
+    """(compiled loop's results, per-step results, whether the loop ran)."""
+    built = []
+    real = accel.closed_loop
+
+    def spy(*a, **k):
+        loop = real(*a, **k)
+        built.append(loop)
+        return loop
+
+    monkeypatch.setattr(accel, "closed_loop", spy)
+    fast = simulate(plant, ctrl, traj, **kw)
+    monkeypatch.setattr(accel, "closed_loop", lambda *a, **k: None)
+    slow = simulate(plant, ctrl, traj, **kw)
+    return fast, slow, bool(built) and built[-1] is not None
+
+
+def _assert_same(fast, slow, rtol=1e-11):
+    for name in (*FIELDS, "beta_hat"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert a.shape == b.shape, name
+        if a.size:
+            scale = 1.0 + float(np.nanmax(np.abs(b)))
+            assert float(np.nanmax(np.abs(a - b))) <= rtol * scale, name
+            assert np.array_equal(np.isnan(a), np.isnan(b)), name
+
+
+@needs_compiler
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant):
+    kind, opts = VARIANTS[variant]
+    parts = paper.build(paper.PaperSetup(plant_m=0.7, plant_I_o=0.3))  # plant ≠ model
+    ctrl = _paper_controller(parts, kind)
+    fast, slow, ran = _both(
+        monkeypatch,
+        parts["plant"],
+        ctrl,
+        parts["trajectory"],
+        q0=paper.Q0,
+        lambda_d=10.0 if opts.get("actuation") != "wheels" else 0.0,
+        options=SimOptions(t_end=0.6, **opts),
+    )
+    assert ran
+    _assert_same(fast, slow)
+    if "torque_limits" in opts:  # the limits were reached: the clipped branch ran
+        assert max(fast.meta["saturated_fraction"]) > 0
+
+
+@needs_compiler
+@pytest.mark.parametrize(
+    "name, wheel_model", [("tiago", "full"), ("tiago", "massless")], ids=["full", "massless"]
+)
+def test_compiled_loop_on_a_urdf_base(monkeypatch, name, wheel_model):
+    from nhmf import run
+
+    parts = run.build_urdf_base(name, "circle", wheel_model=wheel_model, t_end=0.4)
+    q0, qdot0 = run.urdf_start(parts)
+    opts = SimOptions(
+        t_end=0.4, actuation="wheels", torque_limits=run.wheel_limits(parts["geometry"])
+    )
+    fast, slow, ran = _both(
+        monkeypatch,
+        parts["model"],
+        parts["controller"],
+        parts["trajectory"],
+        q0=q0,
+        qdot0=qdot0,
+        options=opts,
+    )
+    assert ran
+    _assert_same(fast, slow, rtol=1e-10)
+
+
+@needs_compiler
+@pytest.mark.parametrize("system", ["chain-5", "tractor-2-trailers"])
+def test_compiled_loop_on_the_systems(monkeypatch, system):
+    from nhmf import run
+
+    parts = run.build(system, "circle", t_end=0.3)
+    traj = parts["trajectory"]
+    des0 = traj.at(0.0)
+    q0 = des0.q + np.asarray(parts["scenario"].offset)
+    qdot0 = run._moving_start(parts["system"].constraints, parts["system"].chained, q0, des0)
+    fast, slow, ran = _both(
+        monkeypatch,
+        parts["model"],
+        parts["controller"],
+        traj,
+        q0=q0,
+        qdot0=qdot0,
+        options=SimOptions(t_end=0.3),
+    )
+    assert ran
+    _assert_same(fast, slow, rtol=1e-10)
+
+
+@needs_compiler
+@pytest.mark.parametrize("seed", range(3))
+def test_the_loops_D_and_h_are_pinocchios(seed):
+    """D and h of the recursion = Pinocchio's crba and nonLinearEffects (tiago with its
+    wheels as moving bodies: revolute joints off the base)."""
+    from nhmf import fused, run
+
+    parts = run.build_urdf_base("tiago", "circle", wheel_model="full", t_end=1.0)
+    plant, ctrl = parts["model"], parts["controller"]
+    module = native.load_loop(ctrl._fast.fused, fused.build_plant(ctrl.constraints))
+    assert module is not None
+    mdl = native.tree(plant.model, 3)
+    rng = np.random.default_rng(seed)
+    n = plant.n
+    q, qd = rng.normal(size=(2, n))
+    out = np.empty(n * n + n)
+    assert module.dh(q, qd, mdl, np.ascontiguousarray(plant.beta), out) == 0
+    q_pin, _ = plant.to_pinocchio(q)
+    data = plant.model.createData()
+    D = pin.crba(plant.model, data, q_pin)
+    D = np.triu(D) + np.triu(D, 1).T
+    h = pin.nonLinearEffects(plant.model, data, q_pin, qd)
+    np.testing.assert_allclose(out[: n * n].reshape(n, n), D, atol=1e-12 * (1 + abs(D).max()))
+    np.testing.assert_allclose(out[n * n :], h, atol=1e-12 * (1 + abs(h).max()))
+    assert module.dh(q, qd, mdl, np.ascontiguousarray(plant.beta)[:-1], out) == 1  # wrong size
+
+
+@needs_compiler
+def test_divergence_ends_as_on_the_per_step_path(monkeypatch):
+    """Gains far too high for the step: both paths stop with the same error, at the same
+    step, with the same last state."""
+    parts = paper.build()
+    ctrl = RobustMotionForceController(
+        parts["model"],
+        parts["constraints"],
+        parts["chained"],
+        Gains(K_e=1e7),
+        basis=paper.paper_basis(parts["model"]),
+    )
+    kw = {"q0": paper.Q0, "options": SimOptions(t_end=2.0, dt=1e-2)}
+    got = []
+    for loop in (accel.closed_loop, lambda *a, **k: None):
+        monkeypatch.setattr(accel, "closed_loop", loop)
+        with pytest.raises(errors.SimulationDivergedError) as exc:
+            simulate(parts["plant"], ctrl, parts["trajectory"], **kw)
+        got.append(exc.value)
+    assert got[0].t == got[1].t and str(got[0]) == str(got[1])
+    assert repr(got[0].last_state) == repr(got[1].last_state)  # (NaN != NaN)
+
+
+class _BadAt(Trajectory):
+    """The paper's circle with a NaN sample from t = 0.25 s on."""
+
+    def __init__(self, inner):
+        self.inner, self.n = inner, inner.n
+
+    def at(self, t):
+        d = self.inner.at(t)
+        if t >= 0.25:
+            return dataclasses.replace(d, ud1=np.full_like(d.ud1, np.nan))
+        return Desired(y=d.y, ud1=d.ud1, ud2=d.ud2, q=d.q, qdot=d.qdot)
+
+
+@needs_compiler
+def test_a_bad_sample_mid_run_is_reported_by_the_per_step_path(monkeypatch):
+    parts = paper.build()
+    traj = _BadAt(parts["trajectory"])
+    monkeypatch.setattr("nhmf.simulate._check_trajectory", lambda *a, **k: None)
+    with pytest.raises(errors.TrajectoryError, match="t = 0.25"):
+        simulate(parts["plant"], parts["controller"], traj, q0=paper.Q0, options=SimOptions(t_end=0.5))
+
+
+def test_no_compiled_loop_for_rk4_or_a_replaced_tick(monkeypatch):
+    parts = paper.build()
+    calls = []
+    real = accel.closed_loop
+    monkeypatch.setattr(accel, "closed_loop", lambda *a, **k: calls.append(1) or real(*a, **k))
+    simulate(
+        parts["plant"],
+        parts["controller"],
+        parts["trajectory"],
+        q0=paper.Q0,
+        options=SimOptions(t_end=0.05, integrator="rk4"),
+    )
+    assert calls == []
+
+    class Own(RobustMotionForceController):
+        def tick(self, *a, **k):
+            return super().tick(*a, **k)
+
+    own = Own(parts["model"], parts["constraints"], parts["chained"], Gains())
+    fplant = __import__("nhmf.fused", fromlist=["build_plant"]).build_plant(parts["constraints"])
+    kw = dict(dt=1e-3, wheels=False, sensor=False, omega=1.0, tau_max=None)
+    assert real(parts["plant"], own, fplant, lambda_d=np.zeros(1), K=np.eye(1), **kw) is None
