@@ -108,7 +108,8 @@ def floor_s(case: dict[str, Any], number: int) -> float:
 
 
 def step_s(case: dict[str, Any], t_end: float) -> tuple[float, float, int]:
-    """(CPU s per step, wall s per step, steps) of the closed loop."""
+    """(CPU s per step, wall s per step, steps) of the closed loop (the whole
+    :func:`simulate` call: set-up, trajectory check, loop, result arrays)."""
     opts = SimOptions(t_end=t_end, dt=1e-3, **case["options"])
     kw = {"q0": case["q0"], "qdot0": case["qdot0"], "options": opts}
     simulate(
@@ -124,11 +125,33 @@ def step_s(case: dict[str, Any], t_end: float) -> tuple[float, float, int]:
     return cpu / steps, wall / steps, steps
 
 
+def compiled_loop(case: dict[str, Any]) -> bool:
+    """Whether :func:`simulate` runs this case in :class:`nhmf.accel.ClosedLoop`."""
+    from nhmf import accel, fused
+
+    opts = case["options"]
+    cons = case["controller"].constraints
+    loop = accel.closed_loop(
+        case["plant"],
+        case["controller"],
+        fused.build_plant(cons),
+        dt=1e-3,
+        wheels=opts.get("actuation") == "wheels",
+        sensor=False,
+        omega=1.0,
+        tau_max=opts.get("torque_limits"),
+        lambda_d=np.zeros(cons.m),
+        K=np.zeros((cons.m, cons.m)),
+    )
+    return loop is not None
+
+
 def run_bench(*, quick: bool = False) -> dict[str, Any]:
     t_end = 1.0 if quick else 10.0
     out: dict[str, Any] = {"t_end_s": t_end, "cases": {}}
     for name, make in CASES.items():
         case = make(t_end)
+        loop = compiled_loop(case)
         cpu, wall, steps = step_s(case, t_end)
         fl = floor_s(case, 500 if quick else 5000)
         row = {
@@ -137,11 +160,13 @@ def run_bench(*, quick: bool = False) -> dict[str, Any]:
             "floor_cpu_us": fl * 1e6,
             "ratio": cpu / fl,
             "steps": steps,
+            "compiled_loop": loop,
         }
         out["cases"][name] = row
         print(
             f"{name:26s} step {row['step_cpu_us']:8.1f} us CPU ({row['step_wall_us']:8.1f} wall)"
-            f"  floor {row['floor_cpu_us']:6.1f} us  ratio {row['ratio']:6.1f}",
+            f"  floor {row['floor_cpu_us']:6.1f} us  ratio {row['ratio']:6.1f}"
+            f"  ({'compiled loop' if loop else 'per-step path'})",
             flush=True,
         )
     return out

@@ -216,7 +216,9 @@ def test_a_bad_sample_mid_run_is_reported_by_the_per_step_path(monkeypatch):
     traj = _BadAt(parts["trajectory"])
     monkeypatch.setattr("nhmf.simulate._check_trajectory", lambda *a, **k: None)
     with pytest.raises(errors.TrajectoryError, match="t = 0.25"):
-        simulate(parts["plant"], parts["controller"], traj, q0=paper.Q0, options=SimOptions(t_end=0.5))
+        simulate(
+            parts["plant"], parts["controller"], traj, q0=paper.Q0, options=SimOptions(t_end=0.5)
+        )
 
 
 def test_no_compiled_loop_for_rk4_or_a_replaced_tick(monkeypatch):

@@ -50,6 +50,13 @@ from .model import PlanarBaseModel
 from .trajectory import Desired
 
 
+def pd_force(K_p: Any, K_d: Any, R2: Any, u: Any, z: Any, z_dot: Any) -> Any:
+    r"""The PD baseline's force, :math:`F = K_p R_2 (z - u) + K_d R_2 \dot z` (module
+    docstring).  Written once: NumPy arrays on the Python paths; :mod:`nhmf.fused` calls
+    it on sympy matrices to print the compiled tick's C (``k_pd``)."""
+    return K_p @ (R2 @ (z - u)) + K_d @ (R2 @ z_dot)
+
+
 class ComputedTorqueController(RobustMotionForceController):
     """Eq. (15) with the nominal β₀ and no robust term (see the module docstring).
 
@@ -132,4 +139,4 @@ class KinematicPDController(RobustMotionForceController):
         return self._command(self._force(cs["R2"], cs["u"], b["z"], b["z_dot"]), cs, b)
 
     def _force(self, R2: np.ndarray, u: np.ndarray, z: np.ndarray, z_dot: np.ndarray) -> np.ndarray:
-        return self.K_p @ (R2 @ (z - u)) + self.K_d @ (R2 @ z_dot)
+        return pd_force(self.K_p, self.K_d, R2, u, z, z_dot)

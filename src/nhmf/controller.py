@@ -56,6 +56,20 @@ from .model import PlanarBaseModel
 from .trajectory import Desired
 
 
+def robust_term(w: Any, norm_w: Any, rho: Any, eps: Any) -> Any:
+    r"""The robust term of eq. (16), with the boundary layer ε of Remark 3:
+
+    .. math:: \varphi = -\rho\, \frac{w}{\lVert w\rVert + \epsilon},\qquad
+              w = \Phi_1^T R_2 \tilde u ,
+
+    for ``w`` (l) or one of its entries, ``norm_w`` = ‖w‖.  Written once: the Python
+    paths call it on arrays, and :mod:`nhmf.fused` calls it on sympy symbols to print the
+    compiled tick's C (``k_phi``, one entry).  (‖w‖ + ε = 0, i.e. w = 0 with ε = 0, is
+    the caller's: φ = 0 there.)
+    """
+    return w * (-rho / (norm_w + eps))
+
+
 @dataclass(frozen=True, eq=False)
 class Gains:
     """Gains of eqs. (15)–(19) and the boundary layer of Remark 3.
@@ -453,12 +467,13 @@ class RobustMotionForceController:
 
         with θ = φ (the paper), β₀ + φ (a nominal β₀) or β̂ (Remark 4, then also
         β̂̇ = −Γ w).  Returns (F, φ, β̂̇ or None).  Both Python paths of :meth:`tick` end
-        here; the compiled tick (:mod:`nhmf.native`) does the same arithmetic in C and is
-        tested against this method.
+        here; the compiled tick (:mod:`nhmf.native`) makes the same products in C around
+        the C that :mod:`nhmf.fused` prints from :func:`robust_term`, and is tested
+        against this method.
         """
         w = Phi1.T @ r2ut
-        den = math.sqrt(float(w @ w)) + self.gains.eps
-        phi = w * (-self.gains.rho / den) if den > 0 else np.zeros_like(w)
+        norm_w, eps = math.sqrt(float(w @ w)), self.gains.eps
+        phi = robust_term(w, norm_w, self.gains.rho, eps) if norm_w + eps > 0 else 0.0 * w
         beta_hat_dot = None
         if self.adaptation is not None:
             theta = np.asarray(beta_hat, dtype=float)

@@ -4,10 +4,11 @@ r"""Generated code compiled to C: the control tick without the interpreter in th
 embedded control law, the chained-form part of a tick, the plant's step) once, as sympy
 expressions, and print them both as Python and, with sympy's C99 printer, as C
 (:mod:`nhmf.codegen`: one ``static void k_f(const double *in, double *out)`` per
-function).  This module wraps the C in a small CPython extension together with
-the rest of the tick's arithmetic (the regressor products, the robust term
-:math:`\varphi = -\rho\, w/(\lVert w\rVert + \varepsilon)` of eq. (16), F of eq. (15),
-the adaptive :math:`\dot{\hat\beta}` of Remark 4), compiles it with the machine's C
+function), among them the robust term φ of eq. (16) and the PD baseline's force,
+printed from :func:`nhmf.controller.robust_term` and :func:`nhmf.baselines.pd_force`.
+This module wraps the C in a small CPython extension together with the products
+around them (the regressor products, F = Φ₁θ + … of eq. (15), the adaptive
+:math:`\dot{\hat\beta} = -\Gamma w` of Remark 4; ``csrc/tick.c``), compiles it with the machine's C
 compiler and loads it.
 
 The tick needs Φ₁ only through two products, :math:`w = \Phi_1^T R_2\tilde u` and
@@ -544,7 +545,8 @@ def _tick_parts(fused_tick: Any) -> list[str] | None:
     lay = fused_tick.layout
     fns = getattr(fused_tick, "c_functions", {})
     fn, law_fn = fns.get("tick"), fns.get("law")
-    if fn is None or law_fn is None:
+    phi_fn, pd_fn = fns.get("phi"), fns.get("pd")
+    if fn is None or law_fn is None or phi_fn is None or pd_fn is None:
         return None
     N, n = lay.N, lay.n
     if fn.n_in != 2 * N + 3 * n + 5 or fn.n_out != lay.index("w2") + N:
@@ -575,7 +577,7 @@ def _tick_parts(fused_tick: Any) -> list[str] | None:
     }
     head = "\n".join(f"#define {k} {v}" for k, v in defs.items())
     kernel = _gather("kernel", fn, ((0, fn.n_in),))
-    return [head, law_fn.code, fn.code, _TREE, _TICK, kernel]
+    return [head, law_fn.code, fn.code, phi_fn.code, pd_fn.code, _TREE, _TICK, kernel]
 
 
 _TICK_METHODS = ["pre", "post", "pd", "kernel", "tick", "products"]

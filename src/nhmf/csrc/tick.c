@@ -98,8 +98,11 @@ static void law_theta(const double *wv, Py_ssize_t l, double rho, double eps, in
     Py_ssize_t j;
     double nw = 0.0;
     for (j = 0; j < l; j++) nw += wv[j] * wv[j];
-    const double den = sqrt(nw) + eps;
-    for (j = 0; j < l; j++) phi[j] = den > 0.0 ? wv[j] * (-rho / den) : 0.0;
+    nw = sqrt(nw);
+    for (j = 0; j < l; j++) {  /* k_phi: nhmf.controller.robust_term, printed by sympy */
+        const double arg[4] = {wv[j], nw, rho, eps};
+        if (nw + eps > 0.0) k_phi(arg, phi + j); else phi[j] = 0.0;
+    }
     for (j = 0; j < l; j++) th[j] = adaptive ? beta_hat[j] : (hasb0 ? beta0[j] + phi[j] : phi[j]);
 }
 
@@ -226,22 +229,18 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
 }
 
 
-/* F = K_p R2 (z - u) + K_d R2 zdot into o[NOUT..NOUT+NQ) after the kernel's outputs (the
-   PD baseline); K = (K_p (NQ x NQ), K_d (NQ x NQ)), row-major */
+/* the PD baseline's F into o[NOUT..NOUT+NQ) after the kernel's outputs;
+   K = (K_p (NQ x NQ), K_d (NQ x NQ)), row-major */
 static void pd_core(double *o, const double *K)
 {
-    const double *Kp = K, *Kd = K + NQ * NQ, *R2 = o + R2_0;
-    double x[NQ], y[NQ];
-    Py_ssize_t i, k;
-    for (i = 0; i < NQ; i++) {
-        x[i] = R2[2 * i] * (o[Z_0] - o[U_0]) + R2[2 * i + 1] * (o[Z_0 + 1] - o[U_0 + 1]);
-        y[i] = R2[2 * i] * o[ZD_0] + R2[2 * i + 1] * o[ZD_0 + 1];
-    }
-    for (i = 0; i < NQ; i++) {
-        double acc = 0.0;
-        for (k = 0; k < NQ; k++) acc += Kp[i * NQ + k] * x[k] + Kd[i * NQ + k] * y[k];
-        o[NOUT + i] = acc;
-    }
+    /* k_pd: nhmf.baselines.pd_force, printed by sympy; its input (R2, u, z, zdot, K) */
+    double in[2 * NQ + 6 + 2 * NQ * NQ];
+    memcpy(in, o + R2_0, 2 * NQ * sizeof(double));
+    in[2 * NQ] = o[U_0]; in[2 * NQ + 1] = o[U_0 + 1];
+    in[2 * NQ + 2] = o[Z_0]; in[2 * NQ + 3] = o[Z_0 + 1];
+    in[2 * NQ + 4] = o[ZD_0]; in[2 * NQ + 5] = o[ZD_0 + 1];
+    memcpy(in + 2 * NQ + 6, K, 2 * NQ * NQ * sizeof(double));
+    k_pd(in, o + NOUT);
 }
 
 /* pd(o, K) -> 0 | 1: pd_core on Python buffers */
