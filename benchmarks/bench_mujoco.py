@@ -76,6 +76,57 @@ def bench_base(robot: str, t_end: float, repeat: int) -> dict[str, Any]:
     return out
 
 
+def bench_paper_vs_mj_step(t_end: float, repeat: int) -> dict[str, Any]:
+    """The paper's closed loop (:func:`nhmf.simulate.simulate` of Sec. IV: trajectory,
+    tick, plant, record, with its set-up and result arrays) against MuJoCo's Python ``mj_step`` loop alone on the two-wheel diff drive (four
+    ground contacts, 1 kHz), per simulated second, repeats interleaved (wall and CPU)."""
+    import mujoco
+
+    from nhmf import paper, run
+    from nhmf.plants.mujoco import plant_for_base
+
+    parts = run.build_urdf_base("diffdrive", "circle", t_end=t_end)
+    q0, qdot0 = run.urdf_start(parts)
+    plant = plant_for_base(parts)
+    steps = round(t_end / plant.settings.timestep)
+
+    def mj_loop() -> None:
+        plant.reset(q0, qdot0)
+        m, d = plant.model, plant.data
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+
+    from nhmf.simulate import SimOptions, simulate
+
+    pp = paper.build()
+    opts = SimOptions(t_end=t_end)
+
+    def paper_loop() -> None:  # the whole simulate() call, its parts built beforehand
+        simulate(
+            pp["plant"],
+            pp["controller"],
+            pp["trajectory"],
+            q0=paper.Q0,
+            qdot0=paper.QDOT0,
+            lambda_d=paper.LAMBDA_D,
+            options=opts,
+        )
+
+    paper_loop()  # warm-up (compiles, caches)
+    out: dict[str, list[tuple[float, float]]] = {"paper": [], "mj_step": []}
+    for _ in range(repeat):
+        for name, fn in (("paper", paper_loop), ("mj_step", mj_loop)):
+            w0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            out[name].append(((time.perf_counter() - w0) / t_end, (time.process_time() - c0) / t_end))
+    res: dict[str, Any] = {"t_end_s": t_end, "mujoco_timestep_s": plant.settings.timestep}
+    for name, samples in out.items():
+        walls, cpus = sorted(w for w, _ in samples), sorted(c for _, c in samples)
+        res[name] = {"median_wall_s": walls[len(walls) // 2], "median_cpu_s": cpus[len(cpus) // 2]}
+    res["paper_over_mj_step_cpu"] = res["paper"]["median_cpu_s"] / res["mj_step"]["median_cpu_s"]
+    return res
+
+
 def run_bench(quick: bool = False) -> dict[str, Any]:
     """The measurements as a dict (``{"skipped": reason}`` without mujoco)."""
     try:
@@ -96,6 +147,13 @@ def run_bench(quick: bool = False) -> dict[str, Any]:
             f"mj_step alone {r['mujoco_mj_step_only']['median_s']:.3f} s "
             f"(nv = {r['mujoco_nv']}, 1 kHz control, {t_end:g} s runs, median of {repeat})"
         )
+    pv = bench_paper_vs_mj_step(2.0 if quick else 10.0, 1 if quick else 3)
+    res["paper_vs_mj_step"] = pv
+    print(
+        f"per simulated second, CPU: nhmf paper loop {pv['paper']['median_cpu_s'] * 1e3:.1f} ms, "
+        f"MuJoCo mj_step loop (diffdrive, 4 contacts, {pv['mujoco_timestep_s'] * 1e3:g} ms step) "
+        f"{pv['mj_step']['median_cpu_s'] * 1e3:.1f} ms: ratio {pv['paper_over_mj_step_cpu']:.2f}"
+    )
     return res
 
 
