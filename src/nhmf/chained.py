@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import TrajectoryError
+from .errors import NonFiniteError, ShapeError, TrajectoryError
 
 
 class ChainedForm(abc.ABC):
@@ -39,6 +39,52 @@ class ChainedForm(abc.ABC):
         The default ignores ``q_near``; forms whose inverse is iterative start there.
         """
         return self.psi_inv(y)
+
+    def psi_inv_rows(self, Y: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
+        """Ψ⁻¹ of every row of ``Y`` (shape (K, n), finite: a trajectory's y_d at
+        consecutive steps), shape (K, len(q)), C-contiguous.
+
+        The default is the sequential warm-started loop of a simulation: the first row by
+        :meth:`psi_inv` (or, with ``q_start`` — the q of the row before ``Y[0]`` —
+        :meth:`psi_inv_near` from it), each further row by :meth:`psi_inv_near` from the
+        line through the last two answers.  Forms with a closed-form or vectorised
+        inverse override it with the same values to round-off.
+        """
+        Y = self._check_rows(Y)
+        out: list[np.ndarray] = []
+        last = [] if q_start is None else [np.asarray(q_start, dtype=float)]
+        for y in Y:
+            if not last:
+                q = self.psi_inv(y)
+            else:  # from the last two samples' line (one Newton step, mostly)
+                q = self.psi_inv_near(y, 2 * last[-1] - last[0] if len(last) > 1 else last[-1])
+            last[:] = [*last[-1:], q]
+            out.append(q)
+        if not out:
+            return np.empty((0, self.n))
+        return np.ascontiguousarray(np.array(out, dtype=float))
+
+    def _check_rows(self, Y: np.ndarray) -> np.ndarray:
+        """``Y`` as a finite float64 (K, n) array, or :class:`ShapeError` /
+        :class:`NonFiniteError`."""
+        try:
+            arr = np.asarray(Y, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError("Y", (-1, self.n), np.shape(Y)) from exc
+        if arr.ndim != 2 or arr.shape[1] != self.n:
+            raise ShapeError("Y", (arr.shape[0] if arr.ndim else 0, self.n), arr.shape)
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.argmax(~np.all(np.isfinite(arr), axis=1)))
+            raise NonFiniteError(f"Y[{bad}]", arr[bad])
+        return arr
+
+    def desired_from_jets(self, jets: np.ndarray) -> np.ndarray:
+        """:meth:`desired_from_jet` for many jets at once: ``jets`` (K, 4…, n) → rows
+        (K, 2n + 2) = (y_d | u_d1 and its derivatives | u_d2, u̇_d2).  The default loops."""
+        rows = [np.concatenate(self.desired_from_jet(j)) for j in np.asarray(jets, dtype=float)]
+        if not rows:
+            return np.empty((0, 2 * self.n + 2))
+        return np.ascontiguousarray(np.array(rows, dtype=float))
 
     @abc.abstractmethod
     def omega1(self, q: np.ndarray) -> np.ndarray:
@@ -93,6 +139,12 @@ class TrolleyChainedForm(ChainedForm):
         c, s = np.cos(th), np.sin(th)
         return np.array([a * c - b * s, a * s + b * c, th])
 
+    def psi_inv_rows(self, Y: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
+        """Closed form over the rows (``q_start`` is not needed)."""
+        th, a, b = self._check_rows(Y).T
+        c, s = np.cos(th), np.sin(th)
+        return np.ascontiguousarray(np.stack([a * c - b * s, a * s + b * c, th], axis=1))
+
     def omega1(self, q: np.ndarray) -> np.ndarray:
         y2 = q[0] * np.cos(q[2]) + q[1] * np.sin(q[2])
         return np.array([[y2, 1.0], [1.0, 0.0]])
@@ -130,3 +182,17 @@ class TrolleyChainedForm(ChainedForm):
         y3dd = -xdd * s + ydd * c - thd * (xd * c + yd * s) - thdd * y2 - thd * y2d
         out = np.array([th, y2, y3, thd, thdd, thddd, y3d, y3dd])
         return out[:3], out[3:6], out[6:]
+
+    def desired_from_jets(self, jets: np.ndarray) -> np.ndarray:
+        """:meth:`desired_from_jet`'s operations over the array of jets."""
+        jets = np.asarray(jets, dtype=float)
+        if jets.ndim != 3 or jets.shape[1] < 4 or jets.shape[2] != 3:
+            raise ShapeError("jets", (jets.shape[0] if jets.ndim else 0, 4, 3), jets.shape)
+        (x, y, th), (xd, yd, thd), (xdd, ydd, thdd), (_, _, thddd) = jets[:, :4].transpose(1, 2, 0)
+        c, s = np.cos(th), np.sin(th)
+        y2 = x * c + y * s
+        y3 = -x * s + y * c
+        y3d = -xd * s + yd * c - thd * y2
+        y2d = xd * c + yd * s + thd * y3
+        y3dd = -xdd * s + ydd * c - thd * (xd * c + yd * s) - thdd * y2 - thd * y2d
+        return np.ascontiguousarray(np.stack([th, y2, y3, thd, thdd, thddd, y3d, y3dd], axis=1))

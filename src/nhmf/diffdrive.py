@@ -484,6 +484,21 @@ class UnicycleChainedForm(ChainedForm):
         r0, r1 = self._rq_xy
         return np.array([x - (ct * r0 - st * r1), yy - (st * r0 + ct * r1), th])
 
+    def psi_inv_rows(self, Y: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`psi_inv`'s closed form over the rows (``q_start`` is not needed)."""
+        y0, y1, y2 = self._check_rows(Y).T
+        if self.kind == "heading":
+            ps = y0
+            s, c = np.sin(ps), np.cos(ps)
+            x, yy = y1 * s + y2 * c, -y1 * c + y2 * s
+        else:
+            x, yy, ps = y0, y1, np.arctan(y2)
+        th = ps - self._psib
+        ct, st = np.cos(th), np.sin(th)
+        r0, r1 = self._rq_xy
+        q = [x - (ct * r0 - st * r1), yy - (st * r0 + ct * r1), th]
+        return np.ascontiguousarray(np.stack(q, axis=1))
+
     def omega1(self, q: np.ndarray) -> np.ndarray:
         if self.kind == "heading":
             return np.array([[self.psi(q)[1], 1.0], [1.0, 0.0]])

@@ -126,6 +126,7 @@ class SymbolicChainedForm(ChainedForm):
         self._Om = sp.lambdify([q], Om, "numpy", cse=True)
         self._chart = [(sp.lambdify([q], expr, "numpy"), text) for expr, text in spec.chart]
         self._psi_expr = psi
+        self._jac_rows: Callable[..., Any] | None = None  # ∂Ψ/∂q entries for arrays (lazy)
         self._M_expr = M
         self._jet_fn: Callable[..., Any] | None = None
 
@@ -229,6 +230,69 @@ class SymbolicChainedForm(ChainedForm):
                 break
         return self.psi_inv(y)
 
+    def psi_inv_rows(self, Y: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
+        """Ψ⁻¹ of every row of ``Y`` at once: the closed form over the rows, or for
+        Sørdalen's chains a vectorised :meth:`_newton_inverse` (a coarse bisection of
+        each angle, then Newton on the whole map, all rows together), kept for the rows
+        that converge to round-off inside the angles' chart; the others by
+        :meth:`psi_inv` one at a time (its :class:`ChartError` for a y outside the chart).
+        ``q_start`` is not needed."""
+        Y = self._check_rows(Y)
+        if self._psi_inv is not None:
+            return _rows(self._psi_inv(Y.T), len(Y))
+        return self._newton_rows(Y)
+
+    #: halvings of each angle's bracket (−π/2, π/2) before Newton: to ~5e-8 rad
+    _BISECT = 26
+
+    def _newton_rows(self, Y: np.ndarray) -> np.ndarray:
+        K, n = Y.shape
+        if K == 0:
+            return np.empty((0, n))
+        if self._jac_rows is None:
+            import sympy as sp
+
+            jac = self._psi_expr.jacobian(sp.Matrix(self.spec.q))
+            self._jac_rows = sp.lambdify([sp.Matrix(self.spec.q)], list(jac), "numpy", cse=True)
+        Q = np.zeros((K, n))
+        Q[:, 0], Q[:, 1], Q[:, 2] = Y[:, 0], Y[:, 1], np.arctan(Y[:, 2])
+        lim = np.pi / 2 - 1e-9
+        bracketed = np.ones(K, dtype=bool)
+        with np.errstate(all="ignore"):
+            for j in range(3, n):  # y_j depends on the angles q₃…q_j only
+                lo, hi = np.full(K, -lim), np.full(K, lim)
+                Q[:, j] = lo
+                flo = _rows(self._psi(Q.T), K)[:, j] - Y[:, j]
+                Q[:, j] = hi
+                bracketed &= flo * (_rows(self._psi(Q.T), K)[:, j] - Y[:, j]) <= 0
+                for _ in range(self._BISECT):
+                    mid = 0.5 * (lo + hi)
+                    Q[:, j] = mid
+                    fm = _rows(self._psi(Q.T), K)[:, j] - Y[:, j]
+                    low = (fm < 0) == (flo < 0)
+                    lo, flo, hi = (
+                        np.where(low, mid, lo),
+                        np.where(low, fm, flo),
+                        np.where(low, hi, mid),
+                    )
+                Q[:, j] = 0.5 * (lo + hi)
+            tol = 1e-13 * (1.0 + np.abs(Y).max(axis=1))
+            done = np.zeros(K, dtype=bool)
+            for _ in range(6):
+                r = _rows(self._psi(Q.T), K) - Y
+                done = (np.abs(r).max(axis=1) <= tol) & np.all(np.abs(Q[:, 3:]) < np.pi / 2, axis=1)
+                if done.all():
+                    break
+                J = _rows(self._jac_rows(Q.T), K).reshape(K, n, n)
+                try:
+                    step = np.linalg.solve(J, r[:, :, None])[:, :, 0]
+                except np.linalg.LinAlgError:
+                    break
+                Q = np.where(done[:, None], Q, Q - step)
+        for i in np.flatnonzero(~(done & bracketed & np.all(np.isfinite(Q), axis=1))):
+            Q[i] = self.psi_inv(Y[i])
+        return np.ascontiguousarray(Q)
+
     def omega1(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self._Om(q), dtype=float)
 
@@ -265,6 +329,12 @@ class SymbolicChainedForm(ChainedForm):
             self._jet_fn = self._compile_jets()
         vals = np.asarray(self._jet_fn(*jet[: n + 1]), dtype=float)
         return self.psi(jet[0]), vals[:n], vals[n : n + 2]
+
+
+def _rows(values: Any, K: int) -> np.ndarray:
+    """A lambdified function's list of outputs over K points (arrays, or scalars for the
+    constant entries) as a (K, len) float64 array."""
+    return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (K,)) for v in values], axis=1)
 
 
 def _flat_chain(

@@ -11,7 +11,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -36,6 +36,21 @@ class Desired:
     qdot: np.ndarray | None = None
 
 
+class SampleBlock(NamedTuple):
+    """The desired samples at many times, from one vectorised evaluation.
+
+    ``rows`` (len(ts), 2n + 2): y_d (n) | u_d1 and its first n − 1 derivatives (n) |
+    u_d2, u̇_d2 (2), what :class:`Desired` holds as ``y``, ``ud1``, ``ud2``; ``q`` and
+    ``qdot`` (len(ts), n): q_d, q̇_d when the trajectory gives them directly (a
+    :class:`ConfigurationTrajectory`), else ``None`` (q_d is then Ψ⁻¹(y_d), see
+    :meth:`nhmf.chained.ChainedForm.psi_inv_rows`).
+    """
+
+    rows: np.ndarray
+    q: np.ndarray | None = None
+    qdot: np.ndarray | None = None
+
+
 class Trajectory(abc.ABC):
     """A desired motion, sampled at any time t [s]."""
 
@@ -45,12 +60,33 @@ class Trajectory(abc.ABC):
     def at(self, t: float) -> Desired:
         """The desired sample at time ``t``."""
 
+    def sample_block(self, ts: np.ndarray) -> SampleBlock | None:
+        """The samples at the times ``ts`` (1-D) in one vectorised evaluation, the values
+        of :meth:`at` to round-off (non-finite where ``at`` would refuse the sample), or
+        ``None`` when this trajectory cannot be evaluated so (callers use :meth:`at`).
+
+        The default is ``None``; :class:`FlatTrajectory`, :class:`SampledFlatTrajectory`
+        and a :class:`ConfigurationTrajectory` with vectorised ``jets`` override it.
+        """
+        return None
+
 
 class ConfigurationTrajectory(Trajectory):
-    """q_d(t) given by its jet: ``jet(t)[k]`` = k-th derivative of q_d (k = 0…3)."""
+    """q_d(t) given by its jet: ``jet(t)[k]`` = k-th derivative of q_d (k = 0…3).
 
-    def __init__(self, jet: Callable[[float], np.ndarray], chained: ChainedForm) -> None:
+    ``jets``, optional, is the same jet for an array of times at once: ``jets(ts)`` of
+    shape (len(ts), 4, n); with it :meth:`sample_block` is vectorised.
+    """
+
+    def __init__(
+        self,
+        jet: Callable[[float], np.ndarray],
+        chained: ChainedForm,
+        *,
+        jets: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> None:
         self._jet = jet
+        self._jets = jets
         self.chained = chained
         self.n = chained.n
 
@@ -62,6 +98,18 @@ class ConfigurationTrajectory(Trajectory):
         jet = self.jet(t)
         y, ud1, ud2 = self.chained.desired_from_jet(jet)
         return Desired(y=y, ud1=ud1, ud2=ud2, q=jet[0], qdot=jet[1])
+
+    def sample_block(self, ts: np.ndarray) -> SampleBlock | None:
+        if self._jets is None:
+            return None
+        ts = np.asarray(ts, dtype=float)
+        jets = np.asarray(self._jets(ts), dtype=float)
+        if jets.shape[:1] != ts.shape or jets.ndim != 3:
+            raise TrajectoryError(
+                f"jets(ts) must have shape ({ts.size}, 4, {self.n}), got {jets.shape}"
+            )
+        rows = self.chained.desired_from_jets(jets)
+        return SampleBlock(rows, np.ascontiguousarray(jets[:, 0]), np.ascontiguousarray(jets[:, 1]))
 
 
 class ChainedTrajectory(Trajectory):
@@ -110,7 +158,16 @@ def trolley_circle(
         flat += [-rw3 * c, 0.0]
         return np.array(flat).reshape(4, 3)
 
-    return ConfigurationTrajectory(jet, chained)
+    def jets(ts: np.ndarray) -> np.ndarray:  # the same operations on arrays
+        wt = w * ts
+        c, s = np.cos(wt), np.sin(wt)
+        rw, rw2, rw3 = r * w, r * w**2, r * w**3
+        zero, one = np.zeros_like(wt), np.ones_like(wt)
+        flat = [r * c, r * s, wt, -rw * s, rw * c, w * one, -rw2 * c, -rw2 * s, zero]
+        flat += [rw3 * s, -rw3 * c, zero]
+        return np.stack(flat, axis=1).reshape(-1, 4, 3)
+
+    return ConfigurationTrajectory(jet, chained, jets=jets)
 
 
 class FlatTrajectory(Trajectory):
@@ -148,6 +205,7 @@ class FlatTrajectory(Trajectory):
         self.chained = chained
         self.name = name
         self.expressions = {"y": ys, "ud1": ud1, "ud2": ud2}
+        self._block_fn: Any = None  # numpy version for sample_block (compiled on first use)
 
     def at(self, t: float) -> Desired:
         vals = np.array(self._fn(float(t)), dtype=float)
@@ -155,6 +213,33 @@ class FlatTrajectory(Trajectory):
         y = vals[:n]
         q = self.chained.psi_inv(y) if self.chained is not None else None
         return Desired(y=y, ud1=vals[n : 2 * n], ud2=vals[2 * n : 2 * n + 2], q=q)
+
+    def sample_block(self, ts: np.ndarray) -> SampleBlock | None:
+        """The expressions compiled for numpy (once) and evaluated over ``ts``; ``None``
+        when they hold symbols other than t or numpy cannot evaluate them."""
+        if self._block_fn is None:
+            import sympy as sp
+
+            ex = self.expressions
+            exprs = [sp.sympify(e) for e in (*ex["y"], *ex["ud1"], *ex["ud2"])]
+            free = set().union(*(e.free_symbols for e in exprs))
+            if len(free) > 1:
+                self._block_fn = False
+                return None
+            sym = free.pop() if free else sp.Symbol("t")
+            self._block_fn = sp.lambdify([sym], exprs, "numpy", cse=True)
+        if self._block_fn is False:
+            return None
+        ts = np.asarray(ts, dtype=float)
+        try:
+            with np.errstate(all="ignore"):  # at() reports what is not finite
+                vals = self._block_fn(ts)
+                rows = np.stack(
+                    [np.broadcast_to(np.asarray(v, dtype=float), ts.shape) for v in vals], 1
+                )
+        except (TypeError, ValueError, ArithmeticError):
+            return None
+        return SampleBlock(rows)
 
     @classmethod
     def from_samples(
@@ -362,10 +447,10 @@ def _jet_symbols(K: int) -> tuple[list[Any], list[Any], Any]:
 
 
 @functools.cache
-def _flat_chain_from_path(n: int, mode: str, delta: float) -> tuple[int, Callable[..., Any]]:
-    """The chain (12) as a function of the jets of x(t), y(t) (and, heading mode, the
-    direction of motion ψ = atan2(ẏ, ẋ)): (K, f) with K the highest derivative of x, y
-    used and f(X₀…X_K, Y₀…Y_K, ψ) = (y_d, u_d1 and its n−1 derivatives, u_d2, u̇_d2)."""
+def _flat_chain_exprs(n: int, mode: str, delta: float) -> tuple[int, list[Any]]:
+    """The chain (12) as expressions in the jets of x(t), y(t) (and, heading mode, the
+    direction of motion ψ = atan2(ẏ, ẋ)): (K, [y_d, u_d1 and its n−1 derivatives, u_d2,
+    u̇_d2]) with K the highest derivative of x, y used (symbols of :func:`_jet_symbols`)."""
     import sympy as sp
 
     K = n if mode == "position" else n + 1
@@ -395,7 +480,21 @@ def _flat_chain_from_path(n: int, mode: str, delta: float) -> tuple[int, Callabl
     used = set().union(*(e.free_symbols for e in exprs))
     if X[K + 1] in used or Y[K + 1] in used:  # pragma: no cover - the count above is exact
         raise RuntimeError(f"chain needs derivatives past {K}")
-    return K, sp.lambdify([X[: K + 1], Y[: K + 1], P], exprs, "math", cse=True)
+    return K, exprs
+
+
+@functools.cache
+def _flat_chain_from_path(
+    n: int, mode: str, delta: float, module: str = "math"
+) -> tuple[int, Callable[..., Any]]:
+    """(K, f) with f(X₀…X_K, Y₀…Y_K, ψ) = (y_d, u_d1 and its n−1 derivatives, u_d2, u̇_d2),
+    the chain of :func:`_flat_chain_exprs` compiled for floats (``module="math"``) or for
+    arrays (``"numpy"``: constant entries come back as scalars)."""
+    import sympy as sp
+
+    K, exprs = _flat_chain_exprs(n, mode, delta)
+    X, Y, P = _jet_symbols(K)
+    return K, sp.lambdify([X[: K + 1], Y[: K + 1], P], exprs, module, cse=True)
 
 
 def flat_kind(chained: ChainedForm) -> tuple[str, float]:
@@ -440,8 +539,10 @@ class _Spline:
         pp = PPoly.from_spline(make_splrep(t, v, k=k, s=smoothing))
         x = np.asarray(pp.x, dtype=float)
         keep = np.flatnonzero(np.diff(x) > 0)  # drop the repeated end knots' empty pieces
-        self.breaks = x[keep].tolist()
-        self.coef = np.asarray(pp.c)[:, keep].T.tolist()  # per piece, highest power first
+        self._breaks = x[keep]
+        self._coef = np.ascontiguousarray(np.asarray(pp.c, dtype=float)[:, keep].T)
+        self.breaks = self._breaks.tolist()
+        self.coef = self._coef.tolist()  # per piece, highest power first
 
     def jet(self, t: float, K: int) -> list[float]:
         """[v(t), v̇(t), …, v^(K)(t)] (the end pieces extend past the samples)."""
@@ -461,6 +562,24 @@ class _Spline:
                 acc = acc * s + cj
                 c[j] = acc
             out.append(c.pop() * fact)
+            fact *= d + 1
+        return out
+
+    def jets(self, t: np.ndarray, K: int) -> np.ndarray:
+        """:meth:`jet` at every entry of ``t`` (1-D), shape (K + 1, len(t)): the same
+        pieces and the same operations, in numpy over the array."""
+        i = np.clip(np.searchsorted(self._breaks, t, side="right") - 1, 0, len(self._breaks) - 1)
+        s = t - self._breaks[i]
+        c = self._coef[i]  # (len(t), degree + 1), a copy: the division below overwrites it
+        width = c.shape[1]
+        out = np.zeros((K + 1, t.size))
+        fact = 1.0
+        for d in range(min(K + 1, width)):
+            acc = np.zeros(t.size)
+            for j in range(width - d):
+                acc = acc * s + c[:, j]
+                c[:, j] = acc
+            out[d] = c[:, width - d - 1] * fact
             fact *= d + 1
         return out
 
@@ -515,6 +634,8 @@ class SampledFlatTrajectory(Trajectory):
             th0 = psi[0] - delta
             psi += 2 * math.pi * round((float(path.theta[0]) - th0) / (2 * math.pi))
         self._psi = psi.tolist()
+        self._grid_arr, self._psi_arr = grid, psi
+        self._delta = delta
         self._check(grid, vx, vy, frac, mode)
 
     def _where(self, t: float) -> str:
@@ -588,6 +709,27 @@ class SampledFlatTrajectory(Trajectory):
         ref = self._psi[i] + w * (self._psi[i + 1] - self._psi[i])
         raw = math.atan2(vy, vx)
         return raw + 2 * math.pi * round((ref - raw) / (2 * math.pi))
+
+    def _psi_rows(self, t: np.ndarray, vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
+        """:meth:`_psi_at` for arrays: the branch of atan2 nearest the unwrapped grid."""
+        g, p = self._grid_arr, self._psi_arr
+        i = np.clip(np.searchsorted(g, t, side="right") - 1, 0, len(g) - 2)
+        w = (t - g[i]) / (g[i + 1] - g[i])
+        ref = p[i] + w * (p[i + 1] - p[i])
+        raw = np.arctan2(vy, vx)
+        return raw + 2 * math.pi * np.round((ref - raw) / (2 * math.pi))
+
+    def sample_block(self, ts: np.ndarray) -> SampleBlock:
+        """The two splines' jets over ``ts`` and the chain (12) compiled for numpy."""
+        ts = np.asarray(ts, dtype=float)
+        K, n = self._K, self.n
+        _, fn = _flat_chain_from_path(n, self.mode, self._delta, "numpy")
+        jx, jy = self._sx.jets(ts, K), self._sy.jets(ts, K)
+        psi = self._psi_rows(ts, jx[1], jy[1]) if self.mode == "heading" else 0.0
+        with np.errstate(all="ignore"):  # at() reports what is not finite
+            vals = fn(list(jx), list(jy), psi)
+        rows = np.stack([np.broadcast_to(np.asarray(v, dtype=float), ts.shape) for v in vals], 1)
+        return SampleBlock(rows)
 
     def at(self, t: float) -> Desired:
         t = float(t)
