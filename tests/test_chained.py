@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -119,3 +120,109 @@ def test_desired_from_jet_matches_finite_differences():
     u2 = lambda tt: traj.at(tt).ud2[0]  # noqa: E731
     np.testing.assert_allclose(d.ud2[1], (u2(t + h) - u2(t - h)) / (2 * h), atol=1e-7)
     np.testing.assert_allclose(d.ud1[0], jet(t)[1][2])
+
+
+# ------------------------------------------------------------------ Ψ⁻¹ over many rows
+def _forms():
+    from nhmf import run, systems
+    from nhmf.diffdrive import UnicycleChainedForm
+
+    parts = run.build_urdf_base("tiago", "circle")
+    return {
+        "trolley-36": CH,
+        "tiago-heading": parts["chained"],
+        "tiago-forward": UnicycleChainedForm(parts["geometry"], chart="forward"),
+        **{
+            name: systems.get(name).chained
+            for name in ("knife-edge", "car", "tractor-trailer", "chain-5", "tractor-2-trailers")
+        },
+    }
+
+
+FORMS = [
+    "trolley-36",
+    "tiago-heading",
+    "tiago-forward",
+    "knife-edge",
+    "car",
+    "tractor-trailer",
+    "chain-5",
+    "tractor-2-trailers",
+]
+
+
+@pytest.fixture(scope="module")
+def forms():
+    return _forms()
+
+
+def _path_q(form, rng, K=200):
+    """Configurations along a smooth random path inside every chart (angles < 1.2 rad)."""
+    n = form.n
+    s = np.linspace(0.0, 3.0, K)[:, None]
+    a = rng.uniform(-1, 1, size=(3, n))
+    q = a[0] + a[1] * np.sin(s) + 0.5 * a[2] * np.cos(2 * s)
+    q[:, 2:] = 1.2 * np.tanh(q[:, 2:])
+    return q
+
+
+@pytest.mark.parametrize("name", FORMS)
+def test_psi_inv_rows_is_the_sequential_inverse(forms, name, rng):
+    """The override gives the base class's warm-started per-row loop (psi_inv,
+    psi_inv_near) to round-off, inverts Ψ (Ψ(q) = y, and q back on a smooth path), and
+    does not depend on the rows' order."""
+    from nhmf.chained import ChainedForm
+
+    form = forms[name]
+    q = _path_q(form, rng)
+    Y = np.array([form.psi(qq) for qq in q])
+    fast = form.psi_inv_rows(Y)
+    slow = ChainedForm.psi_inv_rows(form, Y)
+    assert fast.shape == slow.shape == (len(Y), form.n) and fast.flags.c_contiguous
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12 * (1 + np.abs(slow).max()))
+    np.testing.assert_allclose(fast, q, rtol=0, atol=1e-9 * (1 + np.abs(q).max()))
+    np.testing.assert_allclose([form.psi(qq) for qq in fast], Y, atol=1e-12 * (1 + abs(Y).max()))
+    perm = rng.permutation(len(Y))
+    tol = 1e-12 * (1 + np.abs(slow).max())
+    np.testing.assert_allclose(form.psi_inv_rows(Y[perm]), fast[perm], rtol=0, atol=tol)
+    warm = ChainedForm.psi_inv_rows(form, Y[1:], q_start=slow[0])
+    np.testing.assert_allclose(warm, slow[1:], rtol=0, atol=1e-12 * (1 + np.abs(slow).max()))
+    assert form.psi_inv_rows(Y[:0]).shape == (0, form.n)
+
+
+@pytest.mark.parametrize("name", ["trolley-36", "tractor-2-trailers"])
+def test_psi_inv_rows_checks_its_input(forms, name):
+    from nhmf import errors
+
+    form = forms[name]
+    with pytest.raises(errors.ShapeError, match=rf"Y must have shape \(2, {form.n}\)"):
+        form.psi_inv_rows(np.zeros((2, form.n + 1)))
+    with pytest.raises(errors.ShapeError, match="Y must have shape"):
+        form.psi_inv_rows(np.zeros(form.n))
+    Y = np.zeros((3, form.n))
+    Y[1, 0] = np.nan
+    with pytest.raises(errors.NonFiniteError, match=r"Y\[1\]"):
+        form.psi_inv_rows(Y)
+
+
+def test_newton_rows_outside_the_chart_raise_the_per_row_error(forms):
+    """A y whose angle would be past ±π/2 falls back to psi_inv and its ChartError."""
+    from nhmf import errors
+
+    form = forms["tractor-2-trailers"]
+    Y = np.array([form.psi(np.array([0.0, 0.0, 0.2, 0.1, 0.3]))] * 3)
+    Y[2, 4] = 1e30
+    with pytest.raises(errors.ChartError, match="inside the chart"):
+        form.psi_inv_rows(Y)
+
+
+def test_desired_from_jets_is_desired_from_jet():
+    from nhmf.chained import ChainedForm
+
+    traj = trolley_circle(CH, radius=1.5, omega=0.7)
+    ts = np.linspace(0.0, 9.0, 50)
+    jets = np.array([traj.jet(t) for t in ts])
+    np.testing.assert_allclose(traj._jets(ts), jets, rtol=0, atol=1e-14)
+    fast = CH.desired_from_jets(jets)
+    np.testing.assert_allclose(fast, ChainedForm.desired_from_jets(CH, jets), atol=1e-13)
+    assert isinstance(traj, ConfigurationTrajectory)

@@ -232,66 +232,131 @@ class SymbolicChainedForm(ChainedForm):
 
     def psi_inv_rows(self, Y: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
         """Ψ⁻¹ of every row of ``Y`` at once: the closed form over the rows, or for
-        Sørdalen's chains a vectorised :meth:`_newton_inverse` (a coarse bisection of
-        each angle, then Newton on the whole map, all rows together), kept for the rows
-        that converge to round-off inside the angles' chart; the others by
-        :meth:`psi_inv` one at a time (its :class:`ChartError` for a y outside the chart).
-        ``q_start`` is not needed."""
+        Sørdalen's chains a vectorised Newton on the whole map, all rows together.
+
+        Newton starts, for consecutive samples of a trajectory, from the line between
+        anchor rows (every :attr:`_STRIDE`-th row) that :meth:`_bracketed` and Newton solve,
+        with (∂Ψ/∂q)⁻¹ interpolated too (chord steps); a row not taken to round-off inside
+        the angles' chart gets Newton itself, then a start of its own, and one that still fails goes to
+        :meth:`psi_inv` (its :class:`ChartError` for a y outside the chart).  Rows in any
+        order give the same q (to round-off); ``q_start`` is not needed.
+        """
         Y = self._check_rows(Y)
         if self._psi_inv is not None:
             return _rows(self._psi_inv(Y.T), len(Y))
-        return self._newton_rows(Y)
-
-    #: halvings of each angle's bracket (−π/2, π/2) before Newton: to ~5e-8 rad
-    _BISECT = 26
-
-    def _newton_rows(self, Y: np.ndarray) -> np.ndarray:
         K, n = Y.shape
         if K == 0:
             return np.empty((0, n))
+        anchors = np.unique(np.r_[np.arange(0, K, self._STRIDE), K - 1])
+        Qa, ok = self._newton_from(Y[anchors], self._bracketed(Y[anchors]))
+        Q, done = self._chord_from(Y, anchors[ok], Qa[ok])
+        if not done.all():
+            rest = np.flatnonzero(~done)
+            Q[rest], done[rest] = self._newton_from(Y[rest], Q[rest])
+        if not done.all():
+            rest = np.flatnonzero(~done)
+            Q[rest], done[rest] = self._newton_from(Y[rest], self._bracketed(Y[rest]))
+        for i in np.flatnonzero(~done):
+            Q[i] = self.psi_inv(Y[i])
+        return np.ascontiguousarray(Q)
+
+    def _chord_from(
+        self, Y: np.ndarray, anchors: np.ndarray, Qa: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Every row from the anchors' solutions ``Qa`` (rows ``anchors`` of ``Y``): q and
+        (∂Ψ/∂q)⁻¹ interpolated linearly between them, then chord steps with that inverse
+        (no Jacobian per row): (q, converged as in :meth:`_newton_from`)."""
+        K, n = Y.shape
+        if anchors.size == 0:
+            return np.full((K, n), np.nan), np.zeros(K, dtype=bool)
+        ka = anchors.size
+        with np.errstate(all="ignore"):
+            Ma = np.linalg.inv(_rows(self._jac_fn()(Qa.T), ka).reshape(ka, n, n)).reshape(ka, -1)
+            rows = np.arange(K)
+            if ka == 1:
+                Q, M = np.repeat(Qa, K, axis=0), np.repeat(Ma, K, axis=0)
+            else:  # on the line between the anchors around each row (beyond the ends too)
+                seg = np.clip(np.searchsorted(anchors, rows, side="right") - 1, 0, ka - 2)
+                w = ((rows - anchors[seg]) / (anchors[seg + 1] - anchors[seg]))[:, None]
+                Q = Qa[seg] + w * (Qa[seg + 1] - Qa[seg])
+                M = Ma[seg] + w * (Ma[seg + 1] - Ma[seg])
+            M = M.reshape(K, n, n)
+            tol = 1e-13 * (1.0 + np.abs(Y).max(axis=1))
+            done = np.zeros(K, dtype=bool)
+            for _ in range(5):
+                r = _rows(self._psi(Q.T), K) - Y
+                done = (np.abs(r).max(axis=1) <= tol) & np.all(np.abs(Q[:, 3:]) < np.pi / 2, axis=1)
+                todo = np.flatnonzero(~done)
+                if todo.size == 0:
+                    break
+                Q[todo] -= np.einsum("kij,kj->ki", M[todo], r[todo])
+        return Q, done & np.all(np.isfinite(Q), axis=1)
+
+    def _jac_fn(self) -> Callable[..., Any]:
+        """∂Ψ/∂q entry by entry, for arrays (constant entries come as scalars), compiled
+        on first use."""
         if self._jac_rows is None:
             import sympy as sp
 
-            jac = self._psi_expr.jacobian(sp.Matrix(self.spec.q))
-            self._jac_rows = sp.lambdify([sp.Matrix(self.spec.q)], list(jac), "numpy", cse=True)
+            q = sp.Matrix(self.spec.q)
+            self._jac_rows = sp.lambdify([q], list(self._psi_expr.jacobian(q)), "numpy", cse=True)
+        return self._jac_rows
+
+    #: rows between the anchors of :meth:`psi_inv_rows` (bracketed, then Newton's start)
+    _STRIDE = 32
+    #: points per round and rounds of :meth:`_bracketed`: each angle to π/32² ≈ 3e-3 rad
+    _SECTIONS, _ROUNDS = 32, 2
+
+    def _bracketed(self, Y: np.ndarray) -> np.ndarray:
+        """:meth:`_newton_inverse`'s start over rows: θ = atan(y₃), then each further angle
+        located on (−π/2, π/2) — y_j is monotonic in it — by rounds of
+        :attr:`_SECTIONS` points evaluated at once (one call per round, not one per
+        halving); NaN where y_j is not bracketed there."""
+        K, n = Y.shape
+        M = self._SECTIONS
         Q = np.zeros((K, n))
         Q[:, 0], Q[:, 1], Q[:, 2] = Y[:, 0], Y[:, 1], np.arctan(Y[:, 2])
         lim = np.pi / 2 - 1e-9
-        bracketed = np.ones(K, dtype=bool)
+        frac = np.linspace(0.0, 1.0, M)
         with np.errstate(all="ignore"):
             for j in range(3, n):  # y_j depends on the angles q₃…q_j only
                 lo, hi = np.full(K, -lim), np.full(K, lim)
-                Q[:, j] = lo
-                flo = _rows(self._psi(Q.T), K)[:, j] - Y[:, j]
-                Q[:, j] = hi
-                bracketed &= flo * (_rows(self._psi(Q.T), K)[:, j] - Y[:, j]) <= 0
-                for _ in range(self._BISECT):
-                    mid = 0.5 * (lo + hi)
-                    Q[:, j] = mid
-                    fm = _rows(self._psi(Q.T), K)[:, j] - Y[:, j]
-                    low = (fm < 0) == (flo < 0)
-                    lo, flo, hi = (
-                        np.where(low, mid, lo),
-                        np.where(low, fm, flo),
-                        np.where(low, hi, mid),
-                    )
-                Q[:, j] = 0.5 * (lo + hi)
-            tol = 1e-13 * (1.0 + np.abs(Y).max(axis=1))
-            done = np.zeros(K, dtype=bool)
-            for _ in range(6):
+                inside = np.ones(K, dtype=bool)
+                for _ in range(self._ROUNDS):
+                    grid = lo[:, None] + (hi - lo)[:, None] * frac  # (K, M)
+                    Qm = np.repeat(Q, M, axis=0)
+                    Qm[:, j] = grid.ravel()
+                    f = (_rows(self._psi(Qm.T), K * M)[:, j] - np.repeat(Y[:, j], M)).reshape(K, M)
+                    change = np.signbit(f[:, :-1]) != np.signbit(f[:, 1:])
+                    inside &= change.any(axis=1) | (f == 0).any(axis=1)
+                    i = np.argmax(change, axis=1)
+                    rows = np.arange(K)
+                    lo, hi = grid[rows, i], grid[rows, i + 1]
+                Q[:, j] = np.where(inside, 0.5 * (lo + hi), np.nan)
+        return Q
+
+    def _newton_from(self, Y: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Newton on Ψ(q) = y for every row from ``Q``: (q, converged), converged where
+        the residual is at :meth:`psi_inv_near`'s round-off inside the angles' chart (a
+        converged row is not stepped further)."""
+        K, n = Y.shape
+        jac = self._jac_fn()
+        tol = 1e-13 * (1.0 + np.abs(Y).max(axis=1))
+        Q = np.array(Q, dtype=float)
+        done = np.zeros(K, dtype=bool)
+        with np.errstate(all="ignore"):
+            for _ in range(5):
                 r = _rows(self._psi(Q.T), K) - Y
                 done = (np.abs(r).max(axis=1) <= tol) & np.all(np.abs(Q[:, 3:]) < np.pi / 2, axis=1)
-                if done.all():
+                todo = np.flatnonzero(~done & np.all(np.isfinite(Q), axis=1))
+                if todo.size == 0:
                     break
-                J = _rows(self._jac_rows(Q.T), K).reshape(K, n, n)
+                J = _rows(jac(Q[todo].T), todo.size).reshape(todo.size, n, n)
                 try:
-                    step = np.linalg.solve(J, r[:, :, None])[:, :, 0]
+                    Q[todo] -= np.linalg.solve(J, r[todo, :, None])[:, :, 0]
                 except np.linalg.LinAlgError:
                     break
-                Q = np.where(done[:, None], Q, Q - step)
-        for i in np.flatnonzero(~(done & bracketed & np.all(np.isfinite(Q), axis=1))):
-            Q[i] = self.psi_inv(Y[i])
-        return np.ascontiguousarray(Q)
+        return Q, done
 
     def omega1(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(self._Om(q), dtype=float)
