@@ -20,6 +20,7 @@ import bench_kernels
 import bench_mujoco
 import bench_paper
 import bench_robots
+import bench_sampling
 import bench_step
 import bench_tick_vs_n
 import published_robots
@@ -39,6 +40,7 @@ def main() -> None:
         ("robots", bench_robots),
         ("tick_vs_n", bench_tick_vs_n),
         ("step", bench_step),
+        ("sampling", bench_sampling),
         ("published_robots", published_robots),
         ("mujoco", bench_mujoco),
     ):
