@@ -243,3 +243,30 @@ def test_cli_refuses_a_bad_file_before_running(tmp_path, monkeypatch, capsys):
         assert ("time must increase" if f == bad else "reverses at t = ") in err
     assert main(["run", "car", "--trajectory", str(rev), "--radius", "3"]) == 2
     assert "--radius applies to --trajectory circle only" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("mode", ["heading", "position"])
+def test_spline_jets_over_an_array_are_the_scalar_jets(mode):
+    """_Spline.jets does jet's operations over an array: the same numbers, bit for bit
+    (inside the samples, on the knots and past both ends)."""
+    s = systems.get("trolley" if mode == "heading" else "car")
+    _, fx, fy = _analytic(s, mode)
+    ts = np.linspace(0.0, 8.0, 81)
+    traj = FlatTrajectory.from_samples(ts, fx(ts), fy(ts), chained=s.chained)
+    tq = np.concatenate([np.linspace(-0.5, 8.5, 301), ts])
+    K = traj._K
+    for spline in (traj._sx, traj._sy):
+        want = np.array([spline.jet(float(t), K + 2) for t in tq]).T
+        np.testing.assert_array_equal(spline.jets(tq, K + 2), want)
+
+
+def test_configuration_jets_of_the_wrong_shape_are_refused():
+    from nhmf.chained import TrolleyChainedForm
+    from nhmf.trajectory import ConfigurationTrajectory, trolley_circle
+
+    ch = TrolleyChainedForm()
+    good = trolley_circle(ch)
+    bad = ConfigurationTrajectory(good.jet, ch, jets=lambda ts: np.zeros((ts.size, 3)))
+    with pytest.raises(errors.TrajectoryError, match=r"jets\(ts\) must have shape \(4, 4, 3\)"):
+        bad.sample_block(np.arange(4.0))
+    assert ConfigurationTrajectory(good.jet, ch).sample_block(np.arange(4.0)) is None
