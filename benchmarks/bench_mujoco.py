@@ -118,7 +118,9 @@ def bench_paper_vs_mj_step(t_end: float, repeat: int) -> dict[str, Any]:
         for name, fn in (("paper", paper_loop), ("mj_step", mj_loop)):
             w0, c0 = time.perf_counter(), time.process_time()
             fn()
-            out[name].append(((time.perf_counter() - w0) / t_end, (time.process_time() - c0) / t_end))
+            out[name].append(
+                ((time.perf_counter() - w0) / t_end, (time.process_time() - c0) / t_end)
+            )
     res: dict[str, Any] = {"t_end_s": t_end, "mujoco_timestep_s": plant.settings.timestep}
     for name, samples in out.items():
         walls, cpus = sorted(w for w, _ in samples), sorted(c for _, c in samples)

@@ -59,6 +59,7 @@ from .errors import (
 )
 from .model import PlanarBaseModel
 from .results import Results
+from .sampling import StepSamples
 from .trajectory import Trajectory
 
 
@@ -273,7 +274,7 @@ def simulate(
             ForceNotControllableWarning,
             stacklevel=2,
         )
-    desired = _sampler(trajectory, opts)
+    desired = StepSamples(trajectory, dt=opts.dt, steps=math.ceil(opts.t_end / opts.dt - 1e-9))
     _check_trajectory(desired, cons, opts)
 
     pm, pd = plant.model, plant.data
@@ -494,7 +495,7 @@ def simulate(
     # the compiled loop runs the steps it can (all of them, normally); the per-step
     # path below takes over from the first step it leaves (and reports what it must)
     loop = None
-    if semi_implicit and fplant is not None and getattr(desired, "rows", None) is not None:
+    if semi_implicit and fplant is not None:
         from . import accel
 
         loop = accel.closed_loop(
@@ -519,11 +520,10 @@ def simulate(
             progress(0.0)
         while k_start <= steps:
             b = k_start // size
-            rows = desired.rows(b)
-            if rows is None:
-                break
+            rows, q_d = _block(desired, b)
             chunk = rows[k_start - b * size :][:every]
             done = loop.run(state, chunk, rec, k_start, steps)
+            _record_q_d(rec, q_d, k_start - b * size, k_start, done, n)
             k_start += done
             if progress is not None:
                 progress(min(k_start, steps) / max(steps, 1))
@@ -620,7 +620,7 @@ def simulate(
         raise
     if progress is not None:
         progress(1.0)
-    arr = _columns(records, loop, rec, k_start, desired, dt)
+    arr = _columns(records, loop, rec, k_start)
     total = len(arr[0])
     info = {
         "actuation": Actuation(opts.actuation).value,
@@ -664,18 +664,14 @@ def simulate(
 
 
 def _columns(
-    records: list[tuple], loop: Any, rec: np.ndarray | None, k_loop: int, desired: Any, dt: float
+    records: list[tuple], loop: Any, rec: np.ndarray | None, k_loop: int
 ) -> list[np.ndarray]:
     """The arrays of :class:`Results` (in :func:`_record`'s order): the compiled loop's
-    first ``k_loop`` rows of ``rec`` (their q_d from the sampler), then the per-step
-    ``records``."""
+    first ``k_loop`` rows of ``rec``, then the per-step ``records``."""
     py = [np.array(c, dtype=float) for c in zip(*records, strict=True)] if records else []
     if loop is None or rec is None or k_loop == 0:
         return py
     cols = [np.ascontiguousarray(c[:k_loop]) for c in loop.columns(rec)]
-    q, q_d = cols[0], cols[1]
-    for k in range(k_loop):  # q_d is recorded, not used by the law
-        q_d[k] = _desired_q(desired(k * dt).q, q[k])
     if not py:
         return cols
     return [
@@ -683,103 +679,50 @@ def _columns(
     ]
 
 
-#: steps of a trajectory sampled ahead in one vectorised evaluation (bounded memory)
-_SAMPLE_BLOCK = 4096
+def _block(samples: StepSamples, b: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Block ``b``'s rows and q_d (see :class:`~nhmf.sampling.StepSamples`); a trajectory
+    without a vectorised form is asked per step (a sample the law cannot read becomes a
+    NaN row: the per-step path reports it)."""
+    rows = samples.rows(b)
+    if rows is not None:
+        return rows, samples.q_d(b)
+    n, size = samples.n, samples.block_size
+    ks = range(b * size, min((b + 1) * size, samples.steps + 1))
+    rows = np.full((len(ks), 2 * n + 2), np.nan)
+    qs: list[np.ndarray | None] = []
+    for i, k in enumerate(ks):
+        d = samples(k * samples.dt)
+        qs.append(d.q)
+        try:
+            rows[i, :n] = d.y
+            rows[i, n : 2 * n] = np.asarray(d.ud1, dtype=float)[:n]
+            rows[i, 2 * n :] = np.asarray(d.ud2, dtype=float)[:2]
+        except (ValueError, TypeError, IndexError):
+            rows[i] = np.nan
+    if all(q is None for q in qs):
+        return rows, None
+    width = max(np.size(q) for q in qs if q is not None)
+    q_d = np.full((len(ks), width), np.nan)
+    for i, q in enumerate(qs):
+        if q is not None and np.size(q) == width:
+            q_d[i] = q
+    return rows, q_d
 
 
-def _sampler(trajectory: Trajectory, opts: SimOptions) -> Callable[[float], Any]:
-    """t ↦ the trajectory's sample: on the step grid t = k·dt from values computed ahead
-    in one vectorised evaluation when the trajectory is a :class:`~nhmf.trajectory.
-    FlatTrajectory` of sympy expressions (its own ``at`` evaluates them one t at a
-    time), else — and off the grid (Runge–Kutta's half steps) — ``trajectory.at``."""
-    from .trajectory import Desired, FlatTrajectory
-
-    at = trajectory.at
-    if type(trajectory).at is not FlatTrajectory.at or not hasattr(trajectory, "expressions"):
-        return _PerStep(trajectory, opts)
-    import sympy as sp
-
-    ex = trajectory.expressions
-    exprs = [sp.sympify(e) for e in (*ex["y"], *ex["ud1"], *ex["ud2"])]
-    free = set().union(*(e.free_symbols for e in exprs))
-    if len(free) > 1:
-        return at
-    dt = opts.dt
-    steps = math.ceil(opts.t_end / dt - 1e-9)
-    fn = sp.lambdify([free.pop() if free else sp.Symbol("t")], exprs, "numpy", cse=True)
-    chunk: dict[int, np.ndarray] = {}  # one block of _SAMPLE_BLOCK steps at a time
-
-    def rows(b: int) -> np.ndarray | None:
-        if b not in chunk:
-            ts = np.arange(b * _SAMPLE_BLOCK, min((b + 1) * _SAMPLE_BLOCK, steps + 1)) * dt
-            try:
-                with np.errstate(all="ignore"):  # at() reports what is not finite
-                    vals = [np.broadcast_to(np.asarray(v, dtype=float), ts.shape) for v in fn(ts)]
-            except (TypeError, ValueError, ArithmeticError):
-                return None
-            chunk.clear()
-            chunk[b] = np.stack(vals, 1)
-        return chunk[b]
-
-    if rows(0) is None:
-        return at
-    n = trajectory.n
-    chained = getattr(trajectory, "chained", None)
-    tol = 1e-9 * dt
-    last: list[np.ndarray] = []  # the last two q_d: where an iterative Ψ⁻¹ starts
-
-    def desired(t: float) -> Any:
-        k = round(t / dt)
-        if not (0 <= k <= steps and abs(k * dt - t) <= tol):
-            return at(t)
-        block = rows(k // _SAMPLE_BLOCK)
-        if block is None:
-            return at(t)
-        row = block[k % _SAMPLE_BLOCK]
-        if not np.isfinite(row).all():
-            return at(t)  # the trajectory's own values (and errors) there
-        y = row[:n]
-        q = None
-        if chained is not None:
-            if not last:
-                q = chained.psi_inv(y)
-            else:  # from the last two samples' line (one Newton step, mostly)
-                q = chained.psi_inv_near(y, 2 * last[-1] - last[0] if len(last) > 1 else last[-1])
-            last[:] = [*last[-1:], q]
-        return Desired(y=y, ud1=row[n : 2 * n], ud2=row[2 * n : 2 * n + 2], q=q)
-
-    desired.rows = lambda b: None if (r := rows(b)) is None else np.ascontiguousarray(r)  # type: ignore[attr-defined]
-    desired.block_size = _SAMPLE_BLOCK  # type: ignore[attr-defined]
-    return desired
-
-
-class _PerStep:
-    """(interim) the rows of a trajectory without a vectorised form, one at() per step."""
-
-    block_size = 1024
-
-    def __init__(self, trajectory: Trajectory, opts: SimOptions) -> None:
-        self.at = trajectory.at
-        self.n = trajectory.n
-        self.dt = opts.dt
-        self.steps = math.ceil(opts.t_end / opts.dt - 1e-9)
-
-    def __call__(self, t: float) -> Any:
-        return self.at(t)
-
-    def rows(self, b: int) -> np.ndarray | None:
-        n = self.n
-        ks = range(b * self.block_size, min((b + 1) * self.block_size, self.steps + 1))
-        out = np.empty((len(ks), 2 * n + 2))
-        for i, k in enumerate(ks):
-            d = self.at(k * self.dt)
-            try:
-                out[i, :n] = d.y
-                out[i, n : 2 * n] = np.asarray(d.ud1, dtype=float)[:n]
-                out[i, 2 * n :] = np.asarray(d.ud2, dtype=float)[:2]
-            except (ValueError, TypeError, IndexError):
-                out[i] = np.nan  # the per-step path reports it
-        return out
+def _record_q_d(
+    rec: np.ndarray, q_d: np.ndarray | None, i0: int, k0: int, count: int, n_q: int
+) -> None:
+    """q_d of the compiled loop's record rows k0 … k0 + count − 1 (block rows i0 …), as
+    :func:`_desired_q` pads it."""
+    if count <= 0:
+        return
+    target = rec[k0 : k0 + count, n_q : 2 * n_q]
+    if q_d is None:
+        target[:] = np.nan
+        return
+    w = min(q_d.shape[1], n_q)
+    target[:, :w] = q_d[i0 : i0 + count, :w]
+    target[:, w:] = rec[k0 : k0 + count, w:n_q]  # cyclic coordinates: the actual values
 
 
 def _fused_plant(cons: Any) -> Any:
@@ -896,26 +839,47 @@ def _wheel_torques(A: np.ndarray, b: np.ndarray, SB: np.ndarray, target: np.ndar
     return tau_p + N @ w
 
 
-def _check_trajectory(desired: Callable[[float], Any], cons: Any, opts: SimOptions) -> None:
+def _check_trajectory(desired: StepSamples, cons: Any, opts: SimOptions) -> None:
     """Check eq. (11) on the horizon (when q_d is known) and warn if A1 fails.
 
-    ``desired`` is the trajectory's sampler (:func:`_sampler`), asked at up to 2001 step
-    times.  Raises :class:`TrajectoryError` naming the first time where
-    q̇_d ≠ R(q_d) v_d; warns :class:`AssumptionWarning` with the first time where
+    ``desired`` is the trajectory's sampler (:class:`~nhmf.sampling.StepSamples`), asked at
+    up to 2001 step times (their rows checked as arrays when it is vectorised; eq. (11)
+    at every tenth of them and the last).  Raises :class:`TrajectoryError` naming the
+    first time where a sample is unusable or q̇_d ≠ R(q_d) v_d; warns :class:`AssumptionWarning` with the first time where
     |u_d1| < ``opts.a1_threshold``.
     """
-    steps = math.ceil(opts.t_end / opts.dt - 1e-9)
-    grid = np.unique(np.linspace(0, steps, min(2001, steps + 1)).round()) * opts.dt
+    dt = opts.dt
+    steps = math.ceil(opts.t_end / dt - 1e-9)
+    grid = np.unique(np.linspace(0, steps, min(2001, steps + 1)).round()).astype(int)
     warned = opts.a1_threshold == 0
-    for t in grid:
-        des = desired(float(t))
-        _check_desired(des, float(t))
-        if des.q is not None and des.qdot is not None:
-            cons.check_feasible(des.q, des.qdot, t=float(t))
-        ud1 = float(des.ud1[0])
-        if not warned and abs(ud1) < opts.a1_threshold:
+    n = desired.n
+    feasible = desired(0.0).qdot is not None  # q_d and q̇_d given: eq. (11) is checkable
+    size = desired.block_size
+    for b in np.unique(grid // size):
+        ks = grid[grid // size == b]
+        rows = desired.rows(int(b))
+        if rows is not None:
+            sel = rows[ks - b * size]
+            bad = ~np.isfinite(sel).all(axis=1)
+            for k in ks[bad][:1]:  # the sample's own error, from the trajectory
+                _check_desired(desired(float(k * dt)), float(k * dt))
+            ud1 = sel[:, n]
+        else:
+            ud1 = np.empty(len(ks))
+            for i, k in enumerate(ks):
+                des = desired(float(k * dt))
+                _check_desired(des, float(k * dt))
+                ud1[i] = float(des.ud1[0])
+        if feasible:  # (each Python call ~0.1 ms: every tenth grid time, ≤ 201 of them)
+            for k in ks[np.isin(ks, grid[::10]) | (ks == grid[-1])]:
+                des = desired(float(k * dt))
+                if des.q is not None and des.qdot is not None:
+                    cons.check_feasible(des.q, des.qdot, t=float(k * dt))
+        small = np.flatnonzero(np.abs(ud1) < opts.a1_threshold)
+        if not warned and small.size:
+            t = float(ks[small[0]] * dt)
             warnings.warn(
-                f"Assumption A1 fails: |u_d1| = {abs(ud1):.3g} < {opts.a1_threshold:g} at t = {t:.4g} s; "
+                f"Assumption A1 fails: |u_d1| = {abs(ud1[small[0]]):.3g} < {opts.a1_threshold:g} at t = {t:.4g} s; "
                 "the chained-form law needs lim inf |u_d1| > 0",
                 AssumptionWarning,
                 stacklevel=3,
