@@ -65,5 +65,8 @@ def format_summary(results: Results, title: str) -> str:
     else:
         lines.append(f"  actuation: the actuators reach all {m} constraint direction(s)")
     peak = ", ".join(f"{x:.3g}" for x in s["peak_tau"])
-    lines.append(f"  peak |tau| = [{peak}]; wall time {meta['wall_time_s']:.2f} s")
+    loop = f"the loop {meta['wall_time_s']:.2f} s wall"
+    if "cpu_time_s" in meta:
+        loop += f", {meta['cpu_time_s']:.2f} s CPU"
+    lines.append(f"  peak |tau| = [{peak}]; {loop}")
     return "\n".join(lines)

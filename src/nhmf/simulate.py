@@ -491,7 +491,7 @@ def simulate(
     lam_f = np.concatenate([lam_d, controller.initial_beta_hat() if adaptive else np.zeros(0)])
     t = 0.0
     next_report = 0.0
-    wall = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     # the compiled loop runs the steps it can (all of them, normally); the per-step
     # path below takes over from the first step it leaves (and reports what it must)
     loop = None
@@ -634,6 +634,8 @@ def simulate(
         "lambda_controllable": controllable,
         "adaptive": adaptive,
         "wall_time_s": time.perf_counter() - wall,
+        "cpu_time_s": time.process_time() - cpu,
+        "compiled_loop": k_start if loop is not None else 0,
         **(meta or {}),
     }
     if sensor:
