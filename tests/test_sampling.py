@@ -111,12 +111,12 @@ def test_blocks_are_the_per_step_samples(trajectories, case):
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_call_is_the_simulators_sampler(trajectories, case):
+def test_call_is_the_trajectorys_at(trajectories, case):
     """On the grid (across block boundaries) and off it (the Runge–Kutta half steps),
-    the object gives what simulate._sampler gives: y_d, u_d, q_d, q̇_d."""
+    the object gives what the trajectory's at(t) gives: y_d, u_d, q_d, q̇_d."""
     traj = trajectories(case)
     opts = sim.SimOptions(t_end=STEPS * DT, dt=DT)
-    today = sim._sampler(traj, opts)
+    today = traj.at
     s = StepSamples(traj, dt=DT, steps=math.ceil(opts.t_end / DT - 1e-9), block=BLOCK)
     for k in (0, 1, 2, 62, 63, 64, 65, 127, 128, 129, 149, 150):
         for t in (k * DT, (k + 0.5) * DT):

@@ -479,9 +479,15 @@ def test_trajectory_sampled_ahead_is_the_trajectory(monkeypatch, go):
     import nhmf.simulate as sim
     from nhmf import run
 
+    class AtOnly:  # the same trajectory without its vectorised form: at(t) per step
+        def __init__(self, traj):
+            self.at, self.n = traj.at, traj.n
+
     fast = go(run)
-    monkeypatch.setattr(sim, "_sampler", lambda traj, opts: traj.at)
+    real = sim.StepSamples
+    monkeypatch.setattr(sim, "StepSamples", lambda traj, **kw: real(AtOnly(traj), **kw))
     ref = go(run)
+    assert fast.meta["compiled_loop"] == ref.meta["compiled_loop"]  # the same path
     for name in ("q", "q_d", "y_d", "u_d", "tau", "lambda_", "V"):
         a, b = getattr(fast, name), getattr(ref, name)
         scale = 1.0 + float(np.abs(b).max(initial=0.0))

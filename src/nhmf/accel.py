@@ -604,3 +604,178 @@ def _owner_tick(fast: FastTick) -> Any:
     from .controller import RobustMotionForceController
 
     return (KinematicPDController if fast.force == PD else RobustMotionForceController).tick
+
+
+# ------------------------------------------------------------ the per-step plant
+class PlantStep:
+    """One step of :func:`nhmf.simulate.simulate` through :func:`nhmf.fused.build_plant`'s
+    generated plant ``fplant`` (``cplant``: compiled by :mod:`nhmf.native`, or None): what the simulator runs
+    per step where :class:`ClosedLoop` does not (Runge–Kutta, replaced ticks, a step the
+    loop left).
+
+    :meth:`evaluate` has the signature and result of the simulator's numeric
+    ``evaluate`` (``reference``): (q̇, v̇, η̇, auẋ, record); whatever the generated code
+    rejects (a value its Python floats raise on, a singular Rᵀ B, a non-finite output)
+    runs ``reference``.  :meth:`advance` is the semi-implicit update after it.
+    """
+
+    def __init__(
+        self,
+        fplant: Any,
+        cplant: Any,
+        *,
+        plant: Any,
+        controller: Any,
+        desired: Callable[[float], Any],
+        reference: Callable[..., Any],
+        record: Callable[..., Any],
+        last_R: list[Any],
+        wheels: bool,
+        sensor: bool,
+        adaptive: bool,
+        omega: float,
+        tau_max: np.ndarray | None,
+        lambda_d: np.ndarray,
+        K: np.ndarray,
+    ) -> None:
+        self.fplant, self.N, m = fplant, fplant.N, len(lambda_d)
+        self.m = m
+        self.plant, self.controller, self.desired = plant, controller, desired
+        self.reference, self.record, self.last_R = reference, record, last_R
+        self.wheels, self.sensor, self.adaptive, self.omega = wheels, sensor, adaptive, omega
+        N = self.N
+        self.n_rj = 3 * N + m * N  # kin layout: q̇ (N) | R (2N) | Ṙv (N) | J (mN) | B (N r)
+        self.n_k = N + self.n_rj + N * fplant.r
+        # what follows v̇ in the generated step's output: τ (r, wheels) or F (N), then λ (m)
+        self.i_F = 2 + (fplant.r if wheels else N)
+        self.i_lam = self.i_F + m
+        self.tmax = tau_max if tau_max is not None else np.full(fplant.r, np.inf)
+        IK = np.eye(m) + K
+        self.IK_lam_d, self.K = IK @ lambda_d, K
+        self.exact_consts = np.concatenate([lambda_d, (K @ np.linalg.inv(IK)).ravel()])
+        self.zeros_mm = np.zeros(m * m)
+        self.no_aux_dot = np.zeros(m)
+        self.pin = (plant.model, plant.data)
+        self.cplant: Any = cplant  # nhmf.native.load_plant(fplant), or None
+        self.dt_arr = np.array([0.0])
+
+    def consts(self, lam_f: np.ndarray) -> np.ndarray:
+        """The step's constants: wheels τ_max; generalized (λ_d, K(I+K)⁻¹), or with the
+        sensor loop λ_c = (I+K)λ_d − K λ_f itself (then the step's λ_c = λ_d − 0·λ_free)."""
+        if self.wheels:
+            return self.tmax
+        if self.sensor:
+            return np.concatenate([self.IK_lam_d - self.K @ lam_f, self.zeros_mm])
+        return self.exact_consts
+
+    def _python_dyn(
+        self, k: Any, D: np.ndarray, h: np.ndarray, cmd: Any, consts: np.ndarray
+    ) -> np.ndarray | None:
+        # the generated plant's dyn()/wdyn() for kin output k (None: it raised)
+        N, n_rj, fp = self.N, self.n_rj, self.fplant
+        head = (
+            *k[N : N + n_rj],
+            *np.asarray(D, dtype=float).ravel().tolist(),
+            *np.asarray(h, dtype=float).tolist(),
+            *np.asarray(cmd.F_motion, dtype=float).tolist(),
+        )
+        tail = (
+            *np.asarray(cmd.R2, dtype=float).ravel().tolist(),
+            *np.asarray(cmd.u, dtype=float).tolist(),
+            *np.asarray(cmd.z, dtype=float).tolist(),
+        )
+        try:
+            if self.wheels and fp.wdyn is not None:
+                o = fp.wdyn(*head, *k[N + n_rj : self.n_k], *consts.tolist(), *tail)
+            else:
+                o = fp.dyn(*head, *consts.tolist(), *tail)
+            return np.array(o)
+        except (ArithmeticError, ValueError):
+            return None
+
+    def _finish(self, q: Any, qdot: Any, eta: float, des: Any, cmd: Any, o: Any, aux: Any) -> Any:
+        # the evaluate() result from the plant step's output o = (v̇, τ or F, λ, ½ xᵀDx)
+        m = self.m
+        lam_f, beta_hat = aux[:m], aux[m:]
+        vdot, F, lam = o[:2], o[2 : self.i_F], o[self.i_F : self.i_lam]
+        rec = self.record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + float(o[-1]), beta_hat)
+        lam_f_dot = self.omega * (lam - lam_f) if self.sensor else self.no_aux_dot
+        if self.adaptive:
+            return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
+        return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
+
+    def _generated(
+        self, t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray
+    ) -> Any:
+        # evaluate() through the generated Python of the plant
+        N, m = self.N, self.m
+        beta_hat = aux[m:]
+        try:
+            k = self.fplant.kin(*q.tolist(), *v.tolist())
+        except (ArithmeticError, ValueError):  # e.g. sin(inf) inside an RK4 stage
+            return self.reference(t, q, v, eta, aux)
+        qdot = np.array(k[:N])
+        self.last_R[:] = [k]
+        des = self.desired(t)
+        cmd = self.controller.tick(t, q, qdot, eta, des, beta_hat if self.adaptive else None)
+        q_pin = self.plant.q_pin_unchecked(q)
+        pm, pd = self.pin
+        D, h = pin.crba(pm, pd, q_pin), pin.nonLinearEffects(pm, pd, q_pin, qdot)
+        o = self._python_dyn(k, D, h, cmd, self.consts(aux[:m]))
+        if o is None or not np.all(np.isfinite(o)):
+            # Python floats raise where NumPy gives inf/nan; a singular Rᵀ B
+            return self.reference(t, q, v, eta, aux)
+        return self._finish(q, qdot, eta, des, cmd, o, aux)
+
+    def evaluate(self, t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray) -> Any:
+        """The simulator's evaluate() at (t, q, v, η, aux) (class docstring)."""
+        cp = self.cplant
+        if cp is None:
+            return self._generated(t, q, v, eta, aux)
+        N, m = self.N, self.m
+        k = np.empty(self.n_k)
+        if cp.kin(q, v, k):  # e.g. a non-finite state
+            return self._generated(t, q, v, eta, aux)
+        qdot = k[:N]
+        self.last_R[:] = [k]
+        des = self.desired(t)
+        beta_hat = aux[m:]
+        cmd = self.controller.tick(t, q, qdot, eta, des, beta_hat if self.adaptive else None)
+        q_pin = self.plant.q_pin_unchecked(q)
+        pm, pd = self.pin
+        D = pin.crba(pm, pd, q_pin)
+        h = pin.nonLinearEffects(pm, pd, q_pin, qdot)
+        out = np.empty(self.i_lam + 1)
+        consts = self.consts(aux[:m])
+        status = (
+            cp.wdyn(k, D, h, cmd.F_motion, k, consts, cmd.R2, cmd.u, cmd.z, out)
+            if self.wheels
+            else cp.dyn(k, D, h, cmd.F_motion, consts, cmd.R2, cmd.u, cmd.z, out)
+        )
+        if status:
+            # another dtype/layout of the command's arrays, or a non-finite result
+            o = self._python_dyn(k.tolist(), D, h, cmd, consts)
+            if o is None or not np.all(np.isfinite(o)):
+                return self.reference(t, q, v, eta, aux)
+            out = o
+        return self._finish(q, qdot, eta, des, cmd, out, aux)
+
+    def advance(
+        self, q: np.ndarray, v: np.ndarray, vdot: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The semi-implicit update v⁺ = v + dt v̇, q⁺ = q + dt R(q) v⁺ after
+        :meth:`evaluate` (R from its kinematics; the numeric R after ``reference``)."""
+        N = self.N
+        R = self.last_R[0]
+        cadvance = None if self.cplant is None else self.cplant.advance
+        if isinstance(R, np.ndarray) and R.ndim == 1 and cadvance is not None:
+            out = np.empty(N + 2)  # R is the compiled kin's output
+            self.dt_arr[0] = dt
+            if not cadvance(q, R, v, vdot, self.dt_arr, out):
+                return out[:N], out[N:]
+            R = R.tolist()  # e.g. a non-finite step: the generated Python's
+        if isinstance(R, np.ndarray):  # the numeric evaluate() ran
+            v_new = v + dt * vdot
+            return q + dt * (R @ v_new), v_new
+        adv = self.fplant.advance(*q.tolist(), *R[N : 3 * N], *v.tolist(), *vdot.tolist(), dt)
+        return np.array(adv[:N]), np.array(adv[N:])

@@ -51,8 +51,8 @@ class StepSamples:
     """
 
     def __init__(self, trajectory: Trajectory, *, dt: float, steps: int, block: int = 4096) -> None:
-        if not isinstance(trajectory, Trajectory):
-            raise SettingError(
+        if not callable(getattr(trajectory, "at", None)) or not hasattr(trajectory, "n"):
+            raise SettingError(  # (duck-typed trajectories are welcome: at(t) and n)
                 f"trajectory must be an nhmf.trajectory.Trajectory, got {type(trajectory).__name__}"
             )
         self.dt = _checks.positive(dt, "dt")

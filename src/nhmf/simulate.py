@@ -345,137 +345,30 @@ def simulate(
     fplant = _fused_plant(cons)
     if fplant is not None and wheels and fplant.wdyn is None:
         fplant = None  # no generated wheel-actuated step (not two actuators)
-    if fplant is not None:
-        kin, N = fplant.kin, fplant.N
-        n_rj = 3 * N + m * N  # kin layout: q̇ (N) | R (2N) | Ṙv (N) | J (mN) | B (N r)
-        n_k = N + n_rj + N * fplant.r
-        n2 = 3 * N
-        # what follows v̇ in the generated step's output: τ (r, wheels) or F (N), then λ (m)
-        i_F = 2 + (fplant.r if wheels else N)
-        i_lam = i_F + m
-        tmax = limits if limits is not None else np.full(fplant.r, np.inf)
-        exact_consts = np.concatenate([lam_d, K_IK.ravel()])
-        zeros_mm = np.zeros(m * m)
+    if fplant is not None:  # the same step through the generated (compiled) plant
+        from . import accel
 
-        def consts_of(lam_f: np.ndarray) -> np.ndarray:
-            # wheels: τ_max; generalized: (λ_d, K(I+K)⁻¹), or with the sensor loop
-            # λ_c = (I+K)λ_d − K λ_f itself (then the step's λ_c = λ_d − 0·λ_free)
-            if wheels:
-                return tmax
-            if sensor:
-                return np.concatenate([IK @ lam_d - K @ lam_f, zeros_mm])
-            return exact_consts
-
-        def python_dyn(
-            k: Any, D: np.ndarray, h: np.ndarray, cmd: Any, consts: np.ndarray
-        ) -> np.ndarray | None:
-            # the generated plant's dyn()/wdyn() for kin output k (None: it raised)
-            head = (
-                *k[N : N + n_rj],
-                *np.asarray(D, dtype=float).ravel().tolist(),
-                *np.asarray(h, dtype=float).tolist(),
-                *np.asarray(cmd.F_motion, dtype=float).tolist(),
-            )
-            tail = (
-                *np.asarray(cmd.R2, dtype=float).ravel().tolist(),
-                *np.asarray(cmd.u, dtype=float).tolist(),
-                *np.asarray(cmd.z, dtype=float).tolist(),
-            )
-            try:
-                if wheels and fplant.wdyn is not None:
-                    o = fplant.wdyn(*head, *k[N + n_rj : n_k], *consts.tolist(), *tail)
-                else:
-                    o = fplant.dyn(*head, *consts.tolist(), *tail)
-                return np.array(o)
-            except (ArithmeticError, ValueError):
-                return None
-
-        def finish(q, qdot, eta, des, cmd, o, aux):
-            # the evaluate() result from the plant step's output o = (v̇, τ or F, λ, ½ xᵀDx)
-            lam_f, beta_hat = aux[:m], aux[m:]
-            vdot, F, lam = o[:2], o[2:i_F], o[i_F:i_lam]
-            rec = _record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + float(o[-1]), beta_hat)
-            lam_f_dot = omega * (lam - lam_f) if sensor else no_aux_dot
-            if adaptive:
-                return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
-            return qdot, vdot, cmd.eta_dot, lam_f_dot, rec
-
-        def evaluate_fused(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
-            # evaluate() through nhmf.fused's generated plant code
-            beta_hat = aux[m:]
-            try:
-                k = kin(*q.tolist(), *v.tolist())
-            except (ArithmeticError, ValueError):  # e.g. sin(inf) inside an RK4 stage
-                return evaluate_numeric(t, q, v, eta, aux)
-            qdot = np.array(k[:N])
-            last_R[:] = [k]
-            des = desired(t)
-            cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
-            q_pin = plant.q_pin_unchecked(q)
-            D, h = crba(pm, pd, q_pin), nle(pm, pd, q_pin, qdot)
-            o = python_dyn(k, D, h, cmd, consts_of(aux[:m]))
-            if o is None or not np.all(np.isfinite(o)):
-                # Python floats raise where NumPy gives inf/nan; a singular Rᵀ B
-                return evaluate_numeric(t, q, v, eta, aux)
-            return finish(q, qdot, eta, des, cmd, o, aux)
-
-        evaluate_numeric = evaluate
-        evaluate = evaluate_fused
-        cplant = _native_plant(fplant)
-        if cplant is not None:
-            ckin = cplant.kin
-            cdyn = cplant.wdyn if wheels else cplant.dyn
-            n_dyn = i_lam + 1
-
-            def evaluate_native(
-                t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray
-            ):
-                # evaluate_fused() with nhmf.native's compiled kin and dyn; whatever they
-                # reject runs the generated Python as before (the controller ticks once)
-                k = np.empty(n_k)
-                if ckin(q, v, k):  # e.g. a non-finite state
-                    return evaluate_fused(t, q, v, eta, aux)
-                qdot = k[:N]
-                last_R[:] = [k]
-                des = desired(t)
-                beta_hat = aux[m:]
-                cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
-                q_pin = plant.q_pin_unchecked(q)
-                D = crba(pm, pd, q_pin)
-                h = nle(pm, pd, q_pin, qdot)
-                out = np.empty(n_dyn)
-                consts = consts_of(aux[:m])
-                status = (
-                    cdyn(k, D, h, cmd.F_motion, k, consts, cmd.R2, cmd.u, cmd.z, out)
-                    if wheels
-                    else cdyn(k, D, h, cmd.F_motion, consts, cmd.R2, cmd.u, cmd.z, out)
-                )
-                if status:
-                    # another dtype/layout of the command's arrays, or a non-finite result
-                    o = python_dyn(k.tolist(), D, h, cmd, consts)
-                    if o is None or not np.all(np.isfinite(o)):
-                        return evaluate_numeric(t, q, v, eta, aux)
-                    out = o
-                return finish(q, qdot, eta, des, cmd, out, aux)
-
-            evaluate = evaluate_native
-
-        advance = fplant.advance
-        cadvance = None if cplant is None else cplant.advance
-        dt_arr = np.array([opts.dt])
+        step = accel.PlantStep(
+            fplant,
+            _native_plant(fplant),
+            plant=plant,
+            controller=controller,
+            desired=desired,
+            reference=evaluate,
+            record=_record,
+            last_R=last_R,
+            wheels=wheels,
+            sensor=sensor,
+            adaptive=adaptive,
+            omega=omega,
+            tau_max=limits,
+            lambda_d=lam_d,
+            K=K,
+        )
+        evaluate = step.evaluate
 
         def semi_implicit_step(q: np.ndarray, v: np.ndarray, vdot: np.ndarray):
-            R = last_R[0]
-            if isinstance(R, np.ndarray) and R.ndim == 1 and cadvance is not None:
-                out = np.empty(N + 2)  # R is the compiled kin's output
-                if not cadvance(q, R, v, vdot, dt_arr, out):
-                    return out[:N], out[N:]
-                R = R.tolist()  # e.g. a non-finite step: the generated Python's
-            if isinstance(R, np.ndarray):  # the numeric evaluate() ran
-                v_new = v + dt * vdot
-                return q + dt * (R @ v_new), v_new
-            adv = advance(*q.tolist(), *R[N:n2], *v.tolist(), *vdot.tolist(), dt)
-            return np.array(adv[:N]), np.array(adv[N:])
+            return step.advance(q, v, vdot, dt)
 
     else:
 
