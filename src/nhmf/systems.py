@@ -231,15 +231,16 @@ class SymbolicChainedForm(ChainedForm):
         return self.psi_inv(y)
 
     def psi_inv_rows(self, Y: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
-        """Ψ⁻¹ of every row of ``Y`` at once: the closed form over the rows, or for
-        Sørdalen's chains a vectorised Newton on the whole map, all rows together.
+        """Ψ⁻¹ of every row of ``Y`` at once: the closed form over the rows, or, for
+        Sørdalen's chains (no closed form), Newton over all rows together.
 
-        Newton starts, for consecutive samples of a trajectory, from the line between
-        anchor rows (every :attr:`_STRIDE`-th row) that :meth:`_bracketed` and Newton solve,
-        with (∂Ψ/∂q)⁻¹ interpolated too (chord steps); a row not taken to round-off inside
-        the angles' chart gets Newton itself, then a start of its own, and one that still fails goes to
+        For consecutive samples of a trajectory: anchor rows (every :attr:`_STRIDE`-th)
+        are located by :meth:`_bracketed` and solved by Newton; every row starts on the
+        line between its anchors, with (∂Ψ/∂q)⁻¹ interpolated the same way (chord steps,
+        no Jacobian per row).  A row not taken to round-off inside the angles' chart gets
+        Newton from there, then from a bracket of its own; one that still fails goes to
         :meth:`psi_inv` (its :class:`ChartError` for a y outside the chart).  Rows in any
-        order give the same q (to round-off); ``q_start`` is not needed.
+        order give the same q to round-off; ``q_start`` is not needed.
         """
         Y = self._check_rows(Y)
         if self._psi_inv is not None:
