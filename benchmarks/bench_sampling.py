@@ -6,10 +6,10 @@ For each trajectory, CPU per step of the desired sample on the grid t_k = k·dt 
 
 - ``blocks``: :class:`nhmf.sampling.StepSamples` built and every block's ``rows(b)`` and
   ``q_d(b)`` computed (K = 4096; what a compiled loop reads), ``steps + 1`` points;
-- ``sampler``: today's per-step path, ``nhmf.simulate._sampler(trajectory, opts)(t_k)``
-  (rows ahead for a sympy FlatTrajectory, q_d by ``psi_inv`` / ``psi_inv_near`` per
-  step; ``at(t)`` for every other trajectory), over the first ``per_step`` points
-  (its one-off compile and first block excluded);
+- ``sampler``: the per-step samples a Python path reads, ``StepSamples(...)(t_k)`` (a
+  :class:`~nhmf.trajectory.Desired` per step from the blocks; ``at(t)`` for a trajectory
+  without a vectorised form), over the first ``per_step`` points (its first block
+  excluded);
 - ``at``: ``trajectory.at(t_k)`` per step, over the same points.
 
 Cases (``--quick``: the first two): the paper's circle (a ConfigurationTrajectory, Sec. IV), a CSV S-curve for the knife
@@ -33,7 +33,6 @@ from typing import Any
 import numpy as np
 
 from nhmf import run, systems
-from nhmf import simulate as sim
 from nhmf.chained import TrolleyChainedForm
 from nhmf.sampling import StepSamples
 from nhmf.trajectory import FlatTrajectory, PathSamples, trolley_circle
@@ -92,7 +91,6 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     print(f"{'case':44s} {'blocks':>9s} {'sampler':>9s} {'at':>9s}  vectorised")
     for name, make in _cases(quick).items():
         traj = make()
-        opts = sim.SimOptions(t_end=steps * DT, dt=DT)
 
         def blocks(traj: Any = traj) -> None:
             s = StepSamples(traj, dt=DT, steps=steps)
@@ -100,7 +98,8 @@ def run_bench(*, quick: bool) -> dict[str, object]:
                 s.rows(b)
                 s.q_d(b)
 
-        desired = sim._sampler(traj, opts)  # compiled, and its first block computed
+        desired = StepSamples(traj, dt=DT, steps=steps)
+        desired(0.0)  # its first block computed
 
         def sampler(desired: Any = desired) -> None:
             for k in range(per_step):
