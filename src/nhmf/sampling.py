@@ -163,16 +163,21 @@ class StepSamples:
         if not (0 <= k <= self.steps and abs(k * dt - t) <= self._tol):
             return self._at(t)
         b, i = divmod(k, self.block_size)
-        rows = self.rows(b)
-        if rows is None:  # pragma: no cover - a vectorised trajectory's block
+        if (b != self._b or self._block is None) and self.rows(b) is None:
+            return self._at(t)  # pragma: no cover - a vectorised trajectory's block
+        block = self._block
+        if block is None:  # pragma: no cover
             return self._at(t)
-        row = rows[i]
-        if not np.isfinite(row).all():
+        vals = block.rows[i].tolist()  # (plain floats: this runs once per step)
+        total = sum(vals)
+        if total - total != 0.0:  # a NaN or an infinity in the row (or an overflow)
             return self._at(t)  # the trajectory's own values (and errors) there
         n = self.n
-        row = row.copy()  # a sample must not keep the whole block alive
-        qs = self.q_d(b)
-        qdot = self._block.qdot if self._block is not None else None
+        row = np.array(vals)  # a copy: a sample must not keep the whole block alive
+        if not self._q_done:
+            self._q, self._q_done = self._inverse(b, block), True
+        qs = self._q
+        qdot = block.qdot
         return Desired(
             y=row[:n],
             ud1=row[n : 2 * n],
