@@ -336,6 +336,13 @@ def test_keyframes_are_kept_only_where_interpolation_misses():
     assert np.max(np.linalg.norm(interp - exact, axis=1)) < 2 * viz.KEYFRAME_TOLERANCE["position"]
 
 
+def _ctrl_c_as_in_a_terminal() -> None:
+    """In the child before exec: SIGINT back to its default, as a terminal starts a program
+    (a pytest started in the background, ``pytest &``, hands its children SIGINT ignored,
+    and then Python never raises KeyboardInterrupt)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_live_view_prints_the_url_and_stops_cleanly_on_ctrl_c(tmp_path):
     import signal
     import time
@@ -358,6 +365,7 @@ def test_live_view_prints_the_url_and_stops_cleanly_on_ctrl_c(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_ctrl_c_as_in_a_terminal,
     )
     try:
         deadline = time.time() + 60
@@ -390,6 +398,7 @@ def test_live_view_keeps_serving_after_playing_until_ctrl_c(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_ctrl_c_as_in_a_terminal,
     )
     try:
         deadline = time.time() + 90
