@@ -179,3 +179,18 @@ def test_existing_results_need_force(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "paper.json").read_bytes() == first
     assert main([*argv, "--force"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.json", "paper.npz"]
+
+
+def test_a_refused_run_leaves_no_empty_output_folder(tmp_path, capsys):
+    """The README's S-curve on the trolley fails Assumption A1 after --out was checked:
+    the folder that check made is gone again, a folder that was there before stays."""
+    from pathlib import Path
+
+    s_curve = str(Path(__file__).resolve().parents[1] / "examples" / "s_curve.csv")
+    out = tmp_path / "results" / "run-trolley"
+    assert main(["run", "trolley", "--trajectory", s_curve, "--out", str(out)]) == 2
+    assert "Assumption A1 fails" in capsys.readouterr().err
+    assert not out.exists()
+    out.mkdir(parents=True)
+    assert main(["run", "trolley", "--trajectory", s_curve, "--out", str(out)]) == 2
+    assert out.is_dir()

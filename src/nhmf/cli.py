@@ -263,6 +263,7 @@ def _preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
     _check_combinations(args)
     # the smallest system (n = 3): a lower bound, the run checks its own estimate again
     check_memory(SimOptions(t_end=t_end, dt=args.dt, max_memory=args.max_memory * 1e9))
+    args.created_out = not Path(args.out).exists()  # removed again if the run then fails
     out = prepare_dir(args.out, "--out")
     targets = _result_files(out, name)
     if name == "run.json":
@@ -463,6 +464,20 @@ def _run_settings(args: argparse.Namespace, kwargs: dict[str, Any]) -> dict[str,
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    """``nhmf run``; a run refused after its --out folder was made (a path that fails
+    Assumption A1, say) leaves no empty folder behind."""
+    try:
+        return _run_command(args)
+    except BaseException:
+        if getattr(args, "created_out", False):
+            import contextlib
+
+            with contextlib.suppress(OSError):  # only if nothing was written into it
+                Path(args.out).rmdir()
+        raise
+
+
+def _run_command(args: argparse.Namespace) -> int:
     from . import run
     from .errors import SettingError
 
