@@ -135,7 +135,7 @@ def test_massless_and_full_models_agree_without_wheel_inertia():
 def tiago_run(saturate: bool):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", errors.ForceNotControllableWarning)
-        return run.simulate_urdf_base("tiago", "circle", t_end=40.0, saturate=saturate)
+        return run.simulate_urdf_base("tiago", "circle", t_end=20.0, saturate=saturate)
 
 
 def test_tiago_tracks_a_1m_circle_from_0p2m_offset():
@@ -159,8 +159,9 @@ def test_tiago_saturation_effect_is_small():
 def test_tiago_full_wheel_model_and_lane_change():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", errors.ForceNotControllableWarning)
-        r = run.simulate_urdf_base("tiago", "circle", wheel_model="full", t_end=30.0)
-        lane = run.simulate_urdf_base("diffdrive", "lane-change", t_end=30.0)
+        r = run.simulate_urdf_base("tiago", "circle", wheel_model="full", t_end=20.0)
+        lane = run.simulate_urdf_base("diffdrive", "lane-change", t_end=20.0)
+    # at 20 s: 1.5e-4 m (tiago, full wheel model) and 3.4e-5 m (diffdrive, lane change)
     assert r.q.shape[1] == 5 and np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2]) <= 1e-3
     assert np.linalg.norm(lane.q[-1, :2] - lane.q_d[-1, :2]) <= 1e-4
 

@@ -92,7 +92,8 @@ def test_published_bases_track_the_readme_trajectory(name):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", errors.ForceNotControllableWarning)
         warnings.simplefilter("ignore", errors.UrdfWarning)  # albert's mass-0 link, said in info
-        r = run.simulate_urdf_base(name, RUNNABLE[name][2], t_end=30.0)
+        r = run.simulate_urdf_base(name, RUNNABLE[name][2], t_end=20.0)
+    # converged by 20 s: 1.2e-4 to 1.7e-4 m (differential, skid-steer), 1.4e-6 m (prius)
     assert np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2]) <= 1e-3
 
 

@@ -30,8 +30,9 @@ def _final_chained_error(r) -> float:
         ("tractor-trailer", "circle"),
     ],
 )
-def test_n4_loops_converge_rk4_1khz_30s(system, trajectory):
-    r = run.simulate(system, trajectory, integrator="rk4", dt=1e-3, t_end=30.0)
+def test_n4_loops_converge_rk4_1khz_20s(system, trajectory):
+    # converged by 20 s: car 7.8e-6 (arc), 4.5e-6 (lane change); tractor-trailer 5.6e-5
+    r = run.simulate(system, trajectory, integrator="rk4", dt=1e-3, t_end=20.0)
     assert _final_chained_error(r) <= 1e-4
     assert np.max(np.abs(r.y[0] - r.y_d[0])) >= 0.3 - 1e-9  # it did start offset
     assert r.meta["n"] == 4 and r.q.shape[1] == 4 and r.lambda_.shape[1] == 2

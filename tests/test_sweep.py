@@ -19,8 +19,9 @@ def _comparable(rows):
 
 
 def test_sec4_robustness_200_inertia_sets_all_converge(tmp_path):
-    """Sec. IV: one ρ = 1 for every (m, I_o) in the box it covers; all 200 runs converge."""
-    spec = sweep.SweepSpec(samples=200, seed=2003, controllers=("robust",), t_end=10.0, dt=2e-3)
+    """Sec. IV: one ρ = 1 for every (m, I_o) in the box it covers; all 200 runs converge.
+    5 s suffice: every run has settled by 2.6 s and ends at the step's floor (1.1e-3)."""
+    spec = sweep.SweepSpec(samples=200, seed=2003, controllers=("robust",), t_end=5.0, dt=2e-3)
     prob = sweep.build_problem(spec)
     assert prob.rho == 1.0 and prob.rho_bound <= 1.0
     P = paper.paper_basis(prob.model)
@@ -31,7 +32,8 @@ def test_sec4_robustness_200_inertia_sets_all_converge(tmp_path):
     assert len(rows) == 200
     bad = [r for r in rows if not r["converged"]]
     assert not bad, bad[:3]
-    assert max(r["final_error"] for r in rows) <= 5e-3
+    assert max(r["final_error"] for r in rows) <= 2e-3
+    assert max(r["settling_time"] for r in rows) <= 3.0
     written = sweep.write_outputs(spec, rows, tmp_path)
     names = {p.name for p in written}
     assert {"sweep.csv", "sweep.json", "summary.md", "sweep_error.png", "sweep_error.svg"} <= names
@@ -259,12 +261,16 @@ def test_spec_takes_the_urdf_base_options():
 SLOW = ["paper", "--samples", "6", "--t-end", "5", "--no-figures"]
 
 
-def _start(out, *extra):
+#: half of SLOW (12 runs), for the test that runs a sweep three times over
+RESUMED = ["paper", "--samples", "3", "--t-end", "5", "--no-figures"]
+
+
+def _start(out, *extra, sweep_args=SLOW):
     """``nhmf sweep`` in its own process group (as a terminal runs it)."""
     import subprocess
     import sys
 
-    argv = [sys.executable, "-m", "nhmf.cli", "sweep", *SLOW, "--out", str(out), *extra]
+    argv = [sys.executable, "-m", "nhmf.cli", "sweep", *sweep_args, "--out", str(out), *extra]
     return subprocess.Popen(
         argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
@@ -359,39 +365,40 @@ def test_a_resumed_sweep_runs_the_missing_cells_and_equals_an_uninterrupted_one(
     import signal
 
     out = tmp_path / "sw"
-    proc = _start(out, "--workers", "2")
+    proc = _start(out, "--workers", "2", sweep_args=RESUMED)
     _wait_for_rows(proc, out)
     os.killpg(proc.pid, signal.SIGINT)
     proc.communicate(timeout=60)
     kept = _rows(out)
+    assert 2 <= kept < 12  # stopped half way: there is something left to resume
     before = (out / "sweep.partial.csv").read_text()
     # rerun without --resume: refused, nothing truncated
-    assert cli.main(["sweep", *SLOW, "--out", str(out)]) == 2
+    assert cli.main(["sweep", *RESUMED, "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "already holds results (sweep.partial.csv" in err
     assert f"--resume {out}" in err and "--force" in err
     assert (out / "sweep.partial.csv").read_text() == before
     # other settings: refused in command-line words
-    assert cli.main(["sweep", *SLOW, "--seed", "1", "--resume", str(out)]) == 2
+    assert cli.main(["sweep", *RESUMED, "--seed", "1", "--resume", str(out)]) == 2
     assert "--seed 0 there, 1 here" in capsys.readouterr().err
     # resume: only the missing cells run
     ran = []
     real = sweep.run_one
     sweep.run_one = lambda *a, **kw: ran.append(a[1:3]) or real(*a, **kw)
     try:
-        assert cli.main(["sweep", *SLOW, "--workers", "1", "--resume", str(out)]) == 0
+        assert cli.main(["sweep", *RESUMED, "--workers", "1", "--resume", str(out)]) == 0
     finally:
         sweep.run_one = real
-    assert len(ran) == 24 - kept
+    assert len(ran) == 12 - kept
     assert not (out / "sweep.partial.csv").exists() and not (out / "sweep.partial.json").exists()
     ref = tmp_path / "ref"
-    assert cli.main(["sweep", *SLOW, "--workers", "2", "--out", str(ref)]) == 0
+    assert cli.main(["sweep", *RESUMED, "--workers", "2", "--out", str(ref)]) == 0
 
     def table(folder):
         rows = list(csv.DictReader(io.StringIO((folder / "sweep.csv").read_text())))
         return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
 
-    assert table(out) == table(ref) and len(table(ref)) == 24
+    assert table(out) == table(ref) and len(table(ref)) == 12
     # --force starts again
     again = ["sweep", "paper", "--samples", "1", "--t-end", "0.2", "--no-figures"]
     assert cli.main([*again, "--workers", "1", "--out", str(out), "--force"]) == 0
