@@ -53,6 +53,22 @@ def test_paper_and_run_never_share_a_default_folder(tmp_path, monkeypatch, capsy
     assert "--force" in capsys.readouterr().err
 
 
+def test_a_sweep_of_another_trajectory_has_its_own_default_folder(tmp_path, monkeypatch, capsys):
+    """`nhmf sweep paper` and `nhmf sweep paper --trajectory exciting` (the README's two
+    Sec. IV tables, also through their experiments/*.toml) never share a folder."""
+    monkeypatch.chdir(tmp_path)
+    common = ["--samples", "1", "--t-end", "0.05", "--controllers", "robust", "--workers", "1"]
+    assert main(["sweep", "paper", *common]) == 0
+    assert main(["sweep", "paper", "--trajectory", "exciting", *common]) == 0
+    out = capsys.readouterr().out
+    assert "results in results/sweep-paper/" in out
+    assert "results in results/sweep-paper-exciting/" in out
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == [
+        "sweep-paper",
+        "sweep-paper-exciting",
+    ]
+
+
 def _readme_commands() -> list[list[str]]:
     text = (ROOT / "README.md").read_text()
     cmds = []

@@ -753,8 +753,10 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
         _import_mujoco()
     elif getattr(args, "friction", None):
         raise SettingError("--friction applies to --plant mujoco only")
-    if args.resume is None:
-        args.out = args.out or str(default_out("sweep", args.system))
+    if args.resume is None:  # (a trajectory other than the circle: its own folder)
+        traj = str(spec.trajectory)
+        stem = "" if traj == "circle" else "-" + Path(traj).stem
+        args.out = args.out or str(default_out("sweep", args.system + stem))
     fresh = not Path(args.resume or args.out).exists()
     from .simulate import SimOptions, check_memory
 
@@ -1339,7 +1341,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         metavar="DIR",
         default=None,
-        help="output folder (default: results/sweep-SYSTEM, e.g. results/sweep-paper)",
+        help="output folder (default: results/sweep-SYSTEM, e.g. results/sweep-paper; "
+        "results/sweep-SYSTEM-TRAJECTORY for a trajectory other than the circle)",
     )
     again = sw.add_mutually_exclusive_group()
     again.add_argument(
