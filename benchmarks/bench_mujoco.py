@@ -30,8 +30,18 @@ def _per_sim_second(fn: Any, sim_s: float, repeat: int) -> dict[str, float]:
     return {"median_s": samples[len(samples) // 2], "min_s": samples[0], "repeat": repeat}
 
 
-def bench_base(robot: str, t_end: float, repeat: int) -> dict[str, Any]:
+def _mj_steps(plant: Any, q0: Any, qdot0: Any, t_end: float) -> None:
+    """MuJoCo's ``mj_step`` alone for ``t_end`` seconds from (q0, q̇0): the plant without
+    a controller or the contact read-out."""
     import mujoco
+
+    plant.reset(q0, qdot0)
+    m, d = plant.model, plant.data
+    for _ in range(round(t_end / plant.settings.timestep)):
+        mujoco.mj_step(m, d)
+
+
+def bench_base(robot: str, t_end: float, repeat: int) -> dict[str, Any]:
 
     from nhmf import run
     from nhmf.plants.mujoco import close_loop, plant_for_base
@@ -52,13 +62,8 @@ def bench_base(robot: str, t_end: float, repeat: int) -> dict[str, Any]:
             plant, ctrl, traj, model=model, q0=q0, qdot0=qdot0, t_end=t_end, torque_limits=limits
         )
 
-    steps = round(t_end / plant.settings.timestep)
-
     def mj_only() -> None:
-        plant.reset(q0, qdot0)
-        m, d = plant.model, plant.data
-        for _ in range(steps):
-            mujoco.mj_step(m, d)
+        _mj_steps(plant, q0, qdot0, t_end)
 
     native()  # warm-up (compiles, caches)
     out = {
@@ -80,7 +85,6 @@ def bench_paper_vs_mj_step(t_end: float, repeat: int) -> dict[str, Any]:
     """The paper's closed loop (:func:`nhmf.simulate.simulate` of Sec. IV: trajectory,
     tick, plant, record, with its set-up and result arrays) against MuJoCo's Python ``mj_step`` loop alone on the two-wheel diff drive (four
     ground contacts, 1 kHz), per simulated second, repeats interleaved (wall and CPU)."""
-    import mujoco
 
     from nhmf import paper, run
     from nhmf.plants.mujoco import plant_for_base
@@ -88,13 +92,9 @@ def bench_paper_vs_mj_step(t_end: float, repeat: int) -> dict[str, Any]:
     parts = run.build_urdf_base("diffdrive", "circle", t_end=t_end)
     q0, qdot0 = run.urdf_start(parts)
     plant = plant_for_base(parts)
-    steps = round(t_end / plant.settings.timestep)
 
     def mj_loop() -> None:
-        plant.reset(q0, qdot0)
-        m, d = plant.model, plant.data
-        for _ in range(steps):
-            mujoco.mj_step(m, d)
+        _mj_steps(plant, q0, qdot0, t_end)
 
     from nhmf.simulate import SimOptions, simulate
 
