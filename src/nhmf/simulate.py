@@ -411,9 +411,12 @@ def simulate(
         every = max(1, math.ceil((steps + 1) / 50))  # progress reports, as below
         if progress is not None:
             progress(0.0)
+        held: tuple[int, np.ndarray, np.ndarray | None] | None = None  # (b, rows, q_d)
         while k_start <= steps:
             b = k_start // size
-            rows, q_d = _block(desired, b)
+            if held is None or held[0] != b:  # (a block asked per step is made once)
+                held = (b, *_block(desired, b))
+            _, rows, q_d = held
             chunk = rows[k_start - b * size :][:every]
             done = loop.run(state, chunk, rec, k_start, steps)
             _record_q_d(rec, q_d, k_start - b * size, k_start, done, n)
