@@ -203,6 +203,11 @@ def test_inputs_lyapunov_and_chained_figures():
     ax = plots.fig_torques(results()).axes[0]
     assert ax.get_xlabel() == "time $t$ [s]" and r"$\tau$" in ax.get_ylabel()
     assert legend_texts(ax) == ["$F_{x}$ [N]", "$F_{y}$ [N]", r"$F_{\theta}$ [N m]"]
+    assert ax.get_ylabel() == r"input $\tau$ [N, N m]"  # the units its curves have
+    wheels = results()
+    wheels.meta.update(actuation="wheels", actuators=["left torque [N m]", "right torque [N m]"])
+    wheels.tau = wheels.tau[:, :2]
+    assert plots.fig_torques(wheels).axes[0].get_ylabel() == r"input $\tau$ [N m]"
     ax = plots.fig_torques(synthetic()).axes[0]
     assert legend_texts(ax)[3] == r"$F_{4}$ ($\mathrm{steering\_joint}$) [N m]"
     ax = plots.fig_lyapunov(results()).axes[0]

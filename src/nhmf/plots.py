@@ -295,6 +295,7 @@ def fig_torques(results: Results) -> Any:
     names = results.meta.get("actuators") if wheels else None
     coords = list(results.meta.get("coordinates", []))
     units = _units(results, coords)
+    seen: list[str] = []  # the curves' units, for the axis label
     for j in range(results.tau.shape[1]):
         if names and j < len(names):
             label = str(names[j])
@@ -307,7 +308,12 @@ def fig_torques(results: Results) -> Any:
             label = f"$F_{{{sub}}}${extra} [{_force_unit(units[j])}]"
         else:
             label = rf"$\tau_{{{j + 1}}}$ [N, N m]"
+        unit = label.rsplit("[", 1)[-1].rstrip("]")
+        if unit not in seen:
+            seen.append(unit)
         _plot(ax, results.t, results.tau[:, j], label=label)
+    if seen:
+        ax.set_ylabel(rf"input $\tau$ [{', '.join(seen)}]")
     return _finish(fig, ax)
 
 
