@@ -84,6 +84,18 @@ def test_paper_writes_figures_and_json(tmp_path, capsys):
     assert data["arrays"] == "paper.npz" and data["shapes"]["q"] == [1001, 3]
 
 
+def test_a_forced_rerun_without_figures_leaves_no_old_figures(tmp_path, capsys):
+    """--force --no-figures into a folder with figures: the earlier figures are removed
+    (they would show another run beside these results); other files stay."""
+    assert main(["paper", "--t-end", "0.2", "--svg", "--out", str(tmp_path)]) == 0
+    (tmp_path / "notes.txt").write_text("mine")
+    assert main(["paper", "--t-end", "0.2", "--no-figures", "--force", "--out", str(tmp_path)]) == 0
+    assert "removed the earlier run's figures" in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "paper.json", "paper.npz"]
+    assert main(["paper", "--t-end", "0.2", "--force", "--out", str(tmp_path)]) == 0  # PNG only
+    assert not list(tmp_path.glob("*.svg")) and len(list(tmp_path.glob("*.png"))) == 6
+
+
 def test_paper_wheels_says_lambda_cannot_track(tmp_path, capsys):
     assert (
         main(

@@ -304,6 +304,7 @@ def _write(
     ``paper.json`` with meta and summary; the arrays in the JSON too with --json) and,
     unless --no-figures, the figures (PNG; SVG too with --svg)."""
     from . import report
+    from .plots import FIGURES, FORMATS
 
     results.meta["summary"] = report.summary(results)
     written = results.write(out / name, json_arrays=json_arrays)
@@ -312,6 +313,13 @@ def _write(
 
         written += write_figures(results, out, formats=("png", "svg") if svg else ("png",))
     print("wrote: " + ", ".join(str(p) for p in written))
+    # a folder reused with --force keeps no figure of an earlier run beside these results
+    stale = [out / f"{stem}.{fmt}" for stem in FIGURES for fmt in FORMATS]
+    stale = [p for p in stale if p not in written and p.is_file()]
+    for p in stale:
+        p.unlink()
+    if stale:
+        print("removed the earlier run's figures: " + ", ".join(p.name for p in stale))
     print(f"results in {out}/")
 
 
