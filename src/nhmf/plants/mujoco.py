@@ -1356,17 +1356,24 @@ def overlay_figure(
     s = series(results)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
     ax = axes[0]
-    ax.plot(results.q_d[:, 0], results.q_d[:, 1], color="0.6", lw=2.5, label="desired")
-    ax.plot(native.q[:, 0], native.q[:, 1], color="C0", label="nhmf plant")
-    ax.plot(results.q[:, 0], results.q[:, 1], "--", color="C3", label="MuJoCo plant")
+    ax.plot(native.q[:, 0], native.q[:, 1], color="C0", label="nhmf plant [m]")
+    ax.plot(results.q[:, 0], results.q[:, 1], "--", color="C3", label="MuJoCo plant [m]")
+    # the desired path on top (thin, dotted), so that the actual paths cannot hide it
+    ax.plot(
+        results.q_d[:, 0], results.q_d[:, 1], ":", color="k", lw=1.2, label="desired [m]", zorder=5
+    )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("$x$ [m]")
     ax.set_ylabel("$y$ [m]")
     ax.set_title("path")
     ax = axes[1]
-    ax.plot(native.t, native.lambda_[:, 0], color="C0", label=r"$\lambda$ nhmf (constraint)")
+    ax.plot(native.t, native.lambda_[:, 0], color="C0", label=r"$\lambda$ nhmf (constraint) [N]")
     ax.plot(
-        results.t, results.lambda_[:, 0], "--", color="C3", label=r"$\lambda$ MuJoCo (contacts)"
+        results.t,
+        results.lambda_[:, 0],
+        "--",
+        color="C3",
+        label=r"$\lambda$ MuJoCo (contacts) [N]",
     )
     ax.set_xlabel("time $t$ [s]")
     ax.set_ylabel(r"lateral force $\lambda$ [N]")
@@ -1374,7 +1381,7 @@ def overlay_figure(
     ax = axes[2]
     rows = results.meta["mujoco"]["slip_rows"]
     for i, name in enumerate(rows):
-        ax.plot(results.t, s["slip"][:, i], lw=1.0 if i else 1.6, label=name)
+        ax.plot(results.t, s["slip"][:, i], lw=1.0 if i else 1.6, label=f"{name} [m/s]")
     ax.set_xlabel("time $t$ [s]")
     ax.set_ylabel("slip velocity [m/s]")
     ax.set_title("MuJoCo: slip (nhmf's plant: 0)")
