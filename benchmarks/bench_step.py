@@ -107,9 +107,10 @@ def floor_s(case: dict[str, Any], number: int) -> float:
     return (time.process_time() - t0) / number
 
 
-def step_s(case: dict[str, Any], t_end: float) -> tuple[float, float, int]:
-    """(CPU s per step, wall s per step, steps) of the closed loop (the whole
-    :func:`simulate` call: set-up, trajectory check, loop, result arrays)."""
+def step_s(case: dict[str, Any], t_end: float) -> tuple[float, float, int, bool]:
+    """(CPU s per step, wall s per step, steps, whether every step ran in
+    :class:`nhmf.accel.ClosedLoop`) of the closed loop (the whole :func:`simulate`
+    call: set-up, trajectory check, loop, result arrays)."""
     opts = SimOptions(t_end=t_end, dt=1e-3, **case["options"])
     kw = {"q0": case["q0"], "qdot0": case["qdot0"], "options": opts}
     simulate(
@@ -122,28 +123,7 @@ def step_s(case: dict[str, Any], t_end: float) -> tuple[float, float, int]:
     res = simulate(case["plant"], case["controller"], case["trajectory"], **kw)
     cpu, wall = time.process_time() - t0, time.perf_counter() - w0
     steps = len(res.t)
-    return cpu / steps, wall / steps, steps
-
-
-def compiled_loop(case: dict[str, Any]) -> bool:
-    """Whether :func:`simulate` runs this case in :class:`nhmf.accel.ClosedLoop`."""
-    from nhmf import accel, fused
-
-    opts = case["options"]
-    cons = case["controller"].constraints
-    loop = accel.closed_loop(
-        case["plant"],
-        case["controller"],
-        fused.build_plant(cons),
-        dt=1e-3,
-        wheels=opts.get("actuation") == "wheels",
-        sensor=False,
-        omega=1.0,
-        tau_max=opts.get("torque_limits"),
-        lambda_d=np.zeros(cons.m),
-        K=np.zeros((cons.m, cons.m)),
-    )
-    return loop is not None
+    return cpu / steps, wall / steps, steps, res.meta.get("compiled_loop", 0) == steps
 
 
 def run_bench(*, quick: bool = False) -> dict[str, Any]:
@@ -151,8 +131,7 @@ def run_bench(*, quick: bool = False) -> dict[str, Any]:
     out: dict[str, Any] = {"t_end_s": t_end, "cases": {}}
     for name, make in CASES.items():
         case = make(t_end)
-        loop = compiled_loop(case)
-        cpu, wall, steps = step_s(case, t_end)
+        cpu, wall, steps, loop = step_s(case, t_end)
         fl = floor_s(case, 500 if quick else 5000)
         row = {
             "step_cpu_us": cpu * 1e6,

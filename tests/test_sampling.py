@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import math
 import weakref
@@ -167,6 +168,33 @@ def test_other_trajectories_fall_back_to_at():
     s = StepSamples(plain, dt=DT, steps=10)
     assert not s.vectorised and s.rows(0) is None
     np.testing.assert_array_equal(s(0.05).q, plain.at(0.05).q)
+
+
+def test_block_gives_rows_and_q_d_for_every_trajectory():
+    """block(b): the vectorised rows() / q_d() when there are some, else the same layout
+    from at() per step, made once per block; a sample that cannot be read is a NaN row."""
+    plain = paper.build()["trajectory"]
+    vec = StepSamples(plain, dt=DT, steps=10, block=4)
+    rows, q = vec.block(1)
+    assert rows is vec.rows(1) and q is vec.q_d(1)
+    calls = []
+
+    class Counted:  # at() and n only: no vectorised form
+        n = plain.n
+
+        def at(self, tt):
+            calls.append(tt)
+            d = plain.at(tt)
+            return dataclasses.replace(d, ud2=None) if abs(tt - 0.06) < 1e-12 else d
+
+    s = StepSamples(Counted(), dt=DT, steps=10, block=4)
+    slow_rows, slow_q = s.block(1)
+    assert s.block(1)[0] is slow_rows and len(calls) == 4  # made once: k = 4 … 7
+    good = [0, 1, 3]  # k = 6 (t = 0.06) cannot be read
+    np.testing.assert_allclose(slow_rows[good], rows[good], rtol=1e-14)
+    np.testing.assert_allclose(slow_q, q, rtol=1e-14)
+    assert np.isnan(slow_rows[2]).all()
+    assert s.block(2)[0].shape == (3, 2 * plain.n + 2)  # the last block: k = 8 … 10
 
 
 def test_one_block_held(trajectories):

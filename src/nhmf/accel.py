@@ -420,6 +420,12 @@ def fast_tick(ctrl: Any, *, owner: type, force: str = ROBUST) -> FastTick | None
 
 
 # ------------------------------------------------------------------ the closed loop
+def record_widths(N: int, n: int, m: int, n_tau: int, n_beta: int) -> tuple[int, ...]:
+    """The widths of a record row's fields, in :func:`nhmf.simulate._record`'s order: q,
+    q_d, q̇ (N each), y, y_d (n), u, u_d, z (2), η, τ (n_tau), λ (m), V, V₁, β̂ (n_beta)."""
+    return (N, N, N, n, n, 2, 2, 2, 1, n_tau, m, 1, 1, n_beta)
+
+
 class ClosedLoop:
     """Steps of :func:`nhmf.simulate.simulate` (semi-implicit Euler) in compiled code.
 
@@ -451,7 +457,7 @@ class ClosedLoop:
         self._run = module.run
         self.N, self.n, self.m, self.n_tau, self.n_beta = N, n, m, n_tau, n_beta
         self._args = (gains, pp, mdl, pmdl, plan)
-        self.widths = (N, N, N, n, n, 2, 2, 2, 1, n_tau, m, 1, 1, n_beta)
+        self.widths = record_widths(N, n, m, n_tau, n_beta)
         self.width = sum(self.widths)
 
     def state(self, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray) -> np.ndarray:
@@ -576,12 +582,12 @@ def closed_loop(
         if a.upper is not None:
             upper = np.asarray(a.upper, dtype=float)
     n = fast.n_chain
-    width = 3 * N + 2 * n + 7 + n_tau + m + 2 + l
+    width = sum(record_widths(N, n, m, n_tau, l))  # (run() checks it against its own)
     head = [dt, omega, wheels, sensor, adaptive, l, width, pdmode]
     plan = np.concatenate(
         [np.array(head, dtype=float), consts, IK @ lambda_d, K.ravel(), lower, upper, theta]
     )
-    loop = ClosedLoop(
+    return ClosedLoop(
         module,
         N=N,
         n=n,
@@ -594,9 +600,6 @@ def closed_loop(
         pmdl=pmdl,
         plan=plan,
     )
-    if loop.width != width:  # pragma: no cover - one layout, two places
-        return None
-    return loop
 
 
 def _owner_tick(fast: FastTick) -> Any:

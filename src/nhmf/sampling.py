@@ -76,6 +76,7 @@ class StepSamples:
         self._q: np.ndarray | None = None
         self._q_done = False
         self._q_tail: tuple[int, np.ndarray] | None = None  # (block, its last finite q_d)
+        self._slow: tuple[int, np.ndarray, np.ndarray | None] | None = None  # see block()
         self.vectorised: bool = self._vec and self._load(0)
         """False: :meth:`rows` and :meth:`q_d` give None; the samples come from ``at``."""
 
@@ -130,6 +131,43 @@ class StepSamples:
         if not self._q_done:
             self._q, self._q_done = self._inverse(b, self._block), True
         return self._q
+
+    def block(self, b: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """Block ``b``'s rows and q_d for any trajectory: :meth:`rows` and :meth:`q_d`
+        when it is vectorised; else made from ``trajectory.at`` per step, once per block
+        (kept until another block is asked for), the same layout, q_d None when no sample
+        has a q, and a NaN row where a sample cannot be read (calling the object at that
+        t_k reports it)."""
+        rows = self.rows(b)
+        if rows is not None:
+            return rows, self.q_d(b)
+        b = self._check_block(b)
+        if self._slow is None or self._slow[0] != b:
+            self._slow = (b, *self._per_step(b))
+        return self._slow[1], self._slow[2]
+
+    def _per_step(self, b: int) -> tuple[np.ndarray, np.ndarray | None]:
+        n, size = self.n, self.block_size
+        ks = range(b * size, min((b + 1) * size, self.steps + 1))
+        rows = np.full((len(ks), 2 * n + 2), np.nan)
+        qs: list[np.ndarray | None] = []
+        for i, k in enumerate(ks):
+            d = self(k * self.dt)
+            qs.append(d.q)
+            try:
+                rows[i, :n] = d.y
+                rows[i, n : 2 * n] = np.asarray(d.ud1, dtype=float)[:n]
+                rows[i, 2 * n :] = np.asarray(d.ud2, dtype=float)[:2]
+            except (ValueError, TypeError, IndexError):
+                rows[i] = np.nan
+        if all(q is None for q in qs):
+            return rows, None
+        width = max(np.size(q) for q in qs if q is not None)
+        q_d = np.full((len(ks), width), np.nan)
+        for i, q in enumerate(qs):
+            if q is not None and np.size(q) == width:
+                q_d[i] = q
+        return rows, q_d
 
     def _inverse(self, b: int, block: SampleBlock) -> np.ndarray | None:
         if block.q is not None:

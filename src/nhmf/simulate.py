@@ -411,12 +411,9 @@ def simulate(
         every = max(1, math.ceil((steps + 1) / 50))  # progress reports, as below
         if progress is not None:
             progress(0.0)
-        held: tuple[int, np.ndarray, np.ndarray | None] | None = None  # (b, rows, q_d)
         while k_start <= steps:
             b = k_start // size
-            if held is None or held[0] != b:  # (a block asked per step is made once)
-                held = (b, *_block(desired, b))
-            _, rows, q_d = held
+            rows, q_d = desired.block(b)
             chunk = rows[k_start - b * size :][:every]
             done = loop.run(state, chunk, rec, k_start, steps)
             _record_q_d(rec, q_d, k_start - b * size, k_start, done, n)
@@ -575,36 +572,6 @@ def _columns(
     return [
         np.concatenate([a, b.reshape(len(b), *a.shape[1:])]) for a, b in zip(cols, py, strict=True)
     ]
-
-
-def _block(samples: StepSamples, b: int) -> tuple[np.ndarray, np.ndarray | None]:
-    """Block ``b``'s rows and q_d (see :class:`~nhmf.sampling.StepSamples`); a trajectory
-    without a vectorised form is asked per step (a sample the law cannot read becomes a
-    NaN row: the per-step path reports it)."""
-    rows = samples.rows(b)
-    if rows is not None:
-        return rows, samples.q_d(b)
-    n, size = samples.n, samples.block_size
-    ks = range(b * size, min((b + 1) * size, samples.steps + 1))
-    rows = np.full((len(ks), 2 * n + 2), np.nan)
-    qs: list[np.ndarray | None] = []
-    for i, k in enumerate(ks):
-        d = samples(k * samples.dt)
-        qs.append(d.q)
-        try:
-            rows[i, :n] = d.y
-            rows[i, n : 2 * n] = np.asarray(d.ud1, dtype=float)[:n]
-            rows[i, 2 * n :] = np.asarray(d.ud2, dtype=float)[:2]
-        except (ValueError, TypeError, IndexError):
-            rows[i] = np.nan
-    if all(q is None for q in qs):
-        return rows, None
-    width = max(np.size(q) for q in qs if q is not None)
-    q_d = np.full((len(ks), width), np.nan)
-    for i, q in enumerate(qs):
-        if q is not None and np.size(q) == width:
-            q_d[i] = q
-    return rows, q_d
 
 
 def _record_q_d(
