@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 
 from nhmf import __version__, cli, config, errors, run, sweep
+from nhmf.cli import run as cli_run
+from nhmf.cli import sweep as cli_sweep
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -80,7 +82,7 @@ def test_a_sampled_trajectory_is_repeated_and_its_file_checked(tmp_path, monkeyp
     np.testing.assert_array_equal(kept[0].q, kept[1].q)
     csv.write_text(csv.read_text().replace("0.000000", "0.000001", 1))
     with pytest.raises(errors.SettingError, match="changed since the run"):
-        cli._apply_run_config(cli.build_parser().parse_args(["run", "--config", str(cfg)]))
+        cli_run._apply_run_config(cli.build_parser().parse_args(["run", "--config", str(cfg)]))
 
 
 def test_sweep_config_repeats_the_sweep(tmp_path, capsys):
@@ -175,6 +177,6 @@ def test_experiment_configs_are_the_readme_commands():
         command = path.read_text().split("`", 2)[1]
         argv = command.split()
         assert argv[:2] == ["nhmf", "sweep"], path.name
-        assert cli._sweep_spec(cli.build_parser().parse_args(argv[1:])) == spec, path.name
+        assert cli_sweep._sweep_spec(cli.build_parser().parse_args(argv[1:])) == spec, path.name
         assert command.replace("nhmf", ".venv/bin/nhmf", 1) in readme or command in readme
         assert f"nhmf sweep --config experiments/{path.name}" in readme, path.name

@@ -1,0 +1,76 @@
+"""The ``nhmf`` command line, one module per command (:mod:`.info`, :mod:`.paper`,
+:mod:`.run`, :mod:`.sweep`); what they share is in :mod:`._common`.  Heavy modules are
+imported inside the commands, so ``nhmf --help`` stays light."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from ._common import CONTROLLERS, SYSTEMS, TRAJECTORIES, default_out
+
+__all__ = ["CONTROLLERS", "SYSTEMS", "TRAJECTORIES", "build_parser", "default_out", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``nhmf`` command."""
+    from .. import __version__
+    from . import info, paper, run, sweep
+
+    parser = argparse.ArgumentParser(
+        prog="nhmf",
+        description="Robust motion/force tracking control of nonholonomic mechanical systems "
+        "(Oya, Su & Katoh, IEEE T-RA 2003).",
+    )
+    parser.add_argument("--version", action="version", version=f"nhmf {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    fmt = argparse.RawDescriptionHelpFormatter
+    for command in (info, paper, run, sweep):
+        command.add_parser(sub, fmt)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``nhmf`` command (``argv`` None: ``sys.argv``, and this is the
+    program: after an interrupted sweep a second Ctrl-C ends the process at once)."""
+    from ..errors import PROGRESS, SURFACE, MemoryBudgetError, NhmfError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    args.as_program = argv is None  # the nhmf command itself (not a call from Python)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    token = SURFACE.set("cli")  # hints name command-line options, not Python keywords
+    shown = PROGRESS.set(lambda m: print(f"nhmf: {m}", file=sys.stderr, flush=True))
+    try:
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, where it is handled
+        return code
+    except MemoryBudgetError as exc:
+        print(
+            f"nhmf: error: --t-end and --dt give {exc.steps} steps, about "
+            f"{exc.estimate / 1e9:.3g} GB of recorded samples, more than --max-memory "
+            f"{exc.budget / 1e9:g} GB: shorten --t-end, lengthen --dt, or raise --max-memory",
+            file=sys.stderr,
+        )
+        return 2
+    except NhmfError as exc:
+        print(f"nhmf: error: {exc}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # `nhmf info tiago | head`: the reader left, not an error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except KeyboardInterrupt:  # Ctrl-C outside a sweep (which keeps its rows itself)
+        print("\nnhmf: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        PROGRESS.reset(shown)
+        SURFACE.reset(token)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,646 @@
+"""What every command shares: the options of a URDF base and of the loop, the checks made
+before any work (:func:`preflight`), writing results and playback."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+#: built-in systems (``nhmf.systems.names()``; listed here so --help imports nothing heavy)
+SYSTEMS = (
+    "trolley",
+    "knife-edge",
+    "car",
+    "tractor-trailer",
+    "tractor-2-trailers",
+    "tractor-3-trailers",
+    *(f"chain-{n}" for n in range(3, 9)),
+)
+
+
+#: named trajectories (``nhmf.run.TRAJECTORIES``)
+TRAJECTORIES = ("circle", "lane-change")
+
+
+#: controllers a sweep compares (``nhmf.sweep.ALL_CONTROLLERS``)
+CONTROLLERS = ("robust", "adaptive", "computed-torque", "kinematic-pd")
+
+
+def lock_arg(text: str) -> tuple[str, float]:
+    name, _, value = text.partition("=")
+    try:
+        return name, float(value) if value else 0.0
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            f"--lock expects NAME or NAME=VALUE, got {text!r}"
+        ) from exc
+
+
+def wheels_arg(text: str) -> tuple[str, str]:
+    names = [t.strip() for t in text.split(",")]
+    if len(names) != 2 or not all(names):
+        raise argparse.ArgumentTypeError(
+            f"--wheels expects two joint names, LEFT,RIGHT; got {text!r}"
+        )
+    return names[0], names[1]
+
+
+def trajectory_arg(text: str) -> str:
+    """--trajectory: a named trajectory, or a CSV file (a path ending in .csv, or a file)."""
+    if text in TRAJECTORIES or text.lower().endswith(".csv") or Path(text).is_file():
+        return text
+    raise argparse.ArgumentTypeError(
+        f"invalid choice: {text!r} (choose from {', '.join(TRAJECTORIES)}, or a CSV file "
+        "with columns t,x,y[,theta] or x,y)"
+    )
+
+
+def sampled_path(args: argparse.Namespace) -> Any:
+    """The sampled path of ``--trajectory FILE`` (``--speed`` for x,y waypoints), read and
+    checked before anything runs; None for a named trajectory."""
+    if args.trajectory in TRAJECTORIES:
+        return None
+    from ..errors import SettingError
+    from ..trajectory import PathSamples
+
+    if args.radius is not None:
+        raise SettingError(
+            "--radius applies to --trajectory circle only, not to a file: drop --radius"
+        )
+    return PathSamples.read_csv(args.trajectory, speed=args.speed)
+
+
+def base_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The URDF-base options (--wheels, --wheel-radius, --track-scale, --package-dir)."""
+    return {
+        "wheels": args.wheels,
+        "wheel_radius": args.wheel_radius,
+        "track_scale": args.track_scale,
+        "package_dirs": args.package_dir or None,
+    }
+
+
+def base_options(p: argparse.ArgumentParser) -> None:
+    """Options of every command that reads a URDF base."""
+    p.add_argument(
+        "--wheels",
+        type=wheels_arg,
+        metavar="LEFT,RIGHT",
+        default=None,
+        help="URDF bases: the two driven wheel joints of a differential drive (default: "
+        "detected from <transmission>, <ros2_control> and <limit effort>)",
+    )
+    p.add_argument(
+        "--wheel-radius",
+        type=float,
+        default=None,
+        help="URDF bases: wheel radius [m]; makes a wheel whose only shape is a mesh a "
+        "candidate (default: from the cylinder, sphere or mesh)",
+    )
+    p.add_argument(
+        "--track-scale",
+        type=float,
+        default=1.0,
+        help="URDF skid-steer bases: effective track / geometric track, like ROS's "
+        "wheel_separation_multiplier (default: %(default)s)",
+    )
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        metavar="DIR",
+        default=None,
+        help="a folder holding ROS packages, for package:// meshes; repeatable (also "
+        "searched: ROS_PACKAGE_PATH, the URDF's folder, example-robot-data)",
+    )
+
+
+def progress_printer() -> Callable[[float], None] | None:
+    """A progress bar on stderr when it is a terminal (long runs), else nothing."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(frac: float) -> None:
+        bar = "#" * int(30 * frac)
+        end = "\n" if frac >= 1.0 else ""
+        print(
+            f"\r  simulating [{bar:<30}] {100 * frac:5.1f}%", end=end, file=sys.stderr, flush=True
+        )
+
+    return show
+
+
+def loop_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {
+        "actuation": args.actuation,
+        "integrator": args.integrator,
+        "dt": args.dt,
+        "t_end": args.t_end,
+        "force_feedback": args.force_feedback,
+        "sensor_bandwidth": args.sensor_bandwidth,
+        "progress": progress_printer(),
+    }
+
+
+def run_reporting_warnings(fn: Callable[..., Any], *a: Any, **kw: Any) -> Any:
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        results = fn(*a, **kw)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    return results
+
+
+def default_out(command: str, system: str | None = None) -> Path:
+    """The output folder of a command when --out is not given: ``results/paper``,
+    ``results/run-<system>``, ``results/sweep-<system>`` (a URDF path: its file's stem; a
+    ``PACKAGE:NAME``: NAME), so that no two commands overwrite each other's files."""
+    if system is None:
+        return Path("results") / command
+    stem = Path(system.rpartition(":")[2]).name
+    stem = stem[: -len(".urdf")] if stem.lower().endswith(".urdf") else stem
+    stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in stem) or "robot"
+    return Path("results") / f"{command}-{stem}"
+
+
+class Given(argparse.Action):
+    """Store the value and remember that the option was given on the command line (in
+    ``args.given``), so that an option that does not apply can be refused even when its
+    value equals the default."""
+
+    def __call__(self, parser: Any, namespace: Any, values: Any, option_string: Any = None) -> None:
+        setattr(namespace, self.dest, values)
+        given = set(getattr(namespace, "given", None) or ())
+        namespace.given = given | {self.dest}
+
+
+#: options that apply only together with others: option -> (its destination, needs one
+#: of these (destination, flag) pairs)
+NEEDS = {
+    "--svg": ("svg", (("figures", "figures (drop --no-figures)"),)),
+    "--fps": ("fps", (("html", "--html"), ("view", "--view"))),
+    "--speed-factor": ("speed_factor", (("view", "--view"),)),
+    "--zmq-url": ("zmq_url", (("html", "--html"), ("view", "--view"))),
+    "--sensor-bandwidth": ("sensor_bandwidth", (("sensor", "--force-feedback sensor"),)),
+}
+
+
+#: options whose use is told by :class:`Given` (their defaults are numbers)
+TRACKED = frozenset({"fps", "speed_factor", "sensor_bandwidth"})
+
+
+def check_combinations(args: argparse.Namespace) -> None:
+    """Refuse, with one line, an option that does not apply to the others given (e.g.
+    ``--svg`` with ``--no-figures``, ``--fps`` without ``--html`` or ``--view``)."""
+    from ..errors import SettingError
+
+    given = getattr(args, "given", None) or set()
+    present = {
+        "figures": not args.no_figures,
+        "html": bool(args.html),
+        "view": bool(args.view),
+        "sensor": getattr(args, "force_feedback", None) == "sensor",
+    }
+    for flag, (dest, needs) in NEEDS.items():
+        if dest in TRACKED:
+            used = dest in given
+        else:
+            used = getattr(args, dest, None) not in (None, False)
+        if not used:
+            continue
+        if not any(present[what] for what, _ in needs):
+            wanted = " or ".join(name for _, name in needs)
+            raise SettingError(f"{flag} applies only with {wanted}: drop {flag}")
+
+
+def result_files(out: Path, name: str) -> list[Path]:
+    """The files of results ``name`` (``paper.json`` -> ``paper.npz``, ``paper.json``)."""
+    from ..results import files
+
+    return list(files(out / name))
+
+
+def preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
+    """Check every output and the numbers that are cheap to check before anything is
+    simulated: options that do not apply together (:func:`check_combinations`), --out (a
+    folder that can hold files), --html (a file that can be written), files there that
+    would be overwritten (``NAME.npz``, ``NAME.json``, the figures; refused without
+    --force), --fps, --speed-factor, --radius, --speed, and the recorded samples against
+    --max-memory."""
+    from .. import _checks
+    from .._files import prepare_dir, prepare_file
+    from ..errors import ExistingResultsError
+    from ..simulate import SimOptions, check_memory
+
+    for opt in ("fps", "speed_factor", "max_memory", "radius", "speed"):
+        value = getattr(args, opt, None)
+        if value is not None:
+            _checks.positive(value, "--" + opt.replace("_", "-"))
+    check_combinations(args)
+    # the smallest system (n = 3): a lower bound, the run checks its own estimate again
+    check_memory(SimOptions(t_end=t_end, dt=args.dt, max_memory=args.max_memory * 1e9))
+    args.created_out = not Path(args.out).exists()  # removed again if the run then fails
+    out = prepare_dir(args.out, "--out")
+    targets = result_files(out, name)
+    if name == "run.json":
+        targets.append(out / "config.toml")
+    if not args.no_figures:
+        from ..plots import FIGURES
+
+        # every format a figure may have: an SVG of an earlier --svg run is results too
+        targets += [out / f"{stem}.{fmt}" for stem in FIGURES for fmt in ("png", "svg")]
+        if getattr(args, "plant", "nhmf") == "mujoco":
+            targets += [out / f"plants_overlay.{fmt}" for fmt in ("png", "svg")]
+    if args.html:
+        targets.append(prepare_file(args.html, "--html"))
+    found = [p for p in targets if p.exists()]
+    if found and not args.force:
+        raise ExistingResultsError(
+            str(out), [p.name for p in found], "pass --force to overwrite them"
+        )
+    return out
+
+
+def memory_budget(args: argparse.Namespace) -> Any:
+    from ..simulate import memory_budget
+
+    return memory_budget(args.max_memory * 1e9)
+
+
+def write_results(
+    results: Any,
+    out: Path,
+    name: str,
+    *,
+    figures: bool,
+    json_arrays: bool = False,
+    svg: bool = False,
+) -> None:
+    """Write the results ``name`` (``paper.json`` -> ``paper.npz`` with the arrays and
+    ``paper.json`` with meta and summary; the arrays in the JSON too with --json) and,
+    unless --no-figures, the figures (PNG; SVG too with --svg)."""
+    from .. import report
+    from ..plots import FIGURES, FORMATS
+
+    results.meta["summary"] = report.summary(results)
+    written = results.write(out / name, json_arrays=json_arrays)
+    if figures:
+        from ..plots import write_figures
+
+        written += write_figures(results, out, formats=("png", "svg") if svg else ("png",))
+    print("wrote: " + ", ".join(str(p) for p in written))
+    # a folder reused with --force keeps no figure of an earlier run beside these results
+    stale = [out / f"{stem}.{fmt}" for stem in FIGURES for fmt in FORMATS]
+    stale = [p for p in stale if p not in written and p.is_file()]
+    for p in stale:
+        p.unlink()
+    if stale:
+        print("removed the earlier run's figures: " + ", ".join(p.name for p in stale))
+    print(f"results in {out}/")
+
+
+def playback(results: Any, args: argparse.Namespace) -> None:
+    """--html FILE and --view, for every command that produces results."""
+    if not (args.html or args.view):
+        return
+    from .. import viz
+
+    robot = viz.robot_of(results)
+    dirs = results.meta.get("package_dirs")
+    with viz.Playback(robot, results, zmq_url=args.zmq_url, package_dirs=dirs) as pb:
+        if args.html:
+            path = pb.write_html(args.html, fps=args.fps)
+            print(
+                f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, {len(pb.frames(args.fps))} frames; "
+                "open it in a browser, no server needed)"
+            )
+        if args.view:
+            print(f"Meshcat viewer: {pb.url}  (Ctrl-C to stop)", flush=True)
+            pb.play(speed=args.speed_factor, fps=args.fps, hold=True)
+
+
+def refuse_settings_with_config(args: argparse.Namespace, command: str, dests: Any) -> None:
+    """--config repeats a run: no setting may be given beside it (one line names them)."""
+    from ..errors import SettingError
+    from . import build_parser
+
+    sub = build_parser()._subparsers._group_actions[0].choices[command]  # type: ignore[union-attr,index]
+    flags = {a.dest: (a.option_strings or [a.metavar or a.dest])[0] for a in sub._actions}
+    given = [flags[d] for d in dests.values() if getattr(args, d) != sub.get_default(d)]
+    if given:
+        raise SettingError(
+            f"--config {args.config} repeats its {command} as written: drop "
+            f"{', '.join(given)} (or edit the file)"
+        )
+
+
+def sha256(path: str) -> str | None:
+    import hashlib
+
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def runnable_names() -> list[str]:
+    """Every name ``nhmf run`` accepts besides paths and PACKAGE:NAME: the built-in systems,
+    the bundled URDFs that are usable mobile bases (not a built-in's own model) and the
+    example-robot-data robots."""
+    from ..bases import classify
+    from ..errors import NhmfError
+    from ..robots import EXAMPLE_ROBOT_DATA, bundled
+    from ..urdf import read_urdf
+
+    names = list(SYSTEMS)
+    for name, path in bundled().items():
+        if name.replace("_", "-") in SYSTEMS:
+            continue
+        try:
+            classify(read_urdf(path))
+        except NhmfError:
+            continue
+        names.append(name)
+    return [*names, *EXAMPLE_ROBOT_DATA]
+
+
+def check_system(system: str) -> None:
+    """An unknown SYSTEM: an error with "did you mean" over everything ``run`` accepts."""
+    import difflib
+
+    from ..errors import RobotFileNotFoundError, SettingError
+    from ..robots import URDF_PACKAGES, resolve
+
+    if system in SYSTEMS:
+        return
+    if system.replace("_", "-") in SYSTEMS and not Path(system).exists():
+        raise SettingError(
+            f"{system!r} is the model of the built-in system "
+            f"{system.replace('_', '-')!r}, not a mobile base: run "
+            f"{system.replace('_', '-')}"
+        )
+    try:
+        resolve(system)
+        return
+    except RobotFileNotFoundError as exc:
+        if ":" in system and system.partition(":")[0] in URDF_PACKAGES:
+            raise  # the package's own list of what it has
+        pkg, colon, rest = system.partition(":")
+        names = runnable_names()
+        if colon:
+            close = [f"{c}:{rest}" for c in difflib.get_close_matches(pkg, URDF_PACKAGES, n=3)]
+        else:
+            close = difflib.get_close_matches(system, names, n=3, cutoff=0.6)
+        shown = ", ".join(close[:-1]) + " or " + close[-1] if len(close) > 1 else "".join(close)
+        hint = f"did you mean {shown}? " if close else ""
+        raise SettingError(
+            f"unknown SYSTEM {system!r}: not a built-in system, robot name or file. {hint}"
+            f"Built-in systems: {', '.join(SYSTEMS)}; known robot names: "
+            f"{', '.join(n for n in names if n not in SYSTEMS)}; or a URDF path, or "
+            f"PACKAGE:NAME with PACKAGE one of {', '.join(URDF_PACKAGES)}"
+        ) from exc
+
+
+def cli_value(value: Any) -> str:
+    if isinstance(value, list):
+        return ",".join(str(v) for v in value) if value else "(none)"
+    if isinstance(value, float) and value.is_integer():
+        return f"{value:g}"
+    return "(default)" if value is None else str(value)
+
+
+def plant_options(p: argparse.ArgumentParser) -> None:
+    """--plant and the MuJoCo plant's settings (``nhmf.plants.mujoco.MujocoSettings``)."""
+    p.add_argument(
+        "--plant",
+        choices=["nhmf", "mujoco"],
+        default="nhmf",
+        help="nhmf: nhmf's constrained simulator (ideal rolling); mujoco: MuJoCo's contact "
+        "physics, wheels that can slip (needs nhmf[mujoco]; default: %(default)s)",
+    )
+    p.add_argument(
+        "--friction",
+        type=float,
+        default=None,
+        metavar="MU",
+        help="--plant mujoco: wheel-ground friction coefficient (default: 1)",
+    )
+    p.add_argument(
+        "--mj-timestep",
+        type=float,
+        default=None,
+        metavar="S",
+        help="--plant mujoco: MuJoCo's step [s]; --dt must be a multiple (default: 0.001)",
+    )
+    p.add_argument(
+        "--mj-solver",
+        choices=["Newton", "CG", "PGS"],
+        default=None,
+        help="--plant mujoco: MuJoCo's constraint solver (default: Newton)",
+    )
+    p.add_argument(
+        "--mj-integrator",
+        choices=["Euler", "implicitfast", "implicit", "RK4"],
+        default=None,
+        help="--plant mujoco: MuJoCo's integrator (default: implicitfast)",
+    )
+    p.add_argument(
+        "--mj-cone",
+        choices=["elliptic", "pyramidal"],
+        default=None,
+        help="--plant mujoco: friction cone (default: elliptic)",
+    )
+    p.add_argument(
+        "--mj-solref",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("TIMECONST", "DAMPRATIO"),
+        help="--plant mujoco: contact softness (default: 0.02 1)",
+    )
+    p.add_argument(
+        "--wheel-contact",
+        choices=["point", "urdf"],
+        default=None,
+        help="--plant mujoco: point: a sphere of the wheel's radius (one contact, the thin "
+        "disc nhmf models); urdf: the wheel's own collision shape (default: point)",
+    )
+
+
+def mujoco_settings(args: argparse.Namespace) -> Any:
+    """The MujocoSettings of --plant mujoco (validated before any work), or None for
+    --plant nhmf (then no MuJoCo option may be given)."""
+    from ..errors import SettingError
+
+    given = {
+        "friction": args.friction,
+        "timestep": args.mj_timestep,
+        "solver": args.mj_solver,
+        "integrator": args.mj_integrator,
+        "cone": args.mj_cone,
+        "solref": tuple(args.mj_solref) if args.mj_solref else None,
+        "wheel_contact": args.wheel_contact,
+    }
+    given = {k: v for k, v in given.items() if v is not None}
+    if args.plant != "mujoco":
+        if given:
+            from ..plants.mujoco import word
+
+            flags = ", ".join(word(k) for k in given)
+            raise SettingError(f"{flags} apply to --plant mujoco only")
+        return None
+    from ..plants.mujoco import MujocoSettings, _import_mujoco
+
+    _import_mujoco()
+    settings = MujocoSettings(**given)
+    wrong = {
+        "--integrator rk4": args.integrator != "semi-implicit",
+        "--actuation generalized": args.actuation == "generalized",
+        "--force-feedback sensor": args.force_feedback != "exact",
+    }
+    bad = [k for k, v in wrong.items() if v]
+    if bad:
+        raise SettingError(
+            f"{', '.join(bad)} do not apply to --plant mujoco (MuJoCo integrates, the wheels "
+            "are driven by torques): drop them"
+        )
+    steps = args.dt / settings.timestep
+    if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:
+        raise SettingError(
+            f"--dt {args.dt:g} must be a whole number of --mj-timestep {settings.timestep:g}"
+        )
+    return settings
+
+
+def loop_options(
+    p: argparse.ArgumentParser, *, t_end: float | None, actuation: str | None = "generalized"
+) -> None:
+    p.add_argument(
+        "--actuation",
+        choices=["generalized", "wheels"],
+        default=actuation,
+        help="generalized: apply B2*tau of (15) as an n-vector (the proof's assumption); "
+        "wheels: the actuators through B (default: "
+        + (actuation or "generalized for built-in systems, wheels for URDF bases")
+        + ")",
+    )
+    p.add_argument(
+        "--integrator",
+        choices=["semi-implicit", "rk4"],
+        default="semi-implicit",
+        help="time stepping (default: %(default)s)",
+    )
+    p.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: %(default)s)")
+    p.add_argument(
+        "--t-end",
+        type=float,
+        default=t_end,
+        help="horizon [s] (default: "
+        + (f"{t_end:g}" if t_end is not None else "30 for built-in systems, 40 for URDF bases")
+        + ")",
+    )
+    p.add_argument(
+        "--force-feedback",
+        choices=["exact", "sensor"],
+        default="exact",
+        help="exact: solve the lambda loop each step; sensor: first-order force sensor "
+        "(default: %(default)s)",
+    )
+    p.add_argument(
+        "--sensor-bandwidth",
+        type=float,
+        default=100.0,
+        action=Given,
+        help="with --force-feedback sensor: force-sensor bandwidth [rad/s] (default: %(default)s)",
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output folder (default: "
+        + ("results/paper" if actuation else "results/run-SYSTEM, e.g. results/run-tiago")
+        + "; printed at the end)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="overwrite results already in --out (and --html); without it they are refused",
+    )
+    max_memory_option(p)
+    p.add_argument(
+        "--no-figures", action="store_true", help="write the results (.npz and .json) only"
+    )
+    p.add_argument(
+        "--svg",
+        action="store_true",
+        help="write each figure as SVG too (default: PNG only)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="put every array into the .json too, as lists (default: the arrays are in the "
+        ".npz only, the .json holds meta and summary)",
+    )
+    p.add_argument(
+        "--html",
+        metavar="FILE",
+        default=None,
+        help="write a self-contained Meshcat animation (needs nhmf[viz])",
+    )
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="play the run live in a Meshcat viewer (prints the URL; Ctrl-C stops)",
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=30.0,
+        action=Given,
+        help="with --html or --view: animation keyframes per second (default: %(default)s)",
+    )
+    p.add_argument(
+        "--speed-factor",
+        type=float,
+        default=1.0,
+        action=Given,
+        help="with --view: live playback speed (default: %(default)s)",
+    )
+    p.add_argument(
+        "--zmq-url",
+        default=None,
+        help="with --html or --view: reuse a running Meshcat server (e.g. tcp://127.0.0.1:6000) instead of starting one",
+    )
+
+
+def max_memory_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--max-memory",
+        type=float,
+        default=4.0,
+        metavar="GB",
+        help="refuse a run whose recorded samples are estimated above this, before it starts "
+        "(default: %(default)s GB)",
+    )
+
+
+def wrap(text: str) -> str:
+    """A description wrapped as argparse would (its epilog-preserving formatter does not)."""
+    import textwrap
+
+    return textwrap.fill(text, width=78)
+
+
+def exit_on_next_signal(code: int) -> None:
+    import os
+    import signal
+
+    def now(signum: int, frame: Any) -> None:
+        os._exit(code)
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, now)

@@ -1,0 +1,327 @@
+"""``nhmf sweep``: sampled plants × controllers, resumable, local or on Dask."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ._common import (
+    CONTROLLERS,
+    SYSTEMS,
+    base_options,
+    cli_value,
+    default_out,
+    exit_on_next_signal,
+    max_memory_option,
+    refuse_settings_with_config,
+)
+
+#: the SweepSpec fields -> the ``nhmf sweep`` options' dests
+SWEEP_CONFIG_DESTS = {
+    "system": "system",
+    "samples": "samples",
+    "seed": "seed",
+    "controllers": "controllers",
+    "trajectory": "trajectory",
+    "t_end": "t_end",
+    "dt": "dt",
+    "integrator": "integrator",
+    "rho": "rho",
+    "gamma": "gamma",
+    "scale": "scale",
+    "wheels": "wheels",
+    "wheel_radius": "wheel_radius",
+    "track_scale": "track_scale",
+    "package_dirs": "package_dir",
+}
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .. import config
+    from ..errors import SettingError
+
+    if args.config is not None:
+        refuse_settings_with_config(args, "sweep", SWEEP_CONFIG_DESTS)
+        spec = config.sweep_spec(config.read(args.config, "sweep"))
+        args.system = spec.system
+    elif args.system is None:
+        raise SettingError("give a SYSTEM, or --config FILE to repeat a sweep")
+    else:
+        spec = _sweep_spec(args)
+    return _run_sweep_command(args, spec)
+
+
+def _sweep_spec(args: argparse.Namespace) -> Any:
+    from .. import sweep
+
+    return sweep.SweepSpec(
+        system=args.system,
+        samples=args.samples,
+        seed=args.seed,
+        controllers=tuple(args.controllers.split(",")),
+        trajectory=args.trajectory,
+        t_end=args.t_end,
+        dt=args.dt,
+        integrator=args.integrator,
+        rho=args.rho,
+        gamma=args.gamma,
+        scale=None if args.scale is None else tuple(args.scale),
+        wheels=args.wheels,
+        wheel_radius=args.wheel_radius,
+        track_scale=args.track_scale,
+        package_dirs=tuple(args.package_dir or ()),
+        plant=args.plant,
+        friction=tuple(args.friction) if args.friction else (0.05, 1.5),
+    )
+
+
+def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
+    from .. import _checks, config, sweep
+    from ..errors import SettingError
+
+    if spec.plant == "mujoco":
+        from ..plants.mujoco import _import_mujoco
+
+        _import_mujoco()
+    elif getattr(args, "friction", None):
+        raise SettingError("--friction applies to --plant mujoco only")
+    if args.resume is None:  # (a trajectory other than the circle: its own folder)
+        traj = str(spec.trajectory)
+        stem = "" if traj == "circle" else "-" + Path(traj).stem
+        args.out = args.out or str(default_out("sweep", args.system + stem))
+    fresh = not Path(args.resume or args.out).exists()
+    from ..simulate import SimOptions, check_memory
+
+    _checks.positive(args.max_memory, "--max-memory")
+    check_memory(SimOptions(t_end=spec.horizon, dt=spec.dt, max_memory=args.max_memory * 1e9))
+    out, finished = _sweep_folder(args, spec)
+    partial = out / "sweep.partial.csv"
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else "local processes"
+    again = f", {len(finished)} finished runs kept" if finished else ""
+    print(
+        f"sweep {spec.system}: {spec.samples} parameter sets x {len(spec.controllers)} "
+        f"controllers on {where}{again}",
+        file=sys.stderr,
+    )
+    import contextlib
+    import warnings
+
+    from ..errors import SchedulerError, SweepInterrupted
+
+    def show(message: Any, *_: Any, **__: Any) -> None:  # at once, not after the runs
+        print(f"warning: {message}", file=sys.stderr, flush=True)
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            warnings.showwarning = show
+            rows = sweep.run_sweep(
+                spec,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                progress=sweep.progress_bar(),
+                partial=partial,
+                finished=finished,
+                max_memory=args.max_memory * 1e9,
+            )
+    except SchedulerError:
+        if fresh:  # nothing ran: leave no empty folder behind
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
+    except SweepInterrupted as exc:  # keep what finished
+        code = 143 if exc.reason == "SIGTERM" else 130
+        if getattr(args, "as_program", False):  # until the process ends (its own shutdown
+            exit_on_next_signal(code)  # too), a second Ctrl-C exits at once
+        print(
+            f"\nnhmf: {exc}; the {len(exc.rows)} finished runs are in {partial}; continue "
+            f"with --resume {out} (and the same settings)",
+            file=sys.stderr,
+        )
+        return code
+    written = sweep.write_outputs(spec, rows, out, figures=not args.no_figures)
+    written.append(config.write(out, "sweep", sweep.spec_dict(spec)))
+    partial.unlink(missing_ok=True)
+    partial.with_suffix(sweep.SETTINGS_SUFFIX).unlink(missing_ok=True)
+    print(sweep.format_table(sweep.summarize(rows)), end="")
+    print("wrote: " + ", ".join(str(p) for p in written))
+    print(f"results in {out}/")
+    return 0
+
+
+#: what a sweep folder holds (any of them: the folder holds a sweep)
+SWEEP_FILES = (
+    "sweep.partial.csv",
+    "sweep.partial.json",
+    "sweep.csv",
+    "sweep.json",
+    "summary.md",
+    "sweep_error.png",
+    "sweep_error.svg",
+    "config.toml",
+)
+
+
+def _sweep_folder(args: argparse.Namespace, spec: Any) -> tuple[Path, list[dict[str, Any]]]:
+    """The output folder (created and checked) and the finished rows to keep (--resume);
+    a folder that already holds a sweep is refused without --resume or --force."""
+    from .. import sweep
+    from .._files import prepare_dir
+    from ..errors import ExistingResultsError, ResumeMismatchError, SettingError
+
+    if args.resume is not None and args.force:
+        raise SettingError("--resume continues a sweep and --force starts it again: give one")
+    if args.resume is not None and args.out is not None and Path(args.out) != Path(args.resume):
+        raise SettingError("--resume DIR writes into DIR: drop --out, or give the same folder")
+    if args.resume is not None:
+        if not Path(args.resume).is_dir():
+            raise SettingError(f"--resume {args.resume}: no such folder")
+        out = prepare_dir(args.resume, "--resume")
+        try:
+            return out, sweep.finished_rows(spec, out)
+        except ResumeMismatchError as exc:
+            names = {"system": "SYSTEM", "package_dirs": "--package-dir"}
+            shown = "; ".join(
+                f"{names.get(k, '--' + k.replace('_', '-'))} {cli_value(a)} there, "
+                f"{cli_value(b)} here"
+                for k, (a, b) in exc.differences.items()
+            )
+            raise SettingError(
+                f"--resume {out}: that sweep has other settings ({shown}); give the same "
+                "settings to resume it, or use another --out"
+            ) from None
+    out = prepare_dir(args.out, "--out")
+    found = [name for name in SWEEP_FILES if (out / name).exists()]
+    if found and not args.force:
+        raise ExistingResultsError(
+            str(out), found, f"continue it with --resume {out}, or start it again with --force"
+        )
+    return out, []
+
+
+def add_parser(sub: Any, fmt: Any) -> None:
+    """The ``sweep`` sub-command of ``sub`` (argparse sub-parsers; ``fmt``: the help formatter)."""
+    sw = sub.add_parser(
+        "sweep",
+        help="robustness sweep: N sampled plants x every controller, in parallel",
+        description="Sample N inertial parameter sets (seeded) in the system's ranges, run "
+        "every controller on each, write sweep.csv (a row per run), sweep.json, summary.md "
+        "(the comparison table) and sweep_error.png/svg.",
+    )
+    sw.add_argument(
+        "--config",
+        metavar="FILE",
+        default=None,
+        help="repeat the sweep a config.toml describes (every sweep writes one into --out; "
+        "experiments/*.toml are the README's); no other setting may be given with it",
+    )
+    sw.add_argument(
+        "system",
+        metavar="SYSTEM",
+        nargs="?",
+        default=None,
+        help="paper or trolley (Sec. IV: m and I_o in [0.05, 0.7]), another built-in system "
+        f"({', '.join(s for s in SYSTEMS if s != 'trolley')}: the nhmf run set-up, every "
+        "body scaled within --scale) or a URDF mobile base (tiago, diffdrive, a path; every "
+        "body scaled within --scale)",
+    )
+    sw.add_argument("--samples", type=int, default=20, help="parameter sets (default: %(default)s)")
+    sw.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local worker processes (default: one per CPU; 1 runs in this process)",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="run on a Dask distributed scheduler (e.g. tcp://10.0.0.5:8786; needs nhmf[cluster])",
+    )
+    sw.add_argument(
+        "--controllers",
+        default=",".join(CONTROLLERS),
+        help="comma-separated subset of " + ", ".join(CONTROLLERS) + " (default: all)",
+    )
+    sw.add_argument(
+        "--trajectory",
+        default="circle",
+        help="paper, trolley: circle or exciting (varying speed and radius); other built-in "
+        "systems and URDF bases: circle or lane-change (default: %(default)s)",
+    )
+    sw.add_argument(
+        "--t-end",
+        type=float,
+        default=None,
+        help="horizon [s] (default: 10 for paper and trolley, 30 for the others)",
+    )
+    sw.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: %(default)s)")
+    sw.add_argument(
+        "--integrator",
+        choices=["semi-implicit", "rk4"],
+        default="semi-implicit",
+        help="time stepping (default: %(default)s)",
+    )
+    sw.add_argument(
+        "--rho",
+        type=float,
+        default=None,
+        help="the robust law's rho (default: 1 for paper, else the guaranteed bound over the "
+        "ranges; a smaller value warns with the bound)",
+    )
+    sw.add_argument(
+        "--gamma", type=float, default=1.0, help="adaptation gain Gamma (default: %(default)s)"
+    )
+    sw.add_argument(
+        "--plant",
+        choices=["nhmf", "mujoco"],
+        default="nhmf",
+        help="nhmf: sampled inertial parameters on nhmf's plant; mujoco: the URDF's on "
+        "MuJoCo's contact physics, --samples friction coefficients over --friction "
+        "(needs nhmf[mujoco]; default: %(default)s)",
+    )
+    sw.add_argument(
+        "--friction",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="--plant mujoco: the friction range, spaced geometrically (default: 0.05 1.5)",
+    )
+    sw.add_argument(
+        "--scale",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="built-in systems (not paper, trolley) and URDF bases: per-body parameter scale "
+        "range (default: 0.7 1.3)",
+    )
+    base_options(sw)
+    sw.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output folder (default: results/sweep-SYSTEM, e.g. results/sweep-paper; "
+        "results/sweep-SYSTEM-TRAJECTORY for a trajectory other than the circle)",
+    )
+    again = sw.add_mutually_exclusive_group()
+    again.add_argument(
+        "--resume",
+        metavar="DIR",
+        default=None,
+        help="continue the interrupted sweep in DIR (same settings): only the missing runs "
+        "run, and the outputs are an uninterrupted sweep's",
+    )
+    again.add_argument(
+        "--force",
+        action="store_true",
+        help="start again in a folder that already holds a sweep (its results are replaced)",
+    )
+    max_memory_option(sw)
+    sw.add_argument("--no-figures", action="store_true", help="write the tables only")
+    sw.set_defaults(func=_cmd_sweep)
