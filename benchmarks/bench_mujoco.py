@@ -48,9 +48,9 @@ def bench_base(robot: str, t_end: float, repeat: int) -> dict[str, Any]:
     from nhmf.simulate import SimOptions, simulate
 
     parts = run.build_urdf_base(robot, "circle", t_end=t_end)
-    model, ctrl, traj = parts["model"], parts["controller"], parts["trajectory"]
-    q0, qdot0 = run.urdf_start(parts)
-    limits = run.wheel_limits(parts["geometry"])
+    model, ctrl, traj = parts.model, parts.controller, parts.trajectory
+    q0, qdot0 = parts.start()
+    limits = parts.robot.torque_limits()
     plant = plant_for_base(parts)
     opts = SimOptions(t_end=t_end, actuation="wheels", torque_limits=limits)
 
@@ -90,7 +90,7 @@ def bench_paper_vs_mj_step(t_end: float, repeat: int) -> dict[str, Any]:
     from nhmf.plants.mujoco import plant_for_base
 
     parts = run.build_urdf_base("diffdrive", "circle", t_end=t_end)
-    q0, qdot0 = run.urdf_start(parts)
+    q0, qdot0 = parts.start()
     plant = plant_for_base(parts)
 
     def mj_loop() -> None:

@@ -97,20 +97,20 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     rng = np.random.default_rng(8)
     out: dict[str, object] = {"mode": "quick" if quick else "full"}
     parts = run.build_urdf_base("tiago", "circle")
-    base_ctrl = parts["controller"]
+    base_ctrl = parts.controller
     big = load("tiago", keep=list(HELD))
-    cons = HeldJoints(parts["constraints"], big.n)
+    cons = HeldJoints(parts.constraints, big.n)
 
     def big_controller() -> RobustMotionForceController:
         gains = Gains(
             K_e=5.0 * big.D(np.zeros(big.n)), rho=0.2 * float(np.linalg.norm(big.beta)), eps=20.0
         )
-        return RobustMotionForceController(big, cons, parts["chained"], gains, beta0=big.beta)
+        return RobustMotionForceController(big, cons, parts.chained, gains, beta0=big.beta)
 
     big_ctrl = big_controller()
     with pinocchio_regressor():  # the same ticks through Pinocchio's two regressor passes
         via_pin = {
-            "tiago": run.build_urdf_base("tiago", "circle")["controller"],
+            "tiago": run.build_urdf_base("tiago", "circle").controller,
             "tiago_11_bodies": big_controller(),
         }
     for name, ctrl in (("tiago", base_ctrl), ("tiago_11_bodies", big_ctrl)):

@@ -61,10 +61,10 @@ def _cases(quick: bool) -> dict[str, Callable[[], Any]]:
             "tractor-2-trailers circle (flat, Newton)": lambda: run.make_trajectory(
                 systems.get("tractor-2-trailers"), "circle", radius=25.0, speed=1.0, t_end=30.0
             ),
-            "tiago circle (flat)": lambda: run.build_urdf_base("tiago", "circle")["trajectory"],
-            "tiago CSV S-curve (spline, forward)": lambda: run.build_urdf_base(
-                "tiago", s_curve, t_end=30.0
-            )["trajectory"],
+            "tiago circle (flat)": lambda: run.build_urdf_base("tiago", "circle").trajectory,
+            "tiago CSV S-curve (spline, forward)": lambda: (
+                run.build_urdf_base("tiago", s_curve, t_end=30.0).trajectory
+            ),
             "chain-5 circle (flat)": lambda: run.make_trajectory(
                 systems.get("chain-5"), "circle", radius=25.0, speed=1.0, t_end=30.0
             ),

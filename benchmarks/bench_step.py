@@ -35,12 +35,12 @@ from nhmf.simulate import SimOptions, simulate
 
 def _urdf_case(wheel_model: str, t_end: float) -> dict[str, Any]:
     parts = run.build_urdf_base("tiago", "circle", wheel_model=wheel_model, t_end=t_end)
-    q0, qdot0 = run.urdf_start(parts)
-    limits = run.wheel_limits(parts["geometry"])
+    q0, qdot0 = parts.start()
+    limits = parts.robot.torque_limits()
     return {
-        "plant": parts["model"],
-        "controller": parts["controller"],
-        "trajectory": parts["trajectory"],
+        "plant": parts.model,
+        "controller": parts.controller,
+        "trajectory": parts.trajectory,
         "q0": q0,
         "qdot0": qdot0,
         "options": {"actuation": "wheels", "torque_limits": limits},
@@ -52,7 +52,7 @@ def _system_case(name: str, t_end: float) -> dict[str, Any]:
     sysm, traj = parts["system"], parts["trajectory"]
     des0 = traj.at(0.0)
     q0 = des0.q + np.asarray(parts["scenario"].offset)
-    qdot0 = run._moving_start(sysm.constraints, sysm.chained, q0, des0)
+    qdot0 = run.moving_start(sysm.constraints, sysm.chained, q0, des0)
     return {
         "plant": parts["model"],
         "controller": parts["controller"],

@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
 
     path = PathSamples.read_csv(s_curve_csv(out / "s_curve.csv"))
     # the same check nhmf run does: the chart chosen for tiago is `forward` (y1 = x)
-    traj = run.build_urdf_base("tiago", path, t_end=args.t_end)["trajectory"]
+    traj = run.build_urdf_base("tiago", path, t_end=args.t_end).trajectory
     print(
         f"{path.source}: {path.t.size} samples, spline degree {traj.degree}, "
         f"|u_d1| in [{traj.min_ud1:.3g}, {traj.peak_ud1:.3g}] (A1 holds)"

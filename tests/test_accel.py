@@ -107,15 +107,13 @@ def test_compiled_loop_on_a_urdf_base(monkeypatch, name, wheel_model):
     from nhmf import run
 
     parts = run.build_urdf_base(name, "circle", wheel_model=wheel_model, t_end=0.4)
-    q0, qdot0 = run.urdf_start(parts)
-    opts = SimOptions(
-        t_end=0.4, actuation="wheels", torque_limits=run.wheel_limits(parts["geometry"])
-    )
+    q0, qdot0 = parts.start()
+    opts = SimOptions(t_end=0.4, actuation="wheels", torque_limits=parts.robot.torque_limits())
     fast, slow, ran = _both(
         monkeypatch,
-        parts["model"],
-        parts["controller"],
-        parts["trajectory"],
+        parts.model,
+        parts.controller,
+        parts.trajectory,
         q0=q0,
         qdot0=qdot0,
         options=opts,
@@ -133,7 +131,7 @@ def test_compiled_loop_on_the_systems(monkeypatch, system):
     traj = parts["trajectory"]
     des0 = traj.at(0.0)
     q0 = des0.q + np.asarray(parts["scenario"].offset)
-    qdot0 = run._moving_start(parts["system"].constraints, parts["system"].chained, q0, des0)
+    qdot0 = run.moving_start(parts["system"].constraints, parts["system"].chained, q0, des0)
     fast, slow, ran = _both(
         monkeypatch,
         parts["model"],
@@ -155,7 +153,7 @@ def test_the_loops_D_and_h_are_pinocchios(seed):
     from nhmf import fused, run
 
     parts = run.build_urdf_base("tiago", "circle", wheel_model="full", t_end=1.0)
-    plant, ctrl = parts["model"], parts["controller"]
+    plant, ctrl = parts.model, parts.controller
     module = native.load_loop(ctrl._fast.fused, fused.build_plant(ctrl.constraints))
     assert module is not None
     mdl = native.tree(plant.model, 3)

@@ -130,8 +130,8 @@ def _forms():
     parts = run.build_urdf_base("tiago", "circle")
     return {
         "trolley-36": CH,
-        "tiago-heading": parts["chained"],
-        "tiago-forward": UnicycleChainedForm(parts["geometry"], chart="forward"),
+        "tiago-heading": parts.chained,
+        "tiago-forward": UnicycleChainedForm(parts.geometry, chart="forward"),
         **{
             name: systems.get(name).chained
             for name in ("knife-edge", "car", "tractor-trailer", "chain-5", "tractor-2-trailers")

@@ -199,7 +199,7 @@ def test_info_says_what_run_uses(capsys):
     assert "wheel_left_link (wheel_left_joint)" in out  # a body is a link, not a joint
     found = re.search(r"nhmf run uses n = (\d+): q = ([a-z, ]+) \(", out)
     assert found is not None
-    model = run.build_urdf_base("tiago", t_end=20.0)["model"]
+    model = run.build_urdf_base("tiago", t_end=20.0).model
     assert int(found.group(1)) == model.n
     assert found.group(2).split(", ") == list(model.coordinate_names)
 

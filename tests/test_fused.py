@@ -91,7 +91,7 @@ def test_fused_tick_adaptive(trolley, rng):
 @pytest.mark.parametrize("wheel_model", ["massless", "full"])
 def test_fused_tick_urdf_diff_drive(trajectory, wheel_model, rng):
     parts = run.build_urdf_base("offset_drive", trajectory, wheel_model=wheel_model)
-    ctrl = parts["controller"]
+    ctrl = parts.controller
     assert ctrl._fast is not None
     n = ctrl.constraints.n
     for _ in range(5):
@@ -104,7 +104,7 @@ def test_fused_tick_urdf_diff_drive(trajectory, wheel_model, rng):
 
 def test_fused_tick_raises_the_chart_error(rng):
     parts = run.build_urdf_base("diffdrive", "lane-change")
-    ctrl = parts["controller"]
+    ctrl = parts.controller
     q = np.array([0.0, 0.0, np.pi - ctrl.chained._psib])  # |ψ| ≥ π/2: outside the chart
     with pytest.raises(errors.ChartError):
         ctrl.tick(0.0, q, np.zeros(3), 0.0, _desired(rng, 3))

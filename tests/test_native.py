@@ -194,7 +194,7 @@ def _recipes():
         ),
         "computed torque": lambda: ComputedTorqueController(model, cons, ch, Gains()),
         "kinematic PD": lambda: KinematicPDController(model, cons, ch, Gains(), K_p=K, K_d=0.5),
-        "offset drive": lambda: run.build_urdf_base("offset_drive", "circle")["controller"],
+        "offset drive": lambda: run.build_urdf_base("offset_drive", "circle").controller,
         # a continuous trailer joint: Pinocchio's q (cos/sin) is written by the compiled code
         "tractor-trailer": lambda: RobustMotionForceController(
             load("tractor_trailer"),
@@ -251,7 +251,7 @@ def test_packed_commands_do_not_share_memory(rng):
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_unexpected_inputs_take_the_python_path_and_its_errors(monkeypatch, rng):
     fast, slow = _tick_pair(
-        lambda: run.build_urdf_base("diffdrive", "lane-change")["controller"], monkeypatch
+        lambda: run.build_urdf_base("diffdrive", "lane-change").controller, monkeypatch
     )
     des = Desired(y=np.zeros(3), ud1=np.array([1.0, 0.0, 0.0]), ud2=np.zeros(2))
     q = np.array([0.0, 0.0, 0.1])

@@ -69,7 +69,7 @@ def test_published_bases_are_recognised(name):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", errors.UrdfWarning)
         parts = run.build_urdf_base(name, RUNNABLE[name][2], t_end=30.0)
-    g = parts["geometry"]
+    g = parts.geometry
     assert g.kind == kind and list(g.driven_joints) == joints
 
 

@@ -39,15 +39,13 @@ def _build(case: str, tmp) -> object:
     if case == "paper":  # the configuration trajectory of Sec. IV (jets vectorised)
         return paper.build()["trajectory"]
     if case == "tiago-circle":
-        return run.build_urdf_base("tiago", "circle")["trajectory"]
+        return run.build_urdf_base("tiago", "circle").trajectory
     if case == "csv-trolley":  # heading flat outputs (ψ's branch), y1 = θ
         return FlatTrajectory.from_samples(
             _csv(tmp, case, t, *_ellipse(t)), chained=systems.get("trolley").chained
         )
     if case == "csv-tiago":  # the forward chart of the unicycle
-        return run.build_urdf_base("tiago", _csv(tmp, case, t, *_s_curve(t)), t_end=8.0)[
-            "trajectory"
-        ]
+        return run.build_urdf_base("tiago", _csv(tmp, case, t, *_s_curve(t)), t_end=8.0).trajectory
     if case == "csv-car":  # position flat outputs, n = 4
         return FlatTrajectory.from_samples(
             _csv(tmp, case, t, *_s_curve(t)), chained=systems.get("car").chained

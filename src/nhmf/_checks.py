@@ -35,6 +35,17 @@ def matrix(value: Any, shape: tuple[int, int], name: str) -> np.ndarray:
     return arr
 
 
+def finite(value: Any, name: str) -> float:
+    """Return ``value`` as a finite float, or raise."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise SettingError(f"{name} must be a number, got {value!r}") from exc
+    if not math.isfinite(x):
+        raise NonFiniteError(name, value)
+    return x
+
+
 def positive(value: Any, name: str, *, allow_zero: bool = False) -> float:
     """Return ``value`` as a finite float that is > 0 (or >= 0), or raise."""
     try:

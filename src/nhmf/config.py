@@ -5,7 +5,9 @@ Every ``nhmf run`` and ``nhmf sweep`` writes ``config.toml`` next to its results
 - ``[nhmf]``: ``version`` and, when the package is in a git work tree, ``commit`` (and
   ``dirty`` if it had uncommitted changes), and ``command`` (``run`` or ``sweep``);
 - ``[run]`` or ``[sweep]``: every setting, by its Python keyword (``nhmf run``: system,
-  trajectory, radius, speed, λ_d, the loop's integrator, dt, t_end, actuation and force
+  for a URDF base also its file resolved and the file's SHA-256 (``robot_path``,
+  ``robot_sha256``: ``--config`` finds the robot from any folder and refuses a changed
+  file), trajectory, radius, speed, λ_d, the loop's integrator, dt, t_end, actuation and force
   feedback, the URDF-base options; ``nhmf sweep``: the :class:`~nhmf.sweep.SweepSpec`,
   with its ``seed``);
 - ``[gains]`` (``run``): the gains of eqs. (15)–(19) the run used (K_e, k₀…k₃, ρ, K_λ,
@@ -37,6 +39,8 @@ FILENAME = "config.toml"
 #: ``[run]`` keys and their defaults (``None``: the system's own default)
 RUN_KEYS: dict[str, Any] = {
     "system": None,
+    "robot_path": None,
+    "robot_sha256": None,
     "trajectory": "circle",
     "trajectory_sha256": None,
     "radius": None,

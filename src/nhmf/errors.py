@@ -48,6 +48,13 @@ def option(name: str) -> str:
     return cli if SURFACE.get() == "cli" else python
 
 
+def setting(name: str) -> str:
+    """The bare name of setting ``name`` where it will be read (``--track-scale`` on the
+    command line, ``track_scale`` in Python): for messages about its value."""
+    cli, python = _OPTIONS[name]
+    return cli.split()[0] if SURFACE.get() == "cli" else python.split("=")[0]
+
+
 class NhmfError(Exception):
     """Base class of every exception raised by nhmf."""
 

@@ -379,7 +379,7 @@ class PlanarBaseModel:
 
 
 def load(
-    robot: str | Path,
+    robot: str | Path | UrdfDescription,
     *,
     lock: Mapping[str, float] | Sequence[str] | None = None,
     keep: Sequence[str] | None = None,
@@ -391,7 +391,8 @@ def load(
     ----------
     robot
         A URDF path, a bundled robot name (``"trolley"``, ``"diffdrive"``) or an
-        example-robot-data name (``"tiago"``).
+        example-robot-data name (``"tiago"``); or a file already read
+        (:func:`nhmf.urdf.read_urdf`), which is not read again.
     lock
         Joints to lock, with their values (rad or m) as a mapping, or names (locked at
         zero).  A locked joint's bodies become part of its parent body (mass folded in).
@@ -411,8 +412,11 @@ def load(
     UnsupportedJointError
         A free joint that is neither 1-DoF nor continuous (lock it).
     """
-    path = resolve(robot)
-    desc = read_urdf(path)
+    if isinstance(robot, UrdfDescription):
+        desc, path = robot, robot.origin
+    else:
+        path = resolve(robot)
+        desc = read_urdf(path)
     moving = [j.name for j in desc.moving_joints()]
     values = _lock_values(lock, moving)
     if base_only:

@@ -1,427 +1,123 @@
-"""Named scenarios: any built-in system on a named trajectory (``nhmf run``).
+"""Named scenarios: any built-in system or URDF mobile base on a trajectory (``nhmf run``).
 
-``simulate(system, trajectory, ...)`` builds the system (:mod:`nhmf.systems`), its model
-through the model layer (the URDF in ``robots/``), the controller of eqs. (15)–(19) for
-its n, a named trajectory in flat outputs, an offset initial state, and runs the closed
-loop.  Trajectories (speed v [m/s] of the first flat output, radius R [m]):
-
-- ``circle`` — trolley: the full circle q_d = [R cos ωt, R sin ωt, ωt], ω = v/R (the
-  paper's for R = 2, v = 2).  Systems whose chart is |θ| < π/2 (knife-edge, car,
-  tractor-trailer): an arc of the circle x² + (y − R)² = R², x = −vT/2 + vt, which stays
-  in the chart when R > vT/2.
-- ``lane-change`` — x = vt, y = (h/2)(1 + tanh((x − vT/3)/w)), lane width h = 2 m,
-  w = 2 m.  Not for the trolley: its chart y₁ = θ needs θ̇_d ≠ 0 (Assumption A1).
+``simulate(system, trajectory, ...)`` builds a built-in system (:mod:`nhmf.systems`), its
+model through the model layer (the URDF in ``robots/``), the controller of eqs.
+(15)–(19) for its n, the trajectory (:mod:`nhmf.scenario`), an offset initial state, and
+runs the closed loop.  ``simulate_urdf_base(robot, ...)`` does the same on a URDF mobile
+base read once into a :class:`nhmf.robot.Robot`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from . import _checks, report, systems
 from .controller import Gains, RobustMotionForceController
-from .errors import SettingError, TrajectoryError, option
+from .errors import SettingError
 from .model import load
 from .results import coordinate_units
+from .robot import Robot, RobotOptions, Setup, read_robot
+from .scenario import (
+    SCENARIOS,
+    SOFT_GAINS,
+    TRAJECTORIES,
+    URDF_CAR_SCENARIO,
+    URDF_EPS,
+    URDF_SCENARIO,
+    URDF_TRAJECTORIES,
+    Scenario,
+    make_trajectory,
+    moving_start,
+    scenario,
+    trajectory_label,
+    urdf_gains,
+)
 from .simulate import Actuation, Results, SimOptions, choice
 from .simulate import simulate as run_loop
-from .trajectory import FlatTrajectory, PathSamples, Trajectory
+from .trajectory import PathSamples
 
-TRAJECTORIES = ("circle", "lane-change")
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """Defaults of one system for ``nhmf run``."""
-
-    radius: float
-    speed: float
-    offset: tuple[float, ...]
-    """Initial-state offset from q_d(0)."""
-    lambda_d: float
-    gains: Gains
-    nominal: bool = True
-    """Use the model's β as the nominal β₀ (Φ₁(β₀ + φ)); ρ = rho_fraction·‖β₀‖."""
-    rho_fraction: float = 0.2
-    start_moving: bool = True
-    """Start with the chained velocity u = u_d(0) (q̇₀ = R₂(q₀) u_d(0)) instead of at rest."""
-
-
-#: gentle backstepping gains for the n = 3, 4 demos (the paper's 5s whip a car's steering)
-SOFT_GAINS = Gains(k0=1.0, k1=1.0, k2=1.0, k3=1.0, k_tail=(1.0,))
-
-SCENARIOS: dict[str, Scenario] = {
-    # the paper's setting: no nominal model, rho = 1 bounds |[m, I_o]|, start at rest
-    "trolley": Scenario(
-        radius=2.0,
-        speed=2.0,
-        offset=(1.0, 0.0, 0.5),
-        lambda_d=10.0,
-        gains=Gains(),
-        nominal=False,
-        start_moving=False,
-    ),
-    "knife-edge": Scenario(
-        radius=25.0, speed=1.0, offset=(0.0, 0.3, 0.1), lambda_d=0.0, gains=SOFT_GAINS
-    ),
-    "car": Scenario(
-        radius=25.0, speed=1.0, offset=(0.0, 0.3, 0.1, 0.0), lambda_d=0.0, gains=SOFT_GAINS
-    ),
-    "tractor-trailer": Scenario(
-        radius=25.0, speed=1.0, offset=(0.0, 0.3, 0.1, 0.0), lambda_d=0.0, gains=SOFT_GAINS
-    ),
-}
-
-
-def scenario(name: str, n: int) -> Scenario:
-    """The defaults of system ``name``: :data:`SCENARIOS`, else the car's padded to n."""
-    if name in SCENARIOS:
-        return SCENARIOS[name]
-    return Scenario(
-        radius=25.0,
-        speed=1.0,
-        offset=(0.0, 0.3, 0.1) + (0.0,) * (n - 3),
-        lambda_d=0.0,
-        gains=SOFT_GAINS,
-    )
-
-
-def make_trajectory(
-    system: systems.System,
-    name: str | PathSamples,
-    *,
-    radius: float,
-    speed: float,
-    t_end: float,
-) -> Trajectory:
-    """The named trajectory for ``system`` (see the module docstring), or a sampled path
-    (:class:`~nhmf.trajectory.PathSamples`: flat outputs from its spline,
-    :meth:`FlatTrajectory.from_samples`; ``radius`` and ``speed`` do not apply)."""
-    import sympy as sp
-
-    if isinstance(name, PathSamples):
-        return FlatTrajectory.from_samples(name, chained=system.chained, t_end=t_end)
-    if name not in TRAJECTORIES:
-        raise SettingError(
-            f"unknown trajectory {name!r}; valid trajectories: {', '.join(TRAJECTORIES)}"
-        )
-    R = _checks.positive(radius, "radius")
-    v = _checks.positive(speed, "speed")
-    t = sp.Symbol("t", real=True)
-    n = system.chained.n
-    if system.name == "trolley":
-        if name != "circle":
-            raise SettingError(
-                "the trolley's chained chart has y1 = theta, so u_d1 = theta_dot_d must stay away from "
-                "0 (Assumption A1): only 'circle' is available for it"
-            )
-        return FlatTrajectory(v / R * t, sp.Float(R), t, n=n, chained=system.chained, name="circle")
-    if name == "circle":
-        if R <= v * t_end / 2:
-            raise TrajectoryError(
-                f"an arc of radius {R:g} m at {v:g} m/s over {t_end:g} s leaves the chart "
-                f"{system.chained.chart}: need radius > speed * t_end / 2 = {v * t_end / 2:g} m"
-            )
-        x = -v * t_end / 2 + v * t
-        return FlatTrajectory(
-            x, R - sp.sqrt(R**2 - x**2), t, n=n, chained=system.chained, name="circle"
-        )
-    x = v * t
-    y = sp.Float(1.0) * (1 + sp.tanh((x - v * t_end / 3) / 2))
-    return FlatTrajectory(x, y, t, n=n, chained=system.chained, name="lane-change")
-
-
-#: defaults for URDF differential-drive and skid-steer bases (tiago's: 1 m circle at
-#: 0.3 m/s, 0.2 m off)
-URDF_SCENARIO = Scenario(radius=1.0, speed=0.3, offset=(0.0, 0.2, 0.0), lambda_d=0.0, gains=Gains())
-#: defaults for URDF car-like bases: the built-in car's (25 m arc, 1 m/s, soft gains)
-URDF_CAR_SCENARIO = Scenario(
-    radius=25.0, speed=1.0, offset=(0.0, 0.2, 0.0, 0.0), lambda_d=0.0, gains=SOFT_GAINS
-)
-URDF_TRAJECTORIES = {"circle": "heading", "lane-change": "forward"}
-#: boundary layer for URDF bases (at least; :func:`urdf_gains`): the full wheel model's
-#: regressor is ~10× larger (the wheel rows of R₂ are 1/r), and the paper's ε = 2 makes
-#: its robust term chatter at 1 kHz
-URDF_EPS = 20.0
+__all__ = [
+    "SCENARIOS",
+    "SOFT_GAINS",
+    "TRAJECTORIES",
+    "URDF_CAR_SCENARIO",
+    "URDF_EPS",
+    "URDF_SCENARIO",
+    "URDF_TRAJECTORIES",
+    "Robot",
+    "RobotOptions",
+    "Scenario",
+    "Setup",
+    "build",
+    "build_urdf_base",
+    "format_summary",
+    "make_trajectory",
+    "read_robot",
+    "scenario",
+    "simulate",
+    "simulate_urdf_base",
+    "trajectory_label",
+    "urdf_gains",
+]
 
 
 def build_urdf_base(
-    robot: str,
+    robot: str | Robot,
     trajectory: str | PathSamples = "circle",
     *,
     wheel_model: str = "massless",
     radius: float | None = None,
     speed: float | None = None,
     t_end: float = 60.0,
-    wheel_radius: float | dict[str, float] | None = None,
-    lock: dict[str, float] | None = None,
+    wheel_radius: float | Mapping[str, float] | None = None,
+    lock: Mapping[str, float] | None = None,
     gains: Gains | None = None,
     wheels: tuple[str, str] | None = None,
     track_scale: float = 1.0,
     package_dirs: Sequence[str] | None = None,
-) -> dict[str, Any]:
-    """A URDF mobile base: geometry, model, constraints, chained form, controller.
-
-    The base's kind is detected (:mod:`nhmf.bases`): a differential drive or skid-steer
-    base (the unicycle at the wheel group's centre, :mod:`nhmf.diffdrive`), or a car-like
-    base (:mod:`nhmf.carlike`, n = 4).  ``wheels`` names the two driven wheels of a
-    differential drive; ``track_scale`` scales a skid-steer base's effective track;
-    ``package_dirs`` are searched for ``package://`` meshes (mesh-only wheels).
-
-    Every moving joint that is not a driven wheel (or, car-like, the steering joint) is
-    locked (at ``lock``'s values, else 0); with ``wheel_model="massless"`` the wheels are
-    locked too.  The chart follows the trajectory: ``heading`` for the circle, ``forward``
-    for the lane change (car-like: |ψ| < π/2, an arc for the circle).  Gains: the paper's
-    (car-like: :data:`SOFT_GAINS`), with K_e = 5·D(0) (scaled to the robot's inertia), a
-    nominal β₀ = the model's β, ρ = 0.2‖β₀‖ and ε = :data:`URDF_EPS`; ``gains``, when
-    given, replace all of these except β₀.
-    """
-    from .bases import classify
-    from .robots import resolve
-    from .urdf import read_urdf
-
-    if not isinstance(trajectory, PathSamples) and trajectory not in URDF_TRAJECTORIES:
-        raise SettingError(
-            f"unknown trajectory {trajectory!r}; valid: {', '.join(URDF_TRAJECTORIES)}"
-        )
-    if wheel_model not in ("massless", "full"):
-        raise SettingError(f"wheel model must be massless or full; got {wheel_model!r}")
-    desc = read_urdf(resolve(robot))
-    cls, _ = classify(desc, wheels=wheels, radius=wheel_radius, package_dirs=package_dirs)
-    if cls.kind == "car-like":
-        if wheel_model != "massless":
-            raise SettingError(
-                f"{desc.name} is a car-like base: only the massless wheel model applies "
-                f"(drop {option('wheel_model')} full)"
-            )
-        return _build_car(
-            robot, desc, cls, trajectory, radius=radius, speed=speed, t_end=t_end,
-            wheel_radius=wheel_radius, lock=lock, gains=gains,
-        )  # fmt: skip
-    from .diffdrive import DiffDriveConstraints, UnicycleChainedForm, geometry
-
-    geom = geometry(desc, cls, radius=wheel_radius, track_scale=track_scale)
-    if geom.kind == "skid-steer" and wheel_model == "full":
-        raise SettingError(
-            f"{desc.name} is a skid-steer base: only the massless wheel model applies (its "
-            f"wheels skid when it turns); drop {option('wheel_model')} full"
-        )
-    _warn_limited_wheels(desc, geom.driven_joints)
-    locks = dict(lock or {})
-    if wheel_model == "full":
-        model = load(robot, keep=list(geom.wheel_joints), lock=locks or None)
-        names = model.coordinate_names
-        idx = (names.index(geom.left.joint), names.index(geom.right.joint))
-    else:
-        model = load(robot, keep=[], lock=locks or None)
-        idx = (3, 4)
-    cons = DiffDriveConstraints(geom, wheel_model=wheel_model, wheel_index=idx)
-    sc = URDF_SCENARIO
-    R = sc.radius if radius is None else _checks.positive(radius, "radius")
-    v = sc.speed if speed is None else _checks.positive(speed, "speed")
-    if isinstance(trajectory, PathSamples):
-        chained, traj = _sampled_unicycle(geom, trajectory, t_end)
-    else:
-        chained = UnicycleChainedForm(geom, chart=URDF_TRAJECTORIES[trajectory])
-        traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
-    g = gains or urdf_gains(sc, model)
-    ctrl = RobustMotionForceController(model, cons, chained, g, beta0=model.beta)
-    return _parts(geom, model, cons, chained, ctrl, traj, sc, R, v, desc)
-
-
-def _parts(
-    geom: Any, model: Any, cons: Any, chained: Any, ctrl: Any, traj: Any, sc: Any,
-    R: float, v: float, desc: Any,
-) -> dict[str, Any]:  # fmt: skip
-    """What :func:`build_urdf_base` returns, by name."""
-    return {
-        "geometry": geom,
-        "model": model,
-        "constraints": cons,
-        "chained": chained,
-        "controller": ctrl,
-        "trajectory": traj,
-        "scenario": sc,
-        "radius": R,
-        "speed": v,
-        "description": desc,
-    }
-
-
-def urdf_gains(sc: Scenario, model: Any) -> Gains:
-    """The gains of a URDF base: ``sc.gains`` with K_e = 5·D(0), ρ = ``sc.rho_fraction``·‖β‖
-    and the boundary layer ε = max(:data:`URDF_EPS`, ρ), so that the robust term's slope
-    ρ/ε stays ≤ 1 however heavy the robot (a 40 t car's ρ is 3·10⁴)."""
-    rho = sc.rho_fraction * float(np.linalg.norm(model.beta))
-    return replace(sc.gains, K_e=5.0 * model.D(np.zeros(model.n)), rho=rho, eps=max(URDF_EPS, rho))
-
-
-def _warn_limited_wheels(desc: Any, joints: Sequence[str]) -> None:
-    """A driven wheel modelled as ``revolute`` with finite limits turns past them: say so."""
-    import warnings
-
-    from .errors import UrdfWarning
-
-    for name in joints:
-        j = desc.joint(name)
-        if j.type == "revolute" and j.lower is not None and j.upper is not None:
-            warnings.warn(
-                f"wheel joint {name!r} is revolute with limits [{j.lower:g}, {j.upper:g}] rad; a "
-                "rolling wheel turns without bound, so nhmf treats it as continuous (its limits "
-                "are ignored)",
-                UrdfWarning,
-                stacklevel=3,
-            )
-
-
-def _build_car(
-    robot: str,
-    desc: Any,
-    cls: Any,
-    trajectory: str | PathSamples,
-    *,
-    radius: float | None,
-    speed: float | None,
-    t_end: float,
-    wheel_radius: Any,
-    lock: dict[str, float] | None,
-    gains: Gains | None,
-) -> dict[str, Any]:
-    from . import carlike
-
-    geom = carlike.detect(desc, radius=wheel_radius, classification=cls)
-    _warn_limited_wheels(desc, [w.joint for w in geom.drive])
-    model = load(robot, keep=[geom.steering[0]], lock=dict(lock or {}) or None)
-    spec = carlike.spec(geom, desc.name)
-    system = systems.System(
-        spec=spec,
-        constraints=systems.SymbolicConstraints(spec),
-        chained=systems.SymbolicChainedForm(spec),
+) -> Setup:
+    """A URDF mobile base on a trajectory: :func:`nhmf.robot.read_robot` (the base's kind,
+    geometry, model and constraints; ``wheel_model``, ``wheel_radius``, ``lock``,
+    ``wheels``, ``track_scale``, ``package_dirs``) then :meth:`Robot.setup` (chained form,
+    trajectory, controller; ``radius``, ``speed``, ``t_end``, ``gains``)."""
+    base = _robot(
+        robot,
+        wheel_model=wheel_model,
+        wheel_radius=wheel_radius,
+        lock=lock,
+        wheels=wheels,
+        track_scale=track_scale,
+        package_dirs=package_dirs,
     )
-    sc = URDF_CAR_SCENARIO
-    g = gains or urdf_gains(sc, model)
-    ctrl = RobustMotionForceController(
-        model, system.constraints, system.chained, g, beta0=model.beta
-    )
-    R = sc.radius if radius is None else _checks.positive(radius, "radius")
-    v = sc.speed if speed is None else _checks.positive(speed, "speed")
-    traj = make_trajectory(system, trajectory, radius=R, speed=v, t_end=t_end)
-    phi_max = max(
-        abs(float(np.asarray(traj.at(t).q)[3]) * geom.steer_sign)
-        for t in np.linspace(0.0, t_end, 201)
-    )
-    carlike.steering_check(
-        geom, phi_max, where=f"the {trajectory_label(trajectory)} of {t_end:g} s"
-    )
-    return _parts(geom, model, system.constraints, system.chained, ctrl, traj, sc, R, v, desc)
+    return base.setup(trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains)
 
 
-def _sampled_unicycle(geom: Any, path: PathSamples, t_end: float) -> tuple[Any, Trajectory]:
-    """A sampled path on a differential drive: the ``forward`` chart (y₁ = x) when the path
-    keeps moving along ±x, else the ``heading`` chart (y₁ = ψ) when it keeps turning one
-    way; neither: the :class:`TrajectoryError` of both."""
-    from .diffdrive import UnicycleChainedForm
-
-    failed = []
-    for chart in ("forward", "heading"):
-        chained = UnicycleChainedForm(geom, chart=chart)
-        try:
-            return chained, FlatTrajectory.from_samples(path, chained=chained, t_end=t_end)
-        except TrajectoryError as exc:
-            failed.append(f"{chart} chart: {exc}")
-    raise TrajectoryError("; ".join(failed))
-
-
-def trajectory_label(trajectory: str | PathSamples) -> str:
-    """A trajectory's name as results record it (a sampled path: its source)."""
-    return trajectory.source if isinstance(trajectory, PathSamples) else trajectory
-
-
-def _unicycle_trajectory(name: str, chained: Any, R: float, v: float, t_end: float) -> Trajectory:
-    import sympy as sp
-
-    t = sp.Symbol("t", real=True)
-    if name == "circle":  # heading chart: y_d = (ωt, R, 0), the paper's eq. (39) form
-        return FlatTrajectory(v / R * t, sp.Float(R), t, n=3, chained=chained, name="circle")
-    x = v * t
-    y = sp.Float(1.0) * (1 + sp.tanh((x - v * t_end / 3) / 2))
-    return FlatTrajectory(x, y, t, n=3, chained=chained, name="lane-change")
-
-
-def urdf_start(parts: dict[str, Any], offset: Any = None) -> tuple[np.ndarray, np.ndarray]:
-    """(q₀, q̇₀) of a URDF base built by :func:`build_urdf_base`: q_d(0) + ``offset``
-    (x, y, θ, and the steering angle of a car-like base; default the scenario's), moving
-    with the desired chained velocity."""
-    model, cons, chained, traj = (
-        parts[k] for k in ("model", "constraints", "chained", "trajectory")
-    )
-    des0 = traj.at(0.0)
-    k = len(des0.q)
-    names = "(x, y, theta)" if k == 3 else "(x, y, theta, steering)"
-    off = _checks.vector(
-        parts["scenario"].offset if offset is None else offset, k, f"offset {names}"
-    )
-    q0 = np.zeros(model.n)
-    q0[:k] = des0.q + off
-    chained.check_chart(q0, t=0.0)
-    return q0, _moving_start(cons, chained, q0, des0)
-
-
-def wheel_limits(geom: Any) -> tuple[float, ...] | None:
-    """The actuators' ``<limit effort>`` [N m] when every one has a limit > 0, else None
-    (differential: per wheel; skid-steer: per side, the sum; car-like: drive, steering)."""
-    if all(e is not None and e > 0 for e in geom.effort):
-        return tuple(float(e) for e in geom.effort if e is not None)
-    return None
-
-
-def base_meta(geom: Any) -> dict[str, Any]:
-    """What a run records of its base's geometry (``meta["wheels"]``)."""
-    if geom.kind == "car-like":
-        return {
-            "kind": geom.kind,
-            "joints": list(geom.driven_joints),
-            "drive": [w.joint for w in geom.drive],
-            "steering": list(geom.steering),
-            "radius": [w.radius for w in geom.drive],
-            "wheelbase": geom.wheelbase,
-            "track": geom.track,
-            "steer_limits": list(geom.steer_limits) if geom.steer_limits else None,
-            "forward": list(geom.forward),
-            "effort": list(geom.effort),
-            "casters": list(geom.casters),
-        }
-    return {
-        "kind": geom.kind,
-        "joints": list(geom.driven_joints),
-        "sides": [list(s) for s in geom.sides],
-        "radius": list(geom.radius),
-        "track": geom.track,
-        "track_scale": geom.track_scale,
-        "forward": list(geom.forward),
-        "effort": list(geom.effort),
-        "casters": list(geom.casters),
-    }
-
-
-def actuator_names(geom: Any) -> list[str]:
-    """The names of τ's entries for a URDF base."""
-    if geom.kind == "car-like":
-        drive = ", ".join(w.joint for w in geom.drive)
-        return [f"drive torque over {drive} [N m]", f"{geom.steering[0]} torque [N m]"]
-    if geom.kind == "skid-steer":
-        return [
-            f"{side} side torque, split over {', '.join(joints)} [N m]"
-            for side, joints in zip(("left", "right"), geom.sides, strict=True)
+def _robot(robot: str | Robot, **options: Any) -> Robot:
+    """``robot`` read with ``options``; a :class:`Robot` already read takes none (its own)."""
+    if isinstance(robot, Robot):
+        defaults = RobotOptions()
+        mine = robot.options
+        given = [
+            k
+            for k, v in options.items()
+            if v not in (None, (), [])
+            and getattr(RobotOptions(**{k: v}), k) not in (getattr(defaults, k), getattr(mine, k))
         ]
-    return [f"{geom.left.joint} torque [N m]", f"{geom.right.joint} torque [N m]"]
+        if given:
+            raise SettingError(
+                f"the robot {robot.name!r} was read with its own options; drop "
+                f"{', '.join(given)} (or read it again with them)"
+            )
+        return robot
+    return read_robot(robot, **options)
 
 
 def simulate_urdf_base(
-    robot: str,
+    robot: str | Robot,
     trajectory: str | PathSamples = "circle",
     *,
     wheel_model: str = "massless",
@@ -436,8 +132,8 @@ def simulate_urdf_base(
     lambda_d: float | None = None,
     offset: Any = None,
     saturate: bool = True,
-    wheel_radius: float | dict[str, float] | None = None,
-    lock: dict[str, float] | None = None,
+    wheel_radius: float | Mapping[str, float] | None = None,
+    lock: Mapping[str, float] | None = None,
     gains: Gains | None = None,
     plant_beta: Any = None,
     progress: Callable[[float], None] | None = None,
@@ -447,13 +143,15 @@ def simulate_urdf_base(
 ) -> Results:
     """Close the loop on a URDF mobile base (wheel torques by default).
 
-    See :func:`build_urdf_base` for the base's kind and the options it takes.  The robot
-    starts at q_d(0) + ``offset`` (x, y, θ; car-like: and the steering angle), moving with
-    the desired chained velocity.  ``saturate`` clips the actuator torques at the URDF's
-    ``<limit effort>`` (when every actuator has one); the fraction of saturated samples
-    is reported in ``meta["saturated_fraction"]``.
+    ``robot``: a name or path, read with the options of :func:`nhmf.robot.read_robot`
+    (``wheel_model``, ``wheel_radius``, ``lock``, ``wheels``, ``track_scale``,
+    ``package_dirs``), or a :class:`~nhmf.robot.Robot` already read (then those options
+    are its own).  The robot starts at q_d(0) + ``offset`` (x, y, θ; car-like: and the
+    steering angle), moving with the desired chained velocity.  ``saturate`` clips the
+    actuator torques at the URDF's ``<limit effort>`` (when every actuator has one); the
+    fraction of saturated samples is reported in ``meta["saturated_fraction"]``.
     """
-    parts = build_urdf_base(
+    setup = build_urdf_base(
         robot,
         trajectory,
         wheel_model=wheel_model,
@@ -467,13 +165,10 @@ def simulate_urdf_base(
         track_scale=track_scale,
         package_dirs=package_dirs,
     )
-    geom, model, chained, ctrl, traj = (
-        parts[k] for k in ("geometry", "model", "chained", "controller", "trajectory")
-    )
-    n = model.n
-    q0, qdot0 = urdf_start(parts, offset)
+    model = setup.model
+    q0, qdot0 = setup.start(offset)
     act = choice(Actuation, actuation, "actuation")
-    limits = wheel_limits(geom) if saturate and act is Actuation.WHEELS else None
+    limits = setup.robot.torque_limits() if saturate and act is Actuation.WHEELS else None
     opts = SimOptions(
         t_end=t_end,
         dt=dt,
@@ -484,32 +179,16 @@ def simulate_urdf_base(
         torque_limits=limits,
     )
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
-    nc = chained.n
-    meta = {
-        "robot": str(model.source),
-        "system": model.name,
-        "n": n,
-        "controller": f"robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = {nc} chain)",
-        "trajectory": trajectory_label(trajectory),
-        "trajectory_parameters": {"radius": parts["radius"], "speed": parts["speed"]},
-        "chart": chained.chart,
-        "wheel_model": wheel_model,
-        "wheels": base_meta(geom),
-        "coordinates": list(model.coordinate_names),
-        "coordinate_units": coordinate_units(model),
-        "locked": model.locked,
-        "actuators": actuator_names(geom),
-    }
     return run_loop(
         plant,
-        ctrl,
-        traj,
+        setup.controller,
+        setup.trajectory,
         q0=q0,
         qdot0=qdot0,
         lambda_d=0.0 if lambda_d is None else lambda_d,
         options=opts,
         progress=progress,
-        meta=meta,
+        meta=setup.meta(),
     )
 
 
@@ -584,7 +263,7 @@ def simulate(
     q0 = des0.q + off
     sysm.chained.check_chart(q0, t=0.0)
     moving = sc.start_moving if start_moving is None else bool(start_moving)
-    qdot0 = _moving_start(sysm.constraints, sysm.chained, q0, des0) if moving else np.zeros(n)
+    qdot0 = moving_start(sysm.constraints, sysm.chained, q0, des0) if moving else np.zeros(n)
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
     opts = SimOptions(
         t_end=t_end,
@@ -617,12 +296,6 @@ def simulate(
         progress=progress,
         meta=meta,
     )
-
-
-def _moving_start(cons: Any, chained: Any, q0: np.ndarray, des0: Any) -> np.ndarray:
-    """q̇₀ = R₂(q₀) u_d(0): start moving with the desired chained velocity."""
-    R2 = cons.R(q0) @ chained.omega1(q0)
-    return R2 @ np.array([des0.ud1[0], des0.ud2[0]])
 
 
 def format_summary(results: Results) -> str:

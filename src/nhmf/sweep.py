@@ -250,6 +250,9 @@ class Problem:
     base_basis: np.ndarray | None = None
     """Base-parameter basis of the plant (for the adaptive estimate's error)."""
     meta: dict[str, Any] = field(default_factory=dict)
+    setup: Any = None
+    """URDF bases: the :class:`nhmf.robot.Setup` the problem was built from (the robot
+    every plant of the sweep, nhmf's or MuJoCo's, is built on)."""
 
 
 def build_problem(spec: SweepSpec) -> Problem:
@@ -343,7 +346,7 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
     q0 = des0.q + np.asarray(sc.offset, dtype=float)
     sysm.chained.check_chart(q0, t=0.0)
     qdot0 = (
-        run._moving_start(sysm.constraints, sysm.chained, q0, des0)
+        run.moving_start(sysm.constraints, sysm.chained, q0, des0)
         if sc.start_moving
         else np.zeros(n)
     )
@@ -369,9 +372,9 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
     )
 
 
-def urdf_base_parts(spec: SweepSpec) -> dict[str, Any]:
-    """The URDF base of ``spec`` as :func:`nhmf.run.build_urdf_base` builds it (the same
-    base, trajectory and horizon for every plant a sweep runs on)."""
+def urdf_setup(spec: SweepSpec) -> Any:
+    """The URDF base of ``spec`` on its trajectory (:func:`nhmf.run.build_urdf_base`: the
+    same base, trajectory and horizon for every plant a sweep runs on)."""
     from . import run
 
     return run.build_urdf_base(
@@ -394,7 +397,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
             f"trajectory must be one of {', '.join(run.URDF_TRAJECTORIES)}; got {spec.trajectory!r}"
         )
     try:
-        parts = urdf_base_parts(spec)
+        setup = urdf_setup(spec)
     except SettingError:
         raise
     except Exception as exc:  # an unknown name: say what a sweep accepts
@@ -404,20 +407,20 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
                 f"{', '.join(SYSTEMS)} or a URDF mobile base (e.g. diffdrive, tiago)"
             ) from exc
         raise
-    model = parts["model"]
+    model = setup.model
     ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
     bound = ranges.rho(beta0=model.beta)
     rho = bound if spec.rho is None else spec.rho
-    q0, qdot0 = run.urdf_start(parts)
+    q0, qdot0 = setup.start()
     D0 = model.D(np.zeros(model.n))
-    limits = run.wheel_limits(parts["geometry"])
+    limits = setup.robot.torque_limits()
     return Problem(
         model=model,
-        constraints=parts["constraints"],
-        chained=parts["chained"],
-        trajectory=parts["trajectory"],
+        constraints=setup.constraints,
+        chained=setup.chained,
+        trajectory=setup.trajectory,
         ranges=ranges,
-        gains=replace(parts["controller"].gains, rho=rho),
+        gains=replace(setup.controller.gains, rho=rho),
         q0=q0,
         qdot0=qdot0,
         lambda_d=0.0,
@@ -433,6 +436,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
             "robot": str(model.source),
             "wheel_torque_limits": limits,
         },
+        setup=setup,
     )
 
 

@@ -91,13 +91,18 @@ class Playback:
 
     def __init__(
         self,
-        robot: PlanarBaseModel,
+        robot: PlanarBaseModel | Any,
         results: Results,
         *,
         package_dirs: list[str] | None = None,
         zmq_url: str | None = None,
         force_scale: float = 0.05,
     ) -> None:
+        from .robot import Robot
+
+        if isinstance(robot, Robot):  # the robot read once: its model and mesh folders
+            package_dirs = package_dirs or list(robot.options.package_dirs) or None
+            robot = robot.model
         if results.t.size == 0:
             raise SettingError("the results hold no samples: nothing to play")
         if results.q.shape[1] != robot.n:

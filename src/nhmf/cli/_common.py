@@ -303,13 +303,24 @@ def write_results(
     print(f"results in {out}/")
 
 
-def playback(results: Any, args: argparse.Namespace) -> None:
-    """--html FILE and --view, for every command that produces results."""
+def robot_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The options of :func:`nhmf.robot.read_robot` (:func:`base_kwargs`, --wheel-model and
+    --lock) of a command that runs a URDF base."""
+    return {
+        **base_kwargs(args),
+        "wheel_model": args.wheel_model,
+        "lock": dict(args.lock) if args.lock else None,
+    }
+
+
+def playback(results: Any, args: argparse.Namespace, model: Any = None) -> None:
+    """--html FILE and --view, for every command that produces results; ``model``: the
+    model the results were computed on (default: loaded again from ``results.meta``)."""
     if not (args.html or args.view):
         return
     from .. import viz
 
-    robot = viz.robot_of(results)
+    robot = model if model is not None else viz.robot_of(results)
     dirs = results.meta.get("package_dirs")
     with viz.Playback(robot, results, zmq_url=args.zmq_url, package_dirs=dirs) as pb:
         if args.html:

@@ -9,7 +9,6 @@ from typing import Any
 from ._common import (
     SYSTEMS,
     TRAJECTORIES,
-    base_kwargs,
     base_options,
     check_system,
     default_out,
@@ -22,6 +21,7 @@ from ._common import (
     playback,
     preflight,
     refuse_settings_with_config,
+    robot_options,
     run_reporting_warnings,
     sampled_path,
     sha256,
@@ -72,6 +72,7 @@ def _apply_run_config(args: argparse.Namespace) -> Any:
         elif key == "package_dirs":
             value = list(value) or None
         setattr(args, dest, value)
+    _config_robot(args, doc["run"])
     sha = doc["run"].get("trajectory_sha256")
     if sha is not None and sha256(args.trajectory) != sha:
         raise SettingError(
@@ -81,8 +82,39 @@ def _apply_run_config(args: argparse.Namespace) -> Any:
     return config.gains_of(doc)
 
 
-def _run_settings(args: argparse.Namespace, kwargs: dict[str, Any]) -> dict[str, Any]:
-    """The ``[run]`` table of config.toml: every setting as resolved for this run."""
+def _config_robot(args: argparse.Namespace, table: dict[str, Any]) -> None:
+    """The robot of a run config, found from any folder: ``system`` as the run named it
+    when it still names the same file (a robot name, or a path from here), else the file
+    at ``robot_path``; either must have the recorded ``robot_sha256``."""
+    from ..errors import RobotFileNotFoundError, SettingError
+    from ..robots import resolve
+
+    want = table.get("robot_sha256")
+    if want is None:  # a built-in system, or a config written before these keys
+        return
+    for cand in (str(args.system), table.get("robot_path")):
+        if cand is None:
+            continue
+        try:
+            path = resolve(cand)
+        except RobotFileNotFoundError:
+            continue
+        if sha256(str(path)) == want:
+            args.system = cand
+            return
+    where = table.get("robot_path") or args.system
+    raise SettingError(
+        f"--config {args.config}: the robot file {where} is missing or changed since the run "
+        "(no file with its SHA-256 there)"
+    )
+
+
+def _run_settings(
+    args: argparse.Namespace, kwargs: dict[str, Any], robot: Any = None
+) -> dict[str, Any]:
+    """The ``[run]`` table of config.toml: every setting as resolved for this run (a URDF
+    base: its file resolved and that file's SHA-256, so the config repeats from any
+    folder; the package folders resolved)."""
     out = {
         key: getattr(args, dest)
         for key, dest in RUN_CONFIG_DESTS.items()
@@ -94,8 +126,11 @@ def _run_settings(args: argparse.Namespace, kwargs: dict[str, Any]) -> dict[str,
         saturate=not args.no_saturation,
         lock=dict(args.lock or ()),
         wheels=list(args.wheels) if args.wheels else None,
-        package_dirs=list(args.package_dir or ()),
+        package_dirs=[str(Path(d).resolve()) for d in args.package_dir or ()],
     )
+    if robot is not None:
+        out["robot_path"] = str(robot.path.resolve())
+        out["robot_sha256"] = robot.sha256
     if args.trajectory not in TRAJECTORIES:
         out["trajectory"] = str(Path(args.trajectory).resolve())
         out["trajectory_sha256"] = sha256(args.trajectory)
@@ -139,6 +174,7 @@ def _run_command(args: argparse.Namespace) -> int:
             f"--radius applies to --trajectory circle only, not to {args.trajectory} "
             "(its lane width is fixed at 2 m): drop --radius"
         )
+    robot = None  # a URDF base: read once, below
     if args.system in SYSTEMS:
         kwargs["actuation"] = kwargs["actuation"] or "generalized"
         urdf_only = {
@@ -177,48 +213,45 @@ def _run_command(args: argparse.Namespace) -> int:
         if kwargs["t_end"] is None:
             kwargs["t_end"] = 40.0
         out = preflight(args, "run.json", kwargs["t_end"])
-        if args.wheel_radius is not None:
-            from .. import _checks
+        from ..robot import read_robot
 
-            _checks.positive(args.wheel_radius, "--wheel-radius")
+        robot = run_reporting_warnings(read_robot, args.system, **robot_options(args))
         if args.html or args.view:  # meshes found and checked before simulating
-            from ..robots import resolve
-            from ..urdf import read_urdf
-
-            read_urdf(resolve(args.system)).resolve_meshes(args.package_dir or None)
+            robot.description.resolve_meshes(args.package_dir or None)
         if settings is not None:
-            return _run_mujoco(args, kwargs, settings, out)
+            return _run_mujoco(args, kwargs, settings, out, robot)
         with memory_budget(args):
             results = run_reporting_warnings(
                 run.simulate_urdf_base,
-                args.system,
+                robot,
                 trajectory,
                 radius=args.radius,
                 speed=speed,
                 lambda_d=args.lambda_d,
-                wheel_model=args.wheel_model,
                 saturate=not args.no_saturation,
-                lock=dict(args.lock) if args.lock else None,
                 gains=gains,
-                **base_kwargs(args),
                 **kwargs,
             )
-        results.meta["package_dirs"] = args.package_dir or None
     print(run.format_summary(results))
     from .. import config
 
-    written = config.write(out, "run", _run_settings(args, kwargs), results.meta.get("gains"))
+    written = config.write(
+        out, "run", _run_settings(args, kwargs, robot), results.meta.get("gains")
+    )
     print(f"wrote: {written} (repeat the run with: nhmf run --config {written})")
     write_results(
         results, out, "run.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
     )
-    playback(results, args)
+    playback(results, args, robot.model if robot is not None else None)
     return 0
 
 
-def _run_mujoco(args: argparse.Namespace, kwargs: dict[str, Any], settings: Any, out: Path) -> int:
-    """``nhmf run --plant mujoco``: the same scenario on MuJoCo; with figures, also on
-    nhmf's plant, for the overlay (``plants_overlay``)."""
+def _run_mujoco(
+    args: argparse.Namespace, kwargs: dict[str, Any], settings: Any, out: Path, robot: Any = None
+) -> int:
+    """``nhmf run --plant mujoco``: the same scenario on MuJoCo (``robot``: the URDF base
+    read once, None for the trolley); with figures, also on nhmf's plant, for the overlay
+    (``plants_overlay``)."""
     from .. import run
     from ..plants import mujoco as pmj
 
@@ -230,32 +263,22 @@ def _run_mujoco(args: argparse.Namespace, kwargs: dict[str, Any], settings: Any,
         "dt": kwargs["dt"],
         "progress": kwargs["progress"],
     }
-    urdf = args.system not in SYSTEMS
-    base = (
-        {
-            "wheel_model": args.wheel_model,
-            "saturate": not args.no_saturation,
-            "lock": dict(args.lock) if args.lock else None,
-            **base_kwargs(args),
-        }
-        if urdf
-        else {}
-    )
-    base.pop("track_scale", None)
+    urdf = robot is not None
+    base = {"saturate": not args.no_saturation} if urdf else {}
+    system = robot if urdf else args.system
     with memory_budget(args):
         results = run_reporting_warnings(
-            pmj.simulate_mujoco, args.system, args.trajectory, settings=settings, **common, **base
+            pmj.simulate_mujoco, system, args.trajectory, settings=settings, **common, **base
         )
         if not args.no_figures:
             if urdf:
                 native = run_reporting_warnings(
-                    run.simulate_urdf_base, args.system, args.trajectory, **common, **base
+                    run.simulate_urdf_base, robot, args.trajectory, **common, **base
                 )
             else:
                 native = run_reporting_warnings(
                     run.simulate, args.system, args.trajectory, actuation="wheels", **common
                 )
-    results.meta["package_dirs"] = args.package_dir or None if urdf else None
     print(run.format_summary(results))
     print(pmj.format_comparison(results, None if args.no_figures else native))
     write_results(
@@ -265,7 +288,7 @@ def _run_mujoco(args: argparse.Namespace, kwargs: dict[str, Any], settings: Any,
         formats = ("png", "svg") if args.svg else ("png",)
         written = pmj.overlay_figure(native, results, out / "plants_overlay", formats=formats)
         print("wrote: " + ", ".join(str(p) for p in written))
-    playback(results, args)
+    playback(results, args, robot.model if urdf else None)
     return 0
 
 

@@ -839,12 +839,14 @@ def _to_stl(urdf: Path, filename: str) -> Path:
 # -- the closed loop --------------------------------------------------------------------
 
 
-def plant_for_base(parts: dict[str, Any], settings: MujocoSettings | None = None) -> MujocoPlant:
-    """The MuJoCo plant of a URDF base built by :func:`nhmf.run.build_urdf_base`
-    (differential drives only: skid-steer and car-like bases are refused)."""
+def plant_for_base(robot: Any, settings: MujocoSettings | None = None) -> MujocoPlant:
+    """The MuJoCo plant of a URDF base (a :class:`nhmf.robot.Robot`, or the
+    :class:`~nhmf.robot.Setup` of one; differential drives only: skid-steer and car-like
+    bases are refused)."""
     from ..diffdrive import DiffDriveConstraints
 
-    geom, model, desc = parts["geometry"], parts["model"], parts["description"]
+    robot = getattr(robot, "robot", robot)
+    geom, model, desc = robot.geometry, robot.model, robot.description
     if geom.kind != "differential":
         raise UnsupportedBaseError(
             str(desc.path),
@@ -853,7 +855,7 @@ def plant_for_base(parts: dict[str, Any], settings: MujocoSettings | None = None
         )
     full = DiffDriveConstraints(geom, wheel_model="full", wheel_index=(3, 4))
     coords = [c for c in model.coordinate_names[3:] if c in geom.wheel_joints]
-    urdf = desc.with_resolved_meshes(parts.get("package_dirs"))
+    urdf = desc.with_resolved_meshes(list(robot.options.package_dirs) or None)
     plant = MujocoPlant(
         urdf,
         root=desc.root,
@@ -864,7 +866,7 @@ def plant_for_base(parts: dict[str, Any], settings: MujocoSettings | None = None
         settings=settings,
         radii=geom.radius,
     )
-    plant.constraints_m_used = parts["constraints"].m
+    plant.constraints_m_used = robot.constraints.m
     return plant
 
 
@@ -1192,7 +1194,7 @@ def simulate_mujoco(
         )  # fmt: skip
     from .. import run
 
-    parts = run.build_urdf_base(
+    setup = run.build_urdf_base(
         robot,
         trajectory,
         wheel_model=wheel_model,
@@ -1205,31 +1207,16 @@ def simulate_mujoco(
         wheels=wheels,
         package_dirs=package_dirs,
     )
-    parts["package_dirs"] = package_dirs
-    geom, model, chained = parts["geometry"], parts["model"], parts["chained"]
-    plant = plant_for_base(parts, settings)
-    q0, qdot0 = run.urdf_start(parts, offset)
-    ctrl = controller or parts["controller"]
-    limits = run.wheel_limits(geom) if saturate else None
-    meta = {
-        "robot": str(model.source),
-        "system": model.name,
-        "n": model.n,
-        "controller": f"robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = {chained.n} chain)",
-        "trajectory": trajectory,
-        "trajectory_parameters": {"radius": parts["radius"], "speed": parts["speed"]},
-        "chart": chained.chart,
-        "wheel_model": wheel_model,
-        "wheels": run.base_meta(geom),
-        "coordinates": list(model.coordinate_names),
-        "locked": model.locked,
-        "actuators": run.actuator_names(geom),
-    }
+    plant = plant_for_base(setup, settings)
+    q0, qdot0 = setup.start(offset)
+    ctrl = controller or setup.controller
+    limits = setup.robot.torque_limits() if saturate else None
+    meta = setup.meta()
     return close_loop(
         plant,
         ctrl,
-        parts["trajectory"],
-        model=model,
+        setup.trajectory,
+        model=setup.model,
         q0=q0,
         qdot0=qdot0,
         t_end=t_end,
@@ -1408,22 +1395,12 @@ def overlay_figure(
 
 # -- sweeps -----------------------------------------------------------------------------
 
-_SWEEP_PARTS: dict[Any, dict[str, Any]] = {}
-
 
 def sweep_run(spec: Any, prob: Any, controller: Any, friction: float) -> Any:
     """One run of a ``plant="mujoco"`` sweep (:func:`nhmf.sweep.run_one`): ``controller``
-    on the MuJoCo plant of ``spec``'s base with wheel–ground friction ``friction``, from
-    the sweep's start, with its torque limits."""
-    from ..sweep import urdf_base_parts
-
-    parts = _SWEEP_PARTS.get(spec)
-    if parts is None:
-        parts = urdf_base_parts(spec)
-        parts["package_dirs"] = list(spec.package_dirs) or None
-        _SWEEP_PARTS.clear()
-        _SWEEP_PARTS[spec] = parts
-    plant = plant_for_base(parts, MujocoSettings(friction=friction))
+    on the MuJoCo plant of the sweep's base (``prob.setup``) with wheel–ground friction
+    ``friction``, from the sweep's start, with its torque limits."""
+    plant = plant_for_base(prob.setup, MujocoSettings(friction=friction))
     return close_loop(
         plant,
         controller,

@@ -1,0 +1,502 @@
+"""A robot read from a URDF: one object for every command, plant and playback.
+
+:func:`read_robot` reads a URDF mobile base once — the file is parsed once, its wheels
+sorted into roles (:func:`nhmf.bases.classify`), the base's kind and geometry found
+(:mod:`nhmf.diffdrive`, :mod:`nhmf.carlike`), the model mounted on the planar base
+(:func:`nhmf.model.load`) and the constraints built — and returns a :class:`Robot`.
+``nhmf info``, ``nhmf run``, ``nhmf sweep``, the MuJoCo plant and playback all take that
+one object, so they agree on what the robot is.
+
+A :class:`Robot` becomes a closed-loop problem with :meth:`Robot.setup`: the chained form
+(its chart follows the trajectory), the trajectory, the controller of eqs. (15)–(19)
+with the scenario's gains, and the start state (:meth:`Setup.start`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _checks
+from .errors import SettingError, TrajectoryError, option, setting
+from .scenario import (
+    URDF_CAR_SCENARIO,
+    URDF_SCENARIO,
+    URDF_TRAJECTORIES,
+    Scenario,
+    make_trajectory,
+    moving_start,
+    trajectory_label,
+    urdf_gains,
+)
+from .trajectory import FlatTrajectory, PathSamples, Trajectory
+
+#: the wheel models of a URDF base: massless wheels (q = x, y, θ) or wheel angles as
+#: coordinates
+WHEEL_MODELS = ("massless", "full")
+
+
+def _pairs(value: Any, what: str) -> tuple[tuple[str, float], ...]:
+    """A mapping (or pairs) of joint name -> number, as sorted pairs (hashable)."""
+    if value is None:
+        return ()
+    items = value.items() if isinstance(value, Mapping) else value
+    out = []
+    for item in items:
+        try:
+            name, number = item
+        except (TypeError, ValueError):
+            raise SettingError(f"{what} must map joint names to numbers; got {item!r}") from None
+        out.append((str(name), _checks.finite(number, f"{what}[{name!r}]")))
+    return tuple(sorted(out))
+
+
+@dataclass(frozen=True)
+class RobotOptions:
+    """How a URDF is read into a :class:`Robot` (every option of the command line's
+    ``--wheels``, ``--wheel-radius``, ``--track-scale``, ``--package-dir``, ``--lock``,
+    ``--wheel-model``).  Validated on construction."""
+
+    wheels: tuple[str, str] | None = None
+    """The two driven wheel joints of a differential drive (default: detected)."""
+    wheel_radius: float | tuple[tuple[str, float], ...] | None = None
+    """Wheel radius [m], one for all or per wheel joint (default: from the shapes)."""
+    track_scale: float = 1.0
+    """Skid-steer bases: effective track / geometric track."""
+    package_dirs: tuple[str, ...] = ()
+    """Folders searched for ``package://`` meshes."""
+    lock: tuple[tuple[str, float], ...] = ()
+    """Values [rad or m] of locked (non-wheel) joints; the others are locked at 0."""
+    wheel_model: str = "massless"
+    """:data:`WHEEL_MODELS`."""
+
+    def __post_init__(self) -> None:
+        if self.wheels is not None:
+            names = tuple(str(w) for w in self.wheels)
+            if len(names) != 2 or not all(names):
+                raise SettingError(
+                    f"{setting('wheels')} names two joints, LEFT,RIGHT; got {self.wheels!r}"
+                )
+            object.__setattr__(self, "wheels", names)
+        r = self.wheel_radius
+        if isinstance(r, Mapping) or (r is not None and not isinstance(r, (int, float))):
+            pairs = _pairs(r, setting("wheel_radius"))
+            for name, value in pairs:
+                _checks.positive(value, f"{setting('wheel_radius')}[{name!r}]")
+            object.__setattr__(self, "wheel_radius", pairs)
+        elif r is not None:
+            object.__setattr__(self, "wheel_radius", _checks.positive(r, setting("wheel_radius")))
+        object.__setattr__(
+            self, "track_scale", _checks.positive(self.track_scale, setting("track_scale"))
+        )
+        object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
+        object.__setattr__(self, "lock", _pairs(self.lock, setting("lock")))
+        if self.wheel_model not in WHEEL_MODELS:
+            raise SettingError(
+                f"wheel model must be one of {', '.join(WHEEL_MODELS)}; got {self.wheel_model!r}"
+            )
+
+    @property
+    def radius(self) -> float | dict[str, float] | None:
+        """``wheel_radius`` as :func:`nhmf.bases.classify` takes it."""
+        r = self.wheel_radius
+        return dict(r) if isinstance(r, tuple) else r
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A URDF mobile base as nhmf uses it (module docstring); built by :func:`read_robot`."""
+
+    given: str
+    """The robot as the user named it (a path, a robot name or ``PACKAGE:NAME``)."""
+    path: Path
+    """The URDF file it names."""
+    sha256: str
+    """The SHA-256 of that file's bytes (a ``config.toml`` checks it on repeat)."""
+    description: Any
+    """The parsed file (:class:`nhmf.urdf.UrdfDescription`)."""
+    classification: Any
+    """Every candidate wheel's role and the base's kind (:class:`nhmf.bases.Classification`)."""
+    geometry: Any
+    """:class:`nhmf.diffdrive.DiffDriveGeometry` or :class:`nhmf.carlike.CarGeometry`."""
+    model: Any
+    """The dynamic model on the planar base (:class:`nhmf.model.PlanarBaseModel`)."""
+    constraints: Any
+    """J(q), R(q) of the base's rolling constraints (eqs. (1)–(2))."""
+    options: RobotOptions
+    system: Any = field(default=None, repr=False)
+    """Car-like bases: the symbolic :class:`nhmf.systems.System` (kinematics and chain)."""
+
+    @property
+    def name(self) -> str:
+        return str(self.description.name)
+
+    @property
+    def kind(self) -> str:
+        """``differential``, ``skid-steer`` or ``car-like``."""
+        return str(self.geometry.kind)
+
+    @property
+    def wheel_model(self) -> str:
+        return self.options.wheel_model
+
+    @property
+    def scenario(self) -> Scenario:
+        """The defaults of a run on this base (radius, speed, start offset, gains)."""
+        return URDF_CAR_SCENARIO if self.kind == "car-like" else URDF_SCENARIO
+
+    def torque_limits(self) -> tuple[float, ...] | None:
+        """The actuators' ``<limit effort>`` [N m] when every one has a limit > 0, else None
+        (differential: per wheel; skid-steer: per side, the sum; car-like: drive, steering)."""
+        effort = self.geometry.effort
+        if all(e is not None and e > 0 for e in effort):
+            return tuple(float(e) for e in effort if e is not None)
+        return None
+
+    def actuators(self) -> list[str]:
+        """The names of τ's entries."""
+        geom = self.geometry
+        if geom.kind == "car-like":
+            drive = ", ".join(w.joint for w in geom.drive)
+            return [f"drive torque over {drive} [N m]", f"{geom.steering[0]} torque [N m]"]
+        if geom.kind == "skid-steer":
+            return [
+                f"{side} side torque, split over {', '.join(joints)} [N m]"
+                for side, joints in zip(("left", "right"), geom.sides, strict=True)
+            ]
+        return [f"{geom.left.joint} torque [N m]", f"{geom.right.joint} torque [N m]"]
+
+    def wheels_meta(self) -> dict[str, Any]:
+        """What a run records of the base's geometry (``meta["wheels"]``)."""
+        geom = self.geometry
+        if geom.kind == "car-like":
+            return {
+                "kind": geom.kind,
+                "joints": list(geom.driven_joints),
+                "drive": [w.joint for w in geom.drive],
+                "steering": list(geom.steering),
+                "radius": [w.radius for w in geom.drive],
+                "wheelbase": geom.wheelbase,
+                "track": geom.track,
+                "steer_limits": list(geom.steer_limits) if geom.steer_limits else None,
+                "forward": list(geom.forward),
+                "effort": list(geom.effort),
+                "casters": list(geom.casters),
+            }
+        return {
+            "kind": geom.kind,
+            "joints": list(geom.driven_joints),
+            "sides": [list(s) for s in geom.sides],
+            "radius": list(geom.radius),
+            "track": geom.track,
+            "track_scale": geom.track_scale,
+            "forward": list(geom.forward),
+            "effort": list(geom.effort),
+            "casters": list(geom.casters),
+        }
+
+    def setup(
+        self,
+        trajectory: str | PathSamples = "circle",
+        *,
+        radius: float | None = None,
+        speed: float | None = None,
+        t_end: float = 60.0,
+        gains: Any = None,
+    ) -> Setup:
+        """The closed-loop problem on this base (module docstring): ``radius`` [m] and
+        ``speed`` [m/s] of a named trajectory (default: :attr:`scenario`'s), the horizon
+        ``t_end`` [s], and ``gains`` (default: the scenario's, with K_e = 5·D(0), a nominal
+        β₀ = the model's β, ρ = 0.2‖β₀‖ and ε = max(20, ρ), :func:`nhmf.scenario.urdf_gains`)."""
+        from .controller import RobustMotionForceController
+
+        if not isinstance(trajectory, PathSamples) and trajectory not in URDF_TRAJECTORIES:
+            raise SettingError(
+                f"unknown trajectory {trajectory!r}; valid: {', '.join(URDF_TRAJECTORIES)}"
+            )
+        sc = self.scenario
+        R = sc.radius if radius is None else _checks.positive(radius, "radius")
+        v = sc.speed if speed is None else _checks.positive(speed, "speed")
+        t_end = _checks.positive(t_end, "t_end")
+        if self.kind == "car-like":
+            from . import carlike
+
+            chained = self.system.chained
+            traj = make_trajectory(self.system, trajectory, radius=R, speed=v, t_end=t_end)
+            phi_max = max(
+                abs(float(np.asarray(traj.at(t).q)[3]) * self.geometry.steer_sign)
+                for t in np.linspace(0.0, t_end, 201)
+            )
+            carlike.steering_check(
+                self.geometry, phi_max, where=f"the {trajectory_label(trajectory)} of {t_end:g} s"
+            )
+        elif isinstance(trajectory, PathSamples):
+            chained, traj = _sampled_unicycle(self.geometry, trajectory, t_end)
+        else:
+            from .diffdrive import UnicycleChainedForm
+
+            chained = UnicycleChainedForm(self.geometry, chart=URDF_TRAJECTORIES[trajectory])
+            traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
+        g = gains or urdf_gains(sc, self.model)
+        ctrl = RobustMotionForceController(
+            self.model, self.constraints, chained, g, beta0=self.model.beta
+        )
+        return Setup(
+            robot=self,
+            chained=chained,
+            trajectory=traj,
+            controller=ctrl,
+            radius=R,
+            speed=v,
+            label=trajectory_label(trajectory),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Setup:
+    """A :class:`Robot` on a trajectory: chained form, trajectory, controller and start
+    (:meth:`Robot.setup`)."""
+
+    robot: Robot
+    chained: Any
+    """The chained form (eq. (9)) in the chart that holds the trajectory."""
+    trajectory: Trajectory
+    controller: Any
+    """The robust motion/force law of eqs. (15)–(19) with the scenario's gains."""
+    radius: float
+    """The named trajectory's radius [m]."""
+    speed: float
+    """The named trajectory's speed [m/s]."""
+    label: str
+    """The trajectory's name as results record it (a sampled path: its file)."""
+
+    @property
+    def model(self) -> Any:
+        return self.robot.model
+
+    @property
+    def constraints(self) -> Any:
+        return self.robot.constraints
+
+    @property
+    def geometry(self) -> Any:
+        return self.robot.geometry
+
+    @property
+    def description(self) -> Any:
+        return self.robot.description
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.robot.scenario
+
+    def start(self, offset: Any = None) -> tuple[np.ndarray, np.ndarray]:
+        """(q₀, q̇₀): q_d(0) + ``offset`` (x, y, θ, and the steering angle of a car-like
+        base; default the scenario's), moving with the desired chained velocity."""
+        model, traj = self.robot.model, self.trajectory
+        des0: Any = traj.at(0.0)
+        k = len(des0.q)
+        names = "(x, y, theta)" if k == 3 else "(x, y, theta, steering)"
+        off = _checks.vector(
+            self.scenario.offset if offset is None else offset, k, f"offset {names}"
+        )
+        q0 = np.zeros(model.n)
+        q0[:k] = des0.q + off
+        self.chained.check_chart(q0, t=0.0)
+        return q0, moving_start(self.robot.constraints, self.chained, q0, des0)
+
+    def meta(self) -> dict[str, Any]:
+        """What a run on this set-up records of it (``Results.meta``)."""
+        robot, model = self.robot, self.robot.model
+        from .results import coordinate_units
+
+        return {
+            "robot": str(model.source),
+            "robot_given": robot.given,
+            "robot_sha256": robot.sha256,
+            "system": model.name,
+            "n": model.n,
+            "controller": "robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), "
+            f"n = {self.chained.n} chain)",
+            "trajectory": self.label,
+            "trajectory_parameters": {"radius": self.radius, "speed": self.speed},
+            "chart": self.chained.chart,
+            "wheel_model": robot.wheel_model,
+            "wheels": robot.wheels_meta(),
+            "coordinates": list(model.coordinate_names),
+            "coordinate_units": coordinate_units(model),
+            "locked": model.locked,
+            "actuators": robot.actuators(),
+            "package_dirs": list(robot.options.package_dirs) or None,
+        }
+
+
+def read_robot(
+    robot: str | Path | Robot,
+    options: RobotOptions | None = None,
+    *,
+    wheels: Sequence[str] | None = None,
+    wheel_radius: float | Mapping[str, float] | None = None,
+    track_scale: float = 1.0,
+    package_dirs: Sequence[str] | None = None,
+    lock: Mapping[str, float] | None = None,
+    wheel_model: str = "massless",
+) -> Robot:
+    """Read the URDF mobile base ``robot`` (a path, a robot name such as ``"tiago"``, or
+    ``PACKAGE:NAME``) once into a :class:`Robot` (module docstring).
+
+    The options are those of :class:`RobotOptions` (give either ``options`` or the
+    keywords).  Every moving joint that is not a driven wheel (or, car-like, the steering
+    joint) is locked (at ``lock``'s values, else 0); with ``wheel_model="massless"`` the
+    wheels are locked too.  A :class:`Robot` given as ``robot`` is returned as it is.
+
+    Raises
+    ------
+    RobotFileNotFoundError, UrdfError
+        A missing or unreadable file.
+    NotDifferentialDriveError, UnsupportedBaseError
+        Wheels that do not form a base nhmf can drive (the message says why).
+    SettingError
+        An option out of its range, or one that does not apply to the base's kind.
+    """
+    if isinstance(robot, Robot):
+        return robot
+    if options is None:
+        options = RobotOptions(
+            wheels=None if wheels is None else tuple(wheels),  # type: ignore[arg-type]
+            wheel_radius=wheel_radius,  # type: ignore[arg-type]
+            track_scale=track_scale,
+            package_dirs=tuple(package_dirs or ()),
+            lock=lock,  # type: ignore[arg-type]
+            wheel_model=wheel_model,
+        )
+    from .bases import classify
+    from .robots import resolve
+    from .urdf import read_urdf
+
+    path = resolve(robot)
+    desc = read_urdf(path)
+    sha = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    dirs = list(options.package_dirs) or None
+    cls, _ = classify(desc, wheels=options.wheels, radius=options.radius, package_dirs=dirs)
+    read = _car if cls.kind == "car-like" else _diffdrive
+    return read(
+        given=str(robot),
+        path=Path(path),
+        sha256=sha,
+        description=desc,
+        classification=cls,
+        options=options,
+    )
+
+
+def _car(
+    *, given: str, path: Path, sha256: str, description: Any, classification: Any,
+    options: RobotOptions,
+) -> Robot:  # fmt: skip
+    """A car-like base (:mod:`nhmf.carlike`, n = 4: x, y, θ and the steering angle)."""
+    from . import carlike, systems
+    from .model import load
+
+    desc = description
+    if options.wheel_model != "massless":
+        raise SettingError(
+            f"{desc.name} is a car-like base: only the massless wheel model applies "
+            f"(drop {option('wheel_model')} full)"
+        )
+    geom = carlike.detect(desc, radius=options.radius, classification=classification)
+    _warn_limited_wheels(desc, [w.joint for w in geom.drive])
+    model = load(desc, keep=[geom.steering[0]], lock=dict(options.lock) or None)
+    spec = carlike.spec(geom, desc.name)
+    system = systems.System(
+        spec=spec,
+        constraints=systems.SymbolicConstraints(spec),
+        chained=systems.SymbolicChainedForm(spec),
+    )
+    return Robot(
+        given=given, path=path, sha256=sha256, description=desc,
+        classification=classification, geometry=geom, model=model,
+        constraints=system.constraints, options=options, system=system,
+    )  # fmt: skip
+
+
+def _diffdrive(
+    *, given: str, path: Path, sha256: str, description: Any, classification: Any,
+    options: RobotOptions,
+) -> Robot:  # fmt: skip
+    """A differential-drive or skid-steer base (:mod:`nhmf.diffdrive`, the unicycle)."""
+    from .diffdrive import DiffDriveConstraints, geometry
+    from .model import load
+
+    desc = description
+    geom = geometry(desc, classification, radius=options.radius, track_scale=options.track_scale)
+    if geom.kind == "skid-steer" and options.wheel_model == "full":
+        raise SettingError(
+            f"{desc.name} is a skid-steer base: only the massless wheel model applies (its "
+            f"wheels skid when it turns); drop {option('wheel_model')} full"
+        )
+    _warn_limited_wheels(desc, geom.driven_joints)
+    locks = dict(options.lock) or None
+    if options.wheel_model == "full":
+        model = load(desc, keep=list(geom.wheel_joints), lock=locks)
+        names = model.coordinate_names
+        idx = (names.index(geom.left.joint), names.index(geom.right.joint))
+    else:
+        model = load(desc, keep=[], lock=locks)
+        idx = (3, 4)
+    cons = DiffDriveConstraints(geom, wheel_model=options.wheel_model, wheel_index=idx)
+    return Robot(
+        given=given, path=path, sha256=sha256, description=desc,
+        classification=classification, geometry=geom, model=model, constraints=cons,
+        options=options,
+    )  # fmt: skip
+
+
+def _warn_limited_wheels(desc: Any, joints: Sequence[str]) -> None:
+    """A driven wheel modelled as ``revolute`` with finite limits turns past them: say so."""
+    import warnings
+
+    from .errors import UrdfWarning
+
+    for name in joints:
+        j = desc.joint(name)
+        if j.type == "revolute" and j.lower is not None and j.upper is not None:
+            warnings.warn(
+                f"wheel joint {name!r} is revolute with limits [{j.lower:g}, {j.upper:g}] rad; a "
+                "rolling wheel turns without bound, so nhmf treats it as continuous (its limits "
+                "are ignored)",
+                UrdfWarning,
+                stacklevel=4,
+            )
+
+
+def _sampled_unicycle(geom: Any, path: PathSamples, t_end: float) -> tuple[Any, Trajectory]:
+    """A sampled path on a differential drive: the ``forward`` chart (y₁ = x) when the path
+    keeps moving along ±x, else the ``heading`` chart (y₁ = ψ) when it keeps turning one
+    way; neither: the :class:`TrajectoryError` of both."""
+    from .diffdrive import UnicycleChainedForm
+
+    failed = []
+    for chart in ("forward", "heading"):
+        chained = UnicycleChainedForm(geom, chart=chart)
+        try:
+            return chained, FlatTrajectory.from_samples(path, chained=chained, t_end=t_end)
+        except TrajectoryError as exc:
+            failed.append(f"{chart} chart: {exc}")
+    raise TrajectoryError("; ".join(failed))
+
+
+def _unicycle_trajectory(name: str, chained: Any, R: float, v: float, t_end: float) -> Trajectory:
+    import sympy as sp
+
+    t = sp.Symbol("t", real=True)
+    if name == "circle":  # heading chart: y_d = (ωt, R, 0), the paper's eq. (39) form
+        return FlatTrajectory(v / R * t, sp.Float(R), t, n=3, chained=chained, name="circle")
+    x = v * t
+    y = sp.Float(1.0) * (1 + sp.tanh((x - v * t_end / 3) / 2))
+    return FlatTrajectory(x, y, t, n=3, chained=chained, name="lane-change")
