@@ -77,7 +77,7 @@ def test_paper_writes_figures_and_json(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "max|q - q_d|" in out and "lambda ->" in out and "generalized" in out
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == sorted([*FIGURE_FILES, "paper.npz", "paper.json"])
+    assert names == sorted([*FIGURE_FILES, "paper.npz", "paper.json", "nhmf-manifest.json"])
     data = json.loads((tmp_path / "paper.json").read_text())
     assert data["meta"]["integrator"] == "semi-implicit" and data["meta"]["dt"] == 1e-3
     assert "summary" in data["meta"] and "q" not in data  # the arrays are in the .npz
@@ -90,8 +90,13 @@ def test_a_forced_rerun_without_figures_leaves_no_old_figures(tmp_path, capsys):
     assert main(["paper", "--t-end", "0.2", "--svg", "--out", str(tmp_path)]) == 0
     (tmp_path / "notes.txt").write_text("mine")
     assert main(["paper", "--t-end", "0.2", "--no-figures", "--force", "--out", str(tmp_path)]) == 0
-    assert "removed the earlier run's figures" in capsys.readouterr().out
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "paper.json", "paper.npz"]
+    assert "removed the earlier run's files" in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "nhmf-manifest.json",
+        "notes.txt",
+        "paper.json",
+        "paper.npz",
+    ]
     assert main(["paper", "--t-end", "0.2", "--force", "--out", str(tmp_path)]) == 0  # PNG only
     assert not list(tmp_path.glob("*.svg")) and len(list(tmp_path.glob("*.png"))) == 6
 
@@ -115,7 +120,11 @@ def test_paper_wheels_says_lambda_cannot_track(tmp_path, capsys):
     cap = capsys.readouterr()
     assert "CANNOT track lambda_d" in cap.out
     assert "warning:" in cap.err and "cannot track" in cap.err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.json", "paper.npz"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "nhmf-manifest.json",
+        "paper.json",
+        "paper.npz",
+    ]
 
 
 def test_paper_bad_option_is_a_clean_error(tmp_path, capsys):
@@ -190,7 +199,11 @@ def test_existing_results_need_force(tmp_path, monkeypatch, capsys):
     assert "already holds results (paper.npz, paper.json)" in err and "--force" in err
     assert (tmp_path / "paper.json").read_bytes() == first
     assert main([*argv, "--force"]) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.json", "paper.npz"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "nhmf-manifest.json",
+        "paper.json",
+        "paper.npz",
+    ]
 
 
 def test_a_refused_run_leaves_no_empty_output_folder(tmp_path, capsys):

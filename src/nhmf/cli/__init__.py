@@ -42,6 +42,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    import contextlib
+
+    args.cleanup = contextlib.ExitStack()  # what a command holds until it ends (its --out)
+    if args.as_program:
+        _stop_on_signals()
     token = SURFACE.set("cli")  # hints name command-line options, not Python keywords
     shown = PROGRESS.set(lambda m: print(f"nhmf: {m}", file=sys.stderr, flush=True))
     try:
@@ -64,12 +69,40 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
-    except KeyboardInterrupt:  # Ctrl-C outside a sweep (which keeps its rows itself)
-        print("\nnhmf: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP outside a sweep (which
+        # keeps its rows itself): the files being written are removed, nothing is left half
+        signum = getattr(exc, "signum", None)
+        if signum is None:
+            print("\nnhmf: interrupted", file=sys.stderr)
+            return 130
+        import signal
+
+        print(f"\nnhmf: stopped by {signal.Signals(signum).name}", file=sys.stderr)
+        return 128 + signum
     finally:
+        args.cleanup.close()
         PROGRESS.reset(shown)
         SURFACE.reset(token)
+
+
+class Stopped(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, handled as Ctrl-C is (exit status 128 + the signal's number)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _stop_on_signals() -> None:
+    """SIGTERM and SIGHUP end the command as Ctrl-C does (temporary files removed, an
+    output folder released); a sweep installs its own handlers while it runs."""
+    import signal
+
+    def stop(signum: int, frame: object) -> None:
+        raise Stopped(signum)
+
+    for s in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, stop)
 
 
 if __name__ == "__main__":  # pragma: no cover

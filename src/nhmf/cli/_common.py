@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -227,13 +227,16 @@ def result_files(out: Path, name: str) -> list[Path]:
 def preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
     """Check every output and the numbers that are cheap to check before anything is
     simulated: options that do not apply together (:func:`check_combinations`), --out (a
-    folder that can hold files), --html (a file that can be written), files there that
-    would be overwritten (``NAME.npz``, ``NAME.json``, the figures; refused without
-    --force), --fps, --speed-factor, --radius, --speed, and the recorded samples against
-    --max-memory."""
+    folder that can hold files, taken for this command alone: :class:`nhmf.outputs.
+    OutputFolder`), --html (a file that can be written, and not one of the run's own),
+    files there that would be overwritten (``NAME.npz``, ``NAME.json``, the figures;
+    refused without --force, and a file nhmf did not write always), --fps,
+    --speed-factor, --radius, --speed, and the recorded samples against --max-memory.
+    The folder is held until the command ends (``args.cleanup``)."""
     from .. import _checks
-    from .._files import prepare_dir, prepare_file
-    from ..errors import ExistingResultsError
+    from .._files import prepare_file
+    from ..errors import ExistingResultsError, OutputError
+    from ..outputs import OutputFolder
     from ..simulate import SimOptions, check_memory
 
     for opt in ("fps", "speed_factor", "max_memory", "radius", "speed"):
@@ -243,26 +246,44 @@ def preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
     check_combinations(args)
     # the smallest system (n = 3): a lower bound, the run checks its own estimate again
     check_memory(SimOptions(t_end=t_end, dt=args.dt, max_memory=args.max_memory * 1e9))
-    args.created_out = not Path(args.out).exists()  # removed again if the run then fails
-    out = prepare_dir(args.out, "--out")
-    targets = result_files(out, name)
-    if name == "run.json":
-        targets.append(out / "config.toml")
-    if not args.no_figures:
-        from ..plots import FIGURES
-
-        # every format a figure may have: an SVG of an earlier --svg run is results too
-        targets += [out / f"{stem}.{fmt}" for stem in FIGURES for fmt in ("png", "svg")]
-        if getattr(args, "plant", "nhmf") == "mujoco":
-            targets += [out / f"plants_overlay.{fmt}" for fmt in ("png", "svg")]
+    folder = args.cleanup.enter_context(OutputFolder(args.out, "--out", force=args.force))
+    out = folder.path
+    targets, args.targets = output_files(args, out, name)
+    args.output = folder
     if args.html:
-        targets.append(prepare_file(args.html, "--html"))
-    found = [p for p in targets if p.exists()]
-    if found and not args.force:
-        raise ExistingResultsError(
-            str(out), [p.name for p in found], "pass --force to overwrite them"
-        )
+        html = prepare_file(args.html, "--html")
+        if html.resolve().parent == out.resolve():
+            if html.name in {t.name for t in targets} or html.name in (MANIFEST_NAME, LOCK_NAME):
+                raise OutputError(
+                    str(html), "--html names one of the run's own files: give another name"
+                )
+            targets = [*targets, out / html.name]
+        elif html.exists() and not args.force:
+            raise ExistingResultsError(
+                str(html.parent), [html.name], "pass --force to overwrite it"
+            )
+    folder.claim(targets)
     return out
+
+
+#: the manifest and the lock of an output folder (:mod:`nhmf.outputs`)
+MANIFEST_NAME, LOCK_NAME = "nhmf-manifest.json", ".nhmf.lock"
+
+
+def output_files(args: argparse.Namespace, out: Path, name: str) -> tuple[list[Path], list[Path]]:
+    """(the files the command will write into ``out``, every file a command of its kind
+    may write there): the results ``name``, ``config.toml`` of a run, and the figures in
+    every format (with --no-figures they are in the second list only: an earlier run's
+    figures are removed, with --force, and none is written)."""
+    from ..plots import FIGURES
+
+    results = result_files(out, name)
+    if name == "run.json":
+        results.append(out / "config.toml")
+    # every format a figure may have: an SVG of an earlier --svg run is results too
+    stems = [*FIGURES, *(["plants_overlay"] if getattr(args, "plant", "nhmf") == "mujoco" else [])]
+    figures = [out / f"{stem}.{fmt}" for stem in stems for fmt in ("png", "svg")]
+    return (results if args.no_figures else results + figures), results + figures
 
 
 def memory_budget(args: argparse.Namespace) -> Any:
@@ -279,12 +300,11 @@ def write_results(
     figures: bool,
     json_arrays: bool = False,
     svg: bool = False,
-) -> None:
+) -> list[Path]:
     """Write the results ``name`` (``paper.json`` -> ``paper.npz`` with the arrays and
     ``paper.json`` with meta and summary; the arrays in the JSON too with --json) and,
-    unless --no-figures, the figures (PNG; SVG too with --svg)."""
+    unless --no-figures, the figures (PNG; SVG too with --svg); the paths written."""
     from .. import report
-    from ..plots import FIGURES, FORMATS
 
     results.meta["summary"] = report.summary(results)
     written = results.write(out / name, json_arrays=json_arrays)
@@ -292,15 +312,24 @@ def write_results(
         from ..plots import write_figures
 
         written += write_figures(results, out, formats=("png", "svg") if svg else ("png",))
-    print("wrote: " + ", ".join(str(p) for p in written))
-    # a folder reused with --force keeps no figure of an earlier run beside these results
-    stale = [out / f"{stem}.{fmt}" for stem in FIGURES for fmt in FORMATS]
-    stale = [p for p in stale if p not in written and p.is_file()]
-    for p in stale:
-        p.unlink()
-    if stale:
-        print("removed the earlier run's figures: " + ", ".join(p.name for p in stale))
-    print(f"results in {out}/")
+    return written
+
+
+def finish(args: argparse.Namespace, text: str, written: Sequence[Path]) -> None:
+    """End a command that wrote into its --out folder: record what it wrote in the
+    folder's manifest (removing what an earlier run of nhmf wrote there that this one did
+    not write again), then print ``text`` and where the files are.  Everything is on
+    disk before anything is printed, so a reader that leaves early (``| head``) loses
+    nothing."""
+    folder = args.output
+    folder.commit(written, replaceable=args.targets)
+    out = folder.path
+    lines = [text] if text else []
+    lines.append("wrote: " + ", ".join(str(p) for p in written if p.suffix != ".html"))
+    if folder.removed:
+        lines.append("removed the earlier run's files: " + ", ".join(folder.removed))
+    lines.append(f"results in {out}/")
+    print("\n".join(lines), flush=True)
 
 
 def robot_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -313,25 +342,38 @@ def robot_options(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
-def playback(results: Any, args: argparse.Namespace, model: Any = None) -> None:
-    """--html FILE and --view, for every command that produces results; ``model``: the
-    model the results were computed on (default: loaded again from ``results.meta``)."""
-    if not (args.html or args.view):
-        return
+def write_html(results: Any, args: argparse.Namespace, model: Any = None) -> tuple[Any, str]:
+    """--html FILE: the self-contained Meshcat animation (``model``: the model the results
+    were computed on; default loaded again from ``results.meta``), and the line that
+    tells of it; (None, "") without --html."""
+    if not args.html:
+        return None, ""
     from .. import viz
 
     robot = model if model is not None else viz.robot_of(results)
     dirs = results.meta.get("package_dirs")
     with viz.Playback(robot, results, zmq_url=args.zmq_url, package_dirs=dirs) as pb:
-        if args.html:
-            path = pb.write_html(args.html, fps=args.fps)
-            print(
-                f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, {len(pb.frames(args.fps))} frames; "
-                "open it in a browser, no server needed)"
-            )
-        if args.view:
-            print(f"Meshcat viewer: {pb.url}  (Ctrl-C to stop)", flush=True)
-            pb.play(speed=args.speed_factor, fps=args.fps, hold=True)
+        path = pb.write_html(args.html, fps=args.fps)
+        frames = len(pb.frames(args.fps))
+    return path, (
+        f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, {frames} frames; open it in a "
+        "browser, no server needed)"
+    )
+
+
+def view(results: Any, args: argparse.Namespace, model: Any = None) -> None:
+    """--view: play the run live in a Meshcat viewer until Ctrl-C (after everything is
+    written: the folder is released first)."""
+    if not args.view:
+        return
+    from .. import viz
+
+    args.output.release()
+    robot = model if model is not None else viz.robot_of(results)
+    dirs = results.meta.get("package_dirs")
+    with viz.Playback(robot, results, zmq_url=args.zmq_url, package_dirs=dirs) as pb:
+        print(f"Meshcat viewer: {pb.url}  (Ctrl-C to stop)", flush=True)
+        pb.play(speed=args.speed_factor, fps=args.fps, hold=True)
 
 
 def refuse_settings_with_config(args: argparse.Namespace, command: str, dests: Any) -> None:

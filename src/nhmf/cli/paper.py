@@ -7,13 +7,15 @@ from typing import Any
 
 from ._common import (
     default_out,
+    finish,
     loop_kwargs,
     loop_options,
     memory_budget,
-    playback,
     preflight,
     run_reporting_warnings,
+    view,
     wrap,
+    write_html,
     write_results,
 )
 
@@ -25,11 +27,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     out = preflight(args, "paper.json", args.t_end)
     with memory_budget(args):
         results = run_reporting_warnings(paper.simulate, **loop_kwargs(args))
-    print(paper.format_summary(results))
-    write_results(
+    written = write_results(
         results, out, "paper.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
     )
-    playback(results, args)
+    html, told = write_html(results, args)
+    written += [html] if html is not None else []
+    finish(args, "\n".join(filter(None, [paper.format_summary(results), told])), written)
+    view(results, args)
     return 0
 
 

@@ -12,13 +12,13 @@ from ._common import (
     base_options,
     check_system,
     default_out,
+    finish,
     lock_arg,
     loop_kwargs,
     loop_options,
     memory_budget,
     mujoco_settings,
     plant_options,
-    playback,
     preflight,
     refuse_settings_with_config,
     robot_options,
@@ -26,7 +26,9 @@ from ._common import (
     sampled_path,
     sha256,
     trajectory_arg,
+    view,
     wrap,
+    write_html,
     write_results,
 )
 
@@ -139,19 +141,7 @@ def _run_settings(
 
 def _cmd_run(args: argparse.Namespace) -> int:
     """``nhmf run``; a run refused after its --out folder was made (a path that fails
-    Assumption A1, say) leaves no empty folder behind."""
-    try:
-        return _run_command(args)
-    except BaseException:
-        if getattr(args, "created_out", False):
-            import contextlib
-
-            with contextlib.suppress(OSError):  # only if nothing was written into it
-                Path(args.out).rmdir()
-        raise
-
-
-def _run_command(args: argparse.Namespace) -> int:
+    Assumption A1, say) leaves no empty folder behind (:class:`nhmf.outputs.OutputFolder`)."""
     from .. import run
     from ..errors import SettingError
 
@@ -232,17 +222,23 @@ def _run_command(args: argparse.Namespace) -> int:
                 gains=gains,
                 **kwargs,
             )
-    print(run.format_summary(results))
     from .. import config
 
-    written = config.write(
-        out, "run", _run_settings(args, kwargs, robot), results.meta.get("gains")
-    )
-    print(f"wrote: {written} (repeat the run with: nhmf run --config {written})")
-    write_results(
+    model = robot.model if robot is not None else None
+    cfg = config.write(out, "run", _run_settings(args, kwargs, robot), results.meta.get("gains"))
+    written = [cfg]
+    written += write_results(
         results, out, "run.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
     )
-    playback(results, args, robot.model if robot is not None else None)
+    html, told = write_html(results, args, model)
+    written += [html] if html is not None else []
+    text = [
+        run.format_summary(results),
+        f"wrote: {cfg} (repeat the run with: nhmf run --config {cfg})",
+        told,
+    ]
+    finish(args, "\n".join(filter(None, text)), written)
+    view(results, args, model)
     return 0
 
 
@@ -279,16 +275,22 @@ def _run_mujoco(
                 native = run_reporting_warnings(
                     run.simulate, args.system, args.trajectory, actuation="wheels", **common
                 )
-    print(run.format_summary(results))
-    print(pmj.format_comparison(results, None if args.no_figures else native))
-    write_results(
+    written = write_results(
         results, out, "run.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
     )
     if not args.no_figures:
         formats = ("png", "svg") if args.svg else ("png",)
-        written = pmj.overlay_figure(native, results, out / "plants_overlay", formats=formats)
-        print("wrote: " + ", ".join(str(p) for p in written))
-    playback(results, args, robot.model if urdf else None)
+        written += pmj.overlay_figure(native, results, out / "plants_overlay", formats=formats)
+    model = robot.model if urdf else None
+    html, told = write_html(results, args, model)
+    written += [html] if html is not None else []
+    text = [
+        run.format_summary(results),
+        pmj.format_comparison(results, None if args.no_figures else native),
+        told,
+    ]
+    finish(args, "\n".join(filter(None, text)), written)
+    view(results, args, model)
     return 0
 
 

@@ -91,7 +91,6 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
         traj = str(spec.trajectory)
         stem = "" if traj == "circle" else "-" + Path(traj).stem
         args.out = args.out or str(default_out("sweep", args.system + stem))
-    fresh = not Path(args.resume or args.out).exists()
     from ..simulate import SimOptions, check_memory
 
     _checks.positive(args.max_memory, "--max-memory")
@@ -105,7 +104,6 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
         f"controllers on {where}{again}",
         file=sys.stderr,
     )
-    import contextlib
     import warnings
 
     from ..errors import SchedulerError, SweepInterrupted
@@ -126,10 +124,7 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
                 finished=finished,
                 max_memory=args.max_memory * 1e9,
             )
-    except SchedulerError:
-        if fresh:  # nothing ran: leave no empty folder behind
-            with contextlib.suppress(OSError):
-                out.rmdir()
+    except SchedulerError:  # nothing ran: the folder, if new, is removed (OutputFolder)
         raise
     except SweepInterrupted as exc:  # keep what finished
         code = 143 if exc.reason == "SIGTERM" else 130
@@ -145,10 +140,20 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
     written.append(config.write(out, "sweep", sweep.spec_dict(spec)))
     partial.unlink(missing_ok=True)
     partial.with_suffix(sweep.SETTINGS_SUFFIX).unlink(missing_ok=True)
+    args.output.commit(written)  # on disk, and in the manifest, before anything is printed
     print(sweep.format_table(sweep.summarize(rows)), end="")
     print("wrote: " + ", ".join(str(p) for p in written))
     print(f"results in {out}/")
     return 0
+
+
+def _hold(args: argparse.Namespace, path: str, what: str) -> Path:
+    """The sweep's folder, created and held for this command alone
+    (:class:`nhmf.outputs.OutputFolder`: a second writer is refused at once)."""
+    from ..outputs import OutputFolder
+
+    args.output = args.cleanup.enter_context(OutputFolder(path, what, force=args.force))
+    return args.output.path
 
 
 #: what a sweep folder holds (any of them: the folder holds a sweep)
@@ -168,7 +173,6 @@ def _sweep_folder(args: argparse.Namespace, spec: Any) -> tuple[Path, list[dict[
     """The output folder (created and checked) and the finished rows to keep (--resume);
     a folder that already holds a sweep is refused without --resume or --force."""
     from .. import sweep
-    from .._files import prepare_dir
     from ..errors import ExistingResultsError, ResumeMismatchError, SettingError
 
     if args.resume is not None and args.force:
@@ -178,7 +182,7 @@ def _sweep_folder(args: argparse.Namespace, spec: Any) -> tuple[Path, list[dict[
     if args.resume is not None:
         if not Path(args.resume).is_dir():
             raise SettingError(f"--resume {args.resume}: no such folder")
-        out = prepare_dir(args.resume, "--resume")
+        out = _hold(args, args.resume, "--resume")
         try:
             return out, sweep.finished_rows(spec, out)
         except ResumeMismatchError as exc:
@@ -192,7 +196,7 @@ def _sweep_folder(args: argparse.Namespace, spec: Any) -> tuple[Path, list[dict[
                 f"--resume {out}: that sweep has other settings ({shown}); give the same "
                 "settings to resume it, or use another --out"
             ) from None
-    out = prepare_dir(args.out, "--out")
+    out = _hold(args, args.out, "--out")
     found = [name for name in SWEEP_FILES if (out / name).exists()]
     if found and not args.force:
         raise ExistingResultsError(
