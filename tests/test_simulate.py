@@ -327,10 +327,10 @@ def test_wheel_torques_square_shortcut_equals_the_least_squares_route(rng):
         A = rng.normal(size=(2, 2))
         b, SB, target = rng.normal(size=2), rng.normal(size=(1, 2)), rng.normal(size=1)
         np.testing.assert_allclose(
-            sim._wheel_torques(A, b, SB, target), np.linalg.solve(A, b), rtol=1e-9, atol=1e-12
+            sim.wheel_torques(A, b, SB, target), np.linalg.solve(A, b), rtol=1e-9, atol=1e-12
         )
     singular = np.array([[1.0, 2.0], [2.0, 4.0]])  # rank 1: the SVD route picks τ in the null space
-    tau = sim._wheel_torques(singular, np.array([1.0, 2.0]), np.array([[1.0, -1.0]]), np.zeros(1))
+    tau = sim.wheel_torques(singular, np.array([1.0, 2.0]), np.array([[1.0, -1.0]]), np.zeros(1))
     np.testing.assert_allclose(singular @ tau, [1.0, 2.0], atol=1e-12)
     assert abs(tau[0] - tau[1]) < 1e-12  # ‖SB τ − 0‖ least along the null space
 

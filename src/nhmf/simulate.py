@@ -315,7 +315,7 @@ def simulate(
                 target = S @ Fm - (IK @ lam_d - K @ lam_f)
             else:
                 target = S @ Fm - lam_d + solve(IK, K @ lam_free)
-            tau = _wheel_torques(R.T @ B, R.T @ Fm, S @ B, target)
+            tau = wheel_torques(R.T @ B, R.T @ Fm, S @ B, target)
             if limits is not None:
                 tau = np.clip(tau, -limits, limits)
             F = B @ tau
@@ -523,7 +523,7 @@ def simulate(
         "t_end": opts.t_end,
         "gains": controller.gains.as_dict(),
         "reachability": reach,
-        "lambda_axis_body": _lambda_axis_body(cons, q0_checked),
+        "lambda_axis_body": lambda_axis_body(cons, q0_checked),
         "lambda_controllable": controllable,
         "adaptive": adaptive,
         "wall_time_s": time.perf_counter() - wall,
@@ -578,7 +578,7 @@ def _record_q_d(
     rec: np.ndarray, q_d: np.ndarray | None, i0: int, k0: int, count: int, n_q: int
 ) -> None:
     """q_d of the compiled loop's record rows k0 … k0 + count − 1 (block rows i0 …), as
-    :func:`_desired_q` pads it."""
+    :func:`desired_q` pads it."""
     if count <= 0:
         return
     target = rec[k0 : k0 + count, n_q : 2 * n_q]
@@ -617,8 +617,11 @@ def constrained_dynamics(
     return vdot, lam
 
 
-def _lambda_axis_body(cons: Any, q: np.ndarray) -> list[float]:
-    """The first constraint row's planar (x, y) direction in the base frame (for drawing λ)."""
+def lambda_axis_body(cons: Any, q: np.ndarray) -> list[float]:
+    """The first constraint row's planar (x, y) direction in the base frame at ``q``: the
+    unit vector of J(q)'s first row's (x, y) columns rotated into the base frame by −θ
+    (``meta["lambda_axis_body"]`` of every plant's results, used to draw λ); (1, 0) for
+    a row without (x, y) part."""
     row = cons.J(q)[0, :2]
     c, s = np.cos(q[2]), np.sin(q[2])
     body = np.array([c * row[0] + s * row[1], -s * row[0] + c * row[1]])
@@ -640,7 +643,7 @@ def _record(
     """One sample of :class:`Results`, in the order of its arrays (see the end of simulate)."""
     return (
         q,
-        _desired_q(des.q, q),
+        desired_q(des.q, q),
         qdot,
         cmd.y,
         des.y,
@@ -656,8 +659,10 @@ def _record(
     )
 
 
-def _desired_q(q_d: np.ndarray | None, q: np.ndarray) -> np.ndarray:
-    """q_d padded with the actual values of coordinates outside the chained form (cyclic)."""
+def desired_q(q_d: np.ndarray | None, q: np.ndarray) -> np.ndarray:
+    """The record's q_d at a step: the desired configuration ``q_d`` (None: unknown, all
+    NaN) padded to q's length with the actual values of ``q``'s coordinates outside the
+    chained form (cyclic wheel angles), as every plant records it."""
     if q_d is None:
         return np.full(q.size, np.nan)
     if q_d.size < q.size:
@@ -683,8 +688,10 @@ def _rk_stage(
     return out[:4]
 
 
-def _wheel_torques(A: np.ndarray, b: np.ndarray, SB: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """τ with A τ = b exactly and ‖SB τ − target‖ least, via A's null space.
+def wheel_torques(A: np.ndarray, b: np.ndarray, SB: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The wheel torques τ [N m] with A τ = b exactly and ‖SB τ − target‖ least, via A's
+    null space: with A = RᵀB and b = RᵀF the motion part of eq. (15)'s force F reaches
+    the plant exactly (every plant maps F to wheel torques so).
 
     A square A of full rank (two wheels, two motion rows) has no null space: τ = A⁻¹b,
     solved directly when |det A| is clearly away from 0 (else the SVD decides the rank).

@@ -1,0 +1,405 @@
+"""nhmf's closed loop on the MuJoCo plant: :func:`close_loop` (per step in Python, or
+:mod:`nhmf.plants.mujoco.compiled`'s C loop driving MuJoCo's ``mj_step`` itself),
+:func:`simulate_mujoco` (a robot by name) and :func:`sweep_run` (one run of a sweep)."""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ... import _checks
+from ...errors import SettingError
+from .build import MujocoPlant, plant_for_base, plant_for_trolley
+from .settings import MujocoSettings, _import_mujoco, substeps
+
+
+@dataclass
+class _Series:
+    slip: list[Any] = field(default_factory=list)
+    normal: list[float] = field(default_factory=list)
+    contacts: list[int] = field(default_factory=list)
+
+
+def _reach(cons: Any, q0: np.ndarray) -> dict[str, Any]:
+    from ...constraints import force_reachability
+
+    return force_reachability(cons.J(q0), cons.R(q0), cons.B(q0))
+
+
+def close_loop(
+    plant: MujocoPlant,
+    controller: Any,
+    trajectory: Any,
+    *,
+    model: Any,
+    q0: np.ndarray,
+    qdot0: np.ndarray,
+    t_end: float,
+    dt: float = 1e-3,
+    lambda_d: float = 0.0,
+    torque_limits: Sequence[float] | None = None,
+    joint_torques: Callable[[np.ndarray], Sequence[float]] | None = None,
+    progress: Callable[[float], None] | None = None,
+    meta: dict[str, Any] | None = None,
+) -> Any:
+    """nhmf's loop on ``plant`` (see the module docstring); returns
+    :class:`~nhmf.simulate.Results` with λ measured from the contacts and
+    ``meta["mujoco"]`` holding the settings, the slip velocities and the normal force.
+
+    ``model`` is nhmf's model of the plant (for V and nhmf's λ), ``joint_torques`` maps
+    the loop's τ to the MuJoCo motors (default: in order), ``torque_limits`` clips τ.
+    """
+    t_end = _checks.positive(t_end, "t_end")
+    dt = _checks.positive(dt, "dt")
+    sub = substeps(dt, plant.settings)
+    cons = controller.constraints
+    n = cons.n
+    q0 = _checks.vector(q0, n, "q0")
+    qdot0 = _checks.vector(qdot0, n, "qdot0")
+    limits = None if torque_limits is None else _checks.vector(torque_limits, cons.r, "limits")
+    plant.lateral_sign = 1.0
+    qf0 = np.concatenate([q0[:3], np.zeros(2)])
+    plant.lateral_sign = 1.0 if cons.J(q0)[0, :2] @ plant.J(qf0)[0, :2] >= 0 else -1.0
+    mj = plant._mj
+    previous = mj.get_mju_user_warning()
+    said: list[str] = []
+    mj.set_mju_user_warning(said.append)  # not MUJOCO_LOG.TXT in the user's folder
+    try:
+        return _close_loop(
+            plant, controller, trajectory, model=model, q0=q0, qdot0=qdot0, t_end=t_end,
+            dt=dt, sub=sub, lambda_d=lambda_d, limits=limits, joint_torques=joint_torques,
+            progress=progress, meta=meta, said=said,
+        )  # fmt: skip
+    finally:
+        mj.set_mju_user_warning(previous)
+        for message in said:
+            warnings.warn(f"MuJoCo: {message.strip()}", RuntimeWarning, stacklevel=2)
+
+
+def _close_loop(
+    plant: MujocoPlant,
+    controller: Any,
+    trajectory: Any,
+    *,
+    model: Any,
+    q0: np.ndarray,
+    qdot0: np.ndarray,
+    t_end: float,
+    dt: float,
+    sub: int,
+    lambda_d: float,
+    limits: np.ndarray | None,
+    joint_torques: Callable[[np.ndarray], Sequence[float]] | None,
+    progress: Callable[[float], None] | None,
+    meta: dict[str, Any] | None,
+    said: list[str],
+) -> Any:
+    from ...simulate import (
+        Results,
+        constrained_dynamics,
+        desired_q,
+        lambda_axis_body,
+        wheel_torques,
+    )
+
+    cons = controller.constraints
+    m = cons.m
+    K = controller.K_lambda
+    IK = np.eye(m) + K
+    lam_d = np.full(m, float(lambda_d))
+    adaptive = getattr(controller, "adaptation", None) is not None
+    beta_hat = controller.initial_beta_hat() if adaptive else None
+    plant.reset(q0, qdot0)
+    eta = 0.0
+    steps = math.ceil(t_end / dt - 1e-9)
+    rec: dict[str, list[Any]] = {k: [] for k in Results.__dataclass_fields__ if k != "meta"}
+    series = _Series()
+    to_joints = joint_torques or (lambda tau: tau.tolist())
+    wall = time.perf_counter()
+    next_report = 0.0
+    lam_meas = np.zeros(m)
+    for k in range(steps + 1):
+        t = k * dt
+        q, qdot, qf, qdf = plant.state()
+        des = trajectory.at(t)
+        cmd = controller.tick(t, q, qdot, eta, des, beta_hat)
+        R = cons.R(q)
+        B = cons.B(q)
+        Fm = cmd.F_motion
+        RtB = R.T @ B
+        if RtB.shape[0] == RtB.shape[1]:  # two wheels: τ = (Rᵀ B)⁻¹ Rᵀ F, nothing to choose
+            tau = wheel_torques(RtB, R.T @ Fm, RtB, np.zeros(RtB.shape[1]))
+        else:  # as nhmf's plant: the constraint part in least squares (exact force loop)
+            J = cons.J(q)
+            S = _checks.solve_small(J @ J.T, J)
+            v = np.linalg.lstsq(R, qdot, rcond=None)[0]
+            _, lam_free = constrained_dynamics(model, cons, q, v, Fm)
+            target = S @ Fm - lam_d + _checks.solve_small(IK, K @ lam_free)
+            tau = wheel_torques(RtB, R.T @ Fm, S @ B, target)
+        if limits is not None:
+            tau = np.clip(tau, -limits, limits)
+        D = model.D(q)
+        x = cmd.R2 @ (cmd.u - cmd.z)
+        V = cmd.V1 + 0.5 * float(x @ (D @ x))
+        Jf = plant.J(qf)
+        if k < steps:
+            meas = plant.step(list(to_joints(tau)), sub, Jf)
+            lam_meas = meas.lam
+            series.normal.append(meas.normal)
+            series.contacts.append(meas.contacts)
+        else:
+            lam_meas = plant.contact_forces(plant.directions(Jf))[0]
+            series.normal.append(series.normal[-1] if series.normal else 0.0)
+            series.contacts.append(series.contacts[-1] if series.contacts else 0)
+        series.slip.append((Jf @ qdf).tolist())
+        for name, value in (
+            ("t", t),
+            ("q", q),
+            ("q_d", desired_q(des.q, q)),
+            ("qdot", qdot),
+            ("y", cmd.y),
+            ("y_d", des.y),
+            ("u", cmd.u),
+            ("u_d", (des.ud1[0], des.ud2[0])),
+            ("z", cmd.z),
+            ("eta", eta),
+            ("tau", tau),
+            ("lambda_", lam_meas[:m]),
+            ("lambda_d", lam_d),
+            ("V", V),
+            ("V1", cmd.V1),
+            ("beta_hat", beta_hat if adaptive else np.zeros(0)),
+        ):
+            rec[name].append(value)
+        if not (math.isfinite(float(np.sum(q))) and math.isfinite(float(np.sum(tau)))):
+            from ...errors import SimulationDivergedError
+
+            raise SimulationDivergedError(
+                t, {"t": t, "q": q.tolist(), "qdot": qdot.tolist()}, "non-finite state on MuJoCo"
+            )
+        eta += dt * cmd.eta_dot
+        if adaptive:
+            beta_hat = controller.project(beta_hat + dt * cmd.beta_hat_dot)
+        if progress is not None and t >= next_report:
+            progress(t / t_end)
+            next_report += t_end / 50
+    if progress is not None:
+        progress(1.0)
+    arr = {k: np.array(v, dtype=float) for k, v in rec.items()}
+    N = steps + 1
+    arr["beta_hat"] = arr["beta_hat"].reshape(N, -1)
+    info: dict[str, Any] = {
+        "actuation": "wheels",
+        "integrator": f"mujoco {plant.settings.integrator}",
+        "dt": dt,
+        "t_end": t_end,
+        "gains": controller.gains.as_dict(),
+        "adaptive": adaptive,
+        "reachability": _reach(cons, q0),
+        "lambda_axis_body": lambda_axis_body(cons, q0),
+        "lambda_controllable": False,
+        "wall_time_s": time.perf_counter() - wall,
+        **(meta or {}),
+    }
+    if limits is not None:
+        at_limit = np.abs(arr["tau"]) >= limits * (1 - 1e-12)
+        info["torque_limits"] = limits.tolist()
+        info["saturated_fraction"] = at_limit.mean(axis=0).tolist()
+    info["plant"] = "mujoco"
+    info["mujoco"] = {
+        "version": plant._mj.__version__,
+        "settings": plant.settings.as_dict(),
+        "base_joint": plant.base,
+        "substeps": sub,
+        "converted_meshes": sorted(plant.converted_meshes),
+        "repaired_inertias": plant.repaired_inertias,
+        "slip": series.slip,
+        "slip_rows": ["lateral at Q", *(f"longitudinal {w.joint}" for w in plant.wheels)],
+        "normal_force": series.normal,
+        "wheel_contacts": series.contacts,
+        "warnings": said,
+    }
+    return Results(**arr, meta=info)
+
+
+def series(results: Any) -> dict[str, np.ndarray]:
+    """The MuJoCo run's extra series as arrays: ``slip`` (N×3: lateral at Q, then the
+    longitudinal slip of each wheel [m/s]), ``normal_force`` (N, [N])."""
+    mjm = results.meta.get("mujoco")
+    if not isinstance(mjm, dict):
+        raise SettingError("these results are not from the MuJoCo plant (no meta['mujoco'])")
+    return {k: np.asarray(mjm[k], dtype=float) for k in ("slip", "normal_force")}
+
+
+def simulate_mujoco(
+    robot: str,
+    trajectory: str = "circle",
+    *,
+    settings: MujocoSettings | None = None,
+    wheel_model: str = "massless",
+    radius: float | None = None,
+    speed: float | None = None,
+    t_end: float = 60.0,
+    dt: float = 1e-3,
+    lambda_d: float | None = None,
+    offset: Any = None,
+    saturate: bool = True,
+    wheel_radius: float | dict[str, float] | None = None,
+    lock: dict[str, float] | None = None,
+    gains: Any = None,
+    progress: Callable[[float], None] | None = None,
+    wheels: tuple[str, str] | None = None,
+    package_dirs: Sequence[str] | None = None,
+    controller: Any = None,
+) -> Any:
+    """:func:`nhmf.run.simulate_urdf_base` (same options, same start, same controller)
+    on the MuJoCo plant; ``robot="trolley"`` runs the paper's Sec. IV setting
+    (:func:`nhmf.run.simulate`'s, with wheel torques).  ``controller`` replaces the
+    default robust law (a sweep's adaptive law or baselines)."""
+    settings = settings or MujocoSettings()
+    if not isinstance(settings, MujocoSettings):
+        raise TypeError(f"settings must be a MujocoSettings, got {type(settings).__name__}")
+    _import_mujoco()  # before any work
+    substeps(dt, settings)
+    if str(robot) == "trolley":
+        return _simulate_trolley(
+            trajectory, settings=settings, radius=radius, speed=speed, t_end=t_end, dt=dt,
+            lambda_d=lambda_d, offset=offset, gains=gains, progress=progress,
+            controller=controller,
+        )  # fmt: skip
+    from ... import run
+
+    parts = run.build_urdf_base(
+        robot,
+        trajectory,
+        wheel_model=wheel_model,
+        radius=radius,
+        speed=speed,
+        t_end=t_end,
+        wheel_radius=wheel_radius,
+        lock=lock,
+        gains=gains,
+        wheels=wheels,
+        package_dirs=package_dirs,
+    )
+    parts["package_dirs"] = package_dirs
+    geom, model, chained = parts["geometry"], parts["model"], parts["chained"]
+    plant = plant_for_base(parts, settings)
+    q0, qdot0 = run.urdf_start(parts, offset)
+    ctrl = controller or parts["controller"]
+    limits = run.wheel_limits(geom) if saturate else None
+    meta = {
+        "robot": str(model.source),
+        "system": model.name,
+        "n": model.n,
+        "controller": f"robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = {chained.n} chain)",
+        "trajectory": trajectory,
+        "trajectory_parameters": {"radius": parts["radius"], "speed": parts["speed"]},
+        "chart": chained.chart,
+        "wheel_model": wheel_model,
+        "wheels": run.base_meta(geom),
+        "coordinates": list(model.coordinate_names),
+        "locked": model.locked,
+        "actuators": run.actuator_names(geom),
+    }
+    return close_loop(
+        plant,
+        ctrl,
+        parts["trajectory"],
+        model=model,
+        q0=q0,
+        qdot0=qdot0,
+        t_end=t_end,
+        dt=dt,
+        lambda_d=0.0 if lambda_d is None else lambda_d,
+        torque_limits=limits,
+        progress=progress,
+        meta=meta,
+    )
+
+
+def _simulate_trolley(
+    trajectory: str,
+    *,
+    settings: MujocoSettings,
+    radius: float | None,
+    speed: float | None,
+    t_end: float,
+    dt: float,
+    lambda_d: float | None,
+    offset: Any,
+    gains: Any,
+    progress: Callable[[float], None] | None,
+    controller: Any,
+) -> Any:
+    from ... import run
+
+    parts = run.build("trolley", trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains)
+    sysm, sc, model, traj = (parts[k] for k in ("system", "scenario", "model", "trajectory"))
+    off = _checks.vector(sc.offset if offset is None else offset, 3, "offset")
+    q0 = traj.at(0.0).q + off
+    sysm.chained.check_chart(q0, t=0.0)
+    plant = plant_for_trolley(settings)
+    meta = {
+        "robot": sysm.spec.robot,
+        "system": sysm.name,
+        "n": 3,
+        "controller": "robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = 3)",
+        "trajectory": trajectory,
+        "trajectory_parameters": {"radius": radius or sc.radius, "speed": speed or sc.speed},
+        "chart": sysm.chained.chart,
+        "coordinates": list(model.coordinate_names),
+        "actuators": list(sysm.spec.actuators),
+    }
+    return close_loop(
+        plant,
+        controller or parts["controller"],
+        traj,
+        model=model,
+        q0=q0,
+        qdot0=np.zeros(3),
+        t_end=t_end,
+        dt=dt,
+        lambda_d=sc.lambda_d if lambda_d is None else lambda_d,
+        progress=progress,
+        meta=meta,
+    )
+
+
+# -- sweeps -----------------------------------------------------------------------------
+
+_SWEEP_PARTS: dict[Any, dict[str, Any]] = {}
+
+
+def sweep_run(spec: Any, prob: Any, controller: Any, friction: float) -> Any:
+    """One run of a ``plant="mujoco"`` sweep (:func:`nhmf.sweep.run_one`): ``controller``
+    on the MuJoCo plant of ``spec``'s base with wheel–ground friction ``friction``, from
+    the sweep's start, with its torque limits."""
+    from ...sweep import urdf_base_parts
+
+    parts = _SWEEP_PARTS.get(spec)
+    if parts is None:
+        parts = urdf_base_parts(spec)
+        parts["package_dirs"] = list(spec.package_dirs) or None
+        _SWEEP_PARTS.clear()
+        _SWEEP_PARTS[spec] = parts
+    plant = plant_for_base(parts, MujocoSettings(friction=friction))
+    return close_loop(
+        plant,
+        controller,
+        prob.trajectory,
+        model=prob.model,
+        q0=prob.q0,
+        qdot0=prob.qdot0,
+        t_end=spec.horizon,
+        dt=spec.dt,
+        lambda_d=prob.lambda_d,
+        torque_limits=prob.torque_limits,
+        meta={"friction": friction},
+    )
