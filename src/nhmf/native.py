@@ -147,7 +147,8 @@ def _build(c_source: str, tag: str) -> ModuleType | None:
         return None
 
 
-def _build_or_raise(c_source: str, tag: str) -> ModuleType:
+def _build_or_raise(c_source: str, tag: str, includes: tuple[str, ...] = ()) -> ModuleType:
+    # includes: further header folders (-I), part of the cache key
     from .backstepping import cache_root
 
     if sys.platform == "win32":
@@ -161,7 +162,7 @@ def _build_or_raise(c_source: str, tag: str) -> ModuleType:
             f"Python.h not found in {include!r}: install the Python development headers"
         )
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
-    flags = _flags()
+    flags = _flags() + [f"-I{d}" for d in includes]
     key = "\0".join([c_source, " ".join(cc + flags), suffix, sys.version])
     digest = hashlib.sha256(key.encode()).hexdigest()[:20]
     modname = f"_nhmf_{tag}_{digest}"
@@ -270,6 +271,8 @@ _PRELUDE = _csource("prelude.h")
 _TICK = _csource("tick.c")
 
 _LOOP = _csource("loop.c")
+
+_MJLOOP = _csource("mjloop.c")
 
 
 def _gather(pyname: str, fn: CFunction, segments: tuple[tuple[int, ...], ...]) -> str:
@@ -665,9 +668,9 @@ def load_plant(fused_plant: Any) -> Functions | None:
         return None
 
 
-def loop_source(fused_tick: Any, fused_plant: Any) -> str | None:
-    """The C source of the closed loop of ``fused_tick`` on ``fused_plant`` (see
-    :func:`load_loop`), or None (not translatable, or sizes that do not match)."""
+def _loop_parts(fused_tick: Any, fused_plant: Any) -> list[str] | None:
+    """The C of the closed loop of ``fused_tick`` on ``fused_plant`` before the module's
+    method table, or None (not translatable, or sizes that do not match)."""
     parts = _tick_parts(fused_tick)
     functions = getattr(fused_plant, "c_functions", {})
     need = {"kin", "dyn", "advance"} | ({"wdyn"} if fused_plant.r else set())
@@ -676,7 +679,14 @@ def loop_source(fused_tick: Any, fused_plant: Any) -> str | None:
     N, m, r = fused_plant.N, fused_plant.m, fused_plant.r
     defs = f"#define PM {m}\n#define PR {r}\n#define NK {N * (4 + m) + N * r}\n"
     plant = [functions[name].code for name in ("kin", "dyn", "wdyn", "advance") if name in need]
-    return _module_source([*parts, defs, *plant, _LOOP], ["run", "dh", *_TICK_METHODS])
+    return [*parts, defs, *plant, _LOOP]
+
+
+def loop_source(fused_tick: Any, fused_plant: Any) -> str | None:
+    """The C source of the closed loop of ``fused_tick`` on ``fused_plant`` (see
+    :func:`load_loop`), or None (not translatable, or sizes that do not match)."""
+    parts = _loop_parts(fused_tick, fused_plant)
+    return None if parts is None else _module_source(parts, ["run", "dh", *_TICK_METHODS])
 
 
 def load_loop(fused_tick: Any, fused_plant: Any) -> ModuleType | None:
@@ -692,3 +702,33 @@ def load_loop(fused_tick: Any, fused_plant: Any) -> ModuleType | None:
         return None
     src = loop_source(fused_tick, fused_plant)
     return None if src is None else _build(src, "loop")
+
+
+def mujoco_loop_source(fused_tick: Any, fused_plant: Any, headers: str) -> str | None:
+    """The C source of :func:`load_mujoco_loop`'s module (None: not translatable);
+    ``headers`` names the MuJoCo headers it is compiled with (a line of the source, so
+    that other headers give another cached module)."""
+    parts = _loop_parts(fused_tick, fused_plant)
+    if parts is None or not fused_plant.r:
+        return None
+    mj = [f"/* MuJoCo headers: {' '.join(headers.split())} */", _MJLOOP]
+    return _module_source([*parts, *mj], ["mjrun", "mjversion", "run", "dh", *_TICK_METHODS])
+
+
+def load_mujoco_loop(
+    fused_tick: Any, fused_plant: Any, include: str, headers: str
+) -> tuple[ModuleType | None, str]:
+    """The closed loop of :func:`load_loop` with ``mjrun`` and ``mjversion`` added (the
+    loop of :mod:`nhmf.plants.mujoco` stepping MuJoCo from C; layouts: the comments of
+    ``csrc/mjloop.c``), compiled with the MuJoCo headers of folder ``include``
+    (``headers``: their digest, see :func:`mujoco_loop_source`); (module, "") or
+    (None, why not).  No warning here: the caller says what falls back."""
+    if fused_tick is None or fused_plant is None or not enabled():
+        return None, "NHMF_NATIVE=0" if not enabled() else "no generated code"
+    src = mujoco_loop_source(fused_tick, fused_plant, headers)
+    if src is None:
+        return None, "the law or the plant has no C translation"
+    try:
+        return _build_or_raise(src, "mjloop", (include,)), ""
+    except _Unavailable as exc:
+        return None, str(exc)

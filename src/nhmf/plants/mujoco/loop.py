@@ -47,6 +47,7 @@ def close_loop(
     joint_torques: Callable[[np.ndarray], Sequence[float]] | None = None,
     progress: Callable[[float], None] | None = None,
     meta: dict[str, Any] | None = None,
+    compiled: bool = True,
 ) -> Any:
     """nhmf's loop on ``plant`` (see the module docstring); returns
     :class:`~nhmf.simulate.Results` with λ measured from the contacts and
@@ -54,6 +55,9 @@ def close_loop(
 
     ``model`` is nhmf's model of the plant (for V and nhmf's λ), ``joint_torques`` maps
     the loop's τ to the MuJoCo motors (default: in order), ``torque_limits`` clips τ.
+    ``compiled``: run the steps in C where the law and MuJoCo allow
+    (:mod:`nhmf.plants.mujoco.compiled`; ``meta["compiled_loop"]`` counts them), else
+    (False, or what C leaves) step MuJoCo from Python — the same results to round-off.
     """
     t_end = _checks.positive(t_end, "t_end")
     dt = _checks.positive(dt, "dt")
@@ -74,7 +78,7 @@ def close_loop(
         return _close_loop(
             plant, controller, trajectory, model=model, q0=q0, qdot0=qdot0, t_end=t_end,
             dt=dt, sub=sub, lambda_d=lambda_d, limits=limits, joint_torques=joint_torques,
-            progress=progress, meta=meta, said=said,
+            progress=progress, meta=meta, said=said, compiled=compiled,
         )  # fmt: skip
     finally:
         mj.set_mju_user_warning(previous)
@@ -99,6 +103,7 @@ def _close_loop(
     progress: Callable[[float], None] | None,
     meta: dict[str, Any] | None,
     said: list[str],
+    compiled: bool,
 ) -> Any:
     from ...simulate import (
         Results,
@@ -124,7 +129,21 @@ def _close_loop(
     wall = time.perf_counter()
     next_report = 0.0
     lam_meas = np.zeros(m)
-    for k in range(steps + 1):
+    k_start, loop, crec = 0, None, None
+    if compiled and joint_torques is None:
+        from .compiled import compiled_loop
+
+        loop = compiled_loop(plant, controller, model, dt=dt, sub=sub, limits=limits)
+    if loop is not None:
+        k_start, eta, beta_hat, crec, mrec = _run_compiled(
+            loop, plant, trajectory, dt=dt, steps=steps, eta=eta, beta_hat=beta_hat,
+            progress=progress,
+        )  # fmt: skip
+        series.slip = mrec[:k_start, :3].tolist()
+        series.normal = mrec[:k_start, 3].tolist()
+        series.contacts = [int(c) for c in mrec[:k_start, 4]]
+        next_report = k_start * dt
+    for k in range(k_start, steps + 1):
         t = k * dt
         q, qdot, qf, qdf = plant.state()
         des = trajectory.at(t)
@@ -191,9 +210,7 @@ def _close_loop(
             next_report += t_end / 50
     if progress is not None:
         progress(1.0)
-    arr = {k: np.array(v, dtype=float) for k, v in rec.items()}
-    N = steps + 1
-    arr["beta_hat"] = arr["beta_hat"].reshape(N, -1)
+    arr = _arrays(rec, loop, crec, k_start, steps, dt, lam_d)
     info: dict[str, Any] = {
         "actuation": "wheels",
         "integrator": f"mujoco {plant.settings.integrator}",
@@ -205,6 +222,7 @@ def _close_loop(
         "lambda_axis_body": lambda_axis_body(cons, q0),
         "lambda_controllable": False,
         "wall_time_s": time.perf_counter() - wall,
+        "compiled_loop": k_start,
         **(meta or {}),
     }
     if limits is not None:
@@ -226,6 +244,74 @@ def _close_loop(
         "warnings": said,
     }
     return Results(**arr, meta=info)
+
+
+def _run_compiled(
+    loop: Any,
+    plant: MujocoPlant,
+    trajectory: Any,
+    *,
+    dt: float,
+    steps: int,
+    eta: float,
+    beta_hat: np.ndarray | None,
+    progress: Callable[[float], None] | None,
+) -> tuple[int, float, np.ndarray | None, np.ndarray, np.ndarray]:
+    """Steps 0 … of the loop in C (:class:`~nhmf.plants.mujoco.compiled.CompiledLoop`),
+    in chunks of a 50th of the run (progress reports between them), until the last or
+    the first it leaves to Python: (steps done, η, β̂, record, MuJoCo record)."""
+    from ...sampling import StepSamples
+    from .compiled import MREC_WIDTH
+
+    desired = StepSamples(trajectory, dt=dt, steps=steps)
+    rec = np.empty((steps + 1, loop.width))
+    mrec = np.empty((steps + 1, MREC_WIDTH))
+    aux = np.zeros(0) if beta_hat is None else np.asarray(beta_hat, dtype=float)
+    state = np.concatenate([[eta, plant._theta], aux])
+    size = desired.block_size
+    every = max(1, math.ceil((steps + 1) / 50))
+    if progress is not None:
+        progress(0.0)
+    k = 0
+    while k <= steps:
+        b = k // size
+        rows, q_d = desired.block(b)
+        chunk = rows[k - b * size :][:every]
+        done = loop.run(state, chunk, rec, mrec, k, steps)
+        loop.fill_q_d(rec, q_d, k - b * size, k, done)
+        k += done
+        if progress is not None:
+            progress(min(k, steps) / max(steps, 1))
+        if done < len(chunk):
+            break
+    plant._theta = float(state[1])
+    return k, float(state[0]), None if beta_hat is None else state[2:].copy(), rec, mrec
+
+
+def _arrays(
+    rec: dict[str, list[Any]],
+    loop: Any,
+    crec: np.ndarray | None,
+    k_loop: int,
+    steps: int,
+    dt: float,
+    lam_d: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """The arrays of :class:`~nhmf.simulate.Results`: the C loop's first ``k_loop`` rows
+    of ``crec``, then the Python loop's ``rec``."""
+    arr = {k: np.array(v, dtype=float) for k, v in rec.items()}
+    if loop is not None and crec is not None and k_loop > 0:
+        names = "q q_d qdot y y_d u u_d z eta tau lambda_ V V1 beta_hat".split()
+        cols = dict(zip(names, loop.columns(crec[:k_loop]), strict=True))
+        cols["t"] = np.arange(k_loop) * dt
+        cols["lambda_d"] = np.tile(lam_d, (k_loop, 1))
+        for name, c in cols.items():
+            py, c = arr[name], np.ascontiguousarray(c)
+            if rec[name]:  # the Python loop took over from step k_loop
+                c = np.concatenate([c, py.reshape(len(rec[name]), *c.shape[1:])])
+            arr[name] = c
+    arr["beta_hat"] = arr["beta_hat"].reshape(steps + 1, -1)
+    return arr
 
 
 def series(results: Any) -> dict[str, np.ndarray]:

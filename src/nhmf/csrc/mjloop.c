@@ -1,0 +1,375 @@
+/* nhmf.native: nhmf.plants.mujoco's closed loop with MuJoCo's stepping called from C.
+   Concatenated by nhmf.native.mujoco_loop_source after the closed loop's sources (the
+   tick: k_tick, the recursion, tick.c; the plant's k_kin; loop.c: plant_dh), compiled
+   with MuJoCo's headers (the mujoco wheel's include/ folder) on the include path.
+   MuJoCo's functions are called through the addresses the caller passes (read from the
+   libmujoco the Python bindings loaded), so the module links against nothing and reads
+   the bindings' own mjModel / mjData.
+
+   Nothing here is a law or a new equation: each control step is
+   nhmf.plants.mujoco.loop's per-step body in the same order: the state from mjData as
+   MujocoPlant.state reads it, the compiled tick (tick.c), R and B from the generated
+   k_kin, tau = (R^T B)^-1 R^T F (nhmf.simulate.wheel_torques' square case), the clip at
+   the torque limits, V = V1 + 1/2 x^T D x with D by the recursion (plant_dh, checked
+   against the model's D before use), J of the MuJoCo side (MujocoPlant.J), then
+   mj_step sub times, each followed by the contact read-out of
+   MujocoPlant.contact_forces, and the updates of eta and beta_hat (clipped to the box). */
+#include <mujoco/mujoco.h>
+
+#if !defined(mjVERSION_HEADER)
+#error "mujoco.h without mjVERSION_HEADER"
+#endif
+#ifdef mjUSESINGLE
+#error "nhmf reads MuJoCo's mjtNum as double"
+#endif
+
+typedef void (*mjl_step_fn)(const mjModel *, mjData *);
+typedef void (*mjl_force_fn)(const mjModel *, const mjData *, int, mjtNum *);
+typedef void (*mjl_quat_fn)(mjtNum *, const mjtNum *);
+
+/* mjversion() -> mjVERSION_HEADER of the headers this module was compiled with */
+static PyObject *mjversion(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self; (void)a; (void)na;
+    return PyLong_FromLong((long)mjVERSION_HEADER);
+}
+
+/* Python's float x % y (the sign of y), as MujocoPlant.state unwraps the yaw */
+static double py_mod(double x, double y)
+{
+    double mod = fmod(x, y);
+    if (mod != 0.0) {
+        if ((y < 0.0) != (mod < 0.0)) mod += y;
+    } else {
+        mod = copysign(0.0, y);
+    }
+    return mod;
+}
+
+/* MujocoPlant.contact_forces: lambda along the nrows directions dirs (x, y pairs), the
+   total normal force and the wheel contacts of the last step's contacts */
+static void mjl_contacts(const mjModel *m, const mjData *d, mjl_force_fn force, int elliptic,
+                         int ground, const double *gw, int ngeom, const double *dirs, int nrows,
+                         double *rows, double *normal, int *count)
+{
+    double wf[2][2] = {{0.0, 0.0}, {0.0, 0.0}}, f6[6];
+    int i, j;
+    *normal = 0.0;
+    *count = 0;
+    for (i = 0; i < d->ncon; i++) {
+        const mjContact *con = d->contact + i;
+        double f[3] = {0.0, 0.0, 0.0};
+        if (elliptic) {  /* the solver's forces in the contact frame (normal, t1, t2) */
+            const int adr = con->efc_address, k = con->dim < 3 ? con->dim : 3;
+            if (adr >= 0)
+                for (j = 0; j < k; j++) f[j] = d->efc_force[adr + j];
+        } else {  /* pyramidal: MuJoCo converts */
+            force(m, d, i, f6);
+            f[0] = f6[0]; f[1] = f6[1]; f[2] = f6[2];
+        }
+        const int g1 = con->geom[0], g2 = con->geom[1];
+        double sign;
+        int other;
+        if (g1 == ground) { sign = 1.0; other = g2; }  /* the force on geom2 (the robot) */
+        else if (g2 == ground) { sign = -1.0; other = g1; }
+        else continue;
+        const mjtNum *fr = con->frame;
+        const double fx = sign * (f[0] * fr[0] + f[1] * fr[3] + f[2] * fr[6]);
+        const double fy = sign * (f[0] * fr[1] + f[1] * fr[4] + f[2] * fr[7]);
+        *normal += sign * (f[0] * fr[2] + f[1] * fr[5] + f[2] * fr[8]);
+        const int w = (other >= 0 && other < ngeom) ? (int)gw[other] : -1;
+        if (w >= 0) {
+            wf[w][0] += fx;
+            wf[w][1] += fy;
+            *count += 1;
+        }
+    }
+    double lat = 0.0;
+    for (i = 0; i < 2; i++) lat += wf[i][0] * dirs[0] + wf[i][1] * dirs[1];
+    rows[0] = lat;
+    for (i = 1; i < nrows; i++) rows[i] = wf[i - 1][0] * dirs[2 * i] + wf[i - 1][1] * dirs[2 * i + 1];
+}
+
+/* The plan: mjrun()'s constants, one float vector,
+     [dt, sub, adaptive, l, W, free, elliptic, nrows, lateral_sign, pdmode, ngeom, ground,
+      ncoord, limited, nu, 0,
+      J0 (3 x 5, the MuJoCo side's rows at theta = 0), tau_max (PR), lower (l), upper (l),
+      wheel qpos addresses (2), wheel qvel addresses (2), the wheel of each of q's wheel
+      coordinates (ncoord), the wheel of each geom (ngeom; -1: none)]
+   the state (2 + l doubles): eta | theta (the unwrapped yaw of the last read) | beta_hat;
+   rec's row k: loop.c's record row (q_d left to the caller); mrec's row k: the slip J q̇
+   of the MuJoCo side's full model (3) | the normal force | the wheel contacts. */
+#define MJ_HEAD 16
+
+/* mjrun(state, rows, rec, mrec, k0, count, last, gains, pp, mdl, vmdl, vtheta, plan, ptrs)
+   -> (done, status, t).  ptrs = (mjModel*, mjData*, mj_step, mj_contactForce,
+   mju_quat2Mat) as integers.  Steps k = k0 … k0 + count − 1 (rows[i]: the desired sample
+   of step k0 + i); at k = last the step is recorded and MuJoCo not stepped.  done: the
+   steps done; status 0: the next step (if done < count) is left to the Python path
+   before anything of it happened (a non-finite value, the chart's edge, a singular
+   R^T B); 1: MuJoCo's BADQACC warning in step k0 + done, at time t (the run diverged);
+   -1: the arguments are not usable. */
+static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
+{
+    (void)self;
+    if (na != 14) { PyErr_SetString(PyExc_TypeError, "mjrun() takes 14 arguments"); return NULL; }
+#define MJ_FAIL() return Py_BuildValue("(lid)", -1L, -1, 0.0)
+    const long k0 = PyLong_AsLong(a[4]), count = PyLong_AsLong(a[5]), last = PyLong_AsLong(a[6]);
+    if ((k0 == -1 || count == -1 || last == -1) && PyErr_Occurred()) { PyErr_Clear(); MJ_FAIL(); }
+    if (k0 < 0 || count < 0 || !PyTuple_Check(a[13]) || PyTuple_GET_SIZE(a[13]) != 5) MJ_FAIL();
+    void *ptr[5];
+    Py_ssize_t j;
+    for (j = 0; j < 5; j++) {
+        ptr[j] = PyLong_AsVoidPtr(PyTuple_GET_ITEM(a[13], j));
+        if (ptr[j] == NULL) { PyErr_Clear(); MJ_FAIL(); }
+    }
+    const mjModel *mm = (const mjModel *)ptr[0];
+    mjData *dd = (mjData *)ptr[1];
+    mjl_step_fn step = (mjl_step_fn)ptr[2];
+    mjl_force_fn cforce = (mjl_force_fn)ptr[3];
+    mjl_quat_fn quat2mat = (mjl_quat_fn)ptr[4];
+    double m[SL_MAXLEN], vm[SL_MAXLEN];
+    const Py_ssize_t nj = sl_take(a[9], m, NQ), vnj = sl_take(a[10], vm, NQ);
+    if (nj < 0 || vnj < 0) MJ_FAIL();
+    const Py_ssize_t vlf = 10 * (vnj + 1 - (Py_ssize_t)vm[1]);
+    Py_buffer bl, bs, br, bc, bm, bg, bp, bt;
+    if (!take1(a[12], &bl, MJ_HEAD, PY_SSIZE_T_MAX, 0)) MJ_FAIL();
+    const double *plan = (const double *)bl.buf;
+    const double dt = plan[0], lat_sign = plan[8];
+    const long sub = (long)plan[1];
+    const int adaptive = plan[2] != 0.0, freebase = plan[5] != 0.0, elliptic = plan[6] != 0.0;
+    const int pdmode = plan[9] != 0.0, limited = plan[13] != 0.0;
+    const Py_ssize_t l = (Py_ssize_t)plan[3], W = (Py_ssize_t)plan[4], nrows = (Py_ssize_t)plan[7];
+    const Py_ssize_t ngeom = (Py_ssize_t)plan[10], ncoord = (Py_ssize_t)plan[12];
+    const int ground = (int)plan[11];
+    const Py_ssize_t wrec = 3 * NQ + 2 * NCH + 7 + PR + PM + 2 + l;
+    if (!(plan[1] >= 1.0 && plan[1] <= 1e6 && plan[3] >= 0.0 && plan[3] <= 4096.0
+          && (adaptive ? l > 0 : l == 0) && W == wrec && PR == 2 && nrows == PM
+          && (PM == 1 || PM == 3) && ncoord == NQ - 3 && plan[14] == 2.0 && mm->nu == 2
+          && ngeom == mm->ngeom && plan[10] >= 0.0 && plan[10] <= 1e6
+          && bl.len / 8 == MJ_HEAD + 15 + PR + 2 * l + 4 + ncoord + ngeom)) {
+        PyBuffer_Release(&bl);
+        MJ_FAIL();
+    }
+    const double *J0 = plan + MJ_HEAD, *tmax = J0 + 15, *lo = tmax + PR, *hi = lo + l;
+    const double *adr = hi + l, *cidx = adr + 4, *gw = cidx + ncoord;
+    int qadr[2], dadr[2], widx[NQ > 3 ? NQ - 3 : 1];
+    for (j = 0; j < 2; j++) {
+        qadr[j] = (int)adr[j];
+        dadr[j] = (int)adr[2 + j];
+        if (!(qadr[j] >= 0 && qadr[j] < mm->nq && dadr[j] >= 0 && dadr[j] < mm->nv)) {
+            PyBuffer_Release(&bl);
+            MJ_FAIL();
+        }
+    }
+    for (j = 0; j < ncoord; j++) {
+        widx[j] = (int)cidx[j];
+        if (widx[j] < 0 || widx[j] > 1) { PyBuffer_Release(&bl); MJ_FAIL(); }
+    }
+    for (j = 0; j < ngeom; j++)
+        if (!(gw[j] == -1.0 || gw[j] == 0.0 || gw[j] == 1.0)) { PyBuffer_Release(&bl); MJ_FAIL(); }
+    if (freebase ? mm->nq < 7 || mm->nv < 6 : mm->nq < 4 || mm->nv < 4) {
+        PyBuffer_Release(&bl);
+        MJ_FAIL();
+    }
+    const Py_ssize_t nst = 2 + l;
+    if (!take1(a[0], &bs, nst, nst, 1)) { PyBuffer_Release(&bl); MJ_FAIL(); }
+    if (!take2(a[1], &br, count, 2 * NCH + 2)) {
+        PyBuffer_Release(&bs); PyBuffer_Release(&bl); MJ_FAIL();
+    }
+    Py_buffer *held[8] = {&bl, &bs, &br, NULL, NULL, NULL, NULL, NULL};
+    int nheld = 3;
+#define MJ_RELEASE() do { while (nheld--) PyBuffer_Release(held[nheld]); } while (0)
+    if (PyObject_GetBuffer(a[2], &bc, PyBUF_RECORDS) < 0) { PyErr_Clear(); MJ_RELEASE(); MJ_FAIL(); }
+    held[nheld++] = &bc;
+    if (bc.ndim != 2 || bc.itemsize != 8 || strcmp(bc.format, "d") != 0 || bc.shape[1] != W
+        || bc.strides[1] != 8 || bc.shape[0] < k0 + count || bc.readonly) {
+        MJ_RELEASE(); MJ_FAIL();
+    }
+    if (PyObject_GetBuffer(a[3], &bm, PyBUF_RECORDS) < 0) { PyErr_Clear(); MJ_RELEASE(); MJ_FAIL(); }
+    held[nheld++] = &bm;
+    if (bm.ndim != 2 || bm.itemsize != 8 || strcmp(bm.format, "d") != 0 || bm.shape[1] != 5
+        || bm.strides[1] != 8 || bm.shape[0] < k0 + count || bm.readonly) {
+        MJ_RELEASE(); MJ_FAIL();
+    }
+    if (!take1(a[7], &bg, NCH + 2, NCH + 2, 0)) { MJ_RELEASE(); MJ_FAIL(); }
+    held[nheld++] = &bg;
+    if (!take1(a[8], &bp, 7, PY_SSIZE_T_MAX, 0)) { MJ_RELEASE(); MJ_FAIL(); }
+    held[nheld++] = &bp;
+    if (!take1(a[11], &bt, vlf, vlf, 0)) { MJ_RELEASE(); MJ_FAIL(); }
+    held[nheld++] = &bt;
+    double *st = (double *)bs.buf;
+    const double *gains = (const double *)bg.buf, *pp = (const double *)bp.buf;
+    const double *vtheta = (const double *)bt.buf;
+    const Py_ssize_t npp = bp.len / 8;
+    const Py_ssize_t lp = pdmode ? 0 : ((pp[0] >= 1.0 && pp[0] <= 4096.0) ? (Py_ssize_t)pp[0] : 0);
+    if (pdmode ? (npp != 2 * NQ * NQ || adaptive) : (lp == 0 || (adaptive && l != lp))) {
+        MJ_RELEASE(); MJ_FAIL();
+    }
+    const Py_ssize_t o_len = NOUT + NQ + 2 * lp;
+    double in[2 * NQ + 3 * NCH + 5], o[o_len > 0 ? o_len : 1], kb[NK], D[NQ * NQ], h[NQ];
+    double kin_in[NQ + 2];
+    long i, done = 0;
+    int status = 0;
+    double t_bad = 0.0;
+    const int bad_warning = mjWARN_BADQACC;
+    for (i = 0; i < count; i++) {
+        const long k = k0 + i;
+        double *eta = st, *theta = st + 1, *bh = st + 2;
+        const double *row = (const double *)((const char *)br.buf + i * br.strides[0]);
+        double *rec = (double *)((char *)bc.buf + k * bc.strides[0]);
+        double *mrec = (double *)((char *)bm.buf + k * bm.strides[0]);
+        const mjtNum *qpos = dd->qpos, *qvel = dd->qvel;
+        /* MujocoPlant.state: (q, q̇) in nhmf's coordinates, (qf, qdf) of the full model */
+        double th, wz, R9[9];
+        if (freebase) {
+            quat2mat(R9, qpos + 3);
+            const double yaw = atan2(R9[3], R9[0]);
+            th = *theta + (py_mod(yaw - *theta + M_PI, 2 * M_PI) - M_PI);
+            wz = R9[6] * qvel[3] + R9[7] * qvel[4] + R9[8] * qvel[5];
+        } else {
+            th = qpos[3];
+            wz = qvel[3];
+        }
+        double q[NQ], qdot[NQ], qf[5], qdf[5];
+        qf[0] = q[0] = qpos[0]; qf[1] = q[1] = qpos[1]; qf[2] = q[2] = th;
+        qdf[0] = qdot[0] = qvel[0]; qdf[1] = qdot[1] = qvel[1]; qdf[2] = qdot[2] = wz;
+        for (j = 0; j < 2; j++) { qf[3 + j] = qpos[qadr[j]]; qdf[3 + j] = qvel[dadr[j]]; }
+        for (j = 0; j < ncoord; j++) { q[3 + j] = qf[3 + widx[j]]; qdot[3 + j] = qdf[3 + widx[j]]; }
+        int bad = 0;
+        for (j = 0; j < NQ; j++) if (!isfinite(q[j]) || !isfinite(qdot[j])) bad = 1;
+        if (bad) break;
+        /* the tick (as loop.c): the generated function, then F (and phi, beta_hat_dot) */
+        memcpy(in, q, NQ * sizeof(double));
+        memcpy(in + NQ, qdot, NQ * sizeof(double));
+        memcpy(in + 2 * NQ, row, (2 * NCH + 2) * sizeof(double));
+        in[2 * NQ + 2 * NCH + 2] = *eta;
+        memcpy(in + 2 * NQ + 2 * NCH + 3, gains, (NCH + 2) * sizeof(double));
+        if (pre_core(in, o) != 0) break;
+        if (pdmode) pd_core(o, pp);
+        else if (tree_core(q, qdot, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj) != 0) break;
+        const double *F = o + NOUT;
+        for (j = 0; j < NQ; j++) if (!isfinite(F[j])) bad = 1;
+        if (bad) break;
+        /* R(q), B(q) from the generated kinematics (v = 0: q̇ is MuJoCo's) */
+        memcpy(kin_in, q, NQ * sizeof(double));
+        kin_in[NQ] = 0.0; kin_in[NQ + 1] = 0.0;
+        k_kin(kin_in, kb);
+        const double *R = kb + NQ, *B = kb + NQ * (4 + PM);
+        double A[2][2] = {{0.0, 0.0}, {0.0, 0.0}}, b[2] = {0.0, 0.0}, tau[2];
+        Py_ssize_t r, c;
+        for (r = 0; r < 2; r++) {
+            for (c = 0; c < 2; c++)
+                for (j = 0; j < NQ; j++) A[r][c] += R[2 * j + r] * B[PR * j + c];
+            for (j = 0; j < NQ; j++) b[r] += R[2 * j + r] * F[j];
+        }
+        {   /* wheel_torques' square case: tau = A^-1 b when |det A| is clearly nonzero */
+            const double aa = A[0][0], ac = A[0][1], ad = A[1][0], ae = A[1][1];
+            const double fro = sqrt(aa * aa + ac * ac + ad * ad + ae * ae);
+            const double det = aa * ae - ac * ad;
+            if (!(fabs(det) > 1e-12 * (fro > 1.0 ? fro : 1.0) * fro) || det == 0.0) break;
+            tau[0] = (ae * b[0] - ac * b[1]) / det;
+            tau[1] = (aa * b[1] - ad * b[0]) / det;
+        }
+        if (limited)
+            for (j = 0; j < 2; j++) tau[j] = tau[j] < -tmax[j] ? -tmax[j] : (tau[j] > tmax[j] ? tmax[j] : tau[j]);
+        if (!isfinite(tau[0]) || !isfinite(tau[1])) break;
+        /* V = V1 + 1/2 x^T D x, x = R2 (u - z) */
+        plant_dh(vm, vnj, q, qdot, vtheta, D, h);
+        double x[NQ], V;
+        {
+            const double du0 = o[U_0] - o[Z_0], du1 = o[U_0 + 1] - o[Z_0 + 1];
+            for (j = 0; j < NQ; j++) x[j] = o[R2_0 + 2 * j] * du0 + o[R2_0 + 2 * j + 1] * du1;
+            double s = 0.0;
+            for (j = 0; j < NQ; j++) {
+                double Dx = 0.0;
+                for (c = 0; c < NQ; c++) Dx += D[j * NQ + c] * x[c];
+                s += x[j] * Dx;
+            }
+            V = o[V1_0] + 0.5 * s;
+        }
+        /* J of the MuJoCo side at qf (MujocoPlant.J), the directions lambda is measured on */
+        double J[15], dirs[6], slip[3];
+        {
+            const double cs = cos(qf[2]), sn = sin(qf[2]);
+            memcpy(J, J0, 15 * sizeof(double));
+            for (r = 0; r < 3; r++) {
+                J[5 * r] = J0[5 * r] * cs - J0[5 * r + 1] * sn;
+                J[5 * r + 1] = J0[5 * r] * sn + J0[5 * r + 1] * cs;
+            }
+            for (c = 0; c < 5; c++) J[c] *= lat_sign;
+            for (r = 0; r < nrows; r++) {
+                const double n = hypot(J[5 * r], J[5 * r + 1]);
+                dirs[2 * r] = J[5 * r] / n;
+                dirs[2 * r + 1] = J[5 * r + 1] / n;
+            }
+            for (r = 0; r < 3; r++) {
+                double s = 0.0;
+                for (c = 0; c < 5; c++) s += J[5 * r + c] * qdf[c];
+                slip[r] = s;
+            }
+        }
+        double lam[3] = {0.0, 0.0, 0.0}, normal = 0.0, lk[3], nk;
+        int ncount = 0;
+        if (k == last) {  /* the last record: the contacts as they are, the series held */
+            mjl_contacts(mm, dd, cforce, elliptic, ground, gw, (int)ngeom, dirs, (int)nrows, lam,
+                         &nk, &ncount);
+            if (k > 0) {
+                const double *prev = (const double *)((const char *)bm.buf + (k - 1) * bm.strides[0]);
+                normal = prev[3];
+                ncount = (int)prev[4];
+            } else {
+                normal = 0.0;
+                ncount = 0;
+            }
+        } else {
+            long s;
+            dd->ctrl[0] = tau[0];
+            dd->ctrl[1] = tau[1];
+            for (s = 0; s < sub; s++) {
+                const double t = dd->time;
+                step(mm, dd);
+                if (dd->warning[bad_warning].number) { status = 1; t_bad = t; break; }
+                mjl_contacts(mm, dd, cforce, elliptic, ground, gw, (int)ngeom, dirs, (int)nrows,
+                             lk, &nk, &ncount);
+                for (r = 0; r < nrows; r++) lam[r] += lk[r];
+                normal += nk;
+            }
+            if (status) break;
+            for (r = 0; r < nrows; r++) lam[r] /= (double)sub;
+            normal /= (double)sub;
+        }
+        /* the record of step k (q_d is the caller's) */
+        {
+            double *p = rec;
+            memcpy(p, q, NQ * sizeof(double)); p += 2 * NQ;
+            memcpy(p, qdot, NQ * sizeof(double)); p += NQ;
+            memcpy(p, o + Y_0, NCH * sizeof(double)); p += NCH;
+            memcpy(p, row, NCH * sizeof(double)); p += NCH;
+            p[0] = o[U_0]; p[1] = o[U_0 + 1]; p += 2;
+            p[0] = row[NCH]; p[1] = row[2 * NCH]; p += 2;
+            p[0] = o[Z_0]; p[1] = o[Z_0 + 1]; p += 2;
+            *p++ = *eta;
+            p[0] = tau[0]; p[1] = tau[1]; p += 2;
+            memcpy(p, lam, PM * sizeof(double)); p += PM;
+            *p++ = V;
+            *p++ = o[V1_0];
+            if (l > 0) memcpy(p, bh, l * sizeof(double));
+            memcpy(mrec, slip, 3 * sizeof(double));
+            mrec[3] = normal;
+            mrec[4] = (double)ncount;
+        }
+        *theta = th;
+        *eta += dt * o[ETAD_0];
+        for (j = 0; j < l; j++) {  /* then projected onto the adaptation box */
+            const double bnew = bh[j] + dt * o[NOUT + NQ + lp + j];
+            bh[j] = bnew < lo[j] ? lo[j] : (bnew > hi[j] ? hi[j] : bnew);
+        }
+        done = i + 1;
+        if (k == last) break;
+    }
+    MJ_RELEASE();
+    return Py_BuildValue("(lid)", done, status, t_bad);
+#undef MJ_RELEASE
+#undef MJ_FAIL
+}

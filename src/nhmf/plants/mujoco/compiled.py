@@ -1,0 +1,316 @@
+r"""The MuJoCo closed loop in C: MuJoCo's ``mj_step`` called from nhmf's compiled loop.
+
+:func:`compiled_loop` gives a :class:`CompiledLoop` for a plant and a law when both
+have their compiled pieces: the law's compiled tick (:class:`nhmf.accel.FastTick` on the
+recursion path, or the PD baseline's), the generated kinematics of its constraints
+(:func:`nhmf.fused.build_plant`'s ``kin``: R(q), B(q)) and nhmf's model D(q) by the
+recursion of ``csrc/tree.c`` (checked against ``model.D`` on seeded random states before
+use).  Its C (``csrc/mjloop.c``) reads the state from the bindings' own ``mjData``, ticks,
+maps F to wheel torques, clips them, steps MuJoCo, measures λ from the contacts and
+writes the record rows — the per-step loop of :mod:`nhmf.plants.mujoco.loop`, in the same
+order, without Python per step: Python runs between blocks (progress reports, the
+desired samples of :class:`nhmf.sampling.StepSamples`).
+
+MuJoCo is reached through what its wheel ships: the headers (``mujoco/include``) for
+the layout of ``mjModel`` / ``mjData`` (compiled against; the module is cached by the
+headers' digest) and the addresses of ``mj_step``, ``mj_contactForce`` and
+``mju_quat2Mat`` in the ``libmujoco`` the bindings loaded (nothing is linked; the
+version of the headers, of that library and of the bindings must agree).  A MuJoCo
+without them falls back to the Python loop with one
+:class:`~nhmf.errors.PerformanceWarning`, results unchanged; so does a C compiler that
+fails.  A step the C cannot take (a non-finite value, the chart's edge, a singular RᵀB)
+is left to the Python loop from that step on.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+import os
+import warnings
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...errors import PerformanceWarning, SimulationDivergedError
+
+#: the MuJoCo functions the C loop calls
+ENTRY_POINTS = ("mj_step", "mj_contactForce", "mju_quat2Mat")
+#: the headers it is compiled against
+HEADERS = ("mujoco.h", "mjdata.h", "mjmodel.h", "mjtype.h")
+#: MujocoPlant's constraint rows at θ = 0 (lateral, then each wheel's rolling row) in
+#: q = (x, y, θ, φ₁, φ₂): the shape the C reads
+J0_SHAPE = (3, 5)
+#: the columns of the MuJoCo side's record (see ``csrc/mjloop.c``): slip (3), normal force,
+#: wheel contacts
+MREC_WIDTH = 5
+
+
+@dataclass(frozen=True)
+class _Library:
+    include: str
+    digest: str
+    pointers: tuple[int, ...]
+    version: int
+
+
+def _warn(reason: str) -> None:
+    # attributed to this line: the default filter shows each reason once per process
+    warnings.warn(
+        f"nhmf's MuJoCo loop cannot run in C ({reason}); it steps MuJoCo from Python "
+        "(same results, about 10x slower)",
+        PerformanceWarning,
+        stacklevel=1,
+    )
+
+
+@cache
+def _library(mj: Any) -> _Library | str:
+    """MuJoCo's headers and entry points, or why they are not there."""
+    pkg = Path(mj.__file__).resolve().parent
+    inc = pkg / "include"
+    heads = [inc / "mujoco" / h for h in HEADERS]
+    missing = [h.name for h in heads if not h.is_file()]
+    if missing:
+        return f"this MuJoCo ships no headers {', '.join(missing)} in {inc}"
+    libs = sorted(pkg.glob("libmujoco.so*")) + sorted(pkg.glob("libmujoco.*dylib"))
+    if not libs:
+        return f"no libmujoco in {pkg}"
+    mode = getattr(os, "RTLD_NOLOAD", 0) | getattr(os, "RTLD_LAZY", 1)
+    lib = None
+    for path in libs:  # the library the bindings loaded (RTLD_NOLOAD: no second copy)
+        try:
+            lib = ctypes.CDLL(str(path), mode=mode)
+            break
+        except OSError:
+            continue
+    if lib is None:
+        return f"the bindings' libmujoco is not loaded from {pkg}"
+    try:
+        pointers = tuple(
+            int(ctypes.cast(getattr(lib, n), ctypes.c_void_p).value or 0) for n in ENTRY_POINTS
+        )
+        lib.mj_version.restype = ctypes.c_int
+        version = int(lib.mj_version())
+    except AttributeError as exc:
+        return f"libmujoco lacks an entry point ({exc})"
+    if not all(pointers):
+        return "libmujoco gave a null entry point"
+    if version != int(mj.mj_version()):
+        return f"libmujoco {version} is not the bindings' {mj.mj_version()}"
+    digest = hashlib.sha256(b"".join(h.read_bytes() for h in heads)).hexdigest()
+    return _Library(str(inc), f"{mj.__version__} sha256 {digest[:20]}", pointers, version)
+
+
+def _law_tick(controller: Any) -> tuple[Any, bool] | None:
+    """(the law's :class:`~nhmf.accel.FastTick`, PD mode) when its compiled tick is the
+    law's own, else None — the conditions of :func:`nhmf.accel.closed_loop`."""
+    from ... import accel
+    from ...baselines import KinematicPDController
+    from ...controller import RobustMotionForceController as law
+
+    fast = getattr(controller, "_fast", None)
+    if fast is None or fast.native is None:
+        return None
+    pdmode = fast.force == accel.PD
+    owner = (KinematicPDController if pdmode else law).tick
+    if getattr(type(controller), "tick", None) is not owner or any(
+        getattr(type(controller), name) is not getattr(law, name)
+        for name in ("project", "initial_beta_hat")
+    ):
+        return None
+    if not pdmode and fast.tree is None:
+        return None
+    return fast, pdmode
+
+
+def _model_tree(model: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """(tree description, parameters) of nhmf's ``model`` for D(q) by the recursion, when
+    it agrees with ``model.D`` on three seeded random states to 1e-9 relative."""
+    from ... import native
+    from ...model import _FIRST_BODY_JOINT
+
+    pm, beta = getattr(model, "model", None), getattr(model, "beta", None)
+    if pm is None or beta is None or not callable(getattr(model, "D", None)):
+        return None
+    mdl = native.tree(pm, _FIRST_BODY_JOINT)
+    if mdl is None:
+        return None
+    theta = np.ascontiguousarray(beta, dtype=float)
+    n = int(model.n)
+    rng = np.random.default_rng(20030)
+    out = np.empty(n * n + n)
+    for _ in range(3):
+        q, qd = rng.normal(size=(2, n))
+        if dh(q, qd, mdl, theta, out) != 0:
+            return None
+        D = np.asarray(model.D(q), dtype=float)
+        if not np.abs(out[: n * n] - D.ravel()).max() <= 1e-9 * (1.0 + np.abs(D).max()):
+            return None
+    mdl.flags.writeable = False
+    theta.flags.writeable = False
+    return mdl, theta
+
+
+class CompiledLoop:
+    """Blocks of MuJoCo closed-loop steps in C (module docstring; layouts: ``csrc/mjloop.c``).
+
+    :meth:`run` advances the state ``(η, θ, β̂)`` and MuJoCo's ``mjData`` through steps
+    k0 … k0 + len(rows) − 1 and writes their record rows: ``rec`` in the layout of
+    :func:`nhmf.accel.record_widths` (q_d left to :meth:`fill_q_d`), ``mrec`` the slip,
+    normal force and wheel contacts.
+    """
+
+    def __init__(self, module: Any, *, N: int, n: int, m: int, n_beta: int, args: tuple) -> None:
+        from ...accel import record_widths
+
+        self._run = module.mjrun
+        self.N, self.n, self.m, self.n_beta = N, n, m, n_beta
+        self.widths = record_widths(N, n, m, 2, n_beta)
+        self.width = sum(self.widths)
+        self._args = args
+
+    def run(
+        self,
+        state: np.ndarray,
+        rows: np.ndarray,
+        rec: np.ndarray,
+        mrec: np.ndarray,
+        k0: int,
+        last: int,
+    ) -> int:
+        """Steps k0 … into ``rec[k]``, ``mrec[k]``; the number done.  Raises
+        :class:`~nhmf.errors.SimulationDivergedError` where the Python loop does (MuJoCo's
+        BADQACC warning)."""
+        done, status, t = self._run(state, rows, rec, mrec, k0, len(rows), last, *self._args)
+        if done < 0:  # pragma: no cover - the arguments are built here
+            raise RuntimeError("nhmf.native's MuJoCo loop rejected its arguments")
+        if status == 1:
+            raise SimulationDivergedError(
+                t,
+                {"t": t},
+                "MuJoCo's accelerations became non-finite or huge (its BADQACC warning)",
+            )
+        return int(done)
+
+    def fill_q_d(
+        self, rec: np.ndarray, q_d: np.ndarray | None, i0: int, k0: int, count: int
+    ) -> None:
+        """q_d of record rows k0 … k0 + count − 1 from the block's ``q_d`` (rows i0 …),
+        padded as :func:`nhmf.simulate.desired_q` pads it (the actual cyclic coordinates)."""
+        if count <= 0:
+            return
+        N = self.N
+        target = rec[k0 : k0 + count, N : 2 * N]
+        if q_d is None:
+            target[:] = np.nan
+            return
+        w = min(q_d.shape[1], N)
+        target[:, :w] = q_d[i0 : i0 + count, :w]
+        target[:, w:] = rec[k0 : k0 + count, w:N]
+
+    def columns(self, rec: np.ndarray) -> list[np.ndarray]:
+        """The record's arrays, in the order of :func:`nhmf.accel.record_widths`."""
+        out, i = [], 0
+        for j, w in enumerate(self.widths):
+            out.append(rec[:, i] if j in (8, 11, 12) else rec[:, i : i + w])  # η, V, V₁
+            i += w
+        return out
+
+
+def compiled_loop(
+    plant: Any, controller: Any, model: Any, *, dt: float, sub: int, limits: np.ndarray | None
+) -> CompiledLoop | None:
+    """The C loop of ``controller`` on MuJoCo ``plant`` (see the module docstring), or
+    None: then the loop steps in Python (with one :class:`~nhmf.errors.PerformanceWarning`
+    when MuJoCo's headers or entry points, or the compiler, are what is missing)."""
+    from ... import fused, native
+    from ...accel import record_widths
+
+    if not native.enabled():
+        return None
+    law = _law_tick(controller)
+    if law is None:
+        return None
+    fast, pdmode = law
+    cons = controller.constraints
+    J0 = np.ascontiguousarray(plant._J0, dtype=float)
+    if (
+        plant.n_wheels != 2
+        or cons.r != 2
+        or J0.shape != J0_SHAPE
+        or cons.m != plant.constraints_m_used
+    ):
+        return None
+    fplant = fused.build_plant(cons)
+    if fplant is None or fplant.r != 2 or fplant.N != cons.n or fplant.m != cons.m:
+        return None
+    lib = _library(plant._mj)
+    if isinstance(lib, str):
+        _warn(lib)
+        return None
+    module, why = native.load_mujoco_loop(fast.fused, fplant, lib.include, lib.digest)
+    if module is None:
+        _warn(why)
+        return None
+    if int(module.mjversion()) != lib.version:
+        _warn(f"headers of MuJoCo {module.mjversion()}, library {lib.version}")
+        return None
+    vt = _model_tree(model, module.dh)
+    if vt is None:
+        return None
+    vmdl, vtheta = vt
+    m = plant.model
+    N, n = cons.n, fast.n_chain
+    adaptive = fast.adaptive and not pdmode
+    l = controller.n_params if adaptive else 0
+    lower, upper = np.full(l, -np.inf), np.full(l, np.inf)
+    a = controller.adaptation
+    if adaptive and a is not None:
+        if a.lower is not None:
+            lower = np.asarray(a.lower, dtype=float).ravel()
+        if a.upper is not None:
+            upper = np.asarray(a.upper, dtype=float).ravel()
+    if lower.size != l or upper.size != l:
+        return None
+    coords = [plant.wheel_joints.index(w) for w in plant.wheel_coordinates]
+    if len(coords) != N - 3:
+        return None
+    geom_wheel = np.full(int(m.ngeom), -1.0)
+    for gid, w in plant._geom_wheel.items():
+        geom_wheel[gid] = w
+    width = sum(record_widths(N, n, cons.m, 2, l))
+    head = [
+        dt, sub, adaptive, l, width, plant.base == "free", plant._elliptic, cons.m,
+        plant.lateral_sign, pdmode, m.ngeom, plant._ground_id, len(coords), limits is not None,
+        m.nu, 0.0,
+    ]  # fmt: skip
+    tau_max = np.full(2, np.inf) if limits is None else np.asarray(limits, dtype=float)
+    plan = np.concatenate(
+        [
+            np.array(head, dtype=float),
+            J0.ravel(),
+            tau_max,
+            lower,
+            upper,
+            np.array([*plant._wheel_qadr, *plant._wheel_dadr, *coords], dtype=float),
+            geom_wheel,
+        ]
+    )
+    pointers = (int(m._address), int(plant.data._address), *lib.pointers)
+    args = (
+        fast.gains_arr,
+        fast.pd_gains if pdmode else fast.pp_tree,
+        vmdl if pdmode else fast.tree,
+        vmdl,
+        vtheta,
+        plan,
+        pointers,
+    )
+    if not all(math.isfinite(float(x)) for x in head):
+        return None
+    return CompiledLoop(module, N=N, n=n, m=cons.m, n_beta=l, args=args)
