@@ -417,3 +417,131 @@ def test_cli_run_on_mujoco_writes_results_and_the_overlay(tmp_path, capsys):
     assert {"plants_overlay.svg", "fig3_errors.svg"} <= names
     res = Results.read(out / "run.npz")
     assert res.meta["mujoco"]["settings"]["friction"] > 0 and np.isfinite(res.q).all()
+
+
+# ------------------------------------------------------------------ the loop in C
+#: every array of a run's Results and of its meta["mujoco"] series
+RECORDS = ("t", "q", "q_d", "qdot", "y", "y_d", "u", "u_d", "z", "eta", "tau", "lambda_")
+RECORDS += ("lambda_d", "V", "V1", "beta_hat")
+SERIES = ("slip", "normal_force", "wheel_contacts")
+
+
+def _assert_same_run(a, b, rel=1e-10):
+    """The two runs' arrays agree to round-off (MuJoCo's contacts amplify it a little):
+    every entry within ``rel`` of the array's largest magnitude."""
+    assert len(a.t) == len(b.t)
+    arrays = [(n, getattr(a, n), getattr(b, n)) for n in RECORDS]
+    arrays += [
+        (n, np.asarray(a.meta["mujoco"][n]), np.asarray(b.meta["mujoco"][n])) for n in SERIES
+    ]
+    for name, x, y in arrays:
+        assert x.shape == y.shape, name
+        scale = 1.0 + (np.nanmax(np.abs(y)) if y.size else 0.0)
+        np.testing.assert_allclose(x, y, rtol=0, atol=rel * scale, err_msg=name)
+        np.testing.assert_array_equal(np.isnan(x), np.isnan(y), err_msg=name)
+
+
+@pytest.fixture(scope="module")
+def sweep_problem(mj):
+    from nhmf.plants.mujoco import MujocoSettings, plant_for_base
+    from nhmf.sweep import SweepSpec, build_problem, urdf_base_parts
+
+    spec = SweepSpec(system="diffdrive", plant="mujoco", samples=1, t_end=0.3)
+    return (
+        spec,
+        build_problem(spec),
+        plant_for_base(urdf_base_parts(spec), MujocoSettings(friction=0.5)),
+    )
+
+
+def _sweep_loop(sweep_problem, controller, **kw):
+    from nhmf.plants.mujoco import close_loop
+
+    spec, prob, plant = sweep_problem
+    return close_loop(
+        plant, controller, prob.trajectory, model=prob.model, q0=prob.q0, qdot0=prob.qdot0,
+        t_end=spec.horizon, dt=spec.dt, lambda_d=prob.lambda_d,
+        torque_limits=prob.torque_limits, **kw,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", ["robust", "adaptive", "computed-torque", "kinematic-pd"])
+def test_the_loop_in_c_gives_the_python_loops_results(sweep_problem, kind):
+    """Every controller of a sweep, saturating wheel torques at μ = 0.5: the loop in C
+    (MuJoCo stepped from C) and the Python loop give the same arrays to round-off."""
+    from nhmf.sweep import make_controller
+
+    ctrl = make_controller(sweep_problem[1], kind)
+    fast = _sweep_loop(sweep_problem, ctrl)
+    slow = _sweep_loop(sweep_problem, ctrl, compiled=False)
+    assert fast.meta["compiled_loop"] == len(fast.t) and slow.meta["compiled_loop"] == 0
+    _assert_same_run(fast, slow)
+    assert np.ptp(slow.tau) > 0.1 and np.ptp(slow.lambda_[:, 0]) > 0.01  # not a trivial run
+
+
+def test_the_trolley_in_c_upright_gives_the_python_loops_results(mj, monkeypatch):
+    """The paper's trolley (upright base, no torque limits, λ_d ≠ 0) on MuJoCo at μ = 10:
+    the loop in C and the Python loop agree; a whole run is in C."""
+    import nhmf.plants.mujoco.loop as loop
+
+    kw = {"t_end": 0.4, "settings": MujocoSettings(friction=10.0, settle=0.1)}
+    fast = loop.simulate_mujoco("trolley", "circle", **kw)
+    assert fast.meta["mujoco"]["base_joint"] == "upright"
+    original = loop.close_loop
+    monkeypatch.setattr(loop, "close_loop", lambda *a, **k: original(*a, **k, compiled=False))
+    slow = loop.simulate_mujoco("trolley", "circle", **kw)
+    assert fast.meta["compiled_loop"] == len(fast.t) and slow.meta["compiled_loop"] == 0
+    _assert_same_run(fast, slow)
+    assert np.ptp(slow.lambda_[:, 0]) > 0.1
+
+
+def test_a_step_the_c_loop_leaves_goes_on_in_python(sweep_problem, monkeypatch):
+    """The C loop stops where it cannot go on (here: made to stop after 137 steps); the
+    Python loop takes over from that step with the same state: the run is the Python
+    loop's, its first 137 rows from C."""
+    from nhmf.plants.mujoco import compiled
+    from nhmf.sweep import make_controller
+
+    ctrl = make_controller(sweep_problem[1], "adaptive")  # η, θ and β̂ handed over
+    run = compiled.CompiledLoop.run
+
+    def stop_at_137(self, state, rows, rec, mrec, k0, last):
+        return run(self, state, rows[: max(0, 137 - k0)], rec, mrec, k0, last)
+
+    monkeypatch.setattr(compiled.CompiledLoop, "run", stop_at_137)
+    both = _sweep_loop(sweep_problem, ctrl)
+    slow = _sweep_loop(sweep_problem, ctrl, compiled=False)
+    assert both.meta["compiled_loop"] == 137
+    _assert_same_run(both, slow)
+
+
+def test_a_mujoco_without_headers_or_entry_points_runs_the_python_loop_with_one_warning(
+    sweep_problem, monkeypatch, tmp_path
+):
+    import types
+
+    from nhmf.errors import PerformanceWarning
+    from nhmf.plants.mujoco import compiled
+    from nhmf.sweep import make_controller
+
+    # what is missing is found and named: the headers, then the library
+    pkg = tmp_path / "mujoco"
+    pkg.mkdir()
+    fake = types.SimpleNamespace(__file__=str(pkg / "__init__.py"), __version__="0")
+    assert "ships no headers mujoco.h" in compiled._library.__wrapped__(fake)
+    (pkg / "include" / "mujoco").mkdir(parents=True)
+    for name in compiled.HEADERS:
+        (pkg / "include" / "mujoco" / name).write_text("")
+    assert "no libmujoco" in compiled._library.__wrapped__(fake)
+    (pkg / "libmujoco.so.0").write_bytes(b"")
+    assert "not loaded" in compiled._library.__wrapped__(fake)  # (not the bindings' copy)
+    # without them: the Python loop, the same results, one warning naming why
+    ctrl = make_controller(sweep_problem[1], "robust")
+    slow = _sweep_loop(sweep_problem, ctrl, compiled=False)
+    monkeypatch.setattr(compiled, "_library", lambda mj: "this MuJoCo ships no headers")
+    with pytest.warns(PerformanceWarning) as got:
+        fell = _sweep_loop(sweep_problem, ctrl)
+    said = [str(w.message) for w in got if issubclass(w.category, PerformanceWarning)]
+    assert len(said) == 1 and "ships no headers" in said[0] and "from Python" in said[0]
+    assert fell.meta["compiled_loop"] == 0
+    _assert_same_run(fell, slow, rel=0.0)
