@@ -1,6 +1,6 @@
 /* nhmf.native: nhmf.plants.mujoco's closed loop with MuJoCo's stepping called from C.
    Concatenated by nhmf.native.mujoco_loop_source after the closed loop's sources (the
-   tick: k_tick, the recursion, tick.c; the plant's k_kin; loop.c: plant_dh), compiled
+   tick: k_tick, the recursion tree.c, tick.c; the plant's k_kin; loop.c), compiled
    with MuJoCo's headers (the mujoco wheel's include/ folder) on the include path.
    MuJoCo's functions are called through the addresses the caller passes (read from the
    libmujoco the Python bindings loaded), so the module links against nothing and reads
@@ -10,8 +10,8 @@
    nhmf.plants.mujoco.loop's per-step body in the same order: the state from mjData as
    MujocoPlant.state reads it, the compiled tick (tick.c), R and B from the generated
    k_kin, tau = (R^T B)^-1 R^T F (nhmf.simulate.wheel_torques' square case), the clip at
-   the torque limits, V = V1 + 1/2 x^T D x with D by the recursion (plant_dh, checked
-   against the model's D before use), J of the MuJoCo side (MujocoPlant.J), then
+   the torque limits, V = V1 + 1/2 x^T D x with D x by the recursion (tree.c, its D
+   checked against the model's D before use), J of the MuJoCo side (MujocoPlant.J), then
    mj_step sub times, each followed by the contact read-out of
    MujocoPlant.contact_forces, and the updates of eta and beta_hat (clipped to the box). */
 #include <mujoco/mujoco.h>
@@ -207,7 +207,7 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         MJ_RELEASE(); MJ_FAIL();
     }
     const Py_ssize_t o_len = NOUT + NQ + 2 * lp;
-    double in[2 * NQ + 3 * NCH + 5], o[o_len > 0 ? o_len : 1], kb[NK], D[NQ * NQ], h[NQ];
+    double in[2 * NQ + 3 * NCH + 5], o[o_len > 0 ? o_len : 1], kb[NK];
     double kin_in[NQ + 2];
     long i, done = 0;
     int status = 0;
@@ -274,18 +274,23 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         if (limited)
             for (j = 0; j < 2; j++) tau[j] = tau[j] < -tmax[j] ? -tmax[j] : (tau[j] > tmax[j] ? tmax[j] : tau[j]);
         if (!isfinite(tau[0]) || !isfinite(tau[1])) break;
-        /* V = V1 + 1/2 x^T D x, x = R2 (u - z) */
-        plant_dh(vm, vnj, q, qdot, vtheta, D, h);
-        double x[NQ], V;
+        /* V = V1 + 1/2 x^T D x, x = R2 (u - z), with D x = Phi(q, 0, 0, x) theta - G by the
+           recursion (two passes, not D's N columns; D itself is checked before use) */
+        double V;
         {
+            double x[NQ], zero[NQ], Dx[NQ], G[NQ];
+            double Rs[9 * vnj], ts[3 * vnj], Ys[6 * vlf];
             const double du0 = o[U_0] - o[Z_0], du1 = o[U_0 + 1] - o[Z_0 + 1];
-            for (j = 0; j < NQ; j++) x[j] = o[R2_0 + 2 * j] * du0 + o[R2_0 + 2 * j + 1] * du1;
-            double s = 0.0;
             for (j = 0; j < NQ; j++) {
-                double Dx = 0.0;
-                for (c = 0; c < NQ; c++) Dx += D[j * NQ + c] * x[c];
-                s += x[j] * Dx;
+                x[j] = o[R2_0 + 2 * j] * du0 + o[R2_0 + 2 * j + 1] * du1;
+                zero[j] = 0.0;
             }
+            sl_forward(vm, vnj, q, zero, zero, x, Rs, ts, Ys);
+            sl_apply(vm, vnj, NQ, Rs, ts, Ys, vtheta, Dx);
+            sl_forward(vm, vnj, q, zero, zero, zero, Rs, ts, Ys);
+            sl_apply(vm, vnj, NQ, Rs, ts, Ys, vtheta, G);
+            double s = 0.0;
+            for (j = 0; j < NQ; j++) s += x[j] * (Dx[j] - G[j]);
             V = o[V1_0] + 0.5 * s;
         }
         /* J of the MuJoCo side at qf (MujocoPlant.J), the directions lambda is measured on */

@@ -29,6 +29,7 @@ import hashlib
 import math
 import os
 import warnings
+import weakref
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -104,6 +105,32 @@ def _library(mj: Any) -> _Library | str:
         return f"libmujoco {version} is not the bindings' {mj.mj_version()}"
     digest = hashlib.sha256(b"".join(h.read_bytes() for h in heads)).hexdigest()
     return _Library(str(inc), f"{mj.__version__} sha256 {digest[:20]}", pointers, version)
+
+
+#: the generated plant step of each constraints object (fused.build_plant digests its
+#: sources on every call: ~10 ms, a fifth of a simulated second here)
+_PLANTS: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
+
+
+#: nhmf's model's tree description and parameters for D(q) (checked once per model)
+_TREES: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
+#: the loaded modules by (fused tick, fused plant, headers), with the two objects held
+_MODULES: dict[tuple[int, int, str], tuple[Any, Any, Any]] = {}
+
+
+def _fused_plant(cons: Any) -> Any:
+    from ... import fused
+
+    try:
+        return _PLANTS[cons]
+    except (KeyError, TypeError):
+        pass
+    fplant = fused.build_plant(cons)
+    try:
+        _PLANTS[cons] = fplant
+    except TypeError:  # not weakly referenceable: not cached
+        pass
+    return fplant
 
 
 def _law_tick(controller: Any) -> tuple[Any, bool] | None:
@@ -228,7 +255,7 @@ def compiled_loop(
     """The C loop of ``controller`` on MuJoCo ``plant`` (see the module docstring), or
     None: then the loop steps in Python (with one :class:`~nhmf.errors.PerformanceWarning`
     when MuJoCo's headers or entry points, or the compiler, are what is missing)."""
-    from ... import fused, native
+    from ... import native
     from ...accel import record_widths
 
     if not native.enabled():
@@ -246,21 +273,35 @@ def compiled_loop(
         or cons.m != plant.constraints_m_used
     ):
         return None
-    fplant = fused.build_plant(cons)
+    fplant = _fused_plant(cons)
     if fplant is None or fplant.r != 2 or fplant.N != cons.n or fplant.m != cons.m:
         return None
     lib = _library(plant._mj)
     if isinstance(lib, str):
         _warn(lib)
         return None
-    module, why = native.load_mujoco_loop(fast.fused, fplant, lib.include, lib.digest)
-    if module is None:
-        _warn(why)
-        return None
+    key = (id(fast.fused), id(fplant), lib.digest)
+    got = _MODULES.get(key)
+    if got is None:  # (the held objects keep their ids from being reused)
+        module, why = native.load_mujoco_loop(fast.fused, fplant, lib.include, lib.digest)
+        if module is None:
+            _warn(why)
+            return None
+        if len(_MODULES) >= 32:
+            _MODULES.clear()
+        _MODULES[key] = got = (fast.fused, fplant, module)
+    module = got[2]
     if int(module.mjversion()) != lib.version:
         _warn(f"headers of MuJoCo {module.mjversion()}, library {lib.version}")
         return None
-    vt = _model_tree(model, module.dh)
+    try:
+        vt = _TREES[model]
+    except (KeyError, TypeError):
+        vt = _model_tree(model, module.dh)
+        try:
+            _TREES[model] = vt
+        except TypeError:
+            pass
     if vt is None:
         return None
     vmdl, vtheta = vt

@@ -141,7 +141,7 @@ def _close_loop(
         )  # fmt: skip
         series.slip = mrec[:k_start, :3].tolist()
         series.normal = mrec[:k_start, 3].tolist()
-        series.contacts = [int(c) for c in mrec[:k_start, 4]]
+        series.contacts = mrec[:k_start, 4].astype(int).tolist()
         next_report = k_start * dt
     for k in range(k_start, steps + 1):
         t = k * dt
