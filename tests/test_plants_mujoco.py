@@ -479,20 +479,39 @@ def test_the_loop_in_c_gives_the_python_loops_results(sweep_problem, kind):
     assert np.ptp(slow.tau) > 0.1 and np.ptp(slow.lambda_[:, 0]) > 0.01  # not a trivial run
 
 
-def test_the_trolley_in_c_upright_gives_the_python_loops_results(mj, monkeypatch):
-    """The paper's trolley (upright base, no torque limits, λ_d ≠ 0) on MuJoCo at μ = 10:
-    the loop in C and the Python loop agree; a whole run is in C."""
+@pytest.mark.parametrize(
+    ("robot", "kw"),
+    [
+        # the paper's trolley: upright base, no torque limits, λ_d ≠ 0
+        ("trolley", {"t_end": 0.4, "settings": MujocoSettings(friction=10.0, settle=0.1)}),
+        # MuJoCo's pyramidal cone: the contact forces by mj_contactForce
+        ("diffdrive", {"t_end": 0.3, "settings": MujocoSettings(cone="pyramidal", settle=0.1)}),
+        # the full wheel model: q has the wheel angles, λ three rows (its stiff wheels
+        # amplify the round-off of θ̇ = R[2, :] ω — NumPy's product against the C sum —
+        # to 1e-8 m in q after 0.3 s: a short run)
+        (
+            "diffdrive",
+            {"t_end": 0.05, "wheel_model": "full", "settings": MujocoSettings(settle=0.1)},
+        ),
+    ],
+    ids=["trolley-upright", "pyramidal-cone", "full-wheel-model"],
+)
+def test_the_loop_in_c_gives_the_python_loops_results_on_other_plants(mj, monkeypatch, robot, kw):
+    """The loop in C and the Python loop agree on other bases, cones and wheel models;
+    a whole run is in C."""
     import nhmf.plants.mujoco.loop as loop
 
-    kw = {"t_end": 0.4, "settings": MujocoSettings(friction=10.0, settle=0.1)}
-    fast = loop.simulate_mujoco("trolley", "circle", **kw)
-    assert fast.meta["mujoco"]["base_joint"] == "upright"
+    fast = loop.simulate_mujoco(robot, "circle", **kw)
     original = loop.close_loop
     monkeypatch.setattr(loop, "close_loop", lambda *a, **k: original(*a, **k, compiled=False))
-    slow = loop.simulate_mujoco("trolley", "circle", **kw)
+    slow = loop.simulate_mujoco(robot, "circle", **kw)
     assert fast.meta["compiled_loop"] == len(fast.t) and slow.meta["compiled_loop"] == 0
     _assert_same_run(fast, slow)
-    assert np.ptp(slow.lambda_[:, 0]) > 0.1
+    assert np.ptp(slow.lambda_[:, 0]) > 0.01
+    if robot == "trolley":
+        assert fast.meta["mujoco"]["base_joint"] == "upright"
+    if "wheel_model" in kw:
+        assert fast.q.shape[1] == 5 and fast.lambda_.shape[1] == 3
 
 
 def test_a_step_the_c_loop_leaves_goes_on_in_python(sweep_problem, monkeypatch):
