@@ -69,6 +69,11 @@ def main() -> None:
         "read_20000_links_s": results["published_robots"]["urdf"][  # type: ignore[index]
             "read_and_detect_20000_links_wall_s"
         ],
+        # the MuJoCo closed loop against MuJoCo's bare mj_step loop, paired (issue: <= 1.5)
+        "mujoco_loop_over_mj_step": {
+            name: row["loop_over_mj_step"]
+            for name, row in results["mujoco"].get("bases", {}).items()  # type: ignore[attr-defined]
+        },
     }
     results["wall_s"] = time.perf_counter() - t0
     out = Path(args.out)
