@@ -398,6 +398,15 @@ def test_mujoco_giving_up_is_a_divergence_and_a_warning_not_a_log_file(mj, tmp_p
     assert 0.5 < exc.value.t < 4.0
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
     assert mj.get_mju_user_warning() is None  # the caller's handler is back
+    # the loop in C gave up where the Python loop gives up
+    import nhmf.plants.mujoco.loop as loop
+
+    original = loop.close_loop
+    monkeypatch.setattr(loop, "close_loop", lambda *a, **k: original(*a, **k, compiled=False))
+    with pytest.warns(RuntimeWarning, match="MuJoCo: .*QACC"):
+        with pytest.raises(SimulationDivergedError, match="BADQACC") as slow:
+            loop.simulate_mujoco("trolley", "circle", t_end=4.0)
+    assert slow.value.t == exc.value.t
 
 
 def test_cli_run_on_mujoco_writes_results_and_the_overlay(tmp_path, capsys):

@@ -23,6 +23,28 @@ class _Wheel:
     body: str
 
 
+@dataclass(frozen=True)
+class PlantLayout:
+    """Where a :class:`MujocoPlant`'s quantities sit in MuJoCo's model and data."""
+
+    qpos_wheels: tuple[int, ...]
+    """The driven wheels' addresses in ``qpos`` (the loop's torque order)."""
+    qvel_wheels: tuple[int, ...]
+    """Their addresses in ``qvel``."""
+    geom_wheel: tuple[int, ...]
+    """Per geom: the driven wheel it belongs to, or −1."""
+    ground_geom: int
+    """The ground plane's geom id."""
+    free_base: bool
+    """A free joint (quaternion at ``qpos[3:7]``), else slide x, y, z and hinge z."""
+    elliptic: bool
+    """MuJoCo's elliptic friction cone (the contact forces read from ``efc_force``), else
+    pyramidal (``mj_contactForce``)."""
+    J0: np.ndarray
+    """The MuJoCo side's constraint rows at θ = 0 in q = (x, y, θ, φ₁, φ₂) (lateral sign
+    not applied: :meth:`MujocoPlant.J`)."""
+
+
 @dataclass
 class Measurement:
     """What one control period measured on the MuJoCo plant (means over its steps)."""
@@ -306,6 +328,32 @@ class MujocoPlant:
         return out
 
     # -- state ----------------------------------------------------------------------
+
+    def layout(self) -> PlantLayout:
+        """Where the plant's quantities sit in MuJoCo's model and data (for code that
+        reads ``mjData`` itself, :mod:`nhmf.plants.mujoco.compiled`)."""
+        wheel_of = np.full(int(self.model.ngeom), -1)
+        for gid, w in self._geom_wheel.items():
+            wheel_of[gid] = w
+        return PlantLayout(
+            qpos_wheels=tuple(self._wheel_qadr),
+            qvel_wheels=tuple(self._wheel_dadr),
+            geom_wheel=tuple(int(w) for w in wheel_of),
+            ground_geom=int(self._ground_id),
+            free_base=self.base == "free",
+            elliptic=bool(self._elliptic),
+            J0=self._J0.copy(),
+        )
+
+    @property
+    def yaw(self) -> float:
+        """θ as :meth:`state` last read it [rad], unwrapped (continuous over turns): the
+        reference the next read unwraps against (set by :meth:`reset`)."""
+        return self._theta
+
+    @yaw.setter
+    def yaw(self, value: float) -> None:
+        self._theta = float(value)
 
     @property
     def n_wheels(self) -> int:

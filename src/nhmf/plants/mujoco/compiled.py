@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import PerformanceWarning, SimulationDivergedError
+from .settings import _import_mujoco
 
 #: the MuJoCo functions the C loop calls
 ENTRY_POINTS = ("mj_step", "mj_contactForce", "mju_quat2Mat")
@@ -265,7 +266,8 @@ def compiled_loop(
         return None
     fast, pdmode = law
     cons = controller.constraints
-    J0 = np.ascontiguousarray(plant._J0, dtype=float)
+    lay = plant.layout()
+    J0 = np.ascontiguousarray(lay.J0, dtype=float)
     if (
         plant.n_wheels != 2
         or cons.r != 2
@@ -276,7 +278,7 @@ def compiled_loop(
     fplant = _fused_plant(cons)
     if fplant is None or fplant.r != 2 or fplant.N != cons.n or fplant.m != cons.m:
         return None
-    lib = _library(plant._mj)
+    lib = _library(_import_mujoco())
     if isinstance(lib, str):
         _warn(lib)
         return None
@@ -321,13 +323,11 @@ def compiled_loop(
     coords = [plant.wheel_joints.index(w) for w in plant.wheel_coordinates]
     if len(coords) != N - 3:
         return None
-    geom_wheel = np.full(int(m.ngeom), -1.0)
-    for gid, w in plant._geom_wheel.items():
-        geom_wheel[gid] = w
+    geom_wheel = np.array(lay.geom_wheel, dtype=float)
     width = sum(record_widths(N, n, cons.m, 2, l))
     head = [
-        dt, sub, adaptive, l, width, plant.base == "free", plant._elliptic, cons.m,
-        plant.lateral_sign, pdmode, m.ngeom, plant._ground_id, len(coords), limits is not None,
+        dt, sub, adaptive, l, width, lay.free_base, lay.elliptic, cons.m,
+        plant.lateral_sign, pdmode, m.ngeom, lay.ground_geom, len(coords), limits is not None,
         m.nu, 0.0,
     ]  # fmt: skip
     tau_max = np.full(2, np.inf) if limits is None else np.asarray(limits, dtype=float)
@@ -338,7 +338,7 @@ def compiled_loop(
             tau_max,
             lower,
             upper,
-            np.array([*plant._wheel_qadr, *plant._wheel_dadr, *coords], dtype=float),
+            np.array([*lay.qpos_wheels, *lay.qvel_wheels, *coords], dtype=float),
             geom_wheel,
         ]
     )

@@ -267,7 +267,7 @@ def _run_compiled(
     rec = np.empty((steps + 1, loop.width))
     mrec = np.empty((steps + 1, MREC_WIDTH))
     aux = np.zeros(0) if beta_hat is None else np.asarray(beta_hat, dtype=float)
-    state = np.concatenate([[eta, plant._theta], aux])
+    state = np.concatenate([[eta, plant.yaw], aux])
     size = desired.block_size
     every = max(1, math.ceil((steps + 1) / 50))
     if progress is not None:
@@ -284,7 +284,7 @@ def _run_compiled(
             progress(min(k, steps) / max(steps, 1))
         if done < len(chunk):
             break
-    plant._theta = float(state[1])
+    plant.yaw = float(state[1])
     return k, float(state[0]), None if beta_hat is None else state[2:].copy(), rec, mrec
 
 
