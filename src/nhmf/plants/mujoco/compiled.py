@@ -64,7 +64,7 @@ def _warn(reason: str) -> None:
     # attributed to this line: the default filter shows each reason once per process
     warnings.warn(
         f"nhmf's MuJoCo loop cannot run in C ({reason}); it steps MuJoCo from Python "
-        "(same results, about 10x slower)",
+        "(the same results to round-off, 20-50x slower)",
         PerformanceWarning,
         stacklevel=1,
     )
