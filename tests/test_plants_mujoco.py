@@ -453,14 +453,11 @@ def _assert_same_run(a, b, rel=1e-10):
 @pytest.fixture(scope="module")
 def sweep_problem(mj):
     from nhmf.plants.mujoco import MujocoSettings, plant_for_base
-    from nhmf.sweep import SweepSpec, build_problem, urdf_base_parts
+    from nhmf.sweep import SweepSpec, build_problem
 
     spec = SweepSpec(system="diffdrive", plant="mujoco", samples=1, t_end=0.3)
-    return (
-        spec,
-        build_problem(spec),
-        plant_for_base(urdf_base_parts(spec), MujocoSettings(friction=0.5)),
-    )
+    prob = build_problem(spec)
+    return spec, prob, plant_for_base(prob.setup, MujocoSettings(friction=0.5))
 
 
 def _sweep_loop(sweep_problem, controller, **kw):

@@ -719,12 +719,14 @@ def _to_stl(urdf: Path, filename: str) -> Path:
     return out
 
 
-def plant_for_base(parts: dict[str, Any], settings: MujocoSettings | None = None) -> MujocoPlant:
-    """The MuJoCo plant of a URDF base built by :func:`nhmf.run.build_urdf_base`
-    (differential drives only: skid-steer and car-like bases are refused)."""
+def plant_for_base(robot: Any, settings: MujocoSettings | None = None) -> MujocoPlant:
+    """The MuJoCo plant of a URDF base (a :class:`nhmf.robot.Robot`, or the
+    :class:`~nhmf.robot.Setup` of one; differential drives only: skid-steer and car-like
+    bases are refused)."""
     from ...diffdrive import DiffDriveConstraints
 
-    geom, model, desc = parts["geometry"], parts["model"], parts["description"]
+    robot = getattr(robot, "robot", robot)
+    geom, model, desc = robot.geometry, robot.model, robot.description
     if geom.kind != "differential":
         raise UnsupportedBaseError(
             str(desc.path),
@@ -733,7 +735,7 @@ def plant_for_base(parts: dict[str, Any], settings: MujocoSettings | None = None
         )
     full = DiffDriveConstraints(geom, wheel_model="full", wheel_index=(3, 4))
     coords = [c for c in model.coordinate_names[3:] if c in geom.wheel_joints]
-    urdf = desc.with_resolved_meshes(parts.get("package_dirs"))
+    urdf = desc.with_resolved_meshes(list(robot.options.package_dirs) or None)
     plant = MujocoPlant(
         urdf,
         root=desc.root,
@@ -744,7 +746,7 @@ def plant_for_base(parts: dict[str, Any], settings: MujocoSettings | None = None
         settings=settings,
         radii=geom.radius,
     )
-    plant.constraints_m_used = parts["constraints"].m
+    plant.constraints_m_used = robot.constraints.m
     return plant
 
 
