@@ -1,191 +1,48 @@
-r"""nhmf's law on MuJoCo's contact physics: tyres that can slip.
-
-:class:`MujocoPlant` builds the robot from the same URDF with MuJoCo's own tools
-(:class:`mujoco.MjSpec`): the URDF is read with ``<compiler discardvisual="true"
-fusestatic="false" strippath="false"/>`` (its meshes resolved by the same rules as nhmf's
-model, :meth:`nhmf.urdf.UrdfDescription.with_resolved_meshes`; Collada collision meshes,
-which MuJoCo cannot decode, converted to STL with trimesh), then
-
-- every moving joint except the driven wheels is removed and its child fixed at the
-  value nhmf locks it at (``PlanarBaseModel.locked``), so the bodies are those of nhmf's
-  model;
-- the root link gets a free joint (``base="free"``), or, for a base with nothing but its
-  two wheels on the ground (the paper's trolley), slide x, y, z and a hinge about z
-  (``base="upright"``: roll and pitch held, as in the paper's planar model);
-- a ground plane is added; the driven wheels touch it with Coulomb friction μ
-  (``condim=3``, elliptic cone by default), every other shape that touches it (casters,
-  a caster ball) without friction (``condim=1``) — nhmf's model ignores the passive
-  wheels' forces and keeps their inertia, and so does this plant; shapes that do not
-  touch the ground do not collide at all;
-- one motor per driven wheel joint, without MuJoCo's own force limit: the torques are
-  saturated at ``<limit effort>`` by the loop, as on nhmf's plant.
-
-:func:`simulate_mujoco` closes nhmf's loop on it.  At the control rate (``dt``) it reads
-q = (x, y, θ of the root frame[, wheel angles]) and q̇ from MuJoCo, ticks the controller,
-maps the motion force to wheel torques exactly as :func:`nhmf.simulate.simulate` does
-(Rᵀ B τ = Rᵀ F), clips them, and steps MuJoCo ``dt / timestep`` times.  λ is *measured*:
-the contact forces of the ground on the driven wheels, summed and projected on the
-constraint directions — the lateral axis l (J's no-slip row) and, for the full wheel
-model, each wheel's forward axis (its rolling row).  Beside it, ``meta["mujoco"]`` holds
-the settings, the lateral slip velocity J_lat q̇ at the reference point Q, each wheel's
-longitudinal slip f·ṗ_c − σ r φ̇ and the total normal force; :func:`compare` runs the
-same scenario on nhmf's plant and overlays the two (path, λ, slip).
-"""
+"""Building the MuJoCo plant from a URDF (:class:`MujocoPlant`, :func:`plant_for_base`,
+:func:`plant_for_trolley`) and reading and writing it in nhmf's coordinates (its state,
+its steps, the contact forces λ is measured from).  See :mod:`nhmf.plants.mujoco`."""
 
 from __future__ import annotations
 
 import math
-import time
-import warnings
 import xml.etree.ElementTree as ET
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .. import _checks
-from ..errors import MissingExtraError, SettingError, UnsupportedBaseError, UrdfError
-
-#: MuJoCo's solvers, integrators and friction cones, by the names its XML uses
-SOLVERS = ("Newton", "CG", "PGS")
-INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
-CONES = ("elliptic", "pyramidal")
-BASES = ("auto", "free", "upright")
-WHEEL_CONTACTS = ("point", "urdf")
-#: the friction coefficients a plant accepts (μ of rubber on concrete is about 1)
-FRICTION_RANGE = (1e-3, 10.0)
-#: the MuJoCo timesteps a plant accepts [s]
-TIMESTEP_RANGE = (1e-5, 1e-2)
-#: mesh formats MuJoCo decodes itself; others (Collada) are converted with trimesh
-MESH_FORMATS = (".stl", ".obj", ".msh")
-#: mass [kg] and inertia [kg m²] given to a wheel link that has none (the trolley's
-#: wheels are massless fixed links in nhmf's model; MuJoCo's need a body to spin)
-WHEEL_MASS = 1e-3
-
-
-#: the settings' names where they are read: (command line, Python)
-_WORDS = {
-    "friction": ("--friction", "friction"),
-    "timestep": ("--mj-timestep", "timestep"),
-    "solver": ("--mj-solver", "solver"),
-    "integrator": ("--mj-integrator", "integrator"),
-    "cone": ("--mj-cone", "cone"),
-    "solref": ("--mj-solref", "solref"),
-    "solimp": ("--mj-solimp", "solimp"),
-    "base": ("--mj-base", "base"),
-    "settle": ("--mj-settle", "settle"),
-    "wheel_contact": ("--wheel-contact", "wheel_contact"),
-}
-
-
-def word(name: str) -> str:
-    """Setting ``name`` as the reader knows it: its option on the command line, its
-    keyword in Python (see :data:`nhmf.errors.SURFACE`)."""
-    from ..errors import SURFACE
-
-    cli, python = _WORDS[name]
-    return cli if SURFACE.get() == "cli" else python
-
-
-def _import_mujoco() -> Any:
-    try:
-        import mujoco
-    except ImportError as exc:
-        raise MissingExtraError("mujoco", "mujoco") from exc
-    return mujoco
-
-
-@dataclass(frozen=True)
-class MujocoSettings:
-    """What a user varies on the MuJoCo plant (keyword-only, validated).
-
-    ``friction``: μ of the wheel–ground contacts (sliding; no torsional or rolling
-    friction); ``timestep`` [s]: MuJoCo's step (the control period must be a whole
-    number of them); ``solver``, ``integrator``, ``cone``: MuJoCo's options of those
-    names; ``solref`` (time constant [s], damping ratio) and ``solimp`` (d₀, d_width,
-    width [m], midpoint, power): the contacts' softness, MuJoCo's defaults; ``base``:
-    ``free`` (a free joint), ``upright`` (x, y, z and yaw only) or ``auto`` (free when
-    something besides the driven wheels touches the ground, else upright);
-    ``settle``: seconds the robot rests on the ground before the run (its sinking into
-    the soft contacts is then not part of the run); ``wheel_contact``: ``point`` (each
-    driven wheel touches the ground through a sphere of its radius at its centre: one
-    contact point, the thin rolling disc nhmf's model assumes) or ``urdf`` (the wheel
-    links' own collision shapes, e.g. a cylinder: MuJoCo touches it at the ends of its
-    contact line, which scrub when the base turns — a yaw torque nhmf's model has not).
-    """
-
-    friction: float = 1.0
-    timestep: float = 1e-3
-    solver: str = "Newton"
-    integrator: str = "implicitfast"
-    cone: str = "elliptic"
-    solref: tuple[float, float] = (0.02, 1.0)
-    solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
-    base: str = "auto"
-    settle: float = 0.3
-    wheel_contact: str = "point"
-
-    def __post_init__(self) -> None:
-        mu = _checks.positive(self.friction, word("friction"))
-        lo, hi = FRICTION_RANGE
-        if not lo <= mu <= hi:
-            raise SettingError(
-                f"{word('friction')} must be in [{lo:g}, {hi:g}], got {self.friction!r}"
-            )
-        object.__setattr__(self, "friction", mu)
-        h = _checks.positive(self.timestep, word("timestep"))
-        lo, hi = TIMESTEP_RANGE
-        if not lo <= h <= hi:
-            raise SettingError(
-                f"{word('timestep')} (MuJoCo's step) must be in [{lo:g}, {hi:g}] s, "
-                f"got {self.timestep!r}"
-            )
-        object.__setattr__(self, "timestep", h)
-        for name, valid in (
-            ("solver", SOLVERS),
-            ("integrator", INTEGRATORS),
-            ("cone", CONES),
-            ("base", BASES),
-            ("wheel_contact", WHEEL_CONTACTS),
-        ):
-            value = getattr(self, name)
-            if value not in valid:
-                raise SettingError(f"{word(name)} must be one of {', '.join(valid)}; got {value!r}")
-        ref = _checks.vector(self.solref, 2, word("solref"))
-        if ref[0] <= 0 or ref[1] <= 0:
-            raise SettingError(
-                f"{word('solref')} = (time constant, damping ratio) must both be > 0, "
-                f"got {ref.tolist()}"
-            )
-        if ref[0] < 2 * h:
-            raise SettingError(
-                f"{word('solref')} time constant {ref[0]:g} s must be at least 2 x "
-                f"{word('timestep')} = {2 * h:g} s (MuJoCo's contacts are unstable below)"
-            )
-        object.__setattr__(self, "solref", (float(ref[0]), float(ref[1])))
-        imp = _checks.vector(self.solimp, 5, word("solimp"))
-        d0, dw, width, mid, power = imp.tolist()
-        if not (0 < d0 < 1 and 0 < dw < 1 and width > 0 and 0 < mid < 1 and power >= 1):
-            raise SettingError(
-                f"{word('solimp')} = (d0, d_width, width, midpoint, power) needs 0 < d0, "
-                f"d_width < 1, width > 0, 0 < midpoint < 1, power >= 1; got {imp.tolist()}"
-            )
-        object.__setattr__(self, "solimp", tuple(imp.tolist()))
-        object.__setattr__(
-            self, "settle", _checks.positive(self.settle, word("settle"), allow_zero=True)
-        )
-
-    def as_dict(self) -> dict[str, Any]:
-        """The settings as JSON-ready values (written into a run's ``meta``)."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+from ...errors import SettingError, UnsupportedBaseError, UrdfError
+from .settings import MESH_FORMATS, WHEEL_MASS, MujocoSettings, _import_mujoco
 
 
 @dataclass(frozen=True)
 class _Wheel:
     joint: str
     body: str
+
+
+@dataclass(frozen=True)
+class PlantLayout:
+    """Where a :class:`MujocoPlant`'s quantities sit in MuJoCo's model and data."""
+
+    qpos_wheels: tuple[int, ...]
+    """The driven wheels' addresses in ``qpos`` (the loop's torque order)."""
+    qvel_wheels: tuple[int, ...]
+    """Their addresses in ``qvel``."""
+    geom_wheel: tuple[int, ...]
+    """Per geom: the driven wheel it belongs to, or −1."""
+    ground_geom: int
+    """The ground plane's geom id."""
+    free_base: bool
+    """A free joint (quaternion at ``qpos[3:7]``), else slide x, y, z and hinge z."""
+    elliptic: bool
+    """MuJoCo's elliptic friction cone (the contact forces read from ``efc_force``), else
+    pyramidal (``mj_contactForce``)."""
+    J0: np.ndarray
+    """The MuJoCo side's constraint rows at θ = 0 in q = (x, y, θ, φ₁, φ₂) (lateral sign
+    not applied: :meth:`MujocoPlant.J`)."""
 
 
 @dataclass
@@ -472,6 +329,32 @@ class MujocoPlant:
 
     # -- state ----------------------------------------------------------------------
 
+    def layout(self) -> PlantLayout:
+        """Where the plant's quantities sit in MuJoCo's model and data (for code that
+        reads ``mjData`` itself, :mod:`nhmf.plants.mujoco.compiled`)."""
+        wheel_of = np.full(int(self.model.ngeom), -1)
+        for gid, w in self._geom_wheel.items():
+            wheel_of[gid] = w
+        return PlantLayout(
+            qpos_wheels=tuple(self._wheel_qadr),
+            qvel_wheels=tuple(self._wheel_dadr),
+            geom_wheel=tuple(int(w) for w in wheel_of),
+            ground_geom=int(self._ground_id),
+            free_base=self.base == "free",
+            elliptic=bool(self._elliptic),
+            J0=self._J0.copy(),
+        )
+
+    @property
+    def yaw(self) -> float:
+        """θ as :meth:`state` last read it [rad], unwrapped (continuous over turns): the
+        reference the next read unwraps against (set by :meth:`reset`)."""
+        return self._theta
+
+    @yaw.setter
+    def yaw(self, value: float) -> None:
+        self._theta = float(value)
+
     @property
     def n_wheels(self) -> int:
         """The number of driven wheels."""
@@ -580,7 +463,7 @@ class MujocoPlant:
             t = float(d.time)
             mj.mj_step(m, d)
             if bad.number:  # MuJoCo reset the state (and its clock): the run is over
-                from ..errors import SimulationDivergedError
+                from ...errors import SimulationDivergedError
 
                 raise SimulationDivergedError(
                     t,
@@ -817,7 +700,7 @@ def _repair_inertia(el: ET.Element) -> bool:
 def _to_stl(urdf: Path, filename: str) -> Path:
     """``filename`` (an absolute path of nhmf's resolved copy) as an STL file in the
     process's private folder, or one line saying MuJoCo cannot read it."""
-    from ..urdf import _private_file
+    from ...urdf import _private_file
 
     src = Path(filename)
     try:
@@ -836,14 +719,11 @@ def _to_stl(urdf: Path, filename: str) -> Path:
     return out
 
 
-# -- the closed loop --------------------------------------------------------------------
-
-
 def plant_for_base(robot: Any, settings: MujocoSettings | None = None) -> MujocoPlant:
     """The MuJoCo plant of a URDF base (a :class:`nhmf.robot.Robot`, or the
     :class:`~nhmf.robot.Setup` of one; differential drives only: skid-steer and car-like
     bases are refused)."""
-    from ..diffdrive import DiffDriveConstraints
+    from ...diffdrive import DiffDriveConstraints
 
     robot = getattr(robot, "robot", robot)
     geom, model, desc = robot.geometry, robot.model, robot.description
@@ -878,10 +758,10 @@ TROLLEY_WHEELS = {"wheel_1_mount": (-1.0, 0.0, 0.0), "wheel_2_mount": (-1.0, 0.0
 def plant_for_trolley(settings: MujocoSettings | None = None) -> MujocoPlant:
     """The paper's trolley (``robots/trolley.urdf``) in MuJoCo: its fixed wheel mounts
     become continuous joints (massless wheels get :data:`WHEEL_MASS`), driven by τ₁, τ₂."""
-    from ..bases import classify
-    from ..diffdrive import DiffDriveConstraints, geometry
-    from ..robots import resolve
-    from ..urdf import _private_file, read_urdf
+    from ...bases import classify
+    from ...diffdrive import DiffDriveConstraints, geometry
+    from ...robots import resolve
+    from ...urdf import _private_file, read_urdf
 
     path = resolve("trolley")
     text, _, _ = _mujoco_urdf(path, TROLLEY_WHEELS)
@@ -922,495 +802,3 @@ class _Reordered:
         rows = [0, *(1 + i for i in p)]
         cols = [0, 1, 2, *(3 + i for i in p)]
         return J[np.ix_(rows, cols)]
-
-
-@dataclass
-class _Series:
-    slip: list[Any] = field(default_factory=list)
-    normal: list[float] = field(default_factory=list)
-    contacts: list[int] = field(default_factory=list)
-
-
-def _reach(cons: Any, q0: np.ndarray) -> dict[str, Any]:
-    from ..constraints import force_reachability
-
-    return force_reachability(cons.J(q0), cons.R(q0), cons.B(q0))
-
-
-def substeps(dt: float, settings: MujocoSettings) -> int:
-    """MuJoCo steps per control period ``dt``, or a :class:`SettingError` unless dt is a
-    whole number (≥ 1) of ``settings.timestep``."""
-    dt = _checks.positive(dt, "dt")
-    h = settings.timestep
-    sub = round(dt / h)
-    if sub < 1 or abs(sub * h - dt) > 1e-9 * dt:
-        raise SettingError(
-            f"the control period dt = {dt:g} s must be a whole number of MuJoCo timesteps "
-            f"({word('timestep')} = {h:g} s)"
-        )
-    return sub
-
-
-def close_loop(
-    plant: MujocoPlant,
-    controller: Any,
-    trajectory: Any,
-    *,
-    model: Any,
-    q0: np.ndarray,
-    qdot0: np.ndarray,
-    t_end: float,
-    dt: float = 1e-3,
-    lambda_d: float = 0.0,
-    torque_limits: Sequence[float] | None = None,
-    joint_torques: Callable[[np.ndarray], Sequence[float]] | None = None,
-    progress: Callable[[float], None] | None = None,
-    meta: dict[str, Any] | None = None,
-) -> Any:
-    """nhmf's loop on ``plant`` (see the module docstring); returns
-    :class:`~nhmf.simulate.Results` with λ measured from the contacts and
-    ``meta["mujoco"]`` holding the settings, the slip velocities and the normal force.
-
-    ``model`` is nhmf's model of the plant (for V and nhmf's λ), ``joint_torques`` maps
-    the loop's τ to the MuJoCo motors (default: in order), ``torque_limits`` clips τ.
-    """
-    t_end = _checks.positive(t_end, "t_end")
-    dt = _checks.positive(dt, "dt")
-    sub = substeps(dt, plant.settings)
-    cons = controller.constraints
-    n = cons.n
-    q0 = _checks.vector(q0, n, "q0")
-    qdot0 = _checks.vector(qdot0, n, "qdot0")
-    limits = None if torque_limits is None else _checks.vector(torque_limits, cons.r, "limits")
-    plant.lateral_sign = 1.0
-    qf0 = np.concatenate([q0[:3], np.zeros(2)])
-    plant.lateral_sign = 1.0 if cons.J(q0)[0, :2] @ plant.J(qf0)[0, :2] >= 0 else -1.0
-    mj = plant._mj
-    previous = mj.get_mju_user_warning()
-    said: list[str] = []
-    mj.set_mju_user_warning(said.append)  # not MUJOCO_LOG.TXT in the user's folder
-    try:
-        return _close_loop(
-            plant, controller, trajectory, model=model, q0=q0, qdot0=qdot0, t_end=t_end,
-            dt=dt, sub=sub, lambda_d=lambda_d, limits=limits, joint_torques=joint_torques,
-            progress=progress, meta=meta, said=said,
-        )  # fmt: skip
-    finally:
-        mj.set_mju_user_warning(previous)
-        for message in said:
-            warnings.warn(f"MuJoCo: {message.strip()}", RuntimeWarning, stacklevel=2)
-
-
-def _close_loop(
-    plant: MujocoPlant,
-    controller: Any,
-    trajectory: Any,
-    *,
-    model: Any,
-    q0: np.ndarray,
-    qdot0: np.ndarray,
-    t_end: float,
-    dt: float,
-    sub: int,
-    lambda_d: float,
-    limits: np.ndarray | None,
-    joint_torques: Callable[[np.ndarray], Sequence[float]] | None,
-    progress: Callable[[float], None] | None,
-    meta: dict[str, Any] | None,
-    said: list[str],
-) -> Any:
-    from ..simulate import (
-        Results,
-        _desired_q,
-        _lambda_axis_body,
-        _wheel_torques,
-        constrained_dynamics,
-    )
-
-    cons = controller.constraints
-    m = cons.m
-    K = controller.K_lambda
-    IK = np.eye(m) + K
-    lam_d = np.full(m, float(lambda_d))
-    adaptive = getattr(controller, "adaptation", None) is not None
-    beta_hat = controller.initial_beta_hat() if adaptive else None
-    plant.reset(q0, qdot0)
-    eta = 0.0
-    steps = math.ceil(t_end / dt - 1e-9)
-    rec: dict[str, list[Any]] = {k: [] for k in Results.__dataclass_fields__ if k != "meta"}
-    series = _Series()
-    to_joints = joint_torques or (lambda tau: tau.tolist())
-    wall = time.perf_counter()
-    next_report = 0.0
-    lam_meas = np.zeros(m)
-    for k in range(steps + 1):
-        t = k * dt
-        q, qdot, qf, qdf = plant.state()
-        des = trajectory.at(t)
-        cmd = controller.tick(t, q, qdot, eta, des, beta_hat)
-        R = cons.R(q)
-        B = cons.B(q)
-        Fm = cmd.F_motion
-        RtB = R.T @ B
-        if RtB.shape[0] == RtB.shape[1]:  # two wheels: τ = (Rᵀ B)⁻¹ Rᵀ F, nothing to choose
-            tau = _wheel_torques(RtB, R.T @ Fm, RtB, np.zeros(RtB.shape[1]))
-        else:  # as nhmf's plant: the constraint part in least squares (exact force loop)
-            J = cons.J(q)
-            S = _checks.solve_small(J @ J.T, J)
-            v = np.linalg.lstsq(R, qdot, rcond=None)[0]
-            _, lam_free = constrained_dynamics(model, cons, q, v, Fm)
-            target = S @ Fm - lam_d + _checks.solve_small(IK, K @ lam_free)
-            tau = _wheel_torques(RtB, R.T @ Fm, S @ B, target)
-        if limits is not None:
-            tau = np.clip(tau, -limits, limits)
-        D = model.D(q)
-        x = cmd.R2 @ (cmd.u - cmd.z)
-        V = cmd.V1 + 0.5 * float(x @ (D @ x))
-        Jf = plant.J(qf)
-        if k < steps:
-            meas = plant.step(list(to_joints(tau)), sub, Jf)
-            lam_meas = meas.lam
-            series.normal.append(meas.normal)
-            series.contacts.append(meas.contacts)
-        else:
-            lam_meas = plant.contact_forces(plant.directions(Jf))[0]
-            series.normal.append(series.normal[-1] if series.normal else 0.0)
-            series.contacts.append(series.contacts[-1] if series.contacts else 0)
-        series.slip.append((Jf @ qdf).tolist())
-        for name, value in (
-            ("t", t),
-            ("q", q),
-            ("q_d", _desired_q(des.q, q)),
-            ("qdot", qdot),
-            ("y", cmd.y),
-            ("y_d", des.y),
-            ("u", cmd.u),
-            ("u_d", (des.ud1[0], des.ud2[0])),
-            ("z", cmd.z),
-            ("eta", eta),
-            ("tau", tau),
-            ("lambda_", lam_meas[:m]),
-            ("lambda_d", lam_d),
-            ("V", V),
-            ("V1", cmd.V1),
-            ("beta_hat", beta_hat if adaptive else np.zeros(0)),
-        ):
-            rec[name].append(value)
-        if not (math.isfinite(float(np.sum(q))) and math.isfinite(float(np.sum(tau)))):
-            from ..errors import SimulationDivergedError
-
-            raise SimulationDivergedError(
-                t, {"t": t, "q": q.tolist(), "qdot": qdot.tolist()}, "non-finite state on MuJoCo"
-            )
-        eta += dt * cmd.eta_dot
-        if adaptive:
-            beta_hat = controller.project(beta_hat + dt * cmd.beta_hat_dot)
-        if progress is not None and t >= next_report:
-            progress(t / t_end)
-            next_report += t_end / 50
-    if progress is not None:
-        progress(1.0)
-    arr = {k: np.array(v, dtype=float) for k, v in rec.items()}
-    N = steps + 1
-    arr["beta_hat"] = arr["beta_hat"].reshape(N, -1)
-    info: dict[str, Any] = {
-        "actuation": "wheels",
-        "integrator": f"mujoco {plant.settings.integrator}",
-        "dt": dt,
-        "t_end": t_end,
-        "gains": controller.gains.as_dict(),
-        "adaptive": adaptive,
-        "reachability": _reach(cons, q0),
-        "lambda_axis_body": _lambda_axis_body(cons, q0),
-        "lambda_controllable": False,
-        "wall_time_s": time.perf_counter() - wall,
-        **(meta or {}),
-    }
-    if limits is not None:
-        at_limit = np.abs(arr["tau"]) >= limits * (1 - 1e-12)
-        info["torque_limits"] = limits.tolist()
-        info["saturated_fraction"] = at_limit.mean(axis=0).tolist()
-    info["plant"] = "mujoco"
-    info["mujoco"] = {
-        "version": plant._mj.__version__,
-        "settings": plant.settings.as_dict(),
-        "base_joint": plant.base,
-        "substeps": sub,
-        "converted_meshes": sorted(plant.converted_meshes),
-        "repaired_inertias": plant.repaired_inertias,
-        "slip": series.slip,
-        "slip_rows": ["lateral at Q", *(f"longitudinal {w.joint}" for w in plant.wheels)],
-        "normal_force": series.normal,
-        "wheel_contacts": series.contacts,
-        "warnings": said,
-    }
-    return Results(**arr, meta=info)
-
-
-def series(results: Any) -> dict[str, np.ndarray]:
-    """The MuJoCo run's extra series as arrays: ``slip`` (N×3: lateral at Q, then the
-    longitudinal slip of each wheel [m/s]), ``normal_force`` (N, [N])."""
-    mjm = results.meta.get("mujoco")
-    if not isinstance(mjm, dict):
-        raise SettingError("these results are not from the MuJoCo plant (no meta['mujoco'])")
-    return {k: np.asarray(mjm[k], dtype=float) for k in ("slip", "normal_force")}
-
-
-def simulate_mujoco(
-    robot: str,
-    trajectory: str = "circle",
-    *,
-    settings: MujocoSettings | None = None,
-    wheel_model: str = "massless",
-    radius: float | None = None,
-    speed: float | None = None,
-    t_end: float = 60.0,
-    dt: float = 1e-3,
-    lambda_d: float | None = None,
-    offset: Any = None,
-    saturate: bool = True,
-    wheel_radius: float | dict[str, float] | None = None,
-    lock: dict[str, float] | None = None,
-    gains: Any = None,
-    progress: Callable[[float], None] | None = None,
-    wheels: tuple[str, str] | None = None,
-    package_dirs: Sequence[str] | None = None,
-    controller: Any = None,
-) -> Any:
-    """:func:`nhmf.run.simulate_urdf_base` (same options, same start, same controller)
-    on the MuJoCo plant; ``robot="trolley"`` runs the paper's Sec. IV setting
-    (:func:`nhmf.run.simulate`'s, with wheel torques).  ``controller`` replaces the
-    default robust law (a sweep's adaptive law or baselines)."""
-    settings = settings or MujocoSettings()
-    if not isinstance(settings, MujocoSettings):
-        raise TypeError(f"settings must be a MujocoSettings, got {type(settings).__name__}")
-    _import_mujoco()  # before any work
-    substeps(dt, settings)
-    if str(robot) == "trolley":
-        return _simulate_trolley(
-            trajectory, settings=settings, radius=radius, speed=speed, t_end=t_end, dt=dt,
-            lambda_d=lambda_d, offset=offset, gains=gains, progress=progress,
-            controller=controller,
-        )  # fmt: skip
-    from .. import run
-
-    setup = run.build_urdf_base(
-        robot,
-        trajectory,
-        wheel_model=wheel_model,
-        radius=radius,
-        speed=speed,
-        t_end=t_end,
-        wheel_radius=wheel_radius,
-        lock=lock,
-        gains=gains,
-        wheels=wheels,
-        package_dirs=package_dirs,
-    )
-    plant = plant_for_base(setup, settings)
-    q0, qdot0 = setup.start(offset)
-    ctrl = controller or setup.controller
-    limits = setup.robot.torque_limits() if saturate else None
-    meta = setup.meta()
-    return close_loop(
-        plant,
-        ctrl,
-        setup.trajectory,
-        model=setup.model,
-        q0=q0,
-        qdot0=qdot0,
-        t_end=t_end,
-        dt=dt,
-        lambda_d=0.0 if lambda_d is None else lambda_d,
-        torque_limits=limits,
-        progress=progress,
-        meta=meta,
-    )
-
-
-def _simulate_trolley(
-    trajectory: str,
-    *,
-    settings: MujocoSettings,
-    radius: float | None,
-    speed: float | None,
-    t_end: float,
-    dt: float,
-    lambda_d: float | None,
-    offset: Any,
-    gains: Any,
-    progress: Callable[[float], None] | None,
-    controller: Any,
-) -> Any:
-    from .. import run
-
-    parts = run.build("trolley", trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains)
-    sysm, sc, model, traj = (parts[k] for k in ("system", "scenario", "model", "trajectory"))
-    off = _checks.vector(sc.offset if offset is None else offset, 3, "offset")
-    q0 = traj.at(0.0).q + off
-    sysm.chained.check_chart(q0, t=0.0)
-    plant = plant_for_trolley(settings)
-    meta = {
-        "robot": sysm.spec.robot,
-        "system": sysm.name,
-        "n": 3,
-        "controller": "robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = 3)",
-        "trajectory": trajectory,
-        "trajectory_parameters": {"radius": radius or sc.radius, "speed": speed or sc.speed},
-        "chart": sysm.chained.chart,
-        "coordinates": list(model.coordinate_names),
-        "actuators": list(sysm.spec.actuators),
-    }
-    return close_loop(
-        plant,
-        controller or parts["controller"],
-        traj,
-        model=model,
-        q0=q0,
-        qdot0=np.zeros(3),
-        t_end=t_end,
-        dt=dt,
-        lambda_d=sc.lambda_d if lambda_d is None else lambda_d,
-        progress=progress,
-        meta=meta,
-    )
-
-
-# -- the two plants side by side ----------------------------------------------------------
-
-
-def comparison(native: Any, results: Any, *, after: float = 5.0) -> dict[str, float]:
-    """Numbers of a MuJoCo run against nhmf's plant on the same scenario (``native``,
-    or None): final position error |(x, y) − (x_d, y_d)| [m] on each, the lateral slip
-    speed (peak and RMS after ``after`` s) [m/s], λ at the end and the RMS of the λ
-    difference after ``after`` s [N]."""
-    s = series(results)
-    after = min(after, 0.5 * float(results.t[-1]))
-    tail = results.t >= after
-    lat = np.abs(s["slip"][tail, 0])
-    out = {
-        "after": after,
-        "final_error_mujoco": float(np.linalg.norm(results.q[-1, :2] - results.q_d[-1, :2])),
-        "slip_lateral_peak": float(lat.max()),
-        "slip_lateral_rms": float(np.sqrt(np.mean(lat**2))),
-        "lambda_final_mujoco": float(np.mean(results.lambda_[tail][-1000:, 0])),
-    }
-    if native is not None:
-        n = min(len(native.t), len(results.t))
-        out["final_error_nhmf"] = float(np.linalg.norm(native.q[-1, :2] - native.q_d[-1, :2]))
-        out["lambda_final_nhmf"] = float(np.mean(native.lambda_[tail[:n]][-1000:, 0]))
-        diff = results.lambda_[:n, 0] - native.lambda_[:n, 0]
-        out["lambda_rms_difference"] = float(np.sqrt(np.mean(diff[tail[:n]] ** 2)))
-    return out
-
-
-def format_comparison(results: Any, native: Any = None) -> str:
-    """The lines ``nhmf run --plant mujoco`` prints about the MuJoCo plant."""
-    c = comparison(native, results)
-    mjm = results.meta["mujoco"]
-    st = mjm["settings"]
-    text = (
-        f"  MuJoCo {mjm['version']} plant: mu = {st['friction']:g}, timestep {st['timestep']:g} s, "
-        f"{st['solver']}/{st['integrator']}/{st['cone']}, base joint {mjm['base_joint']}, "
-        f"wheel contact {st['wheel_contact']}\n"
-        f"  lateral slip |J_lat qdot| after {c['after']:g} s: peak {c['slip_lateral_peak']:.3e} m/s, "
-        f"RMS {c['slip_lateral_rms']:.3e} m/s; lambda (contact forces) -> "
-        f"{c['lambda_final_mujoco']:.4g} N"
-    )
-    if native is not None:
-        text += (
-            f"\n  nhmf's plant: final position error {c['final_error_nhmf']:.3e} m, lambda -> "
-            f"{c['lambda_final_nhmf']:.4g} N; RMS lambda difference {c['lambda_rms_difference']:.3e} N"
-        )
-    return text
-
-
-def overlay_figure(
-    native: Any, results: Any, stem: str | Path, *, formats: tuple[str, ...] = ("png", "svg")
-) -> list[Path]:
-    """The two plants overlaid — path (x, y) with the desired one, λ(t), and the MuJoCo
-    plant's slip velocities (nhmf's plant has none) — as ``stem``.png (and .svg, as
-    ``formats`` say), written atomically; returns the paths."""
-    from .._files import atomic_file
-
-    try:
-        import matplotlib
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise MissingExtraError("matplotlib", "viz") from exc
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    s = series(results)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
-    ax = axes[0]
-    ax.plot(native.q[:, 0], native.q[:, 1], color="C0", label="nhmf plant [m]")
-    ax.plot(results.q[:, 0], results.q[:, 1], "--", color="C3", label="MuJoCo plant [m]")
-    # the desired path on top (thin, dotted), so that the actual paths cannot hide it
-    ax.plot(
-        results.q_d[:, 0], results.q_d[:, 1], ":", color="k", lw=1.2, label="desired [m]", zorder=5
-    )
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("$x$ [m]")
-    ax.set_ylabel("$y$ [m]")
-    ax.set_title("path")
-    ax = axes[1]
-    ax.plot(native.t, native.lambda_[:, 0], color="C0", label=r"$\lambda$ nhmf (constraint) [N]")
-    ax.plot(
-        results.t,
-        results.lambda_[:, 0],
-        "--",
-        color="C3",
-        label=r"$\lambda$ MuJoCo (contacts) [N]",
-    )
-    ax.set_xlabel("time $t$ [s]")
-    ax.set_ylabel(r"lateral force $\lambda$ [N]")
-    ax.set_title(r"$\lambda(t)$")
-    ax = axes[2]
-    rows = results.meta["mujoco"]["slip_rows"]
-    for i, name in enumerate(rows):
-        ax.plot(results.t, s["slip"][:, i], lw=1.0 if i else 1.6, label=f"{name} [m/s]")
-    ax.set_xlabel("time $t$ [s]")
-    ax.set_ylabel("slip velocity [m/s]")
-    ax.set_title("MuJoCo: slip (nhmf's plant: 0)")
-    ax.set_yscale("symlog", linthresh=1e-4)
-    for a in axes:
-        a.grid(True, alpha=0.3)
-        a.legend(fontsize=8)
-    meta = results.meta
-    fig.suptitle(
-        f"{meta.get('system')} on {meta.get('trajectory')}: nhmf's plant vs MuJoCo "
-        f"(mu = {meta['mujoco']['settings']['friction']:g})"
-    )
-    stem = Path(stem)
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    written = []
-    for fmt in formats:
-        path = stem.with_suffix(f".{fmt}")
-        with atomic_file(path) as fh:
-            fig.savefig(fh, dpi=120, format=fmt)
-        written.append(path)
-    plt.close(fig)
-    return written
-
-
-# -- sweeps -----------------------------------------------------------------------------
-
-
-def sweep_run(spec: Any, prob: Any, controller: Any, friction: float) -> Any:
-    """One run of a ``plant="mujoco"`` sweep (:func:`nhmf.sweep.run_one`): ``controller``
-    on the MuJoCo plant of the sweep's base (``prob.setup``) with wheel–ground friction
-    ``friction``, from the sweep's start, with its torque limits."""
-    plant = plant_for_base(prob.setup, MujocoSettings(friction=friction))
-    return close_loop(
-        plant,
-        controller,
-        prob.trajectory,
-        model=prob.model,
-        q0=prob.q0,
-        qdot0=prob.qdot0,
-        t_end=spec.horizon,
-        dt=spec.dt,
-        lambda_d=prob.lambda_d,
-        torque_limits=prob.torque_limits,
-        meta={"friction": friction},
-    )
