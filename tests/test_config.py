@@ -180,3 +180,86 @@ def test_experiment_configs_are_the_readme_commands():
         assert cli_sweep._sweep_spec(cli.build_parser().parse_args(argv[1:])) == spec, path.name
         assert command.replace("nhmf", ".venv/bin/nhmf", 1) in readme or command in readme
         assert f"nhmf sweep --config experiments/{path.name}" in readme, path.name
+
+
+def _hostile_file(tmp_path, kind):
+    """A path a careless or hostile config may name: (path, what must never be shown)."""
+    import os
+
+    if kind == "environ":
+        return "/proc/self/environ", os.environ.get("PATH", "PATH=")
+    if kind == "zero":
+        return "/dev/zero", None
+    if kind == "fifo":
+        p = tmp_path / "pipe.csv"
+        os.mkfifo(p)
+        return str(p), None
+    if kind == "binary":
+        p = tmp_path / "bin.csv"
+        p.write_bytes(b"t,x,y\n\x00\xff\xfe secret \x00\n")
+        return str(p), "secret"
+    if kind == "huge":
+        p = tmp_path / "huge.csv"
+        with open(p, "wb") as fh:  # sparse: nothing is written, the size says 65 MiB
+            fh.truncate(65 * 2**20)
+        return str(p), None
+    p = tmp_path / "shadow.csv"  # a file of another format: its first line stays private
+    p.write_text("root:$6$hash:19000:0:99999:7:::\n1,2,3\n")
+    return str(p), "root:"
+
+
+@pytest.mark.parametrize("kind", ["environ", "zero", "fifo", "binary", "huge", "shadow"])
+def test_a_file_named_in_a_config_gets_the_command_lines_checks(tmp_path, capsys, kind):
+    """Never opened unless it is a regular file of bounded size, never echoed (no
+    blocking on a FIFO, no reading /dev/zero without end, no secrets in the error)."""
+    import time
+
+    path, secret = _hostile_file(tmp_path, kind)
+    doc = config.dumps("run", {"system": "tiago", "trajectory": path, "t_end": 1.0})
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(doc.replace("trajectory_sha256 = ", "# "))
+    t0 = time.monotonic()
+    assert cli.main(["run", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    assert time.monotonic() - t0 < 60  # it did not block or read without end
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    if secret:
+        assert secret not in err
+    assert not (tmp_path / "o").exists()
+    # the command line gives the same file the same checks (or argparse's refusal)
+    try:
+        code = cli.main(["run", "tiago", "--trajectory", path, "--out", str(tmp_path / "p")])
+    except SystemExit as exc:  # not a name nor a file: the usage and one error line
+        code = exc.code
+    assert code == 2
+    err2 = capsys.readouterr().err
+    assert "Traceback" not in err2 and (not secret or secret not in err2), err2
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "match"),
+    [
+        ("t_end = 1.0", "t_end = true", r"run\.t_end holds a boolean where a number"),
+        ("dt = 0.001", "dt = false", r"run\.dt holds a boolean"),
+        ("t_end = 1.0", "t_end = 1.0\nsaturate = 1", r"run\.saturate must be true or false"),
+        ("rho = 1.0", "rho = true", r"gains\.rho holds a boolean"),
+        ('system = "car"', "system = 3", r"run\.system must be text"),
+    ],
+)
+def test_booleans_are_not_numbers_in_a_config(tmp_path, run_config, old, new, match):
+    with pytest.raises(errors.SettingError, match=match):
+        config.read(_edit(tmp_path, run_config, old, new), "run")
+
+
+def test_a_config_nested_too_deeply_or_too_large_is_one_line(tmp_path):
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    with pytest.raises(errors.SettingError, match="nests tables or arrays too deeply|not valid"):
+        config.read(deep, "run")
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as fh:
+        fh.truncate(2 * 2**20)
+    with pytest.raises(errors.SettingError, match="MiB, more than the 1 MiB nhmf reads"):
+        config.read(big, "run")
+    with pytest.raises(errors.SettingError, match="is not a regular file"):
+        config.read("/dev/zero", "run")

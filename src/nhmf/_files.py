@@ -147,3 +147,36 @@ def warn_untrusted(path: Path, why: str) -> None:
         CacheWarning,
         stacklevel=3,
     )
+
+
+def read_text_file(p: str | Path, what: str, limit: int, error: type[Exception]) -> str:
+    """The UTF-8 text of the regular file ``p``, at most ``limit`` bytes, or one
+    ``error`` line (an NhmfError class taking the message): a device, FIFO or folder is never opened for reading
+    (it could block or never end), and nothing of a file that is not text is shown."""
+    import stat
+
+    try:
+        st = os.stat(p)
+    except OSError as exc:
+        raise error(f"cannot read {what} {str(p)!r}: {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{what} {str(p)!r} is not a regular file")
+    if st.st_size > limit:
+        raise error(
+            f"{what} {str(p)!r} is {st.st_size / 2**20:.0f} MiB, more than the "
+            f"{limit / 2**20:.0f} MiB nhmf reads: thin its samples"
+        )
+    try:
+        with open(p, "rb") as fh:
+            raw = fh.read(limit + 1)
+    except OSError as exc:
+        raise error(f"cannot read {what} {str(p)!r}: {exc.strerror}") from None
+    if len(raw) > limit:  # grew while read (a file the kernel makes up as it goes)
+        raise error(f"{what} {str(p)!r} is larger than the {limit} bytes nhmf reads")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{what} {str(p)!r} is not a UTF-8 text file") from None
+    if "\x00" in text:
+        raise error(f"{what} {str(p)!r} is not a text file (it holds NUL bytes)")
+    return text

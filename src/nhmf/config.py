@@ -65,6 +65,10 @@ SECTIONS = {"run": ("nhmf", "run", "gains", "versions"), "sweep": ("nhmf", "swee
 NHMF_KEYS = ("version", "commit", "dirty", "command")
 
 
+#: the largest config.toml read [bytes] (nhmf writes ~2 kB)
+MAX_CONFIG_BYTES = 2**20
+
+
 class ConfigError(SettingError):
     """A config.toml that cannot be repeated (unreadable, unknown key, another version)."""
 
@@ -164,12 +168,14 @@ def read(path: str | Path, command: str) -> dict[str, Any]:
     """The tables of the ``command`` config at ``path``, checked: the file's command, its
     nhmf version (this one), and every key known.  Raises :class:`ConfigError` (one line)."""
     from . import __version__
+    from ._files import read_text_file
 
     p = Path(path)
+    text = read_text_file(p, "config", MAX_CONFIG_BYTES, ConfigError)
     try:
-        doc = _loads(p.read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read config {str(p)!r}: {exc.strerror}") from None
+        doc = _loads(text)
+    except RecursionError:
+        raise ConfigError(f"config {p} nests tables or arrays too deeply") from None
     except ValueError as exc:  # tomllib.TOMLDecodeError
         raise ConfigError(f"config {p} is not valid TOML: {exc}") from None
     head = doc.get("nhmf")
@@ -189,6 +195,7 @@ def read(path: str | Path, command: str) -> dict[str, Any]:
     _known(p, head, NHMF_KEYS, "nhmf.")
     if command == "run":
         _known(p, doc.get("run", {}), tuple(RUN_KEYS), "run.")
+        _typed(p, doc.get("run", {}), "run.", bools=("saturate",))
         _known(p, doc.get("gains", {}), GAIN_KEYS, "gains.")
         if "system" not in doc.get("run", {}):
             raise ConfigError(f"config {p}: [run] has no system")
@@ -197,6 +204,8 @@ def read(path: str | Path, command: str) -> dict[str, Any]:
 
         fields = tuple(SweepSpec.__dataclass_fields__)
         _known(p, doc.get("sweep", {}), fields, "sweep.")
+        _typed(p, doc.get("sweep", {}), "sweep.", bools=())
+    _typed(p, doc.get("gains", {}), "gains.", bools=())
     return doc
 
 
@@ -213,6 +222,33 @@ def _known(path: Path, table: Any, valid: tuple[str, ...], prefix: str) -> None:
                 f"config {path}: unknown key {prefix}{key}{hint}; valid keys: "
                 f"{', '.join(prefix + v for v in valid)}"
             )
+
+
+#: ``[run]`` keys that hold text (a file name, a choice) and nothing else
+_TEXT_KEYS = frozenset(
+    {"system", "trajectory", "integrator", "actuation", "force_feedback", "wheel_model",
+     "robot_path", "robot_sha256", "trajectory_sha256"}
+)  # fmt: skip
+
+
+def _typed(path: Path, table: Mapping[str, Any], prefix: str, *, bools: tuple[str, ...]) -> None:
+    """Booleans are not numbers: ``true`` where a number is expected (TOML's ``t_end =
+    true``, which Python reads as 1) is refused, and so is anything but ``true``/``false``
+    for the keys in ``bools``, and a number where text is expected (one line each)."""
+    for key, value in table.items():
+        if key in bools:
+            if not isinstance(value, bool):
+                raise ConfigError(f"config {path}: {prefix}{key} must be true or false")
+            continue
+        items = value if isinstance(value, list) else list(value.values()) if isinstance(
+            value, dict
+        ) else [value]  # fmt: skip
+        if any(isinstance(v, bool) for v in items):
+            raise ConfigError(
+                f"config {path}: {prefix}{key} holds a boolean where a number or text is expected"
+            )
+        if prefix == "run." and key in _TEXT_KEYS and not isinstance(value, str):
+            raise ConfigError(f"config {path}: {prefix}{key} must be text (a string)")
 
 
 def run_settings(doc: Mapping[str, Any]) -> dict[str, Any]:

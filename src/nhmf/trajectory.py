@@ -399,12 +399,9 @@ class PathSamples:
         from pathlib import Path
 
         p = Path(path)
-        try:
-            text = p.read_text()
-        except OSError as exc:
-            raise TrajectoryError(
-                f"cannot read trajectory file {str(p)!r}: {exc.strerror}"
-            ) from None
+        from ._files import read_text_file
+
+        text = read_text_file(p, "trajectory file", MAX_CSV_BYTES, TrajectoryError)
         rows = list(csv.reader(line for line in text.splitlines() if line.strip()))
         if not rows:
             raise TrajectoryError(f"{p}: empty; expected a header t,x,y[,theta] or x,y")
@@ -413,7 +410,7 @@ class PathSamples:
         want = list(CSV_COLUMNS) if has_t else ["x", "y"]
         if header not in (want[: len(header)],) or len(header) < (3 if has_t else 2):
             raise TrajectoryError(
-                f"{p}: header {','.join(rows[0])!r}; expected t,x,y or t,x,y,theta (or x,y "
+                f"{p}: header {_shown_header(rows[0])}; expected t,x,y or t,x,y,theta (or x,y "
                 "waypoints with a speed)"
             )
         body = rows[1:]
@@ -438,6 +435,20 @@ class PathSamples:
         if speed is None:
             raise TrajectoryError(f"{p} holds x,y waypoints without times: give a speed [m/s]")
         return cls.from_waypoints(data[:, 0], data[:, 1], speed=speed, source=src, first_line=2)
+
+
+#: the largest trajectory file read [bytes] (a sampled path of 10⁵ rows is ~5 MB)
+MAX_CSV_BYTES = 64 * 2**20
+
+
+def _shown_header(fields: list[str]) -> str:
+    """A header as a message may show it: column names only (short words), else just
+    its number of fields; a file that is not a CSV of ours is never echoed."""
+    import re
+
+    if len(fields) <= 8 and all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_ ]{0,15}", f) for f in fields):
+        return repr(",".join(fields))
+    return f"of {len(fields)} field(s) that are not column names"
 
 
 def _jet_symbols(K: int) -> tuple[list[Any], list[Any], Any]:

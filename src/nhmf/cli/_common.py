@@ -392,9 +392,14 @@ def refuse_settings_with_config(args: argparse.Namespace, command: str, dests: A
 
 
 def sha256(path: str) -> str | None:
+    """The SHA-256 of the regular file ``path`` (None: not one, or unreadable; a device
+    or FIFO is never read)."""
     import hashlib
+    import stat
 
     try:
+        if not stat.S_ISREG(Path(path).stat().st_mode):
+            return None
         return hashlib.sha256(Path(path).read_bytes()).hexdigest()
     except OSError:
         return None
