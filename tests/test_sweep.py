@@ -618,3 +618,57 @@ def test_builtin_sweep_checks_its_trajectory_and_scale():
     spec = sweep.SweepSpec(system="car", samples=3, scale=(0.9, 1.1))
     for _, drawn in sweep.samples(spec):
         assert all(0.9 <= v <= 1.1 for v in drawn.values())
+
+
+def _finished(tmp_path, name):
+    out = tmp_path / name
+    argv = ["sweep", "paper", "--samples", "2", "--t-end", "0.3", "--controllers", "robust"]
+    assert cli.main([*argv, "--workers", "1", "--no-figures", "--out", str(out)]) == 0
+    return argv, out
+
+
+def _edit_row(out, sample, **values):
+    import csv
+    import io
+
+    text = (out / "sweep.csv").read_text()
+    rows = list(csv.DictReader(io.StringIO(text)))
+    header = list(rows[0])
+    for r in rows:
+        if int(r["sample"]) == sample:
+            r.update({k: str(v) for k, v in values.items()})
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=header, lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    (out / "sweep.csv").write_text(buf.getvalue())
+    return rows
+
+
+def test_resume_refuses_rows_whose_drawn_parameters_the_seed_does_not_draw(tmp_path, capsys):
+    argv, out = _finished(tmp_path, "mixed")
+    rows = sweep.finished_rows(cli_sweep_spec(argv), out)
+    (param, *_) = sweep.parameter_columns(rows)
+    _edit_row(out, 1, **{param: rows[1][param] * 1.5})  # a row of another draw
+    capsys.readouterr()
+    assert cli.main([*argv, "--workers", "1", "--no-figures", "--resume", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"its row of sample 1 (robust) has {param} = " in err and "seed 0 draws" in err
+    assert err.count("\n") == 1
+
+
+def test_resume_runs_again_a_row_of_non_finite_metrics_without_an_error(tmp_path):
+    argv, out = _finished(tmp_path, "torn")
+    good = sweep.finished_rows(cli_sweep_spec(argv), out)
+    _edit_row(out, 0, final_error="nan", rms_error="inf")
+    kept = sweep.finished_rows(cli_sweep_spec(argv), out)
+    assert [r["sample"] for r in kept] == [1]  # the torn row is not kept
+    assert cli.main([*argv, "--workers", "1", "--no-figures", "--resume", str(out)]) == 0
+    again = sweep.finished_rows(cli_sweep_spec(argv), out)
+    assert again[0]["final_error"] == good[0]["final_error"]  # run again, the same numbers
+
+
+def cli_sweep_spec(argv):
+    from nhmf.cli import sweep as cli_sweep
+
+    return cli_sweep._sweep_spec(cli.build_parser().parse_args([*argv, "--no-figures"]))

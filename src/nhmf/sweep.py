@@ -614,8 +614,41 @@ def finished_rows(spec: SweepSpec, folder: str | Path) -> list[dict[str, Any]]:
     for raw in csv.DictReader(io.StringIO(text)):
         row = _parse_row(raw)
         if row is not None and row["controller"] in order and 0 <= row["sample"] < spec.samples:
+            if _unfinished(row):  # metrics that are not numbers, and no error: run it again
+                continue
             rows.setdefault((row["sample"], row["controller"]), row)
+    _check_drawn(spec, folder, rows.values())
     return _sorted(spec, list(rows.values()))
+
+
+#: the metrics every finished run has as numbers (a row without them and without an
+#: error is torn or edited, and runs again on --resume)
+_FINITE_METRICS = ("final_error", "rms_error", "peak_tau", "rms_tau")
+
+
+def _unfinished(row: dict[str, Any]) -> bool:
+    return not row.get("error") and not all(
+        math.isfinite(row.get(k, math.nan)) for k in _FINITE_METRICS
+    )
+
+
+def _check_drawn(spec: SweepSpec, folder: Path, rows: Any) -> None:
+    """Each kept row's drawn parameters, drawn again from ``spec``'s seed: a row whose
+    values differ (a sweep mixed from two seeds or ranges) is refused in one line."""
+    rows = list(rows)
+    if not rows:
+        return
+    drawn = [d for _, d in iter_samples(spec)]
+    for row in rows:
+        want = drawn[row["sample"]]
+        for key, value in want.items():
+            got = row.get(key)
+            if got is None or not math.isclose(got, value, rel_tol=1e-12, abs_tol=0.0):
+                raise SettingError(
+                    f"--resume {folder}: its row of sample {row['sample']} "
+                    f"({row['controller']}) has {key} = {got!r}, but seed {spec.seed} draws "
+                    f"{value!r} there: the rows are of another sweep; start again with --force"
+                )
 
 
 def _parse_row(raw: dict[str | Any, Any]) -> dict[str, Any] | None:
