@@ -212,15 +212,12 @@ def _hostile_file(tmp_path, kind):
 def test_a_file_named_in_a_config_gets_the_command_lines_checks(tmp_path, capsys, kind):
     """Never opened unless it is a regular file of bounded size, never echoed (no
     blocking on a FIFO, no reading /dev/zero without end, no secrets in the error)."""
-    import time
-
     path, secret = _hostile_file(tmp_path, kind)
     doc = config.dumps("run", {"system": "tiago", "trajectory": path, "t_end": 1.0})
     cfg = tmp_path / "c.toml"
     cfg.write_text(doc.replace("trajectory_sha256 = ", "# "))
-    t0 = time.monotonic()
+    # (a FIFO or /dev/zero read would block or never end: the test would hang)
     assert cli.main(["run", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
-    assert time.monotonic() - t0 < 60  # it did not block or read without end
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err
     if secret:

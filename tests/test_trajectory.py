@@ -270,3 +270,14 @@ def test_configuration_jets_of_the_wrong_shape_are_refused():
     with pytest.raises(errors.TrajectoryError, match=r"jets\(ts\) must have shape \(4, 4, 3\)"):
         bad.sample_block(np.arange(4.0))
     assert ConfigurationTrajectory(good.jet, ch).sample_block(np.arange(4.0)) is None
+
+
+def test_a_trajectory_file_of_too_many_samples_is_refused_before_the_spline(tmp_path):
+    from nhmf.trajectory import MAX_CSV_ROWS, PathSamples
+
+    n = MAX_CSV_ROWS + 1
+    t = np.linspace(0.0, n / 100.0, n)
+    p = tmp_path / "long.csv"
+    np.savetxt(p, np.c_[t, 0.3 * t, 0.0 * t], delimiter=",", header="t,x,y", comments="")
+    with pytest.raises(errors.TrajectoryError, match=f"has {n} samples, more than the"):
+        PathSamples.read_csv(p)  # on reading: no spline is fitted

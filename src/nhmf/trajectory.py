@@ -414,6 +414,12 @@ class PathSamples:
                 "waypoints with a speed)"
             )
         body = rows[1:]
+        if len(body) > MAX_CSV_ROWS:
+            raise TrajectoryError(
+                f"{p} has {len(body)} samples, more than the {MAX_CSV_ROWS} nhmf fits a spline "
+                "through (its set-up grows with them: ~0.35 s per 1000 on 2 cores): thin the "
+                "samples, e.g. to 100 Hz"
+            )
         for j, r in enumerate(body):
             if len(r) != len(header):
                 raise TrajectoryError(
@@ -439,6 +445,10 @@ class PathSamples:
 
 #: the largest trajectory file read [bytes] (a sampled path of 10⁵ rows is ~5 MB)
 MAX_CSV_BYTES = 64 * 2**20
+#: the most samples a trajectory file may hold (10 min at 100 Hz): the spline's set-up
+#: and its checks take ~35 s for 10⁵ samples on 2 cores, and a 2·10⁶-row file minutes
+#: and GBs
+MAX_CSV_ROWS = 60_000
 
 
 def _shown_header(fields: list[str]) -> str:
