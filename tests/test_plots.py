@@ -360,3 +360,81 @@ def test_prismatic_coordinates_are_in_metres():
     assert legend_texts(ax)[3] == r"$F_{4}$ ($\mathrm{lift\_joint}$) [N]"
     r.meta["coordinate_units"] = ["m", "m", "rad", "rad"]
     assert legend_texts(plots.fig_torques(r).axes[0])[3].endswith("[N m]")
+
+
+# ------------------------------------------------------------------ cheap PNGs (issue #30)
+def _decoded(data) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGBA"))
+
+
+@pytest.mark.parametrize("which", ["paper", "uncontrollable"])
+def test_written_pngs_have_the_pixels_savefig_draws(tmp_path, monkeypatch, which):
+    """One draw per figure, a canvas shared by figures of one size, RGB storage and the
+    stored mathtext layouts change nothing: every PNG decodes to savefig's pixels."""
+    import io
+
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path / "cache"))
+    r = results() if which == "paper" else synthetic(controllable=False)
+    for run in ("cold", "warm"):  # layouts parsed, then layouts from the store
+        paths = plots.write_figures(r, tmp_path / run)
+        for path, make in zip(paths, plots.FIGURES.values(), strict=True):
+            ref = io.BytesIO()
+            make(r).savefig(ref, dpi=plots.DPI, format="png")
+            got, want = _decoded(path.read_bytes()), _decoded(ref.getvalue())
+            assert got.shape == want.shape, (run, path.name)
+            assert np.array_equal(got, want), (run, path.name)
+
+
+def test_mathtext_layouts_are_stored_used_and_survive_a_corrupt_store(tmp_path, monkeypatch):
+    import json
+
+    from matplotlib.mathtext import MathTextParser
+
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path / "cache"))
+    first = plots.write_figures(results(), tmp_path / "a")
+    (store,) = (tmp_path / "cache" / "mathtext").glob("layouts_*.json")
+    rows = json.loads(store.read_text())
+    assert any("time $t$ [s]" in key for key in rows) and len(rows) >= 20
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("parsed although stored")
+
+    with monkeypatch.context() as m:  # a second run parses nothing
+        m.setattr(MathTextParser, "parse", refuse)
+        again = plots.write_figures(results(), tmp_path / "b")
+    for a, b in zip(first, again, strict=True):
+        assert np.array_equal(_decoded(a.read_bytes()), _decoded(b.read_bytes())), a.name
+    store.write_text('{"torn')  # a torn store is parsed afresh and rewritten
+    for a, c in zip(first, plots.write_figures(results(), tmp_path / "c"), strict=True):
+        assert np.array_equal(_decoded(a.read_bytes()), _decoded(c.read_bytes())), a.name
+    assert json.loads(store.read_text()) == rows
+
+
+def test_a_stored_mathtext_layout_is_the_parsers_own(tmp_path, monkeypatch):
+    """dump → load is the identity on the parser's result, rules (fraction bars, roots)
+    and glyphs of several fonts included; the store tells sizes, styles and dpi apart."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.mathtext import MathTextParser
+
+    monkeypatch.setenv("NHMF_CACHE_DIR", str(tmp_path))
+    parser = MathTextParser("path")
+    cases = [
+        (s, dpi, FontProperties(size=size, weight=weight))
+        for s in (r"$\frac{a}{b} + \sqrt{x_{d,1}^2}$", r"$\lambda_d - \mathrm{lift\_joint}$ [N]")
+        for size in (8.0, 10.0)
+        for weight in ("normal", "bold")
+        for dpi in (100.0, 120.0)
+    ]
+    for _ in range(2):  # parsed and stored, then from the store of a new process
+        layouts = plots._MathtextLayouts()
+        for s, dpi, prop in cases:
+            want = parser.parse(s, dpi, prop)
+            assert plots._MathtextLayouts._load(plots._MathtextLayouts._dump(want)) == want
+            assert layouts.parse(parser, s, dpi, prop, None) == want
+            assert want.rects or "frac" not in s
+        layouts.save()
+    assert len(layouts.stored) == len(cases)

@@ -51,6 +51,189 @@ def _pyplot() -> Any:
 DPI = 120
 
 
+def _figure(size: tuple[float, float]) -> Any:
+    """A new figure of ``size`` [in] at :data:`DPI` on its own Agg canvas, with constrained
+    layout; not registered with pyplot (nothing to close, and pyplot is not imported)."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise MissingExtraError("matplotlib", "viz") from exc
+    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save_png(fig: Any, fh: Any) -> None:
+    """Write ``fig`` as PNG to the binary file ``fh`` from one draw of its canvas.
+
+    ``savefig`` draws a figure with a layout engine twice (once for the layout, on a
+    throw-away renderer, then for the pixels, so every text is measured twice); the
+    layout and the pixels of a single ``canvas.draw()`` are the same, at half the cost.
+    The pixels are those ``savefig(fh, dpi=DPI, format="png")`` writes; an opaque figure
+    (all of ours) is stored as RGB (the alpha channel is 255 everywhere), at zlib level
+    :data:`_PNG_LEVEL`.
+    """
+    import matplotlib
+    from PIL import Image, PngImagePlugin
+
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    pixels = rgba[..., :3] if bool((rgba[..., 3] == 255).all()) else rgba
+    info = PngImagePlugin.PngInfo()
+    info.add_text(
+        "Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
+    )
+    image = Image.fromarray(np.ascontiguousarray(pixels))
+    image.save(fh, format="png", pnginfo=info, dpi=(fig.dpi, fig.dpi), compress_level=_PNG_LEVEL)
+
+
+#: zlib level of the PNGs (savefig's default 6 costs twice the time for 5 % smaller files)
+_PNG_LEVEL = 3
+
+
+class _MathtextLayouts:
+    """Mathtext layouts (:class:`matplotlib.mathtext.VectorParse`: boxes and glyph
+    positions) kept across runs in ``cache_root("mathtext")``, one JSON file per
+    matplotlib version and font/text/mathtext settings.
+
+    Parsing a label costs 5-25 ms (pyparsing); a run draws ~40 distinct ones, the same
+    from run to run.  A stored layout is the parser's own result, so the pixels are the
+    same; anything unexpected (a font file gone, a changed format) parses afresh.
+    """
+
+    #: at most this many layouts are stored
+    LIMIT = 5000
+
+    def __init__(self) -> None:
+        import hashlib
+        import json
+
+        import matplotlib
+
+        from ._files import read_trusted, warn_untrusted
+        from .backstepping import cache_root
+
+        rc = matplotlib.rcParams
+        settings = sorted(
+            (k, repr(rc[k])) for k in rc if k.startswith(("mathtext.", "font.", "text."))
+        )
+        digest = hashlib.sha256(repr((matplotlib.__version__, settings)).encode()).hexdigest()
+        folder = cache_root("mathtext")
+        self.path = None if folder is None else folder / f"layouts_{digest[:16]}.json"
+        self.stored: dict[str, Any] = {}
+        self.memo: dict[str, Any] = {}
+        self.added = False
+        if self.path is None:
+            return
+        data, why = read_trusted(self.path)
+        if why:
+            warn_untrusted(self.path, why)
+        try:
+            loaded = json.loads(data) if data else {}
+        except ValueError:
+            loaded = {}
+        self.stored = loaded if isinstance(loaded, dict) else {}
+
+    @staticmethod
+    def _key(s: str, dpi: float, prop: Any, antialiased: bool | None) -> str:
+        import json
+
+        import matplotlib
+        from matplotlib.font_manager import FontProperties
+
+        prop = prop if prop is not None else FontProperties()
+        aa = matplotlib.rcParams["text.antialiased"] if antialiased is None else antialiased
+        return json.dumps(
+            [
+                s,
+                float(dpi),
+                bool(aa),
+                list(prop.get_family()),
+                prop.get_style(),
+                prop.get_variant(),
+                str(prop.get_weight()),
+                str(prop.get_stretch()),
+                float(prop.get_size_in_points()),
+                prop.get_file() and str(prop.get_file()),
+                prop.get_math_fontfamily(),
+            ]
+        )
+
+    @staticmethod
+    def _dump(parse: Any) -> list[Any]:
+        glyphs = [
+            [str(f.fname), float(size), int(num), int(idx), float(ox), float(oy)]
+            for f, size, num, idx, ox, oy in parse.glyphs
+        ]
+        rects = [[float(v) for v in r] for r in parse.rects]
+        return [float(parse.width), float(parse.height), float(parse.depth), glyphs, rects]
+
+    @staticmethod
+    def _load(row: Any) -> Any:
+        from matplotlib.font_manager import get_font
+        from matplotlib.mathtext import VectorParse
+
+        try:
+            w, h, d, glyphs, rects = row
+            fonts: list[Any] = [
+                (get_font(f), float(sz), int(n), int(i), float(x), float(y))
+                for f, sz, n, i, x, y in glyphs
+            ]
+            boxes: list[Any] = [
+                (float(x), float(y), float(bw), float(bh)) for x, y, bw, bh in rects
+            ]
+            return VectorParse(float(w), float(h), float(d), fonts, boxes)
+        except (OSError, RuntimeError, TypeError, ValueError):
+            return None
+
+    def parse(self, parser: Any, s: str, dpi: float, prop: Any, antialiased: bool | None) -> Any:
+        """``parser.parse(s, dpi, prop, antialiased=antialiased)``, from the store if there."""
+        key = self._key(s, dpi, prop, antialiased)
+        hit = self.memo.get(key)
+        if hit is None:
+            hit = self._load(self.stored[key]) if key in self.stored else None
+            if hit is None:
+                hit = parser.parse(s, dpi, prop, antialiased=antialiased)
+                if len(self.stored) < self.LIMIT:
+                    self.stored[key] = self._dump(hit)
+                    self.added = True
+            self.memo[key] = hit
+        return hit
+
+    def save(self) -> None:
+        """Write the store if this run added layouts (atomically: parallel runs are safe)."""
+        import json
+
+        from ._files import atomic_write
+
+        if self.added and self.path is not None:
+            try:
+                atomic_write(self.path, json.dumps(self.stored))
+            except OSError:  # a read-only cache: the layouts stay in memory
+                pass
+            self.added = False
+
+
+class _StoredMathtext:
+    """A renderer's ``mathtext_parser`` that asks :class:`_MathtextLayouts` first."""
+
+    def __init__(self, parser: Any, layouts: _MathtextLayouts) -> None:
+        self.parser, self.layouts = parser, layouts
+
+    def parse(self, s: str, dpi: float = 72, prop: Any = None, *, antialiased: Any = None) -> Any:
+        return self.layouts.parse(self.parser, s, dpi, prop, antialiased)
+
+
+def _use_layouts(fig: Any, layouts: _MathtextLayouts) -> None:
+    """Let the Agg renderer of ``fig``'s canvas take its mathtext layouts from ``layouts``
+    (only a vector-output parser, which is what Agg uses; others are left alone)."""
+    renderer = fig.canvas.get_renderer()
+    parser = getattr(renderer, "mathtext_parser", None)
+    if getattr(parser, "_output_type", None) == "vector":
+        renderer.mathtext_parser = _StoredMathtext(parser, layouts)
+
+
 def decimate(values: Any, *, bins: int) -> np.ndarray:
     """Indices of the samples that draw ``values`` (N, or N×k: k curves sharing the
     indices) as the full data would at ``bins`` columns or fewer: in each of ``bins``
@@ -101,8 +284,8 @@ def _plot(ax: Any, x: Any, y: Any, *args: Any, log: bool = False, **kw: Any) -> 
 
 def _axes(title: str, ylabel: str, *, size: tuple[float, float] = (6.4, 4.0)) -> tuple[Any, Any]:
     """A new figure with one axes: time on x (unless relabelled), ``ylabel``, ``title``."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=size, constrained_layout=True)
+    fig = _figure(size)
+    ax = fig.add_subplot()
     ax.set_xlabel("time $t$ [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -398,16 +581,27 @@ def write_figures(
         )
     from ._files import atomic_file
 
-    plt = _pyplot()
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
+    canvases: dict[tuple[int, int], Any] = {}  # one canvas, so one renderer, per size
+    layouts = _MathtextLayouts() if "png" in formats else None
     for stem, make in FIGURES.items():
         fig = make(results)
+        canvas = canvases.setdefault(fig.canvas.get_width_height(physical=True), fig.canvas)
+        if canvas is not fig.canvas:  # the renderer's text and mathtext caches carry over
+            canvas.figure = fig
+            fig.set_canvas(canvas)
+        if layouts is not None:
+            _use_layouts(fig, layouts)
         for fmt in formats:
             path = folder / f"{stem}.{fmt}"
             with atomic_file(path) as fh:
-                fig.savefig(fh, dpi=DPI, format=fmt)
+                if fmt == "png":
+                    _save_png(fig, fh)
+                else:
+                    fig.savefig(fh, dpi=DPI, format=fmt)
             paths.append(path)
-        plt.close(fig)
+    if layouts is not None:
+        layouts.save()
     return paths
