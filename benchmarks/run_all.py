@@ -23,6 +23,7 @@ import bench_robots
 import bench_sampling
 import bench_step
 import bench_tick_vs_n
+import bench_urdf_readers
 import published_robots
 
 
@@ -42,6 +43,7 @@ def main() -> None:
         ("step", bench_step),
         ("sampling", bench_sampling),
         ("published_robots", published_robots),
+        ("urdf_readers", bench_urdf_readers),
         ("mujoco", bench_mujoco),
     ):
         t1 = time.perf_counter()

@@ -61,7 +61,7 @@ def test_help_is_fast_and_light():
     """`nhmf --help` must not import Pinocchio, matplotlib or meshcat."""
     code = (
         "import sys; from nhmf.cli import build_parser; build_parser().format_help(); "
-        "bad = [m for m in ('pinocchio', 'matplotlib', 'meshcat', 'yourdfpy', 'sympy') if m in sys.modules];"
+        "bad = [m for m in ('pinocchio', 'matplotlib', 'meshcat', 'trimesh', 'sympy') if m in sys.modules];"
         "print(bad)"
     )
     out = subprocess.run(

@@ -417,7 +417,7 @@ def mesh_radius(
     (scaled, placed) from the joint axis through the wheel centre.
 
     Reads the meshes of the wheel link and the links fixed to it with trimesh (a
-    dependency of yourdfpy).  Raises :class:`PackageUriError` when a mesh cannot be found
+    dependency of nhmf).  Raises :class:`PackageUriError` when a mesh cannot be found
     or read.
     """
     import trimesh
