@@ -102,8 +102,8 @@ class _MathtextLayouts:
     same; anything unexpected (a font file gone, a changed format) parses afresh.
     """
 
-    #: at most this many layouts are stored
-    LIMIT = 5000
+    #: at most this many layouts are stored (~1.5 kB of JSON each)
+    LIMIT = 2000
 
     def __init__(self) -> None:
         import hashlib
