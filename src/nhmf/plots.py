@@ -13,6 +13,9 @@ Lines are drawn from a decimated copy of the data (:func:`decimate`): per bin of
 finer than the figure's pixel columns, the first, last, smallest and largest value of each
 curve, so the drawn line has the same extremes and the same pixels as the full one at a
 fraction of the points (a 20,000-sample run draws ≤ 4 points per bin).
+:func:`write_figures` draws each figure once (not twice as ``savefig`` does with
+constrained layout), figures of one size on one canvas, with the mathtext layouts of
+earlier runs (:class:`_MathtextLayouts`); the PNGs have ``savefig``'s pixels.
 Every function returns the matplotlib ``Figure`` so tests can inspect axes and labels.
 """
 
