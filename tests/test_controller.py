@@ -211,3 +211,10 @@ def test_gains_copy_the_callers_matrix():
     assert K.flags.writeable
     K[0, 0] = 100.0
     assert g.K_e_matrix(3)[0, 0] == 2.0
+
+
+@pytest.mark.parametrize("K_e", [[[1.0, 2.0], [3.0]], "stiff", [[1.0, "a"], [0.0, 1.0]]])
+def test_a_gain_that_is_not_a_matrix_of_numbers_is_one_line(K_e):
+    with pytest.raises(errors.SettingError, match="K_e must be a number or a square matrix") as e:
+        Gains(K_e=K_e)
+    assert "\n" not in str(e.value)

@@ -136,3 +136,26 @@ def test_sigterm_and_sighup_end_a_command_as_ctrl_c_does(tmp_path, sig):
     assert proc.returncode == 128 + getattr(signal, sig), err
     assert err.strip().splitlines() == [f"nhmf: stopped by {sig}"]
     assert not out.exists()  # nothing written: the new folder and its lock are gone
+
+
+def test_an_out_name_too_long_for_the_file_system_is_one_line(tmp_path, capsys):
+    out = tmp_path / ("a" * 300)
+    assert main([*PAPER, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--out cannot be created or written (File name too long)" in err
+    assert err.count("\n") == 1 and len(err) < 300
+
+
+def test_an_os_error_while_writing_is_one_line(tmp_path, capsys, monkeypatch):
+    """A full disk (ENOSPC) while the results are written: one line, no traceback."""
+    import errno
+
+    from nhmf import results
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "paper.npz"))
+
+    monkeypatch.setattr(results.Results, "write", full)
+    assert main([*PAPER, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("nhmf: error: No space left on device (") and err.count("\n") == 1

@@ -281,3 +281,13 @@ def test_a_trajectory_file_of_too_many_samples_is_refused_before_the_spline(tmp_
     np.savetxt(p, np.c_[t, 0.3 * t, 0.0 * t], delimiter=",", header="t,x,y", comments="")
     with pytest.raises(errors.TrajectoryError, match=f"has {n} samples, more than the"):
         PathSamples.read_csv(p)  # on reading: no spline is fitted
+
+
+def test_a_path_of_values_beyond_any_base_is_refused_before_its_spline_overflows(tmp_path):
+    from nhmf.trajectory import PathSamples
+
+    p = tmp_path / "far.csv"
+    rows = "".join(f"{k},{k}e300,0\n" for k in range(8))
+    p.write_text("t,x,y\n" + rows)
+    with pytest.raises(errors.TrajectoryError, match=r"line 3 has a value beyond ±1e\+07"):
+        PathSamples.read_csv(p)

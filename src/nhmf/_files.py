@@ -86,22 +86,29 @@ def prepare_dir(path: str | Path, what: str) -> Path:
     """Create the folder ``path`` (and its parents) and check that files can be created in
     it, or raise :class:`~nhmf.errors.OutputError` naming ``what`` (e.g. ``--out``)."""
     p = Path(path)
-    resolved = p.resolve()
-    for pseudo in _PSEUDO:
-        if resolved == Path(pseudo) or Path(pseudo) in resolved.parents:
-            raise OutputError(str(p), f"{what} is under {pseudo}, a kernel file system")
-    if p.exists() and not p.is_dir():
-        raise OutputError(str(p), f"{what} must be a folder, and this is a file")
     try:
+        resolved = p.resolve()
+        for pseudo in _PSEUDO:
+            if resolved == Path(pseudo) or Path(pseudo) in resolved.parents:
+                raise OutputError(str(p), f"{what} is under {pseudo}, a kernel file system")
+        if p.exists() and not p.is_dir():
+            raise OutputError(str(p), f"{what} must be a folder, and this is a file")
         p.mkdir(parents=True, exist_ok=True)
         probe = _temp_name(p / "probe")
         os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
         probe.unlink()
-    except OSError as exc:
+    except OSError as exc:  # a name too long, no permission, a full disk
+        if isinstance(exc, OutputError):
+            raise
         raise OutputError(
-            str(p), f"{what} cannot be created or written ({exc.strerror or exc})"
+            _short(str(p)), f"{what} cannot be created or written ({exc.strerror or exc})"
         ) from None
     return p
+
+
+def _short(text: str, n: int = 80) -> str:
+    """``text`` for a one-line message: at most ``n`` characters (the middle elided)."""
+    return text if len(text) <= n else text[: n // 2 - 2] + "..." + text[-(n // 2 - 1) :]
 
 
 def prepare_file(path: str | Path, what: str) -> Path:

@@ -138,7 +138,12 @@ class Gains:
 
 
 def _gain_matrix(value: Any, name: str, *, definite: bool) -> float | np.ndarray:
-    arr = np.array(value, dtype=float)  # a copy: the caller's array stays writeable
+    try:
+        arr = np.array(value, dtype=float)  # a copy: the caller's array stays writeable
+    except (TypeError, ValueError):  # ragged rows, text
+        raise SettingError(
+            f"{name} must be a number or a square matrix of numbers, got {value!r}"
+        ) from None
     if arr.ndim == 0:
         return _checks.positive(float(arr), name, allow_zero=not definite)
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:

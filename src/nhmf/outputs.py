@@ -63,7 +63,10 @@ class OutputFolder:
 
     # -- the lock ---------------------------------------------------------------------
     def __enter__(self) -> OutputFolder:
-        self.created = not self.path.exists()
+        try:
+            self.created = not self.path.exists()
+        except OSError:  # a name too long: prepare_dir says so in one line
+            self.created = False
         prepare_dir(self.path, self.what)
         self._lock()
         try:

@@ -294,6 +294,11 @@ class FlatTrajectory(Trajectory):
 CSV_COLUMNS = ("t", "x", "y", "theta")
 
 
+#: the largest |t|, |x|, |y|, |θ| a sampled path may hold [s, m, rad]: beyond, its spline's
+#: powers overflow (a CSV of 1e300 m)
+MAX_PATH_VALUE = 1e7
+
+
 @dataclass(frozen=True)
 class PathSamples:
     """A sampled path, validated: times ``t`` [s] (strictly increasing, shifted to start at
@@ -338,6 +343,13 @@ class PathSamples:
             row = {k: float(a[i]) for k, a in arrays.items()}
             raise TrajectoryError(
                 f"{self.source}: {self.where(i)} is not finite ({row}); remove or fill NaN rows"
+            )
+        big = np.max(np.abs(np.vstack(list(arrays.values()))), axis=0) > MAX_PATH_VALUE
+        if big.any():
+            i = int(np.argmax(big))
+            raise TrajectoryError(
+                f"{self.source}: {self.where(i)} has a value beyond ±{MAX_PATH_VALUE:g} (s, m "
+                "or rad): not a path a base drives (a unit slip, or a corrupt file?)"
             )
         t = arrays["t"]
         if t.size < 2:

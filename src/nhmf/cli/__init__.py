@@ -69,6 +69,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as exc:  # the machine's, not the input's: a full disk, a lost folder
+        if isinstance(exc, BrokenPipeError):
+            raise
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"nhmf: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM or SIGHUP outside a sweep (which
         # keeps its rows itself): the files being written are removed, nothing is left half
         signum = getattr(exc, "signum", None)
