@@ -88,7 +88,7 @@ def test_cli_hints_use_option_words_and_python_hints_keywords(tmp_path, capsys):
     q.write_text(body)
     with pytest.raises(bases.NotDifferentialDriveError, match=r"wheels=\(left, right\)"):
         dd.detect(read_urdf(q))
-    assert main(["info", str(q)]) == 0
+    assert main(["info", str(q)]) == 1  # `nhmf run` would refuse it
     out = capsys.readouterr().out
     assert "--wheels LEFT,RIGHT" in out and "wheels=(" not in out
 
@@ -144,7 +144,12 @@ def test_mesh_only_wheels_get_their_radius_from_the_mesh(tmp_path):
     g = dd.detect(read_urdf(p))
     assert g.wheel_joints == ("left_wheel", "right_wheel")
     assert g.radius == pytest.approx((0.11, 0.11), rel=1e-6)
-    assert dd.detect(read_urdf(p), radius=0.2).radius == (0.2, 0.2)
+    assert dd.detect(read_urdf(p), radius=0.15).radius == (0.15, 0.15)
+    # the centre is 0.11 m above the contact plane: 0.2 m is more than half off
+    with pytest.raises(errors.JointError, match=r"radius 0.2 m .*0.11 m above the contact"):
+        dd.detect(read_urdf(p), radius=0.2)
+    with pytest.raises(errors.JointError, match=r"radius 0.05 m"):
+        dd.detect(read_urdf(p), radius=0.05)
 
 
 def test_wheel_radius_makes_an_unreadable_mesh_wheel_a_candidate(tmp_path):
@@ -354,3 +359,157 @@ def test_mimic_wheels_drive_with_their_leaders(tmp_path):
 def test_track_scale_is_for_skid_steer_bases_only(tmp_path):
     with pytest.raises(errors.SettingError, match="track_scale=S applies to skid-steer bases"):
         dd.detect(read_urdf(write_urdf(tmp_path, drive_xml())), track_scale=1.2)
+
+
+# --------------------------------------------------------------------------- geometry first
+def _box_and_wheel(tmp_path, radius: float = 0.05) -> str:
+    """drive_xml(radius) whose wheels' collision is a box around the wheel (corner
+    distance radius·√2) and whose visual is a cylinder mesh of ``radius``: Stretch."""
+    trimesh = pytest.importorskip("trimesh")
+    trimesh.creation.box(extents=(2 * radius, 2 * radius, 0.04)).export(tmp_path / "box.stl")
+    trimesh.creation.cylinder(radius=radius, height=0.04, sections=96).export(tmp_path / "w.stl")
+    shapes = (
+        "<collision><origin rpy='1.5707963267948966 0 0'/><geometry><mesh filename='box.stl'/>"
+        "</geometry></collision><visual><origin rpy='1.5707963267948966 0 0'/><geometry>"
+        "<mesh filename='w.stl'/></geometry></visual>"
+    )
+    return drive_xml(radius=radius, effort="").replace(tyre(radius), shapes, 2)
+
+
+def test_a_wrist_with_an_effort_limit_is_not_a_wheel(tmp_path):
+    """Stretch: wheels without effort limits, a wrist roll (horizontal axis, round, effort
+    limit) high above the ground: the wheels drive it, the wrist is no wheel."""
+    body = drive_xml(effort="") + link_xml("arm", 1.0) + link_xml("hand", 0.2, tyre(0.04))
+    body += joint_xml("lift", "base", "arm", kind="fixed", xyz="0.1 0 0.5")
+    body += joint_xml("wrist_roll", "arm", "hand", extra="<limit effort='100' velocity='1'/>")
+    cls = _classify(write_urdf(tmp_path, body))
+    assert cls.kind == "differential" and cls.joints("driven") == ["left_wheel", "right_wheel"]
+    wrist = cls.of("none")[0]
+    assert wrist.wheel.joint == "wrist_roll" and wrist.wheel.touches is False
+    assert "does not touch the ground: its lowest point is 0.5" in wrist.reason
+
+
+def test_the_shape_consistent_with_the_axle_height_wins_with_one_warning(tmp_path):
+    p = write_urdf(tmp_path, _box_and_wheel(tmp_path, 0.05))
+    with pytest.warns(errors.UrdfWarning) as rec:
+        cls = _classify(p)
+    msgs = [str(w.message) for w in rec if "disagree" in str(w.message)]
+    assert len(msgs) == 1 and "\n" not in msgs[0]
+    assert "collision mesh r = 0.07071 m, visual mesh r = 0.05 m" in msgs[0]
+    w = {r.wheel.joint: r.wheel for r in cls.roles}["left_wheel"]
+    assert w.radius == pytest.approx(0.05, rel=1e-3) and w.source == "visual mesh of 'wl'"
+    assert w.height == pytest.approx(0.05, rel=1e-3)  # the caster places the plane too
+
+
+def test_a_leg_hanging_below_its_knee_is_not_round(tmp_path):
+    """A calf mesh hanging straight down reaches as far below the knee as from it, but
+    neither ahead nor behind: not a wheel, and with nothing else the base is legged."""
+    trimesh = pytest.importorskip("trimesh")
+    trimesh.creation.box(extents=(0.03, 0.03, 0.3)).apply_translation((0, 0, -0.15)).export(
+        tmp_path / "calf.stl"
+    )
+    calf = "<visual><geometry><mesh filename='calf.stl'/></geometry></visual>"
+    body = link_xml("trunk", 5.0)
+    for k, (x, y) in enumerate(((0.2, 0.1), (0.2, -0.1), (-0.2, 0.1), (-0.2, -0.1))):
+        body += link_xml(f"thigh{k}", 0.5) + link_xml(f"calf{k}", 0.3, calf)
+        body += joint_xml(f"hip{k}", "trunk", f"thigh{k}", xyz=f"{x} {y} 0", extra=_EFF)
+        body += joint_xml(f"knee{k}", f"thigh{k}", f"calf{k}", xyz="0 0 -0.2", extra=_EFF)
+    d = read_urdf(write_urdf(tmp_path, body))
+    found, notes = bases.survey(d)
+    knee = {w.joint: w for w in found}["knee0"]
+    assert knee.touches is False and "not round on its axis" in notes["knee0"]
+    with pytest.raises(errors.UnsupportedBaseError, match="legged base"):
+        bases.classify(d)
+
+
+_EFF = "<limit effort='20' velocity='10'/>"
+
+
+def test_a_tyre_over_a_hub_with_its_own_cylinder(tmp_path):
+    """The hub's small cylinder does not reach the ground; the tyre fixed on it does."""
+    body = drive_xml()
+    for side in ("wl", "wr"):
+        body = body.replace(link_xml(side, 0.5, tyre(0.1)), link_xml(side, 0.3, tyre(0.03)))
+        body += link_xml(side + "_tyre", 0.2, tyre(0.1, rpy="0 0 0"))
+        body += joint_xml(
+            side + "_hub", side, side + "_tyre", kind="fixed", rpy="1.5707963267948966 0 0"
+        )
+    cls = _classify(write_urdf(tmp_path, body))
+    w = cls.of("driven")[0].wheel
+    assert w.radius == 0.1 and w.source == "collision cylinder of 'wl_tyre'"
+    assert {s.radius for s in w.shapes} == {0.03, 0.1}
+
+
+def _caster_swivel(tmp_path, extra: str = "") -> str:
+    body = drive_xml() + link_xml("fork", 0.1) + link_xml("cw2", 0.1, tyre(0.05))
+    body += joint_xml("swivel", "base", "fork", xyz="0.3 0 0", axis="0 0 1", extra=extra)
+    body += joint_xml("front_wheel", "fork", "cw2", xyz="-0.02 0 -0.05")
+    return body
+
+
+def test_an_effort_limit_alone_never_makes_a_caster_swivel_steer(tmp_path):
+    cls = _classify(write_urdf(tmp_path, _caster_swivel(tmp_path, _EFF)))
+    assert cls.kind == "differential" and cls.joints("caster") == ["front_wheel"]
+    trans = "<transmission name='t'><joint name='swivel'/><joint name='left_wheel'/>"
+    trans += "<joint name='right_wheel'/></transmission>"
+    cls = _classify(write_urdf(tmp_path, _caster_swivel(tmp_path, _EFF) + trans))
+    assert cls.joints("steered") == ["front_wheel"] and cls.kind == "car-like"
+
+
+# --------------------------------------------------------------------------- role overrides
+def test_roles_override_every_wheel(tmp_path):
+    p = write_urdf(tmp_path, _caster_swivel(tmp_path))
+    d = read_urdf(p)
+    cls = bases.classify(d, roles={"swivel": "steered"})  # the swivel: its wheel steers
+    assert cls[0].kind == "car-like" and cls[0].joints("steered") == ["front_wheel"]
+    assert "set by roles={'front_wheel': 'steered'}" in cls[0].of("steered")[0].reason
+    cls = bases.classify(d, roles={"caster_joint": "none"})[0]
+    assert cls.joints("none") == ["caster_joint"] and cls.kind == "differential"
+    cls = bases.classify(d, roles={"left_wheel": "passive", "caster_joint": "driven"})[0]
+    assert cls.joints("driven") == ["right_wheel", "caster_joint"]
+
+
+@pytest.mark.parametrize(
+    ("roles", "wheels", "match"),
+    [
+        ({"left_whel": "driven"}, None, r"no joint 'left_whel' .*did you mean 'left_wheel'"),
+        ({"left_wheel": "spinning"}, None, r"role 'spinning' for 'left_wheel'; valid: driven"),
+        ({"left_wheel": "passive"}, ("left_wheel", "right_wheel"), "'left_wheel' named twice"),
+        ({"swivel": "steered"}, ("left_wheel", "right_wheel"), "a differential drive has no"),
+        ({"left_wheel": "steered"}, None, "no vertical-axis joint above 'left_wheel'"),
+        ({}, ("left_wheel", "left_wheel"), "name two different wheel joints"),
+        ({"base_to_nothing": "driven"}, None, "no joint 'base_to_nothing'"),
+    ],
+)
+def test_contradictory_roles_are_refused_in_one_line(tmp_path, roles, wheels, match):
+    d = read_urdf(write_urdf(tmp_path, _caster_swivel(tmp_path)))
+    with pytest.raises(errors.NhmfError, match=match) as exc:
+        bases.classify(d, roles=roles, wheels=wheels)
+    assert "\n" not in str(exc.value)
+
+
+def test_role_texts_parse_and_refuse():
+    assert bases.parse_roles(["a=driven", " b = none "]) == {"a": "driven", "b": "none"}
+    with pytest.raises(errors.SettingError, match="expected JOINT=ROLE, got 'a'"):
+        bases.parse_roles(["a"])
+    with pytest.raises(errors.SettingError, match="'a' given twice"):
+        bases.parse_roles(["a=driven", "a=none"])
+
+
+def test_role_on_the_command_line_and_info_exit_status(tmp_path, capsys):
+    p = write_urdf(tmp_path, _caster_swivel(tmp_path))
+    assert main(["info", str(p), "--role", "swivel=steered"]) == 0
+    out = capsys.readouterr().out
+    assert "base: car-like" in out and "set by --role front_wheel=steered" in out
+    assert main(["info", str(p), "--role", "right_wheel=none"]) == 2  # the user's own roles
+    assert "only one driven wheel ('left_wheel')" in capsys.readouterr().err
+    assert main(["info", str(p), "--role", "left_wheel"]) == 2
+    assert "--role JOINT=ROLE: expected JOINT=ROLE" in capsys.readouterr().err
+    lone = write_urdf(tmp_path, drive_xml().replace("<limit effort='5' velocity='10'/>", "", 1))
+    assert main(["info", str(lone)]) == 1  # refused by `nhmf run`: status 1, the fix named
+    out = capsys.readouterr().out
+    assert "base: not usable (only one driven wheel ('right_wheel')" in out
+    assert (
+        "fix: --wheels left_wheel,right_wheel" in out
+        or "fix: --wheels right_wheel,left_wheel" in out
+    )

@@ -116,3 +116,48 @@ def test_an_absent_package_is_named(monkeypatch):
 def test_unknown_names_list_names_and_packages():
     with pytest.raises(errors.RobotFileNotFoundError, match="known robot names: .*PACKAGE:NAME"):
         robots.resolve("no_such_robot")
+
+
+def _stretch_files():
+    return list(robots.package_urdfs("stretch_urdf").values())
+
+
+def test_every_stretch_is_a_differential_drive_on_its_real_wheels():
+    """hello-robot-stretch-urdf (RE1, RE2, SE3): no effort limits on the wheels, one on
+    the wrist; the wheels' collision mesh is a box (corner 0.0718 m), the visual a wheel."""
+    files = _stretch_files()
+    if not files:
+        pytest.skip("hello-robot-stretch-urdf not installed")
+    for f in files:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", errors.UrdfWarning)
+            cls, _ = classify(read_urdf(f))
+        assert cls.kind == "differential", f
+        driven = cls.of("driven")
+        assert sorted(r.wheel.joint for r in driven) == ["joint_left_wheel", "joint_right_wheel"]
+        assert all(abs(r.wheel.radius - 0.0508) < 5e-6 for r in driven), f
+        assert {r.wheel.source.split(" of ")[0] for r in driven} == {"visual mesh"}
+        roles = {r.wheel.joint: r.role for r in cls.roles}
+        assert roles.get("joint_wrist_roll", "none") == "none"
+
+
+def test_stretch_resolves_by_package_name_and_is_listed():
+    if not _stretch_files():
+        pytest.skip("hello-robot-stretch-urdf not installed")
+    name = "stretch_urdf:stretch_description_SE3_eoa_wrist_dw3_tool_sg3"
+    assert robots.resolve(name).name == "stretch_description_SE3_eoa_wrist_dw3_tool_sg3.urdf"
+    lines = robots.listing(builtins=("trolley",))
+    shown = dict(line.split(None, 1) for line in lines if not line.startswith(("(", "not ")))
+    assert shown["trolley"] == "built-in system" and shown[name] == "differential"
+    assert shown.get("tiago", "differential") == "differential"
+    assert all(
+        k.startswith(("differential", "skid-steer", "car-like", "refused: "))
+        or k == "built-in system"
+        for k in shown.values()
+    )
+
+
+def test_nhmf_robots_lists_names_without_packages(capsys):
+    assert main(["robots", "--no-packages"]) == 0
+    out = capsys.readouterr().out
+    assert "trolley" in out and "built-in system" in out and "diffdrive" in out

@@ -250,3 +250,61 @@ def test_resolved_copy_has_absolute_mesh_paths(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert read_urdf(copy).joint("left_wheel").xyz == (0.0, 0.2, 0.0)
+
+
+# --------------------------------------------------------------------------- xacro arguments
+def _xacro_drive(tmp_path):
+    pytest.importorskip("xacro")
+    text = (
+        "<robot name='r' xmlns:xacro='http://www.ros.org/wiki/xacro'>"
+        "<xacro:arg name='track' default='0.4'/>"
+        + drive_xml().replace("xyz='0 0.2 0'", "xyz='0 ${$(arg track)/2} 0'")
+        + "</robot>"
+    )
+    p = tmp_path / "r.urdf.xacro"
+    p.write_text(text)
+    return p
+
+
+def test_xacro_arguments_reach_the_file_and_unknown_ones_are_refused(tmp_path, capsys):
+    from nhmf.cli import main
+
+    p = _xacro_drive(tmp_path)
+    assert read_urdf(p).joint("left_wheel").xyz == (0.0, 0.2, 0.0)
+    assert read_urdf(p, xacro_args={"track": "0.6"}).joint("left_wheel").xyz == (0.0, 0.3, 0.0)
+    with pytest.raises(errors.XacroError, match=r"wdith: the file declares no such .*track"):
+        read_urdf(p, xacro_args={"wdith": "1"})
+    assert main(["info", str(p), "--xacro-arg", "track:=0.8", "--base-only"]) == 0
+    assert "track 0.6 m" in capsys.readouterr().out  # left wheel at y = 0.4, right at -0.2
+    assert main(["info", str(p), "--xacro-arg", "track=0.8"]) == 2
+    assert "expected NAME:=VALUE, got 'track=0.8'" in capsys.readouterr().err
+    q = write_urdf(tmp_path, drive_xml())
+    with pytest.raises(errors.XacroError, match="applies to .xacro files"):
+        read_urdf(q, xacro_args={"track": "1"})
+    assert urdf.parse_xacro_args(["a:=1", "b:=x:=y"]) == {"a": "1", "b": "x:=y"}
+
+
+def test_messages_name_the_file_the_user_gave_not_the_expansion(tmp_path, capsys):
+    from nhmf.bases import classify
+
+    p = _xacro_drive(tmp_path)
+    text = p.read_text().replace("<limit effort='5' velocity='10'/>", "", 1)
+    p.write_text(text)
+    d = read_urdf(p)
+    with pytest.raises(errors.NhmfError) as exc:
+        classify(d)
+    assert str(exc.value).startswith(f"{p.resolve()}: only one driven wheel")
+    assert "nhmf-urdf-" not in str(exc.value)
+
+
+def test_a_link_and_a_joint_of_one_name_is_one_line(tmp_path, capsys):
+    from nhmf.cli import main
+
+    body = drive_xml().replace("'wl'", "'left_wheel'")  # the link now shares the joint's name
+    p = write_urdf(tmp_path, body)
+    assert read_urdf(p).link("left_wheel").name == "left_wheel"  # legal URDF: read
+    with pytest.raises(errors.UrdfStructureError, match="share the name 'left_wheel'"):
+        nm.load(p)
+    assert main(["run", str(p), "--t-end", "1", "--no-figures", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and str(p) in err

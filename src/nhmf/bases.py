@@ -42,19 +42,40 @@ the end of a leg: moving joints with horizontal axes between the chassis and the
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .errors import JointError, UnsupportedBaseError, UrdfError, option
-from .urdf import _SIN_TOL, UrdfDescription, UrdfJoint, Wheel, mesh_radius
+from .errors import (
+    JointError,
+    PackageUriError,
+    SettingError,
+    UnsupportedBaseError,
+    UrdfError,
+    option,
+)
+from .urdf import _SIN_TOL, ShapeRadius, UrdfDescription, UrdfJoint, Wheel, _lowest, mesh_shapes
 
 KINDS = ("differential", "skid-steer", "car-like")
+#: the roles a joint can be given (:func:`check_roles`)
+ROLES = ("driven", "steered", "caster", "passive", "none")
 #: a mesh-only joint whose centre is higher than this above the lowest round wheel's
 #: bottom is not read as a wheel (its meshes are not loaded) [m]
 MAX_MESH_WHEEL_RADIUS = 0.5
+#: a wheel touches the contact plane when its lowest point is within
+#: TOUCH_REL × (the largest wheel radius) + TOUCH_ABS [m] of it (casters often sit a few
+#: millimetres above it)
+TOUCH_REL, TOUCH_ABS = 0.3, 0.01
+#: two shapes of one wheel agree when their radii differ by at most this fraction
+AGREE = 0.03
+#: a mesh is round on its axis when its rolling radius and its reach below, ahead of and
+#: behind the axle differ by at most this fraction
+ROUND = 0.05
+#: a driven or steered wheel whose radius differs from its centre's height above the
+#: contact plane by more than this fraction of the height is refused
+HEIGHT_MISMATCH = 0.5
 #: a link frame this far below the wheels' contact plane means they are not wheels [m]
 BELOW_GROUND = 0.1
 #: names that mark passive or omnidirectional wheels, where the file gives no evidence
@@ -134,6 +155,302 @@ def _virtual_joints(desc: UrdfDescription, chassis: str, poses: dict[str, np.nda
     return out if slide else []
 
 
+def parse_roles(items: Sequence[str]) -> dict[str, str]:
+    """``JOINT=ROLE`` texts (``--role``, repeatable) as a mapping for :func:`classify`.
+
+    Raises :class:`~nhmf.errors.SettingError` (one line) for a text without ``=``, an
+    unknown role, or a joint given twice."""
+    out: dict[str, str] = {}
+    for item in items:
+        joint, eq, role = str(item).partition("=")
+        joint, role = joint.strip(), role.strip()
+        if not eq or not joint:
+            raise SettingError(f"{option('role')}: expected JOINT=ROLE, got {item!r}")
+        if joint in out:
+            raise SettingError(
+                f"{option('role')}: joint {joint!r} given twice ({out[joint]!r} and {role!r})"
+            )
+        out[joint] = role
+    return out
+
+
+def role_text(joint: str, role: str) -> str:
+    """How the user sets ``joint``'s role where the message is read (``--role J=R`` on
+    the command line, ``roles={'J': 'R'}`` in Python)."""
+    from .errors import SURFACE
+
+    if SURFACE.get() == "cli":
+        return f"--role {joint}={role}"
+    return f"roles={{{joint!r}: {role!r}}}"
+
+
+def check_roles(
+    desc: UrdfDescription,
+    roles: Mapping[str, str] | None,
+    wheels: Sequence[str] | None = None,
+) -> dict[str, str]:
+    """Validate role overrides (``{joint: role}``, :data:`ROLES`) against ``desc`` and
+    ``wheels`` before any work, and return them with a steering joint's role moved onto
+    the wheels below it.
+
+    ``steered`` may name a vertical-axis swivel or a wheel below one.  Refused, one line
+    each (:class:`~nhmf.errors.SettingError`, :class:`~nhmf.errors.JointError`): an
+    unknown role, a joint the file does not have (with the closest names), a fixed or
+    prismatic joint, a wheel named twice (by ``wheels`` and a role other than
+    ``driven``), ``wheels`` that are not two distinct joints, a ``steered`` role beside
+    ``wheels`` (a differential drive has no steering joint), ``steered`` on a wheel with
+    no swivel above it.
+    """
+    import difflib
+
+    src = str(desc.origin)
+    given = dict(roles or {})
+    names = [j.name for j in desc.joints]
+    known = set(names)
+    named = list(wheels or ())
+    if wheels is not None:
+        if len(named) != 2 or named[0] == named[1]:
+            raise SettingError(
+                f"{option('wheels')}: name two different wheel joints, got {', '.join(named)}"
+            )
+        for w in named:
+            if w not in known:
+                close = difflib.get_close_matches(w, names, n=3)
+                hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+                raise JointError(f"{src}: no joint {w!r} (given with {option('wheels')}){hint}")
+    out: dict[str, str] = {}
+    for joint, role in given.items():
+        if not isinstance(role, str) or role not in ROLES:
+            raise SettingError(
+                f"{option('role')}: role {role!r} for {joint!r}; valid: {', '.join(ROLES)}"
+            )
+        if joint not in known:
+            close = difflib.get_close_matches(joint, names, n=3)
+            hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+            raise JointError(f"{src}: no joint {joint!r} (given with {option('role')}){hint}")
+        j = desc.joint(joint)
+        if j.type not in ("continuous", "revolute"):
+            raise JointError(
+                f"{src}: {joint!r} is a {j.type} joint: only revolute/continuous joints take a "
+                f"role ({option('role')})"
+            )
+        if joint in named and role != "driven":
+            raise SettingError(
+                f"wheel {joint!r} named twice: a driven wheel by {option('wheels')} and "
+                f"{role!r} by {option('role')}"
+            )
+        if role == "steered" and named:
+            raise SettingError(
+                f"{option('role')} {joint}=steered beside {option('wheels')}: a differential "
+                "drive has no steering joint (drop one of the two)"
+            )
+        below = _wheels_below(desc, joint) if role == "steered" else []
+        if role == "steered" and below:  # a swivel: its wheels are the steered ones
+            for w in below:
+                if w in given and given[w] != "steered":
+                    raise SettingError(
+                        f"wheel {w!r} named twice: {given[w]!r}, and steered below {joint!r} "
+                        f"({option('role')})"
+                    )
+                out[w] = "steered"
+            continue
+        if role == "steered" and _swivel_above(desc, joint) is None:
+            raise SettingError(
+                f"{option('role')} {joint}=steered: no vertical-axis joint above {joint!r} "
+                "steers it; name the steering joint or a wheel below one"
+            )
+        out[joint] = role
+    return out
+
+
+def _swivel_above(desc: UrdfDescription, joint: str) -> UrdfJoint | None:
+    """The nearest vertical-axis revolute/continuous joint above ``joint``."""
+    poses = desc.link_poses()
+    for j in _ancestors(desc, desc.joint(joint).parent):
+        if (
+            j.type in ("revolute", "continuous")
+            and abs(_root_axis(desc, j, poses)[2]) > 1 - _SIN_TOL
+        ):
+            return j
+    return None
+
+
+def _wheels_below(desc: UrdfDescription, joint: str) -> list[str]:
+    """Horizontal-axis revolute/continuous joints below a vertical-axis ``joint``."""
+    poses = desc.link_poses()
+    j = desc.joint(joint)
+    if abs(_root_axis(desc, j, poses)[2]) <= 1 - _SIN_TOL:
+        return []
+    children: dict[str, list[UrdfJoint]] = {}
+    for k in desc.joints:
+        children.setdefault(k.parent, []).append(k)
+    out, stack = [], [j.child]
+    while stack:
+        for k in children.get(stack.pop(), []):
+            stack.append(k.child)
+            if (
+                k.type in ("revolute", "continuous")
+                and abs(_root_axis(desc, k, poses)[2]) < _SIN_TOL
+            ):
+                out.append(k.name)
+    return out
+
+
+def survey(
+    desc: UrdfDescription,
+    *,
+    radius: float | dict[str, float] | None = None,
+    named: Sequence[str] = (),
+    package_dirs: Sequence[str | Path] | None = None,
+) -> tuple[list[Wheel], dict[str, str]]:
+    """Every candidate wheel of ``desc`` with its radius, the source of the radius, its
+    centre's height above the contact plane and whether it touches the plane at the
+    standing pose (the zero configuration); and, by joint, why a candidate does not.
+
+    The **contact plane** is the lowest point of the candidates' round shapes (cylinders
+    and spheres on the axis; meshes whose rolling radius equals their reach below, ahead of
+    and behind the centre within :data:`ROUND`, :func:`_round`).  A candidate **touches** it when its lowest shape ends
+    within :data:`TOUCH_REL` × the largest wheel radius + :data:`TOUCH_ABS` of it with a
+    round shape.  Its
+    radius is that lowest shape's; where the shapes at the bottom (a collision box and a
+    visual wheel) give radii more than :data:`AGREE` apart, the one closest to the
+    centre's height wins, with one :class:`~nhmf.errors.UrdfWarning` naming both.
+    ``radius`` (one value or per joint) replaces the radius found.
+
+    Meshes are read (:func:`~nhmf.urdf.mesh_shapes`) for mesh-only candidates that are
+    ``named`` or whose centre is within :data:`MAX_MESH_WHEEL_RADIUS` of the lowest
+    round shape (of the lowest candidate centre, when there is none).
+    """
+    cands = desc.wheels(meshes=True)
+    given = (lambda n: radius.get(n)) if isinstance(radius, dict) else (lambda n: radius)
+    notes: dict[str, str] = {}
+    prim = [w.position[2] - s.depth for w in cands for s in w.shapes]
+    ref = min(prim) if prim else min((w.position[2] for w in cands), default=0.0)
+    shapes: dict[str, list[ShapeRadius]] = {}
+    for w in cands:
+        found = [s for s in w.shapes if s.radius > 0]  # a radius-0 cylinder: no radius
+        if not w.shapes and (w.joint in named or w.position[2] < ref + MAX_MESH_WHEEL_RADIUS):
+            try:
+                found = mesh_shapes(desc, w, package_dirs)
+            except PackageUriError as exc:
+                if given(w.joint) is None and (w.joint in named or w.actuated):
+                    raise
+                notes[w.joint] = f"its meshes cannot be read ({exc})"
+        elif w.shapes and not found:
+            notes[w.joint] = "its round shapes have radius 0"
+        elif not found:
+            notes[w.joint] = (
+                f"mesh-only, centre {w.position[2] - ref:.3g} m above the lowest wheel shape "
+                "(not read)"
+            )
+        shapes[w.joint] = found
+    # a radius given for a wheel whose shapes cannot be read stands for its shape (the
+    # contact plane comes from the others where they place it)
+    stand_in = {
+        w.joint: [ShapeRadius(option("wheel_radius").split()[0], w.link, r, r)]
+        for w in cands
+        if not shapes[w.joint] and (r := given(w.joint)) is not None and r > 0
+    }
+    bottoms = [(w.position[2] - s.depth, s.radius) for w in cands for s in shapes[w.joint]]
+    rounded = [
+        (w.position[2] - s.depth, s.radius) for w in cands for s in shapes[w.joint] if _round(s)
+    ]
+    if not bottoms:
+        bottoms = rounded = [
+            (w.position[2] - v[0].depth, v[0].radius) for w in cands if (v := stand_in.get(w.joint))
+        ]
+    ground = min((b for b, _ in rounded or bottoms), default=None)
+    if ground is None:
+        return [replace(w, touches=None) for w in cands], notes
+    shapes.update(stand_in)
+    r_max = max(r for b, r in rounded or bottoms if b < ground + MAX_MESH_WHEEL_RADIUS)
+    tol = TOUCH_REL * r_max + TOUCH_ABS
+    lowest_link = min(pose[2, 3] for pose in desc.link_poses().values())
+    hanging = lowest_link < ground - BELOW_GROUND
+    out: list[Wheel] = []
+    disagree: list[str] = []
+    for w in cands:
+        found = shapes[w.joint]
+        r_given = given(w.joint)
+        if not found:  # no shape to place it (unread meshes, radius 0): unknown
+            out.append(
+                replace(
+                    w,
+                    radius=float(r_given) if r_given is not None else 0.0,
+                    source=option("wheel_radius").split()[0] if r_given is not None else "",
+                    height=w.position[2] - ground,
+                    touches=None,
+                )
+            )
+            continue
+        h = w.position[2] - ground
+        deepest = max(s.depth for s in found)
+        bottom = [s for s in found if s.depth >= deepest - max(0.005, AGREE) * deepest]
+        best = _lowest(bottom) or bottom[0]
+        radii = [s.radius for s in bottom]
+        gap = h - deepest
+        on_ground = [s for s in found if h - s.depth < tol]
+        touches = any(_round(s) for s in on_ground) and not hanging
+        if hanging:
+            notes[w.joint] = (
+                f"links hang {ground - lowest_link:.3g} m below the wheels' contact plane (an "
+                "arm, legs)"
+            )
+        elif not on_ground:
+            notes[w.joint] = (
+                f"does not touch the ground: its lowest point is {gap:.3g} m above the contact "
+                "plane"
+            )
+        elif not touches:
+            notes[w.joint] = (
+                f"not round on its axis: {best.source} of {best.link!r} reaches "
+                f"{best.radius:.3g} m from the axle but only {best.reach or 0:.3g} m below, "
+                "ahead or behind it"
+            )
+        if touches and max(radii) > (1 + AGREE) * min(radii):
+            best = min(bottom, key=lambda s: abs(s.radius - h))
+            worst = max(bottom, key=lambda s: abs(s.radius - h))
+            disagree.append(
+                f"{w.joint!r}: {worst.source} r = {worst.radius:.4g} m, {best.source} "
+                f"r = {best.radius:.4g} m, centre {h:.4g} m above the contact plane: "
+                f"{best.source} used"
+            )
+        out.append(
+            replace(
+                w,
+                radius=float(r_given) if r_given is not None else best.radius,
+                shape=best.source.split()[-1] if " " in best.source else w.shape,
+                source=(
+                    option("wheel_radius").split()[0]
+                    if r_given is not None
+                    else f"{best.source} of {best.link!r}"
+                ),
+                shapes=tuple(found),
+                height=h,
+                touches=touches,
+            )
+        )
+    if disagree:
+        import warnings
+
+        from .errors import UrdfWarning
+
+        warnings.warn(
+            f"{desc.origin}: a wheel's visual and collision shapes disagree; the one consistent "
+            f"with the wheel centre's height is used ({'; '.join(disagree)})",
+            UrdfWarning,
+            stacklevel=3,
+        )
+    return out, notes
+
+
+def _round(s: ShapeRadius) -> bool:
+    """A cylinder or sphere on the axis, or a mesh whose rolling radius is its reach
+    below, ahead of and behind the axle within :data:`ROUND` (a wheel; not a box, a leg,
+    a hand or a tablet)."""
+    return s.reach is None or abs(s.radius - s.reach) <= ROUND * max(s.radius, 1e-9)
+
+
 def candidates(
     desc: UrdfDescription,
     *,
@@ -141,51 +458,10 @@ def candidates(
     named: Sequence[str] = (),
     package_dirs: Sequence[str | Path] | None = None,
 ) -> list[Wheel]:
-    """The wheel candidates of ``desc``: round shapes, and mesh-only wheels (their radius
-    read from the mesh, or given) that touch the same ground as the others.
-
-    A mesh-only joint's meshes are read when it is named (``named``), when its name says
-    ``wheel``, when there is no round wheel at all, or when it is actuated and its centre
-    is within :data:`MAX_MESH_WHEEL_RADIUS` of the round wheels' ground."""
-    prim = desc.wheels()
-    have = {w.joint for w in prim}
-    meshy = [w for w in desc.wheels(meshes=True) if w.joint not in have]
-    out = list(prim)
-    given = (lambda n: radius.get(n)) if isinstance(radius, dict) else (lambda n: radius)
-    extra = []
-    floor = min((w.position[2] - w.radius for w in prim), default=None)
-    for w in meshy:
-        if desc.actuated(w.joint) is False and w.joint not in named:
-            continue
-        r = given(w.joint)
-        if r is None:
-            plausible = (
-                floor is None
-                or _name_hint(w.joint, ("wheel",))
-                or (desc.actuated(w.joint) and w.position[2] < floor + MAX_MESH_WHEEL_RADIUS)
-            )
-            if not (plausible or w.joint in named):
-                continue
-            r = mesh_radius(desc, w, package_dirs)
-        extra.append(Wheel(**{**w.__dict__, "radius": float(r)}))
-    out += extra
-    # wheels touch the ground: drop shapes far above the lowest wheel bottom (arm joints,
-    # head joints, sensors with round shapes)
-    sized = [w for w in out if w.radius > 0]
-    if sized:
-        ground = min(w.position[2] - w.radius for w in sized)
-        tol = 0.3 * max(w.radius for w in sized) + 0.01
-        out = [
-            w
-            for w in out
-            if w.joint in named or w.radius <= 0 or w.position[2] - w.radius - ground < tol
-        ]
-        # wheels are the bottom of a base: round joints with links hanging far below them
-        # (an arm, a humanoid) are not wheels
-        lowest = min(pose[2, 3] for pose in desc.link_poses().values())
-        if lowest < ground - BELOW_GROUND:
-            out = [w for w in out if w.joint in named]
-    return out
+    """The wheels of ``desc`` that touch the ground at the standing pose (:func:`survey`),
+    and the ``named`` ones whatever they touch."""
+    found, _ = survey(desc, radius=radius, named=named, package_dirs=package_dirs)
+    return [w for w in found if w.touches or w.joint in named]
 
 
 def classify(
@@ -194,45 +470,64 @@ def classify(
     wheels: Sequence[str] | None = None,
     radius: float | dict[str, float] | None = None,
     package_dirs: Sequence[str | Path] | None = None,
+    roles: Mapping[str, str] | None = None,
 ) -> tuple[Classification, list[Wheel]]:
     """Sort the wheels of ``desc`` into roles and name the base's kind (module docstring).
 
-    ``wheels`` names the two driven wheels of a differential drive: every other wheel is
-    then passive.  Returns the classification and the candidates (with radii).
+    Geometry first: a candidate that does not touch the ground at the standing pose
+    (:func:`survey`) gets the role ``none``; the others get theirs from the actuation
+    evidence.  ``wheels`` names the two driven wheels of a differential drive: every
+    other wheel is then passive.  ``roles`` (``{joint: role}``, :data:`ROLES`, e.g. from
+    :func:`parse_roles`) sets any joint's role, checked first (:func:`check_roles`).  A
+    driven or steered wheel whose radius (found or given) differs from its centre's
+    height above the contact plane by more than :data:`HEIGHT_MISMATCH` of that height is
+    refused.  Returns the classification (every candidate, ``none`` included) and the
+    wheels that take part (with radii).
     """
-    src = str(desc.path)
+    src = str(desc.origin)
     poses = desc.link_poses()
+    overrides = check_roles(desc, roles, wheels)
     named = list(wheels or ())
+    forced = named + [j for j, r in overrides.items() if r != "none" and j not in named]
     joints = {j.name: j for j in desc.joints}
-    for w in named:
-        if w not in joints:
-            raise JointError(f"{src}: no joint {w!r} (given with {option('wheels')})")
-    cands = candidates(desc, radius=radius, named=named, package_dirs=package_dirs)
+    everything, notes = survey(desc, radius=radius, named=forced, package_dirs=package_dirs)
+    # wheels on the ground, those the user names, and those whose round shape on the axis
+    # has no radius (refused with the option that gives one)
+    cands = [
+        w
+        for w in everything
+        if (w.touches or w.joint in forced or (w.touches is None and w.shapes))
+        and overrides.get(w.joint) != "none"
+    ]
+    off = [w for w in everything if w not in cands]
     found = {w.joint for w in cands}
-    for w in named:
+    for w in forced:
         if w not in found:
             j = joints[w]
-            if j.type not in ("continuous", "revolute"):
-                raise JointError(f"{src}: {w!r} is a {j.type} joint, not a wheel")
             pose = poses[j.child]
+            given = radius.get(w) if isinstance(radius, dict) else radius
             cands.append(
                 Wheel(
                     joint=w,
                     link=j.child,
-                    radius=0.0,
+                    radius=float(given) if given is not None else 0.0,
                     position=tuple(float(x) for x in pose[:3, 3]),
                     axis=tuple(float(x) for x in pose[:3, :3] @ np.asarray(j.axis)),
                     effort=j.effort,
                     shape="mesh",
                     actuated=desc.actuated(w),
+                    source=option("wheel_radius").split()[0] if given is not None else "",
                 )
             )
     children: dict[str, list[UrdfJoint]] = {}
     for j in desc.joints:
         children.setdefault(j.parent, []).append(j)
+    # no wheel on the ground: the candidates' own chain shows what the robot stands on
+    # (legs end in ankles and feet)
+    pool = cands or [w for w in off if overrides.get(w.joint) != "none"]
     chassis = (
-        _common_ancestor(desc, [w.link for w in cands])
-        if cands
+        _common_ancestor(desc, [w.link for w in pool])
+        if pool
         else max(desc.links, key=lambda link: link.mass).name
     )
     virtual = _virtual_joints(desc, chassis, poses)
@@ -246,19 +541,68 @@ def classify(
         )
     chassis_chain = {j.name for j in _ancestors(desc, chassis)}
     evidence = any(w.actuated for w in cands)
-    roles = []
+    roles_out = []
     for cand in cands:
-        roles.append(
-            _role(desc, cand, poses, children, chassis_chain, evidence=evidence, named=named)
+        roles_out.append(
+            _role(desc, cand, poses, children, chassis_chain, evidence=evidence, named=forced)
         )
+    if not cands:
+        for cand in pool:
+            r = _role(desc, cand, poses, children, chassis_chain, evidence=False, named=forced)
+            if r.role == "legged":
+                roles_out.append(r)
+                off.remove(cand)
     if named:
-        roles = [
+        roles_out = [
             WheelRole(r.wheel, "driven", f"named by {option('wheels')}")
             if r.wheel.joint in named
             else WheelRole(r.wheel, "passive", f"not named by {option('wheels')}", r.swivel)
-            for r in roles
+            for r in roles_out
         ]
-    return Classification(kind=_kind(src, roles, named), roles=tuple(roles)), cands
+    if overrides:
+        roles_out = [_override(desc, r, overrides.get(r.wheel.joint)) for r in roles_out]
+    kind = _kind(src, roles_out, named)
+    for r in roles_out:
+        if r.role in ("driven", "steered"):
+            _check_height(src, r.wheel)
+    roles_out += [
+        WheelRole(
+            w,
+            "none",
+            f"set by {role_text(w.joint, 'none')}"
+            if overrides.get(w.joint) == "none"
+            else notes.get(w.joint, "does not touch the ground"),
+        )
+        for w in off
+    ]
+    return Classification(kind=kind, roles=tuple(roles_out)), cands
+
+
+def _override(desc: UrdfDescription, r: WheelRole, role: str | None) -> WheelRole:
+    """``r`` with the role the user set (:func:`check_roles`), if any."""
+    if role is None:
+        return r
+    why = f"set by {role_text(r.wheel.joint, role)}"
+    swivel = r.swivel
+    if role == "steered" and swivel is None:
+        s = _swivel_above(desc, r.wheel.joint)
+        swivel = s.name if s is not None else None
+    return WheelRole(r.wheel, role, why, swivel if role in ("steered", "caster") else r.swivel)
+
+
+def _check_height(src: str, w: Wheel) -> None:
+    """Refuse a radius more than :data:`HEIGHT_MISMATCH` off the axle's height."""
+    h = w.height
+    if h is None or w.radius <= 0 or h <= 0:
+        return
+    if abs(w.radius - h) > HEIGHT_MISMATCH * h:
+        given = w.source == option("wheel_radius").split()[0]
+        raise JointError(
+            f"{src}: wheel {w.joint!r} has radius {w.radius:.4g} m (from {w.source or w.shape}) "
+            f"but its centre is {h:.4g} m above the contact plane (more than "
+            f"{HEIGHT_MISMATCH:.0%} off): "
+            + ("check the value given" if given else f"give it with {option('wheel_radius')}")
+        )
 
 
 def _common_ancestor(desc: UrdfDescription, links: list[str]) -> str:
@@ -314,7 +658,9 @@ def _role(
         # the file's own words (names, mesh files) are all there is
         return WheelRole(w, "omni", "named like an omni/mecanum wheel (its joint, link or mesh)")
     if swivel is not None:
-        s_act = desc.actuated(swivel.name)
+        # named by a transmission, ros2_control or a drive plugin: an effort limit alone
+        # (common on free caster swivels) never makes a steering joint
+        s_act = swivel.name in desc.transmissions
         limited = (
             swivel.type == "revolute"
             and swivel.lower is not None
@@ -417,3 +763,50 @@ def _kind(src: str, roles: list[WheelRole], named: list[str]) -> str:
         f"{len(driven)} driven wheels ({', '.join(r.wheel.joint for r in driven)}): a "
         f"differential drive has two, a skid-steer base 2-3 per side; {hint}",
     )
+
+
+def fix_hint(desc: UrdfDescription, exc: Exception, found: Sequence[Wheel]) -> str:
+    """The option that would make ``nhmf run`` accept a base refused with ``exc``
+    (``found``: the candidates of :func:`survey`), or why none would."""
+    from .errors import ResourceOutsideError
+
+    if isinstance(exc, UnsupportedBaseError):
+        if exc.kind == "virtual-joint":
+            return "none: the base moves on joints, not wheels"
+        return (
+            f"none: a {exc.kind} base is outside the method (rigid wheeled bases with "
+            "rolling constraints); "
+            f"{role_text('JOINT', 'ROLE')} sets a joint's role if a wheel was misread"
+        )
+    if isinstance(exc, PackageUriError | ResourceOutsideError):
+        return f"{option('package_dirs')} (the folder holding the meshes' packages)"
+    if isinstance(exc, NotDifferentialDriveError):
+        pair = _coaxial_pair([w for w in found if w.touches] or list(found))
+        if pair is not None:
+            a, b = pair
+            more = f" {option('wheel_radius')}" if a.radius <= 0 or b.radius <= 0 else ""
+            return f"{option('wheels').split()[0]} {a.joint},{b.joint}{more}"
+        return (
+            f"{role_text('JOINT', 'driven')} on each drive wheel (and {role_text('JOINT', 'steered')} on "
+            "a car-like base's steering joint)"
+        )
+    if isinstance(exc, JointError) and "radius" in str(exc):
+        return option("wheel_radius")
+    return "see the message above"
+
+
+def _coaxial_pair(found: Sequence[Wheel]) -> tuple[Wheel, Wheel] | None:
+    """Two candidates on one axis at one height, the widest apart (left first)."""
+    best: tuple[float, Wheel, Wheel] | None = None
+    for i, a in enumerate(found):
+        for b in found[i + 1 :]:
+            ax = np.asarray(a.axis)
+            d = np.asarray(b.position) - np.asarray(a.position)
+            if not _parallel(ax, np.asarray(b.axis)) or abs(d[2]) > 0.01:
+                continue
+            along = abs(float(d @ ax))
+            off = float(np.linalg.norm(d - (d @ ax) * ax))
+            if along > 0 and off < 0.01 * along and (best is None or along > best[0]):
+                left, right = (a, b) if float(d @ ax) < 0 else (b, a)
+                best = (along, left, right)
+    return None if best is None else (best[1], best[2])

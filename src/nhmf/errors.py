@@ -39,6 +39,8 @@ _OPTIONS = {
     "track_scale": ("--track-scale S", "track_scale=S"),
     "wheel_model": ("--wheel-model", "wheel_model="),
     "trajectory": ("--trajectory", "trajectory="),
+    "role": ("--role JOINT=ROLE", "roles={joint: role}"),
+    "xacro_arg": ("--xacro-arg NAME:=VALUE", "xacro_args={name: value}"),
 }
 
 

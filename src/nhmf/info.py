@@ -10,10 +10,17 @@ from .model import PlanarBaseModel
 
 
 def describe(model: PlanarBaseModel, **base: Any) -> str:
-    """Bodies, joints, masses, locked joints, the wheels' roles and the base's kind.
+    """Bodies, joints, masses, locked joints, the wheels' roles and the base's kind
+    (:func:`report` without its exit status)."""
+    return report(model, **base)[0]
+
+
+def report(model: PlanarBaseModel, **base: Any) -> tuple[str, int]:
+    """The text of ``nhmf info`` and its exit status: 0 when ``nhmf run`` would accept the
+    base, 1 when it would refuse it (the text then names the option that would fix it).
 
     ``base``: the URDF-base options of :func:`nhmf.run.build_urdf_base` (``wheels``,
-    ``wheel_radius``, ``track_scale``, ``package_dirs``)."""
+    ``roles``, ``wheel_radius``, ``track_scale``, ``package_dirs``)."""
     desc = model.description
     lines = [f"robot: {model.name}" + (f"  ({model.source})" if model.source else "")]
     if desc is not None:
@@ -50,14 +57,65 @@ def describe(model: PlanarBaseModel, **base: Any) -> str:
             lines.append(f"  {name} = {value:g}")
     else:
         lines.append("locked joints: none")
+    status = 0
     if desc is not None:
-        lines.extend(_base(desc, **base))
-    return "\n".join(lines)
+        base_lines, status = _base(desc, **base)
+        lines.extend(base_lines)
+    return "\n".join(lines), status
 
 
-def _base(desc: Any, **base: Any) -> list[str]:
-    """The base's kind, every wheel's role and the geometry the constraints use."""
-    from .bases import classify
+def wheel_table(desc: Any, roles: Any, notes: dict[str, str] | None = None) -> list[str]:
+    """Every candidate wheel as a table: joint, link, radius and where it came from,
+    whether it touches the ground (its centre's height above the contact plane), the
+    actuation evidence, the role given and why."""
+    head = ("joint", "link", "r [m]", "radius from", "ground", "evidence", "role", "why")
+    rows = [head]
+    for r in roles:
+        w = r.wheel
+        if w.touches is None:
+            ground = "?"
+        else:
+            ground = ("yes" if w.touches else "no") + (
+                f" (h {w.height:.4g})" if w.height is not None else ""
+            )
+        rows.append(
+            (
+                w.joint,
+                w.link,
+                f"{w.radius:.4g}" if w.radius > 0 else "-",
+                w.source or ("-" if w.radius <= 0 else w.shape),
+                ground,
+                evidence(desc, w.joint),
+                r.role,
+                r.reason,
+            )
+        )
+    widths = [max(len(row[k]) for row in rows) for k in range(len(head) - 1)]
+    return [
+        "  "
+        + "  ".join(c.ljust(wd) for c, wd in zip(row[:-1], widths, strict=True))
+        + "  "
+        + row[-1]
+        for row in rows
+    ]
+
+
+def evidence(desc: Any, joint: str) -> str:
+    """The actuation evidence the file gives for ``joint`` (:mod:`nhmf.bases`)."""
+    j = desc.joint(joint)
+    if j.mimic is not None:
+        return f"mimics {j.mimic[0]!r}"
+    if joint in desc.transmissions:
+        return "transmission/ros2_control/plugin"
+    if j.effort is not None and j.effort > 0:
+        return f"effort limit {j.effort:g} N m"
+    return "none"
+
+
+def _base(desc: Any, **base: Any) -> tuple[list[str], int]:
+    """The base's kind, every wheel's role and the geometry the constraints use; 1 when
+    ``nhmf run`` would refuse the base."""
+    from .bases import classify, fix_hint, survey
     from .errors import NhmfError
 
     try:
@@ -66,19 +124,28 @@ def _base(desc: Any, **base: Any) -> list[str]:
             wheels=base.get("wheels"),
             radius=base.get("wheel_radius"),
             package_dirs=base.get("package_dirs"),
+            roles=base.get("roles"),
         )
     except NhmfError as exc:
-        if base.get("wheels"):  # the user's own choice of wheels: an error, not a remark
+        if base.get("wheels") or base.get("roles"):  # the user's own choice: an error
             raise
-        return [f"base: not usable ({exc})"]
+        lines = []
+        try:
+            found, notes = survey(
+                desc, radius=base.get("wheel_radius"), package_dirs=base.get("package_dirs")
+            )
+        except NhmfError:
+            found, notes = [], {}
+        if found:
+            from .bases import WheelRole
+
+            rows = [WheelRole(w, "-", notes.get(w.joint, "touches the ground")) for w in found]
+            lines += [f"wheel candidates ({len(found)}):", *wheel_table(desc, rows)]
+        lines.append(f"base: not usable ({str(exc).removeprefix(str(desc.origin) + ': ')})")
+        lines.append("  fix: " + fix_hint(desc, exc, found))
+        return lines, 1
     lines = [f"wheels ({len(cls.roles)}):" if cls.roles else "wheels: none"]
-    for r in cls.roles:
-        w = r.wheel
-        effort = f"{w.effort:g} N m" if w.effort is not None else "none"
-        lines.append(
-            f"  {w.joint:<24} {r.role:<8} r = {w.radius:.4g} m ({w.shape}), centre "
-            f"{_vec(np.array(w.position))}, effort limit {effort}: {r.reason}"
-        )
+    lines += wheel_table(desc, cls.roles) if cls.roles else []
     try:
         if cls.kind == "car-like":
             from .carlike import detect as car
@@ -101,14 +168,14 @@ def _base(desc: Any, **base: Any) -> list[str]:
                 f"nhmf run uses n = 4: q = x, y, theta, s ({g.steering[0]}); every other "
                 f"moving joint locked (at 0, or --lock)",
             ]
-            return lines
+            return lines, 0
         from .diffdrive import geometry
 
         d = geometry(
             desc, cls, radius=base.get("wheel_radius"), track_scale=base.get("track_scale", 1.0)
         )
     except NhmfError as exc:
-        return [*lines, f"base: not usable ({exc})"]
+        return [*lines, f"base: not usable ({exc})", "  fix: " + fix_hint(desc, exc, [])], 1
     lines.append(
         f"base: {d.kind}; left {', '.join(d.sides[0])} (r = {d.radius[0]:g} m), right "
         f"{', '.join(d.sides[1])} (r = {d.radius[1]:g} m), track {d.track:.4g} m"
@@ -141,7 +208,7 @@ def _base(desc: Any, **base: Any) -> list[str]:
             f"n = 5: x, y, theta, {', '.join(d.wheel_joints)}); every other moving joint "
             "locked (at 0, or --lock)"
         )
-    return lines
+    return lines, 0
 
 
 def _vec(v: np.ndarray) -> str:

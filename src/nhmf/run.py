@@ -15,7 +15,7 @@ loop.  Trajectories (speed v [m/s] of the first flat output, radius R [m]):
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -162,13 +162,15 @@ def build_urdf_base(
     wheels: tuple[str, str] | None = None,
     track_scale: float = 1.0,
     package_dirs: Sequence[str] | None = None,
+    roles: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
     """A URDF mobile base: geometry, model, constraints, chained form, controller.
 
     The base's kind is detected (:mod:`nhmf.bases`): a differential drive or skid-steer
     base (the unicycle at the wheel group's centre, :mod:`nhmf.diffdrive`), or a car-like
     base (:mod:`nhmf.carlike`, n = 4).  ``wheels`` names the two driven wheels of a
-    differential drive; ``track_scale`` scales a skid-steer base's effective track;
+    differential drive; ``roles`` sets any joint's role (:func:`nhmf.bases.classify`);
+    ``track_scale`` scales a skid-steer base's effective track;
     ``package_dirs`` are searched for ``package://`` meshes (mesh-only wheels).
 
     Every moving joint that is not a driven wheel (or, car-like, the steering joint) is
@@ -190,7 +192,9 @@ def build_urdf_base(
     if wheel_model not in ("massless", "full"):
         raise SettingError(f"wheel model must be massless or full; got {wheel_model!r}")
     desc = read_urdf(resolve(robot))
-    cls, _ = classify(desc, wheels=wheels, radius=wheel_radius, package_dirs=package_dirs)
+    cls, _ = classify(
+        desc, wheels=wheels, radius=wheel_radius, package_dirs=package_dirs, roles=roles
+    )
     if cls.kind == "car-like":
         if wheel_model != "massless":
             raise SettingError(
@@ -444,6 +448,7 @@ def simulate_urdf_base(
     wheels: tuple[str, str] | None = None,
     track_scale: float = 1.0,
     package_dirs: Sequence[str] | None = None,
+    roles: Mapping[str, str] | None = None,
 ) -> Results:
     """Close the loop on a URDF mobile base (wheel torques by default).
 
@@ -466,6 +471,7 @@ def simulate_urdf_base(
         wheels=wheels,
         track_scale=track_scale,
         package_dirs=package_dirs,
+        roles=roles,
     )
     geom, model, chained, ctrl, traj = (
         parts[k] for k in ("geometry", "model", "chained", "controller", "trajectory")

@@ -29,6 +29,7 @@ textures pointing outside) is refused with its path, before it is read.
 
 from __future__ import annotations
 
+import contextvars
 import functools
 import math
 import os
@@ -82,9 +83,9 @@ class UrdfLink:
     mass: float
     com: tuple[float, ...]
     inertia: tuple[tuple[float, ...], ...]
-    round_shapes: tuple[tuple[str, float, tuple[float, ...], tuple[float, ...]], ...]
-    """(kind, radius [m], axis, centre [m]; in link frame) of every cylinder/sphere
-    collision or visual."""
+    round_shapes: tuple[tuple[str, float, tuple[float, ...], tuple[float, ...], str], ...]
+    """(kind, radius [m], axis, centre [m]; in link frame; ``collision`` or ``visual``) of
+    every cylinder/sphere collision or visual, collisions first."""
     meshes: tuple[UrdfMesh, ...] = ()
     """Every mesh of the link's visual and collision shapes."""
 
@@ -97,6 +98,36 @@ class UrdfMesh:
     scale: tuple[float, ...]
     xyz: tuple[float, ...]
     rpy: tuple[float, ...]
+    tag: str = "visual"
+    """``collision`` or ``visual``."""
+
+
+@dataclass(frozen=True)
+class ShapeRadius:
+    r"""One shape of a wheel (its link or a link fixed to it) and the radius it gives.
+
+    .. math::
+        r = \max_{p \in \text{shape}} \lVert p - (p \cdot a)\, a \rVert, \qquad
+        d = -\min_{p \in \text{shape}} (R_0\, p)_z
+
+    with ``p`` the shape's points relative to the wheel centre [m], ``a`` the joint's unit
+    axis and ``R_0`` the wheel link's orientation in the root frame at the standing pose
+    (zero configuration): ``r`` is the rolling radius about the axis, ``d`` how far the
+    shape reaches below the centre.  A round shape on the axis has ``r = d``; a box
+    around a wheel has ``r`` = its corner distance > ``d``.
+    """
+
+    source: str
+    """``collision cylinder``, ``visual sphere``, ``collision mesh``, ``visual mesh``."""
+    link: str
+    radius: float
+    """``r`` [m]."""
+    depth: float
+    """``d`` [m]."""
+    reach: float | None = None
+    """The least of ``d`` and the shape's reach ahead of and behind the axle (horizontal,
+    across the axis) [m]: ≈ ``r`` for a wheel, small for a leg hanging below its knee,
+    whose ``r`` and ``d`` are both its length.  None: a cylinder or sphere (round)."""
 
 
 @dataclass(frozen=True)
@@ -135,9 +166,20 @@ class Wheel:
     """``<limit effort>`` [N m], if given."""
     shape: str = "cylinder"
     """Where the radius comes from: ``cylinder``, ``sphere`` or ``mesh`` (radius to be read
-    from the mesh file, :func:`mesh_radius`, or given by the user)."""
+    from the mesh file, :func:`mesh_shapes`, or given by the user)."""
     actuated: bool | None = None
     """Actuation evidence (:meth:`UrdfDescription.actuated`): True, False or None (none)."""
+    shapes: tuple[ShapeRadius, ...] = ()
+    """Every round shape on the axis (and, once read, every mesh) of the wheel's link and
+    the links fixed to it."""
+    source: str = ""
+    """Where ``radius`` comes from, e.g. ``collision cylinder of 'wl_tyre'``,
+    ``visual mesh of 'link_left_wheel'`` or ``--wheel-radius``."""
+    height: float | None = None
+    """Height [m] of the wheel centre above the contact plane at the standing pose
+    (:func:`nhmf.bases.candidates`); None where no shape of the robot places the plane."""
+    touches: bool | None = None
+    """The wheel's shape reaches the contact plane at the standing pose (None: unknown)."""
 
 
 @dataclass(frozen=True)
@@ -247,6 +289,20 @@ class UrdfDescription:
                 stack.append(j.child)
         return poses
 
+    def check_frame_names(self) -> None:
+        """Refuse a link and a joint of one name (:class:`UrdfStructureError`, one line):
+        legal URDF, but Pinocchio's ``appendModel``, which puts the robot on nhmf's planar
+        base, looks frames up by name alone and fails on it."""
+        shared = sorted({j.name for j in self.joints} & set(self._by_name))
+        if shared:
+            raise UrdfStructureError(
+                str(self.origin),
+                f"a link and a joint share the name {shared[0]!r}"
+                + (f" (and {len(shared) - 1} more)" if len(shared) > 1 else "")
+                + ": Pinocchio cannot tell their frames apart when nhmf puts the robot on its "
+                "planar base; rename the link or the joint",
+            )
+
     def mesh_uris(self) -> list[str]:
         """Every mesh ``filename`` of the file's visual and collision shapes."""
         return [m.filename for link in self.links for m in link.meshes]
@@ -269,8 +325,11 @@ class UrdfDescription:
                 out.append(rr)
         return out
 
-    def resolve_meshes(self, package_dirs: Sequence[str | Path] | None = None) -> dict[str, Path]:
-        """Map every mesh URI to an existing file inside the robot's folders, or raise.
+    def resolve_meshes(
+        self, package_dirs: Sequence[str | Path] | None = None, *, uris: Sequence[str] | None = None
+    ) -> dict[str, Path]:
+        """Map every mesh URI (or those of ``uris``) to an existing file inside the robot's
+        folders, or raise.
 
         ``package://NAME/rest`` is looked up as ``<dir>/NAME/rest`` in each of the
         package directories (``package_dirs``, then ``ROS_PACKAGE_PATH``, then
@@ -288,18 +347,18 @@ class UrdfDescription:
         dirs = search_dirs(package_dirs)
         roots = self.allowed_roots(package_dirs)
         out: dict[str, Path] = {}
-        for uri in self.mesh_uris():
+        for uri in self.mesh_uris() if uris is None else uris:
             if uri in out:
                 continue
             path = _resolve_uri(uri, [Path(d) for d in dirs], self.origin)
-            _confine(path, uri, roots, self.path)
+            _confine(path, uri, roots, self.origin)
             if path.suffix.lower() == ".dae":
-                for tex in _collada_textures(path, self.path):
+                for tex in _collada_textures(path, self.origin):
                     tpath = tex if tex.is_absolute() else path.parent / tex
-                    _confine(tpath.resolve(), f"texture {str(tex)!r} of {uri}", roots, self.path)
+                    _confine(tpath.resolve(), f"texture {str(tex)!r} of {uri}", roots, self.origin)
                     if not tpath.is_file():
                         raise PackageUriError(
-                            str(self.path), f"texture {str(tex)!r} of mesh {uri!r} not found"
+                            str(self.origin), f"texture {str(tex)!r} of mesh {uri!r} not found"
                         )
             out[uri] = path
         return out
@@ -323,7 +382,7 @@ class UrdfDescription:
         link — or a link fixed to it, such as a tyre on a hub — carries a cylinder coaxial
         with the joint axis or a sphere (collision shapes first, then visual ones); with
         ``meshes`` a joint whose child carries only meshes is a candidate too, with
-        ``shape="mesh"`` and radius 0 (:func:`mesh_radius` reads it).
+        ``shape="mesh"`` and radius 0 (:func:`mesh_shapes` reads it).
         """
         tol = _SIN_TOL if tol is None else tol
         poses = self.link_poses()
@@ -338,32 +397,37 @@ class UrdfDescription:
                 continue
             if not _wheel_or_rollers(j.child, moving_children):
                 continue  # a limb: a joint with one or two moving joints below it
-            radius, shape, has_mesh = None, "mesh", False
             ax = np.asarray(j.axis)
+            rot = pose[:3, :3]
+            shapes: list[ShapeRadius] = []
+            has_mesh = False
             for link, rel in _rigid_links(j.child, fixed_children, self):
-                for kind, r, shape_axis, centre in link.round_shapes:
+                for kind, r, shape_axis, centre, tag in link.round_shapes:
                     c = rel[:3, :3] @ np.asarray(centre) + rel[:3, 3]
                     off_axis = float(np.linalg.norm(c - (c @ ax) * ax))
                     a = rel[:3, :3] @ np.asarray(shape_axis)
                     coaxial = kind == "sphere" or abs(abs(float(a @ ax)) - 1.0) < tol
                     if coaxial and off_axis <= 0.25 * r:
-                        radius, shape = r, kind
-                        break
+                        depth = r - float((rot @ c)[2])  # its lowest point below the centre
+                        shapes.append(ShapeRadius(f"{tag} {kind}", link.name, float(r), depth))
                 has_mesh = has_mesh or bool(link.meshes)
-                if radius is not None:
-                    break
-            if radius is None and not (meshes and has_mesh):
+            if not shapes and not (meshes and has_mesh):
                 continue
+            # the shape that reaches lowest is the one on the ground (a tyre over its hub);
+            # collisions before visuals where two reach as low (within 0.5 %)
+            best = _lowest(shapes)
             found.append(
                 Wheel(
                     joint=j.name,
                     link=j.child,
-                    radius=float(radius or 0.0),
+                    radius=best.radius if best else 0.0,
                     position=tuple(float(x) for x in pose[:3, 3]),
                     axis=tuple(float(x) for x in axis_root),
                     effort=j.effort,
-                    shape=shape,
+                    shape=best.source.split()[-1] if best else "mesh",
                     actuated=self.actuated(j.name),
+                    shapes=tuple(shapes),
+                    source=f"{best.source} of {best.link!r}" if best else "",
                 )
             )
         return found
@@ -410,38 +474,68 @@ def _rigid_links(
     return out
 
 
-def mesh_radius(
-    desc: UrdfDescription, wheel: Wheel, package_dirs: Sequence[str | Path] | None = None
-) -> float:
-    """The radius [m] of a mesh-only wheel: the largest distance of its mesh vertices
-    (scaled, placed) from the joint axis through the wheel centre.
+def _lowest(shapes: Sequence[ShapeRadius]) -> ShapeRadius | None:
+    """The shape reaching lowest below the wheel centre (collisions first within 0.5 %)."""
+    if not shapes:
+        return None
+    deepest = max(s.depth for s in shapes)
+    return next(s for s in shapes if s.depth >= deepest - 0.005 * abs(deepest))
 
-    Reads the meshes of the wheel link and the links fixed to it with trimesh (a
-    dependency of yourdfpy).  Raises :class:`PackageUriError` when a mesh cannot be found
-    or read.
-    """
+
+@functools.lru_cache(maxsize=256)
+def _mesh_vertices(path: str, uri: str, urdf: str) -> np.ndarray:
+    """The vertices [mesh units] of a mesh file (trimesh, a dependency of yourdfpy)."""
     import trimesh
 
+    try:
+        loaded: Any = trimesh.load(path, force="mesh")
+        return np.asarray(loaded.vertices, dtype=np.float64)
+    except Exception as exc:  # trimesh raises many kinds on bad files
+        raise PackageUriError(urdf, f"cannot read mesh {uri!r} for wheel radius: {exc}") from exc
+
+
+def mesh_shapes(
+    desc: UrdfDescription, wheel: Wheel, package_dirs: Sequence[str | Path] | None = None
+) -> list[ShapeRadius]:
+    """The :class:`ShapeRadius` of every mesh of a wheel's link and the links fixed to it.
+
+    Reads the mesh files (scaled and placed).  Raises :class:`PackageUriError` when a
+    mesh cannot be found or read.
+    """
     axis = np.asarray(desc.joint(wheel.joint).axis)
-    files = desc.resolve_meshes(package_dirs)
-    best = 0.0
-    for link, pose in _rigid_links(wheel.link, desc._children[0], desc):
+    rot = desc.link_poses()[wheel.link][:3, :3]
+    rigid = _rigid_links(wheel.link, desc._children[0], desc)
+    files = desc.resolve_meshes(
+        package_dirs, uris=[m.filename for lk, _ in rigid for m in lk.meshes]
+    )
+    out = []
+    for link, pose in rigid:
         for m in link.meshes:
-            try:
-                loaded: Any = trimesh.load(str(files[m.filename]), force="mesh")
-                verts = np.asarray(loaded.vertices, dtype=np.float64)
-            except Exception as exc:  # trimesh raises many kinds on bad files
-                raise PackageUriError(
-                    str(desc.path), f"cannot read mesh {m.filename!r} for wheel radius: {exc}"
-                ) from exc
+            verts = _mesh_vertices(str(files[m.filename]), m.filename, str(desc.origin))
             if verts.size == 0:
                 continue
             pts = (pose @ _transform(m.xyz, m.rpy))[:3] @ np.vstack(
                 [(verts * np.asarray(m.scale)).T, np.ones(len(verts))]
             )
             radial = pts.T - np.outer(pts.T @ axis, axis)
-            best = max(best, float(np.max(np.linalg.norm(radial, axis=1))))
-    return best
+            up = rot.T @ np.array([0.0, 0.0, 1.0])  # the root's vertical in the wheel frame
+            across = np.cross(axis, up)
+            norm = float(np.linalg.norm(across))
+            depth = -float(np.min(pts.T @ up))
+            reach = depth
+            if norm > 1e-9:
+                ahead = pts.T @ (across / norm)
+                reach = min(depth, float(np.max(ahead)), -float(np.min(ahead)))
+            out.append(
+                ShapeRadius(
+                    f"{m.tag} mesh",
+                    link.name,
+                    float(np.max(np.linalg.norm(radial, axis=1))),
+                    depth,
+                    reach,
+                )
+            )
+    return out
 
 
 def _confine(path: Path, what: str, roots: list[Path], urdf: Path) -> None:
@@ -534,9 +628,49 @@ def _has_xacro() -> bool:
     return importlib.util.find_spec("xacro") is not None
 
 
-def _expand_xacro(p: Path) -> Path:
+#: ``NAME:=VALUE`` arguments for the ``.xacro`` files read in this context (the command
+#: line's ``--xacro-arg``; :func:`read_urdf`'s ``xacro_args`` takes precedence)
+XACRO_ARGS: contextvars.ContextVar[dict[str, str] | None] = contextvars.ContextVar(
+    "nhmf_xacro_args", default=None
+)
+
+
+def parse_xacro_args(items: Sequence[str]) -> dict[str, str]:
+    """``NAME:=VALUE`` texts (``--xacro-arg``, repeatable) as a mapping; refuses a text
+    without ``:=`` or a name given twice (:class:`~nhmf.errors.SettingError`, one line)."""
+    from .errors import SettingError
+
+    out: dict[str, str] = {}
+    for item in items:
+        name, sep, value = str(item).partition(":=")
+        name = name.strip()
+        if not sep or not name:
+            raise SettingError(f"{option('xacro_arg')}: expected NAME:=VALUE, got {item!r}")
+        if name in out:
+            raise SettingError(f"{option('xacro_arg')}: {name!r} given twice")
+        out[name] = value
+    return out
+
+
+class _Asked(dict[str, str]):
+    """xacro's argument table that remembers which names the file declares (xacro asks
+    ``name in table`` for every ``<xacro:arg>``)."""
+
+    def __init__(self, given: dict[str, str]) -> None:
+        super().__init__(given)
+        self.asked: list[str] = []
+
+    def __contains__(self, key: object) -> bool:
+        if isinstance(key, str) and key not in self.asked:
+            self.asked.append(key)
+        return super().__contains__(key)
+
+
+def _expand_xacro(p: Path, args: dict[str, str] | None = None) -> Path:
     """Expand a ``.xacro`` file with the ``xacro`` package into a private temporary URDF
-    (relative mesh paths stay relative to the original: :attr:`UrdfDescription.origin`)."""
+    (relative mesh paths stay relative to the original: :attr:`UrdfDescription.origin`),
+    with ``args`` (``NAME:=VALUE``) for its ``<xacro:arg>`` declarations; an argument the
+    file does not declare is refused."""
     try:
         import xacro
     except ImportError as exc:
@@ -545,11 +679,20 @@ def _expand_xacro(p: Path) -> Path:
             "a xacro file: install the xacro package (pip install 'nhmf[xacro]') or expand it "
             "first (`xacro FILE > robot.urdf`)",
         ) from exc
+    table = _Asked(dict(args or {}))
     try:
-        doc = xacro.process_file(str(p))
+        doc = xacro.process_file(str(p), mappings=table)
         text = doc.toprettyxml(indent="  ")
     except Exception as exc:  # xacro raises its own and any substitution's errors
         raise XacroError(str(p), f"xacro could not expand it: {exc}") from exc
+    unknown = [a for a in table if a not in table.asked]
+    if unknown:
+        declared = ", ".join(table.asked) or "none"
+        raise XacroError(
+            str(p),
+            f"{option('xacro_arg')} {unknown[0]}: the file declares no such argument "
+            f"(<xacro:arg name=...>; declared: {declared})",
+        )
     return _private_file(text, p.stem + ".urdf")
 
 
@@ -578,8 +721,9 @@ def _private_file(text: str, name: str) -> Path:
     return out
 
 
-def read_urdf(path: str | Path) -> UrdfDescription:
-    """Parse and check a URDF file (a ``.xacro`` is expanded first; module docstring).
+def read_urdf(path: str | Path, *, xacro_args: dict[str, str] | None = None) -> UrdfDescription:
+    """Parse and check a URDF file (a ``.xacro`` is expanded first, with ``xacro_args``,
+    else :data:`XACRO_ARGS`; module docstring).
 
     Raises
     ------
@@ -603,14 +747,19 @@ def read_urdf(path: str | Path) -> UrdfDescription:
     if not p.is_file():
         raise RobotFileNotFoundError(str(path))
     given = p
+    args = XACRO_ARGS.get() if xacro_args is None else xacro_args
     if p.suffix.lower() == ".xacro":
-        p = _expand_xacro(p)
+        p = _expand_xacro(p, args)
     src = str(given)
     data = p.read_bytes()
     _refuse_doctype(data, src)
     if p == given and _SUBST.search(data.decode("utf-8", "replace")) and _has_xacro():
-        p = _expand_xacro(p)  # a URDF with leftover substitutions: xacro resolves them
+        p = _expand_xacro(p, args)  # a URDF with leftover substitutions: xacro resolves them
         data = p.read_bytes()
+    elif p == given and xacro_args:
+        raise XacroError(
+            src, f"{option('xacro_arg')} applies to .xacro files; this is a plain URDF"
+        )
     try:
         root = ET.fromstring(data)
     except ET.ParseError as exc:
@@ -820,6 +969,7 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
                         scale=_floats(mesh.get("scale"), 3, 1.0, f"link {name!r} mesh scale", src),
                         xyz=xyz,
                         rpy=rpy,
+                        tag=tag,
                     )
                 )
             if cyl is not None and cyl.get("radius") is not None:
@@ -829,6 +979,7 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
                         _num(cyl.get("radius"), f"link {name!r} cylinder radius", src),
                         axis,
                         xyz,
+                        tag,
                     )
                 )
             elif sph is not None and sph.get("radius") is not None:
@@ -838,6 +989,7 @@ def _read_link(src: str, el: ET.Element) -> UrdfLink:
                         _num(sph.get("radius"), f"link {name!r} sphere radius", src),
                         axis,
                         xyz,
+                        tag,
                     )
                 )
     return UrdfLink(

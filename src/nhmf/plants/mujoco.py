@@ -1174,6 +1174,7 @@ def simulate_mujoco(
     wheels: tuple[str, str] | None = None,
     package_dirs: Sequence[str] | None = None,
     controller: Any = None,
+    roles: Any = None,
 ) -> Any:
     """:func:`nhmf.run.simulate_urdf_base` (same options, same start, same controller)
     on the MuJoCo plant; ``robot="trolley"`` runs the paper's Sec. IV setting
@@ -1204,6 +1205,7 @@ def simulate_mujoco(
         gains=gains,
         wheels=wheels,
         package_dirs=package_dirs,
+        roles=roles,
     )
     parts["package_dirs"] = package_dirs
     geom, model, chained = parts["geometry"], parts["model"], parts["chained"]
