@@ -479,6 +479,7 @@ def test_roles_override_every_wheel(tmp_path):
         ({"left_wheel": "steered"}, None, "no vertical-axis joint above 'left_wheel'"),
         ({}, ("left_wheel", "left_wheel"), "name two different wheel joints"),
         ({"base_to_nothing": "driven"}, None, "no joint 'base_to_nothing'"),
+        ({"swivel": "driven"}, None, "non-horizontal axis .*a steering joint takes steered"),
     ],
 )
 def test_contradictory_roles_are_refused_in_one_line(tmp_path, roles, wheels, match):

@@ -234,6 +234,14 @@ def check_roles(
                 f"{src}: {joint!r} is a {j.type} joint: only revolute/continuous joints take a "
                 f"role ({option('role')})"
             )
+        if role in ("driven", "passive", "caster"):
+            a = _root_axis(desc, j, desc.link_poses())
+            if abs(a[2]) >= _SIN_TOL:
+                raise JointError(
+                    f"{src}: {role_text(joint, role)}: {joint!r} turns about a non-horizontal "
+                    f"axis {np.round(a, 3).tolist()}, so it cannot roll on the ground"
+                    + ("; a steering joint takes steered" if abs(a[2]) > 1 - _SIN_TOL else "")
+                )
         if joint in named and role != "driven":
             raise SettingError(
                 f"wheel {joint!r} named twice: a driven wheel by {option('wheels')} and "
