@@ -18,7 +18,7 @@ def test_info_tiago_lists_wheels_masses_and_locked_joints(capsys):
     assert main(["info", "tiago", "--base-only"]) == 0
     out = capsys.readouterr().out
     assert "wheel_left_joint" in out and "wheel_right_joint" in out
-    assert "r = 0.0985 m (cylinder)" in out
+    assert "0.0985  collision cylinder of 'wheel_left_link'     yes (h 0.0985)" in out  # table
     assert "locked joints (46)" in out and "arm_1_joint = 0" in out
     assert "base_footprint" in out and "65.89" in out  # total mass, kg
 

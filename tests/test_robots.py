@@ -47,6 +47,11 @@ RUNNABLE = {
         ["left_rear_wheel_joint", "right_rear_wheel_joint", "left_steering_hinge_joint"],
         "lane-change",
     ),
+    "stretch_urdf:stretch_description_SE3_eoa_wrist_dw3_tool_sg3": (
+        "differential",
+        ["joint_left_wheel", "joint_right_wheel"],
+        "circle",
+    ),
 }
 #: robot -> what the refusal says
 REFUSED = {

@@ -413,6 +413,7 @@ def load(
     """
     path = resolve(robot)
     desc = read_urdf(path)
+    desc.check_frame_names()  # Pinocchio's frame look-ups fail on a link and a joint of one name
     moving = [j.name for j in desc.moving_joints()]
     values = _lock_values(lock, moving)
     if base_only:
@@ -438,7 +439,6 @@ def load(
         raise UrdfError(str(path), f"Pinocchio could not parse it: {exc}") from exc
     reduced = _reduce(full, values)
     base, frame = planar_base()
-    desc.check_frame_names()  # appendModel fails on a link and a joint of one name
     model = pin.appendModel(base, reduced, frame, pin.SE3.Identity())
     model.name = desc.name
     return PlanarBaseModel(model, name=desc.name, source=path, locked=values, description=desc)
