@@ -387,6 +387,10 @@ def test_a_wrist_with_an_effort_limit_is_not_a_wheel(tmp_path):
     wrist = cls.of("none")[0]
     assert wrist.wheel.joint == "wrist_roll" and wrist.wheel.touches is False
     assert "does not touch the ground: its lowest point is 0.5" in wrist.reason
+    # a role for the wrist leaves the wheels' evidence as it was
+    cls = _classify(write_urdf(tmp_path, body), roles={"wrist_roll": "passive"})
+    assert cls.joints("driven") == ["left_wheel", "right_wheel"]
+    assert cls.joints("passive") == ["caster_joint", "wrist_roll"]
 
 
 def test_the_shape_consistent_with_the_axle_height_wins_with_one_warning(tmp_path):

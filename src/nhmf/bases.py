@@ -1,23 +1,35 @@
 """What kind of mobile base a URDF describes, and which joints drive it.
 
 :func:`classify` reads the wheels of a URDF (:meth:`nhmf.urdf.UrdfDescription.wheels`)
-the way the ROS tools do and sorts every candidate into a role:
+and sorts every candidate into a role, geometry first, evidence second:
 
-- **actuation evidence** first: joints named by ``<transmission>`` elements,
+- **geometry** first (:func:`survey`): a wheel is a round body on its joint's axis (a
+  coaxial cylinder or a sphere, or a mesh whose rolling radius is its reach below, ahead
+  of and behind the axle) that touches the contact plane at the standing pose (the zero
+  configuration).  A candidate that does not (a wrist, a head, a gripper, a leg) gets the
+  role ``none`` whatever its limits.  The radius is that of the shape on the ground,
+  checked against the centre's height above the plane;
+- **actuation evidence** then, among the wheels on the ground: joints named by
+  ``<transmission>`` elements,
   ``<ros2_control>`` joints with a command interface or Gazebo drive plugins
   (``<left_joint>``, ``<leftFrontJoint>``, …; mimic followers with their leaders) where
   the file has any, else joints with ``<limit effort>`` > 0
   (:meth:`~nhmf.urdf.UrdfDescription.actuated`).  When no wheel has evidence either way
   (e.g. only the steering joints carry effort limits), every wheel counts as possibly
   driven;
-- a wheel below a vertical-axis **swivel** is *steered* when the swivel is actuated or
-  is a ``revolute`` joint with limits inside ±π (a linkage), else (a freely spinning
-  swivel) a passive *caster*; a wheel without actuation evidence while others have it is
+- a wheel below a vertical-axis **swivel** is *steered* when a transmission,
+  ``ros2_control`` or plugin names the swivel or it is a ``revolute`` joint with limits
+  inside ±π (a linkage), else (a freely spinning swivel; an effort limit alone does not
+  count) a passive *caster*; a wheel without actuation evidence while others have it is
   *passive*;
 - **names** are a last hint, used only where the file gives no evidence: ``caster``,
   ``castor``, ``swivel``, ``idler`` mark passive wheels; ``omni``, ``roller``, ``mecanum``
   in a wheel's joint, link or mesh file name mark an omnidirectional wheel (actuation
   cannot tell a mecanum wheel whose rollers are not modelled from a plain one).
+
+Every role can be set (``roles``, :data:`ROLES`: ``driven``, ``steered``, ``caster``,
+``passive``, ``none``; ``--role JOINT=ROLE`` on the command line; :func:`check_roles`
+refuses contradictions before any work).
 
 The kinds (:data:`KINDS`):
 
@@ -548,7 +560,8 @@ def classify(
             "bases only; use a URDF whose base rolls on its wheels",
         )
     chassis_chain = {j.name for j in _ancestors(desc, chassis)}
-    evidence = any(w.actuated for w in cands)
+    # the file's evidence, among the wheels whose role the user leaves to it
+    evidence = any(w.actuated for w in cands if w.joint not in overrides)
     roles_out = []
     for cand in cands:
         roles_out.append(

@@ -105,7 +105,7 @@ def detect(
     """The :class:`CarGeometry` of a car-like URDF base (module docstring)."""
     from .diffdrive import _with_radius
 
-    src = str(desc.path)
+    src = str(desc.origin)
     cls = classification or classify(desc, radius=radius, package_dirs=package_dirs)[0]
     if cls.kind != "car-like":
         raise NotDifferentialDriveError(src, f"not a car-like base (a {cls.kind} base)")

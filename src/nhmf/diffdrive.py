@@ -136,7 +136,7 @@ def detect(
     cls, _ = classify(desc, wheels=wheels, radius=radius, package_dirs=package_dirs)
     if cls.kind == "car-like":
         raise NotDifferentialDriveError(
-            str(desc.path),
+            str(desc.origin),
             f"a car-like base (steered wheels {', '.join(cls.joints('steered'))}): build it "
             "with nhmf.carlike.detect (nhmf run does)",
         )
@@ -151,7 +151,7 @@ def geometry(
     track_scale: float = 1.0,
 ) -> DiffDriveGeometry:
     """The :class:`DiffDriveGeometry` of a ``differential`` or ``skid-steer`` base."""
-    src = str(desc.path)
+    src = str(desc.origin)
     scale = float(track_scale)
     if not (math.isfinite(scale) and scale > 0):
         raise JointError(f"track scale must be a positive number, got {track_scale!r}")

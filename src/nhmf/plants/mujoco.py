@@ -847,7 +847,7 @@ def plant_for_base(parts: dict[str, Any], settings: MujocoSettings | None = None
     geom, model, desc = parts["geometry"], parts["model"], parts["description"]
     if geom.kind != "differential":
         raise UnsupportedBaseError(
-            str(desc.path),
+            str(desc.origin),
             geom.kind,
             "the MuJoCo plant takes differential drives (two driven wheels) and the trolley",
         )
