@@ -518,3 +518,18 @@ def test_role_on_the_command_line_and_info_exit_status(tmp_path, capsys):
         "fix: --wheels left_wheel,right_wheel" in out
         or "fix: --wheels right_wheel,left_wheel" in out
     )
+
+
+def test_roles_are_stored_in_config_toml_and_repeated(tmp_path, capsys):
+    body = drive_xml(effort="") + link_xml("arm", 1.0) + link_xml("hand", 0.2, tyre(0.04))
+    body += joint_xml("lift", "base", "arm", kind="fixed", xyz="0.1 0 0.5")
+    body += joint_xml("wrist_roll", "arm", "hand", extra=_EFF)
+    p = write_urdf(tmp_path, body)
+    out = tmp_path / "a"
+    argv = ["run", str(p), "--role", "caster_joint=none", "--t-end", "0.5", "--no-figures"]
+    assert main([*argv, "--out", str(out)]) == 0
+    text = (out / "config.toml").read_text()
+    assert '[run.roles]\ncaster_joint = "none"' in text
+    assert main(["run", "--config", str(out / "config.toml"), "--out", str(tmp_path / "b")]) == 0
+    first, again = (np.load(tmp_path / d / "run.npz")["q"] for d in ("a", "b"))
+    np.testing.assert_array_equal(first, again)

@@ -83,6 +83,12 @@ def _base_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def _xacro_args(args: argparse.Namespace) -> dict[str, str]:
+    from .urdf import parse_xacro_args
+
+    return parse_xacro_args(args.xacro_arg) if getattr(args, "xacro_arg", None) else {}
+
+
 def _base_options(p: argparse.ArgumentParser) -> None:
     """Options of every command that reads a URDF base."""
     p.add_argument(
@@ -404,9 +410,11 @@ RUN_CONFIG_DESTS = {
     "saturate": "no_saturation",
     "lock": "lock",
     "wheels": "wheels",
+    "roles": "role",
     "wheel_radius": "wheel_radius",
     "track_scale": "track_scale",
     "package_dirs": "package_dir",
+    "xacro_args": "xacro_arg",
 }
 #: the SweepSpec fields -> the ``nhmf sweep`` options' dests
 SWEEP_CONFIG_DESTS = {
@@ -460,7 +468,15 @@ def _apply_run_config(args: argparse.Namespace) -> Any:
             value = tuple(value)
         elif key == "package_dirs":
             value = list(value) or None
+        elif key == "roles":
+            value = [f"{k}={v}" for k, v in value.items()] or None
+        elif key == "xacro_args":
+            value = [f"{k}:={v}" for k, v in value.items()] or None
         setattr(args, dest, value)
+    if args.xacro_arg:
+        from .urdf import XACRO_ARGS, parse_xacro_args
+
+        XACRO_ARGS.set(parse_xacro_args(args.xacro_arg))  # reset by main()
     sha = doc["run"].get("trajectory_sha256")
     if sha is not None and _sha256(args.trajectory) != sha:
         raise SettingError(
@@ -484,7 +500,7 @@ def _run_settings(args: argparse.Namespace, kwargs: dict[str, Any]) -> dict[str,
     out = {
         key: getattr(args, dest)
         for key, dest in RUN_CONFIG_DESTS.items()
-        if key not in ("saturate", "lock", "wheels", "package_dirs")
+        if key not in ("saturate", "lock", "wheels", "package_dirs", "roles", "xacro_args")
     }
     out.update(
         t_end=kwargs["t_end"],
@@ -493,6 +509,8 @@ def _run_settings(args: argparse.Namespace, kwargs: dict[str, Any]) -> dict[str,
         lock=dict(args.lock or ()),
         wheels=list(args.wheels) if args.wheels else None,
         package_dirs=list(args.package_dir or ()),
+        roles=_base_kwargs(args).get("roles", {}),
+        xacro_args=_xacro_args(args),
     )
     if args.trajectory not in TRAJECTORIES:
         out["trajectory"] = str(Path(args.trajectory).resolve())
@@ -745,6 +763,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from . import config
     from .errors import SettingError
 
+    if args.role:  # SweepSpec has no roles yet (issue #24: the lead's Robot object)
+        raise SettingError("--role is not read by nhmf sweep yet; use --wheels LEFT,RIGHT")
     if args.config is not None:
         _refuse_settings_with_config(args, "sweep", SWEEP_CONFIG_DESTS)
         spec = config.sweep_spec(config.read(args.config, "sweep"))

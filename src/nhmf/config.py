@@ -52,9 +52,11 @@ RUN_KEYS: dict[str, Any] = {
     "saturate": True,
     "lock": {},
     "wheels": None,
+    "roles": {},
     "wheel_radius": None,
     "track_scale": 1.0,
     "package_dirs": [],
+    "xacro_args": {},
 }
 GAIN_KEYS = ("K_e", "k0", "k1", "k2", "k3", "k_tail", "rho", "K_lambda", "eps")
 SECTIONS = {"run": ("nhmf", "run", "gains", "versions"), "sweep": ("nhmf", "sweep", "versions")}
