@@ -417,6 +417,7 @@ def load(
     else:
         path = resolve(robot)
         desc = read_urdf(path)
+    desc.check_frame_names()  # Pinocchio's frame look-ups fail on a link and a joint of one name
     moving = [j.name for j in desc.moving_joints()]
     values = _lock_values(lock, moving)
     if base_only:

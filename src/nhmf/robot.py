@@ -74,6 +74,10 @@ class RobotOptions:
     """Values [rad or m] of locked (non-wheel) joints; the others are locked at 0."""
     wheel_model: str = "massless"
     """:data:`WHEEL_MODELS`."""
+    roles: tuple[tuple[str, str], ...] = ()
+    """Role overrides, joint -> role (:data:`nhmf.bases.ROLES`; :func:`nhmf.bases.classify`)."""
+    xacro_args: tuple[tuple[str, str], ...] = ()
+    """Values for a ``.xacro`` file's ``<xacro:arg>`` declarations."""
 
     def __post_init__(self) -> None:
         if self.wheels is not None:
@@ -96,6 +100,14 @@ class RobotOptions:
         )
         object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
         object.__setattr__(self, "lock", _pairs(self.lock, setting("lock")))
+        for name in ("roles", "xacro_args"):
+            value = getattr(self, name)
+            items = value.items() if isinstance(value, Mapping) else value or ()
+            try:
+                texts: Any = tuple(sorted((str(k), str(v)) for k, v in items))
+            except (TypeError, ValueError):
+                raise SettingError(f"{name} must map names to texts; got {value!r}") from None
+            object.__setattr__(self, name, texts)
         if self.wheel_model not in WHEEL_MODELS:
             raise SettingError(
                 f"wheel model must be one of {', '.join(WHEEL_MODELS)}; got {self.wheel_model!r}"
@@ -346,6 +358,8 @@ def read_robot(
     package_dirs: Sequence[str] | None = None,
     lock: Mapping[str, float] | None = None,
     wheel_model: str = "massless",
+    roles: Mapping[str, str] | None = None,
+    xacro_args: Mapping[str, str] | None = None,
 ) -> Robot:
     """Read the URDF mobile base ``robot`` (a path, a robot name such as ``"tiago"``, or
     ``PACKAGE:NAME``) once into a :class:`Robot` (module docstring).
@@ -374,16 +388,24 @@ def read_robot(
             package_dirs=tuple(package_dirs or ()),
             lock=lock,  # type: ignore[arg-type]
             wheel_model=wheel_model,
+            roles=roles,  # type: ignore[arg-type]
+            xacro_args=xacro_args,  # type: ignore[arg-type]
         )
     from .bases import classify
     from .robots import resolve
     from .urdf import read_urdf
 
     path = resolve(robot)
-    desc = read_urdf(path)
+    desc = read_urdf(path, xacro_args=dict(options.xacro_args) or None)
     sha = hashlib.sha256(Path(path).read_bytes()).hexdigest()
     dirs = list(options.package_dirs) or None
-    cls, _ = classify(desc, wheels=options.wheels, radius=options.radius, package_dirs=dirs)
+    cls, _ = classify(
+        desc,
+        wheels=options.wheels,
+        radius=options.radius,
+        package_dirs=dirs,
+        roles=dict(options.roles) or None,
+    )
     read = _car if cls.kind == "car-like" else _diffdrive
     return read(
         given=str(robot),

@@ -79,10 +79,13 @@ def build_urdf_base(
     wheels: tuple[str, str] | None = None,
     track_scale: float = 1.0,
     package_dirs: Sequence[str] | None = None,
+    roles: Mapping[str, str] | None = None,
+    xacro_args: Mapping[str, str] | None = None,
 ) -> Setup:
     """A URDF mobile base on a trajectory: :func:`nhmf.robot.read_robot` (the base's kind,
     geometry, model and constraints; ``wheel_model``, ``wheel_radius``, ``lock``,
-    ``wheels``, ``track_scale``, ``package_dirs``) then :meth:`Robot.setup` (chained form,
+    ``wheels``, ``track_scale``, ``package_dirs``, ``roles`` (any joint's role,
+    :func:`nhmf.bases.classify`), ``xacro_args``) then :meth:`Robot.setup` (chained form,
     trajectory, controller; ``radius``, ``speed``, ``t_end``, ``gains``)."""
     base = _robot(
         robot,
@@ -92,6 +95,8 @@ def build_urdf_base(
         wheels=wheels,
         track_scale=track_scale,
         package_dirs=package_dirs,
+        roles=roles,
+        xacro_args=xacro_args,
     )
     return base.setup(trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains)
 
@@ -140,12 +145,14 @@ def simulate_urdf_base(
     wheels: tuple[str, str] | None = None,
     track_scale: float = 1.0,
     package_dirs: Sequence[str] | None = None,
+    roles: Mapping[str, str] | None = None,
+    xacro_args: Mapping[str, str] | None = None,
 ) -> Results:
     """Close the loop on a URDF mobile base (wheel torques by default).
 
     ``robot``: a name or path, read with the options of :func:`nhmf.robot.read_robot`
     (``wheel_model``, ``wheel_radius``, ``lock``, ``wheels``, ``track_scale``,
-    ``package_dirs``), or a :class:`~nhmf.robot.Robot` already read (then those options
+    ``package_dirs``, ``roles``, ``xacro_args``), or a :class:`~nhmf.robot.Robot` already read (then those options
     are its own).  The robot starts at q_d(0) + ``offset`` (x, y, θ; car-like: and the
     steering angle), moving with the desired chained velocity.  ``saturate`` clips the
     actuator torques at the URDF's ``<limit effort>`` (when every actuator has one); the
@@ -164,6 +171,8 @@ def simulate_urdf_base(
         wheels=wheels,
         track_scale=track_scale,
         package_dirs=package_dirs,
+        roles=roles,
+        xacro_args=xacro_args,
     )
     model = setup.model
     q0, qdot0 = setup.start(offset)

@@ -1,5 +1,5 @@
-"""The ``nhmf`` command line, one module per command (:mod:`.info`, :mod:`.paper`,
-:mod:`.run`, :mod:`.sweep`); what they share is in :mod:`._common`.  Heavy modules are
+"""The ``nhmf`` command line, one module per command (:mod:`.info`, :mod:`.robots`,
+:mod:`.paper`, :mod:`.run`, :mod:`.sweep`); what they share is in :mod:`._common`.  Heavy modules are
 imported inside the commands, so ``nhmf --help`` stays light."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ __all__ = ["CONTROLLERS", "SYSTEMS", "TRAJECTORIES", "build_parser", "default_ou
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``nhmf`` command."""
     from .. import __version__
-    from . import info, paper, run, sweep
+    from . import info, paper, robots, run, sweep
 
     parser = argparse.ArgumentParser(
         prog="nhmf",
@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"nhmf {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     fmt = argparse.RawDescriptionHelpFormatter
-    for command in (info, paper, run, sweep):
+    for command in (info, robots, paper, run, sweep):
         command.add_parser(sub, fmt)
     return parser
 
@@ -49,7 +49,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         _stop_on_signals()
     token = SURFACE.set("cli")  # hints name command-line options, not Python keywords
     shown = PROGRESS.set(lambda m: print(f"nhmf: {m}", file=sys.stderr, flush=True))
+    from ..urdf import XACRO_ARGS
+
+    xacro_token = XACRO_ARGS.set(None)
     try:
+        if getattr(args, "xacro_arg", None):  # this command's .xacro files, wherever read
+            from ..urdf import parse_xacro_args
+
+            XACRO_ARGS.set(parse_xacro_args(args.xacro_arg))
         code = int(args.func(args))
         sys.stdout.flush()  # a closed pipe shows here, where it is handled
         return code
@@ -87,6 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 128 + signum
     finally:
         args.cleanup.close()
+        XACRO_ARGS.reset(xacro_token)
         PROGRESS.reset(shown)
         SURFACE.reset(token)
 

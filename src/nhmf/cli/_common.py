@@ -74,13 +74,26 @@ def sampled_path(args: argparse.Namespace) -> Any:
 
 
 def base_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """The URDF-base options (--wheels, --wheel-radius, --track-scale, --package-dir)."""
-    return {
+    """The URDF-base options (--wheels, --wheel-radius, --track-scale, --package-dir,
+    --role)."""
+    out = {
         "wheels": args.wheels,
         "wheel_radius": args.wheel_radius,
         "track_scale": args.track_scale,
         "package_dirs": args.package_dir or None,
     }
+    if getattr(args, "role", None):
+        from ..bases import parse_roles
+
+        out["roles"] = parse_roles(args.role)
+    return out
+
+
+def xacro_args(args: argparse.Namespace) -> dict[str, str]:
+    """--xacro-arg NAME:=VALUE, as a mapping (checked against the file when it is read)."""
+    from ..urdf import parse_xacro_args
+
+    return parse_xacro_args(args.xacro_arg) if getattr(args, "xacro_arg", None) else {}
 
 
 def base_options(p: argparse.ArgumentParser) -> None:
@@ -114,6 +127,22 @@ def base_options(p: argparse.ArgumentParser) -> None:
         default=None,
         help="a folder holding ROS packages, for package:// meshes; repeatable (also "
         "searched: ROS_PACKAGE_PATH, the URDF's folder, example-robot-data)",
+    )
+    p.add_argument(
+        "--role",
+        action="append",
+        metavar="JOINT=ROLE",
+        default=None,
+        help="URDF bases: set a joint's role, ROLE one of driven, steered, caster, passive, "
+        "none (not a wheel); steered takes the steering joint or a wheel below it; "
+        "repeatable (default: from the geometry and the file's actuation evidence)",
+    )
+    p.add_argument(
+        "--xacro-arg",
+        action="append",
+        metavar="NAME:=VALUE",
+        default=None,
+        help=".xacro files: a value for one of the file's <xacro:arg> declarations; repeatable",
     )
 
 
@@ -339,6 +368,7 @@ def robot_options(args: argparse.Namespace) -> dict[str, Any]:
         **base_kwargs(args),
         "wheel_model": args.wheel_model,
         "lock": dict(args.lock) if args.lock else None,
+        "xacro_args": xacro_args(args) or None,
     }
 
 

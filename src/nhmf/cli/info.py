@@ -12,20 +12,26 @@ from ._common import (
     base_options,
     lock_arg,
     wrap,
+    xacro_args,
 )
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from ..info import describe
+    """``nhmf info``: the file read once (its model as --lock/--keep/--base-only make it,
+    and every wheel's role); exit status 1 when ``nhmf run`` would refuse the base."""
+    from ..info import report
     from ..model import load
+    from ..robots import resolve
+    from ..urdf import read_urdf
 
+    desc = read_urdf(resolve(args.robot), xacro_args=xacro_args(args) or None)
     model = load(
-        args.robot,
+        desc,
         lock=dict(args.lock) if args.lock else None,
         keep=args.keep or None,
         base_only=args.base_only,
     )
-    text = describe(model, **base_kwargs(args))
+    text, status = report(model, **base_kwargs(args))
     builtin = str(args.robot).replace("_", "-")
     if builtin in SYSTEMS and not Path(args.robot).exists():  # `run` takes the built-in
         from .. import systems
@@ -36,8 +42,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
             f"\nnhmf run {builtin} uses the built-in system {builtin!r}: n = {c.n}, "
             f"{c.m} constraint(s)"
         )
+        status = 0  # `nhmf run` takes the built-in system
     print(text)
-    return 0
+    return status
 
 
 def add_parser(sub: Any, fmt: Any) -> None:

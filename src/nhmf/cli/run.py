@@ -9,6 +9,7 @@ from typing import Any
 from ._common import (
     SYSTEMS,
     TRAJECTORIES,
+    base_kwargs,
     base_options,
     check_system,
     default_out,
@@ -30,6 +31,7 @@ from ._common import (
     wrap,
     write_html,
     write_results,
+    xacro_args,
 )
 
 #: ``[run]`` keys of config.toml -> the ``nhmf run`` options' dests
@@ -49,9 +51,11 @@ RUN_CONFIG_DESTS = {
     "saturate": "no_saturation",
     "lock": "lock",
     "wheels": "wheels",
+    "roles": "role",
     "wheel_radius": "wheel_radius",
     "track_scale": "track_scale",
     "package_dirs": "package_dir",
+    "xacro_args": "xacro_arg",
 }
 
 
@@ -73,7 +77,15 @@ def _apply_run_config(args: argparse.Namespace) -> Any:
             value = tuple(value)
         elif key == "package_dirs":
             value = list(value) or None
+        elif key == "roles":
+            value = [f"{k}={v}" for k, v in value.items()] or None
+        elif key == "xacro_args":
+            value = [f"{k}:={v}" for k, v in value.items()] or None
         setattr(args, dest, value)
+    if args.xacro_arg:
+        from ..urdf import XACRO_ARGS, parse_xacro_args
+
+        XACRO_ARGS.set(parse_xacro_args(args.xacro_arg))  # reset by main()
     _config_robot(args, doc["run"])
     sha = doc["run"].get("trajectory_sha256")
     if sha is not None and sha256(args.trajectory) != sha:
@@ -120,7 +132,7 @@ def _run_settings(
     out = {
         key: getattr(args, dest)
         for key, dest in RUN_CONFIG_DESTS.items()
-        if key not in ("saturate", "lock", "wheels", "package_dirs")
+        if key not in ("saturate", "lock", "wheels", "package_dirs", "roles", "xacro_args")
     }
     out.update(
         t_end=kwargs["t_end"],
@@ -129,6 +141,8 @@ def _run_settings(
         lock=dict(args.lock or ()),
         wheels=list(args.wheels) if args.wheels else None,
         package_dirs=[str(Path(d).resolve()) for d in args.package_dir or ()],
+        roles=base_kwargs(args).get("roles", {}),
+        xacro_args=xacro_args(args),
     )
     if robot is not None:
         out["robot_path"] = str(robot.path.resolve())

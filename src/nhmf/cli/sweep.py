@@ -42,6 +42,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .. import config
     from ..errors import SettingError
 
+    if args.role or args.xacro_arg:  # SweepSpec holds no roles or xacro arguments yet
+        raise SettingError(
+            "--role and --xacro-arg are not read by nhmf sweep yet: use --wheels LEFT,RIGHT, "
+            "or a URDF expanded from the .xacro"
+        )
     if args.config is not None:
         refuse_settings_with_config(args, "sweep", SWEEP_CONFIG_DESTS)
         spec = config.sweep_spec(config.read(args.config, "sweep"))

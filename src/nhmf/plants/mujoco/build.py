@@ -729,7 +729,7 @@ def plant_for_base(robot: Any, settings: MujocoSettings | None = None) -> Mujoco
     geom, model, desc = robot.geometry, robot.model, robot.description
     if geom.kind != "differential":
         raise UnsupportedBaseError(
-            str(desc.path),
+            str(desc.origin),
             geom.kind,
             "the MuJoCo plant takes differential drives (two driven wheels) and the trolley",
         )
