@@ -412,6 +412,8 @@ def fast_tick(ctrl: Any, *, owner: type, force: str = ROBUST) -> FastTick | None
 
     if any(getattr(type(ctrl), name) is not getattr(law, name) for name in _LAW_PIECES):
         return None
+    if getattr(ctrl.model, "joint_friction", None) is not None:
+        return None  # Φ has the friction columns (nhmf.friction): the reference path
     fz = fused.build(ctrl.constraints, ctrl.chained)
     if fz is None:
         return None
@@ -555,8 +557,8 @@ def closed_loop(
         return None
     if wheels and (fused_plant.wdyn is None or not fused_plant.r):
         return None
-    if plant.n != fused_plant.N:
-        return None
+    if plant.n != fused_plant.N or getattr(plant, "joint_friction", None) is not None:
+        return None  # (the compiled loop has no joint friction yet)
     module = native.load_loop(fast.fused, fused_plant)
     if module is None:
         return None
@@ -659,6 +661,7 @@ class PlantStep:
         self.zeros_mm = np.zeros(m * m)
         self.no_aux_dot = np.zeros(m)
         self.pin = (plant.model, plant.data)
+        self.friction = getattr(plant, "joint_friction", None)
         self.cplant: Any = cplant  # nhmf.native.load_plant(fplant), or None
         self.dt_arr = np.array([0.0])
 
@@ -724,6 +727,8 @@ class PlantStep:
         q_pin = self.plant.q_pin_unchecked(q)
         pm, pd = self.pin
         D, h = pin.crba(pm, pd, q_pin), pin.nonLinearEffects(pm, pd, q_pin, qdot)
+        if self.friction is not None:  # the joints' friction F(q, q̇) (nhmf.friction)
+            h = h + self.friction.force(q, qdot)
         o = self._python_dyn(k, D, h, cmd, self.consts(aux[:m]))
         if o is None or not np.all(np.isfinite(o)):
             # Python floats raise where NumPy gives inf/nan; a singular Rᵀ B
@@ -748,6 +753,8 @@ class PlantStep:
         pm, pd = self.pin
         D = pin.crba(pm, pd, q_pin)
         h = pin.nonLinearEffects(pm, pd, q_pin, qdot)
+        if self.friction is not None:
+            h = h + self.friction.force(q, qdot)
         out = np.empty(self.i_lam + 1)
         consts = self.consts(aux[:m])
         status = (

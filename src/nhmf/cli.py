@@ -372,6 +372,7 @@ RUN_CONFIG_DESTS = {
     "force_feedback": "force_feedback",
     "sensor_bandwidth": "sensor_bandwidth",
     "wheel_model": "wheel_model",
+    "joint_friction": "joint_friction",
     "saturate": "no_saturation",
     "lock": "lock",
     "wheels": "wheels",
@@ -512,6 +513,7 @@ def _run_command(args: argparse.Namespace) -> int:
         kwargs["actuation"] = kwargs["actuation"] or "generalized"
         urdf_only = {
             "--wheel-model": args.wheel_model != "massless",
+            "--joint-friction": args.joint_friction != "model",
             "--wheel-radius": args.wheel_radius is not None,
             "--no-saturation": args.no_saturation,
             "--lock": bool(args.lock),
@@ -566,6 +568,7 @@ def _run_command(args: argparse.Namespace) -> int:
                 speed=speed,
                 lambda_d=args.lambda_d,
                 wheel_model=args.wheel_model,
+                joint_friction=args.joint_friction,
                 saturate=not args.no_saturation,
                 lock=dict(args.lock) if args.lock else None,
                 gains=gains,
@@ -603,6 +606,7 @@ def _run_mujoco(args: argparse.Namespace, kwargs: dict[str, Any], settings: Any,
     base = (
         {
             "wheel_model": args.wheel_model,
+            "joint_friction": args.joint_friction,
             "saturate": not args.no_saturation,
             "lock": dict(args.lock) if args.lock else None,
             **_base_kwargs(args),
@@ -1228,6 +1232,15 @@ def build_parser() -> argparse.ArgumentParser:
         default="massless",
         help="URDF bases: massless wheels (q = x, y, theta) or wheel angles as coordinates "
         "(default: %(default)s)",
+    )
+    run.add_argument(
+        "--joint-friction",
+        choices=["model", "hide", "ignore"],
+        default="model",
+        help="URDF bases: the driven wheels' <dynamics damping friction> in nhmf's plant and "
+        "the controller's model (model), in the plant only, an unmodelled disturbance "
+        "(hide), or in neither (ignore); MuJoCo always applies it (default: %(default)s; "
+        "--friction is MuJoCo's ground friction)",
     )
     _base_options(run)
     run.add_argument(

@@ -49,6 +49,7 @@ RUN_KEYS: dict[str, Any] = {
     "force_feedback": "exact",
     "sensor_bandwidth": 100.0,
     "wheel_model": "massless",
+    "joint_friction": "model",
     "saturate": True,
     "lock": {},
     "wheels": None,

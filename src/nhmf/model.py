@@ -31,6 +31,13 @@ where this module supplies
   Property 1, eq. (3): :math:`\Phi\beta = D a_r + C(q, \dot q) v_r + G` for any
   :math:`v_r, a_r \in \mathbb{R}^n`, with the *same* C.
 
+With joint friction (:mod:`nhmf.friction`, a URDF's ``<dynamics damping friction>`` on
+the driven joints) Property 1 is extended:
+:math:`\Phi\beta = D a_r + C(q, \dot q) v_r + G + \Phi_F(q, \dot q, v_r)[b; f]`, the
+last columns of Φ being :func:`nhmf.friction.regressor`'s and the last entries of β the
+joints' damping b and friction f; :meth:`PlanarBaseModel.friction_force` is what a plant
+adds to C q̇ + G.
+
 β stacks, per moving body, Pinocchio's dynamic parameters
 ``[m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz]`` (mass [kg], first moment
 [kg m], inertia about the body's joint frame [kg m²]); the first body is the base (the URDF
@@ -54,7 +61,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -71,6 +78,9 @@ from .errors import (
 )
 from .robots import resolve
 from .urdf import UrdfDescription, read_urdf
+
+if TYPE_CHECKING:
+    from .friction import JointFriction
 
 #: Names of the three base coordinates.
 BASE_COORDINATES = ("x", "y", "theta")
@@ -112,8 +122,11 @@ class PlanarBaseModel:
         locked: Mapping[str, float] | None = None,
         description: UrdfDescription | None = None,
         require_pd: bool = True,
+        joint_friction: JointFriction | None = None,
     ) -> None:
         self.model = model
+        self.joint_friction = joint_friction
+        """The driven joints' friction (:mod:`nhmf.friction`), or None (none modelled)."""
         self.data = model.createData()
         self.name = name
         self.source = source
@@ -252,14 +265,41 @@ class PlanarBaseModel:
         return np.array(pin.rnea(self.model, self.data, q_pin, v, a))
 
     def Phi(self, q: Any, qdot: Any, v_r: Any, a_r: Any) -> np.ndarray:
-        """Slotine–Li regressor Φ(q, q̇, v_r, a_r) of eq. (3), n × (10·bodies).
+        """Slotine–Li regressor Φ(q, q̇, v_r, a_r) of eq. (3), n × (10·bodies [+ 2r]).
 
-        Φ β = D(q) a_r + C(q, q̇) v_r + G(q) for any v_r, a_r (Property 1).
+        Φ β = D(q) a_r + C(q, q̇) v_r + G(q) for any v_r, a_r (Property 1); with
+        :attr:`joint_friction`, + Φ_F(q, q̇, v_r)[b; f] (the module docstring).
         """
         q_pin, v = self.to_pinocchio(q, qdot)
         vr = _checks.vector(v_r, self.n, "v_r")
         ar = _checks.vector(a_r, self.n, "a_r")
-        return self._phi(q_pin, v, vr, ar)  # type: ignore[arg-type]
+        out = self._phi(q_pin, v, vr, ar)  # type: ignore[arg-type]
+        jf = self.joint_friction
+        if jf is None:
+            return out
+        qw = _checks.vector(q, self.n, "q")
+        return np.hstack([out, jf.regressor(qw, v, vr)])  # type: ignore[arg-type]
+
+    def friction_force(self, q: Any, qdot: Any) -> np.ndarray:
+        """The joints' friction F(q, q̇) of :mod:`nhmf.friction` (n; zeros without
+        :attr:`joint_friction`): the plant's D q̈ + C q̇ + G + F = Jᵀλ + Bτ."""
+        q = _checks.vector(q, self.n, "q")
+        qdot = _checks.vector(qdot, self.n, "qdot")
+        jf = self.joint_friction
+        return np.zeros(self.n) if jf is None else jf.force(q, qdot)
+
+    def with_joint_friction(self, joint_friction: JointFriction | None) -> PlanarBaseModel:
+        """A copy of this model (same Pinocchio model and inertial parameters, its own
+        ``data``) with ``joint_friction`` (None: without)."""
+        return PlanarBaseModel(
+            self.model.copy(),
+            name=self.name,
+            source=self.source,
+            locked=self.locked,
+            description=self.description,
+            require_pd=False,
+            joint_friction=joint_friction,
+        )
 
     def _phi(
         self,
@@ -310,13 +350,15 @@ class PlanarBaseModel:
     # ------------------------------------------------------------------ parameters
     @property
     def beta(self) -> np.ndarray:
-        """Inertial parameter vector β of eq. (3) (see the module docstring for layout)."""
-        return np.concatenate(
-            [
-                np.asarray(self.model.inertias[j].toDynamicParameters()).ravel()
-                for j in range(_FIRST_BODY_JOINT, self.model.njoints)
-            ]
-        )
+        """Parameter vector β of eq. (3) (layout: the module docstring), with the joint
+        friction's [b; f] last when there is :attr:`joint_friction`."""
+        parts = [
+            np.asarray(self.model.inertias[j].toDynamicParameters()).ravel()
+            for j in range(_FIRST_BODY_JOINT, self.model.njoints)
+        ]
+        if self.joint_friction is not None:
+            parts.append(self.joint_friction.coefficients)
+        return np.concatenate(parts)
 
     @property
     def body_names(self) -> tuple[str, ...]:
@@ -326,17 +368,25 @@ class PlanarBaseModel:
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
-        """``"<body>.<parameter>"`` for each entry of β."""
-        return tuple(f"{b}.{p}" for b in self.body_names for p in PARAMETER_NAMES)
+        """``"<body>.<parameter>"`` for each entry of β (then ``"<joint>.damping"``,
+        ``"<joint>.friction"`` of the joint friction)."""
+        names = tuple(f"{b}.{p}" for b in self.body_names for p in PARAMETER_NAMES)
+        jf = self.joint_friction
+        return names if jf is None else names + jf.parameter_names
 
     def with_parameters(self, beta: Any, *, require_pd: bool = True) -> PlanarBaseModel:
         """A copy of this model whose bodies have the inertial parameters ``beta``.
 
         This is how a plant that differs from the controller's model is made.
         ``require_pd=False`` accepts a singular D (e.g. massless wheels kept as
-        coordinates, whose reduced inertia RᵀDR is still definite).
+        coordinates, whose reduced inertia RᵀDR is still definite).  With
+        :attr:`joint_friction`, β's last 2r entries are its [b; f] (each ≥ 0).
         """
-        beta = _checks.vector(beta, 10 * self._nb, "beta")
+        jf = self.joint_friction
+        extra = 0 if jf is None else 2 * jf.r
+        beta = _checks.vector(beta, 10 * self._nb + extra, "beta")
+        if jf is not None:
+            jf = jf.with_coefficients(beta[10 * self._nb :])
         model = self.model.copy()
         for k, j in enumerate(range(_FIRST_BODY_JOINT, model.njoints)):
             pi = beta[10 * k : 10 * k + 10]
@@ -364,6 +414,7 @@ class PlanarBaseModel:
             locked=self.locked,
             description=self.description,
             require_pd=require_pd,
+            joint_friction=jf,
         )
 
     def _check_inertia(self) -> None:

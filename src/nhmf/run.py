@@ -162,6 +162,7 @@ def build_urdf_base(
     wheels: tuple[str, str] | None = None,
     track_scale: float = 1.0,
     package_dirs: Sequence[str] | None = None,
+    joint_friction: str = "model",
 ) -> dict[str, Any]:
     """A URDF mobile base: geometry, model, constraints, chained form, controller.
 
@@ -178,8 +179,14 @@ def build_urdf_base(
     (car-like: :data:`SOFT_GAINS`), with K_e = 5·D(0) (scaled to the robot's inertia), a
     nominal β₀ = the model's β, ρ = 0.2‖β₀‖ and ε = :data:`URDF_EPS`; ``gains``, when
     given, replace all of these except β₀.
+
+    ``joint_friction`` (:data:`nhmf.friction.MODES`): the driven wheels' URDF
+    ``<dynamics damping friction>`` is in the plant (``parts["model"]``) and the
+    controller's model (``model``, the default: β₀ and ρ include [b; f]), in the plant
+    only (``hide``), or in neither (``ignore``); ``parts["joint_friction"]`` records which.
     """
     from .bases import classify
+    from .friction import mode as friction_mode
     from .robots import resolve
     from .urdf import read_urdf
 
@@ -189,6 +196,7 @@ def build_urdf_base(
         )
     if wheel_model not in ("massless", "full"):
         raise SettingError(f"wheel model must be massless or full; got {wheel_model!r}")
+    jf_mode = friction_mode(joint_friction)
     desc = read_urdf(resolve(robot))
     cls, _ = classify(desc, wheels=wheels, radius=wheel_radius, package_dirs=package_dirs)
     if cls.kind == "car-like":
@@ -197,10 +205,12 @@ def build_urdf_base(
                 f"{desc.name} is a car-like base: only the massless wheel model applies "
                 f"(drop {option('wheel_model')} full)"
             )
-        return _build_car(
+        parts = _build_car(
             robot, desc, cls, trajectory, radius=radius, speed=speed, t_end=t_end,
             wheel_radius=wheel_radius, lock=lock, gains=gains,
         )  # fmt: skip
+        parts["joint_friction"] = _car_friction(desc, parts["geometry"], jf_mode)
+        return parts
     from .diffdrive import DiffDriveConstraints, UnicycleChainedForm, geometry
 
     geom = geometry(desc, cls, radius=wheel_radius, track_scale=track_scale)
@@ -219,6 +229,7 @@ def build_urdf_base(
         model = load(robot, keep=[], lock=locks or None)
         idx = (3, 4)
     cons = DiffDriveConstraints(geom, wheel_model=wheel_model, wheel_index=idx)
+    model, law_model, jf_meta = with_joint_friction(model, desc, geom, cons, jf_mode)
     sc = URDF_SCENARIO
     R = sc.radius if radius is None else _checks.positive(radius, "radius")
     v = sc.speed if speed is None else _checks.positive(speed, "speed")
@@ -227,9 +238,51 @@ def build_urdf_base(
     else:
         chained = UnicycleChainedForm(geom, chart=URDF_TRAJECTORIES[trajectory])
         traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
-    g = gains or urdf_gains(sc, model)
-    ctrl = RobustMotionForceController(model, cons, chained, g, beta0=model.beta)
-    return _parts(geom, model, cons, chained, ctrl, traj, sc, R, v, desc)
+    g = gains or urdf_gains(sc, law_model)
+    ctrl = RobustMotionForceController(law_model, cons, chained, g, beta0=law_model.beta)
+    parts = _parts(geom, model, cons, chained, ctrl, traj, sc, R, v, desc)
+    parts["joint_friction"] = jf_meta
+    return parts
+
+
+def with_joint_friction(
+    model: Any, desc: Any, geom: Any, cons: Any, mode: str
+) -> tuple[Any, Any, dict[str, Any]]:
+    """(plant model, controller's model, what a run records) of a differential or
+    skid-steer base under joint-friction ``mode`` (:data:`nhmf.friction.MODES`): the
+    driven wheels' URDF ``<dynamics>`` behind the columns of B (a skid-steer side: the
+    sum over its wheels), :func:`nhmf.friction.from_urdf`."""
+    from .friction import from_urdf
+
+    columns = (
+        [list(side) for side in geom.sides] if geom.sides[0] else [[j] for j in geom.wheel_joints]
+    )
+    jf = from_urdf(desc, columns, cons)
+    if jf is None or mode == "ignore":
+        info: dict[str, Any] = {"mode": mode if jf is not None else "none"}
+        if jf is not None:
+            info.update(jf.describe())
+        return model, model, info
+    plant = model.with_joint_friction(jf)
+    return plant, (plant if mode == "model" else model), {"mode": mode, **jf.describe()}
+
+
+def _car_friction(desc: Any, geom: Any, mode: str) -> dict[str, Any]:
+    """A car-like base's joint friction is not modelled: say so when its URDF has some."""
+    import warnings
+
+    from .errors import UrdfWarning
+
+    joints = [w.joint for w in geom.drive] + list(geom.steering)
+    have = [j for j in joints if desc.joint(j).damping or desc.joint(j).friction]
+    if have and mode != "ignore":
+        warnings.warn(
+            f"the <dynamics> of {', '.join(have)} is not applied on a car-like base (nhmf "
+            "models joint friction on differential and skid-steer bases only)",
+            UrdfWarning,
+            stacklevel=3,
+        )
+    return {"mode": "not modelled" if have else "none"}
 
 
 def _parts(
@@ -444,6 +497,7 @@ def simulate_urdf_base(
     wheels: tuple[str, str] | None = None,
     track_scale: float = 1.0,
     package_dirs: Sequence[str] | None = None,
+    joint_friction: str = "model",
 ) -> Results:
     """Close the loop on a URDF mobile base (wheel torques by default).
 
@@ -451,7 +505,8 @@ def simulate_urdf_base(
     starts at q_d(0) + ``offset`` (x, y, θ; car-like: and the steering angle), moving with
     the desired chained velocity.  ``saturate`` clips the actuator torques at the URDF's
     ``<limit effort>`` (when every actuator has one); the fraction of saturated samples
-    is reported in ``meta["saturated_fraction"]``.
+    is reported in ``meta["saturated_fraction"]``.  ``joint_friction``: see
+    :func:`build_urdf_base` (recorded in ``meta["joint_friction"]``).
     """
     parts = build_urdf_base(
         robot,
@@ -466,6 +521,7 @@ def simulate_urdf_base(
         wheels=wheels,
         track_scale=track_scale,
         package_dirs=package_dirs,
+        joint_friction=joint_friction,
     )
     geom, model, chained, ctrl, traj = (
         parts[k] for k in ("geometry", "model", "chained", "controller", "trajectory")
@@ -499,6 +555,7 @@ def simulate_urdf_base(
         "coordinate_units": coordinate_units(model),
         "locked": model.locked,
         "actuators": actuator_names(geom),
+        "joint_friction": parts["joint_friction"],
     }
     return run_loop(
         plant,
@@ -642,6 +699,8 @@ def format_summary(results: Results) -> str:
             f"\n  {kind} base, driven joints {w['joints']}: radius {w['radius']} m, {size}; "
             f"wheel model {m['wheel_model']}; passive wheels ignored: {len(w['casters'])}"
         )
+        if "joint_friction" in m:
+            text += "\n  " + joint_friction_summary(m["joint_friction"])
         final = float(np.linalg.norm(results.q[-1, :2] - results.q_d[-1, :2]))
         text += f"\n  final position error |(x, y) - (x_d, y_d)| = {final:.3e} m"
     if "torque_limits" in m:
@@ -650,3 +709,20 @@ def format_summary(results: Results) -> str:
             f"{[round(100 * f, 2) for f in m['saturated_fraction']]} % of the samples"
         )
     return text
+
+
+def joint_friction_summary(info: dict[str, Any]) -> str:
+    """One line of a run summary on the joints' URDF friction (``meta["joint_friction"]``)."""
+    mode = info.get("mode", "none")
+    if mode in ("none", "not modelled"):
+        return f"joint friction: {'no <dynamics> on the driven joints' if mode == 'none' else 'not modelled on this base'}"
+    coeffs = ", ".join(
+        f"{'+'.join(j)} b = {b:g} N m s/rad, f = {f:g} N m"
+        for j, b, f in zip(info["joints"], info["damping"], info["friction"], strict=True)
+    )
+    where = {
+        "model": "in the plant and the controller's model",
+        "hide": "in the plant only (hidden from the controller)",
+        "ignore": "ignored (neither plant nor controller)",
+    }[mode]
+    return f"joint friction {where}: {coeffs}"

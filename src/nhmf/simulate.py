@@ -8,7 +8,8 @@ round-off by construction.  Each evaluation solves
     R^T D R\,\dot v = R^T (F - C\dot q - G - D\dot R v), \qquad
     J^T\lambda = D\ddot q + C\dot q + G - F ,
 
-with the plant's own D, C, G (which may differ from the controller's model).
+with the plant's own D, C, G (which may differ from the controller's model), and its
+joints' friction F(q, q̇) (:mod:`nhmf.friction`) added to C q̇ + G when it has one.
 
 Force feedback: λ_c = λ_d − K_λ(λ − λ_d) uses the λ of the same instant, which depends on
 the applied force.  ``ForceFeedback.EXACT`` solves that affine loop exactly each
@@ -283,6 +284,7 @@ def simulate(
     no_aux_dot = np.zeros(m)
     K_IK = K @ np.linalg.inv(IK)
     last_R: list[np.ndarray] = []  # R(q) of the last evaluation, reused by the step
+    friction = plant.joint_friction
 
     def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
         # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty))
@@ -297,6 +299,8 @@ def simulate(
         D = D + D.T
         D *= 0.5
         h = nle(pm, pd, q_pin, qdot)
+        if friction is not None:  # the joints' friction F(q, q̇) (nhmf.friction)
+            h = h + friction.force(q, qdot)
         J = cons.J(q)
         Rd = cons.Rdot(q, qdot)
         Fm = cmd.F_motion
@@ -610,7 +614,7 @@ def constrained_dynamics(
     """(v̇, λ) of the plant (1)–(2) under the generalized force F at (q, v), q̇ = R v."""
     R, Rd = cons.R(q), cons.Rdot(q, cons.R(q) @ v)
     qdot = R @ v
-    D, h = plant.D(q), plant.nle(q, qdot)
+    D, h = plant.D(q), plant.nle(q, qdot) + plant.friction_force(q, qdot)
     vdot = np.linalg.solve(R.T @ D @ R, R.T @ (F - h - D @ (Rd @ v)))
     J = cons.J(q)
     lam = np.linalg.solve(J @ J.T, J @ (D @ (R @ vdot + Rd @ v) + h - F))

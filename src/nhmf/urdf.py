@@ -116,6 +116,11 @@ class UrdfJoint:
     """``<limit lower/upper>`` [rad or m] of a revolute or prismatic joint."""
     mimic: tuple[str, float, float] | None = None
     """(leader joint, multiplier, offset) of a ``<mimic>``: q = multiplier·q_leader + offset."""
+    damping: float = 0.0
+    """``<dynamics damping>`` b ≥ 0: viscous joint friction −b q̇ [N m s/rad or N s/m]."""
+    friction: float = 0.0
+    """``<dynamics friction>`` f ≥ 0: dry joint friction of magnitude f [N m or N]
+    (:mod:`nhmf.friction`)."""
 
 
 @dataclass(frozen=True)
@@ -923,6 +928,16 @@ def _read_joint(src: str, el: ET.Element) -> UrdfJoint:
             _num(mimic_el.get("multiplier", "1"), f"joint {name!r} mimic multiplier", src),
             _num(mimic_el.get("offset", "0"), f"joint {name!r} mimic offset", src),
         )
+    dyn = el.find("dynamics")
+    coeff = {}
+    for key in ("damping", "friction"):
+        text = dyn.get(key) if dyn is not None else None
+        value = _num(text, f"joint {name!r} dynamics {key}", src) if text else 0.0
+        if value < 0:
+            raise UrdfStructureError(
+                src, f"joint {name!r}: <dynamics {key}> must be >= 0, got {value:g}"
+            )
+        coeff[key] = value
     return UrdfJoint(
         name=name,
         type=jtype,
@@ -935,6 +950,8 @@ def _read_joint(src: str, el: ET.Element) -> UrdfJoint:
         lower=bounds["lower"] if jtype in ("revolute", "prismatic") else None,
         upper=bounds["upper"] if jtype in ("revolute", "prismatic") else None,
         mimic=mimic,
+        damping=coeff["damping"],
+        friction=coeff["friction"],
     )
 
 

@@ -54,6 +54,20 @@ INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
 CONES = ("elliptic", "pyramidal")
 BASES = ("auto", "free", "upright")
 WHEEL_CONTACTS = ("point", "urdf")
+
+
+#: the soft-constraint parameters of a wheel joint's ``frictionloss`` (the URDF's
+#: ``<dynamics friction>``): MuJoCo's defaults (solref 0.02 s, solimp 0.9–0.95) let the
+#: constraint act as a weak damper scaled by the joint's own inertia, so a light wheel
+#: (Stretch's: 5.1e-5 kg m², damping 21.75 N m s/rad) at 5 rad/s feels 0.28 N m of its
+#: 10.48 N m; with a time constant of two steps and solimp 0.99–0.999 it feels 10.48 N m
+#: once it slides (checked on a single hinge, and the default kept where f = 0)
+def frictionloss_solref(timestep: float) -> tuple[float, float]:
+    """(time constant [s], damping ratio) of a wheel's frictionloss for a MuJoCo step."""
+    return (2.0 * timestep, 1.0)
+
+
+FRICTIONLOSS_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 #: the friction coefficients a plant accepts (μ of rubber on concrete is about 1)
 FRICTION_RANGE = (1e-3, 10.0)
 #: the MuJoCo timesteps a plant accepts [s]
@@ -299,6 +313,9 @@ class MujocoPlant:
             wheel_bodies[j.name] = j.parent.name
             j.actfrclimited = mj.mjtLimited.mjLIMITED_FALSE
             j.limited = mj.mjtLimited.mjLIMITED_FALSE
+            if j.frictionloss > 0:  # the URDF's dry friction, applied in full
+                j.solref_friction = list(frictionloss_solref(s.timestep))
+                j.solimp_friction = list(FRICTIONLOSS_SOLIMP)
         self.wheels = tuple(_Wheel(w, wheel_bodies[w]) for w in self.wheel_joints)
         opt = spec.option
         opt.timestep = s.timestep
@@ -432,6 +449,16 @@ class MujocoPlant:
         self._R9 = np.zeros(9)
         self._elliptic = self.settings.cone == "elliptic"
         self._J0 = np.array(self.constraints.J(np.zeros(5)), dtype=float)
+
+    def joint_dynamics(self) -> dict[str, tuple[float, float]]:
+        """Each wheel joint's (``dof_damping`` [N m s/rad], ``dof_frictionloss`` [N m]) as
+        MuJoCo imported them from the URDF's ``<dynamics damping friction>``."""
+        mj, m = self._mj, self.model
+        out = {}
+        for w in self.wheels:
+            dof = int(m.jnt_dofadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, w.joint)])
+            out[w.joint] = (float(m.dof_damping[dof]), float(m.dof_frictionloss[dof]))
+        return out
 
     def _compile(self, spec: Any) -> Any:
         try:
@@ -1174,6 +1201,7 @@ def simulate_mujoco(
     wheels: tuple[str, str] | None = None,
     package_dirs: Sequence[str] | None = None,
     controller: Any = None,
+    joint_friction: str = "model",
 ) -> Any:
     """:func:`nhmf.run.simulate_urdf_base` (same options, same start, same controller)
     on the MuJoCo plant; ``robot="trolley"`` runs the paper's Sec. IV setting
@@ -1204,6 +1232,7 @@ def simulate_mujoco(
         gains=gains,
         wheels=wheels,
         package_dirs=package_dirs,
+        joint_friction=joint_friction,
     )
     parts["package_dirs"] = package_dirs
     geom, model, chained = parts["geometry"], parts["model"], parts["chained"]
@@ -1224,6 +1253,10 @@ def simulate_mujoco(
         "coordinates": list(model.coordinate_names),
         "locked": model.locked,
         "actuators": run.actuator_names(geom),
+        "joint_friction": {
+            **parts["joint_friction"],
+            "mujoco": {j: list(bf) for j, bf in plant.joint_dynamics().items()},
+        },
     }
     return close_loop(
         plant,

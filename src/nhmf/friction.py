@@ -1,0 +1,206 @@
+r"""Joint friction of a URDF's ``<dynamics damping="b" friction="f">``, derived once.
+
+The driven joints of a base turn at rates that are linear in q̇.  Their torques enter
+eq. (1) as B(q)τ, so by virtual work (τᵀφ̇ = (Bτ)ᵀq̇ for every τ) the rate of the joint
+behind column k of B is
+
+.. math::
+
+    \dot\varphi_k = w_k(q)^T \dot q, \qquad w_k = B_{:,k}(q) ,
+
+for both wheel models: with the full wheel model the wheel angles are coordinates and
+w_k is a unit vector; with the massless model (wheels locked, q = (x, y, θ)) w_k is the
+diffdrive/skid geometry σ_k/r_k (f_x, f_y, (R(θ)c_k × f)_z) of :mod:`nhmf.diffdrive`.
+Each joint's friction torque −b_k φ̇_k − f_k sgn(φ̇_k) then acts on q as the generalized
+force
+
+.. math::
+
+    F(q, \dot q) = \sum_k w_k \big(b_k\, w_k^T \dot q + f_k\, \mathrm{sgn}_\epsilon(w_k^T \dot q)\big)
+    \qquad [\mathrm{N}\ \text{or}\ \mathrm{N\,m}] ,
+
+which the plant adds to C q̇ + G (``D q̈ + C q̇ + G + F = Jᵀλ + Bτ``).  It is linear in
+(b, f): :func:`regressor` gives the columns, F(q, q̇) = Φ_F(q, q̇, q̇) [b; f].
+
+In the controller's model (Property 1 extended) the same columns are evaluated in the
+Slotine–Li form
+
+.. math::
+
+    \Phi_F(q, \dot q, v_r)\,[b; f] = \sum_k w_k \big(b_k\, w_k^T v_r
+        + f_k\, \mathrm{sgn}_\epsilon(w_k^T \dot q)\big),
+
+so Φβ = D a_r + C v_r + G + F(q̇, v_r).  The viscous part on v_r (not q̇) keeps V̇ ≤ 0:
+with s = q̇ − v_r the plant's friction minus the model's is
+Σ_k w_k b_k w_kᵀ s = B_v s, B_v = Σ_k b_k w_k w_kᵀ ⪰ 0, which adds −sᵀB_v s ≤ 0 to the
+derivative of ½ sᵀ D s — dissipation the law need not cancel.  The dry part uses the
+measured rate, so a model with the plant's f cancels it exactly.
+
+Sign at 0.  nhmf uses the smooth, odd
+
+.. math:: \mathrm{sgn}_\epsilon(x) = \frac{x}{\sqrt{x^2 + \epsilon^2}}, \qquad
+          \epsilon = \text{``velocity``} \ [\mathrm{rad/s}],
+
+0 at rest and within ε²/(2x²) of ±1 for |x| ≫ ε (a wheel at 5 rad/s with the default
+ε = :data:`SIGN_VELOCITY` sees 0.9998 f).  MuJoCo imports the same URDF numbers as
+``dof_damping`` (viscous, identical) and ``dof_frictionloss``, which its constraint
+solver applies as a soft constraint force bounded by f: it can hold a joint at rest
+under a load below f, where sgn_ε only resists with a slope f/ε (a joint under a small
+steady load creeps at ≈ ε·load/f).  Moving joints see the same force in both plants up
+to that ε²/(2x²).  ε is also what keeps the explicit step stable: near φ̇ = 0 the dry
+friction acts as a damper f/ε, so ε must exceed h f/(2 I) for a step h and the joint's
+reflected inertia I (the default is 1000× below Stretch's wheel rates of ~5 rad/s and
+keeps h f/(ε I) < 1 for its 10.48 N m at h = 1 ms).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _checks
+from .errors import SettingError
+
+#: the default ε of :func:`sgn` [rad/s] (module docstring)
+SIGN_VELOCITY = 0.1
+#: how a run treats the URDF's joint dynamics: ``model`` (the plant has it and the
+#: controller's model too), ``hide`` (the plant only: an unmodelled disturbance),
+#: ``ignore`` (neither: the URDF's <dynamics> is not used)
+MODES = ("model", "hide", "ignore")
+
+
+def sgn(x: Any, eps: Any) -> Any:
+    r"""The regularised sign :math:`x/\sqrt{x^2+\epsilon^2}` (module docstring); for
+    floats, NumPy arrays and sympy expressions alike."""
+    return x / (x * x + eps * eps) ** 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class JointFriction:
+    """Viscous and dry friction of the joints behind the columns of B(q) (module docstring).
+
+    ``joints``: per column k, the URDF joints it drives; ``damping`` b_k [N m s/rad] and
+    ``friction`` f_k [N m] per column (the sums over a skid-steer side's wheels, which all
+    turn at the side's rate up to sign); ``velocity``: ε of :func:`sgn` [rad/s];
+    ``transmission``: the object whose ``B(q)`` gives the w_k (the constraints).
+    """
+
+    joints: tuple[tuple[str, ...], ...]
+    damping: tuple[float, ...]
+    friction: tuple[float, ...]
+    transmission: Any
+    velocity: float = SIGN_VELOCITY
+
+    def __post_init__(self) -> None:
+        r = len(self.joints)
+        object.__setattr__(self, "joints", tuple(tuple(j) for j in self.joints))
+        for name in ("damping", "friction"):
+            vals = tuple(
+                _checks.positive(x, f"joint {name}", allow_zero=True) for x in getattr(self, name)
+            )
+            if len(vals) != r:
+                raise SettingError(
+                    f"joint {name} needs {r} values (one per column of B), got {len(vals)}"
+                )
+            object.__setattr__(self, name, vals)
+        object.__setattr__(self, "velocity", _checks.positive(self.velocity, "velocity"))
+        if not callable(getattr(self.transmission, "B", None)):
+            raise SettingError(
+                f"transmission must have a B(q) method (the constraints), got {type(self.transmission).__name__}"
+            )
+
+    @property
+    def r(self) -> int:
+        """Number of columns of B (of friction pairs)."""
+        return len(self.joints)
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """[b_1 … b_r, f_1 … f_r], the parameters :func:`regressor` multiplies."""
+        return np.array(self.damping + self.friction, dtype=float)
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """``"<joint>.damping"`` then ``"<joint>.friction"`` per column (joints of a column
+        joined with ``+``)."""
+        cols = ["+".join(j) for j in self.joints]
+        return tuple(f"{c}.damping" for c in cols) + tuple(f"{c}.friction" for c in cols)
+
+    def with_coefficients(self, coeffs: Any) -> JointFriction:
+        """A copy with [b; f] = ``coeffs`` (2r values ≥ 0)."""
+        c = _checks.vector(coeffs, 2 * self.r, "joint friction coefficients [b; f]")
+        return JointFriction(
+            self.joints,
+            tuple(float(x) for x in c[: self.r]),
+            tuple(float(x) for x in c[self.r :]),
+            self.transmission,
+            self.velocity,
+        )
+
+    def regressor(self, q: np.ndarray, qdot: np.ndarray, v_r: np.ndarray) -> np.ndarray:
+        """Φ_F(q, q̇, v_r), n × 2r: :func:`regressor` with w_k the columns of B(q)."""
+        return regressor(np.asarray(self.transmission.B(q), dtype=float), qdot, v_r, self.velocity)
+
+    def force(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """F(q, q̇) of the module docstring [N or N m] (what the plant adds to C q̇ + G)."""
+        return self.regressor(q, qdot, qdot) @ self.coefficients
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-friendly summary (for ``Results.meta``)."""
+        return {
+            "joints": [list(j) for j in self.joints],
+            "damping": list(self.damping),
+            "friction": list(self.friction),
+            "sign_velocity": self.velocity,
+        }
+
+
+def regressor(B: np.ndarray, qdot: np.ndarray, v_r: np.ndarray, eps: float) -> np.ndarray:
+    r"""Φ_F = [w_k (w_kᵀ v_r) …, w_k sgn_ε(w_kᵀ q̇) …] (n × 2r) for B = [w_1 … w_r]:
+    Φ_F(q, q̇, v_r)[b; f] is the friction term of Property 1 extended (module docstring)."""
+    rates = B.T @ qdot
+    return np.hstack([B * (B.T @ v_r), B * sgn(rates, eps)])
+
+
+def from_urdf(
+    desc: Any,
+    joints: Sequence[Sequence[str]],
+    transmission: Any,
+    *,
+    velocity: float = SIGN_VELOCITY,
+) -> JointFriction | None:
+    """The :class:`JointFriction` of the URDF ``desc``'s joints behind B's columns
+    (``joints[k]``: the joints column k drives), or None when none of them has a
+    ``<dynamics>`` damping or friction (then every result stays as without it)."""
+    damping = tuple(sum(desc.joint(j).damping for j in col) for col in joints)
+    friction = tuple(sum(desc.joint(j).friction for j in col) for col in joints)
+    if not any(damping) and not any(friction):
+        return None
+    return JointFriction(tuple(tuple(c) for c in joints), damping, friction, transmission, velocity)
+
+
+def mode(value: Any) -> str:
+    """``value`` if it is one of :data:`MODES`, else a :class:`SettingError`."""
+    if value not in MODES:
+        raise SettingError(f"joint friction must be one of {', '.join(MODES)}; got {value!r}")
+    return str(value)
+
+
+def joint_dynamics_lines(desc: Any, joints: Sequence[str] | None = None) -> list[str]:
+    """``nhmf info``'s table of the ``<dynamics>`` of ``joints`` (default: every moving
+    joint with one), one line each: damping [N m s/rad], friction [N m]."""
+    names = [j.name for j in desc.moving_joints()] if joints is None else list(joints)
+    rows = []
+    for nm in names:
+        j = desc.joint(nm)
+        if joints is None and not (j.damping or j.friction):
+            continue
+        rows.append(
+            f"  {nm:<32} damping {j.damping:>9.4g} N m s/rad   friction {j.friction:>9.4g} N m"
+        )
+    if not rows:
+        return ["joint dynamics: no <dynamics damping friction> on the moving joints"]
+    return ["joint dynamics (URDF <dynamics>; nhmf's plant and MuJoCo apply them):", *rows]
