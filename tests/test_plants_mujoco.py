@@ -417,3 +417,59 @@ def test_cli_run_on_mujoco_writes_results_and_the_overlay(tmp_path, capsys):
     assert {"plants_overlay.svg", "fig3_errors.svg"} <= names
     res = Results.read(out / "run.npz")
     assert res.meta["mujoco"]["settings"]["friction"] > 0 and np.isfinite(res.q).all()
+
+
+def test_urdf_joint_dynamics_reach_mujoco(mj, diffdrive_plant):
+    # the URDF's <dynamics damping friction> as MuJoCo imported them, and the wheels'
+    # frictionloss made stiff enough to apply f (tests/data/diffdrive_friction.urdf)
+    from pathlib import Path
+
+    from nhmf import run
+    from nhmf.plants.mujoco import plant_for_base
+
+    fixture = Path(__file__).parent / "data" / "diffdrive_friction.urdf"
+    plant = plant_for_base(run.build_urdf_base(str(fixture), "circle", t_end=2.0))
+    assert plant.joint_dynamics() == {
+        "wheel_left_joint": (0.8, 0.3),
+        "wheel_right_joint": (0.5, 0.2),
+    }
+    m, ts = plant.model, plant.settings.timestep
+    for w in plant.wheels:
+        dof = int(m.jnt_dofadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, w.joint)])
+        np.testing.assert_allclose(m.dof_solref[dof], [2 * ts, 1.0])
+    plain = diffdrive_plant.model  # no <dynamics>: MuJoCo's defaults stay
+    np.testing.assert_allclose(plain.dof_solref[-1], [0.02, 1.0])
+    assert diffdrive_plant.joint_dynamics() == {
+        "wheel_left_joint": (0.0, 0.0),
+        "wheel_right_joint": (0.0, 0.0),
+    }
+
+
+@pytest.mark.parametrize("stiff", [False, True])
+def test_frictionloss_on_a_light_wheel(mj, stiff):
+    # Stretch's wheel (5.1e-5 kg m², b = 21.75, f = 10.48) driven by 128 N m: with MuJoCo's
+    # default soft frictionloss it feels a few % of f, with nhmf's settings all of it
+    from nhmf.plants.mujoco import FRICTIONLOSS_SOLIMP, frictionloss_solref
+
+    ts = 1e-3
+    extra = ""
+    if stiff:
+        sr = " ".join(map(str, frictionloss_solref(ts)))
+        extra = f'solreffriction="{sr}" solimpfriction="{" ".join(map(str, FRICTIONLOSS_SOLIMP))}"'
+    xml = (
+        f'<mujoco><option timestep="{ts}" integrator="implicitfast"/><worldbody><body>'
+        f'<joint type="hinge" axis="0 0 1" damping="21.75" frictionloss="10.48" {extra}/>'
+        '<inertial pos="0 0 0" mass="0.2" diaginertia="5.1e-5 5.1e-5 5.1e-5"/>'
+        "</body></worldbody></mujoco>"
+    )
+    m = mj.MjModel.from_xml_string(xml)
+    d = mj.MjData(m)
+    d.qfrc_applied[0] = 128.0
+    for _ in range(1000):
+        mj.mj_step(m, d)
+    loss = -float(d.qfrc_constraint[0])
+    if stiff:
+        assert loss == pytest.approx(10.48, rel=1e-3)
+        assert float(d.qvel[0]) == pytest.approx((128.0 - 10.48) / 21.75, rel=1e-3)
+    else:
+        assert 0 < loss < 0.1 * 10.48

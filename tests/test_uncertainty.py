@@ -226,3 +226,33 @@ def test_rho_bound_checks_the_basis_and_bounds_many_entries(rng):
     for _ in range(2000):
         corner = np.where(rng.random(n) < 0.5, lo, hi)
         assert np.linalg.norm(P.T @ corner) <= rho + 1e-12
+
+
+def test_joint_friction_range_scales_b_and_f():
+    # a URDF with <dynamics> on its wheels: the ranges vary [b; f] by one factor, the box
+    # encloses every sample and ρ covers it (tests/data/diffdrive_friction.urdf)
+    from pathlib import Path
+
+    from nhmf import run
+    from nhmf.errors import SettingError
+
+    fixture = Path(__file__).parent / "data" / "diffdrive_friction.urdf"
+    model = run.build_urdf_base(str(fixture), t_end=5.0)["model"]
+    ranges = ParameterRanges.scaled(model, 0.5, 2.0)
+    assert ranges.joint_friction == (0.5, 2.0)
+    assert "joint_friction.scale" in ranges.varied
+    lo, hi = ranges.box()
+    nominal = model.joint_friction.coefficients
+    np.testing.assert_allclose(lo[-4:], 0.5 * nominal)
+    np.testing.assert_allclose(hi[-4:], 2.0 * nominal)
+    rng = np.random.default_rng(24)
+    for _ in range(20):
+        beta, drawn = ranges.sample(rng)
+        assert np.all(beta >= lo - 1e-12) and np.all(beta <= hi + 1e-12)
+        np.testing.assert_allclose(beta[-4:], drawn["joint_friction.scale"] * nominal)
+        model.with_parameters(beta)  # a valid plant
+        assert np.linalg.norm(beta - model.beta) <= ranges.rho(beta0=model.beta) + 1e-12
+    plain = run.build_urdf_base("diffdrive", t_end=5.0)["model"]
+    with pytest.raises(SettingError, match="no joint friction"):
+        ParameterRanges(plain, ranges.bodies[:1], joint_friction=(0.5, 2.0))
+    assert ParameterRanges.scaled(plain, 0.5, 2.0).joint_friction is None

@@ -245,12 +245,30 @@ class ParameterRanges:
 
     The other bodies keep their nominal parameters.  :meth:`box` is the β box (a guaranteed
     enclosure), :meth:`sample` draws plants, :meth:`rho` the bound for the robust law.
+    ``joint_friction`` (lower, upper) > 0: one factor multiplying every entry of the
+    model's joint friction [b; f] (:mod:`nhmf.friction`, the last entries of β), drawn
+    like a body's ``scale``; None keeps them nominal.
     """
 
     model: PlanarBaseModel
     bodies: tuple[BodyRange, ...]
+    joint_friction: Any = None
 
     def __post_init__(self) -> None:
+        if self.joint_friction is not None:
+            jf = getattr(self.model, "joint_friction", None)
+            if jf is None:
+                raise SettingError(
+                    "joint_friction: the model has no joint friction (no <dynamics> on its "
+                    "driven joints, or it is hidden from the controller)"
+                )
+            lo_f, hi_f = _pair(self.joint_friction, 1, "joint_friction")
+            if not (0 < lo_f[0] <= hi_f[0]):
+                raise SettingError(
+                    f"joint_friction must be a (lower, upper) pair with 0 < lower <= upper, "
+                    f"got {self.joint_friction!r}"
+                )
+            object.__setattr__(self, "joint_friction", (float(lo_f[0]), float(hi_f[0])))
         bodies = tuple(self.bodies)
         if not bodies or not all(isinstance(b, BodyRange) for b in bodies):
             raise SettingError("bodies must be a non-empty sequence of BodyRange")
@@ -284,7 +302,14 @@ class ParameterRanges:
     def scaled(cls, model: PlanarBaseModel, lower: float, upper: float) -> ParameterRanges:
         """Every body with mass scaled by one factor each in [lower, upper]."""
         names = [n for k, n in enumerate(model.body_names) if model.beta[10 * k] > 0]
-        return cls(model, tuple(BodyRange(n, scale=(lower, upper)) for n in names))
+        bodies = tuple(BodyRange(n, scale=(lower, upper)) for n in names)
+        if getattr(model, "joint_friction", None) is not None:  # and the joints' [b; f]
+            return cls(model, bodies, joint_friction=(lower, upper))
+        return cls(model, bodies)
+
+    def _friction_slice(self) -> slice:
+        """Where the joint friction's [b; f] sits in β (the end)."""
+        return slice(10 * len(self.model.body_names), self.model.beta.size)
 
     def _nominal_com_inertia(self, k: int) -> np.ndarray:
         import pinocchio as pin
@@ -316,6 +341,8 @@ class ParameterRanges:
                         for a, lo, hi in zip(axes, *rng, strict=True)
                         if hi > lo
                     ]
+        if self.joint_friction is not None:
+            out.append("joint_friction.scale")
         return tuple(out)
 
     def box(self) -> tuple[np.ndarray, np.ndarray]:
@@ -338,6 +365,9 @@ class ParameterRanges:
             ivals = _body_intervals(m, com, inert, Ic)
             lo[s] = [x[0] for x in ivals]
             hi[s] = [x[1] for x in ivals]
+        if self.joint_friction is not None:
+            fs = self._friction_slice()
+            lo[fs], hi[fs] = self.joint_friction[0] * lo[fs], self.joint_friction[1] * hi[fs]
         return lo, hi
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, float]]:
@@ -374,6 +404,10 @@ class ParameterRanges:
                 beta[s] = 0.0
             else:
                 beta[s] = np.asarray(pin.Inertia(m, np.asarray(c, float), Ic).toDynamicParameters())
+        if self.joint_friction is not None:
+            f = float(rng.uniform(*self.joint_friction))
+            drawn["joint_friction.scale"] = f
+            beta[self._friction_slice()] *= f
         return beta, drawn
 
     def rho(self, *, basis: np.ndarray | None = None, beta0: Any = None) -> float:
@@ -389,10 +423,13 @@ class ParameterRanges:
                 return None
             return [np.asarray(v).tolist() for v in x]
 
-        return {
+        out: dict[str, Any] = {
             b.body: {k: conv(getattr(b, k)) for k in ("mass", "com", "inertia", "scale")}
             for b in self.bodies
         }
+        if self.joint_friction is not None:
+            out["joint_friction"] = {"scale": list(self.joint_friction)}
+        return out
 
 
 __all__ = [
