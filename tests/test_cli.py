@@ -206,3 +206,25 @@ def test_a_refused_run_leaves_no_empty_output_folder(tmp_path, capsys):
     out.mkdir(parents=True)
     assert main(["run", "trolley", "--trajectory", s_curve, "--out", str(out)]) == 2
     assert out.is_dir()
+
+
+def test_run_joint_friction_is_written_and_repeated(tmp_path, capsys):
+    # --joint-friction: stated in the summary and config.toml, repeated by --config;
+    # refused for the built-in systems (whose robots have no <dynamics>)
+    import json
+    from pathlib import Path
+
+    fixture = Path(__file__).parent / "data" / "diffdrive_friction.urdf"
+    out = tmp_path / "a"
+    argv = ["run", str(fixture), "--t-end", "0.1", "--no-figures"]
+    assert main([*argv, "--joint-friction", "hide", "--out", str(out)]) == 0
+    assert "hidden from the controller" in capsys.readouterr().out
+    assert 'joint_friction = "hide"' in (out / "config.toml").read_text()
+    again = tmp_path / "b"
+    cfg = ["run", "--config", str(out / "config.toml")]
+    assert main([*cfg, "--no-figures", "--out", str(again)]) == 0
+    meta = json.loads((again / "run.json").read_text())["meta"]
+    assert meta["joint_friction"]["mode"] == "hide"
+    bad = ["run", "trolley", "--joint-friction", "ignore", "--out", str(tmp_path / "c")]
+    assert main(bad) == 2
+    assert "--joint-friction" in capsys.readouterr().err
