@@ -36,21 +36,32 @@ with s = q̇ − v_r the plant's friction minus the model's is
 derivative of ½ sᵀ D s — dissipation the law need not cancel.  The dry part uses the
 measured rate, so a model with the plant's f cancels it exactly.
 
+The price of that choice, measured on Stretch (b = 21.75 N m s/rad on 5.08 cm wheels):
+the term feeds B_v R₂ũ back, B_v/D ≈ 1000 s⁻¹, so u reaches z within a few 1 ms steps and
+the first torque from the 0.2 m start offset is ≈ 1 kN m (the friction-free law: 5 N m).
+Cancelling the measured viscous force instead (b wᵀq̇) has no such feedback but, on
+MuJoCo, where the light wheel follows τ/b within microseconds, the one-step-old
+cancellation makes the wheels spin up without bound; the v_r form is the one that tracks
+there (with ``--mj-timestep 1e-4``).
+
 Sign at 0.  nhmf uses the smooth, odd
 
 .. math:: \mathrm{sgn}_\epsilon(x) = \frac{x}{\sqrt{x^2 + \epsilon^2}}, \qquad
           \epsilon = \text{``velocity``} \ [\mathrm{rad/s}],
 
-0 at rest and within ε²/(2x²) of ±1 for |x| ≫ ε (a wheel at 5 rad/s with the default
-ε = :data:`SIGN_VELOCITY` sees 0.9998 f).  MuJoCo imports the same URDF numbers as
+0 at rest and within ε²/(2x²) of ±1 for |x| ≫ ε.  MuJoCo imports the same URDF numbers as
 ``dof_damping`` (viscous, identical) and ``dof_frictionloss``, which its constraint
 solver applies as a soft constraint force bounded by f: it can hold a joint at rest
 under a load below f, where sgn_ε only resists with a slope f/ε (a joint under a small
 steady load creeps at ≈ ε·load/f).  Moving joints see the same force in both plants up
-to that ε²/(2x²).  ε is also what keeps the explicit step stable: near φ̇ = 0 the dry
-friction acts as a damper f/ε, so ε must exceed h f/(2 I) for a step h and the joint's
-reflected inertia I (the default is 1000× below Stretch's wheel rates of ~5 rad/s and
-keeps h f/(ε I) < 1 for its 10.48 N m at h = 1 ms).
+to that ε²/(2x²) (nhmf's MuJoCo plant makes the wheels' frictionloss stiff enough to
+apply f, :mod:`nhmf.plants.mujoco`).  Near φ̇ = 0 the dry friction acts as a damper
+f/ε on the joint's reflected inertia I, which an explicit step h integrates stably only
+if h f/(ε I) < 2; below that ε the rate rings about 0 with an amplitude of about ε
+instead of resting (bounded, not divergent).  Stretch's wheels (f = 10.48 N m,
+I ≈ 0.03 kg m² through the base) would need ε > 0.17 rad/s at h = 1 ms; its runs on the
+circle never bring a wheel near rest (4.9 and 6.9 rad/s), where the default ε =
+:data:`SIGN_VELOCITY` gives 0.9998 f.
 """
 
 from __future__ import annotations
