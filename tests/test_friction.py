@@ -221,3 +221,20 @@ def test_generated_plant_step_agrees_with_numeric(mode, monkeypatch):
     assert fast.meta["compiled_loop"] == ref.meta["compiled_loop"] == 0
     for name in ("q", "qdot", "tau", "lambda_", "V"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-9, atol=1e-11)
+
+
+def test_friction_basis_gives_a_relative_allowance():
+    # P β_P0 = β₀, and a unit of ρ along a friction axis is c_j/‖β_in‖: ρ = 0.2‖β_in‖
+    # allows 0.2 c_j (the controller's Φ₁ = Φ P reproduces Φβ₀)
+    model = _parts()["model"]
+    ctrl = _parts()["controller"]
+    P, b0 = run.friction_basis(model)
+    np.testing.assert_allclose(P @ b0, model.beta, rtol=1e-15)
+    k = model.beta.size - 4
+    norm_in = float(np.linalg.norm(model.beta[:k]))
+    rho = ctrl.gains.rho
+    assert rho == pytest.approx(0.2 * norm_in)
+    np.testing.assert_allclose(rho * np.diag(P)[k:], 0.2 * model.beta[k:])
+    np.testing.assert_array_equal(ctrl.basis, P)
+    np.testing.assert_array_equal(ctrl.beta0, b0)
+    assert run.friction_basis(_parts(mode="ignore")["model"]) == (None, None)

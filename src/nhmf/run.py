@@ -229,6 +229,7 @@ def build_urdf_base(
         model = load(robot, keep=[], lock=locks or None)
         idx = (3, 4)
     cons = DiffDriveConstraints(geom, wheel_model=wheel_model, wheel_index=idx)
+    bare = model
     model, law_model, jf_meta = with_joint_friction(model, desc, geom, cons, jf_mode)
     sc = URDF_SCENARIO
     R = sc.radius if radius is None else _checks.positive(radius, "radius")
@@ -238,8 +239,11 @@ def build_urdf_base(
     else:
         chained = UnicycleChainedForm(geom, chart=URDF_TRAJECTORIES[trajectory])
         traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
-    g = gains or urdf_gains(sc, law_model)
-    ctrl = RobustMotionForceController(law_model, cons, chained, g, beta0=law_model.beta)
+    g = gains or urdf_gains(sc, bare)
+    basis, beta0 = friction_basis(law_model)
+    ctrl = RobustMotionForceController(
+        law_model, cons, chained, g, basis=basis, beta0=law_model.beta if basis is None else beta0
+    )
     parts = _parts(geom, model, cons, chained, ctrl, traj, sc, R, v, desc)
     parts["joint_friction"] = jf_meta
     return parts
@@ -265,6 +269,34 @@ def with_joint_friction(
         return model, model, info
     plant = model.with_joint_friction(jf)
     return plant, (plant if mode == "model" else model), {"mode": mode, **jf.describe()}
+
+
+def friction_basis(model: Any) -> tuple[np.ndarray | None, np.ndarray | None]:
+    r"""(basis P, β₀ in it) that give the robust law's ρ a *relative* allowance on the
+    joint friction, or (None, None) when ``model`` has none.
+
+    ρ bounds one Euclidean norm of β − β₀, whose inertial entries are kg and kg m² and
+    whose friction entries are N m s/rad and N m: with ρ = 0.2‖β‖ a joint with b = 1
+    (boxer) would be allowed Δb = 20, and the friction columns of Φ (~|w|²φ̇) then take
+    the whole robust term (boxer: peak torque 900 N m instead of 85).  P keeps the
+    inertial coordinates and measures friction coefficient c_j in units of c_j/‖β_in‖:
+
+    .. math:: P = \mathrm{diag}(I, c_1/\lVert\beta_{in}\rVert, …),\qquad
+              \beta_{P,0} = (\beta_{in}, \lVert\beta_{in}\rVert, …),
+
+    so ρ = 0.2‖β_in‖ (:func:`urdf_gains` of the model without friction) allows each
+    c_j an error of 0.2 c_j along its own axis, as the masses' 20 % (a zero coefficient
+    gets a zero column: it is known).
+    """
+    jf = model.joint_friction
+    if jf is None:
+        return None, None
+    beta = model.beta
+    k = beta.size - 2 * jf.r
+    scale = float(np.linalg.norm(beta[:k]))
+    c = jf.coefficients
+    P = np.diag(np.concatenate([np.ones(k), c / scale]))
+    return P, np.concatenate([beta[:k], np.where(c > 0, scale, 0.0)])
 
 
 def _car_friction(desc: Any, geom: Any, mode: str) -> dict[str, Any]:
