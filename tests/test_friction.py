@@ -209,16 +209,21 @@ def test_info_lines():
     assert "no <dynamics" in friction.joint_dynamics_lines(read_urdf(PLAIN))[0]
 
 
+@pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
 @pytest.mark.parametrize("mode", ["model", "hide"])
-def test_generated_plant_step_agrees_with_numeric(mode, monkeypatch):
-    # the plant's friction on the generated (compiled) plant step and on the numeric
-    # evaluate() of nhmf.simulate: the same run to round-off
-    from nhmf import simulate
+def test_fast_paths_agree_with_numeric(mode, integrator, monkeypatch):
+    # the plant's and the law's friction on the fast paths — the compiled loop (semi-
+    # implicit: k_fric in csrc/loop.c) and the generated plant step (RK4) — and on the
+    # numeric evaluate() of nhmf.simulate: the same run to round-off
+    from nhmf import native, simulate
 
-    fast = _short_run(FIXTURE, mode, 0.5)
+    kw = {"integrator": integrator}
+    fast = run.simulate_urdf_base(str(FIXTURE), t_end=0.5, joint_friction=mode, **kw)
     monkeypatch.setattr(simulate, "_fused_plant", lambda cons: None)
-    ref = _short_run(FIXTURE, mode, 0.5)
-    assert fast.meta["compiled_loop"] == ref.meta["compiled_loop"] == 0
+    ref = run.simulate_urdf_base(str(FIXTURE), t_end=0.5, joint_friction=mode, **kw)
+    assert ref.meta["compiled_loop"] == 0
+    compiled = integrator == "semi-implicit" and native.enabled() and native.compiler()
+    assert fast.meta["compiled_loop"] == (501 if compiled else 0)
     for name in ("q", "qdot", "tau", "lambda_", "V"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-9, atol=1e-11)
 

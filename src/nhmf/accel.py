@@ -163,10 +163,17 @@ class FastTick:
     model (joint placements, axes, gravity) is read once, here.
     """
 
-    def __init__(self, ctrl: Any, fused_tick: Any, *, force: str, compiled: bool) -> None:
+    def __init__(
+        self, ctrl: Any, fused_tick: Any, *, force: str, compiled: bool, loop_only: bool = False
+    ) -> None:
         from .model import PHI_W1, PHI_W2
 
         self.fused = fused_tick
+        self.loop_only = loop_only
+        """A model with joint friction: :meth:`tick` always defers to the reference path;
+        only :func:`closed_loop` uses the compiled operands (with the friction columns)."""
+        jf = getattr(ctrl.model, "joint_friction", None)
+        self.n_friction = 0 if jf is None else 2 * jf.r
         self.force = force
         self._state: Callable[..., Any] = ctrl._state
         self._check_beta_hat: Callable[..., Any] = ctrl._check_beta_hat
@@ -196,7 +203,7 @@ class FastTick:
         self.cols = m._cols
         self.q_pin_unchecked = m.q_pin_unchecked
         # Φ₁ = (W1 Y₁ − W2 Y₂)[:, cols] P: the weights folded into the (optional) basis
-        if ctrl.basis is None:
+        if ctrl.basis is None or loop_only:
             self.P1 = self.P2 = None
         else:  # on the full regressor width (no column slice per tick)
             full = np.zeros((10 * (m.model.njoints - 1), ctrl.basis.shape[1]))
@@ -221,8 +228,8 @@ class FastTick:
         m = ctrl.model
         ncy = 10 * (m.model.njoints - 1)
         c0 = int(m._cols.start)
-        lf = m._cols.stop - c0  # the parameters of the moving bodies
-        basis = self.P1 is not None
+        lf = m._cols.stop - c0 + self.n_friction  # the moving bodies' parameters, [b; f]
+        basis = self.P1 is not None or (self.loop_only and ctrl.basis is not None)
         if not basis and lf != l:
             return
         robust = self.force == ROBUST
@@ -239,6 +246,8 @@ class FastTick:
             tail.append(np.ascontiguousarray(self.ke_matrix).ravel())
         if robust and l <= lf:
             self.tree = native.model_tree(m, nat.products)  # (a basis wider than β: not)
+        if self.loop_only and self.tree is None:
+            return
         if self.tree is not None:  # Φ₁ = Φ P on the moving bodies
             P = [] if ctrl.basis is None else [np.ascontiguousarray(ctrl.basis).ravel()]
             self.pp_tree = np.concatenate([np.array(head[2:9], dtype=float), *P, *tail])
@@ -286,6 +295,8 @@ class FastTick:
     ) -> Command | None:
         """The controller's command at (t, q, q̇, η[, β̂]), or None: the reference path
         decides (and raises what it must)."""
+        if self.loop_only:
+            return None
         nat = self.native
         if nat is not None:
             o = np.empty(self.o_size)
@@ -412,12 +423,16 @@ def fast_tick(ctrl: Any, *, owner: type, force: str = ROBUST) -> FastTick | None
 
     if any(getattr(type(ctrl), name) is not getattr(law, name) for name in _LAW_PIECES):
         return None
-    if getattr(ctrl.model, "joint_friction", None) is not None:
-        return None  # Φ has the friction columns (nhmf.friction): the reference path
     fz = fused.build(ctrl.constraints, ctrl.chained)
     if fz is None:
         return None
     compiled = getattr(type(ctrl), "tick", None) is getattr(owner, "tick", None)
+    if getattr(ctrl.model, "joint_friction", None) is not None:
+        # Φ has the friction columns (nhmf.friction): the ticks take the reference path,
+        # the compiled loop (closed_loop) prints them with k_fric
+        if not compiled or force != ROBUST:
+            return None
+        return FastTick(ctrl, fz, force=force, compiled=True, loop_only=True)
     return FastTick(ctrl, fz, force=force, compiled=compiled)
 
 
@@ -435,7 +450,10 @@ class ClosedLoop:
     the controller's compiled tick, the plant's D and h (the recursion of ``csrc/tree.c``
     with the plant's parameters, checked against Pinocchio's ``crba`` and
     ``nonLinearEffects`` when the loop is built), the generated constrained dynamics and
-    update of :func:`nhmf.fused.build_plant`, and the record row of each step (layout:
+    update of :func:`nhmf.fused.build_plant`, the joints' friction of :mod:`nhmf.friction`
+    when the plant or the law has one (``k_fric``, printed from
+    :func:`nhmf.friction.regressor_entries`: the law's columns appended to the recursion's
+    in ``tree_core``, the plant's force added to h), and the record row of each step (layout:
     ``csrc/loop.c``; :meth:`columns` splits it into :class:`~nhmf.simulate.Results`'
     arrays).  Whatever a step cannot do there (a non-finite value, the chart's edge) it
     leaves to the simulator's per-step path, from that step on.
@@ -498,7 +516,9 @@ def _plant_tree(plant: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
     mdl = native.tree(plant.model, _FIRST_BODY_JOINT)
     if mdl is None:
         return None
-    theta = np.ascontiguousarray(plant.beta, dtype=float)
+    jf = getattr(plant, "joint_friction", None)  # (its [b; f] are the plan's, not the tree's)
+    beta = plant.beta if jf is None else plant.beta[: plant.beta.size - 2 * jf.r]
+    theta = np.ascontiguousarray(beta, dtype=float)
     rng = np.random.default_rng(20032)
     n = plant.n
     data = plant.model.createData()
@@ -557,9 +577,14 @@ def closed_loop(
         return None
     if wheels and (fused_plant.wdyn is None or not fused_plant.r):
         return None
-    if plant.n != fused_plant.N or getattr(plant, "joint_friction", None) is not None:
-        return None  # (the compiled loop has no joint friction yet)
-    module = native.load_loop(fast.fused, fused_plant)
+    if plant.n != fused_plant.N:
+        return None
+    pj = getattr(plant, "joint_friction", None)
+    cj = getattr(controller.model, "joint_friction", None) if not pdmode else None
+    friction = pj is not None or cj is not None
+    if friction and any(j is not None and j.r != fused_plant.r for j in (pj, cj)):
+        return None
+    module = native.load_loop(fast.fused, fused_plant, friction=friction)
     if module is None:
         return None
     checked = _plant_tree(plant, module.dh)
@@ -586,8 +611,25 @@ def closed_loop(
     n = fast.n_chain
     width = sum(record_widths(N, n, m, n_tau, l))  # (run() checks it against its own)
     head = [dt, omega, wheels, sensor, adaptive, l, width, pdmode]
+    tail = []
+    if friction:  # nhmf.friction: the law's ε, the plant's ε and [b; f]
+        law_eps = 0.0 if cj is None else cj.velocity
+        plant_c = np.zeros(2 * fused_plant.r) if pj is None else pj.coefficients
+        tail = [
+            [cj is not None, law_eps, pj is not None, 0.0 if pj is None else pj.velocity],
+            plant_c,
+        ]
     plan = np.concatenate(
-        [np.array(head, dtype=float), consts, IK @ lambda_d, K.ravel(), lower, upper, theta]
+        [
+            np.array(head, dtype=float),
+            consts,
+            IK @ lambda_d,
+            K.ravel(),
+            lower,
+            upper,
+            theta,
+            *(np.asarray(x, dtype=float) for x in tail),
+        ]
     )
     return ClosedLoop(
         module,

@@ -44,6 +44,11 @@ MuJoCo, where the light wheel follows τ/b within microseconds, the one-step-old
 cancellation makes the wheels spin up without bound; the v_r form is the one that tracks
 there (with ``--mj-timestep 1e-4``).
 
+Every path evaluates this one arithmetic (:func:`regressor_entries`): the numeric
+reference, the generated plant step, and the compiled loop of :mod:`nhmf.accel`, whose
+``k_fric`` is printed from it by sympy (the per-step ticks of a law with friction take
+the reference path; the compiled loop runs the law with its friction columns).
+
 Sign at 0.  nhmf uses the smooth, odd
 
 .. math:: \mathrm{sgn}_\epsilon(x) = \frac{x}{\sqrt{x^2 + \epsilon^2}}, \qquad
@@ -171,9 +176,41 @@ class JointFriction:
 
 def regressor(B: np.ndarray, qdot: np.ndarray, v_r: np.ndarray, eps: float) -> np.ndarray:
     r"""Φ_F = [w_k (w_kᵀ v_r) …, w_k sgn_ε(w_kᵀ q̇) …] (n × 2r) for B = [w_1 … w_r]:
-    Φ_F(q, q̇, v_r)[b; f] is the friction term of Property 1 extended (module docstring)."""
-    rates = B.T @ qdot
-    return np.hstack([B * (B.T @ v_r), B * sgn(rates, eps)])
+    Φ_F(q, q̇, v_r)[b; f] is the friction term of Property 1 extended (module docstring).
+    The arithmetic is :func:`regressor_entries`'s (what the compiled loop prints)."""
+    B = np.asarray(B, dtype=float)
+    return np.array(
+        regressor_entries(B.tolist(), np.asarray(qdot).tolist(), np.asarray(v_r).tolist(), eps)
+    )
+
+
+def regressor_entries(B: Any, qdot: Any, v_r: Any, eps: Any) -> list[list[Any]]:
+    """The rows of Φ_F (:func:`regressor`) from B (rows of r entries), q̇ and v_r given
+    as sequences of numbers or sympy symbols: the one arithmetic of the friction term,
+    run by the Python paths and printed as C (:func:`c_function`)."""
+    n, r = len(qdot), len(B[0])
+    rate = [sum(B[i][k] * qdot[i] for i in range(n)) for k in range(r)]
+    ref = [sum(B[i][k] * v_r[i] for i in range(n)) for k in range(r)]
+    return [
+        [B[i][k] * ref[k] for k in range(r)] + [B[i][k] * sgn(rate[k], eps) for k in range(r)]
+        for i in range(n)
+    ]
+
+
+def c_function(n: int, r: int) -> Any:
+    """``k_fric(B (n×r, row-major), q̇ (n), v_r (n), ε) -> Φ_F (n×2r, row-major)``,
+    printed from :func:`regressor_entries` (:class:`nhmf.codegen.Function`)."""
+    import sympy as sp
+
+    from .codegen import Function
+
+    B = [[sp.Symbol(f"B_{i}_{k}") for k in range(r)] for i in range(n)]
+    qd = [sp.Symbol(f"qd_{i}") for i in range(n)]
+    vr = [sp.Symbol(f"vr_{i}") for i in range(n)]
+    eps = sp.Symbol("eps")
+    fn = Function("fric", [str(x) for row in B for x in row] + [str(x) for x in (*qd, *vr, eps)])
+    fn.returns([e for row in regressor_entries(B, qd, vr, eps) for e in row])
+    return fn.c()
 
 
 def from_urdf(

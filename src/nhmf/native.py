@@ -665,9 +665,10 @@ def load_plant(fused_plant: Any) -> Functions | None:
         return None
 
 
-def loop_source(fused_tick: Any, fused_plant: Any) -> str | None:
+def loop_source(fused_tick: Any, fused_plant: Any, *, friction: bool = False) -> str | None:
     """The C source of the closed loop of ``fused_tick`` on ``fused_plant`` (see
-    :func:`load_loop`), or None (not translatable, or sizes that do not match)."""
+    :func:`load_loop`), or None (not translatable, or sizes that do not match);
+    ``friction``: with the joint friction of :mod:`nhmf.friction` (``NFRIC``, ``k_fric``)."""
     parts = _tick_parts(fused_tick)
     functions = getattr(fused_plant, "c_functions", {})
     need = {"kin", "dyn", "advance"} | ({"wdyn"} if fused_plant.r else set())
@@ -676,10 +677,17 @@ def loop_source(fused_tick: Any, fused_plant: Any) -> str | None:
     N, m, r = fused_plant.N, fused_plant.m, fused_plant.r
     defs = f"#define PM {m}\n#define PR {r}\n#define NK {N * (4 + m) + N * r}\n"
     plant = [functions[name].code for name in ("kin", "dyn", "wdyn", "advance") if name in need]
+    if friction:
+        if not r:
+            return None
+        from .friction import c_function
+
+        defs += "#define NFRIC 1\n"
+        plant.append(c_function(N, r).code)
     return _module_source([*parts, defs, *plant, _LOOP], ["run", "dh", *_TICK_METHODS])
 
 
-def load_loop(fused_tick: Any, fused_plant: Any) -> ModuleType | None:
+def load_loop(fused_tick: Any, fused_plant: Any, *, friction: bool = False) -> ModuleType | None:
     """The compiled closed loop of a tick and a plant step, or None.
 
     ``run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan) -> steps done``
@@ -690,5 +698,5 @@ def load_loop(fused_tick: Any, fused_plant: Any) -> ModuleType | None:
     """
     if fused_tick is None or fused_plant is None or not enabled():
         return None
-    src = loop_source(fused_tick, fused_plant)
+    src = loop_source(fused_tick, fused_plant, friction=friction)
     return None if src is None else _build(src, "loop")

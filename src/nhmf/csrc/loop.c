@@ -4,6 +4,8 @@
    (k_kin, k_dyn, k_wdyn when PR > 0, k_advance) and the plant's #defines:
      PM   m, the constraint rows            PR   r, the wheel actuators (0: generalized)
      NK   the length of k_kin's output: N (4 + m) + N r
+     NFRIC  defined when the loop has joint friction: then k_fric (nhmf.friction's
+            regressor, printed) is there too, and the plan ends with its constants
    Nothing here is a law: every equation is one of the generated functions (the tick's
    k_tick and the recursion's products, the plant's k_kin / k_dyn / k_wdyn / k_advance)
    or Pinocchio's rigid-body dynamics (D, h by the recursion of tree.c, checked against
@@ -64,12 +66,29 @@ static PyObject *dh(PyObject *self, PyObject *const *a, Py_ssize_t na)
 /* The plan: run()'s constants, one float vector,
      [dt, omega, wheels, sensor, adaptive, l, W, pdmode,
       consts (wheels: tau_max (PR); else lambda_d (PM), K (I + K)^-1 (PM x PM)),
-      (I + K) lambda_d (PM), K (PM x PM), lower (l), upper (l), theta_plant (lfp)]
+      (I + K) lambda_d (PM), K (PM x PM), lower (l), upper (l), theta_plant (lfp),
+      with NFRIC: law_friction, eps_law, plant_friction, eps_plant, [b; f]_plant (2 PR)]
    and the record row (W doubles) of step k:
      q (N) | q_d (N, left to the caller) | qdot (N) | y (NCH) | y_d (NCH) | u (2) |
      u_d (2) | z (2) | eta | tau (PR, or F: N) | lambda (PM) | V | V1 | beta_hat (l)
    The state (N + 3 + PM + l doubles): q (N) | v (2) | eta | lambda_f (PM) | beta_hat (l). */
 #define PLAN_HEAD 8
+#ifdef NFRIC
+#define PLAN_FRIC (4 + 2 * PR)
+/* Phi_F (NQ x 2 PR, row-major) of nhmf.friction at the kinematics kb (its B), qdot, v_r */
+static void fric_cols(const double *kb, const double *qdot, const double *vr, double eps,
+                      double *X)
+{
+    double fin[NQ * PR + 2 * NQ + 1];
+    memcpy(fin, kb + NQ * (4 + PM), NQ * PR * sizeof(double));
+    memcpy(fin + NQ * PR, qdot, NQ * sizeof(double));
+    memcpy(fin + NQ * PR + NQ, vr, NQ * sizeof(double));
+    fin[NQ * PR + 2 * NQ] = eps;
+    k_fric(fin, X);
+}
+#else
+#define PLAN_FRIC 0
+#endif
 
 /* run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan) -> steps done.
    pp: the robust law's constants (tree_core), or the PD baseline's (K_p, K_d) in pdmode.
@@ -103,12 +122,17 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     const Py_ssize_t ntau = wheels ? PR : NQ, nconst = wheels ? PR : PM + PM * PM;
     const Py_ssize_t wrec = 3 * NQ + 2 * NCH + 7 + ntau + PM + 2 + l;
     if (!(plan[5] >= 0.0 && plan[5] <= 4096.0 && (adaptive ? l > 0 : l == 0) && W == wrec
-          && bl.len / 8 == PLAN_HEAD + nconst + PM + PM * PM + 2 * l + lfp && (!wheels || PR > 0))) {
+          && bl.len / 8 == PLAN_HEAD + nconst + PM + PM * PM + 2 * l + lfp + PLAN_FRIC
+          && (!wheels || PR > 0))) {
         PyBuffer_Release(&bl);
         return PyLong_FromLong(-1);
     }
     const double *consts0 = plan + PLAN_HEAD, *IKl = consts0 + nconst, *Kl = IKl + PM;
     const double *lo = Kl + PM * PM, *hi = lo + l, *thp = hi + l;
+#ifdef NFRIC
+    const double *fr = thp + lfp;
+    const int tfric = fr[0] != 0.0, pfric = fr[2] != 0.0;
+#endif
     const Py_ssize_t nst = NQ + 3 + PM + l;
     if (!take1(a[0], &bs, nst, nst, 1)) { PyBuffer_Release(&bl); return PyLong_FromLong(-1); }
     if (!take2(a[1], &br, count, 2 * NCH + 2)) {
@@ -176,12 +200,35 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         in[2 * NQ + 2 * NCH + 2] = *eta;
         memcpy(in + 2 * NQ + 2 * NCH + 3, gains, (NCH + 2) * sizeof(double));
         if (pre_core(in, o) != 0) break;
+#ifdef NFRIC
+        double X[NQ * 2 * PR];
+        if (tfric && !pdmode) {  /* the law's friction columns, at v_r as tree_core has it */
+            double vr[NQ];
+            for (j = 0; j < NQ; j++) vr[j] = 0.5 * (o[W1_0 + j] / PHI_VSCALE - o[W2_0 + j]);
+            fric_cols(kb, qdot, vr, fr[1], X);
+        }
         if (pdmode) pd_core(o, pp);
-        else if (tree_core(q, qdot, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj) != 0) break;
+        else if (tree_core(q, qdot, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj,
+                           tfric ? X : NULL, tfric ? 2 * PR : 0) != 0) break;
+#else
+        if (pdmode) pd_core(o, pp);
+        else if (tree_core(q, qdot, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj, NULL, 0) != 0) break;
+#endif
         for (j = NOUT; j < NOUT + NQ; j++) if (!isfinite(o[j])) bad = 1;
         if (bad) break;
         /* the plant: D, h, then the generated constrained dynamics */
         plant_dh(mp, njp, q, qdot, thp, D, h);
+#ifdef NFRIC
+        if (pfric) {  /* h += F(q, qdot) = Phi_F(q, qdot, qdot) [b; f] */
+            fric_cols(kb, qdot, qdot, fr[3], X);
+            for (j = 0; j < NQ; j++) {
+                double acc = 0.0;
+                Py_ssize_t c;
+                for (c = 0; c < 2 * PR; c++) acc += X[j * 2 * PR + c] * fr[4 + c];
+                h[j] += acc;
+            }
+        }
+#endif
         if (sensor && !wheels) {  /* lambda_c = (I + K) lambda_d - K lambda_f, exactly */
             for (j = 0; j < PM; j++) {
                 double acc = IKl[j];

@@ -264,13 +264,15 @@ static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
    of _TREE, after pre_core filled o (o_len doubles); q, qd: q and qdot; m: a checked tree
    description of nj joints (sl_take); p (np doubles) = [l, basis, adaptive, has_beta0,
    ke_matrix, rho, eps, P (lf x l) | -, beta0 (l) | -, Gamma (l x l) | -, K_e (NQ x NQ) | -],
-   lf = 10 (bodies) the width of the full regressor, Phi1 = Phi P; theta: beta_hat (l) of
-   the adaptive law (else unused).  0, 1 (p or o unusable) or 2 (a non-finite result) */
+   lf = 10 (bodies) + nx the width of the full regressor, Phi1 = Phi P; theta: beta_hat (l)
+   of the adaptive law (else unused); X (NQ x nx, row-major; NULL when nx = 0): columns
+   appended to the recursion's (the joint friction's, nhmf.friction).  0, 1 (p or o
+   unusable) or 2 (a non-finite result) */
 static int tree_core(const double *q, const double *qd, double *o, Py_ssize_t o_len,
                      const double *p, Py_ssize_t np, const double *theta, const double *m,
-                     Py_ssize_t nj)
+                     Py_ssize_t nj, const double *X, Py_ssize_t nx)
 {
-    const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
+    const Py_ssize_t lt = 10 * (nj + 1 - (Py_ssize_t)m[1]), lf = lt + nx;
     if (np < 7 || !(p[0] >= 1.0 && p[0] <= (double)lf && p[0] == floor(p[0]))) return 1;
     const Py_ssize_t l = (Py_ssize_t)p[0];
     const int basis = p[1] != 0.0, adaptive = p[2] != 0.0, hasb0 = p[3] != 0.0, kem = p[4] != 0.0;
@@ -287,9 +289,14 @@ static int tree_core(const double *q, const double *qd, double *o, Py_ssize_t o_
         vr[i] = 0.5 * (o[W1_0 + i] / PHI_VSCALE - o[W2_0 + i]);
         ar[i] = o[A1_0 + i] / PHI_ASCALE;
     }
-    double Rs[9 * nj], ts[3 * nj], Ys[6 * lf], wf[lf], wv[l], th[l], thf[lf];
+    double Rs[9 * nj], ts[3 * nj], Ys[6 * lt], wf[lf], wv[l], th[l], thf[lf];
     sl_forward(m, nj, q, qd, vr, ar, Rs, ts, Ys);
     sl_transpose(m, nj, Rs, ts, Ys, r, wf);  /* w = Phi1^T r = P^T (Phi^T r) */
+    for (k = 0; k < nx; k++) {
+        double acc = 0.0;
+        for (i = 0; i < NQ; i++) acc += X[i * nx + k] * r[i];
+        wf[lt + k] = acc;
+    }
     if (basis) {
         for (j = 0; j < l; j++) wv[j] = 0.0;
         for (k = 0; k < lf; k++)
@@ -308,6 +315,8 @@ static int tree_core(const double *q, const double *qd, double *o, Py_ssize_t o_
         for (j = 0; j < l; j++) thf[j] = th[j];
     }
     sl_apply(m, nj, NQ, Rs, ts, Ys, thf, Fa);  /* Phi1 theta = Phi (P theta) */
+    for (i = 0; i < NQ; i++)
+        for (k = 0; k < nx; k++) Fa[i] += X[i * nx + k] * thf[lt + k];
     law_finish(Fa, fr, kem ? Ke : NULL, r, adaptive ? Gam : NULL, wv, l, F, bhd);
     /* a non-finite result (e.g. a NaN in beta_hat) goes to the Python path: there, as a
        matrix product, it reaches every entry of F */
@@ -338,7 +347,7 @@ static int tree_post(const double *q, const double *qd, PyObject *oa, PyObject *
         }
         theta = (const double *)tb.buf;
     }
-    const int status = tree_core(q, qd, (double *)ob.buf, ob.len / 8, p, np, theta, m, nj);
+    const int status = tree_core(q, qd, (double *)ob.buf, ob.len / 8, p, np, theta, m, nj, NULL, 0);
     if (adaptive) PyBuffer_Release(&tb);
     PyBuffer_Release(&ob); PyBuffer_Release(&pb);
     return status;
