@@ -243,3 +243,39 @@ def test_friction_basis_gives_a_relative_allowance():
     np.testing.assert_array_equal(ctrl.basis, P)
     np.testing.assert_array_equal(ctrl.beta0, b0)
     assert run.friction_basis(_parts(mode="ignore")["model"]) == (None, None)
+
+
+@pytest.mark.parametrize("law", ["adaptive", "computed-torque", "basis-free"])
+def test_compiled_loop_with_friction_for_every_law(law, monkeypatch):
+    # the adaptive law (β̂ with the friction entries, in a box), computed torque and a
+    # robust law without the friction basis: compiled loop vs numeric per-step path
+    from nhmf import native, simulate
+    from nhmf.baselines import ComputedTorqueController
+    from nhmf.controller import Adaptation, RobustMotionForceController
+    from nhmf.simulate import SimOptions
+
+    parts = _parts()
+    model, cons, ch = parts["model"], parts["constraints"], parts["chained"]
+    g = parts["controller"].gains
+    if law == "adaptive":
+        a, b = 0.5 * model.beta, 2.0 * model.beta
+        lo, hi = np.minimum(a, b) - 1e-3, np.maximum(a, b) + 1e-3
+        box = Adaptation(gamma=0.5, lower=lo, upper=hi)
+        ctrl = RobustMotionForceController(model, cons, ch, g, adaptation=box)
+    elif law == "computed-torque":
+        ctrl = ComputedTorqueController(model, cons, ch, g)
+    else:
+        ctrl = RobustMotionForceController(model, cons, ch, g, beta0=model.beta)
+    q0, qd0 = run.urdf_start(parts)
+    opts = SimOptions(t_end=0.3, actuation="wheels")
+
+    def go():
+        return simulate.simulate(model, ctrl, parts["trajectory"], q0=q0, qdot0=qd0, options=opts)
+
+    fast = go()
+    monkeypatch.setattr(simulate, "_fused_plant", lambda cons: None)
+    ref = go()
+    if native.enabled() and native.compiler():
+        assert fast.meta["compiled_loop"] == 301
+    for name in ("q", "qdot", "tau", "lambda_", "V", "beta_hat"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-9, atol=1e-11)
