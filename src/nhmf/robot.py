@@ -78,6 +78,10 @@ class RobotOptions:
     """Role overrides, joint -> role (:data:`nhmf.bases.ROLES`; :func:`nhmf.bases.classify`)."""
     xacro_args: tuple[tuple[str, str], ...] = ()
     """Values for a ``.xacro`` file's ``<xacro:arg>`` declarations."""
+    joint_friction: str = "model"
+    """The driven wheels' URDF ``<dynamics damping friction>`` (:data:`nhmf.friction.MODES`):
+    in the plant and the controller's model (``model``), in the plant only, an unmodelled
+    disturbance (``hide``), or in neither (``ignore``)."""
 
     def __post_init__(self) -> None:
         if self.wheels is not None:
@@ -108,6 +112,9 @@ class RobotOptions:
             except (TypeError, ValueError):
                 raise SettingError(f"{name} must map names to texts; got {value!r}") from None
             object.__setattr__(self, name, texts)
+        from .friction import mode as friction_mode
+
+        object.__setattr__(self, "joint_friction", friction_mode(self.joint_friction))
         if self.wheel_model not in WHEEL_MODELS:
             raise SettingError(
                 f"wheel model must be one of {', '.join(WHEEL_MODELS)}; got {self.wheel_model!r}"
@@ -137,12 +144,18 @@ class Robot:
     geometry: Any
     """:class:`nhmf.diffdrive.DiffDriveGeometry` or :class:`nhmf.carlike.CarGeometry`."""
     model: Any
-    """The dynamic model on the planar base (:class:`nhmf.model.PlanarBaseModel`)."""
+    """The plant's dynamic model on the planar base (:class:`nhmf.model.PlanarBaseModel`;
+    with the joint friction unless ``joint_friction="ignore"``)."""
     constraints: Any
     """J(q), R(q) of the base's rolling constraints (eqs. (1)–(2))."""
     options: RobotOptions
     system: Any = field(default=None, repr=False)
     """Car-like bases: the symbolic :class:`nhmf.systems.System` (kinematics and chain)."""
+    law_model: Any = field(default=None, repr=False)
+    """The controller's model: :attr:`model`, or (``joint_friction="hide"``) the model
+    without the joint friction (None: :attr:`model`)."""
+    friction_info: dict[str, Any] = field(default_factory=dict, repr=False)
+    """What a run records of the joint friction (``meta["joint_friction"]``)."""
 
     @property
     def name(self) -> str:
@@ -254,10 +267,14 @@ class Robot:
 
             chained = UnicycleChainedForm(self.geometry, chart=URDF_TRAJECTORIES[trajectory])
             traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
-        g = gains or urdf_gains(sc, self.model)
+        law = self.law_model if self.law_model is not None else self.model
+        basis, beta0 = friction_basis(law)
+        rigid = law if law.joint_friction is None else law.with_joint_friction(None)
+        g = gains or urdf_gains(sc, rigid)  # ρ from the inertial parameters (friction_basis)
         ctrl = RobustMotionForceController(
-            self.model, self.constraints, chained, g, beta0=self.model.beta
-        )
+            law, self.constraints, chained, g, basis=basis,
+            beta0=law.beta if basis is None else beta0,
+        )  # fmt: skip
         return Setup(
             robot=self,
             chained=chained,
@@ -345,6 +362,7 @@ class Setup:
             "locked": model.locked,
             "actuators": robot.actuators(),
             "package_dirs": list(robot.options.package_dirs) or None,
+            "joint_friction": robot.friction_info,
         }
 
 
@@ -360,6 +378,7 @@ def read_robot(
     wheel_model: str = "massless",
     roles: Mapping[str, str] | None = None,
     xacro_args: Mapping[str, str] | None = None,
+    joint_friction: str = "model",
 ) -> Robot:
     """Read the URDF mobile base ``robot`` (a path, a robot name such as ``"tiago"``, or
     ``PACKAGE:NAME``) once into a :class:`Robot` (module docstring).
@@ -390,6 +409,7 @@ def read_robot(
             wheel_model=wheel_model,
             roles=roles,  # type: ignore[arg-type]
             xacro_args=xacro_args,  # type: ignore[arg-type]
+            joint_friction=joint_friction,
         )
     from .bases import classify
     from .robots import resolve
@@ -444,6 +464,7 @@ def _car(
         given=given, path=path, sha256=sha256, description=desc,
         classification=classification, geometry=geom, model=model,
         constraints=system.constraints, options=options, system=system,
+        friction_info=_car_friction(desc, geom, options.joint_friction),
     )  # fmt: skip
 
 
@@ -472,11 +493,80 @@ def _diffdrive(
         model = load(desc, keep=[], lock=locks)
         idx = (3, 4)
     cons = DiffDriveConstraints(geom, wheel_model=options.wheel_model, wheel_index=idx)
+    plant, law, info = with_joint_friction(model, desc, geom, cons, options.joint_friction)
     return Robot(
         given=given, path=path, sha256=sha256, description=desc,
-        classification=classification, geometry=geom, model=model, constraints=cons,
-        options=options,
+        classification=classification, geometry=geom, model=plant, constraints=cons,
+        options=options, law_model=law, friction_info=info,
     )  # fmt: skip
+
+
+def with_joint_friction(
+    model: Any, desc: Any, geom: Any, cons: Any, mode: str
+) -> tuple[Any, Any, dict[str, Any]]:
+    """(plant model, controller's model, what a run records) of a differential or
+    skid-steer base under joint-friction ``mode`` (:data:`nhmf.friction.MODES`): the
+    driven wheels' URDF ``<dynamics>`` behind the columns of B (a skid-steer side: the
+    sum over its wheels), :func:`nhmf.friction.from_urdf`."""
+    from .friction import from_urdf
+
+    columns = (
+        [list(side) for side in geom.sides] if geom.sides[0] else [[j] for j in geom.wheel_joints]
+    )
+    jf = from_urdf(desc, columns, cons)
+    if jf is None or mode == "ignore":
+        info: dict[str, Any] = {"mode": mode if jf is not None else "none"}
+        if jf is not None:
+            info.update(jf.describe())
+        return model, model, info
+    plant = model.with_joint_friction(jf)
+    return plant, (plant if mode == "model" else model), {"mode": mode, **jf.describe()}
+
+
+def friction_basis(model: Any) -> tuple[np.ndarray | None, np.ndarray | None]:
+    r"""(basis P, β₀ in it) that give the robust law's ρ a *relative* allowance on the
+    joint friction, or (None, None) when ``model`` has none.
+
+    ρ bounds one Euclidean norm of β − β₀, whose inertial entries are kg and kg m² and
+    whose friction entries are N m s/rad and N m: with ρ = 0.2‖β‖ a joint with b = 1
+    (boxer) would be allowed Δb = 20, and the friction columns of Φ (~|w|²φ̇) then take
+    the whole robust term (boxer: peak torque 900 N m instead of 85).  P keeps the
+    inertial coordinates and measures friction coefficient c_j in units of c_j/‖β_in‖:
+
+    .. math:: P = \mathrm{diag}(I, c_1/\lVert\beta_{in}\rVert, …),\qquad
+              \beta_{P,0} = (\beta_{in}, \lVert\beta_{in}\rVert, …),
+
+    so ρ = 0.2‖β_in‖ (:func:`nhmf.scenario.urdf_gains` of the model without friction)
+    allows each c_j an error of 0.2 c_j along its own axis, as the masses' 20 % (a zero
+    coefficient gets a zero column: it is known).
+    """
+    jf = model.joint_friction
+    if jf is None:
+        return None, None
+    beta = model.beta
+    k = beta.size - 2 * jf.r
+    scale = float(np.linalg.norm(beta[:k]))
+    c = jf.coefficients
+    P = np.diag(np.concatenate([np.ones(k), c / scale]))
+    return P, np.concatenate([beta[:k], np.where(c > 0, scale, 0.0)])
+
+
+def _car_friction(desc: Any, geom: Any, mode: str) -> dict[str, Any]:
+    """A car-like base's joint friction is not modelled: say so when its URDF has some."""
+    import warnings
+
+    from .errors import UrdfWarning
+
+    joints = [w.joint for w in geom.drive] + list(geom.steering)
+    have = [j for j in joints if desc.joint(j).damping or desc.joint(j).friction]
+    if have and mode != "ignore":
+        warnings.warn(
+            f"the <dynamics> of {', '.join(have)} is not applied on a car-like base (nhmf "
+            "models joint friction on differential and skid-steer bases only)",
+            UrdfWarning,
+            stacklevel=4,
+        )
+    return {"mode": "not modelled" if have else "none"}
 
 
 def _warn_limited_wheels(desc: Any, joints: Sequence[str]) -> None:

@@ -81,11 +81,14 @@ def build_urdf_base(
     package_dirs: Sequence[str] | None = None,
     roles: Mapping[str, str] | None = None,
     xacro_args: Mapping[str, str] | None = None,
+    joint_friction: str = "model",
 ) -> Setup:
     """A URDF mobile base on a trajectory: :func:`nhmf.robot.read_robot` (the base's kind,
     geometry, model and constraints; ``wheel_model``, ``wheel_radius``, ``lock``,
     ``wheels``, ``track_scale``, ``package_dirs``, ``roles`` (any joint's role,
-    :func:`nhmf.bases.classify`), ``xacro_args``) then :meth:`Robot.setup` (chained form,
+    :func:`nhmf.bases.classify`), ``xacro_args``, ``joint_friction``: the driven wheels'
+    URDF ``<dynamics>`` in the plant and the controller's model, the plant only, or
+    neither, :data:`nhmf.friction.MODES`) then :meth:`Robot.setup` (chained form,
     trajectory, controller; ``radius``, ``speed``, ``t_end``, ``gains``)."""
     base = _robot(
         robot,
@@ -97,6 +100,7 @@ def build_urdf_base(
         package_dirs=package_dirs,
         roles=roles,
         xacro_args=xacro_args,
+        joint_friction=joint_friction,
     )
     return base.setup(trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains)
 
@@ -147,6 +151,7 @@ def simulate_urdf_base(
     package_dirs: Sequence[str] | None = None,
     roles: Mapping[str, str] | None = None,
     xacro_args: Mapping[str, str] | None = None,
+    joint_friction: str = "model",
 ) -> Results:
     """Close the loop on a URDF mobile base (wheel torques by default).
 
@@ -173,6 +178,7 @@ def simulate_urdf_base(
         package_dirs=package_dirs,
         roles=roles,
         xacro_args=xacro_args,
+        joint_friction=joint_friction,
     )
     model = setup.model
     q0, qdot0 = setup.start(offset)
@@ -324,6 +330,8 @@ def format_summary(results: Results) -> str:
             f"\n  {kind} base, driven joints {w['joints']}: radius {w['radius']} m, {size}; "
             f"wheel model {m['wheel_model']}; passive wheels ignored: {len(w['casters'])}"
         )
+        if m.get("joint_friction"):
+            text += "\n  " + joint_friction_summary(m["joint_friction"])
         final = float(np.linalg.norm(results.q[-1, :2] - results.q_d[-1, :2]))
         text += f"\n  final position error |(x, y) - (x_d, y_d)| = {final:.3e} m"
     if "torque_limits" in m:
@@ -332,3 +340,21 @@ def format_summary(results: Results) -> str:
             f"{[round(100 * f, 2) for f in m['saturated_fraction']]} % of the samples"
         )
     return text
+
+
+def joint_friction_summary(info: dict[str, Any]) -> str:
+    """One line of a run summary on the joints' URDF friction (``meta["joint_friction"]``)."""
+    mode = info.get("mode", "none")
+    if mode in ("none", "not modelled"):
+        what = "no <dynamics> on the driven joints" if mode == "none" else "not modelled here"
+        return f"joint friction: {what}"
+    coeffs = ", ".join(
+        f"{'+'.join(j)} b = {b:g} N m s/rad, f = {f:g} N m"
+        for j, b, f in zip(info["joints"], info["damping"], info["friction"], strict=True)
+    )
+    where = {
+        "model": "in the plant and the controller's model",
+        "hide": "in the plant only (hidden from the controller)",
+        "ignore": "ignored (neither plant nor controller)",
+    }[mode]
+    return f"joint friction {where}: {coeffs}"

@@ -369,6 +369,7 @@ def robot_options(args: argparse.Namespace) -> dict[str, Any]:
         "wheel_model": args.wheel_model,
         "lock": dict(args.lock) if args.lock else None,
         "xacro_args": xacro_args(args) or None,
+        "joint_friction": getattr(args, "joint_friction", "model"),
     }
 
 

@@ -48,6 +48,7 @@ RUN_CONFIG_DESTS = {
     "force_feedback": "force_feedback",
     "sensor_bandwidth": "sensor_bandwidth",
     "wheel_model": "wheel_model",
+    "joint_friction": "joint_friction",
     "saturate": "no_saturation",
     "lock": "lock",
     "wheels": "wheels",
@@ -183,6 +184,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         kwargs["actuation"] = kwargs["actuation"] or "generalized"
         urdf_only = {
             "--wheel-model": args.wheel_model != "massless",
+            "--joint-friction": args.joint_friction != "model",
             "--wheel-radius": args.wheel_radius is not None,
             "--no-saturation": args.no_saturation,
             "--lock": bool(args.lock),
@@ -382,6 +384,15 @@ def add_parser(sub: Any, fmt: Any) -> None:
         default="massless",
         help="URDF bases: massless wheels (q = x, y, theta) or wheel angles as coordinates "
         "(default: %(default)s)",
+    )
+    run.add_argument(
+        "--joint-friction",
+        choices=["model", "hide", "ignore"],
+        default="model",
+        help="URDF bases: the driven wheels' <dynamics damping friction> in nhmf's plant and "
+        "the controller's model (model), in the plant only, an unmodelled disturbance "
+        "(hide), or in neither (ignore); MuJoCo always applies it (default: %(default)s; "
+        "--friction is MuJoCo's ground friction)",
     )
     base_options(run)
     run.add_argument(

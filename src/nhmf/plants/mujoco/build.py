@@ -14,7 +14,14 @@ from typing import Any
 import numpy as np
 
 from ...errors import SettingError, UnsupportedBaseError, UrdfError
-from .settings import MESH_FORMATS, WHEEL_MASS, MujocoSettings, _import_mujoco
+from .settings import (
+    FRICTIONLOSS_SOLIMP,
+    MESH_FORMATS,
+    WHEEL_MASS,
+    MujocoSettings,
+    _import_mujoco,
+    frictionloss_solref,
+)
 
 
 @dataclass(frozen=True)
@@ -156,6 +163,9 @@ class MujocoPlant:
             wheel_bodies[j.name] = j.parent.name
             j.actfrclimited = mj.mjtLimited.mjLIMITED_FALSE
             j.limited = mj.mjtLimited.mjLIMITED_FALSE
+            if j.frictionloss > 0:  # the URDF's dry friction, applied in full
+                j.solref_friction = list(frictionloss_solref(s.timestep))
+                j.solimp_friction = list(FRICTIONLOSS_SOLIMP)
         self.wheels = tuple(_Wheel(w, wheel_bodies[w]) for w in self.wheel_joints)
         opt = spec.option
         opt.timestep = s.timestep
@@ -289,6 +299,16 @@ class MujocoPlant:
         self._R9 = np.zeros(9)
         self._elliptic = self.settings.cone == "elliptic"
         self._J0 = np.array(self.constraints.J(np.zeros(5)), dtype=float)
+
+    def joint_dynamics(self) -> dict[str, tuple[float, float]]:
+        """Each wheel joint's (``dof_damping`` [N m s/rad], ``dof_frictionloss`` [N m]) as
+        MuJoCo imported them from the URDF's ``<dynamics damping friction>``."""
+        mj, m = self._mj, self.model
+        out = {}
+        for w in self.wheels:
+            dof = int(m.jnt_dofadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, w.joint)])
+            out[w.joint] = (float(m.dof_damping[dof]), float(m.dof_frictionloss[dof]))
+        return out
 
     def _compile(self, spec: Any) -> Any:
         try:

@@ -144,6 +144,8 @@ def _law_tick(controller: Any) -> tuple[Any, bool] | None:
     fast = getattr(controller, "_fast", None)
     if fast is None or fast.native is None:
         return None
+    if getattr(fast, "loop_only", False):  # a law with joint friction: its tick is in
+        return None  # nhmf's own loop (loop.c's NFRIC columns), not in this one
     pdmode = fast.force == accel.PD
     owner = (KinematicPDController if pdmode else law).tick
     if getattr(type(controller), "tick", None) is not owner or any(

@@ -343,6 +343,9 @@ def simulate_mujoco(
     wheels: tuple[str, str] | None = None,
     package_dirs: Sequence[str] | None = None,
     controller: Any = None,
+    joint_friction: str = "model",
+    roles: Any = None,
+    xacro_args: Any = None,
 ) -> Any:
     """:func:`nhmf.run.simulate_urdf_base` (same options, same start, same controller)
     on the MuJoCo plant; ``robot="trolley"`` runs the paper's Sec. IV setting
@@ -373,12 +376,19 @@ def simulate_mujoco(
         gains=gains,
         wheels=wheels,
         package_dirs=package_dirs,
+        joint_friction=joint_friction,
+        roles=roles,
+        xacro_args=xacro_args,
     )
     plant = plant_for_base(setup, settings)
     q0, qdot0 = setup.start(offset)
     ctrl = controller or setup.controller
     limits = setup.robot.torque_limits() if saturate else None
     meta = setup.meta()
+    meta["joint_friction"] = {
+        **meta["joint_friction"],
+        "mujoco": {j: list(bf) for j, bf in plant.joint_dynamics().items()},
+    }
     return close_loop(
         plant,
         ctrl,

@@ -15,6 +15,20 @@ INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
 CONES = ("elliptic", "pyramidal")
 BASES = ("auto", "free", "upright")
 WHEEL_CONTACTS = ("point", "urdf")
+
+
+#: the soft-constraint parameters of a wheel joint's ``frictionloss`` (the URDF's
+#: ``<dynamics friction>``): MuJoCo's defaults (solref 0.02 s, solimp 0.9–0.95) let the
+#: constraint act as a weak damper scaled by the joint's own inertia, so a light wheel
+#: (Stretch's: 5.1e-5 kg m², damping 21.75 N m s/rad) at 5 rad/s feels 0.28 N m of its
+#: 10.48 N m; with a time constant of two steps and solimp 0.99–0.999 it feels 10.48 N m
+#: once it slides (checked on a single hinge, and the default kept where f = 0)
+def frictionloss_solref(timestep: float) -> tuple[float, float]:
+    """(time constant [s], damping ratio) of a wheel's frictionloss for a MuJoCo step."""
+    return (2.0 * timestep, 1.0)
+
+
+FRICTIONLOSS_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 #: the friction coefficients a plant accepts (μ of rubber on concrete is about 1)
 FRICTION_RANGE = (1e-3, 10.0)
 #: the MuJoCo timesteps a plant accepts [s]
