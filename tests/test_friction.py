@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nhmf import errors, friction, run
+from nhmf import errors, friction, robot, run
 from nhmf.simulate import constrained_dynamics
 from nhmf.urdf import read_urdf
 
@@ -63,8 +63,8 @@ def test_rates_are_B_transpose_qdot(wheel_model, rng):
     # virtual work: the wheel joints turn at B(q)ᵀ q̇.  Checked against the full model's
     # R, whose wheel rows are the rolling rates (an independent derivation), on feasible
     # velocities q̇ = R(q) v of the model at hand
-    full = _parts("full")["constraints"]
-    cons = _parts(wheel_model)["constraints"]
+    full = _parts("full").constraints
+    cons = _parts(wheel_model).constraints
     for _ in range(5):
         q = np.concatenate([rng.uniform(-3, 3, 3), rng.uniform(-7, 7, cons.n - 3)])
         v = rng.normal(size=2)
@@ -76,7 +76,7 @@ def test_rates_are_B_transpose_qdot(wheel_model, rng):
 
 @pytest.mark.parametrize("wheel_model", ["massless", "full"])
 def test_plant_force_is_its_definition(wheel_model, rng):
-    model, cons = _parts(wheel_model)["model"], _parts(wheel_model)["constraints"]
+    model, cons = _parts(wheel_model).model, _parts(wheel_model).constraints
     eps = model.joint_friction.velocity
     for _ in range(5):
         q, qd = _state(model, rng)
@@ -98,7 +98,7 @@ def test_plant_force_is_its_definition(wheel_model, rng):
 @pytest.mark.parametrize("wheel_model", ["massless", "full"])
 def test_property1_extended(wheel_model, rng):
     # Φβ = D a_r + C v_r + G + Σ_k w_k (b_k w_kᵀ v_r + f_k sgn_ε(w_kᵀ q̇))
-    model, cons = _parts(wheel_model)["model"], _parts(wheel_model)["constraints"]
+    model, cons = _parts(wheel_model).model, _parts(wheel_model).constraints
     jf = model.joint_friction
     assert model.beta.size == 10 * model._nb + 4
     np.testing.assert_array_equal(model.beta[-4:], [LEFT[0], RIGHT[0], LEFT[1], RIGHT[1]])
@@ -121,7 +121,7 @@ def test_property1_extended(wheel_model, rng):
 
 def test_viscous_part_dissipates_s(rng):
     # the plant's friction minus the model's (Slotine–Li form) is B_v s with B_v ⪰ 0
-    model, cons = _parts()["model"], _parts()["constraints"]
+    model, cons = _parts().model, _parts().constraints
     jf = model.joint_friction
     for _ in range(5):
         q, qd = _state(model, rng)
@@ -134,7 +134,7 @@ def test_viscous_part_dissipates_s(rng):
 
 
 def test_with_parameters_carries_friction(rng):
-    model = _parts()["model"]
+    model = _parts().model
     beta = model.beta.copy()
     beta[-4:] = [1.0, 2.0, 3.0, 4.0]
     other = model.with_parameters(beta)
@@ -148,24 +148,22 @@ def test_with_parameters_carries_friction(rng):
 
 def test_modes_and_what_a_run_records():
     plant = _parts(mode="model")
-    assert plant["controller"].model.joint_friction is not None
-    assert plant["joint_friction"]["mode"] == "model"
+    assert plant.controller.model.joint_friction is not None
+    assert plant.robot.friction_info["mode"] == "model"
     hide = _parts(mode="hide")
-    assert hide["model"].joint_friction is not None
-    assert hide["controller"].model.joint_friction is None
+    assert hide.model.joint_friction is not None
+    assert hide.controller.model.joint_friction is None
     ignore = _parts(mode="ignore")
-    assert (
-        ignore["model"].joint_friction is None and ignore["controller"].model.joint_friction is None
-    )
-    assert ignore["joint_friction"]["damping"] == [LEFT[0], RIGHT[0]]
-    assert _parts(path=PLAIN)["joint_friction"] == {"mode": "none"}
-    assert _parts(path=PLAIN)["model"].joint_friction is None
+    assert ignore.model.joint_friction is None and ignore.controller.model.joint_friction is None
+    assert ignore.robot.friction_info["damping"] == [LEFT[0], RIGHT[0]]
+    assert _parts(path=PLAIN).robot.friction_info == {"mode": "none"}
+    assert _parts(path=PLAIN).model.joint_friction is None
 
 
 def test_constrained_dynamics_subtracts_friction(rng):
     # (RᵀDR) Δv̇ = −Rᵀ F(q, q̇): the plant's friction enters the reduced dynamics once
-    with_f, without = _parts()["model"], _parts(mode="ignore")["model"]
-    cons = _parts()["constraints"]
+    with_f, without = _parts().model, _parts(mode="ignore").model
+    cons = _parts().constraints
     for _ in range(3):
         q = rng.uniform(-3, 3, 3)
         v = rng.normal(size=2)
@@ -231,9 +229,9 @@ def test_fast_paths_agree_with_numeric(mode, integrator, monkeypatch):
 def test_friction_basis_gives_a_relative_allowance():
     # P β_P0 = β₀, and a unit of ρ along a friction axis is c_j/‖β_in‖: ρ = 0.2‖β_in‖
     # allows 0.2 c_j (the controller's Φ₁ = Φ P reproduces Φβ₀)
-    model = _parts()["model"]
-    ctrl = _parts()["controller"]
-    P, b0 = run.friction_basis(model)
+    model = _parts().model
+    ctrl = _parts().controller
+    P, b0 = robot.friction_basis(model)
     np.testing.assert_allclose(P @ b0, model.beta, rtol=1e-15)
     k = model.beta.size - 4
     norm_in = float(np.linalg.norm(model.beta[:k]))
@@ -242,7 +240,7 @@ def test_friction_basis_gives_a_relative_allowance():
     np.testing.assert_allclose(rho * np.diag(P)[k:], 0.2 * model.beta[k:])
     np.testing.assert_array_equal(ctrl.basis, P)
     np.testing.assert_array_equal(ctrl.beta0, b0)
-    assert run.friction_basis(_parts(mode="ignore")["model"]) == (None, None)
+    assert robot.friction_basis(_parts(mode="ignore").model) == (None, None)
 
 
 @pytest.mark.parametrize("law", ["adaptive", "computed-torque", "basis-free"])
@@ -255,8 +253,8 @@ def test_compiled_loop_with_friction_for_every_law(law, monkeypatch):
     from nhmf.simulate import SimOptions
 
     parts = _parts()
-    model, cons, ch = parts["model"], parts["constraints"], parts["chained"]
-    g = parts["controller"].gains
+    model, cons, ch = parts.model, parts.constraints, parts.chained
+    g = parts.controller.gains
     if law == "adaptive":
         a, b = 0.5 * model.beta, 2.0 * model.beta
         lo, hi = np.minimum(a, b) - 1e-3, np.maximum(a, b) + 1e-3
@@ -266,11 +264,11 @@ def test_compiled_loop_with_friction_for_every_law(law, monkeypatch):
         ctrl = ComputedTorqueController(model, cons, ch, g)
     else:
         ctrl = RobustMotionForceController(model, cons, ch, g, beta0=model.beta)
-    q0, qd0 = run.urdf_start(parts)
+    q0, qd0 = parts.start()
     opts = SimOptions(t_end=0.3, actuation="wheels")
 
     def go():
-        return simulate.simulate(model, ctrl, parts["trajectory"], q0=q0, qdot0=qd0, options=opts)
+        return simulate.simulate(model, ctrl, parts.trajectory, q0=q0, qdot0=qd0, options=opts)
 
     fast = go()
     monkeypatch.setattr(simulate, "_fused_plant", lambda cons: None)

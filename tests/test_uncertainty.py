@@ -237,7 +237,7 @@ def test_joint_friction_range_scales_b_and_f():
     from nhmf.errors import SettingError
 
     fixture = Path(__file__).parent / "data" / "diffdrive_friction.urdf"
-    model = run.build_urdf_base(str(fixture), t_end=5.0)["model"]
+    model = run.build_urdf_base(str(fixture), t_end=5.0).model
     ranges = ParameterRanges.scaled(model, 0.5, 2.0)
     assert ranges.joint_friction == (0.5, 2.0)
     assert "joint_friction.scale" in ranges.varied
@@ -252,7 +252,7 @@ def test_joint_friction_range_scales_b_and_f():
         np.testing.assert_allclose(beta[-4:], drawn["joint_friction.scale"] * nominal)
         model.with_parameters(beta)  # a valid plant
         assert np.linalg.norm(beta - model.beta) <= ranges.rho(beta0=model.beta) + 1e-12
-    plain = run.build_urdf_base("diffdrive", t_end=5.0)["model"]
+    plain = run.build_urdf_base("diffdrive", t_end=5.0).model
     with pytest.raises(SettingError, match="no joint friction"):
         ParameterRanges(plain, ranges.bodies[:1], joint_friction=(0.5, 2.0))
     assert ParameterRanges.scaled(plain, 0.5, 2.0).joint_friction is None
