@@ -87,7 +87,9 @@ def test_cli_run_writes_run_json_and_figures(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "car on lane-change (n = 4)" in out and "max|y - y_d|" in out
     names_ = sorted(p.name for p in tmp_path.iterdir())
-    assert names_ == sorted([*(f"{s}.png" for s in FIGURES), "run.npz", "run.json", "config.toml"])
+    assert names_ == sorted(
+        [*(f"{s}.png" for s in FIGURES), "run.npz", "run.json", "config.toml", "nhmf-manifest.json"]
+    )
     data = json.loads((tmp_path / "run.json").read_text())
     assert data["meta"]["system"] == "car" and data["meta"]["gains"]["k_tail"] == [1.0]
     stored = Results.read(tmp_path / "run.npz")

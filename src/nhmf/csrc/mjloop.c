@@ -247,7 +247,7 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         memcpy(in + 2 * NQ + 2 * NCH + 3, gains, (NCH + 2) * sizeof(double));
         if (pre_core(in, o) != 0) break;
         if (pdmode) pd_core(o, pp);
-        else if (tree_core(q, qdot, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj) != 0) break;
+        else if (tree_core(q, qdot, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj, NULL, 0) != 0) break;
         const double *F = o + NOUT;
         for (j = 0; j < NQ; j++) if (!isfinite(F[j])) bad = 1;
         if (bad) break;

@@ -59,6 +59,7 @@ from .settings import (
     BASES,
     CONES,
     FRICTION_RANGE,
+    FRICTIONLOSS_SOLIMP,
     INTEGRATORS,
     MESH_FORMATS,
     SOLVERS,
@@ -67,6 +68,7 @@ from .settings import (
     WHEEL_MASS,
     MujocoSettings,
     _import_mujoco,
+    frictionloss_solref,
     substeps,
     word,
 )
@@ -74,6 +76,7 @@ from .settings import (
 __all__ = [
     "BASES",
     "CONES",
+    "FRICTIONLOSS_SOLIMP",
     "FRICTION_RANGE",
     "INTEGRATORS",
     "MESH_FORMATS",
@@ -92,6 +95,7 @@ __all__ = [
     "close_loop",
     "comparison",
     "format_comparison",
+    "frictionloss_solref",
     "overlay_figure",
     "plant_for_base",
     "plant_for_trolley",
