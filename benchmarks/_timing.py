@@ -12,6 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from nhmf import native
+from nhmf.accel import fast_tick, law_tick
 
 
 def time_call(fn: Callable[[], object], *, number: int, repeat: int) -> dict[str, float]:
@@ -40,9 +41,10 @@ def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, d
     the calls the tick makes on its ``"pinocchio"`` path, and what Pinocchio needs for
     the Φ products the ``"recursion"`` path computes without calling it.
     """
-    fz = ctrl._fast.fused
-    if fz is None:
+    fast = fast_tick(ctrl)
+    if fast is None:
         raise RuntimeError("the controller has no fused tick")
+    fz = fast.fused
     n = fz.layout.n
     out = np.array(
         fz.fn(
@@ -52,10 +54,10 @@ def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, d
             *des.ud1[:n].tolist(),
             *des.ud2[:2].tolist(),
             float(eta),
-            *ctrl._fast.gain_args,
+            *fast.gain_args,
         )
     )
-    s1, s2, s3 = ctrl._fast.sl_pin
+    s1, s2, s3 = fast.sl_pin
     w1, a1, w2 = out[s1].copy(), out[s2].copy(), out[s3].copy()
     model, data = ctrl.model.model, ctrl.model.data
     q_pin = ctrl.model.q_pin_unchecked(q).copy()
@@ -70,9 +72,9 @@ def tick_floor(ctrl: Any, t: float, q: np.ndarray, qd: np.ndarray, eta: float, d
 
 
 def path(ctrl: Any) -> str:
-    """How ``ctrl.tick`` runs: ``"recursion"`` (one compiled call, no Pinocchio call),
+    """How the simulator's tick of ``ctrl`` (:func:`nhmf.accel.law_tick`) runs: ``"recursion"`` (one compiled call, no Pinocchio call),
     ``"pinocchio"`` (compiled, around two Pinocchio regressor passes), ``"python"``."""
-    fast = getattr(ctrl, "_fast", None)
+    fast = fast_tick(ctrl)
     if fast is None or fast.native is None:
         return "python"
     return "recursion" if fast.tree is not None else "pinocchio"
@@ -80,8 +82,9 @@ def path(ctrl: Any) -> str:
 
 @contextlib.contextmanager
 def pinocchio_regressor() -> Iterator[None]:
-    """Controllers built inside keep Pinocchio's regressor passes (no compiled recursion),
-    for comparison with the default path."""
+    """Controllers whose accelerator (:func:`nhmf.accel.fast_tick`) is built inside keep
+    Pinocchio's regressor passes (no compiled recursion), for comparison with the default
+    path."""
     real = native.model_tree
     native.model_tree = lambda model, products: None  # type: ignore[assignment]
     try:
@@ -134,8 +137,9 @@ def tick_entry(
 ) -> dict[str, Any]:
     """Tick, its Pinocchio floor and their ratio (medians), repeats interleaved, and the
     tick's :func:`path`."""
+    tick = law_tick(ctrl)
     tick, floor = time_pair(
-        lambda: ctrl.tick(t, q, qd, eta, des),
+        lambda: tick(t, q, qd, eta, des),
         tick_floor(ctrl, t, q, qd, eta, des),
         number=number,
         repeat=repeat,

@@ -29,6 +29,7 @@ import pinocchio as pin
 
 from _timing import time_call
 from nhmf import native, paper
+from nhmf.accel import fast_tick
 
 
 def run_bench(*, quick: bool) -> dict[str, object]:
@@ -73,8 +74,8 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             lambda: tree.regressor(q, qd, vr, ar, mdl, full), number=number, repeat=repeat
         )
     des = traj.at(0.3)
-    fz = ctrl._fast.fused
-    gains = ctrl._fast.gain_args
+    fz = fast_tick(ctrl).fused
+    gains = fast_tick(ctrl).gain_args
 
     def fused_once() -> object:
         return fz.fn(
@@ -91,7 +92,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
         cs = ctrl.chained_state(q, qd)
         return ctrl.backstepping(cs["y"], cs["u"], 0.1, des)
 
-    nat = ctrl._fast.native
+    nat = fast_tick(ctrl).native
     kin = np.array([*q, *qd, *des.y, *des.ud1[:3], *des.ud2[:2], 0.1, *gains], dtype=float)
     kout = np.empty(nat.n_out) if nat is not None else None
     chained = {

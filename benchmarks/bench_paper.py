@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from _timing import path, pinocchio_regressor, tick_entry, tick_floor, time_call
 from nhmf import paper
+from nhmf.accel import fast_tick, law_tick
 
 
 def run_bench(*, quick: bool) -> dict[str, object]:
@@ -49,20 +50,23 @@ def run_bench(*, quick: bool) -> dict[str, object]:
     res["pinocchio_floor"] = entry["floor"]
     res["tick_over_floor"] = entry["tick_over_floor"]
     res["floor_calls"] = "2 x computeJointTorqueRegressor"
-    res["native"] = ctrl._fast.native is not None
+    res["native"] = fast_tick(ctrl).native is not None
     res["path"] = entry["path"]
     with pinocchio_regressor():
         via_pin = paper.build()["controller"]
+        fast_tick(via_pin)
+    pin_tick = law_tick(via_pin)
     res["pinocchio_path_tick"] = time_call(
-        lambda: via_pin.tick(0.3, q, qd, 0.1, des), number=number, repeat=repeat
+        lambda: pin_tick(0.3, q, qd, 0.1, des), number=number, repeat=repeat
     )
     res["pinocchio_path_tick"]["path"] = path(via_pin)  # type: ignore[index]
-    nat = ctrl._fast.native
-    ctrl._fast.native = None  # the same controller on its Python path
+    fast = fast_tick(ctrl)
+    nat = fast.native
+    fast.native = None  # the same controller on its Python path
     res["python_tick"] = time_call(
-        lambda: ctrl.tick(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
+        lambda: fast(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
     )
-    ctrl._fast.native = nat
+    fast.native = nat
     res["reference_tick"] = time_call(
         lambda: ctrl._tick_reference(0.3, q, qd, 0.1, des), number=number // 3, repeat=repeat
     )

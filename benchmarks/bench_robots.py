@@ -27,6 +27,7 @@ import numpy as np
 
 from _timing import path, pinocchio_regressor, tick_entry, time_call
 from nhmf import run
+from nhmf.accel import fast_tick, law_tick
 from nhmf.constraints import NonholonomicConstraints
 from nhmf.controller import Gains, RobustMotionForceController
 from nhmf.model import load
@@ -113,6 +114,8 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             "tiago": run.build_urdf_base("tiago", "circle")["controller"],
             "tiago_11_bodies": big_controller(),
         }
+        for other in via_pin.values():
+            fast_tick(other)
     for name, ctrl in (("tiago", base_ctrl), ("tiago_11_bodies", big_ctrl)):
         c = _case(ctrl, rng)
         entry = tick_entry(
@@ -121,14 +124,14 @@ def run_bench(*, quick: bool) -> dict[str, object]:
         entry["n"] = ctrl.model.n
         entry["moving_bodies"] = int(ctrl.model.beta.size // 10)
         entry["pinocchio_joints"] = int(ctrl.model.model.njoints - 1)
-        entry["fused"] = ctrl._fast is not None
-        other = via_pin[name]
+        entry["fused"] = fast_tick(ctrl) is not None
+        other = law_tick(via_pin[name])
         entry["pinocchio_path_tick"] = time_call(
-            lambda o=other, c=c: o.tick(c["t"], c["q"], c["qd"], c["eta"], c["des"]),
+            lambda o=other, c=c: o(c["t"], c["q"], c["qd"], c["eta"], c["des"]),
             number=number,
             repeat=repeat,
         )
-        entry["pinocchio_path_tick"]["path"] = path(other)
+        entry["pinocchio_path_tick"]["path"] = path(via_pin[name])
         out[name] = entry
         print(
             f"{name:16s} n = {entry['n']:2d}, {entry['moving_bodies']:2d} bodies: tick "

@@ -22,6 +22,7 @@ import numpy as np
 
 from _timing import path, pinocchio_regressor, tick_entry, time_call
 from nhmf import run, systems
+from nhmf.accel import fast_tick, law_tick
 from nhmf.backstepping import law
 from nhmf.controller import RobustMotionForceController
 from nhmf.model import load
@@ -63,12 +64,13 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             via_pin = RobustMotionForceController(
                 model, sysm.constraints, sysm.chained, run.SOFT_GAINS, beta0=model.beta
             )
+            pin_tick = law_tick(via_pin)  # (its accelerator built here)
         via_pin_s = time_call(
-            lambda c=via_pin, q=q, qd=qd, s=sample: c.tick(3.0, q, qd, 0.1, s),
+            lambda c=pin_tick, q=q, qd=qd, s=sample: c(3.0, q, qd, 0.1, s),
             number=number,
             repeat=repeat,
         )["median_s"]
-        fz, gains = ctrl._fast.fused, ctrl._fast.gain_args
+        fz, gains = fast_tick(ctrl).fused, fast_tick(ctrl).gain_args
 
         def fused_once(fz=fz, q=q, qd=qd, sample=sample, gains=gains, n=n) -> object:
             return fz.fn(
@@ -82,7 +84,7 @@ def run_bench(*, quick: bool) -> dict[str, object]:
             )
 
         fused_s = time_call(fused_once, number=number, repeat=repeat)["median_s"]
-        nat = ctrl._fast.native
+        nat = fast_tick(ctrl).native
         compiled_s = None
         if nat is not None:
             kin = np.array(

@@ -15,6 +15,7 @@ import pinocchio as pin
 import pytest
 
 from nhmf import accel, errors, native, paper
+from nhmf.accel import fast_tick
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
 from nhmf.controller import Adaptation, Gains, RobustMotionForceController
 from nhmf.simulate import SimOptions, simulate
@@ -156,7 +157,7 @@ def test_the_loops_D_and_h_are_pinocchios(seed):
 
     parts = run.build_urdf_base("tiago", "circle", wheel_model="full", t_end=1.0)
     plant, ctrl = parts["model"], parts["controller"]
-    module = native.load_loop(ctrl._fast.fused, fused.build_plant(ctrl.constraints))
+    module = native.load_loop(fast_tick(ctrl).fused, fused.build_plant(ctrl.constraints))
     assert module is not None
     mdl = native.tree(plant.model, 3)
     rng = np.random.default_rng(seed)

@@ -5,10 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nhmf import errors, paper, sweep
+from nhmf import accel, errors, paper, sweep
+from nhmf.accel import fast_tick, law_tick
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
 from nhmf.controller import Gains
 from nhmf.simulate import SimOptions, simulate
+
+
+def _no_fast(ctrl) -> None:
+    """Keep ``ctrl`` on its own (numeric) tick: no accelerator for it."""
+    object.__setattr__(ctrl, accel._CACHE, (None,))
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +42,7 @@ def test_computed_torque_is_eq15_with_the_nominal_parameters_and_no_robust_term(
         R2, ut = cs["R2"], cs["u"] - b["z"]
         Phi1 = ct.regressor(q, qd, b["z"], b["z_dot"], R2, cs["R2_dot"])
         want = Phi1 @ beta0 - 5.0 * R2 @ ut - R2 @ np.linalg.solve(R2.T @ R2, b["Lambda"])
-        np.testing.assert_allclose(ct.tick(t, q, qd, eta, des).F_motion, want, rtol=1e-10)
+        np.testing.assert_allclose(law_tick(ct)(t, q, qd, eta, des).F_motion, want, rtol=1e-10)
 
 
 #: the tick's paths: one compiled call (nhmf.native; skipped without a compiler or with
@@ -51,28 +57,28 @@ def _pd_on_path(parts, path, calls, **kw):
     args = (parts["model"], parts["constraints"], parts["chained"])
     pd = KinematicPDController(*args, Gains(), **kw)
     if path == "compiled":
-        if pd._fast.native is None:
+        if fast_tick(pd).native is None:
             pytest.skip("no compiled tick here (no C compiler, or NHMF_NATIVE=0)")
-        real = pd._fast.native.pd
+        real = fast_tick(pd).native.pd
 
         def pd_counted(*a):
             calls.append(1)
             return real(*a)
 
-        pd._fast.native = dataclasses.replace(pd._fast.native, pd=pd_counted)
+        fast_tick(pd).native = dataclasses.replace(fast_tick(pd).native, pd=pd_counted)
         return pd
-    pd._fast.native = None
-    assert pd._fast is not None
+    fast_tick(pd).native = None
+    assert fast_tick(pd) is not None
     if path == "generated":
-        fn = pd._fast.fused.fn
+        fn = fast_tick(pd).fused.fn
 
         def fn_counted(*a):
             calls.append(1)
             return fn(*a)
 
-        pd._fast.fused = dataclasses.replace(pd._fast.fused, fn=fn_counted)
+        fast_tick(pd).fused = dataclasses.replace(fast_tick(pd).fused, fn=fn_counted)
         return pd
-    pd._fast = None
+    _no_fast(pd)
     loop = pd.kinematic_loop
 
     def loop_counted(*a):
@@ -90,7 +96,7 @@ def test_kinematic_pd_servoes_the_embedded_control(parts, rng, path):
     pd = _pd_on_path(parts, path, calls, K_p=7.0, K_d=0.3)
     for _ in range(10):
         a = _random_tick_args(parts, rng)
-        cmd = pd.tick(*a)
+        cmd = law_tick(pd)(*a)
         b = pd.backstepping(cmd.y, cmd.u, a[3], a[4])  # the kinematic loop of eq. (17)
         np.testing.assert_allclose(cmd.z, b["z"])
         np.testing.assert_allclose(
@@ -108,7 +114,7 @@ def test_kinematic_pd_fast_path_equals_its_numeric_path(parts, rng, path):
     slow = _pd_on_path(parts, "numeric", slow_calls, K_p=np.diag([7.0, 5.0, 2.0]), K_d=0.3)
     for _ in range(10):
         a = _random_tick_args(parts, rng)
-        f, s = fast.tick(*a), slow.tick(*a)
+        f, s = law_tick(fast)(*a), law_tick(slow)(*a)
         for name in ("F_motion", "u", "z", "z_dot", "R2", "Lambda", "e", "s", "y"):
             np.testing.assert_allclose(getattr(f, name), getattr(s, name), rtol=1e-10, atol=1e-12)
         assert f.eta_dot == pytest.approx(s.eta_dot, rel=1e-10, abs=1e-12)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from nhmf import errors, fused, paper, run, systems
+from nhmf.accel import fast_tick, law_tick
 from nhmf.chained import ChainedForm
 from nhmf.controller import Adaptation, Gains, RobustMotionForceController
 from nhmf.model import load
@@ -16,7 +17,7 @@ GAINS = Gains(k0=1.3, k1=2.1, k2=0.7, k3=3.2, k_tail=(1.7,), eps=0.5, rho=2.0)
 
 
 def _compare(ctrl, q, qd, eta, des, beta_hat=None):
-    fast = ctrl.tick(0.7, q, qd, eta, des, beta_hat)
+    fast = law_tick(ctrl)(0.7, q, qd, eta, des, beta_hat)
     ref = ctrl._tick_reference(0.7, q, qd, eta, des, beta_hat)
     scale = 1.0 + float(np.abs(ref.F_motion).max())
     for name in FIELDS:
@@ -46,7 +47,7 @@ def test_fused_tick_is_the_reference_tick_for_builtin_systems(name, rng):
     ctrl = RobustMotionForceController(
         model, sysm.constraints, sysm.chained, GAINS, beta0=0.5 * model.beta
     )
-    assert ctrl._fast is not None
+    assert fast_tick(ctrl) is not None
     for _ in range(5):
         q = rng.uniform(-0.5, 0.5, n)
         qd = rng.normal(size=n)  # also infeasible q̇: both paths use least squares
@@ -84,7 +85,7 @@ def test_fused_tick_adaptive(trolley, rng):
     q, qd = rng.normal(size=3), rng.normal(size=3)
     _compare(ctrl, q, qd, 0.2, _desired(rng, 3), np.array([1.0, 2.0]))
     with pytest.raises(errors.ShapeError):
-        ctrl.tick(0.0, q, qd, 0.2, _desired(rng, 3), None)
+        law_tick(ctrl)(0.0, q, qd, 0.2, _desired(rng, 3), None)
 
 
 @pytest.mark.parametrize("trajectory", ["circle", "lane-change"])
@@ -92,7 +93,7 @@ def test_fused_tick_adaptive(trolley, rng):
 def test_fused_tick_urdf_diff_drive(trajectory, wheel_model, rng):
     parts = run.build_urdf_base("offset_drive", trajectory, wheel_model=wheel_model)
     ctrl = parts["controller"]
-    assert ctrl._fast is not None
+    assert fast_tick(ctrl) is not None
     n = ctrl.constraints.n
     for _ in range(5):
         q = rng.uniform(-0.6, 0.6, n)
@@ -107,9 +108,11 @@ def test_fused_tick_raises_the_chart_error(rng):
     ctrl = parts["controller"]
     q = np.array([0.0, 0.0, np.pi - ctrl.chained._psib])  # |ψ| ≥ π/2: outside the chart
     with pytest.raises(errors.ChartError):
-        ctrl.tick(0.0, q, np.zeros(3), 0.0, _desired(rng, 3))
+        law_tick(ctrl)(0.0, q, np.zeros(3), 0.0, _desired(rng, 3))
     with pytest.raises(errors.TrajectoryError):
-        ctrl.tick(0.0, np.zeros(3), np.zeros(3), 0.0, Desired(np.zeros(3), np.ones(2), np.ones(2)))
+        law_tick(ctrl)(
+            0.0, np.zeros(3), np.zeros(3), 0.0, Desired(np.zeros(3), np.ones(2), np.ones(2))
+        )
 
 
 class _NumericOnly(ChainedForm):
@@ -139,10 +142,10 @@ def test_no_symbolic_hook_means_the_reference_path(trolley, rng):
     ch = _NumericOnly(parts["chained"])
     assert fused.build(parts["constraints"], ch) is None
     ctrl = RobustMotionForceController(trolley, parts["constraints"], ch, Gains())
-    assert ctrl._fast is None
+    assert fast_tick(ctrl) is None
     q, qd = rng.normal(size=3), rng.normal(size=3)
     des = _desired(rng, 3)
-    a = ctrl.tick(0.1, q, qd, 0.3, des)
+    a = law_tick(ctrl)(0.1, q, qd, 0.3, des)
     b = parts["controller"]._tick_reference(0.1, q, qd, 0.3, des)
     assert a.V1 == pytest.approx(b.V1)
 
@@ -199,7 +202,7 @@ def test_a_subclass_with_an_inherited_symbolic_hook_keeps_the_numeric_path(rng):
     parts = paper.build()
     args = (parts["model"], Rotated(), parts["chained"], Gains())
     ctrl = RobustMotionForceController(*args, basis=paper.paper_basis(parts["model"]))
-    assert ctrl._fast is None and fused.build_plant(Rotated()) is None
+    assert fast_tick(ctrl) is None and fused.build_plant(Rotated()) is None
 
     class ZeroZ(RobustMotionForceController):
         def backstepping(self, y, u, eta, des):
@@ -207,9 +210,9 @@ def test_a_subclass_with_an_inherited_symbolic_hook_keeps_the_numeric_path(rng):
             return {**b, "z": 0.0 * b["z"]}
 
     z = ZeroZ(parts["model"], parts["constraints"], parts["chained"], Gains())
-    assert z._fast is None
+    assert fast_tick(z) is None
     q = np.array([3.0, 0.1, 0.5])
-    cmd = z.tick(0.3, q, np.zeros(3), 0.1, parts["trajectory"].at(0.3))
+    cmd = law_tick(z)(0.3, q, np.zeros(3), 0.1, parts["trajectory"].at(0.3))
     np.testing.assert_array_equal(cmd.z, 0.0)
 
 
@@ -226,14 +229,14 @@ def test_the_configuration_is_fixed_and_list_states_work(rng):
     )
     basis[0, 0] = 1.0  # the caller's array stays writeable
     des = traj.at(0.3)
-    a = ctrl.tick(0.3, [3.0, 0.1, 0.5], (0.1, 0.2, 0.0), 0.1, des)
-    b = ctrl.tick(0.3, np.array([3.0, 0.1, 0.5]), np.array([0.1, 0.2, 0.0]), 0.1, des)
+    a = law_tick(ctrl)(0.3, [3.0, 0.1, 0.5], (0.1, 0.2, 0.0), 0.1, des)
+    b = law_tick(ctrl)(0.3, np.array([3.0, 0.1, 0.5]), np.array([0.1, 0.2, 0.0]), 0.1, des)
     # lists take the Python path, float arrays the compiled one: equal to round-off
     np.testing.assert_allclose(a.F_motion, b.F_motion, rtol=1e-13, atol=1e-12)
     with pytest.raises(errors.ShapeError, match="q"):
-        ctrl.tick(0.3, [3.0, 0.1], np.zeros(3), 0.1, des)
+        law_tick(ctrl)(0.3, [3.0, 0.1], np.zeros(3), 0.1, des)
     with pytest.raises(errors.ShapeError, match="qdot"):
-        ctrl.tick(0.3, np.zeros(3), np.zeros(4), 0.1, des)
+        law_tick(ctrl)(0.3, np.zeros(3), np.zeros(4), 0.1, des)
 
 
 def test_fingerprints_tell_kinematics_apart():

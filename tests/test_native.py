@@ -18,6 +18,7 @@ import pytest
 import sympy as sp
 
 from nhmf import codegen, errors, fused, native, paper, run, systems
+from nhmf.accel import fast_tick, law_tick
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
 from nhmf.controller import Adaptation, Gains, RobustMotionForceController
 from nhmf.model import load
@@ -140,17 +141,23 @@ def test_compiled_kernels_are_the_generated_python(name, rng):
         np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12 * (1 + np.abs(ref).max()))
 
 
+def _built(ctrl):
+    """``ctrl`` with its accelerator built now (under the caller's settings)."""
+    fast_tick(ctrl)
+    return ctrl
+
+
 def _tick_pair(make, monkeypatch, *, tree=True):
     """(compiled, Python) controllers from the same recipe; the compiled one through
     Pinocchio's regressor passes instead of the recursion when not ``tree``."""
     with monkeypatch.context() as m:
         if not tree:
             m.setattr(native, "model_tree", lambda model, products: None)
-        fast = make()
+        fast = _built(make())
     with monkeypatch.context() as m:
         m.setenv("NHMF_NATIVE", "0")
-        slow = make()
-    assert fast._fast.native is not None and slow._fast.native is None
+        slow = _built(make())
+    assert fast_tick(fast).native is not None and fast_tick(slow).native is None
     return fast, slow
 
 
@@ -212,8 +219,10 @@ def _recipes():
 def test_compiled_tick_is_the_python_tick(recipe, path, monkeypatch, rng):
     fast, slow = _tick_pair(_recipes()[recipe], monkeypatch, tree=path == "recursion")
     pd = isinstance(fast, KinematicPDController)
-    assert (fast._fast.tree is not None) == (path == "recursion" and not pd)
-    assert (fast._fast.qmap is not None) == (fast._fast.tree is None and not fast.model._q_is_pin)
+    assert (fast_tick(fast).tree is not None) == (path == "recursion" and not pd)
+    assert (fast_tick(fast).qmap is not None) == (
+        fast_tick(fast).tree is None and not fast.model._q_is_pin
+    )
     N, n, l = fast.constraints.n, fast.chained.n, fast.n_params
     for _ in range(10):
         q = rng.uniform(-0.6, 0.6, N)
@@ -224,8 +233,8 @@ def test_compiled_tick_is_the_python_tick(recipe, path, monkeypatch, rng):
         ud1[0] += 1.5 * np.sign(ud1[0])
         des = Desired(y=rng.normal(size=n) * 0.3, ud1=ud1, ud2=rng.normal(size=2))
         beta_hat = rng.normal(size=l) if fast.adaptation is not None else None
-        a = fast.tick(0.7, q, qd, 0.3, des, beta_hat)
-        b = slow.tick(0.7, q, qd, 0.3, des, beta_hat)
+        a = law_tick(fast)(0.7, q, qd, 0.3, des, beta_hat)
+        b = law_tick(slow)(0.7, q, qd, 0.3, des, beta_hat)
         assert type(a).__name__ == "PackedCommand"
         _same(a, b)
         if not isinstance(fast, KinematicPDController):
@@ -237,9 +246,9 @@ def test_packed_commands_do_not_share_memory(rng):
     ctrl = paper.build()["controller"]
     des = paper.build()["trajectory"].at(0.3)
     q = np.array([3.0, 0.1, 0.5])
-    a = ctrl.tick(0.3, q, np.zeros(3), 0.1, des)
+    a = law_tick(ctrl)(0.3, q, np.zeros(3), 0.1, des)
     kept = {name: np.array(getattr(a, name)) for name in FIELDS}
-    b = ctrl.tick(0.3, q + 0.1, rng.normal(size=3), 0.4, des)
+    b = law_tick(ctrl)(0.3, q + 0.1, rng.normal(size=3), 0.4, des)
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(a, name), kept[name], err_msg=name)
         assert not np.shares_memory(getattr(a, name), getattr(b, name))
@@ -256,10 +265,13 @@ def test_unexpected_inputs_take_the_python_path_and_its_errors(monkeypatch, rng)
     des = Desired(y=np.zeros(3), ud1=np.array([1.0, 0.0, 0.0]), ud2=np.zeros(2))
     q = np.array([0.0, 0.0, 0.1])
     # lists and integer arrays: converted by the Python path, same command
-    _same(fast.tick(0.0, q.tolist(), [0, 0, 0], 0, des), slow.tick(0.0, q, np.zeros(3), 0.0, des))
     _same(
-        fast.tick(0.0, np.zeros(3, int), np.zeros(3), 0.0, des),
-        slow.tick(0.0, np.zeros(3), np.zeros(3), 0.0, des),
+        law_tick(fast)(0.0, q.tolist(), [0, 0, 0], 0, des),
+        law_tick(slow)(0.0, q, np.zeros(3), 0.0, des),
+    )
+    _same(
+        law_tick(fast)(0.0, np.zeros(3, int), np.zeros(3), 0.0, des),
+        law_tick(slow)(0.0, np.zeros(3), np.zeros(3), 0.0, des),
     )
     cases = [
         ((0.0, np.zeros(2), np.zeros(3), 0.0, des), errors.ShapeError),
@@ -280,13 +292,13 @@ def test_unexpected_inputs_take_the_python_path_and_its_errors(monkeypatch, rng)
     for args, exc in cases:
         for ctrl in (fast, slow):
             with pytest.raises(exc):
-                ctrl.tick(*args)
+                law_tick(ctrl)(*args)
     # non-finite input: whatever the Python path does, the compiled one does too
     for bad in (np.array([np.nan, 0.0, 0.1]), np.array([np.inf, 0.0, 0.1])):
         outcome = []
         for ctrl in (fast, slow):
             try:
-                outcome.append(ctrl.tick(0.0, bad, np.zeros(3), 0.0, des).F_motion)
+                outcome.append(law_tick(ctrl)(0.0, bad, np.zeros(3), 0.0, des).F_motion)
             except Exception as exc:
                 outcome.append(type(exc))
         if isinstance(outcome[0], type):
@@ -298,14 +310,14 @@ def test_unexpected_inputs_take_the_python_path_and_its_errors(monkeypatch, rng)
 @needs_cc
 def test_adaptive_beta_hat_of_the_wrong_shape_is_reported(rng):
     ctrl = _recipes()["adaptive"]()
-    assert ctrl._fast.native is not None
+    assert fast_tick(ctrl).native is not None
     q, qd = rng.normal(size=3), rng.normal(size=3)
     des = Desired(y=np.zeros(3), ud1=np.array([1.0, 0.0, 0.0]), ud2=np.zeros(2))
     for bad in (None, np.zeros(3), np.zeros((2, 1))):
         with pytest.raises(errors.ShapeError, match="beta_hat"):
-            ctrl.tick(0.0, q, qd, 0.0, des, bad)
-    a = ctrl.tick(0.0, q, qd, 0.0, des, [1.0, 2.0])  # a list: the Python path
-    b = ctrl.tick(0.0, q, qd, 0.0, des, np.array([1.0, 2.0]))
+            law_tick(ctrl)(0.0, q, qd, 0.0, des, bad)
+    a = law_tick(ctrl)(0.0, q, qd, 0.0, des, [1.0, 2.0])  # a list: the Python path
+    b = law_tick(ctrl)(0.0, q, qd, 0.0, des, np.array([1.0, 2.0]))
     _same(a, b)
 
 
@@ -361,18 +373,18 @@ def test_disabled_and_unavailable_compilers(monkeypatch):
     monkeypatch.setenv("NHMF_NATIVE", "0")
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # disabled on purpose: no warning
-        assert paper.build()["controller"]._fast.native is None
+        assert fast_tick(paper.build()["controller"]).native is None
     monkeypatch.setenv("NHMF_NATIVE", "1")
     native.reset()
     try:
         for fake in (lambda: None, lambda: ["false"]):  # none found; one that fails
             monkeypatch.setattr(native, "compiler", fake)
             native.reset()
-            with pytest.warns(errors.PerformanceWarning, match="pure-Python path"):
-                parts = paper.build()
+            parts = paper.build()
             ctrl = parts["controller"]
-            assert ctrl._fast.native is None
-            cmd = ctrl.tick(
+            with pytest.warns(errors.PerformanceWarning, match="pure-Python path"):
+                assert fast_tick(ctrl).native is None
+            cmd = law_tick(ctrl)(
                 0.3, np.array([3.0, 0.1, 0.5]), np.zeros(3), 0.1, parts["trajectory"].at(0.3)
             )
             assert np.isfinite(cmd.F_motion).all()
@@ -414,7 +426,7 @@ def test_the_pd_baseline_gains_are_fixed():
     pd = KinematicPDController(
         *(parts[k] for k in ("model", "constraints", "chained")), Gains(), K_p=3.0
     )
-    assert pd._fast.native is not None
+    assert fast_tick(pd).native is not None
     with pytest.raises(AttributeError, match="fixed at construction"):
         pd.K_p = np.eye(3)
     with pytest.raises(ValueError, match="read-only"):
@@ -446,7 +458,7 @@ def test_commands_of_the_compiled_tick_behave_like_commands(rng):
 
     ctrl = paper.build()["controller"]
     des = paper.build()["trajectory"].at(0.3)
-    cmd = ctrl.tick(0.3, np.array([3.0, 0.1, 0.5]), rng.normal(size=3), 0.1, des)
+    cmd = law_tick(ctrl)(0.3, np.array([3.0, 0.1, 0.5]), rng.normal(size=3), 0.1, des)
     assert isinstance(cmd, type(ctrl._tick_reference(0.3, np.zeros(3), np.zeros(3), 0.0, des)))
     assert cmd.F_motion is cmd.F_motion and cmd.extra is cmd.extra
     cmd.extra["note"] = 1
@@ -469,13 +481,13 @@ def test_the_compiled_tick_is_thread_safe(rng):
     ctrl = paper.build()["controller"]
     des = paper.build()["trajectory"].at(0.3)
     states = [(rng.normal(size=3), rng.normal(size=3)) for _ in range(50)]
-    expected = [ctrl.tick(0.3, q, qd, 0.1, des).F_motion for q, qd in states]
+    expected = [law_tick(ctrl)(0.3, q, qd, 0.1, des).F_motion for q, qd in states]
     bad: list[int] = []
 
     def work() -> None:
         for _ in range(40):
             for i, (q, qd) in enumerate(states):
-                if not np.array_equal(ctrl.tick(0.3, q, qd, 0.1, des).F_motion, expected[i]):
+                if not np.array_equal(law_tick(ctrl)(0.3, q, qd, 0.1, des).F_motion, expected[i]):
                     bad.append(i)
 
     threads = [threading.Thread(target=work) for _ in range(4)]
@@ -505,7 +517,7 @@ def test_a_rejected_command_does_not_tick_twice():
 
         def tick(self, *args):
             self.calls += 1
-            c = inner.tick(*args)
+            c = law_tick(inner)(*args)
             kw = {f: getattr(c, f) for f in ("F_motion", "eta_dot", "y", "e", "s", "u", "z")}
             kw.update(z_dot=c.z_dot, Lambda=c.Lambda, V1=c.V1, extra=c.extra)
             return Command(R2=np.asfortranarray(c.R2), beta_hat_dot=c.beta_hat_dot, **kw)
@@ -615,7 +627,7 @@ def test_packed_commands_copy_pickle_and_compare_as_commands(rng):
 
     ctrl = paper.build()["controller"]
     des = paper.build()["trajectory"].at(0.3)
-    cmd = ctrl.tick(0.3, np.array([3.0, 0.1, 0.5]), rng.normal(size=3), 0.1, des)
+    cmd = law_tick(ctrl)(0.3, np.array([3.0, 0.1, 0.5]), rng.normal(size=3), 0.1, des)
     assert type(cmd).__name__ == "PackedCommand"
     for other in (copy.copy(cmd), copy.deepcopy(cmd), pickle.loads(pickle.dumps(cmd))):
         assert type(other) is Command
@@ -637,13 +649,13 @@ def test_pre_rejects_bad_pinocchio_maps_without_writing_outside_o(monkeypatch):
         systems.get("tractor-trailer").chained,
         GAINS,
     )
-    nat, good = ctrl._fast.native, ctrl._fast.qmap
+    nat, good = fast_tick(ctrl).native, fast_tick(ctrl).qmap
     assert nat is not None and good is not None
     n = ctrl.chained.n
     des = Desired(y=np.zeros(n), ud1=np.r_[1.0, np.zeros(n - 1)], ud2=np.zeros(2))
-    args = (np.zeros(4), np.zeros(4), des.y, des.ud1, des.ud2, 0.0, ctrl._fast.gains_arr)
-    big = np.full(3 * ctrl._fast.o_size, 7.0)
-    o = big[ctrl._fast.o_size : 2 * ctrl._fast.o_size]
+    args = (np.zeros(4), np.zeros(4), des.y, des.ud1, des.ud2, 0.0, fast_tick(ctrl).gains_arr)
+    big = np.full(3 * fast_tick(ctrl).o_size, 7.0)
+    o = big[fast_tick(ctrl).o_size : 2 * fast_tick(ctrl).o_size]
     assert nat.pre(*args, o, good) == 0
     bad_maps = []
     for entry, value in ((0, -1.0), (0, 1e300), (0, np.nan), (1, 2.0**63 - 8), (1, -3.0), (1, 0.5)):
@@ -658,8 +670,8 @@ def test_pre_rejects_bad_pinocchio_maps_without_writing_outside_o(monkeypatch):
     for m in bad_maps:
         big[:] = 7.0
         assert nat.pre(*args, o, m) == 1, m[:4]
-        assert (big[: ctrl._fast.o_size] == 7.0).all() and (
-            big[2 * ctrl._fast.o_size :] == 7.0
+        assert (big[: fast_tick(ctrl).o_size] == 7.0).all() and (
+            big[2 * fast_tick(ctrl).o_size :] == 7.0
         ).all()
 
 
@@ -678,7 +690,7 @@ def test_the_compiled_plant_step_rejects_what_the_python_one_rejects():
             return getattr(inner, name)
 
         def tick(self, *args):
-            c = inner.tick(*args)
+            c = law_tick(inner)(*args)
             kw = {f: getattr(c, f) for f in FIELDS if f != "F_motion"}
             return Command(F_motion=np.r_[c.F_motion, 0.0], eta_dot=c.eta_dot, V1=c.V1, **kw)
 
@@ -892,17 +904,21 @@ def test_a_recursion_that_disagrees_with_pinocchio_is_not_used(monkeypatch, rng)
     monkeypatch.setattr(native, "tree", wrong)
     sysm = systems.get("tractor-trailer")
     with pytest.warns(errors.PerformanceWarning, match="disagrees with Pinocchio"):
-        ctrl = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
-    assert ctrl._fast.native is not None and ctrl._fast.tree is None and ctrl._fast.qmap is not None
+        ctrl = _built(RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS))
+    assert (
+        fast_tick(ctrl).native is not None
+        and fast_tick(ctrl).tree is None
+        and fast_tick(ctrl).qmap is not None
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # decided once per model
-        again = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
-    assert again._fast.tree is None
+        again = _built(RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS))
+    assert fast_tick(again).tree is None
     monkeypatch.setenv("NHMF_NATIVE", "0")
-    slow = RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS)
+    slow = _built(RobustMotionForceController(model, sysm.constraints, sysm.chained, GAINS))
     q, qd = rng.uniform(-0.5, 0.5, 4), rng.normal(size=4)
     des = Desired(y=rng.normal(size=4) * 0.3, ud1=np.r_[1.2, rng.normal(size=3)], ud2=np.zeros(2))
-    _same(ctrl.tick(0.1, q, qd, 0.2, des), slow.tick(0.1, q, qd, 0.2, des))
+    _same(law_tick(ctrl)(0.1, q, qd, 0.2, des), law_tick(slow)(0.1, q, qd, 0.2, des))
 
 
 _UNALIGNED_URDF = """<robot name="unaligned">
@@ -976,12 +992,12 @@ def test_outputs_that_overlap_the_tree_description_are_safe(rng):
     ctrl = systems_controller("chain-8")
     des = Desired(y=np.zeros(8), ud1=np.r_[1.0, np.zeros(7)], ud2=np.zeros(2))
     q, qd = rng.uniform(-0.3, 0.3, 8), rng.normal(size=8)
-    expect = ctrl.tick(0.0, q, qd, 0.1, des)
-    nat = ctrl._fast.native
-    o = np.empty(ctrl._fast.o_size + size)
+    expect = law_tick(ctrl)(0.0, q, qd, 0.1, des)
+    nat = fast_tick(ctrl).native
+    o = np.empty(fast_tick(ctrl).o_size + size)
     start = nat.n_out + 3  # the description inside the part of o the tick writes
-    o[start : start + size] = ctrl._fast.tree
-    gains, pp = ctrl._fast.gains_arr, ctrl._fast.pp_tree
+    o[start : start + size] = fast_tick(ctrl).tree
+    gains, pp = fast_tick(ctrl).gains_arr, fast_tick(ctrl).pp_tree
     view = o[start : start + size]
     assert nat.tick(q, qd, des.y, des.ud1, des.ud2, 0.1, gains, o, pp, None, view) == 0
     np.testing.assert_array_equal(o[nat.n_out : nat.n_out + 8], expect.F_motion)
@@ -1006,33 +1022,33 @@ def test_a_basis_wider_than_beta_keeps_pinocchios_passes(monkeypatch, rng):
         return RobustMotionForceController(model, cons, ch, Gains(), basis=wide)
 
     fast, slow = _tick_pair(make, monkeypatch)
-    assert fast._fast.tree is None
+    assert fast_tick(fast).tree is None
     for _ in range(5):
         q, qd = rng.uniform(-0.6, 0.6, 3), rng.normal(size=3)
         des = Desired(
             y=rng.normal(size=3) * 0.3, ud1=np.r_[1.5, rng.normal(size=2)], ud2=np.zeros(2)
         )
-        a = fast.tick(0.1, q, qd, 0.2, des)
+        a = law_tick(fast)(0.1, q, qd, 0.2, des)
         assert type(a).__name__ == "PackedCommand"
-        _same(a, slow.tick(0.1, q, qd, 0.2, des))
+        _same(a, law_tick(slow)(0.1, q, qd, 0.2, des))
 
 
 @needs_cc
 def test_the_compiled_tick_rejects_what_does_not_fit_without_writing_outside_o(rng):
     ctrl = systems_controller("chain-5")
-    nat, good, pp = ctrl._fast.native, ctrl._fast.tree, ctrl._fast.pp_tree
+    nat, good, pp = fast_tick(ctrl).native, fast_tick(ctrl).tree, fast_tick(ctrl).pp_tree
     # valid descriptions of other models: 4 joints; 6 joints with parameters from the
     # fourth joint on, which gives chain-5's 30 parameters
-    four = systems_controller("chain-4")._fast.tree
-    six = systems_controller("chain-6")._fast.tree.copy()
+    four = fast_tick(systems_controller("chain-4")).tree
+    six = fast_tick(systems_controller("chain-6")).tree.copy()
     six[1] = 4.0
     assert pp[0] == 30
     des = Desired(y=np.zeros(5), ud1=np.r_[1.0, np.zeros(4)], ud2=np.zeros(2))
     q, qd = rng.uniform(-0.3, 0.3, 5), rng.normal(size=5)
-    size = ctrl._fast.o_size
+    size = fast_tick(ctrl).o_size
     big = np.full(3 * size, 7.0)
     o = big[size : 2 * size]
-    args = (q, qd, des.y, des.ud1, des.ud2, 0.1, ctrl._fast.gains_arr, o)
+    args = (q, qd, des.y, des.ud1, des.ud2, 0.1, fast_tick(ctrl).gains_arr, o)
     assert nat.tick(*args, pp, None, good) == 0
     bad_pp = []
     for entry, value in ((0, 0.0), (0, 51.0), (0, 2.5), (0, np.nan), (1, 1.0), (2, 1.0)):
@@ -1065,15 +1081,15 @@ def test_a_non_finite_beta_hat_gives_the_python_result(monkeypatch, rng):
         )
 
     fast, slow = _tick_pair(make, monkeypatch)
-    assert fast._fast.tree is not None
+    assert fast_tick(fast).tree is not None
     q, qd = rng.uniform(-0.5, 0.5, 4), rng.normal(size=4)
     des = Desired(y=rng.normal(size=4) * 0.3, ud1=np.r_[1.2, rng.normal(size=3)], ud2=np.zeros(2))
     for bad in (np.nan, np.inf):
         beta_hat = rng.normal(size=model.beta.size)
         beta_hat[0] = bad
         with np.errstate(invalid="ignore"):  # NumPy's own warning on the Python path
-            a = fast.tick(0.1, q, qd, 0.2, des, beta_hat)
-            b = slow.tick(0.1, q, qd, 0.2, des, beta_hat)
+            a = law_tick(fast)(0.1, q, qd, 0.2, des, beta_hat)
+            b = law_tick(slow)(0.1, q, qd, 0.2, des, beta_hat)
         assert not np.isfinite(b.F_motion).any()
         for name in ("F_motion", "beta_hat_dot"):  # the same code ran: the same values
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)

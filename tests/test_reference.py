@@ -20,13 +20,19 @@ import numpy as np
 import pytest
 
 import nhmf.simulate as sim
-from nhmf import paper
+from nhmf import accel, paper
+from nhmf.accel import fast_tick
 
 T_END = 2.0
 #: sample times in the transient (the first steps, the λ dip, the large errors)
 TIMES = (0.001, 0.05, 0.115, 0.5, 1.0, 2.0)
 #: |Δe| [m, rad] and |Δλ| [N]: both loops are the same discrete scheme (round-off ~1e-13)
 E_TOL, LAMBDA_TOL = 1e-9, 1e-9
+
+
+def _no_fast(ctrl) -> None:
+    """Keep ``ctrl`` on its own (numeric) tick: no accelerator for it."""
+    object.__setattr__(ctrl, accel._CACHE, (None,))
 
 
 def _load_reference():
@@ -71,12 +77,15 @@ def _run(path: str, monkeypatch: pytest.MonkeyPatch):
     monkeypatch.setenv("NHMF_NATIVE", "0")
     if path == "generated":
         parts = paper.build()
-        assert parts["controller"]._fast.native is None and parts["controller"]._fast is not None
+        assert (
+            fast_tick(parts["controller"]).native is None
+            and fast_tick(parts["controller"]) is not None
+        )
         return paper.simulate(t_end=T_END)
     # "numeric": the controller's and the simulator's numeric methods (no generated code)
     parts = paper.build()
     ctrl = parts["controller"]
-    ctrl._fast = None
+    _no_fast(ctrl)
     monkeypatch.setattr(sim, "_fused_plant", lambda cons: None)
     return sim.simulate(
         parts["plant"],

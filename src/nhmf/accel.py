@@ -1,9 +1,17 @@
-r"""The accelerator behind :meth:`RobustMotionForceController.tick`: one small interface.
+r"""The accelerator of the law: one door, :func:`fast_tick` (and :func:`closed_loop`).
 
-:mod:`nhmf.controller` states the law (eqs. (14)–(19)) and evaluates it by its numeric
-reference path.  This module holds everything that makes the same law fast, derived from
-that one source, never a hand copy of it:
+:mod:`nhmf.controller` and :mod:`nhmf.baselines` state the law (eqs. (14)–(19)) and
+evaluate it by its numeric reference path; they import nothing of this module, of
+:mod:`nhmf.fused` or of :mod:`nhmf.native`.  The simulator asks here for a fast version of
+a law (and of a law on a plant) and gets one or nothing.  Everything here is derived
+from the law's one source, never a hand copy of it:
 
+- :func:`law_tick` — the tick the simulator calls: :func:`fast_tick`'s, else the
+  controller's own.
+- :func:`fast_tick` — the :class:`FastTick` of a controller, or ``None`` (a subclass that
+  overrides the law's pieces or its tick, kinematics that do not describe themselves
+  symbolically); built once per controller.  Calling it gives the controller's command
+  (its own ``tick`` wherever the fast path declines).
 - :class:`FastTick` — the tick through the generated function of :mod:`nhmf.fused` (Ψ,
   Ω₁, Ω̇₁, R, Ṙ, the embedded law and the regressor arguments, one scalar function),
   Pinocchio's two regressor passes and the controller's own last step
@@ -15,9 +23,9 @@ that one source, never a hand copy of it:
   errors.
 - :class:`PackedCommand` — the :class:`~nhmf.controller.Command` of a compiled tick: its
   arrays are views of the one output vector.
-
-:func:`fast_tick` builds the accelerator of a controller, or ``None`` (a subclass that
-overrides the law's pieces, kinematics that do not describe themselves symbolically).
+- :func:`closed_loop` — the whole loop of a law on nhmf's plant in compiled code
+  (:class:`ClosedLoop`), or ``None``; :class:`PlantStep` — the plant's generated step on
+  the per-step path.
 """
 
 from __future__ import annotations
@@ -168,6 +176,7 @@ class FastTick:
 
         self.fused = fused_tick
         self.force = force
+        self._law_tick: Callable[..., Any] = ctrl.tick
         self._state: Callable[..., Any] = ctrl._state
         self._check_beta_hat: Callable[..., Any] = ctrl._check_beta_hat
         self._assemble: Callable[..., Any] = ctrl._assemble
@@ -274,6 +283,20 @@ class FastTick:
             beta_hat_dot=slice(no + N + l, no + N + 2 * l) if robust and self.adaptive else None,
         )
         self.native = nat
+
+    def __call__(
+        self,
+        t: float,
+        q: Any,
+        qdot: Any,
+        eta: float,
+        des: Desired,
+        beta_hat: np.ndarray | None = None,
+    ) -> Command:
+        """The controller's command at (t, q, q̇, η[, β̂]): :meth:`tick`, or the
+        controller's own ``tick`` where it declines (the same command to round-off)."""
+        cmd = self.tick(t, q, qdot, eta, des, beta_hat)
+        return cmd if cmd is not None else self._law_tick(t, q, qdot, eta, des, beta_hat)
 
     def tick(
         self,
@@ -398,25 +421,55 @@ class FastTick:
 #: the controller methods whose overrides keep a subclass on the reference path
 _LAW_PIECES = ("chained_state", "backstepping", "regressor", "kinematic_loop")
 
+#: where :func:`fast_tick` keeps a controller's accelerator (an attribute of the
+#: controller that only this module reads or writes)
+_CACHE = "_accel_fast_tick"
 
-def fast_tick(ctrl: Any, *, owner: type, force: str = ROBUST) -> FastTick | None:
-    """The accelerator of controller ``ctrl`` (see :class:`FastTick`), or None.
+
+def fast_tick(ctrl: Any) -> FastTick | None:
+    """The accelerator of controller ``ctrl`` (see :class:`FastTick`), or None: then its
+    own ``tick`` is the only one.  Built on the first call and kept with the controller
+    (whose settings are fixed at construction).
 
     None when a subclass overrides one of the law's pieces (the reference path calls
-    them) or the kinematics do not describe themselves symbolically.  Compiled only when
-    ``type(ctrl).tick`` is ``owner``'s own tick (a subclass that replaces ``tick`` keeps
-    the generated Python under it).
+    them) or replaces ``tick`` (its tick is its law), or when the kinematics do not
+    describe themselves symbolically.  Compiled when :mod:`nhmf.native` can.
     """
+    got = getattr(ctrl, "__dict__", {}).get(_CACHE)
+    if got is not None:
+        return got[0]
+    fast = _build_fast_tick(ctrl)
+    try:
+        object.__setattr__(ctrl, _CACHE, (fast,))
+    except (AttributeError, TypeError):  # pragma: no cover - a controller without a __dict__
+        pass
+    return fast
+
+
+def law_tick(ctrl: Any) -> Callable[..., Any]:
+    """The tick the simulator calls for controller ``ctrl``: its :func:`fast_tick` when
+    there is one (the same command to round-off), else ``ctrl.tick`` itself."""
+    fast = fast_tick(ctrl)
+    return ctrl.tick if fast is None else fast
+
+
+def _build_fast_tick(ctrl: Any) -> FastTick | None:
     from . import fused
+    from .baselines import KinematicPDController
     from .controller import RobustMotionForceController as law
 
+    if not isinstance(ctrl, law):
+        return None  # a duck-typed controller: its own tick
     if any(getattr(type(ctrl), name) is not getattr(law, name) for name in _LAW_PIECES):
+        return None
+    owner = KinematicPDController if isinstance(ctrl, KinematicPDController) else law
+    if getattr(type(ctrl), "tick", None) is not owner.tick:
         return None
     fz = fused.build(ctrl.constraints, ctrl.chained)
     if fz is None:
         return None
-    compiled = getattr(type(ctrl), "tick", None) is getattr(owner, "tick", None)
-    return FastTick(ctrl, fz, force=force, compiled=compiled)
+    force = PD if owner is KinematicPDController else ROBUST
+    return FastTick(ctrl, fz, force=force, compiled=True)
 
 
 # ------------------------------------------------------------------ the closed loop
@@ -540,18 +593,19 @@ def closed_loop(
     """
     from . import native
 
-    fast = getattr(controller, "_fast", None)
+    fast = fast_tick(controller)
     if fast is None or fast.native is None or fused_plant is None:
         return None
     from .controller import RobustMotionForceController as law
 
-    if getattr(type(controller), "tick", None) is not _owner_tick(fast) or any(
+    if any(
         getattr(type(controller), name) is not getattr(law, name)
         for name in ("project", "initial_beta_hat")
     ):
-        return None  # a subclass that replaces tick or the projection: its own Python runs
+        return None  # a subclass that replaces the projection: its own Python runs
     pdmode = fast.force == PD
-    if not pdmode and fast.tree is None:
+    tree = fast.tree
+    if not pdmode and tree is None:
         return None
     if wheels and (fused_plant.wdyn is None or not fused_plant.r):
         return None
@@ -596,17 +650,10 @@ def closed_loop(
         n_beta=l,
         gains=fast.gains_arr,
         pp=fast.pd_gains if pdmode else fast.pp_tree,
-        mdl=pmdl if pdmode else fast.tree,
+        mdl=pmdl if pdmode or tree is None else tree,
         pmdl=pmdl,
         plan=plan,
     )
-
-
-def _owner_tick(fast: FastTick) -> Any:
-    from .baselines import KinematicPDController
-    from .controller import RobustMotionForceController
-
-    return (KinematicPDController if fast.force == PD else RobustMotionForceController).tick
 
 
 # ------------------------------------------------------------ the per-step plant
@@ -628,7 +675,7 @@ class PlantStep:
         cplant: Any,
         *,
         plant: Any,
-        controller: Any,
+        tick: Callable[..., Any],
         desired: Callable[[float], Any],
         reference: Callable[..., Any],
         record: Callable[..., Any],
@@ -643,7 +690,7 @@ class PlantStep:
     ) -> None:
         self.fplant, self.N, m = fplant, fplant.N, len(lambda_d)
         self.m = m
-        self.plant, self.controller, self.desired = plant, controller, desired
+        self.plant, self.tick, self.desired = plant, tick, desired
         self.reference, self.record, self.last_R = reference, record, last_R
         self.wheels, self.sensor, self.adaptive, self.omega = wheels, sensor, adaptive, omega
         N = self.N
@@ -720,7 +767,7 @@ class PlantStep:
         qdot = np.array(k[:N])
         self.last_R[:] = [k]
         des = self.desired(t)
-        cmd = self.controller.tick(t, q, qdot, eta, des, beta_hat if self.adaptive else None)
+        cmd = self.tick(t, q, qdot, eta, des, beta_hat if self.adaptive else None)
         q_pin = self.plant.q_pin_unchecked(q)
         pm, pd = self.pin
         D, h = pin.crba(pm, pd, q_pin), pin.nonLinearEffects(pm, pd, q_pin, qdot)
@@ -743,7 +790,7 @@ class PlantStep:
         self.last_R[:] = [k]
         des = self.desired(t)
         beta_hat = aux[m:]
-        cmd = self.controller.tick(t, q, qdot, eta, des, beta_hat if self.adaptive else None)
+        cmd = self.tick(t, q, qdot, eta, des, beta_hat if self.adaptive else None)
         q_pin = self.plant.q_pin_unchecked(q)
         pm, pd = self.pin
         D = pin.crba(pm, pd, q_pin)

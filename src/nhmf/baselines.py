@@ -107,9 +107,6 @@ class KinematicPDController(RobustMotionForceController):
         K_d = _frozen(_as_matrix(_gain_matrix(K_d, "K_d", definite=False), n, "K_d"))
         object.__setattr__(self, "K_p", K_p)
         object.__setattr__(self, "K_d", K_d)
-        from . import accel
-
-        self._fast = accel.fast_tick(self, owner=KinematicPDController, force=accel.PD)
 
     _FIXED = RobustMotionForceController._FIXED | frozenset(("K_p", "K_d"))
     K_p: np.ndarray
@@ -124,16 +121,10 @@ class KinematicPDController(RobustMotionForceController):
         des: Desired,
         beta_hat: np.ndarray | None = None,
     ) -> Command:
-        """F = K_p R₂(z − u) + K_d R₂ż at time ``t`` [s] and state (q, q̇, η).
-
-        The kinematic loop runs through the same generated function as the robust law's
-        tick when there is one (so wall times compare fairly), else the numeric path.
+        """F = K_p R₂(z − u) + K_d R₂ż at time ``t`` [s] and state (q, q̇, η), by the
+        numeric path (:func:`nhmf.accel.fast_tick` gives its fast version, through the
+        same generated kinematic loop as the robust law's, so wall times compare fairly).
         """
-        fast = self._fast
-        if fast is not None:
-            cmd = fast.tick(t, q, qdot, eta, des, beta_hat)
-            if cmd is not None:
-                return cmd
         q, qdot = self._state(q, qdot, des)
         cs, b = self.kinematic_loop(t, q, qdot, eta, des)
         return self._command(self._force(cs["R2"], cs["u"], b["z"], b["z_dot"]), cs, b)

@@ -33,10 +33,11 @@ V̇₁ = −k₂u_d1²s₂² − k₃s₃² − k₀η² + ũᵀΛ.  K_e is n×n
 (Property 5 follows from Property 1 because C₂ = D Ṙ₂ + C R₂), optionally restricted to a
 parameter basis P (β = P β_P, Φ₁ → Φ₁ P) so that ρ bounds the parameters that matter.
 
-Speed: :meth:`RobustMotionForceController.tick` evaluates this law through the
-accelerator of :mod:`nhmf.accel` when it can (the same law, generated from these methods'
-symbolic forms and compiled), else by :meth:`RobustMotionForceController._tick_reference`;
-both give the same command to round-off.
+Speed: this module states the law and evaluates it by its numeric reference path
+(:meth:`RobustMotionForceController.tick`); it does not know how it is accelerated.  The
+simulator asks :func:`nhmf.accel.fast_tick` for a fast version (the same law, generated
+from these methods' symbolic forms and compiled), which gives the same command to
+round-off, or gets none.
 """
 
 from __future__ import annotations
@@ -294,7 +295,6 @@ class RobustMotionForceController:
         self.K_e = _frozen(gains.K_e_matrix(constraints.n))
         self.K_lambda = _frozen(gains.K_lambda_matrix(constraints.m))
         self._shapes = ((constraints.n,), (chained.n,))
-        self._setup_fast_path()
         self._configured = True
 
     #: fixed at construction: the fast path precomputes its operands from them
@@ -323,12 +323,6 @@ class RobustMotionForceController:
                 "from it); build a new controller with the new setting"
             )
         super().__setattr__(name, value)
-
-    def _setup_fast_path(self) -> None:
-        """The accelerator of :mod:`nhmf.accel` (``_fast``; None: the reference path only)."""
-        from . import accel
-
-        self._fast: accel.FastTick | None = accel.fast_tick(self, owner=RobustMotionForceController)
 
     # ------------------------------------------------------------------ the law
     def backstepping(
@@ -394,20 +388,12 @@ class RobustMotionForceController:
         des: Desired,
         beta_hat: np.ndarray | None = None,
     ) -> Command:
-        """Evaluate the law at time ``t`` [s] and state (q, q̇, η[, β̂]).
+        """Evaluate the law at time ``t`` [s] and state (q, q̇, η[, β̂]), by the objects'
+        numeric methods (:meth:`_tick_reference`; it validates its input).
 
-        Uses the fused generated function of :mod:`nhmf.fused` when the constraints and
-        the chained form describe themselves symbolically (else :meth:`_tick_reference`;
-        both give the same command to round-off), compiled when :mod:`nhmf.native` can
-        (any input it does not expect takes the Python path, which validates it).  The
-        compiled path reads the model's geometry and gravity when the controller is
-        built: after changing the Pinocchio model in place, build a new controller.
+        The fast version of this tick (the same command to round-off) is
+        :func:`nhmf.accel.fast_tick`'s, which the simulator asks for.
         """
-        fast = self._fast
-        if fast is not None:
-            cmd = fast.tick(t, q, qdot, eta, des, beta_hat)
-            if cmd is not None:
-                return cmd
         q, qdot = self._state(q, qdot, des)
         return self._tick_reference(t, q, qdot, eta, des, beta_hat)
 

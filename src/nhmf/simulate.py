@@ -283,6 +283,9 @@ def simulate(
     no_aux_dot = np.zeros(m)
     K_IK = K @ np.linalg.inv(IK)
     last_R: list[np.ndarray] = []  # R(q) of the last evaluation, reused by the step
+    from . import accel
+
+    tick = accel.law_tick(controller)  # the law's tick, fast where it can be
 
     def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
         # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty))
@@ -291,7 +294,7 @@ def simulate(
         last_R[:] = [R]
         qdot = R @ v
         des = desired(t)
-        cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
+        cmd = tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
         q_pin = plant.q_pin_unchecked(q)  # q is a checked float vector (the loop's own)
         D = crba(pm, pd, q_pin)
         D = D + D.T
@@ -346,13 +349,11 @@ def simulate(
     if fplant is not None and wheels and fplant.wdyn is None:
         fplant = None  # no generated wheel-actuated step (not two actuators)
     if fplant is not None:  # the same step through the generated (compiled) plant
-        from . import accel
-
         step = accel.PlantStep(
             fplant,
             _native_plant(fplant),
             plant=plant,
-            controller=controller,
+            tick=tick,
             desired=desired,
             reference=evaluate,
             record=_record,
@@ -389,8 +390,6 @@ def simulate(
     # path below takes over from the first step it leaves (and reports what it must)
     loop = None
     if semi_implicit and fplant is not None:
-        from . import accel
-
         loop = accel.closed_loop(
             plant,
             controller,
