@@ -80,8 +80,9 @@ def _assert_same(fast, slow, rtol=1e-11):
 
 
 @needs_compiler
+@pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
 @pytest.mark.parametrize("variant", list(VARIANTS))
-def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant):
+def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant, integrator):
     kind, opts = VARIANTS[variant]
     parts = paper.build(paper.PaperSetup(plant_m=0.7, plant_I_o=0.3))  # plant ≠ model
     ctrl = _paper_controller(parts, kind)
@@ -92,9 +93,10 @@ def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant):
         parts["trajectory"],
         q0=paper.Q0,
         lambda_d=10.0 if opts.get("actuation") != "wheels" else 0.0,
-        options=SimOptions(t_end=0.6, **opts),
+        options=SimOptions(t_end=0.6, integrator=integrator, **opts),
     )
     assert ran
+    assert fast.meta["compiled_loop"] == len(fast.t) and slow.meta["compiled_loop"] == 0
     _assert_same(fast, slow)
     if "torque_limits" in opts:  # the limits were reached: the clipped branch ran
         assert max(fast.meta["saturated_fraction"]) > 0
@@ -126,8 +128,11 @@ def test_compiled_loop_on_a_urdf_base(monkeypatch, name, wheel_model):
 
 
 @needs_compiler
-@pytest.mark.parametrize("system", ["chain-5", "tractor-2-trailers"])
-def test_compiled_loop_on_the_systems(monkeypatch, system):
+@pytest.mark.parametrize(
+    "system, integrator",
+    [("chain-5", "semi-implicit"), ("tractor-2-trailers", "semi-implicit"), ("chain-5", "rk4")],
+)
+def test_compiled_loop_on_the_systems(monkeypatch, system, integrator):
     from nhmf import run
 
     parts = run.build(system, "circle", t_end=0.3)
@@ -142,9 +147,9 @@ def test_compiled_loop_on_the_systems(monkeypatch, system):
         traj,
         q0=q0,
         qdot0=qdot0,
-        options=SimOptions(t_end=0.3),
+        options=SimOptions(t_end=0.3, integrator=integrator),
     )
-    assert ran
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
     _assert_same(fast, slow, rtol=1e-10)
 
 
@@ -176,7 +181,8 @@ def test_the_loops_D_and_h_are_pinocchios(seed):
 
 
 @needs_compiler
-def test_divergence_ends_as_on_the_per_step_path(monkeypatch):
+@pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
+def test_divergence_ends_as_on_the_per_step_path(monkeypatch, integrator):
     """Gains far too high for the step: both paths stop with the same error, at the same
     step, with the same last state."""
     parts = paper.build()
@@ -187,7 +193,7 @@ def test_divergence_ends_as_on_the_per_step_path(monkeypatch):
         Gains(K_e=1e7),
         basis=paper.paper_basis(parts["model"]),
     )
-    kw = {"q0": paper.Q0, "options": SimOptions(t_end=2.0, dt=1e-2)}
+    kw = {"q0": paper.Q0, "options": SimOptions(t_end=2.0, dt=1e-2, integrator=integrator)}
     got = []
     for loop in (accel.closed_loop, lambda *a, **k: None):
         monkeypatch.setattr(accel, "closed_loop", loop)
@@ -212,29 +218,24 @@ class _BadAt(Trajectory):
 
 
 @needs_compiler
-def test_a_bad_sample_mid_run_is_reported_by_the_per_step_path(monkeypatch):
+@pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
+def test_a_bad_sample_mid_run_is_reported_by_the_per_step_path(monkeypatch, integrator):
     parts = paper.build()
     traj = _BadAt(parts["trajectory"])
     monkeypatch.setattr("nhmf.simulate._check_trajectory", lambda *a, **k: None)
     with pytest.raises(errors.TrajectoryError, match="t = 0.25"):
         simulate(
-            parts["plant"], parts["controller"], traj, q0=paper.Q0, options=SimOptions(t_end=0.5)
+            parts["plant"],
+            parts["controller"],
+            traj,
+            q0=paper.Q0,
+            options=SimOptions(t_end=0.5, integrator=integrator),
         )
 
 
-def test_no_compiled_loop_for_rk4_or_a_replaced_tick(monkeypatch):
+def test_no_compiled_loop_for_a_replaced_tick(monkeypatch):
     parts = paper.build()
-    calls = []
     real = accel.closed_loop
-    monkeypatch.setattr(accel, "closed_loop", lambda *a, **k: calls.append(1) or real(*a, **k))
-    simulate(
-        parts["plant"],
-        parts["controller"],
-        parts["trajectory"],
-        q0=paper.Q0,
-        options=SimOptions(t_end=0.05, integrator="rk4"),
-    )
-    assert calls == []
 
     class Own(RobustMotionForceController):
         def tick(self, *a, **k):

@@ -248,3 +248,47 @@ def test_trajectory_and_block_index_are_checked():
     for bad in (-1, 3, 1.0):
         with pytest.raises(errors.SettingError, match=r"block must be an integer in \[0, 2\]"):
             s.rows(bad)
+
+
+@pytest.mark.parametrize("case", ["paper", "csv-tiago", "chain-5"])
+def test_stages_are_the_per_step_rk4_samples(trajectories, case):
+    """stages(b): for each step k of block b, the samples the per-step Runge–Kutta path
+    reads at t_k + dt/2 (at(t) there, to round-off) and at t_k + dt (the grid's row k + 1,
+    across the block boundary: exactly)."""
+    traj = trajectories(case)
+    s = StepSamples(traj, dt=DT, steps=STEPS, block=BLOCK)
+    w = 2 * traj.n + 2
+    for b in range(s.blocks):
+        st = s.stages(b)
+        ks = range(b * BLOCK, min((b + 1) * BLOCK, STEPS + 1))
+        assert st.shape == (len(ks), 2, w) and st.flags.c_contiguous
+        assert s.stages(b) is st  # kept
+        half = [traj.at(k * DT + 0.5 * DT) for k in ks]
+        _close(st[:, 0], [np.concatenate([d.y, d.ud1, d.ud2]) for d in half], f"{case} half {b}")
+        for i, k in enumerate(ks[:-1] if b == s.blocks - 1 else ks):
+            nb, ni = divmod(k + 1, BLOCK)
+            np.testing.assert_array_equal(st[i, 1], s.rows(nb)[ni])
+
+
+def test_stages_of_a_trajectory_without_blocks():
+    """Without a vectorised form the stages are at(t) itself at the per-step path's times
+    (t_k + 0.5 dt, t_k + 1.0 dt), a NaN row where a sample cannot be read."""
+    plain = paper.build()["trajectory"]
+
+    class Counted:
+        n = plain.n
+
+        def at(self, tt):
+            d = plain.at(tt)
+            return dataclasses.replace(d, ud2=None) if abs(tt - 0.065) < 1e-12 else d
+
+    s = StepSamples(Counted(), dt=DT, steps=10, block=4)
+    st = s.stages(1)  # k = 4 … 7
+    for i, k in enumerate(range(4, 8)):
+        for j, c in enumerate((0.5, 1.0)):
+            t = k * DT + c * DT
+            if abs(t - 0.065) < 1e-12:
+                assert np.isnan(st[i, j]).all()
+                continue
+            d = plain.at(t)
+            np.testing.assert_array_equal(st[i, j], np.concatenate([d.y, d.ud1, d.ud2]))

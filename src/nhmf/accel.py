@@ -480,7 +480,8 @@ def record_widths(N: int, n: int, m: int, n_tau: int, n_beta: int) -> tuple[int,
 
 
 class ClosedLoop:
-    """Steps of :func:`nhmf.simulate.simulate` (semi-implicit Euler) in compiled code.
+    """Steps of :func:`nhmf.simulate.simulate` (semi-implicit Euler, or classical
+    Runge–Kutta with the trajectory's half-step samples) in compiled code.
 
     One call of :meth:`run` advances up to a block of steps without returning to Python:
     the controller's compiled tick, the plant's D and h (the recursion of ``csrc/tree.c``
@@ -522,10 +523,20 @@ class ClosedLoop:
         N = self.N
         return state[:N].copy(), state[N : N + 2].copy(), float(state[N + 2]), state[N + 3 :].copy()
 
-    def run(self, state: np.ndarray, rows: np.ndarray, rec: np.ndarray, k0: int, last: int) -> int:
+    def run(
+        self,
+        state: np.ndarray,
+        rows: np.ndarray,
+        rec: np.ndarray,
+        k0: int,
+        last: int,
+        stages: np.ndarray | None = None,
+    ) -> int:
         """Steps k0 … k0 + len(rows) − 1 (``rows``: the desired samples, see
-        :class:`nhmf.sampling.StepSamples`) into ``rec[k]``; the number done."""
-        done = int(self._run(state, rows, rec, k0, len(rows), last, *self._args))
+        :class:`nhmf.sampling.StepSamples`) into ``rec[k]``; the number done.  With
+        ``stages`` (:meth:`nhmf.sampling.StepSamples.stages` of the same steps) each step
+        is classical Runge–Kutta, else semi-implicit Euler."""
+        done = int(self._run(state, rows, rec, k0, len(rows), last, *self._args, stages))
         if done < 0:  # pragma: no cover - the arguments are built here
             raise RuntimeError("nhmf.native's loop rejected its arguments")
         return done
@@ -660,8 +671,8 @@ def closed_loop(
 class PlantStep:
     """One step of :func:`nhmf.simulate.simulate` through :func:`nhmf.fused.build_plant`'s
     generated plant ``fplant`` (``cplant``: compiled by :mod:`nhmf.native`, or None): what the simulator runs
-    per step where :class:`ClosedLoop` does not (Runge–Kutta, replaced ticks, a step the
-    loop left).
+    per step where :class:`ClosedLoop` does not (replaced ticks, a plant the recursion does
+    not describe, a step the loop left).
 
     :meth:`evaluate` has the signature and result of the simulator's numeric
     ``evaluate`` (``reference``): (q̇, v̇, η̇, auẋ, record); whatever the generated code

@@ -682,10 +682,11 @@ def loop_source(fused_tick: Any, fused_plant: Any) -> str | None:
 def load_loop(fused_tick: Any, fused_plant: Any) -> ModuleType | None:
     """The compiled closed loop of a tick and a plant step, or None.
 
-    ``run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan) -> steps done``
-    runs semi-implicit Euler steps of :func:`nhmf.simulate.simulate` without returning to
-    Python (layouts: the comments of ``csrc/loop.c``); ``dh(q, qdot, pmdl, theta, out)``
-    is the plant's D and h alone, by the recursion (for checking it against Pinocchio).
+    ``run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan[, stages]) -> steps
+    done`` runs steps of :func:`nhmf.simulate.simulate` (semi-implicit Euler; classical
+    Runge–Kutta with ``stages``, the half-step samples) without returning to Python
+    (layouts: the comments of ``csrc/loop.c``); ``dh(q, qdot, pmdl, theta, out)`` is the
+    plant's D and h alone, by the recursion (for checking it against Pinocchio).
     The module holds the tick's functions too (``tick``, ``pre``, ...).
     """
     if fused_tick is None or fused_plant is None or not enabled():

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from . import _checks
-from .errors import SettingError
+from .errors import NhmfError, SettingError
 from .trajectory import Desired, SampleBlock, Trajectory
 
 
@@ -35,6 +35,16 @@ def _count(value: object, name: str, *, least: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
         raise SettingError(f"{name} must be an integer >= {least}, got {value!r}")
     return int(value)
+
+
+def _row(d: Desired, n: int) -> np.ndarray:
+    """The row (y_d | u_d1 … | u_d2, u̇_d2) of sample ``d``; ValueError for a sample of
+    other lengths (which the law refuses: no broadcasting of a short u_d)."""
+    y = np.asarray(d.y, dtype=float)
+    ud1, ud2 = np.asarray(d.ud1, dtype=float), np.asarray(d.ud2, dtype=float)
+    if y.shape != (n,) or ud1.ndim != 1 or ud1.size < n or ud2.ndim != 1 or ud2.size < 2:
+        raise ValueError("a sample of other lengths")
+    return np.concatenate([y, ud1[:n], ud2[:2]])
 
 
 class StepSamples:
@@ -77,6 +87,7 @@ class StepSamples:
         self._q_done = False
         self._q_tail: tuple[int, np.ndarray] | None = None  # (block, its last finite q_d)
         self._slow: tuple[int, np.ndarray, np.ndarray | None] | None = None  # see block()
+        self._stages: tuple[int, np.ndarray] | None = None  # see stages()
         self.vectorised: bool = self._vec and self._load(0)
         """False: :meth:`rows` and :meth:`q_d` give None; the samples come from ``at``."""
 
@@ -146,6 +157,44 @@ class StepSamples:
             self._slow = (b, *self._per_step(b))
         return self._slow[1], self._slow[2]
 
+    def stages(self, b: int) -> np.ndarray:
+        """The Runge–Kutta samples of block ``b``'s steps: shape (K_b, 2, 2n + 2), float64
+        C-contiguous, ``[i, 0]`` the row at t_k + dt/2 and ``[i, 1]`` the row at t_{k+1}
+        (the grid's time (k + 1)·dt), k = b·K + i, in the layout of :meth:`rows`.
+
+        From one vectorised evaluation when the trajectory has one (the values of
+        ``trajectory.at`` to round-off), else from the object per sample; a NaN row where
+        a sample cannot be read (calling the object at that time reports it).  Kept until
+        another block's stages are asked for.
+        """
+        b = self._check_block(b)
+        if self._stages is not None and self._stages[0] == b:
+            return self._stages[1]
+        K, dt, w = self.block_size, self.dt, 2 * self.n + 2
+        ks = np.arange(b * K, min((b + 1) * K, self.steps + 1))
+        # the times of the per-step path's stages: t_k + dt/2 off the grid; t_k + dt is the
+        # grid's (k + 1)·dt when the samples come from the blocks, else at(t_k + dt) itself
+        end = (ks + 1) * dt if self.vectorised else ks * dt + 1.0 * dt
+        ts = np.concatenate([ks * dt + 0.5 * dt, end])
+        got = self.trajectory.sample_block(ts) if self.vectorised else None
+        if got is not None:
+            rows = np.asarray(got.rows, dtype=float)
+            if rows.shape != (ts.size, w):
+                raise SettingError(
+                    f"{type(self.trajectory).__name__}.sample_block gave rows of shape "
+                    f"{rows.shape}, expected ({ts.size}, {w})"
+                )
+        else:
+            rows = np.full((ts.size, w), np.nan)
+            for i, t in enumerate(ts.tolist()):
+                try:
+                    rows[i] = _row(self._at(t), self.n)
+                except (NhmfError, ArithmeticError, ValueError, TypeError, IndexError):
+                    rows[i] = np.nan  # the per-step path reports it at t
+        out = np.ascontiguousarray(rows.reshape(2, ks.size, w).transpose(1, 0, 2))
+        self._stages = (b, out)
+        return out
+
     def _per_step(self, b: int) -> tuple[np.ndarray, np.ndarray | None]:
         n, size = self.n, self.block_size
         ks = range(b * size, min((b + 1) * size, self.steps + 1))
@@ -155,9 +204,7 @@ class StepSamples:
             d = self(k * self.dt)
             qs.append(d.q)
             try:
-                rows[i, :n] = d.y
-                rows[i, n : 2 * n] = np.asarray(d.ud1, dtype=float)[:n]
-                rows[i, 2 * n :] = np.asarray(d.ud2, dtype=float)[:2]
+                rows[i] = _row(d, n)
             except (ValueError, TypeError, IndexError):
                 rows[i] = np.nan
         if all(q is None for q in qs):

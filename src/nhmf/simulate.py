@@ -389,7 +389,7 @@ def simulate(
     # the compiled loop runs the steps it can (all of them, normally); the per-step
     # path below takes over from the first step it leaves (and reports what it must)
     loop = None
-    if semi_implicit and fplant is not None:
+    if fplant is not None:  # semi-implicit Euler or Runge–Kutta (the stages' samples)
         loop = accel.closed_loop(
             plant,
             controller,
@@ -414,7 +414,8 @@ def simulate(
             b = k_start // size
             rows, q_d = desired.block(b)
             chunk = rows[k_start - b * size :][:every]
-            done = loop.run(state, chunk, rec, k_start, steps)
+            stages = None if semi_implicit else desired.stages(b)[k_start - b * size :][:every]
+            done = loop.run(state, chunk, rec, k_start, steps, stages)
             _record_q_d(rec, q_d, k_start - b * size, k_start, done, n)
             k_start += done
             if progress is not None:

@@ -8,7 +8,8 @@
    k_tick and the recursion's products, the plant's k_kin / k_dyn / k_wdyn / k_advance)
    or Pinocchio's rigid-body dynamics (D, h by the recursion of tree.c, checked against
    Pinocchio's crba and nonLinearEffects before the loop is used); this file only calls
-   them in the order of one semi-implicit Euler step of nhmf.simulate.simulate. */
+   them in the order of one step of nhmf.simulate.simulate (semi-implicit Euler, or
+   classical Runge–Kutta's four evaluations). */
 
 /* D (N x N, row-major) and h = C(q, qdot) qdot + G of the plant: the recursion's
    Phi(q, qd, v_r, a_r) theta = D a_r + C(q, qd) v_r + G, for (v_r, a_r) = (qd, 0), (0, 0)
@@ -71,19 +72,111 @@ static PyObject *dh(PyObject *self, PyObject *const *a, Py_ssize_t na)
    The state (N + 3 + PM + l doubles): q (N) | v (2) | eta | lambda_f (PM) | beta_hat (l). */
 #define PLAN_HEAD 8
 
-/* run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan) -> steps done.
+/* what one evaluation of the closed loop reads (run()'s checked arguments) */
+typedef struct {
+    const double *m, *mp, *thp, *gains, *pp, *IKl, *Kl;
+    Py_ssize_t nj, njp, npp, o_len, lp, ntau, nconst;
+    int wheels, sensor, adaptive, pdmode;
+    double *consts;  /* the plant step's constants (with the sensor loop: per evaluation) */
+} Loop;
+
+/* One evaluation of nhmf.simulate.simulate's evaluate() at the state x (layout above)
+   and the desired sample row: the plant's k_kin into kb (NK; q̇ = kb[0..N)), the tick
+   into o (o_len), the constrained dynamics into dout (v̇ (2) | τ or F (ntau) | λ (PM) |
+   ½ xᵀDx).  0, or 1 where the Python path must take the step (a non-finite value, a
+   point outside the chart). */
+static int loop_eval(Loop *c, const double *x, const double *row, double *kb, double *o,
+                     double *dout)
+{
+    const double *q = x, *v = x + NQ, *lamf = x + NQ + 3, *bh = lamf + PM;
+    const double eta = x[NQ + 2];
+    double in[2 * NQ + 3 * NCH + 5], D[NQ * NQ], h[NQ];
+    double din[4 * NQ + PM * NQ + NQ * NQ + 2 * NQ + (PR > 0 ? NQ * PR : 0) + PM + PM * PM + 2 * NQ + 4];
+    Py_ssize_t j;
+    {
+        double kin_in[NQ + 2];
+        memcpy(kin_in, q, NQ * sizeof(double));
+        kin_in[NQ] = v[0]; kin_in[NQ + 1] = v[1];
+        k_kin(kin_in, kb);
+    }
+    for (j = 0; j < NK; j++) if (!isfinite(kb[j])) return 1;
+    const double *qdot = kb;
+    /* the tick: the generated function, then F, phi, beta_hat_dot by the recursion */
+    memcpy(in, q, NQ * sizeof(double));
+    memcpy(in + NQ, qdot, NQ * sizeof(double));
+    memcpy(in + 2 * NQ, row, (2 * NCH + 2) * sizeof(double));
+    in[2 * NQ + 2 * NCH + 2] = eta;
+    memcpy(in + 2 * NQ + 2 * NCH + 3, c->gains, (NCH + 2) * sizeof(double));
+    if (pre_core(in, o) != 0) return 1;
+    if (c->pdmode) pd_core(o, c->pp);
+    else if (tree_core(q, qdot, o, c->o_len, c->pp, c->npp, c->adaptive ? bh : NULL, c->m, c->nj) != 0)
+        return 1;
+    for (j = NOUT; j < NOUT + NQ; j++) if (!isfinite(o[j])) return 1;
+    /* the plant: D, h, then the generated constrained dynamics */
+    plant_dh(c->mp, c->njp, q, qdot, c->thp, D, h);
+    if (c->sensor && !c->wheels) {  /* lambda_c = (I + K) lambda_d - K lambda_f, exactly */
+        for (j = 0; j < PM; j++) {
+            double acc = c->IKl[j];
+            Py_ssize_t i;
+            for (i = 0; i < PM; i++) acc -= c->Kl[j * PM + i] * lamf[i];
+            c->consts[j] = acc;
+        }
+        for (j = PM; j < PM + PM * PM; j++) c->consts[j] = 0.0;
+    }
+    {
+        double *p = din;
+        memcpy(p, kb + NQ, (3 * NQ + PM * NQ) * sizeof(double)); p += 3 * NQ + PM * NQ;
+        memcpy(p, D, NQ * NQ * sizeof(double)); p += NQ * NQ;
+        memcpy(p, h, NQ * sizeof(double)); p += NQ;
+        memcpy(p, o + NOUT, NQ * sizeof(double)); p += NQ;
+        if (c->wheels) {
+            memcpy(p, kb + NQ * (4 + PM), NQ * PR * sizeof(double)); p += NQ * PR;
+        }
+        memcpy(p, c->consts, c->nconst * sizeof(double)); p += c->nconst;
+        memcpy(p, o + R2_0, 2 * NQ * sizeof(double)); p += 2 * NQ;
+        p[0] = o[U_0]; p[1] = o[U_0 + 1]; p[2] = o[Z_0]; p[3] = o[Z_0 + 1];
+    }
+#if PR > 0
+    if (c->wheels) k_wdyn(din, dout); else
+#endif
+    k_dyn(din, dout);
+    for (j = 0; j < 2 + c->ntau + PM + 1; j++) if (!isfinite(dout[j])) return 1;
+    return 0;
+}
+
+/* the derivative of the state x (layout above) after loop_eval: q̇ (N) | v̇ (2) | η̇ |
+   λ̇_f (PM: ω (λ − λ_f) with the sensor loop, else 0) | β̂̇ (l) */
+static void loop_rate(const Loop *c, double omega, Py_ssize_t l, const double *x,
+                      const double *kb, const double *o, const double *dout, double *dx)
+{
+    const double *lamf = x + NQ + 3, *lam = dout + 2 + c->ntau;
+    Py_ssize_t j;
+    memcpy(dx, kb, NQ * sizeof(double));
+    dx[NQ] = dout[0]; dx[NQ + 1] = dout[1];
+    dx[NQ + 2] = o[ETAD_0];
+    for (j = 0; j < PM; j++) dx[NQ + 3 + j] = c->sensor ? omega * (lam[j] - lamf[j]) : 0.0;
+    for (j = 0; j < l; j++) dx[NQ + 3 + PM + j] = o[NOUT + NQ + c->lp + j];
+}
+
+/* run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan[, stages]) -> steps done.
    pp: the robust law's constants (tree_core), or the PD baseline's (K_p, K_d) in pdmode.
    Steps k = k0 … k0 + count − 1 of the loop: rows[i] = (y_d (NCH), u_d1 … (NCH),
    u_d2, its derivative) of step k0 + i; rec a (rows, W) array whose row k receives step
-   k's record; at k = last the step is recorded and not advanced.  Returns the number of
-   steps done: fewer than count when step k0 + done needs the Python path (a non-finite
-   value, a point outside the chart, an argument this function does not take: then
-   nothing is returned for it and the state is that of its start); -1: the arguments are
-   not usable at all. */
+   k's record; at k = last the step is recorded and not advanced.  Without stages (or
+   None) each step is semi-implicit Euler; with stages, a (count, 2, 2 NCH + 2) array of
+   the samples at t_k + dt/2 and t_k + dt, classical Runge–Kutta (four evaluations, as
+   nhmf.simulate's per-step path: the record of the first, β̂ projected after the step).
+   Returns the number of steps done: fewer than count when step k0 + done needs the
+   Python path (a non-finite value, a point outside the chart, an argument this function
+   does not take: then nothing is returned for it and the state is that of its start);
+   -1: the arguments are not usable at all. */
 static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
 {
     (void)self;
-    if (na != 11) { PyErr_SetString(PyExc_TypeError, "run() takes 11 arguments"); return NULL; }
+    if (na != 11 && na != 12) {
+        PyErr_SetString(PyExc_TypeError, "run() takes 11 or 12 arguments");
+        return NULL;
+    }
     const long k0 = PyLong_AsLong(a[3]), count = PyLong_AsLong(a[4]), last = PyLong_AsLong(a[5]);
     if ((k0 == -1 || count == -1 || last == -1) && PyErr_Occurred()) {
         PyErr_Clear();
@@ -93,7 +186,8 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     const Py_ssize_t nj = sl_take(a[8], m, NQ), njp = sl_take(a[9], mp, NQ);
     if (nj < 0 || njp < 0 || k0 < 0 || count < 0) return PyLong_FromLong(-1);
     const Py_ssize_t lfp = 10 * (njp + 1 - (Py_ssize_t)mp[1]);
-    Py_buffer bs, br, bc, bg, bp, bl;
+    Py_buffer bs, br, bc, bg, bp, bl, bt;
+    const int rk4 = na == 12 && a[11] != Py_None;
     if (!take1(a[10], &bl, PLAN_HEAD, PY_SSIZE_T_MAX, 0)) return PyLong_FromLong(-1);
     const double *plan = (const double *)bl.buf;
     const double dt = plan[0], omega = plan[1];  /* [s], [rad/s] */
@@ -135,6 +229,12 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         PyBuffer_Release(&bs); PyBuffer_Release(&bl);
         return PyLong_FromLong(-1);
     }
+    /* the Runge–Kutta samples: C-contiguous (count, 2, 2 NCH + 2) */
+    if (rk4 && !takeN(a[11], &bt, count * 2 * (2 * NCH + 2), 0)) {
+        PyBuffer_Release(&bp); PyBuffer_Release(&bg); PyBuffer_Release(&bc);
+        PyBuffer_Release(&br); PyBuffer_Release(&bs); PyBuffer_Release(&bl);
+        return PyLong_FromLong(-1);
+    }
     double *st = (double *)bs.buf;
     const double *gains = (const double *)bg.buf, *pp = (const double *)bp.buf;
     const Py_ssize_t npp = bp.len / 8;
@@ -143,6 +243,7 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
        entries each, and the adaptive law's beta_hat is the state's, l = lp) */
     const Py_ssize_t lp = pdmode ? 0 : ((pp[0] >= 1.0 && pp[0] <= 4096.0) ? (Py_ssize_t)pp[0] : 0);
     if (pdmode ? (npp != 2 * NQ * NQ || adaptive) : (lp == 0 || (adaptive && l != lp))) {
+        if (rk4) PyBuffer_Release(&bt);
         PyBuffer_Release(&bp); PyBuffer_Release(&bg); PyBuffer_Release(&bc);
         PyBuffer_Release(&br); PyBuffer_Release(&bs); PyBuffer_Release(&bl);
         return PyLong_FromLong(-1);
@@ -150,67 +251,21 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     const Py_ssize_t o_len = NOUT + NQ + 2 * lp;
     long i, done = 0;
     Py_ssize_t j;
-    double in[2 * NQ + 3 * NCH + 5], o[o_len > 0 ? o_len : 1], kb[NK], D[NQ * NQ], h[NQ], consts[PM + PM * PM];
-    double din[4 * NQ + PM * NQ + NQ * NQ + 2 * NQ + (PR > 0 ? NQ * PR : 0) + PM + PM * PM + 2 * NQ + 4];
+    double o[o_len > 0 ? o_len : 1], kb[NK], consts[PM + PM * PM];
     double dout[2 + NQ + PM + 1], ain[2 * NQ + 2 * NQ + 5], aout[NQ + 2];
+    /* Runge–Kutta: the stage state, the four rates, the stage's own outputs */
+    double xs[nst], k1[nst], k2[nst], k3[nst], k4[nst];
+    double os[o_len > 0 ? o_len : 1], kbs[NK], douts[2 + NQ + PM + 1];
+    Loop c = {m, mp, thp, gains, pp, IKl, Kl, nj, njp, npp, o_len, lp, ntau, nconst,
+              wheels, sensor, adaptive, pdmode, consts};
     for (j = 0; j < nconst; j++) consts[j] = consts0[j];
     for (i = 0; i < count; i++) {
         const long k = k0 + i;
         double *q = st, *v = st + NQ, *eta = st + NQ + 2, *lamf = eta + 1, *bh = lamf + PM;
         const double *row = (const double *)((const char *)br.buf + i * br.strides[0]);
         double *rec = (double *)((char *)bc.buf + k * bc.strides[0]);
-        int bad = 0;
-        {
-            double kin_in[NQ + 2];
-            memcpy(kin_in, q, NQ * sizeof(double));
-            kin_in[NQ] = v[0]; kin_in[NQ + 1] = v[1];
-            k_kin(kin_in, kb);
-        }
-        for (j = 0; j < NK; j++) if (!isfinite(kb[j])) bad = 1;
-        if (bad) break;
-        const double *qdot = kb;
-        /* the tick: the generated function, then F, phi, beta_hat_dot by the recursion */
-        memcpy(in, q, NQ * sizeof(double));
-        memcpy(in + NQ, qdot, NQ * sizeof(double));
-        memcpy(in + 2 * NQ, row, (2 * NCH + 2) * sizeof(double));
-        in[2 * NQ + 2 * NCH + 2] = *eta;
-        memcpy(in + 2 * NQ + 2 * NCH + 3, gains, (NCH + 2) * sizeof(double));
-        if (pre_core(in, o) != 0) break;
-        if (pdmode) pd_core(o, pp);
-        else if (tree_core(q, qdot, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj) != 0) break;
-        for (j = NOUT; j < NOUT + NQ; j++) if (!isfinite(o[j])) bad = 1;
-        if (bad) break;
-        /* the plant: D, h, then the generated constrained dynamics */
-        plant_dh(mp, njp, q, qdot, thp, D, h);
-        if (sensor && !wheels) {  /* lambda_c = (I + K) lambda_d - K lambda_f, exactly */
-            for (j = 0; j < PM; j++) {
-                double acc = IKl[j];
-                Py_ssize_t c;
-                for (c = 0; c < PM; c++) acc -= Kl[j * PM + c] * lamf[c];
-                consts[j] = acc;
-            }
-            for (j = PM; j < PM + PM * PM; j++) consts[j] = 0.0;
-        }
-        {
-            double *p = din;
-            memcpy(p, kb + NQ, (3 * NQ + PM * NQ) * sizeof(double)); p += 3 * NQ + PM * NQ;
-            memcpy(p, D, NQ * NQ * sizeof(double)); p += NQ * NQ;
-            memcpy(p, h, NQ * sizeof(double)); p += NQ;
-            memcpy(p, o + NOUT, NQ * sizeof(double)); p += NQ;
-            if (wheels) {
-                memcpy(p, kb + NQ * (4 + PM), NQ * PR * sizeof(double)); p += NQ * PR;
-            }
-            memcpy(p, consts, nconst * sizeof(double)); p += nconst;
-            memcpy(p, o + R2_0, 2 * NQ * sizeof(double)); p += 2 * NQ;
-            p[0] = o[U_0]; p[1] = o[U_0 + 1]; p[2] = o[Z_0]; p[3] = o[Z_0 + 1];
-        }
-#if PR > 0
-        if (wheels) k_wdyn(din, dout); else
-#endif
-        k_dyn(din, dout);
-        const double *vdot = dout, *tau = dout + 2, *lam = dout + 2 + ntau;
-        for (j = 0; j < 2 + ntau + PM + 1; j++) if (!isfinite(dout[j])) bad = 1;
-        if (bad) break;
+        if (loop_eval(&c, st, row, kb, o, dout) != 0) break;
+        const double *qdot = kb, *vdot = dout, *tau = dout + 2, *lam = dout + 2 + ntau;
         /* the record of step k (q_d is the caller's) */
         {
             double *p = rec;
@@ -229,6 +284,39 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
             if (l > 0) memcpy(p, bh, l * sizeof(double));
         }
         if (k == last) { done = i + 1; break; }
+        double aux_new[PM + (l > 0 ? l : 1)];
+        double total;
+        if (rk4) {
+            /* k1 at the step's start; k2, k3 at t + dt/2; k4 at t + dt (as _rk_stage) */
+            const double *half = (const double *)bt.buf + i * 2 * (2 * NCH + 2);
+            const double *full = half + 2 * NCH + 2;
+            const double *samples[3] = {half, half, full};
+            double *ks[4] = {k1, k2, k3, k4};
+            const double cs[3] = {0.5, 0.5, 1.0};
+            int bad = 0, s;
+            loop_rate(&c, omega, l, st, kb, o, dout, k1);
+            for (s = 0; s < 3 && !bad; s++) {
+                const double h = cs[s] * dt;
+                for (j = 0; j < nst; j++) xs[j] = st[j] + h * ks[s][j];
+                if (loop_eval(&c, xs, samples[s], kbs, os, douts) != 0) bad = 1;
+                else loop_rate(&c, omega, l, xs, kbs, os, douts, ks[s + 1]);
+            }
+            if (bad) break;
+            total = 0.0;
+            for (j = 0; j < nst; j++) {
+                xs[j] = st[j] + dt * ((k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]) / 6);
+                total += xs[j];
+            }
+            for (j = 0; j < l; j++) {  /* β̂ projected onto the adaptation box */
+                const double b = xs[NQ + 3 + PM + j];
+                xs[NQ + 3 + PM + j] = b < lo[j] ? lo[j] : (b > hi[j] ? hi[j] : b);
+            }
+            for (j = 0; j < ntau + PM; j++) total += tau[j];
+            if (!isfinite(total)) break;
+            memcpy(st, xs, nst * sizeof(double));
+            done = i + 1;
+            continue;
+        }
         /* the semi-implicit step: the generated advance, then eta, lambda_f, beta_hat */
         memcpy(ain, q, NQ * sizeof(double));
         memcpy(ain + NQ, kb + NQ, 2 * NQ * sizeof(double));
@@ -237,8 +325,7 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         ain[3 * NQ + 4] = dt;
         k_advance(ain, aout);
         double eta_new = *eta + dt * o[ETAD_0];
-        double aux_new[PM + (l > 0 ? l : 1)];
-        double total = eta_new;
+        total = eta_new;
         for (j = 0; j < PM; j++) {
             aux_new[j] = sensor ? lamf[j] + dt * (omega * (lam[j] - lamf[j])) : lamf[j];
             total += aux_new[j];
@@ -257,6 +344,7 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         memcpy(lamf, aux_new, (PM + l) * sizeof(double));
         done = i + 1;
     }
+    if (rk4) PyBuffer_Release(&bt);
     PyBuffer_Release(&bp); PyBuffer_Release(&bg); PyBuffer_Release(&bc); PyBuffer_Release(&br);
     PyBuffer_Release(&bs); PyBuffer_Release(&bl);
     return PyLong_FromLong(done);
