@@ -8,7 +8,7 @@ import pytest
 from nhmf import errors, paper
 from nhmf.chained import TrolleyChainedForm
 from nhmf.constraints import TrolleyConstraints
-from nhmf.controller import Gains, RobustMotionForceController
+from nhmf.controller import Gains, RobustMotionForceController, box, sensor_rate
 from nhmf.trajectory import Desired
 
 GAINS = Gains(k0=1.3, k1=2.1, k2=0.7, k3=3.2)
@@ -211,3 +211,26 @@ def test_gains_copy_the_callers_matrix():
     assert K.flags.writeable
     K[0, 0] = 100.0
     assert g.K_e_matrix(3)[0, 0] == 2.0
+
+
+def test_box_and_sensor_rate(rng):
+    """The adaptation box is the entrywise projection onto [lower, upper] (each value
+    inside, the nearest face outside, open sides ±∞), and the sensor's filter relaxes λ_f
+    to λ at rate ω: λ_f(t) = λ + (λ_f(0) − λ) e^{−ωt} solves it."""
+    import sympy as sp
+
+    lo, hi = np.array([-1.0, 0.5, -np.inf]), np.array([2.0, 0.75, 0.0])
+    for _ in range(20):
+        b = rng.normal(scale=3.0, size=3)
+        got = box(b, lo, hi)
+        want = [lo[i] if b[i] < lo[i] else hi[i] if b[i] > hi[i] else b[i] for i in range(3)]
+        np.testing.assert_array_equal(got, want)
+    x, a, c = sp.symbols("x a c")
+    sym = box(x, a, c, minimum=sp.Min, maximum=sp.Max)
+    assert [float(sym.subs({x: v, a: -1, c: 2})) for v in (-3, 0.5, 4)] == [-1.0, 0.5, 2.0]
+    lam, lam0, omega = rng.normal(size=2), rng.normal(size=2), 7.0
+    t = sp.Symbol("t")
+    for i in range(2):
+        lam_f = lam[i] + (lam0[i] - lam[i]) * sp.exp(-omega * t)
+        assert sp.simplify(sp.diff(lam_f, t) - sensor_rate(lam[i], lam_f, omega)) == 0
+    np.testing.assert_array_equal(sensor_rate(lam, lam, omega), 0.0)

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .controller import Command
+from .controller import Command, sensor_rate
 from .errors import TrajectoryError
 from .trajectory import Desired
 
@@ -760,7 +760,7 @@ class PlantStep:
         lam_f, beta_hat = aux[:m], aux[m:]
         vdot, F, lam = o[:2], o[2 : self.i_F], o[self.i_F : self.i_lam]
         rec = self.record(q, qdot, eta, des, cmd, F, lam, cmd.V1 + float(o[-1]), beta_hat)
-        lam_f_dot = self.omega * (lam - lam_f) if self.sensor else self.no_aux_dot
+        lam_f_dot = sensor_rate(lam, lam_f, self.omega) if self.sensor else self.no_aux_dot
         if self.adaptive:
             return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
         return qdot, vdot, cmd.eta_dot, lam_f_dot, rec

@@ -134,16 +134,21 @@ class TrolleyChainedForm(ChainedForm):
         c, s = np.cos(th), np.sin(th)
         return np.array([th, x * c + y * s, -x * s + y * c])
 
+    @staticmethod
+    def _inverse(th: Any, a: Any, b: Any) -> list[Any]:
+        """Ψ⁻¹'s closed form, written once: (x, y, θ) from y = (θ, a, b), scalars or
+        arrays (NumPy)."""
+        c, s = np.cos(th), np.sin(th)
+        return [a * c - b * s, a * s + b * c, th]
+
     def psi_inv(self, y: np.ndarray) -> np.ndarray:
         th, a, b = y
-        c, s = np.cos(th), np.sin(th)
-        return np.array([a * c - b * s, a * s + b * c, th])
+        return np.array(self._inverse(th, a, b))
 
     def psi_inv_rows(self, Y: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
         """Closed form over the rows (``q_start`` is not needed)."""
         th, a, b = self._check_rows(Y).T
-        c, s = np.cos(th), np.sin(th)
-        return np.ascontiguousarray(np.stack([a * c - b * s, a * s + b * c, th], axis=1))
+        return np.ascontiguousarray(np.stack(self._inverse(th, a, b), axis=1))
 
     def omega1(self, q: np.ndarray) -> np.ndarray:
         y2 = q[0] * np.cos(q[2]) + q[1] * np.sin(q[2])
@@ -172,27 +177,27 @@ class TrolleyChainedForm(ChainedForm):
                 f"the n = 3 law needs q_d and its first 3 derivatives, got {jet.shape[0] - 1}"
             )
         # plain floats: this runs once per simulator step
-        (x, y, th), (xd, yd, thd), (xdd, ydd, thdd), (_, _, thddd) = jet[:4].tolist()
-        c, s = math.cos(th), math.sin(th)
+        out = np.array(self._from_jet(jet[:4].tolist(), math))
+        return out[:3], out[3:6], out[6:]
+
+    @staticmethod
+    def _from_jet(jet: Any, f: Any) -> list[Any]:
+        """The row (y_d | u_d1, u̇_d1, ü_d1 | u_d2, u̇_d2) of a jet (q, q̇, q̈, q⃛), written
+        once: scalars with ``f`` = :mod:`math`, arrays with ``f`` = NumPy."""
+        (x, y, th), (xd, yd, thd), (xdd, ydd, thdd), (_, _, thddd) = jet
+        c, s = f.cos(th), f.sin(th)
         y2 = x * c + y * s
         y3 = -x * s + y * c
         # u_d2 = ẏ_3 and u̇_d2 = ÿ_3
         y3d = -xd * s + yd * c - thd * y2
         y2d = xd * c + yd * s + thd * y3
         y3dd = -xdd * s + ydd * c - thd * (xd * c + yd * s) - thdd * y2 - thd * y2d
-        out = np.array([th, y2, y3, thd, thdd, thddd, y3d, y3dd])
-        return out[:3], out[3:6], out[6:]
+        return [th, y2, y3, thd, thdd, thddd, y3d, y3dd]
 
     def desired_from_jets(self, jets: np.ndarray) -> np.ndarray:
         """:meth:`desired_from_jet`'s operations over the array of jets."""
         jets = np.asarray(jets, dtype=float)
         if jets.ndim != 3 or jets.shape[1] < 4 or jets.shape[2] != 3:
             raise ShapeError("jets", (jets.shape[0] if jets.ndim else 0, 4, 3), jets.shape)
-        (x, y, th), (xd, yd, thd), (xdd, ydd, thdd), (_, _, thddd) = jets[:, :4].transpose(1, 2, 0)
-        c, s = np.cos(th), np.sin(th)
-        y2 = x * c + y * s
-        y3 = -x * s + y * c
-        y3d = -xd * s + yd * c - thd * y2
-        y2d = xd * c + yd * s + thd * y3
-        y3dd = -xdd * s + ydd * c - thd * (xd * c + yd * s) - thdd * y2 - thd * y2d
-        return np.ascontiguousarray(np.stack([th, y2, y3, thd, thdd, thddd, y3d, y3dd], axis=1))
+        row = self._from_jet(jets[:, :4].transpose(1, 2, 0), np)
+        return np.ascontiguousarray(np.stack(row, axis=1))

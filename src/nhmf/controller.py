@@ -71,6 +71,33 @@ def robust_term(w: Any, norm_w: Any, rho: Any, eps: Any) -> Any:
     return w * (-rho / (norm_w + eps))
 
 
+def sensor_rate(lam: Any, lam_f: Any, omega: Any) -> Any:
+    r"""The force sensor's first-order filter (the measured λ_f of the force loop
+    λ_c = λ_d − K_λ(λ_f − λ_d) with ``force_feedback="sensor"``):
+
+    .. math:: \dot\lambda_f = \omega\,(\lambda - \lambda_f)\quad [\text{N/s}],
+
+    λ, λ_f [N] (m, or one entry), ω [rad/s] the sensor's bandwidth.  Written once: the
+    simulator's paths call it on arrays, and :mod:`nhmf.fused` calls it on sympy symbols
+    to print the compiled loop's C (``k_sensor``, one entry).
+    """
+    return omega * (lam - lam_f)
+
+
+def box(beta_hat: Any, lower: Any, upper: Any, *, minimum: Any = None, maximum: Any = None) -> Any:
+    r"""β̂ projected onto the adaptation box of :class:`Adaptation` (Remark 4), entrywise
+
+    .. math:: \hat\beta \mapsto \min(\max(\hat\beta, \text{lower}), \text{upper}),
+
+    (units of β; ±∞ for an open side).  ``minimum``, ``maximum``: NumPy's by default;
+    :mod:`nhmf.fused` passes sympy's ``Min`` and ``Max`` to print the compiled loop's C
+    (``k_box``, one entry) from this one source.
+    """
+    mn = np.minimum if minimum is None else minimum
+    mx = np.maximum if maximum is None else maximum
+    return mn(mx(beta_hat, lower), upper)
+
+
 @dataclass(frozen=True, eq=False)
 class Gains:
     """Gains of eqs. (15)–(19) and the boundary layer of Remark 3.
@@ -373,7 +400,7 @@ class RobustMotionForceController:
         a = self.adaptation
         if a is None or (a.lower is None and a.upper is None):
             return beta_hat
-        return np.clip(
+        return box(
             beta_hat,
             a.lower if a.lower is not None else -np.inf,
             a.upper if a.upper is not None else np.inf,

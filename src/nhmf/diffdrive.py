@@ -471,33 +471,29 @@ class UnicycleChainedForm(ChainedForm):
             return np.array([ps, x * s - y * c, x * c + y * s])
         return np.array([x, y, np.tan(ps)])
 
-    def psi_inv(self, y: np.ndarray) -> np.ndarray:
-        y0, y1, y2 = np.asarray(y, dtype=float)[:3].tolist()  # scalars: once per step
+    def _inverse(self, y0: Any, y1: Any, y2: Any, f: Any) -> list[Any]:
+        """Ψ⁻¹'s closed form, written once: (x, y, θ) of the base from y = (y0, y1, y2),
+        scalars with ``f`` = :mod:`math` (once per step) or arrays with ``f`` = NumPy
+        (rows)."""
         if self.kind == "heading":
             ps = y0
-            s, c = math.sin(ps), math.cos(ps)
+            s, c = f.sin(ps), f.cos(ps)
             x, yy = y1 * s + y2 * c, -y1 * c + y2 * s
         else:
-            x, yy, ps = y0, y1, math.atan(y2)
+            x, yy, ps = y0, y1, f.atan(y2) if f is math else f.arctan(y2)
         th = ps - self._psib
-        ct, st = math.cos(th), math.sin(th)
+        ct, st = f.cos(th), f.sin(th)
         r0, r1 = self._rq_xy
-        return np.array([x - (ct * r0 - st * r1), yy - (st * r0 + ct * r1), th])
+        return [x - (ct * r0 - st * r1), yy - (st * r0 + ct * r1), th]
+
+    def psi_inv(self, y: np.ndarray) -> np.ndarray:
+        y0, y1, y2 = np.asarray(y, dtype=float)[:3].tolist()  # scalars: once per step
+        return np.array(self._inverse(y0, y1, y2, math))
 
     def psi_inv_rows(self, Y: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
         """:meth:`psi_inv`'s closed form over the rows (``q_start`` is not needed)."""
         y0, y1, y2 = self._check_rows(Y).T
-        if self.kind == "heading":
-            ps = y0
-            s, c = np.sin(ps), np.cos(ps)
-            x, yy = y1 * s + y2 * c, -y1 * c + y2 * s
-        else:
-            x, yy, ps = y0, y1, np.arctan(y2)
-        th = ps - self._psib
-        ct, st = np.cos(th), np.sin(th)
-        r0, r1 = self._rq_xy
-        q = [x - (ct * r0 - st * r1), yy - (st * r0 + ct * r1), th]
-        return np.ascontiguousarray(np.stack(q, axis=1))
+        return np.ascontiguousarray(np.stack(self._inverse(y0, y1, y2, np), axis=1))
 
     def omega1(self, q: np.ndarray) -> np.ndarray:
         if self.kind == "heading":

@@ -657,12 +657,17 @@ def load_plant(fused_plant: Any) -> Functions | None:
             (0, 2),
         )
     functions = getattr(fused_plant, "c_functions", {})
-    if set(functions) != set(segments):
+    if set(functions) - set(segments) - set(_LOOP_ONLY) or not set(segments) <= set(functions):
         return None
     try:
-        return load_functions(functions, segments)
+        return load_functions({k: functions[k] for k in segments}, segments)
     except TranslationError:  # the segments do not fit the functions
         return None
+
+
+#: the plant module's functions that only the compiled loop calls (printed by
+#: :func:`nhmf.fused.loop_functions`)
+_LOOP_ONLY = ("sensor", "box")
 
 
 def loop_source(fused_tick: Any, fused_plant: Any) -> str | None:
@@ -670,12 +675,13 @@ def loop_source(fused_tick: Any, fused_plant: Any) -> str | None:
     :func:`load_loop`), or None (not translatable, or sizes that do not match)."""
     parts = _tick_parts(fused_tick)
     functions = getattr(fused_plant, "c_functions", {})
-    need = {"kin", "dyn", "advance"} | ({"wdyn"} if fused_plant.r else set())
+    need = {"kin", "dyn", "advance", *_LOOP_ONLY} | ({"wdyn"} if fused_plant.r else set())
     if parts is None or not need <= set(functions) or fused_plant.N != fused_tick.layout.N:
         return None
     N, m, r = fused_plant.N, fused_plant.m, fused_plant.r
     defs = f"#define PM {m}\n#define PR {r}\n#define NK {N * (4 + m) + N * r}\n"
-    plant = [functions[name].code for name in ("kin", "dyn", "wdyn", "advance") if name in need]
+    names = ("kin", "dyn", "wdyn", "advance", *_LOOP_ONLY)
+    plant = [functions[name].code for name in names if name in need]
     return _module_source([*parts, defs, *plant, _LOOP], ["run", "dh", *_TICK_METHODS])
 
 

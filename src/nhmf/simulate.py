@@ -45,7 +45,7 @@ import pinocchio as pin
 
 from . import _checks
 from .constraints import force_reachability
-from .controller import RobustMotionForceController
+from .controller import RobustMotionForceController, sensor_rate
 from .errors import (
     AssumptionWarning,
     ForceNotControllableWarning,
@@ -337,7 +337,7 @@ def simulate(
             # J F = J Fm − J Jᵀ λ_c and q̈ does not depend on λ_c (Rᵀ Jᵀ = 0), so the
             # constraint force of the applied F is λ_free + λ_c
             lam = lam_free + lam_c
-        lam_f_dot = omega * (lam - lam_f) if sensor else no_aux_dot
+        lam_f_dot = sensor_rate(lam, lam_f, omega) if sensor else no_aux_dot
         x = cmd.R2 @ (cmd.u - cmd.z)
         V = cmd.V1 + 0.5 * float(x @ (D @ x))
         rec = _record(q, qdot, eta, des, cmd, out_tau, lam, V, beta_hat)

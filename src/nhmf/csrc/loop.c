@@ -72,6 +72,24 @@ static PyObject *dh(PyObject *self, PyObject *const *a, Py_ssize_t na)
    The state (N + 3 + PM + l doubles): q (N) | v (2) | eta | lambda_f (PM) | beta_hat (l). */
 #define PLAN_HEAD 8
 
+/* the force sensor's filter omega (lambda - lambda_f) and the adaptation box, one entry:
+   k_sensor and k_box, printed by sympy from nhmf.controller.sensor_rate and box */
+static double sensor_rate(double lam, double lamf, double omega)
+{
+    const double in[3] = {lam, lamf, omega};
+    double out;
+    k_sensor(in, &out);
+    return out;
+}
+
+static double box(double b, double lo, double hi)
+{
+    const double in[3] = {b, lo, hi};
+    double out;
+    k_box(in, &out);
+    return out;
+}
+
 /* what one evaluation of the closed loop reads (run()'s checked arguments) */
 typedef struct {
     const double *m, *mp, *thp, *gains, *pp, *IKl, *Kl;
@@ -154,7 +172,7 @@ static void loop_rate(const Loop *c, double omega, Py_ssize_t l, const double *x
     memcpy(dx, kb, NQ * sizeof(double));
     dx[NQ] = dout[0]; dx[NQ + 1] = dout[1];
     dx[NQ + 2] = o[ETAD_0];
-    for (j = 0; j < PM; j++) dx[NQ + 3 + j] = c->sensor ? omega * (lam[j] - lamf[j]) : 0.0;
+    for (j = 0; j < PM; j++) dx[NQ + 3 + j] = c->sensor ? sensor_rate(lam[j], lamf[j], omega) : 0.0;
     for (j = 0; j < l; j++) dx[NQ + 3 + PM + j] = o[NOUT + NQ + c->lp + j];
 }
 
@@ -307,10 +325,8 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
                 xs[j] = st[j] + dt * ((k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]) / 6);
                 total += xs[j];
             }
-            for (j = 0; j < l; j++) {  /* β̂ projected onto the adaptation box */
-                const double b = xs[NQ + 3 + PM + j];
-                xs[NQ + 3 + PM + j] = b < lo[j] ? lo[j] : (b > hi[j] ? hi[j] : b);
-            }
+            for (j = 0; j < l; j++)  /* β̂ projected onto the adaptation box */
+                xs[NQ + 3 + PM + j] = box(xs[NQ + 3 + PM + j], lo[j], hi[j]);
             for (j = 0; j < ntau + PM; j++) total += tau[j];
             if (!isfinite(total)) break;
             memcpy(st, xs, nst * sizeof(double));
@@ -327,13 +343,13 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         double eta_new = *eta + dt * o[ETAD_0];
         total = eta_new;
         for (j = 0; j < PM; j++) {
-            aux_new[j] = sensor ? lamf[j] + dt * (omega * (lam[j] - lamf[j])) : lamf[j];
+            aux_new[j] = sensor ? lamf[j] + dt * sensor_rate(lam[j], lamf[j], omega) : lamf[j];
             total += aux_new[j];
         }
         for (j = 0; j < l; j++) {  /* then projected onto the adaptation box */
             const double b = bh[j] + dt * o[NOUT + NQ + lp + j];
             total += b;
-            aux_new[PM + j] = b < lo[j] ? lo[j] : (b > hi[j] ? hi[j] : b);
+            aux_new[PM + j] = box(b, lo[j], hi[j]);
         }
         for (j = 0; j < NQ + 2; j++) total += aout[j];
         for (j = 0; j < ntau + PM; j++) total += tau[j];
