@@ -245,3 +245,30 @@ def test_no_compiled_loop_for_a_replaced_tick(monkeypatch):
     fplant = __import__("nhmf.fused", fromlist=["build_plant"]).build_plant(parts["constraints"])
     kw = dict(dt=1e-3, wheels=False, sensor=False, omega=1.0, tau_max=None)
     assert real(parts["plant"], own, fplant, lambda_d=np.zeros(1), K=np.eye(1), **kw) is None
+
+
+@needs_compiler
+def test_the_tractor_with_three_trailers_is_compiled(monkeypatch):
+    """Its kinematics (~20 000 sympy operations, fused.MAX_KINEMATICS_OPS) are generated
+    and compiled: every step on the compiled loop, equal to the numeric reference path
+    (the objects' methods, no generated code) to round-off."""
+    from nhmf import run
+
+    def start():
+        parts = run.build("tractor-3-trailers", "circle", t_end=0.2)
+        des0 = parts["trajectory"].at(0.0)
+        q0 = des0.q + np.asarray(parts["scenario"].offset)
+        sysm = parts["system"]
+        qdot0 = run._moving_start(sysm.constraints, sysm.chained, q0, des0)
+        kw = {"q0": q0, "qdot0": qdot0, "options": SimOptions(t_end=0.2)}
+        return parts, kw
+
+    parts, kw = start()
+    fast = simulate(parts["model"], parts["controller"], parts["trajectory"], **kw)
+    assert fast.meta["compiled_loop"] == len(fast.t) == 201
+    parts, kw = start()
+    object.__setattr__(parts["controller"], accel._CACHE, (None,))  # its own tick only
+    monkeypatch.setattr("nhmf.simulate._fused_plant", lambda cons: None)
+    slow = simulate(parts["model"], parts["controller"], parts["trajectory"], **kw)
+    assert slow.meta["compiled_loop"] == 0
+    _assert_same(fast, slow, rtol=1e-9)

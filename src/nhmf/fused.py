@@ -96,8 +96,11 @@ class FusedTick:
 
 
 #: kinematics larger than this (sympy operation count of Ψ and Ω₁ or M) keep the numeric
-#: path: their generated code would take long to derive (tractor with 3 trailers: ~20 000)
-MAX_KINEMATICS_OPS = 5000
+#: path: their generated code would take long to derive.  The tractor with 3 trailers
+#: (20 210) is inside: deriving its tick takes ~16 s of CPU once (80 % of it sympy's
+#: Ω̇₁ = Σ ∂Ω₁/∂q_j q̇_j on the whole expressions), 66 kB of Python and 76 kB of C
+#: (~5 s to compile), its closed loop 123 kB of C (~6 s); cached afterwards
+MAX_KINEMATICS_OPS = 25_000
 
 
 def describes_itself(obj: Any, methods: tuple[str, ...]) -> bool:
