@@ -254,21 +254,19 @@ def test_the_tractor_with_three_trailers_is_compiled(monkeypatch):
     (the objects' methods, no generated code) to round-off."""
     from nhmf import run
 
-    def start():
-        parts = run.build("tractor-3-trailers", "circle", t_end=0.2)
-        des0 = parts["trajectory"].at(0.0)
-        q0 = des0.q + np.asarray(parts["scenario"].offset)
-        sysm = parts["system"]
-        qdot0 = run._moving_start(sysm.constraints, sysm.chained, q0, des0)
-        kw = {"q0": q0, "qdot0": qdot0, "options": SimOptions(t_end=0.2)}
-        return parts, kw
-
-    parts, kw = start()
-    fast = simulate(parts["model"], parts["controller"], parts["trajectory"], **kw)
-    assert fast.meta["compiled_loop"] == len(fast.t) == 201
-    parts, kw = start()
-    object.__setattr__(parts["controller"], accel._CACHE, (None,))  # its own tick only
-    monkeypatch.setattr("nhmf.simulate._fused_plant", lambda cons: None)
-    slow = simulate(parts["model"], parts["controller"], parts["trajectory"], **kw)
+    parts = run.build("tractor-3-trailers", "circle", t_end=0.2)
+    des0 = parts["trajectory"].at(0.0)
+    q0 = des0.q + np.asarray(parts["scenario"].offset)
+    sysm, ctrl = parts["system"], parts["controller"]
+    qdot0 = run._moving_start(sysm.constraints, sysm.chained, q0, des0)
+    args = (parts["model"], ctrl, parts["trajectory"])
+    kw = {"q0": q0, "qdot0": qdot0, "options": SimOptions(t_end=0.2)}
+    with monkeypatch.context() as m:
+        object.__setattr__(ctrl, accel._CACHE, (None,))  # its own tick only
+        m.setattr("nhmf.simulate._fused_plant", lambda cons: None)
+        slow = simulate(*args, **kw)
+    del ctrl.__dict__[accel._CACHE]  # now with its accelerator
+    fast = simulate(*args, **kw)
     assert slow.meta["compiled_loop"] == 0
+    assert fast.meta["compiled_loop"] == len(fast.t) == 201
     _assert_same(fast, slow, rtol=1e-9)
