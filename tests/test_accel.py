@@ -104,15 +104,24 @@ def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant, integrator
 
 @needs_compiler
 @pytest.mark.parametrize(
-    "name, wheel_model", [("tiago", "full"), ("tiago", "massless")], ids=["full", "massless"]
+    "name, wheel_model, integrator",
+    [
+        ("tiago", "full", "semi-implicit"),
+        ("tiago", "massless", "semi-implicit"),
+        ("tiago", "full", "rk4"),
+    ],
+    ids=["full", "massless", "full-rk4"],
 )
-def test_compiled_loop_on_a_urdf_base(monkeypatch, name, wheel_model):
+def test_compiled_loop_on_a_urdf_base(monkeypatch, name, wheel_model, integrator):
     from nhmf import run
 
     parts = run.build_urdf_base(name, "circle", wheel_model=wheel_model, t_end=0.4)
     q0, qdot0 = run.urdf_start(parts)
     opts = SimOptions(
-        t_end=0.4, actuation="wheels", torque_limits=run.wheel_limits(parts["geometry"])
+        t_end=0.4,
+        actuation="wheels",
+        torque_limits=run.wheel_limits(parts["geometry"]),
+        integrator=integrator,
     )
     fast, slow, ran = _both(
         monkeypatch,
@@ -123,7 +132,7 @@ def test_compiled_loop_on_a_urdf_base(monkeypatch, name, wheel_model):
         qdot0=qdot0,
         options=opts,
     )
-    assert ran
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
     _assert_same(fast, slow, rtol=1e-10)
 
 
