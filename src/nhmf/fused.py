@@ -97,9 +97,9 @@ class FusedTick:
 
 #: kinematics larger than this (sympy operation count of Ψ and Ω₁ or M) keep the numeric
 #: path: their generated code would take long to derive.  The tractor with 3 trailers
-#: (20 210) is inside: deriving its tick takes ~16 s of CPU once (80 % of it sympy's
-#: Ω̇₁ = Σ ∂Ω₁/∂q_j q̇_j on the whole expressions), 66 kB of Python and 76 kB of C
-#: (~5 s to compile), its closed loop 123 kB of C (~6 s); cached afterwards
+#: (20 210) is inside: deriving its tick takes ~3 s of CPU once (Ω̇₁ through Ω₁'s common
+#: subexpressions: 16 s as whole expressions), 78 kB of Python and 83 kB of C (~4 s to
+#: compile), its closed loop 130 kB of C (~4 s); cached afterwards
 MAX_KINEMATICS_OPS = 25_000
 
 
@@ -227,6 +227,34 @@ def _simplify_small(e: Any) -> Any:
     return sp.trigsimp(e) if sp.count_ops(e) <= 40 else e
 
 
+#: Ω₁ (or M) larger than this (sympy operations) is differentiated through its common
+#: subexpressions (:func:`_rate_through_cse`) rather than as whole expressions
+_DIFF_WHOLE_OPS = 5000
+
+
+def _rate_through_cse(fn: Any, Om: Any, q: Any, qd: Any) -> tuple[Any, Any]:
+    """(Ω₁, Ω̇₁ = Σ_j ∂Ω₁/∂q_j q̇_j) in terms of Ω₁'s common subexpressions s_k = e_k
+    and their rates ṡ_k = Σ_j ∂e_k/∂q_j q̇_j + Σ_i ∂e_k/∂s_i ṡ_i, which are assigned
+    in ``fn`` first (the chain rule on the small pieces, not on the whole expressions)."""
+    import sympy as sp
+
+    repl, reduced = sp.cse(list(Om), symbols=sp.numbered_symbols("_om"))
+    rates: dict[Any, Any] = {}
+
+    def rate(e: Any) -> Any:
+        d = sum((e.diff(x) * xd for x, xd in zip(q, qd, strict=True)), sp.Integer(0))
+        return d + sum((e.diff(s) * rates[s] for s in e.free_symbols if s in rates), sp.Integer(0))
+
+    for sym, e in repl:
+        fn.assign(str(sym), e)
+        d = rate(e)
+        if d != 0:
+            rates[sym] = sp.Symbol(f"_d{sym}")
+            fn.assign(str(rates[sym]), d)
+    Om_r = sp.Matrix(2, 2, reduced)
+    return Om_r, Om_r.applyfunc(rate)
+
+
 def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     """Python source of ``tick(...)`` (see :class:`FusedTick`) from :func:`expressions`,
     with its C99 printing and the law's (:func:`nhmf.backstepping.law_c`) as
@@ -247,9 +275,6 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
         Rd += R.diff(q[j]) * qd[j]
     kind = "Omega1" if "Omega1" in ex else "M"
     Om = sp.Matrix(ex[kind])
-    Omd = sp.zeros(2, 2)
-    for j in range(N):
-        Omd += Om.diff(q[j]) * qd[j]
     chart = list(ex.get("chart", []))
 
     args = [
@@ -265,6 +290,12 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
         "ke",
     ]
     fn = Function("tick", args)
+    if sp.count_ops(Om) <= _DIFF_WHOLE_OPS:
+        Omd = sp.zeros(2, 2)
+        for j in range(N):
+            Omd += Om.diff(q[j]) * qd[j]
+    else:  # large kinematics: Ω̇₁ through Ω₁'s common subexpressions (forward mode)
+        Om, Omd = _rate_through_cse(fn, Om, q, qd)
 
     # (A) kinematics
     named: list[tuple[str, Any]] = [(f"y{i + 1}", ex["psi"][i]) for i in range(n)]
