@@ -15,6 +15,7 @@ import pinocchio as pin
 import pytest
 
 from nhmf import accel, errors, native, paper
+from nhmf.accel import fast_tick
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
 from nhmf.controller import Adaptation, Gains, RobustMotionForceController
 from nhmf.simulate import SimOptions, simulate
@@ -79,8 +80,9 @@ def _assert_same(fast, slow, rtol=1e-11):
 
 
 @needs_compiler
+@pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
 @pytest.mark.parametrize("variant", list(VARIANTS))
-def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant):
+def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant, integrator):
     kind, opts = VARIANTS[variant]
     parts = paper.build(paper.PaperSetup(plant_m=0.7, plant_I_o=0.3))  # plant ≠ model
     ctrl = _paper_controller(parts, kind)
@@ -91,9 +93,10 @@ def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant):
         parts["trajectory"],
         q0=paper.Q0,
         lambda_d=10.0 if opts.get("actuation") != "wheels" else 0.0,
-        options=SimOptions(t_end=0.6, **opts),
+        options=SimOptions(t_end=0.6, integrator=integrator, **opts),
     )
     assert ran
+    assert fast.meta["compiled_loop"] == len(fast.t) and slow.meta["compiled_loop"] == 0
     _assert_same(fast, slow)
     if "torque_limits" in opts:  # the limits were reached: the clipped branch ran
         assert max(fast.meta["saturated_fraction"]) > 0
@@ -101,14 +104,25 @@ def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant):
 
 @needs_compiler
 @pytest.mark.parametrize(
-    "name, wheel_model", [("tiago", "full"), ("tiago", "massless")], ids=["full", "massless"]
+    "name, wheel_model, integrator",
+    [
+        ("tiago", "full", "semi-implicit"),
+        ("tiago", "massless", "semi-implicit"),
+        ("tiago", "full", "rk4"),
+    ],
+    ids=["full", "massless", "full-rk4"],
 )
-def test_compiled_loop_on_a_urdf_base(monkeypatch, name, wheel_model):
+def test_compiled_loop_on_a_urdf_base(monkeypatch, name, wheel_model, integrator):
     from nhmf import run
 
     parts = run.build_urdf_base(name, "circle", wheel_model=wheel_model, t_end=0.4)
     q0, qdot0 = parts.start()
-    opts = SimOptions(t_end=0.4, actuation="wheels", torque_limits=parts.robot.torque_limits())
+    opts = SimOptions(
+        t_end=0.4,
+        actuation="wheels",
+        torque_limits=parts.robot.torque_limits(),
+        integrator=integrator,
+    )
     fast, slow, ran = _both(
         monkeypatch,
         parts.model,
@@ -118,13 +132,16 @@ def test_compiled_loop_on_a_urdf_base(monkeypatch, name, wheel_model):
         qdot0=qdot0,
         options=opts,
     )
-    assert ran
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
     _assert_same(fast, slow, rtol=1e-10)
 
 
 @needs_compiler
-@pytest.mark.parametrize("system", ["chain-5", "tractor-2-trailers"])
-def test_compiled_loop_on_the_systems(monkeypatch, system):
+@pytest.mark.parametrize(
+    "system, integrator",
+    [("chain-5", "semi-implicit"), ("tractor-2-trailers", "semi-implicit"), ("chain-5", "rk4")],
+)
+def test_compiled_loop_on_the_systems(monkeypatch, system, integrator):
     from nhmf import run
 
     parts = run.build(system, "circle", t_end=0.3)
@@ -139,9 +156,9 @@ def test_compiled_loop_on_the_systems(monkeypatch, system):
         traj,
         q0=q0,
         qdot0=qdot0,
-        options=SimOptions(t_end=0.3),
+        options=SimOptions(t_end=0.3, integrator=integrator),
     )
-    assert ran
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
     _assert_same(fast, slow, rtol=1e-10)
 
 
@@ -154,7 +171,7 @@ def test_the_loops_D_and_h_are_pinocchios(seed):
 
     parts = run.build_urdf_base("tiago", "circle", wheel_model="full", t_end=1.0)
     plant, ctrl = parts.model, parts.controller
-    module = native.load_loop(ctrl._fast.fused, fused.build_plant(ctrl.constraints))
+    module = native.load_loop(fast_tick(ctrl).fused, fused.build_plant(ctrl.constraints))
     assert module is not None
     mdl = native.tree(plant.model, 3)
     rng = np.random.default_rng(seed)
@@ -173,7 +190,8 @@ def test_the_loops_D_and_h_are_pinocchios(seed):
 
 
 @needs_compiler
-def test_divergence_ends_as_on_the_per_step_path(monkeypatch):
+@pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
+def test_divergence_ends_as_on_the_per_step_path(monkeypatch, integrator):
     """Gains far too high for the step: both paths stop with the same error, at the same
     step, with the same last state."""
     parts = paper.build()
@@ -184,7 +202,7 @@ def test_divergence_ends_as_on_the_per_step_path(monkeypatch):
         Gains(K_e=1e7),
         basis=paper.paper_basis(parts["model"]),
     )
-    kw = {"q0": paper.Q0, "options": SimOptions(t_end=2.0, dt=1e-2)}
+    kw = {"q0": paper.Q0, "options": SimOptions(t_end=2.0, dt=1e-2, integrator=integrator)}
     got = []
     for loop in (accel.closed_loop, lambda *a, **k: None):
         monkeypatch.setattr(accel, "closed_loop", loop)
@@ -209,29 +227,24 @@ class _BadAt(Trajectory):
 
 
 @needs_compiler
-def test_a_bad_sample_mid_run_is_reported_by_the_per_step_path(monkeypatch):
+@pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
+def test_a_bad_sample_mid_run_is_reported_by_the_per_step_path(monkeypatch, integrator):
     parts = paper.build()
     traj = _BadAt(parts["trajectory"])
     monkeypatch.setattr("nhmf.simulate._check_trajectory", lambda *a, **k: None)
     with pytest.raises(errors.TrajectoryError, match="t = 0.25"):
         simulate(
-            parts["plant"], parts["controller"], traj, q0=paper.Q0, options=SimOptions(t_end=0.5)
+            parts["plant"],
+            parts["controller"],
+            traj,
+            q0=paper.Q0,
+            options=SimOptions(t_end=0.5, integrator=integrator),
         )
 
 
-def test_no_compiled_loop_for_rk4_or_a_replaced_tick(monkeypatch):
+def test_no_compiled_loop_for_a_replaced_tick(monkeypatch):
     parts = paper.build()
-    calls = []
     real = accel.closed_loop
-    monkeypatch.setattr(accel, "closed_loop", lambda *a, **k: calls.append(1) or real(*a, **k))
-    simulate(
-        parts["plant"],
-        parts["controller"],
-        parts["trajectory"],
-        q0=paper.Q0,
-        options=SimOptions(t_end=0.05, integrator="rk4"),
-    )
-    assert calls == []
 
     class Own(RobustMotionForceController):
         def tick(self, *a, **k):
@@ -241,3 +254,28 @@ def test_no_compiled_loop_for_rk4_or_a_replaced_tick(monkeypatch):
     fplant = __import__("nhmf.fused", fromlist=["build_plant"]).build_plant(parts["constraints"])
     kw = dict(dt=1e-3, wheels=False, sensor=False, omega=1.0, tau_max=None)
     assert real(parts["plant"], own, fplant, lambda_d=np.zeros(1), K=np.eye(1), **kw) is None
+
+
+@needs_compiler
+def test_the_tractor_with_three_trailers_is_compiled(monkeypatch):
+    """Its kinematics (~20 000 sympy operations, fused.MAX_KINEMATICS_OPS) are generated
+    and compiled: every step on the compiled loop, equal to the numeric reference path
+    (the objects' methods, no generated code) to round-off."""
+    from nhmf import run
+
+    parts = run.build("tractor-3-trailers", "circle", t_end=0.2)
+    des0 = parts["trajectory"].at(0.0)
+    q0 = des0.q + np.asarray(parts["scenario"].offset)
+    sysm, ctrl = parts["system"], parts["controller"]
+    qdot0 = run.moving_start(sysm.constraints, sysm.chained, q0, des0)
+    args = (parts["model"], ctrl, parts["trajectory"])
+    kw = {"q0": q0, "qdot0": qdot0, "options": SimOptions(t_end=0.2)}
+    with monkeypatch.context() as m:
+        object.__setattr__(ctrl, accel._CACHE, (None,))  # its own tick only
+        m.setattr("nhmf.simulate._fused_plant", lambda cons: None)
+        slow = simulate(*args, **kw)
+    del ctrl.__dict__[accel._CACHE]  # now with its accelerator
+    fast = simulate(*args, **kw)
+    assert slow.meta["compiled_loop"] == 0
+    assert fast.meta["compiled_loop"] == len(fast.t) == 201
+    _assert_same(fast, slow, rtol=1e-9)

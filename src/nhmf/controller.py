@@ -33,10 +33,11 @@ V̇₁ = −k₂u_d1²s₂² − k₃s₃² − k₀η² + ũᵀΛ.  K_e is n×n
 (Property 5 follows from Property 1 because C₂ = D Ṙ₂ + C R₂), optionally restricted to a
 parameter basis P (β = P β_P, Φ₁ → Φ₁ P) so that ρ bounds the parameters that matter.
 
-Speed: :meth:`RobustMotionForceController.tick` evaluates this law through the
-accelerator of :mod:`nhmf.accel` when it can (the same law, generated from these methods'
-symbolic forms and compiled), else by :meth:`RobustMotionForceController._tick_reference`;
-both give the same command to round-off.
+Speed: this module states the law and evaluates it by its numeric reference path
+(:meth:`RobustMotionForceController.tick`); it does not know how it is accelerated.  The
+simulator asks :func:`nhmf.accel.fast_tick` for a fast version (the same law, generated
+from these methods' symbolic forms and compiled), which gives the same command to
+round-off, or gets none.
 """
 
 from __future__ import annotations
@@ -68,6 +69,33 @@ def robust_term(w: Any, norm_w: Any, rho: Any, eps: Any) -> Any:
     the caller's: φ = 0 there.)
     """
     return w * (-rho / (norm_w + eps))
+
+
+def sensor_rate(lam: Any, lam_f: Any, omega: Any) -> Any:
+    r"""The force sensor's first-order filter (the measured λ_f of the force loop
+    λ_c = λ_d − K_λ(λ_f − λ_d) with ``force_feedback="sensor"``):
+
+    .. math:: \dot\lambda_f = \omega\,(\lambda - \lambda_f)\quad [\text{N/s}],
+
+    λ, λ_f [N] (m, or one entry), ω [rad/s] the sensor's bandwidth.  Written once: the
+    simulator's paths call it on arrays, and :mod:`nhmf.fused` calls it on sympy symbols
+    to print the compiled loop's C (``k_sensor``, one entry).
+    """
+    return omega * (lam - lam_f)
+
+
+def box(beta_hat: Any, lower: Any, upper: Any, *, minimum: Any = None, maximum: Any = None) -> Any:
+    r"""β̂ projected onto the adaptation box of :class:`Adaptation` (Remark 4), entrywise
+
+    .. math:: \hat\beta \mapsto \min(\max(\hat\beta, \text{lower}), \text{upper}),
+
+    (units of β; ±∞ for an open side).  ``minimum``, ``maximum``: NumPy's by default;
+    :mod:`nhmf.fused` passes sympy's ``Min`` and ``Max`` to print the compiled loop's C
+    (``k_box``, one entry) from this one source.
+    """
+    mn = np.minimum if minimum is None else minimum
+    mx = np.maximum if maximum is None else maximum
+    return mn(mx(beta_hat, lower), upper)
 
 
 @dataclass(frozen=True, eq=False)
@@ -299,7 +327,6 @@ class RobustMotionForceController:
         self.K_e = _frozen(gains.K_e_matrix(constraints.n))
         self.K_lambda = _frozen(gains.K_lambda_matrix(constraints.m))
         self._shapes = ((constraints.n,), (chained.n,))
-        self._setup_fast_path()
         self._configured = True
 
     #: fixed at construction: the fast path precomputes its operands from them
@@ -328,12 +355,6 @@ class RobustMotionForceController:
                 "from it); build a new controller with the new setting"
             )
         super().__setattr__(name, value)
-
-    def _setup_fast_path(self) -> None:
-        """The accelerator of :mod:`nhmf.accel` (``_fast``; None: the reference path only)."""
-        from . import accel
-
-        self._fast: accel.FastTick | None = accel.fast_tick(self, owner=RobustMotionForceController)
 
     # ------------------------------------------------------------------ the law
     def backstepping(
@@ -384,7 +405,7 @@ class RobustMotionForceController:
         a = self.adaptation
         if a is None or (a.lower is None and a.upper is None):
             return beta_hat
-        return np.clip(
+        return box(
             beta_hat,
             a.lower if a.lower is not None else -np.inf,
             a.upper if a.upper is not None else np.inf,
@@ -399,20 +420,12 @@ class RobustMotionForceController:
         des: Desired,
         beta_hat: np.ndarray | None = None,
     ) -> Command:
-        """Evaluate the law at time ``t`` [s] and state (q, q̇, η[, β̂]).
+        """Evaluate the law at time ``t`` [s] and state (q, q̇, η[, β̂]), by the objects'
+        numeric methods (:meth:`_tick_reference`; it validates its input).
 
-        Uses the fused generated function of :mod:`nhmf.fused` when the constraints and
-        the chained form describe themselves symbolically (else :meth:`_tick_reference`;
-        both give the same command to round-off), compiled when :mod:`nhmf.native` can
-        (any input it does not expect takes the Python path, which validates it).  The
-        compiled path reads the model's geometry and gravity when the controller is
-        built: after changing the Pinocchio model in place, build a new controller.
+        The fast version of this tick (the same command to round-off) is
+        :func:`nhmf.accel.fast_tick`'s, which the simulator asks for.
         """
-        fast = self._fast
-        if fast is not None:
-            cmd = fast.tick(t, q, qdot, eta, des, beta_hat)
-            if cmd is not None:
-                return cmd
         q, qdot = self._state(q, qdot, des)
         return self._tick_reference(t, q, qdot, eta, des, beta_hat)
 

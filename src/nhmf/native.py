@@ -660,12 +660,17 @@ def load_plant(fused_plant: Any) -> Functions | None:
             (0, 2),
         )
     functions = getattr(fused_plant, "c_functions", {})
-    if set(functions) != set(segments):
+    if set(functions) - set(segments) - set(_LOOP_ONLY) or not set(segments) <= set(functions):
         return None
     try:
-        return load_functions(functions, segments)
+        return load_functions({k: functions[k] for k in segments}, segments)
     except TranslationError:  # the segments do not fit the functions
         return None
+
+
+#: the plant module's functions that only the compiled loop calls (printed by
+#: :func:`nhmf.fused.loop_functions`)
+_LOOP_ONLY = ("sensor", "box")
 
 
 def _loop_parts(fused_tick: Any, fused_plant: Any, *, friction: bool = False) -> list[str] | None:
@@ -674,12 +679,13 @@ def _loop_parts(fused_tick: Any, fused_plant: Any, *, friction: bool = False) ->
     with the joint friction of :mod:`nhmf.friction` (``NFRIC``, ``k_fric``)."""
     parts = _tick_parts(fused_tick)
     functions = getattr(fused_plant, "c_functions", {})
-    need = {"kin", "dyn", "advance"} | ({"wdyn"} if fused_plant.r else set())
+    need = {"kin", "dyn", "advance", *_LOOP_ONLY} | ({"wdyn"} if fused_plant.r else set())
     if parts is None or not need <= set(functions) or fused_plant.N != fused_tick.layout.N:
         return None
     N, m, r = fused_plant.N, fused_plant.m, fused_plant.r
     defs = f"#define PM {m}\n#define PR {r}\n#define NK {N * (4 + m) + N * r}\n"
-    plant = [functions[name].code for name in ("kin", "dyn", "wdyn", "advance") if name in need]
+    names = ("kin", "dyn", "wdyn", "advance", *_LOOP_ONLY)
+    plant = [functions[name].code for name in names if name in need]
     if friction:
         if not r:
             return None
@@ -700,10 +706,11 @@ def loop_source(fused_tick: Any, fused_plant: Any, *, friction: bool = False) ->
 def load_loop(fused_tick: Any, fused_plant: Any, *, friction: bool = False) -> ModuleType | None:
     """The compiled closed loop of a tick and a plant step, or None.
 
-    ``run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan) -> steps done``
-    runs semi-implicit Euler steps of :func:`nhmf.simulate.simulate` without returning to
-    Python (layouts: the comments of ``csrc/loop.c``); ``dh(q, qdot, pmdl, theta, out)``
-    is the plant's D and h alone, by the recursion (for checking it against Pinocchio).
+    ``run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan[, stages]) -> steps
+    done`` runs steps of :func:`nhmf.simulate.simulate` (semi-implicit Euler; classical
+    Runge–Kutta with ``stages``, the half-step samples) without returning to Python
+    (layouts: the comments of ``csrc/loop.c``); ``dh(q, qdot, pmdl, theta, out)`` is the
+    plant's D and h alone, by the recursion (for checking it against Pinocchio).
     The module holds the tick's functions too (``tick``, ``pre``, ...).
     """
     if fused_tick is None or fused_plant is None or not enabled():

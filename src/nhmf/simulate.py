@@ -46,7 +46,7 @@ import pinocchio as pin
 
 from . import _checks
 from .constraints import force_reachability
-from .controller import RobustMotionForceController
+from .controller import RobustMotionForceController, sensor_rate
 from .errors import (
     AssumptionWarning,
     ForceNotControllableWarning,
@@ -285,6 +285,9 @@ def simulate(
     K_IK = K @ np.linalg.inv(IK)
     last_R: list[np.ndarray] = []  # R(q) of the last evaluation, reused by the step
     friction = plant.joint_friction
+    from . import accel
+
+    tick = accel.law_tick(controller)  # the law's tick, fast where it can be
 
     def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
         # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty))
@@ -293,7 +296,7 @@ def simulate(
         last_R[:] = [R]
         qdot = R @ v
         des = desired(t)
-        cmd = controller.tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
+        cmd = tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
         q_pin = plant.q_pin_unchecked(q)  # q is a checked float vector (the loop's own)
         D = crba(pm, pd, q_pin)
         D = D + D.T
@@ -338,7 +341,7 @@ def simulate(
             # J F = J Fm − J Jᵀ λ_c and q̈ does not depend on λ_c (Rᵀ Jᵀ = 0), so the
             # constraint force of the applied F is λ_free + λ_c
             lam = lam_free + lam_c
-        lam_f_dot = omega * (lam - lam_f) if sensor else no_aux_dot
+        lam_f_dot = sensor_rate(lam, lam_f, omega) if sensor else no_aux_dot
         x = cmd.R2 @ (cmd.u - cmd.z)
         V = cmd.V1 + 0.5 * float(x @ (D @ x))
         rec = _record(q, qdot, eta, des, cmd, out_tau, lam, V, beta_hat)
@@ -350,13 +353,11 @@ def simulate(
     if fplant is not None and wheels and fplant.wdyn is None:
         fplant = None  # no generated wheel-actuated step (not two actuators)
     if fplant is not None:  # the same step through the generated (compiled) plant
-        from . import accel
-
         step = accel.PlantStep(
             fplant,
             _native_plant(fplant),
             plant=plant,
-            controller=controller,
+            tick=tick,
             desired=desired,
             reference=evaluate,
             record=_record,
@@ -392,9 +393,7 @@ def simulate(
     # the compiled loop runs the steps it can (all of them, normally); the per-step
     # path below takes over from the first step it leaves (and reports what it must)
     loop = None
-    if semi_implicit and fplant is not None:
-        from . import accel
-
+    if fplant is not None:  # semi-implicit Euler or Runge–Kutta (the stages' samples)
         loop = accel.closed_loop(
             plant,
             controller,
@@ -419,7 +418,8 @@ def simulate(
             b = k_start // size
             rows, q_d = desired.block(b)
             chunk = rows[k_start - b * size :][:every]
-            done = loop.run(state, chunk, rec, k_start, steps)
+            stages = None if semi_implicit else desired.stages(b)[k_start - b * size :][:every]
+            done = loop.run(state, chunk, rec, k_start, steps, stages)
             _record_q_d(rec, q_d, k_start - b * size, k_start, done, n)
             k_start += done
             if progress is not None:

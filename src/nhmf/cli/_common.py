@@ -410,9 +410,8 @@ def view(results: Any, args: argparse.Namespace, model: Any = None) -> None:
 def refuse_settings_with_config(args: argparse.Namespace, command: str, dests: Any) -> None:
     """--config repeats a run: no setting may be given beside it (one line names them)."""
     from ..errors import SettingError
-    from . import build_parser
 
-    sub = build_parser()._subparsers._group_actions[0].choices[command]  # type: ignore[union-attr,index]
+    sub = args.subparser  # the command's own parser (set_defaults of its add_parser)
     flags = {a.dest: (a.option_strings or [a.metavar or a.dest])[0] for a in sub._actions}
     given = [flags[d] for d in dests.values() if getattr(args, d) != sub.get_default(d)]
     if given:

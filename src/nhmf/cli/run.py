@@ -409,4 +409,4 @@ def add_parser(sub: Any, fmt: Any) -> None:
     )
     plant_options(run)
     loop_options(run, t_end=None, actuation=None)
-    run.set_defaults(func=_cmd_run)
+    run.set_defaults(func=_cmd_run, subparser=run)

@@ -333,4 +333,4 @@ def add_parser(sub: Any, fmt: Any) -> None:
     )
     max_memory_option(sw)
     sw.add_argument("--no-figures", action="store_true", help="write the tables only")
-    sw.set_defaults(func=_cmd_sweep)
+    sw.set_defaults(func=_cmd_sweep, subparser=sw)
