@@ -211,3 +211,80 @@ def test_gains_copy_the_callers_matrix():
     assert K.flags.writeable
     K[0, 0] = 100.0
     assert g.K_e_matrix(3)[0, 0] == 2.0
+
+
+def _law_by_hand(ctrl, q, qd, eta, des):
+    """F of eq. (15) with θ = β₀ + φ, written out here from its parts (Φ₁, R₂, ũ, Λ), not
+    through the controller's own assembly (``_assemble``, the compiled ``law_theta``)."""
+    cs = ctrl.chained_state(q, qd)
+    b = ctrl.backstepping(cs["y"], cs["u"], eta, des)
+    R2, ut = cs["R2"], cs["u"] - b["z"]
+    Phi1 = ctrl.regressor(q, qd, b["z"], b["z_dot"], R2, cs["R2_dot"])
+    w = Phi1.T @ R2 @ ut
+    phi = -ctrl.gains.rho * w / (np.linalg.norm(w) + ctrl.gains.eps)
+    K_e = ctrl.gains.K_e_matrix(ctrl.constraints.n)
+    rest = -K_e @ R2 @ ut - R2 @ np.linalg.solve(R2.T @ R2, b["Lambda"])
+    return Phi1, phi, rest
+
+
+def _nominal_cases():
+    """(name, controller with β₀, the same controller without β₀): the paper's trolley
+    (full β and the [m, I_o] basis) and a URDF base (which always runs with β₀ = β)."""
+    from nhmf import run
+
+    parts = paper.build()
+    model, cons, ch = parts["model"], parts["constraints"], parts["chained"]
+    P = paper.paper_basis(model)
+    g = Gains(k0=1.3, k1=2.1, k2=0.7, k3=3.2, K_e=4.0, rho=2.0, eps=0.5)
+    urdf = run.build_urdf_base("diffdrive", "circle").controller
+    return {
+        "trolley, full beta": (
+            RobustMotionForceController(model, cons, ch, g, beta0=model.beta),
+            RobustMotionForceController(model, cons, ch, g),
+        ),
+        "trolley, basis": (
+            RobustMotionForceController(model, cons, ch, g, basis=P, beta0=P.T @ model.beta),
+            RobustMotionForceController(model, cons, ch, g, basis=P),
+        ),
+        "urdf diffdrive": (
+            urdf,
+            RobustMotionForceController(urdf.model, urdf.constraints, urdf.chained, urdf.gains),
+        ),
+    }
+
+
+@pytest.mark.parametrize("case", ["trolley, full beta", "trolley, basis", "urdf diffdrive"])
+@pytest.mark.parametrize("path", ["tick", "reference"])
+def test_a_nominal_beta0_applies_phi1_times_beta0_plus_phi(case, path, rng):
+    """With β₀ (every URDF base's setting) F = Φ₁(β₀ + φ) − K_e R₂ũ − R₂(R₂ᵀR₂)⁻¹Λ, and
+    F(β₀) − F(no β₀) = Φ₁β₀ exactly (φ does not depend on β₀): dropping φ, or β₀, or
+    using φ without β₀ fails here, on the compiled tick and on the Python reference."""
+    ctrl, plain = _nominal_cases()[case]
+    assert ctrl.beta0 is not None and plain.beta0 is None
+    N, n = ctrl.constraints.n, ctrl.chained.n
+    seen = 0.0
+    for _ in range(10):
+        q = rng.uniform(-0.6, 0.6, N)
+        if hasattr(ctrl.chained, "_psib"):
+            q[2] -= ctrl.chained._psib  # inside the diff drive's chart
+        qd = ctrl.chained_state(q, np.zeros(N))["R2"] @ rng.normal(size=2)
+        ud1 = rng.normal(size=n)
+        ud1[0] += 1.5 * np.sign(ud1[0])
+        des = Desired(y=rng.normal(size=n) * 0.3, ud1=ud1, ud2=rng.normal(size=2))
+        eta = float(rng.normal())
+        if path == "tick":
+            cmd, cmd0 = ctrl.tick(0.4, q, qd, eta, des), plain.tick(0.4, q, qd, eta, des)
+        else:
+            cmd = ctrl._tick_reference(0.4, q, qd, eta, des)
+            cmd0 = plain._tick_reference(0.4, q, qd, eta, des)
+        Phi1, phi, rest = _law_by_hand(ctrl, q, qd, eta, des)
+        scale = 1.0 + np.abs(cmd.F_motion).max()
+        want = Phi1 @ (ctrl.beta0 + phi) + rest
+        np.testing.assert_allclose(cmd.F_motion, want, rtol=1e-10, atol=1e-10 * scale)
+        np.testing.assert_allclose(
+            cmd.F_motion - cmd0.F_motion, Phi1 @ ctrl.beta0, rtol=1e-10, atol=1e-10 * scale
+        )
+        np.testing.assert_allclose(cmd.extra["phi"], phi, rtol=1e-10, atol=1e-12)
+        seen = max(seen, float(np.abs(Phi1 @ phi).max()) / scale)
+    # the robust term is far above the tolerances: a law without it cannot pass
+    assert seen > 1e-3
