@@ -22,10 +22,26 @@ RK4 = {"integrator": "rk4", "dt": 1e-3, "t_end": 10.0}
 
 
 def test_generalized_rk4_tracks_to_the_expected_accuracy():
+    """max|q − q_d| where RK4 at 1 ms puts it (measured 7.05e-3, 1.098e-5, 3.23e-11 at
+    2, 5, 10 s; the notes' adaptive reference: ≈ 7e-3, ≈ 1e-5, ≈ 1e-10): the transient is
+    the law's own (a few per cent of margin), the 10 s value 3× above what it reaches."""
     r = run(**RK4)
-    assert r.error_at(2.0) <= 1e-2
-    assert r.error_at(5.0) <= 1e-4
-    assert r.error_at(10.0) <= 1e-6
+    assert 6.5e-3 <= r.error_at(2.0) <= 7.3e-3
+    assert 1.0e-5 <= r.error_at(5.0) <= 1.15e-5
+    assert r.error_at(10.0) <= 1e-10
+
+
+def test_rk4_is_fourth_order_in_the_transient():
+    """RK4 at 1 ms against RK4 at 0.5 ms over the first second (the large errors, the λ
+    dip): the paths agree to 1.7e-8 (h⁴ ≈ 1e-12 times the transient's fifth derivatives).
+    A broken stage (k₄ from k₂ instead of k₃: still consistent, lower order) gives 3e-7,
+    which the 10 s error alone does not show (4.4e-11)."""
+    coarse = run(**RK4)
+    fine = run(integrator="rk4", dt=5e-4, t_end=1.0)
+    steps = fine.t.size // 2 + 1
+    np.testing.assert_allclose(fine.t[::2], coarse.t[:steps], rtol=0, atol=1e-12)
+    gap = np.abs(fine.q[::2] - coarse.q[:steps]).max()
+    assert gap <= 4e-8, gap
 
 
 def test_force_error_settles_at_m_v1_thetadot_over_1_plus_K():
@@ -38,14 +54,26 @@ def test_force_error_settles_at_m_v1_thetadot_over_1_plus_K():
     )
 
 
-def test_constraint_holds_to_round_off_and_V_decays():
+def test_the_integrated_path_obeys_the_constraint_and_V_decays():
+    """Along the path the integrator produced (not J R v = 0, which holds by construction):
+    the recorded q̇ is the time derivative of the recorded q, and J(q) dq/dt = 0, with dq/dt
+    the fourth-order central difference of the samples q(kh).  Measured: |D₄q − q̇| 1.9e-5
+    in the first second, 5.6e-11 after it; |J D₄q| 8.1e-8 and 6.5e-12; V(10)/V(0) 5.4e-22.
+    A broken RK4 stage gives 2.2e-8, 5.7e-11 and 4.5e-17."""
     r = run(**RK4)
     cons = paper.TrolleyConstraints()
-    residual = max(
-        abs(float((cons.J(q) @ qd)[0])) for q, qd in zip(r.q[::50], r.qdot[::50], strict=True)
-    )
-    assert residual < 1e-12
-    assert r.V[-1] < 1e-8 * r.V[0]
+    h = r.t[1] - r.t[0]
+    q = r.q
+    dq = (-q[4:] + 8 * q[3:-1] - 8 * q[1:-3] + q[:-4]) / (12 * h)
+    qdot = r.qdot[2:-2]
+    drift = np.array([float((cons.J(a) @ b)[0]) for a, b in zip(q[2:-2], dq, strict=True)])
+    late = r.t[2:-2] >= 1.0
+    assert np.abs(dq - qdot).max() <= 4e-5
+    assert np.abs(dq - qdot)[late].max() <= 2e-10
+    assert np.abs(drift).max() <= 2e-7
+    assert np.abs(drift[late]).max() <= 2e-11
+    assert np.abs(dq).max() > 1.0  # the robot moves: the residuals above are not of a rest
+    assert r.V[-1] <= 2e-21 * r.V[0]
     assert np.all(np.isfinite(r.tau))
 
 
@@ -53,8 +81,9 @@ def test_semi_implicit_error_floor_is_first_order():
     fine = run(dt=1e-3, t_end=8.0)
     coarse = run(dt=2e-3, t_end=8.0)
     floor_fine, floor_coarse = fine.error_at(8.0), coarse.error_at(8.0)
-    assert floor_fine <= 2e-3
-    assert 1.7 < floor_coarse / floor_fine < 2.3
+    # measured: 6.07e-4 at 1 ms (the notes: ≈ 7e-4), 1.210e-3 at 2 ms, ratio 1.994
+    assert 5.7e-4 <= floor_fine <= 6.4e-4
+    assert 1.95 < floor_coarse / floor_fine < 2.05
 
 
 def test_wheels_identical_motion_lambda_minus_one_and_a_warning():
