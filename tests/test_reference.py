@@ -21,6 +21,7 @@ import pytest
 
 import nhmf.simulate as sim
 from nhmf import paper
+from nhmf.controller import Gains
 
 T_END = 2.0
 #: sample times in the transient (the first steps, the λ dip, the large errors)
@@ -64,17 +65,36 @@ def test_the_reference_matches_the_notes_figures(ref):
     assert abs(ref["lambda"][2000] - (10 - 1 / 11)) < 0.01
 
 
-def _run(path: str, monkeypatch: pytest.MonkeyPatch):
+#: gains all different from each other and from the paper's (5, 5, 5, 5, 5, ρ 1, K_λ 10,
+#: ε 2), so that a gain read in the wrong place (k₂ for k₃, K_e for k₀, …) changes the loop
+DISTINCT = {
+    "K_e": 4.0,
+    "k0": 1.3,
+    "k1": 2.1,
+    "k2": 0.7,
+    "k3": 3.2,
+    "rho": 0.8,
+    "K_lambda": 7.0,
+    "eps": 1.5,
+}
+
+
+@pytest.fixture(scope="module")
+def ref_distinct():
+    return reference_sec4.simulate(T_END, reference_sec4.Settings(**DISTINCT))
+
+
+def _run(path: str, monkeypatch: pytest.MonkeyPatch, gains: Gains | None = None):
     """``nhmf paper``'s loop to T_END on one of its paths (asserting that it is taken)."""
     if path == "default":  # compiled where a C compiler is, else the generated Python
-        return paper.simulate(t_end=T_END)
+        return paper.simulate(t_end=T_END, gains=gains)
     monkeypatch.setenv("NHMF_NATIVE", "0")
     if path == "generated":
-        parts = paper.build()
+        parts = paper.build(gains=gains)
         assert parts["controller"]._fast.native is None and parts["controller"]._fast is not None
-        return paper.simulate(t_end=T_END)
+        return paper.simulate(t_end=T_END, gains=gains)
     # "numeric": the controller's and the simulator's numeric methods (no generated code)
-    parts = paper.build()
+    parts = paper.build(gains=gains)
     ctrl = parts["controller"]
     ctrl._fast = None
     monkeypatch.setattr(sim, "_fused_plant", lambda cons: None)
@@ -89,10 +109,8 @@ def _run(path: str, monkeypatch: pytest.MonkeyPatch):
     )
 
 
-@pytest.mark.parametrize("path", ["default", "generated", "numeric"])
-def test_transient_equals_the_independent_reference(path, ref, monkeypatch):
+def _same_transient(r, ref):
     """e(t) = q − q_d and λ(t) at sample times in the transient, and over the whole run."""
-    r = _run(path, monkeypatch)
     assert r.t.shape == ref["t"].shape
     np.testing.assert_allclose(r.t, ref["t"], rtol=0, atol=1e-12)
     e = r.q - r.q_d
@@ -104,3 +122,19 @@ def test_transient_equals_the_independent_reference(path, ref, monkeypatch):
         assert abs(lam[i] - ref["lambda"][i]) <= LAMBDA_TOL, (t, lam[i], ref["lambda"][i])
     np.testing.assert_allclose(e, ref["e"], rtol=0, atol=E_TOL)
     np.testing.assert_allclose(lam, ref["lambda"], rtol=0, atol=LAMBDA_TOL)
+
+
+@pytest.mark.parametrize("path", ["default", "generated", "numeric"])
+def test_transient_equals_the_independent_reference(path, ref, monkeypatch):
+    _same_transient(_run(path, monkeypatch), ref)
+
+
+@pytest.mark.parametrize("path", ["default", "generated", "numeric"])
+def test_distinct_gains_equal_the_independent_reference(path, ref, ref_distinct, monkeypatch):
+    """The same comparison with every gain different: equal gains are blind to a gain used
+    in another's place.  The two references differ by far more than the tolerances."""
+    assert np.abs(ref_distinct["e"] - ref["e"]).max() > 1e3 * E_TOL
+    assert np.abs(ref_distinct["lambda"] - ref["lambda"]).max() > 1e3 * LAMBDA_TOL
+    r = _run(path, monkeypatch, Gains(**DISTINCT))
+    assert r.meta["gains"]["k3"] == DISTINCT["k3"]
+    _same_transient(r, ref_distinct)
