@@ -120,13 +120,19 @@ def test_the_builtin_car_is_the_special_case(tmp_path, rng):
         spec, systems.SymbolicConstraints(spec), systems.SymbolicChainedForm(spec)
     )
     ref = systems.get("car")
+    # each constraint row is the built-in's times one sign, the same at every q (a row
+    # with one entry's sign flipped is another constraint, which |J| could not see)
+    sign = None
     for _ in range(5):
         q = rng.uniform(-1, 1, 4)
         np.testing.assert_allclose(mine.constraints.R(q), ref.constraints.R(q), atol=1e-14)
         np.testing.assert_allclose(mine.chained.psi(q), ref.chained.psi(q), atol=1e-12)
-        np.testing.assert_allclose(
-            np.abs(mine.constraints.J(q)), np.abs(ref.constraints.J(q)), atol=1e-14
-        )
+        Jm, Jr = mine.constraints.J(q), ref.constraints.J(q)
+        row_sign = np.sign(np.einsum("ij,ij->i", Jm, Jr))
+        assert np.all(np.abs(row_sign) == 1.0), (Jm, Jr)
+        sign = row_sign if sign is None else sign
+        np.testing.assert_array_equal(row_sign, sign)
+        np.testing.assert_allclose(Jm, sign[:, None] * Jr, atol=1e-14)
 
 
 def test_steering_beyond_the_limits_is_refused_before_the_run(tmp_path):
