@@ -303,22 +303,14 @@ def _all_gone(procs):
 
 
 @pytest.mark.parametrize(
-    ("how", "code", "reason"),
-    [
-        ("ctrl-c", 130, "Ctrl-C"),
-        ("sigterm", 143, "SIGTERM"),
-        ("ctrl-c-twice-0.001", 130, ""),
-        ("ctrl-c-twice-0.02", 130, ""),
-        ("ctrl-c-twice-0.3", 130, ""),
-    ],
+    ("how", "code", "reason"), [("ctrl-c", 130, "Ctrl-C"), ("sigterm", 143, "SIGTERM")]
 )
 def test_signals_stop_the_sweep_keep_its_rows_and_end_its_workers(tmp_path, how, code, reason):
-    """Ctrl-C (to the terminal's process group), SIGTERM (to the parent only), a second
-    Ctrl-C while stopping: the process exits (the timeout only detects a hang), queued runs
-    are cancelled, no worker outlives it, and every finished row is in the partial CSV."""
+    """Ctrl-C (to the terminal's process group), SIGTERM (to the parent only): the process
+    exits (the timeout only detects a hang), queued runs are cancelled, no worker outlives
+    it, and every finished row is in the partial CSV."""
     import os
     import signal
-    import time
 
     out = tmp_path / "sw"
     proc = _start(out, "--workers", "2")
@@ -329,21 +321,116 @@ def test_signals_stop_the_sweep_keep_its_rows_and_end_its_workers(tmp_path, how,
         os.kill(proc.pid, signal.SIGTERM)
     else:
         os.killpg(proc.pid, signal.SIGINT)
-        if how.startswith("ctrl-c-twice"):
-            time.sleep(float(how.rsplit("-", 1)[1]))
-            os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    # a second Ctrl-C during the interpreter's own shutdown ends it by SIGINT (the shell
-    # shows 130 too); any earlier one by os._exit(130)
-    twice = how.startswith("ctrl-c-twice")
-    assert proc.returncode in ((code, -signal.SIGINT) if twice else (code,)), err
+    assert proc.returncode == code, err
     assert "Traceback" not in err
     assert _all_gone(workers)
     kept = _rows(out)
     assert 2 <= kept < 24  # the queued runs did not run
-    if reason:
-        assert f"stopped after {kept} of 24 runs: {reason}" in err
-        assert f"the {kept} finished runs are in" in err and "--resume" in err
+    assert f"stopped after {kept} of 24 runs: {reason}" in err
+    assert f"the {kept} finished runs are in" in err and "--resume" in err
+
+
+def _stderr_until(proc, text, timeout=60.0):
+    """Read ``proc``'s stderr (in a thread) until ``text`` has appeared; returns the
+    thread and the list of chunks read so far (the thread keeps reading to EOF)."""
+    import threading
+    import time
+
+    chunks: list[str] = []
+
+    def pump() -> None:
+        for line in iter(proc.stderr.readline, ""):
+            chunks.append(line)
+
+    reader = threading.Thread(target=pump, daemon=True)
+    reader.start()
+    deadline = time.monotonic() + timeout
+    while text not in "".join(chunks):
+        assert reader.is_alive() or text in "".join(chunks), "".join(chunks)
+        assert time.monotonic() < deadline, "".join(chunks)
+        time.sleep(0.01)
+    return reader, chunks
+
+
+def test_a_second_ctrl_c_after_the_report_ends_the_process_without_a_traceback(tmp_path):
+    """The second Ctrl-C sent at a known point, not after a guessed sleep: once the sweep
+    has reported its stop (its rows are on disk), whatever the process is doing then (the
+    interpreter's shutdown included) ends at once: status 130, or death by SIGINT in the
+    last part of the shutdown where Python has put the default handlers back; never a
+    traceback.  (A second signal *while* stopping is the unit test below.)"""
+    import os
+    import signal
+
+    out = tmp_path / "sw"
+    proc = _start(out, "--workers", "2")
+    _wait_for_rows(proc, out)
+    workers = _workers(proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    reader, chunks = _stderr_until(proc, "finished runs are in")
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
+    except ProcessLookupError:  # the whole group had already exited
+        pass
+    proc.wait(timeout=60)
+    reader.join(timeout=60)
+    err = "".join(chunks)
+    assert proc.returncode in (130, -signal.SIGINT), err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert _all_gone(workers)
+    kept = _rows(out)
+    assert 2 <= kept < 24 and f"stopped after {kept} of 24 runs: Ctrl-C" in err
+
+
+@pytest.mark.parametrize(
+    ("first", "second", "code"),
+    [
+        ("SIGINT", "SIGINT", 130),
+        ("SIGINT", "SIGTERM", 143),
+        ("SIGTERM", "SIGINT", 130),
+        (None, "SIGINT", 130),
+    ],
+)
+def test_a_second_signal_while_stopping_exits_at_once(monkeypatch, first, second, code):
+    """The sweep's handlers, called as the interpreter calls them: the first signal raises
+    (KeyboardInterrupt, or _Stopped for SIGTERM), any later one, or any one after
+    :meth:`stopping` (``first`` None), exits at once with 128 + its number, and the
+    caller's handlers come back.  Deterministic: no process, no timing."""
+    import signal
+
+    exits: list[int] = []
+
+    class Exited(BaseException):
+        pass
+
+    def fake_exit(status: int) -> None:
+        exits.append(status)
+        raise Exited
+
+    writes: list[bytes] = []
+    monkeypatch.setattr(sweep.os, "_exit", fake_exit)
+    monkeypatch.setattr(sweep.os, "write", lambda fd, data: writes.append(data) or len(data))
+    before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+    sig = {"SIGINT": signal.SIGINT, "SIGTERM": signal.SIGTERM}
+    handlers = sweep._Signals()
+    try:
+        assert signal.getsignal(signal.SIGINT) == handlers._handle
+        assert signal.getsignal(signal.SIGTERM) == handlers._handle
+        if first is None:
+            handlers.stopping()
+        else:
+            want = sweep._Stopped if first == "SIGTERM" else KeyboardInterrupt
+            with pytest.raises(want) as info:
+                signal.getsignal(sig[first])(sig[first], None)
+            assert (type(info.value) is sweep._Stopped) == (first == "SIGTERM")
+            assert exits == []
+        with pytest.raises(Exited):
+            signal.getsignal(sig[second])(sig[second], None)
+        assert exits == [code]
+        assert writes == [b"\nnhmf: stopped at once; the finished runs are kept\n"]
+    finally:
+        handlers.restore()
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
 
 
 def test_workers_die_with_their_parent(tmp_path):
