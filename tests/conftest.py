@@ -1,8 +1,10 @@
-"""Shared fixtures: every bundled robot and tiago (non-wheel joints locked)."""
+"""Shared fixtures: every bundled robot and tiago (non-wheel joints locked); the compiled
+paths' gate (skipped without a C compiler, but failed on CI)."""
 
 from __future__ import annotations
 
 import functools
+import os
 
 import numpy as np
 import pytest
@@ -12,6 +14,70 @@ from nhmf import robots
 
 #: Every robot the model-layer identities must hold for.
 ROBOT_CASES = [*sorted(robots.bundled()), "tiago"]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "compiled_paths: needs nhmf.native's compiled C")
+    config.addinivalue_line(
+        "markers", "compiled_paths_missing(reason): compiled C missing on CI (the test fails)"
+    )
+
+
+def on_ci() -> bool:
+    """True when the environment variable CI is set (CI runs with CI=true), not 0/false/no."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no", "off")
+
+
+def no_compiled_paths_message(reason: str) -> str:
+    """Why a compiled-path test fails on CI instead of skipping (one line)."""
+    native = os.environ.get("NHMF_NATIVE")
+    hint = (
+        f"NHMF_NATIVE={native} turns them off: unset it"
+        if native is not None and native.strip().lower() in ("0", "false", "no", "off")
+        else "install a C compiler ($CC, the interpreter's CC, cc, gcc or clang)"
+    )
+    ci = os.environ.get("CI")
+    return (
+        f"{reason}: CI={ci} is set, so the compiled paths must build and their tests fail "
+        f"instead of skipping; {hint}"
+    )
+
+
+def skip_unless_compiled(reason: str) -> None:
+    """Inside a test whose compiled path is missing: skip it off CI, fail it on CI."""
+    if on_ci():
+        pytest.fail(no_compiled_paths_message(reason), pytrace=False)
+    pytest.skip(reason)
+
+
+@pytest.fixture
+def _no_compiled_paths(request: pytest.FixtureRequest) -> None:
+    """Fails the test (see :func:`compiled_paths`)."""
+    skip_unless_compiled(request.node.get_closest_marker("compiled_paths_missing").args[0])
+
+
+def compiled_paths(available: bool, reason: str) -> pytest.MarkDecorator:
+    """The mark of tests that need the compiled paths: nothing when ``available``; else a
+    skip with ``reason`` off CI, and on CI (``CI`` set) a failure saying why (a machine
+    without a C compiler must not pass CI by skipping ~100 tests silently)."""
+    if available:
+        return pytest.mark.compiled_paths
+    if not on_ci():
+        return pytest.mark.skip(reason=reason)
+    mark = pytest.mark.compiled_paths_missing(reason)
+    return _Both(mark, pytest.mark.usefixtures("_no_compiled_paths"))
+
+
+class _Both:
+    """Two marks applied as one decorator."""
+
+    def __init__(self, *marks: pytest.MarkDecorator) -> None:
+        self.marks = marks
+
+    def __call__(self, obj: object) -> object:
+        for mark in self.marks:
+            obj = mark(obj)
+        return obj
 
 
 @functools.cache

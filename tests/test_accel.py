@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from conftest import compiled_paths
 from nhmf import accel, errors, native, paper
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
 from nhmf.controller import Adaptation, Gains, RobustMotionForceController
@@ -22,8 +23,8 @@ from nhmf.trajectory import Desired, Trajectory
 
 FIELDS = ("q", "q_d", "qdot", "y", "y_d", "u", "u_d", "z", "eta", "tau", "lambda_", "V", "V1")
 
-needs_compiler = pytest.mark.skipif(
-    not native.enabled() or native.compiler() is None, reason="no compiled loop here"
+needs_compiler = compiled_paths(
+    native.enabled() and native.compiler() is not None, "no compiled loop here"
 )
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import skip_unless_compiled
 from nhmf import errors, paper, sweep
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
 from nhmf.controller import Gains
@@ -52,7 +53,7 @@ def _pd_on_path(parts, path, calls, **kw):
     pd = KinematicPDController(*args, Gains(), **kw)
     if path == "compiled":
         if pd._fast.native is None:
-            pytest.skip("no compiled tick here (no C compiler, or NHMF_NATIVE=0)")
+            skip_unless_compiled("no compiled tick here (no C compiler, or NHMF_NATIVE=0)")
         real = pd._fast.native.pd
 
         def pd_counted(*a):

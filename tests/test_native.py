@@ -17,6 +17,7 @@ import pinocchio as pin
 import pytest
 import sympy as sp
 
+from conftest import compiled_paths
 from nhmf import codegen, errors, fused, native, paper, run, systems
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
 from nhmf.controller import Adaptation, Gains, RobustMotionForceController
@@ -65,7 +66,7 @@ def _can_compile() -> bool:
 
 
 #: tests that compile C (the others: the translator's errors, the paths without a compiler)
-needs_cc = pytest.mark.skipif(not _can_compile(), reason="no working C compiler here")
+needs_cc = compiled_paths(_can_compile(), "no working C compiler here")
 
 FIELDS = ("F_motion", "y", "e", "s", "u", "z", "z_dot", "Lambda", "R2")
 GAINS = Gains(k0=1.3, k1=2.1, k2=0.7, k3=3.2, k_tail=(1.7,), eps=0.5, rho=2.0)
@@ -1078,3 +1079,42 @@ def test_a_non_finite_beta_hat_gives_the_python_result(monkeypatch, rng):
         for name in ("F_motion", "beta_hat_dot"):  # the same code ran: the same values
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
         np.testing.assert_array_equal(a.extra["phi"], b.extra["phi"])
+
+
+@pytest.mark.parametrize("ci", ["true", "1", None, "false", "0"])
+def test_ci_fails_where_the_compiled_paths_cannot_be_built(monkeypatch, ci):
+    """Without a compiler the compiled-path tests skip, except on CI (CI=true): there they
+    fail, naming why (the gate of conftest.compiled_paths / skip_unless_compiled)."""
+    import conftest
+
+    if ci is None:
+        monkeypatch.delenv("CI", raising=False)
+    else:
+        monkeypatch.setenv("CI", ci)
+    monkeypatch.delenv("NHMF_NATIVE", raising=False)
+    strict = ci in ("true", "1")
+    assert conftest.on_ci() is strict
+
+    def probe():
+        pass
+
+    marked = conftest.compiled_paths(False, "no working C compiler here")(probe)
+    names = {m.name: m for m in marked.pytestmark}
+    if strict:
+        assert names["usefixtures"].args == ("_no_compiled_paths",)
+        assert names["compiled_paths_missing"].args == ("no working C compiler here",)
+        with pytest.raises(pytest.fail.Exception, match=r"CI=.* install a C compiler"):
+            conftest.skip_unless_compiled("no compiled tick here")
+        monkeypatch.setenv("NHMF_NATIVE", "0")
+        with pytest.raises(pytest.fail.Exception, match="NHMF_NATIVE=0 turns them off"):
+            conftest.skip_unless_compiled("no compiled tick here")
+    else:
+        assert names["skip"].kwargs == {"reason": "no working C compiler here"}
+        with pytest.raises(pytest.skip.Exception, match="no compiled tick here"):
+            conftest.skip_unless_compiled("no compiled tick here")
+
+    def probe2():
+        pass
+
+    available = conftest.compiled_paths(True, "unused")(probe2)
+    assert [m.name for m in available.pytestmark] == ["compiled_paths"]

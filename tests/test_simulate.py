@@ -7,6 +7,7 @@ import copy
 import numpy as np
 import pytest
 
+from conftest import skip_unless_compiled
 from nhmf import errors, paper
 from nhmf.simulate import SimOptions, simulate
 from nhmf.trajectory import ChainedTrajectory, ConfigurationTrajectory
@@ -301,7 +302,7 @@ def test_fused_plant_falls_back_when_its_floats_raise(monkeypatch, compiled_plan
         return cp
 
     if compiled_plant and real_native(real_fused(TrolleyConstraints())) is None:
-        pytest.skip("no compiled plant here (no C compiler, or NHMF_NATIVE=0)")
+        skip_unless_compiled("no compiled plant here (no C compiler, or NHMF_NATIVE=0)")
     # the per-step path's fallbacks: the compiled loop (which calls none of these) is off
     monkeypatch.setattr("nhmf.accel.closed_loop", lambda *a, **k: None)
     monkeypatch.setattr(sim, "_fused_plant", raising)
