@@ -14,7 +14,7 @@ All runs share one temporary ``NHMF_CACHE_DIR`` (generated code and compiled mod
 keyed by their sources' content, so a mutant never reuses an unmutated build; a stale
 entry could only hide a bug, never invent a catch), removed at the end.
 
-    .venv/bin/python benchmarks/mutations.py            # all (~5-10 min on 2 cores)
+    .venv/bin/python benchmarks/mutations.py            # all (~2.5 min on 2 cores)
     .venv/bin/python benchmarks/mutations.py -k tick.c  # those whose name or file match
     .venv/bin/python benchmarks/mutations.py --list
 
