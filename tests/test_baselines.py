@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import skip_unless_compiled
 from nhmf import accel, errors, paper, sweep
 from nhmf.accel import fast_tick, law_tick
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
@@ -58,7 +59,7 @@ def _pd_on_path(parts, path, calls, **kw):
     pd = KinematicPDController(*args, Gains(), **kw)
     if path == "compiled":
         if fast_tick(pd).native is None:
-            pytest.skip("no compiled tick here (no C compiler, or NHMF_NATIVE=0)")
+            skip_unless_compiled("no compiled tick here (no C compiler, or NHMF_NATIVE=0)")
         real = fast_tick(pd).native.pd
 
         def pd_counted(*a):
