@@ -110,6 +110,7 @@ def test_cli_sweep_writes_the_table_and_figures(tmp_path, capsys):
             "summary.md",
             "sweep_error.png",
             "sweep_error.svg",
+            "nhmf-manifest.json",
             "config.toml",
         ]
     )  # no temporary or partial file left
