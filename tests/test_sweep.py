@@ -760,3 +760,30 @@ def cli_sweep_spec(argv):
     from nhmf.cli import sweep as cli_sweep
 
     return cli_sweep._sweep_spec(cli.build_parser().parse_args([*argv, "--no-figures"]))
+
+
+def test_more_workers_than_cpus_are_capped_with_a_warning_unless_insisted(monkeypatch):
+    from nhmf.errors import PerformanceWarning
+
+    spec = sweep.SweepSpec(system="paper", samples=3, t_end=0.05, controllers=("robust",))
+    monkeypatch.setattr(sweep, "_cpus", lambda: 2)
+    started = []
+    real = sweep._run_processes
+
+    def counted(spec_, tasks, workers, *a, **k):
+        started.append(workers)
+        return real(spec_, tasks, workers, *a, **k)
+
+    monkeypatch.setattr(sweep, "_run_processes", counted)
+    with pytest.warns(PerformanceWarning, match="1000 workers for 2 CPUs: using 2"):
+        sweep.run_sweep(spec, workers=1000)
+    assert started == [2]  # three runs on two processes, not a thousand
+
+
+def test_a_partial_sweep_nested_too_deeply_is_one_line(tmp_path):
+    spec = sweep.SweepSpec(system="paper", samples=1, t_end=0.05, controllers=("robust",))
+    (tmp_path / "sweep.partial.csv").write_text("sample,controller\n")
+    (tmp_path / "sweep.partial.json").write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(errors.SettingError, match="nests too deeply") as info:
+        sweep.finished_rows(spec, tmp_path)
+    assert "\n" not in str(info.value)

@@ -479,3 +479,22 @@ def test_html_refuses_a_mesh_outside_before_simulating(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "outside the robot's folders" in err
     assert not (tmp_path / "o" / "run.json").exists()  # nothing was simulated or written
+
+
+def test_html_refuses_a_corrupt_mesh_before_simulating(tmp_path, capsys):
+    """A mesh file its loader cannot read: one line before the run, nothing written."""
+    from nhmf.cli import main
+    from nhmf.robots import bundled
+
+    (tmp_path / "bad.stl").write_bytes(bytes(range(256)) * 2)
+    text = bundled()["diffdrive"].read_text()
+    box = '<geometry><box size="0.45 0.32 0.12"/></geometry>'
+    assert box in text
+    urdf = tmp_path / "meshy.urdf"
+    urdf.write_text(text.replace(box, '<geometry><mesh filename="bad.stl"/></geometry>', 1))
+    out = tmp_path / "o"
+    argv = ["run", str(urdf), "--t-end", "0.2", "--no-figures", "--out", str(out)]
+    assert main([*argv, "--html", str(out / "page.html")]) == 2
+    err = capsys.readouterr().err
+    assert "a visual mesh cannot be read for playback (" in err and "bad.stl" in err
+    assert err.count("\n") == 1 and not out.exists()

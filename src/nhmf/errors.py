@@ -39,6 +39,7 @@ _OPTIONS = {
     "track_scale": ("--track-scale S", "track_scale=S"),
     "wheel_model": ("--wheel-model", "wheel_model="),
     "trajectory": ("--trajectory", "trajectory="),
+    "oversubscribe": ("--oversubscribe", "oversubscribe=True"),
     "role": ("--role JOINT=ROLE", "roles={joint: role}"),
     "xacro_arg": ("--xacro-arg NAME:=VALUE", "xacro_args={name: value}"),
 }

@@ -153,7 +153,7 @@ class Results:
         if js.is_file():
             try:
                 doc = json.loads(js.read_text(encoding="utf-8"))
-            except (OSError, UnicodeDecodeError, ValueError) as exc:
+            except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
                 raise ResultsFileError(str(js), f"not readable as JSON ({exc})") from None
             if not isinstance(doc, dict):
                 raise ResultsFileError(str(js), "expected a JSON object with 'meta'")

@@ -601,6 +601,10 @@ def finished_rows(spec: SweepSpec, folder: str | Path) -> list[dict[str, Any]]:
     try:
         stored = json.loads((folder / settings).read_bytes())["spec"]
         text = (folder / table).read_bytes().decode()
+    except RecursionError:
+        raise SettingError(
+            f"cannot read the sweep in {folder}: {settings} nests too deeply"
+        ) from None
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise SettingError(f"cannot read the sweep in {folder}: {exc}") from None
     given = spec_dict(spec)
@@ -687,10 +691,13 @@ def run_sweep(
     partial: str | Path | None = None,
     finished: Sequence[dict[str, Any]] = (),
     max_memory: float | None = None,
+    oversubscribe: bool = False,
 ) -> list[dict[str, Any]]:
     """Every (sample, controller) run of ``spec``; rows sorted by sample then controller.
 
-    ``workers``: local processes (1: in this process; None: the CPU count); ``scheduler``:
+    ``workers``: local processes (1: in this process; None: the CPU count; more than the
+    CPUs this process may use: that many, with a :class:`~nhmf.errors.PerformanceWarning`,
+    unless ``oversubscribe``); ``scheduler``:
     the address of a Dask distributed scheduler instead (``workers`` must then be None).
     Samples are drawn as they are needed and at most a few runs per worker are queued at
     a time.  ``progress(done, total)`` is called after each finished run.
@@ -720,6 +727,16 @@ def run_sweep(
             count = 0
         if isinstance(workers, bool) or count < 1:
             raise SettingError(f"workers must be an integer >= 1, got {workers!r}")
+        if count > _cpus() and not oversubscribe:
+            from .errors import PerformanceWarning, option
+
+            warnings.warn(
+                f"{count} workers for {_cpus()} CPUs: using {_cpus()} (more processes only "
+                f"compete for them; {option('oversubscribe')} to insist)",
+                PerformanceWarning,
+                stacklevel=2,
+            )
+            workers = _cpus()
     from .simulate import SimOptions, check_memory
     from .uncertainty import check_rho
 

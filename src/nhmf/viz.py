@@ -66,7 +66,17 @@ def visual_model(robot: PlanarBaseModel, package_dirs: list[str] | None = None) 
         urdf = str(robot.description.with_resolved_meshes(package_dirs))
     dirs = default_dirs([str(d) for d in package_dirs or []])
     full = pin.buildModelFromUrdf(urdf)
-    geom = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.VISUAL, package_dirs=dirs)
+    try:
+        geom = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.VISUAL, package_dirs=dirs)
+    except (ValueError, RuntimeError) as exc:  # a mesh its loader cannot read
+        from .errors import UrdfError
+
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        said = [ln for ln in lines if not ln.startswith(("From file", "in function", "at line"))]
+        first = (said or lines or ["unreadable"])[0].removeprefix("message: ")
+        raise UrdfError(
+            str(robot.source), f"a visual mesh cannot be read for playback ({first.strip()})"
+        ) from None
     if robot.locked:
         ids, ref = lock_reference(full, robot.locked)
         full, geom = pin.buildReducedModel(full, geom, ids, ref)

@@ -222,8 +222,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from ..robot import read_robot
 
         robot = run_reporting_warnings(read_robot, args.system, **robot_options(args))
-        if args.html or args.view:  # meshes found and checked before simulating
+        if args.html or args.view:  # meshes found, checked and loaded before simulating
+            from .. import viz
+
             robot.description.resolve_meshes(args.package_dir or None)
+            viz.visual_model(robot.model, args.package_dir or None)
         if settings is not None:
             return _run_mujoco(args, kwargs, settings, out, robot)
         with memory_budget(args):

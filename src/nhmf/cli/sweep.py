@@ -123,6 +123,7 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
             rows = sweep.run_sweep(
                 spec,
                 workers=args.workers,
+                oversubscribe=args.oversubscribe,
                 scheduler=args.scheduler,
                 progress=sweep.progress_bar(),
                 partial=partial,
@@ -243,13 +244,19 @@ def add_parser(sub: Any, fmt: Any) -> None:
         "--workers",
         type=int,
         default=None,
-        help="local worker processes (default: one per CPU; 1 runs in this process)",
+        help="local worker processes (default: one per CPU; 1 runs in this process; more "
+        "than the CPUs: capped at them, with a warning, unless --oversubscribe)",
     )
     where.add_argument(
         "--scheduler",
         metavar="ADDRESS",
         default=None,
         help="run on a Dask distributed scheduler (e.g. tcp://10.0.0.5:8786; needs nhmf[cluster])",
+    )
+    sw.add_argument(
+        "--oversubscribe",
+        action="store_true",
+        help="with --workers above the CPU count: start that many processes anyway",
     )
     sw.add_argument(
         "--controllers",
