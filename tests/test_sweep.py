@@ -787,3 +787,19 @@ def test_a_partial_sweep_nested_too_deeply_is_one_line(tmp_path):
     with pytest.raises(errors.SettingError, match="nests too deeply") as info:
         sweep.finished_rows(spec, tmp_path)
     assert "\n" not in str(info.value)
+
+
+def _crash(*a, **k):
+    import os
+
+    os._exit(3)  # a worker dying without a word
+
+
+def test_a_crashed_worker_is_a_failure_not_a_ctrl_c(tmp_path, monkeypatch, capsys):
+    """A worker that dies (a crash, the OOM killer) ends the sweep with exit status 1 and
+    the finished rows kept, not with Ctrl-C's 130."""
+    monkeypatch.setattr(sweep, "run_one", _crash)
+    argv = ["sweep", "paper", "--samples", "2", "--workers", "2", "--t-end", "0.05"]
+    assert cli.main([*argv, "--no-figures", "--out", str(tmp_path / "sw")]) == 1
+    err = capsys.readouterr().err
+    assert "stopped after 0 of 8 runs: BrokenProcessPool" in err and "Traceback" not in err

@@ -692,12 +692,16 @@ def run_sweep(
     finished: Sequence[dict[str, Any]] = (),
     max_memory: float | None = None,
     oversubscribe: bool = False,
+    hold_signals: bool = False,
 ) -> list[dict[str, Any]]:
     """Every (sample, controller) run of ``spec``; rows sorted by sample then controller.
 
     ``workers``: local processes (1: in this process; None: the CPU count; more than the
     CPUs this process may use: that many, with a :class:`~nhmf.errors.PerformanceWarning`,
-    unless ``oversubscribe``); ``scheduler``:
+    unless ``oversubscribe``); ``hold_signals`` (the ``nhmf`` command): after a stop by a
+    signal, the handler that ends the process at once on the next one stays installed
+    when this returns (no gap in which a second Ctrl-C would raise in the caller's
+    clean-up); ``scheduler``:
     the address of a Dask distributed scheduler instead (``workers`` must then be None).
     Samples are drawn as they are needed and at most a few runs per worker are queued at
     a time.  ``progress(done, total)`` is called after each finished run.
@@ -810,7 +814,7 @@ def run_sweep(
             _terminate(pool[0])
         raise
     finally:
-        signals.restore()
+        signals.restore(keep_if_stopped=hold_signals)
         if client is not None:
             client.close(timeout=2)
         if log is not None:
@@ -849,9 +853,13 @@ class _Signals:
     def stopping(self) -> None:
         self._stop = True
 
-    def restore(self) -> None:
+    def restore(self, *, keep_if_stopped: bool = False) -> None:
+        """Put the caller's handlers back (with ``keep_if_stopped``, not after a signal
+        stopped the sweep: the next one then ends the process at once)."""
         import signal
 
+        if keep_if_stopped and self._stop:
+            return
         for s, handler in self._old.items():
             signal.signal(s, handler if handler is not None else signal.SIG_DFL)
 

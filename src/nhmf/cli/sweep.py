@@ -124,6 +124,7 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
                 spec,
                 workers=args.workers,
                 oversubscribe=args.oversubscribe,
+                hold_signals=getattr(args, "as_program", False),
                 scheduler=args.scheduler,
                 progress=sweep.progress_bar(),
                 partial=partial,
@@ -133,9 +134,10 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
     except SchedulerError:  # nothing ran: the folder, if new, is removed (OutputFolder)
         raise
     except SweepInterrupted as exc:  # keep what finished
-        code = 143 if exc.reason == "SIGTERM" else 130
-        if getattr(args, "as_program", False):  # until the process ends (its own shutdown
-            exit_on_next_signal(code)  # too), a second Ctrl-C exits at once
+        # Ctrl-C 130, SIGTERM 143; a worker lost (crashed, killed) is a failure, 1
+        code = {"SIGTERM": 143, "Ctrl-C": 130}.get(exc.reason, 1)
+        if getattr(args, "as_program", False) and code != 1:  # until the process ends (its
+            exit_on_next_signal(code)  # own shutdown too), a second Ctrl-C exits at once
         print(
             f"\nnhmf: {exc}; the {len(exc.rows)} finished runs are in {partial}; continue "
             f"with --resume {out} (and the same settings)",
