@@ -210,9 +210,9 @@ def test_info_lines():
 @pytest.mark.parametrize("integrator", ["semi-implicit", "rk4"])
 @pytest.mark.parametrize("mode", ["model", "hide"])
 def test_fast_paths_agree_with_numeric(mode, integrator, monkeypatch):
-    # the plant's and the law's friction on the fast paths — the compiled loop (semi-
-    # implicit: k_fric in csrc/loop.c) and the generated plant step (RK4) — and on the
-    # numeric evaluate() of nhmf.simulate: the same run to round-off
+    # the plant's and the law's friction on the fast path — the compiled loop (k_fric in
+    # csrc/loop.c, semi-implicit and RK4's four evaluations) — and on the numeric
+    # evaluate() of nhmf.simulate: the same run to round-off
     from nhmf import native, simulate
 
     kw = {"integrator": integrator}
@@ -220,7 +220,7 @@ def test_fast_paths_agree_with_numeric(mode, integrator, monkeypatch):
     monkeypatch.setattr(simulate, "_fused_plant", lambda cons: None)
     ref = run.simulate_urdf_base(str(FIXTURE), t_end=0.5, joint_friction=mode, **kw)
     assert ref.meta["compiled_loop"] == 0
-    compiled = integrator == "semi-implicit" and native.enabled() and native.compiler()
+    compiled = native.enabled() and native.compiler()
     assert fast.meta["compiled_loop"] == (501 if compiled else 0)
     for name in ("q", "qdot", "tau", "lambda_", "V"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-9, atol=1e-11)

@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import pytest
 
-from nhmf import errors, robots, run
+from nhmf import catalog, errors, robots, run
 from nhmf.bases import classify
 from nhmf.cli import main
 from nhmf.urdf import read_urdf
@@ -151,7 +151,7 @@ def test_stretch_resolves_by_package_name_and_is_listed():
         pytest.skip("hello-robot-stretch-urdf not installed")
     name = "stretch_urdf:stretch_description_SE3_eoa_wrist_dw3_tool_sg3"
     assert robots.resolve(name).name == "stretch_description_SE3_eoa_wrist_dw3_tool_sg3.urdf"
-    lines = robots.listing(builtins=("trolley",))
+    lines = catalog.listing(builtins=("trolley",))
     shown = dict(line.split(None, 1) for line in lines if not line.startswith(("(", "not ")))
     assert shown["trolley"] == "built-in system" and shown[name] == "differential"
     assert shown.get("tiago", "differential") == "differential"

@@ -9,7 +9,7 @@ from ._common import SYSTEMS, wrap
 
 
 def _cmd_robots(args: argparse.Namespace) -> int:
-    from ..robots import listing
+    from ..catalog import listing
 
     print("\n".join(listing(packages=not args.no_packages, builtins=tuple(SYSTEMS))))
     return 0

@@ -141,7 +141,7 @@ def _law_tick(controller: Any) -> tuple[Any, bool] | None:
     from ...baselines import KinematicPDController
     from ...controller import RobustMotionForceController as law
 
-    fast = getattr(controller, "_fast", None)
+    fast = accel.fast_tick(controller)
     if fast is None or fast.native is None:
         return None
     if getattr(fast, "loop_only", False):  # a law with joint friction: its tick is in

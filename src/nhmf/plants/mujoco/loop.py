@@ -143,11 +143,14 @@ def _close_loop(
         series.normal = mrec[:k_start, 3].tolist()
         series.contacts = mrec[:k_start, 4].astype(int).tolist()
         next_report = k_start * dt
+    from ... import accel
+
+    tick = accel.law_tick(controller)  # the law's tick, fast where it can be
     for k in range(k_start, steps + 1):
         t = k * dt
         q, qdot, qf, qdf = plant.state()
         des = trajectory.at(t)
-        cmd = controller.tick(t, q, qdot, eta, des, beta_hat)
+        cmd = tick(t, q, qdot, eta, des, beta_hat)
         R = cons.R(q)
         B = cons.B(q)
         Fm = cmd.F_motion
