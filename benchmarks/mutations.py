@@ -134,10 +134,17 @@ MUTATIONS = (
         ("tests/test_native.py", "-k", "compiled_tick_is_the_python_tick"),
     ),
     Mutation(
-        "RK4: the last stage from k2 instead of k3",
+        "RK4 (per-step path): the last stage from k2 instead of k3",
         "simulate.py",
         "k4 = _rk_stage(evaluate, 1.0, dt, t, q, v, eta, lam_f, k3)",
         "k4 = _rk_stage(evaluate, 1.0, dt, t, q, v, eta, lam_f, k2)",
+        ("tests/test_accel.py", "-k", "rk4"),
+    ),
+    Mutation(
+        "RK4 (compiled loop): the last stage at t + dt/2",
+        "csrc/loop.c",
+        "const double cs[3] = {0.5, 0.5, 1.0};",
+        "const double cs[3] = {0.5, 0.5, 0.5};",
         ("tests/test_paper.py", "-k", "rk4 or integrated"),
     ),
 )
