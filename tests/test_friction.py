@@ -277,3 +277,15 @@ def test_compiled_loop_with_friction_for_every_law(law, monkeypatch):
         assert fast.meta["compiled_loop"] == 301
     for name in ("q", "qdot", "tau", "lambda_", "V", "beta_hat"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-9, atol=1e-11)
+
+
+def test_info_shows_the_joints_dynamics(capsys):
+    from nhmf.cli import main
+
+    assert main(["info", str(FIXTURE), "--base-only"]) == 0
+    out = capsys.readouterr().out
+    assert "joint dynamics (URDF <dynamics>" in out
+    for b, f in (LEFT, RIGHT):
+        assert f"damping {b:>9.4g} N m s/rad   friction {f:>9.4g} N m" in out
+    assert main(["info", str(PLAIN), "--base-only"]) == 0
+    assert "no <dynamics damping friction> on the moving joints" in capsys.readouterr().out

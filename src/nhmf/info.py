@@ -59,8 +59,11 @@ def report(model: PlanarBaseModel, **base: Any) -> tuple[str, int]:
         lines.append("locked joints: none")
     status = 0
     if desc is not None:
+        from .friction import joint_dynamics_lines
+
         base_lines, status = _base(desc, **base)
         lines.extend(base_lines)
+        lines.extend(joint_dynamics_lines(desc))
     return "\n".join(lines), status
 
 
