@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from nhmf import cli, errors, paper, sweep
+from nhmf import cli, config, errors, paper, sweep
 
 
 def _comparable(rows):
@@ -803,3 +803,30 @@ def test_a_crashed_worker_is_a_failure_not_a_ctrl_c(tmp_path, monkeypatch, capsy
     assert cli.main([*argv, "--no-figures", "--out", str(tmp_path / "sw")]) == 1
     err = capsys.readouterr().err
     assert "stopped after 0 of 8 runs: BrokenProcessPool" in err and "Traceback" not in err
+
+
+def test_a_sweep_takes_role_overrides_and_its_config_repeats_them(tmp_path, capsys):
+    argv = ["sweep", "diffdrive", "--samples", "1", "--controllers", "robust", "--t-end", "0.2"]
+    roles = ["--role", "wheel_left_joint=driven", "--role", "wheel_right_joint=driven"]
+    assert (
+        cli.main([*argv, *roles, "--workers", "1", "--no-figures", "--out", str(tmp_path / "a")])
+        == 0
+    )
+    cfg = tmp_path / "a" / "config.toml"
+    spec = config.sweep_spec(config.read(cfg, "sweep"))
+    assert spec.roles == (("wheel_left_joint", "driven"), ("wheel_right_joint", "driven"))
+    out = tmp_path / "b"
+    assert (
+        cli.main(
+            ["sweep", "--config", str(cfg), "--workers", "1", "--no-figures", "--out", str(out)]
+        )
+        == 0
+    )
+    assert (out / "sweep.csv").read_text().split("\n")[1].split(",")[:4] == (
+        (tmp_path / "a" / "sweep.csv").read_text().split("\n")[1].split(",")[:4]
+    )
+    capsys.readouterr()
+    bad = ["--role", "nope=driven", "--workers", "1", "--out", str(tmp_path / "c")]
+    assert cli.main([*argv, *bad]) == 2
+    errs = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("nhmf: error")]
+    assert len(errs) == 1 and "no joint 'nope'" in errs[0] and "cannot sweep" not in errs[0]

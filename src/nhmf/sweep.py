@@ -121,6 +121,10 @@ class SweepSpec:
     wheel_radius: float | None = None
     track_scale: float = 1.0
     package_dirs: tuple[str, ...] = ()
+    roles: tuple[tuple[str, str], ...] = ()
+    """URDF bases: role overrides, (joint, role) pairs (:func:`nhmf.bases.classify`)."""
+    xacro_args: tuple[tuple[str, str], ...] = ()
+    """URDF bases: values for a ``.xacro`` file's ``<xacro:arg>`` declarations."""
     settle_tol: float = SETTLE_TOL
     converged_tol: float = CONVERGED_TOL
     plant: str = "nhmf"
@@ -183,6 +187,14 @@ class SweepSpec:
                 f"package_dirs must be a sequence of folders, got {self.package_dirs!r}"
             )
         object.__setattr__(self, "package_dirs", tuple(str(d) for d in self.package_dirs))
+        for name in ("roles", "xacro_args"):  # pairs (a config gives lists of two)
+            value = getattr(self, name)
+            items = value.items() if isinstance(value, dict) else value
+            try:
+                pairs = tuple(sorted((str(k), str(v)) for k, v in items))
+            except (TypeError, ValueError):
+                raise SettingError(f"{name} must be (name, value) pairs, got {value!r}") from None
+            object.__setattr__(self, name, pairs)
         object.__setattr__(self, "settle_tol", _checks.positive(self.settle_tol, "settle_tol"))
         object.__setattr__(
             self, "converged_tol", _checks.positive(self.converged_tol, "converged_tol")
@@ -385,6 +397,8 @@ def urdf_setup(spec: SweepSpec) -> Any:
         wheel_radius=spec.wheel_radius,
         track_scale=spec.track_scale,
         package_dirs=list(spec.package_dirs) or None,
+        roles=dict(spec.roles) or None,
+        xacro_args=dict(spec.xacro_args) or None,
     )
 
 
@@ -396,17 +410,15 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
         raise SettingError(
             f"trajectory must be one of {', '.join(run.URDF_TRAJECTORIES)}; got {spec.trajectory!r}"
         )
+    from .errors import RobotFileNotFoundError
+
     try:
         setup = urdf_setup(spec)
-    except SettingError:
-        raise
-    except Exception as exc:  # an unknown name: say what a sweep accepts
-        if isinstance(exc, (FileNotFoundError, ValueError)):
-            raise SettingError(
-                f"cannot sweep {spec.system!r}: {exc}. A sweep takes one of "
-                f"{', '.join(SYSTEMS)} or a URDF mobile base (e.g. diffdrive, tiago)"
-            ) from exc
-        raise
+    except RobotFileNotFoundError as exc:  # an unknown name: say what a sweep accepts
+        raise SettingError(
+            f"cannot sweep {spec.system!r}: {exc}. A sweep takes one of "
+            f"{', '.join(SYSTEMS)} or a URDF mobile base (e.g. diffdrive, tiago)"
+        ) from exc
     model = setup.model
     ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
     bound = ranges.rho(beta0=model.beta)

@@ -10,12 +10,14 @@ from typing import Any
 from ._common import (
     CONTROLLERS,
     SYSTEMS,
+    base_kwargs,
     base_options,
     cli_value,
     default_out,
     exit_on_next_signal,
     max_memory_option,
     refuse_settings_with_config,
+    xacro_args,
 )
 
 #: the SweepSpec fields -> the ``nhmf sweep`` options' dests
@@ -35,6 +37,8 @@ SWEEP_CONFIG_DESTS = {
     "wheel_radius": "wheel_radius",
     "track_scale": "track_scale",
     "package_dirs": "package_dir",
+    "roles": "role",
+    "xacro_args": "xacro_arg",
 }
 
 
@@ -42,11 +46,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .. import config
     from ..errors import SettingError
 
-    if args.role or args.xacro_arg:  # SweepSpec holds no roles or xacro arguments yet
-        raise SettingError(
-            "--role and --xacro-arg are not read by nhmf sweep yet: use --wheels LEFT,RIGHT, "
-            "or a URDF expanded from the .xacro"
-        )
     if args.config is not None:
         refuse_settings_with_config(args, "sweep", SWEEP_CONFIG_DESTS)
         spec = config.sweep_spec(config.read(args.config, "sweep"))
@@ -77,6 +76,8 @@ def _sweep_spec(args: argparse.Namespace) -> Any:
         wheel_radius=args.wheel_radius,
         track_scale=args.track_scale,
         package_dirs=tuple(args.package_dir or ()),
+        roles=tuple(base_kwargs(args).get("roles", {}).items()),
+        xacro_args=tuple(xacro_args(args).items()),
         plant=args.plant,
         friction=tuple(args.friction) if args.friction else (0.05, 1.5),
     )
