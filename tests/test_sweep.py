@@ -6,6 +6,7 @@ import csv
 import io
 import warnings
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -830,3 +831,32 @@ def test_a_sweep_takes_role_overrides_and_its_config_repeats_them(tmp_path, caps
     assert cli.main([*argv, *bad]) == 2
     errs = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("nhmf: error")]
     assert len(errs) == 1 and "no joint 'nope'" in errs[0] and "cannot sweep" not in errs[0]
+
+
+def test_a_sweep_takes_a_csv_path_as_nhmf_run_does(tmp_path, capsys):
+    """`nhmf sweep BASE --trajectory FILE.csv`: the path's spline on every sampled plant,
+    the horizon its last sample's time, the file by its absolute path in config.toml."""
+    import shutil
+
+    from nhmf.trajectory import PathSamples
+
+    src = Path(__file__).parents[1] / "examples" / "s_curve.csv"
+    shutil.copy(src, tmp_path / "s.csv")
+    argv = ["sweep", "diffdrive", "--samples", "1", "--controllers", "robust", "--workers", "1"]
+    out = tmp_path / "a"
+    assert (
+        cli.main(
+            [*argv, "--trajectory", str(tmp_path / "s.csv"), "--no-figures", "--out", str(out)]
+        )
+        == 0
+    )
+    spec = config.sweep_spec(config.read(out / "config.toml", "sweep"))
+    assert spec.trajectory == str((tmp_path / "s.csv").resolve())
+    assert spec.horizon == PathSamples.read_csv(src).duration
+    rows = sweep.finished_rows(spec, out)
+    assert len(rows) == 1 and rows[0]["converged"] and rows[0]["final_error"] < 1e-3
+    capsys.readouterr()
+    assert cli.main([*argv, "--trajectory", "figure8", "--out", str(tmp_path / "b")]) == 2
+    errs = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("nhmf: error")]
+    assert len(errs) == 1 and "must be one of circle, lane-change, or a CSV file" in errs[0]
+    assert not (tmp_path / "b").exists()

@@ -152,7 +152,15 @@ class SweepSpec:
             raise SettingError(f"controllers repeat an entry: {list(kinds)}")
         object.__setattr__(self, "controllers", kinds)
         paper = self.system in PAPER_SYSTEMS
-        t_end = (10.0 if paper else 30.0) if self.t_end is None else self.t_end
+        if not isinstance(self.trajectory, str) or not self.trajectory:
+            raise SettingError(f"trajectory must be a name or a CSV file, got {self.trajectory!r}")
+        t_end = self.t_end
+        if _is_csv(self.trajectory) and not paper:  # read (and checked) before any work
+            path = Path(self.trajectory).expanduser().resolve()
+            object.__setattr__(self, "trajectory", str(path))
+            if t_end is None:  # as nhmf run: to the path's last sample
+                t_end = _path_samples(str(path)).duration
+        t_end = (10.0 if paper else 30.0) if t_end is None else t_end
         object.__setattr__(self, "t_end", _checks.positive(t_end, "t_end"))
         object.__setattr__(self, "dt", _checks.positive(self.dt, "dt"))
         object.__setattr__(
@@ -337,18 +345,39 @@ def _paper_problem(spec: SweepSpec) -> Problem:
     )
 
 
+def _is_csv(trajectory: str) -> bool:
+    """Whether a sweep's ``trajectory`` names a CSV file (as ``nhmf run --trajectory``)."""
+    return trajectory.lower().endswith(".csv") or Path(trajectory).is_file()
+
+
+def _path_samples(path: str) -> Any:
+    """The sampled path of a CSV trajectory (:meth:`nhmf.trajectory.PathSamples.read_csv`;
+    ``t, x, y[, theta]``: a sweep has no ``--speed`` for x, y waypoints)."""
+    from .trajectory import PathSamples
+
+    return PathSamples.read_csv(path)
+
+
+def _trajectory(spec: SweepSpec, names: Sequence[str]) -> Any:
+    """``spec.trajectory`` for :mod:`nhmf.run`: one of ``names``, or the sampled path of a
+    CSV file; else one line naming both."""
+    if _is_csv(spec.trajectory):
+        return _path_samples(spec.trajectory)
+    if spec.trajectory not in names:
+        raise SettingError(
+            f"trajectory for {spec.system!r} must be one of {', '.join(names)}, or a CSV file "
+            f"(t,x,y[,theta]); got {spec.trajectory!r}"
+        )
+    return spec.trajectory
+
+
 def _builtin_problem(spec: SweepSpec) -> Problem:
     """A built-in system (not the trolley) as ``nhmf run`` sets it up, its URDF's bodies
     scaled within ``spec.scale``."""
     from . import run
     from .uncertainty import ParameterRanges
 
-    if spec.trajectory not in run.TRAJECTORIES:
-        raise SettingError(
-            f"trajectory for {spec.system!r} must be one of {', '.join(run.TRAJECTORIES)}; "
-            f"got {spec.trajectory!r}"
-        )
-    parts = run.build(spec.system, spec.trajectory, t_end=spec.horizon)
+    parts = run.build(spec.system, _trajectory(spec, run.TRAJECTORIES), t_end=spec.horizon)
     sysm, sc, model, traj = (parts[k] for k in ("system", "scenario", "model", "trajectory"))
     ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
     bound = ranges.rho(beta0=model.beta)
@@ -391,7 +420,7 @@ def urdf_setup(spec: SweepSpec) -> Any:
 
     return run.build_urdf_base(
         spec.system,
-        spec.trajectory,
+        _trajectory(spec, tuple(run.URDF_TRAJECTORIES)),
         t_end=spec.horizon,
         wheels=spec.wheels,
         wheel_radius=spec.wheel_radius,
@@ -403,14 +432,8 @@ def urdf_setup(spec: SweepSpec) -> Any:
 
 
 def _urdf_problem(spec: SweepSpec) -> Problem:
-    from . import run
-    from .uncertainty import ParameterRanges
-
-    if spec.trajectory not in run.URDF_TRAJECTORIES:
-        raise SettingError(
-            f"trajectory must be one of {', '.join(run.URDF_TRAJECTORIES)}; got {spec.trajectory!r}"
-        )
     from .errors import RobotFileNotFoundError
+    from .uncertainty import ParameterRanges
 
     try:
         setup = urdf_setup(spec)
