@@ -496,6 +496,37 @@ def record_widths(N: int, n: int, m: int, n_tau: int, n_beta: int) -> tuple[int,
     return (N, N, N, n, n, 2, 2, 2, 1, n_tau, m, 1, 1, n_beta)
 
 
+def record_columns(widths: tuple[int, ...], rec: np.ndarray) -> list[np.ndarray]:
+    """The arrays of a record ``rec`` (rows of :func:`record_widths` ``widths``), in their
+    order; η, V and V₁ as 1-D columns."""
+    out, i = [], 0
+    for j, w in enumerate(widths):
+        out.append(rec[:, i] if j in (8, 11, 12) else rec[:, i : i + w])  # η, V, V₁
+        i += w
+    return out
+
+
+def loop_tick(controller: Any) -> tuple[FastTick, bool] | None:
+    """(the compiled tick a closed loop in C runs for ``controller``, PD mode), or None:
+    the law's own compiled tick on the recursion path (the robust law, its adaptive and
+    computed-torque variants) or the PD baseline's, under a controller that does not
+    replace the projection of β̂ (its own Python runs it)."""
+    fast = fast_tick(controller)
+    if fast is None or fast.native is None:
+        return None
+    from .controller import RobustMotionForceController as law
+
+    if any(
+        getattr(type(controller), name) is not getattr(law, name)
+        for name in ("project", "initial_beta_hat")
+    ):
+        return None
+    pdmode = fast.force == PD
+    if not pdmode and fast.tree is None:
+        return None
+    return fast, pdmode
+
+
 class ClosedLoop:
     """Steps of :func:`nhmf.simulate.simulate` (semi-implicit Euler, or classical
     Runge–Kutta with the trajectory's half-step samples) in compiled code.
@@ -563,11 +594,7 @@ class ClosedLoop:
 
     def columns(self, rec: np.ndarray) -> list[np.ndarray]:
         """The record's arrays, in :func:`nhmf.simulate._record`'s order."""
-        out, i = [], 0
-        for j, w in enumerate(self.widths):
-            out.append(rec[:, i] if j in (8, 11, 12) else rec[:, i : i + w])  # η, V, V₁
-            i += w
-        return out
+        return record_columns(self.widths, rec)
 
 
 def _plant_tree(plant: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
@@ -626,20 +653,11 @@ def closed_loop(
     """
     from . import native
 
-    fast = fast_tick(controller)
-    if fast is None or fast.native is None or fused_plant is None:
+    got = loop_tick(controller)
+    if got is None or fused_plant is None:
         return None
-    from .controller import RobustMotionForceController as law
-
-    if any(
-        getattr(type(controller), name) is not getattr(law, name)
-        for name in ("project", "initial_beta_hat")
-    ):
-        return None  # a subclass that replaces the projection: its own Python runs
-    pdmode = fast.force == PD
+    fast, pdmode = got
     tree = fast.tree
-    if not pdmode and tree is None:
-        return None
     if wheels and (fused_plant.wdyn is None or not fused_plant.r):
         return None
     if plant.n != fused_plant.N:

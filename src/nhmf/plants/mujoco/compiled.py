@@ -135,27 +135,15 @@ def _fused_plant(cons: Any) -> Any:
 
 
 def _law_tick(controller: Any) -> tuple[Any, bool] | None:
-    """(the law's :class:`~nhmf.accel.FastTick`, PD mode) when its compiled tick is the
-    law's own, else None — the conditions of :func:`nhmf.accel.closed_loop`."""
+    """(the law's :class:`~nhmf.accel.FastTick`, PD mode) for the loop in C, or None: the
+    conditions of :func:`nhmf.accel.loop_tick`, and no joint friction in the law (its
+    columns are in nhmf's own loop, ``loop.c``'s NFRIC, not in this one)."""
     from ... import accel
-    from ...baselines import KinematicPDController
-    from ...controller import RobustMotionForceController as law
 
-    fast = accel.fast_tick(controller)
-    if fast is None or fast.native is None:
+    got = accel.loop_tick(controller)
+    if got is None or got[0].loop_only:
         return None
-    if getattr(fast, "loop_only", False):  # a law with joint friction: its tick is in
-        return None  # nhmf's own loop (loop.c's NFRIC columns), not in this one
-    pdmode = fast.force == accel.PD
-    owner = (KinematicPDController if pdmode else law).tick
-    if getattr(type(controller), "tick", None) is not owner or any(
-        getattr(type(controller), name) is not getattr(law, name)
-        for name in ("project", "initial_beta_hat")
-    ):
-        return None
-    if not pdmode and fast.tree is None:
-        return None
-    return fast, pdmode
+    return got
 
 
 def _model_tree(model: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
@@ -245,11 +233,9 @@ class CompiledLoop:
 
     def columns(self, rec: np.ndarray) -> list[np.ndarray]:
         """The record's arrays, in the order of :func:`nhmf.accel.record_widths`."""
-        out, i = [], 0
-        for j, w in enumerate(self.widths):
-            out.append(rec[:, i] if j in (8, 11, 12) else rec[:, i : i + w])  # η, V, V₁
-            i += w
-        return out
+        from ... import accel
+
+        return accel.record_columns(self.widths, rec)
 
 
 def compiled_loop(
