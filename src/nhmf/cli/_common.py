@@ -265,7 +265,7 @@ def preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
     from .. import _checks
     from .._files import prepare_file
     from ..errors import ExistingResultsError, OutputError
-    from ..outputs import OutputFolder
+    from ..outputs import LOCK, MANIFEST, OutputFolder
     from ..simulate import SimOptions, check_memory
 
     for opt in ("fps", "speed_factor", "max_memory", "radius", "speed"):
@@ -282,7 +282,7 @@ def preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
     if args.html:
         html = prepare_file(args.html, "--html")
         if html.resolve().parent == out.resolve():
-            if html.name in {t.name for t in targets} or html.name in (MANIFEST_NAME, LOCK_NAME):
+            if html.name in {t.name for t in targets} or html.name in (MANIFEST, LOCK):
                 raise OutputError(
                     str(html), "--html names one of the run's own files: give another name"
                 )
@@ -293,10 +293,6 @@ def preflight(args: argparse.Namespace, name: str, t_end: float) -> Path:
             )
     folder.claim(targets)
     return out
-
-
-#: the manifest and the lock of an output folder (:mod:`nhmf.outputs`)
-MANIFEST_NAME, LOCK_NAME = "nhmf-manifest.json", ".nhmf.lock"
 
 
 def output_files(args: argparse.Namespace, out: Path, name: str) -> tuple[list[Path], list[Path]]:
