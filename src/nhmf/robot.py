@@ -29,8 +29,11 @@ from .scenario import (
     URDF_SCENARIO,
     URDF_TRAJECTORIES,
     Scenario,
+    check_start,
     make_trajectory,
     moving_start,
+    switched_figure_eight,
+    switched_samples,
     trajectory_label,
     urdf_gains,
 )
@@ -266,7 +269,10 @@ class Robot:
             from .diffdrive import UnicycleChainedForm
 
             chained = UnicycleChainedForm(self.geometry, chart=URDF_TRAJECTORIES[trajectory])
-            traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
+            if trajectory == "figure-eight":
+                traj = switched_figure_eight(chained, self.constraints, R, v, t_end)
+            else:
+                traj = _unicycle_trajectory(trajectory, chained, R, v, t_end)
         law = self.law_model if self.law_model is not None else self.model
         basis, beta0 = friction_basis(law)
         rigid = law if law.joint_friction is None else law.with_joint_friction(None)
@@ -336,7 +342,7 @@ class Setup:
         )
         q0 = np.zeros(model.n)
         q0[:k] = des0.q + off
-        self.chained.check_chart(q0, t=0.0)
+        check_start(self.chained, q0, des0)
         return q0, moving_start(self.robot.constraints, self.chained, q0, des0)
 
     def meta(self) -> dict[str, Any]:
@@ -590,17 +596,19 @@ def _warn_limited_wheels(desc: Any, joints: Sequence[str]) -> None:
 def _sampled_unicycle(geom: Any, path: PathSamples, t_end: float) -> tuple[Any, Trajectory]:
     """A sampled path on a differential drive: the ``forward`` chart (y₁ = x) when the path
     keeps moving along ±x, else the ``heading`` chart (y₁ = ψ) when it keeps turning one
-    way; neither: the :class:`TrajectoryError` of both."""
+    way, else the forward chart re-anchored along the path (:mod:`nhmf.switching`), which
+    holds any path that keeps moving forward; one that stops or reverses is refused at
+    its first such time, with the place."""
     from .diffdrive import UnicycleChainedForm
 
-    failed = []
     for chart in ("forward", "heading"):
         chained = UnicycleChainedForm(geom, chart=chart)
         try:
             return chained, FlatTrajectory.from_samples(path, chained=chained, t_end=t_end)
-        except TrajectoryError as exc:
-            failed.append(f"{chart} chart: {exc}")
-    raise TrajectoryError("; ".join(failed))
+        except TrajectoryError:
+            pass
+    chained = UnicycleChainedForm(geom, chart="forward")
+    return chained, switched_samples(path, chained, t_end)
 
 
 def _unicycle_trajectory(name: str, chained: Any, R: float, v: float, t_end: float) -> Trajectory:

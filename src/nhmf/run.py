@@ -30,6 +30,7 @@ from .scenario import (
     URDF_SCENARIO,
     URDF_TRAJECTORIES,
     Scenario,
+    check_start,
     make_trajectory,
     moving_start,
     scenario,
@@ -54,6 +55,7 @@ __all__ = [
     "Setup",
     "build",
     "build_urdf_base",
+    "check_start",
     "format_summary",
     "make_trajectory",
     "read_robot",
@@ -276,7 +278,7 @@ def simulate(
     off = _checks.vector(sc.offset if offset is None else offset, n, "offset")
     des0 = traj.at(0.0)
     q0 = des0.q + off
-    sysm.chained.check_chart(q0, t=0.0)
+    check_start(sysm.chained, q0, des0)
     moving = sc.start_moving if start_moving is None else bool(start_moving)
     qdot0 = moving_start(sysm.constraints, sysm.chained, q0, des0) if moving else np.zeros(n)
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
@@ -334,6 +336,17 @@ def format_summary(results: Results) -> str:
             text += "\n  " + joint_friction_summary(m["joint_friction"])
         final = float(np.linalg.norm(results.q[-1, :2] - results.q_d[-1, :2]))
         text += f"\n  final position error |(x, y) - (x_d, y_d)| = {final:.3e} m"
+    if m.get("chart_switches"):
+        sw = m["chart_switches"]
+        jump = (
+            max(s["V_after"] / s["V_before"] for s in sw if s["V_before"] > 0)
+            if any(s["V_before"] > 0 for s in sw)
+            else float("nan")
+        )
+        text += (
+            f"\n  chart switches: {len(sw)} (the forward chart re-anchored along the desired "
+            f"heading; V_after / V_before up to {jump:.3g})"
+        )
     if "torque_limits" in m:
         text += (
             f"\n  torque limits {m['torque_limits']} N m; saturated "

@@ -10,6 +10,10 @@ Trajectories (speed v [m/s] of the first flat output, radius R [m]):
   y_d = (ωt, R, 0), the paper's eq. (39) form.
 - ``lane-change`` — x = vt, y = (h/2)(1 + tanh((x − vT/3)/w)), lane width h = 2 m,
   w = 2 m.  Not for the trolley: its chart y₁ = θ needs θ̇_d ≠ 0 (Assumption A1).
+- ``figure-eight`` — the lemniscate of Gerono x = R sin ωt, y = (R/2) sin 2ωt, half-width
+  R, mean path speed v (:func:`nhmf.switching.figure_eight`), tracked in the forward chart
+  re-anchored along its heading (:mod:`nhmf.switching`).  For every planar base (not the
+  trolley, whose chart y₁ = θ needs θ̇_d ≠ 0, nor the abstract ``chain-n``).
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from .controller import Gains
 from .errors import SettingError, TrajectoryError
 from .trajectory import FlatTrajectory, PathSamples, Trajectory
 
-TRAJECTORIES = ("circle", "lane-change")
+TRAJECTORIES = ("circle", "lane-change", "figure-eight")
 
 
 @dataclass(frozen=True)
@@ -97,7 +101,7 @@ def make_trajectory(
     import sympy as sp
 
     if isinstance(name, PathSamples):
-        return FlatTrajectory.from_samples(name, chained=system.chained, t_end=t_end)
+        return sampled(name, system.chained, system.constraints, t_end)
     if name not in TRAJECTORIES:
         raise SettingError(
             f"unknown trajectory {name!r}; valid trajectories: {', '.join(TRAJECTORIES)}"
@@ -113,6 +117,8 @@ def make_trajectory(
                 "0 (Assumption A1): only 'circle' is available for it"
             )
         return FlatTrajectory(v / R * t, sp.Float(R), t, n=n, chained=system.chained, name="circle")
+    if name == "figure-eight":
+        return switched_figure_eight(system.chained, system.constraints, R, v, t_end)
     if name == "circle":
         if R <= v * t_end / 2:
             raise TrajectoryError(
@@ -128,6 +134,72 @@ def make_trajectory(
     return FlatTrajectory(x, y, t, n=n, chained=system.chained, name="lane-change")
 
 
+def switched_figure_eight(
+    chained: Any, cons: Any, radius: float, speed: float, t_end: float
+) -> Any:
+    """The ``figure-eight`` (module docstring) on a planar base in the forward chart
+    ``chained``, re-anchored along the way (:class:`nhmf.switching.SwitchedTrajectory`)."""
+    from . import switching
+
+    switching.require_planar(cons, "a figure-eight")
+    K = chained.n
+    path = switching.figure_eight(radius, speed, order=K)
+    return switching.SwitchedTrajectory(path, chained, t_end=t_end, name="figure-eight")
+
+
+def sampled(path: PathSamples, chained: Any, cons: Any, t_end: float) -> Trajectory:
+    """A sampled path in ``chained``'s chart when it holds the whole path (as before), else
+    (a planar base with position flat outputs) in the forward chart re-anchored along the
+    path (:mod:`nhmf.switching`); a path that stops or reverses is refused at its first
+    such time, with the place."""
+    from . import switching
+    from .trajectory import flat_kind
+
+    try:
+        return FlatTrajectory.from_samples(path, chained=chained, t_end=t_end)
+    except TrajectoryError as exc:
+        first = exc
+    try:
+        mode = flat_kind(chained)[0]
+    except TrajectoryError:
+        mode = "other"
+    if mode != "position" or switching.planar_symmetry_error(cons) > 1e-9:
+        raise first
+    return switched_samples(path, chained, t_end)
+
+
+def switched_samples(path: PathSamples, chained: Any, t_end: float | None) -> Any:
+    """A sampled path in the re-anchored forward chart ``chained``: the splines of
+    :meth:`~nhmf.trajectory.FlatTrajectory.from_samples`, the horizon to ``t_end``
+    (default: the last sample), theta (if given) checked against the path's heading."""
+    import math
+
+    from . import switching
+
+    T = path.duration if t_end is None else _checks.positive(t_end, "t_end")
+    if T > path.duration * (1 + 1e-12):
+        raise TrajectoryError(
+            f"{path.source}: t_end = {T:g} s is past the last sample (t = {path.duration:g} s); "
+            "shorten t_end or extend the samples"
+        )
+    jets = switching.PathJets.from_samples(path, order=chained.n)
+    traj = switching.SwitchedTrajectory(jets, chained, t_end=T, name=path.source)
+    if path.theta is not None:
+        psi, _, _ = switching.heading(jets, path.t)
+        offset = getattr(chained, "_psib", 0.0)
+        for i, (tt, th) in enumerate(zip(path.t, path.theta, strict=True)):
+            if tt > T:
+                break
+            err = (float(psi[i]) - offset - float(th) + math.pi) % (2 * math.pi) - math.pi
+            if abs(err) > 0.1:
+                raise TrajectoryError(
+                    f"{path.source}: theta = {th:.4g} rad at {path.where(i)} (t = {tt:.4g} s) "
+                    f"differs by {err:.3g} rad from the heading the path gives: a nonholonomic "
+                    "base moves along its heading"
+                )
+    return traj
+
+
 #: defaults for URDF differential-drive and skid-steer bases (tiago's: 1 m circle at
 #: 0.3 m/s, 0.2 m off)
 URDF_SCENARIO = Scenario(radius=1.0, speed=0.3, offset=(0.0, 0.2, 0.0), lambda_d=0.0, gains=Gains())
@@ -135,7 +207,7 @@ URDF_SCENARIO = Scenario(radius=1.0, speed=0.3, offset=(0.0, 0.2, 0.0), lambda_d
 URDF_CAR_SCENARIO = Scenario(
     radius=25.0, speed=1.0, offset=(0.0, 0.2, 0.0, 0.0), lambda_d=0.0, gains=SOFT_GAINS
 )
-URDF_TRAJECTORIES = {"circle": "heading", "lane-change": "forward"}
+URDF_TRAJECTORIES = {"circle": "heading", "lane-change": "forward", "figure-eight": "forward"}
 #: boundary layer for URDF bases (at least; :func:`urdf_gains`): the full wheel model's
 #: regressor is ~10× larger (the wheel rows of R₂ are 1/r), and the paper's ε = 2 makes
 #: its robust term chatter at 1 kHz
@@ -156,6 +228,23 @@ def trajectory_label(trajectory: str | PathSamples) -> str:
 
 
 def moving_start(cons: Any, chained: Any, q0: np.ndarray, des0: Any) -> np.ndarray:
-    """q̇₀ = R₂(q₀) u_d(0): start moving with the desired chained velocity."""
-    R2 = cons.R(q0) @ chained.omega1(q0)
+    """q̇₀ = R₂(q₀) u_d(0): start moving with the desired chained velocity (in the chart
+    anchored at ``des0.alpha``, :mod:`nhmf.switching`: R₂ = R(q₀) Ω₁(T_α q₀))."""
+    alpha = float(getattr(des0, "alpha", 0.0))
+    if alpha != 0.0:
+        from .switching import rotate
+
+        R2 = cons.R(q0) @ chained.omega1(rotate(q0, alpha))
+    else:
+        R2 = cons.R(q0) @ chained.omega1(q0)
     return R2 @ np.array([des0.ud1[0], des0.ud2[0]])
+
+
+def check_start(chained: Any, q0: np.ndarray, des0: Any) -> None:
+    """The chart check of a start q₀ (in the chart anchored at ``des0.alpha``)."""
+    alpha = float(getattr(des0, "alpha", 0.0))
+    if alpha != 0.0:
+        from .switching import rotate
+
+        q0 = rotate(q0, alpha)
+    chained.check_chart(q0, t=0.0)

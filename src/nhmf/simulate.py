@@ -200,6 +200,7 @@ def simulate(
     options: SimOptions | None = None,
     progress: Callable[[float], None] | None = None,
     meta: dict[str, Any] | None = None,
+    beta_hat0: Any = None,
 ) -> Results:
     """Run the closed loop from (q0, q̇0, η0) and return :class:`Results`.
 
@@ -223,8 +224,20 @@ def simulate(
       :class:`TrajectoryError` for a malformed sample of the trajectory.
 
     A returned state is always finite.  ``q_d`` is NaN where the trajectory gives no
-    configuration (``Desired.q is None``).
+    configuration (``Desired.q is None``).  ``beta_hat0`` starts the adaptive law's
+    estimate there (default ``controller.initial_beta_hat()``).  A
+    :class:`~nhmf.switching.SwitchedTrajectory` runs segment by segment, each in its
+    re-anchored chart (:func:`nhmf.switching.simulate_switched`).
     """
+    from .switching import SwitchedTrajectory, simulate_switched
+
+    if isinstance(trajectory, SwitchedTrajectory):
+        if beta_hat0 is not None:
+            raise SettingError("beta_hat0 applies to one chart's run, not to a switched trajectory")
+        return simulate_switched(
+            plant, controller, trajectory, q0=q0, qdot0=qdot0, eta0=eta0, lambda_d=lambda_d,
+            options=options, progress=progress, meta=meta,
+        )  # fmt: skip
     opts = options or SimOptions()
     cons = controller.constraints
     n, m, p = cons.n, cons.m, cons.p
@@ -342,8 +355,7 @@ def simulate(
             # constraint force of the applied F is λ_free + λ_c
             lam = lam_free + lam_c
         lam_f_dot = sensor_rate(lam, lam_f, omega) if sensor else no_aux_dot
-        x = cmd.R2 @ (cmd.u - cmd.z)
-        V = cmd.V1 + 0.5 * float(x @ (D @ x))
+        V = lyapunov(cmd, D)
         rec = _record(q, qdot, eta, des, cmd, out_tau, lam, V, beta_hat)
         if adaptive:
             return qdot, vdot, cmd.eta_dot, np.concatenate([lam_f_dot, cmd.beta_hat_dot]), rec
@@ -386,7 +398,11 @@ def simulate(
     records: list[tuple] = []
     semi_implicit = opts.integrator is Integrator.SEMI_IMPLICIT
     moving_aux = sensor or adaptive  # else the aux state (λ_f = λ_d) stays constant
-    lam_f = np.concatenate([lam_d, controller.initial_beta_hat() if adaptive else np.zeros(0)])
+    if adaptive and beta_hat0 is not None:
+        start = controller.project(_checks.vector(beta_hat0, controller.n_params, "beta_hat0"))
+    else:
+        start = controller.initial_beta_hat() if adaptive else np.zeros(0)
+    lam_f = np.concatenate([lam_d, start])
     t = 0.0
     next_report = 0.0
     wall, cpu = time.perf_counter(), time.process_time()
@@ -619,6 +635,12 @@ def constrained_dynamics(
     J = cons.J(q)
     lam = np.linalg.solve(J @ J.T, J @ (D @ (R @ vdot + Rd @ v) + h - F))
     return vdot, lam
+
+
+def lyapunov(cmd: Any, D: np.ndarray) -> float:
+    """V of eq. (24) at a command: V₁ (25) + ½ xᵀ D x with x = R₂(u − z) [J]."""
+    x = cmd.R2 @ (cmd.u - cmd.z)
+    return cmd.V1 + 0.5 * float(x @ (D @ x))
 
 
 def lambda_axis_body(cons: Any, q: np.ndarray) -> list[float]:

@@ -385,7 +385,7 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
     n = sysm.constraints.n
     des0 = traj.at(0.0)
     q0 = des0.q + np.asarray(sc.offset, dtype=float)
-    sysm.chained.check_chart(q0, t=0.0)
+    run.check_start(sysm.chained, q0, des0)
     qdot0 = (
         run.moving_start(sysm.constraints, sysm.chained, q0, des0)
         if sc.start_moving

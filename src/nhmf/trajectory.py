@@ -26,7 +26,9 @@ class Desired:
 
     Attributes: ``y`` (n) chained coordinates y_d; ``ud1`` derivatives of u_d1 (index i is
     the i-th derivative); ``ud2`` = (u_d2, u̇_d2); ``q``, ``qdot`` (n) the world-frame
-    q_d, q̇_d when the trajectory has them (else ``None``).
+    q_d, q̇_d when the trajectory has them (else ``None``); ``alpha`` [rad] the anchor of
+    the chart ``y`` and ``ud1``, ``ud2`` are in (a switched trajectory's,
+    :mod:`nhmf.switching`; 0: the chained form's own chart).
     """
 
     y: np.ndarray
@@ -34,6 +36,7 @@ class Desired:
     ud2: np.ndarray
     q: np.ndarray | None = None
     qdot: np.ndarray | None = None
+    alpha: float = 0.0
 
 
 class SampleBlock(NamedTuple):
@@ -720,7 +723,9 @@ class SampledFlatTrajectory(Trajectory):
                         f"{self._where(float(tt))}: {exc}"
                     ) from None
         peak = float(np.max(np.abs(ud1)))
-        i = int(np.argmin(np.abs(ud1)))
+        # the first time A1 fails (too slow, or u_d1 of the other sign), else the slowest
+        bad = (np.abs(ud1) < frac * peak) | (np.sign(ud1) != np.sign(ud1[0]))
+        i = int(np.argmax(bad)) if bad.any() else int(np.argmin(np.abs(ud1)))
         what = (
             "u_d1 = d/dt of x: the path must keep moving along +x or -x (|heading| < pi/2)"
             if mode == "position"

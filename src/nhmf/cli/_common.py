@@ -22,7 +22,7 @@ SYSTEMS = (
 
 
 #: named trajectories (``nhmf.run.TRAJECTORIES``)
-TRAJECTORIES = ("circle", "lane-change")
+TRAJECTORIES = ("circle", "lane-change", "figure-eight")
 
 
 #: controllers a sweep compares (``nhmf.sweep.ALL_CONTROLLERS``)

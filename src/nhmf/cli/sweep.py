@@ -270,7 +270,7 @@ def add_parser(sub: Any, fmt: Any) -> None:
         "--trajectory",
         default="circle",
         help="paper, trolley: circle or exciting (varying speed and radius); other built-in "
-        "systems and URDF bases: circle or lane-change (default: %(default)s)",
+        "systems and URDF bases: circle, lane-change or figure-eight (default: %(default)s)",
     )
     sw.add_argument(
         "--t-end",

@@ -59,6 +59,13 @@ def close_loop(
     (:mod:`nhmf.plants.mujoco.compiled`; ``meta["compiled_loop"]`` counts them), else
     (False, or what C leaves) step MuJoCo from Python — the same results to round-off.
     """
+    from ...switching import SwitchedTrajectory
+
+    if isinstance(trajectory, SwitchedTrajectory):
+        raise SettingError(
+            f"the MuJoCo plant does not switch charts yet: the {trajectory.name!r} path needs "
+            "chart switching; run it on nhmf's own plant (drop --plant mujoco)"
+        )
     t_end = _checks.positive(t_end, "t_end")
     dt = _checks.positive(dt, "dt")
     sub = substeps(dt, plant.settings)
