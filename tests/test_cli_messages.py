@@ -131,7 +131,9 @@ def test_radius_with_lane_change_is_an_error(tmp_path, monkeypatch, capsys):
         argv = ["run", system, "--trajectory", "lane-change", "--radius", "3"]
         assert main([*argv, "--out", str(tmp_path)]) == 2
         err = capsys.readouterr().err
-        assert err.startswith("nhmf: error: --radius applies to --trajectory circle only")
+        assert err.startswith(
+            "nhmf: error: --radius applies to --trajectory circle and figure-eight only"
+        )
 
 
 # ------------------------------------------------------------------ unknown names

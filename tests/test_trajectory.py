@@ -242,7 +242,9 @@ def test_cli_refuses_a_bad_file_before_running(tmp_path, monkeypatch, capsys):
         assert err.startswith("nhmf: error: ") and "\n" not in err, err
         assert ("time must increase" if f == bad else "reverses at t = ") in err
     assert main(["run", "car", "--trajectory", str(rev), "--radius", "3"]) == 2
-    assert "--radius applies to --trajectory circle only" in capsys.readouterr().err
+    assert (
+        "--radius applies to --trajectory circle and figure-eight only" in capsys.readouterr().err
+    )
 
 
 @pytest.mark.parametrize("mode", ["heading", "position"])

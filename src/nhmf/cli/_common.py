@@ -68,7 +68,8 @@ def sampled_path(args: argparse.Namespace) -> Any:
 
     if args.radius is not None:
         raise SettingError(
-            "--radius applies to --trajectory circle only, not to a file: drop --radius"
+            "--radius applies to --trajectory circle and figure-eight only, not to a file: "
+            "drop --radius"
         )
     return PathSamples.read_csv(args.trajectory, speed=args.speed)
 

@@ -174,10 +174,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     speed = args.speed if path is None else None
     if path is not None and kwargs["t_end"] is None:
         kwargs["t_end"] = path.duration
-    if args.radius is not None and args.trajectory != "circle":
+    if args.radius is not None and args.trajectory not in ("circle", "figure-eight"):
         raise SettingError(
-            f"--radius applies to --trajectory circle only, not to {args.trajectory} "
-            "(its lane width is fixed at 2 m): drop --radius"
+            f"--radius applies to --trajectory circle and figure-eight only, not to "
+            f"{args.trajectory} (its lane width is fixed at 2 m): drop --radius"
         )
     robot = None  # a URDF base: read once, below
     if args.system in SYSTEMS:
