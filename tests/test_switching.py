@@ -239,3 +239,24 @@ def test_a_path_that_stops_or_reverses_is_refused_at_its_first_time_and_place(ti
         TrajectoryError, match=r"back\.csv: the path stops at t = 4\.7\d* s, \(x, y\) = \(4\.9\d*,"
     ):
         tiago.setup(path, t_end=10.0)
+
+
+def test_records_are_in_the_world_frame_through_the_switches():
+    """Every row of a switched run, whichever chart it ran in, satisfies the world-frame
+    identities: J(q) q̇ = 0, and the recorded generalized force F gives the recorded λ
+    through the plant (1)–(2) at the recorded world state (so F was rotated back)."""
+    from nhmf.model import load
+
+    car = systems.get("car")
+    model, cons = load(car.spec.robot), car.constraints
+    r = run.simulate("car", "figure-eight", t_end=20.0, radius=5.0)
+    starts = [round(s["t"] / 1e-3) for s in r.meta["chart_switches"]]
+    assert len(starts) >= 4
+    rng = np.random.default_rng(7)
+    rows = sorted({*starts, *(k - 1 for k in starts), *rng.integers(0, r.t.size, 20).tolist()})
+    for k in rows:
+        q, qdot = r.q[k], r.qdot[k]
+        assert abs(cons.J(q) @ qdot).max() < 1e-9
+        v = cons.velocities(q, qdot)
+        _, lam = constrained_dynamics(model, cons, q, v, r.tau[k])
+        np.testing.assert_allclose(lam, r.lambda_[k], rtol=1e-6, atol=1e-6)

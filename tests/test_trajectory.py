@@ -293,3 +293,16 @@ def test_a_path_of_values_beyond_any_base_is_refused_before_its_spline_overflows
     p.write_text("t,x,y\n" + rows)
     with pytest.raises(errors.TrajectoryError, match=r"line 3 has a value beyond ±1e\+07"):
         PathSamples.read_csv(p)
+
+
+def test_a1_refusal_cites_the_first_time_it_fails():
+    """A decaying wave y = 2 e^(-0.3 x) sin x: the trolley's y1 = theta fails A1 first
+    near its first inflection (t ~ 2 s); the slowest sample is at a later, flatter one
+    (t ~ 5.2 s), which the refusal used to cite."""
+    t = np.linspace(0.0, 12.0, 241)
+    x = t + 0.5
+    y = 2 * np.exp(-0.3 * x) * np.sin(x)
+    with pytest.raises(errors.TrajectoryError, match="Assumption A1 fails at t = ") as exc:
+        FlatTrajectory.from_samples(t, x, y, chained=systems.get("trolley").chained)
+    t_fail = float(str(exc.value).split("t = ")[1].split(" s")[0])
+    assert 1.5 < t_fail < 2.5
