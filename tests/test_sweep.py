@@ -858,5 +858,8 @@ def test_a_sweep_takes_a_csv_path_as_nhmf_run_does(tmp_path, capsys):
     capsys.readouterr()
     assert cli.main([*argv, "--trajectory", "figure8", "--out", str(tmp_path / "b")]) == 2
     errs = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("nhmf: error")]
-    assert len(errs) == 1 and "must be one of circle, lane-change, or a CSV file" in errs[0]
+    assert (
+        len(errs) == 1
+        and "must be one of circle, lane-change, figure-eight, or a CSV file" in errs[0]
+    )
     assert not (tmp_path / "b").exists()
