@@ -39,6 +39,18 @@ isometrically, tan ψ' has slope 1/cos² ≤ 4 at π/3), so V_after ≤ c·V_bef
 bounded over the region; the controller's η and β̂ carry over.  With the dwell time
 the decay between switches beats the bounded jump (a dwell-time argument); each
 switch's V_before and V_after are recorded in ``meta["chart_switches"]``.
+
+Where the jump comes from: V = V₁ + ½ xᵀ D x with x = R₂(u − z).  V₁ (the chained errors
+and η) changes by a factor of order 1 (the positions rotate, tan's slope drops from 4
+to 1), but the embedded control z (17) is chart-dependent — it holds terms k·u_d1·e —
+so the velocity error u − z of the new chart is O(k²·|e|) where the old one had been
+driven small: V_after ≤ c·V_before with c the largest generalized eigenvalue of the
+two Hessians of V at the desired state (:func:`jump_constant`; both V vanish there).
+It grows with the gains and the speed: tiago on the figure-eight (k = 5, 0.3 m/s) c ≈
+75–96 (measured V_after/V_before ≤ 90), on the rounded square (0.7 m/s) c ≈ 300–430
+(measured ≤ 300); the car's soft gains (k = 1) ≤ 26.  The decay between switches
+(≥ 1.07 s apart on tiago's figure-eight) still wins: the error after 10 s stays below
+5·10⁻⁴ m through every switch (``tests/test_switching.py``).
 """
 
 from __future__ import annotations
