@@ -48,7 +48,7 @@ driven small: V_after ≤ c·V_before with c the largest generalized eigenvalue 
 two Hessians of V at the desired state (:func:`jump_constant`; both V vanish there).
 It grows with the gains and the speed: tiago on the figure-eight (k = 5, 0.3 m/s) c ≈
 75–96 (measured V_after/V_before ≤ 90), on the rounded square (0.7 m/s) c ≈ 300–430
-(measured ≤ 300); the car's soft gains (k = 1) ≤ 26.  The decay between switches
+(measured ≤ 300); the car (soft gains k = 1, 1 m/s): measured ≤ 25.  The decay between switches
 (≥ 1.07 s apart on tiago's figure-eight) still wins: the error after 10 s stays below
 5·10⁻⁴ m through every switch (``tests/test_switching.py``).
 """
