@@ -73,7 +73,18 @@ def test_abstract_chain_is_not_planar_and_is_refused():
     with pytest.raises(Exception, match="rotated world"):
         run.build("chain-3", "figure-eight")
     with pytest.raises(Exception, match="only 'circle'"):
-        run.build("trolley", "figure-eight")
+        run.build("trolley", "lane-change")
+
+
+def test_trolley_figure_eight_in_its_forward_chart():
+    """The paper's trolley (forward = body +y) in its forward chart y = (x, y, tan psi),
+    psi = theta + pi/2, re-anchored: from the paper's start (1 m, 0.5 rad off, at rest)
+    the error falls by three orders in 20 s, and lambda tracks lambda_d = 10 N."""
+    r = run.simulate("trolley", "figure-eight", t_end=20.0)
+    e = _errors(r)
+    assert r.meta["chart_switches"] and "re-anchored" in r.meta["chart"]
+    assert e[0] == pytest.approx(1.0) and e[-1] < 1e-2
+    assert abs(r.lambda_[-1, 0] - 10.0) < 0.2
 
 
 def test_plan_switches_at_the_threshold_with_the_dwell_time(tiago):

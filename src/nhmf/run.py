@@ -39,6 +39,7 @@ from .scenario import (
 )
 from .simulate import Actuation, Results, SimOptions, choice
 from .simulate import simulate as run_loop
+from .switching import SwitchedTrajectory
 from .trajectory import PathSamples
 
 __all__ = [
@@ -230,7 +231,6 @@ def build(
     beta0 = model.beta if sc.nominal else None
     if sc.nominal and gains is None:
         g = replace(g, rho=sc.rho_fraction * float(np.linalg.norm(model.beta)))
-    ctrl = RobustMotionForceController(model, sysm.constraints, sysm.chained, g, beta0=beta0)
     traj = make_trajectory(
         sysm,
         trajectory,
@@ -238,6 +238,10 @@ def build(
         speed=sc.speed if speed is None else speed,
         t_end=t_end,
     )
+    # the system's chart, or the one a switched trajectory re-anchors (the trolley's
+    # figure-eight: its forward chart, nhmf.switching)
+    chained = traj.chained if isinstance(traj, SwitchedTrajectory) else sysm.chained
+    ctrl = RobustMotionForceController(model, sysm.constraints, chained, g, beta0=beta0)
     return {"system": sysm, "scenario": sc, "model": model, "controller": ctrl, "trajectory": traj}
 
 
@@ -278,9 +282,9 @@ def simulate(
     off = _checks.vector(sc.offset if offset is None else offset, n, "offset")
     des0 = traj.at(0.0)
     q0 = des0.q + off
-    check_start(sysm.chained, q0, des0)
+    check_start(ctrl.chained, q0, des0)
     moving = sc.start_moving if start_moving is None else bool(start_moving)
-    qdot0 = moving_start(sysm.constraints, sysm.chained, q0, des0) if moving else np.zeros(n)
+    qdot0 = moving_start(sysm.constraints, ctrl.chained, q0, des0) if moving else np.zeros(n)
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
     opts = SimOptions(
         t_end=t_end,
@@ -297,7 +301,7 @@ def simulate(
         "controller": f"robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = {n})",
         "trajectory": trajectory_label(trajectory),
         "trajectory_parameters": {"radius": radius or sc.radius, "speed": speed or sc.speed},
-        "chart": sysm.chained.chart,
+        "chart": ctrl.chained.chart,
         "coordinates": list(model.coordinate_names),
         "coordinate_units": coordinate_units(model),
         "actuators": list(sysm.spec.actuators),

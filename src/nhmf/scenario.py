@@ -12,8 +12,8 @@ Trajectories (speed v [m/s] of the first flat output, radius R [m]):
   w = 2 m.  Not for the trolley: its chart y₁ = θ needs θ̇_d ≠ 0 (Assumption A1).
 - ``figure-eight`` — the lemniscate of Gerono x = R sin ωt, y = (R/2) sin 2ωt, half-width
   R, mean path speed v (:func:`nhmf.switching.figure_eight`), tracked in the forward chart
-  re-anchored along its heading (:mod:`nhmf.switching`).  For every planar base (not the
-  trolley, whose chart y₁ = θ needs θ̇_d ≠ 0, nor the abstract ``chain-n``).
+  re-anchored along its heading (:mod:`nhmf.switching`; the trolley's: its forward
+  chart, body +y forward).  For every planar base (not the abstract ``chain-n``).
 """
 
 from __future__ import annotations
@@ -111,6 +111,8 @@ def make_trajectory(
     t = sp.Symbol("t", real=True)
     n = system.chained.n
     if system.name == "trolley":
+        if name == "figure-eight":  # its forward chart (body +y forward), re-anchored
+            return switched_figure_eight(trolley_forward_chart(), system.constraints, R, v, t_end)
         if name != "circle":
             raise SettingError(
                 "the trolley's chained chart has y1 = theta, so u_d1 = theta_dot_d must stay away from "
@@ -132,6 +134,18 @@ def make_trajectory(
     x = v * t
     y = sp.Float(1.0) * (1 + sp.tanh((x - v * t_end / 3) / 2))
     return FlatTrajectory(x, y, t, n=n, chained=system.chained, name="lane-change")
+
+
+def trolley_forward_chart() -> Any:
+    """The trolley's ``forward`` chart: the unicycle at Q = (x, y) with forward = body +y
+    (ψ = θ + π/2), y = (x, y, tan ψ) on |ψ| < π/2 (:class:`nhmf.diffdrive.UnicycleChainedForm`)."""
+    import math
+    from types import SimpleNamespace
+
+    from .diffdrive import UnicycleChainedForm
+
+    geom = SimpleNamespace(heading_offset=math.pi / 2, reference=(0.0, 0.0))
+    return UnicycleChainedForm(geom, chart="forward")  # type: ignore[arg-type]
 
 
 def switched_figure_eight(
