@@ -31,6 +31,7 @@ kinematic loop of the paper: the embedded control z of eq. (17) with its η of e
 
 from __future__ import annotations
 
+import enum
 from dataclasses import replace
 from typing import Any
 
@@ -39,6 +40,7 @@ import numpy as np
 from .chained import ChainedForm
 from .constraints import NonholonomicConstraints
 from .controller import (
+    Adaptation,
     Command,
     Gains,
     RobustMotionForceController,
@@ -46,8 +48,119 @@ from .controller import (
     _frozen,
     _gain_matrix,
 )
+from .errors import SettingError
 from .model import PlanarBaseModel
 from .trajectory import Desired
+
+
+class ControllerKind(str, enum.Enum):
+    """The controllers nhmf runs and sweeps compare (one interface: ``tick`` → ``Command``):
+    the robust law of eqs. (15)–(19), its adaptive variant (Remark 4), and the two
+    baselines of this module."""
+
+    ROBUST = "robust"
+    ADAPTIVE = "adaptive"
+    COMPUTED_TORQUE = "computed-torque"
+    KINEMATIC_PD = "kinematic-pd"
+
+
+#: every controller's name (``--controller``, ``--controllers``)
+ALL_CONTROLLERS = tuple(k.value for k in ControllerKind)
+#: short names accepted for a controller (``pd``: ``kinematic-pd``)
+CONTROLLER_ALIASES = {"pd": "kinematic-pd"}
+
+
+def controller_kind(name: Any) -> ControllerKind:
+    """The :class:`ControllerKind` named ``name`` (an alias of
+    :data:`CONTROLLER_ALIASES` too); else one line naming the choices."""
+    if isinstance(name, ControllerKind):
+        return name
+    key = CONTROLLER_ALIASES.get(name, name) if isinstance(name, str) else name
+    try:
+        return ControllerKind(key)
+    except ValueError:
+        import difflib
+
+        names = [*ALL_CONTROLLERS, *CONTROLLER_ALIASES]
+        close = difflib.get_close_matches(str(name), names, n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        raise SettingError(
+            f"unknown controller {name!r}{hint}; the controllers are "
+            f"{', '.join(ALL_CONTROLLERS)} (pd for kinematic-pd)"
+        ) from None
+
+
+#: how results name each controller (``meta["controller"]``; ``{n}``: the chain)
+CONTROLLER_LABELS = {
+    "robust": "robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), {n})",
+    "adaptive": "adaptive motion/force (Remark 4 of Oya, Su & Katoh 2003, eqs. (15)-(19), {n})",
+    "computed-torque": "computed torque (eq. (15) with the nominal beta_0, rho = 0, {n})",
+    "kinematic-pd": "kinematic PD (z of eq. (17) servoed by a PD velocity loop, {n})",
+}
+
+
+def controller_kind_of(controller: Any) -> str:
+    """The :class:`ControllerKind` name of a controller object."""
+    if isinstance(controller, KinematicPDController):
+        return ControllerKind.KINEMATIC_PD.value
+    if isinstance(controller, ComputedTorqueController):
+        return ControllerKind.COMPUTED_TORQUE.value
+    if getattr(controller, "adaptation", None) is not None:
+        return ControllerKind.ADAPTIVE.value
+    return ControllerKind.ROBUST.value
+
+
+def controller_label(controller: Any, n: str) -> str:
+    """``meta["controller"]`` of a run with ``controller`` (``n``: e.g. ``"n = 3"``)."""
+    return CONTROLLER_LABELS[controller_kind_of(controller)].format(n=n)
+
+
+def pd_gains(model: PlanarBaseModel) -> tuple[np.ndarray, np.ndarray]:
+    """The PD baseline's (K_p, K_d) for a system or robot with a nominal model:
+    (20·D(0), D(0)), scaled by the nominal inertia (a gain choice, not model compensation)."""
+    D0 = model.D(np.zeros(model.n))
+    return 20.0 * D0, D0
+
+
+#: the PD baseline's (K_p, K_d) on the paper's trolley (no nominal model)
+PAPER_PD_GAINS = (20.0, 0.5)
+
+
+def make_controller(
+    kind: Any,
+    model: PlanarBaseModel,
+    constraints: NonholonomicConstraints,
+    chained: ChainedForm,
+    gains: Gains,
+    *,
+    basis: np.ndarray | None = None,
+    beta0: Any = None,
+    pd: tuple[Any, Any] = PAPER_PD_GAINS,
+    gamma: Any = 1.0,
+    box: tuple[Any, Any] | None = None,
+) -> RobustMotionForceController:
+    """The controller ``kind`` (:func:`controller_kind`) on one model, kinematics and
+    gains: ``robust`` (eqs. (15)–(19), nominal β₀ = ``beta0``, None: the paper's setting
+    without one), ``adaptive`` (Remark 4: β̂(0) = the nominal β, Γ = ``gamma``, projected
+    on ``box`` = (lower, upper) when given), ``computed-torque`` (the nominal β, ρ = 0) and
+    ``kinematic-pd`` (``pd`` = (K_p, K_d)).  The nominal β is ``beta0``, else the model's
+    β (Pᵀβ with a ``basis``)."""
+    k = controller_kind(kind)
+    args = (model, constraints, chained)
+    nominal = beta0
+    if nominal is None:
+        nominal = model.beta if basis is None else np.asarray(basis).T @ model.beta
+    if k is ControllerKind.ROBUST:
+        return RobustMotionForceController(*args, gains, basis=basis, beta0=beta0)
+    if k is ControllerKind.ADAPTIVE:
+        lo, hi = (None, None) if box is None else box
+        adapt = Adaptation(gamma=gamma, beta_hat0=nominal, lower=lo, upper=hi)
+        return RobustMotionForceController(
+            *args, gains, basis=basis, beta0=nominal, adaptation=adapt
+        )
+    if k is ControllerKind.COMPUTED_TORQUE:
+        return ComputedTorqueController(*args, gains, basis=basis, beta0=nominal)
+    return KinematicPDController(*args, gains, K_p=pd[0], K_d=pd[1])
 
 
 def pd_force(K_p: Any, K_d: Any, R2: Any, u: Any, z: Any, z_dot: Any) -> Any:

@@ -62,7 +62,11 @@ RUN_KEYS: dict[str, Any] = {
     "track_scale": 1.0,
     "package_dirs": [],
     "xacro_args": {},
+    "controller": "robust",
+    "offset": None,
 }
+#: the ``[gains]`` keys (``nhmf.controller.GAIN_NAMES``, listed here so that reading a
+#: config imports nothing heavy; a test compares them)
 GAIN_KEYS = ("K_e", "k0", "k1", "k2", "k3", "k_tail", "rho", "K_lambda", "eps")
 SECTIONS = {"run": ("nhmf", "run", "gains", "versions"), "sweep": ("nhmf", "sweep", "versions")}
 NHMF_KEYS = ("version", "commit", "dirty", "command")
@@ -230,7 +234,7 @@ def _known(path: Path, table: Any, valid: tuple[str, ...], prefix: str) -> None:
 #: ``[run]`` keys that hold text (a file name, a choice) and nothing else
 _TEXT_KEYS = frozenset(
     {"system", "trajectory", "integrator", "actuation", "force_feedback", "wheel_model",
-     "robot_path", "robot_sha256", "trajectory_sha256"}
+     "robot_path", "robot_sha256", "trajectory_sha256", "controller"}
 )  # fmt: skip
 
 

@@ -42,7 +42,9 @@ round-off, or gets none.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -137,6 +139,13 @@ class Gains:
             self, "K_lambda", _gain_matrix(self.K_lambda, "K_lambda", definite=False)
         )
 
+    def replace(self, **changes: Any) -> Gains:
+        """These gains with only the named fields changed (``gains.replace(k0=2)``),
+        checked as the constructor checks them; an unknown name is refused with a
+        did-you-mean."""
+        check_gain_names(changes)
+        return dataclasses.replace(self, **changes)
+
     def k_vector(self, n: int) -> np.ndarray:
         """(k₁, …, k_n) for chain length n (k_tail padded with its last value, or k₃)."""
         ks = [self.k1, self.k2, self.k3, *self.k_tail]
@@ -159,10 +168,79 @@ class Gains:
                 return x.tolist()
             return list(x) if isinstance(x, tuple) else x
 
-        return {
-            k: conv(getattr(self, k))
-            for k in ("K_e", "k0", "k1", "k2", "k3", "k_tail", "rho", "K_lambda", "eps")
-        }
+        return {k: conv(getattr(self, k)) for k in GAIN_NAMES}
+
+
+#: the fields of :class:`Gains`, in the order they are written (config.toml, meta)
+GAIN_NAMES = ("K_e", "k0", "k1", "k2", "k3", "k_tail", "rho", "K_lambda", "eps")
+
+
+def check_gain_names(names: Any) -> None:
+    """Raise :class:`SettingError` (one line, with a did-you-mean) for a name that is not
+    a field of :class:`Gains`."""
+    import difflib
+
+    for name in names:
+        if name not in GAIN_NAMES:
+            lower = {g.lower().replace("o", "0"): g for g in GAIN_NAMES}
+            key = str(name).lower().replace("o", "0")
+            close = difflib.get_close_matches(key, list(lower), n=1, cutoff=0.5)
+            hint = f" (did you mean {lower[close[0]]}?)" if close else ""
+            raise SettingError(
+                f"unknown gain {name!r}{hint}; the gains are {', '.join(GAIN_NAMES)}"
+            )
+
+
+def resolve_gains(default: Gains, gains: Gains | Mapping[str, Any] | None) -> Gains:
+    """The gains a run uses: ``default`` (the system's or robot's own, e.g.
+    :func:`nhmf.scenario.urdf_gains`) when ``gains`` is None, ``gains`` itself when it is a
+    :class:`Gains` (taken whole), and ``default`` with only the named fields changed when
+    it is a mapping (``{"k0": 2}``: :meth:`Gains.replace`)."""
+    if gains is None:
+        return default
+    if isinstance(gains, Gains):
+        return gains
+    if isinstance(gains, Mapping):
+        return default.replace(**gains)
+    raise SettingError(
+        f"gains must be a nhmf.controller.Gains or a mapping of gain names to values "
+        f"(e.g. {{'k0': 2}}), got {type(gains).__name__}"
+    )
+
+
+def parse_gain(text: str) -> tuple[str, Any]:
+    """One ``NAME=V`` gain setting (``--gain``), checked: ``V`` a number (``k0=2``; for
+    ``K_e``/``K_lambda`` a scalar means V·I), a comma-separated list (``k_tail=1,2``; for
+    ``K_e``/``K_lambda`` the diagonal, ``K_e=5,5,1``) or rows separated by ``;``
+    (``K_e=2,0,0;0,2,0;0,0,1``: a full matrix)."""
+    name, eq, value = str(text).partition("=")
+    name, value = name.strip(), value.strip()
+    if not eq or not name or not value:
+        raise SettingError(
+            f"a gain setting is NAME=VALUE (e.g. k0=2, K_e=5,5,1, k_tail=1,2), got {text!r}"
+        )
+    check_gain_names([name])
+    try:
+        rows = [[float(x) for x in row.split(",")] for row in value.split(";")]
+    except ValueError:
+        raise SettingError(
+            f"gain {name}={value!r}: VALUE must be a number, a comma-separated list or "
+            "rows separated by ';' (e.g. k0=2, K_e=5,5,1, K_e=2,0;0,2)"
+        ) from None
+    if not all(math.isfinite(x) for row in rows for x in row):
+        raise SettingError(f"gain {name}={value!r} must be finite")
+    if len(rows) > 1:
+        if name not in ("K_e", "K_lambda"):
+            raise SettingError(f"gain {name} is not a matrix: give a number, not rows ({value!r})")
+        return name, rows
+    row = rows[0]
+    if name == "k_tail":
+        return name, tuple(row)
+    if len(row) == 1:
+        return name, row[0]
+    if name in ("K_e", "K_lambda"):
+        return name, np.diag(row).tolist()
+    raise SettingError(f"gain {name} is one number, got {len(row)} ({value!r})")
 
 
 def _gain_matrix(value: Any, name: str, *, definite: bool) -> float | np.ndarray:

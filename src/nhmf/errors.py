@@ -42,7 +42,21 @@ _OPTIONS = {
     "oversubscribe": ("--oversubscribe", "oversubscribe=True"),
     "role": ("--role JOINT=ROLE", "roles={joint: role}"),
     "xacro_arg": ("--xacro-arg NAME:=VALUE", "xacro_args={name: value}"),
+    "dt": ("--dt", "dt"),
+    "speed": ("--speed", "speed"),
+    "gain": ("--gain NAME=V", "gains={name: value}"),
 }
+
+
+def rounded(value: Any, digits: int = 4) -> str:
+    """``value`` (a number, or nested lists/tuples of them) as text with ``digits``
+    significant digits: what messages show of a state (never 17-digit floats)."""
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(rounded(v, digits) for v in value) + "]"
+    try:
+        return f"{float(value):.{digits}g}"
+    except (TypeError, ValueError):
+        return str(value)
 
 
 def option(name: str) -> str:
@@ -171,9 +185,11 @@ class SimulationDivergedError(NhmfError, ArithmeticError):
     def __init__(self, t: float, last_state: dict[str, Any], what: str) -> None:
         self.t = t
         self.last_state = last_state
-        shown = ", ".join(f"{k}={v}" for k, v in last_state.items())
+        shown = ", ".join(f"{k}={rounded(v)}" for k, v in last_state.items())
         super().__init__(
-            f"simulation diverged at t = {t:.6g} s ({what}); last finite state: {shown}"
+            f"simulation diverged at t = {t:.4g} s ({what}); last finite state: {shown}; "
+            f"try a smaller {setting('dt')}, a slower {setting('speed')}, gentler gains "
+            f"({option('gain')}) or another trajectory"
         )
 
 

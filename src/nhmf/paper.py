@@ -12,16 +12,17 @@ paper.  The plant may use other (m, I_o): the uncertainty the paper is about.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from . import _checks, report
+from .baselines import controller_kind_of, controller_label, make_controller
 from .chained import TrolleyChainedForm
 from .constraints import TrolleyConstraints
-from .controller import Gains, RobustMotionForceController
+from .controller import Gains, resolve_gains
 from .model import PlanarBaseModel, load
 from .results import Results, coordinate_units
 from .simulate import SimOptions
@@ -30,8 +31,9 @@ from .trajectory import trolley_circle
 
 #: indices of m and I_zz of the base body in β
 PAPER_PARAMETERS = (0, 9)
-#: q(0), q̇(0) of Sec. IV
+#: q(0), q̇(0) of Sec. IV (q(0) = q_d(0) + OFFSET, q_d(0) = (2, 0, 0))
 Q0 = (3.0, 0.0, 0.5)
+OFFSET = (1.0, 0.0, 0.5)
 QDOT0 = (0.0, 0.0, 0.0)
 LAMBDA_D = 10.0
 
@@ -71,14 +73,23 @@ def plant_model(model: PlanarBaseModel, *, m: float | None, I_o: float | None) -
     return model.with_parameters(beta)
 
 
-def build(setup: PaperSetup | None = None, *, gains: Gains | None = None) -> dict[str, Any]:
-    """Model, plant, constraints, chained form, controller and trajectory of Sec. IV."""
+def build(
+    setup: PaperSetup | None = None,
+    *,
+    gains: Gains | Mapping[str, Any] | None = None,
+    controller: str = "robust",
+) -> dict[str, Any]:
+    """Model, plant, constraints, chained form, controller and trajectory of Sec. IV
+    (``gains``: None the paper's, a mapping changes only the gains it names;
+    ``controller``: robust, adaptive, computed-torque or pd,
+    :func:`nhmf.baselines.make_controller`, the nominal β of the others the trolley's
+    [m, I_o])."""
     setup = setup or PaperSetup()
     model = load("trolley")
     cons = TrolleyConstraints(L=setup.L, P=setup.P)
     chained = TrolleyChainedForm()
-    ctrl = RobustMotionForceController(
-        model, cons, chained, gains or Gains(), basis=paper_basis(model)
+    ctrl = make_controller(
+        controller, model, cons, chained, resolve_gains(Gains(), gains), basis=paper_basis(model)
     )
     plant = plant_model(model, m=setup.plant_m, I_o=setup.plant_I_o)
     return {
@@ -100,10 +111,21 @@ def simulate(
     force_feedback: str = "exact",
     sensor_bandwidth: float = 100.0,
     setup: PaperSetup | None = None,
-    gains: Gains | None = None,
+    gains: Gains | Mapping[str, Any] | None = None,
     progress: Callable[[float], None] | None = None,
+    offset: Any = None,
+    controller: str = "robust",
+    on_failure: str = "raise",
 ) -> Results:
-    """Run Sec. IV and return the results (see the module docstring)."""
+    """Run Sec. IV and return the results (see the module docstring): from q(0) =
+    q_d(0) + ``offset`` (x [m], y [m], θ [rad]; None: :data:`OFFSET`, the paper's q(0) =
+    :data:`Q0`), with ``gains`` (a mapping changes only the gains it names) and
+    ``controller`` (:func:`build`); ``on_failure`` as :class:`nhmf.simulate.SimOptions`."""
+    parts = build(setup, gains=gains, controller=controller)
+    q0: Any = Q0
+    if offset is not None:
+        q0 = parts["trajectory"].at(0.0).q + _checks.vector(offset, 3, "offset (x, y, theta)")
+        parts["chained"].check_chart(q0, t=0.0)
     opts = SimOptions(
         t_end=t_end,
         dt=dt,
@@ -111,12 +133,13 @@ def simulate(
         actuation=actuation,
         force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
+        on_failure=on_failure,
     )
-    parts = build(setup, gains=gains)
     plant = parts["plant"]
     meta = {
         "robot": "trolley",
-        "controller": "robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = 3)",
+        "controller": controller_label(parts["controller"], "n = 3"),
+        "controller_kind": controller_kind_of(parts["controller"]),
         "trajectory": "circle q_d = [2 cos t, 2 sin t, t]",
         "plant_parameters": {"m": float(plant.beta[0]), "I_o": float(plant.beta[9])},
         "coordinates": list(plant.coordinate_names),
@@ -126,7 +149,7 @@ def simulate(
         plant,
         parts["controller"],
         parts["trajectory"],
-        q0=Q0,
+        q0=q0,
         qdot0=QDOT0,
         lambda_d=LAMBDA_D,
         options=opts,

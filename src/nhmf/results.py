@@ -50,7 +50,7 @@ ARRAYS = {
 }
 
 
-@dataclass
+@dataclass(repr=False)
 class Results:
     """Arrays of a closed-loop run (rows: time samples), and ``meta`` describing it.
 
@@ -77,6 +77,35 @@ class Results:
     beta_hat: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     """N×l estimates of the adaptive law (N×0 without adaptation)."""
     meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """``"ok"``, or ``"failed"`` for a run that stopped at a failure and kept what it
+        computed (``meta["status"]``; results written before nhmf recorded it: ``"ok"``)."""
+        return str(self.meta.get("status", "ok"))
+
+    @property
+    def failed(self) -> bool:
+        """Whether the run stopped at a failure (:attr:`failure` says when and why)."""
+        return self.status == "failed"
+
+    @property
+    def failure(self) -> dict[str, Any] | None:
+        """``{"t": s, "kind": error class name, "message": str}`` of a failed run, else None."""
+        found = self.meta.get("failure")
+        return dict(found) if self.failed and isinstance(found, dict) else None
+
+    def __repr__(self) -> str:
+        """One line: the samples, the span, the sizes and the status (not the arrays)."""
+        t = np.asarray(self.t)
+        span = f"t = {t[0]:.4g}..{t[-1]:.4g} s" if t.size else "no samples"
+        n = np.shape(self.q)[1] if np.ndim(self.q) == 2 else 0
+        what = self.meta.get("system") or self.meta.get("robot") or "run"
+        state = "ok"
+        if self.failed:
+            f = self.failure or {}
+            state = f"failed at t = {float(f.get('t', float('nan'))):.4g} s ({f.get('kind', '?')})"
+        return f"Results({what}: {t.size} samples, {span}, n = {n}, {state})"
 
     def index_at(self, t: float) -> int:
         """Index of the sample nearest to time ``t``."""

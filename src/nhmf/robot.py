@@ -29,6 +29,7 @@ from .scenario import (
     URDF_SCENARIO,
     URDF_TRAJECTORIES,
     Scenario,
+    horizon,
     make_trajectory,
     moving_start,
     trajectory_label,
@@ -231,14 +232,24 @@ class Robot:
         *,
         radius: float | None = None,
         speed: float | None = None,
-        t_end: float = 60.0,
+        t_end: float | None = None,
         gains: Any = None,
+        controller: str = "robust",
     ) -> Setup:
         """The closed-loop problem on this base (module docstring): ``radius`` [m] and
         ``speed`` [m/s] of a named trajectory (default: :attr:`scenario`'s), the horizon
-        ``t_end`` [s], and ``gains`` (default: the scenario's, with K_e = 5·D(0), a nominal
-        β₀ = the model's β, ρ = 0.2‖β₀‖ and ε = max(20, ρ), :func:`nhmf.scenario.urdf_gains`)."""
-        from .controller import RobustMotionForceController
+        ``t_end`` [s] (default: a sampled path's last sample, else the scenario's 40 s,
+        :func:`nhmf.scenario.horizon`), ``gains`` (default: the scenario's, with K_e =
+        5·D(0), a nominal β₀ = the model's β, ρ = 0.2‖β₀‖ and ε = max(20, ρ),
+        :func:`nhmf.scenario.urdf_gains`; a mapping changes only the gains it names,
+        :func:`nhmf.controller.resolve_gains`) and the ``controller``
+        (:func:`nhmf.baselines.make_controller`: robust, adaptive, computed-torque, pd).
+
+        A car-like base's desired path is checked on the whole horizon before any work:
+        the steering joint's limits, and the chart |ψ| < π/2, |φ| < π/2 of its chained
+        form."""
+        from .baselines import make_controller, pd_gains
+        from .controller import resolve_gains
 
         if not isinstance(trajectory, PathSamples) and trajectory not in URDF_TRAJECTORIES:
             raise SettingError(
@@ -247,19 +258,18 @@ class Robot:
         sc = self.scenario
         R = sc.radius if radius is None else _checks.positive(radius, "radius")
         v = sc.speed if speed is None else _checks.positive(speed, "speed")
-        t_end = _checks.positive(t_end, "t_end")
+        t_end = horizon(trajectory, t_end, sc)
         if self.kind == "car-like":
             from . import carlike
 
             chained = self.system.chained
             traj = make_trajectory(self.system, trajectory, radius=R, speed=v, t_end=t_end)
-            phi_max = max(
-                abs(float(np.asarray(traj.at(t).q)[3]) * self.geometry.steer_sign)
-                for t in np.linspace(0.0, t_end, 201)
-            )
-            carlike.steering_check(
-                self.geometry, phi_max, where=f"the {trajectory_label(trajectory)} of {t_end:g} s"
-            )
+            grid = np.linspace(0.0, t_end, 201)
+            q_d = [np.asarray(traj.at(t).q, dtype=float) for t in grid]
+            phi_max = max(abs(float(q[3]) * self.geometry.steer_sign) for q in q_d)
+            where = f"the {trajectory_label(trajectory)} of {t_end:g} s"
+            carlike.steering_check(self.geometry, phi_max, where=where)
+            _chart_check(chained, grid, q_d, self.model.n, where)
         elif isinstance(trajectory, PathSamples):
             chained, traj = _sampled_unicycle(self.geometry, trajectory, t_end)
         else:
@@ -270,16 +280,18 @@ class Robot:
         law = self.law_model if self.law_model is not None else self.model
         basis, beta0 = friction_basis(law)
         rigid = law if law.joint_friction is None else law.with_joint_friction(None)
-        g = gains or urdf_gains(sc, rigid)  # ρ from the inertial parameters (friction_basis)
-        ctrl = RobustMotionForceController(
-            law, self.constraints, chained, g, basis=basis,
-            beta0=law.beta if basis is None else beta0,
+        # ρ from the inertial parameters (friction_basis)
+        g = resolve_gains(urdf_gains(sc, rigid), gains)
+        ctrl = make_controller(
+            controller, law, self.constraints, chained, g, basis=basis,
+            beta0=law.beta if basis is None else beta0, pd=pd_gains(rigid),
         )  # fmt: skip
         return Setup(
             robot=self,
             chained=chained,
             trajectory=traj,
             controller=ctrl,
+            t_end=t_end,
             radius=R,
             speed=v,
             label=trajectory_label(trajectory),
@@ -303,6 +315,8 @@ class Setup:
     """The named trajectory's speed [m/s]."""
     label: str
     """The trajectory's name as results record it (a sampled path: its file)."""
+    t_end: float = 40.0
+    """The horizon [s] the trajectory was built and checked for."""
 
     @property
     def model(self) -> Any:
@@ -342,6 +356,7 @@ class Setup:
     def meta(self) -> dict[str, Any]:
         """What a run on this set-up records of it (``Results.meta``)."""
         robot, model = self.robot, self.robot.model
+        from .baselines import controller_kind_of, controller_label
         from .results import coordinate_units
 
         return {
@@ -350,8 +365,8 @@ class Setup:
             "robot_sha256": robot.sha256,
             "system": model.name,
             "n": model.n,
-            "controller": "robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), "
-            f"n = {self.chained.n} chain)",
+            "controller": controller_label(self.controller, f"n = {self.chained.n} chain"),
+            "controller_kind": controller_kind_of(self.controller),
             "trajectory": self.label,
             "trajectory_parameters": {"radius": self.radius, "speed": self.speed},
             "chart": self.chained.chart,
@@ -585,6 +600,24 @@ def _warn_limited_wheels(desc: Any, joints: Sequence[str]) -> None:
                 UrdfWarning,
                 stacklevel=4,
             )
+
+
+def _chart_check(chained: Any, grid: Any, q_d: Sequence[np.ndarray], n: int, where: str) -> None:
+    """Refuse, with the first time, a desired path that leaves the chart of ``chained``
+    (q_d padded with zeros to the model's n coordinates, as :meth:`Setup.start` does)."""
+    from .errors import ChartError
+
+    for t, q in zip(grid, q_d, strict=True):
+        full = np.zeros(n)
+        full[: len(q)] = q
+        try:
+            chained.check_chart(full)
+        except ChartError:
+            raise ChartError(
+                f"{where} leaves the chart of the chained form ({chained.chart}) at t = "
+                f"{t:.4g} s (q_d = {np.round(q, 4).tolist()}): use a larger --radius, a "
+                "slower --speed, a shorter --t-end or another trajectory"
+            ) from None
 
 
 def _sampled_unicycle(geom: Any, path: PathSamples, t_end: float) -> tuple[Any, Trajectory]:

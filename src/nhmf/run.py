@@ -16,7 +16,14 @@ from typing import Any
 import numpy as np
 
 from . import _checks, report, systems
-from .controller import Gains, RobustMotionForceController
+from .baselines import (
+    PAPER_PD_GAINS,
+    controller_kind_of,
+    controller_label,
+    make_controller,
+    pd_gains,
+)
+from .controller import Gains, resolve_gains
 from .errors import SettingError
 from .model import load
 from .results import coordinate_units
@@ -30,6 +37,7 @@ from .scenario import (
     URDF_SCENARIO,
     URDF_TRAJECTORIES,
     Scenario,
+    horizon,
     make_trajectory,
     moving_start,
     scenario,
@@ -72,16 +80,17 @@ def build_urdf_base(
     wheel_model: str = "massless",
     radius: float | None = None,
     speed: float | None = None,
-    t_end: float = 60.0,
+    t_end: float | None = None,
     wheel_radius: float | Mapping[str, float] | None = None,
     lock: Mapping[str, float] | None = None,
-    gains: Gains | None = None,
+    gains: Gains | Mapping[str, Any] | None = None,
     wheels: tuple[str, str] | None = None,
     track_scale: float = 1.0,
     package_dirs: Sequence[str] | None = None,
     roles: Mapping[str, str] | None = None,
     xacro_args: Mapping[str, str] | None = None,
     joint_friction: str = "model",
+    controller: str = "robust",
 ) -> Setup:
     """A URDF mobile base on a trajectory: :func:`nhmf.robot.read_robot` (the base's kind,
     geometry, model and constraints; ``wheel_model``, ``wheel_radius``, ``lock``,
@@ -89,7 +98,9 @@ def build_urdf_base(
     :func:`nhmf.bases.classify`), ``xacro_args``, ``joint_friction``: the driven wheels'
     URDF ``<dynamics>`` in the plant and the controller's model, the plant only, or
     neither, :data:`nhmf.friction.MODES`) then :meth:`Robot.setup` (chained form,
-    trajectory, controller; ``radius``, ``speed``, ``t_end``, ``gains``)."""
+    trajectory, controller; ``radius``, ``speed``, ``t_end`` (None: a sampled path's last
+    sample, else 40 s), ``gains`` (a mapping changes only the gains it names),
+    ``controller``)."""
     base = _robot(
         robot,
         wheel_model=wheel_model,
@@ -102,7 +113,9 @@ def build_urdf_base(
         xacro_args=xacro_args,
         joint_friction=joint_friction,
     )
-    return base.setup(trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains)
+    return base.setup(
+        trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains, controller=controller
+    )
 
 
 def _robot(robot: str | Robot, **options: Any) -> Robot:
@@ -132,7 +145,7 @@ def simulate_urdf_base(
     wheel_model: str = "massless",
     radius: float | None = None,
     speed: float | None = None,
-    t_end: float = 60.0,
+    t_end: float | None = None,
     dt: float = 1e-3,
     integrator: str = "semi-implicit",
     actuation: str = "wheels",
@@ -143,7 +156,7 @@ def simulate_urdf_base(
     saturate: bool = True,
     wheel_radius: float | Mapping[str, float] | None = None,
     lock: Mapping[str, float] | None = None,
-    gains: Gains | None = None,
+    gains: Gains | Mapping[str, Any] | None = None,
     plant_beta: Any = None,
     progress: Callable[[float], None] | None = None,
     wheels: tuple[str, str] | None = None,
@@ -152,6 +165,8 @@ def simulate_urdf_base(
     roles: Mapping[str, str] | None = None,
     xacro_args: Mapping[str, str] | None = None,
     joint_friction: str = "model",
+    controller: str = "robust",
+    on_failure: str = "raise",
 ) -> Results:
     """Close the loop on a URDF mobile base (wheel torques by default).
 
@@ -162,6 +177,13 @@ def simulate_urdf_base(
     steering angle), moving with the desired chained velocity.  ``saturate`` clips the
     actuator torques at the URDF's ``<limit effort>`` (when every actuator has one); the
     fraction of saturated samples is reported in ``meta["saturated_fraction"]``.
+
+    The defaults are the command line's (``nhmf run ROBOT``): ``t_end`` None is a sampled
+    path's last sample, else 40 s; ``gains`` None are :func:`nhmf.scenario.urdf_gains`
+    (K_e = 5·D(0), ρ = 0.2‖β‖, ε = max(20, ρ)), and a mapping (``{"k0": 2}``) changes
+    only the gains it names; ``controller``: robust, adaptive, computed-torque or pd
+    (:func:`nhmf.baselines.make_controller`); ``on_failure``: ``"raise"`` or ``"keep"``
+    (:class:`nhmf.simulate.SimOptions`: the results up to a failure, marked failed).
     """
     setup = build_urdf_base(
         robot,
@@ -179,19 +201,21 @@ def simulate_urdf_base(
         roles=roles,
         xacro_args=xacro_args,
         joint_friction=joint_friction,
+        controller=controller,
     )
     model = setup.model
     q0, qdot0 = setup.start(offset)
     act = choice(Actuation, actuation, "actuation")
     limits = setup.robot.torque_limits() if saturate and act is Actuation.WHEELS else None
     opts = SimOptions(
-        t_end=t_end,
+        t_end=setup.t_end,
         dt=dt,
         integrator=integrator,
         actuation=act,
         force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
         torque_limits=limits,
+        on_failure=on_failure,
     )
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
     return run_loop(
@@ -213,22 +237,29 @@ def build(
     *,
     radius: float | None = None,
     speed: float | None = None,
-    t_end: float = 30.0,
-    gains: Gains | None = None,
+    t_end: float | None = None,
+    gains: Gains | Mapping[str, Any] | None = None,
+    controller: str = "robust",
 ) -> dict[str, Any]:
-    """System, model, controller and trajectory of one scenario."""
+    """System, model, controller and trajectory of one scenario (and its horizon
+    ``t_end``: None a sampled path's last sample, else the scenario's 30 s); ``gains``
+    None: the scenario's (ρ = 0.2‖β₀‖ with a nominal model), a mapping changes only the
+    gains it names (:func:`nhmf.controller.resolve_gains`)."""
     sysm = systems.get(system)
     sc = scenario(sysm.name, sysm.constraints.n)
+    t_end = horizon(trajectory, t_end, sc)
     model = load(sysm.spec.robot)
     if model.n != sysm.constraints.n:
         raise SettingError(
             f"{sysm.spec.robot} has n = {model.n}, the {system} kinematics n = {sysm.constraints.n}"
         )
-    g = gains or sc.gains
+    default = sc.gains
     beta0 = model.beta if sc.nominal else None
-    if sc.nominal and gains is None:
-        g = replace(g, rho=sc.rho_fraction * float(np.linalg.norm(model.beta)))
-    ctrl = RobustMotionForceController(model, sysm.constraints, sysm.chained, g, beta0=beta0)
+    if sc.nominal:
+        default = replace(default, rho=sc.rho_fraction * float(np.linalg.norm(model.beta)))
+    g = resolve_gains(default, gains)
+    pd = pd_gains(model) if sc.nominal else PAPER_PD_GAINS
+    ctrl = make_controller(controller, model, sysm.constraints, sysm.chained, g, beta0=beta0, pd=pd)
     traj = make_trajectory(
         sysm,
         trajectory,
@@ -236,7 +267,14 @@ def build(
         speed=sc.speed if speed is None else speed,
         t_end=t_end,
     )
-    return {"system": sysm, "scenario": sc, "model": model, "controller": ctrl, "trajectory": traj}
+    return {
+        "system": sysm,
+        "scenario": sc,
+        "model": model,
+        "controller": ctrl,
+        "trajectory": traj,
+        "t_end": t_end,
+    }
 
 
 def simulate(
@@ -245,7 +283,7 @@ def simulate(
     *,
     radius: float | None = None,
     speed: float | None = None,
-    t_end: float = 30.0,
+    t_end: float | None = None,
     dt: float = 1e-3,
     integrator: str = "semi-implicit",
     actuation: str = "generalized",
@@ -253,10 +291,12 @@ def simulate(
     sensor_bandwidth: float = 100.0,
     lambda_d: float | None = None,
     offset: Any = None,
-    gains: Gains | None = None,
+    gains: Gains | Mapping[str, Any] | None = None,
     plant_beta: Any = None,
     progress: Callable[[float], None] | None = None,
     start_moving: bool | None = None,
+    controller: str = "robust",
+    on_failure: str = "raise",
 ) -> Results:
     """Run ``system`` on ``trajectory`` from q_d(0) + ``offset``; see the module docstring.
 
@@ -267,8 +307,21 @@ def simulate(
     (:class:`~nhmf.trajectory.PathSamples`).
 
     ``plant_beta`` gives the plant other inertial parameters than the controller's model.
+    The defaults are the command line's (``nhmf run SYSTEM``): ``t_end`` None is a
+    sampled path's last sample, else 30 s; ``gains`` a mapping changes only the gains it
+    names; ``controller``: robust, adaptive, computed-torque or pd; ``on_failure``:
+    ``"raise"`` or ``"keep"`` (:class:`nhmf.simulate.SimOptions`).
     """
-    parts = build(system, trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains)
+    parts = build(
+        system,
+        trajectory,
+        radius=radius,
+        speed=speed,
+        t_end=t_end,
+        gains=gains,
+        controller=controller,
+    )
+    t_end = parts["t_end"]
     sysm, sc, model, ctrl, traj = (
         parts[k] for k in ("system", "scenario", "model", "controller", "trajectory")
     )
@@ -287,12 +340,14 @@ def simulate(
         actuation=actuation,
         force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
+        on_failure=on_failure,
     )
     meta = {
         "robot": sysm.spec.robot,
         "system": sysm.name,
         "n": n,
-        "controller": f"robust motion/force (Oya, Su & Katoh 2003, eqs. (15)-(19), n = {n})",
+        "controller": controller_label(ctrl, f"n = {n}"),
+        "controller_kind": controller_kind_of(ctrl),
         "trajectory": trajectory_label(trajectory),
         "trajectory_parameters": {"radius": radius or sc.radius, "speed": speed or sc.speed},
         "chart": sysm.chained.chart,

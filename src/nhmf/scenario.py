@@ -42,6 +42,9 @@ class Scenario:
     rho_fraction: float = 0.2
     start_moving: bool = True
     """Start with the chained velocity u = u_d(0) (q̇₀ = R₂(q₀) u_d(0)) instead of at rest."""
+    t_end: float = 30.0
+    """The horizon [s] of a named trajectory (a sampled path's: its last sample,
+    :func:`horizon`)."""
 
 
 #: gentle backstepping gains for the n = 3, 4 demos (the paper's 5s whip a car's steering)
@@ -130,10 +133,17 @@ def make_trajectory(
 
 #: defaults for URDF differential-drive and skid-steer bases (tiago's: 1 m circle at
 #: 0.3 m/s, 0.2 m off)
-URDF_SCENARIO = Scenario(radius=1.0, speed=0.3, offset=(0.0, 0.2, 0.0), lambda_d=0.0, gains=Gains())
+URDF_SCENARIO = Scenario(
+    radius=1.0, speed=0.3, offset=(0.0, 0.2, 0.0), lambda_d=0.0, gains=Gains(), t_end=40.0
+)
 #: defaults for URDF car-like bases: the built-in car's (25 m arc, 1 m/s, soft gains)
 URDF_CAR_SCENARIO = Scenario(
-    radius=25.0, speed=1.0, offset=(0.0, 0.2, 0.0, 0.0), lambda_d=0.0, gains=SOFT_GAINS
+    radius=25.0,
+    speed=1.0,
+    offset=(0.0, 0.2, 0.0, 0.0),
+    lambda_d=0.0,
+    gains=SOFT_GAINS,
+    t_end=40.0,
 )
 URDF_TRAJECTORIES = {"circle": "heading", "lane-change": "forward"}
 #: boundary layer for URDF bases (at least; :func:`urdf_gains`): the full wheel model's
@@ -148,6 +158,16 @@ def urdf_gains(sc: Scenario, model: Any) -> Gains:
     ρ/ε stays ≤ 1 however heavy the robot (a 40 t car's ρ is 3·10⁴)."""
     rho = sc.rho_fraction * float(np.linalg.norm(model.beta))
     return replace(sc.gains, K_e=5.0 * model.D(np.zeros(model.n)), rho=rho, eps=max(URDF_EPS, rho))
+
+
+def horizon(trajectory: str | PathSamples, t_end: float | None, sc: Scenario) -> float:
+    """The horizon [s] of a run (the same from Python and the command line): ``t_end``
+    when given, else a sampled path's last sample, else the scenario's ``t_end``."""
+    if t_end is not None:
+        return _checks.positive(t_end, "t_end")
+    if isinstance(trajectory, PathSamples):
+        return float(trajectory.duration)
+    return float(sc.t_end)
 
 
 def trajectory_label(trajectory: str | PathSamples) -> str:

@@ -49,6 +49,7 @@ from .constraints import force_reachability
 from .controller import RobustMotionForceController, sensor_rate
 from .errors import (
     AssumptionWarning,
+    ChartError,
     ForceNotControllableWarning,
     MemoryBudgetError,
     NhmfError,
@@ -142,6 +143,10 @@ def check_memory(
     return need
 
 
+#: what a run that fails on the way does (:attr:`SimOptions.on_failure`)
+ON_FAILURE = ("raise", "keep")
+
+
 @dataclass(frozen=True)
 class SimOptions:
     """Options of :func:`simulate` (all keyword-only, validated)."""
@@ -164,6 +169,12 @@ class SimOptions:
     """Memory budget of the recorded samples [bytes] (None: the current
     :func:`memory_budget`, by default :data:`DEFAULT_MAX_MEMORY` = 4 GB); a run whose
     :func:`memory_estimate` exceeds it is refused before it starts."""
+    on_failure: str = "raise"
+    """What a run that fails on the way does (it diverges: :class:`SimulationDivergedError`;
+    or leaves the chart: :class:`ChartError`): ``"raise"`` the error (nothing returned),
+    or ``"keep"``: return the results up to the failure (its last finite samples), with
+    ``meta["status"] = "failed"`` and ``meta["failure"] = {"t", "kind", "message"}``
+    (:attr:`Results.failure`).  Errors before the run (bad input) always raise."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_end", _checks.positive(self.t_end, "t_end"))
@@ -186,6 +197,10 @@ class SimOptions:
         )
         if self.max_memory is not None:
             object.__setattr__(self, "max_memory", _checks.positive(self.max_memory, "max_memory"))
+        if self.on_failure not in ON_FAILURE:
+            raise SettingError(
+                f"on_failure must be one of {', '.join(ON_FAILURE)}; got {self.on_failure!r}"
+            )
 
 
 def simulate(
@@ -428,11 +443,13 @@ def simulate(
                 break
         q, v, eta, lam_f = loop.split(state)
         t = min(k_start, steps) * dt
+    failure: Exception | None = None
+    failure_t = t
     try:
         for k in range(k_start, steps + 1):
             t = k * dt
-            qdot, vdot, eta_dot, lam_f_dot, rec = evaluate(t, q, v, eta, lam_f)
-            records.append(rec)
+            qdot, vdot, eta_dot, lam_f_dot, row = evaluate(t, q, v, eta, lam_f)
+            records.append(row)
             if k == steps:
                 break
             if semi_implicit:
@@ -459,8 +476,8 @@ def simulate(
                 + sum(v_new.tolist())
                 + eta_new
                 + sum(lam_f_new.tolist())
-                + sum(rec[9].tolist())
-                + sum(rec[10].tolist())
+                + sum(row[9].tolist())
+                + sum(row[10].tolist())
             )
             bad = (
                 []
@@ -472,8 +489,8 @@ def simulate(
                         ("v", v_new),
                         ("eta", eta_new),
                         ("force-sensor state or beta_hat", lam_f_new),
-                        ("tau", rec[9]),
-                        ("lambda", rec[10]),
+                        ("tau", row[9]),
+                        ("lambda", row[10]),
                     )
                     if not np.all(np.isfinite(x))
                 ]
@@ -486,7 +503,7 @@ def simulate(
                         "q": q.tolist(),
                         "v": v.tolist(),
                         "eta": eta,
-                        "lambda": rec[10].tolist(),
+                        "lambda": row[10].tolist(),
                     },
                     f"non-finite {', '.join(bad)}",
                 )
@@ -499,25 +516,43 @@ def simulate(
     except NonFiniteError as exc:  # e.g. an RK4 stage state that is no longer finite
         for tt in (t, t + 0.5 * dt, t + dt):  # unless the trajectory gave a non-finite sample
             _check_desired(trajectory.at(tt), tt)
-        raise SimulationDivergedError(
+        failure = SimulationDivergedError(
             t, {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta}, str(exc)
-        ) from exc
+        )
+        failure.__cause__ = exc
+    except SimulationDivergedError as exc:  # the run fails at time exc.t
+        failure = exc
+    except ChartError as exc:  # the state leaves the chart at time t
+        failure, failure_t = ChartError(f"{exc}; {chart_hint()}"), t
+        failure.__cause__ = exc
     except (NhmfError, KeyboardInterrupt):
-        raise  # documented errors (a ChartError, a TrajectoryError, ...) as they are
+        raise  # documented errors (a TrajectoryError, ...) as they are
     except (ArithmeticError, np.linalg.LinAlgError) as exc:  # overflow, a singular solve
-        raise SimulationDivergedError(
+        failure = SimulationDivergedError(
             t,
             {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta},
             f"{type(exc).__name__}: {exc}",
-        ) from exc
+        )
+        failure.__cause__ = exc
     except (IndexError, TypeError, ValueError, KeyError, AttributeError):
         # a sample of the trajectory the law cannot use (the grid check missed it), or a bug
         for tt in (t, t + 0.5 * dt, t + dt):
             _check_desired(trajectory.at(tt), tt)
         raise
-    if progress is not None:
+    if failure is not None:
+        failure_t = getattr(failure, "t", failure_t)
+        if opts.on_failure != "keep" or k_start + len(records) == 0:
+            raise failure
+    elif progress is not None:
         progress(1.0)
     arr = _columns(records, loop, rec, k_start)
+    if failure is not None:  # the samples up to the last one whose state, τ, λ are finite
+        cols = [np.asarray(arr[i]).reshape(len(arr[i]), -1) for i in (0, 2, 9, 10)]
+        good = np.all([np.isfinite(r).all(axis=1) for r in cols], axis=0)
+        keep = len(good) if good.all() else int(np.argmin(good))
+        if keep == 0:
+            raise failure
+        arr = [a[:keep] for a in arr]
     total = len(arr[0])
     info = {
         "actuation": Actuation(opts.actuation).value,
@@ -535,6 +570,13 @@ def simulate(
         "compiled_loop": k_start if loop is not None else 0,
         **(meta or {}),
     }
+    info["status"] = "ok" if failure is None else "failed"
+    if failure is not None:
+        info["failure"] = {
+            "t": float(failure_t),
+            "kind": type(failure).__name__,
+            "message": str(failure),
+        }
     if sensor:
         info["sensor_bandwidth"] = omega
     if limits is not None:
@@ -559,6 +601,16 @@ def simulate(
         V1=arr[12],
         beta_hat=arr[13].reshape(total, -1),
         meta=info,
+    )
+
+
+def chart_hint() -> str:
+    """What to try when the state leaves the chart during a run."""
+    from .errors import setting
+
+    return (
+        f"try a smaller {setting('dt')}, a slower {setting('speed')}, a start nearer the "
+        "path, another chart or another trajectory"
     )
 
 

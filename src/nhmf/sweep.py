@@ -30,7 +30,6 @@ the β box), ``computed-torque`` and ``kinematic-pd`` (:mod:`nhmf.baselines`).
 from __future__ import annotations
 
 import csv
-import enum
 import functools
 import io
 import itertools
@@ -50,6 +49,13 @@ from typing import Any
 import numpy as np
 
 from . import _checks, _files
+from .baselines import (
+    ALL_CONTROLLERS,
+    PAPER_PD_GAINS,
+    ControllerKind,
+    controller_kind,
+    pd_gains,
+)
 from .errors import (
     MissingExtraError,
     ResumeMismatchError,
@@ -78,18 +84,6 @@ PAPER_SYSTEMS = ("paper", "trolley")
 PAPER_TRAJECTORIES = ("circle", "exciting")
 #: per-body scale range of URDF bases
 DEFAULT_SCALE = (0.7, 1.3)
-
-
-class ControllerKind(str, enum.Enum):
-    """The controllers a sweep compares (one interface: ``tick`` → ``Command``)."""
-
-    ROBUST = "robust"
-    ADAPTIVE = "adaptive"
-    COMPUTED_TORQUE = "computed-torque"
-    KINEMATIC_PD = "kinematic-pd"
-
-
-ALL_CONTROLLERS = tuple(k.value for k in ControllerKind)
 
 
 @dataclass(frozen=True)
@@ -147,7 +141,7 @@ class SweepSpec:
             raise SettingError(
                 f"controllers must not be empty; valid: {', '.join(ALL_CONTROLLERS)}"
             )
-        kinds = tuple(choice(ControllerKind, k, "controller").value for k in kinds)
+        kinds = tuple(controller_kind(k).value for k in kinds)
         if len(set(kinds)) != len(kinds):
             raise SettingError(f"controllers repeat an entry: {list(kinds)}")
         object.__setattr__(self, "controllers", kinds)
@@ -264,7 +258,7 @@ class Problem:
     rho_bound: float
     actuation: str = "generalized"
     torque_limits: tuple[float, ...] | None = None
-    pd_gains: tuple[Any, Any] = (20.0, 0.5)
+    pd_gains: tuple[Any, Any] = PAPER_PD_GAINS
     gamma: float = 1.0
     """Γ of the adaptive law (× I)."""
     base_basis: np.ndarray | None = None
@@ -391,7 +385,6 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
         if sc.start_moving
         else np.zeros(n)
     )
-    D0 = model.D(np.zeros(n))
     return Problem(
         model=model,
         constraints=sysm.constraints,
@@ -407,7 +400,7 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
         rho=rho,
         rho_bound=bound,
         actuation="generalized",
-        pd_gains=(20.0 * D0, D0),
+        pd_gains=pd_gains(model),
         gamma=spec.gamma,
         meta={"robot": sysm.spec.robot, "setting": f"nhmf run {spec.system}, bodies scaled"},
     )
@@ -447,7 +440,6 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
     bound = ranges.rho(beta0=model.beta)
     rho = bound if spec.rho is None else spec.rho
     q0, qdot0 = setup.start()
-    D0 = model.D(np.zeros(model.n))
     limits = setup.robot.torque_limits()
     return Problem(
         model=model,
@@ -465,7 +457,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
         rho_bound=bound,
         actuation="wheels",
         torque_limits=limits,
-        pd_gains=(20.0 * D0, D0),
+        pd_gains=pd_gains(model),
         gamma=spec.gamma,
         meta={
             "robot": str(model.source),
@@ -476,28 +468,30 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
 
 
 def make_controller(prob: Problem, kind: str | ControllerKind) -> Any:
-    """The controller ``kind`` for ``prob`` (all share the simulator's interface)."""
-    from .baselines import ComputedTorqueController, KinematicPDController
-    from .controller import Adaptation, RobustMotionForceController
+    """The controller ``kind`` for ``prob`` (all share the simulator's interface;
+    :func:`nhmf.baselines.make_controller`, the adaptive estimate projected on the
+    ranges' box)."""
+    from .baselines import make_controller as make
     from .uncertainty import box_in_basis
 
-    kind = choice(ControllerKind, kind, "controller")
-    args = (prob.model, prob.constraints, prob.chained)
-    nominal = prob.model.beta if prob.basis is None else prob.basis.T @ prob.model.beta
-    if kind is ControllerKind.ROBUST:
-        return RobustMotionForceController(*args, prob.gains, basis=prob.basis, beta0=prob.beta0)
-    if kind is ControllerKind.ADAPTIVE:
+    box = None
+    if controller_kind(kind) is ControllerKind.ADAPTIVE:
         lo, hi = prob.ranges.box()
         if prob.basis is not None:  # the smallest box holding Pᵀβ (P need not select)
             lo, hi = box_in_basis(lo, hi, prob.basis)
-        adapt = Adaptation(gamma=prob.gamma, beta_hat0=nominal, lower=lo, upper=hi)
-        return RobustMotionForceController(
-            *args, prob.gains, basis=prob.basis, beta0=nominal, adaptation=adapt
-        )
-    if kind is ControllerKind.COMPUTED_TORQUE:
-        return ComputedTorqueController(*args, prob.gains, basis=prob.basis, beta0=nominal)
-    K_p, K_d = prob.pd_gains
-    return KinematicPDController(*args, prob.gains, K_p=K_p, K_d=K_d)
+        box = (lo, hi)
+    return make(
+        kind,
+        prob.model,
+        prob.constraints,
+        prob.chained,
+        prob.gains,
+        basis=prob.basis,
+        beta0=prob.beta0,
+        pd=prob.pd_gains,
+        gamma=prob.gamma,
+        box=box,
+    )
 
 
 @functools.lru_cache(maxsize=4)

@@ -27,6 +27,105 @@ TRAJECTORIES = ("circle", "lane-change")
 
 #: controllers a sweep compares (``nhmf.sweep.ALL_CONTROLLERS``)
 CONTROLLERS = ("robust", "adaptive", "computed-torque", "kinematic-pd")
+#: ``--controller`` choices: CONTROLLERS and the short names of
+#: ``nhmf.baselines.CONTROLLER_ALIASES`` (pd)
+CONTROLLER_CHOICES = ("robust", "adaptive", "computed-torque", "pd", "kinematic-pd")
+
+#: the exit status of a run that failed on the way (diverged, left the chart) and kept
+#: its results up to the failure (0: done; 2: refused, nothing run; 130: Ctrl-C)
+EXIT_RUN_FAILED = 3
+
+
+def gain_arg(text: str) -> tuple[str, Any]:
+    """--gain NAME=V (:func:`nhmf.controller.parse_gain`), checked as it is read."""
+    from ..controller import parse_gain
+    from ..errors import SettingError
+
+    try:
+        return parse_gain(text)
+    except SettingError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def offset_arg(text: str) -> tuple[float, ...]:
+    """--offset X,Y,THETA[,PHI]: numbers, finite (their count is checked against the
+    system before any work)."""
+    import math
+
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--offset expects X,Y,THETA (m, m, rad; a car: X,Y,THETA,PHI), got {text!r}"
+        ) from None
+    if not all(math.isfinite(x) for x in values):
+        raise argparse.ArgumentTypeError(f"--offset must be finite, got {text!r}")
+    return values
+
+
+def law_options(p: argparse.ArgumentParser) -> None:
+    """--controller, --gain and --offset: the law and the start of a run."""
+    p.add_argument(
+        "--controller",
+        choices=CONTROLLER_CHOICES,
+        default="robust",
+        help="robust: eqs. (15)-(19); adaptive: Remark 4; computed-torque: eq. (15) with the "
+        "nominal model and rho = 0; pd (kinematic-pd): the kinematic law's z servoed by a "
+        "PD velocity loop (default: %(default)s)",
+    )
+    p.add_argument(
+        "--gain",
+        action="append",
+        type=gain_arg,
+        metavar="NAME=V",
+        default=None,
+        help="change one gain of eqs. (15)-(19), the rest keep the system's defaults; NAME "
+        "one of K_e, k0, k1, k2, k3, k_tail, rho, K_lambda, eps; V a number (K_e, K_lambda: "
+        "V times I), a comma list (k_tail=1,2; K_e, K_lambda: the diagonal, K_e=5,5,1) or "
+        "rows separated by ';' (K_e='2,0,0;0,2,0;0,0,1'); repeatable",
+    )
+    p.add_argument(
+        "--offset",
+        type=offset_arg,
+        metavar="X,Y,THETA",
+        default=None,
+        help="the start off the desired path, q(0) = q_d(0) + offset [m, m, rad]; a car-like "
+        "system also takes the steering angle, X,Y,THETA,PHI (default: the system's)",
+    )
+
+
+def gains_arg(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The --gain settings as a mapping (a name given twice: the last), or None."""
+    from ..controller import Gains
+    from ..errors import SettingError
+
+    given = dict(getattr(args, "gain", None) or ())
+    try:  # each value checked before any work (K_e positive definite, k_i > 0, ...)
+        Gains().replace(**given)
+    except SettingError as exc:
+        raise SettingError(f"--gain: {exc}") from None
+    return given or None
+
+
+def check_offset(offset: Any, size: int, names: str) -> None:
+    """--offset of the wrong length: one line, before any work."""
+    from ..errors import SettingError
+
+    if offset is not None and len(offset) != size:
+        raise SettingError(
+            f"--offset takes {size} numbers here, {names}; got {len(offset)} "
+            f"({','.join(f'{x:g}' for x in offset)})"
+        )
+
+
+def failed_line(results: Any, out: Any) -> str:
+    """The one line a command prints (on stderr) after writing a failed run's results."""
+    f = results.failure or {}
+    return (
+        f"nhmf: error: the run failed at t = {float(f.get('t', float('nan'))):.4g} s "
+        f"({f.get('kind', 'error')}): {f.get('message', '')} (its results up to "
+        f"t = {float(results.t[-1]):.4g} s are in {out}/; exit status {EXIT_RUN_FAILED})"
+    )
 
 
 def lock_arg(text: str) -> tuple[str, float]:
@@ -179,6 +278,8 @@ def run_reporting_warnings(fn: Callable[..., Any], *a: Any, **kw: Any) -> Any:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         results = fn(*a, **kw)
+    if getattr(results, "failed", False):  # NumPy's overflow notes: symptoms of the failure
+        caught = [w for w in caught if not issubclass(w.category, RuntimeWarning)]
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     return results

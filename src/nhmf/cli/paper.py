@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from ._common import (
+    EXIT_RUN_FAILED,
+    check_offset,
     default_out,
+    failed_line,
     finish,
+    gains_arg,
+    law_options,
     loop_kwargs,
     loop_options,
     memory_budget,
@@ -21,18 +27,32 @@ from ._common import (
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
+    """``nhmf paper``; a run that fails on the way keeps its results up to the failure
+    and exits with :data:`EXIT_RUN_FAILED`."""
     from .. import paper
 
+    gains = gains_arg(args)
+    check_offset(args.offset, 3, "X,Y,THETA (m, m, rad)")
     args.out = args.out or str(default_out("paper"))
     out = preflight(args, "paper.json", args.t_end)
     with memory_budget(args):
-        results = run_reporting_warnings(paper.simulate, **loop_kwargs(args))
+        results = run_reporting_warnings(
+            paper.simulate,
+            gains=gains,
+            offset=args.offset,
+            controller=args.controller,
+            on_failure="keep",
+            **loop_kwargs(args),
+        )
     written = write_results(
         results, out, "paper.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
     )
     html, told = write_html(results, args)
     written += [html] if html is not None else []
     finish(args, "\n".join(filter(None, [paper.format_summary(results), told])), written)
+    if results.failed:
+        print(failed_line(results, out), file=sys.stderr)
+        return EXIT_RUN_FAILED
     view(results, args)
     return 0
 
@@ -51,5 +71,6 @@ def add_parser(sub: Any, fmt: Any) -> None:
         ),
         epilog="example:\n  nhmf paper --t-end 20 --html results/paper/paper.html",
     )
+    law_options(pap)
     loop_options(pap, t_end=20.0)
     pap.set_defaults(func=_cmd_paper)

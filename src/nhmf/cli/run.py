@@ -3,17 +3,23 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
 from ._common import (
+    EXIT_RUN_FAILED,
     SYSTEMS,
     TRAJECTORIES,
     base_kwargs,
     base_options,
+    check_offset,
     check_system,
     default_out,
+    failed_line,
     finish,
+    gains_arg,
+    law_options,
     lock_arg,
     loop_kwargs,
     loop_options,
@@ -57,6 +63,8 @@ RUN_CONFIG_DESTS = {
     "track_scale": "track_scale",
     "package_dirs": "package_dir",
     "xacro_args": "xacro_arg",
+    "controller": "controller",
+    "offset": "offset",
 }
 
 
@@ -65,7 +73,7 @@ def _apply_run_config(args: argparse.Namespace) -> Any:
     from .. import config
     from ..errors import SettingError
 
-    refuse_settings_with_config(args, "run", RUN_CONFIG_DESTS)
+    refuse_settings_with_config(args, "run", {**RUN_CONFIG_DESTS, "gains": "gain"})
     doc = config.read(args.config, "run")
     settings = config.run_settings(doc)
     for key, dest in RUN_CONFIG_DESTS.items():
@@ -82,6 +90,8 @@ def _apply_run_config(args: argparse.Namespace) -> Any:
             value = [f"{k}={v}" for k, v in value.items()] or None
         elif key == "xacro_args":
             value = [f"{k}:={v}" for k, v in value.items()] or None
+        elif key == "offset" and value is not None:
+            value = tuple(float(x) for x in value)
         setattr(args, dest, value)
     if args.xacro_arg:
         from ..urdf import XACRO_ARGS, parse_xacro_args
@@ -135,6 +145,8 @@ def _run_settings(
         for key, dest in RUN_CONFIG_DESTS.items()
         if key not in ("saturate", "lock", "wheels", "package_dirs", "roles", "xacro_args")
     }
+    if out["offset"] is not None:
+        out["offset"] = list(out["offset"])
     out.update(
         t_end=kwargs["t_end"],
         actuation=kwargs["actuation"],
@@ -160,7 +172,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .. import run
     from ..errors import SettingError
 
-    gains = None
+    gains = gains_arg(args)
     if args.config is not None:
         gains = _apply_run_config(args)
     elif args.system is None:
@@ -197,8 +209,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise SettingError(
                 f"{', '.join(given)} apply to URDF bases only, not to the built-in {args.system!r}"
             )
+        from .. import systems
+
+        n = systems.get(args.system).constraints.n
+        check_offset(args.offset, n, _offset_names(n))
         if kwargs["t_end"] is None:
-            kwargs["t_end"] = 30.0
+            kwargs["t_end"] = run.scenario(args.system, n).t_end
         out = preflight(args, "run.json", kwargs["t_end"])
         _check_trajectory(args, kwargs["t_end"], trajectory)
         if settings is not None:
@@ -212,16 +228,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 speed=speed,
                 lambda_d=args.lambda_d,
                 gains=gains,
+                offset=args.offset,
+                controller=args.controller,
+                on_failure="keep",
                 **kwargs,
             )
     else:  # a URDF mobile base
         kwargs["actuation"] = kwargs["actuation"] or "wheels"
         if kwargs["t_end"] is None:
-            kwargs["t_end"] = 40.0
+            kwargs["t_end"] = run.URDF_SCENARIO.t_end
         out = preflight(args, "run.json", kwargs["t_end"])
         from ..robot import read_robot
 
         robot = run_reporting_warnings(read_robot, args.system, **robot_options(args))
+        k = len(robot.scenario.offset)
+        check_offset(args.offset, k, _offset_names(k))
         if args.html or args.view:  # meshes found, checked and loaded before simulating
             from .. import viz
 
@@ -239,6 +260,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 lambda_d=args.lambda_d,
                 saturate=not args.no_saturation,
                 gains=gains,
+                offset=args.offset,
+                controller=args.controller,
+                on_failure="keep",
                 **kwargs,
             )
     from .. import config
@@ -257,8 +281,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         told,
     ]
     finish(args, "\n".join(filter(None, text)), written)
+    if results.failed:
+        print(failed_line(results, out), file=sys.stderr)
+        return EXIT_RUN_FAILED
     view(results, args, model)
     return 0
+
+
+def _offset_names(k: int) -> str:
+    """What --offset's k numbers are."""
+    names = ["X", "Y", "THETA", "PHI"] + [f"Q{i}" for i in range(5, k + 1)]
+    units = ["m", "m", "rad", "rad"] + ["rad"] * max(0, k - 4)
+    return f"{','.join(names[:k])} ({', '.join(units[:k])})"
 
 
 def _run_mujoco(
@@ -410,6 +444,7 @@ def add_parser(sub: Any, fmt: Any) -> None:
         metavar="JOINT[=VALUE]",
         help="URDF bases: the value of a locked (non-wheel) joint; repeatable",
     )
+    law_options(run)
     plant_options(run)
     loop_options(run, t_end=None, actuation=None)
     run.set_defaults(func=_cmd_run, subparser=run)
