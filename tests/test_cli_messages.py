@@ -302,3 +302,53 @@ def test_options_that_apply_are_accepted(tmp_path, capsys, argv):
     assert ("fig3_errors.svg" in names) == ("--svg" in argv)
     text = (out / "paper.json").read_text()
     assert ('"q": [[' in text) == ("--json" in argv)
+
+
+# ------------------------------------------------- gains, offset, controller (issue #25)
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["--gain", "kO=2"], r"unknown gain 'kO' \(did you mean k0\?\)"),
+        (["--gain", "k0"], "a gain setting is NAME=VALUE"),
+        (["--gain", "k0=fast"], "VALUE must be a number"),
+        (["--gain", "K_e=1,0;0,-1"], "K_e must be positive definite"),
+        (["--gain", "rho=nan"], "must be finite"),
+        (["--offset", "1,2"], "--offset takes 3 numbers here, X,Y,THETA"),
+        (["--offset", "1,inf,0"], "--offset must be finite"),
+        (["--offset", "a,b,c"], "--offset expects X,Y,THETA"),
+        (["--controller", "pid"], r"invalid choice: 'pid' \(choose from 'robust', 'adaptive'"),
+    ],
+)
+@pytest.mark.parametrize("command", [["paper"], ["run", "tiago"], ["run", "car"]])
+def test_bad_law_settings_are_one_line_before_any_work(
+    tmp_path, monkeypatch, capsys, command, argv, match
+):
+    _never_simulate(monkeypatch)
+    if command == ["run", "car"] and argv[0] == "--offset" and argv[1] == "1,2":
+        match = "--offset takes 4 numbers here, X,Y,THETA,PHI"
+    out = tmp_path / "out"
+    try:
+        code = main([*command, *argv, "--out", str(out)])
+    except SystemExit as exc:  # argparse's own refusal (the option's value)
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert re.search(match, err[-1]), err
+    assert not out.exists()  # refused before the folder was made
+
+
+def test_a_failed_run_writes_its_results_and_exits_3(tmp_path, capsys):
+    from nhmf.results import Results
+
+    out = tmp_path / "p"
+    assert main(["paper", "--dt", "0.1", "--out", str(out)]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    last = err[-1]
+    assert last.startswith("nhmf: error: the run failed at t = 0.8 s (SimulationDivergedError)")
+    assert "smaller --dt" in last and f"are in {out}/" in last
+    assert not re.search(r"\d\.\d{6,}", last)  # rounded, no 17-digit floats
+    assert not [e for e in err if "overflow encountered" in e]  # NumPy's notes dropped
+    r = Results.read(out / "paper.json")
+    assert r.failed and r.failure["t"] == pytest.approx(0.8)
+    names = {p.name for p in out.iterdir()}
+    assert {"paper.npz", "paper.json", "fig3_errors.png", "nhmf-manifest.json"} <= names

@@ -260,3 +260,31 @@ def test_a_config_nested_too_deeply_or_too_large_is_one_line(tmp_path):
         config.read(big, "run")
     with pytest.raises(errors.SettingError, match="is not a regular file"):
         config.read("/dev/zero", "run")
+
+
+def test_gain_keys_are_the_gains_fields():
+    from nhmf.controller import GAIN_NAMES, Gains
+
+    assert config.GAIN_KEYS == GAIN_NAMES == tuple(Gains().as_dict())
+
+
+def test_controller_offset_and_gains_are_recorded_and_replayed(tmp_path, monkeypatch, capsys):
+    kept = _capture(monkeypatch, "simulate")
+    first, again = tmp_path / "a", tmp_path / "b"
+    argv = ["run", "car", "--t-end", "0.2", "--controller", "pd", "--gain", "k1=2"]
+    argv += ["--offset", "0,0.1,0.05,0", "--no-figures"]
+    assert cli.main([*argv, "--out", str(first)]) == 0
+    doc = tomllib.loads((first / "config.toml").read_text())
+    assert doc["run"]["controller"] == "pd" and doc["run"]["offset"] == [0.0, 0.1, 0.05, 0.0]
+    assert doc["gains"]["k1"] == 2.0
+    assert kept[0].meta["controller_kind"] == "kinematic-pd"
+    cfg = str(first / "config.toml")
+    assert cli.main(["run", "--config", cfg, "--out", str(again), "--no-figures"]) == 0
+    a, b = kept
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert b.meta["controller_kind"] == "kinematic-pd" and b.meta["gains"] == a.meta["gains"]
+    capsys.readouterr()
+    bad = ["run", "--config", cfg, "--gain", "k0=3", "--out", str(tmp_path / "c")]
+    assert cli.main(bad) == 2
+    assert "drop --gain" in capsys.readouterr().err

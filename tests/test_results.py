@@ -172,3 +172,28 @@ def test_coordinate_units_from_the_joints(tmp_path):
     robot = load(write_urdf(tmp_path, body))
     assert robot.coordinate_names[3:] == ("lift", "elbow")
     assert coordinate_units(robot) == ["m", "m", "rad", "m", "rad"]
+
+
+def test_status_and_failure_are_read_back(tmp_path):
+    ok = run()
+    assert ok.status == "ok" and not ok.failed and ok.failure is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        bad = paper.simulate(dt=0.1, on_failure="keep")
+    assert bad.failed
+    bad.write(tmp_path / "bad.json")
+    back = Results.read(tmp_path / "bad.json")
+    assert back.status == "failed" and back.failed
+    assert back.failure == bad.failure and back.failure["kind"] == "SimulationDivergedError"
+    assert_same(bad, back)
+    old = Results(**{a: getattr(ok, a) for a in ARRAYS}, meta={})  # written before status
+    assert old.status == "ok" and old.failure is None
+
+
+def test_repr_is_one_short_line():
+    text = repr(run())
+    assert "\n" not in text and len(text) < 120 and "samples" in text and "ok" in text
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        bad = repr(paper.simulate(dt=0.1, on_failure="keep"))
+    assert "failed at t = 0.8 s (SimulationDivergedError)" in bad and len(bad) < 120

@@ -147,7 +147,10 @@ def test_a_rho_that_does_not_bound_the_ranges_warns_with_the_bound():
     [
         ({"samples": 0}, "samples must be an integer >= 1"),
         ({"seed": -1}, "seed"),
-        ({"controllers": ("robust", "pid")}, "controller must be one of robust, adaptive"),
+        (
+            {"controllers": ("robust", "pid")},
+            "unknown controller .pid. .did you mean pd.*robust, adaptive",
+        ),
         ({"controllers": ()}, "must not be empty"),
         ({"controllers": ("robust", "robust")}, "repeat"),
         ({"gamma": -1.0}, "gamma must be > 0"),

@@ -45,7 +45,7 @@ import numpy as np
 from .bases import PASSIVE_NAMES, Classification, NotDifferentialDriveError, _name_hint, classify
 from .chained import ChainedForm
 from .constraints import NonholonomicConstraints
-from .errors import ChartError, JointError, SettingError, TrajectoryError, option
+from .errors import ChartError, JointError, SettingError, TrajectoryError, option, rounded
 from .urdf import _SIN_TOL, UrdfDescription, Wheel
 
 __all__ = ["NotDifferentialDriveError"]
@@ -537,9 +537,9 @@ class UnicycleChainedForm(ChainedForm):
 
     def check_chart(self, q: np.ndarray, *, t: float | None = None) -> None:
         if self.kind == "forward" and not np.cos(q[2] + self._psib) > 0:
-            when = f" at t = {t:.6g} s" if t is not None else ""
+            when = f" at t = {t:.4g} s" if t is not None else ""
             raise ChartError(
-                f"state q = {np.round(q, 6).tolist()}{when} leaves the chart |psi| < pi/2 of the 'forward' chained form"
+                f"state q = {rounded(np.asarray(q).tolist())}{when} leaves the chart |psi| < pi/2 of the 'forward' chained form"
             )
 
     def desired_from_jet(self, jet: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -149,7 +149,7 @@ class SweepSpec:
         if not isinstance(self.trajectory, str) or not self.trajectory:
             raise SettingError(f"trajectory must be a name or a CSV file, got {self.trajectory!r}")
         t_end = self.t_end
-        if _is_csv(self.trajectory) and not paper:  # read (and checked) before any work
+        if _is_csv(self.trajectory):  # read (and checked) before any work
             path = Path(self.trajectory).expanduser().resolve()
             object.__setattr__(self, "trajectory", str(path))
             if t_end is None:  # as nhmf run: to the path's last sample
@@ -226,10 +226,10 @@ class SweepSpec:
                 )
             for mu in (lo_mu, hi_mu):
                 substeps(self.dt, MujocoSettings(friction=mu))
-        if paper and self.trajectory not in PAPER_TRAJECTORIES:
+        if paper and self.trajectory not in PAPER_TRAJECTORIES and not _is_csv(self.trajectory):
             raise SettingError(
-                f"trajectory for {self.system!r} must be one of {', '.join(PAPER_TRAJECTORIES)}; "
-                f"got {self.trajectory!r}"
+                f"trajectory for {self.system!r} must be one of {', '.join(PAPER_TRAJECTORIES)}, "
+                f"or a CSV file (t,x,y[,theta]); got {self.trajectory!r}"
             )
 
     @property
@@ -308,7 +308,14 @@ def _paper_problem(spec: SweepSpec) -> Problem:
         ),
     )
     traj = parts["trajectory"]
-    if spec.trajectory == "exciting":
+    q0 = np.array(paper.Q0)
+    if _is_csv(spec.trajectory):  # the trolley's chart y1 = theta: the path must keep turning
+        traj = FlatTrajectory.from_samples(
+            _path_samples(spec.trajectory), chained=parts["chained"], t_end=spec.horizon
+        )
+        q0 = np.asarray(traj.at(0.0).q, dtype=float) + np.array(paper.OFFSET)
+        parts["chained"].check_chart(q0, t=0.0)
+    elif spec.trajectory == "exciting":
         t = sp.Symbol("t")
         traj = FlatTrajectory(
             t - 0.5 / 0.7 * sp.cos(0.7 * t),
@@ -327,7 +334,7 @@ def _paper_problem(spec: SweepSpec) -> Problem:
         trajectory=traj,
         ranges=ranges,
         gains=Gains(rho=rho),
-        q0=np.array(paper.Q0),
+        q0=q0,
         qdot0=np.zeros(3),
         lambda_d=paper.LAMBDA_D,
         basis=P,

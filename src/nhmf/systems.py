@@ -34,7 +34,7 @@ import numpy as np
 
 from .chained import ChainedForm
 from .constraints import NonholonomicConstraints
-from .errors import ChartError, SettingError, TrajectoryError
+from .errors import ChartError, SettingError, TrajectoryError, rounded
 
 
 @dataclass(frozen=True)
@@ -378,9 +378,9 @@ class SymbolicChainedForm(ChainedForm):
     def check_chart(self, q: np.ndarray, *, t: float | None = None) -> None:
         for fn, text in self._chart:
             if not float(fn(q)) > 0:
-                when = f" at t = {t:.6g} s" if t is not None else ""
+                when = f" at t = {t:.4g} s" if t is not None else ""
                 raise ChartError(
-                    f"{self.spec.name}: state q = {np.round(q, 6).tolist()}{when} leaves the chart "
+                    f"{self.spec.name}: state q = {rounded(np.asarray(q).tolist())}{when} leaves the chart "
                     f"of the chained form ({self.chart}): {text} fails"
                 )
 

@@ -270,7 +270,9 @@ def add_parser(sub: Any, fmt: Any) -> None:
         "--trajectory",
         default="circle",
         help="paper, trolley: circle or exciting (varying speed and radius); other built-in "
-        "systems and URDF bases: circle or lane-change (default: %(default)s)",
+        "systems and URDF bases: circle or lane-change; any system: a CSV file t,x,y[,theta] "
+        "(the horizon: its last sample; the trolley's path must keep turning) (default: "
+        "%(default)s)",
     )
     sw.add_argument(
         "--t-end",
