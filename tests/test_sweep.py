@@ -863,3 +863,38 @@ def test_a_sweep_takes_a_csv_path_as_nhmf_run_does(tmp_path, capsys):
     errs = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("nhmf: error")]
     assert len(errs) == 1 and "must be one of circle, lane-change, or a CSV file" in errs[0]
     assert not (tmp_path / "b").exists()
+
+
+def test_a_csv_path_on_paper_and_trolley(tmp_path):
+    """The trolley's sweep takes a CSV path (issue #25): its horizon is the last sample and
+    it starts at q_d(0) + the paper's offset."""
+    t = np.linspace(0.0, 4.0, 161)
+    path = tmp_path / "turn.csv"
+    path.write_text(
+        "t,x,y\n" + "".join(f"{a:.6f},{2 * np.cos(a):.9f},{2 * np.sin(a):.9f}\n" for a in t)
+    )
+    for system in ("paper", "trolley"):
+        spec = sweep.SweepSpec(system=system, samples=1, trajectory=str(path), controllers="robust")
+        assert spec.horizon == pytest.approx(4.0)
+        prob = sweep.build_problem(spec)
+        des0 = prob.trajectory.at(0.0)
+        np.testing.assert_allclose(prob.q0 - des0.q, paper.OFFSET, atol=1e-12)
+    ((beta, drawn),) = sweep.samples(spec)
+    row = sweep.run_one(spec, 0, "robust", beta, drawn)
+    assert row["error"] == "" and row["final_error"] < 0.05
+
+
+def test_gains_and_offset_of_a_sweep_change_only_what_they_name():
+    base = sweep.build_problem(sweep.SweepSpec(system="car", samples=1, t_end=1.0))
+    spec = sweep.SweepSpec(
+        system="car", samples=1, t_end=1.0, gains={"k1": 2.0}, offset=(0.0, 0.1, 0.0, 0.0)
+    )
+    assert spec.gains == (("k1", 2.0),)
+    prob = sweep.build_problem(spec)
+    assert prob.gains.k1 == 2.0 and prob.gains.rho == base.gains.rho
+    assert prob.gains.k2 == base.gains.k2 and prob.gains.eps == base.gains.eps
+    np.testing.assert_allclose(prob.q0 - prob.trajectory.at(0.0).q, [0.0, 0.1, 0.0, 0.0])
+    with pytest.raises(errors.SettingError, match="did you mean k1"):
+        sweep.SweepSpec(system="car", gains={"kl": 2.0})
+    with pytest.raises(errors.SettingError, match="rho"):
+        sweep.SweepSpec(system="car", gains={"rho": 2.0})

@@ -182,8 +182,10 @@ def check_gain_names(names: Any) -> None:
 
     for name in names:
         if name not in GAIN_NAMES:
-            lower = {g.lower().replace("o", "0"): g for g in GAIN_NAMES}
-            key = str(name).lower().replace("o", "0")
+            look = str.maketrans("oli", "011")  # look-alikes: kO, kl for k0, k1
+
+            lower = {g.lower().translate(look): g for g in GAIN_NAMES}
+            key = str(name).lower().translate(look)
             close = difflib.get_close_matches(key, list(lower), n=1, cutoff=0.5)
             hint = f" (did you mean {lower[close[0]]}?)" if close else ""
             raise SettingError(

@@ -127,6 +127,13 @@ class SweepSpec:
     spaced geometrically over ``friction``, :mod:`nhmf.plants.mujoco`)."""
     friction: tuple[float, float] = (0.05, 1.5)
     """``plant="mujoco"``: the (lowest, highest) wheel–ground friction coefficient."""
+    gains: tuple[tuple[str, Any], ...] = ()
+    """Gains changed by name, (name, value) pairs (``(("k0", 2.0),)``, ``--gain k0=2``);
+    the others keep the system's own (:func:`nhmf.controller.resolve_gains`); ρ is
+    :attr:`rho`."""
+    offset: tuple[float, ...] | None = None
+    """The start off the path, q(0) = q_d(0) + offset (x [m], y [m], θ [rad], …; None:
+    the system's own, as ``nhmf run``)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, str) or not self.system:
@@ -226,6 +233,12 @@ class SweepSpec:
                 )
             for mu in (lo_mu, hi_mu):
                 substeps(self.dt, MujocoSettings(friction=mu))
+        object.__setattr__(self, "gains", _gain_pairs(self.gains))
+        if self.offset is not None:
+            if isinstance(self.offset, (str, bytes)) or not hasattr(self.offset, "__len__"):
+                raise SettingError(f"offset must be a sequence of numbers, got {self.offset!r}")
+            off = _checks.vector(self.offset, len(self.offset), "offset")
+            object.__setattr__(self, "offset", tuple(float(x) for x in off))
         if paper and self.trajectory not in PAPER_TRAJECTORIES and not _is_csv(self.trajectory):
             raise SettingError(
                 f"trajectory for {self.system!r} must be one of {', '.join(PAPER_TRAJECTORIES)}, "
@@ -236,6 +249,36 @@ class SweepSpec:
     def horizon(self) -> float:
         """The resolved horizon t_end [s]."""
         return float(self.t_end)  # type: ignore[arg-type]  # set in __post_init__
+
+    @property
+    def gain_changes(self) -> dict[str, Any] | None:
+        """:attr:`gains` as a mapping (None: none changed)."""
+        return dict(self.gains) or None
+
+
+def _frozen_value(value: Any) -> Any:
+    """A gain's value as a hashable one (a matrix: a tuple of rows)."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen_value(v) for v in value)
+    return value
+
+
+def _gain_pairs(value: Any) -> tuple[tuple[str, Any], ...]:
+    """The sweep's gain changes as sorted (name, value) pairs, checked as
+    :meth:`nhmf.controller.Gains.replace` checks them (ρ: the sweep's own ``rho``)."""
+    from .controller import Gains
+
+    items = value.items() if isinstance(value, dict) else value
+    try:
+        pairs = {str(k): _frozen_value(v) for k, v in items}
+    except (TypeError, ValueError):
+        raise SettingError(f"gains must be (name, value) pairs, got {value!r}") from None
+    if "rho" in pairs:
+        raise SettingError("a sweep's rho is its own setting: give rho (--rho), not a gain")
+    Gains().replace(**pairs)  # names (did-you-mean) and values, before any work
+    return tuple(sorted(pairs.items()))
 
 
 @dataclass(frozen=True, eq=False)
@@ -314,7 +357,6 @@ def _paper_problem(spec: SweepSpec) -> Problem:
             _path_samples(spec.trajectory), chained=parts["chained"], t_end=spec.horizon
         )
         q0 = np.asarray(traj.at(0.0).q, dtype=float) + np.array(paper.OFFSET)
-        parts["chained"].check_chart(q0, t=0.0)
     elif spec.trajectory == "exciting":
         t = sp.Symbol("t")
         traj = FlatTrajectory(
@@ -325,6 +367,11 @@ def _paper_problem(spec: SweepSpec) -> Problem:
             chained=parts["chained"],
             name="exciting",
         )
+    if spec.offset is not None:
+        q0 = np.asarray(traj.at(0.0).q, dtype=float) + _checks.vector(
+            spec.offset, 3, "offset (x, y, theta)"
+        )
+    parts["chained"].check_chart(q0, t=0.0)
     bound = ranges.rho(basis=P)
     rho = 1.0 if spec.rho is None else spec.rho
     return Problem(
@@ -333,7 +380,7 @@ def _paper_problem(spec: SweepSpec) -> Problem:
         chained=parts["chained"],
         trajectory=traj,
         ranges=ranges,
-        gains=Gains(rho=rho),
+        gains=Gains(rho=rho).replace(**dict(spec.gains)),
         q0=q0,
         qdot0=np.zeros(3),
         lambda_d=paper.LAMBDA_D,
@@ -378,14 +425,19 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
     from . import run
     from .uncertainty import ParameterRanges
 
-    parts = run.build(spec.system, _trajectory(spec, run.TRAJECTORIES), t_end=spec.horizon)
+    parts = run.build(
+        spec.system,
+        _trajectory(spec, run.TRAJECTORIES),
+        t_end=spec.horizon,
+        gains=spec.gain_changes,
+    )
     sysm, sc, model, traj = (parts[k] for k in ("system", "scenario", "model", "trajectory"))
     ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
     bound = ranges.rho(beta0=model.beta)
     rho = bound if spec.rho is None else spec.rho
     n = sysm.constraints.n
     des0 = traj.at(0.0)
-    q0 = des0.q + np.asarray(sc.offset, dtype=float)
+    q0 = des0.q + _checks.vector(sc.offset if spec.offset is None else spec.offset, n, "offset")
     sysm.chained.check_chart(q0, t=0.0)
     qdot0 = (
         run.moving_start(sysm.constraints, sysm.chained, q0, des0)
@@ -428,6 +480,7 @@ def urdf_setup(spec: SweepSpec) -> Any:
         package_dirs=list(spec.package_dirs) or None,
         roles=dict(spec.roles) or None,
         xacro_args=dict(spec.xacro_args) or None,
+        gains=spec.gain_changes,
     )
 
 
@@ -446,7 +499,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
     ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
     bound = ranges.rho(beta0=model.beta)
     rho = bound if spec.rho is None else spec.rho
-    q0, qdot0 = setup.start()
+    q0, qdot0 = setup.start(spec.offset)
     limits = setup.robot.torque_limits()
     return Problem(
         model=model,
@@ -644,7 +697,13 @@ def finished_rows(spec: SweepSpec, folder: str | Path) -> list[dict[str, Any]]:
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise SettingError(f"cannot read the sweep in {folder}: {exc}") from None
     given = spec_dict(spec)
-    differ = {k: (stored.get(k), v) for k, v in given.items() if stored.get(k) != v}
+    # settings added since (gains, offset): absent in an older sweep's file means unset
+    unset: tuple[Any, ...] = ([], None)
+    differ = {
+        k: (stored.get(k), v)
+        for k, v in given.items()
+        if stored.get(k) != v and not (k not in stored and v in unset)
+    }
     if differ:
         raise ResumeMismatchError(str(folder), differ)
     if not text.endswith("\n"):  # killed while writing a row

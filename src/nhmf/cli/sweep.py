@@ -15,7 +15,10 @@ from ._common import (
     cli_value,
     default_out,
     exit_on_next_signal,
+    gain_arg,
+    gains_arg,
     max_memory_option,
+    offset_arg,
     refuse_settings_with_config,
     xacro_args,
 )
@@ -39,6 +42,8 @@ SWEEP_CONFIG_DESTS = {
     "package_dirs": "package_dir",
     "roles": "role",
     "xacro_args": "xacro_arg",
+    "gains": "gain",
+    "offset": "offset",
 }
 
 
@@ -80,6 +85,8 @@ def _sweep_spec(args: argparse.Namespace) -> Any:
         xacro_args=tuple(xacro_args(args).items()),
         plant=args.plant,
         friction=tuple(args.friction) if args.friction else (0.05, 1.5),
+        gains=tuple((gains_arg(args) or {}).items()),
+        offset=args.offset,
     )
 
 
@@ -321,6 +328,23 @@ def add_parser(sub: Any, fmt: Any) -> None:
         default=None,
         help="built-in systems (not paper, trolley) and URDF bases: per-body parameter scale "
         "range (default: 0.7 1.3)",
+    )
+    sw.add_argument(
+        "--gain",
+        action="append",
+        type=gain_arg,
+        metavar="NAME=V",
+        default=None,
+        help="change one gain of every controller, the rest keep the system's defaults (as "
+        "nhmf run --gain; rho is --rho); repeatable",
+    )
+    sw.add_argument(
+        "--offset",
+        type=offset_arg,
+        metavar="X,Y,THETA",
+        default=None,
+        help="the start off the desired path, q(0) = q_d(0) + offset [m, m, rad] (a car: "
+        "X,Y,THETA,PHI; default: the system's)",
     )
     base_options(sw)
     sw.add_argument(
