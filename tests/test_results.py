@@ -186,6 +186,13 @@ def test_status_and_failure_are_read_back(tmp_path):
     assert back.status == "failed" and back.failed
     assert back.failure == bad.failure and back.failure["kind"] == "SimulationDivergedError"
     assert_same(bad, back)
+    for meta, what in (({"status": "broken"}, "status must be one of ok, failed"),
+                       ({"status": "failed"}, "failure must be an object")):  # fmt: skip
+        doc = json.loads((tmp_path / "bad.json").read_text())
+        doc["meta"] = meta
+        (tmp_path / "bad.json").write_text(json.dumps(doc))
+        with pytest.raises(errors.ResultsFileError, match=what):
+            Results.read(tmp_path / "bad.json")
     old = Results(**{a: getattr(ok, a) for a in ARRAYS}, meta={})  # written before status
     assert old.status == "ok" and old.failure is None
 

@@ -898,3 +898,14 @@ def test_gains_and_offset_of_a_sweep_change_only_what_they_name():
         sweep.SweepSpec(system="car", gains={"kl": 2.0})
     with pytest.raises(errors.SettingError, match="rho"):
         sweep.SweepSpec(system="car", gains={"rho": 2.0})
+
+
+def test_a_diverged_row_says_it_rounded():
+    spec = sweep.SweepSpec(samples=1, dt=0.1, t_end=2.0, controllers="robust")
+    ((beta, drawn),) = sweep.samples(spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        row = sweep.run_one(spec, 0, "robust", beta, drawn)
+    assert row["error"].startswith("simulation diverged at t = ")
+    assert "last finite state" in row["error"] and "smaller dt" in row["error"]
+    assert not __import__("re").search(r"\d\.\d{6,}", row["error"])  # 4 significant digits

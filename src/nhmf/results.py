@@ -191,6 +191,7 @@ class Results:
         meta = doc.get("meta", {})
         if not isinstance(meta, dict):
             raise ResultsFileError(str(js), f"'meta' must be an object, got {type(meta).__name__}")
+        _check_status(meta, str(js))
         if npz.is_file():
             arrays = _read_npz(npz)
             where = str(npz)
@@ -206,6 +207,31 @@ class Results:
         _check_arrays(arrays, where)
         kwargs = {attr: arrays[key] for attr, key in ARRAYS.items()}
         return cls(**kwargs, meta=meta)
+
+
+#: ``meta["status"]`` of a run: finished, or stopped at a failure (``meta["failure"]``)
+STATUSES = ("ok", "failed")
+
+
+def _check_status(meta: dict[str, Any], where: str) -> None:
+    """``meta["status"]`` one of :data:`STATUSES`, and a failed run's ``meta["failure"]``
+    an object with ``t`` (a number), ``kind`` and ``message``."""
+    status = meta.get("status", "ok")
+    if status not in STATUSES:
+        raise ResultsFileError(
+            where, f"meta status must be one of {', '.join(STATUSES)}, got {status!r}"
+        )
+    if status == "failed":
+        f = meta.get("failure")
+        if (
+            not isinstance(f, dict)
+            or not {"t", "kind", "message"} <= set(f)
+            or isinstance(f["t"], bool)
+            or not isinstance(f["t"], (int, float))
+        ):
+            raise ResultsFileError(
+                where, "a failed run's meta failure must be an object with t, kind and message"
+            )
 
 
 def coordinate_units(model: Any) -> list[str]:

@@ -636,7 +636,7 @@ def run_one(
             est_error = _estimate_error(prob, res, plant.beta)
         except SimulationDivergedError as exc:
             met, est_error = Metrics.failed(time.perf_counter() - t0), float("nan")
-            error = f"diverged at t = {exc.t:.4g} s: {exc}"
+            error = str(exc)  # "simulation diverged at t = …", the state rounded
         except (ArithmeticError, LinAlgError, NonFiniteError, ChartError) as exc:
             met, est_error = Metrics.failed(time.perf_counter() - t0), float("nan")
             error = f"{type(exc).__name__}: {exc}"

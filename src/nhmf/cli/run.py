@@ -218,7 +218,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out = preflight(args, "run.json", kwargs["t_end"])
         _check_trajectory(args, kwargs["t_end"], trajectory)
         if settings is not None:
-            return _run_mujoco(args, kwargs, settings, out)
+            return _run_mujoco(args, kwargs, settings, out, gains=gains)
         with memory_budget(args):
             results = run_reporting_warnings(
                 run.simulate,
@@ -249,7 +249,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             robot.description.resolve_meshes(args.package_dir or None)
             viz.visual_model(robot.model, args.package_dir or None)
         if settings is not None:
-            return _run_mujoco(args, kwargs, settings, out, robot)
+            return _run_mujoco(args, kwargs, settings, out, robot, gains=gains)
         with memory_budget(args):
             results = run_reporting_warnings(
                 run.simulate_urdf_base,
@@ -296,14 +296,26 @@ def _offset_names(k: int) -> str:
 
 
 def _run_mujoco(
-    args: argparse.Namespace, kwargs: dict[str, Any], settings: Any, out: Path, robot: Any = None
+    args: argparse.Namespace,
+    kwargs: dict[str, Any],
+    settings: Any,
+    out: Path,
+    robot: Any = None,
+    *,
+    gains: Any = None,
 ) -> int:
     """``nhmf run --plant mujoco``: the same scenario on MuJoCo (``robot``: the URDF base
     read once, None for the trolley); with figures, also on nhmf's plant, for the overlay
     (``plants_overlay``)."""
     from .. import run
+    from ..errors import SettingError
     from ..plants import mujoco as pmj
 
+    if args.controller != "robust":
+        raise SettingError(
+            f"--controller {args.controller} applies to --plant nhmf; --plant mujoco runs the "
+            "robust law: drop --controller"
+        )
     common = {
         "radius": args.radius,
         "speed": args.speed,
@@ -311,6 +323,8 @@ def _run_mujoco(
         "t_end": kwargs["t_end"],
         "dt": kwargs["dt"],
         "progress": kwargs["progress"],
+        "gains": gains,
+        "offset": args.offset,
     }
     urdf = robot is not None
     base = {"saturate": not args.no_saturation} if urdf else {}
