@@ -271,7 +271,8 @@ def add_parser(sub: Any, fmt: Any) -> None:
     sw.add_argument(
         "--controllers",
         default=",".join(CONTROLLERS),
-        help="comma-separated subset of " + ", ".join(CONTROLLERS) + " (default: all)",
+        help="comma-separated subset of " + ", ".join(CONTROLLERS) + " (pd: kinematic-pd; "
+        "--controller NAME for one; default: all)",
     )
     sw.add_argument(
         "--trajectory",
