@@ -288,3 +288,17 @@ def test_controller_offset_and_gains_are_recorded_and_replayed(tmp_path, monkeyp
     bad = ["run", "--config", cfg, "--gain", "k0=3", "--out", str(tmp_path / "c")]
     assert cli.main(bad) == 2
     assert "drop --gain" in capsys.readouterr().err
+
+
+def test_a_sweep_config_records_its_gains_and_offset(tmp_path):
+    spec = sweep.SweepSpec(
+        system="car",
+        samples=1,
+        gains={"k1": 2.0, "K_e": [[2.0, 0.0, 0.0, 0.0], [0.0, 2.0, 0.0, 0.0],
+                                  [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]},
+        offset=(0.0, 0.1, 0.0, 0.0),
+    )  # fmt: skip
+    path = config.write(tmp_path, "sweep", sweep.spec_dict(spec))
+    back = config.sweep_spec(config.read(path, "sweep"))
+    assert back == spec and hash(back) == hash(spec)
+    assert dict(back.gains)["k1"] == 2.0 and back.offset == (0.0, 0.1, 0.0, 0.0)

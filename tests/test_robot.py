@@ -128,3 +128,16 @@ def _bundled():
     from nhmf.robots import bundled
 
     return bundled()["diffdrive"]
+
+
+def test_a_car_like_path_is_checked_on_the_whole_horizon():
+    """A URDF car's desired path leaving the chart |psi| < pi/2 anywhere on the horizon is
+    refused before any work, naming the first time (issue #25, as the built-in car)."""
+    car = robot.read_robot("pybullet_data:racecar")
+    setup = car.setup("lane-change", t_end=5.0)
+    grid = np.linspace(0.0, 4.0, 5)
+    q_d = [np.array([t, 0.0, 0.0, 0.0]) for t in grid]
+    robot._chart_check(setup.chained, grid, q_d, car.model.n, "the test path")  # inside
+    q_d[3] = np.array([3.0, 0.0, 1.6, 0.0])  # heading past pi/2 at t = 3 s
+    with pytest.raises(errors.ChartError, match=r"the test path leaves the chart .* t = 3 s"):
+        robot._chart_check(setup.chained, grid, q_d, car.model.n, "the test path")

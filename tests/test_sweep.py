@@ -909,3 +909,16 @@ def test_a_diverged_row_says_it_rounded():
     assert row["error"].startswith("simulation diverged at t = ")
     assert "last finite state" in row["error"] and "smaller dt" in row["error"]
     assert not __import__("re").search(r"\d\.\d{6,}", row["error"])  # 4 significant digits
+
+
+def test_a_sweep_written_before_gains_and_offset_still_resumes(tmp_path):
+    import json
+
+    spec = sweep.SweepSpec(samples=1, controllers="robust", t_end=0.05)
+    old = {k: v for k, v in sweep.spec_dict(spec).items() if k not in ("gains", "offset")}
+    (tmp_path / "sweep.partial.json").write_text(json.dumps({"spec": old}))
+    (tmp_path / "sweep.partial.csv").write_text("sample,controller\n")
+    assert sweep.finished_rows(spec, tmp_path) == []
+    changed = replace(spec, gains=(("k1", 2.0),))
+    with pytest.raises(errors.ResumeMismatchError):
+        sweep.finished_rows(changed, tmp_path)
