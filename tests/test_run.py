@@ -134,7 +134,7 @@ def test_unknown_gain_name_has_a_did_you_mean():
 
 
 @pytest.fixture(scope="module")
-def s_curve_30s(tmp_path_factory):
+def s_curve_12s(tmp_path_factory):
     """A 12 s S-curve (t, x, y): its horizon is its last sample in Python and the CLI."""
     t = np.linspace(0.0, 12.0, 61)
     path = tmp_path_factory.mktemp("paths") / "s12.csv"
@@ -143,15 +143,15 @@ def s_curve_30s(tmp_path_factory):
     return path
 
 
-def test_cli_and_python_agree_on_gains_horizon_and_offset(tmp_path, s_curve_30s, capsys):
+def test_cli_and_python_agree_on_gains_horizon_and_offset(tmp_path, s_curve_12s, capsys):
     from nhmf.trajectory import PathSamples
 
-    argv = ["run", "tiago", "--trajectory", str(s_curve_30s), "--gain", "k0=2"]
+    argv = ["run", "tiago", "--trajectory", str(s_curve_12s), "--gain", "k0=2"]
     argv += ["--gain", "K_e=300,300,5", "--offset", "0,0.1,0.05", "--no-figures"]
     assert main([*argv, "--out", str(tmp_path)]) == 0
     cli = Results.read(tmp_path / "run.json")
     gains = {"k0": 2, "K_e": np.diag([300.0, 300.0, 5.0])}
-    path = PathSamples.read_csv(s_curve_30s)
+    path = PathSamples.read_csv(s_curve_12s)
     py = run.simulate_urdf_base("tiago", path, gains=gains, offset=(0.0, 0.1, 0.05))
     assert cli.meta["gains"] == py.meta["gains"]
     assert cli.t[-1] == py.t[-1] == pytest.approx(12.0)
