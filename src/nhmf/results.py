@@ -50,7 +50,7 @@ ARRAYS = {
 }
 
 
-@dataclass
+@dataclass(repr=False)
 class Results:
     """Arrays of a closed-loop run (rows: time samples), and ``meta`` describing it.
 
@@ -77,6 +77,35 @@ class Results:
     beta_hat: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     """N×l estimates of the adaptive law (N×0 without adaptation)."""
     meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """``"ok"``, or ``"failed"`` for a run that stopped at a failure and kept what it
+        computed (``meta["status"]``; results written before nhmf recorded it: ``"ok"``)."""
+        return str(self.meta.get("status", "ok"))
+
+    @property
+    def failed(self) -> bool:
+        """Whether the run stopped at a failure (:attr:`failure` says when and why)."""
+        return self.status == "failed"
+
+    @property
+    def failure(self) -> dict[str, Any] | None:
+        """``{"t": s, "kind": error class name, "message": str}`` of a failed run, else None."""
+        found = self.meta.get("failure")
+        return dict(found) if self.failed and isinstance(found, dict) else None
+
+    def __repr__(self) -> str:
+        """One line: the samples, the span, the sizes and the status (not the arrays)."""
+        t = np.asarray(self.t)
+        span = f"t = {t[0]:.4g}..{t[-1]:.4g} s" if t.size else "no samples"
+        n = np.shape(self.q)[1] if np.ndim(self.q) == 2 else 0
+        what = self.meta.get("system") or self.meta.get("robot") or "run"
+        state = "ok"
+        if self.failed:
+            f = self.failure or {}
+            state = f"failed at t = {float(f.get('t', float('nan'))):.4g} s ({f.get('kind', '?')})"
+        return f"Results({what}: {t.size} samples, {span}, n = {n}, {state})"
 
     def index_at(self, t: float) -> int:
         """Index of the sample nearest to time ``t``."""
@@ -162,6 +191,7 @@ class Results:
         meta = doc.get("meta", {})
         if not isinstance(meta, dict):
             raise ResultsFileError(str(js), f"'meta' must be an object, got {type(meta).__name__}")
+        _check_status(meta, str(js))
         if npz.is_file():
             arrays = _read_npz(npz)
             where = str(npz)
@@ -177,6 +207,31 @@ class Results:
         _check_arrays(arrays, where)
         kwargs = {attr: arrays[key] for attr, key in ARRAYS.items()}
         return cls(**kwargs, meta=meta)
+
+
+#: ``meta["status"]`` of a run: finished, or stopped at a failure (``meta["failure"]``)
+STATUSES = ("ok", "failed")
+
+
+def _check_status(meta: dict[str, Any], where: str) -> None:
+    """``meta["status"]`` one of :data:`STATUSES`, and a failed run's ``meta["failure"]``
+    an object with ``t`` (a number), ``kind`` and ``message``."""
+    status = meta.get("status", "ok")
+    if status not in STATUSES:
+        raise ResultsFileError(
+            where, f"meta status must be one of {', '.join(STATUSES)}, got {status!r}"
+        )
+    if status == "failed":
+        f = meta.get("failure")
+        if (
+            not isinstance(f, dict)
+            or not {"t", "kind", "message"} <= set(f)
+            or isinstance(f["t"], bool)
+            or not isinstance(f["t"], (int, float))
+        ):
+            raise ResultsFileError(
+                where, "a failed run's meta failure must be an object with t, kind and message"
+            )
 
 
 def coordinate_units(model: Any) -> list[str]:

@@ -30,7 +30,6 @@ the β box), ``computed-torque`` and ``kinematic-pd`` (:mod:`nhmf.baselines`).
 from __future__ import annotations
 
 import csv
-import enum
 import functools
 import io
 import itertools
@@ -50,6 +49,13 @@ from typing import Any
 import numpy as np
 
 from . import _checks, _files
+from .baselines import (
+    ALL_CONTROLLERS,
+    PAPER_PD_GAINS,
+    ControllerKind,
+    controller_kind,
+    pd_gains,
+)
 from .errors import (
     MissingExtraError,
     ResumeMismatchError,
@@ -78,18 +84,6 @@ PAPER_SYSTEMS = ("paper", "trolley")
 PAPER_TRAJECTORIES = ("circle", "exciting")
 #: per-body scale range of URDF bases
 DEFAULT_SCALE = (0.7, 1.3)
-
-
-class ControllerKind(str, enum.Enum):
-    """The controllers a sweep compares (one interface: ``tick`` → ``Command``)."""
-
-    ROBUST = "robust"
-    ADAPTIVE = "adaptive"
-    COMPUTED_TORQUE = "computed-torque"
-    KINEMATIC_PD = "kinematic-pd"
-
-
-ALL_CONTROLLERS = tuple(k.value for k in ControllerKind)
 
 
 @dataclass(frozen=True)
@@ -133,6 +127,13 @@ class SweepSpec:
     spaced geometrically over ``friction``, :mod:`nhmf.plants.mujoco`)."""
     friction: tuple[float, float] = (0.05, 1.5)
     """``plant="mujoco"``: the (lowest, highest) wheel–ground friction coefficient."""
+    gains: tuple[tuple[str, Any], ...] = ()
+    """Gains changed by name, (name, value) pairs (``(("k0", 2.0),)``, ``--gain k0=2``);
+    the others keep the system's own (:func:`nhmf.controller.resolve_gains`); ρ is
+    :attr:`rho`."""
+    offset: tuple[float, ...] | None = None
+    """The start off the path, q(0) = q_d(0) + offset (x [m], y [m], θ [rad], …; None:
+    the system's own, as ``nhmf run``)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, str) or not self.system:
@@ -147,7 +148,7 @@ class SweepSpec:
             raise SettingError(
                 f"controllers must not be empty; valid: {', '.join(ALL_CONTROLLERS)}"
             )
-        kinds = tuple(choice(ControllerKind, k, "controller").value for k in kinds)
+        kinds = tuple(controller_kind(k).value for k in kinds)
         if len(set(kinds)) != len(kinds):
             raise SettingError(f"controllers repeat an entry: {list(kinds)}")
         object.__setattr__(self, "controllers", kinds)
@@ -155,7 +156,7 @@ class SweepSpec:
         if not isinstance(self.trajectory, str) or not self.trajectory:
             raise SettingError(f"trajectory must be a name or a CSV file, got {self.trajectory!r}")
         t_end = self.t_end
-        if _is_csv(self.trajectory) and not paper:  # read (and checked) before any work
+        if _is_csv(self.trajectory):  # read (and checked) before any work
             path = Path(self.trajectory).expanduser().resolve()
             object.__setattr__(self, "trajectory", str(path))
             if t_end is None:  # as nhmf run: to the path's last sample
@@ -232,16 +233,52 @@ class SweepSpec:
                 )
             for mu in (lo_mu, hi_mu):
                 substeps(self.dt, MujocoSettings(friction=mu))
-        if paper and self.trajectory not in PAPER_TRAJECTORIES:
+        object.__setattr__(self, "gains", _gain_pairs(self.gains))
+        if self.offset is not None:
+            if isinstance(self.offset, (str, bytes)) or not hasattr(self.offset, "__len__"):
+                raise SettingError(f"offset must be a sequence of numbers, got {self.offset!r}")
+            off = _checks.vector(self.offset, len(self.offset), "offset")
+            object.__setattr__(self, "offset", tuple(float(x) for x in off))
+        if paper and self.trajectory not in PAPER_TRAJECTORIES and not _is_csv(self.trajectory):
             raise SettingError(
-                f"trajectory for {self.system!r} must be one of {', '.join(PAPER_TRAJECTORIES)}; "
-                f"got {self.trajectory!r}"
+                f"trajectory for {self.system!r} must be one of {', '.join(PAPER_TRAJECTORIES)}, "
+                f"or a CSV file (t,x,y[,theta]); got {self.trajectory!r}"
             )
 
     @property
     def horizon(self) -> float:
         """The resolved horizon t_end [s]."""
         return float(self.t_end)  # type: ignore[arg-type]  # set in __post_init__
+
+    @property
+    def gain_changes(self) -> dict[str, Any] | None:
+        """:attr:`gains` as a mapping (None: none changed)."""
+        return dict(self.gains) or None
+
+
+def _frozen_value(value: Any) -> Any:
+    """A gain's value as a hashable one (a matrix: a tuple of rows)."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen_value(v) for v in value)
+    return value
+
+
+def _gain_pairs(value: Any) -> tuple[tuple[str, Any], ...]:
+    """The sweep's gain changes as sorted (name, value) pairs, checked as
+    :meth:`nhmf.controller.Gains.replace` checks them (ρ: the sweep's own ``rho``)."""
+    from .controller import Gains
+
+    items = value.items() if isinstance(value, dict) else value
+    try:
+        pairs = {str(k): _frozen_value(v) for k, v in items}
+    except (TypeError, ValueError):
+        raise SettingError(f"gains must be (name, value) pairs, got {value!r}") from None
+    if "rho" in pairs:
+        raise SettingError("a sweep's rho is its own setting: give rho (--rho), not a gain")
+    Gains().replace(**pairs)  # names (did-you-mean) and values, before any work
+    return tuple(sorted(pairs.items()))
 
 
 @dataclass(frozen=True, eq=False)
@@ -264,7 +301,7 @@ class Problem:
     rho_bound: float
     actuation: str = "generalized"
     torque_limits: tuple[float, ...] | None = None
-    pd_gains: tuple[Any, Any] = (20.0, 0.5)
+    pd_gains: tuple[Any, Any] = PAPER_PD_GAINS
     gamma: float = 1.0
     """Γ of the adaptive law (× I)."""
     base_basis: np.ndarray | None = None
@@ -314,7 +351,13 @@ def _paper_problem(spec: SweepSpec) -> Problem:
         ),
     )
     traj = parts["trajectory"]
-    if spec.trajectory == "exciting":
+    q0 = np.array(paper.Q0)
+    if _is_csv(spec.trajectory):  # the trolley's chart y1 = theta: the path must keep turning
+        traj = FlatTrajectory.from_samples(
+            _path_samples(spec.trajectory), chained=parts["chained"], t_end=spec.horizon
+        )
+        q0 = np.asarray(traj.at(0.0).q, dtype=float) + np.array(paper.OFFSET)
+    elif spec.trajectory == "exciting":
         t = sp.Symbol("t")
         traj = FlatTrajectory(
             t - 0.5 / 0.7 * sp.cos(0.7 * t),
@@ -324,6 +367,11 @@ def _paper_problem(spec: SweepSpec) -> Problem:
             chained=parts["chained"],
             name="exciting",
         )
+    if spec.offset is not None:
+        q0 = np.asarray(traj.at(0.0).q, dtype=float) + _checks.vector(
+            spec.offset, 3, "offset (x, y, theta)"
+        )
+    parts["chained"].check_chart(q0, t=0.0)
     bound = ranges.rho(basis=P)
     rho = 1.0 if spec.rho is None else spec.rho
     return Problem(
@@ -332,8 +380,8 @@ def _paper_problem(spec: SweepSpec) -> Problem:
         chained=parts["chained"],
         trajectory=traj,
         ranges=ranges,
-        gains=Gains(rho=rho),
-        q0=np.array(paper.Q0),
+        gains=Gains(rho=rho).replace(**dict(spec.gains)),
+        q0=q0,
         qdot0=np.zeros(3),
         lambda_d=paper.LAMBDA_D,
         basis=P,
@@ -377,21 +425,25 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
     from . import run
     from .uncertainty import ParameterRanges
 
-    parts = run.build(spec.system, _trajectory(spec, run.TRAJECTORIES), t_end=spec.horizon)
+    parts = run.build(
+        spec.system,
+        _trajectory(spec, run.TRAJECTORIES),
+        t_end=spec.horizon,
+        gains=spec.gain_changes,
+    )
     sysm, sc, model, traj = (parts[k] for k in ("system", "scenario", "model", "trajectory"))
     ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
     bound = ranges.rho(beta0=model.beta)
     rho = bound if spec.rho is None else spec.rho
     n = sysm.constraints.n
     des0 = traj.at(0.0)
-    q0 = des0.q + np.asarray(sc.offset, dtype=float)
+    q0 = des0.q + _checks.vector(sc.offset if spec.offset is None else spec.offset, n, "offset")
     run.check_start(sysm.chained, q0, des0)
     qdot0 = (
         run.moving_start(sysm.constraints, sysm.chained, q0, des0)
         if sc.start_moving
         else np.zeros(n)
     )
-    D0 = model.D(np.zeros(n))
     return Problem(
         model=model,
         constraints=sysm.constraints,
@@ -407,7 +459,7 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
         rho=rho,
         rho_bound=bound,
         actuation="generalized",
-        pd_gains=(20.0 * D0, D0),
+        pd_gains=pd_gains(model),
         gamma=spec.gamma,
         meta={"robot": sysm.spec.robot, "setting": f"nhmf run {spec.system}, bodies scaled"},
     )
@@ -428,6 +480,7 @@ def urdf_setup(spec: SweepSpec) -> Any:
         package_dirs=list(spec.package_dirs) or None,
         roles=dict(spec.roles) or None,
         xacro_args=dict(spec.xacro_args) or None,
+        gains=spec.gain_changes,
     )
 
 
@@ -446,8 +499,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
     ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
     bound = ranges.rho(beta0=model.beta)
     rho = bound if spec.rho is None else spec.rho
-    q0, qdot0 = setup.start()
-    D0 = model.D(np.zeros(model.n))
+    q0, qdot0 = setup.start(spec.offset)
     limits = setup.robot.torque_limits()
     return Problem(
         model=model,
@@ -465,7 +517,7 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
         rho_bound=bound,
         actuation="wheels",
         torque_limits=limits,
-        pd_gains=(20.0 * D0, D0),
+        pd_gains=pd_gains(model),
         gamma=spec.gamma,
         meta={
             "robot": str(model.source),
@@ -476,28 +528,30 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
 
 
 def make_controller(prob: Problem, kind: str | ControllerKind) -> Any:
-    """The controller ``kind`` for ``prob`` (all share the simulator's interface)."""
-    from .baselines import ComputedTorqueController, KinematicPDController
-    from .controller import Adaptation, RobustMotionForceController
+    """The controller ``kind`` for ``prob`` (all share the simulator's interface;
+    :func:`nhmf.baselines.make_controller`, the adaptive estimate projected on the
+    ranges' box)."""
+    from .baselines import make_controller as make
     from .uncertainty import box_in_basis
 
-    kind = choice(ControllerKind, kind, "controller")
-    args = (prob.model, prob.constraints, prob.chained)
-    nominal = prob.model.beta if prob.basis is None else prob.basis.T @ prob.model.beta
-    if kind is ControllerKind.ROBUST:
-        return RobustMotionForceController(*args, prob.gains, basis=prob.basis, beta0=prob.beta0)
-    if kind is ControllerKind.ADAPTIVE:
+    box = None
+    if controller_kind(kind) is ControllerKind.ADAPTIVE:
         lo, hi = prob.ranges.box()
         if prob.basis is not None:  # the smallest box holding Pᵀβ (P need not select)
             lo, hi = box_in_basis(lo, hi, prob.basis)
-        adapt = Adaptation(gamma=prob.gamma, beta_hat0=nominal, lower=lo, upper=hi)
-        return RobustMotionForceController(
-            *args, prob.gains, basis=prob.basis, beta0=nominal, adaptation=adapt
-        )
-    if kind is ControllerKind.COMPUTED_TORQUE:
-        return ComputedTorqueController(*args, prob.gains, basis=prob.basis, beta0=nominal)
-    K_p, K_d = prob.pd_gains
-    return KinematicPDController(*args, prob.gains, K_p=K_p, K_d=K_d)
+        box = (lo, hi)
+    return make(
+        kind,
+        prob.model,
+        prob.constraints,
+        prob.chained,
+        prob.gains,
+        basis=prob.basis,
+        beta0=prob.beta0,
+        pd=prob.pd_gains,
+        gamma=prob.gamma,
+        box=box,
+    )
 
 
 @functools.lru_cache(maxsize=4)
@@ -582,7 +636,7 @@ def run_one(
             est_error = _estimate_error(prob, res, plant.beta)
         except SimulationDivergedError as exc:
             met, est_error = Metrics.failed(time.perf_counter() - t0), float("nan")
-            error = f"diverged at t = {exc.t:.4g} s: {exc}"
+            error = str(exc)  # "simulation diverged at t = …", the state rounded
         except (ArithmeticError, LinAlgError, NonFiniteError, ChartError) as exc:
             met, est_error = Metrics.failed(time.perf_counter() - t0), float("nan")
             error = f"{type(exc).__name__}: {exc}"
@@ -643,7 +697,13 @@ def finished_rows(spec: SweepSpec, folder: str | Path) -> list[dict[str, Any]]:
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise SettingError(f"cannot read the sweep in {folder}: {exc}") from None
     given = spec_dict(spec)
-    differ = {k: (stored.get(k), v) for k, v in given.items() if stored.get(k) != v}
+    # settings added since (gains, offset): absent in an older sweep's file means unset
+    unset: tuple[Any, ...] = ([], None)
+    differ = {
+        k: (stored.get(k), v)
+        for k, v in given.items()
+        if stored.get(k) != v and not (k not in stored and v in unset)
+    }
     if differ:
         raise ResumeMismatchError(str(folder), differ)
     if not text.endswith("\n"):  # killed while writing a row
