@@ -498,3 +498,103 @@ def test_html_refuses_a_corrupt_mesh_before_simulating(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "a visual mesh cannot be read for playback (" in err and "bad.stl" in err
     assert err.count("\n") == 1 and not out.exists()
+
+
+def _ndc(eye: np.ndarray, target: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Points (k × 3, the scene's frame) in Meshcat's default camera's normalised device
+    coordinates (x, y in [-1, 1] inside an 800 × 600 view: 75° vertical field of view, z up)."""
+    back = (eye - target) / np.linalg.norm(eye - target)
+    right = np.cross([0.0, 0.0, 1.0], back)
+    right /= np.linalg.norm(right)
+    up = np.cross(back, right)
+    rays = pts - eye
+    depth = -(rays @ back)
+    assert np.all(depth > 0), "a point behind the camera"
+    tan_v = np.tan(np.radians(37.5))
+    return np.column_stack([(rays @ right) / depth / (tan_v * 4 / 3), (rays @ up) / depth / tan_v])
+
+
+def test_the_tiago_camera_frames_the_path_and_the_robot_fills_the_view(tmp_path):
+    """Every point of both paths and of the robot at its start is inside the 800 × 600
+    view, and the scene fills it (the old camera added the base's own world position to
+    the robot's reach and stood ≈ 4 m off a 1 m circle: tiago was a small figure)."""
+    r = tiago_results()
+    with viz.Playback(viz.robot_of(r), r) as pb:
+        html = pb.write_html(tmp_path / "tiago.html", fps=5)
+        rel = pb._relative(0)
+    base = rel.pop("nhmf/robot")
+    eye, target = _camera(html)
+    xy = np.vstack([r.q[:, :2], r.q_d[:, :2]])
+    centre = 0.5 * (xy.min(axis=0) + xy.max(axis=0))
+    robot = np.array([(base @ T)[:3, 3] for T in rel.values()]) - [*centre, 0.0]
+    path = np.column_stack([xy - centre, np.zeros(len(xy))])
+    ndc = _ndc(eye, target, np.vstack([path, robot]))
+    assert np.max(np.abs(ndc)) < 1.0  # all of it in view
+    spread = ndc.max(axis=0) - ndc.min(axis=0)
+    assert max(spread) > 1.2, f"the scene spans only {spread} of the view's 2 × 2"
+    robot_ndc = _ndc(eye, target, robot)
+    assert np.ptp(robot_ndc[:, 1]) > 0.9  # the robot is tall in the view, not a speck
+
+
+def test_locked_joints_are_drawn_at_the_reference_pose():
+    """tiago's arm, locked at 0 by the run, is drawn tucked (PAL's home pose): its links
+    stay within 0.45 m of the base axis, where at 0 the arm sticks out ≈ 0.8 m; a joint
+    locked at another value is drawn there; a range that excludes 0 clamps to it."""
+    import pinocchio as pin
+
+    r = tiago_results()
+    robot = viz.robot_of(r)
+    full = pin.buildModelFromUrdf(str(robot.source))
+    drawn = viz.display_locks(full, robot.locked)
+    for name, value in viz.REFERENCE_POSES["tiago"].items():
+        assert drawn[name] == value
+    assert viz.display_locks(full, {"arm_2_joint": 0.5})["arm_2_joint"] == 0.5
+    jm = full.joints[full.getJointId("arm_4_joint")]
+    lo = float(full.lowerPositionLimit[jm.idx_q])
+    assert lo < 0 < float(full.upperPositionLimit[jm.idx_q])
+    clipped = pin.Model(full)
+    clipped.lowerPositionLimit[jm.idx_q] = 0.3
+    assert viz.display_locks(clipped, {"arm_4_joint": 0.0})["arm_4_joint"] == 1.94  # the pose
+    assert viz.display_locks(clipped, {"torso_fixed": 0.0}) == {"torso_fixed": 0.0}
+
+    def reach(pb: viz.Playback) -> float:
+        rel = pb._relative(0)
+        rel.pop("nhmf/robot")
+        return max(float(np.linalg.norm(T[:2, 3])) for T in rel.values())
+
+    with viz.Playback(robot, r) as pb:
+        tucked = reach(pb)
+    poses = dict(viz.REFERENCE_POSES)
+    try:
+        viz.REFERENCE_POSES.clear()
+        with viz.Playback(robot, r) as pb:
+            straight = reach(pb)
+    finally:
+        viz.REFERENCE_POSES.update(poses)
+    assert tucked < 0.45 < 0.6 < straight
+
+
+def test_playback_takes_the_runs_urdf_as_a_name_or_a_model_with_every_joint_free():
+    """The README's recipe: ``Playback(model.load(urdf), Results.read(...))`` with the
+    URDF the run used (every joint free) is reduced to the run's coordinates; so are the
+    URDF's name and ``None``; another robot is still a ShapeError."""
+    r = tiago_results()
+    full = load("tiago")
+    assert full.n > r.q.shape[1]
+    for given in (full, "tiago", None):
+        with viz.Playback(given, r) as pb:
+            assert pb.robot.n == r.q.shape[1] and pb.robot.locked == viz.robot_of(r).locked
+    with pytest.raises(errors.ShapeError, match="results.q"):
+        viz.Playback(load("diffdrive", lock=None), r)
+
+
+def test_a_path_ribbon_is_a_strip_of_the_given_width_centred_on_the_path():
+    t = np.linspace(0, 2 * np.pi, 300)
+    xy = np.column_stack([np.cos(t), np.sin(t)])
+    vertices, faces = viz._ribbon(xy, 0.05, 0.01)
+    left, right = vertices[0::2], vertices[1::2]
+    assert np.allclose(np.linalg.norm(left - right, axis=1), 0.05, atol=1e-6)
+    assert np.allclose(0.5 * (left + right)[:, :2], xy, atol=1e-6)
+    assert np.all(vertices[:, 2] == np.float32(0.01))
+    assert faces.shape == (2 * (len(xy) - 1), 3) and faces.max() == len(vertices) - 1
+    assert viz._ribbon(xy[:1], 0.05, 0.0) is None

@@ -1,9 +1,12 @@
 """Meshcat playback of closed-loop results: live in a browser, or one self-contained HTML.
 
 The robot's own visual meshes (``package://`` URIs resolved, example-robot-data
-included) move along the run; the desired path is a grey line, the actual path a blue
-line, the desired reference point a small green ball, and the constraint force λ an
-orange arrow along the first constraint row's direction (length ∝ λ).  Meshcat is an optional
+included) move along the run; the desired path is a red ribbon on the ground, the actual
+path a narrower blue ribbon on top of it (widths ∝ the scene's size, :data:`PATH_WIDTH`),
+the desired reference point a small green ball, and the constraint force λ an orange
+arrow along the first constraint row's direction (length ∝ λ).  Joints that the run
+locked are drawn at the robot's reference pose (:func:`display_locks`: tiago's arm
+tucked, as PAL's ``home`` motion holds it) where the run locked them at 0.  Meshcat is an optional
 dependency (``pip install 'nhmf[viz]'``); it is imported here only.
 
 Offline export builds a ``meshcat.animation.Animation`` (frames at ``fps``) and writes
@@ -16,7 +19,8 @@ reproduce within :data:`KEYFRAME_TOLERANCE` (so slow or straight motion needs fe
 
 The Meshcat server is an implementation detail of the export: its "open the visualizer
 at ..." message is not printed (a live viewer's URL is :attr:`Playback.url`).  The camera
-looks at the middle of the path from outside its bounding box (:attr:`Playback.camera`).
+frames the box of the whole path and the robot on it (:attr:`Playback.camera`), the same
+in a live viewer (``--view``) and in the page (``--html``).
 """
 
 from __future__ import annotations
@@ -40,6 +44,30 @@ from .results import Results
 #: position [m], rotation [rad] (≈ 0.3°), scale (the λ arrow's length, [m]).
 KEYFRAME_TOLERANCE = {"position": 1e-3, "rotation": 5e-3, "scale": 1e-3}
 
+#: Ribbon widths of the desired and the actual path, as fractions of the scene's size
+#: (the diagonal of the path's and the robot's box), at least 2 cm and 1 cm.
+PATH_WIDTH = {"desired": 0.012, "actual": 0.005}
+
+#: Meshcat's default camera: vertical field of view [deg]; the framing assumes a 4:3 view
+#: (800 × 600) and fits within it, so a wider window only adds room at the sides.
+CAMERA_FOV_DEG, CAMERA_ASPECT = 75.0, 4.0 / 3.0
+
+#: Reference poses (joint -> value, rad or m) drawn for joints that a run locked at 0.
+#: TIAGo: PAL's ``home`` motion (tiago_bringup's play_motion ``home``: torso 0.15 m, the
+#: arm tucked beside the torso); the dynamics fold the arm where the run locked it.
+REFERENCE_POSES: dict[str, dict[str, float]] = {
+    "tiago": {
+        "torso_lift_joint": 0.15,
+        "arm_1_joint": 0.20,
+        "arm_2_joint": -1.34,
+        "arm_3_joint": -0.20,
+        "arm_4_joint": 1.94,
+        "arm_5_joint": -1.57,
+        "arm_6_joint": 1.37,
+        "arm_7_joint": 0.0,
+    },
+}
+
 
 def _meshcat() -> Any:
     try:
@@ -52,8 +80,40 @@ def _meshcat() -> Any:
     return meshcat
 
 
+def display_locks(full: Any, locked: dict[str, float]) -> dict[str, float]:
+    """The values at which playback draws the locked joints of ``full`` (a Pinocchio model).
+
+    A joint locked at a non-zero value is drawn there.  A joint locked at 0 (the default
+    of ``--base-only`` and of ``keep``) is drawn at the robot's reference pose: the value of
+    :data:`REFERENCE_POSES` for a model that has every joint of a pose, else 0 clamped into
+    the joint's URDF limits (so a joint whose range excludes 0 is drawn at its limit).
+    """
+    pose: dict[str, float] = {}
+    names = set(full.names)
+    for ref in REFERENCE_POSES.values():
+        if set(ref) <= names:
+            pose.update(ref)
+    out: dict[str, float] = {}
+    for name, value in locked.items():
+        if value != 0.0 or name not in names:
+            out[name] = value
+            continue
+        jid = full.getJointId(name)
+        jm = full.joints[jid]
+        if name in pose:
+            out[name] = pose[name]
+        elif jm.nq == 1:
+            lo = float(full.lowerPositionLimit[jm.idx_q])
+            hi = float(full.upperPositionLimit[jm.idx_q])
+            out[name] = float(np.clip(0.0, lo, hi)) if lo <= hi else 0.0
+        else:
+            out[name] = 0.0
+    return out
+
+
 def visual_model(robot: PlanarBaseModel, package_dirs: list[str] | None = None) -> tuple[Any, Any]:
-    """(Pinocchio model, visual GeometryModel) of ``robot``, built as :func:`nhmf.model.load` does."""
+    """(Pinocchio model, visual GeometryModel) of ``robot``, built as :func:`nhmf.model.load`
+    does, its locked joints at :func:`display_locks`."""
     import pinocchio as pin
 
     from .model import lock_reference, planar_base
@@ -78,7 +138,7 @@ def visual_model(robot: PlanarBaseModel, package_dirs: list[str] | None = None) 
             str(robot.source), f"a visual mesh cannot be read for playback ({first.strip()})"
         ) from None
     if robot.locked:
-        ids, ref = lock_reference(full, robot.locked)
+        ids, ref = lock_reference(full, display_locks(full, robot.locked))
         full, geom = pin.buildReducedModel(full, geom, ids, ref)
     base, frame = planar_base()
     model, gmodel = pin.appendModel(
@@ -95,13 +155,19 @@ def visual_model(robot: PlanarBaseModel, package_dirs: list[str] | None = None) 
 class Playback:
     """A Meshcat scene of ``results`` on ``robot`` (see the module docstring).
 
+    ``robot`` is the model the run used, a :class:`nhmf.robot.Robot`, ``None`` (the
+    model of ``results.meta``, :func:`robot_of`), or the run's URDF itself — as a path
+    or name, or a model loaded from it with other joints free (``model.load(urdf)``):
+    it is then reduced to the run's coordinates and locks, as :func:`robot_of` does.
+    Any other model whose coordinates differ from the results' is a ``ShapeError``.
+
     Starts (or, with ``zmq_url``, reuses) a Meshcat server on loopback; :meth:`close`
     ends a server it started.  Use as a context manager.
     """
 
     def __init__(
         self,
-        robot: PlanarBaseModel | Any,
+        robot: PlanarBaseModel | str | Path | Any | None,
         results: Results,
         *,
         package_dirs: list[str] | None = None,
@@ -113,6 +179,12 @@ class Playback:
         if isinstance(robot, Robot):  # the robot read once: its model and mesh folders
             package_dirs = package_dirs or list(robot.options.package_dirs) or None
             robot = robot.model
+        if robot is None:
+            robot = robot_of(results)
+        elif isinstance(robot, (str, Path)):
+            robot = robot_of(results, source=robot)
+        elif robot.n != results.q.shape[1] and _same_file(robot.source, results.meta):
+            robot = robot_of(results, source=robot.source)
         if results.t.size == 0:
             raise SettingError("the results hold no samples: nothing to play")
         if results.q.shape[1] != robot.n:
@@ -157,51 +229,81 @@ class Playback:
         r = self.results
         finite = [p[np.all(np.isfinite(p[:, :2]), axis=1), :2] for p in (r.q, r.q_d)]
         xy = np.vstack([f for f in finite if f.size] or [np.zeros((1, 2))])
-        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        rel = self._relative(0)
+        rel.pop("nhmf/robot")  # the base's own pose in the world
+        # the robot's reach from its base and its height, at the first sample
+        reach = max((float(np.linalg.norm(T[:2, 3])) for T in rel.values()), default=0.0)
+        height = max((float(T[2, 3]) for T in rel.values()), default=0.0)
+        reach, height = max(reach, 0.1), max(height, 0.1)
+        lo = np.append(xy.min(axis=0) - reach, 0.0)
+        hi = np.append(xy.max(axis=0) + reach, height)
         centre = 0.5 * (lo + hi)
         self.vis["nhmf"].set_transform(
             mc.transformations.translation_matrix([-centre[0], -centre[1], 0.0])
         )
-        for name, pts, color in (("desired", r.q_d, 0x888888), ("actual", r.q, 0x1F77B4)):
+        size = float(np.linalg.norm(hi - lo))
+        for name, pts, color, z in (
+            ("desired", r.q_d, 0xD62728, 0.004),
+            ("actual", r.q, 0x1F77B4, 0.008),
+        ):
             finite_pts = pts[np.all(np.isfinite(pts[:, :2]), axis=1), :2]
-            if finite_pts.size:
-                xyz = np.vstack([finite_pts.T, np.full(len(finite_pts), 0.01)])
+            width = max(PATH_WIDTH[name] * size, 0.02 if name == "desired" else 0.01)
+            ribbon = _ribbon(finite_pts, width, z)
+            if ribbon is not None:
                 self.vis[f"nhmf/path/{name}"].set_object(
-                    g.Line(
-                        g.PointsGeometry(xyz.astype(np.float32)),
-                        g.LineBasicMaterial(color=color, linewidth=2),
-                    )
+                    g.TriangularMeshGeometry(*ribbon), g.MeshBasicMaterial(color=color)
                 )
         self.vis["nhmf/desired_point"].set_object(
-            g.Sphere(0.04), g.MeshLambertMaterial(color=0x2CA02C)
+            g.Sphere(max(0.04, 0.01 * size)), g.MeshLambertMaterial(color=0x2CA02C)
         )
         self.vis["nhmf/lambda"].set_object(
             g.Cylinder(1.0, 0.015), g.MeshLambertMaterial(color=0xFF7F0E)
         )
         self._static: dict[str, np.ndarray] = {}  # the robot's nodes that never move
-        self._camera(0.5 * float(np.linalg.norm(hi - lo)))
+        step = max(1, len(xy) // 500)
+        self._camera(xy[::step] - centre[:2], reach, height)
 
-    def _camera(self, half_diagonal: float) -> None:
-        """Look at the path's middle (the scene's origin) from outside its bounding box.
+    def _camera(self, xy: np.ndarray, reach: float, height: float) -> None:
+        r"""Frame the whole path ``xy`` (k × 2, in the scene's frame, whose origin is the
+        middle of the path's box) and the robot anywhere on it (a cylinder of radius
+        ``reach`` and ``height`` [m] about each point, 12 points around) in Meshcat's
+        default camera.
 
-        The robot's reach (its geometries' distance from the base, at the first sample)
-        is added to the path's half-diagonal; the distance fits that sphere into Meshcat's
-        75° field of view with a margin.
+        The camera looks at the box's centre from a fixed direction (azimuth −60°,
+        elevation 30°) from the distance
+
+        .. math::
+
+            d = 1.08 \max_{p} \Big(z_p + \max\big(\tfrac{|x_p|}{\tan(\phi_h/2)},
+            \tfrac{|y_p|}{\tan(\phi_v/2)}\big)\Big)
+
+        over the points p of those cylinders, in camera coordinates (x right, y up, z
+        towards the eye) relative to the target (the box's centre at half the robot's
+        height), with the vertical field of view φ_v = :data:`CAMERA_FOV_DEG` and φ_h from
+        :data:`CAMERA_ASPECT`: the path and the robot fill the view, so a small robot on a
+        short path is not a speck.
         """
-        rel = self._relative(0)
-        reach = max((float(np.linalg.norm(T[:2, 3])) for T in rel.values()), default=0.0)
-        height = max((float(T[2, 3]) for T in rel.values()), default=0.0)
-        radius = max(half_diagonal + reach + 0.3, 1.0)
-        distance = 1.2 * radius / np.sin(np.radians(37.5))
-        azimuth, elevation = np.radians(-60.0), np.radians(35.0)
-        target = np.array([0.0, 0.0, 0.4 * max(height, 0.0)])
-        eye = target + distance * np.array(
+        azimuth, elevation = np.radians(-60.0), np.radians(30.0)
+        back = np.array(
             [
                 np.cos(elevation) * np.cos(azimuth),
                 np.cos(elevation) * np.sin(azimuth),
                 np.sin(elevation),
             ]
-        )
+        )  # from the target towards the eye
+        right = np.cross([0.0, 0.0, 1.0], back)
+        right /= np.linalg.norm(right)
+        up = np.cross(back, right)
+        target = np.array([0.0, 0.0, 0.5 * height])
+        tan_v = np.tan(np.radians(CAMERA_FOV_DEG) / 2)
+        tan_h = tan_v * CAMERA_ASPECT
+        ring = reach * np.array([[np.cos(a), np.sin(a)] for a in np.linspace(0, 2 * np.pi, 12)])
+        around = (xy[:, None, :] + ring[None, :, :]).reshape(-1, 2)
+        pts = np.vstack([np.column_stack([around, np.full(len(around), z)]) for z in (0.0, height)])
+        pts -= target
+        x, y, z = np.abs(pts @ right), np.abs(pts @ up), pts @ back
+        distance = max(1.08 * float(np.max(z + np.maximum(x / tan_h, y / tan_v))), 0.5)
+        eye = target + distance * back
         #: (eye, target) in the scene's frame, whose origin is the path's middle
         self.camera = (eye, target)
         tf = _meshcat().transformations
@@ -451,6 +553,37 @@ def _share_script(shared: dict[str, list[str]]) -> str:
     )
 
 
+def _ribbon(
+    xy: np.ndarray, width: float, z: float, *, max_points: int = 2000
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices, faces) of a flat strip of ``width`` [m] at height ``z`` along the path
+    ``xy`` (k × 2; consecutive repeats dropped, at most ``max_points`` kept): a line that
+    a browser draws wider than one pixel (WebGL ignores a line's width)."""
+    if len(xy) < 2:
+        return None
+    step = max(1, int(np.ceil(len(xy) / max_points)))
+    pts = np.vstack([xy[::step], xy[-1:]])
+    keep = np.append(True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9)
+    pts = pts[keep]
+    if len(pts) < 2:
+        return None
+    tangent = np.gradient(pts, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+    left, right = pts + 0.5 * width * normal, pts - 0.5 * width * normal
+    k = len(pts)
+    vertices = np.zeros((2 * k, 3), dtype=np.float32)
+    vertices[0::2, :2], vertices[1::2, :2], vertices[:, 2] = left, right, z
+    i = np.arange(k - 1)
+    faces = np.vstack(
+        [
+            np.column_stack([2 * i, 2 * i + 1, 2 * i + 2]),
+            np.column_stack([2 * i + 1, 2 * i + 3, 2 * i + 2]),
+        ]
+    ).astype(np.uint32)
+    return vertices, faces
+
+
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
@@ -490,12 +623,29 @@ def _keep(pos: np.ndarray, quat: np.ndarray, scale: np.ndarray) -> np.ndarray:
     return np.array(keep, dtype=int)
 
 
-def robot_of(results: Results) -> PlanarBaseModel:
-    """The model a results object was produced on (from ``meta["robot"]`` and its locks)."""
+def _same_file(source: Path | str | None, meta: dict[str, Any]) -> bool:
+    """Whether ``source`` is the URDF that ``meta["robot"]`` names (path or SHA-256)."""
+    import hashlib
+
+    if source is None or not meta.get("robot"):
+        return False
+    try:
+        if Path(source).resolve() == Path(meta["robot"]).resolve():
+            return True
+        digest = meta.get("robot_sha256")
+        return bool(digest) and hashlib.sha256(Path(source).read_bytes()).hexdigest() == digest
+    except OSError:
+        return False
+
+
+def robot_of(results: Results, *, source: str | Path | None = None) -> PlanarBaseModel:
+    """The model a results object was produced on: ``meta["robot"]`` (or ``source``, a
+    URDF path or robot name) with the run's free joints (``meta["coordinates"]``) and
+    its locks (``meta["locked"]``)."""
     from .model import load
 
     meta = results.meta
-    robot = meta.get("robot")
+    robot = source if source is not None else meta.get("robot")
     if not robot:
         raise SettingError("results.meta has no 'robot': pass the model explicitly")
     keep = list(meta.get("coordinates", [])[3:])
