@@ -156,10 +156,28 @@ def test_unknown_system_did_you_mean(tmp_path, monkeypatch, capsys, name, sugges
     assert "chain-8" in err and "PACKAGE:NAME" in err
 
 
-def test_a_builtin_model_name_points_to_the_builtin(tmp_path, monkeypatch, capsys):
-    _never_simulate(monkeypatch)
-    assert main(["run", "tractor_trailer", "--out", str(tmp_path)]) == 2
-    assert "run tractor-trailer" in capsys.readouterr().err
+def test_a_builtin_model_name_is_the_builtin(tmp_path, capsys):
+    """``tractor_trailer`` (its bundled model's file) and ``tractor-trailer`` are one name:
+    the built-in system runs, and is printed with hyphens."""
+    argv = ["run", "tractor_trailer", "--t-end", "0.05", "--no-figures", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "tractor-trailer" in out and "tractor_trailer" not in out
+
+
+@pytest.mark.parametrize("name", ["knife-edge", "knife_edge"])
+def test_info_takes_either_spelling_and_prints_one(name, capsys):
+    assert main(["info", name]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("robot: knife-edge ") and "knife_edge " not in out
+    assert "nhmf run knife-edge uses the built-in system" in out
+
+
+def test_unknown_robot_lists_each_name_once(capsys):
+    assert main(["info", "nope"]) == 2
+    listed = capsys.readouterr().err.split("known robot names:", 1)[1]
+    assert "knife-edge" in listed and "knife_edge" not in listed
+    assert "tractor-trailer" in listed and "offset_drive" in listed
 
 
 # ------------------------------------------------------------------ reachability, λ_d

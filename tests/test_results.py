@@ -172,3 +172,15 @@ def test_coordinate_units_from_the_joints(tmp_path):
     robot = load(write_urdf(tmp_path, body))
     assert robot.coordinate_names[3:] == ("lift", "elbow")
     assert coordinate_units(robot) == ["m", "m", "rad", "m", "rad"]
+
+
+def test_repr_is_one_short_line_of_shapes_not_the_arrays():
+    r = run()
+    text = repr(r)
+    n = r.t.size
+    assert "\n" not in text and len(text) < 300 and "array(" not in text
+    assert f"N = {n} samples" in text and f"t = 0 … {r.t[-1]:g} s" in text
+    assert f"q, q_d, qdot, y, y_d, tau [N×{r.q.shape[1]}]" in text  # generalized forces
+    assert f"lambda_, lambda_d [N×{r.lambda_.shape[1]}]" in text
+    assert f"meta: {len(r.meta)} keys" in text
+    assert text.startswith("Results(trolley:") or text.startswith("Results(paper:")

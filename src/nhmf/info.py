@@ -22,7 +22,10 @@ def report(model: PlanarBaseModel, **base: Any) -> tuple[str, int]:
     ``base``: the URDF-base options of :func:`nhmf.run.build_urdf_base` (``wheels``,
     ``roles``, ``wheel_radius``, ``track_scale``, ``package_dirs``)."""
     desc = model.description
-    lines = [f"robot: {model.name}" + (f"  ({model.source})" if model.source else "")]
+    from .robots import spelled
+
+    name = spelled(model.name)  # a built-in's model by the built-in's name (knife-edge)
+    lines = [f"robot: {name}" + (f"  ({model.source})" if model.source else "")]
     if desc is not None:
         moving = desc.moving_joints()
         free = len(moving) - len(model.locked)

@@ -12,6 +12,17 @@ from .results import Results
 REPORT_TIMES = (1.0, 2.0, 5.0, 10.0, 20.0, 30.0)
 
 
+def number(x: Any, spec: str = ".3g", *, inf: str = "diverged", nan: str = "n/a") -> str:
+    """``x`` formatted by ``spec``, or a word where a table would print ``inf`` or ``nan``:
+    ``inf`` (an error or a peak of a run that diverged) and ``nan`` (nothing to measure)."""
+    v = float(x)
+    if np.isnan(v):
+        return nan
+    if np.isinf(v):
+        return inf if v > 0 else "-" + inf
+    return format(v, spec)
+
+
 def summary(results: Results, times: tuple[float, ...] = REPORT_TIMES) -> dict[str, Any]:
     """Errors ‖q − q_d‖∞ and ‖y − y_d‖∞ at ``times``, the λ settle value, reachability."""
     ts = [t for t in times if t <= results.t[-1] + 1e-9]
@@ -41,10 +52,12 @@ def format_summary(results: Results, title: str) -> str:
         f"  {'t [s]':>6}  {'max|q - q_d|':>13}  {'max|y - y_d|':>13}",
     ]
     for t, err in s["errors"].items():
-        lines.append(f"  {t:>6}  {err:>13.3e}  {s['chained_errors'][t]:>13.3e}")
-    lam = ", ".join(f"{x:.6g}" for x in s["lambda_final"])
-    lam_d = ", ".join(f"{x:g}" for x in results.lambda_d[0])
-    ferr = ", ".join(f"{x:.6g}" for x in s["force_error_final"])
+        lines.append(
+            f"  {t:>6}  {number(err, '.3e'):>13}  {number(s['chained_errors'][t], '.3e'):>13}"
+        )
+    lam = ", ".join(number(x, ".6g") for x in s["lambda_final"])
+    lam_d = ", ".join(number(x, "g") for x in results.lambda_d[0])
+    ferr = ", ".join(number(x, ".6g") for x in s["force_error_final"])
     lines.append(f"  lambda -> [{lam}] N (lambda_d = [{lam_d}]); lambda_d - lambda -> [{ferr}] N")
     reach = s["reachability"] or {}
     m = reach.get("m")
@@ -64,7 +77,7 @@ def format_summary(results: Results, title: str) -> str:
         )
     else:
         lines.append(f"  actuation: the actuators reach all {m} constraint direction(s)")
-    peak = ", ".join(f"{x:.3g}" for x in s["peak_tau"])
+    peak = ", ".join(number(x) for x in s["peak_tau"])
     loop = f"the loop {meta['wall_time_s']:.2f} s wall"
     if "cpu_time_s" in meta:
         loop += f", {meta['cpu_time_s']:.2f} s CPU"

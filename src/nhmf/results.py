@@ -78,6 +78,27 @@ class Results:
     """N×l estimates of the adaptive law (N×0 without adaptation)."""
     meta: dict[str, Any] = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        """One line: the robot, the samples and horizon, each array's shape, meta's keys
+        (the arrays themselves are the attributes; ``print(r.q)`` shows one)."""
+        t = np.asarray(self.t)
+        span = f"t = {t[0]:g} … {t[-1]:g} s" if t.size else "no samples"
+        robot = self.meta.get("system") or self.meta.get("robot") or "?"
+        robot = Path(str(robot)).stem if str(robot).endswith(".urdf") else robot
+        groups: dict[str, list[str]] = {}
+        for name in ARRAYS:
+            dims = [
+                "N" if i == 0 and d == t.size else str(d)
+                for i, d in enumerate(np.shape(getattr(self, name)))
+            ]
+            groups.setdefault("×".join(dims) or "scalar", []).append(name)
+        shapes = ", ".join(f"{', '.join(names)} [{shape}]" for shape, names in groups.items())
+        status = f", status {self.meta['status']}" if "status" in self.meta else ""
+        return (
+            f"Results({robot}: N = {t.size} samples, {span}{status}; {shapes}; "
+            f"meta: {len(self.meta)} keys)"
+        )
+
     def index_at(self, t: float) -> int:
         """Index of the sample nearest to time ``t``."""
         return int(np.argmin(np.abs(self.t - t)))

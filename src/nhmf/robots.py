@@ -14,6 +14,19 @@ from pathlib import Path
 
 from .errors import RobotFileNotFoundError
 
+#: built-in systems (``nhmf.systems.names()``), spelled with hyphens; listed here so that
+#: ``nhmf --help`` imports nothing heavy.  Their bundled models (``knife_edge.urdf``) are
+#: the same names (:func:`spelled`).
+BUILTIN_SYSTEMS = (
+    "trolley",
+    "knife-edge",
+    "car",
+    "tractor-trailer",
+    "tractor-2-trailers",
+    "tractor-3-trailers",
+    *(f"chain-{n}" for n in range(3, 9)),
+)
+
 #: example-robot-data robots known by name: name -> path below its ``robots/`` folder.
 EXAMPLE_ROBOT_DATA = {
     "tiago": "tiago_description/robots/tiago.urdf",
@@ -53,8 +66,28 @@ def example_robot_data_share() -> Path:
     )
 
 
+def spelled(name: str, builtins: tuple[str, ...] = BUILTIN_SYSTEMS) -> str:
+    """The one spelling nhmf prints for a robot or system name given with ``-`` or ``_``.
+
+    A name whose hyphenated form is one of ``builtins`` (the built-in systems, spelled
+    with hyphens: ``knife-edge``) is that built-in; a bundled URDF or an
+    example-robot-data name is spelled as its file (``offset_drive``, ``tiago_no_hand``);
+    anything else (a path, ``PACKAGE:NAME``, an unknown name) is returned unchanged.
+    So ``knife_edge`` and ``knife-edge`` are one name, printed ``knife-edge``.
+    """
+    if ":" in name or "/" in name or Path(name).exists():
+        return name
+    if name.replace("_", "-") in builtins:
+        return name.replace("_", "-")
+    under = name.replace("-", "_")
+    if under in bundled() or under in EXAMPLE_ROBOT_DATA:
+        return under
+    return name
+
+
 def resolve(robot: str | Path) -> Path:
-    """Turn a robot name or a URDF path into an existing URDF path."""
+    """Turn a robot name or a URDF path into an existing URDF path (a name with ``-`` for
+    ``_``, such as ``knife-edge`` or ``tiago-no-hand``, is the same name)."""
     text = str(robot)
     p = Path(text).expanduser()
     if p.is_file():
@@ -63,6 +96,9 @@ def resolve(robot: str | Path) -> Path:
         pkg, _, name = text.partition(":")
         if pkg in URDF_PACKAGES:
             return _in_package(pkg, name)
+    if not p.exists() and "/" not in text:
+        text = text.replace("-", "_") if text.replace("-", "_") in bundled() else text
+        text = text.replace("-", "_") if text.replace("-", "_") in EXAMPLE_ROBOT_DATA else text
     if text in bundled():
         return bundled()[text]
     if text in EXAMPLE_ROBOT_DATA:
@@ -71,7 +107,7 @@ def resolve(robot: str | Path) -> Path:
         )
         if path.is_file():
             return path
-    names = sorted(set(bundled()) | set(EXAMPLE_ROBOT_DATA))
+    names = sorted({spelled(n) for n in (*bundled(), *EXAMPLE_ROBOT_DATA)})
     raise RobotFileNotFoundError(
         text,
         f"not a file; known robot names: {', '.join(names)}; or PACKAGE:NAME with PACKAGE one "

@@ -1144,18 +1144,21 @@ def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def format_table(summary: Sequence[dict[str, Any]]) -> str:
-    """The comparison table (Markdown)."""
+    """The comparison table (Markdown): a worst case over runs that diverged is
+    "diverged", a median over no finite value "n/a" (never ``inf`` or ``nan``)."""
     head = (
         "| controller | converged | final error median / max | settling time [s] | RMS error | "
         "RMS force error [N] | peak τ | RMS τ | chattering TV/s | wall [s] |\n"
         "|---|---|---|---|---|---|---|---|---|---|\n"
     )
+    from .report import number as f
+
     lines = [
-        f"| {s['controller']} | {s['converged']}/{s['runs']} | {s['final_error_median']:.2e} / "
-        f"{s['final_error_max']:.2e} | {s['settling_time_median']:.3g} | "
-        f"{s['rms_error_median']:.3g} | {s['rms_force_error_median']:.3g} | "
-        f"{s['peak_tau_max']:.3g} | {s['rms_tau_median']:.3g} | {s['chattering_median']:.3g} | "
-        f"{s['wall_time_median']:.2f} |"
+        f"| {s['controller']} | {s['converged']}/{s['runs']} | "
+        f"{f(s['final_error_median'], '.2e')} / {f(s['final_error_max'], '.2e')} | "
+        f"{f(s['settling_time_median'])} | {f(s['rms_error_median'])} | "
+        f"{f(s['rms_force_error_median'])} | {f(s['peak_tau_max'])} | {f(s['rms_tau_median'])} | "
+        f"{f(s['chattering_median'])} | {f(s['wall_time_median'], '.2f')} |"
         for s in summary
     ]
     return head + "\n".join(lines) + "\n"

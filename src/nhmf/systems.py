@@ -717,7 +717,10 @@ class System:
 
 @functools.cache
 def get(name: str) -> System:
-    """The compiled built-in system ``name`` (see :func:`names`)."""
+    """The compiled built-in system ``name`` (see :func:`names`; ``knife_edge`` is
+    ``knife-edge``)."""
+    if name not in _SPECS and name.replace("_", "-") in _SPECS:
+        return get(name.replace("_", "-"))
     if name not in _SPECS:
         raise SettingError(f"unknown system {name!r}; valid systems: {', '.join(_SPECS)}")
     spec = _SPECS[name]()

@@ -9,17 +9,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-#: built-in systems (``nhmf.systems.names()``; listed here so --help imports nothing heavy)
-SYSTEMS = (
-    "trolley",
-    "knife-edge",
-    "car",
-    "tractor-trailer",
-    "tractor-2-trailers",
-    "tractor-3-trailers",
-    *(f"chain-{n}" for n in range(3, 9)),
-)
-
+from ..robots import BUILTIN_SYSTEMS as SYSTEMS  # light: --help imports nothing heavy
 
 #: named trajectories (``nhmf.run.TRAJECTORIES``)
 TRAJECTORIES = ("circle", "lane-change")
@@ -461,12 +451,6 @@ def check_system(system: str) -> None:
 
     if system in SYSTEMS:
         return
-    if system.replace("_", "-") in SYSTEMS and not Path(system).exists():
-        raise SettingError(
-            f"{system!r} is the model of the built-in system "
-            f"{system.replace('_', '-')!r}, not a mobile base: run "
-            f"{system.replace('_', '-')}"
-        )
     try:
         resolve(system)
         return

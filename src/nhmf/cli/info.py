@@ -21,9 +21,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
     and every wheel's role); exit status 1 when ``nhmf run`` would refuse the base."""
     from ..info import report
     from ..model import load
-    from ..robots import resolve
+    from ..robots import resolve, spelled
     from ..urdf import read_urdf
 
+    args.robot = spelled(args.robot)  # knife_edge and knife-edge: one name, printed once
     desc = read_urdf(resolve(args.robot), xacro_args=xacro_args(args) or None)
     model = load(
         desc,

@@ -49,7 +49,8 @@ def add_parser(sub: Any, fmt: Any) -> None:
             "and summary) and Figs. 3-5 with three more figures as PNG (--svg: SVG too) into "
             "--out (default: results/paper)."
         ),
-        epilog="example:\n  nhmf paper --t-end 20 --html results/paper/paper.html",
+        epilog="example (a folder of its own, so that it runs after the quick start):\n"
+        "  nhmf paper --out results/paper-html --html results/paper-html/paper.html",
     )
     loop_options(pap, t_end=20.0)
     pap.set_defaults(func=_cmd_paper)

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from ..robots import spelled
 from ._common import (
     SYSTEMS,
     TRAJECTORIES,
@@ -166,6 +167,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     elif args.system is None:
         raise SettingError("give a SYSTEM, or --config FILE to repeat a run")
     kwargs = loop_kwargs(args)
+    args.system = spelled(args.system)  # knife_edge and knife-edge: one name
     check_system(args.system)
     settings = mujoco_settings(args)
     args.out = args.out or str(default_out("run", args.system))

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..robots import spelled
 from ._common import (
     CONTROLLERS,
     SYSTEMS,
@@ -53,6 +54,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     elif args.system is None:
         raise SettingError("give a SYSTEM, or --config FILE to repeat a sweep")
     else:
+        args.system = spelled(args.system)  # knife_edge and knife-edge: one name
         spec = _sweep_spec(args)
     return _run_sweep_command(args, spec)
 
