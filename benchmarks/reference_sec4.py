@@ -3,8 +3,8 @@
     python benchmarks/reference_sec4.py [--t-end 20] [--out FILE]   # times both loops
     python benchmarks/reference_sec4.py --run [--t-end T]          # the reference loop only
 
-Written from the paper (Oya, Su & Katoh 2003, Sec. IV) and ``shared/notes/
-paper-notes.md``, with plain numpy, to check nhmf's transient (``tests/test_reference.
+Written from the paper (Oya, Su & Katoh 2003, Sec. IV) and ``docs/paper-notes.md``
+(the corrections of its typos), with plain numpy, to check nhmf's transient (``tests/test_reference.
 py``) and to time a plain loop against ``nhmf paper`` (``main``; timings are printed as
 JSON and never asserted).
 

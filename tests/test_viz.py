@@ -39,7 +39,7 @@ def tiago_html(tmp: str) -> Path:
 
 
 def _screenshot(html: Path, png: Path, *, attempts: int = 3) -> np.ndarray:
-    """A headless-Chromium screenshot (the flags of shared/notes/meshcat-notes.md).
+    """A headless-Chromium screenshot (the flags of docs/viewing.md).
 
     Chromium occasionally hangs at start-up on a loaded machine: each attempt gets a fresh
     profile and 90 s, and its whole process group is killed on a time-out.

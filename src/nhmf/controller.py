@@ -14,7 +14,7 @@ With e = y − y_d, s = e − α (eq. (14)) and ũ = u − z, the law is
     \lambda_c &= \lambda_d - K_\lambda (\lambda - \lambda_d),
 
 with the embedded control z (17), Λ (18) and η̇ (19).  For n = 3 (l = 1), after the
-errata of ``shared/notes/paper-notes.md`` (items 1–4: the inner sum of (20) runs to n − 1;
+errata of the documentation's ``docs/paper-notes.md`` (items 1–4: the inner sum of (20) runs to n − 1;
 the u_d1 factor on ∂α/∂e_i e_{i+1} in z; η̇ keeps −k₀η and the k₂ s₃ y₃ u_d1 term;
 z₂ has −k₂ e₂ u̇_d1):
 
