@@ -36,3 +36,62 @@ def test_own_path_example_runs_and_writes_figures_page_and_config(tmp_path):
     assert "<html" in (tmp_path / "own_path.html").read_text()[:2000].lower()
     doc = config.read(tmp_path / "config.toml", "run")
     assert doc["run"]["system"] == "tiago" and doc["gains"]["eps"] >= 20
+
+
+@pytest.mark.slow
+def test_tour_notebook_runs_cell_by_cell_with_its_figures_and_page_inline(tmp_path):
+    """examples/tour.ipynb in a fresh kernel, as a user runs it: every cell runs (a
+    failing one fails the test naming it), the figures are inline PNGs, the Meshcat page
+    is an IFrame of a self-contained file, the sweep's table is Markdown."""
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    pytest.importorskip("meshcat")
+    source = ROOT / "examples" / "tour.ipynb"
+    nb = nbformat.read(source, as_version=4)
+    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), (
+        "commit the notebook without outputs"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}  # the kernel's inline
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")])
+    client = nbclient.NotebookClient(
+        nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
+    )
+    old = dict(os.environ)
+    os.environ.clear()
+    os.environ.update(env)  # the kernel process inherits this environment
+    try:
+        with client.setup_kernel():
+            for index, cell in enumerate(nb.cells):
+                if cell.cell_type != "code":
+                    continue
+                try:
+                    client.execute_cell(cell, index)
+                except nbclient.exceptions.CellExecutionError as exc:
+                    first = cell.source.splitlines()[0]
+                    raise AssertionError(
+                        f"examples/tour.ipynb cell {index} ({first!r}) failed:\n{str(exc)[-1500:]}"
+                    ) from None
+    finally:
+        os.environ.clear()
+        os.environ.update(old)
+    kinds = [
+        {k for o in c.outputs for k in o.get("data", {})} | {o.output_type for o in c.outputs}
+        for c in nb.cells
+        if c.cell_type == "code"
+    ]
+    assert not any("error" in k for k in kinds)
+    assert sum("image/png" in k for k in kinds) >= 4  # Figs. 3, 4, 5 and the sweep's
+    assert any("text/markdown" in k for k in kinds)  # the sweep's table
+    (page,) = tmp_path.glob("*.html")
+    html_out = [
+        o["data"]["text/html"]
+        for c in nb.cells
+        if c.cell_type == "code"
+        for o in c.outputs
+        if "text/html" in o.get("data", {})
+    ]
+    assert any("<iframe" in h and page.name in h for h in html_out)
+    assert "<html" in page.read_text()[:2000].lower() and page.stat().st_size > 1_000_000
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    assert "Sec. IV: trolley on the circle" in text and "inf" not in text
