@@ -75,7 +75,10 @@ def spelled(name: str, builtins: tuple[str, ...] = BUILTIN_SYSTEMS) -> str:
     anything else (a path, ``PACKAGE:NAME``, an unknown name) is returned unchanged.
     So ``knife_edge`` and ``knife-edge`` are one name, printed ``knife-edge``.
     """
-    if ":" in name or "/" in name or Path(name).exists():
+    try:
+        if ":" in name or "/" in name or not name or Path(name).exists():
+            return name
+    except OSError:  # a name the file system cannot even look up (too long)
         return name
     if name.replace("_", "-") in builtins:
         return name.replace("_", "-")
