@@ -199,8 +199,20 @@ def test_status_and_failure_are_read_back(tmp_path):
 
 def test_repr_is_one_short_line():
     text = repr(run())
-    assert "\n" not in text and len(text) < 120 and "samples" in text and "ok" in text
+    assert "\n" not in text and len(text) < 300 and "samples" in text and ", ok;" in text
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         bad = repr(paper.simulate(dt=0.1, on_failure="keep"))
-    assert "failed at t = 0.8 s (SimulationDivergedError)" in bad and len(bad) < 120
+    assert "failed at t = 0.8 s (SimulationDivergedError)" in bad and len(bad) < 300
+
+
+def test_repr_is_one_short_line_of_shapes_not_the_arrays():
+    r = run()
+    text = repr(r)
+    n = r.t.size
+    assert "\n" not in text and len(text) < 300 and "array(" not in text
+    assert f"N = {n} samples" in text and f"t = 0 … {r.t[-1]:g} s" in text
+    assert f"q, q_d, qdot, y, y_d, tau [N×{r.q.shape[1]}]" in text  # generalized forces
+    assert f"lambda_, lambda_d [N×{r.lambda_.shape[1]}]" in text
+    assert f"meta: {len(r.meta)} keys" in text
+    assert text.startswith("Results(trolley:") or text.startswith("Results(paper:")

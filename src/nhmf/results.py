@@ -96,16 +96,30 @@ class Results:
         return dict(found) if self.failed and isinstance(found, dict) else None
 
     def __repr__(self) -> str:
-        """One line: the samples, the span, the sizes and the status (not the arrays)."""
+        """One line: the robot, the samples and horizon, each array's shape, meta's keys
+        (the arrays themselves are the attributes; ``print(r.q)`` shows one)."""
         t = np.asarray(self.t)
-        span = f"t = {t[0]:.4g}..{t[-1]:.4g} s" if t.size else "no samples"
-        n = np.shape(self.q)[1] if np.ndim(self.q) == 2 else 0
-        what = self.meta.get("system") or self.meta.get("robot") or "run"
-        state = "ok"
+        span = f"t = {t[0]:g} … {t[-1]:g} s" if t.size else "no samples"
+        robot = self.meta.get("system") or self.meta.get("robot") or "?"
+        robot = Path(str(robot)).stem if str(robot).endswith(".urdf") else robot
+        groups: dict[str, list[str]] = {}
+        for name in ARRAYS:
+            dims = [
+                "N" if i == 0 and d == t.size else str(d)
+                for i, d in enumerate(np.shape(getattr(self, name)))
+            ]
+            groups.setdefault("×".join(dims) or "scalar", []).append(name)
+        shapes = ", ".join(f"{', '.join(names)} [{shape}]" for shape, names in groups.items())
+        status = ", ok" if not self.failed else ""
         if self.failed:
             f = self.failure or {}
-            state = f"failed at t = {float(f.get('t', float('nan'))):.4g} s ({f.get('kind', '?')})"
-        return f"Results({what}: {t.size} samples, {span}, n = {n}, {state})"
+            status = (
+                f", failed at t = {float(f.get('t', float('nan'))):.4g} s ({f.get('kind', '?')})"
+            )
+        return (
+            f"Results({robot}: N = {t.size} samples, {span}{status}; {shapes}; "
+            f"meta: {len(self.meta)} keys)"
+        )
 
     def index_at(self, t: float) -> int:
         """Index of the sample nearest to time ``t``."""
