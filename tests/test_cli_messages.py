@@ -69,8 +69,12 @@ def test_a_sweep_of_another_trajectory_has_its_own_default_folder(tmp_path, monk
     ]
 
 
-def _readme_commands() -> list[list[str]]:
-    text = (ROOT / "README.md").read_text()
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def _readme_commands(page: Path) -> list[list[str]]:
+    """The ``paper``/``run``/``sweep`` commands of one page (the README or a docs page)."""
+    text = page.read_text()
     cmds = []
     for block in re.findall(r"```sh\n(.*?)```", text, flags=re.S):
         for line in block.splitlines():
@@ -82,11 +86,14 @@ def _readme_commands() -> list[list[str]]:
     return cmds
 
 
-def test_readme_commands_never_overwrite_each_other():
+def test_the_pages_have_commands_to_check():
+    assert sum(len(_readme_commands(page)) for page in PAGES) >= 8
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_a_pages_commands_never_overwrite_each_other(page):
     seen: dict[Path, list[str]] = {}
-    cmds = _readme_commands()
-    assert len(cmds) >= 8
-    for words in cmds:
+    for words in _readme_commands(page):
         out = None
         if "--out" in words:
             out = Path(words[words.index("--out") + 1])
