@@ -15,7 +15,7 @@ from nhmf.simulate import SimOptions, constrained_dynamics
 from nhmf.simulate import simulate as run_loop
 from nhmf.trajectory import PathSamples
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "examples"  # rounded_square.csv, a user's path
 
 
 @pytest.fixture(scope="module")
@@ -209,7 +209,7 @@ def test_car_figure_eight_tracked():
 
 
 def rounded_square_eight(a: float = 3.0, duration: float = 60.0) -> np.ndarray:
-    """tests/data/rounded_square.csv: two superellipse loops x⁴ + (y ∓ a)⁴ = a⁴ joined at
+    """examples/rounded_square.csv: two superellipse loops x⁴ + (y ∓ a)⁴ = a⁴ joined at
     the origin (heading +x there), the upper one counter-clockwise, the lower one
     clockwise (the heading turns through +2π, then −2π), at constant speed, 10 Hz."""
     s = np.linspace(0.0, 2 * math.pi, 200_001)
