@@ -87,6 +87,24 @@ def test_trolley_figure_eight_in_its_forward_chart():
     assert abs(r.lambda_[-1, 0] - 10.0) < 0.2
 
 
+def test_trolley_takes_a_path_its_heading_chart_cannot_hold():
+    """The S-curve has an inflection (theta_dot_d = 0 at t = 0): the trolley's heading chart
+    refuses it, so it runs in the trolley's forward chart, the error falling from the start."""
+    path = PathSamples.read_csv(DATA / "s_curve.csv")
+    with pytest.raises(TrajectoryError, match="Assumption A1"):
+        _heading_only(path)
+    r = run.simulate("trolley", path, t_end=20.0)
+    assert r.meta["chart"] != systems.get("trolley").chained.chart
+    e = _errors(r)
+    assert e[-1] < 2e-3 and e[-1] < e[0] / 100
+
+
+def _heading_only(path: PathSamples) -> None:
+    from nhmf.trajectory import FlatTrajectory
+
+    FlatTrajectory.from_samples(path, chained=systems.get("trolley").chained, t_end=20.0)
+
+
 def test_plan_switches_at_the_threshold_with_the_dwell_time(tiago):
     setup = tiago.setup("figure-eight", t_end=60.0)
     traj = setup.trajectory

@@ -104,7 +104,10 @@ def make_trajectory(
     import sympy as sp
 
     if isinstance(name, PathSamples):
-        return sampled(name, system.chained, system.constraints, t_end)
+        # the trolley's own chart is the heading one; a path it cannot hold is switched in
+        # its forward chart (body +y forward), as its figure-eight is
+        forward = trolley_forward_chart() if system.name == "trolley" else None
+        return sampled(name, system.chained, system.constraints, t_end, forward=forward)
     if name not in TRAJECTORIES:
         raise SettingError(
             f"unknown trajectory {name!r}; valid trajectories: {', '.join(TRAJECTORIES)}"
@@ -164,10 +167,13 @@ def switched_figure_eight(
     return switching.SwitchedTrajectory(path, chained, t_end=t_end, name="figure-eight")
 
 
-def sampled(path: PathSamples, chained: Any, cons: Any, t_end: float) -> Trajectory:
+def sampled(
+    path: PathSamples, chained: Any, cons: Any, t_end: float, *, forward: Any = None
+) -> Trajectory:
     """A sampled path in ``chained``'s chart when it holds the whole path (as before), else
     (a planar base with position flat outputs) in the forward chart re-anchored along the
-    path (:mod:`nhmf.switching`); a path that stops or reverses is refused at its first
+    path (:mod:`nhmf.switching`): ``chained`` itself, or ``forward`` when ``chained`` is a
+    heading chart (the trolley's); a path that stops or reverses is refused at its first
     such time, with the place."""
     from . import switching
     from .trajectory import flat_kind
@@ -176,6 +182,8 @@ def sampled(path: PathSamples, chained: Any, cons: Any, t_end: float) -> Traject
         return FlatTrajectory.from_samples(path, chained=chained, t_end=t_end)
     except TrajectoryError as exc:
         first = exc
+    if forward is not None:
+        chained = forward
     try:
         mode = flat_kind(chained)[0]
     except TrajectoryError:
