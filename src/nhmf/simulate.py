@@ -45,6 +45,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import _checks
+from .conditions import Conditions
 from .constraints import force_reachability
 from .controller import RobustMotionForceController, sensor_rate
 from .errors import (
@@ -164,6 +165,9 @@ class SimOptions:
     """Memory budget of the recorded samples [bytes] (None: the current
     :func:`memory_budget`, by default :data:`DEFAULT_MAX_MEMORY` = 4 GB); a run whose
     :func:`memory_estimate` exceeds it is refused before it starts."""
+    conditions: Conditions | None = None
+    """A loop like a robot's (:mod:`nhmf.conditions`: controller rate, delay, encoders,
+    noise, disturbance); None or :meth:`~nhmf.conditions.Conditions.ideal`: today's loop."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_end", _checks.positive(self.t_end, "t_end"))
@@ -186,6 +190,25 @@ class SimOptions:
         )
         if self.max_memory is not None:
             object.__setattr__(self, "max_memory", _checks.positive(self.max_memory, "max_memory"))
+        self._check_conditions()
+
+    def _check_conditions(self) -> None:
+        """The conditions' own checks against dt and t_end (one line, before any work)."""
+        c = self.conditions
+        if c is None:
+            return
+        if not isinstance(c, Conditions):
+            raise SettingError(f"conditions must be an nhmf.conditions.Conditions, got {c!r}")
+        c.schedule(self.dt, self.t_end)  # a rate, a delay that do not fit: raised here
+        if not c.ideal(self.dt) and self.integrator is not Integrator.SEMI_IMPLICIT:
+            raise SettingError(
+                "robot-like loop conditions (control rate, delay, sensors, disturbance) run "
+                f"with integrator semi-implicit only; got {Integrator(self.integrator).value}"
+            )
+
+    def sampled(self) -> bool:
+        """True when :attr:`conditions` differ from the ideal loop."""
+        return self.conditions is not None and not self.conditions.ideal(self.dt)
 
 
 def simulate(
@@ -284,19 +307,39 @@ def simulate(
     no_aux_dot = np.zeros(m)
     K_IK = K @ np.linalg.inv(IK)
     last_R: list[np.ndarray] = []  # R(q) of the last evaluation, reused by the step
+    last_cmd: list[Any] = []  # the command of the last evaluation (the sampled loop's)
     friction = plant.joint_friction
     from . import accel
 
     tick = accel.law_tick(controller)  # the law's tick, fast where it can be
 
-    def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
-        # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty))
+    def evaluate(
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        eta: float,
+        aux: np.ndarray,
+        measured: tuple[np.ndarray, np.ndarray] | None = None,
+        lam_noise: np.ndarray | None = None,
+        held: tuple[np.ndarray, np.ndarray, Any] | None = None,
+    ):
+        # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty)).
+        # nhmf.conditions' sampled loop only: ``measured`` (q̂, q̂̇) is what the tick sees;
+        # ``lam_noise`` the force sensor's noise; ``held`` = (F applied [the held command
+        # (wheels: B τ) plus the disturbance], the held τ or F to record, the last tick's
+        # command): the plant under that force, λ_c = 0, no tick
         lam_f, beta_hat = aux[:m], aux[m:]
         R = cons.R(q)
         last_R[:] = [R]
         qdot = R @ v
         des = desired(t)
-        cmd = tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
+        if held is not None:
+            cmd = held[2]
+        elif measured is None:
+            cmd = tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
+        else:
+            cmd = tick(t, measured[0], measured[1], eta, des, beta_hat if adaptive else None)
+        last_cmd[:] = [cmd]
         q_pin = plant.q_pin_unchecked(q)  # q is a checked float vector (the loop's own)
         D = crba(pm, pd, q_pin)
         D = D + D.T
@@ -306,7 +349,7 @@ def simulate(
             h = h + friction.force(q, qdot)
         J = cons.J(q)
         Rd = cons.Rdot(q, qdot)
-        Fm = cmd.F_motion
+        Fm = cmd.F_motion if held is None else held[0]
         Rdv = Rd @ v
         bias = h + D @ Rdv
         Rt = R.T
@@ -315,13 +358,17 @@ def simulate(
         qddot = R @ vdot + Rdv
         JJt = J @ J.T
         lam_free = solve(JJt, J @ (D @ qddot + h - Fm))
-        if wheels:
+        lam_seen = lam_free if lam_noise is None else lam_free + lam_noise
+        if held is not None:  # the applied force as it is: λ = λ_free of it
+            out_tau = held[1]
+            lam = lam_free
+        elif wheels:
             B = cons.B(q)
             S = solve(JJt, J)
             if sensor:
                 target = S @ Fm - (IK @ lam_d - K @ lam_f)
             else:
-                target = S @ Fm - lam_d + solve(IK, K @ lam_free)
+                target = S @ Fm - lam_d + solve(IK, K @ lam_seen)
             tau = wheel_torques(R.T @ B, R.T @ Fm, S @ B, target)
             if limits is not None:
                 tau = np.clip(tau, -limits, limits)
@@ -335,13 +382,16 @@ def simulate(
             if sensor:
                 lam_c = IK @ lam_d - K @ lam_f
             else:  # λ = λ_d + (I + K)⁻¹ λ_free, λ_c = (I + K) λ_d − K λ = λ_d − K (I + K)⁻¹ λ_free
-                lam_c = lam_d - K_IK @ lam_free
+                lam_c = lam_d - K_IK @ lam_seen
             F = Fm - J.T @ lam_c
             out_tau = F
             # J F = J Fm − J Jᵀ λ_c and q̈ does not depend on λ_c (Rᵀ Jᵀ = 0), so the
             # constraint force of the applied F is λ_free + λ_c
             lam = lam_free + lam_c
-        lam_f_dot = sensor_rate(lam, lam_f, omega) if sensor else no_aux_dot
+        if sensor:
+            lam_f_dot = sensor_rate(lam if lam_noise is None else lam + lam_noise, lam_f, omega)
+        else:
+            lam_f_dot = no_aux_dot
         x = cmd.R2 @ (cmd.u - cmd.z)
         V = cmd.V1 + 0.5 * float(x @ (D @ x))
         rec = _record(q, qdot, eta, des, cmd, out_tau, lam, V, beta_hat)
@@ -352,6 +402,9 @@ def simulate(
     fplant = _fused_plant(cons)
     if fplant is not None and wheels and fplant.wdyn is None:
         fplant = None  # no generated wheel-actuated step (not two actuators)
+    sampled = opts.sampled()
+    if sampled:  # nhmf.conditions' loop: its own per-step path (numeric evaluate)
+        fplant = None
     if fplant is not None:  # the same step through the generated (compiled) plant
         step = accel.PlantStep(
             fplant,
@@ -370,7 +423,7 @@ def simulate(
             lambda_d=lam_d,
             K=K,
         )
-        evaluate = step.evaluate
+        evaluate = step.evaluate  # type: ignore[assignment]  # (no sampled-loop arguments)
 
         def semi_implicit_step(q: np.ndarray, v: np.ndarray, vdot: np.ndarray):
             return step.advance(q, v, vdot, dt)
@@ -407,6 +460,30 @@ def simulate(
             K=K,
         )
     k_start, rec = 0, None
+    if sampled:
+        assert opts.conditions is not None
+        records = _sampled_loop(
+            opts.conditions,
+            evaluate,
+            last_R=last_R,
+            last_cmd=last_cmd,
+            cons=cons,
+            mask=_rotational(plant),
+            q=q,
+            v=v,
+            eta=eta,
+            aux=lam_f,
+            steps=steps,
+            dt=dt,
+            m=m,
+            wheels=wheels,
+            sensor=sensor,
+            omega=omega,
+            project=controller.project if adaptive else None,
+            progress=progress,
+            t_end=opts.t_end,
+        )
+        k_start = steps + 1  # (the loop below has nothing left to do)
     if loop is not None:
         rec = np.empty((steps + 1, loop.width))
         state = loop.state(q, v, eta, lam_f)
@@ -535,6 +612,9 @@ def simulate(
         "compiled_loop": k_start if loop is not None else 0,
         **(meta or {}),
     }
+    if sampled:
+        assert opts.conditions is not None
+        info["conditions"] = opts.conditions.as_meta()
     if sensor:
         info["sensor_bandwidth"] = omega
     if limits is not None:
@@ -560,6 +640,127 @@ def simulate(
         beta_hat=arr[13].reshape(total, -1),
         meta=info,
     )
+
+
+def _rotational(plant: Any) -> np.ndarray:
+    """The rotational coordinates of ``plant`` (:func:`nhmf.conditions.rotational`)."""
+    from .conditions import rotational
+
+    return rotational(plant)
+
+
+def _sampled_loop(
+    cond: Conditions,
+    evaluate: Callable[..., tuple],
+    *,
+    last_R: list[Any],
+    last_cmd: list[Any],
+    cons: Any,
+    mask: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    eta: float,
+    aux: np.ndarray,
+    steps: int,
+    dt: float,
+    m: int,
+    wheels: bool,
+    sensor: bool,
+    omega: float,
+    project: Callable[[np.ndarray], np.ndarray] | None,
+    progress: Callable[[float], None] | None,
+    t_end: float,
+) -> list[tuple]:
+    """The per-step sampled loop of :mod:`nhmf.conditions` (semi-implicit Euler): the
+    records of steps 0 … ``steps``.
+
+    At a tick (k ≡ 0 mod k_c) the controller's command is computed from the measured
+    state (:func:`nhmf.conditions.measure`) and the force sensor's λ (+ noise) and put in
+    the ring of commands in flight; every step the plant moves under the newest command
+    that has arrived (k ≥ tick + d; none yet: zero), plus the disturbance.  η and β̂
+    advance by T_c times the tick's rates at the end of each controller period.
+    """
+    from .conditions import draws, measure
+
+    sched = cond.schedule(dt, t_end)
+    n = q.size
+    dr = draws(cond, steps=steps, dt=dt, n=n, m=m)
+    kc, d, slots = sched.every, sched.delay, sched.slots
+    ring: list[np.ndarray | None] = [None] * slots
+    records: list[tuple] = []
+    memory = None
+    cmd: Any = None
+    eta_rate, aux_rate = 0.0, np.zeros(aux.size - m)
+    zero = None
+    next_report = 0.0
+    t = 0.0
+    try:
+        for k in range(steps + 1):
+            t = k * dt
+            noise = None if dr.force is None else dr.force[k]
+            if k % kc == 0:  # a tick: the command from what the sensors say
+                qdot_true = cons.R(q) @ v
+                qm, qdm, memory = measure(q, qdot_true, k, sched, mask, dr.state, memory)
+                _, _, eta_rate, rate, rec = evaluate(t, q, v, eta, aux, (qm, qdm), noise)
+                cmd = last_cmd[0]
+                aux_rate = rate[m:]
+                ring[(k // kc) % slots] = np.array(rec[9], dtype=float)
+                if zero is None:
+                    zero = np.zeros_like(ring[(k // kc) % slots])
+            arrived = (k - d) // kc if k >= d else -1
+            held = ring[arrived % slots] if arrived >= 0 else zero
+            assert held is not None
+            F = cons.B(q) @ held if wheels else held
+            if dr.disturbance is not None:
+                F = F + dr.disturbance[k]
+            _, vdot, _, lam_f_dot, rec = evaluate(t, q, v, eta, aux, None, noise, (F, held, cmd))
+            records.append(rec)
+            if k == steps:
+                break
+            v_new = v + dt * vdot
+            q_new = q + dt * (last_R[0] @ v_new)
+            aux_new = aux.copy()
+            if sensor:
+                aux_new[:m] = aux[:m] + dt * lam_f_dot[:m]
+            eta_new = eta
+            if (k + 1) % kc == 0:  # the end of a controller period: its states advance
+                eta_new = eta + sched.period * eta_rate
+                if aux_rate.size:
+                    aux_new[m:] = aux[m:] + sched.period * aux_rate
+                    if project is not None:
+                        aux_new[m:] = project(aux_new[m:])
+            if not (
+                np.all(np.isfinite(q_new))
+                and np.all(np.isfinite(v_new))
+                and math.isfinite(eta_new)
+                and np.all(np.isfinite(aux_new))
+                and np.all(np.isfinite(rec[9]))
+                and np.all(np.isfinite(rec[10]))
+            ):
+                raise SimulationDivergedError(
+                    t + dt,
+                    {
+                        "t": t,
+                        "q": q.tolist(),
+                        "v": v.tolist(),
+                        "eta": eta,
+                        "lambda": rec[10].tolist(),
+                    },
+                    "non-finite state, tau or lambda",
+                )
+            q, v, eta, aux = q_new, v_new, eta_new, aux_new
+            if progress is not None and t >= next_report:
+                progress(t / t_end)
+                next_report += t_end / 50
+    except (NhmfError, KeyboardInterrupt):
+        raise
+    except (ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise SimulationDivergedError(
+            t,
+            {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta},
+            f"{type(exc).__name__}: {exc}",
+        ) from exc
+    return records
 
 
 def _columns(
