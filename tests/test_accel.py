@@ -18,6 +18,7 @@ from conftest import compiled_paths
 from nhmf import accel, errors, native, paper
 from nhmf.accel import fast_tick
 from nhmf.baselines import ComputedTorqueController, KinematicPDController
+from nhmf.conditions import Conditions
 from nhmf.controller import Adaptation, Gains, RobustMotionForceController
 from nhmf.simulate import SimOptions, simulate
 from nhmf.trajectory import Desired, Trajectory
@@ -101,6 +102,79 @@ def test_compiled_loop_equals_the_per_step_path(monkeypatch, variant, integrator
     _assert_same(fast, slow)
     if "torque_limits" in opts:  # the limits were reached: the clipped branch ran
         assert max(fast.meta["saturated_fraction"]) > 0
+
+
+#: nhmf.conditions' sampled loops the compiled loop runs too (issue #26)
+SAMPLED = {
+    "everything": Conditions(
+        control_rate=500.0,
+        control_delay=1,
+        encoder_ticks=1024,
+        velocity_cutoff=40.0,
+        state_noise=1e-4,
+        force_noise=0.05,
+        disturbance="sine:0.3@1.5",
+        seed=5,
+    ),
+    "100Hz-1ms-random": Conditions(
+        control_rate=100.0, control_delay_s=2e-3, encoder_ticks=4096, disturbance="random:0.5"
+    ),
+}
+
+
+@needs_compiler
+@pytest.mark.parametrize("sampled", list(SAMPLED))
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_compiled_sampled_loop_equals_the_per_step_path(monkeypatch, variant, sampled):
+    kind, opts = VARIANTS[variant]
+    cond = SAMPLED[sampled]
+    if opts.get("actuation") == "wheels":  # (λ noise of the exact wheel loop: per step)
+        cond = dataclasses.replace(cond, force_noise=0.0)
+    if "sensor" in variant:  # (the sampled sensor loop with K_λ = 10 needs a fast rate)
+        cond = dataclasses.replace(cond, control_rate=1000.0)
+    parts = paper.build(paper.PaperSetup(plant_m=0.7, plant_I_o=0.3))  # plant ≠ model
+    ctrl = _paper_controller(parts, kind)
+    fast, slow, ran = _both(
+        monkeypatch,
+        parts["plant"],
+        ctrl,
+        parts["trajectory"],
+        q0=paper.Q0,
+        lambda_d=10.0 if opts.get("actuation") != "wheels" else 0.0,
+        options=SimOptions(t_end=0.6, conditions=cond, **opts),
+    )
+    assert ran
+    assert fast.meta["compiled_loop"] == len(fast.t) and slow.meta["compiled_loop"] == 0
+    assert fast.meta["conditions"] == cond.as_meta()
+    _assert_same(fast, slow, rtol=1e-9)
+
+
+@needs_compiler
+def test_compiled_sampled_loop_on_tiago(monkeypatch):
+    from nhmf import run
+
+    parts = run.build_urdf_base("tiago", "circle", wheel_model="massless", t_end=0.5)
+    q0, qdot0 = parts.start()
+    opts = SimOptions(
+        t_end=0.5,
+        actuation="wheels",
+        torque_limits=parts.robot.torque_limits(),
+        conditions=Conditions(control_rate=100.0, encoder_ticks=4096, control_delay_s=1e-3),
+    )
+    fast, slow, ran = _both(
+        monkeypatch,
+        parts.model,
+        parts.controller,
+        parts.trajectory,
+        q0=q0,
+        qdot0=qdot0,
+        options=opts,
+    )
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
+    _assert_same(fast, slow, rtol=1e-9)
+    k = np.arange(len(fast.t))
+    held = fast.tau[np.maximum(k - (k - 1) % 10, 0)]  # the tick's command from step 10 j + 1
+    assert np.array_equal(fast.tau[1:], held[1:]) and not np.any(fast.tau[0])
 
 
 @needs_compiler

@@ -596,6 +596,47 @@ class ClosedLoop:
         """The record's arrays, in :func:`nhmf.simulate._record`'s order."""
         return record_columns(self.widths, rec)
 
+    def sampled_state(self, slots: int) -> np.ndarray:
+        """The sampled loop's memory (``cstate`` of ``csrc/loop.c``), zero: no tick yet."""
+        N, n, ntau, l = self.N, self.n, self.n_tau, self.n_beta
+        return np.zeros(2 + 2 * N + l + n + 5 + 2 * N + slots * ntau)
+
+    def run_sampled(
+        self,
+        state: np.ndarray,
+        rows: np.ndarray,
+        rec: np.ndarray,
+        k0: int,
+        last: int,
+        plan: np.ndarray,
+        memory: np.ndarray,
+        draws: Any,
+    ) -> int:
+        """Steps k0 … k0 + len(rows) − 1 of :mod:`nhmf.conditions`' sampled loop
+        (semi-implicit Euler), as :meth:`run`; ``plan`` = (k_c, d, slots, Δ, a, T_c,
+        rotational mask), ``memory`` the :meth:`sampled_state` it updates, ``draws`` the
+        run's :class:`nhmf.conditions.Draws` (rows 0 … ``last``)."""
+        done = int(
+            self._run(
+                state,
+                rows,
+                rec,
+                k0,
+                len(rows),
+                last,
+                *self._args,
+                None,
+                plan,
+                memory,
+                draws.state,
+                draws.force,
+                draws.disturbance,
+            )
+        )
+        if done < 0:  # pragma: no cover - the arguments are built here
+            raise RuntimeError("nhmf.native's sampled loop rejected its arguments")
+        return done
+
 
 def _plant_tree(plant: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
     """(tree description, parameters) of ``plant`` for the compiled D and h, when they

@@ -348,21 +348,27 @@ def rotational(model: Any) -> np.ndarray:
     return np.array(mask, dtype=bool)
 
 
+def quantise_angle(x: Any, delta: Any, rint: Any = np.rint) -> Any:
+    r"""One encoder's reading of the angle x [rad]: :math:`\Delta\,\mathrm{rint}(x/\Delta)`
+    (round half to even), Δ = 2π/N_e.  Written once: :func:`quantise` calls it on arrays,
+    :mod:`nhmf.fused` on sympy symbols to print the compiled loop's C (``k_quant``)."""
+    return delta * rint(x / delta)
+
+
 def quantise(q: np.ndarray, tick_size: float, mask: np.ndarray) -> np.ndarray:
-    r"""The encoders' reading of q: :math:`\Delta\,\mathrm{rint}(q_i/\Delta)` where
-    ``mask`` (rotational coordinates), q_i elsewhere; Δ = ``tick_size`` [rad] (0: exact)."""
+    """The encoders' reading of q: :func:`quantise_angle` where ``mask`` (rotational
+    coordinates), q_i elsewhere; Δ = ``tick_size`` [rad] (0: exact)."""
     if tick_size == 0.0:
         return q.copy()
     out = q.copy()
-    out[mask] = tick_size * np.rint(q[mask] / tick_size)
+    out[mask] = quantise_angle(q[mask], tick_size)
     return out
 
 
-def velocity_estimate(
-    q_meas: np.ndarray, q_prev: np.ndarray, v_prev: np.ndarray, period: float, a: float
-) -> np.ndarray:
+def velocity_estimate(q_meas: Any, q_prev: Any, v_prev: Any, period: Any, a: Any) -> Any:
     r"""The velocity estimate of the module docstring:
-    :math:`\hat{\dot q}_{j-1} + a((\hat q_j - \hat q_{j-1})/T_c - \hat{\dot q}_{j-1})`."""
+    :math:`\hat{\dot q}_{j-1} + a((\hat q_j - \hat q_{j-1})/T_c - \hat{\dot q}_{j-1})`
+    (on arrays here; on sympy symbols by :mod:`nhmf.fused`, printed as ``k_vel``)."""
     return v_prev + a * ((q_meas - q_prev) / period - v_prev)
 
 

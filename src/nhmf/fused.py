@@ -154,7 +154,7 @@ def _plain(x: Any) -> str | None:
 
 
 #: the modules whose code the generated functions are printed from (the cache keys)
-_SOURCES = ("fused.py", "codegen.py", "controller.py", "baselines.py")
+_SOURCES = ("fused.py", "codegen.py", "controller.py", "baselines.py", "conditions.py")
 
 
 def _fingerprint(*objs: Any) -> str | None:
@@ -680,6 +680,7 @@ def loop_functions() -> list[Any]:
     :func:`nhmf.controller.box` (the adaptation box, one entry)."""
     import sympy as sp
 
+    from .conditions import quantise_angle, velocity_estimate
     from .controller import box, sensor_rate
 
     lam, lam_f, omega, b, lo, hi = sp.symbols("lam lam_f omega b lo hi")
@@ -687,7 +688,29 @@ def loop_functions() -> list[Any]:
     sensor.returns([sensor_rate(lam, lam_f, omega)])
     clip = Function("box", ["b", "lo", "hi"])
     clip.returns([box(b, lo, hi, minimum=sp.Min, maximum=sp.Max)])
-    return [sensor.c(), clip.c()]
+    # nhmf.conditions' encoders and velocity estimate (one entry each)
+    x, delta, qm, qp, vp, period, a = sp.symbols("x delta qm qp vp period a")
+    quant = Function("quant", ["x", "delta"])
+    quant.returns([quantise_angle(x, delta, rint=_Rint)])
+    vel = Function("vel", ["qm", "qp", "vp", "period", "a"])
+    vel.returns([velocity_estimate(qm, qp, vp, period, a)])
+    return [sensor.c(), clip.c(), quant.c(), vel.c()]
+
+
+class _CRint:
+    """sympy's round-half-to-even, printed as C99's ``rint`` (NumPy's ``np.rint``)."""
+
+    def __call__(self, x: Any) -> Any:
+        import sympy as sp
+
+        class rint(sp.Function):  # printed as C99 rint
+            def _ccode(self, printer: Any) -> str:
+                return f"rint({printer._print(self.args[0])})"
+
+        return rint(x)
+
+
+_Rint = _CRint()
 
 
 def build_plant(constraints: Any) -> FusedPlant | None:

@@ -670,7 +670,7 @@ def load_plant(fused_plant: Any) -> Functions | None:
 
 #: the plant module's functions that only the compiled loop calls (printed by
 #: :func:`nhmf.fused.loop_functions`)
-_LOOP_ONLY = ("sensor", "box")
+_LOOP_ONLY = ("sensor", "box", "quant", "vel")
 
 
 def _loop_parts(fused_tick: Any, fused_plant: Any, *, friction: bool = False) -> list[str] | None:

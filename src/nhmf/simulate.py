@@ -403,8 +403,15 @@ def simulate(
     if fplant is not None and wheels and fplant.wdyn is None:
         fplant = None  # no generated wheel-actuated step (not two actuators)
     sampled = opts.sampled()
-    if sampled:  # nhmf.conditions' loop: its own per-step path (numeric evaluate)
+    sampled_plant = fplant  # the sampled loop's compiled plant (its own C loop, or none)
+    if sampled:  # nhmf.conditions' loop: no per-step generated plant (numeric evaluate)
         fplant = None
+        cond = opts.conditions
+        assert cond is not None
+        if friction is not None or getattr(controller.model, "joint_friction", None) is not None:
+            sampled_plant = None  # (the compiled sampled loop has no friction columns)
+        if wheels and cond.force_noise and not sensor:
+            sampled_plant = None  # (the exact wheel loop's λ noise: the per-step path)
     if fplant is not None:  # the same step through the generated (compiled) plant
         step = accel.PlantStep(
             fplant,
@@ -446,11 +453,12 @@ def simulate(
     # the compiled loop runs the steps it can (all of them, normally); the per-step
     # path below takes over from the first step it leaves (and reports what it must)
     loop = None
-    if fplant is not None:  # semi-implicit Euler or Runge–Kutta (the stages' samples)
+    if fplant is not None or (sampled and sampled_plant is not None):
+        # semi-implicit Euler or Runge–Kutta (the stages' samples); or the sampled loop
         loop = accel.closed_loop(
             plant,
             controller,
-            fplant,
+            fplant if fplant is not None else sampled_plant,
             dt=dt,
             wheels=wheels,
             sensor=sensor,
@@ -460,7 +468,25 @@ def simulate(
             K=K,
         )
     k_start, rec = 0, None
-    if sampled:
+    if sampled and loop is not None:  # the compiled sampled loop, or None: it left
+        assert opts.conditions is not None
+        rec = _compiled_sampled(
+            loop,
+            opts.conditions,
+            desired,
+            state0=(q, v, eta, lam_f),
+            plant=plant,
+            steps=steps,
+            dt=dt,
+            m=m,
+            t_end=opts.t_end,
+            progress=progress,
+        )
+        if rec is not None:
+            k_start = steps + 1
+        else:
+            loop = None
+    if sampled and loop is None:
         assert opts.conditions is not None
         records = _sampled_loop(
             opts.conditions,
@@ -484,7 +510,7 @@ def simulate(
             t_end=opts.t_end,
         )
         k_start = steps + 1  # (the loop below has nothing left to do)
-    if loop is not None:
+    if loop is not None and not sampled:
         rec = np.empty((steps + 1, loop.width))
         state = loop.state(q, v, eta, lam_f)
         size = desired.block_size
@@ -647,6 +673,57 @@ def _rotational(plant: Any) -> np.ndarray:
     from .conditions import rotational
 
     return rotational(plant)
+
+
+def _compiled_sampled(
+    loop: Any,
+    cond: Conditions,
+    desired: StepSamples,
+    *,
+    state0: tuple[np.ndarray, np.ndarray, float, np.ndarray],
+    plant: Any,
+    steps: int,
+    dt: float,
+    m: int,
+    t_end: float,
+    progress: Callable[[float], None] | None,
+) -> np.ndarray | None:
+    """The record of :func:`_sampled_loop`'s run through the compiled loop
+    (:meth:`nhmf.accel.ClosedLoop.run_sampled`, the same draws), or None where it stops
+    early (a non-finite value, a point outside the chart): then the per-step sampled
+    loop runs the whole horizon again and says what happened."""
+    from .conditions import draws
+
+    sched = cond.schedule(dt, t_end)
+    n = state0[0].size
+    dr = draws(cond, steps=steps, dt=dt, n=n, m=m)
+    plan = np.concatenate(
+        [
+            [sched.every, sched.delay, sched.slots, sched.tick_size, sched.filter_gain],
+            [sched.period],
+            _rotational(plant).astype(float),
+        ]
+    )
+    memory = loop.sampled_state(sched.slots)
+    rec = np.empty((steps + 1, loop.width))
+    state = loop.state(*state0)
+    size = desired.block_size
+    every = max(1, math.ceil((steps + 1) / 50))
+    k = 0
+    if progress is not None:
+        progress(0.0)
+    while k <= steps:
+        b = k // size
+        rows, q_d = desired.block(b)
+        chunk = rows[k - b * size :][:every]
+        done = loop.run_sampled(state, chunk, rec, k, steps, plan, memory, dr)
+        _record_q_d(rec, q_d, k - b * size, k, done, n)
+        k += done
+        if progress is not None:
+            progress(min(k, steps) / max(steps, 1))
+        if done < len(chunk):
+            return None
+    return rec
 
 
 def _sampled_loop(

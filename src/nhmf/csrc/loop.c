@@ -109,6 +109,24 @@ static double box(double b, double lo, double hi)
     return out;
 }
 
+/* nhmf.conditions' encoder reading of one angle and its velocity estimate: k_quant and
+   k_vel, printed by sympy from nhmf.conditions.quantise_angle and velocity_estimate */
+static double quant(double x, double delta)
+{
+    const double in[2] = {x, delta};
+    double out;
+    k_quant(in, &out);
+    return out;
+}
+
+static double vel(double qm, double qp, double vp, double period, double a)
+{
+    const double in[5] = {qm, qp, vp, period, a};
+    double out;
+    k_vel(in, &out);
+    return out;
+}
+
 /* what one evaluation of the closed loop reads (run()'s checked arguments) */
 typedef struct {
     const double *m, *mp, *thp, *gains, *pp, *IKl, *Kl;
@@ -124,8 +142,20 @@ typedef struct {
    into o (o_len), the constrained dynamics into dout (v̇ (2) | τ or F (ntau) | λ (PM) |
    ½ xᵀDx).  0, or 1 where the Python path must take the step (a non-finite value, a
    point outside the chart). */
+static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb, double *o,
+                        double *dout, const double *tq, const double *tqd);
+
 static int loop_eval(Loop *c, const double *x, const double *row, double *kb, double *o,
                      double *dout)
+{
+    return loop_eval_at(c, x, row, kb, o, dout, NULL, NULL);
+}
+
+/* loop_eval with the tick evaluated at (tq, tqd) instead of the state's (q, q̇) (NULL:
+   the state's): the controller on the measured state of nhmf.conditions, the plant at
+   the true one.  (Not with the law's friction columns: the caller declines those.) */
+static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb, double *o,
+                        double *dout, const double *tq, const double *tqd)
 {
     const double *q = x, *v = x + NQ, *lamf = x + NQ + 3, *bh = lamf + PM;
     const double eta = x[NQ + 2];
@@ -140,9 +170,10 @@ static int loop_eval(Loop *c, const double *x, const double *row, double *kb, do
     }
     for (j = 0; j < NK; j++) if (!isfinite(kb[j])) return 1;
     const double *qdot = kb;
+    const double *lq = tq ? tq : q, *lqd = tqd ? tqd : qdot;  /* what the tick sees */
     /* the tick: the generated function, then F, phi, beta_hat_dot by the recursion */
-    memcpy(in, q, NQ * sizeof(double));
-    memcpy(in + NQ, qdot, NQ * sizeof(double));
+    memcpy(in, lq, NQ * sizeof(double));
+    memcpy(in + NQ, lqd, NQ * sizeof(double));
     memcpy(in + 2 * NQ, row, (2 * NCH + 2) * sizeof(double));
     in[2 * NQ + 2 * NCH + 2] = eta;
     memcpy(in + 2 * NQ + 2 * NCH + 3, c->gains, (NCH + 2) * sizeof(double));
@@ -155,12 +186,12 @@ static int loop_eval(Loop *c, const double *x, const double *row, double *kb, do
         fric_cols(kb, qdot, vr, c->fr[1], X);
     }
     if (c->pdmode) pd_core(o, c->pp);
-    else if (tree_core(q, qdot, o, c->o_len, c->pp, c->npp, c->adaptive ? bh : NULL, c->m, c->nj,
+    else if (tree_core(lq, lqd, o, c->o_len, c->pp, c->npp, c->adaptive ? bh : NULL, c->m, c->nj,
                        c->tfric ? X : NULL, c->tfric ? 2 * PR : 0) != 0)
         return 1;
 #else
     if (c->pdmode) pd_core(o, c->pp);
-    else if (tree_core(q, qdot, o, c->o_len, c->pp, c->npp, c->adaptive ? bh : NULL, c->m, c->nj,
+    else if (tree_core(lq, lqd, o, c->o_len, c->pp, c->npp, c->adaptive ? bh : NULL, c->m, c->nj,
                        NULL, 0) != 0)
         return 1;
 #endif
@@ -237,11 +268,12 @@ static void loop_rate(const Loop *c, double omega, Py_ssize_t l, const double *x
 static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
 {
     (void)self;
-    if (na != 11 && na != 12) {
-        PyErr_SetString(PyExc_TypeError, "run() takes 11 or 12 arguments");
+    if (na != 11 && na != 12 && na != 17) {
+        PyErr_SetString(PyExc_TypeError, "run() takes 11, 12 or 17 arguments");
         return NULL;
     }
-    const long k0 = PyLong_AsLong(a[3]), count = PyLong_AsLong(a[4]), last = PyLong_AsLong(a[5]);
+    const long k0 = PyLong_AsLong(a[3]), last = PyLong_AsLong(a[5]);
+    long count = PyLong_AsLong(a[4]);
     if ((k0 == -1 || count == -1 || last == -1) && PyErr_Occurred()) {
         PyErr_Clear();
         return PyLong_FromLong(-1);
@@ -251,7 +283,9 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     if (nj < 0 || njp < 0 || k0 < 0 || count < 0) return PyLong_FromLong(-1);
     const Py_ssize_t lfp = 10 * (njp + 1 - (Py_ssize_t)mp[1]);
     Py_buffer bs, br, bc, bg, bp, bl, bt;
-    const int rk4 = na == 12 && a[11] != Py_None;
+    const int rk4 = na >= 12 && a[11] != Py_None;
+    const int sampled = na == 17;
+    if (sampled && rk4) return PyLong_FromLong(-1);
     if (!take1(a[10], &bl, PLAN_HEAD, PY_SSIZE_T_MAX, 0)) return PyLong_FromLong(-1);
     const double *plan = (const double *)bl.buf;
     const double dt = plan[0], omega = plan[1];  /* [s], [rad/s] */
@@ -331,6 +365,183 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     Loop c = {m, mp, thp, gains, pp, IKl, Kl, nj, njp, npp, o_len, lp, ntau, nconst,
               wheels, sensor, adaptive, pdmode, consts, fr, tfric, pfric};
     for (j = 0; j < nconst; j++) consts[j] = consts0[j];
+    /* nhmf.conditions' sampled loop: cplan = [k_c, d, slots, delta, a, T_c, mask (N)],
+       cstate (written) = [have, eta_rate, q_prev (N), v_prev (N), beta_rate (l),
+       y (NCH), u (2), z (2), V1, R2 (2N), ring (slots x ntau)], and the draws (rows
+       k = 0 ... last; None: off): state noise (2N), force noise (PM), disturbance (N) */
+    Py_buffer bcp, bcs, bns, bnf, bdi;
+    int has_ns = 0, has_nf = 0, has_di = 0;
+    const double *cp = NULL;
+    double *cs = NULL;
+    Py_ssize_t kc = 1, dly = 0, slots = 0;
+    if (sampled) {
+        int ok = take1(a[12], &bcp, 6 + NQ, 6 + NQ, 0);
+        if (ok) {
+            cp = (const double *)bcp.buf;
+            kc = (Py_ssize_t)cp[0]; dly = (Py_ssize_t)cp[1]; slots = (Py_ssize_t)cp[2];
+            const Py_ssize_t ncs = 2 + 2 * NQ + l + NCH + 5 + 2 * NQ + slots * ntau;
+            ok = kc >= 1 && dly >= 0 && slots == dly / kc + 2 && !(adaptive && l == 0);
+            if (ok && !take1(a[13], &bcs, ncs, ncs, 1)) ok = 0;
+            if (ok) {
+                cs = (double *)bcs.buf;
+                /* has_*: the buffer is held */
+                if (a[14] != Py_None) { has_ns = take2(a[14], &bns, last + 1, 2 * NQ); ok = has_ns; }
+                if (ok && a[15] != Py_None) { has_nf = take2(a[15], &bnf, last + 1, PM); ok = has_nf; }
+                if (ok && a[16] != Py_None) { has_di = take2(a[16], &bdi, last + 1, NQ); ok = has_di; }
+                if (!ok) {
+                    if (has_ns) PyBuffer_Release(&bns);
+                    if (has_nf) PyBuffer_Release(&bnf);
+                    PyBuffer_Release(&bcs);
+                }
+            }
+            if (!ok) PyBuffer_Release(&bcp);
+        }
+        if (!ok || k0 + count > last + 1) {
+            if (ok) {
+                if (has_ns) PyBuffer_Release(&bns);
+                if (has_nf) PyBuffer_Release(&bnf);
+                if (has_di) PyBuffer_Release(&bdi);
+                PyBuffer_Release(&bcs); PyBuffer_Release(&bcp);
+            }
+            PyBuffer_Release(&bp); PyBuffer_Release(&bg); PyBuffer_Release(&bc);
+            PyBuffer_Release(&br); PyBuffer_Release(&bs); PyBuffer_Release(&bl);
+            return PyLong_FromLong(-1);
+        }
+    }
+    for (i = 0; i < count && sampled; i++) {
+        const long k = k0 + i;
+        double *q = st, *v = st + NQ, *eta = st + NQ + 2, *lamf = eta + 1, *bh = lamf + PM;
+        const double *row = (const double *)((const char *)br.buf + i * br.strides[0]);
+        double *rec = (double *)((char *)bc.buf + k * bc.strides[0]);
+        double *qprev = cs + 2, *vprev = qprev + NQ, *brate = vprev + NQ, *cy = brate + l;
+        double *cu = cy + NCH, *cz = cu + 2, *cV1 = cz + 2, *cR2 = cV1 + 1, *ring = cR2 + 2 * NQ;
+        const double *mask = cp + 6, delta = cp[3], fa = cp[4], period = cp[5];
+        const double *nf = has_nf ? ROW(bnf, k) : NULL;
+        if (k % kc == 0) {  /* a tick: the command from what the sensors say */
+            double tq[NQ], tqd[NQ];
+            {
+                double kin_in[NQ + 2];
+                memcpy(kin_in, q, NQ * sizeof(double));
+                kin_in[NQ] = v[0]; kin_in[NQ + 1] = v[1];
+                k_kin(kin_in, kb);  /* the true q̇ */
+            }
+            for (j = 0; j < NQ; j++) {
+                tq[j] = (delta != 0.0 && mask[j] != 0.0) ? quant(q[j], delta) : q[j];
+                tqd[j] = (delta == 0.0 || cs[0] == 0.0)
+                             ? kb[j] : vel(tq[j], qprev[j], vprev[j], period, fa);
+            }
+            if (!isfinite(tq[0] + tqd[0])) break;
+            memcpy(qprev, tq, NQ * sizeof(double));
+            memcpy(vprev, tqd, NQ * sizeof(double));
+            cs[0] = 1.0;
+            if (has_ns) {
+                const double *ns = ROW(bns, k);
+                for (j = 0; j < NQ; j++) { tq[j] += ns[j]; tqd[j] += ns[NQ + j]; }
+            }
+            if (nf && !sensor && !wheels) {  /* lambda_c = lambda_d - K(I+K)^-1 (lambda_free + n) */
+                for (j = 0; j < PM; j++) {
+                    double acc = consts0[j];
+                    Py_ssize_t u;
+                    for (u = 0; u < PM; u++) acc -= consts0[PM + j * PM + u] * nf[u];
+                    consts[j] = acc;
+                }
+            }
+            const int bad = loop_eval_at(&c, st, row, kb, o, dout, tq, tqd);
+            for (j = 0; j < nconst; j++) consts[j] = consts0[j];
+            if (bad) break;
+            memcpy(ring + ((k / kc) % slots) * ntau, dout + 2, ntau * sizeof(double));
+            cs[1] = o[ETAD_0];
+            for (j = 0; j < l; j++) brate[j] = o[NOUT + NQ + lp + j];
+            memcpy(cy, o + Y_0, NCH * sizeof(double));
+            cu[0] = o[U_0]; cu[1] = o[U_0 + 1]; cz[0] = o[Z_0]; cz[1] = o[Z_0 + 1];
+            *cV1 = o[V1_0];
+            memcpy(cR2, o + R2_0, 2 * NQ * sizeof(double));
+        } else {
+            double kin_in[NQ + 2];
+            memcpy(kin_in, q, NQ * sizeof(double));
+            kin_in[NQ] = v[0]; kin_in[NQ + 1] = v[1];
+            k_kin(kin_in, kb);
+        }
+        /* the plant under the newest command that has arrived (none yet: zero) */
+        double held[NQ], F[NQ], D[NQ * NQ], h[NQ];
+        double din[4 * NQ + PM * NQ + NQ * NQ + 2 * NQ + PM + PM * PM + 2 * NQ + 4];
+        for (j = 0; j < NK; j++) if (!isfinite(kb[j])) break;
+        if (j < NK) break;
+        if (k >= dly) memcpy(held, ring + (((k - dly) / kc) % slots) * ntau, ntau * sizeof(double));
+        else for (j = 0; j < ntau; j++) held[j] = 0.0;
+        for (j = 0; j < NQ; j++) {
+            double acc = 0.0;
+            Py_ssize_t u;
+            if (wheels) for (u = 0; u < PR; u++) acc += kb[NQ * (4 + PM) + j * PR + u] * held[u];
+            else acc = held[j];
+            F[j] = has_di ? acc + ROW(bdi, k)[j] : acc;
+        }
+        plant_dh(c.mp, c.njp, q, kb, c.thp, D, h);
+        {
+            double *p = din;
+            memcpy(p, kb + NQ, (3 * NQ + PM * NQ) * sizeof(double)); p += 3 * NQ + PM * NQ;
+            memcpy(p, D, NQ * NQ * sizeof(double)); p += NQ * NQ;
+            memcpy(p, h, NQ * sizeof(double)); p += NQ;
+            memcpy(p, F, NQ * sizeof(double)); p += NQ;
+            for (j = 0; j < PM + PM * PM; j++) *p++ = 0.0;  /* lambda_c = 0: F as it is */
+            memcpy(p, cR2, 2 * NQ * sizeof(double)); p += 2 * NQ;
+            p[0] = cu[0]; p[1] = cu[1]; p[2] = cz[0]; p[3] = cz[1];
+        }
+        k_dyn(din, dout);  /* v̇ (2) | F (N) | λ (PM) | ½ xᵀDx */
+        for (j = 0; j < 2 + NQ + PM + 1; j++) if (!isfinite(dout[j])) break;
+        if (j < 2 + NQ + PM + 1) break;
+        const double *vdot = dout, *lam = dout + 2 + NQ;
+        {
+            double *p = rec;
+            memcpy(p, q, NQ * sizeof(double)); p += 2 * NQ;
+            memcpy(p, kb, NQ * sizeof(double)); p += NQ;
+            memcpy(p, cy, NCH * sizeof(double)); p += NCH;
+            memcpy(p, row, NCH * sizeof(double)); p += NCH;
+            p[0] = cu[0]; p[1] = cu[1]; p += 2;
+            p[0] = row[NCH]; p[1] = row[2 * NCH]; p += 2;
+            p[0] = cz[0]; p[1] = cz[1]; p += 2;
+            *p++ = *eta;
+            memcpy(p, held, ntau * sizeof(double)); p += ntau;
+            memcpy(p, lam, PM * sizeof(double)); p += PM;
+            *p++ = *cV1 + dout[2 + NQ + PM];
+            *p++ = *cV1;
+            if (l > 0) memcpy(p, bh, l * sizeof(double));
+        }
+        if (k == last) { done = i + 1; break; }
+        double aux_new[PM + (l > 0 ? l : 1)];
+        memcpy(ain, q, NQ * sizeof(double));
+        memcpy(ain + NQ, kb + NQ, 2 * NQ * sizeof(double));
+        ain[3 * NQ] = v[0]; ain[3 * NQ + 1] = v[1];
+        ain[3 * NQ + 2] = vdot[0]; ain[3 * NQ + 3] = vdot[1];
+        ain[3 * NQ + 4] = dt;
+        k_advance(ain, aout);
+        double eta_new = *eta, total = 0.0;
+        for (j = 0; j < PM; j++)
+            aux_new[j] = sensor ? lamf[j] + dt * sensor_rate(nf ? lam[j] + nf[j] : lam[j], lamf[j], omega)
+                                : lamf[j];
+        for (j = 0; j < l; j++) aux_new[PM + j] = bh[j];
+        if ((k + 1) % kc == 0) {  /* the end of a controller period: its states advance */
+            eta_new = *eta + period * cs[1];
+            for (j = 0; j < l; j++) aux_new[PM + j] = box(bh[j] + period * brate[j], lo[j], hi[j]);
+        }
+        total = eta_new;
+        for (j = 0; j < PM + l; j++) total += aux_new[j];
+        for (j = 0; j < NQ + 2; j++) total += aout[j];
+        for (j = 0; j < ntau; j++) total += held[j];
+        if (!isfinite(total)) break;
+        memcpy(q, aout, NQ * sizeof(double));
+        v[0] = aout[NQ]; v[1] = aout[NQ + 1];
+        *eta = eta_new;
+        memcpy(lamf, aux_new, (PM + l) * sizeof(double));
+        done = i + 1;
+    }
+    if (sampled) {
+        if (has_ns) PyBuffer_Release(&bns);
+        if (has_nf) PyBuffer_Release(&bnf);
+        if (has_di) PyBuffer_Release(&bdi);
+        PyBuffer_Release(&bcs); PyBuffer_Release(&bcp);
+        count = 0;  /* (the loop below has nothing to do) */
+    }
     for (i = 0; i < count; i++) {
         const long k = k0 + i;
         double *q = st, *v = st + NQ, *eta = st + NQ + 2, *lamf = eta + 1, *bh = lamf + PM;
