@@ -279,3 +279,89 @@ def test_conditions_are_frozen_and_keyword_only():
     c = Conditions(control_rate=100.0)
     with pytest.raises(AttributeError):
         c.control_rate = 5.0  # type: ignore[misc]
+
+
+# ------------------------------------------------------------------ the robust law's bound
+def test_robust_bound_states_what_rho_covers(parts):
+    from nhmf.conditions import robust_bound
+
+    cond = Conditions(control_rate=100.0, disturbance="const:0.5", state_noise=1e-3)
+    b = robust_bound(parts["controller"], parts["plant"], cond)
+    assert b is not None
+    # the paper's plant (m, I_o) = (0.5, 0.5) against rho = 1 of eq. (16), beta0 = 0
+    assert b["parameter_error"] == pytest.approx(math.hypot(0.5, 0.5), rel=1e-12)
+    assert b["rho_covers_parameters"] and b["rho"] == 1.0
+    assert b["disturbance_norm"] == pytest.approx(0.5 * math.sqrt(3))
+    assert b["V_dot_margin"] == pytest.approx(0.75 / (4 * 5.0))  # ||d||^2/(4 lambda_min(K_e))
+    assert b["outside_proof"] == ["control rate", "state noise"]
+    heavy = paper.build(paper.PaperSetup(plant_m=1.0, plant_I_o=0.9))
+    b2 = robust_bound(heavy["controller"], heavy["plant"], cond)
+    assert b2 is not None and not b2["rho_covers_parameters"]
+    assert b2["parameter_error"] == pytest.approx(math.hypot(1.0, 0.9))
+
+
+def test_run_summary_reports_the_conditions_and_the_bound(parts):
+    from nhmf import report
+
+    res = run(parts, Conditions(control_rate=100.0, disturbance="sine:0.5@2"), t_end=0.2)
+    text = report.format_summary(res, "x")
+    assert "loop conditions: control_rate_hz = 100.0, disturbance = sine:0.5@2" in text
+    assert "rho = 1 vs the plant's ||beta_p - beta0|| = 0.7071 (covered)" in text
+    assert "bounded tracking, not convergence" in text
+    assert res.meta["robust_bound"]["outside_proof"] == ["control rate"]
+    assert "loop conditions" not in report.format_summary(run(parts, None, t_end=0.2), "x")
+
+
+# ------------------------------------------------------------------ the command line
+def test_cli_grammar_is_the_modules():
+    from nhmf import conditions
+    from nhmf.cli import _common
+
+    assert _common.DISTURBANCE_GRAMMAR == conditions.DISTURBANCE_GRAMMAR
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["--control-rate", "300"], "control_rate = 300 Hz does not divide into whole plant steps"),
+        (["--control-rate", "100", "--control-delay", "500"], "longer than the run"),
+        (["--control-delay", "2s"], "longer than the run"),
+        (["--control-delay", "soon"], "--control-delay 'soon' must be N controller samples"),
+        (["--state-noise", "-0.1"], "state_noise must be >= 0, got -0.1"),
+        (["--force-noise", "-2"], "force_noise must be >= 0"),
+        (["--disturbance", "sine"], "disturbance 'sine' has no bound: write sine:B@F"),
+        (["--disturbance", "kick:3"], "must be const:B, sine:B@F"),
+        (["--velocity-cutoff", "20"], "--velocity-cutoff applies only with --encoder-ticks"),
+    ],
+)
+def test_cli_bad_conditions_one_line_before_any_work(tmp_path, capsys, argv, match):
+    from nhmf.cli import main
+
+    out = tmp_path / "out"
+    assert main(["paper", "--t-end", "1", "--no-figures", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and len(err.splitlines()) == 1
+    assert not out.exists()  # nothing was written
+
+
+def test_cli_run_with_conditions_and_its_config_repeats(tmp_path, capsys):
+    import json
+
+    from nhmf.cli import main
+
+    out = tmp_path / "r"
+    argv = ["run", "trolley", "--t-end", "0.5", "--no-figures", "--out", str(out)]
+    cond = ["--control-rate", "100", "--control-delay", "1ms", "--encoder-ticks", "4096"]
+    cond += ["--state-noise", "1e-4", "--disturbance", "random:0.2", "--seed", "3"]
+    assert main([*argv, *cond]) == 0
+    text = capsys.readouterr().out
+    assert "loop conditions: control_rate_hz = 100.0, control_delay_s = 0.001" in text
+    meta = json.loads((out / "run.json").read_text())["meta"]
+    assert meta["conditions"]["seed"] == 3 and meta["conditions"]["encoder_ticks"] == 4096
+    first = np.load(out / "run.npz")["q"]
+    again = tmp_path / "again"
+    assert main(["run", "--config", str(out / "config.toml"), "--out", str(again)]) == 0
+    assert np.array_equal(np.load(again / "run.npz")["q"], first)
+    capsys.readouterr()
+    assert main([*argv[:-2], "--out", str(tmp_path / "mj"), "--plant", "mujoco", *cond]) == 2
+    assert "run on nhmf's plant only" in capsys.readouterr().err

@@ -422,3 +422,82 @@ def measure(
         n = q.size
         return qm + noise[k, :n], vm + noise[k, n:], memory
     return qm, vm, memory
+
+
+def robust_bound(controller: Any, plant: Any, cond: Conditions) -> dict[str, Any] | None:
+    r"""What the robust law's proof (eqs. (23)–(31)) still guarantees under ``cond``
+    (``Results.meta["robust_bound"]``), or None for a law it is not about (the adaptive
+    and baseline laws, a plant whose β has another layout).
+
+    - ρ of eq. (16) against the plant's parameter error ‖β_p − β₀‖ (β_p of the law's
+      parameterisation: the basis's least-squares coordinates of the plant's β): the term
+      (29) is ≤ 0 only when ρ ≥ ‖β_p − β₀‖.
+    - A disturbance d (‖d‖ ≤ √n d̄, n coordinates) adds (R₂ũ)ᵀd to V̇₂ of (28); φ acts
+      along Φ₁ᵀR₂ũ only and does not cancel it, so with −ũᵀR₂ᵀK_eR₂ũ ≤ −λ_min(K_e)‖R₂ũ‖²
+
+      .. math:: \dot V \le -k_0\eta^2 - \dots - \lambda_{\min}(K_e)\|R_2\tilde u\|^2
+                + \|R_2\tilde u\|\,\|d\| \le (31) + \frac{\|d\|^2}{4\lambda_{\min}(K_e)},
+
+      bounded tracking, not convergence (``V_dot_margin``).
+    - The controller rate, the delay, encoders and noise are outside the proof (a
+      continuous-time law on the exact state): listed in ``outside_proof``.
+    """
+    if type(controller).__name__ != "RobustMotionForceController" or controller.adaptation:
+        return None
+    beta = np.asarray(plant.beta, dtype=float)
+    if beta.size != controller.model.beta.size:
+        return None
+    if controller.basis is None:
+        beta_p = beta
+    else:  # (what lies outside the basis is what the law's model leaves out: not here)
+        beta_p = np.linalg.lstsq(controller.basis, beta, rcond=None)[0]
+    beta0 = np.zeros_like(beta_p) if controller.beta0 is None else controller.beta0
+    rho = float(controller.gains.rho)
+    error = float(np.linalg.norm(beta_p - beta0))
+    K_e = np.asarray(controller.K_e, dtype=float)
+    lam_min = float(np.linalg.eigvalsh(0.5 * (K_e + K_e.T)).min())
+    n = controller.constraints.n
+    d = 0.0
+    if isinstance(cond.disturbance, Disturbance):
+        d = math.sqrt(n) * cond.disturbance.bound
+    outside_proof = [
+        name
+        for name, on in (
+            ("control rate", cond.control_rate is not None),
+            ("delay", bool(cond.control_delay or cond.control_delay_s)),
+            ("encoders", cond.encoder_ticks is not None),
+            ("state noise", bool(cond.state_noise)),
+            ("force noise", bool(cond.force_noise)),
+        )
+        if on
+    ]
+    return {
+        "rho": rho,
+        "parameter_error": error,
+        "rho_covers_parameters": rho >= error * (1 - 1e-12),
+        "disturbance_norm": d,
+        "K_e_min_eigenvalue": lam_min,
+        "V_dot_margin": d * d / (4 * lam_min) if d and lam_min > 0 else 0.0,
+        "outside_proof": outside_proof,
+    }
+
+
+def bound_lines(bound: dict[str, Any]) -> list[str]:
+    """The run summary's lines on :func:`robust_bound`."""
+    covered = "covered" if bound["rho_covers_parameters"] else "NOT covered: (29) may be > 0"
+    lines = [
+        f"robust law: rho = {bound['rho']:.4g} vs the plant's ||beta_p - beta0|| = "
+        f"{bound['parameter_error']:.4g} ({covered})"
+    ]
+    if bound["disturbance_norm"]:
+        lines.append(
+            f"disturbance ||d|| <= {bound['disturbance_norm']:.4g} (N, N m) is not a parameter "
+            f"error: rho does not cancel it; the proof gives dV/dt <= (31) + ||d||^2/(4 "
+            f"lambda_min(K_e)) = {bound['V_dot_margin']:.4g}: bounded tracking, not convergence"
+        )
+    if bound["outside_proof"]:
+        lines.append(
+            "outside the proof (a continuous-time law on the exact state): "
+            + ", ".join(bound["outside_proof"])
+        )
+    return lines

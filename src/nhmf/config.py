@@ -8,7 +8,9 @@ Every ``nhmf run`` and ``nhmf sweep`` writes ``config.toml`` next to its results
   for a URDF base also its file resolved and the file's SHA-256 (``robot_path``,
   ``robot_sha256``: ``--config`` finds the robot from any folder and refuses a changed
   file), trajectory, radius, speed, λ_d, the loop's integrator, dt, t_end, actuation and force
-  feedback, the URDF-base options; ``nhmf sweep``: the :class:`~nhmf.sweep.SweepSpec`,
+  feedback, the URDF-base options, the loop conditions of :mod:`nhmf.conditions`
+  (``control_rate`` … ``seed``; ``control_delay`` as text: ``"2"`` samples or ``"1ms"``);
+  ``nhmf sweep``: the :class:`~nhmf.sweep.SweepSpec`,
   with its ``seed``);
 - ``[gains]`` (``run``): the gains of eqs. (15)–(19) the run used (K_e, k₀…k₃, ρ, K_λ,
   ε), which ``--config`` passes back as they are;
@@ -62,6 +64,15 @@ RUN_KEYS: dict[str, Any] = {
     "track_scale": 1.0,
     "package_dirs": [],
     "xacro_args": {},
+    # a loop like a robot's (nhmf.conditions; off by default)
+    "control_rate": None,
+    "control_delay": None,
+    "encoder_ticks": None,
+    "velocity_cutoff": None,
+    "state_noise": 0.0,
+    "force_noise": 0.0,
+    "disturbance": None,
+    "seed": 0,
 }
 GAIN_KEYS = ("K_e", "k0", "k1", "k2", "k3", "k_tail", "rho", "K_lambda", "eps")
 SECTIONS = {"run": ("nhmf", "run", "gains", "versions"), "sweep": ("nhmf", "sweep", "versions")}
@@ -230,7 +241,7 @@ def _known(path: Path, table: Any, valid: tuple[str, ...], prefix: str) -> None:
 #: ``[run]`` keys that hold text (a file name, a choice) and nothing else
 _TEXT_KEYS = frozenset(
     {"system", "trajectory", "integrator", "actuation", "force_feedback", "wheel_model",
-     "robot_path", "robot_sha256", "trajectory_sha256"}
+     "robot_path", "robot_sha256", "trajectory_sha256", "disturbance", "control_delay"}
 )  # fmt: skip
 
 

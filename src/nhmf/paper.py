@@ -20,6 +20,7 @@ import numpy as np
 
 from . import _checks, report
 from .chained import TrolleyChainedForm
+from .conditions import Conditions
 from .constraints import TrolleyConstraints
 from .controller import Gains, RobustMotionForceController
 from .model import PlanarBaseModel, load
@@ -102,8 +103,10 @@ def simulate(
     setup: PaperSetup | None = None,
     gains: Gains | None = None,
     progress: Callable[[float], None] | None = None,
+    conditions: Conditions | None = None,
 ) -> Results:
-    """Run Sec. IV and return the results (see the module docstring)."""
+    """Run Sec. IV and return the results (see the module docstring); ``conditions``: a
+    loop like a robot's (:mod:`nhmf.conditions`)."""
     opts = SimOptions(
         t_end=t_end,
         dt=dt,
@@ -111,6 +114,7 @@ def simulate(
         actuation=actuation,
         force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
+        conditions=conditions,
     )
     parts = build(setup, gains=gains)
     plant = parts["plant"]

@@ -69,4 +69,21 @@ def format_summary(results: Results, title: str) -> str:
     if "cpu_time_s" in meta:
         loop += f", {meta['cpu_time_s']:.2f} s CPU"
     lines.append(f"  peak |tau| = [{peak}]; {loop}")
+    lines += conditions_lines(meta)
     return "\n".join(lines)
+
+
+def conditions_lines(meta: dict) -> list[str]:
+    """The summary's lines on a loop like a robot's (``meta["conditions"]``,
+    ``meta["robust_bound"]``; none for the ideal loop)."""
+    cond = meta.get("conditions")
+    if not cond:
+        return []
+    from .conditions import bound_lines
+
+    text = ", ".join(f"{k} = {v}" for k, v in cond.items())
+    lines = [f"  loop conditions: {text}"]
+    bound = meta.get("robust_bound")
+    if bound:
+        lines += [f"  {line}" for line in bound_lines(bound)]
+    return lines

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import _checks, report, systems
+from .conditions import Conditions
 from .controller import Gains, RobustMotionForceController
 from .errors import SettingError
 from .model import load
@@ -152,6 +153,7 @@ def simulate_urdf_base(
     roles: Mapping[str, str] | None = None,
     xacro_args: Mapping[str, str] | None = None,
     joint_friction: str = "model",
+    conditions: Conditions | None = None,
 ) -> Results:
     """Close the loop on a URDF mobile base (wheel torques by default).
 
@@ -192,6 +194,7 @@ def simulate_urdf_base(
         force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
         torque_limits=limits,
+        conditions=conditions,
     )
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
     return run_loop(
@@ -257,6 +260,7 @@ def simulate(
     plant_beta: Any = None,
     progress: Callable[[float], None] | None = None,
     start_moving: bool | None = None,
+    conditions: Conditions | None = None,
 ) -> Results:
     """Run ``system`` on ``trajectory`` from q_d(0) + ``offset``; see the module docstring.
 
@@ -287,6 +291,7 @@ def simulate(
         actuation=actuation,
         force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
+        conditions=conditions,
     )
     meta = {
         "robot": sysm.spec.robot,

@@ -639,8 +639,13 @@ def simulate(
         **(meta or {}),
     }
     if sampled:
+        from .conditions import robust_bound
+
         assert opts.conditions is not None
         info["conditions"] = opts.conditions.as_meta()
+        bound = robust_bound(controller, plant, opts.conditions)
+        if bound is not None:
+            info["robust_bound"] = bound
     if sensor:
         info["sensor_bandwidth"] = omega
     if limits is not None:

@@ -728,3 +728,142 @@ def exit_on_next_signal(code: int) -> None:
 
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, now)
+
+
+# ------------------------------------------------ a loop like a robot's (issue #26)
+#: nhmf.conditions.DISTURBANCE_GRAMMAR (not imported: ``--help`` stays light; a test
+#: checks that the two agree)
+DISTURBANCE_GRAMMAR = "const:B, sine:B@F (bound B, frequency F Hz) or random:B"
+
+#: the options of :func:`conditions_options` -> their dests (``--seed``: the run's seed)
+CONDITION_DESTS = {
+    "--control-rate": "control_rate",
+    "--control-delay": "control_delay",
+    "--encoder-ticks": "encoder_ticks",
+    "--velocity-cutoff": "velocity_cutoff",
+    "--state-noise": "state_noise",
+    "--force-noise": "force_noise",
+    "--disturbance": "disturbance",
+}
+
+
+def conditions_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
+    """``--control-rate``, ``--control-delay``, ``--encoder-ticks``, ``--velocity-cutoff``,
+    ``--state-noise``, ``--force-noise``, ``--disturbance`` (and ``--seed`` when ``seed``):
+    :class:`nhmf.conditions.Conditions` from the command line, all off by default."""
+    g = p.add_argument_group(
+        "a loop like a robot's (nhmf.conditions; all off by default: the ideal loop)"
+    )
+    g.add_argument(
+        "--control-rate",
+        type=float,
+        metavar="HZ",
+        default=None,
+        help="the controller's rate [Hz], a zero-order hold between its ticks while the plant "
+        "steps at --dt; 1/(HZ dt) must be a whole number (default: every plant step)",
+    )
+    g.add_argument(
+        "--control-delay",
+        metavar="N|Xms|Xs",
+        default=None,
+        help="the command's delay: N controller samples, or a time (e.g. 1ms, 0.002s) that is "
+        "a whole number of plant steps and may be shorter than a controller period "
+        "(default: none)",
+    )
+    g.add_argument(
+        "--encoder-ticks",
+        type=int,
+        metavar="N",
+        default=None,
+        help="encoder ticks per revolution of theta and every revolute joint (velocities: the "
+        "difference of the counts over the controller period; default: exact angles)",
+    )
+    g.add_argument(
+        "--velocity-cutoff",
+        type=float,
+        metavar="HZ",
+        default=None,
+        help="with --encoder-ticks: first-order low-pass of the velocity estimate [Hz] "
+        "(default: none)",
+    )
+    g.add_argument(
+        "--state-noise",
+        type=float,
+        metavar="S",
+        default=0.0,
+        help="std of Gaussian noise on the measured q and qdot (m, rad; m/s, rad/s; default: 0)",
+    )
+    g.add_argument(
+        "--force-noise",
+        type=float,
+        metavar="S",
+        default=0.0,
+        help="std of Gaussian noise on the measured lambda [N] (default: 0)",
+    )
+    g.add_argument(
+        "--disturbance",
+        metavar="SPEC",
+        default=None,
+        help=f"a bounded generalized force on every coordinate (N, N m): {DISTURBANCE_GRAMMAR}, "
+        "e.g. const:0.5, sine:0.5@2, random:0.5 (default: none)",
+    )
+    if seed:
+        g.add_argument(
+            "--seed",
+            type=int,
+            default=0,
+            help="seed of the noise and the random disturbance (default: %(default)s)",
+        )
+
+
+def control_delay(text: Any) -> dict[str, Any]:
+    """``--control-delay`` as Conditions keywords: ``N`` samples, or ``Xms``/``Xs``."""
+    from ..errors import SettingError
+
+    if text is None:
+        return {}
+    s = str(text).strip().lower()
+    for suffix, scale in (("ms", 1e-3), ("s", 1.0)):
+        if s.endswith(suffix):
+            try:
+                value = float(s[: -len(suffix)]) * scale
+            except ValueError:
+                break
+            return {"control_delay_s": value}
+    try:
+        return {"control_delay": int(s)}
+    except ValueError:
+        raise SettingError(
+            f"--control-delay {text!r} must be N controller samples (a whole number) or a "
+            "time such as 1ms or 0.002s"
+        ) from None
+
+
+def conditions_of(args: argparse.Namespace) -> Any:
+    """The :class:`nhmf.conditions.Conditions` of the options (checked, one line), or
+    None when every one is off."""
+    from ..conditions import Conditions
+
+    kw: dict[str, Any] = {
+        "control_rate": args.control_rate,
+        "encoder_ticks": args.encoder_ticks,
+        "velocity_cutoff": args.velocity_cutoff,
+        "state_noise": args.state_noise,
+        "force_noise": args.force_noise,
+        "disturbance": args.disturbance,
+        **control_delay(args.control_delay),
+    }
+    if getattr(args, "seed", None) is not None:
+        kw["seed"] = args.seed
+    cond = Conditions(**kw)
+    if args.velocity_cutoff is not None and args.encoder_ticks is None:
+        from ..errors import SettingError
+
+        raise SettingError("--velocity-cutoff applies only with --encoder-ticks: drop it")
+    return None if cond == Conditions(seed=cond.seed) else cond
+
+
+def check_conditions(cond: Any, dt: float, t_end: float) -> None:
+    """The conditions against the loop's step and horizon (one line, before any work)."""
+    if cond is not None:
+        cond.schedule(dt, t_end)

@@ -6,6 +6,9 @@ import argparse
 from typing import Any
 
 from ._common import (
+    check_conditions,
+    conditions_of,
+    conditions_options,
     default_out,
     finish,
     loop_kwargs,
@@ -23,10 +26,12 @@ from ._common import (
 def _cmd_paper(args: argparse.Namespace) -> int:
     from .. import paper
 
+    cond = conditions_of(args)
+    check_conditions(cond, args.dt, args.t_end)
     args.out = args.out or str(default_out("paper"))
     out = preflight(args, "paper.json", args.t_end)
     with memory_budget(args):
-        results = run_reporting_warnings(paper.simulate, **loop_kwargs(args))
+        results = run_reporting_warnings(paper.simulate, **loop_kwargs(args), conditions=cond)
     written = write_results(
         results, out, "paper.json", figures=not args.no_figures, json_arrays=args.json, svg=args.svg
     )
@@ -52,4 +57,5 @@ def add_parser(sub: Any, fmt: Any) -> None:
         epilog="example:\n  nhmf paper --t-end 20 --html results/paper/paper.html",
     )
     loop_options(pap, t_end=20.0)
+    conditions_options(pap)
     pap.set_defaults(func=_cmd_paper)

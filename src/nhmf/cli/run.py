@@ -11,7 +11,10 @@ from ._common import (
     TRAJECTORIES,
     base_kwargs,
     base_options,
+    check_conditions,
     check_system,
+    conditions_of,
+    conditions_options,
     default_out,
     finish,
     lock_arg,
@@ -57,6 +60,15 @@ RUN_CONFIG_DESTS = {
     "track_scale": "track_scale",
     "package_dirs": "package_dir",
     "xacro_args": "xacro_arg",
+    # a loop like a robot's (nhmf.conditions)
+    "control_rate": "control_rate",
+    "control_delay": "control_delay",
+    "encoder_ticks": "encoder_ticks",
+    "velocity_cutoff": "velocity_cutoff",
+    "state_noise": "state_noise",
+    "force_noise": "force_noise",
+    "disturbance": "disturbance",
+    "seed": "seed",
 }
 
 
@@ -154,6 +166,20 @@ def _run_settings(
     return out
 
 
+def _conditions_here(cond: Any, settings: Any, dt: float, t_end: float) -> None:
+    """The loop conditions checked against dt and t_end; refused on the MuJoCo plant
+    (its loop does not take them yet): one line, before any work."""
+    from ..errors import SettingError
+
+    check_conditions(cond, dt, t_end)
+    if cond is not None and settings is not None:
+        given = ", ".join(sorted(cond.as_meta()))
+        raise SettingError(
+            f"the loop conditions ({given}) run on nhmf's plant only, not yet on --plant mujoco: "
+            "drop them or the --plant option"
+        )
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     """``nhmf run``; a run refused after its --out folder was made (a path that fails
     Assumption A1, say) leaves no empty folder behind (:class:`nhmf.outputs.OutputFolder`)."""
@@ -166,6 +192,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     elif args.system is None:
         raise SettingError("give a SYSTEM, or --config FILE to repeat a run")
     kwargs = loop_kwargs(args)
+    cond = conditions_of(args)
     check_system(args.system)
     settings = mujoco_settings(args)
     args.out = args.out or str(default_out("run", args.system))
@@ -199,6 +226,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
         if kwargs["t_end"] is None:
             kwargs["t_end"] = 30.0
+        _conditions_here(cond, settings, args.dt, kwargs["t_end"])
         out = preflight(args, "run.json", kwargs["t_end"])
         _check_trajectory(args, kwargs["t_end"], trajectory)
         if settings is not None:
@@ -212,12 +240,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 speed=speed,
                 lambda_d=args.lambda_d,
                 gains=gains,
+                conditions=cond,
                 **kwargs,
             )
     else:  # a URDF mobile base
         kwargs["actuation"] = kwargs["actuation"] or "wheels"
         if kwargs["t_end"] is None:
             kwargs["t_end"] = 40.0
+        _conditions_here(cond, settings, args.dt, kwargs["t_end"])
         out = preflight(args, "run.json", kwargs["t_end"])
         from ..robot import read_robot
 
@@ -239,6 +269,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 lambda_d=args.lambda_d,
                 saturate=not args.no_saturation,
                 gains=gains,
+                conditions=cond,
                 **kwargs,
             )
     from .. import config
@@ -412,4 +443,5 @@ def add_parser(sub: Any, fmt: Any) -> None:
     )
     plant_options(run)
     loop_options(run, t_end=None, actuation=None)
+    conditions_options(run)
     run.set_defaults(func=_cmd_run, subparser=run)
