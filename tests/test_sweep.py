@@ -860,3 +860,75 @@ def test_a_sweep_takes_a_csv_path_as_nhmf_run_does(tmp_path, capsys):
     errs = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("nhmf: error")]
     assert len(errs) == 1 and "must be one of circle, lane-change, or a CSV file" in errs[0]
     assert not (tmp_path / "b").exists()
+
+
+# ------------------------------------------------ a loop like a robot's (issue #26)
+def test_condition_sweep_runs_the_nominal_plant_at_each_value():
+    spec = sweep.SweepSpec(
+        system="paper",
+        t_end=1.0,
+        controllers=("robust", "kinematic-pd"),
+        conditions=(("encoder_ticks", 4096),),
+        sweep_condition="control_rate",
+        sweep_values=(1000.0, 100.0, 20.0),
+    )
+    assert spec.samples == 3
+    drawn = sweep.samples(spec)
+    assert [d for _, d in drawn] == [{"control_rate": v} for v in (1000.0, 100.0, 20.0)]
+    cond = spec.loop_conditions({"control_rate": 100.0})
+    assert cond.control_rate == 100.0 and cond.encoder_ticks == 4096 and cond.seed == 0
+    row = sweep.run_one(spec, 1, "robust", drawn[1][0], drawn[1][1])
+    ref = paper.build()  # the same run by hand: the nominal plant under those conditions
+    from nhmf.metrics import compute
+    from nhmf.simulate import SimOptions, simulate
+
+    prob = sweep._cached_problem(spec)
+    res = simulate(
+        prob.model.with_parameters(drawn[1][0]),
+        sweep.make_controller(prob, "robust"),
+        ref["trajectory"],
+        q0=prob.q0,
+        qdot0=prob.qdot0,
+        lambda_d=prob.lambda_d,
+        options=SimOptions(t_end=1.0, a1_threshold=0.0, conditions=cond),
+    )
+    assert row["final_error"] == compute(res).final_error and row["control_rate"] == 100.0
+    table = sweep.condition_table(
+        "control_rate",
+        [row, {**row, "controller": "kinematic-pd", "error": "diverged at t = 0.3 s"}],
+    )
+    assert "| 100 | " in table and "diverged" in table and "robust | kinematic-pd" in table
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"sweep_condition": "gain", "sweep_values": (1.0,)}, "sweep_condition must be one of"),
+        ({"sweep_condition": "control_rate", "sweep_values": ()}, "one or more numbers"),
+        ({"sweep_condition": "control_rate", "sweep_values": (300.0,)}, "does not divide"),
+        ({"sweep_values": (1.0,)}, "need a sweep_condition"),
+        ({"conditions": (("state_noise", -1.0),)}, "state_noise must be >= 0"),
+    ],
+)
+def test_bad_condition_sweeps(kwargs, match):
+    with pytest.raises(errors.SettingError, match=match):
+        sweep.SweepSpec(system="paper", t_end=1.0, **kwargs)
+
+
+def test_cli_condition_sweep_writes_its_table_figure_and_config(tmp_path, capsys):
+    out = tmp_path / "sw"
+    argv = ["sweep", "paper", "--t-end", "0.5", "--workers", "1", "--out", str(out)]
+    argv += ["--controllers", "robust,computed-torque", "--sweep", "state-noise=0,1e-3"]
+    argv += ["--disturbance", "sine:0.2@1"]
+    assert cli.main(argv) == 0
+    for name in ("conditions.md", "sweep_state_noise.png", "sweep_state_noise.svg"):
+        assert (out / name).is_file()
+    text = (out / "conditions.md").read_text()
+    assert text.startswith("| state_noise | robust | computed-torque |")
+    doc = config.read(out / "config.toml", "sweep")
+    spec = config.sweep_spec(doc)
+    assert spec.sweep_condition == "state_noise" and spec.sweep_values == (0.0, 1e-3)
+    assert dict(spec.conditions) == {"disturbance": "sine:0.2@1"}
+    capsys.readouterr()
+    assert cli.main(["sweep", "paper", "--sweep", "rate=1,2", "--out", str(tmp_path / "x")]) == 2
+    assert "--sweep 'rate=1,2' must be NAME=V1,V2,... with NAME one of" in capsys.readouterr().err

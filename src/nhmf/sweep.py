@@ -133,8 +133,17 @@ class SweepSpec:
     spaced geometrically over ``friction``, :mod:`nhmf.plants.mujoco`)."""
     friction: tuple[float, float] = (0.05, 1.5)
     """``plant="mujoco"``: the (lowest, highest) wheel–ground friction coefficient."""
+    conditions: tuple[tuple[str, Any], ...] = ()
+    """A loop like a robot's for every run: :class:`nhmf.conditions.Conditions` keywords
+    as (name, value) pairs (its ``seed`` is the sweep's)."""
+    sweep_condition: str | None = None
+    """Sweep one loop condition (one of :data:`SWEEPABLE`) instead of the plant's
+    parameters: the samples are ``sweep_values`` on the nominal plant."""
+    sweep_values: tuple[float, ...] = ()
+    """The swept condition's values (``samples`` becomes their number)."""
 
     def __post_init__(self) -> None:
+        self._check_conditions()
         if not isinstance(self.system, str) or not self.system:
             raise SettingError(f"system must be a name or a URDF path, got {self.system!r}")
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
@@ -237,11 +246,89 @@ class SweepSpec:
                 f"trajectory for {self.system!r} must be one of {', '.join(PAPER_TRAJECTORIES)}; "
                 f"got {self.trajectory!r}"
             )
+        self.check_conditions()
 
     @property
     def horizon(self) -> float:
         """The resolved horizon t_end [s]."""
         return float(self.t_end)  # type: ignore[arg-type]  # set in __post_init__
+
+    # -------------------------------------------- a loop like a robot's (issue #26)
+    def _check_conditions(self) -> None:
+        """``conditions``, ``sweep_condition`` and ``sweep_values`` checked (each value's
+        schedule against dt and t_end too: one line, before any work)."""
+        value = self.conditions
+        items = value.items() if isinstance(value, dict) else value
+        try:
+            pairs = tuple(sorted((str(k), v) for k, v in items))
+        except (TypeError, ValueError):
+            raise SettingError(f"conditions must be (name, value) pairs, got {value!r}") from None
+        object.__setattr__(self, "conditions", pairs)
+        if isinstance(self.sweep_values, list):  # (a config.toml gives a list)
+            object.__setattr__(self, "sweep_values", tuple(self.sweep_values))
+        name = self.sweep_condition
+        if name is None:
+            if self.sweep_values:
+                raise SettingError("sweep_values need a sweep_condition")
+            return
+        if name not in SWEEPABLE:
+            raise SettingError(
+                f"sweep_condition must be one of {', '.join(SWEEPABLE)}; got {name!r}"
+            )
+        if isinstance(self.sweep_values, (str, bytes)) or not len(tuple(self.sweep_values)):
+            raise SettingError(
+                f"sweep_values must be one or more numbers, got {self.sweep_values!r}"
+            )
+        values = tuple(_checks.finite(v, name) for v in self.sweep_values)
+        object.__setattr__(self, "sweep_values", values)
+        object.__setattr__(self, "samples", len(values))
+        if self.plant != "nhmf":
+            raise SettingError("sweep_condition runs on plant='nhmf' (nhmf's plant) only")
+
+    def loop_conditions(self, drawn: dict[str, Any] | None = None) -> Any:
+        """The :class:`~nhmf.conditions.Conditions` of one run (the swept value from
+        ``drawn``), or None: the ideal loop."""
+        from .conditions import Conditions, Disturbance
+
+        kw: dict[str, Any] = dict(self.conditions)
+        name = self.sweep_condition
+        if name is not None and drawn is not None and name in drawn:
+            x = drawn[name]
+            if name == "disturbance":
+                base = kw.get("disturbance")
+                base = Disturbance.parse(base) if isinstance(base, str) else base
+                kind = "const" if base is None else base.kind
+                freq = None if base is None else base.frequency
+                kw["disturbance"] = Disturbance(kind, x, freq) if x > 0 else None
+            elif name in ("control_delay", "encoder_ticks"):
+                kw[name] = int(x) if name == "control_delay" or x > 0 else None
+            else:
+                kw[name] = x
+        if not kw:
+            return None
+        cond = Conditions(**kw, seed=self.seed)
+        return None if cond.ideal(self.dt) else cond
+
+    def check_conditions(self) -> None:
+        """Every run's conditions against dt and t_end (raises the first misfit)."""
+        name = self.sweep_condition
+        for v in self.sweep_values if name else (None,):
+            cond = self.loop_conditions(None if v is None or name is None else {name: v})
+            if cond is not None:
+                cond.schedule(self.dt, self.horizon)
+
+
+#: the loop conditions a sweep can sweep (``sweep_condition``): Conditions fields, with
+#: ``disturbance`` its bound (the kind from ``conditions``, else const) and
+#: ``control_delay`` in controller samples
+SWEEPABLE = (
+    "control_rate",
+    "control_delay",
+    "encoder_ticks",
+    "state_noise",
+    "force_noise",
+    "disturbance",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -515,6 +602,10 @@ def iter_samples(spec: SweepSpec) -> Iterator[tuple[np.ndarray, dict[str, float]
         for mu in np.geomspace(*spec.friction, spec.samples):
             yield prob.model.beta.copy(), {"friction": float(mu)}
         return
+    if spec.sweep_condition is not None:  # the nominal plant, the condition swept
+        for x in spec.sweep_values:
+            yield prob.model.beta.copy(), {spec.sweep_condition: x}
+        return
     rng = np.random.default_rng(spec.seed)
     for _ in range(spec.samples):
         yield prob.ranges.sample(rng)
@@ -558,6 +649,7 @@ def run_one(
         torque_limits=prob.torque_limits,
         a1_threshold=0.0,
         max_memory=max_memory,
+        conditions=spec.loop_conditions(drawn),
     )
     t0 = time.perf_counter()
     error = ""
@@ -1179,6 +1271,8 @@ def write_outputs(
         **prob.meta,
     }
     title = f"{spec.system} sweep: {spec.samples} parameter sets, seed {spec.seed}"
+    if spec.sweep_condition is not None:
+        title = f"{spec.system}: {spec.sweep_condition} swept on the nominal plant"
     stepping = spec.integrator
     if spec.plant == "mujoco":  # the samples are friction coefficients on MuJoCo's plant
         lo, hi = spec.friction
@@ -1194,9 +1288,81 @@ def write_outputs(
             + format_table(summary),
         ),
     ]
+    if spec.sweep_condition is not None:
+        written.append(_atomic(out / "conditions.md", condition_table(spec.sweep_condition, rows)))
     if figures:
         written += _figure(rows, out, title)
+        if spec.sweep_condition is not None:
+            written += _condition_figure(spec.sweep_condition, rows, out, title)
     return written
+
+
+def _cell(row: dict[str, Any]) -> str:
+    if row.get("error"):
+        return "diverged"
+    mark = "" if row["converged"] else " (not converged)"
+    return f"{row['final_error']:.2e} / {row['peak_tau']:.3g}{mark}"
+
+
+def condition_table(name: str, rows: Sequence[dict[str, Any]]) -> str:
+    """The Markdown table of a condition sweep: one line per swept value, one column per
+    controller, each cell final error ‖q − q_d‖_∞ [m, rad] / peak |τ| (or diverged)."""
+    kinds = list(dict.fromkeys(r["controller"] for r in rows))
+    values = list(dict.fromkeys(r[name] for r in rows))
+    head = f"| {name} | " + " | ".join(kinds) + " |\n|---|" + "---|" * len(kinds) + "\n"
+    lines = []
+    for v in values:
+        cells = []
+        for k in kinds:
+            rs = [r for r in rows if r["controller"] == k and r[name] == v]
+            cells.append(_cell(rs[0]) if rs else "")
+        lines.append(f"| {v:g} | " + " | ".join(cells) + " |")
+    note = "\ncells: final error max|q - q_d| (m, rad) / peak |tau| (N, N m)\n"
+    return head + "\n".join(lines) + "\n" + note
+
+
+def _condition_figure(
+    name: str, rows: Sequence[dict[str, Any]], out: Path, title: str
+) -> list[Path]:
+    """Final error and peak |τ| against the swept condition, per controller; a diverged
+    run is an ✕ on the top edge."""
+    from .plots import _pyplot
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.6))
+    for k in dict.fromkeys(r["controller"] for r in rows):
+        rs = sorted((r for r in rows if r["controller"] == k), key=lambda r: r[name])
+        ok = [r for r in rs if not r.get("error")]
+        bad = [r[name] for r in rs if r.get("error")]
+        (line,) = axes[0].plot(
+            [r[name] for r in ok], [max(r["final_error"], 1e-16) for r in ok], "o-", label=k
+        )
+        axes[1].plot(
+            [r[name] for r in ok], [r["peak_tau"] for r in ok], "o-", color=line.get_color()
+        )
+        for ax in axes:
+            if bad:
+                ax.plot(bad, [1.0] * len(bad), "x", color=line.get_color(), ms=9,
+                        transform=ax.get_xaxis_transform(), clip_on=False)  # fmt: skip
+    axes[0].set_yscale("log")
+    axes[0].set_ylabel(r"final error $\|q - q_d\|_\infty$ [m, rad]")
+    axes[1].set_ylabel(r"peak $|\tau|$ [N, N m]")
+    for ax in axes:
+        ax.set_xlabel(name.replace("_", " ") + " (x on top: diverged)")
+        ax.grid(True, alpha=0.3)
+        if name in ("control_rate", "state_noise", "force_noise", "encoder_ticks"):
+            ax.set_xscale("log")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    paths = []
+    for ext in ("png", "svg"):
+        p = out / f"sweep_{name}.{ext}"
+        with _files.atomic_file(p) as fh:
+            fig.savefig(fh, dpi=120, format=ext)
+        paths.append(p)
+    plt.close(fig)
+    return paths
 
 
 def _atomic(path: Path, text: str) -> Path:

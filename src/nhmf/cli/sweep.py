@@ -8,11 +8,14 @@ from pathlib import Path
 from typing import Any
 
 from ._common import (
+    CONDITION_DESTS,
     CONTROLLERS,
     SYSTEMS,
     base_kwargs,
     base_options,
     cli_value,
+    conditions_of,
+    conditions_options,
     default_out,
     exit_on_next_signal,
     max_memory_option,
@@ -39,6 +42,9 @@ SWEEP_CONFIG_DESTS = {
     "package_dirs": "package_dir",
     "roles": "role",
     "xacro_args": "xacro_arg",
+    # a loop like a robot's (nhmf.conditions): the options' own dests, and --sweep
+    **{dest: dest for dest in CONDITION_DESTS.values()},
+    "sweep_condition": "sweep",
 }
 
 
@@ -80,7 +86,45 @@ def _sweep_spec(args: argparse.Namespace) -> Any:
         xacro_args=tuple(xacro_args(args).items()),
         plant=args.plant,
         friction=tuple(args.friction) if args.friction else (0.05, 1.5),
+        **_sweep_conditions(args),
     )
+
+
+def _sweep_conditions(args: argparse.Namespace) -> dict[str, Any]:
+    """SweepSpec's ``conditions`` (the loop options, checked) and ``sweep_condition`` /
+    ``sweep_values`` of ``--sweep NAME=V1,V2,...``."""
+    from ..errors import SettingError
+    from ..sweep import SWEEPABLE
+
+    cond = conditions_of(_no_seed(args))
+    kw: dict[str, Any] = {}
+    if cond is not None:
+        keep = {f: getattr(cond, f) for f in cond.__dataclass_fields__ if f != "seed"}
+        default = type(cond)()
+        pairs = [(k, v) for k, v in keep.items() if v != getattr(default, k)]
+        kw["conditions"] = tuple((k, v.label() if hasattr(v, "label") else v) for k, v in pairs)
+    if args.sweep is None:
+        return kw
+    names = ", ".join(n.replace("_", "-") for n in SWEEPABLE)
+    name, sep, values = args.sweep.partition("=")
+    name = name.strip().replace("-", "_")
+    if not sep or name not in SWEEPABLE:
+        raise SettingError(
+            f"--sweep {args.sweep!r} must be NAME=V1,V2,... with NAME one of {names}"
+        )
+    try:
+        kw["sweep_values"] = tuple(float(v) for v in values.split(","))
+    except ValueError:
+        raise SettingError(f"--sweep {args.sweep!r}: the values must be numbers") from None
+    kw["sweep_condition"] = name
+    return kw
+
+
+def _no_seed(args: argparse.Namespace) -> argparse.Namespace:
+    """``args`` without ``seed`` (the sweep's seed is SweepSpec's own)."""
+    ns = argparse.Namespace(**vars(args))
+    ns.seed = None
+    return ns
 
 
 def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
@@ -343,4 +387,15 @@ def add_parser(sub: Any, fmt: Any) -> None:
     )
     max_memory_option(sw)
     sw.add_argument("--no-figures", action="store_true", help="write the tables only")
+    conditions_options(sw, seed=False)
+    sw.add_argument(
+        "--sweep",
+        metavar="NAME=V1,V2,...",
+        default=None,
+        help="sweep a loop condition on the nominal plant instead of sampling its parameters: "
+        "NAME one of control-rate, control-delay (samples), encoder-ticks, state-noise, "
+        "force-noise, disturbance (its bound; the kind of --disturbance, else const), e.g. "
+        "control-rate=1000,500,200,100,50; the other loop options apply to every run; writes "
+        "conditions.md and sweep_NAME.png",
+    )
     sw.set_defaults(func=_cmd_sweep, subparser=sw)
