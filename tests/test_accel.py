@@ -128,8 +128,6 @@ SAMPLED = {
 def test_compiled_sampled_loop_equals_the_per_step_path(monkeypatch, variant, sampled):
     kind, opts = VARIANTS[variant]
     cond = SAMPLED[sampled]
-    if opts.get("actuation") == "wheels":  # (λ noise of the exact wheel loop: per step)
-        cond = dataclasses.replace(cond, force_noise=0.0)
     if "sensor" in variant:  # (the sampled sensor loop with K_λ = 10 needs a fast rate)
         cond = dataclasses.replace(cond, control_rate=1000.0)
     parts = paper.build(paper.PaperSetup(plant_m=0.7, plant_I_o=0.3))  # plant ≠ model
@@ -150,16 +148,22 @@ def test_compiled_sampled_loop_equals_the_per_step_path(monkeypatch, variant, sa
 
 
 @needs_compiler
-def test_compiled_sampled_loop_on_tiago(monkeypatch):
+@pytest.mark.parametrize("noisy", [False, True])
+def test_compiled_sampled_loop_on_tiago(monkeypatch, noisy):
     from nhmf import run
 
     parts = run.build_urdf_base("tiago", "circle", wheel_model="massless", t_end=0.5)
     q0, qdot0 = parts.start()
+    cond = Conditions(control_rate=100.0, encoder_ticks=4096, control_delay_s=1e-3)
+    if noisy:
+        cond = dataclasses.replace(
+            cond, state_noise=1e-4, force_noise=0.1, disturbance="random:0.2", seed=2
+        )
     opts = SimOptions(
         t_end=0.5,
         actuation="wheels",
         torque_limits=parts.robot.torque_limits(),
-        conditions=Conditions(control_rate=100.0, encoder_ticks=4096, control_delay_s=1e-3),
+        conditions=cond,
     )
     fast, slow, ran = _both(
         monkeypatch,

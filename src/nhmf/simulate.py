@@ -410,8 +410,8 @@ def simulate(
         assert cond is not None
         if friction is not None or getattr(controller.model, "joint_friction", None) is not None:
             sampled_plant = None  # (the compiled sampled loop has no friction columns)
-        if wheels and cond.force_noise and not sensor:
-            sampled_plant = None  # (the exact wheel loop's λ noise: the per-step path)
+        # (with wheels the compiled loop has two actuators, Rᵀ B square: τ = (RᵀB)⁻¹RᵀF
+        # whatever the λ target, so the exact loop's λ noise changes nothing, as per step)
     if fplant is not None:  # the same step through the generated (compiled) plant
         step = accel.PlantStep(
             fplant,
