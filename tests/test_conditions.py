@@ -364,4 +364,4 @@ def test_cli_run_with_conditions_and_its_config_repeats(tmp_path, capsys):
     assert np.array_equal(np.load(again / "run.npz")["q"], first)
     capsys.readouterr()
     assert main([*argv[:-2], "--out", str(tmp_path / "mj"), "--plant", "mujoco", *cond]) == 2
-    assert "run on nhmf's plant only" in capsys.readouterr().err
+    assert "--disturbance runs on nhmf's plant only" in capsys.readouterr().err

@@ -626,3 +626,33 @@ def test_frictionloss_on_a_light_wheel(mj, stiff):
         assert float(d.qvel[0]) == pytest.approx((128.0 - 10.48) / 21.75, rel=1e-3)
     else:
         assert 0 < loss < 0.1 * 10.48
+
+
+# ------------------------------------------------ a loop like a robot's (issue #26)
+def test_mujoco_loop_takes_the_loop_conditions():
+    """The MuJoCo Python loop under nhmf.conditions: τ held between ticks, shifted by the
+    delay, one PerformanceWarning (the loop in C does not take them); off: unchanged."""
+    from nhmf.conditions import Conditions
+    from nhmf.errors import PerformanceWarning, SettingError
+    from nhmf.plants.mujoco import simulate_mujoco
+
+    ideal = simulate_mujoco("diffdrive", "circle", t_end=0.3)
+    same = simulate_mujoco(
+        "diffdrive", "circle", t_end=0.3, conditions=Conditions(control_rate=1e3)
+    )
+    assert np.array_equal(same.q, ideal.q) and np.array_equal(same.tau, ideal.tau)
+    cond = Conditions(control_rate=100.0, control_delay_s=2e-3, encoder_ticks=2048, force_noise=0.5)
+    with pytest.warns(PerformanceWarning, match="does not take the loop conditions") as caught:
+        res = simulate_mujoco("diffdrive", "circle", t_end=0.3, conditions=cond)
+    assert len([w for w in caught if w.category is PerformanceWarning]) == 1
+    k = np.arange(len(res.t))
+    assert not np.any(res.tau[:2])  # nothing has arrived in the first 2 ms
+    later = k[2:]
+    assert np.array_equal(res.tau[later], res.tau[later - (later - 2) % 10])  # held
+    assert not np.array_equal(res.tau, ideal.tau)
+    assert res.meta["conditions"] == cond.as_meta() and res.meta["compiled_loop"] == 0
+    assert not np.allclose(res.lambda_, ideal.lambda_)  # the noisy force sensor
+    with pytest.raises(SettingError, match="disturbance runs on nhmf's plant only"):
+        simulate_mujoco(
+            "diffdrive", "circle", t_end=0.3, conditions=Conditions(disturbance="const:1")
+        )

@@ -167,16 +167,15 @@ def _run_settings(
 
 
 def _conditions_here(cond: Any, settings: Any, dt: float, t_end: float) -> None:
-    """The loop conditions checked against dt and t_end; refused on the MuJoCo plant
-    (its loop does not take them yet): one line, before any work."""
+    """The loop conditions checked against dt and t_end; a disturbance refused on the
+    MuJoCo plant: one line, before any work."""
     from ..errors import SettingError
 
     check_conditions(cond, dt, t_end)
-    if cond is not None and settings is not None:
-        given = ", ".join(sorted(cond.as_meta()))
+    if cond is not None and settings is not None and cond.disturbance is not None:
         raise SettingError(
-            f"the loop conditions ({given}) run on nhmf's plant only, not yet on --plant mujoco: "
-            "drop them or the --plant option"
+            "--disturbance runs on nhmf's plant only, not on --plant mujoco (its base is a "
+            "free joint): drop it (the other loop conditions apply)"
         )
 
 
@@ -230,7 +229,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out = preflight(args, "run.json", kwargs["t_end"])
         _check_trajectory(args, kwargs["t_end"], trajectory)
         if settings is not None:
-            return _run_mujoco(args, kwargs, settings, out)
+            return _run_mujoco(args, kwargs, settings, out, conditions=cond)
         with memory_budget(args):
             results = run_reporting_warnings(
                 run.simulate,
@@ -258,7 +257,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             robot.description.resolve_meshes(args.package_dir or None)
             viz.visual_model(robot.model, args.package_dir or None)
         if settings is not None:
-            return _run_mujoco(args, kwargs, settings, out, robot)
+            return _run_mujoco(args, kwargs, settings, out, robot, conditions=cond)
         with memory_budget(args):
             results = run_reporting_warnings(
                 run.simulate_urdf_base,
@@ -293,7 +292,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run_mujoco(
-    args: argparse.Namespace, kwargs: dict[str, Any], settings: Any, out: Path, robot: Any = None
+    args: argparse.Namespace,
+    kwargs: dict[str, Any],
+    settings: Any,
+    out: Path,
+    robot: Any = None,
+    *,
+    conditions: Any = None,
 ) -> int:
     """``nhmf run --plant mujoco``: the same scenario on MuJoCo (``robot``: the URDF base
     read once, None for the trolley); with figures, also on nhmf's plant, for the overlay
@@ -308,6 +313,7 @@ def _run_mujoco(
         "t_end": kwargs["t_end"],
         "dt": kwargs["dt"],
         "progress": kwargs["progress"],
+        "conditions": conditions,
     }
     urdf = robot is not None
     base = {"saturate": not args.no_saturation} if urdf else {}

@@ -48,6 +48,7 @@ def close_loop(
     progress: Callable[[float], None] | None = None,
     meta: dict[str, Any] | None = None,
     compiled: bool = True,
+    conditions: Any = None,
 ) -> Any:
     """nhmf's loop on ``plant`` (see the module docstring); returns
     :class:`~nhmf.simulate.Results` with λ measured from the contacts and
@@ -58,9 +59,34 @@ def close_loop(
     ``compiled``: run the steps in C where the law and MuJoCo allow
     (:mod:`nhmf.plants.mujoco.compiled`; ``meta["compiled_loop"]`` counts them), else
     (False, or what C leaves) step MuJoCo from Python — the same results to round-off.
+
+    ``conditions``: a loop like a robot's (:mod:`nhmf.conditions`: controller rate and
+    hold, delay, encoders, state noise; force noise on the recorded λ, which the wheel
+    torques do not use), run by the Python loop (one
+    :class:`~nhmf.errors.PerformanceWarning`: the loop in C does not take them); a
+    disturbance is refused (MuJoCo's base is a free joint, not nhmf's coordinates).
     """
     t_end = _checks.positive(t_end, "t_end")
     dt = _checks.positive(dt, "dt")
+    if conditions is not None and conditions.ideal(dt):
+        conditions = None
+    if conditions is not None:
+        from ...errors import PerformanceWarning, SettingError
+
+        if conditions.disturbance is not None:
+            raise SettingError(
+                "a disturbance runs on nhmf's plant only; on MuJoCo drop it (the other loop "
+                "conditions apply)"
+            )
+        conditions.schedule(dt, t_end)
+        if compiled:
+            warnings.warn(
+                "the MuJoCo loop in C does not take the loop conditions (nhmf.conditions): "
+                "the Python loop runs them, slower",
+                PerformanceWarning,
+                stacklevel=2,
+            )
+        compiled = False
     sub = substeps(dt, plant.settings)
     cons = controller.constraints
     n = cons.n
@@ -78,7 +104,7 @@ def close_loop(
         return _close_loop(
             plant, controller, trajectory, model=model, q0=q0, qdot0=qdot0, t_end=t_end,
             dt=dt, sub=sub, lambda_d=lambda_d, limits=limits, joint_torques=joint_torques,
-            progress=progress, meta=meta, said=said, compiled=compiled,
+            progress=progress, meta=meta, said=said, compiled=compiled, conditions=conditions,
         )  # fmt: skip
     finally:
         mj.set_mju_user_warning(previous)
@@ -104,13 +130,12 @@ def _close_loop(
     meta: dict[str, Any] | None,
     said: list[str],
     compiled: bool,
+    conditions: Any = None,
 ) -> Any:
     from ...simulate import (
         Results,
-        constrained_dynamics,
         desired_q,
         lambda_axis_body,
-        wheel_torques,
     )
 
     cons = controller.constraints
@@ -146,26 +171,40 @@ def _close_loop(
     from ... import accel
 
     tick = accel.law_tick(controller)  # the law's tick, fast where it can be
+    # nhmf.conditions' sampled loop (as nhmf.simulate's): ticks every kc steps on the
+    # measured state, a ring of the commands in flight, η and β̂ at the period's end
+    kc, delay, memory, draws_, mask, sched = 1, 0, None, None, None, None
+    ring: list[np.ndarray | None] = []
+    if conditions is not None:
+        from ...conditions import draws, rotational
+
+        sched = conditions.schedule(dt, t_end)
+        kc, delay = sched.every, sched.delay
+        ring = [None] * sched.slots
+        draws_ = draws(conditions, steps=steps, dt=dt, n=cons.n, m=m)
+        mask = rotational(model)
+    held_cmd: Any = None
     for k in range(k_start, steps + 1):
         t = k * dt
         q, qdot, qf, qdf = plant.state()
         des = trajectory.at(t)
-        cmd = tick(t, q, qdot, eta, des, beta_hat)
-        R = cons.R(q)
-        B = cons.B(q)
-        Fm = cmd.F_motion
-        RtB = R.T @ B
-        if RtB.shape[0] == RtB.shape[1]:  # two wheels: τ = (Rᵀ B)⁻¹ Rᵀ F, nothing to choose
-            tau = wheel_torques(RtB, R.T @ Fm, RtB, np.zeros(RtB.shape[1]))
-        else:  # as nhmf's plant: the constraint part in least squares (exact force loop)
-            J = cons.J(q)
-            S = _checks.solve_small(J @ J.T, J)
-            v = np.linalg.lstsq(R, qdot, rcond=None)[0]
-            _, lam_free = constrained_dynamics(model, cons, q, v, Fm)
-            target = S @ Fm - lam_d + _checks.solve_small(IK, K @ lam_free)
-            tau = wheel_torques(RtB, R.T @ Fm, S @ B, target)
-        if limits is not None:
-            tau = np.clip(tau, -limits, limits)
+        if sched is None:
+            cmd = tick(t, q, qdot, eta, des, beta_hat)
+            tau = _wheel_tau(cons, model, cmd, q, qdot, lam_d, K, IK, limits)
+        else:
+            from ...conditions import measure
+
+            if k % kc == 0:
+                assert draws_ is not None and mask is not None
+                qm, qdm, memory = measure(q, qdot, k, sched, mask, draws_.state, memory)
+                held_cmd = tick(t, qm, qdm, eta, des, beta_hat)
+                ring[(k // kc) % len(ring)] = _wheel_tau(
+                    cons, model, held_cmd, qm, qdm, lam_d, K, IK, limits
+                )
+            cmd = held_cmd
+            arrived = (k - delay) // kc if k >= delay else -1
+            got = ring[arrived % len(ring)] if arrived >= 0 else None
+            tau = np.zeros(cons.r) if got is None else got
         D = model.D(q)
         x = cmd.R2 @ (cmd.u - cmd.z)
         V = cmd.V1 + 0.5 * float(x @ (D @ x))
@@ -179,6 +218,8 @@ def _close_loop(
             lam_meas = plant.contact_forces(plant.directions(Jf))[0]
             series.normal.append(series.normal[-1] if series.normal else 0.0)
             series.contacts.append(series.contacts[-1] if series.contacts else 0)
+        if draws_ is not None and draws_.force is not None:  # the force sensor's noise
+            lam_meas = np.concatenate([lam_meas[:m] + draws_.force[k], lam_meas[m:]])
         series.slip.append((Jf @ qdf).tolist())
         for name, value in (
             ("t", t),
@@ -205,9 +246,11 @@ def _close_loop(
             raise SimulationDivergedError(
                 t, {"t": t, "q": q.tolist(), "qdot": qdot.tolist()}, "non-finite state on MuJoCo"
             )
-        eta += dt * cmd.eta_dot
-        if adaptive:
-            beta_hat = controller.project(beta_hat + dt * cmd.beta_hat_dot)
+        if (k + 1) % kc == 0:  # (every step in the ideal loop)
+            eta += kc * dt * cmd.eta_dot if kc > 1 else dt * cmd.eta_dot
+            if adaptive:
+                step = kc * dt if kc > 1 else dt
+                beta_hat = controller.project(beta_hat + step * cmd.beta_hat_dot)
         if progress is not None and t >= next_report:
             progress(t / t_end)
             next_report += t_end / 50
@@ -232,6 +275,8 @@ def _close_loop(
         at_limit = np.abs(arr["tau"]) >= limits * (1 - 1e-12)
         info["torque_limits"] = limits.tolist()
         info["saturated_fraction"] = at_limit.mean(axis=0).tolist()
+    if conditions is not None:
+        info["conditions"] = conditions.as_meta()
     info["plant"] = "mujoco"
     info["mujoco"] = {
         "version": plant._mj.__version__,
@@ -247,6 +292,38 @@ def _close_loop(
         "warnings": said,
     }
     return Results(**arr, meta=info)
+
+
+def _wheel_tau(
+    cons: Any,
+    model: Any,
+    cmd: Any,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    lam_d: np.ndarray,
+    K: np.ndarray,
+    IK: np.ndarray,
+    limits: np.ndarray | None,
+) -> np.ndarray:
+    """The wheel torques of ``cmd`` at (q, q̇) (what the loop applies to the motors)."""
+    from ...simulate import constrained_dynamics, wheel_torques
+
+    R = cons.R(q)
+    B = cons.B(q)
+    Fm = cmd.F_motion
+    RtB = R.T @ B
+    if RtB.shape[0] == RtB.shape[1]:  # two wheels: τ = (Rᵀ B)⁻¹ Rᵀ F, nothing to choose
+        tau = wheel_torques(RtB, R.T @ Fm, RtB, np.zeros(RtB.shape[1]))
+    else:  # as nhmf's plant: the constraint part in least squares (exact force loop)
+        J = cons.J(q)
+        S = _checks.solve_small(J @ J.T, J)
+        v = np.linalg.lstsq(R, qdot, rcond=None)[0]
+        _, lam_free = constrained_dynamics(model, cons, q, v, Fm)
+        target = S @ Fm - lam_d + _checks.solve_small(IK, K @ lam_free)
+        tau = wheel_torques(RtB, R.T @ Fm, S @ B, target)
+    if limits is not None:
+        tau = np.clip(tau, -limits, limits)
+    return tau
 
 
 def _run_compiled(
@@ -349,11 +426,13 @@ def simulate_mujoco(
     joint_friction: str = "model",
     roles: Any = None,
     xacro_args: Any = None,
+    conditions: Any = None,
 ) -> Any:
     """:func:`nhmf.run.simulate_urdf_base` (same options, same start, same controller)
     on the MuJoCo plant; ``robot="trolley"`` runs the paper's Sec. IV setting
     (:func:`nhmf.run.simulate`'s, with wheel torques).  ``controller`` replaces the
-    default robust law (a sweep's adaptive law or baselines)."""
+    default robust law (a sweep's adaptive law or baselines); ``conditions``: a loop
+    like a robot's (:func:`close_loop`)."""
     settings = settings or MujocoSettings()
     if not isinstance(settings, MujocoSettings):
         raise TypeError(f"settings must be a MujocoSettings, got {type(settings).__name__}")
@@ -363,7 +442,7 @@ def simulate_mujoco(
         return _simulate_trolley(
             trajectory, settings=settings, radius=radius, speed=speed, t_end=t_end, dt=dt,
             lambda_d=lambda_d, offset=offset, gains=gains, progress=progress,
-            controller=controller,
+            controller=controller, conditions=conditions,
         )  # fmt: skip
     from ... import run
 
@@ -405,6 +484,7 @@ def simulate_mujoco(
         torque_limits=limits,
         progress=progress,
         meta=meta,
+        conditions=conditions,
     )
 
 
@@ -421,6 +501,7 @@ def _simulate_trolley(
     gains: Any,
     progress: Callable[[float], None] | None,
     controller: Any,
+    conditions: Any = None,
 ) -> Any:
     from ... import run
 
@@ -453,6 +534,7 @@ def _simulate_trolley(
         lambda_d=sc.lambda_d if lambda_d is None else lambda_d,
         progress=progress,
         meta=meta,
+        conditions=conditions,
     )
 
 
