@@ -23,6 +23,11 @@ proof assumes); ``WHEELS`` applies F = B τ with Rᵀ B τ = Rᵀ F exactly (the
 and the constraint part in least squares; the rank of J B on the remaining freedom says
 which constraint directions the actuators reach (for the trolley: none).
 
+A loop like a robot's: ``SimOptions(conditions=...)`` (:mod:`nhmf.conditions`) ticks the
+controller at its own rate on the measured state (encoders, noise), holds and delays its
+command and adds a disturbance to the plant, on the per-step path and in the compiled
+loop alike (semi-implicit Euler); off, or at the plant's rate, the loop is today's.
+
 Speed: with generalized forces and the exact force loop, constraints that describe
 themselves symbolically (``symbolic()`` with R and J) are stepped by code generated in
 :mod:`nhmf.fused` around the plant's CRBA and ``nonLinearEffects`` (same algebra; the
