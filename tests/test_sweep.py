@@ -908,11 +908,13 @@ def test_condition_sweep_runs_the_nominal_plant_at_each_value():
         ({"sweep_condition": "control_rate", "sweep_values": (300.0,)}, "does not divide"),
         ({"sweep_values": (1.0,)}, "need a sweep_condition"),
         ({"conditions": (("state_noise", -1.0),)}, "state_noise must be >= 0"),
+        ({"conditions": (("control_rate", 100.0),), "plant": "mujoco"}, "plant='nhmf' only"),
+        ({"sweep_condition": "state_noise", "sweep_values": (0.1,), "plant": "mujoco"}, "nhmf"),
     ],
 )
 def test_bad_condition_sweeps(kwargs, match):
     with pytest.raises(errors.SettingError, match=match):
-        sweep.SweepSpec(system="paper", t_end=1.0, **kwargs)
+        sweep.SweepSpec(**{"system": "paper", "t_end": 1.0, **kwargs})
 
 
 def test_cli_condition_sweep_writes_its_table_figure_and_config(tmp_path, capsys):

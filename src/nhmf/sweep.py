@@ -264,6 +264,11 @@ class SweepSpec:
         except (TypeError, ValueError):
             raise SettingError(f"conditions must be (name, value) pairs, got {value!r}") from None
         object.__setattr__(self, "conditions", pairs)
+        if pairs and self.plant != "nhmf":
+            raise SettingError(
+                "the loop conditions of a sweep run on plant='nhmf' only (a MuJoCo sweep "
+                "varies the friction): drop them or the plant"
+            )
         if isinstance(self.sweep_values, list):  # (a config.toml gives a list)
             object.__setattr__(self, "sweep_values", tuple(self.sweep_values))
         name = self.sweep_condition
