@@ -259,6 +259,7 @@ def test_bad_schedules_one_line_before_any_work(kw, match):
         ({"control_delay": -1}, r"control_delay must be >= 0"),
         ({"encoder_ticks": 0}, r"encoder_ticks must be >= 1"),
         ({"control_delay": 1, "control_delay_s": 0.01}, r"not both"),
+        ({"velocity_cutoff": 20.0}, r"applies only with encoder_ticks"),
     ],
 )
 def test_bad_conditions_one_line(kw, match):

@@ -204,6 +204,11 @@ class Conditions:
                 "velocity_cutoff",
                 _checks.positive(self.velocity_cutoff, "velocity_cutoff"),
             )
+            if self.encoder_ticks is None:
+                raise SettingError(
+                    "velocity_cutoff filters the encoders' velocity estimate: it applies only "
+                    "with encoder_ticks"
+                )
         for name in ("state_noise", "force_noise"):
             object.__setattr__(
                 self, name, _checks.positive(getattr(self, name), name, allow_zero=True)

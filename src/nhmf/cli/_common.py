@@ -855,11 +855,11 @@ def conditions_of(args: argparse.Namespace) -> Any:
     }
     if getattr(args, "seed", None) is not None:
         kw["seed"] = args.seed
-    cond = Conditions(**kw)
     if args.velocity_cutoff is not None and args.encoder_ticks is None:
         from ..errors import SettingError
 
         raise SettingError("--velocity-cutoff applies only with --encoder-ticks: drop it")
+    cond = Conditions(**kw)
     return None if cond == Conditions(seed=cond.seed) else cond
 
 
