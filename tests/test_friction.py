@@ -289,3 +289,28 @@ def test_info_shows_the_joints_dynamics(capsys):
         assert f"damping {b:>9.4g} N m s/rad   friction {f:>9.4g} N m" in out
     assert main(["info", str(PLAIN), "--base-only"]) == 0
     assert "no <dynamics damping friction> on the moving joints" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("mode", ["model", "hide"])
+def test_compiled_sampled_loop_with_friction(mode, monkeypatch):
+    # nhmf.conditions' loop with the joints' friction (the law's columns at the measured
+    # state, the plant's at the true one): the compiled loop vs its per-step path
+    from nhmf import accel, native
+    from nhmf.conditions import Conditions
+
+    cond = Conditions(
+        control_rate=200.0,
+        control_delay=1,
+        encoder_ticks=2048,
+        velocity_cutoff=30.0,
+        state_noise=1e-4,
+        disturbance="sine:0.2@1",
+    )
+    fast = run.simulate_urdf_base(str(FIXTURE), t_end=0.5, joint_friction=mode, conditions=cond)
+    monkeypatch.setattr(accel, "closed_loop", lambda *a, **k: None)
+    ref = run.simulate_urdf_base(str(FIXTURE), t_end=0.5, joint_friction=mode, conditions=cond)
+    assert ref.meta["compiled_loop"] == 0
+    compiled = native.enabled() and native.compiler()
+    assert fast.meta["compiled_loop"] == (501 if compiled else 0)
+    for name in ("q", "qdot", "tau", "lambda_", "V"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-9, atol=1e-11)

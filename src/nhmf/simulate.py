@@ -411,10 +411,6 @@ def simulate(
     sampled_plant = fplant  # the sampled loop's compiled plant (its own C loop, or none)
     if sampled:  # nhmf.conditions' loop: no per-step generated plant (numeric evaluate)
         fplant = None
-        cond = opts.conditions
-        assert cond is not None
-        if friction is not None or getattr(controller.model, "joint_friction", None) is not None:
-            sampled_plant = None  # (the compiled sampled loop has no friction columns)
         # (with wheels the compiled loop has two actuators, Rᵀ B square: τ = (RᵀB)⁻¹RᵀF
         # whatever the λ target, so the exact loop's λ noise changes nothing, as per step)
     if fplant is not None:  # the same step through the generated (compiled) plant

@@ -152,8 +152,8 @@ static int loop_eval(Loop *c, const double *x, const double *row, double *kb, do
 }
 
 /* loop_eval with the tick evaluated at (tq, tqd) instead of the state's (q, q̇) (NULL:
-   the state's): the controller on the measured state of nhmf.conditions, the plant at
-   the true one.  (Not with the law's friction columns: the caller declines those.) */
+   the state's): the controller on the measured state of nhmf.conditions (its friction
+   columns too, with B at tq), the plant at the true one. */
 static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb, double *o,
                         double *dout, const double *tq, const double *tqd)
 {
@@ -181,9 +181,17 @@ static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb,
 #ifdef NFRIC
     double X[NQ * 2 * PR];
     if (c->tfric && !c->pdmode) {  /* the law's friction columns, at v_r as tree_core has it */
-        double vr[NQ];
+        double vr[NQ], kbm[NK];
+        const double *fk = kb;  /* B at the q the tick sees */
+        if (tq) {
+            double kin_m[NQ + 2];
+            memcpy(kin_m, tq, NQ * sizeof(double));
+            kin_m[NQ] = 0.0; kin_m[NQ + 1] = 0.0;
+            k_kin(kin_m, kbm);
+            fk = kbm;
+        }
         for (j = 0; j < NQ; j++) vr[j] = 0.5 * (o[W1_0 + j] / PHI_VSCALE - o[W2_0 + j]);
-        fric_cols(kb, qdot, vr, c->fr[1], X);
+        fric_cols(fk, lqd, vr, c->fr[1], X);
     }
     if (c->pdmode) pd_core(o, c->pp);
     else if (tree_core(lq, lqd, o, c->o_len, c->pp, c->npp, c->adaptive ? bh : NULL, c->m, c->nj,
@@ -477,6 +485,18 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
             F[j] = has_di ? acc + ROW(bdi, k)[j] : acc;
         }
         plant_dh(c.mp, c.njp, q, kb, c.thp, D, h);
+#ifdef NFRIC
+        if (c.pfric) {  /* h += F(q, qdot) = Phi_F(q, qdot, qdot) [b; f], as loop_eval */
+            double Xp[NQ * 2 * PR];
+            fric_cols(kb, kb, kb, c.fr[3], Xp);
+            for (j = 0; j < NQ; j++) {
+                double acc = 0.0;
+                Py_ssize_t u;
+                for (u = 0; u < 2 * PR; u++) acc += Xp[j * 2 * PR + u] * c.fr[4 + u];
+                h[j] += acc;
+            }
+        }
+#endif
         {
             double *p = din;
             memcpy(p, kb + NQ, (3 * NQ + PM * NQ) * sizeof(double)); p += 3 * NQ + PM * NQ;
