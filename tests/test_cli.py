@@ -207,14 +207,17 @@ def test_existing_results_need_force(tmp_path, monkeypatch, capsys):
 
 
 def test_a_refused_run_leaves_no_empty_output_folder(tmp_path, capsys):
-    """The README's S-curve on the trolley fails Assumption A1 after --out was checked:
+    """A path that stops (it turns back at x = 4 m) is refused after --out was checked:
     the folder that check made is gone again, a folder that was there before stays."""
-    from pathlib import Path
+    import numpy as np
 
-    s_curve = str(Path(__file__).resolve().parents[1] / "examples" / "s_curve.csv")
+    t = np.linspace(0.0, 4.0, 81)
+    path = tmp_path / "back.csv"
+    path.write_text("t,x,y\n" + "".join(f"{a},{a * (4 - a)},{0.1 * a}\n" for a in t))
+    s_curve = str(path)
     out = tmp_path / "results" / "run-trolley"
     assert main(["run", "trolley", "--trajectory", s_curve, "--out", str(out)]) == 2
-    assert "Assumption A1 fails" in capsys.readouterr().err
+    assert "the path stops at t = " in capsys.readouterr().err
     assert not out.exists()
     out.mkdir(parents=True)
     assert main(["run", "trolley", "--trajectory", s_curve, "--out", str(out)]) == 2

@@ -167,9 +167,10 @@ def test_settings_beside_config_and_missing_system_are_refused(tmp_path, capsys,
 
 
 def test_experiment_configs_are_the_readme_commands():
-    """experiments/*.toml are what the README's commands write (the same SweepSpec), and
-    each command is in the README with the config that regenerates its table."""
-    readme = (EXPERIMENTS.parent / "README.md").read_text()
+    """experiments/*.toml are what the documented commands write (the same SweepSpec), and
+    each command is in the README or a docs page with the config that regenerates its table."""
+    root = EXPERIMENTS.parent  # the README and the docs pages, where the tables are
+    readme = "\n".join(p.read_text() for p in [root / "README.md", *(root / "docs").glob("*.md")])
     paths = sorted(EXPERIMENTS.glob("*.toml"))
     assert {p.stem for p in paths} >= {"sweep-paper", "sweep-car", "sweep-tractor-trailer"}
     for path in paths:

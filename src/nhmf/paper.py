@@ -21,6 +21,7 @@ import numpy as np
 from . import _checks, report
 from .baselines import controller_kind_of, controller_label, make_controller
 from .chained import TrolleyChainedForm
+from .conditions import Conditions
 from .constraints import TrolleyConstraints
 from .controller import Gains, resolve_gains
 from .model import PlanarBaseModel, load
@@ -116,11 +117,13 @@ def simulate(
     offset: Any = None,
     controller: str = "robust",
     on_failure: str = "raise",
+    conditions: Conditions | None = None,
 ) -> Results:
     """Run Sec. IV and return the results (see the module docstring): from q(0) =
     q_d(0) + ``offset`` (x [m], y [m], θ [rad]; None: :data:`OFFSET`, the paper's q(0) =
     :data:`Q0`), with ``gains`` (a mapping changes only the gains it names) and
-    ``controller`` (:func:`build`); ``on_failure`` as :class:`nhmf.simulate.SimOptions`."""
+    ``controller`` (:func:`build`); ``on_failure`` as :class:`nhmf.simulate.SimOptions`;
+    ``conditions``: a loop like a robot's (:mod:`nhmf.conditions`)."""
     parts = build(setup, gains=gains, controller=controller)
     q0: Any = Q0
     if offset is not None:
@@ -134,6 +137,7 @@ def simulate(
         force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
         on_failure=on_failure,
+        conditions=conditions,
     )
     plant = parts["plant"]
     meta = {

@@ -23,6 +23,7 @@ from .baselines import (
     make_controller,
     pd_gains,
 )
+from .conditions import Conditions
 from .controller import Gains, resolve_gains
 from .errors import SettingError
 from .model import load
@@ -170,6 +171,7 @@ def simulate_urdf_base(
     joint_friction: str = "model",
     controller: str = "robust",
     on_failure: str = "raise",
+    conditions: Conditions | None = None,
 ) -> Results:
     """Close the loop on a URDF mobile base (wheel torques by default).
 
@@ -219,6 +221,7 @@ def simulate_urdf_base(
         sensor_bandwidth=sensor_bandwidth,
         torque_limits=limits,
         on_failure=on_failure,
+        conditions=conditions,
     )
     plant = model if plant_beta is None else model.with_parameters(plant_beta)
     return run_loop(
@@ -303,6 +306,7 @@ def simulate(
     start_moving: bool | None = None,
     controller: str = "robust",
     on_failure: str = "raise",
+    conditions: Conditions | None = None,
 ) -> Results:
     """Run ``system`` on ``trajectory`` from q_d(0) + ``offset``; see the module docstring.
 
@@ -347,6 +351,7 @@ def simulate(
         force_feedback=force_feedback,
         sensor_bandwidth=sensor_bandwidth,
         on_failure=on_failure,
+        conditions=conditions,
     )
     meta = {
         "robot": sysm.spec.robot,

@@ -23,6 +23,11 @@ proof assumes); ``WHEELS`` applies F = B τ with Rᵀ B τ = Rᵀ F exactly (the
 and the constraint part in least squares; the rank of J B on the remaining freedom says
 which constraint directions the actuators reach (for the trolley: none).
 
+A loop like a robot's: ``SimOptions(conditions=...)`` (:mod:`nhmf.conditions`) ticks the
+controller at its own rate on the measured state (encoders, noise), holds and delays its
+command and adds a disturbance to the plant, on the per-step path and in the compiled
+loop alike (semi-implicit Euler); off, or at the plant's rate, the loop is today's.
+
 Speed: with generalized forces and the exact force loop, constraints that describe
 themselves symbolically (``symbolic()`` with R and J) are stepped by code generated in
 :mod:`nhmf.fused` around the plant's CRBA and ``nonLinearEffects`` (same algebra; the
@@ -45,6 +50,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import _checks
+from .conditions import Conditions
 from .constraints import force_reachability
 from .controller import RobustMotionForceController, sensor_rate
 from .errors import (
@@ -175,6 +181,9 @@ class SimOptions:
     or ``"keep"``: return the results up to the failure (its last finite samples), with
     ``meta["status"] = "failed"`` and ``meta["failure"] = {"t", "kind", "message"}``
     (:attr:`Results.failure`).  Errors before the run (bad input) always raise."""
+    conditions: Conditions | None = None
+    """A loop like a robot's (:mod:`nhmf.conditions`: controller rate, delay, encoders,
+    noise, disturbance); None or :meth:`~nhmf.conditions.Conditions.ideal`: today's loop."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_end", _checks.positive(self.t_end, "t_end"))
@@ -201,6 +210,25 @@ class SimOptions:
             raise SettingError(
                 f"on_failure must be one of {', '.join(ON_FAILURE)}; got {self.on_failure!r}"
             )
+        self._check_conditions()
+
+    def _check_conditions(self) -> None:
+        """The conditions' own checks against dt and t_end (one line, before any work)."""
+        c = self.conditions
+        if c is None:
+            return
+        if not isinstance(c, Conditions):
+            raise SettingError(f"conditions must be an nhmf.conditions.Conditions, got {c!r}")
+        c.schedule(self.dt, self.t_end)  # a rate, a delay that do not fit: raised here
+        if not c.ideal(self.dt) and self.integrator is not Integrator.SEMI_IMPLICIT:
+            raise SettingError(
+                "robot-like loop conditions (control rate, delay, sensors, disturbance) run "
+                f"with integrator semi-implicit only; got {Integrator(self.integrator).value}"
+            )
+
+    def sampled(self) -> bool:
+        """True when :attr:`conditions` differ from the ideal loop."""
+        return self.conditions is not None and not self.conditions.ideal(self.dt)
 
 
 def simulate(
@@ -312,19 +340,39 @@ def simulate(
     no_aux_dot = np.zeros(m)
     K_IK = K @ np.linalg.inv(IK)
     last_R: list[np.ndarray] = []  # R(q) of the last evaluation, reused by the step
+    last_cmd: list[Any] = []  # the command of the last evaluation (the sampled loop's)
     friction = plant.joint_friction
     from . import accel
 
     tick = accel.law_tick(controller)  # the law's tick, fast where it can be
 
-    def evaluate(t: float, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray):
-        # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty))
+    def evaluate(
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        eta: float,
+        aux: np.ndarray,
+        measured: tuple[np.ndarray, np.ndarray] | None = None,
+        lam_noise: np.ndarray | None = None,
+        held: tuple[np.ndarray, np.ndarray, Any] | None = None,
+    ):
+        # aux = (force-sensor state λ_f (m), adaptive estimate β̂ (l, may be empty)).
+        # nhmf.conditions' sampled loop only: ``measured`` (q̂, q̂̇) is what the tick sees;
+        # ``lam_noise`` the force sensor's noise; ``held`` = (F applied [the held command
+        # (wheels: B τ) plus the disturbance], the held τ or F to record, the last tick's
+        # command): the plant under that force, λ_c = 0, no tick
         lam_f, beta_hat = aux[:m], aux[m:]
         R = cons.R(q)
         last_R[:] = [R]
         qdot = R @ v
         des = desired(t)
-        cmd = tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
+        if held is not None:
+            cmd = held[2]
+        elif measured is None:
+            cmd = tick(t, q, qdot, eta, des, beta_hat if adaptive else None)
+        else:
+            cmd = tick(t, measured[0], measured[1], eta, des, beta_hat if adaptive else None)
+        last_cmd[:] = [cmd]
         q_pin = plant.q_pin_unchecked(q)  # q is a checked float vector (the loop's own)
         D = crba(pm, pd, q_pin)
         D = D + D.T
@@ -334,7 +382,7 @@ def simulate(
             h = h + friction.force(q, qdot)
         J = cons.J(q)
         Rd = cons.Rdot(q, qdot)
-        Fm = cmd.F_motion
+        Fm = cmd.F_motion if held is None else held[0]
         Rdv = Rd @ v
         bias = h + D @ Rdv
         Rt = R.T
@@ -343,13 +391,17 @@ def simulate(
         qddot = R @ vdot + Rdv
         JJt = J @ J.T
         lam_free = solve(JJt, J @ (D @ qddot + h - Fm))
-        if wheels:
+        lam_seen = lam_free if lam_noise is None else lam_free + lam_noise
+        if held is not None:  # the applied force as it is: λ = λ_free of it
+            out_tau = held[1]
+            lam = lam_free
+        elif wheels:
             B = cons.B(q)
             S = solve(JJt, J)
             if sensor:
                 target = S @ Fm - (IK @ lam_d - K @ lam_f)
             else:
-                target = S @ Fm - lam_d + solve(IK, K @ lam_free)
+                target = S @ Fm - lam_d + solve(IK, K @ lam_seen)
             tau = wheel_torques(R.T @ B, R.T @ Fm, S @ B, target)
             if limits is not None:
                 tau = np.clip(tau, -limits, limits)
@@ -363,13 +415,16 @@ def simulate(
             if sensor:
                 lam_c = IK @ lam_d - K @ lam_f
             else:  # λ = λ_d + (I + K)⁻¹ λ_free, λ_c = (I + K) λ_d − K λ = λ_d − K (I + K)⁻¹ λ_free
-                lam_c = lam_d - K_IK @ lam_free
+                lam_c = lam_d - K_IK @ lam_seen
             F = Fm - J.T @ lam_c
             out_tau = F
             # J F = J Fm − J Jᵀ λ_c and q̈ does not depend on λ_c (Rᵀ Jᵀ = 0), so the
             # constraint force of the applied F is λ_free + λ_c
             lam = lam_free + lam_c
-        lam_f_dot = sensor_rate(lam, lam_f, omega) if sensor else no_aux_dot
+        if sensor:
+            lam_f_dot = sensor_rate(lam if lam_noise is None else lam + lam_noise, lam_f, omega)
+        else:
+            lam_f_dot = no_aux_dot
         V = lyapunov(cmd, D)
         rec = _record(q, qdot, eta, des, cmd, out_tau, lam, V, beta_hat)
         if adaptive:
@@ -379,6 +434,12 @@ def simulate(
     fplant = _fused_plant(cons)
     if fplant is not None and wheels and fplant.wdyn is None:
         fplant = None  # no generated wheel-actuated step (not two actuators)
+    sampled = opts.sampled()
+    sampled_plant = fplant  # the sampled loop's compiled plant (its own C loop, or none)
+    if sampled:  # nhmf.conditions' loop: no per-step generated plant (numeric evaluate)
+        fplant = None
+        # (with wheels the compiled loop has two actuators, Rᵀ B square: τ = (RᵀB)⁻¹RᵀF
+        # whatever the λ target, so the exact loop's λ noise changes nothing, as per step)
     if fplant is not None:  # the same step through the generated (compiled) plant
         step = accel.PlantStep(
             fplant,
@@ -397,7 +458,7 @@ def simulate(
             lambda_d=lam_d,
             K=K,
         )
-        evaluate = step.evaluate
+        evaluate = step.evaluate  # type: ignore[assignment]  # (no sampled-loop arguments)
 
         def semi_implicit_step(q: np.ndarray, v: np.ndarray, vdot: np.ndarray):
             return step.advance(q, v, vdot, dt)
@@ -424,11 +485,12 @@ def simulate(
     # the compiled loop runs the steps it can (all of them, normally); the per-step
     # path below takes over from the first step it leaves (and reports what it must)
     loop = None
-    if fplant is not None:  # semi-implicit Euler or Runge–Kutta (the stages' samples)
+    if fplant is not None or (sampled and sampled_plant is not None):
+        # semi-implicit Euler or Runge–Kutta (the stages' samples); or the sampled loop
         loop = accel.closed_loop(
             plant,
             controller,
-            fplant,
+            fplant if fplant is not None else sampled_plant,
             dt=dt,
             wheels=wheels,
             sensor=sensor,
@@ -438,7 +500,25 @@ def simulate(
             K=K,
         )
     k_start, rec = 0, None
-    if loop is not None:
+    if sampled and loop is not None:  # the compiled sampled loop, or None: it left
+        assert opts.conditions is not None
+        rec = _compiled_sampled(
+            loop,
+            opts.conditions,
+            desired,
+            state0=(q, v, eta, lam_f),
+            plant=plant,
+            steps=steps,
+            dt=dt,
+            m=m,
+            t_end=opts.t_end,
+            progress=progress,
+        )
+        if rec is not None:
+            k_start = steps + 1
+        else:
+            loop = None
+    if loop is not None and not sampled:
         rec = np.empty((steps + 1, loop.width))
         state = loop.state(q, v, eta, lam_f)
         size = desired.block_size
@@ -462,6 +542,31 @@ def simulate(
     failure: Exception | None = None
     failure_t = t
     try:
+        if sampled and loop is None:  # the per-step sampled loop (nhmf.conditions)
+            assert opts.conditions is not None
+            _sampled_loop(
+                opts.conditions,
+                records,
+                evaluate,
+                last_R=last_R,
+                last_cmd=last_cmd,
+                cons=cons,
+                mask=_rotational(plant),
+                q=q,
+                v=v,
+                eta=eta,
+                aux=lam_f,
+                steps=steps,
+                dt=dt,
+                m=m,
+                wheels=wheels,
+                sensor=sensor,
+                omega=omega,
+                project=controller.project if adaptive else None,
+                progress=progress,
+                t_end=opts.t_end,
+            )
+            k_start = steps + 1  # (the loop below has nothing left to do)
         for k in range(k_start, steps + 1):
             t = k * dt
             qdot, vdot, eta_dot, lam_f_dot, row = evaluate(t, q, v, eta, lam_f)
@@ -593,6 +698,14 @@ def simulate(
             "kind": type(failure).__name__,
             "message": str(failure),
         }
+    if sampled:
+        from .conditions import robust_bound
+
+        assert opts.conditions is not None
+        info["conditions"] = opts.conditions.as_meta()
+        bound = robust_bound(controller, plant, opts.conditions)
+        if bound is not None:
+            info["robust_bound"] = bound
     if sensor:
         info["sensor_bandwidth"] = omega
     if limits is not None:
@@ -628,6 +741,178 @@ def chart_hint() -> str:
         f"try a smaller {setting('dt')}, a slower {setting('speed')}, a start nearer the "
         "path, another chart or another trajectory"
     )
+
+
+def _rotational(plant: Any) -> np.ndarray:
+    """The rotational coordinates of ``plant`` (:func:`nhmf.conditions.rotational`)."""
+    from .conditions import rotational
+
+    return rotational(plant)
+
+
+def _compiled_sampled(
+    loop: Any,
+    cond: Conditions,
+    desired: StepSamples,
+    *,
+    state0: tuple[np.ndarray, np.ndarray, float, np.ndarray],
+    plant: Any,
+    steps: int,
+    dt: float,
+    m: int,
+    t_end: float,
+    progress: Callable[[float], None] | None,
+) -> np.ndarray | None:
+    """The record of :func:`_sampled_loop`'s run through the compiled loop
+    (:meth:`nhmf.accel.ClosedLoop.run_sampled`, the same draws), or None where it stops
+    early (a non-finite value, a point outside the chart): then the per-step sampled
+    loop runs the whole horizon again and says what happened."""
+    from .conditions import draws
+
+    sched = cond.schedule(dt, t_end)
+    n = state0[0].size
+    dr = draws(cond, steps=steps, dt=dt, n=n, m=m)
+    plan = np.concatenate(
+        [
+            [sched.every, sched.delay, sched.slots, sched.tick_size, sched.filter_gain],
+            [sched.period],
+            _rotational(plant).astype(float),
+        ]
+    )
+    memory = loop.sampled_state(sched.slots)
+    rec = np.empty((steps + 1, loop.width))
+    state = loop.state(*state0)
+    size = desired.block_size
+    every = max(1, math.ceil((steps + 1) / 50))
+    k = 0
+    if progress is not None:
+        progress(0.0)
+    while k <= steps:
+        b = k // size
+        rows, q_d = desired.block(b)
+        chunk = rows[k - b * size :][:every]
+        done = loop.run_sampled(state, chunk, rec, k, steps, plan, memory, dr)
+        _record_q_d(rec, q_d, k - b * size, k, done, n)
+        k += done
+        if progress is not None:
+            progress(min(k, steps) / max(steps, 1))
+        if done < len(chunk):
+            return None
+    return rec
+
+
+def _sampled_loop(
+    cond: Conditions,
+    records: list[tuple],
+    evaluate: Callable[..., tuple],
+    *,
+    last_R: list[Any],
+    last_cmd: list[Any],
+    cons: Any,
+    mask: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    eta: float,
+    aux: np.ndarray,
+    steps: int,
+    dt: float,
+    m: int,
+    wheels: bool,
+    sensor: bool,
+    omega: float,
+    project: Callable[[np.ndarray], np.ndarray] | None,
+    progress: Callable[[float], None] | None,
+    t_end: float,
+) -> None:
+    """The per-step sampled loop of :mod:`nhmf.conditions` (semi-implicit Euler): the
+    records of steps 0 … ``steps``, appended to ``records`` as they are made (a run that
+    fails on the way keeps those before the failure).
+
+    At a tick (k ≡ 0 mod k_c) the controller's command is computed from the measured
+    state (:func:`nhmf.conditions.measure`) and the force sensor's λ (+ noise) and put in
+    the ring of commands in flight; every step the plant moves under the newest command
+    that has arrived (k ≥ tick + d; none yet: zero), plus the disturbance.  η and β̂
+    advance by T_c times the tick's rates at the end of each controller period.
+    """
+    from .conditions import draws, measure
+
+    sched = cond.schedule(dt, t_end)
+    n = q.size
+    dr = draws(cond, steps=steps, dt=dt, n=n, m=m)
+    kc, d, slots = sched.every, sched.delay, sched.slots
+    ring: list[np.ndarray | None] = [None] * slots
+    memory = None
+    cmd: Any = None
+    eta_rate, aux_rate = 0.0, np.zeros(aux.size - m)
+    zero = None
+    next_report = 0.0
+    t = 0.0
+    try:
+        for k in range(steps + 1):
+            t = k * dt
+            noise = None if dr.force is None else dr.force[k]
+            if k % kc == 0:  # a tick: the command from what the sensors say
+                qdot_true = cons.R(q) @ v
+                qm, qdm, memory = measure(q, qdot_true, k, sched, mask, dr.state, memory)
+                _, _, eta_rate, rate, rec = evaluate(t, q, v, eta, aux, (qm, qdm), noise)
+                cmd = last_cmd[0]
+                aux_rate = rate[m:]
+                ring[(k // kc) % slots] = np.array(rec[9], dtype=float)
+                if zero is None:
+                    zero = np.zeros_like(ring[(k // kc) % slots])
+            arrived = (k - d) // kc if k >= d else -1
+            held = ring[arrived % slots] if arrived >= 0 else zero
+            assert held is not None
+            F = cons.B(q) @ held if wheels else held
+            if dr.disturbance is not None:
+                F = F + dr.disturbance[k]
+            _, vdot, _, lam_f_dot, rec = evaluate(t, q, v, eta, aux, None, noise, (F, held, cmd))
+            records.append(rec)
+            if k == steps:
+                break
+            v_new = v + dt * vdot
+            q_new = q + dt * (last_R[0] @ v_new)
+            aux_new = aux.copy()
+            if sensor:
+                aux_new[:m] = aux[:m] + dt * lam_f_dot[:m]
+            eta_new = eta
+            if (k + 1) % kc == 0:  # the end of a controller period: its states advance
+                eta_new = eta + sched.period * eta_rate
+                if aux_rate.size:
+                    aux_new[m:] = aux[m:] + sched.period * aux_rate
+                    if project is not None:
+                        aux_new[m:] = project(aux_new[m:])
+            if not (
+                np.all(np.isfinite(q_new))
+                and np.all(np.isfinite(v_new))
+                and math.isfinite(eta_new)
+                and np.all(np.isfinite(aux_new))
+                and np.all(np.isfinite(rec[9]))
+                and np.all(np.isfinite(rec[10]))
+            ):
+                raise SimulationDivergedError(
+                    t + dt,
+                    {
+                        "t": t,
+                        "q": q.tolist(),
+                        "v": v.tolist(),
+                        "eta": eta,
+                        "lambda": rec[10].tolist(),
+                    },
+                    "non-finite state, tau or lambda",
+                )
+            q, v, eta, aux = q_new, v_new, eta_new, aux_new
+            if progress is not None and t >= next_report:
+                progress(t / t_end)
+                next_report += t_end / 50
+    except (NhmfError, KeyboardInterrupt):
+        raise
+    except (ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise SimulationDivergedError(
+            t,
+            {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta},
+            f"{type(exc).__name__}: {exc}",
+        ) from exc
 
 
 def _columns(

@@ -8,7 +8,10 @@ from typing import Any
 
 from ._common import (
     EXIT_RUN_FAILED,
+    check_conditions,
     check_offset,
+    conditions_of,
+    conditions_options,
     default_out,
     failed_line,
     finish,
@@ -33,6 +36,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
     gains = gains_arg(args)
     check_offset(args.offset, 3, "X,Y,THETA (m, m, rad)")
+    cond = conditions_of(args)
+    check_conditions(cond, args.dt, args.t_end)
     args.out = args.out or str(default_out("paper"))
     out = preflight(args, "paper.json", args.t_end)
     with memory_budget(args):
@@ -42,6 +47,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
             offset=args.offset,
             controller=args.controller,
             on_failure="keep",
+            conditions=cond,
             **loop_kwargs(args),
         )
     written = write_results(
@@ -74,4 +80,5 @@ def add_parser(sub: Any, fmt: Any) -> None:
     )
     law_options(pap)
     loop_options(pap, t_end=20.0)
+    conditions_options(pap)
     pap.set_defaults(func=_cmd_paper)

@@ -14,8 +14,11 @@ from ._common import (
     TRAJECTORIES,
     base_kwargs,
     base_options,
+    check_conditions,
     check_offset,
     check_system,
+    conditions_of,
+    conditions_options,
     default_out,
     failed_line,
     finish,
@@ -66,6 +69,15 @@ RUN_CONFIG_DESTS = {
     "xacro_args": "xacro_arg",
     "controller": "controller",
     "offset": "offset",
+    # a loop like a robot's (nhmf.conditions)
+    "control_rate": "control_rate",
+    "control_delay": "control_delay",
+    "encoder_ticks": "encoder_ticks",
+    "velocity_cutoff": "velocity_cutoff",
+    "state_noise": "state_noise",
+    "force_noise": "force_noise",
+    "disturbance": "disturbance",
+    "seed": "seed",
 }
 
 
@@ -167,6 +179,19 @@ def _run_settings(
     return out
 
 
+def _conditions_here(cond: Any, settings: Any, dt: float, t_end: float) -> None:
+    """The loop conditions checked against dt and t_end; a disturbance refused on the
+    MuJoCo plant: one line, before any work."""
+    from ..errors import SettingError
+
+    check_conditions(cond, dt, t_end)
+    if cond is not None and settings is not None and cond.disturbance is not None:
+        raise SettingError(
+            "--disturbance runs on nhmf's plant only, not on --plant mujoco (its base is a "
+            "free joint): drop it (the other loop conditions apply)"
+        )
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     """``nhmf run``; a run refused after its --out folder was made (a path that fails
     Assumption A1, say) leaves no empty folder behind (:class:`nhmf.outputs.OutputFolder`)."""
@@ -180,6 +205,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise SettingError("give a SYSTEM, or --config FILE to repeat a run")
     kwargs = loop_kwargs(args)
     args.system = spelled(args.system)  # knife_edge and knife-edge: one name
+    cond = conditions_of(args)
     check_system(args.system)
     settings = mujoco_settings(args)
     args.out = args.out or str(default_out("run", args.system))
@@ -217,10 +243,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         check_offset(args.offset, n, _offset_names(n))
         if kwargs["t_end"] is None:
             kwargs["t_end"] = run.scenario(args.system, n).t_end
+        _conditions_here(cond, settings, args.dt, kwargs["t_end"])
         out = preflight(args, "run.json", kwargs["t_end"])
         _check_trajectory(args, kwargs["t_end"], trajectory)
         if settings is not None:
-            return _run_mujoco(args, kwargs, settings, out, gains=gains)
+            return _run_mujoco(args, kwargs, settings, out, gains=gains, conditions=cond)
         with memory_budget(args):
             results = run_reporting_warnings(
                 run.simulate,
@@ -233,12 +260,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 offset=args.offset,
                 controller=args.controller,
                 on_failure="keep",
+                conditions=cond,
                 **kwargs,
             )
     else:  # a URDF mobile base
         kwargs["actuation"] = kwargs["actuation"] or "wheels"
         if kwargs["t_end"] is None:
             kwargs["t_end"] = run.URDF_SCENARIO.t_end
+        _conditions_here(cond, settings, args.dt, kwargs["t_end"])
         out = preflight(args, "run.json", kwargs["t_end"])
         from ..robot import read_robot
 
@@ -251,7 +280,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             robot.description.resolve_meshes(args.package_dir or None)
             viz.visual_model(robot.model, args.package_dir or None)
         if settings is not None:
-            return _run_mujoco(args, kwargs, settings, out, robot, gains=gains)
+            return _run_mujoco(args, kwargs, settings, out, robot, gains=gains, conditions=cond)
         with memory_budget(args):
             results = run_reporting_warnings(
                 run.simulate_urdf_base,
@@ -265,6 +294,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 offset=args.offset,
                 controller=args.controller,
                 on_failure="keep",
+                conditions=cond,
                 **kwargs,
             )
     from .. import config
@@ -305,6 +335,7 @@ def _run_mujoco(
     robot: Any = None,
     *,
     gains: Any = None,
+    conditions: Any = None,
 ) -> int:
     """``nhmf run --plant mujoco``: the same scenario on MuJoCo (``robot``: the URDF base
     read once, None for the trolley); with figures, also on nhmf's plant, for the overlay
@@ -327,6 +358,7 @@ def _run_mujoco(
         "progress": kwargs["progress"],
         "gains": gains,
         "offset": args.offset,
+        "conditions": conditions,
     }
     urdf = robot is not None
     base = {"saturate": not args.no_saturation} if urdf else {}
@@ -463,4 +495,5 @@ def add_parser(sub: Any, fmt: Any) -> None:
     law_options(run)
     plant_options(run)
     loop_options(run, t_end=None, actuation=None)
+    conditions_options(run)
     run.set_defaults(func=_cmd_run, subparser=run)
