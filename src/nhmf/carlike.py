@@ -259,6 +259,7 @@ def spec(geom: CarGeometry, name: str) -> Any:
             f"{geom.steering[0]} torque [N m]",
         ),
         description=f"car-like base {name}: wheelbase {geom.wheelbase:.4g} m",
+        constraint_names=("no side slip, rear axle", "no side slip, front wheels"),
     )
 
 

@@ -17,6 +17,9 @@ import numpy as np
 
 from .errors import NonFiniteError, ShapeError, TrajectoryError
 
+#: Unicode superscript digits (the powers of :meth:`ChainedForm.units`)
+_SUP = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
+
 
 class ChainedForm(abc.ABC):
     """Ψ, Ψ⁻¹, Ω₁ and Ω̇₁ of a robot whose kinematics (7) convert to eq. (9)."""
@@ -24,6 +27,26 @@ class ChainedForm(abc.ABC):
     n: int
     #: Human-readable description of the chart on which Ψ is a diffeomorphism.
     chart: str = "all of q-space"
+    #: units of y₁ and y₂ (the rest follow from the chain, see :meth:`units`)
+    head_units: tuple[str, str] = ("m", "m")
+
+    def units(self) -> list[str]:
+        """The unit of each y_i, from those of y₁ and y₂ (:attr:`head_units`) and the
+        chain ẏ_j = u₁ y_{j+1} of eq. (9) with u₁ = ẏ₁: [y_{j+1}] = [y_j] / [y₁].
+
+        An angle y₁ [rad] leaves the unit of y₂ to every later y_j; a length y₁ [m] divides
+        by a metre each step (y₁, y₂ [m]: y₃ [1], y₄ [1/m], y₅ [1/m²], …).
+        """
+        first, second = self.head_units
+        out = [first, second]
+        power = {"m": 1, "1": 0, "rad": 0}.get(second)
+        for j in range(3, self.n + 1):
+            if first == "rad" or power is None:
+                out.append(second)
+                continue
+            p = power - (j - 2)
+            out.append({1: "m", 0: "1", -1: "1/m"}.get(p, f"1/m{str(-p).translate(_SUP)}"))
+        return out[: self.n]
 
     @abc.abstractmethod
     def psi(self, q: np.ndarray) -> np.ndarray:
@@ -128,6 +151,7 @@ class TrolleyChainedForm(ChainedForm):
     """
 
     n = 3
+    head_units = ("rad", "m")
 
     def psi(self, q: np.ndarray) -> np.ndarray:
         x, y, th = q

@@ -35,6 +35,12 @@ class NonholonomicConstraints(abc.ABC):
         """Number of independent velocities, p = n − m."""
         return self.n - self.m
 
+    @property
+    def names(self) -> list[str]:
+        """What each row of J (each component of λ) constrains, e.g. "no side slip"
+        (runs record it as ``meta["constraint_names"]``; "constraint j" if not known)."""
+        return [f"constraint {j + 1}" for j in range(self.m)]
+
     @abc.abstractmethod
     def J(self, q: np.ndarray) -> np.ndarray:
         """Constraint matrix J(q), m×n, of eq. (2)."""
@@ -105,6 +111,11 @@ class TrolleyConstraints(NonholonomicConstraints):
     """
 
     n, m, r = 3, 1, 2
+
+    @property
+    def names(self) -> list[str]:
+        """J's one row: no velocity along the axle."""
+        return ["no side slip"]
 
     def __init__(self, *, L: float = 1.0, P: float = 1.0) -> None:
         self.L = _checks.positive(L, "L")

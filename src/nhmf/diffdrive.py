@@ -358,6 +358,12 @@ class DiffDriveConstraints(NonholonomicConstraints):
             ]
         )
 
+    @property
+    def names(self) -> list[str]:
+        """J's rows: no side slip at Q, then (``full``) each wheel's rolling without slip."""
+        rolling = [f"rolling, {w.joint}" for w in (self.geom.left, self.geom.right)]
+        return ["no side slip at Q (axle middle)", *(rolling if self.full else [])]
+
     def _frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         Rt = _rot(q[2])
         return Rt @ self._fb, Rt @ self._lb, Rt
@@ -456,6 +462,7 @@ class UnicycleChainedForm(ChainedForm):
             raise JointError(f"chart must be one of {', '.join(CHARTS)}; got {chart!r}")
         self.kind = chart
         self.chart = "all headings (needs psi_dot_d != 0)" if chart == "heading" else "|psi| < pi/2"
+        self.head_units = ("rad", "m") if chart == "heading" else ("m", "m")
         self._psib = geom.heading_offset
         self._rq = np.array(geom.reference)
         self._rq_xy = (float(self._rq[0]), float(self._rq[1]))

@@ -529,6 +529,8 @@ def simulate(
         "reachability": reach,
         "lambda_axis_body": lambda_axis_body(cons, q0_checked),
         "lambda_controllable": controllable,
+        "constraint_names": cons.names,
+        "chained_units": controller.chained.units(),
         "adaptive": adaptive,
         "wall_time_s": time.perf_counter() - wall,
         "cpu_time_s": time.process_time() - cpu,

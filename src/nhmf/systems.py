@@ -57,6 +57,10 @@ class SystemSpec:
     params: dict[str, float] = field(default_factory=dict)
     actuators: tuple[str, ...] = ()
     description: str = ""
+    constraint_names: tuple[str, ...] = ()
+    """What each row of J constrains (``NonholonomicConstraints.names``); empty: unnamed."""
+    head_units: tuple[str, str] = ("m", "m")
+    """Units of y₁, y₂ (``ChainedForm.head_units``)."""
 
 
 class SymbolicConstraints(NonholonomicConstraints):
@@ -74,6 +78,11 @@ class SymbolicConstraints(NonholonomicConstraints):
         self._Rdot = sp.lambdify([q, qd], Rdot, "numpy", cse=True)
         self._B = sp.lambdify([q], spec.B, "numpy", cse=True)
         self.spec = spec
+
+    @property
+    def names(self) -> list[str]:
+        given = list(self.spec.constraint_names)
+        return [given[j] if j < len(given) else f"constraint {j + 1}" for j in range(self.m)]
 
     def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any]:
         sub = dict(zip(self.spec.q, q, strict=False))
@@ -115,6 +124,7 @@ class SymbolicChainedForm(ChainedForm):
             Om = sp.simplify(Om)
         self.n = n
         self.chart = spec.chart_text
+        self.head_units = spec.head_units
         self.spec = spec
         self._psi = sp.lambdify([q], list(psi), "numpy", cse=True)
         self._psi_inv = (
@@ -441,6 +451,8 @@ def _trolley() -> SystemSpec:
         params={"L": L, "P": P},
         actuators=("tau_1", "tau_2"),
         description="the paper's trolley (Sec. IV): eqs. (33)-(36)",
+        constraint_names=("no side slip",),
+        head_units=("rad", "m"),
     )
 
 
@@ -464,6 +476,7 @@ def _knife_edge() -> SystemSpec:
         chart_text="|θ| < π/2",
         actuators=("thrust [N]", "yaw torque [N m]"),
         description="a knife edge (blade) on the plane: thrust along the blade, yaw torque",
+        constraint_names=("no side slip",),
     )
 
 
@@ -497,6 +510,7 @@ def _car() -> SystemSpec:
         params={"wheelbase": ell},
         actuators=("rear drive force [N]", "steering torque [N m]"),
         description="car-like robot: rear-wheel drive, front steering",
+        constraint_names=("no side slip, rear axle", "no side slip, front wheels"),
     )
 
 
@@ -534,6 +548,7 @@ def _tractor_trailer() -> SystemSpec:
         params={"hitch": d, "trailers": 1},
         actuators=("tractor drive force [N]", "tractor yaw torque [N m]"),
         description="differential-drive tractor towing one on-axle-hitched trailer",
+        constraint_names=("no side slip, trailer axle", "no side slip, tractor axle"),
     )
 
 
@@ -595,6 +610,10 @@ def _k_trailers(k: int) -> SystemSpec:
         params={"hitch": d, "trailers": k},
         actuators=("tractor drive force [N]", "tractor yaw torque [N m]"),
         description=f"differential-drive tractor towing {k} on-axle-hitched trailers",
+        constraint_names=tuple(
+            f"no side slip, trailer {i} axle" if i else "no side slip, tractor axle"
+            for i in range(k, -1, -1)
+        ),
     )
 
 

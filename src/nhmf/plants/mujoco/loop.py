@@ -224,6 +224,8 @@ def _close_loop(
         "reachability": _reach(cons, q0),
         "lambda_axis_body": lambda_axis_body(cons, q0),
         "lambda_controllable": False,
+        "constraint_names": cons.names,
+        "chained_units": controller.chained.units(),
         "wall_time_s": time.perf_counter() - wall,
         "compiled_loop": k_start,
         **(meta or {}),
