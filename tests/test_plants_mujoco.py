@@ -267,6 +267,8 @@ def test_overlay_figure_is_written(circle_runs, tmp_path):
 
     mjr, native = circle_runs
     written = overlay_figure(native, mjr, tmp_path / "plants_overlay")
+    assert [p.suffix for p in written] == [".png"]  # PNG by default, as every figure
+    written = overlay_figure(native, mjr, tmp_path / "both", formats=("png", "svg"))
     assert [p.suffix for p in written] == [".png", ".svg"]
     assert all(p.stat().st_size > 1000 for p in written)
 

@@ -77,44 +77,79 @@ def synthetic(
     )
 
 
+def with_events(r: Results) -> Results:
+    """``r`` with the keys this session's other work records: two chart switches and a
+    failure (COMMON.md)."""
+    r.meta["chart_switches"] = [
+        {"t": 1.0, "alpha": 0.5, "V_before": 1.0, "V_after": 0.5},
+        {"t": 2.5, "alpha": 2.0, "V_before": 0.4, "V_after": 0.3},
+    ]
+    r.meta["failure"] = {"t": 4.0, "kind": "SimulationDivergedError", "message": "boom"}
+    r.meta["status"] = "failed"
+    return r
+
+
 def legend_texts(ax):
     return [t.get_text() for t in ax.get_legend().get_texts()]
 
 
 def test_fig3_axes_and_curves():
     fig = plots.fig3_errors(results())
-    (ax,) = fig.axes
-    assert ax.get_xlabel() == "time $t$ [s]"
-    assert ax.get_ylabel() == "tracking error $q - q_d$ [m, rad]"
-    assert legend_texts(ax) == ["$x - x_d$ [m]", "$y - y_d$ [m]", r"$\theta - \theta_d$ [rad]"]
-    assert len(ax.lines) == 3 and len(ax.lines[0].get_xdata()) == results().t.size
+    lin, log = fig.axes
+    assert log.get_xlabel() == "time t [s]" and lin.get_xlabel() == ""
+    assert lin.get_ylabel() == "$q - q_d$: x, y [m]; θ [rad]"
+    assert legend_texts(lin) == ["$x - x_d$ [m]", "$y - y_d$ [m]", r"$\theta - \theta_d$ [rad]"]
+    assert len(lin.lines) == 3 and len(lin.lines[0].get_xdata()) == results().t.size
+    # the log panel: |q_i - q_d,i| and the max-norm, where the errors span decades
+    assert log.get_yscale() == "log" and len(log.lines) == 4
+    err = np.abs(results().q - results().q_d)
+    assert np.allclose(log.lines[3].get_ydata(), _pos(err.max(axis=1)), equal_nan=True)
+    assert np.allclose(log.lines[1].get_ydata(), _pos(err[:, 1]), equal_nan=True)
+    lo, hi = log.get_ylim()
+    assert lo <= np.nanmin(_pos(err)) and hi >= err.max()
+    assert log.get_shared_x_axes().joined(lin, log)
+
+
+def _pos(v):
+    return np.where(v > 0, v, np.nan)
 
 
 def test_fig3_names_a_urdf_joint_by_symbol_and_unit():
     ax = plots.fig3_errors(synthetic()).axes[0]
     assert legend_texts(ax)[3] == r"$q_{4} - q_{d,4}$ ($\mathrm{steering\_joint}$) [rad]"
+    assert ax.get_ylabel() == "$q - q_d$: x, y [m]; θ, q₄ [rad]"
 
 
 def test_fig4_and_fig5_labels():
     ax4 = plots.fig4_force_error(results()).axes[0]
-    assert ax4.get_ylabel() == r"force error $\lambda_d - \lambda$ [N]"
-    assert ax4.get_xlabel() == "time $t$ [s]"
-    assert legend_texts(ax4) == [r"$\lambda_d - \lambda$ [N]"]
-    ax5 = plots.fig5_path(results()).axes[0]
-    assert (ax5.get_xlabel(), ax5.get_ylabel()) == ("$x$ [m]", "$y$ [m]")
+    assert ax4.get_ylabel() == r"$\lambda_d - \lambda$ [N]"
+    assert ax4.get_xlabel() == "time t [s]"
+    assert legend_texts(ax4) == [r"$\lambda_d - \lambda$ (no side slip) [N]"]
+    fig5 = plots.fig5_path(results())
+    ax5 = fig5.axes[0]
+    assert (ax5.get_xlabel(), ax5.get_ylabel()) == ("x [m]", "y [m]")
     assert legend_texts(ax5) == [
         "actual $q$: $(x, y)$ [m]",
         "desired $q_d$: $(x_d, y_d)$ [m]",
         "start $q(0)$",
+        "end $q(T)$",
     ]
+    start, end = ax5.lines[2], ax5.lines[3]
+    q = results().q
+    assert (start.get_xdata()[0], start.get_ydata()[0]) == (q[0, 0], q[0, 1])
+    assert (end.get_xdata()[0], end.get_ydata()[0]) == (q[-1, 0], q[-1, 1])
 
 
-def test_fig4_multi_lambda_legend_uses_subscripts_not_indices():
-    ax = plots.fig4_force_error(synthetic(n_lambda=2)).axes[0]
+def test_fig4_multi_lambda_legend_uses_subscripts_and_constraint_names():
+    r = synthetic(n_lambda=2)
+    ax = plots.fig4_force_error(r).axes[0]
     assert legend_texts(ax) == [
-        r"$\lambda_{d,1} - \lambda_{1}$ [N]",
-        r"$\lambda_{d,2} - \lambda_{2}$ [N]",
+        r"$\lambda_{d,1} - \lambda_{1}$ (constraint 1) [N]",
+        r"$\lambda_{d,2} - \lambda_{2}$ (constraint 2) [N]",
     ]
+    r.meta["constraint_names"] = ["no side slip, rear axle", "no side slip, front wheels"]
+    ax = plots.fig4_force_error(r).axes[0]
+    assert legend_texts(ax)[1] == r"$\lambda_{d,2} - \lambda_{2}$ (no side slip, front wheels) [N]"
 
 
 def _note(fig):
@@ -201,42 +236,63 @@ def test_fig5_desired_path_drawn_over_the_actual_one_and_axes_fitted():
 
 def test_inputs_lyapunov_and_chained_figures():
     ax = plots.fig_torques(results()).axes[0]
-    assert ax.get_xlabel() == "time $t$ [s]" and r"$\tau$" in ax.get_ylabel()
+    assert ax.get_xlabel() == "time t [s]"
     assert legend_texts(ax) == ["$F_{x}$ [N]", "$F_{y}$ [N]", r"$F_{\theta}$ [N m]"]
-    assert ax.get_ylabel() == r"input $\tau$ [N, N m]"  # the units its curves have
+    assert ax.get_ylabel() == r"τ: $F_{x}$, $F_{y}$ [N]; $F_{\theta}$ [N m]"  # its curves' units
+    assert "generalized-force actuation" in ax.get_title()
     wheels = results()
     wheels.meta.update(actuation="wheels", actuators=["left torque [N m]", "right torque [N m]"])
     wheels.tau = wheels.tau[:, :2]
-    assert plots.fig_torques(wheels).axes[0].get_ylabel() == r"input $\tau$ [N m]"
+    ax = plots.fig_torques(wheels).axes[0]
+    assert ax.get_ylabel() == "τ [N m]" and "wheel actuation" in ax.get_title()
     ax = plots.fig_torques(synthetic()).axes[0]
     assert legend_texts(ax)[3] == r"$F_{4}$ ($\mathrm{steering\_joint}$) [N m]"
     ax = plots.fig_lyapunov(results()).axes[0]
     assert ax.get_yscale() == "log" and len(ax.lines) == 2
+    assert "eq. (24)" in ax.get_title() and "eq. (25)" in ax.get_title()
+    assert legend_texts(ax) == ["$V = V_1 + V_2$, eq. (24) [–]", "$V_1$, eq. (25) [–]"]
     ax = plots.fig_chained_errors(results()).axes[0]
-    assert ax.get_ylabel() == "chained-form error $|e_i|$ [units of $y_i$]"
+    # the paper's chained form (36): y1 = θ [rad], y2, y3 lengths [m]
+    assert results().meta["chained_units"] == ["rad", "m", "m"]
+    assert ax.get_ylabel() == "|e|: e₁ [rad]; e₂, e₃ [m]"
     assert len(ax.lines) == 3
-    assert legend_texts(ax)[0] == "$|e_{1}| = |y_{1} - y_{d,1}|$ [units of $y_{1}$]"
+    assert legend_texts(ax)[0] == "$|e_{1}| = |y_{1} - y_{d,1}|$ [rad]"
 
 
-@pytest.mark.parametrize("which", ["paper", "synthetic", "uncontrollable"])
+#: legend entries that are not quantities (markers, events) or a norm over mixed units
+NO_UNIT = re.compile(r"^(start|end|chart switch|failed: )|\\\|q - q_d\\\|")
+
+
+@pytest.mark.parametrize("which", ["paper", "synthetic", "uncontrollable", "events"])
 def test_every_axis_and_legend_entry_has_a_unit_and_renders(which):
     r = {
         "paper": results,
         "synthetic": synthetic,
         "uncontrollable": lambda: synthetic(controllable=False, n_lambda=2),
+        "events": lambda: with_events(synthetic()),
     }[which]()
     for stem, make in plots.FIGURES.items():
         fig = make(r)
         fig.canvas.draw()  # a mathtext error in any label raises here
         for ax in fig.axes:
             for label in (ax.get_xlabel(), ax.get_ylabel()):
-                assert label.strip() and UNIT.search(label), (stem, label)
-            for text in legend_texts(ax):
-                if not text.startswith("start"):
+                if label:  # (the upper of stacked panels shares the lower one's time axis)
+                    assert UNIT.search(label), (stem, label)
+            assert ax.get_ylabel(), stem
+            assert "units of" not in ax.get_ylabel() and "mixed units" not in ax.get_ylabel()
+            texts = legend_texts(ax) if ax.get_legend() else []
+            for text in texts:
+                if not NO_UNIT.search(text):
                     assert UNIT.search(text), (stem, text)
+            for text in [*texts, ax.get_title(), ax.get_xlabel(), ax.get_ylabel()]:
                 # no plain-text subscripts (q_d outside $…$) and no index suffixes like [0]
                 outside = re.sub(r"\$[^$]*\$", "", text)
-                assert "_d" not in outside and not re.search(r"\[\d+\]", text), (stem, text)
+                # ([1] is the SI unit of a dimensionless quantity, not an index)
+                assert "_d" not in outside and not re.search(r"\[(0|[2-9]|\d\d+)\]", text), (
+                    stem,
+                    text,
+                )
+                assert not re.search(r"(?<!eq\. )\(\d\d\)", text), (stem, text)  # "eq. (24)"
 
 
 def test_parameter_label():
@@ -355,7 +411,7 @@ def test_prismatic_coordinates_are_in_metres():
     r.meta["coordinate_units"] = ["m", "m", "rad", "m"]
     ax = plots.fig3_errors(r).axes[0]
     assert legend_texts(ax)[3] == r"$q_{4} - q_{d,4}$ ($\mathrm{lift\_joint}$) [m]"
-    assert ax.get_ylabel() == "tracking error $q - q_d$ [m, rad]"
+    assert ax.get_ylabel() == "$q - q_d$: x, y, q₄ [m]; θ [rad]"
     ax = plots.fig_torques(r).axes[0]
     assert legend_texts(ax)[3] == r"$F_{4}$ ($\mathrm{lift\_joint}$) [N]"
     r.meta["coordinate_units"] = ["m", "m", "rad", "rad"]
@@ -398,7 +454,7 @@ def test_mathtext_layouts_are_stored_used_and_survive_a_corrupt_store(tmp_path, 
     first = plots.write_figures(results(), tmp_path / "a")
     (store,) = (tmp_path / "cache" / "mathtext").glob("layouts_*.json")
     rows = json.loads(store.read_text())
-    assert any("time $t$ [s]" in key for key in rows) and len(rows) >= 20
+    assert any("$x - x_d$ [m]" in key for key in rows) and len(rows) >= 15
 
     def refuse(*args, **kwargs):
         raise AssertionError("parsed although stored")
@@ -438,3 +494,157 @@ def test_a_stored_mathtext_layout_is_the_parsers_own(tmp_path, monkeypatch):
             assert want.rects or "frac" not in s
         layouts.save()
     assert len(layouts.stored) == len(cases)
+
+
+# ------------------------------------------------------------------ reviewer's figures (#29)
+def _vlines(ax):
+    """x positions and colours of the vertical event lines of ``ax``."""
+    out = []
+    for ln in ax.lines:
+        x = np.asarray(ln.get_xdata(), float)
+        if len(x) == 2 and x[0] == x[1] and ln.get_transform() is not ax.transData:
+            out.append((float(x[0]), ln.get_label()))
+    return out
+
+
+def test_chart_switches_and_the_failure_are_marked_on_every_time_axis():
+    r = with_events(synthetic())
+    for stem, make in plots.FIGURES.items():
+        fig = make(r)
+        if stem == "fig5_path":  # the path: a marker where each happened
+            labels = legend_texts(fig.axes[0])
+            assert "chart switch" in labels and "failed: SimulationDivergedError" in labels
+            assert labels.count("chart switch") == 1
+            continue
+        for ax in fig.axes:
+            got = _vlines(ax)
+            assert [t for t, _ in got] == [1.0, 2.5, 4.0], (stem, got)
+        labels = legend_texts(fig.axes[0])
+        assert labels.count("chart switch") == 1, (stem, labels)
+        assert "failed: SimulationDivergedError" in labels, (stem, labels)
+    # without the keys: no marks at all
+    assert _vlines(plots.fig3_errors(synthetic()).axes[0]) == []
+    assert plots.events(synthetic()) == []
+
+
+def test_events_skip_malformed_entries():
+    r = synthetic()
+    r.meta["chart_switches"] = [{"t": float("nan")}, {"alpha": 1.0}, "x", {"t": 3}]
+    r.meta["failure"] = {"kind": "X"}  # no time: nothing to mark
+    assert plots.events(r) == [(3.0, "chart switch", "0.45")]
+
+
+def test_a_spike_at_the_start_is_clipped_and_its_peak_stated():
+    r = synthetic(controllable=False)
+    lam = np.full((r.t.size, 1), 6.0) + 0.5 * np.sin(r.t)[:, None]
+    lam[1] = -60.0  # a wheeled base's t = 0 transient
+    r = dataclasses.replace(r, lambda_=lam, lambda_d=np.zeros_like(lam))
+    ax = plots.fig4_force_error(r).axes[0]
+    lo, hi = ax.get_ylim()
+    assert -1.0 < lo < 5.5 and 6.5 < hi < 9.0  # the rest fills the axis
+    (note,) = [t for t in ax.texts if t.get_gid() == "clipped-transient"]
+    assert "-60 N at t = 0.01 s" in note.get_text()
+    # λ itself, named by its constraint, where it cannot be controlled
+    r.meta["constraint_names"] = ["no side slip at Q (axle middle)"]
+    ax = plots.fig4_force_error(r).axes[0]
+    assert legend_texts(ax)[0] == r"$\lambda$ (no side slip at Q (axle middle)) [N]"
+    assert np.array_equal(ax.lines[0].get_ydata(), lam[:, 0])
+    assert ax.get_ylabel() == "constraint force λ [N]"
+    # no spike, no clipping
+    smooth = dataclasses.replace(r, lambda_=np.full((r.t.size, 1), 6.0) + np.sin(r.t)[:, None])
+    ax = plots.fig4_force_error(smooth).axes[0]
+    assert not [t for t in ax.texts if t.get_gid() == "clipped-transient"]
+    assert ax.get_ylim()[0] < -0.1  # the set point 0 is on the axis
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "want"),
+    [
+        (3.0e-3, 1.6e-2, [3e-3, 5e-3, 1e-2]),  # 1-2-5 gives two: 1-2-3-5
+        (4e-4, 0.1, [1e-3, 1e-2, 1e-1]),
+        (3e-4, 2e-3, [5e-4, 1e-3, 2e-3]),
+        (1e-3, 3.0, [1e-3, 1e-2, 0.1, 1.0]),
+        (1e-16, 10.0, [1e-15, 1e-12, 1e-9, 1e-6, 1e-3, 1.0]),  # every third decade
+    ],
+)
+def test_log_axes_carry_at_least_three_labelled_ticks(lo, hi, want):
+    got = plots.log_ticks(lo, hi)
+    assert np.allclose(got, want, rtol=1e-12) and len(got) >= 3
+
+
+def test_log_tick_labels_are_plain_text():
+    assert [plots.log_tick_label(v) for v in (1e-3, 2e-3, 5e-7, 1.0, 20.0, 1e3, 0.1)] == [
+        "10⁻³",
+        "2×10⁻³",
+        "5×10⁻⁷",
+        "1",
+        "20",
+        "10³",
+        "10⁻¹",
+    ]
+
+
+def test_chained_units_follow_the_chain():
+    from nhmf import systems
+    from nhmf.chained import TrolleyChainedForm
+
+    assert TrolleyChainedForm().units() == ["rad", "m", "m"]
+    assert systems.get("car").chained.units() == ["m", "m", "1", "1/m"]
+    assert systems.get("tractor-2-trailers").chained.units()[-1] == "1/m²"
+    assert systems.get("tractor-2-trailers").constraints.names == [
+        "no side slip, trailer 2 axle",
+        "no side slip, trailer 1 axle",
+        "no side slip, tractor axle",
+    ]
+
+
+def _rows(diverged=0):
+    rng = np.random.default_rng(3)
+    rows = []
+    mus = [0.05, 0.0987, 0.195, 0.385, 0.76, 1.5]
+    for kind in ("robust", "adaptive", "computed-torque", "kinematic-pd"):
+        for i, mu in enumerate(mus):
+            err = 3.2e-3 if kind in ("robust", "computed-torque") else 3.6e-3 + 1e-4 * rng.random()
+            if i < diverged and kind != "adaptive":
+                err = float("nan")
+            rows.append({"sample": i, "controller": kind, "friction": mu, "final_error": err})
+    return rows
+
+
+def test_sweep_figure_shows_diverged_runs_overlaps_and_a_geometric_axis():
+    fig = plots.sweep_figure(_rows(diverged=2), ["friction"], title="t")
+    (ax,) = fig.axes
+    labels = legend_texts(ax)
+    assert labels[0] == "robust: 2 of 6 diverged" and labels[1] == "adaptive"
+    title = ax.get_legend().get_title().get_text()
+    assert "robust and computed-torque coincide" in title
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    assert ax.get_xlabel() == "friction coefficient μ [1]"
+    # the diverged runs are drawn, in the band at the top (axes fraction > 0.9)
+    robust_bad = ax.collections[1]
+    pts = robust_bad.get_offsets()
+    assert len(pts) == 2 and np.all(np.asarray(pts)[:, 1] > plots._DIVERGED_BAND)
+    assert len(ax.yaxis.get_major_locator()()) >= 3
+    # distinct hollow markers of decreasing size: a series under another stays visible
+    sizes = [c.get_sizes()[0] for c in ax.collections if len(c.get_offsets())]
+    assert sizes == sorted(sizes, reverse=True)
+    fig = plots.sweep_figure(_rows(), ["friction"])
+    assert "diverged" not in " ".join(legend_texts(fig.axes[0]))
+
+
+def test_geometric_values_get_a_log_axis_and_uniform_ones_do_not():
+    assert plots.geometric([0.05, 0.0987, 0.195, 0.385, 0.76, 1.5])
+    assert not plots.geometric(np.random.default_rng(0).uniform(0.05, 0.7, 50))
+    assert plots.geometric([1e-4, 3e-1, 2.0])
+    assert not plots.geometric([-1.0, 1.0, 10.0, 100.0])
+
+
+def test_svg_is_written_for_every_command_on_request_and_a_bad_format_refused(tmp_path):
+    from nhmf.errors import SettingError
+
+    fig = plots.sweep_figure(_rows(), ["friction"])
+    paths = plots.save_figure(fig, tmp_path / "sweep_error", formats=("png", "svg"))
+    assert [p.name for p in paths] == ["sweep_error.png", "sweep_error.svg"]
+    assert [p.name for p in plots.save_figure(fig, tmp_path / "x")] == ["x.png"]
+    with pytest.raises(SettingError, match="png, svg.*'pdf'"):
+        plots.save_figure(fig, tmp_path / "y", formats=("pdf",))

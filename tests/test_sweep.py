@@ -37,7 +37,8 @@ def test_sec4_robustness_200_inertia_sets_all_converge(tmp_path):
     assert max(r["settling_time"] for r in rows) <= 3.0
     written = sweep.write_outputs(spec, rows, tmp_path)
     names = {p.name for p in written}
-    assert {"sweep.csv", "sweep.json", "summary.md", "sweep_error.png", "sweep_error.svg"} <= names
+    assert {"sweep.csv", "sweep.json", "summary.md", "sweep_error.png"} <= names
+    assert "sweep_error.svg" not in names  # PNG by default, SVG on request (every command)
     table = list(csv.DictReader(io.StringIO((tmp_path / "sweep.csv").read_text())))
     assert len(table) == 200 and all(r["converged"] == "True" for r in table)
     assert "| robust | 200/200 |" in (tmp_path / "summary.md").read_text()
@@ -110,11 +111,18 @@ def test_cli_sweep_writes_the_table_and_figures(tmp_path, capsys):
             "sweep.json",
             "summary.md",
             "sweep_error.png",
-            "sweep_error.svg",
             "nhmf-manifest.json",
             "config.toml",
         ]
-    )  # no temporary or partial file left
+    )  # no temporary or partial file left; PNG only without --svg
+
+
+def test_cli_sweep_svg_on_request_and_not_with_no_figures(tmp_path, capsys):
+    base = ["sweep", "paper", "--samples", "1", "--workers", "1", "--t-end", "0.2"]
+    assert cli.main([*base, "--svg", "--out", str(tmp_path / "a")]) == 0
+    assert {"sweep_error.png", "sweep_error.svg"} <= {p.name for p in (tmp_path / "a").iterdir()}
+    assert cli.main([*base, "--svg", "--no-figures", "--out", str(tmp_path / "b")]) == 2
+    assert "--svg writes the figure as SVG too: drop --no-figures" in capsys.readouterr().err
 
 
 def test_urdf_base_sweep_bounds_rho_from_the_ranges():

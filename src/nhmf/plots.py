@@ -1,22 +1,29 @@
-"""Figures of a closed-loop run with matplotlib (headless Agg backend).
+"""Figures of a closed-loop run, of a sweep and of the MuJoCo comparison, with matplotlib
+(headless Agg canvas; pyplot is never imported).
 
-The paper's Fig. 3 (q − q_d), Fig. 4 (λ_d − λ) and Fig. 5 (the x–y path), plus the
-inputs τ(t), the Lyapunov functions V(t), V₁(t) and the chained-form errors e_i(t), as PNG
-(and SVG on request). Every axis label and legend entry carries its unit in brackets and
-the paper's symbols in mathtext; the unit of a joint coordinate follows its joint (m for
+The paper's Fig. 3 (q − q_d, linear and log), Fig. 4 (λ_d − λ, or λ itself where it
+cannot be controlled) and Fig. 5 (the x–y path), plus the inputs τ(t), the Lyapunov
+functions V(t), V₁(t) of eqs. (24), (25) and the chained-form errors e_i(t) of eq. (9),
+as PNG (and SVG on request: every command, one option).  Every axis names each
+quantity with its unit from the model: a joint coordinate's follows its joint (m for
 prismatic, rad for revolute: ``results.meta["coordinate_units"]``, see
-:func:`nhmf.results.coordinate_units`); log axes ignore exact zeros (e.g. the errors at
-t = 0); Fig. 4 says so when λ cannot be controlled (``results.meta["lambda_controllable"]``
-is False).
+:func:`nhmf.results.coordinate_units`), a chained coordinate's comes from its chained form
+(``meta["chained_units"]``), a constraint force is named by its constraint
+(``meta["constraint_names"]``).  Log axes ignore exact zeros (e.g. the errors at t = 0)
+and carry at least three labelled ticks; an initial spike that would hide the rest of a
+run is clipped and its peak stated; chart switches and a failure (``meta["chart_switches"]``,
+``meta["failure"]``) are marked on every time axis.
 
-Lines are drawn from a decimated copy of the data (:func:`decimate`): per bin of samples,
+Cheap to draw (issue #30: the command with figures at most twice the command without):
+lines are drawn from a decimated copy of the data (:func:`decimate`): per bin of samples,
 finer than the figure's pixel columns, the first, last, smallest and largest value of each
 curve, so the drawn line has the same extremes and the same pixels as the full one at a
-fraction of the points (a 20,000-sample run draws ≤ 4 points per bin).
-:func:`write_figures` draws each figure once (not twice as ``savefig`` does with
-constrained layout), figures of one size on one canvas, with the mathtext layouts of
-earlier runs (:class:`_MathtextLayouts`); the PNGs have ``savefig``'s pixels.
-Every function returns the matplotlib ``Figure`` so tests can inspect axes and labels.
+fraction of the points (a 20,000-sample run draws ≤ 4 points per bin).  Panels sit at
+fixed margins (no layout engine measuring every text), titles at a fixed height, tick
+labels of log axes are plain text (10⁻³, not mathtext), minor ticks are off.
+:func:`write_figures` draws each figure once, figures of one size on one canvas, with the
+mathtext layouts of earlier runs (:class:`_MathtextLayouts`); the PNGs have ``savefig``'s
+pixels.  Every function returns the matplotlib ``Figure`` so tests can inspect axes and labels.
 """
 
 from __future__ import annotations
@@ -35,19 +42,6 @@ _BASE = {"x": ("x", "m"), "y": ("y", "m"), "theta": (r"\theta", "rad")}
 #: log axes span at most this many decades below the largest value (so that a cancellation
 #: to 1e-300 does not squash the curves)
 _LOG_DECADES = 16.0
-#: log axes spanning more decades than this get no minor ticks
-_MINOR_DECADES = 6.0
-
-
-def _pyplot() -> Any:
-    try:
-        import matplotlib
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise MissingExtraError("matplotlib", "viz") from exc
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 #: figures are saved at this resolution [dots per inch]
@@ -55,14 +49,15 @@ DPI = 120
 
 
 def _figure(size: tuple[float, float]) -> Any:
-    """A new figure of ``size`` [in] at :data:`DPI` on its own Agg canvas, with constrained
-    layout; not registered with pyplot (nothing to close, and pyplot is not imported)."""
+    """A new figure of ``size`` [in] at :data:`DPI` on its own Agg canvas, without a
+    layout engine (the panels are placed at fixed margins); not registered with pyplot
+    (nothing to close, and pyplot is not imported)."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise MissingExtraError("matplotlib", "viz") from exc
-    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
+    fig = Figure(figsize=size, dpi=DPI)
     FigureCanvasAgg(fig)
     return fig
 
@@ -275,32 +270,132 @@ def _bins(fig: Any) -> int:
     return max(int(fig.get_figwidth() * DPI), 1)
 
 
-def _plot(ax: Any, x: Any, y: Any, *args: Any, log: bool = False, **kw: Any) -> Any:
-    """``ax.plot`` (``ax.semilogy`` with ``log``) of the curve (x, y) decimated by sample
-    index, keeping the extremes of both x and y (see :func:`decimate`; for x = t those
-    are each bin's first and last sample)."""
+def _plot(ax: Any, x: Any, y: Any, *args: Any, **kw: Any) -> Any:
+    """``ax.plot`` of the curve (x, y) decimated by sample index, keeping the extremes of
+    both x and y (see :func:`decimate`; for x = t those are each bin's first and last
+    sample)."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     keep = decimate(np.column_stack([x, y]), bins=_bins(ax.figure))
-    draw = ax.semilogy if log else ax.plot
-    return draw(x[keep], y[keep], *args, **kw)
+    return ax.plot(x[keep], y[keep], *args, **kw)
 
 
-def _axes(title: str, ylabel: str, *, size: tuple[float, float] = (6.4, 4.0)) -> tuple[Any, Any]:
-    """A new figure with one axes: time on x (unless relabelled), ``ylabel``, ``title``."""
+# ------------------------------------------------------------------ fixed layouts
+#: margins of every figure [in]: left (tick labels and a y label), right, bottom (tick
+#: labels and the x label), top (the title), and the gap between stacked panels
+_MARGINS = {"left": 0.95, "right": 0.2, "bottom": 0.55, "top": 0.42, "gap": 0.14}
+
+
+def _panels(
+    size: tuple[float, float], heights: tuple[float, ...] = (1.0,), *, title: str = ""
+) -> tuple[Any, list[Any]]:
+    """A figure of ``size`` [in] with panels stacked top to bottom in the proportions
+    ``heights``, sharing the time axis (tick labels on the bottom panel only), placed
+    at fixed margins (:data:`_MARGINS`: no layout engine measures the texts), with the
+    figure's ``title`` over the top panel."""
     fig = _figure(size)
-    ax = fig.add_subplot()
-    ax.set_xlabel("time $t$ [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    return fig, ax
+    w, h = size
+    m = _MARGINS
+    inner = h - m["top"] - m["bottom"] - m["gap"] * (len(heights) - 1)
+    unit = inner / sum(heights)
+    axes: list[Any] = []
+    top = h - m["top"]
+    for k, share in enumerate(heights):
+        bottom = top - share * unit
+        rect = (m["left"] / w, bottom / h, (w - m["left"] - m["right"]) / w, share * unit / h)
+        ax = fig.add_axes(rect, sharex=axes[0] if axes else None)
+        if k < len(heights) - 1:
+            ax.tick_params(labelbottom=False)
+        axes.append(ax)
+        top = bottom - m["gap"]
+    axes[-1].set_xlabel("time t [s]")
+    if title:
+        axes[0].set_title(title, y=1.0)  # a fixed position: no search for overlaps
+    for ax in axes:
+        _style(ax)
+    return fig, axes
 
 
-def _finish(fig: Any, ax: Any, *, log: bool = False) -> Any:
-    ax.grid(True, alpha=0.3, which="both" if log else "major")
-    ax.legend()
-    return fig
+#: at most this many intervals between the ticks of a linear axis (fewer ticks, fewer
+#: artists to build and texts to draw than matplotlib's default for the width)
+_TICK_BINS = 5
 
 
+def _style(ax: Any) -> None:
+    """The grid and the tick locators of every panel."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.grid(True, alpha=0.3)
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(MaxNLocator(_TICK_BINS, steps=[1, 2, 2.5, 5, 10]))
+
+
+#: Unicode superscripts for exponents of log-axis tick labels (plain text, no mathtext)
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+#: Unicode subscripts for indices in plain-text labels (λ₁, e₂)
+_SUBSCRIPT = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
+
+
+def sub(k: int) -> str:
+    """``k`` in Unicode subscript digits (λ₁₂)."""
+    return str(k).translate(_SUBSCRIPT)
+
+
+def log_tick_label(value: float) -> str:
+    """A log-axis tick label as plain text: 10⁻³, 2×10⁻³ (1, 2, 5, 10 and 100 plainly)."""
+    if not (np.isfinite(value) and value > 0):
+        return ""
+    e = int(np.floor(np.log10(value) + 1e-9))
+    m = value / 10.0**e
+    mant = f"{m:.2g}"
+    if mant == "10":
+        mant, e = "1", e + 1
+    if 0 <= e <= 2:
+        return f"{float(mant) * 10**e:g}"
+    power = "10" + str(e).translate(_SUPERSCRIPT)
+    return power if mant == "1" else f"{mant}×{power}"
+
+
+def log_ticks(lo: float, hi: float) -> list[float]:
+    """Major ticks of a log axis from ``lo`` to ``hi`` (> 0): every k-th decade for at
+    most 8 labels when the range spans three decades or more, else 1-2-5 (or 1-9) per
+    decade, so that at least three ticks carry a label."""
+    e0, e1 = int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi)))
+    if e1 - e0 >= 3:
+        step = -(-(e1 - e0) // 7)
+        return [10.0**e for e in range(e0, e1 + 1) if e % step == 0 and lo <= 10.0**e <= hi]
+    ticks: list[float] = []
+    for mantissas in ((1, 2, 5), (1, 2, 3, 5), tuple(range(1, 10))):
+        ticks = [m * 10.0**e for e in range(e0, e1 + 1) for m in mantissas]
+        ticks = [t for t in ticks if lo <= t <= hi]
+        if len(ticks) >= 3:
+            break
+    return ticks
+
+
+def log_axis(ax: Any, curves: list[np.ndarray], *, axis: str = "y") -> None:
+    """Make ``axis`` of ``ax`` logarithmic, fitted to the positive finite values of
+    ``curves`` (at most :data:`_LOG_DECADES` decades below their maximum, a factor 2 of
+    margin), with the ticks of :func:`log_ticks` labelled by :func:`log_tick_label` and
+    no minor ticks."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+
+    which = ax.yaxis if axis == "y" else ax.xaxis
+    (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+    finite = [c[np.isfinite(c) & (c > 0)] for c in curves]
+    values = np.concatenate(finite) if finite else np.zeros(0)
+    if values.size:
+        top = float(values.max())
+        bottom = max(float(values.min()), top * 10.0**-_LOG_DECADES)
+        if bottom >= top:
+            bottom, top = top / 10.0, top * 10.0
+        lo, hi = bottom / 2.0, top * 2.0
+        (ax.set_ylim if axis == "y" else ax.set_xlim)(lo, hi)
+        which.set_major_locator(FixedLocator(log_ticks(lo, hi)))
+    which.set_major_formatter(FuncFormatter(lambda v, _pos: log_tick_label(v)))
+    which.set_minor_locator(NullLocator())
+
+
+# ------------------------------------------------------------------ labels and units
 def _tex(name: str) -> str:
     """``name`` as plain text inside mathtext (underscores and spaces escaped)."""
     return r"\mathrm{" + re.sub(r"([_#$%&{}])", r"\\\1", name).replace(" ", r"\ ") + "}"
@@ -335,28 +430,25 @@ def desired_symbol(sym: str) -> str:
     return sym + "_d"
 
 
+def _plain(sym: str) -> str:
+    """A :func:`coordinate_symbol` as plain text: x, θ, q₄."""
+    if sym.startswith("q_{"):
+        return "q" + sub(int(sym[3:-1]))
+    return {r"\theta": "θ"}.get(sym, sym)
+
+
+def units_by_name(names: list[str], units: list[str]) -> str:
+    """Which unit goes with which name, for an axis label: "x, y [m]; θ [rad]"."""
+    groups: dict[str, list[str]] = {}
+    for name, unit in zip(names, units, strict=True):
+        groups.setdefault(unit, []).append(name)
+    return "; ".join(f"{', '.join(n)} [{u}]" for u, n in groups.items())
+
+
 def _positive(values: np.ndarray) -> np.ndarray:
     """``values`` with the non-positive and non-finite entries as NaN (skipped on log axes)."""
     v = np.asarray(values, dtype=float)
     return np.where(np.isfinite(v) & (v > 0.0), v, np.nan)
-
-
-def _log_limits(ax: Any, curves: list[np.ndarray]) -> None:
-    """Fit a log y-axis to the positive finite values of ``curves`` (at most
-    :data:`_LOG_DECADES` decades below their maximum); leave it alone if there are none."""
-    finite = [c[np.isfinite(c)] for c in curves]
-    values = np.concatenate(finite) if finite else np.zeros(0)
-    if values.size == 0:
-        return
-    top = float(values.max())
-    bottom = max(float(values.min()), top * 10.0**-_LOG_DECADES)
-    if bottom >= top:
-        bottom, top = top / 10.0, top * 10.0
-    ax.set_ylim(bottom / 2.0, top * 2.0)
-    if np.log10(top / bottom) > _MINOR_DECADES:  # unreadable, and costly to draw
-        from matplotlib.ticker import NullLocator
-
-        ax.yaxis.set_minor_locator(NullLocator())
 
 
 def _names(results: Results, n: int) -> list[str]:
@@ -364,61 +456,208 @@ def _names(results: Results, n: int) -> list[str]:
     return [names[i] if i < len(names) else f"q{i + 1}" for i in range(n)]
 
 
+# ------------------------------------------------------------------ what a run recorded
+def events(results: Results) -> list[tuple[float, str, str]]:
+    """(t [s], label, colour) of what a run recorded along the way: each chart switch
+    (``meta["chart_switches"][i]["t"]``, "chart switch") and the failure
+    (``meta["failure"]["t"]``, "failed: KIND"), in time order; malformed entries are
+    left out."""
+    out: list[tuple[float, str, str]] = []
+    for sw in results.meta.get("chart_switches") or []:
+        t = sw.get("t") if isinstance(sw, dict) else None
+        if isinstance(t, int | float) and np.isfinite(t):
+            out.append((float(t), "chart switch", "0.45"))
+    failure = results.meta.get("failure")
+    if isinstance(failure, dict) and isinstance(failure.get("t"), int | float):
+        out.append((float(failure["t"]), f"failed: {failure.get('kind', 'error')}", "red"))
+    return sorted(out, key=lambda e: e[0])
+
+
+def _mark_events(axes: list[Any], results: Results) -> None:
+    """Vertical lines at the :func:`events` of ``results`` on every time axis in
+    ``axes``; each label once, on the first axes (for its legend)."""
+    seen: set[str] = set()
+    for t, label, colour in events(results):
+        for k, ax in enumerate(axes):
+            first = k == 0 and label not in seen
+            style = "--" if label == "chart switch" else "-"
+            ax.axvline(
+                t, color=colour, ls=style, lw=1.0, zorder=1.5, label=label if first else None
+            )
+        seen.add(label)
+
+
+#: the first part of a run (its share of the duration) whose values may be clipped
+_TRANSIENT = 0.02
+#: the y axis is clipped when the transient reaches beyond this many times the rest
+_CLIP_RATIO = 3.0
+
+
+def _clip_transient(
+    ax: Any, t: np.ndarray, curves: list[np.ndarray], names: list[str], unit: str
+) -> str | None:
+    """Keep an initial spike from hiding the rest of a run: if within the first
+    :data:`_TRANSIENT` of the duration the curves reach more than :data:`_CLIP_RATIO`
+    times as far from the rest's middle as the rest does, fit the y axis to the rest and
+    write the clipped peak of each curve in the axes (the note is returned)."""
+    t = np.asarray(t, dtype=float)
+    if t.size < 3 or not curves:
+        return None
+    rest = t >= t[0] + _TRANSIENT * (t[-1] - t[0])
+    vals = np.column_stack(curves)
+    tail = vals[rest]
+    tail = tail[np.isfinite(tail)]
+    if tail.size == 0:
+        return None
+    lo, hi = float(tail.min()), float(tail.max())
+    mid, half = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-12 * max(abs(lo), abs(hi), 1.0))
+    far = np.abs(np.where(np.isfinite(vals), vals, mid) - mid)
+    if float(far.max()) <= _CLIP_RATIO * half:
+        return None
+    pad = 0.15 * (hi - lo) if hi > lo else 0.5 * half
+    ax.set_ylim(lo - pad, hi + pad)
+    peaks = []
+    for j, name in enumerate(names):
+        k = int(np.argmax(far[:, j]))
+        if far[k, j] > half * 1.15:
+            peaks.append(f"{name} {vals[k, j]:.3g} {unit} at t = {t[k]:.2g} s")
+    note = "clipped: " + "; ".join(peaks)
+    ax.text(
+        0.99,
+        0.03,
+        note,
+        transform=ax.transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=8,
+        bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9},
+        gid="clipped-transient",
+    )
+    return note
+
+
+def _legend(ax: Any, **kw: Any) -> Any:
+    return ax.legend(fontsize=9, framealpha=0.9, **kw)
+
+
+# ------------------------------------------------------------------ the figures
 def fig3_errors(results: Results) -> Any:
-    """Fig. 3: x − x_d [m], y − y_d [m], θ − θ_d [rad] (and further joints: [rad] if
-    revolute, [m] if prismatic) against t [s]."""
+    """Fig. 3: the tracking errors q − q_d against t [s], each coordinate in its unit
+    (x, y [m], θ [rad], further joints [rad] if revolute, [m] if prismatic): signed on a
+    linear panel as in the paper, and |q − q_d| on a log panel below (where the errors
+    span decades: the plateau of the integrator at 7e-4 shows)."""
     err = results.q - results.q_d
     names = _names(results, err.shape[1])
     units = _units(results, names)
-    shown = ", ".join(dict.fromkeys(units))
-    fig, ax = _axes("Fig. 3: configuration tracking errors", f"tracking error $q - q_d$ [{shown}]")
+    syms = [coordinate_symbol(name, i, units[i])[0] for i, name in enumerate(names)]
+    shown = units_by_name([_plain(s) for s in syms], units)
+    fig, (lin, log) = _panels(
+        (6.4, 5.6), (1.0, 1.0), title="Fig. 3: configuration tracking errors $q - q_d$"
+    )
+    lin.set_ylabel(f"$q - q_d$: {shown}")
+    log.set_ylabel(f"$|q - q_d|$: {shown}")
+    curves = []
     for i, name in enumerate(names):
-        sym, unit = coordinate_symbol(name, i, units[i])
+        sym, unit = syms[i], units[i]
         label = f"${sym} - {desired_symbol(sym)}$"
         if name not in _BASE:
             label += f" (${_tex(name)}$)"
-        _plot(ax, results.t, err[:, i], label=f"{label} [{unit}]")
-    return _finish(fig, ax)
+        _plot(lin, results.t, err[:, i], color=f"C{i}", label=f"{label} [{unit}]")
+        curve = _positive(np.abs(err[:, i]))
+        curves.append(curve)
+        _plot(log, results.t, curve, color=f"C{i}")
+    norm = _positive(np.max(np.abs(err), axis=1))
+    _plot(  # a wide pale band under the curves: the largest of them at every t
+        log,
+        results.t,
+        norm,
+        color="0.6",
+        lw=4.0,
+        alpha=0.45,
+        zorder=1.9,
+        label=r"$\|q - q_d\|_\infty$ (grey band)",
+    )
+    log_axis(log, [*curves, norm])
+    _legend(log, loc="upper right")
+    _mark_events([lin, log], results)
+    _legend(lin)
+    return fig
+
+
+def constraint_names(results: Results, m: int) -> list[str]:
+    """The name of each of the ``m`` constraints (rows of J) of ``results``
+    (``meta["constraint_names"]``, e.g. "no side slip"; else "constraint j")."""
+    known = [str(s) for s in results.meta.get("constraint_names") or []]
+    return [known[j] if j < len(known) else f"constraint {j + 1}" for j in range(m)]
 
 
 def _lambda_note(results: Results) -> str | None:
-    """The Fig. 4 annotation when λ cannot be controlled, else None."""
+    """The Fig. 4 note when λ cannot be controlled, else None."""
     if results.meta.get("lambda_controllable", True) is not False:
         return None
     reach = results.meta.get("reachability") or {}
     m = results.lambda_.shape[1]
     how = ""
     if "reachable" in reach:
-        how = f"the inputs reach {reach['reachable']} of the {m} constraint direction(s), so\n"
+        how = f"the inputs reach {reach['reachable']} of the {m} constraint direction(s):\n"
     actuation = str(results.meta.get("actuation", "this"))
     actuation = "wheel" if actuation == "wheels" else actuation
     return (
-        r"$\lambda$ is not controllable with "
-        f"{actuation} actuation:\n{how}"
-        r"$\lambda$ is fixed by the motion and $\lambda_d - \lambda$ is not driven to 0"
+        f"λ is not controllable with {actuation} actuation;\n{how}"
+        r"λ is fixed by the motion, so λ itself is drawn ($\lambda_d - \lambda$ is not driven to 0)"
     )
 
 
 def fig4_force_error(results: Results) -> Any:
-    """Fig. 4: λ_d − λ [N] against t [s]; annotated when λ is not controllable."""
-    fig, ax = _axes(
-        "Fig. 4: constraint-force tracking error", r"force error $\lambda_d - \lambda$ [N]"
-    )
-    err = results.lambda_d - results.lambda_
-    for j in range(err.shape[1]):
-        sub = f"_{{{j + 1}}}" if err.shape[1] > 1 else ""
-        sub_d = f"_{{d,{j + 1}}}" if err.shape[1] > 1 else "_d"
-        _plot(ax, results.t, err[:, j], label=rf"$\lambda{sub_d} - \lambda{sub}$ [N]")
+    """Fig. 4: the constraint-force error λ_d − λ [N] against t [s], each λ_j named by
+    its constraint; where λ cannot be controlled (``meta["lambda_controllable"]`` is
+    False) λ itself and its set point λ_d, with a note saying why.  An initial spike is
+    clipped and its peak stated (:func:`_clip_transient`)."""
     note = _lambda_note(results)
-    ax.grid(True, alpha=0.3)
-    if note is None:
-        ax.legend()
+    m = results.lambda_.shape[1]
+    names = constraint_names(results, m)
+    controllable = note is None
+    title = (
+        r"Fig. 4: constraint-force tracking error $\lambda_d - \lambda$"
+        if controllable
+        else "Fig. 4: constraint force λ (not controllable)"
+    )
+    fig, (ax,) = _panels((6.4, 4.0), title=title)
+    ax.set_ylabel(r"$\lambda_d - \lambda$ [N]" if controllable else "constraint force λ [N]")
+    curves, plain = [], []
+    for j in range(m):
+        s, sd = (f"_{{{j + 1}}}", f"_{{d,{j + 1}}}") if m > 1 else ("", "_d")
+        plain.append("λ" + (sub(j + 1) if m > 1 else ""))
+        if controllable:
+            curve = results.lambda_d[:, j] - results.lambda_[:, j]
+            label = rf"$\lambda{sd} - \lambda{s}$ ({names[j]}) [N]"
+        else:
+            curve = results.lambda_[:, j]
+            label = rf"$\lambda{s}$ ({names[j]}) [N]"
+        curves.append(curve)
+        _plot(ax, results.t, curve, color=f"C{j}", label=label)
+        if not controllable:
+            lam_d = results.lambda_d[:, j]
+            _plot(
+                ax,
+                results.t,
+                lam_d,
+                "--",
+                lw=1.0,
+                color=f"C{j}",
+                label=rf"set point $\lambda{sd}$ [N]",
+            )
+            curves.append(lam_d)
+            plain.append("set point λ" + (sub(j + 1) if m > 1 else ""))
+    _clip_transient(ax, results.t, curves, plain, "N")
+    _mark_events([ax], results)
+    if controllable:
+        _legend(ax)
         return fig
     # the note is the legend's title, so that loc="best" keeps it off the curves
-    legend = ax.legend(title=note, title_fontsize=8, loc="best")
+    legend = _legend(ax, title=note, title_fontsize=8, loc="best")
     legend.get_frame().set_facecolor("lightyellow")
     legend.set_gid("lambda-not-controllable")
-    ax.set_title(r"Fig. 4: constraint-force error ($\lambda$ not controllable)")
     return fig
 
 
@@ -427,7 +666,9 @@ _ASPECT_RANGE = (0.25, 4.0)
 
 
 def fig5_path(results: Results) -> Any:
-    """Fig. 5: the path y against x [m]; the desired path dashed on top of the actual one.
+    """Fig. 5: the path y against x [m]; the desired path dashed on top of the actual one,
+    the start q(0) and the end q(T) of the actual one marked (and where the run switched
+    charts or failed, when it did).
 
     The figure's shape follows the path's extent, to scale unless the path is very elongated
     (aspect ratio outside :data:`_ASPECT_RANGE`; then the title says "not to scale").
@@ -442,11 +683,11 @@ def fig5_path(results: Results) -> Any:
     shape = min(max(ratio, 0.45), 1.6)
     size = (7.0, 1.4 + 5.6 * shape) if shape <= 1.0 else (1.4 + 7.0 / shape, 7.0 + 1.4)
     title = "Fig. 5: path in the plane" + ("" if to_scale else " (not to scale)")
-    fig, ax = _axes(title, "$y$ [m]", size=size)
-    ax.set_xlabel("$x$ [m]")
-    _plot(
-        ax, results.q[:, 0], results.q[:, 1], lw=2.5, color="C0", label="actual $q$: $(x, y)$ [m]"
-    )
+    fig, (ax,) = _panels(size, title=title)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    q = results.q
+    _plot(ax, q[:, 0], q[:, 1], lw=2.5, color="C0", label="actual $q$: $(x, y)$ [m]")
     _plot(
         ax,
         results.q_d[:, 0],
@@ -457,13 +698,24 @@ def fig5_path(results: Results) -> Any:
         zorder=3,
         label="desired $q_d$: $(x_d, y_d)$ [m]",
     )
-    ax.plot(results.q[0, 0], results.q[0, 1], "o", color="C1", zorder=4, label="start $q(0)$")
+    finite = np.flatnonzero(np.all(np.isfinite(q[:, :2]), axis=1))
+    if finite.size:
+        a, b = finite[0], finite[-1]
+        ax.plot(q[a, 0], q[a, 1], "o", ms=8, color="C2", zorder=4, label="start $q(0)$")
+        ax.plot(q[b, 0], q[b, 1], "s", ms=7, color="C3", zorder=4, label="end $q(T)$")
+        for t, label, colour in events(results):
+            k = finite[min(int(np.searchsorted(results.t[finite], t)), finite.size - 1)]
+            mark = "D" if label == "chart switch" else "X"
+            ax.plot(q[k, 0], q[k, 1], mark, ms=7, color=colour, zorder=5, label=label)
     pad = 0.05 * span
     ax.set_xlim(lo[0] - pad[0], hi[0] + pad[0])
     ax.set_ylim(lo[1] - pad[1], hi[1] + pad[1])
     if to_scale:
         ax.set_aspect("equal", adjustable="box")
-    return _finish(fig, ax)
+    handles, labels = ax.get_legend_handles_labels()
+    once = dict(zip(labels, handles, strict=True))  # each event label once
+    ax.legend(list(once.values()), list(once.keys()), fontsize=9, framealpha=0.9)
+    return fig
 
 
 def _force_unit(unit: str) -> str:
@@ -472,64 +724,92 @@ def _force_unit(unit: str) -> str:
     return "N" if unit == "m" else "N m"
 
 
+#: how a title names each actuation
+_ACTUATION = {"wheels": "wheel", "generalized": "generalized-force"}
+
+
 def fig_torques(results: Results) -> Any:
-    """τ(t): the applied generalized force F_i (n-vector) or the actuator torques τ_j."""
-    fig, ax = _axes(
-        f"inputs ({results.meta.get('actuation', '?')} actuation)", r"input $\tau$ [N, N m]"
-    )
-    wheels = results.meta.get("actuation") == "wheels"
+    """τ(t): the applied generalized force F_i (n-vector) or the actuator torques τ_j,
+    each with its unit; an initial spike is clipped and its peak stated."""
+    actuation = str(results.meta.get("actuation", "?"))
+    wheels = actuation == "wheels"
     names = results.meta.get("actuators") if wheels else None
     coords = list(results.meta.get("coordinates", []))
     units = _units(results, coords)
-    seen: list[str] = []  # the curves' units, for the axis label
+    fig, (ax,) = _panels(
+        (6.4, 4.0), title=f"inputs τ ({_ACTUATION.get(actuation, actuation)} actuation)"
+    )
+    plain: list[str] = []
+    unit_of: list[str] = []
     for j in range(results.tau.shape[1]):
         if names and j < len(names):
             label = str(names[j])
             if "[" not in label:
                 label += " [N m]"
+            short = label.rsplit("[", 1)[0].strip()
         elif j < len(coords):
             name = coords[j]
-            sub = _BASE[name][0] if name in _BASE else f"{j + 1}"
+            s = _BASE[name][0] if name in _BASE else f"{j + 1}"
             extra = "" if name in _BASE else f" (${_tex(name)}$)"
-            label = f"$F_{{{sub}}}${extra} [{_force_unit(units[j])}]"
+            label = f"$F_{{{s}}}${extra} [{_force_unit(units[j])}]"
+            short = f"$F_{{{s}}}$"
         else:
-            label = rf"$\tau_{{{j + 1}}}$ [N, N m]"
-        unit = label.rsplit("[", 1)[-1].rstrip("]")
-        if unit not in seen:
-            seen.append(unit)
-        _plot(ax, results.t, results.tau[:, j], label=label)
-    if seen:
-        ax.set_ylabel(rf"input $\tau$ [{', '.join(seen)}]")
-    return _finish(fig, ax)
+            label = f"τ{sub(j + 1)} [N m]"
+            short = f"τ{sub(j + 1)}"
+        unit_of.append(label.rsplit("[", 1)[-1].rstrip("]"))
+        plain.append(short)
+        _plot(ax, results.t, results.tau[:, j], color=f"C{j}", label=label)
+    if len(set(unit_of)) > 1:
+        ax.set_ylabel("τ: " + units_by_name(plain, unit_of))
+    else:
+        ax.set_ylabel(f"τ [{unit_of[0] if unit_of else 'N m'}]")
+    _clip_transient(
+        ax, results.t, [results.tau[:, j] for j in range(results.tau.shape[1])], plain, ""
+    )
+    _mark_events([ax], results)
+    _legend(ax)
+    return fig
 
 
 def fig_lyapunov(results: Results) -> Any:
-    """V(t) of eq. (24) and V₁(t) of eq. (25), log scale (zeros left out)."""
-    fig, ax = _axes("Lyapunov functions", "Lyapunov function [mixed units]")
+    """V(t) of eq. (24) and V₁(t) of eq. (25) on a log axis (zeros left out).  V sums
+    squares of errors of different units (chained-form errors, η, the velocity error),
+    so it is a number computed from SI values, not a quantity with one unit."""
+    fig, (ax,) = _panels((6.4, 4.0), title="Lyapunov functions V, eq. (24), and V₁, eq. (25)")
+    ax.set_ylabel("V, V₁ [–]: sums of squares of SI values")
     curves = [_positive(results.V), _positive(results.V1)]
-    _plot(ax, results.t, curves[0], log=True, label="$V = V_1 + V_2$ (24) [mixed units]")
-    _plot(ax, results.t, curves[1], "--", log=True, label="$V_1$ (25) [mixed units]")
-    _log_limits(ax, curves)
-    return _finish(fig, ax, log=True)
+    _plot(ax, results.t, curves[0], color="C0", label="$V = V_1 + V_2$, eq. (24) [–]")
+    _plot(ax, results.t, curves[1], "--", color="C1", label="$V_1$, eq. (25) [–]")
+    log_axis(ax, curves)
+    _mark_events([ax], results)
+    _legend(ax)
+    return fig
+
+
+def chained_units(results: Results, n: int) -> list[str]:
+    """The unit of each chained coordinate y_i (``meta["chained_units"]``, recorded
+    from :meth:`nhmf.chained.ChainedForm.units`; else "1": unknown)."""
+    known = [str(u) for u in results.meta.get("chained_units") or []]
+    return [known[i] if i < len(known) else "1" for i in range(n)]
 
 
 def fig_chained_errors(results: Results) -> Any:
-    """|e_i| = |y_i − y_{d,i}| of the chained form (eq. (9)) against t, log scale (zeros,
-    e.g. at t = 0, left out)."""
-    fig, ax = _axes("chained-form errors (eq. (9))", "chained-form error $|e_i|$ [units of $y_i$]")
+    """|e_i| = |y_i − y_{d,i}| of the chained form (eq. (9)) against t on a log axis, each
+    in its unit (zeros, e.g. at t = 0, left out)."""
     err = np.abs(results.y - results.y_d)
-    curves = [_positive(err[:, i]) for i in range(err.shape[1])]
+    n = err.shape[1]
+    units = chained_units(results, n)
+    fig, (ax,) = _panels((6.4, 4.0), title="chained-form errors $e = y - y_d$, eq. (9)")
+    ax.set_ylabel("|e|: " + units_by_name([f"e{sub(i + 1)}" for i in range(n)], units))
+    curves = [_positive(err[:, i]) for i in range(n)]
     for i, curve in enumerate(curves):
         k = i + 1
-        _plot(
-            ax,
-            results.t,
-            curve,
-            log=True,
-            label=f"$|e_{{{k}}}| = |y_{{{k}}} - y_{{d,{k}}}|$ [units of $y_{{{k}}}$]",
-        )
-    _log_limits(ax, curves)
-    return _finish(fig, ax, log=True)
+        label = f"$|e_{{{k}}}| = |y_{{{k}}} - y_{{d,{k}}}|$ [{units[i]}]"
+        _plot(ax, results.t, curve, color=f"C{i}", label=label)
+    log_axis(ax, curves)
+    _mark_events([ax], results)
+    _legend(ax)
+    return fig
 
 
 _PARAMETER_UNITS = {
@@ -542,16 +822,251 @@ _PARAMETER_UNITS = {
     "inertia.Iyy": ("$I_{yy}$", "kg m²"),
     "inertia.Izz": ("$I_{zz}$", "kg m²"),
 }
+#: labels of whole parameter names (not ``BODY.QUANTITY``)
+_PARAMETER_NAMES = {
+    "friction": "friction coefficient μ [1]",
+    "m": "mass $m$ [kg]",
+    "I_o": "inertia $I_o$ [kg m²]",
+}
 
 
 def parameter_label(name: str) -> str:
     """An axis label with its unit for a drawn physical parameter ``BODY.QUANTITY`` (as
     named by :attr:`nhmf.uncertainty.ParameterRanges.varied`), e.g. ``base_link.mass`` →
-    ``base_link mass $m$ [kg]``; other names are returned unchanged."""
+    ``base_link mass $m$ [kg]``, or a whole name (``friction`` → ``friction coefficient
+    μ [1]``); other names are returned unchanged."""
+    if name in _PARAMETER_NAMES:
+        return _PARAMETER_NAMES[name]
     for suffix, (what, unit) in _PARAMETER_UNITS.items():
         if name.endswith("." + suffix):
             return f"{name[: -len(suffix) - 1]} {what} [{unit}]"
     return name
+
+
+# ------------------------------------------------------------------ side-by-side panels
+def _row(size: tuple[float, float], n: int, *, title: str = "") -> tuple[Any, list[Any]]:
+    """A figure of ``size`` [in] with ``n`` panels side by side, each with its own fixed
+    margins (:data:`_MARGINS`), and ``title`` centred over them."""
+    fig = _figure(size)
+    w, h = size
+    m = _MARGINS
+    top = m["top"] + (0.15 if title else 0.0)
+    cell = w / n
+    axes = []
+    for k in range(n):
+        rect = (
+            (k * cell + m["left"]) / w,
+            m["bottom"] / h,
+            (cell - m["left"] - m["right"]) / w,
+            (h - top - m["bottom"]) / h,
+        )
+        ax = fig.add_axes(rect)
+        _style(ax)
+        axes.append(ax)
+    if title:
+        fig.text(0.5, 1.0 - 0.12 / h, title, ha="center", va="top", fontsize=12)
+    return fig, axes
+
+
+def geometric(values: Any) -> bool:
+    """Whether the positive ``values`` are spaced geometrically (a log axis shows them
+    evenly): at least three distinct values over a factor of 8 or more whose successive
+    ratios vary by less than 10 %, or any spread over two decades."""
+    v = np.unique(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    if v.size < 2 or v.min() <= 0:
+        return False
+    spread = float(v.max() / v.min())
+    if spread >= 100.0:
+        return True
+    if v.size < 3 or spread < 8.0:
+        return False
+    r = np.log(v[1:] / v[:-1])
+    return bool(np.std(r) < 0.1 * np.mean(r))
+
+
+#: sweep markers, one per controller, hollow and of decreasing size so that equal
+#: results are seen as concentric shapes
+_SWEEP_MARKERS = (("o", 110.0), ("s", 60.0), ("D", 28.0), ("^", 14.0), ("v", 10.0), ("P", 8.0))
+#: the band at the top of a sweep panel where diverged runs are drawn [axes fraction]
+_DIVERGED_BAND = 0.9
+
+
+def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
+    """The final error max|q − q_d| (x, y [m]; θ [rad]) of every run of a sweep against
+    each drawn parameter in ``params`` (at most four panels; "sample" if none), one
+    hollow marker shape per controller; runs that diverged (a non-finite final error)
+    drawn in a shaded band at the top and counted in the legend; controllers whose
+    results coincide named in the legend's title; log x axes where the values are
+    :func:`geometric`."""
+    params = list(params[:4]) or ["sample"]
+    kinds = list(dict.fromkeys(r["controller"] for r in rows))
+    fig, axes = _row((4.4 * len(params), 4.2), len(params), title=title)
+    err = {
+        k: np.array([float(r["final_error"]) for r in rows if r["controller"] == k]) for k in kinds
+    }
+    ok = [e[np.isfinite(e)] for e in err.values()]
+    same = _coinciding(rows, kinds, params[0])
+    for ax, name in zip(axes, params, strict=True):
+        xs_all = [r[name] for r in rows]
+        for i, kind in enumerate(kinds):
+            rs = [r for r in rows if r["controller"] == kind]
+            x = np.array([float(r[name]) for r in rs])
+            y = np.array([float(r["final_error"]) for r in rs])
+            good = np.isfinite(y)
+            mark, size = _SWEEP_MARKERS[i % len(_SWEEP_MARKERS)]
+            n_bad = int((~good).sum())
+            label = kind if not n_bad else f"{kind}: {n_bad} of {len(rs)} diverged"
+            ax.scatter(
+                x[good],
+                np.maximum(y[good], 1e-16),
+                s=size,
+                marker=mark,
+                facecolors="none",
+                edgecolors=f"C{i}",
+                linewidths=1.3,
+                label=label,
+                zorder=3,
+            )
+            if n_bad:
+                band = ax.get_xaxis_transform()  # x in data, y in axes fraction
+                ax.scatter(
+                    x[~good],
+                    np.full(n_bad, 0.5 * (1.0 + _DIVERGED_BAND)),
+                    s=size,
+                    marker=mark,
+                    facecolors="none",
+                    edgecolors=f"C{i}",
+                    linewidths=1.3,
+                    transform=band,
+                    zorder=3,
+                    clip_on=False,
+                )
+        log_axis(ax, ok)
+        lo, hi = ax.get_ylim()
+        if any(not np.all(np.isfinite(e)) for e in err.values()):
+            hi = lo * (hi / lo) ** (1.0 / _DIVERGED_BAND)  # the band above the data
+            ax.set_ylim(lo, hi)
+            from matplotlib.patches import Rectangle
+
+            ax.add_patch(
+                Rectangle(
+                    (0.0, _DIVERGED_BAND),
+                    1.0,
+                    1.0 - _DIVERGED_BAND,
+                    transform=ax.transAxes,
+                    facecolor="mistyrose",
+                    edgecolor="none",
+                    zorder=0,
+                )
+            )
+            ax.text(
+                0.01,
+                0.5 * (1.0 + _DIVERGED_BAND),
+                "diverged",
+                transform=ax.transAxes,
+                fontsize=8,
+                va="center",
+                color="firebrick",
+            )
+        if geometric(xs_all):
+            log_axis(ax, [np.asarray(xs_all, dtype=float)], axis="x")
+            a, b = ax.get_xlim()
+            ax.set_xlim(a * 1.4, b / 1.4)  # log_axis' factor-2 margin, narrowed
+        ax.set_xlabel(parameter_label(name))
+        ax.set_ylabel(r"final error $\|q - q_d\|_\infty$: x, y [m]; θ [rad]")
+    note = "; ".join(f"{a} and {b} coincide (concentric markers)" for a, b in same)
+    legend = axes[0].legend(fontsize=8, framealpha=0.9, title=note or None, title_fontsize=7)
+    legend.set_zorder(5)
+    return fig
+
+
+def _coinciding(rows: Any, kinds: list[str], name: str) -> list[tuple[str, str]]:
+    """Pairs of controllers whose final errors agree to 1 % at every parameter set."""
+    by = {
+        k: {
+            r["sample"] if "sample" in r else r[name]: float(r["final_error"])
+            for r in rows
+            if r["controller"] == k
+        }
+        for k in kinds
+    }
+    pairs = []
+    for i, a in enumerate(kinds):
+        for b in kinds[i + 1 :]:
+            keys = by[a].keys() & by[b].keys()
+            va = np.array([by[a][k] for k in keys])
+            vb = np.array([by[b][k] for k in keys])
+            both = np.isfinite(va) & np.isfinite(vb)
+            if keys and both.any() and np.array_equal(np.isfinite(va), np.isfinite(vb)):
+                if np.all(np.abs(va[both] - vb[both]) <= 0.01 * np.abs(va[both]) + 1e-300):
+                    pairs.append((a, b))
+    return pairs
+
+
+def plants_overlay(native: Any, results: Any) -> Any:
+    """The MuJoCo plant next to nhmf's on the same scenario, three panels: the path
+    (x, y) [m] of both with the desired one (start and end marked); the lateral force
+    λ(t) [N] of both (nhmf's: the constraint force; MuJoCo's: the contact forces along
+    the same axis); the MuJoCo plant's slip speeds |slip| [m/s] on a log axis (the
+    lateral one at Q, the axle middle, and each wheel's longitudinal one; nhmf's plant
+    has none)."""
+    from .plants.mujoco.loop import series
+
+    meta = results.meta
+    fig, (path, lam, slip) = _row(
+        (15.0, 4.6),
+        3,
+        title=f"{meta.get('system')} on {meta.get('trajectory')}: nhmf's plant vs MuJoCo "
+        f"(friction coefficient μ = {meta['mujoco']['settings']['friction']:g})",
+    )
+    _plot(path, native.q[:, 0], native.q[:, 1], color="C0", label="nhmf plant [m]")
+    _plot(path, results.q[:, 0], results.q[:, 1], "--", color="C3", label="MuJoCo plant [m]")
+    _plot(
+        path,
+        results.q_d[:, 0],
+        results.q_d[:, 1],
+        ":",
+        color="k",
+        lw=1.2,
+        label="desired [m]",
+        zorder=5,
+    )
+    path.plot(results.q[0, 0], results.q[0, 1], "o", color="C2", ms=7, zorder=6, label="start")
+    path.plot(
+        results.q[-1, 0], results.q[-1, 1], "s", color="C3", ms=6, zorder=6, label="end (MuJoCo)"
+    )
+    path.set_aspect("equal", adjustable="datalim")
+    path.set_xlabel("x [m]")
+    path.set_ylabel("y [m]")
+    path.set_title("path", y=1.0)
+    _plot(lam, native.t, native.lambda_[:, 0], color="C0", label="λ nhmf (constraint) [N]")
+    _plot(lam, results.t, results.lambda_[:, 0], "--", color="C3", label="λ MuJoCo (contacts) [N]")
+    _clip_transient(lam, results.t, [results.lambda_[:, 0]], ["λ MuJoCo"], "N")
+    lam.set_xlabel("time t [s]")
+    lam.set_ylabel("lateral force λ [N]")
+    lam.set_title("lateral force λ(t)", y=1.0)
+    s = series(results)["slip"]
+    curves = []
+    for i, name in enumerate(meta["mujoco"]["slip_rows"]):
+        name = str(name).replace("at Q", "at Q (axle middle)")
+        curve = _positive(np.abs(s[:, i]))
+        curves.append(curve)
+        _plot(
+            slip, results.t, curve, lw=1.6 if i == 0 else 1.0, color=f"C{i}", label=f"{name} [m/s]"
+        )
+    log_axis(slip, curves)
+    lo, hi = slip.get_ylim()
+    slip.set_ylim(max(lo, hi * 1e-5), hi)  # five decades: the creep and its transient
+    from matplotlib.ticker import FixedLocator
+
+    slip.yaxis.set_major_locator(FixedLocator(log_ticks(*slip.get_ylim())))
+    slip.set_xlabel("time t [s]")
+    slip.set_ylabel("|slip velocity| [m/s] (log)")
+    slip.set_title("MuJoCo: slip speeds (nhmf's plant: 0)", y=1.0)
+    for ax in (path, lam, slip):
+        ax.legend(fontsize=8, framealpha=0.9)
+    return fig
 
 
 #: file stem -> figure function, as written by :func:`write_figures`
@@ -565,8 +1080,54 @@ FIGURES = {
 }
 
 
-#: formats :func:`write_figures` can write
+#: formats every command can write its figures in (PNG by default, SVG on request)
 FORMATS = ("png", "svg")
+
+
+def check_formats(formats: tuple[str, ...]) -> tuple[str, ...]:
+    """``formats`` if it is a non-empty tuple of :data:`FORMATS`, else
+    :class:`~nhmf.errors.SettingError` naming the bad value and the valid ones."""
+    from .errors import SettingError
+
+    bad = [f for f in formats if f not in FORMATS] if isinstance(formats, tuple) else [formats]
+    if bad or not formats:
+        raise SettingError(
+            f"formats must be a non-empty tuple of {', '.join(FORMATS)}, got {formats!r}"
+        )
+    return formats
+
+
+def save_figure(
+    fig: Any, stem: str | Path, *, formats: tuple[str, ...] = ("png",), layouts: Any = None
+) -> list[Path]:
+    """Write ``fig`` as ``stem.FMT`` for each of ``formats`` (of :data:`FORMATS`), each
+    file atomically (a killed run leaves the previous file, never a torn one); PNG from
+    one draw of the canvas (:func:`_save_png`), with the mathtext ``layouts`` of earlier
+    runs if given.  Returns the paths."""
+    from ._files import atomic_file
+
+    check_formats(formats)
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    if layouts is None and "png" in formats:
+        layouts = _MathtextLayouts()
+        own = True
+    else:
+        own = False
+    if layouts is not None:
+        _use_layouts(fig, layouts)
+    paths = []
+    for fmt in formats:
+        path = stem.with_name(f"{stem.name}.{fmt}")
+        with atomic_file(path) as fh:
+            if fmt == "png":
+                _save_png(fig, fh)
+            else:
+                fig.savefig(fh, dpi=DPI, format=fmt)
+        paths.append(path)
+    if own:
+        layouts.save()
+    return paths
 
 
 def write_figures(
@@ -575,15 +1136,7 @@ def write_figures(
     """Write every figure of :data:`FIGURES` into the folder ``out`` in each of ``formats``
     (of :data:`FORMATS`; default PNG only), each file atomically (a killed run leaves the
     previous file, never a torn one)."""
-    from .errors import SettingError
-
-    bad = [f for f in formats if f not in FORMATS]
-    if bad or not formats:
-        raise SettingError(
-            f"formats must be a non-empty tuple of {', '.join(FORMATS)}, got {formats!r}"
-        )
-    from ._files import atomic_file
-
+    check_formats(formats)
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -595,16 +1148,7 @@ def write_figures(
         if canvas is not fig.canvas:  # the renderer's text and mathtext caches carry over
             canvas.figure = fig
             fig.set_canvas(canvas)
-        if layouts is not None:
-            _use_layouts(fig, layouts)
-        for fmt in formats:
-            path = folder / f"{stem}.{fmt}"
-            with atomic_file(path) as fh:
-                if fmt == "png":
-                    _save_png(fig, fh)
-                else:
-                    fig.savefig(fh, dpi=DPI, format=fmt)
-            paths.append(path)
+        paths += save_figure(fig, folder / stem, formats=formats, layouts=layouts)
     if layouts is not None:
         layouts.save()
     return paths

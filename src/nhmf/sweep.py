@@ -1162,10 +1162,21 @@ def format_table(summary: Sequence[dict[str, Any]]) -> str:
 
 
 def write_outputs(
-    spec: SweepSpec, rows: Sequence[dict[str, Any]], out: str | Path, *, figures: bool = True
+    spec: SweepSpec,
+    rows: Sequence[dict[str, Any]],
+    out: str | Path,
+    *,
+    figures: bool = True,
+    formats: tuple[str, ...] = ("png",),
 ) -> list[Path]:
     """Write ``sweep.csv``, ``sweep.json`` (spec, ranges, ρ, summary), ``summary.md`` and
-    the error-versus-parameter figure (PNG + SVG) into ``out``; each file atomically."""
+    (with ``figures``) the error-versus-parameter figure ``sweep_error`` in each of
+    ``formats`` (PNG by default, SVG on request, as for every command) into ``out``;
+    each file atomically."""
+    if figures:
+        from .plots import check_formats
+
+        check_formats(formats)
     prob = _cached_problem(spec)
     summary = summarize(rows)
     out = Path(out)
@@ -1178,7 +1189,7 @@ def write_outputs(
         "summary": summary,
         **prob.meta,
     }
-    title = f"{spec.system} sweep: {spec.samples} parameter sets, seed {spec.seed}"
+    title = f"{spec.system} sweep: {spec.samples} parameter sets (seed {spec.seed})"
     stepping = spec.integrator
     if spec.plant == "mujoco":  # the samples are friction coefficients on MuJoCo's plant
         lo, hi = spec.friction
@@ -1195,7 +1206,7 @@ def write_outputs(
         ),
     ]
     if figures:
-        written += _figure(rows, out, title)
+        written += _figure(rows, out, title, formats)
     return written
 
 
@@ -1203,37 +1214,14 @@ def _atomic(path: Path, text: str) -> Path:
     return _files.atomic_write(path, text)
 
 
-def _figure(rows: Sequence[dict[str, Any]], out: Path, title: str) -> list[Path]:
-    from .plots import _pyplot, parameter_label
+def _figure(
+    rows: Sequence[dict[str, Any]], out: Path, title: str, formats: tuple[str, ...]
+) -> list[Path]:
+    """``sweep_error.FMT`` (:func:`nhmf.plots.sweep_figure`) in each of ``formats``."""
+    from .plots import save_figure, sweep_figure
 
-    plt = _pyplot()
-    params = parameter_columns(rows)[:4]
-    fig, axes = plt.subplots(1, max(1, len(params)), figsize=(4.2 * max(1, len(params)), 3.6))
-    axes = np.atleast_1d(axes)
-    for ax, name in zip(axes, params or ["sample"], strict=False):
-        for kind in dict.fromkeys(r["controller"] for r in rows):
-            rs = [r for r in rows if r["controller"] == kind]
-            x = [r[name] for r in rs]
-            y = [
-                max(r["final_error"], 1e-16) if np.isfinite(r["final_error"]) else np.nan
-                for r in rs
-            ]
-            ax.scatter(x, y, s=10, label=kind)
-        ax.set_yscale("log")
-        ax.set_xlabel(parameter_label(name))
-        ax.set_ylabel(r"final error $\|q - q_d\|_\infty$ [m, rad]")
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    paths = []
-    for ext in ("png", "svg"):
-        p = out / f"sweep_error.{ext}"
-        with _files.atomic_file(p) as fh:
-            fig.savefig(fh, dpi=120, format=ext)
-        paths.append(p)
-    plt.close(fig)
-    return paths
+    fig = sweep_figure(rows, parameter_columns(rows), title=title)
+    return save_figure(fig, out / "sweep_error", formats=formats)
 
 
 def progress_bar(stream: Any = None) -> ProgressFn:

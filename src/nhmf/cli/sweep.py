@@ -93,6 +93,8 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
         _import_mujoco()
     elif getattr(args, "friction", None):
         raise SettingError("--friction applies to --plant mujoco only")
+    if getattr(args, "svg", False) and args.no_figures:
+        raise SettingError("--svg writes the figure as SVG too: drop --no-figures, or --svg")
     if args.resume is None:  # (a trajectory other than the circle: its own folder)
         traj = str(spec.trajectory)
         stem = "" if traj == "circle" else "-" + Path(traj).stem
@@ -145,7 +147,8 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
             file=sys.stderr,
         )
         return code
-    written = sweep.write_outputs(spec, rows, out, figures=not args.no_figures)
+    formats = ("png", "svg") if args.svg else ("png",)
+    written = sweep.write_outputs(spec, rows, out, figures=not args.no_figures, formats=formats)
     written.append(config.write(out, "sweep", sweep.spec_dict(spec)))
     partial.unlink(missing_ok=True)
     partial.with_suffix(sweep.SETTINGS_SUFFIX).unlink(missing_ok=True)
@@ -221,7 +224,7 @@ def add_parser(sub: Any, fmt: Any) -> None:
         help="robustness sweep: N sampled plants x every controller, in parallel",
         description="Sample N inertial parameter sets (seeded) in the system's ranges, run "
         "every controller on each, write sweep.csv (a row per run), sweep.json, summary.md "
-        "(the comparison table) and sweep_error.png/svg.",
+        "(the comparison table) and sweep_error.png (--svg: SVG too).",
     )
     sw.add_argument(
         "--config",
@@ -343,4 +346,7 @@ def add_parser(sub: Any, fmt: Any) -> None:
     )
     max_memory_option(sw)
     sw.add_argument("--no-figures", action="store_true", help="write the tables only")
+    sw.add_argument(
+        "--svg", action="store_true", help="write the figure as SVG too (default: PNG only)"
+    )
     sw.set_defaults(func=_cmd_sweep, subparser=sw)

@@ -7,7 +7,6 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import MissingExtraError
 from .loop import series
 
 
@@ -58,68 +57,11 @@ def format_comparison(results: Any, native: Any = None) -> str:
 
 
 def overlay_figure(
-    native: Any, results: Any, stem: str | Path, *, formats: tuple[str, ...] = ("png", "svg")
+    native: Any, results: Any, stem: str | Path, *, formats: tuple[str, ...] = ("png",)
 ) -> list[Path]:
-    """The two plants overlaid — path (x, y) with the desired one, λ(t), and the MuJoCo
-    plant's slip velocities (nhmf's plant has none) — as ``stem``.png (and .svg, as
+    """The two plants overlaid (:func:`nhmf.plots.plants_overlay`: the path with the
+    desired one, λ(t), the MuJoCo plant's slip speeds) as ``stem``.png (and .svg, as
     ``formats`` say), written atomically; returns the paths."""
-    from ..._files import atomic_file
+    from ...plots import plants_overlay, save_figure
 
-    try:
-        import matplotlib
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise MissingExtraError("matplotlib", "viz") from exc
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    s = series(results)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
-    ax = axes[0]
-    ax.plot(native.q[:, 0], native.q[:, 1], color="C0", label="nhmf plant [m]")
-    ax.plot(results.q[:, 0], results.q[:, 1], "--", color="C3", label="MuJoCo plant [m]")
-    # the desired path on top (thin, dotted), so that the actual paths cannot hide it
-    ax.plot(
-        results.q_d[:, 0], results.q_d[:, 1], ":", color="k", lw=1.2, label="desired [m]", zorder=5
-    )
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("$x$ [m]")
-    ax.set_ylabel("$y$ [m]")
-    ax.set_title("path")
-    ax = axes[1]
-    ax.plot(native.t, native.lambda_[:, 0], color="C0", label=r"$\lambda$ nhmf (constraint) [N]")
-    ax.plot(
-        results.t,
-        results.lambda_[:, 0],
-        "--",
-        color="C3",
-        label=r"$\lambda$ MuJoCo (contacts) [N]",
-    )
-    ax.set_xlabel("time $t$ [s]")
-    ax.set_ylabel(r"lateral force $\lambda$ [N]")
-    ax.set_title(r"$\lambda(t)$")
-    ax = axes[2]
-    rows = results.meta["mujoco"]["slip_rows"]
-    for i, name in enumerate(rows):
-        ax.plot(results.t, s["slip"][:, i], lw=1.0 if i else 1.6, label=f"{name} [m/s]")
-    ax.set_xlabel("time $t$ [s]")
-    ax.set_ylabel("slip velocity [m/s]")
-    ax.set_title("MuJoCo: slip (nhmf's plant: 0)")
-    ax.set_yscale("symlog", linthresh=1e-4)
-    for a in axes:
-        a.grid(True, alpha=0.3)
-        a.legend(fontsize=8)
-    meta = results.meta
-    fig.suptitle(
-        f"{meta.get('system')} on {meta.get('trajectory')}: nhmf's plant vs MuJoCo "
-        f"(mu = {meta['mujoco']['settings']['friction']:g})"
-    )
-    stem = Path(stem)
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    written = []
-    for fmt in formats:
-        path = stem.with_suffix(f".{fmt}")
-        with atomic_file(path) as fh:
-            fig.savefig(fh, dpi=120, format=fmt)
-        written.append(path)
-    plt.close(fig)
-    return written
+    return save_figure(plants_overlay(native, results), stem, formats=formats)
