@@ -125,6 +125,8 @@ def test_fig4_and_fig5_labels():
     assert ax4.get_ylabel() == r"$\lambda_d - \lambda$ [N]"
     assert ax4.get_xlabel() == "time t [s]"
     assert legend_texts(ax4) == [r"$\lambda_d - \lambda$ (no side slip) [N]"]
+    r = results()
+    assert np.array_equal(ax4.lines[0].get_ydata(), r.lambda_d[:, 0] - r.lambda_[:, 0])
     fig5 = plots.fig5_path(results())
     ax5 = fig5.axes[0]
     assert (ax5.get_xlabel(), ax5.get_ylabel()) == ("x [m]", "y [m]")
@@ -598,13 +600,15 @@ def test_chained_units_follow_the_chain():
     ]
 
 
-def _rows(diverged=0):
+def _rows(diverged=0, spread=True):
     rng = np.random.default_rng(3)
     rows = []
     mus = [0.05, 0.0987, 0.195, 0.385, 0.76, 1.5]
     for kind in ("robust", "adaptive", "computed-torque", "kinematic-pd"):
         for i, mu in enumerate(mus):
             err = 3.2e-3 if kind in ("robust", "computed-torque") else 3.6e-3 + 1e-4 * rng.random()
+            err = 1.6e-2 if kind == "kinematic-pd" and spread else err
+            err = 3.5e2 if kind == "adaptive" and i == 2 and spread else err
             if i < diverged and kind != "adaptive":
                 err = float("nan")
             rows.append({"sample": i, "controller": kind, "friction": mu, "final_error": err})
@@ -630,6 +634,12 @@ def test_sweep_figure_shows_diverged_runs_overlaps_and_a_geometric_axis():
     assert sizes == sorted(sizes, reverse=True)
     fig = plots.sweep_figure(_rows(), ["friction"])
     assert "diverged" not in " ".join(legend_texts(fig.axes[0]))
+    # final errors within a decade: a linear axis, so that close series stay apart
+    (ax,) = plots.sweep_figure(_rows(diverged=1, spread=False), ["friction"]).axes
+    assert ax.get_yscale() == "linear"
+    lo, hi = ax.get_ylim()
+    assert lo < 3.2e-3 and 3.7e-3 < lo + plots._DIVERGED_BAND * (hi - lo) < 3.9e-3
+    assert len(ax.get_xticks()) >= 3  # the log x axis: >= 3 labels
 
 
 def test_geometric_values_get_a_log_axis_and_uniform_ones_do_not():

@@ -340,10 +340,13 @@ def sub(k: int) -> str:
     return str(k).translate(_SUBSCRIPT)
 
 
-def log_tick_label(value: float) -> str:
-    """A log-axis tick label as plain text: 10⁻³, 2×10⁻³ (1, 2, 5, 10 and 100 plainly)."""
+def log_tick_label(value: float, *, decimal: bool = False) -> str:
+    """A log-axis tick label as plain text: 10⁻³, 2×10⁻³ (1 to 500 plainly; with
+    ``decimal`` every value as a decimal number, 0.05)."""
     if not (np.isfinite(value) and value > 0):
         return ""
+    if decimal:
+        return f"{value:.6g}"
     e = int(np.floor(np.log10(value) + 1e-9))
     m = value / 10.0**e
     mant = f"{m:.2g}"
@@ -362,8 +365,10 @@ def log_ticks(lo: float, hi: float) -> list[float]:
     e0, e1 = int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi)))
     if e1 - e0 >= 3:
         step = -(-(e1 - e0) // 7)
-        return [10.0**e for e in range(e0, e1 + 1) if e % step == 0 and lo <= 10.0**e <= hi]
-    ticks: list[float] = []
+        ticks = [10.0**e for e in range(e0, e1 + 1) if e % step == 0 and lo <= 10.0**e <= hi]
+        if len(ticks) >= 3:
+            return ticks
+    ticks = []
     for mantissas in ((1, 2, 5), (1, 2, 3, 5), tuple(range(1, 10))):
         ticks = [m * 10.0**e for e in range(e0, e1 + 1) for m in mantissas]
         ticks = [t for t in ticks if lo <= t <= hi]
@@ -390,8 +395,12 @@ def log_axis(ax: Any, curves: list[np.ndarray], *, axis: str = "y") -> None:
             bottom, top = top / 10.0, top * 10.0
         lo, hi = bottom / 2.0, top * 2.0
         (ax.set_ylim if axis == "y" else ax.set_xlim)(lo, hi)
-        which.set_major_locator(FixedLocator(log_ticks(lo, hi)))
-    which.set_major_formatter(FuncFormatter(lambda v, _pos: log_tick_label(v)))
+        ticks = log_ticks(lo, hi)
+        which.set_major_locator(FixedLocator(ticks))
+        decimal = bool(ticks) and all(1e-2 <= t < 1e3 for t in ticks)  # 0.05, 0.1, 2
+    else:
+        decimal = False
+    which.set_major_formatter(FuncFormatter(lambda v, _pos: log_tick_label(v, decimal=decimal)))
     which.set_minor_locator(NullLocator())
 
 
@@ -915,6 +924,7 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
             y = np.array([float(r["final_error"]) for r in rs])
             good = np.isfinite(y)
             mark, size = _SWEEP_MARKERS[i % len(_SWEEP_MARKERS)]
+            size *= 1.0 if len(rs) <= 50 else 0.4  # many points: smaller shapes
             n_bad = int((~good).sum())
             label = kind if not n_bad else f"{kind}: {n_bad} of {len(rs)} diverged"
             ax.scatter(
@@ -942,11 +952,21 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
                     zorder=3,
                     clip_on=False,
                 )
-        log_axis(ax, ok)
-        lo, hi = ax.get_ylim()
-        if any(not np.all(np.isfinite(e)) for e in err.values()):
-            hi = lo * (hi / lo) ** (1.0 / _DIVERGED_BAND)  # the band above the data
+        values = np.concatenate(ok) if ok else np.zeros(0)
+        values = values[values > 0]
+        if values.size and values.max() > 10.0 * values.min():  # spans decades: log
+            log_axis(ax, ok)
+            lo, hi = ax.get_ylim()
+            grow = lambda lo, hi: lo * (hi / lo) ** (1.0 / _DIVERGED_BAND)  # noqa: E731
+        else:  # within a decade: a linear axis tells the controllers apart
+            lo, hi = (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
+            pad = 0.08 * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1e-16)
+            lo, hi = lo - pad, hi + pad
             ax.set_ylim(lo, hi)
+            ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+            grow = lambda lo, hi: lo + (hi - lo) / _DIVERGED_BAND  # noqa: E731
+        if any(not np.all(np.isfinite(e)) for e in err.values()):
+            ax.set_ylim(lo, grow(lo, hi))  # the band above the data
             from matplotlib.patches import Rectangle
 
             ax.add_patch(
@@ -960,12 +980,13 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
                     zorder=0,
                 )
             )
-            ax.text(
-                0.01,
+            ax.text(  # where a tick label would be: never on a marker
+                -0.015,
                 0.5 * (1.0 + _DIVERGED_BAND),
                 "diverged",
                 transform=ax.transAxes,
                 fontsize=8,
+                ha="right",
                 va="center",
                 color="firebrick",
             )
@@ -973,6 +994,9 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
             log_axis(ax, [np.asarray(xs_all, dtype=float)], axis="x")
             a, b = ax.get_xlim()
             ax.set_xlim(a * 1.4, b / 1.4)  # log_axis' factor-2 margin, narrowed
+            from matplotlib.ticker import FixedLocator
+
+            ax.xaxis.set_major_locator(FixedLocator(log_ticks(*ax.get_xlim())))
         ax.set_xlabel(parameter_label(name))
         ax.set_ylabel(r"final error $\|q - q_d\|_\infty$: x, y [m]; θ [rad]")
     note = "; ".join(f"{a} and {b} coincide (concentric markers)" for a, b in same)
