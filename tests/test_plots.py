@@ -618,9 +618,10 @@ def _rows(diverged=0, spread=True):
 def test_sweep_figure_shows_diverged_runs_overlaps_and_a_geometric_axis():
     fig = plots.sweep_figure(_rows(diverged=2), ["friction"], title="t")
     (ax,) = fig.axes
-    labels = legend_texts(ax)
+    (legend,) = fig.legends  # one legend for every panel, over them
+    labels = [t.get_text() for t in legend.get_texts()]
     assert labels[0] == "robust: 2 of 6 diverged" and labels[1] == "adaptive"
-    title = ax.get_legend().get_title().get_text()
+    title = legend.get_title().get_text()
     assert "robust and computed-torque coincide" in title
     assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
     assert ax.get_xlabel() == "friction coefficient μ [1]"
@@ -628,18 +629,20 @@ def test_sweep_figure_shows_diverged_runs_overlaps_and_a_geometric_axis():
     robust_bad = ax.collections[1]
     pts = robust_bad.get_offsets()
     assert len(pts) == 2 and np.all(np.asarray(pts)[:, 1] > plots._DIVERGED_BAND)
-    assert len(ax.yaxis.get_major_locator()()) >= 3
+    assert len(plots.ticks(ax, "y")[0]) >= 3
+    assert plots._axis_ticks(ax, "y").upto == plots._DIVERGED_BAND  # no tick in the band
     # distinct hollow markers of decreasing size: a series under another stays visible
     sizes = [c.get_sizes()[0] for c in ax.collections if len(c.get_offsets())]
     assert sizes == sorted(sizes, reverse=True)
     fig = plots.sweep_figure(_rows(), ["friction"])
-    assert "diverged" not in " ".join(legend_texts(fig.axes[0]))
+    assert "diverged" not in " ".join(t.get_text() for t in fig.legends[0].get_texts())
     # final errors within a decade: a linear axis, so that close series stay apart
     (ax,) = plots.sweep_figure(_rows(diverged=1, spread=False), ["friction"]).axes
     assert ax.get_yscale() == "linear"
     lo, hi = ax.get_ylim()
     assert lo < 3.2e-3 and 3.7e-3 < lo + plots._DIVERGED_BAND * (hi - lo) < 3.9e-3
-    assert len(ax.get_xticks()) >= 3  # the log x axis: >= 3 labels
+    locs, labels = plots.ticks(ax, "x")  # the log x axis: >= 3 labels
+    assert len(locs) >= 3 and labels[:3] == ["0.05", "0.1", "0.2"]
 
 
 def test_geometric_values_get_a_log_axis_and_uniform_ones_do_not():
@@ -658,3 +661,29 @@ def test_svg_is_written_for_every_command_on_request_and_a_bad_format_refused(tm
     assert [p.name for p in plots.save_figure(fig, tmp_path / "x")] == ["x.png"]
     with pytest.raises(SettingError, match="png, svg.*'pdf'"):
         plots.save_figure(fig, tmp_path / "y", formats=("pdf",))
+
+
+def test_ticks_follow_the_limits_and_scale_when_drawn():
+    """The tick artists compute ticks from the axis as it is when the figure is drawn (a
+    user's set_xlim after the figure was made is honoured) and leave matplotlib's own tick
+    artists unbuilt."""
+    fig = plots.fig_torques(results())
+    ax = fig.axes[0]
+    ax.set_xlim(0.0, 0.5)
+    locs, labels = plots.ticks(ax, "x")
+    assert locs[0] == 0.0 and locs[-1] == 0.5 and labels[-1] == "0.5"
+    fig.canvas.draw()
+    assert len(ax.xaxis.get_major_ticks()) <= 1 and ax.xaxis.get_major_locator()() == []
+    ax = plots.fig_lyapunov(results()).axes[0]
+    locs, labels = plots.ticks(ax, "y")
+    lo, hi = ax.get_ylim()
+    assert all(lo <= v <= hi for v in locs) and len(locs) >= 3
+    power = re.compile(r"^(\d+(\.\d+)?|(\d×)?10[⁻⁰¹²³⁴⁵⁶⁷⁸⁹]+)$")  # 0.05, 2, 10⁻³, 2×10⁻³
+    assert labels and all(power.match(t) for t in labels), labels
+    # the axis label clears the tick labels once drawn
+    fig = plots.fig3_errors(results())
+    fig.canvas.draw()
+    ax = fig.axes[1]
+    label = ax.yaxis.label.get_window_extent()
+    widest = max(len(t) for t in plots.ticks(ax, "y")[1])
+    assert widest >= 3 and label.x1 < ax.bbox.x0 - 5

@@ -28,6 +28,7 @@ pixels.  Every function returns the matplotlib ``Figure`` so tests can inspect a
 
 from __future__ import annotations
 
+import functools
 import re
 from pathlib import Path
 from typing import Any
@@ -299,34 +300,190 @@ def _panels(
     unit = inner / sum(heights)
     axes: list[Any] = []
     top = h - m["top"]
-    for k, share in enumerate(heights):
+    for share in heights:
         bottom = top - share * unit
         rect = (m["left"] / w, bottom / h, (w - m["left"] - m["right"]) / w, share * unit / h)
         ax = fig.add_axes(rect, sharex=axes[0] if axes else None)
-        if k < len(heights) - 1:
-            ax.tick_params(labelbottom=False)
         axes.append(ax)
         top = bottom - m["gap"]
     axes[-1].set_xlabel("time t [s]")
     if title:
         axes[0].set_title(title, y=1.0)  # a fixed position: no search for overlaps
-    for ax in axes:
+    for k, ax in enumerate(axes):
         _style(ax)
+        if k < len(axes) - 1:  # the time axis is labelled on the bottom panel only
+            _axis_ticks(ax, "x").labels = False
     return fig, axes
 
 
 #: at most this many intervals between the ticks of a linear axis (fewer ticks, fewer
-#: artists to build and texts to draw than matplotlib's default for the width)
+#: texts to draw than matplotlib's default for the width)
 _TICK_BINS = 5
+#: tick length and the gap to its label [pt], matplotlib's defaults
+_TICK_LENGTH, _TICK_PAD = 3.5, 3.5
 
 
 def _style(ax: Any) -> None:
-    """The grid and the tick locators of every panel."""
-    from matplotlib.ticker import MaxNLocator
+    """Ticks, tick labels and grid of a panel, drawn by two :class:`_AxisTicks` (one per
+    axis) instead of matplotlib's per-tick artists."""
+    cls = _axis_ticks_class()
+    for which in ("x", "y"):
+        ax.add_artist(cls(ax, which))
+    _no_ticks(ax)
 
-    ax.grid(True, alpha=0.3)
-    for axis in (ax.xaxis, ax.yaxis):
-        axis.set_major_locator(MaxNLocator(_TICK_BINS, steps=[1, 2, 2.5, 5, 10]))
+
+def _no_ticks(ax: Any, which: str = "xy") -> None:
+    """No tick artists of matplotlib's own on the axes ``which`` of ``ax`` (a change of
+    scale installs its locators again)."""
+    from matplotlib.ticker import NullLocator
+
+    for axis in [ax.xaxis] * ("x" in which) + [ax.yaxis] * ("y" in which):
+        axis.set_major_locator(NullLocator())
+        axis.set_minor_locator(NullLocator())
+
+
+def _axis_ticks(ax: Any, which: str) -> Any:
+    """The :class:`_AxisTicks` of ``ax`` for axis ``which`` ("x" or "y")."""
+    cls = _axis_ticks_class()
+    return next(a for a in ax.artists if isinstance(a, cls) and a.which == which)
+
+
+def ticks(ax: Any, which: str = "y") -> tuple[list[float], list[str]]:
+    """The tick positions and labels drawn on axis ``which`` of a panel of this module,
+    for its current limits and scale (what the figure shows)."""
+    return _axis_ticks(ax, which).ticks()
+
+
+def _text(renderer: Any, gc: Any, x: float, y: float, text: str, prop: Any) -> None:
+    """Draw ``text`` with its baseline's left end at display (x, y) [px, from the bottom
+    left], as ``Text.draw`` does (a renderer that flips y counts from the top)."""
+    if renderer.flipy():
+        y = renderer.get_canvas_width_height()[1] - y
+    renderer.draw_text(gc, x, y, text, prop, 0.0, ismath=False)
+
+
+@functools.cache
+def _axis_ticks_class() -> Any:
+    """:class:`_AxisTicks`, defined on first use (it subclasses matplotlib's ``Artist``,
+    which this module does not import until a figure is drawn)."""
+    from matplotlib.artist import Artist
+
+    return type("_AxisTicks", (_AxisTicksMixin, Artist), {})
+
+
+class _AxisTicksMixin:
+    """The ticks, tick labels and grid lines of one axis of an Axes (``_AxisTicks``, a
+    matplotlib ``Artist``), computed when the figure is drawn from the axis' current
+    limits and scale: on a linear axis ``MaxNLocator(_TICK_BINS)`` labelled by
+    ``ScalarFormatter`` (a ×10ⁿ offset for small or large values), on a log axis
+    :func:`log_ticks` labelled by :func:`log_tick_label`.
+
+    Matplotlib draws every tick as five artists (two tick lines, a grid line, two labels)
+    built afresh for each figure, most of a figure's cost; this draws the grid and the
+    tick marks as one path each and the labels as plain texts, the same pictures.  It
+    also sets the axis label's distance (``labelpad``) so that the label clears the tick
+    labels, as matplotlib's own layout does.
+    """
+
+    zorder = 1.5  # the grid under the curves (matplotlib's "axes.axisbelow": "line")
+
+    def __init__(self, ax: Any, which: str, *, labels: bool = True) -> None:
+        from matplotlib.ticker import ScalarFormatter
+
+        artist: Any = super()
+        artist.__init__()  # matplotlib's Artist (see _axis_ticks_class)
+        self.ax, self.which, self.labels = ax, which, labels
+        self.upto = 1.0  # ticks up to this fraction of the axis (a band above: none)
+        self.axis = ax.xaxis if which == "x" else ax.yaxis
+        self.formatter = ScalarFormatter()
+        self.formatter.set_powerlimits((-3, 4))
+        artist.set_clip_on(False)
+
+    def ticks(self) -> tuple[list[float], list[str]]:
+        from matplotlib.ticker import MaxNLocator
+
+        lo, hi = sorted(float(v) for v in self.axis.get_view_interval())
+        if self.axis.get_scale() == "log":
+            if not (lo > 0 and hi > lo):
+                return [], []
+            locs = log_ticks(lo, hi)
+            decimal = bool(locs) and all(1e-2 <= t < 1e3 for t in locs)
+            return locs, [log_tick_label(v, decimal=decimal) for v in locs]
+        locator = MaxNLocator(_TICK_BINS, steps=[1, 2, 2.5, 5, 10])
+        eps = 1e-9 * max(hi - lo, abs(hi), 1e-300)
+        locs = [float(v) for v in locator.tick_values(lo, hi) if lo - eps <= v <= hi + eps]
+        self.formatter.set_axis(self.axis)
+        self.formatter.set_locs(locs)
+        return locs, [self.formatter(v) for v in locs]
+
+    def draw(self, renderer: Any) -> None:
+        import matplotlib
+        from matplotlib.font_manager import FontProperties
+        from matplotlib.path import Path as MplPath
+        from matplotlib.transforms import IdentityTransform
+
+        me: Any = self
+        if not me.get_visible():
+            return
+        ax, x_axis = self.ax, self.which == "x"
+        locs, labels = self.ticks()
+        box = ax.bbox
+        px = renderer.points_to_pixels(1.0)
+        length, pad = _TICK_LENGTH * px, _TICK_PAD * px
+        trans = ax.get_xaxis_transform() if x_axis else ax.get_yaxis_transform()
+        pts = (
+            list(trans.transform([(v, 0.0) if x_axis else (0.0, v) for v in locs])) if locs else []
+        )
+        if self.upto < 1.0:
+            end = (box.x0 + self.upto * box.width) if x_axis else (box.y0 + self.upto * box.height)
+            keep = [k for k, p in enumerate(pts) if p[0 if x_axis else 1] <= end + 0.5]
+            pts, labels = [pts[k] for k in keep], [labels[k] for k in keep]
+        grid, marks = [], []
+        for p in pts:
+            if x_axis:
+                grid += [(p[0], box.y0), (p[0], box.y1)]
+                marks += [(p[0], box.y0), (p[0], box.y0 - length)]
+            else:
+                grid += [(box.x0, p[1]), (box.x1, p[1])]
+                marks += [(box.x0, p[1]), (box.x0 - length, p[1])]
+        codes = [MplPath.MOVETO, MplPath.LINETO] * len(pts)
+        gc = renderer.new_gc()
+        gc.set_linewidth(matplotlib.rcParams["grid.linewidth"])
+        gc.set_foreground(matplotlib.rcParams["grid.color"])
+        gc.set_alpha(0.3)
+        gc.set_clip_rectangle(box)
+        if pts:
+            renderer.draw_path(gc, MplPath(grid, codes), IdentityTransform())
+        gc.restore()
+        gc = renderer.new_gc()
+        gc.set_linewidth(matplotlib.rcParams["xtick.major.width"])
+        gc.set_foreground("black")
+        if pts:
+            renderer.draw_path(gc, MplPath(marks, codes), IdentityTransform())
+        prop = FontProperties(size=matplotlib.rcParams["xtick.labelsize"])
+        extent = 0.0  # the largest label height (x) or width (y) [px]
+        for p, text in zip(pts, labels if self.labels else [], strict=False):
+            if not text:
+                continue
+            w, h, d = renderer.get_text_width_height_descent(text, prop, ismath=False)
+            if x_axis:
+                x, y = p[0] - w / 2.0, box.y0 - length - pad - (h - d)
+                extent = max(extent, h)
+            else:
+                x, y = box.x0 - length - pad - w, p[1] - h / 2.0 + d
+                extent = max(extent, w)
+            _text(renderer, gc, x, y, text, prop)
+        offset = self.formatter.get_offset() if self.axis.get_scale() != "log" else ""
+        if offset and self.labels:
+            w, h, d = renderer.get_text_width_height_descent(offset, prop, ismath=False)
+            if x_axis:
+                _text(renderer, gc, box.x1 - w, box.y0 - length - pad - 2 * h, offset, prop)
+            else:
+                _text(renderer, gc, box.x0, box.y1 + 0.4 * h, offset, prop)
+        gc.restore()
+        # the axis label clears the tick labels (matplotlib measures its own tick labels)
+        self.axis.labelpad = (length + pad + extent) / px + 4.0 if self.labels else 4.0
+        me.stale = False
 
 
 #: Unicode superscripts for exponents of log-axis tick labels (plain text, no mathtext)
@@ -380,12 +537,10 @@ def log_ticks(lo: float, hi: float) -> list[float]:
 def log_axis(ax: Any, curves: list[np.ndarray], *, axis: str = "y") -> None:
     """Make ``axis`` of ``ax`` logarithmic, fitted to the positive finite values of
     ``curves`` (at most :data:`_LOG_DECADES` decades below their maximum, a factor 2 of
-    margin), with the ticks of :func:`log_ticks` labelled by :func:`log_tick_label` and
-    no minor ticks."""
-    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
-
-    which = ax.yaxis if axis == "y" else ax.xaxis
+    margin); its ticks are those of :func:`log_ticks`, labelled by :func:`log_tick_label`
+    (:class:`_AxisTicks`)."""
     (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+    _no_ticks(ax, axis)
     finite = [c[np.isfinite(c) & (c > 0)] for c in curves]
     values = np.concatenate(finite) if finite else np.zeros(0)
     if values.size:
@@ -393,15 +548,7 @@ def log_axis(ax: Any, curves: list[np.ndarray], *, axis: str = "y") -> None:
         bottom = max(float(values.min()), top * 10.0**-_LOG_DECADES)
         if bottom >= top:
             bottom, top = top / 10.0, top * 10.0
-        lo, hi = bottom / 2.0, top * 2.0
-        (ax.set_ylim if axis == "y" else ax.set_xlim)(lo, hi)
-        ticks = log_ticks(lo, hi)
-        which.set_major_locator(FixedLocator(ticks))
-        decimal = bool(ticks) and all(1e-2 <= t < 1e3 for t in ticks)  # 0.05, 0.1, 2
-    else:
-        decimal = False
-    which.set_major_formatter(FuncFormatter(lambda v, _pos: log_tick_label(v, decimal=decimal)))
-    which.set_minor_locator(NullLocator())
+        (ax.set_ylim if axis == "y" else ax.set_xlim)(bottom / 2.0, top * 2.0)
 
 
 # ------------------------------------------------------------------ labels and units
@@ -545,8 +692,50 @@ def _clip_transient(
     return note
 
 
-def _legend(ax: Any, **kw: Any) -> Any:
-    return ax.legend(fontsize=9, framealpha=0.9, **kw)
+#: the corners a legend may take, matplotlib's names and (x, y) of the corner [axes fraction]
+_CORNERS = {
+    "upper right": (1, 1),
+    "upper left": (0, 1),
+    "lower right": (1, 0),
+    "lower left": (0, 0),
+}
+
+
+def _legend(ax: Any, *args: Any, **kw: Any) -> Any:
+    """``ax.legend`` in the corner (:data:`_CORNERS`) that covers the fewest drawn points
+    of its curves, from a size estimated from the entries (matplotlib's ``loc="best"``
+    measures the legend and tests every vertex against nine places: most of a figure's
+    legend cost)."""
+    if "loc" not in kw:
+        labels = list(args[1]) if len(args) > 1 else ax.get_legend_handles_labels()[1]
+        title = str(kw.get("title") or "")
+        rows = len(labels) + (title.count("\n") + 1 if title else 0)
+        width = min(
+            0.95, 0.012 * max((len(t) for t in [*labels, *title.split("\n")]), default=0) + 0.08
+        )
+        height = min(0.95, 0.075 * rows + 0.04)
+        to_axes = ax.transData + ax.transAxes.inverted()
+        pts = [
+            to_axes.transform(np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float))
+            for ln in ax.lines
+            if len(ln.get_xdata()) > 0
+        ]
+        for c in ax.collections:  # scatter markers, at their offsets
+            off = np.asarray(c.get_offsets(), dtype=float).reshape(-1, 2)
+            if len(off):
+                pts.append((c.get_offset_transform() + ax.transAxes.inverted()).transform(off))
+        xy = np.vstack(pts) if pts else np.zeros((0, 2))
+        xy = xy[np.all(np.isfinite(xy), axis=1)]
+
+        def covered(corner: tuple[int, int]) -> int:
+            cx, cy = corner
+            inx = xy[:, 0] >= 1 - width if cx else xy[:, 0] <= width
+            iny = xy[:, 1] >= 1 - height if cy else xy[:, 1] <= height
+            return int(np.count_nonzero(inx & iny))
+
+        kw["loc"] = min(_CORNERS, key=lambda name: covered(_CORNERS[name]))
+    kw.setdefault("fontsize", 9)
+    return ax.legend(*args, framealpha=0.9, **kw)
 
 
 # ------------------------------------------------------------------ the figures
@@ -663,8 +852,8 @@ def fig4_force_error(results: Results) -> Any:
     if controllable:
         _legend(ax)
         return fig
-    # the note is the legend's title, so that loc="best" keeps it off the curves
-    legend = _legend(ax, title=note, title_fontsize=8, loc="best")
+    # the note is the legend's title, so that the legend's corner keeps it off the curves
+    legend = _legend(ax, title=note, title_fontsize=8)
     legend.get_frame().set_facecolor("lightyellow")
     legend.set_gid("lambda-not-controllable")
     return fig
@@ -723,7 +912,7 @@ def fig5_path(results: Results) -> Any:
         ax.set_aspect("equal", adjustable="box")
     handles, labels = ax.get_legend_handles_labels()
     once = dict(zip(labels, handles, strict=True))  # each event label once
-    ax.legend(list(once.values()), list(once.keys()), fontsize=9, framealpha=0.9)
+    _legend(ax, list(once.values()), list(once.keys()))
     return fig
 
 
@@ -853,13 +1042,16 @@ def parameter_label(name: str) -> str:
 
 
 # ------------------------------------------------------------------ side-by-side panels
-def _row(size: tuple[float, float], n: int, *, title: str = "") -> tuple[Any, list[Any]]:
+def _row(
+    size: tuple[float, float], n: int, *, title: str = "", legend_room: float = 0.0
+) -> tuple[Any, list[Any]]:
     """A figure of ``size`` [in] with ``n`` panels side by side, each with its own fixed
-    margins (:data:`_MARGINS`), and ``title`` centred over them."""
+    margins (:data:`_MARGINS`), ``title`` centred over them and ``legend_room`` [in]
+    between the title and the panels (for a legend of the whole figure)."""
     fig = _figure(size)
     w, h = size
     m = _MARGINS
-    top = m["top"] + (0.15 if title else 0.0)
+    top = m["top"] + (0.15 if title else 0.0) + legend_room
     cell = w / n
     axes = []
     for k in range(n):
@@ -910,12 +1102,16 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
     :func:`geometric`."""
     params = list(params[:4]) or ["sample"]
     kinds = list(dict.fromkeys(r["controller"] for r in rows))
-    fig, axes = _row((4.4 * len(params), 4.2), len(params), title=title)
+    same = _coinciding(rows, kinds, params[0])
+    ncol = len(kinds) if len(params) > 1 else min(len(kinds), 2)
+    room = 0.2 * -(-len(kinds) // max(ncol, 1)) + (0.2 if same else 0.0) + 0.05
+    fig, axes = _row(
+        (max(4.4 * len(params), 6.4), 4.2 + room), len(params), title=title, legend_room=room
+    )
     err = {
         k: np.array([float(r["final_error"]) for r in rows if r["controller"] == k]) for k in kinds
     }
     ok = [e[np.isfinite(e)] for e in err.values()]
-    same = _coinciding(rows, kinds, params[0])
     for ax, name in zip(axes, params, strict=True):
         xs_all = [r[name] for r in rows]
         for i, kind in enumerate(kinds):
@@ -963,10 +1159,10 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
             pad = 0.08 * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1e-16)
             lo, hi = lo - pad, hi + pad
             ax.set_ylim(lo, hi)
-            ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
             grow = lambda lo, hi: lo + (hi - lo) / _DIVERGED_BAND  # noqa: E731
         if any(not np.all(np.isfinite(e)) for e in err.values()):
-            ax.set_ylim(lo, grow(lo, hi))  # the band above the data
+            ax.set_ylim(lo, grow(lo, hi))  # the band above the data, without ticks
+            _axis_ticks(ax, "y").upto = _DIVERGED_BAND
             from matplotlib.patches import Rectangle
 
             ax.add_patch(
@@ -994,14 +1190,22 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
             log_axis(ax, [np.asarray(xs_all, dtype=float)], axis="x")
             a, b = ax.get_xlim()
             ax.set_xlim(a * 1.4, b / 1.4)  # log_axis' factor-2 margin, narrowed
-            from matplotlib.ticker import FixedLocator
-
-            ax.xaxis.set_major_locator(FixedLocator(log_ticks(*ax.get_xlim())))
         ax.set_xlabel(parameter_label(name))
         ax.set_ylabel(r"final error $\|q - q_d\|_\infty$: x, y [m]; θ [rad]")
     note = "; ".join(f"{a} and {b} coincide (concentric markers)" for a, b in same)
-    legend = axes[0].legend(fontsize=8, framealpha=0.9, title=note or None, title_fontsize=7)
-    legend.set_zorder(5)
+    handles, labels = axes[0].get_legend_handles_labels()
+    h = fig.get_figheight()
+    fig.legend(  # one legend for every panel, in a row under the title: never on a marker
+        handles,
+        labels,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 1.0 - 0.42 / h),
+        ncol=ncol,
+        fontsize=8,
+        frameon=False,
+        title=note or None,
+        title_fontsize=8,
+    )
     return fig
 
 
@@ -1082,14 +1286,11 @@ def plants_overlay(native: Any, results: Any) -> Any:
     log_axis(slip, curves)
     lo, hi = slip.get_ylim()
     slip.set_ylim(max(lo, hi * 1e-5), hi)  # five decades: the creep and its transient
-    from matplotlib.ticker import FixedLocator
-
-    slip.yaxis.set_major_locator(FixedLocator(log_ticks(*slip.get_ylim())))
     slip.set_xlabel("time t [s]")
     slip.set_ylabel("|slip velocity| [m/s] (log)")
     slip.set_title("MuJoCo: slip speeds (nhmf's plant: 0)", y=1.0)
     for ax in (path, lam, slip):
-        ax.legend(fontsize=8, framealpha=0.9)
+        _legend(ax, fontsize=8)
     return fig
 
 
