@@ -687,3 +687,32 @@ def test_ticks_follow_the_limits_and_scale_when_drawn():
     label = ax.yaxis.label.get_window_extent()
     widest = max(len(t) for t in plots.ticks(ax, "y")[1])
     assert widest >= 3 and label.x1 < ax.bbox.x0 - 5
+
+
+def test_the_lean_import_of_the_command_draws_the_same_pixels(tmp_path):
+    """nhmf's command imports matplotlib without the 3-D toolkit and the generated
+    docstrings (plots.lean_matplotlib_import): the figures are the same, pixel for pixel,
+    and the process is left as it was (kwdoc restored, mplot3d importable)."""
+    import subprocess
+    import sys
+
+    code = """
+import sys, numpy as np
+from nhmf import paper, plots
+if sys.argv[1] == "lean":
+    plots.lean_matplotlib_import()
+    import matplotlib.artist
+    assert "mpl_toolkits.mplot3d" not in sys.modules
+    assert matplotlib.artist.kwdoc.__name__ == "kwdoc"  # restored
+fig = plots.fig4_force_error(paper.simulate(t_end=1.0))
+fig.canvas.draw()
+np.save(sys.argv[2], np.asarray(fig.canvas.buffer_rgba()))
+"""
+    for mode in ("lean", "plain"):
+        subprocess.run([sys.executable, "-c", code, mode, str(tmp_path / mode)], check=True)
+    lean, plain = np.load(tmp_path / "lean.npy"), np.load(tmp_path / "plain.npy")
+    assert np.array_equal(lean, plain)
+    plots.lean_matplotlib_import()  # matplotlib is imported here already: nothing changes
+    import matplotlib.artist
+
+    assert matplotlib.artist.kwdoc.__name__ == "kwdoc"

@@ -45,6 +45,42 @@ _BASE = {"x": ("x", "m"), "y": ("y", "m"), "theta": (r"\theta", "rad")}
 _LOG_DECADES = 16.0
 
 
+def lean_matplotlib_import() -> None:
+    """Import the parts of matplotlib the figures use, skipping two costs a command-line
+    process that only writes figures does not need: the 3-D toolkit
+    (``mpl_toolkits.mplot3d``, which ``matplotlib.projections`` imports for the "3d"
+    projection) and the generated property lists in the docstrings of every artist's
+    ``set()`` (``matplotlib.artist.kwdoc``, for ``help()``).  Together about a fifth of
+    the import's CPU.  For the ``nhmf`` command only (:func:`nhmf.cli._common.write_results`):
+    in that process ``projection="3d"`` is not registered and ``help(Line2D.set)`` lists
+    no properties; a library user's process imports matplotlib as usual.  Does nothing if
+    matplotlib's figures are imported already.
+    """
+    import sys
+    import warnings
+
+    if "matplotlib.figure" in sys.modules:
+        return
+    try:
+        import matplotlib.artist
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise MissingExtraError("matplotlib", "viz") from exc
+    kwdoc = matplotlib.artist.kwdoc
+    blocked = "mpl_toolkits.mplot3d" not in sys.modules
+    if blocked:
+        sys.modules["mpl_toolkits.mplot3d"] = None  # type: ignore[assignment]
+    matplotlib.artist.kwdoc = lambda artist: "(see the matplotlib documentation)"
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Unable to import Axes3D")
+            import matplotlib.backends.backend_agg
+            import matplotlib.figure
+    finally:
+        matplotlib.artist.kwdoc = kwdoc
+        if blocked:
+            del sys.modules["mpl_toolkits.mplot3d"]
+
+
 #: figures are saved at this resolution [dots per inch]
 DPI = 120
 

@@ -334,8 +334,9 @@ def write_results(
     results.meta["summary"] = report.summary(results)
     written = results.write(out / name, json_arrays=json_arrays)
     if figures:
-        from ..plots import write_figures
+        from ..plots import lean_matplotlib_import, write_figures
 
+        lean_matplotlib_import()  # this process draws figures only (no 3-D, no help())
         written += write_figures(results, out, formats=("png", "svg") if svg else ("png",))
     return written
 
