@@ -544,8 +544,8 @@ def test_a_spike_at_the_start_is_clipped_and_its_peak_stated():
     ax = plots.fig4_force_error(r).axes[0]
     lo, hi = ax.get_ylim()
     assert -1.0 < lo < 5.5 and 6.5 < hi < 9.0  # the rest fills the axis
-    (note,) = [t for t in ax.texts if t.get_gid() == "clipped-transient"]
-    assert "-60 N at t = 0.01 s" in note.get_text()
+    note = ax.get_legend().get_title().get_text()  # (the legend takes the emptiest corner)
+    assert "off scale: λ peaks at -60 N (t = 0.01 s)" in note and "not controllable" in note
     # λ itself, named by its constraint, where it cannot be controlled
     r.meta["constraint_names"] = ["no side slip at Q (axle middle)"]
     ax = plots.fig4_force_error(r).axes[0]
@@ -555,7 +555,7 @@ def test_a_spike_at_the_start_is_clipped_and_its_peak_stated():
     # no spike, no clipping
     smooth = dataclasses.replace(r, lambda_=np.full((r.t.size, 1), 6.0) + np.sin(r.t)[:, None])
     ax = plots.fig4_force_error(smooth).axes[0]
-    assert not [t for t in ax.texts if t.get_gid() == "clipped-transient"]
+    assert "off scale" not in ax.get_legend().get_title().get_text()
     assert ax.get_ylim()[0] < -0.1  # the set point 0 is on the axis
 
 
@@ -716,3 +716,18 @@ np.save(sys.argv[2], np.asarray(fig.canvas.buffer_rgba()))
     import matplotlib.artist
 
     assert matplotlib.artist.kwdoc.__name__ == "kwdoc"
+
+
+def test_a_saturated_start_of_the_torques_is_not_clipped():
+    r = synthetic()
+    r.meta.update(actuation="wheels", actuators=["left [N m]", "right [N m]"])
+    tau = np.column_stack([np.full(r.t.size, 0.1), np.full(r.t.size, -0.1)])
+    tau[:5] = [6.0, -6.0]  # at the limits for a moment
+    r = dataclasses.replace(r, tau=tau)
+    r.meta["torque_limits"] = [6.0, 6.0]
+    ax = plots.fig_torques(r).axes[0]
+    assert ax.get_ylim()[1] >= 6.0
+    r.meta["torque_limits"] = [60.0, 60.0]  # far from its limits: a spike, clipped
+    ax = plots.fig_torques(r).axes[0]
+    assert ax.get_ylim()[1] < 1.0
+    assert "left peaks at 6 N m" in ax.get_legend().get_title().get_text()

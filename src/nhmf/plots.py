@@ -686,12 +686,13 @@ _CLIP_RATIO = 3.0
 
 
 def _clip_transient(
-    ax: Any, t: np.ndarray, curves: list[np.ndarray], names: list[str], unit: str
+    ax: Any, t: np.ndarray, curves: list[np.ndarray], names: list[str], units: list[str]
 ) -> str | None:
     """Keep an initial spike from hiding the rest of a run: if within the first
     :data:`_TRANSIENT` of the duration the curves reach more than :data:`_CLIP_RATIO`
     times as far from the rest's middle as the rest does, fit the y axis to the rest and
-    write the clipped peak of each curve in the axes (the note is returned)."""
+    return the note that states each clipped curve's peak (``names[j]`` in ``units[j]``;
+    the figures put it in the legend's title, which takes the emptiest corner)."""
     t = np.asarray(t, dtype=float)
     if t.size < 3 or not curves:
         return None
@@ -712,62 +713,61 @@ def _clip_transient(
     for j, name in enumerate(names):
         k = int(np.argmax(far[:, j]))
         if far[k, j] > half * 1.15:
-            peaks.append(f"{name} {vals[k, j]:.3g} {unit} at t = {t[k]:.2g} s")
-    note = "clipped: " + "; ".join(peaks)
-    ax.text(
-        0.99,
-        0.03,
-        note,
-        transform=ax.transAxes,
-        ha="right",
-        va="bottom",
-        fontsize=8,
-        bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9},
-        gid="clipped-transient",
-    )
-    return note
+            peaks.append(f"{name} peaks at {vals[k, j]:.3g} {units[j]} (t = {t[k]:.2g} s)")
+    return "off scale: " + "; ".join(peaks)
 
 
-#: the corners a legend may take, matplotlib's names and (x, y) of the corner [axes fraction]
+#: the places a legend may take: matplotlib's names and the (x, y) of the legend's anchor
+#: corner [axes fraction; 0.5: centred]
 _CORNERS = {
-    "upper right": (1, 1),
-    "upper left": (0, 1),
-    "lower right": (1, 0),
-    "lower left": (0, 0),
+    "upper right": (1.0, 1.0),
+    "upper left": (0.0, 1.0),
+    "lower right": (1.0, 0.0),
+    "lower left": (0.0, 0.0),
+    "center": (0.5, 0.5),
 }
+#: a single marker (a start, an end, an event) weighs as many points of a curve
+_MARKER_WEIGHT = 1000.0
 
 
 def _legend(ax: Any, *args: Any, **kw: Any) -> Any:
-    """``ax.legend`` in the corner (:data:`_CORNERS`) that covers the fewest drawn points
-    of its curves, from a size estimated from the entries (matplotlib's ``loc="best"``
-    measures the legend and tests every vertex against nine places: most of a figure's
-    legend cost)."""
+    """``ax.legend`` at the place (:data:`_CORNERS`) that covers the fewest drawn points
+    of its curves (never a lone marker: :data:`_MARKER_WEIGHT`), from a size estimated
+    from the entries (matplotlib's ``loc="best"`` measures the legend and tests every
+    vertex against nine places: most of a figure's legend cost)."""
     if "loc" not in kw:
         labels = list(args[1]) if len(args) > 1 else ax.get_legend_handles_labels()[1]
         title = str(kw.get("title") or "")
         rows = len(labels) + (title.count("\n") + 1 if title else 0)
-        width = min(
-            0.95, 0.012 * max((len(t) for t in [*labels, *title.split("\n")]), default=0) + 0.08
-        )
+        longest = max((len(t) for t in [*labels, *title.split("\n")]), default=0)
+        width = min(0.95, 0.012 * longest + 0.08)
         height = min(0.95, 0.075 * rows + 0.04)
         to_axes = ax.transData + ax.transAxes.inverted()
-        pts = [
-            to_axes.transform(np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float))
-            for ln in ax.lines
-            if len(ln.get_xdata()) > 0
-        ]
+        pts, weights = [], []
+        for ln in ax.lines:
+            xy = np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float)
+            if len(xy) and ln.get_transform() is ax.transData:
+                pts.append(to_axes.transform(xy))
+                weights.append(np.full(len(xy), _MARKER_WEIGHT if len(xy) <= 2 else 1.0))
         for c in ax.collections:  # scatter markers, at their offsets
             off = np.asarray(c.get_offsets(), dtype=float).reshape(-1, 2)
             if len(off):
                 pts.append((c.get_offset_transform() + ax.transAxes.inverted()).transform(off))
+                weights.append(np.ones(len(off)))
         xy = np.vstack(pts) if pts else np.zeros((0, 2))
-        xy = xy[np.all(np.isfinite(xy), axis=1)]
+        w = np.concatenate(weights) if weights else np.zeros(0)
+        ok = np.all(np.isfinite(xy), axis=1)
+        xy, w = xy[ok], w[ok]
 
-        def covered(corner: tuple[int, int]) -> int:
-            cx, cy = corner
-            inx = xy[:, 0] >= 1 - width if cx else xy[:, 0] <= width
-            iny = xy[:, 1] >= 1 - height if cy else xy[:, 1] <= height
-            return int(np.count_nonzero(inx & iny))
+        def covered(anchor: tuple[float, float]) -> float:
+            lo = [a * (1.0 - size) for a, size in zip(anchor, (width, height), strict=True)]
+            inside = (
+                (xy[:, 0] >= lo[0])
+                & (xy[:, 0] <= lo[0] + width)
+                & (xy[:, 1] >= lo[1])
+                & (xy[:, 1] <= lo[1] + height)
+            )
+            return float(w[inside].sum())
 
         kw["loc"] = min(_CORNERS, key=lambda name: covered(_CORNERS[name]))
     kw.setdefault("fontsize", 9)
@@ -883,13 +883,13 @@ def fig4_force_error(results: Results) -> Any:
             )
             curves.append(lam_d)
             plain.append("set point λ" + (sub(j + 1) if m > 1 else ""))
-    _clip_transient(ax, results.t, curves, plain, "N")
+    clipped = _clip_transient(ax, results.t, curves, plain, ["N"] * len(curves))
     _mark_events([ax], results)
     if controllable:
-        _legend(ax)
+        _legend(ax, title=clipped, title_fontsize=8)
         return fig
     # the note is the legend's title, so that the legend's corner keeps it off the curves
-    legend = _legend(ax, title=note, title_fontsize=8)
+    legend = _legend(ax, title="\n".join(filter(None, [note, clipped])), title_fontsize=8)
     legend.get_frame().set_facecolor("lightyellow")
     legend.set_gid("lambda-not-controllable")
     return fig
@@ -997,11 +997,14 @@ def fig_torques(results: Results) -> Any:
         ax.set_ylabel("τ: " + units_by_name(plain, unit_of))
     else:
         ax.set_ylabel(f"τ [{unit_of[0] if unit_of else 'N m'}]")
-    _clip_transient(
-        ax, results.t, [results.tau[:, j] for j in range(results.tau.shape[1])], plain, ""
-    )
+    clipped = None
+    limits = results.meta.get("torque_limits")
+    saturated = limits is not None and np.nanmax(np.abs(results.tau)) >= 0.999 * min(limits)
+    if not saturated:  # a saturated start is what the figure must show: never clipped
+        taus = [results.tau[:, j] for j in range(results.tau.shape[1])]
+        clipped = _clip_transient(ax, results.t, taus, plain, unit_of)
     _mark_events([ax], results)
-    _legend(ax)
+    _legend(ax, title=clipped, title_fontsize=8)
     return fig
 
 
@@ -1306,7 +1309,7 @@ def plants_overlay(native: Any, results: Any) -> Any:
     path.set_title("path", y=1.0)
     _plot(lam, native.t, native.lambda_[:, 0], color="C0", label="λ nhmf (constraint) [N]")
     _plot(lam, results.t, results.lambda_[:, 0], "--", color="C3", label="λ MuJoCo (contacts) [N]")
-    _clip_transient(lam, results.t, [results.lambda_[:, 0]], ["λ MuJoCo"], "N")
+    clipped = _clip_transient(lam, results.t, [results.lambda_[:, 0]], ["λ MuJoCo"], ["N"])
     lam.set_xlabel("time t [s]")
     lam.set_ylabel("lateral force λ [N]")
     lam.set_title("lateral force λ(t)", y=1.0)
@@ -1326,7 +1329,7 @@ def plants_overlay(native: Any, results: Any) -> Any:
     slip.set_ylabel("|slip velocity| [m/s] (log)")
     slip.set_title("MuJoCo: slip speeds (nhmf's plant: 0)", y=1.0)
     for ax in (path, lam, slip):
-        _legend(ax, fontsize=8)
+        _legend(ax, fontsize=8, title=clipped if ax is lam else None, title_fontsize=8)
     return fig
 
 
