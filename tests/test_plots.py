@@ -545,7 +545,9 @@ def test_a_spike_at_the_start_is_clipped_and_its_peak_stated():
     lo, hi = ax.get_ylim()
     assert -1.0 < lo < 5.5 and 6.5 < hi < 9.0  # the rest fills the axis
     note = ax.get_legend().get_title().get_text()  # (the legend takes the emptiest corner)
-    assert "off scale: λ peaks at -60 N (t = 0.01 s)" in note and "not controllable" in note
+    assert (
+        "off scale: $\\lambda$ peaks at -60 N (t = 0.01 s)" in note and "not controllable" in note
+    )
     # λ itself, named by its constraint, where it cannot be controlled
     r.meta["constraint_names"] = ["no side slip at Q (axle middle)"]
     ax = plots.fig4_force_error(r).axes[0]

@@ -861,7 +861,7 @@ def fig4_force_error(results: Results) -> Any:
     curves, plain = [], []
     for j in range(m):
         s, sd = (f"_{{{j + 1}}}", f"_{{d,{j + 1}}}") if m > 1 else ("", "_d")
-        plain.append("λ" + (sub(j + 1) if m > 1 else ""))
+        plain.append(rf"$\lambda{sd} - \lambda{s}$" if controllable else rf"$\lambda{s}$")
         if controllable:
             curve = results.lambda_d[:, j] - results.lambda_[:, j]
             label = rf"$\lambda{sd} - \lambda{s}$ ({names[j]}) [N]"
