@@ -114,12 +114,13 @@ def _save_png(fig: Any, fh: Any) -> None:
 
     fig.canvas.draw()
     rgba = np.asarray(fig.canvas.buffer_rgba())
-    pixels = rgba[..., :3] if bool((rgba[..., 3] == 255).all()) else rgba
+    image = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1)
+    if bool((rgba[..., 3] == 255).all()):
+        image = image.convert("RGB")  # (in C: a fifth of numpy's slice and copy)
     info = PngImagePlugin.PngInfo()
     info.add_text(
         "Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/"
     )
-    image = Image.fromarray(np.ascontiguousarray(pixels))
     image.save(fh, format="png", pnginfo=info, dpi=(fig.dpi, fig.dpi), compress_level=_PNG_LEVEL)
 
 
