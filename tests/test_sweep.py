@@ -37,7 +37,8 @@ def test_sec4_robustness_200_inertia_sets_all_converge(tmp_path):
     assert max(r["settling_time"] for r in rows) <= 3.0
     written = sweep.write_outputs(spec, rows, tmp_path)
     names = {p.name for p in written}
-    assert {"sweep.csv", "sweep.json", "summary.md", "sweep_error.png", "sweep_error.svg"} <= names
+    assert {"sweep.csv", "sweep.json", "summary.md", "sweep_error.png"} <= names
+    assert "sweep_error.svg" not in names  # PNG by default, SVG on request (every command)
     table = list(csv.DictReader(io.StringIO((tmp_path / "sweep.csv").read_text())))
     assert len(table) == 200 and all(r["converged"] == "True" for r in table)
     assert "| robust | 200/200 |" in (tmp_path / "summary.md").read_text()
@@ -110,11 +111,18 @@ def test_cli_sweep_writes_the_table_and_figures(tmp_path, capsys):
             "sweep.json",
             "summary.md",
             "sweep_error.png",
-            "sweep_error.svg",
             "nhmf-manifest.json",
             "config.toml",
         ]
-    )  # no temporary or partial file left
+    )  # no temporary or partial file left; PNG only without --svg
+
+
+def test_cli_sweep_svg_on_request_and_not_with_no_figures(tmp_path, capsys):
+    base = ["sweep", "paper", "--samples", "1", "--workers", "1", "--t-end", "0.2"]
+    assert cli.main([*base, "--svg", "--out", str(tmp_path / "a")]) == 0
+    assert {"sweep_error.png", "sweep_error.svg"} <= {p.name for p in (tmp_path / "a").iterdir()}
+    assert cli.main([*base, "--svg", "--no-figures", "--out", str(tmp_path / "b")]) == 2
+    assert "--svg writes the figure as SVG too: drop --no-figures" in capsys.readouterr().err
 
 
 def test_urdf_base_sweep_bounds_rho_from_the_ranges():
@@ -988,7 +996,7 @@ def test_cli_condition_sweep_writes_its_table_figure_and_config(tmp_path, capsys
     argv += ["--controllers", "robust,computed-torque", "--sweep", "state-noise=0,1e-3"]
     argv += ["--disturbance", "sine:0.2@1"]
     assert cli.main(argv) == 0
-    for name in ("conditions.md", "sweep_state_noise.png", "sweep_state_noise.svg"):
+    for name in ("conditions.md", "sweep_state_noise.png"):
         assert (out / name).is_file()
     text = (out / "conditions.md").read_text()
     assert text.startswith("| state_noise | robust | computed-torque |")

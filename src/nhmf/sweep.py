@@ -1322,10 +1322,21 @@ def format_table(summary: Sequence[dict[str, Any]]) -> str:
 
 
 def write_outputs(
-    spec: SweepSpec, rows: Sequence[dict[str, Any]], out: str | Path, *, figures: bool = True
+    spec: SweepSpec,
+    rows: Sequence[dict[str, Any]],
+    out: str | Path,
+    *,
+    figures: bool = True,
+    formats: tuple[str, ...] = ("png",),
 ) -> list[Path]:
     """Write ``sweep.csv``, ``sweep.json`` (spec, ranges, ρ, summary), ``summary.md`` and
-    the error-versus-parameter figure (PNG + SVG) into ``out``; each file atomically."""
+    (with ``figures``) the error-versus-parameter figure ``sweep_error`` in each of
+    ``formats`` (PNG by default, SVG on request, as for every command) into ``out``;
+    each file atomically."""
+    if figures:
+        from .plots import check_formats
+
+        check_formats(formats)
     prob = _cached_problem(spec)
     summary = summarize(rows)
     out = Path(out)
@@ -1338,7 +1349,7 @@ def write_outputs(
         "summary": summary,
         **prob.meta,
     }
-    title = f"{spec.system} sweep: {spec.samples} parameter sets, seed {spec.seed}"
+    title = f"{spec.system} sweep: {spec.samples} parameter sets (seed {spec.seed})"
     if spec.sweep_condition is not None:
         title = f"{spec.system}: {spec.sweep_condition} swept on the nominal plant"
     stepping = spec.integrator
@@ -1359,9 +1370,9 @@ def write_outputs(
     if spec.sweep_condition is not None:
         written.append(_atomic(out / "conditions.md", condition_table(spec.sweep_condition, rows)))
     if figures:
-        written += _figure(rows, out, title)
+        written += _figure(rows, out, title, formats)
         if spec.sweep_condition is not None:
-            written += _condition_figure(spec.sweep_condition, rows, out, title)
+            written += _condition_figure(spec.sweep_condition, rows, out, title, formats)
     return written
 
 
@@ -1390,14 +1401,14 @@ def condition_table(name: str, rows: Sequence[dict[str, Any]]) -> str:
 
 
 def _condition_figure(
-    name: str, rows: Sequence[dict[str, Any]], out: Path, title: str
+    name: str, rows: Sequence[dict[str, Any]], out: Path, title: str, formats: tuple[str, ...]
 ) -> list[Path]:
-    """Final error and peak |τ| against the swept condition, per controller; a diverged
-    run is an ✕ on the top edge."""
-    from .plots import _pyplot
+    """``sweep_NAME.FMT``: final error and peak |τ| against the swept condition, per
+    controller; a diverged run is an ✕ on the top edge."""
+    from .plots import _figure, save_figure
 
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.6))
+    fig = _figure((9.0, 3.6))
+    axes = fig.subplots(1, 2)
     for k in dict.fromkeys(r["controller"] for r in rows):
         rs = sorted((r for r in rows if r["controller"] == k), key=lambda r: r[name])
         ok = [r for r in rs if not r.get("error")]
@@ -1423,51 +1434,21 @@ def _condition_figure(
     axes[0].legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    paths = []
-    for ext in ("png", "svg"):
-        p = out / f"sweep_{name}.{ext}"
-        with _files.atomic_file(p) as fh:
-            fig.savefig(fh, dpi=120, format=ext)
-        paths.append(p)
-    plt.close(fig)
-    return paths
+    return save_figure(fig, out / f"sweep_{name}", formats=formats)
 
 
 def _atomic(path: Path, text: str) -> Path:
     return _files.atomic_write(path, text)
 
 
-def _figure(rows: Sequence[dict[str, Any]], out: Path, title: str) -> list[Path]:
-    from .plots import _pyplot, parameter_label
+def _figure(
+    rows: Sequence[dict[str, Any]], out: Path, title: str, formats: tuple[str, ...]
+) -> list[Path]:
+    """``sweep_error.FMT`` (:func:`nhmf.plots.sweep_figure`) in each of ``formats``."""
+    from .plots import save_figure, sweep_figure
 
-    plt = _pyplot()
-    params = parameter_columns(rows)[:4]
-    fig, axes = plt.subplots(1, max(1, len(params)), figsize=(4.2 * max(1, len(params)), 3.6))
-    axes = np.atleast_1d(axes)
-    for ax, name in zip(axes, params or ["sample"], strict=False):
-        for kind in dict.fromkeys(r["controller"] for r in rows):
-            rs = [r for r in rows if r["controller"] == kind]
-            x = [r[name] for r in rs]
-            y = [
-                max(r["final_error"], 1e-16) if np.isfinite(r["final_error"]) else np.nan
-                for r in rs
-            ]
-            ax.scatter(x, y, s=10, label=kind)
-        ax.set_yscale("log")
-        ax.set_xlabel(parameter_label(name))
-        ax.set_ylabel(r"final error $\|q - q_d\|_\infty$ [m, rad]")
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    paths = []
-    for ext in ("png", "svg"):
-        p = out / f"sweep_error.{ext}"
-        with _files.atomic_file(p) as fh:
-            fig.savefig(fh, dpi=120, format=ext)
-        paths.append(p)
-    plt.close(fig)
-    return paths
+    fig = sweep_figure(rows, parameter_columns(rows), title=title)
+    return save_figure(fig, out / "sweep_error", formats=formats)
 
 
 def progress_bar(stream: Any = None) -> ProgressFn:
