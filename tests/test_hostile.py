@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from nhmf.cli import main
+from nhmf.cli._common import EXIT_RUN_FAILED
 
 #: values a careless or hostile user types where a number, a name or a path is expected
 NUMBERS = ["0", "-1", "1e-300", "1e300", "nan", "inf", "-inf", "0.02", "3", "1e9", "", "x", "--"]
@@ -94,7 +95,7 @@ def test_hostile_command_lines_end_in_one_line_or_an_answer(argv, tmp_path_facto
     err = capfd.readouterr().err
     event(f"exit {code}")
     assert "Traceback" not in err, (args, err)
-    assert code in (0, 1, 2), (args, code, err)
+    assert code in (0, 1, 2, EXIT_RUN_FAILED), (args, code, err)  # 3: a run that failed, kept
     if code:
         lines = [ln for ln in err.splitlines() if ln.startswith("nhmf: error:")]
         assert len(lines) == 1, (args, err)

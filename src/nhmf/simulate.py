@@ -268,17 +268,17 @@ def simulate(
 
     A returned state is always finite.  ``q_d`` is NaN where the trajectory gives no
     configuration (``Desired.q is None``).  ``beta_hat0`` starts the adaptive law's
-    estimate there (default ``controller.initial_beta_hat()``).  A
-    :class:`~nhmf.switching.SwitchedTrajectory` runs segment by segment, each in its
-    re-anchored chart (:func:`nhmf.switching.simulate_switched`).
+    estimate there (default ``controller.initial_beta_hat()``).  A trajectory run chart by
+    chart (:class:`~nhmf.switching.SwitchedTrajectory`: it has ``simulate_segments``) runs
+    segment by segment, each in its re-anchored chart
+    (:func:`nhmf.switching.simulate_switched`).
     """
-    from .switching import SwitchedTrajectory, simulate_switched
-
-    if isinstance(trajectory, SwitchedTrajectory):
+    segments = getattr(trajectory, "simulate_segments", None)
+    if segments is not None:
         if beta_hat0 is not None:
             raise SettingError("beta_hat0 applies to one chart's run, not to a switched trajectory")
-        return simulate_switched(
-            plant, controller, trajectory, q0=q0, qdot0=qdot0, eta0=eta0, lambda_d=lambda_d,
+        return segments(
+            plant, controller, q0=q0, qdot0=qdot0, eta0=eta0, lambda_d=lambda_d,
             options=options, progress=progress, meta=meta,
         )  # fmt: skip
     opts = options or SimOptions()

@@ -322,7 +322,7 @@ class SwitchedTrajectory(Trajectory):
     """A path tracked in the forward chart re-anchored along its heading (module
     docstring).  ``at(t)`` gives y_d, u_d in the chart active at t (``Desired.alpha`` its
     anchor) and q_d in the world; :func:`nhmf.simulate.simulate` runs it segment by
-    segment (:func:`simulate_switched`)."""
+    segment through :meth:`simulate_segments` (:func:`simulate_switched`)."""
 
     def __init__(
         self,
@@ -352,6 +352,13 @@ class SwitchedTrajectory(Trajectory):
             f"forward chart re-anchored along the desired heading (|psi - alpha| < pi/2, "
             f"switch at {self.threshold:.4g} rad)"
         )
+
+    def simulate_segments(self, plant: Any, controller: Any, **kwargs: Any) -> Any:
+        """The closed loop on this path, chart by chart (:func:`simulate_switched`; the
+        keywords of :func:`nhmf.simulate.simulate`).  :func:`~nhmf.simulate.simulate`
+        hands a trajectory that has this method to it, so the loop does not import the
+        switching that imports the loop."""
+        return simulate_switched(plant, controller, self, **kwargs)
 
     def plan(self, dt: float, steps: int | None = None) -> list[tuple[int, float]]:
         """The switches [(step k, α_k)] on the step grid t_k = k·dt (through ``steps``,
