@@ -62,6 +62,8 @@ RUN_KEYS: dict[str, Any] = {
     "track_scale": 1.0,
     "package_dirs": [],
     "xacro_args": {},
+    "arm": [],
+    "arm_trajectory": "hold",
 }
 GAIN_KEYS = ("K_e", "k0", "k1", "k2", "k3", "k_tail", "rho", "K_lambda", "eps")
 SECTIONS = {"run": ("nhmf", "run", "gains", "versions"), "sweep": ("nhmf", "sweep", "versions")}

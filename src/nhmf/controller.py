@@ -119,9 +119,12 @@ class Gains:
     eps: float = 2.0
     k_tail: tuple[float, ...] = ()
     """k₄, k₅, … for chains n > 3; missing ones repeat the last given k."""
+    k_arm: float = 2.0
+    """k_a [1/s], the arm joints' error rate: z_a = q̇_a,d − k_a (q_a − q_a,d)
+    (:mod:`nhmf.arm`; unused without an arm)."""
 
     def __post_init__(self) -> None:
-        for name in ("k0", "k1", "k2", "k3"):
+        for name in ("k0", "k1", "k2", "k3", "k_arm"):
             object.__setattr__(self, name, _checks.positive(getattr(self, name), name))
         if isinstance(self.k_tail, (str, bytes)) or not hasattr(self.k_tail, "__iter__"):
             raise SettingError(f"k_tail must be a sequence of gains, got {self.k_tail!r}")
@@ -297,9 +300,11 @@ class RobustMotionForceController:
             raise SettingError(
                 f"the chained-form law needs n >= 3; the chained form has n = {chained.n}"
             )
-        if constraints.p != 2:
+        arm = int(getattr(constraints, "n_arm", 0))  # an arm's joint rates (nhmf.arm)
+        if constraints.p - arm != 2:
             raise SettingError(
-                f"the law needs p = 2 independent velocities, got p = {constraints.p}"
+                f"the law needs p = 2 independent velocities{' of the base' if arm else ''}, "
+                f"got p = {constraints.p - arm}"
             )
         if model.n != constraints.n or chained.n > constraints.n:
             raise ShapeError("model/constraints/chained n", (constraints.n,), (model.n, chained.n))

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,7 @@ from . import _checks
 from .errors import SettingError, TrajectoryError, option, setting
 from .scenario import (
     URDF_CAR_SCENARIO,
+    URDF_EPS,
     URDF_SCENARIO,
     URDF_TRAJECTORIES,
     Scenario,
@@ -85,8 +86,17 @@ class RobotOptions:
     """The driven wheels' URDF ``<dynamics damping friction>`` (:data:`nhmf.friction.MODES`):
     in the plant and the controller's model (``model``), in the plant only, an unmodelled
     disturbance (``hide``), or in neither (``ignore``)."""
+    arm: tuple[str, ...] = ()
+    """Actuated non-wheel joints left free (``("all",)``: every one), moved under the law
+    with the base (:mod:`nhmf.arm`); empty: every non-wheel joint locked."""
 
     def __post_init__(self) -> None:
+        arm = self.arm
+        if isinstance(arm, str):
+            arm = tuple(a.strip() for a in arm.split(",") if a.strip())
+        if not all(isinstance(a, str) and a for a in arm):
+            raise SettingError(f"{setting('arm')} names joints (or 'all'); got {self.arm!r}")
+        object.__setattr__(self, "arm", tuple(arm))
         if self.wheels is not None:
             names = tuple(str(w) for w in self.wheels)
             if len(names) != 2 or not all(names):
@@ -159,6 +169,8 @@ class Robot:
     without the joint friction (None: :attr:`model`)."""
     friction_info: dict[str, Any] = field(default_factory=dict, repr=False)
     """What a run records of the joint friction (``meta["joint_friction"]``)."""
+    arm: tuple[Any, ...] = ()
+    """The free arm joints (:class:`nhmf.arm.ArmJoint`, in q's order after the base)."""
 
     @property
     def name(self) -> str:
@@ -181,7 +193,7 @@ class Robot:
     def torque_limits(self) -> tuple[float, ...] | None:
         """The actuators' ``<limit effort>`` [N m] when every one has a limit > 0, else None
         (differential: per wheel; skid-steer: per side, the sum; car-like: drive, steering)."""
-        effort = self.geometry.effort
+        effort = tuple(self.geometry.effort) + tuple(a.effort for a in self.arm)
         if all(e is not None and e > 0 for e in effort):
             return tuple(float(e) for e in effort if e is not None)
         return None
@@ -192,12 +204,15 @@ class Robot:
         if geom.kind == "car-like":
             drive = ", ".join(w.joint for w in geom.drive)
             return [f"drive torque over {drive} [N m]", f"{geom.steering[0]} torque [N m]"]
+        arm = [
+            f"{a.name} {'force [N]' if a.type == 'prismatic' else 'torque [N m]'}" for a in self.arm
+        ]
         if geom.kind == "skid-steer":
             return [
                 f"{side} side torque, split over {', '.join(joints)} [N m]"
                 for side, joints in zip(("left", "right"), geom.sides, strict=True)
-            ]
-        return [f"{geom.left.joint} torque [N m]", f"{geom.right.joint} torque [N m]"]
+            ] + arm
+        return [f"{geom.left.joint} torque [N m]", f"{geom.right.joint} torque [N m]", *arm]
 
     def wheels_meta(self) -> dict[str, Any]:
         """What a run records of the base's geometry (``meta["wheels"]``)."""
@@ -236,12 +251,34 @@ class Robot:
         speed: float | None = None,
         t_end: float = 60.0,
         gains: Any = None,
+        arm_trajectory: Any = "hold",
     ) -> Setup:
         """The closed-loop problem on this base (module docstring): ``radius`` [m] and
         ``speed`` [m/s] of a named trajectory (default: :attr:`scenario`'s), the horizon
         ``t_end`` [s], and ``gains`` (default: the scenario's, with K_e = 5·D(0), a nominal
-        β₀ = the model's β, ρ = 0.2‖β₀‖ and ε = max(20, ρ), :func:`nhmf.scenario.urdf_gains`)."""
+        β₀ = the model's β, ρ = 0.2‖β₀‖ and ε = max(20, ρ), :func:`nhmf.scenario.urdf_gains`).
+        A robot with an arm (:attr:`arm`) follows ``arm_trajectory`` with it (``hold``,
+        ``sine``, a CSV path or an :class:`nhmf.arm.ArmMotion`; :mod:`nhmf.arm`)."""
         from .controller import RobustMotionForceController
+
+        motion = None
+        if self.arm:
+            from .arm import ArmMotion, arm_motion
+
+            motion = (
+                arm_trajectory
+                if isinstance(arm_trajectory, ArmMotion)
+                else arm_motion(arm_trajectory, self.arm)
+            )
+            if trajectory == "figure-eight":
+                raise SettingError(
+                    "an arm runs on one chart: the figure-eight switches charts (use circle or "
+                    "lane-change with --arm)"
+                )
+        elif arm_trajectory != "hold":
+            raise SettingError(
+                f"{self.name} is read without an arm: {option('arm_trajectory')} needs {option('arm')}"
+            )
 
         if not isinstance(trajectory, PathSamples) and trajectory not in URDF_TRAJECTORIES:
             raise SettingError(
@@ -277,10 +314,29 @@ class Robot:
         basis, beta0 = friction_basis(law)
         rigid = law if law.joint_friction is None else law.with_joint_friction(None)
         g = gains or urdf_gains(sc, rigid)  # ρ from the inertial parameters (friction_basis)
-        ctrl = RobustMotionForceController(
-            law, self.constraints, chained, g, basis=basis,
-            beta0=law.beta if basis is None else beta0,
-        )  # fmt: skip
+        beta = law.beta if basis is None else beta0
+        if motion is not None:
+            from .arm import ArmMotionForceController, ArmTrajectory, relative_basis
+
+            basis, beta = relative_basis(law)  # ρ relative per parameter (arm.relative_basis)
+            if gains is None:  # ρ from the inertial parameters, as without an arm
+                rho = sc.rho_fraction * float(np.linalg.norm(relative_basis(rigid)[1]))
+                g = replace(g, rho=rho, eps=max(URDF_EPS, rho))
+            from .switching import SwitchedTrajectory
+
+            if isinstance(traj, SwitchedTrajectory):
+                raise SettingError(
+                    "an arm runs on one chart: this path needs chart switching (give one that "
+                    "keeps moving along x or keeps turning one way)"
+                )
+            traj = ArmTrajectory(traj, motion)
+            ctrl: Any = ArmMotionForceController(
+                law, self.constraints, chained, g, basis=basis, beta0=beta
+            )
+        else:
+            ctrl = RobustMotionForceController(
+                law, self.constraints, chained, g, basis=basis, beta0=beta
+            )
         return Setup(
             robot=self,
             chained=chained,
@@ -335,13 +391,21 @@ class Setup:
         base; default the scenario's), moving with the desired chained velocity."""
         model, traj = self.robot.model, self.trajectory
         des0: Any = traj.at(0.0)
-        k = len(des0.q)
+        k = len(des0.y) if not self.robot.arm else len(des0.q) - len(self.robot.arm)
         names = "(x, y, theta)" if k == 3 else "(x, y, theta, steering)"
         off = _checks.vector(
             self.scenario.offset if offset is None else offset, k, f"offset {names}"
         )
         q0 = np.zeros(model.n)
-        q0[:k] = des0.q + off
+        q0[:k] = des0.q[:k] + off
+        if self.robot.arm:  # the arm on its desired motion (its own error starts at 0)
+            cons = self.robot.constraints
+            q0[k:] = des0.qa
+            check_start(self.chained, q0[:k], des0)
+            qdot0 = np.concatenate(
+                [moving_start(cons.base, self.chained, q0[:k], des0), des0.qa_dot]
+            )
+            return q0, qdot0
         check_start(self.chained, q0, des0)
         return q0, moving_start(self.robot.constraints, self.chained, q0, des0)
 
@@ -369,6 +433,26 @@ class Setup:
             "actuators": robot.actuators(),
             "package_dirs": list(robot.options.package_dirs) or None,
             "joint_friction": robot.friction_info,
+            **({"arm": self.arm_meta()} if robot.arm else {}),
+        }
+
+    def arm_meta(self) -> dict[str, Any]:
+        """What a run records of the arm (``meta["arm"]``): its joints, their coordinates
+        in q, limits, efforts, reference pose, the desired motion and the gain k_a."""
+        robot = self.robot
+        motion = self.trajectory.motion  # type: ignore[attr-defined]
+        return {
+            "joints": [a.name for a in robot.arm],
+            "index": [a.index for a in robot.arm],
+            "type": [a.type for a in robot.arm],
+            "lower": [a.lower for a in robot.arm],
+            "upper": [a.upper for a in robot.arm],
+            "effort": [a.effort for a in robot.arm],
+            "reference": [a.reference for a in robot.arm],
+            "trajectory": motion.label,
+            "sine_frequency": motion.frequency if motion.kind == "sine" else None,
+            "sine_stroke": None if motion.stroke is None else motion.stroke.tolist(),
+            "k_arm": self.controller.gains.k_arm,
         }
 
 
@@ -385,13 +469,15 @@ def read_robot(
     roles: Mapping[str, str] | None = None,
     xacro_args: Mapping[str, str] | None = None,
     joint_friction: str = "model",
+    arm: Sequence[str] | str = (),
 ) -> Robot:
     """Read the URDF mobile base ``robot`` (a path, a robot name such as ``"tiago"``, or
     ``PACKAGE:NAME``) once into a :class:`Robot` (module docstring).
 
     The options are those of :class:`RobotOptions` (give either ``options`` or the
     keywords).  Every moving joint that is not a driven wheel (or, car-like, the steering
-    joint) is locked (at ``lock``'s values, else 0); with ``wheel_model="massless"`` the
+    joint) or named in ``arm`` (:mod:`nhmf.arm`) is locked (at ``lock``'s values, else 0);
+    with ``wheel_model="massless"`` the
     wheels are locked too.  A :class:`Robot` given as ``robot`` is returned as it is.
 
     Raises
@@ -416,6 +502,7 @@ def read_robot(
             roles=roles,  # type: ignore[arg-type]
             xacro_args=xacro_args,  # type: ignore[arg-type]
             joint_friction=joint_friction,
+            arm=arm,  # type: ignore[arg-type]
         )
     from .bases import classify
     from .robots import resolve
@@ -452,6 +539,11 @@ def _car(
     from .model import load
 
     desc = description
+    if options.arm:
+        raise SettingError(
+            f"{desc.name} is a car-like base: {option('arm')} applies to differential and "
+            "skid-steer bases"
+        )
     if options.wheel_model != "massless":
         raise SettingError(
             f"{desc.name} is a car-like base: only the massless wheel model applies "
@@ -491,6 +583,11 @@ def _diffdrive(
         )
     _warn_limited_wheels(desc, geom.driven_joints)
     locks = dict(options.lock) or None
+    if options.arm:
+        return _with_arm(
+            given=given, path=path, sha256=sha256, description=desc,
+            classification=classification, options=options, geom=geom, locks=locks,
+        )  # fmt: skip
     if options.wheel_model == "full":
         model = load(desc, keep=list(geom.wheel_joints), lock=locks)
         names = model.coordinate_names
@@ -507,8 +604,42 @@ def _diffdrive(
     )  # fmt: skip
 
 
+def _with_arm(
+    *, given: str, path: Path, sha256: str, description: Any, classification: Any,
+    options: RobotOptions, geom: Any, locks: dict[str, float] | None,
+) -> Robot:  # fmt: skip
+    """A differential or skid-steer base carrying free arm joints (:mod:`nhmf.arm`):
+    q = (x, y, θ, the arm joints), the massless wheel model."""
+    from .arm import ArmConstraints, WheelColumns, arm_joint_names, arm_joints
+    from .diffdrive import DiffDriveConstraints
+    from .model import load
+
+    desc = description
+    names = arm_joint_names(desc, classification, options.arm)
+    if options.wheel_model != "massless":
+        raise SettingError(
+            f"{option('arm')} takes the massless wheel model (drop {option('wheel_model')} full)"
+        )
+    clash = sorted(set(names) & set(locks or {}))
+    if clash:
+        raise SettingError(f"joint {clash[0]!r} is both an arm joint and locked; drop one")
+    model = load(desc, keep=names, lock=locks)
+    joints = arm_joints(desc, names, model.coordinate_names)
+    if [a.index for a in joints] != list(range(3, model.n)):  # pragma: no cover - load's order
+        raise SettingError(f"the arm's coordinates are not q[3:] of {model.coordinate_names}")
+    cons = ArmConstraints(DiffDriveConstraints(geom), len(joints))
+    plant, law, info = with_joint_friction(
+        model, desc, geom, cons, options.joint_friction, transmission=WheelColumns(cons)
+    )
+    return Robot(
+        given=given, path=path, sha256=sha256, description=desc,
+        classification=classification, geometry=geom, model=plant, constraints=cons,
+        options=options, law_model=law, friction_info=info, arm=joints,
+    )  # fmt: skip
+
+
 def with_joint_friction(
-    model: Any, desc: Any, geom: Any, cons: Any, mode: str
+    model: Any, desc: Any, geom: Any, cons: Any, mode: str, *, transmission: Any = None
 ) -> tuple[Any, Any, dict[str, Any]]:
     """(plant model, controller's model, what a run records) of a differential or
     skid-steer base under joint-friction ``mode`` (:data:`nhmf.friction.MODES`): the
@@ -519,7 +650,7 @@ def with_joint_friction(
     columns = (
         [list(side) for side in geom.sides] if geom.sides[0] else [[j] for j in geom.wheel_joints]
     )
-    jf = from_urdf(desc, columns, cons)
+    jf = from_urdf(desc, columns, cons if transmission is None else transmission)
     if jf is None or mode == "ignore":
         info: dict[str, Any] = {"mode": mode if jf is not None else "none"}
         if jf is not None:

@@ -85,14 +85,17 @@ def build_urdf_base(
     roles: Mapping[str, str] | None = None,
     xacro_args: Mapping[str, str] | None = None,
     joint_friction: str = "model",
+    arm: Sequence[str] | str = (),
+    arm_trajectory: Any = "hold",
 ) -> Setup:
     """A URDF mobile base on a trajectory: :func:`nhmf.robot.read_robot` (the base's kind,
     geometry, model and constraints; ``wheel_model``, ``wheel_radius``, ``lock``,
     ``wheels``, ``track_scale``, ``package_dirs``, ``roles`` (any joint's role,
     :func:`nhmf.bases.classify`), ``xacro_args``, ``joint_friction``: the driven wheels'
     URDF ``<dynamics>`` in the plant and the controller's model, the plant only, or
-    neither, :data:`nhmf.friction.MODES`) then :meth:`Robot.setup` (chained form,
-    trajectory, controller; ``radius``, ``speed``, ``t_end``, ``gains``)."""
+    neither, :data:`nhmf.friction.MODES`, ``arm``: free arm joints, :mod:`nhmf.arm`) then
+    :meth:`Robot.setup` (chained form, trajectory, controller; ``radius``, ``speed``,
+    ``t_end``, ``gains``, ``arm_trajectory``)."""
     base = _robot(
         robot,
         wheel_model=wheel_model,
@@ -104,8 +107,12 @@ def build_urdf_base(
         roles=roles,
         xacro_args=xacro_args,
         joint_friction=joint_friction,
+        arm=arm,
     )
-    return base.setup(trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains)
+    return base.setup(
+        trajectory, radius=radius, speed=speed, t_end=t_end, gains=gains,
+        arm_trajectory=arm_trajectory,
+    )  # fmt: skip
 
 
 def _robot(robot: str | Robot, **options: Any) -> Robot:
@@ -155,6 +162,8 @@ def simulate_urdf_base(
     roles: Mapping[str, str] | None = None,
     xacro_args: Mapping[str, str] | None = None,
     joint_friction: str = "model",
+    arm: Sequence[str] | str = (),
+    arm_trajectory: Any = "hold",
 ) -> Results:
     """Close the loop on a URDF mobile base (wheel torques by default).
 
@@ -165,6 +174,8 @@ def simulate_urdf_base(
     steering angle), moving with the desired chained velocity.  ``saturate`` clips the
     actuator torques at the URDF's ``<limit effort>`` (when every actuator has one); the
     fraction of saturated samples is reported in ``meta["saturated_fraction"]``.
+    ``arm`` leaves those joints free and moves them along ``arm_trajectory`` under the same
+    law (:mod:`nhmf.arm`; their torques are τ's last entries, their limits too).
     """
     setup = build_urdf_base(
         robot,
@@ -182,6 +193,8 @@ def simulate_urdf_base(
         roles=roles,
         xacro_args=xacro_args,
         joint_friction=joint_friction,
+        arm=arm,
+        arm_trajectory=arm_trajectory,
     )
     model = setup.model
     q0, qdot0 = setup.start(offset)
@@ -340,6 +353,8 @@ def format_summary(results: Results) -> str:
             text += "\n  " + joint_friction_summary(m["joint_friction"])
         final = float(np.linalg.norm(results.q[-1, :2] - results.q_d[-1, :2]))
         text += f"\n  final position error |(x, y) - (x_d, y_d)| = {final:.3e} m"
+    if m.get("arm"):
+        text += "\n  " + arm_summary(results)
     if m.get("chart_switches"):
         sw = m["chart_switches"]
         jump = (
@@ -357,6 +372,19 @@ def format_summary(results: Results) -> str:
             f"{[round(100 * f, 2) for f in m['saturated_fraction']]} % of the samples"
         )
     return text
+
+
+def arm_summary(results: Results) -> str:
+    """One line of a run summary on the arm (``meta["arm"]``): its joints, desired motion
+    and final and peak joint errors |q_a − q_a,d| [rad, or m for a prismatic joint]."""
+    arm = results.meta["arm"]
+    idx = list(arm["index"])
+    err = np.abs(results.q[:, idx] - results.q_d[:, idx])
+    return (
+        f"arm {', '.join(arm['joints'])} on {arm['trajectory']} (k_arm = {arm['k_arm']:g} 1/s): "
+        f"final max |q_a - q_a,d| = {float(err[-1].max()):.3e}, peak {float(err.max()):.3e} "
+        "(rad; m for prismatic joints)"
+    )
 
 
 def joint_friction_summary(info: dict[str, Any]) -> str:

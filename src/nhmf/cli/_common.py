@@ -367,6 +367,7 @@ def robot_options(args: argparse.Namespace) -> dict[str, Any]:
         "lock": dict(args.lock) if args.lock else None,
         "xacro_args": xacro_args(args) or None,
         "joint_friction": getattr(args, "joint_friction", "model"),
+        **({"arm": tuple(args.arm)} if getattr(args, "arm", None) else {}),
     }
 
 

@@ -57,6 +57,8 @@ RUN_CONFIG_DESTS = {
     "track_scale": "track_scale",
     "package_dirs": "package_dir",
     "xacro_args": "xacro_arg",
+    "arm": "arm",
+    "arm_trajectory": "arm_trajectory",
 }
 
 
@@ -82,6 +84,8 @@ def _apply_run_config(args: argparse.Namespace) -> Any:
             value = [f"{k}={v}" for k, v in value.items()] or None
         elif key == "xacro_args":
             value = [f"{k}:={v}" for k, v in value.items()] or None
+        elif key == "arm":
+            value = list(value) or None
         setattr(args, dest, value)
     if args.xacro_arg:
         from ..urdf import XACRO_ARGS, parse_xacro_args
@@ -133,7 +137,9 @@ def _run_settings(
     out = {
         key: getattr(args, dest)
         for key, dest in RUN_CONFIG_DESTS.items()
-        if key not in ("saturate", "lock", "wheels", "package_dirs", "roles", "xacro_args")
+        if key
+        not in ("saturate", "lock", "wheels", "package_dirs", "roles", "xacro_args", "arm")
+        + (() if args.arm else ("arm_trajectory",))
     }
     out.update(
         t_end=kwargs["t_end"],
@@ -145,6 +151,10 @@ def _run_settings(
         roles=base_kwargs(args).get("roles", {}),
         xacro_args=xacro_args(args),
     )
+    if args.arm:  # (only then: a run without an arm writes the file it always wrote)
+        out["arm"] = list(args.arm)
+        if args.arm_trajectory not in ("hold", "sine"):
+            out["arm_trajectory"] = str(Path(args.arm_trajectory).resolve())
     if robot is not None:
         out["robot_path"] = str(robot.path.resolve())
         out["robot_sha256"] = robot.sha256
@@ -191,6 +201,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             "--wheels": args.wheels is not None,
             "--track-scale": args.track_scale != 1.0,
             "--package-dir": bool(args.package_dir),
+            "--arm": bool(args.arm),
+            "--arm-trajectory": args.arm_trajectory != "hold",
         }
         given = [opt for opt, used in urdf_only.items() if used]
         if given:
@@ -228,6 +240,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             robot.description.resolve_meshes(args.package_dir or None)
             viz.visual_model(robot.model, args.package_dir or None)
         if settings is not None:
+            if args.arm:
+                raise SettingError(
+                    "--plant mujoco does not move an arm yet: drop --arm (or run on nhmf's plant)"
+                )
             return _run_mujoco(args, kwargs, settings, out, robot)
         with memory_budget(args):
             results = run_reporting_warnings(
@@ -239,6 +255,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 lambda_d=args.lambda_d,
                 saturate=not args.no_saturation,
                 gains=gains,
+                arm_trajectory=args.arm_trajectory,
                 **kwargs,
             )
     from .. import config
@@ -329,6 +346,16 @@ def _check_trajectory(args: argparse.Namespace, t_end: float, trajectory: Any = 
     )
 
 
+def arm_arg(text: str) -> list[str]:
+    """--arm JOINT,JOINT,... (or all): the names, split at commas."""
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(
+            f"--arm names joints, JOINT,JOINT,... or all; got {text!r}"
+        )
+    return names
+
+
 def add_parser(sub: Any, fmt: Any) -> None:
     """The ``run`` sub-command of ``sub`` (argparse sub-parsers; ``fmt``: the help formatter)."""
     run = sub.add_parser(
@@ -409,6 +436,22 @@ def add_parser(sub: Any, fmt: Any) -> None:
         type=lock_arg,
         metavar="JOINT[=VALUE]",
         help="URDF bases: the value of a locked (non-wheel) joint; repeatable",
+    )
+    run.add_argument(
+        "--arm",
+        type=arm_arg,
+        default=None,
+        metavar="JOINT,...|all",
+        help="URDF bases: leave these actuated non-wheel joints free (all: every one) and move "
+        "them along --arm-trajectory under the same law as the base (nhmf.arm)",
+    )
+    run.add_argument(
+        "--arm-trajectory",
+        default="hold",
+        metavar="{hold,sine} or FILE",
+        help="with --arm: hold the reference pose, a smooth sine per joint inside its limits "
+        "(0.1 Hz, from the reference pose at rest), or a CSV with a header t,JOINT,... "
+        "(default: %(default)s)",
     )
     plant_options(run)
     loop_options(run, t_end=None, actuation=None)
