@@ -278,6 +278,7 @@ def test_bad_arm_joints_are_one_line(arm, match):
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.filterwarnings("ignore::nhmf.errors.UrdfWarning")
 def test_a_passive_joint_is_refused():
     with pytest.raises(errors.JointError, match="passive") as info:
         read_robot(
@@ -307,7 +308,7 @@ def test_arm_on_a_builtin_system_is_one_line_before_any_work(tmp_path, capsys, m
 
 
 def test_arm_trajectory_without_arm_is_refused(tmp_path):
-    with pytest.raises(errors.SettingError, match="needs --arm"):
+    with pytest.raises(errors.SettingError, match="needs arm="):
         read_robot("tiago").setup("circle", arm_trajectory="sine")
 
 
@@ -320,3 +321,31 @@ def test_without_arm_the_law_and_robot_are_todays(rng):
     setup = robot.setup("circle", t_end=5.0)
     assert type(setup.controller) is RobustMotionForceController and robot.arm == ()
     assert robot.model.n == 3 and "arm" not in setup.meta()
+
+
+def test_the_baselines_get_the_arm(sine_setup, rng):
+    """Computed torque = the law with ρ = 0; kinematic + PD = K_p R₂(z − u) + K_d R₂ż
+    over the whole robot (its arm rows: K_p(z_a − q̇_a) + K_d ż_a for scalar gains)."""
+    from dataclasses import replace
+
+    c, traj, robot = sine_setup.controller, sine_setup.trajectory, sine_setup.robot
+    args = (c.model, c.constraints, c.chained)
+    ct = na.ArmComputedTorqueController(*args, c.gains, basis=c.basis, beta0=c.beta0)
+    law0 = na.ArmMotionForceController(
+        *args, replace(c.gains, rho=0.0), basis=c.basis, beta0=c.beta0
+    )
+    pd = na.ArmKinematicPDController(*args, c.gains, K_p=20.0, K_d=1.0)
+    for _ in range(3):
+        t = float(rng.uniform(1.0, 20.0))
+        q, qdot = _state(robot, rng)
+        des = traj.at(t)
+        np.testing.assert_allclose(
+            ct.tick(t, q, qdot, 0.1, des).F_motion, law0.tick(t, q, qdot, 0.1, des).F_motion
+        )
+        cmd = pd.tick(t, q, qdot, 0.1, des)
+        nb = 3
+        want = 20.0 * (cmd.z[2:] - qdot[nb:]) + 1.0 * cmd.z_dot[2:]
+        np.testing.assert_allclose(cmd.F_motion[nb:], want, atol=1e-12)
+        assert cmd.z.shape == (2 + len(robot.arm),)
+    with pytest.raises(TypeError, match="ArmConstraints"):
+        na.ArmComputedTorqueController(c.model, c.constraints.base, c.chained, c.gains)

@@ -89,9 +89,10 @@ from typing import Any
 import numpy as np
 
 from . import _checks
+from .baselines import ComputedTorqueController, KinematicPDController
 from .constraints import NonholonomicConstraints
 from .controller import RobustMotionForceController
-from .errors import JointError, SettingError, TrajectoryError, UnknownJointError
+from .errors import JointError, SettingError, TrajectoryError, UnknownJointError, setting
 from .trajectory import Desired, Trajectory
 
 #: the built-in desired arm motions (``--arm-trajectory``; or a CSV path)
@@ -137,13 +138,17 @@ def arm_joint_names(desc: Any, classification: Any, arm: Sequence[str]) -> list[
     if names == ["all"]:
         out = [j.name for j in desc.moving_joints() if j.name not in wheels and _passive(j) is None]
         if not out:
-            raise JointError(f"{desc.name} has no actuated non-wheel joint for --arm all")
+            raise JointError(
+                f"{desc.name} has no actuated non-wheel joint for {setting('arm')} all"
+            )
         return out
     if len(set(names)) != len(names) or not names:
-        raise SettingError(f"--arm names distinct joints (or 'all'); got {','.join(names)!r}")
+        raise SettingError(
+            f"{setting('arm')} names distinct joints (or 'all'); got {','.join(names)!r}"
+        )
     for nm in names:
         if nm == "all":
-            raise SettingError("--arm all stands alone (drop the other names)")
+            raise SettingError(f"{setting('arm')} all stands alone (drop the other names)")
         if nm not in moving:
             close = difflib.get_close_matches(nm, list(moving), n=1)
             if close:
@@ -416,26 +421,25 @@ class ArmConstraints(NonholonomicConstraints):
 
 
 # ---------------------------------------------------------------- the law
-class ArmMotionForceController(RobustMotionForceController):
-    """Eqs. (15)–(19) over the base and its arm (module docstring): the base's chained-form
-    backstepping and the arm's joint-space error, one R₂, Φ₁, Λ and robust term.
+class ArmKinematicLoop:
+    """The kinematic loop over a base and its arm (module docstring), for a law of
+    eqs. (15)–(19) or a baseline of :mod:`nhmf.baselines` that keeps the paper's kinematic
+    loop: only :meth:`kinematic_loop` is replaced; what it returns (u, z, ż, Λ, R₂, Ṙ₂ of
+    the whole robot) goes through the law's own regressor and force."""
 
-    ``constraints`` is an :class:`ArmConstraints`; ``chained`` the base's chained form;
-    the arm's gain k_a is ``gains.k_arm``.  Only :meth:`kinematic_loop` differs from the
-    base's law: what it returns (u, z, ż, Λ, R₂, Ṙ₂ over the whole robot) goes through
-    the parent's own regressor and :meth:`_assemble`.
-    """
+    constraints: Any
+    chained: Any
+    gains: Any
+    law: Any
+    k: Any
 
-    def __init__(
-        self, model: Any, constraints: ArmConstraints, chained: Any, gains: Any, **kw: Any
-    ) -> None:
-        if not isinstance(constraints, ArmConstraints):
-            raise TypeError(
-                f"constraints must be an nhmf.arm.ArmConstraints, got {type(constraints).__name__}"
-            )
-        super().__init__(model, constraints, chained, gains, **kw)
-        self.n_base = constraints.n_base
-        self.n_arm = constraints.n_arm
+    @property
+    def n_base(self) -> int:
+        return int(self.constraints.n_base)
+
+    @property
+    def n_arm(self) -> int:
+        return int(self.constraints.n_arm)
 
     def kinematic_loop(
         self, t: float, q: np.ndarray, qdot: np.ndarray, eta: float, des: Desired
@@ -448,7 +452,7 @@ class ArmMotionForceController(RobustMotionForceController):
                 "sample (an nhmf.arm.ArmTrajectory)"
             )
         nb, na = self.n_base, self.n_arm
-        cons, ch = self.constraints.base, self.chained  # type: ignore[attr-defined]
+        cons, ch = self.constraints.base, self.chained
         qb, qdb = q[:nb], qdot[:nb]
         ch.check_chart(qb, t=t)
         Rb = cons.R(qb)
@@ -472,6 +476,44 @@ class ArmMotionForceController(RobustMotionForceController):
         full["V1"] = float(b["V1"]) + 0.5 * float(e_a @ e_a)
         full["e_arm"] = e_a
         return cs, full
+
+
+def _arm_constraints(constraints: Any) -> None:
+    if not isinstance(constraints, ArmConstraints):
+        raise TypeError(
+            f"constraints must be an nhmf.arm.ArmConstraints, got {type(constraints).__name__}"
+        )
+
+
+class ArmMotionForceController(ArmKinematicLoop, RobustMotionForceController):
+    """Eqs. (15)–(19) over the base and its arm (module docstring): the base's chained-form
+    backstepping and the arm's joint-space error, one R₂, Φ₁, Λ and robust term.
+
+    ``constraints`` is an :class:`ArmConstraints`; ``chained`` the base's chained form;
+    the arm's gain k_a is ``gains.k_arm``.
+    """
+
+    def __init__(self, model: Any, constraints: Any, chained: Any, gains: Any, **kw: Any) -> None:
+        _arm_constraints(constraints)
+        super().__init__(model, constraints, chained, gains, **kw)
+
+
+class ArmComputedTorqueController(ArmKinematicLoop, ComputedTorqueController):
+    """The computed-torque baseline (:class:`nhmf.baselines.ComputedTorqueController`:
+    eq. (15) with β₀ and ρ = 0) over the base and its arm."""
+
+    def __init__(self, model: Any, constraints: Any, chained: Any, gains: Any, **kw: Any) -> None:
+        _arm_constraints(constraints)
+        super().__init__(model, constraints, chained, gains, **kw)
+
+
+class ArmKinematicPDController(ArmKinematicLoop, KinematicPDController):
+    """The kinematic + PD baseline (:class:`nhmf.baselines.KinematicPDController`:
+    F = K_p R₂(z − u) + K_d R₂ż) over the base and its arm (K_p, K_d n×n, arm included)."""
+
+    def __init__(self, model: Any, constraints: Any, chained: Any, gains: Any, **kw: Any) -> None:
+        _arm_constraints(constraints)
+        super().__init__(model, constraints, chained, gains, **kw)
 
 
 class WheelColumns:

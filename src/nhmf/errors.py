@@ -42,6 +42,8 @@ _OPTIONS = {
     "oversubscribe": ("--oversubscribe", "oversubscribe=True"),
     "role": ("--role JOINT=ROLE", "roles={joint: role}"),
     "xacro_arg": ("--xacro-arg NAME:=VALUE", "xacro_args={name: value}"),
+    "arm": ("--arm JOINT,...", "arm=[joint, ...]"),
+    "arm_trajectory": ("--arm-trajectory", "arm_trajectory="),
 }
 
 
