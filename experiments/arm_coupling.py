@@ -24,6 +24,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--t-end", type=float, default=20.0)
     parser.add_argument("--out", default="results/arm-coupling")
+    parser.add_argument("--frequency", type=float, default=None, help="the sine's [Hz]")
     args = parser.parse_args()
 
     import matplotlib
@@ -31,13 +32,16 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from nhmf.arm import SINE_FREQUENCY, ArmMotion
     from nhmf.robot import read_robot
     from nhmf.run import simulate_urdf_base
 
     robot = read_robot("tiago", arm=ARM)
+    freq = SINE_FREQUENCY if args.frequency is None else args.frequency
+    motions = {"hold": "hold", "sine": ArmMotion(robot.arm, "sine", frequency=freq)}
     runs = {
-        motion: simulate_urdf_base(robot, "circle", t_end=args.t_end, arm_trajectory=motion)
-        for motion in ("hold", "sine")
+        name: simulate_urdf_base(robot, "circle", t_end=args.t_end, arm_trajectory=motion)
+        for name, motion in motions.items()
     }
     hold, sine = runs["hold"], runs["sine"]
     late = hold.t > 2.0
@@ -51,27 +55,33 @@ def main() -> None:
         arm = float(np.abs(r.q[-1, idx] - r.q_d[-1, idx]).max())
         print(f"{name}: final base position error {base:.3e} m, arm joint error {arm:.3e}")
 
-    fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    fig, ax = plt.subplots(4, 1, figsize=(8, 11), sharex=True)
     for name, r, style in (("arm held", hold, "-"), ("arm on sine", sine, "--")):
         ax[0].plot(r.t, r.tau[:, 0], style, label=f"left wheel, {name}")
         ax[0].plot(r.t, r.tau[:, 1], style, label=f"right wheel, {name}")
-        ax[1].plot(r.t, r.lambda_[:, 0], style, label=name)
+        ax[2].plot(r.t, r.lambda_[:, 0], style, label=name)
+    for k, side in enumerate(("left", "right")):
+        ax[1].plot(hold.t, sine.tau[:, k] - hold.tau[:, k], label=f"{side} wheel")
     idx = sine.meta["arm"]["index"]
     for k, name in zip(idx, sine.meta["arm"]["joints"], strict=True):
-        ax[2].semilogy(sine.t, np.abs(sine.q[:, k] - sine.q_d[:, k]) + 1e-12, label=name)
+        ax[3].semilogy(sine.t, np.abs(sine.q[:, k] - sine.q_d[:, k]) + 1e-12, label=name)
     ax[0].set_ylabel("wheel torque [N m]")
-    ax[1].set_ylabel("constraint force λ [N]")
-    ax[2].set_ylabel("|q_a − q_a,d| (sine) [rad, m]")
-    ax[2].set_xlabel("t [s]")
-    ax[0].set_title("tiago on the circle: the same base path, arm held vs moving")
+    ax[1].set_ylabel("τ(sine) − τ(held) [N m]")
+    ax[2].set_ylabel("constraint force λ [N]")
+    ax[3].set_ylabel("|q_a − q_a,d| (sine) [rad, m]")
+    ax[3].set_xlabel("t [s]")
+    ax[0].set_title(
+        f"tiago on the circle: the same base path, arm held vs moving (sine {freq:g} Hz)"
+    )
     for a in ax:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7, ncol=2)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(out / "arm_coupling.png", dpi=120)
-    print(f"wrote {out / 'arm_coupling.png'}")
+    name = "arm_coupling.png" if args.frequency is None else f"arm_coupling_{freq:g}Hz.png"
+    fig.savefig(out / name, dpi=120)
+    print(f"wrote {out / name}")
 
 
 if __name__ == "__main__":

@@ -349,3 +349,41 @@ def test_the_baselines_get_the_arm(sine_setup, rng):
         assert cmd.z.shape == (2 + len(robot.arm),)
     with pytest.raises(TypeError, match="ArmConstraints"):
         na.ArmComputedTorqueController(c.model, c.constraints.base, c.chained, c.gains)
+
+
+def test_nhmf_run_with_an_arm_records_it_and_repeats_from_its_config(tmp_path, capsys):
+    from nhmf.results import Results
+
+    out = tmp_path / "run"
+    argv = ["run", "tiago", "--arm", "torso_lift_joint,arm_1_joint", "--arm-trajectory", "sine"]
+    assert main([*argv, "--t-end", "0.2", "--no-figures", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "arm torso_lift_joint, arm_1_joint on sine" in text
+    first = Results.read(out / "run")
+    assert first.meta["arm"]["joints"] == ["torso_lift_joint", "arm_1_joint"]
+    assert first.meta["actuators"][2:] == ["torso_lift_joint force [N]", "arm_1_joint torque [N m]"]
+    assert first.q.shape[1] == 5 and first.tau.shape[1] == 4
+    again = tmp_path / "again"
+    assert (
+        main(["run", "--config", str(out / "config.toml"), "--no-figures", "--out", str(again)])
+        == 0
+    )
+    second = Results.read(again / "run")
+    np.testing.assert_array_equal(first.q, second.q)
+    np.testing.assert_array_equal(first.tau, second.tau)
+
+
+def test_nhmf_run_refuses_an_arm_on_mujoco_before_any_work(tmp_path, capsys):
+    argv = [
+        "run",
+        "tiago",
+        "--arm",
+        "arm_1_joint",
+        "--plant",
+        "mujoco",
+        "--out",
+        str(tmp_path / "o"),
+    ]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--plant mujoco does not move an arm" in err and len(err.splitlines()) == 1
