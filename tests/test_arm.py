@@ -387,3 +387,15 @@ def test_nhmf_run_refuses_an_arm_on_mujoco_before_any_work(tmp_path, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "--plant mujoco does not move an arm" in err and len(err.splitlines()) == 1
+
+
+def test_a_run_with_an_arm_draws_its_joint_errors(coupling_runs, tmp_path):
+    from nhmf import plots
+
+    r = coupling_runs["sine"]
+    fig = plots.fig_arm_errors(r)
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "log" and len(ax.lines) == len(r.meta["arm"]["joints"])
+    assert ax.lines[0].get_label() == "torso_lift_joint [m]"
+    names = [p.name for p in plots.write_figures(r, tmp_path)]
+    assert names[-1] == "arm_errors.png" and len(names) == len(plots.FIGURES) + 1

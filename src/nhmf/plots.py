@@ -555,6 +555,28 @@ def parameter_label(name: str) -> str:
 
 
 #: file stem -> figure function, as written by :func:`write_figures`
+def fig_arm_errors(results: Results) -> Any:
+    """|q_a − q_a,d|(t) of each free arm joint (``meta["arm"]``, :mod:`nhmf.arm`), log
+    scale [rad; m for a prismatic joint]."""
+    arm = results.meta["arm"]
+    fig, ax = _axes(
+        f"arm joint errors (arm on {arm['trajectory']})",
+        r"$|q_a - q_{a,d}|$ [rad, m]",
+    )
+    curves = []
+    for k, name, kind in zip(arm["index"], arm["joints"], arm["type"], strict=True):
+        err = _positive(np.abs(results.q[:, k] - results.q_d[:, k]))
+        curves.append(err)
+        unit = "m" if kind == "prismatic" else "rad"
+        _plot(ax, results.t, err, log=True, label=f"{name} [{unit}]")
+    _log_limits(ax, curves)
+    return _finish(fig, ax, log=True)
+
+
+#: figures written only for a run with an arm (``meta["arm"]``)
+ARM_FIGURES = {"arm_errors": fig_arm_errors}
+
+
 FIGURES = {
     "fig3_errors": fig3_errors,
     "fig4_force_error": fig4_force_error,
@@ -572,7 +594,8 @@ FORMATS = ("png", "svg")
 def write_figures(
     results: Results, out: str | Path, *, formats: tuple[str, ...] = ("png",)
 ) -> list[Path]:
-    """Write every figure of :data:`FIGURES` into the folder ``out`` in each of ``formats``
+    """Write every figure of :data:`FIGURES` (and, for a run with an arm, of
+    :data:`ARM_FIGURES`) into the folder ``out`` in each of ``formats``
     (of :data:`FORMATS`; default PNG only), each file atomically (a killed run leaves the
     previous file, never a torn one)."""
     from .errors import SettingError
@@ -589,7 +612,8 @@ def write_figures(
     paths = []
     canvases: dict[tuple[int, int], Any] = {}  # one canvas, so one renderer, per size
     layouts = _MathtextLayouts() if "png" in formats else None
-    for stem, make in FIGURES.items():
+    extra = ARM_FIGURES if results.meta.get("arm") else {}
+    for stem, make in {**FIGURES, **extra}.items():
         fig = make(results)
         canvas = canvases.setdefault(fig.canvas.get_width_height(physical=True), fig.canvas)
         if canvas is not fig.canvas:  # the renderer's text and mathtext caches carry over

@@ -301,15 +301,22 @@ def output_files(args: argparse.Namespace, out: Path, name: str) -> tuple[list[P
     may write there): the results ``name``, ``config.toml`` of a run, and the figures in
     every format (with --no-figures they are in the second list only: an earlier run's
     figures are removed, with --force, and none is written)."""
-    from ..plots import FIGURES
+    from ..plots import ARM_FIGURES, FIGURES
 
     results = result_files(out, name)
     if name == "run.json":
         results.append(out / "config.toml")
     # every format a figure may have: an SVG of an earlier --svg run is results too
     stems = [*FIGURES, *(["plants_overlay"] if getattr(args, "plant", "nhmf") == "mujoco" else [])]
-    figures = [out / f"{stem}.{fmt}" for stem in stems for fmt in ("png", "svg")]
-    return (results if args.no_figures else results + figures), results + figures
+    arm = [*ARM_FIGURES] if getattr(args, "arm", None) else []  # a run with an arm writes them
+
+    def files(names: list[str]) -> list[Path]:
+        return [out / f"{stem}.{fmt}" for stem in names for fmt in ("png", "svg")]
+
+    figures = files(stems + arm)
+    return (results if args.no_figures else results + figures), results + files(
+        [*stems, *ARM_FIGURES]
+    )
 
 
 def memory_budget(args: argparse.Namespace) -> Any:
