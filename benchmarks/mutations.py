@@ -147,6 +147,27 @@ MUTATIONS = (
         "const double cs[3] = {0.5, 0.5, 0.5};",
         ("tests/test_paper.py", "-k", "rk4 or integrated"),
     ),
+    Mutation(
+        "arm: sign of k_a in z_a = qdot_a,d - k_a e_a",
+        "arm.py",
+        "z_a = des.qa_dot - ka * e_a",
+        "z_a = des.qa_dot + ka * e_a",
+        ("tests/test_arm.py", "-k", "V_identity or z_dot"),
+    ),
+    Mutation(
+        "arm: drop the arm's Lambda_a = e_a",
+        "arm.py",
+        'full["Lambda"] = np.concatenate([b["Lambda"], e_a])',
+        'full["Lambda"] = np.concatenate([b["Lambda"], 0.0 * e_a])',
+        ("tests/test_arm.py", "-k", "V_identity"),
+    ),
+    Mutation(
+        "arm: the base block of Rdot off by 1 %",
+        "arm.py",
+        "out[:nb, :pb] = self.base.Rdot(q[:nb], qdot[:nb])",
+        "out[:nb, :pb] = self.base.Rdot(q[:nb], qdot[:nb]) * 1.01",
+        ("tests/test_arm.py", "-k", "J_R_is_zero"),
+    ),
 )
 
 
