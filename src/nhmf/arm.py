@@ -226,6 +226,10 @@ class ArmMotion:
             raise SettingError(
                 f"arm trajectory must be one of {', '.join(ARM_TRAJECTORIES)} or a CSV file; got {kind!r}"
             )
+        if (kind == "csv") != (spline is not None):
+            raise SettingError(
+                "an arm trajectory of kind 'csv' takes a spline (ArmMotion.from_csv)"
+            )
         self.joints = tuple(joints)
         self.kind = kind
         self.frequency = _checks.positive(frequency, "arm sine frequency")
@@ -246,8 +250,7 @@ class ArmMotion:
             return self.reference.copy(), np.zeros(na), np.zeros(na)
         if self.kind == "sine":
             w = 2 * math.pi * self.frequency
-            a = self.stroke
-            assert a is not None
+            a = self.stroke if self.stroke is not None else np.zeros(na)
             return (
                 self.reference + 0.5 * a * (1 - math.cos(w * t)),
                 0.5 * a * w * math.sin(w * t),
