@@ -69,8 +69,12 @@ def test_a_sweep_of_another_trajectory_has_its_own_default_folder(tmp_path, monk
     ]
 
 
-def _readme_commands() -> list[list[str]]:
-    text = (ROOT / "README.md").read_text()
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def _readme_commands(page: Path) -> list[list[str]]:
+    """The ``paper``/``run``/``sweep`` commands of one page (the README or a docs page)."""
+    text = page.read_text()
     cmds = []
     for block in re.findall(r"```sh\n(.*?)```", text, flags=re.S):
         for line in block.splitlines():
@@ -82,11 +86,14 @@ def _readme_commands() -> list[list[str]]:
     return cmds
 
 
-def test_readme_commands_never_overwrite_each_other():
+def test_the_pages_have_commands_to_check():
+    assert sum(len(_readme_commands(page)) for page in PAGES) >= 8
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_a_pages_commands_never_overwrite_each_other(page):
     seen: dict[Path, list[str]] = {}
-    cmds = _readme_commands()
-    assert len(cmds) >= 8
-    for words in cmds:
+    for words in _readme_commands(page):
         out = None
         if "--out" in words:
             out = Path(words[words.index("--out") + 1])
@@ -158,10 +165,28 @@ def test_unknown_system_did_you_mean(tmp_path, monkeypatch, capsys, name, sugges
     assert "chain-8" in err and "PACKAGE:NAME" in err
 
 
-def test_a_builtin_model_name_points_to_the_builtin(tmp_path, monkeypatch, capsys):
-    _never_simulate(monkeypatch)
-    assert main(["run", "tractor_trailer", "--out", str(tmp_path)]) == 2
-    assert "run tractor-trailer" in capsys.readouterr().err
+def test_a_builtin_model_name_is_the_builtin(tmp_path, capsys):
+    """``tractor_trailer`` (its bundled model's file) and ``tractor-trailer`` are one name:
+    the built-in system runs, and is printed with hyphens."""
+    argv = ["run", "tractor_trailer", "--t-end", "0.05", "--no-figures", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "tractor-trailer" in out and "tractor_trailer" not in out
+
+
+@pytest.mark.parametrize("name", ["knife-edge", "knife_edge"])
+def test_info_takes_either_spelling_and_prints_one(name, capsys):
+    assert main(["info", name]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("robot: knife-edge ") and "knife_edge " not in out
+    assert "nhmf run knife-edge uses the built-in system" in out
+
+
+def test_unknown_robot_lists_each_name_once(capsys):
+    assert main(["info", "nope"]) == 2
+    listed = capsys.readouterr().err.split("known robot names:", 1)[1]
+    assert "knife-edge" in listed and "knife_edge" not in listed
+    assert "tractor-trailer" in listed and "offset_drive" in listed
 
 
 # ------------------------------------------------------------------ reachability, λ_d
@@ -304,3 +329,53 @@ def test_options_that_apply_are_accepted(tmp_path, capsys, argv):
     assert ("fig3_errors.svg" in names) == ("--svg" in argv)
     text = (out / "paper.json").read_text()
     assert ('"q": [[' in text) == ("--json" in argv)
+
+
+# ------------------------------------------------- gains, offset, controller (issue #25)
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["--gain", "kO=2"], r"unknown gain 'kO' \(did you mean k0\?\)"),
+        (["--gain", "k0"], "a gain setting is NAME=VALUE"),
+        (["--gain", "k0=fast"], "VALUE must be a number"),
+        (["--gain", "K_e=1,0;0,-1"], "K_e must be positive definite"),
+        (["--gain", "rho=nan"], "must be finite"),
+        (["--offset", "1,2"], "--offset takes 3 numbers here, X,Y,THETA"),
+        (["--offset", "1,inf,0"], "--offset must be finite"),
+        (["--offset", "a,b,c"], "--offset expects X,Y,THETA"),
+        (["--controller", "pid"], r"invalid choice: 'pid' \(choose from 'robust', 'adaptive'"),
+    ],
+)
+@pytest.mark.parametrize("command", [["paper"], ["run", "tiago"], ["run", "car"]])
+def test_bad_law_settings_are_one_line_before_any_work(
+    tmp_path, monkeypatch, capsys, command, argv, match
+):
+    _never_simulate(monkeypatch)
+    if command == ["run", "car"] and argv[0] == "--offset" and argv[1] == "1,2":
+        match = "--offset takes 4 numbers here, X,Y,THETA,PHI"
+    out = tmp_path / "out"
+    try:
+        code = main([*command, *argv, "--out", str(out)])
+    except SystemExit as exc:  # argparse's own refusal (the option's value)
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert re.search(match, err[-1]), err
+    assert not out.exists()  # refused before the folder was made
+
+
+def test_a_failed_run_writes_its_results_and_exits_3(tmp_path, capsys):
+    from nhmf.results import Results
+
+    out = tmp_path / "p"
+    assert main(["paper", "--dt", "0.1", "--out", str(out)]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    last = err[-1]
+    assert last.startswith("nhmf: error: the run failed at t = 0.8 s (SimulationDivergedError)")
+    assert "smaller --dt" in last and f"are in {out}/" in last
+    assert not re.search(r"\d\.\d{6,}", last)  # rounded, no 17-digit floats
+    assert not [e for e in err if "overflow encountered" in e]  # NumPy's notes dropped
+    r = Results.read(out / "paper.json")
+    assert r.failed and r.failure["t"] == pytest.approx(0.8)
+    names = {p.name for p in out.iterdir()}
+    assert {"paper.npz", "paper.json", "fig3_errors.png", "nhmf-manifest.json"} <= names

@@ -15,7 +15,7 @@ from nhmf.simulate import SimOptions, constrained_dynamics
 from nhmf.simulate import simulate as run_loop
 from nhmf.trajectory import PathSamples
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "examples"  # rounded_square.csv, a user's path
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +85,24 @@ def test_trolley_figure_eight_in_its_forward_chart():
     assert r.meta["chart_switches"] and "re-anchored" in r.meta["chart"]
     assert e[0] == pytest.approx(1.0) and e[-1] < 1e-2
     assert abs(r.lambda_[-1, 0] - 10.0) < 0.2
+
+
+def test_trolley_takes_a_path_its_heading_chart_cannot_hold():
+    """The S-curve has an inflection (theta_dot_d = 0 at t = 0): the trolley's heading chart
+    refuses it, so it runs in the trolley's forward chart, the error falling from the start."""
+    path = PathSamples.read_csv(DATA / "s_curve.csv")
+    with pytest.raises(TrajectoryError, match="Assumption A1"):
+        _heading_only(path)
+    r = run.simulate("trolley", path, t_end=20.0)
+    assert r.meta["chart"] != systems.get("trolley").chained.chart
+    e = _errors(r)
+    assert e[-1] < 2e-3 and e[-1] < e[0] / 100
+
+
+def _heading_only(path: PathSamples) -> None:
+    from nhmf.trajectory import FlatTrajectory
+
+    FlatTrajectory.from_samples(path, chained=systems.get("trolley").chained, t_end=20.0)
 
 
 def test_plan_switches_at_the_threshold_with_the_dwell_time(tiago):
@@ -209,7 +227,7 @@ def test_car_figure_eight_tracked():
 
 
 def rounded_square_eight(a: float = 3.0, duration: float = 60.0) -> np.ndarray:
-    """tests/data/rounded_square.csv: two superellipse loops x⁴ + (y ∓ a)⁴ = a⁴ joined at
+    """examples/rounded_square.csv: two superellipse loops x⁴ + (y ∓ a)⁴ = a⁴ joined at
     the origin (heading +x there), the upper one counter-clockwise, the lower one
     clockwise (the heading turns through +2π, then −2π), at constant speed, 10 Hz."""
     s = np.linspace(0.0, 2 * math.pi, 200_001)

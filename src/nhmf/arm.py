@@ -568,3 +568,30 @@ def relative_basis(model: Any) -> tuple[np.ndarray, np.ndarray]:
         s = np.concatenate([s, c / scale])
         beta_p = np.concatenate([beta_p, np.where(c > 0, scale, 0.0)])
     return np.diag(s), beta_p
+
+
+def make_arm_controller(
+    kind: Any, model: Any, constraints: Any, chained: Any, gains: Any, *,
+    basis: np.ndarray | None = None, beta0: Any = None, pd: tuple[Any, Any] = (20.0, 1.0),
+    gamma: Any = 1.0, box: tuple[Any, Any] | None = None,
+) -> RobustMotionForceController:  # fmt: skip
+    """:func:`nhmf.baselines.make_controller` over a base and its arm: the controller
+    ``kind`` (robust, adaptive, computed-torque, kinematic-pd) with the arm's kinematic
+    loop (:class:`ArmKinematicLoop`)."""
+    from .baselines import ControllerKind, controller_kind
+    from .controller import Adaptation
+
+    k = controller_kind(kind)
+    args = (model, constraints, chained)
+    nominal = beta0
+    if nominal is None:
+        nominal = model.beta if basis is None else np.asarray(basis).T @ model.beta
+    if k is ControllerKind.ROBUST:
+        return ArmMotionForceController(*args, gains, basis=basis, beta0=beta0)
+    if k is ControllerKind.ADAPTIVE:
+        lo, hi = (None, None) if box is None else box
+        adapt = Adaptation(gamma=gamma, beta_hat0=nominal, lower=lo, upper=hi)
+        return ArmMotionForceController(*args, gains, basis=basis, beta0=nominal, adaptation=adapt)
+    if k is ControllerKind.COMPUTED_TORQUE:
+        return ArmComputedTorqueController(*args, gains, basis=basis, beta0=nominal)
+    return ArmKinematicPDController(*args, gains, K_p=pd[0], K_d=pd[1])

@@ -46,6 +46,9 @@ class Scenario:
     rho_fraction: float = 0.2
     start_moving: bool = True
     """Start with the chained velocity u = u_d(0) (q̇₀ = R₂(q₀) u_d(0)) instead of at rest."""
+    t_end: float = 30.0
+    """The horizon [s] of a named trajectory (a sampled path's: its last sample,
+    :func:`horizon`)."""
 
 
 #: gentle backstepping gains for the n = 3, 4 demos (the paper's 5s whip a car's steering)
@@ -101,7 +104,10 @@ def make_trajectory(
     import sympy as sp
 
     if isinstance(name, PathSamples):
-        return sampled(name, system.chained, system.constraints, t_end)
+        # the trolley's own chart is the heading one; a path it cannot hold is switched in
+        # its forward chart (body +y forward), as its figure-eight is
+        forward = trolley_forward_chart() if system.name == "trolley" else None
+        return sampled(name, system.chained, system.constraints, t_end, forward=forward)
     if name not in TRAJECTORIES:
         raise SettingError(
             f"unknown trajectory {name!r}; valid trajectories: {', '.join(TRAJECTORIES)}"
@@ -161,10 +167,13 @@ def switched_figure_eight(
     return switching.SwitchedTrajectory(path, chained, t_end=t_end, name="figure-eight")
 
 
-def sampled(path: PathSamples, chained: Any, cons: Any, t_end: float) -> Trajectory:
+def sampled(
+    path: PathSamples, chained: Any, cons: Any, t_end: float, *, forward: Any = None
+) -> Trajectory:
     """A sampled path in ``chained``'s chart when it holds the whole path (as before), else
     (a planar base with position flat outputs) in the forward chart re-anchored along the
-    path (:mod:`nhmf.switching`); a path that stops or reverses is refused at its first
+    path (:mod:`nhmf.switching`): ``chained`` itself, or ``forward`` when ``chained`` is a
+    heading chart (the trolley's); a path that stops or reverses is refused at its first
     such time, with the place."""
     from . import switching
     from .trajectory import flat_kind
@@ -173,6 +182,8 @@ def sampled(path: PathSamples, chained: Any, cons: Any, t_end: float) -> Traject
         return FlatTrajectory.from_samples(path, chained=chained, t_end=t_end)
     except TrajectoryError as exc:
         first = exc
+    if forward is not None:
+        chained = forward
     try:
         mode = flat_kind(chained)[0]
     except TrajectoryError:
@@ -216,10 +227,17 @@ def switched_samples(path: PathSamples, chained: Any, t_end: float | None) -> An
 
 #: defaults for URDF differential-drive and skid-steer bases (tiago's: 1 m circle at
 #: 0.3 m/s, 0.2 m off)
-URDF_SCENARIO = Scenario(radius=1.0, speed=0.3, offset=(0.0, 0.2, 0.0), lambda_d=0.0, gains=Gains())
+URDF_SCENARIO = Scenario(
+    radius=1.0, speed=0.3, offset=(0.0, 0.2, 0.0), lambda_d=0.0, gains=Gains(), t_end=40.0
+)
 #: defaults for URDF car-like bases: the built-in car's (25 m arc, 1 m/s, soft gains)
 URDF_CAR_SCENARIO = Scenario(
-    radius=25.0, speed=1.0, offset=(0.0, 0.2, 0.0, 0.0), lambda_d=0.0, gains=SOFT_GAINS
+    radius=25.0,
+    speed=1.0,
+    offset=(0.0, 0.2, 0.0, 0.0),
+    lambda_d=0.0,
+    gains=SOFT_GAINS,
+    t_end=40.0,
 )
 URDF_TRAJECTORIES = {"circle": "heading", "lane-change": "forward", "figure-eight": "forward"}
 #: boundary layer for URDF bases (at least; :func:`urdf_gains`): the full wheel model's
@@ -234,6 +252,16 @@ def urdf_gains(sc: Scenario, model: Any) -> Gains:
     ρ/ε stays ≤ 1 however heavy the robot (a 40 t car's ρ is 3·10⁴)."""
     rho = sc.rho_fraction * float(np.linalg.norm(model.beta))
     return replace(sc.gains, K_e=5.0 * model.D(np.zeros(model.n)), rho=rho, eps=max(URDF_EPS, rho))
+
+
+def horizon(trajectory: str | PathSamples, t_end: float | None, sc: Scenario) -> float:
+    """The horizon [s] of a run (the same from Python and the command line): ``t_end``
+    when given, else a sampled path's last sample, else the scenario's ``t_end``."""
+    if t_end is not None:
+        return _checks.positive(t_end, "t_end")
+    if isinstance(trajectory, PathSamples):
+        return float(trajectory.duration)
+    return float(sc.t_end)
 
 
 def trajectory_label(trajectory: str | PathSamples) -> str:
