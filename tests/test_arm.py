@@ -399,3 +399,18 @@ def test_a_run_with_an_arm_draws_its_joint_errors(coupling_runs, tmp_path):
     assert ax.lines[0].get_label() == "torso_lift_joint [m]"
     names = [p.name for p in plots.write_figures(r, tmp_path)]
     assert names[-1] == "arm_errors.png" and len(names) == len(plots.FIGURES) + 1
+
+
+@pytest.mark.parametrize(
+    ("kind", "cls"),
+    [
+        ("robust", "ArmMotionForceController"),
+        ("adaptive", "ArmMotionForceController"),
+        ("computed-torque", "ArmComputedTorqueController"),
+        ("kinematic-pd", "ArmKinematicPDController"),
+    ],
+)
+def test_every_controller_kind_takes_the_arm(tiago_arm, kind, cls):
+    ctrl = tiago_arm.setup("circle", t_end=5.0, controller=kind, arm_trajectory="sine").controller
+    assert type(ctrl).__name__ == cls and ctrl.n_arm == len(tiago_arm.arm)
+    assert (ctrl.adaptation is not None) == (kind == "adaptive")
