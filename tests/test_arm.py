@@ -414,3 +414,24 @@ def test_every_controller_kind_takes_the_arm(tiago_arm, kind, cls):
     ctrl = tiago_arm.setup("circle", t_end=5.0, controller=kind, arm_trajectory="sine").controller
     assert type(ctrl).__name__ == cls and ctrl.n_arm == len(tiago_arm.arm)
     assert (ctrl.adaptation is not None) == (kind == "adaptive")
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["--arm", "arm_1_joint", "--arm-trajectory", "wave"], "hold, sine or a CSV file"),
+        (["--arm-trajectory", "sine"], "needs --arm"),
+    ],
+)
+def test_a_bad_arm_trajectory_is_one_line_before_the_robot_is_read(
+    tmp_path, capsys, monkeypatch, argv, match
+):
+    from nhmf import robot
+
+    def fail(*_a, **_kw):
+        raise AssertionError("read the robot although the command line was wrong")
+
+    monkeypatch.setattr(robot, "read_robot", fail)
+    assert main(["run", "tiago", *argv, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and len(err.splitlines()) == 1

@@ -248,6 +248,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 **kwargs,
             )
     else:  # a URDF mobile base
+        _check_arm_trajectory(args)
         kwargs["actuation"] = kwargs["actuation"] or "wheels"
         if kwargs["t_end"] is None:
             kwargs["t_end"] = run.URDF_SCENARIO.t_end
@@ -394,6 +395,20 @@ def _check_trajectory(args: argparse.Namespace, t_end: float, trajectory: Any = 
         speed=sc.speed if args.speed is None else args.speed,
         t_end=t_end,
     )
+
+
+def _check_arm_trajectory(args: argparse.Namespace) -> None:
+    """--arm-trajectory: hold, sine or a CSV file that exists (before the robot is read;
+    its columns and limits are checked against the arm's joints once they are known)."""
+    from ..errors import SettingError
+
+    text = str(args.arm_trajectory)
+    if text != "hold" and not args.arm:
+        raise SettingError("--arm-trajectory needs --arm JOINT,... (the joints it moves)")
+    if text not in ("hold", "sine") and not Path(text).is_file():
+        raise SettingError(
+            f"--arm-trajectory must be hold, sine or a CSV file; {text!r} is none of them"
+        )
 
 
 def arm_arg(text: str) -> list[str]:
