@@ -75,6 +75,8 @@ RUN_KEYS: dict[str, Any] = {
     "force_noise": 0.0,
     "disturbance": None,
     "seed": 0,
+    "arm": [],
+    "arm_trajectory": "hold",
 }
 #: the ``[gains]`` keys (``nhmf.controller.GAIN_NAMES``, listed here so that reading a
 #: config imports nothing heavy; a test compares them)

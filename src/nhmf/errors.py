@@ -45,6 +45,8 @@ _OPTIONS = {
     "dt": ("--dt", "dt"),
     "speed": ("--speed", "speed"),
     "gain": ("--gain NAME=V", "gains={name: value}"),
+    "arm": ("--arm JOINT,...", "arm=[joint, ...]"),
+    "arm_trajectory": ("--arm-trajectory", "arm_trajectory="),
 }
 
 

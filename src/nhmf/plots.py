@@ -1334,6 +1334,29 @@ def plants_overlay(native: Any, results: Any) -> Any:
     return fig
 
 
+def fig_arm_errors(results: Results) -> Any:
+    """|q_a − q_a,d|(t) of each free arm joint (``meta["arm"]``, :mod:`nhmf.arm`), log
+    scale [rad; m for a prismatic joint]."""
+    arm = results.meta["arm"]
+    fig, (ax,) = _panels((6.4, 4.0), title=f"arm joint errors (arm on {arm['trajectory']})")
+    kinds = set(arm["type"])
+    unit = "m" if kinds == {"prismatic"} else "rad" if "prismatic" not in kinds else "rad, m"
+    ax.set_ylabel(f"$|q_a - q_{{a,d}}|$ [{unit}]")
+    curves = []
+    for k, name, kind in zip(arm["index"], arm["joints"], arm["type"], strict=True):
+        err = _positive(np.abs(results.q[:, k] - results.q_d[:, k]))
+        curves.append(err)
+        _plot(ax, results.t, err, label=f"{name} [{'m' if kind == 'prismatic' else 'rad'}]")
+    log_axis(ax, curves)
+    _mark_events([ax], results)
+    _legend(ax, fontsize=7)
+    return fig
+
+
+#: figures written only for a run with an arm (``meta["arm"]``)
+ARM_FIGURES = {"arm_errors": fig_arm_errors}
+
+
 #: file stem -> figure function, as written by :func:`write_figures`
 FIGURES = {
     "fig3_errors": fig3_errors,
@@ -1398,7 +1421,8 @@ def save_figure(
 def write_figures(
     results: Results, out: str | Path, *, formats: tuple[str, ...] = ("png",)
 ) -> list[Path]:
-    """Write every figure of :data:`FIGURES` into the folder ``out`` in each of ``formats``
+    """Write every figure of :data:`FIGURES` (and, for a run with an arm, of
+    :data:`ARM_FIGURES`) into the folder ``out`` in each of ``formats``
     (of :data:`FORMATS`; default PNG only), each file atomically (a killed run leaves the
     previous file, never a torn one)."""
     check_formats(formats)
@@ -1407,7 +1431,8 @@ def write_figures(
     paths = []
     canvases: dict[tuple[int, int], Any] = {}  # one canvas, so one renderer, per size
     layouts = _MathtextLayouts() if "png" in formats else None
-    for stem, make in FIGURES.items():
+    extra = ARM_FIGURES if results.meta.get("arm") else {}
+    for stem, make in {**FIGURES, **extra}.items():
         fig = make(results)
         canvas = canvases.setdefault(fig.canvas.get_width_height(physical=True), fig.canvas)
         if canvas is not fig.canvas:  # the renderer's text and mathtext caches carry over

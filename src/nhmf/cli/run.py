@@ -78,6 +78,8 @@ RUN_CONFIG_DESTS = {
     "force_noise": "force_noise",
     "disturbance": "disturbance",
     "seed": "seed",
+    "arm": "arm",
+    "arm_trajectory": "arm_trajectory",
 }
 
 
@@ -105,6 +107,8 @@ def _apply_run_config(args: argparse.Namespace) -> Any:
             value = [f"{k}:={v}" for k, v in value.items()] or None
         elif key == "offset" and value is not None:
             value = tuple(float(x) for x in value)
+        elif key == "arm":
+            value = list(value) or None
         setattr(args, dest, value)
     if args.xacro_arg:
         from ..urdf import XACRO_ARGS, parse_xacro_args
@@ -156,7 +160,9 @@ def _run_settings(
     out = {
         key: getattr(args, dest)
         for key, dest in RUN_CONFIG_DESTS.items()
-        if key not in ("saturate", "lock", "wheels", "package_dirs", "roles", "xacro_args")
+        if key
+        not in ("saturate", "lock", "wheels", "package_dirs", "roles", "xacro_args", "arm")
+        + (() if args.arm else ("arm_trajectory",))
     }
     if out["offset"] is not None:
         out["offset"] = list(out["offset"])
@@ -170,6 +176,10 @@ def _run_settings(
         roles=base_kwargs(args).get("roles", {}),
         xacro_args=xacro_args(args),
     )
+    if args.arm:  # (only then: a run without an arm writes the file it always wrote)
+        out["arm"] = list(args.arm)
+        if args.arm_trajectory not in ("hold", "sine"):
+            out["arm_trajectory"] = str(Path(args.arm_trajectory).resolve())
     if robot is not None:
         out["robot_path"] = str(robot.path.resolve())
         out["robot_sha256"] = robot.sha256
@@ -231,6 +241,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             "--wheels": args.wheels is not None,
             "--track-scale": args.track_scale != 1.0,
             "--package-dir": bool(args.package_dir),
+            "--arm": bool(args.arm),
+            "--arm-trajectory": args.arm_trajectory != "hold",
         }
         given = [opt for opt, used in urdf_only.items() if used]
         if given:
@@ -264,6 +276,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 **kwargs,
             )
     else:  # a URDF mobile base
+        _check_arm_trajectory(args)
         kwargs["actuation"] = kwargs["actuation"] or "wheels"
         if kwargs["t_end"] is None:
             kwargs["t_end"] = run.URDF_SCENARIO.t_end
@@ -280,6 +293,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             robot.description.resolve_meshes(args.package_dir or None)
             viz.visual_model(robot.model, args.package_dir or None)
         if settings is not None:
+            if args.arm:
+                raise SettingError(
+                    "--plant mujoco does not move an arm yet: drop --arm (or run on nhmf's plant)"
+                )
             return _run_mujoco(args, kwargs, settings, out, robot, gains=gains, conditions=cond)
         with memory_budget(args):
             results = run_reporting_warnings(
@@ -295,6 +312,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 controller=args.controller,
                 on_failure="keep",
                 conditions=cond,
+                arm_trajectory=args.arm_trajectory,
                 **kwargs,
             )
     from .. import config
@@ -411,6 +429,30 @@ def _check_trajectory(args: argparse.Namespace, t_end: float, trajectory: Any = 
     )
 
 
+def _check_arm_trajectory(args: argparse.Namespace) -> None:
+    """--arm-trajectory: hold, sine or a CSV file that exists (before the robot is read;
+    its columns and limits are checked against the arm's joints once they are known)."""
+    from ..errors import SettingError
+
+    text = str(args.arm_trajectory)
+    if text != "hold" and not args.arm:
+        raise SettingError("--arm-trajectory needs --arm JOINT,... (the joints it moves)")
+    if text not in ("hold", "sine") and not Path(text).is_file():
+        raise SettingError(
+            f"--arm-trajectory must be hold, sine or a CSV file; {text!r} is none of them"
+        )
+
+
+def arm_arg(text: str) -> list[str]:
+    """--arm JOINT,JOINT,... (or all): the names, split at commas."""
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(
+            f"--arm names joints, JOINT,JOINT,... or all; got {text!r}"
+        )
+    return names
+
+
 def add_parser(sub: Any, fmt: Any) -> None:
     """The ``run`` sub-command of ``sub`` (argparse sub-parsers; ``fmt``: the help formatter)."""
     run = sub.add_parser(
@@ -491,6 +533,22 @@ def add_parser(sub: Any, fmt: Any) -> None:
         type=lock_arg,
         metavar="JOINT[=VALUE]",
         help="URDF bases: the value of a locked (non-wheel) joint; repeatable",
+    )
+    run.add_argument(
+        "--arm",
+        type=arm_arg,
+        default=None,
+        metavar="JOINT,...|all",
+        help="URDF bases: leave these actuated non-wheel joints free (all: every one) and move "
+        "them along --arm-trajectory under the same law as the base (nhmf.arm)",
+    )
+    run.add_argument(
+        "--arm-trajectory",
+        default="hold",
+        metavar="{hold,sine} or FILE",
+        help="with --arm: hold the reference pose, a smooth sine per joint inside its limits "
+        "(0.1 Hz, from the reference pose at rest), or a CSV with a header t,JOINT,... "
+        "(default: %(default)s)",
     )
     law_options(run)
     plant_options(run)
