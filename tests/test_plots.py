@@ -733,3 +733,20 @@ def test_a_saturated_start_of_the_torques_is_not_clipped():
     ax = plots.fig_torques(r).axes[0]
     assert ax.get_ylim()[1] < 1.0
     assert "left peaks at 6 N m" in ax.get_legend().get_title().get_text()
+
+
+def test_the_legend_leaves_the_start_visible_when_every_corner_holds_an_event_marker():
+    """A figure-eight's path figure (issue #25): chart switches in every corner and the
+    start in the middle — the legend goes over a switch marker, never over the start."""
+    fig = plots._figure((6.0, 4.0))
+    ax = fig.add_axes((0.1, 0.1, 0.8, 0.8))
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    for x, y in ((0.05, 0.95), (0.95, 0.95), (0.05, 0.05), (0.95, 0.05)):
+        for d in (0.0, 0.03):  # two switches in each corner, none in the middle
+            ax.plot(abs(x - d), abs(y - d), "D", label="chart switch")
+    ax.plot(0.5, 0.55, "o", label="start $q(0)$")
+    handles, labels = ax.get_legend_handles_labels()
+    once = dict(zip(labels, handles, strict=True))
+    legend = plots._legend(ax, list(once.values()), list(once.keys()))
+    assert legend._loc != 10  # matplotlib's code of "center": over the start

@@ -749,7 +749,10 @@ def _legend(ax: Any, *args: Any, **kw: Any) -> Any:
             xy = np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float)
             if len(xy) and ln.get_transform() is ax.transData:
                 pts.append(to_axes.transform(xy))
-                weights.append(np.full(len(xy), _MARKER_WEIGHT if len(xy) <= 2 else 1.0))
+                lone = _MARKER_WEIGHT if len(xy) <= 2 else 1.0
+                if lone > 1.0 and str(ln.get_label()).startswith(("start", "end")):
+                    lone *= 10.0  # the path's start and end outweigh its event markers
+                weights.append(np.full(len(xy), lone))
         for c in ax.collections:  # scatter markers, at their offsets
             off = np.asarray(c.get_offsets(), dtype=float).reshape(-1, 2)
             if len(off):
