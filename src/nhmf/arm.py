@@ -578,20 +578,10 @@ def make_arm_controller(
     """:func:`nhmf.baselines.make_controller` over a base and its arm: the controller
     ``kind`` (robust, adaptive, computed-torque, kinematic-pd) with the arm's kinematic
     loop (:class:`ArmKinematicLoop`)."""
-    from .baselines import ControllerKind, controller_kind
-    from .controller import Adaptation
+    from .baselines import make_controller
 
-    k = controller_kind(kind)
-    args = (model, constraints, chained)
-    nominal = beta0
-    if nominal is None:
-        nominal = model.beta if basis is None else np.asarray(basis).T @ model.beta
-    if k is ControllerKind.ROBUST:
-        return ArmMotionForceController(*args, gains, basis=basis, beta0=beta0)
-    if k is ControllerKind.ADAPTIVE:
-        lo, hi = (None, None) if box is None else box
-        adapt = Adaptation(gamma=gamma, beta_hat0=nominal, lower=lo, upper=hi)
-        return ArmMotionForceController(*args, gains, basis=basis, beta0=nominal, adaptation=adapt)
-    if k is ControllerKind.COMPUTED_TORQUE:
-        return ArmComputedTorqueController(*args, gains, basis=basis, beta0=nominal)
-    return ArmKinematicPDController(*args, gains, K_p=pd[0], K_d=pd[1])
+    return make_controller(
+        kind, model, constraints, chained, gains, basis=basis, beta0=beta0, pd=pd,
+        gamma=gamma, box=box,
+        classes=(ArmMotionForceController, ArmComputedTorqueController, ArmKinematicPDController),
+    )  # fmt: skip

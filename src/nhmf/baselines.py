@@ -138,29 +138,35 @@ def make_controller(
     pd: tuple[Any, Any] = PAPER_PD_GAINS,
     gamma: Any = 1.0,
     box: tuple[Any, Any] | None = None,
+    classes: tuple[type, type, type] | None = None,
 ) -> RobustMotionForceController:
     """The controller ``kind`` (:func:`controller_kind`) on one model, kinematics and
     gains: ``robust`` (eqs. (15)–(19), nominal β₀ = ``beta0``, None: the paper's setting
     without one), ``adaptive`` (Remark 4: β̂(0) = the nominal β, Γ = ``gamma``, projected
     on ``box`` = (lower, upper) when given), ``computed-torque`` (the nominal β, ρ = 0) and
     ``kinematic-pd`` (``pd`` = (K_p, K_d)).  The nominal β is ``beta0``, else the model's
-    β (Pᵀβ with a ``basis``)."""
+    β (Pᵀβ with a ``basis``).  ``classes``: the (robust, computed-torque, kinematic-PD)
+    controller classes (default: this module's and eqs. (15)–(19)'s; a base with an arm:
+    :mod:`nhmf.arm`'s)."""
+    robust, computed, kinematic = classes or (
+        RobustMotionForceController,
+        ComputedTorqueController,
+        KinematicPDController,
+    )
     k = controller_kind(kind)
     args = (model, constraints, chained)
     nominal = beta0
     if nominal is None:
         nominal = model.beta if basis is None else np.asarray(basis).T @ model.beta
     if k is ControllerKind.ROBUST:
-        return RobustMotionForceController(*args, gains, basis=basis, beta0=beta0)
+        return robust(*args, gains, basis=basis, beta0=beta0)
     if k is ControllerKind.ADAPTIVE:
         lo, hi = (None, None) if box is None else box
         adapt = Adaptation(gamma=gamma, beta_hat0=nominal, lower=lo, upper=hi)
-        return RobustMotionForceController(
-            *args, gains, basis=basis, beta0=nominal, adaptation=adapt
-        )
+        return robust(*args, gains, basis=basis, beta0=nominal, adaptation=adapt)
     if k is ControllerKind.COMPUTED_TORQUE:
-        return ComputedTorqueController(*args, gains, basis=basis, beta0=nominal)
-    return KinematicPDController(*args, gains, K_p=pd[0], K_d=pd[1])
+        return computed(*args, gains, basis=basis, beta0=nominal)
+    return kinematic(*args, gains, K_p=pd[0], K_d=pd[1])
 
 
 def pd_force(K_p: Any, K_d: Any, R2: Any, u: Any, z: Any, z_dot: Any) -> Any:

@@ -65,19 +65,11 @@ from .errors import (
     SweepInterrupted,
 )
 from .metrics import COLUMNS, CONVERGED_TOL, SETTLE_TOL, Metrics, compute
+from .robots import BUILTIN_SYSTEMS
 from .simulate import Integrator, choice
 
 #: systems a sweep knows besides URDF bases: the paper's, and every built-in system
-#: (``nhmf.systems.names()``, listed here so that the module imports nothing heavy)
-BUILTIN_SYSTEMS = (
-    "trolley",
-    "knife-edge",
-    "car",
-    "tractor-trailer",
-    "tractor-2-trailers",
-    "tractor-3-trailers",
-    *(f"chain-{n}" for n in range(3, 9)),
-)
+#: (:data:`nhmf.robots.BUILTIN_SYSTEMS`, a list that imports nothing heavy)
 SYSTEMS = ("paper", *BUILTIN_SYSTEMS)
 #: systems whose sweep is the paper's (Sec. IV ranges, no nominal model)
 PAPER_SYSTEMS = ("paper", "trolley")
