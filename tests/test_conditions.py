@@ -364,8 +364,12 @@ def test_cli_run_with_conditions_and_its_config_repeats(tmp_path, capsys):
     assert main(["run", "--config", str(out / "config.toml"), "--out", str(again)]) == 0
     assert np.array_equal(np.load(again / "run.npz")["q"], first)
     capsys.readouterr()
-    assert main([*argv[:-2], "--out", str(tmp_path / "mj"), "--plant", "mujoco", *cond]) == 2
-    assert "--disturbance runs on nhmf's plant only" in capsys.readouterr().err
+    pytest.importorskip("mujoco")
+    mj = tmp_path / "mj"
+    assert main([*argv[:-2], "--t-end", "0.1", "--out", str(mj), "--plant", "mujoco", *cond]) == 0
+    assert "does not take the loop conditions" in capsys.readouterr().err  # one warning
+    meta = json.loads((mj / "run.json").read_text())["meta"]
+    assert meta["plant"] == "mujoco" and meta["conditions"]["disturbance"] == "random:0.2"
 
 
 def test_a_sampled_run_that_fails_keeps_the_samples_before_the_failure():

@@ -635,7 +635,7 @@ def test_mujoco_loop_takes_the_loop_conditions():
     """The MuJoCo Python loop under nhmf.conditions: τ held between ticks, shifted by the
     delay, one PerformanceWarning (the loop in C does not take them); off: unchanged."""
     from nhmf.conditions import Conditions
-    from nhmf.errors import PerformanceWarning, SettingError
+    from nhmf.errors import PerformanceWarning
     from nhmf.plants.mujoco import simulate_mujoco
 
     ideal = simulate_mujoco("diffdrive", "circle", t_end=0.3)
@@ -654,7 +654,121 @@ def test_mujoco_loop_takes_the_loop_conditions():
     assert not np.array_equal(res.tau, ideal.tau)
     assert res.meta["conditions"] == cond.as_meta() and res.meta["compiled_loop"] == 0
     assert not np.allclose(res.lambda_, ideal.lambda_)  # the noisy force sensor
-    with pytest.raises(SettingError, match="disturbance runs on nhmf's plant only"):
-        simulate_mujoco(
-            "diffdrive", "circle", t_end=0.3, conditions=Conditions(disturbance="const:1")
-        )
+
+
+def _random_pose(p, rng):
+    """A random tilted pose and a random velocity of every MuJoCo dof."""
+    d = p.data
+    n = 3 + len(p.wheel_coordinates)
+    p.reset(np.zeros(n), np.zeros(n))
+    if p.base == "free":
+        quat = rng.normal(size=4)
+        d.qpos[3:7] = quat / np.linalg.norm(quat)
+    else:
+        d.qpos[3] = rng.uniform(-3, 3)
+    d.qvel[:] = rng.normal(size=p.model.nv)
+
+
+@pytest.fixture(scope="module")
+def disturbed_plants(mj, diffdrive_plant):
+    from nhmf import run
+    from nhmf.plants.mujoco import plant_for_base, plant_for_trolley
+
+    full = run.build_urdf_base("diffdrive", "circle", t_end=2.0, wheel_model="full")
+    return {
+        "diffdrive": diffdrive_plant,
+        "diffdrive wheels in q": plant_for_base(full),
+        "trolley": plant_for_trolley(),
+    }
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("which", ["diffdrive", "diffdrive wheels in q", "trolley"])
+def test_a_disturbance_on_nhmfs_coordinates_does_the_same_power_in_mujoco(
+    disturbed_plants, mj, which, seed
+):
+    """apply_force maps f on q = (x, y, θ, wheels…) to qfrc_applied so that its power on
+    MuJoCo's dofs, qfrc_applied · qvel, equals f · q̇ with q̇ read by state() (any tilt,
+    any spin): the free joint's yaw torque enters its body-frame dofs as Rᵀ (0, 0, f_θ),
+    a wheel coordinate's entry its joint's dof."""
+    p = disturbed_plants[which]
+    rng = np.random.default_rng(seed)
+    _random_pose(p, rng)
+    n = 3 + len(p.wheel_coordinates)
+    f = rng.uniform(-2, 2, n)
+    p.apply_force(f)
+    _, qdot, _, _ = p.state()
+    d = p.data
+    np.testing.assert_allclose(d.qfrc_applied @ d.qvel, f @ qdot, rtol=1e-12, atol=1e-12)
+    wheels = list(p.layout().qvel_wheels)
+    np.testing.assert_array_equal(d.qfrc_applied[wheels][: n - 3], f[3:])
+    np.testing.assert_array_equal(d.qfrc_applied[:2], f[:2])
+    assert d.qfrc_applied[2] == 0.0
+    if p.base == "free":
+        R = np.zeros(9)
+        mj.mju_quat2Mat(R, d.qpos[3:7])
+        world = R.reshape(3, 3) @ d.qfrc_applied[3:6]
+        np.testing.assert_allclose(world, [0.0, 0.0, f[2]], atol=1e-14)
+    else:
+        assert d.qfrc_applied[3] == f[2]
+    if n == 3:  # no wheel coordinates: nothing on the wheels
+        assert not np.any(d.qfrc_applied[6 if p.base == "free" else 4 :])
+    p.apply_force(None)
+    assert not np.any(d.qfrc_applied)
+
+
+def _pushed(p, f, tau=(0.0, 0.0), steps=200):
+    p.reset(np.zeros(3), np.zeros(3))
+    p.apply_force(None if f is None else np.array(f))
+    try:
+        _, _, qf, _ = p.state()
+        p.step(list(tau), steps, p.J(qf))
+    finally:
+        p.apply_force(None)
+    return p.state()[0]
+
+
+@pytest.mark.parametrize("sense", [1.0, -1.0])
+def test_a_constant_disturbance_moves_the_base_its_way(diffdrive_plant, sense):
+    """At rest heading along +x: a push along ±x rolls the base forward/back as both wheels
+    driving it do (the lateral friction holds y; the URDF base's off-centre mass turns it a
+    little, by the same θ/x as the wheel drive's); a yaw torque ±τ turns it in place."""
+    p = diffdrive_plant
+    q = _pushed(p, (3.0 * sense, 0.0, 0.0))
+    drive = _pushed(p, None, tau=(0.05 * sense, 0.05 * sense))
+    assert sense * q[0] > 5e-3 and sense * drive[0] > 1e-3
+    assert abs(q[1]) < 2e-3 * abs(q[0])
+    assert q[2] / q[0] == pytest.approx(drive[2] / drive[0], rel=0.02)
+    q = _pushed(p, (0.0, 0.0, 0.5 * sense))
+    assert sense * q[2] > 1e-2 and np.max(np.abs(q[:2])) < 0.02 * abs(q[2])
+
+
+def test_the_mujoco_loop_adds_the_disturbance_draw_by_draw(monkeypatch):
+    """The Python loop holds conditions.draws' disturbance row k over step k (the
+    recorded τ stays the controller's), and leaves qfrc_applied zero after the run."""
+    from nhmf.conditions import Conditions, draws
+    from nhmf.errors import PerformanceWarning
+    from nhmf.plants.mujoco import MujocoPlant, simulate_mujoco
+
+    seen: list = []
+    plants: list = []
+    real = MujocoPlant.apply_force
+
+    def spy(self, f):
+        seen.append(None if f is None else np.array(f))
+        plants.append(self)
+        real(self, f)
+
+    monkeypatch.setattr(MujocoPlant, "apply_force", spy)
+    cond = Conditions(disturbance="random:2", seed=3)
+    ideal = simulate_mujoco("diffdrive", "circle", t_end=0.1)
+    assert not seen  # the ideal loop applies nothing
+    with pytest.warns(PerformanceWarning):
+        res = simulate_mujoco("diffdrive", "circle", t_end=0.1, conditions=cond)
+    steps = len(res.t) - 1
+    want = draws(cond, steps=steps, dt=1e-3, n=3, m=1).disturbance
+    assert len(seen) == steps + 1 and seen[-1] is None
+    np.testing.assert_array_equal(np.array(seen[:-1]), want[:steps])
+    assert not np.any(plants[-1].data.qfrc_applied)
+    assert res.meta["conditions"]["disturbance"] == "random:2"
+    assert not np.allclose(res.q, ideal.q, atol=1e-6)  # it pushed the robot

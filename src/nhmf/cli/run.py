@@ -190,16 +190,9 @@ def _run_settings(
 
 
 def _conditions_here(cond: Any, settings: Any, dt: float, t_end: float) -> None:
-    """The loop conditions checked against dt and t_end; a disturbance refused on the
-    MuJoCo plant: one line, before any work."""
-    from ..errors import SettingError
-
+    """The loop conditions checked against dt and t_end (on either plant; MuJoCo takes
+    the disturbance in ``qfrc_applied``): one line, before any work."""
     check_conditions(cond, dt, t_end)
-    if cond is not None and settings is not None and cond.disturbance is not None:
-        raise SettingError(
-            "--disturbance runs on nhmf's plant only, not on --plant mujoco (its base is a "
-            "free joint): drop it (the other loop conditions apply)"
-        )
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

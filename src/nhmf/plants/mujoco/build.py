@@ -468,6 +468,35 @@ class MujocoPlant:
             q, qd = np.array(base_q), np.array(base_v)
         return q, qd, qf, qdf
 
+    def apply_force(self, f: np.ndarray | None) -> None:
+        r"""Hold the generalized force ``f`` on nhmf's coordinates q = (x, y, θ, wheel
+        coordinates…) (N on x, y; N m on θ and the wheel joints; None: zero) in MuJoCo's
+        ``qfrc_applied`` until the next call (each of :meth:`step`'s MuJoCo steps adds it).
+
+        .. math::
+
+            f_\text{mj}[0{:}3] = (f_x, f_y, 0), \qquad
+            f_\text{mj}[3{:}6] = R^\mathsf{T} (0, 0, f_\theta), \qquad
+            f_\text{mj}[\text{dof}(\varphi_i)] = f_{3+i}
+
+        for the free joint, whose translational dofs are the body origin's in the world
+        frame and whose rotational dofs are in the body frame (R: the base's rotation now,
+        so the torque is about the world's z and does the power f_θ θ̇); the upright base's
+        slide x, y and hinge z take (f_x, f_y, f_θ) as they are."""
+        d = self.data
+        d.qfrc_applied[:] = 0.0
+        if f is None:
+            return
+        d.qfrc_applied[0:2] = f[0:2]
+        if self.base == "free":
+            R9 = np.zeros(9)
+            self._mj.mju_quat2Mat(R9, d.qpos[3:7])
+            d.qfrc_applied[3:6] = R9.reshape(3, 3).T @ np.array([0.0, 0.0, float(f[2])])
+        else:
+            d.qfrc_applied[3] = f[2]
+        for i, name in enumerate(self.wheel_coordinates):
+            d.qfrc_applied[self._wheel_dadr[self.wheel_joints.index(name)]] = f[3 + i]
+
     def step(self, joint_torques: Sequence[float], steps: int, J: np.ndarray) -> Measurement:
         """Apply the wheel ``joint_torques`` [N m] and take ``steps`` MuJoCo steps;
         return the mean of what the contacts measured (see :class:`Measurement`), λ

@@ -62,9 +62,9 @@ def close_loop(
 
     ``conditions``: a loop like a robot's (:mod:`nhmf.conditions`: controller rate and
     hold, delay, encoders, state noise; force noise on the recorded λ, which the wheel
-    torques do not use), run by the Python loop (one
-    :class:`~nhmf.errors.PerformanceWarning`: the loop in C does not take them); a
-    disturbance is refused (MuJoCo's base is a free joint, not nhmf's coordinates).
+    torques do not use; a disturbance d(t) on nhmf's coordinates, held in MuJoCo's
+    ``qfrc_applied`` over each step by :meth:`MujocoPlant.apply_force`), run by the Python
+    loop (one :class:`~nhmf.errors.PerformanceWarning`: the loop in C does not take them).
     """
     from ...switching import SwitchedTrajectory
 
@@ -80,11 +80,6 @@ def close_loop(
     if conditions is not None:
         from ...errors import PerformanceWarning
 
-        if conditions.disturbance is not None:
-            raise SettingError(
-                "a disturbance runs on nhmf's plant only; on MuJoCo drop it (the other loop "
-                "conditions apply)"
-            )
         conditions.schedule(dt, t_end)
         if compiled:
             warnings.warn(
@@ -217,6 +212,8 @@ def _close_loop(
         V = cmd.V1 + 0.5 * float(x @ (D @ x))
         Jf = plant.J(qf)
         if k < steps:
+            if draws_ is not None and draws_.disturbance is not None:
+                plant.apply_force(draws_.disturbance[k])  # not part of the recorded τ
             meas = plant.step(list(to_joints(tau)), sub, Jf)
             lam_meas = meas.lam
             series.normal.append(meas.normal)
@@ -261,6 +258,8 @@ def _close_loop(
         if progress is not None and t >= next_report:
             progress(t / t_end)
             next_report += t_end / 50
+    if draws_ is not None and draws_.disturbance is not None:
+        plant.apply_force(None)
     if progress is not None:
         progress(1.0)
     arr = _arrays(rec, loop, crec, k_start, steps, dt, lam_d)
