@@ -367,9 +367,10 @@ def test_cli_run_with_conditions_and_its_config_repeats(tmp_path, capsys):
     pytest.importorskip("mujoco")
     mj = tmp_path / "mj"
     assert main([*argv[:-2], "--t-end", "0.1", "--out", str(mj), "--plant", "mujoco", *cond]) == 0
-    assert "does not take the loop conditions" in capsys.readouterr().err  # one warning
+    assert "warning" not in capsys.readouterr().err  # the loop in C takes them
     meta = json.loads((mj / "run.json").read_text())["meta"]
     assert meta["plant"] == "mujoco" and meta["conditions"]["disturbance"] == "random:0.2"
+    assert meta["compiled_loop"] == len(np.load(mj / "run.npz")["t"])
 
 
 def test_a_sampled_run_that_fails_keeps_the_samples_before_the_failure():

@@ -632,10 +632,11 @@ def test_frictionloss_on_a_light_wheel(mj, stiff):
 
 # ------------------------------------------------ a loop like a robot's (issue #26)
 def test_mujoco_loop_takes_the_loop_conditions():
-    """The MuJoCo Python loop under nhmf.conditions: τ held between ticks, shifted by the
-    delay, one PerformanceWarning (the loop in C does not take them); off: unchanged."""
+    """The MuJoCo loop under nhmf.conditions: τ held between ticks, shifted by the delay,
+    the whole run in C (no warning); off: unchanged."""
+    import warnings
+
     from nhmf.conditions import Conditions
-    from nhmf.errors import PerformanceWarning
     from nhmf.plants.mujoco import simulate_mujoco
 
     ideal = simulate_mujoco("diffdrive", "circle", t_end=0.3)
@@ -644,16 +645,87 @@ def test_mujoco_loop_takes_the_loop_conditions():
     )
     assert np.array_equal(same.q, ideal.q) and np.array_equal(same.tau, ideal.tau)
     cond = Conditions(control_rate=100.0, control_delay_s=2e-3, encoder_ticks=2048, force_noise=0.5)
-    with pytest.warns(PerformanceWarning, match="does not take the loop conditions") as caught:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         res = simulate_mujoco("diffdrive", "circle", t_end=0.3, conditions=cond)
-    assert len([w for w in caught if w.category is PerformanceWarning]) == 1
     k = np.arange(len(res.t))
     assert not np.any(res.tau[:2])  # nothing has arrived in the first 2 ms
     later = k[2:]
     assert np.array_equal(res.tau[later], res.tau[later - (later - 2) % 10])  # held
     assert not np.array_equal(res.tau, ideal.tau)
-    assert res.meta["conditions"] == cond.as_meta() and res.meta["compiled_loop"] == 0
+    assert res.meta["conditions"] == cond.as_meta() and res.meta["compiled_loop"] == len(k)
     assert not np.allclose(res.lambda_, ideal.lambda_)  # the noisy force sensor
+
+
+SAMPLED = {
+    # every condition at once on the free base (wheel angles not in q)
+    "all-free": (
+        "diffdrive",
+        {"t_end": 0.6},
+        {
+            "control_rate": 100.0, "control_delay_s": 2e-3, "encoder_ticks": 2048,
+            "velocity_cutoff": 30.0, "state_noise": 1e-4, "force_noise": 0.5,
+            "disturbance": "random:1", "seed": 2,
+        },
+    ),
+    # the upright trolley: a delay of two controller samples, a sine push, λ_d ≠ 0
+    "trolley-sine": (
+        "trolley",
+        {"t_end": 0.4, "settings": MujocoSettings(friction=10.0, settle=0.1)},
+        {"control_rate": 250.0, "control_delay": 2, "disturbance": "sine:2@3"},
+    ),
+    # the wheel angles in q: encoders on them, the disturbance on their dofs (short: the
+    # stiff wheels amplify round-off, as in the ideal comparison above)
+    "full-wheels": (
+        "diffdrive",
+        {"t_end": 0.05, "wheel_model": "full", "settings": MujocoSettings(settle=0.1)},
+        {"control_rate": 500.0, "encoder_ticks": 4096, "disturbance": "const:0.3"},
+    ),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(SAMPLED))
+def test_the_loop_in_c_takes_the_loop_conditions_as_the_python_loop(mj, monkeypatch, case):
+    """Under the loop conditions the loop in C (the tick every k_c steps on the measured
+    state, the ring of commands in flight, the disturbance in qfrc_applied, the force
+    sensor's noise) gives the Python loop's arrays to round-off, the whole run in C."""
+    import nhmf.plants.mujoco.loop as loop
+    from nhmf.conditions import Conditions
+
+    robot, kw, ckw = SAMPLED[case]
+    cond = Conditions(**ckw)
+    fast = loop.simulate_mujoco(robot, "circle", conditions=cond, **kw)
+    original = loop.close_loop
+    monkeypatch.setattr(loop, "close_loop", lambda *a, **k: original(*a, **k, compiled=False))
+    slow = loop.simulate_mujoco(robot, "circle", conditions=cond, **kw)
+    assert fast.meta["compiled_loop"] == len(fast.t) and slow.meta["compiled_loop"] == 0
+    _assert_same_run(fast, slow)
+    ideal = loop.simulate_mujoco(robot, "circle", **kw)
+    assert np.max(np.abs(slow.q - ideal.q)) > 1e-6  # the conditions changed the run
+
+
+def test_a_sampled_run_the_c_loop_leaves_runs_again_in_python(sweep_problem, monkeypatch):
+    """Under the loop conditions the C loop's sampled state (ring, held tick, encoder
+    memory) stays in C: a run it leaves (here: made to stop after 137 steps) runs again,
+    whole, in Python, with one PerformanceWarning: the Python loop's results."""
+    from nhmf.conditions import Conditions
+    from nhmf.errors import PerformanceWarning
+    from nhmf.plants.mujoco import compiled
+    from nhmf.sweep import make_controller
+
+    ctrl = make_controller(sweep_problem[1], "robust")
+    cond = Conditions(control_rate=200.0, encoder_ticks=1024, disturbance="random:0.5")
+    slow = _sweep_loop(sweep_problem, ctrl, compiled=False, conditions=cond)
+    real = compiled.CompiledLoop.run
+
+    def stopping(self, state, rows, rec, mrec, k0, last):
+        return real(self, state, rows[: max(0, 137 - k0)], rec, mrec, k0, last)
+
+    monkeypatch.setattr(compiled.CompiledLoop, "run", stopping)
+    with pytest.warns(PerformanceWarning, match="left step 137 under the loop conditions"):
+        again = _sweep_loop(sweep_problem, ctrl, conditions=cond)
+    assert again.meta["compiled_loop"] == 0
+    _assert_same_run(again, slow, rel=0.0)
 
 
 def _random_pose(p, rng):
@@ -746,8 +818,8 @@ def test_a_constant_disturbance_moves_the_base_its_way(diffdrive_plant, sense):
 def test_the_mujoco_loop_adds_the_disturbance_draw_by_draw(monkeypatch):
     """The Python loop holds conditions.draws' disturbance row k over step k (the
     recorded τ stays the controller's), and leaves qfrc_applied zero after the run."""
+    import nhmf.plants.mujoco.loop as loop
     from nhmf.conditions import Conditions, draws
-    from nhmf.errors import PerformanceWarning
     from nhmf.plants.mujoco import MujocoPlant, simulate_mujoco
 
     seen: list = []
@@ -763,8 +835,9 @@ def test_the_mujoco_loop_adds_the_disturbance_draw_by_draw(monkeypatch):
     cond = Conditions(disturbance="random:2", seed=3)
     ideal = simulate_mujoco("diffdrive", "circle", t_end=0.1)
     assert not seen  # the ideal loop applies nothing
-    with pytest.warns(PerformanceWarning):
-        res = simulate_mujoco("diffdrive", "circle", t_end=0.1, conditions=cond)
+    original = loop.close_loop
+    monkeypatch.setattr(loop, "close_loop", lambda *a, **k: original(*a, **k, compiled=False))
+    res = simulate_mujoco("diffdrive", "circle", t_end=0.1, conditions=cond)
     steps = len(res.t) - 1
     want = draws(cond, steps=steps, dt=1e-3, n=3, m=1).disturbance
     assert len(seen) == steps + 1 and seen[-1] is None

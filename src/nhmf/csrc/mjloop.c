@@ -13,7 +13,15 @@
    the torque limits, V = V1 + 1/2 x^T D x with D x by the recursion (tree.c, its D
    checked against the model's D before use), J of the MuJoCo side (MujocoPlant.J), then
    mj_step sub times, each followed by the contact read-out of
-   MujocoPlant.contact_forces, and the updates of eta and beta_hat (clipped to the box). */
+   MujocoPlant.contact_forces, and the updates of eta and beta_hat (clipped to the box).
+   With the loop conditions (mjrun's 15th argument, nhmf.conditions), loop.py's sampled
+   body instead: the tick every k_c steps on the measured state (the encoders and the
+   velocity estimate by loop.c's quant and vel, printed by sympy from
+   nhmf.conditions.quantise_angle and velocity_estimate; then the state noise), its tau
+   into a ring of the commands in flight, the one arrived applied (zero before the first),
+   the held tick's output recorded, eta and beta_hat advanced at the period's end, the
+   disturbance held in qfrc_applied over the step (MujocoPlant.apply_force) and the force
+   sensor's noise added to the recorded lambda. */
 #include <mujoco/mujoco.h>
 
 #if !defined(mjVERSION_HEADER)
@@ -101,8 +109,18 @@ static void mjl_contacts(const mjModel *m, const mjData *d, mjl_force_fn force, 
    of the MuJoCo side's full model (3) | the normal force | the wheel contacts. */
 #define MJ_HEAD 16
 
-/* mjrun(state, rows, rec, mrec, k0, count, last, gains, pp, mdl, vmdl, vtheta, plan, ptrs)
-   -> (done, status, t).  ptrs = (mjModel*, mjData*, mj_step, mj_contactForce,
+/* The loop conditions' layouts (mjrun's 15th argument, a tuple (splan, sstate, noise,
+   dist, force) of float64 vectors; None or absent: the ideal loop):
+   splan = k_c | d (plant steps) | slots | Delta [rad] (0: exact) | a | T_c [s] | o_cap |
+   noise on | disturbance on | force noise on | the rotational mask (NQ);
+   sstate (written, kept between calls) = memory set | q-hat prev (NQ) | v-hat prev (NQ) |
+   the ring of tau (2 slots) | the held tick's output (o_cap);
+   noise (last + 1 rows of 2 NQ, or 1 entry when off), dist (rows of NQ), force (rows of
+   PM), row k for plant step k. */
+#define MJ_SHEAD 10
+
+/* mjrun(state, rows, rec, mrec, k0, count, last, gains, pp, mdl, vmdl, vtheta, plan, ptrs
+   [, cond]) -> (done, status, t).  ptrs = (mjModel*, mjData*, mj_step, mj_contactForce,
    mju_quat2Mat) as integers.  Steps k = k0 … k0 + count − 1 (rows[i]: the desired sample
    of step k0 + i); at k = last the step is recorded and MuJoCo not stepped.  done: the
    steps done; status 0: the next step (if done < count) is left to the Python path
@@ -112,7 +130,10 @@ static void mjl_contacts(const mjModel *m, const mjData *d, mjl_force_fn force, 
 static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
 {
     (void)self;
-    if (na != 14) { PyErr_SetString(PyExc_TypeError, "mjrun() takes 14 arguments"); return NULL; }
+    if (na != 14 && na != 15) {
+        PyErr_SetString(PyExc_TypeError, "mjrun() takes 14 or 15 arguments");
+        return NULL;
+    }
 #define MJ_FAIL() return Py_BuildValue("(lid)", -1L, -1, 0.0)
     const long k0 = PyLong_AsLong(a[4]), count = PyLong_AsLong(a[5]), last = PyLong_AsLong(a[6]);
     if ((k0 == -1 || count == -1 || last == -1) && PyErr_Occurred()) { PyErr_Clear(); MJ_FAIL(); }
@@ -177,7 +198,7 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
     if (!take2(a[1], &br, count, 2 * NCH + 2)) {
         PyBuffer_Release(&bs); PyBuffer_Release(&bl); MJ_FAIL();
     }
-    Py_buffer *held[8] = {&bl, &bs, &br, NULL, NULL, NULL, NULL, NULL};
+    Py_buffer *held[13] = {&bl, &bs, &br, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL};
     int nheld = 3;
 #define MJ_RELEASE() do { while (nheld--) PyBuffer_Release(held[nheld]); } while (0)
     if (PyObject_GetBuffer(a[2], &bc, PyBUF_RECORDS) < 0) { PyErr_Clear(); MJ_RELEASE(); MJ_FAIL(); }
@@ -207,7 +228,50 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         MJ_RELEASE(); MJ_FAIL();
     }
     const Py_ssize_t o_len = NOUT + NQ + 2 * lp;
-    double in[2 * NQ + 3 * NCH + 5], o[o_len > 0 ? o_len : 1], kb[NK];
+    /* the loop conditions (see their layouts above) */
+    const int sampled = na == 15 && a[14] != Py_None;
+    Py_buffer bsp, bss, bno, bdi, bfo;
+    const double *splan = NULL, *noise = NULL, *dist = NULL, *fnoise = NULL, *mask = NULL;
+    double *sst = NULL, *mem_q = NULL, *mem_v = NULL, *ring = NULL, *hold = NULL;
+    long kc = 1, kdelay = 0, slots = 1;
+    double tick_size = 0.0, fgain = 1.0, period = dt;
+    if (sampled) {
+        if (!PyTuple_Check(a[14]) || PyTuple_GET_SIZE(a[14]) != 5) { MJ_RELEASE(); MJ_FAIL(); }
+        if (!take1(PyTuple_GET_ITEM(a[14], 0), &bsp, MJ_SHEAD + NQ, MJ_SHEAD + NQ, 0)) {
+            MJ_RELEASE(); MJ_FAIL();
+        }
+        held[nheld++] = &bsp;
+        splan = (const double *)bsp.buf;
+        if (!(splan[0] >= 1.0 && splan[0] <= 1e9 && splan[1] >= 0.0 && splan[1] <= 1e12
+              && splan[2] >= 2.0 && splan[2] <= 1e6 && splan[6] >= (double)o_len
+              && splan[6] <= 1e7 && splan[3] >= 0.0 && isfinite(splan[4]) && splan[5] > 0.0)) {
+            MJ_RELEASE(); MJ_FAIL();
+        }
+        kc = (long)splan[0]; kdelay = (long)splan[1]; slots = (long)splan[2];
+        tick_size = splan[3]; fgain = splan[4]; period = splan[5];
+        mask = splan + MJ_SHEAD;
+        const Py_ssize_t o_cap = (Py_ssize_t)splan[6];
+        const Py_ssize_t nss = 1 + 2 * NQ + 2 * slots + o_cap;
+        if (!take1(PyTuple_GET_ITEM(a[14], 1), &bss, nss, nss, 1)) { MJ_RELEASE(); MJ_FAIL(); }
+        held[nheld++] = &bss;
+        sst = (double *)bss.buf;
+        mem_q = sst + 1; mem_v = mem_q + NQ; ring = mem_v + NQ; hold = ring + 2 * slots;
+        const Py_ssize_t rows_on = last + 1, widths[3] = {2 * NQ, NQ, PM};
+        Py_buffer *bufs[3] = {&bno, &bdi, &bfo};
+        const double **ptrs_[3] = {&noise, &dist, &fnoise};
+        for (j = 0; j < 3; j++) {
+            const int on = splan[7 + j] != 0.0;
+            const Py_ssize_t len = on ? rows_on * widths[j] : 1;
+            if (!take1(PyTuple_GET_ITEM(a[14], 1 + 1 + j), bufs[j], len, len, 0)) {
+                MJ_RELEASE(); MJ_FAIL();
+            }
+            held[nheld++] = bufs[j];
+            *ptrs_[j] = on ? (const double *)bufs[j]->buf : NULL;
+        }
+        if (!(last >= k0 + count - 1)) { MJ_RELEASE(); MJ_FAIL(); }
+    }
+    double in[2 * NQ + 3 * NCH + 5], o_own[o_len > 0 ? o_len : 1], kb[NK];
+    double *o = sampled ? hold : o_own;  /* the (held) tick's output */
     double kin_in[NQ + 2];
     long i, done = 0;
     int status = 0;
@@ -239,25 +303,46 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         int bad = 0;
         for (j = 0; j < NQ; j++) if (!isfinite(q[j]) || !isfinite(qdot[j])) bad = 1;
         if (bad) break;
+        /* the measured state (nhmf.conditions.measure) at a tick of the sampled loop */
+        const int ticking = !sampled || k % kc == 0;
+        double qm[NQ], qdm[NQ];
+        const double *lq = q, *lqd = qdot;  /* what the tick sees */
+        if (sampled && ticking) {
+            for (j = 0; j < NQ; j++) qm[j] = (tick_size != 0.0 && mask[j] != 0.0) ? quant(q[j], tick_size) : q[j];
+            for (j = 0; j < NQ; j++)
+                qdm[j] = (tick_size == 0.0 || sst[0] == 0.0) ? qdot[j]
+                                                            : vel(qm[j], mem_q[j], mem_v[j], period, fgain);
+            memcpy(mem_q, qm, NQ * sizeof(double));
+            memcpy(mem_v, qdm, NQ * sizeof(double));
+            sst[0] = 1.0;
+            if (noise)
+                for (j = 0; j < NQ; j++) {
+                    qm[j] += noise[k * 2 * NQ + j];
+                    qdm[j] += noise[k * 2 * NQ + NQ + j];
+                }
+            lq = qm; lqd = qdm;
+        }
+        double tau[2];
+        Py_ssize_t r, c;
+        if (ticking) {
         /* the tick (as loop.c): the generated function, then F (and phi, beta_hat_dot) */
-        memcpy(in, q, NQ * sizeof(double));
-        memcpy(in + NQ, qdot, NQ * sizeof(double));
+        memcpy(in, lq, NQ * sizeof(double));
+        memcpy(in + NQ, lqd, NQ * sizeof(double));
         memcpy(in + 2 * NQ, row, (2 * NCH + 2) * sizeof(double));
         in[2 * NQ + 2 * NCH + 2] = *eta;
         memcpy(in + 2 * NQ + 2 * NCH + 3, gains, (NCH + 2) * sizeof(double));
         if (pre_core(in, o) != 0) break;
         if (pdmode) pd_core(o, pp);
-        else if (tree_core(q, qdot, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj, NULL, 0) != 0) break;
+        else if (tree_core(lq, lqd, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj, NULL, 0) != 0) break;
         const double *F = o + NOUT;
         for (j = 0; j < NQ; j++) if (!isfinite(F[j])) bad = 1;
         if (bad) break;
         /* R(q), B(q) from the generated kinematics (v = 0: q̇ is MuJoCo's) */
-        memcpy(kin_in, q, NQ * sizeof(double));
+        memcpy(kin_in, lq, NQ * sizeof(double));
         kin_in[NQ] = 0.0; kin_in[NQ + 1] = 0.0;
         k_kin(kin_in, kb);
         const double *R = kb + NQ, *B = kb + NQ * (4 + PM);
-        double A[2][2] = {{0.0, 0.0}, {0.0, 0.0}}, b[2] = {0.0, 0.0}, tau[2];
-        Py_ssize_t r, c;
+        double A[2][2] = {{0.0, 0.0}, {0.0, 0.0}}, b[2] = {0.0, 0.0};
         for (r = 0; r < 2; r++) {
             for (c = 0; c < 2; c++)
                 for (j = 0; j < NQ; j++) A[r][c] += R[2 * j + r] * B[PR * j + c];
@@ -274,6 +359,17 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         if (limited)
             for (j = 0; j < 2; j++) tau[j] = tau[j] < -tmax[j] ? -tmax[j] : (tau[j] > tmax[j] ? tmax[j] : tau[j]);
         if (!isfinite(tau[0]) || !isfinite(tau[1])) break;
+        if (sampled) {  /* into the ring of the commands in flight */
+            const long slot = (k / kc) % slots;
+            ring[2 * slot] = tau[0];
+            ring[2 * slot + 1] = tau[1];
+        }
+        }
+        if (sampled) {  /* the command that has arrived (k >= tick + d), else zero */
+            const long arrived = k >= kdelay ? (k - kdelay) / kc : -1;
+            tau[0] = arrived >= 0 ? ring[2 * (arrived % slots)] : 0.0;
+            tau[1] = arrived >= 0 ? ring[2 * (arrived % slots) + 1] : 0.0;
+        }
         /* V = V1 + 1/2 x^T D x, x = R2 (u - z), with D x = Phi(q, 0, 0, x) theta - G by the
            recursion (two passes, not D's N columns; D itself is checked before use) */
         double V;
@@ -331,6 +427,20 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
             long s;
             dd->ctrl[0] = tau[0];
             dd->ctrl[1] = tau[1];
+            if (dist) {  /* MujocoPlant.apply_force: d(t_k) on nhmf's q in qfrc_applied */
+                const double *f = dist + k * NQ;
+                for (j = 0; j < mm->nv; j++) dd->qfrc_applied[j] = 0.0;
+                dd->qfrc_applied[0] = f[0];
+                dd->qfrc_applied[1] = f[1];
+                if (freebase) {
+                    double Rd[9];
+                    quat2mat(Rd, dd->qpos + 3);
+                    for (j = 0; j < 3; j++) dd->qfrc_applied[3 + j] = Rd[6 + j] * f[2];
+                } else {
+                    dd->qfrc_applied[3] = f[2];
+                }
+                for (j = 0; j < ncoord; j++) dd->qfrc_applied[dadr[widx[j]]] = f[3 + j];
+            }
             for (s = 0; s < sub; s++) {
                 const double t = dd->time;
                 step(mm, dd);
@@ -344,6 +454,8 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
             for (r = 0; r < nrows; r++) lam[r] /= (double)sub;
             normal /= (double)sub;
         }
+        if (fnoise)  /* the force sensor's noise */
+            for (r = 0; r < PM; r++) lam[r] += fnoise[k * PM + r];
         /* the record of step k (q_d is the caller's) */
         {
             double *p = rec;
@@ -365,10 +477,13 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
             mrec[4] = (double)ncount;
         }
         *theta = th;
-        *eta += dt * o[ETAD_0];
-        for (j = 0; j < l; j++) {  /* then projected onto the adaptation box */
-            const double bnew = bh[j] + dt * o[NOUT + NQ + lp + j];
-            bh[j] = bnew < lo[j] ? lo[j] : (bnew > hi[j] ? hi[j] : bnew);
+        if ((k + 1) % kc == 0) {  /* (every step in the ideal loop) */
+            const double h = kc > 1 ? (double)kc * dt : dt;
+            *eta += h * o[ETAD_0];
+            for (j = 0; j < l; j++) {  /* then projected onto the adaptation box */
+                const double bnew = bh[j] + h * o[NOUT + NQ + lp + j];
+                bh[j] = bnew < lo[j] ? lo[j] : (bnew > hi[j] ? hi[j] : bnew);
+            }
         }
         done = i + 1;
         if (k == last) break;

@@ -191,6 +191,35 @@ class CompiledLoop:
         self.widths = record_widths(N, n, m, 2, n_beta)
         self.width = sum(self.widths)
         self._args = args
+        self._cond: tuple[np.ndarray, ...] | None = None
+
+    def sample(self, sched: Any, mask: np.ndarray, draws: Any, steps: int) -> None:
+        """Run the loop conditions (:mod:`nhmf.conditions`: the tick every ``sched.every``
+        steps on the measured state, the ring of commands in flight, ``draws``' noise and
+        disturbance rows 0 … ``steps``) from step 0 on (layouts: ``csrc/mjloop.c``)."""
+        N, m = self.N, self.m
+        o_cap = 8192 + 2 * int(np.asarray(self._args[1]).size)  # ≥ the tick's outputs
+        on = [x is not None for x in (draws.state, draws.disturbance, draws.force)]
+        splan = np.array(
+            [
+                sched.every, sched.delay, sched.slots, sched.tick_size, sched.filter_gain,
+                sched.period, o_cap, *on, *np.asarray(mask, dtype=float),
+            ],
+            dtype=float,
+        )  # fmt: skip
+        sstate = np.zeros(1 + 2 * N + 2 * sched.slots + o_cap)
+        rows = []
+        for x, width in zip(
+            (draws.state, draws.disturbance, draws.force), (2 * N, N, m), strict=True
+        ):
+            if x is None:
+                rows.append(np.zeros(1))
+            else:
+                arr = np.ascontiguousarray(x, dtype=float)
+                if arr.shape != (steps + 1, width):  # pragma: no cover - drawn for this loop
+                    raise ValueError(f"loop-condition draws of shape {arr.shape}")
+                rows.append(arr.ravel())
+        self._cond = (splan, sstate, *rows)
 
     def run(
         self,
@@ -204,7 +233,9 @@ class CompiledLoop:
         """Steps k0 … into ``rec[k]``, ``mrec[k]``; the number done.  Raises
         :class:`~nhmf.errors.SimulationDivergedError` where the Python loop does (MuJoCo's
         BADQACC warning)."""
-        done, status, t = self._run(state, rows, rec, mrec, k0, len(rows), last, *self._args)
+        done, status, t = self._run(
+            state, rows, rec, mrec, k0, len(rows), last, *self._args, self._cond
+        )
         if done < 0:  # pragma: no cover - the arguments are built here
             raise RuntimeError("nhmf.native's MuJoCo loop rejected its arguments")
         if status == 1:

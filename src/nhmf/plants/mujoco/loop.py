@@ -63,8 +63,9 @@ def close_loop(
     ``conditions``: a loop like a robot's (:mod:`nhmf.conditions`: controller rate and
     hold, delay, encoders, state noise; force noise on the recorded λ, which the wheel
     torques do not use; a disturbance d(t) on nhmf's coordinates, held in MuJoCo's
-    ``qfrc_applied`` over each step by :meth:`MujocoPlant.apply_force`), run by the Python
-    loop (one :class:`~nhmf.errors.PerformanceWarning`: the loop in C does not take them).
+    ``qfrc_applied`` over each step by :meth:`MujocoPlant.apply_force`), in C as in
+    Python; a run the C loop cannot finish under them runs again, whole, in Python (one
+    :class:`~nhmf.errors.PerformanceWarning`).
     """
     from ...switching import SwitchedTrajectory
 
@@ -78,17 +79,7 @@ def close_loop(
     if conditions is not None and conditions.ideal(dt):
         conditions = None
     if conditions is not None:
-        from ...errors import PerformanceWarning
-
         conditions.schedule(dt, t_end)
-        if compiled:
-            warnings.warn(
-                "the MuJoCo loop in C does not take the loop conditions (nhmf.conditions): "
-                "the Python loop runs them, slower",
-                PerformanceWarning,
-                stacklevel=2,
-            )
-        compiled = False
     sub = substeps(dt, plant.settings)
     cons = controller.constraints
     n = cons.n
@@ -156,23 +147,6 @@ def _close_loop(
     wall = time.perf_counter()
     next_report = 0.0
     lam_meas = np.zeros(m)
-    k_start, loop, crec = 0, None, None
-    if compiled and joint_torques is None:
-        from .compiled import compiled_loop
-
-        loop = compiled_loop(plant, controller, model, dt=dt, sub=sub, limits=limits)
-    if loop is not None:
-        k_start, eta, beta_hat, crec, mrec = _run_compiled(
-            loop, plant, trajectory, dt=dt, steps=steps, eta=eta, beta_hat=beta_hat,
-            progress=progress,
-        )  # fmt: skip
-        series.slip = mrec[:k_start, :3].tolist()
-        series.normal = mrec[:k_start, 3].tolist()
-        series.contacts = mrec[:k_start, 4].astype(int).tolist()
-        next_report = k_start * dt
-    from ... import accel
-
-    tick = accel.law_tick(controller)  # the law's tick, fast where it can be
     # nhmf.conditions' sampled loop (as nhmf.simulate's): ticks every kc steps on the
     # measured state, a ring of the commands in flight, η and β̂ at the period's end
     kc, delay, memory, draws_, mask, sched = 1, 0, None, None, None, None
@@ -185,6 +159,39 @@ def _close_loop(
         ring = [None] * sched.slots
         draws_ = draws(conditions, steps=steps, dt=dt, n=cons.n, m=m)
         mask = rotational(model)
+    k_start, loop, crec = 0, None, None
+    if compiled and joint_torques is None:
+        from .compiled import compiled_loop
+
+        loop = compiled_loop(plant, controller, model, dt=dt, sub=sub, limits=limits)
+    if loop is not None:
+        if sched is not None and mask is not None:
+            loop.sample(sched, mask, draws_, steps)
+        k_start, eta, beta_hat, crec, mrec = _run_compiled(
+            loop, plant, trajectory, dt=dt, steps=steps, eta=eta, beta_hat=beta_hat,
+            progress=progress,
+        )  # fmt: skip
+        if sched is not None and k_start <= steps:  # the sampled state stays in C: redo
+            from ...errors import PerformanceWarning
+
+            warnings.warn(
+                f"the MuJoCo loop in C left step {k_start} under the loop conditions: the "
+                "Python loop runs the whole run again",
+                PerformanceWarning,
+                stacklevel=3,
+            )
+            plant.reset(q0, qdot0)
+            k_start, loop, crec, eta = 0, None, None, 0.0
+            beta_hat = controller.initial_beta_hat() if adaptive else None
+            next_report = 0.0
+        else:
+            series.slip = mrec[:k_start, :3].tolist()
+            series.normal = mrec[:k_start, 3].tolist()
+            series.contacts = mrec[:k_start, 4].astype(int).tolist()
+            next_report = k_start * dt
+    from ... import accel
+
+    tick = accel.law_tick(controller)  # the law's tick, fast where it can be
     held_cmd: Any = None
     for k in range(k_start, steps + 1):
         t = k * dt
