@@ -387,6 +387,34 @@ def test_cli_sweep_on_mujoco_writes_a_row_per_friction(mj, tmp_path, capsys):
     assert "on MuJoCo: 2 friction coefficients 0.5-2" in (out / "summary.md").read_text()
 
 
+def test_cli_sweep_on_mujoco_takes_the_loop_conditions(mj, tmp_path):
+    """nhmf sweep --plant mujoco with loop conditions: every friction's run under them
+    (the loop in C), the rows those of close_loop's runs under the same conditions."""
+    import csv
+
+    from nhmf import sweep
+    from nhmf.cli import main
+
+    out = tmp_path / "sw"
+    argv = ["sweep", "diffdrive", "--plant", "mujoco", "--samples", "2", "--t-end", "0.3"]
+    argv += ["--friction", "0.5", "2", "--workers", "1", "--controllers", "robust"]
+    argv += ["--control-rate", "200", "--encoder-ticks", "1024", "--disturbance", "const:2"]
+    assert main([*argv, "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [float(r["friction"]) for r in rows] == [0.5, 2.0]
+    assert all(r["error"] == "" and "PerformanceWarning" not in r["warnings"] for r in rows)
+    plain = tmp_path / "plain"
+    assert main([*argv[:-6], "--out", str(plain)]) == 0
+    ideal = list(csv.DictReader((plain / "sweep.csv").open()))
+    assert [r["final_error"] for r in rows] != [r["final_error"] for r in ideal]
+    spec = sweep.SweepSpec(
+        system="diffdrive", plant="mujoco", samples=2, t_end=0.3, friction=(0.5, 2.0),
+        conditions=(("control_rate", 200.0), ("encoder_ticks", 1024), ("disturbance", "const:2")),
+    )  # fmt: skip
+    row = sweep.run_one(spec, 1, "robust", *sweep.samples(spec)[1])
+    assert float(rows[1]["final_error"]) == pytest.approx(row["final_error"], rel=1e-9)
+
+
 def test_mujoco_giving_up_is_a_divergence_and_a_warning_not_a_log_file(mj, tmp_path, monkeypatch):
     """The paper's trolley at μ = 1: 34 N·m on 1 m wheels against μ m g = 4.9 N of grip
     spins the wheels free until MuJoCo's solver gives up (BADQACC, t ≈ 2.7 s)."""

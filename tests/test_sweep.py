@@ -981,7 +981,6 @@ def test_condition_sweep_runs_the_nominal_plant_at_each_value():
         ({"sweep_condition": "control_rate", "sweep_values": (300.0,)}, "does not divide"),
         ({"sweep_values": (1.0,)}, "need a sweep_condition"),
         ({"conditions": (("state_noise", -1.0),)}, "state_noise must be >= 0"),
-        ({"conditions": (("control_rate", 100.0),), "plant": "mujoco"}, "plant='nhmf' only"),
         ({"sweep_condition": "state_noise", "sweep_values": (0.1,), "plant": "mujoco"}, "nhmf"),
     ],
 )

@@ -275,12 +275,7 @@ class SweepSpec:
             pairs = tuple(sorted((str(k), v) for k, v in items))
         except (TypeError, ValueError):
             raise SettingError(f"conditions must be (name, value) pairs, got {value!r}") from None
-        object.__setattr__(self, "conditions", pairs)
-        if pairs and self.plant != "nhmf":
-            raise SettingError(
-                "the loop conditions of a sweep run on plant='nhmf' only (a MuJoCo sweep "
-                "varies the friction): drop them or the plant"
-            )
+        object.__setattr__(self, "conditions", pairs)  # (MuJoCo's too: every friction's run)
         if isinstance(self.sweep_values, list):  # (a config.toml gives a list)
             object.__setattr__(self, "sweep_values", tuple(self.sweep_values))
         name = self.sweep_condition
@@ -718,7 +713,9 @@ def run_one(
             if spec.plant == "mujoco":
                 from .plants.mujoco import sweep_run
 
-                res = sweep_run(spec, prob, ctrl, float((drawn or {})["friction"]))
+                res = sweep_run(
+                    spec, prob, ctrl, float((drawn or {})["friction"]), conditions=opts.conditions
+                )
             else:
                 res = simulate(
                     plant,

@@ -556,10 +556,13 @@ def _simulate_trolley(
 # -- sweeps -----------------------------------------------------------------------------
 
 
-def sweep_run(spec: Any, prob: Any, controller: Any, friction: float) -> Any:
+def sweep_run(
+    spec: Any, prob: Any, controller: Any, friction: float, *, conditions: Any = None
+) -> Any:
     """One run of a ``plant="mujoco"`` sweep (:func:`nhmf.sweep.run_one`): ``controller``
     on the MuJoCo plant of the sweep's base (``prob.setup``) with wheel–ground friction
-    ``friction``, from the sweep's start, with its torque limits."""
+    ``friction``, from the sweep's start, with its torque limits, under the sweep's loop
+    ``conditions`` (:mod:`nhmf.conditions`; None: the ideal loop)."""
     plant = plant_for_base(prob.setup, MujocoSettings(friction=friction))
     return close_loop(
         plant,
@@ -573,4 +576,5 @@ def sweep_run(spec: Any, prob: Any, controller: Any, friction: float) -> Any:
         lambda_d=prob.lambda_d,
         torque_limits=prob.torque_limits,
         meta={"friction": friction},
+        conditions=conditions,
     )
