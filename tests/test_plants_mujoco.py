@@ -387,6 +387,34 @@ def test_cli_sweep_on_mujoco_writes_a_row_per_friction(mj, tmp_path, capsys):
     assert "on MuJoCo: 2 friction coefficients 0.5-2" in (out / "summary.md").read_text()
 
 
+def test_cli_sweep_on_mujoco_takes_the_loop_conditions(mj, tmp_path):
+    """nhmf sweep --plant mujoco with loop conditions: every friction's run under them
+    (the loop in C), the rows those of close_loop's runs under the same conditions."""
+    import csv
+
+    from nhmf import sweep
+    from nhmf.cli import main
+
+    out = tmp_path / "sw"
+    argv = ["sweep", "diffdrive", "--plant", "mujoco", "--samples", "2", "--t-end", "0.3"]
+    argv += ["--friction", "0.5", "2", "--workers", "1", "--controllers", "robust"]
+    argv += ["--control-rate", "200", "--encoder-ticks", "1024", "--disturbance", "const:2"]
+    assert main([*argv, "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [float(r["friction"]) for r in rows] == [0.5, 2.0]
+    assert all(r["error"] == "" and "PerformanceWarning" not in r["warnings"] for r in rows)
+    plain = tmp_path / "plain"
+    assert main([*argv[:-6], "--out", str(plain)]) == 0
+    ideal = list(csv.DictReader((plain / "sweep.csv").open()))
+    assert [r["final_error"] for r in rows] != [r["final_error"] for r in ideal]
+    spec = sweep.SweepSpec(
+        system="diffdrive", plant="mujoco", samples=2, t_end=0.3, friction=(0.5, 2.0),
+        conditions=(("control_rate", 200.0), ("encoder_ticks", 1024), ("disturbance", "const:2")),
+    )  # fmt: skip
+    row = sweep.run_one(spec, 1, "robust", *sweep.samples(spec)[1])
+    assert float(rows[1]["final_error"]) == pytest.approx(row["final_error"], rel=1e-9)
+
+
 def test_mujoco_giving_up_is_a_divergence_and_a_warning_not_a_log_file(mj, tmp_path, monkeypatch):
     """The paper's trolley at μ = 1: 34 N·m on 1 m wheels against μ m g = 4.9 N of grip
     spins the wheels free until MuJoCo's solver gives up (BADQACC, t ≈ 2.7 s)."""
@@ -632,10 +660,11 @@ def test_frictionloss_on_a_light_wheel(mj, stiff):
 
 # ------------------------------------------------ a loop like a robot's (issue #26)
 def test_mujoco_loop_takes_the_loop_conditions():
-    """The MuJoCo Python loop under nhmf.conditions: τ held between ticks, shifted by the
-    delay, one PerformanceWarning (the loop in C does not take them); off: unchanged."""
+    """The MuJoCo loop under nhmf.conditions: τ held between ticks, shifted by the delay,
+    the whole run in C (no warning); off: unchanged."""
+    import warnings
+
     from nhmf.conditions import Conditions
-    from nhmf.errors import PerformanceWarning, SettingError
     from nhmf.plants.mujoco import simulate_mujoco
 
     ideal = simulate_mujoco("diffdrive", "circle", t_end=0.3)
@@ -644,17 +673,203 @@ def test_mujoco_loop_takes_the_loop_conditions():
     )
     assert np.array_equal(same.q, ideal.q) and np.array_equal(same.tau, ideal.tau)
     cond = Conditions(control_rate=100.0, control_delay_s=2e-3, encoder_ticks=2048, force_noise=0.5)
-    with pytest.warns(PerformanceWarning, match="does not take the loop conditions") as caught:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         res = simulate_mujoco("diffdrive", "circle", t_end=0.3, conditions=cond)
-    assert len([w for w in caught if w.category is PerformanceWarning]) == 1
     k = np.arange(len(res.t))
     assert not np.any(res.tau[:2])  # nothing has arrived in the first 2 ms
     later = k[2:]
     assert np.array_equal(res.tau[later], res.tau[later - (later - 2) % 10])  # held
     assert not np.array_equal(res.tau, ideal.tau)
-    assert res.meta["conditions"] == cond.as_meta() and res.meta["compiled_loop"] == 0
+    assert res.meta["conditions"] == cond.as_meta() and res.meta["compiled_loop"] == len(k)
     assert not np.allclose(res.lambda_, ideal.lambda_)  # the noisy force sensor
-    with pytest.raises(SettingError, match="disturbance runs on nhmf's plant only"):
-        simulate_mujoco(
-            "diffdrive", "circle", t_end=0.3, conditions=Conditions(disturbance="const:1")
-        )
+
+
+SAMPLED = {
+    # every condition at once on the free base (wheel angles not in q)
+    "all-free": (
+        "diffdrive",
+        {"t_end": 0.6},
+        {
+            "control_rate": 100.0, "control_delay_s": 2e-3, "encoder_ticks": 2048,
+            "velocity_cutoff": 30.0, "state_noise": 1e-4, "force_noise": 0.5,
+            "disturbance": "random:1", "seed": 2,
+        },
+    ),
+    # the upright trolley: a delay of two controller samples, a sine push, λ_d ≠ 0
+    "trolley-sine": (
+        "trolley",
+        {"t_end": 0.4, "settings": MujocoSettings(friction=10.0, settle=0.1)},
+        {"control_rate": 250.0, "control_delay": 2, "disturbance": "sine:2@3"},
+    ),
+    # the wheel angles in q: encoders on them, the disturbance on their dofs (short: the
+    # stiff wheels amplify round-off, as in the ideal comparison above)
+    "full-wheels": (
+        "diffdrive",
+        {"t_end": 0.05, "wheel_model": "full", "settings": MujocoSettings(settle=0.1)},
+        {"control_rate": 500.0, "encoder_ticks": 4096, "disturbance": "const:0.3"},
+    ),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(SAMPLED))
+def test_the_loop_in_c_takes_the_loop_conditions_as_the_python_loop(mj, monkeypatch, case):
+    """Under the loop conditions the loop in C (the tick every k_c steps on the measured
+    state, the ring of commands in flight, the disturbance in qfrc_applied, the force
+    sensor's noise) gives the Python loop's arrays to round-off, the whole run in C."""
+    import nhmf.plants.mujoco.loop as loop
+    from nhmf.conditions import Conditions
+
+    robot, kw, ckw = SAMPLED[case]
+    cond = Conditions(**ckw)
+    fast = loop.simulate_mujoco(robot, "circle", conditions=cond, **kw)
+    original = loop.close_loop
+    monkeypatch.setattr(loop, "close_loop", lambda *a, **k: original(*a, **k, compiled=False))
+    slow = loop.simulate_mujoco(robot, "circle", conditions=cond, **kw)
+    assert fast.meta["compiled_loop"] == len(fast.t) and slow.meta["compiled_loop"] == 0
+    _assert_same_run(fast, slow)
+    ideal = loop.simulate_mujoco(robot, "circle", **kw)
+    assert np.max(np.abs(slow.q - ideal.q)) > 1e-6  # the conditions changed the run
+
+
+def test_a_sampled_run_the_c_loop_leaves_runs_again_in_python(sweep_problem, monkeypatch):
+    """Under the loop conditions the C loop's sampled state (ring, held tick, encoder
+    memory) stays in C: a run it leaves (here: made to stop after 137 steps) runs again,
+    whole, in Python, with one PerformanceWarning: the Python loop's results."""
+    from nhmf.conditions import Conditions
+    from nhmf.errors import PerformanceWarning
+    from nhmf.plants.mujoco import compiled
+    from nhmf.sweep import make_controller
+
+    ctrl = make_controller(sweep_problem[1], "robust")
+    cond = Conditions(control_rate=200.0, encoder_ticks=1024, disturbance="random:0.5")
+    slow = _sweep_loop(sweep_problem, ctrl, compiled=False, conditions=cond)
+    real = compiled.CompiledLoop.run
+
+    def stopping(self, state, rows, rec, mrec, k0, last):
+        return real(self, state, rows[: max(0, 137 - k0)], rec, mrec, k0, last)
+
+    monkeypatch.setattr(compiled.CompiledLoop, "run", stopping)
+    with pytest.warns(PerformanceWarning, match="left step 137 under the loop conditions"):
+        again = _sweep_loop(sweep_problem, ctrl, conditions=cond)
+    assert again.meta["compiled_loop"] == 0
+    _assert_same_run(again, slow, rel=0.0)
+
+
+def _random_pose(p, rng):
+    """A random tilted pose and a random velocity of every MuJoCo dof."""
+    d = p.data
+    n = 3 + len(p.wheel_coordinates)
+    p.reset(np.zeros(n), np.zeros(n))
+    if p.base == "free":
+        quat = rng.normal(size=4)
+        d.qpos[3:7] = quat / np.linalg.norm(quat)
+    else:
+        d.qpos[3] = rng.uniform(-3, 3)
+    d.qvel[:] = rng.normal(size=p.model.nv)
+
+
+@pytest.fixture(scope="module")
+def disturbed_plants(mj, diffdrive_plant):
+    from nhmf import run
+    from nhmf.plants.mujoco import plant_for_base, plant_for_trolley
+
+    full = run.build_urdf_base("diffdrive", "circle", t_end=2.0, wheel_model="full")
+    return {
+        "diffdrive": diffdrive_plant,
+        "diffdrive wheels in q": plant_for_base(full),
+        "trolley": plant_for_trolley(),
+    }
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("which", ["diffdrive", "diffdrive wheels in q", "trolley"])
+def test_a_disturbance_on_nhmfs_coordinates_does_the_same_power_in_mujoco(
+    disturbed_plants, mj, which, seed
+):
+    """apply_force maps f on q = (x, y, θ, wheels…) to qfrc_applied so that its power on
+    MuJoCo's dofs, qfrc_applied · qvel, equals f · q̇ with q̇ read by state() (any tilt,
+    any spin): the free joint's yaw torque enters its body-frame dofs as Rᵀ (0, 0, f_θ),
+    a wheel coordinate's entry its joint's dof."""
+    p = disturbed_plants[which]
+    rng = np.random.default_rng(seed)
+    _random_pose(p, rng)
+    n = 3 + len(p.wheel_coordinates)
+    f = rng.uniform(-2, 2, n)
+    p.apply_force(f)
+    _, qdot, _, _ = p.state()
+    d = p.data
+    np.testing.assert_allclose(d.qfrc_applied @ d.qvel, f @ qdot, rtol=1e-12, atol=1e-12)
+    wheels = list(p.layout().qvel_wheels)
+    np.testing.assert_array_equal(d.qfrc_applied[wheels][: n - 3], f[3:])
+    np.testing.assert_array_equal(d.qfrc_applied[:2], f[:2])
+    assert d.qfrc_applied[2] == 0.0
+    if p.base == "free":
+        R = np.zeros(9)
+        mj.mju_quat2Mat(R, d.qpos[3:7])
+        world = R.reshape(3, 3) @ d.qfrc_applied[3:6]
+        np.testing.assert_allclose(world, [0.0, 0.0, f[2]], atol=1e-14)
+    else:
+        assert d.qfrc_applied[3] == f[2]
+    if n == 3:  # no wheel coordinates: nothing on the wheels
+        assert not np.any(d.qfrc_applied[6 if p.base == "free" else 4 :])
+    p.apply_force(None)
+    assert not np.any(d.qfrc_applied)
+
+
+def _pushed(p, f, tau=(0.0, 0.0), steps=200):
+    p.reset(np.zeros(3), np.zeros(3))
+    p.apply_force(None if f is None else np.array(f))
+    try:
+        _, _, qf, _ = p.state()
+        p.step(list(tau), steps, p.J(qf))
+    finally:
+        p.apply_force(None)
+    return p.state()[0]
+
+
+@pytest.mark.parametrize("sense", [1.0, -1.0])
+def test_a_constant_disturbance_moves_the_base_its_way(diffdrive_plant, sense):
+    """At rest heading along +x: a push along ±x rolls the base forward/back as both wheels
+    driving it do (the lateral friction holds y; the URDF base's off-centre mass turns it a
+    little, by the same θ/x as the wheel drive's); a yaw torque ±τ turns it in place."""
+    p = diffdrive_plant
+    q = _pushed(p, (3.0 * sense, 0.0, 0.0))
+    drive = _pushed(p, None, tau=(0.05 * sense, 0.05 * sense))
+    assert sense * q[0] > 5e-3 and sense * drive[0] > 1e-3
+    assert abs(q[1]) < 2e-3 * abs(q[0])
+    assert q[2] / q[0] == pytest.approx(drive[2] / drive[0], rel=0.02)
+    q = _pushed(p, (0.0, 0.0, 0.5 * sense))
+    assert sense * q[2] > 1e-2 and np.max(np.abs(q[:2])) < 0.02 * abs(q[2])
+
+
+def test_the_mujoco_loop_adds_the_disturbance_draw_by_draw(monkeypatch):
+    """The Python loop holds conditions.draws' disturbance row k over step k (the
+    recorded τ stays the controller's), and leaves qfrc_applied zero after the run."""
+    import nhmf.plants.mujoco.loop as loop
+    from nhmf.conditions import Conditions, draws
+    from nhmf.plants.mujoco import MujocoPlant, simulate_mujoco
+
+    seen: list = []
+    plants: list = []
+    real = MujocoPlant.apply_force
+
+    def spy(self, f):
+        seen.append(None if f is None else np.array(f))
+        plants.append(self)
+        real(self, f)
+
+    monkeypatch.setattr(MujocoPlant, "apply_force", spy)
+    cond = Conditions(disturbance="random:2", seed=3)
+    ideal = simulate_mujoco("diffdrive", "circle", t_end=0.1)
+    assert not seen  # the ideal loop applies nothing
+    original = loop.close_loop
+    monkeypatch.setattr(loop, "close_loop", lambda *a, **k: original(*a, **k, compiled=False))
+    res = simulate_mujoco("diffdrive", "circle", t_end=0.1, conditions=cond)
+    steps = len(res.t) - 1
+    want = draws(cond, steps=steps, dt=1e-3, n=3, m=1).disturbance
+    assert len(seen) == steps + 1 and seen[-1] is None
+    np.testing.assert_array_equal(np.array(seen[:-1]), want[:steps])
+    assert not np.any(plants[-1].data.qfrc_applied)
+    assert res.meta["conditions"]["disturbance"] == "random:2"
+    assert not np.allclose(res.q, ideal.q, atol=1e-6)  # it pushed the robot
