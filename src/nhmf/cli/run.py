@@ -320,7 +320,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     written += [html] if html is not None else []
     text = [
         run.format_summary(results),
-        f"wrote: {cfg} (repeat the run with: nhmf run --config {cfg})",
+        f"repeat the run with: nhmf run --config {cfg}",
         told,
     ]
     finish(args, "\n".join(filter(None, text)), written)
