@@ -1166,31 +1166,14 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
             size *= 1.0 if len(rs) <= 50 else 0.4  # many points: smaller shapes
             n_bad = int((~good).sum())
             label = kind if not n_bad else f"{kind}: {n_bad} of {len(rs)} diverged"
-            ax.scatter(
-                x[good],
-                np.maximum(y[good], 1e-16),
-                s=size,
-                marker=mark,
-                facecolors="none",
-                edgecolors=f"C{i}",
-                linewidths=1.3,
-                label=label,
-                zorder=3,
-            )
+            # one hollow marker per controller, for its converged and its diverged runs
+            style = {"s": size, "marker": mark, "facecolors": "none", "edgecolors": f"C{i}"}
+            style.update(linewidths=1.3, zorder=3)
+            ax.scatter(x[good], np.maximum(y[good], 1e-16), label=label, **style)
             if n_bad:
                 band = ax.get_xaxis_transform()  # x in data, y in axes fraction
-                ax.scatter(
-                    x[~good],
-                    np.full(n_bad, 0.5 * (1.0 + _DIVERGED_BAND)),
-                    s=size,
-                    marker=mark,
-                    facecolors="none",
-                    edgecolors=f"C{i}",
-                    linewidths=1.3,
-                    transform=band,
-                    zorder=3,
-                    clip_on=False,
-                )
+                y_band = np.full(n_bad, 0.5 * (1.0 + _DIVERGED_BAND))
+                ax.scatter(x[~good], y_band, transform=band, clip_on=False, **style)
         values = np.concatenate(ok) if ok else np.zeros(0)
         values = values[values > 0]
         if values.size and values.max() > 10.0 * values.min():  # spans decades: log
