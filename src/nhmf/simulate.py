@@ -617,17 +617,7 @@ def simulate(
                 ]
             )
             if bad:
-                raise SimulationDivergedError(
-                    t + dt,
-                    {
-                        "t": t,
-                        "q": q.tolist(),
-                        "v": v.tolist(),
-                        "eta": eta,
-                        "lambda": row[10].tolist(),
-                    },
-                    f"non-finite {', '.join(bad)}",
-                )
+                raise _diverged(t + dt, t, q, v, eta, f"non-finite {', '.join(bad)}", row[10])
             if adaptive:  # projection of β̂ onto the adaptation box
                 lam_f_new[m:] = controller.project(lam_f_new[m:])
             q, v, eta, lam_f = q_new, v_new, eta_new, lam_f_new
@@ -637,9 +627,7 @@ def simulate(
     except NonFiniteError as exc:  # e.g. an RK4 stage state that is no longer finite
         for tt in (t, t + 0.5 * dt, t + dt):  # unless the trajectory gave a non-finite sample
             _check_desired(trajectory.at(tt), tt)
-        failure = SimulationDivergedError(
-            t, {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta}, str(exc)
-        )
+        failure = _diverged(t, t, q, v, eta, str(exc))
         failure.__cause__ = exc
     except SimulationDivergedError as exc:  # the run fails at time exc.t
         failure = exc
@@ -649,11 +637,7 @@ def simulate(
     except (NhmfError, KeyboardInterrupt):
         raise  # documented errors (a TrajectoryError, ...) as they are
     except (ArithmeticError, np.linalg.LinAlgError) as exc:  # overflow, a singular solve
-        failure = SimulationDivergedError(
-            t,
-            {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta},
-            f"{type(exc).__name__}: {exc}",
-        )
+        failure = _diverged(t, t, q, v, eta, f"{type(exc).__name__}: {exc}")
         failure.__cause__ = exc
     except (IndexError, TypeError, ValueError, KeyError, AttributeError):
         # a sample of the trajectory the law cannot use (the grid check missed it), or a bug
@@ -892,17 +876,7 @@ def _sampled_loop(
                 and np.all(np.isfinite(rec[9]))
                 and np.all(np.isfinite(rec[10]))
             ):
-                raise SimulationDivergedError(
-                    t + dt,
-                    {
-                        "t": t,
-                        "q": q.tolist(),
-                        "v": v.tolist(),
-                        "eta": eta,
-                        "lambda": rec[10].tolist(),
-                    },
-                    "non-finite state, tau or lambda",
-                )
+                raise _diverged(t + dt, t, q, v, eta, "non-finite state, tau or lambda", rec[10])
             q, v, eta, aux = q_new, v_new, eta_new, aux_new
             if progress is not None and t >= next_report:
                 progress(t / t_end)
@@ -910,11 +884,18 @@ def _sampled_loop(
     except (NhmfError, KeyboardInterrupt):
         raise
     except (ArithmeticError, np.linalg.LinAlgError) as exc:
-        raise SimulationDivergedError(
-            t,
-            {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta},
-            f"{type(exc).__name__}: {exc}",
-        ) from exc
+        raise _diverged(t, t, q, v, eta, f"{type(exc).__name__}: {exc}") from exc
+
+
+def _diverged(
+    t_fail: float, t: float, q: Any, v: Any, eta: float, why: str, lam: Any = None
+) -> SimulationDivergedError:
+    """The divergence at ``t_fail`` with the last finite state (t, q, v, η[, λ]): one
+    form for every loop's message."""
+    state: dict[str, Any] = {"t": t, "q": q.tolist(), "v": v.tolist(), "eta": eta}
+    if lam is not None:
+        state["lambda"] = np.asarray(lam).tolist()
+    return SimulationDivergedError(t_fail, state, why)
 
 
 def _columns(
