@@ -373,9 +373,35 @@ def test_a_failed_run_writes_its_results_and_exits_3(tmp_path, capsys):
     last = err[-1]
     assert last.startswith("nhmf: error: the run failed at t = 0.8 s (SimulationDivergedError)")
     assert "smaller --dt" in last and f"are in {out}/" in last
+    assert "--speed" not in last  # the hint names only what `nhmf paper` offers
     assert not re.search(r"\d\.\d{6,}", last)  # rounded, no 17-digit floats
     assert not [e for e in err if "overflow encountered" in e]  # NumPy's notes dropped
     r = Results.read(out / "paper.json")
     assert r.failed and r.failure["t"] == pytest.approx(0.8)
     names = {p.name for p in out.iterdir()}
     assert {"paper.npz", "paper.json", "fig3_errors.png", "nhmf-manifest.json"} <= names
+
+
+def test_a_hint_names_only_the_options_its_command_offers(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "diffdrive", "--dt", "0.3", "--no-figures", "--out", str(out)]) == 3
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "a slower --speed" in last and "smaller --dt" in last, last
+
+
+def test_try_instead_lists_what_can_be_set():
+    token = errors.OFFERED.set(frozenset({"dt"}))
+    surface = errors.SURFACE.set("cli")
+    try:
+        assert (
+            errors.try_instead(("dt", "a smaller {}"), ("speed", "a slower {}"), (None, "x"))
+            == "try a smaller --dt or x"
+        )
+        assert errors.try_instead(("speed", "a slower {}"), (None, "x")) == "try x"
+    finally:
+        errors.SURFACE.reset(surface)
+        errors.OFFERED.reset(token)
+    # from Python every keyword can be set
+    assert errors.try_instead(("dt", "a smaller {}"), ("speed", "a slower {}")) == (
+        "try a smaller dt or a slower speed"
+    )

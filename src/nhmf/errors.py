@@ -14,6 +14,11 @@ from typing import Any
 #: Where messages are read: ``"python"`` (keyword arguments) or ``"cli"`` (options);
 #: :func:`nhmf.cli.main` sets ``"cli"`` so that every hint uses command-line words.
 SURFACE: contextvars.ContextVar[str] = contextvars.ContextVar("nhmf_surface", default="python")
+#: The settings the running command offers (its argparse dests), or None (Python: every
+#: keyword): hints name only what the reader can set (``nhmf paper`` has no ``--speed``).
+OFFERED: contextvars.ContextVar[frozenset[str] | None] = contextvars.ContextVar(
+    "nhmf_offered", default=None
+)
 #: where one-line notices of slow first-use work go (deriving, compiling): the command line
 #: sets a printer to stderr; from Python (None) they are silent
 PROGRESS: contextvars.ContextVar[Callable[[str], None] | None] = contextvars.ContextVar(
@@ -72,6 +77,25 @@ def setting(name: str) -> str:
     command line, ``track_scale`` in Python): for messages about its value."""
     cli, python = _OPTIONS[name]
     return cli.split()[0] if SURFACE.get() == "cli" else python.split("=")[0]
+
+
+def offered(name: str) -> bool:
+    """Whether the reader can set ``name`` where the message is read (see :data:`OFFERED`)."""
+    names = OFFERED.get()
+    return names is None or SURFACE.get() != "cli" or name in names
+
+
+def try_instead(*remedies: tuple[str | None, str]) -> str:
+    """``"try a, b or c"`` from ``(setting name or None, text)`` pairs, leaving out the
+    remedies whose setting the reader cannot set; ``{}`` in a text is the setting's name."""
+    parts = [
+        text.replace("{}", setting(name)) if name else text
+        for name, text in remedies
+        if name is None or offered(name)
+    ]
+    if len(parts) > 1:
+        return "try " + ", ".join(parts[:-1]) + " or " + parts[-1]
+    return "try " + "".join(parts)
 
 
 class NhmfError(Exception):
@@ -190,8 +214,12 @@ class SimulationDivergedError(NhmfError, ArithmeticError):
         shown = ", ".join(f"{k}={rounded(v)}" for k, v in last_state.items())
         super().__init__(
             f"simulation diverged at t = {t:.4g} s ({what}); last finite state: {shown}; "
-            f"try a smaller {setting('dt')}, a slower {setting('speed')}, gentler gains "
-            f"({option('gain')}) or another trajectory"
+            + try_instead(
+                ("dt", "a smaller {}"),
+                ("speed", "a slower {}"),
+                ("gain", f"gentler gains ({option('gain')})"),
+                ("trajectory", "another trajectory"),
+            )
         )
 
 

@@ -721,11 +721,14 @@ def simulate(
 
 def chart_hint() -> str:
     """What to try when the state leaves the chart during a run."""
-    from .errors import setting
+    from .errors import try_instead
 
-    return (
-        f"try a smaller {setting('dt')}, a slower {setting('speed')}, a start nearer the "
-        "path, another chart or another trajectory"
+    return try_instead(
+        ("dt", "a smaller {}"),
+        ("speed", "a slower {}"),
+        (None, "a start nearer the path"),
+        (None, "another chart"),
+        ("trajectory", "another trajectory"),
     )
 
 

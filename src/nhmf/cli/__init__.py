@@ -34,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``nhmf`` command (``argv`` None: ``sys.argv``, and this is the
     program: after an interrupted sweep a second Ctrl-C ends the process at once)."""
-    from ..errors import PROGRESS, SURFACE, MemoryBudgetError, NhmfError
+    from ..errors import OFFERED, PROGRESS, SURFACE, MemoryBudgetError, NhmfError
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -48,6 +48,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.as_program:
         _stop_on_signals()
     token = SURFACE.set("cli")  # hints name command-line options, not Python keywords
+    offered = OFFERED.set(frozenset(vars(args)))  # ... and only this command's
     shown = PROGRESS.set(lambda m: print(f"nhmf: {m}", file=sys.stderr, flush=True))
     from ..urdf import XACRO_ARGS
 
@@ -96,6 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.cleanup.close()
         XACRO_ARGS.reset(xacro_token)
         PROGRESS.reset(shown)
+        OFFERED.reset(offered)
         SURFACE.reset(token)
 
 
