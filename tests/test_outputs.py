@@ -159,3 +159,29 @@ def test_an_os_error_while_writing_is_one_line(tmp_path, capsys, monkeypatch):
     assert main([*PAPER, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("nhmf: error: No space left on device (") and err.count("\n") == 1
+
+
+def test_a_command_stopped_while_drawing_records_the_files_it_finished(tmp_path, monkeypatch):
+    """Ctrl-C (or SIGTERM) after the results and one figure were written: those files
+    are nhmf's in the manifest, marked incomplete, and the next run with --force
+    replaces them all (the half-drawn run leaves nothing of its own behind)."""
+    from nhmf import plots
+    from nhmf._files import atomic_write
+
+    def stopped(results, out, **_kw):
+        atomic_write(out / "fig3_errors.png", b"png")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "write_figures", stopped)
+    out = tmp_path / "o"
+    argv = ["paper", "--t-end", "0.05", "--out", str(out)]
+    assert main(argv) == 130
+    doc = json.loads((out / MANIFEST).read_text())
+    assert doc["complete"] is False
+    assert sorted(doc["files"]) == ["fig3_errors.png", "paper.json", "paper.npz"]
+    assert not (out / LOCK).exists()
+    assert main(argv) == 2  # a run is there: refused without --force, as after a whole run
+    assert main([*PAPER, "--out", str(out), "--force"]) == 0
+    doc = json.loads((out / MANIFEST).read_text())
+    assert "complete" not in doc and sorted(doc["files"]) == ["paper.json", "paper.npz"]
+    assert not (out / "fig3_errors.png").exists()

@@ -13,7 +13,11 @@ holds it through an :class:`OutputFolder` for the whole command:
   (an earlier nhmf, or a folder of the user's) keeps the older rule: ``--force`` replaces
   the files a command writes, and nothing else is removed;
 - **nothing left behind** by a command that fails before it wrote anything: the lock
-  file is removed, and the folder too when the command created it and it is empty.
+  file is removed, and the folder too when the command created it and it is empty;
+- **nothing lost** by a command stopped (Ctrl-C, SIGTERM) or failing after it wrote some of
+  its files: those it finished are recorded in the manifest (marked ``"complete": false``),
+  so that they stay nhmf's files (``--force`` replaces or removes them) and the user can
+  tell a whole run from a part of one.
 
 The files themselves are written atomically (:func:`nhmf._files.atomic_write`).
 """
@@ -60,6 +64,8 @@ class OutputFolder:
         self._previous: dict[str, Any] = {}
         self.removed: list[str] = []
         """The files :meth:`commit` removed (an earlier run's, not written again)."""
+        self._claimed: dict[str, tuple[int, int] | None] = {}
+        """The targets of :meth:`claim` and what was at their path then (inode, mtime)."""
 
     # -- the lock ---------------------------------------------------------------------
     def __enter__(self) -> OutputFolder:
@@ -116,6 +122,11 @@ class OutputFolder:
         empty is removed too."""
         if self._fd is None:
             return
+        if not self.committed:
+            with contextlib.suppress(OSError):  # keep a record of what was finished
+                done = self.finished()
+                if done:
+                    self.commit([self.path / n for n in done], complete=False)
         with contextlib.suppress(OSError):
             (self.path / LOCK).unlink()
         os.close(self._fd)  # closing releases the flock
@@ -155,6 +166,8 @@ class OutputFolder:
         always when it is the user's own (not in a manifest), without ``force`` when nhmf
         wrote it (:class:`~nhmf.errors.ExistingResultsError`, one line)."""
         names = [Path(t).name for t in targets]
+        for n in names:
+            self._claimed[n] = _identity(self.path / n)
         found = [n for n in dict.fromkeys(names) if (self.path / n).exists()]
         if self.has_manifest:
             theirs = [n for n in found if not self.nhmf_wrote(n)]
@@ -168,12 +181,29 @@ class OutputFolder:
         if found and not self.force:
             raise ExistingResultsError(str(self.path), found, hint)
 
-    def commit(self, written: Iterable[str | Path], replaceable: Iterable[str | Path] = ()) -> Path:
+    def finished(self) -> list[str]:
+        """The claimed targets this command has written (each file is written whole and
+        renamed into place, so a new file at a target's path is a finished one)."""
+        return [
+            n
+            for n, before in self._claimed.items()
+            if (now := _identity(self.path / n)) is not None and now != before
+        ]
+
+    def commit(
+        self,
+        written: Iterable[str | Path],
+        replaceable: Iterable[str | Path] = (),
+        *,
+        complete: bool = True,
+    ) -> Path:
         """Record ``written`` in the manifest (with the files an earlier manifest lists
         that are still here), after removing the files of ``replaceable`` (those this
         command could have written) that an earlier manifest lists and this command did
         not write again: a folder reused with ``--force`` keeps nothing of an earlier run
-        beside the new results.  Returns the manifest's path."""
+        beside the new results.  ``complete=False``: the command ended before it wrote
+        everything (:meth:`release` records what it finished).  Returns the manifest's
+        path."""
         here = self.path.resolve()
         names = {Path(w).name for w in written if Path(w).resolve().parent == here}
         self.removed = []
@@ -190,10 +220,21 @@ class OutputFolder:
                 "sha256": hashlib.sha256(p.read_bytes()).hexdigest(),
                 "command": command,
             }
-        doc = {"format": "nhmf-manifest", "version": 1, "files": files}
+        doc: dict[str, Any] = {"format": "nhmf-manifest", "version": 1, "files": files}
+        if not complete:
+            doc["complete"] = False
         out = atomic_write(self.path / MANIFEST, json.dumps(doc, indent=1, sort_keys=True) + "\n")
         self.committed = True
         return out
+
+
+def _identity(path: Path) -> tuple[int, int] | None:
+    """(inode, mtime in ns) of the file at ``path``, or None when there is none."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return (st.st_ino, st.st_mtime_ns)
 
 
 def _holder(fd: int) -> str:
