@@ -46,6 +46,7 @@ G = 9.81
         ({"solref": (0.02,)}, "solref"),
         ({"solimp": (0.9, 1.2, 0.001, 0.5, 2.0)}, "solimp"),
         ({"settle": -1.0}, "settle"),
+        ({"arm_dynamics": "model"}, "arm_dynamics must be one of urdf, none"),
     ],
 )
 def test_settings_refuse_bad_values_naming_them(kwargs, words):
@@ -873,3 +874,219 @@ def test_the_mujoco_loop_adds_the_disturbance_draw_by_draw(monkeypatch):
     assert not np.any(plants[-1].data.qfrc_applied)
     assert res.meta["conditions"]["disturbance"] == "random:2"
     assert not np.allclose(res.q, ideal.q, atol=1e-6)  # it pushed the robot
+
+
+# ------------------------------------------------------------------ an arm on MuJoCo (#27)
+TIAGO_ARM = (
+    "torso_lift_joint,arm_1_joint,arm_2_joint,arm_3_joint,arm_4_joint,arm_5_joint,"
+    "arm_6_joint,arm_7_joint"
+)
+
+
+@pytest.fixture(scope="module")
+def tiago_arm(mj):
+    """tiago with its torso and arm free, on the sine (the setup, and its MuJoCo plant with
+    the arm joints' URDF <dynamics> left out: nhmf's model of them)."""
+    from nhmf import run
+    from nhmf.plants.mujoco import plant_for_base
+
+    setup = run.build_urdf_base("tiago", "circle", t_end=2.0, arm=TIAGO_ARM, arm_trajectory="sine")
+    plant = plant_for_base(setup, MujocoSettings(arm_dynamics="none", settle=0.1))
+    return setup, plant
+
+
+def _arm_pose(setup, seed):
+    """A seeded random (q, q̇) of the robot: the base anywhere, the arm inside its limits."""
+    rng = np.random.default_rng(seed)
+    q = np.zeros(setup.model.n)
+    q[:3] = rng.uniform(-2.0, 2.0, 3)
+    for a in setup.robot.arm:
+        q[a.index] = rng.uniform(a.lower, a.upper)
+    return q, rng.uniform(-0.5, 0.5, setup.model.n)
+
+
+def test_the_arm_joints_are_free_and_driven_by_motors_at_their_effort(tiago_arm, mj):
+    setup, p = tiago_arm
+    m = p.model
+    joints = [mj.mj_id2name(m, mj.mjtObj.mjOBJ_JOINT, i) for i in range(m.njnt)]
+    arm = TIAGO_ARM.split(",")
+    # free base, the two driven wheels, the arm; every other joint (head, hand) fixed
+    wheels = list(setup.geometry.wheel_joints)
+    assert joints[0] == "nhmf_base" and sorted(joints[1:3]) == sorted(wheels)
+    assert joints[3:] == arm
+    assert m.nv == 6 + 2 + len(arm) and m.nu == 2 + len(arm)
+    targets = [mj.mj_id2name(m, mj.mjtObj.mjOBJ_JOINT, int(j)) for j in m.actuator_trnid[:, 0]]
+    assert targets == [*wheels, *arm]  # τ's order: the wheels, then the arm
+    effort = np.array([a.effort for a in setup.robot.arm])
+    np.testing.assert_array_equal(m.actuator_forcelimited, [0, 0, *[1] * len(arm)])
+    np.testing.assert_array_equal(m.actuator_forcerange[2:], np.column_stack([-effort, effort]))
+    np.testing.assert_array_equal(m.actuator_gear[:, 0], 1.0)
+    types = [int(t) for t in m.jnt_type[3:]]
+    want = [
+        mj.mjtJoint.mjJNT_SLIDE if a.type == "prismatic" else mj.mjtJoint.mjJNT_HINGE
+        for a in setup.robot.arm
+    ]
+    assert types == [int(t) for t in want]
+    assert not np.any(m.jnt_limited)  # as nhmf's plant: the limits are the motion's
+    # the URDF's arm <dynamics> left out here (arm_dynamics="none"), kept by default
+    assert all(p.joint_dynamics()[a] == (0.0, 0.0) for a in arm)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_state_map_round_trips_with_the_arm(tiago_arm, seed):
+    """q, q̇ = (base, arm) reset into mjData read back; mjData's arm entries are where
+    reset put them; a generalized force on an arm coordinate lands on its MuJoCo dof."""
+    setup, p = tiago_arm
+    q, qdot = _arm_pose(setup, seed)
+    p.reset(q, qdot)
+    q2, qd2, qf, _ = p.state()
+    np.testing.assert_allclose(q2, q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(qd2, qdot, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(p.data.qpos[p._arm_qadr], q[3:])
+    np.testing.assert_array_equal(p.data.qvel[p._arm_dadr], qdot[3:])
+    np.testing.assert_array_equal(qf[:3], q2[:3])  # the MuJoCo side's model: base and wheels
+    f = np.arange(1.0, 1.0 + setup.model.n)
+    p.apply_force(f)
+    np.testing.assert_array_equal(p.data.qfrc_applied[p._arm_dadr], f[3:])
+    p.apply_force(None)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_mujocos_mass_matrix_is_nhmfs_D_of_the_same_reduced_model(tiago_arm, mj, seed):
+    """At a seeded pose (the base level, the arm anywhere in its limits) MuJoCo's joint-space
+    inertia on the dofs of nhmf's q — the free joint's x, y and yaw, the arm's joints — is
+    Pinocchio's D(q) of nhmf's reduced model (massless wheel model: the wheels' spin dofs
+    are MuJoCo's only extra ones)."""
+    setup, p = tiago_arm
+    m, d = p.model, p.data
+    q, _ = _arm_pose(setup, seed)
+    p.reset(q, np.zeros_like(q))
+    d.qpos[3:7] = [np.cos(q[2] / 2), 0.0, 0.0, np.sin(q[2] / 2)]  # level (not settled)
+    mj.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mj.mj_fullM(m, d, M)
+    dofs = [0, 1, 5, *p._arm_dadr]
+    D = setup.model.D(q)
+    scale = np.abs(D).max()
+    # (tiago's 1 mg antennas: their repaired inertia differs from the URDF's by ~1e-8)
+    np.testing.assert_allclose(M[np.ix_(dofs, dofs)], D, rtol=0, atol=1e-9 * scale)
+    assert np.abs(D[3:, :3]).max() > 1e-2 * scale  # the arm couples to the base
+
+
+@pytest.fixture(scope="module")
+def tiago_arm_runs(tiago_arm):
+    """2 s of the arm on the sine with the base on its path (offset 0), on MuJoCo and on
+    nhmf's plant."""
+    from nhmf import run
+    from nhmf.plants.mujoco import close_loop
+
+    setup, p = tiago_arm
+    q0, qdot0 = setup.start((0.0, 0.0, 0.0))
+    kw = {"model": setup.model, "q0": q0, "qdot0": qdot0, "t_end": 2.0}
+    limits = setup.robot.torque_limits()
+    mjr = close_loop(
+        p, setup.controller, setup.trajectory, torque_limits=limits, meta=setup.meta(), **kw
+    )
+    native = run.simulate_urdf_base(
+        setup.robot, "circle", t_end=2.0, arm_trajectory="sine", offset=(0.0, 0.0, 0.0)
+    )
+    return mjr, native
+
+
+def test_the_arm_tracks_on_mujoco_as_on_nhmfs_plant(tiago_arm_runs):
+    """Measured: the arm's error 1.3e-3 rad at 2 s on MuJoCo (its free base rocks on soft
+    contacts, which the planar model has not), 6e-5 on nhmf's plant; the arm's torques
+    agree to 4e-3 N m."""
+    mjr, native = tiago_arm_runs
+    e = np.abs(mjr.q[:, 3:] - mjr.q_d[:, 3:])
+    moved = np.abs(mjr.q_d[-1, 3:] - mjr.q_d[0, 3:])
+    assert moved.max() > 0.15  # the sine has moved the joints by up to 0.17 rad
+    assert e.max() < 2e-3
+    en = np.abs(native.q[:, 3:] - native.q_d[:, 3:])
+    assert en.max() < 1e-4  # nhmf's plant: the ideal constraint and no contact softness
+    np.testing.assert_allclose(mjr.q[:, 3:], native.q[:, 3:], rtol=0, atol=2e-3)
+    assert mjr.tau.shape[1] == 10
+    # the arm's torques are the law's on either plant (mostly the arm's gravity load)
+    np.testing.assert_allclose(mjr.tau[-1, 2:], native.tau[-1, 2:], rtol=0, atol=1e-2)
+    assert np.linalg.norm(mjr.q[-1, :2] - mjr.q_d[-1, :2]) < 5e-3
+
+
+def test_the_mujoco_loop_with_an_arm_runs_in_python_and_says_so(tiago_arm_runs):
+    from nhmf.plants.mujoco.loop import ARM_LOOP
+
+    mjr, _ = tiago_arm_runs
+    assert mjr.meta["compiled_loop"] == 0 and mjr.meta["arm"]["loop"] == ARM_LOOP
+    assert mjr.meta["arm"]["joints"] == TIAGO_ARM.split(",")
+    assert mjr.meta["plant"] == "mujoco"
+
+
+def test_the_urdfs_arm_friction_is_in_mujoco_by_default_and_what_it_costs(mj):
+    """By default the arm joints keep the <dynamics> MuJoCo imports (tiago: 1 N m of dry
+    friction and 1 N m s/rad on each arm joint, 1000 N s/m on the torso); the law does not
+    model them, and its feedback on a light wrist (K_e = 5 D) is weaker than 1 N m: the
+    wrist joints stay stuck while the sine moves on (why tiago's arm misses 1e-2 rad on
+    MuJoCo, docs/mujoco.md)."""
+    from nhmf.plants.mujoco import simulate_mujoco
+
+    arm = "arm_5_joint,arm_6_joint,arm_7_joint"
+    kw = {"arm": arm, "arm_trajectory": "sine", "t_end": 1.5, "offset": (0.0, 0.0, 0.0)}
+    res = simulate_mujoco("tiago", "circle", settings=MujocoSettings(settle=0.1), **kw)
+    dyn = res.meta["joint_friction"]["mujoco"]
+    assert {j: dyn[j] for j in arm.split(",")} == {j: [1.0, 1.0] for j in arm.split(",")}
+    moved = np.abs(res.q_d[-1, 3:] - res.q_d[0, 3:])
+    e = np.abs(res.q[-1, 3:] - res.q_d[-1, 3:])
+    assert moved.min() > 0.05
+    assert np.all(e > 0.5 * moved)  # they have not followed half of it
+    assert np.abs(res.tau[:, 2:]).max() < 1.0  # the law never asks for the 1 N m
+
+
+def test_a_plant_refuses_an_arm_joint_that_is_a_wheel_or_not_in_mujocos_model(mj, diffdrive_parts):
+    """One line each, before MuJoCo reads the file (a wheel) or as it builds (a joint its
+    model has not)."""
+    from dataclasses import replace
+
+    from nhmf.arm import ArmJoint
+    from nhmf.plants.mujoco import plant_for_base
+
+    robot = diffdrive_parts.robot
+    for name, err, words in (
+        ("wheel_left_joint", SettingError, "'wheel_left_joint' is named twice, or is also a wheel"),
+        ("elbow", UnsupportedBaseError, "MuJoCo's model has no joint 'elbow'"),
+    ):
+        joint = ArmJoint(name, "revolute", 3, None, None, None, 0.0)
+        with pytest.raises(err, match=words) as exc:
+            plant_for_base(replace(robot, arm=(joint,)))
+        assert "\n" not in str(exc.value)
+
+
+def test_cli_runs_an_arm_on_mujoco_and_refuses_what_it_cannot_take_in_one_line(
+    mj, tmp_path, capsys
+):
+    from nhmf.cli import main
+
+    out = ["--out", str(tmp_path / "o"), "--no-figures"]
+    for argv, words in (
+        (
+            ["tiago", "--plant", "mujoco", "--mj-arm-dynamics", "none"],
+            "--mj-arm-dynamics needs --arm",
+        ),
+        (["trolley", "--plant", "mujoco", "--mj-arm-dynamics", "none"], "apply to URDF bases only"),
+        (
+            ["tiago", "--mj-arm-dynamics", "none", "--arm", "arm_1_joint"],
+            "apply to --plant mujoco only",
+        ),
+        (
+            ["tiago", "--plant", "mujoco", "--arm", "arm_1_joint", "--controller", "adaptive"],
+            "runs the robust law",
+        ),
+    ):
+        assert main(["run", *argv, *out]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    argv = ["run", "tiago", "--plant", "mujoco", "--arm", "arm_1_joint,arm_2_joint"]
+    argv += ["--arm-trajectory", "sine", "--t-end", "0.05", "--mj-arm-dynamics", "none", *out]
+    assert main(argv) == 0
+    meta = json.loads((tmp_path / "o" / "run.json").read_text())["meta"]
+    assert meta["plant"] == "mujoco" and meta["arm"]["joints"] == ["arm_1_joint", "arm_2_joint"]
+    assert meta["mujoco"]["settings"]["arm_dynamics"] == "none"
+    assert "arm arm_1_joint, arm_2_joint on sine" in capsys.readouterr().out

@@ -648,6 +648,13 @@ def plant_options(p: argparse.ArgumentParser) -> None:
         help="--plant mujoco: point: a sphere of the wheel's radius (one contact, the thin "
         "disc nhmf models); urdf: the wheel's own collision shape (default: point)",
     )
+    p.add_argument(
+        "--mj-arm-dynamics",
+        choices=["urdf", "none"],
+        default=None,
+        help="--plant mujoco with --arm: urdf: the arm joints keep their URDF <dynamics> "
+        "damping and friction; none: left out, as nhmf's model of the arm (default: urdf)",
+    )
 
 
 def mujoco_settings(args: argparse.Namespace) -> Any:
@@ -663,6 +670,7 @@ def mujoco_settings(args: argparse.Namespace) -> Any:
         "cone": args.mj_cone,
         "solref": tuple(args.mj_solref) if args.mj_solref else None,
         "wheel_contact": args.wheel_contact,
+        "arm_dynamics": getattr(args, "mj_arm_dynamics", None),
     }
     given = {k: v for k, v in given.items() if v is not None}
     if args.plant != "mujoco":

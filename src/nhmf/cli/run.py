@@ -236,6 +236,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             "--package-dir": bool(args.package_dir),
             "--arm": bool(args.arm),
             "--arm-trajectory": args.arm_trajectory != "hold",
+            "--mj-arm-dynamics": args.mj_arm_dynamics is not None,
         }
         given = [opt for opt, used in urdf_only.items() if used]
         if given:
@@ -270,6 +271,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
     else:  # a URDF mobile base
         _check_arm_trajectory(args)
+        if args.mj_arm_dynamics is not None and not args.arm:
+            raise SettingError("--mj-arm-dynamics needs --arm JOINT,... (the joints it applies to)")
         kwargs["actuation"] = kwargs["actuation"] or "wheels"
         if kwargs["t_end"] is None:
             kwargs["t_end"] = run.URDF_SCENARIO.t_end
@@ -286,10 +289,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
             robot.description.resolve_meshes(args.package_dir or None)
             viz.visual_model(robot.model, args.package_dir or None)
         if settings is not None:
-            if args.arm:
-                raise SettingError(
-                    "--plant mujoco does not move an arm yet: drop --arm (or run on nhmf's plant)"
-                )
             return _run_mujoco(args, kwargs, settings, out, robot, gains=gains, conditions=cond)
         with memory_budget(args):
             results = run_reporting_warnings(
@@ -372,7 +371,9 @@ def _run_mujoco(
         "conditions": conditions,
     }
     urdf = robot is not None
-    base = {"saturate": not args.no_saturation} if urdf else {}
+    base = (
+        {"saturate": not args.no_saturation, "arm_trajectory": args.arm_trajectory} if urdf else {}
+    )
     system = robot if urdf else args.system
     with memory_budget(args):
         results = run_reporting_warnings(

@@ -56,6 +56,7 @@ from .build import (
 from .compare import comparison, format_comparison, overlay_figure
 from .loop import close_loop, series, simulate_mujoco, sweep_run
 from .settings import (
+    ARM_DYNAMICS,
     BASES,
     CONES,
     FRICTION_RANGE,
@@ -74,6 +75,7 @@ from .settings import (
 )
 
 __all__ = [
+    "ARM_DYNAMICS",
     "BASES",
     "CONES",
     "FRICTIONLOSS_SOLIMP",

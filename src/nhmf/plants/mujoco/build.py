@@ -90,6 +90,13 @@ class MujocoPlant:
         Fixed joints to make continuous about the given axis (the trolley's wheels).
     radii
         The driven wheels' radii [m] (the contact spheres of ``wheel_contact="point"``).
+    arm
+        The free arm joints (:class:`nhmf.arm.ArmJoint`: ``name``, ``effort``,
+        ``reference``), in the order of nhmf's q after the base (and the wheel
+        coordinates): kept as MuJoCo joints, without MuJoCo's joint limits (as nhmf's
+        plant: the desired motion stays inside them), each driven by a motor whose force is
+        limited at its ``<limit effort>`` [N m or N] (none given: unlimited), after the
+        wheels' motors; empty: every non-wheel joint fixed, as before.
     """
 
     def __init__(
@@ -104,6 +111,7 @@ class MujocoPlant:
         settings: MujocoSettings | None = None,
         add_wheel_joints: dict[str, tuple[float, float, float]] | None = None,
         radii: Sequence[float] | None = None,
+        arm: Sequence[Any] = (),
     ) -> None:
         mj = _import_mujoco()
         self._mj = mj
@@ -118,6 +126,14 @@ class MujocoPlant:
         self.wheel_coordinates = tuple(wheel_coordinates)
         self.constraints = constraints
         self.locked = dict(locked or {})
+        self.arm = tuple(arm)
+        self.arm_joints = tuple(str(a.name) for a in self.arm)
+        clash = sorted(set(self.arm_joints) & (set(self.wheel_joints) | set(self.locked)))
+        if clash or len(set(self.arm_joints)) != len(self.arm_joints):
+            raise SettingError(
+                f"arm joint {(clash or list(self.arm_joints))[0]!r} is named twice, or is also "
+                "a wheel or a locked joint: an arm joint is a free non-wheel joint"
+            )
         self.radii = None if radii is None else tuple(float(r) for r in radii)
         if self.settings.wheel_contact == "point" and self.radii is None:
             raise SettingError("wheel_contact='point' needs the wheels' radii")
@@ -144,14 +160,14 @@ class MujocoPlant:
                 "'world' is MuJoCo's world): give the base its own root link",
             )
         joints = {j.name: j for j in spec.joints}
-        for name in self.wheel_joints:
+        for name in (*self.wheel_joints, *self.arm_joints):
             if name not in joints:
                 raise UnsupportedBaseError(
                     str(self.urdf), "this", f"MuJoCo's model has no joint {name!r}"
                 )
         m0 = spec.compile() if any(self.locked.values()) else None
         for name, joint in joints.items():
-            if name in self.wheel_joints:
+            if name in self.wheel_joints or name in self.arm_joints:
                 continue
             value = float(self.locked.get(name, 0.0))
             if value and m0 is not None:
@@ -159,8 +175,12 @@ class MujocoPlant:
             spec.delete(joint)
         root = spec.body(self.root)
         wheel_bodies = {}
-        for j in spec.joints:
-            wheel_bodies[j.name] = j.parent.name
+        for j in spec.joints:  # the wheels' and the arm's
+            if j.name in self.wheel_joints:
+                wheel_bodies[j.name] = j.parent.name
+            elif s.arm_dynamics == "none":
+                j.damping = [0.0] * len(j.damping)
+                j.frictionloss = 0.0
             j.actfrclimited = mj.mjtLimited.mjLIMITED_FALSE
             j.limited = mj.mjtLimited.mjLIMITED_FALSE
             if j.frictionloss > 0:  # the URDF's dry friction, applied in full
@@ -246,6 +266,20 @@ class MujocoPlant:
                 trntype=mj.mjtTrn.mjTRN_JOINT,
                 gear=[1.0, 0, 0, 0, 0, 0],
             )
+        for a in self.arm:  # torque (force) motors at the URDF's effort
+            effort = None if a.effort is None else float(a.effort)
+            spec.add_actuator(
+                name=f"nhmf_motor_{a.name}",
+                target=a.name,
+                trntype=mj.mjtTrn.mjTRN_JOINT,
+                gear=[1.0, 0, 0, 0, 0, 0],
+                forcelimited=(
+                    mj.mjtLimited.mjLIMITED_FALSE
+                    if effort is None
+                    else mj.mjtLimited.mjLIMITED_TRUE
+                ),
+                forcerange=[0.0, 0.0] if effort is None else [-effort, effort],
+            )
         # which shapes touch the ground when the wheels do: found with a free base
         free = root.add_freejoint(name="nhmf_base")
         model = self._compile(spec)
@@ -299,15 +333,40 @@ class MujocoPlant:
         self._R9 = np.zeros(9)
         self._elliptic = self.settings.cone == "elliptic"
         self._J0 = np.array(self.constraints.J(np.zeros(5)), dtype=float)
+        self._arm_qadr, self._arm_dadr = self._arm_addresses(m)
+        self._arm_q0 = np.array([float(a.reference) for a in self.arm])
+
+    def _arm_addresses(self, m: Any) -> tuple[list[int], list[int]]:
+        """The arm joints' addresses in ``qpos`` and ``qvel`` of model ``m``."""
+        mj = self._mj
+        ids = [mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, a) for a in self.arm_joints]
+        return [int(m.jnt_qposadr[i]) for i in ids], [int(m.jnt_dofadr[i]) for i in ids]
+
+    @property
+    def n_arm(self) -> int:
+        """The number of free arm joints."""
+        return len(self.arm)
+
+    @property
+    def arm_start(self) -> int:
+        """Where the arm's coordinates start in nhmf's q (after x, y, θ and the wheel
+        coordinates)."""
+        return 3 + len(self.wheel_coordinates)
+
+    def arm_limits(self) -> np.ndarray:
+        """The arm motors' force limits [N m or N] (MuJoCo's ``actuator_forcerange``; inf:
+        unlimited), in the arm's order."""
+        return np.array([math.inf if a.effort is None else float(a.effort) for a in self.arm])
 
     def joint_dynamics(self) -> dict[str, tuple[float, float]]:
-        """Each wheel joint's (``dof_damping`` [N m s/rad], ``dof_frictionloss`` [N m]) as
-        MuJoCo imported them from the URDF's ``<dynamics damping friction>``."""
+        """Each wheel (then arm) joint's (``dof_damping`` [N m s/rad or N s/m],
+        ``dof_frictionloss`` [N m or N]) as MuJoCo imported them from the URDF's
+        ``<dynamics damping friction>``."""
         mj, m = self._mj, self.model
         out = {}
-        for w in self.wheels:
-            dof = int(m.jnt_dofadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, w.joint)])
-            out[w.joint] = (float(m.dof_damping[dof]), float(m.dof_frictionloss[dof]))
+        for name in (*self.wheel_joints, *self.arm_joints):
+            dof = int(m.jnt_dofadr[mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, name)])
+            out[name] = (float(m.dof_damping[dof]), float(m.dof_frictionloss[dof]))
         return out
 
     def _compile(self, spec: Any) -> Any:
@@ -321,6 +380,7 @@ class MujocoPlant:
         mj = self._mj
         data.qpos[:] = model.qpos0
         data.qpos[2] = 0.0
+        self._pose_arm(model, data)
         mj.mj_kinematics(model, data)
         mj.mj_collision(model, data)
         low = math.inf
@@ -337,6 +397,7 @@ class MujocoPlant:
         mj = self._mj
         data.qpos[:] = model.qpos0
         data.qpos[2] = z0
+        self._pose_arm(model, data)
         mj.mj_kinematics(model, data)
         out = set()
         for gid in range(model.ngeom):
@@ -346,6 +407,13 @@ class MujocoPlant:
             if model.geom_contype[gid] and _lowest_point(mj, model, data, gid) < tol:
                 out.add(name)
         return out
+
+    def _pose_arm(self, model: Any, data: Any) -> None:
+        """Put the arm at its reference pose (which shapes touch the ground is decided
+        there: an arm shape that does not touch it then never collides)."""
+        qadr, _ = self._arm_addresses(model)
+        for adr, a in zip(qadr, self.arm, strict=True):
+            data.qpos[adr] = float(a.reference)
 
     # -- state ----------------------------------------------------------------------
 
@@ -382,14 +450,22 @@ class MujocoPlant:
 
     def reset(self, q: np.ndarray, qdot: np.ndarray) -> None:
         """Put the robot at nhmf's (q, q̇): rest it on the ground for ``settings.settle``
-        seconds first, then set (x, y, θ), the wheel angles and the velocities (the
-        wheels spinning as rolling needs, when q̇ does not give their rates)."""
+        seconds first (the arm held at its pose in q), then set (x, y, θ), the wheel
+        angles, the arm's joints and the velocities (the wheels spinning as rolling needs,
+        when q̇ does not give their rates)."""
         mj, m, d = self._mj, self.model, self.data
         mj.mj_resetData(m, d)
         d.qpos[2] = self._z0
         steps = round(self.settings.settle / self.settings.timestep)
-        for _ in range(steps):
+        a0, na = self.arm_start, self.n_arm
+        qa = np.asarray(q[a0 : a0 + na], dtype=float)
+        qpa, qva = self._arm_qadr, self._arm_dadr
+        d.qpos[qpa] = qa
+        for _ in range(steps):  # the arm held at its start pose while the base settles
             mj.mj_step(m, d)
+            if na:
+                d.qpos[qpa] = qa
+                d.qvel[qva] = 0.0
         th = float(q[2])
         if self.base == "free":
             tilt = np.array(d.qpos[3:7])  # the settled roll and pitch, and a little yaw
@@ -421,6 +497,9 @@ class MujocoPlant:
             d.qvel[3] = qdot[2]
         for adr, rate in zip(self._wheel_dadr, wq, strict=True):
             d.qvel[adr] = rate
+        if na:
+            d.qpos[qpa] = qa
+            d.qvel[qva] = np.asarray(qdot[a0 : a0 + na], dtype=float)
         d.ctrl[:] = 0.0
         d.time = 0.0
         mj.mj_forward(m, d)
@@ -438,8 +517,8 @@ class MujocoPlant:
         return np.array([-(J[1 + i, :3] @ qdf[:3]) / J[1 + i, 3 + i] for i in range(2)])
 
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(q, q̇) in nhmf's coordinates and (q, q̇) of the MuJoCo side's full model
-        (x, y, θ, φ_L, φ_R)."""
+        """(q, q̇) in nhmf's coordinates (x, y, θ, the wheel coordinates, the arm's
+        joints) and (q, q̇) of the MuJoCo side's full model (x, y, θ, φ_L, φ_R)."""
         d = self.data
         if self.base == "free":
             R9 = self._R9
@@ -466,18 +545,23 @@ class MujocoPlant:
             qd = np.array([*base_v, *(phid[i] for i in idx)])
         else:
             q, qd = np.array(base_q), np.array(base_v)
+        if self._arm_qadr:
+            q = np.concatenate([q, d.qpos[self._arm_qadr]])
+            qd = np.concatenate([qd, d.qvel[self._arm_dadr]])
         return q, qd, qf, qdf
 
     def apply_force(self, f: np.ndarray | None) -> None:
         r"""Hold the generalized force ``f`` on nhmf's coordinates q = (x, y, θ, wheel
-        coordinates…) (N on x, y; N m on θ and the wheel joints; None: zero) in MuJoCo's
+        coordinates…, arm joints…) (N on x, y; N m on θ and the wheel joints; N m or N on
+        the arm's; None: zero) in MuJoCo's
         ``qfrc_applied`` until the next call (each of :meth:`step`'s MuJoCo steps adds it).
 
         .. math::
 
             f_\text{mj}[0{:}3] = (f_x, f_y, 0), \qquad
             f_\text{mj}[3{:}6] = R^\mathsf{T} (0, 0, f_\theta), \qquad
-            f_\text{mj}[\text{dof}(\varphi_i)] = f_{3+i}
+            f_\text{mj}[\text{dof}(\varphi_i)] = f_{3+i}, \qquad
+            f_\text{mj}[\text{dof}(q_{a,j})] = f_{a_0+j}
 
         for the free joint, whose translational dofs are the body origin's in the world
         frame and whose rotational dofs are in the body frame (R: the base's rotation now,
@@ -496,9 +580,12 @@ class MujocoPlant:
             d.qfrc_applied[3] = f[2]
         for i, name in enumerate(self.wheel_coordinates):
             d.qfrc_applied[self._wheel_dadr[self.wheel_joints.index(name)]] = f[3 + i]
+        a0 = self.arm_start
+        for j, dof in enumerate(self._arm_dadr):
+            d.qfrc_applied[dof] = f[a0 + j]
 
     def step(self, joint_torques: Sequence[float], steps: int, J: np.ndarray) -> Measurement:
-        """Apply the wheel ``joint_torques`` [N m] and take ``steps`` MuJoCo steps;
+        """Apply the wheel (then arm) ``joint_torques`` [N m or N] and take ``steps`` MuJoCo steps;
         return the mean of what the contacts measured (see :class:`Measurement`), λ
         projected on the rows of ``J`` (the MuJoCo side's constraints at the state)."""
         mj, m, d = self._mj, self.model, self.data
@@ -771,7 +858,7 @@ def _to_stl(urdf: Path, filename: str) -> Path:
 def plant_for_base(robot: Any, settings: MujocoSettings | None = None) -> MujocoPlant:
     """The MuJoCo plant of a URDF base (a :class:`nhmf.robot.Robot`, or the
     :class:`~nhmf.robot.Setup` of one; differential drives only: skid-steer and car-like
-    bases are refused)."""
+    bases are refused), with the robot's free arm joints (:attr:`nhmf.robot.Robot.arm`)."""
     from ...diffdrive import DiffDriveConstraints
 
     robot = getattr(robot, "robot", robot)
@@ -794,6 +881,7 @@ def plant_for_base(robot: Any, settings: MujocoSettings | None = None) -> Mujoco
         constraints=full,
         settings=settings,
         radii=geom.radius,
+        arm=tuple(getattr(robot, "arm", ())),
     )
     plant.constraints_m_used = robot.constraints.m
     return plant

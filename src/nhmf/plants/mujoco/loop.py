@@ -160,7 +160,9 @@ def _close_loop(
         draws_ = draws(conditions, steps=steps, dt=dt, n=cons.n, m=m)
         mask = rotational(model)
     k_start, loop, crec = 0, None, None
-    if compiled and joint_torques is None:
+    if plant.n_arm:  # the arm's motors saturate in MuJoCo: τ records what they apply
+        limits = _arm_clip(plant, limits)
+    if compiled and joint_torques is None and not plant.n_arm:
         from .compiled import compiled_loop
 
         loop = compiled_loop(plant, controller, model, dt=dt, sub=sub, limits=limits)
@@ -286,10 +288,12 @@ def _close_loop(
         "compiled_loop": k_start,
         **(meta or {}),
     }
-    if limits is not None:
+    if limits is not None and np.all(np.isfinite(limits)):
         at_limit = np.abs(arr["tau"]) >= limits * (1 - 1e-12)
         info["torque_limits"] = limits.tolist()
         info["saturated_fraction"] = at_limit.mean(axis=0).tolist()
+    if plant.n_arm:
+        info["arm"] = {**info.get("arm", {}), "loop": ARM_LOOP}
     if conditions is not None:
         info["conditions"] = conditions.as_meta()
     info["plant"] = "mujoco"
@@ -307,6 +311,28 @@ def _close_loop(
         "warnings": said,
     }
     return Results(**arr, meta=info)
+
+
+#: how the MuJoCo loop runs a robot with an arm (``meta["arm"]["loop"]``)
+ARM_LOOP = (
+    "per-step Python on MuJoCo: the C loop (csrc/mjloop.c) drives two wheel motors from a "
+    "compiled tick of the base alone"
+)
+
+
+def _arm_clip(plant: MujocoPlant, limits: np.ndarray | None) -> np.ndarray | None:
+    """The loop's clip of τ = (wheels, arm) on a plant with an arm: ``limits`` (the URDF
+    efforts of every actuator, or None) with the arm's entries at most its motors' force
+    limits (MuJoCo's ``actuator_forcerange``), the wheels' unclipped where ``limits`` is
+    None; None if nothing clips."""
+    arm = plant.arm_limits()
+    if limits is None:
+        if not np.any(np.isfinite(arm)):
+            return None
+        limits = np.concatenate([np.full(plant.n_wheels, math.inf), arm])
+    out = np.array(limits, dtype=float)
+    out[plant.n_wheels :] = np.minimum(out[plant.n_wheels :], arm)
+    return out
 
 
 def _wheel_tau(
@@ -442,18 +468,25 @@ def simulate_mujoco(
     roles: Any = None,
     xacro_args: Any = None,
     conditions: Any = None,
+    arm: Sequence[str] | str = (),
+    arm_trajectory: Any = "hold",
 ) -> Any:
     """:func:`nhmf.run.simulate_urdf_base` (same options, same start, same controller)
     on the MuJoCo plant; ``robot="trolley"`` runs the paper's Sec. IV setting
     (:func:`nhmf.run.simulate`'s, with wheel torques).  ``controller`` replaces the
     default robust law (a sweep's adaptive law or baselines); ``conditions``: a loop
-    like a robot's (:func:`close_loop`)."""
+    like a robot's (:func:`close_loop`); ``arm``, ``arm_trajectory``: free arm joints
+    and their desired motion (:mod:`nhmf.arm`), free and motor-driven in MuJoCo too
+    (:class:`~nhmf.plants.mujoco.build.MujocoPlant`; the loop then steps in Python,
+    ``meta["arm"]["loop"]``)."""
     settings = settings or MujocoSettings()
     if not isinstance(settings, MujocoSettings):
         raise TypeError(f"settings must be a MujocoSettings, got {type(settings).__name__}")
     _import_mujoco()  # before any work
     substeps(dt, settings)
     if str(robot) == "trolley":
+        if arm or arm_trajectory != "hold":
+            raise SettingError("the trolley has no arm: drop arm and arm_trajectory")
         return _simulate_trolley(
             trajectory, settings=settings, radius=radius, speed=speed, t_end=t_end, dt=dt,
             lambda_d=lambda_d, offset=offset, gains=gains, progress=progress,
@@ -476,6 +509,8 @@ def simulate_mujoco(
         joint_friction=joint_friction,
         roles=roles,
         xacro_args=xacro_args,
+        arm=arm,
+        arm_trajectory=arm_trajectory,
     )
     plant = plant_for_base(setup, settings)
     q0, qdot0 = setup.start(offset)

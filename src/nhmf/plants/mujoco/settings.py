@@ -15,6 +15,8 @@ INTEGRATORS = ("Euler", "implicitfast", "implicit", "RK4")
 CONES = ("elliptic", "pyramidal")
 BASES = ("auto", "free", "upright")
 WHEEL_CONTACTS = ("point", "urdf")
+#: what a free arm joint's URDF ``<dynamics damping friction>`` becomes in MuJoCo
+ARM_DYNAMICS = ("urdf", "none")
 
 
 #: the soft-constraint parameters of a wheel joint's ``frictionloss`` (the URDF's
@@ -52,6 +54,7 @@ _WORDS = {
     "base": ("--mj-base", "base"),
     "settle": ("--mj-settle", "settle"),
     "wheel_contact": ("--wheel-contact", "wheel_contact"),
+    "arm_dynamics": ("--mj-arm-dynamics", "arm_dynamics"),
 }
 
 
@@ -88,7 +91,11 @@ class MujocoSettings:
     driven wheel touches the ground through a sphere of its radius at its centre: one
     contact point, the thin rolling disc nhmf's model assumes) or ``urdf`` (the wheel
     links' own collision shapes, e.g. a cylinder: MuJoCo touches it at the ends of its
-    contact line, which scrub when the base turns — a yaw torque nhmf's model has not).
+    contact line, which scrub when the base turns — a yaw torque nhmf's model has not);
+    ``arm_dynamics``: ``urdf`` (a free arm joint keeps the damping and dry friction
+    MuJoCo imports from its ``<dynamics>``, as the wheels do) or ``none`` (left out: the
+    arm's joints as nhmf's model has them, without friction; a what-if that shows what
+    the URDF's arm friction costs the law, which does not model it).
     """
 
     friction: float = 1.0
@@ -101,6 +108,7 @@ class MujocoSettings:
     base: str = "auto"
     settle: float = 0.3
     wheel_contact: str = "point"
+    arm_dynamics: str = "urdf"
 
     def __post_init__(self) -> None:
         mu = _checks.positive(self.friction, word("friction"))
@@ -124,6 +132,7 @@ class MujocoSettings:
             ("cone", CONES),
             ("base", BASES),
             ("wheel_contact", WHEEL_CONTACTS),
+            ("arm_dynamics", ARM_DYNAMICS),
         ):
             value = getattr(self, name)
             if value not in valid:
