@@ -373,20 +373,21 @@ def test_nhmf_run_with_an_arm_records_it_and_repeats_from_its_config(tmp_path, c
     np.testing.assert_array_equal(first.tau, second.tau)
 
 
-def test_nhmf_run_refuses_an_arm_on_mujoco_before_any_work(tmp_path, capsys):
-    argv = [
-        "run",
-        "tiago",
-        "--arm",
-        "arm_1_joint",
-        "--plant",
-        "mujoco",
-        "--out",
-        str(tmp_path / "o"),
-    ]
-    assert main(argv) == 2
+def test_nhmf_run_refuses_what_mujoco_cannot_take_with_an_arm_before_any_work(
+    tmp_path, capsys, monkeypatch
+):
+    """MuJoCo moves an arm (tests/test_plants_mujoco.py); a baseline controller there is
+    refused in one line before the robot is read."""
+    from nhmf import robot
+
+    def fail(*_a, **_kw):
+        raise AssertionError("read the robot although the command line was wrong")
+
+    monkeypatch.setattr(robot, "read_robot", fail)
+    argv = ["run", "tiago", "--arm", "arm_1_joint", "--plant", "mujoco", "--controller", "pd"]
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
-    assert "--plant mujoco does not move an arm" in err and len(err.splitlines()) == 1
+    assert "--plant mujoco runs the robust law" in err and len(err.splitlines()) == 1
 
 
 def test_a_run_with_an_arm_draws_its_joint_errors(coupling_runs, tmp_path):

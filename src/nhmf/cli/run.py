@@ -211,6 +211,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cond = conditions_of(args)
     check_system(args.system)
     settings = mujoco_settings(args)
+    if settings is not None and args.controller != "robust":
+        raise SettingError(
+            f"--controller {args.controller} applies to --plant nhmf; --plant mujoco runs the "
+            "robust law: drop --controller"
+        )
     args.out = args.out or str(default_out("run", args.system))
     path = sampled_path(args)
     trajectory = args.trajectory if path is None else path
@@ -351,14 +356,8 @@ def _run_mujoco(
     read once, None for the trolley); with figures, also on nhmf's plant, for the overlay
     (``plants_overlay``)."""
     from .. import run
-    from ..errors import SettingError
     from ..plants import mujoco as pmj
 
-    if args.controller != "robust":
-        raise SettingError(
-            f"--controller {args.controller} applies to --plant nhmf; --plant mujoco runs the "
-            "robust law: drop --controller"
-        )
     common = {
         "radius": args.radius,
         "speed": args.speed,
