@@ -6,9 +6,9 @@ fusestatic="false" strippath="false"/>`` (its meshes resolved by the same rules 
 model, :meth:`nhmf.urdf.UrdfDescription.with_resolved_meshes`; Collada collision meshes,
 which MuJoCo cannot decode, converted to STL with trimesh), then
 
-- every moving joint except the driven wheels is removed and its child fixed at the
-  value nhmf locks it at (``PlanarBaseModel.locked``), so the bodies are those of nhmf's
-  model;
+- every moving joint except the driven wheels (and a robot's free arm joints,
+  :mod:`nhmf.arm`) is removed and its child fixed at the value nhmf locks it at
+  (``PlanarBaseModel.locked``), so the bodies are those of nhmf's model;
 - the root link gets a free joint (``base="free"``), or, for a base with nothing but its
   two wheels on the ground (the paper's trolley), slide x, y, z and a hinge about z
   (``base="upright"``: roll and pitch held, as in the paper's planar model);
@@ -18,10 +18,13 @@ which MuJoCo cannot decode, converted to STL with trimesh), then
   wheels' forces and keeps their inertia, and so does this plant; shapes that do not
   touch the ground do not collide at all;
 - one motor per driven wheel joint, without MuJoCo's own force limit: the torques are
-  saturated at ``<limit effort>`` by the loop, as on nhmf's plant.
+  saturated at ``<limit effort>`` by the loop, as on nhmf's plant; then one motor per arm
+  joint, its force limited at ``<limit effort>`` (the loop clips τ's arm entries there
+  too), the arm's joint limits not enforced (as on nhmf's plant), its URDF
+  ``<dynamics>`` kept or dropped (``MujocoSettings.arm_dynamics``).
 
 :func:`simulate_mujoco` closes nhmf's loop on it.  At the control rate (``dt``) it reads
-q = (x, y, θ of the root frame[, wheel angles]) and q̇ from MuJoCo, ticks the controller,
+q = (x, y, θ of the root frame[, wheel angles][, arm joints]) and q̇ from MuJoCo, ticks the controller,
 maps the motion force to wheel torques exactly as :func:`nhmf.simulate.simulate` does
 (Rᵀ B τ = Rᵀ F), clips them, and steps MuJoCo ``dt / timestep`` times.  λ is *measured*:
 the contact forces of the ground on the driven wheels, summed and projected on the
@@ -30,7 +33,7 @@ model, each wheel's forward axis (its rolling row).  Beside it, ``meta["mujoco"]
 the settings, the lateral slip velocity J_lat q̇ at the reference point Q, each wheel's
 longitudinal slip f·ṗ_c − σ r φ̇ and the total normal force; :func:`comparison` and
 :func:`overlay_figure` set a run beside the same scenario on nhmf's plant (path, λ, slip).
-Where the law has its compiled tick, the loop runs in C and calls MuJoCo's ``mj_step``
+Where the law has its compiled tick and the robot no arm, the loop runs in C and calls MuJoCo's ``mj_step``
 itself (:mod:`.compiled`; Python only between blocks of steps), with the results of the
 loop in Python to round-off; without MuJoCo's headers or entry points it runs in Python
 (one :class:`~nhmf.errors.PerformanceWarning`).
