@@ -334,7 +334,6 @@ class MujocoPlant:
         self._elliptic = self.settings.cone == "elliptic"
         self._J0 = np.array(self.constraints.J(np.zeros(5)), dtype=float)
         self._arm_qadr, self._arm_dadr = self._arm_addresses(m)
-        self._arm_q0 = np.array([float(a.reference) for a in self.arm])
 
     def _arm_addresses(self, m: Any) -> tuple[list[int], list[int]]:
         """The arm joints' addresses in ``qpos`` and ``qvel`` of model ``m``."""
