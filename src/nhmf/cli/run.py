@@ -211,6 +211,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cond = conditions_of(args)
     check_system(args.system)
     settings = mujoco_settings(args)
+    if settings is not None and args.controller != "robust":
+        raise SettingError(
+            f"--controller {args.controller} applies to --plant nhmf; --plant mujoco runs the "
+            "robust law: drop --controller"
+        )
     args.out = args.out or str(default_out("run", args.system))
     path = sampled_path(args)
     trajectory = args.trajectory if path is None else path
@@ -236,6 +241,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             "--package-dir": bool(args.package_dir),
             "--arm": bool(args.arm),
             "--arm-trajectory": args.arm_trajectory != "hold",
+            "--mj-arm-dynamics": args.mj_arm_dynamics is not None,
         }
         given = [opt for opt, used in urdf_only.items() if used]
         if given:
@@ -270,6 +276,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             )
     else:  # a URDF mobile base
         _check_arm_trajectory(args)
+        if args.mj_arm_dynamics is not None and not args.arm:
+            raise SettingError("--mj-arm-dynamics needs --arm JOINT,... (the joints it applies to)")
         kwargs["actuation"] = kwargs["actuation"] or "wheels"
         if kwargs["t_end"] is None:
             kwargs["t_end"] = run.URDF_SCENARIO.t_end
@@ -286,10 +294,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
             robot.description.resolve_meshes(args.package_dir or None)
             viz.visual_model(robot.model, args.package_dir or None)
         if settings is not None:
-            if args.arm:
-                raise SettingError(
-                    "--plant mujoco does not move an arm yet: drop --arm (or run on nhmf's plant)"
-                )
             return _run_mujoco(args, kwargs, settings, out, robot, gains=gains, conditions=cond)
         with memory_budget(args):
             results = run_reporting_warnings(
@@ -352,14 +356,8 @@ def _run_mujoco(
     read once, None for the trolley); with figures, also on nhmf's plant, for the overlay
     (``plants_overlay``)."""
     from .. import run
-    from ..errors import SettingError
     from ..plants import mujoco as pmj
 
-    if args.controller != "robust":
-        raise SettingError(
-            f"--controller {args.controller} applies to --plant nhmf; --plant mujoco runs the "
-            "robust law: drop --controller"
-        )
     common = {
         "radius": args.radius,
         "speed": args.speed,
@@ -372,7 +370,9 @@ def _run_mujoco(
         "conditions": conditions,
     }
     urdf = robot is not None
-    base = {"saturate": not args.no_saturation} if urdf else {}
+    base = (
+        {"saturate": not args.no_saturation, "arm_trajectory": args.arm_trajectory} if urdf else {}
+    )
     system = robot if urdf else args.system
     with memory_budget(args):
         results = run_reporting_warnings(
