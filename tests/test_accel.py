@@ -358,3 +358,141 @@ def test_the_tractor_with_three_trailers_is_compiled(monkeypatch):
     assert slow.meta["compiled_loop"] == 0
     assert fast.meta["compiled_loop"] == len(fast.t) == 201
     _assert_same(fast, slow, rtol=1e-9)
+
+
+# ------------------------------------------------------------------ a base with an arm
+TIAGO_ARM = ("torso_lift_joint", *(f"arm_{i}_joint" for i in range(1, 8)))
+STRETCH = "stretch_urdf:stretch_description_SE3_eoa_wrist_dw3_tool_sg3"
+STRETCH_ARM = ("joint_lift", "joint_arm_l3", "joint_arm_l2", "joint_arm_l1", "joint_arm_l0")
+
+
+def _arm_setup(robot, arm, t_end, controller="robust", arm_trajectory="sine"):
+    from nhmf import run
+
+    return run.build_urdf_base(
+        robot, "circle", t_end=t_end, arm=arm, arm_trajectory=arm_trajectory,
+        controller=controller,
+    )  # fmt: skip
+
+
+def _arm_both(monkeypatch, parts, t_end, **kw):
+    q0, qdot0 = parts.start()
+    opts = SimOptions(
+        t_end=t_end, actuation="wheels", torque_limits=parts.robot.torque_limits(), **kw
+    )
+    return _both(
+        monkeypatch, parts.model, parts.controller, parts.trajectory, q0=q0, qdot0=qdot0,
+        options=opts, meta=parts.meta(),
+    )  # fmt: skip
+
+
+@needs_compiler
+@pytest.mark.parametrize(
+    "robot, controller, integrator, t_end",
+    [
+        ("tiago", "robust", "semi-implicit", 1.0),
+        ("tiago", "robust", "rk4", 0.2),
+        ("tiago", "adaptive", "semi-implicit", 0.3),
+        ("tiago", "computed-torque", "semi-implicit", 0.3),
+        ("tiago", "pd", "semi-implicit", 0.3),
+        ("stretch", "robust", "semi-implicit", 0.5),
+    ],
+)
+def test_compiled_loop_with_an_arm_equals_the_per_step_path(
+    monkeypatch, robot, controller, integrator, t_end
+):
+    """A base with an arm (nhmf.arm) on the compiled loop: the arm's kinematic loop, its
+    desired motion in the rows, p = 2 + n_a velocities, per-joint torque limits — the
+    per-step (Python, numeric) path's results to round-off, and meta says which ran."""
+    name, arm = ("tiago", TIAGO_ARM) if robot == "tiago" else (STRETCH, STRETCH_ARM)
+    parts = _arm_setup(name, arm, t_end, controller)
+    fast, slow, ran = _arm_both(monkeypatch, parts, t_end, integrator=integrator)
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
+    assert fast.meta["arm"]["loop"].startswith("compiled")
+    assert slow.meta["arm"]["loop"].startswith("per-step")
+    assert fast.u.shape[1] == 2 + len(arm) and fast.tau.shape[1] == 2 + len(arm)
+    _assert_same(fast, slow, rtol=1e-9)
+
+
+@needs_compiler
+def test_an_arm_follows_a_csv_motion_on_the_compiled_loop(monkeypatch, tmp_path):
+    """A CSV arm motion (a spline, held after its end) reaches the loop as sine does."""
+    parts0 = _arm_setup(STRETCH, STRETCH_ARM, 0.3)
+    ref = np.array([a.reference for a in parts0.robot.arm])
+    t = np.array([0.0, 0.1, 0.2])
+    rows = [ref + np.array([0.0, 0.01, 0.0, 0.0, 0.01])[: len(ref)] * k for k in range(3)]
+    path = tmp_path / "arm.csv"
+    names = [a.name for a in parts0.robot.arm]
+    path.write_text(
+        "t," + ",".join(names) + "\n"
+        + "".join(f"{tt:g}," + ",".join(f"{x:.6f}" for x in r) + "\n" for tt, r in zip(t, rows, strict=True))
+    )  # fmt: skip
+    parts = _arm_setup(STRETCH, STRETCH_ARM, 0.3, arm_trajectory=str(path))
+    fast, slow, ran = _arm_both(monkeypatch, parts, 0.3)
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
+    _assert_same(fast, slow, rtol=1e-9)
+    idx = fast.meta["arm"]["index"]
+    assert np.ptp(fast.q_d[:, idx], axis=0).max() > 0  # the arm's desired motion moved
+
+
+@needs_compiler
+def test_an_arm_under_loop_conditions_takes_the_per_step_path_and_says_why():
+    from nhmf.conditions import Conditions
+
+    parts = _arm_setup("tiago", TIAGO_ARM, 0.05)
+    q0, qdot0 = parts.start()
+    opts = SimOptions(t_end=0.05, actuation="wheels", conditions=Conditions(control_rate=500.0))
+    r = simulate(
+        parts.model, parts.controller, parts.trajectory, q0=q0, qdot0=qdot0, options=opts,
+        meta=parts.meta(),
+    )  # fmt: skip
+    assert r.meta["compiled_loop"] == 0
+    assert "loop conditions" in r.meta["arm"]["loop"]
+
+
+@needs_compiler
+@pytest.mark.parametrize("robot", ["tiago", "stretch"])
+def test_the_arm_loops_regressor_and_plant_are_pinocchios(robot):
+    """On the 11- (tiago) and 8-coordinate (Stretch) models with the arm free, prismatic
+    joints among them: the recursion's Φβ = D a + C v + G, Φᵀr and the loop's D, h
+    (plant_D's columns) against Pinocchio at seeded states."""
+    from nhmf import fused
+
+    name, arm = ("tiago", TIAGO_ARM) if robot == "tiago" else (STRETCH, STRETCH_ARM)
+    parts = _arm_setup(name, arm, 1.0)
+    plant, ctrl = parts.model, parts.controller
+    fast = fast_tick(ctrl)
+    assert fast is not None and fast.tree is not None and fast.loop_only
+    module = native.load_loop(fast.fused, fused.build_plant(ctrl.constraints))
+    assert module is not None
+    kinds = [plant.model.joints[j].shortname() for j in range(1, plant.model.njoints)]
+    assert any("P" in k for k in kinds[3:])  # a prismatic arm joint (torso or lift)
+    tree = native.load_tree()
+    mdl = native.tree(plant.model, 3)
+    pmdl = native.tree(plant.model, 3)
+    jf = plant.joint_friction  # (Stretch's wheels: their [b; f] are not the tree's)
+    beta = np.ascontiguousarray(plant.beta[: plant.beta.size - (0 if jf is None else 2 * jf.r)])
+    data = plant.model.createData()
+    n = plant.n
+    rng = np.random.default_rng(27)
+    for _ in range(3):
+        q, qd, vr, ar, r = rng.normal(size=(5, n))
+        q_pin, _ = plant.to_pinocchio(q)
+        D = pin.crba(plant.model, data, q_pin)
+        D = np.triu(D) + np.triu(D, 1).T
+        C = pin.computeCoriolisMatrix(plant.model, data, q_pin, qd)
+        G = pin.computeGeneralizedGravity(plant.model, data, q_pin)
+        h = pin.nonLinearEffects(plant.model, data, q_pin, qd)
+        out = np.empty(beta.size + n)
+        assert tree.products(q, qd, vr, ar, r, beta, mdl, out) == 0
+        ref = D @ ar + C @ vr + G
+        np.testing.assert_allclose(out[-n:], ref, rtol=0, atol=1e-11 * (1 + abs(ref).max()))
+        Phi = np.empty((n, beta.size))
+        assert tree.regressor(q, qd, vr, ar, mdl, Phi) == 0
+        np.testing.assert_allclose(out[:-n], Phi.T @ r, rtol=0, atol=1e-11 * (1 + abs(Phi).max()))
+        dh = np.empty(n * n + n)
+        assert module.dh(q, qd, pmdl, beta, dh) == 0
+        np.testing.assert_allclose(
+            dh[: n * n].reshape(n, n), D, rtol=0, atol=1e-12 * (1 + abs(D).max())
+        )
+        np.testing.assert_allclose(dh[n * n :], h, rtol=0, atol=1e-12 * (1 + abs(h).max()))

@@ -149,6 +149,11 @@ def packed(o: np.ndarray, lay: PackedLayout) -> Command:
     return cmd
 
 
+def _diagonal(B: np.ndarray) -> bool:
+    """True when the square matrix ``B`` is diagonal (every other entry exactly 0)."""
+    return bool(np.count_nonzero(B - np.diag(np.diag(B))) == 0)
+
+
 #: the force a :class:`FastTick` computes after the kinematic loop
 ROBUST, PD = "robust", "pd"
 
@@ -178,8 +183,10 @@ class FastTick:
 
         self.fused = fused_tick
         self.loop_only = loop_only
-        """A model with joint friction: :meth:`tick` always defers to the reference path;
-        only :func:`closed_loop` uses the compiled operands (with the friction columns)."""
+        """A model with joint friction, or a base with an arm (:mod:`nhmf.arm`): :meth:`tick`
+        always defers to the reference path; only :func:`closed_loop` uses the compiled
+        operands (with the friction columns; with the arm's desired motion in its rows)."""
+        self.n_arm = fused_tick.layout.p - 2
         jf = getattr(ctrl.model, "joint_friction", None)
         self.n_friction = 0 if jf is None else 2 * jf.r
         self.force = force
@@ -195,7 +202,7 @@ class FastTick:
             for name in ("y", "e", "s", "u", "z", "z_dot", "Lambda", "R2", "r2ut", "frest")
         )
         self.n_chain = lay.n
-        self.R2_shape = (lay.N, 2)
+        self.R2_shape = (lay.N, lay.p)
         self.adaptive = ctrl.adaptation is not None
         self.pin = (ctrl.model.model, ctrl.model.data)
         self.sl_pin = (lay.slice("w1"), lay.slice("a1"), lay.slice("w2"))
@@ -207,6 +214,7 @@ class FastTick:
             ctrl.gains.k0,
             *(float(x) for x in ctrl.k),
             float(ctrl.gains.K_e) if ke_scalar else 0.0,
+            *((float(ctrl.gains.k_arm),) if self.n_arm else ()),
         )
         m = ctrl.model
         self.cols = m._cols
@@ -255,10 +263,14 @@ class FastTick:
             tail.append(np.ascontiguousarray(self.ke_matrix).ravel())
         if robust and l <= lf:
             self.tree = native.model_tree(m, nat.products)  # (a basis wider than β: not)
-        if self.loop_only and self.tree is None:
-            return
+        if self.loop_only and self.tree is None and (robust or not self.n_arm):
+            return  # (an arm's PD baseline: the loop's pd_core, no recursion)
         if self.tree is not None:  # Φ₁ = Φ P on the moving bodies
             P = [] if ctrl.basis is None else [np.ascontiguousarray(ctrl.basis).ravel()]
+            B = None if ctrl.basis is None else np.asarray(ctrl.basis, dtype=float)
+            if self.n_arm and B is not None and B.shape == (lf, lf) and _diagonal(B):
+                head[3] = 2.0  # an arm's relative basis (nhmf.arm): its diagonal alone
+                P = [np.ascontiguousarray(np.diag(B))]
             self.pp_tree = np.concatenate([np.array(head[2:9], dtype=float), *P, *tail])
         else:
             P = [] if self.P1 is None or self.P2 is None else [self.P1.ravel(), self.P2.ravel()]
@@ -285,7 +297,7 @@ class FastTick:
             z_dot=lay.slice("z_dot"),
             Lambda=lay.slice("Lambda"),
             R2=lay.slice("R2"),
-            R2_shape=(N, 2),
+            R2_shape=self.R2_shape,
             eta_dot=lay.index("eta_dot"),
             V1=lay.index("V1"),
             phi=slice(no + N, no + N + l) if robust else None,
@@ -471,7 +483,12 @@ def _build_fast_tick(ctrl: Any) -> FastTick | None:
 
     if not isinstance(ctrl, law):
         return None  # a duck-typed controller: its own tick
-    if any(getattr(type(ctrl), name) is not getattr(law, name) for name in _LAW_PIECES):
+    arm = _arm_loop(ctrl)
+    if any(
+        getattr(type(ctrl), name)
+        is not getattr(arm if arm is not None and name == "kinematic_loop" else law, name)
+        for name in _LAW_PIECES
+    ):
         return None
     owner = KinematicPDController if isinstance(ctrl, KinematicPDController) else law
     if getattr(type(ctrl), "tick", None) is not owner.tick:
@@ -480,6 +497,14 @@ def _build_fast_tick(ctrl: Any) -> FastTick | None:
     if fz is None:
         return None
     force = PD if owner is KinematicPDController else ROBUST
+    if (arm is None) != (fz.layout.p == 2):
+        return None  # (an arm's constraints without the arm's kinematic loop, or back)
+    if arm is not None:
+        # the arm's desired motion reaches the tick in the compiled loop's rows only: the
+        # per-step ticks take the reference path (nhmf.arm.ArmKinematicLoop)
+        if getattr(ctrl.model, "joint_friction", None) is not None and force != ROBUST:
+            return None
+        return FastTick(ctrl, fz, force=force, compiled=True, loop_only=True)
     if getattr(ctrl.model, "joint_friction", None) is not None:
         # Φ has the friction columns (nhmf.friction): the ticks take the reference path,
         # the compiled loop (closed_loop) prints them with k_fric
@@ -489,11 +514,20 @@ def _build_fast_tick(ctrl: Any) -> FastTick | None:
     return FastTick(ctrl, fz, force=force, compiled=True)
 
 
+def _arm_loop(ctrl: Any) -> type | None:
+    """:class:`nhmf.arm.ArmKinematicLoop` when ``ctrl`` is a law over a base and its arm
+    (its kinematic loop is then that class's, every other piece the law's), else None."""
+    from .arm import ArmKinematicLoop
+
+    return ArmKinematicLoop if isinstance(ctrl, ArmKinematicLoop) else None
+
+
 # ------------------------------------------------------------------ the closed loop
-def record_widths(N: int, n: int, m: int, n_tau: int, n_beta: int) -> tuple[int, ...]:
+def record_widths(N: int, n: int, m: int, n_tau: int, n_beta: int, p: int = 2) -> tuple[int, ...]:
     """The widths of a record row's fields, in :func:`nhmf.simulate._record`'s order: q,
-    q_d, q̇ (N each), y, y_d (n), u, u_d, z (2), η, τ (n_tau), λ (m), V, V₁, β̂ (n_beta)."""
-    return (N, N, N, n, n, 2, 2, 2, 1, n_tau, m, 1, 1, n_beta)
+    q_d, q̇ (N each), y, y_d (n), u (p), u_d (2), z (p), η, τ (n_tau), λ (m), V, V₁,
+    β̂ (n_beta); p = 2, or 2 + n_a with an arm (:mod:`nhmf.arm`: u = (u_b, q̇_a))."""
+    return (N, N, N, n, n, p, 2, p, 1, n_tau, m, 1, 1, n_beta)
 
 
 def record_columns(widths: tuple[int, ...], rec: np.ndarray) -> list[np.ndarray]:
@@ -558,11 +592,15 @@ class ClosedLoop:
         mdl: np.ndarray,
         pmdl: np.ndarray,
         plan: np.ndarray,
+        p: int = 2,
     ) -> None:
         self._run = module.run
         self.N, self.n, self.m, self.n_tau, self.n_beta = N, n, m, n_tau, n_beta
+        self.p = p
+        """The velocities v (2, or 2 + n_a with an arm: then each row of desired samples
+        goes on with the arm's q_a,d, q̇_a,d, q̈_a,d, see :func:`arm_rows`)."""
         self._args = (gains, pp, mdl, pmdl, plan)
-        self.widths = record_widths(N, n, m, n_tau, n_beta)
+        self.widths = record_widths(N, n, m, n_tau, n_beta, p)
         self.width = sum(self.widths)
 
     def state(self, q: np.ndarray, v: np.ndarray, eta: float, aux: np.ndarray) -> np.ndarray:
@@ -571,8 +609,13 @@ class ClosedLoop:
 
     def split(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         """(q, v, η, aux) of a state vector (copies)."""
-        N = self.N
-        return state[:N].copy(), state[N : N + 2].copy(), float(state[N + 2]), state[N + 3 :].copy()
+        N, p = self.N, self.p
+        return (
+            state[:N].copy(),
+            state[N : N + p].copy(),
+            float(state[N + p]),
+            state[N + p + 1 :].copy(),
+        )
 
     def run(
         self,
@@ -598,8 +641,8 @@ class ClosedLoop:
 
     def sampled_state(self, slots: int) -> np.ndarray:
         """The sampled loop's memory (``cstate`` of ``csrc/loop.c``), zero: no tick yet."""
-        N, n, ntau, l = self.N, self.n, self.n_tau, self.n_beta
-        return np.zeros(2 + 2 * N + l + n + 5 + 2 * N + slots * ntau)
+        N, n, ntau, l, p = self.N, self.n, self.n_tau, self.n_beta, self.p
+        return np.zeros(2 + 2 * N + l + n + 2 * p + 1 + p * N + slots * ntau)
 
     def run_sampled(
         self,
@@ -701,12 +744,13 @@ def closed_loop(
     tree = fast.tree
     if wheels and (fused_plant.wdyn is None or not fused_plant.r):
         return None
-    if plant.n != fused_plant.N:
+    if plant.n != fused_plant.N or getattr(fused_plant, "p", 2) != fast.fused.layout.p:
         return None
     pj = getattr(plant, "joint_friction", None)
     cj = getattr(controller.model, "joint_friction", None) if not pdmode else None
     friction = pj is not None or cj is not None
-    if friction and any(j is not None and j.r != fused_plant.r for j in (pj, cj)):
+    n_fr = fused_plant.r - (fast.fused.layout.p - 2)  # the wheels' (an arm's: the base's)
+    if friction and any(j is not None and j.r != n_fr for j in (pj, cj)):
         return None
     module = native.load_loop(fast.fused, fused_plant, friction=friction)
     if module is None:
@@ -733,12 +777,13 @@ def closed_loop(
         if a.upper is not None:
             upper = np.asarray(a.upper, dtype=float)
     n = fast.n_chain
-    width = sum(record_widths(N, n, m, n_tau, l))  # (run() checks it against its own)
+    p = fast.fused.layout.p
+    width = sum(record_widths(N, n, m, n_tau, l, p))  # (run() checks it against its own)
     head = [dt, omega, wheels, sensor, adaptive, l, width, pdmode]
     tail = []
     if friction:  # nhmf.friction: the law's ε, the plant's ε and [b; f]
         law_eps = 0.0 if cj is None else cj.velocity
-        plant_c = np.zeros(2 * fused_plant.r) if pj is None else pj.coefficients
+        plant_c = np.zeros(2 * n_fr) if pj is None else pj.coefficients
         tail = [
             [cj is not None, law_eps, pj is not None, 0.0 if pj is None else pj.velocity],
             plant_c,
@@ -767,7 +812,15 @@ def closed_loop(
         mdl=pmdl if pdmode or tree is None else tree,
         pmdl=pmdl,
         plan=plan,
+        p=p,
     )
+
+
+def arm_rows(motion: Any, ts: np.ndarray) -> np.ndarray:
+    """The arm's part of the compiled loop's desired rows at the times ``ts`` [s]:
+    (q_a,d | q̇_a,d | q̈_a,d) of ``motion`` (:meth:`nhmf.arm.ArmMotion.jets`), each n_a
+    wide, appended to the base's rows (:class:`nhmf.sampling.StepSamples`)."""
+    return np.ascontiguousarray(np.hstack(motion.jets(ts)))
 
 
 # ------------------------------------------------------------ the per-step plant

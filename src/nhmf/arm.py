@@ -244,26 +244,35 @@ class ArmMotion:
         return self.source if self.kind == "csv" and self.source else self.kind
 
     def jet(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q_a,d, q̇_a,d, q̈_a,d) at ``t`` [s]."""
+        """(q_a,d, q̇_a,d, q̈_a,d) at ``t`` [s]: the row of :meth:`jets` at t."""
+        qa, qa_dot, qa_ddot = self.jets(np.array([float(t)]))
+        return qa[0], qa_dot[0], qa_ddot[0]
+
+    def jets(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_a,d, q̇_a,d, q̈_a,d) at the times ``ts`` [s] (1-D), each (len(ts), n_a):
+        the desired arm motion the compiled loop reads with its samples."""
+        ts = np.asarray(ts, dtype=float).reshape(-1, 1)
         na = len(self.joints)
+        zero = np.zeros((ts.shape[0], na))
         if self.kind == "hold":
-            return self.reference.copy(), np.zeros(na), np.zeros(na)
+            return self.reference + zero, zero, zero.copy()
         if self.kind == "sine":
             w = 2 * math.pi * self.frequency
             a = self.stroke if self.stroke is not None else np.zeros(na)
             return (
-                self.reference + 0.5 * a * (1 - math.cos(w * t)),
-                0.5 * a * w * math.sin(w * t),
-                0.5 * a * w * w * math.cos(w * t),
+                self.reference + 0.5 * a * (1 - np.cos(w * ts)),
+                0.5 * a * w * np.sin(w * ts),
+                0.5 * a * w * w * np.cos(w * ts),
             )
         sp = self._spline
-        if t >= self._t_last:  # type: ignore[operator]
-            return np.asarray(sp(self._t_last), dtype=float), np.zeros(na), np.zeros(na)
-        return (
-            np.asarray(sp(t), dtype=float),
-            np.asarray(sp(t, 1), dtype=float),
-            np.asarray(sp(t, 2), dtype=float),
-        )
+        after = ts[:, 0] >= self._t_last  # held at the last sample after the end
+        tc = np.minimum(ts[:, 0], self._t_last)  # type: ignore[arg-type]
+        qa = np.asarray(sp(tc), dtype=float).reshape(-1, na)
+        qa_dot = np.asarray(sp(tc, 1), dtype=float).reshape(-1, na)
+        qa_ddot = np.asarray(sp(tc, 2), dtype=float).reshape(-1, na)
+        qa_dot[after] = 0.0
+        qa_ddot[after] = 0.0
+        return qa, qa_dot, qa_ddot
 
     @classmethod
     def from_csv(cls, path: str | Path, joints: Sequence[ArmJoint]) -> ArmMotion:
@@ -422,8 +431,53 @@ class ArmConstraints(NonholonomicConstraints):
         nb = self.n_base
         return np.concatenate([self.base.velocities(q[:nb], qdot[:nb]), qdot[nb:]])
 
+    def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any] | None:
+        """R, J (and B) of q = (q_b, q_a) as sympy matrices, from the base's own
+        ``symbolic`` (None: the base has none), with ``arm`` = (n_b, n_a): the generated
+        code of :mod:`nhmf.fused` reads the arm's rows and columns from it."""
+        from .fused import describes_itself
+
+        base = self.base
+        hook = getattr(base, "symbolic", None)
+        if hook is None or not describes_itself(base, ("R", "J", "Rdot", "velocities")):
+            return None
+        nb, na, pb, rb = self.n_base, self.n_arm, base.p, base.r
+        ex = hook(tuple(q[:nb]))
+        if ex is None or "R" not in ex or "J" not in ex:
+            return None
+        import sympy as sp
+
+        R = sp.zeros(self.n, pb + na)
+        R[:nb, :pb] = sp.Matrix(ex["R"])
+        R[nb:, pb:] = sp.eye(na)
+        J = sp.zeros(self.m, self.n)
+        J[:, :nb] = sp.Matrix(ex["J"])
+        out: dict[str, Any] = {"R": R, "J": J, "arm": (nb, na)}
+        if "B" in ex:
+            B = sp.zeros(self.n, rb + na)
+            B[:nb, :rb] = sp.Matrix(ex["B"])
+            B[nb:, rb:] = sp.eye(na)
+            out["B"] = B
+        return out
+
 
 # ---------------------------------------------------------------- the law
+def arm_law(e_a: Any, qa_dot: Any, qad_dot: Any, qad_ddot: Any, k_a: Any) -> tuple[Any, Any, Any]:
+    r"""The arm's embedded control (module docstring), the one source of both the
+    reference path (:meth:`ArmKinematicLoop.kinematic_loop`) and the generated tick of
+    :mod:`nhmf.fused` (called there on sympy column matrices):
+
+    .. math:: z_a = \dot q_{a,d} - k_a e_a,\qquad
+              \dot z_a = \ddot q_{a,d} - k_a(\dot q_a - \dot q_{a,d}),\qquad
+              V_a = \tfrac12 e_a^Te_a
+
+    with e_a = q_a − q_a,d [rad, m], q̇_a, q̇_a,d [/s], q̈_a,d [/s²] (n_a-vectors: NumPy
+    arrays or sympy matrices) and k_a [1/s]; returns (z_a, ż_a, V_a)."""
+    z_a = qad_dot - k_a * e_a
+    z_a_dot = qad_ddot - k_a * (qa_dot - qad_dot)
+    return z_a, z_a_dot, 0.5 * e_a.dot(e_a)
+
+
 class ArmKinematicLoop:
     """The kinematic loop over a base and its arm (module docstring), for a law of
     eqs. (15)–(19) or a baseline of :mod:`nhmf.baselines` that keeps the paper's kinematic
@@ -462,10 +516,8 @@ class ArmKinematicLoop:
         Om = ch.omega1(qb)
         ub = _checks.solve_small(Om, cons.velocities(qb, qdb))
         b = self.law.evaluate(ch.psi(qb), des.y, des.ud1, des.ud2, eta, ub, self.gains.k0, self.k)
-        ka = self.gains.k_arm
         e_a = q[nb:] - des.qa
-        z_a = des.qa_dot - ka * e_a
-        z_a_dot = des.qa_ddot - ka * (qdot[nb:] - des.qa_dot)
+        z_a, z_a_dot, V_a = arm_law(e_a, qdot[nb:], des.qa_dot, des.qa_ddot, self.gains.k_arm)
         R2 = np.zeros((nb + na, 2 + na))
         R2[:nb, :2] = Rb @ Om
         R2[nb:, 2:] = np.eye(na)
@@ -476,7 +528,7 @@ class ArmKinematicLoop:
         full["z"] = np.concatenate([b["z"], z_a])
         full["z_dot"] = np.concatenate([b["z_dot"], z_a_dot])
         full["Lambda"] = np.concatenate([b["Lambda"], e_a])
-        full["V1"] = float(b["V1"]) + 0.5 * float(e_a @ e_a)
+        full["V1"] = float(b["V1"]) + float(V_a)
         full["e_arm"] = e_a
         return cs, full
 

@@ -551,14 +551,18 @@ def _tick_parts(fused_tick: Any) -> list[str] | None:
     phi_fn, pd_fn = fns.get("phi"), fns.get("pd")
     if fn is None or law_fn is None or phi_fn is None or pd_fn is None:
         return None
-    N, n = lay.N, lay.n
-    if fn.n_in != 2 * N + 3 * n + 5 or fn.n_out != lay.index("w2") + N:
+    N, n, na = lay.N, lay.n, lay.p - 2
+    if fn.n_in != _tick_inputs(lay) or fn.n_out != lay.index("w2") + N:
         return None
     from .model import PHI_ASCALE, PHI_VSCALE
 
     defs = {
         "NQ": N,
         "NCH": n,
+        "PP": lay.p,
+        "NA": na,
+        "NG": n + 2 + (1 if na else 0),
+        "ROWLEN": 2 * n + 2 + 3 * na,
         "NIN": fn.n_in,
         "NOUT": fn.n_out,
         "NCHART": lay.n_chart,
@@ -586,6 +590,13 @@ def _tick_parts(fused_tick: Any) -> list[str] | None:
 _TICK_METHODS = ["pre", "post", "pd", "kernel", "tick", "products"]
 
 
+def _tick_inputs(lay: Any) -> int:
+    """The generated tick's inputs: (q, q̇, y_d, u_d1 …, u_d2, u̇_d2, η, k₀, k, k_e) and,
+    with an arm of n_a = p − 2 joints, (k_a, q_a,d, q̇_a,d, q̈_a,d)."""
+    na = lay.p - 2
+    return 2 * lay.N + 3 * lay.n + 5 + (1 + 3 * na if na else 0)
+
+
 def tick_source(fused_tick: Any) -> str | None:
     """The C source of the extension for ``fused_tick`` (None: not translatable)."""
     parts = _tick_parts(fused_tick)
@@ -605,7 +616,7 @@ def load_tick(fused_tick: Any) -> NativeTick | None:
     lay = fused_tick.layout
     return NativeTick(
         module=module,
-        n_in=2 * lay.N + 3 * lay.n + 5,
+        n_in=_tick_inputs(lay),
         n_out=lay.index("w2") + lay.N,
         pre=module.pre,
         post=module.post,
@@ -629,8 +640,8 @@ def load_plant(fused_plant: Any) -> Functions | None:
       ½(R₂ũ)ᵀD(R₂ũ)), when the plant has a wheel-actuated step;
     - ``advance(q (N), k, v (2), v̇ (2), (h,), out)`` with out = (q⁺ (N), v⁺ (2)).
     """
-    if fused_plant is None or not enabled():
-        return None
+    if fused_plant is None or not enabled() or getattr(fused_plant, "p", 2) != 2:
+        return None  # (an arm's plant, p > 2: the compiled loop's alone)
     N, m, r = fused_plant.N, fused_plant.m, fused_plant.r
     n_k = N * (4 + m) + N * r
     segments: dict[str, tuple[tuple[int, ...], ...]] = {
@@ -680,10 +691,14 @@ def _loop_parts(fused_tick: Any, fused_plant: Any, *, friction: bool = False) ->
     parts = _tick_parts(fused_tick)
     functions = getattr(fused_plant, "c_functions", {})
     need = {"kin", "dyn", "advance", *_LOOP_ONLY} | ({"wdyn"} if fused_plant.r else set())
-    if parts is None or not need <= set(functions) or fused_plant.N != fused_tick.layout.N:
+    lay = fused_tick.layout
+    if parts is None or not need <= set(functions) or fused_plant.N != lay.N:
         return None
-    N, m, r = fused_plant.N, fused_plant.m, fused_plant.r
-    defs = f"#define PM {m}\n#define PR {r}\n#define NK {N * (4 + m) + N * r}\n"
+    if getattr(fused_plant, "p", 2) != lay.p:
+        return None
+    N, m, r, p = fused_plant.N, fused_plant.m, fused_plant.r, lay.p
+    defs = f"#define PM {m}\n#define PR {r}\n#define NK {N * (2 + p + m) + N * r}\n"
+    defs += f"#define KB_B {N * (2 + p + m)}\n"  # where B starts in k_kin's output
     names = ("kin", "dyn", "wdyn", "advance", *_LOOP_ONLY)
     plant = [functions[name].code for name in names if name in need]
     if friction:
@@ -691,8 +706,9 @@ def _loop_parts(fused_tick: Any, fused_plant: Any, *, friction: bool = False) ->
             return None
         from .friction import c_function
 
-        defs += "#define NFRIC 1\n"
-        plant.append(c_function(N, r).code)
+        nfr = r - (p - 2)  # the wheels' columns (an arm's joints have no friction)
+        defs += f"#define NFRIC 1\n#define NFR {nfr}\n"
+        plant.append(c_function(N, nfr).code)
     return [*parts, defs, *plant, _LOOP]
 
 
@@ -724,8 +740,8 @@ def mujoco_loop_source(fused_tick: Any, fused_plant: Any, headers: str) -> str |
     ``headers`` names the MuJoCo headers it is compiled with (a line of the source, so
     that other headers give another cached module)."""
     parts = _loop_parts(fused_tick, fused_plant)
-    if parts is None or not fused_plant.r:
-        return None
+    if parts is None or not fused_plant.r or fused_tick.layout.p != 2:
+        return None  # (csrc/mjloop.c: a base without an arm)
     mj = [f"/* MuJoCo headers: {' '.join(headers.split())} */", _MJLOOP]
     return _module_source([*parts, *mj], ["mjrun", "mjversion", "run", "dh", *_TICK_METHODS])
 

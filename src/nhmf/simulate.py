@@ -436,6 +436,25 @@ def simulate(
         fplant = None  # no generated wheel-actuated step (not two actuators)
     sampled = opts.sampled()
     sampled_plant = fplant  # the sampled loop's compiled plant (its own C loop, or none)
+    loop_plant = fplant  # the compiled loop's
+    arm_motion = getattr(trajectory, "motion", None) if getattr(cons, "n_arm", 0) else None
+    loop_note = None  # why an arm's run is not on the compiled loop (meta["arm"]["loop"])
+    if fplant is not None and fplant.p != 2:
+        # a base with an arm (nhmf.arm): its generated plant is the compiled loop's; the
+        # per-step path evaluates numerically (the arm's tick is the reference path)
+        fplant = None
+        if sampled:
+            loop_plant = sampled_plant = None
+            loop_note = (
+                "the loop conditions of nhmf.conditions (the compiled sampled loop has no arm)"
+            )
+        elif arm_motion is None or not hasattr(trajectory, "base"):
+            loop_plant = None
+            loop_note = "the trajectory is not an nhmf.arm.ArmTrajectory"
+    # an arm's compiled loop reads the base's samples (vectorised) and the arm's, row by row
+    base_samples = None
+    if arm_motion is not None and loop_plant is not None and not sampled:
+        base_samples = StepSamples(trajectory.base, dt=opts.dt, steps=desired.steps)  # type: ignore[attr-defined]
     if sampled:  # nhmf.conditions' loop: no per-step generated plant (numeric evaluate)
         fplant = None
         # (with wheels the compiled loop has two actuators, Rᵀ B square: τ = (RᵀB)⁻¹RᵀF
@@ -485,12 +504,12 @@ def simulate(
     # the compiled loop runs the steps it can (all of them, normally); the per-step
     # path below takes over from the first step it leaves (and reports what it must)
     loop = None
-    if fplant is not None or (sampled and sampled_plant is not None):
+    if loop_plant is not None or (sampled and sampled_plant is not None):
         # semi-implicit Euler or Runge–Kutta (the stages' samples); or the sampled loop
         loop = accel.closed_loop(
             plant,
             controller,
-            fplant if fplant is not None else sampled_plant,
+            loop_plant if not sampled else sampled_plant,
             dt=dt,
             wheels=wheels,
             sensor=sensor,
@@ -521,15 +540,27 @@ def simulate(
     if loop is not None and not sampled:
         rec = np.empty((steps + 1, loop.width))
         state = loop.state(q, v, eta, lam_f)
-        size = desired.block_size
+        samples = desired if base_samples is None else base_samples
+        size = samples.block_size
         every = max(1, math.ceil((steps + 1) / 50))  # progress reports, as below
         if progress is not None:
             progress(0.0)
         while k_start <= steps:
             b = k_start // size
-            rows, q_d = desired.block(b)
+            rows, q_d = samples.block(b)
             chunk = rows[k_start - b * size :][:every]
-            stages = None if semi_implicit else desired.stages(b)[k_start - b * size :][:every]
+            stages = None if semi_implicit else samples.stages(b)[k_start - b * size :][:every]
+            if base_samples is not None:
+                chunk, stages, q_d = _arm_samples(
+                    arm_motion,
+                    chunk,
+                    stages,
+                    q_d,
+                    k_start,
+                    b * size,
+                    dt,
+                    n - cons.n_arm,  # type: ignore[attr-defined]
+                )
             done = loop.run(state, chunk, rec, k_start, steps, stages)
             _record_q_d(rec, q_d, k_start - b * size, k_start, done, n)
             k_start += done
@@ -677,6 +708,8 @@ def simulate(
         "compiled_loop": k_start if loop is not None else 0,
         **(meta or {}),
     }
+    if "arm" in info:  # how an arm's run was stepped (nhmf.arm)
+        info["arm"] = {**info["arm"], "loop": _arm_loop_note(loop, k_start, steps, loop_note)}
     info["status"] = "ok" if failure is None else "failed"
     if failure is not None:
         info["failure"] = {
@@ -912,6 +945,46 @@ def _columns(
     return [
         np.concatenate([a, b.reshape(len(b), *a.shape[1:])]) for a, b in zip(cols, py, strict=True)
     ]
+
+
+def _arm_samples(
+    motion: Any, chunk: np.ndarray, stages: np.ndarray | None, q_d: np.ndarray | None,
+    k0: int, b0: int, dt: float, n_base: int,
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:  # fmt: skip
+    """The compiled loop's rows of steps k0 … (its block starting at step b0) for a base
+    with an arm: the base's rows with the arm's (:func:`nhmf.accel.arm_rows`) appended, at
+    the step times (the per-step path's t = k dt) and the Runge–Kutta stages' (t + dt/2,
+    t + dt); q_d the base's with the arm's q_a,d (None: unknown)."""
+    from .accel import arm_rows
+
+    ks = np.arange(k0, k0 + len(chunk))
+    t = ks * dt
+    arm = arm_rows(motion, t)
+    rows = np.ascontiguousarray(np.hstack([chunk, arm]))
+    if stages is not None:
+        half, end = arm_rows(motion, t + 0.5 * dt), arm_rows(motion, t + 1.0 * dt)
+        stages = np.ascontiguousarray(
+            np.concatenate([stages, np.stack([half, end], axis=1)], axis=2)
+        )
+    if q_d is not None:
+        na = arm.shape[1] // 3
+        full = np.full((q_d.shape[0], n_base + na), np.nan)
+        full[:, : min(n_base, q_d.shape[1])] = q_d[:, :n_base]
+        i0 = k0 - b0
+        full[i0 : i0 + len(chunk), n_base:] = arm[:, :na]
+        q_d = full
+    return rows, stages, q_d
+
+
+def _arm_loop_note(loop: Any, k_loop: int, steps: int, why: str | None) -> str:
+    """``meta["arm"]["loop"]``: how a run with an arm was stepped."""
+    if loop is not None and k_loop > steps:
+        return "compiled: the closed loop in C (nhmf.accel.closed_loop)"
+    if loop is not None:
+        return f"compiled to step {k_loop}, then per-step Python (a step the loop left)"
+    if why is None:
+        why = "no compiled loop for this law, plant or integrator (nhmf.accel.closed_loop)"
+    return f"per-step Python: {why}"
 
 
 def _record_q_d(

@@ -3,7 +3,9 @@
    #defines of the tick, k_law, k_tick, tree.c, tick.c), the plant's generated functions
    (k_kin, k_dyn, k_wdyn when PR > 0, k_advance) and the plant's #defines:
      PM   m, the constraint rows            PR   r, the wheel actuators (0: generalized)
-     NK   the length of k_kin's output: N (4 + m) + N r
+     NK   the length of k_kin's output: N (2 + PP + m) + N r (B from KB_B on)
+   and the tick's PP (p, the inputs: 2, or 2 + NA for a base with NA arm joints), NG (the
+   gains), ROWLEN (a desired row: 2 NCH + 2, then the arm's q_a,d, q̇_a,d, q̈_a,d)
      NFRIC  defined when the loop has joint friction: then k_fric (nhmf.friction's
             regressor, printed) is there too, and the plan ends with its constants
    Nothing here is a law: every equation is one of the generated functions (the tick's
@@ -16,10 +18,95 @@
 /* D (N x N, row-major) and h = C(q, qdot) qdot + G of the plant: the recursion's
    Phi(q, qd, v_r, a_r) theta = D a_r + C(q, qd) v_r + G, for (v_r, a_r) = (qd, 0), (0, 0)
    and (0, e_i) */
+#if NA > 0
+/* D (N x N) of the plant column by column, for a base with an arm (NA > 0): D e_i is the
+   joint force of the unit acceleration of coordinate i at rest and without gravity,
+     a_j = X_j a_p + S_j (e_i)_j,   f_j = I_j a_j,   f_p += X_j^* f_j,   (D e_i)_j = S_j^T f_j,
+   with the joints' (R, t) of sl_forward (Rs, ts) and I_j the spatial inertia of theta's
+   body j (its columns: sl_inertia's Y of the unit accelerations, times theta_j): the
+   inertia part of the recursion, without the n + 1 whole passes of the generic plant_dh */
+static void plant_D(const double *m, Py_ssize_t nj, const double *Rs, const double *ts,
+                    const double *theta, double *D)
+{
+    const Py_ssize_t j0 = (Py_ssize_t)m[1];
+    double I6[nj][36], a[nj][6], f[nj][6];
+    int moving[nj];  /* a_j != 0: joint j is coordinate i's or a descendant of it */
+    Py_ssize_t i, j;
+    int r, k;
+    for (j = 0; j < nj; j++) {  /* I_j (6 x 6, column k = I_j e_k; zero: no parameters) */
+        for (k = 0; k < 36; k++) I6[j][k] = 0.0;
+        if (j + 1 < j0) continue;
+        const double *th = theta + 10 * (j + 1 - j0);
+        for (k = 0; k < 6; k++) {
+            double e[6] = {0, 0, 0, 0, 0, 0}, Y[60];
+            e[k] = 1.0;
+            memset(Y, 0, sizeof Y);
+            sl_inertia(e, 1.0, Y);
+            for (r = 0; r < 6; r++) {
+                double acc = 0.0;
+                int c;
+                for (c = 0; c < 10; c++) acc += Y[10 * r + c] * th[c];
+                I6[j][6 * r + k] = acc;
+            }
+        }
+    }
+    for (i = 0; i < NQ; i++) {
+        for (j = 0; j < nj; j++) {
+            const double *J = m + SL_HEAD + j * SL_JOINT;
+            const Py_ssize_t par = (Py_ssize_t)J[0];
+            moving[j] = (Py_ssize_t)J[2] == i || (par > 0 && moving[par - 1]);
+            if (!moving[j]) {  /* at rest: no acceleration, no force of its own */
+                for (r = 0; r < 6; r++) f[j][r] = 0.0;
+                continue;
+            }
+            if (par == 0 || !moving[par - 1]) for (r = 0; r < 6; r++) a[j][r] = 0.0;
+            else sl_inv(Rs + 9 * j, ts + 3 * j, a[par - 1], a[j]);
+            if ((Py_ssize_t)J[2] == i)
+                for (r = 0; r < 3; r++) a[j][J[1] == 0.0 ? 3 + r : r] += J[3 + r];
+            for (r = 0; r < 6; r++) {
+                double acc = 0.0;
+                for (k = 0; k < 6; k++) acc += I6[j][6 * r + k] * a[j][k];
+                f[j][r] = acc;
+            }
+        }
+        for (j = 0; j < NQ; j++) D[j * NQ + i] = 0.0;
+        for (j = nj - 1; j >= 0; j--) {  /* towards the root, as sl_apply */
+            const double *J = m + SL_HEAD + j * SL_JOINT, *ax = J + 3;
+            const double *fj = f[j] + (J[1] == 0.0 ? 3 : 0);
+            D[(Py_ssize_t)J[2] * NQ + i] += ax[0] * fj[0] + ax[1] * fj[1] + ax[2] * fj[2];
+            const Py_ssize_t par = (Py_ssize_t)J[0];
+            if (par > 0) {
+                const double *R = Rs + 9 * j, *t = ts + 3 * j;
+                double fl[3], fa[3], c[3];
+                for (r = 0; r < 3; r++) {
+                    fl[r] = R[3 * r] * f[j][0] + R[3 * r + 1] * f[j][1] + R[3 * r + 2] * f[j][2];
+                    fa[r] = R[3 * r] * f[j][3] + R[3 * r + 1] * f[j][4] + R[3 * r + 2] * f[j][5];
+                }
+                sl_cross(t, fl, c);
+                for (r = 0; r < 3; r++) { f[par - 1][r] += fl[r]; f[par - 1][3 + r] += fa[r] + c[r]; }
+            }
+        }
+    }
+}
+#endif
+
 static void plant_dh(const double *m, Py_ssize_t nj, const double *q, const double *qd,
                      const double *theta, double *D, double *h)
 {
     const Py_ssize_t lf = 10 * (nj + 1 - (Py_ssize_t)m[1]);
+#if NA > 0
+    {  /* h by one pass, D by plant_D on that pass's transforms */
+        double Rs[9 * nj], ts[3 * nj], Ys[6 * lf], zero[NQ];
+        Py_ssize_t i, j;
+        for (i = 0; i < NQ; i++) zero[i] = 0.0;
+        sl_forward(m, nj, q, qd, qd, zero, Rs, ts, Ys);
+        sl_apply(m, nj, NQ, Rs, ts, Ys, theta, h);
+        plant_D(m, nj, Rs, ts, theta, D);
+        for (i = 0; i < NQ; i++)  /* symmetric to round-off; made exactly so */
+            for (j = 0; j < i; j++) D[i * NQ + j] = D[j * NQ + i] = 0.5 * (D[i * NQ + j] + D[j * NQ + i]);
+        return;
+    }
+#endif
     double Rs[9 * nj], ts[3 * nj], Ys[6 * lf], zero[NQ], e[NQ], G[NQ], col[NQ];
     Py_ssize_t i, j;
     for (i = 0; i < NQ; i++) zero[i] = e[i] = 0.0;
@@ -68,23 +155,29 @@ static PyObject *dh(PyObject *self, PyObject *const *a, Py_ssize_t na)
      [dt, omega, wheels, sensor, adaptive, l, W, pdmode,
       consts (wheels: tau_max (PR); else lambda_d (PM), K (I + K)^-1 (PM x PM)),
       (I + K) lambda_d (PM), K (PM x PM), lower (l), upper (l), theta_plant (lfp),
-      with NFRIC: law_friction, eps_law, plant_friction, eps_plant, [b; f]_plant (2 PR)]
+      with NFRIC: law_friction, eps_law, plant_friction, eps_plant, [b; f]_plant (2 NFR)]
    and the record row (W doubles) of step k:
-     q (N) | q_d (N, left to the caller) | qdot (N) | y (NCH) | y_d (NCH) | u (2) |
-     u_d (2) | z (2) | eta | tau (PR, or F: N) | lambda (PM) | V | V1 | beta_hat (l)
-   The state (N + 3 + PM + l doubles): q (N) | v (2) | eta | lambda_f (PM) | beta_hat (l). */
+     q (N) | q_d (N, left to the caller) | qdot (N) | y (NCH) | y_d (NCH) | u (PP) |
+     u_d (2) | z (PP) | eta | tau (PR, or F: N) | lambda (PM) | V | V1 | beta_hat (l)
+   The state (N + PP + 1 + PM + l doubles): q (N) | v (PP) | eta | lambda_f (PM) |
+   beta_hat (l). */
 #define PLAN_HEAD 8
+/* the most constants a plant step takes: tau_max (PR) or lambda_d, K (I + K)^-1 */
+#define NCMAX (PR > PM + PM * PM ? PR : PM + PM * PM)
 #ifdef NFRIC
-#define PLAN_FRIC (4 + 2 * PR)
-/* Phi_F (NQ x 2 PR, row-major) of nhmf.friction at the kinematics kb (its B), qdot, v_r */
+/* NFR: the wheels' columns of B the friction acts through (the first NFR of each row:
+   PR, or a base with an arm's own r, nhmf.arm.WheelColumns) */
+#define PLAN_FRIC (4 + 2 * NFR)
+/* Phi_F (NQ x 2 NFR, row-major) of nhmf.friction at the kinematics kb (its B), qdot, v_r */
 static void fric_cols(const double *kb, const double *qdot, const double *vr, double eps,
                       double *X)
 {
-    double fin[NQ * PR + 2 * NQ + 1];
-    memcpy(fin, kb + NQ * (4 + PM), NQ * PR * sizeof(double));
-    memcpy(fin + NQ * PR, qdot, NQ * sizeof(double));
-    memcpy(fin + NQ * PR + NQ, vr, NQ * sizeof(double));
-    fin[NQ * PR + 2 * NQ] = eps;
+    double fin[NQ * NFR + 2 * NQ + 1];
+    Py_ssize_t i;
+    for (i = 0; i < NQ; i++) memcpy(fin + i * NFR, kb + KB_B + i * PR, NFR * sizeof(double));
+    memcpy(fin + NQ * NFR, qdot, NQ * sizeof(double));
+    memcpy(fin + NQ * NFR + NQ, vr, NQ * sizeof(double));
+    fin[NQ * NFR + 2 * NQ] = eps;
     k_fric(fin, X);
 }
 #else
@@ -139,7 +232,7 @@ typedef struct {
 
 /* One evaluation of nhmf.simulate.simulate's evaluate() at the state x (layout above)
    and the desired sample row: the plant's k_kin into kb (NK; q̇ = kb[0..N)), the tick
-   into o (o_len), the constrained dynamics into dout (v̇ (2) | τ or F (ntau) | λ (PM) |
+   into o (o_len), the constrained dynamics into dout (v̇ (PP) | τ or F (ntau) | λ (PM) |
    ½ xᵀDx).  0, or 1 where the Python path must take the step (a non-finite value, a
    point outside the chart). */
 static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb, double *o,
@@ -157,15 +250,15 @@ static int loop_eval(Loop *c, const double *x, const double *row, double *kb, do
 static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb, double *o,
                         double *dout, const double *tq, const double *tqd)
 {
-    const double *q = x, *v = x + NQ, *lamf = x + NQ + 3, *bh = lamf + PM;
-    const double eta = x[NQ + 2];
-    double in[2 * NQ + 3 * NCH + 5], D[NQ * NQ], h[NQ];
-    double din[4 * NQ + PM * NQ + NQ * NQ + 2 * NQ + (PR > 0 ? NQ * PR : 0) + PM + PM * PM + 2 * NQ + 4];
+    const double *q = x, *v = x + NQ, *lamf = x + NQ + PP + 1, *bh = lamf + PM;
+    const double eta = x[NQ + PP];
+    double in[NIN], D[NQ * NQ], h[NQ];
+    double din[(PP + 1) * NQ + PM * NQ + NQ * NQ + 2 * NQ + (PR > 0 ? NQ * PR : 0) + NCMAX + PP * NQ + 2 * PP];
     Py_ssize_t j;
     {
-        double kin_in[NQ + 2];
+        double kin_in[NQ + PP];
         memcpy(kin_in, q, NQ * sizeof(double));
-        kin_in[NQ] = v[0]; kin_in[NQ + 1] = v[1];
+        memcpy(kin_in + NQ, v, PP * sizeof(double));
         k_kin(kin_in, kb);
     }
     for (j = 0; j < NK; j++) if (!isfinite(kb[j])) return 1;
@@ -176,17 +269,20 @@ static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb,
     memcpy(in + NQ, lqd, NQ * sizeof(double));
     memcpy(in + 2 * NQ, row, (2 * NCH + 2) * sizeof(double));
     in[2 * NQ + 2 * NCH + 2] = eta;
-    memcpy(in + 2 * NQ + 2 * NCH + 3, c->gains, (NCH + 2) * sizeof(double));
+    memcpy(in + 2 * NQ + 2 * NCH + 3, c->gains, NG * sizeof(double));
+#if NA > 0  /* the arm's desired motion (q_a,d, its rate, its acceleration: the row's end) */
+    memcpy(in + 2 * NQ + 2 * NCH + 3 + NG, row + 2 * NCH + 2, 3 * NA * sizeof(double));
+#endif
     if (pre_core(in, o) != 0) return 1;
 #ifdef NFRIC
-    double X[NQ * 2 * PR];
+    double X[NQ * 2 * NFR];
     if (c->tfric && !c->pdmode) {  /* the law's friction columns, at v_r as tree_core has it */
         double vr[NQ], kbm[NK];
         const double *fk = kb;  /* B at the q the tick sees */
         if (tq) {
-            double kin_m[NQ + 2];
+            double kin_m[NQ + PP];
             memcpy(kin_m, tq, NQ * sizeof(double));
-            kin_m[NQ] = 0.0; kin_m[NQ + 1] = 0.0;
+            for (j = 0; j < PP; j++) kin_m[NQ + j] = 0.0;
             k_kin(kin_m, kbm);
             fk = kbm;
         }
@@ -195,7 +291,7 @@ static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb,
     }
     if (c->pdmode) pd_core(o, c->pp);
     else if (tree_core(lq, lqd, o, c->o_len, c->pp, c->npp, c->adaptive ? bh : NULL, c->m, c->nj,
-                       c->tfric ? X : NULL, c->tfric ? 2 * PR : 0) != 0)
+                       c->tfric ? X : NULL, c->tfric ? 2 * NFR : 0) != 0)
         return 1;
 #else
     if (c->pdmode) pd_core(o, c->pp);
@@ -212,7 +308,7 @@ static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb,
         for (j = 0; j < NQ; j++) {
             double acc = 0.0;
             Py_ssize_t i;
-            for (i = 0; i < 2 * PR; i++) acc += X[j * 2 * PR + i] * c->fr[4 + i];
+            for (i = 0; i < 2 * NFR; i++) acc += X[j * 2 * NFR + i] * c->fr[4 + i];
             h[j] += acc;
         }
     }
@@ -228,37 +324,38 @@ static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb,
     }
     {
         double *p = din;
-        memcpy(p, kb + NQ, (3 * NQ + PM * NQ) * sizeof(double)); p += 3 * NQ + PM * NQ;
+        memcpy(p, kb + NQ, ((PP + 1) * NQ + PM * NQ) * sizeof(double)); p += (PP + 1) * NQ + PM * NQ;
         memcpy(p, D, NQ * NQ * sizeof(double)); p += NQ * NQ;
         memcpy(p, h, NQ * sizeof(double)); p += NQ;
         memcpy(p, o + NOUT, NQ * sizeof(double)); p += NQ;
         if (c->wheels) {
-            memcpy(p, kb + NQ * (4 + PM), NQ * PR * sizeof(double)); p += NQ * PR;
+            memcpy(p, kb + KB_B, NQ * PR * sizeof(double)); p += NQ * PR;
         }
         memcpy(p, c->consts, c->nconst * sizeof(double)); p += c->nconst;
-        memcpy(p, o + R2_0, 2 * NQ * sizeof(double)); p += 2 * NQ;
-        p[0] = o[U_0]; p[1] = o[U_0 + 1]; p[2] = o[Z_0]; p[3] = o[Z_0 + 1];
+        memcpy(p, o + R2_0, PP * NQ * sizeof(double)); p += PP * NQ;
+        memcpy(p, o + U_0, PP * sizeof(double)); p += PP;
+        memcpy(p, o + Z_0, PP * sizeof(double));
     }
 #if PR > 0
     if (c->wheels) k_wdyn(din, dout); else
 #endif
     k_dyn(din, dout);
-    for (j = 0; j < 2 + c->ntau + PM + 1; j++) if (!isfinite(dout[j])) return 1;
+    for (j = 0; j < PP + c->ntau + PM + 1; j++) if (!isfinite(dout[j])) return 1;
     return 0;
 }
 
-/* the derivative of the state x (layout above) after loop_eval: q̇ (N) | v̇ (2) | η̇ |
+/* the derivative of the state x (layout above) after loop_eval: q̇ (N) | v̇ (PP) | η̇ |
    λ̇_f (PM: ω (λ − λ_f) with the sensor loop, else 0) | β̂̇ (l) */
 static void loop_rate(const Loop *c, double omega, Py_ssize_t l, const double *x,
                       const double *kb, const double *o, const double *dout, double *dx)
 {
-    const double *lamf = x + NQ + 3, *lam = dout + 2 + c->ntau;
+    const double *lamf = x + NQ + PP + 1, *lam = dout + PP + c->ntau;
     Py_ssize_t j;
     memcpy(dx, kb, NQ * sizeof(double));
-    dx[NQ] = dout[0]; dx[NQ + 1] = dout[1];
-    dx[NQ + 2] = o[ETAD_0];
-    for (j = 0; j < PM; j++) dx[NQ + 3 + j] = c->sensor ? sensor_rate(lam[j], lamf[j], omega) : 0.0;
-    for (j = 0; j < l; j++) dx[NQ + 3 + PM + j] = o[NOUT + NQ + c->lp + j];
+    memcpy(dx + NQ, dout, PP * sizeof(double));
+    dx[NQ + PP] = o[ETAD_0];
+    for (j = 0; j < PM; j++) dx[NQ + PP + 1 + j] = c->sensor ? sensor_rate(lam[j], lamf[j], omega) : 0.0;
+    for (j = 0; j < l; j++) dx[NQ + PP + 1 + PM + j] = o[NOUT + NQ + c->lp + j];
 }
 
 /* run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan[, stages]) -> steps done.
@@ -266,7 +363,7 @@ static void loop_rate(const Loop *c, double omega, Py_ssize_t l, const double *x
    Steps k = k0 … k0 + count − 1 of the loop: rows[i] = (y_d (NCH), u_d1 … (NCH),
    u_d2, its derivative) of step k0 + i; rec a (rows, W) array whose row k receives step
    k's record; at k = last the step is recorded and not advanced.  Without stages (or
-   None) each step is semi-implicit Euler; with stages, a (count, 2, 2 NCH + 2) array of
+   None) each step is semi-implicit Euler; with stages, a (count, 2, ROWLEN) array of
    the samples at t_k + dt/2 and t_k + dt, classical Runge–Kutta (four evaluations, as
    nhmf.simulate's per-step path: the record of the first, β̂ projected after the step).
    Returns the number of steps done: fewer than count when step k0 + done needs the
@@ -301,7 +398,7 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     const int pdmode = plan[7] != 0.0;
     const Py_ssize_t l = (Py_ssize_t)plan[5], W = (Py_ssize_t)plan[6];
     const Py_ssize_t ntau = wheels ? PR : NQ, nconst = wheels ? PR : PM + PM * PM;
-    const Py_ssize_t wrec = 3 * NQ + 2 * NCH + 7 + ntau + PM + 2 + l;
+    const Py_ssize_t wrec = 3 * NQ + 2 * NCH + 3 + 2 * PP + ntau + PM + 2 + l;
     if (!(plan[5] >= 0.0 && plan[5] <= 4096.0 && (adaptive ? l > 0 : l == 0) && W == wrec
           && bl.len / 8 == PLAN_HEAD + nconst + PM + PM * PM + 2 * l + lfp + PLAN_FRIC
           && (!wheels || PR > 0))) {
@@ -317,9 +414,9 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     const double *fr = NULL;
     const int tfric = 0, pfric = 0;
 #endif
-    const Py_ssize_t nst = NQ + 3 + PM + l;
+    const Py_ssize_t nst = NQ + PP + 1 + PM + l;
     if (!take1(a[0], &bs, nst, nst, 1)) { PyBuffer_Release(&bl); return PyLong_FromLong(-1); }
-    if (!take2(a[1], &br, count, 2 * NCH + 2)) {
+    if (!take2(a[1], &br, count, ROWLEN)) {
         PyBuffer_Release(&bs); PyBuffer_Release(&bl); return PyLong_FromLong(-1);
     }
     if (PyObject_GetBuffer(a[2], &bc, PyBUF_RECORDS) < 0) {
@@ -333,7 +430,7 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         PyBuffer_Release(&bl);
         return PyLong_FromLong(-1);
     }
-    if (!take1(a[6], &bg, NCH + 2, NCH + 2, 0)) {
+    if (!take1(a[6], &bg, NG, NG, 0)) {
         PyBuffer_Release(&bc); PyBuffer_Release(&br); PyBuffer_Release(&bs);
         PyBuffer_Release(&bl);
         return PyLong_FromLong(-1);
@@ -343,8 +440,8 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         PyBuffer_Release(&bs); PyBuffer_Release(&bl);
         return PyLong_FromLong(-1);
     }
-    /* the Runge–Kutta samples: C-contiguous (count, 2, 2 NCH + 2) */
-    if (rk4 && !takeN(a[11], &bt, count * 2 * (2 * NCH + 2), 0)) {
+    /* the Runge–Kutta samples: C-contiguous (count, 2, ROWLEN) */
+    if (rk4 && !takeN(a[11], &bt, count * 2 * ROWLEN, 0)) {
         PyBuffer_Release(&bp); PyBuffer_Release(&bg); PyBuffer_Release(&bc);
         PyBuffer_Release(&br); PyBuffer_Release(&bs); PyBuffer_Release(&bl);
         return PyLong_FromLong(-1);
@@ -365,17 +462,17 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     const Py_ssize_t o_len = NOUT + NQ + 2 * lp;
     long i, done = 0;
     Py_ssize_t j;
-    double o[o_len > 0 ? o_len : 1], kb[NK], consts[PM + PM * PM];
-    double dout[2 + NQ + PM + 1], ain[2 * NQ + 2 * NQ + 5], aout[NQ + 2];
+    double o[o_len > 0 ? o_len : 1], kb[NK], consts[NCMAX];
+    double dout[PP + NQ + PM + 1], ain[NQ + PP * NQ + 2 * PP + 1], aout[NQ + PP];
     /* Runge–Kutta: the stage state, the four rates, the stage's own outputs */
     double xs[nst], k1[nst], k2[nst], k3[nst], k4[nst];
-    double os[o_len > 0 ? o_len : 1], kbs[NK], douts[2 + NQ + PM + 1];
+    double os[o_len > 0 ? o_len : 1], kbs[NK], douts[PP + NQ + PM + 1];
     Loop c = {m, mp, thp, gains, pp, IKl, Kl, nj, njp, npp, o_len, lp, ntau, nconst,
               wheels, sensor, adaptive, pdmode, consts, fr, tfric, pfric};
     for (j = 0; j < nconst; j++) consts[j] = consts0[j];
     /* nhmf.conditions' sampled loop: cplan = [k_c, d, slots, delta, a, T_c, mask (N)],
        cstate (written) = [have, eta_rate, q_prev (N), v_prev (N), beta_rate (l),
-       y (NCH), u (2), z (2), V1, R2 (2N), ring (slots x ntau)], and the draws (rows
+       y (NCH), u (PP), z (PP), V1, R2 (PP N), ring (slots x ntau)], and the draws (rows
        k = 0 ... last; None: off): state noise (2N), force noise (PM), disturbance (N) */
     Py_buffer bcp, bcs, bns, bnf, bdi;
     int has_ns = 0, has_nf = 0, has_di = 0;
@@ -387,7 +484,7 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         if (ok) {
             cp = (const double *)bcp.buf;
             kc = (Py_ssize_t)cp[0]; dly = (Py_ssize_t)cp[1]; slots = (Py_ssize_t)cp[2];
-            const Py_ssize_t ncs = 2 + 2 * NQ + l + NCH + 5 + 2 * NQ + slots * ntau;
+            const Py_ssize_t ncs = 2 + 2 * NQ + l + NCH + 2 * PP + 1 + PP * NQ + slots * ntau;
             ok = kc >= 1 && dly >= 0 && slots == dly / kc + 2 && !(adaptive && l == 0);
             if (ok && !take1(a[13], &bcs, ncs, ncs, 1)) ok = 0;
             if (ok) {
@@ -418,19 +515,19 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     }
     for (i = 0; i < count && sampled; i++) {
         const long k = k0 + i;
-        double *q = st, *v = st + NQ, *eta = st + NQ + 2, *lamf = eta + 1, *bh = lamf + PM;
+        double *q = st, *v = st + NQ, *eta = st + NQ + PP, *lamf = eta + 1, *bh = lamf + PM;
         const double *row = (const double *)((const char *)br.buf + i * br.strides[0]);
         double *rec = (double *)((char *)bc.buf + k * bc.strides[0]);
         double *qprev = cs + 2, *vprev = qprev + NQ, *brate = vprev + NQ, *cy = brate + l;
-        double *cu = cy + NCH, *cz = cu + 2, *cV1 = cz + 2, *cR2 = cV1 + 1, *ring = cR2 + 2 * NQ;
+        double *cu = cy + NCH, *cz = cu + PP, *cV1 = cz + PP, *cR2 = cV1 + 1, *ring = cR2 + PP * NQ;
         const double *mask = cp + 6, delta = cp[3], fa = cp[4], period = cp[5];
         const double *nf = has_nf ? ROW(bnf, k) : NULL;
         if (k % kc == 0) {  /* a tick: the command from what the sensors say */
             double tq[NQ], tqd[NQ];
             {
-                double kin_in[NQ + 2];
+                double kin_in[NQ + PP];
                 memcpy(kin_in, q, NQ * sizeof(double));
-                kin_in[NQ] = v[0]; kin_in[NQ + 1] = v[1];
+                memcpy(kin_in + NQ, v, PP * sizeof(double));
                 k_kin(kin_in, kb);  /* the true q̇ */
             }
             for (j = 0; j < NQ; j++) {
@@ -457,22 +554,22 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
             const int bad = loop_eval_at(&c, st, row, kb, o, dout, tq, tqd);
             for (j = 0; j < nconst; j++) consts[j] = consts0[j];
             if (bad) break;
-            memcpy(ring + ((k / kc) % slots) * ntau, dout + 2, ntau * sizeof(double));
+            memcpy(ring + ((k / kc) % slots) * ntau, dout + PP, ntau * sizeof(double));
             cs[1] = o[ETAD_0];
             for (j = 0; j < l; j++) brate[j] = o[NOUT + NQ + lp + j];
             memcpy(cy, o + Y_0, NCH * sizeof(double));
-            cu[0] = o[U_0]; cu[1] = o[U_0 + 1]; cz[0] = o[Z_0]; cz[1] = o[Z_0 + 1];
+            memcpy(cu, o + U_0, PP * sizeof(double)); memcpy(cz, o + Z_0, PP * sizeof(double));
             *cV1 = o[V1_0];
-            memcpy(cR2, o + R2_0, 2 * NQ * sizeof(double));
+            memcpy(cR2, o + R2_0, PP * NQ * sizeof(double));
         } else {
-            double kin_in[NQ + 2];
+            double kin_in[NQ + PP];
             memcpy(kin_in, q, NQ * sizeof(double));
-            kin_in[NQ] = v[0]; kin_in[NQ + 1] = v[1];
+            memcpy(kin_in + NQ, v, PP * sizeof(double));
             k_kin(kin_in, kb);
         }
         /* the plant under the newest command that has arrived (none yet: zero) */
         double held[NQ], F[NQ], D[NQ * NQ], h[NQ];
-        double din[4 * NQ + PM * NQ + NQ * NQ + 2 * NQ + PM + PM * PM + 2 * NQ + 4];
+        double din[(PP + 1) * NQ + PM * NQ + NQ * NQ + 2 * NQ + PM + PM * PM + PP * NQ + 2 * PP];
         for (j = 0; j < NK; j++) if (!isfinite(kb[j])) break;
         if (j < NK) break;
         if (k >= dly) memcpy(held, ring + (((k - dly) / kc) % slots) * ntau, ntau * sizeof(double));
@@ -480,60 +577,61 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         for (j = 0; j < NQ; j++) {
             double acc = 0.0;
             Py_ssize_t u;
-            if (wheels) for (u = 0; u < PR; u++) acc += kb[NQ * (4 + PM) + j * PR + u] * held[u];
+            if (wheels) for (u = 0; u < PR; u++) acc += kb[KB_B + j * PR + u] * held[u];
             else acc = held[j];
             F[j] = has_di ? acc + ROW(bdi, k)[j] : acc;
         }
         plant_dh(c.mp, c.njp, q, kb, c.thp, D, h);
 #ifdef NFRIC
         if (c.pfric) {  /* h += F(q, qdot) = Phi_F(q, qdot, qdot) [b; f], as loop_eval */
-            double Xp[NQ * 2 * PR];
+            double Xp[NQ * 2 * NFR];
             fric_cols(kb, kb, kb, c.fr[3], Xp);
             for (j = 0; j < NQ; j++) {
                 double acc = 0.0;
                 Py_ssize_t u;
-                for (u = 0; u < 2 * PR; u++) acc += Xp[j * 2 * PR + u] * c.fr[4 + u];
+                for (u = 0; u < 2 * NFR; u++) acc += Xp[j * 2 * NFR + u] * c.fr[4 + u];
                 h[j] += acc;
             }
         }
 #endif
         {
             double *p = din;
-            memcpy(p, kb + NQ, (3 * NQ + PM * NQ) * sizeof(double)); p += 3 * NQ + PM * NQ;
+            memcpy(p, kb + NQ, ((PP + 1) * NQ + PM * NQ) * sizeof(double)); p += (PP + 1) * NQ + PM * NQ;
             memcpy(p, D, NQ * NQ * sizeof(double)); p += NQ * NQ;
             memcpy(p, h, NQ * sizeof(double)); p += NQ;
             memcpy(p, F, NQ * sizeof(double)); p += NQ;
             for (j = 0; j < PM + PM * PM; j++) *p++ = 0.0;  /* lambda_c = 0: F as it is */
-            memcpy(p, cR2, 2 * NQ * sizeof(double)); p += 2 * NQ;
-            p[0] = cu[0]; p[1] = cu[1]; p[2] = cz[0]; p[3] = cz[1];
+            memcpy(p, cR2, PP * NQ * sizeof(double)); p += PP * NQ;
+            memcpy(p, cu, PP * sizeof(double)); p += PP;
+            memcpy(p, cz, PP * sizeof(double));
         }
         k_dyn(din, dout);  /* v̇ (2) | F (N) | λ (PM) | ½ xᵀDx */
-        for (j = 0; j < 2 + NQ + PM + 1; j++) if (!isfinite(dout[j])) break;
-        if (j < 2 + NQ + PM + 1) break;
-        const double *vdot = dout, *lam = dout + 2 + NQ;
+        for (j = 0; j < PP + NQ + PM + 1; j++) if (!isfinite(dout[j])) break;
+        if (j < PP + NQ + PM + 1) break;
+        const double *vdot = dout, *lam = dout + PP + NQ;
         {
             double *p = rec;
             memcpy(p, q, NQ * sizeof(double)); p += 2 * NQ;
             memcpy(p, kb, NQ * sizeof(double)); p += NQ;
             memcpy(p, cy, NCH * sizeof(double)); p += NCH;
             memcpy(p, row, NCH * sizeof(double)); p += NCH;
-            p[0] = cu[0]; p[1] = cu[1]; p += 2;
+            memcpy(p, cu, PP * sizeof(double)); p += PP;
             p[0] = row[NCH]; p[1] = row[2 * NCH]; p += 2;
-            p[0] = cz[0]; p[1] = cz[1]; p += 2;
+            memcpy(p, cz, PP * sizeof(double)); p += PP;
             *p++ = *eta;
             memcpy(p, held, ntau * sizeof(double)); p += ntau;
             memcpy(p, lam, PM * sizeof(double)); p += PM;
-            *p++ = *cV1 + dout[2 + NQ + PM];
+            *p++ = *cV1 + dout[PP + NQ + PM];
             *p++ = *cV1;
             if (l > 0) memcpy(p, bh, l * sizeof(double));
         }
         if (k == last) { done = i + 1; break; }
         double aux_new[PM + (l > 0 ? l : 1)];
         memcpy(ain, q, NQ * sizeof(double));
-        memcpy(ain + NQ, kb + NQ, 2 * NQ * sizeof(double));
-        ain[3 * NQ] = v[0]; ain[3 * NQ + 1] = v[1];
-        ain[3 * NQ + 2] = vdot[0]; ain[3 * NQ + 3] = vdot[1];
-        ain[3 * NQ + 4] = dt;
+        memcpy(ain + NQ, kb + NQ, PP * NQ * sizeof(double));
+        memcpy(ain + NQ + PP * NQ, v, PP * sizeof(double));
+        memcpy(ain + NQ + PP * NQ + PP, vdot, PP * sizeof(double));
+        ain[NQ + PP * NQ + 2 * PP] = dt;
         k_advance(ain, aout);
         double eta_new = *eta, total = 0.0;
         for (j = 0; j < PM; j++)
@@ -546,11 +644,11 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         }
         total = eta_new;
         for (j = 0; j < PM + l; j++) total += aux_new[j];
-        for (j = 0; j < NQ + 2; j++) total += aout[j];
+        for (j = 0; j < NQ + PP; j++) total += aout[j];
         for (j = 0; j < ntau; j++) total += held[j];
         if (!isfinite(total)) break;
         memcpy(q, aout, NQ * sizeof(double));
-        v[0] = aout[NQ]; v[1] = aout[NQ + 1];
+        memcpy(v, aout + NQ, PP * sizeof(double));
         *eta = eta_new;
         memcpy(lamf, aux_new, (PM + l) * sizeof(double));
         done = i + 1;
@@ -564,11 +662,11 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     }
     for (i = 0; i < count; i++) {
         const long k = k0 + i;
-        double *q = st, *v = st + NQ, *eta = st + NQ + 2, *lamf = eta + 1, *bh = lamf + PM;
+        double *q = st, *v = st + NQ, *eta = st + NQ + PP, *lamf = eta + 1, *bh = lamf + PM;
         const double *row = (const double *)((const char *)br.buf + i * br.strides[0]);
         double *rec = (double *)((char *)bc.buf + k * bc.strides[0]);
         if (loop_eval(&c, st, row, kb, o, dout) != 0) break;
-        const double *qdot = kb, *vdot = dout, *tau = dout + 2, *lam = dout + 2 + ntau;
+        const double *qdot = kb, *vdot = dout, *tau = dout + PP, *lam = dout + PP + ntau;
         /* the record of step k (q_d is the caller's) */
         {
             double *p = rec;
@@ -576,13 +674,13 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
             memcpy(p, qdot, NQ * sizeof(double)); p += NQ;
             memcpy(p, o + Y_0, NCH * sizeof(double)); p += NCH;
             memcpy(p, row, NCH * sizeof(double)); p += NCH;
-            p[0] = o[U_0]; p[1] = o[U_0 + 1]; p += 2;
+            memcpy(p, o + U_0, PP * sizeof(double)); p += PP;
             p[0] = row[NCH]; p[1] = row[2 * NCH]; p += 2;
-            p[0] = o[Z_0]; p[1] = o[Z_0 + 1]; p += 2;
+            memcpy(p, o + Z_0, PP * sizeof(double)); p += PP;
             *p++ = *eta;
             memcpy(p, tau, ntau * sizeof(double)); p += ntau;
             memcpy(p, lam, PM * sizeof(double)); p += PM;
-            *p++ = o[V1_0] + dout[2 + ntau + PM];
+            *p++ = o[V1_0] + dout[PP + ntau + PM];
             *p++ = o[V1_0];
             if (l > 0) memcpy(p, bh, l * sizeof(double));
         }
@@ -591,8 +689,8 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         double total;
         if (rk4) {
             /* k1 at the step's start; k2, k3 at t + dt/2; k4 at t + dt (as _rk_stage) */
-            const double *half = (const double *)bt.buf + i * 2 * (2 * NCH + 2);
-            const double *full = half + 2 * NCH + 2;
+            const double *half = (const double *)bt.buf + i * 2 * ROWLEN;
+            const double *full = half + ROWLEN;
             const double *samples[3] = {half, half, full};
             double *ks[4] = {k1, k2, k3, k4};
             const double cs[3] = {0.5, 0.5, 1.0};
@@ -611,7 +709,7 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
                 total += xs[j];
             }
             for (j = 0; j < l; j++)  /* β̂ projected onto the adaptation box */
-                xs[NQ + 3 + PM + j] = box(xs[NQ + 3 + PM + j], lo[j], hi[j]);
+                xs[NQ + PP + 1 + PM + j] = box(xs[NQ + PP + 1 + PM + j], lo[j], hi[j]);
             for (j = 0; j < ntau + PM; j++) total += tau[j];
             if (!isfinite(total)) break;
             memcpy(st, xs, nst * sizeof(double));
@@ -620,10 +718,10 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
         }
         /* the semi-implicit step: the generated advance, then eta, lambda_f, beta_hat */
         memcpy(ain, q, NQ * sizeof(double));
-        memcpy(ain + NQ, kb + NQ, 2 * NQ * sizeof(double));
-        ain[3 * NQ] = v[0]; ain[3 * NQ + 1] = v[1];
-        ain[3 * NQ + 2] = vdot[0]; ain[3 * NQ + 3] = vdot[1];
-        ain[3 * NQ + 4] = dt;
+        memcpy(ain + NQ, kb + NQ, PP * NQ * sizeof(double));
+        memcpy(ain + NQ + PP * NQ, v, PP * sizeof(double));
+        memcpy(ain + NQ + PP * NQ + PP, vdot, PP * sizeof(double));
+        ain[NQ + PP * NQ + 2 * PP] = dt;
         k_advance(ain, aout);
         double eta_new = *eta + dt * o[ETAD_0];
         total = eta_new;
@@ -636,11 +734,11 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
             total += b;
             aux_new[PM + j] = box(b, lo[j], hi[j]);
         }
-        for (j = 0; j < NQ + 2; j++) total += aout[j];
+        for (j = 0; j < NQ + PP; j++) total += aout[j];
         for (j = 0; j < ntau + PM; j++) total += tau[j];
         if (!isfinite(total)) break;
         memcpy(q, aout, NQ * sizeof(double));
-        v[0] = aout[NQ]; v[1] = aout[NQ + 1];
+        memcpy(v, aout + NQ, PP * sizeof(double));
         *eta = eta_new;
         memcpy(lamf, aux_new, (PM + l) * sizeof(double));
         done = i + 1;

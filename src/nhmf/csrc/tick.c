@@ -17,6 +17,12 @@ static int pre_core(const double *in, double *o)
    the status of pre */
 static int run_pre(PyObject *const *a, PyObject *qmap, double *qc)
 {
+#if NA > 0
+    /* a mobile manipulator's tick takes the arm's desired motion too: only the closed
+       loop (csrc/loop.c) calls it; the per-step tick is the Python reference path */
+    (void)a; (void)qmap; (void)qc;
+    return 1;
+#endif
     Py_buffer b[7];
     const Py_ssize_t lo[7] = {NQ, NQ, NCH, NCH, 2, NCH + 2, NOUT};
     const Py_ssize_t hi[7] = {NQ, NQ, NCH, PY_SSIZE_T_MAX, PY_SSIZE_T_MAX, NCH + 2,
@@ -35,7 +41,7 @@ static int run_pre(PyObject *const *a, PyObject *qmap, double *qc)
         for (k = 0; k < 7; k++) PyBuffer_Release(&b[k]);
         return 1;
     }
-    double in[2 * NQ + 3 * NCH + 5];
+    double in[NIN];
     double *o = (double *)b[6].buf;
     memcpy(in, b[0].buf, NQ * sizeof(double));
     memcpy(in + NQ, b[1].buf, NQ * sizeof(double));
@@ -234,12 +240,12 @@ static PyObject *post(PyObject *self, PyObject *const *a, Py_ssize_t na)
 static void pd_core(double *o, const double *K)
 {
     /* k_pd: nhmf.baselines.pd_force, printed by sympy; its input (R2, u, z, zdot, K) */
-    double in[2 * NQ + 6 + 2 * NQ * NQ];
-    memcpy(in, o + R2_0, 2 * NQ * sizeof(double));
-    in[2 * NQ] = o[U_0]; in[2 * NQ + 1] = o[U_0 + 1];
-    in[2 * NQ + 2] = o[Z_0]; in[2 * NQ + 3] = o[Z_0 + 1];
-    in[2 * NQ + 4] = o[ZD_0]; in[2 * NQ + 5] = o[ZD_0 + 1];
-    memcpy(in + 2 * NQ + 6, K, 2 * NQ * NQ * sizeof(double));
+    double in[PP * NQ + 3 * PP + 2 * NQ * NQ];
+    memcpy(in, o + R2_0, PP * NQ * sizeof(double));
+    memcpy(in + PP * NQ, o + U_0, PP * sizeof(double));
+    memcpy(in + PP * NQ + PP, o + Z_0, PP * sizeof(double));
+    memcpy(in + PP * NQ + 2 * PP, o + ZD_0, PP * sizeof(double));
+    memcpy(in + PP * NQ + 3 * PP, K, 2 * NQ * NQ * sizeof(double));
     k_pd(in, o + NOUT);
 }
 
@@ -264,7 +270,8 @@ static PyObject *pd(PyObject *self, PyObject *const *a, Py_ssize_t na)
    of _TREE, after pre_core filled o (o_len doubles); q, qd: q and qdot; m: a checked tree
    description of nj joints (sl_take); p (np doubles) = [l, basis, adaptive, has_beta0,
    ke_matrix, rho, eps, P (lf x l) | -, beta0 (l) | -, Gamma (l x l) | -, K_e (NQ x NQ) | -],
-   lf = 10 (bodies) + nx the width of the full regressor, Phi1 = Phi P; theta: beta_hat (l)
+   lf = 10 (bodies) + nx the width of the full regressor, Phi1 = Phi P (basis = 2: a
+   diagonal P, l = lf, given by its diagonal (lf)); theta: beta_hat (l)
    of the adaptive law (else unused); X (NQ x nx, row-major; NULL when nx = 0): columns
    appended to the recursion's (the joint friction's, nhmf.friction).  0, 1 (p or o
    unusable) or 2 (a non-finite result) */
@@ -276,10 +283,11 @@ static int tree_core(const double *q, const double *qd, double *o, Py_ssize_t o_
     if (np < 7 || !(p[0] >= 1.0 && p[0] <= (double)lf && p[0] == floor(p[0]))) return 1;
     const Py_ssize_t l = (Py_ssize_t)p[0];
     const int basis = p[1] != 0.0, adaptive = p[2] != 0.0, hasb0 = p[3] != 0.0, kem = p[4] != 0.0;
+    const int diag = p[1] == 2.0;  /* P diagonal: its lf entries (the same products) */
     const double rho = p[5], eps = p[6];
-    const Py_ssize_t oP = 7, ob0 = oP + (basis ? lf * l : 0), oG = ob0 + (hasb0 ? l : 0);
+    const Py_ssize_t oP = 7, ob0 = oP + (basis ? (diag ? lf : lf * l) : 0), oG = ob0 + (hasb0 ? l : 0);
     const Py_ssize_t oK = oG + (adaptive ? l * l : 0), need = oK + (kem ? NQ * NQ : 0);
-    if (np != need || (!basis && l != lf) || o_len < NOUT + NQ + 2 * l) return 1;
+    if (np != need || ((!basis || diag) && l != lf) || o_len < NOUT + NQ + 2 * l) return 1;
     const double *P = p + oP, *beta0 = p + ob0, *Gam = p + oG, *Ke = p + oK;
     const double *r = o + R2UT_0, *fr = o + FREST_0;
     double *F = o + NOUT, *phi = F + NQ, *bhd = phi + l;
@@ -297,7 +305,9 @@ static int tree_core(const double *q, const double *qd, double *o, Py_ssize_t o_
         for (i = 0; i < NQ; i++) acc += X[i * nx + k] * r[i];
         wf[lt + k] = acc;
     }
-    if (basis) {
+    if (diag) {
+        for (j = 0; j < l; j++) wv[j] = P[j] * wf[j];
+    } else if (basis) {
         for (j = 0; j < l; j++) wv[j] = 0.0;
         for (k = 0; k < lf; k++)
             for (j = 0; j < l; j++) wv[j] += P[k * l + j] * wf[k];
@@ -305,7 +315,9 @@ static int tree_core(const double *q, const double *qd, double *o, Py_ssize_t o_
         for (j = 0; j < l; j++) wv[j] = wf[j];
     }
     law_theta(wv, l, rho, eps, adaptive, hasb0, theta, beta0, phi, th);
-    if (basis) {
+    if (diag) {
+        for (k = 0; k < lf; k++) thf[k] = P[k] * th[k];
+    } else if (basis) {
         for (k = 0; k < lf; k++) {
             double s = 0.0;
             for (j = 0; j < l; j++) s += P[k * l + j] * th[j];
