@@ -1,12 +1,15 @@
-"""A mobile manipulator's closed loop (issue #27): tiago on the circle with its torso and
-seven arm joints on ``sine`` for 30 s (n = 11), the loop's CPU and wall time.
+"""Mobile manipulators' closed loops (issue #27): tiago on the circle with its torso and
+seven arm joints on ``sine`` for 30 s (n = 11) on the compiled loop and on the per-step
+path, paired, and Stretch (lift and arm, n = 8) on the compiled loop: the loop's CPU and
+wall time and the must-show errors at the end.
 
-    python benchmarks/bench_arm.py [--quick] [--out benchmarks/arm.json]
+    python benchmarks/bench_arm.py [--quick] [--no-per-step] [--out benchmarks/arm.json]
 
-The target of issue #27 is a loop CPU ≤ 2 s for the 30 s run.  An arm's constraints
-(:class:`nhmf.arm.ArmConstraints`) have no symbolic form yet, so the run takes the
-per-step Python path (``meta["arm"]["loop"]``), not the compiled loop; this script
-measures where that stands (and the per-step cost).  Timings are never asserted.
+The target of issue #27 is a loop CPU ≤ 2 s for the 30 s tiago run.  The compiled loop
+(:func:`nhmf.accel.closed_loop`) is what ``nhmf run`` uses; the per-step path is the same
+run with the compiled loop turned off (the reference tick and the numeric plant per step,
+what the compiled loop is tested against in tests/test_accel.py).  The runs of a pair are
+interleaved on one process: the machine's load reaches both.  Timings are never asserted.
 """
 
 from __future__ import annotations
@@ -15,44 +18,79 @@ import argparse
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from nhmf import accel
 from nhmf.robot import read_robot
 from nhmf.run import simulate_urdf_base
 
-ARM = ("torso_lift_joint", *(f"arm_{i}_joint" for i in range(1, 8)))
+TIAGO_ARM = ("torso_lift_joint", *(f"arm_{i}_joint" for i in range(1, 8)))
+STRETCH = "stretch_urdf:stretch_description_SE3_eoa_wrist_dw3_tool_sg3"
+STRETCH_ARM = ("joint_lift", "joint_arm_l3", "joint_arm_l2", "joint_arm_l1", "joint_arm_l0")
 TARGET_CPU_S = 2.0
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="a 3 s run instead of 30 s")
-    parser.add_argument("--out", default=None, help="write the numbers as JSON here")
-    args = parser.parse_args()
-    t_end = 3.0 if args.quick else 30.0
-    robot = read_robot("tiago", arm=ARM)
-    wall, cpu = time.perf_counter(), time.process_time()
-    r = simulate_urdf_base(robot, "circle", t_end=t_end, arm_trajectory="sine")
-    total = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
+def one_run(robot: Any, t_end: float, *, compiled: bool) -> dict[str, Any]:
+    """The loop's CPU and wall time and the final errors of one run (``compiled``: the
+    compiled loop, else the per-step path)."""
+    real = accel.closed_loop
+    if not compiled:
+        accel.closed_loop = lambda *a, **k: None  # type: ignore[assignment]
+    try:
+        wall, cpu = time.perf_counter(), time.process_time()
+        r = simulate_urdf_base(robot, "circle", t_end=t_end, arm_trajectory="sine")
+        total = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
+    finally:
+        accel.closed_loop = real  # type: ignore[assignment]
     idx = r.meta["arm"]["index"]
     steps = len(r.t)
-    out = {
-        "robot": "tiago",
-        "arm": list(ARM),
-        "n": int(r.q.shape[1]),
-        "t_end_s": t_end,
-        "dt_s": r.meta["dt"],
+    return {
         "steps": steps,
         "loop_cpu_s": r.meta["cpu_time_s"],
         "loop_wall_s": r.meta["wall_time_s"],
         "per_step_cpu_us": 1e6 * r.meta["cpu_time_s"] / steps,
         "compiled_loop_steps": r.meta["compiled_loop"],
-        "target_loop_cpu_s": TARGET_CPU_S if not args.quick else TARGET_CPU_S * t_end / 30.0,
+        "loop": r.meta["arm"]["loop"],
         "whole_call": total,
         "final_base_position_error_m": float(np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2])),
         "final_arm_joint_error": float(np.abs(r.q[-1, idx] - r.q_d[-1, idx]).max()),
-        "loop": r.meta["arm"]["loop"],
+        "status": r.meta["status"],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="3 s runs instead of 30 s")
+    parser.add_argument("--no-per-step", action="store_true", help="the compiled loop only")
+    parser.add_argument("--out", default=None, help="write the numbers as JSON here")
+    args = parser.parse_args()
+    t_end = 3.0 if args.quick else 30.0
+    tiago = read_robot("tiago", arm=TIAGO_ARM)
+    stretch = read_robot(STRETCH, arm=STRETCH_ARM)
+    one_run(tiago, 0.01, compiled=True)  # builds (or loads) the compiled modules once
+    one_run(stretch, 0.01, compiled=True)
+    compiled = one_run(tiago, t_end, compiled=True)
+    per_step = None if args.no_per_step else one_run(tiago, t_end, compiled=False)
+    out: dict[str, Any] = {
+        "robot": "tiago",
+        "arm": list(TIAGO_ARM),
+        "n": 3 + len(TIAGO_ARM),
+        "t_end_s": t_end,
+        "dt_s": 1e-3,
+        "target_loop_cpu_s": TARGET_CPU_S * t_end / 30.0,
+        "compiled": compiled,
+        "per_step": per_step,
+        "loop_cpu_ratio": None
+        if per_step is None
+        else per_step["loop_cpu_s"] / max(compiled["loop_cpu_s"], 1e-12),
+        "stretch": {
+            "robot": STRETCH,
+            "arm": list(STRETCH_ARM),
+            "n": 3 + len(STRETCH_ARM),
+            "compiled": one_run(stretch, t_end, compiled=True),
+        },
     }
     print(json.dumps(out, indent=2))
     if args.out:

@@ -269,3 +269,38 @@ def test_a_warm_cache_needs_no_sympy(tmp_path):
         for _ in range(2)
     ]
     assert runs == ["True", "False"]  # derived once, then read
+
+
+def test_the_arms_generated_tick_is_its_kinematic_loop(rng):
+    """tiago with its torso and arm (nhmf.arm, p = 10): the generated function's u, z, ż,
+    Λ, R₂, V₁ and the regressor arguments v_r, a_r, R₂ũ and −K_eR₂ũ − R₂(R₂ᵀR₂)⁻¹Λ are the
+    reference kinematic loop's (ArmKinematicLoop.kinematic_loop) at random states and
+    desired samples off the trajectory."""
+    from nhmf.model import PHI_ASCALE, PHI_VSCALE
+
+    arm = ("torso_lift_joint", *(f"arm_{i}_joint" for i in range(1, 8)))
+    parts = run.build_urdf_base("tiago", "circle", t_end=1.0, arm=arm, arm_trajectory="sine")
+    ctrl = parts.controller
+    fz = fused.build(ctrl.constraints, ctrl.chained)
+    assert fz is not None and fz.layout.p == 2 + len(arm)
+    lay, ke, ka = fz.layout, 0.7, ctrl.gains.k_arm
+    q0, _ = parts.start()
+    for t in (0.3, 4.1, 7.7):
+        q = q0 + 0.1 * rng.normal(size=q0.size)
+        qd = rng.normal(size=q0.size)
+        des = parts.trajectory.at(t)
+        jet = [x + 0.05 * rng.normal(size=x.size) for x in (des.qa, des.qa_dot, des.qa_ddot)]
+        des = type(des)(**{**des.__dict__, "qa": jet[0], "qa_dot": jet[1], "qa_ddot": jet[2]})
+        args = [*q, *qd, *des.y, *des.ud1[:3], *des.ud2[:2], 0.2, ctrl.gains.k0, *ctrl.k, ke]
+        o = np.array(fz.fn(*args, ka, *des.qa, *des.qa_dot, *des.qa_ddot))
+        cs, full = ctrl.kinematic_loop(t, q, qd, 0.2, des)
+        R2, R2d, z, zd = cs["R2"], cs["R2_dot"], full["z"], full["z_dot"]
+        vr, ar, ru = R2 @ z, R2 @ zd + R2d @ z, R2 @ (cs["u"] - z)
+        ref = {
+            "u": cs["u"], "z": z, "z_dot": zd, "Lambda": full["Lambda"], "R2": R2.ravel(),
+            "w1": (qd + vr) * PHI_VSCALE, "a1": ar * PHI_ASCALE, "w2": qd - vr, "r2ut": ru,
+            "frest": -ke * ru - R2 @ np.linalg.solve(R2.T @ R2, full["Lambda"]),
+        }  # fmt: skip
+        for name, value in ref.items():
+            np.testing.assert_allclose(o[lay.slice(name)], value, rtol=0, atol=1e-12, err_msg=name)
+        assert o[lay.index("V1")] == pytest.approx(full["V1"], rel=1e-13)
