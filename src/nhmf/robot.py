@@ -471,8 +471,9 @@ class Setup:
             "sine_frequency": motion.frequency if motion.kind == "sine" else None,
             "sine_stroke": None if motion.stroke is None else motion.stroke.tolist(),
             "k_arm": self.controller.gains.k_arm,
-            "loop": "per-step Python: the compiled loop does not cover an arm yet "
-            "(nhmf.arm's constraints have no symbolic form)",
+            # how the run was stepped: nhmf.simulate.simulate replaces it ("compiled: …" or
+            # "per-step Python: why"); a plant that does not say keeps this
+            "loop": "not recorded by the plant that ran it",
         }
 
 
