@@ -436,18 +436,20 @@ def test_an_arm_follows_a_csv_motion_on_the_compiled_loop(monkeypatch, tmp_path)
 
 
 @needs_compiler
-def test_an_arm_under_loop_conditions_takes_the_per_step_path_and_says_why():
-    from nhmf.conditions import Conditions
-
-    parts = _arm_setup("tiago", TIAGO_ARM, 0.05)
-    q0, qdot0 = parts.start()
-    opts = SimOptions(t_end=0.05, actuation="wheels", conditions=Conditions(control_rate=500.0))
-    r = simulate(
-        parts.model, parts.controller, parts.trajectory, q0=q0, qdot0=qdot0, options=opts,
-        meta=parts.meta(),
-    )  # fmt: skip
-    assert r.meta["compiled_loop"] == 0
-    assert "loop conditions" in r.meta["arm"]["loop"]
+@pytest.mark.parametrize("noisy", [False, True])
+def test_compiled_sampled_loop_with_an_arm(monkeypatch, noisy):
+    """nhmf.conditions' loop (control rate, encoders, delay; noise and a disturbance) with
+    tiago's arm: the compiled sampled loop is the per-step sampled loop to round-off."""
+    parts = _arm_setup("tiago", TIAGO_ARM, 0.3)
+    cond = Conditions(control_rate=100.0, encoder_ticks=4096, control_delay_s=1e-3)
+    if noisy:
+        cond = dataclasses.replace(
+            cond, state_noise=1e-4, force_noise=0.1, disturbance="random:0.2", seed=2
+        )
+    fast, slow, ran = _arm_both(monkeypatch, parts, 0.3, conditions=cond)
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
+    assert fast.meta["arm"]["loop"].startswith("compiled")
+    _assert_same(fast, slow, rtol=1e-9)
 
 
 @needs_compiler

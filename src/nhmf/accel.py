@@ -26,6 +26,12 @@ from the law's one source, never a hand copy of it:
 - :func:`closed_loop` — the whole loop of a law on nhmf's plant in compiled code
   (:class:`ClosedLoop`), or ``None``; :class:`PlantStep` — the plant's generated step on
   the per-step path.
+
+A base with an arm (:mod:`nhmf.arm`: p = 2 + n_a velocities, the arm's kinematic loop) has
+a :class:`FastTick` for the compiled loop only (``loop_only``: its desired arm motion
+reaches the tick in the loop's rows, :func:`arm_rows`; per step its ticks are the
+reference path's), the same generated functions over p inputs and, with a diagonal basis
+(:func:`nhmf.arm.relative_basis`), the recursion's products by that diagonal.
 """
 
 from __future__ import annotations

@@ -443,17 +443,12 @@ def simulate(
         # a base with an arm (nhmf.arm): its generated plant is the compiled loop's; the
         # per-step path evaluates numerically (the arm's tick is the reference path)
         fplant = None
-        if sampled:
+        if arm_motion is None or not hasattr(trajectory, "base"):
             loop_plant = sampled_plant = None
-            loop_note = (
-                "the loop conditions of nhmf.conditions (the compiled sampled loop has no arm)"
-            )
-        elif arm_motion is None or not hasattr(trajectory, "base"):
-            loop_plant = None
             loop_note = "the trajectory is not an nhmf.arm.ArmTrajectory"
     # an arm's compiled loop reads the base's samples (vectorised) and the arm's, row by row
     base_samples = None
-    if arm_motion is not None and loop_plant is not None and not sampled:
+    if arm_motion is not None and loop_plant is not None:
         base_samples = StepSamples(trajectory.base, dt=opts.dt, steps=desired.steps)  # type: ignore[attr-defined]
     if sampled:  # nhmf.conditions' loop: no per-step generated plant (numeric evaluate)
         fplant = None
@@ -524,7 +519,7 @@ def simulate(
         rec = _compiled_sampled(
             loop,
             opts.conditions,
-            desired,
+            desired if base_samples is None else base_samples,
             state0=(q, v, eta, lam_f),
             plant=plant,
             steps=steps,
@@ -532,6 +527,7 @@ def simulate(
             m=m,
             t_end=opts.t_end,
             progress=progress,
+            arm=None if base_samples is None else (arm_motion, n - cons.n_arm),  # type: ignore[attr-defined]
         )
         if rec is not None:
             k_start = steps + 1
@@ -781,11 +777,13 @@ def _compiled_sampled(
     m: int,
     t_end: float,
     progress: Callable[[float], None] | None,
+    arm: tuple[Any, int] | None = None,
 ) -> np.ndarray | None:
     """The record of :func:`_sampled_loop`'s run through the compiled loop
     (:meth:`nhmf.accel.ClosedLoop.run_sampled`, the same draws), or None where it stops
     early (a non-finite value, a point outside the chart): then the per-step sampled
-    loop runs the whole horizon again and says what happened."""
+    loop runs the whole horizon again and says what happened.  ``arm``: (the arm's
+    motion, n_b) of a base with an arm (``desired`` is then the base's samples)."""
     from .conditions import draws
 
     sched = cond.schedule(dt, t_end)
@@ -810,6 +808,8 @@ def _compiled_sampled(
         b = k // size
         rows, q_d = desired.block(b)
         chunk = rows[k - b * size :][:every]
+        if arm is not None:
+            chunk, _, q_d = _arm_samples(arm[0], chunk, None, q_d, k, b * size, dt, arm[1])
         done = loop.run_sampled(state, chunk, rec, k, steps, plan, memory, dr)
         _record_q_d(rec, q_d, k - b * size, k, done, n)
         k += done
