@@ -436,7 +436,8 @@ def _arm_outputs(
     R₂ = [[R_bΩ₁, 0], [0, I]], Ṙ₂ = [[Ṙ₂_b, 0], [0, 0]], so (R₂ᵀR₂)⁻¹ is block diagonal
     with an identity arm block, and
 
-    .. math:: v_r = R_2z,\ a_r = R_2\dot z + \dot R_2z,\ R_2	ilde u,              -k_eR_2	ilde u - R_2(R_2^TR_2)^{-1}\Lambda
+    .. math:: v_r = R_2z,\quad a_r = R_2\dot z + \dot R_2z,\quad R_2\tilde u,\quad
+              -k_eR_2\tilde u - R_2(R_2^TR_2)^{-1}\Lambda
 
     are the base's plus the arm rows' z_a, ż_a, ũ_a, −k_e ũ_a − e_a."""
     import sympy as sp
