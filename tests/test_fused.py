@@ -304,3 +304,19 @@ def test_the_arms_generated_tick_is_its_kinematic_loop(rng):
         for name, value in ref.items():
             np.testing.assert_allclose(o[lay.slice(name)], value, rtol=0, atol=1e-12, err_msg=name)
         assert o[lay.index("V1")] == pytest.approx(full["V1"], rel=1e-13)
+
+
+def test_an_arm_on_a_base_with_an_inherited_symbolic_hook_keeps_the_numeric_path():
+    """An arm's constraints describe themselves through their base's hook: a base that
+    overrides R without a matching symbolic() gives the arm no generated code either."""
+    from nhmf.arm import ArmConstraints
+    from nhmf.constraints import TrolleyConstraints
+
+    class Rotated(TrolleyConstraints):
+        def R(self, q):  # not what the inherited symbolic() describes
+            return super().R(q) * 2.0
+
+    parts = paper.build()
+    assert fused.build_plant(ArmConstraints(TrolleyConstraints(), 2)) is not None
+    assert fused.build_plant(ArmConstraints(Rotated(), 2)) is None
+    assert fused.build(ArmConstraints(Rotated(), 2), parts["chained"]) is None

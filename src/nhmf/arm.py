@@ -434,12 +434,11 @@ class ArmConstraints(NonholonomicConstraints):
     def symbolic(self, q: tuple[Any, ...]) -> dict[str, Any] | None:
         """R, J (and B) of q = (q_b, q_a) as sympy matrices, from the base's own
         ``symbolic`` (None: the base has none), with ``arm`` = (n_b, n_a): the generated
-        code of :mod:`nhmf.fused` reads the arm's rows and columns from it."""
-        from .fused import describes_itself
-
+        code of :mod:`nhmf.fused` reads the arm's rows and columns from it (and checks
+        that the base's hook is its own, :func:`nhmf.fused.describes_itself`)."""
         base = self.base
         hook = getattr(base, "symbolic", None)
-        if hook is None or not describes_itself(base, ("R", "J", "Rdot", "velocities")):
+        if hook is None:
             return None
         nb, na, pb, rb = self.n_base, self.n_arm, base.p, base.r
         ex = hook(tuple(q[:nb]))

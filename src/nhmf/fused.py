@@ -122,6 +122,16 @@ def describes_itself(obj: Any, methods: tuple[str, ...]) -> bool:
     return all((k := owner(m)) is None or issubclass(hook, k) for m in methods)
 
 
+def _constraints_describe_themselves(constraints: Any) -> bool:
+    """:func:`describes_itself` for constraints, and for the base's constraints that a
+    base with an arm is built on (:class:`nhmf.arm.ArmConstraints`' ``base``)."""
+    methods = ("R", "J", "Rdot", "velocities")
+    inner = getattr(constraints, "base", None)
+    if inner is not None and not describes_itself(inner, methods):
+        return False
+    return describes_itself(constraints, methods)
+
+
 #: the cached source of kinematics without generated code (too large, or no hooks)
 _NO_CODE = "# nhmf.fused: these kinematics keep the numeric path\nNO_CODE = True\n"
 
@@ -187,7 +197,7 @@ def expressions(constraints: Any, chained: Any) -> dict[str, Any] | None:
     N, n = int(constraints.n), int(chained.n)
     q = sp.symbols(f"Q_0:{N}", real=True)
     if not (
-        describes_itself(constraints, ("R", "J", "Rdot", "velocities"))
+        _constraints_describe_themselves(constraints)
         and describes_itself(chained, ("psi", "omega1", "omega1_dot", "check_chart"))
     ):
         return None
@@ -860,7 +870,7 @@ def build_plant(constraints: Any) -> FusedPlant | None:
     hook = getattr(constraints, "symbolic", None)
     if N > PLANT_MAX_N or m > PLANT_MAX_M or constraints.p < 2 or hook is None:
         return None
-    if not describes_itself(constraints, ("R", "J", "Rdot", "velocities")):
+    if not _constraints_describe_themselves(constraints):
         return None
     fp = _fingerprint(constraints)
     if fp is not None:
