@@ -44,19 +44,22 @@ class Layout:
     n: int
     """Chain length."""
     n_chart: int
+    p: int = 2
+    """Inputs of the law (columns of R₂): 2, plus a mobile manipulator's n_a arm joints."""
 
     def _offsets(self) -> dict[str, tuple[int, int]]:
+        p = self.p
         sizes = [
             ("y", self.n),
             ("e", self.n),
             ("s", self.n),
-            ("u", 2),
-            ("z", 2),
-            ("z_dot", 2),
-            ("Lambda", 2),
+            ("u", p),
+            ("z", p),
+            ("z_dot", p),
+            ("Lambda", p),
             ("eta_dot", 1),
             ("V1", 1),
-            ("R2", 2 * self.N),
+            ("R2", p * self.N),
             ("chart", self.n_chart),
             ("r2ut", self.N),
             ("frest", self.N),
@@ -85,7 +88,8 @@ class FusedTick:
     """The compiled function and its :class:`Layout`.
 
     ``fn(q_1..q_N, qdot_1..qdot_N, yd_1..yd_n, ud1^{[0..n-1]}, ud2, ud2dot, eta, k0,
-    k_1..k_n, k_e)`` → tuple.
+    k_1..k_n, k_e)`` → tuple; with an arm of n_a joints (``layout.p = 2 + n_a``) the
+    arguments go on with ``k_a, q_a,d (n_a), q̇_a,d (n_a), q̈_a,d (n_a)``.
     """
 
     fn: Callable[..., tuple[float, ...]]
@@ -116,6 +120,16 @@ def describes_itself(obj: Any, methods: tuple[str, ...]) -> bool:
     if hook is None:
         return False
     return all((k := owner(m)) is None or issubclass(hook, k) for m in methods)
+
+
+def _constraints_describe_themselves(constraints: Any) -> bool:
+    """:func:`describes_itself` for constraints, and for the base's constraints that a
+    base with an arm is built on (:class:`nhmf.arm.ArmConstraints`' ``base``)."""
+    methods = ("R", "J", "Rdot", "velocities")
+    inner = getattr(constraints, "base", None)
+    if inner is not None and not describes_itself(inner, methods):
+        return False
+    return describes_itself(constraints, methods)
 
 
 #: the cached source of kinematics without generated code (too large, or no hooks)
@@ -183,7 +197,7 @@ def expressions(constraints: Any, chained: Any) -> dict[str, Any] | None:
     N, n = int(constraints.n), int(chained.n)
     q = sp.symbols(f"Q_0:{N}", real=True)
     if not (
-        describes_itself(constraints, ("R", "J", "Rdot", "velocities"))
+        _constraints_describe_themselves(constraints)
         and describes_itself(chained, ("psi", "omega1", "omega1_dot", "check_chart"))
     ):
         return None
@@ -194,13 +208,33 @@ def expressions(constraints: Any, chained: Any) -> dict[str, Any] | None:
     if kc is None or kk is None:
         return None
     R = sp.Matrix(kc["R"])
-    if R.shape != (N, 2) or len(kk["psi"]) != n:
+    if R.shape != (N, int(constraints.p)) or len(kk["psi"]) != n:
+        return None
+    arm = kc.get("arm")
+    if (arm is None) != (R.shape[1] == 2) or (arm is not None and not _arm_block(R, arm)):
         return None
     om = kk["Omega1"] if "Omega1" in kk else kk["M"]
     size = sp.count_ops(sp.Matrix(om)) + sum(sp.count_ops(e) for e in kk["psi"])
     if size > MAX_KINEMATICS_OPS:
         return None
-    return {"q": q, "R": R, **kk}
+    return {"q": q, "R": R, **kk, **({} if arm is None else {"arm": tuple(arm)})}
+
+
+def _arm_block(R: Any, arm: tuple[int, int]) -> bool:
+    """True when R = [[R_b, 0], [0, I]] with R_b of the first n_b rows and 2 columns
+    (structural zeros and ones): then v = (RᵀR)⁻¹Rᵀq̇ = (v_b, q̇_a) with v_b the base's
+    own, what :func:`generate_source` prints for the arm's columns."""
+    import sympy as sp
+
+    nb, na = (int(x) for x in arm)
+    N, p = R.shape
+    if nb + na != N or p != 2 + na:
+        return False
+    return (
+        R[nb:, :2] == sp.zeros(na, 2)
+        and R[:nb, 2:] == sp.zeros(nb, na)
+        and R[nb:, 2:] == sp.eye(na)
+    )
 
 
 def _key(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
@@ -269,7 +303,9 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
 
     q = ex["q"]
     qd = sp.symbols(f"QD_0:{N}", real=True)
-    R = ex["R"]
+    R = ex["R"][:, :2]  # the base's columns (a mobile manipulator's arm: see (E))
+    arm = ex.get("arm")
+    na = 0 if arm is None else int(arm[1])
     Rd = sp.zeros(N, 2)
     for j in range(N):
         Rd += R.diff(q[j]) * qd[j]
@@ -289,6 +325,8 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
         *(f"k{i + 1}" for i in range(n)),
         "ke",
     ]
+    if na:  # the arm's gain and desired motion (the tick's last arguments)
+        args += ["ka", *(f"{x}{j}" for x in ("qad", "qadd", "qaddd") for j in range(na))]
     fn = Function("tick", args)
     if sp.count_ops(Om) <= _DIFF_WHOLE_OPS:
         Omd = sp.zeros(2, 2)
@@ -382,20 +420,90 @@ def generate_source(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
     names = [f"y{i + 1}" for i in range(n)] + [f"e{i + 1}" for i in range(n)] + outs[:n]
     names += ["u1", "u2", "z1", "z2", "zd1", "zd2", "_L1", "_L2", "_etad", "_V1"]
     ret: list[Any] = [sp.Symbol(x) for x in names]
-    ret += [D[f"_S{i}_{c}"] for i in range(N) for c in range(2)]
-    ret += [A[f"_chart{i}"] for i in range(len(chart))]
-    for part in ("_ru", "_fr", "_w1_", "_a1_", "_w2_"):
-        ret += [D[f"{part}{i}"] for i in range(N)]
+    if not na:
+        ret += [D[f"_S{i}_{c}"] for i in range(N) for c in range(2)]
+        ret += [A[f"_chart{i}"] for i in range(len(chart))]
+        for part in ("_ru", "_fr", "_w1_", "_a1_", "_w2_"):
+            ret += [D[f"{part}{i}"] for i in range(N)]
+    else:
+        ret = _arm_outputs(fn, ex, N, n, na, qd, D, A, chart, names, outs)
     fn.returns(ret)
     top = f"# generated by nhmf.fused for N = {N}, n = {n}; do not edit\n"
-    top += f"N_CHART = {len(chart)}\n\n\n"
-    return top + fn.python() + module_tail([law_c(n), fn.c(), *force_functions(N)])
+    top += f"N_CHART = {len(chart)}\n"
+    top += f"P_INPUTS = {2 + na}\n" if na else ""
+    top += "\n\n"
+    return top + fn.python() + module_tail([law_c(n), fn.c(), *force_functions(N, 2 + na)])
 
 
-def force_functions(N: int) -> list[Any]:
+def _arm_outputs(
+    fn: Any, ex: dict[str, Any], N: int, n: int, na: int, qd: Any, D: dict[str, Any],
+    A: dict[str, Any], chart: list[Any], names: list[str], outs: list[str],
+) -> list[Any]:  # fmt: skip
+    r"""(E) a mobile manipulator's tick (:mod:`nhmf.arm`): the outputs of
+    :func:`generate_source` over p = 2 + n_a inputs, the base's from blocks (A)–(D) and the
+    arm's added.  With R = [[R_b, 0], [0, I]] (:func:`_arm_block`): v_a = q̇_a, u_a = v_a,
+    e_a = q_a − q_a,d, (z_a, ż_a, V_a) of :func:`nhmf.arm.arm_law`, Λ_a = e_a,
+    R₂ = [[R_bΩ₁, 0], [0, I]], Ṙ₂ = [[Ṙ₂_b, 0], [0, 0]], so (R₂ᵀR₂)⁻¹ is block diagonal
+    with an identity arm block, and
+
+    .. math:: v_r = R_2z,\quad a_r = R_2\dot z + \dot R_2z,\quad R_2\tilde u,\quad
+              -k_eR_2\tilde u - R_2(R_2^TR_2)^{-1}\Lambda
+
+    are the base's plus the arm rows' z_a, ż_a, ũ_a, −k_e ũ_a − e_a."""
+    import sympy as sp
+
+    from .arm import arm_law
+
+    nb = int(ex["arm"][0])
+    q = ex["q"]
+    qa, qa_dot = sp.Matrix(q[nb:]), sp.Matrix(qd[nb:])
+    qad, qadd, qaddd = (sp.Matrix(sp.symbols(f"{x}0:{na}")) for x in ("qad", "qadd", "qaddd"))
+    ka, ke = sp.symbols("ka ke")
+    e_a = qa - qad
+    z_a, zd_a, V_a = arm_law(e_a, qa_dot, qadd, qaddd, ka)
+    named = [(f"_ea{j}", e_a[j]) for j in range(na)]
+    named += [(f"_za{j}", z_a[j]) for j in range(na)]
+    named += [(f"_zda{j}", zd_a[j]) for j in range(na)]
+    named += [("_Va", V_a)]
+    E = fn.assign_cse(named, "_e")
+    ea = [E[f"_ea{j}"] for j in range(na)]
+    za = [E[f"_za{j}"] for j in range(na)]
+    zda = [E[f"_zda{j}"] for j in range(na)]
+    sym = {x: sp.Symbol(x) for x in names}
+    ret: list[Any] = [sym[x] for x in names[: 3 * n]]
+    ret += [sym["u1"], sym["u2"], *qa_dot]  # u = (u_b, q̇_a)
+    ret += [sym["z1"], sym["z2"], *za]
+    ret += [sym["zd1"], sym["zd2"], *zda]
+    ret += [sym["_L1"], sym["_L2"], *ea]  # Λ = (Λ_b, e_a)
+    ret += [sym["_etad"], sym["_V1"] + E["_Va"]]  # V₁ of the base and the arm
+    for i in range(N):  # R₂ row-major, N × (2 + n_a)
+        row = [D[f"_S{i}_{c}"] for c in range(2)]
+        row += [sp.Integer(1 if i == nb + j else 0) for j in range(na)]
+        ret += row
+    ret += [A[f"_chart{i}"] for i in range(len(chart))]
+    ua = [qa_dot[j] - za[j] for j in range(na)]
+    vs, asc = sp.Float(PHI_VSCALE, 17), sp.Float(PHI_ASCALE, 17)
+    base = {
+        part: [D[f"{part}{i}"] for i in range(N)] for part in ("_ru", "_fr", "_w1_", "_a1_", "_w2_")
+    }
+    for j in range(na):  # the arm's rows (the base's R₂ columns are zero there)
+        i = nb + j
+        if any(base[part][i] != 0 for part in ("_ru", "_fr", "_a1_")):
+            raise RuntimeError("the base's columns reach an arm row")  # pragma: no cover
+        base["_ru"][i] = ua[j]
+        base["_fr"][i] = -ke * ua[j] - ea[j]
+        base["_w1_"][i] = (qd[i] + za[j]) * vs
+        base["_a1_"][i] = zda[j] * asc
+        base["_w2_"][i] = qd[i] - za[j]
+    for part in ("_ru", "_fr", "_w1_", "_a1_", "_w2_"):
+        ret += base[part]
+    return ret
+
+
+def force_functions(N: int, p: int = 2) -> list[Any]:
     """The C of the forces after the kinematic loop, printed from their one Python
     source: ``k_phi(w, ‖w‖, ρ, ε)`` of :func:`nhmf.controller.robust_term` (eq. (16), one
-    entry) and ``k_pd(R₂ (N×2), u, z, ż, K_p (N×N), K_d (N×N))`` of
+    entry) and ``k_pd(R₂ (N×p), u, z, ż (p each), K_p (N×N), K_d (N×N))`` of
     :func:`nhmf.baselines.pd_force` (N entries)."""
     import sympy as sp
 
@@ -405,8 +513,8 @@ def force_functions(N: int) -> list[Any]:
     w, nw, rho, eps = sp.symbols("w nw rho eps")
     phi = Function("phi", ["w", "nw", "rho", "eps"])
     phi.returns([robust_term(w, nw, rho, eps)])
-    R2 = sp.Matrix(N, 2, lambda i, c: sp.Symbol(f"R2_{i}_{c}"))
-    u, z, zd = (sp.Matrix(sp.symbols(f"{x}1 {x}2")) for x in ("u", "z", "zd"))
+    R2 = sp.Matrix(N, p, lambda i, c: sp.Symbol(f"R2_{i}_{c}"))
+    u, z, zd = (sp.Matrix(sp.symbols(f"{x}1:{p + 1}")) for x in ("u", "z", "zd"))
     Kp = sp.Matrix(N, N, lambda i, c: sp.Symbol(f"Kp_{i}_{c}"))
     Kd = sp.Matrix(N, N, lambda i, c: sp.Symbol(f"Kd_{i}_{c}"))
     args = [str(x) for M in (R2, u, z, zd, Kp, Kd) for x in M]  # row-major
@@ -424,7 +532,7 @@ def _compile(src: str, N: int, n: int) -> FusedTick | None:
     n_chart = int(namespace["N_CHART"])
     return FusedTick(
         fn=namespace["tick"],
-        layout=Layout(N=N, n=n, n_chart=n_chart),
+        layout=Layout(N=N, n=n, n_chart=n_chart, p=int(namespace.get("P_INPUTS", 2))),
         source=src,
         c_functions=c_functions(namespace),
     )
@@ -483,6 +591,9 @@ class FusedPlant:
     wdyn: Callable[..., tuple[float, ...]] | None = None
     """``wdyn(R, Ṙv, J, D, h, F_m, B (N×r), τ_max (r), R₂, u, z)`` → (v̇ (2), τ (r), λ (m),
     ½ (R₂ũ)ᵀ D (R₂ũ)): the wheel-actuated step (see :func:`generate_plant_source`)."""
+    p: int = 2
+    """The velocities v (columns of R): 2, or 2 + n_a with a mobile manipulator's arm
+    (then v, v̇, u, z have p entries and R, R₂ p columns wherever 2 is written above)."""
 
 
 def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B: Any = None) -> str:
@@ -507,9 +618,10 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
     """
     import sympy as sp
 
-    v = sp.symbols("V_0:2", real=True)
+    P = R.shape[1]  # 2, or 2 + n_a for a mobile manipulator (nhmf.arm)
+    v = sp.symbols(f"V_0:{P}", real=True)
     qdot = R * sp.Matrix(v)
-    Rd = sp.zeros(N, 2)
+    Rd = sp.zeros(N, P)
     for j in range(N):
         Rd += R.diff(q[j]) * qdot[j]
     Rdv = Rd * sp.Matrix(v)
@@ -524,7 +636,7 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
     def sym_or_const(name: str, e: Any) -> Any:
         return e if e.is_Number else sp.Symbol(name)
 
-    Rs = sp.Matrix(N, 2, lambda i, c: sym_or_const(f"r{i}_{c}", R[i, c]))
+    Rs = sp.Matrix(N, P, lambda i, c: sym_or_const(f"r{i}_{c}", R[i, c]))
     Js = sp.Matrix(m, N, lambda i, c: sym_or_const(f"j{i}_{c}", J[i, c]))
     Rdvs = sp.Matrix([sym_or_const(f"rdv{i}", Rdv[i]) for i in range(N)])
     Dr = sp.Matrix(N, N, lambda i, c: sp.Symbol(f"d{i}_{c}"))
@@ -532,8 +644,8 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
     Fm = sp.Matrix(sp.symbols(f"fm0:{N}"))
     lam_d = sp.Matrix(sp.symbols(f"ld0:{m}"))
     KI = sp.Matrix(m, m, lambda i, c: sp.Symbol(f"ki{i}_{c}"))
-    R2 = sp.Matrix(N, 2, lambda i, c: sp.Symbol(f"s{i}_{c}"))
-    uu, zz = sp.Matrix(sp.symbols("u0:2")), sp.Matrix(sp.symbols("z0:2"))
+    R2 = sp.Matrix(N, P, lambda i, c: sp.Symbol(f"s{i}_{c}"))
+    uu, zz = sp.Matrix(sp.symbols(f"u0:{P}")), sp.Matrix(sp.symbols(f"z0:{P}"))
     ut = uu - zz
     Bw = (
         sp.zeros(N, r)
@@ -541,12 +653,13 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
         else sp.Matrix(N, r, lambda i, c: sym_or_const(f"b{i}_{c}", B[i, c]))
     )
     tmax = sp.Matrix(sp.symbols(f"tm0:{r}"))
-    args = [f"r{i}_{c}" for i in range(N) for c in range(2)]
+    args = [f"r{i}_{c}" for i in range(N) for c in range(P)]
     args += [f"rdv{i}" for i in range(N)]
     args += [f"j{i}_{c}" for i in range(m) for c in range(N)]
     args += [f"d{i}_{c}" for i in range(N) for c in range(N)]
     args += [f"h{i}" for i in range(N)] + [f"fm{i}" for i in range(N)]
-    tail = [f"s{i}_{c}" for i in range(N) for c in range(2)] + ["u0", "u1", "z0", "z1"]
+    tail = [f"s{i}_{c}" for i in range(N) for c in range(P)]
+    tail += [f"u{i}" for i in range(P)] + [f"z{i}" for i in range(P)]
     count = iter(range(10**6))
 
     def body(fn: Function, wheels: bool) -> Function:
@@ -596,17 +709,17 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
         )
         D = sp.Matrix(N, N, lambda i, c: Dr[i, i] if i == c else t0[f"_D{min(i, c)}_{max(i, c)}"])
         A = Rs.T * D * Rs
-        t1 = stage([(f"_A{i}_{c}", A[i, c]) for i in range(2) for c in range(2)])
-        As = mat(t1, "_A", 2, 2)
+        t1 = stage([(f"_A{i}_{c}", A[i, c]) for i in range(P) for c in range(P)])
+        As = mat(t1, "_A", P, P)
         if wheels:
             # τ of the law's motion rows, Rᵀ B τ = Rᵀ F_m, clipped at ±τ_max; F = B τ
             RB = Rs.T * Bw
             tw = stage(
-                [(f"_W{i}_{c}", RB[i, c]) for i in range(2) for c in range(2)]
-                + [(f"_w{i}_0", (Rs.T * Fm)[i]) for i in range(2)]
+                [(f"_W{i}_{c}", RB[i, c]) for i in range(P) for c in range(P)]
+                + [(f"_w{i}_0", (Rs.T * Fm)[i]) for i in range(P)]
             )
-            Ws, ws = mat(tw, "_W", 2, 2), mat(tw, "_w", 2, 1)
-            tau0 = Ws.adjugate() * ws / Ws.det()
+            Ws, ws = mat(tw, "_W", P, P), mat(tw, "_w", P, 1)
+            tau0 = _block_solve(Ws, ws)
             t_tau = stage([(f"_tu{i}_0", tau0[i]) for i in range(r)])
             # clipped by comparisons (a NaN stays NaN: the caller falls back and reports it)
             tau = sp.Matrix(
@@ -625,9 +738,12 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
             F = Fm
         # (1) the reduced system Rᵀ D R v̇ = Rᵀ (F − h − D Ṙ v)
         bvec = Rs.T * (F - h - D * Rdvs)
-        bs = mat(stage([(f"_b{i}_0", bvec[i]) for i in range(2)]), "_b", 2, 1)
-        vdot = As.adjugate() * bs / As.det()
-        vds = mat(stage([(f"_vd{i}_0", vdot[i]) for i in range(2)]), "_vd", 2, 1)
+        bs = mat(stage([(f"_b{i}_0", bvec[i]) for i in range(P)]), "_b", P, 1)
+        if P == 2:
+            vdot = As.adjugate() * bs / As.det()
+            vds = mat(stage([(f"_vd{i}_0", vdot[i]) for i in range(2)]), "_vd", 2, 1)
+        else:  # Rᵀ D R is symmetric positive definite: its Cholesky factorization
+            vds = solve(As, bs, "vd")
         # (2) λ of F: (J Jᵀ)⁻¹ J (D q̈ + h − F)
         qdd = Rs * vds + Rdvs
         JJ = Js * Js.T
@@ -659,18 +775,50 @@ def generate_plant_source(N: int, m: int, q: tuple[Any, ...], R: Any, J: Any, B:
         fns.append(body(Function("wdyn", [*w_args, *tail]), True))
     # the semi-implicit Euler step v⁺ = v + h v̇, q⁺ = q + h R(q) v⁺
     qa = sp.symbols(f"q0:{N}")
-    ra = sp.Matrix(N, 2, lambda i, c: sp.Symbol(f"r{i}_{c}"))
-    v0, v1, vd0, vd1, dt, w0, w1 = sp.symbols("v0 v1 vd0 vd1 dt w0 w1")
+    ra = sp.Matrix(N, P, lambda i, c: sp.Symbol(f"r{i}_{c}"))
+    vs, vds_, ws_ = (sp.symbols(f"{x}0:{P}") for x in ("v", "vd", "w"))
+    dt = sp.Symbol("dt")
     adv = Function(
-        "advance", [*(str(x) for x in qa), *(str(x) for x in ra), "v0", "v1", "vd0", "vd1", "dt"]
+        "advance",
+        [*(str(x) for x in qa), *(str(x) for x in ra), *map(str, vs), *map(str, vds_), "dt"],
     )
-    adv.assign("w0", v0 + dt * vd0)
-    adv.assign("w1", v1 + dt * vd1)
-    adv.returns([qa[i] + dt * (ra[i, 0] * w0 + ra[i, 1] * w1) for i in range(N)] + [w0, w1])
+    for c in range(P):
+        adv.assign(f"w{c}", vs[c] + dt * vds_[c])
+    adv.returns(
+        [
+            qa[i] + dt * sum((ra[i, c] * ws_[c] for c in range(1, P)), ra[i, 0] * ws_[0])
+            for i in range(N)
+        ]
+        + list(ws_)
+    )
     fns.append(adv)
     top = f"# generated by nhmf.fused (plant) for N = {N}, m = {m}, r = {r}; do not edit\n"
+    top += f"P_INPUTS = {P}\n" if P != 2 else ""
     c_fns = [f.c() for f in fns] + loop_functions()
     return top + "\n\n".join(f.python() for f in fns) + module_tail(c_fns)
+
+
+def _block_solve(W: Any, w: Any) -> Any:
+    """W x = w for the wheel step's Rᵀ B (p × p): its adjugate for p = 2; for a mobile
+    manipulator's [[W_b, 0], [0, I]] (structural zeros and ones, :mod:`nhmf.arm`) the
+    base block's adjugate and x_a = w_a."""
+    import sympy as sp
+
+    p = W.shape[0]
+    if p == 2:
+        return W.adjugate() * w / W.det()
+    if not (
+        W[2:, :2] == sp.zeros(p - 2, 2) and W[:2, 2:] == sp.zeros(2, p - 2)
+        and W[2:, 2:] == sp.eye(p - 2)
+    ):  # fmt: skip
+        raise _NoPlant("Rᵀ B is not [[W_b, 0], [0, I]]")
+    Wb = W[:2, :2]
+    xb = Wb.adjugate() * w[:2, 0] / Wb.det()
+    return sp.Matrix([*xb, *w[2:, 0]])
+
+
+class _NoPlant(Exception):
+    """The constraints' plant step is not generated (its source is then NO_CODE)."""
 
 
 def loop_functions() -> list[Any]:
@@ -720,9 +868,9 @@ def build_plant(constraints: Any) -> FusedPlant | None:
     :func:`build`)."""
     N, m = int(constraints.n), int(constraints.m)
     hook = getattr(constraints, "symbolic", None)
-    if N > PLANT_MAX_N or m > PLANT_MAX_M or constraints.p != 2 or hook is None:
+    if N > PLANT_MAX_N or m > PLANT_MAX_M or constraints.p < 2 or hook is None:
         return None
-    if not describes_itself(constraints, ("R", "J", "Rdot", "velocities")):
+    if not _constraints_describe_themselves(constraints):
         return None
     fp = _fingerprint(constraints)
     if fp is not None:
@@ -745,13 +893,20 @@ def _plant_source(constraints: Any, *, cached: bool = False) -> str | None:
     if ex is None or "J" not in ex:
         return None
     R, J = sp.Matrix(ex["R"]), sp.Matrix(ex["J"])
-    if R.shape != (N, 2) or J.shape != (m, N):
+    P = int(constraints.p)
+    if R.shape != (N, P) or J.shape != (m, N):
         return None
     # the wheel-actuated step for two actuators (square Rᵀ B); else wheels stay numeric
     B = sp.Matrix(ex["B"]) if "B" in ex else None
-    if B is not None and B.shape != (N, 2):
+    if B is not None and B.shape != (N, P):
         B = None
-    make = functools.partial(generate_plant_source, N, m, q, R, J, B)
+
+    def make() -> str:
+        try:
+            return generate_plant_source(N, m, q, R, J, B)
+        except _NoPlant:  # no wheel-actuated step: the generalized one alone
+            return generate_plant_source(N, m, q, R, J, None)
+
     if not cached:
         return make()
     here = Path(__file__)
@@ -768,7 +923,8 @@ def _compile_plant(src: str, N: int, m: int) -> FusedPlant | None:
     exec(compile(src, f"<nhmf fused plant N={N}>", "exec"), vars(math) | namespace, namespace)
     if namespace.get("NO_CODE"):
         return None
-    r = 2 if "wdyn" in namespace else 0
+    p = int(namespace.get("P_INPUTS", 2))
+    r = p if "wdyn" in namespace else 0
     return FusedPlant(
         c_functions=c_functions(namespace),
         kin=namespace["kin"],
@@ -779,4 +935,5 @@ def _compile_plant(src: str, N: int, m: int) -> FusedPlant | None:
         source=src,
         r=r,
         wdyn=namespace.get("wdyn"),
+        p=p,
     )
