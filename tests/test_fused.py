@@ -320,3 +320,19 @@ def test_an_arm_on_a_base_with_an_inherited_symbolic_hook_keeps_the_numeric_path
     assert fused.build_plant(ArmConstraints(TrolleyConstraints(), 2)) is not None
     assert fused.build_plant(ArmConstraints(Rotated(), 2)) is None
     assert fused.build(ArmConstraints(Rotated(), 2), parts["chained"]) is None
+
+
+def test_a_source_edited_while_the_process_runs_keeps_the_key_of_the_loaded_code(tmp_path):
+    """The cache key is the digest of a module as the process loaded it: an edit after
+    that must not file the loaded (old) code's output under the edited file's key."""
+    from nhmf import fused
+
+    src = tmp_path / "mod.py"
+    src.write_text("x = 1\n")
+    first = fused._digest(str(src))
+    src.write_text("x = 2\n")
+    assert fused._digest(str(src)) == first
+    other = tmp_path / "other.py"
+    other.write_text("x = 2\n")
+    assert fused._digest(str(other)) != first  # the digest does see the contents
+    assert fused._digest.cache_info().currsize >= len(fused._SOURCES) + 2  # read at import

@@ -163,12 +163,32 @@ def _plain(x: Any) -> str | None:
         mod = sys.modules.get(cls.__module__)
         path = getattr(mod, "__file__", None)
         if cls.__module__ != "builtins" and path and not path.endswith(".so"):
-            code.append(hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16])
+            code.append(_digest(path))
     return f"{type(x).__module__}.{type(x).__qualname__}[{','.join(code)}]{texts}"
 
 
 #: the modules whose code the generated functions are printed from (the cache keys)
 _SOURCES = ("fused.py", "codegen.py", "controller.py", "baselines.py", "conditions.py")
+
+
+@functools.cache
+def _digest(path: str) -> str:
+    """The digest of the file at ``path`` as this process first read it: a source edited
+    while the process runs keeps the key of the code the process has loaded (a key read
+    afresh would file the old code's output under the new code's name)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def _prime_digests() -> None:
+    """Read the digests of the loaded nhmf modules now (at import, nearest their loading)."""
+    for name, mod in list(sys.modules.items()):
+        path = getattr(mod, "__file__", None)
+        if name.startswith("nhmf") and path and path.endswith(".py"):
+            _digest(path)
+    here = Path(__file__)
+    for f in _SOURCES:
+        if here.with_name(f).is_file():
+            _digest(str(here.with_name(f)))
 
 
 def _fingerprint(*objs: Any) -> str | None:
@@ -181,7 +201,7 @@ def _fingerprint(*objs: Any) -> str | None:
     if None in texts:
         return None
     here = Path(__file__)
-    parts = [here.with_name(f).read_bytes() for f in _SOURCES]
+    parts = [_digest(str(here.with_name(f))).encode() for f in _SOURCES]
     parts += [version("sympy").encode(), *(t.encode() for t in texts if t)]
     return hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
 
@@ -244,7 +264,7 @@ def _key(N: int, n: int, ex: dict[str, Any], law_src: str) -> str:
 
     consts = repr((PHI_VSCALE, PHI_ASCALE, PHI_W1, PHI_W2)).encode()  # baked into the code
     here = Path(__file__)
-    parts = [here.with_name(f).read_bytes() for f in _SOURCES]
+    parts = [_digest(str(here.with_name(f))).encode() for f in _SOURCES]
     parts.append(law_src.encode())
     parts += [sp.__version__.encode(), consts]
     for name in ("R", "psi", "Omega1", "M", "chart"):
@@ -910,7 +930,10 @@ def _plant_source(constraints: Any, *, cached: bool = False) -> str | None:
     if not cached:
         return make()
     here = Path(__file__)
-    parts = [here.with_name(f).read_bytes() for f in ("fused.py", "codegen.py", "controller.py")]
+    parts = [
+        _digest(str(here.with_name(f))).encode()
+        for f in ("fused.py", "codegen.py", "controller.py")
+    ]
     parts.append(sp.__version__.encode())
     parts += [sp.srepr(R).encode(), sp.srepr(J).encode(), sp.srepr(B).encode()]
     digest = hashlib.sha256(b"\0".join(parts)).hexdigest()[:16]
@@ -937,3 +960,6 @@ def _compile_plant(src: str, N: int, m: int) -> FusedPlant | None:
         wdyn=namespace.get("wdyn"),
         p=p,
     )
+
+
+_prime_digests()
