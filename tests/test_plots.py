@@ -693,8 +693,9 @@ def test_ticks_follow_the_limits_and_scale_when_drawn():
 
 def test_the_lean_import_of_the_command_draws_the_same_pixels(tmp_path):
     """nhmf's command imports matplotlib without the 3-D toolkit and the generated
-    docstrings (plots.lean_matplotlib_import): the figures are the same, pixel for pixel,
-    and the process is left as it was (kwdoc restored, mplot3d importable)."""
+    docstrings and set() signatures (plots.lean_matplotlib_import): the figures are the
+    same, pixel for pixel, set() works, and the process is left as it was (kwdoc and
+    the signature hook restored, mplot3d importable)."""
     import subprocess
     import sys
 
@@ -706,6 +707,12 @@ if sys.argv[1] == "lean":
     import matplotlib.artist
     assert "mpl_toolkits.mplot3d" not in sys.modules
     assert matplotlib.artist.kwdoc.__name__ == "kwdoc"  # restored
+    from matplotlib.artist import Artist
+    from matplotlib.lines import Line2D
+    assert "_update_set_signature_and_docstring" in Artist.__dict__  # restored
+    line = Line2D([0, 1], [0, 1])
+    line.set(color="red", lw=3.0)  # set() without its generated signature works
+    assert line.get_color() == "red" and line.get_linewidth() == 3.0
 fig = plots.fig4_force_error(paper.simulate(t_end=1.0))
 fig.canvas.draw()
 np.save(sys.argv[2], np.asarray(fig.canvas.buffer_rgba()))
@@ -750,3 +757,62 @@ def test_the_legend_leaves_the_start_visible_when_every_corner_holds_an_event_ma
     once = dict(zip(labels, handles, strict=True))
     legend = plots._legend(ax, list(once.values()), list(once.keys()))
     assert legend._loc != 10  # matplotlib's code of "center": over the start
+
+
+def test_the_png_writer_stores_the_exact_pixels_with_the_resolution_and_text():
+    """plots._png_bytes (unfiltered rows, zlib): Pillow reads back the very pixels, as
+    RGB when opaque and RGBA otherwise, with the dpi and the text entries."""
+    import io
+
+    from PIL import Image
+
+    rng = np.random.default_rng(3)
+    for opaque in (True, False):
+        rgba = rng.integers(0, 256, size=(17, 23, 4), dtype=np.uint8)
+        if opaque:
+            rgba[..., 3] = 255
+        data = plots._png_bytes(rgba, dpi=120.0, text={"Software": "nhmf test"})
+        image = Image.open(io.BytesIO(data))
+        image.load()
+        assert image.mode == ("RGB" if opaque else "RGBA") and image.size == (23, 17)
+        assert np.array_equal(np.asarray(image), rgba[..., :3] if opaque else rgba)
+        assert image.info["Software"] == "nhmf test"
+        assert image.info["dpi"] == pytest.approx((120.0, 120.0), abs=0.02)
+    with pytest.raises(ValueError, match="H×W×4 uint8"):
+        plots._png_bytes(np.zeros((4, 4, 3), dtype=np.uint8), dpi=120.0)
+
+
+def test_a_saved_figure_has_the_pixels_of_its_canvas(tmp_path):
+    from PIL import Image
+
+    fig = plots.fig_lyapunov(results())
+    (path,) = plots.save_figure(fig, tmp_path / "v")
+    saved = np.asarray(Image.open(path))
+    assert np.array_equal(saved, np.asarray(fig.canvas.buffer_rgba())[..., :3])
+
+
+def test_panels_without_prototype_ticks_draw_the_pixels_of_matplotlibs_axes(monkeypatch):
+    """The panels' Axes (plots._axes_class) build no tick artists, yet a figure's pixels
+    are those of matplotlib's own Axes (spines at the axes' edges, labels in place); a
+    locator set by a user draws matplotlib's ticks again."""
+    from matplotlib.axes import Axes
+    from matplotlib.ticker import AutoLocator
+
+    def pixels(fig):
+        fig.canvas.draw()
+        return np.asarray(fig.canvas.buffer_rgba()).copy()
+
+    lean = plots.fig3_errors(results())
+    assert all(not ax.xaxis.majorTicks and not ax.yaxis.minorTicks for ax in lean.axes)
+    lean_pixels = pixels(lean)
+    monkeypatch.setattr(plots, "_axes_class", lambda: Axes)
+    plain = plots.fig3_errors(results())
+    assert type(plain.axes[0]) is Axes
+    assert np.array_equal(lean_pixels, pixels(plain))
+    monkeypatch.undo()
+    fig = plots.fig_torques(results())
+    ax = fig.axes[0]
+    ax.xaxis.set_major_locator(AutoLocator())
+    pixels(fig)
+    assert ax.xaxis.get_ticks_position() == "bottom"
+    assert len([t for t in ax.get_xticklabels() if t.get_text()]) >= 3
