@@ -70,6 +70,26 @@ def test_help_is_fast_and_light():
     assert out.strip() == "[]"
 
 
+def test_the_program_skips_the_final_collection_and_a_call_from_python_does_not():
+    """The nhmf program (main() of sys.argv) freezes the garbage collector's objects at
+    exit (cli._no_collection_at_exit: the final collections would walk every figure
+    artist); main(argv) called from Python leaves the caller's collector alone."""
+    import atexit
+
+    before = atexit._ncallbacks()
+    assert main(["info", "trolley"]) == 0
+    assert atexit._ncallbacks() == before
+    code = (
+        "import atexit, gc, sys; from nhmf.cli import main; sys.argv = ['nhmf', 'info', "
+        "'trolley']; assert gc.get_freeze_count() == 0; code = main(); "
+        "atexit._run_exitfuncs(); print(code, gc.get_freeze_count() > 0)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    assert out.split()[-2:] == ["0", "True"]
+
+
 def test_paper_writes_figures_and_json(tmp_path, capsys):
     import json
 

@@ -47,6 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.cleanup = contextlib.ExitStack()  # what a command holds until it ends (its --out)
     if args.as_program:
         _stop_on_signals()
+        _no_collection_at_exit()
     token = SURFACE.set("cli")  # hints name command-line options, not Python keywords
     shown = PROGRESS.set(lambda m: print(f"nhmf: {m}", file=sys.stderr, flush=True))
     from ..urdf import XACRO_ARGS
@@ -117,6 +118,20 @@ def _stop_on_signals() -> None:
 
     for s in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, stop)
+
+
+def _no_collection_at_exit() -> None:
+    """At the program's exit, first move every object into the cyclic garbage
+    collector's permanent generation (``gc.freeze``, an ``atexit`` handler: the last to
+    run), so that the interpreter's final collections do not walk them: with figures
+    drawn (matplotlib's modules and the figures' artists, in reference cycles) they cost
+    0.2 s CPU, a fifth of the figures' cost (issue #30).  The memory goes back to the
+    operating system as it does anyway; the other exit handlers, the closing of files
+    and the flushing of the streams are unchanged (nhmf's own files are closed by then)."""
+    import atexit
+    import gc
+
+    atexit.register(gc.freeze)
 
 
 if __name__ == "__main__":  # pragma: no cover
