@@ -760,24 +760,20 @@ def test_the_legend_leaves_the_start_visible_when_every_corner_holds_an_event_ma
 
 
 def test_the_png_writer_stores_the_exact_pixels_with_the_resolution_and_text():
-    """plots._png_bytes (unfiltered rows, zlib): Pillow reads back the very pixels, as
-    RGB when opaque and RGBA otherwise, with the dpi and the text entries."""
+    """plots._png_bytes (unfiltered rows, zlib): Pillow reads back the very RGBA pixels,
+    with the dpi and the text entries."""
     import io
 
     from PIL import Image
 
-    rng = np.random.default_rng(3)
-    for opaque in (True, False):
-        rgba = rng.integers(0, 256, size=(17, 23, 4), dtype=np.uint8)
-        if opaque:
-            rgba[..., 3] = 255
-        data = plots._png_bytes(rgba, dpi=120.0, text={"Software": "nhmf test"})
-        image = Image.open(io.BytesIO(data))
-        image.load()
-        assert image.mode == ("RGB" if opaque else "RGBA") and image.size == (23, 17)
-        assert np.array_equal(np.asarray(image), rgba[..., :3] if opaque else rgba)
-        assert image.info["Software"] == "nhmf test"
-        assert image.info["dpi"] == pytest.approx((120.0, 120.0), abs=0.02)
+    rgba = np.random.default_rng(3).integers(0, 256, size=(17, 23, 4), dtype=np.uint8)
+    data = plots._png_bytes(rgba, dpi=120.0, text={"Software": "nhmf test"})
+    image = Image.open(io.BytesIO(data))
+    image.load()
+    assert image.mode == "RGBA" and image.size == (23, 17)
+    assert np.array_equal(np.asarray(image), rgba)
+    assert image.info["Software"] == "nhmf test"
+    assert image.info["dpi"] == pytest.approx((120.0, 120.0), abs=0.02)
     with pytest.raises(ValueError, match="H×W×4 uint8"):
         plots._png_bytes(np.zeros((4, 4, 3), dtype=np.uint8), dpi=120.0)
 
@@ -788,7 +784,7 @@ def test_a_saved_figure_has_the_pixels_of_its_canvas(tmp_path):
     fig = plots.fig_lyapunov(results())
     (path,) = plots.save_figure(fig, tmp_path / "v")
     saved = np.asarray(Image.open(path))
-    assert np.array_equal(saved, np.asarray(fig.canvas.buffer_rgba())[..., :3])
+    assert np.array_equal(saved, np.asarray(fig.canvas.buffer_rgba()))
 
 
 def test_panels_without_prototype_ticks_draw_the_pixels_of_matplotlibs_axes(monkeypatch):
