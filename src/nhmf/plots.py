@@ -20,10 +20,15 @@ finer than the figure's pixel columns, the first, last, smallest and largest val
 curve, so the drawn line has the same extremes and the same pixels as the full one at a
 fraction of the points (a 20,000-sample run draws ≤ 4 points per bin).  Panels sit at
 fixed margins (no layout engine measuring every text), titles at a fixed height, tick
-labels of log axes are plain text (10⁻³, not mathtext), minor ticks are off.
+labels of log axes are plain text (10⁻³, not mathtext), minor ticks are off; the panels'
+Axes build no tick artists of matplotlib's (:func:`_axes_class`: each axis' ticks and grid
+are one artist, :class:`_AxisTicksMixin`, its labels measured once per canvas).
 :func:`write_figures` draws each figure once, figures of one size on one canvas, with the
 mathtext layouts of earlier runs (:class:`_MathtextLayouts`); the PNGs have ``savefig``'s
-pixels.  Every function returns the matplotlib ``Figure`` so tests can inspect axes and labels.
+pixels, deflated without Pillow's per-row filter search (:func:`_png_bytes`).  The
+``nhmf`` command imports matplotlib without what only ``help()`` reads
+(:func:`lean_matplotlib_import`).  Every function returns the matplotlib ``Figure`` so
+tests can inspect axes and labels.
 """
 
 from __future__ import annotations
@@ -529,7 +534,7 @@ def _text(renderer: Any, gc: Any, x: float, y: float, text: str, prop: Any) -> N
     renderer.draw_text(gc, x, y, text, prop, 0.0, ismath=False)
 
 
-#: renderer -> {(text, font properties, dpi): (width, height, descent) [px]}
+#: renderer -> {(text, font properties, dpi, hinting): (width, height, descent) [px]}
 _EXTENTS: Any = None
 
 
@@ -543,8 +548,10 @@ def _extent(renderer: Any, text: str, prop: Any) -> tuple[float, float, float]:
     global _EXTENTS
     if _EXTENTS is None:
         _EXTENTS = weakref.WeakKeyDictionary()
+    import matplotlib
+
     known = _EXTENTS.setdefault(renderer, {})
-    key = (text, prop.copy(), renderer.dpi)
+    key = (text, prop.copy(), renderer.dpi, matplotlib.rcParams["text.hinting"])
     if key not in known:
         known[key] = renderer.get_text_width_height_descent(text, prop, ismath=False)
     return known[key]
