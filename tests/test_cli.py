@@ -76,6 +76,7 @@ def test_the_program_skips_the_final_collection_and_a_call_from_python_does_not(
     artist); main(argv) called from Python leaves the caller's collector alone."""
     import atexit
 
+    assert main(["info", "trolley"]) == 0  # (modules that register at first import)
     before = atexit._ncallbacks()
     assert main(["info", "trolley"]) == 0
     assert atexit._ncallbacks() == before
@@ -88,6 +89,26 @@ def test_the_program_skips_the_final_collection_and_a_call_from_python_does_not(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout
     assert out.split()[-2:] == ["0", "True"]
+
+
+def test_the_program_freezes_the_collector_before_its_figures_only(tmp_path):
+    """Before drawing figures the program moves its objects into the collector's
+    permanent generation (cli._common.write_results: the full collection that importing
+    matplotlib triggers would walk them all); without figures, or from Python, no."""
+    import gc
+
+    frozen = gc.get_freeze_count()
+    assert main(["paper", "--t-end", "0.05", "--out", str(tmp_path / "py")]) == 0
+    assert gc.get_freeze_count() == frozen  # a call from Python: the caller's collector
+    code = (
+        "import gc, sys; from nhmf.cli import main; sys.argv = ['nhmf', 'paper', '--t-end', "
+        "'0.05', '--out', sys.argv[1], *sys.argv[2:]]; code = main(); "
+        "print(code, gc.get_freeze_count() > 0)"
+    )
+    for extra, frozen_after in (([], "True"), (["--no-figures"], "False")):
+        run = [sys.executable, "-c", code, str(tmp_path / f"p{len(extra)}"), *extra]
+        out = subprocess.run(run, capture_output=True, text=True, check=True).stdout
+        assert out.split()[-2:] == ["0", frozen_after], out
 
 
 def test_paper_writes_figures_and_json(tmp_path, capsys):

@@ -8,7 +8,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from ._common import CONTROLLERS, SYSTEMS, TRAJECTORIES, default_out
+from ._common import CONTROLLERS, PROGRAM, SYSTEMS, TRAJECTORIES, default_out
 
 __all__ = ["CONTROLLERS", "SYSTEMS", "TRAJECTORIES", "build_parser", "default_out", "main"]
 
@@ -49,6 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _stop_on_signals()
         _no_collection_at_exit()
     token = SURFACE.set("cli")  # hints name command-line options, not Python keywords
+    program = PROGRAM.set(args.as_program)
     shown = PROGRESS.set(lambda m: print(f"nhmf: {m}", file=sys.stderr, flush=True))
     from ..urdf import XACRO_ARGS
 
@@ -98,6 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         XACRO_ARGS.reset(xacro_token)
         PROGRESS.reset(shown)
         SURFACE.reset(token)
+        PROGRAM.reset(program)
 
 
 class Stopped(KeyboardInterrupt):

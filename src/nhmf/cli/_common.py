@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable, Sequence
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,11 @@ CONTROLLERS = ("robust", "adaptive", "computed-torque", "kinematic-pd")
 #: ``--controller`` choices: CONTROLLERS and the short names of
 #: ``nhmf.baselines.CONTROLLER_ALIASES`` (pd)
 CONTROLLER_CHOICES = ("robust", "adaptive", "computed-torque", "pd", "kinematic-pd")
+
+#: whether the command runs as the nhmf program itself (main() of sys.argv, set by
+#: :func:`nhmf.cli.main`), not called from Python: only then does a command tune the
+#: process' garbage collector
+PROGRAM: ContextVar[bool] = ContextVar("nhmf_program", default=False)
 
 #: the exit status of a run that failed on the way (diverged, left the chart) and kept
 #: its results up to the failure (0: done; 2: refused, nothing run; 130: Ctrl-C)
@@ -435,6 +441,12 @@ def write_results(
     if figures:
         from ..plots import lean_matplotlib_import, write_figures
 
+        if PROGRAM.get():  # the objects so far (numpy, Pinocchio, the results) into the
+            # collector's permanent generation: importing matplotlib and drawing allocate
+            # enough for a full collection, which would walk them all (0.1 s, issue #30)
+            import gc
+
+            gc.freeze()
         lean_matplotlib_import()  # this process draws figures only (no 3-D, no help())
         written += write_figures(results, out, formats=("png", "svg") if svg else ("png",))
     return written
