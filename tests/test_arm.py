@@ -3,6 +3,8 @@ motion, the law's V̇ identity over base and arm, the coupling, and bad input.""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -435,3 +437,242 @@ def test_a_bad_arm_trajectory_is_one_line_before_the_robot_is_read(
     assert main(["run", "tiago", *argv, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert match in err and len(err.splitlines()) == 1
+
+
+# ------------------------------------------------------------------ held-out robots
+HELD = Path(__file__).resolve().parent / "data" / "held_arm.urdf"  # what held-out robots broke
+
+
+def test_arm_all_takes_the_actuated_joints_and_leaves_what_cannot_be_driven():
+    """tests/data/held_arm.urdf: ``all`` keeps the prismatic lift, the continuous yaw
+    without limits, the revolute pitch (across the fixed joints between arm links) and the
+    gripper; it leaves the suspension and the caster swivel (they carry wheels), the wrist
+    with effort 0, the mimic twin, the three finger joints on one motor (tiago's hand) and
+    the camera pan no transmission names (tiago_dual's casters and suspension)."""
+    with pytest.warns(errors.UrdfWarning, match="'gripper_twin_joint' is held at 0"):
+        robot = read_robot(str(HELD), arm="all")  # the mimic twin of a free joint: said
+    assert [a.name for a in robot.arm] == [
+        "arm_lift_joint", "arm_yaw_joint", "arm_pitch_joint", "gripper_joint",
+    ]  # fmt: skip
+    assert [a.type for a in robot.arm] == ["prismatic", "continuous", "revolute", "prismatic"]
+    yaw = robot.arm[1]
+    assert (yaw.lower, yaw.upper, yaw.reference) == (None, None, 0.0)
+    assert robot.model.coordinate_names == ("x", "y", "theta", *(a.name for a in robot.arm))
+    for j in ("suspension_joint", "caster_swivel_joint", "camera_pan_joint", "finger_1_joint"):
+        assert j in robot.model.locked
+
+
+def test_the_coupled_drives_are_read_from_the_transmissions():
+    from nhmf.urdf import read_urdf
+
+    desc = read_urdf(HELD)
+    assert desc.coupled == (
+        (("finger_1_joint", "finger_2_joint", "finger_3_joint"), ("hand_motor",)),
+    )
+
+
+@pytest.mark.parametrize(
+    ("joint", "match"),
+    [
+        ("suspension_joint", "carries the wheel 'wheel_left_joint'"),
+        ("caster_swivel_joint", "carries the wheel 'caster_wheel_joint'"),
+        ("wrist_joint", r"passive \(its <limit effort> is 0\)"),
+        ("finger_2_joint", "shares the actuator hand_motor with 2 other joints"),
+        ("gripper_twin_joint", "mimics 'gripper_joint'"),
+        ("camera_pan_joint", "no <transmission>, <ros2_control> or drive plugin"),
+        ("caster_wheel_joint", r"is a wheel of held_arm \(caster\)"),
+        ("arm_mount_joint", "not a moving joint.*did you mean"),
+    ],
+)
+def test_a_joint_that_cannot_be_driven_is_one_line_that_says_what_to_do(joint, match):
+    with pytest.raises(errors.JointError, match=match) as info:
+        read_robot(str(HELD), arm=[joint])
+    text = str(info.value)
+    assert "\n" not in text
+    if "passive" in text or "carries" in text:
+        assert "leave it out of" in text
+
+
+@pytest.mark.filterwarnings("ignore::nhmf.errors.UrdfWarning")
+def test_arm_joints_in_any_order_and_on_two_branches_run(rng):
+    """Named in reverse order, on the arm and on the gripper: q keeps the model's order;
+    the sine of the continuous yaw (no limits) has its full stroke; a short run tracks."""
+    names = ["gripper_joint", "arm_yaw_joint", "arm_lift_joint"]
+    robot = read_robot(str(HELD), arm=names)
+    assert [a.name for a in robot.arm] == names[::-1]
+    motion = na.ArmMotion(robot.arm, "sine")
+    assert motion.stroke[1] == na.SINE_MAX_STROKE["continuous"]
+    r = _run(robot, "sine", t_end=2.0, offset=np.zeros(3))
+    idx = r.meta["arm"]["index"]
+    assert np.abs(r.q[:, idx] - r.q_d[:, idx]).max() < 5e-3
+    assert np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2]) < 1e-3
+
+
+@pytest.mark.filterwarnings("ignore::nhmf.errors.UrdfWarning")
+def test_tiago_all_leaves_the_hand_out():
+    """tiago's Hey5 hand: 36 joints on three motors (transmissions with one actuator for
+    six to 22 joints); ``all`` was 46 joints and ran for minutes, it is the torso, arm and head."""
+    robot = read_robot("tiago", arm="all")
+    names = [a.name for a in robot.arm]
+    assert len(names) == 10 and names[0] == "torso_lift_joint" and names[-1] == "head_2_joint"
+    assert not [n for n in names if n.startswith("hand_")]
+    with pytest.raises(errors.JointError, match="shares the actuator hand_index_motor"):
+        read_robot("tiago", arm=["hand_index_flex_1_joint"])
+
+
+# ------------------------------------------------------------------ switched paths
+def _dT(n, a):
+    T = np.eye(n)
+    T[:2, :2] = [[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]
+    return T
+
+
+def test_rotating_the_world_moves_the_base_only_and_leaves_the_arm_robot_invariant(tiago_arm, rng):
+    """T_α acts on (x, y, θ) and leaves the arm's joints alone: D(Tq) = dT D dTᵀ,
+    C(Tq, dT q̇) = dT C dTᵀ, G(Tq) = dT G, J(Tq) = J dTᵀ, R(Tq) = dT R, B(Tq) = dT B over
+    base and arm, and the plant gives the same ν̇ and λ (what chart switching rests on:
+    nhmf.arm.ArmSwitchedTrajectory)."""
+    from nhmf import switching
+    from nhmf.simulate import constrained_dynamics
+
+    model, cons = tiago_arm.model, tiago_arm.constraints
+    n = cons.n
+    for _ in range(5):
+        q, qdot = _state(tiago_arm, rng)
+        v = cons.velocities(q, qdot)
+        F = rng.normal(size=n)
+        a = float(rng.uniform(-4.0, 4.0))
+        T, qr, qdr = _dT(n, a), switching.rotate(q, a), switching.rotate_velocity(qdot, a)
+        np.testing.assert_array_equal(qr[3:], q[3:])  # the arm's coordinates are relative
+        np.testing.assert_allclose(qdr, T @ qdot, atol=1e-14)
+        np.testing.assert_allclose(model.D(qr), T @ model.D(q) @ T.T, atol=1e-11)
+        np.testing.assert_allclose(model.C(qr, qdr), T @ model.C(q, qdot) @ T.T, atol=1e-11)
+        np.testing.assert_allclose(model.G(qr), T @ model.G(q), atol=1e-11)
+        np.testing.assert_allclose(cons.J(qr), cons.J(q) @ T.T, atol=1e-13)
+        np.testing.assert_allclose(cons.R(qr), T @ cons.R(q), atol=1e-13)
+        np.testing.assert_allclose(cons.B(qr), T @ cons.B(q), atol=1e-13)
+        vdot, lam = constrained_dynamics(model, cons, q, v, F)
+        vdot_r, lam_r = constrained_dynamics(model, cons, qr, v, T @ F)
+        np.testing.assert_allclose(vdot_r, vdot, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(lam_r, lam, rtol=1e-10, atol=1e-10)
+    assert switching.planar_symmetry_error(cons) < 1e-12
+
+
+def test_a_switched_arm_path_keeps_the_arms_clock_in_every_segment(tiago_arm):
+    """The figure-eight with the arm: the base's plan, and in each segment (its t = 0 is
+    the world's t0) the base's rotated path with the arm's motion at t0 + t."""
+    from nhmf import switching
+
+    setup = tiago_arm.setup("figure-eight", t_end=20.0, arm_trajectory="sine")
+    traj = setup.trajectory
+    assert isinstance(traj, na.ArmSwitchedTrajectory)
+    assert isinstance(traj, switching.SwitchedTrajectory)
+    assert traj.plan(1e-3) == traj.base.plan(1e-3) and len(traj.switches) >= 5
+    for t0, alpha in traj.switches[1:4]:
+        seg, base = traj.segment(alpha, t0), traj.base.segment(alpha, t0)
+        for t in (0.0, 0.37, 1.0):
+            got, want = seg.at(t), base.at(t)
+            qa, qa_dot, qa_ddot = traj.motion.jet(t0 + t)
+            np.testing.assert_array_equal(got.y, want.y)
+            np.testing.assert_array_equal(got.q[:3], want.q)
+            np.testing.assert_array_equal(got.qa, qa)
+            np.testing.assert_array_equal(got.q[3:], qa)
+            np.testing.assert_array_equal(got.qa_dot, qa_dot)
+            np.testing.assert_array_equal(got.qa_ddot, qa_ddot)
+            assert got.alpha == want.alpha == alpha
+        world = traj.at(t0 + 0.2)  # the world's sample: q_d in the world, the same arm
+        np.testing.assert_allclose(world.q[3:], traj.motion.jet(t0 + 0.2)[0])
+    q0, qdot0 = setup.start()
+    assert q0.shape == qdot0.shape == (tiago_arm.model.n,)
+
+
+@pytest.fixture(scope="module")
+def switched_arm_run():
+    from nhmf import run
+
+    robot = read_robot("tiago", arm=["torso_lift_joint", "arm_1_joint", "arm_2_joint"])
+    r = run.simulate_urdf_base(robot, "figure-eight", t_end=9.0, arm_trajectory="sine")
+    return robot, r
+
+
+def test_the_arm_on_the_figure_eight_is_tracked_through_every_switch(switched_arm_run):
+    _, r = switched_arm_run
+    sw = r.meta["chart_switches"]
+    idx = r.meta["arm"]["index"]
+    e = np.linalg.norm(r.q[:, :2] - r.q_d[:, :2], axis=1)
+    ea = np.abs(r.q[:, idx] - r.q_d[:, idx]).max(axis=1)
+    assert len(sw) >= 3 and e[0] == pytest.approx(0.2) and ea[0] == 0.0
+    assert e[-1] < 3e-4 and ea[-1] < 4e-5  # 2.5e-4 m and 2.6e-5 (rad, m) at 9 s
+    assert np.ptp(r.q_d[:, idx], axis=0).min() > 0.05  # the arm did move
+    for s in sw:  # the state does not move at a switch: both errors are continuous
+        k = round(s["t"] / 1e-3)
+        assert abs(e[k] - e[k - 1]) < 5e-5 and abs(ea[k] - ea[k - 1]) < 2e-6  # one step
+        assert abs(r.q[k, 2] - s["alpha"]) < np.pi / 3 + 0.05
+
+
+def test_the_V_jump_with_the_arm_is_the_chart_change_and_bounded(switched_arm_run):
+    """As for the base (tests/test_switching.py): V_after is V of the same state in the
+    new chart, V_before in the old, and V_after ≤ c·V_before with c the chart change's
+    local constant (nhmf.switching.jump_constant over base and arm)."""
+    from nhmf import switching
+
+    robot, r = switched_arm_run
+    setup = robot.setup("figure-eight", t_end=9.0, arm_trajectory="sine")
+    traj, ctrl, model = setup.trajectory, setup.controller, setup.model
+    sw = r.meta["chart_switches"]
+    alphas = [traj.plan(1e-3)[0][1]] + [s["alpha"] for s in sw]
+    checked = 0
+    for i, s in enumerate(sw):
+        k = round(s["t"] / 1e-3)
+        state = (r.q[k], r.qdot[k], float(r.eta[k]))
+        v_new = switching.lyapunov(ctrl, model, traj, s["alpha"], s["t"], *state)
+        v_old = switching.lyapunov(ctrl, model, traj, alphas[i], s["t"], *state)
+        assert v_new == pytest.approx(s["V_after"], rel=1e-6)
+        assert v_old == pytest.approx(s["V_before"], rel=0.02)
+        assert s["V_after"] > s["V_before"]  # a jump, not round-off
+        c = switching.jump_constant(ctrl, model, traj, alphas[i], s["alpha"], s["t"])
+        assert 1.0 < c < 1e4
+        if s["V_before"] < 1e-5:  # the quadratic regime
+            assert s["V_after"] <= 1.2 * c * s["V_before"]
+            checked += 1
+    assert checked >= 1
+
+
+def test_a_csv_path_that_turns_past_the_threshold_takes_the_arm(tiago_arm):
+    """examples/rounded_square.csv turns through ±2π: the re-anchored chart with the arm
+    (it was refused: 'an arm runs on one chart')."""
+    from nhmf.trajectory import PathSamples
+
+    path = PathSamples.read_csv(
+        Path(__file__).resolve().parents[1] / "examples" / "rounded_square.csv"
+    )
+    setup = tiago_arm.setup(path, arm_trajectory="sine")
+    assert isinstance(setup.trajectory, na.ArmSwitchedTrajectory)
+    assert len(setup.trajectory.switches) >= 8
+    q0, _ = setup.start()
+    np.testing.assert_array_equal(q0[3:], setup.trajectory.at(0.0).qa)
+
+
+def test_nhmf_info_says_what_arm_all_frees_and_why_it_leaves_the_rest(capsys):
+    assert main(["info", str(HELD)]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "  arm (--arm all): 4 joint(s): arm_lift_joint, arm_yaw_joint, arm_pitch_joint, "
+        "gripper_joint\n" in out
+    )
+    assert "    left out: finger_1_joint, finger_2_joint, finger_3_joint (it shares the " in out
+    assert "    left out: suspension_joint (carries the wheel 'wheel_left_joint')\n" in out
+
+
+def test_the_diagonal_basis_scales_the_regressor_to_the_product_bit_for_bit(sine_setup, rng):
+    """Φ₁P with the arm's diagonal P (relative_basis) is a column scaling: the same numbers
+    as the dense product (the per-step path does not pay for an l×l product)."""
+    ctrl, robot = sine_setup.controller, sine_setup.robot
+    assert ctrl._basis_diag is not None
+    for _ in range(3):
+        q, qdot = _state(robot, rng)
+        z, z_dot = rng.normal(size=(2, robot.constraints.p))
+        R2, R2_dot = robot.constraints.R(q), rng.normal(size=(robot.model.n, robot.constraints.p))
+        got = ctrl.regressor(q, qdot, z, z_dot, R2, R2_dot)
+        want = robot.model.Phi(q, qdot, R2 @ z, R2 @ z_dot + R2_dot @ z) @ ctrl.basis
+        np.testing.assert_array_equal(got, want)

@@ -93,6 +93,7 @@ from .baselines import ComputedTorqueController, KinematicPDController
 from .constraints import NonholonomicConstraints
 from .controller import RobustMotionForceController
 from .errors import JointError, SettingError, TrajectoryError, UnknownJointError, setting
+from .switching import SwitchedTrajectory
 from .trajectory import Desired, Trajectory
 
 #: the built-in desired arm motions (``--arm-trajectory``; or a CSV path)
@@ -130,16 +131,20 @@ class ArmJoint:
 def arm_joint_names(desc: Any, classification: Any, arm: Sequence[str]) -> list[str]:
     """The free arm joints named by ``arm`` (or ``("all",)``: every actuated non-wheel
     joint), checked before any work: a name not in the file (did-you-mean), a wheel
-    (any role of :data:`WHEEL_ROLES`), a passive joint (``<mimic>`` follower, effort 0,
-    or no range of motion) is a :class:`JointError`, one line each."""
+    (any role of :data:`WHEEL_ROLES`), a joint that carries a wheel (a suspension, a
+    caster's swivel), or a passive joint (:func:`passive_reason`: a ``<mimic>`` follower,
+    no actuation evidence, a drive shared with more joints than actuators, effort 0, no
+    range of motion) is a :class:`JointError`, one line each; ``all`` leaves those out."""
     moving = {j.name: j for j in desc.moving_joints()}
     wheels = {r.wheel.joint: r.role for r in classification.roles if r.role in WHEEL_ROLES}
+    carries = _wheel_carriers(desc, wheels)
     names = [str(a) for a in arm]
     if names == ["all"]:
-        out = [j.name for j in desc.moving_joints() if j.name not in wheels and _passive(j) is None]
+        out = [nm for nm, why in arm_candidates(desc, classification) if why is None]
         if not out:
             raise JointError(
-                f"{desc.name} has no actuated non-wheel joint for {setting('arm')} all"
+                f"{desc.name} ({desc.origin.name}) has no actuated non-wheel joint for "
+                f"{setting('arm')} all"
             )
         return out
     if len(set(names)) != len(names) or not names:
@@ -161,14 +166,58 @@ def arm_joint_names(desc: Any, classification: Any, arm: Sequence[str]) -> list[
                 f"arm joint {nm!r} is a wheel of {desc.name} ({wheels[nm]}); an arm joint is "
                 "an actuated non-wheel joint"
             )
-        why = _passive(moving[nm])
+        if nm in carries:
+            raise JointError(
+                f"arm joint {nm!r} carries the wheel {carries[nm]!r} (a suspension or a swivel): "
+                "moving it would move the base's wheels; leave it out of "
+                f"{setting('arm')} (it stays locked)"
+            )
+        why = passive_reason(desc, moving[nm])
         if why is not None:
-            raise JointError(f"arm joint {nm!r} is passive ({why}); it cannot follow a motion")
+            raise JointError(
+                f"arm joint {nm!r} is passive ({why}); it cannot follow a motion: leave it out "
+                f"of {setting('arm')}"
+            )
     return names
 
 
-def _passive(joint: Any) -> str | None:
-    """Why ``joint`` cannot be driven (None: it can)."""
+def arm_candidates(desc: Any, classification: Any) -> list[tuple[str, str | None]]:
+    """Every moving non-wheel joint of ``desc`` in file order, with why it cannot be an
+    arm joint (None: ``--arm all`` takes it): it carries a wheel, or
+    :func:`passive_reason` (what ``nhmf info`` lists)."""
+    wheels = {r.wheel.joint for r in classification.roles if r.role in WHEEL_ROLES}
+    carries = _wheel_carriers(desc, dict.fromkeys(wheels, ""))
+    out: list[tuple[str, str | None]] = []
+    for j in desc.moving_joints():
+        if j.name in wheels:
+            continue
+        if j.name in carries:
+            out.append((j.name, f"carries the wheel {carries[j.name]!r}"))
+        else:
+            out.append((j.name, passive_reason(desc, j)))
+    return out
+
+
+def _wheel_carriers(desc: Any, wheels: dict[str, str]) -> dict[str, str]:
+    """Moving joints between the root and a wheel, by name -> the first wheel below."""
+    out: dict[str, str] = {}
+    parent = desc.parent_joint
+    for wheel in wheels:
+        link = desc.joint(wheel).parent
+        while link in parent:
+            j = parent[link]
+            if j.type != "fixed":
+                out.setdefault(j.name, wheel)
+            link = j.parent
+    return out
+
+
+def passive_reason(desc: Any, joint: Any) -> str | None:
+    """Why ``joint`` of ``desc`` cannot be driven as an arm joint (None: it can): a
+    ``<mimic>`` follower; a file with actuation evidence (:meth:`nhmf.urdf.UrdfDescription.actuated`)
+    that does not name it; one of a group of joints driven by fewer actuators
+    (:attr:`nhmf.urdf.UrdfDescription.coupled`); ``<limit effort>`` 0; limits that leave
+    no motion; a type other than revolute, continuous or prismatic."""
     if joint.mimic is not None:
         return f"it mimics {joint.mimic[0]!r}"
     if joint.effort is not None and joint.effort <= 0:
@@ -177,6 +226,17 @@ def _passive(joint: Any) -> str | None:
         return f"its limits [{joint.lower:g}, {joint.upper:g}] leave no motion"
     if joint.type not in SINE_MAX_STROKE:
         return f"type {joint.type!r}"
+    for joints, actuators in getattr(desc, "coupled", ()):
+        if joint.name in joints:
+            return (
+                f"it shares {'the actuator' if len(actuators) == 1 else 'the actuators'} "
+                f"{', '.join(actuators)} with {len(joints) - 1} other joints: an underactuated "
+                "drive, one motor for several joints"
+            )
+    if desc.actuated(joint.name) is False:
+        if desc.transmissions:
+            return "no <transmission>, <ros2_control> or drive plugin of the file names it"
+        return "it has no <limit effort> where other joints of the file have one"
     return None
 
 
@@ -358,24 +418,68 @@ class ArmDesired(Desired):
 
 
 class ArmTrajectory(Trajectory):
-    """The base's trajectory and the arm's :class:`ArmMotion`, sampled together."""
+    """The base's trajectory and the arm's :class:`ArmMotion`, sampled together; ``t0``
+    [s] shifts the arm's clock (a segment of a switched path, whose t = 0 is the world's
+    t0: :class:`ArmSwitchedTrajectory`)."""
 
-    def __init__(self, base: Trajectory, motion: ArmMotion) -> None:
+    name: Any
+
+    def __init__(self, base: Trajectory, motion: ArmMotion, *, t0: float = 0.0) -> None:
         self.base = base
         self.motion = motion
+        self.t0 = float(t0)
         self.n = base.n
         self.chained = getattr(base, "chained", None)
         self.name = getattr(base, "name", None)
 
     def at(self, t: float) -> ArmDesired:
         d = self.base.at(t)
-        qa, qa_dot, qa_ddot = self.motion.jet(t)
+        qa, qa_dot, qa_ddot = self.motion.jet(t + self.t0)
         q = None if d.q is None else np.concatenate([d.q, qa])
         qdot = None if d.qdot is None else np.concatenate([d.qdot, qa_dot])
         return ArmDesired(
             y=d.y, ud1=d.ud1, ud2=d.ud2, q=q, qdot=qdot, alpha=d.alpha,
             qa=qa, qa_dot=qa_dot, qa_ddot=qa_ddot,
         )  # fmt: skip
+
+
+def arm_trajectory(base: Trajectory, motion: ArmMotion) -> ArmTrajectory:
+    """The base's trajectory with the arm's motion: an :class:`ArmSwitchedTrajectory`
+    when the base's path switches charts, else an :class:`ArmTrajectory`."""
+    if isinstance(base, SwitchedTrajectory):
+        return ArmSwitchedTrajectory(base, motion)
+    return ArmTrajectory(base, motion)
+
+
+class ArmSwitchedTrajectory(ArmTrajectory, SwitchedTrajectory):
+    r"""A base path tracked in the re-anchored forward chart (:mod:`nhmf.switching`) with
+    the arm's motion.
+
+    The chart switch rotates the base's world coordinates only: T_α acts on (x, y, θ)
+    and leaves the arm's joint coordinates — relative angles and strokes — and their
+    desired motion q_a,d(t) alone, dT_α = diag(R(−α), 1, I).  The arm's bodies ride on
+    the base, gravity is vertical, so D, C, G of the whole robot are T_α-equivariant as
+    the base's are (D(T q) = dT D dTᵀ, C(T q, dT q̇) = dT C dTᵀ, G(T q) = dT G), and so
+    are J = [J_b 0], R and B (their arm blocks are the identity, untouched by dT):
+    the chart anchored at α is the loop of :class:`ArmMotionForceController` in the
+    world rotated by α, and the switching argument of :mod:`nhmf.switching` carries over.
+    At a switch only the base's part of V changes: e_a and ũ_a = q̇_a − z_a are the same
+    in every chart, V₁'s base part and the base rows of ũ change as for the base alone
+    (``tests/test_arm.py`` checks the identities and the bound V_after ≤ c·V_before).
+
+    ``plan``, ``switches``, ``threshold``, ``dwell_bound`` and ``alpha_at`` are the base
+    path's; :meth:`segment` adds the arm's motion on the segment's clock."""
+
+    def __init__(self, base: Any, motion: ArmMotion) -> None:
+        ArmTrajectory.__init__(self, base, motion)
+        self.path, self.t_end, self.threshold = base.path, base.t_end, base.threshold
+        self._plans, self.switches, self.chart = base._plans, base.switches, base.chart
+
+    def segment(self, alpha: float, t0: float) -> ArmTrajectory:  # type: ignore[override]
+        """The base's path in the chart anchored at ``alpha`` from t0 [s], with the arm's
+        desired motion from t0."""
+        base: Any = self.base
+        return ArmTrajectory(base.segment(alpha, t0), self.motion, t0=t0)
 
 
 # ---------------------------------------------------------------- the constraints

@@ -192,6 +192,7 @@ def _base(desc: Any, **base: Any) -> tuple[list[str], int]:
         f"  torque limits {list(d.effort)} N m; passive wheels (ignored for the constraints): "
         + (", ".join(d.casters) if d.casters else "none")
     )
+    lines += arm_lines(desc, cls)
     if d.kind == "skid-steer":
         lines.append(
             "  skid-steer approximation: the unicycle at the wheel group's centre with the "
@@ -215,6 +216,25 @@ def _base(desc: Any, **base: Any) -> tuple[list[str], int]:
             "locked (at 0, or --lock)"
         )
     return lines, 0
+
+
+def arm_lines(desc: Any, classification: Any) -> list[str]:
+    """What ``--arm all`` frees (:func:`nhmf.arm.arm_candidates`) and what it leaves out,
+    grouped by why."""
+    from .arm import arm_candidates
+
+    cands = arm_candidates(desc, classification)
+    if not cands:
+        return []
+    free = [n for n, why in cands if why is None]
+    lines = [f"  arm (--arm all): {len(free)} joint(s)" + (": " + ", ".join(free) if free else "")]
+    out: dict[str, list[str]] = {}
+    for name, why in cands:
+        if why is not None:
+            out.setdefault(why, []).append(name)
+    for why, names in out.items():
+        lines.append(f"    left out: {', '.join(names)} ({why})")
+    return lines
 
 
 def _vec(v: np.ndarray) -> str:

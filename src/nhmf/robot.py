@@ -282,11 +282,6 @@ class Robot:
                 if isinstance(arm_trajectory, ArmMotion)
                 else arm_motion(arm_trajectory, self.arm)
             )
-            if trajectory == "figure-eight":
-                raise SettingError(
-                    "an arm runs on one chart: the figure-eight switches charts (use circle or "
-                    "lane-change with --arm)"
-                )
         elif arm_trajectory != "hold":
             raise SettingError(
                 f"{self.name} is read without an arm: {option('arm_trajectory')} needs {option('arm')}"
@@ -328,18 +323,12 @@ class Robot:
         default = urdf_gains(sc, rigid)
         beta = law.beta if basis is None else beta0
         if motion is not None:
-            from .arm import ArmTrajectory, make_arm_controller, relative_basis
-            from .switching import SwitchedTrajectory
+            from .arm import arm_trajectory, make_arm_controller, relative_basis
 
-            if isinstance(traj, SwitchedTrajectory):
-                raise SettingError(
-                    "an arm runs on one chart: this path needs chart switching (give one that "
-                    "keeps moving along x or keeps turning one way)"
-                )
             basis, beta = relative_basis(law)  # ρ relative per parameter (arm.relative_basis)
             rho = sc.rho_fraction * float(np.linalg.norm(relative_basis(rigid)[1]))
             default = replace(default, rho=rho, eps=max(URDF_EPS, rho))
-            traj = ArmTrajectory(traj, motion)
+            traj = arm_trajectory(traj, motion)
             g = resolve_gains(default, gains)
             ctrl = make_arm_controller(
                 controller, law, self.constraints, chained, g, basis=basis, beta0=beta,

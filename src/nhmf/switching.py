@@ -423,8 +423,17 @@ def jump_constant(
     cons = controller.constraints
     des = trajectory.segment(alpha_new, 0.0).at(t)
     qd = rotate(des.q, -alpha_new)
-    R2 = cons.R(qd) @ trajectory.chained.omega1(rotate(qd, alpha_new))
-    vd = cons.velocities(qd, R2 @ np.array([des.ud1[0], des.ud2[0]]))
+    # a base carrying an arm (nhmf.arm.ArmConstraints): the base's desired velocities from
+    # its chained inputs, the arm's its desired joint rates (T_alpha leaves them alone)
+    base = getattr(cons, "base", cons)
+    nb = base.n
+    R2 = base.R(qd[:nb]) @ trajectory.chained.omega1(rotate(qd, alpha_new)[:nb])
+    vd = np.concatenate(
+        [
+            base.velocities(qd[:nb], R2 @ np.array([des.ud1[0], des.ud2[0]])),
+            np.asarray(getattr(des, "qa_dot", np.zeros(0)), dtype=float),
+        ]
+    )
     n, p = cons.n, cons.p
     dim = n + p + 1
 

@@ -200,6 +200,10 @@ class UrdfDescription:
     """Joints the file says are driven (:func:`_actuated_joints`): ``<transmission>``,
     ``<ros2_control>`` with a command interface, Gazebo drive plugins; with the mimic
     followers of those."""
+    coupled: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...] = ()
+    """(joints, actuators) of each group of ``<transmission>`` joints that share fewer
+    actuators than they have joints (:func:`_coupled_drives`: an underactuated drive, such
+    as one motor flexing every joint of a finger); empty where none."""
     source: Path | None = None
     """The file the user gave when it was expanded (a ``.xacro``); ``path`` is the URDF."""
     _by_name: dict[str, UrdfLink] = field(default_factory=dict, repr=False, compare=False)
@@ -839,6 +843,7 @@ def read_urdf(path: str | Path, *, xacro_args: dict[str, str] | None = None) -> 
         joints=joints,
         root=roots[0],
         transmissions=frozenset(actuated),
+        coupled=_coupled_drives(root, joint_names),
         source=given.resolve() if given != p else None,
     )
 
@@ -866,6 +871,50 @@ def _actuated_joints(root: ET.Element) -> set[str]:
                 if e.text and e.text.strip():
                     out.add(e.text.strip())
     return out - {""}
+
+
+def _coupled_drives(
+    root: ET.Element, joint_names: set[str]
+) -> tuple[tuple[tuple[str, ...], tuple[str, ...]], ...]:
+    """The groups of joints that ``<transmission>`` elements tie to fewer actuators than
+    joints: the connected parts of the joint–actuator graph (a joint and each
+    ``<actuator name>`` of its transmissions) with more joints than actuators, each as
+    (joints, actuators) in file order.  A joint of such a group cannot be driven on its
+    own (tiago's hand: one motor per finger drives its eight joints); a differential
+    drive of two joints by two actuators (a wrist) can, and is not listed."""
+    edges: dict[str, set[str]] = {}
+    for el in root.iter("transmission"):
+        motors = {a.get("name", "") for a in el.iter("actuator")} - {""}
+        for j in el.iter("joint"):
+            name = j.get("name", "")
+            if name in joint_names and motors:
+                edges.setdefault(name, set()).update(motors)
+    owners: dict[str, list[str]] = {}
+    for joint, drives in edges.items():
+        for a in drives:
+            owners.setdefault(a, []).append(joint)
+    seen: set[str] = set()
+    out = []
+    for start in edges:
+        if start in seen:
+            continue
+        joints: list[str] = []
+        acts: set[str] = set()
+        stack = [start]
+        seen.add(start)
+        while stack:
+            jn = stack.pop()
+            joints.append(jn)
+            for a in edges[jn]:
+                acts.add(a)
+                for k in owners[a]:
+                    if k not in seen:
+                        seen.add(k)
+                        stack.append(k)
+        if len(joints) > len(acts):
+            order = [n for n in edges if n in set(joints)]
+            out.append((tuple(order), tuple(sorted(acts))))
+    return tuple(out)
 
 
 def _refuse_substitutions(root: ET.Element, src: str) -> None:
