@@ -397,6 +397,15 @@ class RobustMotionForceController:
             cols = np.shape(basis)[1] if np.ndim(basis) == 2 else 1
             basis = _frozen(_checks.matrix(basis, (nb, cols), "basis"))
         self.basis = basis
+        # a diagonal P (friction_basis, arm.relative_basis): Φ₁P is a column scaling, the
+        # same numbers as the product (each sum has one non-zero term) without a dense
+        # l×l product per step (49 ms for tiago_dual's 180 parameters on a busy machine)
+        self._basis_diag = (
+            None
+            if basis is None or basis.shape[0] != basis.shape[1]
+            or np.count_nonzero(basis - np.diag(np.diag(basis)))
+            else _frozen(np.diag(basis).copy())
+        )  # fmt: skip
         width = nb if basis is None else basis.shape[1]
         self.beta0 = None if beta0 is None else _frozen(_checks.vector(beta0, width, "beta0"))
         self.n_params = width
@@ -472,6 +481,9 @@ class RobustMotionForceController:
     ) -> np.ndarray:
         """Φ₁(y, ẏ, z, ż) = Φ(q, q̇, R₂z, R₂ż + Ṙ₂z) (times the basis P, if any)."""
         Phi = self.model.Phi(q, qdot, R2 @ z, R2 @ z_dot + R2_dot @ z)
+        diag = getattr(self, "_basis_diag", None)
+        if diag is not None:
+            return Phi * diag
         return Phi if self.basis is None else Phi @ self.basis
 
     def initial_beta_hat(self) -> np.ndarray:
