@@ -676,3 +676,25 @@ def test_the_diagonal_basis_scales_the_regressor_to_the_product_bit_for_bit(sine
         got = ctrl.regressor(q, qdot, z, z_dot, R2, R2_dot)
         want = robot.model.Phi(q, qdot, R2 @ z, R2 @ z_dot + R2_dot @ z) @ ctrl.basis
         np.testing.assert_array_equal(got, want)
+
+
+def test_a_drive_is_coupled_exactly_when_it_has_fewer_actuators_than_joints():
+    """The boundary: two joints on one motor are coupled; two on two motors (a wrist's
+    differential, each transmission naming both) are not; a simple transmission is not."""
+    import xml.etree.ElementTree as ET
+
+    from nhmf.urdf import _coupled_drives
+
+    def trans(joints, motors):
+        js = "".join(f'<joint name="{j}"/>' for j in joints)
+        ms = "".join(f'<actuator name="{m}"/>' for m in motors)
+        return f"<transmission>{js}{ms}</transmission>"
+
+    root = ET.fromstring(
+        "<robot>"
+        + trans(["a1"], ["m"]) + trans(["a2"], ["m"])  # one motor, two joints
+        + trans(["w1", "w2"], ["ma", "mb"])  # a differential wrist
+        + trans(["s"], ["ms"])
+        + "</robot>"
+    )  # fmt: skip
+    assert _coupled_drives(root, {"a1", "a2", "w1", "w2", "s"}) == ((("a1", "a2"), ("m",)),)
