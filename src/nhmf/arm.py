@@ -74,6 +74,10 @@ line without the ũᵀR₂ᵀ(…) bracket) is tested as an identity at seeded s
 
 Desired arm motion (:class:`ArmMotion`): ``hold`` (the reference pose), ``sine`` (from the
 reference pose with zero velocity, inside the URDF limits) or a CSV of t and joint columns.
+On a base path that needs chart switching (the figure-eight, a CSV path that turns past
+π/3: :mod:`nhmf.switching`) the arm keeps its coordinates and its clock through every
+switch (:class:`ArmSwitchedTrajectory`).  Which joints can be arm joints:
+:func:`arm_joint_names`, :func:`arm_candidates`.
 """
 
 from __future__ import annotations
