@@ -698,3 +698,37 @@ def test_a_drive_is_coupled_exactly_when_it_has_fewer_actuators_than_joints():
         + "</robot>"
     )  # fmt: skip
     assert _coupled_drives(root, {"a1", "a2", "w1", "w2", "s"}) == ((("a1", "a2"), ("m",)),)
+
+
+def test_a_joint_carried_past_its_limits_is_said_in_the_summary():
+    """nhmf's plant has no joint stops: a joint more than 1e-3 outside its URDF limits is
+    named (worst first, with when); one inside, one 5e-4 past (a motion that ends at its
+    limit, tracked) and a continuous joint are not."""
+    from types import SimpleNamespace
+
+    from nhmf.run import arm_summary
+
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.zeros((11, 7))
+    q[:, 3] = 0.5  # inside [0, 1]
+    q[2, 4] = 1.05  # 0.05 past its upper limit at t = 0.2
+    q[7, 5] = -0.0005  # 5e-4 below its lower limit: within the tolerance
+    q[:, 6] = 40.0  # continuous
+    q[5, 3] = -0.2  # 0.2 below at t = 0.5: the worst
+    arm = {
+        "joints": ["a", "b", "c", "d"], "index": [3, 4, 5, 6],
+        "type": ["prismatic", "revolute", "revolute", "continuous"],
+        "lower": [0.0, 0.0, 0.0, None], "upper": [1.0, 1.0, 1.0, None],
+        "trajectory": "sine", "k_arm": 2.0,
+    }  # fmt: skip
+    res = SimpleNamespace(meta={"arm": arm}, q=q, q_d=q, t=t)
+    got = na.limit_excursions(res)
+    assert [g[0] for g in got] == ["a", "b"]
+    np.testing.assert_allclose([g[1] for g in got], [0.2, 0.05])
+    assert [g[2] for g in got] == [0.5, pytest.approx(0.2)]
+    line = arm_summary(res)
+    assert "\n" not in line
+    assert line.endswith(
+        "; outside its URDF limits: 2 joint(s), most a by 0.2 m at t = 0.5 s (the plant has "
+        "no joint stops)"
+    )

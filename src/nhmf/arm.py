@@ -189,8 +189,8 @@ def arm_candidates(desc: Any, classification: Any) -> list[tuple[str, str | None
     """Every moving non-wheel joint of ``desc`` in file order, with why it cannot be an
     arm joint (None: ``--arm all`` takes it): it carries a wheel, or
     :func:`passive_reason` (what ``nhmf info`` lists)."""
-    wheels = {r.wheel.joint for r in classification.roles if r.role in WHEEL_ROLES}
-    carries = _wheel_carriers(desc, dict.fromkeys(wheels, ""))
+    wheels = {r.wheel.joint: r.role for r in classification.roles if r.role in WHEEL_ROLES}
+    carries = _wheel_carriers(desc, wheels)  # in the roles' order: the same text every run
     out: list[tuple[str, str | None]] = []
     for j in desc.moving_joints():
         if j.name in wheels:
@@ -265,6 +265,25 @@ def arm_joints(
             )
         )  # fmt: skip
     return tuple(sorted(out, key=lambda a: a.index))
+
+
+def limit_excursions(results: Any, *, tol: float = 1e-3) -> list[tuple[str, float, float]]:
+    """[(joint, how far [rad or m], t [s])] of each arm joint of a run (``meta["arm"]``)
+    that went more than ``tol`` [rad or m] outside its URDF limits, worst first: nhmf's
+    plant has no joint stops, so a transient can carry a joint past them (the run
+    summary says so; ``tol`` keeps a joint tracking a motion that ends at its limit out)."""
+    arm = results.meta["arm"]
+    out = []
+    for k, i in enumerate(arm["index"]):
+        q = np.asarray(results.q[:, i], dtype=float)
+        lo, hi = arm["lower"][k], arm["upper"][k]
+        over = np.maximum(
+            np.zeros_like(q) if lo is None else lo - q, np.zeros_like(q) if hi is None else q - hi
+        )
+        j = int(np.argmax(over))
+        if over[j] > tol:
+            out.append((str(arm["joints"][k]), float(over[j]), float(results.t[j])))
+    return sorted(out, key=lambda x: -x[1])
 
 
 # ---------------------------------------------------------------- the desired arm motion

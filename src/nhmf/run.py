@@ -434,13 +434,23 @@ def format_summary(results: Results) -> str:
 def arm_summary(results: Results) -> str:
     """One line of a run summary on the arm (``meta["arm"]``): its joints, desired motion
     and final and peak joint errors |q_a − q_a,d| [rad, or m for a prismatic joint]."""
+    from .arm import limit_excursions
+
     arm = results.meta["arm"]
     idx = list(arm["index"])
     err = np.abs(results.q[:, idx] - results.q_d[:, idx])
+    out = limit_excursions(results)
+    past = (
+        f"; outside its URDF limits: {len(out)} joint(s), most {out[0][0]} by {out[0][1]:.3g} "
+        f"{'m' if arm['type'][arm['joints'].index(out[0][0])] == 'prismatic' else 'rad'} at "
+        f"t = {out[0][2]:.3g} s (the plant has no joint stops)"
+        if out
+        else ""
+    )
     return (
         f"arm {', '.join(arm['joints'])} on {arm['trajectory']} (k_arm = {arm['k_arm']:g} 1/s): "
         f"final max |q_a - q_a,d| = {float(err[-1].max()):.3e}, peak {float(err.max()):.3e} "
-        "(rad; m for prismatic joints)"
+        f"(rad; m for prismatic joints){past}"
     )
 
 
