@@ -608,6 +608,9 @@ def test_the_arm_on_the_figure_eight_is_tracked_through_every_switch(switched_ar
     for s in sw:  # the state does not move at a switch: both errors are continuous
         k = round(s["t"] / 1e-3)
         assert abs(e[k] - e[k - 1]) < 5e-5 and abs(ea[k] - ea[k - 1]) < 2e-6  # one step
+        # the arm's desired motion runs on the world's clock through the switch (each
+        # segment's loop samples it at the segment's t0 + t, not from its own t = 0)
+        assert np.abs(r.q_d[k, idx] - r.q_d[k - 1, idx]).max() < 1e-3
         assert abs(r.q[k, 2] - s["alpha"]) < np.pi / 3 + 0.05
 
 

@@ -438,6 +438,7 @@ def simulate(
     sampled_plant = fplant  # the sampled loop's compiled plant (its own C loop, or none)
     loop_plant = fplant  # the compiled loop's
     arm_motion = getattr(trajectory, "motion", None) if getattr(cons, "n_arm", 0) else None
+    arm_t0 = float(getattr(trajectory, "t0", 0.0))  # a switched path's segment: the arm's clock
     loop_note = None  # why an arm's run is not on the compiled loop (meta["arm"]["loop"])
     if fplant is not None and fplant.p != 2:
         # a base with an arm (nhmf.arm): its generated plant is the compiled loop's; the
@@ -527,7 +528,7 @@ def simulate(
             m=m,
             t_end=opts.t_end,
             progress=progress,
-            arm=None if base_samples is None else (arm_motion, n - cons.n_arm),  # type: ignore[attr-defined]
+            arm=None if base_samples is None else (arm_motion, n - cons.n_arm, arm_t0),  # type: ignore[attr-defined]
         )
         if rec is not None:
             k_start = steps + 1
@@ -556,6 +557,7 @@ def simulate(
                     b * size,
                     dt,
                     n - cons.n_arm,  # type: ignore[attr-defined]
+                    t0=arm_t0,
                 )
             done = loop.run(state, chunk, rec, k_start, steps, stages)
             _record_q_d(rec, q_d, k_start - b * size, k_start, done, n)
@@ -780,7 +782,7 @@ def _compiled_sampled(
     m: int,
     t_end: float,
     progress: Callable[[float], None] | None,
-    arm: tuple[Any, int] | None = None,
+    arm: tuple[Any, int, float] | None = None,
 ) -> np.ndarray | None:
     """The record of :func:`_sampled_loop`'s run through the compiled loop
     (:meth:`nhmf.accel.ClosedLoop.run_sampled`, the same draws), or None where it stops
@@ -812,7 +814,9 @@ def _compiled_sampled(
         rows, q_d = desired.block(b)
         chunk = rows[k - b * size :][:every]
         if arm is not None:
-            chunk, _, q_d = _arm_samples(arm[0], chunk, None, q_d, k, b * size, dt, arm[1])
+            chunk, _, q_d = _arm_samples(
+                arm[0], chunk, None, q_d, k, b * size, dt, arm[1], t0=arm[2]
+            )
         done = loop.run_sampled(state, chunk, rec, k, steps, plan, memory, dr)
         _record_q_d(rec, q_d, k - b * size, k, done, n)
         k += done
@@ -952,16 +956,17 @@ def _columns(
 
 def _arm_samples(
     motion: Any, chunk: np.ndarray, stages: np.ndarray | None, q_d: np.ndarray | None,
-    k0: int, b0: int, dt: float, n_base: int,
+    k0: int, b0: int, dt: float, n_base: int, *, t0: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:  # fmt: skip
     """The compiled loop's rows of steps k0 … (its block starting at step b0) for a base
     with an arm: the base's rows with the arm's (:func:`nhmf.accel.arm_rows`) appended, at
-    the step times (the per-step path's t = k dt) and the Runge–Kutta stages' (t + dt/2,
+    the step times (the per-step path's t = k dt, on the arm's clock t0 + t: a switched
+    path's segment starts at the world's t0) and the Runge–Kutta stages' (t + dt/2,
     t + dt); q_d the base's with the arm's q_a,d (None: unknown)."""
     from .accel import arm_rows
 
     ks = np.arange(k0, k0 + len(chunk))
-    t = ks * dt
+    t = t0 + ks * dt
     arm = arm_rows(motion, t)
     rows = np.ascontiguousarray(np.hstack([chunk, arm]))
     if stages is not None:
