@@ -435,3 +435,62 @@ def test_a_bad_arm_trajectory_is_one_line_before_the_robot_is_read(
     assert main(["run", "tiago", *argv, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert match in err and len(err.splitlines()) == 1
+
+
+# ------------------------------------------------------------------ a wrong arm model
+def test_the_arms_default_gains_scale_K_e_with_the_arms_inertia(sine_setup):
+    """nhmf.scenario.arm_gains: K_e = blockdiag(5·D_bb, c_a·D_aa) at (0, 0, 0, q_ref), so
+    that D_aa⁻¹K_aa = c_a·I (every arm direction gets the ũ-rate c_a, not only the heavy
+    ones); ρ a 20 % allowance in the relative basis; ε = max(20, ρ); Γ of the adaptive
+    law ARM_GAMMA."""
+    from nhmf.scenario import ARM_GAMMA, URDF_ARM_RATE, URDF_EPS
+
+    robot, g = sine_setup.robot, sine_setup.controller.gains
+    m, nb = robot.model, robot.constraints.n_base
+    q = np.zeros(m.n)
+    for a in robot.arm:
+        q[a.index] = a.reference
+    D, K = m.D(q), g.K_e_matrix(m.n)
+    np.testing.assert_allclose(K[:nb, :nb], 5.0 * D[:nb, :nb], rtol=1e-12)
+    np.testing.assert_array_equal(K[:nb, nb:], 0.0)
+    rate = np.linalg.eigvals(np.linalg.solve(D[nb:, nb:], K[nb:, nb:])).real
+    np.testing.assert_allclose(rate, URDF_ARM_RATE, rtol=1e-9)
+    assert np.linalg.eigvalsh(K).min() > 0
+    rho = 0.2 * float(np.linalg.norm(na.relative_basis(m)[1]))
+    assert g.rho == pytest.approx(rho, rel=1e-12) and g.eps == max(URDF_EPS, rho)
+    adaptive = robot.setup("circle", t_end=30.0, arm_trajectory="sine", controller="adaptive")
+    np.testing.assert_allclose(adaptive.controller.Gamma, ARM_GAMMA * np.eye(m.beta.size))
+
+
+def _heavier_arm(robot, factor):
+    """The plant's β with every arm body's ten parameters × ``factor``."""
+    beta = robot.model.beta.copy()
+    names = {a.name for a in robot.arm}
+    for k, body in enumerate(robot.model.body_names):
+        if body in names:
+            beta[10 * k : 10 * k + 10] *= factor
+    return beta
+
+
+def test_a_20_percent_heavier_arm_is_tracked_with_the_arms_defaults():
+    """The arm's bodies 20 % heavier than the law's model: with K_e = 5·D and k_a = 2 (the
+    defaults before nhmf.scenario.arm_gains) the arm's error sits at ~0.1 rad; with the
+    arm's own K_e block and k_a it is more than ten times smaller (6 s, the arm on sine)."""
+    from dataclasses import replace
+
+    from nhmf.run import simulate_urdf_base
+
+    robot = read_robot("tiago", arm=ARM)
+    beta = _heavier_arm(robot, 1.2)
+    g = robot.setup("circle", t_end=6.0, arm_trajectory="sine").controller.gains
+    before = replace(g, K_e=5.0 * robot.model.D(np.zeros(robot.model.n)), k_arm=2.0)
+    errs = {}
+    for name, gains in (("defaults", None), ("before", before)):
+        r = simulate_urdf_base(
+            robot, "circle", t_end=6.0, arm_trajectory="sine", plant_beta=beta, gains=gains
+        )
+        idx = r.meta["arm"]["index"]
+        late = r.t > 3.0
+        errs[name] = float(np.abs(r.q[late][:, idx] - r.q_d[late][:, idx]).max())
+    print(errs)
+    assert errs["defaults"] < 0.1 * errs["before"]

@@ -121,9 +121,10 @@ class Gains:
     eps: float = 2.0
     k_tail: tuple[float, ...] = ()
     """k₄, k₅, … for chains n > 3; missing ones repeat the last given k."""
-    k_arm: float = 2.0
+    k_arm: float = 10.0
     """k_a [1/s], the arm joints' error rate: z_a = q̇_a,d − k_a (q_a − q_a,d)
-    (:mod:`nhmf.arm`; unused without an arm)."""
+    (:mod:`nhmf.arm`; unused without an arm).  A tenth of the arm's ũ-rate c_a
+    (:func:`nhmf.scenario.arm_gains`), so that the cascade e_a ← ũ_a stays separated."""
 
     def __post_init__(self) -> None:
         for name in ("k0", "k1", "k2", "k3", "k_arm"):

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,11 +25,12 @@ import numpy as np
 from . import _checks
 from .errors import SettingError, TrajectoryError, option, setting
 from .scenario import (
+    ARM_GAMMA,
     URDF_CAR_SCENARIO,
-    URDF_EPS,
     URDF_SCENARIO,
     URDF_TRAJECTORIES,
     Scenario,
+    arm_gains,
     check_start,
     horizon,
     make_trajectory,
@@ -260,7 +261,9 @@ class Robot:
         ``t_end`` [s] (default: a sampled path's last sample, else the scenario's 40 s,
         :func:`nhmf.scenario.horizon`), ``gains`` (default: the scenario's, with K_e =
         5·D(0), a nominal β₀ = the model's β, ρ = 0.2‖β₀‖ and ε = max(20, ρ),
-        :func:`nhmf.scenario.urdf_gains`; a mapping changes only the gains it names,
+        :func:`nhmf.scenario.urdf_gains`; with an arm :func:`nhmf.scenario.arm_gains`: K_e's
+        arm block c_a·D_aa, ρ relative per parameter, and the adaptive law's Γ =
+        :data:`nhmf.scenario.ARM_GAMMA`; a mapping changes only the gains it names,
         :func:`nhmf.controller.resolve_gains`) and the ``controller``
         (:func:`nhmf.baselines.make_controller`: robust, adaptive, computed-torque, pd).
         A robot with an arm (:attr:`arm`) follows ``arm_trajectory`` with it (``hold``,
@@ -337,13 +340,12 @@ class Robot:
                     "keeps moving along x or keeps turning one way)"
                 )
             basis, beta = relative_basis(law)  # ρ relative per parameter (arm.relative_basis)
-            rho = sc.rho_fraction * float(np.linalg.norm(relative_basis(rigid)[1]))
-            default = replace(default, rho=rho, eps=max(URDF_EPS, rho))
+            default = arm_gains(sc, rigid, self.arm)  # K_e's arm block, ρ, ε
             traj = ArmTrajectory(traj, motion)
             g = resolve_gains(default, gains)
             ctrl = make_arm_controller(
                 controller, law, self.constraints, chained, g, basis=basis, beta0=beta,
-                pd=pd_gains(rigid),
+                pd=pd_gains(rigid), gamma=ARM_GAMMA,
             )  # fmt: skip
         else:
             g = resolve_gains(default, gains)

@@ -254,6 +254,54 @@ def urdf_gains(sc: Scenario, model: Any) -> Gains:
     return replace(sc.gains, K_e=5.0 * model.D(np.zeros(model.n)), rho=rho, eps=max(URDF_EPS, rho))
 
 
+#: the rate c_a [1/s] of the arm's rows of K_e (:func:`arm_gains`): K_e's arm block is
+#: c_a·D_aa(q_ref), the base's stays 5·D_bb
+URDF_ARM_RATE = 100.0
+#: the adaptive law's Γ (× I, Remark 4) on a base with an arm, in the units of
+#: :func:`nhmf.arm.relative_basis` (β̂̇ = −Γ w: a relative parameter per W s).  Γ = 1 there
+#: lets β̂ ring at √(Γ λ_max(M⁻¹Φ̃Φ̃ᵀ)) ≈ 25 rad/s on tiago, past the base's ũ-rate of
+#: 5 s⁻¹: the 0.2 m start sends the estimate (and the run) away; 0.1 learns a 20 %
+#: heavier arm within the 30 s circle
+ARM_GAMMA = 0.1
+
+
+def arm_gains(sc: Scenario, model: Any, arm: Any) -> Gains:
+    r"""The gains of a URDF base carrying the free joints ``arm`` (:class:`nhmf.arm.ArmJoint`,
+    q = (q_b, q_a), :mod:`nhmf.arm`), the one place their defaults are made:
+
+    .. math::
+
+        K_e = \begin{bmatrix} 5\,D_{bb}(\bar q) & 0 \\ 0 & c_a D_{aa}(\bar q)\end{bmatrix},
+        \qquad \rho = f\lVert\beta_{P,0}\rVert,\qquad \epsilon = \max(20, \rho),
+
+    and k_a = :attr:`Gains.k_arm`; D (eq. (1)) at q̄ = (0, 0, 0, the arm's reference
+    pose), c_a = :data:`URDF_ARM_RATE` [1/s], ρ a relative allowance f = ``sc.rho_fraction`` per parameter in the basis of
+    :func:`nhmf.arm.relative_basis` (inertial parameters only).  Why K_e and not ε: the
+    bound of the module docstring of :mod:`nhmf.arm`, V̇ ≤ −W₁ − k_a‖e_a‖² −
+    λ_min(R₂ᵀK_eR₂)‖ũ‖² + ρε, leaves ‖ũ‖ ≤ min(ρ‖Φ̃‖/λ_min, (ρε/λ_min)^½) (Φ̃ = R₂ᵀΦ₁P): a
+    wrong arm model (Δβ in the arm's bodies) drives ũ_a at Φ̃Δβ/K_e, and with K_e = 5·D a
+    wrist's λ is 0.19 N m s (tiago) against a gravity error of ~1 N m.  Shrinking ε
+    stiffens the robust term, ρ/ε·Φ̃Φ̃ᵀ, in the base's directions first (‖Φ̃‖ ~ 10² there):
+    at ρ/ε·λ_max(M⁻¹Φ̃Φ̃ᵀ) ≈ 40 s⁻¹ already (ε = 20), it cannot grow the ~100× the wrists
+    need before an explicit 1 ms step goes unstable (2·10³ s⁻¹).  Scaling the arm's block
+    of K_e with its own inertia keeps M⁻¹K_e ≈ c_a I on the arm (the ũ_a loop's rate, c_a·h
+    = 0.1 at h = 1 ms; a diagonal K_e does not: the arm's inertia couples its joints), the
+    base's block and its K_e-rate 5 s⁻¹ as without an arm (the wheels' 6 N m), and the
+    arm's error then follows ė_a = −k_a e_a + ũ_a: e_a ~ Φ̃Δβ/(c_a k_a D_aa)."""
+    from .arm import relative_basis
+
+    n, nb = model.n, model.n - len(arm)
+    q = np.zeros(n)
+    for a in arm:
+        q[a.index] = a.reference
+    D = model.D(q)
+    K_e = np.zeros((n, n))
+    K_e[:nb, :nb] = 5.0 * D[:nb, :nb]
+    K_e[nb:, nb:] = URDF_ARM_RATE * D[nb:, nb:]
+    rho = sc.rho_fraction * float(np.linalg.norm(relative_basis(model)[1]))
+    return replace(sc.gains, K_e=K_e, rho=rho, eps=max(URDF_EPS, rho))
+
+
 def horizon(trajectory: str | PathSamples, t_end: float | None, sc: Scenario) -> float:
     """The horizon [s] of a run (the same from Python and the command line): ``t_end``
     when given, else a sampled path's last sample, else the scenario's ``t_end``."""
