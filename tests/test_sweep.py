@@ -1006,3 +1006,97 @@ def test_cli_condition_sweep_writes_its_table_figure_and_config(tmp_path, capsys
     capsys.readouterr()
     assert cli.main(["sweep", "paper", "--sweep", "rate=1,2", "--out", str(tmp_path / "x")]) == 2
     assert "--sweep 'rate=1,2' must be NAME=V1,V2,... with NAME one of" in capsys.readouterr().err
+
+
+# ------------------------------------------------ a mobile manipulator (issue #27)
+ARM3 = ("torso_lift_joint", "arm_1_joint", "arm_2_joint")
+
+
+def test_an_arm_sweep_bounds_rho_in_the_laws_relative_basis_with_the_payload():
+    """With an arm: every body scaled and a payload on the last arm body; ρ is the
+    guaranteed bound on ‖(β − β₀)/s‖ (nhmf.arm.relative_basis' units) over the box, which
+    holds every sample; the payload is a point mass at that body's centre of mass."""
+    spec = sweep.SweepSpec(
+        system="tiago", arm=",".join(ARM3), arm_trajectory="sine", payload=2.0, samples=6,
+        t_end=0.2, seed=3,
+    )  # fmt: skip
+    prob = sweep.build_problem(spec)
+    assert spec.arm == ARM3 and spec.gamma == pytest.approx(0.1)  # ARM_GAMMA
+    s = np.diag(prob.basis)
+    lo, hi = prob.ranges.box()
+    assert prob.ranges.payload.body == "arm_2_joint"
+    k = prob.model.body_names.index("arm_2_joint")
+    nominal = prob.model.beta[10 * k : 10 * k + 10]
+    np.testing.assert_allclose(prob.ranges.payload.point, nominal[1:4] / nominal[0])
+    norms = []
+    for beta, drawn in sweep.samples(spec):
+        assert 0.0 <= drawn["payload.mass"] <= 2.0
+        assert np.all(beta >= lo - 1e-12) and np.all(beta <= hi + 1e-12)
+        norms.append(np.linalg.norm((beta - prob.model.beta) / s))
+    assert max(norms) <= prob.rho == pytest.approx(prob.rho_bound)
+    assert max(norms) > 0.5 * prob.rho  # a bound the samples come near, not a loose one
+    heavy = prob.model.beta.copy()  # the box's top corner: every body 1.3×, 2 kg on the hand
+    heavy[: 10 * len(prob.model.body_names)] *= 1.3
+    heavy[10 * k : 10 * k + 10] += sweep.arm_payload(
+        prob.model, prob.setup.robot.arm, 2.0
+    ).parameters(2.0)
+    assert np.all(heavy <= hi + 1e-9)
+
+
+def test_cli_arm_sweep_writes_the_arms_error_and_repeats_from_its_config(tmp_path, capsys):
+    """nhmf sweep tiago --arm … --payload KG: the table's arm column, the arm's figure
+    beside the base's, config.toml records arm, arm_trajectory, payload and --config
+    repeats the same rows."""
+    argv = [
+        "sweep", "tiago", "--arm", ",".join(ARM3), "--arm-trajectory", "sine", "--payload",
+        "1", "--samples", "2", "--workers", "1", "--t-end", "0.2",
+    ]  # fmt: skip
+    out = tmp_path / "a"
+    assert cli.main([*argv, "--out", str(out)]) == 0
+    table = (out / "summary.md").read_text()
+    assert "arm final error median / max" in table
+    assert (out / "sweep_error.png").is_file() and (out / "sweep_arm_error.png").is_file()
+    with (out / "sweep.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 8 and {r["controller"] for r in rows} == set(sweep.ALL_CONTROLLERS)
+    assert all(0 <= float(r["payload.mass"]) <= 1 for r in rows)
+    assert all(0 < float(r["arm_final_error"]) < 1 for r in rows)
+    # the base's final error excludes the arm: the start's 0.2 m offset, not a joint's error
+    assert all(0.15 < float(r["final_error"]) < 0.25 for r in rows)
+    doc = config.read(out / "config.toml", "sweep")
+    assert doc["sweep"]["arm"] == list(ARM3) and doc["sweep"]["payload"] == 1.0
+    assert doc["sweep"]["arm_trajectory"] == "sine"
+    again = tmp_path / "b"
+    cfg = str(out / "config.toml")
+    assert cli.main(["sweep", "--config", cfg, "--workers", "1", "--out", str(again)]) == 0
+
+    def comparable(path):
+        with path.open() as fh:
+            return [{**r, "wall_time": ""} for r in csv.DictReader(fh)]
+
+    assert comparable(again / "sweep.csv") == comparable(out / "sweep.csv")
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"system": "tiago", "payload": 1.0}, "payload needs an arm"),
+        ({"system": "tiago", "arm_trajectory": "sine"}, "arm_trajectory needs an arm"),
+        ({"arm": ("arm_1_joint",)}, "arm applies to URDF bases"),
+        ({"system": "tiago", "arm": ("arm_1_joint",), "payload": -1.0}, "payload"),
+        ({"system": "tiago", "arm": ("arm_1_joint",), "arm_trajectory": "wave"}, "hold, sine"),
+        ({"system": "tiago", "arm": ("arm_1_joint",), "plant": "mujoco"}, "plant='nhmf'"),
+    ],
+)
+def test_bad_arm_sweep_settings(kwargs, match):
+    with pytest.raises(errors.SettingError, match=match):
+        sweep.SweepSpec(**kwargs)
+
+
+def test_an_arm_joint_that_is_not_in_the_file_is_one_line_before_the_sweep(tmp_path, capsys):
+    argv = ["sweep", "tiago", "--arm", "arm_9_joint", "--samples", "1", "--workers", "1"]
+    assert cli.main([*argv, "--out", str(tmp_path / "x")]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("nhmf: error")]
+    assert len(err) == 1 and "arm_9_joint" in err[0]
+    assert not (tmp_path / "x" / "sweep.csv").exists()

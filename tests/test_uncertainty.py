@@ -256,3 +256,39 @@ def test_joint_friction_range_scales_b_and_f():
     with pytest.raises(SettingError, match="no joint friction"):
         ParameterRanges(plain, ranges.bodies[:1], joint_friction=(0.5, 2.0))
     assert ParameterRanges.scaled(plain, 0.5, 2.0).joint_friction is None
+
+
+# ------------------------------------------------ a payload (issue #27)
+def test_a_payload_is_a_point_mass_inside_the_box_and_leaves_the_other_draws_alone(rng):
+    """Payload: π_p = m_p [1, c, ‖c‖²𝟙 − ccᵀ] (Pinocchio's point mass); the β box holds
+    every drawn plant; the draws of the bodies are those without a payload (it is drawn
+    last), and a plant with m_p = 0 is the nominal body."""
+    import pinocchio as pin
+
+    from nhmf.uncertainty import ParameterRanges, Payload
+
+    c = rng.normal(size=3) * 0.2
+    p = Payload("b", mass=(0.0, 2.0), point=c)
+    for m in (0.0, 0.7, 2.0):
+        expected = pin.Inertia(m, c, np.zeros((3, 3))).toDynamicParameters()
+        np.testing.assert_allclose(p.parameters(m), expected, atol=1e-15)
+    model = load("tiago")
+    body = model.body_names[-1]
+    ranges = ParameterRanges.scaled(model, 0.8, 1.2, payload=Payload(body, mass=(0, 2), point=c))
+    plain = ParameterRanges.scaled(model, 0.8, 1.2)
+    lo, hi = ranges.box()
+    k = model.body_names.index(body)
+    a, b = np.random.default_rng(4), np.random.default_rng(4)
+    for _ in range(50):
+        beta, drawn = ranges.sample(a)
+        beta_plain, drawn_plain = plain.sample(b)
+        assert np.all(beta >= lo - 1e-12) and np.all(beta <= hi + 1e-12)
+        assert {k2: v for k2, v in drawn.items() if k2 != "payload.mass"} == drawn_plain
+        added = beta[10 * k : 10 * k + 10] - beta_plain[10 * k : 10 * k + 10]
+        np.testing.assert_allclose(added, p.parameters(drawn["payload.mass"]), atol=1e-12)
+        b.uniform()  # the payload's draw, so that the two streams stay in step
+    assert "payload.mass" in ranges.varied and ranges.describe()["payload"]["mass"] == [0.0, 2.0]
+    with pytest.raises(errors.SettingError, match="unknown payload body 'nope'"):
+        ParameterRanges.scaled(model, 0.8, 1.2, payload=Payload("nope"))
+    with pytest.raises(errors.SettingError, match="payload mass must be >= 0"):
+        Payload(body, mass=(-1.0, 1.0))

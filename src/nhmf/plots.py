@@ -1136,8 +1136,16 @@ _SWEEP_MARKERS = (("o", 110.0), ("s", 60.0), ("D", 28.0), ("^", 14.0), ("v", 10.
 _DIVERGED_BAND = 0.9
 
 
-def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
-    """The final error max|q − q_d| (x, y [m]; θ [rad]) of every run of a sweep against
+def sweep_figure(
+    rows: Any,
+    params: list[str],
+    *,
+    title: str = "",
+    metric: str = "final_error",
+    ylabel: str = r"final error $\|q - q_d\|_\infty$: x, y [m]; θ [rad]",
+) -> Any:
+    """The final error max|q − q_d| (x, y [m]; θ [rad]; or the rows' ``metric``, on the
+    axis ``ylabel``: a sweep with an arm draws its ``arm_final_error`` too) of every run of a sweep against
     each drawn parameter in ``params`` (at most four panels; "sample" if none), one
     hollow marker shape per controller; runs that diverged (a non-finite final error)
     drawn in a shaded band at the top and counted in the legend; controllers whose
@@ -1145,22 +1153,20 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
     :func:`geometric`."""
     params = list(params[:4]) or ["sample"]
     kinds = list(dict.fromkeys(r["controller"] for r in rows))
-    same = _coinciding(rows, kinds, params[0])
+    same = _coinciding(rows, kinds, params[0], metric)
     ncol = len(kinds) if len(params) > 1 else min(len(kinds), 2)
     room = 0.2 * -(-len(kinds) // max(ncol, 1)) + (0.2 if same else 0.0) + 0.05
     fig, axes = _row(
         (max(4.4 * len(params), 6.4), 4.2 + room), len(params), title=title, legend_room=room
     )
-    err = {
-        k: np.array([float(r["final_error"]) for r in rows if r["controller"] == k]) for k in kinds
-    }
+    err = {k: np.array([float(r[metric]) for r in rows if r["controller"] == k]) for k in kinds}
     ok = [e[np.isfinite(e)] for e in err.values()]
     for ax, name in zip(axes, params, strict=True):
         xs_all = [r[name] for r in rows]
         for i, kind in enumerate(kinds):
             rs = [r for r in rows if r["controller"] == kind]
             x = np.array([float(r[name]) for r in rs])
-            y = np.array([float(r["final_error"]) for r in rs])
+            y = np.array([float(r[metric]) for r in rs])
             good = np.isfinite(y)
             mark, size = _SWEEP_MARKERS[i % len(_SWEEP_MARKERS)]
             size *= 1.0 if len(rs) <= 50 else 0.4  # many points: smaller shapes
@@ -1217,7 +1223,7 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
             a, b = ax.get_xlim()
             ax.set_xlim(a * 1.4, b / 1.4)  # log_axis' factor-2 margin, narrowed
         ax.set_xlabel(parameter_label(name))
-        ax.set_ylabel(r"final error $\|q - q_d\|_\infty$: x, y [m]; θ [rad]")
+        ax.set_ylabel(ylabel)
     note = "; ".join(f"{a} and {b} coincide (concentric markers)" for a, b in same)
     handles, labels = axes[0].get_legend_handles_labels()
     h = fig.get_figheight()
@@ -1235,11 +1241,14 @@ def sweep_figure(rows: Any, params: list[str], *, title: str = "") -> Any:
     return fig
 
 
-def _coinciding(rows: Any, kinds: list[str], name: str) -> list[tuple[str, str]]:
-    """Pairs of controllers whose final errors agree to 1 % at every parameter set."""
+def _coinciding(
+    rows: Any, kinds: list[str], name: str, metric: str = "final_error"
+) -> list[tuple[str, str]]:
+    """Pairs of controllers whose final errors (``metric``) agree to 1 % at every
+    parameter set."""
     by = {
         k: {
-            r["sample"] if "sample" in r else r[name]: float(r["final_error"])
+            r["sample"] if "sample" in r else r[name]: float(r[metric])
             for r in rows
             if r["controller"] == k
         }

@@ -100,7 +100,8 @@ class SweepSpec:
     dt: float = 1e-3
     integrator: str = "semi-implicit"
     rho: float | None = None
-    gamma: float = 1.0
+    gamma: float | None = None
+    """Γ of the adaptive law (None: 1, or :data:`nhmf.scenario.ARM_GAMMA` with an arm)."""
     scale: tuple[float, float] | None = None
     wheels: tuple[str, str] | None = None
     """URDF bases: the two driven wheels (:func:`nhmf.run.build_urdf_base`)."""
@@ -134,9 +135,22 @@ class SweepSpec:
     parameters: the samples are ``sweep_values`` on the nominal plant."""
     sweep_values: tuple[float, ...] = ()
     """The swept condition's values (``samples`` becomes their number)."""
+    arm: tuple[str, ...] = ()
+    """URDF bases: free arm joints moved along :attr:`arm_trajectory` under the same law
+    (:mod:`nhmf.arm`; ``("all",)``: every actuated non-wheel joint); their bodies are
+    scaled with the base's, and the robust law's ρ is the bound in
+    :func:`nhmf.arm.relative_basis`'s coordinates."""
+    arm_trajectory: str = "hold"
+    """With :attr:`arm`: ``hold``, ``sine`` or a CSV file (:func:`nhmf.arm.arm_motion`)."""
+    payload: float = 0.0
+    """With :attr:`arm`: the largest unknown payload [kg], a point mass drawn in
+    [0, payload] at the centre of mass of the last arm joint's body (the hand, with what
+    is locked below it), which the controllers' model does not have
+    (:class:`nhmf.uncertainty.Payload`); 0: none."""
 
     def __post_init__(self) -> None:
         self._check_conditions()
+        self._check_arm()
         if not isinstance(self.system, str) or not self.system:
             raise SettingError(f"system must be a name or a URDF path, got {self.system!r}")
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
@@ -170,6 +184,10 @@ class SweepSpec:
         )
         if self.rho is not None:
             object.__setattr__(self, "rho", _checks.positive(self.rho, "rho", allow_zero=True))
+        if self.gamma is None:
+            from .scenario import ARM_GAMMA
+
+            object.__setattr__(self, "gamma", ARM_GAMMA if self.arm else 1.0)
         object.__setattr__(self, "gamma", _checks.positive(self.gamma, "gamma"))
         if self.scale is not None:
             if paper:
@@ -246,6 +264,54 @@ class SweepSpec:
                 f"or a CSV file (t,x,y[,theta]); got {self.trajectory!r}"
             )
         self.check_conditions()
+
+    def _check_arm(self) -> None:
+        """``arm``, ``arm_trajectory`` and ``payload`` (one line each, before any work; the
+        joints themselves are checked when the robot is read)."""
+        arm = self.arm
+        if isinstance(arm, str):
+            arm = tuple(a.strip() for a in arm.split(",") if a.strip())
+        if isinstance(arm, list):
+            arm = tuple(arm)
+        if not isinstance(arm, tuple) or not all(isinstance(a, str) and a for a in arm):
+            raise SettingError(f"arm names joints (or 'all'); got {self.arm!r}")
+        object.__setattr__(self, "arm", arm)
+        if not isinstance(self.arm_trajectory, str) or not self.arm_trajectory:
+            raise SettingError(
+                f"arm_trajectory must be hold, sine or a CSV file, got {self.arm_trajectory!r}"
+            )
+        if isinstance(self.payload, bool):
+            raise SettingError(f"payload must be a mass in kg, got {self.payload!r}")
+        object.__setattr__(
+            self, "payload", _checks.positive(self.payload, "payload [kg]", allow_zero=True)
+        )
+        if not arm:
+            if self.arm_trajectory != "hold" or self.payload > 0:
+                given = "arm_trajectory" if self.arm_trajectory != "hold" else "payload"
+                raise SettingError(f"{given} needs an arm (arm=JOINT,... ; --arm)")
+            return
+        if self.system in PAPER_SYSTEMS or self.system in BUILTIN_SYSTEMS:
+            raise SettingError(
+                f"arm applies to URDF bases (e.g. tiago), not to the built-in {self.system!r}"
+            )
+        if self.plant != "nhmf":
+            raise SettingError("an arm sweeps on plant='nhmf' (nhmf's plant) only")
+        from .arm import ARM_TRAJECTORIES
+
+        text = self.arm_trajectory
+        if text not in ARM_TRAJECTORIES:
+            path = Path(text).expanduser()
+            if not path.is_file():
+                raise SettingError(
+                    f"arm_trajectory must be one of {', '.join(ARM_TRAJECTORIES)} or a CSV file "
+                    f"that exists; got {text!r}"
+                )
+            object.__setattr__(self, "arm_trajectory", str(path.resolve()))
+
+    @property
+    def adaptation_gain(self) -> float:
+        """The resolved Γ of the adaptive law (× I)."""
+        return float(self.gamma)  # type: ignore[arg-type]  # set in __post_init__
 
     @property
     def horizon(self) -> float:
@@ -389,6 +455,8 @@ class Problem:
     setup: Any = None
     """URDF bases: the :class:`nhmf.robot.Setup` the problem was built from (the robot
     every plant of the sweep, nhmf's or MuJoCo's, is built on)."""
+    arm_index: tuple[int, ...] = ()
+    """The free arm joints' coordinates in q (empty: no arm)."""
 
 
 def build_problem(spec: SweepSpec) -> Problem:
@@ -467,7 +535,7 @@ def _paper_problem(spec: SweepSpec) -> Problem:
         beta0=None,
         rho=rho,
         rho_bound=bound,
-        gamma=spec.gamma,
+        gamma=spec.adaptation_gain,
         meta={"robot": "trolley", "setting": "Sec. IV (no nominal model, rho bounds |[m, I_o]|)"},
     )
 
@@ -539,7 +607,7 @@ def _builtin_problem(spec: SweepSpec) -> Problem:
         rho_bound=bound,
         actuation="generalized",
         pd_gains=pd_gains(model),
-        gamma=spec.gamma,
+        gamma=spec.adaptation_gain,
         meta={"robot": sysm.spec.robot, "setting": f"nhmf run {spec.system}, bodies scaled"},
     )
 
@@ -560,6 +628,8 @@ def urdf_setup(spec: SweepSpec) -> Any:
         roles=dict(spec.roles) or None,
         xacro_args=dict(spec.xacro_args) or None,
         gains=spec.gain_changes,
+        arm=spec.arm,
+        arm_trajectory=spec.arm_trajectory,
     )
 
 
@@ -575,8 +645,21 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
             f"{', '.join(SYSTEMS)} or a URDF mobile base (e.g. diffdrive, tiago)"
         ) from exc
     model = setup.model
-    ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE))
-    bound = ranges.rho(beta0=model.beta)
+    basis, beta0 = None, model.beta
+    payload = None
+    if spec.arm:  # the law's own basis (nhmf.arm.relative_basis); the payload on the hand
+        basis, beta0 = setup.controller.basis, setup.controller.beta0
+        if spec.payload > 0:
+            payload = arm_payload(model, setup.robot.arm, spec.payload)
+    ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE), payload=payload)
+    if spec.arm:  # ρ bounds ‖(β − β₀)/s‖: the box in the basis' units (s > 0)
+        s = np.diag(setup.controller.basis)
+        lo, hi = ranges.box()
+        from .uncertainty import rho_bound
+
+        bound = rho_bound(lo / s, hi / s, beta0=beta0)
+    else:
+        bound = ranges.rho(beta0=model.beta)
     rho = bound if spec.rho is None else spec.rho
     q0, qdot0 = setup.start(spec.offset)
     limits = setup.robot.torque_limits()
@@ -590,20 +673,35 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
         q0=q0,
         qdot0=qdot0,
         lambda_d=0.0,
-        basis=None,
-        beta0=model.beta,
+        basis=basis,
+        beta0=beta0,
         rho=rho,
         rho_bound=bound,
         actuation="wheels",
         torque_limits=limits,
         pd_gains=pd_gains(model),
-        gamma=spec.gamma,
+        gamma=spec.adaptation_gain,
         meta={
             "robot": str(model.source),
             "wheel_torque_limits": limits,
+            **({"arm": setup.arm_meta()} if spec.arm else {}),
         },
         setup=setup,
+        arm_index=tuple(a.index for a in setup.robot.arm),
     )
+
+
+def arm_payload(model: Any, arm: Sequence[Any], mass: float) -> Any:
+    """The :class:`~nhmf.uncertainty.Payload` of a sweep with an arm: [0, ``mass``] kg at
+    the nominal centre of mass of the last arm joint's body (in q's order: the hand, with
+    the bodies locked below it)."""
+    from .uncertainty import Payload
+
+    last = max(arm, key=lambda a: a.index).name
+    k = model.body_names.index(last)
+    pi = model.beta[10 * k : 10 * k + 10]
+    point = pi[1:4] / pi[0] if pi[0] > 0 else np.zeros(3)
+    return Payload(last, mass=(0.0, mass), point=tuple(point))
 
 
 def make_controller(prob: Problem, kind: str | ControllerKind) -> Any:
@@ -613,10 +711,15 @@ def make_controller(prob: Problem, kind: str | ControllerKind) -> Any:
     from .baselines import make_controller as make
     from .uncertainty import box_in_basis
 
+    if prob.arm_index:
+        from .arm import make_arm_controller as make  # type: ignore[assignment]
     box = None
     if controller_kind(kind) is ControllerKind.ADAPTIVE:
         lo, hi = prob.ranges.box()
-        if prob.basis is not None:  # the smallest box holding Pᵀβ (P need not select)
+        if prob.arm_index:  # β = Pθ with P = diag(s) > 0 (nhmf.arm.relative_basis)
+            s = np.diag(prob.basis)  # type: ignore[arg-type]
+            lo, hi = lo / s, hi / s
+        elif prob.basis is not None:  # the smallest box holding Pᵀβ (P need not select)
             lo, hi = box_in_basis(lo, hi, prob.basis)
         box = (lo, hi)
     return make(
@@ -718,23 +821,44 @@ def run_one(
                     lambda_d=prob.lambda_d,
                     options=opts,
                 )
-            met = compute(res, settle_tol=spec.settle_tol, converged_tol=spec.converged_tol)
+            met, arm = _metrics(spec, prob, res)
             est_error = _estimate_error(prob, res, plant.beta)
         except SimulationDivergedError as exc:
             met, est_error = Metrics.failed(time.perf_counter() - t0), float("nan")
+            arm = {"arm_final_error": float("nan")} if prob.arm_index else {}
             error = str(exc)  # "simulation diverged at t = …", the state rounded
         except (ArithmeticError, LinAlgError, NonFiniteError, ChartError) as exc:
             met, est_error = Metrics.failed(time.perf_counter() - t0), float("nan")
+            arm = {"arm_final_error": float("nan")} if prob.arm_index else {}
             error = f"{type(exc).__name__}: {exc}"
     return {
         "sample": index,
         "controller": kind,
         **(drawn or {}),
         **met.as_dict(),
+        **arm,
         "beta_hat_error": est_error,
         "warnings": ";".join(sorted({type(w.message).__name__ for w in caught})),
         "error": error,
     }
+
+
+def _metrics(spec: SweepSpec, prob: Problem, res: Any) -> tuple[Metrics, dict[str, float]]:
+    """The run's :class:`~nhmf.metrics.Metrics`; with an arm those of the base's
+    coordinates (the arm's desired values masked) and the arm's final joint error
+    max_j |q_a,j − q_a,d,j| [rad, m] (a run converges when both are within
+    ``converged_tol``)."""
+    tols = {"settle_tol": spec.settle_tol, "converged_tol": spec.converged_tol}
+    if not prob.arm_index:
+        return compute(res, **tols), {}
+    idx = list(prob.arm_index)
+    q_d = res.q_d.copy()
+    q_d[:, idx] = np.nan
+    met = compute(replace(res, q_d=q_d), **tols)
+    arm_err = float(np.max(np.abs(res.q[-1, idx] - res.q_d[-1, idx])))
+    if not math.isfinite(arm_err) or arm_err > spec.converged_tol:
+        met = replace(met, converged=False)
+    return met, {"arm_final_error": arm_err}
 
 
 def _estimate_error(prob: Problem, res: Any, beta: np.ndarray) -> float:
@@ -783,8 +907,8 @@ def finished_rows(spec: SweepSpec, folder: str | Path) -> list[dict[str, Any]]:
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise SettingError(f"cannot read the sweep in {folder}: {exc}") from None
     given = spec_dict(spec)
-    # settings added since (gains, offset): absent in an older sweep's file means unset
-    unset: tuple[Any, ...] = ([], None)
+    # settings added since (gains, offset, arm, …): absent in an older sweep's file means unset
+    unset: tuple[Any, ...] = ([], None, "hold", 0.0)
     differ = {
         k: (stored.get(k), v)
         for k, v in given.items()
@@ -1211,18 +1335,20 @@ def _run_dask(
 def parameter_columns(rows: Sequence[dict[str, Any]]) -> list[str]:
     """The drawn-parameter columns of ``rows`` (in first-seen order)."""
     fixed = {"sample", "controller", "error", "warnings", "beta_hat_error", *COLUMNS}
+    fixed.add("arm_final_error")
     cols: list[str] = []
     for r in rows:
         cols += [k for k in r if k not in fixed and k not in cols]
     return cols
 
 
-def _header(params: list[str]) -> list[str]:
+def _header(params: list[str], arm: bool = False) -> list[str]:
     return [
         "sample",
         "controller",
         *params,
         *COLUMNS,
+        *(["arm_final_error"] if arm else []),
         "beta_hat_error",
         "warnings",
         "error",
@@ -1233,7 +1359,8 @@ def to_csv(rows: Sequence[dict[str, Any]]) -> str:
     """``sweep.csv``: sample, controller, parameters, metrics, converged, the adaptive
     estimate's relative error in base parameters (NaN for the others), the warnings'
     categories, the error message of a failed run."""
-    return _csv_text(_header(parameter_columns(rows)), rows)
+    arm = bool(rows) and all("arm_final_error" in r for r in rows)
+    return _csv_text(_header(parameter_columns(rows), arm), rows)
 
 
 def _csv_text(header: list[str], rows: Sequence[dict[str, Any]]) -> str:
@@ -1284,6 +1411,14 @@ def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 "chattering_median": med("chattering"),
                 "wall_time_median": med("wall_time"),
                 "beta_hat_error_median": med("beta_hat_error"),
+                **(
+                    {
+                        "arm_final_error_median": med("arm_final_error"),
+                        "arm_final_error_max": worst("arm_final_error"),
+                    }
+                    if all("arm_final_error" in r for r in rs)
+                    else {}
+                ),
             }
         )
     return out
@@ -1292,17 +1427,26 @@ def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 def format_table(summary: Sequence[dict[str, Any]]) -> str:
     """The comparison table (Markdown): a worst case over runs that diverged is
     "diverged", a median over no finite value "n/a" (never ``inf`` or ``nan``)."""
+    arm = bool(summary) and all("arm_final_error_median" in s for s in summary)
     head = (
-        "| controller | converged | final error median / max | settling time [s] | RMS error | "
+        "| controller | converged | final error median / max | "
+        + ("arm final error median / max | " if arm else "")
+        + "settling time [s] | RMS error | "
         "RMS force error [N] | peak τ | RMS τ | chattering TV/s | wall [s] |\n"
-        "|---|---|---|---|---|---|---|---|---|---|\n"
+        "|---|---|---|" + ("---|" if arm else "") + "---|---|---|---|---|---|---|\n"
     )
     from .report import number as f
+
+    def arm_cell(s: dict[str, Any]) -> str:
+        if not arm:
+            return ""
+        return f"{f(s['arm_final_error_median'], '.2e')} / {f(s['arm_final_error_max'], '.2e')} | "
 
     lines = [
         f"| {s['controller']} | {s['converged']}/{s['runs']} | "
         f"{f(s['final_error_median'], '.2e')} / {f(s['final_error_max'], '.2e')} | "
-        f"{f(s['settling_time_median'])} | {f(s['rms_error_median'])} | "
+        + arm_cell(s)
+        + f"{f(s['settling_time_median'])} | {f(s['rms_error_median'])} | "
         f"{f(s['rms_force_error_median'])} | {f(s['peak_tau_max'])} | {f(s['rms_tau_median'])} | "
         f"{f(s['chattering_median'])} | {f(s['wall_time_median'], '.2f')} |"
         for s in summary
@@ -1437,7 +1581,17 @@ def _figure(
     from .plots import save_figure, sweep_figure
 
     fig = sweep_figure(rows, parameter_columns(rows), title=title)
-    return save_figure(fig, out / "sweep_error", formats=formats)
+    written = save_figure(fig, out / "sweep_error", formats=formats)
+    if rows and all("arm_final_error" in r for r in rows):  # the arm's, beside the base's
+        fig = sweep_figure(
+            rows,
+            parameter_columns(rows),
+            title=f"{title}: the arm",
+            metric="arm_final_error",
+            ylabel=r"arm's final error $\max_j |q_{a,j} - q_{a,d,j}|$ [rad; m prismatic]",
+        )
+        written += save_figure(fig, out / "sweep_arm_error", formats=formats)
+    return written
 
 
 def progress_bar(stream: Any = None) -> ProgressFn:

@@ -240,6 +240,37 @@ class BodyRange:
 
 
 @dataclass(frozen=True)
+class Payload:
+    r"""An unknown point mass carried by one body (a gripper's load): ``mass`` (lower,
+    upper) [kg], ≥ 0, at ``point`` [m] in the body's frame.  Its parameters add to the
+    body's, linearly in the mass (Pinocchio's order, :data:`PARAMETER_NAMES`):
+
+    .. math:: \pi_p = m_p\,[1,\ c,\ \lVert c\rVert^2 \mathbb{1} - c c^T],
+
+    so the β box of :meth:`ParameterRanges.box` holds it exactly (an interval added)."""
+
+    body: str
+    mass: Any = (0.0, 1.0)
+    point: Any = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.body, str):
+            raise SettingError(f"payload body must be a body name, got {self.body!r}")
+        lo, hi = _pair(self.mass, 1, "payload mass")
+        if lo[0] < 0:
+            raise SettingError(f"payload mass must be >= 0 kg, got lower = {lo[0]:g}")
+        object.__setattr__(self, "mass", (float(lo[0]), float(hi[0])))
+        c = _checks.vector(self.point, 3, "payload point")
+        object.__setattr__(self, "point", tuple(float(x) for x in c))
+
+    def parameters(self, mass: float) -> np.ndarray:
+        """π_p of ``mass`` [kg] at :attr:`point` (10 entries)."""
+        c = np.asarray(self.point)
+        inertia = mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
+        return np.array([mass, *(mass * c), *inertia[np.tril_indices(3)]])
+
+
+@dataclass(frozen=True)
 class ParameterRanges:
     """Ranges on the physical parameters of some bodies of ``model`` (the nominal values).
 
@@ -253,8 +284,20 @@ class ParameterRanges:
     model: PlanarBaseModel
     bodies: tuple[BodyRange, ...]
     joint_friction: Any = None
+    payload: Payload | None = None
+    """An unknown point mass on one body (:class:`Payload`), drawn after its body's range."""
 
     def __post_init__(self) -> None:
+        if self.payload is not None:
+            if not isinstance(self.payload, Payload):
+                raise SettingError(
+                    f"payload must be an nhmf.uncertainty.Payload, got {self.payload!r}"
+                )
+            if self.payload.body not in self.model.body_names:
+                raise SettingError(
+                    f"unknown payload body {self.payload.body!r}; bodies: "
+                    f"{', '.join(self.model.body_names)}"
+                )
         if self.joint_friction is not None:
             jf = getattr(self.model, "joint_friction", None)
             if jf is None:
@@ -299,13 +342,16 @@ class ParameterRanges:
         object.__setattr__(self, "bodies", bodies)
 
     @classmethod
-    def scaled(cls, model: PlanarBaseModel, lower: float, upper: float) -> ParameterRanges:
-        """Every body with mass scaled by one factor each in [lower, upper]."""
+    def scaled(
+        cls, model: PlanarBaseModel, lower: float, upper: float, *, payload: Payload | None = None
+    ) -> ParameterRanges:
+        """Every body with mass scaled by one factor each in [lower, upper] (and a
+        ``payload``)."""
         names = [n for k, n in enumerate(model.body_names) if model.beta[10 * k] > 0]
         bodies = tuple(BodyRange(n, scale=(lower, upper)) for n in names)
         if getattr(model, "joint_friction", None) is not None:  # and the joints' [b; f]
-            return cls(model, bodies, joint_friction=(lower, upper))
-        return cls(model, bodies)
+            return cls(model, bodies, joint_friction=(lower, upper), payload=payload)
+        return cls(model, bodies, payload=payload)
 
     def _friction_slice(self) -> slice:
         """Where the joint friction's [b; f] sits in β (the end)."""
@@ -343,6 +389,8 @@ class ParameterRanges:
                     ]
         if self.joint_friction is not None:
             out.append("joint_friction.scale")
+        if self.payload is not None:
+            out.append("payload.mass")
         return tuple(out)
 
     def box(self) -> tuple[np.ndarray, np.ndarray]:
@@ -368,6 +416,12 @@ class ParameterRanges:
         if self.joint_friction is not None:
             fs = self._friction_slice()
             lo[fs], hi[fs] = self.joint_friction[0] * lo[fs], self.joint_friction[1] * hi[fs]
+        if self.payload is not None:  # π_p is linear in m_p: its ends bound each entry
+            k = names.index(self.payload.body)
+            a, c = (self.payload.parameters(m) for m in self.payload.mass)
+            s = slice(10 * k, 10 * k + 10)
+            lo[s] += np.minimum(a, c)
+            hi[s] += np.maximum(a, c)
         return lo, hi
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, float]]:
@@ -408,6 +462,11 @@ class ParameterRanges:
             f = float(rng.uniform(*self.joint_friction))
             drawn["joint_friction.scale"] = f
             beta[self._friction_slice()] *= f
+        if self.payload is not None:
+            m_p = float(rng.uniform(*self.payload.mass))
+            drawn["payload.mass"] = m_p
+            k = names.index(self.payload.body)
+            beta[10 * k : 10 * k + 10] += self.payload.parameters(m_p)
         return beta, drawn
 
     def rho(self, *, basis: np.ndarray | None = None, beta0: Any = None) -> float:
@@ -429,6 +488,12 @@ class ParameterRanges:
         }
         if self.joint_friction is not None:
             out["joint_friction"] = {"scale": list(self.joint_friction)}
+        if self.payload is not None:
+            out["payload"] = {
+                "body": self.payload.body,
+                "mass": list(self.payload.mass),
+                "point": list(self.payload.point),
+            }
         return out
 
 
@@ -437,6 +502,7 @@ __all__ = [
     "PARAMETER_NAMES",
     "BodyRange",
     "ParameterRanges",
+    "Payload",
     "base_parameter_basis",
     "box_in_basis",
     "check_rho",

@@ -51,6 +51,9 @@ SWEEP_CONFIG_DESTS = {
     # a loop like a robot's (nhmf.conditions): the options' own dests, and --sweep
     **{dest: dest for dest in CONDITION_DESTS.values()},
     "sweep_condition": "sweep",
+    "arm": "arm",
+    "arm_trajectory": "arm_trajectory",
+    "payload": "payload",
 }
 
 
@@ -95,6 +98,9 @@ def _sweep_spec(args: argparse.Namespace) -> Any:
         friction=tuple(args.friction) if args.friction else (0.05, 1.5),
         gains=tuple((gains_arg(args) or {}).items()),
         offset=args.offset,
+        arm=tuple(args.arm or ()),
+        arm_trajectory=args.arm_trajectory,
+        payload=args.payload,
         **_sweep_conditions(args),
     )
 
@@ -151,6 +157,7 @@ def _run_sweep_command(args: argparse.Namespace, spec: Any) -> int:
     if args.resume is None:  # (a trajectory other than the circle: its own folder)
         traj = str(spec.trajectory)
         stem = "" if traj == "circle" else "-" + Path(traj).stem
+        stem += "-arm" if spec.arm else ""  # (an arm: its own folder too)
         args.out = args.out or str(default_out("sweep", args.system + stem))
     from ..simulate import SimOptions, check_memory
 
@@ -230,6 +237,8 @@ SWEEP_FILES = (
     "summary.md",
     "sweep_error.png",
     "sweep_error.svg",
+    "sweep_arm_error.png",
+    "sweep_arm_error.svg",
     "config.toml",
 )
 
@@ -352,7 +361,11 @@ def add_parser(sub: Any, fmt: Any) -> None:
         "ranges; a smaller value warns with the bound)",
     )
     sw.add_argument(
-        "--gamma", type=float, default=1.0, help="adaptation gain Gamma (default: %(default)s)"
+        "--gamma",
+        type=float,
+        default=None,
+        help="adaptation gain Gamma (default: 1; with --arm 0.1, in the arm law's relative "
+        "units, nhmf.scenario.ARM_GAMMA)",
     )
     sw.add_argument(
         "--plant",
@@ -397,6 +410,32 @@ def add_parser(sub: Any, fmt: Any) -> None:
         "X,Y,THETA,PHI; default: the system's)",
     )
     base_options(sw)
+    from .run import arm_arg
+
+    sw.add_argument(
+        "--arm",
+        type=arm_arg,
+        default=None,
+        metavar="JOINT,...|all",
+        help="URDF bases: leave these joints free and move them along --arm-trajectory under "
+        "the same law (as nhmf run --arm); their bodies are scaled with the base's, and the "
+        "table and figure add the arm's final joint error",
+    )
+    sw.add_argument(
+        "--arm-trajectory",
+        default="hold",
+        metavar="{hold,sine} or FILE",
+        help="with --arm: hold, sine or a CSV t,JOINT,... (as nhmf run; default: %(default)s)",
+    )
+    sw.add_argument(
+        "--payload",
+        type=float,
+        default=0.0,
+        metavar="KG",
+        help="with --arm: an unknown payload in the uncertainty box, a point mass drawn in "
+        "[0, KG] at the centre of mass of the last arm joint's body (the hand), which the "
+        "controllers' model does not have (default: none)",
+    )
     sw.add_argument(
         "--out",
         metavar="DIR",
