@@ -598,3 +598,78 @@ def test_a_path_ribbon_is_a_strip_of_the_given_width_centred_on_the_path():
     assert np.all(vertices[:, 2] == np.float32(0.01))
     assert faces.shape == (2 * (len(xy) - 1), 3) and faces.max() == len(vertices) - 1
     assert viz._ribbon(xy[:1], 0.05, 0.0) is None
+
+
+# ------------------------------------------------ a mobile manipulator's arm (issue #27)
+def _page_tracks(html: Path) -> dict[str, dict[str, dict[int, np.ndarray]]]:
+    """node path -> track (position, quaternion) -> {frame: value} as the page holds them."""
+    (anim,) = [c for c in _commands(html) if c["type"] == "set_animation"]
+    out: dict[str, dict[str, dict[int, np.ndarray]]] = {}
+    for a in anim["animations"]:
+        out[a["path"]] = {
+            t["name"].lstrip("."): {int(k["time"]): np.array(k["value"]) for k in t["keys"]}
+            for t in a["clip"]["tracks"]
+        }
+    return out
+
+
+def _rotation(xyzw: np.ndarray) -> np.ndarray:
+    x, y, z, w = xyzw / np.linalg.norm(xyzw)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def test_the_page_moves_the_arm_joints_as_the_results_record_them(tmp_path):
+    """nhmf run --arm … --html: the page's keyframes hold the recorded q_a.  Read back
+    from the page: a revolute joint's angle travelled since frame 0 is the rotation angle
+    of R_p(0)ᵀR_c(0) … R_p(k)ᵀR_c(k) (its link's node against its parent link's node,
+    fixed offsets cancel), a prismatic joint's stroke the distance its link's node moved
+    in the base's frame; both equal |q_a(t_k) − q_a(0)| of the Results (the page rounds
+    to 6 digits)."""
+    import pinocchio as pin
+
+    from nhmf.arm import ArmMotion
+    from nhmf.robot import read_robot
+
+    robot = read_robot("tiago", arm=["torso_lift_joint", "arm_1_joint", "arm_2_joint"])
+    motion = ArmMotion(robot.arm, "sine", frequency=0.5)  # a full stroke in 1 s
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", errors.ForceNotControllableWarning)
+        r = run.simulate_urdf_base(robot, "circle", t_end=1.2, arm_trajectory=motion)
+    fps = 10.0
+    with viz.Playback(robot, r) as pb:
+        html = pb.write_html(tmp_path / "arm.html", fps=fps)
+        frames = pb.frames(fps)
+        model = pb.model
+        node = {}  # a joint -> the page path of a visual of the link it moves
+        for obj in pb.gmodel.geometryObjects:
+            name = pb.viz.getViewerNodeName(obj, pin.GeometryType.VISUAL)
+            node.setdefault(int(obj.parentJoint), pb.vis[name].path.lower())
+    tracks = _page_tracks(html)
+    checked = 0
+    for a in robot.arm:
+        jid = model.getJointId(a.name)
+        child = tracks[node[jid]]  # animated: the arm's link moves relative to the base
+        travelled = np.abs(r.q[frames, a.index] - r.q[frames[0], a.index])
+        assert travelled.max() > 0.05  # the joint did move
+        if a.type == "prismatic":
+            p = child["position"]
+            for k in p:
+                assert np.linalg.norm(p[k] - p[0]) == pytest.approx(travelled[k], abs=1e-5)
+                checked += 1
+            continue
+        parent = tracks[node[model.parents[jid]]]["quaternion"]
+        quat = child["quaternion"]
+        rel0 = _rotation(parent[0]).T @ _rotation(quat[0])
+        for k in sorted(set(quat) & set(parent)):  # the frames both pages' tracks keep
+            rel = _rotation(parent[k]).T @ _rotation(quat[k])
+            cos = (np.trace(rel0.T @ rel) - 1.0) / 2.0
+            angle = float(np.arccos(np.clip(cos, -1.0, 1.0)))
+            assert angle == pytest.approx(travelled[k], abs=1e-4), (a.name, k)
+            checked += 1
+    assert checked >= 3 * len(robot.arm)
