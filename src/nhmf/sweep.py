@@ -1580,12 +1580,13 @@ def _figure(
     """``sweep_error.FMT`` (:func:`nhmf.plots.sweep_figure`) in each of ``formats``."""
     from .plots import save_figure, sweep_figure
 
-    fig = sweep_figure(rows, parameter_columns(rows), title=title)
+    params = sorted(parameter_columns(rows), key=lambda p: p != "payload.mass")  # it first
+    fig = sweep_figure(rows, params, title=title)
     written = save_figure(fig, out / "sweep_error", formats=formats)
     if rows and all("arm_final_error" in r for r in rows):  # the arm's, beside the base's
         fig = sweep_figure(
             rows,
-            parameter_columns(rows),
+            params,
             title=f"{title}: the arm",
             metric="arm_final_error",
             ylabel=r"arm's final error $\max_j |q_{a,j} - q_{a,d,j}|$ [rad; m prismatic]",
