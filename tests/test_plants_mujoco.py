@@ -1011,13 +1011,102 @@ def test_the_arm_tracks_on_mujoco_as_on_nhmfs_plant(tiago_arm_runs):
     assert np.linalg.norm(mjr.q[-1, :2] - mjr.q_d[-1, :2]) < 5e-3
 
 
-def test_the_mujoco_loop_with_an_arm_runs_in_python_and_says_so(tiago_arm_runs):
-    from nhmf.plants.mujoco.loop import ARM_LOOP
+def test_the_mujoco_loop_with_an_arm_runs_in_c_and_says_so(tiago_arm_runs):
+    from nhmf.plants.mujoco.loop import ARM_LOOP_C
 
     mjr, _ = tiago_arm_runs
-    assert mjr.meta["compiled_loop"] == 0 and mjr.meta["arm"]["loop"] == ARM_LOOP
+    assert mjr.meta["compiled_loop"] == len(mjr.t) and mjr.meta["arm"]["loop"] == ARM_LOOP_C
     assert mjr.meta["arm"]["joints"] == TIAGO_ARM.split(",")
     assert mjr.meta["plant"] == "mujoco"
+
+
+def _arm_loop(tiago_arm, t_end, **kw):
+    """tiago's arm on the sine, 0.2 m off at the start, on MuJoCo: its torque limits with
+    arm_1's cut to 25 N m (below what the start asks of it: its motor saturates)."""
+    from nhmf.plants.mujoco import close_loop
+
+    setup, p = tiago_arm
+    q0, qdot0 = setup.start(None)
+    limits = np.array(setup.robot.torque_limits(), dtype=float)
+    limits[3] = 25.0  # (τ = wheels, torso, arm_1, …)
+    return close_loop(
+        p, setup.controller, setup.trajectory, model=setup.model, q0=q0, qdot0=qdot0,
+        t_end=t_end, torque_limits=limits, meta=setup.meta(), **kw,
+    )  # fmt: skip
+
+
+#: loop conditions with the arm: every one at once (rate, delay, encoders on the arm's
+#: joints too, state and force noise, a random push on every coordinate)
+ARM_CONDITIONS = {
+    "control_rate": 250.0, "control_delay_s": 2e-3, "encoder_ticks": 4096,
+    "velocity_cutoff": 30.0, "state_noise": 1e-4, "force_noise": 0.5,
+    "disturbance": "random:1", "seed": 3,
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("conditions", [False, True], ids=["ideal", "conditions"])
+def test_the_loop_in_c_with_an_arm_gives_the_python_loops_results(tiago_arm, conditions):
+    """tiago's torso and arm on the sine, the base 0.2 m off: the loop in C (the arm's
+    q_a, q̇_a read from mjData, its desired rows in the tick, its motors' ctrl clipped at
+    their force limits) gives the Python loop's arrays to round-off, the whole run in C;
+    under the loop conditions too (the disturbance on the arm's dofs)."""
+    from nhmf.conditions import Conditions
+    from nhmf.plants.mujoco.loop import ARM_LOOP_C, ARM_LOOP_PYTHON
+
+    kw = {"conditions": Conditions(**ARM_CONDITIONS)} if conditions else {}
+    fast = _arm_loop(tiago_arm, 0.5, **kw)
+    slow = _arm_loop(tiago_arm, 0.5, compiled=False, **kw)
+    assert fast.meta["compiled_loop"] == len(fast.t) and slow.meta["compiled_loop"] == 0
+    assert fast.meta["arm"]["loop"] == ARM_LOOP_C
+    assert slow.meta["arm"]["loop"] == ARM_LOOP_PYTHON.format(
+        reason="the compiled loop was not asked for"
+    )
+    _assert_same_run(fast, slow)
+    assert fast.tau.shape[1] == 2 + len(TIAGO_ARM.split(","))
+    assert fast.u.shape[1] == fast.z.shape[1] == fast.tau.shape[1]
+    # not a trivial run: the arm moves, its motors work, and one is at its limit
+    assert np.ptp(slow.q[:, 3:], axis=0).min() > 1e-3 and np.ptp(slow.tau[:, 2:]) > 1.0
+    assert np.abs(slow.tau[:, 3]).max() == 25.0 and np.mean(np.abs(slow.tau[:, 3]) == 25.0) > 0.01
+    if conditions:
+        ideal = _arm_loop(tiago_arm, 0.5)
+        assert np.max(np.abs(slow.q[:, 3:] - ideal.q[:, 3:])) > 1e-6  # they changed the run
+
+
+def test_a_step_the_c_loop_leaves_with_an_arm_goes_on_in_python(tiago_arm, monkeypatch):
+    """The C loop made to stop after 137 steps: the Python loop takes over with the same
+    state (the arm's too), and meta["arm"]["loop"] says where."""
+    from nhmf.plants.mujoco import compiled
+    from nhmf.plants.mujoco.loop import ARM_LOOP_LEFT
+
+    slow = _arm_loop(tiago_arm, 0.2, compiled=False)
+    real = compiled.CompiledLoop.run
+
+    def stop_at_137(self, state, rows, rec, mrec, k0, last):
+        return real(self, state, rows[: max(0, 137 - k0)], rec, mrec, k0, last)
+
+    monkeypatch.setattr(compiled.CompiledLoop, "run", stop_at_137)
+    both = _arm_loop(tiago_arm, 0.2)
+    assert both.meta["compiled_loop"] == 137
+    assert both.meta["arm"]["loop"] == ARM_LOOP_LEFT.format(k=137)
+    _assert_same_run(both, slow)
+
+
+def test_an_arms_law_with_joint_friction_keeps_the_python_loop_and_says_why(mj):
+    """The Stretch's wheels have URDF <dynamics>, so its law has friction columns, which
+    the C MuJoCo loop has not: the run steps in Python, meta["arm"]["loop"] says why."""
+    from nhmf.plants.mujoco import simulate_mujoco
+
+    res = simulate_mujoco(
+        "stretch_urdf:stretch_description_SE3_eoa_wrist_dw3_tool_sg3", "circle",
+        arm="joint_lift,joint_arm_l0", arm_trajectory="sine", t_end=0.003,
+        settings=MujocoSettings(settle=0.02, timestep=1e-4),
+    )  # fmt: skip
+    assert res.meta["joint_friction"]["mode"] == "model"
+    assert res.meta["compiled_loop"] == 0
+    assert res.meta["arm"]["loop"] == (
+        "per-step Python on MuJoCo: the law models joint friction (its columns are in "
+        "nhmf's own compiled loop only)"
+    )
 
 
 def test_the_urdfs_arm_friction_is_in_mujoco_by_default_and_what_it_costs(mj):

@@ -740,8 +740,8 @@ def mujoco_loop_source(fused_tick: Any, fused_plant: Any, headers: str) -> str |
     ``headers`` names the MuJoCo headers it is compiled with (a line of the source, so
     that other headers give another cached module)."""
     parts = _loop_parts(fused_tick, fused_plant)
-    if parts is None or not fused_plant.r or fused_tick.layout.p != 2:
-        return None  # (csrc/mjloop.c: a base without an arm)
+    if parts is None or fused_plant.r != fused_tick.layout.p:
+        return None  # (csrc/mjloop.c: two wheel motors, then one motor per arm joint)
     mj = [f"/* MuJoCo headers: {' '.join(headers.split())} */", _MJLOOP]
     return _module_source([*parts, *mj], ["mjrun", "mjversion", "run", "dh", *_TICK_METHODS])
 

@@ -21,7 +21,14 @@
    into a ring of the commands in flight, the one arrived applied (zero before the first),
    the held tick's output recorded, eta and beta_hat advanced at the period's end, the
    disturbance held in qfrc_applied over the step (MujocoPlant.apply_force) and the force
-   sensor's noise added to the recorded lambda. */
+   sensor's noise added to the recorded lambda.
+   A base with an arm (NA > 0, nhmf.arm: PP = PR = 2 + NA, the plan's arm addresses):
+   q_a, q̇_a read from mjData's qpos / qvel at them (MujocoPlant.state), the arm's desired
+   rows (q_a,d, q̇_a,d, q̈_a,d: ROWLEN, as loop.c) into the tick, tau = (R^T B)^-1 R^T F
+   with R, B block diagonal (nhmf.arm.ArmConstraints: the base's 2 x 2 solve as above, the
+   arm's tau_a = (R^T F)_a; a step whose R^T B is not so is left to Python), the arm's
+   motors' ctrl after the wheels' (clipped at tau_max: MujocoPlant.arm_limits), the
+   disturbance on the arm's dofs too (MujocoPlant.apply_force). */
 #include <mujoco/mujoco.h>
 
 #if !defined(mjVERSION_HEADER)
@@ -100,10 +107,11 @@ static void mjl_contacts(const mjModel *m, const mjData *d, mjl_force_fn force, 
 
 /* The plan: mjrun()'s constants, one float vector,
      [dt, sub, adaptive, l, W, free, elliptic, nrows, lateral_sign, pdmode, ngeom, ground,
-      ncoord, limited, nu, 0,
+      ncoord, limited, nu, NA,
       J0 (3 x 5, the MuJoCo side's rows at theta = 0), tau_max (PR), lower (l), upper (l),
       wheel qpos addresses (2), wheel qvel addresses (2), the wheel of each of q's wheel
-      coordinates (ncoord), the wheel of each geom (ngeom; -1: none)]
+      coordinates (ncoord), the wheel of each geom (ngeom; -1: none), the arm joints'
+      qpos addresses (NA), their qvel addresses (NA)]
    the state (2 + l doubles): eta | theta (the unwrapped yaw of the last read) | beta_hat;
    rec's row k: loop.c's record row (q_d left to the caller); mrec's row k: the slip J q̇
    of the MuJoCo side's full model (3) | the normal force | the wheel contacts. */
@@ -114,7 +122,7 @@ static void mjl_contacts(const mjModel *m, const mjData *d, mjl_force_fn force, 
    splan = k_c | d (plant steps) | slots | Delta [rad] (0: exact) | a | T_c [s] | o_cap |
    noise on | disturbance on | force noise on | the rotational mask (NQ);
    sstate (written, kept between calls) = memory set | q-hat prev (NQ) | v-hat prev (NQ) |
-   the ring of tau (2 slots) | the held tick's output (o_cap);
+   the ring of tau (PR x slots) | the held tick's output (o_cap);
    noise (last + 1 rows of 2 NQ, or 1 entry when off), dist (rows of NQ), force (rows of
    PM), row k for plant step k. */
 #define MJ_SHEAD 10
@@ -163,22 +171,31 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
     const Py_ssize_t l = (Py_ssize_t)plan[3], W = (Py_ssize_t)plan[4], nrows = (Py_ssize_t)plan[7];
     const Py_ssize_t ngeom = (Py_ssize_t)plan[10], ncoord = (Py_ssize_t)plan[12];
     const int ground = (int)plan[11];
-    const Py_ssize_t wrec = 3 * NQ + 2 * NCH + 7 + PR + PM + 2 + l;
+    const Py_ssize_t wrec = 3 * NQ + 2 * NCH + 2 * PP + 3 + PR + PM + 2 + l;
     if (!(plan[1] >= 1.0 && plan[1] <= 1e6 && plan[3] >= 0.0 && plan[3] <= 4096.0
-          && (adaptive ? l > 0 : l == 0) && W == wrec && PR == 2 && nrows == PM
-          && (PM == 1 || PM == 3) && ncoord == NQ - 3 && plan[14] == 2.0 && mm->nu == 2
+          && (adaptive ? l > 0 : l == 0) && W == wrec && PR == 2 + NA && PP == PR
+          && nrows == PM && (PM == 1 || PM == 3) && ncoord == NQ - 3 - NA
+          && plan[14] == (double)PR && mm->nu == PR && plan[15] == (double)NA
           && ngeom == mm->ngeom && plan[10] >= 0.0 && plan[10] <= 1e6
-          && bl.len / 8 == MJ_HEAD + 15 + PR + 2 * l + 4 + ncoord + ngeom)) {
+          && bl.len / 8 == MJ_HEAD + 15 + PR + 2 * l + 4 + ncoord + ngeom + 2 * NA)) {
         PyBuffer_Release(&bl);
         MJ_FAIL();
     }
     const double *J0 = plan + MJ_HEAD, *tmax = J0 + 15, *lo = tmax + PR, *hi = lo + l;
-    const double *adr = hi + l, *cidx = adr + 4, *gw = cidx + ncoord;
-    int qadr[2], dadr[2], widx[NQ > 3 ? NQ - 3 : 1];
+    const double *adr = hi + l, *cidx = adr + 4, *gw = cidx + ncoord, *aadr = gw + ngeom;
+    int qadr[2], dadr[2], widx[NQ > 3 ? NQ - 3 : 1], aq[NA > 0 ? NA : 1], ad[NA > 0 ? NA : 1];
     for (j = 0; j < 2; j++) {
         qadr[j] = (int)adr[j];
         dadr[j] = (int)adr[2 + j];
         if (!(qadr[j] >= 0 && qadr[j] < mm->nq && dadr[j] >= 0 && dadr[j] < mm->nv)) {
+            PyBuffer_Release(&bl);
+            MJ_FAIL();
+        }
+    }
+    for (j = 0; j < NA; j++) {  /* the arm joints' addresses */
+        aq[j] = (int)aadr[j];
+        ad[j] = (int)aadr[NA + j];
+        if (!(aq[j] >= 0 && aq[j] < mm->nq && ad[j] >= 0 && ad[j] < mm->nv)) {
             PyBuffer_Release(&bl);
             MJ_FAIL();
         }
@@ -195,7 +212,7 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
     }
     const Py_ssize_t nst = 2 + l;
     if (!take1(a[0], &bs, nst, nst, 1)) { PyBuffer_Release(&bl); MJ_FAIL(); }
-    if (!take2(a[1], &br, count, 2 * NCH + 2)) {
+    if (!take2(a[1], &br, count, ROWLEN)) {
         PyBuffer_Release(&bs); PyBuffer_Release(&bl); MJ_FAIL();
     }
     Py_buffer *held[13] = {&bl, &bs, &br, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL};
@@ -213,7 +230,7 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         || bm.strides[1] != 8 || bm.shape[0] < k0 + count || bm.readonly) {
         MJ_RELEASE(); MJ_FAIL();
     }
-    if (!take1(a[7], &bg, NCH + 2, NCH + 2, 0)) { MJ_RELEASE(); MJ_FAIL(); }
+    if (!take1(a[7], &bg, NG, NG, 0)) { MJ_RELEASE(); MJ_FAIL(); }
     held[nheld++] = &bg;
     if (!take1(a[8], &bp, 7, PY_SSIZE_T_MAX, 0)) { MJ_RELEASE(); MJ_FAIL(); }
     held[nheld++] = &bp;
@@ -251,11 +268,11 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         tick_size = splan[3]; fgain = splan[4]; period = splan[5];
         mask = splan + MJ_SHEAD;
         const Py_ssize_t o_cap = (Py_ssize_t)splan[6];
-        const Py_ssize_t nss = 1 + 2 * NQ + 2 * slots + o_cap;
+        const Py_ssize_t nss = 1 + 2 * NQ + PR * slots + o_cap;
         if (!take1(PyTuple_GET_ITEM(a[14], 1), &bss, nss, nss, 1)) { MJ_RELEASE(); MJ_FAIL(); }
         held[nheld++] = &bss;
         sst = (double *)bss.buf;
-        mem_q = sst + 1; mem_v = mem_q + NQ; ring = mem_v + NQ; hold = ring + 2 * slots;
+        mem_q = sst + 1; mem_v = mem_q + NQ; ring = mem_v + NQ; hold = ring + PR * slots;
         const Py_ssize_t rows_on = last + 1, widths[3] = {2 * NQ, NQ, PM};
         Py_buffer *bufs[3] = {&bno, &bdi, &bfo};
         const double **ptrs_[3] = {&noise, &dist, &fnoise};
@@ -270,9 +287,9 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         }
         if (!(last >= k0 + count - 1)) { MJ_RELEASE(); MJ_FAIL(); }
     }
-    double in[2 * NQ + 3 * NCH + 5], o_own[o_len > 0 ? o_len : 1], kb[NK];
+    double in[NIN], o_own[o_len > 0 ? o_len : 1], kb[NK];
     double *o = sampled ? hold : o_own;  /* the (held) tick's output */
-    double kin_in[NQ + 2];
+    double kin_in[NQ + PP];
     long i, done = 0;
     int status = 0;
     double t_bad = 0.0;
@@ -300,6 +317,7 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         qdf[0] = qdot[0] = qvel[0]; qdf[1] = qdot[1] = qvel[1]; qdf[2] = qdot[2] = wz;
         for (j = 0; j < 2; j++) { qf[3 + j] = qpos[qadr[j]]; qdf[3 + j] = qvel[dadr[j]]; }
         for (j = 0; j < ncoord; j++) { q[3 + j] = qf[3 + widx[j]]; qdot[3 + j] = qdf[3 + widx[j]]; }
+        for (j = 0; j < NA; j++) { q[3 + ncoord + j] = qpos[aq[j]]; qdot[3 + ncoord + j] = qvel[ad[j]]; }
         int bad = 0;
         for (j = 0; j < NQ; j++) if (!isfinite(q[j]) || !isfinite(qdot[j])) bad = 1;
         if (bad) break;
@@ -322,7 +340,7 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
                 }
             lq = qm; lqd = qdm;
         }
-        double tau[2];
+        double tau[PR];
         Py_ssize_t r, c;
         if (ticking) {
         /* the tick (as loop.c): the generated function, then F (and phi, beta_hat_dot) */
@@ -330,7 +348,10 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         memcpy(in + NQ, lqd, NQ * sizeof(double));
         memcpy(in + 2 * NQ, row, (2 * NCH + 2) * sizeof(double));
         in[2 * NQ + 2 * NCH + 2] = *eta;
-        memcpy(in + 2 * NQ + 2 * NCH + 3, gains, (NCH + 2) * sizeof(double));
+        memcpy(in + 2 * NQ + 2 * NCH + 3, gains, NG * sizeof(double));
+#if NA > 0  /* the arm's desired motion (q_a,d, its rate, its acceleration: the row's end) */
+        memcpy(in + 2 * NQ + 2 * NCH + 3 + NG, row + 2 * NCH + 2, 3 * NA * sizeof(double));
+#endif
         if (pre_core(in, o) != 0) break;
         if (pdmode) pd_core(o, pp);
         else if (tree_core(lq, lqd, o, o_len, pp, npp, adaptive ? bh : NULL, m, nj, NULL, 0) != 0) break;
@@ -339,14 +360,32 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         if (bad) break;
         /* R(q), B(q) from the generated kinematics (v = 0: q̇ is MuJoCo's) */
         memcpy(kin_in, lq, NQ * sizeof(double));
-        kin_in[NQ] = 0.0; kin_in[NQ + 1] = 0.0;
+        for (j = 0; j < PP; j++) kin_in[NQ + j] = 0.0;
         k_kin(kin_in, kb);
-        const double *R = kb + NQ, *B = kb + NQ * (4 + PM);
+        const double *R = kb + NQ, *B = kb + KB_B;
+#if NA > 0
+        {   /* R^T B block diagonal (the base's 2 x 2, the arm's identity): tau_a = (R^T F)_a */
+            int blocked = 1;
+            for (r = 0; r < PP; r++) {
+                for (c = (r < 2 ? 2 : 0); c < PR; c++) {
+                    double s = 0.0;
+                    for (j = 0; j < NQ; j++) s += R[PP * j + r] * B[PR * j + c];
+                    if (s != (r == c ? 1.0 : 0.0)) blocked = 0;
+                }
+                if (r >= 2) {
+                    double s = 0.0;
+                    for (j = 0; j < NQ; j++) s += R[PP * j + r] * F[j];
+                    tau[r] = s;
+                }
+            }
+            if (!blocked) break;
+        }
+#endif
         double A[2][2] = {{0.0, 0.0}, {0.0, 0.0}}, b[2] = {0.0, 0.0};
         for (r = 0; r < 2; r++) {
             for (c = 0; c < 2; c++)
-                for (j = 0; j < NQ; j++) A[r][c] += R[2 * j + r] * B[PR * j + c];
-            for (j = 0; j < NQ; j++) b[r] += R[2 * j + r] * F[j];
+                for (j = 0; j < NQ; j++) A[r][c] += R[PP * j + r] * B[PR * j + c];
+            for (j = 0; j < NQ; j++) b[r] += R[PP * j + r] * F[j];
         }
         {   /* wheel_torques' square case: tau = A^-1 b when |det A| is clearly nonzero */
             const double aa = A[0][0], ac = A[0][1], ad = A[1][0], ae = A[1][1];
@@ -357,18 +396,17 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
             tau[1] = (aa * b[1] - ad * b[0]) / det;
         }
         if (limited)
-            for (j = 0; j < 2; j++) tau[j] = tau[j] < -tmax[j] ? -tmax[j] : (tau[j] > tmax[j] ? tmax[j] : tau[j]);
-        if (!isfinite(tau[0]) || !isfinite(tau[1])) break;
+            for (j = 0; j < PR; j++) tau[j] = tau[j] < -tmax[j] ? -tmax[j] : (tau[j] > tmax[j] ? tmax[j] : tau[j]);
+        for (j = 0; j < PR; j++) if (!isfinite(tau[j])) bad = 1;
+        if (bad) break;
         if (sampled) {  /* into the ring of the commands in flight */
             const long slot = (k / kc) % slots;
-            ring[2 * slot] = tau[0];
-            ring[2 * slot + 1] = tau[1];
+            for (j = 0; j < PR; j++) ring[PR * slot + j] = tau[j];
         }
         }
         if (sampled) {  /* the command that has arrived (k >= tick + d), else zero */
             const long arrived = k >= kdelay ? (k - kdelay) / kc : -1;
-            tau[0] = arrived >= 0 ? ring[2 * (arrived % slots)] : 0.0;
-            tau[1] = arrived >= 0 ? ring[2 * (arrived % slots) + 1] : 0.0;
+            for (j = 0; j < PR; j++) tau[j] = arrived >= 0 ? ring[PR * (arrived % slots) + j] : 0.0;
         }
         /* V = V1 + 1/2 x^T D x, x = R2 (u - z), with D x = Phi(q, 0, 0, x) theta - G by the
            recursion (two passes, not D's N columns; D itself is checked before use) */
@@ -376,11 +414,20 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
         {
             double x[NQ], zero[NQ], Dx[NQ], G[NQ];
             double Rs[9 * vnj], ts[3 * vnj], Ys[6 * vlf];
+#if NA > 0
+            for (j = 0; j < NQ; j++) {
+                double s = 0.0;
+                for (c = 0; c < PP; c++) s += o[R2_0 + PP * j + c] * (o[U_0 + c] - o[Z_0 + c]);
+                x[j] = s;
+                zero[j] = 0.0;
+            }
+#else
             const double du0 = o[U_0] - o[Z_0], du1 = o[U_0 + 1] - o[Z_0 + 1];
             for (j = 0; j < NQ; j++) {
                 x[j] = o[R2_0 + 2 * j] * du0 + o[R2_0 + 2 * j + 1] * du1;
                 zero[j] = 0.0;
             }
+#endif
             sl_forward(vm, vnj, q, zero, zero, x, Rs, ts, Ys);
             sl_apply(vm, vnj, NQ, Rs, ts, Ys, vtheta, Dx);
             sl_forward(vm, vnj, q, zero, zero, zero, Rs, ts, Ys);
@@ -425,8 +472,7 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
             }
         } else {
             long s;
-            dd->ctrl[0] = tau[0];
-            dd->ctrl[1] = tau[1];
+            for (j = 0; j < PR; j++) dd->ctrl[j] = tau[j];
             if (dist) {  /* MujocoPlant.apply_force: d(t_k) on nhmf's q in qfrc_applied */
                 const double *f = dist + k * NQ;
                 for (j = 0; j < mm->nv; j++) dd->qfrc_applied[j] = 0.0;
@@ -440,6 +486,7 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
                     dd->qfrc_applied[3] = f[2];
                 }
                 for (j = 0; j < ncoord; j++) dd->qfrc_applied[dadr[widx[j]]] = f[3 + j];
+                for (j = 0; j < NA; j++) dd->qfrc_applied[ad[j]] = f[3 + ncoord + j];
             }
             for (s = 0; s < sub; s++) {
                 const double t = dd->time;
@@ -463,11 +510,11 @@ static PyObject *mjrun(PyObject *self, PyObject *const *a, Py_ssize_t na)
             memcpy(p, qdot, NQ * sizeof(double)); p += NQ;
             memcpy(p, o + Y_0, NCH * sizeof(double)); p += NCH;
             memcpy(p, row, NCH * sizeof(double)); p += NCH;
-            p[0] = o[U_0]; p[1] = o[U_0 + 1]; p += 2;
+            memcpy(p, o + U_0, PP * sizeof(double)); p += PP;
             p[0] = row[NCH]; p[1] = row[2 * NCH]; p += 2;
-            p[0] = o[Z_0]; p[1] = o[Z_0 + 1]; p += 2;
+            memcpy(p, o + Z_0, PP * sizeof(double)); p += PP;
             *p++ = *eta;
-            p[0] = tau[0]; p[1] = tau[1]; p += 2;
+            memcpy(p, tau, PR * sizeof(double)); p += PR;
             memcpy(p, lam, PM * sizeof(double)); p += PM;
             *p++ = V;
             *p++ = o[V1_0];

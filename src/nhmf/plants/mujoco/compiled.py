@@ -137,12 +137,23 @@ def _fused_plant(cons: Any) -> Any:
 def _law_tick(controller: Any) -> tuple[Any, bool] | None:
     """(the law's :class:`~nhmf.accel.FastTick`, PD mode) for the loop in C, or None: the
     conditions of :func:`nhmf.accel.loop_tick`, and no joint friction in the law (its
-    columns are in nhmf's own loop, ``loop.c``'s NFRIC, not in this one)."""
+    columns are in nhmf's own loop, ``loop.c``'s NFRIC, not in this one).  A base with an
+    arm's tick is ``loop_only`` (its desired arm motion comes in the loop's rows): taken
+    when it has no friction columns."""
+    got = law_tick_or_why(controller)
+    return got if not isinstance(got, str) else None
+
+
+def law_tick_or_why(controller: Any) -> tuple[Any, bool] | str:
+    """:func:`_law_tick`'s tick, or why there is none (a phrase for ``meta["arm"]["loop"]``)."""
     from ... import accel
 
     got = accel.loop_tick(controller)
-    if got is None or got[0].loop_only:
-        return None
+    if got is None:
+        return "the law has no compiled tick on the recursion path"
+    fast = got[0]
+    if getattr(fast, "n_friction", 0) or (fast.loop_only and not getattr(fast, "n_arm", 0)):
+        return "the law models joint friction (its columns are in nhmf's own compiled loop only)"
     return got
 
 
@@ -183,12 +194,17 @@ class CompiledLoop:
     normal force and wheel contacts.
     """
 
-    def __init__(self, module: Any, *, N: int, n: int, m: int, n_beta: int, args: tuple) -> None:
+    def __init__(
+        self, module: Any, *, N: int, n: int, m: int, n_beta: int, args: tuple, n_arm: int = 0
+    ) -> None:
         from ...accel import record_widths
 
         self._run = module.mjrun
         self.N, self.n, self.m, self.n_beta = N, n, m, n_beta
-        self.widths = record_widths(N, n, m, 2, n_beta)
+        self.n_arm = n_arm
+        """The arm's joints (:mod:`nhmf.arm`; 0: none): τ has 2 + n_arm entries, u and z
+        too, and each desired row goes on with the arm's q_a,d, q̇_a,d, q̈_a,d."""
+        self.widths = record_widths(N, n, m, 2 + n_arm, n_beta, 2 + n_arm)
         self.width = sum(self.widths)
         self._args = args
         self._cond: tuple[np.ndarray, ...] | None = None
@@ -207,7 +223,7 @@ class CompiledLoop:
             ],
             dtype=float,
         )  # fmt: skip
-        sstate = np.zeros(1 + 2 * N + 2 * sched.slots + o_cap)
+        sstate = np.zeros(1 + 2 * N + (2 + self.n_arm) * sched.slots + o_cap)
         rows = []
         for x, width in zip(
             (draws.state, draws.disturbance, draws.force), (2 * N, N, m), strict=True
@@ -287,15 +303,18 @@ def compiled_loop(
     cons = controller.constraints
     lay = plant.layout()
     J0 = np.ascontiguousarray(lay.J0, dtype=float)
+    na = int(getattr(plant, "n_arm", 0))
     if (
         plant.n_wheels != 2
-        or cons.r != 2
+        or cons.r != 2 + na
+        or int(getattr(cons, "n_arm", 0)) != na
+        or fast.n_arm != na
         or J0.shape != J0_SHAPE
         or cons.m != plant.constraints_m_used
     ):
         return None
     fplant = _fused_plant(cons)
-    if fplant is None or fplant.r != 2 or fplant.N != cons.n or fplant.m != cons.m:
+    if fplant is None or fplant.r != 2 + na or fplant.N != cons.n or fplant.m != cons.m:
         return None
     lib = _library(_import_mujoco())
     if isinstance(lib, str):
@@ -340,16 +359,19 @@ def compiled_loop(
     if lower.size != l or upper.size != l:
         return None
     coords = [plant.wheel_joints.index(w) for w in plant.wheel_coordinates]
-    if len(coords) != N - 3:
+    if len(coords) != N - 3 - na or (na and plant.arm_start != 3 + len(coords)):
         return None
+    arm_adr = [*plant._arm_qadr, *plant._arm_dadr] if na else []
     geom_wheel = np.array(lay.geom_wheel, dtype=float)
-    width = sum(record_widths(N, n, cons.m, 2, l))
+    width = sum(record_widths(N, n, cons.m, 2 + na, l, 2 + na))
     head = [
         dt, sub, adaptive, l, width, lay.free_base, lay.elliptic, cons.m,
         plant.lateral_sign, pdmode, m.ngeom, lay.ground_geom, len(coords), limits is not None,
-        m.nu, 0.0,
+        m.nu, na,
     ]  # fmt: skip
-    tau_max = np.full(2, np.inf) if limits is None else np.asarray(limits, dtype=float)
+    tau_max = np.full(2 + na, np.inf) if limits is None else np.asarray(limits, dtype=float)
+    if tau_max.shape != (2 + na,):
+        return None
     plan = np.concatenate(
         [
             np.array(head, dtype=float),
@@ -359,6 +381,7 @@ def compiled_loop(
             upper,
             np.array([*lay.qpos_wheels, *lay.qvel_wheels, *coords], dtype=float),
             geom_wheel,
+            np.array(arm_adr, dtype=float),
         ]
     )
     pointers = (int(m._address), int(plant.data._address), *lib.pointers)
@@ -373,4 +396,4 @@ def compiled_loop(
     )
     if not all(math.isfinite(float(x)) for x in head):
         return None
-    return CompiledLoop(module, N=N, n=n, m=cons.m, n_beta=l, args=args)
+    return CompiledLoop(module, N=N, n=n, m=cons.m, n_beta=l, args=args, n_arm=na)

@@ -160,12 +160,18 @@ def _close_loop(
         draws_ = draws(conditions, steps=steps, dt=dt, n=cons.n, m=m)
         mask = rotational(model)
     k_start, loop, crec = 0, None, None
+    arm_note = None  # how the run with an arm was stepped (meta["arm"]["loop"])
     if plant.n_arm:  # the arm's motors saturate in MuJoCo: τ records what they apply
         limits = _arm_clip(plant, limits)
-    if compiled and joint_torques is None and not plant.n_arm:
+        arm_note = _arm_decline(controller, trajectory, compiled, joint_torques)
+    if compiled and joint_torques is None and (not plant.n_arm or arm_note is None):
         from .compiled import compiled_loop
 
         loop = compiled_loop(plant, controller, model, dt=dt, sub=sub, limits=limits)
+        if loop is None and plant.n_arm:
+            arm_note = ARM_LOOP_PYTHON.format(
+                reason="the C loop declined the law, the plant or this MuJoCo"
+            )
     if loop is not None:
         if sched is not None and mask is not None:
             loop.sample(sched, mask, draws_, steps)
@@ -182,6 +188,10 @@ def _close_loop(
                 PerformanceWarning,
                 stacklevel=3,
             )
+            if plant.n_arm:
+                arm_note = ARM_LOOP_PYTHON.format(
+                    reason=f"the C loop left step {k_start} under the loop conditions"
+                )
             plant.reset(q0, qdot0)
             k_start, loop, crec, eta = 0, None, None, 0.0
             beta_hat = controller.initial_beta_hat() if adaptive else None
@@ -293,7 +303,9 @@ def _close_loop(
         info["torque_limits"] = limits.tolist()
         info["saturated_fraction"] = at_limit.mean(axis=0).tolist()
     if plant.n_arm:
-        info["arm"] = {**info.get("arm", {}), "loop": ARM_LOOP}
+        if arm_note is None:
+            arm_note = ARM_LOOP_C if k_start > steps else ARM_LOOP_LEFT.format(k=k_start)
+        info["arm"] = {**info.get("arm", {}), "loop": arm_note}
     if conditions is not None:
         info["conditions"] = conditions.as_meta()
     info["plant"] = "mujoco"
@@ -313,11 +325,32 @@ def _close_loop(
     return Results(**arr, meta=info)
 
 
-#: how the MuJoCo loop runs a robot with an arm (``meta["arm"]["loop"]``)
-ARM_LOOP = (
-    "per-step Python on MuJoCo: the C loop (csrc/mjloop.c) drives two wheel motors from a "
-    "compiled tick of the base alone"
+#: how the MuJoCo loop ran a robot with an arm (``meta["arm"]["loop"]``): in C, ...
+ARM_LOOP_C = (
+    "compiled on MuJoCo: csrc/mjloop.c steps MuJoCo from C with the arm's compiled tick, "
+    "its wheel and arm motors"
 )
+#: ... in C and then, from step k on, in Python (a step the C loop left), ...
+ARM_LOOP_LEFT = "compiled on MuJoCo up to step {k}, then per-step Python (a step the C loop left)"
+#: ... or in Python, with the reason
+ARM_LOOP_PYTHON = "per-step Python on MuJoCo: {reason}"
+
+
+def _arm_decline(
+    controller: Any, trajectory: Any, compiled: bool, joint_torques: Any
+) -> str | None:
+    """Why a run with an arm cannot be the C loop's (``meta["arm"]["loop"]``), or None: it
+    may be (:func:`~nhmf.plants.mujoco.compiled.compiled_loop` decides the rest)."""
+    if not compiled:
+        return ARM_LOOP_PYTHON.format(reason="the compiled loop was not asked for")
+    if joint_torques is not None:
+        return ARM_LOOP_PYTHON.format(reason="a joint_torques map the C loop does not apply")
+    if getattr(trajectory, "motion", None) is None or not hasattr(trajectory, "base"):
+        return ARM_LOOP_PYTHON.format(reason="the trajectory is not an nhmf.arm.ArmTrajectory")
+    from .compiled import law_tick_or_why
+
+    got = law_tick_or_why(controller)
+    return ARM_LOOP_PYTHON.format(reason=got) if isinstance(got, str) else None
 
 
 def _arm_clip(plant: MujocoPlant, limits: np.ndarray | None) -> np.ndarray | None:
@@ -384,7 +417,9 @@ def _run_compiled(
     from ...sampling import StepSamples
     from .compiled import MREC_WIDTH
 
-    desired = StepSamples(trajectory, dt=dt, steps=steps)
+    arm = getattr(loop, "n_arm", 0)
+    # with an arm: the base's samples (vectorised) and the arm's rows appended
+    desired = StepSamples(trajectory.base if arm else trajectory, dt=dt, steps=steps)
     rec = np.empty((steps + 1, loop.width))
     mrec = np.empty((steps + 1, MREC_WIDTH))
     aux = np.zeros(0) if beta_hat is None else np.asarray(beta_hat, dtype=float)
@@ -398,8 +433,11 @@ def _run_compiled(
         b = k // size
         rows, q_d = desired.block(b)
         chunk = rows[k - b * size :][:every]
+        i0 = k - b * size
+        if arm:
+            chunk, q_d, i0 = _arm_rows(trajectory.motion, chunk, q_d, i0, k, dt)
         done = loop.run(state, chunk, rec, mrec, k, steps)
-        loop.fill_q_d(rec, q_d, k - b * size, k, done)
+        loop.fill_q_d(rec, q_d, i0, k, done)
         k += done
         if progress is not None:
             progress(min(k, steps) / max(steps, 1))
@@ -407,6 +445,23 @@ def _run_compiled(
             break
     plant.yaw = float(state[1])
     return k, float(state[0]), None if beta_hat is None else state[2:].copy(), rec, mrec
+
+
+def _arm_rows(
+    motion: Any, chunk: np.ndarray, q_d: np.ndarray | None, i0: int, k0: int, dt: float
+) -> tuple[np.ndarray, np.ndarray | None, int]:
+    """The C loop's rows of steps k0 … for a base with an arm: the base's ``chunk`` with
+    the arm's (:func:`nhmf.accel.arm_rows`, at t = k dt) appended, and q_d as the Python
+    loop's (the base's q_d, then q_a,d: :class:`nhmf.arm.ArmTrajectory`), from row 0."""
+    from ...accel import arm_rows
+
+    t = np.arange(k0, k0 + len(chunk)) * dt
+    arm = arm_rows(motion, t)
+    rows = np.ascontiguousarray(np.hstack([chunk, arm]))
+    if q_d is not None:
+        na = arm.shape[1] // 3
+        q_d = np.hstack([q_d[i0 : i0 + len(chunk)], arm[:, :na]])
+    return rows, q_d, 0
 
 
 def _arrays(
