@@ -33,10 +33,11 @@ model, each wheel's forward axis (its rolling row).  Beside it, ``meta["mujoco"]
 the settings, the lateral slip velocity J_lat q̇ at the reference point Q, each wheel's
 longitudinal slip f·ṗ_c − σ r φ̇ and the total normal force; :func:`comparison` and
 :func:`overlay_figure` set a run beside the same scenario on nhmf's plant (path, λ, slip).
-Where the law has its compiled tick and the robot no arm, the loop runs in C and calls MuJoCo's ``mj_step``
-itself (:mod:`.compiled`; Python only between blocks of steps), with the results of the
-loop in Python to round-off; without MuJoCo's headers or entry points it runs in Python
-(one :class:`~nhmf.errors.PerformanceWarning`).
+Where the law has its compiled tick (with an arm: and no joint-friction columns), the
+loop runs in C and calls MuJoCo's ``mj_step`` itself (:mod:`.compiled`; Python only
+between blocks of steps), with the results of the loop in Python to round-off (a run
+with an arm says which loop ran in ``meta["arm"]["loop"]``); without MuJoCo's headers or
+entry points it runs in Python (one :class:`~nhmf.errors.PerformanceWarning`).
 
 The package: :mod:`.settings` (what a user varies), :mod:`.build` (the MjSpec from the
 URDF, the plant's state, steps and contact forces), :mod:`.loop` (the closed loop, by

@@ -7,7 +7,10 @@ recursion path, or the PD baseline's), the generated kinematics of its constrain
 recursion of ``csrc/tree.c`` (checked against ``model.D`` on seeded random states before
 use).  Its C (``csrc/mjloop.c``) reads the state from the bindings' own ``mjData``, ticks,
 maps F to wheel torques, clips them, steps MuJoCo, measures λ from the contacts and
-writes the record rows — the per-step loop of :mod:`nhmf.plants.mujoco.loop`, in the same
+writes the record rows; with an arm (:mod:`nhmf.arm`, p = 2 + n_a) it reads q_a, q̇_a at
+the arm joints' ``qpos`` / ``qvel`` addresses, ticks with the arm's desired rows
+(:func:`nhmf.accel.arm_rows`) and drives the arm's motors after the wheels' (a law with
+joint-friction columns is declined: they are in nhmf's own loop only) — the per-step loop of :mod:`nhmf.plants.mujoco.loop`, in the same
 order, without Python per step: Python runs between blocks (progress reports, the
 desired samples of :class:`nhmf.sampling.StepSamples`).
 

@@ -532,8 +532,8 @@ def simulate_mujoco(
     default robust law (a sweep's adaptive law or baselines); ``conditions``: a loop
     like a robot's (:func:`close_loop`); ``arm``, ``arm_trajectory``: free arm joints
     and their desired motion (:mod:`nhmf.arm`), free and motor-driven in MuJoCo too
-    (:class:`~nhmf.plants.mujoco.build.MujocoPlant`; the loop then steps in Python,
-    ``meta["arm"]["loop"]``)."""
+    (:class:`~nhmf.plants.mujoco.build.MujocoPlant`; in C where the law allows,
+    ``meta["arm"]["loop"]`` says which loop ran)."""
     settings = settings or MujocoSettings()
     if not isinstance(settings, MujocoSettings):
         raise TypeError(f"settings must be a MujocoSettings, got {type(settings).__name__}")
