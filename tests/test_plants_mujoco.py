@@ -1072,6 +1072,29 @@ def test_the_loop_in_c_with_an_arm_gives_the_python_loops_results(tiago_arm, con
         assert np.max(np.abs(slow.q[:, 3:] - ideal.q[:, 3:])) > 1e-6  # they changed the run
 
 
+@pytest.mark.parametrize("kind", ["adaptive", "computed-torque", "pd"])
+def test_every_controller_kind_with_an_arm_runs_in_c_as_in_python(mj, kind):
+    """The adaptive law (β̂ and its box in C), computed torque and the kinematic PD
+    baseline (its pd_core) over tiago's torso and two arm joints: C and Python agree."""
+    from nhmf.plants.mujoco import close_loop, plant_for_base
+    from nhmf.plants.mujoco.loop import ARM_LOOP_C
+    from nhmf.robot import read_robot
+
+    robot = read_robot("tiago", arm=("torso_lift_joint", "arm_1_joint", "arm_2_joint"))
+    setup = robot.setup("circle", t_end=0.3, controller=kind, arm_trajectory="sine")
+    p = plant_for_base(setup, MujocoSettings(arm_dynamics="none", settle=0.1))
+    q0, qdot0 = setup.start(None)
+    kw = {"model": setup.model, "q0": q0, "qdot0": qdot0, "t_end": 0.3}
+    kw |= {"torque_limits": robot.torque_limits(), "meta": setup.meta()}
+    fast = close_loop(p, setup.controller, setup.trajectory, **kw)
+    slow = close_loop(p, setup.controller, setup.trajectory, compiled=False, **kw)
+    assert fast.meta["compiled_loop"] == len(fast.t) and fast.meta["arm"]["loop"] == ARM_LOOP_C
+    _assert_same_run(fast, slow)
+    assert np.ptp(slow.tau[:, 2:]) > 1.0
+    if kind == "adaptive":
+        assert np.ptp(slow.beta_hat, axis=0).max() > 0  # β̂ moved
+
+
 def test_a_step_the_c_loop_leaves_with_an_arm_goes_on_in_python(tiago_arm, monkeypatch):
     """The C loop made to stop after 137 steps: the Python loop takes over with the same
     state (the arm's too), and meta["arm"]["loop"] says where."""
