@@ -1114,16 +1114,22 @@ def test_a_step_the_c_loop_leaves_with_an_arm_goes_on_in_python(tiago_arm, monke
     _assert_same_run(both, slow)
 
 
-def test_an_arms_law_with_joint_friction_keeps_the_python_loop_and_says_why(mj):
+def test_an_arms_law_with_joint_friction_keeps_the_python_loop_and_says_why(
+    mj, tmp_path, monkeypatch
+):
     """The Stretch's wheels have URDF <dynamics>, so its law has friction columns, which
-    the C MuJoCo loop has not: the run steps in Python, meta["arm"]["loop"] says why."""
+    the C MuJoCo loop has not: the run steps in Python, meta["arm"]["loop"] says why.
+    (What MuJoCo says while it reads the Stretch's file is a warning, not a log file.)"""
     from nhmf.plants.mujoco import simulate_mujoco
 
-    res = simulate_mujoco(
-        "stretch_urdf:stretch_description_SE3_eoa_wrist_dw3_tool_sg3", "circle",
-        arm="joint_lift,joint_arm_l0", arm_trajectory="sine", t_end=0.003,
-        settings=MujocoSettings(settle=0.02, timestep=1e-4),
-    )  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    with pytest.warns(RuntimeWarning, match="MuJoCo: joint 'joint_gripper_finger_left'"):
+        res = simulate_mujoco(
+            "stretch_urdf:stretch_description_SE3_eoa_wrist_dw3_tool_sg3", "circle",
+            arm="joint_lift,joint_arm_l0", arm_trajectory="sine", t_end=0.003,
+            settings=MujocoSettings(settle=0.02, timestep=1e-4),
+        )  # fmt: skip
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
     assert res.meta["joint_friction"]["mode"] == "model"
     assert res.meta["compiled_loop"] == 0
     assert res.meta["arm"]["loop"] == (

@@ -4,9 +4,11 @@ its steps, the contact forces λ is measured from).  See :mod:`nhmf.plants.mujoc
 
 from __future__ import annotations
 
+import contextlib
 import math
+import warnings
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -140,12 +142,13 @@ class MujocoPlant:
         text, converted, repaired = _mujoco_urdf(self.urdf, add_wheel_joints or {})
         self.converted_meshes: dict[str, str] = converted
         self.repaired_inertias: list[str] = repaired
-        try:
-            spec = mj.MjSpec.from_string(text)
-        except Exception as exc:  # MuJoCo's parser: one line naming the file
-            raise UrdfError(str(self.urdf), f"MuJoCo cannot read it: {_one_line(exc)}") from exc
-        self.spec = spec
-        self._build(spec)
+        with _mujoco_warnings(mj):  # (what MuJoCo says while it reads and compiles)
+            try:
+                spec = mj.MjSpec.from_string(text)
+            except Exception as exc:  # MuJoCo's parser: one line naming the file
+                raise UrdfError(str(self.urdf), f"MuJoCo cannot read it: {_one_line(exc)}") from exc
+            self.spec = spec
+            self._build(spec)
 
     # -- building -------------------------------------------------------------------
 
@@ -687,6 +690,21 @@ class MujocoPlant:
         """(lateral slip velocity at Q, longitudinal slip of each wheel) [m/s]: the
         MuJoCo side's constraint rows J(q) q̇ (zero for rolling without slipping)."""
         return self.J(qf) @ qdf
+
+
+@contextlib.contextmanager
+def _mujoco_warnings(mj: Any) -> Iterator[None]:
+    """MuJoCo's warnings inside the block as Python ``RuntimeWarning`` s ("MuJoCo: …"),
+    not lines of a MUJOCO_LOG.TXT in the user's folder (as :func:`close_loop` does)."""
+    previous = mj.get_mju_user_warning()
+    said: list[str] = []
+    mj.set_mju_user_warning(said.append)
+    try:
+        yield
+    finally:
+        mj.set_mju_user_warning(previous)
+        for message in said:
+            warnings.warn(f"MuJoCo: {message.strip()}", RuntimeWarning, stacklevel=4)
 
 
 def _one_line(exc: BaseException) -> str:
