@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from nhmf import arm as na
-from nhmf import errors
+from nhmf import errors, switching
 from nhmf.cli import main
 from nhmf.robot import read_robot
 
@@ -532,7 +532,7 @@ def test_rotating_the_world_moves_the_base_only_and_leaves_the_arm_robot_invaria
     """T_α acts on (x, y, θ) and leaves the arm's joints alone: D(Tq) = dT D dTᵀ,
     C(Tq, dT q̇) = dT C dTᵀ, G(Tq) = dT G, J(Tq) = J dTᵀ, R(Tq) = dT R, B(Tq) = dT B over
     base and arm, and the plant gives the same ν̇ and λ (what chart switching rests on:
-    nhmf.arm.ArmSwitchedTrajectory)."""
+    nhmf.switching.ArmSwitchedTrajectory)."""
     from nhmf import switching
     from nhmf.simulate import constrained_dynamics
 
@@ -566,7 +566,7 @@ def test_a_switched_arm_path_keeps_the_arms_clock_in_every_segment(tiago_arm):
 
     setup = tiago_arm.setup("figure-eight", t_end=20.0, arm_trajectory="sine")
     traj = setup.trajectory
-    assert isinstance(traj, na.ArmSwitchedTrajectory)
+    assert isinstance(traj, switching.ArmSwitchedTrajectory)
     assert isinstance(traj, switching.SwitchedTrajectory)
     assert traj.plan(1e-3) == traj.base.plan(1e-3) and len(traj.switches) >= 5
     for t0, alpha in traj.switches[1:4]:
@@ -651,7 +651,7 @@ def test_a_csv_path_that_turns_past_the_threshold_takes_the_arm(tiago_arm):
         Path(__file__).resolve().parents[1] / "examples" / "rounded_square.csv"
     )
     setup = tiago_arm.setup(path, arm_trajectory="sine")
-    assert isinstance(setup.trajectory, na.ArmSwitchedTrajectory)
+    assert isinstance(setup.trajectory, switching.ArmSwitchedTrajectory)
     assert len(setup.trajectory.switches) >= 8
     q0, _ = setup.start()
     np.testing.assert_array_equal(q0[3:], setup.trajectory.at(0.0).qa)

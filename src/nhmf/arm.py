@@ -76,7 +76,7 @@ Desired arm motion (:class:`ArmMotion`): ``hold`` (the reference pose), ``sine``
 reference pose with zero velocity, inside the URDF limits) or a CSV of t and joint columns.
 On a base path that needs chart switching (the figure-eight, a CSV path that turns past
 π/3: :mod:`nhmf.switching`) the arm keeps its coordinates and its clock through every
-switch (:class:`ArmSwitchedTrajectory`).  Which joints can be arm joints:
+switch (:class:`nhmf.switching.ArmSwitchedTrajectory`).  Which joints can be arm joints:
 :func:`arm_joint_names`, :func:`arm_candidates`.
 """
 
@@ -97,7 +97,6 @@ from .baselines import ComputedTorqueController, KinematicPDController
 from .constraints import NonholonomicConstraints
 from .controller import RobustMotionForceController
 from .errors import JointError, SettingError, TrajectoryError, UnknownJointError, setting
-from .switching import SwitchedTrajectory
 from .trajectory import Desired, Trajectory
 
 #: the built-in desired arm motions (``--arm-trajectory``; or a CSV path)
@@ -452,7 +451,7 @@ class ArmDesired(Desired):
 class ArmTrajectory(Trajectory):
     """The base's trajectory and the arm's :class:`ArmMotion`, sampled together; ``t0``
     [s] shifts the arm's clock (a segment of a switched path, whose t = 0 is the world's
-    t0: :class:`ArmSwitchedTrajectory`)."""
+    t0: :class:`nhmf.switching.ArmSwitchedTrajectory`)."""
 
     name: Any
 
@@ -473,45 +472,6 @@ class ArmTrajectory(Trajectory):
             y=d.y, ud1=d.ud1, ud2=d.ud2, q=q, qdot=qdot, alpha=d.alpha,
             qa=qa, qa_dot=qa_dot, qa_ddot=qa_ddot,
         )  # fmt: skip
-
-
-def arm_trajectory(base: Trajectory, motion: ArmMotion) -> ArmTrajectory:
-    """The base's trajectory with the arm's motion: an :class:`ArmSwitchedTrajectory`
-    when the base's path switches charts, else an :class:`ArmTrajectory`."""
-    if isinstance(base, SwitchedTrajectory):
-        return ArmSwitchedTrajectory(base, motion)
-    return ArmTrajectory(base, motion)
-
-
-class ArmSwitchedTrajectory(ArmTrajectory, SwitchedTrajectory):
-    r"""A base path tracked in the re-anchored forward chart (:mod:`nhmf.switching`) with
-    the arm's motion.
-
-    The chart switch rotates the base's world coordinates only: T_α acts on (x, y, θ)
-    and leaves the arm's joint coordinates — relative angles and strokes — and their
-    desired motion q_a,d(t) alone, dT_α = diag(R(−α), 1, I).  The arm's bodies ride on
-    the base, gravity is vertical, so D, C, G of the whole robot are T_α-equivariant as
-    the base's are (D(T q) = dT D dTᵀ, C(T q, dT q̇) = dT C dTᵀ, G(T q) = dT G), and so
-    are J = [J_b 0], R and B (their arm blocks are the identity, untouched by dT):
-    the chart anchored at α is the loop of :class:`ArmMotionForceController` in the
-    world rotated by α, and the switching argument of :mod:`nhmf.switching` carries over.
-    At a switch only the base's part of V changes: e_a and ũ_a = q̇_a − z_a are the same
-    in every chart, V₁'s base part and the base rows of ũ change as for the base alone
-    (``tests/test_arm.py`` checks the identities and the bound V_after ≤ c·V_before).
-
-    ``plan``, ``switches``, ``threshold``, ``dwell_bound`` and ``alpha_at`` are the base
-    path's; :meth:`segment` adds the arm's motion on the segment's clock."""
-
-    def __init__(self, base: Any, motion: ArmMotion) -> None:
-        ArmTrajectory.__init__(self, base, motion)
-        self.path, self.t_end, self.threshold = base.path, base.t_end, base.threshold
-        self._plans, self.switches, self.chart = base._plans, base.switches, base.chart
-
-    def segment(self, alpha: float, t0: float) -> ArmTrajectory:  # type: ignore[override]
-        """The base's path in the chart anchored at ``alpha`` from t0 [s], with the arm's
-        desired motion from t0."""
-        base: Any = self.base
-        return ArmTrajectory(base.segment(alpha, t0), self.motion, t0=t0)
 
 
 # ---------------------------------------------------------------- the constraints

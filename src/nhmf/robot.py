@@ -326,7 +326,8 @@ class Robot:
         default = urdf_gains(sc, rigid)
         beta = law.beta if basis is None else beta0
         if motion is not None:
-            from .arm import arm_trajectory, make_arm_controller, relative_basis
+            from .arm import make_arm_controller, relative_basis
+            from .switching import arm_trajectory
 
             basis, beta = relative_basis(law)  # ρ relative per parameter (arm.relative_basis)
             default = arm_gains(sc, rigid, self.arm)  # K_e's arm block, ρ, ε

@@ -63,6 +63,7 @@ from typing import Any
 
 import numpy as np
 
+from .arm import ArmMotion, ArmTrajectory
 from .errors import ChartError, SettingError, SimulationDivergedError, TrajectoryError
 from .trajectory import Desired, SampleBlock, Trajectory
 
@@ -596,3 +597,45 @@ def _head(res: Any) -> Any:
     for name in ARRAYS:
         setattr(res, name, getattr(res, name)[:-1])
     return res
+
+
+# ------------------------------------------------------------------ a mobile manipulator
+# (here, not in nhmf.arm: the arm's law is what the loop accelerates, and this module
+# runs the loop, so nhmf.arm must not import it)
+def arm_trajectory(base: Trajectory, motion: ArmMotion) -> ArmTrajectory:
+    """The base's trajectory with the arm's motion: an :class:`ArmSwitchedTrajectory`
+    when the base's path switches charts, else an :class:`ArmTrajectory`."""
+    if isinstance(base, SwitchedTrajectory):
+        return ArmSwitchedTrajectory(base, motion)
+    return ArmTrajectory(base, motion)
+
+
+class ArmSwitchedTrajectory(ArmTrajectory, SwitchedTrajectory):
+    r"""A base path tracked in the re-anchored forward chart (:mod:`nhmf.switching`) with
+    the arm's motion.
+
+    The chart switch rotates the base's world coordinates only: T_α acts on (x, y, θ)
+    and leaves the arm's joint coordinates — relative angles and strokes — and their
+    desired motion q_a,d(t) alone, dT_α = diag(R(−α), 1, I).  The arm's bodies ride on
+    the base, gravity is vertical, so D, C, G of the whole robot are T_α-equivariant as
+    the base's are (D(T q) = dT D dTᵀ, C(T q, dT q̇) = dT C dTᵀ, G(T q) = dT G), and so
+    are J = [J_b 0], R and B (their arm blocks are the identity, untouched by dT):
+    the chart anchored at α is the loop of :class:`ArmMotionForceController` in the
+    world rotated by α, and the switching argument of :mod:`nhmf.switching` carries over.
+    At a switch only the base's part of V changes: e_a and ũ_a = q̇_a − z_a are the same
+    in every chart, V₁'s base part and the base rows of ũ change as for the base alone
+    (``tests/test_arm.py`` checks the identities and the bound V_after ≤ c·V_before).
+
+    ``plan``, ``switches``, ``threshold``, ``dwell_bound`` and ``alpha_at`` are the base
+    path's; :meth:`segment` adds the arm's motion on the segment's clock."""
+
+    def __init__(self, base: Any, motion: ArmMotion) -> None:
+        ArmTrajectory.__init__(self, base, motion)
+        self.path, self.t_end, self.threshold = base.path, base.t_end, base.threshold
+        self._plans, self.switches, self.chart = base._plans, base.switches, base.chart
+
+    def segment(self, alpha: float, t0: float) -> ArmTrajectory:  # type: ignore[override]
+        """The base's path in the chart anchored at ``alpha`` from t0 [s], with the arm's
+        desired motion from t0."""
+        base: Any = self.base
+        return ArmTrajectory(base.segment(alpha, t0), self.motion, t0=t0)
