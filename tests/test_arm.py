@@ -68,8 +68,9 @@ def test_J_R_is_zero_and_R_B_have_the_arm_identity(tiago_arm, rng):
 
 
 def test_property_1_and_skew_on_the_enlarged_model(tiago_arm, rng):
-    """Φβ = D a + C v + G and Ḋ − 2C skew, with the arm's bodies moving."""
-    m = tiago_arm.model
+    """Φβ = D a + C v + G and Ḋ − 2C skew, with the arm's bodies moving (the rigid model;
+    with the arm's joint friction: test_property_1_with_the_arms_friction)."""
+    m = tiago_arm.model.with_joint_friction(None)
     for _ in range(5):
         q, qdot = _state(tiago_arm, rng)
         v, a = rng.normal(size=m.n), rng.normal(size=m.n)
@@ -262,6 +263,156 @@ def test_a_base_law_that_ignores_the_arm_is_visibly_worse(coupling_runs):
         f"base error: law {base_err(sine):.3e} m, base law ignoring the arm {base_err(mutant):.3e} m"
     )
     assert base_err(mutant) > 10 * base_err(sine)
+
+
+# ------------------------------------------------------------------ the arm's joint friction
+#: tiago's URDF <dynamics> of the free joints: (damping, friction) [N s/m or N m s/rad, N or N m]
+TIAGO_DYNAMICS = {"torso_lift_joint": (1000.0, 0.0), **{j: (1.0, 1.0) for j in ARM[1:] + WRIST}}
+
+
+def test_the_arms_friction_force_by_virtual_work(tiago_arm, rng):
+    """An arm joint's column of B is a unit vector: its friction −b q̇_j − f sgn_ε(q̇_j)
+    acts on its own coordinate alone, and the force does the joints' virtual work
+    q̇ᵀF = Σ_k τ_k φ̇_k with φ̇ = Bᵀq̇ (the wheels' and the arm's)."""
+    from nhmf.friction import sgn
+
+    model, cons = tiago_arm.model, tiago_arm.constraints
+    jf = model.joint_friction
+    assert jf.joints[2:] == tuple((a.name,) for a in tiago_arm.arm) and jf.implicit
+    eps = jf.velocity
+    for _ in range(5):
+        q, qdot = _state(tiago_arm, rng)
+        qdot[3:] *= rng.choice([0.03, 0.3, 3.0])  # near, at and far beyond ε
+        got = model.friction_force(q, qdot)
+        want = np.zeros(model.n)
+        for a in tiago_arm.arm:
+            b, f = TIAGO_DYNAMICS[a.name]
+            x = qdot[a.index]
+            want[a.index] = b * x + f * x / np.sqrt(x * x + eps * eps)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13)
+        rates = cons.B(q).T @ qdot
+        torques = np.array(jf.damping) * rates + np.array(jf.friction) * sgn(rates, eps)
+        assert float(qdot @ got) == pytest.approx(float(torques @ rates), rel=1e-12)
+        # the lagged damper the plant integrates: F = K q̇, K symmetric ⪰ 0
+        K = jf.damper(q, qdot)
+        np.testing.assert_allclose(K @ qdot, got, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(K, K.T)
+        assert np.linalg.eigvalsh(K).min() >= -1e-12
+
+
+def test_property_1_with_the_arms_friction(tiago_arm, rng):
+    """Φβ = D a + C v + G + F(q̇, v) with the arm's columns: b_j v_j + f_j sgn_ε(v_j) on
+    each arm coordinate (the reference rate's sign, nhmf.friction "Breaking loose"; the
+    wheels' columns are zero: tiago's wheels have none)."""
+    from nhmf.friction import sgn
+
+    model = tiago_arm.model
+    eps = model.joint_friction.velocity
+    assert model.joint_friction.dry_rate == "reference"
+    names = model.parameter_names
+    assert names[-18:-10] == tuple(f"{a.name}.damping" for a in tiago_arm.arm)
+    for _ in range(5):
+        q, qdot = _state(tiago_arm, rng)
+        v, a = rng.normal(size=(2, model.n))
+        F = np.zeros(model.n)
+        for arm in tiago_arm.arm:
+            b, f = TIAGO_DYNAMICS[arm.name]
+            F[arm.index] = b * v[arm.index] + f * sgn(v[arm.index], eps)
+        rhs = model.D(q) @ a + model.C(q, qdot) @ v + model.G(q) + F
+        lhs = model.Phi(q, qdot, v, a) @ model.beta
+        np.testing.assert_allclose(lhs, rhs, rtol=1e-10, atol=1e-10 * np.abs(rhs).max())
+
+
+def test_the_modes_put_the_arms_friction_where_they_say():
+    """model: plant and law; hide: the plant only; ignore: neither (as the wheels')."""
+    got = {}
+    for mode in ("model", "hide", "ignore"):
+        robot = read_robot("tiago", arm=ARM[:2], joint_friction=mode)
+        law = robot.setup("circle", t_end=5.0, arm_trajectory="sine").controller.model
+        got[mode] = (robot.model.joint_friction, law.joint_friction, robot.friction_info)
+    assert got["model"][0] is not None and got["model"][1] is got["model"][0]
+    assert got["hide"][0] is not None and got["hide"][1] is None
+    assert got["ignore"][0] is None and got["ignore"][1] is None
+    assert got["ignore"][2]["damping"] == [0.0, 0.0, 1000.0, 1.0]
+    assert [i["mode"] for i in (g[2] for g in got.values())] == ["model", "hide", "ignore"]
+
+
+def test_hide_is_the_plant_only_force(rng):
+    """hide's plant differs from ignore's by the arm's friction alone, (RᵀDR) Δv̇ = −RᵀF,
+    and its law is ignore's (the same controller output at any state)."""
+    from nhmf.simulate import constrained_dynamics
+
+    hide = read_robot("tiago", arm=ARM[:2], joint_friction="hide")
+    ignore = read_robot("tiago", arm=ARM[:2], joint_friction="ignore")
+    cons = hide.constraints
+    ch = hide.setup("circle", t_end=5.0, arm_trajectory="sine").controller
+    ci = ignore.setup("circle", t_end=5.0, arm_trajectory="sine").controller
+    traj = hide.setup("circle", t_end=5.0, arm_trajectory="sine").trajectory
+    for _ in range(3):
+        q, qdot = _state(hide, rng)
+        v = cons.velocities(q, qdot)
+        Fm = rng.normal(size=cons.n)
+        a1, _ = constrained_dynamics(hide.model, cons, q, v, Fm)
+        a0, _ = constrained_dynamics(ignore.model, cons, q, v, Fm)
+        R = cons.R(q)
+        F = hide.model.friction_force(q, qdot)
+        assert np.abs(F[3:]).min() > 0
+        np.testing.assert_allclose(
+            R.T @ hide.model.D(q) @ R @ (a1 - a0), -R.T @ F, rtol=1e-9, atol=1e-9
+        )
+        t = float(rng.uniform(0.5, 4.0))
+        c1 = ch.tick(t, q, qdot, 0.1, traj.at(t))
+        c0 = ci.tick(t, q, qdot, 0.1, traj.at(t))
+        np.testing.assert_array_equal(c1.F_motion, c0.F_motion)
+
+
+def test_the_plant_steps_the_arms_friction_implicitly():
+    """The plant's step solves Rᵀ(D + hK)R v̇ = Rᵀ(F − C q̇ − G − K q̇ − DṘv) with the
+    lagged damper K (nhmf.friction, "Stiff joints"): checked on the recorded first step
+    (q̇₁ = R(q₁)v₁, v₁ = v₀ + h v̇₀); an explicit step of the same plant diverges."""
+    from dataclasses import replace
+
+    from nhmf.simulate import SimOptions
+    from nhmf.simulate import simulate as run_loop
+
+    robot = read_robot("tiago", arm=ARM + WRIST, joint_friction="hide")
+    setup = robot.setup("circle", t_end=0.2, arm_trajectory="sine")
+    cons, plant, h = robot.constraints, robot.model, 1e-3
+    q0, qdot0 = setup.start(None)
+
+    def go(model, t_end):
+        opts = SimOptions(t_end=t_end, dt=h, actuation="wheels")
+        return run_loop(
+            model, setup.controller, setup.trajectory, q0=q0, qdot0=qdot0, options=opts,
+            meta=setup.meta(),
+        )  # fmt: skip
+
+    r = go(plant, 0.2)
+    assert r.meta["status"] == "ok" and np.all(np.isfinite(r.qdot))
+    q, qd = r.q[0], r.qdot[0]
+    v0, v1 = cons.velocities(q, qd), cons.velocities(r.q[1], r.qdot[1])
+    R, K = cons.R(q), h * plant.joint_friction.damper(q, qd)
+    D = plant.D(q)
+    rhs = R.T @ (
+        cons.B(q) @ r.tau[0] - plant.nle(q, qd) - plant.friction_force(q, qd)
+        - D @ cons.Rdot(q, qd) @ v0
+    )  # fmt: skip
+    lhs = R.T @ (D + K) @ R @ ((v1 - v0) / h)
+    np.testing.assert_allclose(lhs, rhs, rtol=1e-7, atol=1e-7 * np.abs(rhs).max())
+    # λ of the same step (an arm's K has no base rows, J K = 0: its friction leaves λ alone)
+    np.testing.assert_array_equal(cons.J(q) @ K, 0.0)
+    qdd = R @ ((v1 - v0) / h) + cons.Rdot(q, qd) @ v0
+    J = cons.J(q)
+    force = D @ qdd + plant.nle(q, qd) + plant.friction_force(q, qd) + K @ qdd
+    lam = np.linalg.solve(J @ J.T, J @ (force - cons.B(q) @ r.tau[0]))
+    np.testing.assert_allclose(r.lambda_[0], lam, rtol=1e-6)
+    explicit = plant.with_joint_friction(replace(plant.joint_friction, implicit=False))
+    # sgn_ε does not ring (a ringing rate changes sign every step): from rest each arm
+    # rate changes sign at most 3 times in the 200 steps
+    flips = (np.sign(r.qdot[1:, 3:]) * np.sign(r.qdot[:-1, 3:]) < 0).sum(axis=0)
+    assert flips.max() <= 3
+    with pytest.raises(errors.SimulationDivergedError):
+        go(explicit, 0.2)
 
 
 # ------------------------------------------------------------------ bad input, one line

@@ -119,6 +119,25 @@ def test_property1_extended(wheel_model, rng):
         )
 
 
+def test_damper_is_the_force_over_the_rate(rng):
+    # F(q, q̇) = K(q, q̇) q̇ with K = Σ_k w_k (b_k + f_k/√((w_kᵀq̇)² + ε²)) w_kᵀ ⪰ 0
+    model, cons = _parts().model, _parts().constraints
+    jf = model.joint_friction
+    assert not jf.implicit  # a base alone steps its wheels' friction explicitly (as before)
+    for _ in range(5):
+        q, qd = _state(model, rng)
+        B = cons.B(q)
+        K = jf.damper(q, qd)
+        want = sum(
+            np.outer(B[:, k], B[:, k]) * (b + f / np.hypot(B[:, k] @ qd, jf.velocity))
+            for k, (b, f) in enumerate((LEFT, RIGHT))
+        )
+        np.testing.assert_allclose(K, want, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(K @ qd, model.friction_force(q, qd), rtol=1e-12, atol=1e-13)
+    with pytest.raises(errors.SettingError, match="implicit"):
+        friction.JointFriction(jf.joints, jf.damping, jf.friction, cons, implicit="yes")
+
+
 def test_viscous_part_dissipates_s(rng):
     # the plant's friction minus the model's (Slotine–Li form) is B_v s with B_v ⪰ 0
     model, cons = _parts().model, _parts().constraints
@@ -131,6 +150,30 @@ def test_viscous_part_dissipates_s(rng):
         B = cons.B(q)
         np.testing.assert_allclose(diff, B @ np.diag(jf.damping) @ B.T @ s, rtol=1e-12, atol=1e-12)
         assert float(s @ diff) >= 0.0
+
+
+def test_the_reference_forms_dry_part_dissipates_s(rng):
+    # dry_rate="reference" (an arm's): the model's dry part is f sgn_ε(wᵀv_r), and the
+    # plant's friction minus the model's still does sᵀ(·) ≥ 0 (sgn_ε is increasing)
+    model, cons = _parts().model, _parts().constraints
+    jf = model.joint_friction
+    ref = friction.JointFriction(
+        jf.joints, jf.damping, jf.friction, cons, jf.velocity, dry_rate="reference"
+    )
+    assert ref.describe()["dry_rate"] == "reference" and "dry_rate" not in jf.describe()
+    for _ in range(20):
+        q, qd = _state(model, rng)
+        vr = qd + rng.normal(scale=rng.choice([0.01, 0.3, 3.0]), size=model.n)
+        B = cons.B(q)
+        want = sum(
+            B[:, k] * (b * (B[:, k] @ vr) + f * friction.sgn(B[:, k] @ vr, jf.velocity))
+            for k, (b, f) in enumerate((LEFT, RIGHT))
+        )
+        np.testing.assert_allclose(ref.regressor(q, qd, vr) @ ref.coefficients, want, rtol=1e-13)
+        np.testing.assert_allclose(ref.force(q, qd), jf.force(q, qd), rtol=1e-15)  # the plant's
+        assert float((qd - vr) @ (ref.force(q, qd) - want)) >= 0.0
+    with pytest.raises(errors.SettingError, match="measured, reference"):
+        friction.JointFriction(jf.joints, jf.damping, jf.friction, cons, dry_rate="desired")
 
 
 def test_with_parameters_carries_friction(rng):

@@ -720,6 +720,12 @@ def _plant_tree(plant: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
     return mdl, theta
 
 
+def _compiled_friction(jf: Any) -> bool:
+    """Whether the compiled loop's ``k_fric`` (:func:`nhmf.friction.c_function`: the
+    measured rate's sign, F at the step's q̇) is ``jf``'s friction (None: none)."""
+    return jf is None or (not jf.implicit and jf.dry_rate == "measured")
+
+
 def closed_loop(
     plant: Any,
     controller: Any,
@@ -743,6 +749,10 @@ def closed_loop(
     """
     from . import native
 
+    if not all(
+        _compiled_friction(getattr(m, "joint_friction", None)) for m in (plant, controller.model)
+    ):
+        return None  # an arm's friction (nhmf.friction): the per-step path steps it
     got = loop_tick(controller)
     if got is None or fused_plant is None:
         return None

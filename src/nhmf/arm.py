@@ -658,14 +658,33 @@ class ArmKinematicPDController(ArmKinematicLoop, KinematicPDController):
 
 
 class WheelColumns:
-    """The base's columns of an :class:`ArmConstraints`' B (the wheels' transmission of
-    :mod:`nhmf.friction`: their joint friction acts through these, the arm has none)."""
+    """The base's columns of an :class:`ArmConstraints`' B: the transmission of
+    :mod:`nhmf.friction` when no free arm joint has a URDF ``<dynamics>`` (only the
+    wheels' friction acts; :func:`friction_columns`)."""
 
     def __init__(self, constraints: ArmConstraints) -> None:
         self.constraints = constraints
 
     def B(self, q: np.ndarray) -> np.ndarray:
         return self.constraints.B(q)[:, : self.constraints.base.r]
+
+
+def friction_columns(
+    desc: Any, constraints: ArmConstraints, joints: Sequence[ArmJoint]
+) -> tuple[list[list[str]], Any]:
+    r"""(the arm's friction columns, the transmission) of :mod:`nhmf.friction` for a base
+    carrying ``joints``.
+
+    An arm joint's column of B (:class:`ArmConstraints`) is the unit vector
+    :math:`e_{n_b+j}`, so its w_k is that unit vector (:mod:`nhmf.friction`): its friction
+    is −b_j q̇_a,j − f_j sgn_ε(q̇_a,j) on its own coordinate.  When any of ``joints`` has
+    a ``<dynamics>`` damping or friction, every arm joint gets a column (zero coefficients
+    where it has none) and the transmission is the whole B; otherwise none does and it is
+    :class:`WheelColumns` (the wheels' columns alone, as without an arm's friction).
+    """
+    if not any(desc.joint(j.name).damping or desc.joint(j.name).friction for j in joints):
+        return [], WheelColumns(constraints)
+    return [[j.name] for j in joints], constraints
 
 
 #: the floor of a parameter's scale in :func:`relative_basis`, as a fraction of its

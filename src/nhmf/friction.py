@@ -11,6 +11,9 @@ behind column k of B is
 for both wheel models: with the full wheel model the wheel angles are coordinates and
 w_k is a unit vector; with the massless model (wheels locked, q = (x, y, θ)) w_k is the
 diffdrive/skid geometry σ_k/r_k (f_x, f_y, (R(θ)c_k × f)_z) of :mod:`nhmf.diffdrive`.
+A free arm joint (:mod:`nhmf.arm`) is covered by the same derivation: its column of
+:class:`nhmf.arm.ArmConstraints`' B is the unit vector of its coordinate, so w_k = e_j,
+φ̇_k = q̇_j and its friction acts on q_j alone (:func:`nhmf.arm.friction_columns`).
 Each joint's friction torque −b_k φ̇_k − f_k sgn(φ̇_k) then acts on q as the generalized
 force
 
@@ -34,7 +37,8 @@ so Φβ = D a_r + C v_r + G + F(q̇, v_r).  The viscous part on v_r (not q̇) ke
 with s = q̇ − v_r the plant's friction minus the model's is
 Σ_k w_k b_k w_kᵀ s = B_v s, B_v = Σ_k b_k w_k w_kᵀ ⪰ 0, which adds −sᵀB_v s ≤ 0 to the
 derivative of ½ sᵀ D s — dissipation the law need not cancel.  The dry part uses the
-measured rate, so a model with the plant's f cancels it exactly.
+measured rate, so a model with the plant's f cancels it exactly (``dry_rate="measured"``,
+the wheels'; an arm's takes v_r, "Breaking loose" below).
 
 The price of that choice, measured on Stretch (b = 21.75 N m s/rad on 5.08 cm wheels):
 the term feeds B_v R₂ũ back, B_v/D ≈ 1000 s⁻¹, so u reaches z within a few 1 ms steps and
@@ -67,6 +71,57 @@ instead of resting (bounded, not divergent).  Stretch's wheels (f = 10.48 N m,
 I ≈ 0.03 kg m² through the base) would need ε > 0.17 rad/s at h = 1 ms; its runs on the
 circle never bring a wheel near rest (4.9 and 6.9 rad/s), where the default ε =
 :data:`SIGN_VELOCITY` gives 0.9998 f.
+
+Breaking loose (an arm's dry friction).  A plant with stiction — MuJoCo's
+``frictionloss`` holds a joint at rest under any load below f — defeats the measured
+form: at rest sgn_ε(q̇) = 0, so the law adds nothing to break the joint loose, and
+tiago's light outer arm joints, whose velocity feedback K_e is 0.2 N m s/rad, stick
+until the error has grown (0.12 rad at 30 s on MuJoCo with the measured form, 0.21
+without the model).  With ``dry_rate="reference"`` the model takes the sign of the
+reference rate,
+
+.. math:: \Phi_F(q, \dot q, v_r)[b; f] = \sum_k w_k\big(b_k\, w_k^Tv_r
+          + f_k\,\mathrm{sgn}_\epsilon(w_k^Tv_r)\big),
+
+a feedforward of f in the direction the joint is asked to move.  V̇ ≤ 0 still holds
+with the same argument: the plant's friction minus the model's is
+Σ_k w_k (b_k w_kᵀs + f_k (sgn_ε(w_kᵀq̇) − sgn_ε(w_kᵀv_r))), and since sgn_ε is increasing
+each term's product with w_kᵀs = w_kᵀq̇ − w_kᵀv_r is ≥ 0, so it adds −(…) ≤ 0 to the
+derivative of ½ sᵀDs — dissipation again, not a term to cancel.  On nhmf's plant it no
+longer cancels exactly but damps (tiago's arm on ``sine``: 3.4e-5 rad at 5 s against
+2.2e-4 with the measured form).  Every run with an arm joint that has a ``<dynamics>``
+uses it (:func:`nhmf.robot.with_joint_friction`); the wheels keep the measured form
+(their compiled loop's :func:`c_function` prints that one).
+
+Stiff joints (an arm's).  tiago's wrist joints arm_5 and arm_7 (b = 1 N m s/rad, f = 1 N m)
+have a reflected inertia 1/(RᵀDR)⁻¹_jj of 4.3e-4 and 4.6e-4 kg m² at the start: h b/I =
+2.3 and h f/(ε I) = 23 at h = 1 ms, and the largest eigenvalue of h (RᵀDR)⁻¹RᵀK R is 4.4
+with the viscous part alone, 49 with the dry part's slope f/ε too.  An explicit step
+(F at the step's q̇) then does more than ring: it diverges within 14–21 ms, in the
+plant alone (``hide``) and with the law cancelling F (``model``), whatever ε (the
+viscous part alone is unstable).  A plant
+with :attr:`JointFriction.implicit` (every run with a free arm joint that has a
+``<dynamics>``) therefore steps F as a damper lagged by one step,
+
+.. math::
+
+    F_{k+1} = K(q_k, \dot q_k)\,\dot q_{k+1},\qquad
+    K = \sum_k w_k\Big(b_k + \frac{f_k}{\sqrt{(w_k^T\dot q_k)^2 + \epsilon^2}}\Big)w_k^T
+    \succeq 0 ,
+
+(:meth:`JointFriction.damper`; F(q, q̇) = K q̇ exactly), i.e. with q̇_{k+1} ≈ q̇_k + h q̈,
+the reduced dynamics Rᵀ(D + hK)R v̇ = Rᵀ(F_τ − C q̇ − G − K q̇ − D Ṙ v): backward Euler on
+the viscous part (stable for any h, as MuJoCo steps ``dof_damping``), and a dry part
+that cannot carry a joint through 0 by its own force (alone it scales q̇ by
+I/(I + h c) > 0).  Under the law's exact cancellation (``model``) what remains is
+−K(q̇_{k+1} − q̇_k), a damper.  Measured on tiago's torso and 7 arm joints on ``sine``
+(1 ms): sgn_ε does not ring — over 30 s (``model``) every arm rate changes sign 5–8
+times, at the sine's six turns and the start, never from one step to the next (the
+largest deviation of q̇ from the mean of its two neighbours is 8e-5 rad/s, 1.6e-4
+without friction); ``hide`` over 5 s likewise, its joints lagging the sine as on
+MuJoCo (0.33 rad after 5 s).  The correction is
+O(h) (it is applied at each evaluation, the Runge–Kutta stages' too); a plant without
+the flag (the wheels') steps F explicitly as before.
 """
 
 from __future__ import annotations
@@ -82,10 +137,17 @@ from .errors import SettingError
 
 #: the default ε of :func:`sgn` [rad/s] (module docstring)
 SIGN_VELOCITY = 0.1
+#: ε of :func:`sgn` [rad/s or m/s] when free arm joints have a ``<dynamics>`` (module
+#: docstring, "Breaking loose": their rates are of the order of 0.1)
+ARM_SIGN_VELOCITY = 0.01
 #: how a run treats the URDF's joint dynamics: ``model`` (the plant has it and the
 #: controller's model too), ``hide`` (the plant only: an unmodelled disturbance),
 #: ``ignore`` (neither: the URDF's <dynamics> is not used)
 MODES = ("model", "hide", "ignore")
+#: the rate whose sgn_ε the controller's model of the dry part takes: the measured q̇
+#: (``measured``: it cancels nhmf's plant exactly) or the reference v_r (``reference``:
+#: it breaks a sticking joint loose; an arm's, module docstring "Breaking loose")
+DRY_RATES = ("measured", "reference")
 
 
 def sgn(x: Any, eps: Any) -> Any:
@@ -101,7 +163,11 @@ class JointFriction:
     ``joints``: per column k, the URDF joints it drives; ``damping`` b_k [N m s/rad] and
     ``friction`` f_k [N m] per column (the sums over a skid-steer side's wheels, which all
     turn at the side's rate up to sign); ``velocity``: ε of :func:`sgn` [rad/s];
-    ``transmission``: the object whose ``B(q)`` gives the w_k (the constraints).
+    ``transmission``: the object whose ``B(q)`` gives the w_k (the constraints);
+    ``implicit``: the plant integrates F as the lagged damper :meth:`damper` (the module
+    docstring's "Stiff joints"; an arm's columns), else explicitly at the step's q̇;
+    ``dry_rate``: the rate whose sgn_ε the controller's model takes for the dry part,
+    :data:`DRY_RATES` (module docstring, "Breaking loose").
     """
 
     joints: tuple[tuple[str, ...], ...]
@@ -109,6 +175,8 @@ class JointFriction:
     friction: tuple[float, ...]
     transmission: Any
     velocity: float = SIGN_VELOCITY
+    implicit: bool = False
+    dry_rate: str = "measured"
 
     def __post_init__(self) -> None:
         r = len(self.joints)
@@ -123,6 +191,12 @@ class JointFriction:
                 )
             object.__setattr__(self, name, vals)
         object.__setattr__(self, "velocity", _checks.positive(self.velocity, "velocity"))
+        if not isinstance(self.implicit, bool):
+            raise SettingError(f"implicit must be True or False, got {self.implicit!r}")
+        if self.dry_rate not in DRY_RATES:
+            raise SettingError(
+                f"dry_rate must be one of {', '.join(DRY_RATES)}; got {self.dry_rate!r}"
+            )
         if not callable(getattr(self.transmission, "B", None)):
             raise SettingError(
                 f"transmission must have a B(q) method (the constraints), got {type(self.transmission).__name__}"
@@ -154,15 +228,27 @@ class JointFriction:
             tuple(float(x) for x in c[self.r :]),
             self.transmission,
             self.velocity,
+            self.implicit,
+            self.dry_rate,
         )
 
     def regressor(self, q: np.ndarray, qdot: np.ndarray, v_r: np.ndarray) -> np.ndarray:
         """Φ_F(q, q̇, v_r), n × 2r: :func:`regressor` with w_k the columns of B(q)."""
-        return regressor(np.asarray(self.transmission.B(q), dtype=float), qdot, v_r, self.velocity)
+        B = np.asarray(self.transmission.B(q), dtype=float)
+        return regressor(B, qdot, v_r, self.velocity, dry_rate=self.dry_rate)
 
     def force(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """F(q, q̇) of the module docstring [N or N m] (what the plant adds to C q̇ + G)."""
         return self.regressor(q, qdot, qdot) @ self.coefficients
+
+    def damper(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        r"""K(q, q̇) = Σ_k w_k (b_k + f_k/\sqrt{(w_k^Tq̇)^2 + ε^2}) w_kᵀ (n × n, ⪰ 0)
+        [N s/m or N m s/rad]: F(q, q̇) = K(q, q̇) q̇ exactly (the dry part's sgn_ε(x) =
+        x/√(x² + ε²)), the damper the plant integrates implicitly (module docstring)."""
+        B = np.asarray(self.transmission.B(q), dtype=float)
+        x = B.T @ np.asarray(qdot, dtype=float)
+        c = np.asarray(self.damping) + np.asarray(self.friction) / np.sqrt(x * x + self.velocity**2)
+        return (B * c) @ B.T
 
     def describe(self) -> dict[str, Any]:
         """JSON-friendly summary (for ``Results.meta``)."""
@@ -171,26 +257,37 @@ class JointFriction:
             "damping": list(self.damping),
             "friction": list(self.friction),
             "sign_velocity": self.velocity,
+            **({"plant_step": "implicit (lagged damper)"} if self.implicit else {}),
+            **({"dry_rate": self.dry_rate} if self.dry_rate != "measured" else {}),
         }
 
 
-def regressor(B: np.ndarray, qdot: np.ndarray, v_r: np.ndarray, eps: float) -> np.ndarray:
-    r"""Φ_F = [w_k (w_kᵀ v_r) …, w_k sgn_ε(w_kᵀ q̇) …] (n × 2r) for B = [w_1 … w_r]:
-    Φ_F(q, q̇, v_r)[b; f] is the friction term of Property 1 extended (module docstring).
-    The arithmetic is :func:`regressor_entries`'s (what the compiled loop prints)."""
+def regressor(
+    B: np.ndarray, qdot: np.ndarray, v_r: np.ndarray, eps: float, *, dry_rate: str = "measured"
+) -> np.ndarray:
+    r"""Φ_F = [w_k (w_kᵀ v_r) …, w_k sgn_ε(w_kᵀ q̇) …] (n × 2r) for B = [w_1 … w_r]
+    (``dry_rate="reference"``: sgn_ε(w_kᵀ v_r)): Φ_F(q, q̇, v_r)[b; f] is the friction
+    term of Property 1 extended (module docstring).  The arithmetic is
+    :func:`regressor_entries`'s (what the compiled loop prints)."""
     B = np.asarray(B, dtype=float)
-    return np.array(
-        regressor_entries(B.tolist(), np.asarray(qdot).tolist(), np.asarray(v_r).tolist(), eps)
-    )
+    qd, vr = np.asarray(qdot).tolist(), np.asarray(v_r).tolist()
+    return np.array(regressor_entries(B.tolist(), qd, vr, eps, dry_rate=dry_rate))
 
 
-def regressor_entries(B: Any, qdot: Any, v_r: Any, eps: Any) -> list[list[Any]]:
+def regressor_entries(
+    B: Any, qdot: Any, v_r: Any, eps: Any, *, dry_rate: str = "measured"
+) -> list[list[Any]]:
     """The rows of Φ_F (:func:`regressor`) from B (rows of r entries), q̇ and v_r given
     as sequences of numbers or sympy symbols: the one arithmetic of the friction term,
-    run by the Python paths and printed as C (:func:`c_function`)."""
+    run by the Python paths and printed as C (:func:`c_function`, the measured rate).
+    ``dry_rate``: the dry part's sgn_ε of w_kᵀq̇ (``measured``) or of w_kᵀv_r
+    (``reference``)."""
     n, r = len(qdot), len(B[0])
-    rate = [sum(B[i][k] * qdot[i] for i in range(n)) for k in range(r)]
     ref = [sum(B[i][k] * v_r[i] for i in range(n)) for k in range(r)]
+    if dry_rate == "reference":
+        rate = ref
+    else:
+        rate = [sum(B[i][k] * qdot[i] for i in range(n)) for k in range(r)]
     return [
         [B[i][k] * ref[k] for k in range(r)] + [B[i][k] * sgn(rate[k], eps) for k in range(r)]
         for i in range(n)
@@ -219,6 +316,8 @@ def from_urdf(
     transmission: Any,
     *,
     velocity: float = SIGN_VELOCITY,
+    implicit: bool = False,
+    dry_rate: str = "measured",
 ) -> JointFriction | None:
     """The :class:`JointFriction` of the URDF ``desc``'s joints behind B's columns
     (``joints[k]``: the joints column k drives), or None when none of them has a
@@ -227,7 +326,8 @@ def from_urdf(
     friction = tuple(sum(desc.joint(j).friction for j in col) for col in joints)
     if not any(damping) and not any(friction):
         return None
-    return JointFriction(tuple(tuple(c) for c in joints), damping, friction, transmission, velocity)
+    cols = tuple(tuple(c) for c in joints)
+    return JointFriction(cols, damping, friction, transmission, velocity, implicit, dry_rate)
 
 
 def mode(value: Any) -> str:

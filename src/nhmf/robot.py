@@ -85,9 +85,10 @@ class RobotOptions:
     xacro_args: tuple[tuple[str, str], ...] = ()
     """Values for a ``.xacro`` file's ``<xacro:arg>`` declarations."""
     joint_friction: str = "model"
-    """The driven wheels' URDF ``<dynamics damping friction>`` (:data:`nhmf.friction.MODES`):
-    in the plant and the controller's model (``model``), in the plant only, an unmodelled
-    disturbance (``hide``), or in neither (``ignore``)."""
+    """The driven wheels' (and the free arm joints', :mod:`nhmf.arm`) URDF ``<dynamics
+    damping friction>`` (:data:`nhmf.friction.MODES`): in the plant and the controller's
+    model (``model``), in the plant only, an unmodelled disturbance (``hide``), or in
+    neither (``ignore``)."""
     arm: tuple[str, ...] = ()
     """Actuated non-wheel joints left free (``("all",)``: every one), moved under the law
     with the base (:mod:`nhmf.arm`); empty: every non-wheel joint locked."""
@@ -623,7 +624,7 @@ def _with_arm(
 ) -> Robot:  # fmt: skip
     """A differential or skid-steer base carrying free arm joints (:mod:`nhmf.arm`):
     q = (x, y, θ, the arm joints), the massless wheel model."""
-    from .arm import ArmConstraints, WheelColumns, arm_joint_names, arm_joints
+    from .arm import ArmConstraints, arm_joint_names, arm_joints, friction_columns
     from .diffdrive import DiffDriveConstraints
     from .model import load
 
@@ -641,9 +642,11 @@ def _with_arm(
     if [a.index for a in joints] != list(range(3, model.n)):  # pragma: no cover - load's order
         raise SettingError(f"the arm's coordinates are not q[3:] of {model.coordinate_names}")
     cons = ArmConstraints(DiffDriveConstraints(geom), len(joints))
+    arm_columns, transmission = friction_columns(desc, cons, joints)
     plant, law, info = with_joint_friction(
-        model, desc, geom, cons, options.joint_friction, transmission=WheelColumns(cons)
-    )
+        model, desc, geom, cons, options.joint_friction, transmission=transmission,
+        extra_columns=arm_columns,
+    )  # fmt: skip
     return Robot(
         given=given, path=path, sha256=sha256, description=desc,
         classification=classification, geometry=geom, model=plant, constraints=cons,
@@ -652,18 +655,26 @@ def _with_arm(
 
 
 def with_joint_friction(
-    model: Any, desc: Any, geom: Any, cons: Any, mode: str, *, transmission: Any = None
-) -> tuple[Any, Any, dict[str, Any]]:
+    model: Any, desc: Any, geom: Any, cons: Any, mode: str, *, transmission: Any = None,
+    extra_columns: Sequence[Sequence[str]] = (),
+) -> tuple[Any, Any, dict[str, Any]]:  # fmt: skip
     """(plant model, controller's model, what a run records) of a differential or
     skid-steer base under joint-friction ``mode`` (:data:`nhmf.friction.MODES`): the
     driven wheels' URDF ``<dynamics>`` behind the columns of B (a skid-steer side: the
-    sum over its wheels), :func:`nhmf.friction.from_urdf`."""
-    from .friction import from_urdf
+    sum over its wheels), then ``extra_columns``' (the free arm joints',
+    :func:`nhmf.arm.friction_columns`), :func:`nhmf.friction.from_urdf`."""
+    from .friction import ARM_SIGN_VELOCITY, SIGN_VELOCITY, from_urdf
 
     columns = (
         [list(side) for side in geom.sides] if geom.sides[0] else [[j] for j in geom.wheel_joints]
     )
-    jf = from_urdf(desc, columns, cons if transmission is None else transmission)
+    columns += [list(c) for c in extra_columns]
+    # an arm's light joints need the plant's implicit step (nhmf.friction, "Stiff joints")
+    jf = from_urdf(
+        desc, columns, cons if transmission is None else transmission,
+        velocity=ARM_SIGN_VELOCITY if extra_columns else SIGN_VELOCITY,
+        implicit=bool(extra_columns), dry_rate="reference" if extra_columns else "measured",
+    )  # fmt: skip
     if jf is None or mode == "ignore":
         info: dict[str, Any] = {"mode": mode if jf is not None else "none"}
         if jf is not None:

@@ -378,8 +378,11 @@ def simulate(
         D = D + D.T
         D *= 0.5
         h = nle(pm, pd, q_pin, qdot)
+        Kh = None  # h K of an implicit friction (nhmf.friction, "Stiff joints")
         if friction is not None:  # the joints' friction F(q, q̇) (nhmf.friction)
             h = h + friction.force(q, qdot)
+            if friction.implicit:
+                Kh = opts.dt * friction.damper(q, qdot)
         J = cons.J(q)
         Rd = cons.Rdot(q, qdot)
         Fm = cmd.F_motion if held is None else held[0]
@@ -387,8 +390,12 @@ def simulate(
         bias = h + D @ Rdv
         Rt = R.T
         RtD = Rt @ D
-        vdot = solve(RtD @ R, Rt @ (Fm - bias))
+        M = RtD @ R if Kh is None else Rt @ (D + Kh) @ R
+        vdot = solve(M, Rt @ (Fm - bias))
         qddot = R @ vdot + Rdv
+        h0 = h  # (the friction at the step's start)
+        if Kh is not None:  # the friction at the step's end, K (q̇ + h q̈)
+            h = h0 + Kh @ qddot
         JJt = J @ J.T
         lam_free = solve(JJt, J @ (D @ qddot + h - Fm))
         lam_seen = lam_free if lam_noise is None else lam_free + lam_noise
@@ -408,8 +415,10 @@ def simulate(
             F = B @ tau
             out_tau = tau
             if limits is not None:  # saturated torques change the motion too
-                vdot = solve(RtD @ R, Rt @ (F - bias))
+                vdot = solve(M, Rt @ (F - bias))
                 qddot = R @ vdot + Rdv
+                if Kh is not None:
+                    h = h0 + Kh @ qddot
             lam = solve(JJt, J @ (D @ qddot + h - F))
         else:
             if sensor:
