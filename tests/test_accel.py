@@ -366,12 +366,17 @@ STRETCH = "stretch_urdf:stretch_description_SE3_eoa_wrist_dw3_tool_sg3"
 STRETCH_ARM = ("joint_lift", "joint_arm_l3", "joint_arm_l2", "joint_arm_l1", "joint_arm_l0")
 
 
-def _arm_setup(robot, arm, t_end, controller="robust", arm_trajectory="sine"):
+def _arm_setup(robot, arm, t_end, controller="robust", arm_trajectory="sine", joint_friction=None):
+    """``robot`` with ``arm`` free; tiago without its arm's URDF friction unless
+    ``joint_friction`` says (the compiled loop has the wheels' friction alone: an arm's
+    takes the per-step path, test_an_arms_joint_friction_takes_the_per_step_path)."""
     from nhmf import run
 
+    if joint_friction is None:
+        joint_friction = "ignore" if robot == "tiago" else "model"
     return run.build_urdf_base(
         robot, "circle", t_end=t_end, arm=arm, arm_trajectory=arm_trajectory,
-        controller=controller,
+        controller=controller, joint_friction=joint_friction,
     )  # fmt: skip
 
 
@@ -412,6 +417,27 @@ def test_compiled_loop_with_an_arm_equals_the_per_step_path(
     assert slow.meta["arm"]["loop"].startswith("per-step")
     assert fast.u.shape[1] == 2 + len(arm) and fast.tau.shape[1] == 2 + len(arm)
     _assert_same(fast, slow, rtol=1e-9)
+
+
+@needs_compiler
+@pytest.mark.parametrize("mode", ["model", "hide"])
+def test_an_arms_joint_friction_takes_the_per_step_path(mode):
+    """tiago's arm joints' <dynamics> (nhmf.friction: an implicit plant step, the
+    reference rate's sign) are not the compiled loop's k_fric: it declines, the per-step
+    path runs the whole run and meta says why."""
+    from nhmf import run
+
+    r = run.simulate_urdf_base(
+        "tiago", "circle", t_end=0.05, arm=TIAGO_ARM[:3], arm_trajectory="sine",
+        joint_friction=mode,
+    )  # fmt: skip
+    assert r.meta["compiled_loop"] == 0 and r.meta["status"] == "ok"
+    assert r.meta["arm"]["loop"].startswith("per-step Python: the arm joints' friction")
+    ign = run.simulate_urdf_base(
+        "tiago", "circle", t_end=0.05, arm=TIAGO_ARM[:3], arm_trajectory="sine",
+        joint_friction="ignore",
+    )  # fmt: skip
+    assert ign.meta["arm"]["loop"].startswith("compiled")
 
 
 @needs_compiler

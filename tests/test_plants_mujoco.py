@@ -877,6 +877,8 @@ def test_the_mujoco_loop_adds_the_disturbance_draw_by_draw(monkeypatch):
 
 
 # ------------------------------------------------------------------ an arm on MuJoCo (#27)
+#: the arm's error bound of test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model [rad]
+BOUND_MODEL = 7e-3
 TIAGO_ARM = (
     "torso_lift_joint,arm_1_joint,arm_2_joint,arm_3_joint,arm_4_joint,arm_5_joint,"
     "arm_6_joint,arm_7_joint"
@@ -886,11 +888,15 @@ TIAGO_ARM = (
 @pytest.fixture(scope="module")
 def tiago_arm(mj):
     """tiago with its torso and arm free, on the sine (the setup, and its MuJoCo plant with
-    the arm joints' URDF <dynamics> left out: nhmf's model of them)."""
+    the arm joints' URDF <dynamics> left out, as nhmf's plant and law under
+    ``joint_friction="ignore"``: the two plants the same law was built for)."""
     from nhmf import run
     from nhmf.plants.mujoco import plant_for_base
 
-    setup = run.build_urdf_base("tiago", "circle", t_end=2.0, arm=TIAGO_ARM, arm_trajectory="sine")
+    setup = run.build_urdf_base(
+        "tiago", "circle", t_end=2.0, arm=TIAGO_ARM, arm_trajectory="sine",
+        joint_friction="ignore",
+    )  # fmt: skip
     plant = plant_for_base(setup, MujocoSettings(arm_dynamics="none", settle=0.1))
     return setup, plant
 
@@ -1009,6 +1015,33 @@ def test_the_arm_tracks_on_mujoco_as_on_nhmfs_plant(tiago_arm_runs):
     # the arm's torques are the law's on either plant (mostly the arm's gravity load)
     np.testing.assert_allclose(mjr.tau[-1, 2:], native.tau[-1, 2:], rtol=0, atol=1e-2)
     assert np.linalg.norm(mjr.q[-1, :2] - mjr.q_d[-1, :2]) < 5e-3
+
+
+@pytest.mark.parametrize("mode", ["model", "ignore"])
+def test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model(mj, mode):
+    """MuJoCo with the arm joints' URDF <dynamics> (b = f = 1 on arm_1..7, stiction by
+    frictionloss): with the law modelling them (nhmf.friction, the reference rate's sign)
+    the arm tracks as without them; with the law ignoring them the outer joints stick.
+    Measured over 2 s from the path: max arm error 5.4e-3 rad (model), 0.17 (ignore)."""
+    from nhmf import run
+    from nhmf.plants.mujoco import close_loop, plant_for_base
+
+    setup = run.build_urdf_base(
+        "tiago", "circle", t_end=2.0, arm=TIAGO_ARM, arm_trajectory="sine", joint_friction=mode
+    )
+    plant = plant_for_base(setup, MujocoSettings(settle=0.1))
+    assert plant.joint_dynamics()["arm_7_joint"] == (1.0, 1.0)
+    q0, qdot0 = setup.start((0.0, 0.0, 0.0))
+    r = close_loop(
+        plant, setup.controller, setup.trajectory, model=setup.model, q0=q0, qdot0=qdot0,
+        t_end=2.0, torque_limits=setup.robot.torque_limits(), meta=setup.meta(),
+    )  # fmt: skip
+    err = np.abs(r.q[:, 3:] - r.q_d[:, 3:]).max()
+    print(f"{mode}: max arm error {err:.2e} rad")
+    if mode == "model":
+        assert err < BOUND_MODEL
+    else:
+        assert err > 10 * BOUND_MODEL
 
 
 def test_the_mujoco_loop_with_an_arm_runs_in_c_and_says_so(tiago_arm_runs):
@@ -1140,14 +1173,16 @@ def test_an_arms_law_with_joint_friction_keeps_the_python_loop_and_says_why(
 
 def test_the_urdfs_arm_friction_is_in_mujoco_by_default_and_what_it_costs(mj):
     """By default the arm joints keep the <dynamics> MuJoCo imports (tiago: 1 N m of dry
-    friction and 1 N m s/rad on each arm joint, 1000 N s/m on the torso); the law does not
-    model them, and its feedback on a light wrist (K_e = 5 D) is weaker than 1 N m: the
-    wrist joints stay stuck while the sine moves on (why tiago's arm misses 1e-2 rad on
-    MuJoCo, docs/mujoco.md)."""
+    friction and 1 N m s/rad on each arm joint, 1000 N s/m on the torso); a law that does
+    not model them (``joint_friction="ignore"``; the default models them,
+    test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model) has a feedback on a light
+    wrist (K_e = 5 D) weaker than 1 N m: the wrist joints stay stuck while the sine moves
+    on (docs/mujoco.md)."""
     from nhmf.plants.mujoco import simulate_mujoco
 
     arm = "arm_5_joint,arm_6_joint,arm_7_joint"
     kw = {"arm": arm, "arm_trajectory": "sine", "t_end": 1.5, "offset": (0.0, 0.0, 0.0)}
+    kw["joint_friction"] = "ignore"
     res = simulate_mujoco("tiago", "circle", settings=MujocoSettings(settle=0.1), **kw)
     dyn = res.meta["joint_friction"]["mujoco"]
     assert {j: dyn[j] for j in arm.split(",")} == {j: [1.0, 1.0] for j in arm.split(",")}

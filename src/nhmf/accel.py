@@ -720,10 +720,16 @@ def _plant_tree(plant: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
     return mdl, theta
 
 
-def _compiled_friction(jf: Any) -> bool:
+def compiled_friction(plant: Any, controller: Any) -> bool:
     """Whether the compiled loop's ``k_fric`` (:func:`nhmf.friction.c_function`: the
-    measured rate's sign, F at the step's q̇) is ``jf``'s friction (None: none)."""
-    return jf is None or (not jf.implicit and jf.dry_rate == "measured")
+    measured rate's sign, F at the step's q̇) is the joint friction of ``plant`` and of
+    ``controller``'s model (none counts): not an arm's (implicit, the reference rate's
+    sign, :mod:`nhmf.friction`), which the per-step path steps."""
+    for m in (plant, getattr(controller, "model", None)):
+        jf = getattr(m, "joint_friction", None)
+        if jf is not None and (jf.implicit or jf.dry_rate != "measured"):
+            return False
+    return True
 
 
 def closed_loop(
@@ -749,9 +755,7 @@ def closed_loop(
     """
     from . import native
 
-    if not all(
-        _compiled_friction(getattr(m, "joint_friction", None)) for m in (plant, controller.model)
-    ):
+    if not compiled_friction(plant, controller):
         return None  # an arm's friction (nhmf.friction): the per-step path steps it
     got = loop_tick(controller)
     if got is None or fused_plant is None:

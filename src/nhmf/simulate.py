@@ -456,6 +456,12 @@ def simulate(
         if arm_motion is None or not hasattr(trajectory, "base"):
             loop_plant = sampled_plant = None
             loop_note = "the trajectory is not an nhmf.arm.ArmTrajectory"
+        elif not accel.compiled_friction(plant, controller):
+            loop_plant = sampled_plant = None
+            loop_note = (
+                "the arm joints' friction (nhmf.friction: an implicit plant step and the "
+                "reference rate's sign; the compiled loop has the wheels' alone)"
+            )
     # an arm's compiled loop reads the base's samples (vectorised) and the arm's, row by row
     base_samples = None
     if arm_motion is not None and loop_plant is not None:
