@@ -509,7 +509,8 @@ def add_parser(sub: Any, fmt: Any) -> None:
         "--joint-friction",
         choices=["model", "hide", "ignore"],
         default="model",
-        help="URDF bases: the driven wheels' <dynamics damping friction> in nhmf's plant and "
+        help="URDF bases: the driven wheels' (and --arm joints') <dynamics damping "
+        "friction> in nhmf's plant and "
         "the controller's model (model), in the plant only, an unmodelled disturbance "
         "(hide), or in neither (ignore); MuJoCo always applies it (default: %(default)s; "
         "--friction is MuJoCo's ground friction)",
