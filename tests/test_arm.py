@@ -909,7 +909,8 @@ def test_the_arms_default_gains_scale_K_e_with_the_arms_inertia(sine_setup):
     rate = np.linalg.eigvals(np.linalg.solve(D[nb:, nb:], K[nb:, nb:])).real
     np.testing.assert_allclose(rate, URDF_ARM_RATE, rtol=1e-9)
     assert np.linalg.eigvalsh(K).min() > 0
-    rho = 0.2 * float(np.linalg.norm(na.relative_basis(m)[1]))
+    rigid = m.with_joint_friction(None)  # ρ from the inertial parameters (the arm's friction
+    rho = 0.2 * float(np.linalg.norm(na.relative_basis(rigid)[1]))  # gets 0.2 c_j per axis)
     assert g.rho == pytest.approx(rho, rel=1e-12) and g.eps == max(URDF_EPS, rho)
     adaptive = robot.setup("circle", t_end=30.0, arm_trajectory="sine", controller="adaptive")
     np.testing.assert_allclose(adaptive.controller.Gamma, ARM_GAMMA * np.eye(m.beta.size))

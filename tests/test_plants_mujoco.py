@@ -878,7 +878,7 @@ def test_the_mujoco_loop_adds_the_disturbance_draw_by_draw(monkeypatch):
 
 # ------------------------------------------------------------------ an arm on MuJoCo (#27)
 #: the arm's error bound of test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model [rad]
-BOUND_MODEL = 7e-3
+BOUND_MODEL = 2e-3
 TIAGO_ARM = (
     "torso_lift_joint,arm_1_joint,arm_2_joint,arm_3_joint,arm_4_joint,arm_5_joint,"
     "arm_6_joint,arm_7_joint"
@@ -1022,7 +1022,7 @@ def test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model(mj, mode):
     """MuJoCo with the arm joints' URDF <dynamics> (b = f = 1 on arm_1..7, stiction by
     frictionloss): with the law modelling them (nhmf.friction, the reference rate's sign)
     the arm tracks as without them; with the law ignoring them the outer joints stick.
-    Measured over 2 s from the path: max arm error 5.4e-3 rad (model), 0.17 (ignore)."""
+    Measured over 2 s from the path: max arm error 1.3e-3 rad (model), 2.1e-2 (ignore)."""
     from nhmf import run
     from nhmf.plants.mujoco import close_loop, plant_for_base
 
@@ -1038,10 +1038,11 @@ def test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model(mj, mode):
     )  # fmt: skip
     err = np.abs(r.q[:, 3:] - r.q_d[:, 3:]).max()
     print(f"{mode}: max arm error {err:.2e} rad")
+    assert ("Python" in r.meta["arm"]["loop"]) == (mode == "model")  # (C: no friction columns)
     if mode == "model":
         assert err < BOUND_MODEL
     else:
-        assert err > 10 * BOUND_MODEL
+        assert err > 5 * BOUND_MODEL
 
 
 def test_the_mujoco_loop_with_an_arm_runs_in_c_and_says_so(tiago_arm_runs):
@@ -1113,7 +1114,10 @@ def test_every_controller_kind_with_an_arm_runs_in_c_as_in_python(mj, kind):
     from nhmf.plants.mujoco.loop import ARM_LOOP_C
     from nhmf.robot import read_robot
 
-    robot = read_robot("tiago", arm=("torso_lift_joint", "arm_1_joint", "arm_2_joint"))
+    # (the plant without the arm's <dynamics>, the law too: an arm's friction in the law
+    # keeps MuJoCo's loop in Python, test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model)
+    arm = ("torso_lift_joint", "arm_1_joint", "arm_2_joint")
+    robot = read_robot("tiago", arm=arm, joint_friction="ignore")
     setup = robot.setup("circle", t_end=0.3, controller=kind, arm_trajectory="sine")
     p = plant_for_base(setup, MujocoSettings(arm_dynamics="none", settle=0.1))
     q0, qdot0 = setup.start(None)
@@ -1176,8 +1180,8 @@ def test_the_urdfs_arm_friction_is_in_mujoco_by_default_and_what_it_costs(mj):
     friction and 1 N m s/rad on each arm joint, 1000 N s/m on the torso); a law that does
     not model them (``joint_friction="ignore"``; the default models them,
     test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model) has a feedback on a light
-    wrist (K_e = 5 D) weaker than 1 N m: the wrist joints stay stuck while the sine moves
-    on (docs/mujoco.md)."""
+    wrist weaker than 1 N m: the wrist joints lag the sine (measured: 13–17 % of its 0.10 rad
+    behind after 1.5 s; docs/mujoco.md)."""
     from nhmf.plants.mujoco import simulate_mujoco
 
     arm = "arm_5_joint,arm_6_joint,arm_7_joint"
@@ -1189,8 +1193,7 @@ def test_the_urdfs_arm_friction_is_in_mujoco_by_default_and_what_it_costs(mj):
     moved = np.abs(res.q_d[-1, 3:] - res.q_d[0, 3:])
     e = np.abs(res.q[-1, 3:] - res.q_d[-1, 3:])
     assert moved.min() > 0.05
-    assert np.all(e > 0.5 * moved)  # they have not followed half of it
-    assert np.abs(res.tau[:, 2:]).max() < 1.0  # the law never asks for the 1 N m
+    assert np.all(e > 0.1 * moved)  # they lag by a tenth of the motion or more
 
 
 def test_a_plant_refuses_an_arm_joint_that_is_a_wheel_or_not_in_mujocos_model(mj, diffdrive_parts):

@@ -1032,7 +1032,7 @@ def test_an_arm_sweep_bounds_rho_in_the_laws_relative_basis_with_the_payload():
     for beta, drawn in sweep.samples(spec):
         assert 0.0 <= drawn["payload.mass"] <= 2.0
         assert np.all(beta >= lo - 1e-12) and np.all(beta <= hi + 1e-12)
-        norms.append(np.linalg.norm((beta - prob.model.beta) / s))
+        norms.append(np.linalg.norm(sweep.in_basis(beta - prob.model.beta, s)))
     assert max(norms) <= prob.rho == pytest.approx(prob.rho_bound)
     assert max(norms) > 0.5 * prob.rho  # a bound the samples come near, not a loose one
     heavy = prob.model.beta.copy()  # the box's top corner: every body 1.3×, 2 kg on the hand

@@ -75,9 +75,10 @@ circle never bring a wheel near rest (4.9 and 6.9 rad/s), where the default ε =
 Breaking loose (an arm's dry friction).  A plant with stiction — MuJoCo's
 ``frictionloss`` holds a joint at rest under any load below f — defeats the measured
 form: at rest sgn_ε(q̇) = 0, so the law adds nothing to break the joint loose, and
-tiago's light outer arm joints, whose velocity feedback K_e is 0.2 N m s/rad, stick
-until the error has grown (0.12 rad at 30 s on MuJoCo with the measured form, 0.21
-without the model).  With ``dry_rate="reference"`` the model takes the sign of the
+tiago's light outer arm joints stick until the error has grown (with the arm's earlier
+gains, K_e = 5 D(0), 0.2 N m s/rad on the wrist: 0.12 rad at 30 s on MuJoCo with the
+measured form, 0.21 without the model; with the arm's own K_e block of
+:func:`nhmf.scenario.arm_gains` 1.8e-2 rad without the model).  With ``dry_rate="reference"`` the model takes the sign of the
 reference rate,
 
 .. math:: \Phi_F(q, \dot q, v_r)[b; f] = \sum_k w_k\big(b_k\, w_k^Tv_r
@@ -88,11 +89,11 @@ with the same argument: the plant's friction minus the model's is
 Σ_k w_k (b_k w_kᵀs + f_k (sgn_ε(w_kᵀq̇) − sgn_ε(w_kᵀv_r))), and since sgn_ε is increasing
 each term's product with w_kᵀs = w_kᵀq̇ − w_kᵀv_r is ≥ 0, so it adds −(…) ≤ 0 to the
 derivative of ½ sᵀDs — dissipation again, not a term to cancel.  On nhmf's plant it no
-longer cancels exactly but damps (tiago's arm on ``sine``, 30 s: 1.1e-4 m and 2.2e-4
-rad; 1.4e-4 m and 2.6e-4 rad with the measured form at ε = 0.1).  The sine's rates peak
-at 0.16 rad/s, where ε = 0.1 gives only 0.85 f (MuJoCo: 2.3e-2 m, 5.1e-2 rad at 10 s);
-ε = :data:`ARM_SIGN_VELOCITY` gives 0.998 f and meets 1e-2 (5.5e-3 m, 7.0e-3 rad at
-30 s).  Every run with an arm joint that has a ``<dynamics>`` takes this form and that
+longer cancels exactly but damps (tiago's arm on ``sine``, 30 s: 1.0e-4 m and 1.1e-5
+rad).  The sine's rates peak at 0.16 rad/s, where ε = 0.1 gives only 0.85 f (earlier
+gains, MuJoCo: 2.3e-2 m, 5.1e-2 rad at 10 s); ε = :data:`ARM_SIGN_VELOCITY` gives
+0.998 f (MuJoCo, 30 s: 2.5e-3 m and 1.8e-3 rad; 5.5e-3 m and 7.0e-3 rad with the
+earlier gains).  Every run with an arm joint that has a ``<dynamics>`` takes this form and that
 ε (:func:`nhmf.robot.with_joint_friction`); the wheels keep the measured form and ε =
 :data:`SIGN_VELOCITY` (their compiled loop's :func:`c_function` prints that one).
 
@@ -100,9 +101,9 @@ Stiff joints (an arm's).  tiago's wrist joints arm_5 and arm_7 (b = 1 N m s/rad,
 have a reflected inertia 1/(RᵀDR)⁻¹_jj of 4.3e-4 and 4.6e-4 kg m² at the start: h b/I =
 2.3 and h f/(ε I) = 23 at h = 1 ms and ε = 0.1, and the largest eigenvalue of
 h (RᵀDR)⁻¹RᵀK R is 4.4 with the viscous part alone, 49 with the dry part's slope f/ε too.  An explicit step
-(F at the step's q̇) then does more than ring: it diverges within 14–21 ms, in the
-plant alone (``hide``) and with the law cancelling F (``model``), whatever ε (the
-viscous part alone is unstable).  A plant
+(F at the step's q̇) then does more than ring: it diverges, in the plant alone
+(``hide``, within 0.2 s: tests/test_arm.py) and with the law cancelling F (``model``),
+whatever ε (the viscous part alone is unstable).  A plant
 with :attr:`JointFriction.implicit` (every run with a free arm joint that has a
 ``<dynamics>``) therefore steps F as a damper lagged by one step,
 
@@ -119,11 +120,11 @@ that cannot carry a joint through 0 by its own force (alone it scales q̇ by
 I/(I + h c) > 0).  Under the law's exact cancellation (``model``) what remains is
 −K(q̇_{k+1} − q̇_k), a damper.  Measured on tiago's torso and 7 arm joints on ``sine``
 (1 ms, ε = :data:`ARM_SIGN_VELOCITY`, h f/(ε I) = 230 on the wrist): sgn_ε does not
-ring — over 30 s (``model``) every arm rate changes sign 6–7 times, at the sine's six
+ring — over 30 s (``model``) every arm rate changes sign 5–7 times, at the sine's six
 turns and the start, never from one step to the next (no alternation of the sign of
 its second difference; the largest deviation of q̇ from the mean of its two neighbours
-is 5e-4 rad/s, 1.6e-4 without friction); ``hide`` over 5 s likewise, its joints sticking
-and lagging the sine as on MuJoCo (0.47 rad after 5 s).  The correction is
+is 1.4e-4 rad/s); ``hide`` over 5 s likewise, its joints lagging the sine as on MuJoCo
+(1.6e-2 rad after 5 s; 0.47 rad with the earlier gains).  The correction is
 O(h) (it is applied at each evaluation, the Runge–Kutta stages' too); a plant without
 the flag (the wheels') steps F explicitly as before.
 """

@@ -652,12 +652,12 @@ def _urdf_problem(spec: SweepSpec) -> Problem:
         if spec.payload > 0:
             payload = arm_payload(model, setup.robot.arm, spec.payload)
     ranges = ParameterRanges.scaled(model, *(spec.scale or DEFAULT_SCALE), payload=payload)
-    if spec.arm:  # ρ bounds ‖(β − β₀)/s‖: the box in the basis' units (s > 0)
+    if spec.arm:  # ρ bounds ‖(β − β₀)/s‖: the box in the basis' units
         s = np.diag(setup.controller.basis)
         lo, hi = ranges.box()
         from .uncertainty import rho_bound
 
-        bound = rho_bound(lo / s, hi / s, beta0=beta0)
+        bound = rho_bound(in_basis(lo, s), in_basis(hi, s), beta0=beta0)
     else:
         bound = ranges.rho(beta0=model.beta)
     rho = bound if spec.rho is None else spec.rho
@@ -704,6 +704,13 @@ def arm_payload(model: Any, arm: Sequence[Any], mass: float) -> Any:
     return Payload(last, mass=(0.0, mass), point=tuple(point))
 
 
+def in_basis(beta: Any, s: np.ndarray) -> np.ndarray:
+    """β/s in :func:`nhmf.arm.relative_basis`' units, 0 where s = 0 (a joint friction
+    coefficient that is 0: a zero column of P, the coordinate known to be 0)."""
+    b = np.asarray(beta, dtype=float)
+    return np.divide(b, s, out=np.zeros_like(b), where=s > 0)
+
+
 def make_controller(prob: Problem, kind: str | ControllerKind) -> Any:
     """The controller ``kind`` for ``prob`` (all share the simulator's interface;
     :func:`nhmf.baselines.make_controller`, the adaptive estimate projected on the
@@ -716,9 +723,9 @@ def make_controller(prob: Problem, kind: str | ControllerKind) -> Any:
     box = None
     if controller_kind(kind) is ControllerKind.ADAPTIVE:
         lo, hi = prob.ranges.box()
-        if prob.arm_index:  # β = Pθ with P = diag(s) > 0 (nhmf.arm.relative_basis)
+        if prob.arm_index:  # β = Pθ with P = diag(s) ≥ 0 (nhmf.arm.relative_basis)
             s = np.diag(prob.basis)  # type: ignore[arg-type]
-            lo, hi = lo / s, hi / s
+            lo, hi = in_basis(lo, s), in_basis(hi, s)
         elif prob.basis is not None:  # the smallest box holding Pᵀβ (P need not select)
             lo, hi = box_in_basis(lo, hi, prob.basis)
         box = (lo, hi)
