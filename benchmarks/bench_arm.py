@@ -67,7 +67,9 @@ def main() -> None:
     parser.add_argument("--out", default=None, help="write the numbers as JSON here")
     args = parser.parse_args()
     t_end = 3.0 if args.quick else 30.0
-    tiago = read_robot("tiago", arm=TIAGO_ARM)
+    # without the arm's URDF friction (with it the run is on the per-step path:
+    # nhmf.friction's arm columns are not the compiled loop's)
+    tiago = read_robot("tiago", arm=TIAGO_ARM, joint_friction="ignore")
     stretch = read_robot(STRETCH, arm=STRETCH_ARM)
     one_run(tiago, 0.01, compiled=True)  # builds (or loads) the compiled modules once
     one_run(stretch, 0.01, compiled=True)

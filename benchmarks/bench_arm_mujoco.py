@@ -28,9 +28,12 @@ def _setup(t_end: float) -> tuple[Any, Any]:
     from nhmf import run
     from nhmf.plants.mujoco import MujocoSettings, plant_for_base
 
+    # the arm's <dynamics> in neither the plant nor the law (with them in the law, MuJoCo's
+    # loop runs in Python: nhmf.friction's arm columns are not the C loop's)
     setup = run.build_urdf_base(
-        "tiago", "circle", t_end=t_end, arm=",".join(TIAGO_ARM), arm_trajectory="sine"
-    )
+        "tiago", "circle", t_end=t_end, arm=",".join(TIAGO_ARM), arm_trajectory="sine",
+        joint_friction="ignore",
+    )  # fmt: skip
     return setup, plant_for_base(setup, MujocoSettings(arm_dynamics="none"))
 
 
