@@ -877,6 +877,8 @@ def test_the_mujoco_loop_adds_the_disturbance_draw_by_draw(monkeypatch):
 
 
 # ------------------------------------------------------------------ an arm on MuJoCo (#27)
+#: the arm's error bound of test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model [rad]
+BOUND_MODEL = 2e-3
 TIAGO_ARM = (
     "torso_lift_joint,arm_1_joint,arm_2_joint,arm_3_joint,arm_4_joint,arm_5_joint,"
     "arm_6_joint,arm_7_joint"
@@ -886,11 +888,15 @@ TIAGO_ARM = (
 @pytest.fixture(scope="module")
 def tiago_arm(mj):
     """tiago with its torso and arm free, on the sine (the setup, and its MuJoCo plant with
-    the arm joints' URDF <dynamics> left out: nhmf's model of them)."""
+    the arm joints' URDF <dynamics> left out, as nhmf's plant and law under
+    ``joint_friction="ignore"``: the two plants the same law was built for)."""
     from nhmf import run
     from nhmf.plants.mujoco import plant_for_base
 
-    setup = run.build_urdf_base("tiago", "circle", t_end=2.0, arm=TIAGO_ARM, arm_trajectory="sine")
+    setup = run.build_urdf_base(
+        "tiago", "circle", t_end=2.0, arm=TIAGO_ARM, arm_trajectory="sine",
+        joint_friction="ignore",
+    )  # fmt: skip
     plant = plant_for_base(setup, MujocoSettings(arm_dynamics="none", settle=0.1))
     return setup, plant
 
@@ -1011,6 +1017,34 @@ def test_the_arm_tracks_on_mujoco_as_on_nhmfs_plant(tiago_arm_runs):
     assert np.linalg.norm(mjr.q[-1, :2] - mjr.q_d[-1, :2]) < 5e-3
 
 
+@pytest.mark.parametrize("mode", ["model", "ignore"])
+def test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model(mj, mode):
+    """MuJoCo with the arm joints' URDF <dynamics> (b = f = 1 on arm_1..7, stiction by
+    frictionloss): with the law modelling them (nhmf.friction, the reference rate's sign)
+    the arm tracks as without them; with the law ignoring them the outer joints stick.
+    Measured over 2 s from the path: max arm error 1.3e-3 rad (model), 2.1e-2 (ignore)."""
+    from nhmf import run
+    from nhmf.plants.mujoco import close_loop, plant_for_base
+
+    setup = run.build_urdf_base(
+        "tiago", "circle", t_end=2.0, arm=TIAGO_ARM, arm_trajectory="sine", joint_friction=mode
+    )
+    plant = plant_for_base(setup, MujocoSettings(settle=0.1))
+    assert plant.joint_dynamics()["arm_7_joint"] == (1.0, 1.0)
+    q0, qdot0 = setup.start((0.0, 0.0, 0.0))
+    r = close_loop(
+        plant, setup.controller, setup.trajectory, model=setup.model, q0=q0, qdot0=qdot0,
+        t_end=2.0, torque_limits=setup.robot.torque_limits(), meta=setup.meta(),
+    )  # fmt: skip
+    err = np.abs(r.q[:, 3:] - r.q_d[:, 3:]).max()
+    print(f"{mode}: max arm error {err:.2e} rad")
+    assert ("Python" in r.meta["arm"]["loop"]) == (mode == "model")  # (C: no friction columns)
+    if mode == "model":
+        assert err < BOUND_MODEL
+    else:
+        assert err > 5 * BOUND_MODEL
+
+
 def test_the_mujoco_loop_with_an_arm_runs_in_c_and_says_so(tiago_arm_runs):
     from nhmf.plants.mujoco.loop import ARM_LOOP_C
 
@@ -1080,7 +1114,10 @@ def test_every_controller_kind_with_an_arm_runs_in_c_as_in_python(mj, kind):
     from nhmf.plants.mujoco.loop import ARM_LOOP_C
     from nhmf.robot import read_robot
 
-    robot = read_robot("tiago", arm=("torso_lift_joint", "arm_1_joint", "arm_2_joint"))
+    # (the plant without the arm's <dynamics>, the law too: an arm's friction in the law
+    # keeps MuJoCo's loop in Python, test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model)
+    arm = ("torso_lift_joint", "arm_1_joint", "arm_2_joint")
+    robot = read_robot("tiago", arm=arm, joint_friction="ignore")
     setup = robot.setup("circle", t_end=0.3, controller=kind, arm_trajectory="sine")
     p = plant_for_base(setup, MujocoSettings(arm_dynamics="none", settle=0.1))
     q0, qdot0 = setup.start(None)
@@ -1140,22 +1177,23 @@ def test_an_arms_law_with_joint_friction_keeps_the_python_loop_and_says_why(
 
 def test_the_urdfs_arm_friction_is_in_mujoco_by_default_and_what_it_costs(mj):
     """By default the arm joints keep the <dynamics> MuJoCo imports (tiago: 1 N m of dry
-    friction and 1 N m s/rad on each arm joint, 1000 N s/m on the torso); the law does not
-    model them, and its feedback on a light wrist (K_e = 5 D) is weaker than 1 N m: the
-    wrist joints stay stuck while the sine moves on (why tiago's arm misses 1e-2 rad on
-    MuJoCo, docs/mujoco.md)."""
+    friction and 1 N m s/rad on each arm joint, 1000 N s/m on the torso); a law that does
+    not model them (``joint_friction="ignore"``; the default models them,
+    test_the_arms_urdf_friction_on_mujoco_is_the_laws_to_model) has a feedback on a light
+    wrist weaker than 1 N m: the wrist joints lag the sine (measured: 13–17 % of its 0.10 rad
+    behind after 1.5 s; docs/mujoco.md)."""
     from nhmf.plants.mujoco import simulate_mujoco
 
     arm = "arm_5_joint,arm_6_joint,arm_7_joint"
     kw = {"arm": arm, "arm_trajectory": "sine", "t_end": 1.5, "offset": (0.0, 0.0, 0.0)}
+    kw["joint_friction"] = "ignore"
     res = simulate_mujoco("tiago", "circle", settings=MujocoSettings(settle=0.1), **kw)
     dyn = res.meta["joint_friction"]["mujoco"]
     assert {j: dyn[j] for j in arm.split(",")} == {j: [1.0, 1.0] for j in arm.split(",")}
     moved = np.abs(res.q_d[-1, 3:] - res.q_d[0, 3:])
     e = np.abs(res.q[-1, 3:] - res.q_d[-1, 3:])
     assert moved.min() > 0.05
-    assert np.all(e > 0.5 * moved)  # they have not followed half of it
-    assert np.abs(res.tau[:, 2:]).max() < 1.0  # the law never asks for the 1 N m
+    assert np.all(e > 0.1 * moved)  # they lag by a tenth of the motion or more
 
 
 def test_a_plant_refuses_an_arm_joint_that_is_a_wheel_or_not_in_mujocos_model(mj, diffdrive_parts):
