@@ -1054,15 +1054,19 @@ def test_the_mujoco_loop_with_an_arm_runs_in_c_and_says_so(tiago_arm_runs):
     assert mjr.meta["plant"] == "mujoco"
 
 
+#: arm_1's torque limit in the C/Python comparisons [N m]
+ARM_1_CUT = 2.0
+
+
 def _arm_loop(tiago_arm, t_end, **kw):
     """tiago's arm on the sine, 0.2 m off at the start, on MuJoCo: its torque limits with
-    arm_1's cut to 25 N m (below what the start asks of it: its motor saturates)."""
+    arm_1's cut to 2 N m (below the ~4.8 N m the start asks of it: its motor saturates)."""
     from nhmf.plants.mujoco import close_loop
 
     setup, p = tiago_arm
     q0, qdot0 = setup.start(None)
     limits = np.array(setup.robot.torque_limits(), dtype=float)
-    limits[3] = 25.0  # (τ = wheels, torso, arm_1, …)
+    limits[3] = ARM_1_CUT  # (τ = wheels, torso, arm_1, …)
     return close_loop(
         p, setup.controller, setup.trajectory, model=setup.model, q0=q0, qdot0=qdot0,
         t_end=t_end, torque_limits=limits, meta=setup.meta(), **kw,
@@ -1100,7 +1104,8 @@ def test_the_loop_in_c_with_an_arm_gives_the_python_loops_results(tiago_arm, con
     assert fast.u.shape[1] == fast.z.shape[1] == fast.tau.shape[1]
     # not a trivial run: the arm moves, its motors work, and one is at its limit
     assert np.ptp(slow.q[:, 3:], axis=0).min() > 1e-3 and np.ptp(slow.tau[:, 2:]) > 1.0
-    assert np.abs(slow.tau[:, 3]).max() == 25.0 and np.mean(np.abs(slow.tau[:, 3]) == 25.0) > 0.01
+    cut = np.abs(slow.tau[:, 3]) == ARM_1_CUT
+    assert cut.any() and np.mean(cut) > 0.01
     if conditions:
         ideal = _arm_loop(tiago_arm, 0.5)
         assert np.max(np.abs(slow.q[:, 3:] - ideal.q[:, 3:])) > 1e-6  # they changed the run
