@@ -197,3 +197,32 @@ def drive_xml(
         + joint_xml("right_wheel", "base", "wr", xyz=f"0 {-h} 0", extra=effort)
         + joint_xml(caster, "base", "cw", xyz=f"-0.3 0 {-radius / 2}")
     )
+
+
+def check_V_jumps(r, setup, *, strict_jump: bool = False) -> int:
+    """Each chart switch of the run ``r`` (of ``setup``, a URDF robot's setup on a switched
+    path): V_after is V of the same state in the new chart, V_before in the old (one step
+    later: 2 %), and in the quadratic regime V_after ≤ 1.2·c·V_before with c the chart
+    change's local constant (nhmf.switching.jump_constant); ``strict_jump``: every switch
+    raises V (a jump, not round-off).  Returns how many switches were in that regime."""
+    from nhmf import switching
+
+    traj, ctrl, model = setup.trajectory, setup.controller, setup.model
+    sw = r.meta["chart_switches"]
+    alphas = [traj.plan(1e-3)[0][1]] + [s["alpha"] for s in sw]
+    checked = 0
+    for i, s in enumerate(sw):
+        k = round(s["t"] / 1e-3)
+        state = (r.q[k], r.qdot[k], float(r.eta[k]))
+        v_new = switching.lyapunov(ctrl, model, traj, s["alpha"], s["t"], *state)
+        v_old = switching.lyapunov(ctrl, model, traj, alphas[i], s["t"], *state)
+        assert v_new == pytest.approx(s["V_after"], rel=1e-6)
+        assert v_old == pytest.approx(s["V_before"], rel=0.02)
+        if strict_jump:
+            assert s["V_after"] > s["V_before"]
+        c = switching.jump_constant(ctrl, model, traj, alphas[i], s["alpha"], s["t"])
+        assert 1.0 < c < 1e4
+        if s["V_before"] < 1e-5:
+            assert s["V_after"] <= 1.2 * c * s["V_before"]
+            checked += 1
+    return checked

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import check_V_jumps
 from nhmf import arm as na
 from nhmf import errors, switching
 from nhmf.cli import main
@@ -770,28 +771,9 @@ def test_the_V_jump_with_the_arm_is_the_chart_change_and_bounded(switched_arm_ru
     """As for the base (tests/test_switching.py): V_after is V of the same state in the
     new chart, V_before in the old, and V_after ≤ c·V_before with c the chart change's
     local constant (nhmf.switching.jump_constant over base and arm)."""
-    from nhmf import switching
-
     robot, r = switched_arm_run
     setup = robot.setup("figure-eight", t_end=9.0, arm_trajectory="sine")
-    traj, ctrl, model = setup.trajectory, setup.controller, setup.model
-    sw = r.meta["chart_switches"]
-    alphas = [traj.plan(1e-3)[0][1]] + [s["alpha"] for s in sw]
-    checked = 0
-    for i, s in enumerate(sw):
-        k = round(s["t"] / 1e-3)
-        state = (r.q[k], r.qdot[k], float(r.eta[k]))
-        v_new = switching.lyapunov(ctrl, model, traj, s["alpha"], s["t"], *state)
-        v_old = switching.lyapunov(ctrl, model, traj, alphas[i], s["t"], *state)
-        assert v_new == pytest.approx(s["V_after"], rel=1e-6)
-        assert v_old == pytest.approx(s["V_before"], rel=0.02)
-        assert s["V_after"] > s["V_before"]  # a jump, not round-off
-        c = switching.jump_constant(ctrl, model, traj, alphas[i], s["alpha"], s["t"])
-        assert 1.0 < c < 1e4
-        if s["V_before"] < 1e-5:  # the quadratic regime
-            assert s["V_after"] <= 1.2 * c * s["V_before"]
-            checked += 1
-    assert checked >= 1
+    assert check_V_jumps(r, setup, strict_jump=True) >= 1
 
 
 def test_a_csv_path_that_turns_past_the_threshold_takes_the_arm(tiago_arm):

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import check_V_jumps
 from nhmf import run, switching, systems
 from nhmf.errors import ChartError, TrajectoryError
 from nhmf.simulate import SimOptions, constrained_dynamics
@@ -158,23 +159,7 @@ def test_V_jump_at_a_switch_is_the_chart_change_and_bounded(tiago):
     V_new's and V_old's Hessians at the desired state), not by the run."""
     r = run.simulate_urdf_base(tiago, "figure-eight", t_end=30.0)
     setup = tiago.setup("figure-eight", t_end=30.0)
-    traj, ctrl, model = setup.trajectory, setup.controller, setup.model
-    sw = r.meta["chart_switches"]
-    alphas = [traj.plan(1e-3)[0][1]] + [s["alpha"] for s in sw]
-    checked = 0
-    for i, s in enumerate(sw):
-        k = round(s["t"] / 1e-3)
-        state = (r.q[k], r.qdot[k], float(r.eta[k]))
-        v_new = switching.lyapunov(ctrl, model, traj, s["alpha"], s["t"], *state)
-        v_old = switching.lyapunov(ctrl, model, traj, alphas[i], s["t"], *state)
-        assert v_new == pytest.approx(s["V_after"], rel=1e-6)
-        assert v_old == pytest.approx(s["V_before"], rel=0.02)  # one step later
-        c = switching.jump_constant(ctrl, model, traj, alphas[i], s["alpha"], s["t"])
-        assert 1.0 < c < 1e4
-        if s["V_before"] < 1e-5:  # the quadratic regime
-            assert s["V_after"] <= 1.2 * c * s["V_before"]
-            checked += 1
-    assert checked >= 5
+    assert check_V_jumps(r, setup) >= 5
 
 
 def test_without_re_anchoring_the_figure_eight_leaves_the_chart(tiago, monkeypatch):
