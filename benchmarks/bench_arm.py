@@ -1,7 +1,8 @@
 """Mobile manipulators' closed loops (issue #27): tiago on the circle with its torso and
-seven arm joints on ``sine`` for 30 s (n = 11) on the compiled loop and on the per-step
-path, paired, and Stretch (lift and arm, n = 8) on the compiled loop: the loop's CPU and
-wall time and the must-show errors at the end.
+seven arm joints on ``sine`` for 30 s (n = 11), with its arm's URDF friction (the
+default), on the compiled loop and on the per-step path, paired; tiago without that
+friction (``ignore``) and Stretch (lift and arm, n = 8) on the compiled loop: the loop's
+CPU and wall time and the must-show errors at the end.
 
     python benchmarks/bench_arm.py [--quick] [--no-per-step] [--out benchmarks/arm.json]
 
@@ -67,17 +68,21 @@ def main() -> None:
     parser.add_argument("--out", default=None, help="write the numbers as JSON here")
     args = parser.parse_args()
     t_end = 3.0 if args.quick else 30.0
-    # without the arm's URDF friction (with it the run is on the per-step path:
-    # nhmf.friction's arm columns are not the compiled loop's)
-    tiago = read_robot("tiago", arm=TIAGO_ARM, joint_friction="ignore")
+    # tiago with its arm's URDF friction (the default, ``model``: the law's friction
+    # columns on v_r and the plant's lagged damper, both on the compiled loop), and
+    # without it (``ignore``) on the compiled loop for comparison
+    tiago = read_robot("tiago", arm=TIAGO_ARM)
+    tiago_ignore = read_robot("tiago", arm=TIAGO_ARM, joint_friction="ignore")
     stretch = read_robot(STRETCH, arm=STRETCH_ARM)
     one_run(tiago, 0.01, compiled=True)  # builds (or loads) the compiled modules once
+    one_run(tiago_ignore, 0.01, compiled=True)
     one_run(stretch, 0.01, compiled=True)
     compiled = one_run(tiago, t_end, compiled=True)
     per_step = None if args.no_per_step else one_run(tiago, t_end, compiled=False)
     out: dict[str, Any] = {
         "robot": "tiago",
         "arm": list(TIAGO_ARM),
+        "joint_friction": "model",
         "n": 3 + len(TIAGO_ARM),
         "t_end_s": t_end,
         "dt_s": 1e-3,
@@ -87,6 +92,7 @@ def main() -> None:
         "loop_cpu_ratio": None
         if per_step is None
         else per_step["loop_cpu_s"] / max(compiled["loop_cpu_s"], 1e-12),
+        "compiled_without_arm_friction": one_run(tiago_ignore, t_end, compiled=True),
         "stretch": {
             "robot": STRETCH,
             "arm": list(STRETCH_ARM),

@@ -368,8 +368,7 @@ STRETCH_ARM = ("joint_lift", "joint_arm_l3", "joint_arm_l2", "joint_arm_l1", "jo
 
 def _arm_setup(robot, arm, t_end, controller="robust", arm_trajectory="sine", joint_friction=None):
     """``robot`` with ``arm`` free; tiago without its arm's URDF friction unless
-    ``joint_friction`` says (the compiled loop has the wheels' friction alone: an arm's
-    takes the per-step path, test_an_arms_joint_friction_takes_the_per_step_path)."""
+    ``joint_friction`` says (test_an_arms_joint_friction_on_the_compiled_loop has it)."""
     from nhmf import run
 
     if joint_friction is None:
@@ -420,24 +419,57 @@ def test_compiled_loop_with_an_arm_equals_the_per_step_path(
 
 
 @needs_compiler
-@pytest.mark.parametrize("mode", ["model", "hide"])
-def test_an_arms_joint_friction_takes_the_per_step_path(mode):
-    """tiago's arm joints' <dynamics> (nhmf.friction: an implicit plant step, the
-    reference rate's sign) are not the compiled loop's k_fric: it declines, the per-step
-    path runs the whole run and meta says why."""
-    from nhmf import run
+@pytest.mark.parametrize(
+    "mode, integrator, t_end",
+    [("model", "semi-implicit", 1.0), ("hide", "semi-implicit", 1.0), ("model", "rk4", 0.2)],
+)
+def test_an_arms_joint_friction_on_the_compiled_loop(monkeypatch, mode, integrator, t_end):
+    """tiago's torso and seven arm joints with their URDF <dynamics> (nhmf.friction: the
+    law's dry part on v_r, k_fric; the plant's lagged damper h K, k_damp, in the loop's
+    implicit step): the compiled loop is the per-step path to round-off."""
+    parts = _arm_setup("tiago", TIAGO_ARM, t_end, joint_friction=mode)
+    jf = parts.model.joint_friction
+    assert jf is not None and jf.implicit and jf.r == 2 + len(TIAGO_ARM)
+    assert (parts.controller.model.joint_friction is not None) == (mode == "model")
+    fast, slow, ran = _arm_both(monkeypatch, parts, t_end, integrator=integrator)
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
+    assert fast.meta["arm"]["loop"].startswith("compiled")
+    assert slow.meta["arm"]["loop"].startswith("per-step")
+    assert fast.meta["status"] == slow.meta["status"] == "ok"
+    _assert_same(fast, slow, rtol=1e-9)
 
-    r = run.simulate_urdf_base(
-        "tiago", "circle", t_end=0.05, arm=TIAGO_ARM[:3], arm_trajectory="sine",
-        joint_friction=mode,
+
+@needs_compiler
+def test_an_arms_implicit_friction_through_the_wheels_on_the_compiled_loop(monkeypatch):
+    """The lagged damper with friction on the wheels' columns too (tiago's wheels have
+    none): K's base block is not zero (w_k of a wheel involves x, y, θ) — the compiled
+    loop is still the per-step path.  (h K Ṙv, which the loop's first pass subtracts,
+    stays 0 here: w_kᵀṘv = 0, a wheel's rate is a column of v for a differential base.)"""
+    parts = _arm_setup("tiago", TIAGO_ARM, 0.5, joint_friction="hide")
+    jf = parts.model.joint_friction
+    c = jf.coefficients.copy()
+    c[[0, 1]], c[[jf.r, jf.r + 1]] = 2.0, 1.0  # b, f of both wheels
+    plant = parts.model.with_joint_friction(jf.with_coefficients(c))
+    q0, qdot0 = parts.start()
+    opts = SimOptions(t_end=0.5, actuation="wheels", torque_limits=parts.robot.torque_limits())
+    fast, slow, ran = _both(
+        monkeypatch, plant, parts.controller, parts.trajectory, q0=q0, qdot0=qdot0,
+        options=opts, meta=parts.meta(),
     )  # fmt: skip
-    assert r.meta["compiled_loop"] == 0 and r.meta["status"] == "ok"
-    assert r.meta["arm"]["loop"].startswith("per-step Python: the arm joints' friction")
-    ign = run.simulate_urdf_base(
-        "tiago", "circle", t_end=0.05, arm=TIAGO_ARM[:3], arm_trajectory="sine",
-        joint_friction="ignore",
-    )  # fmt: skip
-    assert ign.meta["arm"]["loop"].startswith("compiled")
+    assert ran and fast.meta["compiled_loop"] == len(fast.t)
+    assert fast.meta["status"] == slow.meta["status"] == "ok"
+    _assert_same(fast, slow, rtol=1e-9)
+
+
+@needs_compiler
+def test_an_arms_joint_friction_on_the_sampled_loop_takes_the_per_step_path(monkeypatch):
+    """nhmf.conditions' compiled sampled loop steps the plant explicitly: with an arm's
+    implicit friction it declines, the per-step sampled loop runs and meta says why."""
+    parts = _arm_setup("tiago", TIAGO_ARM, 0.05, joint_friction="model")
+    cond = Conditions(control_rate=500.0)
+    fast, _, ran = _arm_both(monkeypatch, parts, 0.05, conditions=cond)
+    assert not ran and fast.meta["compiled_loop"] == 0 and fast.meta["status"] == "ok"
+    assert fast.meta["arm"]["loop"].startswith("per-step Python: the arm joints' friction on")
 
 
 @needs_compiler

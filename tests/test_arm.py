@@ -389,7 +389,9 @@ def test_the_plant_steps_the_arms_friction_implicitly():
 
     r = go(plant, 0.2)
     assert r.meta["status"] == "ok" and np.all(np.isfinite(r.qdot))
-    assert r.meta["arm"]["loop"].startswith("per-step Python: the arm joints' friction")
+    # (the compiled loop's implicit step, k_damp; tests/test_accel.py pairs it with the
+    # per-step path's)
+    assert r.meta["arm"]["loop"].startswith("compiled")
     q, qd = r.q[0], r.qdot[0]
     v0, v1 = cons.velocities(q, qd), cons.velocities(r.q[1], r.qdot[1])
     R, K = cons.R(q), h * plant.joint_friction.damper(q, qd)

@@ -138,6 +138,26 @@ def test_damper_is_the_force_over_the_rate(rng):
         friction.JointFriction(jf.joints, jf.damping, jf.friction, cons, implicit="yes")
 
 
+def test_damper_entries_are_the_damper(rng):
+    # the arithmetic the compiled loop prints (k_damp) is JointFriction.damper's K, and
+    # the cached printing of k_fric / k_damp is what sympy prints now
+    model, cons = _parts().model, _parts().constraints
+    jf = model.joint_friction
+    for _ in range(5):
+        q, qd = _state(model, rng)
+        K = friction.damper_entries(
+            cons.B(q).tolist(), qd.tolist(), jf.damping, jf.friction, jf.velocity
+        )
+        np.testing.assert_allclose(np.array(K), jf.damper(q, qd), rtol=1e-14, atol=1e-15)
+    n, r = model.n, jf.r
+    assert friction.damper_c_function(n, r).code == friction._damper_c(n, r).code
+    for dry in friction.DRY_RATES:
+        got = friction.c_function(n, r, dry_rate=dry)
+        assert got.code == friction._fric_c(n, r, dry_rate=dry).code
+        assert (got.n_in, got.n_out) == (n * r + 2 * n + 1, 2 * n * r)
+    assert friction.c_function(n, r).code != friction.c_function(n, r, dry_rate="reference").code
+
+
 def test_viscous_part_dissipates_s(rng):
     # the plant's friction minus the model's (Slotine–Li form) is B_v s with B_v ⪰ 0
     model, cons = _parts().model, _parts().constraints

@@ -720,16 +720,16 @@ def _plant_tree(plant: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
     return mdl, theta
 
 
-def compiled_friction(plant: Any, controller: Any) -> bool:
-    """Whether the compiled loop's ``k_fric`` (:func:`nhmf.friction.c_function`: the
-    measured rate's sign, F at the step's q̇) is the joint friction of ``plant`` and of
-    ``controller``'s model (none counts): not an arm's (implicit, the reference rate's
-    sign, :mod:`nhmf.friction`), which the per-step path steps."""
-    for m in (plant, getattr(controller, "model", None)):
-        jf = getattr(m, "joint_friction", None)
-        if jf is not None and (jf.implicit or jf.dry_rate != "measured"):
-            return False
-    return True
+def compiled_friction(plant: Any, controller: Any, *, sampled: bool = False) -> bool:
+    """Whether the compiled loop runs the joint friction of ``plant`` and of
+    ``controller``'s model (none counts): its ``k_fric`` (:func:`nhmf.friction.c_function`,
+    with the law's dry rate) and, for a plant that steps it as the lagged damper (an
+    arm's, :attr:`nhmf.friction.JointFriction.implicit`), ``k_damp``
+    (:func:`nhmf.friction.damper_c_function`) in the loop's implicit step; not on
+    nhmf.conditions' ``sampled`` loop, whose compiled plant step is explicit (the
+    per-step sampled loop steps it)."""
+    jf = getattr(plant, "joint_friction", None)
+    return not (sampled and jf is not None and jf.implicit)
 
 
 def closed_loop(
@@ -755,8 +755,6 @@ def closed_loop(
     """
     from . import native
 
-    if not compiled_friction(plant, controller):
-        return None  # an arm's friction (nhmf.friction): the per-step path steps it
     got = loop_tick(controller)
     if got is None or fused_plant is None:
         return None
@@ -770,9 +768,21 @@ def closed_loop(
     cj = getattr(controller.model, "joint_friction", None) if not pdmode else None
     friction = pj is not None or cj is not None
     n_fr = fused_plant.r - (fast.fused.layout.p - 2)  # the wheels' (an arm's: the base's)
-    if friction and any(j is not None and j.r != n_fr for j in (pj, cj)):
-        return None
-    module = native.load_loop(fast.fused, fused_plant, friction=friction)
+    fric = None
+    if friction:
+        # the columns of B the friction acts through: the wheels' (WheelColumns), or
+        # every column (an arm's, nhmf.arm.friction_columns); the law's dry rate; the
+        # plant's implicit step
+        cols = {j.r for j in (pj, cj) if j is not None}
+        if len(cols) != 1 or not cols <= {n_fr, fused_plant.r}:
+            return None
+        (n_cols,) = cols
+        implicit = pj is not None and pj.implicit
+        dry = "measured" if cj is None else cj.dry_rate
+        if n_cols != n_fr or implicit or dry != "measured":
+            fric = native.LoopFriction(columns=n_cols, dry_rate=dry, implicit=implicit)
+        n_fr = n_cols
+    module = native.load_loop(fast.fused, fused_plant, friction=friction, fric=fric)
     if module is None:
         return None
     checked = _plant_tree(plant, module.dh)

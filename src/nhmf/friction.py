@@ -95,7 +95,7 @@ gains, MuJoCo: 2.3e-2 m, 5.1e-2 rad at 10 s); ε = :data:`ARM_SIGN_VELOCITY` giv
 0.998 f (MuJoCo, 30 s: 2.5e-3 m and 1.8e-3 rad; 5.5e-3 m and 7.0e-3 rad with the
 earlier gains).  Every run with an arm joint that has a ``<dynamics>`` takes this form and that
 ε (:func:`nhmf.robot.with_joint_friction`); the wheels keep the measured form and ε =
-:data:`SIGN_VELOCITY` (their compiled loop's :func:`c_function` prints that one).
+:data:`SIGN_VELOCITY` (:func:`c_function` prints either form for the compiled loop).
 
 Stiff joints (an arm's).  tiago's wrist joints arm_5 and arm_7 (b = 1 N m s/rad, f = 1 N m)
 have a reflected inertia 1/(RᵀDR)⁻¹_jj of 4.3e-4 and 4.6e-4 kg m² at the start: h b/I =
@@ -126,11 +126,17 @@ its second difference; the largest deviation of q̇ from the mean of its two nei
 is 1.4e-4 rad/s); ``hide`` over 5 s likewise, its joints lagging the sine as on MuJoCo
 (1.6e-2 rad after 5 s; 0.47 rad with the earlier gains).  The correction is
 O(h) (it is applied at each evaluation, the Runge–Kutta stages' too); a plant without
-the flag (the wheels') steps F explicitly as before.
+the flag (the wheels') steps F explicitly as before.  The compiled loop of
+:mod:`nhmf.accel` takes the same step: K printed from :func:`damper_entries`
+(``k_damp``), the plant's generated dynamics evaluated at (D + hK, h − hK Ṙv) for v̇ and
+at (D, h + hK q̈) for λ and V (``csrc/loop.c``; tiago's 30 s run above: 0.96 s loop CPU
+against 46 s per step, ``benchmarks/bench_arm.py``); nhmf.conditions' sampled loop runs
+it per step.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -252,7 +258,9 @@ class JointFriction:
         x/√(x² + ε²)), the damper the plant integrates implicitly (module docstring)."""
         B = np.asarray(self.transmission.B(q), dtype=float)
         x = B.T @ np.asarray(qdot, dtype=float)
-        c = np.asarray(self.damping) + np.asarray(self.friction) / np.sqrt(x * x + self.velocity**2)
+        c = damper_coefficients(
+            x, np.asarray(self.damping), np.asarray(self.friction), self.velocity
+        )
         return (B * c) @ B.T
 
     def describe(self) -> dict[str, Any]:
@@ -299,9 +307,68 @@ def regressor_entries(
     ]
 
 
-def c_function(n: int, r: int) -> Any:
+def damper_coefficients(x: Any, damping: Any, friction: Any, eps: Any) -> Any:
+    r"""c_k = b_k + f_k/\sqrt{x_k^2 + ε^2} of :meth:`JointFriction.damper`'s
+    K = Σ_k w_k c_k w_kᵀ at the joint rates x_k = w_kᵀq̇ [N m s/rad]: the one arithmetic
+    of the lagged damper, for NumPy arrays (the per-step plant) and sympy symbols
+    (:func:`damper_c_function`, the compiled loop's ``k_damp``) alike."""
+    return damping + friction / (x * x + eps * eps) ** 0.5
+
+
+def damper_entries(B: Any, qdot: Any, damping: Any, friction: Any, eps: Any) -> list[list[Any]]:
+    """The rows of K = Σ_k w_k c_k w_kᵀ (:meth:`JointFriction.damper`, n × n) from B (rows
+    of r entries), q̇ (n), b and f (r each) as sequences of numbers or sympy symbols, with
+    c_k of :func:`damper_coefficients` (what :func:`damper_c_function` prints)."""
+    n, r = len(qdot), len(B[0])
+    x = [sum(B[i][k] * qdot[i] for i in range(n)) for k in range(r)]
+    c = [damper_coefficients(x[k], damping[k], friction[k], eps) for k in range(r)]
+    return [[sum(B[i][k] * c[k] * B[j][k] for k in range(r)) for j in range(n)] for i in range(n)]
+
+
+@functools.lru_cache(maxsize=16)
+def _printed(kind: str, n: int, r: int, dry_rate: str = "measured") -> Any:
+    """The printed C function ``kind`` (``fric`` or ``damp``) for n coordinates and r
+    columns, through nhmf's cache of generated source (keyed by this module's and
+    :mod:`nhmf.codegen`'s code and sympy's version): sympy prints it once (~1 s for an
+    arm's n = 11, r = 10), later runs read it back."""
+    import ast
+    import hashlib
+    from importlib.metadata import version
+    from pathlib import Path
+
+    from .backstepping import cached_source
+    from .codegen import CFunction, module_tail
+    from .fused import _digest
+
+    here = Path(__file__)
+    parts = [_digest(str(here)), _digest(str(here.with_name("codegen.py"))), version("sympy")]
+    key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:16]
+    make = _damper_c if kind == "damp" else functools.partial(_fric_c, dry_rate=dry_rate)
+    src = cached_source(
+        f"friction_{kind}_{dry_rate}_n{n}_r{r}_{key}.py", lambda: module_tail([make(n, r)])
+    )
+    ((name, (n_in, n_out, code)),) = ast.literal_eval(src.split("=", 1)[1].strip()).items()
+    return CFunction(name, n_in, n_out, code)
+
+
+def c_function(n: int, r: int, *, dry_rate: str = "measured") -> Any:
     """``k_fric(B (n×r, row-major), q̇ (n), v_r (n), ε) -> Φ_F (n×2r, row-major)``,
-    printed from :func:`regressor_entries` (:class:`nhmf.codegen.Function`)."""
+    printed from :func:`regressor_entries` (:class:`nhmf.codegen.Function`) with the
+    law's ``dry_rate`` (the plant's F = Φ_F(q, q̇, q̇)[b; f] is the same for both);
+    cached (:func:`_printed`)."""
+    return _printed("fric", n, r, dry_rate)
+
+
+def damper_c_function(n: int, r: int) -> Any:
+    """``k_damp(B (n×r, row-major), q̇ (n), b (r), f (r), ε) -> K (n×n, row-major)``, the
+    lagged damper of :meth:`JointFriction.damper` printed from :func:`damper_entries`
+    (the compiled loop's implicit plant step, :mod:`nhmf.accel`); cached
+    (:func:`_printed`)."""
+    return _printed("damp", n, r)
+
+
+def _fric_c(n: int, r: int, *, dry_rate: str) -> Any:
+    """:func:`c_function`, printed now."""
     import sympy as sp
 
     from .codegen import Function
@@ -311,7 +378,28 @@ def c_function(n: int, r: int) -> Any:
     vr = [sp.Symbol(f"vr_{i}") for i in range(n)]
     eps = sp.Symbol("eps")
     fn = Function("fric", [str(x) for row in B for x in row] + [str(x) for x in (*qd, *vr, eps)])
-    fn.returns([e for row in regressor_entries(B, qd, vr, eps) for e in row])
+    fn.returns([e for row in regressor_entries(B, qd, vr, eps, dry_rate=dry_rate) for e in row])
+    return fn.c()
+
+
+def _damper_c(n: int, r: int) -> Any:
+    """:func:`damper_c_function`, printed now."""
+    import sympy as sp
+
+    from .codegen import Function
+
+    B = [[sp.Symbol(f"B_{i}_{k}") for k in range(r)] for i in range(n)]
+    qd = [sp.Symbol(f"qd_{i}") for i in range(n)]
+    b = [sp.Symbol(f"b_{k}") for k in range(r)]
+    f = [sp.Symbol(f"f_{k}") for k in range(r)]
+    eps = sp.Symbol("eps")
+    names = [str(x) for row in B for x in row] + [str(x) for x in (*qd, *b, *f, eps)]
+    fn = Function("damp", names)
+    entries = [e for row in damper_entries(B, qd, b, f, eps) for e in row]
+    repl, reduced = sp.cse(entries, symbols=sp.numbered_symbols("_c"))
+    for sym, e in repl:
+        fn.assign(str(sym), e)
+    fn.returns(list(reduced))
     return fn.c()
 
 

@@ -684,10 +684,13 @@ def load_plant(fused_plant: Any) -> Functions | None:
 _LOOP_ONLY = ("sensor", "box", "quant", "vel")
 
 
-def _loop_parts(fused_tick: Any, fused_plant: Any, *, friction: bool = False) -> list[str] | None:
+def _loop_parts(
+    fused_tick: Any, fused_plant: Any, *, friction: bool = False, fric: Any = None
+) -> list[str] | None:
     """The C of the closed loop of ``fused_tick`` on ``fused_plant`` before the module's
     method table, or None (not translatable, or sizes that do not match); ``friction``:
-    with the joint friction of :mod:`nhmf.friction` (``NFRIC``, ``k_fric``)."""
+    with the joint friction of :mod:`nhmf.friction` (``NFRIC``, ``k_fric``); ``fric``:
+    its form, :class:`LoopFriction` (None: the wheels' columns, measured, explicit)."""
     parts = _tick_parts(fused_tick)
     functions = getattr(fused_plant, "c_functions", {})
     need = {"kin", "dyn", "advance", *_LOOP_ONLY} | ({"wdyn"} if fused_plant.r else set())
@@ -704,22 +707,45 @@ def _loop_parts(fused_tick: Any, fused_plant: Any, *, friction: bool = False) ->
     if friction:
         if not r:
             return None
-        from .friction import c_function
+        from .friction import c_function, damper_c_function
 
-        nfr = r - (p - 2)  # the wheels' columns (an arm's joints have no friction)
+        form = LoopFriction() if fric is None else fric
+        # the wheels' columns (B's first r - n_a), or an arm's: every column of B
+        nfr = r - (p - 2) if form.columns is None else form.columns
+        if not 0 < nfr <= r:
+            return None
         defs += f"#define NFRIC 1\n#define NFR {nfr}\n"
-        plant.append(c_function(N, nfr).code)
+        plant.append(c_function(N, nfr, dry_rate=form.dry_rate).code)
+        if form.implicit:  # the plant's lagged damper (nhmf.friction, "Stiff joints")
+            defs += "#define NFIMP 1\n"
+            plant.append(damper_c_function(N, nfr).code)
     return [*parts, defs, *plant, _LOOP]
 
 
-def loop_source(fused_tick: Any, fused_plant: Any, *, friction: bool = False) -> str | None:
+@dataclass(frozen=True)
+class LoopFriction:
+    """The form of the compiled loop's joint friction (:mod:`nhmf.friction`): ``columns``,
+    how many of B's first columns it acts through (None: the wheels'); ``dry_rate``, the
+    law's :data:`nhmf.friction.DRY_RATES`; ``implicit``, the plant steps it as the lagged
+    damper (``k_damp``)."""
+
+    columns: int | None = None
+    dry_rate: str = "measured"
+    implicit: bool = False
+
+
+def loop_source(
+    fused_tick: Any, fused_plant: Any, *, friction: bool = False, fric: LoopFriction | None = None
+) -> str | None:
     """The C source of the closed loop of ``fused_tick`` on ``fused_plant`` (see
     :func:`load_loop`), or None (not translatable, or sizes that do not match)."""
-    parts = _loop_parts(fused_tick, fused_plant, friction=friction)
+    parts = _loop_parts(fused_tick, fused_plant, friction=friction, fric=fric)
     return None if parts is None else _module_source(parts, ["run", "dh", *_TICK_METHODS])
 
 
-def load_loop(fused_tick: Any, fused_plant: Any, *, friction: bool = False) -> ModuleType | None:
+def load_loop(
+    fused_tick: Any, fused_plant: Any, *, friction: bool = False, fric: LoopFriction | None = None
+) -> ModuleType | None:
     """The compiled closed loop of a tick and a plant step, or None.
 
     ``run(state, rows, rec, k0, count, last, gains, pp, mdl, pmdl, plan[, stages]) -> steps
@@ -731,7 +757,7 @@ def load_loop(fused_tick: Any, fused_plant: Any, *, friction: bool = False) -> M
     """
     if fused_tick is None or fused_plant is None or not enabled():
         return None
-    src = loop_source(fused_tick, fused_plant, friction=friction)
+    src = loop_source(fused_tick, fused_plant, friction=friction, fric=fric)
     return None if src is None else _build(src, "loop")
 
 

@@ -456,11 +456,11 @@ def simulate(
         if arm_motion is None or not hasattr(trajectory, "base"):
             loop_plant = sampled_plant = None
             loop_note = "the trajectory is not an nhmf.arm.ArmTrajectory"
-        elif not accel.compiled_friction(plant, controller):
+        elif not accel.compiled_friction(plant, controller, sampled=sampled):
             loop_plant = sampled_plant = None
             loop_note = (
-                "the arm joints' friction (nhmf.friction: an implicit plant step and the "
-                "reference rate's sign; the compiled loop has the wheels' alone)"
+                "the arm joints' friction on the sampled loop (nhmf.friction: an implicit "
+                "plant step; the compiled sampled loop's is explicit)"
             )
     # an arm's compiled loop reads the base's samples (vectorised) and the arm's, row by row
     base_samples = None

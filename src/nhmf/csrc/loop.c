@@ -180,6 +180,21 @@ static void fric_cols(const double *kb, const double *qdot, const double *vr, do
     fin[NQ * NFR + 2 * NQ] = eps;
     k_fric(fin, X);
 }
+#ifdef NFIMP
+/* K (NQ x NQ, row-major) of nhmf.friction's lagged damper (JointFriction.damper) at the
+   kinematics kb (its B) and qdot, with the plant's [b; f] (2 NFR) and eps: k_damp */
+static void damp_matrix(const double *kb, const double *qdot, const double *bf, double eps,
+                        double *K)
+{
+    double fin[NQ * NFR + NQ + 2 * NFR + 1];
+    Py_ssize_t i;
+    for (i = 0; i < NQ; i++) memcpy(fin + i * NFR, kb + KB_B + i * PR, NFR * sizeof(double));
+    memcpy(fin + NQ * NFR, qdot, NQ * sizeof(double));
+    memcpy(fin + NQ * NFR + NQ, bf, 2 * NFR * sizeof(double));
+    fin[NQ * NFR + NQ + 2 * NFR] = eps;
+    k_damp(fin, K);
+}
+#endif
 #else
 #define PLAN_FRIC 0
 #endif
@@ -228,7 +243,32 @@ typedef struct {
     double *consts;  /* the plant step's constants (with the sensor loop: per evaluation) */
     const double *fr;  /* NFRIC: the plan's friction constants (else NULL) */
     int tfric, pfric;  /* NFRIC: friction in the law's columns, in the plant */
+    double dt;  /* NFIMP: the step h of the plant's lagged damper h K */
 } Loop;
+
+/* The plant's generated constrained dynamics (k_wdyn or k_dyn) at the kinematics kb,
+   D, h and the tick's outputs o, into dout (as loop_eval_at) */
+static void loop_dyn(const Loop *c, const double *kb, const double *D, const double *h,
+                     const double *o, double *dout)
+{
+    double din[(PP + 1) * NQ + PM * NQ + NQ * NQ + 2 * NQ + (PR > 0 ? NQ * PR : 0) + NCMAX + PP * NQ + 2 * PP];
+    double *p = din;
+    memcpy(p, kb + NQ, ((PP + 1) * NQ + PM * NQ) * sizeof(double)); p += (PP + 1) * NQ + PM * NQ;
+    memcpy(p, D, NQ * NQ * sizeof(double)); p += NQ * NQ;
+    memcpy(p, h, NQ * sizeof(double)); p += NQ;
+    memcpy(p, o + NOUT, NQ * sizeof(double)); p += NQ;
+    if (c->wheels) {
+        memcpy(p, kb + KB_B, NQ * PR * sizeof(double)); p += NQ * PR;
+    }
+    memcpy(p, c->consts, c->nconst * sizeof(double)); p += c->nconst;
+    memcpy(p, o + R2_0, PP * NQ * sizeof(double)); p += PP * NQ;
+    memcpy(p, o + U_0, PP * sizeof(double)); p += PP;
+    memcpy(p, o + Z_0, PP * sizeof(double));
+#if PR > 0
+    if (c->wheels) k_wdyn(din, dout); else
+#endif
+    k_dyn(din, dout);
+}
 
 /* One evaluation of nhmf.simulate.simulate's evaluate() at the state x (layout above)
    and the desired sample row: the plant's k_kin into kb (NK; q̇ = kb[0..N)), the tick
@@ -253,7 +293,6 @@ static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb,
     const double *q = x, *v = x + NQ, *lamf = x + NQ + PP + 1, *bh = lamf + PM;
     const double eta = x[NQ + PP];
     double in[NIN], D[NQ * NQ], h[NQ];
-    double din[(PP + 1) * NQ + PM * NQ + NQ * NQ + 2 * NQ + (PR > 0 ? NQ * PR : 0) + NCMAX + PP * NQ + 2 * PP];
     Py_ssize_t j;
     {
         double kin_in[NQ + PP];
@@ -322,24 +361,44 @@ static int loop_eval_at(Loop *c, const double *x, const double *row, double *kb,
         }
         for (j = PM; j < PM + PM * PM; j++) c->consts[j] = 0.0;
     }
-    {
-        double *p = din;
-        memcpy(p, kb + NQ, ((PP + 1) * NQ + PM * NQ) * sizeof(double)); p += (PP + 1) * NQ + PM * NQ;
-        memcpy(p, D, NQ * NQ * sizeof(double)); p += NQ * NQ;
-        memcpy(p, h, NQ * sizeof(double)); p += NQ;
-        memcpy(p, o + NOUT, NQ * sizeof(double)); p += NQ;
-        if (c->wheels) {
-            memcpy(p, kb + KB_B, NQ * PR * sizeof(double)); p += NQ * PR;
+#ifdef NFIMP
+    if (c->pfric) {
+        /* nhmf.simulate's implicit step of the lagged damper h K (nhmf.friction, "Stiff
+           joints"): R^T (D + hK) R vdot = R^T (F - h - D Rdot v), then lambda and V of
+           D qddot + h + hK qddot.  The generated dynamics takes the first as D' = D + hK,
+           h' = h - hK Rdot v (R^T D' Rdot v cancels the added hK Rdot v), its vdot; the
+           second as D, h + hK qddot (whose own vdot is the same fixed point) */
+        const double *rdv = kb + NQ + NQ * PP, *R = kb + NQ;
+        double K[NQ * NQ], D1[NQ * NQ], h1[NQ], qdd[NQ], vd[PP];
+        Py_ssize_t i;
+        damp_matrix(kb, qdot, c->fr + 4, c->fr[3], K);
+        for (j = 0; j < NQ * NQ; j++) {
+            K[j] *= c->dt;
+            D1[j] = D[j] + K[j];
         }
-        memcpy(p, c->consts, c->nconst * sizeof(double)); p += c->nconst;
-        memcpy(p, o + R2_0, PP * NQ * sizeof(double)); p += PP * NQ;
-        memcpy(p, o + U_0, PP * sizeof(double)); p += PP;
-        memcpy(p, o + Z_0, PP * sizeof(double));
-    }
-#if PR > 0
-    if (c->wheels) k_wdyn(din, dout); else
+        for (j = 0; j < NQ; j++) {
+            double acc = 0.0;
+            for (i = 0; i < NQ; i++) acc += K[j * NQ + i] * rdv[i];
+            h1[j] = h[j] - acc;
+        }
+        loop_dyn(c, kb, D1, h1, o, dout);
+        for (j = 0; j < PP; j++) if (!isfinite(dout[j])) return 1;
+        memcpy(vd, dout, PP * sizeof(double));
+        for (j = 0; j < NQ; j++) {
+            double acc = rdv[j];
+            for (i = 0; i < PP; i++) acc += R[j * PP + i] * vd[i];
+            qdd[j] = acc;
+        }
+        for (j = 0; j < NQ; j++) {
+            double acc = 0.0;
+            for (i = 0; i < NQ; i++) acc += K[j * NQ + i] * qdd[i];
+            h1[j] = h[j] + acc;
+        }
+        loop_dyn(c, kb, D, h1, o, dout);
+        memcpy(dout, vd, PP * sizeof(double));
+    } else
 #endif
-    k_dyn(din, dout);
+    loop_dyn(c, kb, D, h, o, dout);
     for (j = 0; j < PP + c->ntau + PM + 1; j++) if (!isfinite(dout[j])) return 1;
     return 0;
 }
@@ -468,7 +527,7 @@ static PyObject *run(PyObject *self, PyObject *const *a, Py_ssize_t na)
     double xs[nst], k1[nst], k2[nst], k3[nst], k4[nst];
     double os[o_len > 0 ? o_len : 1], kbs[NK], douts[PP + NQ + PM + 1];
     Loop c = {m, mp, thp, gains, pp, IKl, Kl, nj, njp, npp, o_len, lp, ntau, nconst,
-              wheels, sensor, adaptive, pdmode, consts, fr, tfric, pfric};
+              wheels, sensor, adaptive, pdmode, consts, fr, tfric, pfric, dt};
     for (j = 0; j < nconst; j++) consts[j] = consts0[j];
     /* nhmf.conditions' sampled loop: cplan = [k_c, d, slots, delta, a, T_c, mask (N)],
        cstate (written) = [have, eta_rate, q_prev (N), v_prev (N), beta_rate (l),
