@@ -420,14 +420,22 @@ def test_compiled_loop_with_an_arm_equals_the_per_step_path(
 
 @needs_compiler
 @pytest.mark.parametrize(
-    "mode, integrator, t_end",
-    [("model", "semi-implicit", 1.0), ("hide", "semi-implicit", 1.0), ("model", "rk4", 0.2)],
+    "mode, controller, integrator, t_end",
+    [
+        ("model", "robust", "semi-implicit", 1.0),
+        ("hide", "robust", "semi-implicit", 1.0),
+        ("model", "robust", "rk4", 0.2),
+        ("model", "adaptive", "semi-implicit", 0.3),
+        ("model", "computed-torque", "semi-implicit", 0.3),
+    ],
 )
-def test_an_arms_joint_friction_on_the_compiled_loop(monkeypatch, mode, integrator, t_end):
+def test_an_arms_joint_friction_on_the_compiled_loop(
+    monkeypatch, mode, controller, integrator, t_end
+):
     """tiago's torso and seven arm joints with their URDF <dynamics> (nhmf.friction: the
     law's dry part on v_r, k_fric; the plant's lagged damper h K, k_damp, in the loop's
     implicit step): the compiled loop is the per-step path to round-off."""
-    parts = _arm_setup("tiago", TIAGO_ARM, t_end, joint_friction=mode)
+    parts = _arm_setup("tiago", TIAGO_ARM, t_end, controller, joint_friction=mode)
     jf = parts.model.joint_friction
     assert jf is not None and jf.implicit and jf.r == 2 + len(TIAGO_ARM)
     assert (parts.controller.model.joint_friction is not None) == (mode == "model")
