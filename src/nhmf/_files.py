@@ -11,6 +11,8 @@ temporary file is removed on every failure (a full disk, an exception, Ctrl-C).
 from __future__ import annotations
 
 import contextlib
+import functools
+import hashlib
 import json
 import math
 import os
@@ -187,3 +189,12 @@ def read_text_file(p: str | Path, what: str, limit: int, error: type[Exception])
     if "\x00" in text:
         raise error(f"{what} {str(p)!r} is not a text file (it holds NUL bytes)")
     return text
+
+
+@functools.cache
+def source_digest(path: str) -> str:
+    """The digest of the source file at ``path`` as this process first read it (the cache
+    keys of generated code, :mod:`nhmf.fused`, :mod:`nhmf.friction`): a source edited while
+    the process runs keeps the key of the code the process has loaded (a key read afresh
+    would file the old code's output under the new code's name)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]

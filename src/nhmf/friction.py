@@ -336,9 +336,9 @@ def _printed(kind: str, n: int, r: int, dry_rate: str = "measured") -> Any:
     from importlib.metadata import version
     from pathlib import Path
 
+    from ._files import source_digest as _digest
     from .backstepping import cached_source
     from .codegen import CFunction, module_tail
-    from .fused import _digest
 
     here = Path(__file__)
     parts = [_digest(str(here)), _digest(str(here.with_name("codegen.py"))), version("sympy")]

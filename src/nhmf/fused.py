@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ._files import source_digest as _digest
 from .backstepping import cached_source, law_c, law_source
 from .codegen import CFunction, Function, c_functions, module_tail
 from .model import PHI_ASCALE, PHI_VSCALE
@@ -169,14 +170,6 @@ def _plain(x: Any) -> str | None:
 
 #: the modules whose code the generated functions are printed from (the cache keys)
 _SOURCES = ("fused.py", "codegen.py", "controller.py", "baselines.py", "conditions.py")
-
-
-@functools.cache
-def _digest(path: str) -> str:
-    """The digest of the file at ``path`` as this process first read it: a source edited
-    while the process runs keeps the key of the code the process has loaded (a key read
-    afresh would file the old code's output under the new code's name)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def _prime_digests() -> None:

@@ -75,16 +75,7 @@ static void plant_D(const double *m, Py_ssize_t nj, const double *Rs, const doub
             const double *fj = f[j] + (J[1] == 0.0 ? 3 : 0);
             D[(Py_ssize_t)J[2] * NQ + i] += ax[0] * fj[0] + ax[1] * fj[1] + ax[2] * fj[2];
             const Py_ssize_t par = (Py_ssize_t)J[0];
-            if (par > 0) {
-                const double *R = Rs + 9 * j, *t = ts + 3 * j;
-                double fl[3], fa[3], c[3];
-                for (r = 0; r < 3; r++) {
-                    fl[r] = R[3 * r] * f[j][0] + R[3 * r + 1] * f[j][1] + R[3 * r + 2] * f[j][2];
-                    fa[r] = R[3 * r] * f[j][3] + R[3 * r + 1] * f[j][4] + R[3 * r + 2] * f[j][5];
-                }
-                sl_cross(t, fl, c);
-                for (r = 0; r < 3; r++) { f[par - 1][r] += fl[r]; f[par - 1][3 + r] += fa[r] + c[r]; }
-            }
+            if (par > 0) sl_to_parent(Rs + 9 * j, ts + 3 * j, f[j], f[par - 1]);
         }
     }
 }

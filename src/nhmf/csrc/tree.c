@@ -78,6 +78,20 @@ static inline void sl_inv(const double *R, const double *t, const double *x, dou
     }
 }
 
+/* a joint's force f (6: linear, angular, in its frame) added to its parent's fp, in the
+   parent's frame: (R f_v, R f_w + t x R f_v) for the joint's placement (R, t) */
+static inline void sl_to_parent(const double *R, const double *t, const double *f, double *fp)
+{
+    double fl[3], fa[3], c[3];
+    int i;
+    for (i = 0; i < 3; i++) {
+        fl[i] = R[3 * i] * f[0] + R[3 * i + 1] * f[1] + R[3 * i + 2] * f[2];
+        fa[i] = R[3 * i] * f[3] + R[3 * i + 1] * f[4] + R[3 * i + 2] * f[5];
+    }
+    sl_cross(t, fl, c);
+    for (i = 0; i < 3; i++) { fp[i] += fl[i]; fp[3 + i] += fa[i] + c[i]; }
+}
+
 /* the 6 x 10 matrix (row-major) of beta -> I y, added times s into Y */
 static void sl_inertia(const double *y, double s, double *Y)
 {
@@ -236,16 +250,7 @@ static void sl_apply(const double *m, Py_ssize_t nj, Py_ssize_t nv, const double
         const double *fj = f[j] + (J[1] == 0.0 ? 3 : 0);
         tau[(Py_ssize_t)J[2]] += ax[0] * fj[0] + ax[1] * fj[1] + ax[2] * fj[2];
         const Py_ssize_t par = (Py_ssize_t)J[0];
-        if (par > 0) {  /* to the parent's frame: (R f_v, R f_w + t x R f_v) */
-            const double *R = Rs + 9 * j, *t = ts + 3 * j;
-            double fl[3], fa[3], c[3];
-            for (i = 0; i < 3; i++) {
-                fl[i] = R[3 * i] * f[j][0] + R[3 * i + 1] * f[j][1] + R[3 * i + 2] * f[j][2];
-                fa[i] = R[3 * i] * f[j][3] + R[3 * i + 1] * f[j][4] + R[3 * i + 2] * f[j][5];
-            }
-            sl_cross(t, fl, c);
-            for (i = 0; i < 3; i++) { f[par - 1][i] += fl[i]; f[par - 1][3 + i] += fa[i] + c[i]; }
-        }
+        if (par > 0) sl_to_parent(Rs + 9 * j, ts + 3 * j, f[j], f[par - 1]);
     }
 }
 
