@@ -150,3 +150,21 @@ def tick_entry(
         "tick_over_floor": tick["median_s"] / floor["median_s"],
         "path": path(ctrl),
     }
+
+
+def arm_run_numbers(r: Any, cpu_s: float, wall_s: float) -> dict[str, Any]:
+    """What the arm benchmarks report of a run ``r`` with an arm whose loop took
+    ``cpu_s`` / ``wall_s``: steps, loop times, which loop ran and the final errors (base
+    position [m], the arm's largest joint error [rad or m])."""
+    idx = r.meta["arm"]["index"]
+    steps = len(r.t)
+    return {
+        "steps": steps,
+        "loop_cpu_s": cpu_s,
+        "loop_wall_s": wall_s,
+        "per_step_cpu_us": 1e6 * cpu_s / steps,
+        "compiled_loop_steps": r.meta["compiled_loop"],
+        "loop": r.meta["arm"]["loop"],
+        "final_base_position_error_m": float(np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2])),
+        "final_arm_joint_error": float(np.abs(r.q[-1, idx] - r.q_d[-1, idx]).max()),
+    }

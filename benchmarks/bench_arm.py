@@ -21,8 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from _timing import arm_run_numbers
 from nhmf import accel
 from nhmf.robot import read_robot
 from nhmf.run import simulate_urdf_base
@@ -45,20 +44,8 @@ def one_run(robot: Any, t_end: float, *, compiled: bool) -> dict[str, Any]:
         total = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
     finally:
         accel.closed_loop = real  # type: ignore[assignment]
-    idx = r.meta["arm"]["index"]
-    steps = len(r.t)
-    return {
-        "steps": steps,
-        "loop_cpu_s": r.meta["cpu_time_s"],
-        "loop_wall_s": r.meta["wall_time_s"],
-        "per_step_cpu_us": 1e6 * r.meta["cpu_time_s"] / steps,
-        "compiled_loop_steps": r.meta["compiled_loop"],
-        "loop": r.meta["arm"]["loop"],
-        "whole_call": total,
-        "final_base_position_error_m": float(np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2])),
-        "final_arm_joint_error": float(np.abs(r.q[-1, idx] - r.q_d[-1, idx]).max()),
-        "status": r.meta["status"],
-    }
+    numbers = arm_run_numbers(r, r.meta["cpu_time_s"], r.meta["wall_time_s"])
+    return {**numbers, "whole_call": total, "status": r.meta["status"]}
 
 
 def main() -> None:

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from _timing import arm_run_numbers
+
 TIAGO_ARM = ("torso_lift_joint", *(f"arm_{i}_joint" for i in range(1, 8)))
 ARRAYS = ("q", "qdot", "u", "z", "tau", "lambda_", "V", "V1")
 
@@ -49,17 +51,7 @@ def one_run(setup: Any, plant: Any, t_end: float, *, compiled: bool) -> tuple[An
         compiled=compiled,
     )  # fmt: skip
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
-    idx = r.meta["arm"]["index"]
-    return r, {
-        "steps": len(r.t),
-        "loop_cpu_s": cpu,
-        "loop_wall_s": wall,
-        "per_step_cpu_us": 1e6 * cpu / len(r.t),
-        "compiled_loop_steps": r.meta["compiled_loop"],
-        "loop": r.meta["arm"]["loop"],
-        "final_base_position_error_m": float(np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2])),
-        "final_arm_joint_error": float(np.abs(r.q[-1, idx] - r.q_d[-1, idx]).max()),
-    }
+    return r, arm_run_numbers(r, cpu, wall)
 
 
 def main() -> None:
