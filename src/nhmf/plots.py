@@ -124,16 +124,18 @@ DPI = 120
 
 
 def _figure(size: tuple[float, float]) -> Any:
-    """A new figure of ``size`` [in] at :data:`DPI` on its own Agg canvas, without a
+    """A new figure of ``size`` [in] at :data:`DPI` on its own Agg canvas
+    (:func:`nhmf._agg.canvas_class`: matplotlib's pixels, cheaper text), without a
     layout engine (the panels are placed at fixed margins); not registered with pyplot
     (nothing to close, and pyplot is not imported)."""
     try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise MissingExtraError("matplotlib", "viz") from exc
+    from ._agg import canvas_class
+
     fig = Figure(figsize=size, dpi=DPI)
-    FigureCanvasAgg(fig)
+    canvas_class()(fig)
     return fig
 
 
@@ -427,6 +429,16 @@ def _panels(
     return fig, axes
 
 
+def _plain_set(self: Any, **kwargs: Any) -> Any:
+    """``Artist.set(**kwargs)``: the ``set`` of this module's artist subclasses, defined so
+    that matplotlib does not generate one with a signature and a docstring listing every
+    property for each new subclass (``Artist.__init_subclass__``: ~8 ms a class, for
+    ``help()`` only; the same properties are set)."""
+    from matplotlib.artist import Artist
+
+    return Artist.set(self, **kwargs)
+
+
 class _NoTickPrototypes:
     """The ``majorTicks`` / ``minorTicks`` of an axis of :func:`_axes_class`: an empty
     list where matplotlib's lazy list holds one prototype tick, built for every axis
@@ -472,6 +484,7 @@ def _axes_class() -> Any:
         "majorTicks": _NoTickPrototypes("majorTicks"),
         "minorTicks": _NoTickPrototypes("minorTicks"),
         "_get_ticks_position": ticks_position,
+        "set": _plain_set,
     }
     x_axis = type("_XAxis", (XAxis,), dict(body))
     y_axis = type("_YAxis", (YAxis,), dict(body))
@@ -485,7 +498,7 @@ def _axes_class() -> Any:
         for spine in self.spines.values():  # matplotlib's default, which a tick sets
             spine.set_position(("outward", 0.0))
 
-    return type("_PanelAxes", (Axes,), {"_init_axis": init_axis, "clear": clear})
+    return type("_PanelAxes", (Axes,), {"_init_axis": init_axis, "clear": clear, "set": _plain_set})
 
 
 #: at most this many intervals between the ticks of a linear axis (fewer ticks, fewer
@@ -563,7 +576,7 @@ def _axis_ticks_class() -> Any:
     which this module does not import until a figure is drawn)."""
     from matplotlib.artist import Artist
 
-    return type("_AxisTicks", (_AxisTicksMixin, Artist), {})
+    return type("_AxisTicks", (_AxisTicksMixin, Artist), {"set": _plain_set})
 
 
 class _AxisTicksMixin:

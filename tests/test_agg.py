@@ -1,0 +1,129 @@
+"""nhmf's Agg canvas (nhmf._agg): matplotlib's pixels, bit for bit, drawn with fewer
+FreeType calls: every figure, and texts that take each branch of the glyph loop (rotated,
+mathtext with its boxes, not antialiased, a glyph from a fallback font, a changed font
+family on the same renderer)."""
+
+from __future__ import annotations
+
+import functools
+import warnings
+
+import numpy as np
+import pytest
+
+from nhmf import _agg, paper, plots
+
+pytest.importorskip("matplotlib")
+
+
+@functools.cache
+def results():
+    return paper.simulate(t_end=1.0)
+
+
+def pixels(fig, *, stock: bool) -> np.ndarray:
+    """``fig`` drawn on matplotlib's own canvas (``stock``) or on nhmf's."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    (FigureCanvasAgg if stock else _agg.canvas_class())(fig)
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba()).copy()
+
+
+def test_the_canvas_renders_text_glyph_by_glyph_where_matplotlib_does():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
+
+    if _agg.supported():
+        assert issubclass(_agg.renderer_class(), RendererAgg)
+        assert _agg.renderer_class() is not RendererAgg
+        assert issubclass(_agg.canvas_class(), FigureCanvasAgg)
+    else:  # pragma: no cover - another matplotlib
+        assert _agg.canvas_class() is FigureCanvasAgg
+
+
+@pytest.mark.parametrize("name", list(plots.FIGURES))
+def test_every_figure_has_matplotlibs_pixels(name):
+    make = plots.FIGURES[name]
+    fast, stock = pixels(make(results()), stock=False), pixels(make(results()), stock=True)
+    assert fast.shape == stock.shape
+    assert np.array_equal(fast, stock), f"{int(np.sum(fast != stock))} bytes differ"
+
+
+def _texts(font_family: str | None = None):
+    """A figure with a text for each branch of the glyph loop."""
+    import matplotlib
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.0, 3.0), dpi=plots.DPI)
+    with matplotlib.rc_context({"font.family": font_family} if font_family else {}):
+        fig.text(0.05, 0.9, "plain text, then again: plain text", fontsize=9)
+        fig.text(0.05, 0.8, "plain text, then again: plain text", fontsize=9)  # kept layout
+        fig.text(0.3, 0.3, "rotated 33°", rotation=33.0, fontsize=11)
+        fig.text(0.6, 0.5, "vertical", rotation=90.0)
+        fig.text(0.05, 0.6, r"$\frac{\lambda_d - \lambda}{\sqrt{x^2}}$", fontsize=12)
+        fig.text(0.05, 0.45, "not antialiased", antialiased=False)
+        fig.text(0.05, 0.15, "two\nlines", fontsize=8, fontweight="bold")
+        fig.text(0.5, 0.1, "fallback: \u4e2d", fontsize=9)  # not in DejaVu Sans
+    return fig
+
+
+@pytest.mark.parametrize("family", [None, "serif", "monospace"])
+def test_texts_of_every_kind_have_matplotlibs_pixels(family):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "Glyph 20013 missing from font(s)"
+        fast, stock = pixels(_texts(family), stock=False), pixels(_texts(family), stock=True)
+    assert np.array_equal(fast, stock), f"{int(np.sum(fast != stock))} bytes differ"
+    assert np.sum(stock[..., :3] < 128) > 500  # the texts are drawn
+
+
+def test_a_font_family_changed_between_draws_is_not_taken_from_the_kept_layouts():
+    """The layouts and extents are kept per matplotlib font object: the same text in
+    another family (rcParams changed between two draws of one canvas) is laid out anew."""
+    import matplotlib
+    from matplotlib.figure import Figure
+
+    def figure():
+        fig = Figure(figsize=(3.0, 1.0), dpi=plots.DPI)
+        fig.text(0.05, 0.4, "the same words", fontsize=14)
+        return fig
+
+    fig = figure()
+    _agg.canvas_class()(fig)
+    first = pixels(fig, stock=False)
+    with matplotlib.rc_context({"font.family": "serif"}):
+        again = figure()
+        fig.canvas.figure = again
+        again.set_canvas(fig.canvas)
+        again.canvas.draw()
+        serif = np.asarray(again.canvas.buffer_rgba()).copy()
+        stock = pixels(figure(), stock=True)
+    assert not np.array_equal(first, serif)
+    assert np.array_equal(serif, stock)
+
+
+def test_without_the_glyph_loop_the_canvas_is_matplotlibs(monkeypatch):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
+
+    monkeypatch.setattr(_agg, "supported", lambda: False)
+    assert _agg.renderer_class.__wrapped__() is RendererAgg
+    monkeypatch.setattr(_agg, "renderer_class", lambda: RendererAgg)
+    assert _agg.canvas_class.__wrapped__() is FigureCanvasAgg
+
+
+def test_a_font_read_into_memory_renders_the_glyphs_of_its_file():
+    from matplotlib.font_manager import FontProperties, findfont, get_font
+    from matplotlib.ft2font import LoadFlags, RenderMode
+
+    font = get_font(findfont(FontProperties()))
+    twin = _agg._in_memory(font)
+    assert twin is _agg._in_memory(font) and twin is not font
+    assert twin.num_glyphs == font.num_glyphs and twin.face_index == font.face_index
+    for face in (font, twin):
+        face.set_size(10.0, plots.DPI)
+        face._set_transform([[0x10000, 0], [0, 0x10000]], [17, 33])
+    index = font.get_char_index(ord("g"))
+    a = font._render_glyph(index, LoadFlags.DEFAULT, RenderMode.NORMAL)
+    b = twin._render_glyph(index, LoadFlags.DEFAULT, RenderMode.NORMAL)
+    assert (a.left, a.top) == (b.left, b.top)
+    assert np.array_equal(np.asarray(a.buffer), np.asarray(b.buffer))
+    assert np.asarray(a.buffer).any()
