@@ -693,9 +693,10 @@ def test_ticks_follow_the_limits_and_scale_when_drawn():
 
 def test_the_lean_import_of_the_command_draws_the_same_pixels(tmp_path):
     """nhmf's command imports matplotlib without the 3-D toolkit and the generated
-    docstrings and set() signatures (plots.lean_matplotlib_import): the figures are the
-    same, pixel for pixel, set() works, and the process is left as it was (kwdoc and
-    the signature hook restored, mplot3d importable)."""
+    docstrings and set() signatures, and with the modules of plots._DEFERRED imported on
+    first use (plots.lean_matplotlib_import): the figures are the same, pixel for pixel,
+    set() works, the deferred modules work when used, and the process is left as it was
+    (kwdoc and the signature hook restored, mplot3d importable)."""
     import subprocess
     import sys
 
@@ -716,6 +717,15 @@ if sys.argv[1] == "lean":
 fig = plots.fig4_force_error(paper.simulate(t_end=1.0))
 fig.canvas.draw()
 np.save(sys.argv[2], np.asarray(fig.canvas.buffer_rgba()))
+if sys.argv[1] == "lean":  # the deferred modules: not run to draw, run on first use
+    assert all(type(sys.modules[n]).__name__ == "_Deferred" for n in plots._DEFERRED)
+    import fontTools.agl, socket
+    from matplotlib.figure import Figure
+    assert fontTools.agl.toUnicode("Aacute") == "\u00c1" and socket.AF_INET
+    fig = Figure()
+    ax = fig.add_subplot()
+    fig.colorbar(ax.imshow([[0.0, 1.0]]))  # matplotlib.colorbar, imported now
+    assert type(sys.modules["matplotlib.colorbar"]).__name__ == "module"
 """
     for mode in ("lean", "plain"):
         subprocess.run([sys.executable, "-c", code, mode, str(tmp_path / mode)], check=True)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from typing import Any
 
 
@@ -67,8 +68,10 @@ def _in_memory(font: Any) -> Any:
     fallback fonts: a glyph is rendered from the face it was laid out in).  Kept per
     thread, as matplotlib keeps its fonts (an FT2Font is not thread-safe), and dropped in
     a forked child."""
+    seen = _TWINS.get((id(font), threading.get_ident()))
+    if seen is not None and seen[0] is font:
+        return seen[1]
     import io
-    import threading
 
     from matplotlib.ft2font import FT2Font
 
@@ -78,11 +81,17 @@ def _in_memory(font: Any) -> Any:
         with open(key[0], "rb") as fh:
             data = io.BytesIO(fh.read())
         twin = _MEMORY[key] = FT2Font(data, face_index=key[1])
+    _TWINS[(id(font), key[2])] = (font, twin)  # (font kept: its id is not reused)
     return twin
+
+
+#: (id of a matplotlib font, thread) -> (that font, its twin): the lookup of each glyph run
+_TWINS: dict[tuple[int, int], tuple[Any, Any]] = {}
 
 
 def _forget_fonts() -> None:
     _MEMORY.clear()
+    _TWINS.clear()
 
 
 if hasattr(__import__("os"), "register_at_fork"):

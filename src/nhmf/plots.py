@@ -50,11 +50,69 @@ _BASE = {"x": ("x", "m"), "y": ("y", "m"), "theta": (r"\theta", "rad")}
 _LOG_DECADES = 16.0
 
 
+#: modules matplotlib imports but does not use to draw nhmf's figures, imported by
+#: :func:`lean_matplotlib_import` on first use instead (the Adobe glyph list of
+#: ``fontTools.agl`` for TeX's fonts, PIL's EXIF tags, ``socket`` for the web backends,
+#: dateutil's time zones for date axes, the colorbar and the inset axes): ~30 ms of CPU
+_DEFERRED = (
+    "fontTools.agl",
+    "PIL.ExifTags",
+    "socket",
+    "dateutil.tz",
+    "matplotlib.colorbar",
+    "matplotlib.inset",
+)
+
+
+def _defer_import(name: str) -> None:
+    """Put a module ``name`` into ``sys.modules`` that imports itself on the first access
+    to one of its attributes (its spec, name and path are there from the start, so the
+    ``import`` statements that find it bind it without running it).
+
+    ``importlib.util.LazyLoader`` would be the standard way, but in Python 3.11 every
+    ``import`` statement of a module already in ``sys.modules`` reads its ``__spec__``,
+    which makes a LazyLoader module import itself there and then: measured, it defers
+    nothing of matplotlib's.  Nothing is done if the module is imported already or is
+    not found."""
+    import importlib.util
+    import sys
+    import threading
+    import types
+
+    if name in sys.modules:
+        return
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return
+    if spec is None or spec.loader is None:
+        return
+    lock = threading.Lock()
+
+    class _Deferred(types.ModuleType):
+        def __getattr__(self, attr: str) -> Any:
+            with lock:
+                if type(self) is _Deferred:
+                    me: Any = self
+                    me.__class__ = types.ModuleType
+                    spec.loader.exec_module(self)  # type: ignore[union-attr]
+            return getattr(self, attr)
+
+    module = importlib.util.module_from_spec(spec)
+    module.__class__ = _Deferred
+    sys.modules[name] = module
+    parent, _, child = name.rpartition(".")
+    if parent:
+        setattr(sys.modules[parent], child, module)
+
+
 def lean_matplotlib_import() -> None:
     """Import the parts of matplotlib the figures use, skipping what a command-line
     process that only writes figures does not need (issue #30: together about a third of
     the import's CPU):
 
+    - the modules of :data:`_DEFERRED`, imported on first use
+      (:func:`_defer_import`);
     - the 3-D toolkit (``mpl_toolkits.mplot3d``, which ``matplotlib.projections``
       imports for the "3d" projection);
     - the generated parts of matplotlib's docstrings, for ``help()`` only: the
@@ -76,6 +134,8 @@ def lean_matplotlib_import() -> None:
 
     if "matplotlib.figure" in sys.modules:
         return
+    for name in _DEFERRED:  # (before matplotlib, which imports PIL's EXIF tags)
+        _defer_import(name)
     try:
         import matplotlib.artist
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -188,7 +248,8 @@ def _png_bytes(
     if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 4:
         raise ValueError(f"pixels must be H×W×4 uint8 (RGBA), got {a.dtype} {a.shape}")
     h, w = a.shape[:2]
-    raw = np.zeros((h, 1 + w * 4), dtype=np.uint8)  # a filter-type byte (0) per row
+    raw = np.empty((h, 1 + w * 4), dtype=np.uint8)
+    raw[:, 0] = 0  # a filter-type byte (0: none) per row
     raw[:, 1:] = a.reshape(h, w * 4)
     per_metre = int(dpi / 0.0254 + 0.5)
     chunks = [
@@ -198,7 +259,7 @@ def _png_bytes(
             _png_chunk(b"tEXt", k.encode("latin-1") + b"\0" + v.encode("latin-1"))
             for k, v in (text or {}).items()
         ),
-        _png_chunk(b"IDAT", zlib.compress(raw.tobytes(), level)),
+        _png_chunk(b"IDAT", zlib.compress(raw.data, level)),  # (the rows, not a copy)
         _png_chunk(b"IEND", b""),
     ]
     return b"\x89PNG\r\n\x1a\n" + b"".join(chunks)
@@ -596,6 +657,7 @@ class _AxisTicksMixin:
     zorder = 1.5  # the grid under the curves (matplotlib's "axes.axisbelow": "line")
 
     def __init__(self, ax: Any, which: str, *, labels: bool = True) -> None:
+        from matplotlib import rcParams
         from matplotlib.ticker import ScalarFormatter
 
         artist: Any = super()
@@ -603,7 +665,8 @@ class _AxisTicksMixin:
         self.ax, self.which, self.labels = ax, which, labels
         self.upto = 1.0  # ticks up to this fraction of the axis (a band above: none)
         self.axis = ax.xaxis if which == "x" else ax.yaxis
-        self.formatter = ScalarFormatter()
+        # (use_mathtext given: the formatter does not look up the font to warn of cmr10)
+        self.formatter = ScalarFormatter(useMathText=rcParams["axes.formatter.use_mathtext"])
         self.formatter.set_powerlimits((-3, 4))
         artist.set_clip_on(False)
 

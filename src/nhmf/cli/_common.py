@@ -439,16 +439,25 @@ def write_results(
     results.meta["summary"] = report.summary(results)
     written = results.write(out / name, json_arrays=json_arrays)
     if figures:
+        import gc
+
         from ..plots import lean_matplotlib_import, write_figures
 
-        if PROGRAM.get():  # the objects so far (numpy, Pinocchio, the results) into the
+        program = PROGRAM.get()
+        if program:  # the objects so far (numpy, Pinocchio, the results) into the
             # collector's permanent generation: importing matplotlib and drawing allocate
-            # enough for a full collection, which would walk them all (0.1 s, issue #30)
-            import gc
-
+            # enough for a full collection, which would walk them all (0.1 s, issue #30);
+            # and no collection while drawing (the young collections walk matplotlib's
+            # new modules and artists: 30 ms), its objects frozen after it
             gc.freeze()
-        lean_matplotlib_import()  # this process draws figures only (no 3-D, no help())
-        written += write_figures(results, out, formats=("png", "svg") if svg else ("png",))
+            gc.disable()
+        try:
+            lean_matplotlib_import()  # this process draws figures only (no 3-D, no help())
+            written += write_figures(results, out, formats=("png", "svg") if svg else ("png",))
+        finally:
+            if program:
+                gc.freeze()
+                gc.enable()
     return written
 
 
