@@ -110,6 +110,39 @@ def test_without_the_glyph_loop_the_canvas_is_matplotlibs(monkeypatch):
     assert _agg.canvas_class.__wrapped__() is FigureCanvasAgg
 
 
+@pytest.mark.parametrize("family", ["sans-serif", "serif", "monospace"])
+def test_a_memory_font_is_matplotlibs_font_of_the_same_files(family):
+    """memory_font follows font_manager.get_font: the same face, the same fallbacks (a
+    character missing from the first font comes from the same fallback face), the same
+    layout and extent of a text."""
+    from matplotlib.font_manager import FontProperties, fontManager, get_font
+    from matplotlib.ft2font import LoadFlags
+
+    paths = fontManager._find_fonts_by_props(FontProperties(family=[family]))
+    ours, theirs = _agg.memory_font(paths), get_font(paths)
+    assert ours is _agg.memory_font(paths) and ours is not theirs
+    assert (ours.family_name, ours.style_name, ours.num_glyphs) == (
+        theirs.family_name,
+        theirs.style_name,
+        theirs.num_glyphs,
+    )
+    for font in (ours, theirs):
+        font.clear()
+        font.set_size(10.0, plots.DPI)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the Last Resort font's glyph
+        a = ours._layout("Tx \u4e2d", flags=LoadFlags.DEFAULT)
+        b = theirs._layout("Tx \u4e2d", flags=LoadFlags.DEFAULT)
+    assert [(i.glyph_index, i.x, i.y, i.ft_object.family_name) for i in a] == [
+        (i.glyph_index, i.x, i.y, i.ft_object.family_name) for i in b
+    ]
+    assert a[-1].ft_object is not ours  # from a fallback face
+    ours.set_text("a text", 0.0, flags=LoadFlags.DEFAULT)
+    theirs.set_text("a text", 0.0, flags=LoadFlags.DEFAULT)
+    assert ours.get_width_height() == theirs.get_width_height()
+    assert ours.get_descent() == theirs.get_descent()
+
+
 def test_a_font_read_into_memory_renders_the_glyphs_of_its_file():
     from matplotlib.font_manager import FontProperties, findfont, get_font
     from matplotlib.ft2font import LoadFlags, RenderMode

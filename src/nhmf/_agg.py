@@ -1,28 +1,32 @@
 """The Agg canvas of nhmf's figures: matplotlib's ``FigureCanvasAgg`` and its pixels,
-with text drawn in fewer FreeType calls (issue #30: the command with figures at most
-twice the command without).
+with text drawn in fewer and cheaper FreeType calls (issue #30: the command with figures
+at most twice the command without).
 
-Matplotlib 3.11's Agg renderer draws a text glyph by glyph
-(``RendererAgg._draw_text_glyphs_and_boxes``): for every glyph it sets the font's size
-again (``FT2Font.set_size``, which makes FreeType rescale the face), builds the glyph's
-2×2 transform with NumPy, and renders it.  :class:`_GlyphRenderer` does the same calls
-in the same order with the same arguments, except that
+Matplotlib 3.11's Agg renderer lays out and draws a text glyph by glyph
+(``RendererAgg._draw_text_glyphs_and_boxes``).  :class:`_GlyphRenderer` makes the same
+FreeType calls with the same arguments, except that
 
-- the size is set only when the font or the size differs from the previous glyph's
-  (setting a face to the size it has changes nothing it renders), and
-- the transform's fixed-point matrix is computed once per (angle, slant, extend).
+- its fonts read the font files from memory (:func:`memory_font`, :func:`_in_memory`):
+  matplotlib opens a font as a Python file, so each of FreeType's reads (several for each
+  glyph it loads) is a ``seek`` and a ``read`` call on that file; from a ``BytesIO`` a
+  text is laid out five times, a glyph rendered twice as fast;
+- a font's size is set once per run of glyphs of that font and size, not for each glyph
+  (setting a face to the size it has changes nothing it renders);
+- a glyph's fixed-point transform is computed once per (angle, slant, extend);
+- the layout and the extent of a text are kept (per font, size, resolution and hinting),
+  and the font of a ``FontProperties`` is looked up once per draw of a figure (so it
+  follows ``rcParams`` as matplotlib's lookup does).
 
-It halves the cost of a figure's text (~855 glyphs in ``nhmf paper``'s six figures:
-0.36 s → 0.20 s of CPU to draw them, ``benchmarks/bench_command.py``), and the pixels
-are matplotlib's, bit for bit (``tests/test_agg.py`` draws every figure on both).
-Where matplotlib draws text otherwise (3.10 and older render a whole string at once)
-the canvas is matplotlib's own.
+The pixels are matplotlib's, bit for bit (``tests/test_agg.py`` draws every figure, and
+texts that take every branch, on both canvases).  With another matplotlib than 3.11
+(3.10 and older render a whole string at once) the canvas is matplotlib's own.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import os
 import threading
 from typing import Any
 
@@ -41,67 +45,129 @@ def _glyph_matrix(angle: float, slant: float, extend: float) -> Any:
 
 
 def supported() -> bool:
-    """Whether the installed matplotlib draws text glyph by glyph, as
-    :class:`_GlyphRenderer` expects (matplotlib 3.11: ``_draw_text_glyphs_and_boxes``
-    and ``FT2Font._set_transform`` / ``_render_glyph``)."""
-    from matplotlib.backends.backend_agg import RendererAgg
+    """Whether the installed matplotlib is the one :class:`_GlyphRenderer` follows
+    (3.11: text drawn glyph by glyph in ``_draw_text_glyphs_and_boxes``, fonts from
+    ``font_manager._get_font``)."""
+    import matplotlib
+    from matplotlib import font_manager
+    from matplotlib.backends import backend_agg
     from matplotlib.ft2font import FT2Font
 
-    return all(
+    return matplotlib.__version__.startswith("3.11.") and all(
         (
-            hasattr(RendererAgg, "_draw_text_glyphs_and_boxes"),
+            hasattr(backend_agg.RendererAgg, "_draw_text_glyphs_and_boxes"),
+            hasattr(backend_agg.RendererAgg, "_prepare_font"),
+            hasattr(font_manager.fontManager, "_find_fonts_by_props"),
+            hasattr(font_manager, "_get_font"),
             hasattr(FT2Font, "_set_transform"),
             hasattr(FT2Font, "_render_glyph"),
+            hasattr(FT2Font, "_layout"),
         )
     )
 
 
-#: (font file, face index, thread) -> the font read into memory (see :func:`_in_memory`)
-_MEMORY: dict[tuple[str, int, int], Any] = {}
+@functools.lru_cache(maxsize=32)
+def _file_bytes(path: str) -> bytes:
+    """The bytes of the font file ``path``."""
+    with open(path, "rb") as fh:
+        return fh.read()
 
 
-def _in_memory(font: Any) -> Any:
-    """A twin of the ``FT2Font`` ``font`` (same file, same face) whose FreeType stream
-    reads from memory: matplotlib opens a font as a Python file, so FreeType's every read
-    of a glyph is a ``seek`` and a ``read`` call on it (~45 µs a glyph, 2.5 times the
-    cost from a ``BytesIO``).  Only for rendering glyphs by index (the twin has no
-    fallback fonts: a glyph is rendered from the face it was laid out in).  Kept per
-    thread, as matplotlib keeps its fonts (an FT2Font is not thread-safe), and dropped in
-    a forked child."""
-    seen = _TWINS.get((id(font), threading.get_ident()))
-    if seen is not None and seen[0] is font:
-        return seen[1]
+def _face(path: str, index: int, **kwargs: Any) -> Any:
+    """``FT2Font`` of face ``index`` of the font file ``path``, read from memory."""
     import io
 
     from matplotlib.ft2font import FT2Font
 
-    key = (str(font.fname), int(font.face_index), threading.get_ident())
-    twin = _MEMORY.get(key)
-    if twin is None:
-        with open(key[0], "rb") as fh:
-            data = io.BytesIO(fh.read())
-        twin = _MEMORY[key] = FT2Font(data, face_index=key[1])
-    _TWINS[(id(font), key[2])] = (font, twin)  # (font kept: its id is not reused)
-    return twin
+    return FT2Font(io.BytesIO(_file_bytes(path)), face_index=index, **kwargs)
 
 
-#: (id of a matplotlib font, thread) -> (that font, its twin): the lookup of each glyph run
+@functools.lru_cache(maxsize=64)
+def _memory_font(
+    paths: tuple[tuple[str, int], ...], kerning: Any, last_resort: bool, thread: int
+) -> Any:
+    """matplotlib 3.11's ``font_manager._get_font(paths, ...)`` with every font read from
+    memory: the first font with the others as its fallbacks, then the Last Resort font
+    (unless listed or ``last_resort`` is false), which uses its first charmap.  Kept per
+    ``thread``, as matplotlib keeps its fonts (an FT2Font is not thread-safe)."""
+    from matplotlib import cbook
+
+    (first, first_index), *rest = paths
+    fallbacks = [_face(path, index, _kerning_factor=kerning) for path, index in rest]
+    last_path = os.path.realpath(cbook._get_data_path("fonts", "ttf", "LastResortHE-Regular.ttf"))
+    try:
+        last = paths.index((last_path, 0))
+    except ValueError:
+        last = -1
+        if last_resort:
+            fallbacks.append(_face(last_path, 0, _kerning_factor=kerning, _warn_if_used=True))
+            last = len(fallbacks)
+    font = _face(first, first_index, _fallback_list=fallbacks, _kerning_factor=kerning)
+    if last == 0:
+        font.set_charmap(0)
+    elif last > 0:
+        fallbacks[last - 1].set_charmap(0)
+    for face in (font, *fallbacks):
+        _TWINS[(id(face), thread)] = (face, face)  # already in memory (see _in_memory)
+    return font
+
+
+def memory_font(font_paths: Any) -> Any:
+    """``matplotlib.font_manager.get_font(font_paths)``, its fonts read from memory."""
+    import matplotlib
+    from matplotlib import font_manager
+
+    fm: Any = font_manager  # (FontPath and _cached_realpath: not in its stubs)
+    if isinstance(font_paths, (str, bytes, os.PathLike, fm.FontPath)):
+        font_paths = [font_paths]
+    paths = tuple(
+        (fm._cached_realpath(p.path), p.face_index)
+        if isinstance(p, fm.FontPath)
+        else (fm._cached_realpath(p), 0)
+        for p in font_paths
+    )
+    font = _memory_font(
+        paths,
+        matplotlib.rcParams["text.kerning_factor"],
+        bool(matplotlib.rcParams["font.enable_last_resort"]),
+        threading.get_ident(),
+    )
+    font._set_transform([[0x10000, 0], [0, 0x10000]], [0, 0])  # as get_font does
+    return font
+
+
+#: (id of a font, thread) -> (that font, its twin read from memory; see _in_memory)
 _TWINS: dict[tuple[int, int], tuple[Any, Any]] = {}
 
 
+def _in_memory(font: Any) -> Any:
+    """``font`` if it reads from memory, else its twin (same file, same face) that does:
+    for rendering glyphs by index, as mathtext's glyphs come in matplotlib's own fonts
+    (the twin has no fallback fonts: a glyph is rendered from the face it was laid out
+    in).  Per thread, as :func:`_memory_font`."""
+    key = (id(font), threading.get_ident())
+    seen = _TWINS.get(key)
+    if seen is None or seen[0] is not font:
+        seen = _TWINS[key] = (font, _face(str(font.fname), int(font.face_index)))
+    return seen[1]  # (font kept in the entry: its id is not reused)
+
+
 def _forget_fonts() -> None:
-    _MEMORY.clear()
+    """Drop the fonts in a forked child (FreeType's objects are not shared across a fork,
+    as matplotlib drops its own)."""
     _TWINS.clear()
+    _memory_font.cache_clear()
 
 
-if hasattr(__import__("os"), "register_at_fork"):
-    __import__("os").register_at_fork(after_in_child=_forget_fonts)
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_fonts)
 
 
 @functools.cache
 def renderer_class() -> Any:
     """:class:`_GlyphRenderer` (a subclass of matplotlib's ``RendererAgg``), or
     ``RendererAgg`` itself where :func:`supported` is false."""
+    from matplotlib import font_manager
     from matplotlib.backends.backend_agg import RendererAgg, get_hinting_flag
     from matplotlib.ft2font import RenderMode
 
@@ -114,10 +180,26 @@ def renderer_class() -> Any:
     extents: dict[tuple[Any, ...], tuple[float, float, float]] = {}
 
     class _GlyphRenderer(RendererAgg):
-        """``RendererAgg`` whose glyph loop sets a font's size once per run of glyphs of
-        that font and size and reads the glyphs from memory, and which keeps the layout
-        and the extent of each text it laid out (see the module's docstring); the pixels
-        are the same."""
+        """``RendererAgg`` with fonts read from memory, which sets a font's size once per
+        run of glyphs and keeps the layout and the extent of each text (see the module's
+        docstring); the pixels are the same."""
+
+        def _font_of(self, prop: Any) -> Any:
+            """The font of ``prop`` (as ``_prepare_font``'s, read from memory, neither
+            cleared nor sized), looked up once per draw of a figure (the canvas starts a
+            new memo for each)."""
+            memo = self.__dict__.setdefault("_fonts", {})
+            key = hash(prop)  # (FontProperties compare equal by their hash)
+            font = memo.get(key)
+            if font is None:
+                font = memo[key] = memory_font(font_manager.fontManager._find_fonts_by_props(prop))
+            return font
+
+        def _prepare_font(self, font_prop: Any) -> Any:
+            font = self._font_of(font_prop)
+            font.clear()
+            font.set_size(font_prop.get_size_in_points(), self.dpi)
+            return font
 
         def draw_text(
             self,
@@ -132,17 +214,17 @@ def renderer_class() -> Any:
         ) -> None:
             if ismath:
                 return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
-            font = self._prepare_font(prop)  # matplotlib's font for prop, at its size
             size = prop.get_size_in_points()
             features = mtext.get_fontfeatures() if mtext is not None else None
             language = mtext.get_language() if mtext is not None else None
             flags = get_hinting_flag()
-            key: tuple[Any, ...] | None = (s, font, size, self.dpi, flags, features, language)
+            key: Any = (s, self._font_of(prop), size, self.dpi, flags, features, language)
             try:
-                items = layouts.get(key)  # type: ignore[arg-type]
+                items = layouts.get(key)
             except TypeError:  # an unhashable language or features: not kept
                 key, items = None, None
             if items is None:
+                font = self._prepare_font(prop)
                 laid = font._layout(s, flags=flags, features=features, language=language)
                 items = [(item.ft_object, item.glyph_index, item.x, item.y) for item in laid]
                 if key is not None:
@@ -156,8 +238,7 @@ def renderer_class() -> Any:
         ) -> tuple[float, float, float]:
             if ismath:
                 return super().get_text_width_height_descent(s, prop, ismath)
-            font = self._prepare_font(prop)
-            key = (s, font, prop.get_size_in_points(), self.dpi, get_hinting_flag())
+            key = (s, self._font_of(prop), prop.get_size_in_points(), self.dpi, get_hinting_flag())
             known = extents.get(key)
             if known is None:
                 known = extents[key] = super().get_text_width_height_descent(s, prop, ismath)
@@ -211,8 +292,9 @@ def canvas_class() -> Any:
 
         def get_renderer(self) -> Any:
             made = super().get_renderer()
-            if type(made) is RendererAgg:  # a new one (same state, the glyph loop above)
+            if type(made) is RendererAgg:  # a new one (same state, the methods above)
                 made.__class__ = renderer
+            made._fonts = {}  # (a draw's fonts: see _font_of)
             return made
 
     return _Canvas

@@ -53,14 +53,17 @@ _LOG_DECADES = 16.0
 #: modules matplotlib imports but does not use to draw nhmf's figures, imported by
 #: :func:`lean_matplotlib_import` on first use instead (the Adobe glyph list of
 #: ``fontTools.agl`` for TeX's fonts, PIL's EXIF tags, ``socket`` for the web backends,
-#: dateutil's time zones for date axes, the colorbar and the inset axes): ~30 ms of CPU
+#: dateutil's time zones for date axes, ``plistlib`` for macOS' fonts, the colorbar, the
+#: inset axes, Adobe's font metrics): ~30 ms of CPU
 _DEFERRED = (
     "fontTools.agl",
     "PIL.ExifTags",
     "socket",
     "dateutil.tz",
+    "plistlib",
     "matplotlib.colorbar",
     "matplotlib.inset",
+    "matplotlib._afm",
 )
 
 
