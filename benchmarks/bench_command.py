@@ -5,7 +5,8 @@ shared machine hits both alike); wall and CPU time of the child process, and the
     python benchmarks/bench_command.py [--pairs 3] [--tiago] [--out FILE.json]
 
 Each run writes into a fresh temporary folder (`--out DIR --force`), with a warm cache
-(one untimed run first).  Prints a table and, with --out, writes the numbers as JSON.
+(one untimed run first).  Prints a table (the ratio of the medians and, in brackets, the
+median of each pair's ratio) and, with --out, writes the numbers as JSON.
 """
 
 from __future__ import annotations
@@ -68,6 +69,10 @@ def measure(name: str, pairs: int) -> dict[str, object]:
         "median": med,
         "ratio_wall": med["figures"]["wall_s"] / med["no-figures"]["wall_s"],
         "ratio_cpu": med["figures"]["cpu_s"] / med["no-figures"]["cpu_s"],
+        # the median of each pair's ratio (the two runs of a pair share the machine's load)
+        "ratio_cpu_paired": statistics.median(
+            f[1] / n[1] for f, n in zip(rows["figures"], rows["no-figures"], strict=True)
+        ),
     }
 
 
@@ -89,13 +94,15 @@ def main() -> None:
     if args.tiago:
         results["runs"].append(measure("tiago", max(1, args.pairs // 3)))
     print(
-        f"{'command':<40} {'figures wall/CPU [s]':>22} {'--no-figures wall/CPU [s]':>27} ratio wall/CPU"
+        f"{'command':<40} {'figures wall/CPU [s]':>22} {'--no-figures wall/CPU [s]':>27} "
+        "ratio wall/CPU (CPU, median of the pairs' ratios)"
     )
     for r in results["runs"]:
         f, n = r["median"]["figures"], r["median"]["no-figures"]
         print(
             f"{r['command']:<40} {f['wall_s']:>10.2f} / {f['cpu_s']:<9.2f} "
-            f"{n['wall_s']:>13.2f} / {n['cpu_s']:<11.2f} {r['ratio_wall']:.2f} / {r['ratio_cpu']:.2f}"
+            f"{n['wall_s']:>13.2f} / {n['cpu_s']:<11.2f} {r['ratio_wall']:.2f} / "
+            f"{r['ratio_cpu']:.2f} ({r['ratio_cpu_paired']:.2f})"
         )
     if args.out:
         Path(args.out).write_text(json.dumps(results, indent=2) + "\n")

@@ -788,6 +788,32 @@ def test_the_png_writer_stores_the_exact_pixels_with_the_resolution_and_text():
         plots._png_bytes(np.zeros((4, 4, 3), dtype=np.uint8), dpi=120.0)
 
 
+@pytest.mark.parametrize("deflate", ["isal", "zlib"])
+def test_the_png_writer_deflates_with_isal_or_else_zlib(monkeypatch, deflate):
+    """plots._deflate: ISA-L where installed, zlib at _PNG_LEVEL without it (or at a
+    given level); every stream is zlib's format, so the pixels read back the same."""
+    import io
+    import sys
+    import zlib
+
+    from PIL import Image
+
+    if deflate == "zlib":
+        monkeypatch.setitem(sys.modules, "isal", None)  # as if not installed
+    else:
+        pytest.importorskip("isal")
+    rgba = np.zeros((40, 50, 4), dtype=np.uint8)
+    rgba[..., 3] = 255
+    rgba[10:30, 5:45, :3] = np.random.default_rng(5).integers(0, 256, (20, 40, 3))
+    data = plots._png_bytes(rgba, dpi=120.0)
+    assert np.array_equal(np.asarray(Image.open(io.BytesIO(data))), rgba)
+    raw = np.arange(10_000, dtype=np.uint16).astype(np.uint8).tobytes()
+    assert zlib.decompress(plots._deflate(raw)) == raw
+    assert plots._deflate(raw, 9) == zlib.compress(raw, 9)
+    if deflate == "zlib":
+        assert plots._deflate(raw) == zlib.compress(raw, plots._PNG_LEVEL)
+
+
 def test_a_saved_figure_has_the_pixels_of_its_canvas(tmp_path):
     from PIL import Image
 

@@ -219,8 +219,29 @@ def _save_png(fig: Any, fh: Any) -> None:
     fh.write(_png_bytes(rgba, dpi=fig.dpi, text={"Software": software}))
 
 
-#: zlib level of the PNGs (6, savefig's default, costs three times the time for 15 % smaller files)
+#: zlib level of the PNGs where ISA-L is not installed (6, savefig's default, costs three
+#: times the time for 15 % smaller files)
 _PNG_LEVEL = 3
+#: ISA-L's level of the PNGs (its fastest but 0, which stores 15 % larger files)
+_ISAL_LEVEL = 1
+
+
+def _deflate(data: Any, level: int | None = None) -> bytes:
+    """The zlib stream of the bytes ``data``: at zlib ``level`` if given, else with
+    Intel's ISA-L (``isal.isal_zlib``, the ``viz`` extra) at :data:`_ISAL_LEVEL`, or
+    zlib at :data:`_PNG_LEVEL` without it.  ISA-L deflates the six PNGs of ``nhmf paper``
+    in 5 ms against zlib's 30 ms, into 4 % smaller files (issue #30); any zlib reads its
+    stream."""
+    import zlib
+
+    if level is None:
+        try:
+            from isal import isal_zlib
+        except ImportError:
+            level = _PNG_LEVEL
+        else:
+            return isal_zlib.compress(data, _ISAL_LEVEL)
+    return zlib.compress(data, level)
 
 
 def _png_chunk(kind: bytes, data: bytes) -> bytes:
@@ -232,11 +253,12 @@ def _png_chunk(kind: bytes, data: bytes) -> bytes:
 
 
 def _png_bytes(
-    pixels: Any, *, dpi: float, text: dict[str, str] | None = None, level: int = _PNG_LEVEL
+    pixels: Any, *, dpi: float, text: dict[str, str] | None = None, level: int | None = None
 ) -> bytes:
     """The PNG file (bytes) of the image ``pixels`` (H×W×4 uint8 RGBA, top row first),
     8-bit RGBA as ``savefig`` stores it, at ``dpi`` [dots per inch] (``pHYs``), with the
-    Latin-1 ``text`` entries (``tEXt``), deflated at zlib ``level``.
+    Latin-1 ``text`` entries (``tEXt``), deflated by :func:`_deflate` (at zlib ``level``
+    if given).
 
     Every row is stored unfiltered (PNG filter type 0): Pillow tries the five filters on
     every row and keeps the best, which costs three times the deflate for 2 % smaller
@@ -245,7 +267,6 @@ def _png_bytes(
     deflating it).  The pixels are exact (lossless).
     """
     import struct
-    import zlib
 
     a = np.asarray(pixels)
     if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 4:
@@ -262,7 +283,7 @@ def _png_bytes(
             _png_chunk(b"tEXt", k.encode("latin-1") + b"\0" + v.encode("latin-1"))
             for k, v in (text or {}).items()
         ),
-        _png_chunk(b"IDAT", zlib.compress(raw.data, level)),  # (the rows, not a copy)
+        _png_chunk(b"IDAT", _deflate(raw.data, level)),  # (the rows, not a copy)
         _png_chunk(b"IEND", b""),
     ]
     return b"\x89PNG\r\n\x1a\n" + b"".join(chunks)
@@ -352,8 +373,9 @@ class _MathtextLayouts:
 
         try:
             w, h, d, glyphs, rects = row
+            faces = {f: get_font(f) for f in {g[0] for g in glyphs}}  # (a lookup per file)
             fonts: list[Any] = [
-                (get_font(f), float(sz), int(n), int(i), float(x), float(y))
+                (faces[f], float(sz), int(n), int(i), float(x), float(y))
                 for f, sz, n, i, x, y in glyphs
             ]
             boxes: list[Any] = [
