@@ -814,6 +814,31 @@ def test_the_png_writer_deflates_with_isal_or_else_zlib(monkeypatch, deflate):
         assert plots._deflate(raw) == zlib.compress(raw, plots._PNG_LEVEL)
 
 
+@pytest.mark.parametrize("name", list(plots.FIGURES))
+def test_legends_laid_out_once_a_draw_have_matplotlibs_pixels(name):
+    """plots._legend_class keeps each legend box's extent for one draw: the pixels of
+    every figure are those of matplotlib's own Legend, and the kept extents are gone
+    after the draw (a moved legend is laid out anew)."""
+    from matplotlib.legend import Legend
+
+    def pixels(fig):
+        fig.canvas.draw()
+        return np.asarray(fig.canvas.buffer_rgba()).copy()
+
+    ours, theirs = plots.FIGURES[name](results()), plots.FIGURES[name](results())
+    legends = [ax.get_legend() for ax in theirs.axes if ax.get_legend() is not None]
+    assert legends and all(type(leg) is plots._legend_class() for leg in legends)
+    for leg in legends:
+        leg.__class__ = Legend
+    assert np.array_equal(pixels(ours), pixels(theirs))
+    leg = next(ax.get_legend() for ax in ours.axes if ax.get_legend() is not None)
+    assert "get_bbox" not in leg._legend_box.__dict__
+    before = leg.get_window_extent(ours.canvas.get_renderer())
+    leg.set_loc("lower left" if leg._loc != 3 else "upper right")
+    pixels(ours)
+    assert leg.get_window_extent(ours.canvas.get_renderer()).bounds != before.bounds
+
+
 def test_a_saved_figure_has_the_pixels_of_its_canvas(tmp_path):
     from PIL import Image
 

@@ -1034,7 +1034,57 @@ def _legend(ax: Any, *args: Any, **kw: Any) -> Any:
 
         kw["loc"] = min(_CORNERS, key=lambda name: covered(_CORNERS[name]))
     kw.setdefault("fontsize", 9)
-    return ax.legend(*args, framealpha=0.9, **kw)
+    legend = ax.legend(*args, framealpha=0.9, **kw)
+    legend.__class__ = _legend_class()  # (the same legend; its boxes measured once a draw)
+    return legend
+
+
+def _once_per_draw(method: Any) -> Any:
+    """``method(renderer)``, computed once per renderer (a legend's box, asked for by its
+    parent, its own draw and its children's)."""
+    known: dict[int, Any] = {}
+
+    def once(renderer: Any) -> Any:
+        key = id(renderer)
+        if key not in known:
+            known[key] = method(renderer)
+        return known[key]
+
+    return once
+
+
+@functools.cache
+def _legend_class() -> Any:
+    """matplotlib's ``Legend`` whose draw lays out each box of the legend once: matplotlib's
+    packers ask every child for its extent in the parent's extent, in the parent's draw
+    and in the child's own draw (each text measured 4–6 times a draw, a third of a
+    legend's cost).  During a draw the extents do not change, so each box's
+    ``get_bbox`` and ``_get_bbox_and_child_offsets`` are kept for that draw only; the
+    same numbers, the same pixels."""
+    from matplotlib.legend import Legend
+    from matplotlib.offsetbox import OffsetBox
+
+    def draw(self: Any, renderer: Any) -> None:
+        boxes: list[Any] = []
+        todo = [self._legend_box]
+        while todo:
+            box = todo.pop()
+            if isinstance(box, OffsetBox):
+                boxes.append(box)
+                todo.extend(box.get_children())
+        names = ("get_bbox", "_get_bbox_and_child_offsets")
+        for box in boxes:
+            for name in names:
+                if hasattr(box, name):
+                    box.__dict__[name] = _once_per_draw(getattr(box, name))
+        try:
+            Legend.draw(self, renderer)
+        finally:
+            for box in boxes:
+                for name in names:
+                    box.__dict__.pop(name, None)
+
+    return type("_Legend", (Legend,), {"draw": draw, "set": _plain_set})
 
 
 # ------------------------------------------------------------------ the figures
