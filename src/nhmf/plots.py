@@ -24,9 +24,12 @@ labels of log axes are plain text (10⁻³, not mathtext), minor ticks are off; 
 Axes build no tick artists of matplotlib's (:func:`_axes_class`: each axis' ticks and grid
 are one artist, :class:`_AxisTicksMixin`, its labels measured once per canvas).
 :func:`write_figures` draws each figure once, figures of one size on one canvas, with the
-mathtext layouts of earlier runs (:class:`_MathtextLayouts`); the PNGs have ``savefig``'s
-pixels, deflated without Pillow's per-row filter search (:func:`_png_bytes`).  The
-``nhmf`` command imports matplotlib without what only ``help()`` reads
+mathtext layouts of earlier runs (:class:`_MathtextLayouts`), on nhmf's Agg canvas
+(:mod:`nhmf._agg`: matplotlib's pixels, its text drawn with fewer and cheaper FreeType
+calls); a legend lays out each of its boxes once a draw (:func:`_legend_class`); the PNGs
+have ``savefig``'s pixels, deflated by ISA-L where installed and without Pillow's per-row
+filter search (:func:`_png_bytes`).  The ``nhmf`` command imports matplotlib without what
+only ``help()`` reads and with what it does not draw with left for first use
 (:func:`lean_matplotlib_import`).  Every function returns the matplotlib ``Figure`` so
 tests can inspect axes and labels.
 """
