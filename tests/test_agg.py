@@ -101,6 +101,20 @@ def test_a_font_family_changed_between_draws_is_not_taken_from_the_kept_layouts(
     assert np.array_equal(serif, stock)
 
 
+def test_the_kept_layouts_stay_bounded_and_the_pixels_the_same(monkeypatch):
+    """At most _agg.KEPT_TEXTS layouts and extents are kept (emptied when full), and a
+    renderer that keeps almost nothing draws the same pixels."""
+    monkeypatch.setattr(_agg, "KEPT_TEXTS", 3)
+    kept = _agg.renderer_class()._kept
+    for known in kept.values():  # (what earlier tests laid out)
+        known.clear()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "Glyph 20013 missing from font(s)"
+        fast, stock = pixels(_texts(), stock=False), pixels(_texts(), stock=True)
+    assert np.array_equal(fast, stock)
+    assert 0 < len(kept["layouts"]) <= 3 and 0 < len(kept["extents"]) <= 3
+
+
 def test_without_the_glyph_loop_the_canvas_is_matplotlibs(monkeypatch):
     from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 

@@ -28,7 +28,7 @@ import functools
 import math
 import os
 import threading
-from typing import Any
+from typing import Any, ClassVar
 
 
 def _glyph_matrix(angle: float, slant: float, extend: float) -> Any:
@@ -163,6 +163,11 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_fonts)
 
 
+#: at most this many text layouts and as many extents are kept (matplotlib keeps 4096 of
+#: its texts' metrics)
+KEPT_TEXTS = 4096
+
+
 @functools.cache
 def renderer_class() -> Any:
     """:class:`_GlyphRenderer` (a subclass of matplotlib's ``RendererAgg``), or
@@ -179,10 +184,20 @@ def renderer_class() -> Any:
     #: (text, font, size [pt], dpi, hinting) -> (width, height, descent) [px]
     extents: dict[tuple[Any, ...], tuple[float, float, float]] = {}
 
+    def keep(kept: dict[Any, Any], key: Any, value: Any) -> Any:
+        """``kept[key] = value``, the dict emptied first when it holds :data:`KEPT_TEXTS`
+        (a long-lived process drawing many different texts stays bounded)."""
+        if len(kept) >= KEPT_TEXTS:
+            kept.clear()
+        kept[key] = value
+        return value
+
     class _GlyphRenderer(RendererAgg):
         """``RendererAgg`` with fonts read from memory, which sets a font's size once per
         run of glyphs and keeps the layout and the extent of each text (see the module's
         docstring); the pixels are the same."""
+
+        _kept: ClassVar[dict[str, dict[Any, Any]]] = {"layouts": layouts, "extents": extents}
 
         def _font_of(self, prop: Any) -> Any:
             """The font of ``prop`` (as ``_prepare_font``'s, read from memory, neither
@@ -228,7 +243,7 @@ def renderer_class() -> Any:
                 laid = font._layout(s, flags=flags, features=features, language=language)
                 items = [(item.ft_object, item.glyph_index, item.x, item.y) for item in laid]
                 if key is not None:
-                    layouts[key] = items
+                    keep(layouts, key, items)
             self._draw_text_glyphs_and_boxes(
                 gc, x, y, angle, ((f, size, g, 0, 1, gx, gy) for f, g, gx, gy in items), []
             )
@@ -241,7 +256,7 @@ def renderer_class() -> Any:
             key = (s, self._font_of(prop), prop.get_size_in_points(), self.dpi, get_hinting_flag())
             known = extents.get(key)
             if known is None:
-                known = extents[key] = super().get_text_width_height_descent(s, prop, ismath)
+                known = keep(extents, key, super().get_text_width_height_descent(s, prop, ismath))
             return known
 
         def _draw_text_glyphs_and_boxes(
