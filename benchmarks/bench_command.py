@@ -81,10 +81,10 @@ def measure(name: str, pairs: int) -> dict[str, object]:
 
 
 def against(name: str, pairs: int, other: Path) -> dict[str, object]:
-    """The command ``name`` with its figures, this checkout's package against the one in
-    ``other`` (a checkout: its ``src`` folder goes first on ``PYTHONPATH``), in
-    alternating pairs, each run also without figures; CPU seconds and the median of the
-    pairs' ratios (other / this)."""
+    """The command ``name`` with its figures, the installed nhmf (this checkout, for an
+    editable install) against the package in ``other`` (a checkout: its ``src`` folder
+    goes first on ``PYTHONPATH``), in alternating pairs, each run also without figures;
+    CPU seconds and the median of the pairs' ratios (other / this)."""
     base = COMMANDS[name]
     src = other / "src"
     if not (src / "nhmf" / "__init__.py").is_file():
@@ -161,7 +161,7 @@ def main() -> None:
         m = a["median_cpu_s"]
         assert isinstance(m, dict)
         print(
-            f"nhmf paper, CPU [s]: this checkout {m['this']:.2f} with figures, "
+            f"nhmf paper, CPU [s]: the installed nhmf {m['this']:.2f} with figures, "
             f"{m['this-n']:.2f} without (paired ratio {a['ratio_this_paired']:.2f}); "
             f"{args.against}: {m['other']:.2f}, {m['other-n']:.2f} "
             f"({a['ratio_other_paired']:.2f}); its figures run / this one's "

@@ -76,6 +76,60 @@ def test_texts_of_every_kind_have_matplotlibs_pixels(family):
     assert np.sum(stock[..., :3] < 128) > 500  # the texts are drawn
 
 
+@pytest.mark.parametrize(
+    "rc",
+    [
+        {"text.hinting": "no_hinting"},
+        {"text.hinting": "force_autohint"},
+        {"text.hinting": "no_autohint"},
+        {"text.kerning_factor": 6},
+        {"font.enable_last_resort": False},
+        {"text.antialiased": False},
+        {"mathtext.fontset": "stix"},
+    ],
+    ids=lambda rc: "-".join(f"{k}={v}" for k, v in rc.items()),
+)
+def test_texts_under_other_text_settings_have_matplotlibs_pixels(rc):
+    """Hinting, kerning, the Last Resort fallback, antialiasing and a mathtext font set
+    are in what the renderer keeps (the same texts drawn first under the defaults)."""
+    import matplotlib
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pixels(_texts(), stock=False)  # layouts kept under the defaults
+        with matplotlib.rc_context(rc):
+            fast, stock = pixels(_texts(), stock=False), pixels(_texts(), stock=True)
+    assert np.array_equal(fast, stock), f"{int(np.sum(fast != stock))} bytes differ"
+
+
+def test_a_missing_glyph_is_reported_at_every_draw_as_by_matplotlib():
+    """A text that needs a fallback face is laid out at every draw (not kept), so
+    matplotlib's warning of a missing glyph comes as often as on its own canvas."""
+    counts = {}
+    for stock in (False, True):
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            for _ in range(3):
+                pixels(_texts(), stock=stock)
+        counts[stock] = sum("missing from font" in str(w.message) for w in seen)
+    assert counts[False] == counts[True] >= 3
+
+
+def test_a_memory_font_asked_for_from_another_thread_is_itself():
+    """_in_memory gives a font read from memory back as it is, in any thread (a memory
+    font has no file to read a twin from)."""
+    import threading
+
+    from matplotlib.font_manager import FontProperties, fontManager
+
+    font = _agg.memory_font(fontManager._find_fonts_by_props(FontProperties()))
+    got = []
+    thread = threading.Thread(target=lambda: got.append(_agg._in_memory(font)))
+    thread.start()
+    thread.join()
+    assert got == [font] and _agg._in_memory(font) is font
+
+
 def test_a_font_family_changed_between_draws_is_not_taken_from_the_kept_layouts():
     """The layouts and extents are kept per matplotlib font object: the same text in
     another family (rcParams changed between two draws of one canvas) is laid out anew."""

@@ -103,12 +103,22 @@ def test_the_program_freezes_the_collector_before_its_figures_only(tmp_path):
     code = (
         "import gc, sys; from nhmf.cli import main; sys.argv = ['nhmf', 'paper', '--t-end', "
         "'0.05', '--out', sys.argv[1], *sys.argv[2:]]; code = main(); "
-        "print(code, gc.get_freeze_count() > 0)"
+        "print(code, gc.get_freeze_count() > 0, gc.isenabled())"
     )
     for extra, frozen_after in (([], "True"), (["--no-figures"], "False")):
         run = [sys.executable, "-c", code, str(tmp_path / f"p{len(extra)}"), *extra]
         out = subprocess.run(run, capture_output=True, text=True, check=True).stdout
-        assert out.split()[-2:] == ["0", frozen_after], out
+        assert out.split()[-3:] == ["0", frozen_after, "True"], out  # collecting again
+    broken = (  # the collector is on again when drawing fails (it is off while drawing)
+        "import gc, sys; import nhmf.plots as p; from nhmf.cli import main\n"
+        "def boom(): raise RuntimeError('no figures today')\n"
+        "p.lean_matplotlib_import = boom\n"
+        "sys.argv = ['nhmf', 'paper', '--t-end', '0.05', '--out', sys.argv[1]]\n"
+        "try:\n    main()\nexcept RuntimeError as exc:\n    print(exc, gc.isenabled())\n"
+    )
+    run = [sys.executable, "-c", broken, str(tmp_path / "broken")]
+    out = subprocess.run(run, capture_output=True, text=True, check=True).stdout
+    assert out.split()[-1] == "True" and "no figures today" in out, out
 
 
 def test_paper_writes_figures_and_json(tmp_path, capsys):

@@ -737,6 +737,51 @@ if sys.argv[1] == "lean":  # the deferred modules: not run to draw, run on first
     assert matplotlib.artist.kwdoc.__name__ == "kwdoc"
 
 
+def test_a_deferred_module_runs_once_for_all_threads_and_fails_as_an_import(tmp_path, monkeypatch):
+    """plots._defer_import: the module runs on the first attribute access, once, while
+    threads that ask at the same time wait for it; one that raises leaves sys.modules
+    and raises again when asked again; a package is not deferred."""
+    import sys
+    import threading
+
+    (tmp_path / "nhmf_slow_mod.py").write_text(
+        "import time\ncount = [0]\ntime.sleep(0.2)\nvalue = 42\n"
+    )
+    (tmp_path / "nhmf_bad_mod.py").write_text("raise RuntimeError('broken on purpose')\n")
+    (tmp_path / "nhmf_pkg_mod").mkdir()
+    (tmp_path / "nhmf_pkg_mod" / "__init__.py").write_text("x = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for name in ("nhmf_slow_mod", "nhmf_bad_mod", "nhmf_pkg_mod"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+        plots._defer_import(name)
+    assert "nhmf_pkg_mod" not in sys.modules
+    slow = sys.modules["nhmf_slow_mod"]
+    assert type(slow).__name__ == "_Deferred"
+    got: list[object] = []
+
+    def ask() -> None:
+        try:
+            got.append(slow.value)
+        except Exception as exc:  # pragma: no cover - the failure this test is for
+            got.append(exc)
+
+    threads = [threading.Thread(target=ask) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert got == [42] * 8 and type(slow).__name__ == "module"
+    import nhmf_slow_mod
+
+    assert nhmf_slow_mod is slow and slow.count == [0]
+    bad = sys.modules["nhmf_bad_mod"]
+    for _ in range(2):
+        with pytest.raises(RuntimeError, match="broken on purpose"):
+            _ = bad.anything
+        assert "nhmf_bad_mod" not in sys.modules
+    monkeypatch.delitem(sys.modules, "nhmf_slow_mod")
+
+
 def test_a_saturated_start_of_the_torques_is_not_clipped():
     r = synthetic()
     r.meta.update(actuation="wheels", actuators=["left [N m]", "right [N m]"])
@@ -801,7 +846,7 @@ def test_the_png_writer_deflates_with_isal_or_else_zlib(monkeypatch, deflate):
     if deflate == "zlib":
         monkeypatch.setitem(sys.modules, "isal", None)  # as if not installed
     else:
-        pytest.importorskip("isal")
+        isal_zlib = pytest.importorskip("isal.isal_zlib")
     rgba = np.zeros((40, 50, 4), dtype=np.uint8)
     rgba[..., 3] = 255
     rgba[10:30, 5:45, :3] = np.random.default_rng(5).integers(0, 256, (20, 40, 3))
@@ -812,6 +857,8 @@ def test_the_png_writer_deflates_with_isal_or_else_zlib(monkeypatch, deflate):
     assert plots._deflate(raw, 9) == zlib.compress(raw, 9)
     if deflate == "zlib":
         assert plots._deflate(raw) == zlib.compress(raw, plots._PNG_LEVEL)
+    else:
+        assert plots._deflate(raw) == isal_zlib.compress(raw, plots._ISAL_LEVEL)
 
 
 @pytest.mark.parametrize("name", list(plots.FIGURES))
@@ -833,10 +880,12 @@ def test_legends_laid_out_once_a_draw_have_matplotlibs_pixels(name):
     assert np.array_equal(pixels(ours), pixels(theirs))
     leg = next(ax.get_legend() for ax in ours.axes if ax.get_legend() is not None)
     assert "get_bbox" not in leg._legend_box.__dict__
-    before = leg.get_window_extent(ours.canvas.get_renderer())
-    leg.set_loc("lower left" if leg._loc != 3 else "upper right")
-    pixels(ours)
-    assert leg.get_window_extent(ours.canvas.get_renderer()).bounds != before.bounds
+    twin = next(ax.get_legend() for ax in theirs.axes if ax.get_legend() is not None)
+    for legend in (leg, twin):  # a longer label and a larger font: laid out anew
+        legend.get_texts()[0].set_text("a much longer label than before [m]")
+        for text in legend.get_texts():
+            text.set_fontsize(12)
+    assert np.array_equal(pixels(ours), pixels(theirs))
 
 
 def test_a_saved_figure_has_the_pixels_of_its_canvas(tmp_path):

@@ -13,9 +13,11 @@ FreeType calls with the same arguments, except that
 - a font's size is set once per run of glyphs of that font and size, not for each glyph
   (setting a face to the size it has changes nothing it renders);
 - a glyph's fixed-point transform is computed once per (angle, slant, extend);
-- the layout and the extent of a text are kept (per font, size, resolution and hinting),
-  and the font of a ``FontProperties`` is looked up once per draw of a figure (so it
-  follows ``rcParams`` as matplotlib's lookup does).
+- the layout and the extent of a text are kept (per font, size, resolution and hinting;
+  at most :data:`KEPT_TEXTS`; not for a text that needs a fallback face, so matplotlib's
+  warning of a missing glyph comes at every draw), and the font of a ``FontProperties``
+  is looked up once per draw of a figure and thread (so it follows ``rcParams`` as
+  matplotlib's lookup does).
 
 The pixels are matplotlib's, bit for bit (``tests/test_agg.py`` draws every figure, and
 texts that take every branch, on both canvases).  With another matplotlib than 3.11
@@ -57,7 +59,7 @@ def supported() -> bool:
         (
             hasattr(backend_agg.RendererAgg, "_draw_text_glyphs_and_boxes"),
             hasattr(backend_agg.RendererAgg, "_prepare_font"),
-            hasattr(font_manager.fontManager, "_find_fonts_by_props"),
+            hasattr(getattr(backend_agg, "_fontManager", None), "_find_fonts_by_props"),
             hasattr(font_manager, "_get_font"),
             hasattr(FT2Font, "_set_transform"),
             hasattr(FT2Font, "_render_glyph"),
@@ -107,8 +109,6 @@ def _memory_font(
         font.set_charmap(0)
     elif last > 0:
         fallbacks[last - 1].set_charmap(0)
-    for face in (font, *fallbacks):
-        _TWINS[(id(face), thread)] = (face, face)  # already in memory (see _in_memory)
     return font
 
 
@@ -138,25 +138,35 @@ def memory_font(font_paths: Any) -> Any:
 
 #: (id of a font, thread) -> (that font, its twin read from memory; see _in_memory)
 _TWINS: dict[tuple[int, int], tuple[Any, Any]] = {}
+#: at most this many twins are kept (emptied when full)
+KEPT_TWINS = 256
 
 
 def _in_memory(font: Any) -> Any:
-    """``font`` if it reads from memory, else its twin (same file, same face) that does:
-    for rendering glyphs by index, as mathtext's glyphs come in matplotlib's own fonts
-    (the twin has no fallback fonts: a glyph is rendered from the face it was laid out
-    in).  Per thread, as :func:`_memory_font`."""
+    """``font`` if it reads from memory (a font of :func:`memory_font`, or any font not
+    opened from a file), else its twin (same file, same face) that does: for rendering
+    glyphs by index, as mathtext's glyphs come in matplotlib's own fonts (the twin has no
+    fallback fonts: a glyph is rendered from the face it was laid out in).  Per thread,
+    as :func:`_memory_font`."""
     key = (id(font), threading.get_ident())
     seen = _TWINS.get(key)
     if seen is None or seen[0] is not font:
-        seen = _TWINS[key] = (font, _face(str(font.fname), int(font.face_index)))
+        if not isinstance(font.fname, (str, bytes, os.PathLike)):  # from memory already
+            return font
+        if len(_TWINS) >= KEPT_TWINS:
+            _TWINS.clear()
+        seen = _TWINS[key] = (font, _face(os.fsdecode(font.fname), int(font.face_index)))
     return seen[1]  # (font kept in the entry: its id is not reused)
 
 
 def _forget_fonts() -> None:
-    """Drop the fonts in a forked child (FreeType's objects are not shared across a fork,
-    as matplotlib drops its own)."""
+    """Drop the fonts and what was laid out with them in a forked child (FreeType's
+    objects are not shared across a fork, as matplotlib drops its own)."""
     _TWINS.clear()
     _memory_font.cache_clear()
+    if renderer_class.cache_info().currsize:
+        for kept in getattr(renderer_class(), "_kept", {}).values():
+            kept.clear()
 
 
 if hasattr(os, "register_at_fork"):
@@ -172,7 +182,7 @@ KEPT_TEXTS = 4096
 def renderer_class() -> Any:
     """:class:`_GlyphRenderer` (a subclass of matplotlib's ``RendererAgg``), or
     ``RendererAgg`` itself where :func:`supported` is false."""
-    from matplotlib import font_manager
+    from matplotlib.backends import backend_agg
     from matplotlib.backends.backend_agg import RendererAgg, get_hinting_flag
     from matplotlib.ft2font import RenderMode
 
@@ -183,6 +193,12 @@ def renderer_class() -> Any:
     layouts: dict[tuple[Any, ...], list[tuple[Any, int, float, float]]] = {}
     #: (text, font, size [pt], dpi, hinting) -> (width, height, descent) [px]
     extents: dict[tuple[Any, ...], tuple[float, float, float]] = {}
+
+    def own_glyphs(font: Any, s: str) -> bool:
+        """Whether ``font`` itself has a glyph for every character of ``s``: only such a
+        text's layout and extent are kept, so that one needing a fallback face is laid
+        out each time, with matplotlib's warning of a missing glyph each time."""
+        return all(font.get_char_index(ord(c)) for c in s if c not in "\n\r\t")
 
     def keep(kept: dict[Any, Any], key: Any, value: Any) -> Any:
         """``kept[key] = value``, the dict emptied first when it holds :data:`KEPT_TEXTS`
@@ -202,12 +218,13 @@ def renderer_class() -> Any:
         def _font_of(self, prop: Any) -> Any:
             """The font of ``prop`` (as ``_prepare_font``'s, read from memory, neither
             cleared nor sized), looked up once per draw of a figure (the canvas starts a
-            new memo for each)."""
+            new memo for each) and thread."""
             memo = self.__dict__.setdefault("_fonts", {})
-            key = hash(prop)  # (FontProperties compare equal by their hash)
+            key = (hash(prop), threading.get_ident())  # (FontProperties: equal by hash)
             font = memo.get(key)
             if font is None:
-                font = memo[key] = memory_font(font_manager.fontManager._find_fonts_by_props(prop))
+                paths = backend_agg._fontManager._find_fonts_by_props(prop)
+                font = memo[key] = memory_font(paths)
             return font
 
         def _prepare_font(self, font_prop: Any) -> Any:
@@ -242,7 +259,7 @@ def renderer_class() -> Any:
                 font = self._prepare_font(prop)
                 laid = font._layout(s, flags=flags, features=features, language=language)
                 items = [(item.ft_object, item.glyph_index, item.x, item.y) for item in laid]
-                if key is not None:
+                if key is not None and own_glyphs(font, s):
                     keep(layouts, key, items)
             self._draw_text_glyphs_and_boxes(
                 gc, x, y, angle, ((f, size, g, 0, 1, gx, gy) for f, g, gx, gy in items), []
@@ -253,10 +270,13 @@ def renderer_class() -> Any:
         ) -> tuple[float, float, float]:
             if ismath:
                 return super().get_text_width_height_descent(s, prop, ismath)
-            key = (s, self._font_of(prop), prop.get_size_in_points(), self.dpi, get_hinting_flag())
+            font = self._font_of(prop)
+            key = (s, font, prop.get_size_in_points(), self.dpi, get_hinting_flag())
             known = extents.get(key)
             if known is None:
-                known = keep(extents, key, super().get_text_width_height_descent(s, prop, ismath))
+                known = super().get_text_width_height_descent(s, prop, ismath)
+                if own_glyphs(font, s):
+                    keep(extents, key, known)
             return known
 
         def _draw_text_glyphs_and_boxes(

@@ -56,13 +56,12 @@ _LOG_DECADES = 16.0
 #: modules matplotlib imports but does not use to draw nhmf's figures, imported by
 #: :func:`lean_matplotlib_import` on first use instead (the Adobe glyph list of
 #: ``fontTools.agl`` for TeX's fonts, PIL's EXIF tags, ``socket`` for the web backends,
-#: dateutil's time zones for date axes, ``plistlib`` for macOS' fonts, the colorbar, the
-#: inset axes, Adobe's font metrics): ~30 ms of CPU
+#: ``plistlib`` for macOS' fonts, the colorbar, the inset axes, Adobe's font metrics):
+#: ~25 ms of CPU
 _DEFERRED = (
     "fontTools.agl",
     "PIL.ExifTags",
     "socket",
-    "dateutil.tz",
     "plistlib",
     "matplotlib.colorbar",
     "matplotlib.inset",
@@ -78,8 +77,11 @@ def _defer_import(name: str) -> None:
     ``importlib.util.LazyLoader`` would be the standard way, but in Python 3.11 every
     ``import`` statement of a module already in ``sys.modules`` reads its ``__spec__``,
     which makes a LazyLoader module import itself there and then: measured, it defers
-    nothing of matplotlib's.  Nothing is done if the module is imported already or is
-    not found."""
+    nothing of matplotlib's.  The module runs under a lock, so other threads wait for it
+    to be complete (its own thread sees it as an import in progress); if it fails, it
+    leaves ``sys.modules`` and the error is raised, as an import's would be.  Nothing is
+    done if the module is imported already, is a package (a submodule imported first
+    would run the package half-way through), or is not found."""
     import importlib.util
     import sys
     import threading
@@ -91,17 +93,33 @@ def _defer_import(name: str) -> None:
         spec = importlib.util.find_spec(name)
     except (ImportError, ValueError):
         return
-    if spec is None or spec.loader is None:
+    if spec is None or spec.loader is None or spec.submodule_search_locations is not None:
         return
-    lock = threading.Lock()
+    lock = threading.RLock()
+    loading: list[bool] = []  # non-empty while the module runs
 
     class _Deferred(types.ModuleType):
         def __getattr__(self, attr: str) -> Any:
             with lock:
-                if type(self) is _Deferred:
+                if type(self) is _Deferred and not loading:
+                    loading.append(True)
+                    try:
+                        spec.loader.exec_module(self)  # type: ignore[union-attr]
+                    except BaseException:
+                        if sys.modules.get(name) is self:
+                            del sys.modules[name]
+                        raise
+                    finally:
+                        loading.clear()
                     me: Any = self
-                    me.__class__ = types.ModuleType
-                    spec.loader.exec_module(self)  # type: ignore[union-attr]
+                    me.__class__ = types.ModuleType  # complete: a module as any other
+                if type(self) is _Deferred:  # its own thread, while it runs
+                    try:
+                        return self.__dict__[attr]
+                    except KeyError:
+                        raise AttributeError(
+                            f"partially initialized module {name!r} has no attribute {attr!r}"
+                        ) from None
             return getattr(self, attr)
 
     module = importlib.util.module_from_spec(spec)
@@ -1064,9 +1082,11 @@ def _legend_class() -> Any:
     legend's cost).  During a draw the extents do not change, so each box's
     ``get_bbox`` and ``_get_bbox_and_child_offsets`` are kept for that draw only; the
     same numbers, the same pixels."""
+    from matplotlib.artist import allow_rasterization
     from matplotlib.legend import Legend
     from matplotlib.offsetbox import OffsetBox
 
+    @allow_rasterization  # (as Legend.draw: a rasterized legend is drawn as matplotlib's)
     def draw(self: Any, renderer: Any) -> None:
         boxes: list[Any] = []
         todo = [self._legend_box]
