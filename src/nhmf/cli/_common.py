@@ -443,7 +443,7 @@ def write_results(
 
         from ..plots import lean_matplotlib_import, write_figures
 
-        program = PROGRAM.get()
+        program, collecting = PROGRAM.get(), gc.isenabled()
         if program:  # the objects so far (numpy, Pinocchio, the results) into the
             # collector's permanent generation: importing matplotlib and drawing allocate
             # enough for a full collection, which would walk them all (0.1 s, issue #30);
@@ -457,7 +457,8 @@ def write_results(
         finally:
             if program:
                 gc.freeze()
-                gc.enable()
+                if collecting:
+                    gc.enable()
     return written
 
 
