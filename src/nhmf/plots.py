@@ -472,17 +472,27 @@ def decimate(values: Any, *, bins: int) -> np.ndarray:
     rows = -(-n // size)
     pad = rows * size - n
     starts = np.arange(rows) * size
-    keep = [starts, np.minimum(starts + size - 1, n - 1)]
-    for col in v.T:
-        finite = np.isfinite(col)
+    keep = np.zeros(n, dtype=bool)
+    keep[starts] = True
+    keep[np.minimum(starts + size - 1, n - 1)] = True
+    cols = np.empty((v.shape[1], rows * size))  # each curve contiguous, padded to the runs
+    cols[:, :n] = v.T
+    for col in cols:
+        finite = np.isfinite(col[:n])
+        if finite.all():  # (the usual case: the padding repeats the last sample, which
+            col[n:] = col[n - 1]  # comes first in its run, so no index past n - 1 is kept)
+            grid = col.reshape(rows, size)
+            keep[starts + grid.argmin(axis=1)] = True
+            keep[starts + grid.argmax(axis=1)] = True
+            continue
+        usable = np.concatenate([finite, np.zeros(pad, dtype=bool)])
         for fill, pick in ((np.inf, np.argmin), (-np.inf, np.argmax)):
-            grid = np.concatenate([np.where(finite, col, fill), np.full(pad, fill)])
-            grid = grid.reshape(rows, size)
-            idx = starts + pick(grid, axis=1)
-            keep.append(idx[np.isfinite(grid[np.arange(rows), idx - starts])])
+            grid = np.where(usable, col, fill).reshape(rows, size)
+            idx = pick(grid, axis=1)
+            keep[(starts + idx)[np.isfinite(grid[np.arange(rows), idx])]] = True
         edges = np.flatnonzero(finite[1:] != finite[:-1])
-        keep += [edges, edges + 1]
-    return np.unique(np.concatenate(keep))
+        keep[edges] = keep[edges + 1] = True
+    return np.flatnonzero(keep)
 
 
 def _bins(fig: Any) -> int:
