@@ -22,7 +22,8 @@ fraction of the points (a 20,000-sample run draws ≤ 4 points per bin).  Panels
 fixed margins (no layout engine measuring every text), titles at a fixed height, tick
 labels of log axes are plain text (10⁻³, not mathtext), minor ticks are off; the panels'
 Axes build no tick artists of matplotlib's (:func:`_axes_class`: each axis' ticks and grid
-are one artist, :class:`_AxisTicksMixin`, its labels measured once per canvas).
+are one artist, :class:`_AxisTicksMixin`, its labels measured once: nhmf's canvas keeps
+each text's extent).
 :func:`write_figures` draws each figure once, figures of one size on one canvas, with the
 mathtext layouts of earlier runs (:class:`_MathtextLayouts`), on nhmf's Agg canvas
 (:mod:`nhmf._agg`: matplotlib's pixels, its text drawn with fewer and cheaper FreeType
@@ -664,29 +665,6 @@ def _text(renderer: Any, gc: Any, x: float, y: float, text: str, prop: Any) -> N
     renderer.draw_text(gc, x, y, text, prop, 0.0, ismath=False)
 
 
-#: renderer -> {(text, font properties, dpi, hinting): (width, height, descent) [px]}
-_EXTENTS: Any = None
-
-
-def _extent(renderer: Any, text: str, prop: Any) -> tuple[float, float, float]:
-    """``renderer.get_text_width_height_descent(text, prop, ismath=False)``, kept per
-    renderer (as matplotlib keeps its texts' metrics): a tick label ("0", "10", "20")
-    recurs on every time axis of the figures that share a canvas, and measuring it lays
-    out every glyph (~0.1 ms a character)."""
-    import weakref
-
-    global _EXTENTS
-    if _EXTENTS is None:
-        _EXTENTS = weakref.WeakKeyDictionary()
-    import matplotlib
-
-    known = _EXTENTS.setdefault(renderer, {})
-    key = (text, prop.copy(), renderer.dpi, matplotlib.rcParams["text.hinting"])
-    if key not in known:
-        known[key] = renderer.get_text_width_height_descent(text, prop, ismath=False)
-    return known[key]
-
-
 @functools.cache
 def _axis_ticks_class() -> Any:
     """:class:`_AxisTicks`, defined on first use (it subclasses matplotlib's ``Artist``,
@@ -792,7 +770,7 @@ class _AxisTicksMixin:
         for p, text in zip(pts, labels if self.labels else [], strict=False):
             if not text:
                 continue
-            w, h, d = _extent(renderer, text, prop)
+            w, h, d = renderer.get_text_width_height_descent(text, prop, ismath=False)
             if x_axis:
                 x, y = p[0] - w / 2.0, box.y0 - length - pad - (h - d)
                 extent = max(extent, h)
@@ -802,7 +780,7 @@ class _AxisTicksMixin:
             _text(renderer, gc, x, y, text, prop)
         offset = self.formatter.get_offset() if self.axis.get_scale() != "log" else ""
         if offset and self.labels:
-            w, h, d = _extent(renderer, offset, prop)
+            w, h, d = renderer.get_text_width_height_descent(offset, prop, ismath=False)
             if x_axis:
                 _text(renderer, gc, box.x1 - w, box.y0 - length - pad - 2 * h, offset, prop)
             else:
