@@ -693,18 +693,20 @@ class MujocoPlant:
 
 
 @contextlib.contextmanager
-def _mujoco_warnings(mj: Any) -> Iterator[None]:
+def _mujoco_warnings(mj: Any, *, stacklevel: int = 4) -> Iterator[list[str]]:
     """MuJoCo's warnings inside the block as Python ``RuntimeWarning`` s ("MuJoCo: …"),
-    not lines of a MUJOCO_LOG.TXT in the user's folder (as :func:`close_loop` does)."""
+    not lines of a MUJOCO_LOG.TXT in the user's folder; yields the list that collects
+    them (read by the loop for its summary).  ``stacklevel`` as for ``warnings.warn``,
+    counted from this generator (4: the caller of the function with the block)."""
     previous = mj.get_mju_user_warning()
     said: list[str] = []
     mj.set_mju_user_warning(said.append)
     try:
-        yield
+        yield said
     finally:
         mj.set_mju_user_warning(previous)
         for message in said:
-            warnings.warn(f"MuJoCo: {message.strip()}", RuntimeWarning, stacklevel=4)
+            warnings.warn(f"MuJoCo: {message.strip()}", RuntimeWarning, stacklevel=stacklevel)
 
 
 def _one_line(exc: BaseException) -> str:

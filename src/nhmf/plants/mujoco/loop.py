@@ -15,7 +15,7 @@ import numpy as np
 
 from ... import _checks
 from ...errors import SettingError
-from .build import MujocoPlant, plant_for_base, plant_for_trolley
+from .build import MujocoPlant, _mujoco_warnings, plant_for_base, plant_for_trolley
 from .settings import MujocoSettings, _import_mujoco, substeps
 
 
@@ -89,20 +89,12 @@ def close_loop(
     plant.lateral_sign = 1.0
     qf0 = np.concatenate([q0[:3], np.zeros(2)])
     plant.lateral_sign = 1.0 if cons.J(q0)[0, :2] @ plant.J(qf0)[0, :2] >= 0 else -1.0
-    mj = plant._mj
-    previous = mj.get_mju_user_warning()
-    said: list[str] = []
-    mj.set_mju_user_warning(said.append)  # not MUJOCO_LOG.TXT in the user's folder
-    try:
+    with _mujoco_warnings(plant._mj) as said:  # not MUJOCO_LOG.TXT in the user's folder
         return _close_loop(
             plant, controller, trajectory, model=model, q0=q0, qdot0=qdot0, t_end=t_end,
             dt=dt, sub=sub, lambda_d=lambda_d, limits=limits, joint_torques=joint_torques,
             progress=progress, meta=meta, said=said, compiled=compiled, conditions=conditions,
         )  # fmt: skip
-    finally:
-        mj.set_mju_user_warning(previous)
-        for message in said:
-            warnings.warn(f"MuJoCo: {message.strip()}", RuntimeWarning, stacklevel=2)
 
 
 def _close_loop(
