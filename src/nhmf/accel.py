@@ -720,11 +720,11 @@ def _plant_tree(plant: Any, dh: Any) -> tuple[np.ndarray, np.ndarray] | None:
     return mdl, theta
 
 
-def compiled_friction(plant: Any, controller: Any, *, sampled: bool = False) -> bool:
-    """Whether the compiled loop runs the joint friction of ``plant`` and of
-    ``controller``'s model (none counts): its ``k_fric`` (:func:`nhmf.friction.c_function`,
-    with the law's dry rate) and, for a plant that steps it as the lagged damper (an
-    arm's, :attr:`nhmf.friction.JointFriction.implicit`), ``k_damp``
+def compiled_friction(plant: Any, *, sampled: bool = False) -> bool:
+    """Whether the compiled loop runs the joint friction of ``plant`` (none counts): its
+    ``k_fric`` (:func:`nhmf.friction.c_function`, with the law's dry rate) and, for a
+    plant that steps it as the lagged damper (an arm's,
+    :attr:`nhmf.friction.JointFriction.implicit`), ``k_damp``
     (:func:`nhmf.friction.damper_c_function`) in the loop's implicit step; not on
     nhmf.conditions' ``sampled`` loop, whose compiled plant step is explicit (the
     per-step sampled loop steps it)."""

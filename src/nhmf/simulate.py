@@ -456,7 +456,7 @@ def simulate(
         if arm_motion is None or not hasattr(trajectory, "base"):
             loop_plant = sampled_plant = None
             loop_note = "the trajectory is not an nhmf.arm.ArmTrajectory"
-        elif not accel.compiled_friction(plant, controller, sampled=sampled):
+        elif not accel.compiled_friction(plant, sampled=sampled):
             loop_plant = sampled_plant = None
             loop_note = (
                 "the arm joints' friction on the sampled loop (nhmf.friction: an implicit "

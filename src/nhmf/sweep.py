@@ -695,12 +695,10 @@ def arm_payload(model: Any, arm: Sequence[Any], mass: float) -> Any:
     """The :class:`~nhmf.uncertainty.Payload` of a sweep with an arm: [0, ``mass``] kg at
     the nominal centre of mass of the last arm joint's body (in q's order: the hand, with
     the bodies locked below it)."""
-    from .uncertainty import Payload
+    from .uncertainty import Payload, nominal_com
 
     last = max(arm, key=lambda a: a.index).name
-    k = model.body_names.index(last)
-    pi = model.beta[10 * k : 10 * k + 10]
-    point = pi[1:4] / pi[0] if pi[0] > 0 else np.zeros(3)
+    point = nominal_com(model, model.body_names.index(last))
     return Payload(last, mass=(0.0, mass), point=tuple(point))
 
 

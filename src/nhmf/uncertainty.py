@@ -270,6 +270,14 @@ class Payload:
         return np.array([mass, *(mass * c), *inertia[np.tril_indices(3)]])
 
 
+def nominal_com(model: Any, k: int) -> np.ndarray:
+    """The centre of mass [m, in body ``k``'s frame] of the ``model``'s nominal body ``k``
+    (its dynamic parameters π = β[10k : 10k + 10]: c = π[1:4] / π[0]); 0 for a massless
+    body."""
+    pi = model.beta[10 * k : 10 * k + 10]
+    return pi[1:4] / pi[0] if pi[0] > 0 else np.zeros(3)
+
+
 @dataclass(frozen=True)
 class ParameterRanges:
     """Ranges on the physical parameters of some bodies of ``model`` (the nominal values).
@@ -366,8 +374,7 @@ class ParameterRanges:
         return np.array(pin.Inertia.FromDynamicParameters(pi).inertia)
 
     def _nominal_com(self, k: int) -> np.ndarray:
-        pi = self.model.beta[10 * k : 10 * k + 10]
-        return pi[1:4] / pi[0] if pi[0] > 0 else np.zeros(3)
+        return nominal_com(self.model, k)
 
     @property
     def varied(self) -> tuple[str, ...]:
