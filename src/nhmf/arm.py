@@ -138,9 +138,6 @@ def arm_joint_names(desc: Any, classification: Any, arm: Sequence[str]) -> list[
     caster's swivel), or a passive joint (:func:`passive_reason`: a ``<mimic>`` follower,
     no actuation evidence, a drive shared with more joints than actuators, effort 0, no
     range of motion) is a :class:`JointError`, one line each; ``all`` leaves those out."""
-    moving = {j.name: j for j in desc.moving_joints()}
-    wheels = {r.wheel.joint: r.role for r in classification.roles if r.role in WHEEL_ROLES}
-    carries = _wheel_carriers(desc, wheels)
     names = [str(a) for a in arm]
     if names == ["all"]:
         out = [nm for nm, why in arm_candidates(desc, classification) if why is None]
@@ -150,6 +147,9 @@ def arm_joint_names(desc: Any, classification: Any, arm: Sequence[str]) -> list[
                 f"{setting('arm')} all"
             )
         return out
+    moving = {j.name: j for j in desc.moving_joints()}
+    wheels = _wheels(classification)
+    carries = _wheel_carriers(desc, wheels)
     if len(set(names)) != len(names) or not names:
         raise SettingError(
             f"{setting('arm')} names distinct joints (or 'all'); got {','.join(names)!r}"
@@ -188,7 +188,7 @@ def arm_candidates(desc: Any, classification: Any) -> list[tuple[str, str | None
     """Every moving non-wheel joint of ``desc`` in file order, with why it cannot be an
     arm joint (None: ``--arm all`` takes it): it carries a wheel, or
     :func:`passive_reason` (what ``nhmf info`` lists)."""
-    wheels = {r.wheel.joint: r.role for r in classification.roles if r.role in WHEEL_ROLES}
+    wheels = _wheels(classification)
     carries = _wheel_carriers(desc, wheels)  # in the roles' order: the same text every run
     out: list[tuple[str, str | None]] = []
     for j in desc.moving_joints():
@@ -201,17 +201,21 @@ def arm_candidates(desc: Any, classification: Any) -> list[tuple[str, str | None
     return out
 
 
+def _wheels(classification: Any) -> dict[str, str]:
+    """The wheel joints of a classification (any role of :data:`WHEEL_ROLES`), by name ->
+    role, in the roles' order."""
+    return {r.wheel.joint: r.role for r in classification.roles if r.role in WHEEL_ROLES}
+
+
 def _wheel_carriers(desc: Any, wheels: dict[str, str]) -> dict[str, str]:
     """Moving joints between the root and a wheel, by name -> the first wheel below."""
+    from .bases import _ancestors
+
     out: dict[str, str] = {}
-    parent = desc.parent_joint
     for wheel in wheels:
-        link = desc.joint(wheel).parent
-        while link in parent:
-            j = parent[link]
+        for j in _ancestors(desc, desc.joint(wheel).parent):
             if j.type != "fixed":
                 out.setdefault(j.name, wheel)
-            link = j.parent
     return out
 
 
