@@ -155,11 +155,6 @@ def packed(o: np.ndarray, lay: PackedLayout) -> Command:
     return cmd
 
 
-def _diagonal(B: np.ndarray) -> bool:
-    """True when the square matrix ``B`` is diagonal (every other entry exactly 0)."""
-    return bool(np.count_nonzero(B - np.diag(np.diag(B))) == 0)
-
-
 #: the force a :class:`FastTick` computes after the kinematic loop
 ROBUST, PD = "robust", "pd"
 
@@ -273,10 +268,10 @@ class FastTick:
             return  # (an arm's PD baseline: the loop's pd_core, no recursion)
         if self.tree is not None:  # Φ₁ = Φ P on the moving bodies
             P = [] if ctrl.basis is None else [np.ascontiguousarray(ctrl.basis).ravel()]
-            B = None if ctrl.basis is None else np.asarray(ctrl.basis, dtype=float)
-            if self.n_arm and B is not None and B.shape == (lf, lf) and _diagonal(B):
+            diag = getattr(ctrl, "_basis_diag", None)  # (a diagonal P: the controller's own)
+            if self.n_arm and diag is not None and diag.size == lf:
                 head[3] = 2.0  # an arm's relative basis (nhmf.arm): its diagonal alone
-                P = [np.ascontiguousarray(np.diag(B))]
+                P = [np.ascontiguousarray(diag)]
             self.pp_tree = np.concatenate([np.array(head[2:9], dtype=float), *P, *tail])
         else:
             P = [] if self.P1 is None or self.P2 is None else [self.P1.ravel(), self.P2.ravel()]
