@@ -81,6 +81,20 @@ def path(ctrl: Any) -> str:
 
 
 @contextlib.contextmanager
+def per_step_path() -> Iterator[None]:
+    """Runs inside the block take the per-step path (:func:`nhmf.simulate.simulate` in
+    Python): no compiled closed loop (:func:`nhmf.accel.closed_loop` declines)."""
+    from nhmf import accel
+
+    real = accel.closed_loop
+    accel.closed_loop = lambda *a, **k: None  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        accel.closed_loop = real  # type: ignore[assignment]
+
+
+@contextlib.contextmanager
 def pinocchio_regressor() -> Iterator[None]:
     """Controllers whose accelerator (:func:`nhmf.accel.fast_tick`) is built inside keep
     Pinocchio's regressor passes (no compiled recursion), for comparison with the default

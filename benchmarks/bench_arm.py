@@ -16,13 +16,13 @@ interleaved on one process: the machine's load reaches both.  Timings are never 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import time
 from pathlib import Path
 from typing import Any
 
-from _timing import arm_run_numbers
-from nhmf import accel
+from _timing import arm_run_numbers, per_step_path
 from nhmf.robot import read_robot
 from nhmf.run import simulate_urdf_base
 
@@ -35,15 +35,10 @@ TARGET_CPU_S = 2.0
 def one_run(robot: Any, t_end: float, *, compiled: bool) -> dict[str, Any]:
     """The loop's CPU and wall time and the final errors of one run (``compiled``: the
     compiled loop, else the per-step path)."""
-    real = accel.closed_loop
-    if not compiled:
-        accel.closed_loop = lambda *a, **k: None  # type: ignore[assignment]
-    try:
+    with contextlib.nullcontext() if compiled else per_step_path():
         wall, cpu = time.perf_counter(), time.process_time()
         r = simulate_urdf_base(robot, "circle", t_end=t_end, arm_trajectory="sine")
         total = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
-    finally:
-        accel.closed_loop = real  # type: ignore[assignment]
     numbers = arm_run_numbers(r, r.meta["cpu_time_s"], r.meta["wall_time_s"])
     return {**numbers, "whole_call": total, "status": r.meta["status"]}
 

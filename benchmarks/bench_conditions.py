@@ -21,7 +21,8 @@ import warnings
 
 import numpy as np
 
-from nhmf import accel, run
+from _timing import per_step_path
+from nhmf import run
 from nhmf.conditions import Conditions
 from nhmf.simulate import SimOptions, simulate
 
@@ -105,12 +106,8 @@ def main() -> None:
         )
     out["runs"] = table
     if args.per_step:
-        real = accel.closed_loop
-        accel.closed_loop = lambda *a, **k: None  # the sampled loop's per-step path
-        try:
+        with per_step_path():  # the sampled loop's per-step path
             r = one(parts, VARIANTS["100Hz+4096+1ms"], args.t_end)
-        finally:
-            accel.closed_loop = real
         out["per_step_100Hz"] = r
         print(f"{'per-step path':>16} {r['cpu_s']:9.3f} {r['wall_s']:9.3f} "
               f"{r['cpu_s'] / ideal_cpu:9.2f} {r['final_position_error_m']:17.3e}")  # fmt: skip
