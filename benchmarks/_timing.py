@@ -13,6 +13,7 @@ import pinocchio as pin
 
 from nhmf import native
 from nhmf.accel import fast_tick, law_tick
+from nhmf.arm import final_error
 
 
 def time_call(fn: Callable[[], object], *, number: int, repeat: int) -> dict[str, float]:
@@ -170,7 +171,6 @@ def arm_run_numbers(r: Any, cpu_s: float, wall_s: float) -> dict[str, Any]:
     """What the arm benchmarks report of a run ``r`` with an arm whose loop took
     ``cpu_s`` / ``wall_s``: steps, loop times, which loop ran and the final errors (base
     position [m], the arm's largest joint error [rad or m])."""
-    idx = r.meta["arm"]["index"]
     steps = len(r.t)
     return {
         "steps": steps,
@@ -180,5 +180,5 @@ def arm_run_numbers(r: Any, cpu_s: float, wall_s: float) -> dict[str, Any]:
         "compiled_loop_steps": r.meta["compiled_loop"],
         "loop": r.meta["arm"]["loop"],
         "final_base_position_error_m": float(np.linalg.norm(r.q[-1, :2] - r.q_d[-1, :2])),
-        "final_arm_joint_error": float(np.abs(r.q[-1, idx] - r.q_d[-1, idx]).max()),
+        "final_arm_joint_error": final_error(r),
     }

@@ -270,6 +270,14 @@ def arm_joints(
     return tuple(sorted(out, key=lambda a: a.index))
 
 
+def final_error(results: Any, index: Sequence[int] | None = None) -> float:
+    """The arm's final joint error max_j |q_a,j − q_a,d,j| at the last sample of
+    ``results`` [rad, m for a prismatic joint], over the coordinates ``index`` (default:
+    ``meta["arm"]["index"]``)."""
+    idx = list(results.meta["arm"]["index"] if index is None else index)
+    return float(np.max(np.abs(results.q[-1, idx] - results.q_d[-1, idx])))
+
+
 def limit_excursions(results: Any, *, tol: float = 1e-3) -> list[tuple[str, float, float]]:
     """[(joint, how far [rad or m], t [s])] of each arm joint of a run (``meta["arm"]``)
     that went more than ``tol`` [rad or m] outside its URDF limits, worst first: nhmf's

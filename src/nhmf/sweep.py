@@ -851,16 +851,18 @@ def run_one(
 def _metrics(spec: SweepSpec, prob: Problem, res: Any) -> tuple[Metrics, dict[str, float]]:
     """The run's :class:`~nhmf.metrics.Metrics`; with an arm those of the base's
     coordinates (the arm's desired values masked) and the arm's final joint error
-    max_j |q_a,j − q_a,d,j| [rad, m] (a run converges when both are within
+    (:func:`nhmf.arm.final_error`; a run converges when both are within
     ``converged_tol``)."""
     tols = {"settle_tol": spec.settle_tol, "converged_tol": spec.converged_tol}
     if not prob.arm_index:
         return compute(res, **tols), {}
+    from .arm import final_error
+
     idx = list(prob.arm_index)
     q_d = res.q_d.copy()
     q_d[:, idx] = np.nan
     met = compute(replace(res, q_d=q_d), **tols)
-    arm_err = float(np.max(np.abs(res.q[-1, idx] - res.q_d[-1, idx])))
+    arm_err = final_error(res, idx)
     if not math.isfinite(arm_err) or arm_err > spec.converged_tol:
         met = replace(met, converged=False)
     return met, {"arm_final_error": arm_err}
