@@ -395,11 +395,9 @@ def _damper_c(n: int, r: int) -> Any:
     eps = sp.Symbol("eps")
     names = [str(x) for row in B for x in row] + [str(x) for x in (*qd, *b, *f, eps)]
     fn = Function("damp", names)
-    entries = [e for row in damper_entries(B, qd, b, f, eps) for e in row]
-    repl, reduced = sp.cse(entries, symbols=sp.numbered_symbols("_c"))
-    for sym, e in repl:
-        fn.assign(str(sym), e)
-    fn.returns(list(reduced))
+    rows = damper_entries(B, qd, b, f, eps)
+    named = [(f"K_{i}_{j}", e) for i, row in enumerate(rows) for j, e in enumerate(row)]
+    fn.returns(list(fn.assign_cse(named, "_c").values()))
     return fn.c()
 
 
