@@ -774,10 +774,9 @@ def closed_loop(
         (n_cols,) = cols
         implicit = pj is not None and pj.implicit
         dry = "measured" if cj is None else cj.dry_rate
-        if n_cols != n_fr or implicit or dry != "measured":
-            fric = native.LoopFriction(columns=n_cols, dry_rate=dry, implicit=implicit)
+        fric = native.LoopFriction(columns=n_cols, dry_rate=dry, implicit=implicit)
         n_fr = n_cols
-    module = native.load_loop(fast.fused, fused_plant, friction=friction, fric=fric)
+    module = native.load_loop(fast.fused, fused_plant, fric=fric)
     if module is None:
         return None
     checked = _plant_tree(plant, module.dh)

@@ -684,13 +684,11 @@ def load_plant(fused_plant: Any) -> Functions | None:
 _LOOP_ONLY = ("sensor", "box", "quant", "vel")
 
 
-def _loop_parts(
-    fused_tick: Any, fused_plant: Any, *, friction: bool = False, fric: Any = None
-) -> list[str] | None:
+def _loop_parts(fused_tick: Any, fused_plant: Any, *, fric: Any = None) -> list[str] | None:
     """The C of the closed loop of ``fused_tick`` on ``fused_plant`` before the module's
-    method table, or None (not translatable, or sizes that do not match); ``friction``:
-    with the joint friction of :mod:`nhmf.friction` (``NFRIC``, ``k_fric``); ``fric``:
-    its form, :class:`LoopFriction` (None: the wheels' columns, measured, explicit)."""
+    method table, or None (not translatable, or sizes that do not match); ``fric``: with
+    the joint friction of :mod:`nhmf.friction` (``NFRIC``, ``k_fric``) in the form of
+    this :class:`LoopFriction` (None: without)."""
     parts = _tick_parts(fused_tick)
     functions = getattr(fused_plant, "c_functions", {})
     need = {"kin", "dyn", "advance", *_LOOP_ONLY} | ({"wdyn"} if fused_plant.r else set())
@@ -704,19 +702,18 @@ def _loop_parts(
     defs += f"#define KB_B {N * (2 + p + m)}\n"  # where B starts in k_kin's output
     names = ("kin", "dyn", "wdyn", "advance", *_LOOP_ONLY)
     plant = [functions[name].code for name in names if name in need]
-    if friction:
+    if fric is not None:
         if not r:
             return None
         from .friction import c_function, damper_c_function
 
-        form = LoopFriction() if fric is None else fric
         # the wheels' columns (B's first r - n_a), or an arm's: every column of B
-        nfr = r - (p - 2) if form.columns is None else form.columns
+        nfr = r - (p - 2) if fric.columns is None else fric.columns
         if not 0 < nfr <= r:
             return None
         defs += f"#define NFRIC 1\n#define NFR {nfr}\n"
-        plant.append(c_function(N, nfr, dry_rate=form.dry_rate).code)
-        if form.implicit:  # the plant's lagged damper (nhmf.friction, "Stiff joints")
+        plant.append(c_function(N, nfr, dry_rate=fric.dry_rate).code)
+        if fric.implicit:  # the plant's lagged damper (nhmf.friction, "Stiff joints")
             defs += "#define NFIMP 1\n"
             plant.append(damper_c_function(N, nfr).code)
     return [*parts, defs, *plant, _LOOP]
@@ -735,16 +732,16 @@ class LoopFriction:
 
 
 def loop_source(
-    fused_tick: Any, fused_plant: Any, *, friction: bool = False, fric: LoopFriction | None = None
+    fused_tick: Any, fused_plant: Any, *, fric: LoopFriction | None = None
 ) -> str | None:
     """The C source of the closed loop of ``fused_tick`` on ``fused_plant`` (see
     :func:`load_loop`), or None (not translatable, or sizes that do not match)."""
-    parts = _loop_parts(fused_tick, fused_plant, friction=friction, fric=fric)
+    parts = _loop_parts(fused_tick, fused_plant, fric=fric)
     return None if parts is None else _module_source(parts, ["run", "dh", *_TICK_METHODS])
 
 
 def load_loop(
-    fused_tick: Any, fused_plant: Any, *, friction: bool = False, fric: LoopFriction | None = None
+    fused_tick: Any, fused_plant: Any, *, fric: LoopFriction | None = None
 ) -> ModuleType | None:
     """The compiled closed loop of a tick and a plant step, or None.
 
@@ -757,7 +754,7 @@ def load_loop(
     """
     if fused_tick is None or fused_plant is None or not enabled():
         return None
-    src = loop_source(fused_tick, fused_plant, friction=friction, fric=fric)
+    src = loop_source(fused_tick, fused_plant, fric=fric)
     return None if src is None else _build(src, "loop")
 
 
